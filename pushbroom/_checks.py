@@ -1,0 +1,59 @@
+"""Input checks at the public edge of ``pushbroom``: shapes and finiteness.
+
+Every check raises ``ValueError`` whose message names the argument, what was expected and
+what came, e.g. ``points: expected shape (N, 3), got (5, 2)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_array(value, name: str, shape: str | None = None, *, finite: bool = True) -> np.ndarray:
+    """Return ``value`` as a float64 array, checking its shape and finiteness.
+
+    ``shape`` is a comma-separated pattern: an integer fixes a dimension, a name
+    (``N``, ``W``) admits any size, and a leading ``...`` admits any leading dimensions.
+
+    >>> as_array([[1, 2, 3]], "points", "N,3").shape
+    (1, 3)
+    >>> as_array([1, 2], "points", "N,3")
+    Traceback (most recent call last):
+    ...
+    ValueError: points: expected shape (N, 3), got (2,)
+    """
+    array = np.asarray(value, dtype=np.float64)
+    if shape is not None:
+        check_shape(array, name, shape)
+    if finite and not np.all(np.isfinite(array)):
+        bad = int(np.count_nonzero(~np.isfinite(array)))
+        raise ValueError(f"{name}: expected finite values, got {bad} NaN or infinite of {array.size}")
+    return array
+
+
+def check_shape(array: np.ndarray, name: str, shape: str) -> None:
+    """Raise ``ValueError`` unless ``array.shape`` matches the pattern ``shape``."""
+    parts = [p.strip() for p in shape.split(",") if p.strip()]
+    leading = bool(parts) and parts[0] == "..."
+    dims = parts[1:] if leading else parts
+    expected = "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
+    ok = array.ndim >= len(dims) if leading else array.ndim == len(dims)
+    if ok:
+        tail = array.shape[array.ndim - len(dims):]
+        ok = all(not d.isdigit() or int(d) == n for d, n in zip(dims, tail))
+    if not ok:
+        raise ValueError(f"{name}: expected shape {expected}, got {tuple(array.shape)}")
+
+
+def positive(value, name: str) -> float:
+    """Return ``value`` as a float, raising ``ValueError`` unless it is finite and > 0."""
+    number = float(value)
+    if not np.isfinite(number) or number <= 0:
+        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+    return number
+
+
+def read_only(array: np.ndarray) -> np.ndarray:
+    """Mark ``array`` read-only and return it (cached arrays are never mutated)."""
+    array.flags.writeable = False
+    return array

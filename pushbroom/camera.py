@@ -1,0 +1,211 @@
+r"""The pushbroom camera (Section 2.1): a 1D detector of ``height`` pixels on a trajectory.
+
+Frames and pixels (see ``pushbroom/__init__.py`` for the full statement):
+
+- ``cam_from_world`` is ``R^t`` with rows ``i, j, k``; ``p_k = R^t (p_w - t)`` (Eq. 3).
+- The view plane at time ``u`` is ``x_k = 0``, i.e. ``i(u) . (p_w - t(u)) = 0`` (Eq. 6).
+- ``v = f y_k / z_k + p_v`` (Eq. 2); ``f``, ``p_v`` in pixels; ``v`` grows downwards along ``+j``.
+- Pixel centres are at integer ``(u, v)``; row ``r`` covers ``[r - 0.5, r + 0.5]``, so a point
+  is on the detector when ``-0.5 <= v <= height - 0.5``, and inside the panorama's time
+  range when ``-0.5 <= u <= width - 0.5``.
+
+>>> import numpy as np
+>>> from pushbroom.trajectory import LinearPushbroom
+>>> cam = PushbroomCamera(f=100.0, height=101,
+...                       trajectory=LinearPushbroom(width=50, velocity=[0.1, 0, 0]))
+>>> obs = cam.project([[2.0, 0.5, 10.0]])
+>>> obs.u.round(9).tolist(), obs.v.round(9).tolist(), obs.depth.tolist(), obs.visible.tolist()
+([20.0], [55.0], [10.0], [True])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import as_array, positive
+from .tolerances import TOL
+from .trajectory import SampledTrajectory, Trajectory
+
+#: Points per chunk in ``project``, so that the sampled (grid x chunk) array stays ~32 MB.
+_GRID_CELLS = 1 << 22
+
+
+@dataclass(frozen=True)
+class Observations:
+    """Every observation of a set of world points by one pushbroom camera.
+
+    All arrays are ``(M,)``, sorted by point then by time; a point may appear 0, 1 or more
+    times (a rotating camera sweeps a point once in front and once behind).
+
+    Attributes
+    ----------
+    point : (M,) int      index of the world point in the input ``(N, 3)`` array
+    u : (M,) float        fractional column (time) at which view plane ``i(u)`` contains it
+    v : (M,) float        detector coordinate, Eq. 2 (meaningless where ``depth <= 0``)
+    depth : (M,) float    ``z_k``, metres along the optical axis ``k(u)``
+    in_front : (M,) bool  ``depth > 0``
+    on_detector : (M,) bool  ``-0.5 <= v <= height - 0.5``
+    in_time : (M,) bool   ``-0.5 <= u <= width - 0.5``
+    visible : (M,) bool   all three
+    """
+
+    point: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    depth: np.ndarray
+    in_front: np.ndarray
+    on_detector: np.ndarray
+    in_time: np.ndarray
+    visible: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.point)
+
+
+@dataclass(frozen=True)
+class PushbroomCamera:
+    """Intrinsics ``f``, ``p_v``, ``height`` (pixels) and a :class:`Trajectory`.
+
+    ``p_v`` defaults to the detector centre ``(height - 1) / 2``. The panorama is
+    ``trajectory.width`` columns wide.
+    """
+
+    f: float
+    height: int
+    trajectory: Trajectory
+    p_v: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "f", positive(self.f, "f"))
+        if int(self.height) != self.height or self.height < 1:
+            raise ValueError(f"height: expected a whole number of pixels >= 1, got {self.height!r}")
+        object.__setattr__(self, "height", int(self.height))
+        p_v = (self.height - 1) / 2 if self.p_v is None else float(as_array(self.p_v, "p_v", ""))
+        object.__setattr__(self, "p_v", p_v)
+        if not isinstance(self.trajectory, Trajectory):
+            raise ValueError(f"trajectory: expected a pushbroom.Trajectory, got {type(self.trajectory).__name__}")
+
+    @classmethod
+    def from_poses(cls, poses, f, p_v=None, height=None) -> "PushbroomCamera":
+        """A camera on per-column poses ``(W, 6)``, linearly interpolated between columns."""
+        if height is None:
+            raise ValueError("height: expected the detector height in pixels, got None")
+        return cls(f=f, height=height, trajectory=SampledTrajectory(poses), p_v=p_v)
+
+    @property
+    def width(self) -> int:
+        return self.trajectory.width
+
+    def frames(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """``cam_from_world`` ``(..., 3, 3)`` (rows ``i, j, k``) and centre ``(..., 3)`` at ``u``."""
+        return self.trajectory.frames(u)
+
+    def cam_from_world_points(self, u, points) -> np.ndarray:
+        """Camera coordinates ``p_k = R^t(u) (p_w - t(u))`` (Eq. 3); ``u (...)``, points ``(..., 3)``."""
+        cam_from_world, centre = self.frames(u)
+        return np.einsum("...ab,...b->...a", cam_from_world, np.asarray(points) - centre)
+
+    def v_from_camera(self, points_in_camera) -> np.ndarray:
+        """Eq. 2: ``v = f y_k / z_k + p_v`` for camera coordinates ``(..., 3)``."""
+        p = np.asarray(points_in_camera)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return self.f * p[..., 1] / p[..., 2] + self.p_v
+
+    def on_detector(self, v) -> np.ndarray:
+        return (v >= -0.5) & (v <= self.height - 0.5)
+
+    def in_time(self, u) -> np.ndarray:
+        return (u >= -0.5) & (u <= self.width - 0.5)
+
+    def backproject(self, u, v) -> tuple[np.ndarray, np.ndarray]:
+        """View rays of image points: origins ``t(u)`` and unit directions, both ``(..., 3)``.
+
+        The direction is ``k + (v - p_v) / f * j`` normalised (inverse of Eq. 2 in the view
+        plane); the point at ray parameter ``lambda`` along the *unnormalised* direction has
+        depth ``z_k = lambda``.
+        """
+        u, v = np.broadcast_arrays(as_array(u, "u"), as_array(v, "v"))
+        cam_from_world, centre = self.frames(u)
+        direction = cam_from_world[..., 2, :] + ((v - self.p_v) / self.f)[..., None] * cam_from_world[..., 1, :]
+        return centre, direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+
+    def view_plane_distance(self, u, points) -> np.ndarray:
+        """``i(u) . (p_w - t(u))``, metres: zero on the view plane (Eq. 6)."""
+        return self.cam_from_world_points(u, points)[..., 0]
+
+    def project(self, points, samples_per_column: int = 1) -> Observations:
+        """Every observation of each world point: all roots of ``i(u) . (p - t(u)) = 0``.
+
+        Parameters
+        ----------
+        points : (N, 3) float, metres, world frame
+        samples_per_column : int
+            The sign of ``i(u) . (p - t(u))`` is sampled this many times per column over
+            ``[-1, width]``; each sign change is refined to ``TOL.root_u`` columns by a
+            safeguarded false-position (Illinois) / bisection solver. Two roots closer than
+            one sample apart can be missed; raise this for fast-turning trajectories.
+
+        Returns
+        -------
+        Observations
+            All roots found, visible or not (see :class:`Observations`).
+        """
+        points = as_array(points, "points", "N,3")
+        if int(samples_per_column) != samples_per_column or samples_per_column < 1:
+            raise ValueError(f"samples_per_column: expected an integer >= 1, got {samples_per_column!r}")
+        grid = np.linspace(-1.0, self.width, (self.width + 1) * int(samples_per_column) + 1)
+        cam_from_world, centre = self.frames(grid)
+        normal = cam_from_world[:, 0, :]  # i(u) at the samples, (G, 3)
+        offset = np.einsum("ga,ga->g", normal, centre)  # i . t, (G,)
+        chunk = max(1, _GRID_CELLS // len(grid))
+        found_point, found_lo = [], []
+        for start in range(0, len(points), chunk):
+            g = normal @ points[start:start + chunk].T - offset[:, None]  # (G, n)
+            negative = g <= 0
+            lo, n = np.nonzero(negative[:-1] != negative[1:])
+            found_point.append(n + start)
+            found_lo.append(lo)
+        point = np.concatenate(found_point)
+        lo = np.concatenate(found_lo)
+        u = self._refine_roots(points[point], grid[lo], grid[lo + 1])
+        order = np.lexsort((u, point))
+        point, u = point[order], u[order]
+        p_k = self.cam_from_world_points(u, points[point])
+        v = self.v_from_camera(p_k)
+        depth = p_k[:, 2]
+        in_front = depth > 0
+        on_detector = self.on_detector(v) & in_front
+        in_time = self.in_time(u)
+        return Observations(point, u, v, depth, in_front, on_detector, in_time, in_front & on_detector & in_time)
+
+    def _refine_roots(self, points, lo, hi) -> np.ndarray:
+        """Vectorised Illinois false position on brackets ``[lo, hi]``, bisection-safeguarded."""
+        g_lo = self.view_plane_distance(lo, points)
+        g_hi = self.view_plane_distance(hi, points)
+        side = np.zeros(len(lo), dtype=np.int8)  # which end was kept last: -1 lo, +1 hi
+        for iteration in range(TOL.root_max_iterations):
+            width = hi - lo
+            active = width > TOL.root_u
+            if not np.any(active):
+                break
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+            # Safeguard: every third step, or when false position leaves the bracket, bisect.
+            bisect = ~np.isfinite(x) | (x <= lo) | (x >= hi) | (iteration % 3 == 2)
+            x = np.where(bisect, 0.5 * (lo + hi), x)
+            g_x = self.view_plane_distance(x, points)
+            go_hi = (g_x <= 0) == (g_lo <= 0)  # root lies in [x, hi]
+            # Illinois: halve the function value at the end that stays twice in a row.
+            g_hi = np.where(go_hi & (side == 1) & ~bisect, 0.5 * g_hi, g_hi)
+            g_lo = np.where(~go_hi & (side == -1) & ~bisect, 0.5 * g_lo, g_lo)
+            lo = np.where(active & go_hi, x, lo)
+            g_lo = np.where(active & go_hi, g_x, g_lo)
+            hi = np.where(active & ~go_hi, x, hi)
+            g_hi = np.where(active & ~go_hi, g_x, g_hi)
+            side = np.where(go_hi, 1, -1).astype(np.int8)
+            exact = active & (g_x == 0)
+            lo = np.where(exact, x, lo)
+            hi = np.where(exact, x, hi)
+        return 0.5 * (lo + hi)

@@ -1,0 +1,267 @@
+r"""Trajectories: the pose of a pushbroom camera at any continuous time ``u`` (Eq. 1, T_s = 1).
+
+A pose is the paper's six-vector ``(theta, phi, psi, tx, ty, tz)``: the angles of Eq. 17
+(radians) and the camera centre ``t`` in world coordinates (metres). Column ``k`` of a
+panorama is exposed at ``u = k``; a trajectory of ``width`` columns covers
+``u = 0 .. width - 1`` and is evaluated a little beyond (sampled poses extrapolate their end
+segments) so that roots near the ends are found and reported as outside the time range.
+
+The classes are the paper's motion classes, each validating its parameters on construction:
+
+============================  ==========================================================
+class                         motion
+============================  ==========================================================
+:class:`SampledTrajectory`    per-column (or keyframe) poses, piecewise linear in u
+:class:`General6DOF`          all six parameters: offset + rate u + amplitude sin(...)
+:class:`VerticalViewPlane`    5 DOF, ``psi = 0`` (Section 3, view plane stays vertical)
+:class:`VerticalViewPlane4DOF` 4 DOF, ``theta = psi = 0`` (Table 1, row 1)
+:class:`Polycentric`          Fig. 3: circle of radius R about ``t_c``, slit angle ``tau``
+:class:`ConcentricMosaic`     polycentric with ``t_c = 0`` (pairs use ``tau, -tau``)
+:class:`LinearPushbroom`      Gupta & Hartley: fixed orientation, constant velocity
+:class:`ParallelPerspective`  linear pushbroom with ``theta = psi = 0`` (pairs ``phi, -phi``)
+============================  ==========================================================
+
+>>> traj = Polycentric(width=360, radius=1.0, tau=0.2, xi_rate=np.radians(1.0))
+>>> traj.poses(0.0).round(3).tolist()
+[0.0, 0.2, 0.0, 0.0, 0.0, 1.0]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import as_array, check_shape, positive, read_only
+from .rotation import rotation
+
+#: Names of the six pose parameters, in the paper's order.
+POSE_FIELDS = ("theta", "phi", "psi", "tx", "ty", "tz")
+
+
+class Trajectory:
+    """Base class: subclasses implement :meth:`poses`; ``width`` is the number of columns."""
+
+    width: int
+
+    def poses(self, u) -> np.ndarray:
+        """Pose parameters at times ``u``: ``(...)`` in, ``(..., 6)`` out."""
+        raise NotImplementedError
+
+    def frames(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """``cam_from_world`` ``(..., 3, 3)`` (rows ``i, j, k``) and centre ``t`` ``(..., 3)``."""
+        pose = self.poses(u)
+        return rotation(pose[..., 0], pose[..., 1], pose[..., 2]), pose[..., 3:]
+
+    def column_poses(self) -> np.ndarray:
+        """Poses of the columns ``u = 0 .. width - 1``: ``(width, 6)``."""
+        return self.poses(np.arange(self.width, dtype=np.float64))
+
+    @property
+    def u_range(self) -> tuple[float, float]:
+        """Times of the first and last column: ``(0, width - 1)``."""
+        return 0.0, float(self.width - 1)
+
+
+def _check_width(width) -> int:
+    if int(width) != width or width < 2:
+        raise ValueError(f"width: expected an integer number of columns >= 2, got {width!r}")
+    return int(width)
+
+
+def _six(value, name: str) -> np.ndarray:
+    return read_only(as_array(value, name, "6").copy())
+
+
+@dataclass(frozen=True)
+class SampledTrajectory(Trajectory):
+    """Poses given at increasing times, linearly interpolated in each of the six parameters.
+
+    Parameters
+    ----------
+    poses : (K, 6) float
+        ``(theta, phi, psi, tx, ty, tz)`` at each sample time. Angles are interpolated as
+        given (no wrapping): give them unwrapped.
+    times : (K,) float, optional
+        Strictly increasing sample times; default ``0 .. K - 1`` (one pose per column).
+    width : int, optional
+        Columns of the panorama; default ``K`` for per-column poses, else
+        ``floor(times[-1]) + 1``.
+
+    Outside ``[times[0], times[-1]]`` the first and last segments are extrapolated.
+    """
+
+    poses_at_samples: np.ndarray
+    times: np.ndarray | None = None
+    width: int = 0
+
+    def __post_init__(self):
+        poses = as_array(self.poses_at_samples, "poses", "K,6").copy()
+        if len(poses) < 2:
+            raise ValueError(f"poses: expected at least 2 samples, got {len(poses)}")
+        times = (
+            np.arange(len(poses), dtype=np.float64)
+            if self.times is None
+            else as_array(self.times, "times", "K").copy()
+        )
+        if len(times) != len(poses):
+            raise ValueError(f"times: expected {len(poses)} values (one per pose), got {len(times)}")
+        if np.any(np.diff(times) <= 0):
+            raise ValueError("times: expected strictly increasing sample times")
+        width = self.width or (len(poses) if self.times is None else int(np.floor(times[-1])) + 1)
+        object.__setattr__(self, "poses_at_samples", read_only(poses))
+        object.__setattr__(self, "times", read_only(times))
+        object.__setattr__(self, "width", _check_width(width))
+
+    def poses(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=np.float64)
+        segment = np.clip(np.searchsorted(self.times, u, side="right") - 1, 0, len(self.times) - 2)
+        t0, t1 = self.times[segment], self.times[segment + 1]
+        weight = ((u - t0) / (t1 - t0))[..., None]
+        p0, p1 = self.poses_at_samples[segment], self.poses_at_samples[segment + 1]
+        return p0 + weight * (p1 - p0)
+
+
+@dataclass(frozen=True)
+class General6DOF(Trajectory):
+    """Smooth 6 DOF motion: ``pose(u) = offset + rate u + amplitude sin(2 pi u / period + phase)``.
+
+    Each of ``offset, rate, amplitude, period, phase`` is a 6-vector in the order
+    ``(theta, phi, psi, tx, ty, tz)``; radians, metres, per column. ``period`` is in columns.
+    """
+
+    width: int
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    rate: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    period: np.ndarray = field(default_factory=lambda: np.ones(6))
+    phase: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    #: Indices of pose parameters that the class holds at zero (none for 6 DOF).
+    fixed_zero: tuple[int, ...] = field(default=(), init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", _check_width(self.width))
+        for name in ("offset", "rate", "amplitude", "period", "phase"):
+            object.__setattr__(self, name, _six(getattr(self, name), name))
+        if np.any(self.period <= 0):
+            raise ValueError(f"period: expected 6 values > 0 (columns), got {self.period.tolist()}")
+        for index in self.fixed_zero:
+            for name in ("offset", "rate", "amplitude"):
+                if getattr(self, name)[index] != 0:
+                    raise ValueError(
+                        f"{name}: {type(self).__name__} holds {POSE_FIELDS[index]} = 0, "
+                        f"got {name}[{POSE_FIELDS[index]}] = {float(getattr(self, name)[index])!r}"
+                    )
+
+    def poses(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=np.float64)[..., None]
+        return self.offset + self.rate * u + self.amplitude * np.sin(
+            2 * np.pi * u / self.period + self.phase
+        )
+
+
+@dataclass(frozen=True)
+class VerticalViewPlane(General6DOF):
+    """The vertical view plane class (Section 3): 5 DOF, ``psi = 0`` at all times."""
+
+    fixed_zero: tuple[int, ...] = field(default=(2,), init=False, repr=False)
+
+
+@dataclass(frozen=True)
+class VerticalViewPlane4DOF(General6DOF):
+    """The 4 DOF subclass of Table 1, row 1: ``theta = psi = 0`` at all times."""
+
+    fixed_zero: tuple[int, ...] = field(default=(0, 2), init=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Polycentric(Trajectory):
+    """A camera on a circle (Fig. 3, Table 1 row 2).
+
+    Pose ``(0, xi + tau, 0, t_cx + R sin xi, t_cy, t_cz + R cos xi)`` with
+    ``xi = xi0 + xi_rate u``: ``R`` the radius (metres), ``centre`` the centre ``t_c``,
+    ``tau`` the slit angle from the circle's normal (radians), ``xi_rate`` radians per column.
+    """
+
+    width: int
+    radius: float
+    tau: float
+    xi_rate: float
+    xi0: float = 0.0
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", _check_width(self.width))
+        object.__setattr__(self, "radius", positive(self.radius, "radius"))
+        for name in ("tau", "xi_rate", "xi0"):
+            object.__setattr__(self, name, float(as_array(getattr(self, name), name, "")))
+        if self.xi_rate == 0:
+            raise ValueError("xi_rate: expected a non-zero rotation rate (radians per column), got 0")
+        object.__setattr__(self, "centre", read_only(as_array(self.centre, "centre", "3").copy()))
+
+    def poses(self, u) -> np.ndarray:
+        xi = self.xi0 + self.xi_rate * np.asarray(u, dtype=np.float64)
+        zero = np.zeros_like(xi)
+        c = self.centre
+        return np.stack(
+            [zero, xi + self.tau, zero,
+             c[0] + self.radius * np.sin(xi), c[1] + zero, c[2] + self.radius * np.cos(xi)],
+            axis=-1,
+        )
+
+
+@dataclass(frozen=True)
+class ConcentricMosaic(Polycentric):
+    """Concentric mosaic (Table 1 row 3): a polycentric camera about the origin.
+
+    A symmetric-slit stereo pair is ``ConcentricMosaic(..., tau=tau)`` and
+    ``ConcentricMosaic(..., tau=-tau)`` with equal radius.
+    """
+
+    def __post_init__(self):
+        super().__post_init__()
+        if np.any(self.centre != 0):
+            raise ValueError(f"centre: a concentric mosaic turns about the origin, got {self.centre.tolist()}")
+
+
+@dataclass(frozen=True)
+class LinearPushbroom(Trajectory):
+    """Gupta & Hartley's linear pushbroom: fixed orientation, centre ``origin + velocity u``."""
+
+    width: int
+    velocity: np.ndarray
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    theta: float = 0.0
+    phi: float = 0.0
+    psi: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", _check_width(self.width))
+        object.__setattr__(self, "origin", read_only(as_array(self.origin, "origin", "3").copy()))
+        velocity = as_array(self.velocity, "velocity", "3").copy()
+        if not np.any(velocity):
+            raise ValueError("velocity: expected a non-zero velocity (metres per column), got 0")
+        object.__setattr__(self, "velocity", read_only(velocity))
+        for name in ("theta", "phi", "psi"):
+            object.__setattr__(self, name, float(as_array(getattr(self, name), name, "")))
+
+    def poses(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=np.float64)[..., None]
+        angles = np.broadcast_to(np.array([self.theta, self.phi, self.psi]), u.shape[:-1] + (3,))
+        return np.concatenate([angles, self.origin + self.velocity * u], axis=-1)
+
+
+@dataclass(frozen=True)
+class ParallelPerspective(LinearPushbroom):
+    """Parallel-perspective mosaic (Table 1 row 4): linear pushbroom with ``theta = psi = 0``.
+
+    A symmetric-slit pair is ``phi`` and ``-phi`` with the same motion.
+    """
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.theta != 0 or self.psi != 0:
+            raise ValueError(
+                f"theta, psi: parallel perspective holds both at 0, got {self.theta!r}, {self.psi!r}"
+            )
