@@ -1,0 +1,54 @@
+# Pushbroom stereo: geometry, POV-Ray rendering, validation.
+# Style: https://clarkgrubb.com/makefile-style-guide (strict shell, self-documenting help).
+SHELL := bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DELETE_ON_ERROR:
+.DEFAULT_GOAL := help
+MAKEFLAGS += --warn-undefined-variables --no-builtin-rules
+
+PYTHON_SYS ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+OUT ?= out
+SCENARIOS := scenes/scenarios/fig4a.toml scenes/scenarios/fig4b.toml
+PYTEST_ARGS ?=
+
+.PHONY: help setup povray render validate test bench update-golden clean
+
+help: ## Show this help
+	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}' $(MAKEFILE_LIST)
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON_SYS) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+povray: ## Install POV-Ray with apt-get when it is missing (root only)
+	@if command -v povray >/dev/null 2>&1; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ]; then \
+	  echo "POV-Ray is missing: installing Debian's povray package"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq povray povray-includes; \
+	else \
+	  echo "POV-Ray is missing. Install it with:  sudo apt-get install -y povray povray-includes" >&2; exit 1; \
+	fi
+
+setup: $(VENV)/.installed povray ## Create .venv, install the project into it, install POV-Ray
+
+render: setup ## Render the Fig. 4 scenarios into out/ (skips what is already rendered)
+	$(PY) -m render $(SCENARIOS) --out $(OUT)
+
+validate: setup ## Render what is missing, validate, write out/figures, out/report.{json,md}
+	$(PY) -m validate $(SCENARIOS) --out $(OUT)
+
+test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+bench: setup ## Benchmarks: speed and memory ratios measured side by side
+	$(PY) -m benchmarks
+
+update-golden: setup ## Regenerate the committed golden figures and numbers (see README)
+	$(PY) -m validate.golden --update
+
+clean: ## Remove out/ (renders, figures, report)
+	rm -rf $(OUT)
