@@ -70,3 +70,17 @@ __all__ = [
     "angles_from_rotation",
     "rotation",
 ]
+
+from .epipolar import CurveDistance, EpipolarCurve, distance_to_curve, epipolar_curve  # noqa: E402
+from .structure import Structure, detector_normal, structure_from_correspondence, triangulate  # noqa: E402
+
+__all__ += [
+    "CurveDistance",
+    "EpipolarCurve",
+    "Structure",
+    "detector_normal",
+    "distance_to_curve",
+    "epipolar_curve",
+    "structure_from_correspondence",
+    "triangulate",
+]
