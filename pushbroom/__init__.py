@@ -72,13 +72,22 @@ __all__ = [
 ]
 
 from .epipolar import CurveDistance, EpipolarCurve, distance_to_curve, epipolar_curve  # noqa: E402
-from .structure import Structure, detector_normal, structure_from_correspondence, triangulate  # noqa: E402
+from .constraints import (  # noqa: E402
+    detector_normal,
+    detector_residual,
+    view_plane_normal,
+    view_plane_residual,
+)
+from .structure import Structure, structure_from_correspondence, triangulate  # noqa: E402
 
 __all__ += [
     "CurveDistance",
     "EpipolarCurve",
     "Structure",
     "detector_normal",
+    "detector_residual",
+    "view_plane_normal",
+    "view_plane_residual",
     "distance_to_curve",
     "epipolar_curve",
     "structure_from_correspondence",

@@ -24,6 +24,7 @@ import numpy as np
 
 from ._checks import as_array
 from .camera import PushbroomCamera
+from .constraints import detector_normal
 from .tolerances import TOL
 
 
@@ -56,12 +57,6 @@ class Structure:
     degenerate: np.ndarray
     depth1: np.ndarray
     depth2: np.ndarray
-
-
-def detector_normal(camera: PushbroomCamera, u, v) -> np.ndarray:
-    """``r = (v - p_v) k - f j`` of Eq. 8 at ``(u, v)``: ``(...)`` in, ``(..., 3)`` out (world)."""
-    cam_from_world, _ = camera.frames(u)
-    return (np.asarray(v) - camera.p_v)[..., None] * cam_from_world[..., 2, :] - camera.f * cam_from_world[..., 1, :]
 
 
 def _planes(camera: PushbroomCamera, u, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
