@@ -1,0 +1,335 @@
+r"""The checks of one stereo pair (issue 4): projection, epipolar both ways, structure.
+
+Inputs are a :class:`Pair`: the two cameras *under test* (normally rebuilt from the
+sidecars, or deliberately wrong, see :func:`perturbed_camera`), the features' known 3D
+positions and marker colours, the ground-truth observations the renderer stored, and the
+detections found in the pixels (``validate.detect``). Nothing here reads files.
+
+Per feature seen by both cameras (numbers in pixels unless said otherwise):
+
+projection (per camera)
+    ``error_px = |detected - truth|`` (truth: the sidecar's ``(u, v)``), and
+    ``reprojection_px = |camera.project(position) - truth|``: the camera under test
+    reproduces the renderer's projection.
+epipolar, ``1to2`` and ``2to1``
+    ``pushbroom.epipolar.distance_to_curve`` of the image-2 point from the curve of the image-1
+    point (Eqs. 14-16), ``v_residual`` and ``perpendicular``, for the truth positions (tests
+    the geometry) and for the detected positions (tests the whole chain); ``2to1`` swaps the
+    cameras.
+structure
+    ``pushbroom.structure.structure_from_correspondence`` (Eq. 11) from the truth and from
+    the detected positions; ``error_m`` against the known position and ``relative`` =
+    ``error_m / depth`` (depth: ``z_k`` in camera 1). The detected error is judged against
+    ``bound_m``, the first-order effect of detection errors of ``detection_px``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pushbroom import PushbroomCamera, Trajectory
+from pushbroom.epipolar import distance_to_curve
+from pushbroom.structure import structure_from_correspondence
+from pushbroom.trajectory import POSE_FIELDS
+
+from .detect import Detection
+from .thresholds import THRESHOLDS, Thresholds
+
+#: Pixels: a detection farther than this from every truth observation of its feature is
+#: "unexpected" (a marker where the geometry says there is none).
+ASSOCIATION_PX = 3.0
+#: Pixels: step of the central differences for the structure error bound.
+JACOBIAN_STEP_PX = 1e-3
+
+
+@dataclass(frozen=True)
+class Observation:
+    """A ground-truth observation from a sidecar: ``(u, v)`` pixels, ``depth`` = ``z_k`` metres."""
+
+    u: float
+    v: float
+    depth: float
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A feature point: ``id``, ``name``, world ``position (3,)`` metres, marker ``rgb (3,)`` linear."""
+
+    id: int
+    name: str
+    position: np.ndarray
+    rgb: np.ndarray
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One rendered stereo pair, ready to check.
+
+    Attributes
+    ----------
+    name : str                     the scenario's name
+    cameras : (cam1, cam2)         the cameras under test
+    features : tuple of Feature
+    truth : (dict, dict)           per camera: feature id -> tuple of visible Observations
+    detections : (list, list)      per camera: every Detection in that panorama
+    not_seen : (set, set)          per camera: ids the scenario declares not seen
+    sizes : ((H, W), (H, W))       image sizes
+    """
+
+    name: str
+    cameras: tuple[PushbroomCamera, PushbroomCamera]
+    features: tuple[Feature, ...]
+    truth: tuple[dict, dict]
+    detections: tuple[list, list]
+    not_seen: tuple[frozenset, frozenset] = (frozenset(), frozenset())
+    sizes: tuple[tuple[int, int], tuple[int, int]] | None = None
+
+
+@dataclass(frozen=True)
+class _OffsetTrajectory(Trajectory):
+    """A trajectory with a constant offset added to its pose parameters (a wrong camera)."""
+
+    base: Trajectory
+    offset: np.ndarray
+    width: int = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", self.base.width)
+
+    def poses(self, u) -> np.ndarray:
+        return self.base.poses(u) + self.offset
+
+
+def perturbed_camera(camera: PushbroomCamera, parameter: str, delta: float) -> PushbroomCamera:
+    """``camera`` with one pose parameter offset by ``delta`` at all times.
+
+    ``parameter`` is one of ``theta, phi, psi`` (radians) or ``tx, ty, tz`` (metres). The
+    validator must fail on such a camera (issue 4, check 5).
+    """
+    if parameter not in POSE_FIELDS:
+        raise ValueError(f"parameter: expected one of {POSE_FIELDS}, got {parameter!r}")
+    offset = np.zeros(6)
+    offset[POSE_FIELDS.index(parameter)] = float(delta)
+    return PushbroomCamera(
+        f=camera.f, height=camera.height, trajectory=_OffsetTrajectory(camera.trajectory, offset), p_v=camera.p_v
+    )
+
+
+def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
+    """Nearest blob of the feature for each truth observation; (matches, unexpected blobs)."""
+    matches = []
+    used = set()
+    for obs in truth:
+        if not blobs:
+            matches.append(None)
+            continue
+        distance = [np.hypot(b.u - obs.u, b.v - obs.v) for b in blobs]
+        best = int(np.argmin(distance))
+        matches.append(blobs[best])
+        used.add(best)
+    unexpected = [
+        b for n, b in enumerate(blobs)
+        if n not in used and all(np.hypot(b.u - o.u, b.v - o.v) > ASSOCIATION_PX for o in truth)
+    ]
+    return matches, unexpected
+
+
+def _projection(camera, feature, truth, blob, limits: Thresholds) -> dict:
+    obs = camera.project(feature.position[None])
+    near = [
+        float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible) if ok
+    ]
+    record = {
+        "truth": {"u": truth.u, "v": truth.v, "depth": truth.depth},
+        "reprojection_px": min(near) if near else float("inf"),
+        "detected": None,
+        "error_px": None,
+        "du": None,
+        "dv": None,
+        "cut_off": False,
+    }
+    if blob is not None:
+        record["detected"] = {"u": blob.u, "v": blob.v, "area": blob.area, "touches_border": blob.touches_border}
+        record["du"] = blob.u - truth.u
+        record["dv"] = blob.v - truth.v
+        record["error_px"] = float(np.hypot(record["du"], record["dv"]))
+        record["cut_off"] = bool(blob.touches_border)
+    return record
+
+
+def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
+    """``sum_c |d p / d x_c| * detection_px`` over ``x = (u1, v1, u2, v2)``, metres (first order)."""
+    x = np.array([u1, v1, u2, v2], dtype=np.float64)
+    steps = np.eye(4) * JACOBIAN_STEP_PX
+    plus = x + steps
+    minus = x - steps
+    both = np.concatenate([plus, minus])
+    points = structure_from_correspondence(cam1, cam2, both[:, 0], both[:, 1], both[:, 2], both[:, 3]).points
+    jacobian = (points[:4] - points[4:]) / (2 * JACOBIAN_STEP_PX)  # (4 coords, 3)
+    return float(np.linalg.norm(jacobian, axis=1).sum() * limits.detection_px)
+
+
+def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS) -> dict:
+    """Run every check on one pair; returns the scenario's record of ``report.json``.
+
+    Returns
+    -------
+    dict
+        ``{"name", "passed", "checks": {check: {"passed", "worst", "threshold", "unit",
+        "count"}}, "features": [per-feature records], "unexpected_detections": [...]}`` as
+        documented field by field in ``docs/validate.md``.
+    """
+    cam1, cam2 = pair.cameras
+    features = []
+    unexpected_all = []
+    stereo = []  # (record, truth1, truth2, blob1, blob2)
+    for feature in pair.features:
+        record = {"id": feature.id, "name": feature.name, "position": [float(x) for x in feature.position]}
+        chosen = []
+        for index, camera in enumerate(pair.cameras):
+            key = f"cam{index + 1}"
+            truth = tuple(pair.truth[index].get(feature.id, ()))
+            blobs = [d for d in pair.detections[index] if d.feature_id == feature.id]
+            matches, unexpected = _associate(truth, blobs)
+            unexpected_all += [
+                {"camera": key, "id": feature.id, "u": b.u, "v": b.v, "touches_border": b.touches_border}
+                for b in unexpected
+            ]
+            record[key] = {
+                "declared_not_seen": feature.id in pair.not_seen[index],
+                "observations": [
+                    _projection(camera, feature, obs, blob, limits) for obs, blob in zip(truth, matches)
+                ],
+            }
+            chosen.append((truth[0], matches[0]) if truth else (None, None))
+        (truth1, blob1), (truth2, blob2) = chosen
+        if truth1 is not None and truth2 is not None:
+            stereo.append((record, truth1, truth2, blob1, blob2))
+        features.append(record)
+
+    _stereo_checks(cam1, cam2, stereo, limits)
+    checks = _summarise(features, unexpected_all, limits)
+    return {
+        "name": pair.name,
+        "passed": all(c["passed"] for c in checks.values()),
+        "checks": checks,
+        "features": features,
+        "unexpected_detections": unexpected_all,
+    }
+
+
+def _distances(cam_a, cam_b, ua, va, ub, vb) -> list[dict]:
+    distance = distance_to_curve(cam_a, cam_b, ua, va, ub, vb)
+    return [
+        {"v_residual": float(r), "perpendicular": float(p)}
+        for r, p in zip(np.asarray(distance.v_residual), np.asarray(distance.perpendicular))
+    ]
+
+
+def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
+    """Fill ``epipolar`` and ``structure`` of each feature seen by both cameras (in place)."""
+    if not stereo:
+        return
+    t1 = np.array([[s[1].u, s[1].v] for s in stereo])
+    t2 = np.array([[s[2].u, s[2].v] for s in stereo])
+    truth_12 = _distances(cam1, cam2, t1[:, 0], t1[:, 1], t2[:, 0], t2[:, 1])
+    truth_21 = _distances(cam2, cam1, t2[:, 0], t2[:, 1], t1[:, 0], t1[:, 1])
+    truth_points = structure_from_correspondence(cam1, cam2, t1[:, 0], t1[:, 1], t2[:, 0], t2[:, 1]).points
+    detected = [n for n, s in enumerate(stereo) if s[3] is not None and s[4] is not None]
+    det_12, det_21, det_points, det_lsq = {}, {}, {}, {}
+    if detected:
+        d1 = np.array([[stereo[n][3].u, stereo[n][3].v] for n in detected])
+        d2 = np.array([[stereo[n][4].u, stereo[n][4].v] for n in detected])
+        det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])))
+        det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])))
+        structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
+        det_points = dict(zip(detected, structure.points))
+        det_lsq = dict(zip(detected, structure.points_lsq))
+    for n, (record, truth1, truth2, blob1, blob2) in enumerate(stereo):
+        position = np.array(record["position"])
+        depth = truth1.depth
+        record["epipolar"] = {
+            "1to2": {"truth": truth_12[n], "detected": det_12.get(n)},
+            "2to1": {"truth": truth_21[n], "detected": det_21.get(n)},
+        }
+        error_truth = float(np.linalg.norm(truth_points[n] - position))
+        entry = {
+            "depth_m": depth,
+            "truth": {"point": truth_points[n].tolist(), "error_m": error_truth, "relative": error_truth / depth},
+            "detected": None,
+        }
+        if n in det_points:
+            error = float(np.linalg.norm(det_points[n] - position))
+            entry["detected"] = {
+                "point": det_points[n].tolist(),
+                "error_m": error,
+                "relative": error / depth,
+                "bound_m": limits.structure_detected_bound_factor
+                * _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits),
+                "lsq_error_m": float(np.linalg.norm(det_lsq[n] - position)),
+            }
+        record["structure"] = entry
+
+
+def _check(values, threshold, unit, *, ratio=False) -> dict:
+    """Summary of one check: worst value (or worst ratio to a per-item bound) vs. threshold."""
+    values = [v for v in values if v is not None]
+    finite = [v for v in values if np.isfinite(v)]
+    worst = max(values) if values else None
+    return {
+        "passed": bool(values) and len(finite) == len(values) and worst <= threshold,
+        "worst": None if worst is None else float(worst),
+        "threshold": threshold,
+        "unit": unit,
+        "count": len(values),
+    }
+
+
+def _summarise(features, unexpected, limits: Thresholds) -> dict:
+    detection, reprojection, missing = [], [], 0
+    epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
+    stereo_detected = 0
+    for record in features:
+        for key in ("cam1", "cam2"):
+            for obs in record[key]["observations"]:
+                reprojection.append(obs["reprojection_px"])
+                if obs["detected"] is None:
+                    missing += 1
+                elif not obs["cut_off"]:
+                    detection.append(obs["error_px"])
+        if "epipolar" in record:
+            for direction in ("1to2", "2to1"):
+                truth = record["epipolar"][direction]["truth"]
+                epi_truth.append(max(abs(truth["v_residual"]), truth["perpendicular"]))
+                detected = record["epipolar"][direction]["detected"]
+                if detected is not None:
+                    epi_detected.append(detected["perpendicular"])
+            st_truth.append(record["structure"]["truth"]["relative"])
+            detected = record["structure"]["detected"]
+            if detected is not None:
+                stereo_detected += 1
+                st_ratio.append(detected["error_m"] / max(detected["bound_m"], 1e-300))
+    checks = {
+        "detection": _check(detection, limits.detection_px, "px"),
+        "missing_detections": {
+            "passed": missing == 0, "worst": float(missing), "threshold": 0, "unit": "count",
+            "count": missing,
+        },
+        "unexpected_detections": {
+            "passed": not any(not u["touches_border"] for u in unexpected),
+            "worst": float(len(unexpected)), "threshold": 0, "unit": "count", "count": len(unexpected),
+        },
+        "reprojection": _check(reprojection, limits.reprojection_px, "px"),
+        "epipolar_truth": _check(epi_truth, limits.epipolar_truth_px, "px"),
+        "epipolar_detected": _check(epi_detected, limits.epipolar_detected_px, "px"),
+        "structure_truth": _check(st_truth, limits.structure_truth_relative, "relative to depth"),
+        "structure_detected": _check(st_ratio, 1.0, "error / first-order bound"),
+        "features": {
+            "passed": stereo_detected >= limits.min_features,
+            "worst": float(stereo_detected), "threshold": limits.min_features,
+            "unit": "features detected in both images (at least)", "count": stereo_detected,
+        },
+    }
+    return checks

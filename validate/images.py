@@ -1,0 +1,111 @@
+"""Reading panoramas and writing figures: colour encodings and atomic PNG writes.
+
+Arrays are ``(row, col, channel)`` = ``(v, u, c)`` with channels in **RGB** order (OpenCV's
+BGR appears only inside the drawing and writing calls, where it is converted on the line).
+A PNG panorama stores sRGB-encoded values (``Marker.srgb8`` is "as stored in an 8-bit PNG");
+an OpenEXR panorama stores linear values.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+class ImageError(ValueError):
+    """A panorama that cannot be read, or is not an RGB image; the message names the file."""
+
+
+def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 decoding of values in ``[0, 1]`` (any shape)."""
+    encoded = np.asarray(encoded, dtype=np.float64)
+    return np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 encoding of linear values (clipped to ``[0, 1]`` first)."""
+    linear = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(linear <= 0.0031308, linear * 12.92, 1.055 * linear ** (1 / 2.4) - 0.055)
+
+
+def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a panorama as ``(encoded, linear)``, both ``(H, W, 3)`` float64 RGB in ``[0, 1]``.
+
+    ``encoded`` is what a display shows (sRGB), ``linear`` is proportional to radiance
+    (what antialiasing averaged). PNG (8 or 16 bit) is decoded as sRGB; EXR as linear.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ImageError(f"{path}: panorama not found")
+    if path.suffix.lower() == ".exr":
+        import OpenImageIO as oiio  # EXR needs OpenImageIO; OpenCV builds often lack it
+
+        image_in = oiio.ImageInput.open(str(path))
+        if image_in is None:
+            raise ImageError(f"{path}: cannot open: {oiio.geterror()}")
+        try:
+            pixels = image_in.read_image(format="float")
+        finally:
+            image_in.close()
+        if pixels is None or pixels.ndim != 3 or pixels.shape[2] < 3:
+            raise ImageError(f"{path}: expected an RGB image, got {None if pixels is None else pixels.shape}")
+        linear = np.clip(np.asarray(pixels[..., :3], dtype=np.float64), 0.0, 1.0)
+        return linear_to_srgb(linear), linear
+    stored = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if stored is None:
+        raise ImageError(f"{path}: cannot be read as an image")
+    if stored.ndim != 3 or stored.shape[2] < 3:
+        raise ImageError(f"{path}: expected an RGB image, got shape {stored.shape}")
+    if stored.dtype == np.uint8:
+        scale = 255.0
+    elif stored.dtype == np.uint16:
+        scale = 65535.0
+    else:
+        raise ImageError(f"{path}: expected 8- or 16-bit channels, got {stored.dtype}")
+    encoded = stored[..., 2::-1].astype(np.float64) / scale  # BGR(A) to RGB
+    return encoded, srgb_to_linear(encoded)
+
+
+def to_display8(encoded: np.ndarray) -> np.ndarray:
+    """``(H, W, 3)`` RGB in ``[0, 1]`` to 8-bit **BGR** for OpenCV drawing."""
+    return np.ascontiguousarray((np.clip(encoded, 0, 1) * 255 + 0.5).astype(np.uint8)[..., ::-1])
+
+
+def write_png(path, bgr8: np.ndarray) -> Path:
+    """Write an 8-bit BGR image atomically (temp file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ok, data = cv2.imencode(".png", bgr8, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:
+        raise ImageError(f"{path}: PNG encoding failed")
+    write_bytes_atomic(path, data.tobytes())
+    return path
+
+
+def read_png8(path) -> np.ndarray:
+    """Read an 8-bit BGR PNG (a figure); raises :class:`ImageError` naming the file."""
+    path = Path(path)
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ImageError(f"{path}: not found or not an image")
+    return image
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temp file in the same folder and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        os.replace(temp, path)
+    except BaseException:
+        if os.path.exists(temp):
+            os.unlink(temp)
+        raise
+    return path

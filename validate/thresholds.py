@@ -1,0 +1,86 @@
+"""Every threshold of the validator, in one place, with its unit and what it bounds.
+
+Two tables:
+
+- :class:`Thresholds` decides pass/fail of the checks on a rendered stereo pair
+  (``report.json`` copies it under ``"thresholds"``, so a report says what it was judged by).
+- :class:`RegressionTolerances` decides whether a re-rendered Figure 4 and its numbers still
+  match the golden copies under ``tests/golden/``.
+
+Change a value here and nowhere else; ``docs/validate.md`` explains the choices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Pass/fail limits of the checks of one scenario (see ``validate.checks``)."""
+
+    #: Pixels. |detected marker centroid - ground-truth projection in the sidecar|, Euclidean,
+    #: per camera (issue 4, check 2). The renderer's own test measured 0.17 px at worst.
+    detection_px: float = 0.3
+    #: Pixels. |projection of the feature by the camera the validator was given - the
+    #: observation stored in the sidecar|: the cameras under test reproduce the renderer's.
+    #: The root finder stops at 1e-9 columns, so a right camera gives ~1e-9 px.
+    reprojection_px: float = 1e-5
+    #: Pixels. Epipolar distance (both the ``v`` residual and the perpendicular distance) of a
+    #: ground-truth image point from the curve of its ground-truth partner, both directions.
+    #: This tests the geometry alone: ~1e-6 px or better is expected.
+    epipolar_truth_px: float = 1e-4
+    #: Pixels. Perpendicular distance of a detected image point from the epipolar curve of
+    #: its detected partner, both directions: the whole chain, renderer included. (The ``v``
+    #: residual is reported too but not judged: where the curve is steep it multiplies the
+    #: ``u`` error by the slope and says nothing about the geometry.)
+    epipolar_detected_px: float = 0.5
+    #: Relative. |triangulated point from ground-truth image points - known 3D point| /
+    #: depth in camera 1: tests structure recovery (Eq. 11) alone.
+    structure_truth_relative: float = 1e-6
+    #: Multiple of the first-order error bound. A point triangulated from *detected* image
+    #: points passes when its 3D error is at most this many times
+    #: ``sum_c |d p / d x_c| * detection_px`` over the image coordinates ``x_c`` used by
+    #: Eq. 11 (``u1, v1, u2``): the largest error that detections within ``detection_px``
+    #: of the truth can cause, to first order. (Depth resolution varies with the baseline
+    #: along the trajectory, so a fixed relative threshold would be either loose or wrong.)
+    structure_detected_bound_factor: float = 1.0
+    #: Minimum number of features seen and detected in both images for a scenario to pass.
+    min_features: int = 3
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class RegressionTolerances:
+    """Limits of the comparison of a re-rendered figure / report against its golden copy."""
+
+    #: 8-bit levels. A pixel "differs" when any channel differs by more than this:
+    #: below it a difference is sub-visible (renderer noise, antialiasing, PNG rounding).
+    pixel_levels: int = 24
+    #: Fraction of the figure's pixels allowed to differ (see ``pixel_levels``). A curve
+    #: moved by one pixel changes ~1% of the pixels of a small figure; a shifted panorama,
+    #: tens of percent.
+    max_differing_fraction: float = 0.002
+    #: Structural similarity (SSIM on the grey image, 7x7 Gaussian window, sigma 1.5),
+    #: mean over the figure: must stay at or above this.
+    min_ssim: float = 0.98
+    #: Structural similarity of the worst 16x16 tile: a local change (a moved curve, a
+    #: moved label) drops it well below this while the mean barely moves.
+    min_tile_ssim: float = 0.80
+    #: Pixels. Detected positions, ground-truth positions and epipolar distances of the
+    #: report may move by this much (absolute) between a run and the golden numbers.
+    pixel_abs: float = 0.02
+    #: Metres, relative to depth: structure errors may move by this much.
+    structure_relative: float = 1e-3
+    #: Geometry-only numbers (``*_truth*``, ``reprojection``) are compared as "still below
+    #: their threshold" rather than by value: they sit at rounding level (1e-9 px) and
+    #: change with the BLAS, not with the geometry.
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+THRESHOLDS = Thresholds()
+REGRESSION = RegressionTolerances()
