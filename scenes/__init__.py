@@ -1,0 +1,38 @@
+"""Scenario files and POV-Ray scene text for the pushbroom stereo renders.
+
+A scenario (``scenes/scenarios/*.toml``, format in ``docs/scenes.md``) names a generated
+scene with its feature points, the two pushbroom cameras of a stereo pair, the panorama
+width and the render settings. :func:`load_scenario` validates it; :func:`scene_text` writes
+the scene as POV-Ray 3.7 SDL without a camera (``render/`` adds the camera).
+"""
+
+from . import markers
+from .markers import PALETTE, Marker
+from .scenario import load_scenario, sighting
+from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
+from .text import GENERATORS, environment_text, markers_text, scene_text
+from .trajectories import trajectory_from_spec
+
+#: The scenarios shipped with the package.
+from pathlib import Path as _Path
+
+SCENARIOS_DIR = _Path(__file__).parent / "scenarios"
+
+__all__ = [
+    "GENERATORS",
+    "PALETTE",
+    "SCENARIOS_DIR",
+    "Feature",
+    "Marker",
+    "RenderSettings",
+    "Scenario",
+    "ScenarioError",
+    "SceneSpec",
+    "environment_text",
+    "load_scenario",
+    "markers",
+    "markers_text",
+    "scene_text",
+    "sighting",
+    "trajectory_from_spec",
+]

@@ -1,0 +1,134 @@
+"""Typed reading of TOML tables: every problem names the file and the dotted field.
+
+A :class:`Table` wraps one TOML table (a ``dict``) with its file and dotted prefix. Reading a
+key checks its type and range and records it as used; :meth:`Table.done` then rejects any key
+that was not read, with a "did you mean" hint. Errors are :class:`scenes.ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Any
+
+from .spec import ScenarioError
+
+_MISSING = object()
+
+_TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+               dict: "a table", list: "an array"}
+
+
+def _kind(value) -> str:
+    if isinstance(value, bool):
+        return f"boolean {value!r}".replace("True", "true").replace("False", "false")
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return f"an array of {len(value)}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    return f"{type(value).__name__} {value!r}"
+
+
+class Table:
+    """A TOML table being read: ``source`` (file name) and dotted ``prefix`` for messages."""
+
+    def __init__(self, data: Any, source: str, prefix: str):
+        self.source, self.prefix = source, prefix
+        if not isinstance(data, dict):
+            self.fail(None, f"expected a table, got {_kind(data)}")
+        self.data = data
+        self.used: set[str] = set()
+
+    # --- messages
+    def where(self, key: str | None) -> str:
+        return ".".join(p for p in (self.prefix, key) if p) or "<top level>"
+
+    def fail(self, key: str | None, problem: str):
+        raise ScenarioError(f"{self.source}: {self.where(key)}: {problem}")
+
+    # --- access
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default=_MISSING):
+        self.used.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                self.fail(key, "missing (required)")
+            return default
+        return self.data[key]
+
+    def table(self, key: str, default=_MISSING) -> "Table":
+        value = self.raw(key, {} if default is not _MISSING else _MISSING)
+        return Table(value, self.source, self.where(key))
+
+    def string(self, key: str, default=_MISSING, choices=None) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            self.fail(key, f"expected a string, got {_kind(value)}")
+        if choices is not None and value not in choices:
+            self.fail(key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}"
+                      + hint(value, choices))
+        return value
+
+    def boolean(self, key: str, default=_MISSING) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"expected true or false, got {_kind(value)}")
+        return value
+
+    def integer(self, key: str, default=_MISSING, lo=None, hi=None) -> int:
+        value = self.raw(key, default)
+        return check_integer(value, self, key, lo, hi)
+
+    def number(self, key: str, default=_MISSING, lo=None, hi=None, lo_open=False) -> float:
+        return check_number(self.raw(key, default), self, key, lo, hi, lo_open)
+
+    def numbers(self, key: str, length: int, default=_MISSING) -> list[float]:
+        value = self.raw(key, default)
+        return check_numbers(value, self, key, length)
+
+    def done(self) -> None:
+        """Reject keys that were never read."""
+        for key in self.data:
+            if key not in self.used:
+                self.fail(key, "unknown key" + hint(key, sorted(self.used)))
+
+
+def hint(word: str, choices) -> str:
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def check_integer(value, table: Table, key: str, lo=None, hi=None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        table.fail(key, f"expected an integer, got {_kind(value)}")
+    _range(value, table, key, lo, hi, False)
+    return int(value)
+
+
+def check_number(value, table: Table, key: str, lo=None, hi=None, lo_open=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        table.fail(key, f"expected a number, got {_kind(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        table.fail(key, f"expected a finite number, got {value!r}")
+    _range(value, table, key, lo, hi, lo_open)
+    return value
+
+
+def check_numbers(value, table: Table, key: str, length: int) -> list[float]:
+    if not isinstance(value, list):
+        table.fail(key, f"expected an array of {length} numbers, got {_kind(value)}")
+    if len(value) != length:
+        table.fail(key, f"expected {length} numbers, got {len(value)}")
+    return [check_number(item, table, f"{key}[{n}]") for n, item in enumerate(value)]
+
+
+def _range(value, table, key, lo, hi, lo_open):
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        table.fail(key, f"expected a value {'>' if lo_open else '>='} {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        table.fail(key, f"expected a value <= {hi}, got {value!r}")

@@ -1,0 +1,92 @@
+r"""Feature markers: flat emissive spheres in fully saturated, distinct hues.
+
+A marker is a sphere of ``radius`` metres whose finish is ``emission 1 diffuse 0 specular 0``
+with ``no_shadow`` (and ``no_reflection``): its pixels show the pigment colour unshaded. The
+scene is rendered with ``global_settings { assumed_gamma 1.0 }`` and POV-Ray's default sRGB
+output gamma, so a pigment ``rgb`` (linear, 0..1) is stored in an 8-bit file as
+``round(255 * srgb_from_linear(rgb))``; :attr:`Marker.srgb8` is that value.
+
+The palette is defined in the *stored* (sRGB) space, where ``validate/`` looks for the
+markers: hue ``h`` is the 8-bit colour of HSV ``(h, 1, 1)`` rounded to integers, and its
+pigment is the linear value of those integers. Every entry therefore has HSV saturation 1 and
+value 1 in the stored image, and hues evenly spaced by ``360 / len(PALETTE)`` degrees.
+
+>>> len(PALETTE), PALETTE[0].srgb8
+(12, (255, 0, 0))
+>>> [round(float(c), 6) for c in PALETTE[4].rgb]
+[0.0, 1.0, 0.0]
+"""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def srgb_from_linear(linear) -> np.ndarray:
+    """The sRGB transfer function (IEC 61966-2-1): linear ``[0, 1]`` -> encoded ``[0, 1]``."""
+    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def linear_from_srgb(encoded) -> np.ndarray:
+    """Inverse of :func:`srgb_from_linear`: encoded ``[0, 1]`` -> linear ``[0, 1]``."""
+    x = np.clip(np.asarray(encoded, dtype=np.float64), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
+def srgb8_from_linear(linear) -> tuple[int, ...]:
+    """The 8-bit values POV-Ray stores for a linear colour (``assumed_gamma 1``, sRGB file)."""
+    return tuple(int(c) for c in np.round(255.0 * srgb_from_linear(linear)).astype(int))
+
+
+def hsv_saturation(rgb) -> np.ndarray:
+    """HSV saturation ``1 - min / max`` of colours ``(..., 3)`` (0 for black)."""
+    rgb = np.asarray(rgb, dtype=np.float64)
+    top = rgb.max(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(top > 0, 1.0 - rgb.min(axis=-1) / np.where(top > 0, top, 1.0), 0.0)
+
+
+@dataclass(frozen=True)
+class Marker:
+    """How a feature looks: a sphere of ``radius`` metres in one palette colour.
+
+    Attributes
+    ----------
+    radius : float         metres
+    rgb : (3,) float       linear pigment colour, 0..1 (what the SDL says)
+    srgb8 : (3,) int       the 8-bit value stored in the rendered PNG
+    hue : float            HSV hue of ``srgb8`` in degrees, ``[0, 360)``
+    """
+
+    radius: float
+    rgb: tuple[float, float, float]
+    srgb8: tuple[int, int, int]
+    hue: float
+
+
+def _palette(count: int) -> tuple[Marker, ...]:
+    entries = []
+    for index in range(count):
+        hue = 360.0 * index / count
+        encoded = np.round(255.0 * np.array(colorsys.hsv_to_rgb(hue / 360.0, 1.0, 1.0)))
+        srgb8 = tuple(int(c) for c in encoded)
+        rgb = tuple(float(c) for c in linear_from_srgb(encoded / 255.0))
+        assert srgb8_from_linear(rgb) == srgb8  # the transfer round trip is exact at 8 bits
+        entries.append(Marker(radius=0.0, rgb=rgb, srgb8=srgb8, hue=hue))
+    return tuple(entries)
+
+
+#: Twelve hues 30 degrees apart, red first (radius 0: a feature sets its own).
+PALETTE: tuple[Marker, ...] = _palette(12)
+
+
+def marker(index: int, radius: float) -> Marker:
+    """Palette entry ``index`` (0-based) as a marker of ``radius`` metres."""
+    if not 0 <= index < len(PALETTE):
+        raise ValueError(f"marker index: expected 0 .. {len(PALETTE) - 1}, got {index}")
+    entry = PALETTE[index]
+    return Marker(radius=float(radius), rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue)

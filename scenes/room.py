@@ -1,0 +1,231 @@
+r"""The ``room`` generator: a furnished, textured room in POV-Ray 3.7 SDL.
+
+World frame per CONVENTIONS.md: metres, ``+X`` right, ``+Y`` **down**, ``+Z`` forward. The
+room is the box ``x in extent_x``, ``z in extent_z``, floor at ``y = floor_y`` (> 0, below
+the cameras), ceiling at ``y = ceiling_y`` (< 0). Inside stand ``props`` objects drawn from
+the seed (crates, pillars, balls, stacked crates, plinths), on the floor within
+``prop_region``, plus framed panels on the far (``+Z``) wall. Textures are procedural
+patterns of POV-Ray itself (checker, brick, wood, granite, marble, agate, bozo) with colour
+maps of this module only, every colour of HSV saturation below :data:`MAX_SATURATION`, so
+that the fully saturated markers (:mod:`scenes.markers`) are found by hue without ambiguity.
+Two point lights under the ceiling and a soft ambient term light the room; nothing reflects.
+
+The random draws use :class:`random.Random` (Mersenne Twister, stable across Python
+versions), so a seed gives the same text everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._fields import Table
+
+#: Upper bound of the HSV saturation of every environment colour (linear pigment values).
+MAX_SATURATION = 0.35
+
+#: Parameters and defaults (metres).
+DEFAULTS = {
+    "floor_y": 1.5,
+    "ceiling_y": -2.5,
+    "extent_x": [-9.0, 9.0],
+    "extent_z": [-5.0, 12.0],
+    "props": 9,
+    "prop_region": [-6.5, 3.5, 6.5, 9.5],  # x_min, z_min, x_max, z_max
+    "panels": 4,
+}
+
+
+def read_params(table: Table) -> dict:
+    """Validate ``scene.params`` for this generator; every default filled in."""
+    params = {
+        "floor_y": table.number("floor_y", DEFAULTS["floor_y"], lo=0.0, lo_open=True),
+        "ceiling_y": table.number("ceiling_y", DEFAULTS["ceiling_y"], hi=0.0),
+        "extent_x": table.numbers("extent_x", 2, DEFAULTS["extent_x"]),
+        "extent_z": table.numbers("extent_z", 2, DEFAULTS["extent_z"]),
+        "props": table.integer("props", DEFAULTS["props"], lo=0, hi=40),
+        "prop_region": table.numbers("prop_region", 4, DEFAULTS["prop_region"]),
+        "panels": table.integer("panels", DEFAULTS["panels"], lo=0, hi=8),
+    }
+    if params["ceiling_y"] == 0:
+        table.fail("ceiling_y", "expected a value < 0 (the ceiling is above the cameras), got 0")
+    for key in ("extent_x", "extent_z"):
+        lo, hi = params[key]
+        if not lo < 0 < hi:
+            table.fail(key, f"expected [min, max] with min < 0 < max (cameras near the origin), got {[lo, hi]}")
+    x0, z0, x1, z1 = params["prop_region"]
+    (ex0, ex1), (ez0, ez1) = params["extent_x"], params["extent_z"]
+    if not (ex0 < x0 < x1 < ex1 and ez0 < z0 < z1 < ez1):
+        table.fail("prop_region", f"expected [x_min, z_min, x_max, z_max] inside the room, got {params['prop_region']}")
+    table.done()
+    return params
+
+
+# --- the room's contents as plain data (for the SDL and for occlusion checks)
+
+@dataclass(frozen=True)
+class Prop:
+    """One object: ``kind`` in box | cylinder | sphere, axis-aligned bounds after its yaw."""
+
+    kind: str
+    centre: tuple[float, float, float]
+    size: tuple[float, float, float]  # box: full sizes; cylinder: radius, height, -; sphere: radius
+    yaw: float  # radians about +Y
+    texture: str
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+
+def _box(centre, size, yaw, texture, kind="box") -> Prop:
+    half = np.array(size) / 2
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    extent = np.array([c * half[0] + s * half[2], half[1], s * half[0] + c * half[2]])
+    return Prop(kind, tuple(centre), tuple(size), yaw, texture,
+                tuple(np.array(centre) - extent), tuple(np.array(centre) + extent))
+
+
+def props(seed: int, params: dict) -> tuple[Prop, ...]:
+    """The seed's objects, none overlapping another (footprints kept 0.3 m apart)."""
+    rng = random.Random(seed)
+    x0, z0, x1, z1 = params["prop_region"]
+    floor = params["floor_y"]
+    out: list[Prop] = []
+    kinds = ["crate", "pillar", "ball", "stack", "plinth"]
+    for n in range(params["props"]):
+        for attempt in range(200):
+            kind = kinds[(n + rng.randrange(len(kinds))) % len(kinds)] if n >= len(kinds) else kinds[n]
+            x, z = x0 + (x1 - x0) * rng.random(), z0 + (z1 - z0) * rng.random()
+            yaw = rng.uniform(-0.6, 0.6)
+            wood = "wood_light" if rng.random() < 0.5 else "wood_dark"
+            if kind == "crate":
+                side = rng.uniform(0.6, 1.0)
+                new = [_box((x, floor - side / 2, z), (side, side, side), yaw, wood)]
+            elif kind == "stack":
+                a, b = rng.uniform(0.7, 1.0), rng.uniform(0.45, 0.6)
+                new = [_box((x, floor - a / 2, z), (a, a, a), yaw, wood),
+                       _box((x, floor - a - b / 2, z), (b, b, b), yaw + rng.uniform(-0.4, 0.4), "checker_box")]
+            elif kind == "pillar":
+                r, h = rng.uniform(0.18, 0.3), rng.uniform(1.6, 2.6)
+                new = [Prop("cylinder", (x, floor - h / 2, z), (r, h, 0.0), 0.0, "marble",
+                            (x - r, floor - h, z - r), (x + r, floor, z + r))]
+            elif kind == "ball":
+                r = rng.uniform(0.3, 0.5)
+                new = [Prop("sphere", (x, floor - r, z), (r, 0.0, 0.0), 0.0, "granite",
+                            (x - r, floor - 2 * r, z - r), (x + r, floor, z + r))]
+            else:  # plinth
+                w, h = rng.uniform(0.5, 0.8), rng.uniform(0.9, 1.3)
+                new = [_box((x, floor - h / 2, z), (w, h, w), yaw, "agate", kind="box")]
+            if all(_apart(p, q, 0.3) for p in new for q in out):
+                out.extend(new)
+                break
+    return tuple(out)
+
+
+def _apart(p: Prop, q: Prop, gap: float) -> bool:
+    return (p.hi[0] + gap < q.lo[0] or q.hi[0] + gap < p.lo[0]
+            or p.hi[2] + gap < q.lo[2] or q.hi[2] + gap < p.lo[2])
+
+
+def panels(seed: int, params: dict) -> tuple[Prop, ...]:
+    """Framed panels hung on the far wall, evenly spaced (a slight random size)."""
+    rng = random.Random(seed + 7919)
+    (ex0, ex1), z_far = params["extent_x"], params["extent_z"][1]
+    floor, ceiling = params["floor_y"], params["ceiling_y"]
+    count = params["panels"]
+    out = []
+    for n in range(count):
+        x = ex0 + (ex1 - ex0) * (n + 1) / (count + 1)
+        w, h = rng.uniform(1.2, 2.0), rng.uniform(0.9, 1.4)
+        y = floor + 0.45 * (ceiling - floor)
+        out.append(_box((x, y, z_far - 0.03), (w, h, 0.06), 0.0, "panel"))
+    return tuple(out)
+
+
+# --- SDL text
+
+def _v(p) -> str:
+    return "<" + ", ".join(f"{float(c):.6g}" for c in p) + ">"
+
+
+def colour(rgb) -> str:
+    """An environment pigment colour (linear); the saturation bound is tested on these."""
+    return "rgb " + _v(rgb)
+
+
+_TEXTURES = {
+    "floor": f"""texture {{ pigment {{ checker {colour((0.58, 0.55, 0.50))} {colour((0.20, 0.19, 0.18))} scale 0.5 }}
+    finish {{ ambient 0.12 diffuse 0.75 specular 0.15 roughness 0.02 }} }}""",
+    "brick": f"""texture {{ pigment {{ brick {colour((0.62, 0.60, 0.56))} {colour((0.44, 0.34, 0.30))}
+      brick_size <0.32, 0.11, 0.16> mortar 0.015 }}
+    normal {{ granite 0.15 scale 0.2 }} finish {{ ambient 0.12 diffuse 0.75 }} }}""",
+    "plaster": f"""texture {{ pigment {{ bozo color_map {{ [0 {colour((0.66, 0.64, 0.60))}] [1 {colour((0.50, 0.49, 0.47))}] }} scale 0.6 }}
+    finish {{ ambient 0.14 diffuse 0.7 }} }}""",
+    "wood_light": f"""texture {{ pigment {{ wood turbulence 0.08 color_map {{ [0 {colour((0.56, 0.47, 0.38))}]
+      [0.6 {colour((0.46, 0.38, 0.31))}] [1 {colour((0.36, 0.30, 0.25))}] }} scale 0.06 rotate <80, 10, 0> }}
+    finish {{ ambient 0.12 diffuse 0.75 specular 0.1 }} }}""",
+    "wood_dark": f"""texture {{ pigment {{ wood turbulence 0.1 color_map {{ [0 {colour((0.40, 0.34, 0.28))}]
+      [0.5 {colour((0.30, 0.25, 0.21))}] [1 {colour((0.22, 0.19, 0.16))}] }} scale 0.05 rotate <5, 80, 0> }}
+    finish {{ ambient 0.12 diffuse 0.75 specular 0.1 }} }}""",
+    "checker_box": f"""texture {{ pigment {{ checker {colour((0.75, 0.74, 0.70))} {colour((0.30, 0.32, 0.36))} scale 0.12 }}
+    finish {{ ambient 0.12 diffuse 0.75 }} }}""",
+    "marble": f"""texture {{ pigment {{ marble turbulence 0.9 color_map {{ [0 {colour((0.80, 0.79, 0.76))}]
+      [0.7 {colour((0.66, 0.65, 0.63))}] [1 {colour((0.25, 0.25, 0.27))}] }} scale 0.35 }}
+    finish {{ ambient 0.12 diffuse 0.7 specular 0.3 roughness 0.01 }} }}""",
+    "granite": f"""texture {{ pigment {{ granite color_map {{ [0 {colour((0.62, 0.60, 0.58))}] [0.4 {colour((0.42, 0.40, 0.40))}]
+      [0.7 {colour((0.50, 0.44, 0.42))}] [1 {colour((0.12, 0.12, 0.13))}] }} scale 0.5 }}
+    finish {{ ambient 0.12 diffuse 0.75 specular 0.2 }} }}""",
+    "agate": f"""texture {{ pigment {{ agate agate_turb 0.6 color_map {{ [0 {colour((0.70, 0.68, 0.62))}]
+      [0.5 {colour((0.48, 0.50, 0.52))}] [1 {colour((0.28, 0.28, 0.30))}] }} scale 0.4 }}
+    finish {{ ambient 0.12 diffuse 0.75 }} }}""",
+    "panel": f"""texture {{ pigment {{ spotted color_map {{ [0 {colour((0.30, 0.34, 0.38))}] [0.5 {colour((0.62, 0.60, 0.52))}]
+      [1 {colour((0.18, 0.20, 0.22))}] }} scale 0.15 }}
+    finish {{ ambient 0.12 diffuse 0.7 }} }}""",
+}
+
+
+def _prop_sdl(prop: Prop) -> str:
+    tex = _TEXTURES[prop.texture]
+    if prop.kind == "box":
+        half = np.array(prop.size) / 2
+        return (f"box {{ {_v(-half)}, {_v(half)}\n  {tex}\n"
+                f"  rotate <0, {math.degrees(prop.yaw):.6g}, 0> translate {_v(prop.centre)} }}")
+    if prop.kind == "cylinder":
+        r, h, _ = prop.size
+        x, y, z = prop.centre
+        return f"cylinder {{ {_v((x, y + h / 2, z))}, {_v((x, y - h / 2, z))}, {r:.6g}\n  {tex} }}"
+    return f"sphere {{ {_v(prop.centre)}, {prop.size[0]:.6g}\n  {tex} }}"
+
+
+def environment_text(seed: int, params: dict) -> str:
+    """Everything but the markers and the camera: room, lights, props, panels."""
+    (ex0, ex1), (ez0, ez1) = params["extent_x"], params["extent_z"]
+    floor, ceiling = params["floor_y"], params["ceiling_y"]
+    t = 0.2  # wall thickness
+    width_x = ex1 - ex0
+    lights = [(ex0 + 0.3 * width_x, ceiling + 0.4, ez0 + 0.55 * (ez1 - ez0)),
+              (ex0 + 0.7 * width_x, ceiling + 0.4, ez0 + 0.25 * (ez1 - ez0))]
+    parts = [
+        "// room generator, seed %d (scenes/room.py); world +Y is down (CONVENTIONS.md)" % seed,
+        "global_settings { assumed_gamma 1.0 max_trace_level 5 ambient_light rgb <1, 1, 1> }",
+        "background { rgb <0, 0, 0> }",
+    ]
+    for n, light in enumerate(lights):
+        parts.append(f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}")
+    parts += [
+        f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {_TEXTURES['floor']} }}",
+        f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['plaster']} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez1))}, {_v((ex1 + t, floor, ez1 + t))}  // far wall\n  {_TEXTURES['brick']} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez0 - t))}, {_v((ex1 + t, floor, ez0))}  // near wall\n  {_TEXTURES['plaster']} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez0))}, {_v((ex0, floor, ez1))}  // left wall\n  {_TEXTURES['brick']} }}",
+        f"box {{ {_v((ex1, ceiling, ez0))}, {_v((ex1 + t, floor, ez1))}  // right wall\n  {_TEXTURES['brick']} }}",
+    ]
+    parts += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
+    return "\n".join(parts) + "\n"
+
+
+def occluders(seed: int, params: dict) -> tuple[Prop, ...]:
+    """Objects that can hide a marker inside the (convex) room: props and panels."""
+    return props(seed, params) + panels(seed, params)

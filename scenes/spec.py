@@ -1,0 +1,107 @@
+"""The scenario data model: frozen dataclasses, plain data in, no POV-Ray inside.
+
+A :class:`Scenario` is what :func:`scenes.load_scenario` returns from a TOML file (see
+``docs/scenes.md``): the scene to generate (:class:`SceneSpec`), the two pushbroom cameras
+of the stereo pair, the panorama width and the render settings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from pushbroom import PushbroomCamera
+
+from .markers import Marker
+
+
+class ScenarioError(ValueError):
+    """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A feature point: a marker centred at ``position`` (world, metres).
+
+    Attributes
+    ----------
+    id : int               the number drawn beside it in Figure 4 (1, 2, ...)
+    name : str             a short label (``"crate-corner"``)
+    position : (3,) float  world coordinates of the marker centre, metres (+Y down)
+    marker : Marker        radius and colour
+    """
+
+    id: int
+    name: str
+    position: np.ndarray
+    marker: Marker
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A generated scene: ``generator`` name, ``seed``, its ``params`` and the features.
+
+    ``params`` holds every generator parameter, defaults filled in (plain data, read-only
+    mapping); :func:`scenes.scene_text` turns the spec into POV-Ray SDL.
+    """
+
+    generator: str
+    seed: int
+    params: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    features: tuple[Feature, ...] = ()
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Render quality and default mode.
+
+    Attributes
+    ----------
+    antialias : bool               POV-Ray ``+A`` on or off
+    antialias_threshold : float    ``+A<threshold>`` (0 .. 3, POV-Ray's default 0.3)
+    antialias_depth : int          ``+R<depth>`` (1 .. 9)
+    image_format : str             ``"png"`` (16 bit when antialiased) or ``"exr"``
+    mode : str                     ``"single-pass"`` (mesh_camera) or ``"slits"``
+    """
+
+    antialias: bool = True
+    antialias_threshold: float = 0.1
+    antialias_depth: int = 3
+    image_format: str = "png"
+    mode: str = "single-pass"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A stereo pair to render, with its scene.
+
+    Attributes
+    ----------
+    name : str                         file stem unless the file says ``name``
+    path : Path                        the TOML file
+    width : int                        panorama columns (both cameras)
+    scene : SceneSpec
+    cameras : (PushbroomCamera, PushbroomCamera)   ``cam1``, ``cam2``
+    camera_specs : (dict, dict)        each camera's table as canonical plain data (every
+                                       default filled in, at the effective size);
+                                       ``trajectory_from_spec(spec["trajectory"], width)``
+                                       rebuilds its trajectory exactly
+    render : RenderSettings
+    not_seen : dict                    camera name -> tuple of feature ids it does not see
+    """
+
+    name: str
+    path: Path
+    width: int
+    scene: SceneSpec
+    cameras: tuple[PushbroomCamera, PushbroomCamera]
+    camera_specs: tuple[dict, dict]
+    render: RenderSettings
+    not_seen: Mapping[str, tuple[int, ...]]
+
+    #: Camera names in the file and in the sidecars (``cam1.png``, ``cam2.png``).
+    CAMERA_NAMES = ("cam1", "cam2")
