@@ -210,6 +210,9 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS) -> dict:
         features.append(record)
 
     _stereo_checks(cam1, cam2, stereo, limits)
+    for record in features:
+        record["failures"] = _feature_failures(record, limits)
+        record["passed"] = not record["failures"]
     checks = _summarise(features, unexpected_all, limits)
     return {
         "name": pair.name,
@@ -287,6 +290,43 @@ def _check(values, threshold, unit, *, ratio=False) -> dict:
     }
 
 
+def _feature_failures(record: dict, limits: Thresholds) -> list[str]:
+    """Names of the checks this feature fails (same rules as the scenario summary)."""
+    failures = []
+
+    def fails(value, threshold):
+        return value is None or not np.isfinite(value) or value > threshold
+
+    for key in ("cam1", "cam2"):
+        for obs in record[key]["observations"]:
+            if fails(obs["reprojection_px"], limits.reprojection_px):
+                failures.append(f"{key}.reprojection")
+            if obs["detected"] is None:
+                failures.append(f"{key}.missing_detection")
+            elif not obs["cut_off"] and fails(obs["error_px"], limits.detection_px):
+                failures.append(f"{key}.detection")
+    if "epipolar" in record:
+        for direction in ("1to2", "2to1"):
+            truth = record["epipolar"][direction]["truth"]
+            if fails(_worst(abs(truth["v_residual"]), truth["perpendicular"]), limits.epipolar_truth_px):
+                failures.append(f"epipolar_truth.{direction}")
+            detected = record["epipolar"][direction]["detected"]
+            if detected is not None and fails(detected["perpendicular"], limits.epipolar_detected_px):
+                failures.append(f"epipolar_detected.{direction}")
+        structure = record["structure"]
+        if fails(structure["truth"]["relative"], limits.structure_truth_relative):
+            failures.append("structure_truth")
+        detected = structure["detected"]
+        if detected is not None and fails(detected["error_m"], detected["bound_m"]):
+            failures.append("structure_detected")
+    return failures
+
+
+def _worst(*values) -> float:
+    """The largest of ``values``; infinity when any is NaN or infinite (a failed measurement)."""
+    return max(values) if all(np.isfinite(values)) else float("inf")
+
+
 def _summarise(features, unexpected, limits: Thresholds) -> dict:
     detection, reprojection, missing = [], [], 0
     epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
@@ -302,10 +342,10 @@ def _summarise(features, unexpected, limits: Thresholds) -> dict:
         if "epipolar" in record:
             for direction in ("1to2", "2to1"):
                 truth = record["epipolar"][direction]["truth"]
-                epi_truth.append(max(abs(truth["v_residual"]), truth["perpendicular"]))
+                epi_truth.append(_worst(abs(truth["v_residual"]), truth["perpendicular"]))
                 detected = record["epipolar"][direction]["detected"]
                 if detected is not None:
-                    epi_detected.append(detected["perpendicular"])
+                    epi_detected.append(_worst(detected["perpendicular"]))
             st_truth.append(record["structure"]["truth"]["relative"])
             detected = record["structure"]["detected"]
             if detected is not None:

@@ -1,0 +1,274 @@
+r"""Figure 4 of the paper, reproduced from a rendered pair.
+
+Layout, as in the paper: a title; the **top image** is camera 1's panorama with a small
+rectangle and the id at each feature point; the **bottom image** is camera 2's panorama
+with each feature's epipolar curve across it, passing through the matching point, which is
+marked with a ring. Below, a legend.
+
+- Colours: each feature's curve, rectangle, ring and id are drawn in its marker's colour,
+  over a dark outline so that they read on any background.
+- Curves are :func:`validate.curves.sample_curve` pieces of the image-1 *detected* position
+  (the truth where a marker was not found), drawn sub-pixel accurate and antialiased
+  (OpenCV ``shift`` = :data:`SHIFT` fractional bits, ``LINE_AA``). Real structure: solid.
+  Fake structure (behind camera 1 or 2, footnote 3): faint and dashed, never solid. Parts
+  off the detector are clipped. A pole of a curve (``z_k2 = 0``, where it runs to infinity
+  into fake structure: the paper's singularity) is marked by a small triangle on the
+  image's top and bottom edge in the curve's colour.
+- Small panoramas are upscaled (nearest neighbour, whole pixels) to at least ``min_width``
+  display pixels; pixel centre ``(u, v)`` maps to ``(s (u + 0.5) - 0.5, s (v + 0.5) - 0.5)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from .curves import poles, sample_curve
+from .images import to_display8
+
+#: Fractional bits of the coordinates passed to OpenCV (1/16 px).
+SHIFT = 4
+_ONE = 1 << SHIFT
+#: Display pixels of a dash and of the gap between dashes (fake structure).
+DASH_ON, DASH_OFF = 7.0, 6.0
+#: Opacity of the fake-structure dashes.
+FAKE_ALPHA = 0.55
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+WHITE, BLACK, GREY = (255, 255, 255), (0, 0, 0), (90, 90, 90)
+
+
+def feature_colour(rgb_linear) -> tuple[int, int, int]:
+    """BGR 8-bit display colour of a feature: its marker's hue, lightened a little for contrast."""
+    rgb = np.clip(np.asarray(rgb_linear, dtype=np.float64), 0, 1)
+    rgb = rgb / max(rgb.max(), 1e-9)
+    rgb = 0.8 * rgb + 0.2  # lighten: pure blue on a dark floor is hard to see
+    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
+    r, g, b = (int(round(255 * c)) for c in np.clip(srgb, 0, 1))
+    return (b, g, r)
+
+
+def _fixed(points) -> np.ndarray:
+    return np.round(np.asarray(points) * _ONE).astype(np.int32)
+
+
+def _to_display(points, scale: int, offset) -> np.ndarray:
+    """Image ``(u, v)`` to canvas coordinates (float), for an image upscaled by ``scale``."""
+    points = np.asarray(points, dtype=np.float64)
+    return scale * (points + 0.5) - 0.5 + np.asarray(offset, dtype=np.float64)
+
+
+def _dashes(points: np.ndarray):
+    """Split a canvas polyline into dash polylines of DASH_ON px with DASH_OFF px gaps."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    length = np.concatenate([[0.0], np.cumsum(steps)])
+    period = DASH_ON + DASH_OFF
+    out = []
+    for start in np.arange(0.0, length[-1], period):
+        stop = min(start + DASH_ON, length[-1])
+        inner = (length > start) & (length < stop)
+        ends = [np.array([np.interp(start, length, points[:, k]) for k in range(2)]),
+                np.array([np.interp(stop, length, points[:, k]) for k in range(2)])]
+        out.append(np.vstack([ends[0], points[inner], ends[1]]))
+    return out
+
+
+def _text(canvas, text, origin, scale, colour, thickness=1, outline=True):
+    origin = (int(origin[0]), int(origin[1]))
+    if outline:
+        cv2.putText(canvas, text, origin, FONT, scale, BLACK, thickness + 2, cv2.LINE_AA)
+    cv2.putText(canvas, text, origin, FONT, scale, colour, thickness, cv2.LINE_AA)
+
+
+def _polyline(canvas, points, colour, thickness, clip):
+    """Antialiased sub-pixel polyline, clipped to the rectangle ``clip = (x0, y0, x1, y1)``."""
+    x0, y0, x1, y1 = clip
+    view = canvas[y0:y1, x0:x1]  # drawing into the view clips to the panorama
+    local = points - np.array([x0, y0])
+    cv2.polylines(view, [_fixed(local)], False, colour, thickness, cv2.LINE_AA, SHIFT)
+
+
+def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
+                 curve_points=None) -> np.ndarray:
+    """Figure 4 of one pair, as an 8-bit BGR image.
+
+    Parameters
+    ----------
+    pair : validate.checks.Pair
+        Cameras, features, truth and detections.
+    encoded_images : ((H1, W1, 3), (H2, W2, 3)) float RGB in [0, 1], sRGB-encoded
+        Camera 1's and camera 2's panoramas.
+    title : str
+        The figure's title line.
+    min_width : int
+        Small panoramas are upscaled by a whole factor to at least this many pixels.
+    curve_points : dict, optional
+        Feature id -> ``(u1, v1)`` of the image-1 point whose curve is drawn; default the
+        detection nearest to the truth (the truth where no marker was found).
+
+    Returns
+    -------
+    (Hf, Wf, 3) uint8, BGR
+    """
+    cam1, cam2 = pair.cameras
+    top, bottom = (to_display8(image) for image in encoded_images)
+    width = max(top.shape[1], bottom.shape[1])
+    scale = max(1, math.ceil(min_width / width))
+    top = cv2.resize(top, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    bottom = cv2.resize(bottom, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    canvas_width = max(top.shape[1], bottom.shape[1]) + 20
+    font = max(0.4, min(0.7, canvas_width / 1600))
+    line_h = int(round(30 * font / 0.5))
+    thick = 1 if scale == 1 else 2
+    points1 = curve_points or _curve_points(pair)
+
+    # --- layout: title, label, top image, label, bottom image, legend
+    y = 8 + line_h
+    title_y = y
+    y += line_h // 2
+    label1_y = y + line_h
+    top_y = label1_y + line_h // 3
+    label2_y = top_y + top.shape[0] + line_h
+    bottom_y = label2_y + line_h // 3
+    legend_y = bottom_y + bottom.shape[0] + line_h
+    n_features = len(points1)
+    per_row = max(1, (canvas_width - 20) // 80)
+    legend_rows = 2 + math.ceil(n_features / per_row)
+    height = legend_y + legend_rows * line_h + 8
+    canvas = np.full((height, canvas_width, 3), 255, np.uint8)
+    x0 = 10
+    canvas[top_y:top_y + top.shape[0], x0:x0 + top.shape[1]] = top
+    canvas[bottom_y:bottom_y + bottom.shape[0], x0:x0 + bottom.shape[1]] = bottom
+    clip_top = (x0, top_y, x0 + top.shape[1], top_y + top.shape[0])
+    clip_bottom = (x0, bottom_y, x0 + bottom.shape[1], bottom_y + bottom.shape[0])
+
+    _text(canvas, title, (x0, title_y), font * 1.15, BLACK, 1 + (font > 0.5), outline=False)
+    _text(canvas, "Camera 1 (top image): feature points, with their ids", (x0, label1_y), font, GREY,
+          outline=False)
+    _text(canvas, "Camera 2 (bottom image): epipolar curve of each feature, through its matching point (ring)",
+          (x0, label2_y), font, GREY, outline=False)
+
+    # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
+    drawn = [f for f in pair.features if f.id in points1]
+    pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
+    fake_layer = canvas.copy()
+    drew_fake = False
+    for feature in drawn:
+        colour = feature_colour(feature.rgb)
+        for piece in pieces[feature.id]:
+            if piece.kind != "fake":
+                continue
+            drew_fake = True
+            for dash in _dashes(_to_display(piece.points, scale, (x0, bottom_y))):
+                _polyline(fake_layer, dash, BLACK, thick + 2, clip_bottom)
+                _polyline(fake_layer, dash, colour, thick, clip_bottom)
+    canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
+    drew_pole = False
+    for feature in drawn:
+        colour = feature_colour(feature.rgb)
+        for piece in pieces[feature.id]:
+            if piece.kind == "real":
+                points = _to_display(piece.points, scale, (x0, bottom_y))
+                _polyline(canvas, points, BLACK, thick + 2, clip_bottom)
+                _polyline(canvas, points, colour, thick, clip_bottom)
+        for u_pole in poles(cam1, cam2, *points1[feature.id]):
+            drew_pole = True
+            x = _to_display(np.array([[u_pole, 0.0]]), scale, (x0, 0))[0, 0]
+            size = 5 + 2 * thick
+            for edge, direction in ((bottom_y, 1), (bottom_y + bottom.shape[0] - 1, -1)):
+                tri = np.array([[x - size, edge], [x + size, edge], [x, edge + direction * 1.6 * size]])
+                cv2.fillPoly(canvas, [_fixed(tri)], colour, cv2.LINE_AA, SHIFT)
+                cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
+    ring = 4 + 2 * thick
+    for feature in drawn:
+        colour = feature_colour(feature.rgb)
+        match = _marked_point(pair, 1, feature.id)
+        if match is not None:
+            centre = _to_display(np.array([match]), scale, (x0, bottom_y))[0]
+            cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+            cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
+        # --- top: rectangle and id at each feature point
+        if feature.id in points1:
+            centre = _to_display(np.array([points1[feature.id]]), scale, (x0, top_y))[0]
+            half = ring
+            corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
+            cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+            cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
+            label = str(feature.id)
+            (tw, th), _ = cv2.getTextSize(label, FONT, font, 1 + (font > 0.5))
+            tx = centre[0] + half + 3
+            if tx + tw > clip_top[2]:
+                tx = centre[0] - half - 3 - tw
+            ty = centre[1] - half - 2
+            if ty - th < clip_top[1]:
+                ty = centre[1] + half + th + 2
+            _text(canvas, label, (tx, ty), font, colour, 1 + (font > 0.5))
+
+    # --- legend
+    y = legend_y
+    x = x0
+    _text(canvas, "Features seen by both cameras:", (x, y), font, BLACK, outline=False)
+    x += cv2.getTextSize("Features seen by both cameras:", FONT, font, 1)[0][0] + 12
+    for feature in drawn:
+        if x + 80 > canvas_width:
+            x, y = x0, y + line_h
+        colour = feature_colour(feature.rgb)
+        cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colour, -1)
+        cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
+        _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
+        x += 80
+    y += line_h
+    x = x0
+    demo = np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]], dtype=np.float64)
+    cv2.polylines(canvas, [_fixed(demo)], False, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+    cv2.polylines(canvas, [_fixed(demo)], False, (200, 200, 200), thick, cv2.LINE_AA, SHIFT)
+    _text(canvas, "real structure", (x + 48, y), font, BLACK, outline=False)
+    x += 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
+    layer = canvas.copy()
+    for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
+        cv2.polylines(layer, [_fixed(dash)], False, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+        cv2.polylines(layer, [_fixed(dash)], False, (200, 200, 200), thick, cv2.LINE_AA, SHIFT)
+    canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
+    text = "fake structure: behind a camera (footnote 3)" + ("" if drew_fake else " - none in view")
+    _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
+    y += line_h
+    x = x0
+    tri = np.array([[x + 12, y - line_h / 2], [x + 28, y - line_h / 2], [x + 20, y - 2]])
+    cv2.fillPoly(canvas, [_fixed(tri)], (200, 200, 200), cv2.LINE_AA, SHIFT)
+    cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
+    text = "pole (z_k2 = 0): the curve runs to infinity, into fake structure" + ("" if drew_pole else " - none in view")
+    _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
+    return canvas
+
+
+def _nearest_detection(pair, camera: int, feature_id: int):
+    truth = pair.truth[camera].get(feature_id, ())
+    blobs = [d for d in pair.detections[camera] if d.feature_id == feature_id]
+    if not truth:
+        return None
+    obs = truth[0]
+    if not blobs:
+        return None, (obs.u, obs.v)
+    best = min(blobs, key=lambda b: math.hypot(b.u - obs.u, b.v - obs.v))
+    return (best.u, best.v), (obs.u, obs.v)
+
+
+def _marked_point(pair, camera: int, feature_id: int):
+    found = _nearest_detection(pair, camera, feature_id)
+    if found is None:
+        return None
+    detected, truth = found
+    return detected if detected is not None else truth
+
+
+def _curve_points(pair) -> dict:
+    """Feature id -> image-1 point of its curve: the detection, else the truth."""
+    points = {}
+    for feature in pair.features:
+        if not pair.truth[1].get(feature.id):
+            continue  # not seen by camera 2: no matching point to pass through
+        point = _marked_point(pair, 0, feature.id)
+        if point is not None:
+            points[feature.id] = point
+    return points

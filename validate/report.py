@@ -1,0 +1,168 @@
+"""``report.json`` (versioned, documented in docs/validate.md) and ``report.md`` (tables).
+
+The JSON is deterministic (sorted keys, no time stamps), so two runs on the same renders
+give the same bytes and its numbers can be kept as golden copies. Non-finite numbers (a
+measurement that failed, e.g. no real curve near a point) are written as ``null``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .images import write_bytes_atomic
+from .thresholds import THRESHOLDS, Thresholds
+
+FORMAT = "pushbroom-validate-report"
+VERSION = 1
+
+#: Display names of the checks, in report order.
+CHECK_TITLES = {
+    "detection": "detected marker vs. ground-truth projection",
+    "missing_detections": "visible features whose marker was not found",
+    "unexpected_detections": "marker blobs where no feature projects",
+    "reprojection": "camera under test vs. sidecar projection",
+    "epipolar_truth": "epipolar distance, ground-truth points (both ways)",
+    "epipolar_detected": "epipolar distance, detected points (both ways)",
+    "structure_truth": "structure from ground-truth points (Eq. 11)",
+    "structure_detected": "structure from detected points vs. first-order bound",
+    "features": "features detected in both images",
+}
+
+
+def _clean(value):
+    """JSON-safe copy: non-finite floats become ``None``, tuples lists."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        return _clean(value.item())
+    return value
+
+
+def build_report(scenarios: list[dict], limits: Thresholds = THRESHOLDS) -> dict:
+    """The whole report from the scenario records of ``validate.checks.check_pair``."""
+    return _clean({
+        "format": FORMAT,
+        "version": VERSION,
+        "passed": all(s["passed"] for s in scenarios) and bool(scenarios),
+        "thresholds": limits.as_dict(),
+        "scenarios": scenarios,
+    })
+
+
+def write_report(report: dict, out) -> tuple[Path, Path]:
+    """Write ``out/report.json`` and ``out/report.md`` atomically; returns both paths."""
+    out = Path(out)
+    json_path = write_bytes_atomic(out / "report.json", (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+    md_path = write_bytes_atomic(out / "report.md", markdown(report).encode())
+    return json_path, md_path
+
+
+def load_report(path) -> dict:
+    """Read a report.json, checking its format and version; ValueError names the file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: report not found") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not JSON: {error}") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path}: format: expected {FORMAT!r}, got {data.get('format') if isinstance(data, dict) else type(data).__name__!r}")
+    if data.get("version") != VERSION:
+        raise ValueError(f"{path}: version: expected {VERSION}, got {data.get('version')!r}")
+    return data
+
+
+def _number(value, digits=3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if value != 0 and (abs(value) < 10 ** -digits or abs(value) >= 1e5):
+        return f"{value:.1e}"
+    return f"{value:.{digits}f}"
+
+
+def _mark(passed: bool) -> str:
+    return "pass" if passed else "**FAIL**"
+
+
+def _observation(record: dict, key: str):
+    observations = record[key]["observations"]
+    return observations[0] if observations else None
+
+
+def markdown(report: dict) -> str:
+    """``report.md``: per scenario a table of the checks and a table of the features."""
+    lines = [f"# Validation report ({'all checks pass' if report['passed'] else 'SOME CHECKS FAIL'})", ""]
+    lines.append("Thresholds: `validate/thresholds.py`; every number and field: `docs/validate.md`.")
+    for scenario in report["scenarios"]:
+        lines += ["", f"## {scenario['name']}: {_mark(scenario['passed'])}", ""]
+        if scenario.get("figure"):
+            lines += [f"Figure: `{scenario['figure']}`", ""]
+        lines += ["| check | worst | threshold | unit | n | result |", "|---|---:|---:|---|---:|---|"]
+        for name, check in scenario["checks"].items():
+            lines.append(
+                f"| {CHECK_TITLES.get(name, name)} | {_number(check['worst'])} | {_number(check['threshold'])} "
+                f"| {check['unit']} | {check['count']} | {_mark(check['passed'])} |"
+            )
+        lines += [
+            "",
+            "| id | name | det. err 1 (px) | det. err 2 (px) | epi 1→2 truth (px) | epi 1→2 det. (px) "
+            "| epi 2→1 det. (px) | depth (m) | 3D err (m) | rel. | bound (m) | result |",
+            "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        ]
+        for record in scenario["features"]:
+            o1, o2 = _observation(record, "cam1"), _observation(record, "cam2")
+            epi = record.get("epipolar")
+            st = record.get("structure")
+            det = (st or {}).get("detected") or {}
+            lines.append(
+                "| " + " | ".join([
+                    str(record["id"]),
+                    record["name"],
+                    _number(o1 and o1["error_px"]) if o1 else "not seen",
+                    _number(o2 and o2["error_px"]) if o2 else "not seen",
+                    _number(epi["1to2"]["truth"]["perpendicular"], 2) if epi else "-",
+                    _number((epi["1to2"]["detected"] or {}).get("perpendicular")) if epi else "-",
+                    _number((epi["2to1"]["detected"] or {}).get("perpendicular")) if epi else "-",
+                    _number(st["depth_m"], 2) if st else "-",
+                    _number(det.get("error_m"), 4),
+                    _number(det.get("relative"), 4),
+                    _number(det.get("bound_m"), 4),
+                    "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
+                ]) + " |"
+            )
+        if scenario.get("unexpected_detections"):
+            lines += ["", f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
+                      "(see report.json, `unexpected_detections`)."]
+    return "\n".join(lines) + "\n"
+
+
+def summary(report: dict) -> str:
+    """A few lines for the terminal: per scenario, pass/fail and the key worst numbers."""
+    lines = []
+    for scenario in report["scenarios"]:
+        checks = scenario["checks"]
+        failed = [name for name, c in checks.items() if not c["passed"]]
+
+        def worst(name, digits=3):
+            return _number(checks[name]["worst"], digits)
+
+        lines.append(
+            f"{scenario['name']}: {'PASS' if scenario['passed'] else 'FAIL'}  "
+            f"detection {worst('detection')} px, epipolar truth {worst('epipolar_truth')} px, "
+            f"detected {worst('epipolar_detected')} px, structure {worst('structure_detected', 2)} of bound, "
+            f"{checks['features']['count']} features"
+            + (f"  failed: {', '.join(failed)}" if failed else "")
+        )
+    lines.append("all checks pass" if report["passed"] else "SOME CHECKS FAIL")
+    return "\n".join(lines)
