@@ -6,7 +6,8 @@ This is independent of the sidecar's answer: it reads only the pixels and the ma
 Method, per marker colour ``m`` (linear RGB):
 
 1. Seeds: pixels whose hue is within ``hue_tolerance`` of ``m``'s hue, with saturation
-   ``(max - min) / max`` above ``min_saturation`` and value above ``min_value``. The scene's
+   ``(max - min) / max`` above ``min_saturation`` and value above ``min_value``, all of the
+   sRGB-encoded colour (the palette's hues are evenly spaced there, not in linear RGB). The scene's
    environment is low in saturation (docs/INTERFACES.md), so only markers seed.
 2. Each 8-connected group of seeds is one blob; its support is the group grown by
    ``grow`` pixels (the antialiased rim, where the marker covers part of the pixel).
@@ -28,6 +29,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from .images import linear_to_srgb
 
 
 @dataclass(frozen=True)
@@ -79,7 +82,7 @@ def detect_markers(
     *,
     hue_tolerance: float | None = None,
     min_saturation: float = 0.6,
-    min_value: float = 0.05,
+    min_value: float = 0.2,
     grow: int = 1,
     min_seeds: int = 1,
 ) -> list[Detection]:
@@ -95,7 +98,7 @@ def detect_markers(
     hue_tolerance : float, optional
         Degrees; default: 0.4 x the smallest hue difference between two markers, at most 20.
     min_saturation, min_value : float
-        Seed thresholds (HSV saturation, value) on the linear image.
+        Seed thresholds (HSV saturation, value) on the sRGB-encoded image.
     grow : int
         Pixels by which a seed group is grown to take in its antialiased rim.
     min_seeds : int
@@ -114,7 +117,7 @@ def detect_markers(
     for feature_id, rgb in markers:
         if rgb.shape != (3,) or np.ptp(rgb) <= 0:
             raise ValueError(f"markers: feature {feature_id}: expected a saturated RGB colour (3,), got {rgb.tolist()}")
-    hues = np.array([hue_degrees(rgb) for _, rgb in markers])
+    hues = np.array([hue_degrees(linear_to_srgb(rgb)) for _, rgb in markers])
     if hue_tolerance is None:
         separations = [
             _hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))
@@ -124,10 +127,11 @@ def detect_markers(
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
 
     height, width = linear.shape[:2]
-    top = linear.max(axis=-1)
-    spread = top - linear.min(axis=-1)
+    encoded = linear_to_srgb(linear)
+    top = encoded.max(axis=-1)
+    spread = top - encoded.min(axis=-1)
     saturation = np.where(top > 0, spread / np.where(top > 0, top, 1.0), 0.0)
-    pixel_hue = hue_degrees(linear)
+    pixel_hue = hue_degrees(encoded)
     saturated = (saturation >= min_saturation) & (top >= min_value)
     kernel = np.ones((3, 3), np.uint8)
     rows, cols = np.mgrid[0:height, 0:width]

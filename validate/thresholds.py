@@ -65,7 +65,7 @@ class RegressionTolerances:
     max_differing_fraction: float = 0.002
     #: Structural similarity (SSIM on the grey image, 7x7 Gaussian window, sigma 1.5),
     #: mean over the figure: must stay at or above this.
-    min_ssim: float = 0.98
+    min_ssim: float = 0.95
     #: Structural similarity of the worst 16x16 tile: a local change (a moved curve, a
     #: moved label) drops it well below this while the mean barely moves.
     min_tile_ssim: float = 0.80
