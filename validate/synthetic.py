@@ -56,5 +56,57 @@ def draw_panorama(height: int, width: int, discs, *, background=None, supersampl
     return np.round(linear_to_srgb(linear) * 255) / 255
 
 
-def as_linear(encoded: np.ndarray) -> np.ndarray:
-    return srgb_to_linear(encoded)
+#: Fully saturated marker colours (linear RGB) of the synthetic pair, one hue each.
+COLOURS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0),
+           (0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.216, 0.0), (0.216, 0.0, 1.0))
+
+
+def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0):
+    """Two 6 DOF cameras sliding along +X while turning: their curves have poles and fake parts."""
+    from pushbroom import General6DOF, PushbroomCamera
+
+    def camera(offset, phase):
+        return PushbroomCamera(f=f, height=height, trajectory=General6DOF(
+            width=width, offset=offset, rate=[0, 0, 0, 0.02, 0, 0],
+            amplitude=[0.02, 0.03, 0.01, 0, 0.1, 0.1], period=[400] * 6, phase=phase))
+
+    return (camera([0.02, -0.1, 0.01, -3, 0, 0], [0, 1, 2, 0, 1, 2]),
+            camera([-0.01, 0.15, -0.01, -3, 0.05, 0.3], [1, 2, 0, 2, 0, 1]))
+
+
+def synthetic_pair(cameras=None, *, count: int = 8, seed: int = 0, radius_px: float = 2.5,
+                   name: str = "synthetic"):
+    """A :class:`validate.checks.Pair` with its two images, drawn at the cameras' projections.
+
+    Features are random points 6-10 m ahead; ground truth is ``pushbroom`` projection,
+    detections come from :func:`validate.detect.detect_markers` on the drawn images.
+
+    Returns
+    -------
+    (Pair, (encoded1, encoded2))
+    """
+    from .checks import Feature, Observation, Pair
+    from .detect import detect_markers
+
+    cameras = cameras or synthetic_cameras()
+    rng = np.random.default_rng(seed)
+    points = np.column_stack([rng.uniform(-1, 4, count), rng.uniform(-1, 1, count), rng.uniform(6, 10, count)])
+    features = tuple(
+        Feature(n, f"f{n}", points[n], np.array(COLOURS[n % len(COLOURS)])) for n in range(count)
+    )
+    truth, detections, images = [], [], []
+    for camera in cameras:
+        obs = camera.project(points)
+        seen = {}
+        for p, u, v, depth, visible in zip(obs.point, obs.u, obs.v, obs.depth, obs.visible):
+            if visible:
+                seen.setdefault(int(p), []).append(Observation(float(u), float(v), float(depth)))
+        seen = {k: tuple(v) for k, v in seen.items()}
+        discs = [(o.u, o.v, radius_px, features[k].rgb) for k, list_ in seen.items() for o in list_]
+        encoded = draw_panorama(camera.height, camera.width, discs, seed=seed)
+        truth.append(seen)
+        images.append(encoded)
+        detections.append(detect_markers(srgb_to_linear(encoded), [(f.id, f.rgb) for f in features]))
+    sizes = tuple((c.height, c.width) for c in cameras)
+    pair = Pair(name, tuple(cameras), features, tuple(truth), tuple(detections), sizes=sizes)
+    return pair, tuple(images)

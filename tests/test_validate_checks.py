@@ -1,0 +1,75 @@
+"""The pair checks (validate.checks) on synthetic pairs: they pass when right, fail when wrong."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from validate.checks import check_pair, perturbed_camera
+from validate.detect import Detection
+from validate.synthetic import synthetic_pair
+from validate.thresholds import THRESHOLDS
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return synthetic_pair()[0]
+
+
+def test_a_right_pair_passes_every_check(pair):
+    result = check_pair(pair)
+    assert result["passed"], {k: v for k, v in result["checks"].items() if not v["passed"]}
+    checks = result["checks"]
+    assert checks["features"]["count"] >= THRESHOLDS.min_features
+    assert checks["epipolar_truth"]["worst"] < 1e-6  # the geometry alone
+    assert checks["detection"]["worst"] < 0.1
+    assert checks["epipolar_detected"]["worst"] < 0.1
+    stereo = [f for f in result["features"] if "epipolar" in f]
+    assert {f["id"] for f in stereo} == set(pair.truth[0]) & set(pair.truth[1])
+    for record in stereo:
+        assert record["structure"]["truth"]["relative"] < 1e-9
+        detected = record["structure"]["detected"]
+        assert 0 < detected["error_m"] <= detected["bound_m"]
+
+
+@pytest.mark.parametrize("parameter, delta", [("theta", 1e-3), ("phi", 1e-3), ("tz", 1e-3)])
+def test_a_wrong_camera_fails(pair, parameter, delta):
+    wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, delta)))
+    result = check_pair(wrong)
+    assert not result["passed"]
+    assert not result["checks"]["epipolar_truth"]["passed"]
+    assert not result["checks"]["reprojection"]["passed"]
+    assert result["checks"]["epipolar_truth"]["worst"] > 10 * THRESHOLDS.epipolar_truth_px
+    assert any("epipolar_truth" in name for f in result["features"] for name in f["failures"])
+
+
+def test_a_displaced_detection_fails_that_feature_only(pair):
+    fid = sorted(set(pair.truth[0]) & set(pair.truth[1]))[0]
+    moved = [
+        dataclasses.replace(d, u=d.u + 0.6) if d.feature_id == fid else d for d in pair.detections[1]
+    ]
+    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], moved)))
+    assert not result["checks"]["detection"]["passed"]
+    failing = {f["id"]: f["failures"] for f in result["features"] if not f["passed"]}
+    assert list(failing) == [fid] and "cam2.detection" in failing[fid]
+
+
+def test_a_missing_marker_and_a_stray_blob_fail(pair):
+    fid = sorted(pair.truth[1])[0]
+    kept = [d for d in pair.detections[1] if d.feature_id != fid]
+    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], kept)))
+    assert not result["checks"]["missing_detections"]["passed"]
+    stray = list(pair.detections[1]) + [Detection(fid, 5.0, 5.0, 20.0, 15, False)]
+    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], stray)))
+    assert not result["checks"]["unexpected_detections"]["passed"]
+    assert result["unexpected_detections"][0]["id"] == fid
+
+
+def test_perturbed_camera_changes_only_the_named_parameter(pair):
+    camera = pair.cameras[0]
+    wrong = perturbed_camera(camera, "psi", 2e-3)
+    u = np.linspace(0, camera.width - 1, 7)
+    np.testing.assert_allclose(wrong.trajectory.poses(u) - camera.trajectory.poses(u),
+                               np.tile([0, 0, 2e-3, 0, 0, 0], (7, 1)), atol=1e-15)
+    with pytest.raises(ValueError, match="parameter: expected one of"):
+        perturbed_camera(camera, "yaw", 1e-3)
