@@ -1,0 +1,94 @@
+"""Epipolar curve sampling (validate.curves), Figure 4 drawing and the image comparison."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pushbroom.epipolar import epipolar_curve
+from validate.checks import perturbed_camera
+from validate.compare import compare_images, compare_numbers, write_diff
+from validate.curves import poles, sample_curve
+from validate.figure import draw_figure4
+from validate.images import read_png8
+from validate.synthetic import synthetic_pair
+
+
+@pytest.fixture(scope="module")
+def synthetic():
+    return synthetic_pair()
+
+
+def _stereo_ids(pair):
+    return sorted(set(pair.truth[0]) & set(pair.truth[1]))
+
+
+def test_curve_pieces_pass_through_the_match_and_break_at_poles(synthetic):
+    pair, _ = synthetic
+    cam1, cam2 = pair.cameras
+    saw_fake = saw_pole = False
+    for fid in _stereo_ids(pair):
+        o1, o2 = pair.truth[0][fid][0], pair.truth[1][fid][0]
+        pieces = sample_curve(cam1, cam2, o1.u, o1.v)
+        real = [p for p in pieces if p.kind == "real" and p.points[0, 0] <= o2.u <= p.points[-1, 0]]
+        assert len(real) == 1
+        assert np.interp(o2.u, real[0].points[:, 0], real[0].points[:, 1]) == pytest.approx(o2.v, abs=0.02)
+        for piece in pieces:
+            u, v = piece.points.T
+            assert np.all(np.diff(u) > 0)
+            assert np.all((v >= -4.5 - 1e-9) & (v <= cam2.height - 0.5 + 4 + 1e-9))
+            # Inner steps are short: no polyline jumps across a pole.
+            assert np.all(np.abs(np.diff(v)) <= 0.5 + 1e-9)
+            # Every piece has one label, the label epipolar_curve gives at its samples.
+            curve = epipolar_curve(cam1, cam2, [o1.u], [o1.v], u[1:-1])
+            assert np.all(curve.fake[0] == (piece.kind == "fake"))
+        saw_fake |= any(p.kind == "fake" for p in pieces)
+        for u_pole in poles(cam1, cam2, o1.u, o1.v):
+            saw_pole = True
+            near = epipolar_curve(cam1, cam2, [o1.u], [o1.v], [u_pole - 1e-6, u_pole + 1e-6])
+            assert np.all(np.abs(near.v2) > 1e3) and near.depth2[0, 0] * near.depth2[0, 1] < 0
+            assert all(not (p.points[0, 0] < u_pole < p.points[-1, 0]) for p in pieces)
+    assert saw_fake and saw_pole  # the synthetic cameras exercise both
+
+
+def test_figure_is_deterministic_and_a_wrong_camera_moves_its_curves(synthetic, tmp_path):
+    pair, images = synthetic
+    figure = draw_figure4(pair, images, title="synthetic", min_width=600)
+    again = draw_figure4(pair, images, title="synthetic", min_width=600)
+    assert np.array_equal(figure, again)
+    assert figure.shape[1] >= 600
+    moved = draw_figure4(
+        dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", 5e-3))),
+        images, title="synthetic", min_width=600,
+    )
+    result = compare_images(moved, figure, name="fig")
+    assert not result.passed
+    assert result.box is not None
+    diff = write_diff(tmp_path / "diff.png", moved, figure, result)
+    assert read_png8(diff).shape[1] > 2 * figure.shape[1]
+
+
+def test_comparison_ignores_noise_and_catches_a_one_pixel_shift(synthetic):
+    pair, images = synthetic
+    figure = draw_figure4(pair, images, title="synthetic", min_width=600)
+    rng = np.random.default_rng(0)
+    noisy = np.clip(figure.astype(int) + rng.integers(-3, 4, figure.shape), 0, 255).astype(np.uint8)
+    assert compare_images(noisy, figure).passed
+    for axis in (0, 1):
+        shifted = compare_images(np.roll(figure, 1, axis=axis), figure, name="fig4a")
+        assert not shifted.passed
+        assert "fig4a:" in shifted.message and "differing pixels within" in shifted.message
+    cropped = compare_images(figure[:-1], figure, name="fig4a")
+    assert not cropped.passed and "size differs" in cropped.message
+
+
+def test_number_comparison_names_what_moved():
+    def report(u):
+        observation = {"truth": {"u": 10.0, "v": 5.0}, "detected": {"u": u, "v": 5.0}}
+        feature = {"id": 3, "passed": True, "failures": [], "cam1": {"observations": [observation]},
+                   "cam2": {"observations": []}}
+        return {"scenarios": [{"name": "fig4a", "checks": {"detection": {"passed": True}}, "features": [feature]}]}
+
+    assert compare_numbers(report(10.01), report(10.0)) == []
+    (problem,) = compare_numbers(report(10.1), report(10.0))
+    assert problem.startswith("fig4a: feature 3: cam1[0] detected u")
