@@ -1,0 +1,42 @@
+"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import pipeline, povray, single_pass
+
+
+def cli(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m render", description=(
+        "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
+        "(ground-truth sidecar). Skips cameras already rendered from the same scenario."))
+    parser.add_argument("scenarios", nargs="+", help="scenario TOML files")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--mode", choices=pipeline.MODES, default=None,
+                        help="render mode, default: the scenario's [render] mode")
+    parser.add_argument("--force", action="store_true", help="re-render even when up to date")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="concurrent POV-Ray processes, default: 32 for slits, 2 for single-pass bands")
+    parser.add_argument("--band", type=int, default=single_pass.DEFAULT_BAND,
+                        help="columns per single-pass POV-Ray run, default: %(default)s")
+    args = parser.parse_args(argv)
+    import scenes
+
+    try:
+        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
+    except (povray.PovrayMissingError, povray.PovrayError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except scenes.ScenarioError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: finished slits are kept; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

@@ -1,0 +1,255 @@
+r"""Single-pass mode: POV-Ray 3.7's ``mesh_camera`` renders every column's pose in one run.
+
+Distribution type 3 maps each image pixel to the camera mesh's UV coordinates; the ray
+starts at the mesh point with that UV and, with ``smooth``, follows the interpolated vertex
+normal. Each column ``k`` is one quad (two triangles) at the camera centre ``t(k)``, 1e-4 m
+across, spanning the column in UV, with vertex normals
+
+.. math::  n = f k + (v_e - p_v) j \mp 0.5 i,   \qquad v_e \in \{v_{top}, v_{bottom}\},
+
+(``-`` on the left edge, ``+`` on the right), where ``k, j, i`` are the rows of
+``cam_from_world(k)``. POV-Ray normalises vertex normals before interpolating them, so the
+ray of a row is exactly ``f k + (r - p_v) j`` only when the quad's edges are symmetric about
+the optical axis: ``v_top + v_bottom = 2 p_v``. The quad therefore spans the detector rows
+extended symmetrically about ``p_v`` (a taller image, cropped), which needs ``2 p_v`` to be an
+integer; any other ``p_v`` must use slit mode. The ``-+0.5 i`` offsets make antialiasing sweep
+the slit's width as the 1 x H ``perspective`` camera does.
+
+The renderer's behaviour is measured, not assumed, by :func:`probe` (a 12 x 8 render whose
+colours encode where each pixel's ray started): the pixel -> UV map (this POV-Ray build
+samples pixel ``(x, y)`` at ``u = x / W, v = 1 - y / H``, half a pixel off the centre,
+FS#261) and the sign of the smooth normal. Every band image has a one-pixel margin on each
+side so that every sample (antialiasing included) falls strictly inside the UV square, which
+POV-Ray's face lookup requires. Wide panoramas render in column bands, because the cost of
+a ray grows with the number of faces.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pushbroom import PushbroomCamera
+
+from . import povray
+from .progress import Progress
+
+#: Columns per POV-Ray run (the cost per ray grows with the number of faces).
+DEFAULT_BAND = 256
+#: Half the side of a column's quad, metres (mesh vertices are single precision).
+QUAD_HALF = 0.5e-4
+
+
+@dataclass(frozen=True)
+class MeshCameraBehaviour:
+    """How this POV-Ray maps image pixels to mesh UVs (type 3), as measured by :func:`probe`.
+
+    Pixel ``(x, y)`` (column, row; centre of pixel = integer) is sampled at
+    ``u = (x + u_offset) / W`` and ``v = v_origin + v_sign (y + v_offset) / H``.
+    ``normal_sign`` is +1 when rays follow the given smooth normals, -1 when reversed.
+    """
+
+    u_offset: float
+    v_offset: float
+    v_origin: float
+    v_sign: int
+    normal_sign: int
+    povray_version: str
+
+    def uv(self, x, y, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """UV sampled by pixel coordinates ``(x, y)`` of a ``width`` x ``height`` image."""
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        return (x + self.u_offset) / width, self.v_origin + self.v_sign * (y + self.v_offset) / height
+
+
+# --- the probe ---------------------------------------------------------------------------
+
+_PROBE_W, _PROBE_H = 12, 8
+_PROBE_SCENE = """#version 3.7;
+global_settings { assumed_gamma 1.0 }
+// The plane z = 1 shows (x, y) as (red, green); the plane z = -1 is blue.
+plane { z, 1 pigment { average pigment_map {
+   [1 function { min(max(x, 0), 1) } color_map { [0 rgb 0] [1 rgb <2, 0, 0>] }]
+   [1 function { min(max(y, 0), 1) } color_map { [0 rgb 0] [1 rgb <0, 2, 0>] }] } }
+  finish { emission 1 diffuse 0 ambient 0 specular 0 } }
+plane { z, -1 pigment { rgb <0, 0, 1> } finish { emission 1 diffuse 0 ambient 0 specular 0 } }
+// Camera mesh: the unit square at z = 0 with position = UV, normals ~ +z.
+#declare Probe_mesh = mesh2 {
+  vertex_vectors { 4, <0, 0, 0>, <1, 0, 0>, <1, 1, 0>, <0, 1, 0> }
+  normal_vectors { 4, <0, -1e-5, 1>, <0, -1e-5, 1>, <0, 1e-5, 1>, <0, 1e-5, 1> }
+  uv_vectors { 4, <0, 0>, <1, 0>, <1, 1>, <0, 1> }
+  face_indices { 2, <0, 1, 2>, <0, 2, 3> }
+}
+camera { mesh_camera { 1 3 mesh { Probe_mesh } smooth } }
+"""
+
+
+def probe(executable: str, workdir: Path, cache: Path | None = None) -> MeshCameraBehaviour:
+    """Measure the mesh_camera pixel -> UV map and normal sign with a tiny render.
+
+    The result is cached as JSON in ``cache`` (keyed by POV-Ray's path, version and
+    modification time), so one probe serves every later render.
+    """
+    version = povray.povray_version(executable)
+    key = {"executable": executable, "version": version, "mtime": os.stat(executable).st_mtime}
+    if cache is not None and Path(cache).is_file():
+        try:
+            stored = json.loads(Path(cache).read_text())
+            if stored.get("key") == key:
+                return MeshCameraBehaviour(**stored["behaviour"])
+        except (OSError, ValueError, TypeError, KeyError):
+            pass
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "probe.pov").write_text(_PROBE_SCENE)
+    povray.run(executable, workdir, "probe.pov", "probe.png", _PROBE_W, _PROBE_H, ("-A",), file_gamma="1.0")
+    pixels = povray.read_png16(workdir / "probe.png").astype(np.float64) / 65535.0
+    behaviour = _behaviour_from_probe(pixels, version)
+    if cache is not None:
+        text = json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n"
+        temporary = Path(cache).with_name(f".{Path(cache).name}.tmp-{os.getpid()}")
+        temporary.write_text(text)
+        os.replace(temporary, cache)
+    return behaviour
+
+
+def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehaviour:
+    """Fit the affine pixel -> UV map to the probe image's interior pixels."""
+    h, w = pixels.shape[:2]
+    inner = pixels[1:-1, 1:-1]
+    red, green, blue = inner[..., 0], inner[..., 1], inner[..., 2]
+    if np.all(blue > 0.5) and np.all(red + green < 1e-3):
+        normal_sign = -1
+        raise RuntimeError(
+            "mesh_camera probe: rays ran against the smooth normals; this POV-Ray build is "
+            "not supported in single-pass mode (use --mode slits)"
+        )
+    if not (np.all(blue < 1e-3) and np.all(red > 0) and np.all(green > 0)):
+        raise RuntimeError("mesh_camera probe: unexpected image; use --mode slits")
+    normal_sign = 1
+    y, x = np.mgrid[1:h - 1, 1:w - 1].astype(np.float64)
+    u_offset = float(np.median(red * w - x))
+    slope = np.polyfit(y[:, 0], green[:, 0], 1)[0]
+    v_sign = 1 if slope > 0 else -1
+    v_origin = 0.0 if v_sign > 0 else 1.0
+    v_offset = float(np.median((green - v_origin) * v_sign * h - y))
+    fitted_u = (x + u_offset) / w
+    fitted_v = v_origin + v_sign * (y + v_offset) / h
+    error = max(np.max(np.abs(fitted_u - red)) * w, np.max(np.abs(fitted_v - green)) * h)
+    if error > 0.01:
+        raise RuntimeError(f"mesh_camera probe: pixel -> UV is not affine (error {error:.3g} px); use --mode slits")
+    # Offsets are whole multiples of half a pixel in every build seen; round off the
+    # 16-bit quantisation so that the cached numbers are exact.
+    return MeshCameraBehaviour(round(u_offset * 2) / 2, round(v_offset * 2) / 2, v_origin, v_sign,
+                               normal_sign, version)
+
+
+# --- the camera mesh ---------------------------------------------------------------------
+
+def detector_extent(height: int, p_v: float) -> tuple[float, float]:
+    """Detector coordinates ``(v_top, v_bottom)`` of the quad edges, symmetric about ``p_v``."""
+    if abs(2 * p_v - round(2 * p_v)) > 1e-9:
+        raise ValueError(
+            f"p_v: single-pass mode needs 2 p_v to be a whole number (the camera quad must be "
+            f"symmetric about p_v), got p_v = {p_v!r}; render this camera with --mode slits"
+        )
+    v_top = min(-0.5, 2 * p_v - (height - 0.5))
+    v_bottom = max(height - 0.5, 2 * p_v + 0.5)
+    return float(v_top), float(v_bottom)
+
+
+def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCameraBehaviour) -> tuple[str, int, int, int]:
+    """The ``camera { mesh_camera { ... } }`` of a band of columns.
+
+    Returns the SDL text, the band image's width and height (margins included) and the
+    image row of detector row 0.
+    """
+    v_top, v_bottom = detector_extent(camera.height, camera.p_v)
+    rows = int(round(v_bottom - v_top))
+    image_w, image_h = len(columns) + 2, rows + 2  # a one-pixel margin on each side
+    row0 = int(round(-0.5 - v_top)) + 1  # image row of detector row 0
+    cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
+    i, j, k = cam_from_world[:, 0], cam_from_world[:, 1], cam_from_world[:, 2]
+    f, p_v = camera.f, camera.p_v
+    # Corners in the order top-left, top-right, bottom-right, bottom-left of each column.
+    sx = np.array([-0.5, 0.5, 0.5, -0.5])
+    sy = np.array([-0.5, -0.5, 0.5, 0.5])
+    v_edge = np.where(sy < 0, v_top, v_bottom)
+    x_edge = np.arange(len(columns))[:, None] + 1 + sx[None, :]  # image x of the corner
+    y_edge = (v_edge - v_top + 0.5)[None, :].repeat(len(columns), 0)  # image y of the corner
+    u_tex, v_tex = behaviour.uv(x_edge, y_edge, image_w, image_h)
+    positions = centre[:, None, :] + QUAD_HALF * 2 * (sx[None, :, None] * i[:, None, :] + sy[None, :, None] * j[:, None, :])
+    normals = (f * k[:, None, :] + (v_edge - p_v)[None, :, None] * j[:, None, :]
+               + sx[None, :, None] * i[:, None, :]) * behaviour.normal_sign
+    n = len(columns)
+    base = 4 * np.arange(n)
+    faces = np.concatenate([np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)], 1).reshape(-1, 3)
+    vertex_lines = ",\n".join(povray.vec(p) for p in positions.reshape(-1, 3))
+    normal_lines = ",\n".join(povray.vec(v) for v in normals.reshape(-1, 3))
+    uv_lines = ",\n".join(f"<{a!r}, {b!r}>" for a, b in zip(u_tex.ravel().tolist(), v_tex.ravel().tolist()))
+    face_lines = ",\n".join(f"<{a}, {b}, {c}>" for a, b, c in faces.tolist())
+    text = (
+        f"// mesh_camera type 3 for columns {columns.start}..{columns.stop - 1}: one quad per column\n"
+        # (declared first: this POV-Ray does not parse a mesh2 written inside mesh_camera)
+        "#declare Pushbroom_camera_mesh = mesh2 {\n"
+        f"  vertex_vectors {{ {4 * n},\n{vertex_lines} }}\n"
+        f"  normal_vectors {{ {4 * n},\n{normal_lines} }}\n"
+        f"  uv_vectors {{ {4 * n},\n{uv_lines} }}\n"
+        f"  face_indices {{ {2 * n},\n{face_lines} }}\n"
+        "}\n"
+        "camera { mesh_camera { 1 3 mesh { Pushbroom_camera_mesh } smooth } }\n"
+    )
+    return text, image_w, image_h, row0
+
+
+def band_ranges(width: int, band: int = DEFAULT_BAND) -> list[range]:
+    """Split ``0 .. width - 1`` into near-equal bands of at most ``band`` columns."""
+    count = max(1, math.ceil(width / band))
+    edges = np.linspace(0, width, count + 1).round().astype(int)
+    return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+@dataclass(frozen=True)
+class SinglePassRun:
+    image: np.ndarray  # (H, W, 3) uint16
+    argv_example: list[str]
+    bands: int
+    behaviour: MeshCameraBehaviour
+
+
+def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
+                       executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
+                       jobs: int = 2, label: str = "single-pass") -> SinglePassRun:
+    """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns."""
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "scene.inc").write_text(scene_text)
+    bands = band_ranges(camera.width, band)
+    image = np.empty((camera.height, camera.width, 3), dtype=np.uint16)
+    argvs = []
+
+    def one(index: int):
+        columns = bands[index]
+        text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour)
+        name = f"band{index:03d}"
+        (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
+        partial = f"{name}.part-{os.getpid()}.png"
+        argv = povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options)
+        pixels = povray.read_png16(workdir / partial)
+        (workdir / partial).unlink()
+        image[:, columns.start:columns.stop] = pixels[row0:row0 + camera.height, 1:1 + len(columns)]
+        return argv
+
+    progress = Progress(len(bands), label)
+    with ThreadPoolExecutor(max_workers=max(1, int(jobs))) as pool:
+        for argv in pool.map(one, range(len(bands))):
+            argvs.append(argv)
+            progress.step()
+    progress.close()
+    return SinglePassRun(image, argvs[0], len(bands), behaviour)

@@ -1,0 +1,192 @@
+r"""Slit mode, the literal way: column ``k`` is one POV-Ray render of a 1 x H image.
+
+Each slit is a ``perspective`` camera at the column's pose (CONVENTIONS.md): for rows
+``i, j, k`` of ``cam_from_world`` and centre ``t``,
+
+.. math::  location = t, \quad direction = k + \frac{(H - 1)/2 - p_v}{f} j, \quad
+           up = -\frac{H}{f} j, \quad right = \frac{1}{f} i,
+
+so that POV-Ray's pixel ``r`` (screen ``y = 0.5 - (r + 0.5) / H``) looks along
+``f k + (r - p_v) j``: Eq. 2 with any ``p_v`` (the ``direction`` term shifts the image plane).
+The 1-pixel width spans ``[-0.5, 0.5] / f`` along ``i``, which antialiasing sweeps.
+
+POV-Ray spends ~0.7 s of wall time per run almost without CPU, so many slits render
+concurrently. Every finished slit stays on disk as ``col<k>.png`` (renamed from a temporary
+name only once POV-Ray has succeeded), so an interrupted render resumes and re-renders only
+what is missing; a manifest guards against reusing slits of another scene or camera.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pushbroom import PushbroomCamera
+
+from . import povray
+from .progress import Progress
+
+#: Concurrent POV-Ray processes in slit mode (measured: 64 slits in 1.5 s with 32 on 2 cores).
+DEFAULT_JOBS = 32
+
+
+def slit_camera_vectors(cam_from_world, centre, f: float, p_v: float, height: int) -> dict:
+    """POV-Ray ``perspective`` camera vectors of a slit; the one formula for every ``p_v``.
+
+    Parameters
+    ----------
+    cam_from_world : (..., 3, 3)  rows ``i, j, k`` in world coordinates (Eq. 17)
+    centre : (..., 3)             camera centre ``t``, metres, world frame
+    f, p_v : float                focal length and principal point, pixels (Eq. 2)
+    height : int                  detector pixels ``H``
+
+    Returns
+    -------
+    dict of (..., 3) arrays ``location``, ``direction``, ``up``, ``right`` (world frame).
+    """
+    cam_from_world = np.asarray(cam_from_world, dtype=np.float64)
+    i, j, k = cam_from_world[..., 0, :], cam_from_world[..., 1, :], cam_from_world[..., 2, :]
+    shift = ((height - 1) / 2 - p_v) / f  # image-plane shift for p_v off the detector centre
+    return {
+        "location": np.asarray(centre, dtype=np.float64),
+        "direction": k + shift * j,
+        "up": -j * (height / f),
+        "right": i / f,
+    }
+
+
+def slits_scene_text(camera: PushbroomCamera) -> str:
+    """The per-camera driver: the camera vectors of every column, chosen by ``Declare=K=<k>``."""
+    cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+    vectors = slit_camera_vectors(cam_from_world, centre, camera.f, camera.p_v, camera.height)
+    lines = ["// Slit cameras of one pushbroom camera; render column k with Declare=K=k.",
+             '#version 3.7;', '#include "scene.inc"']
+    for name in ("location", "direction", "up", "right"):
+        rows = ",\n  ".join(povray.vec(v) for v in vectors[name])
+        lines.append(f"#declare Slit_{name} = array[{camera.width}] {{\n  {rows}\n}};")
+    lines.append(
+        "camera { perspective location Slit_location[K] direction Slit_direction[K]\n"
+        "         up Slit_up[K] right Slit_right[K] }"
+    )
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class SlitRun:
+    """What a slit render did: the panorama ``(H, W, 3) uint16`` and what it re-rendered."""
+
+    image: np.ndarray
+    rendered: tuple[int, ...]
+    reused: int
+    argv_example: list[str]
+
+
+def _manifest(scene_text: str, driver: str, options: tuple[str, ...], version: str) -> dict:
+    digest = hashlib.sha256("\0".join([scene_text, driver, *options, version]).encode()).hexdigest()
+    return {"format": "pushbroom-slits/1", "sha256": digest}
+
+
+def slit_name(k: int) -> str:
+    return f"col{k:05d}.png"
+
+
+def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
+                 executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
+                 columns=None) -> SlitRun:
+    """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
+
+    Parameters
+    ----------
+    scene_text : POV-Ray SDL without a camera (``scenes.scene_text``)
+    camera : the pushbroom camera (its trajectory gives the column poses)
+    workdir : folder kept between runs: ``scene.inc``, ``slits.pov``, ``col<k>.png``
+    options : POV-Ray quality options (:func:`render.povray.quality_options`)
+    jobs : concurrent POV-Ray processes
+    columns : optional subset of columns to render (all by default)
+
+    Returns
+    -------
+    SlitRun with the stacked panorama (column ``k`` is slit ``k``, left to right).
+    """
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    version = povray.povray_version(executable)
+    driver = slits_scene_text(camera)
+    manifest = _manifest(scene_text, driver, options, version)
+    manifest_path = workdir / "manifest.json"
+    if manifest_path.is_file():
+        try:
+            previous = json.loads(manifest_path.read_text())
+        except (OSError, ValueError):
+            previous = None
+        if previous != manifest:  # another scene, camera or quality: finished slits are stale
+            for stale in workdir.glob("col*.png"):
+                stale.unlink()
+    for partial in workdir.glob("*.part-*.png"):  # left by a killed run
+        partial.unlink(missing_ok=True)
+    _write_text(workdir / "scene.inc", scene_text)
+    _write_text(workdir / "slits.pov", driver)
+    _write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
+
+    wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
+    missing = [k for k in wanted if not (workdir / slit_name(k)).is_file()]
+    reused = len(wanted) - len(missing)
+    example = povray.render_argv(executable, "slits.pov", slit_name(0), 1, camera.height,
+                                 (*options, "Declare=K=0"))
+
+    def one(k: int) -> int:
+        partial = f"col{k:05d}.part-{os.getpid()}.png"
+        povray.run(executable, workdir, "slits.pov", partial, 1, camera.height,
+                   (*options, f"Declare=K={k}", "+WT1"))
+        os.replace(workdir / partial, workdir / slit_name(k))
+        return k
+
+    progress = Progress(len(missing), label)
+    rendered = []
+    if missing:
+        pool = ThreadPoolExecutor(max_workers=max(1, int(jobs)))
+        try:
+            pending = {pool.submit(one, k) for k in missing}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    rendered.append(future.result())
+                    progress.step()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+            progress.close()
+    image = stack_slits(workdir, camera.width, camera.height) if columns is None else None
+    return SlitRun(image, tuple(sorted(rendered)), reused, example)
+
+
+def stack_slits(workdir: Path, width: int, height: int) -> np.ndarray:
+    """The panorama ``(H, W, 3) uint16``: slit ``k`` as column ``k``, in order."""
+    image = np.empty((height, width, 3), dtype=np.uint16)
+    for k in range(width):
+        path = Path(workdir) / slit_name(k)
+        slit = povray.read_png16(path)
+        if slit.shape != (height, 1, 3):
+            raise OSError(f"{path}: expected a 1 x {height} slit, got {slit.shape[1]} x {slit.shape[0]}")
+        image[:, k] = slit[:, 0]
+    return image
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write ``text`` atomically (same-folder temporary file, then ``os.replace``)."""
+    path = Path(path)
+    if path.is_file() and path.read_text() == text:
+        return
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary.write_text(text)
+    os.replace(temporary, path)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use: python -m render SCENARIO.toml --out DIR --mode slits")
