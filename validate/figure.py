@@ -34,7 +34,7 @@ _ONE = 1 << SHIFT
 #: Display pixels of a dash and of the gap between dashes (fake structure).
 DASH_ON, DASH_OFF = 7.0, 6.0
 #: Opacity of the fake-structure dashes.
-FAKE_ALPHA = 0.55
+FAKE_ALPHA = 0.45
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 WHITE, BLACK, GREY = (255, 255, 255), (0, 0, 0), (90, 90, 90)
 
@@ -161,8 +161,8 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
                 continue
             drew_fake = True
             for dash in _dashes(_to_display(piece.points, scale, (x0, bottom_y))):
-                _polyline(fake_layer, dash, BLACK, thick + 2, clip_bottom)
-                _polyline(fake_layer, dash, colour, thick, clip_bottom)
+                _polyline(fake_layer, dash, BLACK, 3, clip_bottom)
+                _polyline(fake_layer, dash, colour, 1, clip_bottom)
     canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     drew_pole = False
     for feature in drawn:
@@ -227,8 +227,8 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     x += 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
     layer = canvas.copy()
     for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
-        cv2.polylines(layer, [_fixed(dash)], False, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
-        cv2.polylines(layer, [_fixed(dash)], False, (200, 200, 200), thick, cv2.LINE_AA, SHIFT)
+        cv2.polylines(layer, [_fixed(dash)], False, BLACK, 3, cv2.LINE_AA, SHIFT)
+        cv2.polylines(layer, [_fixed(dash)], False, (200, 200, 200), 1, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     text = "fake structure: behind a camera (footnote 3)" + ("" if drew_fake else " - none in view")
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)

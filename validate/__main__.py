@@ -1,0 +1,43 @@
+"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main`.
+
+Exit status: 0 when every check passes, 1 when a check fails, 2 when the inputs are bad
+(a scenario, a sidecar or an image that cannot be read: the message names the file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import main
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
+    parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
+    parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
+                        help="render mode for what is missing, default: the scenario's")
+    parser.add_argument("--force", action="store_true", help="re-render even when up to date")
+    parser.add_argument("--width", type=int, default=None, help="panorama width override (columns)")
+    parser.add_argument("--height", type=int, default=None, help="detector height override (cam1; cam2 scales)")
+    parser.add_argument("--min-width", type=int, default=960,
+                        help="upscale figures of narrower panoramas to this width, default: %(default)s")
+    parser.add_argument("--no-render", dest="render_missing", action="store_false",
+                        help="do not call render: validate what is on disk")
+    return parser.parse_args(argv)
+
+
+def run(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        report = main(args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width,
+                      height=args.height, min_width=args.min_width, render_missing=args.render_missing)
+    except ValueError as error:  # ScenarioError, SidecarError, ImageError, ValidationInputError
+        print(f"validate: error: {error}", file=sys.stderr)
+        return 2
+    return 0 if report["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(run())

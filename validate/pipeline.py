@@ -1,0 +1,187 @@
+"""``validate.main``: render what is missing, check each pair, draw Figure 4, write the report.
+
+Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
+
+- reads ``DIR/NAME/cam1.json``, ``cam2.json`` (sidecars) and the panoramas they name
+  (``render.main`` writes them; it is called first and skips what is up to date);
+- writes ``DIR/figures/NAME.png`` (Figure 4), ``DIR/report.json``, ``DIR/report.md``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .checks import Feature, Observation, Pair, check_pair
+from .detect import detect_markers
+from .figure import draw_figure4
+from .images import ImageError, read_panorama, write_png
+from .report import build_report, summary, write_report
+from .thresholds import THRESHOLDS, Thresholds
+
+CAMERA_NAMES = ("cam1", "cam2")
+_SYMBOLS = ("theta", "phi", "psi", "tx", "ty", "tz")
+
+
+class ValidationInputError(ValueError):
+    """Inputs that cannot be validated (sidecars disagree, image size wrong); names the file."""
+
+
+def _say(message: str, stream=None) -> None:
+    print(message, file=stream or sys.stderr, flush=True)
+
+
+def load_pair(sidecars, *, name: str | None = None, cameras=None):
+    """Build a :class:`validate.checks.Pair` from two sidecars, detecting markers in the images.
+
+    Parameters
+    ----------
+    sidecars : (path1, path2)
+        ``cam1.json``, ``cam2.json`` of one scenario.
+    name : str, optional
+        The pair's name (default: the sidecars' folder name).
+    cameras : (PushbroomCamera, PushbroomCamera), optional
+        Cameras under test instead of those rebuilt from the sidecars (a wrong camera
+        must fail).
+
+    Returns
+    -------
+    (Pair, (encoded1, encoded2))
+        The pair and both panoramas (sRGB-encoded ``(H, W, 3)`` float RGB).
+
+    Raises
+    ------
+    render.SidecarError
+        A sidecar is missing or malformed (the message names the file and the field).
+    ValidationInputError, validate.images.ImageError
+        The sidecars disagree about the features, or an image is missing or of the wrong size.
+    """
+    import render
+
+    truths = [render.load_sidecar(path) for path in sidecars]
+    reference = {f.id: f for f in truths[0].features}
+    for gt in truths[1:]:
+        ids = {f.id: f for f in gt.features}
+        if set(ids) != set(reference):
+            raise ValidationInputError(
+                f"{gt.path}: features: ids {sorted(ids)} differ from {truths[0].path}'s {sorted(reference)}"
+            )
+        for fid, feature in ids.items():
+            if not np.allclose(feature.position, reference[fid].position, rtol=0, atol=1e-12):
+                raise ValidationInputError(
+                    f"{gt.path}: features[id={fid}].position: {feature.position.tolist()} differs from "
+                    f"{truths[0].path}'s {reference[fid].position.tolist()}"
+                )
+    features = []
+    for feature in truths[0].features:
+        rgb = feature.marker.get("rgb")
+        if not isinstance(rgb, list) or len(rgb) != 3:
+            raise ValidationInputError(f"{truths[0].path}: features[id={feature.id}].marker.rgb: expected 3 numbers, got {rgb!r}")
+        features.append(Feature(feature.id, feature.name, np.asarray(feature.position, dtype=np.float64),
+                                np.asarray(rgb, dtype=np.float64)))
+    markers = [(f.id, f.rgb) for f in features]
+    truth, detections, images, sizes, not_seen = [], [], [], [], []
+    for gt in truths:
+        encoded, linear = read_panorama(gt.image)
+        expected = (gt.camera.height, gt.camera.width)
+        if encoded.shape[:2] != expected:
+            raise ImageError(
+                f"{gt.image}: size: the sidecar {gt.path.name} says {expected[1]} x {expected[0]} "
+                f"(W x H), the image is {encoded.shape[1]} x {encoded.shape[0]}"
+            )
+        truth.append({
+            f.id: tuple(Observation(float(o["u"]), float(o["v"]), float(o["depth"])) for o in f.visible)
+            for f in gt.features if f.visible
+        })
+        detections.append(detect_markers(linear, markers))
+        images.append(encoded)
+        sizes.append(expected)
+        not_seen.append(frozenset(int(i) for i in gt.data.get("not_seen", ())))
+    pair = Pair(
+        name=name or Path(sidecars[0]).parent.name,
+        cameras=tuple(cameras) if cameras is not None else tuple(gt.camera for gt in truths),
+        features=tuple(features),
+        truth=tuple(truth),
+        detections=tuple(detections),
+        not_seen=tuple(not_seen),
+        sizes=tuple(sizes),
+    )
+    return pair, tuple(images)
+
+
+def motion_title(pair: Pair) -> str:
+    """E.g. ``"6 DOF (theta, phi, psi, tx, ty, tz vary)"``, from the cameras' column poses."""
+    varying = np.zeros(6, bool)
+    fixed_zero = np.ones(6, bool)
+    for camera in pair.cameras:
+        poses = camera.trajectory.column_poses()
+        varying |= np.ptp(poses, axis=0) > 1e-12
+        fixed_zero &= np.all(np.abs(poses) < 1e-12, axis=0)
+    names = [s if varying[n] else ("0" if fixed_zero[n] else f"{s} fixed") for n, s in enumerate(_SYMBOLS)]
+    return f"{int(varying.sum())} DOF ({', '.join(names)})"
+
+
+def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = THRESHOLDS,
+                  min_width: int = 960, title: str | None = None) -> dict:
+    """Check one pair and (optionally) draw its Figure 4; returns the scenario's record."""
+    record = check_pair(pair, limits)
+    record["motion"] = motion_title(pair)
+    if figure_path is not None:
+        title = title or f"Figure 4 reproduced - {pair.name}: epipolar curves, {record['motion']}"
+        figure = draw_figure4(pair, images, title=title, min_width=min_width)
+        write_png(figure_path, figure)
+        record["figure"] = str(figure_path)
+    return record
+
+
+def main(scenarios, out, *, mode: str | None = None, force: bool = False, width: int | None = None,
+         height: int | None = None, min_width: int = 960, render_missing: bool = True,
+         limits: Thresholds = THRESHOLDS, stream=None) -> dict:
+    """Render what is missing, validate each scenario, write figures and the report.
+
+    Parameters
+    ----------
+    scenarios : sequence of path
+        Scenario TOML files (``scenes/scenarios/*.toml``).
+    out : path
+        Output folder: renders in ``out/<name>/``, figures in ``out/figures/``, the report in
+        ``out/report.json`` and ``out/report.md``.
+    mode, force : passed to ``render`` (render mode; re-render even if up to date).
+    width, height : int, optional
+        Size override for the scenarios (``scenes.load_scenario``), e.g. for CI.
+    min_width : int
+        Figures of narrower panoramas are upscaled to at least this width.
+    render_missing : bool
+        Call ``render`` first (it skips what is up to date); else use what is on disk.
+
+    Returns
+    -------
+    dict
+        The report (see ``docs/validate.md``); ``report["passed"]`` is False when any check fails.
+    """
+    import render
+    import scenes
+
+    out = Path(out)
+    records = []
+    for path in scenarios:
+        scenario = scenes.load_scenario(path, width=width, height=height)
+        if render_missing:
+            render.render_scenario(path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr)
+        folder = out / scenario.name
+        sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
+        _say(f"validate: {scenario.name}: checking {folder}", stream)
+        pair, images = load_pair(sidecars, name=scenario.name)
+        record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
+                               min_width=min_width)
+        record["scenario_file"] = str(path)
+        record["sidecars"] = [str(s) for s in sidecars]
+        records.append(record)
+        _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {record['figure']}", stream)
+    report = build_report(records, limits)
+    json_path, md_path = write_report(report, out)
+    _say(summary(report), stream)
+    _say(f"validate: wrote {json_path} and {md_path}", stream)
+    return report
