@@ -29,8 +29,8 @@ MAX_SATURATION = 0.35
 
 #: Parameters and defaults (metres).
 DEFAULTS = {
-    "floor_y": 1.5,
-    "ceiling_y": -2.5,
+    "floor_y": 1.4,
+    "ceiling_y": -2.2,
     "extent_x": [-9.0, 9.0],
     "extent_z": [-5.0, 12.0],
     "props": 9,
@@ -101,22 +101,22 @@ def props(seed: int, params: dict) -> tuple[Prop, ...]:
             yaw = rng.uniform(-0.6, 0.6)
             wood = "wood_light" if rng.random() < 0.5 else "wood_dark"
             if kind == "crate":
-                side = rng.uniform(0.6, 1.0)
+                side = rng.uniform(0.8, 1.3)
                 new = [_box((x, floor - side / 2, z), (side, side, side), yaw, wood)]
             elif kind == "stack":
-                a, b = rng.uniform(0.7, 1.0), rng.uniform(0.45, 0.6)
+                a, b = rng.uniform(0.9, 1.3), rng.uniform(0.5, 0.75)
                 new = [_box((x, floor - a / 2, z), (a, a, a), yaw, wood),
                        _box((x, floor - a - b / 2, z), (b, b, b), yaw + rng.uniform(-0.4, 0.4), "checker_box")]
             elif kind == "pillar":
-                r, h = rng.uniform(0.18, 0.3), rng.uniform(1.6, 2.6)
+                r, h = rng.uniform(0.25, 0.4), params["floor_y"] - params["ceiling_y"]
                 new = [Prop("cylinder", (x, floor - h / 2, z), (r, h, 0.0), 0.0, "marble",
                             (x - r, floor - h, z - r), (x + r, floor, z + r))]
             elif kind == "ball":
-                r = rng.uniform(0.3, 0.5)
+                r = rng.uniform(0.4, 0.65)
                 new = [Prop("sphere", (x, floor - r, z), (r, 0.0, 0.0), 0.0, "granite",
                             (x - r, floor - 2 * r, z - r), (x + r, floor, z + r))]
             else:  # plinth
-                w, h = rng.uniform(0.5, 0.8), rng.uniform(0.9, 1.3)
+                w, h = rng.uniform(0.6, 0.9), rng.uniform(1.0, 1.5)
                 new = [_box((x, floor - h / 2, z), (w, h, w), yaw, "agate", kind="box")]
             if all(_apart(p, q, 0.3) for p in new for q in out):
                 out.extend(new)
@@ -159,10 +159,12 @@ _TEXTURES = {
     "floor": f"""texture {{ pigment {{ checker {colour((0.58, 0.55, 0.50))} {colour((0.20, 0.19, 0.18))} scale 0.5 }}
     finish {{ ambient 0.12 diffuse 0.75 specular 0.15 roughness 0.02 }} }}""",
     "brick": f"""texture {{ pigment {{ brick {colour((0.62, 0.60, 0.56))} {colour((0.44, 0.34, 0.30))}
-      brick_size <0.32, 0.11, 0.16> mortar 0.015 }}
+      brick_size <0.5, 0.2, 0.3> mortar 0.035 }}
     normal {{ granite 0.15 scale 0.2 }} finish {{ ambient 0.12 diffuse 0.75 }} }}""",
     "plaster": f"""texture {{ pigment {{ bozo color_map {{ [0 {colour((0.66, 0.64, 0.60))}] [1 {colour((0.50, 0.49, 0.47))}] }} scale 0.6 }}
     finish {{ ambient 0.14 diffuse 0.7 }} }}""",
+    "tiles": f"""texture {{ pigment {{ checker {colour((0.70, 0.69, 0.66))} {colour((0.50, 0.50, 0.52))} scale 1.0 }}
+    finish {{ ambient 0.2 diffuse 0.7 }} }}""",
     "wood_light": f"""texture {{ pigment {{ wood turbulence 0.08 color_map {{ [0 {colour((0.56, 0.47, 0.38))}]
       [0.6 {colour((0.46, 0.38, 0.31))}] [1 {colour((0.36, 0.30, 0.25))}] }} scale 0.06 rotate <80, 10, 0> }}
     finish {{ ambient 0.12 diffuse 0.75 specular 0.1 }} }}""",
@@ -216,7 +218,7 @@ def environment_text(seed: int, params: dict) -> str:
         parts.append(f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}")
     parts += [
         f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {_TEXTURES['floor']} }}",
-        f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['plaster']} }}",
+        f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['tiles']} }}",
         f"box {{ {_v((ex0 - t, ceiling, ez1))}, {_v((ex1 + t, floor, ez1 + t))}  // far wall\n  {_TEXTURES['brick']} }}",
         f"box {{ {_v((ex0 - t, ceiling, ez0 - t))}, {_v((ex1 + t, floor, ez0))}  // near wall\n  {_TEXTURES['plaster']} }}",
         f"box {{ {_v((ex0 - t, ceiling, ez0))}, {_v((ex0, floor, ez1))}  // left wall\n  {_TEXTURES['brick']} }}",

@@ -47,7 +47,13 @@ SAMPLES_PER_COLUMN = 4
 #: marker keeps at least this many radii from every object.
 OCCLUSION_PAD_RADII = 2.0
 
-_TOP_KEYS = ("name", "description", "width", "scene", "cameras", "render")
+#: Features placed by the seed keep their images this far apart in both cameras (pixels,
+#: or this fraction of the width if more), so that Figure 4's labels do not collide.
+MIN_SPACING_PX = 12.0
+MIN_SPACING_FRACTION = 0.03
+#: A marker whose image is longer along ``u`` than this many times its height (plus 2 px)
+#: is "smeared": the view plane crosses it too slowly for a clean centroid.
+MAX_SMEAR = 3.0
 
 
 def load_scenario(path, *, width: int | None = None, height: int | None = None) -> Scenario:
@@ -280,6 +286,7 @@ class Sighting:
     depth: float | None
     seen: bool
     problem: str | None  # why a feature is not (cleanly) seen: None when seen
+    footprint: tuple[float, float] | None = None  # marker's extent (du, dv), pixels
 
 
 def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> Sighting:
@@ -304,10 +311,29 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
         where = ", ".join(f"u = {obs.u[m]:.1f}" for m in unblocked)
         return Sighting(None, None, None, True, f"seen more than once ({where})")
     m = unblocked[0]
-    inside = (mu <= obs.u[m] <= camera.width - 1 - mu) and (mv <= obs.v[m] <= camera.height - 1 - mv)
-    problem = None if inside else (
-        f"too near the border at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f}); margins {mu:.1f}, {mv:.1f} px")
-    return Sighting(float(obs.u[m]), float(obs.v[m]), float(obs.depth[m]), True, problem)
+    u, v, depth = float(obs.u[m]), float(obs.v[m]), float(obs.depth[m])
+    footprint = marker_footprint(camera, feature, u, depth)
+    inside = (mu <= u <= camera.width - 1 - mu) and (mv <= v <= camera.height - 1 - mv)
+    problem = None
+    if not inside:
+        problem = f"too near the border at (u, v) = ({u:.1f}, {v:.1f}); margins {mu:.1f}, {mv:.1f} px"
+    elif footprint[0] > MAX_SMEAR * footprint[1] + 2:
+        problem = (f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
+                   f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)")
+    return Sighting(u, v, depth, True, problem, footprint)
+
+
+def marker_footprint(camera: PushbroomCamera, feature: Feature, u: float, depth: float) -> tuple[float, float]:
+    """Extent of the marker's image at observation time ``u``: ``(du, dv)`` pixels.
+
+    ``dv = 2 r f / z_k`` (Eq. 2); ``du = 2 r / |d/du (i(u) . (p - t(u)))|``, the time the
+    view plane takes to sweep across the sphere (central difference over 0.5 column).
+    """
+    r = feature.marker.radius
+    p = np.asarray(feature.position)[None]
+    g = camera.view_plane_distance(np.array([u - 0.25, u + 0.25]), np.repeat(p, 2, axis=0))
+    rate = abs(float(g[1] - g[0])) / 0.5
+    return (2 * r / rate if rate > 0 else float("inf"), 2 * r * camera.f / depth)
 
 
 def _check_visibility(scene, camera, cam_name, declared, occluders, cams: Table) -> None:
@@ -344,8 +370,12 @@ def _place_features(scene: SceneSpec, placement: _Placement, cameras, occluders,
         if any(np.linalg.norm(position - f.position) < 0.3 for f in features):
             continue
         trial = features + [candidate]
-        looks = [sighting(cam, f, trial, occluders) for cam in cameras for f in trial]
-        if all(look.seen and look.problem is None for look in looks):
+        looks = [[sighting(cam, f, trial, occluders) for f in trial] for cam in cameras]
+        if not all(look.seen and look.problem is None for row in looks for look in row):
+            continue
+        spacing = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
+        if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+               for row, gap in zip(looks, spacing) for look in row[:-1]):
             features.append(candidate)
     if len(features) < placement.count:
         table.fail("feature_count", f"could place only {len(features)} of {placement.count} features that both "
