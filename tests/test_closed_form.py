@@ -8,7 +8,9 @@ Three references, none of which uses the printed formulas:
 - exact correspondences built forwards: a point on camera 1's ray, camera 2's view plane moved
   through it, and its true projection.
 
-Agreement is ERRATA's measure ``|closed - truth| / max(|truth|, 1e-6 scale)`` <= 1e-9, on
+Agreement is ERRATA's measure ``|closed - truth| / max(|truth|, 1e-6 scale)`` <= 1e-9, where
+``scale`` is the size of what rounds (``f1 |d1|`` for ``|A|``, times ``|t|`` for ``s_ij``, ``e_ij``;
+the scene's size over the normalised ``|det A|`` for points and depths; ``f2 + p_v2`` for v2), on
 configurations whose ``A`` is not near-singular (normalised ``|det A| > 1e-3``) and, for the
 curve, away from its pole (``|z_k2| > 1e-3`` of the scene's size).
 """

@@ -215,7 +215,7 @@ def test_rows_equal_the_general_closed_forms(unit):
     # T_v1 = -z_k2 sin(Delta phi) (ERRATA): away from 0, the curve is away from its pole.
     off_pole = np.abs((t2[:, 0] - t1[:, 0]) * np.cos(phi1) - (t2[:, 2] - t1[:, 2]) * np.sin(phi1)) > 1e-3 * size
     # The depth is a quotient by sin(Delta phi): its scale is the scene's size over that.
-    _agree(vertical_4dof_depth(pose1, pose2), general_z, size / np.abs(np.sin(phi2 - phi1)), apart)
+    _agree(vertical_4dof_depth(pose1, pose2), general_z, size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
     _agree(vertical_4dof_curve(pose1, pose2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, apart & off_pole)
 
     # Row 4: phi_k2 = -phi_k1.
@@ -224,20 +224,19 @@ def test_rows_equal_the_general_closed_forms(unit):
     apart = np.abs(np.sin(2 * phi1)) > 1e-3
     general_z = structure_closed_form(pose1, sym2, v1, F1, P_V1)[:, 2]
     general_v2 = epipolar_closed_form(pose1, sym2, v1, F1, P_V1, F2, P_V2)
-    _agree(parallel_perspective_depth(phi1, t1, t2), general_z, size / np.abs(np.sin(2 * phi1)), apart)
+    _agree(parallel_perspective_depth(phi1, t1, t2), general_z, size / np.maximum(np.abs(np.sin(2 * phi1)), 1e-300), apart)
     _agree(parallel_perspective_curve(phi1, t1, t2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, apart & off_pole)
 
 
 @settings(max_examples=100, deadline=None)
-@given(arrays(np.float64, (64, 9), elements=UNIT))
+@given(arrays(np.float64, (64, 10), elements=UNIT))
 def test_polycentric_rows_equal_the_general_closed_forms(unit):
     unit = np.round(unit, 9)
-    R1, R2 = 1.0 + unit[:, 0], 1.0 + unit[:, 1] * 0.9 + 0.05
-    R1 = R1 + 0.05
+    R1, R2 = 1.05 + unit[:, 0], 1.05 + 0.9 * unit[:, 1]  # radii in [0.05, 2.05] m
     tau1, tau2 = 0.8 * unit[:, 2], 0.8 * unit[:, 3]
     xi1, xi2 = np.pi * unit[:, 4], np.pi * unit[:, 5]
     t_c = 2.0 * np.stack([unit[:, 6], unit[:, 7], unit[:, 8]], axis=1)
-    v1 = P_V1 + 300.0 * unit[:, 8]
+    v1 = P_V1 + 300.0 * unit[:, 9]
     phi1, phi2 = xi1 + tau1, xi2 + tau2
     zero = np.zeros_like(xi1)
     pose1 = np.stack([zero, phi1, zero, R1 * np.sin(xi1), zero, R1 * np.cos(xi1)], axis=1)  # Section 3
@@ -248,7 +247,7 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
     general_v2 = epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2)
     t_r1 = R1 * np.sin(tau1) + R2 * np.sin(phi2 - phi1 - tau2) + t_c[:, 0] * np.cos(phi1) - t_c[:, 2] * np.sin(phi1)
     off_pole = apart & (np.abs(t_r1) > 1e-3)
-    _agree(polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2), general_z, size / np.abs(np.sin(phi2 - phi1)), apart)
+    _agree(polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2), general_z, size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
     _agree(polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, off_pole)
 
     # Row 3: t_c = 0, R1 = R2 = R, tau_k2 = -tau_k1.
@@ -258,8 +257,8 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
     apart = np.abs(np.sin(phi2 - phi1)) > 1e-3
     t_r = R1 * (np.sin(tau1) + np.sin(phi2 - phi1 + tau1))
     _agree(concentric_depth(R1, tau1, phi1, phi2), structure_closed_form(pose1, pose2, v1, F1, P_V1)[:, 2],
-           size / np.abs(np.sin(phi2 - phi1)), apart)
-    _agree(concentric_curve(v1, F1, P_V1, F2, P_V2) + 0 * phi1,
+           size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
+    _agree(concentric_curve(v1, F1, P_V1, F2, P_V2),
            epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2), F2 + P_V2, apart & (np.abs(t_r) > 1e-3))
 
 
@@ -276,7 +275,6 @@ def test_a_flipped_sign_in_a_row_is_detected():
     assert np.max(rel_err(vertical_4dof_depth(pose1, pose2), points[:, 2], 30.0)) <= RTOL
     assert np.max(rel_err(flipped, points[:, 2], 30.0)) > 1e-3
     # Row 4 with T_t2 = Dt_x cos - Dt_z sin (the sign of row 1's T_v1) is wrong for phi_k2 = -phi_k1.
-    t1, t2 = pose1[:, 3:], pose2[:, 3:]
     velocity = [0.03, 0.002, 0.004]
     p1 = ParallelPerspective(500, velocity=velocity, origin=[-5.0, 0.0, 0.0], phi=0.3)
     p2 = ParallelPerspective(500, velocity=velocity, origin=[-4.7, 0.2, 0.5], phi=-0.3)
