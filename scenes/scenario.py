@@ -11,7 +11,8 @@ visible observation, at least :data:`MARGIN_FRACTION` of the image size (and at 
 that instant to the marker clear of every object (bounding boxes, padded) and of the other
 markers; a feature in ``not_seen`` must have no such observation.
 
-Size overrides (``load_scenario(path, width=W', height=H')``) keep the scene and the motion:
+Size overrides (``load_scenario(path, width=W', height=H')``) keep the scene and the motion
+(features are placed and checked against the cameras at the file's own size):
 trajectories are given over normalised time (:mod:`scenes.trajectories`), and each camera's
 ``f`` and ``p_v`` scale with its height, ``f' = f H'/H``, ``p_v' + 0.5 = (p_v + 0.5) H'/H``,
 so that an observation at ``(u, v)`` moves to ``((u + 0.5) W'/W - 0.5, (v + 0.5) H'/H - 0.5)``
@@ -104,21 +105,26 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
             cams.fail(key, "unknown camera (expected exactly cam1 and cam2)" + hint(key, Scenario.CAMERA_NAMES))
     if height is not None:
         height = check_integer(height, Table({}, "load_scenario(height=...)", ""), "height", lo=2)
-    cameras, specs, not_seen, ratio = [], [], {}, None
+    cameras, nominal_cameras, specs, not_seen, ratio = [], [], [], {}, None
     for cam_name in Scenario.CAMERA_NAMES:
         camera, spec, declared, ratio = _read_camera(cams.table(cam_name), width, height, ratio)
         cameras.append(camera)
         specs.append(spec)
         not_seen[cam_name] = declared
+        if width == nominal_width and height is None:
+            nominal_cameras.append(camera)
+        else:  # features are placed and checked at the file's own size, so overrides keep them
+            nominal_cameras.append(_read_camera(Table(cams.data[cam_name], source, cams.where(cam_name)),
+                                                nominal_width, None, None)[0])
     cams.done()
     top.done()
 
     occluders = GENERATORS[scene.generator].occluders(scene.seed, dict(scene.params))
     if placement is not None:
-        scene = _place_features(scene, placement, cameras, occluders, scene_table)
+        scene = _place_features(scene, placement, nominal_cameras, occluders, scene_table)
     else:
         _check_features_clear(scene, occluders, scene_table)
-    for cam_name, camera in zip(Scenario.CAMERA_NAMES, cameras):
+    for cam_name, camera in zip(Scenario.CAMERA_NAMES, nominal_cameras):
         _check_visibility(scene, camera, cam_name, not_seen[cam_name], occluders, cams)
     for cam_name, spec in zip(Scenario.CAMERA_NAMES, specs):
         spec["not_seen"] = list(not_seen[cam_name])
