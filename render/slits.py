@@ -62,6 +62,12 @@ def slit_camera_vectors(cam_from_world, centre, f: float, p_v: float, height: in
     }
 
 
+def slit_camera_sdl(vectors: dict) -> str:
+    """One slit's ``camera { perspective ... }`` from :func:`slit_camera_vectors` of one pose."""
+    return ("camera { perspective " + " ".join(f"{name} {povray.vec(vectors[name])}"
+            for name in ("location", "direction", "up", "right")) + " }\n")
+
+
 def slits_scene_text(camera: PushbroomCamera) -> str:
     """The per-camera driver: the camera vectors of every column, chosen by ``Declare=K=<k>``."""
     cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))

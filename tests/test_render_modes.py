@@ -1,0 +1,136 @@
+"""Both render modes give the same panorama, and markers land on their projections."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import render
+from render import groundtruth, pipeline, povray
+from render.single_pass import detector_extent
+from render.slits import slit_camera_sdl
+from tests.render_helpers import ENCODING_SCENE, marker_centroid
+
+pytestmark = pytest.mark.povray
+
+
+def _visible(camera, features):
+    per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
+    return [(f, o) for f, obs in zip(features, per_point) for o in obs if o["visible"]]
+
+
+@pytest.fixture(scope="module")
+def both_modes(tmp_path_factory, povray_executable, tiny_scenario):
+    """cam1 of the tiny scenario (160 x 96), no antialiasing, in both modes."""
+    import scenes
+
+    text = scenes.scene_text(tiny_scenario.scene)
+    camera = tiny_scenario.cameras[0]
+    work = tmp_path_factory.mktemp("modes")
+    images = {}
+    for mode in pipeline.MODES:
+        images[mode], _ = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=False,
+                                                 executable=povray_executable)
+    return camera, images
+
+
+def test_modes_agree_pixelwise(both_modes):
+    camera, images = both_modes
+    slit, single = images["slits"].astype(np.float64), images["single-pass"].astype(np.float64)
+    assert slit.shape == single.shape == (camera.height, camera.width, 3)
+    difference = np.abs(slit - single).max(axis=-1) / 257.0  # in 8-bit steps
+    assert np.mean(difference <= 2.0) >= 0.998
+    assert np.std(slit) > 1000  # a real scene, not a blank image
+
+
+def test_modes_agree_on_marker_centroids(both_modes, tiny_scenario):
+    camera, images = both_modes
+    seen = _visible(camera, tiny_scenario.scene.features)
+    assert len(seen) >= 3
+    for feature, obs in seen:
+        a = marker_centroid(images["slits"], feature.marker.rgb, obs["u"], obs["v"])
+        b = marker_centroid(images["single-pass"], feature.marker.rgb, obs["u"], obs["v"])
+        assert a is not None and b is not None, f"feature {feature.id} not found"
+        assert np.hypot(a[0] - b[0], a[1] - b[1]) <= 0.05, (feature.id, a, b)
+
+
+def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scenario):
+    """Antialiased single pass: every visible marker within 0.3 px of its projection."""
+    import scenes
+
+    text = scenes.scene_text(tiny_scenario.scene)
+    worst = 0.0
+    for index, camera in enumerate(tiny_scenario.cameras):
+        image, _ = pipeline.render_camera(text, camera, tmp_path / f"cam{index}", mode="single-pass",
+                                          antialias=True, antialias_threshold=0.02, antialias_depth=3,
+                                          executable=povray_executable)
+        seen = _visible(camera, tiny_scenario.scene.features)
+        assert len(seen) >= 3
+        for feature, obs in seen:
+            found = marker_centroid(image, feature.marker.rgb, obs["u"], obs["v"])
+            assert found is not None, f"cam{index + 1}: feature {feature.id} not found"
+            error = np.hypot(found[0] - obs["u"], found[1] - obs["v"])
+            worst = max(worst, error)
+            assert error <= 0.3, (index, feature.id, found, obs)
+    assert worst > 0.0
+
+
+def test_probe_measures_and_caches(tmp_path, povray_executable):
+    cache = tmp_path / "probe.json"
+    first = render.probe(povray_executable, tmp_path / "probe", cache)
+    assert cache.is_file()
+    assert first.v_sign in (-1, 1) and first.normal_sign == 1
+    # the pixel -> UV map is a half-pixel grid in every build (FS#261: offset 0)
+    assert first.u_offset * 2 == round(first.u_offset * 2)
+    (tmp_path / "probe" / "probe.png").unlink()
+    second = render.probe(povray_executable, tmp_path / "probe", cache)
+    assert second == first
+    assert not (tmp_path / "probe" / "probe.png").exists()  # the cached result, no new render
+
+
+@pytest.mark.parametrize("p_v", [20.0, 27.3])
+def test_slit_rays_follow_eq2(tmp_path, povray_executable, p_v):
+    """A slit's pixel r looks along f k + (r - p_v) j, also off the detector centre."""
+    from pushbroom import LinearPushbroom, PushbroomCamera
+
+    height, f = 48, 40.0
+    camera = PushbroomCamera(f=f, height=height, p_v=p_v,
+                             trajectory=LinearPushbroom(width=2, velocity=[0.1, 0.0, 0.0]))
+    (tmp_path / "scene.inc").write_text(ENCODING_SCENE)
+    vectors = render.slit_camera_vectors(*camera.frames(0.0), camera.f, camera.p_v, camera.height)
+    (tmp_path / "slit.pov").write_text('#include "scene.inc"\n' + slit_camera_sdl(vectors))
+    povray.run(povray_executable, tmp_path, "slit.pov", "slit.png", 1, height, ("-A",), file_gamma="1.0")
+    pixels = povray.read_png16(tmp_path / "slit.png")[:, 0].astype(np.float64) / 65535.0
+    y_on_plane = pixels[:, 1] * 2 - 1  # ray from the origin along k + (r - p_v)/f j meets z = 1
+    r = np.arange(height)
+    expected = (r - p_v) / f
+    inside = np.abs(expected) < 0.99
+    assert np.max(np.abs(y_on_plane[inside] - expected[inside]) * f) < 0.01
+
+
+def test_single_pass_needs_half_integer_p_v():
+    assert detector_extent(96, 47.5) == (-0.5, 95.5)
+    top, bottom = detector_extent(96, 60.0)
+    assert (top + bottom) / 2 == 60.0 and top <= -0.5 and bottom >= 95.5
+    with pytest.raises(ValueError, match="p_v.*slits"):
+        detector_extent(96, 47.3)
+
+
+def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tiny_scenario):
+    """Single pass with p_v off the centre (a taller, cropped image) still matches the slits."""
+    import scenes
+    from pushbroom import PushbroomCamera
+
+    base = tiny_scenario.cameras[0]
+    camera = PushbroomCamera(f=base.f * 0.5, height=48, p_v=31.0, trajectory=base.trajectory)
+    columns = 40
+    from pushbroom import SampledTrajectory
+
+    camera = PushbroomCamera(f=camera.f, height=48, p_v=31.0,
+                             trajectory=SampledTrajectory(base.trajectory.column_poses()[40:40 + columns]))
+    text = scenes.scene_text(tiny_scenario.scene)
+    images = [pipeline.render_camera(text, camera, tmp_path / mode, mode=mode, antialias=False,
+                                     executable=povray_executable)[0].astype(np.float64) for mode in pipeline.MODES]
+    difference = np.abs(images[0] - images[1]).max(axis=-1) / 257.0
+    assert np.mean(difference <= 2.0) >= 0.998
+    assert np.std(images[0]) > 1000
