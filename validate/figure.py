@@ -5,8 +5,9 @@ rectangle and the id at each feature point; the **bottom image** is camera 2's p
 with each feature's epipolar curve across it, passing through the matching point, which is
 marked with a ring. Below, a legend.
 
-- Colours: each feature's curve, rectangle, ring and id are drawn in its marker's colour,
-  over a dark outline so that they read on any background.
+- Colours: each feature's curve, rectangle, ring and ids are drawn in one colour of
+  :data:`DISTINCT_RGB` (the legend matches colour and id), over a dark outline so that they
+  read on any background.
 - Curves are :func:`validate.curves.sample_curve` pieces of the image-1 *detected* position
   (the truth where a marker was not found), drawn sub-pixel accurate and antialiased
   (OpenCV ``shift`` = :data:`SHIFT` fractional bits, ``LINE_AA``). Real structure: solid.
@@ -39,13 +40,18 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 WHITE, BLACK, GREY = (255, 255, 255), (0, 0, 0), (90, 90, 90)
 
 
-def feature_colour(rgb_linear) -> tuple[int, int, int]:
-    """BGR 8-bit display colour of a feature: its marker's hue, lightened a little for contrast."""
-    rgb = np.clip(np.asarray(rgb_linear, dtype=np.float64), 0, 1)
-    rgb = rgb / max(rgb.max(), 1e-9)
-    rgb = 0.8 * rgb + 0.2  # lighten: pure blue on a dark floor is hard to see
-    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
-    r, g, b = (int(round(255 * c)) for c in np.clip(srgb, 0, 1))
+#: Distinct display colours (RGB) given to the features in order (after Trubetskoy's
+#: "20 distinct colours"): the marker palette's neighbouring hues (30 degrees apart) are
+#: too alike for curves drawn over a textured panorama.
+DISTINCT_RGB = (
+    (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (170, 80, 220),
+    (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 160, 160), (220, 190, 255),
+)
+
+
+def feature_colour(index: int) -> tuple[int, int, int]:
+    """BGR display colour of the ``index``-th feature of a figure (cycles after 12)."""
+    r, g, b = DISTINCT_RGB[index % len(DISTINCT_RGB)]
     return (b, g, r)
 
 
@@ -79,6 +85,19 @@ def _text(canvas, text, origin, scale, colour, thickness=1, outline=True):
     if outline:
         cv2.putText(canvas, text, origin, FONT, scale, BLACK, thickness + 2, cv2.LINE_AA)
     cv2.putText(canvas, text, origin, FONT, scale, colour, thickness, cv2.LINE_AA)
+
+
+def _label(canvas, text, centre, half, font, colour, clip):
+    """The id above-right of a mark of half-size ``half``, kept inside ``clip``."""
+    bold = 1 + (font > 0.5)
+    (tw, th), _ = cv2.getTextSize(text, FONT, font, bold)
+    tx = centre[0] + half + 3
+    if tx + tw > clip[2]:
+        tx = centre[0] - half - 3 - tw
+    ty = centre[1] - half - 2
+    if ty - th < clip[1]:
+        ty = centre[1] + half + th + 2
+    _text(canvas, text, (tx, ty), font, colour, bold)
 
 
 def _polyline(canvas, points, colour, thickness, clip):
@@ -146,27 +165,28 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     _text(canvas, title, (x0, title_y), font * 1.15, BLACK, 1 + (font > 0.5), outline=False)
     _text(canvas, "Camera 1 (top image): feature points, with their ids", (x0, label1_y), font, GREY,
           outline=False)
-    _text(canvas, "Camera 2 (bottom image): epipolar curve of each feature, through its matching point (ring)",
+    _text(canvas, "Camera 2 (bottom image): each feature's epipolar curve (from its detected position in camera 1), "
+          "through its detected matching point (ring)",
           (x0, label2_y), font, GREY, outline=False)
 
     # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
     drawn = [f for f in pair.features if f.id in points1]
+    colours = {f.id: feature_colour(n) for n, f in enumerate(drawn)}
     pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
     fake_layer = canvas.copy()
     drew_fake = False
     for feature in drawn:
-        colour = feature_colour(feature.rgb)
+        colour = colours[feature.id]
         for piece in pieces[feature.id]:
             if piece.kind != "fake":
                 continue
             drew_fake = True
             for dash in _dashes(_to_display(piece.points, scale, (x0, bottom_y))):
-                _polyline(fake_layer, dash, BLACK, 3, clip_bottom)
-                _polyline(fake_layer, dash, colour, 1, clip_bottom)
+                _polyline(fake_layer, dash, colour, thick, clip_bottom)
     canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     drew_pole = False
     for feature in drawn:
-        colour = feature_colour(feature.rgb)
+        colour = colours[feature.id]
         for piece in pieces[feature.id]:
             if piece.kind == "real":
                 points = _to_display(piece.points, scale, (x0, bottom_y))
@@ -180,14 +200,19 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
                 tri = np.array([[x - size, edge], [x + size, edge], [x, edge + direction * 1.6 * size]])
                 cv2.fillPoly(canvas, [_fixed(tri)], colour, cv2.LINE_AA, SHIFT)
                 cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
+            label = str(feature.id)  # whose pole: the id beside the top triangle
+            (tw, th), _ = cv2.getTextSize(label, FONT, 0.8 * font, 1)
+            tx = x + size + 2 if x + size + 2 + tw < clip_bottom[2] else x - size - 2 - tw
+            _text(canvas, label, (tx, bottom_y + th + 3), 0.8 * font, colour)
     ring = 4 + 2 * thick
     for feature in drawn:
-        colour = feature_colour(feature.rgb)
+        colour = colours[feature.id]
         match = _marked_point(pair, 1, feature.id)
         if match is not None:
             centre = _to_display(np.array([match]), scale, (x0, bottom_y))[0]
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
+            _label(canvas, str(feature.id), centre, ring, font, colour, clip_bottom)
         # --- top: rectangle and id at each feature point
         if feature.id in points1:
             centre = _to_display(np.array([points1[feature.id]]), scale, (x0, top_y))[0]
@@ -195,15 +220,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
             corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
             cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), BLACK, thick + 2, cv2.LINE_AA, SHIFT)
             cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
-            label = str(feature.id)
-            (tw, th), _ = cv2.getTextSize(label, FONT, font, 1 + (font > 0.5))
-            tx = centre[0] + half + 3
-            if tx + tw > clip_top[2]:
-                tx = centre[0] - half - 3 - tw
-            ty = centre[1] - half - 2
-            if ty - th < clip_top[1]:
-                ty = centre[1] + half + th + 2
-            _text(canvas, label, (tx, ty), font, colour, 1 + (font > 0.5))
+            _label(canvas, str(feature.id), centre, half, font, colour, clip_top)
 
     # --- legend
     y = legend_y
@@ -213,7 +230,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     for feature in drawn:
         if x + 80 > canvas_width:
             x, y = x0, y + line_h
-        colour = feature_colour(feature.rgb)
+        colour = colours[feature.id]
         cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colour, -1)
         cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
         _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
@@ -227,8 +244,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     x += 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
     layer = canvas.copy()
     for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
-        cv2.polylines(layer, [_fixed(dash)], False, BLACK, 3, cv2.LINE_AA, SHIFT)
-        cv2.polylines(layer, [_fixed(dash)], False, (200, 200, 200), 1, cv2.LINE_AA, SHIFT)
+        cv2.polylines(layer, [_fixed(dash)], False, BLACK, thick, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     text = "fake structure: behind a camera (footnote 3)" + ("" if drew_fake else " - none in view")
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
@@ -237,7 +253,8 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     tri = np.array([[x + 12, y - line_h / 2], [x + 28, y - line_h / 2], [x + 20, y - 2]])
     cv2.fillPoly(canvas, [_fixed(tri)], (200, 200, 200), cv2.LINE_AA, SHIFT)
     cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
-    text = "pole (z_k2 = 0): the curve runs to infinity, into fake structure" + ("" if drew_pole else " - none in view")
+    text = ("pole of the curve with that id (z_k2 = 0): it runs to infinity, into fake structure"
+            + ("" if drew_pole else " - none in view"))
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
     return canvas
 

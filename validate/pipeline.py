@@ -176,10 +176,14 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
+        # Paths in the report are relative to `out`, so reports from two folders compare.
+        record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)
-        record["sidecars"] = [str(s) for s in sidecars]
+        record["sidecars"] = [f"{scenario.name}/{camera}.json" for camera in CAMERA_NAMES]
+        record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
-        _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {record['figure']}", stream)
+        _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
+             f"figure {out / record['figure']}", stream)
     report = build_report(records, limits)
     json_path, md_path = write_report(report, out)
     _say(summary(report), stream)
