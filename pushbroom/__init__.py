@@ -36,6 +36,7 @@ Fake structure
 array([0., 0., 5.])
 """
 
+from . import closed_form, special_cases
 from .camera import Observations, PushbroomCamera
 from .rotation import angles_from_rotation, rotation
 from .tolerances import TOL, Tolerances
@@ -53,6 +54,8 @@ from .trajectory import (
 )
 
 __all__ = [
+    "closed_form",
+    "special_cases",
     "POSE_FIELDS",
     "TOL",
     "ConcentricMosaic",

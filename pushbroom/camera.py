@@ -144,7 +144,8 @@ class PushbroomCamera:
         samples_per_column : int
             The sign of ``i(u) . (p - t(u))`` is sampled this many times per column over
             ``[-1, width]``; each sign change is refined to ``TOL.root_u`` columns by a
-            safeguarded false-position (Illinois) / bisection solver. Two roots closer than
+            safeguarded false-position (Illinois) / bisection solver, then polished
+            by a secant step inside the final bracket. Two roots closer than
             one sample apart can be missed; raise this for fast-turning trajectories.
 
         Returns
@@ -208,4 +209,10 @@ class PushbroomCamera:
             exact = active & (g_x == 0)
             lo = np.where(exact, x, lo)
             hi = np.where(exact, x, hi)
-        return 0.5 * (lo + hi)
+        # Polish: one secant step inside the final bracket, on fresh (unhalved) values, takes
+        # the root from TOL.root_u to rounding level (the bracket is already ~linear).
+        g_lo = self.view_plane_distance(lo, points)
+        g_hi = self.view_plane_distance(hi, points)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+        return np.where(np.isfinite(x), np.clip(x, lo, hi), 0.5 * (lo + hi))
