@@ -153,7 +153,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     legend_y = bottom_y + bottom.shape[0] + line_h
     n_features = len(points1)
     per_row = max(1, (canvas_width - 20) // 80)
-    legend_rows = 2 + math.ceil(n_features / per_row)
+    legend_rows = 3 + math.ceil(n_features / per_row)
     height = legend_y + legend_rows * line_h + 8
     canvas = np.full((height, canvas_width, 3), 255, np.uint8)
     x0 = 10
@@ -165,8 +165,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     _text(canvas, title, (x0, title_y), font * 1.15, BLACK, 1 + (font > 0.5), outline=False)
     _text(canvas, "Camera 1 (top image): feature points, with their ids", (x0, label1_y), font, GREY,
           outline=False)
-    _text(canvas, "Camera 2 (bottom image): each feature's epipolar curve (from its detected position in camera 1), "
-          "through its detected matching point (ring)",
+    _text(canvas, "Camera 2 (bottom image): epipolar curves through the matching points (rings)",
           (x0, label2_y), font, GREY, outline=False)
 
     # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
@@ -256,6 +255,9 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     text = ("pole of the curve with that id (z_k2 = 0): it runs to infinity, into fake structure"
             + ("" if drew_pole else " - none in view"))
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
+    y += line_h
+    _text(canvas, "Curves start at the detected feature points of camera 1; rings: detected matches in camera 2.",
+          (x0, y), font, GREY, outline=False)
     return canvas
 
 

@@ -1,0 +1,126 @@
+"""Golden copies of Figure 4 and of the report's numbers: regression in CI.
+
+``python -m validate.golden`` re-renders the Fig. 4 scenarios at the CI size
+(:data:`CI_WIDTH` x :data:`CI_HEIGHT`), validates them, and compares the figures and the
+report's numbers with the copies committed under ``tests/golden/`` (tolerances:
+``validate.thresholds.RegressionTolerances``). On a mismatch it writes
+``<out>/golden-diff/<name>.diff.png`` (golden | actual | difference), says where, and exits 1.
+
+``python -m validate.golden --update`` (``make update-golden``) regenerates the golden
+copies. That is right only after an intended change of what the figure shows or of the
+numbers: a change of scene, scenario, renderer, geometry or drawing that you have looked
+at (open the new figures) and mean to keep. It is never the fix for an unexplained
+mismatch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from .compare import compare_images, compare_numbers, write_diff
+from .images import read_png8, write_bytes_atomic
+from .report import load_report
+
+ROOT = Path(__file__).resolve().parent.parent
+GOLDEN_DIR = ROOT / "tests" / "golden"
+SCENARIOS = (ROOT / "scenes" / "scenarios" / "fig4a.toml", ROOT / "scenes" / "scenarios" / "fig4b.toml")
+#: CI size of the panoramas: columns, and camera 1's detector height (camera 2 scales).
+CI_WIDTH, CI_HEIGHT = 320, 120
+#: Figures of the CI renders are upscaled to at least this width (2x at the CI size).
+CI_MIN_WIDTH = 600
+#: Default folder of the regression run (renders, figures, report, diffs).
+DEFAULT_OUT = ROOT / "out" / "golden-run"
+
+
+def run(out, scenarios=SCENARIOS, *, stream=None) -> dict:
+    """Render (what is missing) and validate the scenarios at the CI size into ``out``."""
+    from .pipeline import main
+
+    return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT,
+                min_width=CI_MIN_WIDTH, stream=stream)
+
+
+def compare(out, golden_dir=GOLDEN_DIR) -> list[str]:
+    """Compare ``out/figures/*.png`` and ``out/report.json`` with the golden copies.
+
+    Returns the problems found (empty when everything matches); writes a diff image per
+    mismatching figure under ``out/golden-diff/``.
+    """
+    out, golden_dir = Path(out), Path(golden_dir)
+    golden_report_path = golden_dir / "report.json"
+    if not golden_report_path.is_file():
+        return [f"{golden_report_path}: no golden report: run `make update-golden` (see validate/golden.py)"]
+    golden = load_report(golden_report_path)
+    actual = load_report(out / "report.json")
+    problems = []
+    for scenario in actual["scenarios"]:
+        name = scenario["name"]
+        golden_figure = golden_dir / f"{name}.png"
+        if not golden_figure.is_file():
+            problems.append(f"{golden_figure}: no golden figure for {name}")
+            continue
+        actual_image = read_png8(out / scenario["figure"])
+        golden_image = read_png8(golden_figure)
+        result = compare_images(actual_image, golden_image, name=f"{name} figure")
+        if not result.passed:
+            diff = write_diff(out / "golden-diff" / f"{name}.diff.png", actual_image, golden_image, result)
+            problems.append(f"{result.message}; diff image: {diff}")
+    problems += [f"report numbers: {p}" for p in compare_numbers(actual, golden)]
+    return problems
+
+
+def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+    """Re-run at the CI size and copy the figures and the report into ``golden_dir``."""
+    report = run(out, scenarios, stream=stream)
+    out, golden_dir = Path(out), Path(golden_dir)
+    written = []
+    for scenario in report["scenarios"]:
+        target = golden_dir / f"{scenario['name']}.png"
+        write_bytes_atomic(target, (out / scenario["figure"]).read_bytes())
+        written.append(target)
+    for scenario in report["scenarios"]:  # no machine-specific paths in the committed copy
+        path = Path(scenario["scenario_file"]).resolve()
+        scenario["scenario_file"] = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name
+    target = golden_dir / "report.json"
+    write_bytes_atomic(target, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+    written.append(target)
+    return written
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m validate.golden", description=__doc__.splitlines()[0])
+    parser.add_argument("--update", action="store_true", help="regenerate the golden copies (see module doc)")
+    parser.add_argument("--out", default=str(DEFAULT_OUT), help="working folder, default: %(default)s")
+    parser.add_argument("--golden", default=str(GOLDEN_DIR), help="golden folder, default: %(default)s")
+    parser.add_argument("--fresh", action="store_true", help="delete the working folder first (re-render all)")
+    return parser.parse_args(argv)
+
+
+def cli(argv=None) -> int:
+    args = parse_args(argv)
+    out = Path(args.out)
+    if args.fresh and out.exists():
+        shutil.rmtree(out)
+    try:
+        if args.update:
+            for path in update(out, args.golden):
+                print(f"validate.golden: wrote {path}", file=sys.stderr)
+            return 0
+        report = run(out)
+        problems = compare(out, args.golden)
+    except ValueError as error:
+        print(f"validate.golden: error: {error}", file=sys.stderr)
+        return 2
+    for problem in problems:
+        print(f"validate.golden: MISMATCH: {problem}", file=sys.stderr)
+    if not problems:
+        print(f"validate.golden: figures and numbers match {args.golden}", file=sys.stderr)
+    return 1 if problems or not report["passed"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli())
