@@ -11,6 +11,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 TINY = Path(__file__).resolve().parents[1] / "scenes" / "scenarios" / "tiny.toml"
@@ -54,3 +55,40 @@ def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> Rendere
     out = tmp_path_factory.mktemp("render-out")
     sidecars = render.main([TINY], out)[str(TINY)]
     return RenderedScenario(out=out, folder=out / tiny_scenario.name, sidecars=sidecars, scenario=tiny_scenario)
+
+
+# --- helpers for render tests ---------------------------------------------------------
+
+#: A scene whose plane z = 1 shows (x, y) as (red, green) (to be read with file gamma 1.0).
+ENCODING_SCENE = """#version 3.7;
+global_settings { assumed_gamma 1.0 }
+plane { z, 1 pigment { average pigment_map {
+   [1 function { min(max(x * 0.5 + 0.5, 0), 1) } color_map { [0 rgb 0] [1 rgb <2, 0, 0>] }]
+   [1 function { min(max(y * 0.5 + 0.5, 0), 1) } color_map { [0 rgb 0] [1 rgb <0, 2, 0>] }] } }
+  finish { emission 1 diffuse 0 ambient 0 specular 0 } }
+"""
+
+
+def marker_centroid(pixels16: np.ndarray, marker_rgb, u: float, v: float, window: int = 3):
+    """Centroid ``(u, v)`` of a saturated marker of linear colour ``marker_rgb`` near ``(u, v)``.
+
+    Weights: linear chroma (max - min) of pixels whose hue matches the marker's and whose
+    saturation is high (the environment is low in saturation); None when nothing matches.
+    """
+    from render.images import linear_from_srgb
+
+    linear = linear_from_srgb(np.asarray(pixels16, dtype=np.float64) / 65535.0)
+    c0, r0 = int(round(u)), int(round(v))
+    rows = slice(max(r0 - window, 0), r0 + window + 1)
+    cols = slice(max(c0 - window, 0), c0 + window + 1)
+    patch = linear[rows, cols]
+    marker = np.asarray(marker_rgb, dtype=np.float64)
+    hue = (marker - marker.min()) / (marker.max() - marker.min())
+    chroma = patch.max(-1) - patch.min(-1)
+    shape = (patch - patch.min(-1, keepdims=True)) / np.maximum(chroma[..., None], 1e-12)
+    saturation = chroma / np.maximum(patch.max(-1), 1e-12)
+    weight = np.where((np.linalg.norm(shape - hue, axis=-1) < 0.35) & (chroma > 0.02) & (saturation > 0.5), chroma, 0.0)
+    if weight.sum() == 0:
+        return None
+    rr, cc = np.mgrid[rows, cols]
+    return float((weight * cc).sum() / weight.sum()), float((weight * rr).sum() / weight.sum())

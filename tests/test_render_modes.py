@@ -9,7 +9,7 @@ import render
 from render import groundtruth, pipeline, povray
 from render.single_pass import detector_extent
 from render.slits import slit_camera_sdl
-from tests.render_helpers import ENCODING_SCENE, marker_centroid
+from tests.fixtures_render import ENCODING_SCENE, marker_centroid
 
 pytestmark = pytest.mark.povray
 

@@ -1,0 +1,163 @@
+"""What a render writes: sidecar round trip, image metadata, skipping, errors, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import render
+from render import groundtruth, images, pipeline, povray
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.povray
+def test_sidecar_round_trip(rendered_tiny):
+    for name in ("cam1", "cam2"):
+        truth = render.load_sidecar(rendered_tiny.sidecar(name))
+        assert truth.camera_name == name and truth.image.is_file()
+        assert len(truth.features) == len(rendered_tiny.scenario.scene.features)
+        positions = np.array([f.position for f in truth.features])
+        again = groundtruth.observations_of(truth.camera, positions)
+        for feature, observations in zip(truth.features, again):
+            assert len(observations) == len(feature.observations)
+            for stored, recomputed in zip(feature.observations, observations):
+                for key in ("u", "v", "depth"):
+                    assert recomputed[key] == pytest.approx(stored[key], abs=1e-9)
+                for key in ("visible", "in_front", "on_detector", "in_time"):
+                    assert recomputed[key] == stored[key]
+        assert sum(len(f.visible) for f in truth.features) >= 3
+        poses = np.array(truth.data["camera"]["trajectory"]["column_poses"])
+        np.testing.assert_allclose(truth.camera.trajectory.column_poses(), poses, rtol=0, atol=1e-12)
+        rows = np.array(truth.data["camera"]["trajectory"]["cam_from_world_rows"])
+        np.testing.assert_allclose(truth.camera.frames(np.arange(truth.camera.width, dtype=float))[0], rows, atol=1e-12)
+
+
+@pytest.mark.povray
+def test_sidecar_records_render_and_scene(rendered_tiny):
+    data = json.loads(rendered_tiny.sidecar("cam1").read_text())
+    assert data["format"] == groundtruth.FORMAT and data["version"] == groundtruth.VERSION
+    scene_file = rendered_tiny.folder / data["scene"]["file"]
+    assert scene_file.read_text() == data["scene"]["text"]
+    assert groundtruth.sha256_text(data["scene"]["text"]) == data["scene"]["sha256"]
+    assert data["povray"]["version"].startswith("3.7")
+    assert any(arg.startswith("+I") for arg in data["povray"]["command_line"])
+    assert data["render"]["mode"] == rendered_tiny.scenario.render.mode
+    pixels, metadata = images.read_image(rendered_tiny.folder / data["image"]["file"])
+    assert pixels.shape == (data["image"]["height"], data["image"]["width"], 3)
+    assert pixels.dtype == (np.uint16 if data["image"]["bits"] == 16 else np.uint8)
+    assert metadata["intrinsics"] == data["camera"]["intrinsics"]
+    assert metadata["trajectory_spec"] == data["camera"]["trajectory"]["spec"]
+
+
+@pytest.mark.povray
+def test_second_run_skips_what_is_on_disk(rendered_tiny, capsys):
+    before = {p: p.stat().st_mtime_ns for p in rendered_tiny.folder.glob("cam*")}
+    render.render_scenario(rendered_tiny.scenario.path, rendered_tiny.out)
+    assert "up to date" in capsys.readouterr().out
+    assert {p: p.stat().st_mtime_ns for p in rendered_tiny.folder.glob("cam*")} == before
+
+
+def test_missing_sidecar_names_the_file(tmp_path):
+    with pytest.raises(render.SidecarError, match=r"nothere\.json.*missing"):
+        render.load_sidecar(tmp_path / "nothere.json")
+
+
+@pytest.mark.povray
+def test_malformed_sidecar_names_the_field(tmp_path, rendered_tiny):
+    data = json.loads(rendered_tiny.sidecar("cam1").read_text())
+    del data["camera"]["intrinsics"]["f"]
+    bad = tmp_path / "cam1.json"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(render.SidecarError, match=r"cam1\.json: camera\.intrinsics\.f: missing"):
+        render.load_sidecar(bad)
+    data = json.loads(rendered_tiny.sidecar("cam1").read_text())
+    data["features"][0]["position"] = "here"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(render.SidecarError, match=r"features\[0\]\.position: expected list, got str"):
+        render.load_sidecar(bad)
+    bad.write_text("{ not json")
+    with pytest.raises(render.SidecarError, match=r"cam1\.json: <json>"):
+        render.load_sidecar(bad)
+
+
+def test_missing_povray_says_how_to_install():
+    with pytest.raises(render.PovrayMissingError, match=r"apt-get install -y povray povray-includes"):
+        render.find_povray("no-such-povray-executable")
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize("mode", pipeline.MODES)
+def test_povray_error_surfaces_its_message(tmp_path, povray_executable, tiny_scenario, mode):
+    broken = "#version 3.7;\nsphere { <0, 0, 5>, 1 pigment { rgb 1 }\nbox { oops }\n"
+    camera = tiny_scenario.cameras[0]
+    from pushbroom import PushbroomCamera, SampledTrajectory
+
+    camera = PushbroomCamera(f=camera.f, height=camera.height,
+                             trajectory=SampledTrajectory(camera.trajectory.column_poses()[:3]))
+    with pytest.raises(render.PovrayError) as caught:
+        pipeline.render_camera(broken, camera, tmp_path, mode=mode, antialias=False, executable=povray_executable)
+    error = caught.value
+    assert any(m.line is not None and m.file and "Parse Error" in m.message for m in error.messages)
+    assert "Parse Error" in str(error) and "kept for inspection" in str(error)
+    assert error.scene.is_file()
+    assert (error.scene.parent / "scene.inc").read_text() == broken
+
+
+def test_parse_messages_joins_wrapped_lines():
+    stderr = (
+        "==== [Parsing...] ====\n"
+        "File 'slits.pov' line 12: Parse Error: Expected 'object or directive', } found\n"
+        " instead\n"
+        "Fatal error in parser: Cannot parse input.\n"
+        "Render failed\n"
+    )
+    messages = povray.parse_messages(stderr)
+    assert messages[0] == povray.PovrayMessage("slits.pov", 12, "Parse Error: Expected 'object or directive', } found instead")
+    assert [m.message for m in messages[1:]] == ["Fatal error in parser: Cannot parse input.", "Render failed"]
+
+
+WRITER = """
+import sys, numpy as np
+from render import images
+pixels = (np.arange(1200 * 1600 * 3) % 65536).astype(np.uint16).reshape(1200, 1600, 3)
+print("ready", flush=True)
+while True:
+    images.write_image(sys.argv[1], pixels, {"n": 1}, bits=16)
+"""
+
+
+def test_killed_image_write_leaves_no_partial_file(tmp_path):
+    target = tmp_path / "cam1.png"
+    for attempt in range(3):
+        child = subprocess.Popen([sys.executable, "-c", WRITER, str(target)], cwd=ROOT,
+                                 stdout=subprocess.PIPE, text=True)
+        try:
+            assert child.stdout.readline().strip() == "ready"
+            time.sleep(0.3 + 0.37 * attempt)
+            child.send_signal(signal.SIGKILL)
+            child.wait(timeout=30)
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+        if target.exists():  # the old file or the new one: always complete
+            pixels, metadata = images.read_image(target)
+            assert pixels.shape == (1200, 1600, 3) and metadata == {"n": 1}
+    assert target.exists()
+    assert [p.name for p in tmp_path.iterdir() if not p.name.startswith(".")] == ["cam1.png"]
+
+
+def test_write_image_rejects_bad_input(tmp_path):
+    with pytest.raises(ValueError, match=r"x\.tif: image format"):
+        images.write_image(tmp_path / "x.tif", np.zeros((2, 2, 3), np.uint16), {})
+    with pytest.raises(ValueError, match=r"pixels: expected \(H, W, 3\) uint16"):
+        images.write_image(tmp_path / "x.png", np.zeros((2, 2), np.uint16), {})
+    assert not list(tmp_path.iterdir())
