@@ -1,0 +1,155 @@
+"""The validator on real POV-Ray renders: the shipped Fig. 4 scenarios at the CI size,
+the wrong-camera case, the golden regression, and broken sidecars.
+
+One module-scoped run renders fig4a and fig4b at ``validate.golden``'s CI size (320 x 120)
+and validates them (a few seconds); every test here reuses it.
+"""
+
+import dataclasses
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import render
+import validate
+from validate import golden
+from validate.__main__ import run as cli
+from validate.checks import check_pair, perturbed_camera
+from validate.compare import compare_images
+from validate.figure import draw_figure4
+from validate.images import read_png8, write_png
+from validate.pipeline import load_pair
+
+pytestmark = pytest.mark.povray
+
+
+@pytest.fixture(scope="module")
+def ci_run(tmp_path_factory, povray_executable):
+    out = tmp_path_factory.mktemp("validate-ci")
+    report = golden.run(out)
+    return out, report
+
+
+def _scenario(report, name):
+    (scenario,) = [s for s in report["scenarios"] if s["name"] == name]
+    return scenario
+
+
+def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
+    out, report = ci_run
+    assert {s["name"] for s in report["scenarios"]} == {"fig4a", "fig4b"}
+    for scenario in report["scenarios"]:
+        checks = scenario["checks"]
+        for name in ("reprojection", "epipolar_truth", "structure_truth", "epipolar_detected",
+                     "structure_detected", "features", "missing_detections", "unexpected_detections"):
+            assert checks[name]["passed"], (scenario["name"], name, checks[name])
+        assert checks["epipolar_truth"]["worst"] < 1e-6
+        assert checks["features"]["count"] == len(scenario["features"])  # all seen by both cameras
+        assert (out / scenario["figure"]).is_file()
+    assert json.loads((out / "report.json").read_text())["version"] == validate.report.VERSION
+    assert "| check |" in (out / "report.md").read_text()
+
+
+def test_detection_is_within_target_on_the_shipped_scenarios(ci_run):
+    # Issue 4's target: detected marker within 0.3 px of the ground-truth projection.
+    _, report = ci_run
+    for scenario in report["scenarios"]:
+        assert scenario["checks"]["detection"]["passed"], (scenario["name"], scenario["checks"]["detection"])
+
+
+def test_footnote_3_curve_of_fig4b_has_a_pole_in_view(ci_run):
+    out, _ = ci_run
+    from validate.curves import poles, sample_curve
+
+    pair, _ = load_pair([out / "fig4b" / "cam1.json", out / "fig4b" / "cam2.json"])
+    o1 = pair.truth[0][3][0]
+    o2 = pair.truth[1][3][0]
+    found = poles(*pair.cameras, o1.u, o1.v)
+    assert len(found) and np.all((found > -0.5) & (found < pair.cameras[1].width - 0.5))
+    pieces = sample_curve(*pair.cameras, o1.u, o1.v)
+    assert any(p.kind == "fake" for p in pieces)
+    real = [p for p in pieces if p.kind == "real" and p.points[0, 0] <= o2.u <= p.points[-1, 0]]
+    assert np.interp(o2.u, real[0].points[:, 0], real[0].points[:, 1]) == pytest.approx(o2.v, abs=0.02)
+
+
+@pytest.mark.parametrize("parameter", ["theta", "phi", "psi"])
+def test_a_camera_off_by_a_milliradian_fails_validation(ci_run, parameter):
+    out, _ = ci_run
+    sidecars = [out / "fig4a" / "cam1.json", out / "fig4a" / "cam2.json"]
+    pair, _ = load_pair(sidecars)
+    wrong = (pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, 1e-3))
+    result = check_pair(load_pair(sidecars, cameras=wrong)[0])
+    assert not result["passed"]
+    assert not result["checks"]["epipolar_truth"]["passed"]
+    assert not result["checks"]["reprojection"]["passed"]
+
+
+def test_the_figures_and_numbers_match_the_golden_copies(ci_run):
+    out, _ = ci_run
+    problems = golden.compare(out)
+    assert problems == [], "\n".join(problems) + "\n(if the change is intended: make update-golden, see README)"
+
+
+def test_the_regression_catches_a_shifted_panorama_and_a_moved_curve(ci_run, tmp_path):
+    out, _ = ci_run
+    golden_figure = read_png8(golden.GOLDEN_DIR / "fig4a.png")
+    # A one-pixel shift of the whole figure.
+    shifted = compare_images(np.roll(golden_figure, 1, axis=1), golden_figure, name="fig4a")
+    assert not shifted.passed
+    # The same figure redrawn with camera 2's phi off by 2 mrad: the curves move.
+    sidecars = [out / "fig4a" / "cam1.json", out / "fig4a" / "cam2.json"]
+    pair, images = load_pair(sidecars)
+    wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", 2e-3)))
+    title = f"Figure 4 reproduced - fig4a: epipolar curves, {validate.pipeline.motion_title(pair)}"
+    moved = draw_figure4(wrong, images, title=title, min_width=golden.CI_MIN_WIDTH)
+    assert compare_images(draw_figure4(pair, images, title=title, min_width=golden.CI_MIN_WIDTH),
+                          golden_figure).passed
+    result = compare_images(moved, golden_figure, name="fig4a")
+    assert not result.passed and "differing pixels within" in result.message
+    # Through golden.compare: a run folder whose figure moved gets a diff image and a message.
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    write_png(run / "figures" / "fig4a.png", moved)
+    problems = golden.compare(run)
+    assert len(problems) == 1 and problems[0].startswith("fig4a figure:")
+    assert (run / "golden-diff" / "fig4a.diff.png").is_file()
+
+
+def _copy_render(ci_run, tmp_path):
+    out, _ = ci_run
+    copy = tmp_path / "out"
+    shutil.copytree(out / "fig4b", copy / "fig4b")
+    return copy
+
+
+def test_a_missing_sidecar_is_a_clear_error_naming_the_file(ci_run, tmp_path, capsys):
+    copy = _copy_render(ci_run, tmp_path)
+    (copy / "fig4b" / "cam2.json").unlink()
+    with pytest.raises(render.SidecarError, match=r"fig4b/cam2\.json.*missing"):
+        load_pair([copy / "fig4b" / "cam1.json", copy / "fig4b" / "cam2.json"])
+    code = cli([str(golden.SCENARIOS[1]), "--out", str(copy), "--no-render"])
+    assert code == 2
+    assert "cam2.json" in capsys.readouterr().err
+
+
+def test_a_malformed_sidecar_is_a_clear_error_naming_the_file_and_field(ci_run, tmp_path):
+    copy = _copy_render(ci_run, tmp_path)
+    sidecar = copy / "fig4b" / "cam1.json"
+    sidecar.write_text("{ not json")
+    with pytest.raises(render.SidecarError, match=r"fig4b/cam1\.json"):
+        load_pair([sidecar, copy / "fig4b" / "cam2.json"])
+    data = json.loads((copy / "fig4b" / "cam2.json").read_text())
+    del data["features"][0]["observations"][0]["u"]
+    sidecar.write_text(json.dumps(data))
+    with pytest.raises(render.SidecarError, match=r"cam1\.json: features\[0\]\.observations\[0\]\.u: missing"):
+        load_pair([sidecar, copy / "fig4b" / "cam2.json"])
+
+
+def test_an_image_of_the_wrong_size_is_a_clear_error(ci_run, tmp_path):
+    copy = _copy_render(ci_run, tmp_path)
+    image = copy / "fig4b" / "cam2.png"
+    write_png(image, read_png8(image)[:, :-1])
+    with pytest.raises(validate.images.ImageError, match=r"cam2\.png: size"):
+        load_pair([copy / "fig4b" / "cam1.json", copy / "fig4b" / "cam2.json"])
