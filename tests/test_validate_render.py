@@ -1,7 +1,7 @@
 """The validator on real POV-Ray renders: the shipped Fig. 4 scenarios at the CI size,
 the wrong-camera case, the golden regression, and broken sidecars.
 
-One module-scoped run renders fig4a and fig4b at ``validate.golden``'s CI size (320 x 120)
+One module-scoped run renders fig4a and fig4b at ``validate.golden``'s CI size (480 x 180)
 and validates them (a few seconds); every test here reuses it.
 """
 
@@ -98,10 +98,11 @@ def test_the_regression_catches_a_shifted_panorama_and_a_moved_curve(ci_run, tmp
     # A one-pixel shift of the whole figure.
     shifted = compare_images(np.roll(golden_figure, 1, axis=1), golden_figure, name="fig4a")
     assert not shifted.passed
-    # The same figure redrawn with camera 2's phi off by 2 mrad: the curves move.
+    # The same figure redrawn with camera 2's phi off by 1 / f rad: the curves move by ~1 px.
     sidecars = [out / "fig4a" / "cam1.json", out / "fig4a" / "cam2.json"]
     pair, images = load_pair(sidecars)
-    wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", 2e-3)))
+    delta = 1.0 / pair.cameras[1].f
+    wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", delta)))
     title = f"Figure 4 reproduced - fig4a: epipolar curves, {validate.pipeline.motion_title(pair)}"
     moved = draw_figure4(wrong, images, title=title, min_width=golden.CI_MIN_WIDTH)
     assert compare_images(draw_figure4(pair, images, title=title, min_width=golden.CI_MIN_WIDTH),

@@ -181,7 +181,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
                 continue
             drew_fake = True
             for dash in _dashes(_to_display(piece.points, scale, (x0, bottom_y))):
-                _polyline(fake_layer, dash, colour, thick, clip_bottom)
+                _polyline(fake_layer, dash, colour, 2, clip_bottom)
     canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     drew_pole = False
     for feature in drawn:
@@ -243,7 +243,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     x += 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
     layer = canvas.copy()
     for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
-        cv2.polylines(layer, [_fixed(dash)], False, BLACK, thick, cv2.LINE_AA, SHIFT)
+        cv2.polylines(layer, [_fixed(dash)], False, BLACK, 2, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
     text = "fake structure: behind a camera (footnote 3)" + ("" if drew_fake else " - none in view")
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
@@ -256,7 +256,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
             + ("" if drew_pole else " - none in view"))
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
     y += line_h
-    _text(canvas, "Curves start at the detected feature points of camera 1; rings: detected matches in camera 2.",
+    _text(canvas, "Curves from the detected points of camera 1; rings: detected matches.",
           (x0, y), font, GREY, outline=False)
     return canvas
 

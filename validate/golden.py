@@ -29,9 +29,9 @@ ROOT = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = ROOT / "tests" / "golden"
 SCENARIOS = (ROOT / "scenes" / "scenarios" / "fig4a.toml", ROOT / "scenes" / "scenarios" / "fig4b.toml")
 #: CI size of the panoramas: columns, and camera 1's detector height (camera 2 scales).
-CI_WIDTH, CI_HEIGHT = 320, 120
-#: Figures of the CI renders are upscaled to at least this width (2x at the CI size).
-CI_MIN_WIDTH = 600
+CI_WIDTH, CI_HEIGHT = 480, 180
+#: Figures of the CI renders are upscaled to at least this width (1x at the CI size).
+CI_MIN_WIDTH = 480
 #: Default folder of the regression run (renders, figures, report, diffs).
 DEFAULT_OUT = ROOT / "out" / "golden-run"
 
