@@ -136,7 +136,8 @@ def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
     return matches, unexpected
 
 
-def _projection(camera, feature, truth, blob, limits: Thresholds) -> dict:
+def _projection(camera, feature, truth: Observation, blob) -> dict:
+    """One observation's record: truth, reprojection by the camera under test, detection."""
     obs = camera.project(feature.position[None])
     near = [
         float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible) if ok
@@ -200,7 +201,7 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS) -> dict:
             record[key] = {
                 "declared_not_seen": feature.id in pair.not_seen[index],
                 "observations": [
-                    _projection(camera, feature, obs, blob, limits) for obs, blob in zip(truth, matches)
+                    _projection(camera, feature, obs, blob) for obs, blob in zip(truth, matches)
                 ],
             }
             chosen.append((truth[0], matches[0]) if truth else (None, None))
@@ -276,8 +277,8 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         record["structure"] = entry
 
 
-def _check(values, threshold, unit, *, ratio=False) -> dict:
-    """Summary of one check: worst value (or worst ratio to a per-item bound) vs. threshold."""
+def _check(values, threshold, unit) -> dict:
+    """Summary of one check: the worst value vs. the threshold; a non-finite value fails."""
     values = [v for v in values if v is not None]
     finite = [v for v in values if np.isfinite(v)]
     worst = max(values) if values else None

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pushbroom import POSE_FIELDS
+
 from .checks import Feature, Observation, Pair, check_pair
 from .detect import detect_markers
 from .figure import draw_figure4
@@ -22,7 +24,6 @@ from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
 
 CAMERA_NAMES = ("cam1", "cam2")
-_SYMBOLS = ("theta", "phi", "psi", "tx", "ty", "tz")
 
 
 class ValidationInputError(ValueError):
@@ -119,7 +120,7 @@ def motion_title(pair: Pair) -> str:
         poses = camera.trajectory.column_poses()
         varying |= np.ptp(poses, axis=0) > 1e-12
         fixed_zero &= np.all(np.abs(poses) < 1e-12, axis=0)
-    names = [s if varying[n] else ("0" if fixed_zero[n] else f"{s} fixed") for n, s in enumerate(_SYMBOLS)]
+    names = [s if varying[n] else ("0" if fixed_zero[n] else f"{s} fixed") for n, s in enumerate(POSE_FIELDS)]
     return f"{int(varying.sum())} DOF ({', '.join(names)})"
 
 
