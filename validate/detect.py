@@ -159,7 +159,6 @@ def detect_markers(
             direction = _chroma(rgb) - background
             alpha = (window - background) @ direction / float(direction @ direction)
             alpha = np.where(support, np.clip(alpha, 0.0, 1.0), 0.0)
-            alpha[blob.astype(bool)] = np.maximum(alpha[blob.astype(bool)], 0.0)
             area = float(alpha.sum())
             if area <= 0:
                 continue

@@ -15,21 +15,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+# The sRGB transfer function (IEC 61966-2-1) has one definition, beside the markers whose
+# stored colours it decides; both clip to [0, 1] first.
+from scenes.markers import linear_from_srgb as srgb_to_linear
+from scenes.markers import srgb_from_linear as linear_to_srgb
+
 
 class ImageError(ValueError):
     """A panorama that cannot be read, or is not an RGB image; the message names the file."""
-
-
-def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 decoding of values in ``[0, 1]`` (any shape)."""
-    encoded = np.asarray(encoded, dtype=np.float64)
-    return np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 encoding of linear values (clipped to ``[0, 1]`` first)."""
-    linear = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(linear <= 0.0031308, linear * 12.92, 1.055 * linear ** (1 / 2.4) - 0.055)
 
 
 def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
