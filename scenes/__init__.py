@@ -8,7 +8,8 @@ the scene as POV-Ray 3.7 SDL without a camera (``render/`` adds the camera).
 
 from . import markers
 from .markers import PALETTE, Marker
-from .scenario import load_scenario, sighting
+from .scenario import load_scenario
+from .visibility import sighting
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
 from .text import GENERATORS, environment_text, markers_text, scene_text
 from .trajectories import trajectory_from_spec

@@ -19,6 +19,12 @@ from pushbroom import PushbroomCamera
 from .markers import Marker
 
 
+def read_only(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only in place (a frozen dataclass's arrays stay frozen too)."""
+    array.flags.writeable = False
+    return array
+
+
 class ScenarioError(ValueError):
     """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
 

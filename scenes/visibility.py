@@ -1,0 +1,214 @@
+r"""Which features a camera sees, and placing features that both cameras see cleanly.
+
+Rules, applied by :func:`scenes.load_scenario` at the scenario file's own size: for each
+camera and feature, :meth:`PushbroomCamera.project` (:data:`SAMPLES_PER_COLUMN` samples per
+column) gives the observations. A feature the camera is declared to see (not listed in its
+``not_seen``) must have exactly one visible observation, at least :data:`MARGIN_FRACTION` of
+the image size (and at least :data:`MARGIN_MIN_PX`) from every border, with the straight line
+from the camera centre at that instant to the marker clear of every object (bounding boxes
+padded by :data:`OCCLUSION_PAD_RADII` marker radii) and of the other markers, and not
+smeared along ``u`` (:data:`MAX_SMEAR`); a feature in ``not_seen`` must have no such
+observation. Positions are world coordinates, metres; image coordinates are pixels.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushbroom import PushbroomCamera
+
+from ._fields import Table
+from .markers import marker
+from .spec import Feature, SceneSpec, read_only
+
+#: the image width (for ``u``) and height (for ``v``) ...
+MARGIN_FRACTION = 0.03
+#: ... and in pixels at least.
+MARGIN_MIN_PX = 3.0
+#: Roots of the view-plane equation are bracketed this many times per column.
+SAMPLES_PER_COLUMN = 4
+#: Object bounding boxes are padded by this many marker radii for the occlusion test, and a
+#: marker keeps at least this many radii from every object.
+OCCLUSION_PAD_RADII = 2.0
+
+#: Features placed by the seed keep their images this far apart in both cameras (pixels,
+#: or this fraction of the width if more), so that Figure 4's labels do not collide.
+MIN_SPACING_PX = 12.0
+MIN_SPACING_FRACTION = 0.03
+#: A marker whose image is longer along ``u`` than this many times its height (plus 2 px)
+#: is "smeared": the view plane crosses it too slowly for a clean centroid.
+MAX_SMEAR = 3.0
+
+
+@dataclass(frozen=True)
+class Placement:
+    """``feature_count`` features to draw from the seed inside ``feature_region``."""
+
+    count: int
+    region: tuple[float, ...]  # x0, y0, z0, x1, y1, z1, world, metres
+    radius: float  # marker radius, metres
+
+
+def _segment_hits_box(a, b, lo, hi) -> bool:
+    """Does the segment ``a -> b`` meet the axis-aligned box ``[lo, hi]``? (slab method)"""
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for axis in range(3):
+        if abs(d[axis]) < 1e-15:
+            if a[axis] < lo[axis] or a[axis] > hi[axis]:
+                return False
+            continue
+        ta, tb = (lo[axis] - a[axis]) / d[axis], (hi[axis] - a[axis]) / d[axis]
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        if t0 > t1:
+            return False
+    return True
+
+
+def _segment_hits_sphere(a, b, centre, radius) -> bool:
+    d = b - a
+    t = np.clip(np.dot(centre - a, d) / np.dot(d, d), 0.0, 1.0)
+    return float(np.linalg.norm(a + t * d - centre)) < radius
+
+
+def occluded_by(origin, feature: Feature, features, occluders) -> str | None:
+    """What hides ``feature`` from a camera centre ``origin`` (a description), or None."""
+    p = np.asarray(feature.position, dtype=np.float64)
+    origin = np.asarray(origin, dtype=np.float64)
+    pad = OCCLUSION_PAD_RADII * feature.marker.radius
+    # Stop short of the marker itself so a padded box around the marker does not count.
+    end = p - (p - origin) * (pad / max(np.linalg.norm(p - origin), 1e-12))
+    for prop in occluders:
+        if _segment_hits_box(origin, end, np.array(prop.lo) - pad, np.array(prop.hi) + pad):
+            return f"a {prop.kind} ({prop.texture}) at {np.round(prop.centre, 2).tolist()}"
+    for other in features:
+        if other.id != feature.id and _segment_hits_sphere(
+                origin, end, np.asarray(other.position), OCCLUSION_PAD_RADII * other.marker.radius + pad):
+            return f"feature {other.id} ({other.name})"
+    return None
+
+
+def _clear_of_objects(position, radius, occluders) -> str | None:
+    pad = OCCLUSION_PAD_RADII * radius
+    for prop in occluders:
+        if np.all(position > np.array(prop.lo) - pad) and np.all(position < np.array(prop.hi) + pad):
+            return f"inside or within {pad:g} m of a {prop.kind} at {np.round(prop.centre, 2).tolist()}"
+    return None
+
+
+def check_features_clear(scene: SceneSpec, occluders, table: Table) -> None:
+    """Every explicit feature keeps its padding clear of every object (else ``table.fail``)."""
+    for n, feature in enumerate(scene.features):
+        problem = _clear_of_objects(feature.position, feature.marker.radius, occluders)
+        if problem:
+            table.fail(f"features[{n}].position", f"feature {feature.id} ({feature.name}) is {problem}")
+
+
+@dataclass(frozen=True)
+class Sighting:
+    """How one camera sees one feature: the visible observation, if any, and why not."""
+
+    u: float | None
+    v: float | None
+    depth: float | None
+    seen: bool
+    problem: str | None  # why a feature is not (cleanly) seen: None when seen
+    footprint: tuple[float, float] | None = None  # marker's extent (du, dv), pixels
+
+
+def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> Sighting:
+    """Whether ``camera`` sees ``feature``, by the rules of the module docstring."""
+    obs = camera.project(np.asarray(feature.position)[None], samples_per_column=SAMPLES_PER_COLUMN)
+    mu = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)
+    mv = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)
+    near = (obs.in_front & (obs.u >= -mu) & (obs.u <= camera.width - 1 + mu)
+            & (obs.v >= -mv) & (obs.v <= camera.height - 1 + mv))
+    clear = []
+    for m in np.flatnonzero(near):
+        _, centre = camera.frames(obs.u[m])
+        clear.append((m, occluded_by(centre, feature, features, occluders)))
+    unblocked = [m for m, blocker in clear if blocker is None]
+    if not unblocked:
+        if clear:
+            m, blocker = clear[0]
+            return Sighting(float(obs.u[m]), float(obs.v[m]), float(obs.depth[m]), False,
+                            f"hidden by {blocker} at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f})")
+        return Sighting(None, None, None, False, "outside the image (no observation in front on the detector)")
+    if len(unblocked) > 1:
+        where = ", ".join(f"u = {obs.u[m]:.1f}" for m in unblocked)
+        return Sighting(None, None, None, True, f"seen more than once ({where})")
+    m = unblocked[0]
+    u, v, depth = float(obs.u[m]), float(obs.v[m]), float(obs.depth[m])
+    footprint = marker_footprint(camera, feature, u, depth)
+    inside = (mu <= u <= camera.width - 1 - mu) and (mv <= v <= camera.height - 1 - mv)
+    problem = None
+    if not inside:
+        problem = f"too near the border at (u, v) = ({u:.1f}, {v:.1f}); margins {mu:.1f}, {mv:.1f} px"
+    elif footprint[0] > MAX_SMEAR * footprint[1] + 2:
+        problem = (f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
+                   f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)")
+    return Sighting(u, v, depth, True, problem, footprint)
+
+
+def marker_footprint(camera: PushbroomCamera, feature: Feature, u: float, depth: float) -> tuple[float, float]:
+    """Extent of the marker's image at observation time ``u``: ``(du, dv)`` pixels.
+
+    ``dv = 2 r f / z_k`` (Eq. 2); ``du = 2 r / |d/du (i(u) . (p - t(u)))|``, the time the
+    view plane takes to sweep across the sphere (central difference over 0.5 column).
+    """
+    r = feature.marker.radius
+    p = np.asarray(feature.position)[None]
+    g = camera.view_plane_distance(np.array([u - 0.25, u + 0.25]), np.repeat(p, 2, axis=0))
+    rate = abs(float(g[1] - g[0])) / 0.5
+    return (2 * r / rate if rate > 0 else float("inf"), 2 * r * camera.f / depth)
+
+
+def check_visibility(scene, camera, cam_name, declared, occluders, cams: Table) -> None:
+    """``camera`` sees cleanly every feature not in ``declared`` (its ``not_seen``) and none in it."""
+    ids = {f.id for f in scene.features}
+    for n, fid in enumerate(declared):
+        if fid not in ids:
+            cams.fail(f"{cam_name}.not_seen[{n}]", f"no feature has id {fid} (ids: {sorted(ids)})")
+    for feature in scene.features:
+        look = sighting(camera, feature, scene.features, occluders)
+        label = f"feature {feature.id} ({feature.name})"
+        if feature.id in declared:
+            if look.seen:
+                cams.fail(f"{cam_name}.not_seen", f"{label} is declared not seen, but {cam_name} sees it"
+                          + (f" at (u, v) = ({look.u:.1f}, {look.v:.1f})" if look.u is not None else "")
+                          + "; remove it from not_seen")
+        elif not look.seen or look.problem:
+            cams.fail(f"{cam_name}.not_seen", f"{label} at {np.round(feature.position, 3).tolist()} is not "
+                      f"cleanly seen by {cam_name}: {look.problem}; move it, or list it in not_seen")
+
+
+def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, table: Table) -> SceneSpec:
+    """Draw ``feature_count`` positions in ``feature_region`` that both cameras see cleanly."""
+    rng = random.Random(scene.seed * 1_000_003 + 17)
+    lo, hi = np.array(placement.region[:3]), np.array(placement.region[3:])
+    features: list[Feature] = []
+    for attempt in range(4000):
+        if len(features) == placement.count:
+            break
+        n = len(features)
+        position = lo + (hi - lo) * np.array([rng.random() for _ in range(3)])
+        candidate = Feature(n + 1, f"f{n + 1}", read_only(position), marker(n, placement.radius))
+        if _clear_of_objects(position, placement.radius, occluders):
+            continue
+        if any(np.linalg.norm(position - f.position) < 0.3 for f in features):
+            continue
+        trial = features + [candidate]
+        looks = [[sighting(cam, f, trial, occluders) for f in trial] for cam in cameras]
+        if not all(look.seen and look.problem is None for row in looks for look in row):
+            continue
+        spacing = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
+        if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+               for row, gap in zip(looks, spacing) for look in row[:-1]):
+            features.append(candidate)
+    if len(features) < placement.count:
+        table.fail("feature_count", f"could place only {len(features)} of {placement.count} features that both "
+                   "cameras see cleanly inside feature_region; enlarge the region or lower the count")
+    return SceneSpec(scene.generator, scene.seed, scene.params, tuple(features))
