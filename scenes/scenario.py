@@ -58,6 +58,9 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     source = path.name
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as error:  # a ValueError too, but one that would not name the file
+        raise ScenarioError(f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
+                            f"0x{error.object[error.start]:02x} at offset {error.start}") from None
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: <toml syntax>: {error}") from None
     top = Table(data, source, "")

@@ -94,6 +94,13 @@ def test_bad_toml_syntax(tmp_path):
         load_scenario(path)
 
 
+def test_bad_encoding_names_the_file(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(TINY.read_text().replace("# ", "# \xe9 ", 1).encode("latin-1"))
+    with pytest.raises(ScenarioError, match=r"latin1\.toml: <encoding>: expected UTF-8 text \(TOML\), got byte 0xe9"):
+        load_scenario(path)
+
+
 def test_scenario_error_is_value_error():
     assert issubclass(ScenarioError, ValueError)
 
