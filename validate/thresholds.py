@@ -24,7 +24,8 @@ class Thresholds:
     detection_px: float = 0.3
     #: Pixels. |projection of the feature by the camera the validator was given - the
     #: observation stored in the sidecar|: the cameras under test reproduce the renderer's.
-    #: The root finder stops at 1e-9 columns, so a right camera gives ~1e-9 px.
+    #: The root finder polishes its roots to rounding level, so a right camera gives
+    #: ~1e-13 px (the golden report: 2e-14 px at worst).
     reprojection_px: float = 1e-5
     #: Pixels. Epipolar distance (both the ``v`` residual and the perpendicular distance) of a
     #: ground-truth image point from the curve of its ground-truth partner, both directions.
@@ -75,7 +76,7 @@ class RegressionTolerances:
     #: Metres, relative to depth: structure errors may move by this much.
     structure_relative: float = 1e-3
     #: Geometry-only numbers (``*_truth*``, ``reprojection``) are compared as "still below
-    #: their threshold" rather than by value: they sit at rounding level (1e-9 px) and
+    #: their threshold" rather than by value: they sit at rounding level (~1e-13 px) and
     #: change with the BLAS, not with the geometry.
 
     def as_dict(self) -> dict:
