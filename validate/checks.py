@@ -75,7 +75,8 @@ class Pair:
     truth : (dict, dict)           per camera: feature id -> tuple of visible Observations
     detections : (list, list)      per camera: every Detection in that panorama
     not_seen : (set, set)          per camera: ids the scenario declares not seen
-    sizes : ((H, W), (H, W))       image sizes
+
+    Image sizes are the cameras': ``(camera.height, camera.width)``.
     """
 
     name: str
@@ -84,7 +85,6 @@ class Pair:
     truth: tuple[dict, dict]
     detections: tuple[list, list]
     not_seen: tuple[frozenset, frozenset] = (frozenset(), frozenset())
-    sizes: tuple[tuple[int, int], tuple[int, int]] | None = None
 
 
 @dataclass(frozen=True)

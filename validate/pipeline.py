@@ -83,7 +83,7 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         features.append(Feature(feature.id, feature.name, np.asarray(feature.position, dtype=np.float64),
                                 np.asarray(rgb, dtype=np.float64)))
     markers = [(f.id, f.rgb) for f in features]
-    truth, detections, images, sizes, not_seen = [], [], [], [], []
+    truth, detections, images, not_seen = [], [], [], []
     for gt in truths:
         encoded, linear = read_panorama(gt.image)
         expected = (gt.camera.height, gt.camera.width)
@@ -98,7 +98,6 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         })
         detections.append(detect_markers(linear, markers))
         images.append(encoded)
-        sizes.append(expected)
         not_seen.append(frozenset(int(i) for i in gt.data.get("not_seen", ())))
     pair = Pair(
         name=name or Path(sidecars[0]).parent.name,
@@ -107,7 +106,6 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         truth=tuple(truth),
         detections=tuple(detections),
         not_seen=tuple(not_seen),
-        sizes=tuple(sizes),
     )
     return pair, tuple(images)
 

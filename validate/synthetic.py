@@ -107,6 +107,5 @@ def synthetic_pair(cameras=None, *, count: int = 8, seed: int = 0, radius_px: fl
         truth.append(seen)
         images.append(encoded)
         detections.append(detect_markers(srgb_to_linear(encoded), [(f.id, f.rgb) for f in features]))
-    sizes = tuple((c.height, c.width) for c in cameras)
-    pair = Pair(name, tuple(cameras), features, tuple(truth), tuple(detections), sizes=sizes)
+    pair = Pair(name, tuple(cameras), features, tuple(truth), tuple(detections))
     return pair, tuple(images)
