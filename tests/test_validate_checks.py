@@ -63,6 +63,11 @@ def test_a_missing_marker_and_a_stray_blob_fail(pair):
     result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], stray)))
     assert not result["checks"]["unexpected_detections"]["passed"]
     assert result["unexpected_detections"][0]["id"] == fid
+    # A stray blob cut by the image edge is listed but not judged.
+    edge = list(pair.detections[1]) + [Detection(fid, 0.2, 5.0, 3.0, 2, True)]
+    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], edge)))
+    unexpected = result["checks"]["unexpected_detections"]
+    assert unexpected["passed"] and unexpected["worst"] == 0 and unexpected["count"] == 1
 
 
 def test_perturbed_camera_changes_only_the_named_parameter(pair):

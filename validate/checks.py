@@ -352,15 +352,18 @@ def _summarise(features, unexpected, limits: Thresholds) -> dict:
             if detected is not None:
                 stereo_detected += 1
                 st_ratio.append(detected["error_m"] / max(detected["bound_m"], 1e-300))
+    judged_unexpected = sum(not u["touches_border"] for u in unexpected)
     checks = {
         "detection": _check(detection, limits.detection_px, "px"),
         "missing_detections": {
             "passed": missing == 0, "worst": float(missing), "threshold": 0, "unit": "count",
             "count": missing,
         },
+        # Blobs cut by the image edge are listed but not judged: "worst" counts only the
+        # judged ones, so that it never exceeds the threshold of a passing check.
         "unexpected_detections": {
-            "passed": not any(not u["touches_border"] for u in unexpected),
-            "worst": float(len(unexpected)), "threshold": 0, "unit": "count", "count": len(unexpected),
+            "passed": judged_unexpected == 0,
+            "worst": float(judged_unexpected), "threshold": 0, "unit": "count", "count": len(unexpected),
         },
         "reprojection": _check(reprojection, limits.reprojection_px, "px"),
         "epipolar_truth": _check(epi_truth, limits.epipolar_truth_px, "px"),
