@@ -59,5 +59,7 @@ def test_bad_markers_raise_naming_the_argument():
         detect_markers(image, [(1, COLOURS[0]), (2, COLOURS[0])])
     with pytest.raises(ValueError, match="markers: feature 3: expected a saturated"):
         detect_markers(image, [(3, (0.5, 0.5, 0.5))])
+    with pytest.raises(ValueError, match=r"hue_tolerance: expected degrees > 0, got 0"):
+        detect_markers(image, [(1, COLOURS[0])], hue_tolerance=0)
     with pytest.raises(ValueError, match=r"linear: expected an \(H, W, 3\)"):
         detect_markers(np.zeros((10, 10)), [(1, COLOURS[0])])

@@ -118,13 +118,13 @@ def detect_markers(
         if rgb.shape != (3,) or np.ptp(rgb) <= 0:
             raise ValueError(f"markers: feature {feature_id}: expected a saturated RGB colour (3,), got {rgb.tolist()}")
     hues = np.array([hue_degrees(linear_to_srgb(rgb)) for _, rgb in markers])
-    if hue_tolerance is None:
-        separations = [
-            _hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))
-        ]
-        hue_tolerance = min([20.0] + [0.4 * s for s in separations])
-    if hue_tolerance <= 0:
+    separations = [_hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))]
+    if separations and min(separations) <= 0:
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
+    if hue_tolerance is None:
+        hue_tolerance = min([20.0] + [0.4 * s for s in separations])
+    elif not hue_tolerance > 0:
+        raise ValueError(f"hue_tolerance: expected degrees > 0, got {hue_tolerance!r}")
 
     height, width = linear.shape[:2]
     encoded = linear_to_srgb(linear)
