@@ -19,6 +19,8 @@ import numpy as np
 
 from pushbroom import POSE_FIELDS, PushbroomCamera
 
+from . import tempfiles
+
 FORMAT = "pushbroom-groundtruth"
 VERSION = 1
 #: Roots of the view-plane equation are bracketed this many times per column (as scenes/).
@@ -140,7 +142,7 @@ def write_json(path: Path, data: dict) -> Path:
     """Write ``data`` as JSON atomically (same-folder temporary file, then ``os.replace``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary = tempfiles.temporary_name(path, keep_suffix=False)
     with open(temporary, "w", encoding="utf-8") as stream:
         json.dump(data, stream, indent=1, sort_keys=True)
         stream.write("\n")

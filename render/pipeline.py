@@ -4,7 +4,10 @@ For each scenario and each camera (``cam1``, ``cam2``): render the panorama (sin
 slits), write it with OpenImageIO (intrinsics and trajectory in the metadata), then write
 the ground-truth sidecar; the sidecar comes last, so its presence marks a finished camera.
 A camera is up to date, and skipped, when its sidecar and image exist and the sidecar
-records the same scenario file hash, scene hash and mode (``force`` re-renders).
+records the same content: scenario file hash, scene hash, intrinsics (size included),
+trajectory and quality. With ``mode=None`` a render in either mode is up to date; an explicit
+mode that differs from the one on disk re-renders (``force`` always re-renders).
+Before rendering, temporary files that killed runs left in the output folders are removed.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import groundtruth, images, povray, single_pass, slits
+from . import groundtruth, images, povray, single_pass, slits, tempfiles
 
 MODES = ("single-pass", "slits")
 
@@ -27,15 +30,59 @@ def _scenario_sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _up_to_date(sidecar: Path, image: Path, scenario_sha: str, scene_sha: str, mode: str) -> bool:
+def _canonical(value):
+    """``value`` as it reads back from JSON (tuples become lists, numpy scalars plain)."""
+    return json.loads(json.dumps(value, sort_keys=True, default=float))
+
+
+def supersample_factor(antialias: bool, antialias_depth: int) -> int:
+    """Sub-pixels per pixel side: ``antialias_depth`` when antialiasing, else 1 (docs/render.md)."""
+    return int(antialias_depth) if antialias else 1
+
+
+def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int) -> dict:
+    """What makes a camera's render what it is, as its sidecar records it (mode aside)."""
+    return _canonical({
+        "scenario": scenario_sha, "scene": scene_sha,
+        "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
+                       "width": int(camera.width)},
+        "camera": spec, "quality": {"antialias": bool(antialias), "supersample": int(supersample)},
+    })
+
+
+def rendered_mode(sidecar: Path, image: Path, content: dict) -> str | None:
+    """The mode of the finished render on disk when it has this ``content``, else None."""
     if not (sidecar.is_file() and image.is_file()):
-        return False
+        return None
     try:
         data = json.loads(sidecar.read_text())
-        return (data.get("version") == groundtruth.VERSION and data["scenario"]["sha256"] == scenario_sha
-                and data["scene"]["sha256"] == scene_sha and data["render"]["mode"] == mode)
+        settings = data["render"]
+        antialias = bool(settings["antialias"])
+        # Sidecars from before supersampling (POV-Ray's own +AM2 antialiasing) have no
+        # "supersample" field: stale when antialiased, equivalent when not.
+        supersample = settings.get("supersample", None if antialias else 1)
+        on_disk = _canonical({
+            "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
+            "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
+            "quality": {"antialias": antialias, "supersample": supersample},
+        })
+        mode = settings["mode"]
     except (OSError, ValueError, KeyError, TypeError):
-        return False
+        return None
+    if data.get("version") != groundtruth.VERSION or on_disk != content or mode not in MODES:
+        return None
+    return mode
+
+
+def remove_stale_temporaries(folders, stream) -> int:
+    """Remove our temporary files left by dead processes in ``folders``; say so on ``stream``."""
+    count = 0
+    for folder in folders:
+        for path, pid in tempfiles.remove_stale(folder):
+            print(f"removed stale temporary file {path} (written by process {pid}, which is not running)",
+                  file=stream)
+            count += 1
+    return count
 
 
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
@@ -48,20 +95,27 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
-    options = povray.quality_options(antialias, antialias_threshold, antialias_depth)
-    settings = {"mode": mode, "antialias": bool(antialias), "povray_options": list(options)}
+    # Antialiasing: n x n sub-pixels of the slit's pixel, averaged in linear light, the same
+    # rays in both modes. POV-Ray's own +AM2 is not used: in mesh_camera type 3 the samples
+    # on a column boundary are shared by two columns' pixels and come from one of the two
+    # poses (the first face in UV), which biased single-pass markers by up to 0.4 px.
+    n = supersample_factor(antialias, antialias_depth)
+    options = povray.quality_options(False)
+    settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
+                "povray_options": list(options)}
     if antialias:
-        settings.update(antialias_threshold=float(antialias_threshold), antialias_depth=int(antialias_depth),
-                        antialias_method=2)
+        settings.update(antialias_method="supersample", antialias_depth=int(antialias_depth),
+                        antialias_threshold=float(antialias_threshold))
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
-                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits")
+                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n)
         settings.update(jobs=jobs or slits.DEFAULT_JOBS, slits_rendered=len(run.rendered), slits_reused=run.reused,
                         slit_folder=str(workdir))
         return run.image, {"settings": settings, "argv": run.argv_example}
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
-                                         band=band, jobs=jobs or 2, label=f"{label} single-pass")
+                                         band=band, jobs=jobs or 2, label=f"{label} single-pass",
+                                         supersample=n)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
     return run.image, {"settings": settings, "argv": run.argv_example}
@@ -69,40 +123,57 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
                     band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
-    """Render one scenario file into ``out/<name>/``; returns ``{camera name: sidecar path}``."""
+    """Render one scenario file into ``out/<name>/``; returns ``{camera name: sidecar path}``.
+
+    ``mode=None``: a finished render of the same content in either mode is kept, and missing
+    cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
+    An explicit ``mode`` keeps only renders in that mode.
+    """
     import scenes
 
     stream = stream or sys.stdout
     path = Path(path)
     scenario = scenario or scenes.load_scenario(path)
-    mode = mode or scenario.render.mode
-    if mode not in MODES:
+    if mode is not None and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
     settings = scenario.render
     out_dir = Path(out) / scenario.name
     out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries([Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands")
+                                                     for name in scenario.CAMERA_NAMES], stream)
     scene_text = scenes.scene_text(scenario.scene)
     scene_sha = groundtruth.sha256_text(scene_text)
     scenario_sha = _scenario_sha256(path)
     suffix = "exr" if settings.image_format == "exr" else "png"
     bits = 16 if settings.antialias else 8
+    n = supersample_factor(settings.antialias, settings.antialias_depth)
+    on_disk = {}
+    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
+        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
+        found = None if force else rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}",
+                                                 content)
+        if found is not None and (mode is None or found == mode):
+            on_disk[cam_name] = found
+    # Missing cameras render in the requested mode, else in the mode of a camera on disk.
+    render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
     written = {}
     executable = None
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
-        if not force and _up_to_date(sidecar_path, image_path, scenario_sha, scene_sha, mode):
-            print(f"{scenario.name}/{cam_name}: up to date, skipped ({image_path}, {sidecar_path})", file=stream)
+        if cam_name in on_disk:
+            print(f"{scenario.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
+                  f"({image_path}, {sidecar_path})", file=stream)
             written[cam_name] = sidecar_path
             continue
         executable = executable or povray.find_povray()
         _write_scene(out_dir / "scene.pov", scene_text)
-        workdir = out_dir / ("slits" if mode == "slits" else "bands") / cam_name
-        if force and mode == "slits" and workdir.exists():
+        workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name
+        if force and render_mode == "slits" and workdir.exists():
             shutil.rmtree(workdir)
         start = time.monotonic()
         pixels, how = render_camera(
-            scene_text, camera, workdir, mode=mode, antialias=settings.antialias,
+            scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             antialias_threshold=settings.antialias_threshold, antialias_depth=settings.antialias_depth,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
             label=f"{scenario.name}/{cam_name}")
@@ -124,11 +195,11 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
                     "command_line": how["argv"], "working_directory": str(workdir)},
             scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
         groundtruth.write_json(sidecar_path, sidecar)
-        if mode == "single-pass":
+        if render_mode == "single-pass":
             shutil.rmtree(workdir, ignore_errors=True)
             if workdir.parent.is_dir() and not any(workdir.parent.iterdir()):
                 workdir.parent.rmdir()
-        print(f"{scenario.name}/{cam_name}: rendered {camera.width} x {camera.height} ({mode}) in "
+        print(f"{scenario.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
               f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
         written[cam_name] = sidecar_path
     return written
@@ -146,6 +217,6 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
 def _write_scene(path: Path, text: str) -> None:
     if path.is_file() and path.read_text() == text:
         return
-    temporary = path.with_name(f".{path.name}.tmp")
+    temporary = tempfiles.temporary_name(path, keep_suffix=False)
     temporary.write_text(text)
     temporary.replace(path)

@@ -37,7 +37,7 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
-from . import povray
+from . import images, povray, tempfiles
 from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
@@ -113,7 +113,7 @@ def probe(executable: str, workdir: Path, cache: Path | None = None) -> MeshCame
     behaviour = _behaviour_from_probe(pixels, version)
     if cache is not None:
         text = json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n"
-        temporary = Path(cache).with_name(f".{Path(cache).name}.tmp-{os.getpid()}")
+        temporary = tempfiles.temporary_name(Path(cache), keep_suffix=False)
         temporary.write_text(text)
         os.replace(temporary, cache)
     return behaviour
@@ -164,16 +164,18 @@ def detector_extent(height: int, p_v: float) -> tuple[float, float]:
     return float(v_top), float(v_bottom)
 
 
-def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCameraBehaviour) -> tuple[str, int, int, int]:
+def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCameraBehaviour,
+                     supersample: int = 1) -> tuple[str, int, int, int]:
     """The ``camera { mesh_camera { ... } }`` of a band of columns.
 
     Returns the SDL text, the band image's width and height (margins included) and the
     image row of detector row 0.
     """
     v_top, v_bottom = detector_extent(camera.height, camera.p_v)
+    n = int(supersample)
     rows = int(round(v_bottom - v_top))
-    image_w, image_h = len(columns) + 2, rows + 2  # a one-pixel margin on each side
-    row0 = int(round(-0.5 - v_top)) + 1  # image row of detector row 0
+    image_w, image_h = n * len(columns) + 2, n * rows + 2  # a one-pixel margin on each side
+    row0 = n * int(round(-0.5 - v_top)) + 1  # image row of detector row 0's first sub-row
     cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
     i, j, k = cam_from_world[:, 0], cam_from_world[:, 1], cam_from_world[:, 2]
     f, p_v = camera.f, camera.p_v
@@ -181,14 +183,16 @@ def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCam
     sx = np.array([-0.5, 0.5, 0.5, -0.5])
     sy = np.array([-0.5, -0.5, 0.5, 0.5])
     v_edge = np.where(sy < 0, v_top, v_bottom)
-    x_edge = np.arange(len(columns))[:, None] + 1 + sx[None, :]  # image x of the corner
-    y_edge = (v_edge - v_top + 0.5)[None, :].repeat(len(columns), 0)  # image y of the corner
+    # Image x, y of the corners: column c covers image pixels 1 + n c .. n c + n (sub-pixel
+    # centres at integers), i.e. [n c + 0.5, n c + n + 0.5]; the detector edge v_top is y = 0.5.
+    x_edge = n * (np.arange(len(columns))[:, None] + 0.5 + sx[None, :]) + 0.5
+    y_edge = (n * (v_edge - v_top) + 0.5)[None, :].repeat(len(columns), 0)
     u_tex, v_tex = behaviour.uv(x_edge, y_edge, image_w, image_h)
     positions = centre[:, None, :] + QUAD_HALF * 2 * (sx[None, :, None] * i[:, None, :] + sy[None, :, None] * j[:, None, :])
     normals = (f * k[:, None, :] + (v_edge - p_v)[None, :, None] * j[:, None, :]
                + sx[None, :, None] * i[:, None, :]) * behaviour.normal_sign
-    n = len(columns)
-    base = 4 * np.arange(n)
+    count = len(columns)
+    base = 4 * np.arange(count)
     faces = np.concatenate([np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)], 1).reshape(-1, 3)
     vertex_lines = ",\n".join(povray.vec(p) for p in positions.reshape(-1, 3))
     normal_lines = ",\n".join(povray.vec(v) for v in normals.reshape(-1, 3))
@@ -198,10 +202,10 @@ def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCam
         f"// mesh_camera type 3 for columns {columns.start}..{columns.stop - 1}: one quad per column\n"
         # (declared first: this POV-Ray does not parse a mesh2 written inside mesh_camera)
         "#declare Pushbroom_camera_mesh = mesh2 {\n"
-        f"  vertex_vectors {{ {4 * n},\n{vertex_lines} }}\n"
-        f"  normal_vectors {{ {4 * n},\n{normal_lines} }}\n"
-        f"  uv_vectors {{ {4 * n},\n{uv_lines} }}\n"
-        f"  face_indices {{ {2 * n},\n{face_lines} }}\n"
+        f"  vertex_vectors {{ {4 * count},\n{vertex_lines} }}\n"
+        f"  normal_vectors {{ {4 * count},\n{normal_lines} }}\n"
+        f"  uv_vectors {{ {4 * count},\n{uv_lines} }}\n"
+        f"  face_indices {{ {2 * count},\n{face_lines} }}\n"
         "}\n"
         "camera { mesh_camera { 1 3 mesh { Pushbroom_camera_mesh } smooth } }\n"
     )
@@ -215,6 +219,18 @@ def band_ranges(width: int, band: int = DEFAULT_BAND) -> list[range]:
     return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
+def box_average(pixels16: np.ndarray, n: int) -> np.ndarray:
+    """Average ``n x n`` blocks of an sRGB ``(n H, n W, 3) uint16`` image in linear light.
+
+    Returns ``(H, W, 3) uint16``, sRGB-encoded (the mean of the decoded values, re-encoded):
+    POV-Ray's own antialiasing also averages its samples in linear light.
+    """
+    height, width = pixels16.shape[0] // n, pixels16.shape[1] // n
+    linear = images.linear_from_srgb(pixels16[:n * height, :n * width] / 65535.0)
+    mean = linear.reshape(height, n, width, n, 3).mean(axis=(1, 3))
+    return np.round(images.srgb_from_linear(mean) * 65535.0).astype(np.uint16)
+
+
 @dataclass(frozen=True)
 class SinglePassRun:
     image: np.ndarray  # (H, W, 3) uint16
@@ -225,8 +241,17 @@ class SinglePassRun:
 
 def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                        executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
-                       jobs: int = 2, label: str = "single-pass") -> SinglePassRun:
-    """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns."""
+                       jobs: int = 2, label: str = "single-pass", supersample: int = 1) -> SinglePassRun:
+    """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
+
+    ``supersample`` ``n > 1`` renders every pixel as ``n x n`` sub-pixels (no POV-Ray
+    antialiasing: ``options`` should hold ``-A``) at the centres of an ``n x n`` grid over the
+    slit's pixel, all from the column's own quad, and averages them in linear light (a box
+    filter over the pixel, like antialiasing of the 1 x H slit; see docs/render.md).
+    """
+    n = int(supersample)
+    if n < 1:
+        raise ValueError(f"supersample: expected a whole number >= 1, got {supersample!r}")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "scene.inc").write_text(scene_text)
@@ -236,14 +261,15 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
 
     def one(index: int):
         columns = bands[index]
-        text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour)
+        text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, n)
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
         partial = f"{name}.part-{os.getpid()}.png"
         argv = povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options)
         pixels = povray.read_png16(workdir / partial)
         (workdir / partial).unlink()
-        image[:, columns.start:columns.stop] = pixels[row0:row0 + camera.height, 1:1 + len(columns)]
+        pixels = pixels[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
+        image[:, columns.start:columns.stop] = pixels if n == 1 else box_average(pixels, n)
         return argv
 
     progress = Progress(len(bands), label)

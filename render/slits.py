@@ -30,7 +30,7 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
-from . import povray
+from . import povray, tempfiles
 from .progress import Progress
 
 #: Concurrent POV-Ray processes in slit mode (measured: 64 slits in 1.5 s with 32 on 2 cores).
@@ -105,7 +105,7 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None) -> SlitRun:
+                 columns=None, supersample: int = 1) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -116,16 +116,22 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     options : POV-Ray quality options (:func:`render.povray.quality_options`)
     jobs : concurrent POV-Ray processes
     columns : optional subset of columns to render (all by default)
+    supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
+        so the sub-pixels tile the slit's pixels) and the panorama averages each ``n x n``
+        block in linear light (``options`` should then hold ``-A``)
 
     Returns
     -------
     SlitRun with the stacked panorama (column ``k`` is slit ``k``, left to right).
     """
+    n = int(supersample)
+    if n < 1:
+        raise ValueError(f"supersample: expected a whole number >= 1, got {supersample!r}")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     version = povray.povray_version(executable)
     driver = slits_scene_text(camera)
-    manifest = _manifest(scene_text, driver, options, version)
+    manifest = _manifest(scene_text, driver, (*options, f"supersample={n}"), version)
     manifest_path = workdir / "manifest.json"
     if manifest_path.is_file():
         try:
@@ -135,8 +141,8 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         if previous != manifest:  # another scene, camera or quality: finished slits are stale
             for stale in workdir.glob("col*.png"):
                 stale.unlink()
-    for partial in workdir.glob("*.part-*.png"):  # left by a killed run
-        partial.unlink(missing_ok=True)
+    for stale, pid in tempfiles.remove_stale(workdir):  # left by a killed run
+        print(f"{label}: removed stale temporary file {stale} (process {pid} is not running)", file=sys.stderr)
     _write_text(workdir / "scene.inc", scene_text)
     _write_text(workdir / "slits.pov", driver)
     _write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
@@ -144,12 +150,12 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
     missing = [k for k in wanted if not (workdir / slit_name(k)).is_file()]
     reused = len(wanted) - len(missing)
-    example = povray.render_argv(executable, "slits.pov", slit_name(0), 1, camera.height,
+    example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height,
                                  (*options, "Declare=K=0"))
 
     def one(k: int) -> int:
         partial = f"col{k:05d}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, "slits.pov", partial, 1, camera.height,
+        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height,
                    (*options, f"Declare=K={k}", "+WT1"))
         os.replace(workdir / partial, workdir / slit_name(k))
         return k
@@ -168,19 +174,26 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             progress.close()
-    image = stack_slits(workdir, camera.width, camera.height) if columns is None else None
+    image = stack_slits(workdir, camera.width, camera.height, n) if columns is None else None
     return SlitRun(image, tuple(sorted(rendered)), reused, example)
 
 
-def stack_slits(workdir: Path, width: int, height: int) -> np.ndarray:
-    """The panorama ``(H, W, 3) uint16``: slit ``k`` as column ``k``, in order."""
+def stack_slits(workdir: Path, width: int, height: int, supersample: int = 1) -> np.ndarray:
+    """The panorama ``(H, W, 3) uint16``: slit ``k`` as column ``k``, in order.
+
+    With ``supersample`` ``n > 1`` each slit file is ``n x n H`` and its ``n x n`` blocks are
+    averaged in linear light (:func:`render.single_pass.box_average`).
+    """
+    from .single_pass import box_average
+
+    n = int(supersample)
     image = np.empty((height, width, 3), dtype=np.uint16)
     for k in range(width):
         path = Path(workdir) / slit_name(k)
         slit = povray.read_png16(path)
-        if slit.shape != (height, 1, 3):
-            raise OSError(f"{path}: expected a 1 x {height} slit, got {slit.shape[1]} x {slit.shape[0]}")
-        image[:, k] = slit[:, 0]
+        if slit.shape != (n * height, n, 3):
+            raise OSError(f"{path}: expected a {n} x {n * height} slit, got {slit.shape[1]} x {slit.shape[0]}")
+        image[:, k] = slit[:, 0] if n == 1 else box_average(slit, n)[:, 0]
     return image
 
 
@@ -189,7 +202,7 @@ def _write_text(path: Path, text: str) -> None:
     path = Path(path)
     if path.is_file() and path.read_text() == text:
         return
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary = tempfiles.temporary_name(path, keep_suffix=False)
     temporary.write_text(text)
     os.replace(temporary, path)
 

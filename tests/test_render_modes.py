@@ -54,6 +54,63 @@ def test_modes_agree_on_marker_centroids(both_modes, tiny_scenario):
         assert np.hypot(a[0] - b[0], a[1] - b[1]) <= 0.05, (feature.id, a, b)
 
 
+@pytest.fixture(scope="module")
+def both_modes_antialiased(tmp_path_factory, povray_executable, tiny_scenario):
+    """cam1 of the tiny scenario (160 x 96), antialiased (the fig4a settings), in both modes."""
+    import scenes
+
+    text = scenes.scene_text(tiny_scenario.scene)
+    camera = tiny_scenario.cameras[0]
+    work = tmp_path_factory.mktemp("modes-aa")
+    images = {}
+    for mode in pipeline.MODES:
+        images[mode], how = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=True,
+                                                   antialias_threshold=0.1, antialias_depth=3,
+                                                   executable=povray_executable)
+        assert how["settings"]["samples_per_pixel"] == 9
+    return camera, images
+
+
+def test_antialiased_modes_agree_pixelwise(both_modes_antialiased):
+    """With antialiasing on, single pass matches the slits as closely as without it.
+
+    (POV-Ray's own +AM2 in mesh_camera type 3 shared the samples on column boundaries
+    between two columns' poses: 84% of pixels within 2/255 here.)
+    """
+    camera, images = both_modes_antialiased
+    slit, single = images["slits"].astype(np.float64), images["single-pass"].astype(np.float64)
+    assert slit.shape == single.shape == (camera.height, camera.width, 3)
+    difference = np.abs(slit - single).max(axis=-1) / 257.0
+    assert np.mean(difference <= 2.0) >= 0.998
+    assert np.std(slit) > 1000
+
+
+def test_antialiased_modes_agree_on_marker_centroids(both_modes_antialiased, tiny_scenario):
+    camera, images = both_modes_antialiased
+    seen = _visible(camera, tiny_scenario.scene.features)
+    assert len(seen) >= 3
+    for feature, obs in seen:
+        found = {mode: marker_centroid(images[mode], feature.marker.rgb, obs["u"], obs["v"]) for mode in images}
+        assert None not in found.values(), f"feature {feature.id} not found: {found}"
+        a, b = found["slits"], found["single-pass"]
+        assert np.hypot(a[0] - b[0], a[1] - b[1]) <= 0.05, (feature.id, a, b)
+        for mode, (u, v) in found.items():
+            assert np.hypot(u - obs["u"], v - obs["v"]) <= 0.3, (mode, feature.id, (u, v), obs)
+
+
+def test_box_average_is_linear_light():
+    from render.single_pass import box_average
+
+    black, white = 0, 65535
+    pixels = np.array([[[black] * 3, [white] * 3], [[black] * 3, [white] * 3]], dtype=np.uint16)
+    mean = box_average(pixels, 2)
+    assert mean.shape == (1, 1, 3)
+    # half the radiance is sRGB 0.7354, not 0.5 (the average of encoded values)
+    assert abs(mean[0, 0, 0] / 65535.0 - 0.7354) < 1e-3
+    flat = np.full((6, 9, 3), 30000, dtype=np.uint16)
+    assert np.all(np.abs(box_average(flat, 3).astype(int) - 30000) <= 1)
+
+
 def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scenario):
     """Antialiased single pass: every visible marker within 0.3 px of its projection."""
     import scenes
