@@ -161,3 +161,108 @@ def test_write_image_rejects_bad_input(tmp_path):
     with pytest.raises(ValueError, match=r"pixels: expected \(H, W, 3\) uint16"):
         images.write_image(tmp_path / "x.png", np.zeros((2, 2), np.uint16), {})
     assert not list(tmp_path.iterdir())
+
+
+# --- which render on disk is up to date, and stale temporary files ----------------------
+
+TINY = ROOT / "scenes" / "scenarios" / "tiny.toml"
+
+
+def _small_tiny(width=24, height=16):
+    import scenes
+
+    return scenes.load_scenario(TINY, width=width, height=height)
+
+
+def _stamps(folder):
+    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("cam*"))}
+
+
+@pytest.mark.povray
+def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_path, povray_executable):
+    """mode=None keeps a finished slits render; an explicit different mode re-renders."""
+    import io
+
+    scenario = _small_tiny()
+    assert scenario.render.mode == "single-pass"  # the scenario's default differs from what is on disk
+    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    folder = tmp_path / scenario.name
+    before = _stamps(folder)
+    log = io.StringIO()
+    render.render_scenario(TINY, tmp_path, mode=None, scenario=scenario, stream=log)
+    assert _stamps(folder) == before
+    assert log.getvalue().count("up to date (slits)") == 2
+    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    assert _stamps(folder) == before
+    render.render_scenario(TINY, tmp_path, mode="single-pass", scenario=scenario, stream=io.StringIO())
+    for name in ("cam1", "cam2"):
+        assert json.loads((folder / f"{name}.json").read_text())["render"]["mode"] == "single-pass"
+    assert all(_stamps(folder)[name] != before[name] for name in before)
+
+
+@pytest.mark.povray
+def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_executable):
+    import dataclasses
+    import io
+
+    scenario = _small_tiny()
+    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=io.StringIO())
+    folder = tmp_path / scenario.name
+    before = _stamps(folder)
+    wider = _small_tiny(width=28)  # same file, another size (as validate's CI size override)
+    render.render_scenario(TINY, tmp_path, scenario=wider, stream=io.StringIO())
+    assert json.loads((folder / "cam1.json").read_text())["image"]["width"] == 28
+    assert all(_stamps(folder)[name] != before[name] for name in before)
+    before = _stamps(folder)
+    antialiased = dataclasses.replace(wider, render=dataclasses.replace(wider.render, antialias=True, antialias_depth=2))
+    render.render_scenario(TINY, tmp_path, scenario=antialiased, stream=io.StringIO())
+    data = json.loads((folder / "cam1.json").read_text())
+    assert data["render"]["antialias"] and data["render"]["samples_per_pixel"] == 4
+    assert all(_stamps(folder)[name] != before[name] for name in before)
+
+
+def _dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+@pytest.mark.povray
+def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executable):
+    import io
+    import os
+
+    scenario = _small_tiny()
+    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    folder = tmp_path / scenario.name
+    dead, alive = _dead_pid(), os.getppid()
+    stale = [folder / f".cam1.tmp-{dead}.png", folder / f".cam2.json.tmp-{dead}", tmp_path / f".povray-probe.json.tmp-{dead}",
+             folder / "slits" / "cam1" / f"col00003.part-{dead}.png"]
+    kept = [folder / f".cam1.tmp-{alive}.png",  # a live writer's file
+            folder / f"notes.tmp-{dead}.png", folder / f".cam1.tmp-x{dead}.png",  # not our pattern
+            folder / "slits" / "cam1" / "col00003.png"]
+    for path in stale + kept[:-1]:
+        path.write_bytes(b"partial")
+    log = io.StringIO()
+    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
+    assert not any(path.exists() for path in stale)
+    assert all(path.exists() for path in kept)
+    for path in stale:
+        assert f"removed stale temporary file {path}" in log.getvalue()
+    assert log.getvalue().count("removed stale") == len(stale)
+    assert log.getvalue().count("up to date") == 2  # cleaning up did not re-render
+
+
+def test_temporary_names_are_recognised():
+    import os
+
+    from render import tempfiles
+
+    for path in (ROOT / "cam1.png", ROOT / "cam1.exr"):
+        assert tempfiles.writer_pid(tempfiles.temporary_name(path).name) == os.getpid()
+    assert tempfiles.writer_pid(tempfiles.temporary_name(ROOT / "cam1.json", keep_suffix=False).name) == os.getpid()
+    assert tempfiles.writer_pid("col00012.part-77.png") == 77
+    assert tempfiles.writer_pid("band003.part-78.png") == 78
+    for name in ("cam1.png", ".cam1.png", "cam1.tmp-5.png", ".cam1.tmp-.png", "col1.part-x.png"):
+        assert tempfiles.writer_pid(name) is None
+    assert tempfiles.pid_alive(os.getpid()) and not tempfiles.pid_alive(_dead_pid())
