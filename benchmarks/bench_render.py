@@ -41,7 +41,7 @@ def main(width: int = 160, height: int = 96) -> dict:
                 start = time.perf_counter()
                 images[mode], _ = pipeline.render_camera(
                     text, camera, Path(scratch) / f"{mode}-{antialias}", mode=mode, antialias=antialias,
-                    antialias_depth=3, executable=executable, probe_cache=probe_cache)
+                    supersample=3, executable=executable, probe_cache=probe_cache)
                 times[mode] = time.perf_counter() - start
             difference = np.abs(images["slits"].astype(float) - images["single-pass"]).max(-1) / 257.0
             between, truth = 0.0, 0.0

@@ -35,9 +35,9 @@ def _canonical(value):
     return json.loads(json.dumps(value, sort_keys=True, default=float))
 
 
-def supersample_factor(antialias: bool, antialias_depth: int) -> int:
-    """Sub-pixels per pixel side: ``antialias_depth`` when antialiasing, else 1 (docs/render.md)."""
-    return int(antialias_depth) if antialias else 1
+def supersample_factor(antialias: bool, supersample: int) -> int:
+    """Sub-pixels per pixel side: ``supersample`` when antialiasing, else 1 (docs/render.md)."""
+    return int(supersample) if antialias else 1
 
 
 def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int) -> dict:
@@ -86,7 +86,7 @@ def remove_stale_temporaries(folders, stream) -> int:
 
 
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
-                  antialias_threshold: float = 0.3, antialias_depth: int = 3, executable: str,
+                  supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
                   probe_cache: Path | None = None, label: str = "") -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
@@ -99,13 +99,12 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     # rays in both modes. POV-Ray's own +AM2 is not used: in mesh_camera type 3 the samples
     # on a column boundary are shared by two columns' pixels and come from one of the two
     # poses (the first face in UV), which biased single-pass markers by up to 0.4 px.
-    n = supersample_factor(antialias, antialias_depth)
+    n = supersample_factor(antialias, supersample)
     options = povray.quality_options(False)
     settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
                 "povray_options": list(options)}
     if antialias:
-        settings.update(antialias_method="supersample", antialias_depth=int(antialias_depth),
-                        antialias_threshold=float(antialias_threshold))
+        settings.update(antialias_method="supersample")
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
                                  jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n)
@@ -146,7 +145,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     scenario_sha = _scenario_sha256(path)
     suffix = "exr" if settings.image_format == "exr" else "png"
     bits = 16 if settings.antialias else 8
-    n = supersample_factor(settings.antialias, settings.antialias_depth)
+    n = supersample_factor(settings.antialias, settings.supersample)
     on_disk = {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
@@ -174,7 +173,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
         start = time.monotonic()
         pixels, how = render_camera(
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
-            antialias_threshold=settings.antialias_threshold, antialias_depth=settings.antialias_depth,
+            supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
             label=f"{scenario.name}/{cam_name}")
         seconds = time.monotonic() - start

@@ -116,8 +116,7 @@ def _read_render(table: Table) -> RenderSettings:
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
-        antialias_threshold=table.number("antialias_threshold", d.antialias_threshold, lo=0.0, hi=3.0),
-        antialias_depth=table.integer("antialias_depth", d.antialias_depth, lo=1, hi=9),
+        supersample=table.integer("supersample", d.supersample, lo=2, hi=8),
         image_format=table.string("image_format", d.image_format, choices=("png", "exr")),
         mode=table.string("mode", d.mode, choices=("single-pass", "slits")),
     )

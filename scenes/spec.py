@@ -67,16 +67,15 @@ class RenderSettings:
 
     Attributes
     ----------
-    antialias : bool               POV-Ray ``+A`` on or off
-    antialias_threshold : float    ``+A<threshold>`` (0 .. 3, POV-Ray's default 0.3)
-    antialias_depth : int          ``+R<depth>`` (1 .. 9)
+    antialias : bool               average ``supersample x supersample`` sub-pixels per pixel
+    supersample : int              sub-pixels per pixel side when antialiasing (2 .. 8); the
+                                   renderer traces them itself, in both modes (docs/render.md)
     image_format : str             ``"png"`` (16 bit when antialiased) or ``"exr"``
     mode : str                     ``"single-pass"`` (mesh_camera) or ``"slits"``
     """
 
     antialias: bool = True
-    antialias_threshold: float = 0.1
-    antialias_depth: int = 3
+    supersample: int = 3
     image_format: str = "png"
     mode: str = "single-pass"
 

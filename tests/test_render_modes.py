@@ -65,7 +65,7 @@ def both_modes_antialiased(tmp_path_factory, povray_executable, tiny_scenario):
     images = {}
     for mode in pipeline.MODES:
         images[mode], how = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=True,
-                                                   antialias_threshold=0.1, antialias_depth=3,
+                                                   supersample=3,
                                                    executable=povray_executable)
         assert how["settings"]["samples_per_pixel"] == 9
     return camera, images
@@ -119,7 +119,7 @@ def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scen
     worst = 0.0
     for index, camera in enumerate(tiny_scenario.cameras):
         image, _ = pipeline.render_camera(text, camera, tmp_path / f"cam{index}", mode="single-pass",
-                                          antialias=True, antialias_threshold=0.02, antialias_depth=3,
+                                          antialias=True, supersample=3,
                                           executable=povray_executable)
         seen = _visible(camera, tiny_scenario.scene.features)
         assert len(seen) >= 3

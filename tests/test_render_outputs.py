@@ -214,7 +214,7 @@ def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_
     assert json.loads((folder / "cam1.json").read_text())["image"]["width"] == 28
     assert all(_stamps(folder)[name] != before[name] for name in before)
     before = _stamps(folder)
-    antialiased = dataclasses.replace(wider, render=dataclasses.replace(wider.render, antialias=True, antialias_depth=2))
+    antialiased = dataclasses.replace(wider, render=dataclasses.replace(wider.render, antialias=True, supersample=2))
     render.render_scenario(TINY, tmp_path, scenario=antialiased, stream=io.StringIO())
     data = json.loads((folder / "cam1.json").read_text())
     assert data["render"]["antialias"] and data["render"]["samples_per_pixel"] == 4
