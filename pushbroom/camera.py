@@ -6,8 +6,8 @@ Frames and pixels (see ``pushbroom/__init__.py`` for the full statement):
 - The view plane at time ``u`` is ``x_k = 0``, i.e. ``i(u) . (p_w - t(u)) = 0`` (Eq. 6).
 - ``v = f y_k / z_k + p_v`` (Eq. 2); ``f``, ``p_v`` in pixels; ``v`` grows downwards along ``+j``.
 - Pixel centres are at integer ``(u, v)``; row ``r`` covers ``[r - 0.5, r + 0.5]``, so a point
-  is on the detector when ``-0.5 <= v <= height - 0.5``, and inside the panorama's time
-  range when ``-0.5 <= u <= width - 0.5``.
+  is on the detector when it is in front (``z_k > 0``) and ``-0.5 <= v <= height - 0.5``,
+  and inside the panorama's time range when ``-0.5 <= u <= width - 0.5``.
 
 >>> import numpy as np
 >>> from pushbroom.trajectory import LinearPushbroom
@@ -46,7 +46,8 @@ class Observations:
     v : (M,) float        detector coordinate, Eq. 2 (meaningless where ``depth <= 0``)
     depth : (M,) float    ``z_k``, metres along the optical axis ``k(u)``
     in_front : (M,) bool  ``depth > 0``
-    on_detector : (M,) bool  ``-0.5 <= v <= height - 0.5``
+    on_detector : (M,) bool  ``in_front`` and ``-0.5 <= v <= height - 0.5`` (``v`` of a point
+                             behind the camera is meaningless, so it is never on the detector)
     in_time : (M,) bool   ``-0.5 <= u <= width - 0.5``
     visible : (M,) bool   all three
     """
@@ -114,9 +115,11 @@ class PushbroomCamera:
             return self.f * p[..., 1] / p[..., 2] + self.p_v
 
     def on_detector(self, v) -> np.ndarray:
+        """``-0.5 <= v <= height - 0.5`` (pixel edges), ``(...)`` bool; NaN is off. Depth not checked."""
         return (v >= -0.5) & (v <= self.height - 0.5)
 
     def in_time(self, u) -> np.ndarray:
+        """``-0.5 <= u <= width - 0.5`` (the panorama's first and last column edges), ``(...)`` bool."""
         return (u >= -0.5) & (u <= self.width - 0.5)
 
     def backproject(self, u, v) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,8 @@ class Tolerances:
     #: Condition number of the row-normalised A of Eq. 11 above which a configuration is
     #: flagged degenerate (rank A < 3 to working precision, ERRATA E2).
     max_condition: float = 1e8
-    #: |i_k2 . d1| below which camera 1's ray counts as parallel to view plane 2 (ERRATA E2).
+    #: |i_k2 . d1| / |d1| (cosine of the angle between camera 1's ray and view plane 2's normal)
+    #: below which the ray counts as parallel to view plane 2 (ERRATA E2).
     parallel: float = 1e-12
     #: Pixels: width of the search window, either side, for the perpendicular distance of an
     #: image-2 point from its epipolar curve, beyond the |v residual| itself.
