@@ -9,6 +9,8 @@ planes through the point: its view plane (Eq. 6, normal ``i``) and its detector 
 
 and :func:`structure_from_correspondence` also returns the least-squares point over all four
 (Eqs. 9-10), with every plane normalised so that each residual is a distance in metres.
+Both are solved for ``p_w - t_k1`` (the same equations, ``b - A t_k1`` on the right), which
+keeps full precision for scenes far from the world origin.
 
 ``|A| = f1 (i_k2 . d1)`` with ``d1 = k_k1 + (v'_k1 / f1) j_k1`` (ERRATA E2): A is singular
 exactly when camera 1's view ray is parallel to camera 2's view plane. Configurations whose
@@ -87,7 +89,11 @@ def structure_from_correspondence(
     i1, r1, t1 = _planes(cam1, u1, v1)
     i2, r2, t2 = _planes(cam2, u2, v2)
     normals = np.stack([i1, i2, r1, r2], axis=-2)  # (N, 4, 3), unit rows
-    offsets = np.einsum("nca,nca->nc", normals, np.stack([t1, t2, t1, t2], axis=-2))  # (N, 4)
+    # Solve for p_w - t_k1, not p_w: b - A t_k1 = (0, i_k2 . (t_k2 - t_k1), 0, r_k2 . (t_k2 - t_k1))
+    # has no cancellation between the large n . t terms of a scene far from the world origin.
+    baseline = t2 - t1  # (N, 3)
+    zero = np.zeros(len(u1))
+    offsets = np.stack([zero, np.sum(i2 * baseline, axis=-1), zero, np.sum(r2 * baseline, axis=-1)], axis=-1)
 
     # Eq. 11 as printed: r_k1 unnormalised, for |A| (ERRATA E2: |A| = f1 i_k2 . d1).
     det_A = np.linalg.det(np.stack([i1, i2, detector_normal(cam1, u1, v1)], axis=-2))
@@ -95,14 +101,14 @@ def structure_from_correspondence(
     condition = np.linalg.cond(a)
     degenerate = ~np.isfinite(condition) | (condition > TOL.max_condition)
     safe = np.where(degenerate[:, None, None], np.eye(3), a)
-    points = np.linalg.solve(safe, offsets[:, :3, None])[..., 0]
+    points = t1 + np.linalg.solve(safe, offsets[:, :3, None])[..., 0]
     points[degenerate] = np.nan
     pseudo_inverse = np.linalg.pinv(normals)  # (N, 3, 4)
-    points_lsq = np.einsum("nac,nc->na", pseudo_inverse, offsets)
+    points_lsq = t1 + np.einsum("nac,nc->na", pseudo_inverse, offsets)
     points_lsq[degenerate] = np.nan
 
-    def residuals(p):
-        return np.einsum("nca,na->nc", normals, p) - offsets
+    def residuals(p):  # n . (p_w - t), each plane through its own camera centre
+        return np.einsum("nca,nca->nc", normals, p[:, None, :] - np.stack([t1, t2, t1, t2], axis=-2))
 
     depth1 = cam1.cam_from_world_points(u1, points)[:, 2]
     depth2 = cam2.cam_from_world_points(u2, points)[:, 2]

@@ -67,3 +67,29 @@ def test_fake_structure_depths_are_negative():
     assert s.depth2[0] < 0 < s.depth1[0]
     assert s.depth1[0] == pytest.approx(curve.depth1[n, m], rel=1e-9)
     assert s.depth2[0] == pytest.approx(curve.depth2[n, m], rel=1e-9)
+
+
+def test_far_from_the_world_origin_keeps_precision():
+    """A pair 1e6 m from the origin (e.g. map coordinates): the points come back to a few ulp.
+
+    Eq. 11 is solved for ``p_w - t_k1``; solving ``A p_w = b`` directly lost ~20 ulp in the
+    least-squares point to the cancellation of the large ``n . t`` terms.
+    """
+    import dataclasses
+
+    cam1, cam2, points = random_6dof_pair(0)
+    shift = np.array([1e6, 3e5, 5e5])
+
+    def far(cam):
+        offset = cam.trajectory.offset.copy()
+        offset[3:] += shift
+        return pb.PushbroomCamera(f=cam.f, height=cam.height, p_v=cam.p_v,
+                                  trajectory=dataclasses.replace(cam.trajectory, offset=offset))
+
+    both, uv1, uv2 = matches(cam1, cam2, points)
+    structure = pb.triangulate(far(cam1), far(cam2), uv1[:, 0], uv1[:, 1], uv2[:, 0], uv2[:, 1])
+    truth = points[both] + shift
+    ulp = np.spacing(np.abs(truth).max())
+    assert np.abs(structure.points - truth).max() <= 8 * ulp
+    assert np.abs(structure.points_lsq - truth).max() <= 8 * ulp
+    np.testing.assert_allclose(structure.residuals, 0, atol=1e-8)
