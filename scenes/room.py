@@ -4,7 +4,8 @@ World frame per CONVENTIONS.md: metres, ``+X`` right, ``+Y`` **down**, ``+Z`` fo
 room is the box ``x in extent_x``, ``z in extent_z``, floor at ``y = floor_y`` (> 0, below
 the cameras), ceiling at ``y = ceiling_y`` (< 0). Inside stand ``props`` objects drawn from
 the seed (crates, pillars, balls, stacked crates, plinths), on the floor within
-``prop_region``, plus framed panels on the far (``+Z``) wall. Textures are procedural
+``prop_region`` (and, if ``keep_clear`` is set, outside a disc around the camera rig), plus
+framed panels on the walls of ``panel_walls`` (default: the far, ``+Z``, wall). Textures are procedural
 patterns of POV-Ray itself (checker, brick, wood, granite, marble, agate, bozo) with colour
 maps of this module only, every colour of HSV saturation below :data:`MAX_SATURATION`, so
 that the fully saturated markers (:mod:`scenes.markers`) are found by hue without ambiguity.
@@ -36,7 +37,12 @@ DEFAULTS = {
     "props": 9,
     "prop_region": [-6.5, 3.5, 6.5, 9.5],  # x_min, z_min, x_max, z_max
     "panels": 4,
+    "panel_walls": ["far"],  # walls that get `panels` panels each: far (+Z), near (-Z), left (-X), right (+X)
+    "keep_clear": [0.0, 0.0, 0.0],  # x, z, radius: no prop footprint within radius of (x, z); 0 = off
 }
+
+#: Wall names accepted in ``panel_walls``.
+WALLS = ("far", "near", "left", "right")
 
 
 def read_params(table: Table) -> dict:
@@ -49,7 +55,11 @@ def read_params(table: Table) -> dict:
         "props": table.integer("props", DEFAULTS["props"], lo=0, hi=40),
         "prop_region": table.numbers("prop_region", 4, DEFAULTS["prop_region"]),
         "panels": table.integer("panels", DEFAULTS["panels"], lo=0, hi=8),
+        "panel_walls": _walls(table),
+        "keep_clear": table.numbers("keep_clear", 3, DEFAULTS["keep_clear"]),
     }
+    if params["keep_clear"][2] < 0:
+        table.fail("keep_clear", f"expected [x, z, radius] with radius >= 0, got {params['keep_clear']}")
     if params["ceiling_y"] == 0:
         table.fail("ceiling_y", "expected a value < 0 (the ceiling is above the cameras), got 0")
     for key in ("extent_x", "extent_z"):
@@ -62,6 +72,18 @@ def read_params(table: Table) -> dict:
         table.fail("prop_region", f"expected [x_min, z_min, x_max, z_max] inside the room, got {params['prop_region']}")
     table.done()
     return params
+
+
+def _walls(table: Table) -> list[str]:
+    walls = table.raw("panel_walls", list(DEFAULTS["panel_walls"]))
+    if not isinstance(walls, list) or not all(isinstance(w, str) for w in walls):
+        table.fail("panel_walls", f"expected an array of wall names {list(WALLS)}, got {walls!r}")
+    for n, wall in enumerate(walls):
+        if wall not in WALLS:
+            table.fail(f"panel_walls[{n}]", f"expected one of {list(WALLS)}, got {wall!r}")
+    if len(set(walls)) != len(walls):
+        table.fail("panel_walls", f"expected each wall at most once, got {walls}")
+    return list(walls)
 
 
 # --- the room's contents as plain data (for the SDL and for occlusion checks)
@@ -118,7 +140,7 @@ def props(seed: int, params: dict) -> tuple[Prop, ...]:
             else:  # plinth
                 w, h = rng.uniform(0.6, 0.9), rng.uniform(1.0, 1.5)
                 new = [_box((x, floor - h / 2, z), (w, h, w), yaw, "agate", kind="box")]
-            if all(_apart(p, q, 0.3) for p in new for q in out):
+            if all(_apart(p, q, 0.3) for p in new for q in out) and all(_clear(p, params) for p in new):
                 out.extend(new)
                 break
     return tuple(out)
@@ -129,18 +151,33 @@ def _apart(p: Prop, q: Prop, gap: float) -> bool:
             or p.hi[2] + gap < q.lo[2] or q.hi[2] + gap < p.lo[2])
 
 
+def _clear(prop: Prop, params: dict) -> bool:
+    """The prop's footprint keeps ``keep_clear``'s radius from its centre (always, if radius 0)."""
+    x, z, radius = params.get("keep_clear", DEFAULTS["keep_clear"])
+    dx = max(prop.lo[0] - x, 0.0, x - prop.hi[0])
+    dz = max(prop.lo[2] - z, 0.0, z - prop.hi[2])
+    return radius <= 0 or math.hypot(dx, dz) >= radius
+
+
 def panels(seed: int, params: dict) -> tuple[Prop, ...]:
-    """Framed panels hung on the far wall, evenly spaced (a slight random size)."""
+    """Framed panels, ``panels`` per wall of ``panel_walls``, evenly spaced (a slight random size)."""
     rng = random.Random(seed + 7919)
-    (ex0, ex1), z_far = params["extent_x"], params["extent_z"][1]
+    (ex0, ex1), (ez0, ez1) = params["extent_x"], params["extent_z"]
     floor, ceiling = params["floor_y"], params["ceiling_y"]
     count = params["panels"]
+    y = floor + 0.45 * (ceiling - floor)
     out = []
-    for n in range(count):
-        x = ex0 + (ex1 - ex0) * (n + 1) / (count + 1)
-        w, h = rng.uniform(1.2, 2.0), rng.uniform(0.9, 1.4)
-        y = floor + 0.45 * (ceiling - floor)
-        out.append(_box((x, y, z_far - 0.03), (w, h, 0.06), 0.0, "panel"))
+    for wall in params.get("panel_walls", DEFAULTS["panel_walls"]):
+        for n in range(count):
+            w, h = rng.uniform(1.2, 2.0), rng.uniform(0.9, 1.4)
+            if wall in ("far", "near"):
+                x = ex0 + (ex1 - ex0) * (n + 1) / (count + 1)
+                z = ez1 - 0.03 if wall == "far" else ez0 + 0.03
+                out.append(_box((x, y, z), (w, h, 0.06), 0.0, "panel"))
+            else:  # a side wall: the panel turned a quarter about +Y
+                z = ez0 + (ez1 - ez0) * (n + 1) / (count + 1)
+                x = ex0 + 0.03 if wall == "left" else ex1 - 0.03
+                out.append(_box((x, y, z), (w, h, 0.06), math.pi / 2, "panel"))
     return tuple(out)
 
 
