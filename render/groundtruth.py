@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,16 +139,7 @@ def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, 
 
 def write_json(path: Path, data: dict) -> Path:
     """Write ``data`` as JSON atomically (same-folder temporary file, then ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = tempfiles.temporary_name(path, keep_suffix=False)
-    with open(temporary, "w", encoding="utf-8") as stream:
-        json.dump(data, stream, indent=1, sort_keys=True)
-        stream.write("\n")
-        stream.flush()
-        os.fsync(stream.fileno())
-    os.replace(temporary, path)
-    return path
+    return tempfiles.write_text(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 # --- loading -----------------------------------------------------------------------------

@@ -166,7 +166,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             written[cam_name] = sidecar_path
             continue
         executable = executable or povray.find_povray()
-        _write_scene(out_dir / "scene.pov", scene_text)
+        tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name
         if force and render_mode == "slits" and workdir.exists():
             shutil.rmtree(workdir)
@@ -211,11 +211,3 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
     for path in scenarios:
         result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band)
     return result
-
-
-def _write_scene(path: Path, text: str) -> None:
-    if path.is_file() and path.read_text() == text:
-        return
-    temporary = tempfiles.temporary_name(path, keep_suffix=False)
-    temporary.write_text(text)
-    temporary.replace(path)

@@ -112,10 +112,7 @@ def probe(executable: str, workdir: Path, cache: Path | None = None) -> MeshCame
     pixels = povray.read_png16(workdir / "probe.png").astype(np.float64) / 65535.0
     behaviour = _behaviour_from_probe(pixels, version)
     if cache is not None:
-        text = json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n"
-        temporary = tempfiles.temporary_name(Path(cache), keep_suffix=False)
-        temporary.write_text(text)
-        os.replace(temporary, cache)
+        tempfiles.write_text(Path(cache), json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n")
     return behaviour
 
 

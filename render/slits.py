@@ -143,9 +143,9 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
                 stale.unlink()
     for stale, pid in tempfiles.remove_stale(workdir):  # left by a killed run
         print(f"{label}: removed stale temporary file {stale} (process {pid} is not running)", file=sys.stderr)
-    _write_text(workdir / "scene.inc", scene_text)
-    _write_text(workdir / "slits.pov", driver)
-    _write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
+    tempfiles.write_text(workdir / "scene.inc", scene_text)
+    tempfiles.write_text(workdir / "slits.pov", driver)
+    tempfiles.write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
 
     wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
     missing = [k for k in wanted if not (workdir / slit_name(k)).is_file()]
@@ -195,16 +195,6 @@ def stack_slits(workdir: Path, width: int, height: int, supersample: int = 1) ->
             raise OSError(f"{path}: expected a {n} x {n * height} slit, got {slit.shape[1]} x {slit.shape[0]}")
         image[:, k] = slit[:, 0] if n == 1 else box_average(slit, n)[:, 0]
     return image
-
-
-def _write_text(path: Path, text: str) -> None:
-    """Write ``text`` atomically (same-folder temporary file, then ``os.replace``)."""
-    path = Path(path)
-    if path.is_file() and path.read_text() == text:
-        return
-    temporary = tempfiles.temporary_name(path, keep_suffix=False)
-    temporary.write_text(text)
-    os.replace(temporary, path)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -38,6 +38,30 @@ def temporary_name(path: Path, keep_suffix: bool = True) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; a file already holding ``text`` is left as is.
+
+    The text goes to :func:`temporary_name` (``.<name>.tmp-<pid>``) in the same folder, is
+    flushed to disk, then renamed over ``path`` (``os.replace``): a killed write leaves the
+    old file or the new one. The folder is created if needed.
+    """
+    path = Path(path)
+    if path.is_file() and path.read_bytes() == text.encode("utf-8"):
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = temporary_name(path, keep_suffix=False)
+    try:
+        with open(temporary, "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return path
+
+
 def writer_pid(name: str) -> int | None:
     """The process id in one of our temporary file names, or None if ``name`` is not ours."""
     for pattern in PATTERNS:
