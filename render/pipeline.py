@@ -100,7 +100,7 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     # on a column boundary are shared by two columns' pixels and come from one of the two
     # poses (the first face in UV), which biased single-pass markers by up to 0.4 px.
     n = supersample_factor(antialias, supersample)
-    options = povray.quality_options(False)
+    options = povray.QUALITY_OPTIONS
     settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
                 "povray_options": list(options)}
     if antialias:

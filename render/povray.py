@@ -29,6 +29,11 @@ INSTALL_HINT = "apt-get install -y povray povray-includes"
 #: the scenes render with ``assumed_gamma 1.0``, see scenes/markers.py; 1.0 for probes).
 BASE_OPTIONS = ("-D", "+FN16", "-J", "-P")
 
+#: Quality options of every panorama run: POV-Ray's own antialiasing off. Antialiasing is our
+#: n x n supersampling, the same rays in both modes (docs/render.md, "Antialiasing"): +AM2 in
+#: mesh_camera type 3 shares the samples on a column boundary between two poses.
+QUALITY_OPTIONS = ("-A",)
+
 #: POV-Ray's own error lines: ``File 'scene.pov' line 12: Parse Error: Expected ...``.
 _FILE_LINE = re.compile(r"^File '(?P<file>[^']*)' line (?P<line>\d+):\s*(?P<message>.*)$")
 _ERROR_WORDS = ("Parse Error", "Fatal error", "Render failed", "Error:", "Possible Parse Error")
@@ -169,10 +174,3 @@ def vec(values) -> str:
     """A 3-vector as POV-Ray SDL ``<x, y, z>``, exact to double precision."""
     x, y, z = (float(v) for v in values)
     return f"<{x!r}, {y!r}, {z!r}>"
-
-
-def quality_options(antialias: bool, threshold: float = 0.3, depth: int = 3) -> tuple[str, ...]:
-    """POV-Ray's antialiasing options: adaptive supersampling (method 2) or none."""
-    if not antialias:
-        return ("-A",)
-    return (f"+A{float(threshold):g}", "+AM2", f"+R{int(depth)}")

@@ -122,7 +122,6 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
     inner = pixels[1:-1, 1:-1]
     red, green, blue = inner[..., 0], inner[..., 1], inner[..., 2]
     if np.all(blue > 0.5) and np.all(red + green < 1e-3):
-        normal_sign = -1
         raise RuntimeError(
             "mesh_camera probe: rays ran against the smooth normals; this POV-Ray build is "
             "not supported in single-pass mode (use --mode slits)"

@@ -26,7 +26,7 @@ import scenes
 from render import povray, slits
 scenario = scenes.load_scenario({str(ROOT / 'scenes/scenarios/tiny.toml')!r}, width={WIDTH}, height={HEIGHT})
 slits.render_slits(scenes.scene_text(scenario.scene), scenario.cameras[0], sys.argv[1],
-                   povray.quality_options(False), povray.find_povray(), jobs=4)
+                   povray.QUALITY_OPTIONS, povray.find_povray(), jobs=4)
 """
 
 
@@ -40,7 +40,7 @@ def _camera_and_text():
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory, povray_executable):
     camera, text = _camera_and_text()
-    run = slits.render_slits(text, camera, tmp_path_factory.mktemp("fresh"), povray.quality_options(False),
+    run = slits.render_slits(text, camera, tmp_path_factory.mktemp("fresh"), povray.QUALITY_OPTIONS,
                              povray_executable, jobs=32)
     assert len(run.rendered) == WIDTH
     return run.image
@@ -68,7 +68,7 @@ def test_killed_slit_render_resumes(tmp_path, povray_executable, signal_number, 
     assert 8 <= len(finished) < WIDTH, "interrupt midway"
 
     camera, text = _camera_and_text()
-    options = povray.quality_options(False)
+    options = povray.QUALITY_OPTIONS
     resumed = slits.render_slits(text, camera, workdir, options, povray_executable, jobs=32)
     assert set(resumed.rendered) == set(range(WIDTH)) - finished
     assert resumed.reused == len(finished)
@@ -86,7 +86,7 @@ def test_changed_camera_invalidates_slits(tmp_path, povray_executable):
 
     camera, text = _camera_and_text()
     short = PushbroomCamera(f=camera.f, height=HEIGHT, trajectory=SampledTrajectory(camera.trajectory.column_poses()[:6]))
-    options = povray.quality_options(False)
+    options = povray.QUALITY_OPTIONS
     first = slits.render_slits(text, short, tmp_path, options, povray_executable)
     assert len(first.rendered) == 6
     moved = PushbroomCamera(f=camera.f, height=HEIGHT,
