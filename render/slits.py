@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import sys
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -99,7 +100,12 @@ def _manifest(scene_text: str, driver: str, options: tuple[str, ...], version: s
     return {"format": "pushbroom-slits/1", "sha256": digest}
 
 
+#: Names of finished slits (:func:`slit_name`).
+_FINISHED = re.compile(r"col\d+\.png")
+
+
 def slit_name(k: int) -> str:
+    """The file of finished slit ``k``: ``col<k, 5 digits>.png``."""
     return f"col{k:05d}.png"
 
 
@@ -113,7 +119,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     scene_text : POV-Ray SDL without a camera (``scenes.scene_text``)
     camera : the pushbroom camera (its trajectory gives the column poses)
     workdir : folder kept between runs: ``scene.inc``, ``slits.pov``, ``col<k>.png``
-    options : POV-Ray quality options (:func:`render.povray.quality_options`)
+    options : POV-Ray quality options (:data:`render.povray.QUALITY_OPTIONS`)
     jobs : concurrent POV-Ray processes
     columns : optional subset of columns to render (all by default)
     supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
@@ -140,7 +146,8 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             previous = None
         if previous != manifest:  # another scene, camera or quality: finished slits are stale
             for stale in workdir.glob("col*.png"):
-                stale.unlink()
+                if _FINISHED.fullmatch(stale.name):  # not a live writer's col<k>.part-<pid>.png
+                    stale.unlink()
     for stale, pid in tempfiles.remove_stale(workdir):  # left by a killed run
         print(f"{label}: removed stale temporary file {stale} (process {pid} is not running)", file=sys.stderr)
     tempfiles.write_text(workdir / "scene.inc", scene_text)
@@ -150,13 +157,15 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
     missing = [k for k in wanted if not (workdir / slit_name(k)).is_file()]
     reused = len(wanted) - len(missing)
-    example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height,
-                                 (*options, "Declare=K=0"))
+
+    def slit_options(k: int) -> tuple[str, ...]:  # one render thread: the runs go concurrently
+        return (*options, f"Declare=K={k}", "+WT1")
+
+    example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height, slit_options(0))
 
     def one(k: int) -> int:
         partial = f"col{k:05d}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height,
-                   (*options, f"Declare=K={k}", "+WT1"))
+        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k))
         os.replace(workdir / partial, workdir / slit_name(k))
         return k
 
