@@ -35,6 +35,7 @@ from pushbroom.structure import structure_from_correspondence
 from pushbroom.trajectory import POSE_FIELDS
 
 from .detect import Detection
+from .table1 import Table1Row, check_table1, table1_row, worst_relative
 from .thresholds import THRESHOLDS, Thresholds
 
 #: Pixels: a detection farther than this from every truth observation of its feature is
@@ -172,15 +173,28 @@ def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
     return float(np.linalg.norm(jacobian, axis=1).sum() * limits.detection_px)
 
 
-def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS) -> dict:
+#: ``check_pair(table1=AUTO)``: find the Table 1 row from the cameras under test.
+AUTO = "auto"
+
+
+def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | str | None = AUTO) -> dict:
     """Run every check on one pair; returns the scenario's record of ``report.json``.
+
+    Parameters
+    ----------
+    pair : Pair
+    limits : Thresholds
+    table1 : Table1Row, ``"auto"`` or None
+        The Table 1 row to check (``validate.table1``): ``"auto"`` finds it from the cameras
+        (:func:`validate.table1.table1_row`; skipped when they belong to none), None skips
+        the check, a :class:`Table1Row` is checked as given (e.g. deliberately wrong).
 
     Returns
     -------
     dict
         ``{"name", "passed", "checks": {check: {"passed", "worst", "threshold", "unit",
-        "count"}}, "features": [per-feature records], "unexpected_detections": [...]}`` as
-        documented field by field in ``docs/validate.md``.
+        "count"}}, "features": [per-feature records], "unexpected_detections": [...],
+        "table1": {...}}`` as documented field by field in ``docs/validate.md``.
     """
     cam1, cam2 = pair.cameras
     features = []
@@ -211,16 +225,30 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS) -> dict:
         features.append(record)
 
     _stereo_checks(cam1, cam2, stereo, limits)
+    if isinstance(table1, str):
+        if table1 != AUTO:
+            raise ValueError(f"table1: expected a Table1Row, {AUTO!r} or None, got {table1!r}")
+        row, reason = table1_row(cam1, cam2)
+    else:
+        row, reason = table1, (None if table1 is not None else "not asked for (check_pair(table1=None))")
+    if row is not None:
+        check_table1(row, cam1, cam2, stereo, limits)
     for record in features:
         record["failures"] = _feature_failures(record, limits)
         record["passed"] = not record["failures"]
-    checks = _summarise(features, unexpected_all, limits)
+    checks = _summarise(features, unexpected_all, limits, table1=row is not None)
     return {
         "name": pair.name,
         "passed": all(c["passed"] for c in checks.values()),
         "checks": checks,
         "features": features,
         "unexpected_detections": unexpected_all,
+        "table1": {
+            "row": None if row is None else row.row,
+            "title": None if row is None else row.title,
+            "parameters": None if row is None else row.as_dict(),
+            "skipped": reason,
+        },
     }
 
 
@@ -320,6 +348,15 @@ def _feature_failures(record: dict, limits: Thresholds) -> list[str]:
         detected = structure["detected"]
         if detected is not None and fails(detected["error_m"], detected["bound_m"]):
             failures.append("structure_detected")
+    if "table1" in record:
+        entry = record["table1"]
+        if fails(worst_relative(entry["truth"]), limits.table1_relative):
+            failures.append("table1_truth")
+        if entry["detected"] is not None:
+            if fails(worst_relative(entry["detected"]), limits.table1_relative):
+                failures.append("table1_detected")
+            if fails(entry["detected"]["bound_ratio"], 1.0):
+                failures.append("table1_detected_bound")
     return failures
 
 
@@ -328,7 +365,7 @@ def _worst(*values) -> float:
     return max(values) if all(np.isfinite(values)) else float("inf")
 
 
-def _summarise(features, unexpected, limits: Thresholds) -> dict:
+def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False) -> dict:
     detection, reprojection, missing = [], [], 0
     epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
     stereo_detected = 0
@@ -376,4 +413,13 @@ def _summarise(features, unexpected, limits: Thresholds) -> dict:
             "unit": "features detected in both images (at least)", "count": stereo_detected,
         },
     }
+    if table1:  # only for a pair whose cameras belong to a row of Table 1 (validate.table1)
+        entries = [r["table1"] for r in features if "table1" in r]
+        detected = [e["detected"] for e in entries if e["detected"] is not None]
+        checks["table1_truth"] = _check([worst_relative(e["truth"]) for e in entries], limits.table1_relative,
+                                        "relative (row vs. general solver)")
+        checks["table1_detected"] = _check([worst_relative(e) for e in detected], limits.table1_relative,
+                                           "relative (row vs. general solver)")
+        checks["table1_detected_bound"] = _check([e["bound_ratio"] for e in detected], 1.0,
+                                                 "error / detection-driven bound")
     return checks

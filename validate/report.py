@@ -28,7 +28,25 @@ CHECK_TITLES = {
     "structure_truth": "structure from ground-truth points (Eq. 11)",
     "structure_detected": "structure from detected points vs. first-order bound",
     "features": "features detected in both images",
+    "table1_truth": "Table 1 row vs. general solver, ground-truth points",
+    "table1_detected": "Table 1 row vs. general solver, detected points",
+    "table1_detected_bound": "Table 1 row at detected points vs. truth, of detection bound",
 }
+
+
+def table1_line(scenario: dict) -> str:
+    """One line on the scenario's Table 1 check: the row and its parameters, or why skipped."""
+    table1 = scenario.get("table1") or {}
+    if not table1.get("row"):
+        return f"Table 1: skipped ({table1.get('skipped') or 'no record'})"
+    parameters = ", ".join(f"{k} = {_parameter(v)}" for k, v in sorted((table1.get("parameters") or {}).items()))
+    return f"Table 1: {table1['title']}" + (f"; {parameters}" if parameters else "")
+
+
+def _parameter(value) -> str:
+    if isinstance(value, list):
+        return "(" + ", ".join(f"{x:g}" for x in value) + ")"
+    return f"{value:g}"
 
 
 def _clean(value):
@@ -108,6 +126,7 @@ def markdown(report: dict) -> str:
         lines += ["", f"## {scenario['name']}: {_mark(scenario['passed'])}", ""]
         if scenario.get("figure"):
             lines += [f"Figure: `{scenario['figure']}`", ""]
+        lines += [table1_line(scenario), ""]
         lines += ["| check | worst | threshold | unit | n | result |", "|---|---:|---:|---|---:|---|"]
         for name, check in scenario["checks"].items():
             lines.append(
@@ -141,6 +160,21 @@ def markdown(report: dict) -> str:
                     "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
                 ]) + " |"
             )
+        if (scenario.get("table1") or {}).get("row"):
+            lines += ["", "| id | z_w row (m) | z_w general (m) | rel. | v2 row (px) | v2 general (px) | rel. "
+                      "| det.: z err / bound (m) | det.: v2 err / bound (px) |",
+                      "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            for record in scenario["features"]:
+                if "table1" not in record:
+                    continue
+                truth, det = record["table1"]["truth"], record["table1"]["detected"] or {}
+                lines.append("| " + " | ".join([
+                    str(record["id"]), _number(truth["z_row_m"], 4), _number(truth["z_general_m"], 4),
+                    _number(truth["z_relative"]), _number(truth["v2_row_px"], 3), _number(truth["v2_general_px"], 3),
+                    _number(truth["v2_relative"]),
+                    f"{_number(det.get('z_error_m'), 4)} / {_number(det.get('z_bound_m'), 4)}",
+                    f"{_number(det.get('v2_error_px'))} / {_number(det.get('v2_bound_px'))}",
+                ]) + " |")
         if scenario.get("unexpected_detections"):
             lines += ["", f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
                       "(see report.json, `unexpected_detections`)."]
@@ -161,7 +195,10 @@ def summary(report: dict) -> str:
             f"{scenario['name']}: {'PASS' if scenario['passed'] else 'FAIL'}  "
             f"detection {worst('detection')} px, epipolar truth {worst('epipolar_truth')} px, "
             f"detected {worst('epipolar_detected')} px, structure {worst('structure_detected', 2)} of bound, "
-            f"{checks['features']['count']} features"
+            f"{checks['features']['count']} features; "
+            + (f"Table 1 {scenario['table1']['row']}: {worst('table1_truth')} / {worst('table1_detected')} rel., "
+               f"{worst('table1_detected_bound', 2)} of bound"
+               if "table1_truth" in checks else "Table 1: skipped")
             + (f"  failed: {', '.join(failed)}" if failed else "")
         )
     lines.append("all checks pass" if report["passed"] else "SOME CHECKS FAIL")

@@ -48,6 +48,19 @@ class Thresholds:
     structure_detected_bound_factor: float = 1.0
     #: Minimum number of features seen and detected in both images for a scenario to pass.
     min_features: int = 3
+    #: Relative. Table 1 check (``validate.table1``): the row's depth ``z_w`` and epipolar
+    #: curve ``v_k2`` against the general solver (Eq. 11, Eqs. 14-16) at the same
+    #: correspondence, ``|row - general| / max(|general|, scale)`` (scale: the feature's
+    #: depth for ``z_w``, camera 2's height for ``v_k2``), at the ground-truth and at the
+    #: detected correspondence. Both are exact identities (ERRATA: <= 7e-14 on exact
+    #: correspondences), so anything above rounding level is a wrong row or wrong parameters.
+    table1_relative: float = 1e-9
+    #: Multiple of the detection-driven bound. The row's values at the *detected*
+    #: correspondence pass when ``|z_w - z_true| <= factor * sum_c |d z_w / d x_c| *
+    #: detection_px`` (``x = u1, u2``; the rows' depths do not use ``v1``) and ``|v_k2(u1, v1,
+    #: u2) - v2_detected| <= factor * (sum_c |d v_k2 / d x_c| + 1) * detection_px`` (``x = u1,
+    #: v1, u2``; the 1 is the detected ``v2``'s own error).
+    table1_detected_bound_factor: float = 1.0
 
     def as_dict(self) -> dict:
         return asdict(self)
