@@ -10,7 +10,7 @@ from .groundtruth import FeatureTruth, GroundTruth, SidecarError, load_sidecar
 from .images import read_image, write_image
 from .pipeline import MODES, main, render_camera, render_scenario
 from .povray import PovrayError, PovrayMissingError, find_povray, povray_version
-from .single_pass import MeshCameraBehaviour, probe, render_single_pass
+from .single_pass import MeshCameraBehaviour, ProbeError, SinglePassUnsupported, probe, render_single_pass
 from .slits import render_slits, slit_camera_vectors
 
 __all__ = [
@@ -20,7 +20,9 @@ __all__ = [
     "MeshCameraBehaviour",
     "PovrayError",
     "PovrayMissingError",
+    "ProbeError",
     "SidecarError",
+    "SinglePassUnsupported",
     "find_povray",
     "load_sidecar",
     "main",

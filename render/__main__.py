@@ -26,10 +26,10 @@ def cli(argv=None) -> int:
 
     try:
         pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
-    except (povray.PovrayMissingError, povray.PovrayError) as error:
+    except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except scenes.ScenarioError as error:
+    except (scenes.ScenarioError, single_pass.SinglePassUnsupported) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -46,6 +46,14 @@ DEFAULT_BAND = 256
 QUAD_HALF = 0.5e-4
 
 
+class SinglePassUnsupported(ValueError):
+    """Single-pass mode cannot render this camera (``p_v``); render it with ``--mode slits``."""
+
+
+class ProbeError(RuntimeError):
+    """The mesh_camera probe found a behaviour single-pass mode does not handle: use slits."""
+
+
 @dataclass(frozen=True)
 class MeshCameraBehaviour:
     """How this POV-Ray maps image pixels to mesh UVs (type 3), as measured by :func:`probe`.
@@ -122,12 +130,16 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
     inner = pixels[1:-1, 1:-1]
     red, green, blue = inner[..., 0], inner[..., 1], inner[..., 2]
     if np.all(blue > 0.5) and np.all(red + green < 1e-3):
-        raise RuntimeError(
+        raise ProbeError(
             "mesh_camera probe: rays ran against the smooth normals; this POV-Ray build is "
             "not supported in single-pass mode (use --mode slits)"
         )
     if not (np.all(blue < 1e-3) and np.all(red > 0) and np.all(green > 0)):
-        raise RuntimeError("mesh_camera probe: unexpected image; use --mode slits")
+        raise ProbeError(
+            "mesh_camera probe: expected the z = 1 plane's (red, green) = UV in every inner pixel, "
+            f"got blue up to {blue.max():.3g} and red, green down to {red.min():.3g}, {green.min():.3g}; "
+            "use --mode slits"
+        )
     normal_sign = 1
     y, x = np.mgrid[1:h - 1, 1:w - 1].astype(np.float64)
     u_offset = float(np.median(red * w - x))
@@ -139,7 +151,7 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
     fitted_v = v_origin + v_sign * (y + v_offset) / h
     error = max(np.max(np.abs(fitted_u - red)) * w, np.max(np.abs(fitted_v - green)) * h)
     if error > 0.01:
-        raise RuntimeError(f"mesh_camera probe: pixel -> UV is not affine (error {error:.3g} px); use --mode slits")
+        raise ProbeError(f"mesh_camera probe: pixel -> UV is not affine (error {error:.3g} px); use --mode slits")
     # Offsets are whole multiples of half a pixel in every build seen; round off the
     # 16-bit quantisation so that the cached numbers are exact.
     return MeshCameraBehaviour(round(u_offset * 2) / 2, round(v_offset * 2) / 2, v_origin, v_sign,
@@ -151,7 +163,7 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
 def detector_extent(height: int, p_v: float) -> tuple[float, float]:
     """Detector coordinates ``(v_top, v_bottom)`` of the quad edges, symmetric about ``p_v``."""
     if abs(2 * p_v - round(2 * p_v)) > 1e-9:
-        raise ValueError(
+        raise SinglePassUnsupported(
             f"p_v: single-pass mode needs 2 p_v to be a whole number (the camera quad must be "
             f"symmetric about p_v), got p_v = {p_v!r}; render this camera with --mode slits"
         )

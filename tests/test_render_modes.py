@@ -137,12 +137,45 @@ def test_probe_measures_and_caches(tmp_path, povray_executable):
     first = render.probe(povray_executable, tmp_path / "probe", cache)
     assert cache.is_file()
     assert first.v_sign in (-1, 1) and first.normal_sign == 1
-    # the pixel -> UV map is a half-pixel grid in every build (FS#261: offset 0)
-    assert first.u_offset * 2 == round(first.u_offset * 2)
     (tmp_path / "probe" / "probe.png").unlink()
     second = render.probe(povray_executable, tmp_path / "probe", cache)
     assert second == first
     assert not (tmp_path / "probe" / "probe.png").exists()  # the cached result, no new render
+
+
+def _synthetic_probe(u_offset, v_offset, v_sign, width=12, height=8):
+    """The probe image a POV-Ray with this pixel -> UV map would render (position = UV)."""
+    y, x = np.mgrid[0:height, 0:width].astype(np.float64)
+    v_origin = 0.0 if v_sign > 0 else 1.0
+    pixels = np.zeros((height, width, 3))
+    pixels[..., 0] = (x + u_offset) / width
+    pixels[..., 1] = v_origin + v_sign * (y + v_offset) / height
+    return pixels
+
+
+@pytest.mark.parametrize("u_offset, v_offset, v_sign", [(0.0, 0.0, -1), (0.5, 0.5, -1), (0.5, -0.5, 1)])
+def test_probe_fit_recovers_the_pixel_to_uv_map(u_offset, v_offset, v_sign):
+    from render.single_pass import _behaviour_from_probe
+
+    pixels = np.round(_synthetic_probe(u_offset, v_offset, v_sign) * 65535) / 65535  # 16-bit PNG
+    found = _behaviour_from_probe(pixels, "test")
+    assert (found.u_offset, found.v_offset, found.v_sign, found.normal_sign) == (u_offset, v_offset, v_sign, 1)
+    y, x = np.mgrid[0:8, 0:12]
+    u, v = found.uv(x, y, 12, 8)
+    np.testing.assert_allclose(np.stack([u, v], -1), pixels[..., :2], atol=1e-4)
+
+
+def test_probe_fit_refuses_what_single_pass_cannot_handle():
+    from render.single_pass import _behaviour_from_probe
+
+    reversed_rays = np.zeros((8, 12, 3))
+    reversed_rays[..., 2] = 1.0  # every ray went backwards, to the blue plane
+    with pytest.raises(render.ProbeError, match="against the smooth normals.*--mode slits"):
+        _behaviour_from_probe(reversed_rays, "test")
+    bent = _synthetic_probe(0.0, 0.0, -1)
+    bent[..., 0] = bent[..., 0] ** 2
+    with pytest.raises(render.ProbeError, match="not affine"):
+        _behaviour_from_probe(bent, "test")
 
 
 @pytest.mark.parametrize("p_v", [20.0, 27.3])
@@ -169,8 +202,9 @@ def test_single_pass_needs_half_integer_p_v():
     assert detector_extent(96, 47.5) == (-0.5, 95.5)
     top, bottom = detector_extent(96, 60.0)
     assert (top + bottom) / 2 == 60.0 and top <= -0.5 and bottom >= 95.5
-    with pytest.raises(ValueError, match="p_v.*slits"):
+    with pytest.raises(render.SinglePassUnsupported, match="p_v.*slits"):
         detector_extent(96, 47.3)
+    assert issubclass(render.SinglePassUnsupported, ValueError)
 
 
 def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tiny_scenario):

@@ -266,3 +266,19 @@ def test_temporary_names_are_recognised():
     for name in ("cam1.png", ".cam1.png", "cam1.tmp-5.png", ".cam1.tmp-.png", "col1.part-x.png"):
         assert tempfiles.writer_pid(name) is None
     assert tempfiles.pid_alive(os.getpid()) and not tempfiles.pid_alive(_dead_pid())
+
+
+@pytest.mark.povray
+def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable, capsys):
+    """Exit status 2 and the reason (no traceback) for a p_v off the half-pixel grid."""
+    from render.__main__ import cli
+
+    text = TINY.read_text().replace("[cameras.cam1]\nf = 70.0\nheight = 96\n",
+                                    "[cameras.cam1]\nf = 70.0\nheight = 96\np_v = 40.3\n")
+    assert "p_v = 40.3" in text
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(text)
+    assert cli([str(scenario), "--out", str(tmp_path / "out"), "--mode", "single-pass"]) == 2
+    message = capsys.readouterr().err
+    assert "error: p_v: single-pass mode needs 2 p_v to be a whole number" in message and "--mode slits" in message
+    assert not list((tmp_path / "out").glob("*/cam1.*"))
