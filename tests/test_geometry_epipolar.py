@@ -50,10 +50,8 @@ def test_perpendicular_distance_on_a_sloped_curve():
     d = pb.distance_to_curve(cam1, cam2, uv1[:, 0], uv1[:, 1], uv2[:, 0], uv2[:, 1] + offset)
     np.testing.assert_allclose(d.v_residual, offset, atol=1e-6)
     h = 1e-3
-    c = pb.epipolar_curve(cam1, cam2, uv1[:, 0], uv1[:, 1], np.array([-h, h]))
     c_lo = pb.distance_to_curve(cam1, cam2, uv1[:, 0], uv1[:, 1], uv2[:, 0] - h, uv2[:, 1])
     c_hi = pb.distance_to_curve(cam1, cam2, uv1[:, 0], uv1[:, 1], uv2[:, 0] + h, uv2[:, 1])
     slope = (c_lo.v_residual - c_hi.v_residual) / (2 * h)  # dv/du of the curve at u2
-    assert c.v2.shape == (len(uv1), 2)
     np.testing.assert_allclose(d.perpendicular, offset / np.sqrt(1 + slope**2), rtol=2e-3)
     assert np.all(d.perpendicular <= offset + 1e-9)

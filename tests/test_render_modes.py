@@ -19,19 +19,24 @@ def _visible(camera, features):
     return [(f, o) for f, obs in zip(features, per_point) for o in obs if o["visible"]]
 
 
+def _render_both_modes(work, executable, scenario, antialias: bool):
+    """cam1 of ``scenario`` in both modes: ``camera, {mode: (H, W, 3) uint16}``."""
+    import scenes
+
+    text = scenes.scene_text(scenario.scene)
+    camera = scenario.cameras[0]
+    images = {}
+    for mode in pipeline.MODES:
+        images[mode], how = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=antialias,
+                                                   supersample=3, executable=executable)
+        assert how["settings"]["samples_per_pixel"] == (9 if antialias else 1)
+    return camera, images
+
+
 @pytest.fixture(scope="module")
 def both_modes(tmp_path_factory, povray_executable, tiny_scenario):
     """cam1 of the tiny scenario (160 x 96), no antialiasing, in both modes."""
-    import scenes
-
-    text = scenes.scene_text(tiny_scenario.scene)
-    camera = tiny_scenario.cameras[0]
-    work = tmp_path_factory.mktemp("modes")
-    images = {}
-    for mode in pipeline.MODES:
-        images[mode], _ = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=False,
-                                                 executable=povray_executable)
-    return camera, images
+    return _render_both_modes(tmp_path_factory.mktemp("modes"), povray_executable, tiny_scenario, False)
 
 
 def test_modes_agree_pixelwise(both_modes):
@@ -57,18 +62,7 @@ def test_modes_agree_on_marker_centroids(both_modes, tiny_scenario):
 @pytest.fixture(scope="module")
 def both_modes_antialiased(tmp_path_factory, povray_executable, tiny_scenario):
     """cam1 of the tiny scenario (160 x 96), antialiased (the fig4a settings), in both modes."""
-    import scenes
-
-    text = scenes.scene_text(tiny_scenario.scene)
-    camera = tiny_scenario.cameras[0]
-    work = tmp_path_factory.mktemp("modes-aa")
-    images = {}
-    for mode in pipeline.MODES:
-        images[mode], how = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=True,
-                                                   supersample=3,
-                                                   executable=povray_executable)
-        assert how["settings"]["samples_per_pixel"] == 9
-    return camera, images
+    return _render_both_modes(tmp_path_factory.mktemp("modes-aa"), povray_executable, tiny_scenario, True)
 
 
 def test_antialiased_modes_agree_pixelwise(both_modes_antialiased):
@@ -210,15 +204,11 @@ def test_single_pass_needs_half_integer_p_v():
 def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tiny_scenario):
     """Single pass with p_v off the centre (a taller, cropped image) still matches the slits."""
     import scenes
-    from pushbroom import PushbroomCamera
+    from pushbroom import PushbroomCamera, SampledTrajectory
 
     base = tiny_scenario.cameras[0]
-    camera = PushbroomCamera(f=base.f * 0.5, height=48, p_v=31.0, trajectory=base.trajectory)
-    columns = 40
-    from pushbroom import SampledTrajectory
-
-    camera = PushbroomCamera(f=camera.f, height=48, p_v=31.0,
-                             trajectory=SampledTrajectory(base.trajectory.column_poses()[40:40 + columns]))
+    camera = PushbroomCamera(f=base.f * 0.5, height=48, p_v=31.0,
+                             trajectory=SampledTrajectory(base.trajectory.column_poses()[40:80]))
     text = scenes.scene_text(tiny_scenario.scene)
     images = [pipeline.render_camera(text, camera, tmp_path / mode, mode=mode, antialias=False,
                                      executable=povray_executable)[0].astype(np.float64) for mode in pipeline.MODES]
