@@ -53,6 +53,23 @@ def positive(value, name: str) -> float:
     return number
 
 
+def whole(value, name: str, minimum: int, unit: str) -> int:
+    """Return ``value`` as an int, raising ``ValueError`` unless it is a whole number >= ``minimum``.
+
+    >>> whole("ten", "height", 1, "pixels")
+    Traceback (most recent call last):
+    ...
+    ValueError: height: expected a whole number of pixels >= 1, got 'ten'
+    """
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and value >= minimum
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{name}: expected a whole number of {unit} >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def read_only(array: np.ndarray) -> np.ndarray:
     """Mark ``array`` read-only and return it (cached arrays are never mutated)."""
     array.flags.writeable = False

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_array, positive
+from ._checks import as_array, positive, whole
 from .tolerances import TOL
 from .trajectory import SampledTrajectory, Trajectory
 
@@ -80,9 +80,7 @@ class PushbroomCamera:
 
     def __post_init__(self):
         object.__setattr__(self, "f", positive(self.f, "f"))
-        if int(self.height) != self.height or self.height < 1:
-            raise ValueError(f"height: expected a whole number of pixels >= 1, got {self.height!r}")
-        object.__setattr__(self, "height", int(self.height))
+        object.__setattr__(self, "height", whole(self.height, "height", 1, "pixels"))
         p_v = (self.height - 1) / 2 if self.p_v is None else float(as_array(self.p_v, "p_v", ""))
         object.__setattr__(self, "p_v", p_v)
         if not isinstance(self.trajectory, Trajectory):

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import as_array, check_shape, positive, read_only
+from ._checks import as_array, check_shape, positive, read_only, whole
 from .rotation import rotation
 
 #: Names of the six pose parameters, in the paper's order.
@@ -64,9 +64,7 @@ class Trajectory:
 
 
 def _check_width(width) -> int:
-    if int(width) != width or width < 2:
-        raise ValueError(f"width: expected an integer number of columns >= 2, got {width!r}")
-    return int(width)
+    return whole(width, "width", 2, "columns")
 
 
 def _six(value, name: str) -> np.ndarray:

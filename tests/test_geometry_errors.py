@@ -53,8 +53,10 @@ def test_motion_class_parameter_checked():
         pb.General6DOF(width=10, period=[1, 1, 0, 1, 1, 1])
     with pytest.raises(ValueError, match=r"offset: expected shape \(6,\), got \(5,\)"):
         pb.General6DOF(width=10, offset=[0, 0, 0, 0, 0])
-    with pytest.raises(ValueError, match="width: expected an integer number of columns >= 2, got 1.5"):
+    with pytest.raises(ValueError, match="width: expected a whole number of columns >= 2, got 1.5"):
         pb.General6DOF(width=1.5)
+    with pytest.raises(ValueError, match="width: expected a whole number of columns >= 2, got None"):
+        pb.LinearPushbroom(width=None, velocity=[1, 0, 0])
 
 
 def test_camera_intrinsics_checked():
@@ -63,6 +65,8 @@ def test_camera_intrinsics_checked():
         pb.PushbroomCamera(f=0, height=10, trajectory=traj)
     with pytest.raises(ValueError, match="height: expected a whole number of pixels >= 1, got 0"):
         pb.PushbroomCamera(f=1, height=0, trajectory=traj)
+    with pytest.raises(ValueError, match="height: expected a whole number of pixels >= 1, got '96'"):
+        pb.PushbroomCamera(f=1, height="96", trajectory=traj)
     with pytest.raises(ValueError, match="trajectory: expected a pushbroom.Trajectory, got list"):
         pb.PushbroomCamera(f=1, height=10, trajectory=[])
 
