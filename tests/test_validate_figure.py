@@ -92,3 +92,53 @@ def test_number_comparison_names_what_moved():
     assert compare_numbers(report(10.01), report(10.0)) == []
     (problem,) = compare_numbers(report(10.1), report(10.0))
     assert problem.startswith("fig4a: feature 3: cam1[0] detected u")
+
+
+def _without_camera2(pair, fid):
+    """The pair as if camera 2 did not see feature ``fid`` (no truth, no blob)."""
+    truth2 = {k: v for k, v in pair.truth[1].items() if k != fid}
+    blobs2 = [d for d in pair.detections[1] if d.feature_id != fid]
+    return dataclasses.replace(pair, truth=(pair.truth[0], truth2), detections=(pair.detections[0], blobs2))
+
+
+def test_top_image_marks_features_camera_2_does_not_see_without_a_curve(synthetic):
+    from validate.figure import _top_marks, _curve_points
+
+    pair, images = synthetic
+    fid = max(pair.truth[0])  # the last feature camera 1 sees: the others keep their colours
+    only1 = _without_camera2(pair, fid)
+    assert fid not in _curve_points(only1) and fid in _top_marks(only1, _curve_points(only1))
+    # Reference: the same feature unseen by camera 1 too (and dropped), so it is marked nowhere.
+    gone = dataclasses.replace(
+        only1, features=tuple(f for f in pair.features if f.id != fid),
+        truth=({k: v for k, v in pair.truth[0].items() if k != fid}, only1.truth[1]),
+        detections=([d for d in pair.detections[0] if d.feature_id != fid], only1.detections[1]))
+    figure = draw_figure4(only1, images, title="synthetic", min_width=600)
+    reference = draw_figure4(gone, images, title="synthetic", min_width=600)
+    rows = min(figure.shape[0], reference.shape[0]) - 200  # above the legends, which differ
+    differs = np.argwhere(np.any(figure[:rows] != reference[:rows], axis=2))
+    assert len(differs), "the feature camera 2 does not see is not marked in the top image"
+    scale = int(np.ceil(600 / pair.cameras[0].width))
+    o1 = pair.truth[0][fid][0]
+    x = scale * (o1.u + 0.5) - 0.5 + 10
+    # Only its rectangle and id differ: a small patch around its image-1 point, no curve, no ring.
+    assert differs[:, 1].min() >= x - 30 and differs[:, 1].max() <= x + 40
+    assert np.ptp(differs[:, 0]) < 50
+
+
+def test_figure_marks_the_detection_the_checks_associate(synthetic):
+    from validate.checks import check_pair, nearest_detection
+    from validate.figure import _marked_point
+
+    pair, _ = synthetic
+    record = check_pair(pair)
+    for feature in record["features"]:
+        for camera in (0, 1):
+            observations = feature[f"cam{camera + 1}"]["observations"]
+            if not observations or observations[0]["detected"] is None:
+                continue
+            detected = observations[0]["detected"]
+            assert _marked_point(pair, camera, feature["id"]) == (detected["u"], detected["v"])
+            blobs = [d for d in pair.detections[camera] if d.feature_id == feature["id"]]
+            best = nearest_detection(pair.truth[camera][feature["id"]][0], blobs)
+            assert (best.u, best.v) == (detected["u"], detected["v"])

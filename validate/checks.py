@@ -118,18 +118,31 @@ def perturbed_camera(camera: PushbroomCamera, parameter: str, delta: float) -> P
     )
 
 
+def nearest_detection(obs: Observation, blobs) -> Detection | None:
+    """The blob nearest to a truth observation, or None when there is none.
+
+    The one association rule of the validator: the checks pair each truth observation with
+    it (:func:`check_pair`), and Figure 4 marks it (``validate.figure``).
+    """
+    index = _nearest_index(obs, blobs)
+    return None if index is None else blobs[index]
+
+
+def _nearest_index(obs: Observation, blobs) -> int | None:
+    if not blobs:
+        return None
+    return int(np.argmin([np.hypot(b.u - obs.u, b.v - obs.v) for b in blobs]))
+
+
 def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
     """Nearest blob of the feature for each truth observation; (matches, unexpected blobs)."""
     matches = []
     used = set()
     for obs in truth:
-        if not blobs:
-            matches.append(None)
-            continue
-        distance = [np.hypot(b.u - obs.u, b.v - obs.v) for b in blobs]
-        best = int(np.argmin(distance))
-        matches.append(blobs[best])
-        used.add(best)
+        best = _nearest_index(obs, blobs)
+        matches.append(None if best is None else blobs[best])
+        if best is not None:
+            used.add(best)
     unexpected = [
         b for n, b in enumerate(blobs)
         if n not in used and all(np.hypot(b.u - o.u, b.v - o.v) > ASSOCIATION_PX for o in truth)

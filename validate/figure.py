@@ -1,7 +1,8 @@
 r"""Figure 4 of the paper, reproduced from a rendered pair.
 
 Layout, as in the paper: a title; the **top image** is camera 1's panorama with a small
-rectangle and the id at each feature point; the **bottom image** is camera 2's panorama
+rectangle and the id at every feature point camera 1 sees (those camera 2 does not see get
+no curve, and the legend says so); the **bottom image** is camera 2's panorama
 with each feature's epipolar curve across it, passing through the matching point, which is
 marked with a ring. Below, a legend.
 
@@ -26,6 +27,7 @@ import math
 import cv2
 import numpy as np
 
+from .checks import nearest_detection
 from .curves import poles, sample_curve
 from .images import to_display8
 
@@ -141,6 +143,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     line_h = int(round(30 * font / 0.5))
     thick = 1 if scale == 1 else 2
     points1 = curve_points or _curve_points(pair)
+    marks1 = _top_marks(pair, points1)  # every feature camera 1 sees; curves only for points1's
 
     # --- layout: title, label, top image, label, bottom image, legend
     y = 8 + line_h
@@ -152,6 +155,8 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     bottom_y = label2_y + line_h // 3
     legend_y = bottom_y + bottom.shape[0] + line_h
     n_features = len(points1)
+    if len(marks1) > len(points1):  # the "camera 1 only" entries, with their heading
+        n_features = len(marks1) + 4
     per_row = max(1, (canvas_width - 20) // 80)
     legend_rows = 3 + math.ceil(n_features / per_row)
     height = legend_y + legend_rows * line_h + 8
@@ -170,7 +175,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
 
     # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
     drawn = [f for f in pair.features if f.id in points1]
-    colours = {f.id: feature_colour(n) for n, f in enumerate(drawn)}
+    colours = {f.id: feature_colour(n) for n, f in enumerate(f for f in pair.features if f.id in marks1)}
     pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
     fake_layer = canvas.copy()
     drew_fake = False
@@ -212,14 +217,17 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
             _label(canvas, str(feature.id), centre, ring, font, colour, clip_bottom)
-        # --- top: rectangle and id at each feature point
-        if feature.id in points1:
-            centre = _to_display(np.array([points1[feature.id]]), scale, (x0, top_y))[0]
-            half = ring
-            corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
-            cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), BLACK, thick + 2, cv2.LINE_AA, SHIFT)
-            cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
-            _label(canvas, str(feature.id), centre, half, font, colour, clip_top)
+    # --- top: rectangle and id at each feature point camera 1 sees
+    for feature in pair.features:
+        if feature.id not in marks1:
+            continue
+        colour = colours[feature.id]
+        centre = _to_display(np.array([marks1[feature.id]]), scale, (x0, top_y))[0]
+        half = ring
+        corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
+        cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+        cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
+        _label(canvas, str(feature.id), centre, half, font, colour, clip_top)
 
     # --- legend
     y = legend_y
@@ -234,6 +242,21 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
         cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
         _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
         x += 80
+    only1 = [f for f in pair.features if f.id in marks1 and f.id not in points1]
+    if only1:  # marked in the top image, not seen by camera 2: no curve
+        text = "camera 1 only (no curve):"
+        if x + cv2.getTextSize(text, FONT, font, 1)[0][0] + 100 > canvas_width:
+            x, y = x0, y + line_h
+        _text(canvas, text, (x + 12, y), font, GREY, outline=False)
+        x += cv2.getTextSize(text, FONT, font, 1)[0][0] + 24
+        for feature in only1:
+            if x + 80 > canvas_width:
+                x, y = x0, y + line_h
+            colour = colours[feature.id]
+            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colour, -1)
+            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
+            _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
+            x += 80
     y += line_h
     x = x0
     demo = np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]], dtype=np.float64)
@@ -261,24 +284,27 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     return canvas
 
 
-def _nearest_detection(pair, camera: int, feature_id: int):
+def _marked_point(pair, camera: int, feature_id: int):
+    """Where a feature is marked in image ``camera`` (0, 1): the detection associated with its
+    first truth observation (``validate.checks.nearest_detection``), else that truth; None
+    when the camera does not see the feature."""
     truth = pair.truth[camera].get(feature_id, ())
-    blobs = [d for d in pair.detections[camera] if d.feature_id == feature_id]
     if not truth:
         return None
-    obs = truth[0]
-    if not blobs:
-        return None, (obs.u, obs.v)
-    best = min(blobs, key=lambda b: math.hypot(b.u - obs.u, b.v - obs.v))
-    return (best.u, best.v), (obs.u, obs.v)
+    blobs = [d for d in pair.detections[camera] if d.feature_id == feature_id]
+    best = nearest_detection(truth[0], blobs)
+    return (best.u, best.v) if best is not None else (truth[0].u, truth[0].v)
 
 
-def _marked_point(pair, camera: int, feature_id: int):
-    found = _nearest_detection(pair, camera, feature_id)
-    if found is None:
-        return None
-    detected, truth = found
-    return detected if detected is not None else truth
+def _top_marks(pair, points1: dict) -> dict:
+    """Feature id -> image-1 point to mark, for every feature camera 1 sees (the curve's
+    point where it has a curve)."""
+    marks = {}
+    for feature in pair.features:
+        point = points1.get(feature.id) or _marked_point(pair, 0, feature.id)
+        if point is not None:
+            marks[feature.id] = point
+    return marks
 
 
 def _curve_points(pair) -> dict:

@@ -14,7 +14,8 @@ row (``report.json``)        the two trajectories                               
                                                                                        ``origin``
 ``parallel_perspective``     both ``LinearPushbroom`` with ``theta = psi = 0`` and     ``phi`` (camera 1's)
 (row 4)                      ``phi_k2 = -phi_k1``
-``vertical_4dof`` (row 1)    every column pose of both cameras has ``theta = psi = 0``  (none: poses at ``k1, k2``)
+``vertical_4dof`` (row 1)    both cameras' poses (sampled 4 per column) have           (none: poses at ``k1, k2``)
+                             ``theta = psi = 0``
 ===========================  ========================================================  ===========================
 
 The first that applies is taken (the most specific). Row 2 as printed puts camera 1's circle
@@ -145,8 +146,9 @@ def table1_row(cam1: PushbroomCamera, cam2: PushbroomCamera) -> tuple[Table1Row 
             and close([t1.theta, t1.psi, t2.theta, t2.psi], 0) and close(t2.phi, -t1.phi)):
         return Table1Row("parallel_perspective", {"phi": t1.phi}), None
     worst = {}
-    for name, index in (("theta", 0), ("psi", 2)):
-        worst[name] = max(float(np.max(np.abs(t.column_poses()[:, index]))) for t in (t1, t2))
+    for name, index in (("theta", 0), ("psi", 2)):  # 4 samples per column, not only at columns
+        worst[name] = max(float(np.max(np.abs(t.poses(np.linspace(-0.5, t.width - 0.5, 4 * t.width + 1))[:, index])))
+                          for t in (t1, t2))
     if all(value <= PARAMETER_ATOL for value in worst.values()):
         return Table1Row("vertical_4dof"), None
     if worst["psi"] > PARAMETER_ATOL:
