@@ -3,7 +3,8 @@
 ``python -m validate SCENARIO.toml ... --out DIR`` mirrors :func:`main`: it renders what is
 missing (``render.main``), finds every feature's marker in each panorama by its hue
 (:mod:`validate.detect`), checks projection, epipolar curves both ways and structure
-against the sidecars' ground truth (:mod:`validate.checks`), draws Figure 4
+against the sidecars' ground truth (:mod:`validate.checks`) and, for a pair of one of Table
+1's set-ups, that row's closed forms against the general solver (:mod:`validate.table1`), draws Figure 4
 (:mod:`validate.figure`), writes ``DIR/report.json`` and ``DIR/report.md``
 (:mod:`validate.report`) and exits 1 when a check fails. Thresholds:
 :mod:`validate.thresholds`. Golden copies: ``python -m validate.golden [--update]``.
@@ -16,6 +17,7 @@ from .detect import Detection, detect_markers
 from .figure import draw_figure4
 from .pipeline import ValidationInputError, load_pair, main, validate_pair
 from .report import build_report, load_report, write_report
+from .table1 import Table1Row, table1_row
 from .thresholds import REGRESSION, THRESHOLDS, RegressionTolerances, Thresholds
 
 __all__ = [
@@ -27,6 +29,7 @@ __all__ = [
     "Observation",
     "Pair",
     "RegressionTolerances",
+    "Table1Row",
     "Thresholds",
     "ValidationInputError",
     "build_report",
@@ -39,6 +42,7 @@ __all__ = [
     "load_report",
     "main",
     "perturbed_camera",
+    "table1_row",
     "validate_pair",
     "write_report",
 ]
