@@ -125,8 +125,18 @@ def sample_curve(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 
     return pieces
 
 
+#: A sign change of z_k2 is drawn as a pole only if |v2 - p_v| there exceeds this many heights.
+POLE_V_FACTOR = 100.0
+
+
 def poles(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 2) -> np.ndarray:
-    """``u2`` of the curve's poles (``z_k2`` changes sign, ``v2`` runs to infinity), columns."""
+    """``u2`` of the curve's poles (``z_k2`` changes sign, ``v2`` runs to infinity), columns.
+
+    Where ``z_k2`` and ``y_k2`` vanish together (the ray meets view plane 2 at camera 2's
+    centre, e.g. where a rig's second slit passes the first one's position) the curve stays
+    finite through the sign change: that is a real/fake transition, not a pole, and is not
+    returned.
+    """
     u = np.linspace(-0.5, cam2.width - 0.5, int(cam2.width * samples_per_column) + 1)
     curve = epipolar_curve(cam1, cam2, np.array([u1]), np.array([v1]), u)
     depth2 = np.asarray(curve.depth2)[0]
@@ -143,7 +153,9 @@ def poles(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 2) -> n
                 lo, d_lo = mid, d_mid
             else:
                 hi = mid
-        near = np.asarray(epipolar_curve(cam1, cam2, np.array([u1]), np.array([v1]), np.array([lo, hi])).depth2)[0]
-        if np.max(np.abs(near)) <= max(abs(depth2[n]), abs(depth2[n + 1])):  # not a jump through infinity
+        near = epipolar_curve(cam1, cam2, np.array([u1]), np.array([v1]), np.array([lo, hi]))
+        continuous = np.max(np.abs(near.depth2[0])) <= max(abs(depth2[n]), abs(depth2[n + 1]))
+        diverges = np.min(np.abs(near.v2[0] - cam2.p_v)) > POLE_V_FACTOR * cam2.height
+        if continuous and diverges:  # not a jump through infinity, nor a removable 0/0
             found.append(0.5 * (lo + hi))
     return np.array(found)

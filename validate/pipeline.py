@@ -128,6 +128,10 @@ def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = 
     record = check_pair(pair, limits)
     record["motion"] = motion_title(pair)
     if figure_path is not None:
+        row = (record.get("table1") or {}).get("title")  # e.g. "concentric mosaics (Table 1, row 3)"
+        if title is None and row:
+            name, _, where = row.rpartition(" (")
+            title = f"{where.rstrip(')')}: {name} - {pair.name}, {record['motion']}"
         title = title or f"Figure 4 reproduced - {pair.name}: epipolar curves, {record['motion']}"
         figure = draw_figure4(pair, images, title=title, min_width=min_width)
         write_png(figure_path, figure)
