@@ -10,7 +10,9 @@ PYTHON_SYS ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 OUT ?= out
-SCENARIOS := scenes/scenarios/fig4a.toml scenes/scenarios/fig4b.toml
+# Figure 4 (6 DOF, 5 DOF) and the four Table 1 special cases.
+SCENARIO_NAMES := fig4a fig4b concentric polycentric parallel vvp4dof
+SCENARIOS := $(SCENARIO_NAMES:%=scenes/scenarios/%.toml)
 PYTEST_ARGS ?=
 
 .PHONY: help setup povray render validate test bench update-golden clean
@@ -35,7 +37,7 @@ povray: ## Install POV-Ray with apt-get when it is missing (root only)
 
 setup: $(VENV)/.installed povray ## Create .venv, install the project into it, install POV-Ray
 
-render: setup ## Render the Fig. 4 scenarios into out/ (skips what is already rendered)
+render: setup ## Render the shipped scenarios into out/ (skips what is already rendered)
 	$(PY) -m render $(SCENARIOS) --out $(OUT)
 
 validate: setup ## Render what is missing, validate, write out/figures, out/report.{json,md}

@@ -1,8 +1,9 @@
 """The validator on real POV-Ray renders: the shipped Fig. 4 scenarios at the CI size,
 the wrong-camera case, the golden regression, and broken sidecars.
 
-One module-scoped run renders fig4a and fig4b at ``validate.golden``'s CI size (480 x 180)
-and validates them (a few seconds); every test here reuses it.
+One module-scoped run renders the scenarios under regression (``validate.golden.SCENARIOS``:
+fig4a, fig4b and the four Table 1 special cases) at the CI size (480 x 180) and validates
+them (about 15 s); every test here reuses it.
 """
 
 import dataclasses
@@ -39,13 +40,18 @@ def _scenario(report, name):
 
 def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
     out, report = ci_run
-    assert {s["name"] for s in report["scenarios"]} == {"fig4a", "fig4b"}
+    assert {s["name"] for s in report["scenarios"]} == {p.stem for p in golden.SCENARIOS}
+    assert {"fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof"} <= {p.stem for p in golden.SCENARIOS}
     for scenario in report["scenarios"]:
         checks = scenario["checks"]
         for name in ("reprojection", "epipolar_truth", "structure_truth", "epipolar_detected",
                      "structure_detected", "features", "missing_detections", "unexpected_detections"):
             assert checks[name]["passed"], (scenario["name"], name, checks[name])
         assert checks["epipolar_truth"]["worst"] < 1e-6
+        if scenario["name"] in ("concentric", "polycentric", "parallel", "vvp4dof"):
+            assert scenario["table1"]["row"], scenario["name"]
+            for name in ("table1_truth", "table1_detected", "table1_detected_bound"):
+                assert checks[name]["passed"], (scenario["name"], name, checks[name])
         assert checks["features"]["count"] == len(scenario["features"])  # all seen by both cameras
         assert (out / scenario["figure"]).is_file()
     assert json.loads((out / "report.json").read_text())["version"] == validate.report.VERSION

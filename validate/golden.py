@@ -27,7 +27,10 @@ from .report import load_report
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = ROOT / "tests" / "golden"
-SCENARIOS = (ROOT / "scenes" / "scenarios" / "fig4a.toml", ROOT / "scenes" / "scenarios" / "fig4b.toml")
+#: The shipped scenarios whose figures and numbers are under regression: Figure 4 and the
+#: four Table 1 special cases.
+SCENARIOS = tuple(ROOT / "scenes" / "scenarios" / f"{name}.toml"
+                  for name in ("fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof"))
 #: CI size of the panoramas: columns, and camera 1's detector height (camera 2 scales).
 CI_WIDTH, CI_HEIGHT = 480, 180
 #: Figures of the CI renders are upscaled to at least this width (1x at the CI size).
