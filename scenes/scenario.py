@@ -52,12 +52,17 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     Raises
     ------
     ScenarioError
-        ``"<file>: <field>: <problem>"``; FileNotFoundError if the file does not exist.
+        ``"<file>: <field>: <problem>"``, ``<file>`` the path as given; a file that cannot be
+        read gives ``"<file>: cannot read: no such file"`` (or the system's reason).
     """
     path = Path(path)
-    source = path.name
+    source = str(path)  # the path as given, so that messages say which file
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: cannot read: no such file") from None
+    except OSError as error:  # a folder, no permission, ...
+        raise ScenarioError(f"{source}: cannot read: {error.strerror or error}") from None
     except UnicodeDecodeError as error:  # a ValueError too, but one that would not name the file
         raise ScenarioError(f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
                             f"0x{error.object[error.start]:02x} at offset {error.start}") from None

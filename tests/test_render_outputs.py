@@ -282,3 +282,15 @@ def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable
     message = capsys.readouterr().err
     assert "error: p_v: single-pass mode needs 2 p_v to be a whole number" in message and "--mode slits" in message
     assert not list((tmp_path / "out").glob("*/cam1.*"))
+
+
+@pytest.mark.parametrize("command", ["render", "validate"])
+def test_cli_missing_scenario_file_exits_2_with_one_line(tmp_path, command):
+    """A scenario file that does not exist: exit 2 and one line naming the path as given."""
+    missing = tmp_path / "nonexist.toml"
+    result = subprocess.run([sys.executable, "-m", command, str(missing), "--out", str(tmp_path / "out")],
+                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].endswith(f"{missing}: cannot read: no such file"), result.stderr
+    assert "Traceback" not in result.stderr

@@ -101,6 +101,24 @@ def test_bad_encoding_names_the_file(tmp_path):
         load_scenario(path)
 
 
+def test_missing_file_is_a_scenario_error_naming_the_path_as_given(tmp_path):
+    path = tmp_path / "sub" / "nonexist.toml"
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(path)
+    assert str(caught.value) == f"{path}: cannot read: no such file"
+    with pytest.raises(ScenarioError, match=r"^nonexist\.toml: cannot read: no such file$"):
+        load_scenario("nonexist.toml")  # a relative path stays relative
+    with pytest.raises(ScenarioError, match=r": cannot read: .*directory"):
+        load_scenario(tmp_path)
+
+
+def test_errors_name_the_path_as_given(tmp_path):
+    path = _write(tmp_path, _tiny_with("f = 70.0", "f = -70.0"))
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(path)
+    assert str(caught.value).startswith(f"{path}: cameras.cam1.f: ")
+
+
 def test_scenario_error_is_value_error():
     assert issubclass(ScenarioError, ValueError)
 
