@@ -90,6 +90,26 @@ class Table:
         value = self.raw(key, default)
         return check_numbers(value, self, key, length)
 
+    def expect(self, keys, required=()) -> None:
+        """Declare the table's keys; reject unknown ones now, before a missing key is reported.
+
+        A misspelt required key (``focal`` for ``f``) is then reported as what it is, an
+        unknown key, together with the key it leaves missing, instead of only "missing". The
+        hint is the closest known key, else the closest missing required one.
+        """
+        keys = list(keys)
+        unknown = [key for key in self.data if key not in keys]
+        if not unknown:
+            return
+        missing = [key for key in required if key not in self.data]
+        key = unknown[0]
+        suggestion = hint(key, keys)
+        if not suggestion and missing:
+            closest = difflib.get_close_matches(str(key), missing, n=1, cutoff=0.0)
+            suggestion = f" (did you mean {(closest or missing)[0]!r}?)"
+        also = "".join(f"; {self.where(name)}: missing (required)" for name in missing)
+        self.fail(key, "unknown key" + suggestion + also)
+
     def done(self) -> None:
         """Reject keys that were never read."""
         for key in self.data:

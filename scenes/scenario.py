@@ -69,6 +69,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: <toml syntax>: {error}") from None
     top = Table(data, source, "")
+    top.expect(("name", "description", "width", "render", "scene", "cameras"), required=("width", "scene", "cameras"))
     name = top.string("name", path.stem)
     top.string("description", "")
     nominal_width = top.integer("width", lo=2)
@@ -118,6 +119,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
 # --- sections
 
 def _read_render(table: Table) -> RenderSettings:
+    table.expect(("antialias", "supersample", "image_format", "mode"))
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
@@ -130,6 +132,8 @@ def _read_render(table: Table) -> RenderSettings:
 
 
 def _read_scene(table: Table) -> tuple[SceneSpec, Placement | None]:
+    table.expect(("generator", "seed", "params", "marker_radius", "features", "feature_count", "feature_region"),
+                 required=("generator", "seed"))
     generator = table.string("generator", choices=tuple(GENERATORS))
     seed = table.integer("seed", lo=0, hi=2**63 - 1)
     params = GENERATORS[generator].read_params(table.table("params", {}))
@@ -155,6 +159,7 @@ def _read_scene(table: Table) -> tuple[SceneSpec, Placement | None]:
         ids: set[int] = set()
         for n, item in enumerate(items):
             ft = Table(item, table.source, table.where(f"features[{n}]"))
+            ft.expect(("id", "name", "position", "radius"), required=("id", "position"))
             fid = ft.integer("id", lo=1)
             if fid in ids:
                 ft.fail("id", f"duplicate feature id {fid}")
@@ -172,6 +177,7 @@ def _read_scene(table: Table) -> tuple[SceneSpec, Placement | None]:
 
 
 def _read_camera(table: Table, width: int, height_override, ratio):
+    table.expect(("f", "height", "p_v", "not_seen", "trajectory"), required=("f", "height", "trajectory"))
     f = table.number("f", lo=0.0, lo_open=True)
     height = table.integer("height", lo=2)
     p_v = table.number("p_v", None) if table.has("p_v") else None

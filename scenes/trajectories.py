@@ -59,6 +59,16 @@ _LINEAR = ("LinearPushbroom", "ParallelPerspective")
 #: Every accepted ``class`` value.
 CLASSES = _SINUSOID + _POLYCENTRIC + _LINEAR + ("keyframes",)
 
+#: The keys of each class's table (``class`` included), and the required ones among them.
+_KEYS = {
+    **{name: (("class", "offset", "rate", "amplitude", "period", "phase"), ()) for name in _SINUSOID},
+    "Polycentric": (("class", "radius", "tau", "xi_rate", "xi0", "centre"), ("radius", "tau", "xi_rate")),
+    "ConcentricMosaic": (("class", "radius", "tau", "xi_rate", "xi0"), ("radius", "tau", "xi_rate")),
+    "LinearPushbroom": (("class", "velocity", "origin", "theta", "phi", "psi"), ("velocity",)),
+    "ParallelPerspective": (("class", "velocity", "origin", "phi"), ("velocity",)),
+    "keyframes": (("class", "times", "poses"), ("times", "poses")),
+}
+
 
 def trajectory_from_spec(table, width: int, *, source: str = "<trajectory spec>",
                          prefix: str = "trajectory") -> pushbroom.Trajectory:
@@ -88,7 +98,10 @@ def build_trajectory(table, width, source, prefix) -> tuple[pushbroom.Trajectory
         raise ScenarioError(f"{source}: width: expected an integer >= 2, got {width!r}")
     width = int(width)
     spec = Table(table, source, prefix)
+    if not spec.has("class"):  # a misspelt "class" is an unknown key, reported as such
+        spec.expect(sorted({key for keys, _ in _KEYS.values() for key in keys}), required=("class",))
     name = spec.string("class", choices=CLASSES)
+    spec.expect(*_KEYS[name])
     canonical: dict = {"class": name}
     if name in _SINUSOID:
         defaults = {"offset": 0.0, "rate": 0.0, "amplitude": 0.0, "period": 1.0, "phase": 0.0}
@@ -161,6 +174,7 @@ def _pose_value(value, spec: Table, key: str, default) -> list[float]:
     """A pose 6-vector: an array of 6 numbers or a table keyed by ``theta .. tz``."""
     if isinstance(value, dict):
         sub = Table(value, spec.source, spec.where(key))
+        sub.expect(POSE_FIELDS, required=POSE_FIELDS if default is None else ())
         if default is None:
             out = [sub.number(name) for name in POSE_FIELDS]
         else:

@@ -50,6 +50,15 @@ def _tiny_with(old, new):
 BAD = [
     ("missing field", ("f = 70.0\nheight = 96\n\n[cameras.cam1.trajectory]", "height = 96\n\n[cameras.cam1.trajectory]"),
      r"bad\.toml: cameras\.cam1\.f: missing"),
+    ("misspelt required field", ("f = 70.0\nheight = 96\n", "focal = 70.0\nheight = 96\n"),
+     r"bad\.toml: cameras\.cam1\.focal: unknown key \(did you mean 'f'\?\); cameras\.cam1\.f: missing \(required\)"),
+    ("misspelt required field, close hint", ("height = 96\n", "heigth = 96\n"),
+     r"bad\.toml: cameras\.cam1\.heigth: unknown key \(did you mean 'height'\?\); cameras\.cam1\.height: missing"),
+    ("misspelt top-level field", ("width = 160", "widht = 160"),
+     r"bad\.toml: widht: unknown key \(did you mean 'width'\?\); width: missing \(required\)"),
+    ("misspelt class key", ('class = "General6DOF"', 'clas = "General6DOF"'),
+     r"bad\.toml: cameras\.cam1\.trajectory\.clas: unknown key \(did you mean 'class'\?\); "
+     r"cameras\.cam1\.trajectory\.class: missing"),
     ("wrong type", ("width = 160", 'width = "wide"'), r"bad\.toml: width: expected an integer, got string 'wide'"),
     ("bool is no number", ("f = 70.0", "f = true"), r"bad\.toml: cameras\.cam1\.f: expected a number, got boolean true"),
     ("unknown class", ('class = "General6DOF"', 'class = "General6DOFF"'),
