@@ -8,6 +8,17 @@ import sys
 from . import pipeline, povray, single_pass
 
 
+def count(text: str) -> int:
+    """argparse type of ``--jobs`` and ``--band``: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
 def cli(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m render", description=(
         "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
@@ -17,19 +28,17 @@ def cli(argv=None) -> int:
     parser.add_argument("--mode", choices=pipeline.MODES, default=None,
                         help="render mode, default: the scenario's [render] mode")
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
-    parser.add_argument("--jobs", type=int, default=None,
+    parser.add_argument("--jobs", type=count, default=None,
                         help="concurrent POV-Ray processes, default: 32 for slits, 2 for single-pass bands")
-    parser.add_argument("--band", type=int, default=single_pass.DEFAULT_BAND,
+    parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
                         help="columns per single-pass POV-Ray run, default: %(default)s")
     args = parser.parse_args(argv)
-    import scenes
-
     try:
         pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
     except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except (scenes.ScenarioError, single_pass.SinglePassUnsupported) as error:
+    except ValueError as error:  # ScenarioError, SinglePassUnsupported, a bad parameter
         print(f"error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

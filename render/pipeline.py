@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import groundtruth, images, povray, single_pass, slits, tempfiles
+from ._checks import check_count
 
 MODES = ("single-pass", "slits")
 
@@ -95,6 +96,8 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+    jobs = check_count(jobs, "jobs", optional=True)
+    band = check_count(band, "band")
     # Antialiasing: n x n sub-pixels of the slit's pixel, averaged in linear light, the same
     # rays in both modes. POV-Ray's own +AM2 is not used: in mesh_camera type 3 the samples
     # on a column boundary are shared by two columns' pixels and come from one of the two
@@ -132,9 +135,11 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
 
     stream = stream or sys.stdout
     path = Path(path)
-    scenario = scenario or scenes.load_scenario(path)
     if mode is not None and mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+        raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
+    jobs = check_count(jobs, "jobs", optional=True)
+    band = check_count(band, "band")
+    scenario = scenario or scenes.load_scenario(path)
     settings = scenario.render
     out_dir = Path(out) / scenario.name
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -207,6 +212,12 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
          band: int = single_pass.DEFAULT_BAND) -> dict:
     """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
+    if mode is not None and mode not in MODES:
+        raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
+    check_count(jobs, "jobs", optional=True)
+    check_count(band, "band")
+    if isinstance(scenarios, (str, Path)):
+        raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
     result = {}
     for path in scenarios:
         result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band)

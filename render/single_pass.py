@@ -38,6 +38,7 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from . import images, povray, tempfiles
+from ._checks import check_count
 from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
@@ -257,9 +258,8 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
     slit's pixel, all from the column's own quad, and averages them in linear light (a box
     filter over the pixel, like antialiasing of the 1 x H slit; see docs/render.md).
     """
-    n = int(supersample)
-    if n < 1:
-        raise ValueError(f"supersample: expected a whole number >= 1, got {supersample!r}")
+    n = check_count(supersample, "supersample")
+    band, jobs = check_count(band, "band"), check_count(jobs, "jobs")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "scene.inc").write_text(scene_text)
@@ -281,7 +281,7 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         return argv
 
     progress = Progress(len(bands), label)
-    with ThreadPoolExecutor(max_workers=max(1, int(jobs))) as pool:
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
         for argv in pool.map(one, range(len(bands))):
             argvs.append(argv)
             progress.step()

@@ -32,6 +32,7 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from . import povray, tempfiles
+from ._checks import check_count
 from .progress import Progress
 
 #: Concurrent POV-Ray processes in slit mode (measured: 64 slits in 1.5 s with 32 on 2 cores).
@@ -130,9 +131,8 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     -------
     SlitRun with the stacked panorama (column ``k`` is slit ``k``, left to right).
     """
-    n = int(supersample)
-    if n < 1:
-        raise ValueError(f"supersample: expected a whole number >= 1, got {supersample!r}")
+    n = check_count(supersample, "supersample")
+    jobs = check_count(jobs, "jobs")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     version = povray.povray_version(executable)
@@ -172,7 +172,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     progress = Progress(len(missing), label)
     rendered = []
     if missing:
-        pool = ThreadPoolExecutor(max_workers=max(1, int(jobs)))
+        pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             pending = {pool.submit(one, k) for k in missing}
             while pending:

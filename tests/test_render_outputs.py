@@ -294,3 +294,29 @@ def test_cli_missing_scenario_file_exits_2_with_one_line(tmp_path, command):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].endswith(f"{missing}: cannot read: no such file"), result.stderr
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("flag, value, problem", [
+    ("--band", "0", "expected a whole number >= 1, got 0"),
+    ("--jobs", "-4", "expected a whole number >= 1, got -4"),
+    ("--jobs", "0", "expected a whole number >= 1, got 0"),
+    ("--jobs", "many", "expected a whole number >= 1, got 'many'"),
+])
+def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
+    from render.__main__ import cli
+
+    with pytest.raises(SystemExit) as exited:
+        cli([str(TINY), "--out", str(tmp_path), flag, value])
+    assert exited.value.code == 2
+    assert f"argument {flag}: {problem}" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("keyword, value", [("band", 0), ("band", None), ("jobs", -4), ("jobs", 0), ("jobs", 2.5),
+                                            ("jobs", True)])
+def test_render_parameters_are_checked(tmp_path, keyword, value):
+    for call in (lambda: render.main([TINY], tmp_path, **{keyword: value}),
+                 lambda: render.render_scenario(TINY, tmp_path, **{keyword: value})):
+        with pytest.raises(ValueError, match=rf"^{keyword}: expected a whole number >= 1.*, got {value!r}$"):
+            call()
+    assert not list(tmp_path.iterdir())
