@@ -51,10 +51,38 @@ def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, s
     })
 
 
-def rendered_mode(sidecar: Path, image: Path, content: dict) -> str | None:
-    """The mode of the finished render on disk when it has this ``content``, else None."""
-    if not (sidecar.is_file() and image.is_file()):
-        return None
+def image_problem(image: Path, width: int, height: int, channels: int = 3) -> str | None:
+    """Why the image on disk is not a ``width x height`` image of ``channels``, or None if it is.
+
+    Reads only the header (OpenImageIO ``ImageInput`` spec), so it is cheap: it catches a
+    missing, truncated-to-nothing, corrupt or foreign file, not damage inside the pixel data.
+    """
+    import OpenImageIO as oiio
+
+    if not Path(image).is_file():
+        return f"the image {image} is missing"
+    reader = oiio.ImageInput.open(str(image))
+    if reader is None:
+        return f"the image {image} cannot be read ({oiio.geterror().strip() or 'unknown format'})"
+    try:
+        spec = reader.spec()
+        found = (spec.width, spec.height, spec.nchannels)
+    finally:
+        reader.close()
+    if found != (width, height, channels):
+        return (f"the image {image} is {found[0]} x {found[1]} with {found[2]} channels, "
+                f"the sidecar records {width} x {height} with {channels}")
+    return None
+
+
+def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None, str]:
+    """``(mode, "")`` of the finished render on disk when it has this ``content``, else ``(None, why)``.
+
+    Finished means: the sidecar reads, records this content in a known mode, and the image's
+    header reads with the size the sidecar records (3 channels).
+    """
+    if not sidecar.is_file():
+        return None, "not rendered yet"
     try:
         data = json.loads(sidecar.read_text())
         settings = data["render"]
@@ -68,11 +96,18 @@ def rendered_mode(sidecar: Path, image: Path, content: dict) -> str | None:
             "quality": {"antialias": antialias, "supersample": supersample},
         })
         mode = settings["mode"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if data.get("version") != groundtruth.VERSION or on_disk != content or mode not in MODES:
-        return None
-    return mode
+        recorded = int(data["image"]["width"]), int(data["image"]["height"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        return None, f"the sidecar {sidecar} cannot be read ({type(error).__name__}: {error})"
+    if data.get("version") != groundtruth.VERSION or mode not in MODES:
+        return None, f"the sidecar {sidecar} is of another version or mode"
+    if on_disk != content:
+        changed = [name for name in content if on_disk.get(name) != content[name]]
+        return None, f"the {', '.join(changed)} changed since {sidecar} was written"
+    problem = image_problem(image, *recorded)
+    if problem is not None:
+        return None, problem
+    return mode, ""
 
 
 def remove_stale_temporaries(folders, stream) -> int:
@@ -151,13 +186,18 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     suffix = "exr" if settings.image_format == "exr" else "png"
     bits = 16 if settings.antialias else 8
     n = supersample_factor(settings.antialias, settings.supersample)
-    on_disk = {}
+    on_disk, stale = {}, {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
-        found = None if force else rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}",
-                                                 content)
+        if force:
+            continue
+        found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found
+        elif found is not None:
+            stale[cam_name] = f"it was rendered in {found} mode, {mode} was asked"
+        elif (out_dir / f"{cam_name}.json").exists():
+            stale[cam_name] = why
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
     written = {}
@@ -170,6 +210,8 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
                   f"({image_path}, {sidecar_path})", file=stream)
             written[cam_name] = sidecar_path
             continue
+        if cam_name in stale:
+            print(f"{scenario.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
         executable = executable or povray.find_povray()
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name

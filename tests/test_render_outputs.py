@@ -320,3 +320,27 @@ def test_render_parameters_are_checked(tmp_path, keyword, value):
         with pytest.raises(ValueError, match=rf"^{keyword}: expected a whole number >= 1.*, got {value!r}$"):
             call()
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.povray
+def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_path, povray_executable):
+    """The up-to-date check reads the image header: a corrupt cam1.png with an intact sidecar is not skipped."""
+    import io
+
+    scenario = _small_tiny()
+    written = render.render_scenario(TINY, tmp_path, scenario=scenario, stream=io.StringIO())
+    folder = Path(written["cam1"]).parent
+    good = images.read_image(folder / "cam1.png")[0]
+    cases = {
+        "corrupt": (lambda path: path.write_bytes(b"not a png at all"), "cannot be read"),
+        "wrong size": (lambda path: images.write_image(path, np.zeros((5, 7, 3), np.uint16), {}, bits=8),
+                       "is 7 x 5 with 3 channels, the sidecar records 24 x 16 with 3"),
+        "missing": (lambda path: path.unlink(), "is missing"),
+    }
+    for damage, reason in cases.values():
+        damage(folder / "cam1.png")
+        log = io.StringIO()
+        render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
+        assert f"{scenario.name}/cam1: rendering again: the image {folder / 'cam1.png'} {reason}" in log.getvalue()
+        assert f"{scenario.name}/cam2: up to date" in log.getvalue()
+        np.testing.assert_array_equal(images.read_image(folder / "cam1.png")[0], good)
