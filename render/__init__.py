@@ -8,7 +8,7 @@ column bands). :func:`load_sidecar` reads a ground-truth sidecar back.
 
 from .groundtruth import FeatureTruth, GroundTruth, SidecarError, load_sidecar
 from .images import read_image, write_image
-from .pipeline import MODES, main, render_camera, render_scenario
+from .pipeline import MODES, main, render_camera, render_scenario, scenario_folder
 from .povray import PovrayError, PovrayMissingError, find_povray, povray_version
 from .single_pass import MeshCameraBehaviour, ProbeError, SinglePassUnsupported, probe, render_single_pass
 from .slits import render_slits, slit_camera_vectors
@@ -33,6 +33,7 @@ __all__ = [
     "render_scenario",
     "render_single_pass",
     "render_slits",
+    "scenario_folder",
     "slit_camera_vectors",
     "write_image",
 ]

@@ -121,6 +121,37 @@ def remove_stale_temporaries(folders, stream) -> int:
     return count
 
 
+def scenario_folder(out, scenario) -> Path:
+    """Where ``scenario``'s renders go: ``out/<name>/`` at the file's own size, else ``out/<name>@<W>x<H>/``.
+
+    ``W`` is the panorama width and ``H`` cam1's detector height of ``scenario`` (as
+    ``scenes.load_scenario(path, width=W, height=H)`` made it; cam2 scales with cam1). A size
+    override (validate's CI size, a quick look) therefore never replaces the full-size render.
+    The file's own size is read from ``scenario.path`` (``width``, ``cameras.cam1.height``).
+
+    Raises
+    ------
+    scenes.ScenarioError
+        When ``scenario.path`` cannot be read or has no size (``"<path>: <field>: <problem>"``).
+    """
+    import tomllib
+
+    import scenes
+
+    path = Path(scenario.path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        own = int(data["width"]), int(data["cameras"]["cam1"]["height"])
+    except FileNotFoundError:
+        raise scenes.ScenarioError(f"{path}: cannot read: no such file") from None
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise scenes.ScenarioError(f"{path}: width, cameras.cam1.height: cannot read the scenario's own size "
+                                   f"({type(error).__name__}: {error})") from None
+    size = int(scenario.width), int(scenario.cameras[0].height)
+    name = scenario.name if size == own else f"{scenario.name}@{size[0]}x{size[1]}"
+    return Path(out) / name
+
+
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
@@ -160,7 +191,10 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
                     band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
-    """Render one scenario file into ``out/<name>/``; returns ``{camera name: sidecar path}``.
+    """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
+
+    ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
+    loaded with a size override.
 
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
@@ -176,7 +210,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     band = check_count(band, "band")
     scenario = scenario or scenes.load_scenario(path)
     settings = scenario.render
-    out_dir = Path(out) / scenario.name
+    out_dir = scenario_folder(out, scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries([Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands")
                                                      for name in scenario.CAMERA_NAMES], stream)
@@ -206,12 +240,12 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
         if cam_name in on_disk:
-            print(f"{scenario.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
+            print(f"{out_dir.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
                   f"({image_path}, {sidecar_path})", file=stream)
             written[cam_name] = sidecar_path
             continue
         if cam_name in stale:
-            print(f"{scenario.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
+            print(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
         executable = executable or povray.find_povray()
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name
@@ -222,7 +256,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{scenario.name}/{cam_name}")
+            label=f"{out_dir.name}/{cam_name}")
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
@@ -245,7 +279,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             shutil.rmtree(workdir, ignore_errors=True)
             if workdir.parent.is_dir() and not any(workdir.parent.iterdir()):
                 workdir.parent.rmdir()
-        print(f"{scenario.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
+        print(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
               f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
         written[cam_name] = sidecar_path
     return written

@@ -186,7 +186,7 @@ def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_pat
     scenario = _small_tiny()
     assert scenario.render.mode == "single-pass"  # the scenario's default differs from what is on disk
     render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
-    folder = tmp_path / scenario.name
+    folder = render.scenario_folder(tmp_path, scenario)
     before = _stamps(folder)
     log = io.StringIO()
     render.render_scenario(TINY, tmp_path, mode=None, scenario=scenario, stream=log)
@@ -200,25 +200,42 @@ def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_pat
     assert all(_stamps(folder)[name] != before[name] for name in before)
 
 
+def test_a_size_override_has_its_own_folder(tmp_path, tiny_scenario):
+    import scenes
+
+    assert render.scenario_folder(tmp_path, tiny_scenario) == tmp_path / "tiny"
+    own_size = scenes.load_scenario(TINY, width=tiny_scenario.width, height=tiny_scenario.cameras[0].height)
+    assert render.scenario_folder(tmp_path, own_size) == tmp_path / "tiny"
+    assert render.scenario_folder(tmp_path, _small_tiny()) == tmp_path / "tiny@24x16"
+    assert render.scenario_folder(tmp_path, _small_tiny(width=160, height=48)) == tmp_path / "tiny@160x48"
+
+
 @pytest.mark.povray
 def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_executable):
+    """A size override renders beside the other size (its own folder); a quality change re-renders."""
     import dataclasses
     import io
 
     scenario = _small_tiny()
     render.render_scenario(TINY, tmp_path, scenario=scenario, stream=io.StringIO())
-    folder = tmp_path / scenario.name
+    folder = render.scenario_folder(tmp_path, scenario)
     before = _stamps(folder)
     wider = _small_tiny(width=28)  # same file, another size (as validate's CI size override)
     render.render_scenario(TINY, tmp_path, scenario=wider, stream=io.StringIO())
-    assert json.loads((folder / "cam1.json").read_text())["image"]["width"] == 28
-    assert all(_stamps(folder)[name] != before[name] for name in before)
-    before = _stamps(folder)
+    assert _stamps(folder) == before  # the other size's render is kept
+    wide_folder = render.scenario_folder(tmp_path, wider)
+    assert wide_folder != folder
+    assert json.loads((wide_folder / "cam1.json").read_text())["image"]["width"] == 28
+    assert json.loads((folder / "cam1.json").read_text())["image"]["width"] == 24
+    log = io.StringIO()
+    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
+    assert _stamps(folder) == before and log.getvalue().count("up to date") == 2
+    before = _stamps(wide_folder)
     antialiased = dataclasses.replace(wider, render=dataclasses.replace(wider.render, antialias=True, supersample=2))
     render.render_scenario(TINY, tmp_path, scenario=antialiased, stream=io.StringIO())
-    data = json.loads((folder / "cam1.json").read_text())
+    data = json.loads((wide_folder / "cam1.json").read_text())
     assert data["render"]["antialias"] and data["render"]["samples_per_pixel"] == 4
-    assert all(_stamps(folder)[name] != before[name] for name in before)
+    assert all(_stamps(wide_folder)[name] != before[name] for name in before)
 
 
 def _dead_pid() -> int:
@@ -234,7 +251,7 @@ def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executa
 
     scenario = _small_tiny()
     render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
-    folder = tmp_path / scenario.name
+    folder = render.scenario_folder(tmp_path, scenario)
     dead, alive = _dead_pid(), os.getppid()
     stale = [folder / f".cam1.tmp-{dead}.png", folder / f".cam2.json.tmp-{dead}", tmp_path / f".povray-probe.json.tmp-{dead}",
              folder / "slits" / "cam1" / f"col00003.part-{dead}.png"]
@@ -341,6 +358,6 @@ def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_pat
         damage(folder / "cam1.png")
         log = io.StringIO()
         render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
-        assert f"{scenario.name}/cam1: rendering again: the image {folder / 'cam1.png'} {reason}" in log.getvalue()
-        assert f"{scenario.name}/cam2: up to date" in log.getvalue()
+        assert f"{folder.name}/cam1: rendering again: the image {folder / 'cam1.png'} {reason}" in log.getvalue()
+        assert f"{folder.name}/cam2: up to date" in log.getvalue()
         np.testing.assert_array_equal(images.read_image(folder / "cam1.png")[0], good)
