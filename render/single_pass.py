@@ -273,9 +273,11 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
         partial = f"{name}.part-{os.getpid()}.png"
-        argv = povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options)
+        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options)
         pixels = povray.read_png16(workdir / partial)
         (workdir / partial).unlink()
+        # Recorded with the band's own name, not the run's temporary one (which holds our pid).
+        argv = povray.render_argv(executable, f"{name}.pov", f"{name}.png", image_w, image_h, options)
         pixels = pixels[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
         image[:, columns.start:columns.stop] = pixels if n == 1 else box_average(pixels, n)
         return argv

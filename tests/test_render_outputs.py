@@ -58,6 +58,22 @@ def test_sidecar_records_render_and_scene(rendered_tiny):
 
 
 @pytest.mark.povray
+def test_sidecar_command_line_names_the_output_not_a_temporary(rendered_tiny, tmp_path, povray_executable):
+    """The recorded command writes band000.png / col00000.png, never a pid-stamped temporary name."""
+    import io
+
+    data = json.loads(rendered_tiny.sidecar("cam1").read_text())
+    assert data["render"]["mode"] == "single-pass"
+    argv = data["povray"]["command_line"]
+    assert argv[-1] == "+Oband000.png" and argv[-2] == "+Iband000.pov"
+    assert not any(".part-" in arg for arg in argv)
+    assert not Path(data["povray"]["working_directory"]).exists()  # bands are scratch, removed after success
+    written = render.render_scenario(TINY, tmp_path, mode="slits", scenario=_small_tiny(8, 6), stream=io.StringIO())
+    argv = json.loads(Path(written["cam1"]).read_text())["povray"]["command_line"]
+    assert argv[-1] == "+Ocol00000.png" and not any(".part-" in arg for arg in argv)
+
+
+@pytest.mark.povray
 def test_second_run_skips_what_is_on_disk(rendered_tiny, capsys):
     before = {p: p.stat().st_mtime_ns for p in rendered_tiny.folder.glob("cam*")}
     render.render_scenario(rendered_tiny.scenario.path, rendered_tiny.out)
