@@ -9,13 +9,14 @@ column bands). :func:`load_sidecar` reads a ground-truth sidecar back.
 from .groundtruth import FeatureTruth, GroundTruth, SidecarError, load_sidecar
 from .images import read_image, write_image
 from .pipeline import MODES, main, render_camera, render_scenario, scenario_folder
-from .povray import PovrayError, PovrayMissingError, find_povray, povray_version
+from .povray import Interrupted, PovrayError, PovrayMissingError, find_povray, povray_version
 from .single_pass import MeshCameraBehaviour, ProbeError, SinglePassUnsupported, probe, render_single_pass
 from .slits import render_slits, slit_camera_vectors
 
 __all__ = [
     "MODES",
     "FeatureTruth",
+    "Interrupted",
     "GroundTruth",
     "MeshCameraBehaviour",
     "PovrayError",

@@ -34,6 +34,19 @@ def cli(argv=None) -> int:
                         help="columns per single-pass POV-Ray run, default: %(default)s")
     args = parser.parse_args(argv)
     try:
+        with povray.sigterm_interrupts():
+            return _render(args)
+    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM, between POV-Ray runs or inside one
+        if isinstance(interrupt, povray.Interrupted):
+            print(str(interrupt), file=sys.stderr)
+        else:
+            print("interrupted: finished cameras and slits are kept; run the same command again to resume",
+                  file=sys.stderr)
+        return 128 + int(povray.signal_of(interrupt))
+
+
+def _render(args) -> int:
+    try:
         pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
     except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
         print(f"error: {error}", file=sys.stderr)
@@ -41,9 +54,6 @@ def cli(argv=None) -> int:
     except ValueError as error:  # ScenarioError, SinglePassUnsupported, a bad parameter
         print(f"error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: finished slits are kept; run the same command again to resume", file=sys.stderr)
-        return 130
     return 0
 
 

@@ -9,6 +9,7 @@ the run has succeeded, so a killed run never leaves a file that looks finished.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import os
@@ -16,6 +17,7 @@ import re
 import shutil
 import signal
 import subprocess
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,6 +71,104 @@ class PovrayError(RuntimeError):
             f"The scene file is kept for inspection: {self.scene}\n"
             f"Command (run in {self.scene.parent}): {' '.join(argv)}"
         )
+
+
+class Interrupted(KeyboardInterrupt):
+    """A render stopped by SIGINT or SIGTERM after stopping its POV-Ray runs; the message says what is kept.
+
+    ``signal_number`` is the signal (``SIGINT`` for Ctrl-C).
+    """
+
+    def __init__(self, message: str, signal_number: int = signal.SIGINT):
+        super().__init__(message)
+        self.signal_number = signal_number
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else "interrupted"
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM (see :func:`sigterm_interrupts`)."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """Inside: SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) like Ctrl-C, so renders clean up.
+
+    Only in the main thread (elsewhere Python cannot set handlers); the old handler is restored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def signal_of(interrupt: BaseException) -> int:
+    """The signal behind a KeyboardInterrupt: SIGTERM for :class:`Terminated`, else SIGINT."""
+    if isinstance(interrupt, Interrupted):
+        return interrupt.signal_number
+    return signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
+
+
+class RunCancelled(RuntimeError):
+    """A run was asked for after :meth:`Children.terminate`; it does not start."""
+
+
+class Children:
+    """The POV-Ray processes of one render; :meth:`terminate` stops them all and any new ones.
+
+    Worker threads start runs through :func:`run` with ``children=``; the main thread, on an
+    interrupt, calls :meth:`terminate` instead of waiting for every running job to finish.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._running: set[subprocess.Popen] = set()
+        self._terminated: set[subprocess.Popen] = set()
+        self.stopped = False
+
+    def start(self, argv: list[str], cwd: Path) -> subprocess.Popen:
+        with self._lock:  # so that terminate() cannot miss a process being started
+            if self.stopped:
+                raise RunCancelled("the render was interrupted; this run was not started")
+            process = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                       preexec_fn=_die_with_parent, stdin=subprocess.DEVNULL)
+            self._running.add(process)
+        return process
+
+    def finished(self, process: subprocess.Popen) -> None:
+        with self._lock:
+            self._running.discard(process)
+
+    def was_terminated(self, process: subprocess.Popen) -> bool:
+        """Whether :meth:`terminate` stopped ``process`` (its output, if any, is not to be used)."""
+        with self._lock:
+            return process in self._terminated
+
+    def terminate(self, grace: float = 2.0) -> int:
+        """SIGTERM every running process, SIGKILL what is left after ``grace`` s; returns how many."""
+        with self._lock:
+            self.stopped = True
+            processes = list(self._running)
+            self._terminated.update(processes)
+        for process in processes:
+            with contextlib.suppress(ProcessLookupError):
+                process.terminate()
+        for process in processes:
+            try:
+                process.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        return len(processes)
 
 
 def find_povray(executable: str | None = None) -> str:
@@ -134,18 +234,30 @@ def render_argv(executable: str, scene: str, output: str, width: int, height: in
 
 def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
         options: tuple[str, ...] = (), file_gamma: str = "sRGB",
-        timeout: float | None = None) -> list[str]:
+        timeout: float | None = None, children: Children | None = None) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
+    ``children``: the render's :class:`Children`, through which an interrupt stops this run.
     Raises :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no
-    image; the scene file stays where it is.
+    image; the scene file stays where it is. :class:`RunCancelled` when ``children`` was
+    already terminated.
     """
     argv = render_argv(executable, scene, output, width, height, options, file_gamma)
-    result = subprocess.run(argv, cwd=workdir, capture_output=True, text=True, timeout=timeout,
-                            preexec_fn=_die_with_parent, stdin=subprocess.DEVNULL)
-    if result.returncode != 0 or not (Path(workdir) / output).is_file():
-        messages = parse_messages(result.stderr)
-        raise PovrayError(Path(workdir) / scene, result.returncode, messages, argv)
+    children = children or Children()
+    process = children.start(argv, workdir)
+    try:
+        _, stderr = process.communicate(timeout=timeout)
+    except BaseException:
+        process.kill()
+        process.wait()
+        raise
+    finally:
+        children.finished(process)
+    if children.was_terminated(process):
+        raise RunCancelled("the render was interrupted; this run was stopped")
+    if process.returncode != 0 or not (Path(workdir) / output).is_file():
+        messages = parse_messages(stderr)
+        raise PovrayError(Path(workdir) / scene, process.returncode, messages, argv)
     return argv
 
 

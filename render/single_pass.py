@@ -267,13 +267,15 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
     image = np.empty((camera.height, camera.width, 3), dtype=np.uint16)
     argvs = []
 
+    children = povray.Children()
+
     def one(index: int):
         columns = bands[index]
         text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, n)
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
         partial = f"{name}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options)
+        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options, children=children)
         pixels = povray.read_png16(workdir / partial)
         (workdir / partial).unlink()
         # Recorded with the band's own name, not the run's temporary one (which holds our pid).
@@ -283,9 +285,22 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         return argv
 
     progress = Progress(len(bands), label)
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        for argv in pool.map(one, range(len(bands))):
-            argvs.append(argv)
-            progress.step()
-    progress.close()
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    try:
+        with povray.sigterm_interrupts():
+            for argv in pool.map(one, range(len(bands))):
+                argvs.append(argv)
+                progress.step()
+    except BaseException as error:  # stop the running bands now rather than wait for them
+        children.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for partial in workdir.glob(f"band*.part-{os.getpid()}.png"):
+            partial.unlink(missing_ok=True)
+        if not isinstance(error, KeyboardInterrupt):
+            raise
+        raise povray.Interrupted(f"{label}: interrupted: single-pass bands are not kept; run the same command "
+                                 "again to render this camera", povray.signal_of(error)) from None
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        progress.close()
     return SinglePassRun(image, argvs[0], len(bands), behaviour)

@@ -163,9 +163,12 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
 
     example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height, slit_options(0))
 
+    children = povray.Children()
+
     def one(k: int) -> int:
         partial = f"col{k:05d}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k))
+        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
+                   children=children)
         os.replace(workdir / partial, workdir / slit_name(k))
         return k
 
@@ -174,12 +177,27 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     if missing:
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
-            pending = {pool.submit(one, k) for k in missing}
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    rendered.append(future.result())
-                    progress.step()
+            with povray.sigterm_interrupts():
+                pending = {pool.submit(one, k) for k in missing}
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        rendered.append(future.result())
+                        progress.step()
+        except BaseException as error:
+            # Interrupt or failure: stop the running POV-Ray jobs now rather than wait for
+            # them; finished slits stay, the partial ones of this process are removed.
+            children.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            for partial in workdir.glob(f"col*.part-{os.getpid()}.png"):
+                partial.unlink(missing_ok=True)
+            if not isinstance(error, KeyboardInterrupt):
+                raise
+            finished = sum((workdir / slit_name(k)).is_file() for k in wanted)
+            raise povray.Interrupted(
+                f"{label}: interrupted: {finished} of {len(wanted)} slits are done in {workdir}; "
+                "run the same command again to resume (only the missing slits are rendered)",
+                povray.signal_of(error)) from None
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             progress.close()

@@ -94,3 +94,41 @@ def test_changed_camera_invalidates_slits(tmp_path, povray_executable):
     second = slits.render_slits(text, moved, tmp_path, options, povray_executable)
     assert len(second.rendered) == 6 and second.reused == 0
     assert not np.array_equal(first.image, second.image)
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGTERM, signal.SIGINT])
+def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, povray_executable, signal_number):
+    """SIGINT / SIGTERM: the running POV-Ray jobs are stopped, not waited for; partial slits removed."""
+    tiny = ROOT / "scenes/scenarios/tiny.toml"
+    argv = [sys.executable, "-m", "render", str(tiny), "--out", str(tmp_path), "--mode", "slits", "--jobs", "32"]
+    workdir = tmp_path / "tiny" / "slits" / "cam1"
+    child = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    try:
+        while len(list(workdir.glob("col?????.png"))) < 8:
+            assert child.poll() is None, "the render finished before it could be interrupted"
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        at_signal = len(list(workdir.glob("col?????.png")))
+        child.send_signal(signal_number)
+        _, stderr = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 128 + signal_number, stderr
+    finished = len(list(workdir.glob("col?????.png")))
+    # Waiting for the 32 running jobs would have finished most of them too.
+    assert at_signal <= finished < at_signal + 16, (at_signal, finished)
+    assert f"tiny/cam1 slits: interrupted: {finished} of 160 slits are done in {workdir}; run the same command " \
+           "again to resume" in stderr.strip().splitlines()[-1]
+    assert "Traceback" not in stderr
+    assert not list(workdir.glob("*.part-*"))
+    assert not (tmp_path / "tiny" / "cam1.json").exists()
+    if signal_number == signal.SIGTERM:
+        subprocess.run(argv, cwd=ROOT, check=True, capture_output=True, timeout=300)
+        import json
+
+        sidecar = json.loads((tmp_path / "tiny" / "cam1.json").read_text())
+        assert sidecar["render"]["slits_reused"] == finished
+        assert sidecar["render"]["slits_rendered"] == 160 - finished
