@@ -22,7 +22,16 @@ def as_array(value, name: str, shape: str | None = None, *, finite: bool = True)
     ...
     ValueError: points: expected shape (N, 3), got (2,)
     """
-    array = np.asarray(value, dtype=np.float64)
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind in "USV":  # text is not a number, even when it spells one
+            raise TypeError
+        array = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        text = repr(value)
+        raise ValueError(f"{name}: expected numbers"
+                         f"{' of shape (' + shape.replace(',', ', ') + ')' if shape else ''}, "
+                         f"got {text if len(text) <= 80 else text[:77] + '...'}") from None
     if shape is not None:
         check_shape(array, name, shape)
     if finite and not np.all(np.isfinite(array)):
@@ -45,11 +54,32 @@ def check_shape(array: np.ndarray, name: str, shape: str) -> None:
         raise ValueError(f"{name}: expected shape {expected}, got {tuple(array.shape)}")
 
 
+def real(value, name: str, expected: str = "a finite number") -> float:
+    """Return ``value`` as a float, raising ``ValueError`` unless it is one finite real number.
+
+    Booleans, text, ``None`` and arrays of more than one value are rejected.
+
+    >>> real(None, "f")
+    Traceback (most recent call last):
+    ...
+    ValueError: f: expected a finite number, got None
+    """
+    try:
+        ok = not isinstance(value, (bool, np.bool_, str, bytes)) and np.ndim(value) == 0
+        number = float(value) if ok else np.nan
+    except (TypeError, ValueError, OverflowError):
+        number = np.nan
+    if not np.isfinite(number):
+        raise ValueError(f"{name}: expected {expected}, got {value!r}")
+    return number
+
+
 def positive(value, name: str) -> float:
-    """Return ``value`` as a float, raising ``ValueError`` unless it is finite and > 0."""
-    number = float(value)
-    if not np.isfinite(number) or number <= 0:
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+    """Return ``value`` as a float, raising ``ValueError`` unless it is a finite number > 0."""
+    expected = "a finite number > 0"
+    number = real(value, name, expected)
+    if number <= 0:
+        raise ValueError(f"{name}: expected {expected}, got {value!r}")
     return number
 
 

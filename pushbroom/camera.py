@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_array, positive, whole
+from ._checks import as_array, positive, real, whole
 from .tolerances import TOL
 from .trajectory import SampledTrajectory, Trajectory
 
@@ -81,7 +81,7 @@ class PushbroomCamera:
     def __post_init__(self):
         object.__setattr__(self, "f", positive(self.f, "f"))
         object.__setattr__(self, "height", whole(self.height, "height", 1, "pixels"))
-        p_v = (self.height - 1) / 2 if self.p_v is None else float(as_array(self.p_v, "p_v", ""))
+        p_v = (self.height - 1) / 2 if self.p_v is None else real(self.p_v, "p_v")
         object.__setattr__(self, "p_v", p_v)
         if not isinstance(self.trajectory, Trajectory):
             raise ValueError(f"trajectory: expected a pushbroom.Trajectory, got {type(self.trajectory).__name__}")
@@ -155,9 +155,8 @@ class PushbroomCamera:
             All roots found, visible or not (see :class:`Observations`).
         """
         points = as_array(points, "points", "N,3")
-        if int(samples_per_column) != samples_per_column or samples_per_column < 1:
-            raise ValueError(f"samples_per_column: expected an integer >= 1, got {samples_per_column!r}")
-        grid = np.linspace(-1.0, self.width, (self.width + 1) * int(samples_per_column) + 1)
+        samples_per_column = whole(samples_per_column, "samples_per_column", 1, "samples")
+        grid = np.linspace(-1.0, self.width, (self.width + 1) * samples_per_column + 1)
         cam_from_world, centre = self.frames(grid)
         normal = cam_from_world[:, 0, :]  # i(u) at the samples, (G, 3)
         offset = np.einsum("ga,ga->g", normal, centre)  # i . t, (G,)

@@ -36,9 +36,12 @@ def rotation(theta, phi, psi) -> np.ndarray:
         ``cam_from_world[..., 0, :]`` is ``i`` (Eq. 18), ``[..., 1, :]`` is ``j`` (Eq. 19),
         ``[..., 2, :]`` is ``k`` (Eq. 20); ``p_k = cam_from_world @ (p_w - t)`` (Eq. 3).
     """
-    theta, phi, psi = np.broadcast_arrays(
-        as_array(theta, "theta"), as_array(phi, "phi"), as_array(psi, "psi")
-    )
+    angles = as_array(theta, "theta"), as_array(phi, "phi"), as_array(psi, "psi")
+    try:
+        theta, phi, psi = np.broadcast_arrays(*angles)
+    except ValueError:
+        shapes = ", ".join(str(tuple(a.shape)) for a in angles)
+        raise ValueError(f"theta, phi, psi: expected shapes that broadcast together, got {shapes}") from None
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(phi), np.cos(phi)
     ss, cs = np.sin(psi), np.cos(psi)

@@ -263,3 +263,41 @@ class ParallelPerspective(LinearPushbroom):
             raise ValueError(
                 f"theta, psi: parallel perspective holds both at 0, got {self.theta!r}, {self.psi!r}"
             )
+
+
+#: The trajectory classes by name, as :func:`make_trajectory` takes them.
+TRAJECTORY_CLASSES = {cls.__name__: cls for cls in (
+    SampledTrajectory, General6DOF, VerticalViewPlane, VerticalViewPlane4DOF, Polycentric, ConcentricMosaic,
+    LinearPushbroom, ParallelPerspective)}
+
+
+def make_trajectory(class_name: str, **parameters) -> Trajectory:
+    """The trajectory class ``class_name`` built from keyword ``parameters``, every name checked.
+
+    Direct construction (``General6DOF(widht=...)``) raises Python's ``TypeError``; this
+    factory, for data-driven callers (scenario files, sidecars), raises ``ValueError`` that
+    names the unknown class or parameter and lists the valid ones. Units are the classes':
+    radians, metres, columns (see each class).
+
+    >>> make_trajectory("LinearPushbroom", width=10, velocity=[1.0, 0, 0]).poses(2.0).tolist()
+    [0.0, 0.0, 0.0, 2.0, 0.0, 0.0]
+    >>> make_trajectory("LinearPushbroom", width=10, velocity=[1.0, 0, 0], speed=2)
+    Traceback (most recent call last):
+    ...
+    ValueError: speed: unknown parameter of LinearPushbroom; expected width, velocity, origin, theta, phi, psi
+    """
+    from dataclasses import MISSING, fields
+
+    cls = TRAJECTORY_CLASSES.get(class_name) if isinstance(class_name, str) else None
+    if cls is None:
+        raise ValueError(f"class_name: expected one of {', '.join(TRAJECTORY_CLASSES)}, got {class_name!r}")
+    accepted = [f for f in fields(cls) if f.init]
+    names = [f.name for f in accepted]
+    for key in parameters:
+        if key not in names:
+            raise ValueError(f"{key}: unknown parameter of {class_name}; expected {', '.join(names)}")
+    for f in accepted:
+        if f.name not in parameters and f.default is MISSING and f.default_factory is MISSING:
+            required = [g.name for g in accepted if g.default is MISSING and g.default_factory is MISSING]
+            raise ValueError(f"{f.name}: missing parameter of {class_name} (required: {', '.join(required)})")
+    return cls(**parameters)

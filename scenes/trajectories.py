@@ -49,6 +49,7 @@ import numpy as np
 
 import pushbroom
 from pushbroom import POSE_FIELDS
+from pushbroom.trajectory import make_trajectory
 
 from ._fields import Table, check_numbers
 from .spec import ScenarioError
@@ -156,9 +157,8 @@ def build_trajectory(table, width, source, prefix) -> tuple[pushbroom.Trajectory
             np.array(poses), times=np.array(times) * width - 0.5, width=width)
         return trajectory, canonical
     spec.done()
-    cls = getattr(pushbroom, name)
     try:
-        trajectory = cls(width=width, **kwargs)
+        trajectory = make_trajectory(name, width=width, **kwargs)
     except ValueError as error:  # pushbroom names its own argument: "rate: ... holds psi = 0"
         field, _, problem = str(error).partition(": ")
         raise ScenarioError(f"{source}: {spec.where(field)}: {problem}") from None
