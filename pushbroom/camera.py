@@ -67,10 +67,24 @@ class Observations:
 
 @dataclass(frozen=True)
 class PushbroomCamera:
-    """Intrinsics ``f``, ``p_v``, ``height`` (pixels) and a :class:`Trajectory`.
+    """A pushbroom camera (Section 2.1): a 1D detector of ``height`` pixels on a :class:`Trajectory`.
 
-    ``p_v`` defaults to the detector centre ``(height - 1) / 2``. The panorama is
-    ``trajectory.width`` columns wide.
+    Parameters
+    ----------
+    f : float, pixels, > 0
+        Focal length of Eq. 2, ``v = f y_k / z_k + p_v``.
+    height : int, pixels, >= 1
+        Detector pixels ``H`` (image rows); row ``r`` covers ``[r - 0.5, r + 0.5]``.
+    trajectory : Trajectory
+        Pose ``(theta, phi, psi, tx, ty, tz)`` (radians, world metres) at column time ``u``;
+        ``trajectory.width`` is the panorama width ``W`` in columns.
+    p_v : float, pixels, optional
+        Principal point along the detector (Eq. 2); default ``(height - 1) / 2``.
+
+    Frames: world (right-handed, metres, +Y down); ``cam_from_world(u)`` ``(3, 3)`` has rows
+    ``i, j, k`` (Eqs. 17-20) and ``p_k = cam_from_world (p_w - t(u))`` (Eq. 3). A world point
+    is imaged at every ``u`` where it lies in the view plane ``i(u) . (p_w - t(u)) = 0``
+    (Eq. 6), at row ``v`` of Eq. 2.
     """
 
     f: float
@@ -88,7 +102,22 @@ class PushbroomCamera:
 
     @classmethod
     def from_poses(cls, poses, f, p_v=None, height=None) -> "PushbroomCamera":
-        """A camera on per-column poses ``(W, 6)``, linearly interpolated between columns."""
+        """A camera on per-column poses, linearly interpolated between columns.
+
+        Parameters
+        ----------
+        poses : (W, 6) float
+            ``(theta, phi, psi, tx, ty, tz)`` of column ``k = 0 .. W - 1`` (time ``u = k``):
+            the angles of Eq. 17 in radians, the centre ``t`` in world metres.
+        f, p_v : float, pixels
+            Focal length and principal point of Eq. 2 (``p_v`` default ``(height - 1) / 2``).
+        height : int, pixels
+            Detector pixels ``H``; required.
+
+        Returns
+        -------
+        PushbroomCamera on a :class:`SampledTrajectory` of ``W`` columns.
+        """
         if height is None:
             raise ValueError("height: expected the detector height in pixels, got None")
         return cls(f=f, height=height, trajectory=SampledTrajectory(poses), p_v=p_v)
@@ -137,7 +166,12 @@ class PushbroomCamera:
         return self.cam_from_world_points(u, points)[..., 0]
 
     def project(self, points, samples_per_column: int = 1) -> Observations:
-        """Every observation of each world point: all roots of ``i(u) . (p - t(u)) = 0``.
+        """Every observation of each world point: all roots ``u`` of Eq. 6, ``v`` from Eq. 2.
+
+        A point ``p`` is imaged at each time ``u`` at which it lies in the view plane,
+        ``i(u) . (p - t(u)) = 0`` (Eq. 6, the ``x_k = 0`` of Eq. 3), at the detector
+        coordinate ``v = f y_k / z_k + p_v`` (Eq. 2) with ``p_k = cam_from_world(u) (p - t(u))``
+        (Eq. 3). A moving camera may see a point several times or never.
 
         Parameters
         ----------
@@ -152,7 +186,9 @@ class PushbroomCamera:
         Returns
         -------
         Observations
-            All roots found, visible or not (see :class:`Observations`).
+            ``(M,)`` arrays, all roots found, visible or not (see :class:`Observations`):
+            ``u`` in columns (time), ``v`` in pixels, ``depth`` ``z_k`` in metres along
+            ``k(u)``, ``point`` the index into ``points``.
         """
         points = as_array(points, "points", "N,3")
         samples_per_column = whole(samples_per_column, "samples_per_column", 1, "samples")

@@ -130,7 +130,13 @@ class CurveDistance:
 
 
 def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, v2) -> CurveDistance:
-    """Distance of each image-2 point ``(u2, v2)`` from the curve of its match ``(u1, v1)``.
+    """Distance of each image-2 point ``(u2, v2)`` from the epipolar curve of its match ``(u1, v1)``.
+
+    The curve is Eq. 14, ``v2(u) = f2 y_k2 / z_k2 + p_v2``, with ``y_k2``, ``z_k2`` from Eqs.
+    15-16 at the point where camera 1's ray through ``(u1, v1)`` meets camera 2's view plane
+    at time ``u`` (module docstring). ``v_residual`` is ``v2 - v2(u2)``; the perpendicular
+    distance is measured in the image plane ``(u, v)``, in pixels, to the curve's real part
+    (both depths ``z_k1``, ``z_k2`` > 0; fake structure, footnote 3, is excluded).
 
     The perpendicular distance is minimised over the curve's real part within
     ``|u - u2| <= |v_residual| + TOL.curve_search_px`` (at most 64 px), first on a grid of 257
@@ -138,11 +144,18 @@ def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, 
 
     Parameters
     ----------
-    u1, v1, u2, v2 : (N,) float, pixels
+    cam1, cam2 : PushbroomCamera
+        The two cameras (world frame, metres; ``u`` in columns, ``v`` in pixels).
+    u1, v1 : (N,) float, pixels
+        Points in image 1.
+    u2, v2 : (N,) float, pixels
+        Their matches in image 2, one per image-1 point.
 
     Returns
     -------
     CurveDistance
+        ``(N,)`` arrays ``v_residual`` (px), ``perpendicular`` (px, NaN when no real part of
+        the curve lies in the search window) and ``fake`` (bool).
     """
     u1, v1 = _check_points(u1, v1)
     u2, v2 = _check_points(u2, v2)

@@ -52,12 +52,17 @@ def rotation(theta, phi, psi) -> np.ndarray:
 
 
 def angles_from_rotation(cam_from_world) -> np.ndarray:
-    """Inverse of :func:`rotation`: the angles ``(theta, phi, psi)`` of a rotation ``R^t``.
+    """Inverse of :func:`rotation` (Eq. 17): the angles ``(theta, phi, psi)`` of ``R^t``.
+
+    Reads Eq. 17's entries: row ``i`` (Eq. 18) ``= (cos phi cos psi, cos phi sin psi,
+    -sin phi)`` gives ``phi`` and ``psi``; ``j_z = sin theta cos phi`` (Eq. 19) and
+    ``k_z = cos theta cos phi`` (Eq. 20) give ``theta``.
 
     Parameters
     ----------
     cam_from_world : (..., 3, 3) float
-        Rows ``i, j, k`` (a proper rotation; not checked for orthonormality).
+        ``R^t``, world to camera: rows ``i, j, k`` are the camera axes in world coordinates
+        (a proper rotation; not checked for orthonormality).
 
     Returns
     -------

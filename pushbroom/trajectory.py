@@ -124,8 +124,18 @@ class SampledTrajectory(Trajectory):
 class General6DOF(Trajectory):
     """Smooth 6 DOF motion: ``pose(u) = offset + rate u + amplitude sin(2 pi u / period + phase)``.
 
-    Each of ``offset, rate, amplitude, period, phase`` is a 6-vector in the order
-    ``(theta, phi, psi, tx, ty, tz)``; radians, metres, per column. ``period`` is in columns.
+    Parameters
+    ----------
+    width : int
+        Panorama columns ``W``; column ``k`` is exposed at time ``u = k`` (Eq. 1, ``T_s = 1``).
+    offset, rate, amplitude, period, phase : (6,) float
+        In the pose order ``(theta, phi, psi, tx, ty, tz)``: the angles of Eq. 17 in radians,
+        the camera centre ``t`` in world metres (+X right, +Y down, +Z forward). ``offset``
+        and ``amplitude`` in radians / metres, ``rate`` per column, ``period`` in columns
+        (> 0), ``phase`` in radians. Defaults: 0, except ``period`` 1.
+
+    ``poses(u)`` maps ``(...)`` times to ``(..., 6)`` poses; ``frames(u)`` gives
+    ``cam_from_world (..., 3, 3)`` (rows ``i, j, k``, Eqs. 18-20) and ``t (..., 3)``.
     """
 
     width: int
@@ -225,7 +235,21 @@ class ConcentricMosaic(Polycentric):
 
 @dataclass(frozen=True)
 class LinearPushbroom(Trajectory):
-    """Gupta & Hartley's linear pushbroom: fixed orientation, centre ``origin + velocity u``."""
+    """Gupta & Hartley's linear pushbroom: fixed orientation, centre ``t(u) = origin + velocity u``.
+
+    Parameters
+    ----------
+    width : int
+        Panorama columns ``W`` (column ``k`` at time ``u = k``).
+    velocity : (3,) float
+        World metres per column, non-zero.
+    origin : (3,) float
+        Centre at ``u = 0``, world metres (+X right, +Y down, +Z forward); default 0.
+    theta, phi, psi : float
+        The fixed angles of Eq. 17, radians; default 0.
+
+    ``poses(u)``: ``(...)`` -> ``(..., 6)`` ``(theta, phi, psi, tx, ty, tz)``.
+    """
 
     width: int
     velocity: np.ndarray
