@@ -38,6 +38,12 @@ def _scenario(report, name):
     return scenario
 
 
+def _sidecars(ci_run, name):
+    """The two sidecars of scenario ``name`` in the CI run (out/<name>@<W>x<H>/cam{1,2}.json)."""
+    out, report = ci_run
+    return [out / path for path in _scenario(report, name)["sidecars"]]
+
+
 def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
     out, report = ci_run
     assert {s["name"] for s in report["scenarios"]} == {p.stem for p in golden.SCENARIOS}
@@ -45,7 +51,7 @@ def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
     for scenario in report["scenarios"]:
         checks = scenario["checks"]
         for name in ("reprojection", "epipolar_truth", "structure_truth", "epipolar_detected",
-                     "structure_detected", "features", "missing_detections", "unexpected_detections"):
+                     "epipolar_detected_rms", "structure_detected", "features", "missing_detections", "unexpected_detections"):
             assert checks[name]["passed"], (scenario["name"], name, checks[name])
         assert checks["epipolar_truth"]["worst"] < 1e-6
         if scenario["name"] in ("concentric", "polycentric", "parallel", "vvp4dof"):
@@ -66,10 +72,9 @@ def test_detection_is_within_target_on_the_shipped_scenarios(ci_run):
 
 
 def test_footnote_3_curve_of_fig4b_has_a_pole_in_view(ci_run):
-    out, _ = ci_run
     from validate.curves import poles, sample_curve
 
-    pair, _ = load_pair([out / "fig4b" / "cam1.json", out / "fig4b" / "cam2.json"])
+    pair, _ = load_pair(_sidecars(ci_run, "fig4b"))
     o1 = pair.truth[0][3][0]
     o2 = pair.truth[1][3][0]
     found = poles(*pair.cameras, o1.u, o1.v)
@@ -81,15 +86,43 @@ def test_footnote_3_curve_of_fig4b_has_a_pole_in_view(ci_run):
 
 
 @pytest.mark.parametrize("parameter", ["theta", "phi", "psi"])
-def test_a_camera_off_by_a_milliradian_fails_validation(ci_run, parameter):
-    out, _ = ci_run
-    sidecars = [out / "fig4a" / "cam1.json", out / "fig4a" / "cam2.json"]
+def test_a_camera_off_by_a_milliradian_disagrees_with_its_sidecar(ci_run, parameter):
+    # Consistency of the camera under test with the renderer's projections (the sidecar's
+    # observations): 1e-3 rad is orders of magnitude above what these checks resolve.
+    sidecars = _sidecars(ci_run, "fig4a")
     pair, _ = load_pair(sidecars)
     wrong = (pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, 1e-3))
     result = check_pair(load_pair(sidecars, cameras=wrong)[0])
     assert not result["passed"]
     assert not result["checks"]["epipolar_truth"]["passed"]
     assert not result["checks"]["reprojection"]["passed"]
+
+
+#: Camera 2's pose errors the *images* must catch at the CI size (480 x 180, f = 132 px):
+#: twice the smallest error at which the aggregate epipolar check (``epipolar_detected_rms``)
+#: failed for both signs on fig4a and fig4b in the sensitivity measurement of
+#: docs/validate.md (theta 1.5e-3, phi 5e-3, psi 1.5e-2 rad, ty 7e-3 m). 1e-3 rad is below
+#: what a 480-column render resolves for phi and psi (a 0.13 px shift at most, against
+#: ~0.03 px RMS of detection noise per point and 8 features), see docs/validate.md.
+IMAGE_CAUGHT = {"theta": 3e-3, "phi": 1e-2, "psi": 3e-2, "ty": 1.5e-2}
+
+
+@pytest.mark.parametrize("name", ["fig4a", "fig4b"])
+@pytest.mark.parametrize("parameter", sorted(IMAGE_CAUGHT))
+def test_the_rendered_images_catch_a_wrong_camera(ci_run, name, parameter):
+    pair, _ = load_pair(_sidecars(ci_run, name))
+    right = check_pair(pair)["checks"]["epipolar_detected_rms"]
+    assert right["passed"] and right["worst"] < right["threshold"] / 2
+    for sign in (1, -1):
+        wrong = dataclasses.replace(pair, cameras=(
+            pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, sign * IMAGE_CAUGHT[parameter])))
+        checks = check_pair(wrong)["checks"]
+        # Judged on the detected markers: the limit comes from the images' detection noise,
+        # which the wrong camera does not change (only the first-order gains, slightly).
+        assert checks["epipolar_detected_rms"]["detection_sigma_px"] == right["detection_sigma_px"]
+        assert checks["epipolar_detected_rms"]["threshold"] == pytest.approx(right["threshold"], rel=2e-2)
+        assert not checks["epipolar_detected_rms"]["passed"], (sign, checks["epipolar_detected_rms"])
+        assert checks["detection"]["passed"]  # the images themselves are fine
 
 
 def test_the_figures_and_numbers_match_the_golden_copies(ci_run):
@@ -105,8 +138,7 @@ def test_the_regression_catches_a_shifted_panorama_and_a_moved_curve(ci_run, tmp
     shifted = compare_images(np.roll(golden_figure, 1, axis=1), golden_figure, name="fig4a")
     assert not shifted.passed
     # The same figure redrawn with camera 2's phi off by 1 / f rad: the curves move by ~1 px.
-    sidecars = [out / "fig4a" / "cam1.json", out / "fig4a" / "cam2.json"]
-    pair, images = load_pair(sidecars)
+    pair, images = load_pair(_sidecars(ci_run, "fig4a"))
     delta = 1.0 / pair.cameras[1].f
     wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", delta)))
     title = f"Figure 4 reproduced - fig4a: epipolar curves, {validate.pipeline.motion_title(pair)}"
@@ -125,9 +157,9 @@ def test_the_regression_catches_a_shifted_panorama_and_a_moved_curve(ci_run, tmp
 
 
 def _copy_render(ci_run, tmp_path):
-    out, _ = ci_run
+    """The CI render of fig4b copied to ``tmp/out/fig4b/`` (the folder of its own size)."""
     copy = tmp_path / "out"
-    shutil.copytree(out / "fig4b", copy / "fig4b")
+    shutil.copytree(_sidecars(ci_run, "fig4b")[0].parent, copy / "fig4b")
     return copy
 
 

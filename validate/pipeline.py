@@ -2,8 +2,9 @@
 
 Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 
-- reads ``DIR/NAME/cam1.json``, ``cam2.json`` (sidecars) and the panoramas they name
-  (``render.main`` writes them; it is called first and skips what is up to date);
+- reads ``DIR/NAME/cam1.json``, ``cam2.json`` (sidecars; ``DIR/NAME@WxH/`` for a size
+  override, ``render.scenario_folder``) and the panoramas they name (``render`` writes them;
+  it is called first and skips what is up to date);
 - writes ``DIR/figures/NAME.png`` (Figure 4), ``DIR/report.json``, ``DIR/report.md``.
 """
 
@@ -173,7 +174,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         scenario = scenes.load_scenario(path, width=width, height=height)
         if render_missing:
             render.render_scenario(path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr)
-        folder = out / scenario.name
+        folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
         sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
         _say(f"validate: {scenario.name}: checking {folder}", stream)
         pair, images = load_pair(sidecars, name=scenario.name)
@@ -182,7 +183,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)
-        record["sidecars"] = [f"{scenario.name}/{camera}.json" for camera in CAMERA_NAMES]
+        record["sidecars"] = [f"{folder.name}/{camera}.json" for camera in CAMERA_NAMES]
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
         _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
