@@ -43,6 +43,32 @@ def test_a_wrong_camera_fails(pair, parameter, delta):
     assert any("epipolar_truth" in name for f in result["features"] for name in f["failures"])
 
 
+def test_the_aggregate_epipolar_check_catches_an_error_every_single_point_tolerates(pair):
+    right = check_pair(pair)["checks"]["epipolar_detected_rms"]
+    assert right["passed"] and right["detection_sigma_px"] >= THRESHOLDS.detection_noise_floor_px
+    assert right["threshold"] == pytest.approx(THRESHOLDS.epipolar_rms_factor * right["expected_px"])
+    # The smallest phi error (of a geometric sequence) that fails the RMS check.
+    for delta in 1e-4 * 1.25 ** np.arange(40):
+        wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", delta)))
+        checks = check_pair(wrong)["checks"]
+        if not checks["epipolar_detected_rms"]["passed"]:
+            break
+    # The limit comes from the images' detection noise: the wrong camera barely changes it.
+    assert checks["epipolar_detected_rms"]["threshold"] == pytest.approx(right["threshold"], rel=1e-2)
+    assert checks["epipolar_detected"]["worst"] < THRESHOLDS.epipolar_detected_px  # every point passes
+    assert checks["detection"]["passed"]
+
+
+def test_noise_gain_is_at_least_one(pair):
+    from validate.checks import epipolar_noise_gain
+
+    ids = sorted(set(pair.truth[0]) & set(pair.truth[1]))
+    o1 = np.array([[pair.truth[0][i][0].u, pair.truth[0][i][0].v] for i in ids])
+    o2 = np.array([[pair.truth[1][i][0].u, pair.truth[1][i][0].v] for i in ids])
+    gain = epipolar_noise_gain(*pair.cameras, o1[:, 0], o1[:, 1], o2[:, 0], o2[:, 1])
+    assert gain.shape == (len(ids),) and np.all(gain >= 1 - 1e-9) and np.all(gain < 10)
+
+
 def test_a_displaced_detection_fails_that_feature_only(pair):
     fid = sorted(set(pair.truth[0]) & set(pair.truth[1]))[0]
     moved = [

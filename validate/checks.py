@@ -273,6 +273,31 @@ def _distances(cam_a, cam_b, ua, va, ub, vb) -> list[dict]:
     ]
 
 
+def epipolar_noise_gain(cam_a, cam_b, ua, va, ub, vb) -> np.ndarray:
+    """How much per-coordinate detection noise moves each point's epipolar distance, ``(N,)``.
+
+    To first order the signed perpendicular distance of image-b point ``(ub, vb)`` from the
+    curve of image-a point ``(ua, va)`` is ``v_residual / sqrt(1 + slope^2)``, and
+    ``|d v_residual / d (ub, vb)| = sqrt(1 + slope^2)``. Independent errors of standard
+    deviation ``sigma`` in all four coordinates therefore give the distance a standard
+    deviation of ``gain * sigma`` with ``gain = |grad_(ua, va, ub, vb) v_residual| /
+    |grad_(ub, vb) v_residual|`` (>= 1: the image-b point's own error, plus the curve moved
+    by the image-a point's). Central differences of ``JACOBIAN_STEP_PX``; NaN where the
+    curve is undefined there.
+    """
+    x = np.stack([np.asarray(c, dtype=np.float64) for c in (ua, va, ub, vb)])  # (4, N)
+    grad = []
+    for axis in range(4):
+        step = np.zeros((4, 1))
+        step[axis] = JACOBIAN_STEP_PX
+        plus = distance_to_curve(cam_a, cam_b, *(x + step)).v_residual
+        minus = distance_to_curve(cam_a, cam_b, *(x - step)).v_residual
+        grad.append((np.asarray(plus) - np.asarray(minus)) / (2 * JACOBIAN_STEP_PX))
+    grad = np.array(grad)  # (4, N)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.linalg.norm(grad, axis=0) / np.linalg.norm(grad[2:], axis=0)
+
+
 def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
     """Fill ``epipolar`` and ``structure`` of each feature seen by both cameras (in place)."""
     if not stereo:
@@ -289,6 +314,11 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         d2 = np.array([[stereo[n][4].u, stereo[n][4].v] for n in detected])
         det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])))
         det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])))
+        gain_12 = epipolar_noise_gain(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
+        gain_21 = epipolar_noise_gain(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])
+        for n, g12, g21 in zip(detected, gain_12, gain_21):
+            det_12[n]["noise_gain"] = float(g12)
+            det_21[n]["noise_gain"] = float(g21)
         structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         det_points = dict(zip(detected, structure.points))
         det_lsq = dict(zip(detected, structure.points_lsq))
@@ -329,6 +359,37 @@ def _check(values, threshold, unit) -> dict:
         "threshold": threshold,
         "unit": unit,
         "count": len(values),
+    }
+
+
+def _rms_check(distances, gains, offsets, limits: Thresholds) -> dict:
+    """The aggregate epipolar check: RMS of the detected distances vs. detection noise.
+
+    ``distances``: every detected perpendicular distance, both directions (px);
+    ``gains``: their :func:`epipolar_noise_gain`; ``offsets``: every judged observation's
+    ``du`` and ``dv`` (detected - the sidecar's truth, px). The detector's noise per
+    coordinate is ``sigma = max(RMS(offsets), detection_noise_floor_px)``: it is measured in
+    the same images against the renderer's projections and does not depend on the cameras
+    under test. With right cameras the distances are that noise propagated, RMS
+    ``expected = sigma * sqrt(mean(gain^2))``; the check passes when ``RMS(distances) <=
+    epipolar_rms_factor * expected``. A wrong camera adds a systematic distance to every
+    feature, which the RMS accumulates while single distances stay within
+    ``epipolar_detected_px``.
+    """
+    values = [v for v in distances if v is not None]
+    sigma = max(float(np.sqrt(np.mean(np.square(offsets)))) if offsets else float("nan"),
+                limits.detection_noise_floor_px)
+    expected = sigma * float(np.sqrt(np.mean(np.square(gains)))) if gains else float("nan")
+    rms = float(np.sqrt(np.mean(np.square(values)))) if values else float("nan")
+    threshold = limits.epipolar_rms_factor * expected
+    return {
+        "passed": bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
+        "worst": rms,
+        "threshold": threshold,
+        "unit": "px (RMS, both ways)",
+        "count": len(values),
+        "detection_sigma_px": sigma,
+        "expected_px": expected,
     }
 
 
@@ -381,6 +442,7 @@ def _worst(*values) -> float:
 def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False) -> dict:
     detection, reprojection, missing = [], [], 0
     epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
+    offsets, gains = [], []  # detected - truth (du, dv); noise gains of the detected distances
     stereo_detected = 0
     for record in features:
         for key in ("cam1", "cam2"):
@@ -390,6 +452,7 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
                     missing += 1
                 elif not obs["cut_off"]:
                     detection.append(obs["error_px"])
+                    offsets += [obs["du"], obs["dv"]]
         if "epipolar" in record:
             for direction in ("1to2", "2to1"):
                 truth = record["epipolar"][direction]["truth"]
@@ -397,6 +460,7 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
                 detected = record["epipolar"][direction]["detected"]
                 if detected is not None:
                     epi_detected.append(_worst(detected["perpendicular"]))
+                    gains.append(detected.get("noise_gain", float("nan")))
             st_truth.append(record["structure"]["truth"]["relative"])
             detected = record["structure"]["detected"]
             if detected is not None:
@@ -406,24 +470,25 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
     checks = {
         "detection": _check(detection, limits.detection_px, "px"),
         "missing_detections": {
-            "passed": missing == 0, "worst": float(missing), "threshold": 0, "unit": "count",
+            "passed": missing == 0, "worst": missing, "threshold": 0, "unit": "count",
             "count": missing,
         },
         # Blobs cut by the image edge are listed but not judged: "worst" counts only the
         # judged ones, so that it never exceeds the threshold of a passing check.
         "unexpected_detections": {
             "passed": judged_unexpected == 0,
-            "worst": float(judged_unexpected), "threshold": 0, "unit": "count", "count": len(unexpected),
+            "worst": judged_unexpected, "threshold": 0, "unit": "count", "count": len(unexpected),
         },
         "reprojection": _check(reprojection, limits.reprojection_px, "px"),
         "epipolar_truth": _check(epi_truth, limits.epipolar_truth_px, "px"),
         "epipolar_detected": _check(epi_detected, limits.epipolar_detected_px, "px"),
+        "epipolar_detected_rms": _rms_check(epi_detected, gains, offsets, limits),
         "structure_truth": _check(st_truth, limits.structure_truth_relative, "relative to depth"),
         "structure_detected": _check(st_ratio, 1.0, "error / first-order bound"),
         "features": {
             "passed": stereo_detected >= limits.min_features,
-            "worst": float(stereo_detected), "threshold": limits.min_features,
-            "unit": "features detected in both images (at least)", "count": stereo_detected,
+            "worst": stereo_detected, "threshold": limits.min_features,
+            "unit": "count (at least)", "count": stereo_detected,
         },
     }
     if table1:  # only for a pair whose cameras belong to a row of Table 1 (validate.table1)

@@ -25,6 +25,7 @@ CHECK_TITLES = {
     "reprojection": "camera under test vs. sidecar projection",
     "epipolar_truth": "epipolar distance, ground-truth points (both ways)",
     "epipolar_detected": "epipolar distance, detected points (both ways)",
+    "epipolar_detected_rms": "RMS epipolar distance, detected points, vs. 3x detection noise",
     "structure_truth": "structure from ground-truth points (Eq. 11)",
     "structure_detected": "structure from detected points vs. first-order bound",
     "features": "features detected in both images",

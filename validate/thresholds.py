@@ -20,7 +20,9 @@ class Thresholds:
     """Pass/fail limits of the checks of one scenario (see ``validate.checks``)."""
 
     #: Pixels. |detected marker centroid - ground-truth projection in the sidecar|, Euclidean,
-    #: per camera (issue 4, check 2). The renderer's own test measured 0.17 px at worst.
+    #: per camera (issue 4, check 2). Measured on the single-pass renders (3 x 3
+    #: supersampling) of the six shipped pairs: 0.059-0.093 px at worst per pair at full size,
+    #: 0.072-0.141 px at the CI size 480 x 180 (docs/validate.md).
     detection_px: float = 0.3
     #: Pixels. |projection of the feature by the camera the validator was given - the
     #: observation stored in the sidecar|: the cameras under test reproduce the renderer's.
@@ -36,6 +38,20 @@ class Thresholds:
     #: residual is reported too but not judged: where the curve is steep it multiplies the
     #: ``u`` error by the slope and says nothing about the geometry.)
     epipolar_detected_px: float = 0.5
+    #: Multiple of the expected RMS. The aggregate epipolar check (``epipolar_detected_rms``):
+    #: the RMS of all detected perpendicular distances, both directions, must be at most
+    #: this many times the RMS that the detection noise measured in the same images
+    #: predicts for right cameras (``validate.checks._rms_check``). Under independent
+    #: Gaussian noise ``N * (RMS / expected)^2`` is about chi-square with ``N`` (the features,
+    #: the two directions being nearly the same measurement) degrees of freedom: a factor of
+    #: 3 is exceeded with probability < 1e-5 for N >= 3 (= ``min_features``), and leaves
+    #: room for the detector's bias, which is not independent noise.
+    epipolar_rms_factor: float = 3.0
+    #: Pixels per coordinate: the smallest detection noise assumed by the aggregate check,
+    #: the detector's accuracy on ideal synthetic discs (docs/validate.md: within 0.03 px;
+    #: 0.02 px RMS), so that an unusually lucky set of detections does not shrink the limit
+    #: below what the detector can do.
+    detection_noise_floor_px: float = 0.02
     #: Relative. |triangulated point from ground-truth image points - known 3D point| /
     #: depth in camera 1: tests structure recovery (Eq. 11) alone.
     structure_truth_relative: float = 1e-6
