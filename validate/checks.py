@@ -386,7 +386,7 @@ def _rms_check(distances, gains, offsets, limits: Thresholds) -> dict:
         "passed": bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
         "worst": rms,
         "threshold": threshold,
-        "unit": "px (RMS, both ways)",
+        "unit": "px RMS",
         "count": len(values),
         "detection_sigma_px": sigma,
         "expected_px": expected,
@@ -440,7 +440,7 @@ def _worst(*values) -> float:
 
 
 def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False) -> dict:
-    detection, reprojection, missing = [], [], 0
+    detection, reprojection, missing, visible = [], [], 0, 0
     epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
     offsets, gains = [], []  # detected - truth (du, dv); noise gains of the detected distances
     stereo_detected = 0
@@ -448,6 +448,7 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
         for key in ("cam1", "cam2"):
             for obs in record[key]["observations"]:
                 reprojection.append(obs["reprojection_px"])
+                visible += 1
                 if obs["detected"] is None:
                     missing += 1
                 elif not obs["cut_off"]:
@@ -471,7 +472,7 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
         "detection": _check(detection, limits.detection_px, "px"),
         "missing_detections": {
             "passed": missing == 0, "worst": missing, "threshold": 0, "unit": "count",
-            "count": missing,
+            "count": visible,
         },
         # Blobs cut by the image edge are listed but not judged: "worst" counts only the
         # judged ones, so that it never exceeds the threshold of a passing check.
@@ -484,7 +485,7 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
         "epipolar_detected": _check(epi_detected, limits.epipolar_detected_px, "px"),
         "epipolar_detected_rms": _rms_check(epi_detected, gains, offsets, limits),
         "structure_truth": _check(st_truth, limits.structure_truth_relative, "relative to depth"),
-        "structure_detected": _check(st_ratio, 1.0, "error / first-order bound"),
+        "structure_detected": _check(st_ratio, 1.0, "error / bound"),
         "features": {
             "passed": stereo_detected >= limits.min_features,
             "worst": stereo_detected, "threshold": limits.min_features,
@@ -495,9 +496,9 @@ def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False
         entries = [r["table1"] for r in features if "table1" in r]
         detected = [e["detected"] for e in entries if e["detected"] is not None]
         checks["table1_truth"] = _check([worst_relative(e["truth"]) for e in entries], limits.table1_relative,
-                                        "relative (row vs. general solver)")
+                                        "relative")
         checks["table1_detected"] = _check([worst_relative(e) for e in detected], limits.table1_relative,
-                                           "relative (row vs. general solver)")
+                                           "relative")
         checks["table1_detected_bound"] = _check([e["bound_ratio"] for e in detected], 1.0,
-                                                 "error / detection-driven bound")
+                                                 "error / bound")
     return checks

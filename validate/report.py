@@ -20,12 +20,12 @@ VERSION = 1
 #: Display names of the checks, in report order.
 CHECK_TITLES = {
     "detection": "detected marker vs. ground-truth projection",
-    "missing_detections": "visible features whose marker was not found",
-    "unexpected_detections": "marker blobs where no feature projects",
+    "missing_detections": "visible observations without a detected marker",
+    "unexpected_detections": "marker blobs where no feature projects (edge blobs listed only)",
     "reprojection": "camera under test vs. sidecar projection",
     "epipolar_truth": "epipolar distance, ground-truth points (both ways)",
     "epipolar_detected": "epipolar distance, detected points (both ways)",
-    "epipolar_detected_rms": "RMS epipolar distance, detected points, vs. 3x detection noise",
+    "epipolar_detected_rms": "RMS epipolar distance, detected points (both ways)",
     "structure_truth": "structure from ground-truth points (Eq. 11)",
     "structure_detected": "structure from detected points vs. first-order bound",
     "features": "features detected in both images",
@@ -103,8 +103,8 @@ def _number(value, digits=3) -> str:
         return "-"
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
+    if isinstance(value, int) or value == 0:  # a count, or an exact 0 (not a rounded one)
+        return str(int(value)) if value == int(value) else str(value)
     if value != 0 and (abs(value) < 10 ** -digits or abs(value) >= 1e5):
         return f"{value:.1e}"
     return f"{value:.{digits}f}"
@@ -129,11 +129,18 @@ def markdown(report: dict) -> str:
             lines += [f"Figure: `{scenario['figure']}`", ""]
         lines += [table1_line(scenario), ""]
         lines += ["| check | worst | threshold | unit | n | result |", "|---|---:|---:|---|---:|---|"]
+        notes = ["n: the number of values judged (observations, distances, features, blobs)."]
         for name, check in scenario["checks"].items():
             lines.append(
                 f"| {CHECK_TITLES.get(name, name)} | {_number(check['worst'])} | {_number(check['threshold'])} "
                 f"| {check['unit']} | {check['count']} | {_mark(check['passed'])} |"
             )
+        rms = scenario["checks"].get("epipolar_detected_rms")
+        if rms and "expected_px" in rms:
+            notes.append(f"RMS check: detection noise {_number(rms.get('detection_sigma_px'))} px per coordinate "
+                         f"predicts {_number(rms['expected_px'])} px RMS for right cameras; the limit is "
+                         f"{_number(rms['threshold'] / rms['expected_px'] if rms['expected_px'] else None, 1)} x that.")
+        lines += [""] + notes
         lines += [
             "",
             "| id | name | det. err 1 (px) | det. err 2 (px) | epi 1→2 truth (px) | epi 1→2 det. (px) "
