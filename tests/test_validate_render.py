@@ -190,5 +190,5 @@ def test_an_image_of_the_wrong_size_is_a_clear_error(ci_run, tmp_path):
     copy = _copy_render(ci_run, tmp_path)
     image = copy / "fig4b" / "cam2.png"
     write_png(image, read_png8(image)[:, :-1])
-    with pytest.raises(validate.images.ImageError, match=r"cam2\.png: size"):
+    with pytest.raises(validate.images.ImageError, match=r"cam2\.png: size: .*re-render it \(validate --force"):
         load_pair([copy / "fig4b" / "cam1.json", copy / "fig4b" / "cam2.json"])

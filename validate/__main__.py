@@ -12,6 +12,20 @@ import sys
 from . import main
 
 
+def _whole(least: int):
+    """argparse type: a whole number >= ``least`` (the message names what came)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
+        return value
+    parse.__name__ = f"whole number >= {least}"
+    return parse
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
@@ -19,9 +33,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
                         help="render mode for what is missing, default: the scenario's")
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
-    parser.add_argument("--width", type=int, default=None, help="panorama width override (columns)")
-    parser.add_argument("--height", type=int, default=None, help="detector height override (cam1; cam2 scales)")
-    parser.add_argument("--min-width", type=int, default=960,
+    parser.add_argument("--width", type=_whole(2), default=None, help="panorama width override (columns)")
+    parser.add_argument("--height", type=_whole(2), default=None, help="detector height override (cam1; cam2 scales)")
+    parser.add_argument("--min-width", type=_whole(1), default=960,
                         help="upscale figures of narrower panoramas to this width, default: %(default)s")
     parser.add_argument("--no-render", dest="render_missing", action="store_false",
                         help="do not call render: validate what is on disk")

@@ -50,7 +50,8 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
         return linear_to_srgb(linear), linear
     stored = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if stored is None:
-        raise ImageError(f"{path}: cannot be read as an image")
+        raise ImageError(f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
+                         "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
     if stored.ndim != 3 or stored.shape[2] < 3:
         raise ImageError(f"{path}: expected an RGB image, got shape {stored.shape}")
     if stored.dtype == np.uint8:
@@ -61,6 +62,23 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
         raise ImageError(f"{path}: expected 8- or 16-bit channels, got {stored.dtype}")
     encoded = stored[..., 2::-1].astype(np.float64) / scale  # BGR(A) to RGB
     return encoded, srgb_to_linear(encoded)
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _why_unreadable(path: Path) -> str:
+    """Why OpenCV could not decode ``path``: empty, not a PNG, or a PNG cut short."""
+    data = path.read_bytes()
+    if not data:
+        return "the file is empty"
+    if path.suffix.lower() == ".png" or data.startswith(_PNG_SIGNATURE):
+        if not data.startswith(_PNG_SIGNATURE):
+            return f"not a PNG (the first bytes are {data[:8]!r}, not the PNG signature)"
+        if b"IEND" not in data[-16:]:
+            return f"the PNG is truncated ({len(data)} bytes, no end chunk)"
+        return f"the PNG is corrupt ({len(data)} bytes: a chunk does not decode)"
+    return f"not an image format OpenCV reads ({len(data)} bytes)"
 
 
 def to_display8(encoded: np.ndarray) -> np.ndarray:

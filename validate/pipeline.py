@@ -91,7 +91,8 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         if encoded.shape[:2] != expected:
             raise ImageError(
                 f"{gt.image}: size: the sidecar {gt.path.name} says {expected[1]} x {expected[0]} "
-                f"(W x H), the image is {encoded.shape[1]} x {encoded.shape[0]}"
+                f"(W x H), the image is {encoded.shape[1]} x {encoded.shape[0]}; re-render it "
+                f"(validate --force, or python -m render SCENARIO.toml --force)"
             )
         truth.append({
             f.id: tuple(Observation(float(o["u"]), float(o["v"]), float(o["depth"])) for o in f.visible)
@@ -168,6 +169,8 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
     import render
     import scenes
 
+    if isinstance(min_width, bool) or not isinstance(min_width, (int, np.integer)) or min_width < 1:
+        raise ValueError(f"min_width: expected a whole number of pixels >= 1, got {min_width!r}")
     out = Path(out)
     records = []
     for path in scenarios:

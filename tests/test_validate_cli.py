@@ -1,0 +1,56 @@
+"""The validate command line and input errors that need no POV-Ray: numbers, corrupt panoramas."""
+
+import numpy as np
+import pytest
+
+import validate
+from validate.__main__ import parse_args, run
+from validate.images import ImageError, read_panorama, write_png
+
+
+@pytest.mark.parametrize("flag, value, expected", [
+    ("--min-width", "-3", "whole number >= 1, got -3"),
+    ("--min-width", "0", "whole number >= 1, got 0"),
+    ("--width", "1", "whole number >= 2, got 1"),
+    ("--height", "12.5", "whole number >= 2, got '12.5'"),
+    ("--width", "wide", "whole number >= 2, got 'wide'"),
+])
+def test_bad_numbers_are_refused_naming_the_flag(flag, value, expected, capsys):
+    with pytest.raises(SystemExit) as stop:
+        run(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {flag}: expected a {expected}" in err
+
+
+def test_good_numbers_are_parsed():
+    args = parse_args(["a.toml", "--width", "480", "--height", "180", "--min-width", "1"])
+    assert (args.width, args.height, args.min_width) == (480, 180, 1)
+
+
+def test_main_refuses_a_bad_min_width(tmp_path):
+    with pytest.raises(ValueError, match=r"min_width: expected a whole number of pixels >= 1, got -3"):
+        validate.main(["scenes/scenarios/fig4a.toml"], tmp_path, min_width=-3, render_missing=False)
+
+
+@pytest.fixture
+def panorama(tmp_path):
+    path = tmp_path / "cam1.png"
+    write_png(path, np.full((12, 20, 3), 128, np.uint8))
+    return path
+
+
+def test_a_truncated_panorama_says_so_and_how_to_re_render(panorama):
+    data = panorama.read_bytes()
+    panorama.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ImageError, match=r"cam1\.png: cannot be read as an image: the PNG is truncated.*--force"):
+        read_panorama(panorama)
+
+
+def test_a_file_that_is_not_a_png_says_so(panorama):
+    panorama.write_bytes(b"<html>a web page saved as cam1.png</html>")
+    with pytest.raises(ImageError, match=r"cam1\.png: cannot be read as an image: not a PNG .*--force"):
+        read_panorama(panorama)
+    panorama.write_bytes(b"")
+    with pytest.raises(ImageError, match=r"the file is empty"):
+        read_panorama(panorama)
