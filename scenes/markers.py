@@ -9,10 +9,15 @@ output gamma, so a pigment ``rgb`` (linear, 0..1) is stored in an 8-bit file as
 The palette is defined in the *stored* (sRGB) space, where ``validate/`` looks for the
 markers: hue ``h`` is the 8-bit colour of HSV ``(h, 1, 1)`` rounded to integers, and its
 pigment is the linear value of those integers. Every entry therefore has HSV saturation 1 and
-value 1 in the stored image, and hues evenly spaced by ``360 / len(PALETTE)`` degrees.
+value 1 in the stored image, and the 12 hues are evenly spaced by 30 degrees.
 
->>> len(PALETTE), PALETTE[0].srgb8
-(12, (255, 0, 0))
+Feature ``n`` (in file order) gets ``PALETTE[n]``, and Figure 4 draws each feature in its
+marker's colour, so the palette is in :data:`HUE_ORDER`, not in hue order: consecutive
+entries differ by 90-180 degrees (60 for the 11th and 12th), and the first six are the
+primaries and secondaries (red, cyan, yellow, blue, green, magenta), the most distinct hues.
+
+>>> len(PALETTE), PALETTE[0].srgb8, PALETTE[1].srgb8
+(12, (255, 0, 0), (0, 255, 255))
 >>> [round(float(c), 6) for c in PALETTE[4].rgb]
 [0.0, 1.0, 0.0]
 """
@@ -68,10 +73,16 @@ class Marker:
     hue: float
 
 
-def _palette(count: int) -> tuple[Marker, ...]:
+#: Hues of the palette in its order, degrees: red, cyan, yellow, blue, green, magenta, orange,
+#: violet, chartreuse, azure, spring green, rose. Neighbours are far apart (90-180 degrees
+#: but the last pair, 60), so neighbouring feature ids never get similar colours.
+HUE_ORDER = (0, 180, 60, 240, 120, 300, 30, 270, 90, 210, 150, 330)
+
+
+def _palette(hues) -> tuple[Marker, ...]:
     entries = []
-    for index in range(count):
-        hue = 360.0 * index / count
+    for hue in hues:
+        hue = float(hue)
         encoded = np.round(255.0 * np.array(colorsys.hsv_to_rgb(hue / 360.0, 1.0, 1.0)))
         srgb8 = tuple(int(c) for c in encoded)
         rgb = tuple(float(c) for c in linear_from_srgb(encoded / 255.0))
@@ -80,8 +91,8 @@ def _palette(count: int) -> tuple[Marker, ...]:
     return tuple(entries)
 
 
-#: Twelve hues 30 degrees apart, red first (radius 0: a feature sets its own).
-PALETTE: tuple[Marker, ...] = _palette(12)
+#: Twelve hues 30 degrees apart, in :data:`HUE_ORDER` (radius 0: a feature sets its own).
+PALETTE: tuple[Marker, ...] = _palette(HUE_ORDER)
 
 
 def marker(index: int, radius: float) -> Marker:

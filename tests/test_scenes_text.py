@@ -60,6 +60,21 @@ def test_palette_hues_distinct_and_fully_saturated():
     assert all(max(m.srgb8) == 255 for m in PALETTE)
 
 
+def test_neighbouring_palette_entries_have_far_apart_hues():
+    # Feature n gets PALETTE[n] and Figure 4 draws it in that colour: neighbouring ids
+    # (1, 2, ...) must not get neighbouring hues, and a small scene's features the most
+    # distinct ones.
+    hues = [_hue(m.srgb8) for m in PALETTE]
+
+    def gap(a, b):
+        return min(abs(a - b), 360 - abs(a - b))
+
+    assert sorted(round(h) for h in hues) == list(range(0, 360, 30))
+    assert min(gap(a, b) for a, b in zip(hues, hues[1:])) >= 60 - 0.5
+    assert min(gap(a, b) for a, b in zip(hues[:10], hues[1:10])) >= 90 - 0.5
+    assert min(gap(a, b) for a, b in itertools.combinations(hues[:6], 2)) >= 60 - 0.5
+
+
 @pytest.mark.parametrize("scenario", [TINY] + FIG4, ids=lambda s: s.name)
 def test_feature_markers_use_distinct_palette_entries(scenario):
     srgb = [f.marker.srgb8 for f in scenario.scene.features]
