@@ -142,3 +142,47 @@ def test_figure_marks_the_detection_the_checks_associate(synthetic):
             blobs = [d for d in pair.detections[camera] if d.feature_id == feature["id"]]
             best = nearest_detection(pair.truth[camera][feature["id"]][0], blobs)
             assert (best.u, best.v) == (detected["u"], detected["v"])
+
+
+def test_each_feature_is_drawn_in_its_marker_colour(synthetic):
+    from scenes.markers import srgb8_from_linear
+    from validate.figure import marker_colour
+
+    pair, images = synthetic
+    figure = draw_figure4(pair, images, title="synthetic", min_width=600)
+    legend = figure[-200:]  # the legend swatches are filled with the feature's colour
+    for feature in pair.features:
+        if feature.id not in pair.truth[0]:
+            continue
+        bgr = marker_colour(feature)
+        assert bgr == tuple(reversed(srgb8_from_linear(feature.rgb)))
+        assert np.sum(np.all(legend == bgr, axis=2)) >= 50, feature.id
+
+
+def test_fake_structure_is_drawn_only_where_it_continues_a_real_curve(synthetic):
+    from validate.figure import FAKE_LENGTH, _fake_continuations, _truncate
+
+    pair, _ = synthetic
+    cam1, cam2 = pair.cameras
+    low, high = -4.5, cam2.height - 0.5 + 4
+    fake_total = drawn_total = 0
+    for fid in _stereo_ids(pair):
+        o1 = pair.truth[0][fid][0]
+        pieces = sample_curve(cam1, cam2, o1.u, o1.v)
+        pole_us = poles(cam1, cam2, o1.u, o1.v)
+        runs_into, parts = _fake_continuations(pieces, pole_us, low, high)
+        assert set(runs_into) <= set(float(u) for u in pole_us)
+        fake = [p for p in pieces if p.kind == "fake"]
+        fake_total += len(fake)
+        drawn_total += len(parts)
+        real_ends = [p.points[k] for p in pieces if p.kind == "real" for k in (0, -1)]
+        for points, from_end in parts:
+            assert any(points is p.points for p in fake)  # a fake piece, never a real one
+            junction = points[-1] if from_end else points[0]
+            at_real = any(np.abs(junction - end).max() < 1.0 for end in real_ends)
+            through_pole = any(abs(junction[0] - u) < cam2.width / 4 for u in runs_into)
+            assert at_real or through_pole
+            shown = _truncate(points * 4.0, FAKE_LENGTH, from_end=from_end)
+            assert np.linalg.norm(np.diff(shown, axis=0), axis=1).sum() <= FAKE_LENGTH + 1e-9
+            assert np.allclose(shown[0], (points[-1] if from_end else points[0]) * 4.0)
+    assert 1 <= drawn_total <= fake_total

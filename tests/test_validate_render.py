@@ -83,6 +83,13 @@ def test_footnote_3_curve_of_fig4b_has_a_pole_in_view(ci_run):
     assert any(p.kind == "fake" for p in pieces)
     real = [p for p in pieces if p.kind == "real" and p.points[0, 0] <= o2.u <= p.points[-1, 0]]
     assert np.interp(o2.u, real[0].points[:, 0], real[0].points[:, 1]) == pytest.approx(o2.v, abs=0.02)
+    # The figure singles it out: its real curve runs into the pole (marked, in the footnote-3
+    # legend line), and only the fake parts that continue a real curve are drawn.
+    from validate.figure import CURVE_MARGIN_PX, _fake_continuations
+
+    height = pair.cameras[1].height
+    runs_into, parts = _fake_continuations(pieces, found, -0.5 - CURVE_MARGIN_PX, height - 0.5 + CURVE_MARGIN_PX)
+    assert runs_into and all(any(points is p.points for p in pieces if p.kind == "fake") for points, _ in parts)
 
 
 @pytest.mark.parametrize("parameter", ["theta", "phi", "psi"])

@@ -6,16 +6,20 @@ no curve, and the legend says so); the **bottom image** is camera 2's panorama
 with each feature's epipolar curve across it, passing through the matching point, which is
 marked with a ring. Below, a legend.
 
-- Colours: each feature's curve, rectangle, ring and ids are drawn in one colour of
-  :data:`DISTINCT_RGB` (the legend matches colour and id), over a dark outline so that they
-  read on any background.
+- Colours: each feature's curve, rectangle, ring, ids and legend entry are drawn in its
+  marker's colour (:func:`marker_colour`, the sidecar's marker ``rgb`` as stored in the PNG;
+  ``scenes.markers.PALETTE`` gives neighbouring ids far-apart hues), over a dark outline
+  (light for blue and violet) so that they read on any background.
 - Curves are :func:`validate.curves.sample_curve` pieces of the image-1 *detected* position
   (the truth where a marker was not found), drawn sub-pixel accurate and antialiased
   (OpenCV ``shift`` = :data:`SHIFT` fractional bits, ``LINE_AA``). Real structure: solid.
-  Fake structure (behind camera 1 or 2, footnote 3): faint and dashed, never solid. Parts
-  off the detector are clipped. A pole of a curve (``z_k2 = 0``, where it runs to infinity
-  into fake structure: the paper's singularity) is marked by a small triangle on the
-  image's top and bottom edge in the curve's colour.
+  Fake structure (behind camera 1 or 2, footnote 3) is drawn only where it continues a real
+  piece, through a pole or at a real/fake transition, faint and dashed, at most
+  :data:`FAKE_LENGTH` display pixels; the rest is left out. Parts off the detector are
+  clipped. A pole (``z_k2 = 0``) into which a real piece runs (the paper's singularity,
+  footnote 3) is marked by a triangle on the image's top and bottom edge in the curve's
+  colour, with the id once below the top one (moved down while it would overlap another),
+  and a legend line names those features.
 - Small panoramas are upscaled (nearest neighbour, whole pixels) to at least ``min_width``
   display pixels; pixel centre ``(u, v)`` maps to ``(s (u + 0.5) - 0.5, s (v + 0.5) - 0.5)``.
 """
@@ -26,6 +30,8 @@ import math
 
 import cv2
 import numpy as np
+
+from scenes.markers import linear_from_srgb, srgb8_from_linear
 
 from .checks import nearest_detection
 from .curves import poles, sample_curve
@@ -42,19 +48,28 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 WHITE, BLACK, GREY = (255, 255, 255), (0, 0, 0), (90, 90, 90)
 
 
-#: Distinct display colours (RGB) given to the features in order (after Trubetskoy's
-#: "20 distinct colours"): the marker palette's neighbouring hues (30 degrees apart) are
-#: too alike for curves drawn over a textured panorama.
-DISTINCT_RGB = (
-    (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (170, 80, 220),
-    (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 160, 160), (220, 190, 255),
-)
+#: Display pixels: a fake-structure continuation is drawn at most this long (then it stops:
+#: it only shows where a real curve goes on through a pole or a real/fake transition).
+FAKE_LENGTH = 90.0
+#: Linear luminance below which a colour gets a light outline instead of a black one
+#: (pure blue 0.07, violet 0.12; every other palette colour is 0.2 or more).
+DARK_LUMINANCE = 0.15
 
 
-def feature_colour(index: int) -> tuple[int, int, int]:
-    """BGR display colour of the ``index``-th feature of a figure (cycles after 12)."""
-    r, g, b = DISTINCT_RGB[index % len(DISTINCT_RGB)]
+def marker_colour(feature) -> tuple[int, int, int]:
+    """BGR display colour of a feature: its marker's stored 8-bit colour (``Marker.srgb8``).
+
+    ``feature.rgb`` is the marker's linear pigment colour (from the sidecar); the PNG stores
+    ``round(255 * srgb(rgb))``, which is what the marker looks like in the panorama.
+    """
+    r, g, b = srgb8_from_linear(feature.rgb)
     return (b, g, r)
+
+
+def outline_colour(bgr) -> tuple[int, int, int]:
+    """Black behind a bright colour, light grey behind a dark one (blue, violet)."""
+    linear = linear_from_srgb(np.array(bgr[::-1], dtype=np.float64) / 255.0)
+    return (235, 235, 235) if float(linear @ [0.2126, 0.7152, 0.0722]) < DARK_LUMINANCE else BLACK
 
 
 def _fixed(points) -> np.ndarray:
@@ -85,7 +100,7 @@ def _dashes(points: np.ndarray):
 def _text(canvas, text, origin, scale, colour, thickness=1, outline=True):
     origin = (int(origin[0]), int(origin[1]))
     if outline:
-        cv2.putText(canvas, text, origin, FONT, scale, BLACK, thickness + 2, cv2.LINE_AA)
+        cv2.putText(canvas, text, origin, FONT, scale, outline_colour(colour), thickness + 2, cv2.LINE_AA)
     cv2.putText(canvas, text, origin, FONT, scale, colour, thickness, cv2.LINE_AA)
 
 
@@ -100,6 +115,59 @@ def _label(canvas, text, centre, half, font, colour, clip):
     if ty - th < clip[1]:
         ty = centre[1] + half + th + 2
     _text(canvas, text, (tx, ty), font, colour, bold)
+
+
+#: ``sample_curve``'s default margin: pieces end this far beyond the detector's rows.
+CURVE_MARGIN_PX = 4.0
+#: Columns: two pieces whose ends are this close in ``u2`` (and 1 px in ``v2``) meet at a
+#: real/fake transition (``sample_curve`` locates transitions to 1e-9 columns).
+_MEET_U = 1e-6
+
+
+def _fake_continuations(pieces, pole_us, low, high):
+    """Where a fake piece continues a real one, and the poles real pieces run into.
+
+    Returns ``(runs_into, parts)``: ``runs_into`` the ``u2`` of each pole between a real
+    piece and the next drawn piece on the other side (the real curve leaves the band towards
+    the pole, footnote 3); ``parts`` a list of ``(points (K, 2), from_end)``: fake pieces that
+    go on from a real piece, through such a pole or at a finite real/fake transition, with
+    ``from_end`` True when the junction is the piece's last point. Other fake structure is
+    not drawn.
+    """
+    at_edge = lambda v: v <= low + 1e-6 or v >= high - 1e-6  # noqa: E731
+    runs_into, parts = [], []
+    for u_pole in pole_us:
+        before = [p for p in pieces if p.points[-1, 0] <= u_pole]
+        after = [p for p in pieces if p.points[0, 0] >= u_pole]
+        left = before[-1] if before and at_edge(before[-1].points[-1, 1]) else None
+        right = after[0] if after and at_edge(after[0].points[0, 1]) else None
+        kinds = {None if q is None else q.kind for q in (left, right)}
+        if "real" not in kinds:
+            continue
+        runs_into.append(float(u_pole))
+        if left is not None and left.kind == "fake":
+            parts.append((left.points, True))
+        if right is not None and right.kind == "fake":
+            parts.append((right.points, False))
+    for a, b in zip(pieces, pieces[1:]):
+        if a.kind == b.kind or abs(b.points[0, 0] - a.points[-1, 0]) > _MEET_U \
+                or abs(b.points[0, 1] - a.points[-1, 1]) > 1.0:
+            continue
+        parts.append((a.points, True) if a.kind == "fake" else (b.points, False))
+    return runs_into, parts
+
+
+def _truncate(points: np.ndarray, length: float, *, from_end: bool) -> np.ndarray:
+    """The first (or, ``from_end``, last) ``length`` display pixels of a polyline."""
+    if from_end:
+        points = points[::-1]
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    total = np.concatenate([[0.0], np.cumsum(steps)])
+    if total[-1] <= length:
+        return points
+    keep = int(np.searchsorted(total, length))
+    end = np.array([np.interp(length, total, points[:, k]) for k in range(2)])
+    return np.vstack([points[:keep], end])
 
 
 def _polyline(canvas, points, colour, thickness, clip):
@@ -175,46 +243,65 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
 
     # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
     drawn = [f for f in pair.features if f.id in points1]
-    colours = {f.id: feature_colour(n) for n, f in enumerate(f for f in pair.features if f.id in marks1)}
+    colours = {f.id: marker_colour(f) for f in pair.features if f.id in marks1}
     pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
+    low, high = -0.5 - CURVE_MARGIN_PX, cam2.height - 0.5 + CURVE_MARGIN_PX
     fake_layer = canvas.copy()
     drew_fake = False
+    footnote = {}  # feature id -> u2 of the poles its real curve runs into
+    continuations = {}
+    for feature in drawn:
+        found = poles(cam1, cam2, *points1[feature.id])
+        runs_into, parts = _fake_continuations(pieces[feature.id], found, low, high)
+        continuations[feature.id] = parts
+        if runs_into:
+            footnote[feature.id] = runs_into
     for feature in drawn:
         colour = colours[feature.id]
-        for piece in pieces[feature.id]:
-            if piece.kind != "fake":
-                continue
+        for part, end in continuations[feature.id]:
+            points = _truncate(_to_display(part, scale, (x0, bottom_y)), FAKE_LENGTH, from_end=end)
             drew_fake = True
-            for dash in _dashes(_to_display(piece.points, scale, (x0, bottom_y))):
+            for dash in _dashes(points):
                 _polyline(fake_layer, dash, colour, 2, clip_bottom)
     canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
-    drew_pole = False
     for feature in drawn:
         colour = colours[feature.id]
         for piece in pieces[feature.id]:
             if piece.kind == "real":
                 points = _to_display(piece.points, scale, (x0, bottom_y))
-                _polyline(canvas, points, BLACK, thick + 2, clip_bottom)
+                _polyline(canvas, points, outline_colour(colour), thick + 2, clip_bottom)
                 _polyline(canvas, points, colour, thick, clip_bottom)
-        for u_pole in poles(cam1, cam2, *points1[feature.id]):
-            drew_pole = True
+    # Poles a real curve runs into (footnote 3): triangles on both edges, the id once, below
+    # the top triangle, moved down while it would overlap another pole's id.
+    placed = []
+    size = 5 + 2 * thick
+    for feature in drawn:
+        colour = colours[feature.id]
+        for u_pole in footnote.get(feature.id, ()):
             x = _to_display(np.array([[u_pole, 0.0]]), scale, (x0, 0))[0, 0]
-            size = 5 + 2 * thick
             for edge, direction in ((bottom_y, 1), (bottom_y + bottom.shape[0] - 1, -1)):
                 tri = np.array([[x - size, edge], [x + size, edge], [x, edge + direction * 1.6 * size]])
                 cv2.fillPoly(canvas, [_fixed(tri)], colour, cv2.LINE_AA, SHIFT)
-                cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
-            label = str(feature.id)  # whose pole: the id beside the top triangle
-            (tw, th), _ = cv2.getTextSize(label, FONT, 0.8 * font, 1)
-            tx = x + size + 2 if x + size + 2 + tw < clip_bottom[2] else x - size - 2 - tw
-            _text(canvas, label, (tx, bottom_y + th + 3), 0.8 * font, colour)
+                cv2.polylines(canvas, [_fixed(tri)], True, outline_colour(colour), 1, cv2.LINE_AA, SHIFT)
+            label = str(feature.id)
+            bold = 1 + (font > 0.5)
+            (tw, th), _ = cv2.getTextSize(label, FONT, font, bold)
+            tx = int(round(x - tw / 2))
+            tx = min(max(tx, clip_bottom[0] + 2), clip_bottom[2] - tw - 2)
+            ty = int(bottom_y + 1.6 * size + th + 4)
+            while any(tx < px + pw + 3 and px < tx + tw + 3 and ty - th - 3 < py and py - ph - 3 < ty
+                      for px, py, pw, ph in placed):
+                ty += th + 5
+            placed.append((tx, ty, tw, th))
+            _text(canvas, label, (tx, ty), font, colour, bold)
     ring = 4 + 2 * thick
     for feature in drawn:
         colour = colours[feature.id]
         match = _marked_point(pair, 1, feature.id)
         if match is not None:
             centre = _to_display(np.array([match]), scale, (x0, bottom_y))[0]
-            cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+            cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, outline_colour(colour), thick + 2, cv2.LINE_AA,
+                       SHIFT)
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
             _label(canvas, str(feature.id), centre, ring, font, colour, clip_bottom)
     # --- top: rectangle and id at each feature point camera 1 sees
@@ -225,7 +312,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
         centre = _to_display(np.array([marks1[feature.id]]), scale, (x0, top_y))[0]
         half = ring
         corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
-        cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), BLACK, thick + 2, cv2.LINE_AA, SHIFT)
+        cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), outline_colour(colour), thick + 2, cv2.LINE_AA, SHIFT)
         cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
         _label(canvas, str(feature.id), centre, half, font, colour, clip_top)
 
@@ -268,16 +355,23 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
         cv2.polylines(layer, [_fixed(dash)], False, BLACK, 2, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
-    text = "fake structure: behind a camera (footnote 3)" + ("" if drew_fake else " - none in view")
+    text = ("fake structure (behind a camera), shown only where it continues a real curve"
+            + ("" if drew_fake else " - none in view"))
     _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
     y += line_h
     x = x0
     tri = np.array([[x + 12, y - line_h / 2], [x + 28, y - line_h / 2], [x + 20, y - 2]])
     cv2.fillPoly(canvas, [_fixed(tri)], (200, 200, 200), cv2.LINE_AA, SHIFT)
     cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
-    text = ("pole of the curve with that id (z_k2 = 0): it runs to infinity, into fake structure"
-            + ("" if drew_pole else " - none in view"))
-    _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
+    if footnote:
+        ids = sorted(footnote)
+        names = ("feature " if len(ids) == 1 else "features ") + ", ".join(str(i) for i in ids)
+        text = (f"footnote 3: the real curve of {names} runs into a pole (z_k2 = 0, triangles, id "
+                "below) and on into fake structure")
+        _text(canvas, text, (x + 48, y), font, BLACK, 1 + (font > 0.5), outline=False)
+    else:
+        _text(canvas, "pole (z_k2 = 0) where a real curve runs to infinity - none in view", (x + 48, y),
+              font, BLACK, outline=False)
     y += line_h
     _text(canvas, "Curves from the detected points of camera 1; rings: detected matches.",
           (x0, y), font, GREY, outline=False)
