@@ -42,6 +42,7 @@ from .rotation import angles_from_rotation, rotation
 from .tolerances import TOL, Tolerances
 from .trajectory import (
     POSE_FIELDS,
+    TRAJECTORY_CLASSES,
     ConcentricMosaic,
     General6DOF,
     LinearPushbroom,
@@ -51,12 +52,14 @@ from .trajectory import (
     Trajectory,
     VerticalViewPlane,
     VerticalViewPlane4DOF,
+    make_trajectory,
 )
 
 __all__ = [
     "closed_form",
     "special_cases",
     "POSE_FIELDS",
+    "TRAJECTORY_CLASSES",
     "TOL",
     "ConcentricMosaic",
     "General6DOF",
@@ -71,6 +74,7 @@ __all__ = [
     "VerticalViewPlane",
     "VerticalViewPlane4DOF",
     "angles_from_rotation",
+    "make_trajectory",
     "rotation",
 ]
 
