@@ -131,8 +131,9 @@ def test_table_1_check_passes_on_real_renders(small_run, name, row):
 @pytest.mark.povray
 @pytest.mark.parametrize("name, parameter", [("concentric", "tau"), ("parallel", "phi")])
 def test_a_wrong_table_1_parameter_fails_the_check(small_run, name, parameter):
-    out, _ = small_run
-    pair, _ = load_pair([out / name / name / "cam1.json", out / name / name / "cam2.json"])
+    out, reports = small_run
+    (scenario,) = reports[name]["scenarios"]  # its sidecars, relative to out / name
+    pair, _ = load_pair([out / name / path for path in scenario["sidecars"]])
     row, _ = table1_row(*pair.cameras)
     wrong = row.replace(**{parameter: -row.parameters[parameter]})  # the other slit's sign
     record = check_pair(pair, table1=wrong)
