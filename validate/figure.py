@@ -170,6 +170,19 @@ def _truncate(points: np.ndarray, length: float, *, from_end: bool) -> np.ndarra
     return np.vstack([points[:keep], end])
 
 
+def _wrap(text: str, font: float, thickness: int, width: float) -> list[str]:
+    """``text`` broken at spaces into lines no wider than ``width`` pixels (one word may exceed)."""
+    lines, line = [], ""
+    for word in text.split(" "):
+        trial = f"{line} {word}" if line else word
+        if line and cv2.getTextSize(trial, FONT, font, thickness)[0][0] > width:
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    return lines + [line]
+
+
 def _polyline(canvas, points, colour, thickness, clip):
     """Antialiased sub-pixel polyline, clipped to the rectangle ``clip = (x0, y0, x1, y1)``."""
     x0, y0, x1, y1 = clip
@@ -213,6 +226,34 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     points1 = curve_points or _curve_points(pair)
     marks1 = _top_marks(pair, points1)  # every feature camera 1 sees; curves only for points1's
 
+    # --- geometry first (the legend's text depends on it): pieces, fake continuations, poles
+    drawn = [f for f in pair.features if f.id in points1]
+    colours = {f.id: marker_colour(f) for f in pair.features if f.id in marks1}
+    pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
+    low, high = -0.5 - CURVE_MARGIN_PX, cam2.height - 0.5 + CURVE_MARGIN_PX
+    footnote = {}  # feature id -> u2 of the poles its real curve runs into
+    continuations = {}
+    for feature in drawn:
+        found = poles(cam1, cam2, *points1[feature.id])
+        runs_into, parts = _fake_continuations(pieces[feature.id], found, low, high)
+        continuations[feature.id] = parts
+        if runs_into:
+            footnote[feature.id] = runs_into
+    drew_fake = any(continuations.values())
+    fake_text = ("fake structure (behind a camera), shown only where it continues a real curve"
+                 + ("" if drew_fake else " - none in view"))
+    if footnote:
+        ids = sorted(footnote)
+        names = ("feature " if len(ids) == 1 else "features ") + ", ".join(str(i) for i in ids)
+        pole_text = (f"footnote 3: the real curve of {names} runs into a pole (z_k2 = 0, triangles, id "
+                     "below) and on into fake structure")
+    else:
+        pole_text = "pole (z_k2 = 0) where a real curve runs to infinity - none in view"
+    bold = 1 + (font > 0.5)
+    real_width = 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24 + 48
+    fake_lines = _wrap(fake_text, font, 1, canvas_width - 20 - real_width)
+    pole_lines = _wrap(pole_text, font, bold if footnote else 1, canvas_width - 20 - 48)
+
     # --- layout: title, label, top image, label, bottom image, legend
     y = 8 + line_h
     title_y = y
@@ -226,7 +267,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     if len(marks1) > len(points1):  # the "camera 1 only" entries, with their heading
         n_features = len(marks1) + 4
     per_row = max(1, (canvas_width - 20) // 80)
-    legend_rows = 3 + math.ceil(n_features / per_row)
+    legend_rows = 1 + len(fake_lines) + len(pole_lines) + math.ceil(n_features / per_row)
     height = legend_y + legend_rows * line_h + 8
     canvas = np.full((height, canvas_width, 3), 255, np.uint8)
     x0 = 10
@@ -242,20 +283,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
           (x0, label2_y), font, GREY, outline=False)
 
     # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
-    drawn = [f for f in pair.features if f.id in points1]
-    colours = {f.id: marker_colour(f) for f in pair.features if f.id in marks1}
-    pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
-    low, high = -0.5 - CURVE_MARGIN_PX, cam2.height - 0.5 + CURVE_MARGIN_PX
     fake_layer = canvas.copy()
-    drew_fake = False
-    footnote = {}  # feature id -> u2 of the poles its real curve runs into
-    continuations = {}
-    for feature in drawn:
-        found = poles(cam1, cam2, *points1[feature.id])
-        runs_into, parts = _fake_continuations(pieces[feature.id], found, low, high)
-        continuations[feature.id] = parts
-        if runs_into:
-            footnote[feature.id] = runs_into
     for feature in drawn:
         colour = colours[feature.id]
         for part, end in continuations[feature.id]:
@@ -269,8 +297,9 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
         for piece in pieces[feature.id]:
             if piece.kind == "real":
                 points = _to_display(piece.points, scale, (x0, bottom_y))
+                dark = outline_colour(colour) != BLACK  # blue, violet: a thicker core in a light rim
                 _polyline(canvas, points, outline_colour(colour), thick + 2, clip_bottom)
-                _polyline(canvas, points, colour, thick, clip_bottom)
+                _polyline(canvas, points, colour, thick + dark, clip_bottom)
     # Poles a real curve runs into (footnote 3): triangles on both edges, the id once, below
     # the top triangle, moved down while it would overlap another pole's id.
     placed = []
@@ -355,24 +384,16 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
         cv2.polylines(layer, [_fixed(dash)], False, BLACK, 2, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
-    text = ("fake structure (behind a camera), shown only where it continues a real curve"
-            + ("" if drew_fake else " - none in view"))
-    _text(canvas, text, (x + 48, y), font, BLACK, outline=False)
-    y += line_h
+    for line in fake_lines:
+        _text(canvas, line, (x + 48, y), font, BLACK, outline=False)
+        y += line_h
     x = x0
     tri = np.array([[x + 12, y - line_h / 2], [x + 28, y - line_h / 2], [x + 20, y - 2]])
     cv2.fillPoly(canvas, [_fixed(tri)], (200, 200, 200), cv2.LINE_AA, SHIFT)
     cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
-    if footnote:
-        ids = sorted(footnote)
-        names = ("feature " if len(ids) == 1 else "features ") + ", ".join(str(i) for i in ids)
-        text = (f"footnote 3: the real curve of {names} runs into a pole (z_k2 = 0, triangles, id "
-                "below) and on into fake structure")
-        _text(canvas, text, (x + 48, y), font, BLACK, 1 + (font > 0.5), outline=False)
-    else:
-        _text(canvas, "pole (z_k2 = 0) where a real curve runs to infinity - none in view", (x + 48, y),
-              font, BLACK, outline=False)
-    y += line_h
+    for line in pole_lines:
+        _text(canvas, line, (x + 48, y), font, BLACK, bold if footnote else 1, outline=False)
+        y += line_h
     _text(canvas, "Curves from the detected points of camera 1; rings: detected matches.",
           (x0, y), font, GREY, outline=False)
     return canvas
