@@ -108,10 +108,11 @@ def test_a_camera_off_by_a_milliradian_disagrees_with_its_sidecar(ci_run, parame
 #: Camera 2's pose errors the *images* must catch at the CI size (480 x 180, f = 132 px):
 #: twice the smallest error at which the aggregate epipolar check (``epipolar_detected_rms``)
 #: failed for both signs on fig4a and fig4b in the sensitivity measurement of
-#: docs/validate.md (theta 1.5e-3, phi 5e-3, psi 1.5e-2 rad, ty 7e-3 m). 1e-3 rad is below
-#: what a 480-column render resolves for phi and psi (a 0.13 px shift at most, against
-#: ~0.03 px RMS of detection noise per point and 8 features), see docs/validate.md.
-IMAGE_CAUGHT = {"theta": 3e-3, "phi": 1e-2, "psi": 3e-2, "ty": 1.5e-2}
+#: docs/validate.md (theta 1.5e-3, phi 5e-3, psi 1e-2 rad, ty 7e-3 m). 1e-3 rad is below
+#: what a 480-column render resolves (single distances move by 0.22 px at most, the RMS of
+#: theta's reaches 0.15 px against a limit of 0.17 px from ~0.04 px of detection noise per
+#: coordinate), see docs/validate.md.
+IMAGE_CAUGHT = {"theta": 3e-3, "phi": 1e-2, "psi": 2e-2, "ty": 1.5e-2}
 
 
 @pytest.mark.parametrize("name", ["fig4a", "fig4b"])

@@ -21,8 +21,8 @@ class Thresholds:
 
     #: Pixels. |detected marker centroid - ground-truth projection in the sidecar|, Euclidean,
     #: per camera (issue 4, check 2). Measured on the single-pass renders (3 x 3
-    #: supersampling) of the six shipped pairs: 0.059-0.093 px at worst per pair at full size,
-    #: 0.072-0.141 px at the CI size 480 x 180 (docs/validate.md).
+    #: supersampling) of the six shipped pairs: 0.063-0.093 px at worst per pair at full size,
+    #: 0.063-0.149 px at the CI size 480 x 180 (docs/validate.md).
     detection_px: float = 0.3
     #: Pixels. |projection of the feature by the camera the validator was given - the
     #: observation stored in the sidecar|: the cameras under test reproduce the renderer's.
