@@ -294,7 +294,7 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
     except BaseException as error:  # stop the running bands now rather than wait for them
         children.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
-        for partial in workdir.glob(f"band*.part-{os.getpid()}.png"):
+        for partial in workdir.glob(f"band*.part-{os.getpid()}.*"):  # the image and POV-Ray's .pov-state
             partial.unlink(missing_ok=True)
         if not isinstance(error, KeyboardInterrupt):
             raise

@@ -189,7 +189,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             # them; finished slits stay, the partial ones of this process are removed.
             children.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
-            for partial in workdir.glob(f"col*.part-{os.getpid()}.png"):
+            for partial in workdir.glob(f"col*.part-{os.getpid()}.*"):  # the image and POV-Ray's .pov-state
                 partial.unlink(missing_ok=True)
             if not isinstance(error, KeyboardInterrupt):
                 raise

@@ -7,7 +7,7 @@ temporary file. The names (and nothing else is ever removed):
 - ``.<name>.tmp-<pid><suffix>``: images (``.cam1.tmp-123.png``), sidecars and text files
   (``.cam1.json.tmp-123``, ``.scene.pov.tmp-123``, ``.povray-probe.json.tmp-123``);
 - ``col<k>.part-<pid>.png``, ``band<n>.part-<pid>.png``: POV-Ray output of a slit or band
-  that has not finished.
+  that has not finished, and POV-Ray's render-state file beside it (``.pov-state``).
 
 :func:`remove_stale` deletes such a file only when process ``<pid>`` is no longer running
 (a live process, e.g. a second render writing into the same folder, keeps its files).
@@ -22,7 +22,7 @@ from pathlib import Path
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (
     re.compile(r"^\.(?P<name>[^/]+?)\.tmp-(?P<pid>\d+)(?P<suffix>\.[A-Za-z0-9]+)?$"),
-    re.compile(r"^(?:col\d+|band\d+)\.part-(?P<pid>\d+)\.png$"),
+    re.compile(r"^(?:col\d+|band\d+)\.part-(?P<pid>\d+)\.(?:png|pov-state)$"),
 )
 
 

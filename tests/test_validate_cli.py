@@ -54,3 +54,30 @@ def test_a_file_that_is_not_a_png_says_so(panorama):
     panorama.write_bytes(b"")
     with pytest.raises(ImageError, match=r"the file is empty"):
         read_panorama(panorama)
+
+
+@pytest.mark.povray
+def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
+    """Ctrl-C while validate renders: render's message, exit 130, finished slits kept."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "validate", str(root / "scenes" / "scenarios" / "tiny.toml"), "--out", str(out),
+         "--mode", "slits"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    slits = out / "tiny" / "slits" / "cam1"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) < 8:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert "resume" in stderr
+    assert len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) >= 8
+    assert not list(slits.glob("*.part-*")), "partial slits (images, POV-Ray .pov-state) must be removed"

@@ -1,7 +1,8 @@
 """``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main`.
 
 Exit status: 0 when every check passes, 1 when a check fails, 2 when the inputs are bad
-(a scenario, a sidecar or an image that cannot be read: the message names the file).
+(a scenario, a sidecar or an image that cannot be read: the message names the file),
+128 + the signal when interrupted (130 for Ctrl-C, 143 for SIGTERM; finished renders are kept).
 """
 
 from __future__ import annotations
@@ -43,13 +44,21 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def run(argv=None) -> int:
+    from render import povray
+
     args = parse_args(argv)
     try:
-        report = main(args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width,
-                      height=args.height, min_width=args.min_width, render_missing=args.render_missing)
+        with povray.sigterm_interrupts():
+            report = main(args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width,
+                          height=args.height, min_width=args.min_width, render_missing=args.render_missing)
     except ValueError as error:  # ScenarioError, SidecarError, ImageError, ValidationInputError
         print(f"validate: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
+        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
+              "validate: interrupted: finished renders are kept; run the same command again to resume",
+              file=sys.stderr)
+        return 128 + int(povray.signal_of(interrupt))
     return 0 if report["passed"] else 1
 
 
