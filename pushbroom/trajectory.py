@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import as_array, check_shape, positive, read_only, whole
+from ._checks import as_array, positive, read_only, whole
 from .rotation import rotation
 
 #: Names of the six pose parameters, in the paper's order.

@@ -170,6 +170,17 @@ class Children:
                 process.wait()
         return len(processes)
 
+    def abandon(self, pool, workdir: Path, prefix: str) -> None:
+        """On an interrupt or failure: stop the runs now, drain ``pool``, remove our partial files.
+
+        The partial files are ``<prefix>*.part-<pid>.*`` in ``workdir``: POV-Ray's output image
+        and its ``.pov-state`` file; finished outputs are kept.
+        """
+        self.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for partial in Path(workdir).glob(f"{prefix}*.part-{os.getpid()}.*"):
+            partial.unlink(missing_ok=True)
+
 
 def find_povray(executable: str | None = None) -> str:
     """The absolute path of the POV-Ray executable; raises :class:`PovrayMissingError`."""

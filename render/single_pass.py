@@ -292,10 +292,7 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
                 argvs.append(argv)
                 progress.step()
     except BaseException as error:  # stop the running bands now rather than wait for them
-        children.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
-        for partial in workdir.glob(f"band*.part-{os.getpid()}.*"):  # the image and POV-Ray's .pov-state
-            partial.unlink(missing_ok=True)
+        children.abandon(pool, workdir, "band")
         if not isinstance(error, KeyboardInterrupt):
             raise
         raise povray.Interrupted(f"{label}: interrupted: single-pass bands are not kept; run the same command "

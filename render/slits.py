@@ -187,10 +187,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         except BaseException as error:
             # Interrupt or failure: stop the running POV-Ray jobs now rather than wait for
             # them; finished slits stay, the partial ones of this process are removed.
-            children.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
-            for partial in workdir.glob(f"col*.part-{os.getpid()}.*"):  # the image and POV-Ray's .pov-state
-                partial.unlink(missing_ok=True)
+            children.abandon(pool, workdir, "col")
             if not isinstance(error, KeyboardInterrupt):
                 raise
             finished = sum((workdir / slit_name(k)).is_file() for k in wanted)

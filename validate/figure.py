@@ -350,14 +350,17 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     x = x0
     _text(canvas, "Features seen by both cameras:", (x, y), font, BLACK, outline=False)
     x += cv2.getTextSize("Features seen by both cameras:", FONT, font, 1)[0][0] + 12
-    for feature in drawn:
-        if x + 80 > canvas_width:
-            x, y = x0, y + line_h
-        colour = colours[feature.id]
-        cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colour, -1)
-        cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
-        _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
-        x += 80
+    def swatches(features, x, y):  # a colour swatch and the id per feature, wrapping lines
+        for feature in features:
+            if x + 80 > canvas_width:
+                x, y = x0, y + line_h
+            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colours[feature.id], -1)
+            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
+            _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
+            x += 80
+        return x, y
+
+    x, y = swatches(drawn, x, y)
     only1 = [f for f in pair.features if f.id in marks1 and f.id not in points1]
     if only1:  # marked in the top image, not seen by camera 2: no curve
         text = "camera 1 only (no curve):"
@@ -365,14 +368,7 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
             x, y = x0, y + line_h
         _text(canvas, text, (x + 12, y), font, GREY, outline=False)
         x += cv2.getTextSize(text, FONT, font, 1)[0][0] + 24
-        for feature in only1:
-            if x + 80 > canvas_width:
-                x, y = x0, y + line_h
-            colour = colours[feature.id]
-            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colour, -1)
-            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
-            _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
-            x += 80
+        x, y = swatches(only1, x, y)
     y += line_h
     x = x0
     demo = np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]], dtype=np.float64)
