@@ -38,7 +38,10 @@ array([0., 0., 5.])
 
 from . import closed_form, special_cases
 from .camera import Observations, PushbroomCamera
+from .constraints import detector_normal, detector_residual, view_plane_normal, view_plane_residual
+from .epipolar import CurveDistance, EpipolarCurve, distance_to_curve, epipolar_curve
 from .rotation import angles_from_rotation, rotation
+from .structure import Structure, structure_from_correspondence, triangulate
 from .tolerances import TOL, Tolerances
 from .trajectory import (
     POSE_FIELDS,
@@ -56,11 +59,12 @@ from .trajectory import (
 )
 
 __all__ = [
+    # modules: the paper's closed forms (Appendix A, B) and Table 1
     "closed_form",
     "special_cases",
+    # the camera and its motion
     "POSE_FIELDS",
     "TRAJECTORY_CLASSES",
-    "TOL",
     "ConcentricMosaic",
     "General6DOF",
     "LinearPushbroom",
@@ -69,34 +73,25 @@ __all__ = [
     "Polycentric",
     "PushbroomCamera",
     "SampledTrajectory",
-    "Tolerances",
     "Trajectory",
     "VerticalViewPlane",
     "VerticalViewPlane4DOF",
     "angles_from_rotation",
     "make_trajectory",
     "rotation",
-]
-
-from .epipolar import CurveDistance, EpipolarCurve, distance_to_curve, epipolar_curve  # noqa: E402
-from .constraints import (  # noqa: E402
-    detector_normal,
-    detector_residual,
-    view_plane_normal,
-    view_plane_residual,
-)
-from .structure import Structure, structure_from_correspondence, triangulate  # noqa: E402
-
-__all__ += [
+    # constraints (Eqs. 6-8), structure (Eq. 11), epipolar curves (Eqs. 14-16)
     "CurveDistance",
     "EpipolarCurve",
     "Structure",
     "detector_normal",
     "detector_residual",
-    "view_plane_normal",
-    "view_plane_residual",
     "distance_to_curve",
     "epipolar_curve",
     "structure_from_correspondence",
     "triangulate",
+    "view_plane_normal",
+    "view_plane_residual",
+    # tolerances, in one place
+    "TOL",
+    "Tolerances",
 ]
