@@ -26,6 +26,11 @@ Time
 Pixels
     Centres at integer ``(u, v) = (column, row)``; row 0 is the top of the stored image;
     pixel ``(c, r)`` covers ``[c - 0.5, c + 0.5] x [r - 0.5, r + 0.5]``.
+Visibility (fixed here; CONVENTIONS.md leaves it open)
+    An observation is visible when it is in front (``z_k > 0``), on the detector
+    (``-0.5 <= v <= H - 0.5``) and inside the panorama's time range (``-0.5 <= u <= W - 0.5``,
+    the pixels' extent); roots are searched on ``[-1, W]`` so that those just outside are
+    reported, flagged.
 Fake structure
     A point of an epipolar curve behind camera 1 (ray parameter ``<= 0``) or behind camera 2
     (``z_k2 <= 0``) is fake (footnote 3): kept in the data, flagged, never drawn as the curve.
