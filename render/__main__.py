@@ -6,17 +6,11 @@ import argparse
 import sys
 
 from . import pipeline, povray, single_pass
+from .argtypes import whole_number
 
 
-def count(text: str) -> int:
-    """argparse type of ``--jobs`` and ``--band``: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
+#: argparse type of ``--jobs`` and ``--band``.
+count = whole_number(1)
 
 
 def cli(argv=None) -> int:

@@ -10,21 +10,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from render.argtypes import whole_number as _whole
+
 from . import main
-
-
-def _whole(least: int):
-    """argparse type: a whole number >= ``least`` (the message names what came)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
-        return value
-    parse.__name__ = f"whole number >= {least}"
-    return parse
 
 
 def parse_args(argv=None) -> argparse.Namespace:

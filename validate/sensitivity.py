@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pushbroom.trajectory import POSE_FIELDS
+from render.argtypes import whole_number as _whole
 
 from .checks import check_pair, perturbed_camera
 from .images import write_bytes_atomic
@@ -300,19 +301,6 @@ def _parameters(parameters) -> tuple[str, ...]:
     if unknown or not parameters:
         raise ValueError(f"parameters: expected names from {POSE_FIELDS}, got {unknown or list(parameters)!r}")
     return parameters
-
-
-def _whole(least: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
-        return value
-    parse.__name__ = f"whole number >= {least}"
-    return parse
 
 
 def parse_args(argv=None) -> argparse.Namespace:
