@@ -127,28 +127,11 @@ def scenario_folder(out, scenario) -> Path:
     ``W`` is the panorama width and ``H`` cam1's detector height of ``scenario`` (as
     ``scenes.load_scenario(path, width=W, height=H)`` made it; cam2 scales with cam1). A size
     override (validate's CI size, a quick look) therefore never replaces the full-size render.
-    The file's own size is read from ``scenario.path`` (``width``, ``cameras.cam1.height``).
-
-    Raises
-    ------
-    scenes.ScenarioError
-        When ``scenario.path`` cannot be read or has no size (``"<path>: <field>: <problem>"``).
+    The file's own size is ``scenario.own_size``, which the loader records.
     """
-    import tomllib
-
-    import scenes
-
-    path = Path(scenario.path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-        own = int(data["width"]), int(data["cameras"]["cam1"]["height"])
-    except FileNotFoundError:
-        raise scenes.ScenarioError(f"{path}: cannot read: no such file") from None
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise scenes.ScenarioError(f"{path}: width, cameras.cam1.height: cannot read the scenario's own size "
-                                   f"({type(error).__name__}: {error})") from None
     size = int(scenario.width), int(scenario.cameras[0].height)
-    name = scenario.name if size == own else f"{scenario.name}@{size[0]}x{size[1]}"
+    own = scenario.own_size or size
+    name = scenario.name if tuple(own) == size else f"{scenario.name}@{size[0]}x{size[1]}"
     return Path(out) / name
 
 

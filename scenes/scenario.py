@@ -113,7 +113,8 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     for cam_name, spec in zip(Scenario.CAMERA_NAMES, specs):
         spec["not_seen"] = list(not_seen[cam_name])
     return Scenario(name=name, path=path, width=width, scene=scene, cameras=tuple(cameras),
-                    camera_specs=tuple(specs), render=render, not_seen=MappingProxyType(not_seen))
+                    camera_specs=tuple(specs), render=render, not_seen=MappingProxyType(not_seen),
+                    own_size=(nominal_width, nominal_cameras[0].height))
 
 
 # --- sections

@@ -97,6 +97,9 @@ class Scenario:
                                        rebuilds its trajectory exactly
     render : RenderSettings
     not_seen : dict                    camera name -> tuple of feature ids it does not see
+    own_size : (int, int) or None      the file's own ``(width, cam1 height)``; differs from
+                                       ``(width, cameras[0].height)`` after a size override
+                                       (None: this is the file's own size)
     """
 
     name: str
@@ -107,6 +110,7 @@ class Scenario:
     camera_specs: tuple[dict, dict]
     render: RenderSettings
     not_seen: Mapping[str, tuple[int, ...]]
+    own_size: tuple[int, int] | None = None
 
     #: Camera names in the file and in the sidecars (``cam1.png``, ``cam2.png``).
     CAMERA_NAMES = ("cam1", "cam2")
