@@ -138,10 +138,12 @@ def scenario_folder(out, scenario) -> Path:
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "") -> tuple[np.ndarray, dict]:
+                  probe_cache: Path | None = None, label: str = "",
+                  threads: int | None = None) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
-    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands.
+    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands. ``threads``:
+    render threads of each POV-Ray run (``+WT<n>``; None: POV-Ray's default, every core).
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -152,7 +154,7 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     # on a column boundary are shared by two columns' pixels and come from one of the two
     # poses (the first face in UV), which biased single-pass markers by up to 0.4 px.
     n = supersample_factor(antialias, supersample)
-    options = povray.QUALITY_OPTIONS
+    options = povray.QUALITY_OPTIONS + ((f"+WT{check_count(threads, 'threads')}",) if threads is not None else ())
     settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
                 "povray_options": list(options)}
     if antialias:
@@ -173,7 +175,8 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
 
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
+                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None,
+                    threads: int | None = None) -> dict:
     """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
 
     ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
@@ -181,7 +184,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
 
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
-    An explicit ``mode`` keeps only renders in that mode.
+    An explicit ``mode`` keeps only renders in that mode. ``threads``: see :func:`render_camera`.
     """
     import scenes
 
@@ -239,7 +242,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{out_dir.name}/{cam_name}")
+            label=f"{out_dir.name}/{cam_name}", threads=threads)
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
