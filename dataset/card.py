@@ -1,0 +1,178 @@
+"""The dataset card ``DIR/README.md`` and its histograms (``DIR/card/*.png``, drawn with OpenCV).
+
+Written by every ``generate`` run from the manifest's records: the distribution, counts per
+motion class, histograms of depth and of correspondence offsets, how the checks went, the
+failed pairs with their failing checks, and how to load the dataset.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from .distribution import CLASSES, TABLE1_ROWS, VERSION, Config, pair_name
+
+CARD_DIR = "card"
+_WHITE, _INK, _GRID, _BAR = (255, 255, 255), (40, 40, 40), (215, 215, 215), (180, 110, 40)
+
+
+def histogram_image(values, title: str, unit: str, bins: int = 30, size=(560, 300)) -> np.ndarray:
+    """A bar chart ``(H, W, 3) uint8`` (BGR) of ``values``: counts per bin, axis labels, title."""
+    import cv2
+
+    w, h = size
+    image = np.full((h, w, 3), _WHITE, np.uint8)
+    left, right, top, bottom = 56, 16, 34, 44
+    values = np.asarray(values, dtype=np.float64)
+    values = values[np.isfinite(values)]
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(image, title, (left, 22), font, 0.5, _INK, 1, cv2.LINE_AA)
+    if not values.size:
+        cv2.putText(image, "no values", (left, h // 2), font, 0.5, _INK, 1, cv2.LINE_AA)
+        return image
+    lo, hi = float(values.min()), float(values.max())
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    counts, edges = np.histogram(values, bins=bins, range=(lo, hi))
+    peak = max(int(counts.max()), 1)
+    plot_w, plot_h = w - left - right, h - top - bottom
+    for k in range(5):  # horizontal grid lines with counts
+        y = top + plot_h - int(round(plot_h * k / 4))
+        cv2.line(image, (left, y), (w - right, y), _GRID, 1)
+        cv2.putText(image, f"{peak * k / 4:.0f}", (6, y + 4), font, 0.38, _INK, 1, cv2.LINE_AA)
+    for n, c in enumerate(counts):
+        x0 = left + int(round(plot_w * n / bins))
+        x1 = left + int(round(plot_w * (n + 1) / bins)) - 1
+        y0 = top + plot_h - int(round(plot_h * c / peak))
+        if c:
+            cv2.rectangle(image, (x0, y0), (max(x0, x1), top + plot_h), _BAR, -1)
+    cv2.line(image, (left, top + plot_h), (w - right, top + plot_h), _INK, 1)
+    for k in range(6):  # x ticks
+        x = left + int(round(plot_w * k / 5))
+        cv2.line(image, (x, top + plot_h), (x, top + plot_h + 4), _INK, 1)
+        label = f"{lo + (hi - lo) * k / 5:.3g}"
+        cv2.putText(image, label, (x - 12, top + plot_h + 18), font, 0.38, _INK, 1, cv2.LINE_AA)
+    cv2.putText(image, f"{unit}   (n = {values.size}, {bins} bins)", (left, h - 8), font, 0.42, _INK, 1, cv2.LINE_AA)
+    return image
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    import cv2
+
+    import render.tempfiles as tempfiles
+
+    ok, data = cv2.imencode(".png", image)
+    if not ok:
+        raise RuntimeError(f"{path}: OpenCV could not encode the histogram")
+    temporary = tempfiles.temporary_name(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary.write_bytes(data.tobytes())
+    temporary.replace(path)
+
+
+def _values(records, key: str) -> np.ndarray:
+    return np.array([c[key] for r in records for c in r.get("correspondences", ())], dtype=np.float64)
+
+
+def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
+    """Write ``out/README.md`` and ``out/card/{depth,offset_u,offset_v}.png``; returns the README path."""
+    import render.tempfiles as tempfiles
+
+    out = Path(out)
+    depths = np.concatenate([_values(records, "depth1_m"), _values(records, "depth2_m")])
+    pictures = {
+        "depth.png": histogram_image(depths, "Depth z_k of every feature observation (both cameras)", "metres"),
+        "offset_u.png": histogram_image(_values(records, "du_px"), "Correspondence offset u2 - u1 (columns)", "pixels"),
+        "offset_v.png": histogram_image(_values(records, "dv_px"), "Correspondence offset v2 - v1 (rows)", "pixels"),
+    }
+    for name, image in pictures.items():
+        _write_png(out / CARD_DIR / name, image)
+
+    by_class = {name: Counter() for name in config.classes}
+    checks = Counter()
+    check_seen = Counter()
+    for record in records:
+        by_class.setdefault(record["motion_class"], Counter())[record["status"]] += 1
+        for name, check in record["validation"]["checks"].items():
+            check_seen[name] += 1
+            checks[name] += bool(check["passed"])
+    passed = sum(r["status"] == "passed" for r in records)
+    failed = [r for r in records if r["status"] == "failed"]
+    lines = [
+        f"# Pushbroom stereo dataset (seed {seed})",
+        "",
+        f"{len(records)} pairs at {config.width} x {config.height} pixels: {passed} passed every check "
+        f"(`pairs/`), {len(failed)} failed one (`failed/`)" + (f", {len(errors)} could not be made in the last run"
+                                                           if errors else "") + ".",
+        f"Generated by `python -m dataset generate --seed {seed} --size {config.width}x{config.height} "
+        f"--classes {','.join(config.classes)}` (scenario distribution v{VERSION}; "
+        f"antialias {'on, ' + str(config.supersample) + ' x ' + str(config.supersample) if config.antialias else 'off'}). "
+        "Each pair folder holds its scenario file, which reproduces it (`python -m render scenario.toml`).",
+        "",
+        "## Distribution",
+        "",
+        "Pair `i` has motion class `classes[i % len(classes)]`; every other parameter (trajectory, focal "
+        "length, room seed, props, panels, features) is drawn from `(seed, i)` alone "
+        "(`dataset/distribution.py`, documented in the project's `docs/dataset.md`).",
+        "",
+        "| motion class | Table 1 row | pairs | passed | failed |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for name in CLASSES:
+        if name not in by_class:
+            continue
+        c = by_class[name]
+        row = TABLE1_ROWS.get(name) or "none (general solver)"
+        lines.append(f"| `{name}` | {row} | {c['passed'] + c['failed']} | {c['passed']} | {c['failed']} |")
+    features = [r["features"] for r in records]
+    if records:
+        lines += ["", f"Features per pair: {min(features)} .. {max(features)} (mean {np.mean(features):.1f}); "
+                      f"depth {depths.min():.2f} .. {depths.max():.2f} m (median {np.median(depths):.2f} m)."]
+    lines += [
+        "",
+        "## Depth and correspondence offsets",
+        "",
+        "![depth](card/depth.png)",
+        "",
+        "![offset u](card/offset_u.png)",
+        "",
+        "![offset v](card/offset_v.png)",
+        "",
+        "## Checks",
+        "",
+        "Every pair is validated by `validate` (its `report.md` and `figure.png` are in the pair folder); "
+        "thresholds: `validate/thresholds.py`.",
+        "",
+        "| check | pairs passed | of |",
+        "|---|---:|---:|",
+    ]
+    for name in sorted(check_seen):
+        lines.append(f"| `{name}` | {checks[name]} | {check_seen[name]} |")
+    if failed:
+        lines += ["", "Failed pairs (kept apart in `failed/`, never in `pairs/`):", ""]
+        for record in failed:
+            v = record["validation"]
+            lines.append(f"- `{record['folder']}` ({record['motion_class']}): {', '.join(v['failed_checks'])}"
+                         + (f"; features {v['failed_features']}" if v["failed_features"] else ""))
+    if errors:
+        lines += ["", "Pairs that could not be made in the last run (a rerun retries them):", ""]
+        lines += [f"- `{pair_name(index)}`: {why}" for index, why in sorted(errors.items())]
+    lines += [
+        "",
+        "## Loading",
+        "",
+        "```python",
+        "import dataset",
+        f"for pair in dataset.load({str(out)!r}):",
+        "    left, right, (cam1, cam2) = pair.images[0], pair.images[1], pair.cameras",
+        "```",
+        "",
+        "`pair.images` are `(H, W, 3)` float32 sRGB in 0..1, `pair.cameras` `pushbroom.PushbroomCamera` "
+        "objects rebuilt from the sidecars, `pair.record` the manifest record "
+        "(`manifest.jsonl`, one JSON line per pair; fields in `docs/dataset.md`). "
+        "`dataset.load(DIR, status=\"failed\")` iterates the failed pairs instead.",
+        "",
+    ]
+    return tempfiles.write_text(out / "README.md", "\n".join(lines))
