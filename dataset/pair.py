@@ -191,8 +191,10 @@ def _move_into_place(work: Path, target: Path, seed: int, index: int, config: Co
     raise RuntimeError(f"{target}: could not move the finished pair into place")
 
 
-def make_pair(seed: int, index: int, config: Config, out) -> dict:
+def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
     """Draw, render and validate pair ``index`` of ``seed`` into ``out``; returns its record.
+
+    ``limits``: ``validate.Thresholds`` to judge by (default: ``validate.THRESHOLDS``).
 
     Idempotent: a finished, verified pair is returned as it is. Raises (and leaves nothing
     but its scratch folder) when the pair cannot be drawn or rendered, e.g.
@@ -230,10 +232,11 @@ def make_pair(seed: int, index: int, config: Config, out) -> dict:
         if folder != work:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
         pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)
-        record = validate.validate_pair(pair, images, work / "figure.png", min_width=config.width)
+        limits = limits or validate.THRESHOLDS
+        record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=config.width)
         record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=["cam1.json", "cam2.json"],
                       size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]})
-        report = build_report([record])
+        report = build_report([record], limits)
         write_report(report, work)
         validated_s = time.monotonic() - start - drawn_s - rendered_s
         checks = _check_summary(report["scenarios"][0])

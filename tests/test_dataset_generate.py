@@ -1,0 +1,229 @@
+"""``python -m dataset generate`` end to end: real POV-Ray renders on a local 2-worker Dask cluster.
+
+One 6-pair dataset at 160 x 96 (one pair per motion class) is generated once for the module
+and checked: manifest against the folder, loader, card, rerun. The worker-kill test makes
+its own dataset while a worker process is killed mid-run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dataset
+import render
+from pushbroom import PushbroomCamera
+from dataset import manifest
+from dataset.distribution import CLASSES, Config
+from dataset.pair import FILES, make_pair, sha256_file, verify_pair
+
+pytestmark = [pytest.mark.povray, pytest.mark.slow]
+
+SIZE = ["--size", "160x96"]
+SMALL = Config(width=160, height=96)
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    """A 6-pair dataset made through the command line on 2 local workers, and its log."""
+    out = tmp_path_factory.mktemp("dataset") / "ds"
+    log = io.StringIO()
+    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "2"],
+                        stream=log)
+    return out, code, log.getvalue()
+
+
+def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
+    out, code, log = made
+    assert code == 0, log
+    assert "2 worker(s)" in log and "6/6 done" in log and "pairs/h" in log
+    records = manifest.read(out)
+    assert [r["index"] for r in records] == list(range(6))
+    assert sorted(r["motion_class"] for r in records) == sorted(CLASSES)
+    folders = sorted(p.name for sub in ("pairs", "failed") if (out / sub).is_dir() for p in (out / sub).iterdir())
+    assert folders == [f"pair-{i:06d}" for i in range(6)]
+    for record in records:
+        folder = out / record["folder"]
+        assert record["folder"].startswith("pairs/" if record["status"] == "passed" else "failed/")
+        assert set(record["files"]) == set(FILES)
+        assert sorted(p.name for p in folder.iterdir()) == sorted([*FILES, "pair.json"])
+        for name, entry in record["files"].items():
+            assert sha256_file(folder / name) == entry["sha256"]
+        assert json.loads((folder / "pair.json").read_text()) == record
+        assert record["size"] == {"width": 160, "heights": [96, 96]}
+        assert 0 < record["depth_m"]["min"] <= record["depth_m"]["max"]
+        assert len(record["correspondences"]) == record["features"]
+        assert record["validation"]["passed"] == (record["status"] == "passed")
+        assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
+    # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
+    assert all(r["status"] == "passed" for r in records), [r["validation"]["failed_checks"] for r in records]
+    assert not any((out / ".staging").iterdir())
+
+
+def test_the_scenario_in_the_pair_folder_reproduces_the_pair(made, tmp_path):
+    out, _, _ = made
+    record = manifest.read(out)[3]
+    scenario = out / record["folder"] / "scenario.toml"
+    sidecars = render.render_scenario(scenario, tmp_path, jobs=1, stream=io.StringIO())
+    for camera in ("cam1", "cam2"):
+        again, _ = render.read_image(sidecars[camera].with_suffix(".png"))
+        original, _ = render.read_image(out / record["folder"] / f"{camera}.png")
+        assert np.array_equal(again, original)
+
+
+def test_load_gives_arrays_and_pushbroom_cameras(made):
+    out, _, _ = made
+    pairs = list(dataset.load(out, verify=True))
+    assert [p.index for p in pairs] == list(range(6))
+    for pair in pairs:
+        assert [image.shape for image in pair.images] == [(96, 160, 3)] * 2
+        assert all(image.dtype == np.float32 and 0 <= image.min() and image.max() <= 1 for image in pair.images)
+        cam1, cam2 = pair.cameras
+        assert isinstance(cam1, PushbroomCamera) and isinstance(cam2, PushbroomCamera)
+        assert cam1.width == 160 and cam2.height == 96
+        # the cameras project each feature where the record's correspondences say
+        positions = {f.id: f.position for f in pair.truths[0].features}
+        for c in pair.record["correspondences"]:
+            for camera, u, v in ((cam1, c["u1"], c["v1"]), (cam2, c["u2"], c["v2"])):
+                obs = camera.project(np.asarray(positions[c["id"]])[None])
+                assert np.min(np.hypot(obs.u[obs.visible] - u, obs.v[obs.visible] - v)) < 1e-6
+    assert list(dataset.load(out, status="failed")) == []
+
+
+def test_the_card_has_counts_histograms_and_the_loading_example(made):
+    out, _, _ = made
+    card = (out / "README.md").read_text()
+    for name in CLASSES:
+        assert f"| `{name}` |" in card
+    assert "6 pairs at 160 x 96 pixels: 6 passed" in card
+    assert "dataset.load(" in card
+    import cv2
+
+    for picture in ("depth", "offset_u", "offset_v"):
+        assert f"card/{picture}.png" in card
+        image = cv2.imread(str(out / "card" / f"{picture}.png"))
+        assert image is not None and image.shape[2] == 3
+        assert (image != 255).any()  # something is drawn
+
+
+def test_a_rerun_redoes_nothing_and_remakes_a_damaged_pair(made):
+    out, _, _ = made
+    before = {p: p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")}
+    log = io.StringIO()
+    assert dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE], stream=log) == 0
+    assert "6 already finished (checksums verified), 0 to make" in log.getvalue()
+    assert {p: p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")} == before
+    # a damaged image fails its checksum: that pair alone is made again, identically
+    record = manifest.read(out)[1]
+    image = out / record["folder"] / "cam2.png"
+    original = image.read_bytes()
+    image.write_bytes(original[:-10])
+    log = io.StringIO()
+    assert dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "1"],
+                        stream=log) == 0
+    assert "sha256 differs" in log.getvalue() or "size" in log.getvalue()
+    assert "5 already finished (checksums verified), 1 to make" in log.getvalue()
+    assert image.read_bytes() == original
+    assert verify_pair(out / record["folder"], 11, 1, SMALL)[0] is not None
+
+
+def test_another_config_in_the_same_folder_is_refused(made):
+    out, _, _ = made
+    log = io.StringIO()
+    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", "200x96"],
+                        stream=log)
+    assert code == 2
+    assert "dataset.json: config.width: this folder holds a dataset with width 160, this run asks 200" in log.getvalue()
+
+
+def test_a_pair_that_fails_validation_is_kept_apart_with_its_failing_checks(tmp_path):
+    import validate
+
+    strict = dataclasses.replace(validate.THRESHOLDS, detection_px=1e-6)  # no real detection is this good
+    record = make_pair(4, 0, SMALL, tmp_path, limits=strict)
+    assert record["status"] == "failed" and record["folder"] == "failed/pair-000000"
+    assert "detection" in record["validation"]["failed_checks"]
+    assert not (tmp_path / "pairs").exists()
+    manifest.write(tmp_path, 4, SMALL)
+    dataset.card.write(tmp_path, 4, SMALL, manifest.read(tmp_path), {})
+    assert "- `failed/pair-000000` (6dof): detection" in (tmp_path / "README.md").read_text()
+    assert [p.name for p in dataset.load(tmp_path, status="failed")] == ["pair-000000"]
+    assert list(dataset.load(tmp_path)) == []
+    # the same task run again returns the pair in place instead of making a second copy
+    assert make_pair(4, 0, SMALL, tmp_path, limits=strict) == record
+
+
+def test_a_killed_worker_loses_nothing(tmp_path):
+    """Kill a worker process mid-run: Dask reruns its pair elsewhere; the dataset completes."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "ds"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 6}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=50)
+    with cluster, Client(cluster) as client:
+        pids = client.run(os.getpid)
+        killed = {}
+
+        def kill_one_mid_run():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:
+                scratch = out / ".staging"
+                if scratch.is_dir() and any(scratch.glob("pair-*/pair-*/cam1.json")):  # a pair half rendered
+                    address, keys = next((a, k) for a, k in client.processing().items() if k)
+                    killed["pid"], killed["keys"] = pids[address], list(keys)
+                    os.kill(pids[address], signal.SIGKILL)
+                    return
+                time.sleep(0.05)
+
+        killer = threading.Thread(target=kill_one_mid_run)
+        killer.start()
+        log = io.StringIO()
+        result = dataset.generate(4, out, seed=2, config=SMALL, client=client, stream=log)
+        killer.join()
+    assert killed, "no pair was in flight to kill"
+    assert result["errors"] == {}, log.getvalue()
+    records = manifest.read(out)
+    assert [r["index"] for r in records] == [0, 1, 2, 3]
+    assert all(r["status"] == "passed" for r in records)
+    assert killed["pid"] not in {r["worker"]["pid"] for r in records}  # its pairs were made by other processes
+    for record in records:
+        assert verify_pair(out / record["folder"], 2, record["index"], SMALL)[0] is not None
+    assert not any((out / ".staging").iterdir())  # the killed task's scratch is gone
+    names = sorted(p.name for sub in ("pairs", "failed") if (out / sub).is_dir() for p in (out / sub).iterdir())
+    assert names == [f"pair-{i:06d}" for i in range(4)]  # nothing duplicated
+
+
+def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        dataset.main(["generate", "--count", "2", "--out", str(tmp_path), "--classes", "7dof"])
+    assert exit_info.value.code == 2
+    assert "unknown motion class 7dof" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        dataset.main(["generate", "--count", "2", "--out", str(tmp_path), "--size", "160"])
+    assert "expected WIDTHxHEIGHT" in capsys.readouterr().err
+    file = tmp_path / "a-file"
+    file.write_text("")
+    log = io.StringIO()
+    assert dataset.main(["generate", "--count", "1", "--out", str(file)], stream=log) == 2
+    assert "--out: expected a folder, got a file" in log.getvalue()
+
+
+def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
+    monkeypatch.setenv("POVRAY", "no-such-povray-executable")  # the worker processes inherit it
+    log = io.StringIO()
+    code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), *SIZE, "--workers", "1"],
+                        stream=log)
+    assert code == 2
+    assert "POV-Ray is not usable" in log.getvalue() and "no-such-povray-executable" in log.getvalue()
+    assert not (tmp_path / "ds" / "pairs").exists()
