@@ -14,8 +14,12 @@ OUT ?= out
 SCENARIO_NAMES := fig4a fig4b concentric polycentric parallel vvp4dof
 SCENARIOS := $(SCENARIO_NAMES:%=scenes/scenarios/%.toml)
 PYTEST_ARGS ?=
+# make dataset: where, how many pairs, what size (docs/dataset.md).
+DATASET ?= $(OUT)/dataset
+COUNT ?= 60
+SIZE ?= 320x192
 
-.PHONY: help setup povray render validate test bench update-golden clean
+.PHONY: help setup povray render validate dataset test bench update-golden clean
 
 help: ## Show this help
 	@if [ -t 1 ]; then on=$$'\033[36m'; off=$$'\033[0m'; else on=; off=; fi; \
@@ -43,6 +47,9 @@ render: setup ## Render the shipped scenarios into out/ (skips what is already r
 
 validate: setup ## Render what is missing, validate, write out/figures, out/report.{json,md}
 	$(PY) -m validate $(SCENARIOS) --out $(OUT)
+
+dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cluster (resumes)
+	$(PY) -m dataset generate --count $(COUNT) --out $(DATASET) --size $(SIZE)
 
 test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest $(PYTEST_ARGS)
