@@ -180,8 +180,10 @@ class PushbroomCamera:
             The sign of ``i(u) . (p - t(u))`` is sampled this many times per column over
             ``[-1, width]``; each sign change is refined to ``TOL.root_u`` columns by a
             safeguarded false-position (Illinois) / bisection solver, then polished
-            by a secant step inside the final bracket. Two roots closer than
-            one sample apart can be missed; raise this for fast-turning trajectories.
+            by a secant step inside the final bracket. A root exactly at a sample
+            (a point in that sample's view plane) is returned once, at that sample.
+            Two roots closer than one sample apart can be missed; raise this for
+            fast-turning trajectories.
 
         Returns
         -------
@@ -197,18 +199,39 @@ class PushbroomCamera:
         normal = cam_from_world[:, 0, :]  # i(u) at the samples, (G, 3)
         offset = np.einsum("ga,ga->g", normal, centre)  # i . t, (G,)
         chunk = max(1, _GRID_CELLS // len(grid))
-        found_point, found_lo = [], []
+        # A point within rounding of a sample's view plane is a root there, whatever sign the
+        # rounding gave it: that also catches a plane that only touches the point (no sign
+        # change). The bound is a few ulps of the terms of i . p - i . t: |p|_1 per point, and
+        # the largest |t|_1 of the samples.
+        rounding = 8 * np.finfo(float).eps * np.abs(centre).sum(axis=1).max(initial=0.0)
+        found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
         for start in range(0, len(points), chunk):
-            g = normal @ points[start:start + chunk].T - offset[:, None]  # (G, n)
+            block = points[start:start + chunk]
+            g = normal @ block.T - offset[:, None]  # (G, n)
             negative = g <= 0
-            lo, n = np.nonzero(negative[:-1] != negative[1:])
-            found_point.append(n + start)
-            found_lo.append(lo)
-        point = np.concatenate(found_point)
-        lo = np.concatenate(found_lo)
-        u = self._refine_roots(points[point], grid[lo], grid[lo + 1])
+            # Flat indices: np.flatnonzero and divmod are ~10x faster than 2D np.nonzero here.
+            lo, n = divmod(np.flatnonzero(negative[:-1] != negative[1:]), len(block))
+            found["point"].append(n + start)
+            found["lo"].append(lo)
+            # The bracket's end values as the scan saw them: their signs define the bracket.
+            found["g_lo"].append(g[lo, n])
+            found["g_hi"].append(g[lo + 1, n])
+            bound = 8 * np.finfo(float).eps * np.abs(block).sum(axis=1) + rounding  # (n,)
+            at, n = divmod(np.flatnonzero(np.abs(g, out=g) <= bound), len(block))
+            found["touch_point"].append(n + start)
+            found["touch_at"].append(at)
+        found = {name: np.concatenate(arrays) for name, arrays in found.items()}
+        lo = found["lo"]
+        refined = self._refine_roots(points[found["point"]], grid[lo], grid[lo + 1], found["g_lo"], found["g_hi"])
+        point = np.concatenate((found["point"], found["touch_point"]))
+        u = np.concatenate((refined, grid[found["touch_at"]]))
         order = np.lexsort((u, point))
         point, u = point[order], u[order]
+        # A root at a grid sample is found by a bracket and by the rounding test above, or by
+        # the brackets on both of its sides (a tangent seen with rounding noise): report it once.
+        keep = np.ones(len(point), dtype=bool)
+        keep[1:] = (point[1:] != point[:-1]) | (u[1:] - u[:-1] > 2 * TOL.root_u)
+        point, u = point[keep], u[keep]
         p_k = self.cam_from_world_points(u, points[point])
         v = self.v_from_camera(p_k)
         depth = p_k[:, 2]
@@ -217,11 +240,19 @@ class PushbroomCamera:
         in_time = self.in_time(u)
         return Observations(point, u, v, depth, in_front, on_detector, in_time, in_front & on_detector & in_time)
 
-    def _refine_roots(self, points, lo, hi) -> np.ndarray:
-        """Vectorised Illinois false position on brackets ``[lo, hi]``, bisection-safeguarded."""
-        g_lo = self.view_plane_distance(lo, points)
-        g_hi = self.view_plane_distance(hi, points)
+    def _refine_roots(self, points, lo, hi, g_lo, g_hi) -> np.ndarray:
+        """Roots of Eq. 6 in the brackets ``[lo, hi]``: Illinois false position, bisection-safeguarded.
+
+        ``g_lo`` and ``g_hi`` are ``i(u) . (p - t(u))`` at the bracket's ends as the sign scan
+        evaluated them; their signs (``<= 0`` or ``> 0``) differ and *define* the bracket. The
+        ends are never re-evaluated to decide a side: a point lying in the view plane of a
+        grid sample has ``|g| ~ 1e-17`` there, and another rounding of the same number can
+        flip its sign, which would leave a bracket with equal signs at both ends and send the
+        solver to the far end (issue 7). Only interior points are evaluated, so the returned
+        root always lies where the evaluated sign changes, or at an end of the bracket.
+        """
         side = np.zeros(len(lo), dtype=np.int8)  # which end was kept last: -1 lo, +1 hi
+        lo_negative = g_lo <= 0  # the side of lo, fixed for the whole search
         for iteration in range(TOL.root_max_iterations):
             width = hi - lo
             active = width > TOL.root_u
@@ -233,7 +264,7 @@ class PushbroomCamera:
             bisect = ~np.isfinite(x) | (x <= lo) | (x >= hi) | (iteration % 3 == 2)
             x = np.where(bisect, 0.5 * (lo + hi), x)
             g_x = self.view_plane_distance(x, points)
-            go_hi = (g_x <= 0) == (g_lo <= 0)  # root lies in [x, hi]
+            go_hi = (g_x <= 0) == lo_negative  # x is on lo's side: the root lies in [x, hi]
             # Illinois: halve the function value at the end that stays twice in a row.
             g_hi = np.where(go_hi & (side == 1) & ~bisect, 0.5 * g_hi, g_hi)
             g_lo = np.where(~go_hi & (side == -1) & ~bisect, 0.5 * g_lo, g_lo)
@@ -246,9 +277,13 @@ class PushbroomCamera:
             lo = np.where(exact, x, lo)
             hi = np.where(exact, x, hi)
         # Polish: one secant step inside the final bracket, on fresh (unhalved) values, takes
-        # the root from TOL.root_u to rounding level (the bracket is already ~linear).
+        # the root from TOL.root_u to rounding level (the bracket is already ~linear). Where
+        # the fresh values do not straddle zero (the root sits at an end, within rounding),
+        # the end nearer the view plane is the root.
         g_lo = self.view_plane_distance(lo, points)
         g_hi = self.view_plane_distance(hi, points)
         with np.errstate(divide="ignore", invalid="ignore"):
             x = lo - g_lo * (hi - lo) / (g_hi - g_lo)
-        return np.where(np.isfinite(x), np.clip(x, lo, hi), 0.5 * (lo + hi))
+        straddle = np.sign(g_lo) * np.sign(g_hi) < 0
+        nearer = np.where(np.abs(g_lo) <= np.abs(g_hi), lo, hi)
+        return np.where(straddle & np.isfinite(x), np.clip(x, lo, hi), nearer)

@@ -13,6 +13,11 @@ from dataclasses import dataclass
 class Tolerances:
     #: Width, in columns, to which ``project`` refines each root of i(u).(p - t(u)) = 0.
     root_u: float = 1e-9
+    #: Bound on ``|x_k| / |p_k|`` at every root ``project`` returns: how far (radians, the sine
+    #: of the angle seen from the camera centre) a returned observation may be off its view
+    #: plane (Eq. 6). The secant polish leaves rounding level (~1e-16); this allows a root that
+    #: stopped at ``root_u`` columns on a camera turning up to ~0.1 rad per column.
+    view_plane_residual: float = 1e-9
     #: Maximum safeguarded iterations per root (bisection alone needs ~32 from 1 column).
     root_max_iterations: int = 200
     #: Condition number of the row-normalised A of Eq. 11 above which a configuration is

@@ -1,0 +1,142 @@
+"""``PushbroomCamera.project`` on points that lie exactly in a sampled view plane (issue 7).
+
+Every pixel's ray of column ``u`` lies in the view plane ``i(u) . (p - t(u)) = 0`` (Eq. 6) of
+that column, so a ray-traced point (dense ground truth) sits, to rounding, on the very grid
+sample the root search scans: ``|x_k| ~ 1e-17 m``, whose sign depends on how it is rounded.
+These tests build such points on random 6 DOF cameras and check that each comes back at its
+own ``(u, v)``, once, and that every root returned satisfies Eq. 6.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import pushbroom as pb
+from pushbroom.tolerances import TOL
+
+#: Pixels: how close a point built on pixel ``(u, v)``'s ray must come back (the issue's bound).
+PIXEL_TOL = 1e-6
+
+
+def random_camera(seed: int, width: int) -> pb.PushbroomCamera:
+    """A camera whose six pose parameters all drift and wobble (up to ~5e-3 rad per column)."""
+    rng = np.random.default_rng(seed)
+    trajectory = pb.General6DOF(
+        width=width,
+        offset=[*rng.uniform(-0.4, 0.4, 3), *rng.uniform(-1, 1, 3)],
+        rate=[*rng.uniform(-2e-3, 2e-3, 3), *rng.uniform(-0.03, 0.03, 3)],
+        amplitude=[*rng.uniform(0, 0.15, 3), *rng.uniform(0, 0.2, 3)],
+        period=rng.uniform(80, 400, 6),
+        phase=rng.uniform(-np.pi, np.pi, 6),
+    )
+    return pb.PushbroomCamera(f=rng.uniform(80, 600), height=int(rng.integers(16, 400)),
+                              trajectory=trajectory, p_v=rng.uniform(-5, 400))
+
+
+def sample_times(camera: pb.PushbroomCamera, samples_per_column: int) -> np.ndarray:
+    """The times ``project`` samples Eq. 6 at, computed as it does, inside the panorama."""
+    width = camera.width
+    grid = np.linspace(-1.0, width, (width + 1) * samples_per_column + 1)
+    return grid[(grid >= 0) & (grid <= width - 1)]
+
+
+def points_on_rays(camera, u, v, depth) -> np.ndarray:
+    """``t(u) + z_k (k(u) + (v - p_v) / f j(u))``: the point of pixel ``(u, v)`` at depth ``z_k``, (N, 3)."""
+    cam_from_world, centre = camera.frames(u)
+    ray = cam_from_world[:, 2] + ((v - camera.p_v) / camera.f)[:, None] * cam_from_world[:, 1]
+    return centre + depth[:, None] * ray
+
+
+def assert_on_view_planes(camera, points, obs) -> None:
+    """Every returned root satisfies Eq. 6: ``|x_k| / |p_k| <= TOL.view_plane_residual``."""
+    p_k = camera.cam_from_world_points(obs.u, points[obs.point])
+    relative = np.abs(p_k[:, 0]) / np.linalg.norm(p_k, axis=1)
+    worst = relative.max(initial=0.0)
+    assert worst <= TOL.view_plane_residual, f"a returned root is {worst:.3g} rad off its view plane"
+
+
+def assert_back_at_own_pixel(camera, points, u, v, depth, samples_per_column) -> None:
+    obs = camera.project(points, samples_per_column=samples_per_column)
+    assert_on_view_planes(camera, points, obs)
+    for n in range(len(points)):
+        mine = (obs.point == n) & (np.abs(obs.u - u[n]) <= TOL.root_u)
+        assert np.count_nonzero(mine) == 1, (
+            f"point {n} on the ray of (u, v) = ({u[n]!r}, {v[n]:.6f}) came back at "
+            f"u = {obs.u[obs.point == n].tolist()}, v = {obs.v[obs.point == n].tolist()}"
+        )
+        assert abs(obs.v[mine][0] - v[n]) <= PIXEL_TOL
+        assert obs.depth[mine][0] == pytest.approx(depth[n], rel=1e-9)
+
+
+def test_the_issue_reproduction_comes_back_at_its_pixel():
+    """The point of fig4a camera 1's pixel (383, 100) came back at u = 384, v = 99.83."""
+    import scenes
+
+    cam = scenes.load_scenario("scenes/scenarios/fig4a.toml").cameras[0]
+    u, v, depth = np.array([383.0]), np.array([100.0]), np.array([1.5])
+    assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, 1)
+
+
+@pytest.mark.parametrize("samples_per_column", [1, 2, 3, 8])
+def test_every_column_of_a_camera(samples_per_column):
+    """Three rows x three depths on the ray of every sample of a 6 DOF camera: all come back."""
+    cam = random_camera(7, width=120)
+    times = sample_times(cam, samples_per_column)
+    u = np.repeat(times, 9)
+    v = np.tile(np.repeat([1.0, cam.height / 2, cam.height - 2.0], 3), len(times))
+    depth = np.tile([0.3, 2.5, 40.0], 3 * len(times))
+    assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, samples_per_column)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]),
+       data=st.data())
+def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, data):
+    cam = random_camera(seed, width=data.draw(st.integers(20, 300), label="width"))
+    times = sample_times(cam, samples_per_column)
+    rng = np.random.default_rng(seed)
+    u = rng.choice(times, 40)
+    v = rng.uniform(-0.5, cam.height - 0.5, 40)
+    depth = np.exp(rng.uniform(np.log(0.05), np.log(200.0), 40))
+    assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, samples_per_column)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 3, 8]))
+def test_every_root_returned_satisfies_eq6(seed, samples_per_column):
+    """Random points anywhere (not built on rays): each root is on its view plane."""
+    cam = random_camera(seed, width=200)
+    points = np.random.default_rng(seed).uniform([-20, -10, -20], [20, 10, 20], (300, 3))
+    assert_on_view_planes(cam, points, cam.project(points, samples_per_column=samples_per_column))
+
+
+def test_a_root_exactly_at_a_sample_is_returned_once():
+    """A point whose view-plane distance is exactly 0.0 at a grid sample: one observation there.
+
+    A linear camera along +X at speed 0.1 m/column with i = +X: the point x = 3.0 m has
+    ``i . (p - t(30)) = 3.0 - 30 * 0.1 = 0.0`` exactly, and the sign changes through it.
+    """
+    cam = pb.PushbroomCamera(f=100.0, height=51, trajectory=pb.LinearPushbroom(width=60, velocity=[0.1, 0, 0]))
+    for samples_per_column in (1, 2, 4):
+        obs = cam.project([[3.0, 0.2, 5.0]], samples_per_column=samples_per_column)
+        assert obs.u.tolist() == [pytest.approx(30.0, abs=TOL.root_u)]
+
+
+def test_a_tangent_root_at_a_sample_is_returned_once():
+    """The view plane only touches the point at a sample (no sign change): one observation, not two.
+
+    A camera turning about its vertical axis with phi(u) = a (u - 10)^2 sees the point on its
+    initial view plane direction only at u = 10, where x_k touches zero from one side.
+    """
+    poses = np.zeros((21, 6))
+    u = np.arange(21.0)
+    poses[:, 1] = 1e-3 * (u - 10) ** 2  # phi, radians
+    cam = pb.PushbroomCamera.from_poses(poses, f=100.0, height=51)
+    _, centre = cam.frames(np.array([10.0]))
+    point = centre[0] + np.array([0.0, 0.1, 5.0])  # on the ray of column 10, x_k = 0 exactly
+    obs = cam.project(point[None])
+    near = np.abs(obs.u - 10.0) <= 1e-6
+    assert np.count_nonzero(near) == 1, obs.u.tolist()
