@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array, positive, real, whole
 from .tolerances import TOL
@@ -101,7 +102,7 @@ class PushbroomCamera:
             raise ValueError(f"trajectory: expected a pushbroom.Trajectory, got {type(self.trajectory).__name__}")
 
     @classmethod
-    def from_poses(cls, poses, f, p_v=None, height=None) -> "PushbroomCamera":
+    def from_poses(cls, poses: ArrayLike, f: float, p_v: float | None = None, height: int | None = None) -> "PushbroomCamera":
         """A camera on per-column poses, linearly interpolated between columns.
 
         Parameters
@@ -126,46 +127,64 @@ class PushbroomCamera:
     def width(self) -> int:
         return self.trajectory.width
 
-    def frames(self, u) -> tuple[np.ndarray, np.ndarray]:
+    def frames(self, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``cam_from_world`` ``(..., 3, 3)`` (rows ``i, j, k``) and centre ``(..., 3)`` at ``u``."""
         return self.trajectory.frames(u)
 
-    def cam_from_world_points(self, u, points) -> np.ndarray:
+    def cam_from_world_points(self, u: ArrayLike, points: ArrayLike) -> np.ndarray:
         """Camera coordinates ``p_k = R^t(u) (p_w - t(u))`` (Eq. 3); ``u (...)``, points ``(..., 3)``."""
         cam_from_world, centre = self.frames(u)
         return np.einsum("...ab,...b->...a", cam_from_world, np.asarray(points) - centre)
 
-    def v_from_camera(self, points_in_camera) -> np.ndarray:
+    def v_from_camera(self, points_in_camera: ArrayLike) -> np.ndarray:
         """Eq. 2: ``v = f y_k / z_k + p_v`` for camera coordinates ``(..., 3)``."""
         p = np.asarray(points_in_camera)
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.f * p[..., 1] / p[..., 2] + self.p_v
 
-    def on_detector(self, v) -> np.ndarray:
+    def on_detector(self, v: ArrayLike) -> np.ndarray:
         """``-0.5 <= v <= height - 0.5`` (pixel edges), ``(...)`` bool; NaN is off. Depth not checked."""
         return (v >= -0.5) & (v <= self.height - 0.5)
 
-    def in_time(self, u) -> np.ndarray:
+    def in_time(self, u: ArrayLike) -> np.ndarray:
         """``-0.5 <= u <= width - 0.5`` (the panorama's first and last column edges), ``(...)`` bool."""
         return (u >= -0.5) & (u <= self.width - 0.5)
 
-    def backproject(self, u, v) -> tuple[np.ndarray, np.ndarray]:
-        """View rays of image points: origins ``t(u)`` and unit directions, both ``(..., 3)``.
+    def ray(self, u: ArrayLike, v: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """View rays of image points (inverse of Eq. 2 in the view plane): origin and direction.
 
-        The direction is ``k + (v - p_v) / f * j`` normalised (inverse of Eq. 2 in the view
-        plane); the point at ray parameter ``lambda`` along the *unnormalised* direction has
-        depth ``z_k = lambda``.
+        Parameters
+        ----------
+        u, v : (...) float
+            Column (time) and detector coordinate, pixels; broadcast against each other.
+
+        Returns
+        -------
+        origin : (..., 3) float, metres, world frame
+            The camera centre ``t(u)``.
+        direction : (..., 3) float, world frame, not normalised
+            ``k(u) + (v - p_v) / f * j(u)``: its ``z_k`` component is 1, so the point
+            ``origin + z * direction`` has depth ``z_k = z`` and projects to ``(u, v)``.
         """
         u, v = np.broadcast_arrays(as_array(u, "u"), as_array(v, "v"))
         cam_from_world, centre = self.frames(u)
         direction = cam_from_world[..., 2, :] + ((v - self.p_v) / self.f)[..., None] * cam_from_world[..., 1, :]
+        return centre, direction
+
+    def backproject(self, u: ArrayLike, v: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """View rays of image points: origins ``t(u)`` and *unit* directions, both ``(..., 3)``.
+
+        :meth:`ray` normalised: the point at distance ``r`` along the unit direction is at range
+        ``r`` from the centre (its depth ``z_k`` is ``r / |ray direction|``).
+        """
+        centre, direction = self.ray(u, v)
         return centre, direction / np.linalg.norm(direction, axis=-1, keepdims=True)
 
-    def view_plane_distance(self, u, points) -> np.ndarray:
+    def view_plane_distance(self, u: ArrayLike, points: ArrayLike) -> np.ndarray:
         """``i(u) . (p_w - t(u))``, metres: zero on the view plane (Eq. 6)."""
         return self.cam_from_world_points(u, points)[..., 0]
 
-    def project(self, points, samples_per_column: int = 1) -> Observations:
+    def project(self, points: ArrayLike, samples_per_column: int = 1) -> Observations:
         """Every observation of each world point: all roots ``u`` of Eq. 6, ``v`` from Eq. 2.
 
         A point ``p`` is imaged at each time ``u`` at which it lies in the view plane,

@@ -2,7 +2,7 @@ r"""The paper's closed forms: ``|A|``, ``s_11 .. s_33`` (Appendix A) and ``e_11 
 
 This module reproduces the paper's algebra term by term; the general solvers
 (:func:`pushbroom.structure.structure_from_correspondence`, :func:`pushbroom.epipolar.epipolar_curve`)
-are what the rest of the project uses, and ``tests/test_closed_form.py`` checks that the two agree.
+are what the rest of the project uses, and ``tests/pushbroom/test_closed_form.py`` checks that the two agree.
 
 Inputs, shared by every function
 --------------------------------
@@ -53,6 +53,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array
 from .rotation import rotation
@@ -237,7 +238,9 @@ def _check(pose1, pose2, v1, f1, p_v1) -> tuple[np.ndarray, ...]:
     return pose1, pose2, v1, f1, p_v1
 
 
-def factors(pose1, pose2, v1, f1, p_v1) -> dict[str, np.ndarray]:
+def factors(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> dict[str, np.ndarray]:
     """Every token of the printed terms, evaluated and broadcast to the common shape ``(...)``.
 
     Parameters are those of the module docstring. Returns a dict from token (``"v"``,
@@ -259,7 +262,7 @@ def factors(pose1, pose2, v1, f1, p_v1) -> dict[str, np.ndarray]:
     return {name: np.broadcast_to(value, shape) for name, value in out.items()}
 
 
-def evaluate_terms(terms, values: dict[str, np.ndarray]) -> np.ndarray:
+def evaluate_terms(terms: tuple[str, ...], values: dict[str, np.ndarray]) -> np.ndarray:
     """Sum of printed ``terms`` (strings, see the module docstring) over ``values`` from :func:`factors`.
 
     Returns a ``(...)`` float64 array.
@@ -279,7 +282,9 @@ def evaluate_terms(terms, values: dict[str, np.ndarray]) -> np.ndarray:
 # --- Appendix A: structure ------------------------------------------------------------------
 
 
-def determinant_A(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
+def determinant_A(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> np.ndarray:
     """``|A|`` of Eq. 25, ``A = (i_k1, i_k2, r_k1)^t`` (Eq. 12): ``(...)``, pixels.
 
     Parameters are those of the module docstring. ``|A|`` is ``det A`` with ``r_k1`` of Eq. 8
@@ -288,7 +293,9 @@ def determinant_A(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
     return evaluate_terms(DET_A, factors(pose1, pose2, v1, f1, p_v1))
 
 
-def structure_terms(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
+def structure_terms(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> np.ndarray:
     """``s_11 .. s_33`` of Eqs. 26-34 as ``(..., 3, 3)``: ``s[..., i, j] = s_{i+1, j+1}``.
 
     Parameters are those of the module docstring. Units: pixels x metres. Row ``i`` sums to
@@ -300,7 +307,9 @@ def structure_terms(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
     return np.stack(rows, axis=-2)
 
 
-def structure_closed_form(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
+def structure_closed_form(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> np.ndarray:
     """The point ``p_w`` of Eqs. 22-24, ``|A| p_w = (sum_j s_1j, sum_j s_2j, sum_j s_3j)``.
 
     Parameters are those of the module docstring. Returns ``(..., 3)``, world frame, metres:
@@ -319,7 +328,9 @@ def structure_closed_form(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
 # --- Appendix B: epipolar curve ----------------------------------------------------------
 
 
-def epipolar_terms(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
+def epipolar_terms(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> np.ndarray:
     """``e_11 .. e_23`` of Eqs. 38-43 as ``(..., 2, 3)``: ``e[..., i, j] = e_{i+1, j+1}``.
 
     Parameters are those of the module docstring. Units: pixels x metres. Row 0 sums to
@@ -331,7 +342,9 @@ def epipolar_terms(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
     return np.stack(rows, axis=-2)
 
 
-def epipolar_closed_form(pose1, pose2, v1, f1, p_v1, f2, p_v2) -> np.ndarray:
+def epipolar_closed_form(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+) -> np.ndarray:
     """``v_k2`` of the epipolar curve, Eq. 35: ``v'_k2 = f2 (e11 + e12 + e13) / (e21 + e22 + e23)``.
 
     Parameters
@@ -359,7 +372,9 @@ def epipolar_closed_form(pose1, pose2, v1, f1, p_v1, f2, p_v2) -> np.ndarray:
 # --- ERRATA: degeneracy and the real/fake criterion ----------------------------------------
 
 
-def ray_determinant(pose1, pose2, v1, f1, p_v1) -> np.ndarray:
+def ray_determinant(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> np.ndarray:
     """``f1 (i_k2 . d1)`` with ``d1 = k_k1 + (v'_k1 / f1) j_k1`` (ERRATA E2): ``(...)``, pixels.
 
     Parameters are those of the module docstring. Equals ``|A|`` of Eq. 25 identically, so
@@ -392,7 +407,9 @@ class ClosedFormDepths:
     parallel: np.ndarray
 
 
-def depths_closed_form(pose1, pose2, v1, f1, p_v1) -> ClosedFormDepths:
+def depths_closed_form(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
+) -> ClosedFormDepths:
     """ERRATA's real/fake criterion: ``z_k1 = f1 i_k2 . (t_k2 - t_k1) / |A|``, ``z_k2 = (e21 + e22 + e23) / |A|``.
 
     Parameters are those of the module docstring. ``i_k2`` is Eq. 18 at ``k2``, ``|A|`` is Eq. 25,

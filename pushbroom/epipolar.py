@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array
 from .camera import PushbroomCamera
@@ -54,13 +55,6 @@ class EpipolarCurve:
     drawable: np.ndarray
 
 
-def _ray(cam1: PushbroomCamera, u1, v1) -> tuple[np.ndarray, np.ndarray]:
-    """Camera 1's view ray: origin ``t_k1`` and direction ``d1`` (unit ``k`` component)."""
-    cam_from_world, centre = cam1.frames(u1)
-    d1 = cam_from_world[..., 2, :] + ((np.asarray(v1) - cam1.p_v) / cam1.f)[..., None] * cam_from_world[..., 1, :]
-    return centre, d1
-
-
 def _intersect(origin, d1, cam2: PushbroomCamera, u2):
     """v2, depth1, depth2, parallel of the ray ``origin + lambda d1`` with view plane 2 at ``u2``.
 
@@ -86,7 +80,8 @@ def _check_points(u1, v1):
     return u1, v1
 
 
-def epipolar_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2) -> EpipolarCurve:
+def epipolar_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike,
+                   u2: ArrayLike) -> EpipolarCurve:
     """``v2`` of the epipolar curves of ``N`` image-1 points at ``M`` image-2 columns (Eq. 14).
 
     Parameters
@@ -102,7 +97,7 @@ def epipolar_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2) -> 
     """
     u1, v1 = _check_points(u1, v1)
     u2 = as_array(u2, "u2", "M")
-    origin, d1 = _ray(cam1, u1, v1)
+    origin, d1 = cam1.ray(u1, v1)  # d1 with unit k component
     v2, depth1, depth2, parallel = _intersect(origin[:, None, :], d1[:, None, :], cam2, u2[None, :])
     behind1 = ~parallel & (depth1 <= 0)
     behind2 = ~parallel & (depth2 <= 0)
@@ -129,7 +124,8 @@ class CurveDistance:
     fake: np.ndarray
 
 
-def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, v2) -> CurveDistance:
+def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike,
+                      u2: ArrayLike, v2: ArrayLike) -> CurveDistance:
     """Distance of each image-2 point ``(u2, v2)`` from the epipolar curve of its match ``(u1, v1)``.
 
     The curve is Eq. 14, ``v2(u) = f2 y_k2 / z_k2 + p_v2``, with ``y_k2``, ``z_k2`` from Eqs.
@@ -161,7 +157,7 @@ def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, 
     u2, v2 = _check_points(u2, v2)
     if len(u1) != len(u2):
         raise ValueError(f"u2, v2: expected {len(u1)} points (one per image-1 point), got {len(u2)}")
-    origin, d1 = _ray(cam1, u1, v1)
+    origin, d1 = cam1.ray(u1, v1)  # d1 with unit k component
     v_at, depth1, depth2, parallel = _intersect(origin, d1, cam2, u2)
     fake = ~parallel & ((depth1 <= 0) | (depth2 <= 0))
     v_residual = v2 - v_at

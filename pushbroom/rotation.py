@@ -15,6 +15,7 @@ True
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array, check_shape
 
@@ -22,7 +23,7 @@ from ._checks import as_array, check_shape
 GIMBAL_COS = 1e-9
 
 
-def rotation(theta, phi, psi) -> np.ndarray:
+def rotation(theta: ArrayLike, phi: ArrayLike, psi: ArrayLike) -> np.ndarray:
     """``R^t`` of Eq. 17, whose rows are ``i, j, k`` of Eqs. 18-20 (``cam_from_world``).
 
     Parameters
@@ -51,7 +52,7 @@ def rotation(theta, phi, psi) -> np.ndarray:
     return np.stack([i, j, k], axis=-2)
 
 
-def angles_from_rotation(cam_from_world) -> np.ndarray:
+def angles_from_rotation(cam_from_world: ArrayLike) -> np.ndarray:
     """Inverse of :func:`rotation` (Eq. 17): the angles ``(theta, phi, psi)`` of ``R^t``.
 
     Reads Eq. 17's entries: row ``i`` (Eq. 18) ``= (cos phi cos psi, cos phi sin psi,

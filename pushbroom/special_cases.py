@@ -20,7 +20,7 @@ row                        motion of the two cameras at ``k1``, ``k2``  where th
 =========================  ==========================================  ======================================
 
 Every row is row 1 (Table 1, Section 3: Eqs. 22-25 and 35 with ``theta = psi = 0``) with the
-row's motion substituted; ``tests/test_special_cases.py`` checks each on exact correspondences
+row's motion substituted; ``tests/pushbroom/test_special_cases.py`` checks each on exact correspondences
 of the matching :mod:`pushbroom.trajectory` classes. All inputs broadcast against each other
 (leading dimensions ``(...)``); results are ``inf``/``NaN`` where ``sin Delta phi_k = 0``
 (parallel view planes, ERRATA E2) or at the pole of the curve. Like the printed curve, the
@@ -37,6 +37,7 @@ True
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array
 
@@ -71,7 +72,7 @@ def _vertical_pose(pose, name: str, zero: tuple[int, ...]) -> np.ndarray:
 # --- row 1: vertical view plane class, 4 DOF -------------------------------------------------
 
 
-def vertical_4dof_depth(pose1, pose2) -> np.ndarray:
+def vertical_4dof_depth(pose1: ArrayLike, pose2: ArrayLike) -> np.ndarray:
     r"""Table 1 row 1 depth: ``z_w = (-Dt_x c1 c2 - t_zk1 s1 c2 + t_zk2 c1 s2) / sin Delta phi_k``.
 
     ``c1 = cos phi_k1``, ``s2 = sin phi_k2`` etc.
@@ -98,7 +99,9 @@ def vertical_4dof_depth(pose1, pose2) -> np.ndarray:
         )
 
 
-def vertical_4dof_curve(pose1, pose2, v1, f1, p_v1, f2, p_v2) -> np.ndarray:
+def vertical_4dof_curve(
+    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+) -> np.ndarray:
     r"""Table 1 row 1 curve: ``v'_k2 = (f2 / f1) (v'_k1 T_v2 + f1 Dt_y sin Delta phi_k) / T_v1``.
 
     ``T_v1 = Dt_x cos phi_k1 - Dt_z sin phi_k1``, ``T_v2 = Dt_x cos phi_k2 - Dt_z sin phi_k2``.
@@ -137,7 +140,9 @@ def _polycentric(R1, R2, t_c, tau1, tau2, phi1, phi2):
     return R1, R2, t_c, tau1, tau2, phi1, phi2
 
 
-def polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2) -> np.ndarray:
+def polycentric_depth(
+    R1: ArrayLike, R2: ArrayLike, t_c: ArrayLike, tau1: ArrayLike, tau2: ArrayLike, phi1: ArrayLike, phi2: ArrayLike
+) -> np.ndarray:
     r"""Table 1 row 2 depth (polycentric panoramas, Fig. 3).
 
     ``z_w = (-R1 cos phi_k2 sin tau_k1 + R2 cos phi_k1 sin tau_k2 - t_cx cos phi_k1 cos phi_k2
@@ -165,7 +170,9 @@ def polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2) -> np.ndarray:
                 + t_c[..., 2] * c1 * s2) / np.sin(phi2 - phi1)
 
 
-def polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, f1, p_v1, f2, p_v2) -> np.ndarray:
+def polycentric_curve(
+    R1: ArrayLike, R2: ArrayLike, t_c: ArrayLike, tau1: ArrayLike, tau2: ArrayLike, phi1: ArrayLike, phi2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+) -> np.ndarray:
     r"""Table 1 row 2 curve: ``v'_k2 = (f2 / f1) (v'_k1 T_r2 + f1 t_cy sin Delta phi_k) / T_r1``.
 
     ``T_r1 = R1 sin tau_k1 + R2 sin delta_1 + t_cx cos phi_k1 - t_cz sin phi_k1``,
@@ -196,7 +203,7 @@ def polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, f1, p_v1, f2, p_v
 # --- row 3: concentric mosaics ----------------------------------------------------------------
 
 
-def concentric_depth(R, tau, phi1, phi2) -> np.ndarray:
+def concentric_depth(R: ArrayLike, tau: ArrayLike, phi1: ArrayLike, phi2: ArrayLike) -> np.ndarray:
     r"""Table 1 row 3 depth: ``z_w = -R sin tau_k1 / (sin Delta phi_k / (cos phi_k1 + cos phi_k2))``.
 
     Parameters
@@ -218,7 +225,9 @@ def concentric_depth(R, tau, phi1, phi2) -> np.ndarray:
         return -R * np.sin(tau) / (np.sin(phi2 - phi1) / (np.cos(phi1) + np.cos(phi2)))
 
 
-def concentric_curve(v1, f1, p_v1, f2, p_v2) -> np.ndarray:
+def concentric_curve(
+    v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+) -> np.ndarray:
     r"""Table 1 row 3 curve: ``v'_k2 = (f2 / f1) v'_k1``, a horizontal line in image 2.
 
     Holds for every ``u2`` of a concentric pair (common circle, ``tau_k2 = -tau_k1``): the
@@ -244,7 +253,7 @@ def _parallel(phi, t1, t2):
     return as_array(phi, "phi"), as_array(t1, "t1", "...,3"), as_array(t2, "t2", "...,3")
 
 
-def parallel_perspective_depth(phi, t1, t2) -> np.ndarray:
+def parallel_perspective_depth(phi: ArrayLike, t1: ArrayLike, t2: ArrayLike) -> np.ndarray:
     r"""Table 1 row 4 depth: ``z_w = Dt_x / (2 tan phi_k1) + (t_zk1 + t_zk2) / 2``.
 
     Parameters
@@ -264,7 +273,9 @@ def parallel_perspective_depth(phi, t1, t2) -> np.ndarray:
         return (t2[..., 0] - t1[..., 0]) / (2 * np.tan(phi)) + (t1[..., 2] + t2[..., 2]) / 2
 
 
-def parallel_perspective_curve(phi, t1, t2, v1, f1, p_v1, f2, p_v2) -> np.ndarray:
+def parallel_perspective_curve(
+    phi: ArrayLike, t1: ArrayLike, t2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+) -> np.ndarray:
     r"""Table 1 row 4 curve: ``v'_k2 = (f2 / f1) (v'_k1 T_t2 - f1 Dt_y sin 2 phi_k1) / T_t1``.
 
     ``T_t1 = Dt_x cos phi_k1 - Dt_z sin phi_k1``, ``T_t2 = Dt_x cos phi_k1 + Dt_z sin phi_k1``.

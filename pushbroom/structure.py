@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array
 from .camera import PushbroomCamera
@@ -69,7 +70,7 @@ def _planes(camera: PushbroomCamera, u, v) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 def structure_from_correspondence(
-    cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, v2
+    cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike, v2: ArrayLike
 ) -> Structure:
     """Eq. 11 (and least squares over Eqs. 9-10) for ``N`` correspondences.
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import as_array, positive, read_only, whole
 from .rotation import rotation
@@ -44,11 +45,11 @@ class Trajectory:
 
     width: int
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         """Pose parameters at times ``u``: ``(...)`` in, ``(..., 6)`` out."""
         raise NotImplementedError
 
-    def frames(self, u) -> tuple[np.ndarray, np.ndarray]:
+    def frames(self, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``cam_from_world`` ``(..., 3, 3)`` (rows ``i, j, k``) and centre ``t`` ``(..., 3)``."""
         pose = self.poses(u)
         return rotation(pose[..., 0], pose[..., 1], pose[..., 2]), pose[..., 3:]
@@ -111,7 +112,7 @@ class SampledTrajectory(Trajectory):
         object.__setattr__(self, "times", read_only(times))
         object.__setattr__(self, "width", _check_width(width))
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         u = np.asarray(u, dtype=np.float64)
         segment = np.clip(np.searchsorted(self.times, u, side="right") - 1, 0, len(self.times) - 2)
         t0, t1 = self.times[segment], self.times[segment + 1]
@@ -162,7 +163,7 @@ class General6DOF(Trajectory):
                         f"got {name}[{POSE_FIELDS[index]}] = {float(getattr(self, name)[index])!r}"
                     )
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         u = np.asarray(u, dtype=np.float64)[..., None]
         return self.offset + self.rate * u + self.amplitude * np.sin(
             2 * np.pi * u / self.period + self.phase
@@ -208,7 +209,7 @@ class Polycentric(Trajectory):
             raise ValueError("xi_rate: expected a non-zero rotation rate (radians per column), got 0")
         object.__setattr__(self, "centre", read_only(as_array(self.centre, "centre", "3").copy()))
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         xi = self.xi0 + self.xi_rate * np.asarray(u, dtype=np.float64)
         zero = np.zeros_like(xi)
         c = self.centre
@@ -268,7 +269,7 @@ class LinearPushbroom(Trajectory):
         for name in ("theta", "phi", "psi"):
             object.__setattr__(self, name, float(as_array(getattr(self, name), name, "")))
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         u = np.asarray(u, dtype=np.float64)[..., None]
         angles = np.broadcast_to(np.array([self.theta, self.phi, self.psi]), u.shape[:-1] + (3,))
         return np.concatenate([angles, self.origin + self.velocity * u], axis=-1)
@@ -295,7 +296,7 @@ TRAJECTORY_CLASSES = {cls.__name__: cls for cls in (
     LinearPushbroom, ParallelPerspective)}
 
 
-def make_trajectory(class_name: str, **parameters) -> Trajectory:
+def make_trajectory(class_name: str, **parameters: ArrayLike) -> Trajectory:
     """The trajectory class ``class_name`` built from keyword ``parameters``, every name checked.
 
     Direct construction (``General6DOF(widht=...)``) raises Python's ``TypeError``; this

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import pushbroom as pb
-from tests.geometry_cases import matches, random_6dof_pair
+from tests.pushbroom.cases import matches, random_6dof_pair
 
 
 def test_curve_against_independent_intersection():

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import pushbroom as pb
-from tests.geometry_cases import matches, random_6dof_pair
+from tests.pushbroom.cases import matches, random_6dof_pair
 
 
 def independent_eq11(cam1, cam2, u1, v1, u2):

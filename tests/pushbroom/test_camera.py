@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pushbroom as pb
-from tests.geometry_cases import matches, random_6dof_pair
+from tests.pushbroom.cases import matches, random_6dof_pair
 
 
 def brute_force_roots(camera, point, per_column=50):

@@ -9,6 +9,8 @@ own ``(u, v)``, once, and that every root returned satisfies Eq. 6.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -75,7 +77,7 @@ def test_the_issue_reproduction_comes_back_at_its_pixel():
     """The point of fig4a camera 1's pixel (383, 100) came back at u = 384, v = 99.83."""
     import scenes
 
-    cam = scenes.load_scenario("scenes/scenarios/fig4a.toml").cameras[0]
+    cam = scenes.load_scenario(Path(__file__).parents[2] / "scenes" / "scenarios" / "fig4a.toml").cameras[0]
     u, v, depth = np.array([383.0]), np.array([100.0]), np.array([1.5])
     assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, 1)
 
