@@ -27,6 +27,7 @@ marked with a ring. Below, a legend.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -191,6 +192,67 @@ def _polyline(canvas, points, colour, thickness, clip):
     cv2.polylines(view, [_fixed(local)], False, colour, thickness, cv2.LINE_AA, SHIFT)
 
 
+#: Display pixels: the canvas margin left and right of the panoramas.
+MARGIN = 10
+#: Display pixels: the legend's step from one feature swatch to the next.
+SWATCH_STEP = 80
+#: Display pixels: the legend's sample line, and where its text starts.
+LEGEND_LINE, LEGEND_TEXT = 40, 48
+
+
+@dataclass(frozen=True)
+class _Style:
+    """Sizes that follow from the canvas width and the upscale factor (display pixels)."""
+
+    scale: int  # whole upscale factor of the panoramas
+    font: float  # OpenCV font scale
+    line_h: int  # text line height
+    thick: int  # line thickness of curves and marks
+    bold: int  # text thickness of ids and emphasised legend lines
+    ring: int  # radius of a match ring, half size of a feature rectangle
+    pole: int  # half width of a pole triangle
+
+    @classmethod
+    def for_canvas(cls, canvas_width: int, scale: int) -> "_Style":
+        font = max(0.4, min(0.7, canvas_width / 1600))
+        thick = 1 if scale == 1 else 2
+        return cls(scale=scale, font=font, line_h=int(round(30 * font / 0.5)), thick=thick,
+                   bold=1 + (font > 0.5), ring=4 + 2 * thick, pole=5 + 2 * thick)
+
+
+@dataclass
+class _Curves:
+    """What the bottom image shows, computed before any drawing (the legend depends on it)."""
+
+    drawn: list  # features with a curve (camera 2 sees them)
+    colours: dict  # feature id -> BGR, for every feature camera 1 marks
+    pieces: dict  # feature id -> sample_curve pieces
+    continuations: dict  # feature id -> [(fake points (K, 2), from_end)] drawn
+    footnote: dict  # feature id -> u2 of the poles its real curve runs into
+    fake_text: str
+    pole_text: str
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Rows of the figure (baselines and image tops, display pixels) and the canvas size."""
+
+    width: int
+    height: int
+    title_y: int
+    label1_y: int
+    top_y: int
+    label2_y: int
+    bottom_y: int
+    legend_y: int
+    fake_lines: list
+    pole_lines: list
+
+    def clip(self, image_y: int, image) -> tuple[int, int, int, int]:
+        """The rectangle ``(x0, y0, x1, y1)`` an image placed at row ``image_y`` covers."""
+        return (MARGIN, image_y, MARGIN + image.shape[1], image_y + image.shape[0])
+
+
 def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
                  curve_points=None) -> np.ndarray:
     """Figure 4 of one pair, as an 8-bit BGR image.
@@ -213,35 +275,51 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
     -------
     (Hf, Wf, 3) uint8, BGR
     """
-    cam1, cam2 = pair.cameras
     top, bottom = (to_display8(image) for image in encoded_images)
-    width = max(top.shape[1], bottom.shape[1])
-    scale = max(1, math.ceil(min_width / width))
+    scale = max(1, math.ceil(min_width / max(top.shape[1], bottom.shape[1])))
     top = cv2.resize(top, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
     bottom = cv2.resize(bottom, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    canvas_width = max(top.shape[1], bottom.shape[1]) + 20
-    font = max(0.4, min(0.7, canvas_width / 1600))
-    line_h = int(round(30 * font / 0.5))
-    thick = 1 if scale == 1 else 2
+    style = _Style.for_canvas(max(top.shape[1], bottom.shape[1]) + 2 * MARGIN, scale)
     points1 = curve_points or _curve_points(pair)
     marks1 = _top_marks(pair, points1)  # every feature camera 1 sees; curves only for points1's
+    curves = _curves(pair, points1, marks1)
+    layout = _layout(style, curves, top, bottom, n_features=len(marks1) + 4 if len(marks1) > len(points1)
+                     else len(points1))
 
-    # --- geometry first (the legend's text depends on it): pieces, fake continuations, poles
+    canvas = np.full((layout.height, layout.width, 3), 255, np.uint8)
+    canvas[layout.top_y:layout.top_y + top.shape[0], MARGIN:MARGIN + top.shape[1]] = top
+    canvas[layout.bottom_y:layout.bottom_y + bottom.shape[0], MARGIN:MARGIN + bottom.shape[1]] = bottom
+    font = style.font
+    _text(canvas, title, (MARGIN, layout.title_y), font * 1.15, BLACK, style.bold, outline=False)
+    _text(canvas, "Camera 1 (top image): feature points, with their ids", (MARGIN, layout.label1_y), font,
+          GREY, outline=False)
+    _text(canvas, "Camera 2 (bottom image): epipolar curves through the matching points (rings)",
+          (MARGIN, layout.label2_y), font, GREY, outline=False)
+    clip_bottom = layout.clip(layout.bottom_y, bottom)
+    _draw_curves(canvas, style, curves, layout.bottom_y, clip_bottom)
+    _draw_poles(canvas, style, curves, layout.bottom_y, bottom.shape[0], clip_bottom)
+    _draw_matches(canvas, style, pair, curves, layout.bottom_y, clip_bottom)
+    _draw_feature_marks(canvas, style, pair, marks1, curves.colours, layout.top_y, layout.clip(layout.top_y, top))
+    _draw_legend(canvas, style, layout, pair, curves, marks1, points1)
+    return canvas
+
+
+def _curves(pair, points1: dict, marks1: dict) -> _Curves:
+    """Pieces, fake continuations, poles and the legend's texts of every drawn curve."""
+    cam1, cam2 = pair.cameras
     drawn = [f for f in pair.features if f.id in points1]
     colours = {f.id: marker_colour(f) for f in pair.features if f.id in marks1}
     pieces = {f.id: sample_curve(cam1, cam2, *points1[f.id]) for f in drawn}
     low, high = -0.5 - CURVE_MARGIN_PX, cam2.height - 0.5 + CURVE_MARGIN_PX
-    footnote = {}  # feature id -> u2 of the poles its real curve runs into
-    continuations = {}
+    footnote, continuations = {}, {}
     for feature in drawn:
         found = poles(cam1, cam2, *points1[feature.id])
         runs_into, parts = _fake_continuations(pieces[feature.id], found, low, high)
         continuations[feature.id] = parts
         if runs_into:
             footnote[feature.id] = runs_into
-    drew_fake = any(continuations.values())
     fake_text = ("fake structure (behind a camera), shown only where it continues a real curve"
-                 + ("" if drew_fake else " - none in view"))
+                 + ("" if any(continuations.values()) else " - none in view"))
     if footnote:
         ids = sorted(footnote)
         names = ("feature " if len(ids) == 1 else "features ") + ", ".join(str(i) for i in ids)
@@ -249,150 +327,154 @@ def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
                      "below) and on into fake structure")
     else:
         pole_text = "pole (z_k2 = 0) where a real curve runs to infinity - none in view"
-    bold = 1 + (font > 0.5)
-    real_width = 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24 + 48
-    fake_lines = _wrap(fake_text, font, 1, canvas_width - 20 - real_width)
-    pole_lines = _wrap(pole_text, font, bold if footnote else 1, canvas_width - 20 - 48)
+    return _Curves(drawn, colours, pieces, continuations, footnote, fake_text, pole_text)
 
-    # --- layout: title, label, top image, label, bottom image, legend
-    y = 8 + line_h
-    title_y = y
-    y += line_h // 2
-    label1_y = y + line_h
+
+def _layout(style: _Style, curves: _Curves, top, bottom, n_features: int) -> _Layout:
+    """Title, label, top image, label, bottom image, legend: rows and canvas size."""
+    width = max(top.shape[1], bottom.shape[1]) + 2 * MARGIN
+    font, line_h = style.font, style.line_h
+    real_width = LEGEND_TEXT + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24 + LEGEND_TEXT
+    fake_lines = _wrap(curves.fake_text, font, 1, width - 2 * MARGIN - real_width)
+    pole_lines = _wrap(curves.pole_text, font, style.bold if curves.footnote else 1,
+                       width - 2 * MARGIN - LEGEND_TEXT)
+    title_y = 8 + line_h
+    label1_y = title_y + line_h // 2 + line_h
     top_y = label1_y + line_h // 3
     label2_y = top_y + top.shape[0] + line_h
     bottom_y = label2_y + line_h // 3
     legend_y = bottom_y + bottom.shape[0] + line_h
-    n_features = len(points1)
-    if len(marks1) > len(points1):  # the "camera 1 only" entries, with their heading
-        n_features = len(marks1) + 4
-    per_row = max(1, (canvas_width - 20) // 80)
+    per_row = max(1, (width - 2 * MARGIN) // SWATCH_STEP)
     legend_rows = 1 + len(fake_lines) + len(pole_lines) + math.ceil(n_features / per_row)
-    height = legend_y + legend_rows * line_h + 8
-    canvas = np.full((height, canvas_width, 3), 255, np.uint8)
-    x0 = 10
-    canvas[top_y:top_y + top.shape[0], x0:x0 + top.shape[1]] = top
-    canvas[bottom_y:bottom_y + bottom.shape[0], x0:x0 + bottom.shape[1]] = bottom
-    clip_top = (x0, top_y, x0 + top.shape[1], top_y + top.shape[0])
-    clip_bottom = (x0, bottom_y, x0 + bottom.shape[1], bottom_y + bottom.shape[0])
+    return _Layout(width=width, height=legend_y + legend_rows * line_h + 8, title_y=title_y,
+                   label1_y=label1_y, top_y=top_y, label2_y=label2_y, bottom_y=bottom_y,
+                   legend_y=legend_y, fake_lines=fake_lines, pole_lines=pole_lines)
 
-    _text(canvas, title, (x0, title_y), font * 1.15, BLACK, 1 + (font > 0.5), outline=False)
-    _text(canvas, "Camera 1 (top image): feature points, with their ids", (x0, label1_y), font, GREY,
-          outline=False)
-    _text(canvas, "Camera 2 (bottom image): epipolar curves through the matching points (rings)",
-          (x0, label2_y), font, GREY, outline=False)
 
-    # --- bottom: curves (fake first, faint, so real curves stay on top), poles, then matches
+def _draw_curves(canvas, style: _Style, curves: _Curves, image_y: int, clip) -> None:
+    """Fake continuations first (faint, dashed), so that the real curves stay on top."""
     fake_layer = canvas.copy()
-    for feature in drawn:
-        colour = colours[feature.id]
-        for part, end in continuations[feature.id]:
-            points = _truncate(_to_display(part, scale, (x0, bottom_y)), FAKE_LENGTH, from_end=end)
-            drew_fake = True
+    for feature in curves.drawn:
+        colour = curves.colours[feature.id]
+        for part, end in curves.continuations[feature.id]:
+            points = _truncate(_to_display(part, style.scale, (MARGIN, image_y)), FAKE_LENGTH, from_end=end)
             for dash in _dashes(points):
-                _polyline(fake_layer, dash, colour, 2, clip_bottom)
+                _polyline(fake_layer, dash, colour, 2, clip)
     canvas[:] = cv2.addWeighted(fake_layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
-    for feature in drawn:
-        colour = colours[feature.id]
-        for piece in pieces[feature.id]:
+    for feature in curves.drawn:
+        colour = curves.colours[feature.id]
+        for piece in curves.pieces[feature.id]:
             if piece.kind == "real":
-                points = _to_display(piece.points, scale, (x0, bottom_y))
+                points = _to_display(piece.points, style.scale, (MARGIN, image_y))
                 dark = outline_colour(colour) != BLACK  # blue, violet: a thicker core in a light rim
-                _polyline(canvas, points, outline_colour(colour), thick + 2, clip_bottom)
-                _polyline(canvas, points, colour, thick + dark, clip_bottom)
-    # Poles a real curve runs into (footnote 3): triangles on both edges, the id once, below
-    # the top triangle, moved down while it would overlap another pole's id.
+                _polyline(canvas, points, outline_colour(colour), style.thick + 2, clip)
+                _polyline(canvas, points, colour, style.thick + dark, clip)
+
+
+def _draw_poles(canvas, style: _Style, curves: _Curves, image_y: int, image_h: int, clip) -> None:
+    """Poles a real curve runs into (footnote 3): triangles on both edges, the id once, below
+    the top triangle, moved down while it would overlap another pole's id."""
     placed = []
-    size = 5 + 2 * thick
-    for feature in drawn:
-        colour = colours[feature.id]
-        for u_pole in footnote.get(feature.id, ()):
-            x = _to_display(np.array([[u_pole, 0.0]]), scale, (x0, 0))[0, 0]
-            for edge, direction in ((bottom_y, 1), (bottom_y + bottom.shape[0] - 1, -1)):
+    size, font = style.pole, style.font
+    for feature in curves.drawn:
+        colour = curves.colours[feature.id]
+        for u_pole in curves.footnote.get(feature.id, ()):
+            x = _to_display(np.array([[u_pole, 0.0]]), style.scale, (MARGIN, 0))[0, 0]
+            for edge, direction in ((image_y, 1), (image_y + image_h - 1, -1)):
                 tri = np.array([[x - size, edge], [x + size, edge], [x, edge + direction * 1.6 * size]])
                 cv2.fillPoly(canvas, [_fixed(tri)], colour, cv2.LINE_AA, SHIFT)
                 cv2.polylines(canvas, [_fixed(tri)], True, outline_colour(colour), 1, cv2.LINE_AA, SHIFT)
             label = str(feature.id)
-            bold = 1 + (font > 0.5)
-            (tw, th), _ = cv2.getTextSize(label, FONT, font, bold)
+            (tw, th), _ = cv2.getTextSize(label, FONT, font, style.bold)
             tx = int(round(x - tw / 2))
-            tx = min(max(tx, clip_bottom[0] + 2), clip_bottom[2] - tw - 2)
-            ty = int(bottom_y + 1.6 * size + th + 4)
+            tx = min(max(tx, clip[0] + 2), clip[2] - tw - 2)
+            ty = int(image_y + 1.6 * size + th + 4)
             while any(tx < px + pw + 3 and px < tx + tw + 3 and ty - th - 3 < py and py - ph - 3 < ty
                       for px, py, pw, ph in placed):
                 ty += th + 5
             placed.append((tx, ty, tw, th))
-            _text(canvas, label, (tx, ty), font, colour, bold)
-    ring = 4 + 2 * thick
-    for feature in drawn:
-        colour = colours[feature.id]
+            _text(canvas, label, (tx, ty), font, colour, style.bold)
+
+
+def _draw_matches(canvas, style: _Style, pair, curves: _Curves, image_y: int, clip) -> None:
+    """A ring and the id at each feature's matching point in image 2."""
+    ring, thick = style.ring, style.thick
+    for feature in curves.drawn:
+        colour = curves.colours[feature.id]
         match = _marked_point(pair, 1, feature.id)
         if match is not None:
-            centre = _to_display(np.array([match]), scale, (x0, bottom_y))[0]
+            centre = _to_display(np.array([match]), style.scale, (MARGIN, image_y))[0]
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, outline_colour(colour), thick + 2, cv2.LINE_AA,
                        SHIFT)
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
-            _label(canvas, str(feature.id), centre, ring, font, colour, clip_bottom)
-    # --- top: rectangle and id at each feature point camera 1 sees
+            _label(canvas, str(feature.id), centre, ring, style.font, colour, clip)
+
+
+def _draw_feature_marks(canvas, style: _Style, pair, marks1: dict, colours: dict, image_y: int, clip) -> None:
+    """A rectangle and the id at each feature point camera 1 sees (top image)."""
+    half, thick = style.ring, style.thick
     for feature in pair.features:
         if feature.id not in marks1:
             continue
         colour = colours[feature.id]
-        centre = _to_display(np.array([marks1[feature.id]]), scale, (x0, top_y))[0]
-        half = ring
+        centre = _to_display(np.array([marks1[feature.id]]), style.scale, (MARGIN, image_y))[0]
         corner_a, corner_b = _fixed(centre - half), _fixed(centre + half)
         cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), outline_colour(colour), thick + 2, cv2.LINE_AA, SHIFT)
         cv2.rectangle(canvas, tuple(corner_a), tuple(corner_b), colour, thick, cv2.LINE_AA, SHIFT)
-        _label(canvas, str(feature.id), centre, half, font, colour, clip_top)
+        _label(canvas, str(feature.id), centre, half, style.font, colour, clip)
 
-    # --- legend
-    y = legend_y
-    x = x0
-    _text(canvas, "Features seen by both cameras:", (x, y), font, BLACK, outline=False)
-    x += cv2.getTextSize("Features seen by both cameras:", FONT, font, 1)[0][0] + 12
+
+def _draw_legend(canvas, style: _Style, layout: _Layout, pair, curves: _Curves, marks1: dict, points1: dict):
+    """Feature swatches, the real / fake line samples and the pole line, then the footer."""
+    font, line_h, thick = style.font, style.line_h, style.thick
+    x0 = MARGIN
+
     def swatches(features, x, y):  # a colour swatch and the id per feature, wrapping lines
         for feature in features:
-            if x + 80 > canvas_width:
+            if x + SWATCH_STEP > layout.width:
                 x, y = x0, y + line_h
-            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), colours[feature.id], -1)
+            cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), curves.colours[feature.id], -1)
             cv2.rectangle(canvas, (x, y - line_h // 2), (x + 14, y), BLACK, 1)
             _text(canvas, str(feature.id), (x + 18, y), font, BLACK, outline=False)
-            x += 80
+            x += SWATCH_STEP
         return x, y
 
-    x, y = swatches(drawn, x, y)
+    y, x = layout.legend_y, x0
+    heading = "Features seen by both cameras:"
+    _text(canvas, heading, (x, y), font, BLACK, outline=False)
+    x += cv2.getTextSize(heading, FONT, font, 1)[0][0] + 12
+    x, y = swatches(curves.drawn, x, y)
     only1 = [f for f in pair.features if f.id in marks1 and f.id not in points1]
     if only1:  # marked in the top image, not seen by camera 2: no curve
         text = "camera 1 only (no curve):"
-        if x + cv2.getTextSize(text, FONT, font, 1)[0][0] + 100 > canvas_width:
+        if x + cv2.getTextSize(text, FONT, font, 1)[0][0] + 100 > layout.width:
             x, y = x0, y + line_h
         _text(canvas, text, (x + 12, y), font, GREY, outline=False)
         x += cv2.getTextSize(text, FONT, font, 1)[0][0] + 24
         x, y = swatches(only1, x, y)
     y += line_h
     x = x0
-    demo = np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]], dtype=np.float64)
+    demo = np.array([[x, y - line_h / 4], [x + LEGEND_LINE, y - line_h / 4]], dtype=np.float64)
     cv2.polylines(canvas, [_fixed(demo)], False, BLACK, thick + 2, cv2.LINE_AA, SHIFT)
     cv2.polylines(canvas, [_fixed(demo)], False, (200, 200, 200), thick, cv2.LINE_AA, SHIFT)
-    _text(canvas, "real structure", (x + 48, y), font, BLACK, outline=False)
-    x += 48 + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
+    _text(canvas, "real structure", (x + LEGEND_TEXT, y), font, BLACK, outline=False)
+    x += LEGEND_TEXT + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24
     layer = canvas.copy()
-    for dash in _dashes(np.array([[x, y - line_h / 4], [x + 40, y - line_h / 4]])):
+    for dash in _dashes(np.array([[x, y - line_h / 4], [x + LEGEND_LINE, y - line_h / 4]])):
         cv2.polylines(layer, [_fixed(dash)], False, BLACK, 2, cv2.LINE_AA, SHIFT)
     canvas[:] = cv2.addWeighted(layer, FAKE_ALPHA, canvas, 1 - FAKE_ALPHA, 0)
-    for line in fake_lines:
-        _text(canvas, line, (x + 48, y), font, BLACK, outline=False)
+    for line in layout.fake_lines:
+        _text(canvas, line, (x + LEGEND_TEXT, y), font, BLACK, outline=False)
         y += line_h
     x = x0
     tri = np.array([[x + 12, y - line_h / 2], [x + 28, y - line_h / 2], [x + 20, y - 2]])
     cv2.fillPoly(canvas, [_fixed(tri)], (200, 200, 200), cv2.LINE_AA, SHIFT)
     cv2.polylines(canvas, [_fixed(tri)], True, BLACK, 1, cv2.LINE_AA, SHIFT)
-    for line in pole_lines:
-        _text(canvas, line, (x + 48, y), font, BLACK, bold if footnote else 1, outline=False)
+    for line in layout.pole_lines:
+        _text(canvas, line, (x + LEGEND_TEXT, y), font, BLACK, style.bold if curves.footnote else 1, outline=False)
         y += line_h
     _text(canvas, "Curves from the detected points of camera 1; rings: detected matches.",
           (x0, y), font, GREY, outline=False)
-    return canvas
 
 
 def _marked_point(pair, camera: int, feature_id: int):
