@@ -35,6 +35,7 @@ from pushbroom.structure import structure_from_correspondence
 from pushbroom.trajectory import POSE_FIELDS
 
 from .detect import Detection
+from .jacobian import central_difference
 from .table1 import Table1Row, check_table1, table1_row, worst_relative
 from .thresholds import THRESHOLDS, Thresholds
 
@@ -176,13 +177,10 @@ def _projection(camera, feature, truth: Observation, blob) -> dict:
 
 def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
     """``sum_c |d p / d x_c| * detection_px`` over ``x = (u1, v1, u2, v2)``, metres (first order)."""
-    x = np.array([u1, v1, u2, v2], dtype=np.float64)
-    steps = np.eye(4) * JACOBIAN_STEP_PX
-    plus = x + steps
-    minus = x - steps
-    both = np.concatenate([plus, minus])
-    points = structure_from_correspondence(cam1, cam2, both[:, 0], both[:, 1], both[:, 2], both[:, 3]).points
-    jacobian = (points[:4] - points[4:]) / (2 * JACOBIAN_STEP_PX)  # (4 coords, 3)
+    def points(x):  # (N, 4) -> (N, 3)
+        return structure_from_correspondence(cam1, cam2, x[:, 0], x[:, 1], x[:, 2], x[:, 3]).points
+
+    jacobian = central_difference(points, [[u1, v1, u2, v2]], JACOBIAN_STEP_PX)[:, 0]  # (4 coords, 3)
     return float(np.linalg.norm(jacobian, axis=1).sum() * limits.detection_px)
 
 
@@ -285,15 +283,9 @@ def epipolar_noise_gain(cam_a, cam_b, ua, va, ub, vb) -> np.ndarray:
     by the image-a point's). Central differences of ``JACOBIAN_STEP_PX``; NaN where the
     curve is undefined there.
     """
-    x = np.stack([np.asarray(c, dtype=np.float64) for c in (ua, va, ub, vb)])  # (4, N)
-    grad = []
-    for axis in range(4):
-        step = np.zeros((4, 1))
-        step[axis] = JACOBIAN_STEP_PX
-        plus = distance_to_curve(cam_a, cam_b, *(x + step)).v_residual
-        minus = distance_to_curve(cam_a, cam_b, *(x - step)).v_residual
-        grad.append((np.asarray(plus) - np.asarray(minus)) / (2 * JACOBIAN_STEP_PX))
-    grad = np.array(grad)  # (4, N)
+    x = np.stack([np.asarray(c, dtype=np.float64) for c in (ua, va, ub, vb)], axis=-1)  # (N, 4)
+    grad = central_difference(lambda x: distance_to_curve(cam_a, cam_b, *x.T).v_residual, x,
+                              JACOBIAN_STEP_PX)  # (4, N)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.linalg.norm(grad, axis=0) / np.linalg.norm(grad[2:], axis=0)
 

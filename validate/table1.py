@@ -48,6 +48,7 @@ from pushbroom import special_cases as table1
 from pushbroom.epipolar import epipolar_curve
 from pushbroom.structure import structure_from_correspondence
 
+from .jacobian import central_difference
 from .thresholds import THRESHOLDS, Thresholds
 
 #: Radians / metres: how close two row parameters must be to count as equal (``R1 = R2``,
@@ -171,12 +172,7 @@ def _relative(value, reference, scale) -> np.ndarray:
 
 def _gradient_sum(function, x: np.ndarray) -> np.ndarray:
     """``sum_c |d function / d x_c|`` over the columns of ``x`` ``(N, C)``, central differences."""
-    total = np.zeros(len(x))
-    for column in range(x.shape[1]):
-        step = np.zeros(x.shape[1])
-        step[column] = STEP_PX
-        total += np.abs(function(x + step) - function(x - step)) / (2 * STEP_PX)
-    return total
+    return np.abs(central_difference(function, x, STEP_PX)).sum(axis=0)
 
 
 def evaluate(row: Table1Row, cam1, cam2, u1, v1, u2) -> dict:
