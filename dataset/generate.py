@@ -19,6 +19,7 @@ import contextlib
 import fcntl
 import importlib.util
 import json
+import logging
 import os
 import shutil
 import socket
@@ -127,19 +128,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None, *, stream=None) -> int:
     """``python -m dataset ...``; returns the exit code (see the module docstring)."""
+    import dask
+    from render.povray import sigterm_interrupts, signal_of
+
     stream = stream or sys.stderr
     args = build_parser().parse_args(argv)
+    # No --scheduler: Dask's own configuration may name one (DASK_SCHEDULER_ADDRESS, or
+    # `scheduler-address:` in ~/.config/dask/*.yaml), else a local cluster.
+    scheduler = args.scheduler or dask.config.get("scheduler-address", None)
     try:
         config = Config(width=args.size[0], height=args.size[1], classes=tuple(args.classes),
                         antialias=not args.no_antialias, supersample=args.supersample)
-        result = generate(args.count, args.out, seed=args.seed, config=config, scheduler=args.scheduler,
-                          workers=args.workers, stream=stream)
-    except DatasetError as error:
+        with sigterm_interrupts():
+            result = generate(args.count, args.out, seed=args.seed, config=config, scheduler=scheduler,
+                              workers=args.workers, stream=stream)
+    except (DatasetError, ValueError) as error:
         print(f"error: {error}", file=stream)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: finished pairs are kept; run the same command again to finish the rest", file=stream)
-        return 130
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM
+        print("interrupted: finished pairs are kept (the manifest lists them); run the same command again "
+              "to make the rest", file=stream)
+        return 128 + int(signal_of(interrupt))
     return 1 if result["errors"] else 0
 
 
@@ -269,7 +278,7 @@ def _local_cluster(workers: int | None, stream):
     dashboard = importlib.util.find_spec("bokeh") is not None
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0" if dashboard else None, silence_logs=40)
+                               dashboard_address=":0" if dashboard else None, silence_logs=logging.CRITICAL)
     return cluster
 
 
@@ -309,7 +318,11 @@ def generate(count: int, out, *, seed: int = 0, config: Config = Config(), sched
               f"{len(finished)} already finished (checksums verified), {len(todo)} to make", file=stream)
         errors: dict[int, str] = {}
         if todo:
-            _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count, stream)
+            try:
+                _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count, stream)
+            except KeyboardInterrupt:
+                manifest.write(out, seed, config)  # what finished stays listed
+                raise
         records = manifest.write(out, seed, config)
         card.write(out, seed, config, records, errors)
         _clean_staging(out, open(os.devnull, "w"))

@@ -1,8 +1,8 @@
-"""``dataset.load(DIR)``: iterate a dataset's pairs as NumPy arrays with their cameras.
+"""``dataset.load(DIR)``: iterate a dataset's pairs as NumPy arrays with their cameras::
 
->>> import dataset                                      # doctest: +SKIP
->>> for pair in dataset.load("out/dataset"):            # doctest: +SKIP
-...     left, right, (cam1, cam2) = pair.images[0], pair.images[1], pair.cameras
+    import dataset
+    for pair in dataset.load("out/dataset"):
+        left, right, (cam1, cam2) = pair.images[0], pair.images[1], pair.cameras
 """
 
 from __future__ import annotations

@@ -227,3 +227,29 @@ def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
     assert code == 2
     assert "POV-Ray is not usable" in log.getvalue() and "no-such-povray-executable" in log.getvalue()
     assert not (tmp_path / "ds" / "pairs").exists()
+
+
+def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
+    """SIGTERM the command mid-run: exit 143, finished pairs listed and intact; the rerun makes the rest."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "ds"
+    argv = [sys.executable, "-m", "dataset", "generate", "--count", "6", "--out", str(out), "--seed", "5", *SIZE,
+            "--workers", "2"]
+    process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[1])
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / "pairs").glob("pair-*")) and process.poll() is None:
+        time.sleep(0.1)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 143, err
+    assert "interrupted: finished pairs are kept" in err
+    records = manifest.read(out)
+    assert 1 <= len(records) < 6
+    for record in records:
+        assert verify_pair(out / record["folder"], 5, record["index"], SMALL)[0] is not None
+    log = io.StringIO()
+    assert dataset.main(argv[3:], stream=log) == 0
+    assert f"{len(records)} already finished (checksums verified), {6 - len(records)} to make" in log.getvalue()
+    assert [r["index"] for r in manifest.read(out)] == list(range(6))
