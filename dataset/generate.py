@@ -25,6 +25,7 @@ import shutil
 import socket
 import sys
 import time
+import uuid
 from pathlib import Path
 
 from distributed import WorkerPlugin
@@ -218,7 +219,7 @@ def scan(out: Path, seed: int, count: int, config: Config, stream) -> dict[int, 
                 finished[index] = record
                 continue
             print(f"dataset: {folder}: {why or 'a second copy'}; removing it, the pair is made again", file=stream)
-            trash = out / STAGING / f"broken.{folder.name}.{os.getpid()}"
+            trash = out / STAGING / f"broken.{folder.name}.{uuid.uuid4().hex[:8]}"
             trash.parent.mkdir(parents=True, exist_ok=True)
             os.rename(folder, trash)
             shutil.rmtree(trash, ignore_errors=True)
@@ -228,8 +229,8 @@ def scan(out: Path, seed: int, count: int, config: Config, stream) -> dict[int, 
 class _Progress:
     """``dataset: 12/100 done (11 passed, 1 failed), 2 in flight, 95 pairs/h, 55 min left``."""
 
-    def __init__(self, total: int, already: int, stream):
-        self.total, self.already, self.stream = total, already, stream
+    def __init__(self, total: int, stream):
+        self.total, self.stream = total, stream
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         self.start = time.monotonic()
         self.made = 0
@@ -270,7 +271,7 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _local_cluster(workers: int | None, stream):
+def _local_cluster(workers: int | None):
     import dask
     from distributed import LocalCluster
 
@@ -345,7 +346,7 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
                 except (OSError, TimeoutError) as error:
                     raise DatasetError(f"--scheduler {scheduler}: cannot connect ({error})") from None
             else:
-                cluster = stack.enter_context(_local_cluster(workers, stream))
+                cluster = stack.enter_context(_local_cluster(workers))
                 client = stack.enter_context(Client(cluster))
         try:
             client.register_plugin(PovrayCheck())
@@ -357,7 +358,7 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
               + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)"), file=stream)
         futures = {client.submit(make_pair, seed, index, config, str(out.resolve()), key=f"{pair_name(index)}-s{seed}",
                                  retries=RETRIES, pure=False): index for index in todo}
-        progress = _Progress(count, len(finished), stream)
+        progress = _Progress(count, stream)
         pending = as_completed(list(futures))
         last_manifest = time.monotonic()
         try:

@@ -41,6 +41,10 @@ RECORD = "pair.json"
 FILES = ("scenario.toml", "scene.pov", "cam1.png", "cam1.json", "cam2.png", "cam2.json",
          "report.json", "report.md", "figure.png")
 
+#: Figure 4 of a pair is drawn at least this wide (validate's own default), so that its
+#: legend and labels are legible at small panorama sizes.
+FIGURE_MIN_WIDTH = 960
+
 #: A worker process keeps the mesh_camera probe it measured (render's cache file), so that
 #: each pair does not probe POV-Ray again.
 _PROBE: dict = {}
@@ -233,7 +237,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
         pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)
         limits = limits or validate.THRESHOLDS
-        record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=config.width)
+        record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=FIGURE_MIN_WIDTH)
         record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=["cam1.json", "cam2.json"],
                       size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]})
         report = build_report([record], limits)
