@@ -355,7 +355,8 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
         n_workers = len(client.scheduler_info().get("workers", {}))
         link = _dashboard(client)
         print(f"dataset: {n_workers} worker(s) at {client.scheduler.address}; "
-              + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)"), file=stream)
+              + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)")
+              + ("; waiting for workers to connect" if not n_workers else ""), file=stream)
         futures = {client.submit(make_pair, seed, index, config, str(out.resolve()), key=f"{pair_name(index)}-s{seed}",
                                  retries=RETRIES, pure=False): index for index in todo}
         progress = _Progress(count, stream)

@@ -253,3 +253,35 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     assert dataset.main(argv[3:], stream=log) == 0
     assert f"{len(records)} already finished (checksums verified), {6 - len(records)} to make" in log.getvalue()
     assert [r["index"] for r in manifest.read(out)] == list(range(6))
+
+
+def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
+    """`dask scheduler` + `dask worker` as docs/dataset.md says, then `--scheduler ADDRESS`."""
+    import subprocess
+    import sys
+
+    dask_cli = Path(sys.executable).parent / "dask"
+    info = tmp_path / "scheduler.json"
+    started = []
+    try:
+        started.append(subprocess.Popen([str(dask_cli), "scheduler", "--port", "0", "--dashboard-address", ":0",
+                                         "--scheduler-file", str(info)], stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.DEVNULL))
+        deadline = time.monotonic() + 60
+        while not info.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        started.append(subprocess.Popen([str(dask_cli), "worker", "--scheduler-file", str(info), "--nworkers", "1",
+                                         "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        address = json.loads(info.read_text())["address"]
+        log = io.StringIO()
+        code = dataset.main(["generate", "--count", "2", "--out", str(tmp_path / "ds"), "--seed", "8", *SIZE,
+                             "--classes", "concentric,parallel_perspective", "--scheduler", address], stream=log)
+        assert code == 0, log.getvalue()
+        assert f"worker(s) at {address}" in log.getvalue()
+        records = manifest.read(tmp_path / "ds")
+        assert [(r["index"], r["motion_class"]) for r in records] == [(0, "concentric"), (1, "parallel_perspective")]
+        assert all(r["status"] == "passed" for r in records)
+    finally:
+        for process in reversed(started):
+            process.terminate()
+            process.wait(timeout=60)
