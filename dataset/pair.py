@@ -37,7 +37,8 @@ VERSION = 1
 PASSED, FAILED, STAGING = "pairs", "failed", ".staging"
 #: The record's name inside a pair folder (written last).
 RECORD = "pair.json"
-#: The files of a pair folder, in the order the record lists them (dense ground truth: #10).
+#: The files every pair folder holds; the record lists (and checksums) every file of the
+#: folder but itself, so files that render adds (dense ground truth, issue #10) are covered too.
 FILES = ("scenario.toml", "scene.pov", "cam1.png", "cam1.json", "cam2.png", "cam2.json",
          "report.json", "report.md", "figure.png")
 
@@ -259,8 +260,12 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
             "seconds": {"draw": round(drawn_s, 3), "render": round(rendered_s, 3), "validate": round(validated_s, 3)},
             "worker": {"host": host, "pid": os.getpid()},
         }
+        missing = [file for file in FILES if not (work / file).is_file()]
+        if missing:
+            raise RuntimeError(f"{work}: render or validate did not write {', '.join(missing)}")
+        names = sorted(p.name for p in work.iterdir() if p.is_file() and p.name != RECORD and not p.name.startswith("."))
         result["files"] = {file: {"sha256": sha256_file(work / file), "bytes": (work / file).stat().st_size}
-                           for file in FILES}
+                           for file in names}
         write_json_atomic(work / RECORD, result)
         twin = _move_into_place(work, out / (PASSED if status == "passed" else FAILED) / name, seed, index, config)
         return twin if twin is not None else result

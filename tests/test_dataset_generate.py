@@ -54,8 +54,8 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
     for record in records:
         folder = out / record["folder"]
         assert record["folder"].startswith("pairs/" if record["status"] == "passed" else "failed/")
-        assert set(record["files"]) == set(FILES)
-        assert sorted(p.name for p in folder.iterdir()) == sorted([*FILES, "pair.json"])
+        assert set(FILES) <= set(record["files"])
+        assert sorted(p.name for p in folder.iterdir()) == sorted([*record["files"], "pair.json"])
         for name, entry in record["files"].items():
             assert sha256_file(folder / name) == entry["sha256"]
         assert json.loads((folder / "pair.json").read_text()) == record
