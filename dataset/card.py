@@ -79,6 +79,7 @@ def _values(records, key: str) -> np.ndarray:
 def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
     """Write ``out/README.md`` and ``out/card/{depth,offset_u,offset_v}.png``; returns the README path."""
     import render.tempfiles as tempfiles
+    from validate.table1 import TITLES
 
     out = Path(out)
     depths = np.concatenate([_values(records, "depth1_m"), _values(records, "depth2_m")])
@@ -115,17 +116,23 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
         "",
         "Pair `i` has motion class `classes[i % len(classes)]`; every other parameter (trajectory, focal "
         "length, room seed, props, panels, features) is drawn from `(seed, i)` alone "
-        "(`dataset/distribution.py`, documented in the project's `docs/dataset.md`).",
+        "(`dataset/distribution.py`, documented in the project's `docs/dataset.md`): translating rigs slide "
+        "9-12 m along +X through a furnished room (6 DOF and 5 DOF with small sinusoids on every free pose "
+        "parameter, slits looking 0.22-0.35 rad right and left), rotating rigs turn once on circles of "
+        "0.25-0.7 m; 4-8 features per pair, each seen once by both cameras, at least 2 m away.",
         "",
-        "| motion class | Table 1 row | pairs | passed | failed |",
-        "|---|---|---:|---:|---:|",
+        "| motion class | trajectories (both cameras) | Table 1 row | pairs | passed | failed |",
+        "|---|---|---|---:|---:|---:|",
     ]
     for name in CLASSES:
         if name not in by_class:
             continue
         c = by_class[name]
-        row = TABLE1_ROWS.get(name) or "none (general solver)"
-        lines.append(f"| `{name}` | {row} | {c['passed'] + c['failed']} | {c['passed']} | {c['failed']} |")
+        row = TITLES[TABLE1_ROWS[name]] if TABLE1_ROWS.get(name) else "none (general solver only)"
+        kinds = sorted({"`" + " / ".join(dict.fromkeys(r["trajectories"])) + "`" for r in records
+                        if r["motion_class"] == name})
+        lines.append(f"| `{name}` | {', '.join(kinds) or '-'} | {row} | {c['passed'] + c['failed']} | "
+                     f"{c['passed']} | {c['failed']} |")
     features = [r["features"] for r in records]
     if records:
         lines += ["", f"Features per pair: {min(features)} .. {max(features)} (mean {np.mean(features):.1f}); "

@@ -207,22 +207,27 @@ def _clean_staging(out: Path, stream) -> None:
                   f"({staging})", file=stream)
 
 
-def scan(out: Path, seed: int, count: int, config: Config, stream) -> dict[int, dict]:
-    """Finished, verified pairs ``{index: record}`` among ``0 .. count-1``; broken folders removed."""
+def scan(out: Path, seed: int, count: int, config: Config, stream, threads: int = 8) -> dict[int, dict]:
+    """Finished, verified pairs ``{index: record}`` among ``0 .. count-1``; broken folders removed.
+
+    The checksums are computed by ``threads`` threads (hashlib releases the GIL), since a
+    rerun of a large dataset reads every finished file once.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    folders = [(index, folder) for index in range(count) for folder in pair_folders(out, index) if folder.exists()]
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        checked = list(pool.map(lambda item: verify_pair(item[1], seed, item[0], config), folders))
     finished = {}
-    for index in range(count):
-        for folder in pair_folders(out, index):
-            if not folder.exists():
-                continue
-            record, why = verify_pair(folder, seed, index, config)
-            if record is not None and index not in finished:
-                finished[index] = record
-                continue
-            print(f"dataset: {folder}: {why or 'a second copy'}; removing it, the pair is made again", file=stream)
-            trash = out / STAGING / f"broken.{folder.name}.{uuid.uuid4().hex[:8]}"
-            trash.parent.mkdir(parents=True, exist_ok=True)
-            os.rename(folder, trash)
-            shutil.rmtree(trash, ignore_errors=True)
+    for (index, folder), (record, why) in zip(folders, checked):
+        if record is not None and index not in finished:
+            finished[index] = record
+            continue
+        print(f"dataset: {folder}: {why or 'a second copy'}; removing it, the pair is made again", file=stream)
+        trash = out / STAGING / f"broken.{folder.name}.{uuid.uuid4().hex[:8]}"
+        trash.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(folder, trash)
+        shutil.rmtree(trash, ignore_errors=True)
     return finished
 
 
