@@ -32,7 +32,7 @@ from distributed import WorkerPlugin
 
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
-from .pair import FAILED, PASSED, STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
+from .pair import STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
 
 FORMAT = "pushbroom-dataset"
 VERSION = 1

@@ -114,7 +114,7 @@ def _finished(out: Path, seed: int, index: int, config: Config) -> dict | None:
     return None
 
 
-def _statistics(pair, report: dict, cameras) -> dict:
+def _statistics(pair, cameras) -> dict:
     """Depth range, correspondence offsets and baselines of a validated pair (plain data)."""
     rows = []
     for feature in pair.features:
@@ -256,7 +256,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
             "trajectories": [spec["trajectory"]["class"] for spec in scenario.camera_specs],
             "room_seed": int(scenario.scene.seed), "features": len(scenario.scene.features),
             "validation": checks,
-            **_statistics(pair, report, scenario.cameras),
+            **_statistics(pair, scenario.cameras),
             "seconds": {"draw": round(drawn_s, 3), "render": round(rendered_s, 3), "validate": round(validated_s, 3)},
             "worker": {"host": host, "pid": os.getpid()},
         }

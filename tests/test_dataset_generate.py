@@ -235,7 +235,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     import sys
 
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "dataset", "generate", "--count", "6", "--out", str(out), "--seed", "5", *SIZE,
+    argv = [sys.executable, "-m", "dataset", "generate", "--count", "5", "--out", str(out), "--seed", "5", *SIZE,
             "--workers", "2"]
     process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[1])
     deadline = time.monotonic() + 120
@@ -246,13 +246,13 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     assert process.returncode == 143, err
     assert "interrupted: finished pairs are kept" in err
     records = manifest.read(out)
-    assert 1 <= len(records) < 6
+    assert 1 <= len(records) < 5  # the pair seen done, and those in flight when the signal came
     for record in records:
         assert verify_pair(out / record["folder"], 5, record["index"], SMALL)[0] is not None
     log = io.StringIO()
     assert dataset.main(argv[3:], stream=log) == 0
-    assert f"{len(records)} already finished (checksums verified), {6 - len(records)} to make" in log.getvalue()
-    assert [r["index"] for r in manifest.read(out)] == list(range(6))
+    assert f"{len(records)} already finished (checksums verified), {5 - len(records)} to make" in log.getvalue()
+    assert [r["index"] for r in manifest.read(out)] == list(range(5))
 
 
 def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
