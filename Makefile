@@ -27,13 +27,18 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $@
 
-povray: ## Install POV-Ray with apt-get when it is missing (root only)
-	@if command -v povray >/dev/null 2>&1; then exit 0; fi; \
+povray: ## Install POV-Ray, its examples and bubblewrap (the sandbox) with apt-get when missing (root only)
+	@missing=; command -v povray >/dev/null 2>&1 || missing="povray povray-includes"; \
+	command -v bwrap >/dev/null 2>&1 || missing="$$missing bubblewrap"; \
+	[ -d /usr/share/doc/povray/examples ] || missing="$$missing povray-examples"; \
+	if [ -z "$$missing" ]; then exit 0; fi; \
 	if [ "$$(id -u)" = 0 ]; then \
-	  echo "POV-Ray is missing: installing Debian's povray package"; \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq povray povray-includes; \
+	  echo "missing:$$missing: installing the Debian packages"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	elif command -v povray >/dev/null 2>&1; then \
+	  echo "warning: foreign scenes and the example scenarios need:  sudo apt-get install -y$$missing" >&2; \
 	else \
-	  echo "POV-Ray is missing. Install it with:  sudo apt-get install -y povray povray-includes" >&2; exit 1; \
+	  echo "POV-Ray is missing. Install it with:  sudo apt-get install -y $$missing" >&2; exit 1; \
 	fi
 
 setup: $(VENV)/.installed povray ## Create .venv, install the project into it, install POV-Ray

@@ -245,16 +245,20 @@ def render_argv(executable: str, scene: str, output: str, width: int, height: in
 
 def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
         options: tuple[str, ...] = (), file_gamma: str = "sRGB",
-        timeout: float | None = None, children: Children | None = None) -> list[str]:
+        timeout: float | None = None, children: Children | None = None, sandbox=None) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
     ``children``: the render's :class:`Children`, through which an interrupt stops this run.
+    ``sandbox``: a :class:`render.sandbox.Sandbox` for a scene the project did not write; the
+    run then goes through it (limits, confinement, scratch folder: render/sandbox.py).
     Raises :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no
     image; the scene file stays where it is. :class:`RunCancelled` when ``children`` was
     already terminated.
     """
     argv = render_argv(executable, scene, output, width, height, options, file_gamma)
     children = children or Children()
+    if sandbox is not None:
+        return sandbox.run(argv, workdir, scene, output, children, timeout)
     process = children.start(argv, workdir)
     try:
         _, stderr = process.communicate(timeout=timeout)

@@ -1,0 +1,293 @@
+r"""The sandbox: every POV-Ray run of a scene the project did not write runs confined.
+
+A POV-Ray scene is a program: ``#fopen``/``#write`` write files, ``#read`` reads any file the
+process may read (and can encode it into the image), ``#while`` loops forever. Debian's
+POV-Ray 3.7.0.10 does not enforce the I/O restrictions of its own ``povray.conf``
+(measured, and kept as a test: a scene reads a file outside the permitted paths and writes
+``../x``), so a run of a foreign scene goes through two existing tools:
+
+- ``prlimit`` (util-linux) sets the run's CPU-time limit (``RLIMIT_CPU``, SIGXCPU when hit)
+  and memory limit (``RLIMIT_AS``, POV-Ray then fails to allocate) before it starts;
+- ``bwrap`` (Debian's ``bubblewrap``) runs POV-Ray in new user, mount, PID, network, IPC,
+  UTS and cgroup namespaces (no network, its own PID 1, killed with its parent) on a
+  read-only root that holds only POV-Ray's executable and libraries, ``/etc/povray``,
+  POV-Ray's include folders (and the fonts they link to), the scene's folder and its include
+  paths (all read-only), and the run's **scratch** folder, the only place it may write.
+
+The scratch folder is a fresh ``.sandbox-<pid>-<random>/`` inside the render's work folder.
+The run's own input files (the driver ``.pov`` and the ``.inc`` files it includes from the
+work folder) are copied into it, POV-Ray runs there with the caller's relative names, and on
+success the output image is moved to the work folder; the scratch folder is removed in every
+case (a folder left by a killed process is removed by the next run). The wall-time limit is
+the caller's timeout; hitting any limit raises :class:`SandboxLimitError`, which names it.
+
+When the sandbox cannot be built (no ``bwrap``, no user namespaces), :func:`check_available`
+says why; foreign scenes are then refused (:class:`SandboxUnavailable`) unless the user asks
+for ``--unsafe-no-sandbox`` (:class:`Sandbox` with ``confine=False``: same scratch folder and
+limits, no namespaces).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import povray, tempfiles
+
+#: How to get the sandbox's tools on Debian / Ubuntu, quoted in the "unavailable" error.
+INSTALL_HINT = "apt-get install -y bubblewrap (make setup does it as root)"
+#: The command-line switch that renders a foreign scene without the sandbox.
+UNSAFE_FLAG = "--unsafe-no-sandbox"
+
+#: System folders bound read-only (those that exist): the dynamic loader and libraries.
+SYSTEM_FOLDERS = ("/usr/lib", "/usr/lib64", "/usr/lib32")
+#: System files bound read-only (those that exist).
+SYSTEM_FILES = ("/etc/ld.so.cache",)
+#: POV-Ray's configuration (``povray.ini`` names the include folders, read below).
+CONFIG_FOLDER = "/etc/povray"
+#: Include folders of Debian's POV-Ray, used when ``povray.ini`` names none.
+DEFAULT_INCLUDE_FOLDERS = ("/usr/share/povray-3.7/include",)
+
+#: POV-Ray's words for a failed allocation (``std::bad_alloc``, "out of memory").
+_OUT_OF_MEMORY = re.compile(r"bad_alloc|out of memory|cannot allocate", re.IGNORECASE)
+#: ``#include "name"`` of a driver file.
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"/\\]+)"', re.MULTILINE)
+#: Our scratch folders: ``.sandbox-<pid>-<random>``.
+_SCRATCH = re.compile(r"^\.sandbox-(?P<pid>\d+)-\w+$")
+
+
+class SandboxUnavailable(ValueError):
+    """The sandbox cannot be built here; the message says why and how to proceed."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-run limits of a sandboxed POV-Ray run.
+
+    Attributes
+    ----------
+    wall_seconds : float   wall-clock time, seconds (the run is killed after it)
+    cpu_seconds : float    CPU time of POV-Ray summed over its threads, seconds (RLIMIT_CPU)
+    memory_mib : int       address space, MiB (RLIMIT_AS; POV-Ray's threads reserve some
+                           hundred MiB of it before they allocate anything)
+    """
+
+    wall_seconds: float
+    cpu_seconds: float
+    memory_mib: int
+
+    #: Where each limit is set in a scenario file, for the messages.
+    FIELDS = {"wall_seconds": "scene.sandbox.wall_seconds", "cpu_seconds": "scene.sandbox.cpu_seconds",
+              "memory_mib": "scene.sandbox.memory_mib"}
+
+
+class SandboxLimitError(povray.PovrayError):
+    """A sandboxed run hit a limit; ``limit`` is ``"wall_seconds"``, ``"cpu_seconds"`` or ``"memory_mib"``."""
+
+    def __init__(self, limit: str, problem: str, scene: Path, returncode: int, messages, argv):
+        super().__init__(scene, returncode, messages, argv)
+        self.limit = limit
+        self.args = (f"{problem} (raise it with {Limits.FIELDS[limit]} in the scenario)\n{self.args[0]}",)
+
+
+@functools.lru_cache(maxsize=None)
+def include_folders(executable: str) -> tuple[str, ...]:
+    """POV-Ray's own library folders: ``Library_Path`` of ``/etc/povray/*/povray.ini``, else the default."""
+    found = []
+    for ini in sorted(Path(CONFIG_FOLDER).glob("*/povray.ini")):
+        try:
+            text = ini.read_text(errors="replace")
+        except OSError:
+            continue
+        for match in re.finditer(r'^\s*Library_Path\s*=\s*"?([^";\n]+?)"?\s*(?:;.*)?$', text, re.MULTILINE):
+            if Path(match[1]).is_dir():
+                found.append(match[1])
+    return tuple(dict.fromkeys(found)) or tuple(f for f in DEFAULT_INCLUDE_FOLDERS if Path(f).is_dir())
+
+
+def _link_targets(folder: Path) -> set[Path]:
+    """Folders that symbolic links directly inside ``folder`` point into (fonts of the include folder)."""
+    targets = set()
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            if entry.is_symlink():
+                target = Path(os.path.realpath(entry.path))
+                targets.add(target if target.is_dir() else target.parent)
+    return targets
+
+
+def bwrap_argv(bwrap: str, executable: str, read: tuple[Path, ...], scratch: Path) -> list[str]:
+    """The ``bwrap`` command line that confines one run (POV-Ray's argv follows it)."""
+    argv = [bwrap, "--unshare-all", "--die-with-parent", "--new-session", "--cap-drop", "ALL"]
+    for folder in SYSTEM_FOLDERS:
+        if Path(folder).is_dir():
+            argv += ["--ro-bind", folder, folder]
+    for link in ("/lib", "/lib64", "/lib32"):  # merged /usr: /lib -> usr/lib
+        if Path(link).is_symlink():
+            argv += ["--symlink", os.readlink(link), link]
+        elif Path(link).is_dir():
+            argv += ["--ro-bind", link, link]
+    for name in SYSTEM_FILES:
+        if Path(name).is_file():
+            argv += ["--ro-bind", name, name]
+    argv += ["--ro-bind", executable, executable]
+    if Path(CONFIG_FOLDER).is_dir():
+        argv += ["--ro-bind", CONFIG_FOLDER, CONFIG_FOLDER]
+    folders = [Path(f) for f in include_folders(executable)] + [Path(f) for f in read]
+    for folder in folders + sorted({t for f in folders if f.is_dir() for t in _link_targets(f)}):
+        if folder.is_dir():
+            argv += ["--ro-bind", str(folder), str(folder)]
+    argv += ["--bind", str(scratch), str(scratch), "--proc", "/proc", "--dev", "/dev", "--remount-ro", "/",
+             "--chdir", str(scratch), "--clearenv", "--setenv", "HOME", str(scratch),
+             "--setenv", "PATH", str(Path(executable).parent), "--"]
+    return argv
+
+
+def prlimit_argv(prlimit: str, limits: Limits) -> list[str]:
+    """``prlimit`` with the CPU limit (soft; the hard one 5 s later) and the address-space limit."""
+    cpu = max(1, int(round(limits.cpu_seconds)))
+    memory = int(limits.memory_mib) * 1024 * 1024
+    return [prlimit, f"--cpu={cpu}:{cpu + 5}", f"--as={memory}:{memory}", "--"]
+
+
+@functools.lru_cache(maxsize=None)
+def check_available(executable: str) -> str | None:
+    """Why the sandbox cannot be built on this machine (``None`` when it can).
+
+    Runs ``bwrap`` with the full set of namespaces and the binds of a run, once per process.
+    """
+    bwrap, prlimit = shutil.which("bwrap"), shutil.which("prlimit")
+    if bwrap is None:
+        return f"bubblewrap (bwrap) is not installed ({INSTALL_HINT})"
+    if prlimit is None:
+        return "prlimit (util-linux) is not installed"
+    with tempfile.TemporaryDirectory(prefix="pushbroom-sandbox-check-") as scratch:
+        argv = bwrap_argv(bwrap, executable, (), Path(scratch)) + [executable, "--version"]
+        try:
+            result = subprocess.run(argv, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+        except (OSError, subprocess.TimeoutExpired) as error:
+            return f"bwrap could not start POV-Ray ({error})"
+    if result.returncode != 0 or "POV-Ray" not in result.stdout + result.stderr:
+        reason = (result.stderr.strip().splitlines() or ["no message"])[-1]
+        return (f"bwrap could not build the sandbox ({reason}); this kernel may not allow user "
+                "namespaces (sysctl user.max_user_namespaces, kernel.unprivileged_userns_clone)")
+    return None
+
+
+def refusal(scene: str, reason: str) -> SandboxUnavailable:
+    """The error that refuses a foreign scene because the sandbox cannot be built."""
+    return SandboxUnavailable(
+        f"{scene}: refusing to render a POV-Ray scene the project did not write without the sandbox: "
+        f"{reason}. A scene can read and write any file you can and run forever (docs/render.md, "
+        f"'The sandbox'). Fix the sandbox, or render without it explicitly with {UNSAFE_FLAG}.")
+
+
+def remove_stale(workdir: Path) -> None:
+    """Remove scratch folders in ``workdir`` whose process is no longer running."""
+    if not Path(workdir).is_dir():
+        return
+    for entry in Path(workdir).iterdir():
+        match = _SCRATCH.match(entry.name)
+        if match and entry.is_dir() and not tempfiles.pid_alive(int(match["pid"])):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+@dataclass(frozen=True)
+class Sandbox:
+    """How to run POV-Ray on a foreign scene.
+
+    Attributes
+    ----------
+    read : tuple of Path    folders the scene may read: its own folder and include paths
+                            (also POV-Ray's library path, ``+L``, in this order)
+    limits : Limits
+    confine : bool          False only for ``--unsafe-no-sandbox``: limits and scratch
+                            folder as usual, but no namespaces and no read/write confinement
+    """
+
+    read: tuple[Path, ...]
+    limits: Limits
+    confine: bool = True
+
+    def command(self, argv: list[str], scratch: Path) -> list[str]:
+        """The full command of one run: prlimit, bwrap (when confining), POV-Ray with ``+L``."""
+        executable, options = argv[0], argv[1:]
+        library = [f"+L{folder}" for folder in self.read]
+        command = prlimit_argv(shutil.which("prlimit") or "prlimit", self.limits)
+        if self.confine:
+            command += bwrap_argv(shutil.which("bwrap") or "bwrap", executable, self.read, scratch)
+        return command + [executable, *library, *options]
+
+    def run(self, argv: list[str], workdir: Path, scene: str, output: str,
+            children: povray.Children, timeout: float | None = None) -> list[str]:
+        """Run POV-Ray's ``argv`` (from :func:`render.povray.render_argv`) confined; returns ``argv``.
+
+        ``scene`` and ``output`` are the names relative to ``workdir`` that ``argv`` uses. The
+        wall-time limit is the smaller of ``timeout`` and ``limits.wall_seconds``.
+        """
+        workdir = Path(workdir)
+        remove_stale(workdir)
+        scratch = Path(tempfile.mkdtemp(prefix=f".sandbox-{os.getpid()}-", dir=workdir))
+        try:
+            for name in _inputs(workdir, scene):
+                shutil.copyfile(workdir / name, scratch / name)
+            command = self.command(argv, scratch)
+            wall = self.limits.wall_seconds if timeout is None else min(timeout, self.limits.wall_seconds)
+            process = children.start(command, scratch)
+            try:
+                _, stderr = process.communicate(timeout=wall)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                _, stderr = process.communicate()
+                raise SandboxLimitError("wall_seconds", f"POV-Ray was stopped: the wall-time limit of {wall:g} s "
+                                        "was hit", workdir / scene, process.returncode,
+                                        povray.parse_messages(stderr), argv) from None
+            except BaseException:
+                process.kill()
+                process.wait()
+                raise
+            finally:
+                children.finished(process)
+            if children.was_terminated(process):
+                raise povray.RunCancelled("the render was interrupted; this run was stopped")
+            self._check(process.returncode, stderr, workdir / scene, argv, (scratch / output).is_file())
+            os.replace(scratch / output, workdir / output)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+        return argv
+
+    def _check(self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool) -> None:
+        """Raise the error of a failed run: a limit by name, else :class:`render.povray.PovrayError`."""
+        messages = povray.parse_messages(stderr)
+        signum = -returncode if returncode < 0 else returncode - 128 if returncode > 128 else 0
+        if signum == signal.SIGXCPU:
+            raise SandboxLimitError("cpu_seconds", f"POV-Ray was stopped: the CPU-time limit of "
+                                    f"{self.limits.cpu_seconds:g} s was hit", scene, returncode, messages, argv)
+        if signum == signal.SIGKILL:
+            raise SandboxLimitError("cpu_seconds", f"POV-Ray was killed (SIGKILL): the CPU-time hard limit of "
+                                    f"{self.limits.cpu_seconds:g} + 5 s was hit, or the system ran out of memory",
+                                    scene, returncode, messages, argv)
+        if _OUT_OF_MEMORY.search(stderr):
+            raise SandboxLimitError("memory_mib", f"POV-Ray failed: the memory limit of {self.limits.memory_mib} MiB "
+                                    "was hit", scene, returncode, messages, argv)
+        if returncode != 0 or not wrote:
+            raise povray.PovrayError(scene, returncode, messages, argv)
+
+
+def _inputs(workdir: Path, scene: str) -> list[str]:
+    """The run's input files in ``workdir``: ``scene`` and the plain names it ``#include``\\ s from there."""
+    names, pending = [], [scene]
+    while pending:
+        name = pending.pop()
+        if name in names or not (workdir / name).is_file():
+            continue
+        names.append(name)
+        pending += _INCLUDE.findall((workdir / name).read_text(errors="replace"))
+    return names

@@ -1,0 +1,152 @@
+"""The sandbox of foreign scenes (render/sandbox.py), with the real POV-Ray and bwrap.
+
+First the reason for it: Debian's POV-Ray alone lets a scene write outside its folder and
+read a file outside its permitted paths. Then each hostile scene, run through the sandbox,
+fails cleanly: a clear error, nothing written outside the scratch folder (which is gone
+afterwards), no secret in any output.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from pathlib import Path
+
+import pytest
+
+from render import povray, sandbox
+from render.images import srgb_from_linear
+
+pytestmark = pytest.mark.povray
+
+LIMITS = sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=2048)
+
+
+def _tree(root: Path) -> dict:
+    """Every file under ``root`` with its bytes (to prove nothing changed)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def layout(tmp_path):
+    """``scene/`` (the scene's folder), ``outside/secret.txt`` (planted), ``work/`` (the render's folder)."""
+    for name in ("scene", "outside", "work"):
+        (tmp_path / name).mkdir()
+    (tmp_path / "outside" / "secret.txt").write_text('"TOPSECRET", 0.75,\n')
+    (tmp_path / "outside" / "evil.inc").write_text("#declare Evil = 1;\n")
+    return tmp_path
+
+
+def _driver(work: Path, scene_file: Path) -> None:
+    """What the project writes for a foreign scene: a driver that includes it, then a camera."""
+    (work / "scene.inc").write_text(f'#include "{scene_file}"\n')
+    (work / "run.pov").write_text('#version 3.7;\n#include "scene.inc"\n'
+                                  "camera { location <0, 0, -5> look_at <0, 0, 0> }\n")
+
+
+def _scene(layout: Path, body: str, sphere: bool = True) -> Path:
+    path = layout / "scene" / "hostile.pov"
+    path.write_text("#version 3.7;\nglobal_settings { assumed_gamma 1.0 }\n" + body
+                    + ("\nsphere { 0, 1 pigment { rgb 1 } finish { emission 1 } }\n" if sphere else "\n"))
+    _driver(layout / "work", path)
+    return path
+
+
+def _run(layout: Path, box: sandbox.Sandbox | None, timeout=None):
+    return povray.run(povray.find_povray(), layout / "work", "run.pov", "out.png", 8, 8, ("-A",),
+                      sandbox=box, timeout=timeout)
+
+
+def _box(layout: Path, limits=LIMITS) -> sandbox.Sandbox:
+    return sandbox.Sandbox(read=(layout / "scene",), limits=limits)
+
+
+def test_the_sandbox_can_be_built_here():
+    assert sandbox.check_available(povray.find_povray()) is None
+
+
+def test_povray_alone_ignores_its_own_io_restrictions(layout):
+    """Without the sandbox a scene writes ``../x`` and reads a planted file into the image."""
+    _scene(layout, f'#fopen W "../escaped.txt" write #write (W, "escaped\\n") #fclose W\n'
+                   f'#fopen R "{layout}/outside/secret.txt" read #read (R, Word, Level) #fclose R\n'
+                   "background { rgb Level }", sphere=False)
+    _run(layout, None)
+    assert (layout / "escaped.txt").read_text() == "escaped\n"  # outside the scene's and the work folder
+    pixels = povray.read_png16(layout / "work" / "out.png")  # only the background: the planted number
+    assert abs(pixels.mean() / 65535 - float(srgb_from_linear(0.75))) < 0.002
+
+
+HOSTILE = {
+    "write /tmp": ('#fopen W "/tmp/{token}" write #write (W, "x") #fclose W', "Cannot open"),
+    "write ../x": ('#fopen W "../x-{token}" write #write (W, "x") #fclose W', "Cannot open"),
+    "write beside the scene": ('#fopen W "{scene}/x-{token}" write #write (W, "x") #fclose W', "Cannot open"),
+    "read /etc/passwd": ('#fopen R "/etc/passwd" read #read (R, Line) #declare Leak = Line;', "Cannot open"),
+    "read a planted file into the image": (
+        '#fopen R "{layout}/outside/secret.txt" read #read (R, Word, Level) #fclose R\nbackground {{ rgb Level }}',
+        "Cannot open"),
+    "include outside the allowed paths": ('#include "{layout}/outside/evil.inc"', "Cannot open"),
+    "include ../outside": ('#include "../outside/evil.inc"', "Cannot open"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOSTILE))
+def test_hostile_scene_fails_cleanly(layout, name):
+    token = f"pushbroom-hostile-{uuid.uuid4().hex}"
+    body, expected = HOSTILE[name]
+    _scene(layout, body.format(token=token, layout=layout, scene=layout / "scene"))
+    before = _tree(layout)
+    with pytest.raises(povray.PovrayError, match=expected) as caught:
+        _run(layout, _box(layout))
+    assert not isinstance(caught.value, sandbox.SandboxLimitError)
+    assert _tree(layout) == before  # nothing written anywhere under the test's folder, no scratch left
+    assert not Path(f"/tmp/{token}").exists()
+    assert "TOPSECRET" not in str(caught.value)
+
+
+def test_endless_loop_hits_the_cpu_limit(layout):
+    _scene(layout, "#declare I = 0; #while (1) #declare I = I + 1; #end")
+    before = _tree(layout)
+    with pytest.raises(sandbox.SandboxLimitError, match=r"CPU-time limit of 2 s.*scene\.sandbox\.cpu_seconds") as caught:
+        _run(layout, _box(layout, sandbox.Limits(wall_seconds=60, cpu_seconds=2, memory_mib=2048)))
+    assert caught.value.limit == "cpu_seconds"
+    assert _tree(layout) == before
+
+
+def test_endless_loop_hits_the_wall_time_limit(layout):
+    _scene(layout, "#declare I = 0; #while (1) #declare I = I + 1; #end")
+    before = _tree(layout)
+    with pytest.raises(sandbox.SandboxLimitError, match=r"wall-time limit of 2 s.*scene\.sandbox\.wall_seconds") as caught:
+        _run(layout, _box(layout, sandbox.Limits(wall_seconds=2, cpu_seconds=600, memory_mib=2048)))
+    assert caught.value.limit == "wall_seconds"
+    assert _tree(layout) == before
+
+
+def test_runaway_memory_hits_the_memory_limit(layout):
+    _scene(layout, "#declare A = array[2000000000]; #declare A[5] = 1;")
+    before = _tree(layout)
+    with pytest.raises(sandbox.SandboxLimitError, match=r"memory limit of 1024 MiB.*scene\.sandbox\.memory_mib") as caught:
+        _run(layout, _box(layout, sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=1024)))
+    assert caught.value.limit == "memory_mib"
+    assert _tree(layout) == before
+
+
+def test_a_good_scene_renders_with_its_includes_and_povrays(layout):
+    """Its own include folder, POV-Ray's includes and fonts are readable; the image lands in work/."""
+    (layout / "scene" / "lib").mkdir()
+    (layout / "scene" / "lib" / "mine.inc").write_text("#declare Mine = rgb <0, 1, 0>;\n")
+    _scene(layout, '#include "colors.inc"\n#include "mine.inc"\n'
+                   'text { ttf "timrom.ttf" "A" 0.1, 0 pigment { Mine } translate <-3, 0, 0> }\n'
+                   '#fopen W "cache.txt" write #write (W, "fine\\n") #fclose W')
+    box = sandbox.Sandbox(read=(layout / "scene", layout / "scene" / "lib"), limits=LIMITS)
+    _run(layout, box)
+    assert sorted(os.listdir(layout / "work")) == ["out.png", "run.pov", "scene.inc"]  # scratch (cache.txt) gone
+    assert povray.read_png16(layout / "work" / "out.png").shape == (8, 8, 3)
+
+
+def test_a_stale_scratch_folder_is_removed(layout):
+    _scene(layout, "")
+    stale = layout / "work" / ".sandbox-999999999-abc"
+    stale.mkdir()
+    (stale / "left.png").write_bytes(b"x")
+    _run(layout, _box(layout))
+    assert not stale.exists()
