@@ -26,6 +26,9 @@ def cli(argv=None) -> int:
                         help="concurrent POV-Ray processes, default: 32 for slits, 2 for single-pass bands")
     parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
                         help="columns per single-pass POV-Ray run, default: %(default)s")
+    parser.add_argument("--unsafe-no-sandbox", action="store_true",
+                        help="render scene files the project did not write without the sandbox "
+                             "(they can then read and write any file you can; docs/render.md)")
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -41,7 +44,8 @@ def cli(argv=None) -> int:
 
 def _render(args) -> int:
     try:
-        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
+        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band,
+                      unsafe_no_sandbox=args.unsafe_no_sandbox)
     except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import groundtruth, images, povray, single_pass, slits, tempfiles
+from . import groundtruth, images, povray, sandbox, single_pass, slits, tempfiles
 from ._checks import check_count
 
 MODES = ("single-pass", "slits")
@@ -138,10 +138,11 @@ def scenario_folder(out, scenario) -> Path:
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "") -> tuple[np.ndarray, dict]:
+                  probe_cache: Path | None = None, label: str = "", box=None) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
-    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands.
+    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands. ``box``: the
+    :class:`render.sandbox.Sandbox` of a scene the project did not write (:func:`sandbox.for_scene`).
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -159,21 +160,23 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
         settings.update(antialias_method="supersample")
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
-                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n)
+                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n,
+                                 sandbox=box)
         settings.update(jobs=jobs or slits.DEFAULT_JOBS, slits_rendered=len(run.rendered), slits_reused=run.reused,
                         slit_folder=str(workdir))
         return run.image, {"settings": settings, "argv": run.argv_example}
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
                                          band=band, jobs=jobs or 2, label=f"{label} single-pass",
-                                         supersample=n)
+                                         supersample=n, sandbox=box)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
     return run.image, {"settings": settings, "argv": run.argv_example}
 
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
+                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None,
+                    unsafe_no_sandbox: bool = False) -> dict:
     """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
 
     ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
@@ -182,6 +185,10 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
     An explicit ``mode`` keeps only renders in that mode.
+
+    A scene the project did not write (``[scene] file``) renders in the sandbox
+    (render/sandbox.py), or is refused when this machine cannot build it, unless
+    ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``).
     """
     import scenes
 
@@ -218,7 +225,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
     written = {}
-    executable = None
+    executable, box = None, None
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
@@ -230,6 +237,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
         if cam_name in stale:
             print(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
         executable = executable or povray.find_povray()
+        box = box or sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name
         if force and render_mode == "slits" and workdir.exists():
@@ -239,7 +247,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{out_dir.name}/{cam_name}")
+            label=f"{out_dir.name}/{cam_name}", box=box)
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
@@ -253,7 +261,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             image={"file": image_path.name, "format": suffix, "bits": 16 if suffix == "exr" else bits,
                    "encoding": "linear half float" if suffix == "exr" else "sRGB",
                    "width": camera.width, "height": camera.height},
-            render={**how["settings"], "seconds": round(seconds, 3)},
+            render={**how["settings"], "seconds": round(seconds, 3), **sandbox.record(box)},
             povray={"version": povray.povray_version(executable), "executable": executable,
                     "command_line": how["argv"], "working_directory": str(workdir)},
             scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
@@ -269,7 +277,7 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
 
 
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND) -> dict:
+         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False) -> dict:
     """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
     if mode is not None and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
@@ -279,5 +287,6 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
     result = {}
     for path in scenarios:
-        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band)
+        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band,
+                                            unsafe_no_sandbox=unsafe_no_sandbox)
     return result

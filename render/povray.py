@@ -36,6 +36,11 @@ BASE_OPTIONS = ("-D", "+FN16", "-J", "-P")
 #: mesh_camera type 3 shares the samples on a column boundary between two poses.
 QUALITY_OPTIONS = ("-A",)
 
+#: Put inside the project's camera (or its mesh): maps the camera from the world frame into the
+#: frame of a scene the project did not write, when that scene's driver declares the transform
+#: (scenes/external.py); does nothing for the generated scenes, which are in the world frame.
+SCENE_FRAME_SDL = "#ifdef (Pushbroom_scene_from_world) transform { Pushbroom_scene_from_world } #end"
+
 #: POV-Ray's own error lines: ``File 'scene.pov' line 12: Parse Error: Expected ...``.
 _FILE_LINE = re.compile(r"^File '(?P<file>[^']*)' line (?P<line>\d+):\s*(?P<message>.*)$")
 _ERROR_WORDS = ("Parse Error", "Fatal error", "Render failed", "Error:", "Possible Parse Error")

@@ -291,3 +291,33 @@ def _inputs(workdir: Path, scene: str) -> list[str]:
         names.append(name)
         pending += _INCLUDE.findall((workdir / name).read_text(errors="replace"))
     return names
+
+
+def for_scene(scene, source: str, executable: str, unsafe: bool = False) -> Sandbox | None:
+    """The sandbox of ``scene`` (a ``scenes.SceneSpec``): None for a generated scene.
+
+    A scene read from a file (``[scene] file``) gets a confining :class:`Sandbox`, or with
+    ``unsafe`` one that does not confine. Raises :class:`SandboxUnavailable` (naming
+    ``source``) when the machine cannot build the sandbox and ``unsafe`` is not set.
+    """
+    from scenes import external
+
+    if scene.generator != external.GENERATOR:
+        return None
+    limits = Limits(**scene.params["sandbox"])
+    read = external.read_folders(scene)
+    if unsafe:
+        return Sandbox(read, limits, confine=False)
+    reason = check_available(executable)
+    if reason is not None:
+        raise refusal(source, reason)
+    return Sandbox(read, limits)
+
+
+def record(box: Sandbox | None) -> dict:
+    """What the sidecar's ``render`` block records of the sandbox: ``{"sandbox": ...}``, or nothing."""
+    if box is None:
+        return {}
+    return {"sandbox": {"confined": box.confine, "read": [str(p) for p in box.read],
+                        "wall_seconds": box.limits.wall_seconds, "cpu_seconds": box.limits.cpu_seconds,
+                        "memory_mib": box.limits.memory_mib}}

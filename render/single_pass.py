@@ -216,7 +216,7 @@ def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCam
         f"  uv_vectors {{ {4 * count},\n{uv_lines} }}\n"
         f"  face_indices {{ {2 * count},\n{face_lines} }}\n"
         "}\n"
-        "camera { mesh_camera { 1 3 mesh { Pushbroom_camera_mesh } smooth } }\n"
+        f"camera {{ mesh_camera {{ 1 3 mesh {{ Pushbroom_camera_mesh {povray.SCENE_FRAME_SDL} }} smooth }} }}\n"
     )
     return text, image_w, image_h, row0
 
@@ -250,13 +250,15 @@ class SinglePassRun:
 
 def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                        executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
-                       jobs: int = 2, label: str = "single-pass", supersample: int = 1) -> SinglePassRun:
+                       jobs: int = 2, label: str = "single-pass", supersample: int = 1,
+                       sandbox=None) -> SinglePassRun:
     """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
 
     ``supersample`` ``n > 1`` renders every pixel as ``n x n`` sub-pixels (no POV-Ray
     antialiasing: ``options`` should hold ``-A``) at the centres of an ``n x n`` grid over the
     slit's pixel, all from the column's own quad, and averages them in linear light (a box
     filter over the pixel, like antialiasing of the 1 x H slit; see docs/render.md).
+    ``sandbox``: a :class:`render.sandbox.Sandbox` for a scene the project did not write.
     """
     n = check_count(supersample, "supersample")
     band, jobs = check_count(band, "band"), check_count(jobs, "jobs")
@@ -275,7 +277,8 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
         partial = f"{name}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options, children=children)
+        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options, children=children,
+                   sandbox=sandbox)
         pixels = povray.read_png16(workdir / partial)
         (workdir / partial).unlink()
         # Recorded with the band's own name, not the run's temporary one (which holds our pid).

@@ -81,7 +81,7 @@ def slits_scene_text(camera: PushbroomCamera) -> str:
         lines.append(f"#declare Slit_{name} = array[{camera.width}] {{\n  {rows}\n}};")
     lines.append(
         "camera { perspective location Slit_location[K] direction Slit_direction[K]\n"
-        "         up Slit_up[K] right Slit_right[K] }"
+        f"         up Slit_up[K] right Slit_right[K] {povray.SCENE_FRAME_SDL} }}"
     )
     return "\n".join(lines) + "\n"
 
@@ -112,7 +112,7 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None, supersample: int = 1) -> SlitRun:
+                 columns=None, supersample: int = 1, sandbox=None) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -126,6 +126,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
         so the sub-pixels tile the slit's pixels) and the panorama averages each ``n x n``
         block in linear light (``options`` should then hold ``-A``)
+    sandbox : a :class:`render.sandbox.Sandbox` for a scene the project did not write
 
     Returns
     -------
@@ -168,7 +169,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     def one(k: int) -> int:
         partial = f"col{k:05d}.part-{os.getpid()}.png"
         povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
-                   children=children)
+                   children=children, sandbox=sandbox)
         os.replace(workdir / partial, workdir / slit_name(k))
         return k
 

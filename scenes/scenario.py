@@ -24,6 +24,7 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
+from . import external
 from ._fields import Table, check_integer, hint
 from .markers import PALETTE, marker
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec, read_only
@@ -81,9 +82,14 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
 
     render = _read_render(top.table("render", {}))
     scene_table = top.table("scene")
-    scene, placement = _read_scene(scene_table)
+    if scene_table.has("file"):  # a POV-Ray scene file of the user's: scenes/external.py
+        scene, placement = external.read_scene(scene_table, path), None
+    else:
+        scene, placement = _read_scene(scene_table)
 
     cams = top.table("cameras")
+    if scene.generator == external.GENERATOR:  # trajectories may start from the scene's own camera
+        external.expand_trajectories(cams, scene)
     for key in cams.data:
         if key not in Scenario.CAMERA_NAMES:
             cams.fail(key, "unknown camera (expected exactly cam1 and cam2)" + hint(key, Scenario.CAMERA_NAMES))
@@ -103,7 +109,8 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     cams.done()
     top.done()
 
-    occluders = GENERATORS[scene.generator].occluders(scene.seed, dict(scene.params))
+    occluders = () if scene.generator == external.GENERATOR else GENERATORS[scene.generator].occluders(
+        scene.seed, dict(scene.params))
     if placement is not None:
         scene = place_features(scene, placement, nominal_cameras, occluders, scene_table)
     else:

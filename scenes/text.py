@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from . import room
+from . import external, room
 from .spec import SceneSpec
 
 #: Generator name -> module with ``read_params(Table)``, ``environment_text(seed, params)``,
@@ -50,4 +50,6 @@ def scene_text(scene: SceneSpec) -> str:
     >>> text == scene_text(SceneSpec("room", 3, dict(room.DEFAULTS))), "camera" in text
     (True, False)
     """
+    if scene.generator == external.GENERATOR:  # a user's file: markers in its frame (scenes/external.py)
+        return external.scene_text(scene, marker_text)
     return environment_text(scene) + markers_text(scene)

@@ -1,0 +1,407 @@
+r"""A POV-Ray scene file of the user's as the scene of a scenario (``[scene] file = "..."``).
+
+The scene keeps its own text and its own frame; the project adds its feature markers and
+its camera, and every number of the project (features, trajectories, ground truth) stays in
+the world frame of CONVENTIONS.md (metres, ``+X`` right, ``+Y`` down, ``+Z`` forward).
+
+**The scene's frame, in one place** (:class:`SceneFrame`). A point ``s`` in scene units is at
+
+.. math::  p_w = m \, U s,
+
+with ``m = metres_per_unit`` and ``U`` fixed by ``up``, the scene's up axis:
+
+===========  =========================  ===============================================
+``up``       ``U`` (rows)               the scene is written for
+``"+y"``     ``(1,0,0) (0,-1,0) (0,0,1)``  POV-Ray's default: ``x`` right, ``y`` up, ``z`` forward
+``"+z"``     ``(1,0,0) (0,0,-1) (0,1,0)``  ``x`` right, ``y`` forward, ``z`` up (``sky z``)
+``"-y"``     identity                   the project's own frame
+===========  =========================  ===============================================
+
+``U`` for ``+y`` is a reflection, not a rotation: POV-Ray's frame is left-handed, the
+project's right-handed, and the project's camera (``right = i``, ``up = -j``) is itself
+mirrored against POV-Ray's default camera; the two mirrors cancel, so the scene renders
+unmirrored (text in it reads as in the author's own render). POV-Ray gets the inverse map as
+``#declare Pushbroom_scene_from_world = transform { matrix ... }``, applied to the
+markers here and to the project's camera by ``render/`` (:data:`render.povray.SCENE_FRAME_SDL`).
+
+**The driver** (:func:`scene_text`): ``#include`` of the user's file (by absolute path),
+then the markers in the scene's frame (parsed as ``#version 3.7`` whatever version the scene
+set, which is restored after them). ``render/`` appends its camera after this text; POV-Ray
+uses the *last* camera of a scene, so the scene's own camera is ignored.
+
+**Markers** must be stored with the palette's 8-bit values whatever ``assumed_gamma`` the
+scene sets: POV-Ray 3.7 stores a pigment ``c`` of an emissive, unlit surface as
+``srgb(c ** G)`` under ``assumed_gamma G`` (sRGB output file), and as ``c`` itself when gamma
+correction is off (a ``#version`` < 3.7 scene without ``assumed_gamma``), both measured. So the
+marker pigment is ``L ** (1 / G)``, or the stored value ``srgb(L)`` itself when off, for the
+palette's linear colour ``L`` (:func:`marker_pigment`). ``G`` is the scenario's
+``assumed_gamma``, else the literal one the scene file sets (:func:`scene_gamma`). A feature
+may name its ``hue``, to avoid hues the scene itself has in saturated colours.
+
+**Trajectories from the scene's camera** (``class = "around_scene_camera"``,
+:func:`expand_trajectory`): a pushbroom sweep starting from the scene camera's ``location``
+and ``look_at`` (literal vectors parsed from the scene's text, :func:`scene_camera`, or
+given in the table) that becomes a plain ``LinearPushbroom`` or ``General6DOF`` table.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from ._fields import Table, check_number, check_numbers
+from .markers import PALETTE, Marker, srgb_from_linear
+from .spec import Feature, SceneSpec, read_only
+
+#: ``SceneSpec.generator`` of a scene read from a file.
+GENERATOR = "file"
+
+#: ``up`` -> ``U`` (world from scene, before the unit scale); see the module docstring.
+UP_AXES = MappingProxyType({
+    "+y": ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    "+z": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    "-y": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+})
+
+#: Hues (degrees) of the palette, in palette order (a feature's ``hue`` is one of them).
+HUES = tuple(m.hue for m in PALETTE)
+
+#: Per-run limits of the sandbox (render/sandbox.py), the defaults of ``[scene.sandbox]``.
+SANDBOX_DEFAULTS = MappingProxyType({"wall_seconds": 1800.0, "cpu_seconds": 3600.0, "memory_mib": 4096})
+
+#: The SDL name of the world -> scene transform.
+TRANSFORM_NAME = "Pushbroom_scene_from_world"
+
+
+@dataclass(frozen=True)
+class SceneFrame:
+    """The scene's frame: ``p_w = metres_per_unit * U @ s`` (module docstring), ``U`` from ``up``."""
+
+    metres_per_unit: float
+    up: str
+
+    @property
+    def world_from_scene(self) -> np.ndarray:
+        """``(3, 3)``: world metres from scene units (directions and, as there is no offset, points)."""
+        return self.metres_per_unit * np.array(UP_AXES[self.up])
+
+    @property
+    def scene_from_world(self) -> np.ndarray:
+        """``(3, 3)``: the inverse, ``U^T / m`` (``U`` is orthogonal)."""
+        return np.array(UP_AXES[self.up]).T / self.metres_per_unit
+
+    def to_world(self, points) -> np.ndarray:
+        """Scene points ``(..., 3)`` (scene units) -> world points ``(..., 3)`` (metres)."""
+        return np.asarray(points, dtype=np.float64) @ self.world_from_scene.T
+
+    def to_scene(self, points) -> np.ndarray:
+        """World points ``(..., 3)`` (metres) -> scene points ``(..., 3)`` (scene units)."""
+        return np.asarray(points, dtype=np.float64) @ self.scene_from_world.T
+
+    def sdl(self) -> str:
+        """``#declare Pushbroom_scene_from_world = transform { matrix <...> }`` (POV-Ray's row-vector form)."""
+        m = self.scene_from_world
+        entries = [m[r, c] for c in range(3) for r in range(3)] + [0.0, 0.0, 0.0]
+        return (f"#declare {TRANSFORM_NAME} = transform {{ matrix <"
+                + ", ".join(repr(float(x)) for x in entries) + "> }\n")
+
+
+# --- reading [scene] ---------------------------------------------------------------------
+
+def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
+    """``[scene]`` with ``file = ...``: validated, features in world coordinates.
+
+    ``params`` of the returned spec (plain data): ``file`` (absolute), ``sha256`` of it,
+    ``include_paths`` (absolute), ``metres_per_unit``, ``up``, ``sandbox`` (the limits),
+    ``camera`` (the scene camera's literal ``location`` / ``look_at`` or None, and why not).
+    """
+    table.expect(("file", "include_paths", "metres_per_unit", "up", "assumed_gamma", "marker_radius", "features",
+                  "sandbox"),
+                 required=("file", "metres_per_unit", "up", "features"))
+    base = Path(scenario_path).parent
+    file = _existing(table, "file", table.string("file"), base, folder=False)
+    include_paths = table.raw("include_paths", [])
+    if not isinstance(include_paths, list) or not all(isinstance(p, str) for p in include_paths):
+        table.fail("include_paths", f"expected an array of folder names, got {include_paths!r}")
+    includes = [str(_existing(table, f"include_paths[{n}]", p, base, folder=True)) for n, p in enumerate(include_paths)]
+    mpu = table.number("metres_per_unit", lo=0.0, lo_open=True)
+    up = table.string("up", choices=tuple(UP_AXES))
+    frame = SceneFrame(mpu, up)
+    radius = table.number("marker_radius", 0.03 / mpu, lo=0.0, lo_open=True)
+    try:
+        data = file.read_bytes()
+    except OSError as error:
+        table.fail("file", f"cannot read {file}: {error.strerror or error}")
+    text = data.decode("utf-8", errors="replace")
+    if table.has("assumed_gamma"):
+        gamma = table.raw("assumed_gamma")
+        if gamma != "off":
+            gamma = table.number("assumed_gamma", lo=0.0, lo_open=True)
+    else:
+        gamma, problem = scene_gamma(text)
+        if problem:
+            table.fail("assumed_gamma", f"missing, and {problem}: give the assumed_gamma in effect (a number, "
+                       'or "off" for a #version < 3.7 scene without one)')
+    features = _features(table, frame, radius)
+    sandbox = table.table("sandbox", {})
+    sandbox.expect(tuple(SANDBOX_DEFAULTS))
+    limits = {
+        "wall_seconds": sandbox.number("wall_seconds", SANDBOX_DEFAULTS["wall_seconds"], lo=0.0, lo_open=True),
+        "cpu_seconds": sandbox.number("cpu_seconds", SANDBOX_DEFAULTS["cpu_seconds"], lo=1.0),
+        "memory_mib": sandbox.integer("memory_mib", SANDBOX_DEFAULTS["memory_mib"], lo=256),
+    }
+    sandbox.done()
+    table.done()
+    params = {"file": str(file), "sha256": hashlib.sha256(data).hexdigest(), "include_paths": includes,
+              "metres_per_unit": mpu, "up": up, "assumed_gamma": gamma, "sandbox": limits,
+              "camera": scene_camera(text)}
+    return SceneSpec(generator=GENERATOR, seed=0, params=MappingProxyType(params), features=features)
+
+
+def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Path:
+    path = Path(name).expanduser()
+    path = (path if path.is_absolute() else base / path).resolve()
+    kind = "folder" if folder else "file"
+    if not path.exists():
+        table.fail(key, f"no such {kind}: {path}" + (" (the example scenes: apt-get install povray-examples, "
+                                                      "or make setup)" if "/doc/povray/examples" in str(path) else ""))
+    if path.is_dir() != folder:
+        table.fail(key, f"expected a {kind}, got {'a folder' if path.is_dir() else 'a file'}: {path}")
+    return path
+
+
+def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, ...]:
+    items = table.raw("features")
+    if not isinstance(items, list) or not items:
+        table.fail("features", f"expected an array of feature tables, got {items!r}")
+    if len(items) > len(HUES):
+        table.fail("features", f"expected at most {len(HUES)} features (one palette hue each), got {len(items)}")
+    features, ids, hues = [], set(), set()
+    for n, item in enumerate(items):
+        ft = Table(item, table.source, table.where(f"features[{n}]"))
+        ft.expect(("id", "name", "position", "radius", "hue"), required=("id", "position"))
+        fid = ft.integer("id", lo=1)
+        if fid in ids:
+            ft.fail("id", f"duplicate feature id {fid}")
+        ids.add(fid)
+        if ft.has("hue"):
+            hue = check_number(ft.raw("hue"), ft, "hue")
+            if hue not in HUES:
+                ft.fail("hue", f"expected one of the palette's hues {sorted(HUES)} (degrees), got {hue!r}")
+        else:
+            hue = next(h for h in HUES if h not in hues)
+        if hue in hues:
+            ft.fail("hue", f"hue {hue:g} is already used by another feature (each needs its own colour)")
+        hues.add(hue)
+        entry = next(m for m in PALETTE if m.hue == hue)
+        r = ft.number("radius", radius, lo=0.0, lo_open=True)
+        position = frame.to_world(ft.numbers("position", 3))
+        features.append(Feature(id=fid, name=ft.string("name", f"f{fid}"), position=read_only(position),
+                                marker=Marker(radius=r * frame.metres_per_unit, rgb=entry.rgb, srgb8=entry.srgb8,
+                                              hue=entry.hue)))
+        ft.done()
+    return tuple(features)
+
+
+def scene_gamma(text: str):
+    """The ``assumed_gamma`` a scene file sets: ``(G, None)``, ``("off", None)`` or ``(None, problem)``.
+
+    Read from literal ``assumed_gamma <number>`` in the file's own text: every one must agree.
+    None at all: 1.0 when the file's last ``#version`` is >= 3.7 (or absent), ``"off"`` below.
+    """
+    clean = _strip_comments(text)
+    values = {float(m[1]) for m in re.finditer(rf"\bassumed_gamma\s+({_NUMBER})(?![\w.])", clean)}
+    if re.search(r"\bassumed_gamma\s+(?![-+.\d])", clean):
+        return None, "the scene file sets assumed_gamma to something other than a literal number"
+    if len(values) > 1:
+        return None, f"the scene file sets assumed_gamma to {sorted(values)}"
+    if values:
+        return values.pop(), None
+    versions = re.findall(rf"#version\s+({_NUMBER})", clean)
+    return ("off" if versions and float(versions[-1]) < 3.7 else 1.0), None
+
+
+def marker_pigment(rgb, gamma) -> tuple[float, float, float]:
+    """The pigment that POV-Ray stores as ``srgb(rgb)`` on an emissive marker under ``assumed_gamma``."""
+    if gamma == "off":
+        return tuple(float(c) for c in srgb_from_linear(rgb))
+    return tuple(float(c) ** (1.0 / float(gamma)) for c in rgb)
+
+
+# --- the scene's own camera -------------------------------------------------------------------
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_LITERAL = re.compile(rf"<\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*>")
+
+
+def _strip_comments(text: str) -> str:
+    """``text`` with ``//`` and ``/* */`` comments blanked (line numbers kept) and strings kept."""
+    out, n, size = [], 0, len(text)
+    while n < size:
+        if text.startswith("//", n):
+            end = text.find("\n", n)
+            n = size if end < 0 else end
+        elif text.startswith("/*", n):
+            end = text.find("*/", n + 2)
+            end = size if end < 0 else end + 2
+            out.append(re.sub(r"[^\n]", " ", text[n:end]))
+            n = end
+        elif text[n] == '"':
+            end = text.find('"', n + 1)
+            end = size if end < 0 else end + 1
+            out.append(text[n:end])
+            n = end
+        else:
+            out.append(text[n])
+            n += 1
+    return "".join(out)
+
+
+def scene_camera(text: str) -> dict:
+    """The scene's ``camera { ... }`` statement: literal ``location`` and ``look_at``, scene units.
+
+    Returns ``{"line", "location", "look_at", "problem"}``: ``location`` / ``look_at`` are
+    lists of 3 numbers or None, ``problem`` says why a value is missing (no camera, several
+    cameras, a value that is not a literal vector). Only the file's own text is read (not
+    what it includes), without evaluating ``#if``.
+    """
+    clean = _strip_comments(text)
+    starts = [m for m in re.finditer(r"(?<![#\w])camera\s*\{", clean)]
+    if not starts:
+        return {"line": None, "location": None, "look_at": None, "problem": "the scene file has no camera statement"}
+    lines = [clean.count("\n", 0, m.start()) + 1 for m in starts]
+    if len(starts) > 1:
+        return {"line": lines[-1], "location": None, "look_at": None,
+                "problem": f"the scene file has {len(starts)} camera statements (lines "
+                           f"{', '.join(map(str, lines))}; which one counts may depend on #if)"}
+    depth, n = 0, starts[0].end() - 1
+    while n < len(clean):
+        depth += {"{": 1, "}": -1}.get(clean[n], 0)
+        if depth == 0:
+            break
+        n += 1
+    block = clean[starts[0].end():n]
+    result = {"line": lines[0], "location": None, "look_at": None, "problem": None}
+    problems = []
+    for key in ("location", "look_at"):
+        match = re.search(rf"\b{key}\b\s*([^\n]*)", block)
+        if match is None:
+            problems.append(f"its camera (line {lines[0]}) has no {key}")
+            continue
+        literal = _LITERAL.match(match[1])
+        if literal is None:
+            problems.append(f"its camera's {key} (line {lines[0]}) is not a literal vector: {match[1].strip()!r}")
+        else:
+            result[key] = [float(x) for x in literal.groups()]
+    result["problem"] = "; ".join(problems) or None
+    return result
+
+
+# --- trajectories from the scene's camera ---------------------------------------------------
+
+#: ``class`` of a trajectory table that starts from the scene's camera.
+AROUND_SCENE_CAMERA = "around_scene_camera"
+_AROUND_KEYS = ("class", "motion", "travel", "look", "tilt", "location", "look_at", "amplitude", "period", "phase")
+
+
+def expand_trajectory(raw, scene: SceneSpec, source: str, prefix: str):
+    """An ``around_scene_camera`` table as the plain trajectory table it stands for; others as given.
+
+    Keys: ``motion`` (``"linear"``, default, or ``"6dof"``), ``travel`` (metres the centre
+    moves along the scene camera's horizontal right axis, centred on its ``location``),
+    ``look`` and ``tilt`` (radians added to the heading ``phi`` and the pitch ``theta`` of
+    the scene camera's view direction; default 0), ``location`` / ``look_at`` (scene
+    units; default: the scene's camera), and for ``"6dof"`` ``amplitude``, ``period``,
+    ``phase`` as in ``General6DOF``. ``linear`` gives ``LinearPushbroom``, ``6dof``
+    ``General6DOF`` (``psi`` = 0 in the offset, so the view plane starts vertical).
+    """
+    if not isinstance(raw, dict) or raw.get("class") != AROUND_SCENE_CAMERA:
+        return raw
+    table = Table(raw, source, prefix)
+    table.expect(_AROUND_KEYS, required=("travel",))
+    table.string("class")
+    motion = table.string("motion", "linear", choices=("linear", "6dof"))
+    travel = table.number("travel", lo=0.0, lo_open=True)
+    look, tilt = table.number("look", 0.0), table.number("tilt", 0.0)
+    camera = scene.params["camera"]
+    points = {}
+    for key in ("location", "look_at"):
+        if table.has(key):
+            points[key] = np.array(check_numbers(table.raw(key), table, key, 3))
+        elif camera[key] is not None:
+            points[key] = np.array(camera[key])
+        else:
+            table.fail(key, f"missing: {camera['problem']}; give {key} = [x, y, z] in scene units")
+    frame = SceneFrame(scene.params["metres_per_unit"], scene.params["up"])
+    centre = frame.to_world(points["location"])
+    direction = frame.to_world(points["look_at"]) - centre
+    if not np.linalg.norm(direction) > 0:
+        table.fail("look_at", "expected a point other than location")
+    direction /= np.linalg.norm(direction)
+    # Eq. 20 with psi = 0: k = (cos theta sin phi, -sin theta, cos theta cos phi).
+    phi = math.atan2(direction[0], direction[2])
+    theta = math.atan2(-direction[1], math.hypot(direction[0], direction[2]))
+    right = np.array([math.cos(phi), 0.0, -math.sin(phi)])  # Eq. 18 with psi = 0: i
+    origin = centre - 0.5 * travel * right
+    velocity = travel * right
+    if motion == "linear":
+        for key in ("amplitude", "period", "phase"):
+            if table.has(key):
+                table.fail(key, 'only with motion = "6dof"')
+        table.done()
+        return {"class": "LinearPushbroom", "velocity": velocity.tolist(), "origin": origin.tolist(),
+                "theta": theta + tilt, "phi": phi + look, "psi": 0.0}
+    spec = {"class": "General6DOF", "offset": [theta + tilt, phi + look, 0.0, *origin.tolist()],
+            "rate": [0.0, 0.0, 0.0, *velocity.tolist()]}
+    for key in ("amplitude", "period", "phase"):
+        if table.has(key):
+            spec[key] = table.raw(key)  # checked by the General6DOF reader, which names the field
+    table.done()
+    return spec
+
+
+def expand_trajectories(cams: Table, scene: SceneSpec) -> None:
+    """Replace every camera's ``around_scene_camera`` trajectory table in ``cams.data`` by its plain table."""
+    for name, camera in cams.data.items():
+        if isinstance(camera, dict) and "trajectory" in camera:
+            camera["trajectory"] = expand_trajectory(camera["trajectory"], scene, cams.source,
+                                                     cams.where(f"{name}.trajectory"))
+
+
+# --- the driver text ------------------------------------------------------------------------
+
+def scene_text(scene: SceneSpec, marker_text) -> str:
+    """The driver: the user's file, then the markers in the scene's frame; no camera.
+
+    ``marker_text(feature)`` writes one marker in world coordinates (:func:`scenes.text.marker_text`);
+    it gets each feature with the pigment of :func:`marker_pigment` as its colour.
+    """
+    p = scene.params
+    frame = SceneFrame(p["metres_per_unit"], p["up"])
+    markers = "".join(
+        marker_text(replace(f, marker=replace(f.marker, rgb=marker_pigment(f.marker.rgb, p["assumed_gamma"])))) + "\n"
+        for f in scene.features)
+    return (
+        f"// A POV-Ray scene the project did not write (scenes/external.py), rendered in the sandbox.\n"
+        f"// file: {p['file']}\n// sha256: {p['sha256']}\n"
+        f"// frame: up = {p['up']}, metres_per_unit = {p['metres_per_unit']!r}; "
+        f"markers for assumed_gamma {p['assumed_gamma']}\n"
+        f'#include "{p["file"]}"\n'
+        "#declare Pushbroom_version = version;\n#version 3.7;\n"
+        + frame.sdl()
+        + "union {\n" + markers + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n"
+        "#version Pushbroom_version;\n"
+        "// render/ appends the project's camera here: POV-Ray uses the last camera, not the scene's own.\n"
+    )
+
+
+def read_folders(scene: SceneSpec) -> tuple[Path, ...]:
+    """The folders a render of ``scene`` may read: the file's folder, then its include paths."""
+    p = scene.params
+    return tuple(dict.fromkeys([Path(p["file"]).parent] + [Path(f) for f in p["include_paths"]]))
