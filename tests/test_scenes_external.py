@@ -1,0 +1,228 @@
+"""Scene files of the user's (scenes/external.py): frame, parsing, loading, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pushbroom import rotation
+from scenes import ScenarioError, load_scenario, scene_text
+from scenes.external import (HUES, SceneFrame, expand_trajectory, marker_pigment, scene_camera,
+                             scene_gamma)
+from scenes.markers import PALETTE, srgb8_from_linear, srgb_from_linear
+
+SCENE = """// a small +Y up scene in centimetres
+#version 3.7;
+global_settings { assumed_gamma 1.0 }
+/* camera { location <9, 9, 9> } in a comment does not count */
+camera { location <0, 40, -150>  // the author's view
+         look_at <0.0, 0, 0> angle 60 }
+light_source { <0, 500, -500> rgb 1 }
+plane { z, 300 pigment { rgb 0.5 } }
+"""
+
+SCENARIO = """width = 160
+[render]
+antialias = false
+[scene]
+file = "scene/room.pov"
+metres_per_unit = 0.01
+up = "+y"
+marker_radius = 3.0
+[[scene.features]]
+id = 1
+position = [-20.0, 10.0, 0.0]
+[[scene.features]]
+id = 2
+position = [20.0, -10.0, 50.0]
+hue = 240
+[[scene.features]]
+id = 3
+position = [0.0, 30.0, 20.0]
+[cameras.cam1]
+f = 100.0
+height = 96
+[cameras.cam1.trajectory]
+class = "around_scene_camera"
+travel = 1.2
+look = 0.12
+[cameras.cam2]
+f = 100.0
+height = 96
+[cameras.cam2.trajectory]
+class = "around_scene_camera"
+travel = 1.2
+look = -0.12
+"""
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    (tmp_path / "scene").mkdir()
+    (tmp_path / "scene" / "room.pov").write_text(SCENE)
+    path = tmp_path / "mine.toml"
+    path.write_text(SCENARIO)
+    return path
+
+
+# --- the frame
+
+@pytest.mark.parametrize("up, scene_up", [("+y", (0, 1, 0)), ("+z", (0, 0, 1)), ("-y", (0, -1, 0))])
+def test_frame_maps_the_scene_up_axis_to_world_minus_y(up, scene_up):
+    frame = SceneFrame(0.25, up)
+    np.testing.assert_allclose(frame.to_world(scene_up), [0.0, -0.25, 0.0])
+    np.testing.assert_allclose(frame.to_world([1, 0, 0]), [0.25, 0.0, 0.0])  # x stays right
+    points = np.random.default_rng(1).normal(size=(5, 3))
+    np.testing.assert_allclose(frame.to_scene(frame.to_world(points)), points, atol=1e-15)
+
+
+def test_frame_handedness_keeps_the_authors_camera_unmirrored():
+    """det U = -det(right, up, direction) of the camera the frame is written for (scenes/external.py)."""
+    pov_default = np.linalg.det(np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]]))  # right x, up y, direction z
+    landscape = np.linalg.det(np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]))  # right x, up z, direction y
+    assert np.linalg.det(SceneFrame(1.0, "+y").world_from_scene) == pytest.approx(-pov_default)
+    assert np.linalg.det(SceneFrame(1.0, "+z").world_from_scene) == pytest.approx(-landscape)
+
+
+def test_frame_sdl_is_povrays_row_vector_matrix():
+    frame = SceneFrame(0.5, "+z")
+    numbers = [float(x) for x in frame.sdl().split("<")[1].split(">")[0].split(",")]
+    matrix = np.array(numbers[:9]).reshape(3, 3)  # POV-Ray: p' = p @ matrix (+ the last row)
+    p = np.array([1.0, -2.0, 3.0])
+    np.testing.assert_allclose(p @ matrix, frame.to_scene(p))
+    assert numbers[9:] == [0.0, 0.0, 0.0]
+
+
+# --- parsing the scene's text
+
+def test_scene_camera_reads_literal_location_and_look_at():
+    camera = scene_camera(SCENE)
+    assert camera == {"line": 5, "location": [0.0, 40.0, -150.0], "look_at": [0.0, 0.0, 0.0], "problem": None}
+
+
+def test_scene_camera_says_why_a_value_is_missing():
+    camera = scene_camera("#declare CamLoc = <5, 10, -10>;\ncamera { location CamLoc look_at <0, 0, 0> }\n")
+    assert camera["location"] is None and camera["look_at"] == [0.0, 0.0, 0.0]
+    assert "location (line 2) is not a literal vector: 'CamLoc" in camera["problem"]
+    two = scene_camera("#if (A) camera { location <1, 2, 3> } #else camera { location <4, 5, 6> } #end")
+    assert two["location"] is None and "2 camera statements" in two["problem"]
+    assert scene_camera("sphere { 0, 1 }")["problem"] == "the scene file has no camera statement"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("#version 3.7;\nglobal_settings { assumed_gamma 2.2 }", (2.2, None)),
+    ("#version 3.6;\n", ("off", None)),
+    ("#version 3.7;\n", (1.0, None)),
+    ("// assumed_gamma 2.2\n#version 3.7;", (1.0, None)),
+])
+def test_scene_gamma(text, expected):
+    assert scene_gamma(text) == expected
+
+
+def test_scene_gamma_refuses_to_guess():
+    assert "[1.0, 2.2]" in scene_gamma("global_settings { assumed_gamma 1.0 } global_settings { assumed_gamma 2.2 }")[1]
+    assert "literal" in scene_gamma("global_settings { assumed_gamma G }")[1]
+
+
+@pytest.mark.parametrize("gamma", [1.0, 2.2, 1.3, "off"])
+def test_marker_pigment_is_stored_as_the_palette_colour(gamma):
+    """POV-Ray stores srgb(c ** G) (or c, gamma off), measured: the pigment undoes it."""
+    for entry in PALETTE:
+        pigment = np.array(marker_pigment(entry.rgb, gamma))
+        stored = srgb_from_linear(pigment) if gamma == "off" else srgb_from_linear(pigment ** float(gamma))
+        stored = np.round(255 * (pigment if gamma == "off" else stored)).astype(int)
+        assert tuple(stored) == entry.srgb8
+    assert srgb8_from_linear(marker_pigment(PALETTE[0].rgb, 2.2)) == (255, 0, 0)
+
+
+# --- loading
+
+def test_load_puts_features_in_the_world_frame(scenario_file):
+    scenario = load_scenario(scenario_file)
+    features = scenario.scene.features
+    np.testing.assert_allclose(features[0].position, [-0.2, -0.1, 0.0])  # +Y up centimetres -> metres, +Y down
+    assert features[0].marker.radius == pytest.approx(0.03)
+    assert [f.marker.hue for f in features] == [HUES[0], 240.0, HUES[1]]  # own hue, else the next free one
+    text = scene_text(scenario.scene)
+    assert f'#include "{scenario_file.parent / "scene" / "room.pov"}"' in text
+    assert "Pushbroom_scene_from_world" in text and "camera" not in text.split("#version Pushbroom_version")[0].split(
+        "room.pov")[-1]
+
+
+def test_around_scene_camera_starts_at_the_scene_camera(scenario_file):
+    scenario = load_scenario(scenario_file)
+    cam1, cam2 = scenario.cameras
+    spec = scenario.camera_specs[0]["trajectory"]
+    assert spec["class"] == "LinearPushbroom"  # plain data that the sidecar rebuilds
+    middle = (cam1.width - 1) / 2
+    cam_from_world, centre = cam1.frames(np.array([middle]))
+    np.testing.assert_allclose(centre[0], [0.0, -0.4, -1.5], atol=1e-12)  # <0, 40, -150> cm, +Y up
+    # With look = 0 the optical axis k would point at look_at; look turns it by phi only.
+    k0 = rotation(spec["theta"], spec["phi"] - 0.12, 0.0)[2]
+    np.testing.assert_allclose(k0, np.array([0.0, 0.4, 1.5]) / math.hypot(0.4, 1.5), atol=1e-12)
+    np.testing.assert_allclose(cam_from_world[0, 0, 1], 0.0, atol=1e-15)  # i horizontal: a vertical view plane
+    assert cam2.trajectory.phi == pytest.approx(spec["phi"] - 0.24)
+
+
+def test_around_scene_camera_6dof_and_given_location(scenario_file):
+    text = SCENARIO.replace('travel = 1.2\nlook = 0.12', 'travel = 1.2\nmotion = "6dof"\n'
+                            'location = [10.0, 40.0, -150.0]\namplitude = { psi = 0.02 }')
+    scenario_file.write_text(text)
+    spec = load_scenario(scenario_file).camera_specs[0]["trajectory"]
+    assert spec["class"] == "General6DOF"
+    middle = np.array(spec["offset"][3:]) + 0.5 * np.array(spec["rate"][3:])  # s = 0.5: the given location
+    np.testing.assert_allclose(middle, [0.1, -0.4, -1.5], atol=1e-12)
+    assert spec["amplitude"][2] == 0.02
+
+
+BAD = [
+    ('file = "scene/room.pov"', 'file = "scene/nothere.pov"', r"mine\.toml: scene\.file: no such file: .*nothere\.pov"),
+    ('file = "scene/room.pov"', 'file = "scene"', r"mine\.toml: scene\.file: expected a file, got a folder"),
+    ('up = "+y"', 'up = "y"', r"mine\.toml: scene\.up: expected one of '\+y', '\+z', '-y', got 'y'"),
+    ("metres_per_unit = 0.01", "metres_per_unit = 0", r"mine\.toml: scene\.metres_per_unit: expected a value > 0\.0"),
+    ("hue = 240", "hue = 245", r"mine\.toml: scene\.features\[1\]\.hue: expected one of the palette's hues"),
+    ("id = 3\n", "id = 3\nhue = 240\n", r"mine\.toml: scene\.features\[2\]\.hue: hue 240 is already used"),
+    ("[[scene.features]]\nid = 1\n", "include_paths = [\"lib\"]\n[[scene.features]]\nid = 1\n",
+     r"mine\.toml: scene\.include_paths\[0\]: no such folder: .*lib"),
+    ("travel = 1.2\nlook = 0.12", "look = 0.12", r"mine\.toml: cameras\.cam1\.trajectory\.travel: missing"),
+    ("travel = 1.2\nlook = 0.12", "travel = 1.2\namplitude = { psi = 0.1 }",
+     r'cameras\.cam1\.trajectory\.amplitude: only with motion = "6dof"'),
+    ("travel = 1.2\nlook = 0.12", 'travel = 1.2\nmotion = "6dof"\namplitude = { pis = 0.1 }',
+     r"cameras\.cam1\.trajectory\.amplitude\.pis: unknown key \(did you mean 'psi'\?\)"),
+    ("[scene]\n", "[scene]\ngenerator = \"room\"\n", r"mine\.toml: scene\.generator: unknown key"),
+    ("[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]",
+     "[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]\nradius = -1",
+     r"mine\.toml: scene\.features\[0\]\.radius: expected a value > 0\.0"),
+    ("[cameras.cam1]\n", "[scene.sandbox]\ncpu_seconds = 0\n[cameras.cam1]\n",
+     r"mine\.toml: scene\.sandbox\.cpu_seconds: expected a value >= 1\.0"),
+    ("[cameras.cam1]\n", "[scene.sandbox]\nwall_second = 5\n[cameras.cam1]\n",
+     r"mine\.toml: scene\.sandbox\.wall_second: unknown key \(did you mean 'wall_seconds'\?\)"),
+    ("position = [0.0, 30.0, 20.0]", "position = [0.0, 30.0, 2000.0]",
+     r"mine\.toml: cameras\.cam1\.not_seen: feature 3 \(f3\) .* is not cleanly seen by cam1"),
+]
+
+
+@pytest.mark.parametrize("old, new, message", BAD, ids=[b[2].split(": ")[1] for b in BAD])
+def test_bad_scene_file_scenarios_name_file_and_field(scenario_file, old, new, message):
+    text = SCENARIO
+    assert old in text, old
+    scenario_file.write_text(text.replace(old, new, 1))
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(scenario_file)
+
+
+def test_a_non_literal_scene_camera_asks_for_the_location(scenario_file):
+    (scenario_file.parent / "scene" / "room.pov").write_text(SCENE.replace("<0, 40, -150>", "CamLoc"))
+    with pytest.raises(ScenarioError, match=r"mine\.toml: cameras\.cam1\.trajectory\.location: missing: its camera's "
+                       r"location \(line 5\) is not a literal vector: 'CamLoc"):
+        load_scenario(scenario_file)
+
+
+def test_an_unknown_gamma_asks_for_assumed_gamma(scenario_file):
+    (scenario_file.parent / "scene" / "room.pov").write_text(SCENE.replace("assumed_gamma 1.0", "assumed_gamma G"))
+    with pytest.raises(ScenarioError, match=r"mine\.toml: scene\.assumed_gamma: missing, and the scene file sets"):
+        load_scenario(scenario_file)
+    scenario_file.write_text(SCENARIO.replace('up = "+y"', 'up = "+y"\nassumed_gamma = 2.2'))
+    assert load_scenario(scenario_file).scene.params["assumed_gamma"] == 2.2
