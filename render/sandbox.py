@@ -36,6 +36,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,10 +190,17 @@ def refusal(scene: str, reason: str) -> SandboxUnavailable:
         f"'The sandbox'). Fix the sandbox, or render without it explicitly with {UNSAFE_FLAG}.")
 
 
+#: Work folders already swept by :func:`remove_stale` in this process (slit mode runs thousands of times in one).
+_SWEPT: set[Path] = set()
+_SWEPT_LOCK = threading.Lock()
+
+
 def remove_stale(workdir: Path) -> None:
-    """Remove scratch folders in ``workdir`` whose process is no longer running."""
-    if not Path(workdir).is_dir():
-        return
+    """Remove scratch folders in ``workdir`` whose process is no longer running (once per folder and process)."""
+    with _SWEPT_LOCK:
+        if workdir in _SWEPT or not Path(workdir).is_dir():
+            return
+        _SWEPT.add(workdir)
     for entry in Path(workdir).iterdir():
         match = _SCRATCH.match(entry.name)
         if match and entry.is_dir() and not tempfiles.pid_alive(int(match["pid"])):
@@ -232,7 +240,7 @@ class Sandbox:
         ``scene`` and ``output`` are the names relative to ``workdir`` that ``argv`` uses. The
         wall-time limit is the smaller of ``timeout`` and ``limits.wall_seconds``.
         """
-        workdir = Path(workdir)
+        workdir = Path(workdir).resolve()  # bwrap resolves relative binds against its own cwd, the scratch folder
         remove_stale(workdir)
         scratch = Path(tempfile.mkdtemp(prefix=f".sandbox-{os.getpid()}-", dir=workdir))
         try:

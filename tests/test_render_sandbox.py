@@ -150,3 +150,11 @@ def test_a_stale_scratch_folder_is_removed(layout):
     (stale / "left.png").write_bytes(b"x")
     _run(layout, _box(layout))
     assert not stale.exists()
+
+
+def test_a_relative_work_folder_works(layout, monkeypatch):
+    """``--out out`` gives relative work folders; the binds and the scratch folder must still match."""
+    _scene(layout, "")
+    monkeypatch.chdir(layout)
+    povray.run(povray.find_povray(), Path("work"), "run.pov", "out.png", 8, 8, ("-A",), sandbox=_box(layout))
+    assert (layout / "work" / "out.png").is_file()

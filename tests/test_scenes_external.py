@@ -226,3 +226,17 @@ def test_an_unknown_gamma_asks_for_assumed_gamma(scenario_file):
         load_scenario(scenario_file)
     scenario_file.write_text(SCENARIO.replace('up = "+y"', 'up = "+y"\nassumed_gamma = 2.2'))
     assert load_scenario(scenario_file).scene.params["assumed_gamma"] == 2.2
+
+
+def test_the_readme_example_loads(tmp_path):
+    """README.md "Render your own scene": its scenario is a valid file (rendered by hand, it passes validation)."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = readme.split("## Render your own scene")[1].split("```toml\n")[1].split("```")[0]
+    if not Path("/usr/share/doc/povray/examples/advanced/desk/desk.pov").is_file():
+        pytest.skip("povray-examples is not installed")
+    path = tmp_path / "mydesk.toml"
+    path.write_text(text)
+    scenario = load_scenario(path)
+    assert len(scenario.scene.features) == 3 and scenario.camera_specs[0]["trajectory"]["class"] == "LinearPushbroom"
