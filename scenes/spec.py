@@ -52,7 +52,8 @@ class SceneSpec:
     """A generated scene: ``generator`` name, ``seed``, its ``params`` and the features.
 
     ``params`` holds every generator parameter, defaults filled in (plain data, read-only
-    mapping); :func:`scenes.scene_text` turns the spec into POV-Ray SDL.
+    mapping); :func:`scenes.scene_text` turns the spec into POV-Ray SDL. ``generator =
+    "file"`` is a POV-Ray scene file of the user's instead (``params``: scenes/external.py).
     """
 
     generator: str

@@ -103,30 +103,27 @@ def test_hostile_scene_fails_cleanly(layout, name):
     assert "TOPSECRET" not in str(caught.value)
 
 
-def test_endless_loop_hits_the_cpu_limit(layout):
-    _scene(layout, "#declare I = 0; #while (1) #declare I = I + 1; #end")
+LOOP = "#declare I = 0; #while (1) #declare I = I + 1; #end"
+#: Scenes that run away, the limits they meet and how the error names the limit.
+RUNAWAY = {
+    "endless loop, CPU time": (LOOP, sandbox.Limits(wall_seconds=60, cpu_seconds=2, memory_mib=2048),
+                               "cpu_seconds", r"CPU-time limit of 2 s.*scene\.sandbox\.cpu_seconds"),
+    "endless loop, wall time": (LOOP, sandbox.Limits(wall_seconds=2, cpu_seconds=600, memory_mib=2048),
+                                "wall_seconds", r"wall-time limit of 2 s.*scene\.sandbox\.wall_seconds"),
+    "huge array, memory": ("#declare A = array[2000000000]; #declare A[5] = 1;",
+                           sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=1024),
+                           "memory_mib", r"memory limit of 1024 MiB.*scene\.sandbox\.memory_mib"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RUNAWAY))
+def test_runaway_scene_hits_its_limit(layout, name):
+    body, limits, limit, message = RUNAWAY[name]
+    _scene(layout, body)
     before = _tree(layout)
-    with pytest.raises(sandbox.SandboxLimitError, match=r"CPU-time limit of 2 s.*scene\.sandbox\.cpu_seconds") as caught:
-        _run(layout, _box(layout, sandbox.Limits(wall_seconds=60, cpu_seconds=2, memory_mib=2048)))
-    assert caught.value.limit == "cpu_seconds"
-    assert _tree(layout) == before
-
-
-def test_endless_loop_hits_the_wall_time_limit(layout):
-    _scene(layout, "#declare I = 0; #while (1) #declare I = I + 1; #end")
-    before = _tree(layout)
-    with pytest.raises(sandbox.SandboxLimitError, match=r"wall-time limit of 2 s.*scene\.sandbox\.wall_seconds") as caught:
-        _run(layout, _box(layout, sandbox.Limits(wall_seconds=2, cpu_seconds=600, memory_mib=2048)))
-    assert caught.value.limit == "wall_seconds"
-    assert _tree(layout) == before
-
-
-def test_runaway_memory_hits_the_memory_limit(layout):
-    _scene(layout, "#declare A = array[2000000000]; #declare A[5] = 1;")
-    before = _tree(layout)
-    with pytest.raises(sandbox.SandboxLimitError, match=r"memory limit of 1024 MiB.*scene\.sandbox\.memory_mib") as caught:
-        _run(layout, _box(layout, sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=1024)))
-    assert caught.value.limit == "memory_mib"
+    with pytest.raises(sandbox.SandboxLimitError, match=message) as caught:
+        _run(layout, _box(layout, limits))
+    assert caught.value.limit == limit
     assert _tree(layout) == before
 
 
