@@ -118,7 +118,8 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     """``[scene]`` with ``file = ...``: validated, features in world coordinates.
 
     ``params`` of the returned spec (plain data): ``file`` (absolute), ``sha256`` of it,
-    ``include_paths`` (absolute), ``metres_per_unit``, ``up``, ``sandbox`` (the limits),
+    ``include_paths`` (absolute), ``metres_per_unit``, ``up``, ``assumed_gamma`` (a number
+    or ``"off"``), ``sandbox`` (the limits),
     ``camera`` (the scene camera's literal ``location`` / ``look_at`` or None, and why not).
     """
     table.expect(("file", "include_paths", "metres_per_unit", "up", "assumed_gamma", "marker_radius", "features",
@@ -173,6 +174,8 @@ def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Pa
                                                       "or make setup)" if "/doc/povray/examples" in str(path) else ""))
     if path.is_dir() != folder:
         table.fail(key, f"expected a {kind}, got {'a folder' if path.is_dir() else 'a file'}: {path}")
+    if '"' in str(path):  # it goes into `#include "..."` and POV-Ray's `+L...`
+        table.fail(key, f"expected a path without double quotes, got {str(path)!r}")
     return path
 
 
