@@ -9,6 +9,7 @@ afterwards), no secret in any output.
 from __future__ import annotations
 
 import os
+import shutil
 import uuid
 from pathlib import Path
 
@@ -155,3 +156,26 @@ def test_a_relative_work_folder_works(layout, monkeypatch):
     monkeypatch.chdir(layout)
     povray.run(povray.find_povray(), Path("work"), "run.pov", "out.png", 8, 8, ("-A",), sandbox=_box(layout))
     assert (layout / "work" / "out.png").is_file()
+
+
+def _inside(tmp_path, *command) -> str:
+    """Run ``command`` (its executable bound like POV-Ray's) in the sandbox's namespaces and binds."""
+    import subprocess
+
+    argv = sandbox.bwrap_argv(shutil.which("bwrap"), command[0], (tmp_path,), tmp_path) + list(command)
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def test_the_sandbox_has_no_network_its_own_pids_and_a_bare_root(tmp_path):
+    """What a run sees: only the loopback device, PID 1 as itself, no /tmp, /etc/passwd or $HOME."""
+    interfaces = [line.split(":")[0].strip() for line in _inside(tmp_path, "/usr/bin/cat", "/proc/net/dev").splitlines()[2:]]
+    assert interfaces == ["lo"]
+    pids = sorted(int(name) for name in _inside(tmp_path, "/usr/bin/ls", "/proc").split() if name.isdigit())
+    assert pids[0] == 1 and len(pids) <= 2  # bwrap's init and the command itself
+    root = set(_inside(tmp_path, "/usr/bin/ls", "-a", "/").split())
+    top = tmp_path.parts[1]  # the scratch folder's own path (its parents are empty, read-only folders)
+    assert root <= {".", "..", "dev", "etc", "lib", "lib32", "lib64", "proc", "usr", top}, root
+    assert _inside(tmp_path, "/usr/bin/ls", "-a", f"/{top}").split() == [".", "..", tmp_path.parts[2]]
+    assert set(_inside(tmp_path, "/usr/bin/ls", "/etc").split()) <= {"ld.so.cache", "povray"}
