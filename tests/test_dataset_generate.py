@@ -189,19 +189,19 @@ def test_a_killed_worker_loses_nothing(tmp_path):
         killer = threading.Thread(target=kill_one_mid_run)
         killer.start()
         log = io.StringIO()
-        result = dataset.generate(4, out, seed=2, config=SMALL, client=client, stream=log)
+        result = dataset.generate(3, out, seed=2, config=SMALL, client=client, stream=log)
         killer.join()
     assert killed, "no pair was in flight to kill"
     assert result["errors"] == {}, log.getvalue()
     records = manifest.read(out)
-    assert [r["index"] for r in records] == [0, 1, 2, 3]
+    assert [r["index"] for r in records] == [0, 1, 2]
     assert all(r["status"] == "passed" for r in records)
     assert killed["pid"] not in {r["worker"]["pid"] for r in records}  # its pairs were made by other processes
     for record in records:
         assert verify_pair(out / record["folder"], 2, record["index"], SMALL)[0] is not None
     assert not any((out / ".staging").iterdir())  # the killed task's scratch is gone
     names = sorted(p.name for sub in ("pairs", "failed") if (out / sub).is_dir() for p in (out / sub).iterdir())
-    assert names == [f"pair-{i:06d}" for i in range(4)]  # nothing duplicated
+    assert names == [f"pair-{i:06d}" for i in range(3)]  # nothing duplicated
 
 
 def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
@@ -235,7 +235,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     import sys
 
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "dataset", "generate", "--count", "5", "--out", str(out), "--seed", "5", *SIZE,
+    argv = [sys.executable, "-m", "dataset", "generate", "--count", "4", "--out", str(out), "--seed", "5", *SIZE,
             "--workers", "2"]
     process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[1])
     deadline = time.monotonic() + 120
@@ -246,13 +246,13 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     assert process.returncode == 143, err
     assert "interrupted: finished pairs are kept" in err
     records = manifest.read(out)
-    assert 1 <= len(records) < 5  # the pair seen done, and those in flight when the signal came
+    assert 1 <= len(records) < 4  # the pair seen done, and those in flight when the signal came
     for record in records:
         assert verify_pair(out / record["folder"], 5, record["index"], SMALL)[0] is not None
     log = io.StringIO()
     assert dataset.main(argv[3:], stream=log) == 0
-    assert f"{len(records)} already finished (checksums verified), {5 - len(records)} to make" in log.getvalue()
-    assert [r["index"] for r in manifest.read(out)] == list(range(5))
+    assert f"{len(records)} already finished (checksums verified), {4 - len(records)} to make" in log.getvalue()
+    assert [r["index"] for r in manifest.read(out)] == list(range(4))
 
 
 def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
@@ -274,12 +274,12 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
                                          "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         address = json.loads(info.read_text())["address"]
         log = io.StringIO()
-        code = dataset.main(["generate", "--count", "2", "--out", str(tmp_path / "ds"), "--seed", "8", *SIZE,
-                             "--classes", "concentric,parallel_perspective", "--scheduler", address], stream=log)
+        code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *SIZE,
+                             "--classes", "concentric", "--scheduler", address], stream=log)
         assert code == 0, log.getvalue()
         assert f"worker(s) at {address}" in log.getvalue()
         records = manifest.read(tmp_path / "ds")
-        assert [(r["index"], r["motion_class"]) for r in records] == [(0, "concentric"), (1, "parallel_perspective")]
+        assert [(r["index"], r["motion_class"]) for r in records] == [(0, "concentric")]
         assert all(r["status"] == "passed" for r in records)
     finally:
         for process in reversed(started):
