@@ -18,44 +18,55 @@ CARD_DIR = "card"
 _WHITE, _INK, _GRID, _BAR = (255, 255, 255), (40, 40, 40), (215, 215, 215), (180, 110, 40)
 
 
-def histogram_image(values, title: str, unit: str, bins: int = 30, size=(560, 300)) -> np.ndarray:
-    """A bar chart ``(H, W, 3) uint8`` (BGR) of ``values``: counts per bin, axis labels, title."""
+def histogram_image(counts, lo: float, hi: float, title: str, unit: str, outside: tuple[int, int] = (0, 0),
+                    size=(560, 300)) -> np.ndarray:
+    """A bar chart ``(H, W, 3) uint8`` (BGR) of ``counts`` in equal bins over ``[lo, hi)``."""
     import cv2
 
     w, h = size
     image = np.full((h, w, 3), _WHITE, np.uint8)
     left, right, top, bottom = 56, 16, 34, 44
-    values = np.asarray(values, dtype=np.float64)
-    values = values[np.isfinite(values)]
+    counts = np.asarray(counts, dtype=np.int64)
+    bins = len(counts)
     font = cv2.FONT_HERSHEY_SIMPLEX
     cv2.putText(image, title, (left, 22), font, 0.5, _INK, 1, cv2.LINE_AA)
-    if not values.size:
+    total = int(counts.sum())
+    if not total:
         cv2.putText(image, "no values", (left, h // 2), font, 0.5, _INK, 1, cv2.LINE_AA)
         return image
-    lo, hi = float(values.min()), float(values.max())
-    if hi <= lo:
-        lo, hi = lo - 0.5, hi + 0.5
-    counts, edges = np.histogram(values, bins=bins, range=(lo, hi))
-    peak = max(int(counts.max()), 1)
+    peak = int(counts.max())
     plot_w, plot_h = w - left - right, h - top - bottom
     for k in range(5):  # horizontal grid lines with counts
         y = top + plot_h - int(round(plot_h * k / 4))
         cv2.line(image, (left, y), (w - right, y), _GRID, 1)
-        cv2.putText(image, f"{peak * k / 4:.0f}", (6, y + 4), font, 0.38, _INK, 1, cv2.LINE_AA)
+        cv2.putText(image, f"{peak * k / 4:.3g}", (4, y + 4), font, 0.36, _INK, 1, cv2.LINE_AA)
     for n, c in enumerate(counts):
         x0 = left + int(round(plot_w * n / bins))
         x1 = left + int(round(plot_w * (n + 1) / bins)) - 1
         y0 = top + plot_h - int(round(plot_h * c / peak))
         if c:
-            cv2.rectangle(image, (x0, y0), (max(x0, x1), top + plot_h), _BAR, -1)
+            cv2.rectangle(image, (x0, min(y0, top + plot_h - 1)), (max(x0, x1), top + plot_h), _BAR, -1)
     cv2.line(image, (left, top + plot_h), (w - right, top + plot_h), _INK, 1)
-    for k in range(6):  # x ticks
-        x = left + int(round(plot_w * k / 5))
+    for k in range(5):  # x ticks
+        x = left + int(round(plot_w * k / 4))
         cv2.line(image, (x, top + plot_h), (x, top + plot_h + 4), _INK, 1)
-        label = f"{lo + (hi - lo) * k / 5:.3g}"
-        cv2.putText(image, label, (x - 12, top + plot_h + 18), font, 0.38, _INK, 1, cv2.LINE_AA)
-    cv2.putText(image, f"{unit}   (n = {values.size}, {bins} bins)", (left, h - 8), font, 0.42, _INK, 1, cv2.LINE_AA)
+        cv2.putText(image, f"{lo + (hi - lo) * k / 4:.3g}", (x - 12, top + plot_h + 18), font, 0.38, _INK, 1,
+                    cv2.LINE_AA)
+    note = f"{unit}   (n = {total}, {bins} bins" + (f"; {outside[0]} below, {outside[1]} above" if any(outside) else "")
+    cv2.putText(image, note + ")", (left, h - 8), font, 0.42, _INK, 1, cv2.LINE_AA)
     return image
+
+
+def summed(records, key: str) -> dict | None:
+    """The records' ``histograms[key]`` added up (those with the same bins as the first)."""
+    found = [r["histograms"][key] for r in records if key in r.get("histograms", {})]
+    if not found:
+        return None
+    first = found[0]
+    same = [h for h in found if (h["lo"], h["hi"], h["bins"]) == (first["lo"], first["hi"], first["bins"])]
+    return {**first, "counts": np.sum([h["counts"] for h in same], axis=0).tolist(),
+            "below": sum(h["below"] for h in same), "above": sum(h["above"] for h in same),
+            "source": ", ".join(sorted({h["source"] for h in same}))}
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
@@ -83,13 +94,15 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
 
     out = Path(out)
     depths = np.concatenate([_values(records, "depth1_m"), _values(records, "depth2_m")])
-    pictures = {
-        "depth.png": histogram_image(depths, "Depth z_k of every feature observation (both cameras)", "metres"),
-        "offset_u.png": histogram_image(_values(records, "du_px"), "Correspondence offset u2 - u1 (columns)", "pixels"),
-        "offset_v.png": histogram_image(_values(records, "dv_px"), "Correspondence offset v2 - v1 (rows)", "pixels"),
-    }
-    for name, image in pictures.items():
-        _write_png(out / CARD_DIR / name, image)
+    titles = {"depth_m": ("depth.png", "Depth z_k ({source}, both cameras)", "metres"),
+              "du_px": ("offset_u.png", "Correspondence offset u2 - u1 ({source})", "pixels (columns)"),
+              "dv_px": ("offset_v.png", "Correspondence offset v2 - v1 ({source})", "pixels (rows)")}
+    for key, (name, title, unit) in titles.items():
+        total = summed(records, key) or {"lo": 0.0, "hi": 1.0, "counts": [0], "below": 0, "above": 0, "source": "-"}
+        source = {"features": "feature observations"}.get(total["source"], total["source"])
+        _write_png(out / CARD_DIR / name, histogram_image(total["counts"], total["lo"], total["hi"],
+                                                          title.format(source=source), unit,
+                                                          (total["below"], total["above"])))
 
     by_class = {name: Counter() for name in config.classes}
     checks = Counter()

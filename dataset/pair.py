@@ -114,6 +114,26 @@ def _finished(out: Path, seed: int, index: int, config: Config) -> dict | None:
     return None
 
 
+#: Fixed histogram bins, so that the card adds the pairs' counts: depth 0 .. 20 m in 0.25 m
+#: bins; correspondence offsets over [-W, W] and [-H, H] in 64 bins each.
+DEPTH_RANGE_M, DEPTH_BINS, OFFSET_BINS = (0.0, 20.0), 80, 64
+
+
+def histogram(values, lo: float, hi: float, bins: int, source: str) -> dict:
+    """Counts of ``values`` in ``bins`` equal bins over ``[lo, hi)``; ``below`` / ``above`` outside."""
+    values = np.asarray(values, dtype=np.float64).ravel()
+    values = values[np.isfinite(values)]
+    counts, _ = np.histogram(values, bins=bins, range=(lo, hi))
+    return {"lo": float(lo), "hi": float(hi), "bins": int(bins), "counts": counts.tolist(),
+            "below": int(np.sum(values < lo)), "above": int(np.sum(values >= hi)), "source": source}
+
+
+def _histograms(depths, du, dv, width: int, height: int, source: str) -> dict:
+    return {"depth_m": histogram(depths, *DEPTH_RANGE_M, DEPTH_BINS, source),
+            "du_px": histogram(du, -width, width, OFFSET_BINS, source),
+            "dv_px": histogram(dv, -height, height, OFFSET_BINS, source)}
+
+
 def _statistics(pair, cameras) -> dict:
     """Depth range, correspondence offsets and baselines of a validated pair (plain data)."""
     rows = []
@@ -142,6 +162,8 @@ def _statistics(pair, cameras) -> dict:
         return {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
 
     return {
+        "histograms": _histograms(depths, data[:, 4] - data[:, 1], data[:, 5] - data[:, 2], cam1.width,
+                                  cam1.height, "features"),
         "correspondences": [{"id": int(r[0]), "u1": r[1], "v1": r[2], "depth1_m": r[3], "u2": r[4], "v2": r[5],
                              "depth2_m": r[6], "du_px": r[4] - r[1], "dv_px": r[5] - r[2]} for r in data.tolist()],
         "depth_m": summary(depths),
