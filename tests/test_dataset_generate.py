@@ -62,6 +62,11 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
         assert record["size"] == {"width": 160, "heights": [96, 96]}
         assert 0 < record["depth_m"]["min"] <= record["depth_m"]["max"]
         assert len(record["correspondences"]) == record["features"]
+        depth = record["histograms"]["depth_m"]
+        assert sum(depth["counts"]) + depth["below"] + depth["above"] == 2 * record["features"]
+        du = np.array([c["du_px"] for c in record["correspondences"]])
+        counts, _ = np.histogram(du, bins=64, range=(-160, 160))
+        assert record["histograms"]["du_px"]["counts"] == counts.tolist()
         assert record["validation"]["passed"] == (record["status"] == "passed")
         assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
     # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
