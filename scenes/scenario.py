@@ -16,6 +16,7 @@ exactly, the field of view unchanged.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 from types import MappingProxyType
@@ -24,6 +25,7 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
+from . import limits
 from ._fields import Table, check_integer, hint
 from .markers import PALETTE, marker
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec, read_only
@@ -70,7 +72,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
         raise ScenarioError(f"{source}: <toml syntax>: {error}") from None
     top = Table(data, source, "")
     top.expect(("name", "description", "width", "render", "scene", "cameras"), required=("width", "scene", "cameras"))
-    name = top.string("name", path.stem)
+    name = _read_name(top, path)
     top.string("description", "")
     nominal_width = top.integer("width", lo=2)
     if width is not None:
@@ -79,7 +81,10 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     else:
         width = nominal_width
 
+    if height is not None:
+        height = check_integer(height, Table({}, "load_scenario(height=...)", ""), "height", lo=2)
     render = _read_render(top.table("render", {}))
+    _check_size(top, width, nominal_width, height, render)
     scene_table = top.table("scene")
     scene, placement = _read_scene(scene_table)
 
@@ -87,8 +92,6 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     for key in cams.data:
         if key not in Scenario.CAMERA_NAMES:
             cams.fail(key, "unknown camera (expected exactly cam1 and cam2)" + hint(key, Scenario.CAMERA_NAMES))
-    if height is not None:
-        height = check_integer(height, Table({}, "load_scenario(height=...)", ""), "height", lo=2)
     cameras, nominal_cameras, specs, not_seen, ratio = [], [], [], {}, None
     for cam_name in Scenario.CAMERA_NAMES:
         camera, spec, declared, ratio = _read_camera(cams.table(cam_name), width, height, ratio)
@@ -117,16 +120,80 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
                     own_size=(nominal_width, nominal_cameras[0].height))
 
 
+# --- the name and the size
+
+#: A scenario name: one path component (the folder ``out/<name>/``), letters, digits, ``_``
+#: and ``-``, starting with a letter or digit, at most 64 characters (docs/scenes.md).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+#: Names of what ``validate`` writes beside the scenario folders (``out/figures/``).
+RESERVED_NAMES = ("figures",)
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot name a scenario folder, or None when it can."""
+    if not NAME_PATTERN.fullmatch(name):
+        return ("expected a single folder name of letters, digits, '_' and '-' (starting with a letter or "
+                f"digit, at most 64 characters), got {name!r}")
+    if name.casefold() in RESERVED_NAMES:
+        return f"{name!r} is reserved (validate writes out/{name}/); choose another name"
+    return None
+
+
+def _read_name(top: Table, path: Path) -> str:
+    if top.has("name"):
+        name = top.string("name")
+        problem = name_problem(name)
+        if problem:
+            top.fail("name", problem)
+        return name
+    problem = name_problem(path.stem)
+    if problem:
+        top.fail("name", f"missing, and the file name {path.stem!r} cannot stand in for it: {problem}; "
+                         "give the scenario a name = \"...\"")
+    return path.stem
+
+
+def _check_size(top: Table, width: int, nominal_width: int, height_override, render: RenderSettings) -> None:
+    """Refuse a size whose memory or time estimate exceeds the limits (:mod:`scenes.limits`), before any work."""
+    cams = top.data.get("cameras")
+    raw = [cams.get(name, {}).get("height") if isinstance(cams, dict) and isinstance(cams.get(name), dict) else None
+           for name in Scenario.CAMERA_NAMES]
+    if not all(isinstance(h, int) and not isinstance(h, bool) and h >= 2 for h in raw):
+        return  # the camera tables report what is wrong with them
+    heights = list(raw)
+    if height_override is not None:
+        ratio = height_override / raw[0]
+        heights = [height_override] + [max(2, round(h * ratio)) for h in raw[1:]]
+    n = render.supersample if render.antialias else 1
+    try:
+        max_memory, max_hours = limits.limits(render.max_memory_gib, render.max_hours)
+    except limits.LimitError as error:
+        raise ScenarioError(f"{top.source}: [render] limits: {error}") from None
+    sizes = {(width, tuple(heights)), (nominal_width, tuple(raw))}
+    for columns, rows in sorted(sizes, key=lambda size: -size[0] * sum(size[1])):
+        found = limits.estimate(columns, rows, n, render.mode)
+        problem = limits.over_limit(found, max_memory, max_hours)
+        if problem:
+            top.fail("width", (
+                f"a pair of {columns} columns x {' and '.join(map(str, rows))} rows"
+                f"{f' at {n} x {n} supersampling' if n > 1 else ''} is estimated to need {problem}; "
+                "make it smaller, or raise the limits with [render] max_memory_gib / max_hours or the "
+                f"environment variables {limits.ENV_MEMORY} / {limits.ENV_HOURS} (docs/scenes.md, Size limits)"))
+
+
 # --- sections
 
 def _read_render(table: Table) -> RenderSettings:
-    table.expect(("antialias", "supersample", "image_format", "mode"))
+    table.expect(("antialias", "supersample", "image_format", "mode", "max_memory_gib", "max_hours"))
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
         supersample=table.integer("supersample", d.supersample, lo=2, hi=8),
         image_format=table.string("image_format", d.image_format, choices=("png", "exr")),
         mode=table.string("mode", d.mode, choices=("single-pass", "slits")),
+        max_memory_gib=table.number("max_memory_gib", None, lo=0.0, lo_open=True)
+        if table.has("max_memory_gib") else None,
+        max_hours=table.number("max_hours", None, lo=0.0, lo_open=True) if table.has("max_hours") else None,
     )
     table.done()
     return settings

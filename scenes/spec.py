@@ -72,12 +72,16 @@ class RenderSettings:
                                    renderer traces them itself, in both modes (docs/render.md)
     image_format : str             ``"png"`` (16 bit when antialiased) or ``"exr"``
     mode : str                     ``"single-pass"`` (mesh_camera) or ``"slits"``
+    max_memory_gib, max_hours      size limits (:mod:`scenes.limits`), None: the environment's
+                                   or the default
     """
 
     antialias: bool = True
     supersample: int = 3
     image_format: str = "png"
     mode: str = "single-pass"
+    max_memory_gib: float | None = None
+    max_hours: float | None = None
 
 
 @dataclass(frozen=True)
