@@ -1,12 +1,21 @@
-"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force]``."""
+"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force]``.
+
+Exit status (README, "Exit status"): 0 rendered or up to date, 1 POV-Ray missing or failed,
+2 bad input (a scenario, a parameter), 3 the file system or environment (an out folder that
+cannot be written, a folder another process holds), 128 + the signal when interrupted.
+Every failure is one line on stderr, never a traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from . import pipeline, povray, single_pass
+from . import locks, pipeline, povray, single_pass, tempfiles
 from .argtypes import whole_number
+
+#: Exit status of a file-system or environment error (docs/render.md, README).
+EXIT_ENVIRONMENT = 3
 
 
 #: argparse type of ``--jobs`` and ``--band``.
@@ -40,15 +49,42 @@ def cli(argv=None) -> int:
 
 
 def _render(args) -> int:
+    return run_reporting(lambda: pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force,
+                                               jobs=args.jobs, band=args.band), "error")
+
+
+def run_reporting(work, prefix: str) -> int:
+    """Run ``work()``; turn each failure into one line ``<prefix>: ...`` on stderr and its exit status.
+
+    1: POV-Ray missing or failing (or the probe); 2: bad input (``ValueError``: a scenario,
+    a sidecar, an image, a parameter); 3: the file system or the environment (``OSError``,
+    a busy folder). Returns 0 when ``work`` returns normally, else the status.
+    """
     try:
-        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
-    except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        work()
+    except povray.PovrayError as error:
+        print(f"{prefix}: {error.one_line()}", file=sys.stderr)
         return 1
-    except ValueError as error:  # ScenarioError, SinglePassUnsupported, a bad parameter
-        print(f"error: {error}", file=sys.stderr)
+    except (povray.PovrayMissingError, single_pass.ProbeError) as error:
+        print(f"{prefix}: {error}", file=sys.stderr)
+        return 1
+    except ValueError as error:  # ScenarioError, SidecarError, SinglePassUnsupported, a bad parameter
+        print(f"{prefix}: {_one_line(str(error))}", file=sys.stderr)
         return 2
+    except locks.FolderBusy as error:
+        print(f"{prefix}: {error}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
+    except OSError as error:  # NotADirectoryError, PermissionError, IsADirectoryError, a full disk, ...
+        print(f"{prefix}: {_one_line(tempfiles.describe(error))}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
+    except MemoryError:
+        print(f"{prefix}: out of memory; make the scenario smaller (docs/scenes.md, Size limits)", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     return 0
+
+
+def _one_line(text: str) -> str:
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

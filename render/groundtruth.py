@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from pushbroom import POSE_FIELDS, PushbroomCamera
 
-from . import tempfiles
+from . import images, tempfiles
 
 FORMAT = "pushbroom-groundtruth"
 VERSION = 1
@@ -69,13 +70,19 @@ def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def _finite_or_none(value) -> float | None:
+    """``value`` as a float, or None (JSON null) when it is NaN or infinite (sidecars are strict JSON)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
 def observations_of(camera: PushbroomCamera, positions: np.ndarray) -> list[list[dict]]:
     """Every observation of each point (``camera.project``), as plain data per point."""
     obs = camera.project(np.asarray(positions, dtype=np.float64).reshape(-1, 3), samples_per_column=SAMPLES_PER_COLUMN)
     per_point: list[list[dict]] = [[] for _ in range(len(positions))]
     for m in range(len(obs)):
         per_point[int(obs.point[m])].append({
-            "u": float(obs.u[m]), "v": float(obs.v[m]), "depth": float(obs.depth[m]),
+            "u": _finite_or_none(obs.u[m]), "v": _finite_or_none(obs.v[m]), "depth": _finite_or_none(obs.depth[m]),
             "in_front": bool(obs.in_front[m]), "on_detector": bool(obs.on_detector[m]),
             "in_time": bool(obs.in_time[m]), "visible": bool(obs.visible[m]),
         })
@@ -138,11 +145,11 @@ def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, 
 
 
 def write_json(path: Path, data: dict) -> Path:
-    """Write ``data`` as JSON atomically (same-folder temporary file, then ``os.replace``)."""
-    return tempfiles.write_text(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
+    """Write ``data`` as strict JSON (no NaN or Infinity) atomically (same-folder temporary, ``os.replace``)."""
+    return tempfiles.write_text(path, json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n")
 
 
-# --- loading -----------------------------------------------------------------------------
+# --- loading: the one strict reader (render's up-to-date check and validate both use it)
 
 def _get(data, key: str, kind, source: str, where: str):
     if not isinstance(data, dict) or key not in data:
@@ -153,28 +160,89 @@ def _get(data, key: str, kind, source: str, where: str):
     if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
         expected = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
         raise SidecarError(f"{source}: {where}{key}: expected {expected}, got {type(value).__name__}")
+    if kind is float and not math.isfinite(value):
+        raise SidecarError(f"{source}: {where}{key}: expected a finite number, got {value!r}")
     return value
 
 
+def _array(data, key: str, shape: tuple, source: str, where: str) -> np.ndarray:
+    """``data[key]``: nested lists of finite numbers of ``shape`` (``-1``: any length), as float64."""
+    value = _get(data, key, list, source, where)
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (ValueError, TypeError):
+        array = None
+    flat = value
+    for _ in range(len(shape) - 1):
+        flat = [item for row in flat if isinstance(row, list) for item in row]
+    if array is None or array.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, array.shape)) \
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in flat):
+        wanted = " x ".join("N" if n == -1 else str(n) for n in shape)
+        found = "not a regular array of numbers" if array is None else f"shape {array.shape}"
+        raise SidecarError(f"{source}: {where}{key}: expected a {wanted} array of numbers, got {found}")
+    bad = ~np.isfinite(array)
+    if bad.any():
+        raise SidecarError(f"{source}: {where}{key}: expected finite numbers, got {int(bad.sum())} "
+                           f"non-finite of {array.size}")
+    return array
+
+
 def _rebuild_trajectory(trajectory: dict, width: int, source: str):
-    spec = trajectory.get("spec")
-    if spec is not None:
-        import scenes  # the spec is a scenes/ trajectory table
+    """The camera's trajectory: from ``spec`` (checked against ``column_poses``), or the poses."""
+    where = "camera.trajectory."
+    if "spec" not in trajectory:
+        raise SidecarError(f"{source}: {where}spec: missing (null for a trajectory given only by its column poses)")
+    poses = _array(trajectory, "column_poses", (width, 6), source, where)
+    _array(trajectory, "cam_from_world_rows", (width, 3, 3), source, where)
+    spec = trajectory["spec"]
+    if spec is None:
+        from pushbroom import SampledTrajectory
 
-        try:
-            return scenes.trajectory_from_spec(spec, width)
-        except ValueError as error:
-            raise SidecarError(f"{source}: camera.trajectory.spec: {error}") from None
-    from pushbroom import SampledTrajectory
+        return SampledTrajectory(poses)
+    if not isinstance(spec, dict):
+        raise SidecarError(f"{source}: {where}spec: expected a table or null, got {type(spec).__name__}")
+    import scenes  # the spec is a scenes/ trajectory table
 
-    poses = np.asarray(_get(trajectory, "column_poses", list, source, "camera.trajectory."), dtype=np.float64)
-    if poses.shape != (width, 6):
-        raise SidecarError(f"{source}: camera.trajectory.column_poses: expected ({width}, 6), got {poses.shape}")
-    return SampledTrajectory(poses)
+    try:
+        rebuilt = scenes.trajectory_from_spec(spec, width)
+        rebuilt_poses = rebuilt.poses(np.arange(width, dtype=np.float64))
+    except (ValueError, TypeError, KeyError) as error:
+        raise SidecarError(f"{source}: {where}spec: {error}") from None
+    # Both come from the same trajectory when render wrote them (JSON floats round-trip).
+    worst = float(np.max(np.abs(rebuilt_poses - poses))) if width else 0.0
+    if not worst <= POSE_AGREEMENT:
+        raise SidecarError(f"{source}: {where}column_poses: differ from the poses {where}spec gives by up "
+                           f"to {worst:.3g} (the sidecar is inconsistent)")
+    return rebuilt
+
+
+#: How far ``column_poses`` may differ from the poses the trajectory spec rebuilds (rad, m).
+POSE_AGREEMENT = 1e-9
+
+
+def _observation(obs, source: str, where: str) -> dict:
+    for key in OBSERVATION_FIELDS[3:]:
+        _get(obs, key, bool, source, where)
+    for key in OBSERVATION_FIELDS[:3]:  # null: not defined (NaN or infinite), only where not visible
+        if isinstance(obs, dict) and obs.get(key, 0) is None and not obs["visible"]:
+            continue
+        _get(obs, key, float, source, where)
+    return obs
+
+
+def _loads_strict(text: str):
+    def refuse(token):
+        raise ValueError(f"{token} is not JSON (the sidecar must be strict JSON)")
+
+    return json.loads(text, parse_constant=refuse)
 
 
 def load_sidecar(path) -> GroundTruth:
-    """Read a sidecar and rebuild its camera.
+    """Read a sidecar, check every field the pipeline uses, and rebuild its camera.
+
+    Strict: JSON without NaN / Infinity, every number finite, arrays of the right shape
+    (``column_poses`` ``(W, 6)``, ``cam_from_world_rows`` ``(W, 3, 3)``), the column poses
+    agreeing with the trajectory spec, the fields render's up-to-date check reads present.
 
     Raises
     ------
@@ -185,15 +253,26 @@ def load_sidecar(path) -> GroundTruth:
     path = Path(path)
     source = str(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = _loads_strict(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SidecarError(f"{source}: <file>: missing (render the scenario first: python -m render)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+    except IsADirectoryError:
+        raise SidecarError(f"{source}: <file>: is a folder, not a sidecar file") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
         raise SidecarError(f"{source}: <json>: not a JSON sidecar ({error})") from None
     if _get(data, "format", str, source, "") != FORMAT:
         raise SidecarError(f"{source}: format: expected {FORMAT!r}, got {data['format']!r}")
     if _get(data, "version", int, source, "") != VERSION:
         raise SidecarError(f"{source}: version: expected {VERSION}, got {data['version']!r}")
+    scenario = _get(data, "scenario", dict, source, "")
+    _get(scenario, "name", str, source, "scenario.")
+    _get(scenario, "sha256", str, source, "scenario.")
+    _get(_get(data, "scene", dict, source, ""), "sha256", str, source, "scene.")
+    settings = _get(data, "render", dict, source, "")
+    _get(settings, "mode", str, source, "render.")
+    _get(settings, "antialias", bool, source, "render.")
+    if "supersample" in settings:
+        _get(settings, "supersample", int, source, "render.")
     camera_data = _get(data, "camera", dict, source, "")
     name = _get(camera_data, "name", str, source, "camera.")
     intrinsics = _get(camera_data, "intrinsics", dict, source, "camera.")
@@ -201,6 +280,10 @@ def load_sidecar(path) -> GroundTruth:
     p_v = _get(intrinsics, "p_v", float, source, "camera.intrinsics.")
     height = _get(intrinsics, "height", int, source, "camera.intrinsics.")
     width = _get(intrinsics, "width", int, source, "camera.intrinsics.")
+    if width < 1:
+        raise SidecarError(f"{source}: camera.intrinsics.width: expected a whole number >= 1, got {width}")
+    if "spec" not in camera_data:
+        raise SidecarError(f"{source}: camera.spec: missing")
     trajectory = _rebuild_trajectory(_get(camera_data, "trajectory", dict, source, "camera."), width, source)
     try:
         camera = PushbroomCamera(f=f, height=height, trajectory=trajectory, p_v=p_v)
@@ -211,18 +294,120 @@ def load_sidecar(path) -> GroundTruth:
     features = []
     for index, item in enumerate(_get(data, "features", list, source, "")):
         where = f"features[{index}]."
-        position = np.asarray(_get(item, "position", list, source, where), dtype=np.float64)
-        if position.shape != (3,):
-            raise SidecarError(f"{source}: {where}position: expected 3 numbers, got {position.shape}")
+        if not isinstance(item, dict):
+            raise SidecarError(f"{source}: features[{index}]: expected a table, got {type(item).__name__}")
+        try:
+            position = _array(item, "position", (3,), source, where)
+        except SidecarError as error:
+            if isinstance(item.get("position"), list) and len(item["position"]) != 3:
+                raise SidecarError(f"{source}: {where}position: expected 3 numbers, got "
+                                   f"{len(item['position'])}") from None
+            raise
+        marker = _get(item, "marker", dict, source, where)
+        _array(marker, "rgb", (3,), source, f"{where}marker.")
         observations = _get(item, "observations", list, source, where)
         for m, obs in enumerate(observations):
-            for key in OBSERVATION_FIELDS:
-                _get(obs, key, bool if key in OBSERVATION_FIELDS[3:] else float, source, f"{where}observations[{m}].")
+            _observation(obs, source, f"{where}observations[{m}].")
         features.append(FeatureTruth(
             id=_get(item, "id", int, source, where), name=_get(item, "name", str, source, where),
-            position=position, marker=_get(item, "marker", dict, source, where),
-            observations=tuple(observations)))
+            position=position, marker=marker, observations=tuple(observations)))
+    ids = [feature.id for feature in features]
+    if len(set(ids)) != len(ids):
+        raise SidecarError(f"{source}: features: duplicate ids in {ids}")
+    not_seen = _get(data, "not_seen", list, source, "") if "not_seen" in data else []
+    if any(isinstance(i, bool) or not isinstance(i, int) for i in not_seen):
+        raise SidecarError(f"{source}: not_seen: expected a list of feature ids, got {not_seen!r}")
     image = _get(data, "image", dict, source, "")
-    image_path = path.parent / _get(image, "file", str, source, "image.")
+    file_name = _get(image, "file", str, source, "image.")
+    if file_name in ("", ".", "..") or "/" in file_name or "\\" in file_name or "\0" in file_name:
+        raise SidecarError(f"{source}: image.file: expected a file name in the sidecar's folder, got {file_name!r}")
+    if _get(image, "format", str, source, "image.") not in images.FORMATS:
+        raise SidecarError(f"{source}: image.format: expected one of {images.FORMATS}, got {image['format']!r}")
+    found = _get(image, "width", int, source, "image."), _get(image, "height", int, source, "image.")
+    if found != (width, height):
+        raise SidecarError(f"{source}: image: {found[0]} x {found[1]}, the intrinsics say {width} x {height}")
     return GroundTruth(path=path, camera_name=name, camera=camera, features=tuple(features),
-                       image=image_path, data=data)
+                       image=path.parent / file_name, data=data)
+
+
+@dataclass(frozen=True)
+class ImageProblem:
+    """Why a sidecar's panorama is not the one it describes: ``field`` and ``text``.
+
+    ``text`` follows "the image <path>", e.g. ``is 7 x 5 with 3 channels, the sidecar records ...``.
+    """
+
+    image: Path
+    field: str
+    text: str
+
+    def __str__(self) -> str:
+        return f"the image {self.image} {self.text}"
+
+
+def image_problem(truth: GroundTruth) -> ImageProblem | None:
+    """What is wrong with the panorama of a loaded sidecar, or None when it is the one described.
+
+    Checks, in this order: the file exists and is a regular file; its bytes are a whole,
+    undamaged image (PNG: every chunk's CRC, the pixel data inflating to exactly the size
+    the header gives; EXR: every pixel decodes); its size is the sidecar's with 3
+    channels; its ``pushbroom:`` metadata names the sidecar's camera and scenario with the
+    same intrinsics and column poses (so ``cam2.png`` copied over ``cam1.png`` is caught).
+    """
+    import OpenImageIO as oiio
+
+    image = Path(truth.image)
+    if not image.exists():
+        return ImageProblem(image, "<file>", "is missing")
+    if not image.is_file():
+        return ImageProblem(image, "<file>", "is not a regular file")
+    kind = image.suffix.lower().lstrip(".")
+    if kind == "png":
+        problem = images.png_problem(image.read_bytes())
+        if problem:
+            return ImageProblem(image, "<png>", f"cannot be read ({problem})")
+    reader = oiio.ImageInput.open(str(image))
+    if reader is None:
+        return ImageProblem(image, "<file>", f"cannot be read ({oiio.geterror().strip() or 'unknown format'})")
+    try:
+        spec = reader.spec()
+        found = (spec.width, spec.height, spec.nchannels)
+        metadata = {a.name.split(":", 1)[1]: a.value for a in spec.extra_attribs if a.name.startswith("pushbroom:")}
+        pixels = reader.read_image(format="float") if kind == "exr" and found[:2] == (truth.camera.width, truth.camera.height) else 0
+        decode_error = reader.geterror() if pixels is None else ""
+    finally:
+        reader.close()
+    expected = truth.camera.width, truth.camera.height, 3
+    if found != expected:
+        return ImageProblem(image, "size", f"is {found[0]} x {found[1]} with {found[2]} channels, "
+                                          f"the sidecar records {expected[0]} x {expected[1]} with 3")
+    if pixels is None:
+        return ImageProblem(image, "<exr>", f"cannot be read ({decode_error.strip() or 'the pixels do not decode'})")
+    return _metadata_problem(image, metadata, truth)
+
+
+def _metadata_problem(image: Path, metadata: dict, truth: GroundTruth) -> ImageProblem | None:
+    """The image's ``pushbroom:`` metadata against the sidecar (render writes both from one camera)."""
+    try:
+        values = {key: json.loads(value) for key, value in metadata.items()}
+    except (TypeError, ValueError):
+        return ImageProblem(image, "metadata", "has pushbroom: metadata that is not JSON")
+    camera_data = truth.data["camera"]
+    wanted = {"camera": truth.camera_name, "scenario": truth.data["scenario"]["name"],
+              "intrinsics": camera_data["intrinsics"]}
+    for key, value in wanted.items():
+        if key not in values:
+            return ImageProblem(image, f"metadata.{key}", f"has no pushbroom:{key} metadata (render writes it); "
+                                                          "it is not a panorama render wrote")
+        if values[key] != value:
+            return ImageProblem(image, f"metadata.{key}", f"is {key} {values[key]!r}'s panorama (its metadata), "
+                                                          f"the sidecar {truth.path.name} describes {value!r}")
+    poses = values.get("column_poses")
+    try:
+        same = np.array_equal(np.asarray(poses, dtype=np.float64), np.asarray(camera_data["trajectory"]["column_poses"]))
+    except (TypeError, ValueError):
+        same = False
+    if not same:
+        return ImageProblem(image, "metadata.column_poses",
+                            f"was rendered with other column poses than the sidecar {truth.path.name} records")
+    return None

@@ -8,7 +8,9 @@ or 16-bit sRGB (antialiased); OpenEXR holds linear half floats. Metadata keys ar
 from __future__ import annotations
 
 import json
+import math
 import os
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -63,16 +65,84 @@ def write_image(path: Path, pixels16: np.ndarray, metadata: dict, bits: int = 16
         spec.attribute(f"pushbroom:{key}", json.dumps(value, sort_keys=True))
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = tempfiles.temporary_name(path)  # .cam1.tmp-<pid>.png: the suffix picks the format
-    output = oiio.ImageOutput.create(str(temporary))
-    if output is None or not output.open(str(temporary), spec):
-        raise OSError(f"{path}: cannot write: {oiio.geterror()}")
     try:
-        if not output.write_image(data):
-            raise OSError(f"{path}: cannot write: {output.geterror()}")
-    finally:
-        output.close()
-    os.replace(temporary, path)
+        output = oiio.ImageOutput.create(str(temporary))
+        if output is None or not output.open(str(temporary), spec):
+            raise OSError(f"{path}: cannot write: {oiio.geterror()}")
+        try:
+            if not output.write_image(data):
+                raise OSError(f"{path}: cannot write: {output.geterror()}")
+        finally:
+            output.close()
+        os.replace(temporary, path)
+    finally:  # a failed write (or rename onto a folder) leaves no temporary behind
+        if temporary.exists():
+            temporary.unlink()
     return path
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
+_ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2), (0, 1, 1, 2))
+
+
+def png_problem(data: bytes) -> str | None:
+    """Why ``data`` is not a whole, undamaged PNG, or None when it is (no decoder, so no libpng noise).
+
+    Checks the signature, every chunk's length and CRC, the header, the end chunk (and
+    nothing after it), and that the pixel data inflates to exactly the size the header gives.
+    """
+    if not data:
+        return "the file is empty"
+    if not data.startswith(PNG_SIGNATURE):
+        return f"not a PNG (the first bytes are {data[:8]!r}, not the PNG signature)"
+    pos, header, pixels, ended = len(PNG_SIGNATURE), None, [], False
+    while pos < len(data) and not ended:
+        if pos + 12 > len(data):
+            return f"the PNG is truncated ({len(data)} bytes, no end chunk)"
+        length = int.from_bytes(data[pos:pos + 4], "big")
+        kind = data[pos + 4:pos + 8]
+        end = pos + 12 + length
+        if end > len(data):
+            return f"the PNG is truncated ({len(data)} bytes: chunk {kind!r} at byte {pos} runs past the end)"
+        if zlib.crc32(data[pos + 4:pos + 8 + length]) != int.from_bytes(data[end - 4:end], "big"):
+            return f"the PNG is corrupt (chunk {kind!r} at byte {pos}: CRC mismatch)"
+        body = data[pos + 8:pos + 8 + length]
+        if header is None and kind != b"IHDR":
+            return f"the PNG is corrupt (the first chunk is {kind!r}, not IHDR)"
+        if kind == b"IHDR":
+            header = body
+        elif kind == b"IDAT":
+            pixels.append(body)
+        ended = kind == b"IEND"
+        pos = end
+    if not ended:
+        return f"the PNG is truncated ({len(data)} bytes, no end chunk)"
+    if pos != len(data):
+        return f"the PNG is corrupt ({len(data) - pos} bytes after its end chunk)"
+    if len(header) != 13 or header[9] not in _PNG_CHANNELS:
+        return "the PNG is corrupt (its IHDR header is malformed)"
+    width, height = int.from_bytes(header[0:4], "big"), int.from_bytes(header[4:8], "big")
+    bits_per_pixel = header[8] * _PNG_CHANNELS[header[9]]
+    passes = ((0, 0, 1, 1),) if header[12] == 0 else _ADAM7
+    expected = 0
+    for x0, y0, dx, dy in passes:
+        columns, rows = max(0, math.ceil((width - x0) / dx)), max(0, math.ceil((height - y0) / dy))
+        if columns and rows:
+            expected += rows * (1 + math.ceil(columns * bits_per_pixel / 8))
+    inflate, produced = zlib.decompressobj(), 0
+    try:
+        for chunk in pixels:  # streamed, in bounded pieces: a hostile file cannot make us allocate much
+            while chunk and produced <= expected:
+                out = inflate.decompress(chunk, 1 << 20)
+                produced += len(out)
+                chunk = inflate.unconsumed_tail
+    except zlib.error as error:
+        return f"the PNG is corrupt (its pixel data does not inflate: {error})"
+    if produced != expected or not inflate.eof:
+        return (f"the PNG is corrupt (its pixel data inflates to {produced} bytes{'' if inflate.eof else ' and stops'}, "
+                f"its header says {expected})")
+    return None
 
 
 def read_image(path: Path) -> tuple[np.ndarray, dict]:

@@ -3,25 +3,27 @@
 For each scenario and each camera (``cam1``, ``cam2``): render the panorama (single pass or
 slits), write it with OpenImageIO (intrinsics and trajectory in the metadata), then write
 the ground-truth sidecar; the sidecar comes last, so its presence marks a finished camera.
-A camera is up to date, and skipped, when its sidecar and image exist and the sidecar
-records the same content: scenario file hash, scene hash, intrinsics (size included),
-trajectory and quality. With ``mode=None`` a render in either mode is up to date; an explicit
+A camera is up to date, and skipped, when its sidecar reads with the strict reader
+``validate`` uses (:func:`render.load_sidecar`), records the same content (scenario file
+hash, scene hash, intrinsics with the size, trajectory, quality) and its image is whole and
+is that camera's (:func:`render.groundtruth.image_problem`). With ``mode=None`` a render in either mode is up to date; an explicit
 mode that differs from the one on disk re-renders (``force`` always re-renders).
 Before rendering, temporary files that killed runs left in the output folders are removed.
+One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second one waits.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
-import shutil
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from . import groundtruth, images, povray, single_pass, slits, tempfiles
+from . import groundtruth, images, locks, povray, single_pass, slits, tempfiles
 from ._checks import check_count
 
 MODES = ("single-pass", "slits")
@@ -51,63 +53,70 @@ def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, s
     })
 
 
-def image_problem(image: Path, width: int, height: int, channels: int = 3) -> str | None:
-    """Why the image on disk is not a ``width x height`` image of ``channels``, or None if it is.
-
-    Reads only the header (OpenImageIO ``ImageInput`` spec), so it is cheap: it catches a
-    missing, truncated-to-nothing, corrupt or foreign file, not damage inside the pixel data.
-    """
-    import OpenImageIO as oiio
-
-    if not Path(image).is_file():
-        return f"the image {image} is missing"
-    reader = oiio.ImageInput.open(str(image))
-    if reader is None:
-        return f"the image {image} cannot be read ({oiio.geterror().strip() or 'unknown format'})"
-    try:
-        spec = reader.spec()
-        found = (spec.width, spec.height, spec.nchannels)
-    finally:
-        reader.close()
-    if found != (width, height, channels):
-        return (f"the image {image} is {found[0]} x {found[1]} with {found[2]} channels, "
-                f"the sidecar records {width} x {height} with {channels}")
-    return None
+def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
+    """``(mode, content)`` a loaded sidecar records, comparable with :func:`_content`."""
+    data = truth.data
+    settings = data["render"]
+    antialias = bool(settings["antialias"])
+    # Sidecars from before supersampling (POV-Ray's own +AM2 antialiasing) have no
+    # "supersample" field: stale when antialiased, equivalent when not.
+    supersample = settings.get("supersample", None if antialias else 1)
+    return settings["mode"], _canonical({
+        "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
+        "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
+        "quality": {"antialias": antialias, "supersample": supersample},
+    })
 
 
 def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None, str]:
     """``(mode, "")`` of the finished render on disk when it has this ``content``, else ``(None, why)``.
 
-    Finished means: the sidecar reads, records this content in a known mode, and the image's
-    header reads with the size the sidecar records (3 channels).
+    Finished means what ``validate`` accepts, decided by the same reader: the sidecar reads
+    with :func:`render.load_sidecar` (strict), records this content in a known mode, and its
+    image passes :func:`render.groundtruth.image_problem` (whole, undamaged, the recorded
+    size, the same camera in its metadata).
     """
-    if not sidecar.is_file():
+    if not sidecar.exists():
         return None, "not rendered yet"
     try:
-        data = json.loads(sidecar.read_text())
-        settings = data["render"]
-        antialias = bool(settings["antialias"])
-        # Sidecars from before supersampling (POV-Ray's own +AM2 antialiasing) have no
-        # "supersample" field: stale when antialiased, equivalent when not.
-        supersample = settings.get("supersample", None if antialias else 1)
-        on_disk = _canonical({
-            "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
-            "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
-            "quality": {"antialias": antialias, "supersample": supersample},
-        })
-        mode = settings["mode"]
-        recorded = int(data["image"]["width"]), int(data["image"]["height"])
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        return None, f"the sidecar {sidecar} cannot be read ({type(error).__name__}: {error})"
-    if data.get("version") != groundtruth.VERSION or mode not in MODES:
-        return None, f"the sidecar {sidecar} is of another version or mode"
+        truth = groundtruth.load_sidecar(sidecar)
+    except groundtruth.SidecarError as error:
+        return None, f"the sidecar cannot be used ({error})"
+    mode, on_disk = recorded_content(truth)
+    if mode not in MODES:
+        return None, f"the sidecar {sidecar} is of another mode ({mode!r})"
     if on_disk != content:
         changed = [name for name in content if on_disk.get(name) != content[name]]
         return None, f"the {', '.join(changed)} changed since {sidecar} was written"
-    problem = image_problem(image, *recorded)
+    if Path(truth.image) != Path(image):
+        return None, f"the sidecar {sidecar} names the image {truth.image.name}, not {Path(image).name}"
+    problem = groundtruth.image_problem(truth)
     if problem is not None:
-        return None, problem
+        return None, str(problem)
     return mode, ""
+
+
+def stale_cameras(path, out, scenario) -> dict:
+    """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
+
+    Up to date is what :func:`render_scenario` skips (in either mode): used by
+    ``validate --no-render`` to refuse a render made from another version of the scenario.
+    """
+    import scenes
+
+    out_dir = scenario_folder(out, scenario)
+    settings = scenario.render
+    scene_sha = groundtruth.sha256_text(scenes.scene_text(scenario.scene))
+    scenario_sha = _scenario_sha256(path)
+    suffix = "exr" if settings.image_format == "exr" else "png"
+    n = supersample_factor(settings.antialias, settings.supersample)
+    stale = {}
+    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
+        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
+        found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
+        if found is None:
+            stale[cam_name] = why
+    return stale
 
 
 def remove_stale_temporaries(folders, stream) -> int:
@@ -129,6 +138,11 @@ def scenario_folder(out, scenario) -> Path:
     override (validate's CI size, a quick look) therefore never replaces the full-size render.
     The file's own size is ``scenario.own_size``, which the loader records.
     """
+    from scenes.scenario import name_problem
+
+    problem = name_problem(str(scenario.name))
+    if problem:  # the loader refuses such names; a Scenario built in code is checked here
+        raise ValueError(f"scenario name: {problem}")
     size = int(scenario.width), int(scenario.cameras[0].height)
     own = scenario.own_size or size
     name = scenario.name if tuple(own) == size else f"{scenario.name}@{size[0]}x{size[1]}"
@@ -138,10 +152,13 @@ def scenario_folder(out, scenario) -> Path:
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "") -> tuple[np.ndarray, dict]:
+                  probe_cache: Path | None = None, label: str = "",
+                  rerender: bool = False) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
-    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands.
+    ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
+    own scratch folder). ``rerender``: render every slit again (``--force``), replacing the
+    finished ones as each new one is done.
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -159,7 +176,8 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
         settings.update(antialias_method="supersample")
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
-                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n)
+                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n,
+                                 rerender=rerender)
         settings.update(jobs=jobs or slits.DEFAULT_JOBS, slits_rendered=len(run.rendered), slits_reused=run.reused,
                         slit_folder=str(workdir))
         return run.image, {"settings": settings, "argv": run.argv_example}
@@ -192,15 +210,28 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     jobs = check_count(jobs, "jobs", optional=True)
     band = check_count(band, "band")
     scenario = scenario or scenes.load_scenario(path)
-    settings = scenario.render
     out_dir = scenario_folder(out, scenario)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    suffix = "exr" if scenario.render.image_format == "exr" else "png"
+    tempfiles.prepare_folder(out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES
+                                                      for ext in (suffix, "json"))])
+    with locks.folder_lock(out_dir, stream):  # one process at a time in out/<name>/ (render/locks.py)
+        return _render_locked(path, out, out_dir, scenario, suffix, mode, force, jobs, band, stream)
+
+
+def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, force: bool, jobs, band,
+                   stream) -> dict:
+    """:func:`render_scenario` once the folder is locked."""
+    import scenes
+
+    settings = scenario.render
     remove_stale_temporaries([Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands")
                                                      for name in scenario.CAMERA_NAMES], stream)
+    for name in scenario.CAMERA_NAMES:
+        for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
+            print(f"removed the scratch folder {folder} of process {pid}, which is not running", file=stream)
     scene_text = scenes.scene_text(scenario.scene)
     scene_sha = groundtruth.sha256_text(scene_text)
     scenario_sha = _scenario_sha256(path)
-    suffix = "exr" if settings.image_format == "exr" else "png"
     bits = 16 if settings.antialias else 8
     n = supersample_factor(settings.antialias, settings.supersample)
     on_disk, stale = {}, {}
@@ -231,15 +262,16 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
             print(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
         executable = executable or povray.find_povray()
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
-        workdir = out_dir / ("slits" if render_mode == "slits" else "bands") / cam_name
-        if force and render_mode == "slits" and workdir.exists():
-            shutil.rmtree(workdir)
+        if render_mode == "slits":
+            workdir = out_dir / "slits" / cam_name  # kept between runs, for resuming
+        else:
+            workdir = tempfiles.run_folder(out_dir / "bands" / cam_name)  # this run's own scratch
         start = time.monotonic()
         pixels, how = render_camera(
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{out_dir.name}/{cam_name}")
+            label=f"{out_dir.name}/{cam_name}", rerender=force)
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
@@ -258,10 +290,11 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
                     "command_line": how["argv"], "working_directory": str(workdir)},
             scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
         groundtruth.write_json(sidecar_path, sidecar)
-        if render_mode == "single-pass":
-            shutil.rmtree(workdir, ignore_errors=True)
-            if workdir.parent.is_dir() and not any(workdir.parent.iterdir()):
-                workdir.parent.rmdir()
+        if render_mode == "single-pass":  # only this run's own scratch files, then empty folders
+            tempfiles.remove_run_folder(workdir)
+            for folder in (workdir.parent, workdir.parent.parent):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()  # only when empty
         print(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
               f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
         written[cam_name] = sidecar_path
@@ -277,7 +310,10 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
     check_count(band, "band")
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
+    import scenes
+
+    loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
     result = {}
-    for path in scenarios:
-        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band)
+    for path, scenario in zip(scenarios, loaded):
+        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, scenario=scenario)
     return result

@@ -17,6 +17,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,11 +67,32 @@ class PovrayError(RuntimeError):
         self.messages = messages
         self.argv = argv
         lines = "\n".join(f"  {m}" for m in messages) or "  (POV-Ray printed no error line)"
-        super().__init__(
-            f"POV-Ray failed (exit status {returncode}) rendering {self.scene}:\n{lines}\n"
-            f"The scene file is kept for inspection: {self.scene}\n"
-            f"Command (run in {self.scene.parent}): {' '.join(argv)}"
-        )
+        kept = (f"The scene file is kept for inspection: {self.scene}" if self.scene.is_file() else
+                f"The scene file {self.scene} is gone (another process removed it)")
+        super().__init__(f"{self.headline()}:\n{lines}\n{kept}\nCommand (run in {self.scene.parent}): {' '.join(argv)}")
+
+    def headline(self) -> str:
+        status = self.returncode
+        if status is not None and status < 0:
+            how = f"was killed by {_signal_name(-status)}"
+        elif status == 0:
+            how = "exited with status 0 but wrote no image"
+        else:
+            how = f"failed (exit status {status})"
+        return f"POV-Ray {how} rendering {self.scene}"
+
+    def one_line(self) -> str:
+        """The error on one line: what failed, POV-Ray's first messages, where the scene is kept."""
+        said = "; ".join(str(m) for m in self.messages[:3]) or "POV-Ray printed no error line"
+        kept = f"scene kept: {self.scene}" if self.scene.is_file() else "the scene file is gone"
+        return f"{self.headline()}: {said} ({kept}; command run in {self.scene.parent}: {' '.join(self.argv)})"
+
+
+def _signal_name(number: int) -> str:
+    try:
+        return f"{signal.Signals(number).name} (signal {number})"
+    except ValueError:
+        return f"signal {number}"
 
 
 class Interrupted(KeyboardInterrupt):
@@ -183,12 +205,25 @@ class Children:
 
 
 def find_povray(executable: str | None = None) -> str:
-    """The absolute path of the POV-Ray executable; raises :class:`PovrayMissingError`."""
-    name = executable or os.environ.get("POVRAY", "povray")
+    """The absolute path of the POV-Ray executable; raises :class:`PovrayMissingError`.
+
+    ``executable`` (else the environment variable ``POVRAY``, else ``povray``): a name is
+    looked up on ``PATH``; a path (with a ``/``) is used as it is and must be an executable file.
+    """
+    from_environment = executable is None and bool(os.environ.get("POVRAY"))
+    name = executable or os.environ.get("POVRAY") or "povray"
+    source = "POVRAY=" if from_environment else ""
+    if os.sep in name:
+        if os.path.isfile(name) and os.access(name, os.X_OK):
+            return os.path.abspath(name)
+        problem = "does not exist" if not os.path.exists(name) else "is not an executable file"
+        raise PovrayMissingError(f"POV-Ray: {source}{name} {problem}; point "
+                                 f"{'POVRAY' if from_environment else 'it'} at the povray executable, or install "
+                                 f"POV-Ray with:  {INSTALL_HINT}")
     path = shutil.which(name)
     if path is None:
         raise PovrayMissingError(
-            f"POV-Ray ({name!r}) was not found on PATH. Install it with:  {INSTALL_HINT}  "
+            f"POV-Ray ({source}{name!r}) was not found on PATH. Install it with:  {INSTALL_HINT}  "
             "(as root, or with sudo), or set POVRAY to the executable."
         )
     return path
@@ -197,7 +232,11 @@ def find_povray(executable: str | None = None) -> str:
 @functools.lru_cache(maxsize=None)
 def povray_version(executable: str) -> str:
     """The version POV-Ray reports, e.g. ``"3.7.0.10.unofficial"``."""
-    result = subprocess.run([executable, "--version"], capture_output=True, text=True, timeout=60)
+    try:
+        result = subprocess.run([executable, "--version"], capture_output=True, text=True, timeout=60,
+                                stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        raise PovrayMissingError(f"{executable} --version did not run ({error})") from None
     match = re.search(r"POV-Ray\s+(\d[\w.\-]*)", result.stdout + result.stderr)
     if match is None:
         raise PovrayMissingError(f"{executable} --version did not report a POV-Ray version")
@@ -243,18 +282,43 @@ def render_argv(executable: str, scene: str, output: str, width: int, height: in
             f"+H{int(height)}", *options, f"+I{scene}", f"+O{output}"]
 
 
+#: A run killed by one of these signals crashed (it was not stopped): it is retried.
+CRASH_SIGNALS = frozenset({signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGILL, signal.SIGFPE,
+                           signal.SIGSYS, signal.SIGTRAP})
+#: How many times a crashed run is run again before the render fails.
+RETRIES = 2
+
+
 def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
         options: tuple[str, ...] = (), file_gamma: str = "sRGB",
         timeout: float | None = None, children: Children | None = None) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
     ``children``: the render's :class:`Children`, through which an interrupt stops this run.
+    A run that crashes (killed by a signal of :data:`CRASH_SIGNALS`, e.g. SIGSEGV) is run
+    again up to :data:`RETRIES` times, each time with a line on stderr naming the signal.
     Raises :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no
     image; the scene file stays where it is. :class:`RunCancelled` when ``children`` was
     already terminated.
     """
     argv = render_argv(executable, scene, output, width, height, options, file_gamma)
     children = children or Children()
+    for attempt in range(RETRIES + 1):
+        returncode, stderr = _run_once(argv, Path(workdir), children, timeout)
+        crashed = returncode < 0 and -returncode in CRASH_SIGNALS
+        if not crashed or attempt == RETRIES:
+            break
+        (Path(workdir) / output).unlink(missing_ok=True)  # whatever the crashed run wrote
+        print(f"POV-Ray was killed by {_signal_name(-returncode)} rendering {Path(workdir) / scene} -> {output}; "
+              f"running it again (retry {attempt + 1} of {RETRIES})", file=sys.stderr, flush=True)
+    if returncode != 0 or not (Path(workdir) / output).is_file():
+        messages = parse_messages(stderr)
+        raise PovrayError(Path(workdir) / scene, returncode, messages, argv)
+    return argv
+
+
+def _run_once(argv: list[str], workdir: Path, children: Children, timeout: float | None) -> tuple[int, str]:
+    """One POV-Ray process: ``(returncode, stderr)``; :class:`RunCancelled` if it was stopped."""
     process = children.start(argv, workdir)
     try:
         _, stderr = process.communicate(timeout=timeout)
@@ -266,10 +330,7 @@ def run(executable: str, workdir: Path, scene: str, output: str, width: int, hei
         children.finished(process)
     if children.was_terminated(process):
         raise RunCancelled("the render was interrupted; this run was stopped")
-    if process.returncode != 0 or not (Path(workdir) / output).is_file():
-        messages = parse_messages(stderr)
-        raise PovrayError(Path(workdir) / scene, process.returncode, messages, argv)
-    return argv
+    return process.returncode, stderr
 
 
 def read_png16(path: Path) -> np.ndarray:

@@ -112,7 +112,7 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None, supersample: int = 1) -> SlitRun:
+                 columns=None, supersample: int = 1, rerender: bool = False) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -126,6 +126,11 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
         so the sub-pixels tile the slit's pixels) and the panorama averages each ``n x n``
         block in linear light (``options`` should then hold ``-A``)
+    rerender : render every wanted slit again (``--force``); each new slit replaces the old
+        one when it is done (nothing is deleted first)
+
+    A finished slit that does not read back (empty, truncated, corrupt, the wrong size) is
+    rendered again, with a line on stderr naming it; one that is damaged again raises OSError.
 
     Returns
     -------
@@ -155,7 +160,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     tempfiles.write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
 
     wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
-    missing = [k for k in wanted if not (workdir / slit_name(k)).is_file()]
+    missing = list(wanted) if rerender else [k for k in wanted if not (workdir / slit_name(k)).is_file()]
     reused = len(wanted) - len(missing)
 
     def slit_options(k: int) -> tuple[str, ...]:  # one render thread: the runs go concurrently
@@ -172,13 +177,14 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         os.replace(workdir / partial, workdir / slit_name(k))
         return k
 
-    progress = Progress(len(missing), label)
     rendered = []
-    if missing:
+
+    def render_columns(ks, what: str) -> None:
+        progress = Progress(len(ks), what)
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             with povray.sigterm_interrupts():
-                pending = {pool.submit(one, k) for k in missing}
+                pending = {pool.submit(one, k) for k in ks}
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for future in done:
@@ -198,8 +204,52 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             progress.close()
-    image = stack_slits(workdir, camera.width, camera.height, n) if columns is None else None
+
+    if missing:
+        render_columns(missing, label)
+    image = None
+    if columns is None:
+        image, damaged = _stack(workdir, camera.width, camera.height, n)
+        if damaged:
+            for k, why in damaged.items():
+                print(f"{label}: the finished slit {workdir / slit_name(k)} is damaged ({why}); rendering it again",
+                      file=sys.stderr)
+            render_columns(sorted(damaged), f"{label} (damaged slits)")
+            image, damaged = _stack(workdir, camera.width, camera.height, n)
+            if damaged:
+                k, why = next(iter(damaged.items()))
+                raise OSError(f"{workdir / slit_name(k)}: POV-Ray wrote a damaged slit again ({why})")
     return SlitRun(image, tuple(sorted(rendered)), reused, example)
+
+
+def _slit_problem(path: Path, n: int, height: int) -> tuple[np.ndarray | None, str]:
+    """Slit ``path`` as ``(n H, n, 3) uint16`` and ``""``, or ``(None, why)`` when it is damaged."""
+    from .images import png_problem
+
+    try:
+        problem = png_problem(path.read_bytes())
+        if problem is None:
+            slit = povray.read_png16(path)
+            if slit.shape != (n * height, n, 3):
+                problem = f"expected a {n} x {n * height} slit, got {slit.shape[1]} x {slit.shape[0]}"
+    except OSError as error:
+        problem = str(error)
+    return (None, problem) if problem else (slit, "")
+
+
+def _stack(workdir: Path, width: int, height: int, n: int) -> tuple[np.ndarray, dict]:
+    """The panorama of the slits on disk and ``{k: why}`` of the damaged ones (their columns stay unset)."""
+    from .single_pass import box_average
+
+    image = np.zeros((height, width, 3), dtype=np.uint16)
+    damaged = {}
+    for k in range(width):
+        slit, why = _slit_problem(Path(workdir) / slit_name(k), n, height)
+        if slit is None:
+            damaged[k] = why
+            continue
+        image[:, k] = slit[:, 0] if n == 1 else box_average(slit, n)[:, 0]
+    return image, damaged
 
 
 def stack_slits(workdir: Path, width: int, height: int, supersample: int = 1) -> np.ndarray:
@@ -208,16 +258,10 @@ def stack_slits(workdir: Path, width: int, height: int, supersample: int = 1) ->
     With ``supersample`` ``n > 1`` each slit file is ``n x n H`` and its ``n x n`` blocks are
     averaged in linear light (:func:`render.single_pass.box_average`).
     """
-    from .single_pass import box_average
-
-    n = int(supersample)
-    image = np.empty((height, width, 3), dtype=np.uint16)
-    for k in range(width):
-        path = Path(workdir) / slit_name(k)
-        slit = povray.read_png16(path)
-        if slit.shape != (n * height, n, 3):
-            raise OSError(f"{path}: expected a {n} x {n * height} slit, got {slit.shape[1]} x {slit.shape[0]}")
-        image[:, k] = slit[:, 0] if n == 1 else box_average(slit, n)[:, 0]
+    image, damaged = _stack(workdir, width, height, int(supersample))
+    if damaged:
+        k, why = next(iter(damaged.items()))
+        raise OSError(f"{Path(workdir) / slit_name(k)}: {why}")
     return image
 
 

@@ -107,3 +107,104 @@ def remove_stale(folder: Path) -> list[tuple[Path, int]]:
             continue
         removed.append((entry, pid))
     return removed
+
+
+# --- per-run scratch folders ---------------------------------------------------------
+
+#: A run's own scratch folder, ``run-<pid>`` (single-pass bands): nobody else writes in it.
+RUN_FOLDER = re.compile(r"^run-(?P<pid>\d+)$")
+#: The files a run writes in its scratch folder (and its ``probe/`` sub-folder), and nothing else.
+RUN_FILES = re.compile(r"^(?:scene\.inc|band\d+\.pov|band\d+\.part-\d+\.(?:png|pov-state)|probe\.pov|probe\.png"
+                       r"|probe\.pov-state)$")
+
+
+def run_folder(parent: Path) -> Path:
+    """This process's scratch folder under ``parent``: ``parent/run-<pid>/`` (not created here)."""
+    return Path(parent) / f"run-{os.getpid()}"
+
+
+def remove_run_folder(folder: Path) -> list[Path]:
+    """Remove a scratch folder of :func:`run_folder`: only the files a run writes there, then the folders.
+
+    Anything else found in it (not ours) is left, and so is the folder then. Returns what was removed.
+    """
+    folder = Path(folder)
+    removed = []
+    for sub in (folder / "probe", folder):
+        if not sub.is_dir() or sub.is_symlink():
+            continue
+        for entry in sorted(sub.iterdir()):
+            if RUN_FILES.match(entry.name) and entry.is_file() and not entry.is_symlink():
+                entry.unlink(missing_ok=True)
+                removed.append(entry)
+        try:
+            sub.rmdir()
+        except OSError:  # not empty: something that is not ours is in it
+            continue
+        removed.append(sub)
+    return removed
+
+
+def remove_stale_runs(parent: Path) -> list[tuple[Path, int]]:
+    """Remove the scratch folders under ``parent`` of runs whose process is not running (killed runs)."""
+    parent = Path(parent)
+    removed = []
+    if not parent.is_dir():
+        return removed
+    for entry in sorted(parent.iterdir()):
+        match = RUN_FOLDER.match(entry.name)
+        if match and entry.is_dir() and not entry.is_symlink() and not pid_alive(int(match["pid"])):
+            remove_run_folder(entry)
+            if not entry.exists():
+                removed.append((entry, int(match["pid"])))
+    return removed
+
+
+# --- filesystem errors -----------------------------------------------------------------
+
+class OutputError(OSError):
+    """An output path that cannot be written: the message names the path and what to do."""
+
+
+def describe(error: OSError) -> str:
+    """One line for a filesystem error: the path, what is wrong, what to do."""
+    if isinstance(error, OutputError) or error.filename is None:
+        return str(error)
+    path = error.filename
+    reason = error.strerror or str(error)
+    if isinstance(error, PermissionError):
+        todo = "make it writable, or choose another --out"
+    elif isinstance(error, (NotADirectoryError, FileExistsError)):
+        todo = "a file stands where a folder is needed: remove it, or choose another --out"
+    elif isinstance(error, IsADirectoryError):
+        todo = "a folder stands where a file is written: remove it, or choose another --out"
+    elif error.errno == 28:  # ENOSPC
+        todo = "free some space, or choose another --out"
+    else:
+        todo = "check the path, or choose another --out"
+    return f"{path}: {reason.lower() if reason[:1].isupper() else reason}; {todo}"
+
+
+def prepare_folder(folder: Path, files=()) -> Path:
+    """Create ``folder`` (and its parents) and check that ``files`` in it can be replaced.
+
+    Raises :class:`OutputError` naming the path when a file stands where a folder must be,
+    the folder cannot be created or written, or one of ``files`` is a folder.
+    """
+    folder = Path(folder)
+    for parent in [*reversed(folder.parents), folder]:
+        if parent.exists() and not parent.is_dir():
+            raise OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(describe(error)) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{folder}: permission denied (the folder cannot be written); make it writable, "
+                          "or choose another --out")
+    for name in files:
+        path = folder / name
+        if path.exists() and not path.is_file():
+            raise OutputError(f"{path}: is a folder (or not a regular file), where a file is written; remove it, "
+                              "or choose another --out")
+    return folder

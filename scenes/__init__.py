@@ -8,7 +8,7 @@ the scene as POV-Ray 3.7 SDL without a camera (``render/`` adds the camera).
 
 from . import markers
 from .markers import PALETTE, Marker
-from .scenario import load_scenario
+from .scenario import load_scenario, load_scenarios
 from .visibility import sighting
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
 from .text import GENERATORS, environment_text, markers_text, scene_text
@@ -31,6 +31,7 @@ __all__ = [
     "SceneSpec",
     "environment_text",
     "load_scenario",
+    "load_scenarios",
     "markers",
     "markers_text",
     "scene_text",

@@ -269,3 +269,32 @@ def _read_camera(table: Table, width: int, height_override, ratio):
         spec["p_v"] = p_v
     camera = PushbroomCamera(f=f, height=height, trajectory=trajectory, p_v=p_v)
     return camera, spec, declared, ratio
+
+
+def load_scenarios(paths, *, width: int | None = None, height: int | None = None) -> list[Scenario]:
+    """Load every scenario file of one run before any work, refusing two that share a name.
+
+    Two scenarios with one name would write one folder (``out/<name>/``) and one figure; the
+    comparison ignores case (a case-insensitive file system would merge them). The same file
+    given twice is refused too.
+
+    Raises
+    ------
+    ScenarioError
+        The first file that does not load, or ``"<file>: name: ..."`` naming both files.
+    """
+    loaded: list[Scenario] = []
+    seen: dict[str, Path] = {}
+    for path in paths:
+        scenario = load_scenario(path, width=width, height=height)
+        key = scenario.name.casefold()
+        if key in seen:
+            other = seen[key]
+            same = Path(other).resolve() == Path(path).resolve()
+            raise ScenarioError(
+                f"{path}: name: " + (f"the file is given twice in one run" if same else
+                                     f"{scenario.name!r} is also the name of {other}; two scenarios of one run "
+                                     f"would write one folder out/{scenario.name}/: give one of them another name"))
+        seen[key] = Path(path)
+        loaded.append(scenario)
+    return loaded

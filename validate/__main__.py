@@ -1,8 +1,11 @@
 """``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main`.
 
-Exit status: 0 when every check passes, 1 when a check fails, 2 when the inputs are bad
-(a scenario, a sidecar or an image that cannot be read: the message names the file),
-128 + the signal when interrupted (130 for Ctrl-C, 143 for SIGTERM; finished renders are kept).
+Exit status: 0 when every check passes, 1 when a check fails or POV-Ray is missing or fails,
+2 when the inputs are bad (a scenario, a sidecar or an image that cannot be read, a stale
+render with --no-render: the message names the file), 3 for the file system or the
+environment (an out folder that cannot be written, a folder another process holds), 128 + the
+signal when interrupted (130 for Ctrl-C, 143 for SIGTERM; finished renders are kept).
+Every failure is one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -33,21 +36,23 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def run(argv=None) -> int:
     from render import povray
+    from render.__main__ import run_reporting
 
     args = parse_args(argv)
+    reports = []
     try:
         with povray.sigterm_interrupts():
-            report = main(args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width,
-                          height=args.height, min_width=args.min_width, render_missing=args.render_missing)
-    except ValueError as error:  # ScenarioError, SidecarError, ImageError, ValidationInputError
-        print(f"validate: error: {error}", file=sys.stderr)
-        return 2
+            status = run_reporting(lambda: reports.append(main(
+                args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width, height=args.height,
+                min_width=args.min_width, render_missing=args.render_missing)), "validate: error")
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
         print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
               "validate: interrupted: finished renders are kept; run the same command again to resume",
               file=sys.stderr)
         return 128 + int(povray.signal_of(interrupt))
-    return 0 if report["passed"] else 1
+    if status != 0:
+        return status
+    return 0 if reports[0]["passed"] else 1
 
 
 if __name__ == "__main__":

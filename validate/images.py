@@ -48,6 +48,13 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
             raise ImageError(f"{path}: expected an RGB image, got {None if pixels is None else pixels.shape}")
         linear = np.clip(np.asarray(pixels[..., :3], dtype=np.float64), 0.0, 1.0)
         return linear_to_srgb(linear), linear
+    if path.suffix.lower() == ".png":  # checked first: OpenCV's libpng prints its errors on stderr
+        from render.images import png_problem
+
+        problem = png_problem(path.read_bytes())
+        if problem:
+            raise ImageError(f"{path}: cannot be read as an image: {problem}; "
+                             "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
     stored = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if stored is None:
         raise ImageError(f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
@@ -64,20 +71,15 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
     return encoded, srgb_to_linear(encoded)
 
 
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
 def _why_unreadable(path: Path) -> str:
-    """Why OpenCV could not decode ``path``: empty, not a PNG, or a PNG cut short."""
+    """Why OpenCV could not decode ``path``: empty, not a PNG, a PNG cut short or damaged."""
+    from render.images import PNG_SIGNATURE, png_problem
+
     data = path.read_bytes()
     if not data:
         return "the file is empty"
-    if path.suffix.lower() == ".png" or data.startswith(_PNG_SIGNATURE):
-        if not data.startswith(_PNG_SIGNATURE):
-            return f"not a PNG (the first bytes are {data[:8]!r}, not the PNG signature)"
-        if b"IEND" not in data[-16:]:
-            return f"the PNG is truncated ({len(data)} bytes, no end chunk)"
-        return f"the PNG is corrupt ({len(data)} bytes: a chunk does not decode)"
+    if path.suffix.lower() == ".png" or data.startswith(PNG_SIGNATURE):
+        return png_problem(data) or f"the PNG is corrupt ({len(data)} bytes: it does not decode)"
     return f"not an image format OpenCV reads ({len(data)} bytes)"
 
 

@@ -10,6 +10,8 @@ Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
 from pathlib import Path
 
@@ -61,8 +63,14 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         The sidecars disagree about the features, or an image is missing or of the wrong size.
     """
     import render
+    from render.groundtruth import image_problem
 
     truths = [render.load_sidecar(path) for path in sidecars]
+    for gt in truths:  # the reader render's up-to-date check uses: whole image, the sidecar's camera
+        problem = image_problem(gt)
+        if problem is not None:
+            raise ImageError(f"{problem.image}: {problem.field}: the image {problem.text}; re-render it "
+                             "(validate --force, or python -m render SCENARIO.toml --force)")
     reference = {f.id: f for f in truths[0].features}
     for gt in truths[1:]:
         ids = {f.id: f for f in gt.features}
@@ -110,6 +118,22 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
         not_seen=tuple(not_seen),
     )
     return pair, tuple(images)
+
+
+def _refuse_stale(path, out, folder: Path, scenario) -> None:
+    """``--no-render``: refuse a render that ``render`` would not skip (stale, damaged, missing).
+
+    A missing sidecar is left to :func:`load_pair` (its message names the file).
+    """
+    import render
+
+    for camera, why in render.pipeline.stale_cameras(path, out, scenario).items():
+        sidecar = folder / f"{camera}.json"
+        if not sidecar.exists():
+            continue
+        raise ValidationInputError(
+            f"{sidecar}: the render is not up to date with {path}: {why}; render it again: run validate "
+            f"without --no-render, or python -m render {path} --out {out}")
 
 
 def motion_title(pair: Pair) -> str:
@@ -172,15 +196,24 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
     if isinstance(min_width, bool) or not isinstance(min_width, (int, np.integer)) or min_width < 1:
         raise ValueError(f"min_width: expected a whole number of pixels >= 1, got {min_width!r}")
     out = Path(out)
+    loaded = scenes.load_scenarios(scenarios, width=width, height=height)  # all checked before any work
     records = []
-    for path in scenarios:
-        scenario = scenes.load_scenario(path, width=width, height=height)
-        if render_missing:
-            render.render_scenario(path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr)
+    for path, scenario in zip(scenarios, loaded):
         folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
-        sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
-        _say(f"validate: {scenario.name}: checking {folder}", stream)
-        pair, images = load_pair(sidecars, name=scenario.name)
+        if render_missing:
+            render.tempfiles.prepare_folder(folder)
+        # Hold the folder's lock while rendering and reading, so no other run replaces a camera
+        # in between (a read-only folder of renders, with --no-render, is read without it).
+        writable = folder.is_dir() and os.access(folder, os.W_OK)
+        with render.locks.folder_lock(folder, stream or sys.stderr) if writable else contextlib.nullcontext():
+            if render_missing:
+                render.render_scenario(path, out, mode=mode, force=force, scenario=scenario,
+                                       stream=stream or sys.stderr)
+            else:
+                _refuse_stale(path, out, folder, scenario)
+            sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
+            _say(f"validate: {scenario.name}: checking {folder}", stream)
+            pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
         # Paths in the report are relative to `out`, so reports from two folders compare.
