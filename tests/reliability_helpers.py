@@ -1,0 +1,68 @@
+"""Helpers of the reliability tests: scenario variants, snapshots of a folder tree, CLI runs in-process."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "scenes" / "scenarios" / "tiny.toml"
+
+#: Our temporary names (render/tempfiles.py, validate's mkstemp ``.<name>.<random>.tmp``) and run folders.
+TEMPORARY = re.compile(r"(\.tmp-\d+|\.part-\d+\.|\.tmp$|^run-\d+$)")
+
+
+def tiny_variant(folder: Path, file_name: str = "tiny.toml", *, name: str | None = None,
+                 replace: dict | None = None) -> Path:
+    """``tiny.toml`` copied to ``folder/file_name``, with ``name = ...`` first and text replacements."""
+    text = TINY.read_text()
+    for old, new in (replace or {}).items():
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    if name is not None:
+        text = f"name = {name!r}\n".replace("'", '"') + text
+    path = Path(folder) / file_name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def snapshot(folder: Path, exclude: Path | None = None) -> dict:
+    """``{relative path: sha256 or "<dir>"}`` of everything under ``folder`` (``exclude`` skipped)."""
+    folder = Path(folder)
+    found = {}
+    for base, dirs, files in os.walk(folder):
+        base = Path(base)
+        if exclude is not None and (base == exclude or exclude in base.parents):
+            dirs[:] = []
+            continue
+        for name in dirs:
+            if exclude is None or base / name != exclude:
+                found[str((base / name).relative_to(folder))] = "<dir>"
+        for name in files:
+            path = base / name
+            found[str(path.relative_to(folder))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return found
+
+
+def temporaries(folder: Path) -> list[Path]:
+    """Temporary files or run folders of ours left anywhere under ``folder``."""
+    return [p for p in Path(folder).rglob("*") if TEMPORARY.search(p.name)]
+
+
+def error_lines(text: str) -> list[str]:
+    return [line for line in text.splitlines() if "error:" in line]
+
+
+def cli_render(argv) -> int:
+    from render.__main__ import cli
+
+    return cli([str(a) for a in argv])
+
+
+def cli_validate(argv) -> int:
+    from validate.__main__ import run
+
+    return run([str(a) for a in argv])
