@@ -113,10 +113,8 @@ def camera_block(camera: PushbroomCamera, spec: dict | None) -> dict:
     }
 
 
-def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, camera_spec: dict | None,
-                  features, image: dict, render: dict, povray: dict, scene_text: str,
-                  scene_file: str, not_seen=()) -> dict:
-    """The sidecar as plain data (see docs/render.md for every field)."""
+def features_block(camera: PushbroomCamera, features) -> list[dict]:
+    """The sidecar's ``features``: each feature with every observation of ``camera`` (plain data)."""
     positions = np.array([np.asarray(f.position, dtype=np.float64) for f in features]).reshape(-1, 3)
     per_point = observations_of(camera, positions) if len(positions) else []
     feature_list = []
@@ -130,6 +128,14 @@ def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, 
                        **({"hue": float(marker.hue)} if getattr(marker, "hue", None) is not None else {})},
             "observations": observations,
         })
+    return feature_list
+
+
+def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, camera_spec: dict | None,
+                  features, image: dict, render: dict, povray: dict, scene_text: str,
+                  scene_file: str, not_seen=()) -> dict:
+    """The sidecar as plain data (see docs/render.md for every field)."""
+    feature_list = features_block(camera, features)
     return {
         "format": FORMAT, "version": VERSION,
         "scenario": scenario,

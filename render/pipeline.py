@@ -43,10 +43,16 @@ def supersample_factor(antialias: bool, supersample: int) -> int:
     return int(supersample) if antialias else 1
 
 
-def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int) -> dict:
-    """What makes a camera's render what it is, as its sidecar records it (mode aside)."""
+def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int,
+             features=(), not_seen=()) -> dict:
+    """What makes a camera's render what it is, as its sidecar records it (mode aside).
+
+    The ground truth (``features`` with their observations, ``not_seen``) is part of it, so a
+    sidecar whose truth was changed after rendering is not up to date.
+    """
     return _canonical({
         "scenario": scenario_sha, "scene": scene_sha,
+        "features": groundtruth.features_block(camera, features), "not_seen": [int(i) for i in not_seen],
         "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
                        "width": int(camera.width)},
         "camera": spec, "quality": {"antialias": bool(antialias), "supersample": int(supersample)},
@@ -63,6 +69,7 @@ def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
     supersample = settings.get("supersample", None if antialias else 1)
     return settings["mode"], _canonical({
         "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
+        "features": data["features"], "not_seen": data.get("not_seen", []),
         "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
         "quality": {"antialias": antialias, "supersample": supersample},
     })
@@ -112,7 +119,8 @@ def stale_cameras(path, out, scenario) -> dict:
     n = supersample_factor(settings.antialias, settings.supersample)
     stale = {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
-        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
+        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
+                           scenario.scene.features, scenario.not_seen.get(cam_name, ()))
         found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
         if found is None:
             stale[cam_name] = why
@@ -236,9 +244,10 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
     n = supersample_factor(settings.antialias, settings.supersample)
     on_disk, stale = {}, {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
-        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
         if force:
             continue
+        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
+                           scenario.scene.features, scenario.not_seen.get(cam_name, ()))
         found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found

@@ -48,7 +48,8 @@ def _content(camera: int = 0):
     text = scenes.scene_text(scenario.scene)
     n = pipeline.supersample_factor(scenario.render.antialias, scenario.render.supersample)
     return pipeline._content(pipeline._scenario_sha256(TINY), groundtruth.sha256_text(text),
-                             scenario.cameras[camera], scenario.camera_specs[camera], scenario.render.antialias, n)
+                             scenario.cameras[camera], scenario.camera_specs[camera], scenario.render.antialias, n,
+                             scenario.scene.features, scenario.not_seen["cam1"])
 
 
 def _render_verdict(out):
@@ -95,6 +96,7 @@ SIDECAR_DAMAGE = {  # name: (change to cam1.json's data, what validate's message
     "string position": (_edit(["features", 0, "position"], ["a", 1, 2]),
                         r"features\[0\]\.position: expected a 3 array of numbers"),
     "mode unknown": (_edit(["render", "mode"], "magic"), None),
+    "a feature moved": (_edit(["features", 0, "position", 0], 0.125), None),  # cam2 disagrees: validate refuses
     "image outside the folder": (_edit(["image", "file"], "../cam1.png"), r"image\.file: expected a file name"),
 }
 
