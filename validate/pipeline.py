@@ -123,14 +123,14 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
 def _refuse_stale(path, out, folder: Path, scenario) -> None:
     """``--no-render``: refuse a render that ``render`` would not skip (stale, damaged, missing).
 
-    A missing sidecar is left to :func:`load_pair` (its message names the file).
+    A missing sidecar is left to :func:`load_pair` (its message names the missing file).
     """
     import render
 
+    if not all((folder / f"{camera}.json").exists() for camera in CAMERA_NAMES):
+        return
     for camera, why in render.pipeline.stale_cameras(path, out, scenario).items():
         sidecar = folder / f"{camera}.json"
-        if not sidecar.exists():
-            continue
         raise ValidationInputError(
             f"{sidecar}: the render is not up to date with {path}: {why}; render it again: run validate "
             f"without --no-render, or python -m render {path} --out {out}")
