@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import groundtruth, images, locks, povray, single_pass, slits, tempfiles
+from . import groundtruth, images, locks, povray, sandbox, single_pass, slits, tempfiles
 from ._checks import check_count
 
 MODES = ("single-pass", "slits")
@@ -160,13 +160,14 @@ def scenario_folder(out, scenario) -> Path:
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "",
+                  probe_cache: Path | None = None, label: str = "", box=None,
                   rerender: bool = False) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
-    own scratch folder). ``rerender``: render every slit again (``--force``), replacing the
-    finished ones as each new one is done.
+    own scratch folder). ``box``: the :class:`render.sandbox.Sandbox` of a scene the project
+    did not write (:func:`sandbox.for_scene`). ``rerender``: render every slit again
+    (``--force``), replacing the finished ones as each new one is done.
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -185,21 +186,22 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
                                  jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n,
-                                 rerender=rerender)
+                                 sandbox=box, rerender=rerender)
         settings.update(jobs=jobs or slits.DEFAULT_JOBS, slits_rendered=len(run.rendered), slits_reused=run.reused,
                         slit_folder=str(workdir))
         return run.image, {"settings": settings, "argv": run.argv_example}
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
                                          band=band, jobs=jobs or 2, label=f"{label} single-pass",
-                                         supersample=n)
+                                         supersample=n, sandbox=box)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
     return run.image, {"settings": settings, "argv": run.argv_example}
 
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
+                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None,
+                    unsafe_no_sandbox: bool = False) -> dict:
     """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
 
     ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
@@ -208,6 +210,10 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
     An explicit ``mode`` keeps only renders in that mode.
+
+    A scene the project did not write (``[scene] file``) renders in the sandbox
+    (render/sandbox.py), or is refused when this machine cannot build it, unless
+    ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``).
     """
     import scenes
 
@@ -223,11 +229,12 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     tempfiles.prepare_folder(out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES
                                                       for ext in (suffix, "json"))])
     with locks.folder_lock(out_dir, stream):  # one process at a time in out/<name>/ (render/locks.py)
-        return _render_locked(path, out, out_dir, scenario, suffix, mode, force, jobs, band, stream)
+        return _render_locked(path, out, out_dir, scenario, suffix, mode, force, jobs, band, stream,
+                              unsafe_no_sandbox)
 
 
 def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, force: bool, jobs, band,
-                   stream) -> dict:
+                   stream, unsafe_no_sandbox: bool) -> dict:
     """:func:`render_scenario` once the folder is locked."""
     import scenes
 
@@ -258,7 +265,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
     written = {}
-    executable = None
+    executable, box = None, None
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
@@ -270,6 +277,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         if cam_name in stale:
             print(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
         executable = executable or povray.find_povray()
+        box = box or sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         if render_mode == "slits":
             workdir = out_dir / "slits" / cam_name  # kept between runs, for resuming
@@ -280,7 +288,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
             supersample=settings.supersample,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{out_dir.name}/{cam_name}", rerender=force)
+            label=f"{out_dir.name}/{cam_name}", box=box, rerender=force)
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
@@ -294,7 +302,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
             image={"file": image_path.name, "format": suffix, "bits": 16 if suffix == "exr" else bits,
                    "encoding": "linear half float" if suffix == "exr" else "sRGB",
                    "width": camera.width, "height": camera.height},
-            render={**how["settings"], "seconds": round(seconds, 3)},
+            render={**how["settings"], "seconds": round(seconds, 3), **sandbox.record(box)},
             povray={"version": povray.povray_version(executable), "executable": executable,
                     "command_line": how["argv"], "working_directory": str(workdir)},
             scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
@@ -311,7 +319,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
 
 
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND) -> dict:
+         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False) -> dict:
     """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
     if mode is not None and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
@@ -324,5 +332,6 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
     loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
     result = {}
     for path, scenario in zip(scenarios, loaded):
-        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, scenario=scenario)
+        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, scenario=scenario,
+                                            unsafe_no_sandbox=unsafe_no_sandbox)
     return result

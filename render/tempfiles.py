@@ -118,6 +118,10 @@ RUN_FILES = re.compile(r"^(?:scene\.inc|band\d+\.pov|band\d+\.part-\d+\.(?:png|p
                        r"|probe\.pov-state)$")
 
 
+#: A sandboxed run's scratch folder inside the run folder (render/sandbox.py's ``mkdtemp`` prefix).
+SANDBOX_SCRATCH = re.compile(r"^\.sandbox-(?P<pid>\d+)-")
+
+
 def run_folder(parent: Path) -> Path:
     """This process's scratch folder under ``parent``: ``parent/run-<pid>/`` (not created here)."""
     return Path(parent) / f"run-{os.getpid()}"
@@ -126,10 +130,20 @@ def run_folder(parent: Path) -> Path:
 def remove_run_folder(folder: Path) -> list[Path]:
     """Remove a scratch folder of :func:`run_folder`: only the files a run writes there, then the folders.
 
-    Anything else found in it (not ours) is left, and so is the folder then. Returns what was removed.
+    A sandbox's scratch folder ``.sandbox-<pid>-*`` (render/sandbox.py) of a process that is
+    not running is removed too. Anything else found in it (not ours) is left, and so is the
+    folder then. Returns what was removed.
     """
+    import shutil
+
     folder = Path(folder)
     removed = []
+    if folder.is_dir() and not folder.is_symlink():
+        for entry in sorted(folder.iterdir()):
+            match = SANDBOX_SCRATCH.match(entry.name)
+            if match and entry.is_dir() and not entry.is_symlink() and not pid_alive(int(match["pid"])):
+                shutil.rmtree(entry, ignore_errors=True)
+                removed.append(entry)
     for sub in (folder / "probe", folder):
         if not sub.is_dir() or sub.is_symlink():
             continue
