@@ -5,9 +5,10 @@ slits), write it with OpenImageIO (intrinsics and trajectory in the metadata), t
 the ground-truth sidecar; the sidecar comes last, so its presence marks a finished camera.
 A camera is up to date, and skipped, when its sidecar reads with the strict reader
 ``validate`` uses (:func:`render.load_sidecar`), records the same content (scenario file
-hash, scene hash, intrinsics with the size, trajectory, quality) and its image is whole and
-is that camera's (:func:`render.groundtruth.image_problem`). With ``mode=None`` a render in either mode is up to date; an explicit
-mode that differs from the one on disk re-renders (``force`` always re-renders).
+hash, scene hash, ground truth, intrinsics with the size, trajectory, quality) and its image
+is whole and is that camera's (:func:`render.groundtruth.image_problem`). With ``mode=None``
+a render in either mode is up to date; an explicit mode that differs from the one on disk
+re-renders (``force`` always re-renders).
 Before rendering, temporary files that killed runs left in the output folders are removed.
 One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second one waits.
 """

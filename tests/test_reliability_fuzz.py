@@ -90,13 +90,18 @@ def synthetic(tmp_path_factory):
     return out
 
 
-def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
+def _workspace(tmp_path, monkeypatch, render_folder, victim: str):
+    """``tmp/out``, a copy of ``render_folder``, no POV-Ray, and a folder ``tmp/<victim>`` beside it to spare."""
     monkeypatch.setenv("POVRAY", str(tmp_path / "no-such-povray"))
     out = tmp_path / "out"
-    shutil.copytree(synthetic, out)
-    beside = tmp_path / "beside"
-    (beside / "tiny").mkdir(parents=True)
-    (beside / "tiny" / "cam1.png").write_bytes(b"not to be touched")
+    shutil.copytree(render_folder, out)
+    (tmp_path / victim).mkdir(parents=True)
+    (tmp_path / victim / "cam1.png").write_bytes(b"not to be touched")
+    return out
+
+
+def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
+    out = _workspace(tmp_path, monkeypatch, synthetic, "beside/tiny")
     scenario = tmp_path / "tiny.toml"
     shutil.copyfile(TINY, scenario)
     folder = out / "tiny"
@@ -221,12 +226,7 @@ def synthetic_fig4a(tmp_path_factory):
 def test_mutated_scenario_files(synthetic_fig4a, tmp_path, monkeypatch, capsys):
     import tomllib
 
-    monkeypatch.setenv("POVRAY", str(tmp_path / "no-such-povray"))
-    out = tmp_path / "out"
-    shutil.copytree(synthetic_fig4a, out)
-    beside = tmp_path / "escape"
-    beside.mkdir()
-    (beside / "cam1.png").write_bytes(b"not to be touched")
+    out = _workspace(tmp_path, monkeypatch, synthetic_fig4a, "escape")
     scenario = tmp_path / "in" / "fig4a.toml"
     scenario.parent.mkdir()
     base = tomllib.loads(FIG4A.read_text())
