@@ -108,16 +108,18 @@ def cli(argv=None) -> int:
     out = Path(args.out)
     if args.fresh and out.exists():
         shutil.rmtree(out)
-    try:
-        if args.update:
+    from render.__main__ import run_reporting  # one line per failure, exit 1 / 2 / 3 (README)
+
+    if args.update:
+        def work():
             for path in update(out, args.golden):
                 print(f"validate.golden: wrote {path}", file=sys.stderr)
-            return 0
-        report = run(out)
-        problems = compare(out, args.golden)
-    except ValueError as error:
-        print(f"validate.golden: error: {error}", file=sys.stderr)
-        return 2
+        return run_reporting(work, "validate.golden: error")
+    found = []
+    status = run_reporting(lambda: found.append((run(out), compare(out, args.golden))), "validate.golden: error")
+    if status:
+        return status
+    report, problems = found[0]
     for problem in problems:
         print(f"validate.golden: MISMATCH: {problem}", file=sys.stderr)
     if not problems:

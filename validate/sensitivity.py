@@ -319,22 +319,20 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def run(argv=None) -> int:
-    """The command line; exit status 0, 2 on bad input, 128 + signal when interrupted."""
+    """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal when interrupted."""
     from render import povray
+    from render.__main__ import run_reporting
 
     args = parse_args(argv)
     try:
         with povray.sigterm_interrupts():
-            main(args.scenarios, args.out, width=args.width, height=args.height, parameters=args.parameters,
-                 mode=args.mode, render_missing=args.render_missing)
-    except ValueError as error:
-        print(f"validate.sensitivity: error: {error}", file=sys.stderr)
-        return 2
+            return run_reporting(lambda: main(args.scenarios, args.out, width=args.width, height=args.height,
+                                              parameters=args.parameters, mode=args.mode,
+                                              render_missing=args.render_missing), "validate.sensitivity: error")
     except KeyboardInterrupt as interrupt:
         print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
               "validate.sensitivity: interrupted: finished renders are kept", file=sys.stderr)
         return 128 + int(povray.signal_of(interrupt))
-    return 0
 
 
 if __name__ == "__main__":
