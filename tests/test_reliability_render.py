@@ -297,3 +297,20 @@ def test_a_slit_render_survives_one_crash(tmp_path, povray_executable, capfd):
                              povray.QUALITY_OPTIONS, executable, jobs=4)
     assert len(run.rendered) == 12 and run.image.shape == (8, 12, 3)
     assert "killed by SIGSEGV" in capfd.readouterr().err
+
+
+def test_povray_error_messages_say_what_happened(tmp_path):
+    """Exit status 0 without an image, a signal, a scene file that is gone: each said as it is."""
+    scene = tmp_path / "scene.pov"
+    argv = ["povray", "+Iscene.pov", "+Oout.png"]
+    assert povray.PovrayError(scene, 0, [], argv).headline() == \
+        f"POV-Ray exited with status 0 but wrote no image rendering {scene}"
+    assert povray.PovrayError(scene, -9, [], argv).headline() == \
+        f"POV-Ray was killed by SIGKILL (signal 9) rendering {scene}"
+    gone = povray.PovrayError(scene, 1, [povray.PovrayMessage("scene.pov", 3, "Parse Error: x")], argv)
+    assert f"The scene file {scene} is gone" in str(gone) and "kept for inspection" not in str(gone)
+    assert gone.one_line() == (f"POV-Ray failed (exit status 1) rendering {scene}: scene.pov:3: Parse Error: x "
+                               f"(the scene file is gone; command run in {tmp_path}: povray +Iscene.pov +Oout.png)")
+    scene.write_text("#version 3.7;\n")
+    kept = povray.PovrayError(scene, 1, [], argv)
+    assert "kept for inspection" in str(kept) and "\n" not in kept.one_line()
