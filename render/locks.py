@@ -79,7 +79,7 @@ def folder_lock(folder, stream=None, timeout: float | None = ...):
                 _held[key] -= 1
         return
     path = folder / LOCK_NAME
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)  # never a file elsewhere
     try:
         _acquire(fd, folder, path, stream or sys.stderr, timeout)
         os.ftruncate(fd, 0)

@@ -177,3 +177,15 @@ def test_filesystem_errors_are_described_with_the_path_and_what_to_do():
     assert describe(OSError(28, "No space left on device", "/srv/out/cam1.png")) == \
         "/srv/out/cam1.png: no space left on device; free some space, or choose another --out"
     assert describe(OSError("col00001.png: cannot read the image")) == "col00001.png: cannot read the image"
+
+
+def test_a_lock_file_that_is_a_symlink_is_not_followed(tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    (tmp_path / "out" / "tiny").mkdir(parents=True)
+    (tmp_path / "out" / "tiny" / ".lock").symlink_to(victim)
+    assert cli_render([TINY, "--out", tmp_path / "out"]) == 3
+    assert error_lines(capsys.readouterr().err) == [
+        f"error: {tmp_path / 'out' / 'tiny' / '.lock'}: too many levels of symbolic links; check the path, "
+        "or choose another --out"]
+    assert victim.read_text() == "keep"
