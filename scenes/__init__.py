@@ -11,7 +11,7 @@ from .markers import PALETTE, Marker
 from .scenario import load_scenario
 from .visibility import sighting
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
-from .text import GENERATORS, environment_text, markers_text, scene_text
+from .text import GENERATORS, SceneObject, environment_text, markers_text, scene_objects, scene_text
 from .trajectories import trajectory_from_spec
 
 #: The scenarios shipped with the package.
@@ -27,12 +27,14 @@ __all__ = [
     "Marker",
     "RenderSettings",
     "Scenario",
+    "SceneObject",
     "ScenarioError",
     "SceneSpec",
     "environment_text",
     "load_scenario",
     "markers",
     "markers_text",
+    "scene_objects",
     "scene_text",
     "sighting",
     "trajectory_from_spec",

@@ -253,7 +253,7 @@ def environment_text(seed: int, params: dict) -> str:
     ]
     for n, light in enumerate(lights):
         parts.append(f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}")
-    parts += [
+    bodies = [
         f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {_TEXTURES['floor']} }}",
         f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['tiles']} }}",
         f"box {{ {_v((ex0 - t, ceiling, ez1))}, {_v((ex1 + t, floor, ez1 + t))}  // far wall\n  {_TEXTURES['brick']} }}",
@@ -261,8 +261,32 @@ def environment_text(seed: int, params: dict) -> str:
         f"box {{ {_v((ex0 - t, ceiling, ez0))}, {_v((ex0, floor, ez1))}  // left wall\n  {_TEXTURES['brick']} }}",
         f"box {{ {_v((ex1, ceiling, ez0))}, {_v((ex1 + t, floor, ez1))}  // right wall\n  {_TEXTURES['brick']} }}",
     ]
-    parts += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
+    bodies += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
+    parts += [declared(name, body) for (name, _), body in zip(objects(seed, params), bodies)]
     return "\n".join(parts) + "\n"
+
+
+def declared(identifier: str, body: str) -> str:
+    """``#declare identifier = body`` and one instance of it (renders as ``body`` alone)."""
+    return f"#declare {identifier} = {body}\nobject {{ {identifier} }}"
+
+
+#: The room's own objects, in scene order: SDL identifier, description.
+ROOM_OBJECTS = (("Room_floor", "floor"), ("Room_ceiling", "ceiling"), ("Room_far_wall", "far wall (+Z)"),
+                ("Room_near_wall", "near wall (-Z)"), ("Room_left_wall", "left wall (-X)"),
+                ("Room_right_wall", "right wall (+X)"))
+
+
+def objects(seed: int, params: dict) -> tuple[tuple[str, str], ...]:
+    """The environment's named objects in scene order: ``(SDL identifier, description)``.
+
+    ``environment_text`` declares each under its identifier (``#declare``) and places one
+    instance of it, so that ``trace()`` can be given any of them (``render/dense.py``).
+    """
+    out = list(ROOM_OBJECTS)
+    out += [(f"Room_prop_{n + 1}", f"prop {n + 1} ({p.kind}, {p.texture})") for n, p in enumerate(props(seed, params))]
+    out += [(f"Room_panel_{n + 1}", f"wall panel {n + 1}") for n in range(len(panels(seed, params)))]
+    return tuple(out)
 
 
 def occluders(seed: int, params: dict) -> tuple[Prop, ...]:

@@ -3,27 +3,51 @@
 :func:`scene_text` is the environment of the scene's generator followed by one marker per
 feature. There is no camera in the text: ``render/`` adds it. Markers are written with
 ``repr`` of their coordinates (exact binary64 round trip), the rest with 6 significant digits.
+
+Every object is a named object (``#declare Name = ...`` then ``object { Name }``), and the
+text ends with the object table that ``render/dense.py`` traces (:func:`scene_objects`):
+``Pushbroom_objects`` (an array of the objects), ``Pushbroom_object_ids`` (their ids) and
+``Pushbroom_scene`` (the union of all of them). Ids (docs/scenes.md, "Object ids"): a
+marker has its feature's id (>= 1); environment object ``n`` (0-based, scene order) has
+``-(n + 1)``; 0 means that nothing was hit.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import MappingProxyType
 
 from . import room
 from .spec import SceneSpec
 
 #: Generator name -> module with ``read_params(Table)``, ``environment_text(seed, params)``,
-#: ``occluders(seed, params)``.
+#: ``occluders(seed, params)`` and ``objects(seed, params)`` (its named objects, in order).
 GENERATORS = MappingProxyType({"room": room})
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One named object of the scene text: SDL ``identifier``, object ``id``, ``description``."""
+
+    identifier: str
+    id: int
+    description: str
 
 
 def marker_text(feature) -> str:
     """One feature's marker: a flat emissive sphere that casts no shadow and is never reflected."""
     x, y, z = (repr(float(c)) for c in feature.position)
     r, g, b = (repr(float(c)) for c in feature.marker.rgb)
-    return (f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
-            f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
-            f"  no_shadow no_reflection }}")
+    return room.declared(
+        marker_identifier(feature),
+        f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
+        f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
+        f"  no_shadow no_reflection }}")
+
+
+def marker_identifier(feature) -> str:
+    """The SDL name of a feature's marker: ``Feature_<id>``."""
+    return f"Feature_{int(feature.id)}"
 
 
 def markers_text(scene: SceneSpec) -> str:
@@ -33,13 +57,43 @@ def markers_text(scene: SceneSpec) -> str:
     return "\n".join(lines) + "\n"
 
 
-def environment_text(scene: SceneSpec) -> str:
-    """The scene without its markers (and without a camera)."""
+def _generator(scene: SceneSpec):
     try:
-        generator = GENERATORS[scene.generator]
+        return GENERATORS[scene.generator]
     except KeyError:
         raise ValueError(f"scene.generator: expected one of {sorted(GENERATORS)}, got {scene.generator!r}") from None
-    return generator.environment_text(scene.seed, dict(scene.params))
+
+
+def environment_text(scene: SceneSpec) -> str:
+    """The scene without its markers (and without a camera)."""
+    return _generator(scene).environment_text(scene.seed, dict(scene.params))
+
+
+def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
+    """Every named object of :func:`scene_text`, environment first (ids ``-1, -2, ...``), then markers.
+
+    A marker's id is its feature's id; environment object ``n`` (0-based) has id ``-(n + 1)``.
+    """
+    environment = _generator(scene).objects(scene.seed, dict(scene.params))
+    out = [SceneObject(name, -(n + 1), description) for n, (name, description) in enumerate(environment)]
+    out += [SceneObject(marker_identifier(f), int(f.id), f"marker of feature {f.id} {f.name}") for f in scene.features]
+    return tuple(out)
+
+
+def object_table_text(scene: SceneSpec) -> str:
+    """The SDL object table for ``trace()``: ``Pushbroom_objects``, ``Pushbroom_object_ids``, ``Pushbroom_scene``.
+
+    Declarations only: it adds nothing to the rendered image.
+    """
+    table = scene_objects(scene)
+    names = ", ".join(o.identifier for o in table)
+    ids = ", ".join(str(o.id) for o in table)
+    members = " ".join(f"object {{ {o.identifier} }}" for o in table)
+    return ("// named objects for trace() (render/dense.py); ids: docs/scenes.md, \"Object ids\"\n"
+            f"#declare Pushbroom_object_count = {len(table)};\n"
+            f"#declare Pushbroom_objects = array[{len(table)}] {{ {names} }}\n"
+            f"#declare Pushbroom_object_ids = array[{len(table)}] {{ {ids} }}\n"
+            f"#declare Pushbroom_scene = union {{ {members} }}\n")
 
 
 def scene_text(scene: SceneSpec) -> str:
@@ -50,4 +104,4 @@ def scene_text(scene: SceneSpec) -> str:
     >>> text == scene_text(SceneSpec("room", 3, dict(room.DEFAULTS))), "camera" in text
     (True, False)
     """
-    return environment_text(scene) + markers_text(scene)
+    return environment_text(scene) + markers_text(scene) + object_table_text(scene)

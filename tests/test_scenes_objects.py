@@ -1,0 +1,55 @@
+"""The scene text declares its objects for ``trace()``, and rendering is unchanged by it."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import scenes
+from render import pipeline
+from scenes import SCENARIOS_DIR, load_scenario
+
+TINY = load_scenario(SCENARIOS_DIR / "tiny.toml")
+FIG4A = load_scenario(SCENARIOS_DIR / "fig4a.toml", width=96, height=40)
+
+_DECLARED = re.compile(r"#declare (\w+) = (.*?)\nobject \{ \1 \}", re.DOTALL)
+
+
+def inline_text(text: str) -> str:
+    """The scene text as it was before named objects: each object written in place, no table."""
+    head, marker, _ = text.partition("// named objects for trace()")
+    assert marker, "the scene text ends with the object table"
+    return _DECLARED.sub(lambda m: m.group(2), head)
+
+
+@pytest.mark.parametrize("scenario", [TINY, FIG4A], ids=lambda s: s.name)
+def test_every_object_is_named_and_in_the_table(scenario):
+    text = scenes.scene_text(scenario.scene)
+    table = scenes.scene_objects(scenario.scene)
+    declared = _DECLARED.findall(text)
+    assert [name for name, _ in declared] == [o.identifier for o in table]
+    # every object of the scene is declared: no box / sphere / cylinder outside a declaration
+    rest = _DECLARED.sub("", text.partition("// named objects for trace()")[0])
+    assert not re.search(r"^(box|sphere|cylinder|object) \{", rest, re.M), rest
+    ids = [o.id for o in table]
+    assert ids == [-(n + 1) for n in range(len(ids) - len(scenario.scene.features))] + [
+        f.id for f in scenario.scene.features]
+    assert f"#declare Pushbroom_object_ids = array[{len(ids)}] {{ {', '.join(map(str, ids))} }}" in text
+    assert text.count("object { ") == 2 * len(table)  # one instance, one member of the union
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize("scenario", [TINY, FIG4A], ids=lambda s: s.name)
+def test_named_objects_render_byte_identical(tmp_path, povray_executable, scenario):
+    """The same camera rendered from the scene text and from its inline form: identical pixels."""
+    text = scenes.scene_text(scenario.scene)
+    camera = scenario.cameras[0]
+    images = []
+    for name, version in (("named", text), ("inline", inline_text(text))):
+        image, _ = pipeline.render_camera(version, camera, tmp_path / name, mode="single-pass", antialias=True,
+                                          supersample=2, executable=povray_executable)
+        images.append(image)
+    assert images[0].std() > 0
+    np.testing.assert_array_equal(images[0], images[1])
