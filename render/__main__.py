@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import pipeline, povray, single_pass
+from . import dense, pipeline, povray, single_pass
 from .argtypes import whole_number
 
 
@@ -26,6 +26,8 @@ def cli(argv=None) -> int:
                         help="concurrent POV-Ray processes, default: 32 for slits, 2 for single-pass bands")
     parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
                         help="columns per single-pass POV-Ray run, default: %(default)s")
+    parser.add_argument("--no-dense", dest="dense", action="store_false",
+                        help="skip the dense ground truth and correspondences (render/dense.py)")
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -41,8 +43,9 @@ def cli(argv=None) -> int:
 
 def _render(args) -> int:
     try:
-        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band)
-    except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError) as error:
+        pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band,
+                      dense=args.dense)
+    except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError, dense.DenseError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
     except ValueError as error:  # ScenarioError, SinglePassUnsupported, a bad parameter

@@ -173,7 +173,7 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
 
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None) -> dict:
+                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None, dense: bool = True) -> dict:
     """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
 
     ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
@@ -182,6 +182,9 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
     An explicit ``mode`` keeps only renders in that mode.
+
+    ``dense``: then trace the dense ground truth and correspondences (``render.dense.update``,
+    skipped when up to date).
     """
     import scenes
 
@@ -265,11 +268,16 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
         print(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
               f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
         written[cam_name] = sidecar_path
+    if dense:
+        from . import dense as dense_truth
+
+        dense_truth.update(out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force,
+                           stream=stream)
     return written
 
 
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND) -> dict:
+         band: int = single_pass.DEFAULT_BAND, dense: bool = True) -> dict:
     """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
     if mode is not None and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
@@ -279,5 +287,5 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
     result = {}
     for path in scenarios:
-        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band)
+        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, dense=dense)
     return result

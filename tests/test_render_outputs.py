@@ -191,7 +191,9 @@ def _small_tiny(width=24, height=16):
 
 
 def _stamps(folder):
-    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("cam*"))}
+    """Modification times of the panoramas and sidecars (the dense files depend on geometry only)."""
+    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("cam?.*")) if p.suffix in (".png", ".exr", ".json")
+            and p.stem.count(".") == 0}
 
 
 @pytest.mark.povray

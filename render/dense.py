@@ -1,0 +1,626 @@
+r"""Dense ground truth: for every pixel centre, what its ray hits, traced by POV-Ray itself.
+
+Per camera, per pixel ``(u, v) = (column, row)``, the pixel-centre ray of the panorama,
+
+.. math::  x(\lambda) = t(u) + \lambda d, \qquad d = f k(u) + (v - p_v) j(u)
+
+(``i, j, k`` the rows of ``cam_from_world(u)``, Eq. 2 inverted in the view plane), is traced
+by POV-Ray's ``trace()`` on ``Pushbroom_scene``, the union of the scene's named objects
+(``scenes.text.object_table_text``): the same geometry that is rendered, in double
+precision. One POV-Ray parse per band of columns loops over the band's rays and ``#write``\ s
+each hit point and surface normal with 17 decimals; bands run concurrently (``jobs``) as the
+render's do. Which object was hit (the object id) is found from the objects' bounding boxes
+(``min_extent`` / ``max_extent``), and where several boxes hold the hit, by tracing each of
+those objects alone along the same ray in a second, small parse: the object whose own hit is
+the union's hit.
+
+:func:`correspond` maps every hit pixel of one camera into the other: all observations of
+its point (``PushbroomCamera.project``, all roots of Eq. 6) with a status each: behind
+(``z_k <= 0``), outside (off the detector or outside the time range), occluded or visible;
+occlusion is decided by tracing, again in POV-Ray, from the other camera's centre ``t(u')``
+at the observation's time ``u'`` toward the point.
+
+Files (``out/<scenario>/``; every field in docs/render.md, "Dense ground truth"):
+``cam1.dense.npz`` (float64, :func:`load`), ``cam1.dense.exr`` (float32, named channels,
+for image tools) and ``cam1_to_cam2.npz`` / ``cam2_to_cam1.npz`` (:func:`load_correspondence`).
+The sidecars reference them in their optional ``dense`` field. POV-Ray runs in a per-run
+scratch folder ``.dense-<pid>/``, and every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from . import povray, tempfiles
+from ._checks import check_count
+from .single_pass import band_ranges
+
+FORMAT = "pushbroom-dense"
+CORRESPONDENCE_FORMAT = "pushbroom-correspondence"
+VERSION = 1
+#: Columns per POV-Ray parse of the dense pass, and rays per parse of the generic passes.
+DEFAULT_BAND = 256
+RAYS_PER_RUN = 60_000
+#: Metres. A hit counts as "inside" an object's bounding box within this margin (POV-Ray's
+#: extents are single precision: ~1e-6 m off at 10 m).
+EXTENT_MARGIN_M = 1e-5
+#: Metres. The other camera's ray toward a point is occluded when it hits something more than
+#: this before the point (the point itself is hit at its distance to ~1e-12 m).
+OCCLUSION_TOLERANCE_M = 1e-6
+#: Roots of Eq. 6 are bracketed this many times per column (as the sidecar's observations).
+SAMPLES_PER_COLUMN = 4
+
+#: Correspondence status codes (``status``, ``all_status``).
+NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = 0, 1, 2, 3, 4
+STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", OUTSIDE: "outside",
+                BEHIND: "behind"}
+
+#: Channels of the OpenEXR file, in order.
+EXR_CHANNELS = ("Z", "range", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "object_id", "hit")
+
+
+class DenseError(RuntimeError):
+    """The dense pass cannot run or its files cannot be read; the message names file and field."""
+
+
+# --- the data ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DenseTruth:
+    """Per-pixel ground truth of one camera: ``(H, W)`` arrays, row ``v``, column ``u``.
+
+    Attributes
+    ----------
+    point : (H, W, 3) float64     world point hit by the pixel-centre ray, metres; NaN: no hit
+    hit : (H, W) bool             the ray hits a scene object
+    z_k : (H, W) float64          depth along the column's optical axis ``k(u)``, metres
+                                  (``k(u) . (point - t(u))``, the ``z_k`` of Eq. 2); NaN: no hit
+    ray_range : (H, W) float64    distance from the camera centre ``t(u)`` to the point along
+                                  the ray, metres (``|point - t(u)| >= z_k``); NaN: no hit
+    normal : (H, W, 3) float64    unit world-frame surface normal at the point (geometric,
+                                  POV-Ray's ``trace`` normal, pointing out of the object); NaN
+    object_id : (H, W) int32      the object hit: feature id for a marker, ``-(n + 1)`` for
+                                  environment object ``n``, 0 for no hit (docs/scenes.md)
+    object_ids : (N,) int32       the scene's object table: ids ...
+    object_names : (N,) str       ... and SDL identifiers
+    camera : str                  ``"cam1"`` or ``"cam2"``
+    key : str                     what it was traced from (scene and camera hash)
+    """
+
+    point: np.ndarray
+    hit: np.ndarray
+    z_k: np.ndarray
+    ray_range: np.ndarray
+    normal: np.ndarray
+    object_id: np.ndarray
+    object_ids: np.ndarray
+    object_names: np.ndarray
+    camera: str
+    key: str
+
+    @property
+    def height(self) -> int:
+        return self.hit.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.hit.shape[1]
+
+
+@dataclass(frozen=True)
+class Correspondence:
+    """Where the points of camera ``source``'s pixels are seen by camera ``target``: ``(H, W)`` of ``source``.
+
+    Attributes
+    ----------
+    u, v : (H, W) float64          the primary observation in the target image, pixels; NaN
+                                   where there is none (the first visible one, else the first
+                                   occluded, else outside, else behind)
+    status : (H, W) uint8          status of the primary observation: 0 no point (the pixel
+                                   hits nothing), 1 visible, 2 occluded, 3 outside (in front
+                                   but off the detector or outside the time range, or never
+                                   on a view plane), 4 behind (``z_k <= 0``)
+    count : (H, W) int16           how many observations (roots of Eq. 6) the point has
+    all_u, all_v : (H, W, K) float64   every observation, sorted by time; NaN padding
+    all_depth : (H, W, K) float64  ``z_k`` in the target camera, metres
+    all_status : (H, W, K) uint8   status of each (0 = padding)
+    source, target : str           camera names
+    key : str                      the dense keys of both cameras
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    status: np.ndarray
+    count: np.ndarray
+    all_u: np.ndarray
+    all_v: np.ndarray
+    all_depth: np.ndarray
+    all_status: np.ndarray
+    source: str
+    target: str
+    key: str
+
+
+def dense_key(scene_sha: str, camera_block: dict) -> str:
+    """The hash of what a camera's dense truth is traced from: scene text, intrinsics, poses."""
+    text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True,
+                      default=float)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# --- POV-Ray runs ------------------------------------------------------------------------
+
+_WRITE_HIT = """  #if (vlength(Nrm) = 0)
+    #write (Out, "0 0 0 0 0 0 0\\n")
+  #else
+    #write (Out, "1 ", vstr(3, P, " ", 0, 17), " ", vstr(3, Nrm, " ", 0, 17), "\\n")
+  #end
+"""
+
+
+def _array(name: str, rows) -> str:
+    rows = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+    body = ",\n".join(f"<{x!r}, {y!r}, {z!r}>" for x, y, z in rows.tolist())
+    return f"#declare {name} = array[{len(rows)}] {{\n{body} }}\n"
+
+
+def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> str:
+    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits."""
+    cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
+    text = ['#version 3.7;\n#include "scene.inc"\n',
+            f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
+            _array("T", centre), _array("J", cam_from_world[:, 1]), _array("K", cam_from_world[:, 2])]
+    if extents:
+        text.append(_EXTENTS.replace("EXTENTS", extents))
+    text.append(f"""#fopen Out "{output}" write
+#declare Nrm = <0, 0, 0>;
+#for (C, 0, {len(columns) - 1})
+ #for (Row, 0, {camera.height - 1})
+  #declare P = trace(Pushbroom_scene, T[C], Fk * K[C] + (Row - Pv) * J[C], Nrm);
+{_WRITE_HIT} #end
+#end
+#write (Out, "end\\n")
+#fclose Out
+""")
+    return "".join(text)
+
+
+_EXTENTS = """#fopen Ext "EXTENTS" write
+#for (O, 0, Pushbroom_object_count - 1)
+  #write (Ext, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
+          vstr(3, max_extent(Pushbroom_objects[O]), " ", 0, 17), "\\n")
+#end
+#write (Ext, "end\\n")
+#fclose Ext
+"""
+
+
+def _rays_sdl(origins, directions, output: str, objects=None) -> str:
+    """The parse that traces ``origins + lambda directions`` (on object ``objects[n]`` or the union)."""
+    text = ['#version 3.7;\n#include "scene.inc"\n', _array("O", origins), _array("D", directions)]
+    target = "Pushbroom_scene"
+    if objects is not None:
+        text.append(f"#declare Idx = array[{len(objects)}] {{ {', '.join(str(int(n)) for n in objects)} }}\n")
+        target = "Pushbroom_objects[Idx[I]]"
+    text.append(f"""#fopen Out "{output}" write
+#declare Nrm = <0, 0, 0>;
+#for (I, 0, {len(origins) - 1})
+  #declare P = trace({target}, O[I], D[I], Nrm);
+{_WRITE_HIT}#end
+#write (Out, "end\\n")
+#fclose Out
+""")
+    return "".join(text)
+
+
+def _read_rows(path: Path, columns: int, rows: int) -> np.ndarray:
+    """The numbers POV-Ray wrote, ``(rows, columns)``; DenseError when the file is incomplete."""
+    tokens = path.read_text().split()
+    if not tokens or tokens[-1] != "end" or len(tokens) - 1 != rows * columns:
+        raise DenseError(f"{path}: expected {rows} rows of {columns} numbers and 'end', got {len(tokens)} tokens")
+    return np.array(tokens[:-1], dtype=np.float64).reshape(rows, columns)
+
+
+class _Runner:
+    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all."""
+
+    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int):
+        self.workdir = Path(workdir)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        (self.workdir / "scene.inc").write_text(scene_text)
+        self.executable = executable
+        self.jobs = jobs
+        self.children = povray.Children()
+        self.count = 0
+
+    def one(self, name: str, sdl: str, outputs: dict) -> dict:
+        """Run one parse; ``outputs`` maps file name -> (columns, rows); returns the arrays."""
+        (self.workdir / f"{name}.pov").write_text(sdl)
+        image = f"{name}.part-{os.getpid()}.png"
+        povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
+        (self.workdir / image).unlink(missing_ok=True)
+        return {file: _read_rows(self.workdir / file, *shape) for file, shape in outputs.items()}
+
+    def map(self, tasks) -> list[dict]:
+        """Run ``tasks`` (``(name, sdl, outputs)``) concurrently; results in order."""
+        pool = ThreadPoolExecutor(max_workers=self.jobs)
+        try:
+            with povray.sigterm_interrupts():
+                return list(pool.map(lambda task: self.one(*task), tasks))
+        except BaseException as error:
+            self.children.abandon(pool, self.workdir, "")
+            if isinstance(error, KeyboardInterrupt):
+                raise povray.Interrupted("dense ground truth: interrupted: nothing of this camera is kept; "
+                                         "run the same command again") from None
+            raise
+        finally:
+            pool.shutdown(wait=True)
+
+    def trace(self, origins, directions, objects=None, label: str = "rays") -> np.ndarray:
+        """``(N, 7)`` hits (flag, point, normal) of rays, on the union or on ``objects[n]``."""
+        origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        if len(origins) == 0:
+            return np.zeros((0, 7))
+        tasks = []
+        for start in range(0, len(origins), RAYS_PER_RUN):
+            stop = min(start + RAYS_PER_RUN, len(origins))
+            self.count += 1
+            name = f"{label}{self.count:04d}"
+            tasks.append((name, _rays_sdl(origins[start:stop], directions[start:stop], f"{name}.txt",
+                                          None if objects is None else objects[start:stop]),
+                          {f"{name}.txt": (7, stop - start)}))
+        return np.concatenate([next(iter(r.values())) for r in self.map(tasks)])
+
+
+# --- the dense pass ----------------------------------------------------------------------
+
+def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins ``t(u)`` and directions ``f k(u) + (v - p_v) j(u)`` of every pixel centre, ``(H, W, 3)``.
+
+    The same doubles as the parse computes (one multiply-add per component, no scaling).
+    """
+    cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+    rows = np.arange(camera.height, dtype=np.float64)
+    direction = (camera.f * cam_from_world[None, :, 2, :]
+                 + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :])
+    return np.broadcast_to(centre[None], direction.shape), direction
+
+
+def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable: str, jobs: int = 2,
+                 band: int = DEFAULT_BAND, camera_name: str = "cam1", key: str = "") -> DenseTruth:
+    """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
+
+    ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
+    text's ``Pushbroom_objects``; ``scene_text`` must end with that table.
+    """
+    if "Pushbroom_scene" not in scene_text:
+        raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
+                         "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
+    jobs, band = check_count(jobs, "jobs"), check_count(band, "band")
+    runner = _Runner(scene_text, workdir, executable, jobs)
+    bands = band_ranges(camera.width, band)
+    tasks = []
+    for n, columns in enumerate(bands):
+        outputs = {f"band{n:03d}.txt": (7, len(columns) * camera.height)}
+        extents = "extents.txt" if n == 0 else None
+        if extents:
+            outputs[extents] = (6, len(objects))
+        tasks.append((f"band{n:03d}", _columns_sdl(camera, columns, f"band{n:03d}.txt", extents), outputs))
+    results = runner.map(tasks)
+    height, width = camera.height, camera.width
+    raw = np.empty((height, width, 7))
+    for columns, result in zip(bands, results):
+        rows = result[f"band{bands.index(columns):03d}.txt"]
+        raw[:, columns.start:columns.stop] = rows.reshape(len(columns), height, 7).transpose(1, 0, 2)
+    extents = results[0]["extents.txt"].reshape(-1, 2, 3)
+    hit = raw[..., 0] == 1
+    point = np.where(hit[..., None], raw[..., 1:4], np.nan)
+    normal = np.where(hit[..., None], raw[..., 4:7], np.nan)
+    origin, direction = pixel_rays(camera)
+    cam_from_world, _ = camera.frames(np.arange(width, dtype=np.float64))
+    offset = point - origin
+    z_k = np.einsum("hwa,wa->hw", offset, cam_from_world[:, 2, :])
+    ray_range = np.linalg.norm(offset, axis=-1)
+    ids = np.array([o.id for o in objects], dtype=np.int32)
+    object_id = np.zeros((height, width), dtype=np.int32)
+    object_id[hit] = _object_ids(runner, point[hit], origin[hit], direction[hit], extents, ids)
+    return DenseTruth(point=point, hit=hit, z_k=z_k, ray_range=ray_range, normal=normal, object_id=object_id,
+                      object_ids=ids, object_names=np.array([o.identifier for o in objects]),
+                      camera=camera_name, key=key)
+
+
+def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> np.ndarray:
+    """The id of the object each hit ``point`` lies on (bounding boxes, then per-object traces)."""
+    margin = EXTENT_MARGIN_M + 1e-6 * np.abs(points).max(axis=1)
+    inside = np.ones((len(points), len(extents)), dtype=bool)  # (M, N): hit inside object n's box
+    for n, (lo, hi) in enumerate(extents):
+        for axis in range(3):
+            inside[:, n] &= np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+    inside[~inside.any(axis=1)] = True  # in no box (cannot happen): try every object
+    result = np.zeros(len(points), dtype=np.int32)
+    single = inside.sum(axis=1) == 1
+    result[single] = ids[np.argmax(inside[single], axis=1)]
+    pixel, candidate = np.nonzero(inside & ~single[:, None])
+    if len(pixel):
+        hits = runner.trace(origins[pixel], directions[pixel], objects=candidate, label="ids")
+        gap = np.where(hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - points[pixel], axis=1), np.inf)
+        best = np.full(len(points), np.inf)
+        np.minimum.at(best, pixel, gap)
+        chosen = (gap == best[pixel]) & np.isfinite(gap)
+        # the first candidate (scene order) whose own hit is the union's hit
+        first = {}
+        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist()):
+            first.setdefault(p, c)
+        for p, c in first.items():
+            result[p] = ids[c]
+    return result
+
+
+# --- correspondence ----------------------------------------------------------------------
+
+def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: str) -> Correspondence:
+    """Every observation of ``source``'s points by ``target_camera``, with its status (traced)."""
+    height, width = source.hit.shape
+    rows, cols = np.nonzero(source.hit)
+    points = source.point[rows, cols]
+    obs = target_camera.project(points, samples_per_column=SAMPLES_PER_COLUMN)
+    status = np.where(~obs.in_front, BEHIND, np.where(obs.visible, VISIBLE, OUTSIDE)).astype(np.uint8)
+    candidates = np.nonzero(status == VISIBLE)[0]
+    _, centre = target_camera.frames(obs.u[candidates])
+    toward = points[obs.point[candidates]] - centre
+    hits = runner.trace(centre, toward, label="occl")
+    distance = np.linalg.norm(toward, axis=1)
+    blocked = (hits[:, 0] == 1) & (np.linalg.norm(hits[:, 1:4] - centre, axis=1) < distance - OCCLUSION_TOLERANCE_M)
+    status[candidates[blocked]] = OCCLUDED
+    count = np.bincount(obs.point, minlength=len(points))
+    slots = max(1, int(count.max()) if len(count) else 1)
+    slot = np.arange(len(obs.point)) - np.concatenate([[0], np.cumsum(count)[:-1]])[obs.point]
+    all_u = np.full((height, width, slots), np.nan)
+    all_v, all_depth = all_u.copy(), all_u.copy()
+    all_status = np.zeros((height, width, slots), dtype=np.uint8)
+    r, c = rows[obs.point], cols[obs.point]
+    all_u[r, c, slot], all_v[r, c, slot], all_depth[r, c, slot] = obs.u, obs.v, obs.depth
+    all_status[r, c, slot] = status
+    # primary: the first visible, else occluded, else outside, else behind
+    rank = np.select([all_status == s for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND)], [0, 1, 2, 3], 9)
+    best = np.argmin(rank, axis=2)
+    pick = lambda a: np.take_along_axis(a, best[..., None], axis=2)[..., 0]
+    primary = pick(all_status)
+    u, v = np.where(primary > 0, pick(all_u), np.nan), np.where(primary > 0, pick(all_v), np.nan)
+    pixel_status = np.where(source.hit, np.where(primary > 0, primary, OUTSIDE), NO_POINT).astype(np.uint8)
+    counts = np.zeros((height, width), dtype=np.int16)
+    counts[rows, cols] = count
+    return Correspondence(u=u, v=v, status=pixel_status, count=counts, all_u=all_u, all_v=all_v,
+                          all_depth=all_depth, all_status=all_status, source=source.camera, target=target_name,
+                          key=source.key)
+
+
+# --- files -------------------------------------------------------------------------------
+
+def _save_npz(path: Path, arrays: dict) -> Path:
+    path = Path(path)
+    temporary = tempfiles.temporary_name(path)
+    try:
+        with open(temporary, "wb") as stream:
+            np.savez_compressed(stream, **arrays)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return path
+
+
+def save(path, truth: DenseTruth) -> Path:
+    """Write ``truth`` as ``.npz`` (float64; fields of :class:`DenseTruth`) atomically."""
+    arrays = {f.name: getattr(truth, f.name) for f in fields(DenseTruth)}
+    arrays.update(format=np.array(FORMAT), version=np.array(VERSION), camera=np.array(truth.camera),
+                  key=np.array(truth.key))
+    return _save_npz(path, arrays)
+
+
+def save_correspondence(path, corr: Correspondence) -> Path:
+    """Write a :class:`Correspondence` as ``.npz`` atomically."""
+    arrays = {f.name: np.array(getattr(corr, f.name)) for f in fields(Correspondence)}
+    arrays.update(format=np.array(CORRESPONDENCE_FORMAT), version=np.array(VERSION))
+    return _save_npz(path, arrays)
+
+
+def _open_npz(path, expected_format: str) -> dict:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except FileNotFoundError:
+        raise DenseError(f"{path}: <file>: missing (render the scenario: python -m render)") from None
+    except (OSError, ValueError) as error:
+        raise DenseError(f"{path}: <npz>: cannot be read ({error})") from None
+    if str(arrays.get("format", "")) != expected_format:
+        raise DenseError(f"{path}: format: expected {expected_format!r}, got {str(arrays.get('format'))!r}")
+    if int(arrays.get("version", -1)) != VERSION:
+        raise DenseError(f"{path}: version: expected {VERSION}, got {arrays.get('version')}")
+    return arrays
+
+
+def _build(cls, arrays: dict, path) -> object:
+    values = {}
+    for f in fields(cls):
+        if f.name not in arrays:
+            raise DenseError(f"{path}: {f.name}: missing")
+        value = arrays[f.name]
+        values[f.name] = str(value) if f.type == "str" else value
+    return cls(**values)
+
+
+def load(path) -> DenseTruth:
+    """Read a camera's ``cam<n>.dense.npz``; :class:`DenseError` names the file and the field."""
+    truth = _build(DenseTruth, _open_npz(path, FORMAT), path)
+    shape = truth.hit.shape
+    for name in ("point", "normal"):
+        if getattr(truth, name).shape != shape + (3,):
+            raise DenseError(f"{path}: {name}: expected {shape + (3,)}, got {getattr(truth, name).shape}")
+    for name in ("z_k", "ray_range", "object_id"):
+        if getattr(truth, name).shape != shape:
+            raise DenseError(f"{path}: {name}: expected {shape}, got {getattr(truth, name).shape}")
+    return truth
+
+
+def load_correspondence(path) -> Correspondence:
+    """Read ``cam1_to_cam2.npz`` / ``cam2_to_cam1.npz``; :class:`DenseError` names the file and the field."""
+    corr = _build(Correspondence, _open_npz(path, CORRESPONDENCE_FORMAT), path)
+    for name in ("all_u", "all_v", "all_depth", "all_status"):
+        if getattr(corr, name).shape[:2] != corr.status.shape:
+            raise DenseError(f"{path}: {name}: expected {corr.status.shape} x K, got {getattr(corr, name).shape}")
+    return corr
+
+
+def write_exr(path, truth: DenseTruth) -> Path:
+    """The float32 OpenEXR of ``truth`` (channels :data:`EXR_CHANNELS`; 0 where nothing is hit)."""
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    planes = [truth.z_k, truth.ray_range, *np.moveaxis(truth.normal, -1, 0), *np.moveaxis(truth.point, -1, 0),
+              truth.object_id, truth.hit]
+    data = np.nan_to_num(np.stack(planes, axis=-1).astype(np.float32), nan=0.0)
+    spec = oiio.ImageSpec(truth.width, truth.height, len(EXR_CHANNELS), oiio.FLOAT)
+    spec.channelnames = EXR_CHANNELS
+    spec.attribute("compression", "zip")
+    spec.attribute("Software", "pushbroom-stereo render.dense")
+    spec.attribute("pushbroom:camera", truth.camera)
+    spec.attribute("pushbroom:object_ids", json.dumps(dict(zip(truth.object_names.tolist(),
+                                                                truth.object_ids.tolist()))))
+    temporary = tempfiles.temporary_name(path)
+    output = oiio.ImageOutput.create(str(temporary))
+    if output is None or not output.open(str(temporary), spec):
+        raise OSError(f"{path}: cannot write: {oiio.geterror()}")
+    try:
+        if not output.write_image(data):
+            raise OSError(f"{path}: cannot write: {output.geterror()}")
+    finally:
+        output.close()
+    os.replace(temporary, path)
+    return path
+
+
+# --- the stage ---------------------------------------------------------------------------
+
+def file_names(camera: str, other: str) -> dict:
+    """The dense files of ``camera`` (names in its scenario folder)."""
+    return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr",
+            "correspondence": f"{camera}_to_{other}.npz"}
+
+
+def _current_key(path: Path) -> str | None:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return str(data["key"])
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def remove_stale_scratch(folder: Path) -> None:
+    """Remove ``.dense-<pid>/`` scratch folders of processes that are not running."""
+    for entry in Path(folder).glob(".dense-*"):
+        pid = entry.name.rpartition("-")[2]
+        if entry.is_dir() and pid.isdigit() and not tempfiles.pid_alive(int(pid)):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def update(folder, scenario, scene_text: str, *, executable: str | None = None, jobs: int | None = None,
+           force: bool = False, stream=None) -> dict:
+    """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
+
+    Skips what is up to date (the ``key`` in each file: scene text, intrinsics and poses).
+    Adds the optional ``dense`` field to each sidecar (docs/render.md). Returns
+    ``{camera: {"seconds": ..., "correspondence_seconds": ...}}`` for what was traced now.
+    """
+    import scenes
+
+    from . import groundtruth
+
+    stream = stream or sys.stdout
+    folder = Path(folder)
+    remove_stale_scratch(folder)
+    names = scenario.CAMERA_NAMES
+    scene_sha = groundtruth.sha256_text(scene_text)
+    keys = {name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
+            for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs)}
+    pair_key = hashlib.sha256("".join(keys[n] for n in names).encode()).hexdigest()
+    objects = scenes.scene_objects(scenario.scene)
+    scratch = folder / f".dense-{os.getpid()}"
+    others = {names[0]: names[1], names[1]: names[0]}
+    truths, info = {}, {name: {} for name in names}
+
+    def truth(name):
+        if name not in truths:
+            truths[name] = load(folder / file_names(name, others[name])["file"])
+        return truths[name]
+
+    try:
+        runner = None
+        for name, camera in zip(names, scenario.cameras):
+            files = file_names(name, others[name])
+            path = folder / files["file"]
+            if not force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
+                continue
+            executable = executable or povray.find_povray()
+            start = time.monotonic()
+            truths[name] = trace_camera(scene_text, objects, camera, scratch / name, executable=executable,
+                                        jobs=jobs or 2, camera_name=name, key=keys[name])
+            seconds = time.monotonic() - start
+            save(path, truths[name])
+            write_exr(folder / files["exr"], truths[name])
+            info[name]["seconds"] = round(seconds, 3)
+            print(f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
+                  f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
+                  f"-> {path}, {folder / files['exr']}", file=stream)
+        for name in names:
+            other = others[name]
+            path = folder / file_names(name, other)["correspondence"]
+            if not force and name not in truths and other not in truths and _current_key(path) == pair_key:
+                continue
+            executable = executable or povray.find_povray()
+            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2)
+            start = time.monotonic()
+            corr = correspond(truth(name), scenario.cameras[names.index(other)], runner, other)
+            save_correspondence(path, Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)},
+                                                        "key": pair_key}))
+            seconds = time.monotonic() - start
+            info[name]["correspondence_seconds"] = round(seconds, 3)
+            counts = ", ".join(f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}"
+                               for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND))
+            print(f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}",
+                  file=stream)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    for name in names:
+        other = names[1] if name == names[0] else names[0]
+        _reference_in_sidecar(folder / f"{name}.json", {**file_names(name, other), "format": FORMAT,
+                                                         "version": VERSION, "key": keys[name],
+                                                         **info[name]})
+    return info
+
+
+def _reference_in_sidecar(sidecar: Path, block: dict) -> None:
+    """Add (or refresh) the sidecar's optional ``dense`` field; the rest is left as it is."""
+    from . import groundtruth
+
+    data = json.loads(sidecar.read_text())
+    previous = data.get("dense") or {}
+    if previous.get("key") == block["key"]:  # keep the times of the run that traced it
+        block = {**{k: v for k, v in previous.items() if k.endswith("seconds")}, **block}
+    if previous == block:
+        return
+    data["dense"] = block
+    groundtruth.write_json(sidecar, data)
