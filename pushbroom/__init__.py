@@ -44,7 +44,7 @@ array([0., 0., 5.])
 from . import closed_form, special_cases
 from .camera import Observations, PushbroomCamera
 from .constraints import detector_normal, detector_residual, view_plane_normal, view_plane_residual
-from .epipolar import CurveDistance, EpipolarCurve, distance_to_curve, epipolar_curve
+from .epipolar import CurveDistance, EpipolarCurve, curve_at, distance_to_curve, epipolar_curve
 from .rotation import angles_from_rotation, rotation
 from .structure import Structure, structure_from_correspondence, triangulate
 from .tolerances import TOL, Tolerances
@@ -92,6 +92,7 @@ __all__ = [
     "detector_residual",
     "distance_to_curve",
     "epipolar_curve",
+    "curve_at",
     "structure_from_correspondence",
     "triangulate",
     "view_plane_normal",

@@ -129,6 +129,22 @@ class CurveDistance:
     fake: np.ndarray
 
 
+def curve_at(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2) -> tuple[np.ndarray, np.ndarray]:
+    """The epipolar curve of each image-1 point ``(u1, v1)`` at its own column ``u2`` of image 2.
+
+    ``u1, v1, u2`` are ``(N,)`` (pixels); returns ``v2`` ``(N,)`` (Eq. 14, NaN where the ray is
+    parallel to the view plane) and ``fake`` ``(N,)`` bool (behind camera 1 or 2, footnote 3).
+    One point per image-1 point, where :func:`epipolar_curve` samples ``(N, M)``.
+    """
+    u1, v1 = _check_points(u1, v1)
+    u2 = as_array(u2, "u2", "N")
+    if len(u2) != len(u1):
+        raise ValueError(f"u2: expected {len(u1)} columns (one per image-1 point), got {len(u2)}")
+    origin, d1 = _ray(cam1, u1, v1)
+    v2, depth1, depth2, parallel = _intersect(origin, d1, cam2, u2)
+    return v2, ~parallel & ((depth1 <= 0) | (depth2 <= 0))
+
+
 def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, v2) -> CurveDistance:
     """Distance of each image-2 point ``(u2, v2)`` from the epipolar curve of its match ``(u1, v1)``.
 
@@ -162,8 +178,7 @@ def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2, 
     if len(u1) != len(u2):
         raise ValueError(f"u2, v2: expected {len(u1)} points (one per image-1 point), got {len(u2)}")
     origin, d1 = _ray(cam1, u1, v1)
-    v_at, depth1, depth2, parallel = _intersect(origin, d1, cam2, u2)
-    fake = ~parallel & ((depth1 <= 0) | (depth2 <= 0))
+    v_at, fake = curve_at(cam1, cam2, u1, v1, u2)
     v_residual = v2 - v_at
 
     def distance(u):  # (N, S) -> (N, S), inf off the real part

@@ -18,6 +18,7 @@ import numpy as np
 from pushbroom import POSE_FIELDS
 
 from .checks import Feature, Observation, Pair, check_pair
+from .dense import validate_dense
 from .detect import detect_markers
 from .figure import draw_figure4
 from .images import ImageError, read_panorama, write_png
@@ -143,7 +144,7 @@ def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = 
 
 def main(scenarios, out, *, mode: str | None = None, force: bool = False, width: int | None = None,
          height: int | None = None, min_width: int = 960, render_missing: bool = True,
-         limits: Thresholds = THRESHOLDS, stream=None) -> dict:
+         limits: Thresholds = THRESHOLDS, stream=None, dense: bool = True) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
     Parameters
@@ -160,6 +161,8 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         Figures of narrower panoramas are upscaled to at least this width.
     render_missing : bool
         Call ``render`` first (it skips what is up to date); else use what is on disk.
+    dense : bool
+        Run the dense checks (``validate.dense``) and draw ``figures/NAME-dense.png``.
 
     Returns
     -------
@@ -183,6 +186,9 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
+        if dense:
+            validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png")
+            record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)

@@ -32,6 +32,11 @@ CHECK_TITLES = {
     "table1_truth": "Table 1 row vs. general solver, ground-truth points",
     "table1_detected": "Table 1 row vs. general solver, detected points",
     "table1_detected_bound": "Table 1 row at detected points vs. truth, of detection bound",
+    "dense_reprojection": "dense 1: every ground-truth point back to its own pixel (both cameras)",
+    "dense_epipolar": "dense 2: every visible correspondence on its epipolar curve (both ways)",
+    "dense_photometric": "dense 3: images agree with the correspondence: worst tile misalignment",
+    "dense_consistency": "dense 4: both cameras' points agree at the correspondence (of a cell)",
+    "dense_markers": "dense 4: detected marker centroids off their object id (fraction)",
 }
 
 

@@ -112,5 +112,64 @@ class RegressionTolerances:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class DenseThresholds:
+    """Pass/fail limits of the dense checks (``validate.dense``; docs/validate.md, "Dense checks")."""
+
+    #: Pixels. Check 1: every ground-truth point (``render.dense``), projected by the camera
+    #: under test (``PushbroomCamera.project``), lands on its own pixel centre: the nearest
+    #: root's ``hypot(u - column, v - row)``. The point lies on the pixel's ray to rounding
+    #: (~1e-15 m), so a right camera gives ~1e-12 px; the issue asks for 1e-6.
+    reprojection_px: float = 1e-6
+    #: Pixels. Check 2: every visible correspondence ``(u2, v2)`` lies on the epipolar curve of
+    #: its pixel (``pushbroom.curve_at``: ``|v2 - v2_curve(u2)|``, which bounds the
+    #: perpendicular distance), both ways, with the cameras under test.
+    epipolar_px: float = 1e-6
+    #: Linear intensity (luminance, 0..1). Check 3: a judged pixel "agrees" when
+    #: ``|Y2(u2, v2) - Y1(u1, v1)|`` is at most this: 1 % of white, about 5 8-bit sRGB levels in
+    #: the room's mid-greys. (Bilinear sampling of image 2 and the different footprints of the
+    #: two pixels on the surface leave residuals of this order on fine texture.)
+    photometric_tolerance: float = 0.01
+    #: Fraction. Check 3 passes only if at least this fraction of the judged pixels agree.
+    #: Measured on the six shipped pairs at the CI size with right cameras: docs/validate.md.
+    photometric_min_fraction: float = 0.85
+    #: Pixels. Check 3 may compare both images smoothed by a Gaussian of this sigma (judging
+    #: only pixels whose 3-sigma support lies on one object in both). 0 = not smoothed:
+    #: measured on fig4a at the CI size, smoothing by 0.7-1.5 px *raised* the median residual
+    #: from 1e-5 to 2e-3-5e-3 (the same image-space kernel covers different surface areas in
+    #: the two cameras) and did not lower the right cameras' misalignment.
+    smoothing_sigma_px: float = 0.0
+    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, one
+    #: Lucas-Kanade step ``-(sum g g^T)^-1 sum g r`` over the judged pixels of each tile
+    #: (``photometric_tiles``), must stay below this in every tile: a wrong camera shifts
+    #: the images against each other by a smooth field, which the residuals alone dilute.
+    #: Right cameras: docs/validate.md (measured).
+    misalignment_px: float = 0.1
+    #: Tiles (columns, rows) of image 1 over which the misalignment is estimated.
+    photometric_tiles: tuple = (8, 2)
+    #: Pixels judged per tile, at least, for its misalignment to count.
+    min_tile_pixels: int = 200
+    #: Radians. Check 3 judges no pixel where, for some light, the half vector of light and
+    #: either camera's view direction is within this angle of the surface normal: there a
+    #: Blinn highlight (view dependent) of the room's finishes (exponent ``1 / roughness``
+    #: >= 20) reaches more than ``cos(0.6)^20`` = 2 % of its peak.
+    highlight_angle_rad: float = 0.6
+    #: Multiple of the local pixel footprint. Check 4: camera 1's point and camera 2's point
+    #: bilinearly interpolated at the correspondence are the same surface point within this
+    #: many target cells, a cell's size being the largest distance between its four corner
+    #: points: the interpolated point lies in the corners' convex hull and the true point on
+    #: the surface between them, so interpolation explains up to one cell (a cell across a
+    #: box's edge or on a sphere: measured up to 0.67 on fig4a at the CI size).
+    consistency_cells: float = 1.0
+    #: Fraction. Check 4: detected marker centroids, rounded to the nearest pixel, must lie on
+    #: a pixel whose object id is that marker's, for at least this fraction of detections
+    #: (all of them: a centroid is inside its blob).
+    marker_id_fraction: float = 1.0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
 THRESHOLDS = Thresholds()
+DENSE = DenseThresholds()
 REGRESSION = RegressionTolerances()

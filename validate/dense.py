@@ -1,0 +1,437 @@
+r"""The dense checks: every pixel of both panoramas against the dense ground truth (``render.dense``).
+
+For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense files
+(``cam<n>.dense.npz``, ``cam1_to_cam2.npz``, ``cam2_to_cam1.npz``, named by the sidecars'
+``dense`` field), both directions ``a -> b`` in ``(1 -> 2, 2 -> 1)``:
+
+1. ``dense_reprojection``: every ground-truth point of camera ``a`` projected by camera ``a``
+   (``PushbroomCamera.project``, all roots) has a root on its own pixel centre: the nearest
+   root's ``hypot(u - column, v - row)``, all hit pixels, both cameras.
+2. ``dense_epipolar``: every *visible* correspondence ``(u_b, v_b)`` lies on the epipolar curve
+   of its pixel ``(u_a, v_a)`` (``pushbroom.curve_at``, Eqs. 14-16): ``|v_b - v_curve(u_b)|``.
+3. ``dense_photometric``: the images agree with the correspondence. Camera ``b`` under test
+   projects the ground-truth point of each judged pixel of image ``a`` (the root nearest the
+   stored correspondence); image ``b`` is sampled there (bilinear, luminance in linear light)
+   and compared with image ``a``'s pixel. Judged: visible correspondences on the environment
+   (not a marker, not nothing), the 3 x 3 neighbourhood in ``a`` and the 4 x 4 bilinear and
+   gradient support in ``b`` all on the same object (no object boundary), and on a glossy
+   object (its finish in the scene text has ``specular`` or ``phong``) no possible highlight
+   (the half vector of a light and either view within ``highlight_angle_rad`` of the
+   normal; lights read from the scene text). Reported: the
+   median ``|r|`` and the fraction within ``photometric_tolerance``, and per tile of image
+   ``a`` the misalignment: one Lucas-Kanade step ``-(sum g g^T)^-1 sum g r`` (``g`` the
+   gradient of image ``b`` at the sample): a wrong camera moves image ``b``'s samples by a
+   smooth field, which a one-pixel or sub-pixel misalignment shows directly. Direction
+   ``1 -> 2`` tests camera 2 (camera 1's points are the renderer's), ``2 -> 1`` camera 1.
+4. ``dense_consistency``: camera ``a``'s point and camera ``b``'s points bilinearly
+   interpolated at the visible correspondence are the same surface point within
+   ``consistency_cells`` of the target cell's size; and ``dense_markers``: each detected
+   marker centroid, rounded to a pixel, lies on a pixel whose object id is that marker's.
+
+Thresholds: ``validate.thresholds.DenseThresholds``; fields: docs/validate.md, "Dense checks".
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pushbroom import curve_at
+
+from .thresholds import DENSE, DenseThresholds
+
+#: The dense checks, in report order.
+CHECK_NAMES = ("dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers")
+#: Rec. 709 luminance weights of linear RGB.
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+_LIGHT = re.compile(r"light_source\s*\{\s*<([^>]*)>")
+_DECLARED = re.compile(r"#declare (\w+) = (.*?)\nobject \{ \1 \}", re.DOTALL)
+_SPECULAR = re.compile(r"\b(specular|phong)\s+([0-9.eE+-]+)")
+
+
+def glossy_objects(scene_text: str) -> frozenset:
+    """SDL identifiers of the named objects whose finish has a ``specular`` or ``phong`` highlight (> 0)."""
+    return frozenset(name for name, body in _DECLARED.findall(scene_text)
+                     if any(float(value) > 0 for _, value in _SPECULAR.findall(body)))
+
+
+class DenseInputError(ValueError):
+    """The dense files of a pair are missing or do not fit its sidecars; names the file and field."""
+
+
+@dataclass(frozen=True)
+class DenseData:
+    """The dense ground truth of a pair: per camera ``(truth, correspondence to the other, linear image)``."""
+
+    truths: tuple
+    maps: tuple
+    linear: tuple
+    lights: np.ndarray
+    folder: Path
+    glossy_ids: frozenset = frozenset()
+
+
+def load_dense(sidecars, linear_images) -> DenseData:
+    """The dense files the two sidecars name (their ``dense`` field), with the pair's linear images."""
+    from render import dense
+
+    truths, maps = [], []
+    lights, glossy = None, frozenset()
+    for path, image in zip(sidecars, linear_images):
+        path = Path(path)
+        data = json.loads(path.read_text())
+        block = data.get("dense")
+        if not isinstance(block, dict) or "file" not in block or "correspondence" not in block:
+            raise DenseInputError(f"{path}: dense: missing: the dense ground truth was not traced "
+                                  "(render without --no-dense: python -m render SCENARIO.toml)")
+        try:
+            truth = dense.load(path.parent / block["file"])
+            corr = dense.load_correspondence(path.parent / block["correspondence"])
+        except dense.DenseError as error:
+            raise DenseInputError(str(error)) from None
+        if truth.key != block.get("key") or corr.key == "":
+            raise DenseInputError(f"{path}: dense.key: {block['file']} was traced from another scene or camera; "
+                                  "render again (python -m render SCENARIO.toml)")
+        if truth.hit.shape != image.shape[:2]:
+            raise DenseInputError(f"{path.parent / block['file']}: hit: {truth.hit.shape[1]} x {truth.hit.shape[0]}, "
+                                  f"the panorama is {image.shape[1]} x {image.shape[0]}")
+        truths.append(truth)
+        maps.append(corr)
+        if lights is None:
+            text = (data.get("scene") or {}).get("text", "")
+            lights = np.array([[float(c) for c in m.split(",")] for m in _LIGHT.findall(text)]).reshape(-1, 3)
+            glossy = glossy_objects(text)
+    table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist()))
+    return DenseData(tuple(truths), tuple(maps), tuple(linear_images), lights, Path(sidecars[0]).parent,
+                     frozenset(int(table[name]) for name in glossy if name in table))
+
+
+def luminance(linear) -> np.ndarray:
+    """Linear luminance ``(H, W)`` of a linear RGB image ``(H, W, 3)``."""
+    return np.asarray(linear, dtype=np.float64) @ LUMINANCE
+
+
+def bilinear(image, u, v) -> np.ndarray:
+    """``image (H, W)`` sampled at ``(u, v)`` (column, row; pixel centres at integers), exact bilinear.
+
+    Points whose 2 x 2 support leaves the image give NaN.
+    """
+    h, w = image.shape
+    x0, y0 = np.floor(u), np.floor(v)
+    inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
+    xi = np.where(inside, x0, 0).astype(int)
+    yi = np.where(inside, y0, 0).astype(int)
+    fx, fy = u - x0, v - y0
+    value = ((1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1])
+             + fy * ((1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]))
+    return np.where(inside, value, np.nan)
+
+
+def _summary(values, threshold, unit: str, **extra) -> dict:
+    values = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(values)
+    worst = float(values.max()) if len(values) and finite.all() else (None if not len(values) else float("inf"))
+    return {"passed": bool(len(values)) and bool(finite.all()) and worst <= threshold, "worst": worst,
+            "threshold": threshold, "unit": unit, "count": int(len(values)), **extra}
+
+
+# --- check 1 -----------------------------------------------------------------------------
+
+def own_pixel_error(camera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns of the hit pixels (every ``stride``-th) and the nearest root's distance from each, px."""
+    hit = truth.hit.copy()
+    if stride > 1:
+        hit[:, :] &= (np.arange(hit.shape[0])[:, None] % stride == 0) & (np.arange(hit.shape[1])[None] % stride == 0)
+    rows, cols = np.nonzero(hit)
+    obs = camera.project(truth.point[rows, cols], samples_per_column=4)
+    error = np.full(len(rows), np.inf)
+    np.minimum.at(error, obs.point, np.hypot(obs.u - cols[obs.point], obs.v - rows[obs.point]))
+    return rows, cols, error
+
+
+def check_reprojection(cameras, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+    """Check 1: every ground-truth point projects back to its own pixel, both cameras."""
+    errors, per_camera = [], []
+    for camera, truth in zip(cameras, data.truths):
+        _, _, error = own_pixel_error(camera, truth)
+        errors.append(error)
+        per_camera.append({"camera": truth.camera, "worst": float(error.max()) if len(error) else None,
+                           "median": float(np.median(error)) if len(error) else None,
+                           "over_threshold": int((error > limits.reprojection_px).sum()), "count": int(len(error))})
+    return _summary(np.concatenate(errors), limits.reprojection_px, "px", cameras=per_camera)
+
+
+# --- check 2 -----------------------------------------------------------------------------
+
+def check_epipolar(cameras, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+    """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
+    from render.dense import VISIBLE
+
+    residuals, per_direction = [], []
+    for a, b in ((0, 1), (1, 0)):
+        corr = data.maps[a]
+        rows, cols = np.nonzero(corr.status == VISIBLE)
+        v_curve, _ = curve_at(cameras[a], cameras[b], cols.astype(float), rows.astype(float), corr.u[rows, cols])
+        residual = np.abs(corr.v[rows, cols] - v_curve)
+        residual = np.where(np.isfinite(residual), residual, np.inf)
+        residuals.append(residual)
+        per_direction.append({"direction": f"{corr.source}->{corr.target}", "count": int(len(residual)),
+                              "worst": float(residual.max()) if len(residual) else None,
+                              "median": float(np.median(residual)) if len(residual) else None})
+    return _summary(np.concatenate(residuals), limits.epipolar_px, "px", directions=per_direction)
+
+
+# --- check 3 -----------------------------------------------------------------------------
+
+def _uniform(ids: np.ndarray, rows, cols, radius: int = 1) -> np.ndarray:
+    """Whether the ``(2 radius + 1)^2`` neighbourhood of each pixel is one object (inside the image)."""
+    h, w = ids.shape
+    ok = (rows >= radius) & (rows < h - radius) & (cols >= radius) & (cols < w - radius)
+    r, c = np.where(ok, rows, radius), np.where(ok, cols, radius)
+    centre = ids[r, c]
+    for dr in range(-radius, radius + 1):
+        for dc in range(-radius, radius + 1):
+            ok &= ids[r + dr, c + dc] == centre
+    return ok
+
+
+def _support_same(ids: np.ndarray, u, v, wanted, margin: int = 1) -> np.ndarray:
+    """The pixels within ``margin`` of the 2 x 2 bilinear support of ``(u, v)`` are all ``wanted``."""
+    h, w = ids.shape
+    x0, y0 = np.floor(u), np.floor(v)
+    ok = (np.isfinite(u) & np.isfinite(v) & (x0 >= margin) & (y0 >= margin)
+          & (x0 <= w - 2 - margin) & (y0 <= h - 2 - margin))
+    xi, yi = np.where(ok, x0, margin).astype(int), np.where(ok, y0, margin).astype(int)
+    for dy in range(-margin, 2 + margin):
+        for dx in range(-margin, 2 + margin):
+            ok &= ids[yi + dy, xi + dx] == wanted
+    return ok
+
+
+def smoothed(image, sigma: float) -> np.ndarray:
+    """``image (H, W)`` convolved with a Gaussian of ``sigma`` px (none for 0), borders reflected."""
+    if sigma <= 0:
+        return np.asarray(image, dtype=np.float64)
+    import cv2
+
+    return cv2.GaussianBlur(np.asarray(image, dtype=np.float64), (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+
+
+def _margin(limits: DenseThresholds) -> int:
+    """Pixels around a sample that its (smoothed) value and gradient depend on."""
+    return 1 + int(np.ceil(3 * limits.smoothing_sigma_px))
+
+
+def _no_highlight(points, normals, centres, lights, angle: float) -> np.ndarray:
+    """No light's half vector with any of the view directions (toward ``centres``) within ``angle`` of the normal."""
+    ok = np.ones(len(points), dtype=bool)
+    limit = np.cos(angle)
+    unit = lambda x: x / np.linalg.norm(x, axis=-1, keepdims=True)
+    for light in lights:
+        to_light = unit(light - points)
+        for centre in centres:
+            half = unit(to_light + unit(centre - points))
+            ok &= np.abs(np.sum(half * normals, axis=1)) < limit
+    return ok
+
+
+def nearest_root(camera, points, near_u, near_v) -> tuple[np.ndarray, np.ndarray]:
+    """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
+    obs = camera.project(points, samples_per_column=4)
+    distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
+    best = np.full(len(points), np.inf)
+    np.minimum.at(best, obs.point, distance)
+    chosen = (distance == best[obs.point]) & np.isfinite(distance)
+    u, v = np.full(len(points), np.nan), np.full(len(points), np.nan)
+    u[obs.point[chosen]], v[obs.point[chosen]] = obs.u[chosen], obs.v[chosen]
+    return u, v
+
+
+def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1):
+    """Rows and columns of image ``a``'s pixels judged by check 3 (before the target support test)."""
+    from render.dense import VISIBLE
+
+    truth, corr = data.truths[a], data.maps[a]
+    mask = (corr.status == VISIBLE) & (truth.object_id < 0)
+    if stride > 1:
+        mask &= (np.arange(mask.shape[0])[:, None] % stride == 0) & (np.arange(mask.shape[1])[None] % stride == 0)
+    rows, cols = np.nonzero(mask)
+    keep = _uniform(truth.object_id, rows, cols, _margin(limits))
+    return rows[keep], cols[keep]
+
+
+def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1,
+                          judged=None) -> dict:
+    """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the per-tile misalignment.
+
+    ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
+    ``1 - a`` of ``cameras`` is the one under test here.
+    """
+    b = 1 - a
+    truth_a, truth_b, corr = data.truths[a], data.truths[b], data.maps[a]
+    rows, cols = judged if judged is not None else judged_pixels(data, a, limits, stride)
+    points = truth_a.point[rows, cols]
+    u_b, v_b = nearest_root(cameras[b], points, corr.u[rows, cols], corr.v[rows, cols])
+    ids = truth_a.object_id[rows, cols]
+    ok = _support_same(truth_b.object_id, u_b, v_b, ids, _margin(limits))
+    _, centre_a = cameras[a].frames(cols.astype(float))
+    _, centre_b = cameras[b].frames(np.where(np.isfinite(u_b), u_b, 0.0))
+    glossy = np.isin(ids, list(data.glossy_ids))
+    ok &= ~glossy | _no_highlight(points, truth_a.normal[rows, cols], (centre_a, centre_b), data.lights,
+                                  limits.highlight_angle_rad)
+    rows, cols, u_b, v_b = rows[ok], cols[ok], u_b[ok], v_b[ok]
+    y_a = smoothed(luminance(data.linear[a]), limits.smoothing_sigma_px)
+    y_b = smoothed(luminance(data.linear[b]), limits.smoothing_sigma_px)
+    residual = bilinear(y_b, u_b, v_b) - y_a[rows, cols]
+    grad_v, grad_u = np.gradient(y_b)
+    g = np.stack([bilinear(grad_u, u_b, v_b), bilinear(grad_v, u_b, v_b)], axis=1)
+    magnitude = np.abs(residual)
+    within = float(np.mean(magnitude <= limits.photometric_tolerance)) if len(residual) else 0.0
+    tiles_x, tiles_y = limits.photometric_tiles
+    h, w = truth_a.hit.shape
+    tile = (rows * tiles_y // h) * tiles_x + cols * tiles_x // w
+    tiles = []
+    inlier = magnitude <= 10 * limits.photometric_tolerance  # gross outliers (a missed highlight) left out
+    for n in range(tiles_x * tiles_y):
+        sel = (tile == n) & inlier
+        if sel.sum() < limits.min_tile_pixels:
+            continue
+        normal = g[sel].T @ g[sel]
+        shift = -np.linalg.lstsq(normal, g[sel].T @ residual[sel], rcond=1e-6)[0]
+        tiles.append({"tile": [int(n % tiles_x), int(n // tiles_x)], "pixels": int(sel.sum()),
+                      "shift_px": [float(shift[0]), float(shift[1])], "misalignment_px": float(np.hypot(*shift))})
+    worst = max((t["misalignment_px"] for t in tiles), default=None)
+    residual_map = np.full((h, w), np.nan)
+    residual_map[rows, cols] = residual
+    return {"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(residual)),
+            "median_abs": float(np.median(magnitude)) if len(residual) else None,
+            "fraction_within": within, "worst_misalignment_px": worst, "tiles": tiles,
+            "residual_map": residual_map}
+
+
+def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,
+                      directions=(0, 1), judged=None) -> dict:
+    """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile."""
+    results = [photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
+               for a in directions]
+    passed = all(r["count"] > 0 and r["fraction_within"] >= limits.photometric_min_fraction
+                 and r["worst_misalignment_px"] is not None and r["worst_misalignment_px"] <= limits.misalignment_px
+                 for r in results)
+    worst = max((r["worst_misalignment_px"] for r in results if r["worst_misalignment_px"] is not None), default=None)
+    return {"passed": bool(passed), "worst": worst, "threshold": limits.misalignment_px, "unit": "px",
+            "count": int(sum(r["count"] for r in results)),
+            "fraction_within": min(r["fraction_within"] for r in results),
+            "min_fraction": limits.photometric_min_fraction, "tolerance": limits.photometric_tolerance,
+            "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
+            "residual_maps": [r["residual_map"] for r in results]}
+
+
+# --- check 4 -----------------------------------------------------------------------------
+
+def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+    """Check 4a: both cameras' points agree at every visible correspondence (interpolation explains the rest)."""
+    from render.dense import VISIBLE
+
+    ratios, per_direction = [], []
+    for a, b in ((0, 1), (1, 0)):
+        truth_a, truth_b, corr = data.truths[a], data.truths[b], data.maps[a]
+        rows, cols = np.nonzero((corr.status == VISIBLE) & (truth_a.object_id != 0))
+        u, v = corr.u[rows, cols], corr.v[rows, cols]
+        h, w = truth_b.hit.shape
+        x0, y0 = np.floor(u).astype(int), np.floor(v).astype(int)
+        inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
+        rows, cols, u, v, x0, y0 = rows[inside], cols[inside], u[inside], v[inside], x0[inside], y0[inside]
+        corners = [truth_b.point[y0 + dy, x0 + dx] for dy in (0, 1) for dx in (0, 1)]
+        same = np.ones(len(rows), dtype=bool)
+        for dy in (0, 1):
+            for dx in (0, 1):
+                same &= truth_b.object_id[y0 + dy, x0 + dx] == truth_a.object_id[rows, cols]
+        fx, fy = (u - x0)[:, None], (v - y0)[:, None]
+        interpolated = (1 - fy) * ((1 - fx) * corners[0] + fx * corners[1]) + fy * ((1 - fx) * corners[2] + fx * corners[3])
+        cell = np.max([np.linalg.norm(p - q, axis=1) for n, p in enumerate(corners) for q in corners[n + 1:]], axis=0)
+        gap = np.linalg.norm(interpolated - truth_a.point[rows, cols], axis=1)
+        ratio = (gap / np.maximum(cell, 1e-12))[same]
+        ratios.append(ratio)
+        per_direction.append({"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(ratio)),
+                              "worst_cells": float(ratio.max()) if len(ratio) else None,
+                              "median_gap_m": float(np.median(gap[same])) if same.any() else None})
+    return _summary(np.concatenate(ratios), limits.consistency_cells, "cells", directions=per_direction)
+
+
+def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+    """Check 4b: each detected marker centroid lies on a pixel of that marker's object id."""
+    found, wrong = 0, []
+    total = 0
+    for blobs, truth in zip(detections, data.truths):
+        h, w = truth.hit.shape
+        for blob in blobs:
+            if blob.touches_border:
+                continue
+            r, c = int(round(blob.v)), int(round(blob.u))
+            if not (0 <= r < h and 0 <= c < w):
+                continue
+            total += 1
+            if truth.object_id[r, c] == blob.feature_id:
+                found += 1
+            else:
+                wrong.append({"camera": truth.camera, "feature": int(blob.feature_id), "u": float(blob.u),
+                              "v": float(blob.v), "object_id": int(truth.object_id[r, c])})
+    fraction = found / total if total else 0.0
+    return {"passed": bool(total) and fraction >= limits.marker_id_fraction, "worst": 1.0 - fraction,
+            "threshold": 1.0 - limits.marker_id_fraction, "unit": "fraction off", "count": total,
+            "on_own_id": found, "off": wrong}
+
+
+def check_dense(pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+    """All dense checks of a pair with its cameras under test: ``{"checks": {...}, "maps": {...}}``."""
+    cameras = pair.cameras
+    photometric = check_photometric(cameras, data, limits)
+    checks = {
+        "dense_reprojection": check_reprojection(cameras, data, limits),
+        "dense_epipolar": check_epipolar(cameras, data, limits),
+        "dense_photometric": {k: v for k, v in photometric.items() if k != "residual_maps"},
+        "dense_consistency": check_consistency(data, limits),
+        "dense_markers": check_markers(pair.detections, data, limits),
+    }
+    return {"checks": checks, "residual_maps": photometric["residual_maps"]}
+
+
+def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=None, *,
+                   limits: DenseThresholds = DENSE) -> dict:
+    """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
+
+    ``encoded_images`` are the sRGB panoramas of ``validate.pipeline.load_pair``. Adds
+    ``record["dense_figure"]`` when ``figure_path`` is given. Returns the dense checks.
+    """
+    from .dense_figure import draw_dense_figure
+    from .images import srgb_to_linear, write_png
+
+    data = load_dense(sidecars, [srgb_to_linear(np.asarray(e, dtype=np.float64)) for e in encoded_images])
+    result = check_dense(pair, data, limits)
+    record["checks"].update(result["checks"])
+    record["passed"] = bool(record["passed"]) and all(c["passed"] for c in result["checks"].values())
+    if figure_path is not None:
+        lines = [summary_line(result["checks"])]
+        figure = draw_dense_figure(data.truths, data.maps, result["residual_maps"],
+                                   title=f"Dense ground truth and checks - {pair.name}", summary_lines=lines)
+        write_png(figure_path, figure)
+        record["dense_figure"] = str(figure_path)
+    return result["checks"]
+
+
+def summary_line(checks: dict) -> str:
+    """One line on the dense checks: each one's worst value and pass/fail."""
+    def part(name, label, digits):
+        check = checks[name]
+        worst = "-" if check["worst"] is None else f"{check['worst']:.{digits}g}"
+        return f"{label} {worst} {check['unit']} {'ok' if check['passed'] else 'FAIL'}"
+
+    photometric = checks["dense_photometric"]
+    return "; ".join([part("dense_reprojection", "1 reprojection", 2), part("dense_epipolar", "2 epipolar", 2),
+                      part("dense_photometric", "3 misalignment", 2)
+                      + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
+                      part("dense_consistency", "4 consistency", 2), part("dense_markers", "markers off", 2)])
