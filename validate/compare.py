@@ -206,3 +206,42 @@ def _compare_feature(where: str, fa: dict, fg: dict, tol: RegressionTolerances) 
         if not _close(va, vg, tol.structure_relative):
             problems.append(f"{where}: structure relative error: golden {vg}, actual {va}")
     return problems
+
+
+def compare_dense_numbers(actual: dict, golden: dict, tol: RegressionTolerances = REGRESSION) -> list[str]:
+    """Differences between two ``dense.json`` (``validate.golden.dense_numbers``) beyond the tolerances.
+
+    Per scenario and dense check: pass/fail; counts (``dense_count_relative``); check 3's
+    fraction within tolerance (``dense_fraction_abs``) and misalignment
+    (``dense_misalignment_px``) per direction; check 4's worst ratio
+    (``dense_consistency_cells``); the marker ids exactly. Checks 1 and 2 sit at rounding
+    level and are compared as pass/fail only.
+    """
+    problems = []
+    scenarios_g, scenarios_a = golden.get("scenarios", {}), actual.get("scenarios", {})
+    if set(scenarios_g) != set(scenarios_a):
+        problems.append(f"scenarios: golden {sorted(scenarios_g)}, actual {sorted(scenarios_a)}")
+    for name in sorted(set(scenarios_g) & set(scenarios_a)):
+        for check, cg in scenarios_g[name].items():
+            ca = scenarios_a[name].get(check)
+            where = f"{name}: {check}"
+            if ca is None or ca["passed"] != cg["passed"]:
+                problems.append(f"{where}: golden passed={cg['passed']}, actual "
+                                f"{'missing' if ca is None else 'passed=' + str(ca['passed'])}")
+                continue
+            if abs(ca["count"] - cg["count"]) > tol.dense_count_relative * max(cg["count"], 1):
+                problems.append(f"{where}: count: golden {cg['count']}, actual {ca['count']}")
+            if check == "dense_photometric":
+                for dg, da in zip(cg["directions"], ca["directions"]):
+                    if not _close(da["fraction_within"], dg["fraction_within"], tol.dense_fraction_abs):
+                        problems.append(f"{where} {dg['direction']}: fraction within: golden "
+                                        f"{dg['fraction_within']:.4f}, actual {da['fraction_within']:.4f}")
+                    if not _close(da["worst_misalignment_px"], dg["worst_misalignment_px"], tol.dense_misalignment_px):
+                        problems.append(f"{where} {dg['direction']}: misalignment: golden "
+                                        f"{dg['worst_misalignment_px']}, actual {da['worst_misalignment_px']}")
+            if check == "dense_consistency" and not _close(ca["worst"], cg["worst"], tol.dense_consistency_cells):
+                problems.append(f"{where}: worst: golden {cg['worst']}, actual {ca['worst']}")
+            if check == "dense_markers" and (ca["on_own_id"], ca["off"]) != (cg["on_own_id"], cg["off"]):
+                problems.append(f"{where}: golden {cg['on_own_id']} on their id, off {cg['off']}; "
+                                f"actual {ca['on_own_id']}, off {ca['off']}")
+    return problems

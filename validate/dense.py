@@ -18,10 +18,11 @@ For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense f
    object (its finish in the scene text has ``specular`` or ``phong``) no possible highlight
    (the half vector of a light and either view within ``highlight_angle_rad`` of the
    normal; lights read from the scene text). Reported: the
-   median ``|r|`` and the fraction within ``photometric_tolerance``, and per tile of image
-   ``a`` the misalignment: one Lucas-Kanade step ``-(sum g g^T)^-1 sum g r`` (``g`` the
-   gradient of image ``b`` at the sample): a wrong camera moves image ``b``'s samples by a
-   smooth field, which a one-pixel or sub-pixel misalignment shows directly. Direction
+   median ``|r|`` and the fraction within ``photometric_tolerance``, and the misalignment:
+   the affine field by which image ``b`` must be moved to match image ``a`` at the judged
+   pixels (:func:`misalignment_field`, robust Gauss-Newton), its largest value at the
+   corners of image ``a``. A wrong camera moves image ``b``'s samples by a smooth field,
+   which this estimate over tens of thousands of pixels shows far below a pixel. Direction
    ``1 -> 2`` tests camera 2 (camera 1's points are the renderer's), ``2 -> 1`` camera 1.
 4. ``dense_consistency``: camera ``a``'s point and camera ``b``'s points bilinearly
    interpolated at the visible correspondence are the same surface point within
@@ -266,7 +267,7 @@ def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE, stri
 
 def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1,
                           judged=None) -> dict:
-    """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the per-tile misalignment.
+    """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the misalignment field.
 
     ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
     ``1 - a`` of ``cameras`` is the one under test here.
@@ -287,30 +288,55 @@ def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresho
     y_a = smoothed(luminance(data.linear[a]), limits.smoothing_sigma_px)
     y_b = smoothed(luminance(data.linear[b]), limits.smoothing_sigma_px)
     residual = bilinear(y_b, u_b, v_b) - y_a[rows, cols]
-    grad_v, grad_u = np.gradient(y_b)
-    g = np.stack([bilinear(grad_u, u_b, v_b), bilinear(grad_v, u_b, v_b)], axis=1)
     magnitude = np.abs(residual)
     within = float(np.mean(magnitude <= limits.photometric_tolerance)) if len(residual) else 0.0
-    tiles_x, tiles_y = limits.photometric_tiles
     h, w = truth_a.hit.shape
-    tile = (rows * tiles_y // h) * tiles_x + cols * tiles_x // w
-    tiles = []
-    inlier = magnitude <= 10 * limits.photometric_tolerance  # gross outliers (a missed highlight) left out
-    for n in range(tiles_x * tiles_y):
-        sel = (tile == n) & inlier
-        if sel.sum() < limits.min_tile_pixels:
-            continue
-        normal = g[sel].T @ g[sel]
-        shift = -np.linalg.lstsq(normal, g[sel].T @ residual[sel], rcond=1e-6)[0]
-        tiles.append({"tile": [int(n % tiles_x), int(n // tiles_x)], "pixels": int(sel.sum()),
-                      "shift_px": [float(shift[0]), float(shift[1])], "misalignment_px": float(np.hypot(*shift))})
-    worst = max((t["misalignment_px"] for t in tiles), default=None)
+    field = misalignment_field(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits.misalignment_iterations)
     residual_map = np.full((h, w), np.nan)
     residual_map[rows, cols] = residual
     return {"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(residual)),
             "median_abs": float(np.median(magnitude)) if len(residual) else None,
-            "fraction_within": within, "worst_misalignment_px": worst, "tiles": tiles,
-            "residual_map": residual_map}
+            "fraction_within": within, **field, "residual_map": residual_map}
+
+
+def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 6) -> dict:
+    r"""The affine field by which image ``b`` is misaligned against the correspondence, robustly fitted.
+
+    Model: the sample of pixel ``(c, r)`` of image ``a`` belongs at ``(u_b, v_b) + delta(s, t)``
+    with ``delta = (a_0 + a_1 s + a_2 t, b_0 + b_1 s + b_2 t)`` and ``s, t`` in ``[-1, 1]``
+    across image ``a``'s width and height. Gauss-Newton on ``Y_b(u_b + du, v_b + dv) -
+    Y_a(c, r)`` (gradients of ``Y_b`` by central differences, resampled each iteration),
+    Tukey-biweight reweighted from the second iteration on (scale: 1.4826 x the median
+    absolute residual, cut-off 4.685 x that), so that fine texture and edges that the two
+    pixel footprints average differently do not pull the fit. Returns the six coefficients
+    (px), the field at the four corners and ``worst_misalignment_px``, the largest
+    ``|delta|`` there (None with fewer than 6 samples).
+    """
+    h, w = shape
+    s = cols / max(w - 1, 1) * 2 - 1
+    t = rows / max(h - 1, 1) * 2 - 1
+    basis = np.stack([np.ones_like(s), s, t], axis=1)
+    if len(rows) < 6:
+        return {"field_px": None, "corners_px": None, "worst_misalignment_px": None}
+    grad_v, grad_u = np.gradient(y_b)
+    x = np.zeros(6)
+    weights = np.ones(len(rows))
+    for iteration in range(iterations):
+        du, dv = basis @ x[:3], basis @ x[3:]
+        at_u, at_v = u_b + du, v_b + dv
+        residual = bilinear(y_b, at_u, at_v) - y_a[rows, cols]
+        g = np.stack([bilinear(grad_u, at_u, at_v), bilinear(grad_v, at_u, at_v)], axis=1)
+        good = np.isfinite(residual) & np.isfinite(g).all(axis=1)
+        if iteration > 0:
+            cut = 4.685 * (1.4826 * np.median(np.abs(residual[good])) + 1e-9)
+            weights = np.where(np.abs(residual) < cut, (1 - (residual / cut) ** 2) ** 2, 0.0)
+        root = np.sqrt(np.where(good, weights, 0.0))
+        design = np.nan_to_num(np.concatenate([g[:, :1] * basis, g[:, 1:] * basis], axis=1)) * root[:, None]
+        x = x - np.linalg.lstsq(design, np.nan_to_num(residual) * root, rcond=None)[0]
+    corners = np.array([[1.0, cs, ct] for ct in (-1.0, 1.0) for cs in (-1.0, 1.0)])
+    at_corners = np.stack([corners @ x[:3], corners @ x[3:]], axis=1)
+    return {"field_px": [float(c) for c in x], "corners_px": at_corners.tolist(),
+            "worst_misalignment_px": float(np.hypot(*at_corners.T).max())}
 
 
 def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,

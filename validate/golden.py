@@ -6,6 +6,10 @@ report's numbers with the copies committed under ``tests/golden/`` (tolerances:
 ``validate.thresholds.RegressionTolerances``). On a mismatch it writes
 ``<out>/golden-diff/<name>.diff.png`` (golden | actual | difference), says where, and exits 1.
 
+The dense checks (``validate.dense``) have their own golden copies beside those:
+``<name>-dense.png`` (the dense figure) and ``dense.json`` (the dense checks' numbers).
+``python -m validate.golden --update-dense`` regenerates only those.
+
 ``python -m validate.golden --update`` (``make update-golden``) regenerates the golden
 copies. That is right only after an intended change of what the figure shows or of the
 numbers: a change of scene, scenario, renderer, geometry or drawing that you have looked
@@ -73,7 +77,65 @@ def compare(out, golden_dir=GOLDEN_DIR) -> list[str]:
             diff = write_diff(out / "golden-diff" / f"{name}.diff.png", actual_image, golden_image, result)
             problems.append(f"{result.message}; diff image: {diff}")
     problems += [f"report numbers: {p}" for p in compare_numbers(actual, golden)]
+    problems += compare_dense(out, actual, golden_dir)
     return problems
+
+
+def dense_numbers(report: dict) -> dict:
+    """The dense checks' numbers of a report, per scenario (what ``tests/golden/dense.json`` keeps)."""
+    numbers = {}
+    for scenario in report["scenarios"]:
+        checks = {name: check for name, check in scenario["checks"].items() if name.startswith("dense_")}
+        if checks:
+            numbers[scenario["name"]] = checks
+    return {"format": "pushbroom-validate-dense-golden", "version": 1, "scenarios": numbers}
+
+
+def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
+    """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
+    from .compare import compare_dense_numbers
+
+    out, golden_dir = Path(out), Path(golden_dir)
+    problems = []
+    for scenario in actual["scenarios"]:
+        if not scenario.get("dense_figure"):
+            continue
+        name = scenario["name"]
+        golden_figure = golden_dir / f"{name}-dense.png"
+        if not golden_figure.is_file():
+            problems.append(f"{golden_figure}: no golden dense figure for {name} (python -m validate.golden --update-dense)")
+            continue
+        actual_image, golden_image = read_png8(out / scenario["dense_figure"]), read_png8(golden_figure)
+        result = compare_images(actual_image, golden_image, name=f"{name} dense figure")
+        if not result.passed:
+            diff = write_diff(out / "golden-diff" / f"{name}-dense.diff.png", actual_image, golden_image, result)
+            problems.append(f"{result.message}; diff image: {diff}")
+    numbers = dense_numbers(actual)
+    if numbers["scenarios"]:
+        path = golden_dir / "dense.json"
+        if not path.is_file():
+            return problems + [f"{path}: no golden dense numbers (python -m validate.golden --update-dense)"]
+        golden = json.loads(path.read_text())
+        problems += [f"dense numbers: {p}" for p in compare_dense_numbers(numbers, golden)]
+    return problems
+
+
+def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+    """Re-run at the CI size and copy only the dense figures and ``dense.json`` into ``golden_dir``.
+
+    The Figure 4 goldens and ``report.json`` are left as they are.
+    """
+    report = run(out, scenarios, stream=stream)
+    out, golden_dir = Path(out), Path(golden_dir)
+    written = []
+    for scenario in report["scenarios"]:
+        if scenario.get("dense_figure"):
+            target = golden_dir / f"{scenario['name']}-dense.png"
+            write_bytes_atomic(target, (out / scenario["dense_figure"]).read_bytes())
+            written.append(target)
+    target = golden_dir / "dense.json"
+    write_bytes_atomic(target, (json.dumps(dense_numbers(report), indent=2, sort_keys=True) + "\n").encode())
+    return written + [target]
 
 
 def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
@@ -85,6 +147,13 @@ def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> l
         target = golden_dir / f"{scenario['name']}.png"
         write_bytes_atomic(target, (out / scenario["figure"]).read_bytes())
         written.append(target)
+        if scenario.get("dense_figure"):
+            target = golden_dir / f"{scenario['name']}-dense.png"
+            write_bytes_atomic(target, (out / scenario["dense_figure"]).read_bytes())
+            written.append(target)
+    target = golden_dir / "dense.json"
+    write_bytes_atomic(target, (json.dumps(dense_numbers(report), indent=2, sort_keys=True) + "\n").encode())
+    written.append(target)
     for scenario in report["scenarios"]:  # no machine-specific paths in the committed copy
         path = Path(scenario["scenario_file"]).resolve()
         scenario["scenario_file"] = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name
@@ -97,6 +166,8 @@ def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> l
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(prog="python -m validate.golden", description=__doc__.splitlines()[0])
     parser.add_argument("--update", action="store_true", help="regenerate the golden copies (see module doc)")
+    parser.add_argument("--update-dense", action="store_true",
+                        help="regenerate only the dense goldens (<name>-dense.png, dense.json)")
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="working folder, default: %(default)s")
     parser.add_argument("--golden", default=str(GOLDEN_DIR), help="golden folder, default: %(default)s")
     parser.add_argument("--fresh", action="store_true", help="delete the working folder first (re-render all)")
@@ -109,8 +180,8 @@ def cli(argv=None) -> int:
     if args.fresh and out.exists():
         shutil.rmtree(out)
     try:
-        if args.update:
-            for path in update(out, args.golden):
+        if args.update or args.update_dense:
+            for path in (update if args.update else update_dense)(out, args.golden):
                 print(f"validate.golden: wrote {path}", file=sys.stderr)
             return 0
         report = run(out)

@@ -104,6 +104,15 @@ class RegressionTolerances:
     pixel_abs: float = 0.02
     #: Metres, relative to depth: structure errors may move by this much.
     structure_relative: float = 1e-3
+    #: Dense checks (``tests/golden/dense.json``): fractions of judged pixels within the
+    #: photometric tolerance may move by this much (absolute).
+    dense_fraction_abs: float = 0.01
+    #: Pixels: the dense misalignment (check 3) may move by this much per direction.
+    dense_misalignment_px: float = 0.01
+    #: Relative: counts of judged pixels and correspondences may change by this fraction.
+    dense_count_relative: float = 0.01
+    #: Cells: the worst dense consistency ratio (check 4) may move by this much.
+    dense_consistency_cells: float = 0.05
     #: Geometry-only numbers (``*_truth*``, ``reprojection``) are compared as "still below
     #: their threshold" rather than by value: they sit at rounding level (~1e-13 px) and
     #: change with the BLAS, not with the geometry.
@@ -139,16 +148,13 @@ class DenseThresholds:
     #: from 1e-5 to 2e-3-5e-3 (the same image-space kernel covers different surface areas in
     #: the two cameras) and did not lower the right cameras' misalignment.
     smoothing_sigma_px: float = 0.0
-    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, one
-    #: Lucas-Kanade step ``-(sum g g^T)^-1 sum g r`` over the judged pixels of each tile
-    #: (``photometric_tiles``), must stay below this in every tile: a wrong camera shifts
-    #: the images against each other by a smooth field, which the residuals alone dilute.
-    #: Right cameras: docs/validate.md (measured).
+    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, an affine
+    #: field fitted robustly to all judged pixels (``validate.dense.misalignment_field``),
+    #: at its largest over the image's corners, must stay at or below this. A wrong camera
+    #: shifts the images against each other by a smooth field. Right cameras: docs/validate.md.
     misalignment_px: float = 0.1
-    #: Tiles (columns, rows) of image 1 over which the misalignment is estimated.
-    photometric_tiles: tuple = (8, 2)
-    #: Pixels judged per tile, at least, for its misalignment to count.
-    min_tile_pixels: int = 200
+    #: Gauss-Newton iterations of the misalignment fit (the first unweighted, then Tukey).
+    misalignment_iterations: int = 6
     #: Radians. Check 3 judges no pixel where, for some light, the half vector of light and
     #: either camera's view direction is within this angle of the surface normal: there a
     #: Blinn highlight (view dependent) of the room's finishes (exponent ``1 / roughness``
