@@ -57,6 +57,19 @@ def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> Rendere
     return RenderedScenario(out=out, folder=out / tiny_scenario.name, sidecars=sidecars, scenario=tiny_scenario)
 
 
+@pytest.fixture(scope="session")
+def ci_run(tmp_path_factory, povray_executable):
+    """The scenarios under golden regression rendered and validated at the CI size: ``(out, report)``.
+
+    One run per session (renders, dense ground truth, checks, figures); read it, do not change it.
+    """
+    from validate import golden
+
+    out = tmp_path_factory.mktemp("validate-ci")
+    report = golden.run(out)
+    return out, report
+
+
 # --- helpers for render tests ---------------------------------------------------------
 
 #: A scene whose plane z = 1 shows (x, y) as (red, green) (to be read with file gamma 1.0).

@@ -1,7 +1,7 @@
 """The validator on real POV-Ray renders: the shipped Fig. 4 scenarios at the CI size,
 the wrong-camera case, the golden regression, and broken sidecars.
 
-One module-scoped run renders the scenarios under regression (``validate.golden.SCENARIOS``:
+One session-scoped run (``ci_run``) renders the scenarios under regression (``validate.golden.SCENARIOS``:
 fig4a, fig4b and the four Table 1 special cases) at the CI size (480 x 180) and validates
 them (about 15 s); every test here reuses it.
 """
@@ -26,11 +26,8 @@ from validate.pipeline import load_pair
 pytestmark = pytest.mark.povray
 
 
-@pytest.fixture(scope="module")
-def ci_run(tmp_path_factory, povray_executable):
-    out = tmp_path_factory.mktemp("validate-ci")
-    report = golden.run(out)
-    return out, report
+# ``ci_run`` (tests/fixtures_render.py): the session's one CI-size run, shared with
+# tests/test_validate_dense.py.
 
 
 def _scenario(report, name):

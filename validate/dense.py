@@ -5,13 +5,15 @@ For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense f
 ``dense`` field), both directions ``a -> b`` in ``(1 -> 2, 2 -> 1)``:
 
 1. ``dense_reprojection``: every ground-truth point of camera ``a`` projected by camera ``a``
-   (``PushbroomCamera.project``, all roots) has a root on its own pixel centre: the nearest
-   root's ``hypot(u - column, v - row)``, all hit pixels, both cameras.
+   (``PushbroomCamera.project``, all roots, one sample per column) has a root on its own
+   pixel centre: the nearest root's ``hypot(u - column, v - row)``, all hit pixels, both
+   cameras.
 2. ``dense_epipolar``: every *visible* correspondence ``(u_b, v_b)`` lies on the epipolar curve
    of its pixel ``(u_a, v_a)`` (``pushbroom.curve_at``, Eqs. 14-16): ``|v_b - v_curve(u_b)|``.
 3. ``dense_photometric``: the images agree with the correspondence. Camera ``b`` under test
    projects the ground-truth point of each judged pixel of image ``a`` (the root nearest the
-   stored correspondence); image ``b`` is sampled there (bilinear, luminance in linear light)
+   stored correspondence; the stored one itself when camera ``b`` is the renderer's,
+   :func:`same_camera`); image ``b`` is sampled there (bilinear, luminance in linear light)
    and compared with image ``a``'s pixel. Judged: visible correspondences on the environment
    (not a marker, not nothing), the 3 x 3 neighbourhood in ``a`` and the 4 x 4 bilinear and
    gradient support in ``b`` all on the same object (no object boundary), and on a glossy
@@ -74,6 +76,7 @@ class DenseData:
     lights: np.ndarray
     folder: Path
     glossy_ids: frozenset = frozenset()
+    cameras: tuple = ()
 
 
 def load_dense(sidecars, linear_images) -> DenseData:
@@ -106,9 +109,20 @@ def load_dense(sidecars, linear_images) -> DenseData:
             text = (data.get("scene") or {}).get("text", "")
             lights = np.array([[float(c) for c in m.split(",")] for m in _LIGHT.findall(text)]).reshape(-1, 3)
             glossy = glossy_objects(text)
+    from render import load_sidecar
+
     table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist()))
     return DenseData(tuple(truths), tuple(maps), tuple(linear_images), lights, Path(sidecars[0]).parent,
-                     frozenset(int(table[name]) for name in glossy if name in table))
+                     frozenset(int(table[name]) for name in glossy if name in table),
+                     tuple(load_sidecar(path).camera for path in sidecars))
+
+
+def same_camera(a, b) -> bool:
+    """Whether two cameras are the same: intrinsics, and poses at 4 samples per column over ``[-1, W]``."""
+    if (a.f, a.p_v, a.height, a.width) != (b.f, b.p_v, b.height, b.width):
+        return False
+    u = np.linspace(-1.0, a.width, 4 * (a.width + 1) + 1)
+    return bool(np.array_equal(a.trajectory.poses(u), b.trajectory.poses(u)))
 
 
 def luminance(linear) -> np.ndarray:
@@ -148,7 +162,7 @@ def own_pixel_error(camera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndar
     if stride > 1:
         hit[:, :] &= (np.arange(hit.shape[0])[:, None] % stride == 0) & (np.arange(hit.shape[1])[None] % stride == 0)
     rows, cols = np.nonzero(hit)
-    obs = camera.project(truth.point[rows, cols], samples_per_column=4)
+    obs = camera.project(truth.point[rows, cols], samples_per_column=1)  # the root on its own column
     error = np.full(len(rows), np.inf)
     np.minimum.at(error, obs.point, np.hypot(obs.u - cols[obs.point], obs.v - rows[obs.point]))
     return rows, cols, error
@@ -276,7 +290,10 @@ def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresho
     truth_a, truth_b, corr = data.truths[a], data.truths[b], data.maps[a]
     rows, cols = judged if judged is not None else judged_pixels(data, a, limits, stride)
     points = truth_a.point[rows, cols]
-    u_b, v_b = nearest_root(cameras[b], points, corr.u[rows, cols], corr.v[rows, cols])
+    if data.cameras and same_camera(cameras[b], data.cameras[b]):  # the renderer's camera: its stored map
+        u_b, v_b = corr.u[rows, cols], corr.v[rows, cols]
+    else:
+        u_b, v_b = nearest_root(cameras[b], points, corr.u[rows, cols], corr.v[rows, cols])
     ids = truth_a.object_id[rows, cols]
     ok = _support_same(truth_b.object_id, u_b, v_b, ids, _margin(limits))
     _, centre_a = cameras[a].frames(cols.astype(float))
@@ -309,8 +326,9 @@ def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 
     Tukey-biweight reweighted from the second iteration on (scale: 1.4826 x the median
     absolute residual, cut-off 4.685 x that), so that fine texture and edges that the two
     pixel footprints average differently do not pull the fit. Returns the six coefficients
-    (px), the field at the four corners and ``worst_misalignment_px``, the largest
-    ``|delta|`` there (None with fewer than 6 samples).
+    (px), the field at the four corners of the image and ``worst_misalignment_px``, the
+    largest ``|delta|`` at the judged pixels (None with fewer than 6 samples): where the
+    field is measured, not extrapolated.
     """
     h, w = shape
     s = cols / max(w - 1, 1) * 2 - 1
@@ -335,8 +353,9 @@ def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 
         x = x - np.linalg.lstsq(design, np.nan_to_num(residual) * root, rcond=None)[0]
     corners = np.array([[1.0, cs, ct] for ct in (-1.0, 1.0) for cs in (-1.0, 1.0)])
     at_corners = np.stack([corners @ x[:3], corners @ x[3:]], axis=1)
+    at_pixels = np.hypot(basis @ x[:3], basis @ x[3:])
     return {"field_px": [float(c) for c in x], "corners_px": at_corners.tolist(),
-            "worst_misalignment_px": float(np.hypot(*at_corners.T).max())}
+            "worst_misalignment_px": float(at_pixels.max())}
 
 
 def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,
@@ -460,4 +479,6 @@ def summary_line(checks: dict) -> str:
     return "; ".join([part("dense_reprojection", "1 reprojection", 2), part("dense_epipolar", "2 epipolar", 2),
                       part("dense_photometric", "3 misalignment", 2)
                       + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
-                      part("dense_consistency", "4 consistency", 2), part("dense_markers", "markers off", 2)])
+                      part("dense_consistency", "4 consistency", 2),
+                      f"markers on their id {checks['dense_markers']['on_own_id']}/{checks['dense_markers']['count']} "
+                      f"{'ok' if checks['dense_markers']['passed'] else 'FAIL'}"])

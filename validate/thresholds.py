@@ -139,9 +139,12 @@ class DenseThresholds:
     #: the room's mid-greys. (Bilinear sampling of image 2 and the different footprints of the
     #: two pixels on the surface leave residuals of this order on fine texture.)
     photometric_tolerance: float = 0.01
-    #: Fraction. Check 3 passes only if at least this fraction of the judged pixels agree.
-    #: Measured on the six shipped pairs at the CI size with right cameras: docs/validate.md.
-    photometric_min_fraction: float = 0.85
+    #: Fraction. Check 3 needs at least this fraction of the judged pixels to agree: a gross
+    #: check (a wrong image, another scene). Measured with right cameras at the CI size:
+    #: 0.68-0.83 per direction over the six shipped pairs (fine texture and checker edges,
+    #: averaged over different footprints, differ by more than 1 %); a one-pixel shift of
+    #: image 2 lowers it only to 0.49-0.74, so the misalignment below is the real test.
+    photometric_min_fraction: float = 0.5
     #: Pixels. Check 3 may compare both images smoothed by a Gaussian of this sigma (judging
     #: only pixels whose 3-sigma support lies on one object in both). 0 = not smoothed:
     #: measured on fig4a at the CI size, smoothing by 0.7-1.5 px *raised* the median residual
@@ -150,9 +153,12 @@ class DenseThresholds:
     smoothing_sigma_px: float = 0.0
     #: Pixels. Check 3: the misalignment of image 2 against the correspondence, an affine
     #: field fitted robustly to all judged pixels (``validate.dense.misalignment_field``),
-    #: at its largest over the image's corners, must stay at or below this. A wrong camera
-    #: shifts the images against each other by a smooth field. Right cameras: docs/validate.md.
-    misalignment_px: float = 0.1
+    #: at its largest over the judged pixels, must stay at or below this. A wrong camera
+    #: shifts the images against each other by a smooth field. Measured at the CI size
+    #: (docs/validate.md): right cameras 0.015-0.06 px in 10 of the 12 directions of the six
+    #: pairs, 0.17 (parallel 1->2) and 0.29 (vvp4dof 2->1); a one-pixel shift of image 2
+    #: 1.08-1.21 px.
+    misalignment_px: float = 0.4
     #: Gauss-Newton iterations of the misalignment fit (the first unweighted, then Tukey).
     misalignment_iterations: int = 6
     #: Radians. Check 3 judges no pixel where, for some light, the half vector of light and

@@ -1,0 +1,97 @@
+"""The dense checks (``validate.dense``) on the shipped pairs at the CI size, real POV-Ray renders.
+
+Uses the session's CI run (``ci_run``: ``validate.golden.run``, six scenarios at 480 x 180):
+checks 1-4 pass with the renderer's cameras, checks 1-3 fail with a wrong camera, check 3
+fails on a panorama shifted by one pixel; the dense files fail loudly when missing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from render import dense as render_dense
+from validate import dense
+from validate.checks import perturbed_camera
+from validate.images import srgb_to_linear
+from validate.pipeline import load_pair
+
+pytestmark = pytest.mark.povray
+
+
+def _scenario(report, name):
+    (scenario,) = [s for s in report["scenarios"] if s["name"] == name]
+    return scenario
+
+
+def _pair_and_data(ci_run, name):
+    out, report = ci_run
+    sidecars = [out / path for path in _scenario(report, name)["sidecars"]]
+    pair, images = load_pair(sidecars, name=name)
+    return pair, dense.load_dense(sidecars, [srgb_to_linear(e) for e in images]), sidecars
+
+
+def test_dense_checks_pass_on_the_shipped_scenarios(ci_run):
+    out, report = ci_run
+    for scenario in report["scenarios"]:
+        checks = scenario["checks"]
+        for name in dense.CHECK_NAMES:
+            assert checks[name]["passed"], (scenario["name"], name, checks[name])
+        assert checks["dense_reprojection"]["worst"] < 1e-6
+        assert checks["dense_reprojection"]["count"] == 2 * 480 * 180  # every pixel hits the room
+        assert checks["dense_epipolar"]["worst"] < 1e-6 and checks["dense_epipolar"]["count"] > 50_000
+        assert checks["dense_photometric"]["count"] > 30_000
+        assert checks["dense_markers"]["count"] >= 6
+        assert (out / scenario["dense_figure"]).is_file()
+        assert scenario["passed"]
+
+
+@pytest.mark.parametrize("parameter, delta", [("phi", 1e-2), ("theta", 1e-2), ("ty", 0.05)])
+def test_checks_1_to_3_fail_on_a_wrong_camera(ci_run, parameter, delta):
+    pair, data, _ = _pair_and_data(ci_run, "fig4a")
+    cam1, cam2 = pair.cameras
+    wrong = (cam1, perturbed_camera(cam2, parameter, delta))
+    assert dense.check_reprojection(pair.cameras, data)["passed"]
+    assert not dense.check_reprojection(wrong, data)["passed"]
+    assert not dense.check_epipolar(wrong, data)["passed"]
+    right = dense.photometric_direction(pair.cameras, data, 0)
+    moved = dense.photometric_direction(wrong, data, 0)
+    assert right["worst_misalignment_px"] <= dense.DENSE.misalignment_px
+    assert moved["worst_misalignment_px"] > dense.DENSE.misalignment_px
+    assert not dense.check_photometric(wrong, data)["passed"]
+
+
+@pytest.mark.parametrize("name", ["fig4b", "concentric"])
+@pytest.mark.parametrize("axis", [0, 1], ids=["rows", "columns"])
+def test_check_3_fails_on_a_render_shifted_by_one_pixel(ci_run, name, axis):
+    pair, data, _ = _pair_and_data(ci_run, name)
+    assert dense.check_photometric(pair.cameras, data)["passed"]
+    linear = list(data.linear)
+    linear[1] = np.roll(linear[1], 1, axis=axis)
+    shifted = dataclasses.replace(data, linear=tuple(linear))
+    result = dense.check_photometric(pair.cameras, shifted)
+    assert not result["passed"]
+    direction = result["directions"][0]  # cam1 -> cam2: image 2 sampled where the truth says
+    assert 0.8 < direction["worst_misalignment_px"] < 1.5
+
+
+def test_missing_or_foreign_dense_files_are_named(ci_run, tmp_path):
+    pair, data, sidecars = _pair_and_data(ci_run, "fig4a")
+    copy = tmp_path / "fig4a"
+    shutil.copytree(sidecars[0].parent, copy)
+    images = [np.zeros(t.hit.shape + (3,)) for t in data.truths]
+    paths = [copy / p.name for p in sidecars]
+    sidecar = json.loads(paths[0].read_text())
+    del sidecar["dense"]
+    paths[0].write_text(json.dumps(sidecar))
+    with pytest.raises(dense.DenseInputError, match=r"cam1\.json: dense: missing"):
+        dense.load_dense(paths, images)
+    (copy / "cam2.dense.npz").write_bytes(b"not a zip")
+    with pytest.raises(render_dense.DenseError, match=r"cam2\.dense\.npz: <npz>: cannot be read"):
+        render_dense.load(copy / "cam2.dense.npz")
+    with pytest.raises(render_dense.DenseError, match=r"cam1_to_cam2\.npz: format"):
+        render_dense.load_correspondence(copy / "cam1.dense.npz")

@@ -1,0 +1,125 @@
+r"""How small a wrong camera the dense photometric check (check 3) catches: its column of the sensitivity table.
+
+``python -m validate.dense_sensitivity SCENARIO.toml ... --out DIR [--width W --height H]
+[--stride N]`` uses the renders and dense files on disk (``DIR/NAME/`` or ``DIR/NAME@WxH/``;
+what is missing is rendered first by ``render.render_scenario``, which also traces the dense
+ground truth), and climbs the ladder of ``validate.sensitivity`` (``STEPS`` x 10^k from
+``ANGLE_RANGE`` rad / ``TRANSLATION_RANGE`` m) for each pose parameter of camera 2
+(``validate.checks.perturbed_camera``, ``+delta`` and ``-delta``) until
+``validate.dense.photometric_direction`` in direction 1 -> 2 (the direction that tests camera
+2: camera 1's ground-truth points are the renderer's) fails for both signs: the misalignment
+above ``misalignment_px`` or too few agreeing pixels. ``stride`` judges every ``N``-th pixel
+in both directions (default 2: a quarter of the pixels, for speed; the check itself uses
+all). Writes ``DIR/dense-sensitivity.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pushbroom.trajectory import POSE_FIELDS
+from render.argtypes import whole_number
+
+from .checks import perturbed_camera
+from .dense import judged_pixels, load_dense, photometric_direction
+from .images import srgb_to_linear, write_bytes_atomic
+from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
+from .thresholds import DENSE, DenseThresholds
+
+FORMAT = "pushbroom-validate-dense-sensitivity"
+VERSION = 1
+
+
+def _fails(result: dict, limits: DenseThresholds) -> bool:
+    worst = result["worst_misalignment_px"]
+    return (worst is None or worst > limits.misalignment_px
+            or result["fraction_within"] < limits.photometric_min_fraction)
+
+
+def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 2, limits: DenseThresholds = DENSE,
+                     stream=None) -> dict:
+    """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
+    stream = stream or sys.stderr
+    cam1, cam2 = pair.cameras
+    judged = judged_pixels(data, 0, limits, stride)
+    baseline = photometric_direction((cam1, cam2), data, 0, limits, judged=judged)
+    record = {"name": pair.name, "stride": stride, "f_px": [float(cam1.f), float(cam2.f)],
+              "baseline": {k: baseline[k] for k in ("count", "fraction_within", "worst_misalignment_px")},
+              "parameters": {}}
+    for parameter in parameters:
+        steps = ladder(*(ANGLE_RANGE if parameter in ANGLES else TRANSLATION_RANGE), STEPS)
+        caught, tried = None, []
+        for delta in steps:
+            results = {}
+            for sign, key in ((1, "plus"), (-1, "minus")):
+                wrong = (cam1, perturbed_camera(cam2, parameter, sign * delta))
+                result = photometric_direction(wrong, data, 0, limits, judged=judged)
+                results[key] = {"fails": _fails(result, limits), "worst_misalignment_px": result["worst_misalignment_px"],
+                                "fraction_within": result["fraction_within"]}
+            tried.append({"delta": delta, **results})
+            print(f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
+                  f"{results['plus']['worst_misalignment_px']:.3f} / {results['minus']['worst_misalignment_px']:.3f} px",
+                  file=stream, flush=True)
+            if results["plus"]["fails"] and results["minus"]["fails"]:
+                caught = delta
+                break
+        record["parameters"][parameter] = {"unit": "rad" if parameter in ANGLES else "m", "caught_at": caught,
+                                           "tried": tried}
+    return record
+
+
+def main(scenarios, out, *, width=None, height=None, stride: int = 2, parameters=POSE_FIELDS, stream=None) -> dict:
+    """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
+    import render
+    import scenes
+
+    from .pipeline import CAMERA_NAMES, load_pair
+
+    out = Path(out)
+    records = []
+    for path in scenarios:
+        scenario = scenes.load_scenario(path, width=width, height=height)
+        render.render_scenario(path, out, scenario=scenario, stream=stream or sys.stderr)
+        folder = render.scenario_folder(out, scenario)
+        sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
+        pair, images = load_pair(sidecars, name=scenario.name)
+        data = load_dense(sidecars, [srgb_to_linear(e) for e in images])
+        record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, stream=stream)
+        record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
+        records.append(record)
+    report = {"format": FORMAT, "version": VERSION, "thresholds": DENSE.as_dict(), "steps": list(STEPS),
+              "scenarios": records}
+    write_bytes_atomic(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
+    lines = ["| parameter | " + " | ".join(f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]}"
+                                           for r in records) + " |",
+             "|---|" + "---|" * len(records)]
+    for parameter in parameters:
+        cells = []
+        for r in records:
+            caught = r["parameters"][parameter]["caught_at"]
+            cells.append("-" if caught is None else f"{caught:g} {r['parameters'][parameter]['unit']}")
+        lines.append(f"| `{parameter}` | " + " | ".join(cells) + " |")
+    write_bytes_atomic(out / "dense-sensitivity.md", ("\n".join(lines) + "\n").encode())
+    return report
+
+
+def cli(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m validate.dense_sensitivity", description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="+")
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--width", type=whole_number(2), default=None)
+    parser.add_argument("--height", type=whole_number(2), default=None)
+    parser.add_argument("--stride", type=whole_number(1), default=2)
+    parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
+    args = parser.parse_args(argv)
+    report = main(args.scenarios, args.out, width=args.width, height=args.height, stride=args.stride,
+                  parameters=tuple(args.parameters))
+    print((Path(args.out) / "dense-sensitivity.md").read_text(), end="")
+    return 0 if report["scenarios"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(cli())
