@@ -34,6 +34,7 @@ import json
 import os
 import shutil
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
@@ -48,9 +49,10 @@ from .single_pass import band_ranges
 FORMAT = "pushbroom-dense"
 CORRESPONDENCE_FORMAT = "pushbroom-correspondence"
 VERSION = 1
-#: Columns per POV-Ray parse of the dense pass, and rays per parse of the generic passes.
-DEFAULT_BAND = 256
+#: Rays per parse of the generic passes (object ids, occlusion). The dense pass splits the
+#: columns into ``jobs`` bands (one parse each, all at once), at most :data:`MAX_BAND` wide.
 RAYS_PER_RUN = 60_000
+MAX_BAND = 1024
 #: Metres. A hit counts as "inside" an object's bounding box within this margin (POV-Ray's
 #: extents are single precision: ~1e-6 m off at 10 m).
 EXTENT_MARGIN_M = 1e-5
@@ -160,12 +162,11 @@ def dense_key(scene_sha: str, camera_block: dict) -> str:
 
 # --- POV-Ray runs ------------------------------------------------------------------------
 
-_WRITE_HIT = """  #if (vlength(Nrm) = 0)
-    #write (Out, "0 0 0 0 0 0 0\\n")
-  #else
-    #write (Out, "1 ", vstr(3, P, " ", 0, 17), " ", vstr(3, Nrm, " ", 0, 17), "\\n")
-  #end
+#: One hit: point and normal, 17 decimals (a miss leaves the normal zero, which marks it).
+_WRITE_HIT = """  #write (Out, vstr(3, P, " ", 0, 17), " ", vstr(3, Nrm, " ", 0, 17), "\\n")
 """
+#: Numbers per traced ray in the output files.
+_ROW = 6
 
 
 def _array(name: str, rows) -> str:
@@ -185,8 +186,10 @@ def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> st
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
 #for (C, 0, {len(columns) - 1})
+ #declare Tc = T[C]; #declare FKc = Fk * K[C]; #declare Jc = J[C];
  #for (Row, 0, {camera.height - 1})
-  #declare P = trace(Pushbroom_scene, T[C], Fk * K[C] + (Row - Pv) * J[C], Nrm);
+  #declare Nrm = <0, 0, 0>;
+  #declare P = trace(Pushbroom_scene, Tc, FKc + (Row - Pv) * Jc, Nrm);
 {_WRITE_HIT} #end
 #end
 #write (Out, "end\\n")
@@ -215,6 +218,7 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
 #for (I, 0, {len(origins) - 1})
+  #declare Nrm = <0, 0, 0>;
   #declare P = trace({target}, O[I], D[I], Nrm);
 {_WRITE_HIT}#end
 #write (Out, "end\\n")
@@ -231,6 +235,12 @@ def _read_rows(path: Path, columns: int, rows: int) -> np.ndarray:
     return np.array(tokens[:-1], dtype=np.float64).reshape(rows, columns)
 
 
+def _flagged(rows: np.ndarray) -> np.ndarray:
+    """``(N, 7)``: hit flag (1: the normal is not zero), point, normal, from ``(N, 6)`` point, normal."""
+    hit = np.any(rows[:, 3:6] != 0, axis=1)
+    return np.concatenate([hit[:, None].astype(np.float64), rows], axis=1)
+
+
 class _Runner:
     """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all."""
 
@@ -242,6 +252,7 @@ class _Runner:
         self.jobs = jobs
         self.children = povray.Children()
         self.count = 0
+        self._lock = threading.Lock()
 
     def one(self, name: str, sdl: str, outputs: dict) -> dict:
         """Run one parse; ``outputs`` maps file name -> (columns, rows); returns the arrays."""
@@ -251,12 +262,16 @@ class _Runner:
         (self.workdir / image).unlink(missing_ok=True)
         return {file: _read_rows(self.workdir / file, *shape) for file, shape in outputs.items()}
 
-    def map(self, tasks) -> list[dict]:
-        """Run ``tasks`` (``(name, sdl, outputs)``) concurrently; results in order."""
+    def map(self, tasks, call=None) -> list:
+        """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
+
+        Each task is ``(name, sdl, outputs)`` for :meth:`one`, or any argument of ``call``.
+        """
         pool = ThreadPoolExecutor(max_workers=self.jobs)
+        call = call or (lambda task: self.one(*task))
         try:
             with povray.sigterm_interrupts():
-                return list(pool.map(lambda task: self.one(*task), tasks))
+                return list(pool.map(call, tasks))
         except BaseException as error:
             self.children.abandon(pool, self.workdir, "")
             if isinstance(error, KeyboardInterrupt):
@@ -266,8 +281,11 @@ class _Runner:
         finally:
             pool.shutdown(wait=True)
 
-    def trace(self, origins, directions, objects=None, label: str = "rays") -> np.ndarray:
-        """``(N, 7)`` hits (flag, point, normal) of rays, on the union or on ``objects[n]``."""
+    def trace(self, origins, directions, objects=None, label: str = "rays", serial: bool = False) -> np.ndarray:
+        """``(N, 7)`` hits (flag, point, normal) of rays, on the union or on ``objects[n]``.
+
+        ``serial``: run the parses one after the other in this thread (inside a :meth:`map` task).
+        """
         origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
         directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         if len(origins) == 0:
@@ -275,12 +293,14 @@ class _Runner:
         tasks = []
         for start in range(0, len(origins), RAYS_PER_RUN):
             stop = min(start + RAYS_PER_RUN, len(origins))
-            self.count += 1
-            name = f"{label}{self.count:04d}"
+            with self._lock:
+                self.count += 1
+                name = f"{label}{self.count:04d}"
             tasks.append((name, _rays_sdl(origins[start:stop], directions[start:stop], f"{name}.txt",
                                           None if objects is None else objects[start:stop]),
-                          {f"{name}.txt": (7, stop - start)}))
-        return np.concatenate([next(iter(r.values())) for r in self.map(tasks)])
+                          {f"{name}.txt": (_ROW, stop - start)}))
+        results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
+        return _flagged(np.concatenate([next(iter(r.values())) for r in results]))
 
 
 # --- the dense pass ----------------------------------------------------------------------
@@ -298,8 +318,11 @@ def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
 
 
 def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable: str, jobs: int = 2,
-                 band: int = DEFAULT_BAND, camera_name: str = "cam1", key: str = "") -> DenseTruth:
+                 band: int | None = None, camera_name: str = "cam1", key: str = "") -> DenseTruth:
     """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
+
+    ``band``: columns per parse; default ``ceil(width / jobs)`` (at most :data:`MAX_BAND`), so
+    that the ``jobs`` parses run at once and each resolves its own object ids right after.
 
     ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
     text's ``Pushbroom_objects``; ``scene_text`` must end with that table.
@@ -307,34 +330,40 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
     if "Pushbroom_scene" not in scene_text:
         raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
                          "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
-    jobs, band = check_count(jobs, "jobs"), check_count(band, "band")
+    jobs = check_count(jobs, "jobs")
+    band = min(-(-camera.width // jobs), MAX_BAND) if band is None else check_count(band, "band")
     runner = _Runner(scene_text, workdir, executable, jobs)
     bands = band_ranges(camera.width, band)
-    tasks = []
-    for n, columns in enumerate(bands):
-        outputs = {f"band{n:03d}.txt": (7, len(columns) * camera.height)}
-        extents = "extents.txt" if n == 0 else None
-        if extents:
-            outputs[extents] = (6, len(objects))
-        tasks.append((f"band{n:03d}", _columns_sdl(camera, columns, f"band{n:03d}.txt", extents), outputs))
-    results = runner.map(tasks)
     height, width = camera.height, camera.width
+    origin, direction = pixel_rays(camera)
+    ids = np.array([o.id for o in objects], dtype=np.int32)
+
+    def one_band(n):
+        """Trace band ``n``, then resolve its object ids (in the same worker: bands overlap)."""
+        columns = bands[n]
+        name = f"band{n:03d}"
+        outputs = {f"{name}.txt": (_ROW, len(columns) * height), f"{name}-extents.txt": (6, len(objects))}
+        result = runner.one(name, _columns_sdl(camera, columns, f"{name}.txt", f"{name}-extents.txt"), outputs)
+        rows = _flagged(result[f"{name}.txt"]).reshape(len(columns), height, 7).transpose(1, 0, 2)
+        hit = rows[..., 0] == 1
+        cut = slice(columns.start, columns.stop)
+        band_ids = np.zeros((height, len(columns)), dtype=np.int32)
+        band_ids[hit] = _object_ids(runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit],
+                                    result[f"{name}-extents.txt"].reshape(-1, 2, 3), ids)
+        return rows, band_ids
+
     raw = np.empty((height, width, 7))
-    for columns, result in zip(bands, results):
-        rows = result[f"band{bands.index(columns):03d}.txt"]
-        raw[:, columns.start:columns.stop] = rows.reshape(len(columns), height, 7).transpose(1, 0, 2)
-    extents = results[0]["extents.txt"].reshape(-1, 2, 3)
+    object_id = np.zeros((height, width), dtype=np.int32)
+    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band)):
+        raw[:, columns.start:columns.stop] = rows
+        object_id[:, columns.start:columns.stop] = band_ids
     hit = raw[..., 0] == 1
     point = np.where(hit[..., None], raw[..., 1:4], np.nan)
     normal = np.where(hit[..., None], raw[..., 4:7], np.nan)
-    origin, direction = pixel_rays(camera)
     cam_from_world, _ = camera.frames(np.arange(width, dtype=np.float64))
     offset = point - origin
     z_k = np.einsum("hwa,wa->hw", offset, cam_from_world[:, 2, :])
     ray_range = np.linalg.norm(offset, axis=-1)
-    ids = np.array([o.id for o in objects], dtype=np.int32)
-    object_id = np.zeros((height, width), dtype=np.int32)
-    object_id[hit] = _object_ids(runner, point[hit], origin[hit], direction[hit], extents, ids)
     return DenseTruth(point=point, hit=hit, z_k=z_k, ray_range=ray_range, normal=normal, object_id=object_id,
                       object_ids=ids, object_names=np.array([o.identifier for o in objects]),
                       camera=camera_name, key=key)
@@ -353,7 +382,7 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
     result[single] = ids[np.argmax(inside[single], axis=1)]
     pixel, candidate = np.nonzero(inside & ~single[:, None])
     if len(pixel):
-        hits = runner.trace(origins[pixel], directions[pixel], objects=candidate, label="ids")
+        hits = runner.trace(origins[pixel], directions[pixel], objects=candidate, label="ids", serial=True)
         gap = np.where(hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - points[pixel], axis=1), np.inf)
         best = np.full(len(points), np.inf)
         np.minimum.at(best, pixel, gap)

@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 from .images import write_bytes_atomic
-from .thresholds import THRESHOLDS, Thresholds
+from .thresholds import DENSE, THRESHOLDS, Thresholds
 
 FORMAT = "pushbroom-validate-report"
 VERSION = 1
@@ -75,6 +75,7 @@ def build_report(scenarios: list[dict], limits: Thresholds = THRESHOLDS) -> dict
         "version": VERSION,
         "passed": all(s["passed"] for s in scenarios) and bool(scenarios),
         "thresholds": limits.as_dict(),
+        "dense_thresholds": DENSE.as_dict(),
         "scenarios": scenarios,
     })
 
