@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import povray, tempfiles
+from . import images, povray, tempfiles
 from ._checks import check_count
 from .single_pass import band_ranges
 
@@ -529,17 +529,7 @@ def write_exr(path, truth: DenseTruth) -> Path:
     spec.attribute("pushbroom:camera", truth.camera)
     spec.attribute("pushbroom:object_ids", json.dumps(dict(zip(truth.object_names.tolist(),
                                                                 truth.object_ids.tolist()))))
-    temporary = tempfiles.temporary_name(path)
-    output = oiio.ImageOutput.create(str(temporary))
-    if output is None or not output.open(str(temporary), spec):
-        raise OSError(f"{path}: cannot write: {oiio.geterror()}")
-    try:
-        if not output.write_image(data):
-            raise OSError(f"{path}: cannot write: {output.geterror()}")
-    finally:
-        output.close()
-    os.replace(temporary, path)
-    return path
+    return images.write_spec(path, spec, data)
 
 
 # --- the stage ---------------------------------------------------------------------------

@@ -61,8 +61,19 @@ def write_image(path: Path, pixels16: np.ndarray, metadata: dict, bits: int = 16
     spec.attribute("Software", "pushbroom-stereo render")
     for key, value in metadata.items():
         spec.attribute(f"pushbroom:{key}", json.dumps(value, sort_keys=True))
+    return write_spec(path, spec, data)
+
+
+def write_spec(path: Path, spec, data: np.ndarray) -> Path:
+    """Write ``data`` with the OpenImageIO ``spec`` to ``path`` atomically (temporary name, then rename).
+
+    The temporary name keeps the suffix (``.cam1.tmp-<pid>.png``), which picks the format.
+    """
+    import OpenImageIO as oiio
+
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = tempfiles.temporary_name(path)  # .cam1.tmp-<pid>.png: the suffix picks the format
+    temporary = tempfiles.temporary_name(path)
     output = oiio.ImageOutput.create(str(temporary))
     if output is None or not output.open(str(temporary), spec):
         raise OSError(f"{path}: cannot write: {oiio.geterror()}")

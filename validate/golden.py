@@ -125,7 +125,11 @@ def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None
 
     The Figure 4 goldens and ``report.json`` are left as they are.
     """
-    report = run(out, scenarios, stream=stream)
+    return _write_dense(run(out, scenarios, stream=stream), out, golden_dir)
+
+
+def _write_dense(report: dict, out, golden_dir) -> list[Path]:
+    """Copy the run's dense figures and write ``dense.json`` into ``golden_dir``; returns the paths."""
     out, golden_dir = Path(out), Path(golden_dir)
     written = []
     for scenario in report["scenarios"]:
@@ -147,13 +151,7 @@ def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> l
         target = golden_dir / f"{scenario['name']}.png"
         write_bytes_atomic(target, (out / scenario["figure"]).read_bytes())
         written.append(target)
-        if scenario.get("dense_figure"):
-            target = golden_dir / f"{scenario['name']}-dense.png"
-            write_bytes_atomic(target, (out / scenario["dense_figure"]).read_bytes())
-            written.append(target)
-    target = golden_dir / "dense.json"
-    write_bytes_atomic(target, (json.dumps(dense_numbers(report), indent=2, sort_keys=True) + "\n").encode())
-    written.append(target)
+    written += _write_dense(report, out, golden_dir)
     for scenario in report["scenarios"]:  # no machine-specific paths in the committed copy
         path = Path(scenario["scenario_file"]).resolve()
         scenario["scenario_file"] = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name
