@@ -93,5 +93,5 @@ def test_missing_or_foreign_dense_files_are_named(ci_run, tmp_path):
     (copy / "cam2.dense.npz").write_bytes(b"not a zip")
     with pytest.raises(render_dense.DenseError, match=r"cam2\.dense\.npz: <npz>: cannot be read"):
         render_dense.load(copy / "cam2.dense.npz")
-    with pytest.raises(render_dense.DenseError, match=r"cam1_to_cam2\.npz: format"):
-        render_dense.load_correspondence(copy / "cam1.dense.npz")
+    with pytest.raises(render_dense.DenseError, match=r"cam1\.dense\.npz: format: expected 'pushbroom-correspondence'"):
+        render_dense.load_correspondence(copy / "cam1.dense.npz")  # a dense file is not a correspondence
