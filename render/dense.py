@@ -571,6 +571,10 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
     stream = stream or sys.stdout
     folder = Path(folder)
     remove_stale_scratch(folder)
+    if "Pushbroom_scene" not in scene_text:
+        print(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
+              "(its objects are not named objects, docs/scenes.md)", file=stream)
+        return {}
     names = scenario.CAMERA_NAMES
     scene_sha = groundtruth.sha256_text(scene_text)
     keys = {name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))

@@ -74,7 +74,8 @@ def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
 
     A marker's id is its feature's id; environment object ``n`` (0-based) has id ``-(n + 1)``.
     """
-    environment = _generator(scene).objects(scene.seed, dict(scene.params))
+    named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
+    environment = named(scene.seed, dict(scene.params)) if named else ()
     out = [SceneObject(name, -(n + 1), description) for n, (name, description) in enumerate(environment)]
     out += [SceneObject(marker_identifier(f), int(f.id), f"marker of feature {f.id} {f.name}") for f in scene.features]
     return tuple(out)
@@ -83,9 +84,12 @@ def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
 def object_table_text(scene: SceneSpec) -> str:
     """The SDL object table for ``trace()``: ``Pushbroom_objects``, ``Pushbroom_object_ids``, ``Pushbroom_scene``.
 
-    Declarations only: it adds nothing to the rendered image.
+    Declarations only: it adds nothing to the rendered image. Empty when the generator names
+    no objects (then there is no dense ground truth).
     """
     table = scene_objects(scene)
+    if not any(o.id < 0 for o in table):
+        return ""
     names = ", ".join(o.identifier for o in table)
     ids = ", ".join(str(o.id) for o in table)
     members = " ".join(f"object {{ {o.identifier} }}" for o in table)

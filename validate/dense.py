@@ -450,11 +450,17 @@ def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=Non
     """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
 
     ``encoded_images`` are the sRGB panoramas of ``validate.pipeline.load_pair``. Adds
-    ``record["dense_figure"]`` when ``figure_path`` is given. Returns the dense checks.
+    ``record["dense_figure"]`` when ``figure_path`` is given. Returns the dense checks; an
+    empty dict, and ``record["dense_skipped"]`` saying why, for a scene whose text has no
+    object table (a scene that does not name its objects has no dense ground truth).
     """
     from .dense_figure import draw_dense_figure
     from .images import srgb_to_linear, write_png
 
+    text = (json.loads(Path(sidecars[0]).read_text()).get("scene") or {}).get("text", "")
+    if "Pushbroom_scene" not in text:
+        record["dense_skipped"] = "the scene text declares no Pushbroom_scene (no named objects)"
+        return {}
     data = load_dense(sidecars, [srgb_to_linear(np.asarray(e, dtype=np.float64)) for e in encoded_images])
     result = check_dense(pair, data, limits)
     record["checks"].update(result["checks"])

@@ -186,8 +186,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
-        if dense:
-            validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png")
+        if dense and validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png"):
             record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
