@@ -22,8 +22,8 @@ For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense f
    normal; lights read from the scene text). Reported: the
    median ``|r|`` and the fraction within ``photometric_tolerance``, and the misalignment:
    the affine field by which image ``b`` must be moved to match image ``a`` at the judged
-   pixels (:func:`misalignment_field`, robust Gauss-Newton), its largest value at the
-   corners of image ``a``. A wrong camera moves image ``b``'s samples by a smooth field,
+   pixels (:func:`misalignment_field`, robust Gauss-Newton), its largest value over the
+   judged pixels. A wrong camera moves image ``b``'s samples by a smooth field,
    which this estimate over tens of thousands of pixels shows far below a pixel. Direction
    ``1 -> 2`` tests camera 2 (camera 1's points are the renderer's), ``2 -> 1`` camera 1.
 4. ``dense_consistency``: camera ``a``'s point and camera ``b``'s points bilinearly
@@ -432,7 +432,7 @@ def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) 
 
 
 def check_dense(pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
-    """All dense checks of a pair with its cameras under test: ``{"checks": {...}, "maps": {...}}``."""
+    """All dense checks of a pair with its cameras under test: ``{"checks": {key: check}, "residual_maps": [2 x (H, W)]}``."""
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
     checks = {
