@@ -52,17 +52,18 @@ def test_dense_checks_pass_on_the_shipped_scenarios(ci_run):
 
 @pytest.mark.parametrize("parameter, delta", [("phi", 1e-2), ("theta", 1e-2), ("ty", 0.05)])
 def test_checks_1_to_3_fail_on_a_wrong_camera(ci_run, parameter, delta):
+    """Camera 2 off in one pose parameter (the right cameras pass: the test above)."""
     pair, data, _ = _pair_and_data(ci_run, "fig4a")
     cam1, cam2 = pair.cameras
     wrong = (cam1, perturbed_camera(cam2, parameter, delta))
-    assert dense.check_reprojection(pair.cameras, data)["passed"]
-    assert not dense.check_reprojection(wrong, data)["passed"]
+    reprojection = dense.check_reprojection(wrong, data)
+    assert not reprojection["passed"]
+    assert [c["over_threshold"] == 0 for c in reprojection["cameras"]] == [True, False]  # camera 2 only
     assert not dense.check_epipolar(wrong, data)["passed"]
-    right = dense.photometric_direction(pair.cameras, data, 0)
-    moved = dense.photometric_direction(wrong, data, 0)
-    assert right["worst_misalignment_px"] <= dense.DENSE.misalignment_px
-    assert moved["worst_misalignment_px"] > dense.DENSE.misalignment_px
-    assert not dense.check_photometric(wrong, data)["passed"]
+    photometric = dense.check_photometric(wrong, data)
+    assert not photometric["passed"]
+    # direction 1 -> 2 tests camera 2: its image is sampled where the wrong camera says
+    assert photometric["directions"][0]["worst_misalignment_px"] > dense.DENSE.misalignment_px
 
 
 @pytest.mark.parametrize("name", ["fig4b", "concentric"])

@@ -162,7 +162,8 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
     render_missing : bool
         Call ``render`` first (it skips what is up to date); else use what is on disk.
     dense : bool
-        Run the dense checks (``validate.dense``) and draw ``figures/NAME-dense.png``.
+        Trace the dense ground truth (``render``), run the dense checks (``validate.dense``)
+        and draw ``figures/NAME-dense.png``.
 
     Returns
     -------
@@ -179,7 +180,8 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
     for path in scenarios:
         scenario = scenes.load_scenario(path, width=width, height=height)
         if render_missing:
-            render.render_scenario(path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr)
+            render.render_scenario(path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr,
+                                   dense=dense)
         folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
         sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
         _say(f"validate: {scenario.name}: checking {folder}", stream)
