@@ -28,6 +28,9 @@ def cli(argv=None) -> int:
                         help="columns per single-pass POV-Ray run, default: %(default)s")
     parser.add_argument("--no-dense", dest="dense", action="store_false",
                         help="skip the dense ground truth and correspondences (render/dense.py)")
+    parser.add_argument("--unsafe-no-sandbox", action="store_true",
+                        help="render scene files the project did not write without the sandbox "
+                             "(they can then read and write any file you can; docs/render.md)")
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -44,7 +47,7 @@ def cli(argv=None) -> int:
 def _render(args) -> int:
     try:
         pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force, jobs=args.jobs, band=args.band,
-                      dense=args.dense)
+                      unsafe_no_sandbox=args.unsafe_no_sandbox, dense=args.dense)
     except (povray.PovrayMissingError, povray.PovrayError, single_pass.ProbeError, dense.DenseError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1

@@ -153,6 +153,11 @@ class Correspondence:
     key: str
 
 
+def has_object_table(scene_text: str) -> bool:
+    """Whether the scene text ends with the object table of ``scenes.text`` (``Pushbroom_scene``)."""
+    return "#declare Pushbroom_scene = union {" in scene_text
+
+
 def dense_key(scene_sha: str, camera_block: dict) -> str:
     """The hash of what a camera's dense truth is traced from: scene text, intrinsics, poses."""
     text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True,
@@ -327,7 +332,7 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
     ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
     text's ``Pushbroom_objects``; ``scene_text`` must end with that table.
     """
-    if "Pushbroom_scene" not in scene_text:
+    if not has_object_table(scene_text):
         raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
                          "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
     jobs = check_count(jobs, "jobs")
@@ -571,7 +576,7 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
     stream = stream or sys.stdout
     folder = Path(folder)
     remove_stale_scratch(folder)
-    if "Pushbroom_scene" not in scene_text:
+    if not has_object_table(scene_text):
         print(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
               "(its objects are not named objects, docs/scenes.md)", file=stream)
         return {}

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from . import room
+from . import external, room
 from .spec import SceneSpec
 
 #: Generator name -> module with ``read_params(Table)``, ``environment_text(seed, params)``,
@@ -34,15 +34,18 @@ class SceneObject:
     description: str
 
 
-def marker_text(feature) -> str:
-    """One feature's marker: a flat emissive sphere that casts no shadow and is never reflected."""
+def marker_sdl(feature) -> str:
+    """One feature's marker written in place: a flat emissive sphere that casts no shadow and is never reflected."""
     x, y, z = (repr(float(c)) for c in feature.position)
     r, g, b = (repr(float(c)) for c in feature.marker.rgb)
-    return room.declared(
-        marker_identifier(feature),
-        f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
-        f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
-        f"  no_shadow no_reflection }}")
+    return (f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
+            f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
+            f"  no_shadow no_reflection }}")
+
+
+def marker_text(feature) -> str:
+    """One feature's marker as a named object ``Feature_<id>`` (:func:`marker_sdl`, declared, one instance)."""
+    return room.declared(marker_identifier(feature), marker_sdl(feature))
 
 
 def marker_identifier(feature) -> str:
@@ -108,4 +111,6 @@ def scene_text(scene: SceneSpec) -> str:
     >>> text == scene_text(SceneSpec("room", 3, dict(room.DEFAULTS))), "camera" in text
     (True, False)
     """
+    if scene.generator == external.GENERATOR:  # a user's file: markers in its frame (scenes/external.py)
+        return external.scene_text(scene, marker_sdl)  # written in place: no object table, no dense truth
     return environment_text(scene) + markers_text(scene) + object_table_text(scene)

@@ -457,8 +457,10 @@ def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=Non
     from .dense_figure import draw_dense_figure
     from .images import srgb_to_linear, write_png
 
+    from render.dense import has_object_table
+
     text = (json.loads(Path(sidecars[0]).read_text()).get("scene") or {}).get("text", "")
-    if "Pushbroom_scene" not in text:
+    if not has_object_table(text):
         record["dense_skipped"] = "the scene text declares no Pushbroom_scene (no named objects)"
         return {}
     data = load_dense(sidecars, [srgb_to_linear(np.asarray(e, dtype=np.float64)) for e in encoded_images])
