@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import locks, pipeline, povray, single_pass, tempfiles
+from . import dense, locks, pipeline, povray, single_pass, tempfiles
 from .argtypes import whole_number
 
 #: Exit status of a file-system or environment error (docs/render.md, README).
@@ -38,6 +38,8 @@ def cli(argv=None) -> int:
     parser.add_argument("--unsafe-no-sandbox", action="store_true",
                         help="render scene files the project did not write without the sandbox "
                              "(they can then read and write any file you can; docs/render.md)")
+    parser.add_argument("--no-dense", dest="dense", action="store_false",
+                        help="skip the dense ground truth and correspondences (render/dense.py)")
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -54,7 +56,7 @@ def cli(argv=None) -> int:
 def _render(args) -> int:
     return run_reporting(lambda: pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force,
                                                jobs=args.jobs, band=args.band,
-                                               unsafe_no_sandbox=args.unsafe_no_sandbox), "error")
+                                               unsafe_no_sandbox=args.unsafe_no_sandbox, dense=args.dense), "error")
 
 
 def run_reporting(work, prefix: str) -> int:
@@ -69,7 +71,7 @@ def run_reporting(work, prefix: str) -> int:
     except povray.PovrayError as error:
         print(f"{prefix}: {error.one_line()}", file=sys.stderr)
         return 1
-    except (povray.PovrayMissingError, single_pass.ProbeError) as error:
+    except (povray.PovrayMissingError, single_pass.ProbeError, dense.DenseError) as error:
         print(f"{prefix}: {error}", file=sys.stderr)
         return 1
     except ValueError as error:  # ScenarioError, SidecarError, SinglePassUnsupported, a bad parameter

@@ -202,7 +202,7 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
 
 def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
                     band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None,
-                    unsafe_no_sandbox: bool = False) -> dict:
+                    unsafe_no_sandbox: bool = False, dense: bool = True) -> dict:
     """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
 
     ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
@@ -215,6 +215,9 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     A scene the project did not write (``[scene] file``) renders in the sandbox
     (render/sandbox.py), or is refused when this machine cannot build it, unless
     ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``).
+
+    ``dense``: then trace the dense ground truth and correspondences (``render.dense.update``,
+    skipped when up to date).
     """
     import scenes
 
@@ -231,11 +234,11 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
                                                       for ext in (suffix, "json"))])
     with locks.folder_lock(out_dir, stream):  # one process at a time in out/<name>/ (render/locks.py)
         return _render_locked(path, out, out_dir, scenario, suffix, mode, force, jobs, band, stream,
-                              unsafe_no_sandbox)
+                              unsafe_no_sandbox, dense)
 
 
 def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, force: bool, jobs, band,
-                   stream, unsafe_no_sandbox: bool) -> dict:
+                   stream, unsafe_no_sandbox: bool, dense: bool) -> dict:
     """:func:`render_scenario` once the folder is locked."""
     import scenes
 
@@ -316,11 +319,16 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         print(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
               f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
         written[cam_name] = sidecar_path
+    if dense:
+        from . import dense as dense_truth
+
+        dense_truth.update(out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force,
+                           stream=stream)
     return written
 
 
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False) -> dict:
+         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False, dense: bool = True) -> dict:
     """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
     if mode is not None and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
@@ -334,5 +342,5 @@ def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int
     result = {}
     for path, scenario in zip(scenarios, loaded):
         result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, scenario=scenario,
-                                            unsafe_no_sandbox=unsafe_no_sandbox)
+                                            unsafe_no_sandbox=unsafe_no_sandbox, dense=dense)
     return result

@@ -11,7 +11,7 @@ from .markers import PALETTE, Marker
 from .scenario import load_scenario, load_scenarios
 from .visibility import sighting
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
-from .text import GENERATORS, environment_text, markers_text, scene_text
+from .text import GENERATORS, SceneObject, environment_text, markers_text, scene_objects, scene_text
 from .trajectories import trajectory_from_spec
 
 #: The scenarios shipped with the package.
@@ -27,6 +27,7 @@ __all__ = [
     "Marker",
     "RenderSettings",
     "Scenario",
+    "SceneObject",
     "ScenarioError",
     "SceneSpec",
     "environment_text",
@@ -34,6 +35,7 @@ __all__ = [
     "load_scenarios",
     "markers",
     "markers_text",
+    "scene_objects",
     "scene_text",
     "sighting",
     "trajectory_from_spec",

@@ -20,6 +20,7 @@ import numpy as np
 from pushbroom import POSE_FIELDS
 
 from .checks import Feature, Observation, Pair, check_pair
+from .dense import validate_dense
 from .detect import detect_markers
 from .figure import draw_figure4
 from .images import ImageError, read_panorama, write_png
@@ -167,7 +168,7 @@ def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = 
 
 def main(scenarios, out, *, mode: str | None = None, force: bool = False, width: int | None = None,
          height: int | None = None, min_width: int = 960, render_missing: bool = True,
-         limits: Thresholds = THRESHOLDS, stream=None) -> dict:
+         limits: Thresholds = THRESHOLDS, stream=None, dense: bool = True) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
     Parameters
@@ -184,6 +185,9 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         Figures of narrower panoramas are upscaled to at least this width.
     render_missing : bool
         Call ``render`` first (it skips what is up to date); else use what is on disk.
+    dense : bool
+        Trace the dense ground truth (``render``), run the dense checks (``validate.dense``)
+        and draw ``figures/NAME-dense.png``.
 
     Returns
     -------
@@ -208,7 +212,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         with render.locks.folder_lock(folder, stream or sys.stderr) if writable else contextlib.nullcontext():
             if render_missing:
                 render.render_scenario(path, out, mode=mode, force=force, scenario=scenario,
-                                       stream=stream or sys.stderr)
+                                       stream=stream or sys.stderr, dense=dense)
             else:
                 _refuse_stale(path, out, folder, scenario)
             sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
@@ -216,6 +220,8 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
             pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
+        if dense and validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png"):
+            record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)

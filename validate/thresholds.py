@@ -104,6 +104,15 @@ class RegressionTolerances:
     pixel_abs: float = 0.02
     #: Metres, relative to depth: structure errors may move by this much.
     structure_relative: float = 1e-3
+    #: Dense checks (``tests/golden/dense.json``): fractions of judged pixels within the
+    #: photometric tolerance may move by this much (absolute).
+    dense_fraction_abs: float = 0.01
+    #: Pixels: the dense misalignment (check 3) may move by this much per direction.
+    dense_misalignment_px: float = 0.01
+    #: Relative: counts of judged pixels and correspondences may change by this fraction.
+    dense_count_relative: float = 0.01
+    #: Cells: the worst dense consistency ratio (check 4) may move by this much.
+    dense_consistency_cells: float = 0.05
     #: Geometry-only numbers (``*_truth*``, ``reprojection``) are compared as "still below
     #: their threshold" rather than by value: they sit at rounding level (~1e-13 px) and
     #: change with the BLAS, not with the geometry.
@@ -112,5 +121,67 @@ class RegressionTolerances:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class DenseThresholds:
+    """Pass/fail limits of the dense checks (``validate.dense``; docs/validate.md, "Dense checks")."""
+
+    #: Pixels. Check 1: every ground-truth point (``render.dense``), projected by the camera
+    #: under test (``PushbroomCamera.project``), lands on its own pixel centre: the nearest
+    #: root's ``hypot(u - column, v - row)``. The point lies on the pixel's ray to rounding
+    #: (~1e-15 m), so a right camera gives ~1e-12 px; the issue asks for 1e-6.
+    reprojection_px: float = 1e-6
+    #: Pixels. Check 2: every visible correspondence ``(u2, v2)`` lies on the epipolar curve of
+    #: its pixel (``pushbroom.curve_at``: ``|v2 - v2_curve(u2)|``, which bounds the
+    #: perpendicular distance), both ways, with the cameras under test.
+    epipolar_px: float = 1e-6
+    #: Linear intensity (luminance, 0..1). Check 3: a judged pixel "agrees" when
+    #: ``|Y2(u2, v2) - Y1(u1, v1)|`` is at most this: 1 % of white, about 5 8-bit sRGB levels in
+    #: the room's mid-greys. (Bilinear sampling of image 2 and the different footprints of the
+    #: two pixels on the surface leave residuals of this order on fine texture.)
+    photometric_tolerance: float = 0.01
+    #: Fraction. Check 3 needs at least this fraction of the judged pixels to agree: a gross
+    #: check (a wrong image, another scene). Measured with right cameras at the CI size:
+    #: 0.68-0.83 per direction over the six shipped pairs (fine texture and checker edges,
+    #: averaged over different footprints, differ by more than 1 %); a one-pixel shift of
+    #: image 2 lowers it only to 0.49-0.74, so the misalignment below is the real test.
+    photometric_min_fraction: float = 0.5
+    #: Pixels. Check 3 may compare both images smoothed by a Gaussian of this sigma (judging
+    #: only pixels whose 3-sigma support lies on one object in both). 0 = not smoothed:
+    #: measured on fig4a at the CI size, smoothing by 0.7-1.5 px *raised* the median residual
+    #: from 1e-5 to 2e-3-5e-3 (the same image-space kernel covers different surface areas in
+    #: the two cameras) and did not lower the right cameras' misalignment.
+    smoothing_sigma_px: float = 0.0
+    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, an affine
+    #: field fitted robustly to all judged pixels (``validate.dense.misalignment_field``),
+    #: at its largest over the judged pixels, must stay at or below this. A wrong camera
+    #: shifts the images against each other by a smooth field. Measured at the CI size
+    #: (docs/validate.md): right cameras 0.015-0.06 px in 10 of the 12 directions of the six
+    #: pairs, 0.17 (parallel 1->2) and 0.29 (vvp4dof 2->1); a one-pixel shift of image 2
+    #: 1.08-1.21 px.
+    misalignment_px: float = 0.4
+    #: Gauss-Newton iterations of the misalignment fit (the first unweighted, then Tukey).
+    misalignment_iterations: int = 6
+    #: Radians. Check 3 judges no pixel where, for some light, the half vector of light and
+    #: either camera's view direction is within this angle of the surface normal: there a
+    #: Blinn highlight (view dependent) of the room's finishes (exponent ``1 / roughness``
+    #: >= 20) reaches more than ``cos(0.6)^20`` = 2 % of its peak.
+    highlight_angle_rad: float = 0.6
+    #: Multiple of the local pixel footprint. Check 4: camera 1's point and camera 2's point
+    #: bilinearly interpolated at the correspondence are the same surface point within this
+    #: many target cells, a cell's size being the largest distance between its four corner
+    #: points: the interpolated point lies in the corners' convex hull and the true point on
+    #: the surface between them, so interpolation explains up to one cell (a cell across a
+    #: box's edge or on a sphere: measured up to 0.67 on fig4a at the CI size).
+    consistency_cells: float = 1.0
+    #: Fraction. Check 4: detected marker centroids, rounded to the nearest pixel, must lie on
+    #: a pixel whose object id is that marker's, for at least this fraction of detections
+    #: (all of them: a centroid is inside its blob).
+    marker_id_fraction: float = 1.0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
 THRESHOLDS = Thresholds()
+DENSE = DenseThresholds()
 REGRESSION = RegressionTolerances()
