@@ -99,7 +99,7 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
               "dv_px": ("offset_v.png", "Correspondence offset v2 - v1 ({source})", "pixels (rows)")}
     for key, (name, title, unit) in titles.items():
         total = summed(records, key) or {"lo": 0.0, "hi": 1.0, "counts": [0], "below": 0, "above": 0, "source": "-"}
-        source = {"features": "feature observations"}.get(total["source"], total["source"])
+        source = {"features": "feature observations", "dense": "every pixel"}.get(total["source"], total["source"])
         _write_png(out / CARD_DIR / name, histogram_image(total["counts"], total["lo"], total["hi"],
                                                           title.format(source=source), unit,
                                                           (total["below"], total["above"])))
@@ -192,7 +192,8 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
         "`pair.images` are `(H, W, 3)` float32 sRGB in 0..1, `pair.cameras` `pushbroom.PushbroomCamera` "
         "objects rebuilt from the sidecars, `pair.record` the manifest record "
         "(`manifest.jsonl`, one JSON line per pair; fields in `docs/dataset.md`). "
-        "`dataset.load(DIR, status=\"failed\")` iterates the failed pairs instead.",
+        "`dataset.load(DIR, status=\"failed\")` iterates the failed pairs instead; `pair.dense()` and "
+        "`pair.dense_correspondence()` load the per-pixel ground truth (when the dataset has it).",
         "",
     ]
     return tempfiles.write_text(out / "README.md", "\n".join(lines))

@@ -72,6 +72,8 @@ class Config:
     classes : tuple of str     motion classes (a subset of :data:`CLASSES`), round robin
     antialias : bool           supersample each pixel (``[render]`` of the scenario)
     supersample : int          sub-pixels per pixel side when antialiasing
+    dense : bool               trace the dense ground truth (``render.dense``) and run the
+                               dense checks (``validate.dense``) for every pair
     """
 
     width: int = 320
@@ -79,6 +81,7 @@ class Config:
     classes: tuple[str, ...] = CLASSES
     antialias: bool = True
     supersample: int = 2
+    dense: bool = True
 
     def __post_init__(self):
         for name in ("width", "height"):
@@ -97,13 +100,14 @@ class Config:
 
     def to_json(self) -> dict:
         return {"width": self.width, "height": self.height, "classes": list(self.classes),
-                "antialias": self.antialias, "supersample": self.supersample,
+                "antialias": self.antialias, "supersample": self.supersample, "dense": self.dense,
                 "distribution_version": VERSION}
 
     @classmethod
     def from_json(cls, data: dict) -> "Config":
         return cls(width=int(data["width"]), height=int(data["height"]), classes=tuple(data["classes"]),
-                   antialias=bool(data["antialias"]), supersample=int(data["supersample"]))
+                   antialias=bool(data["antialias"]), supersample=int(data["supersample"]),
+                   dense=bool(data.get("dense", True)))
 
 
 @dataclass(frozen=True)

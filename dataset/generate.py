@@ -120,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--supersample", type=_whole(2), default=Config.supersample,
                      help="antialiasing sub-pixels per pixel side, default: %(default)s")
     gen.add_argument("--no-antialias", action="store_true", help="one ray per pixel")
+    gen.add_argument("--no-dense", action="store_true",
+                     help="no dense per-pixel ground truth or dense checks (render and validate are much faster)")
     gen.add_argument("--scheduler", default=None,
                      help="address of an existing Dask scheduler (tcp://host:8786); default: a local cluster")
     gen.add_argument("--workers", type=_whole(1), default=None,
@@ -139,7 +141,7 @@ def main(argv=None, *, stream=None) -> int:
     scheduler = args.scheduler or dask.config.get("scheduler-address", None)
     try:
         config = Config(width=args.size[0], height=args.size[1], classes=tuple(args.classes),
-                        antialias=not args.no_antialias, supersample=args.supersample)
+                        antialias=not args.no_antialias, supersample=args.supersample, dense=not args.no_dense)
         with sigterm_interrupts():
             result = generate(args.count, args.out, seed=args.seed, config=config, scheduler=scheduler,
                               workers=args.workers, stream=stream)

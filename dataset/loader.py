@@ -42,6 +42,23 @@ class StereoPair:
     truths: tuple
     record: dict
 
+    def dense(self):
+        """``(DenseTruth, DenseTruth)`` of ``cam1``, ``cam2`` (``render.dense.load``): per-pixel
+        world point, hit mask, depth ``z_k``, ray range, normal and object id; None for a
+        dataset made without dense ground truth."""
+        from render import dense
+
+        paths = [self.folder / f"{cam}.dense.npz" for cam in ("cam1", "cam2")]
+        return tuple(dense.load(path) for path in paths) if all(p.is_file() for p in paths) else None
+
+    def dense_correspondence(self):
+        """``(cam1 -> cam2, cam2 -> cam1)`` ``render.dense.Correspondence``: for every pixel, where
+        its point is seen in the other image and whether visible; None without dense ground truth."""
+        from render import dense
+
+        paths = [self.folder / name for name in ("cam1_to_cam2.npz", "cam2_to_cam1.npz")]
+        return tuple(dense.load_correspondence(path) for path in paths) if all(p.is_file() for p in paths) else None
+
     @property
     def correspondences(self) -> np.ndarray:
         """``(N, 4)`` float64 ``u1, v1, u2, v2`` (pixels) of the features both cameras see."""

@@ -41,6 +41,9 @@ RECORD = "pair.json"
 #: folder but itself, so files that render adds (dense ground truth, issue #10) are covered too.
 FILES = ("scenario.toml", "scene.pov", "cam1.png", "cam1.json", "cam2.png", "cam2.json",
          "report.json", "report.md", "figure.png")
+#: ... and with dense ground truth (docs/render.md, "Dense ground truth"; docs/validate.md).
+DENSE_FILES = ("cam1.dense.npz", "cam1.dense.exr", "cam2.dense.npz", "cam2.dense.exr",
+               "cam1_to_cam2.npz", "cam2_to_cam1.npz", "dense-figure.png")
 
 #: Figure 4 of a pair is drawn at least this wide (validate's own default), so that its
 #: legend and labels are legible at small panorama sizes.
@@ -171,6 +174,22 @@ def _statistics(pair, cameras) -> dict:
     }
 
 
+def _dense_statistics(folder: Path, width: int, height: int) -> dict:
+    """From the dense ground truth: histograms of every hit pixel's depth (both cameras) and of
+    every visible cam1 -> cam2 correspondence's offset, depth range and coverage."""
+    from render import dense
+
+    truths = [dense.load(folder / f"{name}.dense.npz") for name in ("cam1", "cam2")]
+    z = np.concatenate([truth.z_k[truth.hit] for truth in truths])
+    corr = dense.load_correspondence(folder / "cam1_to_cam2.npz")
+    visible = corr.status == 1
+    rows, cols = np.nonzero(visible)
+    summary = {"min": float(z.min()), "median": float(np.median(z)), "max": float(z.max())} if z.size else None
+    return {"histograms": _histograms(z, corr.u[visible] - cols, corr.v[visible] - rows, width, height, "dense"),
+            "dense": {"depth_m": summary, "hit_fraction": [float(np.mean(truth.hit)) for truth in truths],
+                      "visible_fraction_1_to_2": float(np.mean(visible))}}
+
+
 def _check_summary(scenario_record: dict) -> dict:
     checks = scenario_record.get("checks", {})
     failing = sorted(name for name, check in checks.items() if not check.get("passed", False))
@@ -231,6 +250,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
     import render
     import scenes
     import validate
+    from render import locks
     from validate.report import build_report, write_report
 
     out = Path(out)
@@ -252,7 +272,8 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         drawn_s = time.monotonic() - start
         _probe_in(scratch)
         with contextlib.redirect_stderr(log):  # render's progress bars: one line per camera, kept for errors
-            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, stream=log)
+            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, stream=log,
+                                   dense=config.dense)
         _probe_out(scratch)
         rendered_s = time.monotonic() - start - drawn_s
         folder = render.scenario_folder(scratch, scenario)
@@ -261,6 +282,12 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)
         limits = limits or validate.THRESHOLDS
         record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=FIGURE_MIN_WIDTH)
+        sidecars = [work / "cam1.json", work / "cam2.json"]
+        if config.dense:
+            from validate.dense import validate_dense
+
+            validate_dense(pair, sidecars, images, record, work / "dense-figure.png")
+            record["dense_figure"] = "dense-figure.png"
         record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=["cam1.json", "cam2.json"],
                       size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]})
         report = build_report([record], limits)
@@ -279,10 +306,14 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
             "room_seed": int(scenario.scene.seed), "features": len(scenario.scene.features),
             "validation": checks,
             **_statistics(pair, scenario.cameras),
+            **(_dense_statistics(work, scenario.width, scenario.cameras[0].height) if config.dense else {}),
             "seconds": {"draw": round(drawn_s, 3), "render": round(rendered_s, 3), "validate": round(validated_s, 3)},
             "worker": {"host": host, "pid": os.getpid()},
         }
-        missing = [file for file in FILES if not (work / file).is_file()]
+        # render's folder lock (render/locks.py) stays behind by design; this scratch folder is
+        # ours alone and finished, so it goes before the folder moves into place.
+        (work / locks.LOCK_NAME).unlink(missing_ok=True)
+        missing = [file for file in FILES + (DENSE_FILES if config.dense else ()) if not (work / file).is_file()]
         if missing:
             raise RuntimeError(f"{work}: render or validate did not write {', '.join(missing)}")
         names = sorted(p.name for p in work.iterdir() if p.is_file() and p.name != RECORD and not p.name.startswith("."))

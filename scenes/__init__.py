@@ -8,10 +8,10 @@ the scene as POV-Ray 3.7 SDL without a camera (``render/`` adds the camera).
 
 from . import markers
 from .markers import PALETTE, Marker
-from .scenario import load_scenario
+from .scenario import load_scenario, load_scenarios
 from .visibility import sighting
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
-from .text import GENERATORS, environment_text, markers_text, scene_text
+from .text import GENERATORS, SceneObject, environment_text, markers_text, scene_objects, scene_text
 from .trajectories import trajectory_from_spec
 
 #: The scenarios shipped with the package.
@@ -27,12 +27,15 @@ __all__ = [
     "Marker",
     "RenderSettings",
     "Scenario",
+    "SceneObject",
     "ScenarioError",
     "SceneSpec",
     "environment_text",
     "load_scenario",
+    "load_scenarios",
     "markers",
     "markers_text",
+    "scene_objects",
     "scene_text",
     "sighting",
     "trajectory_from_spec",

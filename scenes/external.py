@@ -382,7 +382,7 @@ def expand_trajectories(cams: Table, scene: SceneSpec) -> None:
 def scene_text(scene: SceneSpec, marker_text) -> str:
     """The driver: the user's file, then the markers in the scene's frame; no camera.
 
-    ``marker_text(feature)`` writes one marker in world coordinates (:func:`scenes.text.marker_text`);
+    ``marker_text(feature)`` writes one marker in world coordinates (:func:`scenes.text.marker_sdl`);
     it gets each feature with the pigment of :func:`marker_pigment` as its colour.
     """
     p = scene.params

@@ -24,12 +24,16 @@ import render
 from pushbroom import PushbroomCamera
 from dataset import manifest
 from dataset.distribution import CLASSES, Config
-from dataset.pair import FILES, make_pair, sha256_file, verify_pair
+from dataset.pair import DENSE_FILES, FILES, make_pair, sha256_file, verify_pair
 
 pytestmark = [pytest.mark.povray, pytest.mark.slow]
 
 SIZE = ["--size", "160x96"]
 SMALL = Config(width=160, height=96)
+#: Tests of the machinery (kill, interrupt, cluster, routing) skip the dense pass, which is
+#: most of a pair's render time; the module's dataset has it.
+FAST = ["--size", "160x96", "--no-dense"]
+SMALL_FAST = Config(width=160, height=96, dense=False)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +58,9 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
     for record in records:
         folder = out / record["folder"]
         assert record["folder"].startswith("pairs/" if record["status"] == "passed" else "failed/")
-        assert set(FILES) <= set(record["files"])
+        assert set(FILES) | set(DENSE_FILES) <= set(record["files"])
+        assert record["histograms"]["depth_m"]["source"] == "dense"
+        assert 0 < record["dense"]["visible_fraction_1_to_2"] <= 1
         assert sorted(p.name for p in folder.iterdir()) == sorted([*record["files"], "pair.json"])
         for name, entry in record["files"].items():
             assert sha256_file(folder / name) == entry["sha256"]
@@ -62,11 +68,11 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
         assert record["size"] == {"width": 160, "heights": [96, 96]}
         assert 0 < record["depth_m"]["min"] <= record["depth_m"]["max"]
         assert len(record["correspondences"]) == record["features"]
-        depth = record["histograms"]["depth_m"]
-        assert sum(depth["counts"]) + depth["below"] + depth["above"] == 2 * record["features"]
-        du = np.array([c["du_px"] for c in record["correspondences"]])
-        counts, _ = np.histogram(du, bins=64, range=(-160, 160))
-        assert record["histograms"]["du_px"]["counts"] == counts.tolist()
+        depth, du = record["histograms"]["depth_m"], record["histograms"]["du_px"]  # every pixel, both cameras
+        assert sum(depth["counts"]) + depth["below"] + depth["above"] == round(sum(record["dense"]["hit_fraction"])
+                                                                                * 160 * 96)
+        assert sum(du["counts"]) + du["below"] + du["above"] == round(record["dense"]["visible_fraction_1_to_2"]
+                                                                       * 160 * 96)
         assert record["validation"]["passed"] == (record["status"] == "passed")
         assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
     # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
@@ -78,7 +84,7 @@ def test_the_scenario_in_the_pair_folder_reproduces_the_pair(made, tmp_path):
     out, _, _ = made
     record = manifest.read(out)[3]
     scenario = out / record["folder"] / "scenario.toml"
-    sidecars = render.render_scenario(scenario, tmp_path, jobs=1, stream=io.StringIO())
+    sidecars = render.render_scenario(scenario, tmp_path, jobs=1, stream=io.StringIO(), dense=False)
     for camera in ("cam1", "cam2"):
         again, _ = render.read_image(sidecars[camera].with_suffix(".png"))
         original, _ = render.read_image(out / record["folder"] / f"{camera}.png")
@@ -101,6 +107,13 @@ def test_load_gives_arrays_and_pushbroom_cameras(made):
             for camera, u, v in ((cam1, c["u1"], c["v1"]), (cam2, c["u2"], c["v2"])):
                 obs = camera.project(np.asarray(positions[c["id"]])[None])
                 assert np.min(np.hypot(obs.u[obs.visible] - u, obs.v[obs.visible] - v)) < 1e-6
+        truths, (forward, backward) = pair.dense(), pair.dense_correspondence()
+        assert [t.z_k.shape for t in truths] == [(96, 160)] * 2 and forward.u.shape == (96, 160)
+        # a pixel's dense correspondence lands where cam2 projects the point it hits
+        rows, cols = np.nonzero(forward.status == 1)
+        r, c = rows[len(rows) // 2], cols[len(cols) // 2]
+        obs = cam2.project(truths[0].point[r, c][None])
+        assert np.min(np.hypot(obs.u - forward.u[r, c], obs.v - forward.v[r, c])) < 1e-6
     assert list(dataset.load(out, status="failed")) == []
 
 
@@ -154,17 +167,17 @@ def test_a_pair_that_fails_validation_is_kept_apart_with_its_failing_checks(tmp_
     import validate
 
     strict = dataclasses.replace(validate.THRESHOLDS, detection_px=1e-6)  # no real detection is this good
-    record = make_pair(4, 0, SMALL, tmp_path, limits=strict)
+    record = make_pair(4, 0, SMALL_FAST, tmp_path, limits=strict)
     assert record["status"] == "failed" and record["folder"] == "failed/pair-000000"
     assert "detection" in record["validation"]["failed_checks"]
     assert not (tmp_path / "pairs").exists()
-    manifest.write(tmp_path, 4, SMALL)
-    dataset.card.write(tmp_path, 4, SMALL, manifest.read(tmp_path), {})
+    manifest.write(tmp_path, 4, SMALL_FAST)
+    dataset.card.write(tmp_path, 4, SMALL_FAST, manifest.read(tmp_path), {})
     assert "- `failed/pair-000000` (6dof): detection" in (tmp_path / "README.md").read_text()
     assert [p.name for p in dataset.load(tmp_path, status="failed")] == ["pair-000000"]
     assert list(dataset.load(tmp_path)) == []
     # the same task run again returns the pair in place instead of making a second copy
-    assert make_pair(4, 0, SMALL, tmp_path, limits=strict) == record
+    assert make_pair(4, 0, SMALL_FAST, tmp_path, limits=strict) == record
 
 
 def test_a_killed_worker_loses_nothing(tmp_path):
@@ -194,7 +207,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
         killer = threading.Thread(target=kill_one_mid_run)
         killer.start()
         log = io.StringIO()
-        result = dataset.generate(3, out, seed=2, config=SMALL, client=client, stream=log)
+        result = dataset.generate(3, out, seed=2, config=SMALL_FAST, client=client, stream=log)
         killer.join()
     assert killed, "no pair was in flight to kill"
     assert result["errors"] == {}, log.getvalue()
@@ -203,7 +216,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
     assert all(r["status"] == "passed" for r in records)
     assert killed["pid"] not in {r["worker"]["pid"] for r in records}  # its pairs were made by other processes
     for record in records:
-        assert verify_pair(out / record["folder"], 2, record["index"], SMALL)[0] is not None
+        assert verify_pair(out / record["folder"], 2, record["index"], SMALL_FAST)[0] is not None
     assert not any((out / ".staging").iterdir())  # the killed task's scratch is gone
     names = sorted(p.name for sub in ("pairs", "failed") if (out / sub).is_dir() for p in (out / sub).iterdir())
     assert names == [f"pair-{i:06d}" for i in range(3)]  # nothing duplicated
@@ -227,7 +240,7 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
 def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
     monkeypatch.setenv("POVRAY", "no-such-povray-executable")  # the worker processes inherit it
     log = io.StringIO()
-    code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), *SIZE, "--workers", "1"],
+    code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), *FAST, "--workers", "1"],
                         stream=log)
     assert code == 2
     assert "POV-Ray is not usable" in log.getvalue() and "no-such-povray-executable" in log.getvalue()
@@ -240,7 +253,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     import sys
 
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "dataset", "generate", "--count", "4", "--out", str(out), "--seed", "5", *SIZE,
+    argv = [sys.executable, "-m", "dataset", "generate", "--count", "4", "--out", str(out), "--seed", "5", *FAST,
             "--workers", "2"]
     process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[1])
     deadline = time.monotonic() + 120
@@ -253,7 +266,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     records = manifest.read(out)
     assert 1 <= len(records) < 4  # the pair seen done, and those in flight when the signal came
     for record in records:
-        assert verify_pair(out / record["folder"], 5, record["index"], SMALL)[0] is not None
+        assert verify_pair(out / record["folder"], 5, record["index"], SMALL_FAST)[0] is not None
     log = io.StringIO()
     assert dataset.main(argv[3:], stream=log) == 0
     assert f"{len(records)} already finished (checksums verified), {4 - len(records)} to make" in log.getvalue()
@@ -279,7 +292,7 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
                                          "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         address = json.loads(info.read_text())["address"]
         log = io.StringIO()
-        code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *SIZE,
+        code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *FAST,
                              "--classes", "concentric", "--scheduler", address], stream=log)
         assert code == 0, log.getvalue()
         assert f"worker(s) at {address}" in log.getvalue()
