@@ -16,7 +16,7 @@ SCENARIOS := $(SCENARIO_NAMES:%=scenes/scenarios/%.toml)
 PYTEST_ARGS ?=
 # make dataset: where, how many pairs, what size (docs/dataset.md).
 DATASET ?= $(OUT)/dataset
-COUNT ?= 60
+COUNT ?= 24
 SIZE ?= 320x192
 
 .PHONY: help setup povray render validate dataset test bench update-golden clean

@@ -2,7 +2,8 @@
 
     python -m benchmarks dataset
 
-Generates the same ``COUNT`` pairs (seed 0, the default size and classes) twice into
+Generates the same ``COUNT`` pairs (seed 0, the default size, classes and dense ground
+truth) twice into
 temporary folders, first on a one-worker ``LocalCluster``, then on a two-worker one, and
 prints the wall time, pairs per hour, the 2-to-1 scaling ratio, the per-pair cost that
 the pairs' records measure (draw, render, validate: seconds of one worker) and the load
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-COUNT = 12
+COUNT = 6
 
 
 def _run(workers: int, count: int, folder: Path) -> dict:
