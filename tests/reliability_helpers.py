@@ -56,13 +56,20 @@ def error_lines(text: str) -> list[str]:
     return [line for line in text.splitlines() if "error:" in line]
 
 
-def cli_render(argv) -> int:
+def cli_render(argv, dense: bool = False) -> int:
+    """``python -m render ARGV`` in this process; ``--no-dense`` unless ``dense`` (see :func:`cli_validate`)."""
     from render.__main__ import cli
 
-    return cli([str(a) for a in argv])
+    return cli([str(a) for a in argv] + ([] if dense else ["--no-dense"]))
 
 
-def cli_validate(argv) -> int:
+def cli_validate(argv, dense: bool = False) -> int:
+    """``python -m validate ARGV`` in this process; ``--no-dense`` unless ``dense``.
+
+    The synthetic renders these tests use carry no dense ground truth (tracing it needs POV-Ray
+    and the scene's objects); the dense inputs and checks have their own tests
+    (tests/test_render_dense.py, tests/test_validate_dense.py).
+    """
     from validate.__main__ import run
 
-    return run([str(a) for a in argv])
+    return run([str(a) for a in argv] + ([] if dense else ["--no-dense"]))

@@ -31,6 +31,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="upscale figures of narrower panoramas to this width, default: %(default)s")
     parser.add_argument("--no-render", dest="render_missing", action="store_false",
                         help="do not call render: validate what is on disk")
+    parser.add_argument("--no-dense", dest="dense", action="store_false",
+                        help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)")
     return parser.parse_args(argv)
 
 
@@ -44,7 +46,8 @@ def run(argv=None) -> int:
         with povray.sigterm_interrupts():
             status = run_reporting(lambda: reports.append(main(
                 args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width, height=args.height,
-                min_width=args.min_width, render_missing=args.render_missing)), "validate: error")
+                min_width=args.min_width, render_missing=args.render_missing, dense=args.dense)),
+                "validate: error")
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
         print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
               "validate: interrupted: finished renders are kept; run the same command again to resume",
