@@ -41,13 +41,22 @@ def supersample_factor(antialias: bool, supersample: int) -> int:
     return int(supersample) if antialias else 1
 
 
-def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int) -> dict:
+def _quality(antialias: bool, supersample, sampling: str = "uniform", threshold=None) -> dict:
+    """The quality part of :func:`_content`; adaptive sampling adds its method and threshold."""
+    quality = {"antialias": bool(antialias), "supersample": supersample}
+    if antialias and sampling == "adaptive":
+        quality.update(sampling="adaptive", adaptive_threshold=float(threshold))
+    return quality
+
+
+def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int,
+             sampling: str = "uniform", threshold: float | None = None) -> dict:
     """What makes a camera's render what it is, as its sidecar records it (mode aside)."""
     return _canonical({
         "scenario": scenario_sha, "scene": scene_sha,
         "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
                        "width": int(camera.width)},
-        "camera": spec, "quality": {"antialias": bool(antialias), "supersample": int(supersample)},
+        "camera": spec, "quality": _quality(antialias, int(supersample), sampling, threshold),
     })
 
 
@@ -93,7 +102,8 @@ def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None
         on_disk = _canonical({
             "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
             "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
-            "quality": {"antialias": antialias, "supersample": supersample},
+            "quality": _quality(antialias, supersample, settings.get("sampling", "uniform"),
+                                settings.get("adaptive_threshold")),
         })
         mode = settings["mode"]
         recorded = int(data["image"]["width"]), int(data["image"]["height"])
@@ -138,10 +148,14 @@ def scenario_folder(out, scenario) -> Path:
 def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "") -> tuple[np.ndarray, dict]:
+                  probe_cache: Path | None = None, label: str = "", sampling: str = "uniform",
+                  adaptive_threshold: float = 0.02) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands.
+    ``sampling="adaptive"`` (antialiasing only): single pass traces the ``n x n`` sub-pixels
+    only where POV-Ray's method-1 test finds contrast (:mod:`render.adaptive`); slits trace
+    every sub-pixel (a slit is one column: no neighbours in the panorama to decide from).
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -155,8 +169,13 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     options = povray.QUALITY_OPTIONS
     settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
                 "povray_options": list(options)}
+    if sampling not in ("uniform", "adaptive"):
+        raise ValueError(f"sampling: expected 'uniform' or 'adaptive', got {sampling!r}")
+    adaptive = antialias and sampling == "adaptive" and n > 1
     if antialias:
-        settings.update(antialias_method="supersample")
+        settings.update(antialias_method="supersample", sampling=sampling)
+    if adaptive:
+        settings.update(adaptive_threshold=float(adaptive_threshold))
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
                                  jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n)
@@ -166,9 +185,14 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
                                          band=band, jobs=jobs or 2, label=f"{label} single-pass",
-                                         supersample=n)
+                                         supersample=n, adaptive_threshold=adaptive_threshold if adaptive else None)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
+    if adaptive:
+        from .adaptive import am1_options
+
+        settings.update(antialias_method="adaptive", supersampled_fraction=round(run.supersampled, 5),
+                        am1_povray_options=list(am1_options(adaptive_threshold, n)))
     return run.image, {"settings": settings, "argv": run.argv_example}
 
 
@@ -205,7 +229,8 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
     n = supersample_factor(settings.antialias, settings.supersample)
     on_disk, stale = {}, {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
-        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n)
+        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
+                           settings.sampling, settings.adaptive_threshold)
         if force:
             continue
         found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
@@ -237,7 +262,8 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
         start = time.monotonic()
         pixels, how = render_camera(
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
-            supersample=settings.supersample,
+            supersample=settings.supersample, sampling=settings.sampling,
+            adaptive_threshold=settings.adaptive_threshold,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
             label=f"{out_dir.name}/{cam_name}")
         seconds = time.monotonic() - start

@@ -246,17 +246,22 @@ class SinglePassRun:
     argv_example: list[str]
     bands: int
     behaviour: MeshCameraBehaviour
+    supersampled: float | None = None  # adaptive: fraction of pixels supersampled (render/adaptive.py)
 
 
 def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                        executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
-                       jobs: int = 2, label: str = "single-pass", supersample: int = 1) -> SinglePassRun:
+                       jobs: int = 2, label: str = "single-pass", supersample: int = 1,
+                       adaptive_threshold: float | None = None) -> SinglePassRun:
     """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
 
     ``supersample`` ``n > 1`` renders every pixel as ``n x n`` sub-pixels (no POV-Ray
     antialiasing: ``options`` should hold ``-A``) at the centres of an ``n x n`` grid over the
     slit's pixel, all from the column's own quad, and averages them in linear light (a box
     filter over the pixel, like antialiasing of the 1 x H slit; see docs/render.md).
+    ``adaptive_threshold``: trace the ``n x n`` grid only where POV-Ray's method-1 decision
+    finds contrast at that threshold (:mod:`render.adaptive`); ``run.supersampled`` is then
+    the fraction of pixels it supersampled.
     """
     n = check_count(supersample, "supersample")
     band, jobs = check_count(band, "band"), check_count(jobs, "jobs")
@@ -268,9 +273,12 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
     argvs = []
 
     children = povray.Children()
+    flagged = []
 
     def one(index: int):
         columns = bands[index]
+        if adaptive_threshold is not None and n > 1:  # render/adaptive.py: centre and AM1 runs at once
+            return _adaptive_band(index, columns)
         text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, n)
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
@@ -282,6 +290,18 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         argv = povray.render_argv(executable, f"{name}.pov", f"{name}.png", image_w, image_h, options)
         pixels = pixels[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
         image[:, columns.start:columns.stop] = pixels if n == 1 else box_average(pixels, n)
+        return argv
+
+    def _adaptive_band(index: int, columns: range):
+        from . import adaptive
+
+        text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, 1)
+        name = f"band{index:03d}"
+        (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
+        box, sampled, argv = adaptive.render_band(executable, workdir, f"{name}.pov", name, image_w, image_h,
+                                                  options, adaptive_threshold, n, children=children)
+        image[:, columns.start:columns.stop] = box[row0:row0 + camera.height, 1:1 + len(columns)]
+        flagged.append(sampled[row0:row0 + camera.height, 1:1 + len(columns)].sum())
         return argv
 
     progress = Progress(len(bands), label)
@@ -300,4 +320,5 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         progress.close()
-    return SinglePassRun(image, argvs[0], len(bands), behaviour)
+    fraction = float(sum(flagged)) / image[..., 0].size if flagged else None
+    return SinglePassRun(image, argvs[0], len(bands), behaviour, fraction)

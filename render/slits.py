@@ -10,19 +10,21 @@ so that POV-Ray's pixel ``r`` (screen ``y = 0.5 - (r + 0.5) / H``) looks along
 ``f k + (r - p_v) j``: Eq. 2 with any ``p_v`` (the ``direction`` term shifts the image plane).
 The 1-pixel width spans ``[-0.5, 0.5] / f`` along ``i``, which antialiasing sweeps.
 
-POV-Ray spends ~0.7 s of wall time per run almost without CPU, so many slits render
-concurrently. Every finished slit stays on disk as ``col<k>.png`` (renamed from a temporary
-name only once POV-Ray has succeeded), so an interrupted render resumes and re-renders only
-what is missing; a manifest guards against reusing slits of another scene or camera.
+POV-Ray spends ~0.64 s of wall time per run almost without CPU, and ~0.22 s per frame of an
+animation, so the slits render as the frames of a few concurrent POV-Ray animations
+(``render/slit_batches.py``, ``jobs`` runs at once). Every finished slit stays on disk as
+``col<k>.png`` (renamed from its frame file as soon as that frame is whole), so an
+interrupted render resumes and re-renders only what is missing; a manifest guards against
+reusing slits of another scene or camera.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import sys
+import threading
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,11 +33,11 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
-from . import povray, tempfiles
+from . import povray, slit_batches, tempfiles
 from ._checks import check_count
 from .progress import Progress
 
-#: Concurrent POV-Ray processes in slit mode (measured: 64 slits in 1.5 s with 32 on 2 cores).
+#: Concurrent POV-Ray processes (slit batches) in slit mode (docs/render.md, "Slit batches").
 DEFAULT_JOBS = 32
 
 
@@ -164,13 +166,18 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height, slit_options(0))
 
     children = povray.Children()
+    cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+    vectors = slit_camera_vectors(cam_from_world, centre, camera.f, camera.p_v, camera.height)
+    lock = threading.Lock()
 
-    def one(k: int) -> int:
-        partial = f"col{k:05d}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
-                   children=children)
-        os.replace(workdir / partial, workdir / slit_name(k))
-        return k
+    def finished_slit(k: int) -> None:  # from a batch's thread, as soon as slit k is on disk
+        with lock:
+            rendered.append(k)
+            progress.step()
+
+    def one(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
+        return slit_batches.render_batch(executable, workdir, index, batch, slit_batches.batch_driver_text(vectors, batch),
+                                         n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
 
     progress = Progress(len(missing), label)
     rendered = []
@@ -178,12 +185,11 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             with povray.sigterm_interrupts():
-                pending = {pool.submit(one, k) for k in missing}
+                pending = {pool.submit(one, b, batch) for b, batch in enumerate(slit_batches.split_batches(missing, jobs))}
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for future in done:
-                        rendered.append(future.result())
-                        progress.step()
+                        future.result()
         except BaseException as error:
             # Interrupt or failure: stop the running POV-Ray jobs now rather than wait for
             # them; finished slits stay, the partial ones of this process are removed.

@@ -6,8 +6,10 @@ temporary file. The names (and nothing else is ever removed):
 
 - ``.<name>.tmp-<pid><suffix>``: images (``.cam1.tmp-123.png``), sidecars and text files
   (``.cam1.json.tmp-123``, ``.scene.pov.tmp-123``, ``.povray-probe.json.tmp-123``);
-- ``col<k>.part-<pid>.png``, ``band<n>.part-<pid>.png``: POV-Ray output of a slit or band
-  that has not finished, and POV-Ray's render-state file beside it (``.pov-state``).
+- ``col<k>.part-<pid>.png``, ``band<n>.part-<pid>.png``, ``band<n>-am1.part-<pid>.png``: POV-Ray
+  output of a slit or band (adaptive: its AM1 run) that has not finished, and POV-Ray's
+  render-state file beside it (``.pov-state``); ``batch<b>.part-<pid>-f<frame>.png``: a frame
+  of a slit batch (one POV-Ray animation renders many slits) not yet renamed to ``col<k>.png``.
 
 :func:`remove_stale` deletes such a file only when process ``<pid>`` is no longer running
 (a live process, e.g. a second render writing into the same folder, keeps its files).
@@ -22,7 +24,8 @@ from pathlib import Path
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (
     re.compile(r"^\.(?P<name>[^/]+?)\.tmp-(?P<pid>\d+)(?P<suffix>\.[A-Za-z0-9]+)?$"),
-    re.compile(r"^(?:col\d+|band\d+)\.part-(?P<pid>\d+)\.(?:png|pov-state)$"),
+    re.compile(r"^(?:col\d+|band\d+(?:-am1)?)\.part-(?P<pid>\d+)\.(?:png|pov-state)$"),
+    re.compile(r"^batch\d+\.part-(?P<pid>\d+)-f\d*\.(?:png|pov-state)$"),  # slit batches (render/slit_batches.py)
 )
 
 

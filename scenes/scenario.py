@@ -120,14 +120,21 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
 # --- sections
 
 def _read_render(table: Table) -> RenderSettings:
-    table.expect(("antialias", "supersample", "image_format", "mode"))
+    table.expect(("antialias", "supersample", "image_format", "mode", "sampling", "adaptive_threshold"))
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
         supersample=table.integer("supersample", d.supersample, lo=2, hi=8),
         image_format=table.string("image_format", d.image_format, choices=("png", "exr")),
         mode=table.string("mode", d.mode, choices=("single-pass", "slits")),
+        sampling=table.string("sampling", d.sampling, choices=("uniform", "adaptive")),
+        adaptive_threshold=table.number("adaptive_threshold", d.adaptive_threshold, lo=0.0, lo_open=True, hi=1.0),
     )
+    if settings.sampling == "adaptive" and not settings.antialias:
+        table.fail("sampling", 'expected "uniform" when antialias = false ("adaptive" chooses where to '
+                   "antialias), got \"adaptive\"")
+    if table.has("adaptive_threshold") and settings.sampling != "adaptive":
+        table.fail("adaptive_threshold", 'only applies with sampling = "adaptive"')
     table.done()
     return settings
 

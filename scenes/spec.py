@@ -72,12 +72,18 @@ class RenderSettings:
                                    renderer traces them itself, in both modes (docs/render.md)
     image_format : str             ``"png"`` (16 bit when antialiased) or ``"exr"``
     mode : str                     ``"single-pass"`` (mesh_camera) or ``"slits"``
+    sampling : str                 ``"uniform"`` (every pixel ``supersample x supersample``) or
+                                   ``"adaptive"`` (the sub-pixels only where POV-Ray's method-1
+                                   test finds contrast, render/adaptive.py); antialiasing only
+    adaptive_threshold : float     the contrast threshold of ``"adaptive"`` (``+A<threshold>``)
     """
 
     antialias: bool = True
     supersample: int = 3
     image_format: str = "png"
     mode: str = "single-pass"
+    sampling: str = "uniform"
+    adaptive_threshold: float = 0.02
 
 
 @dataclass(frozen=True)

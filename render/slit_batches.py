@@ -1,0 +1,142 @@
+"""Many slits per POV-Ray process: one animation (``+KFI0 +KFF<m-1>``) renders a batch of columns.
+
+A POV-Ray run waits about 0.64 s before and after its work (its front end polls), which
+is what made one run per slit slow; frames of an animation wait about 0.22 s each
+(measured, docs/render.md "Slit batches"). A batch's driver scene declares the camera
+vectors of its own columns (:func:`render.slits.slit_camera_vectors`, the one formula) in
+arrays indexed by ``frame_number``, so every frame is that column's ``perspective`` slit,
+exactly the camera ``slits.pov`` gives it with ``Declare=K=<k>``.
+
+Every frame is its own image file, ``batch<b>.part-<pid>-f<frame>.png``. A frame is finished
+when the next frame's file exists or the run has ended successfully, and its PNG is whole
+(it ends with the IEND chunk); it is then renamed to ``col<k>.png`` at once, so an
+interrupted batch keeps every slit it finished, as one run per slit did.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from . import povray
+
+#: How often a running batch looks for finished frames, seconds.
+POLL = 0.05
+
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def split_batches(columns, count: int) -> list[list[int]]:
+    """``columns`` in ``min(count, len)`` contiguous batches of near-equal size (none empty)."""
+    columns = list(columns)
+    count = max(1, min(int(count), len(columns)))
+    return [chunk.tolist() for chunk in np.array_split(np.asarray(columns, dtype=int), count) if len(chunk)]
+
+
+def batch_driver_text(vectors: dict, columns) -> str:
+    """The driver scene of a batch: its columns' slit cameras, frame ``m`` = ``columns[m]``.
+
+    ``vectors`` is :func:`render.slits.slit_camera_vectors` of every column ``(W, 3)`` arrays.
+    """
+    columns = [int(k) for k in columns]
+    lines = [f"// Slits {columns[0]}..{columns[-1]} ({len(columns)} columns), frame m renders column Slit_column[m].",
+             "#version 3.7;", '#include "scene.inc"',
+             f"#declare Slit_column = array[{len(columns)}] {{{', '.join(map(str, columns))}}};"]
+    for name in ("location", "direction", "up", "right"):
+        rows = ",\n  ".join(povray.vec(vectors[name][k]) for k in columns)
+        lines.append(f"#declare Slit_{name} = array[{len(columns)}] {{\n  {rows}\n}};")
+    lines.append("#declare M = frame_number;")
+    lines.append("camera { perspective location Slit_location[M] direction Slit_direction[M]\n"
+                 "         up Slit_up[M] right Slit_right[M] }")
+    return "\n".join(lines) + "\n"
+
+
+def png_whole(path: Path) -> bool:
+    """Whether ``path`` is a PNG that ends with its IEND chunk (written to the end)."""
+    try:
+        with open(path, "rb") as stream:
+            head = stream.read(8)
+            stream.seek(0, os.SEEK_END)
+            if stream.tell() < 8 + len(_PNG_END):
+                return False
+            stream.seek(-len(_PNG_END), os.SEEK_END)
+            return head == b"\x89PNG\r\n\x1a\n" and stream.read() == _PNG_END
+    except OSError:
+        return False
+
+
+def render_batch(executable: str, workdir: Path, index: int, columns, driver: str, width: int, height: int,
+                 options: tuple[str, ...], slit_name, on_done, children: povray.Children) -> list[int]:
+    """Render ``columns`` as the frames of one POV-Ray animation in ``workdir``; returns them.
+
+    ``driver`` is :func:`batch_driver_text` for these columns; each finished frame is renamed
+    to ``slit_name(k)`` and reported with ``on_done(k)`` (from this thread) as soon as it is
+    finished. On failure or interrupt the frames that finished stay, the unfinished ones are
+    removed, and the error is raised (:class:`render.povray.PovrayError`, ``RunCancelled``).
+    """
+    workdir = Path(workdir)
+    columns = [int(k) for k in columns]
+    pid = os.getpid()
+    scene = f".batch{index}.tmp-{pid}.pov"
+    stem = f"batch{index}.part-{pid}-f"
+    frame_file = re.compile(rf"^{re.escape(stem)}(\d+)\.png$")
+    (workdir / scene).write_text(driver)
+    if len(columns) > 1:  # POV-Ray appends the frame number to the name
+        argv = povray.render_argv(executable, scene, f"{stem}.png", width, height,
+                                  (*options, "+KFI0", f"+KFF{len(columns) - 1}"))
+    else:  # one frame is not an animation (no number appended); frame_number is 0
+        argv = povray.render_argv(executable, scene, f"{stem}0.png", width, height, options)
+    done: list[int] = []
+    result = {}
+
+    def frames() -> dict[int, Path]:
+        found = {}
+        for entry in os.scandir(workdir):
+            match = frame_file.match(entry.name)
+            if match:
+                found[int(match.group(1))] = Path(entry.path)
+        return found
+
+    def harvest(ended_ok: bool) -> None:
+        present = frames()
+        for frame in sorted(present):
+            if frame >= len(columns):
+                continue
+            finished = ended_ok or (frame + 1) in present
+            if finished and png_whole(present[frame]):
+                k = columns[frame]
+                os.replace(present[frame], workdir / slit_name(k))
+                done.append(k)
+                on_done(k)
+
+    process = children.start(argv, workdir)
+    reader = threading.Thread(target=lambda: result.update(stderr=process.communicate()[1]), daemon=True)
+    reader.start()
+    try:
+        while reader.is_alive():
+            reader.join(POLL)
+            harvest(False)
+        if children.was_terminated(process):
+            raise povray.RunCancelled("the render was interrupted; this run was stopped")
+        harvest(process.returncode == 0)
+        if process.returncode != 0 or len(done) != len(columns):
+            raise povray.PovrayError(workdir / scene, process.returncode,
+                                     povray.parse_messages(result.get("stderr") or ""), argv)
+    except BaseException as error:
+        if process.poll() is None:
+            process.kill()
+        reader.join()
+        for entry in os.scandir(workdir):  # this run's unfinished frames and their .pov-state files
+            if entry.name.startswith(stem):
+                Path(entry.path).unlink(missing_ok=True)
+        if not isinstance(error, povray.PovrayError):  # a failed run keeps its driver for inspection
+            (workdir / scene).unlink(missing_ok=True)
+        raise
+    finally:
+        children.finished(process)
+    (workdir / scene).unlink(missing_ok=True)
+    return done
