@@ -47,8 +47,8 @@ validate: setup ## Render what is missing, validate, write out/figures, out/repo
 test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-bench: setup ## Benchmarks: speed and memory ratios measured side by side
-	$(PY) -m benchmarks
+bench: setup ## Benchmarks against POV-Ray's own limits: writes out/bench.{json,md} (docs/bench.md)
+	$(PY) -m benchmarks --out $(OUT)
 
 update-golden: setup ## Regenerate the committed golden figures and numbers (see README)
 	$(PY) -m validate.golden --update

@@ -1,29 +1,91 @@
-"""Run every ``benchmarks/bench_*.py`` module's ``main()`` and print its ratios.
+"""``make bench``: every benchmark, side by side in one run; writes ``out/bench.json`` and ``out/bench.md``.
 
-    python -m benchmarks            # all
-    python -m benchmarks project    # only bench_project
+    python -m benchmarks [--quick] [--out DIR] [render] [stages] [project]
+
+``--quick`` runs everything at toy sizes, one run each (for CI: it checks that the bench
+runs and writes well-formed output, not its timings). docs/bench.md says what each number
+means.
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib
-import pkgutil
+import json
 import sys
+import time
 from pathlib import Path
 
+#: The benchmark modules, in the order they run and appear in bench.md.
+PARTS = ("render", "stages", "project")
+#: Format of bench.json (docs/bench.md).
+FORMAT, VERSION = "pushbroom-bench", 1
 
-def main(names: list[str]) -> int:
-    here = Path(__file__).parent
-    modules = sorted(m.name for m in pkgutil.iter_modules([str(here)]) if m.name.startswith("bench_"))
-    chosen = [m for m in modules if not names or m.removeprefix("bench_") in names]
-    if not chosen:
-        print(f"no benchmark named {names}; have {[m.removeprefix('bench_') for m in modules]}", file=sys.stderr)
-        return 2
-    for name in chosen:
-        print(f"== {name}", flush=True)
-        importlib.import_module(f"benchmarks.{name}").main()
+
+def run(parts=PARTS, quick: bool = False, out: Path = Path("out"), stream=None) -> dict:
+    """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result."""
+    from render import povray, tempfiles
+
+    from .timing import machine
+
+    stream = stream or sys.stdout
+    executable = povray.find_povray()
+    result = {"format": FORMAT, "version": VERSION, "quick": bool(quick), "machine": machine(executable),
+              "parts": {}, "seconds": {}}
+    start = time.perf_counter()
+    for name in parts:
+        print(f"== bench {name}{' (quick)' if quick else ''}", file=stream, flush=True)
+        begun = time.perf_counter()
+        result["parts"][name] = importlib.import_module(f"benchmarks.bench_{name}").run(executable, quick=quick)
+        result["seconds"][name] = round(time.perf_counter() - begun, 2)
+    result["seconds"]["total"] = round(time.perf_counter() - start, 2)
+    result["machine"]["load_average_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
+    out = Path(out)
+    tempfiles.write_text(out / "bench.json", json.dumps(result, indent=1, sort_keys=True, default=_plain) + "\n")
+    tempfiles.write_text(out / "bench.md", markdown(result))
+    print(f"wrote {out / 'bench.json'} and {out / 'bench.md'} in {result['seconds']['total']:.0f} s", file=stream)
+    return result
+
+
+def _plain(value):
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON: {type(value).__name__}")
+
+
+def markdown(result: dict) -> str:
+    m = result["machine"]
+    lines = ["# Benchmarks (`make bench`)", "",
+             f"{m['date_utc']} UTC on {m['cores']} cores ({m['usable_cores']} usable; {m['cpu_model'] or 'cpu unknown'}), "
+             f"POV-Ray {m['povray_version']}, Python {m['python']}, {m['platform']}. Load average at the start "
+             f"{m['load_average']}, at the end {m.get('load_average_end')}: the machine is shared, so ratios "
+             "of cases run side by side, alternated, are what to read; absolute times drift with the load. "
+             + ("**Quick run (toy sizes, one run each): the numbers say nothing.** " if result["quick"] else "")
+             + "What each number means: docs/bench.md.", ""]
+    for name, part in result["parts"].items():
+        lines += importlib.import_module(f"benchmarks.bench_{name}").markdown(part) + [""]
+    lines.append(f"Bench time: {result['seconds']['total']:.0f} s ("
+                 + ", ".join(f"{k} {v:.0f} s" for k, v in result["seconds"].items() if k != "total") + ").")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    parser.add_argument("parts", nargs="*", choices=[[], *PARTS], metavar="PART",
+                        help=f"which benchmarks ({', '.join(PARTS)}; default all)")
+    parser.add_argument("--quick", action="store_true", help="toy sizes, one run each (CI)")
+    parser.add_argument("--out", type=Path, default=Path("out"), help="folder of bench.json and bench.md (out)")
+    args = parser.parse_args(argv)
+    for part in args.parts:
+        if part not in PARTS:
+            parser.error(f"unknown benchmark {part!r}; expected some of {', '.join(PARTS)}")
+    run(args.parts or PARTS, quick=args.quick, out=args.out)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

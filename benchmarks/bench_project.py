@@ -1,9 +1,13 @@
-"""``PushbroomCamera.project``: the vectorised, chunked root search against a per-point loop.
+"""``PushbroomCamera.project`` and ``epipolar_curve``: vectorised against a per-point loop.
 
-Both find the same roots (checked); the ratio is the per-point loop's wall time over the
-vectorised one's, measured side by side on the same points. Memory: the peak traced by
-``tracemalloc`` during ``project`` against the size of the full ``(G, N, 3)`` array a naive
-broadcast would build.
+    python -m benchmarks project [--quick]
+
+``project``: the vectorised, chunked root search on ``n_loop`` points at once against a loop
+calling it one point at a time (both find the same roots, checked); then ``n_points`` points
+x ``width`` columns with the peak memory traced by ``tracemalloc``, against the size of the
+full ``(G, N, 3)`` array a naive broadcast would build. ``epipolar_curve``: ``N`` image-1
+points x ``M`` image-2 columns in one call against one call per point (same curves, checked),
+and its peak memory against the ``(N, M)`` float64 output it must hold.
 """
 
 from __future__ import annotations
@@ -16,18 +20,27 @@ import numpy as np
 import pushbroom as pb
 
 
-def _camera(width: int) -> pb.PushbroomCamera:
+def _camera(width: int, offset_x: float = 0.0) -> pb.PushbroomCamera:
     return pb.PushbroomCamera(
         f=500, height=480,
-        trajectory=pb.General6DOF(width=width, offset=[0, 0.3, 0, 0, 0, 0], rate=[0, 0, 0, 0.01, 0, 0],
+        trajectory=pb.General6DOF(width=width, offset=[0, 0.3, 0, offset_x, 0, 0], rate=[0, 0, 0, 0.01, 0, 0],
                                   amplitude=[0.05, 0.05, 0.05, 0.1, 0.05, 0.1], period=[700, 900, 800, 1100, 600, 1000]),
     )
 
 
-def main(n_points: int = 100_000, width: int = 2000, n_loop: int = 200) -> dict:
+def _peak(fn, *args):
+    tracemalloc.start()
+    start = time.perf_counter()
+    result = fn(*args)
+    seconds = time.perf_counter() - start
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return result, seconds, peak
+
+
+def _project(n_points: int, width: int, n_loop: int) -> dict:
     cam = _camera(width)
     points = np.random.default_rng(0).uniform([-5, -2, 3], [25, 2, 12], (n_points, 3))
-
     start = time.perf_counter()
     obs = cam.project(points[:n_loop])
     vectorised = time.perf_counter() - start
@@ -35,24 +48,52 @@ def main(n_points: int = 100_000, width: int = 2000, n_loop: int = 200) -> dict:
     looped = [cam.project(points[n:n + 1]) for n in range(n_loop)]
     per_point = time.perf_counter() - start
     assert sum(len(o) for o in looped) == len(obs)
-
-    tracemalloc.start()
-    start = time.perf_counter()
-    full = cam.project(points)
-    seconds = time.perf_counter() - start
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
+    full, seconds, peak = _peak(cam.project, points)
     naive_bytes = (width + 2) * n_points * 3 * 8
-    result = {
-        "loop_over_vectorised_time": per_point / vectorised,
-        "naive_array_over_peak_memory": naive_bytes / peak,
-        "points": n_points, "columns": width, "observations": len(full), "seconds": seconds,
-    }
-    print(f"project, {n_loop} points: per-point loop / vectorised = {result['loop_over_vectorised_time']:.1f}x")
-    print(f"project, {n_points} points x {width} columns: {seconds:.2f} s, peak {peak / 2**20:.0f} MiB, "
-          f"naive (G, N, 3) array / peak = {result['naive_array_over_peak_memory']:.0f}x")
-    return result
+    return {"loop_points": n_loop, "vectorised_s": round(vectorised, 5), "per_point_loop_s": round(per_point, 5),
+            "loop_over_vectorised_time": round(per_point / vectorised, 2),
+            "points": n_points, "columns": width, "observations": len(full), "seconds": round(seconds, 4),
+            "points_per_second": round(n_points / seconds), "peak_bytes": peak, "naive_bytes": naive_bytes,
+            "naive_array_over_peak_memory": round(naive_bytes / peak, 1)}
 
 
-if __name__ == "__main__":
-    main()
+def _epipolar(n_points: int, n_columns: int, n_loop: int) -> dict:
+    cam1, cam2 = _camera(n_columns), _camera(n_columns, offset_x=0.5)
+    rng = np.random.default_rng(1)
+    u1, v1 = rng.uniform(0, n_columns - 1, n_points), rng.uniform(0, 479, n_points)
+    u2 = np.arange(n_columns, dtype=np.float64)
+    start = time.perf_counter()
+    together = pb.epipolar_curve(cam1, cam2, u1[:n_loop], v1[:n_loop], u2)
+    vectorised = time.perf_counter() - start
+    start = time.perf_counter()
+    looped = [pb.epipolar_curve(cam1, cam2, u1[n:n + 1], v1[n:n + 1], u2) for n in range(n_loop)]
+    per_point = time.perf_counter() - start
+    np.testing.assert_allclose(np.concatenate([c.v2 for c in looped]), together.v2, rtol=1e-12, atol=1e-9)
+    curve, seconds, peak = _peak(pb.epipolar_curve, cam1, cam2, u1, v1, u2)
+    output = curve.v2.nbytes
+    return {"loop_points": n_loop, "vectorised_s": round(vectorised, 5), "per_point_loop_s": round(per_point, 5),
+            "loop_over_vectorised_time": round(per_point / vectorised, 2), "points": n_points,
+            "columns": n_columns, "seconds": round(seconds, 4),
+            "curve_points_per_second": round(n_points * n_columns / seconds), "peak_bytes": peak,
+            "output_bytes": output, "peak_over_output_memory": round(peak / output, 1)}
+
+
+def run(executable: str | None = None, quick: bool = False) -> dict:
+    if quick:
+        return {"project": _project(2000, 200, 20), "epipolar_curve": _epipolar(200, 200, 20)}
+    return {"project": _project(100_000, 2000, 200), "epipolar_curve": _epipolar(2000, 2000, 200)}
+
+
+def markdown(result: dict) -> list[str]:
+    p, e = result["project"], result["epipolar_curve"]
+    return [
+        "## Geometry: vectorised against a per-point loop", "",
+        "| call | per-point loop / vectorised (time) | throughput | peak memory |", "|---|---|---|---|",
+        f"| `project`, {p['loop_points']} points | {p['loop_over_vectorised_time']:.1f}x | "
+        f"{p['points']} points x {p['columns']} columns in {p['seconds']:.2f} s ({p['points_per_second']:.0f} points/s) | "
+        f"{p['peak_bytes'] / 2**20:.0f} MiB; a naive (G, N, 3) array: {p['naive_array_over_peak_memory']:.0f}x more |",
+        f"| `epipolar_curve`, {e['loop_points']} points | {e['loop_over_vectorised_time']:.1f}x | "
+        f"{e['points']} curves x {e['columns']} columns in {e['seconds']:.2f} s "
+        f"({e['curve_points_per_second']:.3g} curve points/s) | {e['peak_bytes'] / 2**20:.0f} MiB, "
+        f"{e['peak_over_output_memory']:.1f}x the (N, M) output |",
+    ]

@@ -1,67 +1,277 @@
-"""Slits vs single pass: wall time and agreement of the same panorama, side by side in one run.
+"""Rendering against the ray tracer's own limits, measured side by side in one run.
 
-    python -m benchmarks render
+    python -m benchmarks render [--quick]
 
-Renders cam1 of ``scenes/scenarios/tiny.toml`` (160 x 96) both ways into a temporary
-folder, without antialiasing and with it (3 x 3 supersampling, the fig4a setting), and
-prints the times, their ratio, the fraction of pixels within 2/255 between the modes and
-the worst marker centroid difference between the modes and against the ground truth.
+Three parts (docs/bench.md says what every number means):
+
+- ``fig4a``: cam1 of ``scenes/scenarios/fig4a.toml`` at 800 x 300 (``--quick``: 96 x 36), every
+  render mode and its limit, each case run ``repeats`` times alternated, medians;
+- ``width_sweep``: the same scene at ``W = 250 .. 4000`` columns, ``H = 100`` (one run each);
+- ``expensive``: the scene with a glass ball and an area light, so that tracing dominates.
+
+The limits are plain POV-Ray renders of the same scene (a ``perspective`` camera at cam1's
+middle pose, the panorama's ``f`` and size): ``plain`` traces one ray per pixel, as
+single pass without antialiasing does; ``plain_3x`` is 3W x 3H without antialiasing, the
+rays of 3 x 3 supersampling; ``povray_aa`` is POV-Ray's own adaptive antialiasing of the
+W x H image, ``+A0.1 +AM1 +R3`` (the threshold the issue measured with), and
+``povray_aa_same_threshold`` the same at our adaptive threshold.
 """
 
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
+from .timing import alternated, ratio
+
 ROOT = Path(__file__).resolve().parents[1]
+FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
+
+#: The issue's targets (ratios of wall times, medians; docs/bench.md).
+TARGETS = {
+    "single_pass / plain": 1.1,
+    "single_pass_adaptive / povray_aa": 1.2,
+    "slits / single_pass": 3.0,
+    "slits_3x3 / single_pass_3x3": 3.0,
+}
+
+#: Glass and an area light added to the room: rays that cost far more than parsing.
+EXPENSIVE_EXTRA = """
+// benchmark only: an area light (6 x 6 shadow rays) and a glass ball, so that tracing dominates
+light_source { <0.5, -1.9, 4.0> rgb 0.45 area_light <2.0, 0, 0>, <0, 0, 2.0>, 6, 6 circular orient }
+sphere { <-0.6, 0.5, 4.2>, 0.7 pigment { rgbf <0.98, 0.98, 0.98, 0.92> }
+  finish { specular 0.6 roughness 0.01 reflection 0.08 } interior { ior 1.5 } }
+"""
 
 
-def main(width: int = 160, height: int = 96) -> dict:
-    import scenes
-    from render import groundtruth, pipeline, povray, single_pass
+def plain_camera_sdl(camera, width: int, height: int) -> str:
+    """A ``perspective`` camera at ``camera``'s middle pose with its ``f``, ``width x height`` pixels."""
+    from render import povray
+
+    mid = np.array([(camera.width - 1) / 2.0])
+    cam_from_world, centre = camera.frames(mid)
+    i, j, k = cam_from_world[0]
+    scale = width / camera.width  # the same f at a supersampled size
+    f = camera.f * scale
+    return (f"camera {{ perspective location {povray.vec(centre[0])} direction {povray.vec(k)} "
+            f"up {povray.vec(-j * height / f)} right {povray.vec(i * width / f)} }}\n")
+
+
+class Cases:
+    """The render cases of one scene and camera, in a scratch folder; each call renders from scratch."""
+
+    def __init__(self, scene_text: str, camera, scratch: Path, executable: str, threshold: float):
+        from render import single_pass
+
+        self.text, self.camera, self.executable, self.threshold = scene_text, camera, executable, threshold
+        self.scratch = Path(scratch)
+        self.scratch.mkdir(parents=True, exist_ok=True)
+        (self.scratch / "scene.inc").write_text(scene_text)
+        self.probe = self.scratch.parent / "probe.json"  # shared by the cases of one run
+        single_pass.probe(executable, self.scratch / "probe", self.probe)  # cached, not timed
+        self.count = 0
+
+    def plain(self, scale: int = 1, options: tuple[str, ...] = ("-A",)):
+        from render import povray
+
+        w, h = self.camera.width * scale, self.camera.height * scale
+        name = f"plain{scale}-{'-'.join(o.strip('+-') for o in options)}"
+        (self.scratch / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n'
+                                                  + plain_camera_sdl(self.camera, w, h))
+        return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
+
+    def render(self, mode: str, antialias: bool, sampling: str = "uniform"):
+        from render import pipeline
+
+        def go():
+            self.count += 1
+            image, how = pipeline.render_camera(
+                self.text, self.camera, self.scratch / f"{mode}-{self.count}", mode=mode, antialias=antialias,
+                supersample=3, executable=self.executable, probe_cache=self.probe, sampling=sampling,
+                adaptive_threshold=self.threshold, label="bench")
+            return image, how["settings"]
+        return go
+
+    def all(self, names=None) -> dict:
+        from render.adaptive import am1_options
+
+        cases = {
+            "plain": self.plain(1),
+            "plain_3x": self.plain(3),
+            "povray_aa": self.plain(1, ("+A0.1", "+AM1", "+R3")),
+            "povray_aa_same_threshold": self.plain(1, am1_options(self.threshold, 3)),
+            "single_pass": self.render("single-pass", False),
+            "single_pass_3x3": self.render("single-pass", True),
+            "single_pass_adaptive": self.render("single-pass", True, "adaptive"),
+            "slits": self.render("slits", False),
+            "slits_3x3": self.render("slits", True),
+        }
+        return {name: case for name, case in cases.items() if names is None or name in names}
+
+
+def _quality(camera, features, reference, other) -> dict:
+    """Pixels within 2/255 and the worst marker-centroid distance between two renders of one camera."""
+    from render import groundtruth
     from tests.fixtures_render import marker_centroid
 
-    executable = povray.find_povray()
-    scenario = scenes.load_scenario(ROOT / "scenes/scenarios/tiny.toml", width=width, height=height)
-    text = scenes.scene_text(scenario.scene)
+    difference = np.abs(reference.astype(np.float64) - other).max(-1) / 257.0
+    worst, markers = 0.0, 0
+    per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
+    for feature, observations in zip(features, per_point):
+        for obs in observations:
+            if not obs["visible"]:
+                continue
+            a = marker_centroid(reference, feature.marker.rgb, obs["u"], obs["v"])
+            b = marker_centroid(other, feature.marker.rgb, obs["u"], obs["v"])
+            if a is None or b is None:
+                continue
+            markers += 1
+            worst = max(worst, float(np.hypot(a[0] - b[0], a[1] - b[1])))
+    return {"pixels_within_2_255": round(float(np.mean(difference <= 2.0)), 6),
+            "worst_centroid_px": round(worst, 5), "markers": markers}
+
+
+def _summary(results: dict) -> dict:
+    """Medians and the ratios to each case's limit."""
+    cases = {name: {k: r[k] for k in ("wall", "cpu", "cpu_self", "cpu_children", "runs")} for name, r in results.items()}
+    pairs = [("single_pass", "plain"), ("single_pass_3x3", "plain_3x"), ("single_pass_3x3", "povray_aa"),
+             ("single_pass_adaptive", "povray_aa"), ("single_pass_adaptive", "povray_aa_same_threshold"),
+             ("single_pass_adaptive", "single_pass_3x3"), ("slits", "single_pass"),
+             ("slits_3x3", "single_pass_3x3"), ("slits", "plain"), ("slits_3x3", "plain_3x")]
+    ratios = {}
+    for name, limit in pairs:
+        if name in results and limit in results:
+            ratios[f"{name} / {limit}"] = {"wall": ratio(results, name, limit),
+                                           "cpu": ratio(results, name, limit, "cpu")}
+    targets = {}
+    for key, target in TARGETS.items():
+        if key in ratios:
+            measured = ratios[key]["wall"]
+            targets[key] = {"target": target, "measured": measured, "met": measured <= target,
+                            "over_by": round(max(0.0, measured / target - 1.0), 3)}
+    return {"cases": cases, "ratios": ratios, "targets": targets}
+
+
+def run_fig4a(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
+    import scenes
+
+    width, height, repeats = (96, 36, 1) if quick else (800, 300, 3)
+    scenario = scenes.load_scenario(FIG4A, width=width, height=height)
     camera = scenario.cameras[0]
-    features = scenario.scene.features
-    observed = groundtruth.observations_of(camera, np.array([f.position for f in features]))
-    seen = [(f, o) for f, obs in zip(features, observed) for o in obs if o["visible"]]
-    results = {}
+    cases = Cases(scenes.scene_text(scenario.scene), camera, scratch, executable, threshold)
+    results = alternated(cases.all(), repeats)
+    out = {"scene": "fig4a cam1", "width": width, "height": height, "repeats": repeats, **_summary(results)}
+    uniform = results["single_pass_3x3"]["last"][0]
+    adaptive, settings = results["single_pass_adaptive"]["last"]
+    out["adaptive_quality"] = {**_quality(camera, scenario.scene.features, uniform, adaptive),
+                               "supersampled_fraction": settings["supersampled_fraction"],
+                               "threshold": threshold,
+                               "targets": {"pixels_within_2_255": 0.995, "worst_centroid_px": 0.02}}
+    out["slits_vs_single_pass"] = {
+        "no antialiasing": _quality(camera, scenario.scene.features, results["single_pass"]["last"][0],
+                                    results["slits"]["last"][0]),
+        "3 x 3": _quality(camera, scenario.scene.features, uniform, results["slits_3x3"]["last"][0])}
+    return out
+
+
+def run_sweep(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
+    import scenes
+
+    widths, height = ((48, 96), 24) if quick else ((250, 500, 1000, 2000, 4000), 100)
+    rows = []
+    for width in widths:
+        scenario = scenes.load_scenario(FIG4A, width=width, height=height)
+        cases = Cases(scenes.scene_text(scenario.scene), scenario.cameras[0], scratch / f"w{width}", executable,
+                      threshold)
+        rows.append({"width": width, "height": height, **_summary(alternated(cases.all(), 1))})
+    return {"scene": "fig4a cam1", "height": height, "repeats": 1, "rows": rows}
+
+
+def run_expensive(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
+    import scenes
+
+    width, height, repeats = (32, 12, 1) if quick else (160, 60, 3)
+    scenario = scenes.load_scenario(FIG4A, width=width, height=height)
+    text = scenes.scene_text(scenario.scene) + EXPENSIVE_EXTRA
+    cases = Cases(text, scenario.cameras[0], scratch, executable, threshold)
+    names = ("plain", "plain_3x", "povray_aa", "single_pass", "single_pass_3x3", "single_pass_adaptive",
+             "slits", "slits_3x3")
+    results = alternated(cases.all(names), repeats)
+    return {"scene": "fig4a cam1 + glass ball + 6 x 6 area light", "width": width, "height": height,
+            "repeats": repeats, **_summary(results)}
+
+
+def run(executable: str, quick: bool = False) -> dict:
+    from render.adaptive import DEFAULT_THRESHOLD
+
     with tempfile.TemporaryDirectory(prefix="bench-render-") as scratch:
-        probe_cache = Path(scratch) / "probe.json"
-        single_pass.probe(executable, Path(scratch) / "probe", probe_cache)  # not timed
-        for antialias in (False, True):
-            times, images = {}, {}
-            for mode in ("single-pass", "slits"):
-                start = time.perf_counter()
-                images[mode], _ = pipeline.render_camera(
-                    text, camera, Path(scratch) / f"{mode}-{antialias}", mode=mode, antialias=antialias,
-                    supersample=3, executable=executable, probe_cache=probe_cache)
-                times[mode] = time.perf_counter() - start
-            difference = np.abs(images["slits"].astype(float) - images["single-pass"]).max(-1) / 257.0
-            between, truth = 0.0, 0.0
-            for feature, obs in seen:
-                found = [marker_centroid(images[m], feature.marker.rgb, obs["u"], obs["v"]) for m in images]
-                if None in found:
-                    continue
-                between = max(between, float(np.hypot(*np.subtract(found[0], found[1]))))
-                truth = max(truth, *(float(np.hypot(c[0] - obs["u"], c[1] - obs["v"])) for c in found))
-            agree = float(np.mean(difference <= 2.0))
-            ratio = times["slits"] / times["single-pass"]
-            label = "antialiased (3 x 3)" if antialias else "no antialiasing"
-            print(f"render {width} x {height}, {label}: single-pass {times['single-pass']:.2f} s, "
-                  f"slits ({width} runs, 32 concurrent) {times['slits']:.2f} s; slits / single-pass = {ratio:.1f}x; "
-                  f"pixels within 2/255: {agree:.4%}; markers: modes differ by <= {between:.3f} px, "
-                  f"<= {truth:.3f} px from the truth")
-            results[label] = {"seconds": times, "ratio": ratio, "agree": agree,
-                              "centroid_between": between, "centroid_truth": truth}
-    return results
+        scratch = Path(scratch)
+        return {"fig4a": run_fig4a(executable, scratch / "fig4a", quick, DEFAULT_THRESHOLD),
+                "width_sweep": run_sweep(executable, scratch / "sweep", quick, DEFAULT_THRESHOLD),
+                "expensive": run_expensive(executable, scratch / "expensive", quick, DEFAULT_THRESHOLD)}
 
 
-if __name__ == "__main__":
-    main()
+# --- markdown ------------------------------------------------------------------------------
+
+LABELS = {
+    "plain": "plain POV-Ray, W x H, 1 ray/pixel (limit)",
+    "plain_3x": "plain POV-Ray, 3W x 3H (limit: the rays of 3 x 3)",
+    "povray_aa": "plain POV-Ray, W x H, +A0.1 +AM1 +R3 (limit: its adaptive AA)",
+    "povray_aa_same_threshold": "plain POV-Ray, W x H, +AM1 +R3 at our threshold",
+    "single_pass": "single pass, no antialiasing",
+    "single_pass_3x3": "single pass, 3 x 3 supersampling",
+    "single_pass_adaptive": "single pass, adaptive 3 x 3",
+    "slits": "slits, no antialiasing",
+    "slits_3x3": "slits, 3 x 3 supersampling",
+}
+
+
+def _cases_table(section: dict) -> list[str]:
+    lines = ["| case | wall (median) | CPU (median) | of which POV-Ray |", "|---|---|---|---|"]
+    for name, case in section["cases"].items():
+        lines.append(f"| {LABELS.get(name, name)} | {case['wall']:.2f} s | {case['cpu']:.2f} s | "
+                     f"{case['cpu_children']:.2f} s |")
+    return lines
+
+
+def _ratios_table(section: dict) -> list[str]:
+    lines = ["| ratio | wall | CPU | target |", "|---|---|---|---|"]
+    for key, value in section["ratios"].items():
+        target = section["targets"].get(key)
+        verdict = ""
+        if target:
+            verdict = f"<= {target['target']}: " + ("met" if target["met"] else f"missed by {target['over_by']:.0%}")
+        lines.append(f"| {key} | {value['wall']:.2f}x | {value['cpu']:.2f}x | {verdict} |")
+    return lines
+
+
+def markdown(result: dict) -> list[str]:
+    fig = result["fig4a"]
+    lines = [f"## Rendering: {fig['scene']} at {fig['width']} x {fig['height']} "
+             f"(median of {fig['repeats']} alternated runs)", ""]
+    lines += _cases_table(fig) + [""] + _ratios_table(fig) + [""]
+    q = fig["adaptive_quality"]
+    lines += [f"Adaptive 3 x 3 (threshold {q['threshold']}) against uniform 3 x 3: "
+              f"{q['pixels_within_2_255']:.4%} of pixels within 2/255 (target >= 99.5%), worst marker centroid "
+              f"{q['worst_centroid_px']:.4f} px over {q['markers']} markers (target <= 0.02 px); "
+              f"{q['supersampled_fraction']:.1%} of pixels supersampled.", ""]
+    for label, agreement in fig["slits_vs_single_pass"].items():
+        lines.append(f"Slits against single pass, {label}: {agreement['pixels_within_2_255']:.4%} of pixels within "
+                     f"2/255, worst marker centroid {agreement['worst_centroid_px']:.4f} px.")
+    sweep = result["width_sweep"]
+    names = list(sweep["rows"][0]["cases"])
+    lines += ["", f"## Rendering: cost against W at H = {sweep['height']} (one run each, wall seconds)", "",
+              "| W | " + " | ".join(names) + " | slits / single pass | adaptive / povray_aa | single pass / plain |",
+              "|---" * (len(names) + 4) + "|"]
+    for row in sweep["rows"]:
+        cells = [f"{row['cases'][n]['wall']:.2f}" for n in names]
+        r = row["ratios"]
+        lines.append(f"| {row['width']} | " + " | ".join(cells) + f" | {r['slits / single_pass']['wall']:.2f}x | "
+                     f"{r['single_pass_adaptive / povray_aa']['wall']:.2f}x | {r['single_pass / plain']['wall']:.2f}x |")
+    exp = result["expensive"]
+    lines += ["", f"## Rendering: expensive rays ({exp['scene']}) at {exp['width']} x {exp['height']} "
+              f"(median of {exp['repeats']})", ""]
+    lines += _cases_table(exp) + [""] + _ratios_table(exp)
+    return lines

@@ -1,0 +1,151 @@
+"""Where a single-pass render's time goes, stage by stage, and what ``validate`` costs per pair.
+
+    python -m benchmarks stages [--quick]
+
+cam1 of fig4a at 800 x 300 (``--quick``: 96 x 36), 3 x 3 supersampling, the bands rendered
+one after another so that POV-Ray's own parse and trace times (from its statistics) add
+up; then a whole pair rendered and validated (``render.main`` and ``validate.main``).
+Dense ground truth (``render/dense.py``) is timed when it exists.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .timing import measure, run_povray
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
+
+
+def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3) -> dict:
+    import scenes
+    from render import groundtruth, images, povray, single_pass
+
+    scenario = scenes.load_scenario(FIG4A, width=width, height=height)
+    camera = scenario.cameras[0]
+    stages = {}
+    text, stages["scene text (scenes.scene_text)"] = measure(scenes.scene_text, scenario.scene)
+    _, stages["probe (single_pass.probe, uncached)"] = measure(single_pass.probe, executable, scratch / "probe", None)
+    behaviour = single_pass.probe(executable, scratch / "probe", scratch / "probe.json")
+    (scratch / "scene.inc").write_text(text)
+    bands = single_pass.band_ranges(camera.width)
+
+    def mesh_texts():
+        return [single_pass.mesh_camera_text(camera, columns, behaviour, n) for columns in bands]
+
+    meshes, stages["camera mesh text (mesh_camera_text)"] = measure(mesh_texts)
+    parse = trace = 0.0
+    runs = {"wall": 0.0, "cpu": 0.0, "cpu_self": 0.0, "cpu_children": 0.0}
+    outputs = []
+    for index, (mesh, w, h, _) in enumerate(meshes):
+        name = f"band{index:03d}"
+        (scratch / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + mesh)
+        argv = povray.render_argv(executable, f"{name}.pov", f"{name}.png", w, h, povray.QUALITY_OPTIONS)
+        stats, cost = measure(run_povray, argv, scratch)
+        parse += stats.get("parse", 0.0)
+        trace += stats.get("trace", 0.0)
+        for key in runs:
+            runs[key] += cost[key]
+        outputs.append(scratch / f"{name}.png")
+    stages["POV-Ray runs, one band after another (process wall, CPU)"] = runs
+    stages["  of which POV-Ray parse (its statistics)"] = {"wall": parse}
+    stages["  of which POV-Ray trace (its statistics)"] = {"wall": trace}
+    stages["  of which start-up and shut-down (the rest of the wall)"] = {"wall": max(0.0, runs["wall"] - parse - trace)}
+
+    def stack():
+        image = np.empty((camera.height, camera.width, 3), dtype=np.uint16)
+        for (mesh, w, h, row0), columns, path in zip(meshes, bands, outputs):
+            pixels = povray.read_png16(path)[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
+            image[:, columns.start:columns.stop] = single_pass.box_average(pixels, n)
+        return image
+
+    image, stages["reading the bands, stacking and 3 x 3 reduction"] = measure(stack)
+    images.write_image(scratch / "warm-up.png", image[:2, :2], {}, bits=16)  # OpenImageIO's first-use cost
+    _, stages["image writing (16-bit PNG with metadata)"] = measure(
+        images.write_image, scratch / "cam1.png", image, {"camera": "cam1"}, bits=16)
+
+    def sidecar():
+        spec = scenario.camera_specs[0]
+        data = groundtruth.build_sidecar(
+            scenario={"name": scenario.name, "file": str(FIG4A), "sha256": "0" * 64, "width": scenario.width},
+            camera_name="cam1", camera=camera, camera_spec=spec, features=scenario.scene.features,
+            image={"file": "cam1.png", "format": "png", "bits": 16, "encoding": "sRGB",
+                   "width": camera.width, "height": camera.height},
+            render={"mode": "single-pass"}, povray={"version": povray.povray_version(executable)},
+            scene_text=text, scene_file="scene.pov", not_seen=())
+        groundtruth.write_json(scratch / "cam1.json", data)
+
+    _, stages["sidecar (ground truth: projections of every feature) and writing it"] = measure(sidecar)
+    if importlib.util.find_spec("render.dense") is not None:
+        stages["dense ground truth (render/dense.py)"] = _dense(scratch, scenario, executable)
+    else:
+        stages["dense ground truth (render/dense.py)"] = {"wall": None, "note": "not on this branch yet"}
+    return {name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in cost.items()}
+            for name, cost in stages.items()}
+
+
+def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
+    import render.dense as dense
+
+    function = getattr(dense, "dense_ground_truth", None) or getattr(dense, "main", None)
+    if function is None:
+        return {"wall": None, "note": "render/dense.py has no dense_ground_truth()"}
+    try:
+        _, cost = measure(function, scenario, scratch / "dense", executable=executable)
+    except TypeError as error:
+        return {"wall": None, "note": f"render.dense API differs: {error}"}
+    return cost
+
+
+def _pair(scratch: Path, quick: bool) -> dict:
+    """Render fig4a's pair (uniform 3 x 3, single pass) and validate it: wall and CPU of each."""
+    import render
+    import validate
+
+    width, height = (160, 60) if quick else (800, 300)
+    out = scratch / "pair"
+    log = io.StringIO()
+    import scenes
+
+    args = {"width": width, "height": height} if quick else {}
+    scenario = scenes.load_scenario(FIG4A, **args)
+    _, rendered = measure(render.render_scenario, FIG4A, out, scenario=scenario, stream=log)
+    report, validated = measure(validate.main, [FIG4A], out, render_missing=False, stream=log, **args)
+    shutil.rmtree(out, ignore_errors=True)
+    return {"size": [width, height], "render pair (render.main)": rendered, "validate pair (validate.main)": validated,
+            "passed": bool(report.get("passed"))}
+
+
+def run(executable: str, quick: bool = False) -> dict:
+    width, height = (96, 36) if quick else (800, 300)
+    with tempfile.TemporaryDirectory(prefix="bench-stages-") as scratch:
+        scratch = Path(scratch)
+        stages = _stages(executable, scratch, width, height)
+        pair = _pair(scratch, quick)
+    return {"scene": "fig4a cam1, single pass, 3 x 3", "width": width, "height": height, "stages": stages,
+            "pair": {k: ({kk: round(vv, 4) for kk, vv in v.items()} if isinstance(v, dict) else v)
+                     for k, v in pair.items()}}
+
+
+def markdown(result: dict) -> list[str]:
+    lines = [f"## Stages: {result['scene']} at {result['width']} x {result['height']}", "",
+             "| stage | wall | CPU |", "|---|---|---|"]
+    for name, cost in result["stages"].items():
+        wall = "n/a" if cost.get("wall") is None else f"{cost['wall']:.3f} s"
+        cpu = f"{cost['cpu']:.3f} s" if "cpu" in cost else ""
+        note = f" ({cost['note']})" if "note" in cost else ""
+        lines.append(f"| {name}{note} | {wall} | {cpu} |")
+    pair = result["pair"]
+    lines += ["", f"Per pair at {pair['size'][0]} x {pair['size'][1]}: rendering both cameras "
+              f"{pair['render pair (render.main)']['wall']:.2f} s wall "
+              f"({pair['render pair (render.main)']['cpu']:.2f} s CPU), validating them "
+              f"{pair['validate pair (validate.main)']['wall']:.2f} s wall "
+              f"({pair['validate pair (validate.main)']['cpu']:.2f} s CPU); report passed: {pair['passed']}."]
+    return lines

@@ -1,0 +1,85 @@
+"""``python -m benchmarks --quick`` runs and writes well-formed out/bench.{json,md} (not its timings)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.povray
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {"plain", "plain_3x", "povray_aa", "povray_aa_same_threshold", "single_pass", "single_pass_3x3",
+         "single_pass_adaptive", "slits", "slits_3x3"}
+
+
+def _cost_ok(cost: dict) -> bool:
+    return all(isinstance(cost[k], float) and math.isfinite(cost[k]) and cost[k] >= 0
+               for k in ("wall", "cpu", "cpu_self", "cpu_children")) and cost["wall"] > 0
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory, povray_executable):
+    out = tmp_path_factory.mktemp("bench")
+    result = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)], cwd=ROOT,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads((out / "bench.json").read_text()), (out / "bench.md").read_text()
+
+
+def test_machine_and_format(bench):
+    data, _ = bench
+    assert data["format"] == "pushbroom-bench" and data["version"] == 1 and data["quick"] is True
+    machine = data["machine"]
+    assert machine["cores"] >= 1 and 1 <= machine["usable_cores"] <= machine["cores"]
+    assert machine["povray_version"].startswith("3.")
+    assert set(data["parts"]) == {"render", "stages", "project"}
+
+
+def test_render_cases_ratios_and_targets_are_consistent(bench):
+    data, _ = bench
+    render = data["parts"]["render"]
+    for section in (render["fig4a"], render["expensive"], *render["width_sweep"]["rows"]):
+        cases = section["cases"]
+        assert set(cases) <= CASES and {"plain", "single_pass", "slits", "single_pass_adaptive"} <= set(cases)
+        for name, case in cases.items():
+            assert _cost_ok(case), name
+            assert len(case["runs"]) >= 1 and all(_cost_ok(run) for run in case["runs"])
+        for key, value in section["ratios"].items():
+            name, limit = key.split(" / ")
+            assert value["wall"] == pytest.approx(cases[name]["wall"] / cases[limit]["wall"], rel=2e-3, abs=2e-3)
+        for key, target in section["targets"].items():
+            assert target["measured"] == section["ratios"][key]["wall"]
+            assert target["met"] == (target["measured"] <= target["target"])
+    assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(row["width"] for row in
+                                                                            render["width_sweep"]["rows"])
+    quality = render["fig4a"]["adaptive_quality"]
+    assert 0 < quality["supersampled_fraction"] <= 1 and quality["markers"] >= 1
+    assert 0.9 <= quality["pixels_within_2_255"] <= 1
+
+
+def test_stages_and_geometry(bench):
+    data, _ = bench
+    stages = data["parts"]["stages"]["stages"]
+    assert "probe (single_pass.probe, uncached)" in stages
+    timed = [cost for cost in stages.values() if cost.get("wall") is not None]
+    assert len(timed) >= 8 and all(cost["wall"] >= 0 for cost in timed)
+    pair = data["parts"]["stages"]["pair"]
+    assert _cost_ok(pair["render pair (render.main)"]) and _cost_ok(pair["validate pair (validate.main)"])
+    geometry = data["parts"]["project"]
+    for part in ("project", "epipolar_curve"):
+        assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
+
+
+def test_markdown_has_every_table(bench):
+    data, text = bench
+    assert text.startswith("# Benchmarks")
+    for heading in ("## Rendering: fig4a cam1", "## Rendering: cost against W", "## Rendering: expensive rays",
+                    "## Stages:", "## Geometry:"):
+        assert heading in text
+    assert data["machine"]["povray_version"] in text
+    assert "Quick run" in text
