@@ -23,7 +23,7 @@ def cli(argv=None) -> int:
                         help="render mode, default: the scenario's [render] mode")
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
     parser.add_argument("--jobs", type=count, default=None,
-                        help="concurrent POV-Ray processes, default: 32 for slits, 2 for single-pass bands")
+                        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands")
     parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
                         help="columns per single-pass POV-Ray run, default: %(default)s")
     args = parser.parse_args(argv)

@@ -184,7 +184,7 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
         return run.image, {"settings": settings, "argv": run.argv_example}
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
-                                         band=band, jobs=jobs or 2, label=f"{label} single-pass",
+                                         band=band, jobs=jobs or single_pass.DEFAULT_JOBS, label=f"{label} single-pass",
                                          supersample=n, adaptive_threshold=adaptive_threshold if adaptive else None)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})

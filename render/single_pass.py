@@ -43,6 +43,11 @@ from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
 DEFAULT_BAND = 256
+#: Bands rendered at once. A POV-Ray run waits ~0.64 s while it starts and stops, almost
+#: without CPU, so all bands of a panorama up to this many go together (make bench: 800 x 300
+#: without antialiasing took 1.61 s with 2 at once, 1.20 s with 4, against 1.16 s for one
+#: plain POV-Ray run of the same rays; docs/render.md).
+DEFAULT_JOBS = 16
 #: Half the side of a column's quad, metres (mesh vertices are single precision).
 QUAD_HALF = 0.5e-4
 
@@ -251,7 +256,7 @@ class SinglePassRun:
 
 def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                        executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
-                       jobs: int = 2, label: str = "single-pass", supersample: int = 1,
+                       jobs: int = DEFAULT_JOBS, label: str = "single-pass", supersample: int = 1,
                        adaptive_threshold: float | None = None) -> SinglePassRun:
     """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
 

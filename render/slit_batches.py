@@ -16,7 +16,6 @@ interrupted batch keeps every slit it finished, as one run per slit did.
 from __future__ import annotations
 
 import os
-import re
 import threading
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import numpy as np
 from . import povray
 
 #: How often a running batch looks for finished frames, seconds.
-POLL = 0.05
+POLL = 0.1
 
 _PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 
@@ -83,7 +82,6 @@ def render_batch(executable: str, workdir: Path, index: int, columns, driver: st
     pid = os.getpid()
     scene = f".batch{index}.tmp-{pid}.pov"
     stem = f"batch{index}.part-{pid}-f"
-    frame_file = re.compile(rf"^{re.escape(stem)}(\d+)\.png$")
     (workdir / scene).write_text(driver)
     if len(columns) > 1:  # POV-Ray appends the frame number to the name
         argv = povray.render_argv(executable, scene, f"{stem}.png", width, height,
@@ -92,26 +90,22 @@ def render_batch(executable: str, workdir: Path, index: int, columns, driver: st
         argv = povray.render_argv(executable, scene, f"{stem}0.png", width, height, options)
     done: list[int] = []
     result = {}
+    digits = len(str(len(columns) - 1))  # POV-Ray pads the frame number to the last frame's digits
 
-    def frames() -> dict[int, Path]:
-        found = {}
-        for entry in os.scandir(workdir):
-            match = frame_file.match(entry.name)
-            if match:
-                found[int(match.group(1))] = Path(entry.path)
-        return found
+    def frame_path(frame: int) -> Path:
+        return workdir / f"{stem}{frame:0{digits}d}.png"
 
-    def harvest(ended_ok: bool) -> None:
-        present = frames()
-        for frame in sorted(present):
-            if frame >= len(columns):
-                continue
-            finished = ended_ok or (frame + 1) in present
-            if finished and png_whole(present[frame]):
-                k = columns[frame]
-                os.replace(present[frame], workdir / slit_name(k))
-                done.append(k)
-                on_done(k)
+    def harvest(ended_ok: bool) -> None:  # frames finish in order: look only at the next ones
+        while len(done) < len(columns):
+            frame = len(done)
+            path = frame_path(frame)
+            finished = ended_ok or (frame + 1 < len(columns) and frame_path(frame + 1).exists())
+            if not (finished and png_whole(path)):
+                return
+            k = columns[frame]
+            os.replace(path, workdir / slit_name(k))
+            done.append(k)
+            on_done(k)
 
     process = children.start(argv, workdir)
     reader = threading.Thread(target=lambda: result.update(stderr=process.communicate()[1]), daemon=True)

@@ -38,7 +38,7 @@ from ._checks import check_count
 from .progress import Progress
 
 #: Concurrent POV-Ray processes (slit batches) in slit mode (docs/render.md, "Slit batches").
-DEFAULT_JOBS = 32
+DEFAULT_JOBS = 64
 
 
 def slit_camera_vectors(cam_from_world, centre, f: float, p_v: float, height: int) -> dict:
