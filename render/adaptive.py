@@ -83,14 +83,15 @@ def supersampled(centre16: np.ndarray, am1_16: np.ndarray) -> np.ndarray:
 
 
 def render_band(executable: str, workdir: Path, scene: str, output_stem: str, width: int, height: int,
-                options: tuple[str, ...], threshold: float, n: int,
-                children: povray.Children | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+                options: tuple[str, ...], threshold: float, n: int, children: povray.Children | None = None,
+                sandbox=None) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Render band scene ``workdir/scene`` twice at once (centre, AM1); returns ``(box16, supersampled, argv)``.
 
     The outputs are written as ``<stem>.part-<pid>.png`` (centre) and ``<stem>-am1.part-<pid>.png``
     (read, then deleted; render/tempfiles.py knows both names). ``options`` are the quality
     options of the uniform render (``-A``); the AM1 run replaces ``-A`` by :func:`am1_options`.
-    ``argv`` is the AM1 run's command line, with the band's own output name.
+    ``argv`` is the AM1 run's command line, with the band's own output name. ``sandbox``: as
+    for :func:`render.povray.run` (a scene the project did not write).
     """
     workdir = Path(workdir)
     pid = os.getpid()
@@ -99,7 +100,7 @@ def render_band(executable: str, workdir: Path, scene: str, output_stem: str, wi
     runs = {"centre": tuple(options), "am1": am1}
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {kind: pool.submit(povray.run, executable, workdir, scene, names[kind], width, height,
-                                     runs[kind], children=children) for kind in names}
+                                     runs[kind], children=children, sandbox=sandbox) for kind in names}
         for future in futures.values():
             future.result()
     pixels = {}

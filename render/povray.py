@@ -36,6 +36,11 @@ BASE_OPTIONS = ("-D", "+FN16", "-J", "-P")
 #: mesh_camera type 3 shares the samples on a column boundary between two poses.
 QUALITY_OPTIONS = ("-A",)
 
+#: Put inside the project's camera (or its mesh): maps the camera from the world frame into the
+#: frame of a scene the project did not write, when that scene's driver declares the transform
+#: (scenes/external.py); does nothing for the generated scenes, which are in the world frame.
+SCENE_FRAME_SDL = "#ifdef (Pushbroom_scene_from_world) transform { Pushbroom_scene_from_world } #end"
+
 #: POV-Ray's own error lines: ``File 'scene.pov' line 12: Parse Error: Expected ...``.
 _FILE_LINE = re.compile(r"^File '(?P<file>[^']*)' line (?P<line>\d+):\s*(?P<message>.*)$")
 _ERROR_WORDS = ("Parse Error", "Fatal error", "Render failed", "Error:", "Possible Parse Error")
@@ -245,16 +250,20 @@ def render_argv(executable: str, scene: str, output: str, width: int, height: in
 
 def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
         options: tuple[str, ...] = (), file_gamma: str = "sRGB",
-        timeout: float | None = None, children: Children | None = None) -> list[str]:
+        timeout: float | None = None, children: Children | None = None, sandbox=None) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
     ``children``: the render's :class:`Children`, through which an interrupt stops this run.
+    ``sandbox``: a :class:`render.sandbox.Sandbox` for a scene the project did not write; the
+    run then goes through it (limits, confinement, scratch folder: render/sandbox.py).
     Raises :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no
     image; the scene file stays where it is. :class:`RunCancelled` when ``children`` was
     already terminated.
     """
     argv = render_argv(executable, scene, output, width, height, options, file_gamma)
     children = children or Children()
+    if sandbox is not None:
+        return sandbox.run(argv, workdir, scene, output, children, timeout)
     process = children.start(argv, workdir)
     try:
         _, stderr = process.communicate(timeout=timeout)

@@ -50,7 +50,7 @@ def batch_driver_text(vectors: dict, columns) -> str:
         lines.append(f"#declare Slit_{name} = array[{len(columns)}] {{\n  {rows}\n}};")
     lines.append("#declare M = frame_number;")
     lines.append("camera { perspective location Slit_location[M] direction Slit_direction[M]\n"
-                 "         up Slit_up[M] right Slit_right[M] }")
+                 f"         up Slit_up[M] right Slit_right[M] {povray.SCENE_FRAME_SDL} }}")
     return "\n".join(lines) + "\n"
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import sys
 import threading
@@ -83,7 +84,7 @@ def slits_scene_text(camera: PushbroomCamera) -> str:
         lines.append(f"#declare Slit_{name} = array[{camera.width}] {{\n  {rows}\n}};")
     lines.append(
         "camera { perspective location Slit_location[K] direction Slit_direction[K]\n"
-        "         up Slit_up[K] right Slit_right[K] }"
+        f"         up Slit_up[K] right Slit_right[K] {povray.SCENE_FRAME_SDL} }}"
     )
     return "\n".join(lines) + "\n"
 
@@ -114,7 +115,7 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None, supersample: int = 1) -> SlitRun:
+                 columns=None, supersample: int = 1, sandbox=None) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -128,6 +129,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
         so the sub-pixels tile the slit's pixels) and the panorama averages each ``n x n``
         block in linear light (``options`` should then hold ``-A``)
+    sandbox : a :class:`render.sandbox.Sandbox` for a scene the project did not write
 
     Returns
     -------
@@ -175,9 +177,17 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             rendered.append(k)
             progress.step()
 
-    def one(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
+    def one_batch(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
         return slit_batches.render_batch(executable, workdir, index, batch, slit_batches.batch_driver_text(vectors, batch),
                                          n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
+
+    def one_slit(k: int) -> list[int]:  # a sandboxed scene (render/sandbox.py): one run per slit
+        partial = f"col{k:05d}.part-{os.getpid()}.png"
+        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
+                   children=children, sandbox=sandbox)
+        os.replace(workdir / partial, workdir / slit_name(k))
+        finished_slit(k)
+        return [k]
 
     progress = Progress(len(missing), label)
     rendered = []
@@ -185,7 +195,11 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             with povray.sigterm_interrupts():
-                pending = {pool.submit(one, b, batch) for b, batch in enumerate(slit_batches.split_batches(missing, jobs))}
+                if sandbox is None:
+                    pending = {pool.submit(one_batch, b, batch)
+                               for b, batch in enumerate(slit_batches.split_batches(missing, jobs))}
+                else:
+                    pending = {pool.submit(one_slit, k) for k in missing}
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for future in done:
