@@ -92,13 +92,17 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
 
 
 def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
+    """``render.dense.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
+    import scenes
     import render.dense as dense
 
-    function = getattr(dense, "dense_ground_truth", None) or getattr(dense, "main", None)
-    if function is None:
-        return {"wall": None, "note": "render/dense.py has no dense_ground_truth()"}
+    trace = getattr(dense, "trace_camera", None)
+    objects = getattr(scenes, "scene_objects", None)
+    if trace is None or objects is None:
+        return {"wall": None, "note": "render/dense.py has no trace_camera(scene_text, objects, camera, ...)"}
     try:
-        _, cost = measure(function, scenario, scratch / "dense", executable=executable)
+        _, cost = measure(trace, scenes.scene_text(scenario.scene), objects(scenario.scene), scenario.cameras[0],
+                          scratch / "dense", executable=executable)
     except TypeError as error:
         return {"wall": None, "note": f"render.dense API differs: {error}"}
     return cost
