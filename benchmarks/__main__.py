@@ -75,7 +75,7 @@ def markdown(result: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    parser.add_argument("parts", nargs="*", choices=[[], *PARTS], metavar="PART",
+    parser.add_argument("parts", nargs="*", metavar="PART",
                         help=f"which benchmarks ({', '.join(PARTS)}; default all)")
     parser.add_argument("--quick", action="store_true", help="toy sizes, one run each (CI)")
     parser.add_argument("--out", type=Path, default=Path("out"), help="folder of bench.json and bench.md (out)")
