@@ -44,8 +44,16 @@ def supersample_factor(antialias: bool, supersample: int) -> int:
     return int(supersample) if antialias else 1
 
 
+def _quality(antialias: bool, supersample, sampling: str = "uniform", threshold=None) -> dict:
+    """The quality part of :func:`_content`; adaptive sampling adds its method and threshold."""
+    quality = {"antialias": bool(antialias), "supersample": supersample}
+    if antialias and sampling == "adaptive":
+        quality.update(sampling="adaptive", adaptive_threshold=float(threshold))
+    return quality
+
+
 def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int,
-             features=(), not_seen=()) -> dict:
+             features=(), not_seen=(), sampling: str = "uniform", threshold: float | None = None) -> dict:
     """What makes a camera's render what it is, as its sidecar records it (mode aside).
 
     The ground truth (``features`` with their observations, ``not_seen``) is part of it, so a
@@ -56,7 +64,7 @@ def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, s
         "features": groundtruth.features_block(camera, features), "not_seen": [int(i) for i in not_seen],
         "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
                        "width": int(camera.width)},
-        "camera": spec, "quality": {"antialias": bool(antialias), "supersample": int(supersample)},
+        "camera": spec, "quality": _quality(antialias, int(supersample), sampling, threshold),
     })
 
 
@@ -72,7 +80,8 @@ def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
         "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
         "features": data["features"], "not_seen": data.get("not_seen", []),
         "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
-        "quality": {"antialias": antialias, "supersample": supersample},
+        "quality": _quality(antialias, supersample, settings.get("sampling", "uniform"),
+                            settings.get("adaptive_threshold")),
     })
 
 
@@ -121,7 +130,8 @@ def stale_cameras(path, out, scenario) -> dict:
     stale = {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
-                           scenario.scene.features, scenario.not_seen.get(cam_name, ()))
+                           scenario.scene.features, scenario.not_seen.get(cam_name, ()),
+                           settings.sampling, settings.adaptive_threshold)
         found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
         if found is None:
             stale[cam_name] = why
@@ -162,13 +172,17 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
                   supersample: int = 3, executable: str,
                   jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
                   probe_cache: Path | None = None, label: str = "", box=None,
-                  rerender: bool = False) -> tuple[np.ndarray, dict]:
+                  rerender: bool = False, sampling: str = "uniform",
+                  adaptive_threshold: float = 0.02) -> tuple[np.ndarray, dict]:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
     own scratch folder). ``box``: the :class:`render.sandbox.Sandbox` of a scene the project
     did not write (:func:`sandbox.for_scene`). ``rerender``: render every slit again
     (``--force``), replacing the finished ones as each new one is done.
+    ``sampling="adaptive"`` (antialiasing only): single pass traces the ``n x n`` sub-pixels
+    only where POV-Ray's method-1 test finds contrast (:mod:`render.adaptive`); slits trace
+    every sub-pixel (a slit is one column: no neighbours in the panorama to decide from).
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -182,8 +196,13 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     options = povray.QUALITY_OPTIONS
     settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
                 "povray_options": list(options)}
+    if sampling not in ("uniform", "adaptive"):
+        raise ValueError(f"sampling: expected 'uniform' or 'adaptive', got {sampling!r}")
+    adaptive = antialias and sampling == "adaptive" and n > 1
     if antialias:
-        settings.update(antialias_method="supersample")
+        settings.update(antialias_method="supersample", sampling=sampling)
+    if adaptive:
+        settings.update(adaptive_threshold=float(adaptive_threshold))
     if mode == "slits":
         run = slits.render_slits(scene_text, camera, workdir, options, executable,
                                  jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n,
@@ -193,10 +212,16 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
         return run.image, {"settings": settings, "argv": run.argv_example}
     behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
     run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
-                                         band=band, jobs=jobs or 2, label=f"{label} single-pass",
-                                         supersample=n, sandbox=box)
+                                         band=band, jobs=jobs or single_pass.DEFAULT_JOBS, label=f"{label} single-pass",
+                                         supersample=n, sandbox=box,
+                                         adaptive_threshold=adaptive_threshold if adaptive else None)
     settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
                     mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
+    if adaptive:
+        from .adaptive import am1_options
+
+        settings.update(antialias_method="adaptive", supersampled_fraction=round(run.supersampled, 5),
+                        am1_povray_options=list(am1_options(adaptive_threshold, n)))
     return run.image, {"settings": settings, "argv": run.argv_example}
 
 
@@ -258,7 +283,8 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         if force:
             continue
         content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
-                           scenario.scene.features, scenario.not_seen.get(cam_name, ()))
+                           scenario.scene.features, scenario.not_seen.get(cam_name, ()),
+                           settings.sampling, settings.adaptive_threshold)
         found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found
@@ -290,7 +316,8 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         start = time.monotonic()
         pixels, how = render_camera(
             scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
-            supersample=settings.supersample,
+            supersample=settings.supersample, sampling=settings.sampling,
+            adaptive_threshold=settings.adaptive_threshold,
             executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
             label=f"{out_dir.name}/{cam_name}", box=box, rerender=force)
         seconds = time.monotonic() - start

@@ -75,6 +75,10 @@ class RenderSettings:
     mode : str                     ``"single-pass"`` (mesh_camera) or ``"slits"``
     max_memory_gib, max_hours      size limits (:mod:`scenes.limits`), None: the environment's
                                    or the default
+    sampling : str                 ``"uniform"`` (every pixel ``supersample x supersample``) or
+                                   ``"adaptive"`` (the sub-pixels only where POV-Ray's method-1
+                                   test finds contrast, render/adaptive.py); antialiasing only
+    adaptive_threshold : float     the contrast threshold of ``"adaptive"`` (``+A<threshold>``)
     """
 
     antialias: bool = True
@@ -83,6 +87,8 @@ class RenderSettings:
     mode: str = "single-pass"
     max_memory_gib: float | None = None
     max_hours: float | None = None
+    sampling: str = "uniform"
+    adaptive_threshold: float = 0.02
 
 
 @dataclass(frozen=True)
