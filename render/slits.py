@@ -183,8 +183,24 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             progress.step()
 
     def one_batch(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
-        return slit_batches.render_batch(executable, workdir, index, batch, slit_batches.batch_driver_text(vectors, batch),
-                                         n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
+        """A crashed batch (:data:`povray.CRASH_SIGNALS`) is run again for its unfinished slits,
+        up to :data:`povray.RETRIES` times, as :func:`povray.run` retries a single run."""
+        done: list[int] = []
+        for attempt in range(povray.RETRIES + 1):
+            left = [k for k in batch if k not in done]
+            try:
+                done += slit_batches.render_batch(
+                    executable, workdir, index, left, slit_batches.batch_driver_text(vectors, left),
+                    n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
+                return done
+            except povray.PovrayError as error:
+                crashed = error.returncode is not None and -error.returncode in povray.CRASH_SIGNALS
+                if not crashed or attempt == povray.RETRIES:
+                    raise
+                done += [k for k in left if (workdir / slit_name(k)).is_file() and k in rendered]
+                print(f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
+                      f"(retry {attempt + 1} of {povray.RETRIES})", file=sys.stderr, flush=True)
+        return done
 
     def one_slit(k: int) -> list[int]:  # a sandboxed scene (render/sandbox.py): one run per slit
         partial = f"col{k:05d}.part-{os.getpid()}.png"
