@@ -15,21 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
+# The one sRGB transfer function (IEC 61966-2-1) is scenes.markers'; render uses it as images.*.
+from scenes.markers import linear_from_srgb, srgb_from_linear  # noqa: F401
+
 from . import tempfiles
 
 FORMATS = ("png", "exr")
-
-
-def linear_from_srgb(encoded: np.ndarray) -> np.ndarray:
-    """The sRGB decoding (IEC 61966-2-1), ``encoded`` in 0..1."""
-    encoded = np.asarray(encoded, dtype=np.float64)
-    return np.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
-
-
-def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
-    """The sRGB encoding (IEC 61966-2-1) of ``linear`` in 0..1 (clipped), inverse of :func:`linear_from_srgb`."""
-    linear = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(linear <= 0.0031308, linear * 12.92, 1.055 * linear ** (1 / 2.4) - 0.055)
 
 
 def write_image(path: Path, pixels16: np.ndarray, metadata: dict, bits: int = 16) -> Path:
