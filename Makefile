@@ -59,8 +59,8 @@ dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cl
 test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-bench: setup ## Benchmarks: speed and memory ratios measured side by side
-	$(PY) -m benchmarks
+bench: setup ## Benchmarks against POV-Ray's own limits: writes out/bench.{json,md} (docs/bench.md)
+	$(PY) -m benchmarks --out $(OUT)
 
 update-golden: setup ## Regenerate the committed golden figures and numbers (see README)
 	$(PY) -m validate.golden --update

@@ -1,6 +1,9 @@
 """Dataset throughput: pairs per hour on a local cluster of 1 and of 2 workers, in one run.
 
-    python -m benchmarks dataset
+    python -m benchmarks.bench_dataset
+
+(not one of ``make bench``'s parts: it renders for minutes, and its numbers are in
+docs/dataset.md.)
 
 Generates the same ``COUNT`` pairs (seed 0, the default size, classes and dense ground
 truth) twice into
@@ -58,3 +61,7 @@ def main(count: int = COUNT) -> dict:
     print(f"  100,000 pairs in a day need {per_day:.1f} worker-days of this per-pair cost: "
           f"about {int(np.ceil(per_day))} single-threaded workers of this machine's speed")
     return {"rows": rows, "ratio": ratio}
+
+
+if __name__ == "__main__":
+    main()

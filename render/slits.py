@@ -10,10 +10,12 @@ so that POV-Ray's pixel ``r`` (screen ``y = 0.5 - (r + 0.5) / H``) looks along
 ``f k + (r - p_v) j``: Eq. 2 with any ``p_v`` (the ``direction`` term shifts the image plane).
 The 1-pixel width spans ``[-0.5, 0.5] / f`` along ``i``, which antialiasing sweeps.
 
-POV-Ray spends ~0.7 s of wall time per run almost without CPU, so many slits render
-concurrently. Every finished slit stays on disk as ``col<k>.png`` (renamed from a temporary
-name only once POV-Ray has succeeded), so an interrupted render resumes and re-renders only
-what is missing; a manifest guards against reusing slits of another scene or camera.
+POV-Ray spends ~0.64 s of wall time per run almost without CPU, and ~0.22 s per frame of an
+animation, so the slits render as the frames of a few concurrent POV-Ray animations
+(``render/slit_batches.py``, ``jobs`` runs at once). Every finished slit stays on disk as
+``col<k>.png`` (renamed from its frame file as soon as that frame is whole), so an
+interrupted render resumes and re-renders only what is missing; a manifest guards against
+reusing slits of another scene or camera.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import json
 import os
 import re
 import sys
+import threading
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,12 +34,12 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
-from . import povray, tempfiles
+from . import povray, slit_batches, tempfiles
 from ._checks import check_count
 from .progress import Progress
 
-#: Concurrent POV-Ray processes in slit mode (measured: 64 slits in 1.5 s with 32 on 2 cores).
-DEFAULT_JOBS = 32
+#: Concurrent POV-Ray processes (slit batches) in slit mode (docs/render.md, "Slit batches").
+DEFAULT_JOBS = 64
 
 
 def slit_camera_vectors(cam_from_world, centre, f: float, p_v: float, height: int) -> dict:
@@ -170,27 +173,61 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height, slit_options(0))
 
     children = povray.Children()
+    cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+    vectors = slit_camera_vectors(cam_from_world, centre, camera.f, camera.p_v, camera.height)
+    lock = threading.Lock()
 
-    def one(k: int) -> int:
+    def finished_slit(k: int) -> None:  # from a batch's thread, as soon as slit k is on disk
+        with lock:
+            rendered.append(k)
+            progress.step()
+
+    def one_batch(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
+        """A crashed batch (:data:`povray.CRASH_SIGNALS`) is run again for its unfinished slits,
+        up to :data:`povray.RETRIES` times, as :func:`povray.run` retries a single run."""
+        done: list[int] = []
+        for attempt in range(povray.RETRIES + 1):
+            left = [k for k in batch if k not in done]
+            try:
+                done += slit_batches.render_batch(
+                    executable, workdir, index, left, slit_batches.batch_driver_text(vectors, left),
+                    n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
+                return done
+            except povray.PovrayError as error:
+                crashed = error.returncode is not None and -error.returncode in povray.CRASH_SIGNALS
+                if not crashed or attempt == povray.RETRIES:
+                    raise
+                done += [k for k in left if (workdir / slit_name(k)).is_file() and k in rendered]
+                print(f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
+                      f"(retry {attempt + 1} of {povray.RETRIES})", file=sys.stderr, flush=True)
+        return done
+
+    def one_slit(k: int) -> list[int]:  # a sandboxed scene (render/sandbox.py): one run per slit
         partial = f"col{k:05d}.part-{os.getpid()}.png"
         povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
                    children=children, sandbox=sandbox)
         os.replace(workdir / partial, workdir / slit_name(k))
-        return k
+        finished_slit(k)
+        return [k]
 
     rendered = []
+    progress = None  # the current render_columns' bar, stepped by finished_slit
 
     def render_columns(ks, what: str) -> None:
+        nonlocal progress
         progress = Progress(len(ks), what)
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             with povray.sigterm_interrupts():
-                pending = {pool.submit(one, k) for k in ks}
+                if sandbox is None:
+                    pending = {pool.submit(one_batch, b, batch)
+                               for b, batch in enumerate(slit_batches.split_batches(ks, jobs))}
+                else:
+                    pending = {pool.submit(one_slit, k) for k in ks}
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for future in done:
-                        rendered.append(future.result())
-                        progress.step()
+                        future.result()
         except BaseException as error:
             # Interrupt or failure: stop the running POV-Ray jobs now rather than wait for
             # them; finished slits stay, the partial ones of this process are removed.

@@ -190,17 +190,25 @@ def _check_size(top: Table, width: int, nominal_width: int, height_override, ren
 # --- sections
 
 def _read_render(table: Table) -> RenderSettings:
-    table.expect(("antialias", "supersample", "image_format", "mode", "max_memory_gib", "max_hours"))
+    table.expect(("antialias", "supersample", "image_format", "mode", "sampling", "adaptive_threshold",
+                  "max_memory_gib", "max_hours"))
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
         supersample=table.integer("supersample", d.supersample, lo=2, hi=8),
         image_format=table.string("image_format", d.image_format, choices=("png", "exr")),
         mode=table.string("mode", d.mode, choices=("single-pass", "slits")),
+        sampling=table.string("sampling", d.sampling, choices=("uniform", "adaptive")),
+        adaptive_threshold=table.number("adaptive_threshold", d.adaptive_threshold, lo=0.0, lo_open=True, hi=1.0),
         max_memory_gib=table.number("max_memory_gib", None, lo=0.0, lo_open=True)
         if table.has("max_memory_gib") else None,
         max_hours=table.number("max_hours", None, lo=0.0, lo_open=True) if table.has("max_hours") else None,
     )
+    if settings.sampling == "adaptive" and not settings.antialias:
+        table.fail("sampling", 'expected "uniform" when antialias = false ("adaptive" chooses where to '
+                   "antialias), got \"adaptive\"")
+    if table.has("adaptive_threshold") and settings.sampling != "adaptive":
+        table.fail("adaptive_threshold", 'only applies with sampling = "adaptive"')
     table.done()
     return settings
 
