@@ -63,7 +63,7 @@ def test_checks_1_to_3_fail_on_a_wrong_camera(ci_run, parameter, delta):
     photometric = dense.check_photometric(wrong, data)
     assert not photometric["passed"]
     # direction 1 -> 2 tests camera 2: its image is sampled where the wrong camera says
-    assert photometric["directions"][0]["worst_misalignment_px"] > dense.DENSE.misalignment_px
+    assert photometric["directions"][0]["misalignment_px"] > dense.DENSE.misalignment_px
 
 
 @pytest.mark.parametrize("name", ["fig4b", "concentric"])
@@ -77,7 +77,7 @@ def test_check_3_fails_on_a_render_shifted_by_one_pixel(ci_run, name, axis):
     result = dense.check_photometric(pair.cameras, shifted)
     assert not result["passed"]
     direction = result["directions"][0]  # cam1 -> cam2: image 2 sampled where the truth says
-    assert 0.8 < direction["worst_misalignment_px"] < 1.5
+    assert 0.8 < direction["misalignment_px"] < 1.5
 
 
 def test_missing_or_foreign_dense_files_are_named(ci_run, tmp_path):

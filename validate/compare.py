@@ -236,9 +236,9 @@ def compare_dense_numbers(actual: dict, golden: dict, tol: RegressionTolerances 
                     if not _close(da["fraction_within"], dg["fraction_within"], tol.dense_fraction_abs):
                         problems.append(f"{where} {dg['direction']}: fraction within: golden "
                                         f"{dg['fraction_within']:.4f}, actual {da['fraction_within']:.4f}")
-                    if not _close(da["worst_misalignment_px"], dg["worst_misalignment_px"], tol.dense_misalignment_px):
+                    if not _close(da["misalignment_px"], dg["misalignment_px"], tol.dense_misalignment_px):
                         problems.append(f"{where} {dg['direction']}: misalignment: golden "
-                                        f"{dg['worst_misalignment_px']}, actual {da['worst_misalignment_px']}")
+                                        f"{dg['misalignment_px']}, actual {da['misalignment_px']}")
             if check == "dense_consistency" and not _close(ca["worst"], cg["worst"], tol.dense_consistency_cells):
                 problems.append(f"{where}: worst: golden {cg['worst']}, actual {ca['worst']}")
             if check == "dense_markers" and (ca["on_own_id"], ca["off"]) != (cg["on_own_id"], cg["off"]):

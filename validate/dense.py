@@ -309,11 +309,43 @@ def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresho
     within = float(np.mean(magnitude <= limits.photometric_tolerance)) if len(residual) else 0.0
     h, w = truth_a.hit.shape
     field = misalignment_field(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits.misalignment_iterations)
+    tiles = tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits)
     residual_map = np.full((h, w), np.nan)
     residual_map[rows, cols] = residual
     return {"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(residual)),
             "median_abs": float(np.median(magnitude)) if len(residual) else None,
-            "fraction_within": within, **field, "residual_map": residual_map}
+            "fraction_within": within, **tiles, "field_px": field["field_px"], "corners_px": field["corners_px"],
+            "worst_field_px": field["worst_misalignment_px"], "residual_map": residual_map}
+
+
+def tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds = DENSE) -> dict:
+    """The misalignment judged by check 3: per tile of image ``a`` the field, its median over the tiles.
+
+    Image ``a`` is cut into ``misalignment_tiles`` (columns, rows); in each tile with at least
+    ``min_tile_pixels`` judged pixels :func:`misalignment_field` is fitted to that tile's
+    pixels alone and evaluated at their mean position: the tile's shift ``|delta|`` (px).
+    ``misalignment_px`` is the median over the tiles: a wrong camera moves the samples by a
+    smooth field that shifts most tiles, while a bias of the fit on some texture (one prop,
+    a checker edge) shifts a few, which the median leaves out. Returns ``misalignment_px``
+    (None without tiles) and ``tiles`` ``[{tile, pixels, shift_px}]``.
+    """
+    h, w = shape
+    across, down = limits.misalignment_tiles
+    tile = (rows * down // h) * across + cols * across // w
+    tiles = []
+    for n in range(across * down):
+        sel = tile == n
+        if sel.sum() < limits.min_tile_pixels:
+            continue
+        fit = misalignment_field(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape,
+                                 limits.misalignment_iterations)["field_px"]
+        s = float(np.mean(cols[sel] / max(w - 1, 1) * 2 - 1))
+        t = float(np.mean(rows[sel] / max(h - 1, 1) * 2 - 1))
+        shift = (fit[0] + fit[1] * s + fit[2] * t, fit[3] + fit[4] * s + fit[5] * t)
+        tiles.append({"tile": [n % across, n // across], "pixels": int(sel.sum()),
+                      "shift_px": [float(shift[0]), float(shift[1])]})
+    shifts = [float(np.hypot(*t["shift_px"])) for t in tiles]
+    return {"misalignment_px": float(np.median(shifts)) if shifts else None, "tiles": tiles}
 
 
 def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 6) -> dict:
@@ -364,9 +396,9 @@ def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE,
     results = [photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
                for a in directions]
     passed = all(r["count"] > 0 and r["fraction_within"] >= limits.photometric_min_fraction
-                 and r["worst_misalignment_px"] is not None and r["worst_misalignment_px"] <= limits.misalignment_px
+                 and r["misalignment_px"] is not None and r["misalignment_px"] <= limits.misalignment_px
                  for r in results)
-    worst = max((r["worst_misalignment_px"] for r in results if r["worst_misalignment_px"] is not None), default=None)
+    worst = max((r["misalignment_px"] for r in results if r["misalignment_px"] is not None), default=None)
     return {"passed": bool(passed), "worst": worst, "threshold": limits.misalignment_px, "unit": "px",
             "count": int(sum(r["count"] for r in results)),
             "fraction_within": min(r["fraction_within"] for r in results),

@@ -9,8 +9,10 @@ ground truth), and climbs the ladder of ``validate.sensitivity`` (``STEPS`` x 10
 ``validate.dense.photometric_direction`` in direction 1 -> 2 (the direction that tests camera
 2: camera 1's ground-truth points are the renderer's) fails for both signs: the misalignment
 above ``misalignment_px`` or too few agreeing pixels. ``stride`` judges every ``N``-th pixel
-in both directions (default 2: a quarter of the pixels, for speed; the check itself uses
-all). Writes ``DIR/dense-sensitivity.json`` and ``.md``.
+in both directions (default 1: all, as the check; a subsample is noisier), ``--angle-min``
+and ``--translation-min`` start the ladder higher (a step fails for both signs or not, so
+a parameter caught at the first step is reported as caught there). Writes
+``DIR/dense-sensitivity.json`` and ``.md``.
 """
 
 from __future__ import annotations
@@ -34,34 +36,34 @@ VERSION = 1
 
 
 def _fails(result: dict, limits: DenseThresholds) -> bool:
-    worst = result["worst_misalignment_px"]
+    worst = result["misalignment_px"]
     return (worst is None or worst > limits.misalignment_px
             or result["fraction_within"] < limits.photometric_min_fraction)
 
 
-def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 2, limits: DenseThresholds = DENSE,
-                     stream=None) -> dict:
+def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, limits: DenseThresholds = DENSE,
+                     angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, stream=None) -> dict:
     """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
     stream = stream or sys.stderr
     cam1, cam2 = pair.cameras
     judged = judged_pixels(data, 0, limits, stride)
     baseline = photometric_direction((cam1, cam2), data, 0, limits, judged=judged)
     record = {"name": pair.name, "stride": stride, "f_px": [float(cam1.f), float(cam2.f)],
-              "baseline": {k: baseline[k] for k in ("count", "fraction_within", "worst_misalignment_px")},
+              "baseline": {k: baseline[k] for k in ("count", "fraction_within", "misalignment_px")},
               "parameters": {}}
     for parameter in parameters:
-        steps = ladder(*(ANGLE_RANGE if parameter in ANGLES else TRANSLATION_RANGE), STEPS)
+        steps = ladder(*(angle_range if parameter in ANGLES else translation_range), STEPS)
         caught, tried = None, []
         for delta in steps:
             results = {}
             for sign, key in ((1, "plus"), (-1, "minus")):
                 wrong = (cam1, perturbed_camera(cam2, parameter, sign * delta))
                 result = photometric_direction(wrong, data, 0, limits, judged=judged)
-                results[key] = {"fails": _fails(result, limits), "worst_misalignment_px": result["worst_misalignment_px"],
+                results[key] = {"fails": _fails(result, limits), "misalignment_px": result["misalignment_px"],
                                 "fraction_within": result["fraction_within"]}
             tried.append({"delta": delta, **results})
             print(f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
-                  f"{results['plus']['worst_misalignment_px']:.3f} / {results['minus']['worst_misalignment_px']:.3f} px",
+                  f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px",
                   file=stream, flush=True)
             if results["plus"]["fails"] and results["minus"]["fails"]:
                 caught = delta
@@ -71,7 +73,8 @@ def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 2, lim
     return record
 
 
-def main(scenarios, out, *, width=None, height=None, stride: int = 2, parameters=POSE_FIELDS, stream=None) -> dict:
+def main(scenarios, out, *, width=None, height=None, stride: int = 1, parameters=POSE_FIELDS,
+         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, stream=None) -> dict:
     """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
     import render
     import scenes
@@ -87,7 +90,8 @@ def main(scenarios, out, *, width=None, height=None, stride: int = 2, parameters
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
         data = load_dense(sidecars, [srgb_to_linear(e) for e in images])
-        record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, stream=stream)
+        record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, angle_range=angle_range,
+                                  translation_range=translation_range, stream=stream)
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
     report = {"format": FORMAT, "version": VERSION, "thresholds": DENSE.as_dict(), "steps": list(STEPS),
@@ -112,11 +116,14 @@ def cli(argv=None) -> int:
     parser.add_argument("--out", required=True)
     parser.add_argument("--width", type=whole_number(2), default=None)
     parser.add_argument("--height", type=whole_number(2), default=None)
-    parser.add_argument("--stride", type=whole_number(1), default=2)
+    parser.add_argument("--stride", type=whole_number(1), default=1)
+    parser.add_argument("--angle-min", type=float, default=ANGLE_RANGE[0], help="rad, first ladder step")
+    parser.add_argument("--translation-min", type=float, default=TRANSLATION_RANGE[0], help="m, first ladder step")
     parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
     args = parser.parse_args(argv)
     report = main(args.scenarios, args.out, width=args.width, height=args.height, stride=args.stride,
-                  parameters=tuple(args.parameters))
+                  parameters=tuple(args.parameters), angle_range=(args.angle_min, ANGLE_RANGE[1]),
+                  translation_range=(args.translation_min, TRANSLATION_RANGE[1]))
     print((Path(args.out) / "dense-sensitivity.md").read_text(), end="")
     return 0 if report["scenarios"] else 1
 

@@ -151,14 +151,18 @@ class DenseThresholds:
     #: from 1e-5 to 2e-3-5e-3 (the same image-space kernel covers different surface areas in
     #: the two cameras) and did not lower the right cameras' misalignment.
     smoothing_sigma_px: float = 0.0
-    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, an affine
-    #: field fitted robustly to all judged pixels (``validate.dense.misalignment_field``),
-    #: at its largest over the judged pixels, must stay at or below this. A wrong camera
-    #: shifts the images against each other by a smooth field. Measured at the CI size
-    #: (docs/validate.md): right cameras 0.015-0.06 px in 10 of the 12 directions of the six
-    #: pairs, 0.17 (parallel 1->2) and 0.29 (vvp4dof 2->1); a one-pixel shift of image 2
-    #: 1.08-1.21 px.
-    misalignment_px: float = 0.4
+    #: Pixels. Check 3: the misalignment of image 2 against the correspondence, the median over
+    #: the tiles of image 1 of each tile's robustly fitted shift
+    #: (``validate.dense.tile_misalignment``), must stay at or below this. A wrong camera
+    #: shifts most tiles by a smooth field; a bias of the fit on some texture shifts a few.
+    #: Measured at the CI size (docs/validate.md): right cameras 0.012-0.041 px over the 12
+    #: directions of the six shipped pairs; a one-pixel shift of image 2 0.98-1.06 px (found
+    #: to 6 %); fig4a's camera 2 off by a fifth of what the markers catch: 0.06-0.26 px.
+    misalignment_px: float = 0.06
+    #: Tiles (columns, rows) of image 1 for the misalignment, and the judged pixels a tile
+    #: needs to count.
+    misalignment_tiles: tuple = (6, 3)
+    min_tile_pixels: int = 300
     #: Gauss-Newton iterations of the misalignment fit (the first unweighted, then Tukey).
     misalignment_iterations: int = 6
     #: Radians. Check 3 judges no pixel where, for some light, the half vector of light and
