@@ -157,7 +157,7 @@ class DenseThresholds:
     #: shifts most tiles by a smooth field; a bias of the fit on some texture shifts a few.
     #: Measured at the CI size (docs/validate.md): right cameras 0.012-0.041 px over the 12
     #: directions of the six shipped pairs; a one-pixel shift of image 2 0.98-1.06 px (found
-    #: to 6 %); fig4a's camera 2 off by a fifth of what the markers catch: 0.06-0.26 px.
+    #: to 6 %); fig4a's camera 2 off by a fifth of what the markers catch: 0.045-0.26 px.
     misalignment_px: float = 0.06
     #: Tiles (columns, rows) of image 1 for the misalignment, and the judged pixels a tile
     #: needs to count.
