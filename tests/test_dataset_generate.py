@@ -1,7 +1,7 @@
 """``python -m dataset generate`` end to end: real POV-Ray renders on a local 2-worker Dask cluster.
 
-One 6-pair dataset at 160 x 96 (one pair per motion class) is generated once for the module
-and checked: manifest against the folder, loader, card, rerun. The worker-kill test makes
+One 6-pair dataset at 320 x 192 (the default size; one pair per motion class) is generated
+once for the module and checked: manifest against the folder, loader, card, rerun. The worker-kill test makes
 its own dataset while a worker process is killed mid-run.
 """
 
@@ -28,8 +28,12 @@ from dataset.pair import DENSE_FILES, FILES, make_pair, sha256_file, verify_pair
 
 pytestmark = [pytest.mark.povray, pytest.mark.slow]
 
-SIZE = ["--size", "160x96"]
-SMALL = Config(width=160, height=96)
+#: The module's dataset has the dense ground truth and its checks, at the default size: the
+#: dense photometric check's threshold (0.06 px) is measured at 320 x 192 and above; at
+#: 160 x 96 right cameras reach 0.074 px (docs/dataset.md, sizes).
+WIDTH, HEIGHT = 320, 192
+SIZE = ["--size", f"{WIDTH}x{HEIGHT}"]
+SMALL = Config(width=WIDTH, height=HEIGHT)
 #: Tests of the machinery (kill, interrupt, cluster, routing) skip the dense pass, which is
 #: most of a pair's render time; the module's dataset has it.
 FAST = ["--size", "160x96", "--no-dense"]
@@ -65,14 +69,14 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
         for name, entry in record["files"].items():
             assert sha256_file(folder / name) == entry["sha256"]
         assert json.loads((folder / "pair.json").read_text()) == record
-        assert record["size"] == {"width": 160, "heights": [96, 96]}
+        assert record["size"] == {"width": WIDTH, "heights": [HEIGHT, HEIGHT]}
         assert 0 < record["depth_m"]["min"] <= record["depth_m"]["max"]
         assert len(record["correspondences"]) == record["features"]
         depth, du = record["histograms"]["depth_m"], record["histograms"]["du_px"]  # every pixel, both cameras
         assert sum(depth["counts"]) + depth["below"] + depth["above"] == round(sum(record["dense"]["hit_fraction"])
-                                                                                * 160 * 96)
+                                                                                * WIDTH * HEIGHT)
         assert sum(du["counts"]) + du["below"] + du["above"] == round(record["dense"]["visible_fraction_1_to_2"]
-                                                                       * 160 * 96)
+                                                                       * WIDTH * HEIGHT)
         assert record["validation"]["passed"] == (record["status"] == "passed")
         assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
     # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
@@ -96,11 +100,11 @@ def test_load_gives_arrays_and_pushbroom_cameras(made):
     pairs = list(dataset.load(out, verify=True))
     assert [p.index for p in pairs] == list(range(6))
     for pair in pairs:
-        assert [image.shape for image in pair.images] == [(96, 160, 3)] * 2
+        assert [image.shape for image in pair.images] == [(HEIGHT, WIDTH, 3)] * 2
         assert all(image.dtype == np.float32 and 0 <= image.min() and image.max() <= 1 for image in pair.images)
         cam1, cam2 = pair.cameras
         assert isinstance(cam1, PushbroomCamera) and isinstance(cam2, PushbroomCamera)
-        assert cam1.width == 160 and cam2.height == 96
+        assert cam1.width == WIDTH and cam2.height == HEIGHT
         # the cameras project each feature where the record's correspondences say
         positions = {f.id: f.position for f in pair.truths[0].features}
         for c in pair.record["correspondences"]:
@@ -108,7 +112,7 @@ def test_load_gives_arrays_and_pushbroom_cameras(made):
                 obs = camera.project(np.asarray(positions[c["id"]])[None])
                 assert np.min(np.hypot(obs.u[obs.visible] - u, obs.v[obs.visible] - v)) < 1e-6
         truths, (forward, backward) = pair.dense(), pair.dense_correspondence()
-        assert [t.z_k.shape for t in truths] == [(96, 160)] * 2 and forward.u.shape == (96, 160)
+        assert [t.z_k.shape for t in truths] == [(HEIGHT, WIDTH)] * 2 and forward.u.shape == (HEIGHT, WIDTH)
         # a pixel's dense correspondence lands where cam2 projects the point it hits
         rows, cols = np.nonzero(forward.status == 1)
         r, c = rows[len(rows) // 2], cols[len(cols) // 2]
@@ -122,7 +126,7 @@ def test_the_card_has_counts_histograms_and_the_loading_example(made):
     card = (out / "README.md").read_text()
     for name in CLASSES:
         assert f"| `{name}` |" in card
-    assert "6 pairs at 160 x 96 pixels: 6 passed" in card
+    assert f"6 pairs at {WIDTH} x {HEIGHT} pixels: 6 passed" in card
     assert "dataset.load(" in card
     import cv2
 
@@ -157,10 +161,10 @@ def test_a_rerun_redoes_nothing_and_remakes_a_damaged_pair(made):
 def test_another_config_in_the_same_folder_is_refused(made):
     out, _, _ = made
     log = io.StringIO()
-    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", "200x96"],
+    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", f"200x{HEIGHT}"],
                         stream=log)
     assert code == 2
-    assert "dataset.json: config.width: this folder holds a dataset with width 160, this run asks 200" in log.getvalue()
+    assert f"dataset.json: config.width: this folder holds a dataset with width {WIDTH}, this run asks 200" in log.getvalue()
 
 
 def test_a_pair_that_fails_validation_is_kept_apart_with_its_failing_checks(tmp_path):
