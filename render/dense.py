@@ -576,6 +576,14 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
     stream = stream or sys.stdout
     folder = Path(folder)
     remove_stale_scratch(folder)
+    import scenes.external
+
+    if scenario.scene.generator == scenes.external.GENERATOR:
+        # The trace runs POV-Ray on the scene's text outside render/sandbox.py: never for a
+        # scene the project did not write, whatever its text declares (issue 12 left this).
+        print(f"{folder.name}: no dense ground truth: the dense trace does not run scene files of "
+              "yours (it would run outside the sandbox; docs/render.md)", file=stream)
+        return {}
     if not has_object_table(scene_text):
         print(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
               "(its objects are not named objects, docs/scenes.md)", file=stream)

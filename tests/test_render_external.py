@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
@@ -177,3 +178,20 @@ def test_without_the_sandbox_foreign_scenes_are_refused_unless_asked(tmp_path, m
         assert sidecar.data["render"]["sandbox"]["confined"] is False
     finally:
         sandbox.check_available.cache_clear()
+
+
+def test_the_dense_trace_never_runs_a_scene_file_outside_the_sandbox(tmp_path):
+    """Even a scene file whose text carries the object table gets no dense trace (it would run
+    POV-Ray on the user's program unconfined): render/dense.py refuses by generator, not by text."""
+    from render import dense
+
+    path = _scene_files(tmp_path, "+y", own_camera_away=False)
+    scenario = scenes.load_scenario(path)
+    text = scenes.scene_text(scenario.scene) + "#declare Pushbroom_scene = union { sphere { 0, 1 } }\n"
+    assert dense.has_object_table(text)
+    log = io.StringIO()
+    folder = tmp_path / "out" / scenario.name
+    folder.mkdir(parents=True)
+    assert dense.update(folder, scenario, text, executable="/nonexistent/povray", stream=log) == {}
+    assert "outside the sandbox" in log.getvalue()
+    assert sorted(p.name for p in folder.iterdir()) == []
