@@ -117,8 +117,12 @@ def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, 
             child.wait()
     assert child.returncode == 128 + signal_number, stderr
     finished = len(list(workdir.glob("col?????.png")))
-    # Waiting for the 32 running jobs would have finished most of them too.
-    assert at_signal <= finished < at_signal + 16, (at_signal, finished)
+    # With --jobs 32 the 160 slits run as 32 batches of 5 frames, all at once (render/slit_batches.py):
+    # waiting for the running jobs would finish every slit. Stopped, not waited for: fewer than
+    # half of the remaining slits finish after the signal (as the bound was half of the 32
+    # single-slit jobs when each run rendered one slit; frames now finish within milliseconds,
+    # so a fixed count of 16 flaked under load: 25 of 160 seen).
+    assert at_signal <= finished < at_signal + (160 - at_signal) // 2, (at_signal, finished)
     assert f"tiny/cam1 slits: interrupted: {finished} of 160 slits are done in {workdir}; run the same command " \
            "again to resume" in stderr.strip().splitlines()[-1]
     assert "Traceback" not in stderr
