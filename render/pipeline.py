@@ -121,21 +121,24 @@ def stale_cameras(path, out, scenario) -> dict:
     """
     import scenes
 
-    out_dir = scenario_folder(out, scenario)
+    suffix = "exr" if scenario.render.image_format == "exr" else "png"
+    verdicts = _verdicts(path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene), suffix)
+    return {cam_name: why for cam_name, (found, why) in verdicts.items() if found is None}
+
+
+def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> dict:
+    """``{camera: rendered_mode(...)}``: each camera's render on disk against the content it should have."""
     settings = scenario.render
-    scene_sha = groundtruth.sha256_text(scenes.scene_text(scenario.scene))
+    scene_sha = groundtruth.sha256_text(scene_text)
     scenario_sha = _scenario_sha256(path)
-    suffix = "exr" if settings.image_format == "exr" else "png"
     n = supersample_factor(settings.antialias, settings.supersample)
-    stale = {}
+    verdicts = {}
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
                            scenario.scene.features, scenario.not_seen.get(cam_name, ()),
                            settings.sampling, settings.adaptive_threshold)
-        found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
-        if found is None:
-            stale[cam_name] = why
-    return stale
+        verdicts[cam_name] = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
+    return verdicts
 
 
 def remove_stale_temporaries(folders, stream) -> int:
@@ -275,18 +278,11 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
             print(f"removed the scratch folder {folder} of process {pid}, which is not running", file=stream)
     scene_text = scenes.scene_text(scenario.scene)
-    scene_sha = groundtruth.sha256_text(scene_text)
     scenario_sha = _scenario_sha256(path)
     bits = 16 if settings.antialias else 8
-    n = supersample_factor(settings.antialias, settings.supersample)
     on_disk, stale = {}, {}
-    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
-        if force:
-            continue
-        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
-                           scenario.scene.features, scenario.not_seen.get(cam_name, ()),
-                           settings.sampling, settings.adaptive_threshold)
-        found, why = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
+    verdicts = {} if force else _verdicts(path, out_dir, scenario, scene_text, suffix)
+    for cam_name, (found, why) in verdicts.items():
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found
         elif found is not None:
