@@ -1,0 +1,67 @@
+"""One way to log: one logger per package, every message on stderr.
+
+Each module logs through its package's logger, named by the package::
+
+    import logging
+    logger = logging.getLogger(__package__)   # "render", "validate", "scenes", ...
+
+and each command line (``python -m render``, ``python -m validate``, ...) calls
+:func:`setup` once at the start of its ``main(argv) -> int``. Library calls (tests,
+notebooks) get no handler from this project: Python prints warnings and errors by its "last
+resort", and ``logging.basicConfig`` or pytest's ``caplog`` see every message.
+
+Messages are plain text (the message only: the stage names itself in it, as in
+``validate: fig4a: pass``). Progress bars (``render.progress``) are not log records: they
+draw on the terminal, stderr, and print a line per tenth elsewhere.
+
+>>> import io, logging
+>>> setup()
+>>> [type(h).__name__ for h in logging.getLogger("render").handlers]
+['StderrHandler']
+>>> setup()  # again: still one handler
+>>> len(logging.getLogger("render").handlers)
+1
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+#: The project's packages; each has one logger of its name.
+PACKAGES = ("core", "scenes", "render", "validate", "dataset", "benchmarks")
+
+
+class StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is when a record is emitted.
+
+    A handler made once keeps writing where the process's stderr is now (pytest's ``capsys``
+    and ``contextlib.redirect_stderr`` swap ``sys.stderr``), like Python's own last resort.
+    """
+
+    def __init__(self, level: int = logging.NOTSET):
+        super().__init__(sys.stderr)
+        self.setLevel(level)
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value) -> None:  # StreamHandler.__init__ sets it; the property ignores it
+        pass
+
+
+def setup(level: int = logging.INFO) -> None:
+    """Send the project's messages at ``level`` and above to stderr, as plain text.
+
+    Idempotent: a second call replaces the handler it added, it does not add another.
+    """
+    for name in PACKAGES:
+        logger = logging.getLogger(name)
+        for handler in [h for h in logger.handlers if isinstance(h, StderrHandler)]:
+            logger.removeHandler(handler)
+        handler = StderrHandler()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(level)
