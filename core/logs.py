@@ -21,12 +21,25 @@ draw on the terminal, stderr, and print a line per tenth elsewhere.
 >>> setup()  # again: still one handler
 >>> len(logging.getLogger("render").handlers)
 1
+>>> reset()  # and gone (tests)
+>>> logging.getLogger("render").handlers
+[]
+
+A worker that makes many pairs keeps each pair's messages with the pair (:func:`capture`):
+
+>>> with capture() as text:
+...     logging.getLogger("render").info("render: tiny/cam1: rendered")
+>>> text.getvalue()
+'render: tiny/cam1: rendered\\n'
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import sys
+import threading
 
 #: The project's packages; each has one logger of its name.
 PACKAGES = ("core", "scenes", "render", "validate", "dataset", "benchmarks")
@@ -65,3 +78,56 @@ def setup(level: int = logging.INFO) -> None:
         handler.setFormatter(logging.Formatter("%(message)s"))
         logger.addHandler(handler)
         logger.setLevel(level)
+
+
+def reset() -> None:
+    """Undo :func:`setup`: remove its handlers, give the loggers back their default level."""
+    for name in PACKAGES:
+        logger = logging.getLogger(name)
+        for handler in [h for h in logger.handlers if isinstance(h, StderrHandler)]:
+            logger.removeHandler(handler)
+        logger.setLevel(logging.NOTSET)
+
+
+_capturing = 0
+_capture_lock = threading.Lock()
+_saved_levels: dict[str, int] = {}
+
+
+@contextlib.contextmanager
+def capture(level: int = logging.INFO):
+    """Collect the project's messages of this thread at ``level`` and above in a ``StringIO``.
+
+    For work that keeps its own log (a dataset pair keeps its render messages for its error
+    record). Only records logged by the calling thread are collected, so concurrent pairs in
+    one worker process do not mix. While any capture is active, the packages' loggers pass
+    ``level``; their levels are restored when the last capture ends.
+    """
+    text = io.StringIO()
+    handler = logging.StreamHandler(text)
+    handler.setLevel(level)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    caller = threading.get_ident()
+    handler.addFilter(lambda record: record.thread == caller)
+    global _capturing
+    with _capture_lock:
+        if _capturing == 0:
+            for name in PACKAGES:
+                logger = logging.getLogger(name)
+                _saved_levels[name] = logger.level
+                if logger.getEffectiveLevel() > level:
+                    logger.setLevel(level)
+        _capturing += 1
+        for name in PACKAGES:
+            logging.getLogger(name).addHandler(handler)
+    try:
+        yield text
+    finally:
+        with _capture_lock:
+            for name in PACKAGES:
+                logging.getLogger(name).removeHandler(handler)
+            _capturing -= 1
+            if _capturing == 0:
+                for name, saved in _saved_levels.items():
+                    logging.getLogger(name).setLevel(saved)
+                _saved_levels.clear()

@@ -25,3 +25,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "povray" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True)
+def _project_logging():
+    """Each test starts and ends without the handlers a CLI's ``core.logs.setup()`` installs."""
+    import core.logs
+
+    core.logs.reset()
+    yield
+    core.logs.reset()
