@@ -12,9 +12,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import logging
 import sys
 import time
 from pathlib import Path
+
+import core.logs
+
+logger = logging.getLogger(__package__)
 
 #: The benchmark modules, in the order they run and appear in bench.md.
 PARTS = ("render", "stages", "project")
@@ -22,19 +27,18 @@ PARTS = ("render", "stages", "project")
 FORMAT, VERSION = "pushbroom-bench", 1
 
 
-def run(parts=PARTS, quick: bool = False, out: Path = Path("out"), stream=None) -> dict:
+def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("out")) -> dict:
     """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result."""
     from render import povray, tempfiles
 
     from .timing import machine
 
-    stream = stream or sys.stdout
     executable = povray.find_povray()
     result = {"format": FORMAT, "version": VERSION, "quick": bool(quick), "machine": machine(executable),
               "parts": {}, "seconds": {}}
     start = time.perf_counter()
     for name in parts:
-        print(f"== bench {name}{' (quick)' if quick else ''}", file=stream, flush=True)
+        logger.info(f"== bench {name}{' (quick)' if quick else ''}")
         begun = time.perf_counter()
         result["parts"][name] = importlib.import_module(f"benchmarks.bench_{name}").run(executable, quick=quick)
         result["seconds"][name] = round(time.perf_counter() - begun, 2)
@@ -43,7 +47,7 @@ def run(parts=PARTS, quick: bool = False, out: Path = Path("out"), stream=None) 
     out = Path(out)
     tempfiles.write_text(out / "bench.json", json.dumps(result, indent=1, sort_keys=True, default=_plain) + "\n")
     tempfiles.write_text(out / "bench.md", markdown(result))
-    print(f"wrote {out / 'bench.json'} and {out / 'bench.md'} in {result['seconds']['total']:.0f} s", file=stream)
+    logger.info(f"wrote {out / 'bench.json'} and {out / 'bench.md'} in {result['seconds']['total']:.0f} s")
     return result
 
 
@@ -73,7 +77,8 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    core.logs.setup()
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("parts", nargs="*", metavar="PART",
                         help=f"which benchmarks ({', '.join(PARTS)}; default all)")

@@ -15,13 +15,19 @@ average before and after, since other processes on the machine share its cores.
 
 from __future__ import annotations
 
-import io
+import argparse
+import logging
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+import core.logs
+
+logger = logging.getLogger(__package__)
 
 COUNT = 6
 
@@ -30,7 +36,7 @@ def _run(workers: int, count: int, folder: Path) -> dict:
     import dataset
 
     start = time.monotonic()
-    result = dataset.generate(count, folder, seed=0, config=dataset.Config(), workers=workers, stream=io.StringIO())
+    result = dataset.generate(count, folder, seed=0, config=dataset.Config(), workers=workers)
     wall = time.monotonic() - start
     if result["errors"]:
         raise RuntimeError(f"{workers} worker(s): pairs could not be made: {result['errors']}")
@@ -41,27 +47,39 @@ def _run(workers: int, count: int, folder: Path) -> dict:
             "passed": sum(r["status"] == "passed" for r in result["records"])}
 
 
-def main(count: int = COUNT) -> dict:
+def measure(count: int = COUNT) -> dict:
+    """Both runs, side by side; returns ``{"rows": [1 worker, 2 workers], "ratio": 2-to-1 pairs/h}``."""
     import dataset
 
     config = dataset.Config()
-    print(f"{count} pairs at {config.width} x {config.height} (supersample {config.supersample}), "
+    logger.info(f"{count} pairs at {config.width} x {config.height} (supersample {config.supersample}), "
           f"{len(os.sched_getaffinity(0))} cores; load average before: {os.getloadavg()[0]:.2f}")
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as scratch:
         for workers in (1, 2):
             row = _run(workers, count, Path(scratch) / f"w{workers}")
             rows.append(row)
-            print(f"  {workers} worker(s): {row['wall_s']:.1f} s, {row['pairs_per_hour']:.0f} pairs/h; per pair "
+            logger.info(f"  {workers} worker(s): {row['wall_s']:.1f} s, {row['pairs_per_hour']:.0f} pairs/h; per pair "
                   f"{row['per_pair_s']:.2f} s (draw {row['draw_s']:.2f}, render {row['render_s']:.2f}, validate "
-                  f"{row['validate_s']:.2f}); {row['passed']}/{count} passed", flush=True)
+                  f"{row['validate_s']:.2f}); {row['passed']}/{count} passed")
     ratio = rows[1]["pairs_per_hour"] / rows[0]["pairs_per_hour"]
-    print(f"  scaling 2 workers / 1 worker: {ratio:.2f}x; load average after: {os.getloadavg()[0]:.2f}")
+    logger.info(f"  scaling 2 workers / 1 worker: {ratio:.2f}x; load average after: {os.getloadavg()[0]:.2f}")
     per_day = 100_000 * rows[0]["per_pair_s"] / 86400
-    print(f"  100,000 pairs in a day need {per_day:.1f} worker-days of this per-pair cost: "
+    logger.info(f"  100,000 pairs in a day need {per_day:.1f} worker-days of this per-pair cost: "
           f"about {int(np.ceil(per_day))} single-threaded workers of this machine's speed")
     return {"rows": rows, "ratio": ratio}
 
 
+def main(argv: list[str] | None = None) -> int:
+    core.logs.setup()
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_dataset", description=__doc__.splitlines()[0])
+    parser.add_argument("--count", type=int, default=COUNT, help="pairs per run (default: %(default)s)")
+    args = parser.parse_args(argv)
+    if args.count < 1:
+        parser.error(f"--count: expected a whole number >= 1, got {args.count}")
+    measure(args.count)
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

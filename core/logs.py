@@ -95,15 +95,17 @@ _saved_levels: dict[str, int] = {}
 
 
 @contextlib.contextmanager
-def capture(level: int = logging.INFO):
-    """Collect the project's messages of this thread at ``level`` and above in a ``StringIO``.
+def capture(text: io.StringIO | None = None, level: int = logging.INFO):
+    """Collect the project's messages of this thread at ``level`` and above in ``text``.
+
+    ``text``: where to write (a new ``StringIO`` when None); the context yields it.
 
     For work that keeps its own log (a dataset pair keeps its render messages for its error
     record). Only records logged by the calling thread are collected, so concurrent pairs in
     one worker process do not mix. While any capture is active, the packages' loggers pass
     ``level``; their levels are restored when the last capture ends.
     """
-    text = io.StringIO()
+    text = io.StringIO() if text is None else text
     handler = logging.StreamHandler(text)
     handler.setLevel(level)
     handler.setFormatter(logging.Formatter("%(message)s"))

@@ -30,9 +30,13 @@ from pathlib import Path
 
 from distributed import WorkerPlugin
 
+import core.logs
+
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
 from .pair import STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
+
+logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-dataset"
 VERSION = 1
@@ -129,12 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None, *, stream=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """``python -m dataset ...``; returns the exit code (see the module docstring)."""
     import dask
     from render.povray import sigterm_interrupts, signal_of
 
-    stream = stream or sys.stderr
+    core.logs.setup()
     args = build_parser().parse_args(argv)
     # No --scheduler: Dask's own configuration may name one (DASK_SCHEDULER_ADDRESS, or
     # `scheduler-address:` in ~/.config/dask/*.yaml), else a local cluster.
@@ -144,13 +148,13 @@ def main(argv=None, *, stream=None) -> int:
                         antialias=not args.no_antialias, supersample=args.supersample, dense=not args.no_dense)
         with sigterm_interrupts():
             result = generate(args.count, args.out, seed=args.seed, config=config, scheduler=scheduler,
-                              workers=args.workers, stream=stream)
+                              workers=args.workers)
     except (DatasetError, ValueError) as error:
-        print(f"error: {error}", file=stream)
+        logger.error(f"error: {error}")
         return 2
     except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM
-        print("interrupted: finished pairs are kept (the manifest lists them); run the same command again "
-              "to make the rest", file=stream)
+        logger.error("interrupted: finished pairs are kept (the manifest lists them); run the same command again "
+                     "to make the rest")
         return 128 + int(signal_of(interrupt))
     return 1 if result["errors"] else 0
 
@@ -198,18 +202,18 @@ def _dataset_file(out: Path, seed: int, config: Config) -> dict:
     return wanted
 
 
-def _clean_staging(out: Path, stream) -> None:
+def _clean_staging(out: Path, quiet: bool = False) -> None:
     staging = out / STAGING
     if staging.is_dir():
         leftovers = list(staging.iterdir())
         for entry in leftovers:
             shutil.rmtree(entry, ignore_errors=True) if entry.is_dir() else entry.unlink(missing_ok=True)
-        if leftovers:
-            print(f"dataset: removed {len(leftovers)} scratch folder(s) of pairs in flight when a run stopped "
-                  f"({staging})", file=stream)
+        if leftovers and not quiet:
+            logger.info(f"dataset: removed {len(leftovers)} scratch folder(s) of pairs in flight when a run stopped "
+                        f"({staging})")
 
 
-def scan(out: Path, seed: int, count: int, config: Config, stream, threads: int = 8) -> dict[int, dict]:
+def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> dict[int, dict]:
     """Finished, verified pairs ``{index: record}`` among ``0 .. count-1``; broken folders removed.
 
     The checksums are computed by ``threads`` threads (hashlib releases the GIL), since a
@@ -225,7 +229,7 @@ def scan(out: Path, seed: int, count: int, config: Config, stream, threads: int 
         if record is not None and index not in finished:
             finished[index] = record
             continue
-        print(f"dataset: {folder}: {why or 'a second copy'}; removing it, the pair is made again", file=stream)
+        logger.info(f"dataset: {folder}: {why or 'a second copy'}; removing it, the pair is made again")
         trash = out / STAGING / f"broken.{folder.name}.{uuid.uuid4().hex[:8]}"
         trash.parent.mkdir(parents=True, exist_ok=True)
         os.rename(folder, trash)
@@ -234,11 +238,15 @@ def scan(out: Path, seed: int, count: int, config: Config, stream, threads: int 
 
 
 class _Progress:
-    """``dataset: 12/100 done (11 passed, 1 failed), 2 in flight, 95 pairs/h, 55 min left``."""
+    """``dataset: 12/100 done (11 passed, 1 failed), 2 in flight, 95 pairs/h, 55 min left``.
 
-    def __init__(self, total: int, stream):
-        self.total, self.stream = total, stream
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+    A progress line on stderr (redrawn in place on a terminal), like ``render.progress``: not a
+    log record.
+    """
+
+    def __init__(self, total: int, stream=None):
+        self.total, self.stream = total, stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.start = time.monotonic()
         self.made = 0
 
@@ -304,45 +312,44 @@ def _dashboard(client) -> str | None:
 
 
 def generate(count: int, out, *, seed: int = 0, config: Config = Config(), scheduler: str | None = None,
-             workers: int | None = None, stream=None, client=None) -> dict:
+             workers: int | None = None, client=None) -> dict:
     """Make pairs ``0 .. count-1`` of ``seed`` in ``out``; returns ``{"records", "errors", "skipped", "made"}``.
 
     ``client``: an existing ``distributed.Client`` to use instead of ``scheduler`` / a new
     local cluster (tests pass one to kill its workers). Writes ``out/manifest.jsonl`` and
     ``out/README.md`` at the end (and the manifest every :data:`MANIFEST_INTERVAL` seconds).
     """
-    stream = stream or sys.stderr
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise DatasetError(f"{out}: --out: expected a folder, got a file")
     with _locked(out):
         _dataset_file(out, seed, config)
-        _clean_staging(out, stream)
-        finished = scan(out, seed, count, config, stream)
+        _clean_staging(out)
+        finished = scan(out, seed, count, config)
         todo = [index for index in range(count) if index not in finished]
         counts = {"passed": sum(r["status"] == "passed" for r in finished.values()),
                   "failed": sum(r["status"] == "failed" for r in finished.values()), "errors": 0}
-        print(f"dataset: {out}: {count} pairs of seed {seed} at {config.width}x{config.height}; "
-              f"{len(finished)} already finished (checksums verified), {len(todo)} to make", file=stream)
+        logger.info(f"dataset: {out}: {count} pairs of seed {seed} at {config.width}x{config.height}; "
+                    f"{len(finished)} already finished (checksums verified), {len(todo)} to make")
         errors: dict[int, str] = {}
         if todo:
             try:
-                _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count, stream)
+                _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count)
             except KeyboardInterrupt:
                 manifest.write(out, seed, config)  # what finished stays listed
                 raise
         records = manifest.write(out, seed, config)
         card.write(out, seed, config, records, errors)
-        _clean_staging(out, open(os.devnull, "w"))
-        print(f"dataset: wrote {out / manifest.MANIFEST} ({len(records)} pairs) and {out / 'README.md'}", file=stream)
+        _clean_staging(out, quiet=True)
+        logger.info(f"dataset: wrote {out / manifest.MANIFEST} ({len(records)} pairs) and {out / 'README.md'}")
         if errors:
-            print(f"dataset: {len(errors)} pair(s) could not be made (run again to retry):", file=stream)
+            logger.warning(f"dataset: {len(errors)} pair(s) could not be made (run again to retry):")
             for index, why in sorted(errors.items()):
-                print(f"  {pair_name(index)}: {why}", file=stream)
+                logger.warning(f"  {pair_name(index)}: {why}")
     return {"records": records, "errors": errors, "skipped": count - len(todo), "made": len(todo) - len(errors)}
 
 
-def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count, stream):
+def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count):
     from distributed import Client, as_completed
 
     with contextlib.ExitStack() as stack:
@@ -361,12 +368,12 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
             raise DatasetError(str(error)) from None
         n_workers = len(client.scheduler_info().get("workers", {}))
         link = _dashboard(client)
-        print(f"dataset: {n_workers} worker(s) at {client.scheduler.address}; "
-              + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)")
-              + ("; waiting for workers to connect" if not n_workers else ""), file=stream)
+        logger.info(f"dataset: {n_workers} worker(s) at {client.scheduler.address}; "
+                    + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)")
+                    + ("; waiting for workers to connect" if not n_workers else ""))
         futures = {client.submit(make_pair, seed, index, config, str(out.resolve()), key=f"{pair_name(index)}-s{seed}",
                                  retries=RETRIES, pure=False): index for index in todo}
-        progress = _Progress(count, stream)
+        progress = _Progress(count)
         pending = as_completed(list(futures))
         last_manifest = time.monotonic()
         try:

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+import core.logs
+
 from .distribution import Config, draw_scenario, pair_name
 
 FORMAT = "pushbroom-dataset-pair"
@@ -271,9 +273,9 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         scenario = scenes.load_scenario(scenario_path)  # validated on load, like every scenario
         drawn_s = time.monotonic() - start
         _probe_in(scratch)
-        with contextlib.redirect_stderr(log):  # render's progress bars: one line per camera, kept for errors
-            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, stream=log,
-                                   dense=config.dense)
+        # render's messages (core.logs) and progress bars (stderr) are kept with the pair, for its errors.
+        with core.logs.capture(log), contextlib.redirect_stderr(log):
+            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, dense=config.dense)
         _probe_out(scratch)
         rendered_s = time.monotonic() - start - drawn_s
         folder = render.scenario_folder(scratch, scenario)

@@ -7,6 +7,7 @@ its own dataset while a worker process is killed mid-run.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import json
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import core.logs
 import dataset
 import render
 from pushbroom import PushbroomCamera
@@ -40,13 +42,18 @@ FAST = ["--size", "160x96", "--no-dense"]
 SMALL_FAST = Config(width=160, height=96, dense=False)
 
 
+def _cli(argv: list[str], log: io.StringIO) -> int:
+    """``python -m dataset`` in this process; its messages (stderr, ``core.logs``) go to ``log``."""
+    with contextlib.redirect_stderr(log):
+        return dataset.main(argv)
+
+
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
     """A 6-pair dataset made through the command line on 2 local workers, and its log."""
     out = tmp_path_factory.mktemp("dataset") / "ds"
     log = io.StringIO()
-    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "2"],
-                        stream=log)
+    code = _cli(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "2"], log)
     return out, code, log.getvalue()
 
 
@@ -141,7 +148,7 @@ def test_a_rerun_redoes_nothing_and_remakes_a_damaged_pair(made):
     out, _, _ = made
     before = {p: p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")}
     log = io.StringIO()
-    assert dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE], stream=log) == 0
+    assert _cli(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE], log) == 0
     assert "6 already finished (checksums verified), 0 to make" in log.getvalue()
     assert {p: p.stat().st_mtime_ns for p in (out / "pairs").rglob("*")} == before
     # a damaged image fails its checksum: that pair alone is made again, identically
@@ -150,8 +157,7 @@ def test_a_rerun_redoes_nothing_and_remakes_a_damaged_pair(made):
     original = image.read_bytes()
     image.write_bytes(original[:-10])
     log = io.StringIO()
-    assert dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "1"],
-                        stream=log) == 0
+    assert _cli(["generate", "--count", "6", "--out", str(out), "--seed", "11", *SIZE, "--workers", "1"], log) == 0
     assert "sha256 differs" in log.getvalue() or "size" in log.getvalue()
     assert "5 already finished (checksums verified), 1 to make" in log.getvalue()
     assert image.read_bytes() == original
@@ -161,8 +167,7 @@ def test_a_rerun_redoes_nothing_and_remakes_a_damaged_pair(made):
 def test_another_config_in_the_same_folder_is_refused(made):
     out, _, _ = made
     log = io.StringIO()
-    code = dataset.main(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", f"200x{HEIGHT}"],
-                        stream=log)
+    code = _cli(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", f"200x{HEIGHT}"], log)
     assert code == 2
     assert f"dataset.json: config.width: this folder holds a dataset with width {WIDTH}, this run asks 200" in log.getvalue()
 
@@ -210,8 +215,8 @@ def test_a_killed_worker_loses_nothing(tmp_path):
 
         killer = threading.Thread(target=kill_one_mid_run)
         killer.start()
-        log = io.StringIO()
-        result = dataset.generate(3, out, seed=2, config=SMALL_FAST, client=client, stream=log)
+        with core.logs.capture() as log:  # a library call: its messages, collected
+            result = dataset.generate(3, out, seed=2, config=SMALL_FAST, client=client)
         killer.join()
     assert killed, "no pair was in flight to kill"
     assert result["errors"] == {}, log.getvalue()
@@ -237,15 +242,14 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
     file = tmp_path / "a-file"
     file.write_text("")
     log = io.StringIO()
-    assert dataset.main(["generate", "--count", "1", "--out", str(file)], stream=log) == 2
+    assert _cli(["generate", "--count", "1", "--out", str(file)], log) == 2
     assert "--out: expected a folder, got a file" in log.getvalue()
 
 
 def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
     monkeypatch.setenv("POVRAY", "no-such-povray-executable")  # the worker processes inherit it
     log = io.StringIO()
-    code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), *FAST, "--workers", "1"],
-                        stream=log)
+    code = _cli(["generate", "--count", "1", "--out", str(tmp_path / "ds"), *FAST, "--workers", "1"], log)
     assert code == 2
     assert "POV-Ray is not usable" in log.getvalue() and "no-such-povray-executable" in log.getvalue()
     assert not (tmp_path / "ds" / "pairs").exists()
@@ -259,7 +263,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     out = tmp_path / "ds"
     argv = [sys.executable, "-m", "dataset", "generate", "--count", "4", "--out", str(out), "--seed", "5", *FAST,
             "--workers", "2"]
-    process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[1])
+    process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "pairs").glob("pair-*")) and process.poll() is None:
         time.sleep(0.1)
@@ -272,7 +276,7 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     for record in records:
         assert verify_pair(out / record["folder"], 5, record["index"], SMALL_FAST)[0] is not None
     log = io.StringIO()
-    assert dataset.main(argv[3:], stream=log) == 0
+    assert _cli(argv[3:], log) == 0
     assert f"{len(records)} already finished (checksums verified), {4 - len(records)} to make" in log.getvalue()
     assert [r["index"] for r in manifest.read(out)] == list(range(4))
 
@@ -296,8 +300,8 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
                                          "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         address = json.loads(info.read_text())["address"]
         log = io.StringIO()
-        code = dataset.main(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *FAST,
-                             "--classes", "concentric", "--scheduler", address], stream=log)
+        code = _cli(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *FAST,
+                             "--classes", "concentric", "--scheduler", address], log)
         assert code == 0, log.getvalue()
         assert f"worker(s) at {address}" in log.getvalue()
         records = manifest.read(tmp_path / "ds")

@@ -12,7 +12,7 @@ import pytest
 
 pytestmark = pytest.mark.povray
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CASES = {"plain", "plain_3x", "povray_aa", "povray_aa_same_threshold", "single_pass", "single_pass_3x3",
          "single_pass_adaptive", "slits", "slits_3x3"}
 
