@@ -102,7 +102,9 @@ class PushbroomCamera:
             raise ValueError(f"trajectory: expected a pushbroom.Trajectory, got {type(self.trajectory).__name__}")
 
     @classmethod
-    def from_poses(cls, poses: ArrayLike, f: float, p_v: float | None = None, height: int | None = None) -> "PushbroomCamera":
+    def from_poses(
+        cls, poses: ArrayLike, f: float, p_v: float | None = None, height: int | None = None
+    ) -> PushbroomCamera:
         """A camera on per-column poses, linearly interpolated between columns.
 
         Parameters
@@ -225,7 +227,7 @@ class PushbroomCamera:
         rounding = 8 * np.finfo(float).eps * np.abs(centre).sum(axis=1).max(initial=0.0)
         found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
         for start in range(0, len(points), chunk):
-            block = points[start:start + chunk]
+            block = points[start : start + chunk]
             g = normal @ block.T - offset[:, None]  # (G, n)
             negative = g <= 0
             # Flat indices: np.flatnonzero and divmod are ~10x faster than 2D np.nonzero here.

@@ -71,142 +71,146 @@ DET_A = (
 )
 
 #: Eqs. 26-34: ``S_TERMS[(i, j)]`` is ``s_ij`` (1-based, as printed).
-S_TERMS = MappingProxyType({
-    (1, 1): (  # Eq. 26
-        "- v tx1 st1 cp1 sp2",
-        "- f tx1 ct1 cp1 sp2",
-        "+ v tx1 ct1 cp2 cs1 ss2",
-        "- f tx1 st1 cp2 cs1 ss2",
-        "+ v tx1 st1 sp1 cp2 ss1 ss2",
-        "+ f tx1 ct1 sp1 cp2 ss1 ss2",
-        "- v tx2 ct1 cp2 ss1 cs2",
-        "+ f tx2 st1 cp2 ss1 cs2",
-        "+ v tx2 st1 sp1 cp2 cs1 cs2",
-        "+ f tx2 ct1 sp1 cp2 cs1 cs2",
-    ),
-    (1, 2): (  # Eq. 27
-        "- v dty ct1 cp2 ss1 ss2",
-        "+ f dty st1 cp2 ss1 ss2",
-        "+ v dty st1 sp1 cp2 cs1 ss2",
-        "+ f dty ct1 sp1 cp2 cs1 ss2",
-    ),
-    (1, 3): (  # Eq. 28
-        "+ v dtz ct1 sp2 ss1",
-        "- f dtz st1 sp2 ss1",
-        "- v dtz st1 sp1 sp2 cs1",
-        "- f dtz ct1 sp1 sp2 cs1",
-    ),
-    (2, 1): (  # Eq. 29
-        "+ v dtx ct1 cp2 cs1 cs2",
-        "- f dtx st1 cp2 cs1 cs2",
-        "+ v dtx st1 sp1 cp2 ss1 cs2",
-        "+ f dtx ct1 sp1 cp2 ss1 cs2",
-    ),
-    (2, 2): (  # Eq. 30
-        "- v ty1 ct1 cp2 ss1 cs2",
-        "+ f ty1 st1 cp2 ss1 cs2",
-        "- v ty1 st1 cp1 sp2",
-        "- f ty1 ct1 cp1 sp2",
-        "+ v ty1 st1 sp1 cp2 cs1 cs2",
-        "+ f ty1 ct1 sp1 cp2 cs1 cs2",
-        "+ v ty2 ct1 cp2 cs1 ss2",
-        "- f ty2 st1 cp2 cs1 ss2",
-        "+ v ty2 st1 sp1 cp2 ss1 ss2",
-        "+ f ty2 ct1 sp1 cp2 ss1 ss2",
-    ),
-    (2, 3): (  # Eq. 31
-        "- v dtz ct1 sp2 cs1",
-        "+ f dtz st1 sp2 cs1",
-        "- v dtz st1 sp1 sp2 ss1",
-        "- f dtz ct1 sp1 sp2 ss1",
-    ),
-    (3, 1): (  # Eq. 32
-        "+ v dtx st1 cp1 cp2 cs2",
-        "+ f dtx ct1 cp1 cp2 cs2",
-    ),
-    (3, 2): (  # Eq. 33
-        "+ v dty st1 cp1 cp2 ss2",
-        "+ f dty ct1 cp1 cp2 ss2",
-    ),
-    (3, 3): (  # Eq. 34
-        "+ v tz1 st1 sp1 cp2 cdps",
-        "+ f tz1 ct1 sp1 cp2 cdps",
-        "+ v tz1 ct1 cp2 cs1 ss2",
-        "- f tz1 st1 cp2 cs1 ss2",
-        "- v tz1 ct1 cp2 ss1 cs2",
-        "+ f tz1 st1 cp2 ss1 cs2",
-        "- v tz2 st1 cp1 sp2",
-        "- f tz2 ct1 cp1 sp2",
-    ),
-})
+S_TERMS = MappingProxyType(
+    {
+        (1, 1): (  # Eq. 26
+            "- v tx1 st1 cp1 sp2",
+            "- f tx1 ct1 cp1 sp2",
+            "+ v tx1 ct1 cp2 cs1 ss2",
+            "- f tx1 st1 cp2 cs1 ss2",
+            "+ v tx1 st1 sp1 cp2 ss1 ss2",
+            "+ f tx1 ct1 sp1 cp2 ss1 ss2",
+            "- v tx2 ct1 cp2 ss1 cs2",
+            "+ f tx2 st1 cp2 ss1 cs2",
+            "+ v tx2 st1 sp1 cp2 cs1 cs2",
+            "+ f tx2 ct1 sp1 cp2 cs1 cs2",
+        ),
+        (1, 2): (  # Eq. 27
+            "- v dty ct1 cp2 ss1 ss2",
+            "+ f dty st1 cp2 ss1 ss2",
+            "+ v dty st1 sp1 cp2 cs1 ss2",
+            "+ f dty ct1 sp1 cp2 cs1 ss2",
+        ),
+        (1, 3): (  # Eq. 28
+            "+ v dtz ct1 sp2 ss1",
+            "- f dtz st1 sp2 ss1",
+            "- v dtz st1 sp1 sp2 cs1",
+            "- f dtz ct1 sp1 sp2 cs1",
+        ),
+        (2, 1): (  # Eq. 29
+            "+ v dtx ct1 cp2 cs1 cs2",
+            "- f dtx st1 cp2 cs1 cs2",
+            "+ v dtx st1 sp1 cp2 ss1 cs2",
+            "+ f dtx ct1 sp1 cp2 ss1 cs2",
+        ),
+        (2, 2): (  # Eq. 30
+            "- v ty1 ct1 cp2 ss1 cs2",
+            "+ f ty1 st1 cp2 ss1 cs2",
+            "- v ty1 st1 cp1 sp2",
+            "- f ty1 ct1 cp1 sp2",
+            "+ v ty1 st1 sp1 cp2 cs1 cs2",
+            "+ f ty1 ct1 sp1 cp2 cs1 cs2",
+            "+ v ty2 ct1 cp2 cs1 ss2",
+            "- f ty2 st1 cp2 cs1 ss2",
+            "+ v ty2 st1 sp1 cp2 ss1 ss2",
+            "+ f ty2 ct1 sp1 cp2 ss1 ss2",
+        ),
+        (2, 3): (  # Eq. 31
+            "- v dtz ct1 sp2 cs1",
+            "+ f dtz st1 sp2 cs1",
+            "- v dtz st1 sp1 sp2 ss1",
+            "- f dtz ct1 sp1 sp2 ss1",
+        ),
+        (3, 1): (  # Eq. 32
+            "+ v dtx st1 cp1 cp2 cs2",
+            "+ f dtx ct1 cp1 cp2 cs2",
+        ),
+        (3, 2): (  # Eq. 33
+            "+ v dty st1 cp1 cp2 ss2",
+            "+ f dty ct1 cp1 cp2 ss2",
+        ),
+        (3, 3): (  # Eq. 34
+            "+ v tz1 st1 sp1 cp2 cdps",
+            "+ f tz1 ct1 sp1 cp2 cdps",
+            "+ v tz1 ct1 cp2 cs1 ss2",
+            "- f tz1 st1 cp2 cs1 ss2",
+            "- v tz1 ct1 cp2 ss1 cs2",
+            "+ f tz1 st1 cp2 ss1 cs2",
+            "- v tz2 st1 cp1 sp2",
+            "- f tz2 ct1 cp1 sp2",
+        ),
+    }
+)
 
 #: Eqs. 38-43: ``E_TERMS[(i, j)]`` is ``e_ij`` (1-based, as printed).
-E_TERMS = MappingProxyType({
-    (1, 1): (  # Eq. 38
-        "+ v dtx st1 st2 cp1 cs2",
-        "+ f dtx ct1 st2 cp1 cs2",
-        "+ v dtx ct1 ct2 cp2 cs1",
-        "- f dtx st1 ct2 cp2 cs1",
-        "+ v dtx st1 ct2 sp1 cp2 ss1",
-        "+ f dtx ct1 ct2 sp1 cp2 ss1",
-        "- v dtx st1 ct2 cp1 sp2 ss2",
-        "- f dtx ct1 ct2 cp1 sp2 ss2",
-    ),
-    (1, 2): (  # Eq. 39
-        "+ v dty ct1 ct2 cp2 ss1",
-        "- f dty st1 ct2 cp2 ss1",
-        "- v dty st1 ct2 sp1 cp2 cs1",
-        "- f dty ct1 ct2 sp1 cp2 cs1",
-        "+ v dty st1 ct2 cp1 sp2 cs2",
-        "+ f dty ct1 ct2 cp1 sp2 cs2",
-        "+ v dty st1 st2 cp1 ss2",
-        "+ f dty ct1 st2 cp1 ss2",
-    ),
-    (1, 3): (  # Eq. 40
-        "+ v dtz ct1 st2 ss1 cs2",
-        "- f dtz st1 st2 ss1 cs2",
-        "- v dtz st1 st2 sp1 cs1 cs2",
-        "- f dtz ct1 st2 sp1 cs1 cs2",
-        "- v dtz st1 st2 sp1 ss1 ss2",
-        "- f dtz ct1 st2 sp1 ss1 ss2",
-        "- v dtz ct1 st2 cs1 ss2",
-        "+ f dtz st1 st2 cs1 ss2",
-        "- v dtz ct1 ct2 sp2 cdps",
-        "+ f dtz st1 ct2 sp2 cdps",
-        "+ v dtz st1 ct2 sp1 sp2 sdps",
-        "+ f dtz ct1 ct2 sp1 sp2 sdps",
-    ),
-    (2, 1): (  # Eq. 41
-        "+ v dtx st1 ct2 cp1 cs2",
-        "+ f dtx ct1 ct2 cp1 cs2",
-        "+ v dtx st1 st2 cp1 sp2 ss2",
-        "+ f dtx ct1 st2 cp1 sp2 ss2",
-        "- v dtx ct1 st2 cp2 cs1",
-        "+ f dtx st1 st2 cp2 cs1",
-        "- v dtx st1 st2 sp1 cp2 ss1",
-        "- f dtx ct1 st2 sp1 cp2 ss1",
-    ),
-    (2, 2): (  # Eq. 42
-        "+ v dty st1 ct2 cp1 ss2",
-        "+ f dty ct1 ct2 cp1 ss2",
-        "- v dty ct1 st2 cp2 ss1",
-        "+ f dty st1 st2 cp2 ss1",
-        "- v dty st1 st2 cp1 sp2 cs2",
-        "- f dty ct1 st2 cp1 sp2 cs2",
-        "+ v dty st1 st2 sp1 cp2 cs1",
-        "+ f dty ct1 st2 sp1 cp2 cs1",
-    ),
-    (2, 3): (  # Eq. 43
-        "- v dtz st1 ct2 sp1 cdps",
-        "- f dtz ct1 ct2 sp1 cdps",
-        "- v dtz ct1 ct2 sdps",
-        "+ f dtz st1 ct2 sdps",
-        "+ v dtz ct1 st2 sp2 cdps",
-        "- f dtz st1 st2 sp2 cdps",
-        "- v dtz st1 st2 sp1 sp2 sdps",
-        "- f dtz ct1 st2 sp1 sp2 sdps",
-    ),
-})
+E_TERMS = MappingProxyType(
+    {
+        (1, 1): (  # Eq. 38
+            "+ v dtx st1 st2 cp1 cs2",
+            "+ f dtx ct1 st2 cp1 cs2",
+            "+ v dtx ct1 ct2 cp2 cs1",
+            "- f dtx st1 ct2 cp2 cs1",
+            "+ v dtx st1 ct2 sp1 cp2 ss1",
+            "+ f dtx ct1 ct2 sp1 cp2 ss1",
+            "- v dtx st1 ct2 cp1 sp2 ss2",
+            "- f dtx ct1 ct2 cp1 sp2 ss2",
+        ),
+        (1, 2): (  # Eq. 39
+            "+ v dty ct1 ct2 cp2 ss1",
+            "- f dty st1 ct2 cp2 ss1",
+            "- v dty st1 ct2 sp1 cp2 cs1",
+            "- f dty ct1 ct2 sp1 cp2 cs1",
+            "+ v dty st1 ct2 cp1 sp2 cs2",
+            "+ f dty ct1 ct2 cp1 sp2 cs2",
+            "+ v dty st1 st2 cp1 ss2",
+            "+ f dty ct1 st2 cp1 ss2",
+        ),
+        (1, 3): (  # Eq. 40
+            "+ v dtz ct1 st2 ss1 cs2",
+            "- f dtz st1 st2 ss1 cs2",
+            "- v dtz st1 st2 sp1 cs1 cs2",
+            "- f dtz ct1 st2 sp1 cs1 cs2",
+            "- v dtz st1 st2 sp1 ss1 ss2",
+            "- f dtz ct1 st2 sp1 ss1 ss2",
+            "- v dtz ct1 st2 cs1 ss2",
+            "+ f dtz st1 st2 cs1 ss2",
+            "- v dtz ct1 ct2 sp2 cdps",
+            "+ f dtz st1 ct2 sp2 cdps",
+            "+ v dtz st1 ct2 sp1 sp2 sdps",
+            "+ f dtz ct1 ct2 sp1 sp2 sdps",
+        ),
+        (2, 1): (  # Eq. 41
+            "+ v dtx st1 ct2 cp1 cs2",
+            "+ f dtx ct1 ct2 cp1 cs2",
+            "+ v dtx st1 st2 cp1 sp2 ss2",
+            "+ f dtx ct1 st2 cp1 sp2 ss2",
+            "- v dtx ct1 st2 cp2 cs1",
+            "+ f dtx st1 st2 cp2 cs1",
+            "- v dtx st1 st2 sp1 cp2 ss1",
+            "- f dtx ct1 st2 sp1 cp2 ss1",
+        ),
+        (2, 2): (  # Eq. 42
+            "+ v dty st1 ct2 cp1 ss2",
+            "+ f dty ct1 ct2 cp1 ss2",
+            "- v dty ct1 st2 cp2 ss1",
+            "+ f dty st1 st2 cp2 ss1",
+            "- v dty st1 st2 cp1 sp2 cs2",
+            "- f dty ct1 st2 cp1 sp2 cs2",
+            "+ v dty st1 st2 sp1 cp2 cs1",
+            "+ f dty ct1 st2 sp1 cp2 cs1",
+        ),
+        (2, 3): (  # Eq. 43
+            "- v dtz st1 ct2 sp1 cdps",
+            "- f dtz ct1 ct2 sp1 cdps",
+            "- v dtz ct1 ct2 sdps",
+            "+ f dtz st1 ct2 sdps",
+            "+ v dtz ct1 st2 sp2 cdps",
+            "- f dtz st1 st2 sp2 cdps",
+            "- v dtz st1 st2 sp1 sp2 sdps",
+            "- f dtz ct1 st2 sp1 sp2 sdps",
+        ),
+    }
+)
 
 #: Every token a term may use (see the module docstring).
 TOKENS = frozenset(
@@ -238,9 +242,7 @@ def _check(pose1, pose2, v1, f1, p_v1) -> tuple[np.ndarray, ...]:
     return pose1, pose2, v1, f1, p_v1
 
 
-def factors(
-    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
-) -> dict[str, np.ndarray]:
+def factors(pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike) -> dict[str, np.ndarray]:
     """Every token of the printed terms, evaluated and broadcast to the common shape ``(...)``.
 
     Parameters are those of the module docstring. Returns a dict from token (``"v"``,
@@ -282,9 +284,7 @@ def evaluate_terms(terms: tuple[str, ...], values: dict[str, np.ndarray]) -> np.
 # --- Appendix A: structure ------------------------------------------------------------------
 
 
-def determinant_A(
-    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
-) -> np.ndarray:
+def determinant_A(pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike) -> np.ndarray:
     """``|A|`` of Eq. 25, ``A = (i_k1, i_k2, r_k1)^t`` (Eq. 12): ``(...)``, pixels.
 
     Parameters are those of the module docstring. ``|A|`` is ``det A`` with ``r_k1`` of Eq. 8
@@ -293,9 +293,7 @@ def determinant_A(
     return evaluate_terms(DET_A, factors(pose1, pose2, v1, f1, p_v1))
 
 
-def structure_terms(
-    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
-) -> np.ndarray:
+def structure_terms(pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike) -> np.ndarray:
     """``s_11 .. s_33`` of Eqs. 26-34 as ``(..., 3, 3)``: ``s[..., i, j] = s_{i+1, j+1}``.
 
     Parameters are those of the module docstring. Units: pixels x metres. Row ``i`` sums to
@@ -318,9 +316,7 @@ def structure_closed_form(
     """
     values = factors(pose1, pose2, v1, f1, p_v1)
     det = evaluate_terms(DET_A, values)
-    sums = np.stack(
-        [sum(evaluate_terms(S_TERMS[(i, j)], values) for j in (1, 2, 3)) for i in (1, 2, 3)], axis=-1
-    )
+    sums = np.stack([sum(evaluate_terms(S_TERMS[(i, j)], values) for j in (1, 2, 3)) for i in (1, 2, 3)], axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return sums / det[..., None]
 
@@ -328,9 +324,7 @@ def structure_closed_form(
 # --- Appendix B: epipolar curve ----------------------------------------------------------
 
 
-def epipolar_terms(
-    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
-) -> np.ndarray:
+def epipolar_terms(pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike) -> np.ndarray:
     """``e_11 .. e_23`` of Eqs. 38-43 as ``(..., 2, 3)``: ``e[..., i, j] = e_{i+1, j+1}``.
 
     Parameters are those of the module docstring. Units: pixels x metres. Row 0 sums to
@@ -372,9 +366,7 @@ def epipolar_closed_form(
 # --- ERRATA: degeneracy and the real/fake criterion ----------------------------------------
 
 
-def ray_determinant(
-    pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike
-) -> np.ndarray:
+def ray_determinant(pose1: ArrayLike, pose2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike) -> np.ndarray:
     """``f1 (i_k2 . d1)`` with ``d1 = k_k1 + (v'_k1 / f1) j_k1`` (ERRATA E2): ``(...)``, pixels.
 
     Parameters are those of the module docstring. Equals ``|A|`` of Eq. 25 identically, so
@@ -423,8 +415,11 @@ def depths_closed_form(
     values = factors(pose1, pose2, v1, f1, p_v1)
     det = evaluate_terms(DET_A, values)
     # i_k2 = (cos phi cos psi, cos phi sin psi, -sin phi) at k2 (Eq. 18)
-    i2_dot_dt = values["cp2"] * values["cs2"] * values["dtx"] + values["cp2"] * values["ss2"] * values["dty"] \
+    i2_dot_dt = (
+        values["cp2"] * values["cs2"] * values["dtx"]
+        + values["cp2"] * values["ss2"] * values["dty"]
         - values["sp2"] * values["dtz"]
+    )
     z_k2_times_det = sum(evaluate_terms(E_TERMS[(2, j)], values) for j in (1, 2, 3))
     parallel = det == 0
     with np.errstate(divide="ignore", invalid="ignore"):

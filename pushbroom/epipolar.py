@@ -80,8 +80,9 @@ def _check_points(u1, v1):
     return u1, v1
 
 
-def epipolar_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike,
-                   u2: ArrayLike) -> EpipolarCurve:
+def epipolar_curve(
+    cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike
+) -> EpipolarCurve:
     """``v2`` of the epipolar curves of ``N`` image-1 points at ``M`` image-2 columns (Eq. 14).
 
     Parameters
@@ -103,8 +104,9 @@ def epipolar_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, 
     behind2 = ~parallel & (depth2 <= 0)
     fake = behind1 | behind2
     on_detector = cam2.on_detector(v2)
-    return EpipolarCurve(u2, v2, depth1, depth2, behind1, behind2, fake, parallel, on_detector,
-                         ~fake & ~parallel & on_detector)
+    return EpipolarCurve(
+        u2, v2, depth1, depth2, behind1, behind2, fake, parallel, on_detector, ~fake & ~parallel & on_detector
+    )
 
 
 @dataclass(frozen=True)
@@ -124,8 +126,9 @@ class CurveDistance:
     fake: np.ndarray
 
 
-def curve_at(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike,
-             u2: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def curve_at(
+    cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """The epipolar curve of each image-1 point ``(u1, v1)`` at its own column ``u2`` of image 2.
 
     ``u1, v1, u2`` are ``(N,)`` (pixels); returns ``v2`` ``(N,)`` (Eq. 14, NaN where the ray is
@@ -141,8 +144,9 @@ def curve_at(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: Ar
     return v2, ~parallel & ((depth1 <= 0) | (depth2 <= 0))
 
 
-def distance_to_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike,
-                      u2: ArrayLike, v2: ArrayLike) -> CurveDistance:
+def distance_to_curve(
+    cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike, v2: ArrayLike
+) -> CurveDistance:
     """Distance of each image-2 point ``(u2, v2)`` from the epipolar curve of its match ``(u1, v1)``.
 
     The curve is Eq. 14, ``v2(u) = f2 y_k2 / z_k2 + p_v2``, with ``y_k2``, ``z_k2`` from Eqs.

@@ -82,7 +82,5 @@ def angles_from_rotation(cam_from_world: ArrayLike) -> np.ndarray:
     psi = np.where(locked, 0.0, np.arctan2(i[..., 1], i[..., 0]))
     # Regular: j_z = sin(theta) cos(phi), k_z = cos(theta) cos(phi).
     # Locked with psi = 0: j_y = cos(theta), k_y = -sin(theta).
-    theta = np.where(
-        locked, np.arctan2(-k[..., 1], j[..., 1]), np.arctan2(j[..., 2], k[..., 2])
-    )
+    theta = np.where(locked, np.arctan2(-k[..., 1], j[..., 1]), np.arctan2(j[..., 2], k[..., 2]))
     return np.stack([theta, phi, psi], axis=-1)

@@ -63,9 +63,7 @@ def _vertical_pose(pose, name: str, zero: tuple[int, ...]) -> np.ndarray:
         label = ("theta", "phi", "psi")[index]
         worst = float(np.max(np.abs(pose[..., index]), initial=0.0))
         if worst > ANGLE_ATOL:
-            raise ValueError(
-                f"{name}: {label}: this row of Table 1 holds {label} = 0, got |{label}| up to {worst!r}"
-            )
+            raise ValueError(f"{name}: {label}: this row of Table 1 holds {label} = 0, got |{label}| up to {worst!r}")
     return pose
 
 
@@ -166,12 +164,24 @@ def polycentric_depth(
     R1, R2, t_c, tau1, tau2, phi1, phi2 = _polycentric(R1, R2, t_c, tau1, tau2, phi1, phi2)
     c1, c2, s2 = np.cos(phi1), np.cos(phi2), np.sin(phi2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return (-R1 * c2 * np.sin(tau1) + R2 * c1 * np.sin(tau2) - t_c[..., 0] * c1 * c2
-                + t_c[..., 2] * c1 * s2) / np.sin(phi2 - phi1)
+        return (
+            -R1 * c2 * np.sin(tau1) + R2 * c1 * np.sin(tau2) - t_c[..., 0] * c1 * c2 + t_c[..., 2] * c1 * s2
+        ) / np.sin(phi2 - phi1)
 
 
 def polycentric_curve(
-    R1: ArrayLike, R2: ArrayLike, t_c: ArrayLike, tau1: ArrayLike, tau2: ArrayLike, phi1: ArrayLike, phi2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+    R1: ArrayLike,
+    R2: ArrayLike,
+    t_c: ArrayLike,
+    tau1: ArrayLike,
+    tau2: ArrayLike,
+    phi1: ArrayLike,
+    phi2: ArrayLike,
+    v1: ArrayLike,
+    f1: ArrayLike,
+    p_v1: ArrayLike,
+    f2: ArrayLike,
+    p_v2: ArrayLike,
 ) -> np.ndarray:
     r"""Table 1 row 2 curve: ``v'_k2 = (f2 / f1) (v'_k1 T_r2 + f1 t_cy sin Delta phi_k) / T_r1``.
 
@@ -225,9 +235,7 @@ def concentric_depth(R: ArrayLike, tau: ArrayLike, phi1: ArrayLike, phi2: ArrayL
         return -R * np.sin(tau) / (np.sin(phi2 - phi1) / (np.cos(phi1) + np.cos(phi2)))
 
 
-def concentric_curve(
-    v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
-) -> np.ndarray:
+def concentric_curve(v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike) -> np.ndarray:
     r"""Table 1 row 3 curve: ``v'_k2 = (f2 / f1) v'_k1``, a horizontal line in image 2.
 
     Holds for every ``u2`` of a concentric pair (common circle, ``tau_k2 = -tau_k1``): the
@@ -274,7 +282,14 @@ def parallel_perspective_depth(phi: ArrayLike, t1: ArrayLike, t2: ArrayLike) -> 
 
 
 def parallel_perspective_curve(
-    phi: ArrayLike, t1: ArrayLike, t2: ArrayLike, v1: ArrayLike, f1: ArrayLike, p_v1: ArrayLike, f2: ArrayLike, p_v2: ArrayLike
+    phi: ArrayLike,
+    t1: ArrayLike,
+    t2: ArrayLike,
+    v1: ArrayLike,
+    f1: ArrayLike,
+    p_v1: ArrayLike,
+    f2: ArrayLike,
+    p_v2: ArrayLike,
 ) -> np.ndarray:
     r"""Table 1 row 4 curve: ``v'_k2 = (f2 / f1) (v'_k1 T_t2 - f1 Dt_y sin 2 phi_k1) / T_t1``.
 

@@ -113,7 +113,9 @@ def structure_from_correspondence(
 
     depth1 = cam1.cam_from_world_points(u1, points)[:, 2]
     depth2 = cam2.cam_from_world_points(u2, points)[:, 2]
-    return Structure(points, points_lsq, residuals(points), residuals(points_lsq), det_A, condition, degenerate, depth1, depth2)
+    return Structure(
+        points, points_lsq, residuals(points), residuals(points_lsq), det_A, condition, degenerate, depth1, depth2
+    )
 
 
 #: Short name for :func:`structure_from_correspondence`.

@@ -31,11 +31,11 @@ DEFAULT_MAX_MEMORY_GIB = 4.0
 DEFAULT_MAX_HOURS = 1.0
 ENV_MEMORY, ENV_HOURS = "PUSHBROOM_MAX_MEMORY_GIB", "PUSHBROOM_MAX_HOURS"
 
-BASE_BYTES = 256 * 2**20          # the interpreter with NumPy, OpenCV and OpenImageIO loaded
-BYTES_PER_PIXEL = 100             # per pixel of both cameras (see the module doc)
-BYTES_PER_COLUMN = 4096           # per column of the pair
-SECONDS_PER_RUN = 0.7             # one POV-Ray run's start-up and parse, wall time
-RAYS_PER_SECOND = 2.0e5           # POV-Ray's rays per second on the room scene, 2 cores
+BASE_BYTES = 256 * 2**20  # the interpreter with NumPy, OpenCV and OpenImageIO loaded
+BYTES_PER_PIXEL = 100  # per pixel of both cameras (see the module doc)
+BYTES_PER_COLUMN = 4096  # per column of the pair
+SECONDS_PER_RUN = 0.7  # one POV-Ray run's start-up and parse, wall time
+RAYS_PER_SECOND = 2.0e5  # POV-Ray's rays per second on the room scene, 2 cores
 SLIT_JOBS, BAND_JOBS, BAND = 32, 2, 256
 
 

@@ -88,6 +88,7 @@ def _walls(table: Table) -> list[str]:
 
 # --- the room's contents as plain data (for the SDL and for occlusion checks)
 
+
 @dataclass(frozen=True)
 class Prop:
     """One object: ``kind`` in box | cylinder | sphere, axis-aligned bounds after its yaw."""
@@ -105,8 +106,15 @@ def _box(centre, size, yaw, texture, kind="box") -> Prop:
     half = np.array(size) / 2
     c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
     extent = np.array([c * half[0] + s * half[2], half[1], s * half[0] + c * half[2]])
-    return Prop(kind, tuple(centre), tuple(size), yaw, texture,
-                tuple(np.array(centre) - extent), tuple(np.array(centre) + extent))
+    return Prop(
+        kind,
+        tuple(centre),
+        tuple(size),
+        yaw,
+        texture,
+        tuple(np.array(centre) - extent),
+        tuple(np.array(centre) + extent),
+    )
 
 
 def props(seed: int, params: dict) -> tuple[Prop, ...]:
@@ -117,7 +125,7 @@ def props(seed: int, params: dict) -> tuple[Prop, ...]:
     out: list[Prop] = []
     kinds = ["crate", "pillar", "ball", "stack", "plinth"]
     for n in range(params["props"]):
-        for attempt in range(200):
+        for _attempt in range(200):
             kind = kinds[(n + rng.randrange(len(kinds))) % len(kinds)] if n >= len(kinds) else kinds[n]
             x, z = x0 + (x1 - x0) * rng.random(), z0 + (z1 - z0) * rng.random()
             yaw = rng.uniform(-0.6, 0.6)
@@ -127,16 +135,36 @@ def props(seed: int, params: dict) -> tuple[Prop, ...]:
                 new = [_box((x, floor - side / 2, z), (side, side, side), yaw, wood)]
             elif kind == "stack":
                 a, b = rng.uniform(0.9, 1.3), rng.uniform(0.5, 0.75)
-                new = [_box((x, floor - a / 2, z), (a, a, a), yaw, wood),
-                       _box((x, floor - a - b / 2, z), (b, b, b), yaw + rng.uniform(-0.4, 0.4), "checker_box")]
+                new = [
+                    _box((x, floor - a / 2, z), (a, a, a), yaw, wood),
+                    _box((x, floor - a - b / 2, z), (b, b, b), yaw + rng.uniform(-0.4, 0.4), "checker_box"),
+                ]
             elif kind == "pillar":
                 r, h = rng.uniform(0.25, 0.4), params["floor_y"] - params["ceiling_y"]
-                new = [Prop("cylinder", (x, floor - h / 2, z), (r, h, 0.0), 0.0, "marble",
-                            (x - r, floor - h, z - r), (x + r, floor, z + r))]
+                new = [
+                    Prop(
+                        "cylinder",
+                        (x, floor - h / 2, z),
+                        (r, h, 0.0),
+                        0.0,
+                        "marble",
+                        (x - r, floor - h, z - r),
+                        (x + r, floor, z + r),
+                    )
+                ]
             elif kind == "ball":
                 r = rng.uniform(0.4, 0.65)
-                new = [Prop("sphere", (x, floor - r, z), (r, 0.0, 0.0), 0.0, "granite",
-                            (x - r, floor - 2 * r, z - r), (x + r, floor, z + r))]
+                new = [
+                    Prop(
+                        "sphere",
+                        (x, floor - r, z),
+                        (r, 0.0, 0.0),
+                        0.0,
+                        "granite",
+                        (x - r, floor - 2 * r, z - r),
+                        (x + r, floor, z + r),
+                    )
+                ]
             else:  # plinth
                 w, h = rng.uniform(0.6, 0.9), rng.uniform(1.0, 1.5)
                 new = [_box((x, floor - h / 2, z), (w, h, w), yaw, "agate", kind="box")]
@@ -147,8 +175,7 @@ def props(seed: int, params: dict) -> tuple[Prop, ...]:
 
 
 def _apart(p: Prop, q: Prop, gap: float) -> bool:
-    return (p.hi[0] + gap < q.lo[0] or q.hi[0] + gap < p.lo[0]
-            or p.hi[2] + gap < q.lo[2] or q.hi[2] + gap < p.lo[2])
+    return p.hi[0] + gap < q.lo[0] or q.hi[0] + gap < p.lo[0] or p.hi[2] + gap < q.lo[2] or q.hi[2] + gap < p.lo[2]
 
 
 def _clear(prop: Prop, params: dict) -> bool:
@@ -182,6 +209,7 @@ def panels(seed: int, params: dict) -> tuple[Prop, ...]:
 
 
 # --- SDL text
+
 
 def _v(p) -> str:
     return "<" + ", ".join(f"{float(c):.6g}" for c in p) + ">"
@@ -229,8 +257,10 @@ def _prop_sdl(prop: Prop) -> str:
     tex = _TEXTURES[prop.texture]
     if prop.kind == "box":
         half = np.array(prop.size) / 2
-        return (f"box {{ {_v(-half)}, {_v(half)}\n  {tex}\n"
-                f"  rotate <0, {math.degrees(prop.yaw):.6g}, 0> translate {_v(prop.centre)} }}")
+        return (
+            f"box {{ {_v(-half)}, {_v(half)}\n  {tex}\n"
+            f"  rotate <0, {math.degrees(prop.yaw):.6g}, 0> translate {_v(prop.centre)} }}"
+        )
     if prop.kind == "cylinder":
         r, h, _ = prop.size
         x, y, z = prop.centre
@@ -244,15 +274,19 @@ def environment_text(seed: int, params: dict) -> str:
     floor, ceiling = params["floor_y"], params["ceiling_y"]
     t = 0.2  # wall thickness
     width_x = ex1 - ex0
-    lights = [(ex0 + 0.3 * width_x, ceiling + 0.4, ez0 + 0.55 * (ez1 - ez0)),
-              (ex0 + 0.7 * width_x, ceiling + 0.4, ez0 + 0.25 * (ez1 - ez0))]
+    lights = [
+        (ex0 + 0.3 * width_x, ceiling + 0.4, ez0 + 0.55 * (ez1 - ez0)),
+        (ex0 + 0.7 * width_x, ceiling + 0.4, ez0 + 0.25 * (ez1 - ez0)),
+    ]
     parts = [
-        "// room generator, seed %d (scenes/room.py); world +Y is down (CONVENTIONS.md)" % seed,
+        f"// room generator, seed {seed} (scenes/room.py); world +Y is down (CONVENTIONS.md)",
         "global_settings { assumed_gamma 1.0 max_trace_level 5 ambient_light rgb <1, 1, 1> }",
         "background { rgb <0, 0, 0> }",
     ]
     for n, light in enumerate(lights):
-        parts.append(f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}")
+        parts.append(
+            f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}"
+        )
     bodies = [
         f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {_TEXTURES['floor']} }}",
         f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['tiles']} }}",
@@ -262,7 +296,7 @@ def environment_text(seed: int, params: dict) -> str:
         f"box {{ {_v((ex1, ceiling, ez0))}, {_v((ex1 + t, floor, ez1))}  // right wall\n  {_TEXTURES['brick']} }}",
     ]
     bodies += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
-    parts += [declared(name, body) for (name, _), body in zip(objects(seed, params), bodies)]
+    parts += [declared(name, body) for (name, _), body in zip(objects(seed, params), bodies, strict=True)]
     return "\n".join(parts) + "\n"
 
 
@@ -272,9 +306,14 @@ def declared(identifier: str, body: str) -> str:
 
 
 #: The room's own objects, in scene order: SDL identifier, description.
-ROOM_OBJECTS = (("Room_floor", "floor"), ("Room_ceiling", "ceiling"), ("Room_far_wall", "far wall (+Z)"),
-                ("Room_near_wall", "near wall (-Z)"), ("Room_left_wall", "left wall (-X)"),
-                ("Room_right_wall", "right wall (+X)"))
+ROOM_OBJECTS = (
+    ("Room_floor", "floor"),
+    ("Room_ceiling", "ceiling"),
+    ("Room_far_wall", "far wall (+Z)"),
+    ("Room_near_wall", "near wall (-Z)"),
+    ("Room_left_wall", "left wall (-X)"),
+    ("Room_right_wall", "right wall (+X)"),
+)
 
 
 def objects(seed: int, params: dict) -> tuple[tuple[str, str], ...]:

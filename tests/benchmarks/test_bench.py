@@ -13,20 +13,39 @@ import pytest
 pytestmark = pytest.mark.povray
 
 ROOT = Path(__file__).resolve().parents[2]
-CASES = {"plain", "plain_3x", "povray_aa", "povray_aa_same_threshold", "single_pass", "single_pass_3x3",
-         "single_pass_adaptive", "slits", "slits_3x3"}
+CASES = {
+    "plain",
+    "plain_3x",
+    "povray_aa",
+    "povray_aa_same_threshold",
+    "single_pass",
+    "single_pass_3x3",
+    "single_pass_adaptive",
+    "slits",
+    "slits_3x3",
+}
 
 
 def _cost_ok(cost: dict) -> bool:
-    return all(isinstance(cost[k], float) and math.isfinite(cost[k]) and cost[k] >= 0
-               for k in ("wall", "cpu", "cpu_self", "cpu_children")) and cost["wall"] > 0
+    return (
+        all(
+            isinstance(cost[k], float) and math.isfinite(cost[k]) and cost[k] >= 0
+            for k in ("wall", "cpu", "cpu_self", "cpu_children")
+        )
+        and cost["wall"] > 0
+    )
 
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory, povray_executable):
     out = tmp_path_factory.mktemp("bench")
-    result = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)], cwd=ROOT,
-                            capture_output=True, text=True, timeout=600)
+    result = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     return json.loads((out / "bench.json").read_text()), (out / "bench.md").read_text()
 
@@ -55,8 +74,9 @@ def test_render_cases_ratios_and_targets_are_consistent(bench):
         for key, target in section["targets"].items():
             assert target["measured"] == section["ratios"][key]["wall"]
             assert target["met"] == (target["measured"] <= target["target"])
-    assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(row["width"] for row in
-                                                                            render["width_sweep"]["rows"])
+    assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(
+        row["width"] for row in render["width_sweep"]["rows"]
+    )
     quality = render["fig4a"]["adaptive_quality"]
     assert 0 < quality["supersampled_fraction"] <= 1 and quality["markers"] >= 1
     assert 0.9 <= quality["pixels_within_2_255"] <= 1
@@ -78,8 +98,13 @@ def test_stages_and_geometry(bench):
 def test_markdown_has_every_table(bench):
     data, text = bench
     assert text.startswith("# Benchmarks")
-    for heading in ("## Rendering: fig4a cam1", "## Rendering: cost against W", "## Rendering: expensive rays",
-                    "## Stages:", "## Geometry:"):
+    for heading in (
+        "## Rendering: fig4a cam1",
+        "## Rendering: cost against W",
+        "## Rendering: expensive rays",
+        "## Stages:",
+        "## Geometry:",
+    ):
         assert heading in text
     assert data["machine"]["povray_version"] in text
     assert "Quick run" in text

@@ -12,7 +12,8 @@ def random_6dof_pair(seed: int, width: int = 300, height: int = 240):
 
     Both translate along +X by about 6 m while all six pose parameters wobble; camera 1's
     slit looks ahead-right (phi ~ +0.35), camera 2's ahead-left (phi ~ -0.35) from 0.4-0.8 m
-    further along, so their view planes cross the scene (z = 4..9 m) at different times. Returns ``cam1, cam2, points (N, 3)``.
+    further along, so their view planes cross the scene (z = 4..9 m) at different times.
+    Returns ``cam1, cam2, points (N, 3)``.
     """
     rng = np.random.default_rng(seed)
 
@@ -20,15 +21,28 @@ def random_6dof_pair(seed: int, width: int = 300, height: int = 240):
         return pb.General6DOF(
             width=width,
             offset=[rng.uniform(-0.1, 0.1), phi0, rng.uniform(-0.1, 0.1), x0, rng.uniform(-0.1, 0.1), 0],
-            rate=[0, rng.uniform(-4e-4, 4e-4), 0, rng.uniform(0.018, 0.022), rng.uniform(-5e-4, 5e-4), rng.uniform(-1e-3, 1e-3)],
+            rate=[
+                0,
+                rng.uniform(-4e-4, 4e-4),
+                0,
+                rng.uniform(0.018, 0.022),
+                rng.uniform(-5e-4, 5e-4),
+                rng.uniform(-1e-3, 1e-3),
+            ],
             amplitude=rng.uniform(0, 1, 6) * [0.08, 0.08, 0.08, 0.1, 0.05, 0.1],
             period=rng.uniform(150, 600, 6),
             phase=rng.uniform(-np.pi, np.pi, 6),
         )
 
-    cam1 = pb.PushbroomCamera(f=rng.uniform(250, 350), height=height, trajectory=trajectory(rng.uniform(0.25, 0.45), 0.0))
-    cam2 = pb.PushbroomCamera(f=rng.uniform(250, 350), height=height, trajectory=trajectory(rng.uniform(-0.45, -0.25), rng.uniform(0.4, 0.8)),
-                              p_v=rng.uniform(100, 140))
+    cam1 = pb.PushbroomCamera(
+        f=rng.uniform(250, 350), height=height, trajectory=trajectory(rng.uniform(0.25, 0.45), 0.0)
+    )
+    cam2 = pb.PushbroomCamera(
+        f=rng.uniform(250, 350),
+        height=height,
+        trajectory=trajectory(rng.uniform(-0.45, -0.25), rng.uniform(0.4, 0.8)),
+        p_v=rng.uniform(100, 140),
+    )
     points = rng.uniform([-2, -1, 4], [6, 1, 9], (400, 3))
     return cam1, cam2, points
 
@@ -36,7 +50,10 @@ def random_6dof_pair(seed: int, width: int = 300, height: int = 240):
 def first_visible(observations: pb.Observations, n_points: int):
     """``(u, v)`` of each point's first visible observation, NaN where it has none: ``(N, 2)``."""
     uv = np.full((n_points, 2), np.nan)
-    for point, u, v in zip(*(a[observations.visible][::-1] for a in (observations.point, observations.u, observations.v))):
+    for point, u, v in zip(
+        *(a[observations.visible][::-1] for a in (observations.point, observations.u, observations.v)),
+        strict=True,
+    ):
         uv[point] = (u, v)
     return uv
 

@@ -34,7 +34,9 @@ def test_project_finds_every_root_to_1e9_column(seed):
 def test_linear_pushbroom_matches_closed_projection():
     """Gupta & Hartley: a pure translation along X with fixed phi has u, v in closed form."""
     phi, speed, f = 0.3, 0.02, 200.0
-    cam = pb.PushbroomCamera(f=f, height=201, trajectory=pb.ParallelPerspective(width=500, velocity=[speed, 0, 0], phi=phi))
+    cam = pb.PushbroomCamera(
+        f=f, height=201, trajectory=pb.ParallelPerspective(width=500, velocity=[speed, 0, 0], phi=phi)
+    )
     points = np.array([[2.0, -0.4, 6.0], [5.0, 0.3, 3.0], [3.0, 0.0, 8.0]])
     obs = cam.project(points)
     # i = (cos phi, 0, -sin phi): view plane through t = (s u, 0, 0) contains p when
@@ -48,7 +50,9 @@ def test_linear_pushbroom_matches_closed_projection():
 
 def test_rotating_camera_sees_a_point_in_front_and_behind():
     """A concentric mosaic sweeps every point twice per turn: once in front, once behind."""
-    cam = pb.PushbroomCamera(f=100, height=101, trajectory=pb.ConcentricMosaic(width=720, radius=0.5, tau=0.2, xi_rate=np.radians(0.5)))
+    cam = pb.PushbroomCamera(
+        f=100, height=101, trajectory=pb.ConcentricMosaic(width=720, radius=0.5, tau=0.2, xi_rate=np.radians(0.5))
+    )
     obs = cam.project([[2.0, 0.1, 1.0], [-1.5, -0.2, -2.0]])
     for point in (0, 1):
         mine = obs.point == point
@@ -60,12 +64,14 @@ def test_rotating_camera_sees_a_point_in_front_and_behind():
 
 def test_visibility_flags():
     cam = pb.PushbroomCamera(f=100, height=51, trajectory=pb.LinearPushbroom(width=100, velocity=[0.01, 0, 0]))
-    points = np.array([
-        [0.5, 0.0, 5.0],    # visible
-        [0.5, 10.0, 5.0],   # below the detector
-        [-0.008, 0.0, 5.0], # u = -0.8: outside the time range, found all the same
-        [0.5, 0.0, -5.0],   # behind
-    ])
+    points = np.array(
+        [
+            [0.5, 0.0, 5.0],  # visible
+            [0.5, 10.0, 5.0],  # below the detector
+            [-0.008, 0.0, 5.0],  # u = -0.8: outside the time range, found all the same
+            [0.5, 0.0, -5.0],  # behind
+        ]
+    )
     obs = cam.project(points)
     assert obs.point.tolist() == [0, 1, 2, 3]
     assert obs.visible.tolist() == [True, False, False, False]
@@ -88,7 +94,9 @@ def test_backproject_inverts_projection():
 
 
 def test_hundred_thousand_points_on_2000_columns_in_bounded_memory():
-    cam = pb.PushbroomCamera(f=500, height=480, trajectory=pb.ConcentricMosaic(width=2000, radius=1, tau=0.3, xi_rate=2 * np.pi / 1800))
+    cam = pb.PushbroomCamera(
+        f=500, height=480, trajectory=pb.ConcentricMosaic(width=2000, radius=1, tau=0.3, xi_rate=2 * np.pi / 1800)
+    )
     points = np.random.default_rng(0).uniform(-10, 10, (100_000, 3))
     tracemalloc.start()
     obs = cam.project(points)

@@ -23,8 +23,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from pushbroom import PushbroomCamera, epipolar_curve, rotation, structure_from_correspondence
-from pushbroom import closed_form
+from pushbroom import PushbroomCamera, closed_form, epipolar_curve, rotation, structure_from_correspondence
 from pushbroom.closed_form import (
     DET_A,
     E_TERMS,
@@ -105,8 +104,19 @@ def reference(pose1, pose2, v1, f1, p_v1, f2=None, p_v2=None):
     z1 = np.einsum("...a,...a->...", k1, p - t1)
     norms = np.linalg.norm(rows, axis=-1).prod(axis=-1)
     size = np.maximum.reduce([np.linalg.norm(t1, axis=-1), np.linalg.norm(t2, axis=-1), np.linalg.norm(p, axis=-1)])
-    out = dict(det=det, s=s, e=e, p=p, y2=y2, z1=z1, z2=z2, hadamard=np.abs(det) / norms,
-               scale_det=norms, size=size, i2_dot_dt=np.einsum("...a,...a->...", i2, t2 - t1))
+    out = dict(
+        det=det,
+        s=s,
+        e=e,
+        p=p,
+        y2=y2,
+        z1=z1,
+        z2=z2,
+        hadamard=np.abs(det) / norms,
+        scale_det=norms,
+        size=size,
+        i2_dot_dt=np.einsum("...a,...a->...", i2, t2 - t1),
+    )
     # A point's rounding scale: the scene's size times the conditioning of A (1 / hadamard).
     with np.errstate(divide="ignore"):
         out["scale_p"] = size / out["hadamard"]
@@ -123,9 +133,11 @@ def seeded(seed, n):
 
 def cameras(c, f1=None, p_v1=None, f2=None, p_v2=None):
     """Two cameras whose column ``n`` is pose ``n`` of the batch (one extra pose so every u is exact)."""
+
     def camera(poses, f, p_v):
         poses = np.vstack([poses, poses[-1:] + 1.0])  # a final sample only to bracket u = n - 1
         return PushbroomCamera.from_poses(poses, f=f, p_v=p_v, height=400)
+
     return camera(c["pose1"], f1, p_v1), camera(c["pose2"], f2, p_v2)
 
 
@@ -150,8 +162,10 @@ def test_determinant_is_det_A_and_f1_i2_dot_d1(unit):
 def test_each_printed_block_matches_its_translation_component(unit):
     c = configs(unit)
     ref = reference(*args(c))
-    scale = (ref["scale_det"] * np.maximum(np.linalg.norm(c["pose1"][:, 3:], axis=1),
-                                           np.linalg.norm(c["pose2"][:, 3:], axis=1)))[:, None, None]
+    scale = (
+        ref["scale_det"]
+        * np.maximum(np.linalg.norm(c["pose1"][:, 3:], axis=1), np.linalg.norm(c["pose2"][:, 3:], axis=1))
+    )[:, None, None]
     assert np.max(rel_err(structure_terms(*args(c)), ref["s"], scale)) <= RTOL
     assert np.max(rel_err(epipolar_terms(*args(c)), ref["e"], scale)) <= RTOL
 
@@ -175,7 +189,12 @@ def test_structure_against_independent_solve(unit):
 def test_structure_against_general_solver(seed, intrinsics):
     n = 500
     c = seeded(seed, n)
-    f1, p_v1, f2, p_v2 = 300 + 250 * intrinsics[0], 200 + 100 * intrinsics[1], 300 + 250 * intrinsics[2], 200 + 100 * intrinsics[3]
+    f1, p_v1, f2, p_v2 = (
+        300 + 250 * intrinsics[0],
+        200 + 100 * intrinsics[1],
+        300 + 250 * intrinsics[2],
+        200 + 100 * intrinsics[3],
+    )
     cam1, cam2 = cameras(c, f1, p_v1, f2, p_v2)
     u = np.arange(n, dtype=float)
     v2 = np.random.default_rng(seed + 1).uniform(0, 400, n)  # any v2: Eq. 11 does not use it
@@ -199,7 +218,12 @@ def test_curve_and_depths_against_epipolar_curve(seed, intrinsics):
     """N x M curves at once: pose1 (N, 1, 6) against pose2 (1, M, 6) also tests broadcasting."""
     n = 80
     c = seeded(seed, n)
-    f1, p_v1, f2, p_v2 = 300 + 250 * intrinsics[0], 200 + 100 * intrinsics[1], 300 + 250 * intrinsics[2], 200 + 100 * intrinsics[3]
+    f1, p_v1, f2, p_v2 = (
+        300 + 250 * intrinsics[0],
+        200 + 100 * intrinsics[1],
+        300 + 250 * intrinsics[2],
+        200 + 100 * intrinsics[3],
+    )
     cam1, cam2 = cameras(c, f1, p_v1, f2, p_v2)
     u = np.arange(n, dtype=float)
     general = epipolar_curve(cam1, cam2, u, c["v1"], u)  # (N, M)
@@ -269,7 +293,12 @@ def test_exact_correspondence_satisfies_all_four_constraints(seed):
         for normal in (cam[:, 0], r):  # Eq. 6 (i), Eq. 7 (r)
             residual = np.sum(normal * (p - pose[:, 3:]), axis=1)
             assert np.max(np.abs(residual[keep]) / size) <= RTOL
-    assert np.max(rel_err(epipolar_closed_form(*args(c), c["f2"], c["p_v2"])[keep], v2[keep], c["f2"][keep] + c["p_v2"][keep])) <= RTOL
+    assert (
+        np.max(
+            rel_err(epipolar_closed_form(*args(c), c["f2"], c["p_v2"])[keep], v2[keep], c["f2"][keep] + c["p_v2"][keep])
+        )
+        <= RTOL
+    )
     depths = depths_closed_form(*args(c))
     assert np.max(rel_err(depths.depth1[keep], depth1[keep], scale_p)) <= RTOL
     assert np.max(rel_err(depths.depth2[keep], depth2[keep], scale_p)) <= RTOL
@@ -312,7 +341,7 @@ def typos(terms):
         sign, *names = term.split()
 
         def with_term(new, n=n):
-            return terms[:n] + ((new,) if new else ()) + terms[n + 1:]
+            return terms[:n] + ((new,) if new else ()) + terms[n + 1 :]
 
         out.append((f"term {n}: sign flipped", with_term(" ".join([{"+": "-", "-": "+"}[sign], *names]))))
         out.append((f"term {n}: deleted", with_term(None)))
@@ -332,16 +361,26 @@ def typos(terms):
                 variants.append(_swap_index(name))
                 variants += [f"t{a}{name[2]}" for a in "xyz" if a != name[1]]
             for variant in variants:
-                changed = names[:m] + [variant] + names[m + 1:]
+                changed = names[:m] + [variant] + names[m + 1 :]
                 out.append((f"term {n}: {name} -> {variant}", with_term(" ".join([sign, *changed]))))
     return out
 
 
 EQUATIONS = {"Eq. 25 |A|": (DET_A, None)}
-EQUATIONS.update({f"Eq. {26 + 3 * (i - 1) + (j - 1)} s_{i}{j}": (S_TERMS[(i, j)], ("s", i - 1, j - 1))
-                  for i in (1, 2, 3) for j in (1, 2, 3)})
-EQUATIONS.update({f"Eq. {38 + 3 * (i - 1) + (j - 1)} e_{i}{j}": (E_TERMS[(i, j)], ("e", i - 1, j - 1))
-                  for i in (1, 2) for j in (1, 2, 3)})
+EQUATIONS.update(
+    {
+        f"Eq. {26 + 3 * (i - 1) + (j - 1)} s_{i}{j}": (S_TERMS[(i, j)], ("s", i - 1, j - 1))
+        for i in (1, 2, 3)
+        for j in (1, 2, 3)
+    }
+)
+EQUATIONS.update(
+    {
+        f"Eq. {38 + 3 * (i - 1) + (j - 1)} e_{i}{j}": (E_TERMS[(i, j)], ("e", i - 1, j - 1))
+        for i in (1, 2)
+        for j in (1, 2, 3)
+    }
+)
 
 
 @pytest.fixture(scope="module")
@@ -359,8 +398,9 @@ def test_every_single_term_typo_is_detected(label, generic):
     assert np.max(rel_err(evaluate_terms(terms, values), truth, scale)) <= RTOL  # as printed: holds
     mutations = typos(terms)
     assert len(mutations) >= 8 * len(terms)
-    missed = [what for what, mutated in mutations
-              if np.max(rel_err(evaluate_terms(mutated, values), truth, scale)) <= 1e-6]
+    missed = [
+        what for what, mutated in mutations if np.max(rel_err(evaluate_terms(mutated, values), truth, scale)) <= 1e-6
+    ]
     assert not missed, f"{label}: typos not detected: {missed}"
 
 

@@ -32,8 +32,12 @@ def test_curve_against_independent_intersection():
 
 def test_concentric_mosaic_curves_are_horizontal_lines():
     """Table 1 row 3: symmetric slits on one circle give v'_k2 = (f2 / f1) v'_k1."""
+
     def cam(tau, f):
-        return pb.PushbroomCamera(f=f, height=201, trajectory=pb.ConcentricMosaic(width=720, radius=0.6, tau=tau, xi_rate=np.radians(0.5)))
+        return pb.PushbroomCamera(
+            f=f, height=201, trajectory=pb.ConcentricMosaic(width=720, radius=0.6, tau=tau, xi_rate=np.radians(0.5))
+        )
+
     cam1, cam2 = cam(0.25, 150.0), cam(-0.25, 180.0)
     curve = pb.epipolar_curve(cam1, cam2, [100.0, 300.0], [60.0, 150.0], np.arange(720.0))
     real = ~curve.fake & ~curve.parallel

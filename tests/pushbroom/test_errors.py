@@ -96,14 +96,19 @@ def test_non_numbers_name_the_argument(cam):
 
 
 def test_rotation_shapes_that_do_not_broadcast():
-    with pytest.raises(ValueError, match=r"^theta, phi, psi: expected shapes that broadcast together, "
-                                         r"got \(2,\), \(3,\), \(\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^theta, phi, psi: expected shapes that broadcast together, "
+        r"got \(2,\), \(3,\), \(\)$",
+    ):
         pb.rotation([0, 1], [0, 1, 2], 0)
 
 
 @pytest.mark.parametrize("samples", ["a", 0, 2.5, None, "4"])
 def test_project_samples_per_column_checked(cam, samples):
-    with pytest.raises(ValueError, match=rf"^samples_per_column: expected a whole number of samples >= 1, got {samples!r}$"):
+    with pytest.raises(
+        ValueError, match=rf"^samples_per_column: expected a whole number of samples >= 1, got {samples!r}$"
+    ):
         cam.project([[0, 0, 1]], samples_per_column=samples)
 
 
@@ -112,19 +117,31 @@ def test_make_trajectory_checks_class_and_parameter_names():
 
     built = make_trajectory("Polycentric", width=10, radius=1.0, tau=0.1, xi_rate=0.01)
     assert type(built) is pb.Polycentric
-    np.testing.assert_array_equal(built.column_poses(),
-                                  pb.Polycentric(width=10, radius=1.0, tau=0.1, xi_rate=0.01).column_poses())
-    with pytest.raises(ValueError, match=r"^class_name: expected one of SampledTrajectory, General6DOF, .*"
-                                         r"ParallelPerspective, got 'General6DOFF'$"):
+    np.testing.assert_array_equal(
+        built.column_poses(), pb.Polycentric(width=10, radius=1.0, tau=0.1, xi_rate=0.01).column_poses()
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"^class_name: expected one of SampledTrajectory, General6DOF, .*"
+        r"ParallelPerspective, got 'General6DOFF'$",
+    ):
         make_trajectory("General6DOFF", width=10)
-    with pytest.raises(ValueError, match=r"^radiuss: unknown parameter of Polycentric; "
-                                         r"expected width, radius, tau, xi_rate, xi0, centre$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^radiuss: unknown parameter of Polycentric; "
+        r"expected width, radius, tau, xi_rate, xi0, centre$",
+    ):
         make_trajectory("Polycentric", width=10, radiuss=1.0, tau=0.1, xi_rate=0.01)
-    with pytest.raises(ValueError, match=r"^tau: missing parameter of ConcentricMosaic \(required: width, radius, tau, xi_rate\)$"):
+    with pytest.raises(
+        ValueError, match=r"^tau: missing parameter of ConcentricMosaic \(required: width, radius, tau, xi_rate\)$"
+    ):
         make_trajectory("ConcentricMosaic", width=10, radius=1.0, xi_rate=0.01)
     with pytest.raises(ValueError, match=r"^rate: VerticalViewPlane holds psi = 0"):  # the class's own checks run
         make_trajectory("VerticalViewPlane", width=10, rate=[0, 0, 0.1, 0, 0, 0])
     with pytest.raises(TypeError):  # direct construction keeps Python's own error
         pb.General6DOF(width=10, rates=[0] * 6)
-    assert set(TRAJECTORY_CLASSES) == {name for name in pb.__all__ if isinstance(getattr(pb, name), type)
-                                       and issubclass(getattr(pb, name), pb.Trajectory)} - {"Trajectory"}
+    assert set(TRAJECTORY_CLASSES) == {
+        name
+        for name in pb.__all__
+        if isinstance(getattr(pb, name), type) and issubclass(getattr(pb, name), pb.Trajectory)
+    } - {"Trajectory"}

@@ -34,8 +34,9 @@ def random_camera(seed: int, width: int) -> pb.PushbroomCamera:
         period=rng.uniform(80, 400, 6),
         phase=rng.uniform(-np.pi, np.pi, 6),
     )
-    return pb.PushbroomCamera(f=rng.uniform(80, 600), height=int(rng.integers(16, 400)),
-                              trajectory=trajectory, p_v=rng.uniform(-5, 400))
+    return pb.PushbroomCamera(
+        f=rng.uniform(80, 600), height=int(rng.integers(16, 400)), trajectory=trajectory, p_v=rng.uniform(-5, 400)
+    )
 
 
 def sample_times(camera: pb.PushbroomCamera, samples_per_column: int) -> np.ndarray:
@@ -94,8 +95,7 @@ def test_every_column_of_a_camera(samples_per_column):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]),
-       data=st.data())
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]), data=st.data())
 def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, data):
     cam = random_camera(seed, width=data.draw(st.integers(20, 300), label="width"))
     times = sample_times(cam, samples_per_column)

@@ -105,18 +105,30 @@ def check(depth, curve, points, v2, size):
 
 
 def four_dof_pair(width=400):
-    traj1 = VerticalViewPlane4DOF(width, offset=[0, 0.35, 0, -4.0, 0.0, 0.0], rate=[0, 0, 0, 0.02, 0.0, 0.001],
-                                  amplitude=[0, 0.05, 0, 0.0, 0.1, 0.3], period=[1, 170, 1, 1, 90, 210],
-                                  phase=[0, 0.3, 0, 0, 1.0, 0.2])
-    traj2 = VerticalViewPlane4DOF(width, offset=[0, -0.3, 0, -3.5, 0.2, 0.4], rate=[0, 0.0002, 0, 0.021, 0.0, 0.0],
-                                  amplitude=[0, 0.08, 0, 0.2, 0.05, 0.1], period=[1, 130, 1, 300, 70, 150],
-                                  phase=[0, 1.1, 0, 0.5, 0.0, 2.0])
+    traj1 = VerticalViewPlane4DOF(
+        width,
+        offset=[0, 0.35, 0, -4.0, 0.0, 0.0],
+        rate=[0, 0, 0, 0.02, 0.0, 0.001],
+        amplitude=[0, 0.05, 0, 0.0, 0.1, 0.3],
+        period=[1, 170, 1, 1, 90, 210],
+        phase=[0, 0.3, 0, 0, 1.0, 0.2],
+    )
+    traj2 = VerticalViewPlane4DOF(
+        width,
+        offset=[0, -0.3, 0, -3.5, 0.2, 0.4],
+        rate=[0, 0.0002, 0, 0.021, 0.0, 0.0],
+        amplitude=[0, 0.08, 0, 0.2, 0.05, 0.1],
+        period=[1, 130, 1, 300, 70, 150],
+        phase=[0, 1.1, 0, 0.5, 0.0, 2.0],
+    )
     return traj1, traj2
 
 
 def test_row1_vertical_view_plane_4dof_on_exact_correspondences():
     traj1, traj2 = four_dof_pair()
-    points, u1, v1, u2, v2, pose1, pose2 = matches(traj1, traj2, scene(np.random.default_rng(1), 600, [-3, -3, 6], [5, 3, 30]))
+    points, u1, v1, u2, v2, pose1, pose2 = matches(
+        traj1, traj2, scene(np.random.default_rng(1), 600, [-3, -3, 6], [5, 3, 30])
+    )
     depth = vertical_4dof_depth(pose1, pose2)
     curve = vertical_4dof_curve(pose1, pose2, v1, F1, P_V1, F2, P_V2)
     check(depth, curve, points, v2, size=30.0)
@@ -125,12 +137,25 @@ def test_row1_vertical_view_plane_4dof_on_exact_correspondences():
 def test_row1_depth_holds_for_the_5dof_class_but_the_curve_needs_theta_0():
     """ERRATA: the row-1 depth holds for theta != 0 (psi = 0); the row-1 curve does not."""
     traj1, traj2 = four_dof_pair()
-    tilt1 = VerticalViewPlane(traj1.width, offset=traj1.offset + [0.15, 0, 0, 0, 0, 0], rate=traj1.rate,
-                              amplitude=traj1.amplitude + [0.05, 0, 0, 0, 0, 0], period=traj1.period + [60, 0, 0, 0, 0, 0],
-                              phase=traj1.phase)
-    tilt2 = VerticalViewPlane(traj2.width, offset=traj2.offset + [-0.1, 0, 0, 0, 0, 0], rate=traj2.rate,
-                              amplitude=traj2.amplitude, period=traj2.period, phase=traj2.phase)
-    points, u1, v1, u2, v2, pose1, pose2 = matches(tilt1, tilt2, scene(np.random.default_rng(2), 600, [-3, -3, 6], [5, 3, 30]))
+    tilt1 = VerticalViewPlane(
+        traj1.width,
+        offset=traj1.offset + [0.15, 0, 0, 0, 0, 0],
+        rate=traj1.rate,
+        amplitude=traj1.amplitude + [0.05, 0, 0, 0, 0, 0],
+        period=traj1.period + [60, 0, 0, 0, 0, 0],
+        phase=traj1.phase,
+    )
+    tilt2 = VerticalViewPlane(
+        traj2.width,
+        offset=traj2.offset + [-0.1, 0, 0, 0, 0, 0],
+        rate=traj2.rate,
+        amplitude=traj2.amplitude,
+        period=traj2.period,
+        phase=traj2.phase,
+    )
+    points, u1, v1, u2, v2, pose1, pose2 = matches(
+        tilt1, tilt2, scene(np.random.default_rng(2), 600, [-3, -3, 6], [5, 3, 30])
+    )
     assert len(points) >= MIN_POINTS
     assert np.max(rel_err(vertical_4dof_depth(pose1, pose2), points[:, 2], 30.0)) <= RTOL
     with pytest.raises(ValueError, match=r"pose1: theta: this row of Table 1 holds theta = 0"):
@@ -180,7 +205,9 @@ def test_row4_parallel_perspective_on_exact_correspondences(origin2):
     velocity = [0.03, 0.002, 0.004]  # 3-D linear translation
     traj1 = ParallelPerspective(width, velocity=velocity, origin=[-5.0, 0.0, 0.0], phi=phi)
     traj2 = ParallelPerspective(width, velocity=velocity, origin=np.add([-5.0, 0.0, 0.0], origin2), phi=-phi)
-    points, u1, v1, u2, v2, pose1, pose2 = matches(traj1, traj2, scene(np.random.default_rng(5), 600, [-4, -3, 6], [8, 3, 30]))
+    points, u1, v1, u2, v2, pose1, pose2 = matches(
+        traj1, traj2, scene(np.random.default_rng(5), 600, [-4, -3, 6], [8, 3, 30])
+    )
     t1, t2 = pose1[:, 3:], pose2[:, 3:]
     depth = parallel_perspective_depth(phi, t1, t2)
     curve = parallel_perspective_curve(phi, t1, t2, v1, F1, P_V1, F2, P_V2)
@@ -224,7 +251,9 @@ def test_rows_equal_the_general_closed_forms(unit):
     apart = np.abs(np.sin(2 * phi1)) > 1e-3
     general_z = structure_closed_form(pose1, sym2, v1, F1, P_V1)[:, 2]
     general_v2 = epipolar_closed_form(pose1, sym2, v1, F1, P_V1, F2, P_V2)
-    _agree(parallel_perspective_depth(phi1, t1, t2), general_z, size / np.maximum(np.abs(np.sin(2 * phi1)), 1e-300), apart)
+    _agree(
+        parallel_perspective_depth(phi1, t1, t2), general_z, size / np.maximum(np.abs(np.sin(2 * phi1)), 1e-300), apart
+    )
     _agree(parallel_perspective_curve(phi1, t1, t2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, apart & off_pole)
 
 
@@ -247,8 +276,15 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
     general_v2 = epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2)
     t_r1 = R1 * np.sin(tau1) + R2 * np.sin(phi2 - phi1 - tau2) + t_c[:, 0] * np.cos(phi1) - t_c[:, 2] * np.sin(phi1)
     off_pole = apart & (np.abs(t_r1) > 1e-3)
-    _agree(polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2), general_z, size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
-    _agree(polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, off_pole)
+    _agree(
+        polycentric_depth(R1, R2, t_c, tau1, tau2, phi1, phi2),
+        general_z,
+        size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300),
+        apart,
+    )
+    _agree(
+        polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, off_pole
+    )
 
     # Row 3: t_c = 0, R1 = R2 = R, tau_k2 = -tau_k1.
     phi2 = xi2 - tau1
@@ -256,10 +292,18 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
     pose2 = np.stack([zero, phi2, zero, R1 * np.sin(xi2), zero, R1 * np.cos(xi2)], axis=1)
     apart = np.abs(np.sin(phi2 - phi1)) > 1e-3
     t_r = R1 * (np.sin(tau1) + np.sin(phi2 - phi1 + tau1))
-    _agree(concentric_depth(R1, tau1, phi1, phi2), structure_closed_form(pose1, pose2, v1, F1, P_V1)[:, 2],
-           size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
-    _agree(concentric_curve(v1, F1, P_V1, F2, P_V2),
-           epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2), F2 + P_V2, apart & (np.abs(t_r) > 1e-3))
+    _agree(
+        concentric_depth(R1, tau1, phi1, phi2),
+        structure_closed_form(pose1, pose2, v1, F1, P_V1)[:, 2],
+        size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300),
+        apart,
+    )
+    _agree(
+        concentric_curve(v1, F1, P_V1, F2, P_V2),
+        epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2),
+        F2 + P_V2,
+        apart & (np.abs(t_r) > 1e-3),
+    )
 
 
 # --- the tests can fail -------------------------------------------------------------------
@@ -268,7 +312,9 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
 def test_a_flipped_sign_in_a_row_is_detected():
     """Perturbed variants of rows 1 and 4 (one sign flipped) miss the exact correspondences."""
     traj1, traj2 = four_dof_pair()
-    points, u1, v1, u2, v2, pose1, pose2 = matches(traj1, traj2, scene(np.random.default_rng(1), 300, [-3, -3, 6], [5, 3, 30]))
+    points, u1, v1, u2, v2, pose1, pose2 = matches(
+        traj1, traj2, scene(np.random.default_rng(1), 300, [-3, -3, 6], [5, 3, 30])
+    )
     c1, s1, c2, s2 = np.cos(pose1[:, 1]), np.sin(pose1[:, 1]), np.cos(pose2[:, 1]), np.sin(pose2[:, 1])
     dtx = pose2[:, 3] - pose1[:, 3]
     flipped = (-dtx * c1 * c2 + pose1[:, 5] * s1 * c2 + pose2[:, 5] * c1 * s2) / np.sin(pose2[:, 1] - pose1[:, 1])
@@ -278,11 +324,18 @@ def test_a_flipped_sign_in_a_row_is_detected():
     velocity = [0.03, 0.002, 0.004]
     p1 = ParallelPerspective(500, velocity=velocity, origin=[-5.0, 0.0, 0.0], phi=0.3)
     p2 = ParallelPerspective(500, velocity=velocity, origin=[-4.7, 0.2, 0.5], phi=-0.3)
-    points, u1, v1, u2, v2, pose1, pose2 = matches(p1, p2, scene(np.random.default_rng(5), 300, [-4, -3, 6], [8, 3, 30]))
+    points, u1, v1, u2, v2, pose1, pose2 = matches(
+        p1, p2, scene(np.random.default_rng(5), 300, [-4, -3, 6], [8, 3, 30])
+    )
     t1, t2 = pose1[:, 3:], pose2[:, 3:]
     dt = t2 - t1
-    wrong = F2 / F1 * ((v1 - P_V1) * (dt[:, 0] * np.cos(0.3) - dt[:, 2] * np.sin(0.3))
-                       - F1 * dt[:, 1] * np.sin(0.6)) / (dt[:, 0] * np.cos(0.3) - dt[:, 2] * np.sin(0.3)) + P_V2
+    wrong = (
+        F2
+        / F1
+        * ((v1 - P_V1) * (dt[:, 0] * np.cos(0.3) - dt[:, 2] * np.sin(0.3)) - F1 * dt[:, 1] * np.sin(0.6))
+        / (dt[:, 0] * np.cos(0.3) - dt[:, 2] * np.sin(0.3))
+        + P_V2
+    )
     assert np.max(rel_err(parallel_perspective_curve(0.3, t1, t2, v1, F1, P_V1, F2, P_V2), v2, F2 + P_V2)) <= RTOL
     assert np.max(rel_err(wrong, v2, F2 + P_V2)) > 1e-3
 

@@ -44,15 +44,21 @@ def test_inconsistent_correspondence_shows_in_the_fourth_residual():
 def test_degenerate_motion_is_flagged():
     """Both cameras on one line with parallel view planes: rank A < 3 (ERRATA E2)."""
     velocity = [0.01, 0, 0]
-    cam1 = pb.PushbroomCamera(f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, phi=0.2))
-    cam2 = pb.PushbroomCamera(f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, origin=[0.5, 0, 0], phi=0.2))
+    cam1 = pb.PushbroomCamera(
+        f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, phi=0.2)
+    )
+    cam2 = pb.PushbroomCamera(
+        f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, origin=[0.5, 0, 0], phi=0.2)
+    )
     u = np.array([100.0, 200.0, 300.0])
     structure = pb.triangulate(cam1, cam2, u, [40.0, 50.0, 60.0], u - 30, [40.0, 50.0, 60.0])
     assert structure.degenerate.all()
     assert np.isnan(structure.points).all() and np.isnan(structure.points_lsq).all()
     np.testing.assert_allclose(structure.det_A, 0, atol=1e-9)
     # The same cameras with symmetric slits are fine.
-    cam3 = pb.PushbroomCamera(f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, phi=-0.2))
+    cam3 = pb.PushbroomCamera(
+        f=200, height=101, trajectory=pb.ParallelPerspective(width=400, velocity=velocity, phi=-0.2)
+    )
     ok = pb.triangulate(cam1, cam3, u, [40.0, 50.0, 60.0], u - 30, [40.0, 50.0, 60.0])
     assert not ok.degenerate.any()
 
@@ -63,7 +69,7 @@ def test_fake_structure_depths_are_negative():
     _, uv1, _ = matches(cam1, cam2, points)
     curve = pb.epipolar_curve(cam1, cam2, uv1[:5, 0], uv1[:5, 1], np.arange(-300.0, 600.0, 0.5))
     n, m = np.argwhere(curve.behind2 & ~curve.behind1 & np.isfinite(curve.v2))[0]
-    s = pb.triangulate(cam1, cam2, uv1[n:n + 1, 0], uv1[n:n + 1, 1], curve.u2[m:m + 1], curve.v2[n:n + 1, m])
+    s = pb.triangulate(cam1, cam2, uv1[n : n + 1, 0], uv1[n : n + 1, 1], curve.u2[m : m + 1], curve.v2[n : n + 1, m])
     assert s.depth2[0] < 0 < s.depth1[0]
     assert s.depth1[0] == pytest.approx(curve.depth1[n, m], rel=1e-9)
     assert s.depth2[0] == pytest.approx(curve.depth2[n, m], rel=1e-9)
@@ -83,8 +89,9 @@ def test_far_from_the_world_origin_keeps_precision():
     def far(cam):
         offset = cam.trajectory.offset.copy()
         offset[3:] += shift
-        return pb.PushbroomCamera(f=cam.f, height=cam.height, p_v=cam.p_v,
-                                  trajectory=dataclasses.replace(cam.trajectory, offset=offset))
+        return pb.PushbroomCamera(
+            f=cam.f, height=cam.height, p_v=cam.p_v, trajectory=dataclasses.replace(cam.trajectory, offset=offset)
+        )
 
     both, uv1, uv2 = matches(cam1, cam2, points)
     structure = pb.triangulate(far(cam1), far(cam2), uv1[:, 0], uv1[:, 1], uv2[:, 0], uv2[:, 1])

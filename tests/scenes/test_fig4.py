@@ -23,7 +23,7 @@ def test_fig4a_varies_all_six_pose_parameters_smoothly():
     for camera in FIG4A.cameras:
         assert type(camera.trajectory) is pushbroom.General6DOF
         poses = camera.trajectory.column_poses()
-        assert np.all(np.ptp(poses, axis=0) > 0.05), dict(zip(POSE_FIELDS, np.ptp(poses, axis=0)))
+        assert np.all(np.ptp(poses, axis=0) > 0.05), dict(zip(POSE_FIELDS, np.ptp(poses, axis=0), strict=True))
         # smooth: second differences tiny against the range of each parameter
         assert np.all(np.abs(np.diff(poses, 2, axis=0)).max(axis=0) < 1e-3 * np.ptp(poses, axis=0))
 

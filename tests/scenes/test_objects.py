@@ -35,7 +35,8 @@ def test_every_object_is_named_and_in_the_table(scenario):
     assert not re.search(r"^(box|sphere|cylinder|object) \{", rest, re.M), rest
     ids = [o.id for o in table]
     assert ids == [-(n + 1) for n in range(len(ids) - len(scenario.scene.features))] + [
-        f.id for f in scenario.scene.features]
+        f.id for f in scenario.scene.features
+    ]
     assert f"#declare Pushbroom_object_ids = array[{len(ids)}] {{ {', '.join(map(str, ids))} }}" in text
     assert text.count("object { ") == 2 * len(table)  # one instance, one member of the union
 
@@ -48,8 +49,15 @@ def test_named_objects_render_byte_identical(tmp_path, povray_executable, scenar
     camera = scenario.cameras[0]
     images = []
     for name, version in (("named", text), ("inline", inline_text(text))):
-        image, _ = pipeline.render_camera(version, camera, tmp_path / name, mode="single-pass", antialias=True,
-                                          supersample=2, executable=povray_executable)
+        image, _ = pipeline.render_camera(
+            version,
+            camera,
+            tmp_path / name,
+            mode="single-pass",
+            antialias=True,
+            supersample=2,
+            executable=povray_executable,
+        )
         images.append(image)
     assert images[0].std() > 0
     np.testing.assert_array_equal(images[0], images[1])

@@ -84,12 +84,18 @@ def test_default_room_text_has_no_side_panels():
     assert room.environment_text(3, params).count("rotate <0, 90, 0>") == 2 * room.DEFAULTS["panels"]
 
 
-@pytest.mark.parametrize("line, message", [
-    ('panel_walls = ["far", "roof"]', r"scene\.params\.panel_walls\[1\]: expected one of \['far', 'near', 'left', 'right'\], got 'roof'"),
-    ('panel_walls = ["far", "far"]', r"scene\.params\.panel_walls: expected each wall at most once"),
-    ('panel_walls = "far"', r"scene\.params\.panel_walls: expected an array of wall names"),
-    ("keep_clear = [0.0, 0.0, -1.0]", r"scene\.params\.keep_clear: expected \[x, z, radius\] with radius >= 0"),
-])
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        (
+            'panel_walls = ["far", "roof"]',
+            r"scene\.params\.panel_walls\[1\]: expected one of \['far', 'near', 'left', 'right'\], got 'roof'",
+        ),
+        ('panel_walls = ["far", "far"]', r"scene\.params\.panel_walls: expected each wall at most once"),
+        ('panel_walls = "far"', r"scene\.params\.panel_walls: expected an array of wall names"),
+        ("keep_clear = [0.0, 0.0, -1.0]", r"scene\.params\.keep_clear: expected \[x, z, radius\] with radius >= 0"),
+    ],
+)
 def test_bad_room_options_name_the_field(tmp_path, line, message):
     text = (SCENARIOS_DIR / "tiny.toml").read_text().replace("[scene.params]\n", f"[scene.params]\n{line}\n")
     path = tmp_path / "bad.toml"

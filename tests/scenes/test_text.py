@@ -40,7 +40,7 @@ def test_markers_are_written_exactly():
     text = scenes.markers_text(FIG4[1].scene)
     spheres = re.findall(r"sphere \{ <([^>]*)>, ([^ ]*)  // feature (\d+)", text)
     assert len(spheres) == len(FIG4[1].scene.features)
-    for (centre, radius, fid), feature in zip(spheres, FIG4[1].scene.features):
+    for (centre, radius, fid), feature in zip(spheres, FIG4[1].scene.features, strict=True):
         assert int(fid) == feature.id
         assert [float(c) for c in centre.split(",")] == feature.position.tolist()  # bit-exact repr
         assert float(radius) == feature.marker.radius
@@ -70,8 +70,8 @@ def test_neighbouring_palette_entries_have_far_apart_hues():
         return min(abs(a - b), 360 - abs(a - b))
 
     assert sorted(round(h) for h in hues) == list(range(0, 360, 30))
-    assert min(gap(a, b) for a, b in zip(hues, hues[1:])) >= 60 - 0.5
-    assert min(gap(a, b) for a, b in zip(hues[:10], hues[1:10])) >= 90 - 0.5
+    assert min(gap(a, b) for a, b in itertools.pairwise(hues)) >= 60 - 0.5
+    assert min(gap(a, b) for a, b in itertools.pairwise(hues[:10])) >= 90 - 0.5
     assert min(gap(a, b) for a, b in itertools.combinations(hues[:6], 2)) >= 60 - 0.5
 
 
@@ -87,8 +87,14 @@ def test_feature_markers_use_distinct_palette_entries(scenario):
 
 def test_srgb_transfer_function_matches_its_definition():
     x = np.array([0.0, 0.002, 0.0031308, 0.18, 0.5, 1.0])
-    expected = [0.0, 12.92 * 0.002, 12.92 * 0.0031308, 1.055 * 0.18 ** (1 / 2.4) - 0.055,
-                1.055 * 0.5 ** (1 / 2.4) - 0.055, 1.0]
+    expected = [
+        0.0,
+        12.92 * 0.002,
+        12.92 * 0.0031308,
+        1.055 * 0.18 ** (1 / 2.4) - 0.055,
+        1.055 * 0.5 ** (1 / 2.4) - 0.055,
+        1.0,
+    ]
     np.testing.assert_allclose(srgb_from_linear(x), expected, atol=1e-6)
     np.testing.assert_allclose(linear_from_srgb(srgb_from_linear(x)), x, atol=1e-12)
 
@@ -107,11 +113,17 @@ def test_environment_colours_have_low_saturation(scenario):
 def test_rendered_view_shows_exact_marker_colours_on_an_unsaturated_room(tmp_path):
     """A perspective view (CONVENTIONS.md camera vectors) of the tiny scene, rendered for real."""
     width, height, f = 200, 120, 100.0
-    camera_text = (f"camera {{ perspective location <0, 0, -1> direction <0, 0, 1> "
-                   f"up <0, {-height / f}, 0> right <{width / f}, 0, 0> }}\n")
+    camera_text = (
+        f"camera {{ perspective location <0, 0, -1> direction <0, 0, 1> "
+        f"up <0, {-height / f}, 0> right <{width / f}, 0, 0> }}\n"
+    )
     (tmp_path / "view.pov").write_text(scene_text(TINY.scene) + camera_text)
-    subprocess.run([shutil.which("povray"), f"+W{width}", f"+H{height}", "-D", "-A", "+FN8",
-                    "+Iview.pov", "+Oview.png"], cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(
+        [shutil.which("povray"), f"+W{width}", f"+H{height}", "-D", "-A", "+FN8", "+Iview.pov", "+Oview.png"],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+    )
     import cv2
 
     rgb = cv2.imread(str(tmp_path / "view.png"), cv2.IMREAD_COLOR)[..., ::-1].reshape(-1, 3)
