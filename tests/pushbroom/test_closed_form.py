@@ -184,17 +184,17 @@ def test_structure_against_independent_solve(unit):
 # --- against the lead's general solvers ------------------------------------------------------
 
 
+def focal_and_centres(unit: np.ndarray) -> tuple[float, float, float, float]:
+    """``f1, p_v1, f2, p_v2`` (pixels) from four numbers in [0, 1]: f in 300..550, p_v in 200..300."""
+    return 300 + 250 * unit[0], 200 + 100 * unit[1], 300 + 250 * unit[2], 200 + 100 * unit[3]
+
+
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), intrinsics=arrays(np.float64, 4, elements=UNIT))
 def test_structure_against_general_solver(seed, intrinsics):
     n = 500
     c = seeded(seed, n)
-    f1, p_v1, f2, p_v2 = (
-        300 + 250 * intrinsics[0],
-        200 + 100 * intrinsics[1],
-        300 + 250 * intrinsics[2],
-        200 + 100 * intrinsics[3],
-    )
+    f1, p_v1, f2, p_v2 = focal_and_centres(intrinsics)
     cam1, cam2 = cameras(c, f1, p_v1, f2, p_v2)
     u = np.arange(n, dtype=float)
     v2 = np.random.default_rng(seed + 1).uniform(0, 400, n)  # any v2: Eq. 11 does not use it
@@ -218,12 +218,7 @@ def test_curve_and_depths_against_epipolar_curve(seed, intrinsics):
     """N x M curves at once: pose1 (N, 1, 6) against pose2 (1, M, 6) also tests broadcasting."""
     n = 80
     c = seeded(seed, n)
-    f1, p_v1, f2, p_v2 = (
-        300 + 250 * intrinsics[0],
-        200 + 100 * intrinsics[1],
-        300 + 250 * intrinsics[2],
-        200 + 100 * intrinsics[3],
-    )
+    f1, p_v1, f2, p_v2 = focal_and_centres(intrinsics)
     cam1, cam2 = cameras(c, f1, p_v1, f2, p_v2)
     u = np.arange(n, dtype=float)
     general = epipolar_curve(cam1, cam2, u, c["v1"], u)  # (N, M)
