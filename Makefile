@@ -19,7 +19,7 @@ DATASET ?= $(OUT)/dataset
 COUNT ?= 24
 SIZE ?= 320x192
 
-.PHONY: help setup povray render validate dataset test bench update-golden clean
+.PHONY: help setup povray render validate dataset lint test bench update-golden clean
 
 help: ## Show this help
 	@if [ -t 1 ]; then on=$$'\033[36m'; off=$$'\033[0m'; else on=; off=; fi; \
@@ -55,6 +55,10 @@ validate: setup ## Render what is missing, validate, write out/figures, out/repo
 
 dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cluster (resumes)
 	$(PY) -m dataset generate --count $(COUNT) --out $(DATASET) --size $(SIZE)
+
+lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [tool.ruff])
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest $(PYTEST_ARGS)
