@@ -7,6 +7,7 @@ import resource
 import statistics
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -17,7 +18,7 @@ def _cpu() -> tuple[float, float]:
     return own.ru_utime + own.ru_stime, children.ru_utime + children.ru_stime
 
 
-def measure(fn, *args, **kwargs):
+def measure(fn: Callable, *args, **kwargs) -> tuple[object, dict]:
     """Run ``fn``; returns ``(result, {"wall", "cpu", "cpu_self", "cpu_children"})`` in seconds.
 
     ``cpu_children`` is POV-Ray's CPU time (``RUSAGE_CHILDREN``: children that were waited for).
@@ -42,7 +43,7 @@ def alternated(cases: dict, repeats: int) -> dict:
     names = list(cases)
     out = {name: {"runs": []} for name in names}
     for r in range(repeats):
-        order = names[r % len(names):] + names[:r % len(names)]
+        order = names[r % len(names) :] + names[: r % len(names)]
         for name in order:
             result, cost = measure(cases[name])
             out[name]["runs"].append({k: round(v, 4) for k, v in cost.items()})
@@ -97,8 +98,14 @@ def machine(executable: str) -> dict:
                 break
     except OSError:
         pass
-    return {"cores": os.cpu_count(), "usable_cores": usable, "cpu_model": model,
-            "load_average": [round(x, 2) for x in os.getloadavg()],
-            "povray_version": povray.povray_version(executable), "povray_executable": executable,
-            "python": platform.python_version(), "platform": platform.platform(),
-            "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+    return {
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "cpu_model": model,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "povray_version": povray.povray_version(executable),
+        "povray_executable": executable,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+    }

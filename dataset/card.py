@@ -18,8 +18,15 @@ CARD_DIR = "card"
 _WHITE, _INK, _GRID, _BAR = (255, 255, 255), (40, 40, 40), (215, 215, 215), (180, 110, 40)
 
 
-def histogram_image(counts, lo: float, hi: float, title: str, unit: str, outside: tuple[int, int] = (0, 0),
-                    size=(560, 300)) -> np.ndarray:
+def histogram_image(
+    counts: np.ndarray,
+    lo: float,
+    hi: float,
+    title: str,
+    unit: str,
+    outside: tuple[int, int] = (0, 0),
+    size: tuple[int, int] = (560, 300),
+) -> np.ndarray:
     """A bar chart ``(H, W, 3) uint8`` (BGR) of ``counts`` in equal bins over ``[lo, hi)``."""
     import cv2
 
@@ -50,23 +57,28 @@ def histogram_image(counts, lo: float, hi: float, title: str, unit: str, outside
     for k in range(5):  # x ticks
         x = left + int(round(plot_w * k / 4))
         cv2.line(image, (x, top + plot_h), (x, top + plot_h + 4), _INK, 1)
-        cv2.putText(image, f"{lo + (hi - lo) * k / 4:.3g}", (x - 12, top + plot_h + 18), font, 0.38, _INK, 1,
-                    cv2.LINE_AA)
+        cv2.putText(
+            image, f"{lo + (hi - lo) * k / 4:.3g}", (x - 12, top + plot_h + 18), font, 0.38, _INK, 1, cv2.LINE_AA
+        )
     note = f"{unit}   (n = {total}, {bins} bins" + (f"; {outside[0]} below, {outside[1]} above" if any(outside) else "")
     cv2.putText(image, note + ")", (left, h - 8), font, 0.42, _INK, 1, cv2.LINE_AA)
     return image
 
 
-def summed(records, key: str) -> dict | None:
+def summed(records: list[dict], key: str) -> dict | None:
     """The records' ``histograms[key]`` added up (those with the same bins as the first)."""
     found = [r["histograms"][key] for r in records if key in r.get("histograms", {})]
     if not found:
         return None
     first = found[0]
     same = [h for h in found if (h["lo"], h["hi"], h["bins"]) == (first["lo"], first["hi"], first["bins"])]
-    return {**first, "counts": np.sum([h["counts"] for h in same], axis=0).tolist(),
-            "below": sum(h["below"] for h in same), "above": sum(h["above"] for h in same),
-            "source": ", ".join(sorted({h["source"] for h in same}))}
+    return {
+        **first,
+        "counts": np.sum([h["counts"] for h in same], axis=0).tolist(),
+        "below": sum(h["below"] for h in same),
+        "above": sum(h["above"] for h in same),
+        "source": ", ".join(sorted({h["source"] for h in same})),
+    }
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
@@ -87,22 +99,32 @@ def _values(records, key: str) -> np.ndarray:
     return np.array([c[key] for r in records for c in r.get("correspondences", ())], dtype=np.float64)
 
 
-def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
+def write(out: str | Path, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
     """Write ``out/README.md`` and ``out/card/{depth,offset_u,offset_v}.png``; returns the README path."""
     import render.tempfiles as tempfiles
     from validate.table1 import TITLES
 
     out = Path(out)
     depths = np.concatenate([_values(records, "depth1_m"), _values(records, "depth2_m")])
-    titles = {"depth_m": ("depth.png", "Depth z_k ({source}, both cameras)", "metres"),
-              "du_px": ("offset_u.png", "Correspondence offset u2 - u1 ({source})", "pixels (columns)"),
-              "dv_px": ("offset_v.png", "Correspondence offset v2 - v1 ({source})", "pixels (rows)")}
+    titles = {
+        "depth_m": ("depth.png", "Depth z_k ({source}, both cameras)", "metres"),
+        "du_px": ("offset_u.png", "Correspondence offset u2 - u1 ({source})", "pixels (columns)"),
+        "dv_px": ("offset_v.png", "Correspondence offset v2 - v1 ({source})", "pixels (rows)"),
+    }
     for key, (name, title, unit) in titles.items():
         total = summed(records, key) or {"lo": 0.0, "hi": 1.0, "counts": [0], "below": 0, "above": 0, "source": "-"}
         source = {"features": "feature observations", "dense": "every pixel"}.get(total["source"], total["source"])
-        _write_png(out / CARD_DIR / name, histogram_image(total["counts"], total["lo"], total["hi"],
-                                                          title.format(source=source), unit,
-                                                          (total["below"], total["above"])))
+        _write_png(
+            out / CARD_DIR / name,
+            histogram_image(
+                total["counts"],
+                total["lo"],
+                total["hi"],
+                title.format(source=source),
+                unit,
+                (total["below"], total["above"]),
+            ),
+        )
 
     by_class = {name: Counter() for name in config.classes}
     checks = Counter()
@@ -118,11 +140,12 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
         f"# Pushbroom stereo dataset (seed {seed})",
         "",
         f"{len(records)} pairs at {config.width} x {config.height} pixels: {passed} passed every check "
-        f"(`pairs/`), {len(failed)} failed one (`failed/`)" + (f", {len(errors)} could not be made in the last run"
-                                                           if errors else "") + ".",
+        f"(`pairs/`), {len(failed)} failed one (`failed/`)"
+        + (f", {len(errors)} could not be made in the last run" if errors else "")
+        + ".",
         f"Generated by `python -m dataset generate --seed {seed} --size {config.width}x{config.height} "
         f"--classes {','.join(config.classes)}` (scenario distribution v{VERSION}; "
-        f"antialias {'on, ' + str(config.supersample) + ' x ' + str(config.supersample) if config.antialias else 'off'}). "
+        f"antialias {f'on, {config.supersample} x {config.supersample}' if config.antialias else 'off'}). "
         "Each pair folder holds its scenario file, which reproduces it (`python -m render scenario.toml`).",
         "",
         "## Distribution",
@@ -142,14 +165,20 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
             continue
         c = by_class[name]
         row = TITLES[TABLE1_ROWS[name]] if TABLE1_ROWS.get(name) else "none (general solver only)"
-        kinds = sorted({"`" + " / ".join(dict.fromkeys(r["trajectories"])) + "`" for r in records
-                        if r["motion_class"] == name})
-        lines.append(f"| `{name}` | {', '.join(kinds) or '-'} | {row} | {c['passed'] + c['failed']} | "
-                     f"{c['passed']} | {c['failed']} |")
+        kinds = sorted(
+            {"`" + " / ".join(dict.fromkeys(r["trajectories"])) + "`" for r in records if r["motion_class"] == name}
+        )
+        lines.append(
+            f"| `{name}` | {', '.join(kinds) or '-'} | {row} | {c['passed'] + c['failed']} | "
+            f"{c['passed']} | {c['failed']} |"
+        )
     features = [r["features"] for r in records]
     if records:
-        lines += ["", f"Features per pair: {min(features)} .. {max(features)} (mean {np.mean(features):.1f}); "
-                      f"depth {depths.min():.2f} .. {depths.max():.2f} m (median {np.median(depths):.2f} m)."]
+        lines += [
+            "",
+            f"Features per pair: {min(features)} .. {max(features)} (mean {np.mean(features):.1f}); "
+            f"depth {depths.min():.2f} .. {depths.max():.2f} m (median {np.median(depths):.2f} m).",
+        ]
     lines += [
         "",
         "## Depth and correspondence offsets",
@@ -174,8 +203,10 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
         lines += ["", "Failed pairs (kept apart in `failed/`, never in `pairs/`):", ""]
         for record in failed:
             v = record["validation"]
-            lines.append(f"- `{record['folder']}` ({record['motion_class']}): {', '.join(v['failed_checks'])}"
-                         + (f"; features {v['failed_features']}" if v["failed_features"] else ""))
+            lines.append(
+                f"- `{record['folder']}` ({record['motion_class']}): {', '.join(v['failed_checks'])}"
+                + (f"; features {v['failed_features']}" if v["failed_features"] else "")
+            )
     if errors:
         lines += ["", "Pairs that could not be made in the last run (a rerun retries them):", ""]
         lines += [f"- `{pair_name(index)}`: {why}" for index, why in sorted(errors.items())]
@@ -192,7 +223,7 @@ def write(out, seed: int, config: Config, records: list[dict], errors: dict) -> 
         "`pair.images` are `(H, W, 3)` float32 sRGB in 0..1, `pair.cameras` `pushbroom.PushbroomCamera` "
         "objects rebuilt from the sidecars, `pair.record` the manifest record "
         "(`manifest.jsonl`, one JSON line per pair; fields in `docs/dataset.md`). "
-        "`dataset.load(DIR, status=\"failed\")` iterates the failed pairs instead; `pair.dense()` and "
+        '`dataset.load(DIR, status="failed")` iterates the failed pairs instead; `pair.dense()` and '
         "`pair.dense_correspondence()` load the per-pixel ground truth (when the dataset has it).",
         "",
     ]

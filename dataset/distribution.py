@@ -48,9 +48,14 @@ MAX_ATTEMPTS = 12
 #: Motion classes, in the order of the round robin.
 CLASSES = ("6dof", "5dof", "vertical_4dof", "parallel_perspective", "polycentric", "concentric")
 #: The Table 1 row each class belongs to (validate/table1.py names), None for 5 and 6 DOF.
-TABLE1_ROWS = {"6dof": None, "5dof": None, "vertical_4dof": "vertical_4dof",
-               "parallel_perspective": "parallel_perspective", "polycentric": "polycentric",
-               "concentric": "concentric"}
+TABLE1_ROWS = {
+    "6dof": None,
+    "5dof": None,
+    "vertical_4dof": "vertical_4dof",
+    "parallel_perspective": "parallel_perspective",
+    "polycentric": "polycentric",
+    "concentric": "concentric",
+}
 _TRANSLATING = ("6dof", "5dof", "vertical_4dof", "parallel_perspective")
 
 #: Marker images are about this many pixels across at 4 m (radius = MARKER_PX * 2 m / f).
@@ -95,19 +100,34 @@ class Config:
                 raise ValueError(f"classes: unknown motion class {name!r} (expected some of {', '.join(CLASSES)})")
         if len(set(self.classes)) != len(self.classes):
             raise ValueError(f"classes: each class once, got {list(self.classes)}")
-        if isinstance(self.supersample, bool) or not isinstance(self.supersample, int) or not 2 <= self.supersample <= 8:
+        if (
+            isinstance(self.supersample, bool)
+            or not isinstance(self.supersample, int)
+            or not 2 <= self.supersample <= 8
+        ):
             raise ValueError(f"supersample: expected a whole number 2 .. 8, got {self.supersample!r}")
 
     def to_json(self) -> dict:
-        return {"width": self.width, "height": self.height, "classes": list(self.classes),
-                "antialias": self.antialias, "supersample": self.supersample, "dense": self.dense,
-                "distribution_version": VERSION}
+        return {
+            "width": self.width,
+            "height": self.height,
+            "classes": list(self.classes),
+            "antialias": self.antialias,
+            "supersample": self.supersample,
+            "dense": self.dense,
+            "distribution_version": VERSION,
+        }
 
     @classmethod
-    def from_json(cls, data: dict) -> "Config":
-        return cls(width=int(data["width"]), height=int(data["height"]), classes=tuple(data["classes"]),
-                   antialias=bool(data["antialias"]), supersample=int(data["supersample"]),
-                   dense=bool(data.get("dense", True)))
+    def from_json(cls, data: dict) -> Config:
+        return cls(
+            width=int(data["width"]),
+            height=int(data["height"]),
+            classes=tuple(data["classes"]),
+            antialias=bool(data["antialias"]),
+            supersample=int(data["supersample"]),
+            dense=bool(data.get("dense", True)),
+        )
 
 
 @dataclass(frozen=True)
@@ -144,14 +164,24 @@ def _r(value: float, digits: int = 4) -> float:
     return round(float(value), digits)
 
 
-def _sinusoid(rng, *, phi0: float, tx0: float, tz0: float, length: float, theta: bool, psi: bool,
-              turn: float) -> dict:
+def _sinusoid(rng, *, phi0: float, tx0: float, tz0: float, length: float, theta: bool, psi: bool, turn: float) -> dict:
     """A General6DOF-style table: slide ``length`` along +X, yaw ``phi0`` easing by ``turn``."""
-    amplitude = {"theta": rng.uniform(0.02, 0.08) if theta else 0.0, "phi": rng.uniform(0.0, 0.05),
-                 "psi": rng.uniform(0.02, 0.07) if psi else 0.0, "tx": rng.uniform(0.0, 0.2),
-                 "ty": rng.uniform(0.0, 0.15), "tz": rng.uniform(0.0, 0.4)}
-    offset = {"theta": rng.uniform(-0.1, 0.03) if theta else 0.0, "phi": phi0, "psi": 0.0,
-              "tx": tx0, "ty": rng.uniform(-0.15, 0.15), "tz": tz0}
+    amplitude = {
+        "theta": rng.uniform(0.02, 0.08) if theta else 0.0,
+        "phi": rng.uniform(0.0, 0.05),
+        "psi": rng.uniform(0.02, 0.07) if psi else 0.0,
+        "tx": rng.uniform(0.0, 0.2),
+        "ty": rng.uniform(0.0, 0.15),
+        "tz": rng.uniform(0.0, 0.4),
+    }
+    offset = {
+        "theta": rng.uniform(-0.1, 0.03) if theta else 0.0,
+        "phi": phi0,
+        "psi": 0.0,
+        "tx": tx0,
+        "ty": rng.uniform(-0.15, 0.15),
+        "tz": tz0,
+    }
     rate = {"theta": 0.0, "phi": -turn, "psi": 0.0, "tx": length, "ty": 0.0, "tz": 0.0}
     order = ("theta", "phi", "psi", "tx", "ty", "tz")
     return {
@@ -175,22 +205,54 @@ def _translating(rng, klass: str, config: Config) -> tuple[dict, dict, dict, lis
         traj1 = {"class": "ParallelPerspective", "velocity": velocity, "origin": origin, "phi": _r(phi)}
         traj2 = {"class": "ParallelPerspective", "velocity": velocity, "origin": origin, "phi": _r(-phi)}
     else:
-        trajectory_class = {"6dof": "General6DOF", "5dof": "VerticalViewPlane",
-                            "vertical_4dof": "VerticalViewPlane4DOF"}[klass]
+        trajectory_class = {
+            "6dof": "General6DOF",
+            "5dof": "VerticalViewPlane",
+            "vertical_4dof": "VerticalViewPlane4DOF",
+        }[klass]
         theta, psi = klass != "vertical_4dof", klass == "6dof"
         phi1, phi2 = rng.uniform(0.22, 0.35), rng.uniform(0.22, 0.35)
-        traj1 = {"class": trajectory_class, **_sinusoid(
-            rng, phi0=_r(phi1), tx0=_r(-length / 2), tz0=0.0, length=_r(length), theta=theta, psi=psi,
-            turn=_r(phi1 * rng.uniform(0.2, 0.6)))}
-        traj2 = {"class": trajectory_class, **_sinusoid(
-            rng, phi0=_r(-phi2), tx0=_r(-length / 2 + rng.uniform(-0.5, 0.5)), tz0=_r(rng.uniform(-0.6, 0.0)),
-            length=_r(length), theta=theta, psi=psi, turn=_r(-phi2 * rng.uniform(0.2, 0.6)))}
-    params = {"extent_x": [-10.0, 10.0], "extent_z": [-5.0, 9.5], "props": rng.randint(4, 12),
-              "prop_region": [-7.5, 3.0, 7.5, 8.3], "panels": rng.randint(3, 6)}
+        traj1 = {
+            "class": trajectory_class,
+            **_sinusoid(
+                rng,
+                phi0=_r(phi1),
+                tx0=_r(-length / 2),
+                tz0=0.0,
+                length=_r(length),
+                theta=theta,
+                psi=psi,
+                turn=_r(phi1 * rng.uniform(0.2, 0.6)),
+            ),
+        }
+        traj2 = {
+            "class": trajectory_class,
+            **_sinusoid(
+                rng,
+                phi0=_r(-phi2),
+                tx0=_r(-length / 2 + rng.uniform(-0.5, 0.5)),
+                tz0=_r(rng.uniform(-0.6, 0.0)),
+                length=_r(length),
+                theta=theta,
+                psi=psi,
+                turn=_r(-phi2 * rng.uniform(0.2, 0.6)),
+            ),
+        }
+    params = {
+        "extent_x": [-10.0, 10.0],
+        "extent_z": [-5.0, 9.5],
+        "props": rng.randint(4, 12),
+        "prop_region": [-7.5, 3.0, 7.5, 8.3],
+        "panels": rng.randint(3, 6),
+    }
     half = length / 2 - 1.0
     region = [_r(-half, 2), -1.2, 2.3, _r(half, 2), 1.0, 7.0]
-    return ({"f": f1, "height": config.height, "trajectory": traj1},
-            {"f": f2, "height": config.height, "trajectory": traj2}, params, region)
+    return (
+        {"f": f1, "height": config.height, "trajectory": traj1},
+        {"f": f2, "height": config.height, "trajectory": traj2},
+        params,
+        region,
+    )
 
 
 def _rotating(rng, klass: str, config: Config) -> tuple[dict, dict, dict, list]:
@@ -205,17 +267,39 @@ def _rotating(rng, klass: str, config: Config) -> tuple[dict, dict, dict, list]:
         traj2 = {"class": "ConcentricMosaic", "radius": _r(radius), "tau": _r(-tau), "xi_rate": turn, "xi0": _r(xi0)}
     else:
         f2 = round(f1 * rng.uniform(0.92, 1.08), 3)
-        traj1 = {"class": "Polycentric", "radius": _r(rng.uniform(0.3, 0.6)), "tau": _r(rng.uniform(0.15, 0.3)),
-                 "xi_rate": turn, "xi0": _r(xi0), "centre": [0.0, 0.0, 0.0]}
-        traj2 = {"class": "Polycentric", "radius": _r(rng.uniform(0.25, 0.5)), "tau": _r(-rng.uniform(0.15, 0.3)),
-                 "xi_rate": turn, "xi0": _r(xi0 + rng.uniform(-0.5, 0.5)),
-                 "centre": [_r(rng.uniform(-0.6, 0.6)), _r(rng.uniform(-0.2, 0.2)), _r(rng.uniform(-0.6, 0.6))]}
-    params = {"ceiling_y": -2.7, "extent_x": [-7.5, 7.5], "extent_z": [-7.0, 7.5], "props": rng.randint(8, 14),
-              "prop_region": [-6.3, -5.8, 6.3, 6.3], "keep_clear": [0.0, 0.0, 2.3], "panels": 3,
-              "panel_walls": ["far", "near", "left", "right"]}
+        traj1 = {
+            "class": "Polycentric",
+            "radius": _r(rng.uniform(0.3, 0.6)),
+            "tau": _r(rng.uniform(0.15, 0.3)),
+            "xi_rate": turn,
+            "xi0": _r(xi0),
+            "centre": [0.0, 0.0, 0.0],
+        }
+        traj2 = {
+            "class": "Polycentric",
+            "radius": _r(rng.uniform(0.25, 0.5)),
+            "tau": _r(-rng.uniform(0.15, 0.3)),
+            "xi_rate": turn,
+            "xi0": _r(xi0 + rng.uniform(-0.5, 0.5)),
+            "centre": [_r(rng.uniform(-0.6, 0.6)), _r(rng.uniform(-0.2, 0.2)), _r(rng.uniform(-0.6, 0.6))],
+        }
+    params = {
+        "ceiling_y": -2.7,
+        "extent_x": [-7.5, 7.5],
+        "extent_z": [-7.0, 7.5],
+        "props": rng.randint(8, 14),
+        "prop_region": [-6.3, -5.8, 6.3, 6.3],
+        "keep_clear": [0.0, 0.0, 2.3],
+        "panels": 3,
+        "panel_walls": ["far", "near", "left", "right"],
+    }
     region = [-4.5, -1.3, -4.5, 4.5, 1.1, 4.5]
-    return ({"f": f1, "height": config.height, "trajectory": traj1},
-            {"f": f2, "height": config.height, "trajectory": traj2}, params, region)
+    return (
+        {"f": f1, "height": config.height, "trajectory": traj1},
+        {"f": f2, "height": config.height, "trajectory": traj2},
+        params,
+        region,
+    )
 
 
 def draw_candidate(seed: int, index: int, config: Config, attempt: int = 0) -> dict:
@@ -230,12 +314,24 @@ def draw_candidate(seed: int, index: int, config: Config, attempt: int = 0) -> d
     name = pair_name(index)
     return {
         "name": name,
-        "description": f"dataset pair {index} of seed {seed}: {klass} (dataset.distribution v{VERSION}, draw {attempt})",
+        "description": (
+            f"dataset pair {index} of seed {seed}: {klass} (dataset.distribution v{VERSION}, draw {attempt})"
+        ),
         "width": config.width,
-        "render": {"antialias": config.antialias, "supersample": config.supersample,
-                   "image_format": "png", "mode": "single-pass"},
-        "scene": {"generator": "room", "seed": room_seed, "marker_radius": _r(radius, 4),
-                  "feature_count": count, "feature_region": region, "params": params},
+        "render": {
+            "antialias": config.antialias,
+            "supersample": config.supersample,
+            "image_format": "png",
+            "mode": "single-pass",
+        },
+        "scene": {
+            "generator": "room",
+            "seed": room_seed,
+            "marker_radius": _r(radius, 4),
+            "feature_count": count,
+            "feature_region": region,
+            "params": params,
+        },
         "cameras": {"cam1": cam1, "cam2": cam2},
     }
 
@@ -256,10 +352,12 @@ def _far_enough(scenario) -> list:
 
 
 def _header(seed: int, index: int, klass: str, attempt: int) -> str:
-    return (f"Drawn by `python -m dataset` (dataset.distribution v{VERSION}): seed {seed}, index {index},\n"
-            f"motion class {klass}, draw {attempt}. Format: docs/scenes.md; distribution: docs/dataset.md.\n"
-            "Features were placed by the loader (feature_count) and are written out explicitly.\n"
-            "All motion parameters are over normalised time s = (u + 0.5) / width in [0, 1].")
+    return (
+        f"Drawn by `python -m dataset` (dataset.distribution v{VERSION}): seed {seed}, index {index},\n"
+        f"motion class {klass}, draw {attempt}. Format: docs/scenes.md; distribution: docs/dataset.md.\n"
+        "Features were placed by the loader (feature_count) and are written out explicitly.\n"
+        "All motion parameters are over normalised time s = (u + 0.5) / width in [0, 1]."
+    )
 
 
 def draw_scenario(seed: int, index: int, config: Config) -> Drawn:
@@ -281,17 +379,22 @@ def draw_scenario(seed: int, index: int, config: Config) -> Drawn:
             except scenes.ScenarioError as error:
                 problems.append(str(error).split(": ", 1)[-1])
                 continue
-            keep = _far_enough(scenario)[:data["scene"]["feature_count"] - SPARE_FEATURES]
+            keep = _far_enough(scenario)[: data["scene"]["feature_count"] - SPARE_FEATURES]
             if len(keep) < 4:
                 problems.append(f"only {len(keep)} features at least {MIN_DEPTH_M} m from both cameras")
                 continue
             scene = dict(data["scene"])
             del scene["feature_count"], scene["feature_region"]
-            scene["features"] = [{"id": n + 1, "name": f"f{n + 1}", "position": [float(x) for x in f.position]}
-                                 for n, f in enumerate(keep)]
+            scene["features"] = [
+                {"id": n + 1, "name": f"f{n + 1}", "position": [float(x) for x in f.position]}
+                for n, f in enumerate(keep)
+            ]
             data = {**data, "scene": scene}
             klass = motion_class(index, config)
-            text = tomlfile.dumps(data, header=_header(seed, index, klass, attempt),
-                                  comments={"scene.params": "the room generator (scenes/room.py)"})
+            text = tomlfile.dumps(
+                data,
+                header=_header(seed, index, klass, attempt),
+                comments={"scene.params": "the room generator (scenes/room.py)"},
+            )
             return Drawn(data["name"], klass, attempt, text, data)
     raise RuntimeError(f"pair {index} of seed {seed}: no scenario in {MAX_ATTEMPTS} draws; the last: {problems[-1]}")

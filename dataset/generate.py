@@ -28,7 +28,7 @@ import time
 import uuid
 from pathlib import Path
 
-from distributed import WorkerPlugin
+from distributed import Client, WorkerPlugin
 
 import core.logs
 
@@ -62,7 +62,7 @@ class PovrayCheck(WorkerPlugin):
 
     name = "pushbroom-povray-check"
 
-    def setup(self, worker):
+    def setup(self, worker) -> None:
         import render
 
         try:
@@ -311,8 +311,8 @@ def _dashboard(client) -> str | None:
     return client.dashboard_link if serving else None
 
 
-def generate(count: int, out, *, seed: int = 0, config: Config = Config(), scheduler: str | None = None,
-             workers: int | None = None, client=None) -> dict:
+def generate(count: int, out: str | Path, *, seed: int = 0, config: Config = Config(), scheduler: str | None = None,
+             workers: int | None = None, client: Client | None = None) -> dict:
     """Make pairs ``0 .. count-1`` of ``seed`` in ``out``; returns ``{"records", "errors", "skipped", "made"}``.
 
     ``client``: an existing ``distributed.Client`` to use instead of ``scheduler`` / a new
@@ -350,7 +350,7 @@ def generate(count: int, out, *, seed: int = 0, config: Config = Config(), sched
 
 
 def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count):
-    from distributed import Client, as_completed
+    from distributed import as_completed
 
     with contextlib.ExitStack() as stack:
         if client is None:

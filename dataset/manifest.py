@@ -16,7 +16,7 @@ from .pair import FAILED, FORMAT, PASSED, RECORD, VERSION
 MANIFEST = "manifest.jsonl"
 
 
-def records(out, seed: int | None = None, config: Config | None = None) -> list[dict]:
+def records(out: str | Path, seed: int | None = None, config: Config | None = None) -> list[dict]:
     """The records of every finished pair folder in ``out`` (files not re-hashed), by index.
 
     Folders whose record is missing, unreadable or of another seed / config are left out.
@@ -42,7 +42,7 @@ def records(out, seed: int | None = None, config: Config | None = None) -> list[
     return sorted(found, key=lambda r: r["index"])
 
 
-def write(out, seed: int | None = None, config: Config | None = None) -> list[dict]:
+def write(out: str | Path, seed: int | None = None, config: Config | None = None) -> list[dict]:
     """Rewrite ``out/manifest.jsonl`` from the pair folders; returns the records."""
     import render.tempfiles as tempfiles
 
@@ -52,7 +52,7 @@ def write(out, seed: int | None = None, config: Config | None = None) -> list[di
     return found
 
 
-def read(out) -> list[dict]:
+def read(out: str | Path) -> list[dict]:
     """The records of ``out/manifest.jsonl`` in file order (ValueError naming the line if bad)."""
     path = Path(out) / MANIFEST
     result = []

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 DEFAULT_MAX_MEMORY_GIB = 4.0
@@ -64,7 +65,7 @@ def format_seconds(seconds: float) -> str:
     return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
 
 
-def estimate(width: int, heights, supersample: int = 1, mode: str = "single-pass") -> Estimate:
+def estimate(width: int, heights: Sequence[int], supersample: int = 1, mode: str = "single-pass") -> Estimate:
     """The estimate for a pair of ``width`` columns, detector heights ``heights`` (see module doc)."""
     width, heights, n = int(width), [int(h) for h in heights], int(supersample)
     memory = BASE_BYTES + BYTES_PER_PIXEL * width * sum(heights) + BYTES_PER_COLUMN * width

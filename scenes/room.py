@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -215,7 +216,7 @@ def _v(p) -> str:
     return "<" + ", ".join(f"{float(c):.6g}" for c in p) + ">"
 
 
-def colour(rgb) -> str:
+def colour(rgb: Sequence[float]) -> str:
     """An environment pigment colour (linear); the saturation bound is tested on these."""
     return "rgb " + _v(rgb)
 
