@@ -1,4 +1,4 @@
-"""Input checks at the public edge of ``pushbroom``: shapes and finiteness.
+"""Input checks at the public edge: shapes, finiteness, whole numbers (``pushbroom``, ``render``, ``scenes``).
 
 Every check raises ``ValueError`` whose message names the argument, what was expected and
 what came, e.g. ``points: expected shape (N, 3), got (5, 2)``.
@@ -83,20 +83,47 @@ def positive(value, name: str) -> float:
     return number
 
 
-def whole(value, name: str, minimum: int, unit: str) -> int:
+def whole_problem(value, minimum: int, unit: str | None = None) -> str | None:
+    """What is wrong with ``value`` as a whole number >= ``minimum`` (``None`` when nothing is).
+
+    The one whole-number test of the project: ``pushbroom`` (:func:`whole`), ``render``'s
+    parameters (``jobs``, ``band``, ``threads``) and its command-line types
+    (``render.argtypes.whole_number``) all use it. Booleans and text are not numbers; a float
+    that is whole (``3.0``) is.
+
+    >>> whole_problem(3, 1) is None
+    True
+    >>> whole_problem(0, 1)
+    'expected a whole number >= 1, got 0'
+    """
+    try:
+        ok = not isinstance(value, (bool, np.bool_, str, bytes)) and int(value) == value and value >= minimum
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    return None if ok else f"expected a whole number{f' of {unit}' if unit else ''} >= {minimum}, got {value!r}"
+
+
+def whole(value, name: str, minimum: int, unit: str | None = None, *, optional: bool = False) -> int | None:
     """Return ``value`` as an int, raising ``ValueError`` unless it is a whole number >= ``minimum``.
+
+    ``unit`` names what is counted in the message; ``optional``: ``None`` passes (and is returned).
 
     >>> whole("ten", "height", 1, "pixels")
     Traceback (most recent call last):
     ...
     ValueError: height: expected a whole number of pixels >= 1, got 'ten'
+    >>> whole(0, "band", 1, optional=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: band: expected a whole number >= 1 or None, got 0
     """
-    try:
-        ok = not isinstance(value, bool) and int(value) == value and value >= minimum
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{name}: expected a whole number of {unit} >= {minimum}, got {value!r}")
+    if value is None and optional:
+        return None
+    problem = whole_problem(value, minimum, unit)
+    if problem is not None:
+        if optional:
+            problem = problem.replace(", got", " or None, got", 1)
+        raise ValueError(f"{name}: {problem}")
     return int(value)
 
 

@@ -1,6 +1,12 @@
-"""Checks of render parameters: a bad value raises ValueError naming the parameter."""
+"""``check_count``: a render parameter (``jobs``, ``band``, ...) as a whole number >= 1.
+
+The check itself is :func:`pushbroom._checks.whole`, the project's one whole-number check
+(pure, the lowest layer); this name stays for the modules that import it from here.
+"""
 
 from __future__ import annotations
+
+from pushbroom._checks import whole
 
 
 def check_count(value, name: str, *, optional: bool = False) -> int | None:
@@ -11,12 +17,4 @@ def check_count(value, name: str, *, optional: bool = False) -> int | None:
     ...
     ValueError: band: expected a whole number >= 1, got 0
     """
-    if value is None and optional:
-        return None
-    try:
-        ok = not isinstance(value, bool) and int(value) == value and value >= 1
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{name}: expected a whole number >= 1{' or None' if optional else ''}, got {value!r}")
-    return int(value)
+    return whole(value, name, 1, optional=optional)

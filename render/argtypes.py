@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from pushbroom._checks import whole_problem
+
 
 def whole_number(least: int):
-    """argparse type: a whole number >= ``least``; the message names what came.
+    """argparse type: a whole number >= ``least`` (:func:`pushbroom._checks.whole_problem`); the message names what came.
 
     >>> whole_number(1)("3")
     3
@@ -19,9 +21,10 @@ def whole_number(least: int):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
+            value = text
+        problem = whole_problem(value, least)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
         return value
     parse.__name__ = f"whole number >= {least}"
     return parse
