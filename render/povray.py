@@ -16,13 +16,15 @@ import os
 import re
 import shutil
 import signal
+import logging
 import subprocess
-import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+logger = logging.getLogger(__package__)
 
 #: How to install POV-Ray on Debian / Ubuntu, quoted in the "missing" error.
 INSTALL_HINT = "apt-get install -y povray povray-includes"
@@ -295,43 +297,120 @@ CRASH_SIGNALS = frozenset({signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal
 RETRIES = 2
 
 
+class Runner:
+    """How a POV-Ray process runs: plainly, in its work folder. :class:`render.sandbox.Sandbox` is the other kind.
+
+    Every POV-Ray run of a render goes through one (:func:`execute` for a run of one image,
+    :func:`render.slit_batches.render_batch` for an animation of slits):
+
+    1. :meth:`session` gives the folder the process runs in and its full command line (the
+       sandbox copies the run's inputs into a scratch folder and wraps the argv in
+       ``prlimit`` and ``bwrap``; the plain runner uses the work folder and the argv as they are);
+    2. the process starts through :class:`Children` and is stopped after :meth:`wall_seconds`
+       (:meth:`timed_out` is the error then);
+    3. a crash (:meth:`crash_signal`) is run again, up to :data:`RETRIES` times;
+    4. :meth:`failure` is the error of a run that failed (the sandbox names a limit it hit).
+
+    :meth:`for_frames` adapts the per-run limits to an animation of that many frames.
+    """
+
+    #: Whether runs are confined (recorded in the sidecar by render/sandbox.py).
+    confine = False
+
+    def for_frames(self, count: int) -> "Runner":
+        """This runner for a run that renders ``count`` frames (the plain runner has no limits to scale)."""
+        return self
+
+    def wall_seconds(self, timeout: float | None) -> float | None:
+        """How long a run may take, seconds (None: no limit); ``timeout`` is the caller's."""
+        return timeout
+
+    @contextlib.contextmanager
+    def session(self, argv: list[str], workdir: Path, scene: str):
+        """``(folder, command)`` of one run of ``argv`` (relative names, :func:`render_argv`) in ``workdir``."""
+        yield Path(workdir), list(argv)
+
+    def crash_signal(self, returncode: int | None) -> int | None:
+        """The signal of :data:`CRASH_SIGNALS` that killed a run with ``returncode``, else None."""
+        signum = -returncode if returncode is not None and returncode < 0 else None
+        return signum if signum in CRASH_SIGNALS else None
+
+    def timed_out(self, wall: float, scene: Path, returncode: int, stderr: str, argv: list[str]) -> BaseException:
+        """The error of a run stopped after ``wall`` seconds."""
+        return subprocess.TimeoutExpired(argv, wall, stderr=stderr)
+
+    def failure(self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool) -> PovrayError | None:
+        """The error of a finished run (None when it succeeded): POV-Ray's own error lines."""
+        if returncode != 0 or not wrote:
+            return PovrayError(scene, returncode, parse_messages(stderr), argv)
+        return None
+
+
+#: The plain runner: POV-Ray in the work folder, as the project's own scenes run.
+PLAIN = Runner()
+
+
 def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
         options: tuple[str, ...] = (), file_gamma: str = "sRGB",
-        timeout: float | None = None, children: Children | None = None, sandbox=None) -> list[str]:
+        timeout: float | None = None, children: Children | None = None, sandbox: Runner | None = None) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
     ``children``: the render's :class:`Children`, through which an interrupt stops this run.
-    A run that crashes (killed by a signal of :data:`CRASH_SIGNALS`, e.g. SIGSEGV) is run
-    again up to :data:`RETRIES` times, each time with a line on stderr naming the signal.
-    ``sandbox``: a :class:`render.sandbox.Sandbox` for a scene the project did not write; the
-    run then goes through it (limits, confinement, scratch folder: render/sandbox.py).
-    Raises :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no
-    image; the scene file stays where it is. :class:`RunCancelled` when ``children`` was
-    already terminated.
+    ``sandbox``: the :class:`Runner` of the run, a :class:`render.sandbox.Sandbox` for a scene
+    the project did not write (limits, confinement, scratch folder: render/sandbox.py); None
+    runs POV-Ray plainly. See :func:`execute` (crash retries, errors).
     """
     argv = render_argv(executable, scene, output, width, height, options, file_gamma)
+    return execute(argv, workdir, scene, output, children, timeout, sandbox)
+
+
+def execute(argv: list[str], workdir: Path, scene: str, output: str, children: Children | None = None,
+            timeout: float | None = None, runner: Runner | None = None) -> list[str]:
+    """Run POV-Ray's ``argv`` (:func:`render_argv`) through ``runner`` until ``workdir/output`` is written.
+
+    A run that crashes (killed by a signal of :data:`CRASH_SIGNALS`, e.g. SIGSEGV) is run
+    again up to :data:`RETRIES` times, each time with a warning naming the signal. Raises
+    :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no image (the
+    scene file stays where it is; the sandbox raises its limit errors, which are PovrayErrors);
+    :class:`RunCancelled` when ``children`` was already terminated. Returns ``argv``.
+    """
+    runner = runner or PLAIN
     children = children or Children()
-    if sandbox is not None:
-        return sandbox.run(argv, workdir, scene, output, children, timeout)
+    workdir = Path(workdir)
     for attempt in range(RETRIES + 1):
-        returncode, stderr = _run_once(argv, Path(workdir), children, timeout)
-        crashed = returncode < 0 and -returncode in CRASH_SIGNALS
-        if not crashed or attempt == RETRIES:
-            break
-        (Path(workdir) / output).unlink(missing_ok=True)  # whatever the crashed run wrote
-        print(f"POV-Ray was killed by {_signal_name(-returncode)} rendering {Path(workdir) / scene} -> {output}; "
-              f"running it again (retry {attempt + 1} of {RETRIES})", file=sys.stderr, flush=True)
-    if returncode != 0 or not (Path(workdir) / output).is_file():
-        messages = parse_messages(stderr)
-        raise PovrayError(Path(workdir) / scene, returncode, messages, argv)
-    return argv
+        with runner.session(argv, workdir, scene) as (folder, command):
+            returncode, stderr = _run_once(command, folder, children, runner, workdir / scene, argv, timeout)
+            signum = runner.crash_signal(returncode)
+            if signum is not None and attempt < RETRIES:
+                (folder / output).unlink(missing_ok=True)  # whatever the crashed run wrote
+                logger.warning(f"POV-Ray was killed by {_signal_name(signum)} rendering {workdir / scene} -> "
+                               f"{output}; running it again (retry {attempt + 1} of {RETRIES})")
+                continue
+            error = runner.failure(returncode, stderr, workdir / scene, argv, (folder / output).is_file())
+            if error is not None:
+                raise error
+            if folder != workdir:
+                os.replace(folder / output, workdir / output)
+            return argv
+    raise AssertionError("unreachable: the last attempt returns or raises")  # pragma: no cover
 
 
-def _run_once(argv: list[str], workdir: Path, children: Children, timeout: float | None) -> tuple[int, str]:
-    """One POV-Ray process: ``(returncode, stderr)``; :class:`RunCancelled` if it was stopped."""
-    process = children.start(argv, workdir)
+def _run_once(command: list[str], folder: Path, children: Children, runner: Runner, scene: Path,
+              argv: list[str], timeout: float | None) -> tuple[int, str]:
+    """One POV-Ray process: ``(returncode, stderr)``; :class:`RunCancelled` if it was stopped.
+
+    The process runs ``command`` in ``folder``; after ``runner.wall_seconds(timeout)`` it is
+    killed and ``runner.timed_out(...)`` raised (``scene`` and ``argv`` are for the messages).
+    """
+    wall = runner.wall_seconds(timeout)
+    process = children.start(command, folder)
     try:
-        _, stderr = process.communicate(timeout=timeout)
+        try:
+            _, stderr = process.communicate(timeout=wall)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            _, stderr = process.communicate()
+            raise runner.timed_out(wall, scene, process.returncode, stderr or "", argv) from None
     except BaseException:
         process.kill()
         process.wait()

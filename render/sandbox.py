@@ -19,7 +19,14 @@ The run's own input files (the driver ``.pov`` and the ``.inc`` files it include
 work folder) are copied into it, POV-Ray runs there with the caller's relative names, and on
 success the output image is moved to the work folder; the scratch folder is removed in every
 case (a folder left by a killed process is removed by the next run). The wall-time limit is
-the caller's timeout; hitting any limit raises :class:`SandboxLimitError`, which names it.
+the smaller of the caller's timeout and ``wall_seconds``; hitting any limit raises
+:class:`SandboxLimitError`, which names it.
+
+A :class:`Sandbox` is a :class:`render.povray.Runner`: every way POV-Ray runs (one image,
+the bands of single pass, the animations of slit batches) takes it in place of the plain
+runner, so foreign scenes get slit batches and crash retries like the project's own. A batch
+of ``m`` slits is one run of ``m`` frames: its wall-time and CPU-time limits are ``m`` times
+the per-image limits (:attr:`Sandbox.frames`).
 
 When the sandbox cannot be built (no ``bwrap``, no user namespaces), :func:`check_available`
 says why; foreign scenes are then refused (:class:`SandboxUnavailable`) unless the user asks
@@ -29,6 +36,7 @@ limits, no namespaces).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import re
@@ -37,7 +45,7 @@ import signal
 import subprocess
 import tempfile
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from . import povray, tempfiles
@@ -208,27 +216,48 @@ def remove_stale(workdir: Path) -> None:
 
 
 @dataclass(frozen=True)
-class Sandbox:
-    """How to run POV-Ray on a foreign scene.
+class Sandbox(povray.Runner):
+    """How to run POV-Ray on a foreign scene: the :class:`render.povray.Runner` that confines it.
 
     Attributes
     ----------
     read : tuple of Path    folders the scene may read: its own folder and include paths
                             (also POV-Ray's library path, ``+L``, in this order)
-    limits : Limits
+    limits : Limits         per run of one image
     confine : bool          False only for ``--unsafe-no-sandbox``: limits and scratch
                             folder as usual, but no namespaces and no read/write confinement
+    frames : int            images the run renders (a batch of slits is an animation): the
+                            wall-time and CPU-time limits of a run are ``frames`` times the
+                            per-image ones (POV-Ray parses the scene again for each frame);
+                            the memory limit is the same
     """
 
     read: tuple[Path, ...]
     limits: Limits
     confine: bool = True
+    frames: int = 1
+
+    def for_frames(self, count: int) -> "Sandbox":
+        """This sandbox for a run of ``count`` frames (its time limits scaled, see ``frames``)."""
+        return replace(self, frames=max(1, int(count)))
+
+    def run_limits(self) -> Limits:
+        """The limits of one run of :attr:`frames` images."""
+        return Limits(self.limits.wall_seconds * self.frames, self.limits.cpu_seconds * self.frames,
+                      self.limits.memory_mib)
+
+    def _said(self, limit: str) -> str:
+        """A time limit of the run as the messages say it: ``"2 s"``, or ``"20 s (2 s per frame x 10 frames)"``."""
+        per = getattr(self.limits, limit)
+        if self.frames == 1:
+            return f"{per:g} s"
+        return f"{per * self.frames:g} s ({per:g} s per frame x {self.frames} frames)"
 
     def command(self, argv: list[str], scratch: Path) -> list[str]:
         """The full command of one run: prlimit, bwrap (when confining), POV-Ray with ``+L``."""
         executable, options = argv[0], argv[1:]
         library = [f"+L{folder}" for folder in self.read]
-        command = prlimit_argv(shutil.which("prlimit") or "prlimit", self.limits)
+        command = prlimit_argv(shutil.which("prlimit") or "prlimit", self.run_limits())
         if self.confine:
             command += bwrap_argv(shutil.which("bwrap") or "bwrap", executable, self.read, scratch)
         return command + [executable, *library, *options]
@@ -238,55 +267,64 @@ class Sandbox:
         """Run POV-Ray's ``argv`` (from :func:`render.povray.render_argv`) confined; returns ``argv``.
 
         ``scene`` and ``output`` are the names relative to ``workdir`` that ``argv`` uses. The
-        wall-time limit is the smaller of ``timeout`` and ``limits.wall_seconds``.
+        wall-time limit is the smaller of ``timeout`` and the run's ``wall_seconds``. Crashes
+        are run again, as every run is (:func:`render.povray.execute`).
         """
+        return povray.execute(argv, workdir, scene, output, children, timeout, runner=self)
+
+    # --- the Runner interface (render/povray.py) ---------------------------------------
+
+    def wall_seconds(self, timeout: float | None) -> float:
+        wall = self.run_limits().wall_seconds
+        return wall if timeout is None else min(timeout, wall)
+
+    @contextlib.contextmanager
+    def session(self, argv: list[str], workdir: Path, scene: str):
+        """A fresh scratch folder in ``workdir`` with the run's inputs; removed afterwards, whatever happens."""
         workdir = Path(workdir).resolve()  # bwrap resolves relative binds against its own cwd, the scratch folder
         remove_stale(workdir)
         scratch = Path(tempfile.mkdtemp(prefix=f".sandbox-{os.getpid()}-", dir=workdir))
         try:
             for name in _inputs(workdir, scene):
                 shutil.copyfile(workdir / name, scratch / name)
-            command = self.command(argv, scratch)
-            wall = self.limits.wall_seconds if timeout is None else min(timeout, self.limits.wall_seconds)
-            process = children.start(command, scratch)
-            try:
-                _, stderr = process.communicate(timeout=wall)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                _, stderr = process.communicate()
-                raise SandboxLimitError("wall_seconds", f"POV-Ray was stopped: the wall-time limit of {wall:g} s "
-                                        "was hit", workdir / scene, process.returncode,
-                                        povray.parse_messages(stderr), argv) from None
-            except BaseException:
-                process.kill()
-                process.wait()
-                raise
-            finally:
-                children.finished(process)
-            if children.was_terminated(process):
-                raise povray.RunCancelled("the render was interrupted; this run was stopped")
-            self._check(process.returncode, stderr, workdir / scene, argv, (scratch / output).is_file())
-            os.replace(scratch / output, workdir / output)
+            yield scratch, self.command(argv, scratch)
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
-        return argv
 
-    def _check(self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool) -> None:
-        """Raise the error of a failed run: a limit by name, else :class:`render.povray.PovrayError`."""
+    def crash_signal(self, returncode: int | None) -> int | None:
+        signum = _signal(returncode)
+        return signum if signum in povray.CRASH_SIGNALS else None
+
+    def timed_out(self, wall: float, scene: Path, returncode: int, stderr: str, argv: list[str]) -> BaseException:
+        said = f"{wall:g} s" if wall < self.run_limits().wall_seconds else self._said("wall_seconds")
+        return SandboxLimitError("wall_seconds", f"POV-Ray was stopped: the wall-time limit of {said} was hit",
+                                 scene, returncode, povray.parse_messages(stderr), argv)
+
+    def failure(self, returncode: int, stderr: str, scene: Path, argv: list[str],
+                wrote: bool) -> povray.PovrayError | None:
+        """The error of a failed run: a limit by name, else :class:`render.povray.PovrayError`."""
         messages = povray.parse_messages(stderr)
-        signum = -returncode if returncode < 0 else returncode - 128 if returncode > 128 else 0
+        signum = _signal(returncode)
         if signum == signal.SIGXCPU:
-            raise SandboxLimitError("cpu_seconds", f"POV-Ray was stopped: the CPU-time limit of "
-                                    f"{self.limits.cpu_seconds:g} s was hit", scene, returncode, messages, argv)
+            return SandboxLimitError("cpu_seconds", f"POV-Ray was stopped: the CPU-time limit of "
+                                     f"{self._said('cpu_seconds')} was hit", scene, returncode, messages, argv)
         if signum == signal.SIGKILL:
-            raise SandboxLimitError("cpu_seconds", f"POV-Ray was killed (SIGKILL): the CPU-time hard limit of "
-                                    f"{self.limits.cpu_seconds:g} + 5 s was hit, or the system ran out of memory",
-                                    scene, returncode, messages, argv)
+            return SandboxLimitError("cpu_seconds", f"POV-Ray was killed (SIGKILL): the CPU-time hard limit of "
+                                     f"{self._said('cpu_seconds')} + 5 s was hit, or the system ran out of memory",
+                                     scene, returncode, messages, argv)
         if _OUT_OF_MEMORY.search(stderr):
-            raise SandboxLimitError("memory_mib", f"POV-Ray failed: the memory limit of {self.limits.memory_mib} MiB "
-                                    "was hit", scene, returncode, messages, argv)
+            return SandboxLimitError("memory_mib", f"POV-Ray failed: the memory limit of {self.limits.memory_mib} "
+                                     "MiB was hit", scene, returncode, messages, argv)
         if returncode != 0 or not wrote:
-            raise povray.PovrayError(scene, returncode, messages, argv)
+            return povray.PovrayError(scene, returncode, messages, argv)
+        return None
+
+
+def _signal(returncode: int | None) -> int:
+    """The signal that ended a sandboxed run: ``-returncode``, or ``returncode - 128`` as bwrap reports it; else 0."""
+    if returncode is None:
+        return 0
+    return -returncode if returncode < 0 else returncode - 128 if returncode > 128 else 0
 
 
 def _inputs(workdir: Path, scene: str) -> list[str]:

@@ -37,8 +37,7 @@ import numpy as np
 
 from pushbroom import PushbroomCamera
 
-from . import images, povray, tempfiles
-from ._checks import check_count
+from . import adaptive, images, povray, tempfiles
 from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
@@ -257,20 +256,21 @@ class SinglePassRun:
 def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                        executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
                        jobs: int = DEFAULT_JOBS, label: str = "single-pass", supersample: int = 1,
-                       sandbox=None, adaptive_threshold: float | None = None) -> SinglePassRun:
+                       sandbox: povray.Runner | None = None,
+                       adaptive_threshold: float | None = None) -> SinglePassRun:
     """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
 
     ``supersample`` ``n > 1`` renders every pixel as ``n x n`` sub-pixels (no POV-Ray
     antialiasing: ``options`` should hold ``-A``) at the centres of an ``n x n`` grid over the
     slit's pixel, all from the column's own quad, and averages them in linear light (a box
     filter over the pixel, like antialiasing of the 1 x H slit; see docs/render.md).
-    ``sandbox``: a :class:`render.sandbox.Sandbox` for a scene the project did not write.
+    ``sandbox``: the :class:`render.povray.Runner` of every run (a :class:`render.sandbox.Sandbox`
+    for a scene the project did not write; None: plain).
     ``adaptive_threshold``: trace the ``n x n`` grid only where POV-Ray's method-1 decision
     finds contrast at that threshold (:mod:`render.adaptive`); ``run.supersampled`` is then
     the fraction of pixels it supersampled.
     """
-    n = check_count(supersample, "supersample")
-    band, jobs = check_count(band, "band"), check_count(jobs, "jobs")
+    n, band, jobs = int(supersample), int(band), int(jobs)  # checked at the public edge (render.pipeline)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "scene.inc").write_text(scene_text)
@@ -300,8 +300,6 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         return argv
 
     def _adaptive_band(index: int, columns: range):
-        from . import adaptive
-
         text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, 1)
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)

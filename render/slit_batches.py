@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,16 +70,21 @@ def png_whole(path: Path) -> bool:
 
 
 def render_batch(executable: str, workdir: Path, index: int, columns, driver: str, width: int, height: int,
-                 options: tuple[str, ...], slit_name, on_done, children: povray.Children) -> list[int]:
+                 options: tuple[str, ...], slit_name, on_done, children: povray.Children,
+                 runner: povray.Runner | None = None) -> list[int]:
     """Render ``columns`` as the frames of one POV-Ray animation in ``workdir``; returns them.
 
     ``driver`` is :func:`batch_driver_text` for these columns; each finished frame is renamed
-    to ``slit_name(k)`` and reported with ``on_done(k)`` (from this thread) as soon as it is
-    finished. On failure or interrupt the frames that finished stay, the unfinished ones are
-    removed, and the error is raised (:class:`render.povray.PovrayError`, ``RunCancelled``).
+    to ``slit_name(k)`` in ``workdir`` and reported with ``on_done(k)`` (from this thread) as
+    soon as it is finished. ``runner``: how POV-Ray runs (:class:`render.povray.Runner`; a
+    :class:`render.sandbox.Sandbox` for a scene the project did not write, whose frames are
+    written in its scratch folder and whose time limits scale with the frames). On failure or
+    interrupt the frames that finished stay, the unfinished ones are removed, and the error is
+    raised (:class:`render.povray.PovrayError`, a sandbox's limit error, ``RunCancelled``).
     """
     workdir = Path(workdir)
     columns = [int(k) for k in columns]
+    runner = (runner or povray.PLAIN).for_frames(len(columns))
     pid = os.getpid()
     scene = f".batch{index}.tmp-{pid}.pov"
     stem = f"batch{index}.part-{pid}-f"
@@ -89,11 +95,30 @@ def render_batch(executable: str, workdir: Path, index: int, columns, driver: st
     else:  # one frame is not an animation (no number appended); frame_number is 0
         argv = povray.render_argv(executable, scene, f"{stem}0.png", width, height, options)
     done: list[int] = []
-    result = {}
     digits = len(str(len(columns) - 1))  # POV-Ray pads the frame number to the last frame's digits
+    try:
+        with runner.session(argv, workdir, scene) as (folder, command):
+            _run_frames(command, folder, workdir, columns, stem, digits, slit_name, on_done, children, runner,
+                        workdir / scene, argv, done)
+    except BaseException as error:
+        for entry in os.scandir(workdir):  # this run's unfinished frames and their .pov-state files
+            if entry.name.startswith(stem):
+                Path(entry.path).unlink(missing_ok=True)
+        if not isinstance(error, povray.PovrayError):  # a failed run keeps its driver for inspection
+            (workdir / scene).unlink(missing_ok=True)
+        raise
+    (workdir / scene).unlink(missing_ok=True)
+    return done
+
+
+def _run_frames(command: list[str], folder: Path, workdir: Path, columns: list[int], stem: str, digits: int,
+                slit_name, on_done, children: povray.Children, runner: povray.Runner, scene: Path,
+                argv: list[str], done: list[int]) -> None:
+    """Run the animation ``command`` in ``folder``, moving each finished frame to ``workdir`` (appended to ``done``)."""
+    result = {}
 
     def frame_path(frame: int) -> Path:
-        return workdir / f"{stem}{frame:0{digits}d}.png"
+        return folder / f"{stem}{frame:0{digits}d}.png"
 
     def harvest(ended_ok: bool) -> None:  # frames finish in order: look only at the next ones
         while len(done) < len(columns):
@@ -107,30 +132,32 @@ def render_batch(executable: str, workdir: Path, index: int, columns, driver: st
             done.append(k)
             on_done(k)
 
-    process = children.start(argv, workdir)
+    wall = runner.wall_seconds(None)
+    process = children.start(command, folder)
+    deadline = None if wall is None else time.monotonic() + wall
     reader = threading.Thread(target=lambda: result.update(stderr=process.communicate()[1]), daemon=True)
     reader.start()
     try:
         while reader.is_alive():
             reader.join(POLL)
             harvest(False)
+            if deadline is not None and time.monotonic() > deadline and reader.is_alive():
+                process.kill()
+                reader.join()
+                raise runner.timed_out(wall, scene, process.returncode, result.get("stderr") or "", argv)
         if children.was_terminated(process):
             raise povray.RunCancelled("the render was interrupted; this run was stopped")
         harvest(process.returncode == 0)
-        if process.returncode != 0 or len(done) != len(columns):
-            raise povray.PovrayError(workdir / scene, process.returncode,
-                                     povray.parse_messages(result.get("stderr") or ""), argv)
-    except BaseException as error:
+        error = runner.failure(process.returncode, result.get("stderr") or "", scene, argv, len(done) == len(columns))
+        if error is not None:
+            raise error
+    except BaseException:
         if process.poll() is None:
             process.kill()
         reader.join()
-        for entry in os.scandir(workdir):  # this run's unfinished frames and their .pov-state files
+        for entry in os.scandir(folder):  # unfinished frames (a sandbox's scratch folder goes as a whole)
             if entry.name.startswith(stem):
                 Path(entry.path).unlink(missing_ok=True)
-        if not isinstance(error, povray.PovrayError):  # a failed run keeps its driver for inspection
-            (workdir / scene).unlink(missing_ok=True)
         raise
     finally:
         children.finished(process)
-    (workdir / scene).unlink(missing_ok=True)
-    return done

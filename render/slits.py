@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
+import logging
 import re
 import sys
 import threading
@@ -35,8 +35,11 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from . import povray, slit_batches, tempfiles
-from ._checks import check_count
+from .images import png_problem
 from .progress import Progress
+from .single_pass import box_average
+
+logger = logging.getLogger(__package__)
 
 #: Concurrent POV-Ray processes (slit batches) in slit mode (docs/render.md, "Slit batches").
 DEFAULT_JOBS = 64
@@ -91,12 +94,13 @@ def slits_scene_text(camera: PushbroomCamera) -> str:
 
 @dataclass(frozen=True)
 class SlitRun:
-    """What a slit render did: the panorama ``(H, W, 3) uint16`` and what it re-rendered."""
+    """What a slit render did: the panorama ``(H, W, 3) uint16``, what it re-rendered, its POV-Ray runs (batches)."""
 
     image: np.ndarray
     rendered: tuple[int, ...]
     reused: int
     argv_example: list[str]
+    batches: int = 0
 
 
 def _manifest(scene_text: str, driver: str, options: tuple[str, ...], version: str) -> dict:
@@ -115,7 +119,8 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None, supersample: int = 1, sandbox=None, rerender: bool = False) -> SlitRun:
+                 columns=None, supersample: int = 1, sandbox: povray.Runner | None = None,
+                 rerender: bool = False) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -124,12 +129,13 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     camera : the pushbroom camera (its trajectory gives the column poses)
     workdir : folder kept between runs: ``scene.inc``, ``slits.pov``, ``col<k>.png``
     options : POV-Ray quality options (:data:`render.povray.QUALITY_OPTIONS`)
-    jobs : concurrent POV-Ray processes
+    jobs : concurrent POV-Ray processes (slit batches), a whole number >= 1
     columns : optional subset of columns to render (all by default)
     supersample : ``n``; each slit renders ``n`` wide and ``n H`` high (same camera vectors,
         so the sub-pixels tile the slit's pixels) and the panorama averages each ``n x n``
         block in linear light (``options`` should then hold ``-A``)
-    sandbox : a :class:`render.sandbox.Sandbox` for a scene the project did not write
+    sandbox : the :class:`render.povray.Runner` of every run, a :class:`render.sandbox.Sandbox`
+        for a scene the project did not write (batches and crash retries as for any scene)
     rerender : render every wanted slit again (``--force``); each new slit replaces the old
         one when it is done (nothing is deleted first)
 
@@ -140,8 +146,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     -------
     SlitRun with the stacked panorama (column ``k`` is slit ``k``, left to right).
     """
-    n = check_count(supersample, "supersample")
-    jobs = check_count(jobs, "jobs")
+    n = int(supersample)  # jobs and supersample are checked at the public edge (render.pipeline)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     version = povray.povray_version(executable)
@@ -158,7 +163,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
                 if _FINISHED.fullmatch(stale.name):  # not a live writer's col<k>.part-<pid>.png
                     stale.unlink()
     for stale, pid in tempfiles.remove_stale(workdir):  # left by a killed run
-        print(f"{label}: removed stale temporary file {stale} (process {pid} is not running)", file=sys.stderr)
+        logger.info(f"{label}: removed stale temporary file {stale} (process {pid} is not running)")
     tempfiles.write_text(workdir / "scene.inc", scene_text)
     tempfiles.write_text(workdir / "slits.pov", driver)
     tempfiles.write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
@@ -173,6 +178,7 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
     example = povray.render_argv(executable, "slits.pov", slit_name(0), n, n * camera.height, slit_options(0))
 
     children = povray.Children()
+    runner = sandbox or povray.PLAIN
     cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
     vectors = slit_camera_vectors(cam_from_world, centre, camera.f, camera.p_v, camera.height)
     lock = threading.Lock()
@@ -191,39 +197,30 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             try:
                 done += slit_batches.render_batch(
                     executable, workdir, index, left, slit_batches.batch_driver_text(vectors, left),
-                    n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children)
+                    n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children, runner)
                 return done
             except povray.PovrayError as error:
-                crashed = error.returncode is not None and -error.returncode in povray.CRASH_SIGNALS
+                crashed = runner.crash_signal(error.returncode) is not None
                 if not crashed or attempt == povray.RETRIES:
                     raise
                 done += [k for k in left if (workdir / slit_name(k)).is_file() and k in rendered]
-                print(f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
-                      f"(retry {attempt + 1} of {povray.RETRIES})", file=sys.stderr, flush=True)
+                logger.warning(f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
+                               f"(retry {attempt + 1} of {povray.RETRIES})")
         return done
 
-    def one_slit(k: int) -> list[int]:  # a sandboxed scene (render/sandbox.py): one run per slit
-        partial = f"col{k:05d}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, "slits.pov", partial, n, n * camera.height, slit_options(k),
-                   children=children, sandbox=sandbox)
-        os.replace(workdir / partial, workdir / slit_name(k))
-        finished_slit(k)
-        return [k]
-
     rendered = []
+    batches = 0
     progress = None  # the current render_columns' bar, stepped by finished_slit
 
     def render_columns(ks, what: str) -> None:
-        nonlocal progress
+        nonlocal progress, batches
         progress = Progress(len(ks), what)
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
             with povray.sigterm_interrupts():
-                if sandbox is None:
-                    pending = {pool.submit(one_batch, b, batch)
-                               for b, batch in enumerate(slit_batches.split_batches(ks, jobs))}
-                else:
-                    pending = {pool.submit(one_slit, k) for k in ks}
+                split = slit_batches.split_batches(ks, jobs)
+                batches += len(split)
+                pending = {pool.submit(one_batch, b, batch) for b, batch in enumerate(split)}
                 while pending:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for future in done:
@@ -250,20 +247,18 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         image, damaged = _stack(workdir, camera.width, camera.height, n)
         if damaged:
             for k, why in damaged.items():
-                print(f"{label}: the finished slit {workdir / slit_name(k)} is damaged ({why}); rendering it again",
-                      file=sys.stderr)
+                logger.warning(f"{label}: the finished slit {workdir / slit_name(k)} is damaged ({why}); "
+                               "rendering it again")
             render_columns(sorted(damaged), f"{label} (damaged slits)")
             image, damaged = _stack(workdir, camera.width, camera.height, n)
             if damaged:
                 k, why = next(iter(damaged.items()))
                 raise OSError(f"{workdir / slit_name(k)}: POV-Ray wrote a damaged slit again ({why})")
-    return SlitRun(image, tuple(sorted(rendered)), reused, example)
+    return SlitRun(image, tuple(sorted(rendered)), reused, example, batches)
 
 
 def _slit_problem(path: Path, n: int, height: int) -> tuple[np.ndarray | None, str]:
     """Slit ``path`` as ``(n H, n, 3) uint16`` and ``""``, or ``(None, why)`` when it is damaged."""
-    from .images import png_problem
-
     try:
         problem = png_problem(path.read_bytes())
         if problem is None:
@@ -277,8 +272,6 @@ def _slit_problem(path: Path, n: int, height: int) -> tuple[np.ndarray | None, s
 
 def _stack(workdir: Path, width: int, height: int, n: int) -> tuple[np.ndarray, dict]:
     """The panorama of the slits on disk and ``{k: why}`` of the damaged ones (their columns stay unset)."""
-    from .single_pass import box_average
-
     image = np.zeros((height, width, 3), dtype=np.uint16)
     damaged = {}
     for k in range(width):
