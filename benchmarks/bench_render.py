@@ -87,11 +87,11 @@ class Cases:
 
         def go():
             self.count += 1
-            image, how = pipeline.render_camera(
+            result = pipeline.render_camera(
                 self.text, self.camera, self.scratch / f"{mode}-{self.count}", mode=mode, antialias=antialias,
                 supersample=3, executable=self.executable, probe_cache=self.probe, sampling=sampling,
                 adaptive_threshold=self.threshold, label="bench")
-            return image, how["settings"]
+            return result.image, result.settings
         return go
 
     def all(self, names=None) -> dict:

@@ -120,7 +120,7 @@ def _pair(scratch: Path, quick: bool) -> dict:
 
     args = {"width": width, "height": height} if quick else {}
     scenario = scenes.load_scenario(FIG4A, **args)
-    _, rendered = measure(render.render_scenario, FIG4A, out, scenario=scenario, stream=log)
+    _, rendered = measure(render.render_scenario, scenario, out)
     report, validated = measure(validate.main, [FIG4A], out, render_missing=False, stream=log, **args)
     shutil.rmtree(out, ignore_errors=True)
     return {"size": [width, height], "render pair (render.main)": rendered, "validate pair (validate.main)": validated,

@@ -272,11 +272,10 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         drawn_s = time.monotonic() - start
         _probe_in(scratch)
         with contextlib.redirect_stderr(log):  # render's progress bars: one line per camera, kept for errors
-            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, stream=log,
-                                   dense=config.dense)
+            rendered = render.render_scenario(scenario, scratch, jobs=1, threads=1, dense=config.dense)
         _probe_out(scratch)
         rendered_s = time.monotonic() - start - drawn_s
-        folder = render.scenario_folder(scratch, scenario)
+        folder = rendered.folder
         if folder != work:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
         pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)

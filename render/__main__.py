@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import dense, locks, pipeline, povray, single_pass, tempfiles
+from core import logs
+
+from . import dense, locks, modes, pipeline, povray, single_pass, tempfiles
 from .argtypes import whole_number
 
 #: Exit status of a file-system or environment error (docs/render.md, README).
@@ -22,13 +24,15 @@ EXIT_ENVIRONMENT = 3
 count = whole_number(1)
 
 
-def cli(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """``python -m render``: parse ``argv`` (default: the command line), render, return the exit status."""
+    logs.setup()
     parser = argparse.ArgumentParser(prog="python -m render", description=(
         "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
         "(ground-truth sidecar). Skips cameras already rendered from the same scenario."))
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--mode", choices=pipeline.MODES, default=None,
+    parser.add_argument("--mode", choices=modes.NAMES, default=None,
                         help="render mode, default: the scenario's [render] mode")
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
     parser.add_argument("--jobs", type=count, default=None,
@@ -93,5 +97,9 @@ def _one_line(text: str) -> str:
     return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
+#: The name this entry point had before ``main`` (tests/reliability_helpers.py, older scripts).
+cli = main
+
+
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

@@ -42,9 +42,6 @@ from . import images, povray
 #: 99.89 / 99.70 % of pixels within 2/255 of uniform 3 x 3, every marker centroid within 0.001 px.
 DEFAULT_THRESHOLD = 0.02
 
-#: Sampling methods of ``[render] sampling`` (docs/scenes.md).
-SAMPLINGS = ("uniform", "adaptive")
-
 
 def am1_options(threshold: float, n: int) -> tuple[str, ...]:
     """POV-Ray's options of the AM1 run: method 1, ``n x n`` grid, no jitter (``-J`` is in BASE_OPTIONS)."""

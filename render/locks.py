@@ -16,11 +16,13 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import math
+import logging
 import os
-import sys
 import threading
 import time
 from pathlib import Path
+
+logger = logging.getLogger(__package__)
 
 LOCK_NAME = ".lock"
 ENV_TIMEOUT = "PUSHBROOM_LOCK_TIMEOUT"
@@ -59,6 +61,9 @@ def _holder(fd: int) -> str:
 def folder_lock(folder, stream=None, timeout: float | None = ...):
     """Hold the lock of ``folder`` (created if missing) inside the ``with``; waits while another holds it.
 
+    The "waiting for it" message goes to the ``render`` logger (``stream`` is ignored: the
+    parameter stays for the callers that pass one).
+
     ``timeout``: seconds to wait, None for no limit; by default :func:`lock_timeout`.
     Raises :class:`FolderBusy` when the wait runs out.
     """
@@ -81,7 +86,7 @@ def folder_lock(folder, stream=None, timeout: float | None = ...):
     path = folder / LOCK_NAME
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)  # never a file elsewhere
     try:
-        _acquire(fd, folder, path, stream or sys.stderr, timeout)
+        _acquire(fd, folder, path, timeout)
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         with _guard:
@@ -96,7 +101,7 @@ def folder_lock(folder, stream=None, timeout: float | None = ...):
         os.close(fd)
 
 
-def _acquire(fd: int, folder: Path, path: Path, stream, timeout: float | None) -> None:
+def _acquire(fd: int, folder: Path, path: Path, timeout: float | None) -> None:
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         return
@@ -106,8 +111,8 @@ def _acquire(fd: int, folder: Path, path: Path, stream, timeout: float | None) -
     if timeout is not None and timeout <= 0:
         raise FolderBusy(f"{folder}: {holder} is rendering or validating this folder (lock {path}); "
                          f"run again when it has finished, or unset {ENV_TIMEOUT} to wait for it")
-    print(f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
-          + (f" (at most {timeout:g} s)" if timeout is not None else ""), file=stream, flush=True)
+    logger.info(f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
+                + (f" (at most {timeout:g} s)" if timeout is not None else ""))
     if timeout is None:
         fcntl.flock(fd, fcntl.LOCK_EX)  # Ctrl-C / SIGTERM interrupt the wait
         return

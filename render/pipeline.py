@@ -15,19 +15,28 @@ One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second o
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
+import logging
 import sys
 import time
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+import scenes
+from pushbroom import PushbroomCamera
+from pushbroom._checks import whole
+from scenes.scenario import name_problem
 
-from . import groundtruth, images, locks, povray, sandbox, single_pass, slits, tempfiles
-from ._checks import check_count
+from . import dense as dense_truth
+from . import groundtruth, images, locks, modes, povray, sandbox, single_pass, tempfiles
+from .adapters import CameraRender, Quality
 
-MODES = ("single-pass", "slits")
+logger = logging.getLogger(__package__)
+
+#: The render modes (:data:`render.modes.NAMES`, the one registry).
+MODES = modes.NAMES
 
 
 def _scenario_sha256(path: Path) -> str:
@@ -40,8 +49,8 @@ def _canonical(value):
 
 
 def supersample_factor(antialias: bool, supersample: int) -> int:
-    """Sub-pixels per pixel side: ``supersample`` when antialiasing, else 1 (docs/render.md)."""
-    return int(supersample) if antialias else 1
+    """Sub-pixels per pixel side: ``supersample`` when antialiasing, else 1 (docs/render.md, :attr:`Quality.n`)."""
+    return Quality(antialias, supersample).n
 
 
 def _quality(antialias: bool, supersample, sampling: str = "uniform", threshold=None) -> dict:
@@ -113,17 +122,21 @@ def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None
     return mode, ""
 
 
-def stale_cameras(path, out, scenario) -> dict:
+def stale_cameras(path, out, scenario: scenes.Scenario) -> dict[str, str]:
     """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
 
     Up to date is what :func:`render_scenario` skips (in either mode): used by
     ``validate --no-render`` to refuse a render made from another version of the scenario.
+    ``path`` is the scenario file (``scenario.path``).
     """
-    import scenes
-
-    suffix = "exr" if scenario.render.image_format == "exr" else "png"
-    verdicts = _verdicts(path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene), suffix)
+    verdicts = _verdicts(path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene),
+                         _suffix(scenario))
     return {cam_name: why for cam_name, (found, why) in verdicts.items() if found is None}
+
+
+def _suffix(scenario) -> str:
+    """The panoramas' file suffix: ``exr`` or ``png`` (``[render] image_format``)."""
+    return "exr" if scenario.render.image_format == "exr" else "png"
 
 
 def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> dict:
@@ -141,18 +154,17 @@ def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> di
     return verdicts
 
 
-def remove_stale_temporaries(folders, stream) -> int:
-    """Remove our temporary files left by dead processes in ``folders``; say so on ``stream``."""
+def remove_stale_temporaries(folders, stream=None) -> int:
+    """Remove our temporary files left by dead processes in ``folders``; say so (``stream`` is ignored)."""
     count = 0
     for folder in folders:
         for path, pid in tempfiles.remove_stale(folder):
-            print(f"removed stale temporary file {path} (written by process {pid}, which is not running)",
-                  file=stream)
+            logger.info(f"removed stale temporary file {path} (written by process {pid}, which is not running)")
             count += 1
     return count
 
 
-def scenario_folder(out, scenario) -> Path:
+def scenario_folder(out, scenario: scenes.Scenario) -> Path:
     """Where ``scenario``'s renders go: ``out/<name>/`` at the file's own size, else ``out/<name>@<W>x<H>/``.
 
     ``W`` is the panorama width and ``H`` cam1's detector height of ``scenario`` (as
@@ -160,8 +172,6 @@ def scenario_folder(out, scenario) -> Path:
     override (validate's CI size, a quick look) therefore never replaces the full-size render.
     The file's own size is ``scenario.own_size``, which the loader records.
     """
-    from scenes.scenario import name_problem
-
     problem = name_problem(str(scenario.name))
     if problem:  # the loader refuses such names; a Scenario built in code is checked here
         raise ValueError(f"scenario name: {problem}")
@@ -171,13 +181,99 @@ def scenario_folder(out, scenario) -> Path:
     return Path(out) / name
 
 
-def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialias: bool,
-                  supersample: int = 3, executable: str,
-                  jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                  probe_cache: Path | None = None, label: str = "", box=None,
-                  rerender: bool = False, sampling: str = "uniform",
-                  adaptive_threshold: float = 0.02, threads: int | None = None) -> tuple[np.ndarray, dict]:
-    """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) and describe how.
+# --- what a render hands on -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RenderedCamera:
+    """One camera's files in its scenario folder.
+
+    Attributes
+    ----------
+    name : str        ``cam1`` or ``cam2``
+    image : Path      the panorama (``<name>.png`` or ``.exr``)
+    sidecar : Path    the ground-truth sidecar ``<name>.json`` (:func:`render.load_sidecar`)
+    rendered : bool   whether this call rendered it (False: it was up to date, or :func:`outputs`)
+    """
+
+    name: str
+    image: Path
+    sidecar: Path
+    rendered: bool = False
+
+    def exists(self) -> bool:
+        """Whether both files are on disk (finished; :func:`stale_cameras` says whether up to date)."""
+        return self.image.is_file() and self.sidecar.is_file()
+
+
+@dataclass(frozen=True)
+class RenderedScenario:
+    """What :func:`render_scenario` produced, or :func:`outputs` finds on disk: the paths the next stage reads.
+
+    Attributes
+    ----------
+    name : str                           the scenario's name
+    folder : Path                        :func:`scenario_folder` (``out/<name>`` or ``out/<name>@WxH``)
+    cameras : tuple of RenderedCamera    ``cam1``, ``cam2``, in order
+    dense : tuple of Path                the dense ground-truth files on disk (``render.dense``:
+                                         ``<cam>.dense.npz``, ``.dense.exr``, ``<cam>_to_<other>.npz``)
+    """
+
+    name: str
+    folder: Path
+    cameras: tuple[RenderedCamera, ...]
+    dense: tuple[Path, ...] = ()
+
+    def camera(self, name: str) -> RenderedCamera:
+        """The camera called ``name``; KeyError naming the cameras when there is none."""
+        for camera in self.cameras:
+            if camera.name == name:
+                return camera
+        raise KeyError(f"{self.folder}: no camera {name!r}; the cameras are {[c.name for c in self.cameras]}")
+
+    @property
+    def sidecars(self) -> tuple[Path, ...]:
+        """The sidecars of :attr:`cameras`, in order (what ``validate.load_pair`` reads)."""
+        return tuple(camera.sidecar for camera in self.cameras)
+
+    def __getitem__(self, name: str) -> Path:
+        """The sidecar of camera ``name``: ``rendered["cam1"]``, as the ``{camera: sidecar}`` of before."""
+        return self.camera(name).sidecar
+
+
+def outputs(out, scenario: scenes.Scenario, *, rendered=()) -> RenderedScenario:
+    """The :class:`RenderedScenario` of ``scenario`` in ``out`` as it is on disk, without rendering.
+
+    Every camera is listed with the paths it has (:meth:`RenderedCamera.exists` says whether
+    they are there); ``dense`` holds the dense files that exist. ``rendered``: names of the
+    cameras to mark as rendered by this call (:func:`render_scenario` uses it).
+    """
+    folder = scenario_folder(out, scenario)
+    suffix = _suffix(scenario)
+    names = tuple(scenario.CAMERA_NAMES)
+    cameras = tuple(RenderedCamera(name, folder / f"{name}.{suffix}", folder / f"{name}.json", name in rendered)
+                    for name in names)
+    others = {names[0]: names[1], names[1]: names[0]}
+    found = [folder / file for name in names for file in dense_truth.file_names(name, others[name]).values()]
+    return RenderedScenario(str(scenario.name), folder, cameras, tuple(p for p in found if p.is_file()))
+
+
+# --- the public edge: argument checks, once ---------------------------------------------
+
+def check_arguments(mode: str | None = None, jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
+                    threads: int | None = None, *, mode_optional: bool = True) -> tuple:
+    """``(mode, jobs, band, threads)`` checked (ValueError naming the parameter); the one place render checks them."""
+    if not (mode is None and mode_optional) and mode not in MODES:
+        raise ValueError(f"mode: expected one of {MODES}{' or None' if mode_optional else ''}, got {mode!r}")
+    return (mode, whole(jobs, "jobs", 1, optional=True), whole(band, "band", 1),
+            whole(threads, "threads", 1, optional=True))
+
+
+def render_camera(scene_text: str, camera: PushbroomCamera, workdir: Path, *, mode: str, antialias: bool,
+                  supersample: int = 3, executable: str, jobs: int | None = None,
+                  band: int = single_pass.DEFAULT_BAND, probe_cache: Path | None = None, label: str = "",
+                  box: povray.Runner | None = None, rerender: bool = False, sampling: str = "uniform",
+                  adaptive_threshold: float = 0.02, threads: int | None = None) -> CameraRender:
+    """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) with the adapter of ``mode``; says how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
     own scratch folder). ``box``: the :class:`render.sandbox.Sandbox` of a scene the project
@@ -187,55 +283,37 @@ def render_camera(scene_text: str, camera, workdir: Path, *, mode: str, antialia
     only where POV-Ray's method-1 test finds contrast (:mod:`render.adaptive`); slits trace
     every sub-pixel (a slit is one column: no neighbours in the panorama to decide from).
     ``threads``: render threads of each POV-Ray run (``+WT<n>``; None: POV-Ray's default, every core).
+
+    Returns the :class:`render.adapters.CameraRender` (image, sidecar settings, example argv, counts).
     """
-    if mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
-    jobs = check_count(jobs, "jobs", optional=True)
-    band = check_count(band, "band")
-    # Antialiasing: n x n sub-pixels of the slit's pixel, averaged in linear light, the same
-    # rays in both modes. POV-Ray's own +AM2 is not used: in mesh_camera type 3 the samples
-    # on a column boundary are shared by two columns' pixels and come from one of the two
-    # poses (the first face in UV), which biased single-pass markers by up to 0.4 px.
-    n = supersample_factor(antialias, supersample)
-    options = povray.QUALITY_OPTIONS + ((f"+WT{check_count(threads, 'threads')}",) if threads is not None else ())
-    settings = {"mode": mode, "antialias": bool(antialias), "supersample": n, "samples_per_pixel": n * n,
-                "povray_options": list(options)}
-    if sampling not in ("uniform", "adaptive"):
-        raise ValueError(f"sampling: expected 'uniform' or 'adaptive', got {sampling!r}")
-    adaptive = antialias and sampling == "adaptive" and n > 1
-    if antialias:
-        settings.update(antialias_method="supersample", sampling=sampling)
-    if adaptive:
-        settings.update(adaptive_threshold=float(adaptive_threshold))
-    if mode == "slits":
-        run = slits.render_slits(scene_text, camera, workdir, options, executable,
-                                 jobs=jobs or slits.DEFAULT_JOBS, label=f"{label} slits", supersample=n,
-                                 sandbox=box, rerender=rerender)
-        settings.update(jobs=jobs or slits.DEFAULT_JOBS, slits_rendered=len(run.rendered), slits_reused=run.reused,
-                        slit_folder=str(workdir))
-        return run.image, {"settings": settings, "argv": run.argv_example}
-    behaviour = single_pass.probe(executable, Path(workdir) / "probe", probe_cache)
-    run = single_pass.render_single_pass(scene_text, camera, workdir, options, executable, behaviour,
-                                         band=band, jobs=jobs or single_pass.DEFAULT_JOBS, label=f"{label} single-pass",
-                                         supersample=n, sandbox=box,
-                                         adaptive_threshold=adaptive_threshold if adaptive else None)
-    settings.update(distribution_type=3, band_columns=int(band), bands=run.bands,
-                    mesh_camera_behaviour={k: v for k, v in vars(behaviour).items()})
-    if adaptive:
-        from .adaptive import am1_options
-
-        settings.update(antialias_method="adaptive", supersampled_fraction=round(run.supersampled, 5),
-                        am1_povray_options=list(am1_options(adaptive_threshold, n)))
-    return run.image, {"settings": settings, "argv": run.argv_example}
+    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads, mode_optional=False)
+    if sampling not in modes.SAMPLINGS:
+        raise ValueError(f"sampling: expected one of {modes.SAMPLINGS}, got {sampling!r}")
+    quality = Quality(bool(antialias), whole(supersample, "supersample", 1), sampling, adaptive_threshold, threads)
+    adapter = modes.adapter_class(mode)(executable, jobs=jobs, band=band, probe_cache=probe_cache, runner=box)
+    return adapter.render(scene_text, camera, Path(workdir), quality, label=label, rerender=rerender)
 
 
-def render_scenario(path, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, scenario=None, stream=None,
-                    unsafe_no_sandbox: bool = False, dense: bool = True, threads: int | None = None) -> dict:
-    """Render one scenario file into :func:`scenario_folder`; returns ``{camera name: sidecar path}``.
+def _legacy(legacy: dict, source) -> scenes.Scenario | None:
+    """The keywords :func:`render_scenario` took before it took the Scenario itself: ``scenario=``, ``stream=``."""
+    unknown = set(legacy) - {"scenario", "stream"}
+    if unknown:
+        raise TypeError(f"render_scenario() got unexpected keyword arguments {sorted(unknown)}")
+    if legacy:
+        warnings.warn("render_scenario(path, out, scenario=..., stream=...) is deprecated: pass the loaded "
+                      "Scenario (or its path) first; messages go to the 'render' logger", DeprecationWarning,
+                      stacklevel=3)
+    return legacy.get("scenario")
 
-    ``out/<name>/`` at the file's own size, ``out/<name>@<W>x<H>/`` for a ``scenario``
-    loaded with a size override.
+
+def render_scenario(scenario, /, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
+                    band: int = single_pass.DEFAULT_BAND, *, unsafe_no_sandbox: bool = False, dense: bool = True,
+                    threads: int | None = None, **legacy) -> RenderedScenario:
+    """Render one scenario into :func:`scenario_folder`; returns the :class:`RenderedScenario` (its paths).
+
+    ``scenario``: a loaded ``scenes.Scenario`` (its ``path`` is the file hashed into the
+    sidecars), or the path of a scenario file to load. ``out/<name>/`` at the file's own size,
+    ``out/<name>@<W>x<H>/`` for a scenario loaded with a size override.
 
     ``mode=None``: a finished render of the same content in either mode is kept, and missing
     cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
@@ -247,36 +325,39 @@ def render_scenario(path, out, mode: str | None = None, force: bool = False, job
 
     ``dense``: then trace the dense ground truth and correspondences (``render.dense.update``,
     skipped when up to date).
-    """
-    import scenes
 
-    stream = stream or sys.stdout
-    path = Path(path)
-    if mode is not None and mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
-    jobs = check_count(jobs, "jobs", optional=True)
-    band = check_count(band, "band")
-    scenario = scenario or scenes.load_scenario(path)
+    Messages go to the ``render`` logger (stderr from the command line). The keywords of the
+    older form ``render_scenario(path, out, scenario=..., stream=...)`` still work (deprecated).
+    """
+    loaded = _legacy(legacy, scenario)
+    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
+    if loaded is None:
+        loaded = scenario if isinstance(scenario, scenes.Scenario) else scenes.load_scenario(Path(scenario))
+    return _render_one(loaded, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
+
+
+def _render_one(scenario: scenes.Scenario, out, mode, force: bool, jobs, band, unsafe_no_sandbox: bool,
+                dense: bool, threads) -> RenderedScenario:
+    """:func:`render_scenario` with its arguments checked."""
     out_dir = scenario_folder(out, scenario)
-    suffix = "exr" if scenario.render.image_format == "exr" else "png"
+    suffix = _suffix(scenario)
     tempfiles.prepare_folder(out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES
                                                       for ext in (suffix, "json"))])
-    with locks.folder_lock(out_dir, stream):  # one process at a time in out/<name>/ (render/locks.py)
-        return _render_locked(path, out, out_dir, scenario, suffix, mode, force, jobs, band, stream,
-                              unsafe_no_sandbox, dense, threads)
+    with locks.folder_lock(out_dir):  # one process at a time in out/<name>/ (render/locks.py)
+        return _render_locked(scenario, out, out_dir, suffix, mode, force, jobs, band, unsafe_no_sandbox, dense,
+                              threads)
 
 
-def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, force: bool, jobs, band,
-                   stream, unsafe_no_sandbox: bool, dense: bool, threads: int | None = None) -> dict:
+def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, suffix: str, mode, force: bool, jobs, band,
+                   unsafe_no_sandbox: bool, dense: bool, threads: int | None = None) -> RenderedScenario:
     """:func:`render_scenario` once the folder is locked."""
-    import scenes
-
+    path = Path(scenario.path)
     settings = scenario.render
     remove_stale_temporaries([Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands")
-                                                     for name in scenario.CAMERA_NAMES], stream)
+                                                     for name in scenario.CAMERA_NAMES])
     for name in scenario.CAMERA_NAMES:
         for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
-            print(f"removed the scratch folder {folder} of process {pid}, which is not running", file=stream)
+            logger.info(f"removed the scratch folder {folder} of process {pid}, which is not running")
     scene_text = scenes.scene_text(scenario.scene)
     scenario_sha = _scenario_sha256(path)
     bits = 16 if settings.antialias else 8
@@ -291,80 +372,65 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
             stale[cam_name] = why
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
-    written = {}
-    executable, box = None, None
+    quality = Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold,
+                      threads)
+    rendered = []
+    executable, box, adapter = None, None, None
     for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
         if cam_name in on_disk:
-            print(f"{out_dir.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
-                  f"({image_path}, {sidecar_path})", file=stream)
-            written[cam_name] = sidecar_path
+            logger.info(f"{out_dir.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
+                        f"({image_path}, {sidecar_path})")
             continue
         if cam_name in stale:
-            print(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}", file=stream)
-        executable = executable or povray.find_povray()
-        box = box or sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
+            logger.info(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}")
+        if adapter is None:
+            executable = povray.find_povray()
+            box = sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
+            adapter = modes.adapter_class(render_mode)(executable, jobs=jobs, band=band,
+                                                       probe_cache=Path(out) / "povray-probe.json", runner=box)
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
-        if render_mode == "slits":
-            workdir = out_dir / "slits" / cam_name  # kept between runs, for resuming
-        else:
-            workdir = tempfiles.run_folder(out_dir / "bands" / cam_name)  # this run's own scratch
+        workdir = adapter.workdir(out_dir, cam_name)
         start = time.monotonic()
-        pixels, how = render_camera(
-            scene_text, camera, workdir, mode=render_mode, antialias=settings.antialias,
-            supersample=settings.supersample, sampling=settings.sampling,
-            adaptive_threshold=settings.adaptive_threshold,
-            executable=executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json",
-            label=f"{out_dir.name}/{cam_name}", box=box, rerender=force, threads=threads)
+        result = adapter.render(scene_text, camera, workdir, quality, label=f"{out_dir.name}/{cam_name}",
+                                rerender=force)
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
         metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
                     "trajectory_spec": spec.get("trajectory") if spec else None,
                     "column_poses": block["trajectory"]["column_poses"],
                     "pose_fields": block["trajectory"]["pose_fields"]}
-        images.write_image(image_path, pixels, metadata, bits=bits)
+        images.write_image(image_path, result.image, metadata, bits=bits)
         sidecar = groundtruth.build_sidecar(
             scenario={"name": scenario.name, "file": str(path), "sha256": scenario_sha, "width": scenario.width},
             camera_name=cam_name, camera=camera, camera_spec=spec, features=scenario.scene.features,
             image={"file": image_path.name, "format": suffix, "bits": 16 if suffix == "exr" else bits,
                    "encoding": "linear half float" if suffix == "exr" else "sRGB",
                    "width": camera.width, "height": camera.height},
-            render={**how["settings"], "seconds": round(seconds, 3), **sandbox.record(box)},
+            render={**result.settings, "seconds": round(seconds, 3), **sandbox.record(box)},
             povray={"version": povray.povray_version(executable), "executable": executable,
-                    "command_line": how["argv"], "working_directory": str(workdir)},
+                    "command_line": result.argv, "working_directory": str(workdir)},
             scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
         groundtruth.write_json(sidecar_path, sidecar)
-        if render_mode == "single-pass":  # only this run's own scratch files, then empty folders
-            tempfiles.remove_run_folder(workdir)
-            for folder in (workdir.parent, workdir.parent.parent):
-                with contextlib.suppress(OSError):
-                    folder.rmdir()  # only when empty
-        print(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
-              f"{seconds:.1f} s -> {image_path}, {sidecar_path}", file=stream)
-        written[cam_name] = sidecar_path
+        adapter.finish(workdir)
+        logger.info(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
+                    f"{seconds:.1f} s -> {image_path}, {sidecar_path}")
+        rendered.append(cam_name)
     if dense:
-        from . import dense as dense_truth
-
+        # stderr, as every message of render (render/dense.py still takes a stream; its helper moves it to logging)
         dense_truth.update(out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force,
-                           stream=stream)
-    return written
+                           stream=sys.stderr)
+    return outputs(out, scenario, rendered=rendered)
 
 
 def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False, dense: bool = True) -> dict:
-    """Render every scenario file into ``out``; returns ``{scenario path: {camera: sidecar}}``."""
-    if mode is not None and mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES} or None, got {mode!r}")
-    check_count(jobs, "jobs", optional=True)
-    check_count(band, "band")
+         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False, dense: bool = True,
+         threads: int | None = None) -> dict[str, RenderedScenario]:
+    """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``."""
+    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
-    import scenes
-
     loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
-    result = {}
-    for path, scenario in zip(scenarios, loaded):
-        result[str(path)] = render_scenario(path, out, mode=mode, force=force, jobs=jobs, band=band, scenario=scenario,
-                                            unsafe_no_sandbox=unsafe_no_sandbox, dense=dense)
-    return result
+    return {str(path): _render_one(scenario, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
+            for path, scenario in zip(scenarios, loaded)}

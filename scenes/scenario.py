@@ -24,6 +24,7 @@ from types import MappingProxyType
 import numpy as np
 
 from pushbroom import PushbroomCamera
+from render import modes as render_modes  # the registry of render modes (names only, light)
 
 from . import external, limits
 from ._fields import Table, check_integer, hint
@@ -197,8 +198,8 @@ def _read_render(table: Table) -> RenderSettings:
         antialias=table.boolean("antialias", d.antialias),
         supersample=table.integer("supersample", d.supersample, lo=2, hi=8),
         image_format=table.string("image_format", d.image_format, choices=("png", "exr")),
-        mode=table.string("mode", d.mode, choices=("single-pass", "slits")),
-        sampling=table.string("sampling", d.sampling, choices=("uniform", "adaptive")),
+        mode=table.string("mode", d.mode, choices=render_modes.NAMES),
+        sampling=table.string("sampling", d.sampling, choices=render_modes.SAMPLINGS),
         adaptive_threshold=table.number("adaptive_threshold", d.adaptive_threshold, lo=0.0, lo_open=True, hi=1.0),
         max_memory_gib=table.number("max_memory_gib", None, lo=0.0, lo_open=True)
         if table.has("max_memory_gib") else None,

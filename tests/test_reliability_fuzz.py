@@ -139,7 +139,7 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
             code = cli_render([scenario, "--out", out])
             captured = capsys.readouterr()
             _check_outcome(code, captured, (0, 1) if skipped else (1,))
-            assert ("rendering again" in captured.out or "not rendered yet" in captured.out
+            assert ("rendering again" in captured.err or "not rendered yet" in captured.err
                     or code == 0 or "does not exist" in captured.err), (seed, captured)
         assert not temporaries(out), seed
         assert snapshot(tmp_path, exclude=out) == outside, seed

@@ -67,7 +67,7 @@ def _validate_verdict(out):
 def test_the_synthetic_render_is_up_to_date_and_passes(out, capsys):
     assert _render_verdict(out) == ("single-pass", "")
     assert cli_render([TINY, "--out", out]) == 0
-    assert "up to date" in capsys.readouterr().out
+    assert "up to date" in capsys.readouterr().err
     assert cli_validate([TINY, "--out", out, "--no-render"]) == 0
 
 
@@ -118,7 +118,7 @@ def test_a_sidecar_validate_refuses_is_not_up_to_date_for_render(out, capsys, da
     assert len(error_lines(capsys.readouterr().err)) == 1
     assert cli_render([TINY, "--out", out]) == 1  # renders again, and finds no POV-Ray
     log = capsys.readouterr()
-    assert "tiny/cam1: rendering again: " in log.out
+    assert "tiny/cam1: rendering again: " in log.err
     assert error_lines(log.err) == [f"error: POV-Ray: POVRAY={out.parent / 'no-such-povray'} does not exist; point "
                                     f"POVRAY at the povray executable, or install POV-Ray with:  "
                                     f"apt-get install -y povray povray-includes"]

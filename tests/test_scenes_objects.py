@@ -48,8 +48,8 @@ def test_named_objects_render_byte_identical(tmp_path, povray_executable, scenar
     camera = scenario.cameras[0]
     images = []
     for name, version in (("named", text), ("inline", inline_text(text))):
-        image, _ = pipeline.render_camera(version, camera, tmp_path / name, mode="single-pass", antialias=True,
-                                          supersample=2, executable=povray_executable)
+        image = pipeline.render_camera(version, camera, tmp_path / name, mode="single-pass", antialias=True,
+                                       supersample=2, executable=povray_executable).image
         images.append(image)
     assert images[0].std() > 0
     np.testing.assert_array_equal(images[0], images[1])

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from render import modes as render_modes
 from render.argtypes import whole_number as _whole
 
 from . import main
@@ -22,7 +23,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
-    parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
+    parser.add_argument("--mode", choices=render_modes.NAMES, default=None,
                         help="render mode for what is missing, default: the scenario's")
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
     parser.add_argument("--width", type=_whole(2), default=None, help="panorama width override (columns)")

@@ -211,8 +211,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         writable = folder.is_dir() and os.access(folder, os.W_OK)
         with render.locks.folder_lock(folder, stream or sys.stderr) if writable else contextlib.nullcontext():
             if render_missing:
-                render.render_scenario(path, out, mode=mode, force=force, scenario=scenario,
-                                       stream=stream or sys.stderr, dense=dense)
+                render.render_scenario(scenario, out, mode=mode, force=force, dense=dense)
             else:
                 _refuse_stale(path, out, folder, scenario)
             sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pushbroom.trajectory import POSE_FIELDS
+from render import modes as render_modes
 from render.argtypes import whole_number as _whole
 
 from .checks import check_pair, perturbed_camera
@@ -311,7 +312,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--height", type=_whole(2), default=None, help="detector height override (cam1; cam2 scales)")
     parser.add_argument("--parameters", nargs="+", default=list(POSE_FIELDS), choices=POSE_FIELDS,
                         metavar="NAME", help="pose parameters of camera 2 to perturb, default: %(default)s")
-    parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
+    parser.add_argument("--mode", choices=render_modes.NAMES, default=None,
                         help="render mode for what is missing, default: the scenario's")
     parser.add_argument("--no-render", dest="render_missing", action="store_false",
                         help="do not call render: use what is on disk")

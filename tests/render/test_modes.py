@@ -27,9 +27,12 @@ def _render_both_modes(work, executable, scenario, antialias: bool):
     camera = scenario.cameras[0]
     images = {}
     for mode in pipeline.MODES:
-        images[mode], how = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=antialias,
-                                                   supersample=3, executable=executable)
-        assert how["settings"]["samples_per_pixel"] == (9 if antialias else 1)
+        result = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=antialias,
+                                        supersample=3, executable=executable)
+        assert isinstance(result, render.CameraRender)  # one result type, whatever the mode
+        assert result.settings["mode"] == mode and result.settings["samples_per_pixel"] == (9 if antialias else 1)
+        assert result.columns_rendered == camera.width and result.runs >= 1
+        images[mode] = result.image
     return camera, images
 
 
@@ -112,9 +115,8 @@ def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scen
     text = scenes.scene_text(tiny_scenario.scene)
     worst = 0.0
     for index, camera in enumerate(tiny_scenario.cameras):
-        image, _ = pipeline.render_camera(text, camera, tmp_path / f"cam{index}", mode="single-pass",
-                                          antialias=True, supersample=3,
-                                          executable=povray_executable)
+        image = pipeline.render_camera(text, camera, tmp_path / f"cam{index}", mode="single-pass",
+                                       antialias=True, supersample=3, executable=povray_executable).image
         seen = _visible(camera, tiny_scenario.scene.features)
         assert len(seen) >= 3
         for feature, obs in seen:
@@ -211,7 +213,7 @@ def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tin
                              trajectory=SampledTrajectory(base.trajectory.column_poses()[40:80]))
     text = scenes.scene_text(tiny_scenario.scene)
     images = [pipeline.render_camera(text, camera, tmp_path / mode, mode=mode, antialias=False,
-                                     executable=povray_executable)[0].astype(np.float64) for mode in pipeline.MODES]
+                                     executable=povray_executable).image.astype(np.float64) for mode in pipeline.MODES]
     difference = np.abs(images[0] - images[1]).max(axis=-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.998
     assert np.std(images[0]) > 1000

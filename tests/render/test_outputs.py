@@ -15,7 +15,7 @@ import pytest
 import render
 from render import groundtruth, images, pipeline, povray
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.povray
@@ -68,16 +68,18 @@ def test_sidecar_command_line_names_the_output_not_a_temporary(rendered_tiny, tm
     assert argv[-1] == "+Oband000.png" and argv[-2] == "+Iband000.pov"
     assert not any(".part-" in arg for arg in argv)
     assert not Path(data["povray"]["working_directory"]).exists()  # bands are scratch, removed after success
-    written = render.render_scenario(TINY, tmp_path, mode="slits", scenario=_small_tiny(8, 6), stream=io.StringIO())
+    written = render.render_scenario(_small_tiny(8, 6), tmp_path, mode="slits")
     argv = json.loads(Path(written["cam1"]).read_text())["povray"]["command_line"]
     assert argv[-1] == "+Ocol00000.png" and not any(".part-" in arg for arg in argv)
 
 
 @pytest.mark.povray
-def test_second_run_skips_what_is_on_disk(rendered_tiny, capsys):
+def test_second_run_skips_what_is_on_disk(rendered_tiny, caplog):
     before = {p: p.stat().st_mtime_ns for p in rendered_tiny.folder.glob("cam*")}
-    render.render_scenario(rendered_tiny.scenario.path, rendered_tiny.out)
-    assert "up to date" in capsys.readouterr().out
+    rendered = render.render_scenario(rendered_tiny.scenario.path, rendered_tiny.out)
+    assert caplog.text.count("up to date") == 2  # the render logger (stderr from the command line)
+    assert not any(camera.rendered for camera in rendered.cameras)
+    assert rendered == render.outputs(rendered_tiny.out, rendered_tiny.scenario)  # what is on disk, the same
     assert {p: p.stat().st_mtime_ns for p in rendered_tiny.folder.glob("cam*")} == before
 
 
@@ -197,22 +199,22 @@ def _stamps(folder):
 
 
 @pytest.mark.povray
-def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_path, povray_executable):
+def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_path, povray_executable, caplog):
     """mode=None keeps a finished slits render; an explicit different mode re-renders."""
     import io
 
     scenario = _small_tiny()
     assert scenario.render.mode == "single-pass"  # the scenario's default differs from what is on disk
-    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path, mode="slits")
     folder = render.scenario_folder(tmp_path, scenario)
     before = _stamps(folder)
-    log = io.StringIO()
-    render.render_scenario(TINY, tmp_path, mode=None, scenario=scenario, stream=log)
+    caplog.clear()
+    render.render_scenario(scenario, tmp_path, mode=None)
     assert _stamps(folder) == before
-    assert log.getvalue().count("up to date (slits)") == 2
-    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    assert caplog.text.count("up to date (slits)") == 2
+    render.render_scenario(scenario, tmp_path, mode="slits")
     assert _stamps(folder) == before
-    render.render_scenario(TINY, tmp_path, mode="single-pass", scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path, mode="single-pass")
     for name in ("cam1", "cam2"):
         assert json.loads((folder / f"{name}.json").read_text())["render"]["mode"] == "single-pass"
     assert all(_stamps(folder)[name] != before[name] for name in before)
@@ -229,28 +231,28 @@ def test_a_size_override_has_its_own_folder(tmp_path, tiny_scenario):
 
 
 @pytest.mark.povray
-def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_executable):
+def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_executable, caplog):
     """A size override renders beside the other size (its own folder); a quality change re-renders."""
     import dataclasses
     import io
 
     scenario = _small_tiny()
-    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path)
     folder = render.scenario_folder(tmp_path, scenario)
     before = _stamps(folder)
     wider = _small_tiny(width=28)  # same file, another size (as validate's CI size override)
-    render.render_scenario(TINY, tmp_path, scenario=wider, stream=io.StringIO())
+    render.render_scenario(wider, tmp_path)
     assert _stamps(folder) == before  # the other size's render is kept
     wide_folder = render.scenario_folder(tmp_path, wider)
     assert wide_folder != folder
     assert json.loads((wide_folder / "cam1.json").read_text())["image"]["width"] == 28
     assert json.loads((folder / "cam1.json").read_text())["image"]["width"] == 24
-    log = io.StringIO()
-    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
-    assert _stamps(folder) == before and log.getvalue().count("up to date") == 2
+    caplog.clear()
+    render.render_scenario(scenario, tmp_path)
+    assert _stamps(folder) == before and caplog.text.count("up to date") == 2
     before = _stamps(wide_folder)
     antialiased = dataclasses.replace(wider, render=dataclasses.replace(wider.render, antialias=True, supersample=2))
-    render.render_scenario(TINY, tmp_path, scenario=antialiased, stream=io.StringIO())
+    render.render_scenario(antialiased, tmp_path)
     data = json.loads((wide_folder / "cam1.json").read_text())
     assert data["render"]["antialias"] and data["render"]["samples_per_pixel"] == 4
     assert all(_stamps(wide_folder)[name] != before[name] for name in before)
@@ -263,12 +265,12 @@ def _dead_pid() -> int:
 
 
 @pytest.mark.povray
-def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executable):
+def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executable, caplog):
     import io
     import os
 
     scenario = _small_tiny()
-    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path, mode="slits")
     folder = render.scenario_folder(tmp_path, scenario)
     dead, alive = _dead_pid(), os.getppid()
     stale = [folder / f".cam1.tmp-{dead}.png", folder / f".cam2.json.tmp-{dead}", tmp_path / f".povray-probe.json.tmp-{dead}",
@@ -278,14 +280,14 @@ def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executa
             folder / "slits" / "cam1" / "col00003.png"]
     for path in stale + kept[:-1]:
         path.write_bytes(b"partial")
-    log = io.StringIO()
-    render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
+    caplog.clear()
+    render.render_scenario(scenario, tmp_path)
     assert not any(path.exists() for path in stale)
     assert all(path.exists() for path in kept)
     for path in stale:
-        assert f"removed stale temporary file {path}" in log.getvalue()
-    assert log.getvalue().count("removed stale") == len(stale)
-    assert log.getvalue().count("up to date") == 2  # cleaning up did not re-render
+        assert f"removed stale temporary file {path}" in caplog.text
+    assert caplog.text.count("removed stale") == len(stale)
+    assert caplog.text.count("up to date") == 2  # cleaning up did not re-render
 
 
 def test_temporary_names_are_recognised():
@@ -358,12 +360,12 @@ def test_render_parameters_are_checked(tmp_path, keyword, value):
 
 
 @pytest.mark.povray
-def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_path, povray_executable):
+def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_path, povray_executable, caplog):
     """The up-to-date check reads the image header: a corrupt cam1.png with an intact sidecar is not skipped."""
     import io
 
     scenario = _small_tiny()
-    written = render.render_scenario(TINY, tmp_path, scenario=scenario, stream=io.StringIO())
+    written = render.render_scenario(scenario, tmp_path)
     folder = Path(written["cam1"]).parent
     good = images.read_image(folder / "cam1.png")[0]
     cases = {
@@ -374,8 +376,8 @@ def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_pat
     }
     for damage, reason in cases.values():
         damage(folder / "cam1.png")
-        log = io.StringIO()
-        render.render_scenario(TINY, tmp_path, scenario=scenario, stream=log)
-        assert f"{folder.name}/cam1: rendering again: the image {folder / 'cam1.png'} {reason}" in log.getvalue()
-        assert f"{folder.name}/cam2: up to date" in log.getvalue()
+        caplog.clear()
+        render.render_scenario(scenario, tmp_path)
+        assert f"{folder.name}/cam1: rendering again: the image {folder / 'cam1.png'} {reason}" in caplog.text
+        assert f"{folder.name}/cam2: up to date" in caplog.text
         np.testing.assert_array_equal(images.read_image(folder / "cam1.png")[0], good)

@@ -24,7 +24,7 @@ import render
 import scenes
 from render import locks, povray, slits
 
-from .reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, temporaries, tiny_variant
+from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, temporaries, tiny_variant
 
 
 def _script(path, body: str):
@@ -49,7 +49,8 @@ def test_two_renders_of_one_scenario_into_one_folder_both_succeed(tmp_path, povr
     results = [process.communicate(timeout=120) for process in (first, second)]
     assert (first.returncode, second.returncode) == (0, 0), results
     assert "Traceback" not in results[0][1] + results[1][1]
-    second_out = results[1][0]
+    assert results[0][0] == results[1][0] == ""  # every message of render is on stderr
+    second_out = results[1][1]
     assert f"is rendering or validating this folder (lock {lock}); waiting for it" in second_out
     assert "tiny/cam1: up to date" in second_out and "tiny/cam2: up to date" in second_out
     for camera in ("cam1", "cam2"):
@@ -60,7 +61,7 @@ def test_two_renders_of_one_scenario_into_one_folder_both_succeed(tmp_path, povr
 
 def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
     """PUSHBROOM_LOCK_TIMEOUT=0: a folder another holder has is refused at once (exit 3, one line)."""
-    from .synthetic_render import write_synthetic_render
+    from tests.synthetic_render import write_synthetic_render
 
     out = tmp_path / "out"
     folder = write_synthetic_render(TINY, out)
@@ -151,7 +152,7 @@ def test_validate_when_povray_fails_is_one_line_exit_1(tmp_path, monkeypatch, ca
 @pytest.mark.povray
 def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_executable, capfd):
     scenario = scenes.load_scenario(TINY, width=24, height=16)
-    written = render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    written = render.render_scenario(scenario, tmp_path, mode="slits")
     folder = written["cam1"].parent
     good = render.read_image(folder / "cam1.png")[0]
     workdir = folder / "slits" / "cam1"
@@ -162,7 +163,7 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
     (workdir / slits.slit_name(11)).write_bytes(bytes(data))
     written["cam1"].unlink()  # cam1 is rendered again, from its slits
     capfd.readouterr()
-    render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path, mode="slits")
     err = capfd.readouterr().err
     assert f"the finished slit {workdir / 'col00005.png'} is damaged (the file is empty); rendering it again" in err
     assert f"the finished slit {workdir / 'col00011.png'} is damaged (the PNG is corrupt" in err
@@ -176,16 +177,16 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
 @pytest.mark.povray
 def test_force_re_renders_slits_without_deleting_other_files(tmp_path, povray_executable):
     scenario = scenes.load_scenario(TINY, width=8, height=6)
-    written = render.render_scenario(TINY, tmp_path, mode="slits", scenario=scenario, stream=io.StringIO())
+    written = render.render_scenario(scenario, tmp_path, mode="slits")
     workdir = written["cam1"].parent / "slits" / "cam1"
     (workdir / "notes.txt").write_text("mine")
-    render.render_scenario(TINY, tmp_path, mode="slits", force=True, scenario=scenario, stream=io.StringIO())
+    render.render_scenario(scenario, tmp_path, mode="slits", force=True)
     assert (workdir / "notes.txt").read_text() == "mine"
     assert render.load_sidecar(written["cam1"]).data["render"]["slits_rendered"] == 8
 
 
 @pytest.mark.povray
-def test_a_single_pass_render_removes_only_its_own_scratch(tmp_path, povray_executable):
+def test_a_single_pass_render_removes_only_its_own_scratch(tmp_path, povray_executable, caplog):
     scenario = scenes.load_scenario(TINY, width=24, height=16)
     folder = render.scenario_folder(tmp_path, scenario)
     foreign = folder / "bands" / "cam1" / "notes.txt"
@@ -194,10 +195,10 @@ def test_a_single_pass_render_removes_only_its_own_scratch(tmp_path, povray_exec
     dead = folder / "bands" / "cam2" / "run-999999999"
     dead.mkdir(parents=True)
     (dead / "band000.pov").write_text("left by a killed run")
-    log = io.StringIO()
-    render.render_scenario(TINY, tmp_path, mode="single-pass", scenario=scenario, stream=log)
+    caplog.clear()
+    render.render_scenario(scenario, tmp_path, mode="single-pass")
     assert foreign.read_text() == "mine"
-    assert f"removed the scratch folder {dead} of process 999999999" in log.getvalue()
+    assert f"removed the scratch folder {dead} of process 999999999" in caplog.text
     assert not (folder / "bands" / "cam2").exists() and not temporaries(folder)
 
 

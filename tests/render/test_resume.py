@@ -15,7 +15,7 @@ from render import povray, slits
 
 pytestmark = pytest.mark.povray
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 WIDTH, HEIGHT = 64, 48
 
 #: The child: render the tiny scenario's cam1 at WIDTH x HEIGHT as slits into argv[1].

@@ -104,7 +104,7 @@ def test_adaptive_matches_uniform_3x3(fig4a_small):
     from render import groundtruth
 
     scenario, camera, rendered = fig4a_small
-    uniform, adaptive_image = rendered["uniform"][0], rendered["adaptive"][0]
+    uniform, adaptive_image = rendered["uniform"].image, rendered["adaptive"].image
     difference = np.abs(uniform.astype(float) - adaptive_image).max(-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.995
     assert np.std(uniform) > 1000
@@ -124,21 +124,21 @@ def test_adaptive_matches_uniform_3x3(fig4a_small):
 @pytest_povray
 def test_adaptive_traces_fewer_rays_and_says_so(fig4a_small):
     _, _, rendered = fig4a_small
-    settings = rendered["adaptive"][1]["settings"]
+    settings = rendered["adaptive"].settings
     assert settings["antialias_method"] == "adaptive" and settings["sampling"] == "adaptive"
     assert settings["am1_povray_options"] == ["+A0.02", "+AM1", "+R3"]
     assert 0.05 < settings["supersampled_fraction"] < 0.95  # contrast somewhere, flat somewhere
-    assert rendered["uniform"][1]["settings"]["antialias_method"] == "supersample"
+    assert rendered["uniform"].settings["antialias_method"] == "supersample"
 
 
 @pytest_povray
 def test_adaptive_supersampled_pixels_are_the_uniform_ones(fig4a_small):
     """Where POV-Ray supersampled, the pixel is the uniform 3 x 3 value (the same rays), to 16-bit rounding."""
     _, _, rendered = fig4a_small
-    uniform, adaptive_image = rendered["uniform"][0].astype(int), rendered["adaptive"][0].astype(int)
+    uniform, adaptive_image = rendered["uniform"].image.astype(int), rendered["adaptive"].image.astype(int)
     same = np.abs(uniform - adaptive_image).max(-1) <= 4  # in 1/65535 steps of sRGB
     # every supersampled pixel (and the flat ones, whose centre ray is their mean) agrees to rounding
-    assert np.mean(same) >= rendered["adaptive"][1]["settings"]["supersampled_fraction"]
+    assert np.mean(same) >= rendered["adaptive"].settings["supersampled_fraction"]
     assert np.mean(same) < 1.0  # the others keep their centre ray
 
 
@@ -146,9 +146,9 @@ def test_adaptive_supersampled_pixels_are_the_uniform_ones(fig4a_small):
 def test_slits_trace_every_subpixel_when_adaptive(fig4a_small):
     """A slit has no neighbours in the panorama to decide from: adaptive slits are uniform 3 x 3 (>= 99.8% as today)."""
     _, _, rendered = fig4a_small
-    slit_image, how = rendered["slits"]
-    assert "supersampled_fraction" not in how["settings"]
-    difference = np.abs(slit_image.astype(float) - rendered["uniform"][0]).max(-1) / 257.0
+    slit_image, settings = rendered["slits"].image, rendered["slits"].settings
+    assert "supersampled_fraction" not in settings
+    difference = np.abs(slit_image.astype(float) - rendered["uniform"].image).max(-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.998
 
 
