@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 from core import logs
 
@@ -63,7 +64,7 @@ def _render(args) -> int:
                                                unsafe_no_sandbox=args.unsafe_no_sandbox, dense=args.dense), "error")
 
 
-def run_reporting(work, prefix: str) -> int:
+def run_reporting(work: Callable[[], object], prefix: str) -> int:
     """Run ``work()``; turn each failure into one line ``<prefix>: ...`` on stderr and its exit status.
 
     1: POV-Ray missing or failing (or the probe); 2: bad input (``ValueError``: a scenario,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pushbroom._checks import whole
 
 
-def check_count(value, name: str, *, optional: bool = False) -> int | None:
+def check_count(value: object, name: str, *, optional: bool = False) -> int | None:
     """``value`` as an int >= 1 (``None`` passes when ``optional``); else ValueError naming ``name``.
 
     >>> check_count(0, "band")

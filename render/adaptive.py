@@ -81,7 +81,7 @@ def supersampled(centre16: np.ndarray, am1_16: np.ndarray) -> np.ndarray:
 
 def render_band(executable: str, workdir: Path, scene: str, output_stem: str, width: int, height: int,
                 options: tuple[str, ...], threshold: float, n: int, children: povray.Children | None = None,
-                sandbox=None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+                sandbox: povray.Runner | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Render band scene ``workdir/scene`` twice at once (centre, AM1); returns ``(box16, supersampled, argv)``.
 
     The outputs are written as ``<stem>.part-<pid>.png`` (centre) and ``<stem>-am1.part-<pid>.png``

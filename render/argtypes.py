@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 from pushbroom._checks import whole_problem
 
 
-def whole_number(least: int):
+def whole_number(least: int) -> Callable[[str], int]:
     """argparse type: a whole number >= ``least`` (:func:`pushbroom._checks.whole_problem`); the message names what came.
 
     >>> whole_number(1)("3")

@@ -14,6 +14,7 @@ another process.
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator
 import fcntl
 import math
 import logging
@@ -58,7 +59,7 @@ def _holder(fd: int) -> str:
 
 
 @contextlib.contextmanager
-def folder_lock(folder, stream=None, timeout: float | None = ...):
+def folder_lock(folder: str | Path, stream: object = None, timeout: float | None = ...) -> Iterator[None]:
     """Hold the lock of ``folder`` (created if missing) inside the ``with``; waits while another holds it.
 
     The "waiting for it" message goes to the ``render`` logger (``stream`` is ignored: the

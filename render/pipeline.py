@@ -21,6 +21,7 @@ import logging
 import sys
 import time
 import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,7 +123,7 @@ def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None
     return mode, ""
 
 
-def stale_cameras(path, out, scenario: scenes.Scenario) -> dict[str, str]:
+def stale_cameras(path: str | Path, out: str | Path, scenario: scenes.Scenario) -> dict[str, str]:
     """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
 
     Up to date is what :func:`render_scenario` skips (in either mode): used by
@@ -154,7 +155,7 @@ def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> di
     return verdicts
 
 
-def remove_stale_temporaries(folders, stream=None) -> int:
+def remove_stale_temporaries(folders: Iterable[Path], stream: object = None) -> int:
     """Remove our temporary files left by dead processes in ``folders``; say so (``stream`` is ignored)."""
     count = 0
     for folder in folders:
@@ -164,7 +165,7 @@ def remove_stale_temporaries(folders, stream=None) -> int:
     return count
 
 
-def scenario_folder(out, scenario: scenes.Scenario) -> Path:
+def scenario_folder(out: str | Path, scenario: scenes.Scenario) -> Path:
     """Where ``scenario``'s renders go: ``out/<name>/`` at the file's own size, else ``out/<name>@<W>x<H>/``.
 
     ``W`` is the panorama width and ``H`` cam1's detector height of ``scenario`` (as
@@ -240,7 +241,7 @@ class RenderedScenario:
         return self.camera(name).sidecar
 
 
-def outputs(out, scenario: scenes.Scenario, *, rendered=()) -> RenderedScenario:
+def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[str] = ()) -> RenderedScenario:
     """The :class:`RenderedScenario` of ``scenario`` in ``out`` as it is on disk, without rendering.
 
     Every camera is listed with the paths it has (:meth:`RenderedCamera.exists` says whether
@@ -306,7 +307,7 @@ def _legacy(legacy: dict, source) -> scenes.Scenario | None:
     return legacy.get("scenario")
 
 
-def render_scenario(scenario, /, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
+def render_scenario(scenario: scenes.Scenario | str | Path, /, out: str | Path, mode: str | None = None, force: bool = False, jobs: int | None = None,
                     band: int = single_pass.DEFAULT_BAND, *, unsafe_no_sandbox: bool = False, dense: bool = True,
                     threads: int | None = None, **legacy) -> RenderedScenario:
     """Render one scenario into :func:`scenario_folder`; returns the :class:`RenderedScenario` (its paths).
@@ -424,7 +425,7 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, suffix: str, m
     return outputs(out, scenario, rendered=rendered)
 
 
-def main(scenarios, out, mode: str | None = None, force: bool = False, jobs: int | None = None,
+def main(scenarios: Sequence[str | Path], out: str | Path, mode: str | None = None, force: bool = False, jobs: int | None = None,
          band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False, dense: bool = True,
          threads: int | None = None) -> dict[str, RenderedScenario]:
     """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``."""

@@ -19,6 +19,8 @@ import signal
 import logging
 import subprocess
 import threading
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,7 +128,7 @@ def _raise_terminated(signum, frame):
 
 
 @contextlib.contextmanager
-def sigterm_interrupts():
+def sigterm_interrupts() -> Iterator[None]:
     """Inside: SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) like Ctrl-C, so renders clean up.
 
     Only in the main thread (elsewhere Python cannot set handlers); the old handler is restored.
@@ -200,7 +202,7 @@ class Children:
                 process.wait()
         return len(processes)
 
-    def abandon(self, pool, workdir: Path, prefix: str) -> None:
+    def abandon(self, pool: Executor, workdir: Path, prefix: str) -> None:
         """On an interrupt or failure: stop the runs now, drain ``pool``, remove our partial files.
 
         The partial files are ``<prefix>*.part-<pid>.*`` in ``workdir``: POV-Ray's output image
@@ -326,7 +328,7 @@ class Runner:
         return timeout
 
     @contextlib.contextmanager
-    def session(self, argv: list[str], workdir: Path, scene: str):
+    def session(self, argv: list[str], workdir: Path, scene: str) -> Iterator[tuple[Path, list[str]]]:
         """``(folder, command)`` of one run of ``argv`` (relative names, :func:`render_argv`) in ``workdir``."""
         yield Path(workdir), list(argv)
 
@@ -443,7 +445,7 @@ def fmt(value: float) -> str:
     return repr(float(value))
 
 
-def vec(values) -> str:
+def vec(values: Sequence[float] | np.ndarray) -> str:
     """A 3-vector as POV-Ray SDL ``<x, y, z>``, exact to double precision."""
     x, y, z = (float(v) for v in values)
     return f"<{x!r}, {y!r}, {z!r}>"

@@ -45,8 +45,11 @@ import signal
 import subprocess
 import tempfile
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+from scenes import SceneSpec, external
 
 from . import povray, tempfiles
 
@@ -279,7 +282,7 @@ class Sandbox(povray.Runner):
         return wall if timeout is None else min(timeout, wall)
 
     @contextlib.contextmanager
-    def session(self, argv: list[str], workdir: Path, scene: str):
+    def session(self, argv: list[str], workdir: Path, scene: str) -> Iterator[tuple[Path, list[str]]]:
         """A fresh scratch folder in ``workdir`` with the run's inputs; removed afterwards, whatever happens."""
         workdir = Path(workdir).resolve()  # bwrap resolves relative binds against its own cwd, the scratch folder
         remove_stale(workdir)
@@ -339,15 +342,13 @@ def _inputs(workdir: Path, scene: str) -> list[str]:
     return names
 
 
-def for_scene(scene, source: str, executable: str, unsafe: bool = False) -> Sandbox | None:
+def for_scene(scene: SceneSpec, source: str, executable: str, unsafe: bool = False) -> Sandbox | None:
     """The sandbox of ``scene`` (a ``scenes.SceneSpec``): None for a generated scene.
 
     A scene read from a file (``[scene] file``) gets a confining :class:`Sandbox`, or with
     ``unsafe`` one that does not confine. Raises :class:`SandboxUnavailable` (naming
     ``source``) when the machine cannot build the sandbox and ``unsafe`` is not set.
     """
-    from scenes import external
-
     if scene.generator != external.GENERATOR:
         return None
     limits = Limits(**scene.params["sandbox"])

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -30,14 +31,14 @@ POLL = 0.1
 _PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 
 
-def split_batches(columns, count: int) -> list[list[int]]:
+def split_batches(columns: Iterable[int], count: int) -> list[list[int]]:
     """``columns`` in ``min(count, len)`` contiguous batches of near-equal size (none empty)."""
     columns = list(columns)
     count = max(1, min(int(count), len(columns)))
     return [chunk.tolist() for chunk in np.array_split(np.asarray(columns, dtype=int), count) if len(chunk)]
 
 
-def batch_driver_text(vectors: dict, columns) -> str:
+def batch_driver_text(vectors: dict, columns: Iterable[int]) -> str:
     """The driver scene of a batch: its columns' slit cameras, frame ``m`` = ``columns[m]``.
 
     ``vectors`` is :func:`render.slits.slit_camera_vectors` of every column ``(W, 3)`` arrays.
@@ -69,8 +70,9 @@ def png_whole(path: Path) -> bool:
         return False
 
 
-def render_batch(executable: str, workdir: Path, index: int, columns, driver: str, width: int, height: int,
-                 options: tuple[str, ...], slit_name, on_done, children: povray.Children,
+def render_batch(executable: str, workdir: Path, index: int, columns: Iterable[int], driver: str, width: int,
+                 height: int, options: tuple[str, ...], slit_name: Callable[[int], str],
+                 on_done: Callable[[int], None], children: povray.Children,
                  runner: povray.Runner | None = None) -> list[int]:
     """Render ``columns`` as the frames of one POV-Ray animation in ``workdir``; returns them.
 

@@ -26,6 +26,7 @@ import logging
 import re
 import sys
 import threading
+from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,7 +46,7 @@ logger = logging.getLogger(__package__)
 DEFAULT_JOBS = 64
 
 
-def slit_camera_vectors(cam_from_world, centre, f: float, p_v: float, height: int) -> dict:
+def slit_camera_vectors(cam_from_world: np.ndarray, centre: np.ndarray, f: float, p_v: float, height: int) -> dict:
     """POV-Ray ``perspective`` camera vectors of a slit; the one formula for every ``p_v``.
 
     Parameters
@@ -119,7 +120,7 @@ def slit_name(k: int) -> str:
 
 def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
                  executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns=None, supersample: int = 1, sandbox: povray.Runner | None = None,
+                 columns: Iterable[int] | None = None, supersample: int = 1, sandbox: povray.Runner | None = None,
                  rerender: bool = False) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 

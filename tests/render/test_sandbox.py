@@ -13,6 +13,7 @@ import shutil
 import uuid
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from render import povray, sandbox
@@ -179,3 +180,72 @@ def test_the_sandbox_has_no_network_its_own_pids_and_a_bare_root(tmp_path):
     assert root <= {".", "..", "dev", "etc", "lib", "lib32", "lib64", "proc", "usr", top}, root
     assert _inside(tmp_path, "/usr/bin/ls", "-a", f"/{top}").split() == [".", "..", tmp_path.parts[2]]
     assert set(_inside(tmp_path, "/usr/bin/ls", "/etc").split()) <= {"ld.so.cache", "povray"}
+
+
+# --- the sandbox is a runner like the plain one (render/povray.py Runner) ---------------------
+
+def test_a_batch_of_frames_gets_the_time_limits_of_its_frames():
+    """A slit batch of m frames is one run: m times the per-image wall and CPU limits, the same memory."""
+    box = sandbox.Sandbox(read=(), limits=sandbox.Limits(wall_seconds=2, cpu_seconds=3, memory_mib=512))
+    batch = box.for_frames(10)
+    assert batch.run_limits() == sandbox.Limits(wall_seconds=20, cpu_seconds=30, memory_mib=512)
+    assert box.run_limits() == box.limits and batch.limits == box.limits  # the per-image limits stay
+    assert "--cpu=30:35" in batch.command(["povray", "+Ix.pov"], Path("/tmp"))
+    assert povray.PLAIN.for_frames(10) is povray.PLAIN
+    assert box.crash_signal(128 + 11) == 11 and box.crash_signal(-11) == 11  # bwrap reports 128 + the signal
+    assert box.crash_signal(128 + 24) is None  # SIGXCPU is a limit, not a crash
+
+
+def test_a_sandboxed_slit_render_goes_in_batches_and_matches_the_plain_one(tmp_path, tiny_scenario):
+    """Sandboxed scenes render slits as batches (not one run per slit), pixel for pixel as without it."""
+    import scenes
+    from render import slits
+
+    scenario = scenes.load_scenario(tiny_scenario.path, width=12, height=8)
+    text, camera = scenes.scene_text(scenario.scene), scenario.cameras[0]
+    executable = povray.find_povray()
+    plain = slits.render_slits(text, camera, tmp_path / "plain", povray.QUALITY_OPTIONS, executable, jobs=3)
+    boxed = slits.render_slits(text, camera, tmp_path / "boxed", povray.QUALITY_OPTIONS, executable, jobs=3,
+                               sandbox=sandbox.Sandbox(read=(), limits=LIMITS))
+    assert boxed.batches == plain.batches == 3 and len(boxed.rendered) == 12
+    assert boxed.image.std() > 0
+    np.testing.assert_array_equal(boxed.image, plain.image)
+    assert not list((tmp_path / "boxed").glob(".sandbox-*"))  # every scratch folder is gone
+
+
+def test_a_runaway_slit_batch_hits_the_wall_time_of_its_frames(layout):
+    from render import slit_batches
+
+    _scene(layout, LOOP)
+    work = layout / "work"
+    vectors = {name: np.tile(value, (2, 1)) for name, value in
+               {"location": [0, 0, -5], "direction": [0, 0, 1], "up": [0, 8, 0], "right": [1, 0, 0]}.items()}
+    box = _box(layout, sandbox.Limits(wall_seconds=1, cpu_seconds=600, memory_mib=2048))
+    with pytest.raises(sandbox.SandboxLimitError, match=r"wall-time limit of 2 s \(1 s per frame x 2 frames\)"):
+        slit_batches.render_batch(povray.find_povray(), work, 0, [0, 1], slit_batches.batch_driver_text(vectors, [0, 1]),
+                                  1, 8, ("-A",), lambda k: f"col{k:05d}.png", lambda k: None, povray.Children(), box)
+    assert not list(work.glob("col*")) and not list(work.glob(".sandbox-*")) and not list(work.glob("batch*"))
+
+
+def test_a_crashed_sandboxed_run_is_retried(tmp_path, caplog):
+    """Crash retries are the runner's, for sandboxed runs too (here the unconfined sandbox of --unsafe-no-sandbox,
+    which runs a wrapper script that bwrap's bare root could not: limits and scratch folder as usual)."""
+    import logging
+
+    caplog.set_level(logging.INFO, logger="render")
+    count = tmp_path / "crashes"
+    script = tmp_path / "povray"
+    script.write_text(f"#!/bin/bash\n[ \"$1\" = --version ] && exec {povray.find_povray()} --version\n"
+                      f"n=$(cat {count} 2>/dev/null || echo 0)\n"
+                      f"if [ \"$n\" -lt 2 ]; then echo $((n + 1)) > {count}; kill -SEGV $$; fi\n"
+                      f"exec {povray.find_povray()} \"$@\"\n")
+    script.chmod(0o755)
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "scene.pov").write_text("#version 3.7;\ncamera { location <0, 0, -3> look_at 0 }\n"
+                                    "sphere { 0, 1 pigment { rgb 1 } }\n")
+    box = sandbox.Sandbox(read=(), limits=LIMITS, confine=False)
+    povray.run(str(script), work, "scene.pov", "out.png", 8, 6, sandbox=box)
+    assert povray.read_png16(work / "out.png").shape == (6, 8, 3)
+    assert "killed by SIGSEGV (signal 11)" in caplog.text and "(retry 2 of 2)" in caplog.text
+    assert count.read_text().strip() == "2" and not list(work.glob(".sandbox-*"))
