@@ -88,7 +88,7 @@ def test_the_scenario_in_the_pair_folder_reproduces_the_pair(made, tmp_path):
     out, _, _ = made
     record = manifest.read(out)[3]
     scenario = out / record["folder"] / "scenario.toml"
-    sidecars = render.render_scenario(scenario, tmp_path, jobs=1, stream=io.StringIO(), dense=False)
+    sidecars = render.render_scenario(scenario, tmp_path, jobs=1, dense=False)
     for camera in ("cam1", "cam2"):
         again, _ = render.read_image(sidecars[camera].with_suffix(".png"))
         original, _ = render.read_image(out / record["folder"] / f"{camera}.png")
