@@ -29,9 +29,11 @@ def as_array(value, name: str, shape: str | None = None, *, finite: bool = True)
         array = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         text = repr(value)
-        raise ValueError(f"{name}: expected numbers"
-                         f"{' of shape (' + shape.replace(',', ', ') + ')' if shape else ''}, "
-                         f"got {text if len(text) <= 80 else text[:77] + '...'}") from None
+        raise ValueError(
+            f"{name}: expected numbers"
+            f"{' of shape (' + shape.replace(',', ', ') + ')' if shape else ''}, "
+            f"got {text if len(text) <= 80 else text[:77] + '...'}"
+        ) from None
     if shape is not None:
         check_shape(array, name, shape)
     if finite and not np.all(np.isfinite(array)):
@@ -48,8 +50,8 @@ def check_shape(array: np.ndarray, name: str, shape: str) -> None:
     expected = "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
     ok = array.ndim >= len(dims) if leading else array.ndim == len(dims)
     if ok:
-        tail = array.shape[array.ndim - len(dims):]
-        ok = all(not d.isdigit() or int(d) == n for d, n in zip(dims, tail))
+        tail = array.shape[array.ndim - len(dims) :]
+        ok = all(not d.isdigit() or int(d) == n for d, n in zip(dims, tail, strict=True))
     if not ok:
         raise ValueError(f"{name}: expected shape {expected}, got {tuple(array.shape)}")
 

@@ -28,23 +28,43 @@ count = whole_number(1)
 def main(argv: list[str] | None = None) -> int:
     """``python -m render``: parse ``argv`` (default: the command line), render, return the exit status."""
     logs.setup()
-    parser = argparse.ArgumentParser(prog="python -m render", description=(
-        "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
-        "(ground-truth sidecar). Skips cameras already rendered from the same scenario."))
+    parser = argparse.ArgumentParser(
+        prog="python -m render",
+        description=(
+            "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
+            "(ground-truth sidecar). Skips cameras already rendered from the same scenario."
+        ),
+    )
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--mode", choices=modes.NAMES, default=None,
-                        help="render mode, default: the scenario's [render] mode")
+    parser.add_argument(
+        "--mode", choices=modes.NAMES, default=None, help="render mode, default: the scenario's [render] mode"
+    )
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
-    parser.add_argument("--jobs", type=count, default=None,
-                        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands")
-    parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
-                        help="columns per single-pass POV-Ray run, default: %(default)s")
-    parser.add_argument("--unsafe-no-sandbox", action="store_true",
-                        help="render scene files the project did not write without the sandbox "
-                             "(they can then read and write any file you can; docs/render.md)")
-    parser.add_argument("--no-dense", dest="dense", action="store_false",
-                        help="skip the dense ground truth and correspondences (render/dense.py)")
+    parser.add_argument(
+        "--jobs",
+        type=count,
+        default=None,
+        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands",
+    )
+    parser.add_argument(
+        "--band",
+        type=count,
+        default=single_pass.DEFAULT_BAND,
+        help="columns per single-pass POV-Ray run, default: %(default)s",
+    )
+    parser.add_argument(
+        "--unsafe-no-sandbox",
+        action="store_true",
+        help="render scene files the project did not write without the sandbox "
+        "(they can then read and write any file you can; docs/render.md)",
+    )
+    parser.add_argument(
+        "--no-dense",
+        dest="dense",
+        action="store_false",
+        help="skip the dense ground truth and correspondences (render/dense.py)",
+    )
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -53,15 +73,27 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(interrupt, povray.Interrupted):
             print(str(interrupt), file=sys.stderr)
         else:
-            print("interrupted: finished cameras and slits are kept; run the same command again to resume",
-                  file=sys.stderr)
+            print(
+                "interrupted: finished cameras and slits are kept; run the same command again to resume",
+                file=sys.stderr,
+            )
         return 128 + int(povray.signal_of(interrupt))
 
 
 def _render(args) -> int:
-    return run_reporting(lambda: pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force,
-                                               jobs=args.jobs, band=args.band,
-                                               unsafe_no_sandbox=args.unsafe_no_sandbox, dense=args.dense), "error")
+    return run_reporting(
+        lambda: pipeline.main(
+            args.scenarios,
+            args.out,
+            mode=args.mode,
+            force=args.force,
+            jobs=args.jobs,
+            band=args.band,
+            unsafe_no_sandbox=args.unsafe_no_sandbox,
+            dense=args.dense,
+        ),
+        "error",
+    )
 
 
 def run_reporting(work: Callable[[], object], prefix: str) -> int:

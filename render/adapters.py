@@ -77,8 +77,13 @@ class Quality:
     def settings(self, mode: str) -> dict:
         """The mode-independent part of the sidecar's ``render`` block (docs/render.md)."""
         n = self.n
-        settings = {"mode": mode, "antialias": bool(self.antialias), "supersample": n, "samples_per_pixel": n * n,
-                    "povray_options": list(self.options)}
+        settings = {
+            "mode": mode,
+            "antialias": bool(self.antialias),
+            "supersample": n,
+            "samples_per_pixel": n * n,
+            "povray_options": list(self.options),
+        }
         if self.antialias:
             settings.update(antialias_method="supersample", sampling=self.sampling)
         if self.adaptive:
@@ -126,8 +131,15 @@ class RenderAdapter(ABC):
     #: Concurrent POV-Ray processes when ``jobs`` is None.
     default_jobs: ClassVar[int]
 
-    def __init__(self, executable: str, *, jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                 probe_cache: Path | None = None, runner: povray.Runner | None = None):
+    def __init__(
+        self,
+        executable: str,
+        *,
+        jobs: int | None = None,
+        band: int = single_pass.DEFAULT_BAND,
+        probe_cache: Path | None = None,
+        runner: povray.Runner | None = None,
+    ):
         self.executable = executable
         self.jobs = int(jobs) if jobs is not None else self.default_jobs
         self.band = int(band)
@@ -139,15 +151,24 @@ class RenderAdapter(ABC):
         """The folder of one camera's POV-Ray runs inside the scenario folder ``out_dir``."""
 
     @abstractmethod
-    def render(self, scene_text: str, camera: PushbroomCamera, workdir: Path, quality: Quality, *,
-               label: str = "", rerender: bool = False) -> CameraRender:
+    def render(
+        self,
+        scene_text: str,
+        camera: PushbroomCamera,
+        workdir: Path,
+        quality: Quality,
+        *,
+        label: str = "",
+        rerender: bool = False,
+    ) -> CameraRender:
         """Render ``camera``'s panorama of ``scene_text`` in ``workdir``.
 
         ``rerender``: render everything again (``--force``) even where an earlier run left work.
         """
 
     def finish(self, workdir: Path) -> None:
-        """Called once the camera's image and sidecar are written: remove what is not kept."""
+        """Called once the camera's image and sidecar are written: remove what is not kept (nothing, by default)."""
+        return None
 
 
 class SlitsAdapter(RenderAdapter):
@@ -159,16 +180,40 @@ class SlitsAdapter(RenderAdapter):
     def workdir(self, out_dir: Path, camera_name: str) -> Path:
         return Path(out_dir) / "slits" / camera_name  # kept between runs, for resuming
 
-    def render(self, scene_text: str, camera: PushbroomCamera, workdir: Path, quality: Quality, *,
-               label: str = "", rerender: bool = False) -> CameraRender:
-        run = slits.render_slits(scene_text, camera, workdir, quality.options, self.executable, jobs=self.jobs,
-                                 label=f"{label} slits", supersample=quality.n, sandbox=self.runner,
-                                 rerender=rerender)
+    def render(
+        self,
+        scene_text: str,
+        camera: PushbroomCamera,
+        workdir: Path,
+        quality: Quality,
+        *,
+        label: str = "",
+        rerender: bool = False,
+    ) -> CameraRender:
+        run = slits.render_slits(
+            scene_text,
+            camera,
+            workdir,
+            quality.options,
+            self.executable,
+            jobs=self.jobs,
+            label=f"{label} slits",
+            supersample=quality.n,
+            sandbox=self.runner,
+            rerender=rerender,
+        )
         settings = quality.settings(self.name)
-        settings.update(jobs=self.jobs, slits_rendered=len(run.rendered), slits_reused=run.reused,
-                        slit_folder=str(workdir))
-        return CameraRender(run.image, settings, run.argv_example, runs=run.batches,
-                            columns_rendered=len(run.rendered), columns_reused=run.reused)
+        settings.update(
+            jobs=self.jobs, slits_rendered=len(run.rendered), slits_reused=run.reused, slit_folder=str(workdir)
+        )
+        return CameraRender(
+            run.image,
+            settings,
+            run.argv_example,
+            runs=run.batches,
+            columns_rendered=len(run.rendered),
+            columns_reused=run.reused,
+        )
 
 
 class SinglePassAdapter(RenderAdapter):
@@ -180,20 +225,42 @@ class SinglePassAdapter(RenderAdapter):
     def workdir(self, out_dir: Path, camera_name: str) -> Path:
         return tempfiles.run_folder(Path(out_dir) / "bands" / camera_name)  # this run's own scratch
 
-    def render(self, scene_text: str, camera: PushbroomCamera, workdir: Path, quality: Quality, *,
-               label: str = "", rerender: bool = False) -> CameraRender:
+    def render(
+        self,
+        scene_text: str,
+        camera: PushbroomCamera,
+        workdir: Path,
+        quality: Quality,
+        *,
+        label: str = "",
+        rerender: bool = False,
+    ) -> CameraRender:
         behaviour = single_pass.probe(self.executable, Path(workdir) / "probe", self.probe_cache)
         threshold = quality.adaptive_threshold if quality.adaptive else None
-        run = single_pass.render_single_pass(scene_text, camera, workdir, quality.options, self.executable,
-                                             behaviour, band=self.band, jobs=self.jobs,
-                                             label=f"{label} single-pass", supersample=quality.n,
-                                             sandbox=self.runner, adaptive_threshold=threshold)
+        run = single_pass.render_single_pass(
+            scene_text,
+            camera,
+            workdir,
+            quality.options,
+            self.executable,
+            behaviour,
+            band=self.band,
+            jobs=self.jobs,
+            label=f"{label} single-pass",
+            supersample=quality.n,
+            sandbox=self.runner,
+            adaptive_threshold=threshold,
+        )
         settings = quality.settings(self.name)
-        settings.update(distribution_type=3, band_columns=self.band, bands=run.bands,
-                        mesh_camera_behaviour=dict(vars(behaviour)))
+        settings.update(
+            distribution_type=3, band_columns=self.band, bands=run.bands, mesh_camera_behaviour=dict(vars(behaviour))
+        )
         if quality.adaptive:
-            settings.update(antialias_method="adaptive", supersampled_fraction=round(run.supersampled, 5),
-                            am1_povray_options=list(adaptive.am1_options(quality.adaptive_threshold, quality.n)))
+            settings.update(
+                antialias_method="adaptive",
+                supersampled_fraction=round(run.supersampled, 5),
+                am1_povray_options=list(adaptive.am1_options(quality.adaptive_threshold, quality.n)),
+            )
         runs = run.bands * (2 if quality.adaptive else 1)  # adaptive: a centre and an AM1 run per band
         return CameraRender(run.image, settings, run.argv_example, runs=runs, columns_rendered=camera.width)
 

@@ -79,9 +79,19 @@ def supersampled(centre16: np.ndarray, am1_16: np.ndarray) -> np.ndarray:
     return np.any(np.asarray(centre16) != np.asarray(am1_16), axis=-1)
 
 
-def render_band(executable: str, workdir: Path, scene: str, output_stem: str, width: int, height: int,
-                options: tuple[str, ...], threshold: float, n: int, children: povray.Children | None = None,
-                sandbox: povray.Runner | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def render_band(
+    executable: str,
+    workdir: Path,
+    scene: str,
+    output_stem: str,
+    width: int,
+    height: int,
+    options: tuple[str, ...],
+    threshold: float,
+    n: int,
+    children: povray.Children | None = None,
+    sandbox: povray.Runner | None = None,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Render band scene ``workdir/scene`` twice at once (centre, AM1); returns ``(box16, supersampled, argv)``.
 
     The outputs are written as ``<stem>.part-<pid>.png`` (centre) and ``<stem>-am1.part-<pid>.png``
@@ -96,8 +106,21 @@ def render_band(executable: str, workdir: Path, scene: str, output_stem: str, wi
     am1 = (*(o for o in options if o != "-A"), *am1_options(threshold, n))
     runs = {"centre": tuple(options), "am1": am1}
     with ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {kind: pool.submit(povray.run, executable, workdir, scene, names[kind], width, height,
-                                     runs[kind], children=children, sandbox=sandbox) for kind in names}
+        futures = {
+            kind: pool.submit(
+                povray.run,
+                executable,
+                workdir,
+                scene,
+                names[kind],
+                width,
+                height,
+                runs[kind],
+                children=children,
+                sandbox=sandbox,
+            )
+            for kind in names
+        }
         for future in futures.values():
             future.result()
     pixels = {}

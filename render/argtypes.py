@@ -9,7 +9,9 @@ from pushbroom._checks import whole_problem
 
 
 def whole_number(least: int) -> Callable[[str], int]:
-    """argparse type: a whole number >= ``least`` (:func:`pushbroom._checks.whole_problem`); the message names what came.
+    """argparse type: a whole number >= ``least``; the message names what came.
+
+    The test is :func:`pushbroom._checks.whole_problem`, the project's one whole-number check.
 
     >>> whole_number(1)("3")
     3
@@ -18,6 +20,7 @@ def whole_number(least: int) -> Callable[[str], int]:
     ...
     argparse.ArgumentTypeError: expected a whole number >= 2, got 1
     """
+
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -27,5 +30,6 @@ def whole_number(least: int) -> Callable[[str], int]:
         if problem is not None:
             raise argparse.ArgumentTypeError(problem)
         return value
+
     parse.__name__ = f"whole number >= {least}"
     return parse

@@ -102,14 +102,14 @@ def png_problem(data: bytes) -> str | None:
     while pos < len(data) and not ended:
         if pos + 12 > len(data):
             return f"the PNG is truncated ({len(data)} bytes, no end chunk)"
-        length = int.from_bytes(data[pos:pos + 4], "big")
-        kind = data[pos + 4:pos + 8]
+        length = int.from_bytes(data[pos : pos + 4], "big")
+        kind = data[pos + 4 : pos + 8]
         end = pos + 12 + length
         if end > len(data):
             return f"the PNG is truncated ({len(data)} bytes: chunk {kind!r} at byte {pos} runs past the end)"
-        if zlib.crc32(data[pos + 4:pos + 8 + length]) != int.from_bytes(data[end - 4:end], "big"):
+        if zlib.crc32(data[pos + 4 : pos + 8 + length]) != int.from_bytes(data[end - 4 : end], "big"):
             return f"the PNG is corrupt (chunk {kind!r} at byte {pos}: CRC mismatch)"
-        body = data[pos + 8:pos + 8 + length]
+        body = data[pos + 8 : pos + 8 + length]
         if header is None and kind != b"IHDR":
             return f"the PNG is corrupt (the first chunk is {kind!r}, not IHDR)"
         if kind == b"IHDR":
@@ -142,8 +142,10 @@ def png_problem(data: bytes) -> str | None:
     except zlib.error as error:
         return f"the PNG is corrupt (its pixel data does not inflate: {error})"
     if produced != expected or not inflate.eof:
-        return (f"the PNG is corrupt (its pixel data inflates to {produced} bytes{'' if inflate.eof else ' and stops'}, "
-                f"its header says {expected})")
+        return (
+            f"the PNG is corrupt (its pixel data inflates to {produced} bytes{'' if inflate.eof else ' and stops'}, "
+            f"its header says {expected})"
+        )
     return None
 
 

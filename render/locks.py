@@ -14,13 +14,13 @@ another process.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
 import fcntl
-import math
 import logging
+import math
 import os
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 logger = logging.getLogger(__package__)
@@ -110,10 +110,14 @@ def _acquire(fd: int, folder: Path, path: Path, timeout: float | None) -> None:
         pass
     holder = _holder(fd)
     if timeout is not None and timeout <= 0:
-        raise FolderBusy(f"{folder}: {holder} is rendering or validating this folder (lock {path}); "
-                         f"run again when it has finished, or unset {ENV_TIMEOUT} to wait for it")
-    logger.info(f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
-                + (f" (at most {timeout:g} s)" if timeout is not None else ""))
+        raise FolderBusy(
+            f"{folder}: {holder} is rendering or validating this folder (lock {path}); "
+            f"run again when it has finished, or unset {ENV_TIMEOUT} to wait for it"
+        )
+    logger.info(
+        f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
+        + (f" (at most {timeout:g} s)" if timeout is not None else "")
+    )
     if timeout is None:
         fcntl.flock(fd, fcntl.LOCK_EX)  # Ctrl-C / SIGTERM interrupt the wait
         return
@@ -124,6 +128,8 @@ def _acquire(fd: int, folder: Path, path: Path, timeout: float | None) -> None:
             return
         except BlockingIOError:
             if time.monotonic() >= deadline:
-                raise FolderBusy(f"{folder}: {_holder(fd)} still holds the lock {path} after {timeout:g} s "
-                                 f"({ENV_TIMEOUT}); run again when it has finished") from None
+                raise FolderBusy(
+                    f"{folder}: {_holder(fd)} still holds the lock {path} after {timeout:g} s "
+                    f"({ENV_TIMEOUT}); run again when it has finished"
+                ) from None
             time.sleep(0.1)

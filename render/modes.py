@@ -18,10 +18,12 @@ import importlib
 from types import MappingProxyType
 
 #: Mode name -> ``"module:class"`` of its adapter (docs/INTERFACES.md, "Render adapters").
-REGISTRY = MappingProxyType({
-    "single-pass": "render.adapters:SinglePassAdapter",
-    "slits": "render.adapters:SlitsAdapter",
-})
+REGISTRY = MappingProxyType(
+    {
+        "single-pass": "render.adapters:SinglePassAdapter",
+        "slits": "render.adapters:SlitsAdapter",
+    }
+)
 
 #: The render modes, in the order the command lines list them.
 NAMES: tuple[str, ...] = tuple(REGISTRY)

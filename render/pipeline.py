@@ -62,20 +62,39 @@ def _quality(antialias: bool, supersample, sampling: str = "uniform", threshold=
     return quality
 
 
-def _content(scenario_sha: str, scene_sha: str, camera, spec, antialias: bool, supersample: int,
-             features=(), not_seen=(), sampling: str = "uniform", threshold: float | None = None) -> dict:
+def _content(
+    scenario_sha: str,
+    scene_sha: str,
+    camera,
+    spec,
+    antialias: bool,
+    supersample: int,
+    features=(),
+    not_seen=(),
+    sampling: str = "uniform",
+    threshold: float | None = None,
+) -> dict:
     """What makes a camera's render what it is, as its sidecar records it (mode aside).
 
     The ground truth (``features`` with their observations, ``not_seen``) is part of it, so a
     sidecar whose truth was changed after rendering is not up to date.
     """
-    return _canonical({
-        "scenario": scenario_sha, "scene": scene_sha,
-        "features": groundtruth.features_block(camera, features), "not_seen": [int(i) for i in not_seen],
-        "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
-                       "width": int(camera.width)},
-        "camera": spec, "quality": _quality(antialias, int(supersample), sampling, threshold),
-    })
+    return _canonical(
+        {
+            "scenario": scenario_sha,
+            "scene": scene_sha,
+            "features": groundtruth.features_block(camera, features),
+            "not_seen": [int(i) for i in not_seen],
+            "intrinsics": {
+                "f": float(camera.f),
+                "p_v": float(camera.p_v),
+                "height": int(camera.height),
+                "width": int(camera.width),
+            },
+            "camera": spec,
+            "quality": _quality(antialias, int(supersample), sampling, threshold),
+        }
+    )
 
 
 def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
@@ -86,13 +105,19 @@ def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
     # Sidecars from before supersampling (POV-Ray's own +AM2 antialiasing) have no
     # "supersample" field: stale when antialiased, equivalent when not.
     supersample = settings.get("supersample", None if antialias else 1)
-    return settings["mode"], _canonical({
-        "scenario": data["scenario"]["sha256"], "scene": data["scene"]["sha256"],
-        "features": data["features"], "not_seen": data.get("not_seen", []),
-        "intrinsics": data["camera"]["intrinsics"], "camera": data["camera"]["spec"],
-        "quality": _quality(antialias, supersample, settings.get("sampling", "uniform"),
-                            settings.get("adaptive_threshold")),
-    })
+    return settings["mode"], _canonical(
+        {
+            "scenario": data["scenario"]["sha256"],
+            "scene": data["scene"]["sha256"],
+            "features": data["features"],
+            "not_seen": data.get("not_seen", []),
+            "intrinsics": data["camera"]["intrinsics"],
+            "camera": data["camera"]["spec"],
+            "quality": _quality(
+                antialias, supersample, settings.get("sampling", "uniform"), settings.get("adaptive_threshold")
+            ),
+        }
+    )
 
 
 def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None, str]:
@@ -130,8 +155,9 @@ def stale_cameras(path: str | Path, out: str | Path, scenario: scenes.Scenario) 
     ``validate --no-render`` to refuse a render made from another version of the scenario.
     ``path`` is the scenario file (``scenario.path``).
     """
-    verdicts = _verdicts(path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene),
-                         _suffix(scenario))
+    verdicts = _verdicts(
+        path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene), _suffix(scenario)
+    )
     return {cam_name: why for cam_name, (found, why) in verdicts.items() if found is None}
 
 
@@ -147,10 +173,19 @@ def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> di
     scenario_sha = _scenario_sha256(path)
     n = supersample_factor(settings.antialias, settings.supersample)
     verdicts = {}
-    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
-        content = _content(scenario_sha, scene_sha, camera, spec, settings.antialias, n,
-                           scenario.scene.features, scenario.not_seen.get(cam_name, ()),
-                           settings.sampling, settings.adaptive_threshold)
+    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
+        content = _content(
+            scenario_sha,
+            scene_sha,
+            camera,
+            spec,
+            settings.antialias,
+            n,
+            scenario.scene.features,
+            scenario.not_seen.get(cam_name, ()),
+            settings.sampling,
+            settings.adaptive_threshold,
+        )
         verdicts[cam_name] = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
     return verdicts
 
@@ -183,6 +218,7 @@ def scenario_folder(out: str | Path, scenario: scenes.Scenario) -> Path:
 
 
 # --- what a render hands on -------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RenderedCamera:
@@ -251,8 +287,9 @@ def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[st
     folder = scenario_folder(out, scenario)
     suffix = _suffix(scenario)
     names = tuple(scenario.CAMERA_NAMES)
-    cameras = tuple(RenderedCamera(name, folder / f"{name}.{suffix}", folder / f"{name}.json", name in rendered)
-                    for name in names)
+    cameras = tuple(
+        RenderedCamera(name, folder / f"{name}.{suffix}", folder / f"{name}.json", name in rendered) for name in names
+    )
     others = {names[0]: names[1], names[1]: names[0]}
     found = [folder / file for name in names for file in dense_truth.file_names(name, others[name]).values()]
     return RenderedScenario(str(scenario.name), folder, cameras, tuple(p for p in found if p.is_file()))
@@ -260,20 +297,45 @@ def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[st
 
 # --- the public edge: argument checks, once ---------------------------------------------
 
-def check_arguments(mode: str | None = None, jobs: int | None = None, band: int = single_pass.DEFAULT_BAND,
-                    threads: int | None = None, *, mode_optional: bool = True) -> tuple:
+
+def check_arguments(
+    mode: str | None = None,
+    jobs: int | None = None,
+    band: int = single_pass.DEFAULT_BAND,
+    threads: int | None = None,
+    *,
+    mode_optional: bool = True,
+) -> tuple:
     """``(mode, jobs, band, threads)`` checked (ValueError naming the parameter); the one place render checks them."""
     if not (mode is None and mode_optional) and mode not in MODES:
         raise ValueError(f"mode: expected one of {MODES}{' or None' if mode_optional else ''}, got {mode!r}")
-    return (mode, whole(jobs, "jobs", 1, optional=True), whole(band, "band", 1),
-            whole(threads, "threads", 1, optional=True))
+    return (
+        mode,
+        whole(jobs, "jobs", 1, optional=True),
+        whole(band, "band", 1),
+        whole(threads, "threads", 1, optional=True),
+    )
 
 
-def render_camera(scene_text: str, camera: PushbroomCamera, workdir: Path, *, mode: str, antialias: bool,
-                  supersample: int = 3, executable: str, jobs: int | None = None,
-                  band: int = single_pass.DEFAULT_BAND, probe_cache: Path | None = None, label: str = "",
-                  box: povray.Runner | None = None, rerender: bool = False, sampling: str = "uniform",
-                  adaptive_threshold: float = 0.02, threads: int | None = None) -> CameraRender:
+def render_camera(
+    scene_text: str,
+    camera: PushbroomCamera,
+    workdir: Path,
+    *,
+    mode: str,
+    antialias: bool,
+    supersample: int = 3,
+    executable: str,
+    jobs: int | None = None,
+    band: int = single_pass.DEFAULT_BAND,
+    probe_cache: Path | None = None,
+    label: str = "",
+    box: povray.Runner | None = None,
+    rerender: bool = False,
+    sampling: str = "uniform",
+    adaptive_threshold: float = 0.02,
+    threads: int | None = None,
+) -> CameraRender:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) with the adapter of ``mode``; says how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
@@ -301,15 +363,29 @@ def _legacy(legacy: dict, source) -> scenes.Scenario | None:
     if unknown:
         raise TypeError(f"render_scenario() got unexpected keyword arguments {sorted(unknown)}")
     if legacy:
-        warnings.warn("render_scenario(path, out, scenario=..., stream=...) is deprecated: pass the loaded "
-                      "Scenario (or its path) first; messages go to the 'render' logger", DeprecationWarning,
-                      stacklevel=3)
+        warnings.warn(
+            "render_scenario(path, out, scenario=..., stream=...) is deprecated: pass the loaded "
+            "Scenario (or its path) first; messages go to the 'render' logger",
+            DeprecationWarning,
+            stacklevel=3,
+        )
     return legacy.get("scenario")
 
 
-def render_scenario(scenario: scenes.Scenario | str | Path, /, out: str | Path, mode: str | None = None, force: bool = False, jobs: int | None = None,
-                    band: int = single_pass.DEFAULT_BAND, *, unsafe_no_sandbox: bool = False, dense: bool = True,
-                    threads: int | None = None, **legacy) -> RenderedScenario:
+def render_scenario(
+    scenario: scenes.Scenario | str | Path,
+    /,
+    out: str | Path,
+    mode: str | None = None,
+    force: bool = False,
+    jobs: int | None = None,
+    band: int = single_pass.DEFAULT_BAND,
+    *,
+    unsafe_no_sandbox: bool = False,
+    dense: bool = True,
+    threads: int | None = None,
+    **legacy,
+) -> RenderedScenario:
     """Render one scenario into :func:`scenario_folder`; returns the :class:`RenderedScenario` (its paths).
 
     ``scenario``: a loaded ``scenes.Scenario`` (its ``path`` is the file hashed into the
@@ -337,25 +413,40 @@ def render_scenario(scenario: scenes.Scenario | str | Path, /, out: str | Path, 
     return _render_one(loaded, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
 
 
-def _render_one(scenario: scenes.Scenario, out, mode, force: bool, jobs, band, unsafe_no_sandbox: bool,
-                dense: bool, threads) -> RenderedScenario:
+def _render_one(
+    scenario: scenes.Scenario, out, mode, force: bool, jobs, band, unsafe_no_sandbox: bool, dense: bool, threads
+) -> RenderedScenario:
     """:func:`render_scenario` with its arguments checked."""
     out_dir = scenario_folder(out, scenario)
     suffix = _suffix(scenario)
-    tempfiles.prepare_folder(out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES
-                                                      for ext in (suffix, "json"))])
+    tempfiles.prepare_folder(
+        out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES for ext in (suffix, "json"))]
+    )
     with locks.folder_lock(out_dir):  # one process at a time in out/<name>/ (render/locks.py)
-        return _render_locked(scenario, out, out_dir, suffix, mode, force, jobs, band, unsafe_no_sandbox, dense,
-                              threads)
+        return _render_locked(
+            scenario, out, out_dir, suffix, mode, force, jobs, band, unsafe_no_sandbox, dense, threads
+        )
 
 
-def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, suffix: str, mode, force: bool, jobs, band,
-                   unsafe_no_sandbox: bool, dense: bool, threads: int | None = None) -> RenderedScenario:
+def _render_locked(
+    scenario: scenes.Scenario,
+    out,
+    out_dir: Path,
+    suffix: str,
+    mode,
+    force: bool,
+    jobs,
+    band,
+    unsafe_no_sandbox: bool,
+    dense: bool,
+    threads: int | None = None,
+) -> RenderedScenario:
     """:func:`render_scenario` once the folder is locked."""
     path = Path(scenario.path)
     settings = scenario.render
-    remove_stale_temporaries([Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands")
-                                                     for name in scenario.CAMERA_NAMES])
+    remove_stale_temporaries(
+        [Path(out), out_dir] + [out_dir / kind / name for kind in ("slits", "bands") for name in scenario.CAMERA_NAMES]
+    )
     for name in scenario.CAMERA_NAMES:
         for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
             logger.info(f"removed the scratch folder {folder} of process {pid}, which is not running")
@@ -373,65 +464,99 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, suffix: str, m
             stale[cam_name] = why
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
-    quality = Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold,
-                      threads)
+    quality = Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold, threads)
     rendered = []
     executable, box, adapter = None, None, None
-    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
+    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
         image_path = out_dir / f"{cam_name}.{suffix}"
         sidecar_path = out_dir / f"{cam_name}.json"
         if cam_name in on_disk:
-            logger.info(f"{out_dir.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped "
-                        f"({image_path}, {sidecar_path})")
+            logger.info(
+                f"{out_dir.name}/{cam_name}: up to date ({on_disk[cam_name]}), skipped ({image_path}, {sidecar_path})"
+            )
             continue
         if cam_name in stale:
             logger.info(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}")
         if adapter is None:
             executable = povray.find_povray()
             box = sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
-            adapter = modes.adapter_class(render_mode)(executable, jobs=jobs, band=band,
-                                                       probe_cache=Path(out) / "povray-probe.json", runner=box)
+            adapter = modes.adapter_class(render_mode)(
+                executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json", runner=box
+            )
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = adapter.workdir(out_dir, cam_name)
         start = time.monotonic()
-        result = adapter.render(scene_text, camera, workdir, quality, label=f"{out_dir.name}/{cam_name}",
-                                rerender=force)
+        result = adapter.render(
+            scene_text, camera, workdir, quality, label=f"{out_dir.name}/{cam_name}", rerender=force
+        )
         seconds = time.monotonic() - start
         block = groundtruth.camera_block(camera, spec)
-        metadata = {"camera": cam_name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
-                    "trajectory_spec": spec.get("trajectory") if spec else None,
-                    "column_poses": block["trajectory"]["column_poses"],
-                    "pose_fields": block["trajectory"]["pose_fields"]}
+        metadata = {
+            "camera": cam_name,
+            "scenario": scenario.name,
+            "intrinsics": block["intrinsics"],
+            "trajectory_spec": spec.get("trajectory") if spec else None,
+            "column_poses": block["trajectory"]["column_poses"],
+            "pose_fields": block["trajectory"]["pose_fields"],
+        }
         images.write_image(image_path, result.image, metadata, bits=bits)
         sidecar = groundtruth.build_sidecar(
             scenario={"name": scenario.name, "file": str(path), "sha256": scenario_sha, "width": scenario.width},
-            camera_name=cam_name, camera=camera, camera_spec=spec, features=scenario.scene.features,
-            image={"file": image_path.name, "format": suffix, "bits": 16 if suffix == "exr" else bits,
-                   "encoding": "linear half float" if suffix == "exr" else "sRGB",
-                   "width": camera.width, "height": camera.height},
+            camera_name=cam_name,
+            camera=camera,
+            camera_spec=spec,
+            features=scenario.scene.features,
+            image={
+                "file": image_path.name,
+                "format": suffix,
+                "bits": 16 if suffix == "exr" else bits,
+                "encoding": "linear half float" if suffix == "exr" else "sRGB",
+                "width": camera.width,
+                "height": camera.height,
+            },
             render={**result.settings, "seconds": round(seconds, 3), **sandbox.record(box)},
-            povray={"version": povray.povray_version(executable), "executable": executable,
-                    "command_line": result.argv, "working_directory": str(workdir)},
-            scene_text=scene_text, scene_file="scene.pov", not_seen=scenario.not_seen.get(cam_name, ()))
+            povray={
+                "version": povray.povray_version(executable),
+                "executable": executable,
+                "command_line": result.argv,
+                "working_directory": str(workdir),
+            },
+            scene_text=scene_text,
+            scene_file="scene.pov",
+            not_seen=scenario.not_seen.get(cam_name, ()),
+        )
         groundtruth.write_json(sidecar_path, sidecar)
         adapter.finish(workdir)
-        logger.info(f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
-                    f"{seconds:.1f} s -> {image_path}, {sidecar_path}")
+        logger.info(
+            f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
+            f"{seconds:.1f} s -> {image_path}, {sidecar_path}"
+        )
         rendered.append(cam_name)
     if dense:
         # stderr, as every message of render (render/dense.py still takes a stream; its helper moves it to logging)
-        dense_truth.update(out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force,
-                           stream=sys.stderr)
+        dense_truth.update(
+            out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force, stream=sys.stderr
+        )
     return outputs(out, scenario, rendered=rendered)
 
 
-def main(scenarios: Sequence[str | Path], out: str | Path, mode: str | None = None, force: bool = False, jobs: int | None = None,
-         band: int = single_pass.DEFAULT_BAND, unsafe_no_sandbox: bool = False, dense: bool = True,
-         threads: int | None = None) -> dict[str, RenderedScenario]:
+def main(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    mode: str | None = None,
+    force: bool = False,
+    jobs: int | None = None,
+    band: int = single_pass.DEFAULT_BAND,
+    unsafe_no_sandbox: bool = False,
+    dense: bool = True,
+    threads: int | None = None,
+) -> dict[str, RenderedScenario]:
     """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``."""
     mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
     loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
-    return {str(path): _render_one(scenario, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
-            for path, scenario in zip(scenarios, loaded)}
+    return {
+        str(path): _render_one(scenario, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
+        for path, scenario in zip(scenarios, loaded, strict=True)
+    }

@@ -12,11 +12,11 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
+import logging
 import os
 import re
 import shutil
 import signal
-import logging
 import subprocess
 import threading
 from collections.abc import Iterator, Sequence
@@ -76,8 +76,11 @@ class PovrayError(RuntimeError):
         self.messages = messages
         self.argv = argv
         lines = "\n".join(f"  {m}" for m in messages) or "  (POV-Ray printed no error line)"
-        kept = (f"The scene file is kept for inspection: {self.scene}" if self.scene.is_file() else
-                f"The scene file {self.scene} is gone (another process removed it)")
+        kept = (
+            f"The scene file is kept for inspection: {self.scene}"
+            if self.scene.is_file()
+            else f"The scene file {self.scene} is gone (another process removed it)"
+        )
         super().__init__(f"{self.headline()}:\n{lines}\n{kept}\nCommand (run in {self.scene.parent}): {' '.join(argv)}")
 
     def headline(self) -> str:
@@ -171,8 +174,15 @@ class Children:
         with self._lock:  # so that terminate() cannot miss a process being started
             if self.stopped:
                 raise RunCancelled("the render was interrupted; this run was not started")
-            process = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                       preexec_fn=_die_with_parent, stdin=subprocess.DEVNULL)
+            process = subprocess.Popen(
+                argv,
+                cwd=cwd,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                preexec_fn=_die_with_parent,
+                stdin=subprocess.DEVNULL,
+            )
             self._running.add(process)
         return process
 
@@ -227,9 +237,11 @@ def find_povray(executable: str | None = None) -> str:
         if os.path.isfile(name) and os.access(name, os.X_OK):
             return os.path.abspath(name)
         problem = "does not exist" if not os.path.exists(name) else "is not an executable file"
-        raise PovrayMissingError(f"POV-Ray: {source}{name} {problem}; point "
-                                 f"{'POVRAY' if from_environment else 'it'} at the povray executable, or install "
-                                 f"POV-Ray with:  {INSTALL_HINT}")
+        raise PovrayMissingError(
+            f"POV-Ray: {source}{name} {problem}; point "
+            f"{'POVRAY' if from_environment else 'it'} at the povray executable, or install "
+            f"POV-Ray with:  {INSTALL_HINT}"
+        )
     path = shutil.which(name)
     if path is None:
         raise PovrayMissingError(
@@ -239,12 +251,13 @@ def find_povray(executable: str | None = None) -> str:
     return path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def povray_version(executable: str) -> str:
     """The version POV-Ray reports, e.g. ``"3.7.0.10.unofficial"``."""
     try:
-        result = subprocess.run([executable, "--version"], capture_output=True, text=True, timeout=60,
-                                stdin=subprocess.DEVNULL)
+        result = subprocess.run(
+            [executable, "--version"], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
+        )
     except (OSError, subprocess.TimeoutExpired) as error:
         raise PovrayMissingError(f"{executable} --version did not run ({error})") from None
     match = re.search(r"POV-Ray\s+(\d[\w.\-]*)", result.stdout + result.stderr)
@@ -285,16 +298,32 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         pass
 
 
-def render_argv(executable: str, scene: str, output: str, width: int, height: int,
-                options: tuple[str, ...] = (), file_gamma: str = "sRGB") -> list[str]:
+def render_argv(
+    executable: str,
+    scene: str,
+    output: str,
+    width: int,
+    height: int,
+    options: tuple[str, ...] = (),
+    file_gamma: str = "sRGB",
+) -> list[str]:
     """The command line of one run; ``scene`` and ``output`` relative to the scratch folder."""
-    return [executable, *BASE_OPTIONS, f"File_Gamma={file_gamma}", f"+W{int(width)}",
-            f"+H{int(height)}", *options, f"+I{scene}", f"+O{output}"]
+    return [
+        executable,
+        *BASE_OPTIONS,
+        f"File_Gamma={file_gamma}",
+        f"+W{int(width)}",
+        f"+H{int(height)}",
+        *options,
+        f"+I{scene}",
+        f"+O{output}",
+    ]
 
 
 #: A run killed by one of these signals crashed (it was not stopped): it is retried.
-CRASH_SIGNALS = frozenset({signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGILL, signal.SIGFPE,
-                           signal.SIGSYS, signal.SIGTRAP})
+CRASH_SIGNALS = frozenset(
+    {signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGILL, signal.SIGFPE, signal.SIGSYS, signal.SIGTRAP}
+)
 #: How many times a crashed run is run again before the render fails.
 RETRIES = 2
 
@@ -319,7 +348,7 @@ class Runner:
     #: Whether runs are confined (recorded in the sidecar by render/sandbox.py).
     confine = False
 
-    def for_frames(self, count: int) -> "Runner":
+    def for_frames(self, count: int) -> Runner:
         """This runner for a run that renders ``count`` frames (the plain runner has no limits to scale)."""
         return self
 
@@ -352,9 +381,19 @@ class Runner:
 PLAIN = Runner()
 
 
-def run(executable: str, workdir: Path, scene: str, output: str, width: int, height: int,
-        options: tuple[str, ...] = (), file_gamma: str = "sRGB",
-        timeout: float | None = None, children: Children | None = None, sandbox: Runner | None = None) -> list[str]:
+def run(
+    executable: str,
+    workdir: Path,
+    scene: str,
+    output: str,
+    width: int,
+    height: int,
+    options: tuple[str, ...] = (),
+    file_gamma: str = "sRGB",
+    timeout: float | None = None,
+    children: Children | None = None,
+    sandbox: Runner | None = None,
+) -> list[str]:
     """Render ``workdir/scene`` to ``workdir/output`` (both relative names); returns the argv.
 
     ``children``: the render's :class:`Children`, through which an interrupt stops this run.
@@ -366,8 +405,15 @@ def run(executable: str, workdir: Path, scene: str, output: str, width: int, hei
     return execute(argv, workdir, scene, output, children, timeout, sandbox)
 
 
-def execute(argv: list[str], workdir: Path, scene: str, output: str, children: Children | None = None,
-            timeout: float | None = None, runner: Runner | None = None) -> list[str]:
+def execute(
+    argv: list[str],
+    workdir: Path,
+    scene: str,
+    output: str,
+    children: Children | None = None,
+    timeout: float | None = None,
+    runner: Runner | None = None,
+) -> list[str]:
     """Run POV-Ray's ``argv`` (:func:`render_argv`) through ``runner`` until ``workdir/output`` is written.
 
     A run that crashes (killed by a signal of :data:`CRASH_SIGNALS`, e.g. SIGSEGV) is run
@@ -385,8 +431,10 @@ def execute(argv: list[str], workdir: Path, scene: str, output: str, children: C
             signum = runner.crash_signal(returncode)
             if signum is not None and attempt < RETRIES:
                 (folder / output).unlink(missing_ok=True)  # whatever the crashed run wrote
-                logger.warning(f"POV-Ray was killed by {_signal_name(signum)} rendering {workdir / scene} -> "
-                               f"{output}; running it again (retry {attempt + 1} of {RETRIES})")
+                logger.warning(
+                    f"POV-Ray was killed by {_signal_name(signum)} rendering {workdir / scene} -> "
+                    f"{output}; running it again (retry {attempt + 1} of {RETRIES})"
+                )
                 continue
             error = runner.failure(returncode, stderr, workdir / scene, argv, (folder / output).is_file())
             if error is not None:
@@ -397,8 +445,15 @@ def execute(argv: list[str], workdir: Path, scene: str, output: str, children: C
     raise AssertionError("unreachable: the last attempt returns or raises")  # pragma: no cover
 
 
-def _run_once(command: list[str], folder: Path, children: Children, runner: Runner, scene: Path,
-              argv: list[str], timeout: float | None) -> tuple[int, str]:
+def _run_once(
+    command: list[str],
+    folder: Path,
+    children: Children,
+    runner: Runner,
+    scene: Path,
+    argv: list[str],
+    timeout: float | None,
+) -> tuple[int, str]:
     """One POV-Ray process: ``(returncode, stderr)``; :class:`RunCancelled` if it was stopped.
 
     The process runs ``command`` in ``folder``; after ``runner.wall_seconds(timeout)`` it is

@@ -96,8 +96,11 @@ class Limits:
     memory_mib: int
 
     #: Where each limit is set in a scenario file, for the messages.
-    FIELDS = {"wall_seconds": "scene.sandbox.wall_seconds", "cpu_seconds": "scene.sandbox.cpu_seconds",
-              "memory_mib": "scene.sandbox.memory_mib"}
+    FIELDS = {
+        "wall_seconds": "scene.sandbox.wall_seconds",
+        "cpu_seconds": "scene.sandbox.cpu_seconds",
+        "memory_mib": "scene.sandbox.memory_mib",
+    }
 
 
 class SandboxLimitError(povray.PovrayError):
@@ -109,7 +112,7 @@ class SandboxLimitError(povray.PovrayError):
         self.args = (f"{problem} (raise it with {Limits.FIELDS[limit]} in the scenario)\n{self.args[0]}",)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def include_folders(executable: str) -> tuple[str, ...]:
     """POV-Ray's own library folders: ``Library_Path`` of ``/etc/povray/*/povray.ini``, else the default."""
     found = []
@@ -156,9 +159,27 @@ def bwrap_argv(bwrap: str, executable: str, read: tuple[Path, ...], scratch: Pat
     for folder in folders + sorted({t for f in folders if f.is_dir() for t in _link_targets(f)}):
         if folder.is_dir():
             argv += ["--ro-bind", str(folder), str(folder)]
-    argv += ["--bind", str(scratch), str(scratch), "--proc", "/proc", "--dev", "/dev", "--remount-ro", "/",
-             "--chdir", str(scratch), "--clearenv", "--setenv", "HOME", str(scratch),
-             "--setenv", "PATH", str(Path(executable).parent), "--"]
+    argv += [
+        "--bind",
+        str(scratch),
+        str(scratch),
+        "--proc",
+        "/proc",
+        "--dev",
+        "/dev",
+        "--remount-ro",
+        "/",
+        "--chdir",
+        str(scratch),
+        "--clearenv",
+        "--setenv",
+        "HOME",
+        str(scratch),
+        "--setenv",
+        "PATH",
+        str(Path(executable).parent),
+        "--",
+    ]
     return argv
 
 
@@ -169,7 +190,7 @@ def prlimit_argv(prlimit: str, limits: Limits) -> list[str]:
     return [prlimit, f"--cpu={cpu}:{cpu + 5}", f"--as={memory}:{memory}", "--"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def check_available(executable: str) -> str | None:
     """Why the sandbox cannot be built on this machine (``None`` when it can).
 
@@ -188,8 +209,10 @@ def check_available(executable: str) -> str | None:
             return f"bwrap could not start POV-Ray ({error})"
     if result.returncode != 0 or "POV-Ray" not in result.stdout + result.stderr:
         reason = (result.stderr.strip().splitlines() or ["no message"])[-1]
-        return (f"bwrap could not build the sandbox ({reason}); this kernel may not allow user "
-                "namespaces (sysctl user.max_user_namespaces, kernel.unprivileged_userns_clone)")
+        return (
+            f"bwrap could not build the sandbox ({reason}); this kernel may not allow user "
+            "namespaces (sysctl user.max_user_namespaces, kernel.unprivileged_userns_clone)"
+        )
     return None
 
 
@@ -198,7 +221,8 @@ def refusal(scene: str, reason: str) -> SandboxUnavailable:
     return SandboxUnavailable(
         f"{scene}: refusing to render a POV-Ray scene the project did not write without the sandbox: "
         f"{reason}. A scene can read and write any file you can and run forever (docs/render.md, "
-        f"'The sandbox'). Fix the sandbox, or render without it explicitly with {UNSAFE_FLAG}.")
+        f"'The sandbox'). Fix the sandbox, or render without it explicitly with {UNSAFE_FLAG}."
+    )
 
 
 #: Work folders already swept by :func:`remove_stale` in this process (slit mode runs thousands of times in one).
@@ -240,14 +264,15 @@ class Sandbox(povray.Runner):
     confine: bool = True
     frames: int = 1
 
-    def for_frames(self, count: int) -> "Sandbox":
+    def for_frames(self, count: int) -> Sandbox:
         """This sandbox for a run of ``count`` frames (its time limits scaled, see ``frames``)."""
         return replace(self, frames=max(1, int(count)))
 
     def run_limits(self) -> Limits:
         """The limits of one run of :attr:`frames` images."""
-        return Limits(self.limits.wall_seconds * self.frames, self.limits.cpu_seconds * self.frames,
-                      self.limits.memory_mib)
+        return Limits(
+            self.limits.wall_seconds * self.frames, self.limits.cpu_seconds * self.frames, self.limits.memory_mib
+        )
 
     def _said(self, limit: str) -> str:
         """A time limit of the run as the messages say it: ``"2 s"``, or ``"20 s (2 s per frame x 10 frames)"``."""
@@ -265,8 +290,15 @@ class Sandbox(povray.Runner):
             command += bwrap_argv(shutil.which("bwrap") or "bwrap", executable, self.read, scratch)
         return command + [executable, *library, *options]
 
-    def run(self, argv: list[str], workdir: Path, scene: str, output: str,
-            children: povray.Children, timeout: float | None = None) -> list[str]:
+    def run(
+        self,
+        argv: list[str],
+        workdir: Path,
+        scene: str,
+        output: str,
+        children: povray.Children,
+        timeout: float | None = None,
+    ) -> list[str]:
         """Run POV-Ray's ``argv`` (from :func:`render.povray.render_argv`) confined; returns ``argv``.
 
         ``scene`` and ``output`` are the names relative to ``workdir`` that ``argv`` uses. The
@@ -300,24 +332,49 @@ class Sandbox(povray.Runner):
 
     def timed_out(self, wall: float, scene: Path, returncode: int, stderr: str, argv: list[str]) -> BaseException:
         said = f"{wall:g} s" if wall < self.run_limits().wall_seconds else self._said("wall_seconds")
-        return SandboxLimitError("wall_seconds", f"POV-Ray was stopped: the wall-time limit of {said} was hit",
-                                 scene, returncode, povray.parse_messages(stderr), argv)
+        return SandboxLimitError(
+            "wall_seconds",
+            f"POV-Ray was stopped: the wall-time limit of {said} was hit",
+            scene,
+            returncode,
+            povray.parse_messages(stderr),
+            argv,
+        )
 
-    def failure(self, returncode: int, stderr: str, scene: Path, argv: list[str],
-                wrote: bool) -> povray.PovrayError | None:
+    def failure(
+        self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool
+    ) -> povray.PovrayError | None:
         """The error of a failed run: a limit by name, else :class:`render.povray.PovrayError`."""
         messages = povray.parse_messages(stderr)
         signum = _signal(returncode)
         if signum == signal.SIGXCPU:
-            return SandboxLimitError("cpu_seconds", f"POV-Ray was stopped: the CPU-time limit of "
-                                     f"{self._said('cpu_seconds')} was hit", scene, returncode, messages, argv)
+            return SandboxLimitError(
+                "cpu_seconds",
+                f"POV-Ray was stopped: the CPU-time limit of {self._said('cpu_seconds')} was hit",
+                scene,
+                returncode,
+                messages,
+                argv,
+            )
         if signum == signal.SIGKILL:
-            return SandboxLimitError("cpu_seconds", f"POV-Ray was killed (SIGKILL): the CPU-time hard limit of "
-                                     f"{self._said('cpu_seconds')} + 5 s was hit, or the system ran out of memory",
-                                     scene, returncode, messages, argv)
+            return SandboxLimitError(
+                "cpu_seconds",
+                f"POV-Ray was killed (SIGKILL): the CPU-time hard limit of "
+                f"{self._said('cpu_seconds')} + 5 s was hit, or the system ran out of memory",
+                scene,
+                returncode,
+                messages,
+                argv,
+            )
         if _OUT_OF_MEMORY.search(stderr):
-            return SandboxLimitError("memory_mib", f"POV-Ray failed: the memory limit of {self.limits.memory_mib} "
-                                     "MiB was hit", scene, returncode, messages, argv)
+            return SandboxLimitError(
+                "memory_mib",
+                f"POV-Ray failed: the memory limit of {self.limits.memory_mib} MiB was hit",
+                scene,
+                returncode,
+                messages,
+                argv,
+            )
         if returncode != 0 or not wrote:
             return povray.PovrayError(scene, returncode, messages, argv)
         return None
@@ -365,6 +422,12 @@ def record(box: Sandbox | None) -> dict:
     """What the sidecar's ``render`` block records of the sandbox: ``{"sandbox": ...}``, or nothing."""
     if box is None:
         return {}
-    return {"sandbox": {"confined": box.confine, "read": [str(p) for p in box.read],
-                        "wall_seconds": box.limits.wall_seconds, "cpu_seconds": box.limits.cpu_seconds,
-                        "memory_mib": box.limits.memory_mib}}
+    return {
+        "sandbox": {
+            "confined": box.confine,
+            "read": [str(p) for p in box.read],
+            "wall_seconds": box.limits.wall_seconds,
+            "cpu_seconds": box.limits.cpu_seconds,
+            "memory_mib": box.limits.memory_mib,
+        }
+    }

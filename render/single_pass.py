@@ -146,7 +146,7 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
             "use --mode slits"
         )
     normal_sign = 1
-    y, x = np.mgrid[1:h - 1, 1:w - 1].astype(np.float64)
+    y, x = np.mgrid[1 : h - 1, 1 : w - 1].astype(np.float64)
     u_offset = float(np.median(red * w - x))
     slope = np.polyfit(y[:, 0], green[:, 0], 1)[0]
     v_sign = 1 if slope > 0 else -1
@@ -159,11 +159,11 @@ def _behaviour_from_probe(pixels: np.ndarray, version: str) -> MeshCameraBehavio
         raise ProbeError(f"mesh_camera probe: pixel -> UV is not affine (error {error:.3g} px); use --mode slits")
     # Offsets are whole multiples of half a pixel in every build seen; round off the
     # 16-bit quantisation so that the cached numbers are exact.
-    return MeshCameraBehaviour(round(u_offset * 2) / 2, round(v_offset * 2) / 2, v_origin, v_sign,
-                               normal_sign, version)
+    return MeshCameraBehaviour(round(u_offset * 2) / 2, round(v_offset * 2) / 2, v_origin, v_sign, normal_sign, version)
 
 
 # --- the camera mesh ---------------------------------------------------------------------
+
 
 def detector_extent(height: int, p_v: float) -> tuple[float, float]:
     """Detector coordinates ``(v_top, v_bottom)`` of the quad edges, symmetric about ``p_v``."""
@@ -177,8 +177,9 @@ def detector_extent(height: int, p_v: float) -> tuple[float, float]:
     return float(v_top), float(v_bottom)
 
 
-def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCameraBehaviour,
-                     supersample: int = 1) -> tuple[str, int, int, int]:
+def mesh_camera_text(
+    camera: PushbroomCamera, columns: range, behaviour: MeshCameraBehaviour, supersample: int = 1
+) -> tuple[str, int, int, int]:
     """The ``camera { mesh_camera { ... } }`` of a band of columns.
 
     Returns the SDL text, the band image's width and height (margins included) and the
@@ -201,15 +202,22 @@ def mesh_camera_text(camera: PushbroomCamera, columns: range, behaviour: MeshCam
     x_edge = n * (np.arange(len(columns))[:, None] + 0.5 + sx[None, :]) + 0.5
     y_edge = (n * (v_edge - v_top) + 0.5)[None, :].repeat(len(columns), 0)
     u_tex, v_tex = behaviour.uv(x_edge, y_edge, image_w, image_h)
-    positions = centre[:, None, :] + QUAD_HALF * 2 * (sx[None, :, None] * i[:, None, :] + sy[None, :, None] * j[:, None, :])
-    normals = (f * k[:, None, :] + (v_edge - p_v)[None, :, None] * j[:, None, :]
-               + sx[None, :, None] * i[:, None, :]) * behaviour.normal_sign
+    positions = centre[:, None, :] + QUAD_HALF * 2 * (
+        sx[None, :, None] * i[:, None, :] + sy[None, :, None] * j[:, None, :]
+    )
+    normals = (
+        f * k[:, None, :] + (v_edge - p_v)[None, :, None] * j[:, None, :] + sx[None, :, None] * i[:, None, :]
+    ) * behaviour.normal_sign
     count = len(columns)
     base = 4 * np.arange(count)
-    faces = np.concatenate([np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)], 1).reshape(-1, 3)
+    faces = np.concatenate(
+        [np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)], 1
+    ).reshape(-1, 3)
     vertex_lines = ",\n".join(povray.vec(p) for p in positions.reshape(-1, 3))
     normal_lines = ",\n".join(povray.vec(v) for v in normals.reshape(-1, 3))
-    uv_lines = ",\n".join(f"<{a!r}, {b!r}>" for a, b in zip(u_tex.ravel().tolist(), v_tex.ravel().tolist()))
+    uv_lines = ",\n".join(
+        f"<{a!r}, {b!r}>" for a, b in zip(u_tex.ravel().tolist(), v_tex.ravel().tolist(), strict=True)
+    )
     face_lines = ",\n".join(f"<{a}, {b}, {c}>" for a, b, c in faces.tolist())
     text = (
         f"// mesh_camera type 3 for columns {columns.start}..{columns.stop - 1}: one quad per column\n"
@@ -229,7 +237,7 @@ def band_ranges(width: int, band: int = DEFAULT_BAND) -> list[range]:
     """Split ``0 .. width - 1`` into near-equal bands of at most ``band`` columns."""
     count = max(1, math.ceil(width / band))
     edges = np.linspace(0, width, count + 1).round().astype(int)
-    return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
+    return [range(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def box_average(pixels16: np.ndarray, n: int) -> np.ndarray:
@@ -239,7 +247,7 @@ def box_average(pixels16: np.ndarray, n: int) -> np.ndarray:
     POV-Ray's own antialiasing also averages its samples in linear light.
     """
     height, width = pixels16.shape[0] // n, pixels16.shape[1] // n
-    linear = images.linear_from_srgb(pixels16[:n * height, :n * width] / 65535.0)
+    linear = images.linear_from_srgb(pixels16[: n * height, : n * width] / 65535.0)
     mean = linear.reshape(height, n, width, n, 3).mean(axis=(1, 3))
     return np.round(images.srgb_from_linear(mean) * 65535.0).astype(np.uint16)
 
@@ -253,11 +261,20 @@ class SinglePassRun:
     supersampled: float | None = None  # adaptive: fraction of pixels supersampled (render/adaptive.py)
 
 
-def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
-                       executable: str, behaviour: MeshCameraBehaviour, band: int = DEFAULT_BAND,
-                       jobs: int = DEFAULT_JOBS, label: str = "single-pass", supersample: int = 1,
-                       sandbox: povray.Runner | None = None,
-                       adaptive_threshold: float | None = None) -> SinglePassRun:
+def render_single_pass(
+    scene_text: str,
+    camera: PushbroomCamera,
+    workdir: Path,
+    options: tuple[str, ...],
+    executable: str,
+    behaviour: MeshCameraBehaviour,
+    band: int = DEFAULT_BAND,
+    jobs: int = DEFAULT_JOBS,
+    label: str = "single-pass",
+    supersample: int = 1,
+    sandbox: povray.Runner | None = None,
+    adaptive_threshold: float | None = None,
+) -> SinglePassRun:
     """Render the panorama of ``camera`` with mesh_camera runs, one per band of columns.
 
     ``supersample`` ``n > 1`` renders every pixel as ``n x n`` sub-pixels (no POV-Ray
@@ -289,24 +306,36 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
         partial = f"{name}.part-{os.getpid()}.png"
-        povray.run(executable, workdir, f"{name}.pov", partial, image_w, image_h, options, children=children,
-                   sandbox=sandbox)
+        povray.run(
+            executable, workdir, f"{name}.pov", partial, image_w, image_h, options, children=children, sandbox=sandbox
+        )
         pixels = povray.read_png16(workdir / partial)
         (workdir / partial).unlink()
         # Recorded with the band's own name, not the run's temporary one (which holds our pid).
         argv = povray.render_argv(executable, f"{name}.pov", f"{name}.png", image_w, image_h, options)
-        pixels = pixels[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
-        image[:, columns.start:columns.stop] = pixels if n == 1 else box_average(pixels, n)
+        pixels = pixels[row0 : row0 + n * camera.height, 1 : 1 + n * len(columns)]
+        image[:, columns.start : columns.stop] = pixels if n == 1 else box_average(pixels, n)
         return argv
 
     def _adaptive_band(index: int, columns: range):
         text, image_w, image_h, row0 = mesh_camera_text(camera, columns, behaviour, 1)
         name = f"band{index:03d}"
         (workdir / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n' + text)
-        box, sampled, argv = adaptive.render_band(executable, workdir, f"{name}.pov", name, image_w, image_h,
-                                                  options, adaptive_threshold, n, children=children, sandbox=sandbox)
-        image[:, columns.start:columns.stop] = box[row0:row0 + camera.height, 1:1 + len(columns)]
-        flagged.append(sampled[row0:row0 + camera.height, 1:1 + len(columns)].sum())
+        box, sampled, argv = adaptive.render_band(
+            executable,
+            workdir,
+            f"{name}.pov",
+            name,
+            image_w,
+            image_h,
+            options,
+            adaptive_threshold,
+            n,
+            children=children,
+            sandbox=sandbox,
+        )
+        image[:, columns.start : columns.stop] = box[row0 : row0 + camera.height, 1 : 1 + len(columns)]
+        flagged.append(sampled[row0 : row0 + camera.height, 1 : 1 + len(columns)].sum())
         return argv
 
     progress = Progress(len(bands), label)
@@ -320,8 +349,10 @@ def render_single_pass(scene_text: str, camera: PushbroomCamera, workdir: Path, 
         children.abandon(pool, workdir, "band")
         if not isinstance(error, KeyboardInterrupt):
             raise
-        raise povray.Interrupted(f"{label}: interrupted: single-pass bands are not kept; run the same command "
-                                 "again to render this camera", povray.signal_of(error)) from None
+        raise povray.Interrupted(
+            f"{label}: interrupted: single-pass bands are not kept; run the same command again to render this camera",
+            povray.signal_of(error),
+        ) from None
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         progress.close()

@@ -44,15 +44,20 @@ def batch_driver_text(vectors: dict, columns: Iterable[int]) -> str:
     ``vectors`` is :func:`render.slits.slit_camera_vectors` of every column ``(W, 3)`` arrays.
     """
     columns = [int(k) for k in columns]
-    lines = [f"// Slits {columns[0]}..{columns[-1]} ({len(columns)} columns), frame m renders column Slit_column[m].",
-             "#version 3.7;", '#include "scene.inc"',
-             f"#declare Slit_column = array[{len(columns)}] {{{', '.join(map(str, columns))}}};"]
+    lines = [
+        f"// Slits {columns[0]}..{columns[-1]} ({len(columns)} columns), frame m renders column Slit_column[m].",
+        "#version 3.7;",
+        '#include "scene.inc"',
+        f"#declare Slit_column = array[{len(columns)}] {{{', '.join(map(str, columns))}}};",
+    ]
     for name in ("location", "direction", "up", "right"):
         rows = ",\n  ".join(povray.vec(vectors[name][k]) for k in columns)
         lines.append(f"#declare Slit_{name} = array[{len(columns)}] {{\n  {rows}\n}};")
     lines.append("#declare M = frame_number;")
-    lines.append("camera { perspective location Slit_location[M] direction Slit_direction[M]\n"
-                 f"         up Slit_up[M] right Slit_right[M] {povray.SCENE_FRAME_SDL} }}")
+    lines.append(
+        "camera { perspective location Slit_location[M] direction Slit_direction[M]\n"
+        f"         up Slit_up[M] right Slit_right[M] {povray.SCENE_FRAME_SDL} }}"
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -70,10 +75,20 @@ def png_whole(path: Path) -> bool:
         return False
 
 
-def render_batch(executable: str, workdir: Path, index: int, columns: Iterable[int], driver: str, width: int,
-                 height: int, options: tuple[str, ...], slit_name: Callable[[int], str],
-                 on_done: Callable[[int], None], children: povray.Children,
-                 runner: povray.Runner | None = None) -> list[int]:
+def render_batch(
+    executable: str,
+    workdir: Path,
+    index: int,
+    columns: Iterable[int],
+    driver: str,
+    width: int,
+    height: int,
+    options: tuple[str, ...],
+    slit_name: Callable[[int], str],
+    on_done: Callable[[int], None],
+    children: povray.Children,
+    runner: povray.Runner | None = None,
+) -> list[int]:
     """Render ``columns`` as the frames of one POV-Ray animation in ``workdir``; returns them.
 
     ``driver`` is :func:`batch_driver_text` for these columns; each finished frame is renamed
@@ -92,16 +107,30 @@ def render_batch(executable: str, workdir: Path, index: int, columns: Iterable[i
     stem = f"batch{index}.part-{pid}-f"
     (workdir / scene).write_text(driver)
     if len(columns) > 1:  # POV-Ray appends the frame number to the name
-        argv = povray.render_argv(executable, scene, f"{stem}.png", width, height,
-                                  (*options, "+KFI0", f"+KFF{len(columns) - 1}"))
+        argv = povray.render_argv(
+            executable, scene, f"{stem}.png", width, height, (*options, "+KFI0", f"+KFF{len(columns) - 1}")
+        )
     else:  # one frame is not an animation (no number appended); frame_number is 0
         argv = povray.render_argv(executable, scene, f"{stem}0.png", width, height, options)
     done: list[int] = []
     digits = len(str(len(columns) - 1))  # POV-Ray pads the frame number to the last frame's digits
     try:
         with runner.session(argv, workdir, scene) as (folder, command):
-            _run_frames(command, folder, workdir, columns, stem, digits, slit_name, on_done, children, runner,
-                        workdir / scene, argv, done)
+            _run_frames(
+                command,
+                folder,
+                workdir,
+                columns,
+                stem,
+                digits,
+                slit_name,
+                on_done,
+                children,
+                runner,
+                workdir / scene,
+                argv,
+                done,
+            )
     except BaseException as error:
         for entry in os.scandir(workdir):  # this run's unfinished frames and their .pov-state files
             if entry.name.startswith(stem):
@@ -113,9 +142,21 @@ def render_batch(executable: str, workdir: Path, index: int, columns: Iterable[i
     return done
 
 
-def _run_frames(command: list[str], folder: Path, workdir: Path, columns: list[int], stem: str, digits: int,
-                slit_name, on_done, children: povray.Children, runner: povray.Runner, scene: Path,
-                argv: list[str], done: list[int]) -> None:
+def _run_frames(
+    command: list[str],
+    folder: Path,
+    workdir: Path,
+    columns: list[int],
+    stem: str,
+    digits: int,
+    slit_name,
+    on_done,
+    children: povray.Children,
+    runner: povray.Runner,
+    scene: Path,
+    argv: list[str],
+    done: list[int],
+) -> None:
     """Run the animation ``command`` in ``folder``, moving each finished frame to ``workdir`` (appended to ``done``)."""
     result = {}
 

@@ -73,16 +73,22 @@ def slit_camera_vectors(cam_from_world: np.ndarray, centre: np.ndarray, f: float
 
 def slit_camera_sdl(vectors: dict) -> str:
     """One slit's ``camera { perspective ... }`` from :func:`slit_camera_vectors` of one pose."""
-    return ("camera { perspective " + " ".join(f"{name} {povray.vec(vectors[name])}"
-            for name in ("location", "direction", "up", "right")) + " }\n")
+    return (
+        "camera { perspective "
+        + " ".join(f"{name} {povray.vec(vectors[name])}" for name in ("location", "direction", "up", "right"))
+        + " }\n"
+    )
 
 
 def slits_scene_text(camera: PushbroomCamera) -> str:
     """The per-camera driver: the camera vectors of every column, chosen by ``Declare=K=<k>``."""
     cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
     vectors = slit_camera_vectors(cam_from_world, centre, camera.f, camera.p_v, camera.height)
-    lines = ["// Slit cameras of one pushbroom camera; render column k with Declare=K=k.",
-             '#version 3.7;', '#include "scene.inc"']
+    lines = [
+        "// Slit cameras of one pushbroom camera; render column k with Declare=K=k.",
+        "#version 3.7;",
+        '#include "scene.inc"',
+    ]
     for name in ("location", "direction", "up", "right"):
         rows = ",\n  ".join(povray.vec(v) for v in vectors[name])
         lines.append(f"#declare Slit_{name} = array[{camera.width}] {{\n  {rows}\n}};")
@@ -118,10 +124,19 @@ def slit_name(k: int) -> str:
     return f"col{k:05d}.png"
 
 
-def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, options: tuple[str, ...],
-                 executable: str, jobs: int = DEFAULT_JOBS, label: str = "slits",
-                 columns: Iterable[int] | None = None, supersample: int = 1, sandbox: povray.Runner | None = None,
-                 rerender: bool = False) -> SlitRun:
+def render_slits(
+    scene_text: str,
+    camera: PushbroomCamera,
+    workdir: Path,
+    options: tuple[str, ...],
+    executable: str,
+    jobs: int = DEFAULT_JOBS,
+    label: str = "slits",
+    columns: Iterable[int] | None = None,
+    supersample: int = 1,
+    sandbox: povray.Runner | None = None,
+    rerender: bool = False,
+) -> SlitRun:
     """Render (or resume) every column of ``camera`` as a 1 x H slit under ``workdir``.
 
     Parameters
@@ -197,16 +212,29 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             left = [k for k in batch if k not in done]
             try:
                 done += slit_batches.render_batch(
-                    executable, workdir, index, left, slit_batches.batch_driver_text(vectors, left),
-                    n, n * camera.height, (*options, "+WT1"), slit_name, finished_slit, children, runner)
+                    executable,
+                    workdir,
+                    index,
+                    left,
+                    slit_batches.batch_driver_text(vectors, left),
+                    n,
+                    n * camera.height,
+                    (*options, "+WT1"),
+                    slit_name,
+                    finished_slit,
+                    children,
+                    runner,
+                )
                 return done
             except povray.PovrayError as error:
                 crashed = runner.crash_signal(error.returncode) is not None
                 if not crashed or attempt == povray.RETRIES:
                     raise
                 done += [k for k in left if (workdir / slit_name(k)).is_file() and k in rendered]
-                logger.warning(f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
-                               f"(retry {attempt + 1} of {povray.RETRIES})")
+                logger.warning(
+                    f"{error.headline()}; running its {len(batch) - len(done)} unfinished slits again "
+                    f"(retry {attempt + 1} of {povray.RETRIES})"
+                )
         return done
 
     rendered = []
@@ -236,7 +264,8 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
             raise povray.Interrupted(
                 f"{label}: interrupted: {finished} of {len(wanted)} slits are done in {workdir}; "
                 "run the same command again to resume (only the missing slits are rendered)",
-                povray.signal_of(error)) from None
+                povray.signal_of(error),
+            ) from None
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             progress.close()
@@ -248,8 +277,9 @@ def render_slits(scene_text: str, camera: PushbroomCamera, workdir: Path, option
         image, damaged = _stack(workdir, camera.width, camera.height, n)
         if damaged:
             for k, why in damaged.items():
-                logger.warning(f"{label}: the finished slit {workdir / slit_name(k)} is damaged ({why}); "
-                               "rendering it again")
+                logger.warning(
+                    f"{label}: the finished slit {workdir / slit_name(k)} is damaged ({why}); rendering it again"
+                )
             render_columns(sorted(damaged), f"{label} (damaged slits)")
             image, damaged = _stack(workdir, camera.width, camera.height, n)
             if damaged:

@@ -117,8 +117,10 @@ def remove_stale(folder: Path) -> list[tuple[Path, int]]:
 #: A run's own scratch folder, ``run-<pid>`` (single-pass bands): nobody else writes in it.
 RUN_FOLDER = re.compile(r"^run-(?P<pid>\d+)$")
 #: The files a run writes in its scratch folder (and its ``probe/`` sub-folder), and nothing else.
-RUN_FILES = re.compile(r"^(?:scene\.inc|band\d+\.pov|band\d+\.part-\d+\.(?:png|pov-state)|probe\.pov|probe\.png"
-                       r"|probe\.pov-state)$")
+RUN_FILES = re.compile(
+    r"^(?:scene\.inc|band\d+\.pov|band\d+\.part-\d+\.(?:png|pov-state)|probe\.pov|probe\.png"
+    r"|probe\.pov-state)$"
+)
 
 
 #: A sandboxed run's scratch folder inside the run folder (render/sandbox.py's ``mkdtemp`` prefix).
@@ -179,6 +181,7 @@ def remove_stale_runs(parent: Path) -> list[tuple[Path, int]]:
 
 # --- filesystem errors -----------------------------------------------------------------
 
+
 class OutputError(OSError):
     """An output path that cannot be written: the message names the path and what to do."""
 
@@ -217,11 +220,14 @@ def prepare_folder(folder: Path, files=()) -> Path:
     except OSError as error:
         raise OutputError(describe(error)) from None
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"{folder}: permission denied (the folder cannot be written); make it writable, "
-                          "or choose another --out")
+        raise OutputError(
+            f"{folder}: permission denied (the folder cannot be written); make it writable, or choose another --out"
+        )
     for name in files:
         path = folder / name
         if path.exists() and not path.is_file():
-            raise OutputError(f"{path}: is a folder (or not a regular file), where a file is written; remove it, "
-                              "or choose another --out")
+            raise OutputError(
+                f"{path}: is a folder (or not a regular file), where a file is written; remove it, "
+                "or choose another --out"
+            )
     return folder

@@ -15,8 +15,14 @@ from .spec import ScenarioError
 
 _MISSING = object()
 
-_TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-               dict: "a table", list: "an array"}
+_TYPE_NAMES = {
+    bool: "a boolean",
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    dict: "a table",
+    list: "an array",
+}
 
 
 def _kind(value) -> str:
@@ -60,7 +66,7 @@ class Table:
             return default
         return self.data[key]
 
-    def table(self, key: str, default=_MISSING) -> "Table":
+    def table(self, key: str, default=_MISSING) -> Table:
         value = self.raw(key, {} if default is not _MISSING else _MISSING)
         return Table(value, self.source, self.where(key))
 
@@ -69,8 +75,7 @@ class Table:
         if not isinstance(value, str):
             self.fail(key, f"expected a string, got {_kind(value)}")
         if choices is not None and value not in choices:
-            self.fail(key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}"
-                      + hint(value, choices))
+            self.fail(key, f"expected one of {', '.join(map(repr, choices))}, got {value!r}" + hint(value, choices))
         return value
 
     def boolean(self, key: str, default=_MISSING) -> bool:

@@ -71,8 +71,9 @@ _KEYS = {
 }
 
 
-def trajectory_from_spec(table, width: int, *, source: str = "<trajectory spec>",
-                         prefix: str = "trajectory") -> pushbroom.Trajectory:
+def trajectory_from_spec(
+    table, width: int, *, source: str = "<trajectory spec>", prefix: str = "trajectory"
+) -> pushbroom.Trajectory:
     """Build the trajectory a table describes, for a panorama ``width`` columns wide.
 
     Parameters
@@ -148,13 +149,15 @@ def build_trajectory(table, width, source, prefix) -> tuple[pushbroom.Trajectory
                 spec.fail(f"times[{n}]", f"expected times increasing, got {times[n]!r} after {times[n - 1]!r}")
         poses = spec.raw("poses")
         if not isinstance(poses, list) or len(poses) != len(times):
-            spec.fail("poses", f"expected {len(times)} poses (one per time), got "
-                      + (f"{len(poses)}" if isinstance(poses, list) else repr(poses)))
+            spec.fail(
+                "poses",
+                f"expected {len(times)} poses (one per time), got "
+                + (f"{len(poses)}" if isinstance(poses, list) else repr(poses)),
+            )
         poses = [_pose_value(item, spec, f"poses[{n}]", None) for n, item in enumerate(poses)]
         canonical.update(times=times, poses=poses)
         spec.done()
-        trajectory = pushbroom.SampledTrajectory(
-            np.array(poses), times=np.array(times) * width - 0.5, width=width)
+        trajectory = pushbroom.SampledTrajectory(np.array(poses), times=np.array(times) * width - 0.5, width=width)
         return trajectory, canonical
     spec.done()
     try:
@@ -182,8 +185,11 @@ def _pose_value(value, spec: Table, key: str, default) -> list[float]:
         sub.done()
         return out
     if not isinstance(value, list):
-        spec.fail(key, f"expected an array of 6 numbers ({', '.join(POSE_FIELDS)}) or a table, got "
-                  f"{type(value).__name__} {value!r}")
+        spec.fail(
+            key,
+            f"expected an array of 6 numbers ({', '.join(POSE_FIELDS)}) or a table, got "
+            f"{type(value).__name__} {value!r}",
+        )
     return check_numbers(value, spec, key, 6)
 
 

@@ -34,8 +34,12 @@ def test_the_scenario_loader_reads_the_registry(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("module", ["render", "validate", "validate.sensitivity"])
 def test_the_command_lines_offer_the_registered_modes(module):
-    result = subprocess.run([sys.executable, "-m", module, "x.toml", "--out", "o", "--mode", "raster"], cwd=ROOT,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", module, "x.toml", "--out", "o", "--mode", "raster"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2
     assert "invalid choice: 'raster' (choose from" in result.stderr
     assert all(repr(name) in result.stderr or name in result.stderr for name in modes.NAMES)
@@ -43,8 +47,10 @@ def test_the_command_lines_offer_the_registered_modes(module):
 
 def test_the_scenario_loader_does_not_import_the_renderer():
     """scenes imports render.modes (names only), not POV-Ray's or OpenImageIO's modules."""
-    code = ("import sys, scenes; print(sorted(m for m in sys.modules if m.startswith('render')), "
-            "'OpenImageIO' in sys.modules)")
+    code = (
+        "import sys, scenes; print(sorted(m for m in sys.modules if m.startswith('render')), "
+        "'OpenImageIO' in sys.modules)"
+    )
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "['render', 'render.modes'] False"
 
@@ -53,9 +59,15 @@ def test_quality_is_the_same_for_every_mode():
     quality = adapters.Quality(antialias=True, supersample=3, sampling="adaptive", adaptive_threshold=0.05, threads=2)
     assert quality.n == 3 and quality.adaptive and quality.options == ("-A", "+WT2")
     assert quality.settings("slits") == {
-        "mode": "slits", "antialias": True, "supersample": 3, "samples_per_pixel": 9,
-        "povray_options": ["-A", "+WT2"], "antialias_method": "supersample", "sampling": "adaptive",
-        "adaptive_threshold": 0.05}
+        "mode": "slits",
+        "antialias": True,
+        "supersample": 3,
+        "samples_per_pixel": 9,
+        "povray_options": ["-A", "+WT2"],
+        "antialias_method": "supersample",
+        "sampling": "adaptive",
+        "adaptive_threshold": 0.05,
+    }
     plain = adapters.Quality(antialias=False, supersample=3)
     assert plain.n == 1 and not plain.adaptive and plain.settings("single-pass")["samples_per_pixel"] == 1
 

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.povray
 
 def _visible(camera, features):
     per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
-    return [(f, o) for f, obs in zip(features, per_point) for o in obs if o["visible"]]
+    return [(f, o) for f, obs in zip(features, per_point, strict=True) for o in obs if o["visible"]]
 
 
 def _render_both_modes(work, executable, scenario, antialias: bool):
@@ -27,8 +27,9 @@ def _render_both_modes(work, executable, scenario, antialias: bool):
     camera = scenario.cameras[0]
     images = {}
     for mode in pipeline.MODES:
-        result = pipeline.render_camera(text, camera, work / mode, mode=mode, antialias=antialias,
-                                        supersample=3, executable=executable)
+        result = pipeline.render_camera(
+            text, camera, work / mode, mode=mode, antialias=antialias, supersample=3, executable=executable
+        )
         assert isinstance(result, render.CameraRender)  # one result type, whatever the mode
         assert result.settings["mode"] == mode and result.settings["samples_per_pixel"] == (9 if antialias else 1)
         assert result.columns_rendered == camera.width and result.runs >= 1
@@ -115,8 +116,15 @@ def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scen
     text = scenes.scene_text(tiny_scenario.scene)
     worst = 0.0
     for index, camera in enumerate(tiny_scenario.cameras):
-        image = pipeline.render_camera(text, camera, tmp_path / f"cam{index}", mode="single-pass",
-                                       antialias=True, supersample=3, executable=povray_executable).image
+        image = pipeline.render_camera(
+            text,
+            camera,
+            tmp_path / f"cam{index}",
+            mode="single-pass",
+            antialias=True,
+            supersample=3,
+            executable=povray_executable,
+        ).image
         seen = _visible(camera, tiny_scenario.scene.features)
         assert len(seen) >= 3
         for feature, obs in seen:
@@ -180,8 +188,7 @@ def test_slit_rays_follow_eq2(tmp_path, povray_executable, p_v):
     from pushbroom import LinearPushbroom, PushbroomCamera
 
     height, f = 48, 40.0
-    camera = PushbroomCamera(f=f, height=height, p_v=p_v,
-                             trajectory=LinearPushbroom(width=2, velocity=[0.1, 0.0, 0.0]))
+    camera = PushbroomCamera(f=f, height=height, p_v=p_v, trajectory=LinearPushbroom(width=2, velocity=[0.1, 0.0, 0.0]))
     (tmp_path / "scene.inc").write_text(ENCODING_SCENE)
     vectors = render.slit_camera_vectors(*camera.frames(0.0), camera.f, camera.p_v, camera.height)
     (tmp_path / "slit.pov").write_text('#include "scene.inc"\n' + slit_camera_sdl(vectors))
@@ -209,11 +216,16 @@ def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tin
     from pushbroom import PushbroomCamera, SampledTrajectory
 
     base = tiny_scenario.cameras[0]
-    camera = PushbroomCamera(f=base.f * 0.5, height=48, p_v=31.0,
-                             trajectory=SampledTrajectory(base.trajectory.column_poses()[40:80]))
+    camera = PushbroomCamera(
+        f=base.f * 0.5, height=48, p_v=31.0, trajectory=SampledTrajectory(base.trajectory.column_poses()[40:80])
+    )
     text = scenes.scene_text(tiny_scenario.scene)
-    images = [pipeline.render_camera(text, camera, tmp_path / mode, mode=mode, antialias=False,
-                                     executable=povray_executable).image.astype(np.float64) for mode in pipeline.MODES]
+    images = [
+        pipeline.render_camera(
+            text, camera, tmp_path / mode, mode=mode, antialias=False, executable=povray_executable
+        ).image.astype(np.float64)
+        for mode in pipeline.MODES
+    ]
     difference = np.abs(images[0] - images[1]).max(axis=-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.998
     assert np.std(images[0]) > 1000

@@ -26,9 +26,9 @@ def test_sidecar_round_trip(rendered_tiny):
         assert len(truth.features) == len(rendered_tiny.scenario.scene.features)
         positions = np.array([f.position for f in truth.features])
         again = groundtruth.observations_of(truth.camera, positions)
-        for feature, observations in zip(truth.features, again):
+        for feature, observations in zip(truth.features, again, strict=True):
             assert len(observations) == len(feature.observations)
-            for stored, recomputed in zip(feature.observations, observations):
+            for stored, recomputed in zip(feature.observations, observations, strict=True):
                 for key in ("u", "v", "depth"):
                     assert recomputed[key] == pytest.approx(stored[key], abs=1e-9)
                 for key in ("visible", "in_front", "on_detector", "in_time"):
@@ -60,7 +60,6 @@ def test_sidecar_records_render_and_scene(rendered_tiny):
 @pytest.mark.povray
 def test_sidecar_command_line_names_the_output_not_a_temporary(rendered_tiny, tmp_path, povray_executable):
     """The recorded command writes band000.png / col00000.png, never a pid-stamped temporary name."""
-    import io
 
     data = json.loads(rendered_tiny.sidecar("cam1").read_text())
     assert data["render"]["mode"] == "single-pass"
@@ -118,8 +117,9 @@ def test_povray_error_surfaces_its_message(tmp_path, povray_executable, tiny_sce
     camera = tiny_scenario.cameras[0]
     from pushbroom import PushbroomCamera, SampledTrajectory
 
-    camera = PushbroomCamera(f=camera.f, height=camera.height,
-                             trajectory=SampledTrajectory(camera.trajectory.column_poses()[:3]))
+    camera = PushbroomCamera(
+        f=camera.f, height=camera.height, trajectory=SampledTrajectory(camera.trajectory.column_poses()[:3])
+    )
     with pytest.raises(render.PovrayError) as caught:
         pipeline.render_camera(broken, camera, tmp_path, mode=mode, antialias=False, executable=povray_executable)
     error = caught.value
@@ -138,7 +138,9 @@ def test_parse_messages_joins_wrapped_lines():
         "Render failed\n"
     )
     messages = povray.parse_messages(stderr)
-    assert messages[0] == povray.PovrayMessage("slits.pov", 12, "Parse Error: Expected 'object or directive', } found instead")
+    assert messages[0] == povray.PovrayMessage(
+        "slits.pov", 12, "Parse Error: Expected 'object or directive', } found instead"
+    )
     assert [m.message for m in messages[1:]] == ["Fatal error in parser: Cannot parse input.", "Render failed"]
 
 
@@ -155,8 +157,9 @@ while True:
 def test_killed_image_write_leaves_no_partial_file(tmp_path):
     target = tmp_path / "cam1.png"
     for attempt in range(3):
-        child = subprocess.Popen([sys.executable, "-c", WRITER, str(target)], cwd=ROOT,
-                                 stdout=subprocess.PIPE, text=True)
+        child = subprocess.Popen(
+            [sys.executable, "-c", WRITER, str(target)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+        )
         try:
             assert child.stdout.readline().strip() == "ready"
             time.sleep(0.3 + 0.37 * attempt)
@@ -194,14 +197,16 @@ def _small_tiny(width=24, height=16):
 
 def _stamps(folder):
     """Modification times of the panoramas and sidecars (the dense files depend on geometry only)."""
-    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("cam?.*")) if p.suffix in (".png", ".exr", ".json")
-            and p.stem.count(".") == 0}
+    return {
+        p.name: p.stat().st_mtime_ns
+        for p in sorted(folder.glob("cam?.*"))
+        if p.suffix in (".png", ".exr", ".json") and p.stem.count(".") == 0
+    }
 
 
 @pytest.mark.povray
 def test_a_render_in_the_other_mode_is_up_to_date_unless_a_mode_is_asked(tmp_path, povray_executable, caplog):
     """mode=None keeps a finished slits render; an explicit different mode re-renders."""
-    import io
 
     scenario = _small_tiny()
     assert scenario.render.mode == "single-pass"  # the scenario's default differs from what is on disk
@@ -234,7 +239,6 @@ def test_a_size_override_has_its_own_folder(tmp_path, tiny_scenario):
 def test_a_render_of_another_size_or_quality_is_not_up_to_date(tmp_path, povray_executable, caplog):
     """A size override renders beside the other size (its own folder); a quality change re-renders."""
     import dataclasses
-    import io
 
     scenario = _small_tiny()
     render.render_scenario(scenario, tmp_path)
@@ -266,18 +270,24 @@ def _dead_pid() -> int:
 
 @pytest.mark.povray
 def test_stale_temporary_files_are_removed_and_reported(tmp_path, povray_executable, caplog):
-    import io
     import os
 
     scenario = _small_tiny()
     render.render_scenario(scenario, tmp_path, mode="slits")
     folder = render.scenario_folder(tmp_path, scenario)
     dead, alive = _dead_pid(), os.getppid()
-    stale = [folder / f".cam1.tmp-{dead}.png", folder / f".cam2.json.tmp-{dead}", tmp_path / f".povray-probe.json.tmp-{dead}",
-             folder / "slits" / "cam1" / f"col00003.part-{dead}.png"]
-    kept = [folder / f".cam1.tmp-{alive}.png",  # a live writer's file
-            folder / f"notes.tmp-{dead}.png", folder / f".cam1.tmp-x{dead}.png",  # not our pattern
-            folder / "slits" / "cam1" / "col00003.png"]
+    stale = [
+        folder / f".cam1.tmp-{dead}.png",
+        folder / f".cam2.json.tmp-{dead}",
+        tmp_path / f".povray-probe.json.tmp-{dead}",
+        folder / "slits" / "cam1" / f"col00003.part-{dead}.png",
+    ]
+    kept = [
+        folder / f".cam1.tmp-{alive}.png",  # a live writer's file
+        folder / f"notes.tmp-{dead}.png",
+        folder / f".cam1.tmp-x{dead}.png",  # not our pattern
+        folder / "slits" / "cam1" / "col00003.png",
+    ]
     for path in stale + kept[:-1]:
         path.write_bytes(b"partial")
     caplog.clear()
@@ -310,8 +320,9 @@ def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable
     """Exit status 2 and the reason (no traceback) for a p_v off the half-pixel grid."""
     from render.__main__ import cli
 
-    text = TINY.read_text().replace("[cameras.cam1]\nf = 70.0\nheight = 96\n",
-                                    "[cameras.cam1]\nf = 70.0\nheight = 96\np_v = 40.3\n")
+    text = TINY.read_text().replace(
+        "[cameras.cam1]\nf = 70.0\nheight = 96\n", "[cameras.cam1]\nf = 70.0\nheight = 96\np_v = 40.3\n"
+    )
     assert "p_v = 40.3" in text
     scenario = tmp_path / "tiny.toml"
     scenario.write_text(text)
@@ -325,20 +336,28 @@ def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable
 def test_cli_missing_scenario_file_exits_2_with_one_line(tmp_path, command):
     """A scenario file that does not exist: exit 2 and one line naming the path as given."""
     missing = tmp_path / "nonexist.toml"
-    result = subprocess.run([sys.executable, "-m", command, str(missing), "--out", str(tmp_path / "out")],
-                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", command, str(missing), "--out", str(tmp_path / "out")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].endswith(f"{missing}: cannot read: no such file"), result.stderr
     assert "Traceback" not in result.stderr
 
 
-@pytest.mark.parametrize("flag, value, problem", [
-    ("--band", "0", "expected a whole number >= 1, got 0"),
-    ("--jobs", "-4", "expected a whole number >= 1, got -4"),
-    ("--jobs", "0", "expected a whole number >= 1, got 0"),
-    ("--jobs", "many", "expected a whole number >= 1, got 'many'"),
-])
+@pytest.mark.parametrize(
+    "flag, value, problem",
+    [
+        ("--band", "0", "expected a whole number >= 1, got 0"),
+        ("--jobs", "-4", "expected a whole number >= 1, got -4"),
+        ("--jobs", "0", "expected a whole number >= 1, got 0"),
+        ("--jobs", "many", "expected a whole number >= 1, got 'many'"),
+    ],
+)
 def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
     from render.__main__ import cli
 
@@ -349,11 +368,14 @@ def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("keyword, value", [("band", 0), ("band", None), ("jobs", -4), ("jobs", 0), ("jobs", 2.5),
-                                            ("jobs", True)])
+@pytest.mark.parametrize(
+    "keyword, value", [("band", 0), ("band", None), ("jobs", -4), ("jobs", 0), ("jobs", 2.5), ("jobs", True)]
+)
 def test_render_parameters_are_checked(tmp_path, keyword, value):
-    for call in (lambda: render.main([TINY], tmp_path, **{keyword: value}),
-                 lambda: render.render_scenario(TINY, tmp_path, **{keyword: value})):
+    for call in (
+        lambda: render.main([TINY], tmp_path, **{keyword: value}),
+        lambda: render.render_scenario(TINY, tmp_path, **{keyword: value}),
+    ):
         with pytest.raises(ValueError, match=rf"^{keyword}: expected a whole number >= 1.*, got {value!r}$"):
             call()
     assert not list(tmp_path.iterdir())
@@ -362,7 +384,6 @@ def test_render_parameters_are_checked(tmp_path, keyword, value):
 @pytest.mark.povray
 def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_path, povray_executable, caplog):
     """The up-to-date check reads the image header: a corrupt cam1.png with an intact sidecar is not skipped."""
-    import io
 
     scenario = _small_tiny()
     written = render.render_scenario(scenario, tmp_path)
@@ -370,8 +391,10 @@ def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_pat
     good = images.read_image(folder / "cam1.png")[0]
     cases = {
         "corrupt": (lambda path: path.write_bytes(b"not a png at all"), "cannot be read"),
-        "wrong size": (lambda path: images.write_image(path, np.zeros((5, 7, 3), np.uint16), {}, bits=8),
-                       "is 7 x 5 with 3 channels, the sidecar records 24 x 16 with 3"),
+        "wrong size": (
+            lambda path: images.write_image(path, np.zeros((5, 7, 3), np.uint16), {}, bits=8),
+            "is 7 x 5 with 3 channels, the sidecar records 24 x 16 with 3",
+        ),
         "missing": (lambda path: path.unlink(), "is missing"),
     }
     for damage, reason in cases.values():

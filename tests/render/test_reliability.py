@@ -23,7 +23,6 @@ import pytest
 import render
 import scenes
 from render import locks, povray, slits
-
 from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, temporaries, tiny_variant
 
 
@@ -34,6 +33,7 @@ def _script(path, body: str):
 
 
 # --- 3. concurrent runs ------------------------------------------------------------------
+
 
 @pytest.mark.povray
 def test_two_renders_of_one_scenario_into_one_folder_both_succeed(tmp_path, povray_executable):
@@ -80,7 +80,8 @@ def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
         assert cli_render([TINY, "--out", out]) == 3
         assert error_lines(capsys.readouterr().err) == [
             f"error: {folder}: process {os.getpid()} is rendering or validating this folder (lock "
-            f"{folder / locks.LOCK_NAME}); run again when it has finished, or unset {locks.ENV_TIMEOUT} to wait for it"]
+            f"{folder / locks.LOCK_NAME}); run again when it has finished, or unset {locks.ENV_TIMEOUT} to wait for it"
+        ]
         monkeypatch.setenv(locks.ENV_TIMEOUT, "0.3")
         start = time.monotonic()
         with pytest.raises(locks.FolderBusy, match=r"still holds the lock .* after 0\.3 s"):
@@ -98,14 +99,22 @@ def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
 def test_a_killed_holder_releases_the_lock(tmp_path):
     folder = tmp_path / "tiny"
     folder.mkdir()
-    child = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+    child = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(f"""
         import sys, time
         sys.path.insert(0, {str(ROOT)!r})
         from render import locks
         with locks.folder_lock({str(folder)!r}):
             print("held", flush=True)
             time.sleep(60)
-        """)], stdout=subprocess.PIPE, text=True)
+        """),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     assert child.stdout.readline().strip() == "held"
     with pytest.raises(locks.FolderBusy):
         with locks.folder_lock(folder, io.StringIO(), timeout=0):
@@ -124,21 +133,27 @@ def test_a_bad_lock_timeout_is_a_clear_error(tmp_path, monkeypatch):
 
 # --- 4. validate when POV-Ray is missing or fails ----------------------------------------
 
+
 def test_validate_without_povray_is_one_line_exit_1(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("POVRAY", "/nonexistent")
     assert cli_validate([TINY, "--out", tmp_path / "out"]) == 1
     err = capsys.readouterr().err
-    assert error_lines(err) == ["validate: error: POV-Ray: POVRAY=/nonexistent does not exist; point POVRAY at the "
-                                "povray executable, or install POV-Ray with:  apt-get install -y povray povray-includes"]
+    assert error_lines(err) == [
+        "validate: error: POV-Ray: POVRAY=/nonexistent does not exist; point POVRAY at the "
+        "povray executable, or install POV-Ray with:  apt-get install -y povray povray-includes"
+    ]
     assert "Traceback" not in err
 
 
 @pytest.mark.povray
 def test_validate_when_povray_fails_is_one_line_exit_1(tmp_path, monkeypatch, capsys, povray_executable):
-    failing = _script(tmp_path / "povray", f"""
+    failing = _script(
+        tmp_path / "povray",
+        f"""
         [ "$1" = --version ] && exec {povray_executable} --version
         exec {povray_executable} "$@" +Ino-such-scene.pov
-        """)
+        """,
+    )
     monkeypatch.setenv("POVRAY", str(failing))
     assert cli_validate([TINY, "--out", tmp_path / "out", "--mode", "slits", "--width", "24", "--height", "16"]) == 1
     err = capsys.readouterr().err
@@ -148,6 +163,7 @@ def test_validate_when_povray_fails_is_one_line_exit_1(tmp_path, monkeypatch, ca
 
 
 # --- 6. a damaged finished slit -------------------------------------------------------
+
 
 @pytest.mark.povray
 def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_executable, capfd):
@@ -204,12 +220,22 @@ def test_a_single_pass_render_removes_only_its_own_scratch(tmp_path, povray_exec
 
 # --- 7. size limits -----------------------------------------------------------------------
 
-@pytest.mark.parametrize("replace, estimate", [
-    ({"width = 160": "width = 1000000000"}, r"1000000000 columns x 96 and 96 rows is estimated to need [\d.]+ GiB"),
-    ({"height = 96": "height = 1000000000"}, r"160 columns x 1000000000 and 96 rows is estimated to need [\d.]+ GiB"),
-    ({"width = 160": "width = 1000000"}, r"1000000 columns x 96 and 96 rows is estimated to need 21\.9 GiB of memory "
-                                         r"\(limit 4 GiB\)"),
-])
+
+@pytest.mark.parametrize(
+    "replace, estimate",
+    [
+        ({"width = 160": "width = 1000000000"}, r"1000000000 columns x 96 and 96 rows is estimated to need [\d.]+ GiB"),
+        (
+            {"height = 96": "height = 1000000000"},
+            r"160 columns x 1000000000 and 96 rows is estimated to need [\d.]+ GiB",
+        ),
+        (
+            {"width = 160": "width = 1000000"},
+            r"1000000 columns x 96 and 96 rows is estimated to need 21\.9 GiB of memory "
+            r"\(limit 4 GiB\)",
+        ),
+    ],
+)
 def test_a_size_over_the_limits_is_refused_before_any_work(tmp_path, capsys, replace, estimate):
     path = tiny_variant(tmp_path, replace=replace)
     with pytest.raises(scenes.ScenarioError, match=rf"tiny\.toml: width: a pair of {estimate}"):
@@ -260,12 +286,15 @@ SCENE = "#version 3.7;\ncamera { location <0, 0, -3> look_at 0 }\nsphere { 0, 1 
 def _crashing(tmp_path, povray_executable, crashes: int):
     """POV-Ray that dies of SIGSEGV on its first ``crashes`` renders, then renders."""
     count = tmp_path / "crashes"
-    return _script(tmp_path / "povray", f"""
+    return _script(
+        tmp_path / "povray",
+        f"""
         [ "$1" = --version ] && exec {povray_executable} --version
         n=$(cat {count} 2>/dev/null || echo 0)
         if [ "$n" -lt {crashes} ]; then echo $((n + 1)) > {count}; kill -SEGV $$; fi
         exec {povray_executable} "$@"
-        """)
+        """,
+    )
 
 
 @pytest.mark.povray
@@ -294,8 +323,14 @@ def test_a_run_that_keeps_crashing_fails_naming_the_signal(tmp_path, povray_exec
 def test_a_slit_render_survives_one_crash(tmp_path, povray_executable, capfd):
     scenario = scenes.load_scenario(TINY, width=12, height=8)
     executable = str(_crashing(tmp_path, povray_executable, crashes=1))
-    run = slits.render_slits(scenes.scene_text(scenario.scene), scenario.cameras[0], tmp_path / "slits",
-                             povray.QUALITY_OPTIONS, executable, jobs=4)
+    run = slits.render_slits(
+        scenes.scene_text(scenario.scene),
+        scenario.cameras[0],
+        tmp_path / "slits",
+        povray.QUALITY_OPTIONS,
+        executable,
+        jobs=4,
+    )
     assert len(run.rendered) == 12 and run.image.shape == (8, 12, 3)
     assert "killed by SIGSEGV" in capfd.readouterr().err
 
@@ -304,14 +339,20 @@ def test_povray_error_messages_say_what_happened(tmp_path):
     """Exit status 0 without an image, a signal, a scene file that is gone: each said as it is."""
     scene = tmp_path / "scene.pov"
     argv = ["povray", "+Iscene.pov", "+Oout.png"]
-    assert povray.PovrayError(scene, 0, [], argv).headline() == \
-        f"POV-Ray exited with status 0 but wrote no image rendering {scene}"
-    assert povray.PovrayError(scene, -9, [], argv).headline() == \
-        f"POV-Ray was killed by SIGKILL (signal 9) rendering {scene}"
+    assert (
+        povray.PovrayError(scene, 0, [], argv).headline()
+        == f"POV-Ray exited with status 0 but wrote no image rendering {scene}"
+    )
+    assert (
+        povray.PovrayError(scene, -9, [], argv).headline()
+        == f"POV-Ray was killed by SIGKILL (signal 9) rendering {scene}"
+    )
     gone = povray.PovrayError(scene, 1, [povray.PovrayMessage("scene.pov", 3, "Parse Error: x")], argv)
     assert f"The scene file {scene} is gone" in str(gone) and "kept for inspection" not in str(gone)
-    assert gone.one_line() == (f"POV-Ray failed (exit status 1) rendering {scene}: scene.pov:3: Parse Error: x "
-                               f"(the scene file is gone; command run in {tmp_path}: povray +Iscene.pov +Oout.png)")
+    assert gone.one_line() == (
+        f"POV-Ray failed (exit status 1) rendering {scene}: scene.pov:3: Parse Error: x "
+        f"(the scene file is gone; command run in {tmp_path}: povray +Iscene.pov +Oout.png)"
+    )
     scene.write_text("#version 3.7;\n")
     kept = povray.PovrayError(scene, 1, [], argv)
     assert "kept for inspection" in str(kept) and "\n" not in kept.one_line()

@@ -23,7 +23,7 @@ CHILD = f"""
 import sys
 import scenes
 from render import povray, slits
-scenario = scenes.load_scenario({str(ROOT / 'scenes/scenarios/tiny.toml')!r}, width={WIDTH}, height={HEIGHT})
+scenario = scenes.load_scenario({str(ROOT / "scenes/scenarios/tiny.toml")!r}, width={WIDTH}, height={HEIGHT})
 slits.render_slits(scenes.scene_text(scenario.scene), scenario.cameras[0], sys.argv[1],
                    povray.QUALITY_OPTIONS, povray.find_povray(), jobs=4)
 """
@@ -39,8 +39,9 @@ def _camera_and_text():
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory, povray_executable):
     camera, text = _camera_and_text()
-    run = slits.render_slits(text, camera, tmp_path_factory.mktemp("fresh"), povray.QUALITY_OPTIONS,
-                             povray_executable, jobs=32)
+    run = slits.render_slits(
+        text, camera, tmp_path_factory.mktemp("fresh"), povray.QUALITY_OPTIONS, povray_executable, jobs=32
+    )
     assert len(run.rendered) == WIDTH
     return run.image
 
@@ -48,8 +49,9 @@ def uninterrupted(tmp_path_factory, povray_executable):
 @pytest.mark.parametrize("signal_number", [signal.SIGKILL, signal.SIGINT])
 def test_killed_slit_render_resumes(tmp_path, povray_executable, signal_number, uninterrupted):
     workdir = tmp_path / "slits"
-    child = subprocess.Popen([sys.executable, "-c", CHILD, str(workdir)], cwd=ROOT,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(workdir)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.monotonic() + 120
     try:
         while len(list(workdir.glob("col?????.png"))) < 8:
@@ -84,12 +86,15 @@ def test_changed_camera_invalidates_slits(tmp_path, povray_executable):
     from pushbroom import PushbroomCamera, SampledTrajectory
 
     camera, text = _camera_and_text()
-    short = PushbroomCamera(f=camera.f, height=HEIGHT, trajectory=SampledTrajectory(camera.trajectory.column_poses()[:6]))
+    short = PushbroomCamera(
+        f=camera.f, height=HEIGHT, trajectory=SampledTrajectory(camera.trajectory.column_poses()[:6])
+    )
     options = povray.QUALITY_OPTIONS
     first = slits.render_slits(text, short, tmp_path, options, povray_executable)
     assert len(first.rendered) == 6
-    moved = PushbroomCamera(f=camera.f, height=HEIGHT,
-                            trajectory=SampledTrajectory(camera.trajectory.column_poses()[10:16]))
+    moved = PushbroomCamera(
+        f=camera.f, height=HEIGHT, trajectory=SampledTrajectory(camera.trajectory.column_poses()[10:16])
+    )
     second = slits.render_slits(text, moved, tmp_path, options, povray_executable)
     assert len(second.rendered) == 6 and second.reused == 0
     assert not np.array_equal(first.image, second.image)
@@ -123,8 +128,10 @@ def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, 
     # single-slit jobs when each run rendered one slit; frames now finish within milliseconds,
     # so a fixed count of 16 flaked under load: 25 of 160 seen).
     assert at_signal <= finished < at_signal + (160 - at_signal) // 2, (at_signal, finished)
-    assert f"tiny/cam1 slits: interrupted: {finished} of 160 slits are done in {workdir}; run the same command " \
-           "again to resume" in stderr.strip().splitlines()[-1]
+    assert (
+        f"tiny/cam1 slits: interrupted: {finished} of 160 slits are done in {workdir}; run the same command "
+        "again to resume" in stderr.strip().splitlines()[-1]
+    )
     assert "Traceback" not in stderr
     assert not list(workdir.glob("*.part-*"))
     assert not (tmp_path / "tiny" / "cam1.json").exists()

@@ -22,6 +22,7 @@ TINY = SCENARIOS_DIR / "tiny.toml"
 
 # --- the inversion of POV-Ray's method 1, synthetic ----------------------------------------
 
+
 def _encode(linear):
     return np.round(images.srgb_from_linear(linear) * 65535.0).astype(np.uint16)
 
@@ -38,8 +39,10 @@ def test_box_from_am1_inverts_the_doubled_centre(n):
     expected = np.where(supersampled[..., None], samples.mean(axis=(2, 3)), centre)
     # (n^2 + 1) / n^2 times the 16-bit rounding of the AM1 value, in sRGB steps of 1/65535
     assert np.max(np.abs(box.astype(float) - _encode(expected))) <= 4
-    assert np.array_equal(adaptive.supersampled(_encode(centre), _encode(am1)),
-                          supersampled & np.any(_encode(am1) != _encode(centre), axis=-1))
+    assert np.array_equal(
+        adaptive.supersampled(_encode(centre), _encode(am1)),
+        supersampled & np.any(_encode(am1) != _encode(centre), axis=-1),
+    )
 
 
 def test_box_from_am1_refuses_mismatched_images():
@@ -49,34 +52,51 @@ def test_box_from_am1_refuses_mismatched_images():
 
 # --- scenario keys ---------------------------------------------------------------------------
 
+
 def _tiny(tmp_path, render_block):
-    text = TINY.read_text().replace('antialias = false\n', render_block, 1)
+    text = TINY.read_text().replace("antialias = false\n", render_block, 1)
     path = tmp_path / "t.toml"
     path.write_text(text)
     return path
 
 
 def test_sampling_keys_load(tmp_path):
-    settings = load_scenario(_tiny(tmp_path, 'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0.05\n')).render
+    settings = load_scenario(
+        _tiny(tmp_path, 'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0.05\n')
+    ).render
     assert (settings.sampling, settings.adaptive_threshold) == ("adaptive", 0.05)
     assert load_scenario(FIG4A).render.sampling == "uniform"  # the shipped default is unchanged
 
 
-@pytest.mark.parametrize("block, message", [
-    ('antialias = true\nsampling = "adaptiv"\n', r"t\.toml: render\.sampling: expected one of .*'adaptive'"),
-    ('antialias = false\nsampling = "adaptive"\n', r't\.toml: render\.sampling: expected "uniform" when antialias = false'),
-    ('antialias = true\nadaptive_threshold = 0.05\n', r't\.toml: render\.adaptive_threshold: only applies with sampling = "adaptive"'),
-    ('antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0\n',
-     r"t\.toml: render\.adaptive_threshold: expected a value > 0\.0, got 0"),
-    ('antialias = true\nsampling = "adaptive"\nadaptive_threshold = 2.0\n',
-     r"t\.toml: render\.adaptive_threshold: expected a value <= 1\.0, got 2\.0"),
-])
+@pytest.mark.parametrize(
+    "block, message",
+    [
+        ('antialias = true\nsampling = "adaptiv"\n', r"t\.toml: render\.sampling: expected one of .*'adaptive'"),
+        (
+            'antialias = false\nsampling = "adaptive"\n',
+            r't\.toml: render\.sampling: expected "uniform" when antialias = false',
+        ),
+        (
+            "antialias = true\nadaptive_threshold = 0.05\n",
+            r't\.toml: render\.adaptive_threshold: only applies with sampling = "adaptive"',
+        ),
+        (
+            'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0\n',
+            r"t\.toml: render\.adaptive_threshold: expected a value > 0\.0, got 0",
+        ),
+        (
+            'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 2.0\n',
+            r"t\.toml: render\.adaptive_threshold: expected a value <= 1\.0, got 2\.0",
+        ),
+    ],
+)
 def test_bad_sampling_keys(tmp_path, block, message):
     with pytest.raises(ScenarioError, match=message):
         load_scenario(_tiny(tmp_path, block))
 
 
 # --- adaptive against uniform 3 x 3, real POV-Ray ------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def fig4a_small(tmp_path_factory, povray_executable):
@@ -87,11 +107,22 @@ def fig4a_small(tmp_path_factory, povray_executable):
     text, camera = scenes.scene_text(scenario.scene), scenario.cameras[0]
     work = tmp_path_factory.mktemp("sampling")
     rendered = {}
-    for name, mode, sampling in (("uniform", "single-pass", "uniform"), ("adaptive", "single-pass", "adaptive"),
-                                 ("slits", "slits", "adaptive")):
-        rendered[name] = pipeline.render_camera(text, camera, work / name, mode=mode, antialias=True, supersample=3,
-                                                executable=povray_executable, probe_cache=work / "probe.json",
-                                                sampling=sampling)
+    for name, mode, sampling in (
+        ("uniform", "single-pass", "uniform"),
+        ("adaptive", "single-pass", "adaptive"),
+        ("slits", "slits", "adaptive"),
+    ):
+        rendered[name] = pipeline.render_camera(
+            text,
+            camera,
+            work / name,
+            mode=mode,
+            antialias=True,
+            supersample=3,
+            executable=povray_executable,
+            probe_cache=work / "probe.json",
+            sampling=sampling,
+        )
     return scenario, camera, rendered
 
 
@@ -110,7 +141,7 @@ def test_adaptive_matches_uniform_3x3(fig4a_small):
     assert np.std(uniform) > 1000
     per_point = groundtruth.observations_of(camera, np.array([f.position for f in scenario.scene.features]))
     checked = 0
-    for feature, observations in zip(scenario.scene.features, per_point):
+    for feature, observations in zip(scenario.scene.features, per_point, strict=True):
         for obs in observations:
             if obs["visible"]:
                 a = marker_centroid(uniform, feature.marker.rgb, obs["u"], obs["v"])
@@ -153,6 +184,7 @@ def test_slits_trace_every_subpixel_when_adaptive(fig4a_small):
 
 
 # --- slit batches ----------------------------------------------------------------------------
+
 
 def test_split_batches_contiguous_and_complete():
     batches = slit_batches.split_batches([3, 4, 5, 9, 10, 11, 12], 3)

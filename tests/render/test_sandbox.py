@@ -42,21 +42,26 @@ def layout(tmp_path):
 def _driver(work: Path, scene_file: Path) -> None:
     """What the project writes for a foreign scene: a driver that includes it, then a camera."""
     (work / "scene.inc").write_text(f'#include "{scene_file}"\n')
-    (work / "run.pov").write_text('#version 3.7;\n#include "scene.inc"\n'
-                                  "camera { location <0, 0, -5> look_at <0, 0, 0> }\n")
+    (work / "run.pov").write_text(
+        '#version 3.7;\n#include "scene.inc"\ncamera { location <0, 0, -5> look_at <0, 0, 0> }\n'
+    )
 
 
 def _scene(layout: Path, body: str, sphere: bool = True) -> Path:
     path = layout / "scene" / "hostile.pov"
-    path.write_text("#version 3.7;\nglobal_settings { assumed_gamma 1.0 }\n" + body
-                    + ("\nsphere { 0, 1 pigment { rgb 1 } finish { emission 1 } }\n" if sphere else "\n"))
+    path.write_text(
+        "#version 3.7;\nglobal_settings { assumed_gamma 1.0 }\n"
+        + body
+        + ("\nsphere { 0, 1 pigment { rgb 1 } finish { emission 1 } }\n" if sphere else "\n")
+    )
     _driver(layout / "work", path)
     return path
 
 
 def _run(layout: Path, box: sandbox.Sandbox | None, timeout=None):
-    return povray.run(povray.find_povray(), layout / "work", "run.pov", "out.png", 8, 8, ("-A",),
-                      sandbox=box, timeout=timeout)
+    return povray.run(
+        povray.find_povray(), layout / "work", "run.pov", "out.png", 8, 8, ("-A",), sandbox=box, timeout=timeout
+    )
 
 
 def _box(layout: Path, limits=LIMITS) -> sandbox.Sandbox:
@@ -69,9 +74,13 @@ def test_the_sandbox_can_be_built_here():
 
 def test_povray_alone_ignores_its_own_io_restrictions(layout):
     """Without the sandbox a scene writes ``../x`` and reads a planted file into the image."""
-    _scene(layout, f'#fopen W "../escaped.txt" write #write (W, "escaped\\n") #fclose W\n'
-                   f'#fopen R "{layout}/outside/secret.txt" read #read (R, Word, Level) #fclose R\n'
-                   "background { rgb Level }", sphere=False)
+    _scene(
+        layout,
+        f'#fopen W "../escaped.txt" write #write (W, "escaped\\n") #fclose W\n'
+        f'#fopen R "{layout}/outside/secret.txt" read #read (R, Word, Level) #fclose R\n'
+        "background { rgb Level }",
+        sphere=False,
+    )
     _run(layout, None)
     assert (layout / "escaped.txt").read_text() == "escaped\n"  # outside the scene's and the work folder
     pixels = povray.read_png16(layout / "work" / "out.png")  # only the background: the planted number
@@ -85,7 +94,8 @@ HOSTILE = {
     "read /etc/passwd": ('#fopen R "/etc/passwd" read #read (R, Line) #declare Leak = Line;', "Cannot open"),
     "read a planted file into the image": (
         '#fopen R "{layout}/outside/secret.txt" read #read (R, Word, Level) #fclose R\nbackground {{ rgb Level }}',
-        "Cannot open"),
+        "Cannot open",
+    ),
     "include outside the allowed paths": ('#include "{layout}/outside/evil.inc"', "Cannot open"),
     "include ../outside": ('#include "../outside/evil.inc"', "Cannot open"),
 }
@@ -108,13 +118,24 @@ def test_hostile_scene_fails_cleanly(layout, name):
 LOOP = "#declare I = 0; #while (1) #declare I = I + 1; #end"
 #: Scenes that run away, the limits they meet and how the error names the limit.
 RUNAWAY = {
-    "endless loop, CPU time": (LOOP, sandbox.Limits(wall_seconds=60, cpu_seconds=2, memory_mib=2048),
-                               "cpu_seconds", r"CPU-time limit of 2 s.*scene\.sandbox\.cpu_seconds"),
-    "endless loop, wall time": (LOOP, sandbox.Limits(wall_seconds=2, cpu_seconds=600, memory_mib=2048),
-                                "wall_seconds", r"wall-time limit of 2 s.*scene\.sandbox\.wall_seconds"),
-    "huge array, memory": ("#declare A = array[2000000000]; #declare A[5] = 1;",
-                           sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=1024),
-                           "memory_mib", r"memory limit of 1024 MiB.*scene\.sandbox\.memory_mib"),
+    "endless loop, CPU time": (
+        LOOP,
+        sandbox.Limits(wall_seconds=60, cpu_seconds=2, memory_mib=2048),
+        "cpu_seconds",
+        r"CPU-time limit of 2 s.*scene\.sandbox\.cpu_seconds",
+    ),
+    "endless loop, wall time": (
+        LOOP,
+        sandbox.Limits(wall_seconds=2, cpu_seconds=600, memory_mib=2048),
+        "wall_seconds",
+        r"wall-time limit of 2 s.*scene\.sandbox\.wall_seconds",
+    ),
+    "huge array, memory": (
+        "#declare A = array[2000000000]; #declare A[5] = 1;",
+        sandbox.Limits(wall_seconds=60, cpu_seconds=60, memory_mib=1024),
+        "memory_mib",
+        r"memory limit of 1024 MiB.*scene\.sandbox\.memory_mib",
+    ),
 }
 
 
@@ -133,9 +154,12 @@ def test_a_good_scene_renders_with_its_includes_and_povrays(layout):
     """Its own include folder, POV-Ray's includes and fonts are readable; the image lands in work/."""
     (layout / "scene" / "lib").mkdir()
     (layout / "scene" / "lib" / "mine.inc").write_text("#declare Mine = rgb <0, 1, 0>;\n")
-    _scene(layout, '#include "colors.inc"\n#include "mine.inc"\n'
-                   'text { ttf "timrom.ttf" "A" 0.1, 0 pigment { Mine } translate <-3, 0, 0> }\n'
-                   '#fopen W "cache.txt" write #write (W, "fine\\n") #fclose W')
+    _scene(
+        layout,
+        '#include "colors.inc"\n#include "mine.inc"\n'
+        'text { ttf "timrom.ttf" "A" 0.1, 0 pigment { Mine } translate <-3, 0, 0> }\n'
+        '#fopen W "cache.txt" write #write (W, "fine\\n") #fclose W',
+    )
     box = sandbox.Sandbox(read=(layout / "scene", layout / "scene" / "lib"), limits=LIMITS)
     _run(layout, box)
     assert sorted(os.listdir(layout / "work")) == ["out.png", "run.pov", "scene.inc"]  # scratch (cache.txt) gone
@@ -171,7 +195,9 @@ def _inside(tmp_path, *command) -> str:
 
 def test_the_sandbox_has_no_network_its_own_pids_and_a_bare_root(tmp_path):
     """What a run sees: only the loopback device, PID 1 as itself, no /tmp, /etc/passwd or $HOME."""
-    interfaces = [line.split(":")[0].strip() for line in _inside(tmp_path, "/usr/bin/cat", "/proc/net/dev").splitlines()[2:]]
+    interfaces = [
+        line.split(":")[0].strip() for line in _inside(tmp_path, "/usr/bin/cat", "/proc/net/dev").splitlines()[2:]
+    ]
     assert interfaces == ["lo"]
     pids = sorted(int(name) for name in _inside(tmp_path, "/usr/bin/ls", "/proc").split() if name.isdigit())
     assert pids[0] == 1 and len(pids) <= 2  # bwrap's init and the command itself
@@ -183,6 +209,7 @@ def test_the_sandbox_has_no_network_its_own_pids_and_a_bare_root(tmp_path):
 
 
 # --- the sandbox is a runner like the plain one (render/povray.py Runner) ---------------------
+
 
 def test_a_batch_of_frames_gets_the_time_limits_of_its_frames():
     """A slit batch of m frames is one run: m times the per-image wall and CPU limits, the same memory."""
@@ -205,8 +232,15 @@ def test_a_sandboxed_slit_render_goes_in_batches_and_matches_the_plain_one(tmp_p
     text, camera = scenes.scene_text(scenario.scene), scenario.cameras[0]
     executable = povray.find_povray()
     plain = slits.render_slits(text, camera, tmp_path / "plain", povray.QUALITY_OPTIONS, executable, jobs=3)
-    boxed = slits.render_slits(text, camera, tmp_path / "boxed", povray.QUALITY_OPTIONS, executable, jobs=3,
-                               sandbox=sandbox.Sandbox(read=(), limits=LIMITS))
+    boxed = slits.render_slits(
+        text,
+        camera,
+        tmp_path / "boxed",
+        povray.QUALITY_OPTIONS,
+        executable,
+        jobs=3,
+        sandbox=sandbox.Sandbox(read=(), limits=LIMITS),
+    )
     assert boxed.batches == plain.batches == 3 and len(boxed.rendered) == 12
     assert boxed.image.std() > 0
     np.testing.assert_array_equal(boxed.image, plain.image)
@@ -218,12 +252,26 @@ def test_a_runaway_slit_batch_hits_the_wall_time_of_its_frames(layout):
 
     _scene(layout, LOOP)
     work = layout / "work"
-    vectors = {name: np.tile(value, (2, 1)) for name, value in
-               {"location": [0, 0, -5], "direction": [0, 0, 1], "up": [0, 8, 0], "right": [1, 0, 0]}.items()}
+    vectors = {
+        name: np.tile(value, (2, 1))
+        for name, value in {"location": [0, 0, -5], "direction": [0, 0, 1], "up": [0, 8, 0], "right": [1, 0, 0]}.items()
+    }
     box = _box(layout, sandbox.Limits(wall_seconds=1, cpu_seconds=600, memory_mib=2048))
     with pytest.raises(sandbox.SandboxLimitError, match=r"wall-time limit of 2 s \(1 s per frame x 2 frames\)"):
-        slit_batches.render_batch(povray.find_povray(), work, 0, [0, 1], slit_batches.batch_driver_text(vectors, [0, 1]),
-                                  1, 8, ("-A",), lambda k: f"col{k:05d}.png", lambda k: None, povray.Children(), box)
+        slit_batches.render_batch(
+            povray.find_povray(),
+            work,
+            0,
+            [0, 1],
+            slit_batches.batch_driver_text(vectors, [0, 1]),
+            1,
+            8,
+            ("-A",),
+            lambda k: f"col{k:05d}.png",
+            lambda k: None,
+            povray.Children(),
+            box,
+        )
     assert not list(work.glob("col*")) and not list(work.glob(".sandbox-*")) and not list(work.glob("batch*"))
 
 
@@ -235,15 +283,18 @@ def test_a_crashed_sandboxed_run_is_retried(tmp_path, caplog):
     caplog.set_level(logging.INFO, logger="render")
     count = tmp_path / "crashes"
     script = tmp_path / "povray"
-    script.write_text(f"#!/bin/bash\n[ \"$1\" = --version ] && exec {povray.find_povray()} --version\n"
-                      f"n=$(cat {count} 2>/dev/null || echo 0)\n"
-                      f"if [ \"$n\" -lt 2 ]; then echo $((n + 1)) > {count}; kill -SEGV $$; fi\n"
-                      f"exec {povray.find_povray()} \"$@\"\n")
+    script.write_text(
+        f'#!/bin/bash\n[ "$1" = --version ] && exec {povray.find_povray()} --version\n'
+        f"n=$(cat {count} 2>/dev/null || echo 0)\n"
+        f'if [ "$n" -lt 2 ]; then echo $((n + 1)) > {count}; kill -SEGV $$; fi\n'
+        f'exec {povray.find_povray()} "$@"\n'
+    )
     script.chmod(0o755)
     work = tmp_path / "work"
     work.mkdir()
-    (work / "scene.pov").write_text("#version 3.7;\ncamera { location <0, 0, -3> look_at 0 }\n"
-                                    "sphere { 0, 1 pigment { rgb 1 } }\n")
+    (work / "scene.pov").write_text(
+        "#version 3.7;\ncamera { location <0, 0, -3> look_at 0 }\nsphere { 0, 1 pigment { rgb 1 } }\n"
+    )
     box = sandbox.Sandbox(read=(), limits=LIMITS, confine=False)
     povray.run(str(script), work, "scene.pov", "out.png", 8, 6, sandbox=box)
     assert povray.read_png16(work / "out.png").shape == (6, 8, 3)
