@@ -275,10 +275,10 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         _probe_in(scratch)
         # render's messages (core.logs) and progress bars (stderr) are kept with the pair, for its errors.
         with core.logs.capture(log), contextlib.redirect_stderr(log):
-            render.render_scenario(scenario_path, scratch, scenario=scenario, jobs=1, threads=1, dense=config.dense)
+            rendered = render.render_scenario(scenario, scratch, jobs=1, threads=1, dense=config.dense)
         _probe_out(scratch)
         rendered_s = time.monotonic() - start - drawn_s
-        folder = render.scenario_folder(scratch, scenario)
+        folder = rendered.folder
         if folder != work:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
         pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)

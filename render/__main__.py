@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
-from . import dense, locks, pipeline, povray, single_pass, tempfiles
+from core import logs
+
+from . import dense, locks, modes, pipeline, povray, single_pass, tempfiles
 from .argtypes import whole_number
 
 #: Exit status of a file-system or environment error (docs/render.md, README).
@@ -22,24 +25,46 @@ EXIT_ENVIRONMENT = 3
 count = whole_number(1)
 
 
-def cli(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m render", description=(
-        "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
-        "(ground-truth sidecar). Skips cameras already rendered from the same scenario."))
+def main(argv: list[str] | None = None) -> int:
+    """``python -m render``: parse ``argv`` (default: the command line), render, return the exit status."""
+    logs.setup()
+    parser = argparse.ArgumentParser(
+        prog="python -m render",
+        description=(
+            "Render scenarios as pushbroom panoramas with POV-Ray: out/<scenario>/cam{1,2}.png + .json "
+            "(ground-truth sidecar). Skips cameras already rendered from the same scenario."
+        ),
+    )
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--mode", choices=pipeline.MODES, default=None,
-                        help="render mode, default: the scenario's [render] mode")
+    parser.add_argument(
+        "--mode", choices=modes.NAMES, default=None, help="render mode, default: the scenario's [render] mode"
+    )
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
-    parser.add_argument("--jobs", type=count, default=None,
-                        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands")
-    parser.add_argument("--band", type=count, default=single_pass.DEFAULT_BAND,
-                        help="columns per single-pass POV-Ray run, default: %(default)s")
-    parser.add_argument("--unsafe-no-sandbox", action="store_true",
-                        help="render scene files the project did not write without the sandbox "
-                             "(they can then read and write any file you can; docs/render.md)")
-    parser.add_argument("--no-dense", dest="dense", action="store_false",
-                        help="skip the dense ground truth and correspondences (render/dense.py)")
+    parser.add_argument(
+        "--jobs",
+        type=count,
+        default=None,
+        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands",
+    )
+    parser.add_argument(
+        "--band",
+        type=count,
+        default=single_pass.DEFAULT_BAND,
+        help="columns per single-pass POV-Ray run, default: %(default)s",
+    )
+    parser.add_argument(
+        "--unsafe-no-sandbox",
+        action="store_true",
+        help="render scene files the project did not write without the sandbox "
+        "(they can then read and write any file you can; docs/render.md)",
+    )
+    parser.add_argument(
+        "--no-dense",
+        dest="dense",
+        action="store_false",
+        help="skip the dense ground truth and correspondences (render/dense.py)",
+    )
     args = parser.parse_args(argv)
     try:
         with povray.sigterm_interrupts():
@@ -48,18 +73,30 @@ def cli(argv=None) -> int:
         if isinstance(interrupt, povray.Interrupted):
             print(str(interrupt), file=sys.stderr)
         else:
-            print("interrupted: finished cameras and slits are kept; run the same command again to resume",
-                  file=sys.stderr)
+            print(
+                "interrupted: finished cameras and slits are kept; run the same command again to resume",
+                file=sys.stderr,
+            )
         return 128 + int(povray.signal_of(interrupt))
 
 
 def _render(args) -> int:
-    return run_reporting(lambda: pipeline.main(args.scenarios, args.out, mode=args.mode, force=args.force,
-                                               jobs=args.jobs, band=args.band,
-                                               unsafe_no_sandbox=args.unsafe_no_sandbox, dense=args.dense), "error")
+    return run_reporting(
+        lambda: pipeline.main(
+            args.scenarios,
+            args.out,
+            mode=args.mode,
+            force=args.force,
+            jobs=args.jobs,
+            band=args.band,
+            unsafe_no_sandbox=args.unsafe_no_sandbox,
+            dense=args.dense,
+        ),
+        "error",
+    )
 
 
-def run_reporting(work, prefix: str) -> int:
+def run_reporting(work: Callable[[], object], prefix: str) -> int:
     """Run ``work()``; turn each failure into one line ``<prefix>: ...`` on stderr and its exit status.
 
     1: POV-Ray missing or failing (or the probe); 2: bad input (``ValueError``: a scenario,
@@ -93,5 +130,9 @@ def _one_line(text: str) -> str:
     return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
+#: The name this entry point had before ``main`` (tests/reliability_helpers.py, older scripts).
+cli = main
+
+
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+
+from pushbroom._checks import whole_problem
 
 
-def whole_number(least: int):
+def whole_number(least: int) -> Callable[[str], int]:
     """argparse type: a whole number >= ``least``; the message names what came.
+
+    The test is :func:`pushbroom._checks.whole_problem`, the project's one whole-number check.
 
     >>> whole_number(1)("3")
     3
@@ -15,13 +20,16 @@ def whole_number(least: int):
     ...
     argparse.ArgumentTypeError: expected a whole number >= 2, got 1
     """
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, got {value}")
+            value = text
+        problem = whole_problem(value, least)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
         return value
+
     parse.__name__ = f"whole number >= {least}"
     return parse

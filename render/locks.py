@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import logging
 import math
 import os
-import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
+
+logger = logging.getLogger(__package__)
 
 LOCK_NAME = ".lock"
 ENV_TIMEOUT = "PUSHBROOM_LOCK_TIMEOUT"
@@ -56,8 +59,11 @@ def _holder(fd: int) -> str:
 
 
 @contextlib.contextmanager
-def folder_lock(folder, stream=None, timeout: float | None = ...):
+def folder_lock(folder: str | Path, stream: object = None, timeout: float | None = ...) -> Iterator[None]:
     """Hold the lock of ``folder`` (created if missing) inside the ``with``; waits while another holds it.
+
+    The "waiting for it" message goes to the ``render`` logger (``stream`` is ignored: the
+    parameter stays for the callers that pass one).
 
     ``timeout``: seconds to wait, None for no limit; by default :func:`lock_timeout`.
     Raises :class:`FolderBusy` when the wait runs out.
@@ -81,7 +87,7 @@ def folder_lock(folder, stream=None, timeout: float | None = ...):
     path = folder / LOCK_NAME
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)  # never a file elsewhere
     try:
-        _acquire(fd, folder, path, stream or sys.stderr, timeout)
+        _acquire(fd, folder, path, timeout)
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         with _guard:
@@ -96,7 +102,7 @@ def folder_lock(folder, stream=None, timeout: float | None = ...):
         os.close(fd)
 
 
-def _acquire(fd: int, folder: Path, path: Path, stream, timeout: float | None) -> None:
+def _acquire(fd: int, folder: Path, path: Path, timeout: float | None) -> None:
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         return
@@ -104,10 +110,14 @@ def _acquire(fd: int, folder: Path, path: Path, stream, timeout: float | None) -
         pass
     holder = _holder(fd)
     if timeout is not None and timeout <= 0:
-        raise FolderBusy(f"{folder}: {holder} is rendering or validating this folder (lock {path}); "
-                         f"run again when it has finished, or unset {ENV_TIMEOUT} to wait for it")
-    print(f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
-          + (f" (at most {timeout:g} s)" if timeout is not None else ""), file=stream, flush=True)
+        raise FolderBusy(
+            f"{folder}: {holder} is rendering or validating this folder (lock {path}); "
+            f"run again when it has finished, or unset {ENV_TIMEOUT} to wait for it"
+        )
+    logger.info(
+        f"{folder}: {holder} is rendering or validating this folder (lock {path}); waiting for it"
+        + (f" (at most {timeout:g} s)" if timeout is not None else "")
+    )
     if timeout is None:
         fcntl.flock(fd, fcntl.LOCK_EX)  # Ctrl-C / SIGTERM interrupt the wait
         return
@@ -118,6 +128,8 @@ def _acquire(fd: int, folder: Path, path: Path, stream, timeout: float | None) -
             return
         except BlockingIOError:
             if time.monotonic() >= deadline:
-                raise FolderBusy(f"{folder}: {_holder(fd)} still holds the lock {path} after {timeout:g} s "
-                                 f"({ENV_TIMEOUT}); run again when it has finished") from None
+                raise FolderBusy(
+                    f"{folder}: {_holder(fd)} still holds the lock {path} after {timeout:g} s "
+                    f"({ENV_TIMEOUT}); run again when it has finished"
+                ) from None
             time.sleep(0.1)

@@ -22,6 +22,7 @@ TINY = SCENARIOS_DIR / "tiny.toml"
 
 # --- the inversion of POV-Ray's method 1, synthetic ----------------------------------------
 
+
 def _encode(linear):
     return np.round(images.srgb_from_linear(linear) * 65535.0).astype(np.uint16)
 
@@ -38,8 +39,10 @@ def test_box_from_am1_inverts_the_doubled_centre(n):
     expected = np.where(supersampled[..., None], samples.mean(axis=(2, 3)), centre)
     # (n^2 + 1) / n^2 times the 16-bit rounding of the AM1 value, in sRGB steps of 1/65535
     assert np.max(np.abs(box.astype(float) - _encode(expected))) <= 4
-    assert np.array_equal(adaptive.supersampled(_encode(centre), _encode(am1)),
-                          supersampled & np.any(_encode(am1) != _encode(centre), axis=-1))
+    assert np.array_equal(
+        adaptive.supersampled(_encode(centre), _encode(am1)),
+        supersampled & np.any(_encode(am1) != _encode(centre), axis=-1),
+    )
 
 
 def test_box_from_am1_refuses_mismatched_images():
@@ -49,34 +52,51 @@ def test_box_from_am1_refuses_mismatched_images():
 
 # --- scenario keys ---------------------------------------------------------------------------
 
+
 def _tiny(tmp_path, render_block):
-    text = TINY.read_text().replace('antialias = false\n', render_block, 1)
+    text = TINY.read_text().replace("antialias = false\n", render_block, 1)
     path = tmp_path / "t.toml"
     path.write_text(text)
     return path
 
 
 def test_sampling_keys_load(tmp_path):
-    settings = load_scenario(_tiny(tmp_path, 'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0.05\n')).render
+    settings = load_scenario(
+        _tiny(tmp_path, 'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0.05\n')
+    ).render
     assert (settings.sampling, settings.adaptive_threshold) == ("adaptive", 0.05)
     assert load_scenario(FIG4A).render.sampling == "uniform"  # the shipped default is unchanged
 
 
-@pytest.mark.parametrize("block, message", [
-    ('antialias = true\nsampling = "adaptiv"\n', r"t\.toml: render\.sampling: expected one of .*'adaptive'"),
-    ('antialias = false\nsampling = "adaptive"\n', r't\.toml: render\.sampling: expected "uniform" when antialias = false'),
-    ('antialias = true\nadaptive_threshold = 0.05\n', r't\.toml: render\.adaptive_threshold: only applies with sampling = "adaptive"'),
-    ('antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0\n',
-     r"t\.toml: render\.adaptive_threshold: expected a value > 0\.0, got 0"),
-    ('antialias = true\nsampling = "adaptive"\nadaptive_threshold = 2.0\n',
-     r"t\.toml: render\.adaptive_threshold: expected a value <= 1\.0, got 2\.0"),
-])
+@pytest.mark.parametrize(
+    "block, message",
+    [
+        ('antialias = true\nsampling = "adaptiv"\n', r"t\.toml: render\.sampling: expected one of .*'adaptive'"),
+        (
+            'antialias = false\nsampling = "adaptive"\n',
+            r't\.toml: render\.sampling: expected "uniform" when antialias = false',
+        ),
+        (
+            "antialias = true\nadaptive_threshold = 0.05\n",
+            r't\.toml: render\.adaptive_threshold: only applies with sampling = "adaptive"',
+        ),
+        (
+            'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 0\n',
+            r"t\.toml: render\.adaptive_threshold: expected a value > 0\.0, got 0",
+        ),
+        (
+            'antialias = true\nsampling = "adaptive"\nadaptive_threshold = 2.0\n',
+            r"t\.toml: render\.adaptive_threshold: expected a value <= 1\.0, got 2\.0",
+        ),
+    ],
+)
 def test_bad_sampling_keys(tmp_path, block, message):
     with pytest.raises(ScenarioError, match=message):
         load_scenario(_tiny(tmp_path, block))
 
 
 # --- adaptive against uniform 3 x 3, real POV-Ray ------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def fig4a_small(tmp_path_factory, povray_executable):
@@ -87,11 +107,22 @@ def fig4a_small(tmp_path_factory, povray_executable):
     text, camera = scenes.scene_text(scenario.scene), scenario.cameras[0]
     work = tmp_path_factory.mktemp("sampling")
     rendered = {}
-    for name, mode, sampling in (("uniform", "single-pass", "uniform"), ("adaptive", "single-pass", "adaptive"),
-                                 ("slits", "slits", "adaptive")):
-        rendered[name] = pipeline.render_camera(text, camera, work / name, mode=mode, antialias=True, supersample=3,
-                                                executable=povray_executable, probe_cache=work / "probe.json",
-                                                sampling=sampling)
+    for name, mode, sampling in (
+        ("uniform", "single-pass", "uniform"),
+        ("adaptive", "single-pass", "adaptive"),
+        ("slits", "slits", "adaptive"),
+    ):
+        rendered[name] = pipeline.render_camera(
+            text,
+            camera,
+            work / name,
+            mode=mode,
+            antialias=True,
+            supersample=3,
+            executable=povray_executable,
+            probe_cache=work / "probe.json",
+            sampling=sampling,
+        )
     return scenario, camera, rendered
 
 
@@ -104,13 +135,13 @@ def test_adaptive_matches_uniform_3x3(fig4a_small):
     from render import groundtruth
 
     scenario, camera, rendered = fig4a_small
-    uniform, adaptive_image = rendered["uniform"][0], rendered["adaptive"][0]
+    uniform, adaptive_image = rendered["uniform"].image, rendered["adaptive"].image
     difference = np.abs(uniform.astype(float) - adaptive_image).max(-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.995
     assert np.std(uniform) > 1000
     per_point = groundtruth.observations_of(camera, np.array([f.position for f in scenario.scene.features]))
     checked = 0
-    for feature, observations in zip(scenario.scene.features, per_point):
+    for feature, observations in zip(scenario.scene.features, per_point, strict=True):
         for obs in observations:
             if obs["visible"]:
                 a = marker_centroid(uniform, feature.marker.rgb, obs["u"], obs["v"])
@@ -124,21 +155,21 @@ def test_adaptive_matches_uniform_3x3(fig4a_small):
 @pytest_povray
 def test_adaptive_traces_fewer_rays_and_says_so(fig4a_small):
     _, _, rendered = fig4a_small
-    settings = rendered["adaptive"][1]["settings"]
+    settings = rendered["adaptive"].settings
     assert settings["antialias_method"] == "adaptive" and settings["sampling"] == "adaptive"
     assert settings["am1_povray_options"] == ["+A0.02", "+AM1", "+R3"]
     assert 0.05 < settings["supersampled_fraction"] < 0.95  # contrast somewhere, flat somewhere
-    assert rendered["uniform"][1]["settings"]["antialias_method"] == "supersample"
+    assert rendered["uniform"].settings["antialias_method"] == "supersample"
 
 
 @pytest_povray
 def test_adaptive_supersampled_pixels_are_the_uniform_ones(fig4a_small):
     """Where POV-Ray supersampled, the pixel is the uniform 3 x 3 value (the same rays), to 16-bit rounding."""
     _, _, rendered = fig4a_small
-    uniform, adaptive_image = rendered["uniform"][0].astype(int), rendered["adaptive"][0].astype(int)
+    uniform, adaptive_image = rendered["uniform"].image.astype(int), rendered["adaptive"].image.astype(int)
     same = np.abs(uniform - adaptive_image).max(-1) <= 4  # in 1/65535 steps of sRGB
     # every supersampled pixel (and the flat ones, whose centre ray is their mean) agrees to rounding
-    assert np.mean(same) >= rendered["adaptive"][1]["settings"]["supersampled_fraction"]
+    assert np.mean(same) >= rendered["adaptive"].settings["supersampled_fraction"]
     assert np.mean(same) < 1.0  # the others keep their centre ray
 
 
@@ -146,13 +177,14 @@ def test_adaptive_supersampled_pixels_are_the_uniform_ones(fig4a_small):
 def test_slits_trace_every_subpixel_when_adaptive(fig4a_small):
     """A slit has no neighbours in the panorama to decide from: adaptive slits are uniform 3 x 3 (>= 99.8% as today)."""
     _, _, rendered = fig4a_small
-    slit_image, how = rendered["slits"]
-    assert "supersampled_fraction" not in how["settings"]
-    difference = np.abs(slit_image.astype(float) - rendered["uniform"][0]).max(-1) / 257.0
+    slit_image, settings = rendered["slits"].image, rendered["slits"].settings
+    assert "supersampled_fraction" not in settings
+    difference = np.abs(slit_image.astype(float) - rendered["uniform"].image).max(-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.998
 
 
 # --- slit batches ----------------------------------------------------------------------------
+
 
 def test_split_batches_contiguous_and_complete():
     batches = slit_batches.split_batches([3, 4, 5, 9, 10, 11, 12], 3)
