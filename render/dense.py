@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
-import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -45,6 +45,8 @@ import numpy as np
 from . import images, povray, tempfiles
 from ._checks import check_count
 from .single_pass import band_ranges
+
+logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-dense"
 CORRESPONDENCE_FORMAT = "pushbroom-correspondence"
@@ -180,14 +182,12 @@ def _array(name: str, rows) -> str:
     return f"#declare {name} = array[{len(rows)}] {{\n{body} }}\n"
 
 
-def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> str:
-    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits."""
+def _columns_sdl(camera, columns: range, output: str, extents: bool) -> str:
+    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits (then the extents)."""
     cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
     text = ['#version 3.7;\n#include "scene.inc"\n',
             f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
             _array("T", centre), _array("J", cam_from_world[:, 1]), _array("K", cam_from_world[:, 2])]
-    if extents:
-        text.append(_EXTENTS.replace("EXTENTS", extents))
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
 #for (C, 0, {len(columns) - 1})
@@ -198,18 +198,17 @@ def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> st
 {_WRITE_HIT} #end
 #end
 #write (Out, "end\\n")
-#fclose Out
+{_EXTENTS if extents else ""}#fclose Out
 """)
     return "".join(text)
 
 
-_EXTENTS = """#fopen Ext "EXTENTS" write
-#for (O, 0, Pushbroom_object_count - 1)
-  #write (Ext, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
+#: Each object's bounding box, after the hits, in the same file (a sandboxed run moves out one file).
+_EXTENTS = """#for (O, 0, Pushbroom_object_count - 1)
+  #write (Out, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
           vstr(3, max_extent(Pushbroom_objects[O]), " ", 0, 17), "\\n")
 #end
-#write (Ext, "end\\n")
-#fclose Ext
+#write (Out, "end\\n")
 """
 
 
@@ -232,12 +231,26 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
     return "".join(text)
 
 
-def _read_rows(path: Path, columns: int, rows: int) -> np.ndarray:
-    """The numbers POV-Ray wrote, ``(rows, columns)``; DenseError when the file is incomplete."""
-    tokens = path.read_text().split()
-    if not tokens or tokens[-1] != "end" or len(tokens) - 1 != rows * columns:
-        raise DenseError(f"{path}: expected {rows} rows of {columns} numbers and 'end', got {len(tokens)} tokens")
-    return np.array(tokens[:-1], dtype=np.float64).reshape(rows, columns)
+def _read_blocks(path: Path, shapes) -> list:
+    """The numbers POV-Ray wrote, one ``(rows, columns)`` array per block of ``shapes``, each closed by 'end'.
+
+    DenseError when the file is missing or incomplete.
+    """
+    try:
+        tokens = path.read_text().split()
+    except OSError as error:
+        raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
+    blocks, start = [], 0
+    for columns, rows in shapes:
+        stop = start + rows * columns
+        if len(tokens) <= stop or tokens[stop] != "end":
+            raise DenseError(f"{path}: expected {rows} rows of {columns} numbers and 'end' from token {start}, "
+                             f"got {len(tokens)} tokens in all")
+        blocks.append(np.array(tokens[start:stop], dtype=np.float64).reshape(rows, columns))
+        start = stop + 1
+    if start != len(tokens):
+        raise DenseError(f"{path}: {len(tokens) - start} tokens after the last block")
+    return blocks
 
 
 def _flagged(rows: np.ndarray) -> np.ndarray:
@@ -247,30 +260,41 @@ def _flagged(rows: np.ndarray) -> np.ndarray:
 
 
 class _Runner:
-    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all."""
+    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all.
 
-    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int):
+    ``box``: the :class:`render.sandbox.Sandbox` of a scene the project did not write. Each
+    parse then runs in the sandbox's own scratch folder, the only place it may write; its one
+    output file (the traced rows) is moved out into ``workdir`` by :meth:`Sandbox.run` after
+    the run, everything else it wrote (the 1 x 1 image) is removed with that folder.
+    """
+
+    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int, box=None):
         self.workdir = Path(workdir)
         self.workdir.mkdir(parents=True, exist_ok=True)
         (self.workdir / "scene.inc").write_text(scene_text)
         self.executable = executable
         self.jobs = jobs
+        self.box = box
         self.children = povray.Children()
         self.count = 0
         self._lock = threading.Lock()
 
-    def one(self, name: str, sdl: str, outputs: dict) -> dict:
-        """Run one parse; ``outputs`` maps file name -> (columns, rows); returns the arrays."""
+    def one(self, name: str, sdl: str, shapes) -> list:
+        """Run one parse that writes ``<name>.txt``: one block per ``(columns, rows)`` of ``shapes``; the arrays."""
         (self.workdir / f"{name}.pov").write_text(sdl)
-        image = f"{name}.part-{os.getpid()}.png"
-        povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
-        (self.workdir / image).unlink(missing_ok=True)
-        return {file: _read_rows(self.workdir / file, *shape) for file, shape in outputs.items()}
+        image, output = f"{name}.part-{os.getpid()}.png", f"{name}.txt"
+        if self.box is None:
+            povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
+            (self.workdir / image).unlink(missing_ok=True)
+        else:
+            argv = povray.render_argv(self.executable, f"{name}.pov", image, 1, 1, ("-A",))
+            self.box.run(argv, self.workdir, f"{name}.pov", output, self.children)
+        return _read_blocks(self.workdir / output, shapes)
 
     def map(self, tasks, call=None) -> list:
         """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
 
-        Each task is ``(name, sdl, outputs)`` for :meth:`one`, or any argument of ``call``.
+        Each task is ``(name, sdl, shapes)`` for :meth:`one`, or any argument of ``call``.
         """
         pool = ThreadPoolExecutor(max_workers=self.jobs)
         call = call or (lambda task: self.one(*task))
@@ -303,9 +327,29 @@ class _Runner:
                 name = f"{label}{self.count:04d}"
             tasks.append((name, _rays_sdl(origins[start:stop], directions[start:stop], f"{name}.txt",
                                           None if objects is None else objects[start:stop]),
-                          {f"{name}.txt": (_ROW, stop - start)}))
+                          [(_ROW, stop - start)]))
         results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
-        return _flagged(np.concatenate([next(iter(r.values())) for r in results]))
+        return _flagged(np.concatenate([r[0] for r in results]))
+
+
+def trace_rays(scene_text: str, origins, directions, *, executable: str, box=None, jobs: int = 2) -> np.ndarray:
+    """``(N, 7)`` hits (flag, world point, normal) of the rays ``origins + lambda directions`` on ``Pushbroom_scene``.
+
+    ``origins``, ``directions``: ``(N, 3)``, world metres. Runs in a scratch folder of its own
+    (system temporary folder, removed after), in ``box`` (a :class:`render.sandbox.Sandbox`)
+    for a scene the project did not write. Used to place features on traced surfaces
+    (``scenes.external.place_features``).
+    """
+    import tempfile
+
+    if not has_object_table(scene_text):
+        raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
+    try:
+        return _Runner(scene_text, workdir, executable, check_count(jobs, "jobs"), box).trace(
+            origins, directions, label="surface")
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
 
 
 # --- the dense pass ----------------------------------------------------------------------
@@ -323,21 +367,22 @@ def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
 
 
 def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable: str, jobs: int = 2,
-                 band: int | None = None, camera_name: str = "cam1", key: str = "") -> DenseTruth:
+                 band: int | None = None, camera_name: str = "cam1", key: str = "", box=None) -> DenseTruth:
     """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
 
     ``band``: columns per parse; default ``ceil(width / jobs)`` (at most :data:`MAX_BAND`), so
     that the ``jobs`` parses run at once and each resolves its own object ids right after.
 
     ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
-    text's ``Pushbroom_objects``; ``scene_text`` must end with that table.
+    text's ``Pushbroom_objects``; ``scene_text`` must end with that table. ``box``: the
+    sandbox of a scene the project did not write (:func:`render.sandbox.for_scene`).
     """
     if not has_object_table(scene_text):
         raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
                          "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
     jobs = check_count(jobs, "jobs")
     band = min(-(-camera.width // jobs), MAX_BAND) if band is None else check_count(band, "band")
-    runner = _Runner(scene_text, workdir, executable, jobs)
+    runner = _Runner(scene_text, workdir, executable, jobs, box)
     bands = band_ranges(camera.width, band)
     height, width = camera.height, camera.width
     origin, direction = pixel_rays(camera)
@@ -347,14 +392,14 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
         """Trace band ``n``, then resolve its object ids (in the same worker: bands overlap)."""
         columns = bands[n]
         name = f"band{n:03d}"
-        outputs = {f"{name}.txt": (_ROW, len(columns) * height), f"{name}-extents.txt": (6, len(objects))}
-        result = runner.one(name, _columns_sdl(camera, columns, f"{name}.txt", f"{name}-extents.txt"), outputs)
-        rows = _flagged(result[f"{name}.txt"]).reshape(len(columns), height, 7).transpose(1, 0, 2)
+        hits, extents = runner.one(name, _columns_sdl(camera, columns, f"{name}.txt", True),
+                                   [(_ROW, len(columns) * height), (6, len(objects))])
+        rows = _flagged(hits).reshape(len(columns), height, 7).transpose(1, 0, 2)
         hit = rows[..., 0] == 1
         cut = slice(columns.start, columns.stop)
         band_ids = np.zeros((height, len(columns)), dtype=np.int32)
         band_ids[hit] = _object_ids(runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit],
-                                    result[f"{name}-extents.txt"].reshape(-1, 2, 3), ids)
+                                    extents.reshape(-1, 2, 3), ids)
         return rows, band_ids
 
     raw = np.empty((height, width, 7))
@@ -562,32 +607,40 @@ def remove_stale_scratch(folder: Path) -> None:
 
 
 def update(folder, scenario, scene_text: str, *, executable: str | None = None, jobs: int | None = None,
-           force: bool = False, stream=None) -> dict:
+           force: bool = False, stream=None, unsafe_no_sandbox: bool = False) -> dict:
     """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
 
     Skips what is up to date (the ``key`` in each file: scene text, intrinsics and poses).
     Adds the optional ``dense`` field to each sidecar (docs/render.md). Returns
     ``{camera: {"seconds": ..., "correspondence_seconds": ...}}`` for what was traced now.
+
+    A scene the project did not write (``[scene] file``) is traced in its sandbox
+    (:func:`render.sandbox.for_scene`), and only when it declares its objects
+    (``[scene] objects``); :class:`render.sandbox.SandboxUnavailable` when this machine cannot
+    build the sandbox and ``unsafe_no_sandbox`` is not set. ``stream`` is ignored (messages go
+    to the ``render`` logger).
     """
     import scenes
 
-    from . import groundtruth
+    from . import groundtruth, sandbox
 
-    stream = stream or sys.stdout
     folder = Path(folder)
     remove_stale_scratch(folder)
-    import scenes.external
-
-    if scenario.scene.generator == scenes.external.GENERATOR:
-        # The trace runs POV-Ray on the scene's text outside render/sandbox.py: never for a
-        # scene the project did not write, whatever its text declares (issue 12 left this).
-        print(f"{folder.name}: no dense ground truth: the dense trace does not run scene files of "
-              "yours (it would run outside the sandbox; docs/render.md)", file=stream)
-        return {}
     if not has_object_table(scene_text):
-        print(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
-              "(its objects are not named objects, docs/scenes.md)", file=stream)
+        if scenario.scene.generator == scenes.external.GENERATOR:
+            logger.info(f"{folder.name}: no dense ground truth: the scenario declares none of the scene file's "
+                        "objects ([scene] objects, docs/scenes.md): markers only")
+        else:
+            logger.info(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
+                        "(its objects are not named objects, docs/scenes.md)")
         return {}
+    boxes = []
+
+    def box(executable):
+        """The scene's sandbox (None for a generated scene), built once, when POV-Ray is first needed."""
+        if not boxes:
+            boxes.append(sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=unsafe_no_sandbox))
+        return boxes[0]
     names = scenario.CAMERA_NAMES
     scene_sha = groundtruth.sha256_text(scene_text)
     keys = {name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
@@ -613,21 +666,21 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
             executable = executable or povray.find_povray()
             start = time.monotonic()
             truths[name] = trace_camera(scene_text, objects, camera, scratch / name, executable=executable,
-                                        jobs=jobs or 2, camera_name=name, key=keys[name])
+                                        jobs=jobs or 2, camera_name=name, key=keys[name], box=box(executable))
             seconds = time.monotonic() - start
             save(path, truths[name])
             write_exr(folder / files["exr"], truths[name])
             info[name]["seconds"] = round(seconds, 3)
-            print(f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
-                  f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
-                  f"-> {path}, {folder / files['exr']}", file=stream)
+            logger.info(f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
+                        f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
+                        f"-> {path}, {folder / files['exr']}")
         for name in names:
             other = others[name]
             path = folder / file_names(name, other)["correspondence"]
             if not force and name not in truths and other not in truths and _current_key(path) == pair_key:
                 continue
             executable = executable or povray.find_povray()
-            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2)
+            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2, box(executable))
             start = time.monotonic()
             corr = correspond(truth(name), scenario.cameras[names.index(other)], runner, other)
             save_correspondence(path, Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)},
@@ -636,8 +689,7 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
             info[name]["correspondence_seconds"] = round(seconds, 3)
             counts = ", ".join(f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}"
                                for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND))
-            print(f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}",
-                  file=stream)
+            logger.info(f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}")
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     for name in names:

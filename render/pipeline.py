@@ -347,7 +347,7 @@ def _render_locked(path: Path, out, out_dir: Path, scenario, suffix: str, mode, 
         from . import dense as dense_truth
 
         dense_truth.update(out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force,
-                           stream=stream)
+                           stream=stream, unsafe_no_sandbox=unsafe_no_sandbox)
     return written
 
 

@@ -77,6 +77,12 @@ SANDBOX_DEFAULTS = MappingProxyType({"wall_seconds": 1800.0, "cpu_seconds": 3600
 
 #: The SDL name of the world -> scene transform.
 TRANSFORM_NAME = "Pushbroom_scene_from_world"
+#: ... and of its inverse, which puts the declared objects into the world frame for trace().
+WORLD_TRANSFORM_NAME = "Pushbroom_world_from_scene"
+
+#: A POV-Ray identifier (``[scene] objects``), and the prefixes the project's own names use.
+IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+RESERVED_PREFIXES = ("Pushbroom_", "Feature_")
 
 
 @dataclass(frozen=True)
@@ -123,8 +129,8 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     ``camera`` (the scene camera's literal ``location`` / ``look_at`` or None, and why not).
     """
     table.expect(("file", "include_paths", "metres_per_unit", "up", "assumed_gamma", "marker_radius", "features",
-                  "sandbox"),
-                 required=("file", "metres_per_unit", "up", "features"))
+                  "sandbox", "objects", "feature_count", "seed", "hues"),
+                 required=("file", "metres_per_unit", "up"))
     base = Path(scenario_path).parent
     file = _existing(table, "file", table.string("file"), base, folder=False)
     include_paths = table.raw("include_paths", [])
@@ -149,7 +155,9 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
         if problem:
             table.fail("assumed_gamma", f"missing, and {problem}: give the assumed_gamma in effect (a number, "
                        'or "off" for a #version < 3.7 scene without one)')
-    features = _features(table, frame, radius)
+    objects = _objects(table)
+    placement = _placement(table, objects, radius * mpu)
+    features = () if placement else _features(table, frame, radius)
     sandbox = table.table("sandbox", {})
     sandbox.expect(tuple(SANDBOX_DEFAULTS))
     limits = {
@@ -161,8 +169,52 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     table.done()
     params = {"file": str(file), "sha256": hashlib.sha256(data).hexdigest(), "include_paths": includes,
               "metres_per_unit": mpu, "up": up, "assumed_gamma": gamma, "sandbox": limits,
-              "camera": scene_camera(text)}
-    return SceneSpec(generator=GENERATOR, seed=0, params=MappingProxyType(params), features=features)
+              "camera": scene_camera(text), "objects": objects, "placement": placement}
+    return SceneSpec(generator=GENERATOR, seed=placement["seed"] if placement else 0, params=MappingProxyType(params), features=features)
+
+
+def _objects(table: Table) -> list[str]:
+    """``objects``: the SDL identifiers of the scene's own objects that ``trace()`` may use."""
+    names = table.raw("objects", [])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        table.fail("objects", f"expected an array of the names the scene file #declares its objects by, got {names!r}")
+    for n, name in enumerate(names):
+        if not IDENTIFIER.fullmatch(name):
+            table.fail(f"objects[{n}]", f"expected a POV-Ray identifier (a letter, then letters, digits or _), "
+                       f"got {name!r}")
+        if name.startswith(RESERVED_PREFIXES):
+            table.fail(f"objects[{n}]", f"{name!r}: names starting with {' or '.join(RESERVED_PREFIXES)} are the "
+                       "project's own")
+        if name in names[:n]:
+            table.fail(f"objects[{n}]", f"{name!r} is listed twice")
+    return list(names)
+
+
+def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None:
+    """``feature_count`` (and ``seed``): features to place on the declared objects' visible surfaces."""
+    if not table.has("feature_count"):
+        for key in ("seed", "hues"):
+            if table.has(key):
+                table.fail(key, "only with feature_count (automatic placement)")
+        if not table.has("features"):
+            table.fail("features", "missing: give [[scene.features]], or feature_count with objects (features "
+                       "placed on the visible surfaces of the declared objects)")
+        return None
+    if table.has("features"):
+        table.fail("features", "expected either [[scene.features]] or feature_count, not both")
+    if not objects:
+        table.fail("feature_count", "needs objects = [...]: features are placed on the surfaces of the objects "
+                   "the scene file declares, found by trace() (docs/scenes.md)")
+    count = table.integer("feature_count", lo=1, hi=len(HUES))
+    hues = table.raw("hues", list(HUES))
+    if not isinstance(hues, list) or len(hues) < count:
+        table.fail("hues", f"expected an array of at least feature_count = {count} palette hues, got {hues!r}")
+    for n, hue in enumerate(hues):
+        if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
+            table.fail(f"hues[{n}]", f"expected one of the palette's hues {sorted(HUES)} (degrees), each once, "
+                       f"got {hue!r}")
+    return {"count": count, "radius_m": radius_m, "seed": table.integer("seed", 0, lo=0),
+            "hues": [float(h) for h in hues[:count]]}
 
 
 def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Path:
@@ -383,14 +435,15 @@ def scene_text(scene: SceneSpec, marker_text) -> str:
     """The driver: the user's file, then the markers in the scene's frame; no camera.
 
     ``marker_text(feature)`` writes one marker in world coordinates (:func:`scenes.text.marker_sdl`);
-    it gets each feature with the pigment of :func:`marker_pigment` as its colour.
+    it gets each feature with the pigment of :func:`marker_pigment` as its colour. A scene
+    that declares ``objects`` gets its markers as named objects (``Feature_<id>``) and the
+    object table of ``trace()`` in the world frame (:func:`object_table_text`).
     """
     p = scene.params
     frame = SceneFrame(p["metres_per_unit"], p["up"])
-    markers = "".join(
-        marker_text(replace(f, marker=replace(f.marker, rgb=marker_pigment(f.marker.rgb, p["assumed_gamma"])))) + "\n"
-        for f in scene.features)
-    return (
+    coloured = [replace(f, marker=replace(f.marker, rgb=marker_pigment(f.marker.rgb, p["assumed_gamma"])))
+                for f in scene.features]
+    head = (
         f"// A POV-Ray scene the project did not write (scenes/external.py), rendered in the sandbox.\n"
         f"// file: {p['file']}\n// sha256: {p['sha256']}\n"
         f"// frame: up = {p['up']}, metres_per_unit = {p['metres_per_unit']!r}; "
@@ -398,10 +451,93 @@ def scene_text(scene: SceneSpec, marker_text) -> str:
         f'#include "{p["file"]}"\n'
         "#declare Pushbroom_version = version;\n#version 3.7;\n"
         + frame.sdl()
-        + "union {\n" + markers + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n"
-        "#version Pushbroom_version;\n"
-        "// render/ appends the project's camera here: POV-Ray uses the last camera, not the scene's own.\n"
     )
+    tail = ("#version Pushbroom_version;\n"
+            "// render/ appends the project's camera here: POV-Ray uses the last camera, not the scene's own.\n")
+    if not p.get("objects"):
+        markers = "".join(marker_text(f) + "\n" for f in coloured)
+        return head + "union {\n" + markers + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n" + tail
+    checks = "".join(f'#ifndef ({name}) #error "{p["file"]} declares no {name} (scenario: [scene] objects)" #end\n'
+                     for name in p["objects"])
+    declared = "".join(f"#declare {_marker_name(f)} = {marker_text(f)}\n" for f in coloured)
+    instances = "".join(f"  object {{ {_marker_name(f)} }}\n" for f in coloured)
+    placed = ("union {\n" + instances + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n") if coloured else ""
+    return (head + checks + "// feature markers, declared in the world frame, placed in the scene's\n" + declared
+            + placed + object_table_text(scene) + tail)
+
+
+def _marker_name(feature) -> str:
+    return f"Feature_{int(feature.id)}"
+
+
+def scene_objects(scene: SceneSpec) -> list[tuple[str, str]]:
+    """``(identifier, description)`` of the declared objects, in order (ids ``-1, -2, ...``: scenes.text)."""
+    return [(name, f"{name} of {Path(scene.params['file']).name}") for name in scene.params.get("objects") or ()]
+
+
+def object_table_text(scene: SceneSpec) -> str:
+    """The object table of ``trace()`` (as ``scenes.text.object_table_text``), every object in the world frame.
+
+    The declared objects are in scene units and the scene's frame: each goes into the table
+    as ``object { Name transform { Pushbroom_world_from_scene } }``, so that ``trace()``,
+    ``min_extent`` and ``max_extent`` answer in world metres (``+Y`` down); the markers are
+    declared in the world frame already. Declarations only: nothing is added to the image.
+    """
+    names = [name for name, _ in scene_objects(scene)]
+    members = [f"object {{ {name} transform {{ {WORLD_TRANSFORM_NAME} }} }}" for name in names]
+    members += [_marker_name(f) for f in scene.features]
+    ids = [str(-(n + 1)) for n in range(len(names))] + [str(int(f.id)) for f in scene.features]
+    count = len(members)
+    return ("// named objects for trace() (render/dense.py), in the world frame; ids: docs/scenes.md\n"
+            f"#declare {WORLD_TRANSFORM_NAME} = transform {{ {TRANSFORM_NAME} inverse }}\n"
+            f"#declare Pushbroom_object_count = {count};\n"
+            f"#declare Pushbroom_objects = array[{count}] {{\n  " + ",\n  ".join(members) + " }\n"
+            f"#declare Pushbroom_object_ids = array[{count}] {{ {', '.join(ids)} }}\n"
+            "#declare Pushbroom_scene = union { "
+            + " ".join(f"object {{ Pushbroom_objects[{n}] }}" for n in range(count)) + " }\n")
+
+
+# --- automatic features on the declared objects' visible surfaces ---------------------------
+
+#: Placements already traced in this process: key -> features (load_scenario runs more than once).
+_PLACED: dict[str, tuple[Feature, ...]] = {}
+
+
+def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
+    """``feature_count`` features on visible surfaces of the declared objects (``scenes.visibility``).
+
+    Runs POV-Ray's ``trace()`` on the declared objects, in the scene's sandbox
+    (:func:`render.dense.trace_rays`), when the scenario is loaded; the seeded choice is then
+    pure NumPy. The result depends only on the scene file, the scenario and POV-Ray, and is
+    recorded in the sidecars with the features. ``table`` is ``[scene]``, for the messages.
+    """
+    from render import dense, povray, sandbox
+
+    from .visibility import place_on_surfaces
+
+    p = scene.params
+    bare = replace(scene, features=())
+    text = scene_text(bare, lambda feature: "")
+    poses = [np.concatenate([c.frames(np.arange(c.width, dtype=np.float64))[0].ravel(),
+                             c.frames(np.arange(c.width, dtype=np.float64))[1].ravel(),
+                             [c.f, c.p_v, c.height]]) for c in cameras]
+    key = hashlib.sha256(text.encode() + repr(sorted(p["placement"].items())).encode()
+                         + b"".join(x.tobytes() for x in poses)).hexdigest()
+    if key not in _PLACED:
+        executable = povray.find_povray()
+        try:
+            box = sandbox.for_scene(scene, table.source, executable)
+        except sandbox.SandboxUnavailable as error:
+            table.fail("feature_count", f"cannot trace the scene to place the features: {error}")
+
+        def trace(origins, directions):
+            return dense.trace_rays(text, origins, directions, executable=executable, box=box)
+
+        try:
+            _PLACED[key] = place_on_surfaces(scene, p["placement"], cameras, trace, table)
+        except (povray.PovrayError, dense.DenseError) as error:
+            table.fail("objects", f"tracing the declared objects failed: {error}")
+    return replace(scene, features=_PLACED[key])
 
 
 def read_folders(scene: SceneSpec) -> tuple[Path, ...]:

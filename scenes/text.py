@@ -77,8 +77,11 @@ def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
 
     A marker's id is its feature's id; environment object ``n`` (0-based) has id ``-(n + 1)``.
     """
-    named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
-    environment = named(scene.seed, dict(scene.params)) if named else ()
+    if scene.generator == external.GENERATOR:  # the objects a scene file declares ([scene] objects)
+        environment = external.scene_objects(scene)
+    else:
+        named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
+        environment = named(scene.seed, dict(scene.params)) if named else ()
     out = [SceneObject(name, -(n + 1), description) for n, (name, description) in enumerate(environment)]
     out += [SceneObject(marker_identifier(f), int(f.id), f"marker of feature {f.id} {f.name}") for f in scene.features]
     return tuple(out)
@@ -112,5 +115,5 @@ def scene_text(scene: SceneSpec) -> str:
     (True, False)
     """
     if scene.generator == external.GENERATOR:  # a user's file: markers in its frame (scenes/external.py)
-        return external.scene_text(scene, marker_sdl)  # written in place: no object table, no dense truth
+        return external.scene_text(scene, marker_sdl)  # object table only when it declares objects
     return environment_text(scene) + markers_text(scene) + object_table_text(scene)

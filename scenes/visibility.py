@@ -21,7 +21,7 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from ._fields import Table
-from .markers import marker
+from .markers import PALETTE, Marker, marker
 from .spec import Feature, SceneSpec, read_only
 
 #: the image width (for ``u``) and height (for ``v``) ...
@@ -212,3 +212,108 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
         table.fail("feature_count", f"could place only {len(features)} of {placement.count} features that both "
                    "cameras see cleanly inside feature_region; enlarge the region or lower the count")
     return SceneSpec(scene.generator, scene.seed, scene.params, tuple(features))
+
+
+# --- features on traced surfaces (a scene file that declares its objects) -------------------
+
+#: Candidate surface points: about this many rays of cam1's pixel grid are traced.
+SURFACE_RAYS = 600
+#: A marker's centre sits this many radii off the traced surface, along its normal.
+SURFACE_OFFSET_RADII = 1.5
+#: Radians. Only surfaces that both cameras see at most this far from face-on.
+MAX_OBLIQUITY_RAD = 1.2
+#: Markers keep this many radii apart in space.
+MIN_SEPARATION_RADII = 4.0
+
+
+def surface_rays(camera: PushbroomCamera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and directions ``(N, 3)`` (world, metres) of a grid of ``camera``'s pixel-centre rays.
+
+    About :data:`SURFACE_RAYS` rays, inside the margins of :func:`sighting`.
+    """
+    mu = int(np.ceil(max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)))
+    mv = int(np.ceil(max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)))
+    step = max(1, int(round(np.sqrt((camera.width - 2 * mu) * (camera.height - 2 * mv) / SURFACE_RAYS))))
+    cols = np.arange(mu, camera.width - mu, step, dtype=np.float64)
+    rows = np.arange(mv, camera.height - mv, step, dtype=np.float64)
+    cam_from_world, centre = camera.frames(cols)
+    direction = camera.f * cam_from_world[None, :, 2] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1]
+    return np.broadcast_to(centre[None], direction.shape).reshape(-1, 3), direction.reshape(-1, 3)
+
+
+def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: Table) -> tuple[Feature, ...]:
+    """``placement["count"]`` features on traced surfaces that both cameras see cleanly; seeded.
+
+    ``trace(origins, directions)`` returns ``(N, 7)`` hits (flag, point, normal), world
+    metres (``render.dense.trace_rays``). Candidates: the hits of :func:`surface_rays` of
+    cam1, moved :data:`SURFACE_OFFSET_RADII` radii off the surface along the normal (turned
+    toward the camera). In seeded order a candidate is kept when both cameras see it by the
+    rules of :func:`sighting` (with the markers kept so far), face-on within
+    :data:`MAX_OBLIQUITY_RAD`, with the traced line from each camera centre to it clear
+    of the declared objects, and apart from the kept ones (:data:`MIN_SEPARATION_RADII` in
+    space; in both images the larger of the spacing of :func:`place_features` and half the
+    side of the image area per feature, then, if too few, that spacing alone). Hues:
+    ``placement["hues"]`` in order. ``table.fail`` (``feature_count``) when too few are found.
+    """
+    count, radius = int(placement["count"]), float(placement["radius_m"])
+    palette = {m.hue: m for m in PALETTE}
+    rng = random.Random(int(placement["seed"]) * 1_000_003 + 29)
+    origins, directions = surface_rays(cameras[0])
+    hits = trace(origins, directions)
+    found = hits[:, 0] == 1
+    normal = hits[found, 4:7]
+    normal = np.where((np.sum(normal * directions[found], axis=1) > 0)[:, None], -normal, normal)
+    positions = hits[found, 1:4] + SURFACE_OFFSET_RADII * radius * normal
+    order = list(range(len(positions)))
+    rng.shuffle(order)
+
+    def feature(n, position):
+        entry = palette[placement["hues"][n]]
+        return Feature(n + 1, f"f{n + 1}", read_only(np.array(position)),
+                       Marker(radius=radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue))
+
+    # alone: seen cleanly by both cameras, face-on enough; then one trace for the lines of sight
+    alone = []
+    for index in order:
+        candidate = feature(0, positions[index])
+        looks = [sighting(camera, candidate, [candidate], ()) for camera in cameras]
+        if not all(look.seen and look.problem is None for look in looks):
+            continue
+        centres = [camera.frames(look.u)[1] for camera, look in zip(cameras, looks)]
+        views = [(c - positions[index]) / np.linalg.norm(c - positions[index]) for c in centres]
+        if min(float(np.dot(normal[index], view)) for view in views) < np.cos(MAX_OBLIQUITY_RAD):
+            continue
+        alone.append((index, centres))
+    if alone:
+        starts = np.array([c for _, centres in alone for c in centres])
+        ends = np.array([positions[index] for index, centres in alone for _ in centres])
+        sight = trace(starts, ends - starts)
+        blocked = (sight[:, 0] == 1) & (np.linalg.norm(sight[:, 1:4] - starts, axis=1)
+                                        < np.linalg.norm(ends - starts, axis=1))
+        clear = [index for n, (index, _) in enumerate(alone) if not blocked[2 * n:2 * n + 2].any()]
+    else:
+        clear = []
+    spread = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width, 0.5 * np.sqrt(cam.width * cam.height / count))
+              for cam in cameras]
+    minimum = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
+    kept: list[Feature] = []
+    for spacing in (spread, minimum):
+        for index in clear:
+            if len(kept) == count:
+                break
+            position = positions[index]
+            if any(np.linalg.norm(position - f.position) < MIN_SEPARATION_RADII * radius for f in kept):
+                continue
+            trial = kept + [feature(len(kept), position)]
+            looks = [[sighting(cam, f, trial, ()) for f in trial] for cam in cameras]
+            if not all(look.seen and look.problem is None for row in looks for look in row):
+                continue
+            if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+                   for row, gap in zip(looks, spacing) for look in row[:-1]):
+                kept = trial
+    if len(kept) < count:
+        table.fail("feature_count", f"found only {len(kept)} of {count} places on the visible surfaces of the "
+                   f"declared objects ({int(found.sum())} of {len(found)} traced rays of cam1 hit them, "
+                   f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight); lower "
+                   "feature_count, declare more objects, or give [[scene.features]]")
+    return tuple(kept)
