@@ -535,8 +535,9 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
 
         try:
             _PLACED[key] = place_on_surfaces(scene, p["placement"], cameras, trace, table)
-        except (povray.PovrayError, dense.DenseError) as error:
-            table.fail("objects", f"tracing the declared objects failed: {error}")
+        except (povray.PovrayError, dense.DenseError) as error:  # the scratch folder is gone: one line
+            table.fail("objects", "tracing the declared objects failed: "
+                       + (error.one_line() if isinstance(error, povray.PovrayError) else str(error)))
     return replace(scene, features=_PLACED[key])
 
 

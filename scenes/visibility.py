@@ -224,6 +224,38 @@ SURFACE_OFFSET_RADII = 1.5
 MAX_OBLIQUITY_RAD = 1.2
 #: Markers keep this many radii apart in space.
 MIN_SEPARATION_RADII = 4.0
+#: A marker's centre keeps at least this many radii from every surface, traced in this many
+#: directions (its own surface is 1.5 radii away: no other object may come nearer than that).
+MIN_CLEARANCE_RADII = 1.4
+CLEARANCE_RAYS = 64
+
+
+#: Behind the marker, each line of sight must hit within this many radii of the plane of the
+#: marker's own surface point: no object edge or step beside it (that biases its centroid).
+MAX_BACKGROUND_STEP_RADII = 0.5
+#: The lines of sight go to the marker's centre and to RIM_POINTS points on a circle of
+#: SIGHT_RIM_RADII radii around it, across the line of sight: all of the marker is seen.
+SIGHT_RIM_RADII = 1.25
+RIM_POINTS = 8
+
+
+def sight_targets(position, centre, rim: float) -> np.ndarray:
+    """``(1 + RIM_POINTS, 3)``: ``position`` and points ``rim`` from it, across the line from ``centre``."""
+    view = np.asarray(position, dtype=np.float64) - centre
+    view /= np.linalg.norm(view)
+    a = np.cross(view, [0.0, 1.0, 0.0] if abs(view[1]) < 0.9 else [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(view, a)
+    angle = 2 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS
+    rim_points = position + rim * (np.cos(angle)[:, None] * a + np.sin(angle)[:, None] * b)
+    return np.concatenate([np.asarray(position, dtype=np.float64)[None], rim_points])
+
+
+def sphere_directions(count: int) -> np.ndarray:
+    """``(count, 3)`` unit vectors spread evenly over the sphere (Fibonacci lattice)."""
+    n = np.arange(count) + 0.5
+    polar, azimuth = np.arccos(1 - 2 * n / count), np.pi * (1 + 5 ** 0.5) * n
+    return np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)], axis=1)
 
 
 def surface_rays(camera: PushbroomCamera) -> tuple[np.ndarray, np.ndarray]:
@@ -247,12 +279,17 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
     ``trace(origins, directions)`` returns ``(N, 7)`` hits (flag, point, normal), world
     metres (``render.dense.trace_rays``). Candidates: the hits of :func:`surface_rays` of
     cam1, moved :data:`SURFACE_OFFSET_RADII` radii off the surface along the normal (turned
-    toward the camera). In seeded order a candidate is kept when both cameras see it by the
-    rules of :func:`sighting` (with the markers kept so far), face-on within
-    :data:`MAX_OBLIQUITY_RAD`, with the traced line from each camera centre to it clear
-    of the declared objects, and apart from the kept ones (:data:`MIN_SEPARATION_RADII` in
-    space; in both images the larger of the spacing of :func:`place_features` and half the
-    side of the image area per feature, then, if too few, that spacing alone). Hues:
+    toward the camera). A candidate *qualifies* when both cameras see it alone by the rules
+    of :func:`sighting`, face-on within :data:`MAX_OBLIQUITY_RAD`, with the traced lines
+    from each camera centre to it and to points around it (:func:`sight_targets`) clear of
+    the declared objects and, beyond it, meeting its own surface's plane within
+    :data:`MAX_BACKGROUND_STEP_RADII`, and no surface nearer than
+    :data:`MIN_CLEARANCE_RADII` (traced in :data:`CLEARANCE_RAYS` directions). Chosen
+    farthest first: the first qualifying candidate in the order of a ``random.Random``
+    seeded by ``placement["seed"]``, then each time the one farthest, in the nearer of the
+    two images, from those kept, that passes :func:`sighting` with them (no marker hides
+    another) and keeps :data:`MIN_SEPARATION_RADII` in space and the spacing of
+    :func:`place_features` in both images from them. Hues:
     ``placement["hues"]`` in order. ``table.fail`` (``feature_count``) when too few are found.
     """
     count, radius = int(placement["count"]), float(placement["radius_m"])
@@ -273,7 +310,7 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
                        Marker(radius=radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue))
 
     # alone: seen cleanly by both cameras, face-on enough; then one trace for the lines of sight
-    alone = []
+    alone, seen = [], {}
     for index in order:
         candidate = feature(0, positions[index])
         looks = [sighting(camera, candidate, [candidate], ()) for camera in cameras]
@@ -284,23 +321,47 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
         if min(float(np.dot(normal[index], view)) for view in views) < np.cos(MAX_OBLIQUITY_RAD):
             continue
         alone.append((index, centres))
-    if alone:
-        starts = np.array([c for _, centres in alone for c in centres])
-        ends = np.array([positions[index] for index, centres in alone for _ in centres])
-        sight = trace(starts, ends - starts)
+        seen[index] = looks
+    clear = []
+    if alone:  # one trace: the lines of sight of each (centre and rim, both cameras), then its clearance
+        starts, ends = [], []
+        for index, centres in alone:
+            for centre in centres:
+                for target in sight_targets(positions[index], centre, SIGHT_RIM_RADII * radius):
+                    starts.append(centre)
+                    ends.append(target)
+        starts, ends = np.array(starts), np.array(ends)
+        lines = len(starts) // len(alone)
+        around = sphere_directions(CLEARANCE_RAYS)
+        centres = np.repeat(np.array([positions[index] for index, _ in alone]), len(around), axis=0)
+        rays = trace(np.concatenate([starts, centres]),
+                     np.concatenate([ends - starts, np.tile(around, (len(alone), 1))]))
+        sight, near = rays[:len(starts)], rays[len(starts):]
         blocked = (sight[:, 0] == 1) & (np.linalg.norm(sight[:, 1:4] - starts, axis=1)
                                         < np.linalg.norm(ends - starts, axis=1))
-        clear = [index for n, (index, _) in enumerate(alone) if not blocked[2 * n:2 * n + 2].any()]
-    else:
-        clear = []
-    spread = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width, 0.5 * np.sqrt(cam.width * cam.height / count))
-              for cam in cameras]
+        # behind the marker, every line of sight meets its own surface (no edge of an object beside it)
+        index_of = np.repeat([index for index, _ in alone], lines)
+        foot = positions[index_of] - SURFACE_OFFSET_RADII * radius * normal[index_of]
+        off_plane = np.abs(np.sum((sight[:, 1:4] - foot) * normal[index_of], axis=1))
+        blocked |= (sight[:, 0] != 1) | (off_plane > MAX_BACKGROUND_STEP_RADII * radius)
+        gap = np.where(near[:, 0] == 1, np.linalg.norm(near[:, 1:4] - centres, axis=1), np.inf)
+        room = gap.reshape(len(alone), -1).min(axis=1) >= MIN_CLEARANCE_RADII * radius
+        clear = [index for n, (index, _) in enumerate(alone)
+                 if not blocked[lines * n:lines * (n + 1)].any() and room[n]]
+    # farthest first: the first clear candidate in seeded order, then each time the one farthest
+    # (in the nearer of the two images) from those kept that passes every rule with them
+    where = {index: [(look.u, look.v) for look in looks] for index, looks in seen.items()}
     minimum = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
     kept: list[Feature] = []
-    for spacing in (spread, minimum):
-        for index in clear:
-            if len(kept) == count:
-                break
+    pending = list(clear)
+    while pending and len(kept) < count:
+        if kept:
+            image = np.array([where[index] for index in pending])  # (M, 2 cameras, 2)
+            placed = np.array([[(look.u, look.v) for look in row] for row in kept_looks])  # (K, 2, 2)
+            gap = np.linalg.norm(image[:, None] - placed[None], axis=-1).min(axis=1)  # (M, 2)
+            pending = [pending[n] for n in np.argsort(-gap.min(axis=1), kind="stable")]
+        for index in list(pending):
+            pending.remove(index)
             position = positions[index]
             if any(np.linalg.norm(position - f.position) < MIN_SEPARATION_RADII * radius for f in kept):
                 continue
@@ -309,11 +370,13 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
             if not all(look.seen and look.problem is None for row in looks for look in row):
                 continue
             if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
-                   for row, gap in zip(looks, spacing) for look in row[:-1]):
+                   for row, gap in zip(looks, minimum) for look in row[:-1]):
                 kept = trial
+                kept_looks = [[looks[c][n] for c in range(len(cameras))] for n in range(len(trial))]
+                break
     if len(kept) < count:
         table.fail("feature_count", f"found only {len(kept)} of {count} places on the visible surfaces of the "
                    f"declared objects ({int(found.sum())} of {len(found)} traced rays of cam1 hit them, "
-                   f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight); lower "
+                   f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight and room); lower "
                    "feature_count, declare more objects, or give [[scene.features]]")
     return tuple(kept)

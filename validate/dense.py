@@ -493,7 +493,8 @@ def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=Non
 
     text = (json.loads(Path(sidecars[0]).read_text()).get("scene") or {}).get("text", "")
     if not has_object_table(text):
-        record["dense_skipped"] = "the scene text declares no Pushbroom_scene (no named objects)"
+        record["dense_skipped"] = ("no declared objects: the scene text declares no Pushbroom_scene (a scene file "
+                                   "needs [scene] objects); markers only")
         return {}
     data = load_dense(sidecars, [srgb_to_linear(np.asarray(e, dtype=np.float64)) for e in encoded_images])
     result = check_dense(pair, data, limits)

@@ -189,6 +189,8 @@ def markdown(report: dict) -> str:
                     f"{_number(det.get('z_error_m'), 4)} / {_number(det.get('z_bound_m'), 4)}",
                     f"{_number(det.get('v2_error_px'))} / {_number(det.get('v2_bound_px'))}",
                 ]) + " |")
+        if scenario.get("dense_skipped"):
+            lines += ["", f"Dense checks: not run ({scenario['dense_skipped']})."]
         if scenario.get("unexpected_detections"):
             lines += ["", f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
                       "(see report.json, `unexpected_detections`)."]

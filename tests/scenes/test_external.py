@@ -201,6 +201,15 @@ BAD = [
      r"mine\.toml: scene\.sandbox\.wall_second: unknown key \(did you mean 'wall_seconds'\?\)"),
     ("position = [0.0, 30.0, 20.0]", "position = [0.0, 30.0, 2000.0]",
      r"mine\.toml: cameras\.cam1\.not_seen: feature 3 \(f3\) .* is not cleanly seen by cam1"),
+    ('up = "+y"\n', 'up = "+y"\nobjects = "Wall"\n', r"mine\.toml: scene\.objects: expected an array of the names"),
+    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "9x"]\n',
+     r"mine\.toml: scene\.objects\[1\]: expected a POV-Ray identifier .* got '9x'"),
+    ('up = "+y"\n', 'up = "+y"\nobjects = ["Pushbroom_scene"]\n',
+     r"mine\.toml: scene\.objects\[0\]: 'Pushbroom_scene': names starting with Pushbroom_ or Feature_ are"),
+    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "Wall"]\n', r"mine\.toml: scene\.objects\[1\]: 'Wall' is listed twice"),
+    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall"]\nfeature_count = 3\n',
+     r"mine\.toml: scene\.features: expected either \[\[scene\.features\]\] or feature_count, not both"),
+    ('up = "+y"\n', 'up = "+y"\nseed = 3\n', r"mine\.toml: scene\.seed: only with feature_count"),
 ]
 
 
@@ -232,7 +241,7 @@ def test_the_readme_example_loads(tmp_path):
     """README.md "Render your own scene": its scenario is a valid file (rendered by hand, it passes validation)."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     text = readme.split("## Render your own scene")[1].split("```toml\n")[1].split("```")[0]
     if not Path("/usr/share/doc/povray/examples/advanced/desk/desk.pov").is_file():
         pytest.skip("povray-examples is not installed")
@@ -240,3 +249,46 @@ def test_the_readme_example_loads(tmp_path):
     path.write_text(text)
     scenario = load_scenario(path)
     assert len(scenario.scene.features) == 3 and scenario.camera_specs[0]["trajectory"]["class"] == "LinearPushbroom"
+
+
+# --- declared objects and automatic features (what needs no POV-Ray) --------------------------
+
+def _without_features(text: str) -> str:
+    return text.split("[[scene.features]]")[0] + "[cameras.cam1]" + text.split("[cameras.cam1]")[1]
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("feature_count = 3\n", r"mine\.toml: scene\.feature_count: needs objects = \[\.\.\.\]"),
+    ('objects = ["Wall"]\nfeature_count = 13\n', r"mine\.toml: scene\.feature_count: expected a value <= 12"),
+    ('objects = ["Wall"]\nfeature_count = 3\nhues = [0, 180]\n',
+     r"mine\.toml: scene\.hues: expected an array of at least feature_count = 3 palette hues"),
+    ('objects = ["Wall"]\nfeature_count = 2\nhues = [0, 0]\n', r"mine\.toml: scene\.hues\[1\]: expected one of the palette"),
+    ("", r"mine\.toml: scene\.features: missing: give \[\[scene\.features\]\], or feature_count with objects"),
+])
+def test_bad_automatic_features_name_the_field(scenario_file, extra, message):
+    scenario_file.write_text(_without_features(SCENARIO).replace('up = "+y"\n', 'up = "+y"\n' + extra))
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(scenario_file)
+
+
+def test_declared_objects_get_the_object_table_in_the_world_frame(scenario_file):
+    from render.dense import has_object_table
+    from scenes import scene_objects
+
+    plain = scene_text(load_scenario(scenario_file).scene)
+    assert not has_object_table(plain) and "Feature_1" not in plain  # markers only: the text as before
+    scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "Lamp"]\n'))
+    scene = load_scenario(scenario_file).scene
+    text = scene_text(scene)
+    assert has_object_table(text)
+    table = scene_objects(scene)
+    assert [(o.identifier, o.id) for o in table] == [("Wall", -1), ("Lamp", -2), ("Feature_1", 1), ("Feature_2", 2),
+                                                     ("Feature_3", 3)]
+    assert "object { Wall transform { Pushbroom_world_from_scene } }" in text
+    assert "#declare Pushbroom_object_ids = array[5] { -1, -2, 1, 2, 3 }" in text
+    assert '#ifndef (Lamp) #error' in text  # a name the file does not declare stops the parse, naming it
+    # the markers are declared in the world frame and placed once, in the scene's frame
+    assert text.count("object { Feature_1 }") == 1 and "#declare Feature_1 = sphere { <-0.2, -0.1, 0.0>" in text
+    # the frame of the table is the inverse of the one the markers and the camera go through
+    assert "#declare Pushbroom_world_from_scene = transform { Pushbroom_scene_from_world inverse }" in text
+    assert text.index("#declare Pushbroom_scene_from_world") < text.index("Pushbroom_world_from_scene")

@@ -1,0 +1,342 @@
+"""Scene files of the user's rendered as pushbroom pairs, in the sandbox, with the real POV-Ray.
+
+- the shipped examples (POV-Ray's own desk, landscape and isocacti scenes) render and pass
+  validation; the desk declares its objects and gets dense ground truth, traced in the
+  sandbox, in the world frame, passing the dense checks; desk_auto's features are placed on
+  traced surfaces (seeded), seen by both cameras and detected where projected; the others
+  declare none and the report says the dense checks did not run;
+- round trip of the scene frame: a marker placed at a scene coordinate (+Y up centimetres,
+  or +Z up metres) is detected where the projection of ``metres_per_unit * U s`` says, with
+  the scene's own camera looking elsewhere (POV-Ray uses the last camera: the project's);
+- the frame does not mirror the scene: what is left in the author's own render is left in
+  the pushbroom panorama;
+- a hostile scene file fails cleanly through the whole pipeline, in the render and in the
+  dense trace and the feature placement (the trace runs are sandboxed too); a machine without
+  the sandbox refuses foreign scenes unless ``--unsafe-no-sandbox``, the dense trace too.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import render
+import render.__main__
+import scenes
+import validate
+from render import povray, sandbox
+from scenes import SCENARIOS_DIR
+from validate.detect import detect_markers
+from validate.images import read_panorama
+
+pytestmark = pytest.mark.povray
+
+EXAMPLES = sorted((SCENARIOS_DIR / "external").glob("*.toml"))
+HAVE_EXAMPLES = Path("/usr/share/doc/povray/examples/advanced/desk/desk.pov").is_file()
+
+
+def _need_examples():
+    if not HAVE_EXAMPLES:
+        if os.environ.get("CI") == "true":
+            pytest.fail("povray-examples is not installed, but CI must render them: run `make setup` first")
+        pytest.skip("povray-examples is not installed (apt-get install -y povray-examples, or make setup)")
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
+    _need_examples()
+    report = validate.main([path], tmp_path, min_width=160, stream=open(os.devnull, "w"))
+    record = report["scenarios"][0]
+    assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
+    assert len(record["features"]) >= 3
+    sidecar = render.load_sidecar(tmp_path / path.stem / "cam1.json")
+    assert sidecar.data["render"]["sandbox"]["confined"] is True
+    assert not list((tmp_path / path.stem).rglob(".sandbox-*")) and not list((tmp_path / path.stem).glob(".dense-*"))
+    declared = scenes.load_scenario(path).scene.params["objects"]
+    dense_checks = {name for name in record["checks"] if name.startswith("dense_")}
+    if not declared:  # markers only, and the report says so
+        assert dense_checks == set() and "no declared objects" in record["dense_skipped"]
+        assert "Dense checks: not run" in (tmp_path / "report.md").read_text()
+        return
+    assert dense_checks == {"dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency",
+                            "dense_markers"} and "dense_skipped" not in record
+    from render import dense
+
+    truth = dense.load(tmp_path / path.stem / "cam1.dense.npz")
+    assert truth.object_names.tolist()[:len(declared)] == declared  # the table names the declared objects
+    assert truth.hit.mean() > 0.9
+    # the world frame (+Y down, metres): the desk top's upper face, y = -18 cm up in the scene,
+    # is y = +0.18 m with its normal pointing up, -Y
+    top = truth.object_id == -(declared.index("Desk_Top") + 1)
+    normal_up = truth.normal[top][:, 1] < -0.999
+    assert top.sum() > 500 and normal_up.mean() > 0.9
+    np.testing.assert_allclose(truth.point[top][normal_up][:, 1], 0.18, atol=1e-9)
+    for feature in sidecar.features:  # every marker is on its own object id in both cameras
+        for camera in ("cam1", "cam2"):
+            ids = dense.load(tmp_path / path.stem / f"{camera}.dense.npz").object_id
+            assert (ids == feature.id).sum() >= 4, (camera, feature.id)
+
+
+#: desk.toml with 8 features placed automatically instead of its own 4 (docs/scenes.md, "Automatic features").
+AUTO_FEATURES = """
+# Features on the declared objects' visible surfaces, found by trace() in the sandbox when the
+# scenario is loaded; hues that the scene's saturated colours (red, green, blue pencils) lack.
+feature_count = 8
+seed = SEED
+hues = [180, 300, 270, 150, 60, 210, 330, 90]
+
+"""
+
+
+def _desk_auto(folder: Path, seed: int = 0) -> Path:
+    text = (SCENARIOS_DIR / "external" / "desk.toml").read_text()
+    path = folder / f"desk_auto{seed}.toml"
+    path.write_text(text.split("# The desk top is")[0] + AUTO_FEATURES.replace("SEED", str(seed))
+                    + "[cameras.cam1]" + text.split("[cameras.cam1]")[1])
+    return path
+
+
+def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_projected(tmp_path):
+    """desk.toml with feature_count = 8: features from trace() in the sandbox, the same each load, others for
+    another seed, each 1.5 marker radii off a declared object's surface, spread over both images, and
+    every one detected in both renders where its projection says (validate's detection checks)."""
+    _need_examples()
+    from scenes import external
+
+    path = _desk_auto(tmp_path)
+    external._PLACED.clear()  # trace again, not the placement cached in this process
+    first = scenes.load_scenario(path)
+    external._PLACED.clear()
+    again = scenes.load_scenario(path)
+    positions = np.array([f.position for f in first.scene.features])
+    assert len(positions) == 8
+    np.testing.assert_array_equal(positions, [f.position for f in again.scene.features])
+    assert [f.marker.hue for f in first.scene.features] == [180, 300, 270, 150, 60, 210, 330, 90]
+    others = scenes.load_scenario(_desk_auto(tmp_path, 1)).scene.features
+    assert not np.allclose(positions, [f.position for f in others])
+    # on a surface: the nearest surface point is 1.5 radii from the marker centre (traced again,
+    # here, from each centre in 400 directions spread over the sphere)
+    from render import dense
+    from scenes.visibility import sphere_directions
+
+    executable = povray.find_povray()
+    radius = first.scene.features[0].marker.radius
+    bare = scenes.scene_text(external.replace(first.scene, features=()))
+    around = sphere_directions(400)
+    hits = dense.trace_rays(bare, np.repeat(positions, len(around), axis=0), np.tile(around, (len(positions), 1)),
+                            executable=executable, box=sandbox.for_scene(first.scene, str(path), executable))
+    gap = np.where(hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - np.repeat(positions, len(around), axis=0),
+                                                   axis=1), np.inf).reshape(len(positions), -1).min(axis=1)
+    assert np.all(gap > 1.0 * radius) and np.all(gap < 1.55 * radius), gap / radius
+    for cam in first.cameras:  # spread over most of each image
+        obs = [cam.project(p[None]) for p in positions]
+        u = np.array([o.u[o.visible][0] for o in obs])
+        v = np.array([o.v[o.visible][0] for o in obs])
+        assert np.ptp(u) > 0.5 * cam.width and np.ptp(v) > 0.3 * cam.height
+    # rendered: every feature detected in both images within the detection threshold of its projection
+    report = validate.main([path], tmp_path / "out", min_width=160, dense=False, stream=open(os.devnull, "w"))
+    record = report["scenarios"][0]
+    assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
+    assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["worst"] == 8
+    sidecar = render.load_sidecar(tmp_path / "out" / path.stem / "cam1.json")
+    np.testing.assert_array_equal([f.position for f in sidecar.features], positions)  # recorded in the sidecar
+
+
+# --- a small scene of the test's own, in two frames
+
+#: Objects in "author" coordinates (right, up, forward), centimetres: the scene's own emissive
+#: red ball on the left and blue ball on the right of its camera's view.
+BALLS = {"red": ((-60.0, 0.0, 100.0), (1, 0, 0)), "blue": ((60.0, 0.0, 100.0), (0, 0, 1))}
+#: The features, same coordinates (the project's markers: cyan, magenta, yellow).
+FEATURES = [(180, (-30.0, 20.0, 0.0)), (300, (10.0, -25.0, 20.0)), (60, (35.0, 10.0, -40.0))]
+#: ``up`` -> (scene units per centimetre, scene coordinates of (right, up, forward), the camera's axes).
+FRAMES = {
+    "+y": (1.0, lambda r, u, f: (r, u, f), ""),
+    "+z": (0.01, lambda r, u, f: (r, f, u), "direction y sky z up z right x"),
+}
+#: U of scenes/external.py, written out again here: world from scene (before the unit scale).
+U = {"+y": np.array([[1, 0, 0], [0, -1, 0], [0, 0, 1]]), "+z": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])}
+
+
+def _scene_files(folder: Path, up: str, own_camera_away: bool) -> Path:
+    scale, axes, camera_axes = FRAMES[up]
+
+    def vec(point):
+        return "<" + ", ".join(repr(scale * c) for c in axes(*point)) + ">"
+
+    location, look_at = (0.0, 0.0, -300.0), (0.0, 0.0, 0.0)
+    if own_camera_away:
+        look_at = (0.0, 0.0, -600.0)  # looks backwards, at nothing but the background
+    lines = ["#version 3.7;", "global_settings { assumed_gamma 1.0 }", "background { rgb 0.3 }",
+             f"camera {{ {camera_axes} location {vec(location)} look_at {vec(look_at)} angle 50 }}"]
+    for centre, rgb in BALLS.values():
+        lines.append(f"sphere {{ {vec(centre)}, {15 * scale!r} pigment {{ rgb <{rgb[0]}, {rgb[1]}, {rgb[2]}> }} "
+                     "finish { emission 1 diffuse 0 ambient 0 } }")
+    (folder / "scene").mkdir(exist_ok=True)
+    (folder / "scene" / "balls.pov").write_text("\n".join(lines) + "\n")
+    features = "".join(f"[[scene.features]]\nid = {n + 1}\nhue = {hue}\nposition = [{', '.join(map(repr, [scale * c for c in axes(*p)]))}]\n"
+                       for n, (hue, p) in enumerate(FEATURES))
+    cameras = "".join(f"""[cameras.{name}]
+f = 80.0
+height = 64
+[cameras.{name}.trajectory]
+class = "around_scene_camera"
+location = {list(map(float, [scale * c for c in axes(*location)]))}
+look_at = {list(map(float, [scale * c for c in axes(0.0, 0.0, 0.0)]))}
+travel = 1.6
+look = {look}
+""" for name, look in (("cam1", 0.08), ("cam2", -0.08)))
+    path = folder / f"balls{up[1]}.toml"
+    path.write_text(f"""width = 120
+[render]
+antialias = true
+supersample = 3
+[scene]
+file = "scene/balls.pov"
+metres_per_unit = {0.01 / scale!r}
+up = "{up}"
+marker_radius = {4.0 * scale!r}
+{features}{cameras}""")
+    return path
+
+
+@pytest.mark.parametrize("up", sorted(FRAMES))
+def test_marker_at_a_scene_coordinate_is_detected_at_its_projection(tmp_path, up):
+    path = _scene_files(tmp_path, up, own_camera_away=True)
+    scenario = scenes.load_scenario(path)
+    scale, axes, _ = FRAMES[up]
+    metres_per_unit = 0.01 / scale
+    sidecars = render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+    for camera, sidecar in zip(scenario.cameras, (sidecars["cam1"], sidecars["cam2"])):
+        _, linear = read_panorama(sidecar.with_suffix(".png"))
+        blobs = detect_markers(linear, [(f.id, f.marker.rgb) for f in scenario.scene.features])
+        for (hue, point), feature in zip(FEATURES, scenario.scene.features):
+            scene_point = np.array([scale * c for c in axes(*point)])
+            world = metres_per_unit * U[up] @ scene_point  # the documented transform, independently
+            obs = camera.project(world[None])
+            u, v = obs.u[obs.visible][0], obs.v[obs.visible][0]
+            found = [b for b in blobs if b.feature_id == feature.id]
+            assert len(found) == 1, (feature.id, found)
+            assert np.hypot(found[0].u - u, found[0].v - v) < 0.3, (feature.id, found[0], u, v)
+
+
+def _ball_columns(linear) -> dict:
+    blobs = detect_markers(linear, [(n, rgb) for n, (_, rgb) in enumerate(BALLS.values())])
+    assert sorted({b.feature_id for b in blobs}) == [0, 1], blobs
+    return {name: np.mean([b.u for b in blobs if b.feature_id == n]) for n, name in enumerate(BALLS)}
+
+
+@pytest.mark.parametrize("up", sorted(FRAMES))
+def test_the_frame_does_not_mirror_the_scene(tmp_path, up):
+    path = _scene_files(tmp_path, up, own_camera_away=False)
+    work = tmp_path / "author"
+    work.mkdir()
+    (work / "author.pov").write_text(f'#include "{tmp_path / "scene" / "balls.pov"}"\n')
+    povray.run(povray.find_povray(), work, "author.pov", "author.png", 96, 72, ("-A",))
+    author = _ball_columns(read_panorama(work / "author.png")[1])
+    assert author["red"] < author["blue"]  # the author's own view: red left
+    sidecars = render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+    ours = _ball_columns(read_panorama(sidecars["cam1"].parent / "cam1.png")[1])
+    assert ours["red"] < ours["blue"]
+
+
+# --- the sandbox in the pipeline
+
+def test_hostile_scene_file_fails_cleanly_through_render(tmp_path):
+    path = _scene_files(tmp_path, "+y", own_camera_away=True)
+    scene = tmp_path / "scene" / "balls.pov"
+    scene.write_text(scene.read_text() + '#fopen W "../escaped.txt" write #write (W, "x") #fclose W\n')
+    with pytest.raises(povray.PovrayError, match="Cannot open"):
+        render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+    assert not (tmp_path / "escaped.txt").exists() and not (tmp_path / "out" / "escaped.txt").exists()
+    folder = tmp_path / "out" / "ballsy"
+    assert not list(folder.glob("cam*")) and not list(folder.rglob("band*.png"))  # no image, no sidecar
+    assert not list(folder.rglob(".sandbox-*"))
+
+
+def test_without_the_sandbox_foreign_scenes_are_refused_unless_asked(tmp_path, monkeypatch, capsys):
+    path = _scene_files(tmp_path, "+y", own_camera_away=True)
+    real_which = sandbox.shutil.which
+    monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
+    sandbox.check_available.cache_clear()
+    try:
+        assert render.__main__.cli([str(path), "--out", str(tmp_path / "out")]) == 2
+        message = capsys.readouterr().err
+        assert "refusing to render a POV-Ray scene the project did not write without the sandbox" in message
+        assert "bubblewrap (bwrap) is not installed" in message and "--unsafe-no-sandbox" in message
+        assert not (tmp_path / "out" / "ballsy" / "cam1.png").exists()
+        assert render.__main__.cli([str(path), "--out", str(tmp_path / "out"), "--unsafe-no-sandbox"]) == 0
+        sidecar = render.load_sidecar(tmp_path / "out" / "ballsy" / "cam1.json")
+        assert sidecar.data["render"]["sandbox"]["confined"] is False
+    finally:
+        sandbox.check_available.cache_clear()
+
+
+def _declaring(path: Path, attack: str = "") -> Path:
+    """The balls scenario with a declared wall behind the balls (``objects = ["Wall"]``), and ``attack``
+    in the scene file only where the trace parses run (their image is 1 x 1; the renders' are not)."""
+    scene = path.parent / "scene" / "balls.pov"
+    scene.write_text(scene.read_text() + "#declare Wall = plane { z, 250 pigment { rgb 0.4 } }\nobject { Wall }\n"
+                     + (f"#if (image_width = 1)\n{attack}\n#end\n" if attack else ""))
+    path.write_text(path.read_text().replace('up = "+y"\n', 'up = "+y"\nobjects = ["Wall"]\n'))
+    return path
+
+
+#: Scene text that the trace parses of a hostile scene run: (what it does, the file it would touch).
+ESCAPE = f"/tmp/pushbroom-escape-{os.getpid()}.txt"
+ATTACKS = {
+    "write /tmp": (f'#fopen W "{ESCAPE}" write #write (W, "x") #fclose W', Path(ESCAPE)),
+    "write ../": ('#fopen W "../escaped.txt" write #write (W, "x") #fclose W', None),
+    "read /etc/passwd": ('#fopen R "/etc/passwd" read #read (R, Secret) #fclose R', None),
+}
+
+
+@pytest.mark.parametrize("attack", sorted(ATTACKS))
+def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(tmp_path, attack):
+    """The render of the scene passes (the attack runs only in 1 x 1 parses); the dense trace then
+    fails cleanly in the sandbox: nothing written outside, no dense file, no scratch folder left."""
+    text, target = ATTACKS[attack]
+    path = _declaring(_scene_files(tmp_path, "+y", own_camera_away=False), text)
+    with pytest.raises(povray.PovrayError, match="Cannot open"):
+        render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+    folder = tmp_path / "out" / "ballsy"
+    assert (folder / "cam1.png").is_file() and (folder / "cam2.json").is_file()  # the render is kept
+    assert "dense" not in render.load_sidecar(folder / "cam1.json").data
+    assert not list(folder.glob("*.dense.*")) and not list(folder.glob("*_to_*.npz"))
+    assert not list(folder.rglob(".dense-*")) and not list(folder.rglob(".sandbox-*"))
+    assert not list(tmp_path.rglob("escaped.txt")) and (target is None or not target.exists())
+    # the automatic placement traces the same way, when the scenario is loaded
+    path.write_text(path.read_text().split("[[scene.features]]")[0] + "feature_count = 2\n[cameras.cam1]"
+                    + path.read_text().split("[cameras.cam1]")[1])
+    with pytest.raises(scenes.ScenarioError, match=r"scene\.objects: tracing the declared objects failed: .*Cannot open"):
+        scenes.load_scenario(path)
+    assert target is None or not target.exists()
+
+
+def test_the_dense_trace_of_a_scene_file_needs_the_sandbox(tmp_path, monkeypatch):
+    """Declared objects are traced in the sandbox; without one, refused unless --unsafe-no-sandbox."""
+    from render import dense
+
+    path = _declaring(_scene_files(tmp_path, "+y", own_camera_away=False))
+    scenario = scenes.load_scenario(path)
+    render.render_scenario(path, tmp_path / "out", dense=False, stream=open(os.devnull, "w"))
+    folder = tmp_path / "out" / scenario.name
+    text = scenes.scene_text(scenario.scene)
+    real_which = sandbox.shutil.which
+    monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
+    sandbox.check_available.cache_clear()
+    try:
+        with pytest.raises(sandbox.SandboxUnavailable, match="refusing to render .* --unsafe-no-sandbox"):
+            dense.update(folder, scenario, text)
+        assert not list(folder.glob("*.dense.*"))
+        info = dense.update(folder, scenario, text, unsafe_no_sandbox=True)
+    finally:
+        sandbox.check_available.cache_clear()
+    assert set(info) == {"cam1", "cam2"}
+    truth = dense.load(folder / "cam1.dense.npz")
+    wall = truth.object_id == -1
+    assert wall.sum() > 0.5 * truth.hit.size  # the wall at z = 250 cm: +Z forward in both frames
+    np.testing.assert_allclose(truth.point[wall][:, 2], 2.5, atol=1e-9)
