@@ -24,7 +24,10 @@ Files (``out/<scenario>/``; every field in docs/render.md, "Dense ground truth")
 ``cam1.dense.npz`` (float64, :func:`load`), ``cam1.dense.exr`` (float32, named channels,
 for image tools) and ``cam1_to_cam2.npz`` / ``cam2_to_cam1.npz`` (:func:`load_correspondence`).
 The sidecars reference them in their optional ``dense`` field. POV-Ray runs in a per-run
-scratch folder ``.dense-<pid>/``, and every file is written atomically.
+scratch folder ``.dense-<pid>/``, and every file is written atomically. A scene file of the
+user's (``[scene] file`` with ``[scene] objects``) is traced in its sandbox
+(``render/sandbox.py``): each parse writes its one output file in the sandbox's scratch
+folder, which :meth:`render.sandbox.Sandbox.run` moves out after the run.
 """
 
 from __future__ import annotations

@@ -9,7 +9,9 @@ text ends with the object table that ``render/dense.py`` traces (:func:`scene_ob
 ``Pushbroom_objects`` (an array of the objects), ``Pushbroom_object_ids`` (their ids) and
 ``Pushbroom_scene`` (the union of all of them). Ids (docs/scenes.md, "Object ids"): a
 marker has its feature's id (>= 1); environment object ``n`` (0-based, scene order) has
-``-(n + 1)``; 0 means that nothing was hit.
+``-(n + 1)``; 0 means that nothing was hit. A scene file of the user's (scenes/external.py)
+has the table only when its scenario declares the file's objects (``[scene] objects``):
+they are its environment objects, in that order, put into the world frame there.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -124,7 +125,7 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
 
     executable = povray.find_povray()
     radius = first.scene.features[0].marker.radius
-    bare = scenes.scene_text(external.replace(first.scene, features=()))
+    bare = scenes.scene_text(dataclasses.replace(first.scene, features=()))
     around = sphere_directions(400)
     hits = dense.trace_rays(bare, np.repeat(positions, len(around), axis=0), np.tile(around, (len(positions), 1)),
                             executable=executable, box=sandbox.for_scene(first.scene, str(path), executable))
