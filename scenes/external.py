@@ -518,9 +518,8 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
     p = scene.params
     bare = replace(scene, features=())
     text = scene_text(bare, lambda feature: "")
-    poses = [np.concatenate([c.frames(np.arange(c.width, dtype=np.float64))[0].ravel(),
-                             c.frames(np.arange(c.width, dtype=np.float64))[1].ravel(),
-                             [c.f, c.p_v, c.height]]) for c in cameras]
+    poses = [np.concatenate([*(a.ravel() for a in c.frames(np.arange(c.width, dtype=np.float64))),
+                             [c.f, c.p_v, c.height]]) for c in cameras]  # what the placement depends on
     key = hashlib.sha256(text.encode() + repr(sorted(p["placement"].items())).encode()
                          + b"".join(x.tobytes() for x in poses)).hexdigest()
     if key not in _PLACED:

@@ -113,7 +113,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
 
     occluders = () if scene.generator == external.GENERATOR else GENERATORS[scene.generator].occluders(
         scene.seed, dict(scene.params))
-    if scene.generator == external.GENERATOR and scene.params["placement"]:  # traced, in the sandbox
+    if scene.generator == external.GENERATOR and scene.params.get("placement"):  # traced, in the sandbox
         scene = external.place_features(scene, nominal_cameras, scene_table)
     if placement is not None:
         scene = place_features(scene, placement, nominal_cameras, occluders, scene_table)
