@@ -69,8 +69,7 @@ SAMPLES_PER_COLUMN = 4
 
 #: Correspondence status codes (``status``, ``all_status``).
 NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = 0, 1, 2, 3, 4
-STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", OUTSIDE: "outside",
-                BEHIND: "behind"}
+STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", OUTSIDE: "outside", BEHIND: "behind"}
 
 #: Channels of the OpenEXR file, in order.
 EXR_CHANNELS = ("Z", "range", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "object_id", "hit")
@@ -81,6 +80,7 @@ class DenseError(RuntimeError):
 
 
 # --- the data ----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class DenseTruth:
@@ -165,8 +165,7 @@ def has_object_table(scene_text: str) -> bool:
 
 def dense_key(scene_sha: str, camera_block: dict) -> str:
     """The hash of what a camera's dense truth is traced from: scene text, intrinsics, poses."""
-    text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True,
-                      default=float)
+    text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -188,9 +187,13 @@ def _array(name: str, rows) -> str:
 def _columns_sdl(camera, columns: range, output: str, extents: bool) -> str:
     """The parse that traces every pixel-centre ray of ``columns`` and writes the hits (then the extents)."""
     cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
-    text = ['#version 3.7;\n#include "scene.inc"\n',
-            f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
-            _array("T", centre), _array("J", cam_from_world[:, 1]), _array("K", cam_from_world[:, 2])]
+    text = [
+        '#version 3.7;\n#include "scene.inc"\n',
+        f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
+        _array("T", centre),
+        _array("J", cam_from_world[:, 1]),
+        _array("K", cam_from_world[:, 2]),
+    ]
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
 #for (C, 0, {len(columns) - 1})
@@ -247,8 +250,10 @@ def _read_blocks(path: Path, shapes) -> list:
     for columns, rows in shapes:
         stop = start + rows * columns
         if len(tokens) <= stop or tokens[stop] != "end":
-            raise DenseError(f"{path}: expected {rows} rows of {columns} numbers and 'end' from token {start}, "
-                             f"got {len(tokens)} tokens in all")
+            raise DenseError(
+                f"{path}: expected {rows} rows of {columns} numbers and 'end' from token {start}, "
+                f"got {len(tokens)} tokens in all"
+            )
         blocks.append(np.array(tokens[start:stop], dtype=np.float64).reshape(rows, columns))
         start = stop + 1
     if start != len(tokens):
@@ -307,8 +312,9 @@ class _Runner:
         except BaseException as error:
             self.children.abandon(pool, self.workdir, "")
             if isinstance(error, KeyboardInterrupt):
-                raise povray.Interrupted("dense ground truth: interrupted: nothing of this camera is kept; "
-                                         "run the same command again") from None
+                raise povray.Interrupted(
+                    "dense ground truth: interrupted: nothing of this camera is kept; run the same command again"
+                ) from None
             raise
         finally:
             pool.shutdown(wait=True)
@@ -328,9 +334,18 @@ class _Runner:
             with self._lock:
                 self.count += 1
                 name = f"{label}{self.count:04d}"
-            tasks.append((name, _rays_sdl(origins[start:stop], directions[start:stop], f"{name}.txt",
-                                          None if objects is None else objects[start:stop]),
-                          [(_ROW, stop - start)]))
+            tasks.append(
+                (
+                    name,
+                    _rays_sdl(
+                        origins[start:stop],
+                        directions[start:stop],
+                        f"{name}.txt",
+                        None if objects is None else objects[start:stop],
+                    ),
+                    [(_ROW, stop - start)],
+                )
+            )
         results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
         return _flagged(np.concatenate([r[0] for r in results]))
 
@@ -350,12 +365,14 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
     workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
     try:
         return _Runner(scene_text, workdir, executable, check_count(jobs, "jobs"), box).trace(
-            origins, directions, label="surface")
+            origins, directions, label="surface"
+        )
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 
 
 # --- the dense pass ----------------------------------------------------------------------
+
 
 def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
     """Origins ``t(u)`` and directions ``f k(u) + (v - p_v) j(u)`` of every pixel centre, ``(H, W, 3)``.
@@ -364,13 +381,25 @@ def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
     """
     cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
     rows = np.arange(camera.height, dtype=np.float64)
-    direction = (camera.f * cam_from_world[None, :, 2, :]
-                 + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :])
+    direction = (
+        camera.f * cam_from_world[None, :, 2, :] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :]
+    )
     return np.broadcast_to(centre[None], direction.shape), direction
 
 
-def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable: str, jobs: int = 2,
-                 band: int | None = None, camera_name: str = "cam1", key: str = "", box=None) -> DenseTruth:
+def trace_camera(
+    scene_text: str,
+    objects,
+    camera,
+    workdir: Path,
+    *,
+    executable: str,
+    jobs: int = 2,
+    band: int | None = None,
+    camera_name: str = "cam1",
+    key: str = "",
+    box=None,
+) -> DenseTruth:
     """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
 
     ``band``: columns per parse; default ``ceil(width / jobs)`` (at most :data:`MAX_BAND`), so
@@ -381,8 +410,10 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
     sandbox of a scene the project did not write (:func:`render.sandbox.for_scene`).
     """
     if not has_object_table(scene_text):
-        raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
-                         "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
+        raise DenseError(
+            "scene text: declares no Pushbroom_scene (the object table of scenes.text); "
+            "dense ground truth needs the scene's objects as named objects (docs/scenes.md)"
+        )
     jobs = check_count(jobs, "jobs")
     band = min(-(-camera.width // jobs), MAX_BAND) if band is None else check_count(band, "band")
     runner = _Runner(scene_text, workdir, executable, jobs, box)
@@ -395,21 +426,23 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
         """Trace band ``n``, then resolve its object ids (in the same worker: bands overlap)."""
         columns = bands[n]
         name = f"band{n:03d}"
-        hits, extents = runner.one(name, _columns_sdl(camera, columns, f"{name}.txt", True),
-                                   [(_ROW, len(columns) * height), (6, len(objects))])
+        hits, extents = runner.one(
+            name, _columns_sdl(camera, columns, f"{name}.txt", True), [(_ROW, len(columns) * height), (6, len(objects))]
+        )
         rows = _flagged(hits).reshape(len(columns), height, 7).transpose(1, 0, 2)
         hit = rows[..., 0] == 1
         cut = slice(columns.start, columns.stop)
         band_ids = np.zeros((height, len(columns)), dtype=np.int32)
-        band_ids[hit] = _object_ids(runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit],
-                                    extents.reshape(-1, 2, 3), ids)
+        band_ids[hit] = _object_ids(
+            runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit], extents.reshape(-1, 2, 3), ids
+        )
         return rows, band_ids
 
     raw = np.empty((height, width, 7))
     object_id = np.zeros((height, width), dtype=np.int32)
-    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band)):
-        raw[:, columns.start:columns.stop] = rows
-        object_id[:, columns.start:columns.stop] = band_ids
+    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band), strict=True):
+        raw[:, columns.start : columns.stop] = rows
+        object_id[:, columns.start : columns.stop] = band_ids
     hit = raw[..., 0] == 1
     point = np.where(hit[..., None], raw[..., 1:4], np.nan)
     normal = np.where(hit[..., None], raw[..., 4:7], np.nan)
@@ -417,9 +450,18 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
     offset = point - origin
     z_k = np.einsum("hwa,wa->hw", offset, cam_from_world[:, 2, :])
     ray_range = np.linalg.norm(offset, axis=-1)
-    return DenseTruth(point=point, hit=hit, z_k=z_k, ray_range=ray_range, normal=normal, object_id=object_id,
-                      object_ids=ids, object_names=np.array([o.identifier for o in objects]),
-                      camera=camera_name, key=key)
+    return DenseTruth(
+        point=point,
+        hit=hit,
+        z_k=z_k,
+        ray_range=ray_range,
+        normal=normal,
+        object_id=object_id,
+        object_ids=ids,
+        object_names=np.array([o.identifier for o in objects]),
+        camera=camera_name,
+        key=key,
+    )
 
 
 def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> np.ndarray:
@@ -428,7 +470,9 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
     inside = np.ones((len(points), len(extents)), dtype=bool)  # (M, N): hit inside object n's box
     for n, (lo, hi) in enumerate(extents):
         for axis in range(3):
-            inside[:, n] &= np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+            inside[:, n] &= (
+                np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+            )
     inside[~inside.any(axis=1)] = True  # in no box (cannot happen): try every object
     result = np.zeros(len(points), dtype=np.int32)
     single = inside.sum(axis=1) == 1
@@ -442,7 +486,7 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
         chosen = (gap == best[pixel]) & np.isfinite(gap)
         # the first candidate (scene order) whose own hit is the union's hit
         first = {}
-        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist()):
+        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist(), strict=True):
             first.setdefault(p, c)
         for p, c in first.items():
             result[p] = ids[c]
@@ -450,6 +494,7 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
 
 
 # --- correspondence ----------------------------------------------------------------------
+
 
 def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: str) -> Correspondence:
     """Every observation of ``source``'s points by ``target_camera``, with its status (traced)."""
@@ -483,12 +528,23 @@ def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: 
     pixel_status = np.where(source.hit, np.where(primary > 0, primary, OUTSIDE), NO_POINT).astype(np.uint8)
     counts = np.zeros((height, width), dtype=np.int16)
     counts[rows, cols] = count
-    return Correspondence(u=u, v=v, status=pixel_status, count=counts, all_u=all_u, all_v=all_v,
-                          all_depth=all_depth, all_status=all_status, source=source.camera, target=target_name,
-                          key=source.key)
+    return Correspondence(
+        u=u,
+        v=v,
+        status=pixel_status,
+        count=counts,
+        all_u=all_u,
+        all_v=all_v,
+        all_depth=all_depth,
+        all_status=all_status,
+        source=source.camera,
+        target=target_name,
+        key=source.key,
+    )
 
 
 # --- files -------------------------------------------------------------------------------
+
 
 def _save_npz(path: Path, arrays: dict) -> Path:
     path = Path(path)
@@ -507,8 +563,9 @@ def _save_npz(path: Path, arrays: dict) -> Path:
 def save(path, truth: DenseTruth) -> Path:
     """Write ``truth`` as ``.npz`` (float64; fields of :class:`DenseTruth`) atomically."""
     arrays = {f.name: getattr(truth, f.name) for f in fields(DenseTruth)}
-    arrays.update(format=np.array(FORMAT), version=np.array(VERSION), camera=np.array(truth.camera),
-                  key=np.array(truth.key))
+    arrays.update(
+        format=np.array(FORMAT), version=np.array(VERSION), camera=np.array(truth.camera), key=np.array(truth.key)
+    )
     return _save_npz(path, arrays)
 
 
@@ -572,25 +629,33 @@ def write_exr(path, truth: DenseTruth) -> Path:
     import OpenImageIO as oiio
 
     path = Path(path)
-    planes = [truth.z_k, truth.ray_range, *np.moveaxis(truth.normal, -1, 0), *np.moveaxis(truth.point, -1, 0),
-              truth.object_id, truth.hit]
+    planes = [
+        truth.z_k,
+        truth.ray_range,
+        *np.moveaxis(truth.normal, -1, 0),
+        *np.moveaxis(truth.point, -1, 0),
+        truth.object_id,
+        truth.hit,
+    ]
     data = np.nan_to_num(np.stack(planes, axis=-1).astype(np.float32), nan=0.0)
     spec = oiio.ImageSpec(truth.width, truth.height, len(EXR_CHANNELS), oiio.FLOAT)
     spec.channelnames = EXR_CHANNELS
     spec.attribute("compression", "zip")
     spec.attribute("Software", "pushbroom-stereo render.dense")
     spec.attribute("pushbroom:camera", truth.camera)
-    spec.attribute("pushbroom:object_ids", json.dumps(dict(zip(truth.object_names.tolist(),
-                                                                truth.object_ids.tolist()))))
+    spec.attribute(
+        "pushbroom:object_ids",
+        json.dumps(dict(zip(truth.object_names.tolist(), truth.object_ids.tolist(), strict=True))),
+    )
     return images.write_spec(path, spec, data)
 
 
 # --- the stage ---------------------------------------------------------------------------
 
+
 def file_names(camera: str, other: str) -> dict:
     """The dense files of ``camera`` (names in its scenario folder)."""
-    return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr",
-            "correspondence": f"{camera}_to_{other}.npz"}
+    return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr", "correspondence": f"{camera}_to_{other}.npz"}
 
 
 def _current_key(path: Path) -> str | None:
@@ -609,8 +674,17 @@ def remove_stale_scratch(folder: Path) -> None:
             shutil.rmtree(entry, ignore_errors=True)
 
 
-def update(folder, scenario, scene_text: str, *, executable: str | None = None, jobs: int | None = None,
-           force: bool = False, stream=None, unsafe_no_sandbox: bool = False) -> dict:
+def update(
+    folder,
+    scenario,
+    scene_text: str,
+    *,
+    executable: str | None = None,
+    jobs: int | None = None,
+    force: bool = False,
+    stream=None,
+    unsafe_no_sandbox: bool = False,
+) -> dict:
     """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
 
     Skips what is up to date (the ``key`` in each file: scene text, intrinsics and poses).
@@ -631,11 +705,15 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
     remove_stale_scratch(folder)
     if not has_object_table(scene_text):
         if scenario.scene.generator == scenes.external.GENERATOR:
-            logger.info(f"{folder.name}: no dense ground truth: the scenario declares none of the scene file's "
-                        "objects ([scene] objects, docs/scenes.md): markers only")
+            logger.info(
+                f"{folder.name}: no dense ground truth: the scenario declares none of the scene file's "
+                "objects ([scene] objects, docs/scenes.md): markers only"
+            )
         else:
-            logger.info(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
-                        "(its objects are not named objects, docs/scenes.md)")
+            logger.info(
+                f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
+                "(its objects are not named objects, docs/scenes.md)"
+            )
         return {}
     boxes = []
 
@@ -644,10 +722,13 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
         if not boxes:
             boxes.append(sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=unsafe_no_sandbox))
         return boxes[0]
+
     names = scenario.CAMERA_NAMES
     scene_sha = groundtruth.sha256_text(scene_text)
-    keys = {name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
-            for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs)}
+    keys = {
+        name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
+        for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs, strict=True)
+    }
     pair_key = hashlib.sha256("".join(keys[n] for n in names).encode()).hexdigest()
     objects = scenes.scene_objects(scenario.scene)
     scratch = folder / f".dense-{os.getpid()}"
@@ -661,22 +742,33 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
 
     try:
         runner = None
-        for name, camera in zip(names, scenario.cameras):
+        for name, camera in zip(names, scenario.cameras, strict=True):
             files = file_names(name, others[name])
             path = folder / files["file"]
             if not force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
                 continue
             executable = executable or povray.find_povray()
             start = time.monotonic()
-            truths[name] = trace_camera(scene_text, objects, camera, scratch / name, executable=executable,
-                                        jobs=jobs or 2, camera_name=name, key=keys[name], box=box(executable))
+            truths[name] = trace_camera(
+                scene_text,
+                objects,
+                camera,
+                scratch / name,
+                executable=executable,
+                jobs=jobs or 2,
+                camera_name=name,
+                key=keys[name],
+                box=box(executable),
+            )
             seconds = time.monotonic() - start
             save(path, truths[name])
             write_exr(folder / files["exr"], truths[name])
             info[name]["seconds"] = round(seconds, 3)
-            logger.info(f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
-                        f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
-                        f"-> {path}, {folder / files['exr']}")
+            logger.info(
+                f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
+                f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
+                f"-> {path}, {folder / files['exr']}"
+            )
         for name in names:
             other = others[name]
             path = folder / file_names(name, other)["correspondence"]
@@ -686,20 +778,26 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
             runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2, box(executable))
             start = time.monotonic()
             corr = correspond(truth(name), scenario.cameras[names.index(other)], runner, other)
-            save_correspondence(path, Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)},
-                                                        "key": pair_key}))
+            save_correspondence(
+                path,
+                Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)}, "key": pair_key}),
+            )
             seconds = time.monotonic() - start
             info[name]["correspondence_seconds"] = round(seconds, 3)
-            counts = ", ".join(f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}"
-                               for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND))
-            logger.info(f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}")
+            counts = ", ".join(
+                f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}" for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND)
+            )
+            logger.info(
+                f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}"
+            )
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     for name in names:
         other = names[1] if name == names[0] else names[0]
-        _reference_in_sidecar(folder / f"{name}.json", {**file_names(name, other), "format": FORMAT,
-                                                         "version": VERSION, "key": keys[name],
-                                                         **info[name]})
+        _reference_in_sidecar(
+            folder / f"{name}.json",
+            {**file_names(name, other), "format": FORMAT, "version": VERSION, "key": keys[name], **info[name]},
+        )
     return info
 
 

@@ -63,11 +63,13 @@ from .spec import Feature, SceneSpec, read_only
 GENERATOR = "file"
 
 #: ``up`` -> ``U`` (world from scene, before the unit scale); see the module docstring.
-UP_AXES = MappingProxyType({
-    "+y": ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
-    "+z": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
-    "-y": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
-})
+UP_AXES = MappingProxyType(
+    {
+        "+y": ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+        "+z": ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+        "-y": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    }
+)
 
 #: Hues (degrees) of the palette, in palette order (a feature's ``hue`` is one of them).
 HUES = tuple(m.hue for m in PALETTE)
@@ -114,11 +116,13 @@ class SceneFrame:
         """``#declare Pushbroom_scene_from_world = transform { matrix <...> }`` (POV-Ray's row-vector form)."""
         m = self.scene_from_world
         entries = [m[r, c] for c in range(3) for r in range(3)] + [0.0, 0.0, 0.0]
-        return (f"#declare {TRANSFORM_NAME} = transform {{ matrix <"
-                + ", ".join(repr(float(x)) for x in entries) + "> }\n")
+        return (
+            f"#declare {TRANSFORM_NAME} = transform {{ matrix <" + ", ".join(repr(float(x)) for x in entries) + "> }\n"
+        )
 
 
 # --- reading [scene] ---------------------------------------------------------------------
+
 
 def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     """``[scene]`` with ``file = ...``: validated, features in world coordinates.
@@ -128,9 +132,23 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     or ``"off"``), ``sandbox`` (the limits),
     ``camera`` (the scene camera's literal ``location`` / ``look_at`` or None, and why not).
     """
-    table.expect(("file", "include_paths", "metres_per_unit", "up", "assumed_gamma", "marker_radius", "features",
-                  "sandbox", "objects", "feature_count", "seed", "hues"),
-                 required=("file", "metres_per_unit", "up"))
+    table.expect(
+        (
+            "file",
+            "include_paths",
+            "metres_per_unit",
+            "up",
+            "assumed_gamma",
+            "marker_radius",
+            "features",
+            "sandbox",
+            "objects",
+            "feature_count",
+            "seed",
+            "hues",
+        ),
+        required=("file", "metres_per_unit", "up"),
+    )
     base = Path(scenario_path).parent
     file = _existing(table, "file", table.string("file"), base, folder=False)
     include_paths = table.raw("include_paths", [])
@@ -153,8 +171,11 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     else:
         gamma, problem = scene_gamma(text)
         if problem:
-            table.fail("assumed_gamma", f"missing, and {problem}: give the assumed_gamma in effect (a number, "
-                       'or "off" for a #version < 3.7 scene without one)')
+            table.fail(
+                "assumed_gamma",
+                f"missing, and {problem}: give the assumed_gamma in effect (a number, "
+                'or "off" for a #version < 3.7 scene without one)',
+            )
     objects = _objects(table)
     placement = _placement(table, objects, radius * mpu)
     features = () if placement else _features(table, frame, radius)
@@ -167,10 +188,24 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     }
     sandbox.done()
     table.done()
-    params = {"file": str(file), "sha256": hashlib.sha256(data).hexdigest(), "include_paths": includes,
-              "metres_per_unit": mpu, "up": up, "assumed_gamma": gamma, "sandbox": limits,
-              "camera": scene_camera(text), "objects": objects, "placement": placement}
-    return SceneSpec(generator=GENERATOR, seed=placement["seed"] if placement else 0, params=MappingProxyType(params), features=features)
+    params = {
+        "file": str(file),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "include_paths": includes,
+        "metres_per_unit": mpu,
+        "up": up,
+        "assumed_gamma": gamma,
+        "sandbox": limits,
+        "camera": scene_camera(text),
+        "objects": objects,
+        "placement": placement,
+    }
+    return SceneSpec(
+        generator=GENERATOR,
+        seed=placement["seed"] if placement else 0,
+        params=MappingProxyType(params),
+        features=features,
+    )
 
 
 def _objects(table: Table) -> list[str]:
@@ -180,11 +215,13 @@ def _objects(table: Table) -> list[str]:
         table.fail("objects", f"expected an array of the names the scene file #declares its objects by, got {names!r}")
     for n, name in enumerate(names):
         if not IDENTIFIER.fullmatch(name):
-            table.fail(f"objects[{n}]", f"expected a POV-Ray identifier (a letter, then letters, digits or _), "
-                       f"got {name!r}")
+            table.fail(
+                f"objects[{n}]", f"expected a POV-Ray identifier (a letter, then letters, digits or _), got {name!r}"
+            )
         if name.startswith(RESERVED_PREFIXES):
-            table.fail(f"objects[{n}]", f"{name!r}: names starting with {' or '.join(RESERVED_PREFIXES)} are the "
-                       "project's own")
+            table.fail(
+                f"objects[{n}]", f"{name!r}: names starting with {' or '.join(RESERVED_PREFIXES)} are the project's own"
+            )
         if name in names[:n]:
             table.fail(f"objects[{n}]", f"{name!r} is listed twice")
     return list(names)
@@ -197,24 +234,35 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
             if table.has(key):
                 table.fail(key, "only with feature_count (automatic placement)")
         if not table.has("features"):
-            table.fail("features", "missing: give [[scene.features]], or feature_count with objects (features "
-                       "placed on the visible surfaces of the declared objects)")
+            table.fail(
+                "features",
+                "missing: give [[scene.features]], or feature_count with objects (features "
+                "placed on the visible surfaces of the declared objects)",
+            )
         return None
     if table.has("features"):
         table.fail("features", "expected either [[scene.features]] or feature_count, not both")
     if not objects:
-        table.fail("feature_count", "needs objects = [...]: features are placed on the surfaces of the objects "
-                   "the scene file declares, found by trace() (docs/scenes.md)")
+        table.fail(
+            "feature_count",
+            "needs objects = [...]: features are placed on the surfaces of the objects "
+            "the scene file declares, found by trace() (docs/scenes.md)",
+        )
     count = table.integer("feature_count", lo=1, hi=len(HUES))
     hues = table.raw("hues", list(HUES))
     if not isinstance(hues, list) or len(hues) < count:
         table.fail("hues", f"expected an array of at least feature_count = {count} palette hues, got {hues!r}")
     for n, hue in enumerate(hues):
         if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
-            table.fail(f"hues[{n}]", f"expected one of the palette's hues {sorted(HUES)} (degrees), each once, "
-                       f"got {hue!r}")
-    return {"count": count, "radius_m": radius_m, "seed": table.integer("seed", 0, lo=0),
-            "hues": [float(h) for h in hues[:count]]}
+            table.fail(
+                f"hues[{n}]", f"expected one of the palette's hues {sorted(HUES)} (degrees), each once, got {hue!r}"
+            )
+    return {
+        "count": count,
+        "radius_m": radius_m,
+        "seed": table.integer("seed", 0, lo=0),
+        "hues": [float(h) for h in hues[:count]],
+    }
 
 
 def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Path:
@@ -222,8 +270,15 @@ def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Pa
     path = (path if path.is_absolute() else base / path).resolve()
     kind = "folder" if folder else "file"
     if not path.exists():
-        table.fail(key, f"no such {kind}: {path}" + (" (the example scenes: apt-get install povray-examples, "
-                                                      "or make setup)" if "/doc/povray/examples" in str(path) else ""))
+        table.fail(
+            key,
+            f"no such {kind}: {path}"
+            + (
+                " (the example scenes: apt-get install povray-examples, or make setup)"
+                if "/doc/povray/examples" in str(path)
+                else ""
+            ),
+        )
     if path.is_dir() != folder:
         table.fail(key, f"expected a {kind}, got {'a folder' if path.is_dir() else 'a file'}: {path}")
     if '"' in str(path):  # it goes into `#include "..."` and POV-Ray's `+L...`
@@ -257,9 +312,14 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
         entry = next(m for m in PALETTE if m.hue == hue)
         r = ft.number("radius", radius, lo=0.0, lo_open=True)
         position = frame.to_world(ft.numbers("position", 3))
-        features.append(Feature(id=fid, name=ft.string("name", f"f{fid}"), position=read_only(position),
-                                marker=Marker(radius=r * frame.metres_per_unit, rgb=entry.rgb, srgb8=entry.srgb8,
-                                              hue=entry.hue)))
+        features.append(
+            Feature(
+                id=fid,
+                name=ft.string("name", f"f{fid}"),
+                position=read_only(position),
+                marker=Marker(radius=r * frame.metres_per_unit, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue),
+            )
+        )
         ft.done()
     return tuple(features)
 
@@ -332,16 +392,20 @@ def scene_camera(text: str) -> dict:
         return {"line": None, "location": None, "look_at": None, "problem": "the scene file has no camera statement"}
     lines = [clean.count("\n", 0, m.start()) + 1 for m in starts]
     if len(starts) > 1:
-        return {"line": lines[-1], "location": None, "look_at": None,
-                "problem": f"the scene file has {len(starts)} camera statements (lines "
-                           f"{', '.join(map(str, lines))}; which one counts may depend on #if)"}
+        return {
+            "line": lines[-1],
+            "location": None,
+            "look_at": None,
+            "problem": f"the scene file has {len(starts)} camera statements (lines "
+            f"{', '.join(map(str, lines))}; which one counts may depend on #if)",
+        }
     depth, n = 0, starts[0].end() - 1
     while n < len(clean):
         depth += {"{": 1, "}": -1}.get(clean[n], 0)
         if depth == 0:
             break
         n += 1
-    block = clean[starts[0].end():n]
+    block = clean[starts[0].end() : n]
     result = {"line": lines[0], "location": None, "look_at": None, "problem": None}
     problems = []
     for key in ("location", "look_at"):
@@ -410,10 +474,19 @@ def expand_trajectory(raw, scene: SceneSpec, source: str, prefix: str):
             if table.has(key):
                 table.fail(key, 'only with motion = "6dof"')
         table.done()
-        return {"class": "LinearPushbroom", "velocity": velocity.tolist(), "origin": origin.tolist(),
-                "theta": theta + tilt, "phi": phi + look, "psi": 0.0}
-    spec = {"class": "General6DOF", "offset": [theta + tilt, phi + look, 0.0, *origin.tolist()],
-            "rate": [0.0, 0.0, 0.0, *velocity.tolist()]}
+        return {
+            "class": "LinearPushbroom",
+            "velocity": velocity.tolist(),
+            "origin": origin.tolist(),
+            "theta": theta + tilt,
+            "phi": phi + look,
+            "psi": 0.0,
+        }
+    spec = {
+        "class": "General6DOF",
+        "offset": [theta + tilt, phi + look, 0.0, *origin.tolist()],
+        "rate": [0.0, 0.0, 0.0, *velocity.tolist()],
+    }
     for key in ("amplitude", "period", "phase"):
         if table.has(key):
             spec[key] = table.raw(key)  # checked by the General6DOF reader, which names the field
@@ -425,11 +498,13 @@ def expand_trajectories(cams: Table, scene: SceneSpec) -> None:
     """Replace every camera's ``around_scene_camera`` trajectory table in ``cams.data`` by its plain table."""
     for name, camera in cams.data.items():
         if isinstance(camera, dict) and "trajectory" in camera:
-            camera["trajectory"] = expand_trajectory(camera["trajectory"], scene, cams.source,
-                                                     cams.where(f"{name}.trajectory"))
+            camera["trajectory"] = expand_trajectory(
+                camera["trajectory"], scene, cams.source, cams.where(f"{name}.trajectory")
+            )
 
 
 # --- the driver text ------------------------------------------------------------------------
+
 
 def scene_text(scene: SceneSpec, marker_text) -> str:
     """The driver: the user's file, then the markers in the scene's frame; no camera.
@@ -441,29 +516,41 @@ def scene_text(scene: SceneSpec, marker_text) -> str:
     """
     p = scene.params
     frame = SceneFrame(p["metres_per_unit"], p["up"])
-    coloured = [replace(f, marker=replace(f.marker, rgb=marker_pigment(f.marker.rgb, p["assumed_gamma"])))
-                for f in scene.features]
+    coloured = [
+        replace(f, marker=replace(f.marker, rgb=marker_pigment(f.marker.rgb, p["assumed_gamma"])))
+        for f in scene.features
+    ]
     head = (
         f"// A POV-Ray scene the project did not write (scenes/external.py), rendered in the sandbox.\n"
         f"// file: {p['file']}\n// sha256: {p['sha256']}\n"
         f"// frame: up = {p['up']}, metres_per_unit = {p['metres_per_unit']!r}; "
         f"markers for assumed_gamma {p['assumed_gamma']}\n"
         f'#include "{p["file"]}"\n'
-        "#declare Pushbroom_version = version;\n#version 3.7;\n"
-        + frame.sdl()
+        "#declare Pushbroom_version = version;\n#version 3.7;\n" + frame.sdl()
     )
-    tail = ("#version Pushbroom_version;\n"
-            "// render/ appends the project's camera here: POV-Ray uses the last camera, not the scene's own.\n")
+    tail = (
+        "#version Pushbroom_version;\n"
+        "// render/ appends the project's camera here: POV-Ray uses the last camera, not the scene's own.\n"
+    )
     if not p.get("objects"):
         markers = "".join(marker_text(f) + "\n" for f in coloured)
         return head + "union {\n" + markers + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n" + tail
-    checks = "".join(f'#ifndef ({name}) #error "{p["file"]} declares no {name} (scenario: [scene] objects)" #end\n'
-                     for name in p["objects"])
+    checks = "".join(
+        f'#ifndef ({name}) #error "{p["file"]} declares no {name} (scenario: [scene] objects)" #end\n'
+        for name in p["objects"]
+    )
     declared = "".join(f"#declare {_marker_name(f)} = {marker_text(f)}\n" for f in coloured)
     instances = "".join(f"  object {{ {_marker_name(f)} }}\n" for f in coloured)
     placed = ("union {\n" + instances + f"  transform {{ {TRANSFORM_NAME} }}\n}}\n") if coloured else ""
-    return (head + checks + "// feature markers, declared in the world frame, placed in the scene's\n" + declared
-            + placed + object_table_text(scene) + tail)
+    return (
+        head
+        + checks
+        + "// feature markers, declared in the world frame, placed in the scene's\n"
+        + declared
+        + placed
+        + object_table_text(scene)
+        + tail
+    )
 
 
 def _marker_name(feature) -> str:
@@ -488,13 +575,16 @@ def object_table_text(scene: SceneSpec) -> str:
     members += [_marker_name(f) for f in scene.features]
     ids = [str(-(n + 1)) for n in range(len(names))] + [str(int(f.id)) for f in scene.features]
     count = len(members)
-    return ("// named objects for trace() (render/dense.py), in the world frame; ids: docs/scenes.md\n"
-            f"#declare {WORLD_TRANSFORM_NAME} = transform {{ {TRANSFORM_NAME} inverse }}\n"
-            f"#declare Pushbroom_object_count = {count};\n"
-            f"#declare Pushbroom_objects = array[{count}] {{\n  " + ",\n  ".join(members) + " }\n"
-            f"#declare Pushbroom_object_ids = array[{count}] {{ {', '.join(ids)} }}\n"
-            "#declare Pushbroom_scene = union { "
-            + " ".join(f"object {{ Pushbroom_objects[{n}] }}" for n in range(count)) + " }\n")
+    return (
+        "// named objects for trace() (render/dense.py), in the world frame; ids: docs/scenes.md\n"
+        f"#declare {WORLD_TRANSFORM_NAME} = transform {{ {TRANSFORM_NAME} inverse }}\n"
+        f"#declare Pushbroom_object_count = {count};\n"
+        f"#declare Pushbroom_objects = array[{count}] {{\n  " + ",\n  ".join(members) + " }\n"
+        f"#declare Pushbroom_object_ids = array[{count}] {{ {', '.join(ids)} }}\n"
+        "#declare Pushbroom_scene = union { "
+        + " ".join(f"object {{ Pushbroom_objects[{n}] }}" for n in range(count))
+        + " }\n"
+    )
 
 
 # --- automatic features on the declared objects' visible surfaces ---------------------------
@@ -518,10 +608,13 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
     p = scene.params
     bare = replace(scene, features=())
     text = scene_text(bare, lambda feature: "")
-    poses = [np.concatenate([*(a.ravel() for a in c.frames(np.arange(c.width, dtype=np.float64))),
-                             [c.f, c.p_v, c.height]]) for c in cameras]  # what the placement depends on
-    key = hashlib.sha256(text.encode() + repr(sorted(p["placement"].items())).encode()
-                         + b"".join(x.tobytes() for x in poses)).hexdigest()
+    poses = [
+        np.concatenate([*(a.ravel() for a in c.frames(np.arange(c.width, dtype=np.float64))), [c.f, c.p_v, c.height]])
+        for c in cameras
+    ]  # what the placement depends on
+    key = hashlib.sha256(
+        text.encode() + repr(sorted(p["placement"].items())).encode() + b"".join(x.tobytes() for x in poses)
+    ).hexdigest()
     if key not in _PLACED:
         executable = povray.find_povray()
         try:
@@ -535,8 +628,11 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
         try:
             _PLACED[key] = place_on_surfaces(scene, p["placement"], cameras, trace, table)
         except (povray.PovrayError, dense.DenseError) as error:  # the scratch folder is gone: one line
-            table.fail("objects", "tracing the declared objects failed: "
-                       + (error.one_line() if isinstance(error, povray.PovrayError) else str(error)))
+            table.fail(
+                "objects",
+                "tracing the declared objects failed: "
+                + (error.one_line() if isinstance(error, povray.PovrayError) else str(error)),
+            )
     return replace(scene, features=_PLACED[key])
 
 

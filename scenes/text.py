@@ -40,9 +40,11 @@ def marker_sdl(feature) -> str:
     """One feature's marker written in place: a flat emissive sphere that casts no shadow and is never reflected."""
     x, y, z = (repr(float(c)) for c in feature.position)
     r, g, b = (repr(float(c)) for c in feature.marker.rgb)
-    return (f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
-            f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
-            f"  no_shadow no_reflection }}")
+    return (
+        f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
+        f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
+        f"  no_shadow no_reflection }}"
+    )
 
 
 def marker_text(feature) -> str:
@@ -101,11 +103,13 @@ def object_table_text(scene: SceneSpec) -> str:
     names = ", ".join(o.identifier for o in table)
     ids = ", ".join(str(o.id) for o in table)
     members = " ".join(f"object {{ {o.identifier} }}" for o in table)
-    return ("// named objects for trace() (render/dense.py); ids: docs/scenes.md, \"Object ids\"\n"
-            f"#declare Pushbroom_object_count = {len(table)};\n"
-            f"#declare Pushbroom_objects = array[{len(table)}] {{ {names} }}\n"
-            f"#declare Pushbroom_object_ids = array[{len(table)}] {{ {ids} }}\n"
-            f"#declare Pushbroom_scene = union {{ {members} }}\n")
+    return (
+        '// named objects for trace() (render/dense.py); ids: docs/scenes.md, "Object ids"\n'
+        f"#declare Pushbroom_object_count = {len(table)};\n"
+        f"#declare Pushbroom_objects = array[{len(table)}] {{ {names} }}\n"
+        f"#declare Pushbroom_object_ids = array[{len(table)}] {{ {ids} }}\n"
+        f"#declare Pushbroom_scene = union {{ {members} }}\n"
+    )
 
 
 def scene_text(scene: SceneSpec) -> str:

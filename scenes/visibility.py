@@ -86,7 +86,8 @@ def occluded_by(origin, feature: Feature, features, occluders) -> str | None:
             return f"a {prop.kind} ({prop.texture}) at {np.round(prop.centre, 2).tolist()}"
     for other in features:
         if other.id != feature.id and _segment_hits_sphere(
-                origin, end, np.asarray(other.position), OCCLUSION_PAD_RADII * other.marker.radius + pad):
+            origin, end, np.asarray(other.position), OCCLUSION_PAD_RADII * other.marker.radius + pad
+        ):
             return f"feature {other.id} ({other.name})"
     return None
 
@@ -124,8 +125,13 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     obs = camera.project(np.asarray(feature.position)[None], samples_per_column=SAMPLES_PER_COLUMN)
     mu = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)
     mv = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)
-    near = (obs.in_front & (obs.u >= -mu) & (obs.u <= camera.width - 1 + mu)
-            & (obs.v >= -mv) & (obs.v <= camera.height - 1 + mv))
+    near = (
+        obs.in_front
+        & (obs.u >= -mu)
+        & (obs.u <= camera.width - 1 + mu)
+        & (obs.v >= -mv)
+        & (obs.v <= camera.height - 1 + mv)
+    )
     clear = []
     for m in np.flatnonzero(near):
         _, centre = camera.frames(obs.u[m])
@@ -134,8 +140,13 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     if not unblocked:
         if clear:
             m, blocker = clear[0]
-            return Sighting(float(obs.u[m]), float(obs.v[m]), float(obs.depth[m]), False,
-                            f"hidden by {blocker} at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f})")
+            return Sighting(
+                float(obs.u[m]),
+                float(obs.v[m]),
+                float(obs.depth[m]),
+                False,
+                f"hidden by {blocker} at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f})",
+            )
         return Sighting(None, None, None, False, "outside the image (no observation in front on the detector)")
     if len(unblocked) > 1:
         where = ", ".join(f"u = {obs.u[m]:.1f}" for m in unblocked)
@@ -148,8 +159,10 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     if not inside:
         problem = f"too near the border at (u, v) = ({u:.1f}, {v:.1f}); margins {mu:.1f}, {mv:.1f} px"
     elif footprint[0] > MAX_SMEAR * footprint[1] + 2:
-        problem = (f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
-                   f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)")
+        problem = (
+            f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
+            f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)"
+        )
     return Sighting(u, v, depth, True, problem, footprint)
 
 
@@ -177,12 +190,18 @@ def check_visibility(scene, camera, cam_name, declared, occluders, cams: Table) 
         label = f"feature {feature.id} ({feature.name})"
         if feature.id in declared:
             if look.seen:
-                cams.fail(f"{cam_name}.not_seen", f"{label} is declared not seen, but {cam_name} sees it"
-                          + (f" at (u, v) = ({look.u:.1f}, {look.v:.1f})" if look.u is not None else "")
-                          + "; remove it from not_seen")
+                cams.fail(
+                    f"{cam_name}.not_seen",
+                    f"{label} is declared not seen, but {cam_name} sees it"
+                    + (f" at (u, v) = ({look.u:.1f}, {look.v:.1f})" if look.u is not None else "")
+                    + "; remove it from not_seen",
+                )
         elif not look.seen or look.problem:
-            cams.fail(f"{cam_name}.not_seen", f"{label} at {np.round(feature.position, 3).tolist()} is not "
-                      f"cleanly seen by {cam_name}: {look.problem}; move it, or list it in not_seen")
+            cams.fail(
+                f"{cam_name}.not_seen",
+                f"{label} at {np.round(feature.position, 3).tolist()} is not "
+                f"cleanly seen by {cam_name}: {look.problem}; move it, or list it in not_seen",
+            )
 
 
 def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, table: Table) -> SceneSpec:
@@ -190,7 +209,7 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
     rng = random.Random(scene.seed * 1_000_003 + 17)
     lo, hi = np.array(placement.region[:3]), np.array(placement.region[3:])
     features: list[Feature] = []
-    for attempt in range(4000):
+    for _attempt in range(4000):
         if len(features) == placement.count:
             break
         n = len(features)
@@ -205,12 +224,18 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
         if not all(look.seen and look.problem is None for row in looks for look in row):
             continue
         spacing = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
-        if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
-               for row, gap in zip(looks, spacing) for look in row[:-1]):
+        if all(
+            np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+            for row, gap in zip(looks, spacing, strict=True)
+            for look in row[:-1]
+        ):
             features.append(candidate)
     if len(features) < placement.count:
-        table.fail("feature_count", f"could place only {len(features)} of {placement.count} features that both "
-                   "cameras see cleanly inside feature_region; enlarge the region or lower the count")
+        table.fail(
+            "feature_count",
+            f"could place only {len(features)} of {placement.count} features that both "
+            "cameras see cleanly inside feature_region; enlarge the region or lower the count",
+        )
     return SceneSpec(scene.generator, scene.seed, scene.params, tuple(features))
 
 
@@ -254,7 +279,7 @@ def sight_targets(position, centre, rim: float) -> np.ndarray:
 def sphere_directions(count: int) -> np.ndarray:
     """``(count, 3)`` unit vectors spread evenly over the sphere (Fibonacci lattice)."""
     n = np.arange(count) + 0.5
-    polar, azimuth = np.arccos(1 - 2 * n / count), np.pi * (1 + 5 ** 0.5) * n
+    polar, azimuth = np.arccos(1 - 2 * n / count), np.pi * (1 + 5**0.5) * n
     return np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)], axis=1)
 
 
@@ -306,8 +331,12 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
 
     def feature(n, position):
         entry = palette[placement["hues"][n]]
-        return Feature(n + 1, f"f{n + 1}", read_only(np.array(position)),
-                       Marker(radius=radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue))
+        return Feature(
+            n + 1,
+            f"f{n + 1}",
+            read_only(np.array(position)),
+            Marker(radius=radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue),
+        )
 
     # alone: seen cleanly by both cameras, face-on enough; then one trace for the lines of sight
     alone, seen = [], {}
@@ -316,7 +345,7 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
         looks = [sighting(camera, candidate, [candidate], ()) for camera in cameras]
         if not all(look.seen and look.problem is None for look in looks):
             continue
-        centres = [camera.frames(look.u)[1] for camera, look in zip(cameras, looks)]
+        centres = [camera.frames(look.u)[1] for camera, look in zip(cameras, looks, strict=True)]
         views = [(c - positions[index]) / np.linalg.norm(c - positions[index]) for c in centres]
         if min(float(np.dot(normal[index], view)) for view in views) < np.cos(MAX_OBLIQUITY_RAD):
             continue
@@ -334,11 +363,13 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
         lines = len(starts) // len(alone)
         around = sphere_directions(CLEARANCE_RAYS)
         centres = np.repeat(np.array([positions[index] for index, _ in alone]), len(around), axis=0)
-        rays = trace(np.concatenate([starts, centres]),
-                     np.concatenate([ends - starts, np.tile(around, (len(alone), 1))]))
-        sight, near = rays[:len(starts)], rays[len(starts):]
-        blocked = (sight[:, 0] == 1) & (np.linalg.norm(sight[:, 1:4] - starts, axis=1)
-                                        < np.linalg.norm(ends - starts, axis=1))
+        rays = trace(
+            np.concatenate([starts, centres]), np.concatenate([ends - starts, np.tile(around, (len(alone), 1))])
+        )
+        sight, near = rays[: len(starts)], rays[len(starts) :]
+        blocked = (sight[:, 0] == 1) & (
+            np.linalg.norm(sight[:, 1:4] - starts, axis=1) < np.linalg.norm(ends - starts, axis=1)
+        )
         # behind the marker, every line of sight meets its own surface (no edge of an object beside it)
         index_of = np.repeat([index for index, _ in alone], lines)
         foot = positions[index_of] - SURFACE_OFFSET_RADII * radius * normal[index_of]
@@ -346,13 +377,15 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
         blocked |= (sight[:, 0] != 1) | (off_plane > MAX_BACKGROUND_STEP_RADII * radius)
         gap = np.where(near[:, 0] == 1, np.linalg.norm(near[:, 1:4] - centres, axis=1), np.inf)
         room = gap.reshape(len(alone), -1).min(axis=1) >= MIN_CLEARANCE_RADII * radius
-        clear = [index for n, (index, _) in enumerate(alone)
-                 if not blocked[lines * n:lines * (n + 1)].any() and room[n]]
+        clear = [
+            index for n, (index, _) in enumerate(alone) if not blocked[lines * n : lines * (n + 1)].any() and room[n]
+        ]
     # farthest first: the first clear candidate in seeded order, then each time the one farthest
     # (in the nearer of the two images) from those kept that passes every rule with them
     where = {index: [(look.u, look.v) for look in looks] for index, looks in seen.items()}
     minimum = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
     kept: list[Feature] = []
+    kept_looks: list = []  # per kept feature, its sighting in each camera
     pending = list(clear)
     while pending and len(kept) < count:
         if kept:
@@ -369,14 +402,20 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
             looks = [[sighting(cam, f, trial, ()) for f in trial] for cam in cameras]
             if not all(look.seen and look.problem is None for row in looks for look in row):
                 continue
-            if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
-                   for row, gap in zip(looks, minimum) for look in row[:-1]):
+            if all(
+                np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+                for row, gap in zip(looks, minimum, strict=True)
+                for look in row[:-1]
+            ):
                 kept = trial
                 kept_looks = [[looks[c][n] for c in range(len(cameras))] for n in range(len(trial))]
                 break
     if len(kept) < count:
-        table.fail("feature_count", f"found only {len(kept)} of {count} places on the visible surfaces of the "
-                   f"declared objects ({int(found.sum())} of {len(found)} traced rays of cam1 hit them, "
-                   f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight and room); lower "
-                   "feature_count, declare more objects, or give [[scene.features]]")
+        table.fail(
+            "feature_count",
+            f"found only {len(kept)} of {count} places on the visible surfaces of the "
+            f"declared objects ({int(found.sum())} of {len(found)} traced rays of cam1 hit them, "
+            f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight and room); lower "
+            "feature_count, declare more objects, or give [[scene.features]]",
+        )
     return tuple(kept)

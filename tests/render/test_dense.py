@@ -25,10 +25,12 @@ def _table(objects) -> str:
     names = ", ".join(o.identifier for o in objects)
     ids = ", ".join(str(o.id) for o in objects)
     members = " ".join(f"object {{ {o.identifier} }}" for o in objects)
-    return (f"#declare Pushbroom_object_count = {len(objects)};\n"
-            f"#declare Pushbroom_objects = array[{len(objects)}] {{ {names} }}\n"
-            f"#declare Pushbroom_object_ids = array[{len(objects)}] {{ {ids} }}\n"
-            f"#declare Pushbroom_scene = union {{ {members} }}\n")
+    return (
+        f"#declare Pushbroom_object_count = {len(objects)};\n"
+        f"#declare Pushbroom_objects = array[{len(objects)}] {{ {names} }}\n"
+        f"#declare Pushbroom_object_ids = array[{len(objects)}] {{ {ids} }}\n"
+        f"#declare Pushbroom_scene = union {{ {members} }}\n"
+    )
 
 
 def _scene(declarations: dict) -> tuple[str, tuple]:
@@ -38,16 +40,23 @@ def _scene(declarations: dict) -> tuple[str, tuple]:
 
 
 def _camera(width=24, height=20, f=12.0, velocity=(0.05, 0.0, 0.02), origin=(0.3, -0.2, 0.1), phi=0.2, theta=0.1):
-    return PushbroomCamera(f=f, height=height, trajectory=LinearPushbroom(
-        width=width, velocity=np.array(velocity), origin=np.array(origin), phi=phi, theta=theta))
+    return PushbroomCamera(
+        f=f,
+        height=height,
+        trajectory=LinearPushbroom(
+            width=width, velocity=np.array(velocity), origin=np.array(origin), phi=phi, theta=theta
+        ),
+    )
 
 
 def test_depth_and_point_in_a_sphere_above_a_plane_are_exact(tmp_path, povray_executable):
     """Inside a sphere of radius R cut by the plane y = FLOOR_Y: every pixel to 1e-9 relative."""
-    text, objects = _scene({
-        "Test_sphere": f"sphere {{ <0, 0, 0>, {RADIUS!r} pigment {{ rgb 0.5 }} }}",
-        "Test_floor": f"plane {{ y, {FLOOR_Y!r} pigment {{ rgb 0.3 }} }}",
-    })
+    text, objects = _scene(
+        {
+            "Test_sphere": f"sphere {{ <0, 0, 0>, {RADIUS!r} pigment {{ rgb 0.5 }} }}",
+            "Test_floor": f"plane {{ y, {FLOOR_Y!r} pigment {{ rgb 0.3 }} }}",
+        }
+    )
     camera = _camera()
     truth = dense.trace_camera(text, objects, camera, tmp_path, executable=povray_executable, band=10)
     origin, direction = dense.pixel_rays(camera)
@@ -55,7 +64,7 @@ def test_depth_and_point_in_a_sphere_above_a_plane_are_exact(tmp_path, povray_ex
     # (FLOOR_Y - o_y) / d_y when d_y > 0; the first of the two is hit
     b = np.sum(origin * direction, axis=-1)
     a = np.sum(direction * direction, axis=-1)
-    c = np.sum(origin * origin, axis=-1) - RADIUS ** 2
+    c = np.sum(origin * origin, axis=-1) - RADIUS**2
     to_sphere = (-b + np.sqrt(b * b - a * c)) / a
     with np.errstate(divide="ignore"):
         to_plane = np.where(direction[..., 1] > 0, (FLOOR_Y - origin[..., 1]) / direction[..., 1], np.inf)
@@ -72,8 +81,9 @@ def test_depth_and_point_in_a_sphere_above_a_plane_are_exact(tmp_path, povray_ex
     sphere_normal = -expected_point / RADIUS  # seen from inside: POV-Ray turns it toward the ray? check both
     normal = truth.normal
     plane_normal = np.broadcast_to([0.0, 1.0, 0.0], normal.shape)
-    np.testing.assert_allclose(np.abs(np.sum(normal * np.where(on_plane[..., None], plane_normal, sphere_normal), -1)),
-                               1.0, atol=1e-9)
+    np.testing.assert_allclose(
+        np.abs(np.sum(normal * np.where(on_plane[..., None], plane_normal, sphere_normal), -1)), 1.0, atol=1e-9
+    )
     # the files round trip: float64 .npz exactly, the EXR by name
     dense.save(tmp_path / "cam1.dense.npz", truth)
     loaded = dense.load(tmp_path / "cam1.dense.npz")
@@ -125,15 +135,23 @@ def _segment_hits_box(start, end, lo, hi):
 def test_occlusion_status_is_right_on_both_sides_of_an_occluder(tmp_path, povray_executable):
     """Two cameras slide past a block in front of a wall: each wall point's status against the slab test."""
     lo, hi = BLOCK
-    text, objects = _scene({
-        "Test_wall": f"box {{ <-30, -30, {WALL_Z!r}>, <30, 30, {WALL_Z + 1!r}> pigment {{ rgb 0.5 }} }}",
-        "Test_block": f"box {{ <{lo[0]}, {lo[1]}, {lo[2]}>, <{hi[0]}, {hi[1]}, {hi[2]}> pigment {{ rgb 0.2 }} }}",
-    })
+    text, objects = _scene(
+        {
+            "Test_wall": f"box {{ <-30, -30, {WALL_Z!r}>, <30, 30, {WALL_Z + 1!r}> pigment {{ rgb 0.5 }} }}",
+            "Test_block": f"box {{ <{lo[0]}, {lo[1]}, {lo[2]}>, <{hi[0]}, {hi[1]}, {hi[2]}> pigment {{ rgb 0.2 }} }}",
+        }
+    )
     # the view planes turn +-0.1 rad about +Y: each wall point is seen from two directions
-    cameras = [_camera(width=60, height=24, f=20.0, velocity=(0.08, 0, 0), origin=(-2.4, 0.0, dz),
-                       phi=phi, theta=0.0) for dz, phi in ((0.0, 0.1), (-0.5, -0.1))]
-    truths = [dense.trace_camera(text, objects, cam, tmp_path / f"c{n}", executable=povray_executable,
-                                 camera_name=f"cam{n + 1}") for n, cam in enumerate(cameras)]
+    cameras = [
+        _camera(width=60, height=24, f=20.0, velocity=(0.08, 0, 0), origin=(-2.4, 0.0, dz), phi=phi, theta=0.0)
+        for dz, phi in ((0.0, 0.1), (-0.5, -0.1))
+    ]
+    truths = [
+        dense.trace_camera(
+            text, objects, cam, tmp_path / f"c{n}", executable=povray_executable, camera_name=f"cam{n + 1}"
+        )
+        for n, cam in enumerate(cameras)
+    ]
     runner = dense._Runner(text, tmp_path / "occlusion", povray_executable, 2)
     for a, b in ((0, 1), (1, 0)):
         corr = dense.correspond(truths[a], cameras[b], runner, f"cam{b + 1}")

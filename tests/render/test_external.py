@@ -62,12 +62,15 @@ def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
         assert dense_checks == set() and "no declared objects" in record["dense_skipped"]
         assert "Dense checks: not run" in (tmp_path / "report.md").read_text()
         return
-    assert dense_checks == {"dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency",
-                            "dense_markers"} and "dense_skipped" not in record
+    assert (
+        dense_checks
+        == {"dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers"}
+        and "dense_skipped" not in record
+    )
     from render import dense
 
     truth = dense.load(tmp_path / path.stem / "cam1.dense.npz")
-    assert truth.object_names.tolist()[:len(declared)] == declared  # the table names the declared objects
+    assert truth.object_names.tolist()[: len(declared)] == declared  # the table names the declared objects
     assert truth.hit.mean() > 0.9
     # the world frame (+Y down, metres): the desk top's upper face, y = -18 cm up in the scene,
     # is y = +0.18 m with its normal pointing up, -Y
@@ -95,8 +98,12 @@ hues = [180, 300, 270, 150, 60, 210, 330, 90]
 def _desk_auto(folder: Path, seed: int = 0) -> Path:
     text = (SCENARIOS_DIR / "external" / "desk.toml").read_text()
     path = folder / f"desk_auto{seed}.toml"
-    path.write_text(text.split("# The desk top is")[0] + AUTO_FEATURES.replace("SEED", str(seed))
-                    + "[cameras.cam1]" + text.split("[cameras.cam1]")[1])
+    path.write_text(
+        text.split("# The desk top is")[0]
+        + AUTO_FEATURES.replace("SEED", str(seed))
+        + "[cameras.cam1]"
+        + text.split("[cameras.cam1]")[1]
+    )
     return path
 
 
@@ -127,10 +134,20 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     radius = first.scene.features[0].marker.radius
     bare = scenes.scene_text(dataclasses.replace(first.scene, features=()))
     around = sphere_directions(400)
-    hits = dense.trace_rays(bare, np.repeat(positions, len(around), axis=0), np.tile(around, (len(positions), 1)),
-                            executable=executable, box=sandbox.for_scene(first.scene, str(path), executable))
-    gap = np.where(hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - np.repeat(positions, len(around), axis=0),
-                                                   axis=1), np.inf).reshape(len(positions), -1).min(axis=1)
+    hits = dense.trace_rays(
+        bare,
+        np.repeat(positions, len(around), axis=0),
+        np.tile(around, (len(positions), 1)),
+        executable=executable,
+        box=sandbox.for_scene(first.scene, str(path), executable),
+    )
+    gap = (
+        np.where(
+            hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - np.repeat(positions, len(around), axis=0), axis=1), np.inf
+        )
+        .reshape(len(positions), -1)
+        .min(axis=1)
+    )
     assert np.all(gap > 1.0 * radius) and np.all(gap < 1.55 * radius), gap / radius
     for cam in first.cameras:  # spread over most of each image
         obs = [cam.project(p[None]) for p in positions]
@@ -171,16 +188,26 @@ def _scene_files(folder: Path, up: str, own_camera_away: bool) -> Path:
     location, look_at = (0.0, 0.0, -300.0), (0.0, 0.0, 0.0)
     if own_camera_away:
         look_at = (0.0, 0.0, -600.0)  # looks backwards, at nothing but the background
-    lines = ["#version 3.7;", "global_settings { assumed_gamma 1.0 }", "background { rgb 0.3 }",
-             f"camera {{ {camera_axes} location {vec(location)} look_at {vec(look_at)} angle 50 }}"]
+    lines = [
+        "#version 3.7;",
+        "global_settings { assumed_gamma 1.0 }",
+        "background { rgb 0.3 }",
+        f"camera {{ {camera_axes} location {vec(location)} look_at {vec(look_at)} angle 50 }}",
+    ]
     for centre, rgb in BALLS.values():
-        lines.append(f"sphere {{ {vec(centre)}, {15 * scale!r} pigment {{ rgb <{rgb[0]}, {rgb[1]}, {rgb[2]}> }} "
-                     "finish { emission 1 diffuse 0 ambient 0 } }")
+        lines.append(
+            f"sphere {{ {vec(centre)}, {15 * scale!r} pigment {{ rgb <{rgb[0]}, {rgb[1]}, {rgb[2]}> }} "
+            "finish { emission 1 diffuse 0 ambient 0 } }"
+        )
     (folder / "scene").mkdir(exist_ok=True)
     (folder / "scene" / "balls.pov").write_text("\n".join(lines) + "\n")
-    features = "".join(f"[[scene.features]]\nid = {n + 1}\nhue = {hue}\nposition = [{', '.join(map(repr, [scale * c for c in axes(*p)]))}]\n"
-                       for n, (hue, p) in enumerate(FEATURES))
-    cameras = "".join(f"""[cameras.{name}]
+    features = "".join(
+        f"[[scene.features]]\nid = {n + 1}\nhue = {hue}\n"
+        f"position = [{', '.join(map(repr, [scale * c for c in axes(*p)]))}]\n"
+        for n, (hue, p) in enumerate(FEATURES)
+    )
+    cameras = "".join(
+        f"""[cameras.{name}]
 f = 80.0
 height = 64
 [cameras.{name}.trajectory]
@@ -189,7 +216,9 @@ location = {list(map(float, [scale * c for c in axes(*location)]))}
 look_at = {list(map(float, [scale * c for c in axes(0.0, 0.0, 0.0)]))}
 travel = 1.6
 look = {look}
-""" for name, look in (("cam1", 0.08), ("cam2", -0.08)))
+"""
+        for name, look in (("cam1", 0.08), ("cam2", -0.08))
+    )
     path = folder / f"balls{up[1]}.toml"
     path.write_text(f"""width = 120
 [render]
@@ -211,10 +240,10 @@ def test_marker_at_a_scene_coordinate_is_detected_at_its_projection(tmp_path, up
     scale, axes, _ = FRAMES[up]
     metres_per_unit = 0.01 / scale
     sidecars = render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
-    for camera, sidecar in zip(scenario.cameras, (sidecars["cam1"], sidecars["cam2"])):
+    for camera, sidecar in zip(scenario.cameras, (sidecars["cam1"], sidecars["cam2"]), strict=True):
         _, linear = read_panorama(sidecar.with_suffix(".png"))
         blobs = detect_markers(linear, [(f.id, f.marker.rgb) for f in scenario.scene.features])
-        for (hue, point), feature in zip(FEATURES, scenario.scene.features):
+        for (_hue, point), feature in zip(FEATURES, scenario.scene.features, strict=True):
             scene_point = np.array([scale * c for c in axes(*point)])
             world = metres_per_unit * U[up] @ scene_point  # the documented transform, independently
             obs = camera.project(world[None])
@@ -245,6 +274,7 @@ def test_the_frame_does_not_mirror_the_scene(tmp_path, up):
 
 
 # --- the sandbox in the pipeline
+
 
 def test_hostile_scene_file_fails_cleanly_through_render(tmp_path):
     path = _scene_files(tmp_path, "+y", own_camera_away=True)
@@ -280,8 +310,11 @@ def _declaring(path: Path, attack: str = "") -> Path:
     """The balls scenario with a declared wall behind the balls (``objects = ["Wall"]``), and ``attack``
     in the scene file only where the trace parses run (their image is 1 x 1; the renders' are not)."""
     scene = path.parent / "scene" / "balls.pov"
-    scene.write_text(scene.read_text() + "#declare Wall = plane { z, 250 pigment { rgb 0.4 } }\nobject { Wall }\n"
-                     + (f"#if (image_width = 1)\n{attack}\n#end\n" if attack else ""))
+    scene.write_text(
+        scene.read_text()
+        + "#declare Wall = plane { z, 250 pigment { rgb 0.4 } }\nobject { Wall }\n"
+        + (f"#if (image_width = 1)\n{attack}\n#end\n" if attack else "")
+    )
     path.write_text(path.read_text().replace('up = "+y"\n', 'up = "+y"\nobjects = ["Wall"]\n'))
     return path
 
@@ -310,9 +343,14 @@ def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(t
     assert not list(folder.rglob(".dense-*")) and not list(folder.rglob(".sandbox-*"))
     assert not list(tmp_path.rglob("escaped.txt")) and (target is None or not target.exists())
     # the automatic placement traces the same way, when the scenario is loaded
-    path.write_text(path.read_text().split("[[scene.features]]")[0] + "feature_count = 2\n[cameras.cam1]"
-                    + path.read_text().split("[cameras.cam1]")[1])
-    with pytest.raises(scenes.ScenarioError, match=r"scene\.objects: tracing the declared objects failed: .*Cannot open"):
+    path.write_text(
+        path.read_text().split("[[scene.features]]")[0]
+        + "feature_count = 2\n[cameras.cam1]"
+        + path.read_text().split("[cameras.cam1]")[1]
+    )
+    with pytest.raises(
+        scenes.ScenarioError, match=r"scene\.objects: tracing the declared objects failed: .*Cannot open"
+    ):
         scenes.load_scenario(path)
     assert target is None or not target.exists()
 

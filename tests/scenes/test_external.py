@@ -9,8 +9,7 @@ import pytest
 
 from pushbroom import rotation
 from scenes import ScenarioError, load_scenario, scene_text
-from scenes.external import (HUES, SceneFrame, expand_trajectory, marker_pigment, scene_camera,
-                             scene_gamma)
+from scenes.external import HUES, SceneFrame, marker_pigment, scene_camera, scene_gamma
 from scenes.markers import PALETTE, srgb8_from_linear, srgb_from_linear
 
 SCENE = """// a small +Y up scene in centimetres
@@ -69,6 +68,7 @@ def scenario_file(tmp_path):
 
 # --- the frame
 
+
 @pytest.mark.parametrize("up, scene_up", [("+y", (0, 1, 0)), ("+z", (0, 0, 1)), ("-y", (0, -1, 0))])
 def test_frame_maps_the_scene_up_axis_to_world_minus_y(up, scene_up):
     frame = SceneFrame(0.25, up)
@@ -97,6 +97,7 @@ def test_frame_sdl_is_povrays_row_vector_matrix():
 
 # --- parsing the scene's text
 
+
 def test_scene_camera_reads_literal_location_and_look_at():
     camera = scene_camera(SCENE)
     assert camera == {"line": 5, "location": [0.0, 40.0, -150.0], "look_at": [0.0, 0.0, 0.0], "problem": None}
@@ -111,12 +112,15 @@ def test_scene_camera_says_why_a_value_is_missing():
     assert scene_camera("sphere { 0, 1 }")["problem"] == "the scene file has no camera statement"
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("#version 3.7;\nglobal_settings { assumed_gamma 2.2 }", (2.2, None)),
-    ("#version 3.6;\n", ("off", None)),
-    ("#version 3.7;\n", (1.0, None)),
-    ("// assumed_gamma 2.2\n#version 3.7;", (1.0, None)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("#version 3.7;\nglobal_settings { assumed_gamma 2.2 }", (2.2, None)),
+        ("#version 3.6;\n", ("off", None)),
+        ("#version 3.7;\n", (1.0, None)),
+        ("// assumed_gamma 2.2\n#version 3.7;", (1.0, None)),
+    ],
+)
 def test_scene_gamma(text, expected):
     assert scene_gamma(text) == expected
 
@@ -139,6 +143,7 @@ def test_marker_pigment_is_stored_as_the_palette_colour(gamma):
 
 # --- loading
 
+
 def test_load_puts_features_in_the_world_frame(scenario_file):
     scenario = load_scenario(scenario_file)
     features = scenario.scene.features
@@ -147,8 +152,10 @@ def test_load_puts_features_in_the_world_frame(scenario_file):
     assert [f.marker.hue for f in features] == [HUES[0], 240.0, HUES[1]]  # own hue, else the next free one
     text = scene_text(scenario.scene)
     assert f'#include "{scenario_file.parent / "scene" / "room.pov"}"' in text
-    assert "Pushbroom_scene_from_world" in text and "camera" not in text.split("#version Pushbroom_version")[0].split(
-        "room.pov")[-1]
+    assert (
+        "Pushbroom_scene_from_world" in text
+        and "camera" not in text.split("#version Pushbroom_version")[0].split("room.pov")[-1]
+    )
 
 
 def test_around_scene_camera_starts_at_the_scene_camera(scenario_file):
@@ -167,8 +174,10 @@ def test_around_scene_camera_starts_at_the_scene_camera(scenario_file):
 
 
 def test_around_scene_camera_6dof_and_given_location(scenario_file):
-    text = SCENARIO.replace('travel = 1.2\nlook = 0.12', 'travel = 1.2\nmotion = "6dof"\n'
-                            'location = [10.0, 40.0, -150.0]\namplitude = { psi = 0.02 }')
+    text = SCENARIO.replace(
+        "travel = 1.2\nlook = 0.12",
+        'travel = 1.2\nmotion = "6dof"\nlocation = [10.0, 40.0, -150.0]\namplitude = { psi = 0.02 }',
+    )
     scenario_file.write_text(text)
     spec = load_scenario(scenario_file).camera_specs[0]["trajectory"]
     assert spec["class"] == "General6DOF"
@@ -184,31 +193,64 @@ BAD = [
     ("metres_per_unit = 0.01", "metres_per_unit = 0", r"mine\.toml: scene\.metres_per_unit: expected a value > 0\.0"),
     ("hue = 240", "hue = 245", r"mine\.toml: scene\.features\[1\]\.hue: expected one of the palette's hues"),
     ("id = 3\n", "id = 3\nhue = 240\n", r"mine\.toml: scene\.features\[2\]\.hue: hue 240 is already used"),
-    ("[[scene.features]]\nid = 1\n", "include_paths = [\"lib\"]\n[[scene.features]]\nid = 1\n",
-     r"mine\.toml: scene\.include_paths\[0\]: no such folder: .*lib"),
+    (
+        "[[scene.features]]\nid = 1\n",
+        'include_paths = ["lib"]\n[[scene.features]]\nid = 1\n',
+        r"mine\.toml: scene\.include_paths\[0\]: no such folder: .*lib",
+    ),
     ("travel = 1.2\nlook = 0.12", "look = 0.12", r"mine\.toml: cameras\.cam1\.trajectory\.travel: missing"),
-    ("travel = 1.2\nlook = 0.12", "travel = 1.2\namplitude = { psi = 0.1 }",
-     r'cameras\.cam1\.trajectory\.amplitude: only with motion = "6dof"'),
-    ("travel = 1.2\nlook = 0.12", 'travel = 1.2\nmotion = "6dof"\namplitude = { pis = 0.1 }',
-     r"cameras\.cam1\.trajectory\.amplitude\.pis: unknown key \(did you mean 'psi'\?\)"),
-    ("[scene]\n", "[scene]\ngenerator = \"room\"\n", r"mine\.toml: scene\.generator: unknown key"),
-    ("[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]",
-     "[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]\nradius = -1",
-     r"mine\.toml: scene\.features\[0\]\.radius: expected a value > 0\.0"),
-    ("[cameras.cam1]\n", "[scene.sandbox]\ncpu_seconds = 0\n[cameras.cam1]\n",
-     r"mine\.toml: scene\.sandbox\.cpu_seconds: expected a value >= 1\.0"),
-    ("[cameras.cam1]\n", "[scene.sandbox]\nwall_second = 5\n[cameras.cam1]\n",
-     r"mine\.toml: scene\.sandbox\.wall_second: unknown key \(did you mean 'wall_seconds'\?\)"),
-    ("position = [0.0, 30.0, 20.0]", "position = [0.0, 30.0, 2000.0]",
-     r"mine\.toml: cameras\.cam1\.not_seen: feature 3 \(f3\) .* is not cleanly seen by cam1"),
+    (
+        "travel = 1.2\nlook = 0.12",
+        "travel = 1.2\namplitude = { psi = 0.1 }",
+        r'cameras\.cam1\.trajectory\.amplitude: only with motion = "6dof"',
+    ),
+    (
+        "travel = 1.2\nlook = 0.12",
+        'travel = 1.2\nmotion = "6dof"\namplitude = { pis = 0.1 }',
+        r"cameras\.cam1\.trajectory\.amplitude\.pis: unknown key \(did you mean 'psi'\?\)",
+    ),
+    ("[scene]\n", '[scene]\ngenerator = "room"\n', r"mine\.toml: scene\.generator: unknown key"),
+    (
+        "[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]",
+        "[scene.features]]\nid = 1\nposition = [-20.0, 10.0, 0.0]\nradius = -1",
+        r"mine\.toml: scene\.features\[0\]\.radius: expected a value > 0\.0",
+    ),
+    (
+        "[cameras.cam1]\n",
+        "[scene.sandbox]\ncpu_seconds = 0\n[cameras.cam1]\n",
+        r"mine\.toml: scene\.sandbox\.cpu_seconds: expected a value >= 1\.0",
+    ),
+    (
+        "[cameras.cam1]\n",
+        "[scene.sandbox]\nwall_second = 5\n[cameras.cam1]\n",
+        r"mine\.toml: scene\.sandbox\.wall_second: unknown key \(did you mean 'wall_seconds'\?\)",
+    ),
+    (
+        "position = [0.0, 30.0, 20.0]",
+        "position = [0.0, 30.0, 2000.0]",
+        r"mine\.toml: cameras\.cam1\.not_seen: feature 3 \(f3\) .* is not cleanly seen by cam1",
+    ),
     ('up = "+y"\n', 'up = "+y"\nobjects = "Wall"\n', r"mine\.toml: scene\.objects: expected an array of the names"),
-    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "9x"]\n',
-     r"mine\.toml: scene\.objects\[1\]: expected a POV-Ray identifier .* got '9x'"),
-    ('up = "+y"\n', 'up = "+y"\nobjects = ["Pushbroom_scene"]\n',
-     r"mine\.toml: scene\.objects\[0\]: 'Pushbroom_scene': names starting with Pushbroom_ or Feature_ are"),
-    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "Wall"]\n', r"mine\.toml: scene\.objects\[1\]: 'Wall' is listed twice"),
-    ('up = "+y"\n', 'up = "+y"\nobjects = ["Wall"]\nfeature_count = 3\n',
-     r"mine\.toml: scene\.features: expected either \[\[scene\.features\]\] or feature_count, not both"),
+    (
+        'up = "+y"\n',
+        'up = "+y"\nobjects = ["Wall", "9x"]\n',
+        r"mine\.toml: scene\.objects\[1\]: expected a POV-Ray identifier .* got '9x'",
+    ),
+    (
+        'up = "+y"\n',
+        'up = "+y"\nobjects = ["Pushbroom_scene"]\n',
+        r"mine\.toml: scene\.objects\[0\]: 'Pushbroom_scene': names starting with Pushbroom_ or Feature_ are",
+    ),
+    (
+        'up = "+y"\n',
+        'up = "+y"\nobjects = ["Wall", "Wall"]\n',
+        r"mine\.toml: scene\.objects\[1\]: 'Wall' is listed twice",
+    ),
+    (
+        'up = "+y"\n',
+        'up = "+y"\nobjects = ["Wall"]\nfeature_count = 3\n',
+        r"mine\.toml: scene\.features: expected either \[\[scene\.features\]\] or feature_count, not both",
+    ),
     ('up = "+y"\n', 'up = "+y"\nseed = 3\n', r"mine\.toml: scene\.seed: only with feature_count"),
 ]
 
@@ -224,8 +266,11 @@ def test_bad_scene_file_scenarios_name_file_and_field(scenario_file, old, new, m
 
 def test_a_non_literal_scene_camera_asks_for_the_location(scenario_file):
     (scenario_file.parent / "scene" / "room.pov").write_text(SCENE.replace("<0, 40, -150>", "CamLoc"))
-    with pytest.raises(ScenarioError, match=r"mine\.toml: cameras\.cam1\.trajectory\.location: missing: its camera's "
-                       r"location \(line 5\) is not a literal vector: 'CamLoc"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"mine\.toml: cameras\.cam1\.trajectory\.location: missing: its camera's "
+        r"location \(line 5\) is not a literal vector: 'CamLoc",
+    ):
         load_scenario(scenario_file)
 
 
@@ -253,18 +298,27 @@ def test_the_readme_example_loads(tmp_path):
 
 # --- declared objects and automatic features (what needs no POV-Ray) --------------------------
 
+
 def _without_features(text: str) -> str:
     return text.split("[[scene.features]]")[0] + "[cameras.cam1]" + text.split("[cameras.cam1]")[1]
 
 
-@pytest.mark.parametrize("extra, message", [
-    ("feature_count = 3\n", r"mine\.toml: scene\.feature_count: needs objects = \[\.\.\.\]"),
-    ('objects = ["Wall"]\nfeature_count = 13\n', r"mine\.toml: scene\.feature_count: expected a value <= 12"),
-    ('objects = ["Wall"]\nfeature_count = 3\nhues = [0, 180]\n',
-     r"mine\.toml: scene\.hues: expected an array of at least feature_count = 3 palette hues"),
-    ('objects = ["Wall"]\nfeature_count = 2\nhues = [0, 0]\n', r"mine\.toml: scene\.hues\[1\]: expected one of the palette"),
-    ("", r"mine\.toml: scene\.features: missing: give \[\[scene\.features\]\], or feature_count with objects"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ("feature_count = 3\n", r"mine\.toml: scene\.feature_count: needs objects = \[\.\.\.\]"),
+        ('objects = ["Wall"]\nfeature_count = 13\n', r"mine\.toml: scene\.feature_count: expected a value <= 12"),
+        (
+            'objects = ["Wall"]\nfeature_count = 3\nhues = [0, 180]\n',
+            r"mine\.toml: scene\.hues: expected an array of at least feature_count = 3 palette hues",
+        ),
+        (
+            'objects = ["Wall"]\nfeature_count = 2\nhues = [0, 0]\n',
+            r"mine\.toml: scene\.hues\[1\]: expected one of the palette",
+        ),
+        ("", r"mine\.toml: scene\.features: missing: give \[\[scene\.features\]\], or feature_count with objects"),
+    ],
+)
 def test_bad_automatic_features_name_the_field(scenario_file, extra, message):
     scenario_file.write_text(_without_features(SCENARIO).replace('up = "+y"\n', 'up = "+y"\n' + extra))
     with pytest.raises(ScenarioError, match=message):
@@ -282,11 +336,16 @@ def test_declared_objects_get_the_object_table_in_the_world_frame(scenario_file)
     text = scene_text(scene)
     assert has_object_table(text)
     table = scene_objects(scene)
-    assert [(o.identifier, o.id) for o in table] == [("Wall", -1), ("Lamp", -2), ("Feature_1", 1), ("Feature_2", 2),
-                                                     ("Feature_3", 3)]
+    assert [(o.identifier, o.id) for o in table] == [
+        ("Wall", -1),
+        ("Lamp", -2),
+        ("Feature_1", 1),
+        ("Feature_2", 2),
+        ("Feature_3", 3),
+    ]
     assert "object { Wall transform { Pushbroom_world_from_scene } }" in text
     assert "#declare Pushbroom_object_ids = array[5] { -1, -2, 1, 2, 3 }" in text
-    assert '#ifndef (Lamp) #error' in text  # a name the file does not declare stops the parse, naming it
+    assert "#ifndef (Lamp) #error" in text  # a name the file does not declare stops the parse, naming it
     # the markers are declared in the world frame and placed once, in the scene's frame
     assert text.count("object { Feature_1 }") == 1 and "#declare Feature_1 = sphere { <-0.2, -0.1, 0.0>" in text
     # the frame of the table is the inverse of the one the markers and the camera go through
