@@ -24,16 +24,19 @@ Files (``out/<scenario>/``; every field in docs/render.md, "Dense ground truth")
 ``cam1.dense.npz`` (float64, :func:`load`), ``cam1.dense.exr`` (float32, named channels,
 for image tools) and ``cam1_to_cam2.npz`` / ``cam2_to_cam1.npz`` (:func:`load_correspondence`).
 The sidecars reference them in their optional ``dense`` field. POV-Ray runs in a per-run
-scratch folder ``.dense-<pid>/``, and every file is written atomically.
+scratch folder ``.dense-<pid>/``, and every file is written atomically. A scene file of the
+user's (``[scene] file`` with ``[scene] objects``) is traced in its sandbox
+(``render/sandbox.py``): each parse writes its one output file in the sandbox's scratch
+folder, which :meth:`render.sandbox.Sandbox.run` moves out after the run.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
-import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -45,6 +48,8 @@ import numpy as np
 from . import images, povray, tempfiles
 from ._checks import check_count
 from .single_pass import band_ranges
+
+logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-dense"
 CORRESPONDENCE_FORMAT = "pushbroom-correspondence"
@@ -64,8 +69,7 @@ SAMPLES_PER_COLUMN = 4
 
 #: Correspondence status codes (``status``, ``all_status``).
 NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = 0, 1, 2, 3, 4
-STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", OUTSIDE: "outside",
-                BEHIND: "behind"}
+STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", OUTSIDE: "outside", BEHIND: "behind"}
 
 #: Channels of the OpenEXR file, in order.
 EXR_CHANNELS = ("Z", "range", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "object_id", "hit")
@@ -76,6 +80,7 @@ class DenseError(RuntimeError):
 
 
 # --- the data ----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class DenseTruth:
@@ -160,8 +165,7 @@ def has_object_table(scene_text: str) -> bool:
 
 def dense_key(scene_sha: str, camera_block: dict) -> str:
     """The hash of what a camera's dense truth is traced from: scene text, intrinsics, poses."""
-    text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True,
-                      default=float)
+    text = json.dumps({"scene": scene_sha, "camera": camera_block, "version": VERSION}, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -180,14 +184,16 @@ def _array(name: str, rows) -> str:
     return f"#declare {name} = array[{len(rows)}] {{\n{body} }}\n"
 
 
-def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> str:
-    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits."""
+def _columns_sdl(camera, columns: range, output: str, extents: bool) -> str:
+    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits (then the extents)."""
     cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
-    text = ['#version 3.7;\n#include "scene.inc"\n',
-            f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
-            _array("T", centre), _array("J", cam_from_world[:, 1]), _array("K", cam_from_world[:, 2])]
-    if extents:
-        text.append(_EXTENTS.replace("EXTENTS", extents))
+    text = [
+        '#version 3.7;\n#include "scene.inc"\n',
+        f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
+        _array("T", centre),
+        _array("J", cam_from_world[:, 1]),
+        _array("K", cam_from_world[:, 2]),
+    ]
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
 #for (C, 0, {len(columns) - 1})
@@ -198,18 +204,17 @@ def _columns_sdl(camera, columns: range, output: str, extents: str | None) -> st
 {_WRITE_HIT} #end
 #end
 #write (Out, "end\\n")
-#fclose Out
+{_EXTENTS if extents else ""}#fclose Out
 """)
     return "".join(text)
 
 
-_EXTENTS = """#fopen Ext "EXTENTS" write
-#for (O, 0, Pushbroom_object_count - 1)
-  #write (Ext, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
+#: Each object's bounding box, after the hits, in the same file (a sandboxed run moves out one file).
+_EXTENTS = """#for (O, 0, Pushbroom_object_count - 1)
+  #write (Out, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
           vstr(3, max_extent(Pushbroom_objects[O]), " ", 0, 17), "\\n")
 #end
-#write (Ext, "end\\n")
-#fclose Ext
+#write (Out, "end\\n")
 """
 
 
@@ -232,12 +237,28 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
     return "".join(text)
 
 
-def _read_rows(path: Path, columns: int, rows: int) -> np.ndarray:
-    """The numbers POV-Ray wrote, ``(rows, columns)``; DenseError when the file is incomplete."""
-    tokens = path.read_text().split()
-    if not tokens or tokens[-1] != "end" or len(tokens) - 1 != rows * columns:
-        raise DenseError(f"{path}: expected {rows} rows of {columns} numbers and 'end', got {len(tokens)} tokens")
-    return np.array(tokens[:-1], dtype=np.float64).reshape(rows, columns)
+def _read_blocks(path: Path, shapes) -> list:
+    """The numbers POV-Ray wrote, one ``(rows, columns)`` array per block of ``shapes``, each closed by 'end'.
+
+    DenseError when the file is missing or incomplete.
+    """
+    try:
+        tokens = path.read_text().split()
+    except OSError as error:
+        raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
+    blocks, start = [], 0
+    for columns, rows in shapes:
+        stop = start + rows * columns
+        if len(tokens) <= stop or tokens[stop] != "end":
+            raise DenseError(
+                f"{path}: expected {rows} rows of {columns} numbers and 'end' from token {start}, "
+                f"got {len(tokens)} tokens in all"
+            )
+        blocks.append(np.array(tokens[start:stop], dtype=np.float64).reshape(rows, columns))
+        start = stop + 1
+    if start != len(tokens):
+        raise DenseError(f"{path}: {len(tokens) - start} tokens after the last block")
+    return blocks
 
 
 def _flagged(rows: np.ndarray) -> np.ndarray:
@@ -247,30 +268,41 @@ def _flagged(rows: np.ndarray) -> np.ndarray:
 
 
 class _Runner:
-    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all."""
+    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all.
 
-    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int):
+    ``box``: the :class:`render.sandbox.Sandbox` of a scene the project did not write. Each
+    parse then runs in the sandbox's own scratch folder, the only place it may write; its one
+    output file (the traced rows) is moved out into ``workdir`` by :meth:`Sandbox.run` after
+    the run, everything else it wrote (the 1 x 1 image) is removed with that folder.
+    """
+
+    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int, box=None):
         self.workdir = Path(workdir)
         self.workdir.mkdir(parents=True, exist_ok=True)
         (self.workdir / "scene.inc").write_text(scene_text)
         self.executable = executable
         self.jobs = jobs
+        self.box = box
         self.children = povray.Children()
         self.count = 0
         self._lock = threading.Lock()
 
-    def one(self, name: str, sdl: str, outputs: dict) -> dict:
-        """Run one parse; ``outputs`` maps file name -> (columns, rows); returns the arrays."""
+    def one(self, name: str, sdl: str, shapes) -> list:
+        """Run one parse that writes ``<name>.txt``: one block per ``(columns, rows)`` of ``shapes``; the arrays."""
         (self.workdir / f"{name}.pov").write_text(sdl)
-        image = f"{name}.part-{os.getpid()}.png"
-        povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
-        (self.workdir / image).unlink(missing_ok=True)
-        return {file: _read_rows(self.workdir / file, *shape) for file, shape in outputs.items()}
+        image, output = f"{name}.part-{os.getpid()}.png", f"{name}.txt"
+        if self.box is None:
+            povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
+            (self.workdir / image).unlink(missing_ok=True)
+        else:
+            argv = povray.render_argv(self.executable, f"{name}.pov", image, 1, 1, ("-A",))
+            self.box.run(argv, self.workdir, f"{name}.pov", output, self.children)
+        return _read_blocks(self.workdir / output, shapes)
 
     def map(self, tasks, call=None) -> list:
         """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
 
-        Each task is ``(name, sdl, outputs)`` for :meth:`one`, or any argument of ``call``.
+        Each task is ``(name, sdl, shapes)`` for :meth:`one`, or any argument of ``call``.
         """
         pool = ThreadPoolExecutor(max_workers=self.jobs)
         call = call or (lambda task: self.one(*task))
@@ -280,8 +312,9 @@ class _Runner:
         except BaseException as error:
             self.children.abandon(pool, self.workdir, "")
             if isinstance(error, KeyboardInterrupt):
-                raise povray.Interrupted("dense ground truth: interrupted: nothing of this camera is kept; "
-                                         "run the same command again") from None
+                raise povray.Interrupted(
+                    "dense ground truth: interrupted: nothing of this camera is kept; run the same command again"
+                ) from None
             raise
         finally:
             pool.shutdown(wait=True)
@@ -301,14 +334,45 @@ class _Runner:
             with self._lock:
                 self.count += 1
                 name = f"{label}{self.count:04d}"
-            tasks.append((name, _rays_sdl(origins[start:stop], directions[start:stop], f"{name}.txt",
-                                          None if objects is None else objects[start:stop]),
-                          {f"{name}.txt": (_ROW, stop - start)}))
+            tasks.append(
+                (
+                    name,
+                    _rays_sdl(
+                        origins[start:stop],
+                        directions[start:stop],
+                        f"{name}.txt",
+                        None if objects is None else objects[start:stop],
+                    ),
+                    [(_ROW, stop - start)],
+                )
+            )
         results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
-        return _flagged(np.concatenate([next(iter(r.values())) for r in results]))
+        return _flagged(np.concatenate([r[0] for r in results]))
+
+
+def trace_rays(scene_text: str, origins, directions, *, executable: str, box=None, jobs: int = 2) -> np.ndarray:
+    """``(N, 7)`` hits (flag, world point, normal) of the rays ``origins + lambda directions`` on ``Pushbroom_scene``.
+
+    ``origins``, ``directions``: ``(N, 3)``, world metres. Runs in a scratch folder of its own
+    (system temporary folder, removed after), in ``box`` (a :class:`render.sandbox.Sandbox`)
+    for a scene the project did not write. Used to place features on traced surfaces
+    (``scenes.external.place_features``).
+    """
+    import tempfile
+
+    if not has_object_table(scene_text):
+        raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
+    try:
+        return _Runner(scene_text, workdir, executable, check_count(jobs, "jobs"), box).trace(
+            origins, directions, label="surface"
+        )
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
 
 
 # --- the dense pass ----------------------------------------------------------------------
+
 
 def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
     """Origins ``t(u)`` and directions ``f k(u) + (v - p_v) j(u)`` of every pixel centre, ``(H, W, 3)``.
@@ -317,27 +381,42 @@ def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
     """
     cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
     rows = np.arange(camera.height, dtype=np.float64)
-    direction = (camera.f * cam_from_world[None, :, 2, :]
-                 + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :])
+    direction = (
+        camera.f * cam_from_world[None, :, 2, :] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :]
+    )
     return np.broadcast_to(centre[None], direction.shape), direction
 
 
-def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable: str, jobs: int = 2,
-                 band: int | None = None, camera_name: str = "cam1", key: str = "") -> DenseTruth:
+def trace_camera(
+    scene_text: str,
+    objects,
+    camera,
+    workdir: Path,
+    *,
+    executable: str,
+    jobs: int = 2,
+    band: int | None = None,
+    camera_name: str = "cam1",
+    key: str = "",
+    box=None,
+) -> DenseTruth:
     """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
 
     ``band``: columns per parse; default ``ceil(width / jobs)`` (at most :data:`MAX_BAND`), so
     that the ``jobs`` parses run at once and each resolves its own object ids right after.
 
     ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
-    text's ``Pushbroom_objects``; ``scene_text`` must end with that table.
+    text's ``Pushbroom_objects``; ``scene_text`` must end with that table. ``box``: the
+    sandbox of a scene the project did not write (:func:`render.sandbox.for_scene`).
     """
     if not has_object_table(scene_text):
-        raise DenseError("scene text: declares no Pushbroom_scene (the object table of scenes.text); "
-                         "dense ground truth needs the scene's objects as named objects (docs/scenes.md)")
+        raise DenseError(
+            "scene text: declares no Pushbroom_scene (the object table of scenes.text); "
+            "dense ground truth needs the scene's objects as named objects (docs/scenes.md)"
+        )
     jobs = check_count(jobs, "jobs")
     band = min(-(-camera.width // jobs), MAX_BAND) if band is None else check_count(band, "band")
-    runner = _Runner(scene_text, workdir, executable, jobs)
+    runner = _Runner(scene_text, workdir, executable, jobs, box)
     bands = band_ranges(camera.width, band)
     height, width = camera.height, camera.width
     origin, direction = pixel_rays(camera)
@@ -347,21 +426,23 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
         """Trace band ``n``, then resolve its object ids (in the same worker: bands overlap)."""
         columns = bands[n]
         name = f"band{n:03d}"
-        outputs = {f"{name}.txt": (_ROW, len(columns) * height), f"{name}-extents.txt": (6, len(objects))}
-        result = runner.one(name, _columns_sdl(camera, columns, f"{name}.txt", f"{name}-extents.txt"), outputs)
-        rows = _flagged(result[f"{name}.txt"]).reshape(len(columns), height, 7).transpose(1, 0, 2)
+        hits, extents = runner.one(
+            name, _columns_sdl(camera, columns, f"{name}.txt", True), [(_ROW, len(columns) * height), (6, len(objects))]
+        )
+        rows = _flagged(hits).reshape(len(columns), height, 7).transpose(1, 0, 2)
         hit = rows[..., 0] == 1
         cut = slice(columns.start, columns.stop)
         band_ids = np.zeros((height, len(columns)), dtype=np.int32)
-        band_ids[hit] = _object_ids(runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit],
-                                    result[f"{name}-extents.txt"].reshape(-1, 2, 3), ids)
+        band_ids[hit] = _object_ids(
+            runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit], extents.reshape(-1, 2, 3), ids
+        )
         return rows, band_ids
 
     raw = np.empty((height, width, 7))
     object_id = np.zeros((height, width), dtype=np.int32)
-    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band)):
-        raw[:, columns.start:columns.stop] = rows
-        object_id[:, columns.start:columns.stop] = band_ids
+    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band), strict=True):
+        raw[:, columns.start : columns.stop] = rows
+        object_id[:, columns.start : columns.stop] = band_ids
     hit = raw[..., 0] == 1
     point = np.where(hit[..., None], raw[..., 1:4], np.nan)
     normal = np.where(hit[..., None], raw[..., 4:7], np.nan)
@@ -369,9 +450,18 @@ def trace_camera(scene_text: str, objects, camera, workdir: Path, *, executable:
     offset = point - origin
     z_k = np.einsum("hwa,wa->hw", offset, cam_from_world[:, 2, :])
     ray_range = np.linalg.norm(offset, axis=-1)
-    return DenseTruth(point=point, hit=hit, z_k=z_k, ray_range=ray_range, normal=normal, object_id=object_id,
-                      object_ids=ids, object_names=np.array([o.identifier for o in objects]),
-                      camera=camera_name, key=key)
+    return DenseTruth(
+        point=point,
+        hit=hit,
+        z_k=z_k,
+        ray_range=ray_range,
+        normal=normal,
+        object_id=object_id,
+        object_ids=ids,
+        object_names=np.array([o.identifier for o in objects]),
+        camera=camera_name,
+        key=key,
+    )
 
 
 def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> np.ndarray:
@@ -380,7 +470,9 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
     inside = np.ones((len(points), len(extents)), dtype=bool)  # (M, N): hit inside object n's box
     for n, (lo, hi) in enumerate(extents):
         for axis in range(3):
-            inside[:, n] &= np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+            inside[:, n] &= (
+                np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+            )
     inside[~inside.any(axis=1)] = True  # in no box (cannot happen): try every object
     result = np.zeros(len(points), dtype=np.int32)
     single = inside.sum(axis=1) == 1
@@ -394,7 +486,7 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
         chosen = (gap == best[pixel]) & np.isfinite(gap)
         # the first candidate (scene order) whose own hit is the union's hit
         first = {}
-        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist()):
+        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist(), strict=True):
             first.setdefault(p, c)
         for p, c in first.items():
             result[p] = ids[c]
@@ -402,6 +494,7 @@ def _object_ids(runner: _Runner, points, origins, directions, extents, ids) -> n
 
 
 # --- correspondence ----------------------------------------------------------------------
+
 
 def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: str) -> Correspondence:
     """Every observation of ``source``'s points by ``target_camera``, with its status (traced)."""
@@ -435,12 +528,23 @@ def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: 
     pixel_status = np.where(source.hit, np.where(primary > 0, primary, OUTSIDE), NO_POINT).astype(np.uint8)
     counts = np.zeros((height, width), dtype=np.int16)
     counts[rows, cols] = count
-    return Correspondence(u=u, v=v, status=pixel_status, count=counts, all_u=all_u, all_v=all_v,
-                          all_depth=all_depth, all_status=all_status, source=source.camera, target=target_name,
-                          key=source.key)
+    return Correspondence(
+        u=u,
+        v=v,
+        status=pixel_status,
+        count=counts,
+        all_u=all_u,
+        all_v=all_v,
+        all_depth=all_depth,
+        all_status=all_status,
+        source=source.camera,
+        target=target_name,
+        key=source.key,
+    )
 
 
 # --- files -------------------------------------------------------------------------------
+
 
 def _save_npz(path: Path, arrays: dict) -> Path:
     path = Path(path)
@@ -459,8 +563,9 @@ def _save_npz(path: Path, arrays: dict) -> Path:
 def save(path, truth: DenseTruth) -> Path:
     """Write ``truth`` as ``.npz`` (float64; fields of :class:`DenseTruth`) atomically."""
     arrays = {f.name: getattr(truth, f.name) for f in fields(DenseTruth)}
-    arrays.update(format=np.array(FORMAT), version=np.array(VERSION), camera=np.array(truth.camera),
-                  key=np.array(truth.key))
+    arrays.update(
+        format=np.array(FORMAT), version=np.array(VERSION), camera=np.array(truth.camera), key=np.array(truth.key)
+    )
     return _save_npz(path, arrays)
 
 
@@ -524,25 +629,33 @@ def write_exr(path, truth: DenseTruth) -> Path:
     import OpenImageIO as oiio
 
     path = Path(path)
-    planes = [truth.z_k, truth.ray_range, *np.moveaxis(truth.normal, -1, 0), *np.moveaxis(truth.point, -1, 0),
-              truth.object_id, truth.hit]
+    planes = [
+        truth.z_k,
+        truth.ray_range,
+        *np.moveaxis(truth.normal, -1, 0),
+        *np.moveaxis(truth.point, -1, 0),
+        truth.object_id,
+        truth.hit,
+    ]
     data = np.nan_to_num(np.stack(planes, axis=-1).astype(np.float32), nan=0.0)
     spec = oiio.ImageSpec(truth.width, truth.height, len(EXR_CHANNELS), oiio.FLOAT)
     spec.channelnames = EXR_CHANNELS
     spec.attribute("compression", "zip")
     spec.attribute("Software", "pushbroom-stereo render.dense")
     spec.attribute("pushbroom:camera", truth.camera)
-    spec.attribute("pushbroom:object_ids", json.dumps(dict(zip(truth.object_names.tolist(),
-                                                                truth.object_ids.tolist()))))
+    spec.attribute(
+        "pushbroom:object_ids",
+        json.dumps(dict(zip(truth.object_names.tolist(), truth.object_ids.tolist(), strict=True))),
+    )
     return images.write_spec(path, spec, data)
 
 
 # --- the stage ---------------------------------------------------------------------------
 
+
 def file_names(camera: str, other: str) -> dict:
     """The dense files of ``camera`` (names in its scenario folder)."""
-    return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr",
-            "correspondence": f"{camera}_to_{other}.npz"}
+    return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr", "correspondence": f"{camera}_to_{other}.npz"}
 
 
 def _current_key(path: Path) -> str | None:
@@ -561,37 +674,61 @@ def remove_stale_scratch(folder: Path) -> None:
             shutil.rmtree(entry, ignore_errors=True)
 
 
-def update(folder, scenario, scene_text: str, *, executable: str | None = None, jobs: int | None = None,
-           force: bool = False, stream=None) -> dict:
+def update(
+    folder,
+    scenario,
+    scene_text: str,
+    *,
+    executable: str | None = None,
+    jobs: int | None = None,
+    force: bool = False,
+    stream=None,
+    unsafe_no_sandbox: bool = False,
+) -> dict:
     """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
 
     Skips what is up to date (the ``key`` in each file: scene text, intrinsics and poses).
     Adds the optional ``dense`` field to each sidecar (docs/render.md). Returns
     ``{camera: {"seconds": ..., "correspondence_seconds": ...}}`` for what was traced now.
+
+    A scene the project did not write (``[scene] file``) is traced in its sandbox
+    (:func:`render.sandbox.for_scene`), and only when it declares its objects
+    (``[scene] objects``); :class:`render.sandbox.SandboxUnavailable` when this machine cannot
+    build the sandbox and ``unsafe_no_sandbox`` is not set. ``stream`` is ignored (messages go
+    to the ``render`` logger).
     """
     import scenes
 
-    from . import groundtruth
+    from . import groundtruth, sandbox
 
-    stream = stream or sys.stdout
     folder = Path(folder)
     remove_stale_scratch(folder)
-    import scenes.external
-
-    if scenario.scene.generator == scenes.external.GENERATOR:
-        # The trace runs POV-Ray on the scene's text outside render/sandbox.py: never for a
-        # scene the project did not write, whatever its text declares (issue 12 left this).
-        print(f"{folder.name}: no dense ground truth: the dense trace does not run scene files of "
-              "yours (it would run outside the sandbox; docs/render.md)", file=stream)
-        return {}
     if not has_object_table(scene_text):
-        print(f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
-              "(its objects are not named objects, docs/scenes.md)", file=stream)
+        if scenario.scene.generator == scenes.external.GENERATOR:
+            logger.info(
+                f"{folder.name}: no dense ground truth: the scenario declares none of the scene file's "
+                "objects ([scene] objects, docs/scenes.md): markers only"
+            )
+        else:
+            logger.info(
+                f"{folder.name}: no dense ground truth: the scene text declares no Pushbroom_scene "
+                "(its objects are not named objects, docs/scenes.md)"
+            )
         return {}
+    boxes = []
+
+    def box(executable):
+        """The scene's sandbox (None for a generated scene), built once, when POV-Ray is first needed."""
+        if not boxes:
+            boxes.append(sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=unsafe_no_sandbox))
+        return boxes[0]
+
     names = scenario.CAMERA_NAMES
     scene_sha = groundtruth.sha256_text(scene_text)
-    keys = {name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
-            for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs)}
+    keys = {
+        name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
+        for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs, strict=True)
+    }
     pair_key = hashlib.sha256("".join(keys[n] for n in names).encode()).hexdigest()
     objects = scenes.scene_objects(scenario.scene)
     scratch = folder / f".dense-{os.getpid()}"
@@ -605,46 +742,62 @@ def update(folder, scenario, scene_text: str, *, executable: str | None = None, 
 
     try:
         runner = None
-        for name, camera in zip(names, scenario.cameras):
+        for name, camera in zip(names, scenario.cameras, strict=True):
             files = file_names(name, others[name])
             path = folder / files["file"]
             if not force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
                 continue
             executable = executable or povray.find_povray()
             start = time.monotonic()
-            truths[name] = trace_camera(scene_text, objects, camera, scratch / name, executable=executable,
-                                        jobs=jobs or 2, camera_name=name, key=keys[name])
+            truths[name] = trace_camera(
+                scene_text,
+                objects,
+                camera,
+                scratch / name,
+                executable=executable,
+                jobs=jobs or 2,
+                camera_name=name,
+                key=keys[name],
+                box=box(executable),
+            )
             seconds = time.monotonic() - start
             save(path, truths[name])
             write_exr(folder / files["exr"], truths[name])
             info[name]["seconds"] = round(seconds, 3)
-            print(f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
-                  f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
-                  f"-> {path}, {folder / files['exr']}", file=stream)
+            logger.info(
+                f"{folder.name}/{name}: dense ground truth {camera.width} x {camera.height} traced in "
+                f"{seconds:.1f} s ({int(truths[name].hit.sum())} of {truths[name].hit.size} pixels hit) "
+                f"-> {path}, {folder / files['exr']}"
+            )
         for name in names:
             other = others[name]
             path = folder / file_names(name, other)["correspondence"]
             if not force and name not in truths and other not in truths and _current_key(path) == pair_key:
                 continue
             executable = executable or povray.find_povray()
-            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2)
+            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2, box(executable))
             start = time.monotonic()
             corr = correspond(truth(name), scenario.cameras[names.index(other)], runner, other)
-            save_correspondence(path, Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)},
-                                                        "key": pair_key}))
+            save_correspondence(
+                path,
+                Correspondence(**{**{f.name: getattr(corr, f.name) for f in fields(Correspondence)}, "key": pair_key}),
+            )
             seconds = time.monotonic() - start
             info[name]["correspondence_seconds"] = round(seconds, 3)
-            counts = ", ".join(f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}"
-                               for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND))
-            print(f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}",
-                  file=stream)
+            counts = ", ".join(
+                f"{int((corr.status == s).sum())} {STATUS_NAMES[s]}" for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND)
+            )
+            logger.info(
+                f"{folder.name}/{name} -> {other}: dense correspondence in {seconds:.1f} s ({counts}) -> {path}"
+            )
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     for name in names:
         other = names[1] if name == names[0] else names[0]
-        _reference_in_sidecar(folder / f"{name}.json", {**file_names(name, other), "format": FORMAT,
-                                                         "version": VERSION, "key": keys[name],
-                                                         **info[name]})
+        _reference_in_sidecar(
+            folder / f"{name}.json",
+            {**file_names(name, other), "format": FORMAT, "version": VERSION, "key": keys[name], **info[name]},
+        )
     return info
 
 

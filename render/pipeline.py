@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import sys
 import time
 import warnings
 from collections.abc import Iterable, Sequence
@@ -533,9 +532,14 @@ def _render_locked(
         )
         rendered.append(cam_name)
     if dense:
-        # stderr, as every message of render (render/dense.py still takes a stream; its helper moves it to logging)
         dense_truth.update(
-            out_dir, scenario, scene_text, executable=executable, jobs=jobs, force=force, stream=sys.stderr
+            out_dir,
+            scenario,
+            scene_text,
+            executable=executable,
+            jobs=jobs,
+            force=force,
+            unsafe_no_sandbox=unsafe_no_sandbox,
         )
     return outputs(out, scenario, rendered=rendered)
 

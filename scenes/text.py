@@ -9,7 +9,9 @@ text ends with the object table that ``render/dense.py`` traces (:func:`scene_ob
 ``Pushbroom_objects`` (an array of the objects), ``Pushbroom_object_ids`` (their ids) and
 ``Pushbroom_scene`` (the union of all of them). Ids (docs/scenes.md, "Object ids"): a
 marker has its feature's id (>= 1); environment object ``n`` (0-based, scene order) has
-``-(n + 1)``; 0 means that nothing was hit.
+``-(n + 1)``; 0 means that nothing was hit. A scene file of the user's (scenes/external.py)
+has the table only when its scenario declares the file's objects (``[scene] objects``):
+they are its environment objects, in that order, put into the world frame there.
 """
 
 from __future__ import annotations
@@ -38,9 +40,11 @@ def marker_sdl(feature) -> str:
     """One feature's marker written in place: a flat emissive sphere that casts no shadow and is never reflected."""
     x, y, z = (repr(float(c)) for c in feature.position)
     r, g, b = (repr(float(c)) for c in feature.marker.rgb)
-    return (f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
-            f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
-            f"  no_shadow no_reflection }}")
+    return (
+        f"sphere {{ <{x}, {y}, {z}>, {float(feature.marker.radius)!r}  // feature {feature.id} {feature.name}\n"
+        f"  texture {{ pigment {{ rgb <{r}, {g}, {b}> }} finish {{ emission 1 ambient 0 diffuse 0 specular 0 }} }}\n"
+        f"  no_shadow no_reflection }}"
+    )
 
 
 def marker_text(feature) -> str:
@@ -77,8 +81,11 @@ def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
 
     A marker's id is its feature's id; environment object ``n`` (0-based) has id ``-(n + 1)``.
     """
-    named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
-    environment = named(scene.seed, dict(scene.params)) if named else ()
+    if scene.generator == external.GENERATOR:  # the objects a scene file declares ([scene] objects)
+        environment = external.scene_objects(scene)
+    else:
+        named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
+        environment = named(scene.seed, dict(scene.params)) if named else ()
     out = [SceneObject(name, -(n + 1), description) for n, (name, description) in enumerate(environment)]
     out += [SceneObject(marker_identifier(f), int(f.id), f"marker of feature {f.id} {f.name}") for f in scene.features]
     return tuple(out)
@@ -96,11 +103,13 @@ def object_table_text(scene: SceneSpec) -> str:
     names = ", ".join(o.identifier for o in table)
     ids = ", ".join(str(o.id) for o in table)
     members = " ".join(f"object {{ {o.identifier} }}" for o in table)
-    return ("// named objects for trace() (render/dense.py); ids: docs/scenes.md, \"Object ids\"\n"
-            f"#declare Pushbroom_object_count = {len(table)};\n"
-            f"#declare Pushbroom_objects = array[{len(table)}] {{ {names} }}\n"
-            f"#declare Pushbroom_object_ids = array[{len(table)}] {{ {ids} }}\n"
-            f"#declare Pushbroom_scene = union {{ {members} }}\n")
+    return (
+        '// named objects for trace() (render/dense.py); ids: docs/scenes.md, "Object ids"\n'
+        f"#declare Pushbroom_object_count = {len(table)};\n"
+        f"#declare Pushbroom_objects = array[{len(table)}] {{ {names} }}\n"
+        f"#declare Pushbroom_object_ids = array[{len(table)}] {{ {ids} }}\n"
+        f"#declare Pushbroom_scene = union {{ {members} }}\n"
+    )
 
 
 def scene_text(scene: SceneSpec) -> str:
@@ -112,5 +121,5 @@ def scene_text(scene: SceneSpec) -> str:
     (True, False)
     """
     if scene.generator == external.GENERATOR:  # a user's file: markers in its frame (scenes/external.py)
-        return external.scene_text(scene, marker_sdl)  # written in place: no object table, no dense truth
+        return external.scene_text(scene, marker_sdl)  # object table only when it declares objects
     return environment_text(scene) + markers_text(scene) + object_table_text(scene)

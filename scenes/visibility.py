@@ -21,7 +21,7 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from ._fields import Table
-from .markers import marker
+from .markers import PALETTE, Marker, marker
 from .spec import Feature, SceneSpec, read_only
 
 #: the image width (for ``u``) and height (for ``v``) ...
@@ -86,7 +86,8 @@ def occluded_by(origin, feature: Feature, features, occluders) -> str | None:
             return f"a {prop.kind} ({prop.texture}) at {np.round(prop.centre, 2).tolist()}"
     for other in features:
         if other.id != feature.id and _segment_hits_sphere(
-                origin, end, np.asarray(other.position), OCCLUSION_PAD_RADII * other.marker.radius + pad):
+            origin, end, np.asarray(other.position), OCCLUSION_PAD_RADII * other.marker.radius + pad
+        ):
             return f"feature {other.id} ({other.name})"
     return None
 
@@ -124,8 +125,13 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     obs = camera.project(np.asarray(feature.position)[None], samples_per_column=SAMPLES_PER_COLUMN)
     mu = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)
     mv = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)
-    near = (obs.in_front & (obs.u >= -mu) & (obs.u <= camera.width - 1 + mu)
-            & (obs.v >= -mv) & (obs.v <= camera.height - 1 + mv))
+    near = (
+        obs.in_front
+        & (obs.u >= -mu)
+        & (obs.u <= camera.width - 1 + mu)
+        & (obs.v >= -mv)
+        & (obs.v <= camera.height - 1 + mv)
+    )
     clear = []
     for m in np.flatnonzero(near):
         _, centre = camera.frames(obs.u[m])
@@ -134,8 +140,13 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     if not unblocked:
         if clear:
             m, blocker = clear[0]
-            return Sighting(float(obs.u[m]), float(obs.v[m]), float(obs.depth[m]), False,
-                            f"hidden by {blocker} at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f})")
+            return Sighting(
+                float(obs.u[m]),
+                float(obs.v[m]),
+                float(obs.depth[m]),
+                False,
+                f"hidden by {blocker} at (u, v) = ({obs.u[m]:.1f}, {obs.v[m]:.1f})",
+            )
         return Sighting(None, None, None, False, "outside the image (no observation in front on the detector)")
     if len(unblocked) > 1:
         where = ", ".join(f"u = {obs.u[m]:.1f}" for m in unblocked)
@@ -148,8 +159,10 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
     if not inside:
         problem = f"too near the border at (u, v) = ({u:.1f}, {v:.1f}); margins {mu:.1f}, {mv:.1f} px"
     elif footprint[0] > MAX_SMEAR * footprint[1] + 2:
-        problem = (f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
-                   f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)")
+        problem = (
+            f"smeared along u at (u, v) = ({u:.1f}, {v:.1f}): the view plane sweeps it slowly "
+            f"(marker {footprint[0]:.1f} x {footprint[1]:.1f} px)"
+        )
     return Sighting(u, v, depth, True, problem, footprint)
 
 
@@ -177,12 +190,18 @@ def check_visibility(scene, camera, cam_name, declared, occluders, cams: Table) 
         label = f"feature {feature.id} ({feature.name})"
         if feature.id in declared:
             if look.seen:
-                cams.fail(f"{cam_name}.not_seen", f"{label} is declared not seen, but {cam_name} sees it"
-                          + (f" at (u, v) = ({look.u:.1f}, {look.v:.1f})" if look.u is not None else "")
-                          + "; remove it from not_seen")
+                cams.fail(
+                    f"{cam_name}.not_seen",
+                    f"{label} is declared not seen, but {cam_name} sees it"
+                    + (f" at (u, v) = ({look.u:.1f}, {look.v:.1f})" if look.u is not None else "")
+                    + "; remove it from not_seen",
+                )
         elif not look.seen or look.problem:
-            cams.fail(f"{cam_name}.not_seen", f"{label} at {np.round(feature.position, 3).tolist()} is not "
-                      f"cleanly seen by {cam_name}: {look.problem}; move it, or list it in not_seen")
+            cams.fail(
+                f"{cam_name}.not_seen",
+                f"{label} at {np.round(feature.position, 3).tolist()} is not "
+                f"cleanly seen by {cam_name}: {look.problem}; move it, or list it in not_seen",
+            )
 
 
 def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, table: Table) -> SceneSpec:
@@ -190,7 +209,7 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
     rng = random.Random(scene.seed * 1_000_003 + 17)
     lo, hi = np.array(placement.region[:3]), np.array(placement.region[3:])
     features: list[Feature] = []
-    for attempt in range(4000):
+    for _attempt in range(4000):
         if len(features) == placement.count:
             break
         n = len(features)
@@ -205,10 +224,198 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
         if not all(look.seen and look.problem is None for row in looks for look in row):
             continue
         spacing = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
-        if all(np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
-               for row, gap in zip(looks, spacing) for look in row[:-1]):
+        if all(
+            np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+            for row, gap in zip(looks, spacing, strict=True)
+            for look in row[:-1]
+        ):
             features.append(candidate)
     if len(features) < placement.count:
-        table.fail("feature_count", f"could place only {len(features)} of {placement.count} features that both "
-                   "cameras see cleanly inside feature_region; enlarge the region or lower the count")
+        table.fail(
+            "feature_count",
+            f"could place only {len(features)} of {placement.count} features that both "
+            "cameras see cleanly inside feature_region; enlarge the region or lower the count",
+        )
     return SceneSpec(scene.generator, scene.seed, scene.params, tuple(features))
+
+
+# --- features on traced surfaces (a scene file that declares its objects) -------------------
+
+#: Candidate surface points: about this many rays of cam1's pixel grid are traced.
+SURFACE_RAYS = 600
+#: A marker's centre sits this many radii off the traced surface, along its normal.
+SURFACE_OFFSET_RADII = 1.5
+#: Radians. Only surfaces that both cameras see at most this far from face-on.
+MAX_OBLIQUITY_RAD = 1.2
+#: Markers keep this many radii apart in space.
+MIN_SEPARATION_RADII = 4.0
+#: A marker's centre keeps at least this many radii from every surface, traced in this many
+#: directions (its own surface is 1.5 radii away: no other object may come nearer than that).
+MIN_CLEARANCE_RADII = 1.4
+CLEARANCE_RAYS = 64
+
+
+#: Behind the marker, each line of sight must hit within this many radii of the plane of the
+#: marker's own surface point: no object edge or step beside it (that biases its centroid).
+MAX_BACKGROUND_STEP_RADII = 0.5
+#: The lines of sight go to the marker's centre and to RIM_POINTS points on a circle of
+#: SIGHT_RIM_RADII radii around it, across the line of sight: all of the marker is seen.
+SIGHT_RIM_RADII = 1.25
+RIM_POINTS = 8
+
+
+def sight_targets(position, centre, rim: float) -> np.ndarray:
+    """``(1 + RIM_POINTS, 3)``: ``position`` and points ``rim`` from it, across the line from ``centre``."""
+    view = np.asarray(position, dtype=np.float64) - centre
+    view /= np.linalg.norm(view)
+    a = np.cross(view, [0.0, 1.0, 0.0] if abs(view[1]) < 0.9 else [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(view, a)
+    angle = 2 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS
+    rim_points = position + rim * (np.cos(angle)[:, None] * a + np.sin(angle)[:, None] * b)
+    return np.concatenate([np.asarray(position, dtype=np.float64)[None], rim_points])
+
+
+def sphere_directions(count: int) -> np.ndarray:
+    """``(count, 3)`` unit vectors spread evenly over the sphere (Fibonacci lattice)."""
+    n = np.arange(count) + 0.5
+    polar, azimuth = np.arccos(1 - 2 * n / count), np.pi * (1 + 5**0.5) * n
+    return np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)], axis=1)
+
+
+def surface_rays(camera: PushbroomCamera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and directions ``(N, 3)`` (world, metres) of a grid of ``camera``'s pixel-centre rays.
+
+    About :data:`SURFACE_RAYS` rays, inside the margins of :func:`sighting`.
+    """
+    mu = int(np.ceil(max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)))
+    mv = int(np.ceil(max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)))
+    step = max(1, int(round(np.sqrt((camera.width - 2 * mu) * (camera.height - 2 * mv) / SURFACE_RAYS))))
+    cols = np.arange(mu, camera.width - mu, step, dtype=np.float64)
+    rows = np.arange(mv, camera.height - mv, step, dtype=np.float64)
+    cam_from_world, centre = camera.frames(cols)
+    direction = camera.f * cam_from_world[None, :, 2] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1]
+    return np.broadcast_to(centre[None], direction.shape).reshape(-1, 3), direction.reshape(-1, 3)
+
+
+def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: Table) -> tuple[Feature, ...]:
+    """``placement["count"]`` features on traced surfaces that both cameras see cleanly; seeded.
+
+    ``trace(origins, directions)`` returns ``(N, 7)`` hits (flag, point, normal), world
+    metres (``render.dense.trace_rays``). Candidates: the hits of :func:`surface_rays` of
+    cam1, moved :data:`SURFACE_OFFSET_RADII` radii off the surface along the normal (turned
+    toward the camera). A candidate *qualifies* when both cameras see it alone by the rules
+    of :func:`sighting`, face-on within :data:`MAX_OBLIQUITY_RAD`, with the traced lines
+    from each camera centre to it and to points around it (:func:`sight_targets`) clear of
+    the declared objects and, beyond it, meeting its own surface's plane within
+    :data:`MAX_BACKGROUND_STEP_RADII`, and no surface nearer than
+    :data:`MIN_CLEARANCE_RADII` (traced in :data:`CLEARANCE_RAYS` directions). Chosen
+    farthest first: the first qualifying candidate in the order of a ``random.Random``
+    seeded by ``placement["seed"]``, then each time the one farthest, in the nearer of the
+    two images, from those kept, that passes :func:`sighting` with them (no marker hides
+    another) and keeps :data:`MIN_SEPARATION_RADII` in space and the spacing of
+    :func:`place_features` in both images from them. Hues:
+    ``placement["hues"]`` in order. ``table.fail`` (``feature_count``) when too few are found.
+    """
+    count, radius = int(placement["count"]), float(placement["radius_m"])
+    palette = {m.hue: m for m in PALETTE}
+    rng = random.Random(int(placement["seed"]) * 1_000_003 + 29)
+    origins, directions = surface_rays(cameras[0])
+    hits = trace(origins, directions)
+    found = hits[:, 0] == 1
+    normal = hits[found, 4:7]
+    normal = np.where((np.sum(normal * directions[found], axis=1) > 0)[:, None], -normal, normal)
+    positions = hits[found, 1:4] + SURFACE_OFFSET_RADII * radius * normal
+    order = list(range(len(positions)))
+    rng.shuffle(order)
+
+    def feature(n, position):
+        entry = palette[placement["hues"][n]]
+        return Feature(
+            n + 1,
+            f"f{n + 1}",
+            read_only(np.array(position)),
+            Marker(radius=radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue),
+        )
+
+    # alone: seen cleanly by both cameras, face-on enough; then one trace for the lines of sight
+    alone, seen = [], {}
+    for index in order:
+        candidate = feature(0, positions[index])
+        looks = [sighting(camera, candidate, [candidate], ()) for camera in cameras]
+        if not all(look.seen and look.problem is None for look in looks):
+            continue
+        centres = [camera.frames(look.u)[1] for camera, look in zip(cameras, looks, strict=True)]
+        views = [(c - positions[index]) / np.linalg.norm(c - positions[index]) for c in centres]
+        if min(float(np.dot(normal[index], view)) for view in views) < np.cos(MAX_OBLIQUITY_RAD):
+            continue
+        alone.append((index, centres))
+        seen[index] = looks
+    clear = []
+    if alone:  # one trace: the lines of sight of each (centre and rim, both cameras), then its clearance
+        starts, ends = [], []
+        for index, centres in alone:
+            for centre in centres:
+                for target in sight_targets(positions[index], centre, SIGHT_RIM_RADII * radius):
+                    starts.append(centre)
+                    ends.append(target)
+        starts, ends = np.array(starts), np.array(ends)
+        lines = len(starts) // len(alone)
+        around = sphere_directions(CLEARANCE_RAYS)
+        centres = np.repeat(np.array([positions[index] for index, _ in alone]), len(around), axis=0)
+        rays = trace(
+            np.concatenate([starts, centres]), np.concatenate([ends - starts, np.tile(around, (len(alone), 1))])
+        )
+        sight, near = rays[: len(starts)], rays[len(starts) :]
+        blocked = (sight[:, 0] == 1) & (
+            np.linalg.norm(sight[:, 1:4] - starts, axis=1) < np.linalg.norm(ends - starts, axis=1)
+        )
+        # behind the marker, every line of sight meets its own surface (no edge of an object beside it)
+        index_of = np.repeat([index for index, _ in alone], lines)
+        foot = positions[index_of] - SURFACE_OFFSET_RADII * radius * normal[index_of]
+        off_plane = np.abs(np.sum((sight[:, 1:4] - foot) * normal[index_of], axis=1))
+        blocked |= (sight[:, 0] != 1) | (off_plane > MAX_BACKGROUND_STEP_RADII * radius)
+        gap = np.where(near[:, 0] == 1, np.linalg.norm(near[:, 1:4] - centres, axis=1), np.inf)
+        room = gap.reshape(len(alone), -1).min(axis=1) >= MIN_CLEARANCE_RADII * radius
+        clear = [
+            index for n, (index, _) in enumerate(alone) if not blocked[lines * n : lines * (n + 1)].any() and room[n]
+        ]
+    # farthest first: the first clear candidate in seeded order, then each time the one farthest
+    # (in the nearer of the two images) from those kept that passes every rule with them
+    where = {index: [(look.u, look.v) for look in looks] for index, looks in seen.items()}
+    minimum = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
+    kept: list[Feature] = []
+    kept_looks: list = []  # per kept feature, its sighting in each camera
+    pending = list(clear)
+    while pending and len(kept) < count:
+        if kept:
+            image = np.array([where[index] for index in pending])  # (M, 2 cameras, 2)
+            placed = np.array([[(look.u, look.v) for look in row] for row in kept_looks])  # (K, 2, 2)
+            gap = np.linalg.norm(image[:, None] - placed[None], axis=-1).min(axis=1)  # (M, 2)
+            pending = [pending[n] for n in np.argsort(-gap.min(axis=1), kind="stable")]
+        for index in list(pending):
+            pending.remove(index)
+            position = positions[index]
+            if any(np.linalg.norm(position - f.position) < MIN_SEPARATION_RADII * radius for f in kept):
+                continue
+            trial = kept + [feature(len(kept), position)]
+            looks = [[sighting(cam, f, trial, ()) for f in trial] for cam in cameras]
+            if not all(look.seen and look.problem is None for row in looks for look in row):
+                continue
+            if all(
+                np.hypot(row[-1].u - look.u, row[-1].v - look.v) >= gap
+                for row, gap in zip(looks, minimum, strict=True)
+                for look in row[:-1]
+            ):
+                kept = trial
+                kept_looks = [[looks[c][n] for c in range(len(cameras))] for n in range(len(trial))]
+                break
+    if len(kept) < count:
+        table.fail(
+            "feature_count",
+            f"found only {len(kept)} of {count} places on the visible surfaces of the "
+            f"declared objects ({int(found.sum())} of {len(found)} traced rays of cam1 hit them, "
+            f"{len(alone)} places both cameras see, {len(clear)} with clear lines of sight and room); lower "
+            "feature_count, declare more objects, or give [[scene.features]]",
+        )
+    return tuple(kept)
