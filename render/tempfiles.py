@@ -21,48 +21,14 @@ import os
 import re
 from pathlib import Path
 
+from core.files import temporary_name, write_text  # noqa: F401  (the one atomic write: core.files)
+
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (
     re.compile(r"^\.(?P<name>[^/]+?)\.tmp-(?P<pid>\d+)(?P<suffix>\.[A-Za-z0-9]+)?$"),
     re.compile(r"^(?:col\d+|band\d+(?:-am1)?)\.part-(?P<pid>\d+)\.(?:png|pov-state)$"),
     re.compile(r"^batch\d+\.part-(?P<pid>\d+)-f\d*\.(?:png|pov-state)$"),  # slit batches (render/slit_batches.py)
 )
-
-
-def temporary_name(path: Path, keep_suffix: bool = True) -> Path:
-    """The temporary path to write ``path`` through: ``.<stem>.tmp-<pid><suffix>`` beside it.
-
-    ``keep_suffix=False`` gives ``.<name>.tmp-<pid>`` (for files whose writer does not care
-    about the suffix); image writers keep the suffix so OpenImageIO picks the format.
-    """
-    path = Path(path)
-    if keep_suffix:
-        return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def write_text(path: Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically; a file already holding ``text`` is left as is.
-
-    The text goes to :func:`temporary_name` (``.<name>.tmp-<pid>``) in the same folder, is
-    flushed to disk, then renamed over ``path`` (``os.replace``): a killed write leaves the
-    old file or the new one. The folder is created if needed.
-    """
-    path = Path(path)
-    if path.is_file() and path.read_bytes() == text.encode("utf-8"):
-        return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = temporary_name(path, keep_suffix=False)
-    try:
-        with open(temporary, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
-    return path
 
 
 def writer_pid(name: str) -> int | None:

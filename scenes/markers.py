@@ -4,7 +4,8 @@ A marker is a sphere of ``radius`` metres whose finish is ``emission 1 diffuse 0
 with ``no_shadow`` (and ``no_reflection``): its pixels show the pigment colour unshaded. The
 scene is rendered with ``global_settings { assumed_gamma 1.0 }`` and POV-Ray's default sRGB
 output gamma, so a pigment ``rgb`` (linear, 0..1) is stored in an 8-bit file as
-``round(255 * srgb_from_linear(rgb))``; :attr:`Marker.srgb8` is that value.
+``round(255 * srgb_from_linear(rgb))`` (:mod:`core.colour`); :attr:`Marker.srgb8` is that value
+(:class:`core.features.Marker`).
 
 The palette is defined in the *stored* (sRGB) space, where ``validate/`` looks for the
 markers: hue ``h`` is the 8-bit colour of HSV ``(h, 1, 1)`` rounded to integers, and its
@@ -25,26 +26,14 @@ primaries and secondaries (red, cyan, yellow, blue, green, magenta), the most di
 from __future__ import annotations
 
 import colorsys
-from dataclasses import dataclass
 
 import numpy as np
 
+from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
+from core.features import Marker
 
-def srgb_from_linear(linear) -> np.ndarray:
-    """The sRGB transfer function (IEC 61966-2-1): linear ``[0, 1]`` -> encoded ``[0, 1]``."""
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
-def linear_from_srgb(encoded) -> np.ndarray:
-    """Inverse of :func:`srgb_from_linear`: encoded ``[0, 1]`` -> linear ``[0, 1]``."""
-    x = np.clip(np.asarray(encoded, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
-
-
-def srgb8_from_linear(linear) -> tuple[int, ...]:
-    """The 8-bit values POV-Ray stores for a linear colour (``assumed_gamma 1``, sRGB file)."""
-    return tuple(int(c) for c in np.round(255.0 * srgb_from_linear(linear)).astype(int))
+__all__ = ["HUE_ORDER", "PALETTE", "Marker", "hsv_saturation", "linear_from_srgb", "marker", "srgb8_from_linear",
+           "srgb_from_linear"]
 
 
 def hsv_saturation(rgb) -> np.ndarray:
@@ -53,24 +42,6 @@ def hsv_saturation(rgb) -> np.ndarray:
     top = rgb.max(axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(top > 0, 1.0 - rgb.min(axis=-1) / np.where(top > 0, top, 1.0), 0.0)
-
-
-@dataclass(frozen=True)
-class Marker:
-    """How a feature looks: a sphere of ``radius`` metres in one palette colour.
-
-    Attributes
-    ----------
-    radius : float         metres
-    rgb : (3,) float       linear pigment colour, 0..1 (what the SDL says)
-    srgb8 : (3,) int       the 8-bit value stored in the rendered PNG
-    hue : float            HSV hue of ``srgb8`` in degrees, ``[0, 360)``
-    """
-
-    radius: float
-    rgb: tuple[float, float, float]
-    srgb8: tuple[int, int, int]
-    hue: float
 
 
 #: Hues of the palette in its order, degrees: red, cyan, yellow, blue, green, magenta, orange,

@@ -2,7 +2,8 @@
 
 A :class:`Scenario` is what :func:`scenes.load_scenario` returns from a TOML file (see
 ``docs/scenes.md``): the scene to generate (:class:`SceneSpec`), the two pushbroom cameras
-of the stereo pair, the panorama width and the render settings.
+of the stereo pair, the panorama width and the render settings. Its features are :class:`core.features.Feature`
+(the one feature type of the project, docs/INTERFACES.md).
 """
 
 from __future__ import annotations
@@ -12,39 +13,15 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import numpy as np
-
+import core
+from core.features import Feature, read_only
 from pushbroom import PushbroomCamera
 
-from .markers import Marker
-
-
-def read_only(array: np.ndarray) -> np.ndarray:
-    """``array``, made read-only in place (a frozen dataclass's arrays stay frozen too)."""
-    array.flags.writeable = False
-    return array
+__all__ = ["Feature", "RenderSettings", "Scenario", "ScenarioError", "SceneSpec", "read_only"]
 
 
 class ScenarioError(ValueError):
     """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
-
-
-@dataclass(frozen=True)
-class Feature:
-    """A feature point: a marker centred at ``position`` (world, metres).
-
-    Attributes
-    ----------
-    id : int               the number drawn beside it in Figure 4 (1, 2, ...)
-    name : str             a short label (``"crate-corner"``)
-    position : (3,) float  world coordinates of the marker centre, metres (+Y down)
-    marker : Marker        radius and colour
-    """
-
-    id: int
-    name: str
-    position: np.ndarray
-    marker: Marker
 
 
 @dataclass(frozen=True)
@@ -123,5 +100,5 @@ class Scenario:
     not_seen: Mapping[str, tuple[int, ...]]
     own_size: tuple[int, int] | None = None
 
-    #: Camera names in the file and in the sidecars (``cam1.png``, ``cam2.png``).
-    CAMERA_NAMES = ("cam1", "cam2")
+    #: Camera names in the file and in the sidecars (``cam1.png``, ``cam2.png``): :data:`core.CAMERA_NAMES`.
+    CAMERA_NAMES = core.CAMERA_NAMES

@@ -29,6 +29,7 @@ def test_sidecar_round_trip(rendered_tiny):
         for feature, observations in zip(truth.features, again):
             assert len(observations) == len(feature.observations)
             for stored, recomputed in zip(feature.observations, observations):
+                stored = stored.as_dict()  # core.observations.Observation, as the sidecar holds it
                 for key in ("u", "v", "depth"):
                     assert recomputed[key] == pytest.approx(stored[key], abs=1e-9)
                 for key in ("visible", "in_front", "on_detector", "in_time"):

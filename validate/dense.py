@@ -487,7 +487,9 @@ def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=Non
     object table (a scene that does not name its objects has no dense ground truth).
     """
     from .dense_figure import draw_dense_figure
-    from .images import srgb_to_linear, write_png
+    from core.colour import linear_from_srgb
+
+    from .images import write_png
 
     from render.dense import has_object_table
 
@@ -495,7 +497,7 @@ def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=Non
     if not has_object_table(text):
         record["dense_skipped"] = "the scene text declares no Pushbroom_scene (no named objects)"
         return {}
-    data = load_dense(sidecars, [srgb_to_linear(np.asarray(e, dtype=np.float64)) for e in encoded_images])
+    data = load_dense(sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images])
     result = check_dense(pair, data, limits)
     record["checks"].update(result["checks"])
     record["passed"] = bool(record["passed"]) and all(c["passed"] for c in result["checks"].values())

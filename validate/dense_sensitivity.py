@@ -27,7 +27,9 @@ from render.argtypes import whole_number
 
 from .checks import perturbed_camera
 from .dense import judged_pixels, load_dense, photometric_direction
-from .images import srgb_to_linear, write_bytes_atomic
+from core.colour import linear_from_srgb
+
+from .images import write_bytes_atomic
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
@@ -89,7 +91,7 @@ def main(scenarios, out, *, width=None, height=None, stride: int = 1, parameters
         folder = render.scenario_folder(out, scenario)
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
-        data = load_dense(sidecars, [srgb_to_linear(e) for e in images])
+        data = load_dense(sidecars, [linear_from_srgb(e) for e in images])
         record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, angle_range=angle_range,
                                   translation_range=translation_range, stream=stream)
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .images import linear_to_srgb
+from core.colour import srgb_from_linear
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def detect_markers(
     for feature_id, rgb in markers:
         if rgb.shape != (3,) or np.ptp(rgb) <= 0:
             raise ValueError(f"markers: feature {feature_id}: expected a saturated RGB colour (3,), got {rgb.tolist()}")
-    hues = np.array([hue_degrees(linear_to_srgb(rgb)) for _, rgb in markers])
+    hues = np.array([hue_degrees(srgb_from_linear(rgb)) for _, rgb in markers])
     separations = [_hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))]
     if separations and min(separations) <= 0:
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
@@ -127,7 +127,7 @@ def detect_markers(
         raise ValueError(f"hue_tolerance: expected degrees > 0, got {hue_tolerance!r}")
 
     height, width = linear.shape[:2]
-    encoded = linear_to_srgb(linear)
+    encoded = srgb_from_linear(linear)
     top = encoded.max(axis=-1)
     spread = top - encoded.min(axis=-1)
     saturation = np.where(top > 0, spread / np.where(top > 0, top, 1.0), 0.0)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from scenes.markers import linear_from_srgb, srgb8_from_linear
+from core.colour import linear_from_srgb, srgb8_from_linear
 
 from .checks import nearest_detection
 from .curves import poles, sample_curve

@@ -15,10 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-# The sRGB transfer function (IEC 61966-2-1) has one definition, beside the markers whose
-# stored colours it decides; both clip to [0, 1] first.
-from scenes.markers import linear_from_srgb as srgb_to_linear
-from scenes.markers import srgb_from_linear as linear_to_srgb
+# The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
+from core.colour import linear_from_srgb, srgb_from_linear
 
 
 class ImageError(ValueError):
@@ -47,7 +45,7 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
         if pixels is None or pixels.ndim != 3 or pixels.shape[2] < 3:
             raise ImageError(f"{path}: expected an RGB image, got {None if pixels is None else pixels.shape}")
         linear = np.clip(np.asarray(pixels[..., :3], dtype=np.float64), 0.0, 1.0)
-        return linear_to_srgb(linear), linear
+        return srgb_from_linear(linear), linear
     if path.suffix.lower() == ".png":  # checked first: OpenCV's libpng prints its errors on stderr
         from render.images import png_problem
 
@@ -68,7 +66,7 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
     else:
         raise ImageError(f"{path}: expected 8- or 16-bit channels, got {stored.dtype}")
     encoded = stored[..., 2::-1].astype(np.float64) / scale  # BGR(A) to RGB
-    return encoded, srgb_to_linear(encoded)
+    return encoded, linear_from_srgb(encoded)
 
 
 def _why_unreadable(path: Path) -> str:

@@ -17,17 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
+from core import CAMERA_NAMES
 from pushbroom import POSE_FIELDS
 
-from .checks import Feature, Observation, Pair, check_pair
+from .checks import Pair, check_pair
 from .dense import validate_dense
 from .detect import detect_markers
 from .figure import draw_figure4
 from .images import ImageError, read_panorama, write_png
 from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
-
-CAMERA_NAMES = ("cam1", "cam2")
 
 
 class ValidationInputError(ValueError):
@@ -85,13 +84,7 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
                     f"{gt.path}: features[id={fid}].position: {feature.position.tolist()} differs from "
                     f"{truths[0].path}'s {reference[fid].position.tolist()}"
                 )
-    features = []
-    for feature in truths[0].features:
-        rgb = feature.marker.get("rgb")
-        if not isinstance(rgb, list) or len(rgb) != 3:
-            raise ValidationInputError(f"{truths[0].path}: features[id={feature.id}].marker.rgb: expected 3 numbers, got {rgb!r}")
-        features.append(Feature(feature.id, feature.name, np.asarray(feature.position, dtype=np.float64),
-                                np.asarray(rgb, dtype=np.float64)))
+    features = [f.feature for f in truths[0].features]
     markers = [(f.id, f.rgb) for f in features]
     truth, detections, images, not_seen = [], [], [], []
     for gt in truths:
@@ -103,13 +96,10 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
                 f"(W x H), the image is {encoded.shape[1]} x {encoded.shape[0]}; re-render it "
                 f"(validate --force, or python -m render SCENARIO.toml --force)"
             )
-        truth.append({
-            f.id: tuple(Observation(float(o["u"]), float(o["v"]), float(o["depth"])) for o in f.visible)
-            for f in gt.features if f.visible
-        })
+        truth.append({f.id: f.visible for f in gt.features if f.visible})
         detections.append(detect_markers(linear, markers))
         images.append(encoded)
-        not_seen.append(frozenset(int(i) for i in gt.data.get("not_seen", ())))
+        not_seen.append(frozenset(gt.not_seen))
     pair = Pair(
         name=name or Path(sidecars[0]).parent.name,
         cameras=tuple(cameras) if cameras is not None else tuple(gt.camera for gt in truths),

@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 import cv2
 
-from .images import linear_to_srgb, srgb_to_linear
+from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
+from core.features import Feature, Marker
+from core.observations import per_point
 
 #: Bits of sub-pixel precision passed to OpenCV's ``shift`` argument.
 SHIFT = 8
@@ -53,12 +55,17 @@ def draw_panorama(height: int, width: int, discs, *, background=None, supersampl
         inside = mask > 0
         big[inside] = np.asarray(rgb, dtype=np.float64)
     linear = cv2.resize(big, (width, height), interpolation=cv2.INTER_AREA)
-    return np.round(linear_to_srgb(linear) * 255) / 255
+    return np.round(srgb_from_linear(linear) * 255) / 255
 
 
 #: Fully saturated marker colours (linear RGB) of the synthetic pair, one hue each.
 COLOURS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0),
            (0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.216, 0.0), (0.216, 0.0, 1.0))
+
+
+def _marker(rgb) -> Marker:
+    """A synthetic marker of linear colour ``rgb`` (its size is drawn in pixels, so radius 0 m)."""
+    return Marker(radius=0.0, rgb=tuple(float(c) for c in rgb), srgb8=srgb8_from_linear(rgb))
 
 
 def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0):
@@ -85,27 +92,21 @@ def synthetic_pair(cameras=None, *, count: int = 8, seed: int = 0, radius_px: fl
     -------
     (Pair, (encoded1, encoded2))
     """
-    from .checks import Feature, Observation, Pair
+    from .checks import Pair
     from .detect import detect_markers
 
     cameras = cameras or synthetic_cameras()
     rng = np.random.default_rng(seed)
     points = np.column_stack([rng.uniform(-1, 4, count), rng.uniform(-1, 1, count), rng.uniform(6, 10, count)])
-    features = tuple(
-        Feature(n, f"f{n}", points[n], np.array(COLOURS[n % len(COLOURS)])) for n in range(count)
-    )
+    features = tuple(Feature(n, f"f{n}", points[n], _marker(COLOURS[n % len(COLOURS)])) for n in range(count))
     truth, detections, images = [], [], []
     for camera in cameras:
-        obs = camera.project(points)
-        seen = {}
-        for p, u, v, depth, visible in zip(obs.point, obs.u, obs.v, obs.depth, obs.visible):
-            if visible:
-                seen.setdefault(int(p), []).append(Observation(float(u), float(v), float(depth)))
-        seen = {k: tuple(v) for k, v in seen.items()}
+        found = per_point(camera.project(points), count)
+        seen = {k: tuple(o for o in obs if o.visible) for k, obs in enumerate(found) if any(o.visible for o in obs)}
         discs = [(o.u, o.v, radius_px, features[k].rgb) for k, list_ in seen.items() for o in list_]
         encoded = draw_panorama(camera.height, camera.width, discs, seed=seed)
         truth.append(seen)
         images.append(encoded)
-        detections.append(detect_markers(srgb_to_linear(encoded), [(f.id, f.rgb) for f in features]))
+        detections.append(detect_markers(linear_from_srgb(encoded), [(f.id, f.rgb) for f in features]))
     pair = Pair(name, tuple(cameras), features, tuple(truth), tuple(detections))
     return pair, tuple(images)

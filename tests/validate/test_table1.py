@@ -108,7 +108,7 @@ def small_run(tmp_path_factory, povray_executable):
     reports = {}
     for name, (width, height) in SMALL.items():
         reports[name] = validate.main([SCENARIOS / f"{name}.toml"], out / name, width=width, height=height,
-                                      min_width=width, dense=False)  # dense checks: test_validate_dense.py
+                                      min_width=width, dense=False)  # dense checks: tests/validate/test_dense.py
     return out, reports
 
 

@@ -17,7 +17,7 @@ import pytest
 from render import dense as render_dense
 from validate import dense
 from validate.checks import perturbed_camera
-from validate.images import srgb_to_linear
+from core.colour import linear_from_srgb
 from validate.pipeline import load_pair
 
 pytestmark = pytest.mark.povray
@@ -32,7 +32,7 @@ def _pair_and_data(ci_run, name):
     out, report = ci_run
     sidecars = [out / path for path in _scenario(report, name)["sidecars"]]
     pair, images = load_pair(sidecars, name=name)
-    return pair, dense.load_dense(sidecars, [srgb_to_linear(e) for e in images]), sidecars
+    return pair, dense.load_dense(sidecars, [linear_from_srgb(e) for e in images]), sidecars
 
 
 def test_dense_checks_pass_on_the_shipped_scenarios(ci_run):

@@ -65,7 +65,7 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     import time
     from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "out"
     process = subprocess.Popen(
         [sys.executable, "-m", "validate", str(root / "scenes" / "scenarios" / "tiny.toml"), "--out", str(out),

@@ -27,7 +27,7 @@ pytestmark = pytest.mark.povray
 
 
 # ``ci_run`` (tests/fixtures_render.py): the session's one CI-size run, shared with
-# tests/test_validate_dense.py.
+# tests/validate/test_dense.py.
 
 
 def _scenario(report, name):
