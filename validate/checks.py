@@ -29,6 +29,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core import CAMERA_NAMES
+from core.features import Feature
+from core.observations import Observation
 from pushbroom import PushbroomCamera, Trajectory
 from pushbroom.epipolar import distance_to_curve
 from pushbroom.structure import structure_from_correspondence
@@ -36,7 +39,8 @@ from pushbroom.trajectory import POSE_FIELDS
 
 from .detect import Detection
 from .jacobian import central_difference
-from .table1 import Table1Row, check_table1, table1_row, worst_relative
+from .rules import MARKER_RULES, RULES, TABLE1_RULES, CheckResult, feature_failures, rule_values
+from .table1 import Table1Row, check_table1, table1_row
 from .thresholds import THRESHOLDS, Thresholds
 
 #: Pixels: a detection farther than this from every truth observation of its feature is
@@ -46,23 +50,8 @@ ASSOCIATION_PX = 3.0
 JACOBIAN_STEP_PX = 1e-3
 
 
-@dataclass(frozen=True)
-class Observation:
-    """A ground-truth observation from a sidecar: ``(u, v)`` pixels, ``depth`` = ``z_k`` metres."""
-
-    u: float
-    v: float
-    depth: float
-
-
-@dataclass(frozen=True)
-class Feature:
-    """A feature point: ``id``, ``name``, world ``position (3,)`` metres, marker ``rgb (3,)`` linear."""
-
-    id: int
-    name: str
-    position: np.ndarray
-    rgb: np.ndarray
+__all__ = ["AUTO", "Feature", "Observation", "Pair", "StereoMatch", "check_pair", "epipolar_noise_gain",
+           "nearest_detection", "perturbed_camera"]
 
 
 @dataclass(frozen=True)
@@ -73,8 +62,9 @@ class Pair:
     ----------
     name : str                     the scenario's name
     cameras : (cam1, cam2)         the cameras under test
-    features : tuple of Feature
-    truth : (dict, dict)           per camera: feature id -> tuple of visible Observations
+    features : tuple of Feature    :class:`core.features.Feature` (world metres, marker colour)
+    truth : (dict, dict)           per camera: feature id -> tuple of visible
+                                   :class:`core.observations.Observation` (the sidecar's)
     detections : (list, list)      per camera: every Detection in that panorama
     not_seen : (set, set)          per camera: ids the scenario declares not seen
 
@@ -84,9 +74,27 @@ class Pair:
     name: str
     cameras: tuple[PushbroomCamera, PushbroomCamera]
     features: tuple[Feature, ...]
-    truth: tuple[dict, dict]
-    detections: tuple[list, list]
+    truth: tuple[dict[int, tuple[Observation, ...]], dict[int, tuple[Observation, ...]]]
+    detections: tuple[list[Detection], list[Detection]]
     not_seen: tuple[frozenset, frozenset] = (frozenset(), frozenset())
+
+
+@dataclass(frozen=True)
+class StereoMatch:
+    """A feature seen by both cameras: its report ``record`` (filled in place by the stereo
+    checks), the first truth :class:`~core.observations.Observation` in each image and the
+    detection matched to each (None: not detected)."""
+
+    record: dict
+    truth1: Observation
+    truth2: Observation
+    blob1: Detection | None
+    blob2: Detection | None
+
+    @property
+    def detected(self) -> bool:
+        """Both images have a detection of it."""
+        return self.blob1 is not None and self.blob2 is not None
 
 
 @dataclass(frozen=True)
@@ -210,12 +218,11 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row
     cam1, cam2 = pair.cameras
     features = []
     unexpected_all = []
-    stereo = []  # (record, truth1, truth2, blob1, blob2)
+    stereo: list[StereoMatch] = []
     for feature in pair.features:
         record = {"id": feature.id, "name": feature.name, "position": [float(x) for x in feature.position]}
         chosen = []
-        for index, camera in enumerate(pair.cameras):
-            key = f"cam{index + 1}"
+        for index, (key, camera) in enumerate(zip(CAMERA_NAMES, pair.cameras, strict=True)):
             truth = tuple(pair.truth[index].get(feature.id, ()))
             blobs = [d for d in pair.detections[index] if d.feature_id == feature.id]
             matches, unexpected = _associate(truth, blobs)
@@ -232,7 +239,7 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row
             chosen.append((truth[0], matches[0]) if truth else (None, None))
         (truth1, blob1), (truth2, blob2) = chosen
         if truth1 is not None and truth2 is not None:
-            stereo.append((record, truth1, truth2, blob1, blob2))
+            stereo.append(StereoMatch(record, truth1, truth2, blob1, blob2))
         features.append(record)
 
     _stereo_checks(cam1, cam2, stereo, limits)
@@ -245,13 +252,13 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row
     if row is not None:
         check_table1(row, cam1, cam2, stereo, limits)
     for record in features:
-        record["failures"] = _feature_failures(record, limits)
+        record["failures"] = feature_failures(record, limits)
         record["passed"] = not record["failures"]
-    checks = _summarise(features, unexpected_all, limits, table1=row is not None)
+    checks = summarise(features, unexpected_all, limits, table1=row is not None)
     return {
         "name": pair.name,
-        "passed": all(c["passed"] for c in checks.values()),
-        "checks": checks,
+        "passed": all(c.passed for c in checks.values()),
+        "checks": {name: check.as_dict() for name, check in checks.items()},
         "features": features,
         "unexpected_detections": unexpected_all,
         "table1": {
@@ -294,16 +301,16 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
     """Fill ``epipolar`` and ``structure`` of each feature seen by both cameras (in place)."""
     if not stereo:
         return
-    t1 = np.array([[s[1].u, s[1].v] for s in stereo])
-    t2 = np.array([[s[2].u, s[2].v] for s in stereo])
+    t1 = np.array([[s.truth1.u, s.truth1.v] for s in stereo])
+    t2 = np.array([[s.truth2.u, s.truth2.v] for s in stereo])
     truth_12 = _distances(cam1, cam2, t1[:, 0], t1[:, 1], t2[:, 0], t2[:, 1])
     truth_21 = _distances(cam2, cam1, t2[:, 0], t2[:, 1], t1[:, 0], t1[:, 1])
     truth_points = structure_from_correspondence(cam1, cam2, t1[:, 0], t1[:, 1], t2[:, 0], t2[:, 1]).points
-    detected = [n for n, s in enumerate(stereo) if s[3] is not None and s[4] is not None]
+    detected = [n for n, s in enumerate(stereo) if s.detected]
     det_12, det_21, det_points, det_lsq = {}, {}, {}, {}
     if detected:
-        d1 = np.array([[stereo[n][3].u, stereo[n][3].v] for n in detected])
-        d2 = np.array([[stereo[n][4].u, stereo[n][4].v] for n in detected])
+        d1 = np.array([[stereo[n].blob1.u, stereo[n].blob1.v] for n in detected])
+        d2 = np.array([[stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
         det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])))
         det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])))
         gain_12 = epipolar_noise_gain(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
@@ -314,9 +321,10 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         det_points = dict(zip(detected, structure.points))
         det_lsq = dict(zip(detected, structure.points_lsq))
-    for n, (record, truth1, truth2, blob1, blob2) in enumerate(stereo):
+    for n, match in enumerate(stereo):
+        record, blob1, blob2 = match.record, match.blob1, match.blob2
         position = np.array(record["position"])
-        depth = truth1.depth
+        depth = match.truth1.depth
         record["epipolar"] = {
             "1to2": {"truth": truth_12[n], "detected": det_12.get(n)},
             "2to1": {"truth": truth_21[n], "detected": det_21.get(n)},
@@ -340,26 +348,12 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         record["structure"] = entry
 
 
-def _check(values, threshold, unit) -> dict:
-    """Summary of one check: the worst value vs. the threshold; a non-finite value fails."""
-    values = [v for v in values if v is not None]
-    finite = [v for v in values if np.isfinite(v)]
-    worst = max(values) if values else None
-    return {
-        "passed": bool(values) and len(finite) == len(values) and worst <= threshold,
-        "worst": None if worst is None else float(worst),
-        "threshold": threshold,
-        "unit": unit,
-        "count": len(values),
-    }
-
-
-def _rms_check(distances, gains, offsets, limits: Thresholds) -> dict:
+def _rms_check(features: list[dict], limits: Thresholds) -> CheckResult:
     """The aggregate epipolar check: RMS of the detected distances vs. detection noise.
 
-    ``distances``: every detected perpendicular distance, both directions (px);
-    ``gains``: their :func:`epipolar_noise_gain`; ``offsets``: every judged observation's
-    ``du`` and ``dv`` (detected - the sidecar's truth, px). The detector's noise per
+    ``distances``: every detected perpendicular distance, both directions (px, the values of
+    rule ``epipolar_detected``); ``gains``: their :func:`epipolar_noise_gain`; ``offsets``:
+    every judged observation's ``du`` and ``dv`` (detected - the sidecar's truth, px). The detector's noise per
     coordinate is ``sigma = max(RMS(offsets), detection_noise_floor_px)``: it is measured in
     the same images against the renderer's projections and does not depend on the cameras
     under test. With right cameras the distances are that noise propagated, RMS
@@ -368,129 +362,48 @@ def _rms_check(distances, gains, offsets, limits: Thresholds) -> dict:
     feature, which the RMS accumulates while single distances stay within
     ``epipolar_detected_px``.
     """
-    values = [v for v in distances if v is not None]
+    values = [v for v in rule_values(RULES["epipolar_detected"], features) if v is not None]
+    gains = [e["detected"].get("noise_gain", float("nan")) for r in features if "epipolar" in r
+             for e in (r["epipolar"]["1to2"], r["epipolar"]["2to1"]) if e["detected"] is not None]
+    offsets = [d for r in features for key in CAMERA_NAMES for o in r[key]["observations"]
+               if o["detected"] is not None and not o["cut_off"] for d in (o["du"], o["dv"])]
     sigma = max(float(np.sqrt(np.mean(np.square(offsets)))) if offsets else float("nan"),
                 limits.detection_noise_floor_px)
     expected = sigma * float(np.sqrt(np.mean(np.square(gains)))) if gains else float("nan")
     rms = float(np.sqrt(np.mean(np.square(values)))) if values else float("nan")
-    threshold = limits.epipolar_rms_factor * expected
-    return {
-        "passed": bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
-        "worst": rms,
-        "threshold": threshold,
-        "unit": "px RMS",
-        "count": len(values),
-        "detection_sigma_px": sigma,
-        "expected_px": expected,
-    }
+    rule = RULES["epipolar_detected_rms"]
+    threshold = rule.threshold(limits) * expected
+    return CheckResult(passed=bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
+                       worst=rms, threshold=threshold, unit=rule.unit, count=len(values),
+                       extra={"detection_sigma_px": sigma, "expected_px": expected})
 
 
-def _feature_failures(record: dict, limits: Thresholds) -> list[str]:
-    """Names of the checks this feature fails (same rules as the scenario summary)."""
-    failures = []
+def summarise(features: list[dict], unexpected: list[dict], limits: Thresholds, *,
+              table1: bool = False) -> dict[str, CheckResult]:
+    """The pair's checks from its feature records: one :class:`~validate.rules.CheckResult` per rule.
 
-    def fails(value, threshold):
-        return value is None or not np.isfinite(value) or value > threshold
-
-    for key in ("cam1", "cam2"):
-        for obs in record[key]["observations"]:
-            if fails(obs["reprojection_px"], limits.reprojection_px):
-                failures.append(f"{key}.reprojection")
-            if obs["detected"] is None:
-                failures.append(f"{key}.missing_detection")
-            elif not obs["cut_off"] and fails(obs["error_px"], limits.detection_px):
-                failures.append(f"{key}.detection")
-    if "epipolar" in record:
-        for direction in ("1to2", "2to1"):
-            truth = record["epipolar"][direction]["truth"]
-            if fails(_worst(abs(truth["v_residual"]), truth["perpendicular"]), limits.epipolar_truth_px):
-                failures.append(f"epipolar_truth.{direction}")
-            detected = record["epipolar"][direction]["detected"]
-            if detected is not None and fails(detected["perpendicular"], limits.epipolar_detected_px):
-                failures.append(f"epipolar_detected.{direction}")
-        structure = record["structure"]
-        if fails(structure["truth"]["relative"], limits.structure_truth_relative):
-            failures.append("structure_truth")
-        detected = structure["detected"]
-        if detected is not None and fails(detected["error_m"], detected["bound_m"]):
-            failures.append("structure_detected")
-    if "table1" in record:
-        entry = record["table1"]
-        if fails(worst_relative(entry["truth"]), limits.table1_relative):
-            failures.append("table1_truth")
-        if entry["detected"] is not None:
-            if fails(worst_relative(entry["detected"]), limits.table1_relative):
-                failures.append("table1_detected")
-            if fails(entry["detected"]["bound_ratio"], 1.0):
-                failures.append("table1_detected_bound")
-    return failures
-
-
-def _worst(*values) -> float:
-    """The largest of ``values``; infinity when any is NaN or infinite (a failed measurement)."""
-    return max(values) if all(np.isfinite(values)) else float("inf")
-
-
-def _summarise(features, unexpected, limits: Thresholds, *, table1: bool = False) -> dict:
-    detection, reprojection, missing, visible = [], [], 0, 0
-    epi_truth, epi_detected, st_truth, st_ratio = [], [], [], []
-    offsets, gains = [], []  # detected - truth (du, dv); noise gains of the detected distances
-    stereo_detected = 0
-    for record in features:
-        for key in ("cam1", "cam2"):
-            for obs in record[key]["observations"]:
-                reprojection.append(obs["reprojection_px"])
-                visible += 1
-                if obs["detected"] is None:
-                    missing += 1
-                elif not obs["cut_off"]:
-                    detection.append(obs["error_px"])
-                    offsets += [obs["du"], obs["dv"]]
-        if "epipolar" in record:
-            for direction in ("1to2", "2to1"):
-                truth = record["epipolar"][direction]["truth"]
-                epi_truth.append(_worst(abs(truth["v_residual"]), truth["perpendicular"]))
-                detected = record["epipolar"][direction]["detected"]
-                if detected is not None:
-                    epi_detected.append(_worst(detected["perpendicular"]))
-                    gains.append(detected.get("noise_gain", float("nan")))
-            st_truth.append(record["structure"]["truth"]["relative"])
-            detected = record["structure"]["detected"]
-            if detected is not None:
-                stereo_detected += 1
-                st_ratio.append(detected["error_m"] / max(detected["bound_m"], 1e-300))
-    judged_unexpected = sum(not u["touches_border"] for u in unexpected)
-    checks = {
-        "detection": _check(detection, limits.detection_px, "px"),
-        "missing_detections": {
-            "passed": missing == 0, "worst": missing, "threshold": 0, "unit": "count",
-            "count": visible,
-        },
-        # Blobs cut by the image edge are listed but not judged: "worst" counts only the
-        # judged ones, so that it never exceeds the threshold of a passing check.
-        "unexpected_detections": {
-            "passed": judged_unexpected == 0,
-            "worst": judged_unexpected, "threshold": 0, "unit": "count", "count": len(unexpected),
-        },
-        "reprojection": _check(reprojection, limits.reprojection_px, "px"),
-        "epipolar_truth": _check(epi_truth, limits.epipolar_truth_px, "px"),
-        "epipolar_detected": _check(epi_detected, limits.epipolar_detected_px, "px"),
-        "epipolar_detected_rms": _rms_check(epi_detected, gains, offsets, limits),
-        "structure_truth": _check(st_truth, limits.structure_truth_relative, "relative to depth"),
-        "structure_detected": _check(st_ratio, 1.0, "error / bound"),
-        "features": {
-            "passed": stereo_detected >= limits.min_features,
-            "worst": stereo_detected, "threshold": limits.min_features,
-            "unit": "count (at least)", "count": stereo_detected,
-        },
-    }
-    if table1:  # only for a pair whose cameras belong to a row of Table 1 (validate.table1)
-        entries = [r["table1"] for r in features if "table1" in r]
-        detected = [e["detected"] for e in entries if e["detected"] is not None]
-        checks["table1_truth"] = _check([worst_relative(e["truth"]) for e in entries], limits.table1_relative,
-                                        "relative")
-        checks["table1_detected"] = _check([worst_relative(e) for e in detected], limits.table1_relative,
-                                           "relative")
-        checks["table1_detected_bound"] = _check([e["bound_ratio"] for e in detected], 1.0,
-                                                 "error / bound")
+    Per-feature rules (:data:`validate.rules.MARKER_RULES` with a scope) judge every value
+    their ``measure`` finds in the records, the values the per-feature verdict
+    (:func:`validate.rules.feature_failures`) judged one by one; the others judge the pair.
+    The Table 1 rules only for a pair whose cameras belong to a row of Table 1.
+    """
+    checks = {}
+    for rule in MARKER_RULES + (TABLE1_RULES if table1 else ()):
+        if rule.absent:
+            values = rule_values(rule, features)
+            checks[rule.name] = CheckResult.of_count(rule, sum(bool(v) for v in values), len(values), limits)
+        elif rule.scope != "pair":
+            checks[rule.name] = CheckResult.of_values(rule, rule_values(rule, features), limits)
+        elif rule.name == "unexpected_detections":
+            # Blobs cut by the image edge are listed but not judged: "worst" counts only the
+            # judged ones, so that it never exceeds the threshold of a passing check.
+            judged = sum(not u["touches_border"] for u in unexpected)
+            checks[rule.name] = CheckResult.of_count(rule, judged, len(unexpected), limits)
+        elif rule.name == "epipolar_detected_rms":
+            checks[rule.name] = _rms_check(features, limits)
+        elif rule.name == "features":
+            both = sum("structure" in r and r["structure"]["detected"] is not None for r in features)
+            checks[rule.name] = CheckResult.of_count(rule, both, both, limits, at_least=True)
+        else:  # a new whole-pair rule needs its own summary here
+            raise AssertionError(f"rule {rule.name}: no summary")
     return checks

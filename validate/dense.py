@@ -45,6 +45,7 @@ import numpy as np
 
 from pushbroom import curve_at
 
+from .rules import RULES, CheckResult
 from .thresholds import DENSE, DenseThresholds
 
 #: The dense checks, in report order.
@@ -146,14 +147,6 @@ def bilinear(image, u, v) -> np.ndarray:
     return np.where(inside, value, np.nan)
 
 
-def _summary(values, threshold, unit: str, **extra) -> dict:
-    values = np.asarray(values, dtype=np.float64)
-    finite = np.isfinite(values)
-    worst = float(values.max()) if len(values) and finite.all() else (None if not len(values) else float("inf"))
-    return {"passed": bool(len(values)) and bool(finite.all()) and worst <= threshold, "worst": worst,
-            "threshold": threshold, "unit": unit, "count": int(len(values)), **extra}
-
-
 # --- check 1 -----------------------------------------------------------------------------
 
 def own_pixel_error(camera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,7 +170,7 @@ def check_reprojection(cameras, data: DenseData, limits: DenseThresholds = DENSE
         per_camera.append({"camera": truth.camera, "worst": float(error.max()) if len(error) else None,
                            "median": float(np.median(error)) if len(error) else None,
                            "over_threshold": int((error > limits.reprojection_px).sum()), "count": int(len(error))})
-    return _summary(np.concatenate(errors), limits.reprojection_px, "px", cameras=per_camera)
+    return CheckResult.of_array(RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera).as_dict()
 
 
 # --- check 2 -----------------------------------------------------------------------------
@@ -197,7 +190,8 @@ def check_epipolar(cameras, data: DenseData, limits: DenseThresholds = DENSE) ->
         per_direction.append({"direction": f"{corr.source}->{corr.target}", "count": int(len(residual)),
                               "worst": float(residual.max()) if len(residual) else None,
                               "median": float(np.median(residual)) if len(residual) else None})
-    return _summary(np.concatenate(residuals), limits.epipolar_px, "px", directions=per_direction)
+    return CheckResult.of_array(RULES["dense_epipolar"], np.concatenate(residuals), limits,
+                                directions=per_direction).as_dict()
 
 
 # --- check 3 -----------------------------------------------------------------------------
@@ -399,12 +393,14 @@ def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE,
                  and r["misalignment_px"] is not None and r["misalignment_px"] <= limits.misalignment_px
                  for r in results)
     worst = max((r["misalignment_px"] for r in results if r["misalignment_px"] is not None), default=None)
-    return {"passed": bool(passed), "worst": worst, "threshold": limits.misalignment_px, "unit": "px",
-            "count": int(sum(r["count"] for r in results)),
-            "fraction_within": min(r["fraction_within"] for r in results),
-            "min_fraction": limits.photometric_min_fraction, "tolerance": limits.photometric_tolerance,
-            "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
-            "residual_maps": [r["residual_map"] for r in results]}
+    rule = RULES["dense_photometric"]
+    return CheckResult(
+        passed=bool(passed), worst=worst, threshold=rule.threshold(limits), unit=rule.unit,
+        count=int(sum(r["count"] for r in results)),
+        extra={"fraction_within": min(r["fraction_within"] for r in results),
+               "min_fraction": limits.photometric_min_fraction, "tolerance": limits.photometric_tolerance,
+               "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
+               "residual_maps": [r["residual_map"] for r in results]}).as_dict()
 
 
 # --- check 4 -----------------------------------------------------------------------------
@@ -436,7 +432,8 @@ def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
         per_direction.append({"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(ratio)),
                               "worst_cells": float(ratio.max()) if len(ratio) else None,
                               "median_gap_m": float(np.median(gap[same])) if same.any() else None})
-    return _summary(np.concatenate(ratios), limits.consistency_cells, "cells", directions=per_direction)
+    return CheckResult.of_array(RULES["dense_consistency"], np.concatenate(ratios), limits,
+                                directions=per_direction).as_dict()
 
 
 def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
@@ -458,9 +455,10 @@ def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) 
                 wrong.append({"camera": truth.camera, "feature": int(blob.feature_id), "u": float(blob.u),
                               "v": float(blob.v), "object_id": int(truth.object_id[r, c])})
     fraction = found / total if total else 0.0
-    return {"passed": bool(total) and fraction >= limits.marker_id_fraction, "worst": 1.0 - fraction,
-            "threshold": 1.0 - limits.marker_id_fraction, "unit": "fraction off", "count": total,
-            "on_own_id": found, "off": wrong}
+    rule = RULES["dense_markers"]
+    return CheckResult(passed=bool(total) and fraction >= limits.marker_id_fraction, worst=1.0 - fraction,
+                       threshold=rule.threshold(limits), unit=rule.unit, count=total,
+                       extra={"on_own_id": found, "off": wrong}).as_dict()
 
 
 def check_dense(pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:

@@ -190,26 +190,26 @@ def check_table1(row: Table1Row, cam1, cam2, stereo, limits: Thresholds = THRESH
     ----------
     row : Table1Row
         The row to check (normally :func:`table1_row` of the cameras under test).
-    stereo : list of (record, truth1, truth2, blob1, blob2)
+    stereo : list of validate.checks.StereoMatch
         As :func:`validate.checks.check_pair` collects them: the feature record (with
-        ``position``), the truth :class:`~validate.checks.Observation` in each image and the
+        ``position``), the truth :class:`~core.observations.Observation` in each image and the
         matched detections (or None).
     """
     if not stereo:
         return
     height2 = float(cam2.height)
-    t1 = np.array([[s[1].u, s[1].v, s[1].depth] for s in stereo])
-    t2 = np.array([[s[2].u, s[2].v] for s in stereo])
+    t1 = np.array([[s.truth1.u, s.truth1.v, s.truth1.depth] for s in stereo])
+    t2 = np.array([[s.truth2.u, s.truth2.v] for s in stereo])
     truth = evaluate(row, cam1, cam2, t1[:, 0], t1[:, 1], t2[:, 0])
-    detected = [n for n, s in enumerate(stereo) if s[3] is not None and s[4] is not None]
+    detected = [n for n, s in enumerate(stereo) if s.detected]
     det = {}
     if detected:
-        d = np.array([[stereo[n][3].u, stereo[n][3].v, stereo[n][4].u, stereo[n][4].v] for n in detected])
+        d = np.array([[stereo[n].blob1.u, stereo[n].blob1.v, stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
         values = evaluate(row, cam1, cam2, d[:, 0], d[:, 1], d[:, 2])
         z_bound = _gradient_sum(lambda x: row.depth(cam1, cam2, x[:, 0], x[:, 1]), d[:, [0, 2]]) * limits.detection_px
         v_bound = (_gradient_sum(lambda x: row.curve(cam1, cam2, x[:, 0], x[:, 1], x[:, 2]), d[:, :3]) + 1.0) \
             * limits.detection_px
-        z_true = np.array([stereo[n][0]["position"][2] for n in detected])
+        z_true = np.array([stereo[n].record["position"][2] for n in detected])
         factor = limits.table1_detected_bound_factor
         for k, n in enumerate(detected):
             depth = t1[n, 2]
@@ -221,8 +221,8 @@ def check_table1(row: Table1Row, cam1, cam2, stereo, limits: Thresholds = THRESH
             entry["bound_ratio"] = max(z_error / max(entry["z_bound_m"], 1e-300),
                                        v_error / max(entry["v2_bound_px"], 1e-300))
             det[n] = entry
-    for n, (record, *_rest) in enumerate(stereo):
-        record["table1"] = {"truth": _values(truth, n, t1[n, 2], height2), "detected": det.get(n)}
+    for n, match in enumerate(stereo):
+        match.record["table1"] = {"truth": _values(truth, n, t1[n, 2], height2), "detected": det.get(n)}
 
 
 def _values(values: dict, k: int, depth: float, height2: float) -> dict:

@@ -104,3 +104,23 @@ def test_perturbed_camera_changes_only_the_named_parameter(pair):
                                np.tile([0, 0, 2e-3, 0, 0, 0], (7, 1)), atol=1e-15)
     with pytest.raises(ValueError, match="parameter: expected one of"):
         perturbed_camera(camera, "yaw", 1e-3)
+
+
+@pytest.mark.parametrize("parameter, delta", [("theta", 1e-3), ("tx", 0.05), ("psi", 3e-4)])
+def test_the_feature_verdicts_and_the_summary_read_one_rule_table(pair, parameter, delta):
+    """A per-feature check fails in the summary exactly when some feature lists it in its failures."""
+    from validate.rules import MARKER_RULES
+
+    for index in (0, 1):
+        cameras = list(pair.cameras)
+        cameras[index] = perturbed_camera(cameras[index], parameter, delta)
+        moved = [dataclasses.replace(d, u=d.u + 0.4) for d in pair.detections[1][:2]] + list(pair.detections[1][3:])
+        result = check_pair(dataclasses.replace(pair, cameras=tuple(cameras), detections=(pair.detections[0], moved)))
+        listed = {name.split(".")[-1] if name.startswith("cam") else name.split(".")[0]
+                  for f in result["features"] for name in f["failures"]}
+        for rule in MARKER_RULES:
+            if rule.scope == "pair":
+                continue
+            stem = rule.label.split(".")[-1] if rule.label.startswith("{camera}") else rule.label.split(".")[0]
+            assert (stem in listed) == (not result["checks"][rule.name]["passed"]), (rule.name, listed)
+        assert not result["passed"]
