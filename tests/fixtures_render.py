@@ -66,7 +66,7 @@ def ci_run(tmp_path_factory, povray_executable):
     from validate import golden
 
     out = tmp_path_factory.mktemp("validate-ci")
-    report = golden.run(out)
+    report = golden.validate_at_ci_size(out)
     return out, report
 
 

@@ -70,6 +70,6 @@ def cli_validate(argv, dense: bool = False) -> int:
     and the scene's objects); the dense inputs and checks have their own tests
     (tests/test_render_dense.py, tests/test_validate_dense.py).
     """
-    from validate.__main__ import run
+    from validate.__main__ import main
 
-    return run([str(a) for a in argv] + ([] if dense else ["--no-dense"]))
+    return main([str(a) for a in argv] + ([] if dense else ["--no-dense"]))

@@ -1,4 +1,4 @@
-"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main`.
+"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main` (``validate.pipeline.main``).
 
 Exit status: 0 when every check passes, 1 when a check fails or POV-Ray is missing or fails,
 2 when the inputs are bad (a scenario, a sidecar or an image that cannot be read, a stale
@@ -11,11 +11,15 @@ Every failure is one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
+from core import logs
 from render.argtypes import whole_number as _whole
 
-from . import main
+from . import pipeline
+
+logger = logging.getLogger(__package__)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -36,22 +40,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def run(argv=None) -> int:
+def main(argv=None) -> int:
+    """The command line (exit status: the module's doc)."""
     from render import povray
     from render.__main__ import run_reporting
 
+    logs.setup()
     args = parse_args(argv)
     reports = []
     try:
         with povray.sigterm_interrupts():
-            status = run_reporting(lambda: reports.append(main(
+            status = run_reporting(lambda: reports.append(pipeline.main(
                 args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width, height=args.height,
                 min_width=args.min_width, render_missing=args.render_missing, dense=args.dense)),
                 "validate: error")
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
-        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
-              "validate: interrupted: finished renders are kept; run the same command again to resume",
-              file=sys.stderr)
+        logger.error(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
+                     "validate: interrupted: finished renders are kept; run the same command again to resume")
         return 128 + int(povray.signal_of(interrupt))
     if status != 0:
         return status
@@ -59,4 +64,4 @@ def run(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main())

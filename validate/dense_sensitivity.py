@@ -19,19 +19,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
+from core import CAMERA_NAMES, logs
+from core.colour import linear_from_srgb
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number
 
 from .checks import perturbed_camera
 from .dense import judged_pixels, load_dense, photometric_direction
-from core.colour import linear_from_srgb
-
 from .images import write_bytes_atomic
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
+
+logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-validate-dense-sensitivity"
 VERSION = 1
@@ -44,9 +47,8 @@ def _fails(result: dict, limits: DenseThresholds) -> bool:
 
 
 def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, limits: DenseThresholds = DENSE,
-                     angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, stream=None) -> dict:
+                     angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE) -> dict:
     """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
-    stream = stream or sys.stderr
     cam1, cam2 = pair.cameras
     judged = judged_pixels(data, 0, limits, stride)
     baseline = photometric_direction((cam1, cam2), data, 0, limits, judged=judged)
@@ -64,9 +66,8 @@ def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, lim
                 results[key] = {"fails": _fails(result, limits), "misalignment_px": result["misalignment_px"],
                                 "fraction_within": result["fraction_within"]}
             tried.append({"delta": delta, **results})
-            print(f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
-                  f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px",
-                  file=stream, flush=True)
+            logger.info(f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
+                        f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px")
             if results["plus"]["fails"] and results["minus"]["fails"]:
                 caught = delta
                 break
@@ -75,25 +76,25 @@ def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, lim
     return record
 
 
-def main(scenarios, out, *, width=None, height=None, stride: int = 1, parameters=POSE_FIELDS,
-         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, stream=None) -> dict:
+def measure(scenarios, out, *, width=None, height=None, stride: int = 1, parameters=POSE_FIELDS,
+            angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE) -> dict:
     """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
     import render
     import scenes
 
-    from .pipeline import CAMERA_NAMES, load_pair
+    from .pipeline import load_pair
 
     out = Path(out)
     records = []
     for path in scenarios:
         scenario = scenes.load_scenario(path, width=width, height=height)
-        render.render_scenario(path, out, scenario=scenario, stream=stream or sys.stderr)
+        render.render_scenario(path, out, scenario=scenario, stream=sys.stderr)
         folder = render.scenario_folder(out, scenario)
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
         data = load_dense(sidecars, [linear_from_srgb(e) for e in images])
         record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, angle_range=angle_range,
-                                  translation_range=translation_range, stream=stream)
+                                  translation_range=translation_range)
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
     report = {"format": FORMAT, "version": VERSION, "thresholds": DENSE.as_dict(), "steps": list(STEPS),
@@ -112,7 +113,9 @@ def main(scenarios, out, *, width=None, height=None, stride: int = 1, parameters
     return report
 
 
-def cli(argv=None) -> int:
+def main(argv=None) -> int:
+    """The command line: prints the table (dense-sensitivity.md) on stdout; exit 1 when no scenario was measured."""
+    logs.setup()
     parser = argparse.ArgumentParser(prog="python -m validate.dense_sensitivity", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+")
     parser.add_argument("--out", required=True)
@@ -123,7 +126,7 @@ def cli(argv=None) -> int:
     parser.add_argument("--translation-min", type=float, default=TRANSLATION_RANGE[0], help="m, first ladder step")
     parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
     args = parser.parse_args(argv)
-    report = main(args.scenarios, args.out, width=args.width, height=args.height, stride=args.stride,
+    report = measure(args.scenarios, args.out, width=args.width, height=args.height, stride=args.stride,
                   parameters=tuple(args.parameters), angle_range=(args.angle_min, ANGLE_RANGE[1]),
                   translation_range=(args.translation_min, TRANSLATION_RANGE[1]))
     print((Path(args.out) / "dense-sensitivity.md").read_text(), end="")
@@ -131,4 +134,4 @@ def cli(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

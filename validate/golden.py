@@ -21,9 +21,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import shutil
 import sys
 from pathlib import Path
+
+from core import logs
 
 from .compare import compare_images, compare_numbers, write_diff
 from .images import read_png8, write_bytes_atomic
@@ -42,13 +45,14 @@ CI_MIN_WIDTH = 480
 #: Default folder of the regression run (renders, figures, report, diffs).
 DEFAULT_OUT = ROOT / "out" / "golden-run"
 
+logger = logging.getLogger(__package__)
 
-def run(out, scenarios=SCENARIOS, *, stream=None) -> dict:
-    """Render (what is missing) and validate the scenarios at the CI size into ``out``."""
+
+def validate_at_ci_size(out, scenarios=SCENARIOS) -> dict:
+    """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
     from .pipeline import main
 
-    return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT,
-                min_width=CI_MIN_WIDTH, stream=stream)
+    return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 
 
 def compare(out, golden_dir=GOLDEN_DIR) -> list[str]:
@@ -93,7 +97,9 @@ def dense_numbers(report: dict) -> dict:
 
 def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
-    from .compare import compare_dense_numbers
+    from core import logs
+
+from .compare import compare_dense_numbers
 
     out, golden_dir = Path(out), Path(golden_dir)
     problems = []
@@ -120,12 +126,12 @@ def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
     return problems
 
 
-def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS) -> list[Path]:
     """Re-run at the CI size and copy only the dense figures and ``dense.json`` into ``golden_dir``.
 
     The Figure 4 goldens and ``report.json`` are left as they are.
     """
-    return _write_dense(run(out, scenarios, stream=stream), out, golden_dir)
+    return _write_dense(validate_at_ci_size(out, scenarios), out, golden_dir)
 
 
 def _write_dense(report: dict, out, golden_dir) -> list[Path]:
@@ -142,9 +148,9 @@ def _write_dense(report: dict, out, golden_dir) -> list[Path]:
     return written + [target]
 
 
-def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS) -> list[Path]:
     """Re-run at the CI size and copy the figures and the report into ``golden_dir``."""
-    report = run(out, scenarios, stream=stream)
+    report = validate_at_ci_size(out, scenarios)
     out, golden_dir = Path(out), Path(golden_dir)
     written = []
     for scenario in report["scenarios"]:
@@ -172,7 +178,9 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def cli(argv=None) -> int:
+def main(argv=None) -> int:
+    """The command line: compare (exit 1 on a mismatch or a failing check), or ``--update`` / ``--update-dense``."""
+    logs.setup()
     args = parse_args(argv)
     out = Path(args.out)
     if args.fresh and out.exists():
@@ -182,19 +190,20 @@ def cli(argv=None) -> int:
     if args.update or args.update_dense:
         def work():
             for path in (update if args.update else update_dense)(out, args.golden):
-                print(f"validate.golden: wrote {path}", file=sys.stderr)
+                logger.info(f"validate.golden: wrote {path}")
         return run_reporting(work, "validate.golden: error")
     found = []
-    status = run_reporting(lambda: found.append((run(out), compare(out, args.golden))), "validate.golden: error")
+    status = run_reporting(lambda: found.append((validate_at_ci_size(out), compare(out, args.golden))),
+                           "validate.golden: error")
     if status:
         return status
     report, problems = found[0]
     for problem in problems:
-        print(f"validate.golden: MISMATCH: {problem}", file=sys.stderr)
+        logger.error(f"validate.golden: MISMATCH: {problem}")
     if not problems:
-        print(f"validate.golden: figures and numbers match {args.golden}", file=sys.stderr)
+        logger.info(f"validate.golden: figures and numbers match {args.golden}")
     return 1 if problems or not report["passed"] else 0
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

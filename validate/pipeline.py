@@ -11,6 +11,7 @@ Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import sys
 from pathlib import Path
@@ -29,12 +30,11 @@ from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
 
 
+logger = logging.getLogger(__package__)
+
+
 class ValidationInputError(ValueError):
     """Inputs that cannot be validated (sidecars disagree, image size wrong); names the file."""
-
-
-def _say(message: str, stream=None) -> None:
-    print(message, file=stream or sys.stderr, flush=True)
 
 
 def load_pair(sidecars, *, name: str | None = None, cameras=None):
@@ -175,6 +175,9 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         Figures of narrower panoramas are upscaled to at least this width.
     render_missing : bool
         Call ``render`` first (it skips what is up to date); else use what is on disk.
+    stream : file, optional
+        Where ``render`` writes its messages (default stderr); validate's own messages go to
+        the ``validate`` logger (:mod:`core.logs`).
     dense : bool
         Trace the dense ground truth (``render``), run the dense checks (``validate.dense``)
         and draw ``figures/NAME-dense.png``.
@@ -206,7 +209,7 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
             else:
                 _refuse_stale(path, out, folder, scenario)
             sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
-            _say(f"validate: {scenario.name}: checking {folder}", stream)
+            logger.info(f"validate: {scenario.name}: checking {folder}")
             pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
                                min_width=min_width)
@@ -218,10 +221,10 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
         record["sidecars"] = [f"{folder.name}/{camera}.json" for camera in CAMERA_NAMES]
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
-        _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
-             f"figure {out / record['figure']}", stream)
+        logger.info(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
+                    f"figure {out / record['figure']}")
     report = build_report(records, limits)
     json_path, md_path = write_report(report, out)
-    _say(summary(report), stream)
-    _say(f"validate: wrote {json_path} and {md_path}", stream)
+    logger.info(summary(report))
+    logger.info(f"validate: wrote {json_path} and {md_path}")
     return report

@@ -1,7 +1,7 @@
 r"""How small a wrong camera the rendered images catch: the sensitivity table of ``docs/validate.md``.
 
 ``python -m validate.sensitivity SCENARIO.toml ... --out DIR [--width W --height H]`` mirrors
-:func:`main`. Per scenario it uses the renders on disk (``DIR/NAME/``, or
+:func:`measure`. Per scenario it uses the renders on disk (``DIR/NAME/``, or
 ``DIR/NAME@WxH/`` at an overridden size: ``render.scenario_folder``; what is missing is
 rendered first through ``render.render_scenario``, which skips what is up to date), detects
 the markers once, and then, without re-rendering, re-runs the checks
@@ -25,12 +25,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from core import CAMERA_NAMES, logs
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number as _whole
 
@@ -51,8 +53,7 @@ FORMAT = "pushbroom-validate-sensitivity"
 VERSION = 1
 
 
-def _say(message: str, stream=None) -> None:
-    print(message, file=stream or sys.stderr, flush=True)
+logger = logging.getLogger(__package__)
 
 
 def ladder(smallest: float, largest: float, steps=STEPS) -> tuple[float, ...]:
@@ -94,7 +95,7 @@ def image_failures(pair, parameter: str, delta: float, limits: Thresholds = THRE
 
 
 def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds = THRESHOLDS,
-                          *, stream=None, label: str = "") -> dict:
+                          *, label: str = "") -> dict:
     """Climb ``magnitudes`` for one pose parameter of camera 2 until every image check is caught.
 
     Returns
@@ -118,8 +119,8 @@ def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds =
         for check in IMAGE_CHECKS:
             if check not in found and check in fails["plus"] and check in fails["minus"]:
                 found[check] = delta
-        _say(f"validate.sensitivity: {label}{parameter} = +-{delta:g}: fails "
-             f"+ {','.join(fails['plus']) or '-'} / - {','.join(fails['minus']) or '-'}", stream)
+        logger.info(f"validate.sensitivity: {label}{parameter} = +-{delta:g}: fails "
+                    f"+ {','.join(fails['plus']) or '-'} / - {','.join(fails['minus']) or '-'}")
         if len(found) == len(IMAGE_CHECKS):
             break
     caught_at = min(found.values()) if found else None
@@ -133,32 +134,31 @@ def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds =
 
 
 def scenario_sensitivity(pair, parameters=POSE_FIELDS, *, limits: Thresholds = THRESHOLDS,
-                         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS,
-                         stream=None) -> dict:
+                         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS) -> dict:
     """The sensitivity of one pair: its own cameras' image checks and per parameter a record
     of :func:`parameter_sensitivity`."""
     parameters = _parameters(parameters)
     angles, translations = ladder(*angle_range, steps), ladder(*translation_range, steps)
     baseline = image_failures(pair, POSE_FIELDS[0], 0.0, limits)
     if not all(c["passed"] for c in baseline.values()):
-        _say(f"validate.sensitivity: {pair.name}: WARNING: the image checks already fail with the "
-             f"right cameras ({', '.join(k for k, c in baseline.items() if not c['passed'])}): "
-             f"every threshold below is the first ladder step", stream)
+        logger.warning(f"validate.sensitivity: {pair.name}: WARNING: the image checks already fail with the "
+                       f"right cameras ({', '.join(k for k, c in baseline.items() if not c['passed'])}): "
+                       f"every threshold below is the first ladder step")
     return {
         "name": pair.name,
         "f_px": [float(c.f) for c in pair.cameras],
         "baseline": baseline,
         "parameters": {
             p: parameter_sensitivity(pair, p, angles if p in ANGLES else translations, limits,
-                                     stream=stream, label=f"{pair.name}: ")
+                                     label=f"{pair.name}: ")
             for p in parameters
         },
     }
 
 
-def main(scenarios, out, *, width: int | None = None, height: int | None = None, parameters=POSE_FIELDS,
-         mode: str | None = None, render_missing: bool = True, limits: Thresholds = THRESHOLDS,
-         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS, stream=None) -> dict:
+def measure(scenarios, out, *, width: int | None = None, height: int | None = None, parameters=POSE_FIELDS,
+            mode: str | None = None, render_missing: bool = True, limits: Thresholds = THRESHOLDS,
+            angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS) -> dict:
     """Measure per scenario and pose parameter how small a wrong camera 2 the images catch.
 
     Parameters
@@ -196,7 +196,7 @@ def main(scenarios, out, *, width: int | None = None, height: int | None = None,
     import render
     import scenes
 
-    from .pipeline import CAMERA_NAMES, load_pair
+    from .pipeline import load_pair
 
     parameters = _parameters(parameters)
     ladder(*angle_range, steps), ladder(*translation_range, steps)  # bad ranges fail before rendering
@@ -205,12 +205,12 @@ def main(scenarios, out, *, width: int | None = None, height: int | None = None,
     for path in scenarios:
         scenario = scenes.load_scenario(path, width=width, height=height)
         if render_missing:
-            render.render_scenario(path, out, mode=mode, scenario=scenario, stream=stream or sys.stderr)
+            render.render_scenario(path, out, mode=mode, scenario=scenario, stream=sys.stderr)
         folder = render.scenario_folder(out, scenario)
-        _say(f"validate.sensitivity: {scenario.name}: detecting markers in {folder}", stream)
+        logger.info(f"validate.sensitivity: {scenario.name}: detecting markers in {folder}")
         pair, _ = load_pair([folder / f"{camera}.json" for camera in CAMERA_NAMES], name=scenario.name)
         record = scenario_sensitivity(pair, parameters, limits=limits, angle_range=angle_range,
-                                      translation_range=translation_range, steps=steps, stream=stream)
+                                      translation_range=translation_range, steps=steps)
         record["scenario_file"] = str(path)
         record["folder"] = folder.name
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
@@ -226,8 +226,8 @@ def main(scenarios, out, *, width: int | None = None, height: int | None = None,
         "scenarios": records,
     }
     json_path, md_path = write_sensitivity(result, out)
-    _say(table_markdown(result), stream)
-    _say(f"validate.sensitivity: wrote {json_path} and {md_path}", stream)
+    logger.info(table_markdown(result))
+    logger.info(f"validate.sensitivity: wrote {json_path} and {md_path}")
     return result
 
 
@@ -318,22 +318,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def run(argv=None) -> int:
+def main(argv=None) -> int:
     """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal when interrupted."""
     from render import povray
     from render.__main__ import run_reporting
 
+    logs.setup()
     args = parse_args(argv)
     try:
         with povray.sigterm_interrupts():
-            return run_reporting(lambda: main(args.scenarios, args.out, width=args.width, height=args.height,
-                                              parameters=args.parameters, mode=args.mode,
-                                              render_missing=args.render_missing), "validate.sensitivity: error")
+            return run_reporting(lambda: measure(args.scenarios, args.out, width=args.width, height=args.height,
+                                                 parameters=args.parameters, mode=args.mode,
+                                                 render_missing=args.render_missing), "validate.sensitivity: error")
     except KeyboardInterrupt as interrupt:
-        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
-              "validate.sensitivity: interrupted: finished renders are kept", file=sys.stderr)
+        logger.error(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
+                     "validate.sensitivity: interrupted: finished renders are kept")
         return 128 + int(povray.signal_of(interrupt))
 
 
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main())

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import validate
-from validate.__main__ import parse_args, run
+from validate.__main__ import main, parse_args
 from validate.images import ImageError, read_panorama, write_png
 
 
@@ -17,7 +17,7 @@ from validate.images import ImageError, read_panorama, write_png
 ])
 def test_bad_numbers_are_refused_naming_the_flag(flag, value, expected, capsys):
     with pytest.raises(SystemExit) as stop:
-        run(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
+        main(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert f"argument {flag}: expected a {expected}" in err
@@ -81,3 +81,25 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     assert "resume" in stderr
     assert len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) >= 8
     assert not list(slits.glob("*.part-*")), "partial slits (images, POV-Ray .pov-state) must be removed"
+
+
+def test_the_command_line_logs_each_stage_on_stderr(tmp_path, capsys):
+    """validate logs through its package's logger (core.logs): the CLI sets it up, on stderr."""
+    import logging
+
+    from tests.reliability_helpers import tiny_variant
+    from tests.synthetic_render import write_synthetic_render
+
+    scenario = tiny_variant(tmp_path, "tiny.toml")
+    out = tmp_path / "out"
+    write_synthetic_render(scenario, out)
+    assert main([str(scenario), "--out", str(out), "--no-render", "--no-dense"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.splitlines()
+    assert f"validate: tiny: checking {out / 'tiny'}" in lines
+    assert any(line.startswith("validate: tiny: pass; figure ") for line in lines)
+    assert lines[-1] == f"validate: wrote {out / 'report.json'} and {out / 'report.md'}"
+    for name in ("validate", "render"):  # one handler per package logger, however often set up
+        main([str(scenario), "--out", str(out), "--no-render", "--no-dense"])
+        assert len(logging.getLogger(name).handlers) == 1

@@ -1,6 +1,6 @@
 """The dense checks (``validate.dense``) on the shipped pairs at the CI size, real POV-Ray renders.
 
-Uses the session's CI run (``ci_run``: ``validate.golden.run``, six scenarios at 480 x 180):
+Uses the session's CI run (``ci_run``: ``validate.golden.validate_at_ci_size``, six scenarios at 480 x 180):
 checks 1-4 pass with the renderer's cameras, checks 1-3 fail with a wrong camera, check 3
 fails on a panorama shifted by one pixel; the dense files fail loudly when missing.
 """

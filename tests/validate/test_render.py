@@ -16,7 +16,7 @@ import pytest
 import render
 import validate
 from validate import golden
-from validate.__main__ import run as cli
+from validate.__main__ import main as cli
 from validate.checks import check_pair, perturbed_camera
 from validate.compare import compare_images
 from validate.figure import draw_figure4

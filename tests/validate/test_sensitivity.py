@@ -14,10 +14,10 @@ from validate.pipeline import load_pair
 
 @pytest.fixture(scope="module")
 def theta_run(rendered_tiny, tmp_path_factory):
-    """``sensitivity.main`` for theta on a copy of the tiny render (no rendering: it is on disk)."""
+    """``sensitivity.measure`` for theta on a copy of the tiny render (no rendering: it is on disk)."""
     out = tmp_path_factory.mktemp("sensitivity")
     shutil.copytree(rendered_tiny.folder, out / rendered_tiny.folder.name)
-    result = sensitivity.main([rendered_tiny.scenario.path], out, parameters=("theta",), render_missing=False)
+    result = sensitivity.measure([rendered_tiny.scenario.path], out, parameters=("theta",), render_missing=False)
     return out, result
 
 
@@ -47,7 +47,7 @@ def test_the_theta_threshold_is_where_the_image_checks_start_failing(theta_run, 
 
 def test_an_unknown_parameter_is_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match="'omega'"):
-        sensitivity.main(["does-not-matter.toml"], tmp_path, parameters=("theta", "omega"))
+        sensitivity.measure(["does-not-matter.toml"], tmp_path, parameters=("theta", "omega"))
     assert not list(tmp_path.iterdir())  # refused before anything is rendered or written
     with pytest.raises(ValueError, match="range"):
         sensitivity.ladder(1e-2, 1e-3)
