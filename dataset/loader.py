@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core import CAMERA_NAMES
+
 from . import manifest
 from .pair import verify_pair
 
@@ -30,7 +32,8 @@ class StereoPair:
     images : (ndarray, ndarray)     ``cam1``, ``cam2`` panoramas, ``(H, W, 3)`` float32 sRGB in 0 .. 1
                                     (``H`` rows = detector pixels ``v``, ``W`` columns = times ``u``)
     cameras : (PushbroomCamera, PushbroomCamera)   rebuilt from the sidecars (``render.load_sidecar``)
-    truths : (GroundTruth, GroundTruth)            the sidecars: features and their observations
+    truths : (Sidecar, Sidecar)                    the sidecars (``core.sidecar.Sidecar``): features and
+                                                   their observations (``core.observations``)
     record : dict                   the manifest record (fields: docs/dataset.md)
     """
 
@@ -85,7 +88,7 @@ def load_pair(folder, record: dict | None = None) -> StereoPair:
 
     folder = Path(folder)
     record = record or json.loads((folder / "pair.json").read_text(encoding="utf-8"))
-    truths = tuple(render.load_sidecar(folder / f"{cam}.json") for cam in ("cam1", "cam2"))
+    truths = tuple(render.load_sidecar(folder / f"{cam}.json") for cam in CAMERA_NAMES)
     images = tuple(_image(truth.image) for truth in truths)
     return StereoPair(name=record["name"], index=int(record["index"]), folder=folder, images=images,
                       cameras=tuple(truth.camera for truth in truths), truths=truths, record=record)

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core import CAMERA_NAMES
+
 from .distribution import Config, draw_scenario, pair_name
 
 FORMAT = "pushbroom-dataset-pair"
@@ -279,16 +281,16 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         folder = render.scenario_folder(scratch, scenario)
         if folder != work:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
-        pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)
+        sidecars = [work / f"{camera}.json" for camera in CAMERA_NAMES]
+        pair, images = validate.load_pair(sidecars, name=name)
         limits = limits or validate.THRESHOLDS
         record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=FIGURE_MIN_WIDTH)
-        sidecars = [work / "cam1.json", work / "cam2.json"]
         if config.dense:
             from validate.dense import validate_dense
 
             validate_dense(pair, sidecars, images, record, work / "dense-figure.png")
             record["dense_figure"] = "dense-figure.png"
-        record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=["cam1.json", "cam2.json"],
+        record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=[p.name for p in sidecars],
                       size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]})
         report = build_report([record], limits)
         write_report(report, work)

@@ -21,6 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from core import CAMERA_NAMES
+
 from .images import write_png
 from .thresholds import REGRESSION, RegressionTolerances
 
@@ -176,7 +178,7 @@ def _compare_feature(where: str, fa: dict, fg: dict, tol: RegressionTolerances) 
     problems = []
     if fa["passed"] != fg["passed"]:
         problems.append(f"{where}: golden passed={fg['passed']}, actual passed={fa['passed']} {fa['failures']}")
-    for key in ("cam1", "cam2"):
+    for key in CAMERA_NAMES:
         og, oa = fg[key]["observations"], fa[key]["observations"]
         if len(og) != len(oa):
             problems.append(f"{where}: {key}: golden {len(og)} observations, actual {len(oa)}")

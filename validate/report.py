@@ -11,6 +11,8 @@ import json
 import math
 from pathlib import Path
 
+from core import CAMERA_NAMES
+
 from .images import write_bytes_atomic
 from .thresholds import DENSE, THRESHOLDS, Thresholds
 
@@ -154,7 +156,7 @@ def markdown(report: dict) -> str:
             "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
         ]
         for record in scenario["features"]:
-            o1, o2 = _observation(record, "cam1"), _observation(record, "cam2")
+            o1, o2 = (_observation(record, camera) for camera in CAMERA_NAMES)
             epi = record.get("epipolar")
             st = record.get("structure")
             det = (st or {}).get("detected") or {}

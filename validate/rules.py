@@ -21,6 +21,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from core import CAMERA_NAMES
+
 from .table1 import worst_relative
 
 #: Where a per-feature rule takes its values from, in the order a feature's record is walked:
@@ -218,7 +220,7 @@ def feature_failures(record: dict, limits, rules: Iterable[Rule] = MARKER_RULES 
     """
     rules = [rule for rule in rules if rule.scope != "pair"]
     failures = []
-    for camera in ("cam1", "cam2"):
+    for camera in CAMERA_NAMES:
         for obs in record[camera]["observations"]:
             for scope in ("projection", "detection"):
                 failures += [rule.label.format(camera=camera) for rule in rules
@@ -247,7 +249,7 @@ def rule_values(rule: Rule, records: Iterable[dict]) -> list:
     values = []
     for record in records:
         if rule.scope in ("projection", "detection"):
-            entries = [obs for camera in ("cam1", "cam2") for obs in record[camera]["observations"]]
+            entries = [obs for camera in CAMERA_NAMES for obs in record[camera]["observations"]]
         elif rule.scope == "direction":
             entries = [record["epipolar"][d] for d in ("1to2", "2to1")] if "epipolar" in record else []
         else:
