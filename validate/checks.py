@@ -50,7 +50,7 @@ ASSOCIATION_PX = 3.0
 JACOBIAN_STEP_PX = 1e-3
 
 
-__all__ = ["AUTO", "Feature", "Observation", "Pair", "StereoMatch", "check_pair", "epipolar_noise_gain",
+__all__ = ["AUTO", "Feature", "Observation", "Pair", "PairResult", "StereoMatch", "check", "check_pair", "epipolar_noise_gain",
            "nearest_detection", "perturbed_camera"]
 
 
@@ -196,8 +196,60 @@ def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
 AUTO = "auto"
 
 
+@dataclass(frozen=True)
+class PairResult:
+    """Every check of one pair (:func:`check`); :meth:`as_dict` is the scenario's record of ``report.json``.
+
+    Attributes
+    ----------
+    name : str
+    checks : dict              check name -> :class:`~validate.rules.CheckResult`, in the report's order
+    features : list of dict    the per-feature records (docs/validate.md), ``failures`` filled in
+    unexpected : list of dict  marker blobs far from every truth observation of their feature
+    table1_row : Table1Row or None   the Table 1 row checked
+    table1_skipped : str or None     why no row was checked
+    """
+
+    name: str
+    checks: dict[str, CheckResult]
+    features: list[dict]
+    unexpected: list[dict]
+    table1_row: Table1Row | None = None
+    table1_skipped: str | None = None
+
+    @property
+    def passed(self) -> bool:
+        """Every check passed."""
+        return all(c.passed for c in self.checks.values())
+
+    def failed(self) -> list[str]:
+        """The names of the checks that failed, in the report's order."""
+        return [name for name, c in self.checks.items() if not c.passed]
+
+    def as_dict(self) -> dict:
+        row = self.table1_row
+        return {
+            "name": self.name,
+            "passed": self.passed,
+            "checks": {name: check.as_dict() for name, check in self.checks.items()},
+            "features": self.features,
+            "unexpected_detections": self.unexpected,
+            "table1": {
+                "row": None if row is None else row.row,
+                "title": None if row is None else row.title,
+                "parameters": None if row is None else row.as_dict(),
+                "skipped": self.table1_skipped,
+            },
+        }
+
+
 def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | str | None = AUTO) -> dict:
-    """Run every check on one pair; returns the scenario's record of ``report.json``.
+    """Run every check on one pair; returns the scenario's record of ``report.json`` (:meth:`PairResult.as_dict`)."""
+    return check(pair, limits, table1=table1).as_dict()
+
+
+def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | str | None = AUTO) -> PairResult:
+    """Run every check on one pair.
 
     Parameters
     ----------
@@ -210,10 +262,11 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row
 
     Returns
     -------
-    dict
-        ``{"name", "passed", "checks": {check: {"passed", "worst", "threshold", "unit",
-        "count"}}, "features": [per-feature records], "unexpected_detections": [...],
-        "table1": {...}}`` as documented field by field in ``docs/validate.md``.
+    PairResult
+        Its :meth:`~PairResult.as_dict` is ``{"name", "passed", "checks": {check: {"passed",
+        "worst", "threshold", "unit", "count"}}, "features": [per-feature records],
+        "unexpected_detections": [...], "table1": {...}}`` as documented field by field in
+        ``docs/validate.md``.
     """
     cam1, cam2 = pair.cameras
     features = []
@@ -255,19 +308,8 @@ def check_pair(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row
         record["failures"] = feature_failures(record, limits)
         record["passed"] = not record["failures"]
     checks = summarise(features, unexpected_all, limits, table1=row is not None)
-    return {
-        "name": pair.name,
-        "passed": all(c.passed for c in checks.values()),
-        "checks": {name: check.as_dict() for name, check in checks.items()},
-        "features": features,
-        "unexpected_detections": unexpected_all,
-        "table1": {
-            "row": None if row is None else row.row,
-            "title": None if row is None else row.title,
-            "parameters": None if row is None else row.as_dict(),
-            "skipped": reason,
-        },
-    }
+    return PairResult(name=pair.name, checks=checks, features=features, unexpected=unexpected_all,
+                      table1_row=row, table1_skipped=reason)
 
 
 def _distances(cam_a, cam_b, ua, va, ub, vb) -> list[dict]:

@@ -36,7 +36,7 @@ from core import CAMERA_NAMES, logs
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number as _whole
 
-from .checks import check_pair, perturbed_camera
+from .checks import check, perturbed_camera
 from .images import write_bytes_atomic
 from .thresholds import THRESHOLDS, Thresholds
 
@@ -89,9 +89,9 @@ def image_failures(pair, parameter: str, delta: float, limits: Thresholds = THRE
     """
     cam1, cam2 = pair.cameras
     wrong = dataclasses.replace(pair, cameras=(cam1, perturbed_camera(cam2, parameter, delta)))
-    checks = check_pair(wrong, limits, table1=None)["checks"]
-    return {key: {"passed": bool(checks[key]["passed"]), "worst": _finite(checks[key]["worst"]),
-                  "threshold": _finite(checks[key]["threshold"])} for key in IMAGE_CHECKS}
+    checks = check(wrong, limits, table1=None).checks
+    return {key: {"passed": bool(checks[key].passed), "worst": _finite(checks[key].worst),
+                  "threshold": _finite(checks[key].threshold)} for key in IMAGE_CHECKS}
 
 
 def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds = THRESHOLDS,
