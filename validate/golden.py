@@ -97,9 +97,7 @@ def dense_numbers(report: dict) -> dict:
 
 def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
-    from core import logs
-
-from .compare import compare_dense_numbers
+    from .compare import compare_dense_numbers
 
     out, golden_dir = Path(out), Path(golden_dir)
     problems = []
