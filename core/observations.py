@@ -15,13 +15,19 @@ import numpy as np
 
 from pushbroom import Observations
 
-from .features import Feature
+from .features import Feature, Marker
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from typing import Any
+
 
 #: The fields of an observation, in the order of ``pushbroom.Observations`` and of the sidecar.
 OBSERVATION_FIELDS = ("u", "v", "depth", "in_front", "on_detector", "in_time", "visible")
 
 
-def finite_or_none(value) -> float | None:
+def finite_or_none(value: Any) -> float | None:
     """``value`` as a float, or None (JSON null) when NaN or infinite (sidecars are strict JSON)."""
     value = float(value)
     return value if math.isfinite(value) else None
@@ -104,7 +110,7 @@ class ObservedFeature:
         return self.feature.position
 
     @property
-    def marker(self):
+    def marker(self) -> Marker:
         return self.feature.marker
 
     @property

@@ -217,14 +217,14 @@ class Sidecar:
             **self.extra,
         }
 
-    def save(self, path) -> Path:
+    def save(self, path: str | Path) -> Path:
         """Write the sidecar to ``path`` as strict JSON, atomically (:func:`write_json`)."""
         return write_json(Path(path), self.as_dict())
 
     # --- reading: the one strict reader
 
     @classmethod
-    def load(cls, path, *, trajectory_from_spec: TrajectoryFromSpec | None = None) -> Sidecar:
+    def load(cls, path: str | Path, *, trajectory_from_spec: TrajectoryFromSpec | None = None) -> Sidecar:
         """Read a sidecar, check every field the pipeline uses, and rebuild its camera.
 
         Strict: JSON without NaN / Infinity, every number finite, arrays of the right shape

@@ -19,10 +19,16 @@ from render.argtypes import whole_number as _whole
 
 from . import pipeline
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+
 logger = logging.getLogger(__package__)
 
 
-def parse_args(argv=None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
@@ -40,7 +46,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None=None) -> int:
     """The command line (exit status: the module's doc)."""
     from render import povray
     from render.__main__ import run_reporting

@@ -43,6 +43,13 @@ from .rules import MARKER_RULES, RULES, TABLE1_RULES, CheckResult, feature_failu
 from .table1 import Table1Row, check_table1, table1_row
 from .thresholds import THRESHOLDS, Thresholds
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from numpy.typing import ArrayLike
+
+
 #: Pixels: a detection farther than this from every truth observation of its feature is
 #: "unexpected" (a marker where the geometry says there is none).
 ASSOCIATION_PX = 3.0
@@ -108,7 +115,7 @@ class _OffsetTrajectory(Trajectory):
     def __post_init__(self):
         object.__setattr__(self, "width", self.base.width)
 
-    def poses(self, u) -> np.ndarray:
+    def poses(self, u: ArrayLike) -> np.ndarray:
         return self.base.poses(u) + self.offset
 
 
@@ -127,7 +134,7 @@ def perturbed_camera(camera: PushbroomCamera, parameter: str, delta: float) -> P
     )
 
 
-def nearest_detection(obs: Observation, blobs) -> Detection | None:
+def nearest_detection(obs: Observation, blobs: Sequence[Detection]) -> Detection | None:
     """The blob nearest to a truth observation, or None when there is none.
 
     The one association rule of the validator: the checks pair each truth observation with
@@ -320,7 +327,7 @@ def _distances(cam_a, cam_b, ua, va, ub, vb) -> list[dict]:
     ]
 
 
-def epipolar_noise_gain(cam_a, cam_b, ua, va, ub, vb) -> np.ndarray:
+def epipolar_noise_gain(cam_a: PushbroomCamera, cam_b: PushbroomCamera, ua: ArrayLike, va: ArrayLike, ub: ArrayLike, vb: ArrayLike) -> np.ndarray:
     """How much per-coordinate detection noise moves each point's epipolar distance, ``(N,)``.
 
     To first order the signed perpendicular distance of image-b point ``(ub, vb)`` from the

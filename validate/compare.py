@@ -120,7 +120,7 @@ def compare_images(actual: np.ndarray, golden: np.ndarray, tol: RegressionTolera
                            int(difference.max()), message)
 
 
-def write_diff(path, actual: np.ndarray, golden: np.ndarray, comparison: ImageComparison) -> Path:
+def write_diff(path: str | Path, actual: np.ndarray, golden: np.ndarray, comparison: ImageComparison) -> Path:
     """Write golden | actual | difference (x4, boxed) side by side as a PNG; returns its path."""
     if actual.shape != golden.shape:
         h = max(actual.shape[0], golden.shape[0])

@@ -26,6 +26,12 @@ import numpy as np
 
 from pushbroom.epipolar import epipolar_curve
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pushbroom import PushbroomCamera
+
+
 REAL, FAKE, UNDEFINED = 1, 2, 0
 
 
@@ -48,7 +54,7 @@ def _state(cam1, cam2, u1, v1, u2, low, high):
     return v2, label * 2 + inside  # state code: label and inside together
 
 
-def sample_curve(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 2,
+def sample_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: float, *, samples_per_column: int = 2,
                  max_step_px: float = 0.5, margin_px: float = 4.0, boundary_u: float = 1e-9,
                  max_rounds: int = 40) -> list[CurvePiece]:
     """Pieces of the epipolar curve in image 2 of the image-1 point ``(u1, v1)``.
@@ -129,7 +135,7 @@ def sample_curve(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 
 POLE_V_FACTOR = 100.0
 
 
-def poles(cam1, cam2, u1: float, v1: float, *, samples_per_column: int = 2) -> np.ndarray:
+def poles(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: float, *, samples_per_column: int = 2) -> np.ndarray:
     """``u2`` of the curve's poles (``z_k2`` changes sign, ``v2`` runs to infinity), columns.
 
     Where ``z_k2`` and ``y_k2`` vanish together (the ray meets view plane 2 at camera 2's

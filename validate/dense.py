@@ -48,6 +48,17 @@ from pushbroom import curve_at
 from .rules import RULES, CheckResult
 from .thresholds import DENSE, DenseThresholds
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from numpy.typing import ArrayLike
+    from pushbroom import PushbroomCamera
+    from typing import Any
+    from validate.checks import Pair
+    from validate.detect import Detection
+
+
 #: The dense checks, in report order.
 CHECK_NAMES = ("dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers")
 #: Rec. 709 luminance weights of linear RGB.
@@ -80,7 +91,7 @@ class DenseData:
     cameras: tuple = ()
 
 
-def load_dense(sidecars, linear_images) -> DenseData:
+def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarray]) -> DenseData:
     """The dense files the two sidecars name (their ``dense`` field), with the pair's linear images."""
     from render import dense
 
@@ -126,12 +137,12 @@ def same_camera(a, b) -> bool:
     return bool(np.array_equal(a.trajectory.poses(u), b.trajectory.poses(u)))
 
 
-def luminance(linear) -> np.ndarray:
+def luminance(linear: ArrayLike) -> np.ndarray:
     """Linear luminance ``(H, W)`` of a linear RGB image ``(H, W, 3)``."""
     return np.asarray(linear, dtype=np.float64) @ LUMINANCE
 
 
-def bilinear(image, u, v) -> np.ndarray:
+def bilinear(image: np.ndarray, u: ArrayLike, v: ArrayLike) -> np.ndarray:
     """``image (H, W)`` sampled at ``(u, v)`` (column, row; pixel centres at integers), exact bilinear.
 
     Points whose 2 x 2 support leaves the image give NaN.
@@ -149,7 +160,7 @@ def bilinear(image, u, v) -> np.ndarray:
 
 # --- check 1 -----------------------------------------------------------------------------
 
-def own_pixel_error(camera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows, columns of the hit pixels (every ``stride``-th) and the nearest root's distance from each, px."""
     hit = truth.hit.copy()
     if stride > 1:
@@ -161,7 +172,7 @@ def own_pixel_error(camera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndar
     return rows, cols, error
 
 
-def check_reprojection(cameras, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_reprojection(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 1: every ground-truth point projects back to its own pixel, both cameras."""
     errors, per_camera = [], []
     for camera, truth in zip(cameras, data.truths):
@@ -175,7 +186,7 @@ def check_reprojection(cameras, data: DenseData, limits: DenseThresholds = DENSE
 
 # --- check 2 -----------------------------------------------------------------------------
 
-def check_epipolar(cameras, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
     from render.dense import VISIBLE
 
@@ -221,7 +232,7 @@ def _support_same(ids: np.ndarray, u, v, wanted, margin: int = 1) -> np.ndarray:
     return ok
 
 
-def smoothed(image, sigma: float) -> np.ndarray:
+def smoothed(image: np.ndarray, sigma: float) -> np.ndarray:
     """``image (H, W)`` convolved with a Gaussian of ``sigma`` px (none for 0), borders reflected."""
     if sigma <= 0:
         return np.asarray(image, dtype=np.float64)
@@ -248,7 +259,7 @@ def _no_highlight(points, normals, centres, lights, angle: float) -> np.ndarray:
     return ok
 
 
-def nearest_root(camera, points, near_u, near_v) -> tuple[np.ndarray, np.ndarray]:
+def nearest_root(camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
     obs = camera.project(points, samples_per_column=4)
     distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
@@ -260,7 +271,8 @@ def nearest_root(camera, points, near_u, near_v) -> tuple[np.ndarray, np.ndarray
     return u, v
 
 
-def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1):
+def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE,
+                  stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Rows and columns of image ``a``'s pixels judged by check 3 (before the target support test)."""
     from render.dense import VISIBLE
 
@@ -273,8 +285,8 @@ def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE, stri
     return rows[keep], cols[keep]
 
 
-def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1,
-                          judged=None) -> dict:
+def photometric_direction(cameras: Sequence[PushbroomCamera], data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1,
+                          judged: Any | None=None) -> dict:
     """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the misalignment field.
 
     ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
@@ -312,7 +324,7 @@ def photometric_direction(cameras, data: DenseData, a: int, limits: DenseThresho
             "worst_field_px": field["worst_misalignment_px"], "residual_map": residual_map}
 
 
-def tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds = DENSE) -> dict:
+def tile_misalignment(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols: np.ndarray, u_b: np.ndarray, v_b: np.ndarray, shape: tuple[int, int], limits: DenseThresholds = DENSE) -> dict:
     """The misalignment judged by check 3: per tile of image ``a`` the field, its median over the tiles.
 
     Image ``a`` is cut into ``misalignment_tiles`` (columns, rows); in each tile with at least
@@ -342,7 +354,7 @@ def tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresh
     return {"misalignment_px": float(np.median(shifts)) if shifts else None, "tiles": tiles}
 
 
-def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 6) -> dict:
+def misalignment_field(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols: np.ndarray, u_b: np.ndarray, v_b: np.ndarray, shape: tuple[int, int], iterations: int = 6) -> dict:
     r"""The affine field by which image ``b`` is misaligned against the correspondence, robustly fitted.
 
     Model: the sample of pixel ``(c, r)`` of image ``a`` belongs at ``(u_b, v_b) + delta(s, t)``
@@ -384,8 +396,8 @@ def misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations: int = 
             "worst_misalignment_px": float(at_pixels.max())}
 
 
-def check_photometric(cameras, data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,
-                      directions=(0, 1), judged=None) -> dict:
+def check_photometric(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,
+                      directions: Sequence[int]=(0, 1), judged: Any | None=None) -> dict:
     """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile."""
     results = [photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
                for a in directions]
@@ -436,7 +448,7 @@ def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
                                 directions=per_direction).as_dict()
 
 
-def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_markers(detections: Sequence[Sequence[Detection]], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 4b: each detected marker centroid lies on a pixel of that marker's object id."""
     found, wrong = 0, []
     total = 0
@@ -461,7 +473,7 @@ def check_markers(detections, data: DenseData, limits: DenseThresholds = DENSE) 
                        extra={"on_own_id": found, "off": wrong}).as_dict()
 
 
-def check_dense(pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """All dense checks of a pair with its cameras under test: ``{"checks": {key: check}, "residual_maps": [2 x (H, W)]}``."""
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
@@ -475,7 +487,7 @@ def check_dense(pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     return {"checks": checks, "residual_maps": photometric["residual_maps"]}
 
 
-def validate_dense(pair, sidecars, encoded_images, record: dict, figure_path=None, *,
+def validate_dense(pair: Pair, sidecars: Sequence[str | Path], encoded_images: Sequence[np.ndarray], record: dict, figure_path: str | Path | None=None, *,
                    limits: DenseThresholds = DENSE) -> dict:
     """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
 

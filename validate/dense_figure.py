@@ -26,6 +26,12 @@ import math
 import cv2
 import numpy as np
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 #: Linear luminance at the ends of the residual scale.
 RESIDUAL_RANGE = 0.05
@@ -40,7 +46,7 @@ def _text(canvas, text, origin, scale=0.42, colour=(0, 0, 0), thickness=1):
     cv2.putText(canvas, text, (int(origin[0]), int(origin[1])), FONT, scale, colour, thickness, cv2.LINE_AA)
 
 
-def depth_colours(z, lo: float, hi: float) -> np.ndarray:
+def depth_colours(z: ArrayLike, lo: float, hi: float) -> np.ndarray:
     """``(H, W, 3)`` BGR of depth ``z`` on the TURBO scale ``[lo, hi]``; NaN black."""
     scaled = np.clip((np.nan_to_num(z, nan=lo) - lo) / max(hi - lo, 1e-12), 0, 1)
     image = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
@@ -48,7 +54,7 @@ def depth_colours(z, lo: float, hi: float) -> np.ndarray:
     return image
 
 
-def flow_colours(du, dv, longest: float) -> np.ndarray:
+def flow_colours(du: ArrayLike, dv: ArrayLike, longest: float) -> np.ndarray:
     """``(H, W, 3)`` BGR colour wheel: hue = direction of ``(du, dv)``, saturation = length / ``longest``."""
     angle = (np.degrees(np.arctan2(np.nan_to_num(dv), np.nan_to_num(du))) % 360) / 2  # OpenCV hue 0..180
     saturation = np.clip(np.hypot(np.nan_to_num(du), np.nan_to_num(dv)) / max(longest, 1e-12), 0, 1)
@@ -58,14 +64,14 @@ def flow_colours(du, dv, longest: float) -> np.ndarray:
     return image
 
 
-def status_colours(status) -> np.ndarray:
+def status_colours(status: np.ndarray) -> np.ndarray:
     image = np.zeros(status.shape + (3,), dtype=np.uint8)
     for code, bgr in STATUS_BGR.items():
         image[status == code] = bgr
     return image
 
 
-def residual_colours(residual, limit: float = RESIDUAL_RANGE) -> np.ndarray:
+def residual_colours(residual: np.ndarray, limit: float = RESIDUAL_RANGE) -> np.ndarray:
     """Diverging blue-white-red BGR of ``residual`` in ``[-limit, limit]``; NaN dark grey."""
     t = np.clip(np.nan_to_num(residual) / limit, -1, 1)
     white = np.ones_like(t)

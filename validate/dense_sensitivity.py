@@ -34,6 +34,14 @@ from .images import write_bytes_atomic
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from validate.checks import Pair
+    from validate.dense import DenseData
+
+
 logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-validate-dense-sensitivity"
@@ -46,8 +54,8 @@ def _fails(result: dict, limits: DenseThresholds) -> bool:
             or result["fraction_within"] < limits.photometric_min_fraction)
 
 
-def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, limits: DenseThresholds = DENSE,
-                     angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE) -> dict:
+def pair_sensitivity(pair: Pair, data: DenseData, *, parameters: Sequence[str]=POSE_FIELDS, stride: int = 1, limits: DenseThresholds = DENSE,
+                     angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE) -> dict:
     """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
     cam1, cam2 = pair.cameras
     judged = judged_pixels(data, 0, limits, stride)
@@ -76,8 +84,8 @@ def pair_sensitivity(pair, data, *, parameters=POSE_FIELDS, stride: int = 1, lim
     return record
 
 
-def measure(scenarios, out, *, width=None, height=None, stride: int = 1, parameters=POSE_FIELDS,
-            angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE) -> dict:
+def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | None=None, height: int | None=None, stride: int = 1, parameters: Sequence[str]=POSE_FIELDS,
+            angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE) -> dict:
     """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
     import render
     import scenes
@@ -113,7 +121,7 @@ def measure(scenarios, out, *, width=None, height=None, stride: int = 1, paramet
     return report
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None=None) -> int:
     """The command line: prints the table (dense-sensitivity.md) on stdout; exit 1 when no scenario was measured."""
     logs.setup()
     parser = argparse.ArgumentParser(prog="python -m validate.dense_sensitivity", description=__doc__.splitlines()[0])

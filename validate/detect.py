@@ -32,6 +32,13 @@ import numpy as np
 
 from core.colour import srgb_from_linear
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from numpy.typing import ArrayLike
+
+
 
 @dataclass(frozen=True)
 class Detection:
@@ -78,7 +85,7 @@ def _chroma(x: np.ndarray) -> np.ndarray:
 
 def detect_markers(
     linear: np.ndarray,
-    markers,
+    markers: Sequence[tuple[int, ArrayLike]],
     *,
     hue_tolerance: float | None = None,
     min_saturation: float = 0.6,

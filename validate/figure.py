@@ -38,6 +38,13 @@ from .checks import nearest_detection
 from .curves import poles, sample_curve
 from .images import to_display8
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from validate.checks import Pair
+
+
 #: Fractional bits of the coordinates passed to OpenCV (1/16 px).
 SHIFT = 4
 _ONE = 1 << SHIFT
@@ -67,7 +74,7 @@ def marker_colour(feature) -> tuple[int, int, int]:
     return (b, g, r)
 
 
-def outline_colour(bgr) -> tuple[int, int, int]:
+def outline_colour(bgr: tuple[int, int, int]) -> tuple[int, int, int]:
     """Black behind a bright colour, light grey behind a dark one (blue, violet)."""
     linear = linear_from_srgb(np.array(bgr[::-1], dtype=np.float64) / 255.0)
     return (235, 235, 235) if float(linear @ [0.2126, 0.7152, 0.0722]) < DARK_LUMINANCE else BLACK
@@ -248,12 +255,12 @@ class _Layout:
     fake_lines: list
     pole_lines: list
 
-    def clip(self, image_y: int, image) -> tuple[int, int, int, int]:
+    def clip(self, image_y: int, image: np.ndarray) -> tuple[int, int, int, int]:
         """The rectangle ``(x0, y0, x1, y1)`` an image placed at row ``image_y`` covers."""
         return (MARGIN, image_y, MARGIN + image.shape[1], image_y + image.shape[0])
 
 
-def draw_figure4(pair, encoded_images, *, title: str, min_width: int = 960,
+def draw_figure4(pair: Pair, encoded_images: Sequence[np.ndarray], *, title: str, min_width: int = 960,
                  curve_points=None) -> np.ndarray:
     """Figure 4 of one pair, as an 8-bit BGR image.
 

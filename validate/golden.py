@@ -32,6 +32,12 @@ from .compare import compare_images, compare_numbers, write_diff
 from .images import read_png8, write_bytes_atomic
 from .report import load_report
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = ROOT / "tests" / "golden"
 #: The shipped scenarios whose figures and numbers are under regression: Figure 4 and the
@@ -48,14 +54,14 @@ DEFAULT_OUT = ROOT / "out" / "golden-run"
 logger = logging.getLogger(__package__)
 
 
-def validate_at_ci_size(out, scenarios=SCENARIOS) -> dict:
+def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path]=SCENARIOS) -> dict:
     """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
     from .pipeline import main
 
     return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 
 
-def compare(out, golden_dir=GOLDEN_DIR) -> list[str]:
+def compare(out: str | Path, golden_dir: str | Path=GOLDEN_DIR) -> list[str]:
     """Compare ``out/figures/*.png`` and ``out/report.json`` with the golden copies.
 
     Returns the problems found (empty when everything matches); writes a diff image per
@@ -95,7 +101,7 @@ def dense_numbers(report: dict) -> dict:
     return {"format": "pushbroom-validate-dense-golden", "version": 1, "scenarios": numbers}
 
 
-def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
+def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path=GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
     from .compare import compare_dense_numbers
 
@@ -124,7 +130,7 @@ def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
     return problems
 
 
-def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS) -> list[Path]:
+def update_dense(out: str | Path, golden_dir: str | Path=GOLDEN_DIR, scenarios: Sequence[str | Path]=SCENARIOS) -> list[Path]:
     """Re-run at the CI size and copy only the dense figures and ``dense.json`` into ``golden_dir``.
 
     The Figure 4 goldens and ``report.json`` are left as they are.
@@ -146,7 +152,7 @@ def _write_dense(report: dict, out, golden_dir) -> list[Path]:
     return written + [target]
 
 
-def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS) -> list[Path]:
+def update(out: str | Path, golden_dir: str | Path=GOLDEN_DIR, scenarios: Sequence[str | Path]=SCENARIOS) -> list[Path]:
     """Re-run at the CI size and copy the figures and the report into ``golden_dir``."""
     report = validate_at_ci_size(out, scenarios)
     out, golden_dir = Path(out), Path(golden_dir)
@@ -165,7 +171,7 @@ def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS) -> list[Path]:
     return written
 
 
-def parse_args(argv=None):
+def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate.golden", description=__doc__.splitlines()[0])
     parser.add_argument("--update", action="store_true", help="regenerate the golden copies (see module doc)")
     parser.add_argument("--update-dense", action="store_true",
@@ -176,7 +182,7 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None=None) -> int:
     """The command line: compare (exit 1 on a mismatch or a failing check), or ``--update`` / ``--update-dense``."""
     logs.setup()
     args = parse_args(argv)

@@ -23,7 +23,7 @@ class ImageError(ValueError):
     """A panorama that cannot be read, or is not an RGB image; the message names the file."""
 
 
-def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
+def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a panorama as ``(encoded, linear)``, both ``(H, W, 3)`` float64 RGB in ``[0, 1]``.
 
     ``encoded`` is what a display shows (sRGB), ``linear`` is proportional to radiance
@@ -86,7 +86,7 @@ def to_display8(encoded: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray((np.clip(encoded, 0, 1) * 255 + 0.5).astype(np.uint8)[..., ::-1])
 
 
-def write_png(path, bgr8: np.ndarray) -> Path:
+def write_png(path: str | Path, bgr8: np.ndarray) -> Path:
     """Write an 8-bit BGR image atomically (temp file in the same folder, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -97,7 +97,7 @@ def write_png(path, bgr8: np.ndarray) -> Path:
     return path
 
 
-def read_png8(path) -> np.ndarray:
+def read_png8(path: str | Path) -> np.ndarray:
     """Read an 8-bit BGR PNG (a figure); raises :class:`ImageError` naming the file."""
     path = Path(path)
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -106,7 +106,7 @@ def read_png8(path) -> np.ndarray:
     return image
 
 
-def write_bytes_atomic(path, data: bytes) -> Path:
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` via a temp file in the same folder and ``os.replace``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,14 @@ from .images import ImageError, read_panorama, write_png
 from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from pushbroom import PushbroomCamera
+    from typing import TextIO
+
+
 
 logger = logging.getLogger(__package__)
 
@@ -37,7 +45,7 @@ class ValidationInputError(ValueError):
     """Inputs that cannot be validated (sidecars disagree, image size wrong); names the file."""
 
 
-def load_pair(sidecars, *, name: str | None = None, cameras=None):
+def load_pair(sidecars: Sequence[str | Path], *, name: str | None = None, cameras: Sequence[PushbroomCamera] | None=None) -> tuple[Pair, tuple[np.ndarray, ...]]:
     """Build a :class:`validate.checks.Pair` from two sidecars, detecting markers in the images.
 
     Parameters
@@ -139,7 +147,7 @@ def motion_title(pair: Pair) -> str:
     return f"{int(varying.sum())} DOF ({', '.join(names)})"
 
 
-def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = THRESHOLDS,
+def validate_pair(pair: Pair, images: Sequence[np.ndarray], figure_path: str | Path | None=None, *, limits: Thresholds = THRESHOLDS,
                   min_width: int = 960, title: str | None = None) -> dict:
     """Check one pair and (optionally) draw its Figure 4; returns the scenario's record."""
     record = check_pair(pair, limits)
@@ -156,9 +164,9 @@ def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = 
     return record
 
 
-def main(scenarios, out, *, mode: str | None = None, force: bool = False, width: int | None = None,
+def main(scenarios: Sequence[str | Path], out: str | Path, *, mode: str | None = None, force: bool = False, width: int | None = None,
          height: int | None = None, min_width: int = 960, render_missing: bool = True,
-         limits: Thresholds = THRESHOLDS, stream=None, dense: bool = True) -> dict:
+         limits: Thresholds = THRESHOLDS, stream: TextIO | None=None, dense: bool = True) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
     Parameters

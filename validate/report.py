@@ -82,7 +82,7 @@ def build_report(scenarios: list[dict], limits: Thresholds = THRESHOLDS) -> dict
     })
 
 
-def write_report(report: dict, out) -> tuple[Path, Path]:
+def write_report(report: dict, out: str | Path) -> tuple[Path, Path]:
     """Write ``out/report.json`` and ``out/report.md`` atomically; returns both paths."""
     out = Path(out)
     json_path = write_bytes_atomic(out / "report.json", (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
@@ -90,7 +90,7 @@ def write_report(report: dict, out) -> tuple[Path, Path]:
     return json_path, md_path
 
 
-def load_report(path) -> dict:
+def load_report(path: str | Path) -> dict:
     """Read a report.json, checking its format and version; ValueError names the file."""
     path = Path(path)
     try:

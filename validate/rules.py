@@ -64,7 +64,7 @@ class Rule:
         if self.scope not in SCOPES:
             raise ValueError(f"rule {self.name}: scope: expected one of {SCOPES}, got {self.scope!r}")
 
-    def fails(self, value, limits) -> bool:
+    def fails(self, value: Any, limits: Any) -> bool:
         """Whether one measured value fails (per feature): missing, not finite or above the threshold."""
         if self.absent:
             return bool(value)
@@ -98,7 +98,7 @@ class CheckResult:
                 "count": self.count, **self.extra}
 
     @classmethod
-    def of_values(cls, rule: Rule, values: Iterable, limits, **extra) -> CheckResult:
+    def of_values(cls, rule: Rule, values: Iterable, limits: Any, **extra) -> CheckResult:
         """The worst of ``values`` (None entries skipped) against the threshold; a non-finite value fails."""
         threshold = rule.threshold(limits)
         values = [v for v in values if v is not None]
@@ -109,7 +109,7 @@ class CheckResult:
                    count=len(values), extra=extra)
 
     @classmethod
-    def of_array(cls, rule: Rule, values, limits, **extra) -> CheckResult:
+    def of_array(cls, rule: Rule, values, limits: Any, **extra) -> CheckResult:
         """As :meth:`of_values` for a float array (the dense checks): ``worst`` is inf when any value is not finite."""
         threshold = rule.threshold(limits)
         values = np.asarray(values, dtype=np.float64)
@@ -119,7 +119,7 @@ class CheckResult:
                    threshold=threshold, unit=rule.unit, count=int(len(values)), extra=extra)
 
     @classmethod
-    def of_count(cls, rule: Rule, found: int, count: int, limits, *, at_least: bool = False,
+    def of_count(cls, rule: Rule, found: int, count: int, limits: Any, *, at_least: bool = False,
                  **extra) -> CheckResult:
         """A count against the threshold: at most it (default), or ``at_least`` it."""
         threshold = rule.threshold(limits)
@@ -212,7 +212,7 @@ DENSE_RULES: tuple[Rule, ...] = (
 RULES: Mapping[str, Rule] = {rule.name: rule for rule in MARKER_RULES + TABLE1_RULES + DENSE_RULES}
 
 
-def feature_failures(record: dict, limits, rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES) -> list[str]:
+def feature_failures(record: dict, limits: Any, rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES) -> list[str]:
     """A feature's ``failures``: the label of each per-feature rule it fails, in record order.
 
     Each camera's observations in turn (per observation: projection, then detection rules),

@@ -36,9 +36,17 @@ from core import CAMERA_NAMES, logs
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number as _whole
 
-from .checks import check, perturbed_camera
+from . import checks as _checks
+from .checks import perturbed_camera
 from .images import write_bytes_atomic
 from .thresholds import THRESHOLDS, Thresholds
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from validate.checks import Pair
+
 
 #: The checks that judge detected marker positions (the rest compare the camera with the
 #: sidecar, which any offset fails): the columns of the sensitivity table.
@@ -56,7 +64,7 @@ VERSION = 1
 logger = logging.getLogger(__package__)
 
 
-def ladder(smallest: float, largest: float, steps=STEPS) -> tuple[float, ...]:
+def ladder(smallest: float, largest: float, steps: Sequence[float]=STEPS) -> tuple[float, ...]:
     """The magnitudes ``m x 10^k`` (``m`` in ``steps``) within ``[smallest, largest]``, ascending.
 
     Parameters
@@ -80,7 +88,7 @@ def ladder(smallest: float, largest: float, steps=STEPS) -> tuple[float, ...]:
     return tuple(sorted(set(values)))
 
 
-def image_failures(pair, parameter: str, delta: float, limits: Thresholds = THRESHOLDS) -> dict:
+def image_failures(pair: Pair, parameter: str, delta: float, limits: Thresholds = THRESHOLDS) -> dict:
     """The image-based checks of ``pair`` with camera 2's ``parameter`` offset by ``delta``.
 
     Returns ``{check: passed}`` for :data:`IMAGE_CHECKS` and ``"worst"`` / ``"threshold"``
@@ -89,12 +97,12 @@ def image_failures(pair, parameter: str, delta: float, limits: Thresholds = THRE
     """
     cam1, cam2 = pair.cameras
     wrong = dataclasses.replace(pair, cameras=(cam1, perturbed_camera(cam2, parameter, delta)))
-    checks = check(wrong, limits, table1=None).checks
+    checks = _checks.check(wrong, limits, table1=None).checks
     return {key: {"passed": bool(checks[key].passed), "worst": _finite(checks[key].worst),
                   "threshold": _finite(checks[key].threshold)} for key in IMAGE_CHECKS}
 
 
-def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds = THRESHOLDS,
+def parameter_sensitivity(pair: Pair, parameter: str, magnitudes: Sequence[float], limits: Thresholds = THRESHOLDS,
                           *, label: str = "") -> dict:
     """Climb ``magnitudes`` for one pose parameter of camera 2 until every image check is caught.
 
@@ -133,8 +141,8 @@ def parameter_sensitivity(pair, parameter: str, magnitudes, limits: Thresholds =
     }
 
 
-def scenario_sensitivity(pair, parameters=POSE_FIELDS, *, limits: Thresholds = THRESHOLDS,
-                         angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS) -> dict:
+def scenario_sensitivity(pair: Pair, parameters: Sequence[str]=POSE_FIELDS, *, limits: Thresholds = THRESHOLDS,
+                         angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE, steps: Sequence[float]=STEPS) -> dict:
     """The sensitivity of one pair: its own cameras' image checks and per parameter a record
     of :func:`parameter_sensitivity`."""
     parameters = _parameters(parameters)
@@ -156,9 +164,9 @@ def scenario_sensitivity(pair, parameters=POSE_FIELDS, *, limits: Thresholds = T
     }
 
 
-def measure(scenarios, out, *, width: int | None = None, height: int | None = None, parameters=POSE_FIELDS,
+def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | None = None, height: int | None = None, parameters: Sequence[str]=POSE_FIELDS,
             mode: str | None = None, render_missing: bool = True, limits: Thresholds = THRESHOLDS,
-            angle_range=ANGLE_RANGE, translation_range=TRANSLATION_RANGE, steps=STEPS) -> dict:
+            angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE, steps: Sequence[float]=STEPS) -> dict:
     """Measure per scenario and pose parameter how small a wrong camera 2 the images catch.
 
     Parameters
@@ -231,7 +239,7 @@ def measure(scenarios, out, *, width: int | None = None, height: int | None = No
     return result
 
 
-def write_sensitivity(result: dict, out) -> tuple[Path, Path]:
+def write_sensitivity(result: dict, out: str | Path) -> tuple[Path, Path]:
     """Write ``out/sensitivity.json`` (sorted keys) and ``out/sensitivity.md`` atomically."""
     out = Path(out)
     json_path = write_bytes_atomic(out / "sensitivity.json",
@@ -303,7 +311,7 @@ def _parameters(parameters) -> tuple[str, ...]:
     return parameters
 
 
-def parse_args(argv=None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate.sensitivity", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="folder of the renders and the results, default: %(default)s")
@@ -318,7 +326,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None=None) -> int:
     """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal when interrupted."""
     from render import povray
     from render.__main__ import run_reporting

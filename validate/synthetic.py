@@ -16,6 +16,16 @@ from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
 from core.features import Feature, Marker
 from core.observations import per_point
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from numpy.typing import ArrayLike
+
+    from pushbroom import PushbroomCamera
+    from validate.checks import Pair
+
+
 #: Bits of sub-pixel precision passed to OpenCV's ``shift`` argument.
 SHIFT = 8
 
@@ -31,7 +41,7 @@ def textured_background(height: int, width: int, seed: int = 0) -> np.ndarray:
     return grey[..., None] * tint
 
 
-def draw_panorama(height: int, width: int, discs, *, background=None, supersample: int = 8,
+def draw_panorama(height: int, width: int, discs: Sequence[tuple[float, float, float, ArrayLike]], *, background: np.ndarray | None=None, supersample: int = 8,
                   seed: int = 0) -> np.ndarray:
     """Paint discs; returns the image as 8-bit-like sRGB values ``(H, W, 3)`` in ``[0, 1]``.
 
@@ -68,7 +78,7 @@ def _marker(rgb) -> Marker:
     return Marker(radius=0.0, rgb=tuple(float(c) for c in rgb), srgb8=srgb8_from_linear(rgb))
 
 
-def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0):
+def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0) -> tuple[PushbroomCamera, PushbroomCamera]:
     """Two 6 DOF cameras sliding along +X while turning: their curves have poles and fake parts."""
     from pushbroom import General6DOF, PushbroomCamera
 
@@ -81,8 +91,8 @@ def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0):
             camera([-0.01, 0.15, -0.01, -3, 0.05, 0.3], [1, 2, 0, 2, 0, 1]))
 
 
-def synthetic_pair(cameras=None, *, count: int = 8, seed: int = 0, radius_px: float = 2.5,
-                   name: str = "synthetic"):
+def synthetic_pair(cameras: Sequence[PushbroomCamera] | None=None, *, count: int = 8, seed: int = 0, radius_px: float = 2.5,
+                   name: str = "synthetic") -> tuple[Pair, tuple[np.ndarray, ...]]:
     """A :class:`validate.checks.Pair` with its two images, drawn at the cameras' projections.
 
     Features are random points 6-10 m ahead; ground truth is ``pushbroom`` projection,

@@ -51,6 +51,14 @@ from pushbroom.structure import structure_from_correspondence
 from .jacobian import central_difference
 from .thresholds import THRESHOLDS, Thresholds
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from numpy.typing import ArrayLike
+    from validate.checks import StereoMatch
+
+
 #: Radians / metres: how close two row parameters must be to count as equal (``R1 = R2``,
 #: ``tau_k2 = -tau_k1``, ``phi_k2 = -phi_k1``, a centre at the origin, ``theta = psi = 0``).
 PARAMETER_ATOL = 1e-12
@@ -103,7 +111,7 @@ class Table1Row:
 
     # --- the row's closed forms at image points ------------------------------------------
 
-    def depth(self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1, u2) -> np.ndarray:
+    def depth(self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, u2: ArrayLike) -> np.ndarray:
         """``z_w`` (world, metres) of the row at times ``u1``, ``u2`` (``(N,)`` each)."""
         pose1, pose2 = cam1.trajectory.poses(u1), cam2.trajectory.poses(u2)
         p = self.parameters
@@ -116,7 +124,7 @@ class Table1Row:
         return p["origin"][2] + table1.polycentric_depth(p["R1"], p["R2"], p["t_c"], p["tau1"], p["tau2"],
                                                          pose1[..., 1], pose2[..., 1])
 
-    def curve(self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1, v1, u2) -> np.ndarray:
+    def curve(self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike) -> np.ndarray:
         """``v_k2`` (pixels) of the row's epipolar curve of ``(u1, v1)`` at ``u2`` (``(N,)`` each)."""
         pose1, pose2 = cam1.trajectory.poses(u1), cam2.trajectory.poses(u2)
         intrinsics = (v1, cam1.f, cam1.p_v, cam2.f, cam2.p_v)
@@ -175,7 +183,7 @@ def _gradient_sum(function, x: np.ndarray) -> np.ndarray:
     return np.abs(central_difference(function, x, STEP_PX)).sum(axis=0)
 
 
-def evaluate(row: Table1Row, cam1, cam2, u1, v1, u2) -> dict:
+def evaluate(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike) -> dict:
     """Row and general solver at ``N`` correspondences: arrays ``z_row, z_general, v2_row, v2_general``."""
     u1, v1, u2 = (np.asarray(a, dtype=np.float64) for a in (u1, v1, u2))
     z_general, v2_general = _general(cam1, cam2, u1, v1, u2)
@@ -183,7 +191,7 @@ def evaluate(row: Table1Row, cam1, cam2, u1, v1, u2) -> dict:
             "v2_row": row.curve(cam1, cam2, u1, v1, u2), "v2_general": v2_general}
 
 
-def check_table1(row: Table1Row, cam1, cam2, stereo, limits: Thresholds = THRESHOLDS) -> None:
+def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, stereo: Sequence[StereoMatch], limits: Thresholds = THRESHOLDS) -> None:
     """Fill ``record["table1"]`` of each feature seen by both cameras (in place).
 
     Parameters
