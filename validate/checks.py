@@ -39,6 +39,8 @@ from pushbroom.trajectory import POSE_FIELDS
 
 from .detect import Detection
 from .jacobian import central_difference
+from .results import (CameraResult, Distance, EpipolarResult, FeatureResult, ObservationResult, StructurePoint,
+                      StructureResult)
 from .rules import MARKER_RULES, RULES, TABLE1_RULES, CheckResult, feature_failures, rule_values
 from .table1 import Table1Row, check_table1, table1_row
 from .thresholds import THRESHOLDS, Thresholds
@@ -88,11 +90,11 @@ class Pair:
 
 @dataclass(frozen=True)
 class StereoMatch:
-    """A feature seen by both cameras: its report ``record`` (filled in place by the stereo
-    checks), the first truth :class:`~core.observations.Observation` in each image and the
-    detection matched to each (None: not detected)."""
+    """A feature seen by both cameras: its :class:`~validate.results.FeatureResult` (filled in
+    place by the stereo and Table 1 checks), the first truth :class:`~core.observations.Observation`
+    in each image and the detection matched to each (None: not detected)."""
 
-    record: dict
+    record: FeatureResult
     truth1: Observation
     truth2: Observation
     blob1: Detection | None
@@ -166,28 +168,13 @@ def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
     return matches, unexpected
 
 
-def _projection(camera, feature, truth: Observation, blob) -> dict:
-    """One observation's record: truth, reprojection by the camera under test, detection."""
+def _projection(camera, feature, truth: Observation, blob) -> ObservationResult:
+    """One observation's result: truth, reprojection by the camera under test, detection."""
     obs = camera.project(feature.position[None])
     near = [
         float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible) if ok
     ]
-    record = {
-        "truth": {"u": truth.u, "v": truth.v, "depth": truth.depth},
-        "reprojection_px": min(near) if near else float("inf"),
-        "detected": None,
-        "error_px": None,
-        "du": None,
-        "dv": None,
-        "cut_off": False,
-    }
-    if blob is not None:
-        record["detected"] = {"u": blob.u, "v": blob.v, "area": blob.area, "touches_border": blob.touches_border}
-        record["du"] = blob.u - truth.u
-        record["dv"] = blob.v - truth.v
-        record["error_px"] = float(np.hypot(record["du"], record["dv"]))
-        record["cut_off"] = bool(blob.touches_border)
-    return record
+    return ObservationResult(truth=truth, reprojection_px=min(near) if near else float("inf"), detected=blob)
 
 
 def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
@@ -211,7 +198,7 @@ class PairResult:
     ----------
     name : str
     checks : dict              check name -> :class:`~validate.rules.CheckResult`, in the report's order
-    features : list of dict    the per-feature records (docs/validate.md), ``failures`` filled in
+    features : list of FeatureResult   per feature (:mod:`validate.results`), ``failures`` filled in
     unexpected : list of dict  marker blobs far from every truth observation of their feature
     table1_row : Table1Row or None   the Table 1 row checked
     table1_skipped : str or None     why no row was checked
@@ -219,7 +206,7 @@ class PairResult:
 
     name: str
     checks: dict[str, CheckResult]
-    features: list[dict]
+    features: list[FeatureResult]
     unexpected: list[dict]
     table1_row: Table1Row | None = None
     table1_skipped: str | None = None
@@ -239,7 +226,7 @@ class PairResult:
             "name": self.name,
             "passed": self.passed,
             "checks": {name: check.as_dict() for name, check in self.checks.items()},
-            "features": self.features,
+            "features": [f.as_dict() for f in self.features],
             "unexpected_detections": self.unexpected,
             "table1": {
                 "row": None if row is None else row.row,
@@ -280,7 +267,8 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
     unexpected_all = []
     stereo: list[StereoMatch] = []
     for feature in pair.features:
-        record = {"id": feature.id, "name": feature.name, "position": [float(x) for x in feature.position]}
+        record = FeatureResult(id=feature.id, name=feature.name, position=tuple(float(x) for x in feature.position),
+                               cameras={})
         chosen = []
         for index, (key, camera) in enumerate(zip(CAMERA_NAMES, pair.cameras, strict=True)):
             truth = tuple(pair.truth[index].get(feature.id, ()))
@@ -290,12 +278,9 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
                 {"camera": key, "id": feature.id, "u": b.u, "v": b.v, "touches_border": b.touches_border}
                 for b in unexpected
             ]
-            record[key] = {
-                "declared_not_seen": feature.id in pair.not_seen[index],
-                "observations": [
-                    _projection(camera, feature, obs, blob) for obs, blob in zip(truth, matches)
-                ],
-            }
+            record.cameras[key] = CameraResult(
+                declared_not_seen=feature.id in pair.not_seen[index],
+                observations=tuple(_projection(camera, feature, obs, blob) for obs, blob in zip(truth, matches)))
             chosen.append((truth[0], matches[0]) if truth else (None, None))
         (truth1, blob1), (truth2, blob2) = chosen
         if truth1 is not None and truth2 is not None:
@@ -312,19 +297,17 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
     if row is not None:
         check_table1(row, cam1, cam2, stereo, limits)
     for record in features:
-        record["failures"] = feature_failures(record, limits)
-        record["passed"] = not record["failures"]
+        record.failures = feature_failures(record, limits)
     checks = summarise(features, unexpected_all, limits, table1=row is not None)
     return PairResult(name=pair.name, checks=checks, features=features, unexpected=unexpected_all,
                       table1_row=row, table1_skipped=reason)
 
 
-def _distances(cam_a, cam_b, ua, va, ub, vb) -> list[dict]:
+def _distances(cam_a, cam_b, ua, va, ub, vb, gains=None) -> list[Distance]:
     distance = distance_to_curve(cam_a, cam_b, ua, va, ub, vb)
-    return [
-        {"v_residual": float(r), "perpendicular": float(p)}
-        for r, p in zip(np.asarray(distance.v_residual), np.asarray(distance.perpendicular))
-    ]
+    residuals, perpendiculars = np.asarray(distance.v_residual), np.asarray(distance.perpendicular)
+    gains = [None] * len(residuals) if gains is None else [float(g) for g in gains]
+    return [Distance(float(r), float(p), g) for r, p, g in zip(residuals, perpendiculars, gains, strict=True)]
 
 
 def epipolar_noise_gain(cam_a: PushbroomCamera, cam_b: PushbroomCamera, ua: ArrayLike, va: ArrayLike, ub: ArrayLike, vb: ArrayLike) -> np.ndarray:
@@ -360,44 +343,35 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
     if detected:
         d1 = np.array([[stereo[n].blob1.u, stereo[n].blob1.v] for n in detected])
         d2 = np.array([[stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
-        det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])))
-        det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])))
         gain_12 = epipolar_noise_gain(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         gain_21 = epipolar_noise_gain(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])
-        for n, g12, g21 in zip(detected, gain_12, gain_21):
-            det_12[n]["noise_gain"] = float(g12)
-            det_21[n]["noise_gain"] = float(g21)
+        det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1], gain_12),
+                          strict=True))
+        det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1], gain_21),
+                          strict=True))
         structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         det_points = dict(zip(detected, structure.points))
         det_lsq = dict(zip(detected, structure.points_lsq))
     for n, match in enumerate(stereo):
         record, blob1, blob2 = match.record, match.blob1, match.blob2
-        position = np.array(record["position"])
+        position = np.array(record.position)
         depth = match.truth1.depth
-        record["epipolar"] = {
-            "1to2": {"truth": truth_12[n], "detected": det_12.get(n)},
-            "2to1": {"truth": truth_21[n], "detected": det_21.get(n)},
-        }
+        record.epipolar = {"1to2": EpipolarResult(truth_12[n], det_12.get(n)),
+                           "2to1": EpipolarResult(truth_21[n], det_21.get(n))}
         error_truth = float(np.linalg.norm(truth_points[n] - position))
-        entry = {
-            "depth_m": depth,
-            "truth": {"point": truth_points[n].tolist(), "error_m": error_truth, "relative": error_truth / depth},
-            "detected": None,
-        }
+        truth = StructurePoint(point=tuple(truth_points[n].tolist()), error_m=error_truth, relative=error_truth / depth)
+        found = None
         if n in det_points:
             error = float(np.linalg.norm(det_points[n] - position))
-            entry["detected"] = {
-                "point": det_points[n].tolist(),
-                "error_m": error,
-                "relative": error / depth,
-                "bound_m": limits.structure_detected_bound_factor
+            found = StructurePoint(
+                point=tuple(det_points[n].tolist()), error_m=error, relative=error / depth,
+                bound_m=limits.structure_detected_bound_factor
                 * _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits),
-                "lsq_error_m": float(np.linalg.norm(det_lsq[n] - position)),
-            }
-        record["structure"] = entry
+                lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)))
+        record.structure = StructureResult(depth_m=depth, truth=truth, detected=found)
 
 
-def _rms_check(features: list[dict], limits: Thresholds) -> CheckResult:
+def _rms_check(features: list[FeatureResult], limits: Thresholds) -> CheckResult:
     """The aggregate epipolar check: RMS of the detected distances vs. detection noise.
 
     ``distances``: every detected perpendicular distance, both directions (px, the values of
@@ -412,10 +386,10 @@ def _rms_check(features: list[dict], limits: Thresholds) -> CheckResult:
     ``epipolar_detected_px``.
     """
     values = [v for v in rule_values(RULES["epipolar_detected"], features) if v is not None]
-    gains = [e["detected"].get("noise_gain", float("nan")) for r in features if "epipolar" in r
-             for e in (r["epipolar"]["1to2"], r["epipolar"]["2to1"]) if e["detected"] is not None]
-    offsets = [d for r in features for key in CAMERA_NAMES for o in r[key]["observations"]
-               if o["detected"] is not None and not o["cut_off"] for d in (o["du"], o["dv"])]
+    gains = [float("nan") if e.detected.noise_gain is None else e.detected.noise_gain
+             for r in features if r.epipolar is not None for e in r.epipolar.values() if e.detected is not None]
+    offsets = [d for r in features for key in CAMERA_NAMES for o in r.cameras[key].observations
+               if o.detected is not None and not o.cut_off for d in (o.du, o.dv)]
     sigma = max(float(np.sqrt(np.mean(np.square(offsets)))) if offsets else float("nan"),
                 limits.detection_noise_floor_px)
     expected = sigma * float(np.sqrt(np.mean(np.square(gains)))) if gains else float("nan")
@@ -427,7 +401,7 @@ def _rms_check(features: list[dict], limits: Thresholds) -> CheckResult:
                        extra={"detection_sigma_px": sigma, "expected_px": expected})
 
 
-def summarise(features: list[dict], unexpected: list[dict], limits: Thresholds, *,
+def summarise(features: list[FeatureResult], unexpected: list[dict], limits: Thresholds, *,
               table1: bool = False) -> dict[str, CheckResult]:
     """The pair's checks from its feature records: one :class:`~validate.rules.CheckResult` per rule.
 
@@ -451,7 +425,7 @@ def summarise(features: list[dict], unexpected: list[dict], limits: Thresholds, 
         elif rule.name == "epipolar_detected_rms":
             checks[rule.name] = _rms_check(features, limits)
         elif rule.name == "features":
-            both = sum("structure" in r and r["structure"]["detected"] is not None for r in features)
+            both = sum(r.structure is not None and r.structure.detected is not None for r in features)
             checks[rule.name] = CheckResult.of_count(rule, both, both, limits, at_least=True)
         else:  # a new whole-pair rule needs its own summary here
             raise AssertionError(f"rule {rule.name}: no summary")

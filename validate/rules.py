@@ -17,13 +17,16 @@ the checks of :mod:`validate.dense` (whole-pair checks).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
 import numpy as np
 
 from core import CAMERA_NAMES
 
 from .table1 import worst_relative
+
+if TYPE_CHECKING:
+    from .results import FeatureResult, ObservationResult, StructureResult
 
 #: Where a per-feature rule takes its values from, in the order a feature's record is walked:
 #: each camera's observations (``"projection"``: what the camera under test predicts, then
@@ -45,8 +48,9 @@ class Rule:
     scope : str           one of :data:`SCOPES`: where its per-feature values come from
     label : str           a failing feature's entry in ``failures``: ``{camera}``, ``{direction}``
                           are filled in (per-feature rules only)
-    measure : callable    ``entry -> value or None`` for per-feature rules (None: not measured
-                          there); a value above the threshold or not finite fails
+    measure : callable    ``entry -> value or None`` for per-feature rules, ``entry`` one of the
+                          scope's parts of a :class:`validate.results.FeatureResult` (None: not
+                          measured there); a value above the threshold or not finite fails
     absent : bool         the rule counts entries whose ``measure`` is True (a missing
                           detection) and passes at zero, instead of judging values
     """
@@ -57,7 +61,7 @@ class Rule:
     reason: str
     scope: str = "pair"
     label: str = ""
-    measure: Callable[[dict], Any] | None = None
+    measure: Callable[[Any], Any] | None = None
     absent: bool = False
 
     def __post_init__(self):
@@ -132,19 +136,14 @@ def _worst(*values) -> float:
     return max(values) if all(np.isfinite(values)) else float("inf")
 
 
-def _detected(key: str):
-    """``entry["detected"][key]`` (None when nothing was detected)."""
-    return lambda entry: None if entry["detected"] is None else entry["detected"][key]
-
-
-def _judged_error(obs: dict):
+def _judged_error(obs: ObservationResult):
     """A matched, uncut detection's error; None when missing or cut by the image edge (not judged)."""
-    return None if obs["detected"] is None or obs["cut_off"] else obs["error_px"]
+    return None if obs.detected is None or obs.cut_off else obs.error_px
 
 
-def _structure_ratio(entry: dict):
-    detected = entry["detected"]
-    return None if detected is None else detected["error_m"] / max(detected["bound_m"], 1e-300)
+def _structure_ratio(entry: StructureResult):
+    detected = entry.detected
+    return None if detected is None else detected.error_m / max(detected.bound_m, 1e-300)
 
 
 #: The checks of one pair from its markers (``validate.checks``), in the order of the report.
@@ -154,26 +153,26 @@ MARKER_RULES: tuple[Rule, ...] = (
          scope="detection", label="{camera}.detection", measure=_judged_error),
     Rule("missing_detections", lambda t: 0, "count",
          "every observation the geometry predicts has a marker blob in the image",
-         scope="detection", label="{camera}.missing_detection", measure=lambda obs: obs["detected"] is None,
+         scope="detection", label="{camera}.missing_detection", measure=lambda obs: obs.detected is None,
          absent=True),
     Rule("unexpected_detections", lambda t: 0, "count",
          "no marker blob where the geometry predicts none (blobs cut by the image edge are listed, not judged)"),
     Rule("reprojection", lambda t: t.reprojection_px, "px",
          "the camera under test projects the feature where the renderer did",
-         scope="projection", label="{camera}.reprojection", measure=lambda obs: obs["reprojection_px"]),
+         scope="projection", label="{camera}.reprojection", measure=lambda obs: obs.reprojection_px),
     Rule("epipolar_truth", lambda t: t.epipolar_truth_px, "px",
          "the true partner lies on the epipolar curve of the true point (the geometry alone)",
          scope="direction", label="epipolar_truth.{direction}",
-         measure=lambda e: _worst(abs(e["truth"]["v_residual"]), e["truth"]["perpendicular"])),
+         measure=lambda e: _worst(abs(e.truth.v_residual), e.truth.perpendicular)),
     Rule("epipolar_detected", lambda t: t.epipolar_detected_px, "px",
          "the detected partner lies near the epipolar curve of the detected point (the whole chain)",
          scope="direction", label="epipolar_detected.{direction}",
-         measure=lambda e: None if e["detected"] is None else _worst(e["detected"]["perpendicular"])),
+         measure=lambda e: None if e.detected is None else _worst(e.detected.perpendicular)),
     Rule("epipolar_detected_rms", lambda t: t.epipolar_rms_factor, "px RMS",
          "the detected distances are no larger than the detection noise explains (a small systematic error)"),
     Rule("structure_truth", lambda t: t.structure_truth_relative, "relative to depth",
          "Eq. 11 recovers the known point from the true correspondence",
-         scope="structure", label="structure_truth", measure=lambda e: e["truth"]["relative"]),
+         scope="structure", label="structure_truth", measure=lambda e: e.truth.relative),
     Rule("structure_detected", lambda t: 1.0, "error / bound",
          "the point from the detected correspondence is within the first-order bound of detection errors",
          scope="structure", label="structure_detected", measure=_structure_ratio),
@@ -185,13 +184,14 @@ MARKER_RULES: tuple[Rule, ...] = (
 TABLE1_RULES: tuple[Rule, ...] = (
     Rule("table1_truth", lambda t: t.table1_relative, "relative",
          "the row's closed forms agree with the general solver at the true correspondence",
-         scope="table1", label="table1_truth", measure=lambda e: worst_relative(e["truth"])),
+         scope="table1", label="table1_truth", measure=lambda e: worst_relative(e.truth)),
     Rule("table1_detected", lambda t: t.table1_relative, "relative",
          "... and at the detected correspondence",
-         scope="table1", label="table1_detected", measure=lambda e: worst_relative(e["detected"])),
+         scope="table1", label="table1_detected", measure=lambda e: worst_relative(e.detected)),
     Rule("table1_detected_bound", lambda t: 1.0, "error / bound",
          "the row's depth and curve at the detected correspondence are within the detection-driven bound",
-         scope="table1", label="table1_detected_bound", measure=_detected("bound_ratio")),
+         scope="table1", label="table1_detected_bound",
+         measure=lambda e: None if e.detected is None else e.detected["bound_ratio"]),
 )
 
 #: The dense checks (``validate.dense``), in the order of the report.
@@ -212,7 +212,8 @@ DENSE_RULES: tuple[Rule, ...] = (
 RULES: Mapping[str, Rule] = {rule.name: rule for rule in MARKER_RULES + TABLE1_RULES + DENSE_RULES}
 
 
-def feature_failures(record: dict, limits: Any, rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES) -> list[str]:
+def feature_failures(record: FeatureResult, limits: Any,
+                     rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES) -> list[str]:
     """A feature's ``failures``: the label of each per-feature rule it fails, in record order.
 
     Each camera's observations in turn (per observation: projection, then detection rules),
@@ -221,38 +222,38 @@ def feature_failures(record: dict, limits: Any, rules: Iterable[Rule] = MARKER_R
     rules = [rule for rule in rules if rule.scope != "pair"]
     failures = []
     for camera in CAMERA_NAMES:
-        for obs in record[camera]["observations"]:
+        for obs in record.cameras[camera].observations:
             for scope in ("projection", "detection"):
                 failures += [rule.label.format(camera=camera) for rule in rules
                              if rule.scope == scope and _judged_fails(rule, obs, limits)]
-    if "epipolar" in record:
-        for direction in ("1to2", "2to1"):
-            entry = record["epipolar"][direction]
+    if record.epipolar is not None:
+        for direction, entry in record.epipolar.items():
             failures += [rule.label.format(direction=direction) for rule in rules
                          if rule.scope == "direction" and _judged_fails(rule, entry, limits)]
     for scope in ("structure", "table1"):
-        if scope in record:
-            failures += [rule.label for rule in rules
-                         if rule.scope == scope and _judged_fails(rule, record[scope], limits)]
+        entry = getattr(record, scope)
+        if entry is not None:
+            failures += [rule.label for rule in rules if rule.scope == scope and _judged_fails(rule, entry, limits)]
     return failures
 
 
-def _judged_fails(rule: Rule, entry: dict, limits) -> bool:
+def _judged_fails(rule: Rule, entry, limits) -> bool:
     value = rule.measure(entry)
     if value is None and not rule.absent:
         return False  # not measured here (no detection, cut by the edge)
     return rule.fails(value, limits)
 
 
-def rule_values(rule: Rule, records: Iterable[dict]) -> list:
+def rule_values(rule: Rule, records: Iterable[FeatureResult]) -> list:
     """Every value a per-feature rule measures over the pair's feature records (None: not measured)."""
     values = []
     for record in records:
         if rule.scope in ("projection", "detection"):
-            entries = [obs for camera in CAMERA_NAMES for obs in record[camera]["observations"]]
+            entries = [obs for camera in CAMERA_NAMES for obs in record.cameras[camera].observations]
         elif rule.scope == "direction":
-            entries = [record["epipolar"][d] for d in ("1to2", "2to1")] if "epipolar" in record else []
+            entries = list(record.epipolar.values()) if record.epipolar is not None else []
         else:
-            entries = [record[rule.scope]] if rule.scope in record else []
+            entry = getattr(record, rule.scope)
+            entries = [] if entry is None else [entry]
         values += [rule.measure(entry) for entry in entries]
     return values

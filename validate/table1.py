@@ -49,6 +49,7 @@ from pushbroom.epipolar import epipolar_curve
 from pushbroom.structure import structure_from_correspondence
 
 from .jacobian import central_difference
+from .results import Table1Result
 from .thresholds import THRESHOLDS, Thresholds
 
 from typing import TYPE_CHECKING
@@ -192,7 +193,7 @@ def evaluate(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: A
 
 
 def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, stereo: Sequence[StereoMatch], limits: Thresholds = THRESHOLDS) -> None:
-    """Fill ``record["table1"]`` of each feature seen by both cameras (in place).
+    """Fill ``record.table1`` (:class:`validate.results.Table1Result`) of each feature seen by both cameras (in place).
 
     Parameters
     ----------
@@ -217,7 +218,7 @@ def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, s
         z_bound = _gradient_sum(lambda x: row.depth(cam1, cam2, x[:, 0], x[:, 1]), d[:, [0, 2]]) * limits.detection_px
         v_bound = (_gradient_sum(lambda x: row.curve(cam1, cam2, x[:, 0], x[:, 1], x[:, 2]), d[:, :3]) + 1.0) \
             * limits.detection_px
-        z_true = np.array([stereo[n].record["position"][2] for n in detected])
+        z_true = np.array([stereo[n].record.position[2] for n in detected])
         factor = limits.table1_detected_bound_factor
         for k, n in enumerate(detected):
             depth = t1[n, 2]
@@ -230,7 +231,7 @@ def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, s
                                        v_error / max(entry["v2_bound_px"], 1e-300))
             det[n] = entry
     for n, match in enumerate(stereo):
-        match.record["table1"] = {"truth": _values(truth, n, t1[n, 2], height2), "detected": det.get(n)}
+        match.record.table1 = Table1Result(truth=_values(truth, n, t1[n, 2], height2), detected=det.get(n))
 
 
 def _values(values: dict, k: int, depth: float, height2: float) -> dict:
