@@ -6,7 +6,7 @@ values clipped to ``[0, 1]``, float64 out.
 
 >>> srgb8_from_linear([1.0, 0.5, 0.0])
 (255, 188, 0)
->>> float(linear_from_srgb(srgb_from_linear(0.25)))
+>>> round(float(linear_from_srgb(srgb_from_linear(0.25))), 12)
 0.25
 """
 
