@@ -37,8 +37,11 @@ class Marker:
 
     def as_dict(self) -> dict:
         """The sidecar's ``marker`` table (``hue`` only when known)."""
-        data = {"radius": float(self.radius), "rgb": [float(x) for x in self.rgb],
-                "srgb8": [int(x) for x in self.srgb8]}
+        data = {
+            "radius": float(self.radius),
+            "rgb": [float(x) for x in self.rgb],
+            "srgb8": [int(x) for x in self.srgb8],
+        }
         if self.hue is not None:
             data["hue"] = float(self.hue)
         return data
@@ -68,5 +71,9 @@ class Feature:
 
     def as_dict(self) -> dict:
         """``id``, ``name``, ``position``, ``marker`` as the sidecar writes them."""
-        return {"id": int(self.id), "name": str(self.name), "position": [float(x) for x in self.position],
-                "marker": self.marker.as_dict()}
+        return {
+            "id": int(self.id),
+            "name": str(self.name),
+            "position": [float(x) for x in self.position],
+            "marker": self.marker.as_dict(),
+        }

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pushbroom import Observations
 
 from .features import Feature, Marker
-
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from typing import Any
@@ -61,28 +60,49 @@ class Observation:
 
     def as_dict(self) -> dict:
         """The sidecar's observation table (null for an undefined number)."""
-        return {"u": finite_or_none(self.u), "v": finite_or_none(self.v), "depth": finite_or_none(self.depth),
-                "in_front": bool(self.in_front), "on_detector": bool(self.on_detector),
-                "in_time": bool(self.in_time), "visible": bool(self.visible)}
+        return {
+            "u": finite_or_none(self.u),
+            "v": finite_or_none(self.v),
+            "depth": finite_or_none(self.depth),
+            "in_front": bool(self.in_front),
+            "on_detector": bool(self.on_detector),
+            "in_time": bool(self.in_time),
+            "visible": bool(self.visible),
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> Observation:
         """From a sidecar table already checked by :meth:`core.sidecar.Sidecar.load` (null: NaN)."""
+
         def number(key):
             return float("nan") if data[key] is None else float(data[key])
 
-        return cls(u=number("u"), v=number("v"), depth=number("depth"), in_front=bool(data["in_front"]),
-                   on_detector=bool(data["on_detector"]), in_time=bool(data["in_time"]),
-                   visible=bool(data["visible"]))
+        return cls(
+            u=number("u"),
+            v=number("v"),
+            depth=number("depth"),
+            in_front=bool(data["in_front"]),
+            on_detector=bool(data["on_detector"]),
+            in_time=bool(data["in_time"]),
+            visible=bool(data["visible"]),
+        )
 
 
 def per_point(obs: Observations, count: int) -> list[list[Observation]]:
     """``pushbroom.Observations`` of ``count`` points -> each point's observations, in root order."""
     points: list[list[Observation]] = [[] for _ in range(count)]
     for m in range(len(obs)):
-        points[int(obs.point[m])].append(Observation(
-            u=float(obs.u[m]), v=float(obs.v[m]), depth=float(obs.depth[m]), in_front=bool(obs.in_front[m]),
-            on_detector=bool(obs.on_detector[m]), in_time=bool(obs.in_time[m]), visible=bool(obs.visible[m])))
+        points[int(obs.point[m])].append(
+            Observation(
+                u=float(obs.u[m]),
+                v=float(obs.v[m]),
+                depth=float(obs.depth[m]),
+                in_front=bool(obs.in_front[m]),
+                on_detector=bool(obs.on_detector[m]),
+                in_time=bool(obs.in_time[m]),
+                visible=bool(obs.visible[m]),
+            )
+        )
     return points
 
 

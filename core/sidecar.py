@@ -19,9 +19,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -66,8 +67,12 @@ def camera_block(camera: PushbroomCamera, spec: dict | None) -> dict:
     poses = camera.trajectory.poses(columns)
     cam_from_world, _ = camera.frames(columns)
     return {
-        "intrinsics": {"f": float(camera.f), "p_v": float(camera.p_v), "height": int(camera.height),
-                       "width": int(camera.width)},
+        "intrinsics": {
+            "f": float(camera.f),
+            "p_v": float(camera.p_v),
+            "height": int(camera.height),
+            "width": int(camera.width),
+        },
         "spec": spec,
         "trajectory": {
             "spec": None if spec is None else spec.get("trajectory"),
@@ -84,9 +89,17 @@ def as_feature(feature) -> Feature:
     if isinstance(feature, Feature) and isinstance(feature.marker, Marker):
         return feature
     marker = feature.marker
-    return Feature(id=int(feature.id), name=str(feature.name), position=np.asarray(feature.position, dtype=np.float64),
-                   marker=Marker(radius=float(marker.radius), rgb=tuple(float(x) for x in marker.rgb),
-                                 srgb8=tuple(int(x) for x in marker.srgb8), hue=getattr(marker, "hue", None)))
+    return Feature(
+        id=int(feature.id),
+        name=str(feature.name),
+        position=np.asarray(feature.position, dtype=np.float64),
+        marker=Marker(
+            radius=float(marker.radius),
+            rgb=tuple(float(x) for x in marker.rgb),
+            srgb8=tuple(int(x) for x in marker.srgb8),
+            hue=getattr(marker, "hue", None),
+        ),
+    )
 
 
 def observe(camera: PushbroomCamera, features: Iterable) -> tuple[ObservedFeature, ...]:
@@ -192,19 +205,38 @@ class Sidecar:
     # --- writing
 
     @classmethod
-    def build(cls, *, scenario: dict, camera_name: str, camera: PushbroomCamera, camera_spec: dict | None,
-              features: Iterable, image: dict, render: dict, povray: dict, scene_text: str, scene_file: str,
-              not_seen: Iterable[int] = ()) -> Sidecar:
+    def build(
+        cls,
+        *,
+        scenario: dict,
+        camera_name: str,
+        camera: PushbroomCamera,
+        camera_spec: dict | None,
+        features: Iterable,
+        image: dict,
+        render: dict,
+        povray: dict,
+        scene_text: str,
+        scene_file: str,
+        not_seen: Iterable[int] = (),
+    ) -> Sidecar:
         """The sidecar of one rendered camera; the observations are computed here (``camera.project``)."""
-        return cls(camera_record=CameraRecord.of(camera_name, camera, camera_spec),
-                   features=observe(camera, features), scenario=scenario, image_record=image, render=render,
-                   povray=povray, scene={"file": scene_file, "sha256": sha256_text(scene_text), "text": scene_text},
-                   not_seen=tuple(int(i) for i in not_seen))
+        return cls(
+            camera_record=CameraRecord.of(camera_name, camera, camera_spec),
+            features=observe(camera, features),
+            scenario=scenario,
+            image_record=image,
+            render=render,
+            povray=povray,
+            scene={"file": scene_file, "sha256": sha256_text(scene_text), "text": scene_text},
+            not_seen=tuple(int(i) for i in not_seen),
+        )
 
     def as_dict(self) -> dict:
         """Plain data, every field of docs/render.md (strict-JSON-able: undefined numbers are None)."""
         return {
-            "format": FORMAT, "version": VERSION,
+            "format": FORMAT,
+            "version": VERSION,
             "scenario": self.scenario,
             "camera": self.camera_record.as_dict(),
             "image": self.image_record,
@@ -248,8 +280,19 @@ def write_json(path: Path, data: dict) -> Path:
 
 
 #: The top-level fields :meth:`Sidecar.as_dict` writes itself; others are kept in ``extra``.
-_OWN_FIELDS = ("format", "version", "scenario", "camera", "image", "features", "not_seen",
-               "samples_per_column", "render", "povray", "scene")
+_OWN_FIELDS = (
+    "format",
+    "version",
+    "scenario",
+    "camera",
+    "image",
+    "features",
+    "not_seen",
+    "samples_per_column",
+    "render",
+    "povray",
+    "scene",
+)
 
 
 def _get(data, key: str, kind, source: str, where: str):
@@ -276,15 +319,20 @@ def _array(data, key: str, shape: tuple, source: str, where: str) -> np.ndarray:
     flat = value
     for _ in range(len(shape) - 1):
         flat = [item for row in flat if isinstance(row, list) for item in row]
-    if array is None or array.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, array.shape)) \
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in flat):
+    if (
+        array is None
+        or array.ndim != len(shape)
+        or any(n not in (-1, m) for n, m in zip(shape, array.shape, strict=True))
+        or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in flat)
+    ):
         wanted = " x ".join("N" if n == -1 else str(n) for n in shape)
         found = "not a regular array of numbers" if array is None else f"shape {array.shape}"
         raise SidecarError(f"{source}: {where}{key}: expected a {wanted} array of numbers, got {found}")
     bad = ~np.isfinite(array)
     if bad.any():
-        raise SidecarError(f"{source}: {where}{key}: expected finite numbers, got {int(bad.sum())} "
-                           f"non-finite of {array.size}")
+        raise SidecarError(
+            f"{source}: {where}{key}: expected finite numbers, got {int(bad.sum())} non-finite of {array.size}"
+        )
     return array
 
 
@@ -301,8 +349,10 @@ def _rebuild_trajectory(trajectory: dict, width: int, source: str, trajectory_fr
     if not isinstance(spec, dict):
         raise SidecarError(f"{source}: {where}spec: expected a table or null, got {type(spec).__name__}")
     if trajectory_from_spec is None:
-        raise TypeError(f"Sidecar.load({source}): {where}spec is a trajectory table: pass trajectory_from_spec "
-                        "(scenes.trajectory_from_spec; render.load_sidecar does)")
+        raise TypeError(
+            f"Sidecar.load({source}): {where}spec is a trajectory table: pass trajectory_from_spec "
+            "(scenes.trajectory_from_spec; render.load_sidecar does)"
+        )
     try:
         rebuilt = trajectory_from_spec(spec, width)
         rebuilt_poses = rebuilt.poses(np.arange(width, dtype=np.float64))
@@ -311,8 +361,10 @@ def _rebuild_trajectory(trajectory: dict, width: int, source: str, trajectory_fr
     # Both come from the same trajectory when render wrote them (JSON floats round-trip).
     worst = float(np.max(np.abs(rebuilt_poses - poses))) if width else 0.0
     if not worst <= POSE_AGREEMENT:
-        raise SidecarError(f"{source}: {where}column_poses: differ from the poses {where}spec gives by up "
-                           f"to {worst:.3g} (the sidecar is inconsistent)")
+        raise SidecarError(
+            f"{source}: {where}column_poses: differ from the poses {where}spec gives by up "
+            f"to {worst:.3g} (the sidecar is inconsistent)"
+        )
     return rebuilt
 
 
@@ -378,8 +430,9 @@ def _load(path: Path, trajectory_from_spec) -> Sidecar:
         raise SidecarError(f"{source}: camera.intrinsics.width: expected a whole number >= 1, got {width}")
     if "spec" not in camera_data:
         raise SidecarError(f"{source}: camera.spec: missing")
-    trajectory = _rebuild_trajectory(_get(camera_data, "trajectory", dict, source, "camera."), width, source,
-                                     trajectory_from_spec)
+    trajectory = _rebuild_trajectory(
+        _get(camera_data, "trajectory", dict, source, "camera."), width, source, trajectory_from_spec
+    )
     try:
         camera = PushbroomCamera(f=f, height=height, trajectory=trajectory, p_v=p_v)
     except ValueError as error:
@@ -395,15 +448,22 @@ def _load(path: Path, trajectory_from_spec) -> Sidecar:
             position = _array(item, "position", (3,), source, where)
         except SidecarError:
             if isinstance(item.get("position"), list) and len(item["position"]) != 3:
-                raise SidecarError(f"{source}: {where}position: expected 3 numbers, got "
-                                   f"{len(item['position'])}") from None
+                raise SidecarError(
+                    f"{source}: {where}position: expected 3 numbers, got {len(item['position'])}"
+                ) from None
             raise
         marker = _marker(item, source, where)
-        observations = tuple(_observation(obs, source, f"{where}observations[{m}].")
-                             for m, obs in enumerate(_get(item, "observations", list, source, where)))
+        observations = tuple(
+            _observation(obs, source, f"{where}observations[{m}].")
+            for m, obs in enumerate(_get(item, "observations", list, source, where))
+        )
         position.flags.writeable = False
-        feature = Feature(id=_get(item, "id", int, source, where), name=_get(item, "name", str, source, where),
-                          position=position, marker=marker)
+        feature = Feature(
+            id=_get(item, "id", int, source, where),
+            name=_get(item, "name", str, source, where),
+            position=position,
+            marker=marker,
+        )
         features.append(ObservedFeature(feature, observations))
     ids = [feature.id for feature in features]
     if len(set(ids)) != len(ids):
@@ -421,8 +481,17 @@ def _load(path: Path, trajectory_from_spec) -> Sidecar:
     if found != (width, height):
         raise SidecarError(f"{source}: image: {found[0]} x {found[1]}, the intrinsics say {width} x {height}")
     block = {key: value for key, value in camera_data.items() if key != "name"}
-    return Sidecar(camera_record=CameraRecord(name=name, camera=camera, spec=camera_data["spec"], block=block),
-                   features=tuple(features), scenario=scenario, image_record=image, render=settings,
-                   povray=data.get("povray"), scene=scene, not_seen=tuple(not_seen),
-                   samples_per_column=data.get("samples_per_column"),
-                   extra={key: value for key, value in data.items() if key not in _OWN_FIELDS}, path=path, raw=data)
+    return Sidecar(
+        camera_record=CameraRecord(name=name, camera=camera, spec=camera_data["spec"], block=block),
+        features=tuple(features),
+        scenario=scenario,
+        image_record=image,
+        render=settings,
+        povray=data.get("povray"),
+        scene=scene,
+        not_seen=tuple(not_seen),
+        samples_per_column=data.get("samples_per_column"),
+        extra={key: value for key, value in data.items() if key not in _OWN_FIELDS},
+        path=path,
+        raw=data,
+    )

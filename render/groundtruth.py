@@ -18,8 +18,17 @@ import numpy as np
 
 from core import sidecar as _sidecar
 from core.observations import OBSERVATION_FIELDS, ObservedFeature, finite_or_none, per_point
-from core.sidecar import (FORMAT, POSE_AGREEMENT, SAMPLES_PER_COLUMN, VERSION, Sidecar, SidecarError,
-                          camera_block, sha256_text, write_json)
+from core.sidecar import (
+    FORMAT,
+    POSE_AGREEMENT,
+    SAMPLES_PER_COLUMN,
+    VERSION,
+    Sidecar,
+    SidecarError,
+    camera_block,
+    sha256_text,
+    write_json,
+)
 from pushbroom import PushbroomCamera
 
 from . import images
@@ -31,9 +40,25 @@ GroundTruth = Sidecar
 FeatureTruth = ObservedFeature
 _finite_or_none = finite_or_none
 
-__all__ = ["FORMAT", "OBSERVATION_FIELDS", "POSE_AGREEMENT", "SAMPLES_PER_COLUMN", "VERSION", "FeatureTruth",
-           "GroundTruth", "ImageProblem", "SidecarError", "build_sidecar", "camera_block", "features_block",
-           "image_problem", "load_sidecar", "observations_of", "sha256_text", "write_json"]
+__all__ = [
+    "FORMAT",
+    "OBSERVATION_FIELDS",
+    "POSE_AGREEMENT",
+    "SAMPLES_PER_COLUMN",
+    "VERSION",
+    "FeatureTruth",
+    "GroundTruth",
+    "ImageProblem",
+    "SidecarError",
+    "build_sidecar",
+    "camera_block",
+    "features_block",
+    "image_problem",
+    "load_sidecar",
+    "observations_of",
+    "sha256_text",
+    "write_json",
+]
 
 
 def observations_of(camera: PushbroomCamera, positions: np.ndarray) -> list[list[dict]]:
@@ -48,13 +73,34 @@ def features_block(camera: PushbroomCamera, features) -> list[dict]:
     return [f.as_dict() for f in _sidecar.observe(camera, features)]
 
 
-def build_sidecar(*, scenario: dict, camera_name: str, camera: PushbroomCamera, camera_spec: dict | None,
-                  features, image: dict, render: dict, povray: dict, scene_text: str,
-                  scene_file: str, not_seen=()) -> dict:
+def build_sidecar(
+    *,
+    scenario: dict,
+    camera_name: str,
+    camera: PushbroomCamera,
+    camera_spec: dict | None,
+    features,
+    image: dict,
+    render: dict,
+    povray: dict,
+    scene_text: str,
+    scene_file: str,
+    not_seen=(),
+) -> dict:
     """The sidecar as plain data (see docs/render.md for every field): :meth:`core.sidecar.Sidecar.build`."""
-    return Sidecar.build(scenario=scenario, camera_name=camera_name, camera=camera, camera_spec=camera_spec,
-                         features=features, image=image, render=render, povray=povray, scene_text=scene_text,
-                         scene_file=scene_file, not_seen=not_seen).as_dict()
+    return Sidecar.build(
+        scenario=scenario,
+        camera_name=camera_name,
+        camera=camera,
+        camera_spec=camera_spec,
+        features=features,
+        image=image,
+        render=render,
+        povray=povray,
+        scene_text=scene_text,
+        scene_file=scene_file,
+        not_seen=not_seen,
+    ).as_dict()
 
 
 def load_sidecar(path) -> Sidecar:
@@ -114,14 +160,22 @@ def image_problem(truth: GroundTruth) -> ImageProblem | None:
         spec = reader.spec()
         found = (spec.width, spec.height, spec.nchannels)
         metadata = {a.name.split(":", 1)[1]: a.value for a in spec.extra_attribs if a.name.startswith("pushbroom:")}
-        pixels = reader.read_image(format="float") if kind == "exr" and found[:2] == (truth.camera.width, truth.camera.height) else 0
+        pixels = (
+            reader.read_image(format="float")
+            if kind == "exr" and found[:2] == (truth.camera.width, truth.camera.height)
+            else 0
+        )
         decode_error = reader.geterror() if pixels is None else ""
     finally:
         reader.close()
     expected = truth.camera.width, truth.camera.height, 3
     if found != expected:
-        return ImageProblem(image, "size", f"is {found[0]} x {found[1]} with {found[2]} channels, "
-                                          f"the sidecar records {expected[0]} x {expected[1]} with 3")
+        return ImageProblem(
+            image,
+            "size",
+            f"is {found[0]} x {found[1]} with {found[2]} channels, "
+            f"the sidecar records {expected[0]} x {expected[1]} with 3",
+        )
     if pixels is None:
         return ImageProblem(image, "<exr>", f"cannot be read ({decode_error.strip() or 'the pixels do not decode'})")
     return _metadata_problem(image, metadata, truth)
@@ -134,21 +188,36 @@ def _metadata_problem(image: Path, metadata: dict, truth: GroundTruth) -> ImageP
     except (TypeError, ValueError):
         return ImageProblem(image, "metadata", "has pushbroom: metadata that is not JSON")
     camera_data = truth.data["camera"]
-    wanted = {"camera": truth.camera_name, "scenario": truth.data["scenario"]["name"],
-              "intrinsics": camera_data["intrinsics"]}
+    wanted = {
+        "camera": truth.camera_name,
+        "scenario": truth.data["scenario"]["name"],
+        "intrinsics": camera_data["intrinsics"],
+    }
     for key, value in wanted.items():
         if key not in values:
-            return ImageProblem(image, f"metadata.{key}", f"has no pushbroom:{key} metadata (render writes it); "
-                                                          "it is not a panorama render wrote")
+            return ImageProblem(
+                image,
+                f"metadata.{key}",
+                f"has no pushbroom:{key} metadata (render writes it); it is not a panorama render wrote",
+            )
         if values[key] != value:
-            return ImageProblem(image, f"metadata.{key}", f"is {key} {values[key]!r}'s panorama (its metadata), "
-                                                          f"the sidecar {truth.path.name} describes {value!r}")
+            return ImageProblem(
+                image,
+                f"metadata.{key}",
+                f"is {key} {values[key]!r}'s panorama (its metadata), "
+                f"the sidecar {truth.path.name} describes {value!r}",
+            )
     poses = values.get("column_poses")
     try:
-        same = np.array_equal(np.asarray(poses, dtype=np.float64), np.asarray(camera_data["trajectory"]["column_poses"]))
+        same = np.array_equal(
+            np.asarray(poses, dtype=np.float64), np.asarray(camera_data["trajectory"]["column_poses"])
+        )
     except (TypeError, ValueError):
         same = False
     if not same:
-        return ImageProblem(image, "metadata.column_poses",
-                            f"was rendered with other column poses than the sidecar {truth.path.name} records")
+        return ImageProblem(
+            image,
+            "metadata.column_poses",
+            f"was rendered with other column poses than the sidecar {truth.path.name} records",
+        )
     return None

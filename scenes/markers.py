@@ -32,8 +32,16 @@ import numpy as np
 from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
 from core.features import Marker
 
-__all__ = ["HUE_ORDER", "PALETTE", "Marker", "hsv_saturation", "linear_from_srgb", "marker", "srgb8_from_linear",
-           "srgb_from_linear"]
+__all__ = [
+    "HUE_ORDER",
+    "PALETTE",
+    "Marker",
+    "hsv_saturation",
+    "linear_from_srgb",
+    "marker",
+    "srgb8_from_linear",
+    "srgb_from_linear",
+]
 
 
 def hsv_saturation(rgb) -> np.ndarray:

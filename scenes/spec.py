@@ -8,10 +8,11 @@ of the stereo pair, the panorama width and the render settings. Its features are
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import core
 from core.features import Feature, read_only

@@ -13,13 +13,12 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import TYPE_CHECKING
 
 from core import logs
 from render.argtypes import whole_number as _whole
 
 from . import pipeline
-
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -28,25 +27,36 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__package__)
 
 
-def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
+    # fmt: off
     parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
                         help="render mode for what is missing, default: the scenario's")
+    # fmt: on
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
     parser.add_argument("--width", type=_whole(2), default=None, help="panorama width override (columns)")
     parser.add_argument("--height", type=_whole(2), default=None, help="detector height override (cam1; cam2 scales)")
-    parser.add_argument("--min-width", type=_whole(1), default=960,
-                        help="upscale figures of narrower panoramas to this width, default: %(default)s")
-    parser.add_argument("--no-render", dest="render_missing", action="store_false",
-                        help="do not call render: validate what is on disk")
-    parser.add_argument("--no-dense", dest="dense", action="store_false",
-                        help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)")
+    parser.add_argument(
+        "--min-width",
+        type=_whole(1),
+        default=960,
+        help="upscale figures of narrower panoramas to this width, default: %(default)s",
+    )
+    parser.add_argument(
+        "--no-render", dest="render_missing", action="store_false", help="do not call render: validate what is on disk"
+    )
+    parser.add_argument(
+        "--no-dense",
+        dest="dense",
+        action="store_false",
+        help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)",
+    )
     return parser.parse_args(argv)
 
 
-def main(argv: Sequence[str] | None=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """The command line (exit status: the module's doc)."""
     from render import povray
     from render.__main__ import run_reporting
@@ -56,13 +66,28 @@ def main(argv: Sequence[str] | None=None) -> int:
     reports = []
     try:
         with povray.sigterm_interrupts():
-            status = run_reporting(lambda: reports.append(pipeline.main(
-                args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width, height=args.height,
-                min_width=args.min_width, render_missing=args.render_missing, dense=args.dense)),
-                "validate: error")
+            status = run_reporting(
+                lambda: reports.append(
+                    pipeline.main(
+                        args.scenarios,
+                        args.out,
+                        mode=args.mode,
+                        force=args.force,
+                        width=args.width,
+                        height=args.height,
+                        min_width=args.min_width,
+                        render_missing=args.render_missing,
+                        dense=args.dense,
+                    )
+                ),
+                "validate: error",
+            )
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
-        logger.error(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
-                     "validate: interrupted: finished renders are kept; run the same command again to resume")
+        logger.error(
+            str(interrupt)
+            if isinstance(interrupt, povray.Interrupted)
+            else "validate: interrupted: finished renders are kept; run the same command again to resume"
+        )
         return 128 + int(povray.signal_of(interrupt))
     if status != 0:
         return status

@@ -26,6 +26,7 @@ structure
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,16 +40,22 @@ from pushbroom.trajectory import POSE_FIELDS
 
 from .detect import Detection
 from .jacobian import central_difference
-from .results import (CameraResult, Distance, EpipolarResult, FeatureResult, ObservationResult, StructurePoint,
-                      StructureResult)
+from .results import (
+    CameraResult,
+    Distance,
+    EpipolarResult,
+    FeatureResult,
+    ObservationResult,
+    StructurePoint,
+    StructureResult,
+)
 from .rules import MARKER_RULES, RULES, TABLE1_RULES, CheckResult, feature_failures, rule_values
 from .table1 import Table1Row, check_table1, table1_row
 from .thresholds import THRESHOLDS, Thresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from numpy.typing import ArrayLike
 
 
@@ -59,8 +66,19 @@ ASSOCIATION_PX = 3.0
 JACOBIAN_STEP_PX = 1e-3
 
 
-__all__ = ["AUTO", "Feature", "Observation", "Pair", "PairResult", "StereoMatch", "check", "check_pair", "epipolar_noise_gain",
-           "nearest_detection", "perturbed_camera"]
+__all__ = [
+    "AUTO",
+    "Feature",
+    "Observation",
+    "Pair",
+    "PairResult",
+    "StereoMatch",
+    "check",
+    "check_pair",
+    "epipolar_noise_gain",
+    "nearest_detection",
+    "perturbed_camera",
+]
 
 
 @dataclass(frozen=True)
@@ -162,7 +180,8 @@ def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
         if best is not None:
             used.add(best)
     unexpected = [
-        b for n, b in enumerate(blobs)
+        b
+        for n, b in enumerate(blobs)
         if n not in used and all(np.hypot(b.u - o.u, b.v - o.v) > ASSOCIATION_PX for o in truth)
     ]
     return matches, unexpected
@@ -171,14 +190,13 @@ def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
 def _projection(camera, feature, truth: Observation, blob) -> ObservationResult:
     """One observation's result: truth, reprojection by the camera under test, detection."""
     obs = camera.project(feature.position[None])
-    near = [
-        float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible) if ok
-    ]
+    near = [float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible, strict=True) if ok]
     return ObservationResult(truth=truth, reprojection_px=min(near) if near else float("inf"), detected=blob)
 
 
 def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
     """``sum_c |d p / d x_c| * detection_px`` over ``x = (u1, v1, u2, v2)``, metres (first order)."""
+
     def points(x):  # (N, 4) -> (N, 3)
         return structure_from_correspondence(cam1, cam2, x[:, 0], x[:, 1], x[:, 2], x[:, 3]).points
 
@@ -267,8 +285,9 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
     unexpected_all = []
     stereo: list[StereoMatch] = []
     for feature in pair.features:
-        record = FeatureResult(id=feature.id, name=feature.name, position=tuple(float(x) for x in feature.position),
-                               cameras={})
+        record = FeatureResult(
+            id=feature.id, name=feature.name, position=tuple(float(x) for x in feature.position), cameras={}
+        )
         chosen = []
         for index, (key, camera) in enumerate(zip(CAMERA_NAMES, pair.cameras, strict=True)):
             truth = tuple(pair.truth[index].get(feature.id, ()))
@@ -280,7 +299,10 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
             ]
             record.cameras[key] = CameraResult(
                 declared_not_seen=feature.id in pair.not_seen[index],
-                observations=tuple(_projection(camera, feature, obs, blob) for obs, blob in zip(truth, matches)))
+                observations=tuple(
+                    _projection(camera, feature, obs, blob) for obs, blob in zip(truth, matches, strict=True)
+                ),
+            )
             chosen.append((truth[0], matches[0]) if truth else (None, None))
         (truth1, blob1), (truth2, blob2) = chosen
         if truth1 is not None and truth2 is not None:
@@ -299,8 +321,14 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
     for record in features:
         record.failures = feature_failures(record, limits)
     checks = summarise(features, unexpected_all, limits, table1=row is not None)
-    return PairResult(name=pair.name, checks=checks, features=features, unexpected=unexpected_all,
-                      table1_row=row, table1_skipped=reason)
+    return PairResult(
+        name=pair.name,
+        checks=checks,
+        features=features,
+        unexpected=unexpected_all,
+        table1_row=row,
+        table1_skipped=reason,
+    )
 
 
 def _distances(cam_a, cam_b, ua, va, ub, vb, gains=None) -> list[Distance]:
@@ -310,7 +338,9 @@ def _distances(cam_a, cam_b, ua, va, ub, vb, gains=None) -> list[Distance]:
     return [Distance(float(r), float(p), g) for r, p, g in zip(residuals, perpendiculars, gains, strict=True)]
 
 
-def epipolar_noise_gain(cam_a: PushbroomCamera, cam_b: PushbroomCamera, ua: ArrayLike, va: ArrayLike, ub: ArrayLike, vb: ArrayLike) -> np.ndarray:
+def epipolar_noise_gain(
+    cam_a: PushbroomCamera, cam_b: PushbroomCamera, ua: ArrayLike, va: ArrayLike, ub: ArrayLike, vb: ArrayLike
+) -> np.ndarray:
     """How much per-coordinate detection noise moves each point's epipolar distance, ``(N,)``.
 
     To first order the signed perpendicular distance of image-b point ``(ub, vb)`` from the
@@ -323,8 +353,7 @@ def epipolar_noise_gain(cam_a: PushbroomCamera, cam_b: PushbroomCamera, ua: Arra
     curve is undefined there.
     """
     x = np.stack([np.asarray(c, dtype=np.float64) for c in (ua, va, ub, vb)], axis=-1)  # (N, 4)
-    grad = central_difference(lambda x: distance_to_curve(cam_a, cam_b, *x.T).v_residual, x,
-                              JACOBIAN_STEP_PX)  # (4, N)
+    grad = central_difference(lambda x: distance_to_curve(cam_a, cam_b, *x.T).v_residual, x, JACOBIAN_STEP_PX)  # (4, N)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.linalg.norm(grad, axis=0) / np.linalg.norm(grad[2:], axis=0)
 
@@ -345,29 +374,36 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         d2 = np.array([[stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
         gain_12 = epipolar_noise_gain(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         gain_21 = epipolar_noise_gain(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])
-        det_12 = dict(zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1], gain_12),
-                          strict=True))
-        det_21 = dict(zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1], gain_21),
-                          strict=True))
+        det_12 = dict(
+            zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1], gain_12), strict=True)
+        )
+        det_21 = dict(
+            zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1], gain_21), strict=True)
+        )
         structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
-        det_points = dict(zip(detected, structure.points))
-        det_lsq = dict(zip(detected, structure.points_lsq))
+        det_points = dict(zip(detected, structure.points, strict=True))
+        det_lsq = dict(zip(detected, structure.points_lsq, strict=True))
     for n, match in enumerate(stereo):
         record, blob1, blob2 = match.record, match.blob1, match.blob2
         position = np.array(record.position)
         depth = match.truth1.depth
-        record.epipolar = {"1to2": EpipolarResult(truth_12[n], det_12.get(n)),
-                           "2to1": EpipolarResult(truth_21[n], det_21.get(n))}
+        record.epipolar = {
+            "1to2": EpipolarResult(truth_12[n], det_12.get(n)),
+            "2to1": EpipolarResult(truth_21[n], det_21.get(n)),
+        }
         error_truth = float(np.linalg.norm(truth_points[n] - position))
         truth = StructurePoint(point=tuple(truth_points[n].tolist()), error_m=error_truth, relative=error_truth / depth)
         found = None
         if n in det_points:
             error = float(np.linalg.norm(det_points[n] - position))
             found = StructurePoint(
-                point=tuple(det_points[n].tolist()), error_m=error, relative=error / depth,
+                point=tuple(det_points[n].tolist()),
+                error_m=error,
+                relative=error / depth,
                 bound_m=limits.structure_detected_bound_factor
                 * _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits),
-                lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)))
+                lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
+            )
         record.structure = StructureResult(depth_m=depth, truth=truth, detected=found)
 
 
@@ -386,23 +422,41 @@ def _rms_check(features: list[FeatureResult], limits: Thresholds) -> CheckResult
     ``epipolar_detected_px``.
     """
     values = [v for v in rule_values(RULES["epipolar_detected"], features) if v is not None]
-    gains = [float("nan") if e.detected.noise_gain is None else e.detected.noise_gain
-             for r in features if r.epipolar is not None for e in r.epipolar.values() if e.detected is not None]
-    offsets = [d for r in features for key in CAMERA_NAMES for o in r.cameras[key].observations
-               if o.detected is not None and not o.cut_off for d in (o.du, o.dv)]
-    sigma = max(float(np.sqrt(np.mean(np.square(offsets)))) if offsets else float("nan"),
-                limits.detection_noise_floor_px)
+    gains = [
+        float("nan") if e.detected.noise_gain is None else e.detected.noise_gain
+        for r in features
+        if r.epipolar is not None
+        for e in r.epipolar.values()
+        if e.detected is not None
+    ]
+    offsets = [
+        d
+        for r in features
+        for key in CAMERA_NAMES
+        for o in r.cameras[key].observations
+        if o.detected is not None and not o.cut_off
+        for d in (o.du, o.dv)
+    ]
+    sigma = max(
+        float(np.sqrt(np.mean(np.square(offsets)))) if offsets else float("nan"), limits.detection_noise_floor_px
+    )
     expected = sigma * float(np.sqrt(np.mean(np.square(gains)))) if gains else float("nan")
     rms = float(np.sqrt(np.mean(np.square(values)))) if values else float("nan")
     rule = RULES["epipolar_detected_rms"]
     threshold = rule.threshold(limits) * expected
-    return CheckResult(passed=bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
-                       worst=rms, threshold=threshold, unit=rule.unit, count=len(values),
-                       extra={"detection_sigma_px": sigma, "expected_px": expected})
+    return CheckResult(
+        passed=bool(values) and bool(np.isfinite(rms) and np.isfinite(threshold)) and rms <= threshold,
+        worst=rms,
+        threshold=threshold,
+        unit=rule.unit,
+        count=len(values),
+        extra={"detection_sigma_px": sigma, "expected_px": expected},
+    )
 
 
-def summarise(features: list[FeatureResult], unexpected: list[dict], limits: Thresholds, *,
-              table1: bool = False) -> dict[str, CheckResult]:
+def summarise(
+    features: list[FeatureResult], unexpected: list[dict], limits: Thresholds, *, table1: bool = False
+) -> dict[str, CheckResult]:
     """The pair's checks from its feature records: one :class:`~validate.rules.CheckResult` per rule.
 
     Per-feature rules (:data:`validate.rules.MARKER_RULES` with a scope) judge every value

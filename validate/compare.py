@@ -67,18 +67,26 @@ def ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return cv2.GaussianBlur(x, (7, 7), 1.5, borderType=cv2.BORDER_REFLECT)
 
     mu_a, mu_b = blur(a), blur(b)
-    var_a = blur(a * a) - mu_a ** 2
-    var_b = blur(b * b) - mu_b ** 2
+    var_a = blur(a * a) - mu_a**2
+    var_b = blur(b * b) - mu_b**2
     cov = blur(a * b) - mu_a * mu_b
-    return ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
+    return ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a**2 + mu_b**2 + c1) * (var_a + var_b + c2))
 
 
-def compare_images(actual: np.ndarray, golden: np.ndarray, tol: RegressionTolerances = REGRESSION,
-                   *, name: str = "image") -> ImageComparison:
+def compare_images(
+    actual: np.ndarray, golden: np.ndarray, tol: RegressionTolerances = REGRESSION, *, name: str = "image"
+) -> ImageComparison:
     """Compare two 8-bit BGR images ``(H, W, 3)``; see the module docstring for the measures."""
     if actual.shape != golden.shape:
         return ImageComparison(
-            False, False, 1.0, 0.0, 0.0, None, None, 255,
+            False,
+            False,
+            1.0,
+            0.0,
+            0.0,
+            None,
+            None,
+            255,
             f"{name}: size differs: golden {golden.shape[1]}x{golden.shape[0]}, "
             f"actual {actual.shape[1]}x{actual.shape[0]}",
         )
@@ -111,13 +119,15 @@ def compare_images(actual: np.ndarray, golden: np.ndarray, tol: RegressionTolera
         problems.append(f"mean SSIM {mean_ssim:.4f} < {tol.min_ssim}")
     if worst_ssim < tol.min_tile_ssim:
         problems.append(
-            f"SSIM {worst_ssim:.3f} < {tol.min_tile_ssim} in the {TILE}x{TILE} tile at x={worst_tile[0]}, y={worst_tile[1]}"
+            f"SSIM {worst_ssim:.3f} < {tol.min_tile_ssim} in the {TILE}x{TILE} tile "
+            f"at x={worst_tile[0]}, y={worst_tile[1]}"
         )
     where = f"; differing pixels within x {box[0]}..{box[2] - 1}, y {box[1]}..{box[3] - 1}" if box else ""
     passed = not problems
     message = f"{name}: " + ("matches the golden copy" if passed else "; ".join(problems)) + where
-    return ImageComparison(passed, True, fraction, mean_ssim, worst_ssim, worst_tile, box,
-                           int(difference.max()), message)
+    return ImageComparison(
+        passed, True, fraction, mean_ssim, worst_ssim, worst_tile, box, int(difference.max()), message
+    )
 
 
 def write_diff(path: str | Path, actual: np.ndarray, golden: np.ndarray, comparison: ImageComparison) -> Path:
@@ -157,8 +167,10 @@ def compare_numbers(actual: dict, golden: dict, tol: RegressionTolerances = REGR
         for check, cg in sg["checks"].items():
             ca = sa["checks"].get(check)
             if ca is None or ca["passed"] != cg["passed"]:
-                problems.append(f"{name}: check {check}: golden passed={cg['passed']}, actual "
-                                f"{'missing' if ca is None else 'passed=' + str(ca['passed'])}")
+                problems.append(
+                    f"{name}: check {check}: golden passed={cg['passed']}, actual "
+                    f"{'missing' if ca is None else 'passed=' + str(ca['passed'])}"
+                )
         features_g = {f["id"]: f for f in sg["features"]}
         features_a = {f["id"]: f for f in sa["features"]}
         if set(features_g) != set(features_a):
@@ -183,10 +195,13 @@ def _compare_feature(where: str, fa: dict, fg: dict, tol: RegressionTolerances) 
         if len(og) != len(oa):
             problems.append(f"{where}: {key}: golden {len(og)} observations, actual {len(oa)}")
             continue
-        for n, (g, a) in enumerate(zip(og, oa)):
+        for n, (g, a) in enumerate(zip(og, oa, strict=True)):
             for axis in ("u", "v"):
                 if not _close(a["truth"][axis], g["truth"][axis], tol.pixel_abs):
-                    problems.append(f"{where}: {key}[{n}] truth {axis}: golden {g['truth'][axis]:.4f}, actual {a['truth'][axis]:.4f}")
+                    problems.append(
+                        f"{where}: {key}[{n}] truth {axis}: golden {g['truth'][axis]:.4f}, "
+                        f"actual {a['truth'][axis]:.4f}"
+                    )
                 da, dg = a["detected"], g["detected"]
                 va, vg = (da or {}).get(axis), (dg or {}).get(axis)
                 if not _close(va, vg, tol.pixel_abs):
@@ -228,22 +243,30 @@ def compare_dense_numbers(actual: dict, golden: dict, tol: RegressionTolerances 
             ca = scenarios_a[name].get(check)
             where = f"{name}: {check}"
             if ca is None or ca["passed"] != cg["passed"]:
-                problems.append(f"{where}: golden passed={cg['passed']}, actual "
-                                f"{'missing' if ca is None else 'passed=' + str(ca['passed'])}")
+                problems.append(
+                    f"{where}: golden passed={cg['passed']}, actual "
+                    f"{'missing' if ca is None else 'passed=' + str(ca['passed'])}"
+                )
                 continue
             if abs(ca["count"] - cg["count"]) > tol.dense_count_relative * max(cg["count"], 1):
                 problems.append(f"{where}: count: golden {cg['count']}, actual {ca['count']}")
             if check == "dense_photometric":
-                for dg, da in zip(cg["directions"], ca["directions"]):
+                for dg, da in zip(cg["directions"], ca["directions"], strict=False):
                     if not _close(da["fraction_within"], dg["fraction_within"], tol.dense_fraction_abs):
-                        problems.append(f"{where} {dg['direction']}: fraction within: golden "
-                                        f"{dg['fraction_within']:.4f}, actual {da['fraction_within']:.4f}")
+                        problems.append(
+                            f"{where} {dg['direction']}: fraction within: golden "
+                            f"{dg['fraction_within']:.4f}, actual {da['fraction_within']:.4f}"
+                        )
                     if not _close(da["misalignment_px"], dg["misalignment_px"], tol.dense_misalignment_px):
-                        problems.append(f"{where} {dg['direction']}: misalignment: golden "
-                                        f"{dg['misalignment_px']}, actual {da['misalignment_px']}")
+                        problems.append(
+                            f"{where} {dg['direction']}: misalignment: golden "
+                            f"{dg['misalignment_px']}, actual {da['misalignment_px']}"
+                        )
             if check == "dense_consistency" and not _close(ca["worst"], cg["worst"], tol.dense_consistency_cells):
                 problems.append(f"{where}: worst: golden {cg['worst']}, actual {ca['worst']}")
             if check == "dense_markers" and (ca["on_own_id"], ca["off"]) != (cg["on_own_id"], cg["off"]):
-                problems.append(f"{where}: golden {cg['on_own_id']} on their id, off {cg['off']}; "
-                                f"actual {ca['on_own_id']}, off {ca['off']}")
+                problems.append(
+                    f"{where}: golden {cg['on_own_id']} on their id, off {cg['off']}; "
+                    f"actual {ca['on_own_id']}, off {ca['off']}"
+                )
     return problems

@@ -21,12 +21,11 @@ the margin, so clipping puts its end exactly on the edge).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pushbroom.epipolar import epipolar_curve
-
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from pushbroom import PushbroomCamera
@@ -54,9 +53,18 @@ def _state(cam1, cam2, u1, v1, u2, low, high):
     return v2, label * 2 + inside  # state code: label and inside together
 
 
-def sample_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: float, *, samples_per_column: int = 2,
-                 max_step_px: float = 0.5, margin_px: float = 4.0, boundary_u: float = 1e-9,
-                 max_rounds: int = 40) -> list[CurvePiece]:
+def sample_curve(
+    cam1: PushbroomCamera,
+    cam2: PushbroomCamera,
+    u1: float,
+    v1: float,
+    *,
+    samples_per_column: int = 2,
+    max_step_px: float = 0.5,
+    margin_px: float = 4.0,
+    boundary_u: float = 1e-9,
+    max_rounds: int = 40,
+) -> list[CurvePiece]:
     """Pieces of the epipolar curve in image 2 of the image-1 point ``(u1, v1)``.
 
     Parameters
@@ -107,8 +115,7 @@ def sample_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: fl
     # 4. Refine steep stretches of one state.
     for _ in range(max_rounds):
         inside = (state % 2 == 1) & (state // 2 != UNDEFINED)
-        steep = (state[:-1] == state[1:]) & inside[:-1] & (np.abs(np.diff(v)) > max_step_px) \
-            & (np.diff(u) > boundary_u)
+        steep = (state[:-1] == state[1:]) & inside[:-1] & (np.abs(np.diff(v)) > max_step_px) & (np.diff(u) > boundary_u)
         where = np.nonzero(steep)[0]
         if not len(where):
             break
@@ -135,7 +142,9 @@ def sample_curve(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: fl
 POLE_V_FACTOR = 100.0
 
 
-def poles(cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: float, *, samples_per_column: int = 2) -> np.ndarray:
+def poles(
+    cam1: PushbroomCamera, cam2: PushbroomCamera, u1: float, v1: float, *, samples_per_column: int = 2
+) -> np.ndarray:
     """``u2`` of the curve's poles (``z_k2`` changes sign, ``v2`` runs to infinity), columns.
 
     Where ``z_k2`` and ``y_k2`` vanish together (the ray meets view plane 2 at camera 2's

@@ -40,6 +40,7 @@ import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -48,13 +49,13 @@ from pushbroom import curve_at
 from .rules import RULES, CheckResult
 from .thresholds import DENSE, DenseThresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from numpy.typing import ArrayLike
-    from pushbroom import PushbroomCamera
     from typing import Any
+
+    from numpy.typing import ArrayLike
+
+    from pushbroom import PushbroomCamera
     from validate.checks import Pair
     from validate.detect import Detection
 
@@ -70,8 +71,11 @@ _SPECULAR = re.compile(r"\b(specular|phong)\s+([0-9.eE+-]+)")
 
 def glossy_objects(scene_text: str) -> frozenset:
     """SDL identifiers of the named objects whose finish has a ``specular`` or ``phong`` highlight (> 0)."""
-    return frozenset(name for name, body in _DECLARED.findall(scene_text)
-                     if any(float(value) > 0 for _, value in _SPECULAR.findall(body)))
+    return frozenset(
+        name
+        for name, body in _DECLARED.findall(scene_text)
+        if any(float(value) > 0 for _, value in _SPECULAR.findall(body))
+    )
 
 
 class DenseInputError(ValueError):
@@ -97,24 +101,30 @@ def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarra
 
     truths, maps = [], []
     lights, glossy = None, frozenset()
-    for path, image in zip(sidecars, linear_images):
+    for path, image in zip(sidecars, linear_images, strict=True):
         path = Path(path)
         data = json.loads(path.read_text())
         block = data.get("dense")
         if not isinstance(block, dict) or "file" not in block or "correspondence" not in block:
-            raise DenseInputError(f"{path}: dense: missing: the dense ground truth was not traced "
-                                  "(render without --no-dense: python -m render SCENARIO.toml)")
+            raise DenseInputError(
+                f"{path}: dense: missing: the dense ground truth was not traced "
+                "(render without --no-dense: python -m render SCENARIO.toml)"
+            )
         try:
             truth = dense.load(path.parent / block["file"])
             corr = dense.load_correspondence(path.parent / block["correspondence"])
         except dense.DenseError as error:
             raise DenseInputError(str(error)) from None
         if truth.key != block.get("key") or corr.key == "":
-            raise DenseInputError(f"{path}: dense.key: {block['file']} was traced from another scene or camera; "
-                                  "render again (python -m render SCENARIO.toml)")
+            raise DenseInputError(
+                f"{path}: dense.key: {block['file']} was traced from another scene or camera; "
+                "render again (python -m render SCENARIO.toml)"
+            )
         if truth.hit.shape != image.shape[:2]:
-            raise DenseInputError(f"{path.parent / block['file']}: hit: {truth.hit.shape[1]} x {truth.hit.shape[0]}, "
-                                  f"the panorama is {image.shape[1]} x {image.shape[0]}")
+            raise DenseInputError(
+                f"{path.parent / block['file']}: hit: {truth.hit.shape[1]} x {truth.hit.shape[0]}, "
+                f"the panorama is {image.shape[1]} x {image.shape[0]}"
+            )
         truths.append(truth)
         maps.append(corr)
         if lights is None:
@@ -123,10 +133,16 @@ def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarra
             glossy = glossy_objects(text)
     from render import load_sidecar
 
-    table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist()))
-    return DenseData(tuple(truths), tuple(maps), tuple(linear_images), lights, Path(sidecars[0]).parent,
-                     frozenset(int(table[name]) for name in glossy if name in table),
-                     tuple(load_sidecar(path).camera for path in sidecars))
+    table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist(), strict=True))
+    return DenseData(
+        tuple(truths),
+        tuple(maps),
+        tuple(linear_images),
+        lights,
+        Path(sidecars[0]).parent,
+        frozenset(int(table[name]) for name in glossy if name in table),
+        tuple(load_sidecar(path).camera for path in sidecars),
+    )
 
 
 def same_camera(a, b) -> bool:
@@ -153,12 +169,14 @@ def bilinear(image: np.ndarray, u: ArrayLike, v: ArrayLike) -> np.ndarray:
     xi = np.where(inside, x0, 0).astype(int)
     yi = np.where(inside, y0, 0).astype(int)
     fx, fy = u - x0, v - y0
-    value = ((1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1])
-             + fy * ((1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]))
+    value = (1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1]) + fy * (
+        (1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]
+    )
     return np.where(inside, value, np.nan)
 
 
 # --- check 1 -----------------------------------------------------------------------------
+
 
 def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows, columns of the hit pixels (every ``stride``-th) and the nearest root's distance from each, px."""
@@ -175,16 +193,25 @@ def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np
 def check_reprojection(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 1: every ground-truth point projects back to its own pixel, both cameras."""
     errors, per_camera = [], []
-    for camera, truth in zip(cameras, data.truths):
+    for camera, truth in zip(cameras, data.truths, strict=True):
         _, _, error = own_pixel_error(camera, truth)
         errors.append(error)
-        per_camera.append({"camera": truth.camera, "worst": float(error.max()) if len(error) else None,
-                           "median": float(np.median(error)) if len(error) else None,
-                           "over_threshold": int((error > limits.reprojection_px).sum()), "count": int(len(error))})
-    return CheckResult.of_array(RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera).as_dict()
+        per_camera.append(
+            {
+                "camera": truth.camera,
+                "worst": float(error.max()) if len(error) else None,
+                "median": float(np.median(error)) if len(error) else None,
+                "over_threshold": int((error > limits.reprojection_px).sum()),
+                "count": int(len(error)),
+            }
+        )
+    return CheckResult.of_array(
+        RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera
+    ).as_dict()
 
 
 # --- check 2 -----------------------------------------------------------------------------
+
 
 def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
@@ -198,14 +225,21 @@ def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: 
         residual = np.abs(corr.v[rows, cols] - v_curve)
         residual = np.where(np.isfinite(residual), residual, np.inf)
         residuals.append(residual)
-        per_direction.append({"direction": f"{corr.source}->{corr.target}", "count": int(len(residual)),
-                              "worst": float(residual.max()) if len(residual) else None,
-                              "median": float(np.median(residual)) if len(residual) else None})
-    return CheckResult.of_array(RULES["dense_epipolar"], np.concatenate(residuals), limits,
-                                directions=per_direction).as_dict()
+        per_direction.append(
+            {
+                "direction": f"{corr.source}->{corr.target}",
+                "count": int(len(residual)),
+                "worst": float(residual.max()) if len(residual) else None,
+                "median": float(np.median(residual)) if len(residual) else None,
+            }
+        )
+    return CheckResult.of_array(
+        RULES["dense_epipolar"], np.concatenate(residuals), limits, directions=per_direction
+    ).as_dict()
 
 
 # --- check 3 -----------------------------------------------------------------------------
+
 
 def _uniform(ids: np.ndarray, rows, cols, radius: int = 1) -> np.ndarray:
     """Whether the ``(2 radius + 1)^2`` neighbourhood of each pixel is one object (inside the image)."""
@@ -223,8 +257,14 @@ def _support_same(ids: np.ndarray, u, v, wanted, margin: int = 1) -> np.ndarray:
     """The pixels within ``margin`` of the 2 x 2 bilinear support of ``(u, v)`` are all ``wanted``."""
     h, w = ids.shape
     x0, y0 = np.floor(u), np.floor(v)
-    ok = (np.isfinite(u) & np.isfinite(v) & (x0 >= margin) & (y0 >= margin)
-          & (x0 <= w - 2 - margin) & (y0 <= h - 2 - margin))
+    ok = (
+        np.isfinite(u)
+        & np.isfinite(v)
+        & (x0 >= margin)
+        & (y0 >= margin)
+        & (x0 <= w - 2 - margin)
+        & (y0 <= h - 2 - margin)
+    )
     xi, yi = np.where(ok, x0, margin).astype(int), np.where(ok, y0, margin).astype(int)
     for dy in range(-margin, 2 + margin):
         for dx in range(-margin, 2 + margin):
@@ -259,7 +299,9 @@ def _no_highlight(points, normals, centres, lights, angle: float) -> np.ndarray:
     return ok
 
 
-def nearest_root(camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def nearest_root(
+    camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
     obs = camera.project(points, samples_per_column=4)
     distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
@@ -271,8 +313,9 @@ def nearest_root(camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray
     return u, v
 
 
-def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE,
-                  stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def judged_pixels(
+    data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """Rows and columns of image ``a``'s pixels judged by check 3 (before the target support test)."""
     from render.dense import VISIBLE
 
@@ -285,8 +328,14 @@ def judged_pixels(data: DenseData, a: int, limits: DenseThresholds = DENSE,
     return rows[keep], cols[keep]
 
 
-def photometric_direction(cameras: Sequence[PushbroomCamera], data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1,
-                          judged: Any | None=None) -> dict:
+def photometric_direction(
+    cameras: Sequence[PushbroomCamera],
+    data: DenseData,
+    a: int,
+    limits: DenseThresholds = DENSE,
+    stride: int = 1,
+    judged: Any | None = None,
+) -> dict:
     """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the misalignment field.
 
     ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
@@ -305,8 +354,9 @@ def photometric_direction(cameras: Sequence[PushbroomCamera], data: DenseData, a
     _, centre_a = cameras[a].frames(cols.astype(float))
     _, centre_b = cameras[b].frames(np.where(np.isfinite(u_b), u_b, 0.0))
     glossy = np.isin(ids, list(data.glossy_ids))
-    ok &= ~glossy | _no_highlight(points, truth_a.normal[rows, cols], (centre_a, centre_b), data.lights,
-                                  limits.highlight_angle_rad)
+    ok &= ~glossy | _no_highlight(
+        points, truth_a.normal[rows, cols], (centre_a, centre_b), data.lights, limits.highlight_angle_rad
+    )
     rows, cols, u_b, v_b = rows[ok], cols[ok], u_b[ok], v_b[ok]
     y_a = smoothed(luminance(data.linear[a]), limits.smoothing_sigma_px)
     y_b = smoothed(luminance(data.linear[b]), limits.smoothing_sigma_px)
@@ -318,13 +368,29 @@ def photometric_direction(cameras: Sequence[PushbroomCamera], data: DenseData, a
     tiles = tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits)
     residual_map = np.full((h, w), np.nan)
     residual_map[rows, cols] = residual
-    return {"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(residual)),
-            "median_abs": float(np.median(magnitude)) if len(residual) else None,
-            "fraction_within": within, **tiles, "field_px": field["field_px"], "corners_px": field["corners_px"],
-            "worst_field_px": field["worst_misalignment_px"], "residual_map": residual_map}
+    return {
+        "direction": f"{truth_a.camera}->{truth_b.camera}",
+        "count": int(len(residual)),
+        "median_abs": float(np.median(magnitude)) if len(residual) else None,
+        "fraction_within": within,
+        **tiles,
+        "field_px": field["field_px"],
+        "corners_px": field["corners_px"],
+        "worst_field_px": field["worst_misalignment_px"],
+        "residual_map": residual_map,
+    }
 
 
-def tile_misalignment(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols: np.ndarray, u_b: np.ndarray, v_b: np.ndarray, shape: tuple[int, int], limits: DenseThresholds = DENSE) -> dict:
+def tile_misalignment(
+    y_a: np.ndarray,
+    y_b: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    u_b: np.ndarray,
+    v_b: np.ndarray,
+    shape: tuple[int, int],
+    limits: DenseThresholds = DENSE,
+) -> dict:
     """The misalignment judged by check 3: per tile of image ``a`` the field, its median over the tiles.
 
     Image ``a`` is cut into ``misalignment_tiles`` (columns, rows); in each tile with at least
@@ -343,18 +409,33 @@ def tile_misalignment(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols: 
         sel = tile == n
         if sel.sum() < limits.min_tile_pixels:
             continue
-        fit = misalignment_field(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape,
-                                 limits.misalignment_iterations)["field_px"]
+        fit = misalignment_field(
+            y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits.misalignment_iterations
+        )["field_px"]
         s = float(np.mean(cols[sel] / max(w - 1, 1) * 2 - 1))
         t = float(np.mean(rows[sel] / max(h - 1, 1) * 2 - 1))
         shift = (fit[0] + fit[1] * s + fit[2] * t, fit[3] + fit[4] * s + fit[5] * t)
-        tiles.append({"tile": [n % across, n // across], "pixels": int(sel.sum()),
-                      "shift_px": [float(shift[0]), float(shift[1])]})
+        tiles.append(
+            {
+                "tile": [n % across, n // across],
+                "pixels": int(sel.sum()),
+                "shift_px": [float(shift[0]), float(shift[1])],
+            }
+        )
     shifts = [float(np.hypot(*t["shift_px"])) for t in tiles]
     return {"misalignment_px": float(np.median(shifts)) if shifts else None, "tiles": tiles}
 
 
-def misalignment_field(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols: np.ndarray, u_b: np.ndarray, v_b: np.ndarray, shape: tuple[int, int], iterations: int = 6) -> dict:
+def misalignment_field(
+    y_a: np.ndarray,
+    y_b: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    u_b: np.ndarray,
+    v_b: np.ndarray,
+    shape: tuple[int, int],
+    iterations: int = 6,
+) -> dict:
     r"""The affine field by which image ``b`` is misaligned against the correspondence, robustly fitted.
 
     Model: the sample of pixel ``(c, r)`` of image ``a`` belongs at ``(u_b, v_b) + delta(s, t)``
@@ -392,30 +473,53 @@ def misalignment_field(y_a: np.ndarray, y_b: np.ndarray, rows: np.ndarray, cols:
     corners = np.array([[1.0, cs, ct] for ct in (-1.0, 1.0) for cs in (-1.0, 1.0)])
     at_corners = np.stack([corners @ x[:3], corners @ x[3:]], axis=1)
     at_pixels = np.hypot(basis @ x[:3], basis @ x[3:])
-    return {"field_px": [float(c) for c in x], "corners_px": at_corners.tolist(),
-            "worst_misalignment_px": float(at_pixels.max())}
+    return {
+        "field_px": [float(c) for c in x],
+        "corners_px": at_corners.tolist(),
+        "worst_misalignment_px": float(at_pixels.max()),
+    }
 
 
-def check_photometric(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE, stride: int = 1,
-                      directions: Sequence[int]=(0, 1), judged: Any | None=None) -> dict:
+def check_photometric(
+    cameras: Sequence[PushbroomCamera],
+    data: DenseData,
+    limits: DenseThresholds = DENSE,
+    stride: int = 1,
+    directions: Sequence[int] = (0, 1),
+    judged: Any | None = None,
+) -> dict:
     """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile."""
-    results = [photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
-               for a in directions]
-    passed = all(r["count"] > 0 and r["fraction_within"] >= limits.photometric_min_fraction
-                 and r["misalignment_px"] is not None and r["misalignment_px"] <= limits.misalignment_px
-                 for r in results)
+    results = [
+        photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
+        for a in directions
+    ]
+    passed = all(
+        r["count"] > 0
+        and r["fraction_within"] >= limits.photometric_min_fraction
+        and r["misalignment_px"] is not None
+        and r["misalignment_px"] <= limits.misalignment_px
+        for r in results
+    )
     worst = max((r["misalignment_px"] for r in results if r["misalignment_px"] is not None), default=None)
     rule = RULES["dense_photometric"]
     return CheckResult(
-        passed=bool(passed), worst=worst, threshold=rule.threshold(limits), unit=rule.unit,
+        passed=bool(passed),
+        worst=worst,
+        threshold=rule.threshold(limits),
+        unit=rule.unit,
         count=int(sum(r["count"] for r in results)),
-        extra={"fraction_within": min(r["fraction_within"] for r in results),
-               "min_fraction": limits.photometric_min_fraction, "tolerance": limits.photometric_tolerance,
-               "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
-               "residual_maps": [r["residual_map"] for r in results]}).as_dict()
+        extra={
+            "fraction_within": min(r["fraction_within"] for r in results),
+            "min_fraction": limits.photometric_min_fraction,
+            "tolerance": limits.photometric_tolerance,
+            "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
+            "residual_maps": [r["residual_map"] for r in results],
+        },
+    ).as_dict()
 
 
 # --- check 4 -----------------------------------------------------------------------------
+
 
 def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 4a: both cameras' points agree at every visible correspondence (interpolation explains the rest)."""
@@ -436,23 +540,31 @@ def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
             for dx in (0, 1):
                 same &= truth_b.object_id[y0 + dy, x0 + dx] == truth_a.object_id[rows, cols]
         fx, fy = (u - x0)[:, None], (v - y0)[:, None]
-        interpolated = (1 - fy) * ((1 - fx) * corners[0] + fx * corners[1]) + fy * ((1 - fx) * corners[2] + fx * corners[3])
-        cell = np.max([np.linalg.norm(p - q, axis=1) for n, p in enumerate(corners) for q in corners[n + 1:]], axis=0)
+        interpolated = (1 - fy) * ((1 - fx) * corners[0] + fx * corners[1]) + fy * (
+            (1 - fx) * corners[2] + fx * corners[3]
+        )
+        cell = np.max([np.linalg.norm(p - q, axis=1) for n, p in enumerate(corners) for q in corners[n + 1 :]], axis=0)
         gap = np.linalg.norm(interpolated - truth_a.point[rows, cols], axis=1)
         ratio = (gap / np.maximum(cell, 1e-12))[same]
         ratios.append(ratio)
-        per_direction.append({"direction": f"{truth_a.camera}->{truth_b.camera}", "count": int(len(ratio)),
-                              "worst_cells": float(ratio.max()) if len(ratio) else None,
-                              "median_gap_m": float(np.median(gap[same])) if same.any() else None})
-    return CheckResult.of_array(RULES["dense_consistency"], np.concatenate(ratios), limits,
-                                directions=per_direction).as_dict()
+        per_direction.append(
+            {
+                "direction": f"{truth_a.camera}->{truth_b.camera}",
+                "count": int(len(ratio)),
+                "worst_cells": float(ratio.max()) if len(ratio) else None,
+                "median_gap_m": float(np.median(gap[same])) if same.any() else None,
+            }
+        )
+    return CheckResult.of_array(
+        RULES["dense_consistency"], np.concatenate(ratios), limits, directions=per_direction
+    ).as_dict()
 
 
 def check_markers(detections: Sequence[Sequence[Detection]], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
     """Check 4b: each detected marker centroid lies on a pixel of that marker's object id."""
     found, wrong = 0, []
     total = 0
-    for blobs, truth in zip(detections, data.truths):
+    for blobs, truth in zip(detections, data.truths, strict=True):
         h, w = truth.hit.shape
         for blob in blobs:
             if blob.touches_border:
@@ -464,17 +576,32 @@ def check_markers(detections: Sequence[Sequence[Detection]], data: DenseData, li
             if truth.object_id[r, c] == blob.feature_id:
                 found += 1
             else:
-                wrong.append({"camera": truth.camera, "feature": int(blob.feature_id), "u": float(blob.u),
-                              "v": float(blob.v), "object_id": int(truth.object_id[r, c])})
+                wrong.append(
+                    {
+                        "camera": truth.camera,
+                        "feature": int(blob.feature_id),
+                        "u": float(blob.u),
+                        "v": float(blob.v),
+                        "object_id": int(truth.object_id[r, c]),
+                    }
+                )
     fraction = found / total if total else 0.0
     rule = RULES["dense_markers"]
-    return CheckResult(passed=bool(total) and fraction >= limits.marker_id_fraction, worst=1.0 - fraction,
-                       threshold=rule.threshold(limits), unit=rule.unit, count=total,
-                       extra={"on_own_id": found, "off": wrong}).as_dict()
+    return CheckResult(
+        passed=bool(total) and fraction >= limits.marker_id_fraction,
+        worst=1.0 - fraction,
+        threshold=rule.threshold(limits),
+        unit=rule.unit,
+        count=total,
+        extra={"on_own_id": found, "off": wrong},
+    ).as_dict()
 
 
 def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
-    """All dense checks of a pair with its cameras under test: ``{"checks": {key: check}, "residual_maps": [2 x (H, W)]}``."""
+    """All dense checks of a pair with its cameras under test.
+
+    Returns ``{"checks": {key: check}, "residual_maps": [2 x (H, W)]}``.
+    """
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
     checks = {
@@ -487,8 +614,15 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
     return {"checks": checks, "residual_maps": photometric["residual_maps"]}
 
 
-def validate_dense(pair: Pair, sidecars: Sequence[str | Path], encoded_images: Sequence[np.ndarray], record: dict, figure_path: str | Path | None=None, *,
-                   limits: DenseThresholds = DENSE) -> dict:
+def validate_dense(
+    pair: Pair,
+    sidecars: Sequence[str | Path],
+    encoded_images: Sequence[np.ndarray],
+    record: dict,
+    figure_path: str | Path | None = None,
+    *,
+    limits: DenseThresholds = DENSE,
+) -> dict:
     """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
 
     ``encoded_images`` are the sRGB panoramas of ``validate.pipeline.load_pair``. Adds
@@ -496,12 +630,11 @@ def validate_dense(pair: Pair, sidecars: Sequence[str | Path], encoded_images: S
     empty dict, and ``record["dense_skipped"]`` saying why, for a scene whose text has no
     object table (a scene that does not name its objects has no dense ground truth).
     """
-    from .dense_figure import draw_dense_figure
     from core.colour import linear_from_srgb
-
-    from .images import write_png
-
     from render.dense import has_object_table
+
+    from .dense_figure import draw_dense_figure
+    from .images import write_png
 
     text = (json.loads(Path(sidecars[0]).read_text()).get("scene") or {}).get("text", "")
     if not has_object_table(text):
@@ -513,8 +646,13 @@ def validate_dense(pair: Pair, sidecars: Sequence[str | Path], encoded_images: S
     record["passed"] = bool(record["passed"]) and all(c["passed"] for c in result["checks"].values())
     if figure_path is not None:
         lines = [summary_line(result["checks"])]
-        figure = draw_dense_figure(data.truths, data.maps, result["residual_maps"],
-                                   title=f"Dense ground truth and checks - {pair.name}", summary_lines=lines)
+        figure = draw_dense_figure(
+            data.truths,
+            data.maps,
+            result["residual_maps"],
+            title=f"Dense ground truth and checks - {pair.name}",
+            summary_lines=lines,
+        )
         write_png(figure_path, figure)
         record["dense_figure"] = str(figure_path)
     return result["checks"]
@@ -522,15 +660,21 @@ def validate_dense(pair: Pair, sidecars: Sequence[str | Path], encoded_images: S
 
 def summary_line(checks: dict) -> str:
     """One line on the dense checks: each one's worst value and pass/fail."""
+
     def part(name, label, digits):
         check = checks[name]
         worst = "-" if check["worst"] is None else f"{check['worst']:.{digits}g}"
         return f"{label} {worst} {check['unit']} {'ok' if check['passed'] else 'FAIL'}"
 
     photometric = checks["dense_photometric"]
-    return "; ".join([part("dense_reprojection", "1 reprojection", 2), part("dense_epipolar", "2 epipolar", 2),
-                      part("dense_photometric", "3 misalignment", 2)
-                      + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
-                      part("dense_consistency", "4 consistency", 2),
-                      f"markers on their id {checks['dense_markers']['on_own_id']}/{checks['dense_markers']['count']} "
-                      f"{'ok' if checks['dense_markers']['passed'] else 'FAIL'}"])
+    return "; ".join(
+        [
+            part("dense_reprojection", "1 reprojection", 2),
+            part("dense_epipolar", "2 epipolar", 2),
+            part("dense_photometric", "3 misalignment", 2)
+            + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
+            part("dense_consistency", "4 consistency", 2),
+            f"markers on their id {checks['dense_markers']['on_own_id']}/{checks['dense_markers']['count']} "
+            f"{'ok' if checks['dense_markers']['passed'] else 'FAIL'}",
+        ]
+    )

@@ -22,11 +22,10 @@ A reader sees where the pair agrees (white residual over the judged surfaces) an
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -87,7 +86,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
     """A strip: a horizontal colour bar ``colours (N, 3)`` with ``labels`` ``[(fraction, text)]`` under it."""
     strip = np.full((height + 18, width, 3), 255, np.uint8)
     bar = cv2.resize(colours[None].astype(np.uint8), (width - 40, height), interpolation=cv2.INTER_LINEAR)
-    strip[2:2 + height, 20:width - 20] = bar
+    strip[2 : 2 + height, 20 : width - 20] = bar
     for fraction, text in labels:
         x = 20 + fraction * (width - 41)
         size = cv2.getTextSize(text, FONT, 0.38, 1)[0][0]
@@ -96,7 +95,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
 
 
 def _wheel(size: int, longest: float) -> np.ndarray:
-    y, x = np.mgrid[-1:1:size * 1j, -1:1:size * 1j]
+    y, x = np.mgrid[-1 : 1 : size * 1j, -1 : 1 : size * 1j]
     wheel = flow_colours(x * longest, y * longest, longest)
     wheel[np.hypot(x, y) > 1] = 255
     return wheel
@@ -138,31 +137,44 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
     ticks = [(f, f"{lo + f * (hi - lo):.1f} m") for f in (0, 0.25, 0.5, 0.75, 1)]
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
     flows, longest = [], 0.0
-    for t, m in zip(truths, maps):
-        v, u = np.mgrid[0:t.height, 0:t.width]
+    for t, m in zip(truths, maps, strict=True):
+        v, u = np.mgrid[0 : t.height, 0 : t.width]
         visible = m.status == 1
         du, dv = np.where(visible, m.u - u, np.nan), np.where(visible, m.v - v, np.nan)
         flows.append((du, dv))
         if visible.any():
             longest = max(longest, float(np.nanpercentile(np.hypot(du, dv), 99)))
-    panels = [_panel(flow_colours(du, dv, longest), f"{t.camera} -> {m.target}: correspondence (u'-u, v'-v)", scale)
-              for (du, dv), t, m in zip(flows, truths, maps)]
+    panels = [
+        _panel(flow_colours(du, dv, longest), f"{t.camera} -> {m.target}: correspondence (u'-u, v'-v)", scale)
+        for (du, dv), t, m in zip(flows, truths, maps, strict=True)
+    ]
     row = _row(*panels)
     key = np.full((46, row.shape[1], 3), 255, np.uint8)
     key[3:43, 10:50] = _wheel(40, longest)
-    _text(key, f"hue: direction (right = +u, down = +v); saturation: length, full at {longest:.0f} px; "
-               "grey: not visible", (58, 27), 0.38)
+    _text(
+        key,
+        f"hue: direction (right = +u, down = +v); saturation: length, full at {longest:.0f} px; grey: not visible",
+        (58, 27),
+        0.38,
+    )
     rows_out += [row, key]
-    panels = [_panel(status_colours(m.status), f"{t.camera}: its points in {m.target}", scale)
-              for t, m in zip(truths, maps)]
+    panels = [
+        _panel(status_colours(m.status), f"{t.camera}: its points in {m.target}", scale)
+        for t, m in zip(truths, maps, strict=True)
+    ]
     row = _row(*panels)
     rows_out += [row, _swatches(row.shape[1], [(STATUS_BGR[c], STATUS_LABELS[c]) for c in (1, 2, 3, 4, 0)])]
-    panels = [_panel(residual_colours(r), f"{t.camera}: photometric residual ({m.target} - {t.camera})", scale)
-              for r, t, m in zip(residual_maps, truths, maps)]
+    panels = [
+        _panel(residual_colours(r), f"{t.camera}: photometric residual ({m.target} - {t.camera})", scale)
+        for r, t, m in zip(residual_maps, truths, maps, strict=True)
+    ]
     row = _row(*panels)
     ramp = residual_colours(np.linspace(-RESIDUAL_RANGE, RESIDUAL_RANGE, 256)[:, None])[:, 0]
-    ticks = [(0, f"-{RESIDUAL_RANGE:g}"), (0.5, "0 (linear luminance; dark grey: not judged)"),
-             (1, f"+{RESIDUAL_RANGE:g}")]
+    ticks = [
+        (0, f"-{RESIDUAL_RANGE:g}"),
+        (0.5, "0 (linear luminance; dark grey: not judged)"),
+        (1, f"+{RESIDUAL_RANGE:g}"),
+    ]
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
     width = max(r.shape[1] for r in rows_out)
     head = np.full((24 + 16 * len(summary_lines), width, 3), 255, np.uint8)

@@ -22,6 +22,7 @@ import json
 import logging
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from core import CAMERA_NAMES, logs
 from core.colour import linear_from_srgb
@@ -34,10 +35,9 @@ from .images import write_bytes_atomic
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from validate.checks import Pair
     from validate.dense import DenseData
 
@@ -50,19 +50,32 @@ VERSION = 1
 
 def _fails(result: dict, limits: DenseThresholds) -> bool:
     worst = result["misalignment_px"]
-    return (worst is None or worst > limits.misalignment_px
-            or result["fraction_within"] < limits.photometric_min_fraction)
+    return (
+        worst is None or worst > limits.misalignment_px or result["fraction_within"] < limits.photometric_min_fraction
+    )
 
 
-def pair_sensitivity(pair: Pair, data: DenseData, *, parameters: Sequence[str]=POSE_FIELDS, stride: int = 1, limits: DenseThresholds = DENSE,
-                     angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE) -> dict:
+def pair_sensitivity(
+    pair: Pair,
+    data: DenseData,
+    *,
+    parameters: Sequence[str] = POSE_FIELDS,
+    stride: int = 1,
+    limits: DenseThresholds = DENSE,
+    angle_range: tuple[float, float] = ANGLE_RANGE,
+    translation_range: tuple[float, float] = TRANSLATION_RANGE,
+) -> dict:
     """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
     cam1, cam2 = pair.cameras
     judged = judged_pixels(data, 0, limits, stride)
     baseline = photometric_direction((cam1, cam2), data, 0, limits, judged=judged)
-    record = {"name": pair.name, "stride": stride, "f_px": [float(cam1.f), float(cam2.f)],
-              "baseline": {k: baseline[k] for k in ("count", "fraction_within", "misalignment_px")},
-              "parameters": {}}
+    record = {
+        "name": pair.name,
+        "stride": stride,
+        "f_px": [float(cam1.f), float(cam2.f)],
+        "baseline": {k: baseline[k] for k in ("count", "fraction_within", "misalignment_px")},
+        "parameters": {},
+    }
     for parameter in parameters:
         steps = ladder(*(angle_range if parameter in ANGLES else translation_range), STEPS)
         caught, tried = None, []
@@ -71,21 +84,38 @@ def pair_sensitivity(pair: Pair, data: DenseData, *, parameters: Sequence[str]=P
             for sign, key in ((1, "plus"), (-1, "minus")):
                 wrong = (cam1, perturbed_camera(cam2, parameter, sign * delta))
                 result = photometric_direction(wrong, data, 0, limits, judged=judged)
-                results[key] = {"fails": _fails(result, limits), "misalignment_px": result["misalignment_px"],
-                                "fraction_within": result["fraction_within"]}
+                results[key] = {
+                    "fails": _fails(result, limits),
+                    "misalignment_px": result["misalignment_px"],
+                    "fraction_within": result["fraction_within"],
+                }
             tried.append({"delta": delta, **results})
-            logger.info(f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
-                        f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px")
+            logger.info(
+                f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
+                f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px"
+            )
             if results["plus"]["fails"] and results["minus"]["fails"]:
                 caught = delta
                 break
-        record["parameters"][parameter] = {"unit": "rad" if parameter in ANGLES else "m", "caught_at": caught,
-                                           "tried": tried}
+        record["parameters"][parameter] = {
+            "unit": "rad" if parameter in ANGLES else "m",
+            "caught_at": caught,
+            "tried": tried,
+        }
     return record
 
 
-def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | None=None, height: int | None=None, stride: int = 1, parameters: Sequence[str]=POSE_FIELDS,
-            angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE) -> dict:
+def measure(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    stride: int = 1,
+    parameters: Sequence[str] = POSE_FIELDS,
+    angle_range: tuple[float, float] = ANGLE_RANGE,
+    translation_range: tuple[float, float] = TRANSLATION_RANGE,
+) -> dict:
     """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
     import render
     import scenes
@@ -101,16 +131,30 @@ def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | No
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
         data = load_dense(sidecars, [linear_from_srgb(e) for e in images])
-        record = pair_sensitivity(pair, data, parameters=parameters, stride=stride, angle_range=angle_range,
-                                  translation_range=translation_range)
+        record = pair_sensitivity(
+            pair,
+            data,
+            parameters=parameters,
+            stride=stride,
+            angle_range=angle_range,
+            translation_range=translation_range,
+        )
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
-    report = {"format": FORMAT, "version": VERSION, "thresholds": DENSE.as_dict(), "steps": list(STEPS),
-              "scenarios": records}
+    report = {
+        "format": FORMAT,
+        "version": VERSION,
+        "thresholds": DENSE.as_dict(),
+        "steps": list(STEPS),
+        "scenarios": records,
+    }
     write_bytes_atomic(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
-    lines = ["| parameter | " + " | ".join(f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]}"
-                                           for r in records) + " |",
-             "|---|" + "---|" * len(records)]
+    lines = [
+        "| parameter | "
+        + " | ".join(f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]}" for r in records)
+        + " |",
+        "|---|" + "---|" * len(records),
+    ]
     for parameter in parameters:
         cells = []
         for r in records:
@@ -121,7 +165,7 @@ def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | No
     return report
 
 
-def main(argv: Sequence[str] | None=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """The command line: prints the table (dense-sensitivity.md) on stdout; exit 1 when no scenario was measured."""
     logs.setup()
     parser = argparse.ArgumentParser(prog="python -m validate.dense_sensitivity", description=__doc__.splitlines()[0])
@@ -134,9 +178,16 @@ def main(argv: Sequence[str] | None=None) -> int:
     parser.add_argument("--translation-min", type=float, default=TRANSLATION_RANGE[0], help="m, first ladder step")
     parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
     args = parser.parse_args(argv)
-    report = measure(args.scenarios, args.out, width=args.width, height=args.height, stride=args.stride,
-                  parameters=tuple(args.parameters), angle_range=(args.angle_min, ANGLE_RANGE[1]),
-                  translation_range=(args.translation_min, TRANSLATION_RANGE[1]))
+    report = measure(
+        args.scenarios,
+        args.out,
+        width=args.width,
+        height=args.height,
+        stride=args.stride,
+        parameters=tuple(args.parameters),
+        angle_range=(args.angle_min, ANGLE_RANGE[1]),
+        translation_range=(args.translation_min, TRANSLATION_RANGE[1]),
+    )
     print((Path(args.out) / "dense-sensitivity.md").read_text(), end="")
     return 0 if report["scenarios"] else 1
 

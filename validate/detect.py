@@ -26,18 +26,17 @@ is its centre's projection to well under 0.1 px at the sizes used (docs/INTERFAC
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from core.colour import srgb_from_linear
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from numpy.typing import ArrayLike
 
+    from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -68,9 +67,7 @@ def hue_degrees(rgb: np.ndarray) -> np.ndarray:
     top = rgb.max(axis=-1)
     spread = top - rgb.min(axis=-1)
     safe = np.where(spread > 0, spread, 1.0)
-    hue = np.where(
-        top == r, ((g - b) / safe) % 6.0, np.where(top == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0)
-    )
+    hue = np.where(top == r, ((g - b) / safe) % 6.0, np.where(top == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0))
     return np.where(spread > 0, hue * 60.0, 0.0) % 360.0
 
 
@@ -144,7 +141,7 @@ def detect_markers(
     rows, cols = np.mgrid[0:height, 0:width]
     chroma = _chroma(linear)
     detections = []
-    for (feature_id, rgb), hue in zip(markers, hues):
+    for (feature_id, rgb), hue in zip(markers, hues, strict=True):
         seeds = (saturated & (_hue_distance(pixel_hue, hue) <= hue_tolerance)).astype(np.uint8)
         count, labels, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
         for label in range(1, count):
@@ -172,8 +169,10 @@ def detect_markers(
             u = float((alpha * cols[wy0:wy1, wx0:wx1]).sum() / area)
             v = float((alpha * rows[wy0:wy1, wx0:wx1]).sum() / area)
             touches = bool(
-                (support[:, 0].any() and wx0 == 0) or (support[:, -1].any() and wx1 == width)
-                or (support[0, :].any() and wy0 == 0) or (support[-1, :].any() and wy1 == height)
+                (support[:, 0].any() and wx0 == 0)
+                or (support[:, -1].any() and wx1 == width)
+                or (support[0, :].any() and wy0 == 0)
+                or (support[-1, :].any() and wy1 == height)
             )
             detections.append(Detection(feature_id, u, v, area, n_seeds, touches))
     detections.sort(key=lambda d: (d.feature_id, d.u))

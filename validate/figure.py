@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -38,10 +39,9 @@ from .checks import nearest_detection
 from .curves import poles, sample_curve
 from .images import to_display8
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from validate.checks import Pair
 
 
@@ -99,8 +99,10 @@ def _dashes(points: np.ndarray):
     for start in np.arange(0.0, length[-1], period):
         stop = min(start + DASH_ON, length[-1])
         inner = (length > start) & (length < stop)
-        ends = [np.array([np.interp(start, length, points[:, k]) for k in range(2)]),
-                np.array([np.interp(stop, length, points[:, k]) for k in range(2)])]
+        ends = [
+            np.array([np.interp(start, length, points[:, k]) for k in range(2)]),
+            np.array([np.interp(stop, length, points[:, k]) for k in range(2)]),
+        ]
         out.append(np.vstack([ends[0], points[inner], ends[1]]))
     return out
 
@@ -157,9 +159,12 @@ def _fake_continuations(pieces, pole_us, low, high):
             parts.append((left.points, True))
         if right is not None and right.kind == "fake":
             parts.append((right.points, False))
-    for a, b in zip(pieces, pieces[1:]):
-        if a.kind == b.kind or abs(b.points[0, 0] - a.points[-1, 0]) > _MEET_U \
-                or abs(b.points[0, 1] - a.points[-1, 1]) > 1.0:
+    for a, b in zip(pieces, pieces[1:], strict=False):
+        if (
+            a.kind == b.kind
+            or abs(b.points[0, 0] - a.points[-1, 0]) > _MEET_U
+            or abs(b.points[0, 1] - a.points[-1, 1]) > 1.0
+        ):
             continue
         parts.append((a.points, True) if a.kind == "fake" else (b.points, False))
     return runs_into, parts
@@ -220,11 +225,18 @@ class _Style:
     pole: int  # half width of a pole triangle
 
     @classmethod
-    def for_canvas(cls, canvas_width: int, scale: int) -> "_Style":
+    def for_canvas(cls, canvas_width: int, scale: int) -> _Style:
         font = max(0.4, min(0.7, canvas_width / 1600))
         thick = 1 if scale == 1 else 2
-        return cls(scale=scale, font=font, line_h=int(round(30 * font / 0.5)), thick=thick,
-                   bold=1 + (font > 0.5), ring=4 + 2 * thick, pole=5 + 2 * thick)
+        return cls(
+            scale=scale,
+            font=font,
+            line_h=int(round(30 * font / 0.5)),
+            thick=thick,
+            bold=1 + (font > 0.5),
+            ring=4 + 2 * thick,
+            pole=5 + 2 * thick,
+        )
 
 
 @dataclass
@@ -260,8 +272,9 @@ class _Layout:
         return (MARGIN, image_y, MARGIN + image.shape[1], image_y + image.shape[0])
 
 
-def draw_figure4(pair: Pair, encoded_images: Sequence[np.ndarray], *, title: str, min_width: int = 960,
-                 curve_points=None) -> np.ndarray:
+def draw_figure4(
+    pair: Pair, encoded_images: Sequence[np.ndarray], *, title: str, min_width: int = 960, curve_points=None
+) -> np.ndarray:
     """Figure 4 of one pair, as an 8-bit BGR image.
 
     Parameters
@@ -290,18 +303,31 @@ def draw_figure4(pair: Pair, encoded_images: Sequence[np.ndarray], *, title: str
     points1 = curve_points or _curve_points(pair)
     marks1 = _top_marks(pair, points1)  # every feature camera 1 sees; curves only for points1's
     curves = _curves(pair, points1, marks1)
-    layout = _layout(style, curves, top, bottom, n_features=len(marks1) + 4 if len(marks1) > len(points1)
-                     else len(points1))
+    layout = _layout(
+        style, curves, top, bottom, n_features=len(marks1) + 4 if len(marks1) > len(points1) else len(points1)
+    )
 
     canvas = np.full((layout.height, layout.width, 3), 255, np.uint8)
-    canvas[layout.top_y:layout.top_y + top.shape[0], MARGIN:MARGIN + top.shape[1]] = top
-    canvas[layout.bottom_y:layout.bottom_y + bottom.shape[0], MARGIN:MARGIN + bottom.shape[1]] = bottom
+    canvas[layout.top_y : layout.top_y + top.shape[0], MARGIN : MARGIN + top.shape[1]] = top
+    canvas[layout.bottom_y : layout.bottom_y + bottom.shape[0], MARGIN : MARGIN + bottom.shape[1]] = bottom
     font = style.font
     _text(canvas, title, (MARGIN, layout.title_y), font * 1.15, BLACK, style.bold, outline=False)
-    _text(canvas, "Camera 1 (top image): feature points, with their ids", (MARGIN, layout.label1_y), font,
-          GREY, outline=False)
-    _text(canvas, "Camera 2 (bottom image): epipolar curves through the matching points (rings)",
-          (MARGIN, layout.label2_y), font, GREY, outline=False)
+    _text(
+        canvas,
+        "Camera 1 (top image): feature points, with their ids",
+        (MARGIN, layout.label1_y),
+        font,
+        GREY,
+        outline=False,
+    )
+    _text(
+        canvas,
+        "Camera 2 (bottom image): epipolar curves through the matching points (rings)",
+        (MARGIN, layout.label2_y),
+        font,
+        GREY,
+        outline=False,
+    )
     clip_bottom = layout.clip(layout.bottom_y, bottom)
     _draw_curves(canvas, style, curves, layout.bottom_y, clip_bottom)
     _draw_poles(canvas, style, curves, layout.bottom_y, bottom.shape[0], clip_bottom)
@@ -325,13 +351,16 @@ def _curves(pair, points1: dict, marks1: dict) -> _Curves:
         continuations[feature.id] = parts
         if runs_into:
             footnote[feature.id] = runs_into
-    fake_text = ("fake structure (behind a camera), shown only where it continues a real curve"
-                 + ("" if any(continuations.values()) else " - none in view"))
+    fake_text = "fake structure (behind a camera), shown only where it continues a real curve" + (
+        "" if any(continuations.values()) else " - none in view"
+    )
     if footnote:
         ids = sorted(footnote)
         names = ("feature " if len(ids) == 1 else "features ") + ", ".join(str(i) for i in ids)
-        pole_text = (f"footnote 3: the real curve of {names} runs into a pole (z_k2 = 0, triangles, id "
-                     "below) and on into fake structure")
+        pole_text = (
+            f"footnote 3: the real curve of {names} runs into a pole (z_k2 = 0, triangles, id "
+            "below) and on into fake structure"
+        )
     else:
         pole_text = "pole (z_k2 = 0) where a real curve runs to infinity - none in view"
     return _Curves(drawn, colours, pieces, continuations, footnote, fake_text, pole_text)
@@ -343,8 +372,7 @@ def _layout(style: _Style, curves: _Curves, top, bottom, n_features: int) -> _La
     font, line_h = style.font, style.line_h
     real_width = LEGEND_TEXT + cv2.getTextSize("real structure", FONT, font, 1)[0][0] + 24 + LEGEND_TEXT
     fake_lines = _wrap(curves.fake_text, font, 1, width - 2 * MARGIN - real_width)
-    pole_lines = _wrap(curves.pole_text, font, style.bold if curves.footnote else 1,
-                       width - 2 * MARGIN - LEGEND_TEXT)
+    pole_lines = _wrap(curves.pole_text, font, style.bold if curves.footnote else 1, width - 2 * MARGIN - LEGEND_TEXT)
     title_y = 8 + line_h
     label1_y = title_y + line_h // 2 + line_h
     top_y = label1_y + line_h // 3
@@ -353,9 +381,18 @@ def _layout(style: _Style, curves: _Curves, top, bottom, n_features: int) -> _La
     legend_y = bottom_y + bottom.shape[0] + line_h
     per_row = max(1, (width - 2 * MARGIN) // SWATCH_STEP)
     legend_rows = 1 + len(fake_lines) + len(pole_lines) + math.ceil(n_features / per_row)
-    return _Layout(width=width, height=legend_y + legend_rows * line_h + 8, title_y=title_y,
-                   label1_y=label1_y, top_y=top_y, label2_y=label2_y, bottom_y=bottom_y,
-                   legend_y=legend_y, fake_lines=fake_lines, pole_lines=pole_lines)
+    return _Layout(
+        width=width,
+        height=legend_y + legend_rows * line_h + 8,
+        title_y=title_y,
+        label1_y=label1_y,
+        top_y=top_y,
+        label2_y=label2_y,
+        bottom_y=bottom_y,
+        legend_y=legend_y,
+        fake_lines=fake_lines,
+        pole_lines=pole_lines,
+    )
 
 
 def _draw_curves(canvas, style: _Style, curves: _Curves, image_y: int, clip) -> None:
@@ -396,8 +433,10 @@ def _draw_poles(canvas, style: _Style, curves: _Curves, image_y: int, image_h: i
             tx = int(round(x - tw / 2))
             tx = min(max(tx, clip[0] + 2), clip[2] - tw - 2)
             ty = int(image_y + 1.6 * size + th + 4)
-            while any(tx < px + pw + 3 and px < tx + tw + 3 and ty - th - 3 < py and py - ph - 3 < ty
-                      for px, py, pw, ph in placed):
+            while any(
+                tx < px + pw + 3 and px < tx + tw + 3 and ty - th - 3 < py and py - ph - 3 < ty
+                for px, py, pw, ph in placed
+            ):
                 ty += th + 5
             placed.append((tx, ty, tw, th))
             _text(canvas, label, (tx, ty), font, colour, style.bold)
@@ -411,8 +450,9 @@ def _draw_matches(canvas, style: _Style, pair, curves: _Curves, image_y: int, cl
         match = _marked_point(pair, 1, feature.id)
         if match is not None:
             centre = _to_display(np.array([match]), style.scale, (MARGIN, image_y))[0]
-            cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, outline_colour(colour), thick + 2, cv2.LINE_AA,
-                       SHIFT)
+            cv2.circle(
+                canvas, tuple(_fixed(centre)), ring * _ONE, outline_colour(colour), thick + 2, cv2.LINE_AA, SHIFT
+            )
             cv2.circle(canvas, tuple(_fixed(centre)), ring * _ONE, colour, thick, cv2.LINE_AA, SHIFT)
             _label(canvas, str(feature.id), centre, ring, style.font, colour, clip)
 
@@ -480,8 +520,14 @@ def _draw_legend(canvas, style: _Style, layout: _Layout, pair, curves: _Curves, 
     for line in layout.pole_lines:
         _text(canvas, line, (x + LEGEND_TEXT, y), font, BLACK, style.bold if curves.footnote else 1, outline=False)
         y += line_h
-    _text(canvas, "Curves from the detected points of camera 1; rings: detected matches.",
-          (x0, y), font, GREY, outline=False)
+    _text(
+        canvas,
+        "Curves from the detected points of camera 1; rings: detected matches.",
+        (x0, y),
+        font,
+        GREY,
+        outline=False,
+    )
 
 
 def _marked_point(pair, camera: int, feature_id: int):

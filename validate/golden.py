@@ -25,14 +25,13 @@ import logging
 import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from core import logs
 
 from .compare import compare_images, compare_numbers, write_diff
 from .images import read_png8, write_bytes_atomic
 from .report import load_report
-
-from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -42,8 +41,10 @@ ROOT = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = ROOT / "tests" / "golden"
 #: The shipped scenarios whose figures and numbers are under regression: Figure 4 and the
 #: four Table 1 special cases.
-SCENARIOS = tuple(ROOT / "scenes" / "scenarios" / f"{name}.toml"
-                  for name in ("fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof"))
+SCENARIOS = tuple(
+    ROOT / "scenes" / "scenarios" / f"{name}.toml"
+    for name in ("fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof")
+)
 #: CI size of the panoramas: columns, and camera 1's detector height (camera 2 scales).
 CI_WIDTH, CI_HEIGHT = 480, 180
 #: Figures of the CI renders are upscaled to at least this width (1x at the CI size).
@@ -54,14 +55,14 @@ DEFAULT_OUT = ROOT / "out" / "golden-run"
 logger = logging.getLogger(__package__)
 
 
-def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path]=SCENARIOS) -> dict:
+def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path] = SCENARIOS) -> dict:
     """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
     from .pipeline import main
 
     return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 
 
-def compare(out: str | Path, golden_dir: str | Path=GOLDEN_DIR) -> list[str]:
+def compare(out: str | Path, golden_dir: str | Path = GOLDEN_DIR) -> list[str]:
     """Compare ``out/figures/*.png`` and ``out/report.json`` with the golden copies.
 
     Returns the problems found (empty when everything matches); writes a diff image per
@@ -101,7 +102,7 @@ def dense_numbers(report: dict) -> dict:
     return {"format": "pushbroom-validate-dense-golden", "version": 1, "scenarios": numbers}
 
 
-def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path=GOLDEN_DIR) -> list[str]:
+def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path = GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
     from .compare import compare_dense_numbers
 
@@ -113,7 +114,9 @@ def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path=GOLDEN_D
         name = scenario["name"]
         golden_figure = golden_dir / f"{name}-dense.png"
         if not golden_figure.is_file():
-            problems.append(f"{golden_figure}: no golden dense figure for {name} (python -m validate.golden --update-dense)")
+            problems.append(
+                f"{golden_figure}: no golden dense figure for {name} (python -m validate.golden --update-dense)"
+            )
             continue
         actual_image, golden_image = read_png8(out / scenario["dense_figure"]), read_png8(golden_figure)
         result = compare_images(actual_image, golden_image, name=f"{name} dense figure")
@@ -130,7 +133,9 @@ def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path=GOLDEN_D
     return problems
 
 
-def update_dense(out: str | Path, golden_dir: str | Path=GOLDEN_DIR, scenarios: Sequence[str | Path]=SCENARIOS) -> list[Path]:
+def update_dense(
+    out: str | Path, golden_dir: str | Path = GOLDEN_DIR, scenarios: Sequence[str | Path] = SCENARIOS
+) -> list[Path]:
     """Re-run at the CI size and copy only the dense figures and ``dense.json`` into ``golden_dir``.
 
     The Figure 4 goldens and ``report.json`` are left as they are.
@@ -152,7 +157,9 @@ def _write_dense(report: dict, out, golden_dir) -> list[Path]:
     return written + [target]
 
 
-def update(out: str | Path, golden_dir: str | Path=GOLDEN_DIR, scenarios: Sequence[str | Path]=SCENARIOS) -> list[Path]:
+def update(
+    out: str | Path, golden_dir: str | Path = GOLDEN_DIR, scenarios: Sequence[str | Path] = SCENARIOS
+) -> list[Path]:
     """Re-run at the CI size and copy the figures and the report into ``golden_dir``."""
     report = validate_at_ci_size(out, scenarios)
     out, golden_dir = Path(out), Path(golden_dir)
@@ -171,18 +178,19 @@ def update(out: str | Path, golden_dir: str | Path=GOLDEN_DIR, scenarios: Sequen
     return written
 
 
-def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate.golden", description=__doc__.splitlines()[0])
     parser.add_argument("--update", action="store_true", help="regenerate the golden copies (see module doc)")
-    parser.add_argument("--update-dense", action="store_true",
-                        help="regenerate only the dense goldens (<name>-dense.png, dense.json)")
+    parser.add_argument(
+        "--update-dense", action="store_true", help="regenerate only the dense goldens (<name>-dense.png, dense.json)"
+    )
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="working folder, default: %(default)s")
     parser.add_argument("--golden", default=str(GOLDEN_DIR), help="golden folder, default: %(default)s")
     parser.add_argument("--fresh", action="store_true", help="delete the working folder first (re-render all)")
     return parser.parse_args(argv)
 
 
-def main(argv: Sequence[str] | None=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """The command line: compare (exit 1 on a mismatch or a failing check), or ``--update`` / ``--update-dense``."""
     logs.setup()
     args = parse_args(argv)
@@ -192,13 +200,16 @@ def main(argv: Sequence[str] | None=None) -> int:
     from render.__main__ import run_reporting  # one line per failure, exit 1 / 2 / 3 (README)
 
     if args.update or args.update_dense:
+
         def work():
             for path in (update if args.update else update_dense)(out, args.golden):
                 logger.info(f"validate.golden: wrote {path}")
+
         return run_reporting(work, "validate.golden: error")
     found = []
-    status = run_reporting(lambda: found.append((validate_at_ci_size(out), compare(out, args.golden))),
-                           "validate.golden: error")
+    status = run_reporting(
+        lambda: found.append((validate_at_ci_size(out), compare(out, args.golden))), "validate.golden: error"
+    )
     if status:
         return status
     report, problems = found[0]

@@ -51,12 +51,16 @@ def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
         problem = png_problem(path.read_bytes())
         if problem:
-            raise ImageError(f"{path}: cannot be read as an image: {problem}; "
-                             "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
+            raise ImageError(
+                f"{path}: cannot be read as an image: {problem}; "
+                "re-render it (python -m render SCENARIO.toml --force, or validate --force)"
+            )
     stored = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if stored is None:
-        raise ImageError(f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
-                         "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
+        raise ImageError(
+            f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
+            "re-render it (python -m render SCENARIO.toml --force, or validate --force)"
+        )
     if stored.ndim != 3 or stored.shape[2] < 3:
         raise ImageError(f"{path}: expected an RGB image, got shape {stored.shape}")
     if stored.dtype == np.uint8:

@@ -15,6 +15,7 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,13 +30,11 @@ from .images import ImageError, read_panorama, write_png
 from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from pushbroom import PushbroomCamera
     from typing import TextIO
 
+    from pushbroom import PushbroomCamera
 
 
 logger = logging.getLogger(__package__)
@@ -45,7 +44,9 @@ class ValidationInputError(ValueError):
     """Inputs that cannot be validated (sidecars disagree, image size wrong); names the file."""
 
 
-def load_pair(sidecars: Sequence[str | Path], *, name: str | None = None, cameras: Sequence[PushbroomCamera] | None=None) -> tuple[Pair, tuple[np.ndarray, ...]]:
+def load_pair(
+    sidecars: Sequence[str | Path], *, name: str | None = None, cameras: Sequence[PushbroomCamera] | None = None
+) -> tuple[Pair, tuple[np.ndarray, ...]]:
     """Build a :class:`validate.checks.Pair` from two sidecars, detecting markers in the images.
 
     Parameters
@@ -77,8 +78,10 @@ def load_pair(sidecars: Sequence[str | Path], *, name: str | None = None, camera
     for gt in truths:  # the reader render's up-to-date check uses: whole image, the sidecar's camera
         problem = image_problem(gt)
         if problem is not None:
-            raise ImageError(f"{problem.image}: {problem.field}: the image {problem.text}; re-render it "
-                             "(validate --force, or python -m render SCENARIO.toml --force)")
+            raise ImageError(
+                f"{problem.image}: {problem.field}: the image {problem.text}; re-render it "
+                "(validate --force, or python -m render SCENARIO.toml --force)"
+            )
     reference = {f.id: f for f in truths[0].features}
     for gt in truths[1:]:
         ids = {f.id: f for f in gt.features}
@@ -132,7 +135,8 @@ def _refuse_stale(path, out, folder: Path, scenario) -> None:
         sidecar = folder / f"{camera}.json"
         raise ValidationInputError(
             f"{sidecar}: the render is not up to date with {path}: {why}; render it again: run validate "
-            f"without --no-render, or python -m render {path} --out {out}")
+            f"without --no-render, or python -m render {path} --out {out}"
+        )
 
 
 def motion_title(pair: Pair) -> str:
@@ -147,8 +151,15 @@ def motion_title(pair: Pair) -> str:
     return f"{int(varying.sum())} DOF ({', '.join(names)})"
 
 
-def validate_pair(pair: Pair, images: Sequence[np.ndarray], figure_path: str | Path | None=None, *, limits: Thresholds = THRESHOLDS,
-                  min_width: int = 960, title: str | None = None) -> dict:
+def validate_pair(
+    pair: Pair,
+    images: Sequence[np.ndarray],
+    figure_path: str | Path | None = None,
+    *,
+    limits: Thresholds = THRESHOLDS,
+    min_width: int = 960,
+    title: str | None = None,
+) -> dict:
     """Check one pair and (optionally) draw its Figure 4; returns the scenario's record."""
     record = check_pair(pair, limits)
     record["motion"] = motion_title(pair)
@@ -164,9 +175,20 @@ def validate_pair(pair: Pair, images: Sequence[np.ndarray], figure_path: str | P
     return record
 
 
-def main(scenarios: Sequence[str | Path], out: str | Path, *, mode: str | None = None, force: bool = False, width: int | None = None,
-         height: int | None = None, min_width: int = 960, render_missing: bool = True,
-         limits: Thresholds = THRESHOLDS, stream: TextIO | None=None, dense: bool = True) -> dict:
+def main(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    *,
+    mode: str | None = None,
+    force: bool = False,
+    width: int | None = None,
+    height: int | None = None,
+    min_width: int = 960,
+    render_missing: bool = True,
+    limits: Thresholds = THRESHOLDS,
+    stream: TextIO | None = None,
+    dense: bool = True,
+) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
     Parameters
@@ -203,7 +225,7 @@ def main(scenarios: Sequence[str | Path], out: str | Path, *, mode: str | None =
     out = Path(out)
     loaded = scenes.load_scenarios(scenarios, width=width, height=height)  # all checked before any work
     records = []
-    for path, scenario in zip(scenarios, loaded):
+    for path, scenario in zip(scenarios, loaded, strict=True):
         folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
         if render_missing:
             render.tempfiles.prepare_folder(folder)
@@ -212,15 +234,17 @@ def main(scenarios: Sequence[str | Path], out: str | Path, *, mode: str | None =
         writable = folder.is_dir() and os.access(folder, os.W_OK)
         with render.locks.folder_lock(folder, stream or sys.stderr) if writable else contextlib.nullcontext():
             if render_missing:
-                render.render_scenario(path, out, mode=mode, force=force, scenario=scenario,
-                                       stream=stream or sys.stderr, dense=dense)
+                render.render_scenario(
+                    path, out, mode=mode, force=force, scenario=scenario, stream=stream or sys.stderr, dense=dense
+                )
             else:
                 _refuse_stale(path, out, folder, scenario)
             sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
             logger.info(f"validate: {scenario.name}: checking {folder}")
             pair, images = load_pair(sidecars, name=scenario.name)
-        record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
-                               min_width=min_width)
+        record = validate_pair(
+            pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
+        )
         if dense and validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png"):
             record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
@@ -229,8 +253,9 @@ def main(scenarios: Sequence[str | Path], out: str | Path, *, mode: str | None =
         record["sidecars"] = [f"{folder.name}/{camera}.json" for camera in CAMERA_NAMES]
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
-        logger.info(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
-                    f"figure {out / record['figure']}")
+        logger.info(
+            f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {out / record['figure']}"
+        )
     report = build_report(records, limits)
     json_path, md_path = write_report(report, out)
     logger.info(summary(report))

@@ -72,14 +72,16 @@ def _clean(value):
 
 def build_report(scenarios: list[dict], limits: Thresholds = THRESHOLDS) -> dict:
     """The whole report from the scenario records of ``validate.checks.check_pair``."""
-    return _clean({
-        "format": FORMAT,
-        "version": VERSION,
-        "passed": all(s["passed"] for s in scenarios) and bool(scenarios),
-        "thresholds": limits.as_dict(),
-        "dense_thresholds": DENSE.as_dict(),
-        "scenarios": scenarios,
-    })
+    return _clean(
+        {
+            "format": FORMAT,
+            "version": VERSION,
+            "passed": all(s["passed"] for s in scenarios) and bool(scenarios),
+            "thresholds": limits.as_dict(),
+            "dense_thresholds": DENSE.as_dict(),
+            "scenarios": scenarios,
+        }
+    )
 
 
 def write_report(report: dict, out: str | Path) -> tuple[Path, Path]:
@@ -100,7 +102,8 @@ def load_report(path: str | Path) -> dict:
     except json.JSONDecodeError as error:
         raise ValueError(f"{path}: not JSON: {error}") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{path}: format: expected {FORMAT!r}, got {data.get('format') if isinstance(data, dict) else type(data).__name__!r}")
+        found = data.get("format") if isinstance(data, dict) else type(data).__name__
+        raise ValueError(f"{path}: format: expected {FORMAT!r}, got {found!r}")
     if data.get("version") != VERSION:
         raise ValueError(f"{path}: version: expected {VERSION}, got {data.get('version')!r}")
     return data
@@ -113,7 +116,7 @@ def _number(value, digits=3) -> str:
         return "yes" if value else "no"
     if isinstance(value, int) or value == 0:  # a count, or an exact 0 (not a rounded one)
         return str(int(value)) if value == int(value) else str(value)
-    if value != 0 and (abs(value) < 10 ** -digits or abs(value) >= 1e5):
+    if value != 0 and (abs(value) < 10**-digits or abs(value) >= 1e5):
         return f"{value:.1e}"
     return f"{value:.{digits}f}"
 
@@ -145,9 +148,11 @@ def markdown(report: dict) -> str:
             )
         rms = scenario["checks"].get("epipolar_detected_rms")
         if rms and "expected_px" in rms:
-            notes.append(f"RMS check: detection noise {_number(rms.get('detection_sigma_px'))} px per coordinate "
-                         f"predicts {_number(rms['expected_px'])} px RMS for right cameras; the limit is "
-                         f"{_number(rms['threshold'] / rms['expected_px'] if rms['expected_px'] else None, 1)} x that.")
+            notes.append(
+                f"RMS check: detection noise {_number(rms.get('detection_sigma_px'))} px per coordinate "
+                f"predicts {_number(rms['expected_px'])} px RMS for right cameras; the limit is "
+                f"{_number(rms['threshold'] / rms['expected_px'] if rms['expected_px'] else None, 1)} x that."
+            )
         lines += [""] + notes
         lines += [
             "",
@@ -161,39 +166,59 @@ def markdown(report: dict) -> str:
             st = record.get("structure")
             det = (st or {}).get("detected") or {}
             lines.append(
-                "| " + " | ".join([
-                    str(record["id"]),
-                    record["name"],
-                    _number(o1 and o1["error_px"]) if o1 else "not seen",
-                    _number(o2 and o2["error_px"]) if o2 else "not seen",
-                    _number(epi["1to2"]["truth"]["perpendicular"], 2) if epi else "-",
-                    _number((epi["1to2"]["detected"] or {}).get("perpendicular")) if epi else "-",
-                    _number((epi["2to1"]["detected"] or {}).get("perpendicular")) if epi else "-",
-                    _number(st["depth_m"], 2) if st else "-",
-                    _number(det.get("error_m"), 4),
-                    _number(det.get("relative"), 4),
-                    _number(det.get("bound_m"), 4),
-                    "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
-                ]) + " |"
+                "| "
+                + " | ".join(
+                    [
+                        str(record["id"]),
+                        record["name"],
+                        _number(o1 and o1["error_px"]) if o1 else "not seen",
+                        _number(o2 and o2["error_px"]) if o2 else "not seen",
+                        _number(epi["1to2"]["truth"]["perpendicular"], 2) if epi else "-",
+                        _number((epi["1to2"]["detected"] or {}).get("perpendicular")) if epi else "-",
+                        _number((epi["2to1"]["detected"] or {}).get("perpendicular")) if epi else "-",
+                        _number(st["depth_m"], 2) if st else "-",
+                        _number(det.get("error_m"), 4),
+                        _number(det.get("relative"), 4),
+                        _number(det.get("bound_m"), 4),
+                        "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
+                    ]
+                )
+                + " |"
             )
         if (scenario.get("table1") or {}).get("row"):
-            lines += ["", "| id | z_w row (m) | z_w general (m) | rel. | v2 row (px) | v2 general (px) | rel. "
-                      "| det.: z err / bound (m) | det.: v2 err / bound (px) |",
-                      "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            lines += [
+                "",
+                "| id | z_w row (m) | z_w general (m) | rel. | v2 row (px) | v2 general (px) | rel. "
+                "| det.: z err / bound (m) | det.: v2 err / bound (px) |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            ]
             for record in scenario["features"]:
                 if "table1" not in record:
                     continue
                 truth, det = record["table1"]["truth"], record["table1"]["detected"] or {}
-                lines.append("| " + " | ".join([
-                    str(record["id"]), _number(truth["z_row_m"], 4), _number(truth["z_general_m"], 4),
-                    _number(truth["z_relative"]), _number(truth["v2_row_px"], 3), _number(truth["v2_general_px"], 3),
-                    _number(truth["v2_relative"]),
-                    f"{_number(det.get('z_error_m'), 4)} / {_number(det.get('z_bound_m'), 4)}",
-                    f"{_number(det.get('v2_error_px'))} / {_number(det.get('v2_bound_px'))}",
-                ]) + " |")
+                lines.append(
+                    "| "
+                    + " | ".join(
+                        [
+                            str(record["id"]),
+                            _number(truth["z_row_m"], 4),
+                            _number(truth["z_general_m"], 4),
+                            _number(truth["z_relative"]),
+                            _number(truth["v2_row_px"], 3),
+                            _number(truth["v2_general_px"], 3),
+                            _number(truth["v2_relative"]),
+                            f"{_number(det.get('z_error_m'), 4)} / {_number(det.get('z_bound_m'), 4)}",
+                            f"{_number(det.get('v2_error_px'))} / {_number(det.get('v2_bound_px'))}",
+                        ]
+                    )
+                    + " |"
+                )
         if scenario.get("unexpected_detections"):
-            lines += ["", f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
-                      "(see report.json, `unexpected_detections`)."]
+            lines += [
+                "",
+                f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
+                "(see report.json, `unexpected_detections`).",
+            ]
     return "\n".join(lines) + "\n"
 
 
@@ -204,7 +229,7 @@ def summary(report: dict) -> str:
         checks = scenario["checks"]
         failed = [name for name, c in checks.items() if not c["passed"]]
 
-        def worst(name, digits=3):
+        def worst(name, digits=3, checks=checks):
             return _number(checks[name]["worst"], digits)
 
         lines.append(
@@ -212,9 +237,12 @@ def summary(report: dict) -> str:
             f"detection {worst('detection')} px, epipolar truth {worst('epipolar_truth')} px, "
             f"detected {worst('epipolar_detected')} px, structure {worst('structure_detected', 2)} of bound, "
             f"{checks['features']['count']} features; "
-            + (f"Table 1 {scenario['table1']['row']}: {worst('table1_truth')} / {worst('table1_detected')} rel., "
-               f"{worst('table1_detected_bound', 2)} of bound"
-               if "table1_truth" in checks else "Table 1: skipped")
+            + (
+                f"Table 1 {scenario['table1']['row']}: {worst('table1_truth')} / {worst('table1_detected')} rel., "
+                f"{worst('table1_detected_bound', 2)} of bound"
+                if "table1_truth" in checks
+                else "Table 1: skipped"
+            )
             + (f"  failed: {', '.join(failed)}" if failed else "")
         )
     lines.append("all checks pass" if report["passed"] else "SOME CHECKS FAIL")

@@ -60,9 +60,13 @@ class ObservationResult:
         return {
             "truth": {"u": self.truth.u, "v": self.truth.v, "depth": self.truth.depth},
             "reprojection_px": self.reprojection_px,
-            "detected": None if blob is None else {"u": blob.u, "v": blob.v, "area": blob.area,
-                                                   "touches_border": blob.touches_border},
-            "error_px": self.error_px, "du": self.du, "dv": self.dv, "cut_off": self.cut_off,
+            "detected": None
+            if blob is None
+            else {"u": blob.u, "v": blob.v, "area": blob.area, "touches_border": blob.touches_border},
+            "error_px": self.error_px,
+            "du": self.du,
+            "dv": self.dv,
+            "cut_off": self.cut_off,
         }
 
 
@@ -136,8 +140,11 @@ class StructureResult:
     detected: StructurePoint | None
 
     def as_dict(self) -> dict:
-        return {"depth_m": self.depth_m, "truth": self.truth.as_dict(),
-                "detected": None if self.detected is None else self.detected.as_dict()}
+        return {
+            "depth_m": self.depth_m,
+            "truth": self.truth.as_dict(),
+            "detected": None if self.detected is None else self.detected.as_dict(),
+        }
 
 
 @dataclass(frozen=True)
@@ -183,8 +190,12 @@ class FeatureResult:
         return not self.failures
 
     def as_dict(self) -> dict:
-        data = {"id": self.id, "name": self.name, "position": list(self.position),
-                **{name: self.cameras[name].as_dict() for name in CAMERA_NAMES}}
+        data = {
+            "id": self.id,
+            "name": self.name,
+            "position": list(self.position),
+            **{name: self.cameras[name].as_dict() for name in CAMERA_NAMES},
+        }
         if self.epipolar is not None:
             data["epipolar"] = {direction: entry.as_dict() for direction, entry in self.epipolar.items()}
         if self.structure is not None:

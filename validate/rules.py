@@ -16,8 +16,9 @@ the checks of :mod:`validate.dense` (whole-pair checks).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -98,8 +99,14 @@ class CheckResult:
 
     def as_dict(self) -> dict:
         """The check's entry of ``report.json``: ``passed, worst, threshold, unit, count`` and the extras."""
-        return {"passed": self.passed, "worst": self.worst, "threshold": self.threshold, "unit": self.unit,
-                "count": self.count, **self.extra}
+        return {
+            "passed": self.passed,
+            "worst": self.worst,
+            "threshold": self.threshold,
+            "unit": self.unit,
+            "count": self.count,
+            **self.extra,
+        }
 
     @classmethod
     def of_values(cls, rule: Rule, values: Iterable, limits: Any, **extra) -> CheckResult:
@@ -108,9 +115,14 @@ class CheckResult:
         values = [v for v in values if v is not None]
         finite = [v for v in values if np.isfinite(v)]
         worst = max(values) if values else None
-        return cls(passed=bool(values) and len(finite) == len(values) and worst <= threshold,
-                   worst=None if worst is None else float(worst), threshold=threshold, unit=rule.unit,
-                   count=len(values), extra=extra)
+        return cls(
+            passed=bool(values) and len(finite) == len(values) and worst <= threshold,
+            worst=None if worst is None else float(worst),
+            threshold=threshold,
+            unit=rule.unit,
+            count=len(values),
+            extra=extra,
+        )
 
     @classmethod
     def of_array(cls, rule: Rule, values, limits: Any, **extra) -> CheckResult:
@@ -119,12 +131,19 @@ class CheckResult:
         values = np.asarray(values, dtype=np.float64)
         finite = np.isfinite(values)
         worst = float(values.max()) if len(values) and finite.all() else (None if not len(values) else float("inf"))
-        return cls(passed=bool(len(values)) and bool(finite.all()) and worst <= threshold, worst=worst,
-                   threshold=threshold, unit=rule.unit, count=int(len(values)), extra=extra)
+        return cls(
+            passed=bool(len(values)) and bool(finite.all()) and worst <= threshold,
+            worst=worst,
+            threshold=threshold,
+            unit=rule.unit,
+            count=int(len(values)),
+            extra=extra,
+        )
 
     @classmethod
-    def of_count(cls, rule: Rule, found: int, count: int, limits: Any, *, at_least: bool = False,
-                 **extra) -> CheckResult:
+    def of_count(
+        cls, rule: Rule, found: int, count: int, limits: Any, *, at_least: bool = False, **extra
+    ) -> CheckResult:
         """A count against the threshold: at most it (default), or ``at_least`` it."""
         threshold = rule.threshold(limits)
         passed = found >= threshold if at_least else found <= threshold
@@ -148,72 +167,162 @@ def _structure_ratio(entry: StructureResult):
 
 #: The checks of one pair from its markers (``validate.checks``), in the order of the report.
 MARKER_RULES: tuple[Rule, ...] = (
-    Rule("detection", lambda t: t.detection_px, "px",
-         "a detected marker centroid is where the sidecar says its feature projects",
-         scope="detection", label="{camera}.detection", measure=_judged_error),
-    Rule("missing_detections", lambda t: 0, "count",
-         "every observation the geometry predicts has a marker blob in the image",
-         scope="detection", label="{camera}.missing_detection", measure=lambda obs: obs.detected is None,
-         absent=True),
-    Rule("unexpected_detections", lambda t: 0, "count",
-         "no marker blob where the geometry predicts none (blobs cut by the image edge are listed, not judged)"),
-    Rule("reprojection", lambda t: t.reprojection_px, "px",
-         "the camera under test projects the feature where the renderer did",
-         scope="projection", label="{camera}.reprojection", measure=lambda obs: obs.reprojection_px),
-    Rule("epipolar_truth", lambda t: t.epipolar_truth_px, "px",
-         "the true partner lies on the epipolar curve of the true point (the geometry alone)",
-         scope="direction", label="epipolar_truth.{direction}",
-         measure=lambda e: _worst(abs(e.truth.v_residual), e.truth.perpendicular)),
-    Rule("epipolar_detected", lambda t: t.epipolar_detected_px, "px",
-         "the detected partner lies near the epipolar curve of the detected point (the whole chain)",
-         scope="direction", label="epipolar_detected.{direction}",
-         measure=lambda e: None if e.detected is None else _worst(e.detected.perpendicular)),
-    Rule("epipolar_detected_rms", lambda t: t.epipolar_rms_factor, "px RMS",
-         "the detected distances are no larger than the detection noise explains (a small systematic error)"),
-    Rule("structure_truth", lambda t: t.structure_truth_relative, "relative to depth",
-         "Eq. 11 recovers the known point from the true correspondence",
-         scope="structure", label="structure_truth", measure=lambda e: e.truth.relative),
-    Rule("structure_detected", lambda t: 1.0, "error / bound",
-         "the point from the detected correspondence is within the first-order bound of detection errors",
-         scope="structure", label="structure_detected", measure=_structure_ratio),
-    Rule("features", lambda t: t.min_features, "count (at least)",
-         "enough features are seen and detected in both images to judge the pair"),
+    Rule(
+        "detection",
+        lambda t: t.detection_px,
+        "px",
+        "a detected marker centroid is where the sidecar says its feature projects",
+        scope="detection",
+        label="{camera}.detection",
+        measure=_judged_error,
+    ),
+    Rule(
+        "missing_detections",
+        lambda t: 0,
+        "count",
+        "every observation the geometry predicts has a marker blob in the image",
+        scope="detection",
+        label="{camera}.missing_detection",
+        measure=lambda obs: obs.detected is None,
+        absent=True,
+    ),
+    Rule(
+        "unexpected_detections",
+        lambda t: 0,
+        "count",
+        "no marker blob where the geometry predicts none (blobs cut by the image edge are listed, not judged)",
+    ),
+    Rule(
+        "reprojection",
+        lambda t: t.reprojection_px,
+        "px",
+        "the camera under test projects the feature where the renderer did",
+        scope="projection",
+        label="{camera}.reprojection",
+        measure=lambda obs: obs.reprojection_px,
+    ),
+    Rule(
+        "epipolar_truth",
+        lambda t: t.epipolar_truth_px,
+        "px",
+        "the true partner lies on the epipolar curve of the true point (the geometry alone)",
+        scope="direction",
+        label="epipolar_truth.{direction}",
+        measure=lambda e: _worst(abs(e.truth.v_residual), e.truth.perpendicular),
+    ),
+    Rule(
+        "epipolar_detected",
+        lambda t: t.epipolar_detected_px,
+        "px",
+        "the detected partner lies near the epipolar curve of the detected point (the whole chain)",
+        scope="direction",
+        label="epipolar_detected.{direction}",
+        measure=lambda e: None if e.detected is None else _worst(e.detected.perpendicular),
+    ),
+    Rule(
+        "epipolar_detected_rms",
+        lambda t: t.epipolar_rms_factor,
+        "px RMS",
+        "the detected distances are no larger than the detection noise explains (a small systematic error)",
+    ),
+    Rule(
+        "structure_truth",
+        lambda t: t.structure_truth_relative,
+        "relative to depth",
+        "Eq. 11 recovers the known point from the true correspondence",
+        scope="structure",
+        label="structure_truth",
+        measure=lambda e: e.truth.relative,
+    ),
+    Rule(
+        "structure_detected",
+        lambda t: 1.0,
+        "error / bound",
+        "the point from the detected correspondence is within the first-order bound of detection errors",
+        scope="structure",
+        label="structure_detected",
+        measure=_structure_ratio,
+    ),
+    Rule(
+        "features",
+        lambda t: t.min_features,
+        "count (at least)",
+        "enough features are seen and detected in both images to judge the pair",
+    ),
 )
 
 #: The Table 1 rules, judged only for a pair whose cameras belong to a row (``validate.table1``).
 TABLE1_RULES: tuple[Rule, ...] = (
-    Rule("table1_truth", lambda t: t.table1_relative, "relative",
-         "the row's closed forms agree with the general solver at the true correspondence",
-         scope="table1", label="table1_truth", measure=lambda e: worst_relative(e.truth)),
-    Rule("table1_detected", lambda t: t.table1_relative, "relative",
-         "... and at the detected correspondence",
-         scope="table1", label="table1_detected", measure=lambda e: worst_relative(e.detected)),
-    Rule("table1_detected_bound", lambda t: 1.0, "error / bound",
-         "the row's depth and curve at the detected correspondence are within the detection-driven bound",
-         scope="table1", label="table1_detected_bound",
-         measure=lambda e: None if e.detected is None else e.detected["bound_ratio"]),
+    Rule(
+        "table1_truth",
+        lambda t: t.table1_relative,
+        "relative",
+        "the row's closed forms agree with the general solver at the true correspondence",
+        scope="table1",
+        label="table1_truth",
+        measure=lambda e: worst_relative(e.truth),
+    ),
+    Rule(
+        "table1_detected",
+        lambda t: t.table1_relative,
+        "relative",
+        "... and at the detected correspondence",
+        scope="table1",
+        label="table1_detected",
+        measure=lambda e: worst_relative(e.detected),
+    ),
+    Rule(
+        "table1_detected_bound",
+        lambda t: 1.0,
+        "error / bound",
+        "the row's depth and curve at the detected correspondence are within the detection-driven bound",
+        scope="table1",
+        label="table1_detected_bound",
+        measure=lambda e: None if e.detected is None else e.detected["bound_ratio"],
+    ),
 )
 
 #: The dense checks (``validate.dense``), in the order of the report.
 DENSE_RULES: tuple[Rule, ...] = (
-    Rule("dense_reprojection", lambda t: t.reprojection_px, "px",
-         "check 1: every ground-truth point projects back onto its own pixel centre"),
-    Rule("dense_epipolar", lambda t: t.epipolar_px, "px",
-         "check 2: every visible correspondence lies on its pixel's epipolar curve, both ways"),
-    Rule("dense_photometric", lambda t: t.misalignment_px, "px",
-         "check 3: image 2 at the correspondence looks like image 1 and is not shifted against it"),
-    Rule("dense_consistency", lambda t: t.consistency_cells, "cells",
-         "check 4a: both cameras' ground-truth points agree at each correspondence"),
-    Rule("dense_markers", lambda t: 1.0 - t.marker_id_fraction, "fraction off",
-         "check 4b: detected marker centroids lie on their marker's object id"),
+    Rule(
+        "dense_reprojection",
+        lambda t: t.reprojection_px,
+        "px",
+        "check 1: every ground-truth point projects back onto its own pixel centre",
+    ),
+    Rule(
+        "dense_epipolar",
+        lambda t: t.epipolar_px,
+        "px",
+        "check 2: every visible correspondence lies on its pixel's epipolar curve, both ways",
+    ),
+    Rule(
+        "dense_photometric",
+        lambda t: t.misalignment_px,
+        "px",
+        "check 3: image 2 at the correspondence looks like image 1 and is not shifted against it",
+    ),
+    Rule(
+        "dense_consistency",
+        lambda t: t.consistency_cells,
+        "cells",
+        "check 4a: both cameras' ground-truth points agree at each correspondence",
+    ),
+    Rule(
+        "dense_markers",
+        lambda t: 1.0 - t.marker_id_fraction,
+        "fraction off",
+        "check 4b: detected marker centroids lie on their marker's object id",
+    ),
 )
 
 #: Every rule by name.
 RULES: Mapping[str, Rule] = {rule.name: rule for rule in MARKER_RULES + TABLE1_RULES + DENSE_RULES}
 
 
-def feature_failures(record: FeatureResult, limits: Any,
-                     rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES) -> list[str]:
+def feature_failures(
+    record: FeatureResult, limits: Any, rules: Iterable[Rule] = MARKER_RULES + TABLE1_RULES
+) -> list[str]:
     """A feature's ``failures``: the label of each per-feature rule it fails, in record order.
 
     Each camera's observations in turn (per observation: projection, then detection rules),
@@ -224,12 +333,18 @@ def feature_failures(record: FeatureResult, limits: Any,
     for camera in CAMERA_NAMES:
         for obs in record.cameras[camera].observations:
             for scope in ("projection", "detection"):
-                failures += [rule.label.format(camera=camera) for rule in rules
-                             if rule.scope == scope and _judged_fails(rule, obs, limits)]
+                failures += [
+                    rule.label.format(camera=camera)
+                    for rule in rules
+                    if rule.scope == scope and _judged_fails(rule, obs, limits)
+                ]
     if record.epipolar is not None:
         for direction, entry in record.epipolar.items():
-            failures += [rule.label.format(direction=direction) for rule in rules
-                         if rule.scope == "direction" and _judged_fails(rule, entry, limits)]
+            failures += [
+                rule.label.format(direction=direction)
+                for rule in rules
+                if rule.scope == "direction" and _judged_fails(rule, entry, limits)
+            ]
     for scope in ("structure", "table1"):
         entry = getattr(record, scope)
         if entry is not None:

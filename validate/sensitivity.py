@@ -29,6 +29,7 @@ import logging
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,10 +42,9 @@ from .checks import perturbed_camera
 from .images import write_bytes_atomic
 from .thresholds import THRESHOLDS, Thresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from validate.checks import Pair
 
 
@@ -64,7 +64,7 @@ VERSION = 1
 logger = logging.getLogger(__package__)
 
 
-def ladder(smallest: float, largest: float, steps: Sequence[float]=STEPS) -> tuple[float, ...]:
+def ladder(smallest: float, largest: float, steps: Sequence[float] = STEPS) -> tuple[float, ...]:
     """The magnitudes ``m x 10^k`` (``m`` in ``steps``) within ``[smallest, largest]``, ascending.
 
     Parameters
@@ -82,7 +82,7 @@ def ladder(smallest: float, largest: float, steps: Sequence[float]=STEPS) -> tup
     values = []
     for exponent in range(math.floor(math.log10(smallest)) - 1, math.ceil(math.log10(largest)) + 1):
         for step in steps:
-            value = float(f"{step * 10.0 ** exponent:.12g}")
+            value = float(f"{step * 10.0**exponent:.12g}")
             if smallest * (1 - 1e-9) <= value <= largest * (1 + 1e-9):
                 values.append(value)
     return tuple(sorted(set(values)))
@@ -98,12 +98,19 @@ def image_failures(pair: Pair, parameter: str, delta: float, limits: Thresholds 
     cam1, cam2 = pair.cameras
     wrong = dataclasses.replace(pair, cameras=(cam1, perturbed_camera(cam2, parameter, delta)))
     checks = _checks.check(wrong, limits, table1=None).checks
-    return {key: {"passed": bool(checks[key].passed), "worst": _finite(checks[key].worst),
-                  "threshold": _finite(checks[key].threshold)} for key in IMAGE_CHECKS}
+    return {
+        key: {
+            "passed": bool(checks[key].passed),
+            "worst": _finite(checks[key].worst),
+            "threshold": _finite(checks[key].threshold),
+        }
+        for key in IMAGE_CHECKS
+    }
 
 
-def parameter_sensitivity(pair: Pair, parameter: str, magnitudes: Sequence[float], limits: Thresholds = THRESHOLDS,
-                          *, label: str = "") -> dict:
+def parameter_sensitivity(
+    pair: Pair, parameter: str, magnitudes: Sequence[float], limits: Thresholds = THRESHOLDS, *, label: str = ""
+) -> dict:
     """Climb ``magnitudes`` for one pose parameter of camera 2 until every image check is caught.
 
     Returns
@@ -127,8 +134,10 @@ def parameter_sensitivity(pair: Pair, parameter: str, magnitudes: Sequence[float
         for check in IMAGE_CHECKS:
             if check not in found and check in fails["plus"] and check in fails["minus"]:
                 found[check] = delta
-        logger.info(f"validate.sensitivity: {label}{parameter} = +-{delta:g}: fails "
-                    f"+ {','.join(fails['plus']) or '-'} / - {','.join(fails['minus']) or '-'}")
+        logger.info(
+            f"validate.sensitivity: {label}{parameter} = +-{delta:g}: fails "
+            f"+ {','.join(fails['plus']) or '-'} / - {','.join(fails['minus']) or '-'}"
+        )
         if len(found) == len(IMAGE_CHECKS):
             break
     caught_at = min(found.values()) if found else None
@@ -141,32 +150,51 @@ def parameter_sensitivity(pair: Pair, parameter: str, magnitudes: Sequence[float
     }
 
 
-def scenario_sensitivity(pair: Pair, parameters: Sequence[str]=POSE_FIELDS, *, limits: Thresholds = THRESHOLDS,
-                         angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE, steps: Sequence[float]=STEPS) -> dict:
+def scenario_sensitivity(
+    pair: Pair,
+    parameters: Sequence[str] = POSE_FIELDS,
+    *,
+    limits: Thresholds = THRESHOLDS,
+    angle_range: tuple[float, float] = ANGLE_RANGE,
+    translation_range: tuple[float, float] = TRANSLATION_RANGE,
+    steps: Sequence[float] = STEPS,
+) -> dict:
     """The sensitivity of one pair: its own cameras' image checks and per parameter a record
     of :func:`parameter_sensitivity`."""
     parameters = _parameters(parameters)
     angles, translations = ladder(*angle_range, steps), ladder(*translation_range, steps)
     baseline = image_failures(pair, POSE_FIELDS[0], 0.0, limits)
     if not all(c["passed"] for c in baseline.values()):
-        logger.warning(f"validate.sensitivity: {pair.name}: WARNING: the image checks already fail with the "
-                       f"right cameras ({', '.join(k for k, c in baseline.items() if not c['passed'])}): "
-                       f"every threshold below is the first ladder step")
+        logger.warning(
+            f"validate.sensitivity: {pair.name}: WARNING: the image checks already fail with the "
+            f"right cameras ({', '.join(k for k, c in baseline.items() if not c['passed'])}): "
+            f"every threshold below is the first ladder step"
+        )
     return {
         "name": pair.name,
         "f_px": [float(c.f) for c in pair.cameras],
         "baseline": baseline,
         "parameters": {
-            p: parameter_sensitivity(pair, p, angles if p in ANGLES else translations, limits,
-                                     label=f"{pair.name}: ")
+            p: parameter_sensitivity(pair, p, angles if p in ANGLES else translations, limits, label=f"{pair.name}: ")
             for p in parameters
         },
     }
 
 
-def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | None = None, height: int | None = None, parameters: Sequence[str]=POSE_FIELDS,
-            mode: str | None = None, render_missing: bool = True, limits: Thresholds = THRESHOLDS,
-            angle_range: tuple[float, float]=ANGLE_RANGE, translation_range: tuple[float, float]=TRANSLATION_RANGE, steps: Sequence[float]=STEPS) -> dict:
+def measure(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    parameters: Sequence[str] = POSE_FIELDS,
+    mode: str | None = None,
+    render_missing: bool = True,
+    limits: Thresholds = THRESHOLDS,
+    angle_range: tuple[float, float] = ANGLE_RANGE,
+    translation_range: tuple[float, float] = TRANSLATION_RANGE,
+    steps: Sequence[float] = STEPS,
+) -> dict:
     """Measure per scenario and pose parameter how small a wrong camera 2 the images catch.
 
     Parameters
@@ -217,8 +245,9 @@ def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | No
         folder = render.scenario_folder(out, scenario)
         logger.info(f"validate.sensitivity: {scenario.name}: detecting markers in {folder}")
         pair, _ = load_pair([folder / f"{camera}.json" for camera in CAMERA_NAMES], name=scenario.name)
-        record = scenario_sensitivity(pair, parameters, limits=limits, angle_range=angle_range,
-                                      translation_range=translation_range, steps=steps)
+        record = scenario_sensitivity(
+            pair, parameters, limits=limits, angle_range=angle_range, translation_range=translation_range, steps=steps
+        )
         record["scenario_file"] = str(path)
         record["folder"] = folder.name
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
@@ -242,8 +271,9 @@ def measure(scenarios: Sequence[str | Path], out: str | Path, *, width: int | No
 def write_sensitivity(result: dict, out: str | Path) -> tuple[Path, Path]:
     """Write ``out/sensitivity.json`` (sorted keys) and ``out/sensitivity.md`` atomically."""
     out = Path(out)
-    json_path = write_bytes_atomic(out / "sensitivity.json",
-                                   (json.dumps(result, indent=2, sort_keys=True, allow_nan=False) + "\n").encode())
+    json_path = write_bytes_atomic(
+        out / "sensitivity.json", (json.dumps(result, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
+    )
     md_path = write_bytes_atomic(out / "sensitivity.md", markdown(result).encode())
     return json_path, md_path
 
@@ -264,17 +294,24 @@ def table_markdown(result: dict) -> str:
         entries = [s["parameters"].get(p) for s in result["scenarios"]]
         for check in result["image_checks"]:
             cells.append(" / ".join("" if e is None else _fmt(e["checks"][check]) for e in entries))
-        cells.append(" / ".join(
-            "" if e is None else (f"{_fmt(e['caught_at'])} ({', '.join(e['caught_by'])})" if e["caught_by"] else "-")
-            for e in entries))
+        cells.append(
+            " / ".join(
+                ""
+                if e is None
+                else (f"{_fmt(e['caught_at'])} ({', '.join(e['caught_by'])})" if e["caught_by"] else "-")
+                for e in entries
+            )
+        )
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def markdown(result: dict) -> str:
     """``sensitivity.md``: what was measured, the table, and each pair's own image checks."""
-    sizes = ", ".join(f"{s['name']} {s['size']['width']} x {s['size']['heights'][0]} (f = {s['f_px'][1]:g} px)"
-                      for s in result["scenarios"])
+    sizes = ", ".join(
+        f"{s['name']} {s['size']['width']} x {s['size']['heights'][0]} (f = {s['f_px'][1]:g} px)"
+        for s in result["scenarios"]
+    )
     lines = [
         "# Sensitivity: how small a wrong camera 2 the images catch",
         "",
@@ -282,7 +319,7 @@ def markdown(result: dict) -> str:
         f"{', '.join(f'{s:g}' for s in result['steps'])} x 10^k (angles {result['angle_range_rad'][0]:g}-"
         f"{result['angle_range_rad'][1]:g} rad, translations {result['translation_range_m'][0]:g}-"
         f"{result['translation_range_m'][1]:g} m) for which the check fails for both signs; "
-        f"\"-\" = not caught in that range. Scenarios: {sizes}.",
+        f'"-" = not caught in that range. Scenarios: {sizes}.',
         "",
         table_markdown(result),
         "",
@@ -290,9 +327,13 @@ def markdown(result: dict) -> str:
         "",
     ]
     for s in result["scenarios"]:
-        lines.append(f"- {s['name']}: " + "; ".join(
-            f"`{k}` {'pass' if c['passed'] else 'FAIL'} ({_fmt(c['worst'])} <= {_fmt(c['threshold'])})"
-            for k, c in s["baseline"].items()))
+        lines.append(
+            f"- {s['name']}: "
+            + "; ".join(
+                f"`{k}` {'pass' if c['passed'] else 'FAIL'} ({_fmt(c['worst'])} <= {_fmt(c['threshold'])})"
+                for k, c in s["baseline"].items()
+            )
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -311,23 +352,32 @@ def _parameters(parameters) -> tuple[str, ...]:
     return parameters
 
 
-def parse_args(argv: Sequence[str] | None=None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate.sensitivity", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="folder of the renders and the results, default: %(default)s")
     parser.add_argument("--width", type=_whole(2), default=None, help="panorama width override (columns)")
     parser.add_argument("--height", type=_whole(2), default=None, help="detector height override (cam1; cam2 scales)")
-    parser.add_argument("--parameters", nargs="+", default=list(POSE_FIELDS), choices=POSE_FIELDS,
-                        metavar="NAME", help="pose parameters of camera 2 to perturb, default: %(default)s")
+    parser.add_argument(
+        "--parameters",
+        nargs="+",
+        default=list(POSE_FIELDS),
+        choices=POSE_FIELDS,
+        metavar="NAME",
+        help="pose parameters of camera 2 to perturb, default: %(default)s",
+    )
+    # fmt: off
     parser.add_argument("--mode", choices=("single-pass", "slits"), default=None,
                         help="render mode for what is missing, default: the scenario's")
-    parser.add_argument("--no-render", dest="render_missing", action="store_false",
-                        help="do not call render: use what is on disk")
+    # fmt: on
+    parser.add_argument(
+        "--no-render", dest="render_missing", action="store_false", help="do not call render: use what is on disk"
+    )
     return parser.parse_args(argv)
 
 
-def main(argv: Sequence[str] | None=None) -> int:
-    """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal when interrupted."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal if interrupted."""
     from render import povray
     from render.__main__ import run_reporting
 
@@ -335,12 +385,24 @@ def main(argv: Sequence[str] | None=None) -> int:
     args = parse_args(argv)
     try:
         with povray.sigterm_interrupts():
-            return run_reporting(lambda: measure(args.scenarios, args.out, width=args.width, height=args.height,
-                                                 parameters=args.parameters, mode=args.mode,
-                                                 render_missing=args.render_missing), "validate.sensitivity: error")
+            return run_reporting(
+                lambda: measure(
+                    args.scenarios,
+                    args.out,
+                    width=args.width,
+                    height=args.height,
+                    parameters=args.parameters,
+                    mode=args.mode,
+                    render_missing=args.render_missing,
+                ),
+                "validate.sensitivity: error",
+            )
     except KeyboardInterrupt as interrupt:
-        logger.error(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
-                     "validate.sensitivity: interrupted: finished renders are kept")
+        logger.error(
+            str(interrupt)
+            if isinstance(interrupt, povray.Interrupted)
+            else "validate.sensitivity: interrupted: finished renders are kept"
+        )
         return 128 + int(povray.signal_of(interrupt))
 
 

@@ -9,17 +9,18 @@ hundredths of a pixel.
 
 from __future__ import annotations
 
-import numpy as np
+from typing import TYPE_CHECKING
+
 import cv2
+import numpy as np
 
 from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
 from core.features import Feature, Marker
 from core.observations import per_point
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from numpy.typing import ArrayLike
 
     from pushbroom import PushbroomCamera
@@ -41,8 +42,15 @@ def textured_background(height: int, width: int, seed: int = 0) -> np.ndarray:
     return grey[..., None] * tint
 
 
-def draw_panorama(height: int, width: int, discs: Sequence[tuple[float, float, float, ArrayLike]], *, background: np.ndarray | None=None, supersample: int = 8,
-                  seed: int = 0) -> np.ndarray:
+def draw_panorama(
+    height: int,
+    width: int,
+    discs: Sequence[tuple[float, float, float, ArrayLike]],
+    *,
+    background: np.ndarray | None = None,
+    supersample: int = 8,
+    seed: int = 0,
+) -> np.ndarray:
     """Paint discs; returns the image as 8-bit-like sRGB values ``(H, W, 3)`` in ``[0, 1]``.
 
     Parameters
@@ -69,8 +77,16 @@ def draw_panorama(height: int, width: int, discs: Sequence[tuple[float, float, f
 
 
 #: Fully saturated marker colours (linear RGB) of the synthetic pair, one hue each.
-COLOURS = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0),
-           (0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.216, 0.0), (0.216, 0.0, 1.0))
+COLOURS = (
+    (1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, 0.0, 1.0),
+    (1.0, 1.0, 0.0),
+    (0.0, 1.0, 1.0),
+    (1.0, 0.0, 1.0),
+    (1.0, 0.216, 0.0),
+    (0.216, 0.0, 1.0),
+)
 
 
 def _marker(rgb) -> Marker:
@@ -83,16 +99,33 @@ def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0) -> 
     from pushbroom import General6DOF, PushbroomCamera
 
     def camera(offset, phase):
-        return PushbroomCamera(f=f, height=height, trajectory=General6DOF(
-            width=width, offset=offset, rate=[0, 0, 0, 0.02, 0, 0],
-            amplitude=[0.02, 0.03, 0.01, 0, 0.1, 0.1], period=[400] * 6, phase=phase))
+        return PushbroomCamera(
+            f=f,
+            height=height,
+            trajectory=General6DOF(
+                width=width,
+                offset=offset,
+                rate=[0, 0, 0, 0.02, 0, 0],
+                amplitude=[0.02, 0.03, 0.01, 0, 0.1, 0.1],
+                period=[400] * 6,
+                phase=phase,
+            ),
+        )
 
-    return (camera([0.02, -0.1, 0.01, -3, 0, 0], [0, 1, 2, 0, 1, 2]),
-            camera([-0.01, 0.15, -0.01, -3, 0.05, 0.3], [1, 2, 0, 2, 0, 1]))
+    return (
+        camera([0.02, -0.1, 0.01, -3, 0, 0], [0, 1, 2, 0, 1, 2]),
+        camera([-0.01, 0.15, -0.01, -3, 0.05, 0.3], [1, 2, 0, 2, 0, 1]),
+    )
 
 
-def synthetic_pair(cameras: Sequence[PushbroomCamera] | None=None, *, count: int = 8, seed: int = 0, radius_px: float = 2.5,
-                   name: str = "synthetic") -> tuple[Pair, tuple[np.ndarray, ...]]:
+def synthetic_pair(
+    cameras: Sequence[PushbroomCamera] | None = None,
+    *,
+    count: int = 8,
+    seed: int = 0,
+    radius_px: float = 2.5,
+    name: str = "synthetic",
+) -> tuple[Pair, tuple[np.ndarray, ...]]:
     """A :class:`validate.checks.Pair` with its two images, drawn at the cameras' projections.
 
     Features are random points 6-10 m ahead; ground truth is ``pushbroom`` projection,

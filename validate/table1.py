@@ -37,9 +37,10 @@ against that on ``v2`` plus ``detection_px`` (the detected ``v2``'s own error).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,11 +53,11 @@ from .jacobian import central_difference
 from .results import Table1Result
 from .thresholds import THRESHOLDS, Thresholds
 
-from typing import TYPE_CHECKING
-
 if TYPE_CHECKING:
     from collections.abc import Sequence
+
     from numpy.typing import ArrayLike
+
     from validate.checks import StereoMatch
 
 
@@ -67,12 +68,14 @@ PARAMETER_ATOL = 1e-12
 STEP_PX = 1e-3
 
 #: Row name -> the title the report prints.
-TITLES = MappingProxyType({
-    "vertical_4dof": "vertical view plane class, 4 DOF (Table 1, row 1)",
-    "polycentric": "polycentric panoramas (Table 1, row 2)",
-    "concentric": "concentric mosaics (Table 1, row 3)",
-    "parallel_perspective": "parallel perspective (Table 1, row 4)",
-})
+TITLES = MappingProxyType(
+    {
+        "vertical_4dof": "vertical view plane class, 4 DOF (Table 1, row 1)",
+        "polycentric": "polycentric panoramas (Table 1, row 2)",
+        "concentric": "concentric mosaics (Table 1, row 3)",
+        "parallel_perspective": "parallel perspective (Table 1, row 4)",
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -99,12 +102,14 @@ class Table1Row:
     def title(self) -> str:
         return TITLES[self.row]
 
-    def replace(self, **parameters) -> "Table1Row":
+    def replace(self, **parameters) -> Table1Row:
         """The same row with some parameters changed (a deliberately wrong row, for tests)."""
         unknown = set(parameters) - set(self.parameters)
         if unknown:
-            raise ValueError(f"parameters: {sorted(unknown)} are not parameters of row {self.row!r} "
-                             f"(it has {sorted(self.parameters)})")
+            raise ValueError(
+                f"parameters: {sorted(unknown)} are not parameters of row {self.row!r} "
+                f"(it has {sorted(self.parameters)})"
+            )
         return Table1Row(self.row, {**self.parameters, **parameters})
 
     def as_dict(self) -> dict:
@@ -122,10 +127,13 @@ class Table1Row:
             return table1.parallel_perspective_depth(p["phi"], pose1[..., 3:], pose2[..., 3:])
         if self.row == "concentric":
             return table1.concentric_depth(p["R"], p["tau"], pose1[..., 1], pose2[..., 1])
-        return p["origin"][2] + table1.polycentric_depth(p["R1"], p["R2"], p["t_c"], p["tau1"], p["tau2"],
-                                                         pose1[..., 1], pose2[..., 1])
+        return p["origin"][2] + table1.polycentric_depth(
+            p["R1"], p["R2"], p["t_c"], p["tau1"], p["tau2"], pose1[..., 1], pose2[..., 1]
+        )
 
-    def curve(self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike) -> np.ndarray:
+    def curve(
+        self, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike
+    ) -> np.ndarray:
         """``v_k2`` (pixels) of the row's epipolar curve of ``(u1, v1)`` at ``u2`` (``(N,)`` each)."""
         pose1, pose2 = cam1.trajectory.poses(u1), cam2.trajectory.poses(u2)
         intrinsics = (v1, cam1.f, cam1.p_v, cam2.f, cam2.p_v)
@@ -136,8 +144,9 @@ class Table1Row:
             return table1.parallel_perspective_curve(p["phi"], pose1[..., 3:], pose2[..., 3:], *intrinsics)
         if self.row == "concentric":
             return table1.concentric_curve(*intrinsics)
-        return table1.polycentric_curve(p["R1"], p["R2"], p["t_c"], p["tau1"], p["tau2"],
-                                        pose1[..., 1], pose2[..., 1], *intrinsics)
+        return table1.polycentric_curve(
+            p["R1"], p["R2"], p["t_c"], p["tau1"], p["tau2"], pose1[..., 1], pose2[..., 1], *intrinsics
+        )
 
 
 def table1_row(cam1: PushbroomCamera, cam2: PushbroomCamera) -> tuple[Table1Row | None, str | None]:
@@ -145,27 +154,43 @@ def table1_row(cam1: PushbroomCamera, cam2: PushbroomCamera) -> tuple[Table1Row 
     t1, t2 = cam1.trajectory, cam2.trajectory
     close = lambda a, b: bool(np.all(np.abs(np.subtract(a, b)) <= PARAMETER_ATOL))  # noqa: E731
     if isinstance(t1, Polycentric) and isinstance(t2, Polycentric):
-        if (close(t1.centre, 0) and close(t2.centre, 0) and close(t1.radius, t2.radius)
-                and close(t2.tau, -t1.tau)):
+        if close(t1.centre, 0) and close(t2.centre, 0) and close(t1.radius, t2.radius) and close(t2.tau, -t1.tau):
             return Table1Row("concentric", {"R": t1.radius, "tau": t1.tau}), None
-        return Table1Row("polycentric", {
-            "R1": t1.radius, "R2": t2.radius, "t_c": np.asarray(t2.centre) - np.asarray(t1.centre),
-            "tau1": t1.tau, "tau2": t2.tau, "origin": np.asarray(t1.centre, dtype=np.float64),
-        }), None
-    if (isinstance(t1, LinearPushbroom) and isinstance(t2, LinearPushbroom)
-            and close([t1.theta, t1.psi, t2.theta, t2.psi], 0) and close(t2.phi, -t1.phi)):
+        return Table1Row(
+            "polycentric",
+            {
+                "R1": t1.radius,
+                "R2": t2.radius,
+                "t_c": np.asarray(t2.centre) - np.asarray(t1.centre),
+                "tau1": t1.tau,
+                "tau2": t2.tau,
+                "origin": np.asarray(t1.centre, dtype=np.float64),
+            },
+        ), None
+    if (
+        isinstance(t1, LinearPushbroom)
+        and isinstance(t2, LinearPushbroom)
+        and close([t1.theta, t1.psi, t2.theta, t2.psi], 0)
+        and close(t2.phi, -t1.phi)
+    ):
         return Table1Row("parallel_perspective", {"phi": t1.phi}), None
     worst = {}
     for name, index in (("theta", 0), ("psi", 2)):  # 4 samples per column, not only at columns
-        worst[name] = max(float(np.max(np.abs(t.poses(np.linspace(-0.5, t.width - 0.5, 4 * t.width + 1))[:, index])))
-                          for t in (t1, t2))
+        worst[name] = max(
+            float(np.max(np.abs(t.poses(np.linspace(-0.5, t.width - 0.5, 4 * t.width + 1))[:, index])))
+            for t in (t1, t2)
+        )
     if all(value <= PARAMETER_ATOL for value in worst.values()):
         return Table1Row("vertical_4dof"), None
     if worst["psi"] > PARAMETER_ATOL:
-        return None, (f"psi is not 0 (|psi| up to {worst['psi']:.3g} rad): the view planes are not vertical, "
-                      "and Table 1 covers only the vertical view plane class with theta = psi = 0")
-    return None, (f"theta is not 0 (|theta| up to {worst['theta']:.3g} rad): 5 DOF vertical view plane class; "
-                  "Table 1's curves need theta = psi = 0 (row 1's depth alone would hold, ERRATA)")
+        return None, (
+            f"psi is not 0 (|psi| up to {worst['psi']:.3g} rad): the view planes are not vertical, "
+            "and Table 1 covers only the vertical view plane class with theta = psi = 0"
+        )
+    return None, (
+        f"theta is not 0 (|theta| up to {worst['theta']:.3g} rad): 5 DOF vertical view plane class; "
+        "Table 1's curves need theta = psi = 0 (row 1's depth alone would hold, ERRATA)"
+    )
 
 
 def _general(cam1, cam2, u1, v1, u2):
@@ -184,15 +209,27 @@ def _gradient_sum(function, x: np.ndarray) -> np.ndarray:
     return np.abs(central_difference(function, x, STEP_PX)).sum(axis=0)
 
 
-def evaluate(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike) -> dict:
+def evaluate(
+    row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, u1: ArrayLike, v1: ArrayLike, u2: ArrayLike
+) -> dict:
     """Row and general solver at ``N`` correspondences: arrays ``z_row, z_general, v2_row, v2_general``."""
     u1, v1, u2 = (np.asarray(a, dtype=np.float64) for a in (u1, v1, u2))
     z_general, v2_general = _general(cam1, cam2, u1, v1, u2)
-    return {"z_row": row.depth(cam1, cam2, u1, u2), "z_general": z_general,
-            "v2_row": row.curve(cam1, cam2, u1, v1, u2), "v2_general": v2_general}
+    return {
+        "z_row": row.depth(cam1, cam2, u1, u2),
+        "z_general": z_general,
+        "v2_row": row.curve(cam1, cam2, u1, v1, u2),
+        "v2_general": v2_general,
+    }
 
 
-def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, stereo: Sequence[StereoMatch], limits: Thresholds = THRESHOLDS) -> None:
+def check_table1(
+    row: Table1Row,
+    cam1: PushbroomCamera,
+    cam2: PushbroomCamera,
+    stereo: Sequence[StereoMatch],
+    limits: Thresholds = THRESHOLDS,
+) -> None:
     """Fill ``record.table1`` (:class:`validate.results.Table1Result`) of each feature seen by both cameras (in place).
 
     Parameters
@@ -216,8 +253,9 @@ def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, s
         d = np.array([[stereo[n].blob1.u, stereo[n].blob1.v, stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
         values = evaluate(row, cam1, cam2, d[:, 0], d[:, 1], d[:, 2])
         z_bound = _gradient_sum(lambda x: row.depth(cam1, cam2, x[:, 0], x[:, 1]), d[:, [0, 2]]) * limits.detection_px
-        v_bound = (_gradient_sum(lambda x: row.curve(cam1, cam2, x[:, 0], x[:, 1], x[:, 2]), d[:, :3]) + 1.0) \
-            * limits.detection_px
+        v_bound = (
+            _gradient_sum(lambda x: row.curve(cam1, cam2, x[:, 0], x[:, 1], x[:, 2]), d[:, :3]) + 1.0
+        ) * limits.detection_px
         z_true = np.array([stereo[n].record.position[2] for n in detected])
         factor = limits.table1_detected_bound_factor
         for k, n in enumerate(detected):
@@ -225,10 +263,15 @@ def check_table1(row: Table1Row, cam1: PushbroomCamera, cam2: PushbroomCamera, s
             entry = _values(values, k, depth, height2)
             z_error = abs(float(values["z_row"][k]) - float(z_true[k]))
             v_error = abs(float(values["v2_row"][k]) - float(d[k, 3]))
-            entry.update(z_error_m=z_error, z_bound_m=factor * float(z_bound[k]),
-                         v2_error_px=v_error, v2_bound_px=factor * float(v_bound[k]))
-            entry["bound_ratio"] = max(z_error / max(entry["z_bound_m"], 1e-300),
-                                       v_error / max(entry["v2_bound_px"], 1e-300))
+            entry.update(
+                z_error_m=z_error,
+                z_bound_m=factor * float(z_bound[k]),
+                v2_error_px=v_error,
+                v2_bound_px=factor * float(v_bound[k]),
+            )
+            entry["bound_ratio"] = max(
+                z_error / max(entry["z_bound_m"], 1e-300), v_error / max(entry["v2_bound_px"], 1e-300)
+            )
             det[n] = entry
     for n, match in enumerate(stereo):
         match.record.table1 = Table1Result(truth=_values(truth, n, t1[n, 2], height2), detected=det.get(n))
@@ -238,8 +281,12 @@ def _values(values: dict, k: int, depth: float, height2: float) -> dict:
     z_row, z_gen = float(values["z_row"][k]), float(values["z_general"][k])
     v_row, v_gen = float(values["v2_row"][k]), float(values["v2_general"][k])
     return {
-        "z_row_m": z_row, "z_general_m": z_gen, "z_relative": float(_relative(z_row, z_gen, depth)),
-        "v2_row_px": v_row, "v2_general_px": v_gen, "v2_relative": float(_relative(v_row, v_gen, height2)),
+        "z_row_m": z_row,
+        "z_general_m": z_gen,
+        "z_relative": float(_relative(z_row, z_gen, depth)),
+        "v2_row_px": v_row,
+        "v2_general_px": v_gen,
+        "v2_relative": float(_relative(v_row, v_gen, height2)),
     }
 
 

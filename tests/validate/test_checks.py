@@ -71,9 +71,7 @@ def test_noise_gain_is_at_least_one(pair):
 
 def test_a_displaced_detection_fails_that_feature_only(pair):
     fid = sorted(set(pair.truth[0]) & set(pair.truth[1]))[0]
-    moved = [
-        dataclasses.replace(d, u=d.u + 0.6) if d.feature_id == fid else d for d in pair.detections[1]
-    ]
+    moved = [dataclasses.replace(d, u=d.u + 0.6) if d.feature_id == fid else d for d in pair.detections[1]]
     result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], moved)))
     assert not result["checks"]["detection"]["passed"]
     failing = {f["id"]: f["failures"] for f in result["features"] if not f["passed"]}
@@ -100,8 +98,9 @@ def test_perturbed_camera_changes_only_the_named_parameter(pair):
     camera = pair.cameras[0]
     wrong = perturbed_camera(camera, "psi", 2e-3)
     u = np.linspace(0, camera.width - 1, 7)
-    np.testing.assert_allclose(wrong.trajectory.poses(u) - camera.trajectory.poses(u),
-                               np.tile([0, 0, 2e-3, 0, 0, 0], (7, 1)), atol=1e-15)
+    np.testing.assert_allclose(
+        wrong.trajectory.poses(u) - camera.trajectory.poses(u), np.tile([0, 0, 2e-3, 0, 0, 0], (7, 1)), atol=1e-15
+    )
     with pytest.raises(ValueError, match="parameter: expected one of"):
         perturbed_camera(camera, "yaw", 1e-3)
 
@@ -116,8 +115,11 @@ def test_the_feature_verdicts_and_the_summary_read_one_rule_table(pair, paramete
         cameras[index] = perturbed_camera(cameras[index], parameter, delta)
         moved = [dataclasses.replace(d, u=d.u + 0.4) for d in pair.detections[1][:2]] + list(pair.detections[1][3:])
         result = check_pair(dataclasses.replace(pair, cameras=tuple(cameras), detections=(pair.detections[0], moved)))
-        listed = {name.split(".")[-1] if name.startswith("cam") else name.split(".")[0]
-                  for f in result["features"] for name in f["failures"]}
+        listed = {
+            name.split(".")[-1] if name.startswith("cam") else name.split(".")[0]
+            for f in result["features"]
+            for name in f["failures"]
+        }
         for rule in MARKER_RULES:
             if rule.scope == "pair":
                 continue

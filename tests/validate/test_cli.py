@@ -8,13 +8,16 @@ from validate.__main__ import main, parse_args
 from validate.images import ImageError, read_panorama, write_png
 
 
-@pytest.mark.parametrize("flag, value, expected", [
-    ("--min-width", "-3", "whole number >= 1, got -3"),
-    ("--min-width", "0", "whole number >= 1, got 0"),
-    ("--width", "1", "whole number >= 2, got 1"),
-    ("--height", "12.5", "whole number >= 2, got '12.5'"),
-    ("--width", "wide", "whole number >= 2, got 'wide'"),
-])
+@pytest.mark.parametrize(
+    "flag, value, expected",
+    [
+        ("--min-width", "-3", "whole number >= 1, got -3"),
+        ("--min-width", "0", "whole number >= 1, got 0"),
+        ("--width", "1", "whole number >= 2, got 1"),
+        ("--height", "12.5", "whole number >= 2, got '12.5'"),
+        ("--width", "wide", "whole number >= 2, got 'wide'"),
+    ],
+)
 def test_bad_numbers_are_refused_naming_the_flag(flag, value, expected, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
@@ -68,8 +71,21 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     root = Path(__file__).resolve().parents[2]
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "validate", str(root / "scenes" / "scenarios" / "tiny.toml"), "--out", str(out),
-         "--mode", "slits"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "validate",
+            str(root / "scenes" / "scenarios" / "tiny.toml"),
+            "--out",
+            str(out),
+            "--mode",
+            "slits",
+        ],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     slits = out / "tiny" / "slits" / "cam1"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) < 8:

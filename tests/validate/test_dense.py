@@ -14,10 +14,10 @@ import shutil
 import numpy as np
 import pytest
 
+from core.colour import linear_from_srgb
 from render import dense as render_dense
 from validate import dense
 from validate.checks import perturbed_camera
-from core.colour import linear_from_srgb
 from validate.pipeline import load_pair
 
 pytestmark = pytest.mark.povray

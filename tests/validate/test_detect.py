@@ -3,16 +3,15 @@
 import numpy as np
 import pytest
 
-from validate.detect import detect_markers, hue_degrees
 from core.colour import linear_from_srgb
+from validate.detect import detect_markers, hue_degrees
 from validate.synthetic import COLOURS, draw_panorama
 
 
 def _random_discs(seed, count=8, height=100, width=300):
     rng = np.random.default_rng(seed)
     return [
-        (rng.uniform(8, width - 9), rng.uniform(8, height - 9), rng.uniform(1.5, 4.0), COLOURS[n])
-        for n in range(count)
+        (rng.uniform(8, width - 9), rng.uniform(8, height - 9), rng.uniform(1.5, 4.0), COLOURS[n]) for n in range(count)
     ]
 
 

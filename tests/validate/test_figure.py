@@ -59,7 +59,9 @@ def test_figure_is_deterministic_and_a_wrong_camera_moves_its_curves(synthetic, 
     assert figure.shape[1] >= 600
     moved = draw_figure4(
         dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", 5e-3))),
-        images, title="synthetic", min_width=600,
+        images,
+        title="synthetic",
+        min_width=600,
     )
     result = compare_images(moved, figure, name="fig")
     assert not result.passed
@@ -85,8 +87,13 @@ def test_comparison_ignores_noise_and_catches_a_one_pixel_shift(synthetic):
 def test_number_comparison_names_what_moved():
     def report(u):
         observation = {"truth": {"u": 10.0, "v": 5.0}, "detected": {"u": u, "v": 5.0}}
-        feature = {"id": 3, "passed": True, "failures": [], "cam1": {"observations": [observation]},
-                   "cam2": {"observations": []}}
+        feature = {
+            "id": 3,
+            "passed": True,
+            "failures": [],
+            "cam1": {"observations": [observation]},
+            "cam2": {"observations": []},
+        }
         return {"scenarios": [{"name": "fig4a", "checks": {"detection": {"passed": True}}, "features": [feature]}]}
 
     assert compare_numbers(report(10.01), report(10.0)) == []
@@ -102,7 +109,7 @@ def _without_camera2(pair, fid):
 
 
 def test_top_image_marks_features_camera_2_does_not_see_without_a_curve(synthetic):
-    from validate.figure import _top_marks, _curve_points
+    from validate.figure import _curve_points, _top_marks
 
     pair, images = synthetic
     fid = max(pair.truth[0])  # the last feature camera 1 sees: the others keep their colours
@@ -110,9 +117,11 @@ def test_top_image_marks_features_camera_2_does_not_see_without_a_curve(syntheti
     assert fid not in _curve_points(only1) and fid in _top_marks(only1, _curve_points(only1))
     # Reference: the same feature unseen by camera 1 too (and dropped), so it is marked nowhere.
     gone = dataclasses.replace(
-        only1, features=tuple(f for f in pair.features if f.id != fid),
+        only1,
+        features=tuple(f for f in pair.features if f.id != fid),
         truth=({k: v for k, v in pair.truth[0].items() if k != fid}, only1.truth[1]),
-        detections=([d for d in pair.detections[0] if d.feature_id != fid], only1.detections[1]))
+        detections=([d for d in pair.detections[0] if d.feature_id != fid], only1.detections[1]),
+    )
     figure = draw_figure4(only1, images, title="synthetic", min_width=600)
     reference = draw_figure4(gone, images, title="synthetic", min_width=600)
     rows = min(figure.shape[0], reference.shape[0]) - 200  # above the legends, which differ

@@ -7,7 +7,9 @@ from validate.curves import poles
 
 
 def rig(phi):
-    return pb.PushbroomCamera(f=180, height=241, trajectory=pb.ParallelPerspective(width=600, velocity=[0.02, 0, 0], phi=phi))
+    return pb.PushbroomCamera(
+        f=180, height=241, trajectory=pb.ParallelPerspective(width=600, velocity=[0.02, 0, 0], phi=phi)
+    )
 
 
 def test_slits_of_one_rig_have_no_pole_where_camera_2_passes_camera_1():
@@ -25,8 +27,11 @@ def test_slits_of_one_rig_have_no_pole_where_camera_2_passes_camera_1():
 def test_a_true_pole_is_found():
     """Offset the second rig sideways: the ray now meets view plane 2 where z_k2 -> 0, y_k2 != 0."""
     cam1 = rig(0.3)
-    cam2 = pb.PushbroomCamera(f=180, height=241, trajectory=pb.ParallelPerspective(
-        width=600, velocity=[0.02, 0, 0], origin=[0, 0.4, 0], phi=-0.3))
+    cam2 = pb.PushbroomCamera(
+        f=180,
+        height=241,
+        trajectory=pb.ParallelPerspective(width=600, velocity=[0.02, 0, 0], origin=[0, 0.4, 0], phi=-0.3),
+    )
     found = poles(cam1, cam2, 200.25, 80.0)
     assert found.size == 1
     curve = pb.epipolar_curve(cam1, cam2, [200.25], [80.0], found + np.array([-1e-6, 1e-6]))

@@ -47,8 +47,17 @@ def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
     assert {"fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof"} <= {p.stem for p in golden.SCENARIOS}
     for scenario in report["scenarios"]:
         checks = scenario["checks"]
-        for name in ("reprojection", "epipolar_truth", "structure_truth", "epipolar_detected",
-                     "epipolar_detected_rms", "structure_detected", "features", "missing_detections", "unexpected_detections"):
+        for name in (
+            "reprojection",
+            "epipolar_truth",
+            "structure_truth",
+            "epipolar_detected",
+            "epipolar_detected_rms",
+            "structure_detected",
+            "features",
+            "missing_detections",
+            "unexpected_detections",
+        ):
             assert checks[name]["passed"], (scenario["name"], name, checks[name])
         assert checks["epipolar_truth"]["worst"] < 1e-6
         if scenario["name"] in ("concentric", "polycentric", "parallel", "vvp4dof"):
@@ -119,8 +128,10 @@ def test_the_rendered_images_catch_a_wrong_camera(ci_run, name, parameter):
     right = check_pair(pair)["checks"]["epipolar_detected_rms"]
     assert right["passed"] and right["worst"] < right["threshold"] / 2
     for sign in (1, -1):
-        wrong = dataclasses.replace(pair, cameras=(
-            pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, sign * IMAGE_CAUGHT[parameter])))
+        wrong = dataclasses.replace(
+            pair,
+            cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], parameter, sign * IMAGE_CAUGHT[parameter])),
+        )
         checks = check_pair(wrong)["checks"]
         # Judged on the detected markers: the limit comes from the images' detection noise,
         # which the wrong camera does not change (only the first-order gains, slightly).
@@ -148,8 +159,7 @@ def test_the_regression_catches_a_shifted_panorama_and_a_moved_curve(ci_run, tmp
     wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", delta)))
     title = f"Figure 4 reproduced - fig4a: epipolar curves, {validate.pipeline.motion_title(pair)}"
     moved = draw_figure4(wrong, images, title=title, min_width=golden.CI_MIN_WIDTH)
-    assert compare_images(draw_figure4(pair, images, title=title, min_width=golden.CI_MIN_WIDTH),
-                          golden_figure).passed
+    assert compare_images(draw_figure4(pair, images, title=title, min_width=golden.CI_MIN_WIDTH), golden_figure).passed
     result = compare_images(moved, golden_figure, name="fig4a")
     assert not result.passed and "differing pixels within" in result.message
     # Through golden.compare: a run folder whose figure moved gets a diff image and a message.

@@ -7,8 +7,15 @@ import pytest
 
 import scenes
 import validate
-from pushbroom import (ConcentricMosaic, General6DOF, ParallelPerspective, Polycentric, PushbroomCamera,
-                       VerticalViewPlane, VerticalViewPlane4DOF)
+from pushbroom import (
+    ConcentricMosaic,
+    General6DOF,
+    ParallelPerspective,
+    Polycentric,
+    PushbroomCamera,
+    VerticalViewPlane,
+    VerticalViewPlane4DOF,
+)
 from validate.checks import check_pair
 from validate.pipeline import load_pair
 from validate.synthetic import synthetic_pair
@@ -19,8 +26,10 @@ TURN = 2 * np.pi / 360
 
 
 def _cameras(traj1, traj2, f=(120.0, 130.0), height=(200, 220)):
-    return (PushbroomCamera(f=f[0], height=height[0], trajectory=traj1),
-            PushbroomCamera(f=f[1], height=height[1], trajectory=traj2))
+    return (
+        PushbroomCamera(f=f[0], height=height[0], trajectory=traj1),
+        PushbroomCamera(f=f[1], height=height[1], trajectory=traj2),
+    )
 
 
 def _exact(cam1, cam2, points):
@@ -41,17 +50,35 @@ def _ring(n=60, seed=0):
 
 
 ROWS = {
-    "concentric": (ConcentricMosaic(360, radius=0.5, tau=0.2, xi_rate=TURN),
-                   ConcentricMosaic(360, radius=0.5, tau=-0.2, xi_rate=TURN)),
+    "concentric": (
+        ConcentricMosaic(360, radius=0.5, tau=0.2, xi_rate=TURN),
+        ConcentricMosaic(360, radius=0.5, tau=-0.2, xi_rate=TURN),
+    ),
     # camera 1 off the origin: the check shifts the world (t_c = centre2 - centre1)
-    "polycentric": (Polycentric(360, radius=0.5, tau=0.2, xi_rate=TURN, centre=[0.3, 0.1, -0.2]),
-                    Polycentric(360, radius=0.35, tau=-0.25, xi_rate=0.97 * TURN, xi0=0.4, centre=[0.6, -0.15, -0.4])),
-    "parallel_perspective": (ParallelPerspective(300, velocity=[0.04, -0.001, 0.002], origin=[-6, 0, 0], phi=0.3),
-                             ParallelPerspective(300, velocity=[0.04, -0.001, 0.002], origin=[-6, 0, 0], phi=-0.3)),
-    "vertical_4dof": (VerticalViewPlane4DOF(300, offset=[0, 0.3, 0, -6, 0, 0], rate=[0, -0.001, 0, 0.04, 0, 0],
-                                            amplitude=[0, 0.05, 0, 0.2, 0.2, 0.4], period=[300] * 6),
-                      VerticalViewPlane4DOF(300, offset=[0, -0.3, 0, -5.5, 0, -0.5], rate=[0, 0.001, 0, 0.04, 0, 0],
-                                            amplitude=[0, 0.04, 0, 0.2, 0.1, 0.3], period=[250] * 6)),
+    "polycentric": (
+        Polycentric(360, radius=0.5, tau=0.2, xi_rate=TURN, centre=[0.3, 0.1, -0.2]),
+        Polycentric(360, radius=0.35, tau=-0.25, xi_rate=0.97 * TURN, xi0=0.4, centre=[0.6, -0.15, -0.4]),
+    ),
+    "parallel_perspective": (
+        ParallelPerspective(300, velocity=[0.04, -0.001, 0.002], origin=[-6, 0, 0], phi=0.3),
+        ParallelPerspective(300, velocity=[0.04, -0.001, 0.002], origin=[-6, 0, 0], phi=-0.3),
+    ),
+    "vertical_4dof": (
+        VerticalViewPlane4DOF(
+            300,
+            offset=[0, 0.3, 0, -6, 0, 0],
+            rate=[0, -0.001, 0, 0.04, 0, 0],
+            amplitude=[0, 0.05, 0, 0.2, 0.2, 0.4],
+            period=[300] * 6,
+        ),
+        VerticalViewPlane4DOF(
+            300,
+            offset=[0, -0.3, 0, -5.5, 0, -0.5],
+            rate=[0, 0.001, 0, 0.04, 0, 0],
+            amplitude=[0, 0.04, 0, 0.2, 0.1, 0.3],
+            period=[250] * 6,
+        ),
+    ),
 }
 
 
@@ -82,8 +109,12 @@ def test_pairs_outside_table_1_have_no_row_and_say_why():
     row, reason = table1_row(*_cameras(five, five))
     assert row is None and "theta is not 0" in reason
     # asymmetric slits on one circle are polycentric, not concentric
-    row, _ = table1_row(*_cameras(ConcentricMosaic(360, radius=0.5, tau=0.2, xi_rate=TURN),
-                                  ConcentricMosaic(360, radius=0.5, tau=-0.1, xi_rate=TURN)))
+    row, _ = table1_row(
+        *_cameras(
+            ConcentricMosaic(360, radius=0.5, tau=0.2, xi_rate=TURN),
+            ConcentricMosaic(360, radius=0.5, tau=-0.1, xi_rate=TURN),
+        )
+    )
     assert row.row == "polycentric"
     record = check_pair(synthetic_pair()[0])  # 6 DOF
     assert record["table1"]["row"] is None and "psi" in record["table1"]["skipped"]
@@ -107,8 +138,9 @@ def small_run(tmp_path_factory, povray_executable):
     out = tmp_path_factory.mktemp("table1")
     reports = {}
     for name, (width, height) in SMALL.items():
-        reports[name] = validate.main([SCENARIOS / f"{name}.toml"], out / name, width=width, height=height,
-                                      min_width=width, dense=False)  # dense checks: tests/validate/test_dense.py
+        reports[name] = validate.main(
+            [SCENARIOS / f"{name}.toml"], out / name, width=width, height=height, min_width=width, dense=False
+        )  # dense checks: tests/validate/test_dense.py
     return out, reports
 
 
