@@ -41,11 +41,27 @@ PASSED, FAILED, STAGING = "pairs", "failed", ".staging"
 RECORD = "pair.json"
 #: The files every pair folder holds; the record lists (and checksums) every file of the
 #: folder but itself, so files that render adds (dense ground truth, issue #10) are covered too.
-FILES = ("scenario.toml", "scene.pov", "cam1.png", "cam1.json", "cam2.png", "cam2.json",
-         "report.json", "report.md", "figure.png")
+FILES = (
+    "scenario.toml",
+    "scene.pov",
+    "cam1.png",
+    "cam1.json",
+    "cam2.png",
+    "cam2.json",
+    "report.json",
+    "report.md",
+    "figure.png",
+)
 #: ... and with dense ground truth (docs/render.md, "Dense ground truth"; docs/validate.md).
-DENSE_FILES = ("cam1.dense.npz", "cam1.dense.exr", "cam2.dense.npz", "cam2.dense.exr",
-               "cam1_to_cam2.npz", "cam2_to_cam1.npz", "dense-figure.png")
+DENSE_FILES = (
+    "cam1.dense.npz",
+    "cam1.dense.exr",
+    "cam2.dense.npz",
+    "cam2.dense.exr",
+    "cam1_to_cam2.npz",
+    "cam2_to_cam1.npz",
+    "dense-figure.png",
+)
 
 #: Figure 4 of a pair is drawn at least this wide (validate's own default), so that its
 #: legend and labels are legible at small panorama sizes.
@@ -77,8 +93,9 @@ def pair_folders(out: Path, index: int) -> tuple[Path, Path]:
     return Path(out) / PASSED / name, Path(out) / FAILED / name
 
 
-def verify_pair(folder: Path, seed: int | None = None, index: int | None = None,
-                config: Config | None = None) -> tuple[dict | None, str]:
+def verify_pair(
+    folder: Path, seed: int | None = None, index: int | None = None, config: Config | None = None
+) -> tuple[dict | None, str]:
     """``(record, "")`` when ``folder`` is a finished pair matching its record, else ``(None, why)``.
 
     The record must read, be of this format and (when given) of this ``seed``, ``index`` and
@@ -129,14 +146,23 @@ def histogram(values, lo: float, hi: float, bins: int, source: str) -> dict:
     values = np.asarray(values, dtype=np.float64).ravel()
     values = values[np.isfinite(values)]
     counts, _ = np.histogram(values, bins=bins, range=(lo, hi))
-    return {"lo": float(lo), "hi": float(hi), "bins": int(bins), "counts": counts.tolist(),
-            "below": int(np.sum(values < lo)), "above": int(np.sum(values >= hi)), "source": source}
+    return {
+        "lo": float(lo),
+        "hi": float(hi),
+        "bins": int(bins),
+        "counts": counts.tolist(),
+        "below": int(np.sum(values < lo)),
+        "above": int(np.sum(values >= hi)),
+        "source": source,
+    }
 
 
 def _histograms(depths, du, dv, width: int, height: int, source: str) -> dict:
-    return {"depth_m": histogram(depths, *DEPTH_RANGE_M, DEPTH_BINS, source),
-            "du_px": histogram(du, -width, width, OFFSET_BINS, source),
-            "dv_px": histogram(dv, -height, height, OFFSET_BINS, source)}
+    return {
+        "depth_m": histogram(depths, *DEPTH_RANGE_M, DEPTH_BINS, source),
+        "du_px": histogram(du, -width, width, OFFSET_BINS, source),
+        "dv_px": histogram(dv, -height, height, OFFSET_BINS, source),
+    }
 
 
 def _statistics(pair, cameras) -> dict:
@@ -167,10 +193,23 @@ def _statistics(pair, cameras) -> dict:
         return {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
 
     return {
-        "histograms": _histograms(depths, data[:, 4] - data[:, 1], data[:, 5] - data[:, 2], cam1.width,
-                                  cam1.height, "features"),
-        "correspondences": [{"id": int(r[0]), "u1": r[1], "v1": r[2], "depth1_m": r[3], "u2": r[4], "v2": r[5],
-                             "depth2_m": r[6], "du_px": r[4] - r[1], "dv_px": r[5] - r[2]} for r in data.tolist()],
+        "histograms": _histograms(
+            depths, data[:, 4] - data[:, 1], data[:, 5] - data[:, 2], cam1.width, cam1.height, "features"
+        ),
+        "correspondences": [
+            {
+                "id": int(r[0]),
+                "u1": r[1],
+                "v1": r[2],
+                "depth1_m": r[3],
+                "u2": r[4],
+                "v2": r[5],
+                "depth2_m": r[6],
+                "du_px": r[4] - r[1],
+                "dv_px": r[5] - r[2],
+            }
+            for r in data.tolist()
+        ],
         "depth_m": summary(depths),
         "baseline_m": {"same_time": summary(same_time), "at_features": summary(at_features)},
     }
@@ -187,9 +226,14 @@ def _dense_statistics(folder: Path, width: int, height: int) -> dict:
     visible = corr.status == 1
     rows, cols = np.nonzero(visible)
     summary = {"min": float(z.min()), "median": float(np.median(z)), "max": float(z.max())} if z.size else None
-    return {"histograms": _histograms(z, corr.u[visible] - cols, corr.v[visible] - rows, width, height, "dense"),
-            "dense": {"depth_m": summary, "hit_fraction": [float(np.mean(truth.hit)) for truth in truths],
-                      "visible_fraction_1_to_2": float(np.mean(visible))}}
+    return {
+        "histograms": _histograms(z, corr.u[visible] - cols, corr.v[visible] - rows, width, height, "dense"),
+        "dense": {
+            "depth_m": summary,
+            "hit_fraction": [float(np.mean(truth.hit)) for truth in truths],
+            "visible_fraction_1_to_2": float(np.mean(visible)),
+        },
+    }
 
 
 def _check_summary(scenario_record: dict) -> dict:
@@ -201,8 +245,16 @@ def _check_summary(scenario_record: dict) -> dict:
         "passed": bool(scenario_record.get("passed")),
         "failed_checks": failing,
         "failed_features": features,
-        "checks": {name: {"passed": bool(c.get("passed")), "worst": c.get("worst"), "threshold": c.get("threshold"),
-                          "unit": c.get("unit"), "count": c.get("count")} for name, c in sorted(checks.items())},
+        "checks": {
+            name: {
+                "passed": bool(c.get("passed")),
+                "worst": c.get("worst"),
+                "threshold": c.get("threshold"),
+                "unit": c.get("unit"),
+                "count": c.get("count"),
+            }
+            for name, c in sorted(checks.items())
+        },
         "table1_row": table1.get("row"),
         "motion": scenario_record.get("motion"),
     }
@@ -281,31 +333,42 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         folder = rendered.folder
         if folder != work:
             raise RuntimeError(f"render wrote {folder}, expected {work}")
-        pair, images = validate.load_pair([work / "cam1.json", work / "cam2.json"], name=name)
+        sidecars = list(rendered.sidecars)  # the paths render wrote (hloc-style hand-over)
+        pair, images = validate.load_pair(sidecars, name=name)
         limits = limits or validate.THRESHOLDS
         record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=FIGURE_MIN_WIDTH)
-        sidecars = [work / "cam1.json", work / "cam2.json"]
         if config.dense:
             from validate.dense import validate_dense
 
             validate_dense(pair, sidecars, images, record, work / "dense-figure.png")
             record["dense_figure"] = "dense-figure.png"
-        record.update(figure="figure.png", scenario_file="scenario.toml", sidecars=["cam1.json", "cam2.json"],
-                      size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]})
+        record.update(
+            figure="figure.png",
+            scenario_file="scenario.toml",
+            sidecars=[p.name for p in sidecars],
+            size={"width": scenario.width, "heights": [c.height for c in scenario.cameras]},
+        )
         report = build_report([record], limits)
         write_report(report, work)
         validated_s = time.monotonic() - start - drawn_s - rendered_s
         checks = _check_summary(report["scenarios"][0])
         status = "passed" if checks["passed"] else "failed"
         result = {
-            "format": FORMAT, "version": VERSION,
-            "name": name, "index": int(index), "seed": int(seed), "config": config.to_json(),
-            "motion_class": drawn.motion_class, "draw_attempt": drawn.attempt,
-            "status": status, "folder": f"{PASSED if status == 'passed' else FAILED}/{name}",
+            "format": FORMAT,
+            "version": VERSION,
+            "name": name,
+            "index": int(index),
+            "seed": int(seed),
+            "config": config.to_json(),
+            "motion_class": drawn.motion_class,
+            "draw_attempt": drawn.attempt,
+            "status": status,
+            "folder": f"{PASSED if status == 'passed' else FAILED}/{name}",
             "size": {"width": scenario.width, "heights": [int(c.height) for c in scenario.cameras]},
             "intrinsics": [{"f": float(c.f), "p_v": float(c.p_v), "height": int(c.height)} for c in scenario.cameras],
             "trajectories": [spec["trajectory"]["class"] for spec in scenario.camera_specs],
-            "room_seed": int(scenario.scene.seed), "features": len(scenario.scene.features),
+            "room_seed": int(scenario.scene.seed),
+            "features": len(scenario.scene.features),
             "validation": checks,
             **_statistics(pair, scenario.cameras),
             **(_dense_statistics(work, scenario.width, scenario.cameras[0].height) if config.dense else {}),
@@ -318,9 +381,12 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         missing = [file for file in FILES + (DENSE_FILES if config.dense else ()) if not (work / file).is_file()]
         if missing:
             raise RuntimeError(f"{work}: render or validate did not write {', '.join(missing)}")
-        names = sorted(p.name for p in work.iterdir() if p.is_file() and p.name != RECORD and not p.name.startswith("."))
-        result["files"] = {file: {"sha256": sha256_file(work / file), "bytes": (work / file).stat().st_size}
-                           for file in names}
+        names = sorted(
+            p.name for p in work.iterdir() if p.is_file() and p.name != RECORD and not p.name.startswith(".")
+        )
+        result["files"] = {
+            file: {"sha256": sha256_file(work / file), "bytes": (work / file).stat().st_size} for file in names
+        }
         write_json_atomic(work / RECORD, result)
         twin = _move_into_place(work, out / (PASSED if status == "passed" else FAILED) / name, seed, index, config)
         return twin if twin is not None else result

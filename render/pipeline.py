@@ -19,7 +19,6 @@ import hashlib
 import json
 import logging
 import time
-import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -271,10 +270,6 @@ class RenderedScenario:
         """The sidecars of :attr:`cameras`, in order (what ``validate.load_pair`` reads)."""
         return tuple(camera.sidecar for camera in self.cameras)
 
-    def __getitem__(self, name: str) -> Path:
-        """The sidecar of camera ``name``: ``rendered["cam1"]``, as the ``{camera: sidecar}`` of before."""
-        return self.camera(name).sidecar
-
 
 def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[str] = ()) -> RenderedScenario:
     """The :class:`RenderedScenario` of ``scenario`` in ``out`` as it is on disk, without rendering.
@@ -356,21 +351,6 @@ def render_camera(
     return adapter.render(scene_text, camera, Path(workdir), quality, label=label, rerender=rerender)
 
 
-def _legacy(legacy: dict, source) -> scenes.Scenario | None:
-    """The keywords :func:`render_scenario` took before it took the Scenario itself: ``scenario=``, ``stream=``."""
-    unknown = set(legacy) - {"scenario", "stream"}
-    if unknown:
-        raise TypeError(f"render_scenario() got unexpected keyword arguments {sorted(unknown)}")
-    if legacy:
-        warnings.warn(
-            "render_scenario(path, out, scenario=..., stream=...) is deprecated: pass the loaded "
-            "Scenario (or its path) first; messages go to the 'render' logger",
-            DeprecationWarning,
-            stacklevel=3,
-        )
-    return legacy.get("scenario")
-
-
 def render_scenario(
     scenario: scenes.Scenario | str | Path,
     /,
@@ -383,7 +363,6 @@ def render_scenario(
     unsafe_no_sandbox: bool = False,
     dense: bool = True,
     threads: int | None = None,
-    **legacy,
 ) -> RenderedScenario:
     """Render one scenario into :func:`scenario_folder`; returns the :class:`RenderedScenario` (its paths).
 
@@ -402,13 +381,10 @@ def render_scenario(
     ``dense``: then trace the dense ground truth and correspondences (``render.dense.update``,
     skipped when up to date).
 
-    Messages go to the ``render`` logger (stderr from the command line). The keywords of the
-    older form ``render_scenario(path, out, scenario=..., stream=...)`` still work (deprecated).
+    Messages go to the ``render`` logger (stderr from the command line).
     """
-    loaded = _legacy(legacy, scenario)
     mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
-    if loaded is None:
-        loaded = scenario if isinstance(scenario, scenes.Scenario) else scenes.load_scenario(Path(scenario))
+    loaded = scenario if isinstance(scenario, scenes.Scenario) else scenes.load_scenario(Path(scenario))
     return _render_one(loaded, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
 
 

@@ -1,4 +1,4 @@
-"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main`.
+"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main` (``validate.pipeline.main``).
 
 Exit status: 0 when every check passes, 1 when a check fails or POV-Ray is missing or fails,
 2 when the inputs are bad (a scenario, a sidecar or an image that cannot be read, a stale
@@ -11,48 +11,86 @@ Every failure is one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
+from typing import TYPE_CHECKING
 
+from core import logs
 from render import modes as render_modes
 from render.argtypes import whole_number as _whole
 
-from . import main
+from . import pipeline
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 
-def parse_args(argv=None) -> argparse.Namespace:
+logger = logging.getLogger(__package__)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files (scenes/scenarios/*.toml)")
     parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
-    parser.add_argument("--mode", choices=render_modes.NAMES, default=None,
-                        help="render mode for what is missing, default: the scenario's")
+    parser.add_argument(
+        "--mode",
+        choices=render_modes.NAMES,
+        default=None,
+        help="render mode for what is missing, default: the scenario's",
+    )
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
     parser.add_argument("--width", type=_whole(2), default=None, help="panorama width override (columns)")
     parser.add_argument("--height", type=_whole(2), default=None, help="detector height override (cam1; cam2 scales)")
-    parser.add_argument("--min-width", type=_whole(1), default=960,
-                        help="upscale figures of narrower panoramas to this width, default: %(default)s")
-    parser.add_argument("--no-render", dest="render_missing", action="store_false",
-                        help="do not call render: validate what is on disk")
-    parser.add_argument("--no-dense", dest="dense", action="store_false",
-                        help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)")
+    parser.add_argument(
+        "--min-width",
+        type=_whole(1),
+        default=960,
+        help="upscale figures of narrower panoramas to this width, default: %(default)s",
+    )
+    parser.add_argument(
+        "--no-render", dest="render_missing", action="store_false", help="do not call render: validate what is on disk"
+    )
+    parser.add_argument(
+        "--no-dense",
+        dest="dense",
+        action="store_false",
+        help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)",
+    )
     return parser.parse_args(argv)
 
 
-def run(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line (exit status: the module's doc)."""
     from render import povray
     from render.__main__ import run_reporting
 
+    logs.setup()
     args = parse_args(argv)
     reports = []
     try:
         with povray.sigterm_interrupts():
-            status = run_reporting(lambda: reports.append(main(
-                args.scenarios, args.out, mode=args.mode, force=args.force, width=args.width, height=args.height,
-                min_width=args.min_width, render_missing=args.render_missing, dense=args.dense)),
-                "validate: error")
+            status = run_reporting(
+                lambda: reports.append(
+                    pipeline.main(
+                        args.scenarios,
+                        args.out,
+                        mode=args.mode,
+                        force=args.force,
+                        width=args.width,
+                        height=args.height,
+                        min_width=args.min_width,
+                        render_missing=args.render_missing,
+                        dense=args.dense,
+                    )
+                ),
+                "validate: error",
+            )
     except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
-        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else
-              "validate: interrupted: finished renders are kept; run the same command again to resume",
-              file=sys.stderr)
+        logger.error(
+            str(interrupt)
+            if isinstance(interrupt, povray.Interrupted)
+            else "validate: interrupted: finished renders are kept; run the same command again to resume"
+        )
         return 128 + int(povray.signal_of(interrupt))
     if status != 0:
         return status
@@ -60,4 +98,4 @@ def run(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main())

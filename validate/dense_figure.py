@@ -22,9 +22,14 @@ A reader sees where the pair agrees (white residual over the judged surfaces) an
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 #: Linear luminance at the ends of the residual scale.
@@ -40,7 +45,7 @@ def _text(canvas, text, origin, scale=0.42, colour=(0, 0, 0), thickness=1):
     cv2.putText(canvas, text, (int(origin[0]), int(origin[1])), FONT, scale, colour, thickness, cv2.LINE_AA)
 
 
-def depth_colours(z, lo: float, hi: float) -> np.ndarray:
+def depth_colours(z: ArrayLike, lo: float, hi: float) -> np.ndarray:
     """``(H, W, 3)`` BGR of depth ``z`` on the TURBO scale ``[lo, hi]``; NaN black."""
     scaled = np.clip((np.nan_to_num(z, nan=lo) - lo) / max(hi - lo, 1e-12), 0, 1)
     image = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
@@ -48,7 +53,7 @@ def depth_colours(z, lo: float, hi: float) -> np.ndarray:
     return image
 
 
-def flow_colours(du, dv, longest: float) -> np.ndarray:
+def flow_colours(du: ArrayLike, dv: ArrayLike, longest: float) -> np.ndarray:
     """``(H, W, 3)`` BGR colour wheel: hue = direction of ``(du, dv)``, saturation = length / ``longest``."""
     angle = (np.degrees(np.arctan2(np.nan_to_num(dv), np.nan_to_num(du))) % 360) / 2  # OpenCV hue 0..180
     saturation = np.clip(np.hypot(np.nan_to_num(du), np.nan_to_num(dv)) / max(longest, 1e-12), 0, 1)
@@ -58,14 +63,14 @@ def flow_colours(du, dv, longest: float) -> np.ndarray:
     return image
 
 
-def status_colours(status) -> np.ndarray:
+def status_colours(status: np.ndarray) -> np.ndarray:
     image = np.zeros(status.shape + (3,), dtype=np.uint8)
     for code, bgr in STATUS_BGR.items():
         image[status == code] = bgr
     return image
 
 
-def residual_colours(residual, limit: float = RESIDUAL_RANGE) -> np.ndarray:
+def residual_colours(residual: np.ndarray, limit: float = RESIDUAL_RANGE) -> np.ndarray:
     """Diverging blue-white-red BGR of ``residual`` in ``[-limit, limit]``; NaN dark grey."""
     t = np.clip(np.nan_to_num(residual) / limit, -1, 1)
     white = np.ones_like(t)
@@ -81,7 +86,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
     """A strip: a horizontal colour bar ``colours (N, 3)`` with ``labels`` ``[(fraction, text)]`` under it."""
     strip = np.full((height + 18, width, 3), 255, np.uint8)
     bar = cv2.resize(colours[None].astype(np.uint8), (width - 40, height), interpolation=cv2.INTER_LINEAR)
-    strip[2:2 + height, 20:width - 20] = bar
+    strip[2 : 2 + height, 20 : width - 20] = bar
     for fraction, text in labels:
         x = 20 + fraction * (width - 41)
         size = cv2.getTextSize(text, FONT, 0.38, 1)[0][0]
@@ -90,7 +95,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
 
 
 def _wheel(size: int, longest: float) -> np.ndarray:
-    y, x = np.mgrid[-1:1:size * 1j, -1:1:size * 1j]
+    y, x = np.mgrid[-1 : 1 : size * 1j, -1 : 1 : size * 1j]
     wheel = flow_colours(x * longest, y * longest, longest)
     wheel[np.hypot(x, y) > 1] = 255
     return wheel
@@ -132,31 +137,44 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
     ticks = [(f, f"{lo + f * (hi - lo):.1f} m") for f in (0, 0.25, 0.5, 0.75, 1)]
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
     flows, longest = [], 0.0
-    for t, m in zip(truths, maps):
-        v, u = np.mgrid[0:t.height, 0:t.width]
+    for t, m in zip(truths, maps, strict=True):
+        v, u = np.mgrid[0 : t.height, 0 : t.width]
         visible = m.status == 1
         du, dv = np.where(visible, m.u - u, np.nan), np.where(visible, m.v - v, np.nan)
         flows.append((du, dv))
         if visible.any():
             longest = max(longest, float(np.nanpercentile(np.hypot(du, dv), 99)))
-    panels = [_panel(flow_colours(du, dv, longest), f"{t.camera} -> {m.target}: correspondence (u'-u, v'-v)", scale)
-              for (du, dv), t, m in zip(flows, truths, maps)]
+    panels = [
+        _panel(flow_colours(du, dv, longest), f"{t.camera} -> {m.target}: correspondence (u'-u, v'-v)", scale)
+        for (du, dv), t, m in zip(flows, truths, maps, strict=True)
+    ]
     row = _row(*panels)
     key = np.full((46, row.shape[1], 3), 255, np.uint8)
     key[3:43, 10:50] = _wheel(40, longest)
-    _text(key, f"hue: direction (right = +u, down = +v); saturation: length, full at {longest:.0f} px; "
-               "grey: not visible", (58, 27), 0.38)
+    _text(
+        key,
+        f"hue: direction (right = +u, down = +v); saturation: length, full at {longest:.0f} px; grey: not visible",
+        (58, 27),
+        0.38,
+    )
     rows_out += [row, key]
-    panels = [_panel(status_colours(m.status), f"{t.camera}: its points in {m.target}", scale)
-              for t, m in zip(truths, maps)]
+    panels = [
+        _panel(status_colours(m.status), f"{t.camera}: its points in {m.target}", scale)
+        for t, m in zip(truths, maps, strict=True)
+    ]
     row = _row(*panels)
     rows_out += [row, _swatches(row.shape[1], [(STATUS_BGR[c], STATUS_LABELS[c]) for c in (1, 2, 3, 4, 0)])]
-    panels = [_panel(residual_colours(r), f"{t.camera}: photometric residual ({m.target} - {t.camera})", scale)
-              for r, t, m in zip(residual_maps, truths, maps)]
+    panels = [
+        _panel(residual_colours(r), f"{t.camera}: photometric residual ({m.target} - {t.camera})", scale)
+        for r, t, m in zip(residual_maps, truths, maps, strict=True)
+    ]
     row = _row(*panels)
     ramp = residual_colours(np.linspace(-RESIDUAL_RANGE, RESIDUAL_RANGE, 256)[:, None])[:, 0]
-    ticks = [(0, f"-{RESIDUAL_RANGE:g}"), (0.5, "0 (linear luminance; dark grey: not judged)"),
-             (1, f"+{RESIDUAL_RANGE:g}")]
+    ticks = [
+        (0, f"-{RESIDUAL_RANGE:g}"),
+        (0.5, "0 (linear luminance; dark grey: not judged)"),
+        (1, f"+{RESIDUAL_RANGE:g}"),
+    ]
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
     width = max(r.shape[1] for r in rows_out)
     head = np.full((24 + 16 * len(summary_lines), width, 3), 255, np.uint8)

@@ -26,11 +26,17 @@ is its centre's projection to well under 0.1 px at the sizes used (docs/INTERFAC
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from .images import linear_to_srgb
+from core.colour import srgb_from_linear
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -61,9 +67,7 @@ def hue_degrees(rgb: np.ndarray) -> np.ndarray:
     top = rgb.max(axis=-1)
     spread = top - rgb.min(axis=-1)
     safe = np.where(spread > 0, spread, 1.0)
-    hue = np.where(
-        top == r, ((g - b) / safe) % 6.0, np.where(top == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0)
-    )
+    hue = np.where(top == r, ((g - b) / safe) % 6.0, np.where(top == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0))
     return np.where(spread > 0, hue * 60.0, 0.0) % 360.0
 
 
@@ -78,7 +82,7 @@ def _chroma(x: np.ndarray) -> np.ndarray:
 
 def detect_markers(
     linear: np.ndarray,
-    markers,
+    markers: Sequence[tuple[int, ArrayLike]],
     *,
     hue_tolerance: float | None = None,
     min_saturation: float = 0.6,
@@ -117,7 +121,7 @@ def detect_markers(
     for feature_id, rgb in markers:
         if rgb.shape != (3,) or np.ptp(rgb) <= 0:
             raise ValueError(f"markers: feature {feature_id}: expected a saturated RGB colour (3,), got {rgb.tolist()}")
-    hues = np.array([hue_degrees(linear_to_srgb(rgb)) for _, rgb in markers])
+    hues = np.array([hue_degrees(srgb_from_linear(rgb)) for _, rgb in markers])
     separations = [_hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))]
     if separations and min(separations) <= 0:
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
@@ -127,7 +131,7 @@ def detect_markers(
         raise ValueError(f"hue_tolerance: expected degrees > 0, got {hue_tolerance!r}")
 
     height, width = linear.shape[:2]
-    encoded = linear_to_srgb(linear)
+    encoded = srgb_from_linear(linear)
     top = encoded.max(axis=-1)
     spread = top - encoded.min(axis=-1)
     saturation = np.where(top > 0, spread / np.where(top > 0, top, 1.0), 0.0)
@@ -137,7 +141,7 @@ def detect_markers(
     rows, cols = np.mgrid[0:height, 0:width]
     chroma = _chroma(linear)
     detections = []
-    for (feature_id, rgb), hue in zip(markers, hues):
+    for (feature_id, rgb), hue in zip(markers, hues, strict=True):
         seeds = (saturated & (_hue_distance(pixel_hue, hue) <= hue_tolerance)).astype(np.uint8)
         count, labels, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
         for label in range(1, count):
@@ -165,8 +169,10 @@ def detect_markers(
             u = float((alpha * cols[wy0:wy1, wx0:wx1]).sum() / area)
             v = float((alpha * rows[wy0:wy1, wx0:wx1]).sum() / area)
             touches = bool(
-                (support[:, 0].any() and wx0 == 0) or (support[:, -1].any() and wx1 == width)
-                or (support[0, :].any() and wy0 == 0) or (support[-1, :].any() and wy1 == height)
+                (support[:, 0].any() and wx0 == 0)
+                or (support[:, -1].any() and wx1 == width)
+                or (support[0, :].any() and wy0 == 0)
+                or (support[-1, :].any() and wy1 == height)
             )
             detections.append(Detection(feature_id, u, v, area, n_seeds, touches))
     detections.sort(key=lambda d: (d.feature_id, d.u))

@@ -21,20 +21,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from core import logs
 
 from .compare import compare_images, compare_numbers, write_diff
 from .images import read_png8, write_bytes_atomic
 from .report import load_report
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = ROOT / "tests" / "golden"
 #: The shipped scenarios whose figures and numbers are under regression: Figure 4 and the
 #: four Table 1 special cases.
-SCENARIOS = tuple(ROOT / "scenes" / "scenarios" / f"{name}.toml"
-                  for name in ("fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof"))
+SCENARIOS = tuple(
+    ROOT / "scenes" / "scenarios" / f"{name}.toml"
+    for name in ("fig4a", "fig4b", "concentric", "polycentric", "parallel", "vvp4dof")
+)
 #: CI size of the panoramas: columns, and camera 1's detector height (camera 2 scales).
 CI_WIDTH, CI_HEIGHT = 480, 180
 #: Figures of the CI renders are upscaled to at least this width (1x at the CI size).
@@ -42,16 +52,17 @@ CI_MIN_WIDTH = 480
 #: Default folder of the regression run (renders, figures, report, diffs).
 DEFAULT_OUT = ROOT / "out" / "golden-run"
 
+logger = logging.getLogger(__package__)
 
-def run(out, scenarios=SCENARIOS, *, stream=None) -> dict:
-    """Render (what is missing) and validate the scenarios at the CI size into ``out``."""
+
+def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path] = SCENARIOS) -> dict:
+    """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
     from .pipeline import main
 
-    return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT,
-                min_width=CI_MIN_WIDTH, stream=stream)
+    return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 
 
-def compare(out, golden_dir=GOLDEN_DIR) -> list[str]:
+def compare(out: str | Path, golden_dir: str | Path = GOLDEN_DIR) -> list[str]:
     """Compare ``out/figures/*.png`` and ``out/report.json`` with the golden copies.
 
     Returns the problems found (empty when everything matches); writes a diff image per
@@ -91,7 +102,7 @@ def dense_numbers(report: dict) -> dict:
     return {"format": "pushbroom-validate-dense-golden", "version": 1, "scenarios": numbers}
 
 
-def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
+def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path = GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
     from .compare import compare_dense_numbers
 
@@ -103,7 +114,9 @@ def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
         name = scenario["name"]
         golden_figure = golden_dir / f"{name}-dense.png"
         if not golden_figure.is_file():
-            problems.append(f"{golden_figure}: no golden dense figure for {name} (python -m validate.golden --update-dense)")
+            problems.append(
+                f"{golden_figure}: no golden dense figure for {name} (python -m validate.golden --update-dense)"
+            )
             continue
         actual_image, golden_image = read_png8(out / scenario["dense_figure"]), read_png8(golden_figure)
         result = compare_images(actual_image, golden_image, name=f"{name} dense figure")
@@ -120,12 +133,14 @@ def compare_dense(out, actual: dict, golden_dir=GOLDEN_DIR) -> list[str]:
     return problems
 
 
-def update_dense(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+def update_dense(
+    out: str | Path, golden_dir: str | Path = GOLDEN_DIR, scenarios: Sequence[str | Path] = SCENARIOS
+) -> list[Path]:
     """Re-run at the CI size and copy only the dense figures and ``dense.json`` into ``golden_dir``.
 
     The Figure 4 goldens and ``report.json`` are left as they are.
     """
-    return _write_dense(run(out, scenarios, stream=stream), out, golden_dir)
+    return _write_dense(validate_at_ci_size(out, scenarios), out, golden_dir)
 
 
 def _write_dense(report: dict, out, golden_dir) -> list[Path]:
@@ -142,9 +157,11 @@ def _write_dense(report: dict, out, golden_dir) -> list[Path]:
     return written + [target]
 
 
-def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> list[Path]:
+def update(
+    out: str | Path, golden_dir: str | Path = GOLDEN_DIR, scenarios: Sequence[str | Path] = SCENARIOS
+) -> list[Path]:
     """Re-run at the CI size and copy the figures and the report into ``golden_dir``."""
-    report = run(out, scenarios, stream=stream)
+    report = validate_at_ci_size(out, scenarios)
     out, golden_dir = Path(out), Path(golden_dir)
     written = []
     for scenario in report["scenarios"]:
@@ -161,18 +178,21 @@ def update(out, golden_dir=GOLDEN_DIR, scenarios=SCENARIOS, *, stream=None) -> l
     return written
 
 
-def parse_args(argv=None):
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m validate.golden", description=__doc__.splitlines()[0])
     parser.add_argument("--update", action="store_true", help="regenerate the golden copies (see module doc)")
-    parser.add_argument("--update-dense", action="store_true",
-                        help="regenerate only the dense goldens (<name>-dense.png, dense.json)")
+    parser.add_argument(
+        "--update-dense", action="store_true", help="regenerate only the dense goldens (<name>-dense.png, dense.json)"
+    )
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="working folder, default: %(default)s")
     parser.add_argument("--golden", default=str(GOLDEN_DIR), help="golden folder, default: %(default)s")
     parser.add_argument("--fresh", action="store_true", help="delete the working folder first (re-render all)")
     return parser.parse_args(argv)
 
 
-def cli(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line: compare (exit 1 on a mismatch or a failing check), or ``--update`` / ``--update-dense``."""
+    logs.setup()
     args = parse_args(argv)
     out = Path(args.out)
     if args.fresh and out.exists():
@@ -180,21 +200,25 @@ def cli(argv=None) -> int:
     from render.__main__ import run_reporting  # one line per failure, exit 1 / 2 / 3 (README)
 
     if args.update or args.update_dense:
+
         def work():
             for path in (update if args.update else update_dense)(out, args.golden):
-                print(f"validate.golden: wrote {path}", file=sys.stderr)
+                logger.info(f"validate.golden: wrote {path}")
+
         return run_reporting(work, "validate.golden: error")
     found = []
-    status = run_reporting(lambda: found.append((run(out), compare(out, args.golden))), "validate.golden: error")
+    status = run_reporting(
+        lambda: found.append((validate_at_ci_size(out), compare(out, args.golden))), "validate.golden: error"
+    )
     if status:
         return status
     report, problems = found[0]
     for problem in problems:
-        print(f"validate.golden: MISMATCH: {problem}", file=sys.stderr)
+        logger.error(f"validate.golden: MISMATCH: {problem}")
     if not problems:
-        print(f"validate.golden: figures and numbers match {args.golden}", file=sys.stderr)
+        logger.info(f"validate.golden: figures and numbers match {args.golden}")
     return 1 if problems or not report["passed"] else 0
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

@@ -15,17 +15,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-# The sRGB transfer function (IEC 61966-2-1) has one definition, beside the markers whose
-# stored colours it decides; both clip to [0, 1] first.
-from scenes.markers import linear_from_srgb as srgb_to_linear
-from scenes.markers import srgb_from_linear as linear_to_srgb
+# The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
+from core.colour import linear_from_srgb, srgb_from_linear
 
 
 class ImageError(ValueError):
     """A panorama that cannot be read, or is not an RGB image; the message names the file."""
 
 
-def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
+def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a panorama as ``(encoded, linear)``, both ``(H, W, 3)`` float64 RGB in ``[0, 1]``.
 
     ``encoded`` is what a display shows (sRGB), ``linear`` is proportional to radiance
@@ -47,18 +45,22 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
         if pixels is None or pixels.ndim != 3 or pixels.shape[2] < 3:
             raise ImageError(f"{path}: expected an RGB image, got {None if pixels is None else pixels.shape}")
         linear = np.clip(np.asarray(pixels[..., :3], dtype=np.float64), 0.0, 1.0)
-        return linear_to_srgb(linear), linear
+        return srgb_from_linear(linear), linear
     if path.suffix.lower() == ".png":  # checked first: OpenCV's libpng prints its errors on stderr
         from render.images import png_problem
 
         problem = png_problem(path.read_bytes())
         if problem:
-            raise ImageError(f"{path}: cannot be read as an image: {problem}; "
-                             "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
+            raise ImageError(
+                f"{path}: cannot be read as an image: {problem}; "
+                "re-render it (python -m render SCENARIO.toml --force, or validate --force)"
+            )
     stored = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if stored is None:
-        raise ImageError(f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
-                         "re-render it (python -m render SCENARIO.toml --force, or validate --force)")
+        raise ImageError(
+            f"{path}: cannot be read as an image: {_why_unreadable(path)}; "
+            "re-render it (python -m render SCENARIO.toml --force, or validate --force)"
+        )
     if stored.ndim != 3 or stored.shape[2] < 3:
         raise ImageError(f"{path}: expected an RGB image, got shape {stored.shape}")
     if stored.dtype == np.uint8:
@@ -68,7 +70,7 @@ def read_panorama(path) -> tuple[np.ndarray, np.ndarray]:
     else:
         raise ImageError(f"{path}: expected 8- or 16-bit channels, got {stored.dtype}")
     encoded = stored[..., 2::-1].astype(np.float64) / scale  # BGR(A) to RGB
-    return encoded, srgb_to_linear(encoded)
+    return encoded, linear_from_srgb(encoded)
 
 
 def _why_unreadable(path: Path) -> str:
@@ -88,7 +90,7 @@ def to_display8(encoded: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray((np.clip(encoded, 0, 1) * 255 + 0.5).astype(np.uint8)[..., ::-1])
 
 
-def write_png(path, bgr8: np.ndarray) -> Path:
+def write_png(path: str | Path, bgr8: np.ndarray) -> Path:
     """Write an 8-bit BGR image atomically (temp file in the same folder, then rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -99,7 +101,7 @@ def write_png(path, bgr8: np.ndarray) -> Path:
     return path
 
 
-def read_png8(path) -> np.ndarray:
+def read_png8(path: str | Path) -> np.ndarray:
     """Read an 8-bit BGR PNG (a figure); raises :class:`ImageError` naming the file."""
     path = Path(path)
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -108,7 +110,7 @@ def read_png8(path) -> np.ndarray:
     return image
 
 
-def write_bytes_atomic(path, data: bytes) -> Path:
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` via a temp file in the same folder and ``os.replace``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -11,15 +11,16 @@ Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
-import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pushbroom import POSE_FIELDS
 
-from .checks import Feature, Observation, Pair, check_pair
+from .checks import Pair, check_pair
 from .dense import validate_dense
 from .detect import detect_markers
 from .figure import draw_figure4
@@ -27,18 +28,23 @@ from .images import ImageError, read_panorama, write_png
 from .report import build_report, summary, write_report
 from .thresholds import THRESHOLDS, Thresholds
 
-CAMERA_NAMES = ("cam1", "cam2")
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from pushbroom import PushbroomCamera
+    from render import RenderedScenario
+
+
+logger = logging.getLogger(__package__)
 
 
 class ValidationInputError(ValueError):
     """Inputs that cannot be validated (sidecars disagree, image size wrong); names the file."""
 
 
-def _say(message: str, stream=None) -> None:
-    print(message, file=stream or sys.stderr, flush=True)
-
-
-def load_pair(sidecars, *, name: str | None = None, cameras=None):
+def load_pair(
+    sidecars: Sequence[str | Path], *, name: str | None = None, cameras: Sequence[PushbroomCamera] | None = None
+) -> tuple[Pair, tuple[np.ndarray, ...]]:
     """Build a :class:`validate.checks.Pair` from two sidecars, detecting markers in the images.
 
     Parameters
@@ -70,8 +76,10 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
     for gt in truths:  # the reader render's up-to-date check uses: whole image, the sidecar's camera
         problem = image_problem(gt)
         if problem is not None:
-            raise ImageError(f"{problem.image}: {problem.field}: the image {problem.text}; re-render it "
-                             "(validate --force, or python -m render SCENARIO.toml --force)")
+            raise ImageError(
+                f"{problem.image}: {problem.field}: the image {problem.text}; re-render it "
+                "(validate --force, or python -m render SCENARIO.toml --force)"
+            )
     reference = {f.id: f for f in truths[0].features}
     for gt in truths[1:]:
         ids = {f.id: f for f in gt.features}
@@ -85,13 +93,7 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
                     f"{gt.path}: features[id={fid}].position: {feature.position.tolist()} differs from "
                     f"{truths[0].path}'s {reference[fid].position.tolist()}"
                 )
-    features = []
-    for feature in truths[0].features:
-        rgb = feature.marker.get("rgb")
-        if not isinstance(rgb, list) or len(rgb) != 3:
-            raise ValidationInputError(f"{truths[0].path}: features[id={feature.id}].marker.rgb: expected 3 numbers, got {rgb!r}")
-        features.append(Feature(feature.id, feature.name, np.asarray(feature.position, dtype=np.float64),
-                                np.asarray(rgb, dtype=np.float64)))
+    features = [f.feature for f in truths[0].features]
     markers = [(f.id, f.rgb) for f in features]
     truth, detections, images, not_seen = [], [], [], []
     for gt in truths:
@@ -103,13 +105,10 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
                 f"(W x H), the image is {encoded.shape[1]} x {encoded.shape[0]}; re-render it "
                 f"(validate --force, or python -m render SCENARIO.toml --force)"
             )
-        truth.append({
-            f.id: tuple(Observation(float(o["u"]), float(o["v"]), float(o["depth"])) for o in f.visible)
-            for f in gt.features if f.visible
-        })
+        truth.append({f.id: f.visible for f in gt.features if f.visible})
         detections.append(detect_markers(linear, markers))
         images.append(encoded)
-        not_seen.append(frozenset(int(i) for i in gt.data.get("not_seen", ())))
+        not_seen.append(frozenset(gt.not_seen))
     pair = Pair(
         name=name or Path(sidecars[0]).parent.name,
         cameras=tuple(cameras) if cameras is not None else tuple(gt.camera for gt in truths),
@@ -121,20 +120,23 @@ def load_pair(sidecars, *, name: str | None = None, cameras=None):
     return pair, tuple(images)
 
 
-def _refuse_stale(path, out, folder: Path, scenario) -> None:
-    """``--no-render``: refuse a render that ``render`` would not skip (stale, damaged, missing).
+def _refuse_stale(path, out, scenario) -> RenderedScenario:
+    """``--no-render``: what is on disk (``render.outputs``), refused when ``render`` would not skip it.
 
-    A missing sidecar is left to :func:`load_pair` (its message names the missing file).
+    Stale or damaged renders are refused here; a missing sidecar is left to :func:`load_pair`
+    (its message names the missing file).
     """
     import render
 
-    if not all((folder / f"{camera}.json").exists() for camera in CAMERA_NAMES):
-        return
-    for camera, why in render.pipeline.stale_cameras(path, out, scenario).items():
-        sidecar = folder / f"{camera}.json"
+    on_disk = render.outputs(out, scenario)
+    if not all(camera.sidecar.exists() for camera in on_disk.cameras):
+        return on_disk
+    for name, why in render.pipeline.stale_cameras(path, out, scenario).items():
         raise ValidationInputError(
-            f"{sidecar}: the render is not up to date with {path}: {why}; render it again: run validate "
-            f"without --no-render, or python -m render {path} --out {out}")
+            f"{on_disk.camera(name).sidecar}: the render is not up to date with {path}: {why}; render it again: "
+            f"run validate without --no-render, or python -m render {path} --out {out}"
+        )
+    return on_disk
 
 
 def motion_title(pair: Pair) -> str:
@@ -149,8 +151,15 @@ def motion_title(pair: Pair) -> str:
     return f"{int(varying.sum())} DOF ({', '.join(names)})"
 
 
-def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = THRESHOLDS,
-                  min_width: int = 960, title: str | None = None) -> dict:
+def validate_pair(
+    pair: Pair,
+    images: Sequence[np.ndarray],
+    figure_path: str | Path | None = None,
+    *,
+    limits: Thresholds = THRESHOLDS,
+    min_width: int = 960,
+    title: str | None = None,
+) -> dict:
     """Check one pair and (optionally) draw its Figure 4; returns the scenario's record."""
     record = check_pair(pair, limits)
     record["motion"] = motion_title(pair)
@@ -166,9 +175,19 @@ def validate_pair(pair: Pair, images, figure_path=None, *, limits: Thresholds = 
     return record
 
 
-def main(scenarios, out, *, mode: str | None = None, force: bool = False, width: int | None = None,
-         height: int | None = None, min_width: int = 960, render_missing: bool = True,
-         limits: Thresholds = THRESHOLDS, stream=None, dense: bool = True) -> dict:
+def main(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    *,
+    mode: str | None = None,
+    force: bool = False,
+    width: int | None = None,
+    height: int | None = None,
+    min_width: int = 960,
+    render_missing: bool = True,
+    limits: Thresholds = THRESHOLDS,
+    dense: bool = True,
+) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
     Parameters
@@ -202,35 +221,37 @@ def main(scenarios, out, *, mode: str | None = None, force: bool = False, width:
     out = Path(out)
     loaded = scenes.load_scenarios(scenarios, width=width, height=height)  # all checked before any work
     records = []
-    for path, scenario in zip(scenarios, loaded):
+    for path, scenario in zip(scenarios, loaded, strict=True):
         folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
         if render_missing:
             render.tempfiles.prepare_folder(folder)
         # Hold the folder's lock while rendering and reading, so no other run replaces a camera
         # in between (a read-only folder of renders, with --no-render, is read without it).
         writable = folder.is_dir() and os.access(folder, os.W_OK)
-        with render.locks.folder_lock(folder, stream or sys.stderr) if writable else contextlib.nullcontext():
+        with render.locks.folder_lock(folder) if writable else contextlib.nullcontext():
             if render_missing:
-                render.render_scenario(scenario, out, mode=mode, force=force, dense=dense)
+                rendered = render.render_scenario(scenario, out, mode=mode, force=force, dense=dense)
             else:
-                _refuse_stale(path, out, folder, scenario)
-            sidecars = [folder / f"{camera}.json" for camera in CAMERA_NAMES]
-            _say(f"validate: {scenario.name}: checking {folder}", stream)
+                rendered = _refuse_stale(path, out, scenario)  # what is on disk, up to date
+            sidecars = list(rendered.sidecars)
+            logger.info(f"validate: {scenario.name}: checking {folder}")
             pair, images = load_pair(sidecars, name=scenario.name)
-        record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits,
-                               min_width=min_width)
+        record = validate_pair(
+            pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
+        )
         if dense and validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png"):
             record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)
-        record["sidecars"] = [f"{folder.name}/{camera}.json" for camera in CAMERA_NAMES]
+        record["sidecars"] = [str(sidecar.relative_to(out)) for sidecar in sidecars]
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
-        _say(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; "
-             f"figure {out / record['figure']}", stream)
+        logger.info(
+            f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {out / record['figure']}"
+        )
     report = build_report(records, limits)
     json_path, md_path = write_report(report, out)
-    _say(summary(report), stream)
-    _say(f"validate: wrote {json_path} and {md_path}", stream)
+    logger.info(summary(report))
+    logger.info(f"validate: wrote {json_path} and {md_path}")
     return report

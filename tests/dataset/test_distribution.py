@@ -9,16 +9,21 @@ import pytest
 
 import scenes
 from dataset import distribution, tomlfile
-from dataset.distribution import CLASSES, Config, draw_scenario, draw_candidate
+from dataset.distribution import CLASSES, Config, draw_candidate, draw_scenario
 from scenes.trajectories import trajectory_from_spec
 from validate.table1 import table1_row
 
 SMALL = Config(width=160, height=96)
 
 #: The trajectory class each motion class draws for both cameras.
-TRAJECTORY = {"6dof": "General6DOF", "5dof": "VerticalViewPlane", "vertical_4dof": "VerticalViewPlane4DOF",
-              "parallel_perspective": "ParallelPerspective", "polycentric": "Polycentric",
-              "concentric": "ConcentricMosaic"}
+TRAJECTORY = {
+    "6dof": "General6DOF",
+    "5dof": "VerticalViewPlane",
+    "vertical_4dof": "VerticalViewPlane4DOF",
+    "parallel_perspective": "ParallelPerspective",
+    "polycentric": "Polycentric",
+    "concentric": "ConcentricMosaic",
+}
 
 
 def _load(tmp_path, drawn):
@@ -37,8 +42,9 @@ def test_every_class_draws_a_scenario_the_loader_accepts(tmp_path, index):
     assert 4 <= len(scenario.scene.features) <= 8
     for camera in scenario.cameras:  # every feature seen once by each camera, not too near
         obs = camera.project(np.array([f.position for f in scenario.scene.features]))
-        assert np.bincount(obs.point[obs.visible], minlength=len(scenario.scene.features)).tolist() \
-            == [1] * len(scenario.scene.features)
+        assert np.bincount(obs.point[obs.visible], minlength=len(scenario.scene.features)).tolist() == [1] * len(
+            scenario.scene.features
+        )
         assert obs.depth[obs.visible].min() >= distribution.MIN_DEPTH_M
     row, why = table1_row(*scenario.cameras)
     assert (row.row if row else None) == distribution.TABLE1_ROWS[drawn.motion_class], why
@@ -65,21 +71,30 @@ def test_the_drawn_file_reads_back_as_its_data():
     assert trajectory_from_spec(trajectory, 160).width == 160
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"width": 8}, "width: expected a whole number of pixels >= 32, got 8"),
-    ({"classes": ("7dof",)}, "classes: unknown motion class '7dof'"),
-    ({"classes": ()}, "classes: expected one or more"),
-    ({"classes": ("6dof", "6dof")}, "classes: each class once"),
-    ({"supersample": 1}, "supersample: expected a whole number 2 .. 8, got 1"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"width": 8}, "width: expected a whole number of pixels >= 32, got 8"),
+        ({"classes": ("7dof",)}, "classes: unknown motion class '7dof'"),
+        ({"classes": ()}, "classes: expected one or more"),
+        ({"classes": ("6dof", "6dof")}, "classes: each class once"),
+        ({"supersample": 1}, "supersample: expected a whole number 2 .. 8, got 1"),
+    ],
+)
 def test_bad_config_names_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
         Config(**kwargs)
 
 
 def test_toml_writer_round_trips_and_refuses_what_toml_cannot_hold():
-    data = {"a": 1, "b": -0.1, "c": [1e-300, 2.5], "s": 'quote " and \\', "t": {"x": True, "u": {"k": [1, 2]}},
-            "arr": [{"id": 1}, {"id": 2}]}
+    data = {
+        "a": 1,
+        "b": -0.1,
+        "c": [1e-300, 2.5],
+        "s": 'quote " and \\',
+        "t": {"x": True, "u": {"k": [1, 2]}},
+        "arr": [{"id": 1}, {"id": 2}],
+    }
     assert tomllib.loads(tomlfile.dumps(data)) == data
     with pytest.raises(ValueError, match="expected a finite number"):
         tomlfile.dumps({"x": float("nan")})

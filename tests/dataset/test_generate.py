@@ -23,10 +23,10 @@ import pytest
 import core.logs
 import dataset
 import render
-from pushbroom import PushbroomCamera
 from dataset import manifest
 from dataset.distribution import CLASSES, Config
 from dataset.pair import DENSE_FILES, FILES, make_pair, sha256_file, verify_pair
+from pushbroom import PushbroomCamera
 
 pytestmark = [pytest.mark.povray, pytest.mark.slow]
 
@@ -80,10 +80,12 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
         assert 0 < record["depth_m"]["min"] <= record["depth_m"]["max"]
         assert len(record["correspondences"]) == record["features"]
         depth, du = record["histograms"]["depth_m"], record["histograms"]["du_px"]  # every pixel, both cameras
-        assert sum(depth["counts"]) + depth["below"] + depth["above"] == round(sum(record["dense"]["hit_fraction"])
-                                                                                * WIDTH * HEIGHT)
-        assert sum(du["counts"]) + du["below"] + du["above"] == round(record["dense"]["visible_fraction_1_to_2"]
-                                                                       * WIDTH * HEIGHT)
+        assert sum(depth["counts"]) + depth["below"] + depth["above"] == round(
+            sum(record["dense"]["hit_fraction"]) * WIDTH * HEIGHT
+        )
+        assert sum(du["counts"]) + du["below"] + du["above"] == round(
+            record["dense"]["visible_fraction_1_to_2"] * WIDTH * HEIGHT
+        )
         assert record["validation"]["passed"] == (record["status"] == "passed")
         assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
     # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
@@ -97,7 +99,7 @@ def test_the_scenario_in_the_pair_folder_reproduces_the_pair(made, tmp_path):
     scenario = out / record["folder"] / "scenario.toml"
     sidecars = render.render_scenario(scenario, tmp_path, jobs=1, dense=False)
     for camera in ("cam1", "cam2"):
-        again, _ = render.read_image(sidecars[camera].with_suffix(".png"))
+        again, _ = render.read_image(sidecars.camera(camera).image)
         original, _ = render.read_image(out / record["folder"] / f"{camera}.png")
         assert np.array_equal(again, original)
 
@@ -119,7 +121,8 @@ def test_load_gives_arrays_and_pushbroom_cameras(made):
                 obs = camera.project(np.asarray(positions[c["id"]])[None])
                 assert np.min(np.hypot(obs.u[obs.visible] - u, obs.v[obs.visible] - v)) < 1e-6
         truths, (forward, backward) = pair.dense(), pair.dense_correspondence()
-        assert [t.z_k.shape for t in truths] == [(HEIGHT, WIDTH)] * 2 and forward.u.shape == (HEIGHT, WIDTH)
+        assert [t.z_k.shape for t in truths] == [(HEIGHT, WIDTH)] * 2
+        assert forward.u.shape == backward.u.shape == (HEIGHT, WIDTH)
         # a pixel's dense correspondence lands where cam2 projects the point it hits
         rows, cols = np.nonzero(forward.status == 1)
         r, c = rows[len(rows) // 2], cols[len(cols) // 2]
@@ -169,7 +172,10 @@ def test_another_config_in_the_same_folder_is_refused(made):
     log = io.StringIO()
     code = _cli(["generate", "--count", "6", "--out", str(out), "--seed", "11", "--size", f"200x{HEIGHT}"], log)
     assert code == 2
-    assert f"dataset.json: config.width: this folder holds a dataset with width {WIDTH}, this run asks 200" in log.getvalue()
+    assert (
+        f"dataset.json: config.width: this folder holds a dataset with width {WIDTH}, this run asks 200"
+        in log.getvalue()
+    )
 
 
 def test_a_pair_that_fails_validation_is_kept_apart_with_its_failing_checks(tmp_path):
@@ -196,8 +202,9 @@ def test_a_killed_worker_loses_nothing(tmp_path):
 
     out = tmp_path / "ds"
     with dask.config.set({"distributed.scheduler.allowed-failures": 6}):
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=50)
+        cluster = LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
+        )
     with cluster, Client(cluster) as client:
         pids = client.run(os.getpid)
         killed = {}
@@ -261,8 +268,21 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
     import sys
 
     out = tmp_path / "ds"
-    argv = [sys.executable, "-m", "dataset", "generate", "--count", "4", "--out", str(out), "--seed", "5", *FAST,
-            "--workers", "2"]
+    argv = [
+        sys.executable,
+        "-m",
+        "dataset",
+        "generate",
+        "--count",
+        "4",
+        "--out",
+        str(out),
+        "--seed",
+        "5",
+        *FAST,
+        "--workers",
+        "2",
+    ]
     process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "pairs").glob("pair-*")) and process.poll() is None:
@@ -290,18 +310,42 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
     info = tmp_path / "scheduler.json"
     started = []
     try:
-        started.append(subprocess.Popen([str(dask_cli), "scheduler", "--port", "0", "--dashboard-address", ":0",
-                                         "--scheduler-file", str(info)], stdout=subprocess.DEVNULL,
-                                        stderr=subprocess.DEVNULL))
+        started.append(
+            subprocess.Popen(
+                [str(dask_cli), "scheduler", "--port", "0", "--dashboard-address", ":0", "--scheduler-file", str(info)],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         deadline = time.monotonic() + 60
         while not info.is_file() and time.monotonic() < deadline:
             time.sleep(0.1)
-        started.append(subprocess.Popen([str(dask_cli), "worker", "--scheduler-file", str(info), "--nworkers", "1",
-                                         "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        started.append(
+            subprocess.Popen(
+                [str(dask_cli), "worker", "--scheduler-file", str(info), "--nworkers", "1", "--nthreads", "1"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         address = json.loads(info.read_text())["address"]
         log = io.StringIO()
-        code = _cli(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--seed", "8", *FAST,
-                             "--classes", "concentric", "--scheduler", address], log)
+        code = _cli(
+            [
+                "generate",
+                "--count",
+                "1",
+                "--out",
+                str(tmp_path / "ds"),
+                "--seed",
+                "8",
+                *FAST,
+                "--classes",
+                "concentric",
+                "--scheduler",
+                address,
+            ],
+            log,
+        )
         assert code == 0, log.getvalue()
         assert f"worker(s) at {address}" in log.getvalue()
         records = manifest.read(tmp_path / "ds")

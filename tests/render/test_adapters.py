@@ -85,11 +85,10 @@ def test_outputs_of_a_folder_never_rendered(tmp_path, tiny_scenario):
     assert not list(tmp_path.iterdir())
 
 
-def test_the_old_keywords_still_work_and_warn(tmp_path, tiny_scenario):
-    """render_scenario(path, out, scenario=..., stream=...) (validate's sweeps still call it so): deprecated."""
-    with pytest.warns(DeprecationWarning, match="pass the loaded Scenario"):
-        with pytest.raises(ValueError, match=r"^jobs: expected a whole number >= 1 or None, got 0$"):
-            render.render_scenario(tiny_scenario.path, tmp_path, jobs=0, scenario=tiny_scenario, stream=sys.stderr)
-    with pytest.raises(TypeError, match="unexpected keyword arguments \\['colour'\\]"):
+def test_render_scenario_checks_its_arguments_before_any_work(tmp_path, tiny_scenario):
+    """One check at the public edge: a bad count is refused with its name, and nothing is written."""
+    with pytest.raises(ValueError, match=r"^jobs: expected a whole number >= 1 or None, got 0$"):
+        render.render_scenario(tiny_scenario, tmp_path, jobs=0)
+    with pytest.raises(TypeError, match="colour"):
         render.render_scenario(tiny_scenario, tmp_path, colour="red")
     assert not list(tmp_path.iterdir())

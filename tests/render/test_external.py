@@ -49,7 +49,7 @@ def _need_examples():
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
     _need_examples()
-    report = validate.main([path], tmp_path, min_width=160, stream=open(os.devnull, "w"))
+    report = validate.main([path], tmp_path, min_width=160)
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
     assert len(record["features"]) >= 3
@@ -155,7 +155,7 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
         v = np.array([o.v[o.visible][0] for o in obs])
         assert np.ptp(u) > 0.5 * cam.width and np.ptp(v) > 0.3 * cam.height
     # rendered: every feature detected in both images within the detection threshold of its projection
-    report = validate.main([path], tmp_path / "out", min_width=160, dense=False, stream=open(os.devnull, "w"))
+    report = validate.main([path], tmp_path / "out", min_width=160, dense=False)
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
     assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["worst"] == 8
@@ -239,8 +239,8 @@ def test_marker_at_a_scene_coordinate_is_detected_at_its_projection(tmp_path, up
     scenario = scenes.load_scenario(path)
     scale, axes, _ = FRAMES[up]
     metres_per_unit = 0.01 / scale
-    sidecars = render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
-    for camera, sidecar in zip(scenario.cameras, (sidecars["cam1"], sidecars["cam2"]), strict=True):
+    rendered = render.render_scenario(path, tmp_path / "out")
+    for camera, sidecar in zip(scenario.cameras, rendered.sidecars, strict=True):
         _, linear = read_panorama(sidecar.with_suffix(".png"))
         blobs = detect_markers(linear, [(f.id, f.marker.rgb) for f in scenario.scene.features])
         for (_hue, point), feature in zip(FEATURES, scenario.scene.features, strict=True):
@@ -268,8 +268,8 @@ def test_the_frame_does_not_mirror_the_scene(tmp_path, up):
     povray.run(povray.find_povray(), work, "author.pov", "author.png", 96, 72, ("-A",))
     author = _ball_columns(read_panorama(work / "author.png")[1])
     assert author["red"] < author["blue"]  # the author's own view: red left
-    sidecars = render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
-    ours = _ball_columns(read_panorama(sidecars["cam1"].parent / "cam1.png")[1])
+    rendered = render.render_scenario(path, tmp_path / "out")
+    ours = _ball_columns(read_panorama(rendered.camera("cam1").image)[1])
     assert ours["red"] < ours["blue"]
 
 
@@ -281,7 +281,7 @@ def test_hostile_scene_file_fails_cleanly_through_render(tmp_path):
     scene = tmp_path / "scene" / "balls.pov"
     scene.write_text(scene.read_text() + '#fopen W "../escaped.txt" write #write (W, "x") #fclose W\n')
     with pytest.raises(povray.PovrayError, match="Cannot open"):
-        render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+        render.render_scenario(path, tmp_path / "out")
     assert not (tmp_path / "escaped.txt").exists() and not (tmp_path / "out" / "escaped.txt").exists()
     folder = tmp_path / "out" / "ballsy"
     assert not list(folder.glob("cam*")) and not list(folder.rglob("band*.png"))  # no image, no sidecar
@@ -335,7 +335,7 @@ def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(t
     text, target = ATTACKS[attack]
     path = _declaring(_scene_files(tmp_path, "+y", own_camera_away=False), text)
     with pytest.raises(povray.PovrayError, match="Cannot open"):
-        render.render_scenario(path, tmp_path / "out", stream=open(os.devnull, "w"))
+        render.render_scenario(path, tmp_path / "out")
     folder = tmp_path / "out" / "ballsy"
     assert (folder / "cam1.png").is_file() and (folder / "cam2.json").is_file()  # the render is kept
     assert "dense" not in render.load_sidecar(folder / "cam1.json").data
@@ -361,7 +361,7 @@ def test_the_dense_trace_of_a_scene_file_needs_the_sandbox(tmp_path, monkeypatch
 
     path = _declaring(_scene_files(tmp_path, "+y", own_camera_away=False))
     scenario = scenes.load_scenario(path)
-    render.render_scenario(path, tmp_path / "out", dense=False, stream=open(os.devnull, "w"))
+    render.render_scenario(path, tmp_path / "out", dense=False)
     folder = tmp_path / "out" / scenario.name
     text = scenes.scene_text(scenario.scene)
     real_which = sandbox.shutil.which

@@ -29,6 +29,7 @@ def test_sidecar_round_trip(rendered_tiny):
         for feature, observations in zip(truth.features, again, strict=True):
             assert len(observations) == len(feature.observations)
             for stored, recomputed in zip(feature.observations, observations, strict=True):
+                stored = stored.as_dict()  # core.observations.Observation, as the sidecar holds it
                 for key in ("u", "v", "depth"):
                     assert recomputed[key] == pytest.approx(stored[key], abs=1e-9)
                 for key in ("visible", "in_front", "on_detector", "in_time"):
@@ -68,7 +69,7 @@ def test_sidecar_command_line_names_the_output_not_a_temporary(rendered_tiny, tm
     assert not any(".part-" in arg for arg in argv)
     assert not Path(data["povray"]["working_directory"]).exists()  # bands are scratch, removed after success
     written = render.render_scenario(_small_tiny(8, 6), tmp_path, mode="slits")
-    argv = json.loads(Path(written["cam1"]).read_text())["povray"]["command_line"]
+    argv = json.loads(written.camera("cam1").sidecar.read_text())["povray"]["command_line"]
     assert argv[-1] == "+Ocol00000.png" and not any(".part-" in arg for arg in argv)
 
 
@@ -387,7 +388,7 @@ def test_a_corrupt_or_wrong_image_is_rendered_again_and_the_log_says_why(tmp_pat
 
     scenario = _small_tiny()
     written = render.render_scenario(scenario, tmp_path)
-    folder = Path(written["cam1"]).parent
+    folder = written.camera("cam1").sidecar.parent
     good = images.read_image(folder / "cam1.png")[0]
     cases = {
         "corrupt": (lambda path: path.write_bytes(b"not a png at all"), "cannot be read"),

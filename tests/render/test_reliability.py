@@ -169,7 +169,7 @@ def test_validate_when_povray_fails_is_one_line_exit_1(tmp_path, monkeypatch, ca
 def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_executable, capfd):
     scenario = scenes.load_scenario(TINY, width=24, height=16)
     written = render.render_scenario(scenario, tmp_path, mode="slits")
-    folder = written["cam1"].parent
+    folder = written.camera("cam1").sidecar.parent
     good = render.read_image(folder / "cam1.png")[0]
     workdir = folder / "slits" / "cam1"
     before = {p.name: p.stat().st_mtime_ns for p in workdir.glob("col*.png")}
@@ -177,13 +177,13 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
     data = bytearray((workdir / slits.slit_name(11)).read_bytes())
     data[60] ^= 0xFF
     (workdir / slits.slit_name(11)).write_bytes(bytes(data))
-    written["cam1"].unlink()  # cam1 is rendered again, from its slits
+    written.camera("cam1").sidecar.unlink()  # cam1 is rendered again, from its slits
     capfd.readouterr()
     render.render_scenario(scenario, tmp_path, mode="slits")
     err = capfd.readouterr().err
     assert f"the finished slit {workdir / 'col00005.png'} is damaged (the file is empty); rendering it again" in err
     assert f"the finished slit {workdir / 'col00011.png'} is damaged (the PNG is corrupt" in err
-    truth = render.load_sidecar(written["cam1"])
+    truth = render.load_sidecar(written.camera("cam1").sidecar)
     assert truth.data["render"]["slits_rendered"] == 2 and truth.data["render"]["slits_reused"] == 24
     np.testing.assert_array_equal(render.read_image(folder / "cam1.png")[0], good)
     after = {p.name: p.stat().st_mtime_ns for p in workdir.glob("col*.png")}
@@ -194,11 +194,11 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
 def test_force_re_renders_slits_without_deleting_other_files(tmp_path, povray_executable):
     scenario = scenes.load_scenario(TINY, width=8, height=6)
     written = render.render_scenario(scenario, tmp_path, mode="slits")
-    workdir = written["cam1"].parent / "slits" / "cam1"
+    workdir = written.camera("cam1").sidecar.parent / "slits" / "cam1"
     (workdir / "notes.txt").write_text("mine")
     render.render_scenario(scenario, tmp_path, mode="slits", force=True)
     assert (workdir / "notes.txt").read_text() == "mine"
-    assert render.load_sidecar(written["cam1"]).data["render"]["slits_rendered"] == 8
+    assert render.load_sidecar(written.camera("cam1").sidecar).data["render"]["slits_rendered"] == 8
 
 
 @pytest.mark.povray

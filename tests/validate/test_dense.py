@@ -1,6 +1,6 @@
 """The dense checks (``validate.dense``) on the shipped pairs at the CI size, real POV-Ray renders.
 
-Uses the session's CI run (``ci_run``: ``validate.golden.run``, six scenarios at 480 x 180):
+Uses the session's CI run (``ci_run``: ``validate.golden.validate_at_ci_size``, six scenarios at 480 x 180):
 checks 1-4 pass with the renderer's cameras, checks 1-3 fail with a wrong camera, check 3
 fails on a panorama shifted by one pixel; the dense files fail loudly when missing.
 """
@@ -14,10 +14,10 @@ import shutil
 import numpy as np
 import pytest
 
+from core.colour import linear_from_srgb
 from render import dense as render_dense
 from validate import dense
 from validate.checks import perturbed_camera
-from validate.images import srgb_to_linear
 from validate.pipeline import load_pair
 
 pytestmark = pytest.mark.povray
@@ -32,7 +32,7 @@ def _pair_and_data(ci_run, name):
     out, report = ci_run
     sidecars = [out / path for path in _scenario(report, name)["sidecars"]]
     pair, images = load_pair(sidecars, name=name)
-    return pair, dense.load_dense(sidecars, [srgb_to_linear(e) for e in images]), sidecars
+    return pair, dense.load_dense(sidecars, [linear_from_srgb(e) for e in images]), sidecars
 
 
 def test_dense_checks_pass_on_the_shipped_scenarios(ci_run):

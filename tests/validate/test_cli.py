@@ -4,20 +4,23 @@ import numpy as np
 import pytest
 
 import validate
-from validate.__main__ import parse_args, run
+from validate.__main__ import main, parse_args
 from validate.images import ImageError, read_panorama, write_png
 
 
-@pytest.mark.parametrize("flag, value, expected", [
-    ("--min-width", "-3", "whole number >= 1, got -3"),
-    ("--min-width", "0", "whole number >= 1, got 0"),
-    ("--width", "1", "whole number >= 2, got 1"),
-    ("--height", "12.5", "whole number >= 2, got '12.5'"),
-    ("--width", "wide", "whole number >= 2, got 'wide'"),
-])
+@pytest.mark.parametrize(
+    "flag, value, expected",
+    [
+        ("--min-width", "-3", "whole number >= 1, got -3"),
+        ("--min-width", "0", "whole number >= 1, got 0"),
+        ("--width", "1", "whole number >= 2, got 1"),
+        ("--height", "12.5", "whole number >= 2, got '12.5'"),
+        ("--width", "wide", "whole number >= 2, got 'wide'"),
+    ],
+)
 def test_bad_numbers_are_refused_naming_the_flag(flag, value, expected, capsys):
     with pytest.raises(SystemExit) as stop:
-        run(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
+        main(["scenes/scenarios/fig4a.toml", flag, value, "--no-render"])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert f"argument {flag}: expected a {expected}" in err
@@ -65,11 +68,24 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     import time
     from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "validate", str(root / "scenes" / "scenarios" / "tiny.toml"), "--out", str(out),
-         "--mode", "slits"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "validate",
+            str(root / "scenes" / "scenarios" / "tiny.toml"),
+            "--out",
+            str(out),
+            "--mode",
+            "slits",
+        ],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     slits = out / "tiny" / "slits" / "cam1"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) < 8:
@@ -81,3 +97,25 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     assert "resume" in stderr
     assert len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) >= 8
     assert not list(slits.glob("*.part-*")), "partial slits (images, POV-Ray .pov-state) must be removed"
+
+
+def test_the_command_line_logs_each_stage_on_stderr(tmp_path, capsys):
+    """validate logs through its package's logger (core.logs): the CLI sets it up, on stderr."""
+    import logging
+
+    from tests.reliability_helpers import tiny_variant
+    from tests.synthetic_render import write_synthetic_render
+
+    scenario = tiny_variant(tmp_path, "tiny.toml")
+    out = tmp_path / "out"
+    write_synthetic_render(scenario, out)
+    assert main([str(scenario), "--out", str(out), "--no-render", "--no-dense"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.splitlines()
+    assert f"validate: tiny: checking {out / 'tiny'}" in lines
+    assert any(line.startswith("validate: tiny: pass; figure ") for line in lines)
+    assert lines[-1] == f"validate: wrote {out / 'report.json'} and {out / 'report.md'}"
+    for name in ("validate", "render"):  # one handler per package logger, however often set up
+        main([str(scenario), "--out", str(out), "--no-render", "--no-dense"])
+        assert len(logging.getLogger(name).handlers) == 1
