@@ -34,8 +34,14 @@ def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("o
     from .timing import machine
 
     executable = povray.find_povray()
-    result = {"format": FORMAT, "version": VERSION, "quick": bool(quick), "machine": machine(executable),
-              "parts": {}, "seconds": {}}
+    result = {
+        "format": FORMAT,
+        "version": VERSION,
+        "quick": bool(quick),
+        "machine": machine(executable),
+        "parts": {},
+        "seconds": {},
+    }
     start = time.perf_counter()
     for name in parts:
         logger.info(f"== bench {name}{' (quick)' if quick else ''}")
@@ -63,25 +69,31 @@ def _plain(value):
 
 def markdown(result: dict) -> str:
     m = result["machine"]
-    lines = ["# Benchmarks (`make bench`)", "",
-             f"{m['date_utc']} UTC on {m['cores']} cores ({m['usable_cores']} usable; {m['cpu_model'] or 'cpu unknown'}), "
-             f"POV-Ray {m['povray_version']}, Python {m['python']}, {m['platform']}. Load average at the start "
-             f"{m['load_average']}, at the end {m.get('load_average_end')}: the machine is shared, so ratios "
-             "of cases run side by side, alternated, are what to read; absolute times drift with the load. "
-             + ("**Quick run (toy sizes, one run each): the numbers say nothing.** " if result["quick"] else "")
-             + "What each number means: docs/bench.md.", ""]
+    lines = [
+        "# Benchmarks (`make bench`)",
+        "",
+        f"{m['date_utc']} UTC on {m['cores']} cores ({m['usable_cores']} usable; {m['cpu_model'] or 'cpu unknown'}), "
+        f"POV-Ray {m['povray_version']}, Python {m['python']}, {m['platform']}. Load average at the start "
+        f"{m['load_average']}, at the end {m.get('load_average_end')}: the machine is shared, so ratios "
+        "of cases run side by side, alternated, are what to read; absolute times drift with the load. "
+        + ("**Quick run (toy sizes, one run each): the numbers say nothing.** " if result["quick"] else "")
+        + "What each number means: docs/bench.md.",
+        "",
+    ]
     for name, part in result["parts"].items():
         lines += importlib.import_module(f"benchmarks.bench_{name}").markdown(part) + [""]
-    lines.append(f"Bench time: {result['seconds']['total']:.0f} s ("
-                 + ", ".join(f"{k} {v:.0f} s" for k, v in result["seconds"].items() if k != "total") + ").")
+    lines.append(
+        f"Bench time: {result['seconds']['total']:.0f} s ("
+        + ", ".join(f"{k} {v:.0f} s" for k, v in result["seconds"].items() if k != "total")
+        + ")."
+    )
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     core.logs.setup()
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
-    parser.add_argument("parts", nargs="*", metavar="PART",
-                        help=f"which benchmarks ({', '.join(PARTS)}; default all)")
+    parser.add_argument("parts", nargs="*", metavar="PART", help=f"which benchmarks ({', '.join(PARTS)}; default all)")
     parser.add_argument("--quick", action="store_true", help="toy sizes, one run each (CI)")
     parser.add_argument("--out", type=Path, default=Path("out"), help="folder of bench.json and bench.md (out)")
     args = parser.parse_args(argv)

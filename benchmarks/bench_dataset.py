@@ -41,10 +41,16 @@ def _run(workers: int, count: int, folder: Path) -> dict:
     if result["errors"]:
         raise RuntimeError(f"{workers} worker(s): pairs could not be made: {result['errors']}")
     seconds = np.array([[r["seconds"][k] for k in ("draw", "render", "validate")] for r in result["records"]])
-    return {"workers": workers, "wall_s": wall, "pairs_per_hour": count / wall * 3600,
-            "per_pair_s": seconds.sum(axis=1).mean(), "draw_s": seconds[:, 0].mean(),
-            "render_s": seconds[:, 1].mean(), "validate_s": seconds[:, 2].mean(),
-            "passed": sum(r["status"] == "passed" for r in result["records"])}
+    return {
+        "workers": workers,
+        "wall_s": wall,
+        "pairs_per_hour": count / wall * 3600,
+        "per_pair_s": seconds.sum(axis=1).mean(),
+        "draw_s": seconds[:, 0].mean(),
+        "render_s": seconds[:, 1].mean(),
+        "validate_s": seconds[:, 2].mean(),
+        "passed": sum(r["status"] == "passed" for r in result["records"]),
+    }
 
 
 def measure(count: int = COUNT) -> dict:
@@ -52,21 +58,27 @@ def measure(count: int = COUNT) -> dict:
     import dataset
 
     config = dataset.Config()
-    logger.info(f"{count} pairs at {config.width} x {config.height} (supersample {config.supersample}), "
-          f"{len(os.sched_getaffinity(0))} cores; load average before: {os.getloadavg()[0]:.2f}")
+    logger.info(
+        f"{count} pairs at {config.width} x {config.height} (supersample {config.supersample}), "
+        f"{len(os.sched_getaffinity(0))} cores; load average before: {os.getloadavg()[0]:.2f}"
+    )
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as scratch:
         for workers in (1, 2):
             row = _run(workers, count, Path(scratch) / f"w{workers}")
             rows.append(row)
-            logger.info(f"  {workers} worker(s): {row['wall_s']:.1f} s, {row['pairs_per_hour']:.0f} pairs/h; per pair "
-                  f"{row['per_pair_s']:.2f} s (draw {row['draw_s']:.2f}, render {row['render_s']:.2f}, validate "
-                  f"{row['validate_s']:.2f}); {row['passed']}/{count} passed")
+            logger.info(
+                f"  {workers} worker(s): {row['wall_s']:.1f} s, {row['pairs_per_hour']:.0f} pairs/h; per pair "
+                f"{row['per_pair_s']:.2f} s (draw {row['draw_s']:.2f}, render {row['render_s']:.2f}, validate "
+                f"{row['validate_s']:.2f}); {row['passed']}/{count} passed"
+            )
     ratio = rows[1]["pairs_per_hour"] / rows[0]["pairs_per_hour"]
     logger.info(f"  scaling 2 workers / 1 worker: {ratio:.2f}x; load average after: {os.getloadavg()[0]:.2f}")
     per_day = 100_000 * rows[0]["per_pair_s"] / 86400
-    logger.info(f"  100,000 pairs in a day need {per_day:.1f} worker-days of this per-pair cost: "
-          f"about {int(np.ceil(per_day))} single-threaded workers of this machine's speed")
+    logger.info(
+        f"  100,000 pairs in a day need {per_day:.1f} worker-days of this per-pair cost: "
+        f"about {int(np.ceil(per_day))} single-threaded workers of this machine's speed"
+    )
     return {"rows": rows, "ratio": ratio}
 
 

@@ -22,9 +22,15 @@ import pushbroom as pb
 
 def _camera(width: int, offset_x: float = 0.0) -> pb.PushbroomCamera:
     return pb.PushbroomCamera(
-        f=500, height=480,
-        trajectory=pb.General6DOF(width=width, offset=[0, 0.3, 0, offset_x, 0, 0], rate=[0, 0, 0, 0.01, 0, 0],
-                                  amplitude=[0.05, 0.05, 0.05, 0.1, 0.05, 0.1], period=[700, 900, 800, 1100, 600, 1000]),
+        f=500,
+        height=480,
+        trajectory=pb.General6DOF(
+            width=width,
+            offset=[0, 0.3, 0, offset_x, 0, 0],
+            rate=[0, 0, 0, 0.01, 0, 0],
+            amplitude=[0.05, 0.05, 0.05, 0.1, 0.05, 0.1],
+            period=[700, 900, 800, 1100, 600, 1000],
+        ),
     )
 
 
@@ -45,16 +51,25 @@ def _project(n_points: int, width: int, n_loop: int) -> dict:
     obs = cam.project(points[:n_loop])
     vectorised = time.perf_counter() - start
     start = time.perf_counter()
-    looped = [cam.project(points[n:n + 1]) for n in range(n_loop)]
+    looped = [cam.project(points[n : n + 1]) for n in range(n_loop)]
     per_point = time.perf_counter() - start
     assert sum(len(o) for o in looped) == len(obs)
     full, seconds, peak = _peak(cam.project, points)
     naive_bytes = (width + 2) * n_points * 3 * 8
-    return {"loop_points": n_loop, "vectorised_s": round(vectorised, 5), "per_point_loop_s": round(per_point, 5),
-            "loop_over_vectorised_time": round(per_point / vectorised, 2),
-            "points": n_points, "columns": width, "observations": len(full), "seconds": round(seconds, 4),
-            "points_per_second": round(n_points / seconds), "peak_bytes": peak, "naive_bytes": naive_bytes,
-            "naive_array_over_peak_memory": round(naive_bytes / peak, 1)}
+    return {
+        "loop_points": n_loop,
+        "vectorised_s": round(vectorised, 5),
+        "per_point_loop_s": round(per_point, 5),
+        "loop_over_vectorised_time": round(per_point / vectorised, 2),
+        "points": n_points,
+        "columns": width,
+        "observations": len(full),
+        "seconds": round(seconds, 4),
+        "points_per_second": round(n_points / seconds),
+        "peak_bytes": peak,
+        "naive_bytes": naive_bytes,
+        "naive_array_over_peak_memory": round(naive_bytes / peak, 1),
+    }
 
 
 def _epipolar(n_points: int, n_columns: int, n_loop: int) -> dict:
@@ -66,16 +81,24 @@ def _epipolar(n_points: int, n_columns: int, n_loop: int) -> dict:
     together = pb.epipolar_curve(cam1, cam2, u1[:n_loop], v1[:n_loop], u2)
     vectorised = time.perf_counter() - start
     start = time.perf_counter()
-    looped = [pb.epipolar_curve(cam1, cam2, u1[n:n + 1], v1[n:n + 1], u2) for n in range(n_loop)]
+    looped = [pb.epipolar_curve(cam1, cam2, u1[n : n + 1], v1[n : n + 1], u2) for n in range(n_loop)]
     per_point = time.perf_counter() - start
     np.testing.assert_allclose(np.concatenate([c.v2 for c in looped]), together.v2, rtol=1e-12, atol=1e-9)
     curve, seconds, peak = _peak(pb.epipolar_curve, cam1, cam2, u1, v1, u2)
     output = curve.v2.nbytes
-    return {"loop_points": n_loop, "vectorised_s": round(vectorised, 5), "per_point_loop_s": round(per_point, 5),
-            "loop_over_vectorised_time": round(per_point / vectorised, 2), "points": n_points,
-            "columns": n_columns, "seconds": round(seconds, 4),
-            "curve_points_per_second": round(n_points * n_columns / seconds), "peak_bytes": peak,
-            "output_bytes": output, "peak_over_output_memory": round(peak / output, 1)}
+    return {
+        "loop_points": n_loop,
+        "vectorised_s": round(vectorised, 5),
+        "per_point_loop_s": round(per_point, 5),
+        "loop_over_vectorised_time": round(per_point / vectorised, 2),
+        "points": n_points,
+        "columns": n_columns,
+        "seconds": round(seconds, 4),
+        "curve_points_per_second": round(n_points * n_columns / seconds),
+        "peak_bytes": peak,
+        "output_bytes": output,
+        "peak_over_output_memory": round(peak / output, 1),
+    }
 
 
 def run(executable: str | None = None, quick: bool = False) -> dict:
@@ -87,10 +110,13 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
 def markdown(result: dict) -> list[str]:
     p, e = result["project"], result["epipolar_curve"]
     return [
-        "## Geometry: vectorised against a per-point loop", "",
-        "| call | per-point loop / vectorised (time) | throughput | peak memory |", "|---|---|---|---|",
+        "## Geometry: vectorised against a per-point loop",
+        "",
+        "| call | per-point loop / vectorised (time) | throughput | peak memory |",
+        "|---|---|---|---|",
         f"| `project`, {p['loop_points']} points | {p['loop_over_vectorised_time']:.1f}x | "
-        f"{p['points']} points x {p['columns']} columns in {p['seconds']:.2f} s ({p['points_per_second']:.0f} points/s) | "
+        f"{p['points']} points x {p['columns']} columns in {p['seconds']:.2f} s "
+        f"({p['points_per_second']:.0f} points/s) | "
         f"{p['peak_bytes'] / 2**20:.0f} MiB; a naive (G, N, 3) array: {p['naive_array_over_peak_memory']:.0f}x more |",
         f"| `epipolar_curve`, {e['loop_points']} points | {e['loop_over_vectorised_time']:.1f}x | "
         f"{e['points']} curves x {e['columns']} columns in {e['seconds']:.2f} s "

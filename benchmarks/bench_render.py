@@ -55,8 +55,10 @@ def plain_camera_sdl(camera, width: int, height: int) -> str:
     i, j, k = cam_from_world[0]
     scale = width / camera.width  # the same f at a supersampled size
     f = camera.f * scale
-    return (f"camera {{ perspective location {povray.vec(centre[0])} direction {povray.vec(k)} "
-            f"up {povray.vec(-j * height / f)} right {povray.vec(i * width / f)} }}\n")
+    return (
+        f"camera {{ perspective location {povray.vec(centre[0])} direction {povray.vec(k)} "
+        f"up {povray.vec(-j * height / f)} right {povray.vec(i * width / f)} }}\n"
+    )
 
 
 class Cases:
@@ -78,8 +80,9 @@ class Cases:
 
         w, h = self.camera.width * scale, self.camera.height * scale
         name = f"plain{scale}-{'-'.join(o.strip('+-') for o in options)}"
-        (self.scratch / f"{name}.pov").write_text('#version 3.7;\n#include "scene.inc"\n'
-                                                  + plain_camera_sdl(self.camera, w, h))
+        (self.scratch / f"{name}.pov").write_text(
+            '#version 3.7;\n#include "scene.inc"\n' + plain_camera_sdl(self.camera, w, h)
+        )
         return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
 
     def render(self, mode: str, antialias: bool, sampling: str = "uniform"):
@@ -88,10 +91,20 @@ class Cases:
         def go():
             self.count += 1
             result = pipeline.render_camera(
-                self.text, self.camera, self.scratch / f"{mode}-{self.count}", mode=mode, antialias=antialias,
-                supersample=3, executable=self.executable, probe_cache=self.probe, sampling=sampling,
-                adaptive_threshold=self.threshold, label="bench")
+                self.text,
+                self.camera,
+                self.scratch / f"{mode}-{self.count}",
+                mode=mode,
+                antialias=antialias,
+                supersample=3,
+                executable=self.executable,
+                probe_cache=self.probe,
+                sampling=sampling,
+                adaptive_threshold=self.threshold,
+                label="bench",
+            )
             return result.image, result.settings
+
         return go
 
     def all(self, names=None) -> dict:
@@ -119,7 +132,7 @@ def _quality(camera, features, reference, other) -> dict:
     difference = np.abs(reference.astype(np.float64) - other).max(-1) / 257.0
     worst, markers = 0.0, 0
     per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
-    for feature, observations in zip(features, per_point):
+    for feature, observations in zip(features, per_point, strict=True):
         for obs in observations:
             if not obs["visible"]:
                 continue
@@ -129,28 +142,47 @@ def _quality(camera, features, reference, other) -> dict:
                 continue
             markers += 1
             worst = max(worst, float(np.hypot(a[0] - b[0], a[1] - b[1])))
-    return {"pixels_within_2_255": round(float(np.mean(difference <= 2.0)), 6),
-            "worst_centroid_px": round(worst, 5), "markers": markers}
+    return {
+        "pixels_within_2_255": round(float(np.mean(difference <= 2.0)), 6),
+        "worst_centroid_px": round(worst, 5),
+        "markers": markers,
+    }
 
 
 def _summary(results: dict) -> dict:
     """Medians and the ratios to each case's limit."""
-    cases = {name: {k: r[k] for k in ("wall", "cpu", "cpu_self", "cpu_children", "runs")} for name, r in results.items()}
-    pairs = [("single_pass", "plain"), ("single_pass_3x3", "plain_3x"), ("single_pass_3x3", "povray_aa"),
-             ("single_pass_adaptive", "povray_aa"), ("single_pass_adaptive", "povray_aa_same_threshold"),
-             ("single_pass_adaptive", "single_pass_3x3"), ("slits", "single_pass"),
-             ("slits_3x3", "single_pass_3x3"), ("slits", "plain"), ("slits_3x3", "plain_3x")]
+    cases = {
+        name: {k: r[k] for k in ("wall", "cpu", "cpu_self", "cpu_children", "runs")} for name, r in results.items()
+    }
+    pairs = [
+        ("single_pass", "plain"),
+        ("single_pass_3x3", "plain_3x"),
+        ("single_pass_3x3", "povray_aa"),
+        ("single_pass_adaptive", "povray_aa"),
+        ("single_pass_adaptive", "povray_aa_same_threshold"),
+        ("single_pass_adaptive", "single_pass_3x3"),
+        ("slits", "single_pass"),
+        ("slits_3x3", "single_pass_3x3"),
+        ("slits", "plain"),
+        ("slits_3x3", "plain_3x"),
+    ]
     ratios = {}
     for name, limit in pairs:
         if name in results and limit in results:
-            ratios[f"{name} / {limit}"] = {"wall": ratio(results, name, limit),
-                                           "cpu": ratio(results, name, limit, "cpu")}
+            ratios[f"{name} / {limit}"] = {
+                "wall": ratio(results, name, limit),
+                "cpu": ratio(results, name, limit, "cpu"),
+            }
     targets = {}
     for key, target in TARGETS.items():
         if key in ratios:
             measured = ratios[key]["wall"]
-            targets[key] = {"target": target, "measured": measured, "met": measured <= target,
-                            "over_by": round(max(0.0, measured / target - 1.0), 3)}
+            targets[key] = {
+                "target": target,
+                "measured": measured,
+                "met": measured <= target,
+                "over_by": round(max(0.0, measured / target - 1.0), 3),
+            }
     return {"cases": cases, "ratios": ratios, "targets": targets}
 
 
@@ -165,14 +197,18 @@ def run_fig4a(executable: str, scratch: Path, quick: bool, threshold: float) -> 
     out = {"scene": "fig4a cam1", "width": width, "height": height, "repeats": repeats, **_summary(results)}
     uniform = results["single_pass_3x3"]["last"][0]
     adaptive, settings = results["single_pass_adaptive"]["last"]
-    out["adaptive_quality"] = {**_quality(camera, scenario.scene.features, uniform, adaptive),
-                               "supersampled_fraction": settings["supersampled_fraction"],
-                               "threshold": threshold,
-                               "targets": {"pixels_within_2_255": 0.995, "worst_centroid_px": 0.02}}
+    out["adaptive_quality"] = {
+        **_quality(camera, scenario.scene.features, uniform, adaptive),
+        "supersampled_fraction": settings["supersampled_fraction"],
+        "threshold": threshold,
+        "targets": {"pixels_within_2_255": 0.995, "worst_centroid_px": 0.02},
+    }
     out["slits_vs_single_pass"] = {
-        "no antialiasing": _quality(camera, scenario.scene.features, results["single_pass"]["last"][0],
-                                    results["slits"]["last"][0]),
-        "3 x 3": _quality(camera, scenario.scene.features, uniform, results["slits_3x3"]["last"][0])}
+        "no antialiasing": _quality(
+            camera, scenario.scene.features, results["single_pass"]["last"][0], results["slits"]["last"][0]
+        ),
+        "3 x 3": _quality(camera, scenario.scene.features, uniform, results["slits_3x3"]["last"][0]),
+    }
     return out
 
 
@@ -183,8 +219,9 @@ def run_sweep(executable: str, scratch: Path, quick: bool, threshold: float) -> 
     rows = []
     for width in widths:
         scenario = scenes.load_scenario(FIG4A, width=width, height=height)
-        cases = Cases(scenes.scene_text(scenario.scene), scenario.cameras[0], scratch / f"w{width}", executable,
-                      threshold)
+        cases = Cases(
+            scenes.scene_text(scenario.scene), scenario.cameras[0], scratch / f"w{width}", executable, threshold
+        )
         rows.append({"width": width, "height": height, **_summary(alternated(cases.all(), 1))})
     return {"scene": "fig4a cam1", "height": height, "repeats": 1, "rows": rows}
 
@@ -196,11 +233,24 @@ def run_expensive(executable: str, scratch: Path, quick: bool, threshold: float)
     scenario = scenes.load_scenario(FIG4A, width=width, height=height)
     text = scenes.scene_text(scenario.scene) + EXPENSIVE_EXTRA
     cases = Cases(text, scenario.cameras[0], scratch, executable, threshold)
-    names = ("plain", "plain_3x", "povray_aa", "single_pass", "single_pass_3x3", "single_pass_adaptive",
-             "slits", "slits_3x3")
+    names = (
+        "plain",
+        "plain_3x",
+        "povray_aa",
+        "single_pass",
+        "single_pass_3x3",
+        "single_pass_adaptive",
+        "slits",
+        "slits_3x3",
+    )
     results = alternated(cases.all(names), repeats)
-    return {"scene": "fig4a cam1 + glass ball + 6 x 6 area light", "width": width, "height": height,
-            "repeats": repeats, **_summary(results)}
+    return {
+        "scene": "fig4a cam1 + glass ball + 6 x 6 area light",
+        "width": width,
+        "height": height,
+        "repeats": repeats,
+        **_summary(results),
+    }
 
 
 def run(executable: str, quick: bool = False) -> dict:
@@ -208,9 +258,11 @@ def run(executable: str, quick: bool = False) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="bench-render-") as scratch:
         scratch = Path(scratch)
-        return {"fig4a": run_fig4a(executable, scratch / "fig4a", quick, DEFAULT_THRESHOLD),
-                "width_sweep": run_sweep(executable, scratch / "sweep", quick, DEFAULT_THRESHOLD),
-                "expensive": run_expensive(executable, scratch / "expensive", quick, DEFAULT_THRESHOLD)}
+        return {
+            "fig4a": run_fig4a(executable, scratch / "fig4a", quick, DEFAULT_THRESHOLD),
+            "width_sweep": run_sweep(executable, scratch / "sweep", quick, DEFAULT_THRESHOLD),
+            "expensive": run_expensive(executable, scratch / "expensive", quick, DEFAULT_THRESHOLD),
+        }
 
 
 # --- markdown ------------------------------------------------------------------------------
@@ -231,8 +283,9 @@ LABELS = {
 def _cases_table(section: dict) -> list[str]:
     lines = ["| case | wall (median) | CPU (median) | of which POV-Ray |", "|---|---|---|---|"]
     for name, case in section["cases"].items():
-        lines.append(f"| {LABELS.get(name, name)} | {case['wall']:.2f} s | {case['cpu']:.2f} s | "
-                     f"{case['cpu_children']:.2f} s |")
+        lines.append(
+            f"| {LABELS.get(name, name)} | {case['wall']:.2f} s | {case['cpu']:.2f} s | {case['cpu_children']:.2f} s |"
+        )
     return lines
 
 
@@ -249,29 +302,47 @@ def _ratios_table(section: dict) -> list[str]:
 
 def markdown(result: dict) -> list[str]:
     fig = result["fig4a"]
-    lines = [f"## Rendering: {fig['scene']} at {fig['width']} x {fig['height']} "
-             f"(median of {fig['repeats']} alternated runs)", ""]
+    lines = [
+        f"## Rendering: {fig['scene']} at {fig['width']} x {fig['height']} "
+        f"(median of {fig['repeats']} alternated runs)",
+        "",
+    ]
     lines += _cases_table(fig) + [""] + _ratios_table(fig) + [""]
     q = fig["adaptive_quality"]
-    lines += [f"Adaptive 3 x 3 (threshold {q['threshold']}) against uniform 3 x 3: "
-              f"{q['pixels_within_2_255']:.4%} of pixels within 2/255 (target >= 99.5%), worst marker centroid "
-              f"{q['worst_centroid_px']:.4f} px over {q['markers']} markers (target <= 0.02 px); "
-              f"{q['supersampled_fraction']:.1%} of pixels supersampled.", ""]
+    lines += [
+        f"Adaptive 3 x 3 (threshold {q['threshold']}) against uniform 3 x 3: "
+        f"{q['pixels_within_2_255']:.4%} of pixels within 2/255 (target >= 99.5%), worst marker centroid "
+        f"{q['worst_centroid_px']:.4f} px over {q['markers']} markers (target <= 0.02 px); "
+        f"{q['supersampled_fraction']:.1%} of pixels supersampled.",
+        "",
+    ]
     for label, agreement in fig["slits_vs_single_pass"].items():
-        lines.append(f"Slits against single pass, {label}: {agreement['pixels_within_2_255']:.4%} of pixels within "
-                     f"2/255, worst marker centroid {agreement['worst_centroid_px']:.4f} px.")
+        lines.append(
+            f"Slits against single pass, {label}: {agreement['pixels_within_2_255']:.4%} of pixels within "
+            f"2/255, worst marker centroid {agreement['worst_centroid_px']:.4f} px."
+        )
     sweep = result["width_sweep"]
     names = list(sweep["rows"][0]["cases"])
-    lines += ["", f"## Rendering: cost against W at H = {sweep['height']} (one run each, wall seconds)", "",
-              "| W | " + " | ".join(names) + " | slits / single pass | adaptive / povray_aa | single pass / plain |",
-              "|---" * (len(names) + 4) + "|"]
+    lines += [
+        "",
+        f"## Rendering: cost against W at H = {sweep['height']} (one run each, wall seconds)",
+        "",
+        "| W | " + " | ".join(names) + " | slits / single pass | adaptive / povray_aa | single pass / plain |",
+        "|---" * (len(names) + 4) + "|",
+    ]
     for row in sweep["rows"]:
         cells = [f"{row['cases'][n]['wall']:.2f}" for n in names]
         r = row["ratios"]
-        lines.append(f"| {row['width']} | " + " | ".join(cells) + f" | {r['slits / single_pass']['wall']:.2f}x | "
-                     f"{r['single_pass_adaptive / povray_aa']['wall']:.2f}x | {r['single_pass / plain']['wall']:.2f}x |")
+        lines.append(
+            f"| {row['width']} | " + " | ".join(cells) + f" | {r['slits / single_pass']['wall']:.2f}x | "
+            f"{r['single_pass_adaptive / povray_aa']['wall']:.2f}x | {r['single_pass / plain']['wall']:.2f}x |"
+        )
     exp = result["expensive"]
-    lines += ["", f"## Rendering: expensive rays ({exp['scene']}) at {exp['width']} x {exp['height']} "
-              f"(median of {exp['repeats']})", ""]
+    lines += [
+        "",
+        f"## Rendering: expensive rays ({exp['scene']}) at {exp['width']} x {exp['height']} "
+        f"(median of {exp['repeats']})",
+        "",
+    ]
     lines += _cases_table(exp) + [""] + _ratios_table(exp)
     return lines

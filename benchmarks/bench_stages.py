@@ -11,7 +11,6 @@ Dense ground truth (``render/dense.py``) is timed when it exists.
 from __future__ import annotations
 
 import importlib.util
-import io
 import shutil
 import tempfile
 from pathlib import Path
@@ -57,29 +56,45 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
     stages["POV-Ray runs, one band after another (process wall, CPU)"] = runs
     stages["  of which POV-Ray parse (its statistics)"] = {"wall": parse}
     stages["  of which POV-Ray trace (its statistics)"] = {"wall": trace}
-    stages["  of which start-up and shut-down (the rest of the wall)"] = {"wall": max(0.0, runs["wall"] - parse - trace)}
+    stages["  of which start-up and shut-down (the rest of the wall)"] = {
+        "wall": max(0.0, runs["wall"] - parse - trace)
+    }
 
     def stack():
         image = np.empty((camera.height, camera.width, 3), dtype=np.uint16)
-        for (mesh, w, h, row0), columns, path in zip(meshes, bands, outputs):
-            pixels = povray.read_png16(path)[row0:row0 + n * camera.height, 1:1 + n * len(columns)]
-            image[:, columns.start:columns.stop] = single_pass.box_average(pixels, n)
+        for (_mesh, _w, _h, row0), columns, path in zip(meshes, bands, outputs, strict=True):
+            pixels = povray.read_png16(path)[row0 : row0 + n * camera.height, 1 : 1 + n * len(columns)]
+            image[:, columns.start : columns.stop] = single_pass.box_average(pixels, n)
         return image
 
     image, stages["reading the bands, stacking and 3 x 3 reduction"] = measure(stack)
     images.write_image(scratch / "warm-up.png", image[:2, :2], {}, bits=16)  # OpenImageIO's first-use cost
     _, stages["image writing (16-bit PNG with metadata)"] = measure(
-        images.write_image, scratch / "cam1.png", image, {"camera": "cam1"}, bits=16)
+        images.write_image, scratch / "cam1.png", image, {"camera": "cam1"}, bits=16
+    )
 
     def sidecar():
         spec = scenario.camera_specs[0]
         data = groundtruth.build_sidecar(
             scenario={"name": scenario.name, "file": str(FIG4A), "sha256": "0" * 64, "width": scenario.width},
-            camera_name="cam1", camera=camera, camera_spec=spec, features=scenario.scene.features,
-            image={"file": "cam1.png", "format": "png", "bits": 16, "encoding": "sRGB",
-                   "width": camera.width, "height": camera.height},
-            render={"mode": "single-pass"}, povray={"version": povray.povray_version(executable)},
-            scene_text=text, scene_file="scene.pov", not_seen=())
+            camera_name="cam1",
+            camera=camera,
+            camera_spec=spec,
+            features=scenario.scene.features,
+            image={
+                "file": "cam1.png",
+                "format": "png",
+                "bits": 16,
+                "encoding": "sRGB",
+                "width": camera.width,
+                "height": camera.height,
+            },
+            render={"mode": "single-pass"},
+            povray={"version": povray.povray_version(executable)},
+            scene_text=text,
+            scene_file="scene.pov",
+            not_seen=(),
+        )
         groundtruth.write_json(scratch / "cam1.json", data)
 
     _, stages["sidecar (ground truth: projections of every feature) and writing it"] = measure(sidecar)
@@ -87,22 +102,30 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
         stages["dense ground truth (render/dense.py)"] = _dense(scratch, scenario, executable)
     else:
         stages["dense ground truth (render/dense.py)"] = {"wall": None, "note": "not on this branch yet"}
-    return {name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in cost.items()}
-            for name, cost in stages.items()}
+    return {
+        name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in cost.items()}
+        for name, cost in stages.items()
+    }
 
 
 def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
     """``render.dense.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
-    import scenes
     import render.dense as dense
+    import scenes
 
     trace = getattr(dense, "trace_camera", None)
     objects = getattr(scenes, "scene_objects", None)
     if trace is None or objects is None:
         return {"wall": None, "note": "render/dense.py has no trace_camera(scene_text, objects, camera, ...)"}
     try:
-        _, cost = measure(trace, scenes.scene_text(scenario.scene), objects(scenario.scene), scenario.cameras[0],
-                          scratch / "dense", executable=executable)
+        _, cost = measure(
+            trace,
+            scenes.scene_text(scenario.scene),
+            objects(scenario.scene),
+            scenario.cameras[0],
+            scratch / "dense",
+            executable=executable,
+        )
     except TypeError as error:
         return {"wall": None, "note": f"render.dense API differs: {error}"}
     return cost
@@ -115,16 +138,19 @@ def _pair(scratch: Path, quick: bool) -> dict:
 
     width, height = (160, 60) if quick else (800, 300)
     out = scratch / "pair"
-    log = io.StringIO()
     import scenes
 
     args = {"width": width, "height": height} if quick else {}
     scenario = scenes.load_scenario(FIG4A, **args)
     _, rendered = measure(render.render_scenario, scenario, out)
-    report, validated = measure(validate.main, [FIG4A], out, render_missing=False, stream=log, **args)
+    report, validated = measure(validate.main, [FIG4A], out, render_missing=False, **args)
     shutil.rmtree(out, ignore_errors=True)
-    return {"size": [width, height], "render pair (render.main)": rendered, "validate pair (validate.main)": validated,
-            "passed": bool(report.get("passed"))}
+    return {
+        "size": [width, height],
+        "render pair (render.main)": rendered,
+        "validate pair (validate.main)": validated,
+        "passed": bool(report.get("passed")),
+    }
 
 
 def run(executable: str, quick: bool = False) -> dict:
@@ -133,23 +159,36 @@ def run(executable: str, quick: bool = False) -> dict:
         scratch = Path(scratch)
         stages = _stages(executable, scratch, width, height)
         pair = _pair(scratch, quick)
-    return {"scene": "fig4a cam1, single pass, 3 x 3", "width": width, "height": height, "stages": stages,
-            "pair": {k: ({kk: round(vv, 4) for kk, vv in v.items()} if isinstance(v, dict) else v)
-                     for k, v in pair.items()}}
+    return {
+        "scene": "fig4a cam1, single pass, 3 x 3",
+        "width": width,
+        "height": height,
+        "stages": stages,
+        "pair": {
+            k: ({kk: round(vv, 4) for kk, vv in v.items()} if isinstance(v, dict) else v) for k, v in pair.items()
+        },
+    }
 
 
 def markdown(result: dict) -> list[str]:
-    lines = [f"## Stages: {result['scene']} at {result['width']} x {result['height']}", "",
-             "| stage | wall | CPU |", "|---|---|---|"]
+    lines = [
+        f"## Stages: {result['scene']} at {result['width']} x {result['height']}",
+        "",
+        "| stage | wall | CPU |",
+        "|---|---|---|",
+    ]
     for name, cost in result["stages"].items():
         wall = "n/a" if cost.get("wall") is None else f"{cost['wall']:.3f} s"
         cpu = f"{cost['cpu']:.3f} s" if "cpu" in cost else ""
         note = f" ({cost['note']})" if "note" in cost else ""
         lines.append(f"| {name}{note} | {wall} | {cpu} |")
     pair = result["pair"]
-    lines += ["", f"Per pair at {pair['size'][0]} x {pair['size'][1]}: rendering both cameras "
-              f"{pair['render pair (render.main)']['wall']:.2f} s wall "
-              f"({pair['render pair (render.main)']['cpu']:.2f} s CPU), validating them "
-              f"{pair['validate pair (validate.main)']['wall']:.2f} s wall "
-              f"({pair['validate pair (validate.main)']['cpu']:.2f} s CPU); report passed: {pair['passed']}."]
+    lines += [
+        "",
+        f"Per pair at {pair['size'][0]} x {pair['size'][1]}: rendering both cameras "
+        f"{pair['render pair (render.main)']['wall']:.2f} s wall "
+        f"({pair['render pair (render.main)']['cpu']:.2f} s CPU), validating them "
+        f"{pair['validate pair (validate.main)']['wall']:.2f} s wall "
+        f"({pair['validate pair (validate.main)']['cpu']:.2f} s CPU); report passed: {pair['passed']}.",
+    ]
     return lines

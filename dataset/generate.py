@@ -69,8 +69,9 @@ class PovrayCheck(WorkerPlugin):
             executable = render.find_povray()
             version = render.povray_version(executable)
         except Exception as error:  # PovrayMissingError, or a POV-Ray that does not run
-            raise RuntimeError(f"worker {worker.address} on host {socket.gethostname()}: POV-Ray is not usable: "
-                               f"{error}") from None
+            raise RuntimeError(
+                f"worker {worker.address} on host {socket.gethostname()}: POV-Ray is not usable: {error}"
+            ) from None
         worker.pushbroom_povray = (executable, version)
 
 
@@ -95,8 +96,9 @@ def parse_classes(text: str) -> tuple[str, ...]:
     names = tuple(name for name in text.replace(",", " ").split() if name)
     unknown = [name for name in names if name not in CLASSES]
     if unknown or not names:
-        raise argparse.ArgumentTypeError(f"unknown motion class {', '.join(unknown) or repr(text)}; "
-                                         f"expected some of {', '.join(CLASSES)}")
+        raise argparse.ArgumentTypeError(
+            f"unknown motion class {', '.join(unknown) or repr(text)}; expected some of {', '.join(CLASSES)}"
+        )
     return names
 
 
@@ -107,36 +109,62 @@ def _whole(least: int):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m dataset", description=(
-        "Datasets of validated pushbroom stereo pairs (docs/dataset.md)."))
+    parser = argparse.ArgumentParser(
+        prog="python -m dataset", description=("Datasets of validated pushbroom stereo pairs (docs/dataset.md).")
+    )
     commands = parser.add_subparsers(dest="command", required=True)
-    gen = commands.add_parser("generate", help="draw, render and validate pairs into a dataset folder", description=(
-        "Draw COUNT scenarios from the distribution of docs/dataset.md, render and validate each pair "
-        "into DIR/pairs/ (or DIR/failed/ when a check fails), write DIR/manifest.jsonl and DIR/README.md. "
-        "A rerun skips finished pairs whose checksums verify."))
+    gen = commands.add_parser(
+        "generate",
+        help="draw, render and validate pairs into a dataset folder",
+        description=(
+            "Draw COUNT scenarios from the distribution of docs/dataset.md, render and validate each pair "
+            "into DIR/pairs/ (or DIR/failed/ when a check fails), write DIR/manifest.jsonl and DIR/README.md. "
+            "A rerun skips finished pairs whose checksums verify."
+        ),
+    )
     gen.add_argument("--count", type=_whole(1), required=True, help="number of pairs (indices 0 .. COUNT-1)")
     gen.add_argument("--out", required=True, help="dataset folder (shared by every worker)")
     gen.add_argument("--seed", type=_whole(0), default=0, help="dataset seed, default: %(default)s")
-    gen.add_argument("--classes", type=parse_classes, default=CLASSES,
-                     help=f"motion classes, comma-separated, default: all ({','.join(CLASSES)})")
-    gen.add_argument("--size", type=parse_size, default=(Config.width, Config.height),
-                     help=f"panorama WIDTHxHEIGHT, default: {Config.width}x{Config.height}")
-    gen.add_argument("--supersample", type=_whole(2), default=Config.supersample,
-                     help="antialiasing sub-pixels per pixel side, default: %(default)s")
+    gen.add_argument(
+        "--classes",
+        type=parse_classes,
+        default=CLASSES,
+        help=f"motion classes, comma-separated, default: all ({','.join(CLASSES)})",
+    )
+    gen.add_argument(
+        "--size",
+        type=parse_size,
+        default=(Config.width, Config.height),
+        help=f"panorama WIDTHxHEIGHT, default: {Config.width}x{Config.height}",
+    )
+    gen.add_argument(
+        "--supersample",
+        type=_whole(2),
+        default=Config.supersample,
+        help="antialiasing sub-pixels per pixel side, default: %(default)s",
+    )
     gen.add_argument("--no-antialias", action="store_true", help="one ray per pixel")
-    gen.add_argument("--no-dense", action="store_true",
-                     help="no dense per-pixel ground truth or dense checks (render and validate are much faster)")
-    gen.add_argument("--scheduler", default=None,
-                     help="address of an existing Dask scheduler (tcp://host:8786); default: a local cluster")
-    gen.add_argument("--workers", type=_whole(1), default=None,
-                     help="local cluster: worker processes, default: one per core")
+    gen.add_argument(
+        "--no-dense",
+        action="store_true",
+        help="no dense per-pixel ground truth or dense checks (render and validate are much faster)",
+    )
+    gen.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler (tcp://host:8786); default: a local cluster",
+    )
+    gen.add_argument(
+        "--workers", type=_whole(1), default=None, help="local cluster: worker processes, default: one per core"
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m dataset ...``; returns the exit code (see the module docstring)."""
     import dask
-    from render.povray import sigterm_interrupts, signal_of
+
+    from render.povray import signal_of, sigterm_interrupts
 
     core.logs.setup()
     args = build_parser().parse_args(argv)
@@ -144,17 +172,26 @@ def main(argv: list[str] | None = None) -> int:
     # `scheduler-address:` in ~/.config/dask/*.yaml), else a local cluster.
     scheduler = args.scheduler or dask.config.get("scheduler-address", None)
     try:
-        config = Config(width=args.size[0], height=args.size[1], classes=tuple(args.classes),
-                        antialias=not args.no_antialias, supersample=args.supersample, dense=not args.no_dense)
+        config = Config(
+            width=args.size[0],
+            height=args.size[1],
+            classes=tuple(args.classes),
+            antialias=not args.no_antialias,
+            supersample=args.supersample,
+            dense=not args.no_dense,
+        )
         with sigterm_interrupts():
-            result = generate(args.count, args.out, seed=args.seed, config=config, scheduler=scheduler,
-                              workers=args.workers)
+            result = generate(
+                args.count, args.out, seed=args.seed, config=config, scheduler=scheduler, workers=args.workers
+            )
     except (DatasetError, ValueError) as error:
         logger.error(f"error: {error}")
         return 2
     except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM
-        logger.error("interrupted: finished pairs are kept (the manifest lists them); run the same command again "
-                     "to make the rest")
+        logger.error(
+            "interrupted: finished pairs are kept (the manifest lists them); run the same command again "
+            "to make the rest"
+        )
         return 128 + int(signal_of(interrupt))
     return 1 if result["errors"] else 0
 
@@ -190,13 +227,17 @@ def _dataset_file(out: Path, seed: int, config: Config) -> dict:
             raise DatasetError(f"{path}: cannot be read ({error}); remove it or use another --out") from None
         for key in ("format", "version", "seed"):
             if found.get(key) != wanted[key]:
-                raise DatasetError(f"{path}: {key}: this folder holds a dataset with {key} {found.get(key)!r}, "
-                                   f"this run asks {wanted[key]!r}; use another --out")
+                raise DatasetError(
+                    f"{path}: {key}: this folder holds a dataset with {key} {found.get(key)!r}, "
+                    f"this run asks {wanted[key]!r}; use another --out"
+                )
         theirs = found.get("config") if isinstance(found.get("config"), dict) else {}
         for key, value in wanted["config"].items():
             if theirs.get(key) != value:
-                raise DatasetError(f"{path}: config.{key}: this folder holds a dataset with {key} {theirs.get(key)!r}, "
-                                   f"this run asks {value!r}; use another --out")
+                raise DatasetError(
+                    f"{path}: config.{key}: this folder holds a dataset with {key} {theirs.get(key)!r}, "
+                    f"this run asks {value!r}; use another --out"
+                )
         return found
     write_json_atomic(path, wanted)
     return wanted
@@ -209,8 +250,9 @@ def _clean_staging(out: Path, quiet: bool = False) -> None:
         for entry in leftovers:
             shutil.rmtree(entry, ignore_errors=True) if entry.is_dir() else entry.unlink(missing_ok=True)
         if leftovers and not quiet:
-            logger.info(f"dataset: removed {len(leftovers)} scratch folder(s) of pairs in flight when a run stopped "
-                        f"({staging})")
+            logger.info(
+                f"dataset: removed {len(leftovers)} scratch folder(s) of pairs in flight when a run stopped ({staging})"
+            )
 
 
 def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> dict[int, dict]:
@@ -225,7 +267,7 @@ def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         checked = list(pool.map(lambda item: verify_pair(item[1], seed, item[0], config), folders))
     finished = {}
-    for (index, folder), (record, why) in zip(folders, checked):
+    for (index, folder), (record, why) in zip(folders, checked, strict=True):
         if record is not None and index not in finished:
             finished[index] = record
             continue
@@ -257,8 +299,10 @@ class _Progress:
         left = self.total - done - counts["errors"]
         eta = f"{_duration(left / rate * 3600)} left" if rate > 0 else "time left: not known yet"
         errors = f", {counts['errors']} errors" if counts["errors"] else ""
-        return (f"dataset: {done}/{self.total} done ({counts['passed']} passed, {counts['failed']} failed{errors}), "
-                f"{in_flight} in flight, {rate:.0f} pairs/h, {eta}")
+        return (
+            f"dataset: {done}/{self.total} done ({counts['passed']} passed, {counts['failed']} failed{errors}), "
+            f"{in_flight} in flight, {rate:.0f} pairs/h, {eta}"
+        )
 
     def show(self, counts: dict, in_flight: int, event: str | None = None) -> None:
         text = self.line(counts, in_flight)
@@ -293,8 +337,13 @@ def _local_cluster(workers: int | None):
     n = workers or len(os.sched_getaffinity(0))
     dashboard = importlib.util.find_spec("bokeh") is not None
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0" if dashboard else None, silence_logs=logging.CRITICAL)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0" if dashboard else None,
+            silence_logs=logging.CRITICAL,
+        )
     return cluster
 
 
@@ -311,8 +360,16 @@ def _dashboard(client) -> str | None:
     return client.dashboard_link if serving else None
 
 
-def generate(count: int, out: str | Path, *, seed: int = 0, config: Config = Config(), scheduler: str | None = None,
-             workers: int | None = None, client: Client | None = None) -> dict:
+def generate(
+    count: int,
+    out: str | Path,
+    *,
+    seed: int = 0,
+    config: Config = Config(),
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client: Client | None = None,
+) -> dict:
     """Make pairs ``0 .. count-1`` of ``seed`` in ``out``; returns ``{"records", "errors", "skipped", "made"}``.
 
     ``client``: an existing ``distributed.Client`` to use instead of ``scheduler`` / a new
@@ -327,10 +384,15 @@ def generate(count: int, out: str | Path, *, seed: int = 0, config: Config = Con
         _clean_staging(out)
         finished = scan(out, seed, count, config)
         todo = [index for index in range(count) if index not in finished]
-        counts = {"passed": sum(r["status"] == "passed" for r in finished.values()),
-                  "failed": sum(r["status"] == "failed" for r in finished.values()), "errors": 0}
-        logger.info(f"dataset: {out}: {count} pairs of seed {seed} at {config.width}x{config.height}; "
-                    f"{len(finished)} already finished (checksums verified), {len(todo)} to make")
+        counts = {
+            "passed": sum(r["status"] == "passed" for r in finished.values()),
+            "failed": sum(r["status"] == "failed" for r in finished.values()),
+            "errors": 0,
+        }
+        logger.info(
+            f"dataset: {out}: {count} pairs of seed {seed} at {config.width}x{config.height}; "
+            f"{len(finished)} already finished (checksums verified), {len(todo)} to make"
+        )
         errors: dict[int, str] = {}
         if todo:
             try:
@@ -368,11 +430,24 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
             raise DatasetError(str(error)) from None
         n_workers = len(client.scheduler_info().get("workers", {}))
         link = _dashboard(client)
-        logger.info(f"dataset: {n_workers} worker(s) at {client.scheduler.address}; "
-                    + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)")
-                    + ("; waiting for workers to connect" if not n_workers else ""))
-        futures = {client.submit(make_pair, seed, index, config, str(out.resolve()), key=f"{pair_name(index)}-s{seed}",
-                                 retries=RETRIES, pure=False): index for index in todo}
+        logger.info(
+            f"dataset: {n_workers} worker(s) at {client.scheduler.address}; "
+            + (f"dashboard {link}" if link else "no dashboard (the scheduler has no bokeh)")
+            + ("; waiting for workers to connect" if not n_workers else "")
+        )
+        futures = {
+            client.submit(
+                make_pair,
+                seed,
+                index,
+                config,
+                str(out.resolve()),
+                key=f"{pair_name(index)}-s{seed}",
+                retries=RETRIES,
+                pure=False,
+            ): index
+            for index in todo
+        }
         progress = _Progress(count)
         pending = as_completed(list(futures))
         last_manifest = time.monotonic()
@@ -387,8 +462,9 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
                         counts[record["status"]] += 1
                         progress.made += 1
                         checks = record["validation"]["failed_checks"]
-                        event = (f"{record['name']} ({record['motion_class']}): {record['status']}"
-                                 + (f" ({', '.join(checks)}) -> {record['folder']}" if checks else ""))
+                        event = f"{record['name']} ({record['motion_class']}): {record['status']}" + (
+                            f" ({', '.join(checks)}) -> {record['folder']}" if checks else ""
+                        )
                     else:
                         error = future.exception()
                         errors[index] = f"{type(error).__name__}: {error}".splitlines()[0]

@@ -1,8 +1,8 @@
 """``dataset.load(DIR)``: iterate a dataset's pairs as NumPy arrays with their cameras::
 
-    import dataset
-    for pair in dataset.load("out/dataset"):
-        left, right, (cam1, cam2) = pair.images[0], pair.images[1], pair.cameras
+import dataset
+for pair in dataset.load("out/dataset"):
+    left, right, (cam1, cam2) = pair.images[0], pair.images[1], pair.cameras
 """
 
 from __future__ import annotations
@@ -74,9 +74,9 @@ def _image(path: Path) -> np.ndarray:
 
     pixels, _ = render.read_image(path)
     if pixels.dtype == np.uint16:
-        return (pixels.astype(np.float32) / 65535.0)
+        return pixels.astype(np.float32) / 65535.0
     if pixels.dtype == np.uint8:
-        return (pixels.astype(np.float32) / 255.0)
+        return pixels.astype(np.float32) / 255.0
     return pixels.astype(np.float32)
 
 
@@ -90,8 +90,15 @@ def load_pair(folder, record: dict | None = None) -> StereoPair:
     record = record or json.loads((folder / "pair.json").read_text(encoding="utf-8"))
     truths = tuple(render.load_sidecar(folder / f"{cam}.json") for cam in CAMERA_NAMES)
     images = tuple(_image(truth.image) for truth in truths)
-    return StereoPair(name=record["name"], index=int(record["index"]), folder=folder, images=images,
-                      cameras=tuple(truth.camera for truth in truths), truths=truths, record=record)
+    return StereoPair(
+        name=record["name"],
+        index=int(record["index"]),
+        folder=folder,
+        images=images,
+        cameras=tuple(truth.camera for truth in truths),
+        truths=truths,
+        record=record,
+    )
 
 
 def load(out, *, status: str = "passed", verify: bool = False):
@@ -110,8 +117,9 @@ def load(out, *, status: str = "passed", verify: bool = False):
         raise ValueError(f"status: expected one of {STATUSES}, got {status!r}")
     out = Path(out)
     if not (out / manifest.MANIFEST).is_file():
-        raise ValueError(f"{out}: not a dataset folder ({manifest.MANIFEST} is missing; "
-                         "make one with python -m dataset generate)")
+        raise ValueError(
+            f"{out}: not a dataset folder ({manifest.MANIFEST} is missing; make one with python -m dataset generate)"
+        )
     for record in manifest.read(out):
         if status != "all" and record["status"] != status:
             continue

@@ -99,9 +99,7 @@ class SampledTrajectory(Trajectory):
         if len(poses) < 2:
             raise ValueError(f"poses: expected at least 2 samples, got {len(poses)}")
         times = (
-            np.arange(len(poses), dtype=np.float64)
-            if self.times is None
-            else as_array(self.times, "times", "K").copy()
+            np.arange(len(poses), dtype=np.float64) if self.times is None else as_array(self.times, "times", "K").copy()
         )
         if len(times) != len(poses):
             raise ValueError(f"times: expected {len(poses)} values (one per pose), got {len(times)}")
@@ -165,9 +163,7 @@ class General6DOF(Trajectory):
 
     def poses(self, u: ArrayLike) -> np.ndarray:
         u = np.asarray(u, dtype=np.float64)[..., None]
-        return self.offset + self.rate * u + self.amplitude * np.sin(
-            2 * np.pi * u / self.period + self.phase
-        )
+        return self.offset + self.rate * u + self.amplitude * np.sin(2 * np.pi * u / self.period + self.phase)
 
 
 @dataclass(frozen=True)
@@ -214,8 +210,7 @@ class Polycentric(Trajectory):
         zero = np.zeros_like(xi)
         c = self.centre
         return np.stack(
-            [zero, xi + self.tau, zero,
-             c[0] + self.radius * np.sin(xi), c[1] + zero, c[2] + self.radius * np.cos(xi)],
+            [zero, xi + self.tau, zero, c[0] + self.radius * np.sin(xi), c[1] + zero, c[2] + self.radius * np.cos(xi)],
             axis=-1,
         )
 
@@ -285,15 +280,23 @@ class ParallelPerspective(LinearPushbroom):
     def __post_init__(self):
         super().__post_init__()
         if self.theta != 0 or self.psi != 0:
-            raise ValueError(
-                f"theta, psi: parallel perspective holds both at 0, got {self.theta!r}, {self.psi!r}"
-            )
+            raise ValueError(f"theta, psi: parallel perspective holds both at 0, got {self.theta!r}, {self.psi!r}")
 
 
 #: The trajectory classes by name, as :func:`make_trajectory` takes them.
-TRAJECTORY_CLASSES = {cls.__name__: cls for cls in (
-    SampledTrajectory, General6DOF, VerticalViewPlane, VerticalViewPlane4DOF, Polycentric, ConcentricMosaic,
-    LinearPushbroom, ParallelPerspective)}
+TRAJECTORY_CLASSES = {
+    cls.__name__: cls
+    for cls in (
+        SampledTrajectory,
+        General6DOF,
+        VerticalViewPlane,
+        VerticalViewPlane4DOF,
+        Polycentric,
+        ConcentricMosaic,
+        LinearPushbroom,
+        ParallelPerspective,
+    )
+}
 
 
 def make_trajectory(class_name: str, **parameters: ArrayLike) -> Trajectory:

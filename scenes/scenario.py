@@ -67,8 +67,10 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     except OSError as error:  # a folder, no permission, ...
         raise ScenarioError(f"{source}: cannot read: {error.strerror or error}") from None
     except UnicodeDecodeError as error:  # a ValueError too, but one that would not name the file
-        raise ScenarioError(f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
-                            f"0x{error.object[error.start]:02x} at offset {error.start}") from None
+        raise ScenarioError(
+            f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
+            f"0x{error.object[error.start]:02x} at offset {error.start}"
+        ) from None
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: <toml syntax>: {error}") from None
     top = Table(data, source, "")
@@ -107,26 +109,38 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
         if width == nominal_width and height is None:
             nominal_cameras.append(camera)
         else:  # features are placed and checked at the file's own size, so overrides keep them
-            nominal_cameras.append(_read_camera(Table(cams.data[cam_name], source, cams.where(cam_name)),
-                                                nominal_width, None, None)[0])
+            nominal_cameras.append(
+                _read_camera(Table(cams.data[cam_name], source, cams.where(cam_name)), nominal_width, None, None)[0]
+            )
     cams.done()
     top.done()
 
-    occluders = () if scene.generator == external.GENERATOR else GENERATORS[scene.generator].occluders(
-        scene.seed, dict(scene.params))
+    occluders = (
+        ()
+        if scene.generator == external.GENERATOR
+        else GENERATORS[scene.generator].occluders(scene.seed, dict(scene.params))
+    )
     if scene.generator == external.GENERATOR and scene.params.get("placement"):  # traced, in the sandbox
         scene = external.place_features(scene, nominal_cameras, scene_table)
     if placement is not None:
         scene = place_features(scene, placement, nominal_cameras, occluders, scene_table)
     else:
         check_features_clear(scene, occluders, scene_table)
-    for cam_name, camera in zip(Scenario.CAMERA_NAMES, nominal_cameras):
+    for cam_name, camera in zip(Scenario.CAMERA_NAMES, nominal_cameras, strict=True):
         check_visibility(scene, camera, cam_name, not_seen[cam_name], occluders, cams)
-    for cam_name, spec in zip(Scenario.CAMERA_NAMES, specs):
+    for cam_name, spec in zip(Scenario.CAMERA_NAMES, specs, strict=True):
         spec["not_seen"] = list(not_seen[cam_name])
-    return Scenario(name=name, path=path, width=width, scene=scene, cameras=tuple(cameras),
-                    camera_specs=tuple(specs), render=render, not_seen=MappingProxyType(not_seen),
-                    own_size=(nominal_width, nominal_cameras[0].height))
+    return Scenario(
+        name=name,
+        path=path,
+        width=width,
+        scene=scene,
+        cameras=tuple(cameras),
+        camera_specs=tuple(specs),
+        render=render,
+        not_seen=MappingProxyType(not_seen),
+        own_size=(nominal_width, nominal_cameras[0].height),
+    )
 
 
 # --- the name and the size
@@ -141,8 +155,10 @@ RESERVED_NAMES = ("figures",)
 def name_problem(name: str) -> str | None:
     """Why ``name`` cannot name a scenario folder, or None when it can."""
     if not NAME_PATTERN.fullmatch(name):
-        return ("expected a single folder name of letters, digits, '_' and '-' (starting with a letter or "
-                f"digit, at most 64 characters), got {name!r}")
+        return (
+            "expected a single folder name of letters, digits, '_' and '-' (starting with a letter or "
+            f"digit, at most 64 characters), got {name!r}"
+        )
     if name.casefold() in RESERVED_NAMES:
         return f"{name!r} is reserved (validate writes out/{name}/); choose another name"
     return None
@@ -157,16 +173,21 @@ def _read_name(top: Table, path: Path) -> str:
         return name
     problem = name_problem(path.stem)
     if problem:
-        top.fail("name", f"missing, and the file name {path.stem!r} cannot stand in for it: {problem}; "
-                         "give the scenario a name = \"...\"")
+        top.fail(
+            "name",
+            f"missing, and the file name {path.stem!r} cannot stand in for it: {problem}; "
+            'give the scenario a name = "..."',
+        )
     return path.stem
 
 
 def _check_size(top: Table, width: int, nominal_width: int, height_override, render: RenderSettings) -> None:
     """Refuse a size whose memory or time estimate exceeds the limits (:mod:`scenes.limits`), before any work."""
     cams = top.data.get("cameras")
-    raw = [cams.get(name, {}).get("height") if isinstance(cams, dict) and isinstance(cams.get(name), dict) else None
-           for name in Scenario.CAMERA_NAMES]
+    raw = [
+        cams.get(name, {}).get("height") if isinstance(cams, dict) and isinstance(cams.get(name), dict) else None
+        for name in Scenario.CAMERA_NAMES
+    ]
     if not all(isinstance(h, int) and not isinstance(h, bool) and h >= 2 for h in raw):
         return  # the camera tables report what is wrong with them
     heights = list(raw)
@@ -183,18 +204,33 @@ def _check_size(top: Table, width: int, nominal_width: int, height_override, ren
         found = limits.estimate(columns, rows, n, render.mode)
         problem = limits.over_limit(found, max_memory, max_hours)
         if problem:
-            top.fail("width", (
-                f"a pair of {columns} columns x {' and '.join(map(str, rows))} rows"
-                f"{f' at {n} x {n} supersampling' if n > 1 else ''} is estimated to need {problem}; "
-                "make it smaller, or raise the limits with [render] max_memory_gib / max_hours or the "
-                f"environment variables {limits.ENV_MEMORY} / {limits.ENV_HOURS} (docs/scenes.md, Size limits)"))
+            top.fail(
+                "width",
+                (
+                    f"a pair of {columns} columns x {' and '.join(map(str, rows))} rows"
+                    f"{f' at {n} x {n} supersampling' if n > 1 else ''} is estimated to need {problem}; "
+                    "make it smaller, or raise the limits with [render] max_memory_gib / max_hours or the "
+                    f"environment variables {limits.ENV_MEMORY} / {limits.ENV_HOURS} (docs/scenes.md, Size limits)"
+                ),
+            )
 
 
 # --- sections
 
+
 def _read_render(table: Table) -> RenderSettings:
-    table.expect(("antialias", "supersample", "image_format", "mode", "sampling", "adaptive_threshold",
-                  "max_memory_gib", "max_hours"))
+    table.expect(
+        (
+            "antialias",
+            "supersample",
+            "image_format",
+            "mode",
+            "sampling",
+            "adaptive_threshold",
+            "max_memory_gib",
+            "max_hours",
+        )
+    )
     d = RenderSettings()
     settings = RenderSettings(
         antialias=table.boolean("antialias", d.antialias),
@@ -204,12 +240,15 @@ def _read_render(table: Table) -> RenderSettings:
         sampling=table.string("sampling", d.sampling, choices=render_modes.SAMPLINGS),
         adaptive_threshold=table.number("adaptive_threshold", d.adaptive_threshold, lo=0.0, lo_open=True, hi=1.0),
         max_memory_gib=table.number("max_memory_gib", None, lo=0.0, lo_open=True)
-        if table.has("max_memory_gib") else None,
+        if table.has("max_memory_gib")
+        else None,
         max_hours=table.number("max_hours", None, lo=0.0, lo_open=True) if table.has("max_hours") else None,
     )
     if settings.sampling == "adaptive" and not settings.antialias:
-        table.fail("sampling", 'expected "uniform" when antialias = false ("adaptive" chooses where to '
-                   "antialias), got \"adaptive\"")
+        table.fail(
+            "sampling",
+            'expected "uniform" when antialias = false ("adaptive" chooses where to antialias), got "adaptive"',
+        )
     if table.has("adaptive_threshold") and settings.sampling != "adaptive":
         table.fail("adaptive_threshold", 'only applies with sampling = "adaptive"')
     table.done()
@@ -217,23 +256,30 @@ def _read_render(table: Table) -> RenderSettings:
 
 
 def _read_scene(table: Table) -> tuple[SceneSpec, Placement | None]:
-    table.expect(("generator", "seed", "params", "marker_radius", "features", "feature_count", "feature_region"),
-                 required=("generator", "seed"))
+    table.expect(
+        ("generator", "seed", "params", "marker_radius", "features", "feature_count", "feature_region"),
+        required=("generator", "seed"),
+    )
     generator = table.string("generator", choices=tuple(GENERATORS))
     seed = table.integer("seed", lo=0, hi=2**63 - 1)
     params = GENERATORS[generator].read_params(table.table("params", {}))
     radius = table.number("marker_radius", 0.03, lo=0.0, lo_open=True, hi=1.0)
     has_list, has_count = table.has("features"), table.has("feature_count")
     if has_list == has_count:
-        table.fail("features", "expected either [[scene.features]] or feature_count (with feature_region), "
-                   + ("got both" if has_list else "got neither"))
+        table.fail(
+            "features",
+            "expected either [[scene.features]] or feature_count (with feature_region), "
+            + ("got both" if has_list else "got neither"),
+        )
     placement = None
     features: list[Feature] = []
     if has_count:
         count = table.integer("feature_count", lo=1, hi=len(PALETTE))
         region = table.numbers("feature_region", 6)
         if not all(region[n] < region[n + 3] for n in range(3)):
-            table.fail("feature_region", f"expected [x0, y0, z0, x1, y1, z1] with x0 < x1, y0 < y1, z0 < z1, got {region}")
+            table.fail(
+                "feature_region", f"expected [x0, y0, z0, x1, y1, z1] with x0 < x1, y0 < y1, z0 < z1, got {region}"
+            )
         placement = Placement(count, tuple(region), radius)
     else:
         items = table.raw("features")
@@ -249,12 +295,14 @@ def _read_scene(table: Table) -> tuple[SceneSpec, Placement | None]:
             if fid in ids:
                 ft.fail("id", f"duplicate feature id {fid}")
             ids.add(fid)
-            features.append(Feature(
-                id=fid,
-                name=ft.string("name", f"f{fid}"),
-                position=read_only(np.array(ft.numbers("position", 3))),
-                marker=marker(n, ft.number("radius", radius, lo=0.0, lo_open=True, hi=1.0)),
-            ))
+            features.append(
+                Feature(
+                    id=fid,
+                    name=ft.string("name", f"f{fid}"),
+                    position=read_only(np.array(ft.numbers("position", 3))),
+                    marker=marker(n, ft.number("radius", radius, lo=0.0, lo_open=True, hi=1.0)),
+                )
+            )
             ft.done()
     table.done()
     spec = SceneSpec(generator=generator, seed=seed, params=MappingProxyType(params), features=tuple(features))
@@ -309,9 +357,14 @@ def load_scenarios(paths, *, width: int | None = None, height: int | None = None
             other = seen[key]
             same = Path(other).resolve() == Path(path).resolve()
             raise ScenarioError(
-                f"{path}: name: " + (f"the file is given twice in one run" if same else
-                                     f"{scenario.name!r} is also the name of {other}; two scenarios of one run "
-                                     f"would write one folder out/{scenario.name}/: give one of them another name"))
+                f"{path}: name: "
+                + (
+                    "the file is given twice in one run"
+                    if same
+                    else f"{scenario.name!r} is also the name of {other}; two scenarios of one run "
+                    f"would write one folder out/{scenario.name}/: give one of them another name"
+                )
+            )
         seen[key] = Path(path)
         loaded.append(scenario)
     return loaded

@@ -14,8 +14,9 @@ TINY = ROOT / "scenes" / "scenarios" / "tiny.toml"
 TEMPORARY = re.compile(r"(\.tmp-\d+|\.part-\d+\.|\.tmp$|^run-\d+$)")
 
 
-def tiny_variant(folder: Path, file_name: str = "tiny.toml", *, name: str | None = None,
-                 replace: dict | None = None) -> Path:
+def tiny_variant(
+    folder: Path, file_name: str = "tiny.toml", *, name: str | None = None, replace: dict | None = None
+) -> Path:
     """``tiny.toml`` copied to ``folder/file_name``, with ``name = ...`` first and text replacements."""
     text = TINY.read_text()
     for old, new in (replace or {}).items():
@@ -68,7 +69,7 @@ def cli_validate(argv, dense: bool = False) -> int:
 
     The synthetic renders these tests use carry no dense ground truth (tracing it needs POV-Ray
     and the scene's objects); the dense inputs and checks have their own tests
-    (tests/test_render_dense.py, tests/test_validate_dense.py).
+    (tests/render/test_dense.py, tests/validate/test_dense.py).
     """
     from validate.__main__ import main
 

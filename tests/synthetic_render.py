@@ -35,30 +35,65 @@ def write_synthetic_render(path, out, scenario=None) -> Path:
     n = pipeline.supersample_factor(settings.antialias, settings.supersample)
     bits = 16 if settings.antialias else 8
     features = scenario.scene.features
-    for name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs):
+    for name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
         hidden = set(scenario.not_seen.get(name, ()))
         positions = np.array([f.position for f in features], dtype=np.float64)
         per_point = groundtruth.observations_of(camera, positions)
-        discs = [(o["u"], o["v"], max(1.5, feature.marker.radius * camera.f / o["depth"]), feature.marker.rgb)
-                 for feature, observations in zip(features, per_point) if feature.id not in hidden
-                 for o in observations if o["visible"]]
+        discs = [
+            (o["u"], o["v"], max(1.5, feature.marker.radius * camera.f / o["depth"]), feature.marker.rgb)
+            for feature, observations in zip(features, per_point, strict=True)
+            if feature.id not in hidden
+            for o in observations
+            if o["visible"]
+        ]
         encoded = draw_panorama(camera.height, camera.width, discs, seed=1)
         pixels = np.round(encoded * 65535).astype(np.uint16)
         block = groundtruth.camera_block(camera, spec)
         image_path = folder / f"{name}.png"
-        images.write_image(image_path, pixels, {
-            "camera": name, "scenario": scenario.name, "intrinsics": block["intrinsics"],
-            "trajectory_spec": spec.get("trajectory"), "column_poses": block["trajectory"]["column_poses"],
-            "pose_fields": block["trajectory"]["pose_fields"]}, bits=bits)
+        images.write_image(
+            image_path,
+            pixels,
+            {
+                "camera": name,
+                "scenario": scenario.name,
+                "intrinsics": block["intrinsics"],
+                "trajectory_spec": spec.get("trajectory"),
+                "column_poses": block["trajectory"]["column_poses"],
+                "pose_fields": block["trajectory"]["pose_fields"],
+            },
+            bits=bits,
+        )
         sidecar = groundtruth.build_sidecar(
             scenario={"name": scenario.name, "file": str(path), "sha256": sha, "width": scenario.width},
-            camera_name=name, camera=camera, camera_spec=spec, features=features,
-            image={"file": image_path.name, "format": "png", "bits": bits, "encoding": "sRGB",
-                   "width": camera.width, "height": camera.height},
-            render={"mode": settings.mode, "antialias": settings.antialias, "supersample": n,
-                    "samples_per_pixel": n * n, "povray_options": [], "seconds": 0.0},
-            povray={"version": "none (synthetic: validate.synthetic.draw_panorama)", "executable": "",
-                    "command_line": [], "working_directory": ""},
-            scene_text=scene_text, scene_file="scene.pov", not_seen=sorted(hidden))
+            camera_name=name,
+            camera=camera,
+            camera_spec=spec,
+            features=features,
+            image={
+                "file": image_path.name,
+                "format": "png",
+                "bits": bits,
+                "encoding": "sRGB",
+                "width": camera.width,
+                "height": camera.height,
+            },
+            render={
+                "mode": settings.mode,
+                "antialias": settings.antialias,
+                "supersample": n,
+                "samples_per_pixel": n * n,
+                "povray_options": [],
+                "seconds": 0.0,
+            },
+            povray={
+                "version": "none (synthetic: validate.synthetic.draw_panorama)",
+                "executable": "",
+                "command_line": [],
+                "working_directory": "",
+            },
+            scene_text=scene_text,
+            scene_file="scene.pov",
+            not_seen=sorted(hidden),
+        )
         groundtruth.write_json(folder / f"{name}.json", sidecar)
     return folder

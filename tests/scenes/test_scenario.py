@@ -35,6 +35,7 @@ def test_shipped_set_includes_fig4_and_tiny():
 
 # --- bad input: each class gives "<file>: <field>: <problem>"
 
+
 def _write(tmp_path, text, name="bad.toml"):
     path = tmp_path / name
     path.write_text(text)
@@ -48,45 +49,100 @@ def _tiny_with(old, new):
 
 
 BAD = [
-    ("missing field", ("f = 70.0\nheight = 96\n\n[cameras.cam1.trajectory]", "height = 96\n\n[cameras.cam1.trajectory]"),
-     r"bad\.toml: cameras\.cam1\.f: missing"),
-    ("misspelt required field", ("f = 70.0\nheight = 96\n", "focal = 70.0\nheight = 96\n"),
-     r"bad\.toml: cameras\.cam1\.focal: unknown key \(did you mean 'f'\?\); cameras\.cam1\.f: missing \(required\)"),
-    ("misspelt required field, close hint", ("height = 96\n", "heigth = 96\n"),
-     r"bad\.toml: cameras\.cam1\.heigth: unknown key \(did you mean 'height'\?\); cameras\.cam1\.height: missing"),
-    ("misspelt top-level field", ("width = 160", "widht = 160"),
-     r"bad\.toml: widht: unknown key \(did you mean 'width'\?\); width: missing \(required\)"),
-    ("misspelt class key", ('class = "General6DOF"', 'clas = "General6DOF"'),
-     r"bad\.toml: cameras\.cam1\.trajectory\.clas: unknown key \(did you mean 'class'\?\); "
-     r"cameras\.cam1\.trajectory\.class: missing"),
+    (
+        "missing field",
+        ("f = 70.0\nheight = 96\n\n[cameras.cam1.trajectory]", "height = 96\n\n[cameras.cam1.trajectory]"),
+        r"bad\.toml: cameras\.cam1\.f: missing",
+    ),
+    (
+        "misspelt required field",
+        ("f = 70.0\nheight = 96\n", "focal = 70.0\nheight = 96\n"),
+        r"bad\.toml: cameras\.cam1\.focal: unknown key \(did you mean 'f'\?\); cameras\.cam1\.f: missing \(required\)",
+    ),
+    (
+        "misspelt required field, close hint",
+        ("height = 96\n", "heigth = 96\n"),
+        r"bad\.toml: cameras\.cam1\.heigth: unknown key \(did you mean 'height'\?\); cameras\.cam1\.height: missing",
+    ),
+    (
+        "misspelt top-level field",
+        ("width = 160", "widht = 160"),
+        r"bad\.toml: widht: unknown key \(did you mean 'width'\?\); width: missing \(required\)",
+    ),
+    (
+        "misspelt class key",
+        ('class = "General6DOF"', 'clas = "General6DOF"'),
+        r"bad\.toml: cameras\.cam1\.trajectory\.clas: unknown key \(did you mean 'class'\?\); "
+        r"cameras\.cam1\.trajectory\.class: missing",
+    ),
     ("wrong type", ("width = 160", 'width = "wide"'), r"bad\.toml: width: expected an integer, got string 'wide'"),
-    ("bool is no number", ("f = 70.0", "f = true"), r"bad\.toml: cameras\.cam1\.f: expected a number, got boolean true"),
-    ("unknown class", ('class = "General6DOF"', 'class = "General6DOFF"'),
-     r"bad\.toml: cameras\.cam1\.trajectory\.class: expected one of .*did you mean 'General6DOF'"),
+    (
+        "bool is no number",
+        ("f = 70.0", "f = true"),
+        r"bad\.toml: cameras\.cam1\.f: expected a number, got boolean true",
+    ),
+    (
+        "unknown class",
+        ('class = "General6DOF"', 'class = "General6DOFF"'),
+        r"bad\.toml: cameras\.cam1\.trajectory\.class: expected one of .*did you mean 'General6DOF'",
+    ),
     ("negative f", ("f = 70.0", "f = -70.0"), r"bad\.toml: cameras\.cam1\.f: expected a value > 0.0, got -70.0"),
-    ("unknown key", ("antialias = false", "antialis = false"),
-     r"bad\.toml: render\.antialis: unknown key \(did you mean 'antialias'\?\)"),
-    ("unknown nested key", ("rate = { phi = -0.2, tx = 10.0 }", "rate = { phi = -0.2, tx = 10.0, tzz = 1.0 }"),
-     r"bad\.toml: cameras\.cam1\.trajectory\.rate\.tzz: unknown key \(did you mean 'tz'\?\)"),
-    ("wrong length", ("period = [1.0, 1.0, 0.8, 1.0, 1.2, 1.5]", "period = [1.0, 1.0]"),
-     r"bad\.toml: cameras\.cam1\.trajectory\.period: expected 6 numbers, got 2"),
-    ("zero period", ("period = [1.0, 1.0, 0.8, 1.0, 1.2, 1.5]", "period = [1.0, 0.0, 0.8, 1.0, 1.2, 1.5]"),
-     r"bad\.toml: cameras\.cam1\.trajectory\.period\.phi: expected a value > 0"),
-    ("class constraint", ('class = "General6DOF"', 'class = "VerticalViewPlane"'),
-     r"bad\.toml: cameras\.cam1\.trajectory\.amplitude: VerticalViewPlane holds psi = 0"),
-    ("bad choice", ('image_format = "png"', 'image_format = "tiff"'),
-     r"bad\.toml: render\.image_format: expected one of 'png', 'exr', got 'tiff'"),
-    ("out of range", ("antialias = false", "antialias = false\nsupersample = 12"),
-     r"bad\.toml: render\.supersample: expected a value <= 8, got 12"),
-    ("unknown camera", ("[cameras.cam2]\n", "[cameras.cam3]\n"),
-     r"bad\.toml: cameras\.cam3: unknown camera .*did you mean 'cam2'"),
-    ("unknown generator", ('generator = "room"', 'generator = "rooms"'),
-     r"bad\.toml: scene\.generator: expected one of 'room', got 'rooms' \(did you mean 'room'\?\)"),
+    (
+        "unknown key",
+        ("antialias = false", "antialis = false"),
+        r"bad\.toml: render\.antialis: unknown key \(did you mean 'antialias'\?\)",
+    ),
+    (
+        "unknown nested key",
+        ("rate = { phi = -0.2, tx = 10.0 }", "rate = { phi = -0.2, tx = 10.0, tzz = 1.0 }"),
+        r"bad\.toml: cameras\.cam1\.trajectory\.rate\.tzz: unknown key \(did you mean 'tz'\?\)",
+    ),
+    (
+        "wrong length",
+        ("period = [1.0, 1.0, 0.8, 1.0, 1.2, 1.5]", "period = [1.0, 1.0]"),
+        r"bad\.toml: cameras\.cam1\.trajectory\.period: expected 6 numbers, got 2",
+    ),
+    (
+        "zero period",
+        ("period = [1.0, 1.0, 0.8, 1.0, 1.2, 1.5]", "period = [1.0, 0.0, 0.8, 1.0, 1.2, 1.5]"),
+        r"bad\.toml: cameras\.cam1\.trajectory\.period\.phi: expected a value > 0",
+    ),
+    (
+        "class constraint",
+        ('class = "General6DOF"', 'class = "VerticalViewPlane"'),
+        r"bad\.toml: cameras\.cam1\.trajectory\.amplitude: VerticalViewPlane holds psi = 0",
+    ),
+    (
+        "bad choice",
+        ('image_format = "png"', 'image_format = "tiff"'),
+        r"bad\.toml: render\.image_format: expected one of 'png', 'exr', got 'tiff'",
+    ),
+    (
+        "out of range",
+        ("antialias = false", "antialias = false\nsupersample = 12"),
+        r"bad\.toml: render\.supersample: expected a value <= 8, got 12",
+    ),
+    (
+        "unknown camera",
+        ("[cameras.cam2]\n", "[cameras.cam3]\n"),
+        r"bad\.toml: cameras\.cam3: unknown camera .*did you mean 'cam2'",
+    ),
+    (
+        "unknown generator",
+        ('generator = "room"', 'generator = "rooms"'),
+        r"bad\.toml: scene\.generator: expected one of 'room', got 'rooms' \(did you mean 'room'\?\)",
+    ),
     ("bad generator param", ("props = 6", "props = -1"), r"bad\.toml: scene\.params\.props: expected a value >= 0"),
-    ("undeclared unseen", ("f = 70.0\nheight = 96\n", "f = 70.0\nheight = 96\nnot_seen = [1]\n"),
-     r"bad\.toml: cameras\.cam1\.not_seen: feature 1 \(f1\) is declared not seen, but cam1 sees it"),
-    ("no such feature", ("f = 70.0\nheight = 96\n", "f = 70.0\nheight = 96\nnot_seen = [9]\n"),
-     r"bad\.toml: cameras\.cam1\.not_seen\[0\]: no feature has id 9"),
+    (
+        "undeclared unseen",
+        ("f = 70.0\nheight = 96\n", "f = 70.0\nheight = 96\nnot_seen = [1]\n"),
+        r"bad\.toml: cameras\.cam1\.not_seen: feature 1 \(f1\) is declared not seen, but cam1 sees it",
+    ),
+    (
+        "no such feature",
+        ("f = 70.0\nheight = 96\n", "f = 70.0\nheight = 96\nnot_seen = [9]\n"),
+        r"bad\.toml: cameras\.cam1\.not_seen\[0\]: no feature has id 9",
+    ),
 ]
 
 
@@ -160,13 +216,14 @@ def test_feature_inside_an_object_is_rejected(tmp_path):
 
 # --- size overrides keep the scene and the motion
 
+
 def test_size_override_scales_projections_exactly():
     full = load_scenario(TINY)
     small = load_scenario(TINY, width=80, height=48)
     assert small.width == 80 and all(c.height == 48 for c in small.cameras)
     assert scenes.scene_text(small.scene) == scenes.scene_text(full.scene)
     points = np.array([f.position for f in full.scene.features])
-    for big_cam, small_cam in zip(full.cameras, small.cameras):
+    for big_cam, small_cam in zip(full.cameras, small.cameras, strict=True):
         a, b = big_cam.project(points, samples_per_column=4), small_cam.project(points, samples_per_column=4)
         va, vb = a.visible, b.visible
         assert np.array_equal(a.point[va], b.point[vb])
@@ -175,8 +232,9 @@ def test_size_override_scales_projections_exactly():
         np.testing.assert_allclose(b.depth[vb], a.depth[va], atol=1e-9)
         # the same motion: the pose at a given normalised time is unchanged
         s = np.linspace(0.0, 1.0, 11)
-        np.testing.assert_allclose(small_cam.trajectory.poses(s * 80 - 0.5),
-                                   big_cam.trajectory.poses(s * 160 - 0.5), atol=1e-12)
+        np.testing.assert_allclose(
+            small_cam.trajectory.poses(s * 80 - 0.5), big_cam.trajectory.poses(s * 160 - 0.5), atol=1e-12
+        )
 
 
 def test_size_override_is_validated():
@@ -185,6 +243,7 @@ def test_size_override_is_validated():
 
 
 # --- trajectory tables round trip through plain data (the sidecar's copy)
+
 
 def _same_trajectory(a, b):
     assert type(a) is type(b)
@@ -200,7 +259,7 @@ def _same_trajectory(a, b):
 def test_camera_specs_rebuild_trajectories_exactly(path):
     scenario = load_scenario(path)
     plain = json.loads(json.dumps(scenario.camera_specs))
-    for spec, camera in zip(plain, scenario.cameras):
+    for spec, camera in zip(plain, scenario.cameras, strict=True):
         rebuilt = trajectory_from_spec(spec["trajectory"], scenario.width)
         _same_trajectory(rebuilt, camera.trajectory)
         assert np.array_equal(rebuilt.column_poses(), camera.trajectory.column_poses())
@@ -208,16 +267,25 @@ def test_camera_specs_rebuild_trajectories_exactly(path):
 
 
 TABLES = [
-    {"class": "General6DOF", "offset": [0.1, 0.2, 0.3, 1, 2, 3], "rate": {"phi": 0.5, "tx": 4.0},
-     "amplitude": [0.01] * 6, "period": [0.5] * 6, "phase": [0.3] * 6},
+    {
+        "class": "General6DOF",
+        "offset": [0.1, 0.2, 0.3, 1, 2, 3],
+        "rate": {"phi": 0.5, "tx": 4.0},
+        "amplitude": [0.01] * 6,
+        "period": [0.5] * 6,
+        "phase": [0.3] * 6,
+    },
     {"class": "VerticalViewPlane", "rate": {"phi": 0.5, "tx": 4.0}, "amplitude": {"theta": 0.1}},
     {"class": "VerticalViewPlane4DOF", "rate": {"phi": 0.5, "tz": 4.0}},
     {"class": "Polycentric", "radius": 1.5, "tau": 0.2, "xi_rate": 6.0, "centre": [0.0, 0.1, 2.0]},
     {"class": "ConcentricMosaic", "radius": 1.0, "tau": -0.2, "xi_rate": 6.28},
     {"class": "LinearPushbroom", "velocity": [4.0, 0.0, 0.5], "origin": [-2.0, 0.0, 0.0], "psi": 0.1},
     {"class": "ParallelPerspective", "velocity": [4.0, 0.0, 0.0], "phi": 0.2},
-    {"class": "keyframes", "times": [0.0, 0.5, 1.0],
-     "poses": [[0, 0.1, 0, -2, 0, 0], [0.05, 0.0, 0.02, 0, 0.1, 0.3], [0, -0.1, 0, 2, 0, 0]]},
+    {
+        "class": "keyframes",
+        "times": [0.0, 0.5, 1.0],
+        "poses": [[0, 0.1, 0, -2, 0, 0], [0.05, 0.0, 0.02, 0, 0.1, 0.3], [0, -0.1, 0, 2, 0, 0]],
+    },
 ]
 
 

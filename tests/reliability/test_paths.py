@@ -16,8 +16,7 @@ import pytest
 import render
 import scenes
 from render import images, tempfiles
-
-from .reliability_helpers import TINY, cli_render, cli_validate, error_lines, snapshot, temporaries, tiny_variant
+from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines, snapshot, temporaries, tiny_variant
 
 
 @pytest.fixture(autouse=True)
@@ -27,8 +26,11 @@ def no_povray(monkeypatch, tmp_path):
 
 # --- 1. the name is one safe folder name ---------------------------------------------
 
-@pytest.mark.parametrize("name", ["/some/abs/dir", "../escape", "", ".", "..", "a/b", "x y", "tiny\\cam", "é",
-                                  "-dash-first", "figures", "n" * 65])
+
+@pytest.mark.parametrize(
+    "name",
+    ["/some/abs/dir", "../escape", "", ".", "..", "a/b", "x y", "tiny\\cam", "é", "-dash-first", "figures", "n" * 65],
+)
 def test_an_unsafe_name_is_refused_at_load(tmp_path, name):
     path = tiny_variant(tmp_path, name=name)
     with pytest.raises(scenes.ScenarioError, match=r"tiny\.toml: name: "):
@@ -74,8 +76,13 @@ def test_a_run_folder_is_removed_file_by_file_and_foreign_files_stay(tmp_path):
     (run / "notes.txt").write_text("not ours")
     removed = tempfiles.remove_run_folder(run)
     assert (run / "notes.txt").read_text() == "not ours"
-    assert {p.name for p in removed} == {"scene.inc", "band000.pov", f"band001.part-{os.getpid()}.png",
-                                         "probe.pov", "probe"}
+    assert {p.name for p in removed} == {
+        "scene.inc",
+        "band000.pov",
+        f"band001.part-{os.getpid()}.png",
+        "probe.pov",
+        "probe",
+    }
     (run / "notes.txt").unlink()
     assert [p.name for p in tempfiles.remove_run_folder(run)] == [run.name]
     assert not run.exists()
@@ -93,11 +100,13 @@ def test_stale_run_folders_are_only_those_of_dead_processes(tmp_path):
 
 # --- 2. two scenarios with one name in a run --------------------------------------------
 
+
 @pytest.mark.parametrize("second", ["other.toml", "again"])
 def test_two_scenarios_with_one_name_are_refused_naming_both(tmp_path, capsys, second):
     first = tiny_variant(tmp_path, "one.toml", name="pair")
-    other = first if second == "again" else tiny_variant(tmp_path, second, name="PAIR",
-                                                         replace={"seed = 1": "seed = 2"})
+    other = (
+        first if second == "again" else tiny_variant(tmp_path, second, name="PAIR", replace={"seed = 1": "seed = 2"})
+    )
     with pytest.raises(scenes.ScenarioError) as caught:
         render.main([first, other], tmp_path / "out")
     message = str(caught.value)
@@ -113,8 +122,9 @@ def test_two_scenarios_with_one_name_are_refused_naming_both(tmp_path, capsys, s
 
 # --- 12. every scenario is checked before any work -------------------------------------
 
+
 def test_a_bad_scenario_later_on_the_command_line_stops_the_run_before_any_work(tmp_path, capsys):
-    from .synthetic_render import write_synthetic_render
+    from tests.synthetic_render import write_synthetic_render
 
     out = tmp_path / "out"
     write_synthetic_render(TINY, out)
@@ -130,6 +140,7 @@ def test_a_bad_scenario_later_on_the_command_line_stops_the_run_before_any_work(
 
 
 # --- 5. file-system errors: one line, exit 3, nothing left behind ------------------------
+
 
 def test_out_that_is_a_regular_file(tmp_path, capsys):
     out = tmp_path / "out"
@@ -148,8 +159,10 @@ def test_a_folder_where_an_output_file_goes_is_reported_before_any_render(tmp_pa
     (out / "tiny" / target).mkdir(parents=True)
     assert cli_render([TINY, "--out", out]) == 3
     err = capsys.readouterr().err
-    assert error_lines(err) == [f"error: {out / 'tiny' / target}: is a folder (or not a regular file), where a "
-                                "file is written; remove it, or choose another --out"]
+    assert error_lines(err) == [
+        f"error: {out / 'tiny' / target}: is a folder (or not a regular file), where a "
+        "file is written; remove it, or choose another --out"
+    ]
     assert not temporaries(out)
 
 
@@ -170,12 +183,17 @@ def test_an_unwritable_out_folder(tmp_path, capsys):
 
 def test_filesystem_errors_are_described_with_the_path_and_what_to_do():
     describe = tempfiles.describe
-    assert describe(PermissionError(13, "Permission denied", "/srv/out")) == \
-        "/srv/out: permission denied; make it writable, or choose another --out"
+    assert (
+        describe(PermissionError(13, "Permission denied", "/srv/out"))
+        == "/srv/out: permission denied; make it writable, or choose another --out"
+    )
     assert describe(NotADirectoryError(20, "Not a directory", "/srv/out/x")).startswith(
-        "/srv/out/x: not a directory; a file stands where a folder is needed")
-    assert describe(OSError(28, "No space left on device", "/srv/out/cam1.png")) == \
-        "/srv/out/cam1.png: no space left on device; free some space, or choose another --out"
+        "/srv/out/x: not a directory; a file stands where a folder is needed"
+    )
+    assert (
+        describe(OSError(28, "No space left on device", "/srv/out/cam1.png"))
+        == "/srv/out/cam1.png: no space left on device; free some space, or choose another --out"
+    )
     assert describe(OSError("col00001.png: cannot read the image")) == "col00001.png: cannot read the image"
 
 
@@ -187,5 +205,6 @@ def test_a_lock_file_that_is_a_symlink_is_not_followed(tmp_path, capsys):
     assert cli_render([TINY, "--out", tmp_path / "out"]) == 3
     assert error_lines(capsys.readouterr().err) == [
         f"error: {tmp_path / 'out' / 'tiny' / '.lock'}: too many levels of symbolic links; check the path, "
-        "or choose another --out"]
+        "or choose another --out"
+    ]
     assert victim.read_text() == "keep"

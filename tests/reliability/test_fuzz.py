@@ -26,19 +26,47 @@ import pytest
 
 from render import groundtruth, pipeline
 from render.pipeline import rendered_mode
+from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, snapshot, temporaries
+from tests.synthetic_render import write_synthetic_render
 from validate.pipeline import load_pair
-
-from .reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, snapshot, temporaries
-from .synthetic_render import write_synthetic_render
 
 SIDECAR_SEEDS = range(200)
 SCENARIO_SEEDS = range(140)
 FIG4A = ROOT / "scenes" / "scenarios" / "fig4a.toml"
 
 #: Replacement values: wrong types, non-finite and huge numbers, hostile names.
-VALUES = (None, True, False, 0, -1, 1, 2, 7, 10**9, 10**30, -1e308, 1e308, math.nan, math.inf, -math.inf, 0.5,
-          "", "x", "../escape", "/abs/path", "a" * 80, "cam2", [], [1, 2], [1.0, 2.0, 3.0], {}, {"a": 1},
-          "single-pass", "slits", "pushbroom-groundtruth")
+VALUES = (
+    None,
+    True,
+    False,
+    0,
+    -1,
+    1,
+    2,
+    7,
+    10**9,
+    10**30,
+    -1e308,
+    1e308,
+    math.nan,
+    math.inf,
+    -math.inf,
+    0.5,
+    "",
+    "x",
+    "../escape",
+    "/abs/path",
+    "a" * 80,
+    "cam2",
+    [],
+    [1, 2],
+    [1.0, 2.0, 3.0],
+    {},
+    {"a": 1},
+    "single-pass",
+    "slits",
+    "pushbroom-groundtruth",
+)
 
 
 def _mutate_tree(rng: random.Random, data):
@@ -60,7 +88,7 @@ def _mutate_tree(rng: random.Random, data):
     elif action < 0.35 and isinstance(child, (int, float)) and not isinstance(child, bool):
         node[key] = child * rng.choice((-1, 0, 1 + 1e-6, 3, 1e6))
     elif action < 0.45 and isinstance(child, list):
-        node[key] = child[:rng.randrange(len(child) + 1)]
+        node[key] = child[: rng.randrange(len(child) + 1)]
     else:
         node[key] = rng.choice(VALUES)
 
@@ -68,7 +96,7 @@ def _mutate_tree(rng: random.Random, data):
 def _mutate_bytes(rng: random.Random, data: bytes) -> bytes:
     choice = rng.random()
     if choice < 0.4:
-        return data[:rng.randrange(len(data))]
+        return data[: rng.randrange(len(data))]
     data = bytearray(data)
     for _ in range(rng.randint(1, 4)):
         data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
@@ -121,8 +149,10 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
             (folder / target).write_text(json.dumps(data))  # NaN / Infinity as Python writes them
         else:
             (folder / target).write_bytes(_mutate_bytes(rng, originals[target]))
-        skipped = all(rendered_mode(folder / f"{camera}.json", folder / f"{camera}.png", contents[camera])[0]
-                      is not None for camera in contents)
+        skipped = all(
+            rendered_mode(folder / f"{camera}.json", folder / f"{camera}.png", contents[camera])[0] is not None
+            for camera in contents
+        )
         if skipped and seed % 8:
             # Render would skip it: then validate's reader accepts it too (a refusal is exit 2).
             # Only every 8th such case runs all of validate's checks (about 1 s each).
@@ -139,8 +169,12 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
             code = cli_render([scenario, "--out", out])
             captured = capsys.readouterr()
             _check_outcome(code, captured, (0, 1) if skipped else (1,))
-            assert ("rendering again" in captured.err or "not rendered yet" in captured.err
-                    or code == 0 or "does not exist" in captured.err), (seed, captured)
+            assert (
+                "rendering again" in captured.err
+                or "not rendered yet" in captured.err
+                or code == 0
+                or "does not exist" in captured.err
+            ), (seed, captured)
         assert not temporaries(out), seed
         assert snapshot(tmp_path, exclude=out) == outside, seed
     print("sidecar outcomes (validate exit status: count):", seen)
@@ -155,9 +189,16 @@ def _content(scenario_path, camera):
     index = scenario.CAMERA_NAMES.index(camera)
     text = scenes.scene_text(scenario.scene)
     n = pipeline.supersample_factor(scenario.render.antialias, scenario.render.supersample)
-    return pipeline._content(pipeline._scenario_sha256(scenario_path), groundtruth.sha256_text(text),
-                                scenario.cameras[index], scenario.camera_specs[index], scenario.render.antialias, n,
-                                scenario.scene.features, scenario.not_seen[camera])
+    return pipeline._content(
+        pipeline._scenario_sha256(scenario_path),
+        groundtruth.sha256_text(text),
+        scenario.cameras[index],
+        scenario.camera_specs[index],
+        scenario.render.antialias,
+        n,
+        scenario.scene.features,
+        scenario.not_seen[camera],
+    )
 
 
 # --- scenario files ----------------------------------------------------------------------
@@ -201,7 +242,7 @@ def toml_text(data: dict, prefix: str = "") -> str:
     text = "\n".join(lines) + "\n"
     for key, value, many in tables:
         name = f"{prefix}.{_toml_key(key)}" if prefix else _toml_key(key)
-        for item in (value if many else [value]):
+        for item in value if many else [value]:
             text += f"\n[[{name}]]\n" if many else f"\n[{name}]\n"
             text += toml_text(item, name)
     return text

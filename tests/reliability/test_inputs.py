@@ -16,11 +16,10 @@ import pytest
 import render
 import scenes
 from render import groundtruth, pipeline
+from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines, tiny_variant
+from tests.synthetic_render import write_synthetic_render
 from validate.images import ImageError, read_panorama
 from validate.pipeline import load_pair
-
-from .reliability_helpers import TINY, cli_render, cli_validate, error_lines, tiny_variant
-from .synthetic_render import write_synthetic_render
 
 
 @pytest.fixture(autouse=True)
@@ -47,9 +46,16 @@ def _content(camera: int = 0):
     scenario = scenes.load_scenario(TINY)
     text = scenes.scene_text(scenario.scene)
     n = pipeline.supersample_factor(scenario.render.antialias, scenario.render.supersample)
-    return pipeline._content(pipeline._scenario_sha256(TINY), groundtruth.sha256_text(text),
-                             scenario.cameras[camera], scenario.camera_specs[camera], scenario.render.antialias, n,
-                             scenario.scene.features, scenario.not_seen["cam1"])
+    return pipeline._content(
+        pipeline._scenario_sha256(TINY),
+        groundtruth.sha256_text(text),
+        scenario.cameras[camera],
+        scenario.camera_specs[camera],
+        scenario.render.antialias,
+        n,
+        scenario.scene.features,
+        scenario.not_seen["cam1"],
+    )
 
 
 def _render_verdict(out):
@@ -80,6 +86,7 @@ def _edit(key_path, value=None, delete=False):
             del node[key_path[-1]]
         else:
             node[key_path[-1]] = value
+
     return apply
 
 
@@ -87,14 +94,19 @@ SIDECAR_DAMAGE = {  # name: (change to cam1.json's data, what validate's message
     "wrong format": (_edit(["format"], "pushbroom-something"), r"format: expected 'pushbroom-groundtruth'"),
     "no features": (_edit(["features"], delete=True), r"cam1\.json: features: missing"),
     "NaN in column_poses": (_edit(["camera", "trajectory", "column_poses", 3, 1], float("nan")), r"<json>: .*NaN"),
-    "five column_poses": (lambda d: d["camera"]["trajectory"].update(
-        column_poses=d["camera"]["trajectory"]["column_poses"][:5]),
-        r"camera\.trajectory\.column_poses: expected a 160 x 6 array of numbers, got shape \(5, 6\)"),
-    "poses disagree with the spec": (_edit(["camera", "trajectory", "column_poses", 7, 3], 12.5),
-                                     r"column_poses: differ from the poses camera\.trajectory\.spec gives"),
+    "five column_poses": (
+        lambda d: d["camera"]["trajectory"].update(column_poses=d["camera"]["trajectory"]["column_poses"][:5]),
+        r"camera\.trajectory\.column_poses: expected a 160 x 6 array of numbers, got shape \(5, 6\)",
+    ),
+    "poses disagree with the spec": (
+        _edit(["camera", "trajectory", "column_poses", 7, 3], 12.5),
+        r"column_poses: differ from the poses camera\.trajectory\.spec gives",
+    ),
     "no trajectory spec": (_edit(["camera", "trajectory", "spec"], delete=True), r"camera\.trajectory\.spec: missing"),
-    "string position": (_edit(["features", 0, "position"], ["a", 1, 2]),
-                        r"features\[0\]\.position: expected a 3 array of numbers"),
+    "string position": (
+        _edit(["features", 0, "position"], ["a", 1, 2]),
+        r"features\[0\]\.position: expected a 3 array of numbers",
+    ),
     "mode unknown": (_edit(["render", "mode"], "magic"), None),
     "a feature moved": (_edit(["features", 0, "position", 0], 0.125), None),  # cam2 disagrees: validate refuses
     "image outside the folder": (_edit(["image", "file"], "../cam1.png"), r"image\.file: expected a file name"),
@@ -119,9 +131,11 @@ def test_a_sidecar_validate_refuses_is_not_up_to_date_for_render(out, capsys, da
     assert cli_render([TINY, "--out", out]) == 1  # renders again, and finds no POV-Ray
     log = capsys.readouterr()
     assert "tiny/cam1: rendering again: " in log.err
-    assert error_lines(log.err) == [f"error: POV-Ray: POVRAY={out.parent / 'no-such-povray'} does not exist; point "
-                                    f"POVRAY at the povray executable, or install POV-Ray with:  "
-                                    f"apt-get install -y povray povray-includes"]
+    assert error_lines(log.err) == [
+        f"error: POV-Ray: POVRAY={out.parent / 'no-such-povray'} does not exist; point "
+        f"POVRAY at the povray executable, or install POV-Ray with:  "
+        f"apt-get install -y povray povray-includes"
+    ]
 
 
 def _flip(offset_from_end: int):
@@ -129,6 +143,7 @@ def _flip(offset_from_end: int):
         data = bytearray(path.read_bytes())
         data[len(data) - offset_from_end] ^= 0x55
         path.write_bytes(bytes(data))
+
     return apply
 
 
@@ -137,8 +152,10 @@ IMAGE_DAMAGE = {
     "end chunk damaged": (_flip(2), r"chunk b'IEND' at byte \d+: CRC mismatch"),
     "pixel data damaged": (_flip(400), r"chunk b'IDAT' at byte \d+: CRC mismatch"),
     "empty": (lambda p: p.write_bytes(b""), r"the file is empty"),
-    "cam2.png copied over cam1.png": (lambda p: shutil.copyfile(p.parent / "cam2.png", p),
-                                      r"metadata\.camera: the image is camera 'cam2''s panorama"),
+    "cam2.png copied over cam1.png": (
+        lambda p: shutil.copyfile(p.parent / "cam2.png", p),
+        r"metadata\.camera: the image is camera 'cam2''s panorama",
+    ),
 }
 
 
@@ -162,10 +179,10 @@ def test_damaged_pixel_data_with_a_good_crc_is_caught(out):
     path = out / "tiny" / "cam1.png"
     data = path.read_bytes()
     start = data.index(b"IDAT") - 4
-    length = int.from_bytes(data[start:start + 4], "big")
-    body = data[start + 8:start + 8 + length][: length // 2]
+    length = int.from_bytes(data[start : start + 4], "big")
+    body = data[start + 8 : start + 8 + length][: length // 2]
     chunk = len(body).to_bytes(4, "big") + b"IDAT" + body + zlib.crc32(b"IDAT" + body).to_bytes(4, "big")
-    path.write_bytes(data[:start] + chunk + data[start + 12 + length:])
+    path.write_bytes(data[:start] + chunk + data[start + 12 + length :])
     assert "the PNG is corrupt (its pixel data " in _render_verdict(out)[1]
     assert _validate_verdict(out) is not None
 
@@ -176,8 +193,10 @@ def test_non_finite_ground_truth_is_refused_naming_file_and_field(out):
     data = json.loads(text)
     data["features"][0]["observations"][0]["depth"] = 1e999  # JSON's way of writing infinity
     sidecar.write_text(json.dumps(data).replace("Infinity", "1e999"))
-    with pytest.raises(render.SidecarError,
-                       match=r"cam1\.json: features\[0\]\.observations\[0\]\.depth: expected a finite number, got inf"):
+    with pytest.raises(
+        render.SidecarError,
+        match=r"cam1\.json: features\[0\]\.observations\[0\]\.depth: expected a finite number, got inf",
+    ):
         render.load_sidecar(sidecar)
     data = json.loads(text)
     data["features"][1]["position"][0] = float("nan")
@@ -209,6 +228,7 @@ def test_a_null_observation_value_is_accepted_only_where_not_visible(out):
 
 # --- 11. a stale render -----------------------------------------------------------------
 
+
 def test_validate_no_render_refuses_a_render_of_an_edited_scenario(tmp_path, capsys):
     scenario = tiny_variant(tmp_path, "tiny.toml")
     out = tmp_path / "out"
@@ -219,8 +239,10 @@ def test_validate_no_render_refuses_a_render_of_an_edited_scenario(tmp_path, cap
     scenario.write_text(scenario.read_text().replace("props = 6", "props = 5"))
     assert cli_validate([scenario, "--out", out, "--no-render"]) == 2
     (line,) = error_lines(capsys.readouterr().err)
-    assert line.startswith(f"validate: error: {out / 'tiny' / 'cam1.json'}: the render is not up to date with "
-                           f"{scenario}: the scenario, scene changed since")
+    assert line.startswith(
+        f"validate: error: {out / 'tiny' / 'cam1.json'}: the render is not up to date with "
+        f"{scenario}: the scenario, scene changed since"
+    )
     assert "without --no-render" in line
     assert (out / "report.json").read_bytes() == report  # no report of a pass for the new file
     # Allowed to render, validate renders it again (and here finds no POV-Ray: exit 1, one line).
@@ -231,6 +253,7 @@ def test_validate_no_render_refuses_a_render_of_an_edited_scenario(tmp_path, cap
 
 
 # --- Also: libpng noise, an explicit POVRAY path -----------------------------------------
+
 
 def test_reading_a_damaged_png_prints_nothing_of_libpng(out, capfd):
     path = out / "tiny" / "cam1.png"
