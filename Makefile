@@ -60,7 +60,7 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-test: setup ## Run the test suite (renders small scenes with the real POV-Ray)
+test: setup lint ## Lint (ruff), then run the test suite (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 bench: setup ## Benchmarks against POV-Ray's own limits: writes out/bench.{json,md} (docs/bench.md)

@@ -18,16 +18,16 @@ TINY = Path(__file__).resolve().parents[1] / "scenes" / "scenarios" / "tiny.toml
 
 
 @dataclass(frozen=True)
-class RenderedScenario:
-    """A rendered scenario: ``out`` folder, ``folder = out/<name>``, sidecar paths, Scenario."""
+class RenderedTiny:
+    """A rendered scenario: ``out`` folder, ``folder = out/<name>``, what render handed over, Scenario."""
 
     out: Path
     folder: Path
-    sidecars: dict
+    rendered: object  # render.RenderedScenario
     scenario: object
 
     def sidecar(self, camera: str = "cam1") -> Path:
-        return self.sidecars[camera]
+        return self.rendered.camera(camera).sidecar
 
 
 @pytest.fixture(scope="session")
@@ -48,13 +48,13 @@ def tiny_scenario():
 
 
 @pytest.fixture(scope="session")
-def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> RenderedScenario:
+def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> RenderedTiny:
     """The tiny scenario rendered once (single pass, its own settings) into a temp folder."""
     import render
 
     out = tmp_path_factory.mktemp("render-out")
-    sidecars = render.main([TINY], out)[str(TINY)]
-    return RenderedScenario(out=out, folder=out / tiny_scenario.name, sidecars=sidecars, scenario=tiny_scenario)
+    rendered = render.main([TINY], out)[str(TINY)]
+    return RenderedTiny(out=out, folder=rendered.folder, rendered=rendered, scenario=tiny_scenario)
 
 
 @pytest.fixture(scope="session")

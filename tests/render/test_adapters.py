@@ -77,7 +77,7 @@ def test_outputs_of_a_folder_never_rendered(tmp_path, tiny_scenario):
     found = render.outputs(tmp_path, tiny_scenario)
     assert found.folder == tmp_path / "tiny" and found.name == "tiny" and found.dense == ()
     assert [c.name for c in found.cameras] == ["cam1", "cam2"]
-    assert found.camera("cam2").sidecar == tmp_path / "tiny" / "cam2.json" == found["cam2"]
+    assert found.camera("cam2").sidecar == tmp_path / "tiny" / "cam2.json"
     assert found.sidecars == (tmp_path / "tiny" / "cam1.json", tmp_path / "tiny" / "cam2.json")
     assert not any(c.exists() or c.rendered for c in found.cameras)
     with pytest.raises(KeyError, match="no camera 'cam3'"):

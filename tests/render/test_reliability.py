@@ -166,7 +166,7 @@ def test_validate_when_povray_fails_is_one_line_exit_1(tmp_path, monkeypatch, ca
 
 
 @pytest.mark.povray
-def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_executable, capfd):
+def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_executable, caplog):
     scenario = scenes.load_scenario(TINY, width=24, height=16)
     written = render.render_scenario(scenario, tmp_path, mode="slits")
     folder = written.camera("cam1").sidecar.parent
@@ -178,9 +178,9 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
     data[60] ^= 0xFF
     (workdir / slits.slit_name(11)).write_bytes(bytes(data))
     written.camera("cam1").sidecar.unlink()  # cam1 is rendered again, from its slits
-    capfd.readouterr()
+    caplog.clear()
     render.render_scenario(scenario, tmp_path, mode="slits")
-    err = capfd.readouterr().err
+    err = caplog.text  # the render logger's messages (tests/render/conftest.py)
     assert f"the finished slit {workdir / 'col00005.png'} is damaged (the file is empty); rendering it again" in err
     assert f"the finished slit {workdir / 'col00011.png'} is damaged (the PNG is corrupt" in err
     truth = render.load_sidecar(written.camera("cam1").sidecar)
@@ -298,18 +298,18 @@ def _crashing(tmp_path, povray_executable, crashes: int):
 
 
 @pytest.mark.povray
-def test_a_crashed_run_is_retried_with_the_signal_in_the_log(tmp_path, povray_executable, capfd):
+def test_a_crashed_run_is_retried_with_the_signal_in_the_log(tmp_path, povray_executable, caplog):
     executable = str(_crashing(tmp_path, povray_executable, crashes=2))
     (tmp_path / "scene.pov").write_text(SCENE)
     povray.run(executable, tmp_path, "scene.pov", "out.png", 8, 6)
     assert povray.read_png16(tmp_path / "out.png").shape == (6, 8, 3)
-    err = capfd.readouterr().err
+    err = caplog.text
     assert "POV-Ray was killed by SIGSEGV (signal 11) rendering" in err
     assert "(retry 1 of 2)" in err and "(retry 2 of 2)" in err
 
 
 @pytest.mark.povray
-def test_a_run_that_keeps_crashing_fails_naming_the_signal(tmp_path, povray_executable, capfd):
+def test_a_run_that_keeps_crashing_fails_naming_the_signal(tmp_path, povray_executable):
     executable = str(_crashing(tmp_path, povray_executable, crashes=99))
     (tmp_path / "scene.pov").write_text(SCENE)
     with pytest.raises(povray.PovrayError) as caught:
@@ -320,7 +320,7 @@ def test_a_run_that_keeps_crashing_fails_naming_the_signal(tmp_path, povray_exec
 
 
 @pytest.mark.povray
-def test_a_slit_render_survives_one_crash(tmp_path, povray_executable, capfd):
+def test_a_slit_render_survives_one_crash(tmp_path, povray_executable, caplog):
     scenario = scenes.load_scenario(TINY, width=12, height=8)
     executable = str(_crashing(tmp_path, povray_executable, crashes=1))
     run = slits.render_slits(
@@ -332,7 +332,7 @@ def test_a_slit_render_survives_one_crash(tmp_path, povray_executable, capfd):
         jobs=4,
     )
     assert len(run.rendered) == 12 and run.image.shape == (8, 12, 3)
-    assert "killed by SIGSEGV" in capfd.readouterr().err
+    assert "killed by SIGSEGV" in caplog.text
 
 
 def test_povray_error_messages_say_what_happened(tmp_path):
