@@ -51,7 +51,7 @@ class StereoPair:
         dataset made without dense ground truth."""
         from render import dense
 
-        paths = [self.folder / f"{cam}.dense.npz" for cam in ("cam1", "cam2")]
+        paths = [self.folder / f"{cam}.dense.npz" for cam in CAMERA_NAMES]
         return tuple(dense.load(path) for path in paths) if all(p.is_file() for p in paths) else None
 
     def dense_correspondence(self):

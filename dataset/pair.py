@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import core.logs
+from core import CAMERA_NAMES
 
 from .distribution import Config, draw_scenario, pair_name
 
@@ -220,7 +221,7 @@ def _dense_statistics(folder: Path, width: int, height: int) -> dict:
     every visible cam1 -> cam2 correspondence's offset, depth range and coverage."""
     from render import dense
 
-    truths = [dense.load(folder / f"{name}.dense.npz") for name in ("cam1", "cam2")]
+    truths = [dense.load(folder / f"{name}.dense.npz") for name in CAMERA_NAMES]
     z = np.concatenate([truth.z_k[truth.hit] for truth in truths])
     corr = dense.load_correspondence(folder / "cam1_to_cam2.npz")
     visible = corr.status == 1
