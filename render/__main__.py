@@ -66,22 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         help="skip the dense ground truth and correspondences (render/dense.py)",
     )
     args = parser.parse_args(argv)
-    try:
-        with povray.sigterm_interrupts():
-            return _render(args)
-    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM, between POV-Ray runs or inside one
-        if isinstance(interrupt, povray.Interrupted):
-            print(str(interrupt), file=sys.stderr)
-        else:
-            print(
-                "interrupted: finished cameras and slits are kept; run the same command again to resume",
-                file=sys.stderr,
-            )
-        return 128 + int(povray.signal_of(interrupt))
-
-
-def _render(args) -> int:
-    return run_reporting(
+    return run_command(
         lambda: pipeline.main(
             args.scenarios,
             args.out,
@@ -93,7 +78,22 @@ def _render(args) -> int:
             dense=args.dense,
         ),
         "error",
+        interrupted="interrupted: finished cameras and slits are kept; run the same command again to resume",
     )
+
+
+def run_command(work: Callable[[], object], prefix: str, *, interrupted: str) -> int:
+    """:func:`run_reporting` with SIGTERM turned into ``KeyboardInterrupt``: the body of every command line.
+
+    Ctrl-C or SIGTERM, between POV-Ray runs or inside one, prints one line (the
+    :class:`render.povray.Interrupted` message, or ``interrupted``) and returns 128 + the signal.
+    """
+    try:
+        with povray.sigterm_interrupts():
+            return run_reporting(work, prefix)
+    except KeyboardInterrupt as interrupt:
+        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else interrupted, file=sys.stderr)
+        return 128 + int(povray.signal_of(interrupt))
 
 
 def run_reporting(work: Callable[[], object], prefix: str) -> int:
@@ -128,10 +128,6 @@ def run_reporting(work: Callable[[], object], prefix: str) -> int:
 
 def _one_line(text: str) -> str:
     return " ".join(line.strip() for line in text.splitlines() if line.strip())
-
-
-#: The name this entry point had before ``main`` (tests/reliability_helpers.py, older scripts).
-cli = main
 
 
 if __name__ == "__main__":

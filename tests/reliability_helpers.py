@@ -59,9 +59,9 @@ def error_lines(text: str) -> list[str]:
 
 def cli_render(argv, dense: bool = False) -> int:
     """``python -m render ARGV`` in this process; ``--no-dense`` unless ``dense`` (see :func:`cli_validate`)."""
-    from render.__main__ import cli
+    from render.__main__ import main
 
-    return cli([str(a) for a in argv] + ([] if dense else ["--no-dense"]))
+    return main([str(a) for a in argv] + ([] if dense else ["--no-dense"]))
 
 
 def cli_validate(argv, dense: bool = False) -> int:

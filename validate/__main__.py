@@ -11,7 +11,6 @@ Every failure is one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from typing import TYPE_CHECKING
 
@@ -23,9 +22,6 @@ from . import pipeline
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-
-
-logger = logging.getLogger(__package__)
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
@@ -61,37 +57,28 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line (exit status: the module's doc)."""
-    from render import povray
-    from render.__main__ import run_reporting
+    from render.__main__ import run_command
 
     logs.setup()
     args = parse_args(argv)
     reports = []
-    try:
-        with povray.sigterm_interrupts():
-            status = run_reporting(
-                lambda: reports.append(
-                    pipeline.main(
-                        args.scenarios,
-                        args.out,
-                        mode=args.mode,
-                        force=args.force,
-                        width=args.width,
-                        height=args.height,
-                        min_width=args.min_width,
-                        render_missing=args.render_missing,
-                        dense=args.dense,
-                    )
-                ),
-                "validate: error",
+    status = run_command(
+        lambda: reports.append(
+            pipeline.main(
+                args.scenarios,
+                args.out,
+                mode=args.mode,
+                force=args.force,
+                width=args.width,
+                height=args.height,
+                min_width=args.min_width,
+                render_missing=args.render_missing,
+                dense=args.dense,
             )
-    except KeyboardInterrupt as interrupt:  # Ctrl-C or SIGTERM: render keeps what it finished
-        logger.error(
-            str(interrupt)
-            if isinstance(interrupt, povray.Interrupted)
-            else "validate: interrupted: finished renders are kept; run the same command again to resume"
-        )
-        return 128 + int(povray.signal_of(interrupt))
+        ),
+        "validate: error",
+        interrupted="validate: interrupted: finished renders are kept; run the same command again to resume",
+    )
     if status != 0:
         return status
     return 0 if reports[0]["passed"] else 1

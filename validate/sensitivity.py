@@ -381,32 +381,23 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal if interrupted."""
-    from render import povray
-    from render.__main__ import run_reporting
+    from render.__main__ import run_command
 
     logs.setup()
     args = parse_args(argv)
-    try:
-        with povray.sigterm_interrupts():
-            return run_reporting(
-                lambda: measure(
-                    args.scenarios,
-                    args.out,
-                    width=args.width,
-                    height=args.height,
-                    parameters=args.parameters,
-                    mode=args.mode,
-                    render_missing=args.render_missing,
-                ),
-                "validate.sensitivity: error",
-            )
-    except KeyboardInterrupt as interrupt:
-        logger.error(
-            str(interrupt)
-            if isinstance(interrupt, povray.Interrupted)
-            else "validate.sensitivity: interrupted: finished renders are kept"
-        )
-        return 128 + int(povray.signal_of(interrupt))
+    return run_command(
+        lambda: measure(
+            args.scenarios,
+            args.out,
+            width=args.width,
+            height=args.height,
+            parameters=args.parameters,
+            mode=args.mode,
+            render_missing=args.render_missing,
+        ),
+        "validate.sensitivity: error",
+        interrupted="validate.sensitivity: interrupted: finished renders are kept",
+    )
 
 
 if __name__ == "__main__":

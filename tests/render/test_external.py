@@ -294,12 +294,12 @@ def test_without_the_sandbox_foreign_scenes_are_refused_unless_asked(tmp_path, m
     monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
     sandbox.check_available.cache_clear()
     try:
-        assert render.__main__.cli([str(path), "--out", str(tmp_path / "out")]) == 2
+        assert render.__main__.main([str(path), "--out", str(tmp_path / "out")]) == 2
         message = capsys.readouterr().err
         assert "refusing to render a POV-Ray scene the project did not write without the sandbox" in message
         assert "bubblewrap (bwrap) is not installed" in message and "--unsafe-no-sandbox" in message
         assert not (tmp_path / "out" / "ballsy" / "cam1.png").exists()
-        assert render.__main__.cli([str(path), "--out", str(tmp_path / "out"), "--unsafe-no-sandbox"]) == 0
+        assert render.__main__.main([str(path), "--out", str(tmp_path / "out"), "--unsafe-no-sandbox"]) == 0
         sidecar = render.load_sidecar(tmp_path / "out" / "ballsy" / "cam1.json")
         assert sidecar.data["render"]["sandbox"]["confined"] is False
     finally:

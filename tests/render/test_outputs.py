@@ -319,7 +319,7 @@ def test_temporary_names_are_recognised():
 @pytest.mark.povray
 def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable, capsys):
     """Exit status 2 and the reason (no traceback) for a p_v off the half-pixel grid."""
-    from render.__main__ import cli
+    from render.__main__ import main
 
     text = TINY.read_text().replace(
         "[cameras.cam1]\nf = 70.0\nheight = 96\n", "[cameras.cam1]\nf = 70.0\nheight = 96\np_v = 40.3\n"
@@ -327,7 +327,7 @@ def test_cli_reports_a_p_v_single_pass_cannot_render(tmp_path, povray_executable
     assert "p_v = 40.3" in text
     scenario = tmp_path / "tiny.toml"
     scenario.write_text(text)
-    assert cli([str(scenario), "--out", str(tmp_path / "out"), "--mode", "single-pass"]) == 2
+    assert main([str(scenario), "--out", str(tmp_path / "out"), "--mode", "single-pass"]) == 2
     message = capsys.readouterr().err
     assert "error: p_v: single-pass mode needs 2 p_v to be a whole number" in message and "--mode slits" in message
     assert not list((tmp_path / "out").glob("*/cam1.*"))
@@ -360,10 +360,10 @@ def test_cli_missing_scenario_file_exits_2_with_one_line(tmp_path, command):
     ],
 )
 def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
-    from render.__main__ import cli
+    from render.__main__ import main
 
     with pytest.raises(SystemExit) as exited:
-        cli([str(TINY), "--out", str(tmp_path), flag, value])
+        main([str(TINY), "--out", str(tmp_path), flag, value])
     assert exited.value.code == 2
     assert f"argument {flag}: {problem}" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
