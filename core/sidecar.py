@@ -9,9 +9,8 @@ spec that rebuilds the exact continuous trajectory), the features with every obs
 
 ``render`` builds one with :meth:`Sidecar.build` and writes it with :meth:`Sidecar.save`;
 ``render``'s up-to-date check, ``validate`` and ``dataset`` read it with the one strict
-reader :meth:`Sidecar.load`. The trajectory table is a ``scenes`` table: the loader is given
-the function that rebuilds it (``scenes.trajectory_from_spec``; ``render.load_sidecar``
-passes it), since ``core`` imports neither ``scenes`` nor ``render``.
+reader :meth:`Sidecar.load`, which rebuilds the trajectory from its table with
+:func:`core.trajectories.trajectory_from_spec` (the same parser the scenario loader uses).
 """
 
 from __future__ import annotations
@@ -19,10 +18,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -31,6 +29,7 @@ from pushbroom import POSE_FIELDS, PushbroomCamera, SampledTrajectory, Trajector
 from . import files
 from .features import Feature, Marker
 from .observations import OBSERVATION_FIELDS, Observation, ObservedFeature, per_point
+from .trajectories import trajectory_from_spec
 
 FORMAT = "pushbroom-groundtruth"
 VERSION = 1
@@ -40,9 +39,6 @@ SAMPLES_PER_COLUMN = 4
 POSE_AGREEMENT = 1e-9
 #: The panorama formats a sidecar may name (``image.format``; ``render.images.FORMATS``).
 IMAGE_FORMATS = ("png", "exr")
-
-#: ``(table, width) -> Trajectory``: rebuilds a trajectory from its scenario table.
-TrajectoryFromSpec = Callable[[Mapping[str, Any], int], Trajectory]
 
 
 class SidecarError(ValueError):
@@ -256,14 +252,13 @@ class Sidecar:
     # --- reading: the one strict reader
 
     @classmethod
-    def load(cls, path: str | Path, *, trajectory_from_spec: TrajectoryFromSpec | None = None) -> Sidecar:
+    def load(cls, path: str | Path) -> Sidecar:
         """Read a sidecar, check every field the pipeline uses, and rebuild its camera.
 
         Strict: JSON without NaN / Infinity, every number finite, arrays of the right shape
         (``column_poses`` ``(W, 6)``, ``cam_from_world_rows`` ``(W, 3, 3)``), the column poses
-        agreeing with the trajectory spec, the fields render's up-to-date check reads present.
-        ``trajectory_from_spec`` (``scenes.trajectory_from_spec``) rebuilds a trajectory given
-        by its table; a trajectory given only by its column poses needs none.
+        agreeing with the trajectory spec (rebuilt by :func:`core.trajectories.trajectory_from_spec`),
+        the fields render's up-to-date check reads present.
 
         Raises
         ------
@@ -271,7 +266,7 @@ class Sidecar:
             (a ValueError) naming the file and the field when the file is missing, is not
             JSON, is another format or version, or lacks / mistypes a field.
         """
-        return _load(Path(path), trajectory_from_spec)
+        return _load(Path(path))
 
 
 def write_json(path: Path, data: dict) -> Path:
@@ -336,7 +331,7 @@ def _array(data, key: str, shape: tuple, source: str, where: str) -> np.ndarray:
     return array
 
 
-def _rebuild_trajectory(trajectory: dict, width: int, source: str, trajectory_from_spec) -> Trajectory:
+def _rebuild_trajectory(trajectory: dict, width: int, source: str) -> Trajectory:
     """The camera's trajectory: from ``spec`` (checked against ``column_poses``), or the poses."""
     where = "camera.trajectory."
     if "spec" not in trajectory:
@@ -348,11 +343,6 @@ def _rebuild_trajectory(trajectory: dict, width: int, source: str, trajectory_fr
         return SampledTrajectory(poses)
     if not isinstance(spec, dict):
         raise SidecarError(f"{source}: {where}spec: expected a table or null, got {type(spec).__name__}")
-    if trajectory_from_spec is None:
-        raise TypeError(
-            f"Sidecar.load({source}): {where}spec is a trajectory table: pass trajectory_from_spec "
-            "(scenes.trajectory_from_spec; render.load_sidecar does)"
-        )
     try:
         rebuilt = trajectory_from_spec(spec, width)
         rebuilt_poses = rebuilt.poses(np.arange(width, dtype=np.float64))
@@ -395,7 +385,7 @@ def _loads_strict(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
-def _load(path: Path, trajectory_from_spec) -> Sidecar:
+def _load(path: Path) -> Sidecar:
     source = str(path)
     try:
         data = _loads_strict(path.read_text(encoding="utf-8"))
@@ -430,9 +420,7 @@ def _load(path: Path, trajectory_from_spec) -> Sidecar:
         raise SidecarError(f"{source}: camera.intrinsics.width: expected a whole number >= 1, got {width}")
     if "spec" not in camera_data:
         raise SidecarError(f"{source}: camera.spec: missing")
-    trajectory = _rebuild_trajectory(
-        _get(camera_data, "trajectory", dict, source, "camera."), width, source, trajectory_from_spec
-    )
+    trajectory = _rebuild_trajectory(_get(camera_data, "trajectory", dict, source, "camera."), width, source)
     try:
         camera = PushbroomCamera(f=f, height=height, trajectory=trajectory, p_v=p_v)
     except ValueError as error:

@@ -8,7 +8,7 @@ the redraws of a pair whose features could not be placed (at most :data:`MAX_ATT
 The motion class of pair ``index`` is ``classes[index % len(classes)]`` (round robin over
 the classes asked for, so every class gets ``count / len(classes)`` pairs, within one).
 Parameters (``U(a, b)`` uniform, angles in radians, lengths in metres, motion over
-normalised time ``s = (u + 0.5) / W`` as in :mod:`scenes.trajectories`) are listed in
+normalised time ``s = (u + 0.5) / W`` as in :mod:`core.trajectories`) are listed in
 ``docs/dataset.md``; in short:
 
 =========================  ====================================================  ==============

@@ -3,8 +3,7 @@
 The sidecar itself is :class:`core.sidecar.Sidecar` (build, save, the one strict reader
 ``Sidecar.load``; docs/render.md field by field, docs/INTERFACES.md). This module keeps
 render's entry points to it as thin wrappers (:func:`build_sidecar`, :func:`write_json`,
-:func:`camera_block`, :func:`load_sidecar`, which passes ``scenes.trajectory_from_spec`` to
-rebuild trajectories) and the image checks, which need OpenImageIO and stay in render:
+:func:`camera_block`, :func:`load_sidecar`) and the image checks, which need OpenImageIO and stay in render:
 :func:`image_problem`.
 """
 
@@ -104,7 +103,7 @@ def build_sidecar(
 
 
 def load_sidecar(path) -> Sidecar:
-    """:meth:`core.sidecar.Sidecar.load` with ``scenes.trajectory_from_spec`` (the strict reader).
+    """:meth:`core.sidecar.Sidecar.load`, the strict reader.
 
     Raises
     ------
@@ -112,9 +111,7 @@ def load_sidecar(path) -> Sidecar:
         (a ValueError) naming the file and the field when the file is missing, is not
         JSON, is another format or version, or lacks / mistypes a field.
     """
-    import scenes  # the trajectory spec is a scenes/ trajectory table
-
-    return Sidecar.load(path, trajectory_from_spec=scenes.trajectory_from_spec)
+    return Sidecar.load(path)
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,13 @@ the scene as POV-Ray 3.7 SDL without a camera (``render/`` adds the camera).
 #: The scenarios shipped with the package.
 from pathlib import Path as _Path
 
+from core.trajectories import trajectory_from_spec
+
 from . import markers
 from .markers import PALETTE, Marker
 from .scenario import load_scenario, load_scenarios
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
 from .text import GENERATORS, SceneObject, environment_text, markers_text, scene_objects, scene_text
-from .trajectories import trajectory_from_spec
 from .visibility import sighting
 
 SCENARIOS_DIR = _Path(__file__).parent / "scenarios"

@@ -55,7 +55,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ._fields import Table, check_number, check_numbers
+from core.fields import Table, check_number, check_numbers
+
 from .markers import PALETTE, Marker, srgb_from_linear
 from .spec import Feature, SceneSpec, read_only
 

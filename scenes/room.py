@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._fields import Table
+from core.fields import Table
 
 #: Upper bound of the HSV saturation of every environment colour (linear pigment values).
 MAX_SATURATION = 0.35

@@ -8,7 +8,7 @@ Loading also checks the features against the cameras (rules: :mod:`scenes.visibi
 
 Size overrides (``load_scenario(path, width=W', height=H')``) keep the scene and the motion
 (features are placed and checked against the cameras at the file's own size):
-trajectories are given over normalised time (:mod:`scenes.trajectories`), and each camera's
+trajectories are given over normalised time (:mod:`core.trajectories`), and each camera's
 ``f`` and ``p_v`` scale with its height, ``f' = f H'/H``, ``p_v' + 0.5 = (p_v + 0.5) H'/H``,
 so that an observation at ``(u, v)`` moves to ``((u + 0.5) W'/W - 0.5, (v + 0.5) H'/H - 0.5)``
 exactly, the field of view unchanged.
@@ -23,15 +23,15 @@ from types import MappingProxyType
 
 import numpy as np
 
+from core.fields import Table, check_integer, hint
+from core.trajectories import build_trajectory
 from pushbroom import PushbroomCamera
 from render import modes as render_modes  # the registry of render modes (names only, light)
 
 from . import external, limits
-from ._fields import Table, check_integer, hint
 from .markers import PALETTE, marker
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec, read_only
 from .text import GENERATORS
-from .trajectories import build_trajectory
 from .visibility import Placement, check_features_clear, check_visibility, place_features
 
 

@@ -16,13 +16,10 @@ from typing import Any
 
 import core
 from core.features import Feature, read_only
+from core.fields import ScenarioError
 from pushbroom import PushbroomCamera
 
 __all__ = ["Feature", "RenderSettings", "Scenario", "ScenarioError", "SceneSpec", "read_only"]
-
-
-class ScenarioError(ValueError):
-    """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
 
 
 @dataclass(frozen=True)

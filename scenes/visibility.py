@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.fields import Table
 from pushbroom import PushbroomCamera
 
-from ._fields import Table
 from .markers import PALETTE, Marker, marker
 from .spec import Feature, SceneSpec, read_only
 

@@ -80,11 +80,16 @@ def test_the_wrapper_writes_what_the_object_writes(tmp_path):
     assert (tmp_path / "a.json").read_bytes() == sidecar.save(tmp_path / "b.json").read_bytes()
 
 
-def test_a_trajectory_table_needs_its_builder_and_a_bad_marker_names_its_field(tmp_path):
-    path = next(_sidecars()).save(tmp_path / "cam1.json")
-    with pytest.raises(TypeError, match="trajectory_from_spec"):
-        Sidecar.load(path)
+def test_a_bad_trajectory_table_or_marker_names_its_field(tmp_path):
+    sidecar = next(_sidecars())
+    path = sidecar.save(tmp_path / "cam1.json")
+    assert Sidecar.load(path).camera.trajectory.poses(np.arange(3.0)).shape == (3, 6)  # the table, rebuilt
     data = json.loads(path.read_text())
+    data["camera"]["trajectory"]["spec"]["class"] = "Spiral"
+    path.write_text(json.dumps(data))
+    with pytest.raises(SidecarError, match=r"cam1\.json: camera\.trajectory\.spec: .*Spiral"):
+        Sidecar.load(path)
+    data = json.loads(sidecar.save(tmp_path / "cam1.json").read_text())
     del data["features"][0]["marker"]["srgb8"]
     path.write_text(json.dumps(data))
     with pytest.raises(SidecarError, match=r"cam1\.json: features\[0\]\.marker\.srgb8: missing"):

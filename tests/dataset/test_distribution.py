@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import scenes
+from core.trajectories import trajectory_from_spec
 from dataset import distribution, tomlfile
 from dataset.distribution import CLASSES, Config, draw_candidate, draw_scenario
-from scenes.trajectories import trajectory_from_spec
 from validate.table1 import table1_row
 
 SMALL = Config(width=160, height=96)

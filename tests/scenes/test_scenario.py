@@ -291,7 +291,7 @@ TABLES = [
 
 @pytest.mark.parametrize("table", TABLES, ids=[t["class"] for t in TABLES])
 def test_every_class_round_trips_and_keeps_its_motion(table):
-    from scenes.trajectories import build_trajectory
+    from core.trajectories import build_trajectory
 
     trajectory, canonical = build_trajectory(table, 200, "<test>", "trajectory")
     expected = "SampledTrajectory" if table["class"] == "keyframes" else table["class"]

@@ -2,7 +2,9 @@
 
 A :class:`Table` wraps one TOML table (a ``dict``) with its file and dotted prefix. Reading a
 key checks its type and range and records it as used; :meth:`Table.done` then rejects any key
-that was not read, with a "did you mean" hint. Errors are :class:`scenes.ScenarioError`.
+that was not read, with a "did you mean" hint. Errors are :class:`ScenarioError`
+(``scenes.ScenarioError``): scenario files and the trajectory tables of sidecars are read
+with it (``scenes/``, :mod:`core.trajectories`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,10 @@ import difflib
 import math
 from typing import Any
 
-from .spec import ScenarioError
+
+class ScenarioError(ValueError):
+    """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
+
 
 _MISSING = object()
 

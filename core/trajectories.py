@@ -51,8 +51,7 @@ import pushbroom
 from pushbroom import POSE_FIELDS
 from pushbroom.trajectory import make_trajectory
 
-from ._fields import Table, check_numbers
-from .spec import ScenarioError
+from .fields import ScenarioError, Table, check_numbers
 
 _SINUSOID = ("General6DOF", "VerticalViewPlane", "VerticalViewPlane4DOF")
 _POLYCENTRIC = ("Polycentric", "ConcentricMosaic")
