@@ -35,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import images, povray
+from core import colour
+
+from . import povray
 
 #: Default contrast threshold of the AM1 decision (``+A<threshold>``): measured on fig4a cam1
 #: at 800 x 300 (docs/render.md, "Adaptive antialiasing"): 0.01 / 0.02 / 0.03 gave 99.95 /
@@ -64,10 +66,10 @@ def box_from_am1(centre16: np.ndarray, am1_16: np.ndarray, n: int) -> np.ndarray
     centre16, am1_16 = np.asarray(centre16), np.asarray(am1_16)
     if centre16.shape != am1_16.shape:
         raise ValueError(f"centre and AM1 images differ in shape: {centre16.shape} vs {am1_16.shape}")
-    centre = images.linear_from_srgb(centre16 / 65535.0)
-    am1 = images.linear_from_srgb(am1_16 / 65535.0)
+    centre = colour.linear_from_srgb(centre16 / 65535.0)
+    am1 = colour.linear_from_srgb(am1_16 / 65535.0)
     box = ((n * n + 1) * am1 - centre) / (n * n)
-    return np.round(images.srgb_from_linear(box) * 65535.0).astype(np.uint16)
+    return np.round(colour.srgb_from_linear(box) * 65535.0).astype(np.uint16)
 
 
 def supersampled(centre16: np.ndarray, am1_16: np.ndarray) -> np.ndarray:

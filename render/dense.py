@@ -45,8 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
+from pushbroom._checks import whole
+
 from . import images, povray, tempfiles
-from ._checks import check_count
 from .single_pass import band_ranges
 
 logger = logging.getLogger(__package__)
@@ -364,7 +365,7 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
         raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
     workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
     try:
-        return _Runner(scene_text, workdir, executable, check_count(jobs, "jobs"), box).trace(
+        return _Runner(scene_text, workdir, executable, whole(jobs, "jobs", 1), box).trace(
             origins, directions, label="surface"
         )
     finally:
@@ -414,8 +415,8 @@ def trace_camera(
             "scene text: declares no Pushbroom_scene (the object table of scenes.text); "
             "dense ground truth needs the scene's objects as named objects (docs/scenes.md)"
         )
-    jobs = check_count(jobs, "jobs")
-    band = min(-(-camera.width // jobs), MAX_BAND) if band is None else check_count(band, "band")
+    jobs = whole(jobs, "jobs", 1)
+    band = min(-(-camera.width // jobs), MAX_BAND) if band is None else whole(band, "band", 1)
     runner = _Runner(scene_text, workdir, executable, jobs, box)
     bands = band_ranges(camera.width, band)
     height, width = camera.height, camera.width
@@ -682,7 +683,6 @@ def update(
     executable: str | None = None,
     jobs: int | None = None,
     force: bool = False,
-    stream=None,
     unsafe_no_sandbox: bool = False,
 ) -> dict:
     """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
@@ -694,8 +694,7 @@ def update(
     A scene the project did not write (``[scene] file``) is traced in its sandbox
     (:func:`render.sandbox.for_scene`), and only when it declares its objects
     (``[scene] objects``); :class:`render.sandbox.SandboxUnavailable` when this machine cannot
-    build the sandbox and ``unsafe_no_sandbox`` is not set. ``stream`` is ignored (messages go
-    to the ``render`` logger).
+    build the sandbox and ``unsafe_no_sandbox`` is not set. Messages go to the ``render`` logger.
     """
     import scenes
 

@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-# The one sRGB transfer function (IEC 61966-2-1) is scenes.markers'; render uses it as images.*.
-from core.colour import linear_from_srgb, srgb_from_linear  # noqa: F401
+from core.colour import linear_from_srgb
 
 from . import tempfiles
 

@@ -59,11 +59,10 @@ def _holder(fd: int) -> str:
 
 
 @contextlib.contextmanager
-def folder_lock(folder: str | Path, stream: object = None, timeout: float | None = ...) -> Iterator[None]:
+def folder_lock(folder: str | Path, timeout: float | None = ...) -> Iterator[None]:
     """Hold the lock of ``folder`` (created if missing) inside the ``with``; waits while another holds it.
 
-    The "waiting for it" message goes to the ``render`` logger (``stream`` is ignored: the
-    parameter stays for the callers that pass one).
+    The "waiting for it" message goes to the ``render`` logger.
 
     ``timeout``: seconds to wait, None for no limit; by default :func:`lock_timeout`.
     Raises :class:`FolderBusy` when the wait runs out.

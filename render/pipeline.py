@@ -188,8 +188,8 @@ def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> di
     return verdicts
 
 
-def remove_stale_temporaries(folders: Iterable[Path], stream: object = None) -> int:
-    """Remove our temporary files left by dead processes in ``folders``; say so (``stream`` is ignored)."""
+def remove_stale_temporaries(folders: Iterable[Path]) -> int:
+    """Remove our temporary files left by dead processes in ``folders``; say so (the ``render`` logger)."""
     count = 0
     for folder in folders:
         for path, pid in tempfiles.remove_stale(folder):

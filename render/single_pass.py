@@ -35,9 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from core import colour
 from pushbroom import PushbroomCamera
 
-from . import adaptive, images, povray, tempfiles
+from . import adaptive, povray, tempfiles
 from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
@@ -247,9 +248,9 @@ def box_average(pixels16: np.ndarray, n: int) -> np.ndarray:
     POV-Ray's own antialiasing also averages its samples in linear light.
     """
     height, width = pixels16.shape[0] // n, pixels16.shape[1] // n
-    linear = images.linear_from_srgb(pixels16[: n * height, : n * width] / 65535.0)
+    linear = colour.linear_from_srgb(pixels16[: n * height, : n * width] / 65535.0)
     mean = linear.reshape(height, n, width, n, 3).mean(axis=(1, 3))
-    return np.round(images.srgb_from_linear(mean) * 65535.0).astype(np.uint16)
+    return np.round(colour.srgb_from_linear(mean) * 65535.0).astype(np.uint16)
 
 
 @dataclass(frozen=True)

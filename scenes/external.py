@@ -55,9 +55,10 @@ from types import MappingProxyType
 
 import numpy as np
 
+from core.colour import srgb_from_linear
 from core.fields import Table, check_number, check_numbers
 
-from .markers import PALETTE, Marker, srgb_from_linear
+from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
 
 #: ``SceneSpec.generator`` of a scene read from a file.

@@ -29,7 +29,7 @@ import colorsys
 
 import numpy as np
 
-from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
+from core.colour import linear_from_srgb, srgb8_from_linear
 from core.features import Marker
 
 __all__ = [
@@ -37,10 +37,7 @@ __all__ = [
     "PALETTE",
     "Marker",
     "hsv_saturation",
-    "linear_from_srgb",
     "marker",
-    "srgb8_from_linear",
-    "srgb_from_linear",
 ]
 
 

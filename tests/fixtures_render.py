@@ -88,7 +88,7 @@ def marker_centroid(pixels16: np.ndarray, marker_rgb, u: float, v: float, window
     Weights: linear chroma (max - min) of pixels whose hue matches the marker's and whose
     saturation is high (the environment is low in saturation); None when nothing matches.
     """
-    from render.images import linear_from_srgb
+    from core.colour import linear_from_srgb
 
     linear = linear_from_srgb(np.asarray(pixels16, dtype=np.float64) / 65535.0)
     c0, r0 = int(round(u)), int(round(v))

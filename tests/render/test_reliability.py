@@ -8,7 +8,6 @@ its fate is arranged.
 
 from __future__ import annotations
 
-import io
 import os
 import signal
 import subprocess
@@ -85,7 +84,7 @@ def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
         monkeypatch.setenv(locks.ENV_TIMEOUT, "0.3")
         start = time.monotonic()
         with pytest.raises(locks.FolderBusy, match=r"still holds the lock .* after 0\.3 s"):
-            with locks.folder_lock(folder, io.StringIO()):
+            with locks.folder_lock(folder):
                 pass
         assert time.monotonic() - start >= 0.3
     finally:
@@ -117,7 +116,7 @@ def test_a_killed_holder_releases_the_lock(tmp_path):
     )
     assert child.stdout.readline().strip() == "held"
     with pytest.raises(locks.FolderBusy):
-        with locks.folder_lock(folder, io.StringIO(), timeout=0):
+        with locks.folder_lock(folder, timeout=0):
             pass
     child.send_signal(signal.SIGKILL)
     child.wait(30)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core import colour
 from render import adaptive, images, pipeline, povray, slit_batches, slits
 from render.single_pass import box_average
 from scenes import SCENARIOS_DIR, ScenarioError, load_scenario
@@ -24,7 +25,7 @@ TINY = SCENARIOS_DIR / "tiny.toml"
 
 
 def _encode(linear):
-    return np.round(images.srgb_from_linear(linear) * 65535.0).astype(np.uint16)
+    return np.round(colour.srgb_from_linear(linear) * 65535.0).astype(np.uint16)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.colour import srgb_from_linear
 from render import povray, sandbox
-from render.images import srgb_from_linear
 
 pytestmark = pytest.mark.povray
 

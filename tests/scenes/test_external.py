@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from core.colour import srgb8_from_linear, srgb_from_linear
 from pushbroom import rotation
 from scenes import ScenarioError, load_scenario, scene_text
 from scenes.external import HUES, SceneFrame, marker_pigment, scene_camera, scene_gamma
-from scenes.markers import PALETTE, srgb8_from_linear, srgb_from_linear
+from scenes.markers import PALETTE
 
 SCENE = """// a small +Y up scene in centimetres
 #version 3.7;

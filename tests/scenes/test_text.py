@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import scenes
+from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
 from scenes import PALETTE, SCENARIOS_DIR, load_scenario, scene_text
-from scenes.markers import hsv_saturation, linear_from_srgb, srgb8_from_linear, srgb_from_linear
+from scenes.markers import hsv_saturation
 from scenes.room import MAX_SATURATION
 
 TINY = load_scenario(SCENARIOS_DIR / "tiny.toml")

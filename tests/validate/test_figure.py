@@ -154,7 +154,7 @@ def test_figure_marks_the_detection_the_checks_associate(synthetic):
 
 
 def test_each_feature_is_drawn_in_its_marker_colour(synthetic):
-    from scenes.markers import srgb8_from_linear
+    from core.colour import srgb8_from_linear
     from validate.figure import marker_colour
 
     pair, images = synthetic
