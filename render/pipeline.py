@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import scenes
+from core.sidecar import Sidecar
 from pushbroom import PushbroomCamera
 from pushbroom._checks import whole
 from scenes.scenario import name_problem
@@ -465,17 +466,7 @@ def _render_locked(
             scene_text, camera, workdir, quality, label=f"{out_dir.name}/{cam_name}", rerender=force
         )
         seconds = time.monotonic() - start
-        block = groundtruth.camera_block(camera, spec)
-        metadata = {
-            "camera": cam_name,
-            "scenario": scenario.name,
-            "intrinsics": block["intrinsics"],
-            "trajectory_spec": spec.get("trajectory") if spec else None,
-            "column_poses": block["trajectory"]["column_poses"],
-            "pose_fields": block["trajectory"]["pose_fields"],
-        }
-        images.write_image(image_path, result.image, metadata, bits=bits)
-        sidecar = groundtruth.build_sidecar(
+        sidecar = Sidecar.build(
             scenario={"name": scenario.name, "file": str(path), "sha256": scenario_sha, "width": scenario.width},
             camera_name=cam_name,
             camera=camera,
@@ -500,7 +491,17 @@ def _render_locked(
             scene_file="scene.pov",
             not_seen=scenario.not_seen.get(cam_name, ()),
         )
-        groundtruth.write_json(sidecar_path, sidecar)
+        block = sidecar.camera_record.block  # the image's metadata repeats the sidecar's camera record
+        metadata = {
+            "camera": cam_name,
+            "scenario": scenario.name,
+            "intrinsics": block["intrinsics"],
+            "trajectory_spec": spec.get("trajectory") if spec else None,
+            "column_poses": block["trajectory"]["column_poses"],
+            "pose_fields": block["trajectory"]["pose_fields"],
+        }
+        images.write_image(image_path, result.image, metadata, bits=bits)
+        sidecar.save(sidecar_path)  # last: a sidecar on disk means its image is finished
         adapter.finish(workdir)
         logger.info(
             f"{out_dir.name}/{cam_name}: rendered {camera.width} x {camera.height} ({render_mode}) in "
