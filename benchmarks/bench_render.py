@@ -126,16 +126,14 @@ class Cases:
 
 def _quality(camera, features, reference, other) -> dict:
     """Pixels within 2/255 and the worst marker-centroid distance between two renders of one camera."""
-    from render import groundtruth
+    from core.sidecar import observe
     from tests.fixtures_render import marker_centroid
 
     difference = np.abs(reference.astype(np.float64) - other).max(-1) / 257.0
     worst, markers = 0.0, 0
-    per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
-    for feature, observations in zip(features, per_point, strict=True):
-        for obs in observations:
-            if not obs["visible"]:
-                continue
+    for observed in observe(camera, features):
+        feature = observed.feature
+        for obs in (o.as_dict() for o in observed.visible):
             a = marker_centroid(reference, feature.marker.rgb, obs["u"], obs["v"])
             b = marker_centroid(other, feature.marker.rgb, obs["u"], obs["v"])
             if a is None or b is None:

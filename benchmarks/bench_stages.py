@@ -25,7 +25,8 @@ FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
 
 def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3) -> dict:
     import scenes
-    from render import groundtruth, images, povray, single_pass
+    from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar
+    from render import images, povray, single_pass
 
     scenario = scenes.load_scenario(FIG4A, width=width, height=height)
     camera = scenario.cameras[0]
@@ -75,27 +76,21 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
 
     def sidecar():
         spec = scenario.camera_specs[0]
-        data = groundtruth.build_sidecar(
-            scenario={"name": scenario.name, "file": str(FIG4A), "sha256": "0" * 64, "width": scenario.width},
+        sidecar = Sidecar.build(
+            scenario=ScenarioRef(name=scenario.name, file=str(FIG4A), sha256="0" * 64, width=scenario.width),
             camera_name="cam1",
             camera=camera,
             camera_spec=spec,
             features=scenario.scene.features,
-            image={
-                "file": "cam1.png",
-                "format": "png",
-                "bits": 16,
-                "encoding": "sRGB",
-                "width": camera.width,
-                "height": camera.height,
-            },
-            render={"mode": "single-pass"},
-            povray={"version": povray.povray_version(executable)},
-            scene_text=text,
-            scene_file="scene.pov",
+            image=ImageRecord(
+                file="cam1.png", format="png", bits=16, encoding="sRGB", width=camera.width, height=camera.height
+            ),
+            render=RenderRecord(mode="single-pass", antialias=True),
+            povray=PovrayRecord(version=povray.povray_version(executable)),
+            scene=SceneRecord.of(text, "scene.pov"),
             not_seen=(),
         )
-        groundtruth.write_json(scratch / "cam1.json", data)
+        sidecar.save(scratch / "cam1.json")
 
     _, stages["sidecar (ground truth: projections of every feature) and writing it"] = measure(sidecar)
     if importlib.util.find_spec("render.dense") is not None:

@@ -19,7 +19,7 @@ import hashlib
 import json
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +134,151 @@ class CameraRecord:
         return {"name": self.name, **self.block}
 
 
+def _without_none(record) -> dict:
+    """A record's fields as plain data, leaving out the optional ones it does not have (None)."""
+    return {f.name: getattr(record, f.name) for f in fields(record) if getattr(record, f.name) is not None}
+
+
+@dataclass(frozen=True)
+class ScenarioRef:
+    """The scenario a sidecar was rendered from (the sidecar's ``scenario``).
+
+    ``name`` the scenario's name; ``file`` the scenario file as given; ``sha256`` of its bytes
+    (part of :meth:`Sidecar.content`); ``width`` the panorama width (columns).
+    """
+
+    name: str
+    sha256: str
+    file: str | None = None
+    width: int | None = None
+
+    def as_dict(self) -> dict:
+        return _without_none(self)
+
+
+@dataclass(frozen=True)
+class ImageRecord:
+    """The panorama a sidecar describes (the sidecar's ``image``).
+
+    ``file`` a name in the sidecar's folder; ``format`` ``png`` / ``exr`` (:data:`IMAGE_FORMATS`);
+    ``bits`` per channel; ``encoding`` ``sRGB`` or ``linear half float``; ``width``, ``height`` px.
+    """
+
+    file: str
+    format: str
+    width: int
+    height: int
+    bits: int | None = None
+    encoding: str | None = None
+
+    def as_dict(self) -> dict:
+        return _without_none(self)
+
+
+@dataclass(frozen=True)
+class RenderRecord:
+    """How the panorama was rendered (the sidecar's ``render``; docs/render.md).
+
+    ``mode`` the render mode; ``antialias``; ``supersample`` sub-pixels per side (None in a
+    sidecar written before supersampling); ``sampling`` ``uniform`` / ``adaptive`` and
+    ``adaptive_threshold`` when antialiased; ``details`` the rest as plain data (the mode's
+    own fields, ``seconds``, ``sandbox``, ...).
+    """
+
+    mode: str
+    antialias: bool
+    supersample: int | None = None
+    sampling: str | None = None
+    adaptive_threshold: float | None = None
+    details: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, settings: dict) -> RenderRecord:
+        """The record of a ``render`` block (plain data, e.g. ``CameraRender.settings``)."""
+        own = {f.name for f in fields(cls)} - {"details"}
+        return cls(
+            **{k: v for k, v in settings.items() if k in own},
+            details={k: v for k, v in settings.items() if k not in own},
+        )
+
+    def quality(self) -> dict:
+        """The part of :meth:`Sidecar.content` that says how it was sampled.
+
+        A sidecar without ``supersample`` (written before supersampling, POV-Ray's own
+        antialiasing) is stale when antialiased (None) and equivalent when not (1).
+        """
+        supersample = self.supersample if self.supersample is not None else (None if self.antialias else 1)
+        quality = {"antialias": bool(self.antialias), "supersample": supersample}
+        if self.antialias and self.sampling == "adaptive":
+            quality.update(sampling="adaptive", adaptive_threshold=self.adaptive_threshold)
+        return quality
+
+    def as_dict(self) -> dict:
+        own = {k: v for k, v in _without_none(self).items() if k != "details"}
+        return {**own, **self.details}
+
+
+@dataclass(frozen=True)
+class PovrayRecord:
+    """The POV-Ray that rendered the panorama (the sidecar's ``povray``).
+
+    ``version`` as POV-Ray reports it; ``executable`` its path; ``command_line`` an example run's
+    argv; ``working_directory`` where that run ran.
+    """
+
+    version: str | None = None
+    executable: str | None = None
+    command_line: list | None = None
+    working_directory: str | None = None
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class SceneRecord:
+    """The scene file rendered (the sidecar's ``scene``): ``file`` (``scene.pov``), ``sha256``, ``text``."""
+
+    sha256: str
+    file: str | None = None
+    text: str | None = None
+
+    @classmethod
+    def of(cls, text: str, file: str) -> SceneRecord:
+        return cls(sha256=sha256_text(text), file=file, text=text)
+
+    def as_dict(self) -> dict:
+        return _without_none(self)
+
+
+@dataclass(frozen=True)
+class DenseRef:
+    """The dense ground truth of the camera (the sidecar's optional ``dense``; render.dense).
+
+    ``file`` the ``.dense.npz``, ``exr`` the ``.dense.exr``, ``correspondence`` the
+    ``<cam>_to_<other>.npz`` (names in the sidecar's folder); ``format``, ``version`` of the
+    dense files; ``key`` the hash the dense file carries (scene text, camera record);
+    ``seconds`` and ``correspondence_seconds`` of the run that traced them.
+    """
+
+    file: str
+    correspondence: str
+    key: str
+    exr: str | None = None
+    format: str | None = None
+    version: int | None = None
+    seconds: float | None = None
+    correspondence_seconds: float | None = None
+
+    def as_dict(self) -> dict:
+        return _without_none(self)
+
+
+def canonical(value):
+    """``value`` as it reads back from JSON (tuples become lists, numpy scalars plain)."""
+    return json.loads(json.dumps(value, sort_keys=True, default=float))
+
+
 @dataclass(frozen=True)
 class Sidecar:
     """One camera's ground truth, as :meth:`save` writes it and :meth:`load` reads it.
@@ -142,37 +287,30 @@ class Sidecar:
     ----------
     camera_record : CameraRecord
     features : tuple of ObservedFeature   every feature with all of this camera's observations
-    scenario : dict        ``name``, ``file``, ``sha256`` (of the scenario file), ``width``
-    image_record : dict    the sidecar's ``image``: ``file`` (a name in the sidecar's folder),
-                           ``format`` (``png`` / ``exr``), ``bits``, ``encoding``, ``width``, ``height``
-    render : dict          how the panorama was rendered (``mode``, ``antialias``, ``supersample``, ...)
-    povray : dict          ``version``, ``executable``, ``command_line``, ``working_directory``
-    scene : dict           ``file``, ``sha256``, ``text``: the scene file rendered
-    not_seen : tuple of int   feature ids the scenario declares this camera does not see
-    samples_per_column : int  root brackets per column of the observations
-    extra : dict           optional fields written by later stages (``dense``, render/dense.py),
-                           kept as they are
-    path : Path or None    where it was loaded from
-    raw : dict or None     the file as read (None for a built one)
+    scenario : ScenarioRef     the scenario file it was rendered from
+    image_record : ImageRecord the panorama (``image_record.file`` in the sidecar's folder)
+    render : RenderRecord      how the panorama was rendered
+    povray : PovrayRecord or None   the POV-Ray that rendered it
+    scene : SceneRecord        the scene file rendered
+    not_seen : tuple of int    feature ids the scenario declares this camera does not see
+    samples_per_column : int   root brackets per column of the observations
+    dense : DenseRef or None   the dense ground truth, once traced (:meth:`with_dense`)
+    path : Path or None        where it was loaded from
 
-    ``camera``, ``camera_name``, ``image`` (the panorama's path), ``data`` (the whole file as
-    plain data) are the attributes ``render.groundtruth.GroundTruth`` had.
+    ``camera``, ``camera_name`` and ``image`` (the panorama's path) are shortcuts.
     """
 
     camera_record: CameraRecord
     features: tuple[ObservedFeature, ...]
-    scenario: dict
-    image_record: dict
-    render: dict
-    povray: dict
-    scene: dict
+    scenario: ScenarioRef
+    image_record: ImageRecord
+    render: RenderRecord
+    povray: PovrayRecord | None
+    scene: SceneRecord
     not_seen: tuple[int, ...] = ()
-    samples_per_column: int = SAMPLES_PER_COLUMN
-    extra: dict = field(default_factory=dict)
+    samples_per_column: int | None = SAMPLES_PER_COLUMN
+    dense: DenseRef | None = None
     path: Path | None = None
-    raw: dict | None = field(default=None, compare=False, repr=False)
-
-    # --- the attributes of render.groundtruth.GroundTruth
 
     @property
     def camera(self) -> PushbroomCamera:
@@ -183,20 +321,35 @@ class Sidecar:
         return self.camera_record.name
 
     @property
-    def cameras(self) -> tuple[PushbroomCamera]:
-        """``(camera,)``: a sidecar describes one camera of the pair."""
-        return (self.camera,)
-
-    @property
     def image(self) -> Path:
         """The panorama's path: ``image.file`` in the sidecar's folder (relative without ``path``)."""
         folder = Path(".") if self.path is None else Path(self.path).parent
-        return folder / self.image_record["file"]
+        return folder / self.image_record.file
 
-    @property
-    def data(self) -> dict:
-        """The sidecar as plain data: what was read (loaded), or :meth:`as_dict` (built)."""
-        return self.raw if self.raw is not None else self.as_dict()
+    def content(self) -> dict:
+        """What makes this camera's render what it is (mode aside): the up-to-date key.
+
+        The scenario file's and the scene's hashes, the ground truth (features with their
+        observations, ``not_seen``), the intrinsics with the size, the camera's scenario
+        table (its trajectory) and the quality (:meth:`RenderRecord.quality`), as plain data
+        that reads back from JSON the same: a render on disk is up to date when its loaded
+        sidecar's content equals the content of the sidecar a render would write now.
+        """
+        return canonical(
+            {
+                "scenario": self.scenario.sha256,
+                "scene": self.scene.sha256,
+                "features": [f.as_dict() for f in self.features],
+                "not_seen": [int(i) for i in self.not_seen],
+                "intrinsics": self.camera_record.block["intrinsics"],
+                "camera": self.camera_record.spec,
+                "quality": self.render.quality(),
+            }
+        )
+
+    def with_dense(self, ref: DenseRef | None) -> Sidecar:
+        """This sidecar with its ``dense`` field set to ``ref`` (the one way to add it)."""
+        return replace(self, dense=ref)
 
     # --- writing
 
@@ -204,19 +357,18 @@ class Sidecar:
     def build(
         cls,
         *,
-        scenario: dict,
+        scenario: ScenarioRef,
         camera_name: str,
         camera: PushbroomCamera,
         camera_spec: dict | None,
         features: Iterable,
-        image: dict,
-        render: dict,
-        povray: dict,
-        scene_text: str,
-        scene_file: str,
+        image: ImageRecord,
+        render: RenderRecord,
+        povray: PovrayRecord | None,
+        scene: SceneRecord,
         not_seen: Iterable[int] = (),
     ) -> Sidecar:
-        """The sidecar of one rendered camera; the observations are computed here (``camera.project``)."""
+        """The sidecar of one camera; the observations are computed here (``camera.project``)."""
         return cls(
             camera_record=CameraRecord.of(camera_name, camera, camera_spec),
             features=observe(camera, features),
@@ -224,26 +376,28 @@ class Sidecar:
             image_record=image,
             render=render,
             povray=povray,
-            scene={"file": scene_file, "sha256": sha256_text(scene_text), "text": scene_text},
+            scene=scene,
             not_seen=tuple(int(i) for i in not_seen),
         )
 
     def as_dict(self) -> dict:
         """Plain data, every field of docs/render.md (strict-JSON-able: undefined numbers are None)."""
-        return {
+        data = {
             "format": FORMAT,
             "version": VERSION,
-            "scenario": self.scenario,
+            "scenario": self.scenario.as_dict(),
             "camera": self.camera_record.as_dict(),
-            "image": self.image_record,
+            "image": self.image_record.as_dict(),
             "features": [f.as_dict() for f in self.features],
             "not_seen": [int(i) for i in self.not_seen],
             "samples_per_column": self.samples_per_column,
-            "render": self.render,
-            "povray": self.povray,
-            "scene": self.scene,
-            **self.extra,
+            "render": self.render.as_dict(),
+            "povray": None if self.povray is None else self.povray.as_dict(),
+            "scene": self.scene.as_dict(),
         }
+        if self.dense is not None:
+            data["dense"] = self.dense.as_dict()
+        return data
 
     def save(self, path: str | Path) -> Path:
         """Write the sidecar to ``path`` as strict JSON, atomically (:func:`write_json`)."""
@@ -272,22 +426,6 @@ class Sidecar:
 def write_json(path: Path, data: dict) -> Path:
     """Write ``data`` as strict JSON (no NaN or Infinity) atomically (same-folder temporary, ``os.replace``)."""
     return files.write_text(path, json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n")
-
-
-#: The top-level fields :meth:`Sidecar.as_dict` writes itself; others are kept in ``extra``.
-_OWN_FIELDS = (
-    "format",
-    "version",
-    "scenario",
-    "camera",
-    "image",
-    "features",
-    "not_seen",
-    "samples_per_column",
-    "render",
-    "povray",
-    "scene",
-)
 
 
 def _get(data, key: str, kind, source: str, where: str):
@@ -469,17 +607,41 @@ def _load(path: Path) -> Sidecar:
     if found != (width, height):
         raise SidecarError(f"{source}: image: {found[0]} x {found[1]}, the intrinsics say {width} x {height}")
     block = {key: value for key, value in camera_data.items() if key != "name"}
+    povray = data.get("povray")
+    if povray is not None and not isinstance(povray, dict):
+        raise SidecarError(f"{source}: povray: expected a table or null, got {type(povray).__name__}")
     return Sidecar(
         camera_record=CameraRecord(name=name, camera=camera, spec=camera_data["spec"], block=block),
         features=tuple(features),
-        scenario=scenario,
-        image_record=image,
-        render=settings,
-        povray=data.get("povray"),
-        scene=scene,
+        scenario=ScenarioRef(
+            name=scenario["name"], sha256=scenario["sha256"], file=scenario.get("file"), width=scenario.get("width")
+        ),
+        image_record=ImageRecord(
+            file=file_name,
+            format=image["format"],
+            width=width,
+            height=height,
+            bits=image.get("bits"),
+            encoding=image.get("encoding"),
+        ),
+        render=RenderRecord.of(settings),
+        povray=None if povray is None else PovrayRecord(**{f.name: povray.get(f.name) for f in fields(PovrayRecord)}),
+        scene=SceneRecord(sha256=scene["sha256"], file=scene.get("file"), text=scene.get("text")),
         not_seen=tuple(not_seen),
         samples_per_column=data.get("samples_per_column"),
-        extra={key: value for key, value in data.items() if key not in _OWN_FIELDS},
+        dense=_dense(data["dense"], source) if data.get("dense") is not None else None,
         path=path,
-        raw=data,
     )
+
+
+def _dense(block, source: str) -> DenseRef:
+    """The optional ``dense`` field (render.dense writes it after tracing)."""
+    where = "dense."
+    if not isinstance(block, dict):
+        raise SidecarError(f"{source}: dense: expected a table, got {type(block).__name__}")
+    values = {key: _get(block, key, str, source, where) for key in ("file", "correspondence", "key")}
+    optional = (("exr", str), ("format", str), ("version", int), ("seconds", float), ("correspondence_seconds", float))
+    for key, kind in optional:
+        if block.get(key) is not None:
+            values[key] = _get(block, key, kind, source, where)
+    return DenseRef(**values)

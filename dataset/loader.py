@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from core import CAMERA_NAMES
+from core.sidecar import Sidecar
 
 from . import manifest
 from .pair import verify_pair
@@ -31,8 +32,8 @@ class StereoPair:
     folder : Path                   the pair's folder (``DIR/pairs/<name>`` or ``DIR/failed/<name>``)
     images : (ndarray, ndarray)     ``cam1``, ``cam2`` panoramas, ``(H, W, 3)`` float32 sRGB in 0 .. 1
                                     (``H`` rows = detector pixels ``v``, ``W`` columns = times ``u``)
-    cameras : (PushbroomCamera, PushbroomCamera)   rebuilt from the sidecars (``render.load_sidecar``)
-    truths : (Sidecar, Sidecar)                    the sidecars (``core.sidecar.Sidecar``): features and
+    cameras : (PushbroomCamera, PushbroomCamera)   rebuilt from the sidecars (``core.sidecar.Sidecar.load``)
+    sidecars : (Sidecar, Sidecar)                  the sidecars (``core.sidecar.Sidecar``): features and
                                                    their observations (``core.observations``)
     record : dict                   the manifest record (fields: docs/dataset.md)
     """
@@ -42,7 +43,7 @@ class StereoPair:
     folder: Path
     images: tuple[np.ndarray, np.ndarray]
     cameras: tuple
-    truths: tuple
+    sidecars: tuple
     record: dict
 
     def dense(self):
@@ -84,19 +85,17 @@ def load_pair(folder, record: dict | None = None) -> StereoPair:
     """One pair folder as a :class:`StereoPair` (``record``: its ``pair.json`` unless given)."""
     import json
 
-    import render
-
     folder = Path(folder)
     record = record or json.loads((folder / "pair.json").read_text(encoding="utf-8"))
-    truths = tuple(render.load_sidecar(folder / f"{cam}.json") for cam in CAMERA_NAMES)
-    images = tuple(_image(truth.image) for truth in truths)
+    sidecars = tuple(Sidecar.load(folder / f"{cam}.json") for cam in CAMERA_NAMES)
+    images = tuple(_image(sidecar.image) for sidecar in sidecars)
     return StereoPair(
         name=record["name"],
         index=int(record["index"]),
         folder=folder,
         images=images,
-        cameras=tuple(truth.camera for truth in truths),
-        truths=truths,
+        cameras=tuple(sidecar.camera for sidecar in sidecars),
+        sidecars=sidecars,
         record=record,
     )
 

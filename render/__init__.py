@@ -6,7 +6,7 @@ mirrors :func:`main`. The render modes are adapters behind one interface
 ``slits`` (one 1 x H ``perspective`` render per column, resumable) and ``single-pass``
 (``mesh_camera`` distribution type 3 in column bands). :func:`render_scenario` returns a
 :class:`RenderedScenario` (the paths it wrote), :func:`outputs` the same for what is on disk;
-:func:`load_sidecar` reads a ground-truth sidecar back.
+the ground-truth sidecars it writes are :class:`core.sidecar.Sidecar`'s.
 
 The names below are imported when first used (PEP 562), so that ``import render.modes``
 (the scenario loader's list of modes) stays light.
@@ -18,10 +18,6 @@ import importlib
 
 #: Public name -> the submodule that defines it.
 _EXPORTS = {
-    "FeatureTruth": "groundtruth",
-    "GroundTruth": "groundtruth",
-    "SidecarError": "groundtruth",
-    "load_sidecar": "groundtruth",
     "read_image": "images",
     "write_image": "images",
     "CameraRender": "adapters",

@@ -40,11 +40,12 @@ import shutil
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
 from pushbroom._checks import whole
 
 from . import images, povray, tempfiles
@@ -698,7 +699,7 @@ def update(
     """
     import scenes
 
-    from . import groundtruth, sandbox
+    from . import sandbox
 
     folder = Path(folder)
     remove_stale_scratch(folder)
@@ -723,9 +724,9 @@ def update(
         return boxes[0]
 
     names = scenario.CAMERA_NAMES
-    scene_sha = groundtruth.sha256_text(scene_text)
+    scene_sha = sha256_text(scene_text)
     keys = {
-        name: dense_key(scene_sha, groundtruth.camera_block(camera, spec))
+        name: dense_key(scene_sha, camera_block(camera, spec))
         for name, camera, spec in zip(names, scenario.cameras, scenario.camera_specs, strict=True)
     }
     pair_key = hashlib.sha256("".join(keys[n] for n in names).encode()).hexdigest()
@@ -795,20 +796,18 @@ def update(
         other = names[1] if name == names[0] else names[0]
         _reference_in_sidecar(
             folder / f"{name}.json",
-            {**file_names(name, other), "format": FORMAT, "version": VERSION, "key": keys[name], **info[name]},
+            DenseRef(**file_names(name, other), format=FORMAT, version=VERSION, key=keys[name], **info[name]),
         )
     return info
 
 
-def _reference_in_sidecar(sidecar: Path, block: dict) -> None:
-    """Add (or refresh) the sidecar's optional ``dense`` field; the rest is left as it is."""
-    from . import groundtruth
-
-    data = json.loads(sidecar.read_text())
-    previous = data.get("dense") or {}
-    if previous.get("key") == block["key"]:  # keep the times of the run that traced it
-        block = {**{k: v for k, v in previous.items() if k.endswith("seconds")}, **block}
-    if previous == block:
+def _reference_in_sidecar(path: Path, ref: DenseRef) -> None:
+    """Add (or refresh) the sidecar's optional ``dense`` field (:meth:`Sidecar.with_dense`); the rest is kept."""
+    sidecar = Sidecar.load(path)
+    previous = sidecar.dense
+    if previous is not None and previous.key == ref.key:  # keep the times of the run that traced it
+        times = ("seconds", "correspondence_seconds")
+        ref = replace(ref, **{k: getattr(previous, k) for k in times if getattr(ref, k) is None})
+    if previous == ref:
         return
-    data["dense"] = block
-    groundtruth.write_json(sidecar, data)
+    sidecar.with_dense(ref).save(path)

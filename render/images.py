@@ -11,11 +11,13 @@ import json
 import math
 import os
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from core.colour import linear_from_srgb
+from core.sidecar import Sidecar
 
 from . import tempfiles
 
@@ -165,3 +167,124 @@ def read_image(path: Path) -> tuple[np.ndarray, dict]:
     finally:
         image.close()
     return np.asarray(pixels)[:, :, :3], metadata
+
+
+def metadata(sidecar: Sidecar) -> dict:
+    """The ``pushbroom:`` metadata of a camera's panorama: its sidecar's camera record, repeated.
+
+    ``camera``, ``scenario`` (names), ``intrinsics``, ``trajectory_spec``, ``column_poses``
+    ``(W, 6)`` rad / m and ``pose_fields``; :func:`image_problem` checks an image against it.
+    """
+    block = sidecar.camera_record.block
+    return {
+        "camera": sidecar.camera_name,
+        "scenario": sidecar.scenario.name,
+        "intrinsics": block["intrinsics"],
+        "trajectory_spec": block["trajectory"]["spec"],
+        "column_poses": block["trajectory"]["column_poses"],
+        "pose_fields": block["trajectory"]["pose_fields"],
+    }
+
+
+@dataclass(frozen=True)
+class ImageProblem:
+    """Why a sidecar's panorama is not the one it describes: ``field`` and ``text``.
+
+    ``text`` follows "the image <path>", e.g. ``is 7 x 5 with 3 channels, the sidecar records ...``.
+    """
+
+    image: Path
+    field: str
+    text: str
+
+    def __str__(self) -> str:
+        return f"the image {self.image} {self.text}"
+
+
+def image_problem(sidecar: Sidecar) -> ImageProblem | None:
+    """What is wrong with the panorama of a loaded sidecar, or None when it is the one described.
+
+    Checks, in this order: the file exists and is a regular file; its bytes are a whole,
+    undamaged image (PNG: every chunk's CRC, the pixel data inflating to exactly the size
+    the header gives; EXR: every pixel decodes); its size is the sidecar's with 3
+    channels; its ``pushbroom:`` metadata names the sidecar's camera and scenario with the
+    same intrinsics and column poses (so ``cam2.png`` copied over ``cam1.png`` is caught).
+    """
+    import OpenImageIO as oiio
+
+    image = Path(sidecar.image)
+    if not image.exists():
+        return ImageProblem(image, "<file>", "is missing")
+    if not image.is_file():
+        return ImageProblem(image, "<file>", "is not a regular file")
+    kind = image.suffix.lower().lstrip(".")
+    if kind == "png":
+        problem = png_problem(image.read_bytes())
+        if problem:
+            return ImageProblem(image, "<png>", f"cannot be read ({problem})")
+    reader = oiio.ImageInput.open(str(image))
+    if reader is None:
+        return ImageProblem(image, "<file>", f"cannot be read ({oiio.geterror().strip() or 'unknown format'})")
+    try:
+        spec = reader.spec()
+        found = (spec.width, spec.height, spec.nchannels)
+        metadata = {a.name.split(":", 1)[1]: a.value for a in spec.extra_attribs if a.name.startswith("pushbroom:")}
+        pixels = (
+            reader.read_image(format="float")
+            if kind == "exr" and found[:2] == (sidecar.camera.width, sidecar.camera.height)
+            else 0
+        )
+        decode_error = reader.geterror() if pixels is None else ""
+    finally:
+        reader.close()
+    expected = sidecar.camera.width, sidecar.camera.height, 3
+    if found != expected:
+        return ImageProblem(
+            image,
+            "size",
+            f"is {found[0]} x {found[1]} with {found[2]} channels, "
+            f"the sidecar records {expected[0]} x {expected[1]} with 3",
+        )
+    if pixels is None:
+        return ImageProblem(image, "<exr>", f"cannot be read ({decode_error.strip() or 'the pixels do not decode'})")
+    return _metadata_problem(image, metadata, sidecar)
+
+
+def _metadata_problem(image: Path, metadata: dict, sidecar: Sidecar) -> ImageProblem | None:
+    """The image's ``pushbroom:`` metadata against the sidecar (render writes both from one camera)."""
+    try:
+        values = {key: json.loads(value) for key, value in metadata.items()}
+    except (TypeError, ValueError):
+        return ImageProblem(image, "metadata", "has pushbroom: metadata that is not JSON")
+    block = sidecar.camera_record.block
+    wanted = {
+        "camera": sidecar.camera_name,
+        "scenario": sidecar.scenario.name,
+        "intrinsics": block["intrinsics"],
+    }
+    for key, value in wanted.items():
+        if key not in values:
+            return ImageProblem(
+                image,
+                f"metadata.{key}",
+                f"has no pushbroom:{key} metadata (render writes it); it is not a panorama render wrote",
+            )
+        if values[key] != value:
+            return ImageProblem(
+                image,
+                f"metadata.{key}",
+                f"is {key} {values[key]!r}'s panorama (its metadata), "
+                f"the sidecar {sidecar.path.name} describes {value!r}",
+            )
+    poses = values.get("column_poses")
+    try:
+        same = np.array_equal(np.asarray(poses, dtype=np.float64), np.asarray(block["trajectory"]["column_poses"]))
+    except (TypeError, ValueError):
+        same = False
+    if not same:
+        return ImageProblem(
+            image,
+            "metadata.column_poses",
+            f"was rendered with other column poses than the sidecar {sidecar.path.name} records",
+        )
+    return None

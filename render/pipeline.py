@@ -4,9 +4,10 @@ For each scenario and each camera (``cam1``, ``cam2``): render the panorama (sin
 slits), write it with OpenImageIO (intrinsics and trajectory in the metadata), then write
 the ground-truth sidecar; the sidecar comes last, so its presence marks a finished camera.
 A camera is up to date, and skipped, when its sidecar reads with the strict reader
-``validate`` uses (:func:`render.load_sidecar`), records the same content (scenario file
-hash, scene hash, ground truth, intrinsics with the size, trajectory, quality) and its image
-is whole and is that camera's (:func:`render.groundtruth.image_problem`). With ``mode=None``
+``validate`` uses (:meth:`core.sidecar.Sidecar.load`), has the content of the sidecar a
+render would write now (:func:`planned_sidecars`, :meth:`core.sidecar.Sidecar.content`:
+scenario file hash, scene hash, ground truth, intrinsics with the size, trajectory, quality)
+and its image is whole and is that camera's (:func:`render.images.image_problem`). With ``mode=None``
 a render in either mode is up to date; an explicit mode that differs from the one on disk
 re-renders (``force`` always re-renders).
 Before rendering, temporary files that killed runs left in the output folders are removed.
@@ -16,21 +17,20 @@ One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second o
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import scenes
-from core.sidecar import Sidecar
+from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar, SidecarError
 from pushbroom import PushbroomCamera
 from pushbroom._checks import whole
 from scenes.scenario import name_problem
 
 from . import dense as dense_truth
-from . import groundtruth, images, locks, modes, povray, sandbox, single_pass, tempfiles
+from . import images, locks, modes, povray, sandbox, single_pass, tempfiles
 from .adapters import CameraRender, Quality
 
 logger = logging.getLogger(__package__)
@@ -43,150 +43,104 @@ def _scenario_sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _canonical(value):
-    """``value`` as it reads back from JSON (tuples become lists, numpy scalars plain)."""
-    return json.loads(json.dumps(value, sort_keys=True, default=float))
-
-
-def supersample_factor(antialias: bool, supersample: int) -> int:
-    """Sub-pixels per pixel side: ``supersample`` when antialiasing, else 1 (docs/render.md, :attr:`Quality.n`)."""
-    return Quality(antialias, supersample).n
-
-
-def _quality(antialias: bool, supersample, sampling: str = "uniform", threshold=None) -> dict:
-    """The quality part of :func:`_content`; adaptive sampling adds its method and threshold."""
-    quality = {"antialias": bool(antialias), "supersample": supersample}
-    if antialias and sampling == "adaptive":
-        quality.update(sampling="adaptive", adaptive_threshold=float(threshold))
-    return quality
-
-
-def _content(
-    scenario_sha: str,
-    scene_sha: str,
-    camera,
-    spec,
-    antialias: bool,
-    supersample: int,
-    features=(),
-    not_seen=(),
-    sampling: str = "uniform",
-    threshold: float | None = None,
-) -> dict:
-    """What makes a camera's render what it is, as its sidecar records it (mode aside).
-
-    The ground truth (``features`` with their observations, ``not_seen``) is part of it, so a
-    sidecar whose truth was changed after rendering is not up to date.
-    """
-    return _canonical(
-        {
-            "scenario": scenario_sha,
-            "scene": scene_sha,
-            "features": groundtruth.features_block(camera, features),
-            "not_seen": [int(i) for i in not_seen],
-            "intrinsics": {
-                "f": float(camera.f),
-                "p_v": float(camera.p_v),
-                "height": int(camera.height),
-                "width": int(camera.width),
-            },
-            "camera": spec,
-            "quality": _quality(antialias, int(supersample), sampling, threshold),
-        }
-    )
-
-
-def recorded_content(truth: groundtruth.GroundTruth) -> tuple[str, dict]:
-    """``(mode, content)`` a loaded sidecar records, comparable with :func:`_content`."""
-    data = truth.data
-    settings = data["render"]
-    antialias = bool(settings["antialias"])
-    # Sidecars from before supersampling (POV-Ray's own +AM2 antialiasing) have no
-    # "supersample" field: stale when antialiased, equivalent when not.
-    supersample = settings.get("supersample", None if antialias else 1)
-    return settings["mode"], _canonical(
-        {
-            "scenario": data["scenario"]["sha256"],
-            "scene": data["scene"]["sha256"],
-            "features": data["features"],
-            "not_seen": data.get("not_seen", []),
-            "intrinsics": data["camera"]["intrinsics"],
-            "camera": data["camera"]["spec"],
-            "quality": _quality(
-                antialias, supersample, settings.get("sampling", "uniform"), settings.get("adaptive_threshold")
-            ),
-        }
-    )
-
-
-def rendered_mode(sidecar: Path, image: Path, content: dict) -> tuple[str | None, str]:
-    """``(mode, "")`` of the finished render on disk when it has this ``content``, else ``(None, why)``.
-
-    Finished means what ``validate`` accepts, decided by the same reader: the sidecar reads
-    with :func:`render.load_sidecar` (strict), records this content in a known mode, and its
-    image passes :func:`render.groundtruth.image_problem` (whole, undamaged, the recorded
-    size, the same camera in its metadata).
-    """
-    if not sidecar.exists():
-        return None, "not rendered yet"
-    try:
-        truth = groundtruth.load_sidecar(sidecar)
-    except groundtruth.SidecarError as error:
-        return None, f"the sidecar cannot be used ({error})"
-    mode, on_disk = recorded_content(truth)
-    if mode not in MODES:
-        return None, f"the sidecar {sidecar} is of another mode ({mode!r})"
-    if on_disk != content:
-        changed = [name for name in content if on_disk.get(name) != content[name]]
-        return None, f"the {', '.join(changed)} changed since {sidecar} was written"
-    if Path(truth.image) != Path(image):
-        return None, f"the sidecar {sidecar} names the image {truth.image.name}, not {Path(image).name}"
-    problem = groundtruth.image_problem(truth)
-    if problem is not None:
-        return None, str(problem)
-    return mode, ""
-
-
-def stale_cameras(path: str | Path, out: str | Path, scenario: scenes.Scenario) -> dict[str, str]:
-    """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
-
-    Up to date is what :func:`render_scenario` skips (in either mode): used by
-    ``validate --no-render`` to refuse a render made from another version of the scenario.
-    ``path`` is the scenario file (``scenario.path``).
-    """
-    verdicts = _verdicts(
-        path, scenario_folder(out, scenario), scenario, scenes.scene_text(scenario.scene), _suffix(scenario)
-    )
-    return {cam_name: why for cam_name, (found, why) in verdicts.items() if found is None}
-
-
 def _suffix(scenario) -> str:
     """The panoramas' file suffix: ``exr`` or ``png`` (``[render] image_format``)."""
     return "exr" if scenario.render.image_format == "exr" else "png"
 
 
-def _verdicts(path, out_dir: Path, scenario, scene_text: str, suffix: str) -> dict:
-    """``{camera: rendered_mode(...)}``: each camera's render on disk against the content it should have."""
+def quality_of(scenario: scenes.Scenario, threads: int | None = None) -> Quality:
+    """The :class:`Quality` of ``scenario``'s ``[render]`` table (``threads``: ``+WT<n>``, None: every core)."""
     settings = scenario.render
-    scene_sha = groundtruth.sha256_text(scene_text)
-    scenario_sha = _scenario_sha256(path)
-    n = supersample_factor(settings.antialias, settings.supersample)
-    verdicts = {}
-    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
-        content = _content(
-            scenario_sha,
-            scene_sha,
-            camera,
-            spec,
-            settings.antialias,
-            n,
-            scenario.scene.features,
-            scenario.not_seen.get(cam_name, ()),
-            settings.sampling,
-            settings.adaptive_threshold,
+    return Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold, threads)
+
+
+def planned_sidecars(
+    scenario: scenes.Scenario, scene_text: str | None = None, mode: str | None = None, quality: Quality | None = None
+) -> dict[str, Sidecar]:
+    """``{camera: Sidecar}``: the sidecar a render of each camera of ``scenario`` writes, before rendering.
+
+    Everything but how the render went (``render`` holds ``quality.settings(mode)``, ``povray``
+    is None): the ground truth (observations computed here), the scenario's and the scene's
+    hashes, the camera record, the image record. Its :meth:`Sidecar.content` is what a render
+    on disk is compared with; the render fills in the rest. By default the scene text, mode
+    and quality are the scenario's own.
+    """
+    scene_text = scenes.scene_text(scenario.scene) if scene_text is None else scene_text
+    quality = quality_of(scenario) if quality is None else quality
+    path = Path(scenario.path)
+    reference = ScenarioRef(name=scenario.name, file=str(path), sha256=_scenario_sha256(path), width=scenario.width)
+    scene = SceneRecord.of(scene_text, "scene.pov")
+    suffix = _suffix(scenario)
+    bits = 16 if suffix == "exr" or scenario.render.antialias else 8
+    settings = RenderRecord.of(quality.settings(mode or scenario.render.mode))
+    return {
+        name: Sidecar.build(
+            scenario=reference,
+            camera_name=name,
+            camera=camera,
+            camera_spec=spec,
+            features=scenario.scene.features,
+            image=ImageRecord(
+                file=f"{name}.{suffix}",
+                format=suffix,
+                width=camera.width,
+                height=camera.height,
+                bits=bits,
+                encoding="linear half float" if suffix == "exr" else "sRGB",
+            ),
+            render=settings,
+            povray=None,
+            scene=scene,
+            not_seen=scenario.not_seen.get(name, ()),
         )
-        verdicts[cam_name] = rendered_mode(out_dir / f"{cam_name}.json", out_dir / f"{cam_name}.{suffix}", content)
-    return verdicts
+        for name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True)
+    }
+
+
+def rendered_mode(planned: Sidecar, path: Path) -> tuple[str | None, str]:
+    """``(mode, "")`` of the finished render whose sidecar is ``path`` when it is ``planned``'s, else ``(None, why)``.
+
+    Finished means what ``validate`` accepts, decided by the same reader: the sidecar reads
+    with :meth:`core.sidecar.Sidecar.load` (strict), has ``planned``'s :meth:`Sidecar.content`
+    in a known mode, names ``planned``'s image, and that image passes
+    :func:`render.images.image_problem` (whole, undamaged, the recorded size, the same
+    camera in its metadata).
+    """
+    path = Path(path)
+    if not path.exists():
+        return None, "not rendered yet"
+    try:
+        found = Sidecar.load(path)
+    except SidecarError as error:
+        return None, f"the sidecar cannot be used ({error})"
+    mode = found.render.mode
+    if mode not in MODES:
+        return None, f"the sidecar {path} is of another mode ({mode!r})"
+    content, on_disk = planned.content(), found.content()
+    if on_disk != content:
+        changed = [name for name in content if on_disk.get(name) != content[name]]
+        return None, f"the {', '.join(changed)} changed since {path} was written"
+    if found.image_record.file != planned.image_record.file:
+        return None, f"the sidecar {path} names the image {found.image_record.file}, not {planned.image_record.file}"
+    problem = images.image_problem(found)
+    if problem is not None:
+        return None, str(problem)
+    return mode, ""
+
+
+def _verdicts(out_dir: Path, planned: dict[str, Sidecar]) -> dict[str, tuple[str | None, str]]:
+    """``{camera: rendered_mode(...)}``: each camera's render on disk against the sidecar it should have."""
+    return {name: rendered_mode(sidecar, out_dir / f"{name}.json") for name, sidecar in planned.items()}
+
+
+def stale_cameras(out: str | Path, scenario: scenes.Scenario) -> dict[str, str]:
+    """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
+
+    Up to date is what :func:`render_scenario` skips (in either mode): used by
+    ``validate --no-render`` to refuse a render made from another version of the scenario.
+    """
+    verdicts = _verdicts(scenario_folder(out, scenario), planned_sidecars(scenario))
+    return {name: why for name, (found, why) in verdicts.items() if found is None}
 
 
 def remove_stale_temporaries(folders: Iterable[Path]) -> int:
@@ -227,7 +181,7 @@ class RenderedCamera:
     ----------
     name : str        ``cam1`` or ``cam2``
     image : Path      the panorama (``<name>.png`` or ``.exr``)
-    sidecar : Path    the ground-truth sidecar ``<name>.json`` (:func:`render.load_sidecar`)
+    sidecar : Path    the ground-truth sidecar ``<name>.json`` (:meth:`core.sidecar.Sidecar.load`)
     rendered : bool   whether this call rendered it (False: it was up to date, or :func:`outputs`)
     """
 
@@ -427,10 +381,10 @@ def _render_locked(
         for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
             logger.info(f"removed the scratch folder {folder} of process {pid}, which is not running")
     scene_text = scenes.scene_text(scenario.scene)
-    scenario_sha = _scenario_sha256(path)
-    bits = 16 if settings.antialias else 8
+    quality = quality_of(scenario, threads)
+    planned = planned_sidecars(scenario, scene_text, settings.mode, quality)
     on_disk, stale = {}, {}
-    verdicts = {} if force else _verdicts(path, out_dir, scenario, scene_text, suffix)
+    verdicts = {} if force else _verdicts(out_dir, planned)
     for cam_name, (found, why) in verdicts.items():
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found
@@ -440,11 +394,10 @@ def _render_locked(
             stale[cam_name] = why
     # Missing cameras render in the requested mode, else in the mode of a camera on disk.
     render_mode = mode or next(iter(on_disk.values()), None) or settings.mode
-    quality = Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold, threads)
     rendered = []
     executable, box, adapter = None, None, None
-    for cam_name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
-        image_path = out_dir / f"{cam_name}.{suffix}"
+    for cam_name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
+        image_path = out_dir / planned[cam_name].image_record.file
         sidecar_path = out_dir / f"{cam_name}.json"
         if cam_name in on_disk:
             logger.info(
@@ -466,41 +419,17 @@ def _render_locked(
             scene_text, camera, workdir, quality, label=f"{out_dir.name}/{cam_name}", rerender=force
         )
         seconds = time.monotonic() - start
-        sidecar = Sidecar.build(
-            scenario={"name": scenario.name, "file": str(path), "sha256": scenario_sha, "width": scenario.width},
-            camera_name=cam_name,
-            camera=camera,
-            camera_spec=spec,
-            features=scenario.scene.features,
-            image={
-                "file": image_path.name,
-                "format": suffix,
-                "bits": 16 if suffix == "exr" else bits,
-                "encoding": "linear half float" if suffix == "exr" else "sRGB",
-                "width": camera.width,
-                "height": camera.height,
-            },
-            render={**result.settings, "seconds": round(seconds, 3), **sandbox.record(box)},
-            povray={
-                "version": povray.povray_version(executable),
-                "executable": executable,
-                "command_line": result.argv,
-                "working_directory": str(workdir),
-            },
-            scene_text=scene_text,
-            scene_file="scene.pov",
-            not_seen=scenario.not_seen.get(cam_name, ()),
+        sidecar = replace(
+            planned[cam_name],
+            render=RenderRecord.of({**result.settings, "seconds": round(seconds, 3), **sandbox.record(box)}),
+            povray=PovrayRecord(
+                version=povray.povray_version(executable),
+                executable=executable,
+                command_line=result.argv,
+                working_directory=str(workdir),
+            ),
         )
-        block = sidecar.camera_record.block  # the image's metadata repeats the sidecar's camera record
-        metadata = {
-            "camera": cam_name,
-            "scenario": scenario.name,
-            "intrinsics": block["intrinsics"],
-            "trajectory_spec": spec.get("trajectory") if spec else None,
-            "column_poses": block["trajectory"]["column_poses"],
-            "pose_fields": block["trajectory"]["pose_fields"],
-        }
-        images.write_image(image_path, result.image, metadata, bits=bits)
+        images.write_image(image_path, result.image, images.metadata(sidecar), bits=16 if settings.antialias else 8)
         sidecar.save(sidecar_path)  # last: a sidecar on disk means its image is finished
         adapter.finish(workdir)
         logger.info(

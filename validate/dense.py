@@ -131,7 +131,7 @@ def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarra
             text = (data.get("scene") or {}).get("text", "")
             lights = np.array([[float(c) for c in m.split(",")] for m in _LIGHT.findall(text)]).reshape(-1, 3)
             glossy = glossy_objects(text)
-    from render import load_sidecar
+    from core.sidecar import Sidecar
 
     table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist(), strict=True))
     return DenseData(
@@ -141,7 +141,7 @@ def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarra
         lights,
         Path(sidecars[0]).parent,
         frozenset(int(table[name]) for name in glossy if name in table),
-        tuple(load_sidecar(path).camera for path in sidecars),
+        tuple(Sidecar.load(path).camera for path in sidecars),
     )
 
 

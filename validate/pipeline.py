@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from core.sidecar import Sidecar
 from pushbroom import POSE_FIELDS
 
 from .checks import Pair, check_pair
@@ -64,15 +65,14 @@ def load_pair(
 
     Raises
     ------
-    render.SidecarError
+    core.sidecar.SidecarError
         A sidecar is missing or malformed (the message names the file and the field).
     ValidationInputError, validate.images.ImageError
         The sidecars disagree about the features, or an image is missing or of the wrong size.
     """
-    import render
-    from render.groundtruth import image_problem
+    from render.images import image_problem
 
-    truths = [render.load_sidecar(path) for path in sidecars]
+    truths = [Sidecar.load(path) for path in sidecars]
     for gt in truths:  # the reader render's up-to-date check uses: whole image, the sidecar's camera
         problem = image_problem(gt)
         if problem is not None:
@@ -131,7 +131,7 @@ def _refuse_stale(path, out, scenario) -> RenderedScenario:
     on_disk = render.outputs(out, scenario)
     if not all(camera.sidecar.exists() for camera in on_disk.cameras):
         return on_disk
-    for name, why in render.pipeline.stale_cameras(path, out, scenario).items():
+    for name, why in render.pipeline.stale_cameras(out, scenario).items():
         raise ValidationInputError(
             f"{on_disk.camera(name).sidecar}: the render is not up to date with {path}: {why}; render it again: "
             f"run validate without --no-render, or python -m render {path} --out {out}"

@@ -12,8 +12,17 @@ import scenes
 from core import CAMERA_NAMES
 from core.features import Feature, Marker
 from core.observations import Observation, ObservedFeature
-from core.sidecar import Sidecar, SidecarError
-from render import groundtruth
+from core.sidecar import (
+    DenseRef,
+    ImageRecord,
+    PovrayRecord,
+    RenderRecord,
+    ScenarioRef,
+    SceneRecord,
+    Sidecar,
+    SidecarError,
+    write_json,
+)
 
 
 def _sidecars(name="fig4a", width=64, height=32):
@@ -21,23 +30,17 @@ def _sidecars(name="fig4a", width=64, height=32):
     text = scenes.scene_text(scenario.scene)
     for cam, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True):
         yield Sidecar.build(
-            scenario={"name": scenario.name, "file": "x.toml", "sha256": "0" * 64, "width": scenario.width},
+            scenario=ScenarioRef(name=scenario.name, file="x.toml", sha256="0" * 64, width=scenario.width),
             camera_name=cam,
             camera=camera,
             camera_spec=spec,
             features=scenario.scene.features,
-            image={
-                "file": f"{cam}.png",
-                "format": "png",
-                "bits": 16,
-                "encoding": "sRGB",
-                "width": camera.width,
-                "height": camera.height,
-            },
-            render={"mode": "single-pass", "antialias": True, "supersample": 3},
-            povray={"version": "none"},
-            scene_text=text,
-            scene_file="scene.pov",
+            image=ImageRecord(
+                file=f"{cam}.png", format="png", bits=16, encoding="sRGB", width=camera.width, height=camera.height
+            ),
+            render=RenderRecord.of({"mode": "single-pass", "antialias": True, "supersample": 3, "bands": 1}),
+            povray=PovrayRecord(version="none"),
+            scene=SceneRecord.of(text, "scene.pov"),
             not_seen=scenario.not_seen.get(cam, ()),
         )
 
@@ -45,7 +48,7 @@ def _sidecars(name="fig4a", width=64, height=32):
 def test_a_saved_sidecar_loads_typed_and_saves_back_byte_for_byte(tmp_path):
     for sidecar in _sidecars():
         path = sidecar.save(tmp_path / f"{sidecar.camera_name}.json")
-        loaded = groundtruth.load_sidecar(path)
+        loaded = Sidecar.load(path)
         assert loaded.camera_name in CAMERA_NAMES and loaded.image == tmp_path / f"{sidecar.camera_name}.png"
         assert all(
             isinstance(f, ObservedFeature) and isinstance(f.feature, Feature) and isinstance(f.marker, Marker)
@@ -61,23 +64,26 @@ def test_a_saved_sidecar_loads_typed_and_saves_back_byte_for_byte(tmp_path):
         np.testing.assert_array_equal(loaded.camera.trajectory.column_poses(), sidecar.camera.trajectory.column_poses())
 
 
-def test_the_wrapper_writes_what_the_object_writes(tmp_path):
+def test_the_dense_reference_round_trips_and_the_content_is_the_truth(tmp_path):
     sidecar = next(_sidecars("polycentric"))
-    data = groundtruth.build_sidecar(
-        scenario=sidecar.scenario,
-        camera_name=sidecar.camera_name,
-        camera=sidecar.camera,
-        camera_spec=sidecar.camera_record.spec,
-        features=[f.feature for f in sidecar.features],
-        image=sidecar.image_record,
-        render=sidecar.render,
-        povray=sidecar.povray,
-        scene_text=sidecar.scene["text"],
-        scene_file="scene.pov",
-        not_seen=sidecar.not_seen,
-    )
-    groundtruth.write_json(tmp_path / "a.json", data)
-    assert (tmp_path / "a.json").read_bytes() == sidecar.save(tmp_path / "b.json").read_bytes()
+    assert sidecar.render.details == {"bands": 1} and sidecar.render.as_dict()["bands"] == 1
+    ref = DenseRef(file="cam1.dense.npz", correspondence="cam1_to_cam2.npz", key="k", exr="cam1.dense.exr", seconds=1.5)
+    path = sidecar.with_dense(ref).save(tmp_path / "cam1.json")
+    assert json.loads(path.read_text())["dense"] == ref.as_dict()
+    loaded = Sidecar.load(path)
+    assert loaded.dense == ref and loaded.with_dense(None).content() == sidecar.content()
+    assert loaded.save(tmp_path / "again.json").read_bytes() == path.read_bytes()
+    data = json.loads(path.read_text())
+    data["features"][0]["observations"][0]["u"] += 0.5  # the truth edited after rendering
+    data["render"]["seconds"] = 99.0  # how long it took is not part of the content
+    path.write_text(json.dumps(data))
+    changed = Sidecar.load(path).content()
+    assert changed != sidecar.content()
+    assert [k for k in changed if changed[k] != sidecar.content()[k]] == ["features"]
+    data["dense"]["seconds"] = "slow"
+    path.write_text(json.dumps(data))
+    with pytest.raises(SidecarError, match=r"cam1\.json: dense\.seconds: expected float, got str"):
+        Sidecar.load(path)
 
 
 def test_a_bad_trajectory_table_or_marker_names_its_field(tmp_path):
@@ -93,13 +99,13 @@ def test_a_bad_trajectory_table_or_marker_names_its_field(tmp_path):
     del data["features"][0]["marker"]["srgb8"]
     path.write_text(json.dumps(data))
     with pytest.raises(SidecarError, match=r"cam1\.json: features\[0\]\.marker\.srgb8: missing"):
-        groundtruth.load_sidecar(path)
+        Sidecar.load(path)
 
 
 def test_column_poses_alone_rebuild_a_sampled_trajectory(tmp_path):
     data = next(_sidecars()).as_dict()
     data["camera"]["trajectory"]["spec"] = None
-    path = groundtruth.write_json(tmp_path / "cam1.json", data)
+    path = write_json(tmp_path / "cam1.json", data)
     loaded = Sidecar.load(path)  # no scenes needed
     assert type(loaded.camera.trajectory).__name__ == "SampledTrajectory"
     np.testing.assert_allclose(

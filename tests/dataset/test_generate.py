@@ -115,7 +115,7 @@ def test_load_gives_arrays_and_pushbroom_cameras(made):
         assert isinstance(cam1, PushbroomCamera) and isinstance(cam2, PushbroomCamera)
         assert cam1.width == WIDTH and cam2.height == HEIGHT
         # the cameras project each feature where the record's correspondences say
-        positions = {f.id: f.position for f in pair.truths[0].features}
+        positions = {f.id: f.position for f in pair.sidecars[0].features}
         for c in pair.record["correspondences"]:
             for camera, u, v in ((cam1, c["u1"], c["v1"]), (cam2, c["u2"], c["v2"])):
                 obs = camera.project(np.asarray(positions[c["id"]])[None])

@@ -24,7 +24,8 @@ import shutil
 
 import pytest
 
-from render import groundtruth, pipeline
+import scenes
+from render import pipeline
 from render.pipeline import rendered_mode
 from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, snapshot, temporaries
 from tests.synthetic_render import write_synthetic_render
@@ -135,7 +136,7 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
     folder = out / "tiny"
     originals = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
     outside = snapshot(tmp_path, exclude=out)
-    contents = {camera: _content(scenario, camera) for camera in ("cam1", "cam2")}
+    planned = pipeline.planned_sidecars(scenes.load_scenario(scenario))
     seen = {0: 0, 1: 0, 2: 0}
     for seed in SIDECAR_SEEDS:
         rng = random.Random(seed)
@@ -150,8 +151,7 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
         else:
             (folder / target).write_bytes(_mutate_bytes(rng, originals[target]))
         skipped = all(
-            rendered_mode(folder / f"{camera}.json", folder / f"{camera}.png", contents[camera])[0] is not None
-            for camera in contents
+            rendered_mode(sidecar, folder / f"{camera}.json")[0] is not None for camera, sidecar in planned.items()
         )
         if skipped and seed % 8:
             # Render would skip it: then validate's reader accepts it too (a refusal is exit 2).
@@ -179,26 +179,6 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
         assert snapshot(tmp_path, exclude=out) == outside, seed
     print("sidecar outcomes (validate exit status: count):", seen)
     assert seen[2] > len(SIDECAR_SEEDS) // 3 and seen[0] + seen[1] > 0, seen  # the mutations did both
-
-
-def _content(scenario_path, camera):
-    """What render's up-to-date check compares a camera's sidecar with (render/pipeline.py)."""
-    import scenes
-
-    scenario = scenes.load_scenario(scenario_path)
-    index = scenario.CAMERA_NAMES.index(camera)
-    text = scenes.scene_text(scenario.scene)
-    n = pipeline.supersample_factor(scenario.render.antialias, scenario.render.supersample)
-    return pipeline._content(
-        pipeline._scenario_sha256(scenario_path),
-        groundtruth.sha256_text(text),
-        scenario.cameras[index],
-        scenario.camera_specs[index],
-        scenario.render.antialias,
-        n,
-        scenario.scene.features,
-        scenario.not_seen[camera],
-    )
 
 
 # --- scenario files ----------------------------------------------------------------------

@@ -15,7 +15,9 @@ import pytest
 
 import render
 import scenes
-from render import groundtruth, pipeline
+from core.observations import finite_or_none
+from core.sidecar import Sidecar, SidecarError, write_json
+from render import pipeline
 from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines, tiny_variant
 from tests.synthetic_render import write_synthetic_render
 from validate.images import ImageError, read_panorama
@@ -42,24 +44,9 @@ def out(synthetic, tmp_path):
     return copy
 
 
-def _content(camera: int = 0):
-    scenario = scenes.load_scenario(TINY)
-    text = scenes.scene_text(scenario.scene)
-    n = pipeline.supersample_factor(scenario.render.antialias, scenario.render.supersample)
-    return pipeline._content(
-        pipeline._scenario_sha256(TINY),
-        groundtruth.sha256_text(text),
-        scenario.cameras[camera],
-        scenario.camera_specs[camera],
-        scenario.render.antialias,
-        n,
-        scenario.scene.features,
-        scenario.not_seen["cam1"],
-    )
-
-
 def _render_verdict(out):
-    return pipeline.rendered_mode(out / "tiny" / "cam1.json", out / "tiny" / "cam1.png", _content())
+    planned = pipeline.planned_sidecars(scenes.load_scenario(TINY))["cam1"]
+    return pipeline.rendered_mode(planned, out / "tiny" / "cam1.json")
 
 
 def _validate_verdict(out):
@@ -124,8 +111,8 @@ def test_a_sidecar_validate_refuses_is_not_up_to_date_for_render(out, capsys, da
     assert mode is None and why
     if message is not None:
         assert _validate_verdict(out) is not None
-        with pytest.raises(render.SidecarError, match=message):
-            render.load_sidecar(sidecar)
+        with pytest.raises(SidecarError, match=message):
+            Sidecar.load(sidecar)
     assert cli_validate([TINY, "--out", out, "--no-render"]) == 2
     assert len(error_lines(capsys.readouterr().err)) == 1
     assert cli_render([TINY, "--out", out]) == 1  # renders again, and finds no POV-Ray
@@ -194,22 +181,22 @@ def test_non_finite_ground_truth_is_refused_naming_file_and_field(out):
     data["features"][0]["observations"][0]["depth"] = 1e999  # JSON's way of writing infinity
     sidecar.write_text(json.dumps(data).replace("Infinity", "1e999"))
     with pytest.raises(
-        render.SidecarError,
+        SidecarError,
         match=r"cam1\.json: features\[0\]\.observations\[0\]\.depth: expected a finite number, got inf",
     ):
-        render.load_sidecar(sidecar)
+        Sidecar.load(sidecar)
     data = json.loads(text)
     data["features"][1]["position"][0] = float("nan")
     sidecar.write_text(json.dumps(data))
-    with pytest.raises(render.SidecarError, match=r"cam1\.json: <json>: not a JSON sidecar \(NaN is not JSON"):
-        render.load_sidecar(sidecar)
+    with pytest.raises(SidecarError, match=r"cam1\.json: <json>: not a JSON sidecar \(NaN is not JSON"):
+        Sidecar.load(sidecar)
 
 
 def test_sidecars_are_written_as_strict_json(tmp_path):
     with pytest.raises(ValueError, match="not JSON compliant"):
-        groundtruth.write_json(tmp_path / "x.json", {"depth": float("inf")})
+        write_json(tmp_path / "x.json", {"depth": float("inf")})
     assert not list(tmp_path.iterdir())
-    assert groundtruth._finite_or_none(np.nan) is None and groundtruth._finite_or_none(2.5) == 2.5
+    assert finite_or_none(np.nan) is None and finite_or_none(2.5) == 2.5
 
 
 def test_a_null_observation_value_is_accepted_only_where_not_visible(out):
@@ -219,11 +206,11 @@ def test_a_null_observation_value_is_accepted_only_where_not_visible(out):
     observation["v"] = None
     sidecar.write_text(json.dumps(data))
     if observation["visible"]:
-        with pytest.raises(render.SidecarError, match=r"observations\[0\]\.v: expected float, got NoneType"):
-            render.load_sidecar(sidecar)
+        with pytest.raises(SidecarError, match=r"observations\[0\]\.v: expected float, got NoneType"):
+            Sidecar.load(sidecar)
     observation["visible"] = False
     sidecar.write_text(json.dumps(data))
-    render.load_sidecar(sidecar)
+    Sidecar.load(sidecar)
 
 
 # --- 11. a stale render -----------------------------------------------------------------

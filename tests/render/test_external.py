@@ -28,6 +28,7 @@ import render
 import render.__main__
 import scenes
 import validate
+from core.sidecar import Sidecar
 from render import povray, sandbox
 from scenes import SCENARIOS_DIR
 from validate.detect import detect_markers
@@ -53,8 +54,8 @@ def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
     assert len(record["features"]) >= 3
-    sidecar = render.load_sidecar(tmp_path / path.stem / "cam1.json")
-    assert sidecar.data["render"]["sandbox"]["confined"] is True
+    sidecar = Sidecar.load(tmp_path / path.stem / "cam1.json")
+    assert sidecar.render.details["sandbox"]["confined"] is True
     assert not list((tmp_path / path.stem).rglob(".sandbox-*")) and not list((tmp_path / path.stem).glob(".dense-*"))
     declared = scenes.load_scenario(path).scene.params["objects"]
     dense_checks = {name for name in record["checks"] if name.startswith("dense_")}
@@ -159,7 +160,7 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
     assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["worst"] == 8
-    sidecar = render.load_sidecar(tmp_path / "out" / path.stem / "cam1.json")
+    sidecar = Sidecar.load(tmp_path / "out" / path.stem / "cam1.json")
     np.testing.assert_array_equal([f.position for f in sidecar.features], positions)  # recorded in the sidecar
 
 
@@ -300,8 +301,8 @@ def test_without_the_sandbox_foreign_scenes_are_refused_unless_asked(tmp_path, m
         assert "bubblewrap (bwrap) is not installed" in message and "--unsafe-no-sandbox" in message
         assert not (tmp_path / "out" / "ballsy" / "cam1.png").exists()
         assert render.__main__.main([str(path), "--out", str(tmp_path / "out"), "--unsafe-no-sandbox"]) == 0
-        sidecar = render.load_sidecar(tmp_path / "out" / "ballsy" / "cam1.json")
-        assert sidecar.data["render"]["sandbox"]["confined"] is False
+        sidecar = Sidecar.load(tmp_path / "out" / "ballsy" / "cam1.json")
+        assert sidecar.render.details["sandbox"]["confined"] is False
     finally:
         sandbox.check_available.cache_clear()
 
@@ -338,7 +339,7 @@ def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(t
         render.render_scenario(path, tmp_path / "out")
     folder = tmp_path / "out" / "ballsy"
     assert (folder / "cam1.png").is_file() and (folder / "cam2.json").is_file()  # the render is kept
-    assert "dense" not in render.load_sidecar(folder / "cam1.json").data
+    assert Sidecar.load(folder / "cam1.json").dense is None
     assert not list(folder.glob("*.dense.*")) and not list(folder.glob("*_to_*.npz"))
     assert not list(folder.rglob(".dense-*")) and not list(folder.rglob(".sandbox-*"))
     assert not list(tmp_path.rglob("escaped.txt")) and (target is None or not target.exists())

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import render
-from render import groundtruth, pipeline, povray
+from core.sidecar import observe
+from render import pipeline, povray
 from render.single_pass import detector_extent
 from render.slits import slit_camera_sdl
 from tests.fixtures_render import ENCODING_SCENE, marker_centroid
@@ -15,8 +16,7 @@ pytestmark = pytest.mark.povray
 
 
 def _visible(camera, features):
-    per_point = groundtruth.observations_of(camera, np.array([f.position for f in features]))
-    return [(f, o) for f, obs in zip(features, per_point, strict=True) for o in obs if o["visible"]]
+    return [(f.feature, o.as_dict()) for f in observe(camera, features) for o in f.visible]
 
 
 def _render_both_modes(work, executable, scenario, antialias: bool):

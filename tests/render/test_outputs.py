@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 import render
-from render import groundtruth, images, pipeline, povray
+from core import sidecar as core_sidecar
+from core.sidecar import Sidecar, SidecarError, observe
+from render import images, pipeline, povray
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -21,11 +23,10 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.mark.povray
 def test_sidecar_round_trip(rendered_tiny):
     for name in ("cam1", "cam2"):
-        truth = render.load_sidecar(rendered_tiny.sidecar(name))
+        truth = Sidecar.load(rendered_tiny.sidecar(name))
         assert truth.camera_name == name and truth.image.is_file()
         assert len(truth.features) == len(rendered_tiny.scenario.scene.features)
-        positions = np.array([f.position for f in truth.features])
-        again = groundtruth.observations_of(truth.camera, positions)
+        again = [[o.as_dict() for o in f.observations] for f in observe(truth.camera, truth.features)]
         for feature, observations in zip(truth.features, again, strict=True):
             assert len(observations) == len(feature.observations)
             for stored, recomputed in zip(feature.observations, observations, strict=True):
@@ -35,19 +36,19 @@ def test_sidecar_round_trip(rendered_tiny):
                 for key in ("visible", "in_front", "on_detector", "in_time"):
                     assert recomputed[key] == stored[key]
         assert sum(len(f.visible) for f in truth.features) >= 3
-        poses = np.array(truth.data["camera"]["trajectory"]["column_poses"])
+        poses = np.array(truth.camera_record.block["trajectory"]["column_poses"])
         np.testing.assert_allclose(truth.camera.trajectory.column_poses(), poses, rtol=0, atol=1e-12)
-        rows = np.array(truth.data["camera"]["trajectory"]["cam_from_world_rows"])
+        rows = np.array(truth.camera_record.block["trajectory"]["cam_from_world_rows"])
         np.testing.assert_allclose(truth.camera.frames(np.arange(truth.camera.width, dtype=float))[0], rows, atol=1e-12)
 
 
 @pytest.mark.povray
 def test_sidecar_records_render_and_scene(rendered_tiny):
     data = json.loads(rendered_tiny.sidecar("cam1").read_text())
-    assert data["format"] == groundtruth.FORMAT and data["version"] == groundtruth.VERSION
+    assert data["format"] == core_sidecar.FORMAT and data["version"] == core_sidecar.VERSION
     scene_file = rendered_tiny.folder / data["scene"]["file"]
     assert scene_file.read_text() == data["scene"]["text"]
-    assert groundtruth.sha256_text(data["scene"]["text"]) == data["scene"]["sha256"]
+    assert core_sidecar.sha256_text(data["scene"]["text"]) == data["scene"]["sha256"]
     assert data["povray"]["version"].startswith("3.7")
     assert any(arg.startswith("+I") for arg in data["povray"]["command_line"])
     assert data["render"]["mode"] == rendered_tiny.scenario.render.mode
@@ -84,8 +85,8 @@ def test_second_run_skips_what_is_on_disk(rendered_tiny, caplog):
 
 
 def test_missing_sidecar_names_the_file(tmp_path):
-    with pytest.raises(render.SidecarError, match=r"nothere\.json.*missing"):
-        render.load_sidecar(tmp_path / "nothere.json")
+    with pytest.raises(SidecarError, match=r"nothere\.json.*missing"):
+        Sidecar.load(tmp_path / "nothere.json")
 
 
 @pytest.mark.povray
@@ -94,16 +95,16 @@ def test_malformed_sidecar_names_the_field(tmp_path, rendered_tiny):
     del data["camera"]["intrinsics"]["f"]
     bad = tmp_path / "cam1.json"
     bad.write_text(json.dumps(data))
-    with pytest.raises(render.SidecarError, match=r"cam1\.json: camera\.intrinsics\.f: missing"):
-        render.load_sidecar(bad)
+    with pytest.raises(SidecarError, match=r"cam1\.json: camera\.intrinsics\.f: missing"):
+        Sidecar.load(bad)
     data = json.loads(rendered_tiny.sidecar("cam1").read_text())
     data["features"][0]["position"] = "here"
     bad.write_text(json.dumps(data))
-    with pytest.raises(render.SidecarError, match=r"features\[0\]\.position: expected list, got str"):
-        render.load_sidecar(bad)
+    with pytest.raises(SidecarError, match=r"features\[0\]\.position: expected list, got str"):
+        Sidecar.load(bad)
     bad.write_text("{ not json")
-    with pytest.raises(render.SidecarError, match=r"cam1\.json: <json>"):
-        render.load_sidecar(bad)
+    with pytest.raises(SidecarError, match=r"cam1\.json: <json>"):
+        Sidecar.load(bad)
 
 
 def test_missing_povray_says_how_to_install():

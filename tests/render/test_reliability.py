@@ -21,6 +21,7 @@ import pytest
 
 import render
 import scenes
+from core.sidecar import Sidecar
 from render import locks, povray, slits
 from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, temporaries, tiny_variant
 
@@ -53,8 +54,8 @@ def test_two_renders_of_one_scenario_into_one_folder_both_succeed(tmp_path, povr
     assert f"is rendering or validating this folder (lock {lock}); waiting for it" in second_out
     assert "tiny/cam1: up to date" in second_out and "tiny/cam2: up to date" in second_out
     for camera in ("cam1", "cam2"):
-        truth = render.load_sidecar(out / "tiny" / f"{camera}.json")
-        assert render.groundtruth.image_problem(truth) is None
+        truth = Sidecar.load(out / "tiny" / f"{camera}.json")
+        assert render.images.image_problem(truth) is None
     assert not temporaries(out) and not (out / "tiny" / "bands").exists()
 
 
@@ -182,8 +183,8 @@ def test_a_damaged_finished_slit_is_rendered_again_alone(tmp_path, povray_execut
     err = caplog.text  # the render logger's messages (tests/render/conftest.py)
     assert f"the finished slit {workdir / 'col00005.png'} is damaged (the file is empty); rendering it again" in err
     assert f"the finished slit {workdir / 'col00011.png'} is damaged (the PNG is corrupt" in err
-    truth = render.load_sidecar(written.camera("cam1").sidecar)
-    assert truth.data["render"]["slits_rendered"] == 2 and truth.data["render"]["slits_reused"] == 24
+    truth = Sidecar.load(written.camera("cam1").sidecar)
+    assert truth.render.details["slits_rendered"] == 2 and truth.render.details["slits_reused"] == 24
     np.testing.assert_array_equal(render.read_image(folder / "cam1.png")[0], good)
     after = {p.name: p.stat().st_mtime_ns for p in workdir.glob("col*.png")}
     assert {name for name in after if after[name] != before[name]} == {"col00005.png", "col00011.png"}
@@ -197,7 +198,7 @@ def test_force_re_renders_slits_without_deleting_other_files(tmp_path, povray_ex
     (workdir / "notes.txt").write_text("mine")
     render.render_scenario(scenario, tmp_path, mode="slits", force=True)
     assert (workdir / "notes.txt").read_text() == "mine"
-    assert render.load_sidecar(written.camera("cam1").sidecar).data["render"]["slits_rendered"] == 8
+    assert Sidecar.load(written.camera("cam1").sidecar).render.details["slits_rendered"] == 8
 
 
 @pytest.mark.povray

@@ -133,17 +133,17 @@ pytest_povray = pytest.mark.povray
 @pytest_povray
 def test_adaptive_matches_uniform_3x3(fig4a_small):
     """The issue's quality bar: >= 99.5% of pixels within 2/255, marker centroids within 0.02 px."""
-    from render import groundtruth
+    from core.sidecar import observe
 
     scenario, camera, rendered = fig4a_small
     uniform, adaptive_image = rendered["uniform"].image, rendered["adaptive"].image
     difference = np.abs(uniform.astype(float) - adaptive_image).max(-1) / 257.0
     assert np.mean(difference <= 2.0) >= 0.995
     assert np.std(uniform) > 1000
-    per_point = groundtruth.observations_of(camera, np.array([f.position for f in scenario.scene.features]))
     checked = 0
-    for feature, observations in zip(scenario.scene.features, per_point, strict=True):
-        for obs in observations:
+    for observed in observe(camera, scenario.scene.features):
+        feature = observed.feature
+        for obs in (o.as_dict() for o in observed.observations):
             if obs["visible"]:
                 a = marker_centroid(uniform, feature.marker.rgb, obs["u"], obs["v"])
                 b = marker_centroid(adaptive_image, feature.marker.rgb, obs["u"], obs["v"])

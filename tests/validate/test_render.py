@@ -13,8 +13,8 @@ import shutil
 import numpy as np
 import pytest
 
-import render
 import validate
+from core.sidecar import SidecarError
 from validate import golden
 from validate.__main__ import main as cli
 from validate.checks import check_pair, perturbed_camera
@@ -181,7 +181,7 @@ def _copy_render(ci_run, tmp_path):
 def test_a_missing_sidecar_is_a_clear_error_naming_the_file(ci_run, tmp_path, capsys):
     copy = _copy_render(ci_run, tmp_path)
     (copy / "fig4b" / "cam2.json").unlink()
-    with pytest.raises(render.SidecarError, match=r"fig4b/cam2\.json.*missing"):
+    with pytest.raises(SidecarError, match=r"fig4b/cam2\.json.*missing"):
         load_pair([copy / "fig4b" / "cam1.json", copy / "fig4b" / "cam2.json"])
     code = cli([str(golden.SCENARIOS[1]), "--out", str(copy), "--no-render"])
     assert code == 2
@@ -192,12 +192,12 @@ def test_a_malformed_sidecar_is_a_clear_error_naming_the_file_and_field(ci_run, 
     copy = _copy_render(ci_run, tmp_path)
     sidecar = copy / "fig4b" / "cam1.json"
     sidecar.write_text("{ not json")
-    with pytest.raises(render.SidecarError, match=r"fig4b/cam1\.json"):
+    with pytest.raises(SidecarError, match=r"fig4b/cam1\.json"):
         load_pair([sidecar, copy / "fig4b" / "cam2.json"])
     data = json.loads((copy / "fig4b" / "cam2.json").read_text())
     del data["features"][0]["observations"][0]["u"]
     sidecar.write_text(json.dumps(data))
-    with pytest.raises(render.SidecarError, match=r"cam1\.json: features\[0\]\.observations\[0\]\.u: missing"):
+    with pytest.raises(SidecarError, match=r"cam1\.json: features\[0\]\.observations\[0\]\.u: missing"):
         load_pair([sidecar, copy / "fig4b" / "cam2.json"])
 
 
