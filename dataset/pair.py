@@ -341,7 +341,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         if config.dense:
             from validate.dense import validate_dense
 
-            validate_dense(pair, sidecars, images, record, work / "dense-figure.png")
+            validate_dense(pair, scenario.scene, images, record, work / "dense-figure.png")
             record["dense_figure"] = "dense-figure.png"
         record.update(
             figure="figure.png",

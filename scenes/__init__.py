@@ -15,7 +15,16 @@ from . import markers
 from .markers import PALETTE, Marker
 from .scenario import load_scenario, load_scenarios
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec
-from .text import GENERATORS, SceneObject, environment_text, markers_text, scene_objects, scene_text
+from .text import (
+    GENERATORS,
+    SceneObject,
+    environment_text,
+    has_object_table,
+    markers_text,
+    scene_lights,
+    scene_objects,
+    scene_text,
+)
 from .visibility import sighting
 
 SCENARIOS_DIR = _Path(__file__).parent / "scenarios"
@@ -32,10 +41,12 @@ __all__ = [
     "ScenarioError",
     "SceneSpec",
     "environment_text",
+    "has_object_table",
     "load_scenario",
     "load_scenarios",
     "markers",
     "markers_text",
+    "scene_lights",
     "scene_objects",
     "scene_text",
     "sighting",

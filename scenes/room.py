@@ -21,6 +21,7 @@ import math
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -221,9 +222,12 @@ def colour(rgb: Sequence[float]) -> str:
     return "rgb " + _v(rgb)
 
 
+#: The highlight (POV-Ray ``specular``) of each texture that has one; the others are matte.
+SPECULAR = MappingProxyType({"floor": 0.15, "wood_light": 0.1, "wood_dark": 0.1, "marble": 0.3, "granite": 0.2})
+
 _TEXTURES = {
     "floor": f"""texture {{ pigment {{ checker {colour((0.58, 0.55, 0.50))} {colour((0.20, 0.19, 0.18))} scale 0.5 }}
-    finish {{ ambient 0.12 diffuse 0.75 specular 0.15 roughness 0.02 }} }}""",
+    finish {{ ambient 0.12 diffuse 0.75 specular {SPECULAR["floor"]:g} roughness 0.02 }} }}""",
     "brick": f"""texture {{ pigment {{ brick {colour((0.62, 0.60, 0.56))} {colour((0.44, 0.34, 0.30))}
       brick_size <0.5, 0.2, 0.3> mortar 0.035 }}
     normal {{ granite 0.15 scale 0.2 }} finish {{ ambient 0.12 diffuse 0.75 }} }}""",
@@ -233,18 +237,18 @@ _TEXTURES = {
     finish {{ ambient 0.2 diffuse 0.7 }} }}""",
     "wood_light": f"""texture {{ pigment {{ wood turbulence 0.08 color_map {{ [0 {colour((0.56, 0.47, 0.38))}]
       [0.6 {colour((0.46, 0.38, 0.31))}] [1 {colour((0.36, 0.30, 0.25))}] }} scale 0.06 rotate <80, 10, 0> }}
-    finish {{ ambient 0.12 diffuse 0.75 specular 0.1 }} }}""",
+    finish {{ ambient 0.12 diffuse 0.75 specular {SPECULAR["wood_light"]:g} }} }}""",
     "wood_dark": f"""texture {{ pigment {{ wood turbulence 0.1 color_map {{ [0 {colour((0.40, 0.34, 0.28))}]
       [0.5 {colour((0.30, 0.25, 0.21))}] [1 {colour((0.22, 0.19, 0.16))}] }} scale 0.05 rotate <5, 80, 0> }}
-    finish {{ ambient 0.12 diffuse 0.75 specular 0.1 }} }}""",
+    finish {{ ambient 0.12 diffuse 0.75 specular {SPECULAR["wood_dark"]:g} }} }}""",
     "checker_box": f"""texture {{ pigment {{ checker {colour((0.75, 0.74, 0.70))} {colour((0.30, 0.32, 0.36))} scale 0.12 }}
     finish {{ ambient 0.12 diffuse 0.75 }} }}""",
     "marble": f"""texture {{ pigment {{ marble turbulence 0.9 color_map {{ [0 {colour((0.80, 0.79, 0.76))}]
       [0.7 {colour((0.66, 0.65, 0.63))}] [1 {colour((0.25, 0.25, 0.27))}] }} scale 0.35 }}
-    finish {{ ambient 0.12 diffuse 0.7 specular 0.3 roughness 0.01 }} }}""",
+    finish {{ ambient 0.12 diffuse 0.7 specular {SPECULAR["marble"]:g} roughness 0.01 }} }}""",
     "granite": f"""texture {{ pigment {{ granite color_map {{ [0 {colour((0.62, 0.60, 0.58))}] [0.4 {colour((0.42, 0.40, 0.40))}]
       [0.7 {colour((0.50, 0.44, 0.42))}] [1 {colour((0.12, 0.12, 0.13))}] }} scale 0.5 }}
-    finish {{ ambient 0.12 diffuse 0.75 specular 0.2 }} }}""",
+    finish {{ ambient 0.12 diffuse 0.75 specular {SPECULAR["granite"]:g} }} }}""",
     "agate": f"""texture {{ pigment {{ agate agate_turb 0.6 color_map {{ [0 {colour((0.70, 0.68, 0.62))}]
       [0.5 {colour((0.48, 0.50, 0.52))}] [1 {colour((0.28, 0.28, 0.30))}] }} scale 0.4 }}
     finish {{ ambient 0.12 diffuse 0.75 }} }}""",
@@ -274,17 +278,12 @@ def environment_text(seed: int, params: dict) -> str:
     (ex0, ex1), (ez0, ez1) = params["extent_x"], params["extent_z"]
     floor, ceiling = params["floor_y"], params["ceiling_y"]
     t = 0.2  # wall thickness
-    width_x = ex1 - ex0
-    lights = [
-        (ex0 + 0.3 * width_x, ceiling + 0.4, ez0 + 0.55 * (ez1 - ez0)),
-        (ex0 + 0.7 * width_x, ceiling + 0.4, ez0 + 0.25 * (ez1 - ez0)),
-    ]
     parts = [
         f"// room generator, seed {seed} (scenes/room.py); world +Y is down (CONVENTIONS.md)",
         "global_settings { assumed_gamma 1.0 max_trace_level 5 ambient_light rgb <1, 1, 1> }",
         "background { rgb <0, 0, 0> }",
     ]
-    for n, light in enumerate(lights):
+    for n, light in enumerate(lights(params)):
         parts.append(
             f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}"
         )
@@ -299,6 +298,18 @@ def environment_text(seed: int, params: dict) -> str:
     bodies += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
     parts += [declared(name, body) for (name, _), body in zip(objects(seed, params), bodies, strict=True)]
     return "\n".join(parts) + "\n"
+
+
+def lights(params: dict) -> tuple[tuple[float, float, float], ...]:
+    """The point lights' positions, world metres, as the SDL writes them (6 significant digits)."""
+    (ex0, ex1), (ez0, ez1) = params["extent_x"], params["extent_z"]
+    ceiling = params["ceiling_y"]
+    width_x = ex1 - ex0
+    exact = [
+        (ex0 + 0.3 * width_x, ceiling + 0.4, ez0 + 0.55 * (ez1 - ez0)),
+        (ex0 + 0.7 * width_x, ceiling + 0.4, ez0 + 0.25 * (ez1 - ez0)),
+    ]
+    return tuple(tuple(float(f"{float(c):.6g}") for c in light) for light in exact)
 
 
 def declared(identifier: str, body: str) -> str:
@@ -327,6 +338,17 @@ def objects(seed: int, params: dict) -> tuple[tuple[str, str], ...]:
     out += [(f"Room_prop_{n + 1}", f"prop {n + 1} ({p.kind}, {p.texture})") for n, p in enumerate(props(seed, params))]
     out += [(f"Room_panel_{n + 1}", f"wall panel {n + 1}") for n in range(len(panels(seed, params)))]
     return tuple(out)
+
+
+#: The texture of each of :data:`ROOM_OBJECTS` (in order).
+ROOM_TEXTURES = ("floor", "tiles", "brick", "plaster", "brick", "brick")
+
+
+def glossy(seed: int, params: dict) -> frozenset[str]:
+    """Identifiers of the named objects (:func:`objects`) whose texture has a highlight (:data:`SPECULAR`)."""
+    textures = list(ROOM_TEXTURES) + [p.texture for p in props(seed, params) + panels(seed, params)]
+    names = [name for name, _ in objects(seed, params)]
+    return frozenset(name for name, texture in zip(names, textures, strict=True) if SPECULAR.get(texture, 0) > 0)
 
 
 def occluders(seed: int, params: dict) -> tuple[Prop, ...]:

@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import MappingProxyType
 
+import numpy as np
+
 from . import external, room
 from .spec import SceneSpec
 
@@ -29,11 +31,16 @@ GENERATORS = MappingProxyType({"room": room})
 
 @dataclass(frozen=True)
 class SceneObject:
-    """One named object of the scene text: SDL ``identifier``, object ``id``, ``description``."""
+    """One named object of the scene text: SDL ``identifier``, object ``id``, ``description``.
+
+    ``glossy``: its finish has a highlight (``specular`` > 0), so its colour depends on the
+    view direction near the mirror direction of a light (the dense photometric check).
+    """
 
     identifier: str
     id: int
     description: str
+    glossy: bool = False
 
 
 def marker_sdl(feature) -> str:
@@ -81,14 +88,38 @@ def scene_objects(scene: SceneSpec) -> tuple[SceneObject, ...]:
 
     A marker's id is its feature's id; environment object ``n`` (0-based) has id ``-(n + 1)``.
     """
+    glossy = frozenset()
     if scene.generator == external.GENERATOR:  # the objects a scene file declares ([scene] objects)
         environment = external.scene_objects(scene)
     else:
-        named = getattr(_generator(scene), "objects", None)  # a generator may not name its objects
+        generator = _generator(scene)
+        named = getattr(generator, "objects", None)  # a generator may not name its objects
         environment = named(scene.seed, dict(scene.params)) if named else ()
-    out = [SceneObject(name, -(n + 1), description) for n, (name, description) in enumerate(environment)]
+        if hasattr(generator, "glossy"):
+            glossy = generator.glossy(scene.seed, dict(scene.params))
+    out = [
+        SceneObject(name, -(n + 1), description, name in glossy) for n, (name, description) in enumerate(environment)
+    ]
     out += [SceneObject(marker_identifier(f), int(f.id), f"marker of feature {f.id} {f.name}") for f in scene.features]
     return tuple(out)
+
+
+def scene_lights(scene: SceneSpec) -> np.ndarray:
+    """``(N, 3)`` world metres: the point lights of :func:`scene_text` as POV-Ray reads them.
+
+    A scene file of the user's (``[scene] file``) has no lights the project knows: ``(0, 3)``.
+    """
+    lights = ()
+    if scene.generator != external.GENERATOR:
+        generator = _generator(scene)
+        if hasattr(generator, "lights"):
+            lights = generator.lights(dict(scene.params))
+    return np.array(lights, dtype=np.float64).reshape(-1, 3)
+
+
+def has_object_table(scene: SceneSpec) -> bool:
+    """Whether :func:`scene_text` ends with the object table (it names environment objects): dense truth exists."""
+    return any(o.id < 0 for o in scene_objects(scene))
 
 
 def object_table_text(scene: SceneSpec) -> str:

@@ -33,6 +33,7 @@ import numpy as np
 from core import CAMERA_NAMES
 from core.features import Feature
 from core.observations import Observation
+from core.sidecar import Sidecar
 from pushbroom import PushbroomCamera, Trajectory
 from pushbroom.epipolar import distance_to_curve
 from pushbroom.structure import structure_from_correspondence
@@ -94,6 +95,7 @@ class Pair:
                                    :class:`core.observations.Observation` (the sidecar's)
     detections : (list, list)      per camera: every Detection in that panorama
     not_seen : (set, set)          per camera: ids the scenario declares not seen
+    sidecars : (Sidecar, Sidecar)  the loaded sidecars (``validate.load_pair``; empty for a pair built in code)
 
     Image sizes are the cameras': ``(camera.height, camera.width)``.
     """
@@ -104,6 +106,7 @@ class Pair:
     truth: tuple[dict[int, tuple[Observation, ...]], dict[int, tuple[Observation, ...]]]
     detections: tuple[list[Detection], list[Detection]]
     not_seen: tuple[frozenset, frozenset] = (frozenset(), frozenset())
+    sidecars: tuple[Sidecar, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -17,9 +17,9 @@ For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense f
    and compared with image ``a``'s pixel. Judged: visible correspondences on the environment
    (not a marker, not nothing), the 3 x 3 neighbourhood in ``a`` and the 4 x 4 bilinear and
    gradient support in ``b`` all on the same object (no object boundary), and on a glossy
-   object (its finish in the scene text has ``specular`` or ``phong``) no possible highlight
+   object (its finish has a highlight: :attr:`scenes.SceneObject.glossy`) no possible highlight
    (the half vector of a light and either view within ``highlight_angle_rad`` of the
-   normal; lights read from the scene text). Reported: the
+   normal; the lights of :func:`scenes.scene_lights`). Reported: the
    median ``|r|`` and the fraction within ``photometric_tolerance``, and the misalignment:
    the affine field by which image ``b`` must be moved to match image ``a`` at the judged
    pixels (:func:`misalignment_field`, robust Gauss-Newton), its largest value over the
@@ -36,8 +36,6 @@ Thresholds: ``validate.thresholds.DenseThresholds``; fields: docs/validate.md, "
 
 from __future__ import annotations
 
-import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -55,7 +53,9 @@ if TYPE_CHECKING:
 
     from numpy.typing import ArrayLike
 
+    from core.sidecar import Sidecar
     from pushbroom import PushbroomCamera
+    from scenes import SceneSpec
     from validate.checks import Pair
     from validate.detect import Detection
 
@@ -64,18 +64,6 @@ if TYPE_CHECKING:
 CHECK_NAMES = ("dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers")
 #: Rec. 709 luminance weights of linear RGB.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-_LIGHT = re.compile(r"light_source\s*\{\s*<([^>]*)>")
-_DECLARED = re.compile(r"#declare (\w+) = (.*?)\nobject \{ \1 \}", re.DOTALL)
-_SPECULAR = re.compile(r"\b(specular|phong)\s+([0-9.eE+-]+)")
-
-
-def glossy_objects(scene_text: str) -> frozenset:
-    """SDL identifiers of the named objects whose finish has a ``specular`` or ``phong`` highlight (> 0)."""
-    return frozenset(
-        name
-        for name, body in _DECLARED.findall(scene_text)
-        if any(float(value) > 0 for _, value in _SPECULAR.findall(body))
-    )
 
 
 class DenseInputError(ValueError):
@@ -95,53 +83,48 @@ class DenseData:
     cameras: tuple = ()
 
 
-def load_dense(sidecars: Sequence[str | Path], linear_images: Sequence[np.ndarray]) -> DenseData:
-    """The dense files the two sidecars name (their ``dense`` field), with the pair's linear images."""
+def load_dense(sidecars: Sequence[Sidecar], linear_images: Sequence[np.ndarray], scene: SceneSpec) -> DenseData:
+    """The dense files the two loaded sidecars name (their ``dense`` field), with the pair's linear images.
+
+    ``scene`` is the scenario's scene (``Scenario.scene``): its lights and glossy objects
+    (``scenes.scene_lights``, ``scenes.scene_objects``) decide where highlights are judged.
+    """
+    import scenes
     from render import dense
 
     truths, maps = [], []
-    lights, glossy = None, frozenset()
-    for path, image in zip(sidecars, linear_images, strict=True):
-        path = Path(path)
-        data = json.loads(path.read_text())
-        block = data.get("dense")
-        if not isinstance(block, dict) or "file" not in block or "correspondence" not in block:
+    for sidecar, image in zip(sidecars, linear_images, strict=True):
+        path, ref = Path(sidecar.path), sidecar.dense
+        if ref is None:
             raise DenseInputError(
                 f"{path}: dense: missing: the dense ground truth was not traced "
                 "(render without --no-dense: python -m render SCENARIO.toml)"
             )
         try:
-            truth = dense.load(path.parent / block["file"])
-            corr = dense.load_correspondence(path.parent / block["correspondence"])
+            truth = dense.load(path.parent / ref.file)
+            corr = dense.load_correspondence(path.parent / ref.correspondence)
         except dense.DenseError as error:
             raise DenseInputError(str(error)) from None
-        if truth.key != block.get("key") or corr.key == "":
+        if truth.key != ref.key or corr.key == "":
             raise DenseInputError(
-                f"{path}: dense.key: {block['file']} was traced from another scene or camera; "
+                f"{path}: dense.key: {ref.file} was traced from another scene or camera; "
                 "render again (python -m render SCENARIO.toml)"
             )
         if truth.hit.shape != image.shape[:2]:
             raise DenseInputError(
-                f"{path.parent / block['file']}: hit: {truth.hit.shape[1]} x {truth.hit.shape[0]}, "
+                f"{path.parent / ref.file}: hit: {truth.hit.shape[1]} x {truth.hit.shape[0]}, "
                 f"the panorama is {image.shape[1]} x {image.shape[0]}"
             )
         truths.append(truth)
         maps.append(corr)
-        if lights is None:
-            text = (data.get("scene") or {}).get("text", "")
-            lights = np.array([[float(c) for c in m.split(",")] for m in _LIGHT.findall(text)]).reshape(-1, 3)
-            glossy = glossy_objects(text)
-    from core.sidecar import Sidecar
-
-    table = dict(zip(truths[0].object_names.tolist(), truths[0].object_ids.tolist(), strict=True))
     return DenseData(
         tuple(truths),
         tuple(maps),
         tuple(linear_images),
-        lights,
-        Path(sidecars[0]).parent,
-        frozenset(int(table[name]) for name in glossy if name in table),
-        tuple(Sidecar.load(path).camera for path in sidecars),
+        scenes.scene_lights(scene),
+        Path(sidecars[0].path).parent,
+        frozenset(o.id for o in scenes.scene_objects(scene) if o.glossy),
+        tuple(sidecar.camera for sidecar in sidecars),
     )
 
 
@@ -616,7 +599,7 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
 
 def validate_dense(
     pair: Pair,
-    sidecars: Sequence[str | Path],
+    scene: SceneSpec,
     encoded_images: Sequence[np.ndarray],
     record: dict,
     figure_path: str | Path | None = None,
@@ -625,25 +608,25 @@ def validate_dense(
 ) -> dict:
     """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
 
-    ``encoded_images`` are the sRGB panoramas of ``validate.pipeline.load_pair``. Adds
+    ``pair`` is ``validate.pipeline.load_pair``'s (its ``sidecars`` name the dense files),
+    ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``. Adds
     ``record["dense_figure"]`` when ``figure_path`` is given. Returns the dense checks; an
     empty dict, and ``record["dense_skipped"]`` saying why, for a scene whose text has no
     object table (a scene that does not name its objects has no dense ground truth).
     """
+    import scenes
     from core.colour import linear_from_srgb
-    from render.dense import has_object_table
 
     from .dense_figure import draw_dense_figure
     from .images import write_png
 
-    text = (json.loads(Path(sidecars[0]).read_text()).get("scene") or {}).get("text", "")
-    if not has_object_table(text):
+    if not scenes.has_object_table(scene):
         record["dense_skipped"] = (
             "no declared objects: the scene text declares no Pushbroom_scene (a scene file "
             "needs [scene] objects); markers only"
         )
         return {}
-    data = load_dense(sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images])
+    data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
     result = check_dense(pair, data, limits)
     record["checks"].update(result["checks"])
     record["passed"] = bool(record["passed"]) and all(c["passed"] for c in result["checks"].values())

@@ -130,7 +130,7 @@ def measure(
         folder = render.scenario_folder(out, scenario)
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
-        data = load_dense(sidecars, [linear_from_srgb(e) for e in images])
+        data = load_dense(pair.sidecars, [linear_from_srgb(e) for e in images], scenario.scene)
         record = pair_sensitivity(
             pair,
             data,

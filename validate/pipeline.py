@@ -116,6 +116,7 @@ def load_pair(
         truth=tuple(truth),
         detections=tuple(detections),
         not_seen=tuple(not_seen),
+        sidecars=tuple(truths),
     )
     return pair, tuple(images)
 
@@ -239,7 +240,9 @@ def main(
         record = validate_pair(
             pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
         )
-        if dense and validate_dense(pair, sidecars, images, record, out / "figures" / f"{scenario.name}-dense.png"):
+        if dense and validate_dense(
+            pair, scenario.scene, images, record, out / "figures" / f"{scenario.name}-dense.png"
+        ):
             record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"

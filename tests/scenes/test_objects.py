@@ -25,6 +25,19 @@ def inline_text(text: str) -> str:
 
 
 @pytest.mark.parametrize("scenario", [TINY, FIG4A], ids=lambda s: s.name)
+def test_lights_and_glossy_objects_of_the_model_are_those_of_the_text(scenario):
+    """The scene model's lights and highlights (what the dense photometric check uses) are what POV-Ray reads."""
+    text = scenes.scene_text(scenario.scene)
+    lights = [[float(c) for c in m.split(",")] for m in re.findall(r"light_source\s*\{\s*<([^>]*)>", text)]
+    assert len(lights) >= 1
+    np.testing.assert_array_equal(scenes.scene_lights(scenario.scene), np.array(lights))
+    highlight = re.compile(r"\b(specular|phong)\s+([0-9.eE+-]+)")
+    glossy = {name for name, body in _DECLARED.findall(text) if any(float(v) > 0 for _, v in highlight.findall(body))}
+    assert glossy and {o.identifier for o in scenes.scene_objects(scenario.scene) if o.glossy} == glossy
+    assert scenes.has_object_table(scenario.scene)
+
+
+@pytest.mark.parametrize("scenario", [TINY, FIG4A], ids=lambda s: s.name)
 def test_every_object_is_named_and_in_the_table(scenario):
     text = scenes.scene_text(scenario.scene)
     table = scenes.scene_objects(scenario.scene)

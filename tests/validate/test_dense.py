@@ -14,7 +14,9 @@ import shutil
 import numpy as np
 import pytest
 
+import scenes
 from core.colour import linear_from_srgb
+from core.sidecar import Sidecar
 from render import dense as render_dense
 from validate import dense
 from validate.checks import perturbed_camera
@@ -28,11 +30,17 @@ def _scenario(report, name):
     return scenario
 
 
+def _scene(report, name):
+    record = _scenario(report, name)
+    size = record["size"]
+    return scenes.load_scenario(record["scenario_file"], width=size["width"], height=size["heights"][0]).scene
+
+
 def _pair_and_data(ci_run, name):
     out, report = ci_run
     sidecars = [out / path for path in _scenario(report, name)["sidecars"]]
     pair, images = load_pair(sidecars, name=name)
-    return pair, dense.load_dense(sidecars, [linear_from_srgb(e) for e in images]), sidecars
+    return pair, dense.load_dense(pair.sidecars, [linear_from_srgb(e) for e in images], _scene(report, name)), sidecars
 
 
 def test_dense_checks_pass_on_the_shipped_scenarios(ci_run):
@@ -82,6 +90,7 @@ def test_check_3_fails_on_a_render_shifted_by_one_pixel(ci_run, name, axis):
 
 def test_missing_or_foreign_dense_files_are_named(ci_run, tmp_path):
     pair, data, sidecars = _pair_and_data(ci_run, "fig4a")
+    scene = _scene(ci_run[1], "fig4a")
     copy = tmp_path / "fig4a"
     shutil.copytree(sidecars[0].parent, copy)
     images = [np.zeros(t.hit.shape + (3,)) for t in data.truths]
@@ -90,7 +99,7 @@ def test_missing_or_foreign_dense_files_are_named(ci_run, tmp_path):
     del sidecar["dense"]
     paths[0].write_text(json.dumps(sidecar))
     with pytest.raises(dense.DenseInputError, match=r"cam1\.json: dense: missing"):
-        dense.load_dense(paths, images)
+        dense.load_dense([Sidecar.load(p) for p in paths], images, scene)
     (copy / "cam2.dense.npz").write_bytes(b"not a zip")
     with pytest.raises(render_dense.DenseError, match=r"cam2\.dense\.npz: <npz>: cannot be read"):
         render_dense.load(copy / "cam2.dense.npz")
