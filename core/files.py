@@ -1,14 +1,20 @@
 """Atomic writes: a file is either the old one or the new one, never half written.
 
-A write goes to a temporary name in the destination folder that carries the writer's
-process id (``.<name>.tmp-<pid>``, the names ``render.tempfiles`` recognises and removes
-when their writer is gone), is flushed to disk, then renamed over the destination
-(``os.replace``). ``render.tempfiles`` re-exports these for render's writers.
+Every writer of the project goes through :func:`atomic`: the new file is written under a
+temporary name in the destination folder that carries the writer's process id
+(``.<name>.tmp-<pid>``, or ``.<stem>.tmp-<pid><suffix>`` where the suffix picks a format;
+the names ``render.tempfiles`` recognises and removes when their writer is gone), then
+renamed over the destination (``os.replace``); a failed write leaves no temporary behind.
+:func:`write_bytes`, :func:`write_text` and :func:`write_json` are the common cases;
+:func:`describe` says what a filesystem error means on one line.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -24,25 +30,67 @@ def temporary_name(path: Path, keep_suffix: bool = True) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def write_text(path: Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically; a file already holding ``text`` is left as is.
+@contextlib.contextmanager
+def atomic(path: Path, keep_suffix: bool = True) -> Iterator[Path]:
+    """Inside: write the new ``path`` to the yielded temporary path; on leaving, it replaces ``path``.
 
-    The text goes to :func:`temporary_name` (``.<name>.tmp-<pid>``) in the same folder, is
-    flushed to disk, then renamed over ``path`` (``os.replace``): a killed write leaves the
-    old file or the new one. The folder is created if needed.
+    The folder is created if needed. The temporary is :func:`temporary_name`'s; when the body
+    raises (or the rename fails) it is removed and ``path`` is left as it was.
     """
     path = Path(path)
-    if path.is_file() and path.read_bytes() == text.encode("utf-8"):
-        return path
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = temporary_name(path, keep_suffix=False)
+    temporary = temporary_name(path, keep_suffix)
     try:
-        with open(temporary, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
+        yield temporary
         os.replace(temporary, path)
     finally:
         if temporary.exists():
             temporary.unlink()
+
+
+def write_bytes(path: Path, data: bytes, keep_suffix: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic`, flushed to disk).
+
+    A file already holding ``data`` is left as is (its time stamps too).
+    """
+    path = Path(path)
+    if path.is_file() and path.read_bytes() == data:
+        return path
+    with atomic(path, keep_suffix) as temporary, open(temporary, "wb") as stream:
+        stream.write(data)
+        stream.flush()
+        os.fsync(stream.fileno())
     return path
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`write_bytes`)."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: Path, data, indent: int = 1) -> Path:
+    """Write ``data`` as strict JSON (no NaN or Infinity; sorted keys, ``indent``, a final newline) atomically."""
+    return write_text(Path(path), json.dumps(data, indent=indent, sort_keys=True, allow_nan=False) + "\n")
+
+
+class OutputError(OSError):
+    """An output path that cannot be written: the message names the path and what to do."""
+
+
+def describe(error: OSError) -> str:
+    """One line for a filesystem error: the path, what is wrong, what to do."""
+    if isinstance(error, OutputError) or error.filename is None:
+        return str(error)
+    path = error.filename
+    reason = error.strerror or str(error)
+    if isinstance(error, PermissionError):
+        todo = "make it writable, or choose another --out"
+    elif isinstance(error, (NotADirectoryError, FileExistsError)):
+        todo = "a file stands where a folder is needed: remove it, or choose another --out"
+    elif isinstance(error, IsADirectoryError):
+        todo = "a folder stands where a file is written: remove it, or choose another --out"
+    elif error.errno == 28:  # ENOSPC
+        todo = "free some space, or choose another --out"
+    else:
+        todo = "check the path, or choose another --out"
+    return f"{path}: {reason.lower() if reason[:1].isupper() else reason}; {todo}"

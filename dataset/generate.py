@@ -31,6 +31,7 @@ from pathlib import Path
 from distributed import Client, WorkerPlugin
 
 import core.logs
+from core.cli import signal_of, sigterm_interrupts
 
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
@@ -163,8 +164,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """``python -m dataset ...``; returns the exit code (see the module docstring)."""
     import dask
-
-    from render.povray import signal_of, sigterm_interrupts
 
     core.logs.setup()
     args = build_parser().parse_args(argv)

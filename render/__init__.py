@@ -31,7 +31,7 @@ _EXPORTS = {
     "render_camera": "pipeline",
     "render_scenario": "pipeline",
     "scenario_folder": "pipeline",
-    "Interrupted": "povray",
+    "session": "pipeline",
     "PovrayError": "povray",
     "PovrayMissingError": "povray",
     "find_povray": "povray",

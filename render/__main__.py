@@ -10,16 +10,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 
 from core import logs
+from core.cli import run_command
 
-from . import dense, locks, modes, pipeline, povray, single_pass, tempfiles
+from . import modes, pipeline, single_pass
 from .argtypes import whole_number
-
-#: Exit status of a file-system or environment error (docs/render.md, README).
-EXIT_ENVIRONMENT = 3
-
 
 #: argparse type of ``--jobs`` and ``--band``.
 count = whole_number(1)
@@ -80,54 +76,6 @@ def main(argv: list[str] | None = None) -> int:
         "error",
         interrupted="interrupted: finished cameras and slits are kept; run the same command again to resume",
     )
-
-
-def run_command(work: Callable[[], object], prefix: str, *, interrupted: str) -> int:
-    """:func:`run_reporting` with SIGTERM turned into ``KeyboardInterrupt``: the body of every command line.
-
-    Ctrl-C or SIGTERM, between POV-Ray runs or inside one, prints one line (the
-    :class:`render.povray.Interrupted` message, or ``interrupted``) and returns 128 + the signal.
-    """
-    try:
-        with povray.sigterm_interrupts():
-            return run_reporting(work, prefix)
-    except KeyboardInterrupt as interrupt:
-        print(str(interrupt) if isinstance(interrupt, povray.Interrupted) else interrupted, file=sys.stderr)
-        return 128 + int(povray.signal_of(interrupt))
-
-
-def run_reporting(work: Callable[[], object], prefix: str) -> int:
-    """Run ``work()``; turn each failure into one line ``<prefix>: ...`` on stderr and its exit status.
-
-    1: POV-Ray missing or failing (or the probe); 2: bad input (``ValueError``: a scenario,
-    a sidecar, an image, a parameter); 3: the file system or the environment (``OSError``,
-    a busy folder). Returns 0 when ``work`` returns normally, else the status.
-    """
-    try:
-        work()
-    except povray.PovrayError as error:
-        print(f"{prefix}: {error.one_line()}", file=sys.stderr)
-        return 1
-    except (povray.PovrayMissingError, single_pass.ProbeError, dense.DenseError) as error:
-        print(f"{prefix}: {error}", file=sys.stderr)
-        return 1
-    except ValueError as error:  # ScenarioError, SidecarError, SinglePassUnsupported, a bad parameter
-        print(f"{prefix}: {_one_line(str(error))}", file=sys.stderr)
-        return 2
-    except locks.FolderBusy as error:
-        print(f"{prefix}: {error}", file=sys.stderr)
-        return EXIT_ENVIRONMENT
-    except OSError as error:  # NotADirectoryError, PermissionError, IsADirectoryError, a full disk, ...
-        print(f"{prefix}: {_one_line(tempfiles.describe(error))}", file=sys.stderr)
-        return EXIT_ENVIRONMENT
-    except MemoryError:
-        print(f"{prefix}: out of memory; make the scenario smaller (docs/scenes.md, Size limits)", file=sys.stderr)
-        return EXIT_ENVIRONMENT
-    return 0
-
-
-def _one_line(text: str) -> str:
-    return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core import cli
+from core.cli import ToolError
 from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
 from pushbroom._checks import whole
 
@@ -77,7 +79,7 @@ STATUS_NAMES = {NO_POINT: "no_point", VISIBLE: "visible", OCCLUDED: "occluded", 
 EXR_CHANNELS = ("Z", "range", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "object_id", "hit")
 
 
-class DenseError(RuntimeError):
+class DenseError(ToolError):
     """The dense pass cannot run or its files cannot be read; the message names file and field."""
 
 
@@ -309,12 +311,12 @@ class _Runner:
         pool = ThreadPoolExecutor(max_workers=self.jobs)
         call = call or (lambda task: self.one(*task))
         try:
-            with povray.sigterm_interrupts():
+            with cli.sigterm_interrupts():
                 return list(pool.map(call, tasks))
         except BaseException as error:
             self.children.abandon(pool, self.workdir, "")
             if isinstance(error, KeyboardInterrupt):
-                raise povray.Interrupted(
+                raise cli.Interrupted(
                     "dense ground truth: interrupted: nothing of this camera is kept; run the same command again"
                 ) from None
             raise

@@ -2,9 +2,9 @@
 
 A render mode is an adapter (:class:`render.adapters.RenderAdapter`) that turns a scene's
 text and a pushbroom camera into a panorama and a :class:`render.adapters.CameraRender`.
-This module names them and nothing else, so that the command lines (``choices=``) and the
-scenario loader (``[render] mode`` in scenes/scenario.py) read the list without importing
-POV-Ray's or OpenImageIO's modules; :func:`adapter_class` imports the adapter when it is used.
+The names are :data:`core.modes.NAMES` (the scenario loader reads them there); this module
+maps each to its adapter class, which :func:`adapter_class` imports when it is used (an
+adapter names itself in ``REGISTRY`` as ``"module:class"``, so the registry imports no adapter).
 
 >>> NAMES
 ('single-pass', 'slits')
@@ -17,6 +17,10 @@ from __future__ import annotations
 import importlib
 from types import MappingProxyType
 
+from core.modes import NAMES, SAMPLINGS
+
+__all__ = ["NAMES", "REGISTRY", "SAMPLINGS", "adapter_class"]
+
 #: Mode name -> ``"module:class"`` of its adapter (docs/INTERFACES.md, "Render adapters").
 REGISTRY = MappingProxyType(
     {
@@ -25,12 +29,7 @@ REGISTRY = MappingProxyType(
     }
 )
 
-#: The render modes, in the order the command lines list them.
-NAMES: tuple[str, ...] = tuple(REGISTRY)
-
-#: Sampling methods of ``[render] sampling`` (docs/scenes.md): adaptive is a variant of the
-#: antialiasing of every mode (single pass samples adaptively, slits trace every sub-pixel).
-SAMPLINGS: tuple[str, ...] = ("uniform", "adaptive")
+assert tuple(REGISTRY) == NAMES, "every mode of core.modes.NAMES has one adapter, in order"
 
 
 def adapter_class(name: str) -> type:

@@ -16,11 +16,13 @@ One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second o
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
+import os
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import scenes
@@ -206,12 +208,15 @@ class RenderedScenario:
     cameras : tuple of RenderedCamera    ``cam1``, ``cam2``, in order
     dense : tuple of Path                the dense ground-truth files on disk (``render.dense``:
                                          ``<cam>.dense.npz``, ``.dense.exr``, ``<cam>_to_<other>.npz``)
+    stale : mapping                      camera -> why its render on disk is not up to date (only
+                                         from :func:`session` without rendering; empty otherwise)
     """
 
     name: str
     folder: Path
     cameras: tuple[RenderedCamera, ...]
     dense: tuple[Path, ...] = ()
+    stale: Mapping[str, str] = field(default_factory=dict)
 
     def camera(self, name: str) -> RenderedCamera:
         """The camera called ``name``; KeyError naming the cameras when there is none."""
@@ -242,6 +247,40 @@ def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[st
     others = {names[0]: names[1], names[1]: names[0]}
     found = [folder / file for name in names for file in dense_truth.file_names(name, others[name]).values()]
     return RenderedScenario(str(scenario.name), folder, cameras, tuple(p for p in found if p.is_file()))
+
+
+@contextlib.contextmanager
+def session(
+    scenario: scenes.Scenario,
+    out: str | Path,
+    *,
+    render: bool = True,
+    mode: str | None = None,
+    force: bool = False,
+    dense: bool = True,
+) -> Iterator[RenderedScenario]:
+    """Render what is missing of ``scenario`` (``render=True``), or only look at what is on disk; hold it meanwhile.
+
+    Yields the :class:`RenderedScenario` while holding its folder's lock (:mod:`render.locks`),
+    so no other process replaces a camera while the caller reads the files; a folder of
+    renders that cannot be written (``render=False`` on a read-only copy) is read without it.
+    ``render=False``: nothing is rendered; ``stale`` says which cameras whose files are all
+    on disk are not up to date (what :func:`render_scenario` would render again), and a
+    missing file is left for the reader to name. ``mode``, ``force``, ``dense``: as
+    :func:`render_scenario`.
+    """
+    folder = scenario_folder(out, scenario)
+    if render:
+        tempfiles.prepare_folder(folder)
+    writable = folder.is_dir() and os.access(folder, os.W_OK)
+    with locks.folder_lock(folder) if writable else contextlib.nullcontext():
+        if render:
+            yield render_scenario(scenario, out, mode=mode, force=force, dense=dense)
+            return
+        found = outputs(out, scenario)
+        if all(camera.sidecar.exists() for camera in found.cameras):
+            found = replace(found, stale=stale_cameras(out, scenario))
+        yield found
 
 
 # --- the public edge: argument checks, once ---------------------------------------------

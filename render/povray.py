@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core.cli import ToolError
+
 logger = logging.getLogger(__package__)
 
 #: How to install POV-Ray on Debian / Ubuntu, quoted in the "missing" error.
@@ -51,7 +53,7 @@ _FILE_LINE = re.compile(r"^File '(?P<file>[^']*)' line (?P<line>\d+):\s*(?P<mess
 _ERROR_WORDS = ("Parse Error", "Fatal error", "Render failed", "Error:", "Possible Parse Error")
 
 
-class PovrayMissingError(RuntimeError):
+class PovrayMissingError(ToolError):
     """POV-Ray is not installed (or not on ``PATH``)."""
 
 
@@ -67,7 +69,7 @@ class PovrayMessage:
         return f"{self.file}:{self.line}: {self.message}" if self.file else self.message
 
 
-class PovrayError(RuntimeError):
+class PovrayError(ToolError):
     """POV-Ray failed; ``messages`` holds its error lines, ``scene`` the kept scene file."""
 
     def __init__(self, scene: Path, returncode: int, messages: list[PovrayMessage], argv: list[str]):
@@ -106,51 +108,6 @@ def _signal_name(number: int) -> str:
         return f"{signal.Signals(number).name} (signal {number})"
     except ValueError:
         return f"signal {number}"
-
-
-class Interrupted(KeyboardInterrupt):
-    """A render stopped by SIGINT or SIGTERM after stopping its POV-Ray runs; the message says what is kept.
-
-    ``signal_number`` is the signal (``SIGINT`` for Ctrl-C).
-    """
-
-    def __init__(self, message: str, signal_number: int = signal.SIGINT):
-        super().__init__(message)
-        self.signal_number = signal_number
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else "interrupted"
-
-
-class Terminated(KeyboardInterrupt):
-    """Raised in the main thread on SIGTERM (see :func:`sigterm_interrupts`)."""
-
-
-def _raise_terminated(signum, frame):
-    raise Terminated(signum)
-
-
-@contextlib.contextmanager
-def sigterm_interrupts() -> Iterator[None]:
-    """Inside: SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) like Ctrl-C, so renders clean up.
-
-    Only in the main thread (elsewhere Python cannot set handlers); the old handler is restored.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-def signal_of(interrupt: BaseException) -> int:
-    """The signal behind a KeyboardInterrupt: SIGTERM for :class:`Terminated`, else SIGINT."""
-    if isinstance(interrupt, Interrupted):
-        return interrupt.signal_number
-    return signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
 
 
 class RunCancelled(RuntimeError):

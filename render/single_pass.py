@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import colour
+from core import cli, colour
 from pushbroom import PushbroomCamera
 
 from . import adaptive, povray, tempfiles
@@ -56,7 +56,7 @@ class SinglePassUnsupported(ValueError):
     """Single-pass mode cannot render this camera (``p_v``); render it with ``--mode slits``."""
 
 
-class ProbeError(RuntimeError):
+class ProbeError(cli.ToolError):
     """The mesh_camera probe found a behaviour single-pass mode does not handle: use slits."""
 
 
@@ -342,7 +342,7 @@ def render_single_pass(
     progress = Progress(len(bands), label)
     pool = ThreadPoolExecutor(max_workers=jobs)
     try:
-        with povray.sigterm_interrupts():
+        with cli.sigterm_interrupts():
             for argv in pool.map(one, range(len(bands))):
                 argvs.append(argv)
                 progress.step()
@@ -350,9 +350,9 @@ def render_single_pass(
         children.abandon(pool, workdir, "band")
         if not isinstance(error, KeyboardInterrupt):
             raise
-        raise povray.Interrupted(
+        raise cli.Interrupted(
             f"{label}: interrupted: single-pass bands are not kept; run the same command again to render this camera",
-            povray.signal_of(error),
+            cli.signal_of(error),
         ) from None
     finally:
         pool.shutdown(wait=True, cancel_futures=True)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core import cli
 from pushbroom import PushbroomCamera
 
 from . import povray, slit_batches, tempfiles
@@ -246,7 +247,7 @@ def render_slits(
         progress = Progress(len(ks), what)
         pool = ThreadPoolExecutor(max_workers=jobs)
         try:
-            with povray.sigterm_interrupts():
+            with cli.sigterm_interrupts():
                 split = slit_batches.split_batches(ks, jobs)
                 batches += len(split)
                 pending = {pool.submit(one_batch, b, batch) for b, batch in enumerate(split)}
@@ -261,10 +262,10 @@ def render_slits(
             if not isinstance(error, KeyboardInterrupt):
                 raise
             finished = sum((workdir / slit_name(k)).is_file() for k in wanted)
-            raise povray.Interrupted(
+            raise cli.Interrupted(
                 f"{label}: interrupted: {finished} of {len(wanted)} slits are done in {workdir}; "
                 "run the same command again to resume (only the missing slits are rendered)",
-                povray.signal_of(error),
+                cli.signal_of(error),
             ) from None
         finally:
             pool.shutdown(wait=True, cancel_futures=True)

@@ -21,7 +21,7 @@ import os
 import re
 from pathlib import Path
 
-from core.files import temporary_name, write_text  # noqa: F401  (the one atomic write: core.files)
+from core.files import OutputError, describe, temporary_name, write_text  # noqa: F401  (core.files: the one atomic write)
 
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (
@@ -143,32 +143,6 @@ def remove_stale_runs(parent: Path) -> list[tuple[Path, int]]:
             if not entry.exists():
                 removed.append((entry, int(match["pid"])))
     return removed
-
-
-# --- filesystem errors -----------------------------------------------------------------
-
-
-class OutputError(OSError):
-    """An output path that cannot be written: the message names the path and what to do."""
-
-
-def describe(error: OSError) -> str:
-    """One line for a filesystem error: the path, what is wrong, what to do."""
-    if isinstance(error, OutputError) or error.filename is None:
-        return str(error)
-    path = error.filename
-    reason = error.strerror or str(error)
-    if isinstance(error, PermissionError):
-        todo = "make it writable, or choose another --out"
-    elif isinstance(error, (NotADirectoryError, FileExistsError)):
-        todo = "a file stands where a folder is needed: remove it, or choose another --out"
-    elif isinstance(error, IsADirectoryError):
-        todo = "a folder stands where a file is written: remove it, or choose another --out"
-    elif error.errno == 28:  # ENOSPC
-        todo = "free some space, or choose another --out"
-    else:
-        todo = "check the path, or choose another --out"
-    return f"{path}: {reason.lower() if reason[:1].isupper() else reason}; {todo}"
 
 
 def prepare_folder(folder: Path, files=()) -> Path:

@@ -23,10 +23,10 @@ from types import MappingProxyType
 
 import numpy as np
 
+from core import modes as render_modes
 from core.fields import Table, check_integer, hint
 from core.trajectories import build_trajectory
 from pushbroom import PushbroomCamera
-from render import modes as render_modes  # the registry of render modes (names only, light)
 
 from . import external, limits
 from .markers import PALETTE, marker

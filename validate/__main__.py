@@ -15,7 +15,8 @@ import sys
 from typing import TYPE_CHECKING
 
 from core import logs
-from render import modes as render_modes
+from core.cli import run_command
+from core.modes import NAMES as MODES
 from render.argtypes import whole_number as _whole
 
 from . import pipeline
@@ -30,7 +31,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", default="out", help="output folder, default: %(default)s")
     parser.add_argument(
         "--mode",
-        choices=render_modes.NAMES,
+        choices=MODES,
         default=None,
         help="render mode for what is missing, default: the scenario's",
     )
@@ -57,8 +58,6 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line (exit status: the module's doc)."""
-    from render.__main__ import run_command
-
     logs.setup()
     args = parse_args(argv)
     reports = []

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from core import logs
+from core.cli import run_reporting
 
 from .compare import compare_images, compare_numbers, write_diff
 from .images import read_png8, write_bytes_atomic
@@ -197,8 +198,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.out)
     if args.fresh and out.exists():
         shutil.rmtree(out)
-    from render.__main__ import run_reporting  # one line per failure, exit 1 / 2 / 3 (README)
-
     if args.update or args.update_dense:
 
         def work():

@@ -10,9 +10,7 @@ Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -33,7 +31,6 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from pushbroom import PushbroomCamera
-    from render import RenderedScenario
 
 
 logger = logging.getLogger(__package__)
@@ -121,25 +118,6 @@ def load_pair(
     return pair, tuple(images)
 
 
-def _refuse_stale(path, out, scenario) -> RenderedScenario:
-    """``--no-render``: what is on disk (``render.outputs``), refused when ``render`` would not skip it.
-
-    Stale or damaged renders are refused here; a missing sidecar is left to :func:`load_pair`
-    (its message names the missing file).
-    """
-    import render
-
-    on_disk = render.outputs(out, scenario)
-    if not all(camera.sidecar.exists() for camera in on_disk.cameras):
-        return on_disk
-    for name, why in render.pipeline.stale_cameras(out, scenario).items():
-        raise ValidationInputError(
-            f"{on_disk.camera(name).sidecar}: the render is not up to date with {path}: {why}; render it again: "
-            f"run validate without --no-render, or python -m render {path} --out {out}"
-        )
-    return on_disk
-
-
 def motion_title(pair: Pair) -> str:
     """E.g. ``"6 DOF (theta, phi, psi, tx, ty, tz vary)"``, from the cameras' column poses."""
     varying = np.zeros(6, bool)
@@ -223,19 +201,15 @@ def main(
     loaded = scenes.load_scenarios(scenarios, width=width, height=height)  # all checked before any work
     records = []
     for path, scenario in zip(scenarios, loaded, strict=True):
-        folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size
-        if render_missing:
-            render.tempfiles.prepare_folder(folder)
-        # Hold the folder's lock while rendering and reading, so no other run replaces a camera
-        # in between (a read-only folder of renders, with --no-render, is read without it).
-        writable = folder.is_dir() and os.access(folder, os.W_OK)
-        with render.locks.folder_lock(folder) if writable else contextlib.nullcontext():
-            if render_missing:
-                rendered = render.render_scenario(scenario, out, mode=mode, force=force, dense=dense)
-            else:
-                rendered = _refuse_stale(path, out, scenario)  # what is on disk, up to date
+        # render holds the folder while validate reads it, so no other run replaces a camera in between
+        with render.session(scenario, out, render=render_missing, mode=mode, force=force, dense=dense) as rendered:
+            for name, why in rendered.stale.items():  # --no-render: refuse what render would render again
+                raise ValidationInputError(
+                    f"{rendered.camera(name).sidecar}: the render is not up to date with {path}: {why}; render "
+                    f"it again: run validate without --no-render, or python -m render {path} --out {out}"
+                )
             sidecars = list(rendered.sidecars)
-            logger.info(f"validate: {scenario.name}: checking {folder}")
+            logger.info(f"validate: {scenario.name}: checking {rendered.folder}")
             pair, images = load_pair(sidecars, name=scenario.name)
         record = validate_pair(
             pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width

@@ -34,8 +34,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from core import CAMERA_NAMES, logs
+from core.cli import run_command
+from core.modes import NAMES as MODES
 from pushbroom.trajectory import POSE_FIELDS
-from render import modes as render_modes
 from render.argtypes import whole_number as _whole
 
 from . import checks as _checks
@@ -369,7 +370,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--mode",
-        choices=render_modes.NAMES,
+        choices=MODES,
         default=None,
         help="render mode for what is missing, default: the scenario's",
     )
@@ -381,8 +382,6 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line; exit status 0, 1 POV-Ray, 2 bad input, 3 file system (README), 128 + signal if interrupted."""
-    from render.__main__ import run_command
-
     logs.setup()
     args = parse_args(argv)
     return run_command(

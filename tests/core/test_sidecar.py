@@ -120,3 +120,17 @@ def test_core_imports_no_stage():
     )
     found = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert found.strip() == "[]"
+
+
+def test_layers_look_down_only():
+    """core knows no stage; scenes (loading and writing a scenario) imports nothing of render, validate, dataset."""
+    stages = "('scenes', 'render', 'validate', 'dataset')"
+    code = (
+        "import sys, core, core.cli, core.modes, core.colour, core.features, core.observations, core.sidecar; "
+        f"print(sorted(m for m in {stages} if m in sys.modules)); "
+        "import scenes; scenario = scenes.load_scenario(scenes.SCENARIOS_DIR / 'fig4a.toml', width=64, height=32); "
+        "scenes.scene_text(scenario.scene); scenes.scene_objects(scenario.scene); "
+        f"print(sorted(m for m in {stages} if m in sys.modules))"
+    )
+    found = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert found.split("\n")[:2] == ["[]", "['scenes']"]

@@ -15,6 +15,7 @@ import pytest
 
 import render
 import scenes
+from core import files
 from render import images, tempfiles
 from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines, snapshot, temporaries, tiny_variant
 
@@ -182,7 +183,7 @@ def test_an_unwritable_out_folder(tmp_path, capsys):
 
 
 def test_filesystem_errors_are_described_with_the_path_and_what_to_do():
-    describe = tempfiles.describe
+    describe = files.describe
     assert (
         describe(PermissionError(13, "Permission denied", "/srv/out"))
         == "/srv/out: permission denied; make it writable, or choose another --out"
