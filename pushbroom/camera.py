@@ -246,12 +246,19 @@ class PushbroomCamera:
         refined = self._refine_roots(points[found["point"]], grid[lo], grid[lo + 1], found["g_lo"], found["g_hi"])
         point = np.concatenate((found["point"], found["touch_point"]))
         u = np.concatenate((refined, grid[found["touch_at"]]))
+        at_sample = np.concatenate((np.zeros(len(refined), dtype=bool), np.ones(len(found["touch_at"]), dtype=bool)))
         order = np.lexsort((u, point))
-        point, u = point[order], u[order]
+        point, u, at_sample = point[order], u[order], at_sample[order]
         # A root at a grid sample is found by a bracket and by the rounding test above, or by
-        # the brackets on both of its sides (a tangent seen with rounding noise): report it once.
-        keep = np.ones(len(point), dtype=bool)
-        keep[1:] = (point[1:] != point[:-1]) | (u[1:] - u[:-1] > 2 * TOL.root_u)
+        # the brackets on both of its sides (a tangent seen with rounding noise): report it once,
+        # at the sample itself. A bracket ending at that sample stops up to TOL.root_u short of
+        # it (its polish sees only rounding noise there), so of a cluster of roots within
+        # 2 TOL.root_u of each other the exact sample is kept, else the cluster's first root.
+        starts = np.ones(len(point), dtype=bool)
+        starts[1:] = (point[1:] != point[:-1]) | (u[1:] - u[:-1] > 2 * TOL.root_u)
+        cluster = np.cumsum(starts) - 1
+        first = np.lexsort((~at_sample, cluster))  # per cluster: samples first, then by u
+        keep = first[np.r_[True, cluster[first][1:] != cluster[first][:-1]]]
         point, u = point[keep], u[keep]
         p_k = self.cam_from_world_points(u, points[point])
         v = self.v_from_camera(p_k)

@@ -9,11 +9,12 @@ own ``(u, v)``, once, and that every root returned satisfies Eq. 6.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import pushbroom as pb
@@ -94,10 +95,17 @@ def test_every_column_of_a_camera(samples_per_column):
     assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, samples_per_column)
 
 
-@settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]), data=st.data())
-def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, data):
-    cam = random_camera(seed, width=data.draw(st.integers(20, 300), label="width"))
+#: Examples of the property test below; ``PUSHBROOM_ROOT_EXAMPLES=20000`` runs the long sweep.
+ROOT_EXAMPLES = int(os.environ.get("PUSHBROOM_ROOT_EXAMPLES", "60"))
+
+
+@settings(max_examples=ROOT_EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]), width=st.integers(20, 300))
+# One sample per column, two roots 0.17 column apart, one exactly at sample 112: the bracket
+# ending there stopped 1.1e-9 short of it and was kept instead of the exact sample.
+@example(seed=4870, samples_per_column=1, width=181)
+def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, width):
+    cam = random_camera(seed, width=width)
     times = sample_times(cam, samples_per_column)
     rng = np.random.default_rng(seed)
     u = rng.choice(times, 40)
