@@ -258,7 +258,9 @@ class PushbroomCamera:
         starts[1:] = (point[1:] != point[:-1]) | (u[1:] - u[:-1] > 2 * TOL.root_u)
         cluster = np.cumsum(starts) - 1
         first = np.lexsort((~at_sample, cluster))  # per cluster: samples first, then by u
-        keep = first[np.r_[True, cluster[first][1:] != cluster[first][:-1]]]
+        head = np.ones(len(first), dtype=bool)
+        head[1:] = cluster[first][1:] != cluster[first][:-1]
+        keep = first[head]
         point, u = point[keep], u[keep]
         p_k = self.cam_from_world_points(u, points[point])
         v = self.v_from_camera(p_k)

@@ -123,6 +123,13 @@ def test_every_root_returned_satisfies_eq6(seed, samples_per_column):
     assert_on_view_planes(cam, points, cam.project(points, samples_per_column=samples_per_column))
 
 
+def test_a_point_never_in_a_view_plane_has_no_observation():
+    """Far beside a linear camera's path, never crossed: no roots, empty arrays of every field."""
+    cam = pb.PushbroomCamera(f=100.0, height=51, trajectory=pb.LinearPushbroom(width=60, velocity=[0.1, 0, 0]))
+    obs = cam.project([[500.0, 0.2, 5.0], [-500.0, 0.0, 1.0]])
+    assert len(obs.u) == len(obs.point) == len(obs.v) == 0
+
+
 def test_a_root_exactly_at_a_sample_is_returned_once():
     """A point whose view-plane distance is exactly 0.0 at a grid sample: one observation there.
 
