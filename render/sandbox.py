@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import logging
 import os
 import re
 import shutil
@@ -52,6 +53,8 @@ from pathlib import Path
 from scenes import SceneSpec, external
 
 from . import povray, tempfiles
+
+logger = logging.getLogger(__package__)
 
 #: How to get the sandbox's tools on Debian / Ubuntu, quoted in the "unavailable" error.
 INSTALL_HINT = "apt-get install -y bubblewrap (make setup does it as root)"
@@ -138,6 +141,62 @@ def _link_targets(folder: Path) -> set[Path]:
     return targets
 
 
+@functools.cache
+def povray_folders(executable: str) -> tuple[Path, ...]:
+    """POV-Ray's own read-only folders in the sandbox: its include folders and where their links point.
+
+    Debian's include folder links its fonts into ``/usr/share/fonts``; those targets are
+    bound so the links resolve. Only POV-Ray's folders are followed so: the links of a
+    scene's own folders are checked by :func:`outside_links`, never bound.
+    """
+    folders = [Path(f) for f in include_folders(executable) if Path(f).is_dir()]
+    return tuple(dict.fromkeys(folders + sorted({t for f in folders for t in _link_targets(f)})))
+
+
+def _inside(path: Path, folders: tuple[Path, ...]) -> bool:
+    return any(path == folder or folder in path.parents for folder in folders)
+
+
+def outside_links(read: tuple[Path, ...], executable: str) -> list[tuple[Path, Path]]:
+    """Symbolic links under the scene's folders that point outside every folder the sandbox binds.
+
+    ``read``: the scene's folder and its include paths. Every link under them (at any depth,
+    links to files and to folders, broken ones too) is resolved; one whose target is not
+    inside ``read`` or POV-Ray's own folders (:func:`povray_folders`) is returned as
+    ``(link, target)``, in path order. Inside the sandbox such a link would point at
+    nothing, or at a system file; outside it, at anything the user can read.
+    """
+    allowed = tuple(Path(os.path.realpath(f)) for f in read) + povray_folders(executable)
+    found = []
+    for folder in read:
+        for top, folders, files in os.walk(folder):
+            folders.sort()
+            for name in sorted(folders + files):
+                path = Path(top) / name
+                if path.is_symlink():
+                    target = Path(os.path.realpath(path))
+                    if not _inside(target, allowed):
+                        found.append((path, target))
+    return sorted(set(found))
+
+
+class SandboxRefused(ValueError):
+    """A scene's folders hold a symbolic link out of what the sandbox may show; the message names it."""
+
+
+def check_links(read: tuple[Path, ...], executable: str, source: str) -> None:
+    """Refuse (:class:`SandboxRefused`, naming ``source``, the link and its target) a link out of the sandbox."""
+    links = outside_links(read, executable)
+    if links:
+        named = "; ".join(f"{link} -> {target}" for link, target in links[:5])
+        more = f" (and {len(links) - 5} more)" if len(links) > 5 else ""
+        raise SandboxRefused(
+            f"{source}: scene: a symbolic link in the scene's folders points outside them: {named}{more}. "
+            "The sandbox shows the scene only its own folder and scene.include_paths: copy what the link "
+            "points to into the scene's folder, or add the folder it points into to scene.include_paths."
+        )
+
+
 def bwrap_argv(bwrap: str, executable: str, read: tuple[Path, ...], scratch: Path) -> list[str]:
     """The ``bwrap`` command line that confines one run (POV-Ray's argv follows it)."""
     argv = [bwrap, "--unshare-all", "--die-with-parent", "--new-session", "--cap-drop", "ALL"]
@@ -155,8 +214,9 @@ def bwrap_argv(bwrap: str, executable: str, read: tuple[Path, ...], scratch: Pat
     argv += ["--ro-bind", executable, executable]
     if Path(CONFIG_FOLDER).is_dir():
         argv += ["--ro-bind", CONFIG_FOLDER, CONFIG_FOLDER]
-    folders = [Path(f) for f in include_folders(executable)] + [Path(f) for f in read]
-    for folder in folders + sorted({t for f in folders if f.is_dir() for t in _link_targets(f)}):
+    # POV-Ray's include folders (with their fonts' link targets), then the scene's folders
+    # exactly as given: a link inside those is never followed to bind its target.
+    for folder in dict.fromkeys([*povray_folders(executable), *(Path(f) for f in read)]):
         if folder.is_dir():
             argv += ["--ro-bind", str(folder), str(folder)]
     argv += [
@@ -399,6 +459,10 @@ def _inputs(workdir: Path, scene: str) -> list[str]:
     return names
 
 
+#: Scenarios already warned of in this process that they render unconfined.
+_WARNED_UNSAFE: set[str] = set()
+
+
 def for_scene(scene: SceneSpec, source: str, executable: str, unsafe: bool = False) -> Sandbox | None:
     """The sandbox of ``scene`` (a ``scenes.SceneSpec``): None for a generated scene.
 
@@ -411,10 +475,19 @@ def for_scene(scene: SceneSpec, source: str, executable: str, unsafe: bool = Fal
     limits = Limits(**scene.params["sandbox"])
     read = external.read_folders(scene)
     if unsafe:
+        if source not in _WARNED_UNSAFE:  # once per scenario and process, not per camera
+            _WARNED_UNSAFE.add(source)
+            logger.warning(
+                "%s: rendering a POV-Ray scene the project did not write WITHOUT the sandbox (%s): "
+                "it can read and write every file you can",
+                source,
+                UNSAFE_FLAG,
+            )
         return Sandbox(read, limits, confine=False)
     reason = check_available(executable)
     if reason is not None:
         raise refusal(source, reason)
+    check_links(read, executable, source)
     return Sandbox(read, limits)
 
 

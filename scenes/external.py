@@ -47,7 +47,9 @@ given in the table) that becomes a plain ``LinearPushbroom`` or ``General6DOF`` 
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
+import os
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -60,6 +62,8 @@ from core.fields import Table, check_number, check_numbers
 
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
+
+logger = logging.getLogger(__package__)
 
 #: ``SceneSpec.generator`` of a scene read from a file.
 GENERATOR = "file"
@@ -148,6 +152,7 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
             "feature_count",
             "seed",
             "hues",
+            "allow_system_paths",
         ),
         required=("file", "metres_per_unit", "up"),
     )
@@ -157,6 +162,7 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
     if not isinstance(include_paths, list) or not all(isinstance(p, str) for p in include_paths):
         table.fail("include_paths", f"expected an array of folder names, got {include_paths!r}")
     includes = [str(_existing(table, f"include_paths[{n}]", p, base, folder=True)) for n, p in enumerate(include_paths)]
+    _check_readable_folders(table, file.parent, includes, table.boolean("allow_system_paths", False))
     mpu = table.number("metres_per_unit", lo=0.0, lo_open=True)
     up = table.string("up", choices=tuple(UP_AXES))
     frame = SceneFrame(mpu, up)
@@ -286,6 +292,74 @@ def _existing(table: Table, key: str, name: str, base: Path, folder: bool) -> Pa
     if '"' in str(path):  # it goes into `#include "..."` and POV-Ray's `+L...`
         table.fail(key, f"expected a path without double quotes, got {str(path)!r}")
     return path
+
+
+#: Folders a scene may never be given to read whole (nor anything that holds them): their
+#: contents are the machine's and the user's, not the scene's.
+SYSTEM_FOLDERS = (
+    "/bin", "/boot", "/dev", "/etc", "/home", "/lib", "/lib32", "/lib64", "/libx32", "/media", "/mnt",
+    "/opt", "/proc", "/root", "/run", "/sbin", "/srv", "/sys", "/tmp", "/usr", "/var",
+)  # fmt: skip
+#: System folders whose every subfolder is refused too (configuration, kernel and run-time state).
+SYSTEM_TREES = ("/boot", "/dev", "/etc", "/proc", "/run", "/sys", "/var")
+
+
+def system_path_problem(folder: Path, home: Path | None = None) -> str | None:
+    """Why the sandbox must not let a scene read ``folder`` (resolved), or None when it may.
+
+    Refused: the root folder; the home folder and every folder that holds it; a top-level
+    system folder (:data:`SYSTEM_FOLDERS`); anything inside :data:`SYSTEM_TREES`; a hidden
+    folder of the home folder (``~/.ssh``, ``~/.config``, ...) and what is inside it.
+
+    >>> system_path_problem(Path("/"), home=Path("/home/ann"))
+    'the root folder'
+    >>> system_path_problem(Path("/home"), home=Path("/home/ann"))
+    'a folder that holds the home folder /home/ann'
+    >>> system_path_problem(Path("/home/ann/.ssh/keys"), home=Path("/home/ann"))
+    'a hidden folder of the home folder (.ssh)'
+    >>> system_path_problem(Path("/home/ann/scenes"), home=Path("/home/ann")) is None
+    True
+    """
+    folder = Path(os.path.realpath(folder))
+    home = Path(os.path.realpath(Path.home() if home is None else home))
+    if folder == Path(folder.anchor):
+        return "the root folder"
+    if folder == home:
+        return "the home folder"
+    if folder in home.parents:
+        return f"a folder that holds the home folder {home}"
+    if str(folder) in SYSTEM_FOLDERS:
+        return "a system folder"
+    for tree in SYSTEM_TREES:
+        if Path(tree) in folder.parents:
+            return f"inside the system folder {tree}"
+    if home in folder.parents:
+        hidden = [part for part in folder.relative_to(home).parts if part.startswith(".")]
+        if hidden:
+            return f"a hidden folder of the home folder ({hidden[0]})"
+    return None
+
+
+def _check_readable_folders(table: Table, scene_folder: Path, includes: list[str], allowed: bool) -> None:
+    """Refuse a scene folder or include path that would let the sandbox expose the machine.
+
+    The sandbox binds the scene's folder and its ``include_paths`` read-only, whole: one of
+    them being ``/``, ``/etc`` or the home folder would show the scene every file there.
+    ``allow_system_paths = true`` accepts them, with a warning line.
+    """
+    for key, folder in [("file", scene_folder)] + [(f"include_paths[{n}]", Path(p)) for n, p in enumerate(includes)]:
+        problem = system_path_problem(folder)
+        if problem is None:
+            continue
+        said = f"{folder} is {problem}: the sandbox would let the scene read every file in it"
+        if not allowed:
+            table.fail(
+                key,
+                f"{said}"
+                + (" (put the scene file in a folder of its own" if key == "file" else " (name the folder")
+                + " that holds what it needs, or set allow_system_paths = true to accept this)",
+            )
+        logger.warning("%s: %s: %s (allow_system_paths = true)", table.source, table.where(key), said)
 
 
 def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, ...]:
