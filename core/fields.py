@@ -11,11 +11,72 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
+import re
+import stat
+import tomllib
+from pathlib import Path
 from typing import Any
 
 
 class ScenarioError(ValueError):
     """A bad scenario: the message is ``"<file>: <dotted.field>: <problem>"``."""
+
+
+#: Bytes: the largest scenario (TOML) file read; the shipped ones are a few kB.
+MAX_TOML_BYTES = 4 * 2**20
+#: Characters of a quoted value kept in a message (a 10 MB name is cut, not printed whole).
+MAX_QUOTED = 80
+_QUOTED = re.compile(f"'[^'\\n]{{{MAX_QUOTED + 1},}}'|\"[^\"\\n]{{{MAX_QUOTED + 1},}}\"")
+
+
+def shorten_quoted(text: str) -> str:
+    """``text`` with each quoted value longer than :data:`MAX_QUOTED` characters cut, its length said.
+
+    >>> shorten_quoted("name: got '" + "x" * 200 + "'")
+    "name: got 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx...' (202 characters)"
+    """
+    return _QUOTED.sub(lambda m: f"{m[0][: MAX_QUOTED + 1]}...{m[0][0]} ({len(m[0])} characters)", text)
+
+
+def read_toml(path: Path | str, source: str | None = None) -> dict:
+    """The TOML table of the file ``path``, read with bounds; every problem a :class:`ScenarioError`.
+
+    Refused, naming ``source`` (the path as given): a file that is not a regular file (a
+    folder, ``/dev/zero``, a pipe), one over :data:`MAX_TOML_BYTES`, text that is not UTF-8,
+    TOML syntax errors, and nesting too deep for the parser.
+    """
+    source = str(path) if source is None else source
+    try:
+        with open(path, "rb") as stream:
+            mode = os.fstat(stream.fileno()).st_mode
+            if not stat.S_ISREG(mode):
+                kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a device, pipe or socket)"
+                raise ScenarioError(f"{source}: cannot read: expected a TOML file, got {kind}")
+            data = stream.read(MAX_TOML_BYTES + 1)
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: cannot read: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{source}: cannot read: expected a TOML file, got a folder") from None
+    except OSError as error:  # no permission, ...
+        raise ScenarioError(f"{source}: cannot read: {error.strerror or error}") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise ScenarioError(
+            f"{source}: cannot read: larger than {MAX_TOML_BYTES // 2**20} MiB; a scenario file is a few kB"
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
+            f"0x{error.object[error.start]:02x} at offset {error.start}"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{source}: <toml syntax>: {shorten_quoted(str(error))}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: <toml syntax>: arrays or tables nested too deeply") from None
 
 
 _MISSING = object()
@@ -57,7 +118,7 @@ class Table:
         return ".".join(p for p in (self.prefix, key) if p) or "<top level>"
 
     def fail(self, key: str | None, problem: str):
-        raise ScenarioError(f"{self.source}: {self.where(key)}: {problem}")
+        raise ScenarioError(f"{self.source}: {self.where(key)}: {shorten_quoted(problem)}")
 
     # --- access
     def has(self, key: str) -> bool:

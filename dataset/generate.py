@@ -21,6 +21,7 @@ import importlib.util
 import json
 import logging
 import os
+import re
 import shutil
 import socket
 import sys
@@ -34,7 +35,7 @@ import core.logs
 
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
-from .pair import STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
+from .pair import FAILED, PASSED, STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
 
 logger = logging.getLogger(__package__)
 
@@ -255,6 +256,10 @@ def _clean_staging(out: Path, quiet: bool = False) -> None:
             )
 
 
+#: A pair's folder name (``dataset.distribution.pair_name``), its index in group 1.
+_PAIR_NAME = re.compile(r"pair-(\d{6})")
+
+
 def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> dict[int, dict]:
     """Finished, verified pairs ``{index: record}`` among ``0 .. count-1``; broken folders removed.
 
@@ -263,7 +268,13 @@ def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> 
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    folders = [(index, folder) for index in range(count) for folder in pair_folders(out, index) if folder.exists()]
+    # The folders on disk, not one stat() per index: a large --count costs nothing here.
+    on_disk = set()
+    for kind in (PASSED, FAILED):
+        if (out / kind).is_dir():
+            on_disk |= {m[1] for e in os.scandir(out / kind) if (m := _PAIR_NAME.fullmatch(e.name))}
+    indices = sorted(i for i in map(int, on_disk) if i < count)
+    folders = [(index, folder) for index in indices for folder in pair_folders(out, index) if folder.exists()]
     with ThreadPoolExecutor(max_workers=threads) as pool:
         checked = list(pool.map(lambda item: verify_pair(item[1], seed, item[0], config), folders))
     finished = {}
@@ -330,19 +341,21 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _local_cluster(workers: int | None):
+def _local_cluster(workers: int | None, scratch: Path):
     import dask
     from distributed import LocalCluster
 
     n = workers or len(os.sched_getaffinity(0))
     dashboard = importlib.util.find_spec("bokeh") is not None
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "temporary-directory": str(scratch)}
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0" if dashboard else None,
             silence_logs=logging.CRITICAL,
+            local_directory=str(scratch),  # Dask's scratch inside the dataset, not $TMPDIR
         )
     return cluster
 
@@ -358,6 +371,37 @@ def _dashboard(client) -> str | None:
     except Exception:  # an old or locked-down scheduler: no link, no harm
         return None
     return client.dashboard_link if serving else None
+
+
+#: At most this many pairs: their folder names have six digits (``pair-000042``).
+MAX_COUNT = 999_999
+#: At most this many local worker processes per core of the machine.
+MAX_WORKERS_PER_CORE = 8
+
+
+def check_run(count: int, workers: int | None, config: Config) -> None:
+    """Refuse, before any work, a run that could never finish: a ``ValueError`` naming the field and its limit.
+
+    ``count`` at most :data:`MAX_COUNT`; ``workers`` at most :data:`MAX_WORKERS_PER_CORE`
+    per core; each pair's render and validation within the size limits of one scenario
+    (``scenes.limits``, docs/scenes.md "Size limits"), as the scenario loader would refuse
+    every pair later.
+    """
+    from scenes import limits
+
+    if count > MAX_COUNT:
+        raise ValueError(f"count: expected at most {MAX_COUNT} pairs (pair names have six digits), got {count}")
+    cores = len(os.sched_getaffinity(0))
+    if workers is not None and workers > MAX_WORKERS_PER_CORE * cores:
+        raise ValueError(
+            f"workers: expected at most {MAX_WORKERS_PER_CORE * cores} local worker processes "
+            f"({MAX_WORKERS_PER_CORE} per core, {cores} cores here), got {workers}"
+        )
+    supersample = config.supersample if config.antialias else 1
+    found = limits.estimate(config.width, (config.height, config.height), supersample, "single-pass")
+    problem = limits.over_limit(found, *limits.limits())
+    if problem:
+        raise ValueError(f"size: {config.width}x{config.height} per pair: {problem}")
 
 
 def generate(
@@ -379,6 +423,7 @@ def generate(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise DatasetError(f"{out}: --out: expected a folder, got a file")
+    check_run(count, workers, config)
     with _locked(out):
         _dataset_file(out, seed, config)
         _clean_staging(out)
@@ -422,7 +467,9 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
                 except (OSError, TimeoutError) as error:
                     raise DatasetError(f"--scheduler {scheduler}: cannot connect ({error})") from None
             else:
-                cluster = stack.enter_context(_local_cluster(workers))
+                scratch = out / STAGING / "dask"
+                stack.callback(shutil.rmtree, scratch, ignore_errors=True)
+                cluster = stack.enter_context(_local_cluster(workers, scratch))
                 client = stack.enter_context(Client(cluster))
         try:
             client.register_plugin(PovrayCheck())

@@ -17,13 +17,12 @@ exactly, the field of view unchanged.
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
-from core.fields import Table, check_integer, hint
+from core.fields import Table, check_integer, hint, read_toml
 from core.trajectories import build_trajectory
 from pushbroom import PushbroomCamera
 from render import modes as render_modes  # the registry of render modes (names only, light)
@@ -60,19 +59,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
     """
     path = Path(path)
     source = str(path)  # the path as given, so that messages say which file
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{source}: cannot read: no such file") from None
-    except OSError as error:  # a folder, no permission, ...
-        raise ScenarioError(f"{source}: cannot read: {error.strerror or error}") from None
-    except UnicodeDecodeError as error:  # a ValueError too, but one that would not name the file
-        raise ScenarioError(
-            f"{source}: <encoding>: expected UTF-8 text (TOML), got byte "
-            f"0x{error.object[error.start]:02x} at offset {error.start}"
-        ) from None
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"{source}: <toml syntax>: {error}") from None
+    data = read_toml(path, source)
     top = Table(data, source, "")
     top.expect(("name", "description", "width", "render", "scene", "cameras"), required=("width", "scene", "cameras"))
     name = _read_name(top, path)

@@ -173,7 +173,7 @@ def test_missing_file_is_a_scenario_error_naming_the_path_as_given(tmp_path):
     assert str(caught.value) == f"{path}: cannot read: no such file"
     with pytest.raises(ScenarioError, match=r"^nonexist\.toml: cannot read: no such file$"):
         load_scenario("nonexist.toml")  # a relative path stays relative
-    with pytest.raises(ScenarioError, match=r": cannot read: .*directory"):
+    with pytest.raises(ScenarioError, match=r": cannot read: expected a TOML file, got a folder"):
         load_scenario(tmp_path)
 
 
