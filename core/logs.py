@@ -42,7 +42,7 @@ import sys
 import threading
 
 #: The project's packages; each has one logger of its name.
-PACKAGES = ("core", "scenes", "render", "validate", "dataset", "benchmarks")
+PACKAGES = ("core", "scenes", "render", "validate", "dataset", "stereo", "export", "benchmarks")
 
 
 class StderrHandler(logging.StreamHandler):
