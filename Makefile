@@ -60,8 +60,11 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-test: setup lint ## Lint (ruff), then run the test suite (renders small scenes with the real POV-Ray)
-	$(PY) -m pytest $(PYTEST_ARGS)
+# Two pytest-xdist workers (the machine's two cores), a test file to a worker (its module
+# fixtures made once); the session's renders are shared (tests/fixtures_render.py).
+TEST_WORKERS ?= 2
+test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=15 $(PYTEST_ARGS)
 
 bench: setup ## Benchmarks against POV-Ray's own limits: writes out/bench.{json,md} (docs/bench.md)
 	$(PY) -m benchmarks --out $(OUT)

@@ -7,7 +7,10 @@ antialiasing), into a temporary folder; other parts' tests (``validate/``) reuse
 
 from __future__ import annotations
 
+import fcntl
+import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,13 +50,38 @@ def tiny_scenario():
     return scenes.load_scenario(TINY)
 
 
+def shared_folder(tmp_path_factory, name: str, make: Callable[[Path], object]) -> Path:
+    """A folder that ``make(folder)`` fills once per test run, whichever process asks first.
+
+    Run alone, ``make`` fills a fresh temporary folder. Under pytest-xdist every worker is a
+    process with its own session fixtures; the folder is then one folder beside the workers'
+    own (``getbasetemp().parent``), and a lock file makes the first worker fill it while
+    the others wait, then read it. A ``make`` that fails leaves no done-mark: the next
+    worker tries again (and fails the same way, with its own error).
+    """
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        folder = tmp_path_factory.mktemp(name)
+        make(folder)
+        return folder
+    root = tmp_path_factory.getbasetemp().parent
+    folder, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(folder, ignore_errors=True)  # a worker that died while making it
+            folder.mkdir()
+            make(folder)
+            done.touch()
+    return folder
+
+
 @pytest.fixture(scope="session")
 def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> RenderedTiny:
-    """The tiny scenario rendered once (single pass, its own settings) into a temp folder."""
+    """The tiny scenario rendered once per test run (single pass, its own settings) into a temp folder."""
     import render
 
-    out = tmp_path_factory.mktemp("render-out")
-    rendered = render.main([TINY], out)[str(TINY)]
+    out = shared_folder(tmp_path_factory, "render-out", lambda folder: render.main([TINY], folder))
+    rendered = render.outputs(out, tiny_scenario)
     return RenderedTiny(out=out, folder=rendered.folder, rendered=rendered, scenario=tiny_scenario)
 
 
@@ -61,13 +89,14 @@ def rendered_tiny(tmp_path_factory, povray_executable, tiny_scenario) -> Rendere
 def ci_run(tmp_path_factory, povray_executable):
     """The scenarios under golden regression rendered and validated at the CI size: ``(out, report)``.
 
-    One run per session (renders, dense ground truth, checks, figures); read it, do not change it.
+    One run per test run (renders, dense ground truth, checks, figures), shared by the
+    pytest-xdist workers; ``report`` is its ``report.json``. Read it, do not change it.
     """
     from validate import golden
+    from validate.report import load_report
 
-    out = tmp_path_factory.mktemp("validate-ci")
-    report = golden.validate_at_ci_size(out)
-    return out, report
+    out = shared_folder(tmp_path_factory, "validate-ci", golden.validate_at_ci_size)
+    return out, load_report(out / "report.json")
 
 
 # --- helpers for render tests ---------------------------------------------------------

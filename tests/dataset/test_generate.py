@@ -61,6 +61,7 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
     out, code, log = made
     assert code == 0, log
     assert "2 worker(s)" in log and "6/6 done" in log and "pairs/h" in log
+    assert "; dashboard http://" in log, log  # bokeh is a dependency: the local cluster serves its dashboard
     records = manifest.read(out)
     assert [r["index"] for r in records] == list(range(6))
     assert sorted(r["motion_class"] for r in records) == sorted(CLASSES)
