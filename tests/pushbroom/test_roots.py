@@ -5,15 +5,20 @@ that column, so a ray-traced point (dense ground truth) sits, to rounding, on th
 sample the root search scans: ``|x_k| ~ 1e-17 m``, whose sign depends on how it is rounded.
 These tests build such points on random 6 DOF cameras and check that each comes back at its
 own ``(u, v)``, once, and that every root returned satisfies Eq. 6.
+
+The property test draws 60 cameras per run; ``PUSHBROOM_ROOT_EXAMPLES=20000`` runs the long
+sweep (20 000 cameras passed, none failed, in 284 s on the 2-core machine, after the fix that
+keeps an exact grid sample over a bracket's root stopping 1e-9 short of it).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import pushbroom as pb
@@ -94,10 +99,17 @@ def test_every_column_of_a_camera(samples_per_column):
     assert_back_at_own_pixel(cam, points_on_rays(cam, u, v, depth), u, v, depth, samples_per_column)
 
 
-@settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]), data=st.data())
-def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, data):
-    cam = random_camera(seed, width=data.draw(st.integers(20, 300), label="width"))
+#: Examples of the property test below; ``PUSHBROOM_ROOT_EXAMPLES=20000`` runs the long sweep.
+ROOT_EXAMPLES = int(os.environ.get("PUSHBROOM_ROOT_EXAMPLES", "60"))
+
+
+@settings(max_examples=ROOT_EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 5, 8]), width=st.integers(20, 300))
+# One sample per column, two roots 0.17 column apart, one exactly at sample 112: the bracket
+# ending there stopped 1.1e-9 short of it and was kept instead of the exact sample.
+@example(seed=4870, samples_per_column=1, width=181)
+def test_points_on_sampled_view_planes_project_to_their_pixel(seed, samples_per_column, width):
+    cam = random_camera(seed, width=width)
     times = sample_times(cam, samples_per_column)
     rng = np.random.default_rng(seed)
     u = rng.choice(times, 40)
@@ -113,6 +125,13 @@ def test_every_root_returned_satisfies_eq6(seed, samples_per_column):
     cam = random_camera(seed, width=200)
     points = np.random.default_rng(seed).uniform([-20, -10, -20], [20, 10, 20], (300, 3))
     assert_on_view_planes(cam, points, cam.project(points, samples_per_column=samples_per_column))
+
+
+def test_a_point_never_in_a_view_plane_has_no_observation():
+    """Far beside a linear camera's path, never crossed: no roots, empty arrays of every field."""
+    cam = pb.PushbroomCamera(f=100.0, height=51, trajectory=pb.LinearPushbroom(width=60, velocity=[0.1, 0, 0]))
+    obs = cam.project([[500.0, 0.2, 5.0], [-500.0, 0.0, 1.0]])
+    assert len(obs.u) == len(obs.point) == len(obs.v) == 0
 
 
 def test_a_root_exactly_at_a_sample_is_returned_once():
