@@ -87,6 +87,7 @@ class Cases:
 
     def render(self, mode: str, antialias: bool, sampling: str = "uniform"):
         from render import pipeline
+        from render.adapters import Quality
 
         def go():
             self.count += 1
@@ -95,12 +96,9 @@ class Cases:
                 self.camera,
                 self.scratch / f"{mode}-{self.count}",
                 mode=mode,
-                antialias=antialias,
-                supersample=3,
+                quality=Quality(antialias, 3, sampling, self.threshold),
                 executable=self.executable,
                 probe_cache=self.probe,
-                sampling=sampling,
-                adaptive_threshold=self.threshold,
                 label="bench",
             )
             return result.image, result.settings

@@ -23,6 +23,7 @@ _EXPORTS = {
     "CameraRender": "adapters",
     "RenderAdapter": "adapters",
     "Quality": "adapters",
+    "RenderOptions": "options",
     "MODES": "pipeline",
     "RenderedCamera": "pipeline",
     "RenderedScenario": "pipeline",

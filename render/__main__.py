@@ -14,8 +14,9 @@ import sys
 from core import logs
 from core.cli import run_command
 
-from . import modes, pipeline, single_pass
+from . import modes, pipeline
 from .argtypes import whole_number
+from .options import DEFAULT_BAND, RenderOptions
 
 #: argparse type of ``--jobs`` and ``--band``.
 count = whole_number(1)
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--band",
         type=count,
-        default=single_pass.DEFAULT_BAND,
+        default=DEFAULT_BAND,
         help="columns per single-pass POV-Ray run, default: %(default)s",
     )
     parser.add_argument(
@@ -66,12 +67,14 @@ def main(argv: list[str] | None = None) -> int:
         lambda: pipeline.main(
             args.scenarios,
             args.out,
-            mode=args.mode,
-            force=args.force,
-            jobs=args.jobs,
-            band=args.band,
-            unsafe_no_sandbox=args.unsafe_no_sandbox,
-            dense=args.dense,
+            RenderOptions(
+                mode=args.mode,
+                force=args.force,
+                jobs=args.jobs,
+                band=args.band,
+                unsafe_no_sandbox=args.unsafe_no_sandbox,
+                dense=args.dense,
+            ),
         ),
         "error",
         interrupted="interrupted: finished cameras and slits are kept; run the same command again to resume",

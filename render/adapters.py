@@ -38,6 +38,7 @@ import numpy as np
 from pushbroom import PushbroomCamera
 
 from . import adaptive, povray, single_pass, slits, tempfiles
+from .options import DEFAULT_BAND
 
 
 @dataclass(frozen=True)
@@ -136,7 +137,7 @@ class RenderAdapter(ABC):
         executable: str,
         *,
         jobs: int | None = None,
-        band: int = single_pass.DEFAULT_BAND,
+        band: int = DEFAULT_BAND,
         probe_cache: Path | None = None,
         runner: povray.Runner | None = None,
     ):

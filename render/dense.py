@@ -51,6 +51,7 @@ from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
 from pushbroom._checks import whole
 
 from . import images, povray, tempfiles
+from .options import RenderOptions
 from .single_pass import band_ranges
 
 logger = logging.getLogger(__package__)
@@ -679,14 +680,7 @@ def remove_stale_scratch(folder: Path) -> None:
 
 
 def update(
-    folder,
-    scenario,
-    scene_text: str,
-    *,
-    executable: str | None = None,
-    jobs: int | None = None,
-    force: bool = False,
-    unsafe_no_sandbox: bool = False,
+    folder, scenario, scene_text: str, options: RenderOptions | None = None, *, executable: str | None = None
 ) -> dict:
     """Trace the dense ground truth of both cameras of a rendered ``scenario`` into ``folder``.
 
@@ -703,6 +697,7 @@ def update(
 
     from . import sandbox
 
+    options = options or RenderOptions()
     folder = Path(folder)
     remove_stale_scratch(folder)
     if not has_object_table(scene_text):
@@ -722,7 +717,9 @@ def update(
     def box(executable):
         """The scene's sandbox (None for a generated scene), built once, when POV-Ray is first needed."""
         if not boxes:
-            boxes.append(sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=unsafe_no_sandbox))
+            boxes.append(
+                sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=options.unsafe_no_sandbox)
+            )
         return boxes[0]
 
     names = scenario.CAMERA_NAMES
@@ -747,7 +744,7 @@ def update(
         for name, camera in zip(names, scenario.cameras, strict=True):
             files = file_names(name, others[name])
             path = folder / files["file"]
-            if not force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
+            if not options.force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
                 continue
             executable = executable or povray.find_povray()
             start = time.monotonic()
@@ -757,7 +754,7 @@ def update(
                 camera,
                 scratch / name,
                 executable=executable,
-                jobs=jobs or 2,
+                jobs=options.jobs or 2,
                 camera_name=name,
                 key=keys[name],
                 box=box(executable),
@@ -774,10 +771,12 @@ def update(
         for name in names:
             other = others[name]
             path = folder / file_names(name, other)["correspondence"]
-            if not force and name not in truths and other not in truths and _current_key(path) == pair_key:
+            if not options.force and name not in truths and other not in truths and _current_key(path) == pair_key:
                 continue
             executable = executable or povray.find_povray()
-            runner = runner or _Runner(scene_text, scratch / "occlusion", executable, jobs or 2, box(executable))
+            runner = runner or _Runner(
+                scene_text, scratch / "occlusion", executable, options.jobs or 2, box(executable)
+            )
             start = time.monotonic()
             corr = correspond(truth(name), scenario.cameras[names.index(other)], runner, other)
             save_correspondence(

@@ -32,8 +32,9 @@ from pushbroom._checks import whole
 from scenes.scenario import name_problem
 
 from . import dense as dense_truth
-from . import images, locks, modes, povray, sandbox, single_pass, tempfiles
+from . import images, locks, modes, povray, sandbox, tempfiles
 from .adapters import CameraRender, Quality
+from .options import RenderOptions
 
 logger = logging.getLogger(__package__)
 
@@ -253,11 +254,9 @@ def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[st
 def session(
     scenario: scenes.Scenario,
     out: str | Path,
+    options: RenderOptions | None = None,
     *,
     render: bool = True,
-    mode: str | None = None,
-    force: bool = False,
-    dense: bool = True,
 ) -> Iterator[RenderedScenario]:
     """Render what is missing of ``scenario`` (``render=True``), or only look at what is on disk; hold it meanwhile.
 
@@ -266,8 +265,7 @@ def session(
     renders that cannot be written (``render=False`` on a read-only copy) is read without it.
     ``render=False``: nothing is rendered; ``stale`` says which cameras whose files are all
     on disk are not up to date (what :func:`render_scenario` would render again), and a
-    missing file is left for the reader to name. ``mode``, ``force``, ``dense``: as
-    :func:`render_scenario`.
+    missing file is left for the reader to name. ``options``: as :func:`render_scenario`.
     """
     folder = scenario_folder(out, scenario)
     if render:
@@ -275,7 +273,7 @@ def session(
     writable = folder.is_dir() and os.access(folder, os.W_OK)
     with locks.folder_lock(folder) if writable else contextlib.nullcontext():
         if render:
-            yield render_scenario(scenario, out, mode=mode, force=force, dense=dense)
+            yield render_scenario(scenario, out, options)
             return
         found = outputs(out, scenario)
         if all(camera.sidecar.exists() for camera in found.cameras):
@@ -286,77 +284,51 @@ def session(
 # --- the public edge: argument checks, once ---------------------------------------------
 
 
-def check_arguments(
-    mode: str | None = None,
-    jobs: int | None = None,
-    band: int = single_pass.DEFAULT_BAND,
-    threads: int | None = None,
-    *,
-    mode_optional: bool = True,
-) -> tuple:
-    """``(mode, jobs, band, threads)`` checked (ValueError naming the parameter); the one place render checks them."""
-    if not (mode is None and mode_optional) and mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES}{' or None' if mode_optional else ''}, got {mode!r}")
-    return (
-        mode,
-        whole(jobs, "jobs", 1, optional=True),
-        whole(band, "band", 1),
-        whole(threads, "threads", 1, optional=True),
-    )
-
-
 def render_camera(
     scene_text: str,
     camera: PushbroomCamera,
     workdir: Path,
     *,
     mode: str,
-    antialias: bool,
-    supersample: int = 3,
+    quality: Quality,
     executable: str,
-    jobs: int | None = None,
-    band: int = single_pass.DEFAULT_BAND,
+    options: RenderOptions | None = None,
     probe_cache: Path | None = None,
     label: str = "",
     box: povray.Runner | None = None,
-    rerender: bool = False,
-    sampling: str = "uniform",
-    adaptive_threshold: float = 0.02,
-    threads: int | None = None,
 ) -> CameraRender:
     """Render one camera's panorama ``(H, W, 3) uint16`` (sRGB) with the adapter of ``mode``; says how.
 
     ``workdir`` holds the slits (kept, for resuming) or the single-pass bands (this run's
-    own scratch folder). ``box``: the :class:`render.sandbox.Sandbox` of a scene the project
-    did not write (:func:`sandbox.for_scene`). ``rerender``: render every slit again
-    (``--force``), replacing the finished ones as each new one is done.
-    ``sampling="adaptive"`` (antialiasing only): single pass traces the ``n x n`` sub-pixels
+    own scratch folder). ``quality``: how it is sampled (:class:`render.adapters.Quality`;
+    ``sampling="adaptive"``, antialiasing only: single pass traces the ``n x n`` sub-pixels
     only where POV-Ray's method-1 test finds contrast (:mod:`render.adaptive`); slits trace
-    every sub-pixel (a slit is one column: no neighbours in the panorama to decide from).
-    ``threads``: render threads of each POV-Ray run (``+WT<n>``; None: POV-Ray's default, every core).
+    every sub-pixel, a slit being one column with no neighbours to decide from).
+    ``options``: ``jobs`` and ``band``, and ``force`` renders every slit again, replacing
+    the finished ones as each new one is done. ``box``: the :class:`render.sandbox.Sandbox`
+    of a scene the project did not write (:func:`sandbox.for_scene`).
 
     Returns the :class:`render.adapters.CameraRender` (image, sidecar settings, example argv, counts).
     """
-    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads, mode_optional=False)
-    if sampling not in modes.SAMPLINGS:
-        raise ValueError(f"sampling: expected one of {modes.SAMPLINGS}, got {sampling!r}")
-    quality = Quality(bool(antialias), whole(supersample, "supersample", 1), sampling, adaptive_threshold, threads)
-    adapter = modes.adapter_class(mode)(executable, jobs=jobs, band=band, probe_cache=probe_cache, runner=box)
-    return adapter.render(scene_text, camera, Path(workdir), quality, label=label, rerender=rerender)
+    options = options or RenderOptions()
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+    if quality.sampling not in modes.SAMPLINGS:
+        raise ValueError(f"sampling: expected one of {modes.SAMPLINGS}, got {quality.sampling!r}")
+    quality = replace(
+        quality,
+        antialias=bool(quality.antialias),
+        supersample=whole(quality.supersample, "supersample", 1),
+        threads=whole(quality.threads, "threads", 1, optional=True),
+    )
+    adapter = modes.adapter_class(mode)(
+        executable, jobs=options.jobs, band=options.band, probe_cache=probe_cache, runner=box
+    )
+    return adapter.render(scene_text, camera, Path(workdir), quality, label=label, rerender=options.force)
 
 
 def render_scenario(
-    scenario: scenes.Scenario | str | Path,
-    /,
-    out: str | Path,
-    mode: str | None = None,
-    force: bool = False,
-    jobs: int | None = None,
-    band: int = single_pass.DEFAULT_BAND,
-    *,
-    unsafe_no_sandbox: bool = False,
-    dense: bool = True,
-    threads: int | None = None,
+    scenario: scenes.Scenario | str | Path, /, out: str | Path, options: RenderOptions | None = None, **overrides
 ) -> RenderedScenario:
     """Render one scenario into :func:`scenario_folder`; returns the :class:`RenderedScenario` (its paths).
 
@@ -364,52 +336,34 @@ def render_scenario(
     sidecars), or the path of a scenario file to load. ``out/<name>/`` at the file's own size,
     ``out/<name>@<W>x<H>/`` for a scenario loaded with a size override.
 
-    ``mode=None``: a finished render of the same content in either mode is kept, and missing
-    cameras render in the mode of one that is kept (else the scenario's ``[render] mode``).
-    An explicit ``mode`` keeps only renders in that mode. ``threads``: see :func:`render_camera`.
-
-    A scene the project did not write (``[scene] file``) renders in the sandbox
+    ``options``: :class:`render.options.RenderOptions`; ``overrides`` set its fields by name
+    (``mode="slits"``, ``dense=False``, ...). ``mode=None``: a finished render of the same
+    content in either mode is kept, and missing cameras render in the mode of one that is
+    kept (else the scenario's ``[render] mode``); an explicit ``mode`` keeps only renders in
+    that mode. A scene the project did not write (``[scene] file``) renders in the sandbox
     (render/sandbox.py), or is refused when this machine cannot build it, unless
-    ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``).
-
-    ``dense``: then trace the dense ground truth and correspondences (``render.dense.update``,
-    skipped when up to date).
+    ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``). ``dense``: then trace the dense ground
+    truth and correspondences (``render.dense.update``, skipped when up to date).
 
     Messages go to the ``render`` logger (stderr from the command line).
     """
-    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
+    options = RenderOptions.of(options, **overrides)
     loaded = scenario if isinstance(scenario, scenes.Scenario) else scenes.load_scenario(Path(scenario))
-    return _render_one(loaded, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
+    return _render_one(loaded, out, options)
 
 
-def _render_one(
-    scenario: scenes.Scenario, out, mode, force: bool, jobs, band, unsafe_no_sandbox: bool, dense: bool, threads
-) -> RenderedScenario:
-    """:func:`render_scenario` with its arguments checked."""
+def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> RenderedScenario:
+    """:func:`render_scenario` with its options made."""
     out_dir = scenario_folder(out, scenario)
     suffix = _suffix(scenario)
     tempfiles.prepare_folder(
         out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES for ext in (suffix, "json"))]
     )
     with locks.folder_lock(out_dir):  # one process at a time in out/<name>/ (render/locks.py)
-        return _render_locked(
-            scenario, out, out_dir, suffix, mode, force, jobs, band, unsafe_no_sandbox, dense, threads
-        )
+        return _render_locked(scenario, out, out_dir, options)
 
 
-def _render_locked(
-    scenario: scenes.Scenario,
-    out,
-    out_dir: Path,
-    suffix: str,
-    mode,
-    force: bool,
-    jobs,
-    band,
-    unsafe_no_sandbox: bool,
-    dense: bool,
-    threads: int | None = None,
-) -> RenderedScenario:
+def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: RenderOptions) -> RenderedScenario:
     """:func:`render_scenario` once the folder is locked."""
     path = Path(scenario.path)
     settings = scenario.render
@@ -420,7 +374,8 @@ def _render_locked(
         for folder, pid in tempfiles.remove_stale_runs(out_dir / "bands" / name):
             logger.info(f"removed the scratch folder {folder} of process {pid}, which is not running")
     scene_text = scenes.scene_text(scenario.scene)
-    quality = quality_of(scenario, threads)
+    mode, force = options.mode, options.force
+    quality = quality_of(scenario, options.threads)
     planned = planned_sidecars(scenario, scene_text, settings.mode, quality)
     on_disk, stale = {}, {}
     verdicts = {} if force else _verdicts(out_dir, planned)
@@ -447,9 +402,13 @@ def _render_locked(
             logger.info(f"{out_dir.name}/{cam_name}: rendering again: {stale[cam_name]}")
         if adapter is None:
             executable = povray.find_povray()
-            box = sandbox.for_scene(scenario.scene, str(path), executable, unsafe=unsafe_no_sandbox)
+            box = sandbox.for_scene(scenario.scene, str(path), executable, unsafe=options.unsafe_no_sandbox)
             adapter = modes.adapter_class(render_mode)(
-                executable, jobs=jobs, band=band, probe_cache=Path(out) / "povray-probe.json", runner=box
+                executable,
+                jobs=options.jobs,
+                band=options.band,
+                probe_cache=Path(out) / "povray-probe.json",
+                runner=box,
             )
         tempfiles.write_text(out_dir / "scene.pov", scene_text)
         workdir = adapter.workdir(out_dir, cam_name)
@@ -476,36 +435,20 @@ def _render_locked(
             f"{seconds:.1f} s -> {image_path}, {sidecar_path}"
         )
         rendered.append(cam_name)
-    if dense:
-        dense_truth.update(
-            out_dir,
-            scenario,
-            scene_text,
-            executable=executable,
-            jobs=jobs,
-            force=force,
-            unsafe_no_sandbox=unsafe_no_sandbox,
-        )
+    if options.dense:
+        dense_truth.update(out_dir, scenario, scene_text, options, executable=executable)
     return outputs(out, scenario, rendered=rendered)
 
 
 def main(
-    scenarios: Sequence[str | Path],
-    out: str | Path,
-    mode: str | None = None,
-    force: bool = False,
-    jobs: int | None = None,
-    band: int = single_pass.DEFAULT_BAND,
-    unsafe_no_sandbox: bool = False,
-    dense: bool = True,
-    threads: int | None = None,
+    scenarios: Sequence[str | Path], out: str | Path, options: RenderOptions | None = None, **overrides
 ) -> dict[str, RenderedScenario]:
-    """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``."""
-    mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
+    """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``.
+
+    ``options``, ``overrides``: as :func:`render_scenario`.
+    """
+    options = RenderOptions.of(options, **overrides)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
     loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
-    return {
-        str(path): _render_one(scenario, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
-        for path, scenario in zip(scenarios, loaded, strict=True)
-    }
+    return {str(path): _render_one(scenario, out, options) for path, scenario in zip(scenarios, loaded, strict=True)}

@@ -39,10 +39,10 @@ from core import cli, colour
 from pushbroom import PushbroomCamera
 
 from . import adaptive, povray, tempfiles
+from .options import DEFAULT_BAND
 from .progress import Progress
 
 #: Columns per POV-Ray run (the cost per ray grows with the number of faces).
-DEFAULT_BAND = 256
 #: Bands rendered at once. A POV-Ray run waits ~0.64 s while it starts and stops, almost
 #: without CPU, so all bands of a panorama up to this many go together (make bench: 800 x 300
 #: without antialiasing took 1.61 s with 2 at once, 1.20 s with 4, against 1.16 s for one

@@ -202,7 +202,8 @@ def main(
     records = []
     for path, scenario in zip(scenarios, loaded, strict=True):
         # render holds the folder while validate reads it, so no other run replaces a camera in between
-        with render.session(scenario, out, render=render_missing, mode=mode, force=force, dense=dense) as rendered:
+        options = render.RenderOptions(mode=mode, force=force, dense=dense)
+        with render.session(scenario, out, options, render=render_missing) as rendered:
             for name, why in rendered.stale.items():  # --no-render: refuse what render would render again
                 raise ValidationInputError(
                     f"{rendered.camera(name).sidecar}: the render is not up to date with {path}: {why}; render "

@@ -22,13 +22,14 @@ def test_every_registered_mode_has_its_adapter():
 
 
 def test_the_scenario_loader_reads_the_registry(tmp_path, monkeypatch):
-    """[render] mode is checked against render.modes.NAMES: a mode added there is accepted here."""
+    """[render] mode is checked against core.modes.NAMES (render.modes' keys): a mode added there is accepted."""
+    import core.modes
     import scenes
 
     path = tiny_variant(tmp_path, replace={'mode = "single-pass"': 'mode = "raster"'})
     with pytest.raises(scenes.ScenarioError, match=r"mode.*raster"):
         scenes.load_scenario(path)
-    monkeypatch.setattr(modes, "NAMES", (*modes.NAMES, "raster"))
+    monkeypatch.setattr(core.modes, "NAMES", (*core.modes.NAMES, "raster"))
     assert scenes.load_scenario(path).render.mode == "raster"
 
 
@@ -46,13 +47,13 @@ def test_the_command_lines_offer_the_registered_modes(module):
 
 
 def test_the_scenario_loader_does_not_import_the_renderer():
-    """scenes imports render.modes (names only), not POV-Ray's or OpenImageIO's modules."""
+    """scenes imports no module of render (the mode names are core.modes'), nor OpenImageIO."""
     code = (
         "import sys, scenes; print(sorted(m for m in sys.modules if m.startswith('render')), "
         "'OpenImageIO' in sys.modules)"
     )
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "['render', 'render.modes'] False"
+    assert result.stdout.strip() == "[] False"
 
 
 def test_quality_is_the_same_for_every_mode():

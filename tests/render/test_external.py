@@ -372,7 +372,7 @@ def test_the_dense_trace_of_a_scene_file_needs_the_sandbox(tmp_path, monkeypatch
         with pytest.raises(sandbox.SandboxUnavailable, match="refusing to render .* --unsafe-no-sandbox"):
             dense.update(folder, scenario, text)
         assert not list(folder.glob("*.dense.*"))
-        info = dense.update(folder, scenario, text, unsafe_no_sandbox=True)
+        info = dense.update(folder, scenario, text, render.RenderOptions(unsafe_no_sandbox=True))
     finally:
         sandbox.check_available.cache_clear()
     assert set(info) == {"cam1", "cam2"}

@@ -8,6 +8,7 @@ import pytest
 import render
 from core.sidecar import observe
 from render import pipeline, povray
+from render.adapters import Quality
 from render.single_pass import detector_extent
 from render.slits import slit_camera_sdl
 from tests.fixtures_render import ENCODING_SCENE, marker_centroid
@@ -28,7 +29,7 @@ def _render_both_modes(work, executable, scenario, antialias: bool):
     images = {}
     for mode in pipeline.MODES:
         result = pipeline.render_camera(
-            text, camera, work / mode, mode=mode, antialias=antialias, supersample=3, executable=executable
+            text, camera, work / mode, mode=mode, quality=Quality(antialias, 3), executable=executable
         )
         assert isinstance(result, render.CameraRender)  # one result type, whatever the mode
         assert result.settings["mode"] == mode and result.settings["samples_per_pixel"] == (9 if antialias else 1)
@@ -121,8 +122,7 @@ def test_marker_centroids_on_ground_truth(tmp_path, povray_executable, tiny_scen
             camera,
             tmp_path / f"cam{index}",
             mode="single-pass",
-            antialias=True,
-            supersample=3,
+            quality=Quality(True, 3),
             executable=povray_executable,
         ).image
         seen = _visible(camera, tiny_scenario.scene.features)
@@ -222,7 +222,7 @@ def test_modes_agree_off_centre_principal_point(tmp_path, povray_executable, tin
     text = scenes.scene_text(tiny_scenario.scene)
     images = [
         pipeline.render_camera(
-            text, camera, tmp_path / mode, mode=mode, antialias=False, executable=povray_executable
+            text, camera, tmp_path / mode, mode=mode, quality=Quality(False), executable=povray_executable
         ).image.astype(np.float64)
         for mode in pipeline.MODES
     ]

@@ -16,6 +16,7 @@ import render
 from core import sidecar as core_sidecar
 from core.sidecar import Sidecar, SidecarError, observe
 from render import images, pipeline, povray
+from render.adapters import Quality
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -123,7 +124,9 @@ def test_povray_error_surfaces_its_message(tmp_path, povray_executable, tiny_sce
         f=camera.f, height=camera.height, trajectory=SampledTrajectory(camera.trajectory.column_poses()[:3])
     )
     with pytest.raises(render.PovrayError) as caught:
-        pipeline.render_camera(broken, camera, tmp_path, mode=mode, antialias=False, executable=povray_executable)
+        pipeline.render_camera(
+            broken, camera, tmp_path, mode=mode, quality=Quality(False), executable=povray_executable
+        )
     error = caught.value
     assert any(m.line is not None and m.file and "Parse Error" in m.message for m in error.messages)
     assert "Parse Error" in str(error) and "kept for inspection" in str(error)

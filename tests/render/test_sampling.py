@@ -13,6 +13,7 @@ import pytest
 
 from core import colour
 from render import adaptive, images, pipeline, povray, slit_batches, slits
+from render.adapters import Quality
 from render.single_pass import box_average
 from scenes import SCENARIOS_DIR, ScenarioError, load_scenario
 from tests.fixtures_render import marker_centroid
@@ -118,11 +119,9 @@ def fig4a_small(tmp_path_factory, povray_executable):
             camera,
             work / name,
             mode=mode,
-            antialias=True,
-            supersample=3,
+            quality=Quality(True, 3, sampling),
             executable=povray_executable,
             probe_cache=work / "probe.json",
-            sampling=sampling,
         )
     return scenario, camera, rendered
 

@@ -9,6 +9,7 @@ import pytest
 
 import scenes
 from render import pipeline
+from render.adapters import Quality
 from scenes import SCENARIOS_DIR, load_scenario
 
 TINY = load_scenario(SCENARIOS_DIR / "tiny.toml")
@@ -67,8 +68,7 @@ def test_named_objects_render_byte_identical(tmp_path, povray_executable, scenar
             camera,
             tmp_path / name,
             mode="single-pass",
-            antialias=True,
-            supersample=2,
+            quality=Quality(True, 2),
             executable=povray_executable,
         ).image
         images.append(image)
