@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import core.logs
+from core import files
 
 logger = logging.getLogger(__package__)
 
@@ -29,7 +30,7 @@ FORMAT, VERSION = "pushbroom-bench", 1
 
 def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("out")) -> dict:
     """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result."""
-    from render import povray, tempfiles
+    from render import povray
 
     from .timing import machine
 
@@ -51,8 +52,8 @@ def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("o
     result["seconds"]["total"] = round(time.perf_counter() - start, 2)
     result["machine"]["load_average_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
     out = Path(out)
-    tempfiles.write_text(out / "bench.json", json.dumps(result, indent=1, sort_keys=True, default=_plain) + "\n")
-    tempfiles.write_text(out / "bench.md", markdown(result))
+    files.write_text(out / "bench.json", json.dumps(result, indent=1, sort_keys=True, default=_plain) + "\n")
+    files.write_text(out / "bench.md", markdown(result))
     logger.info(f"wrote {out / 'bench.json'} and {out / 'bench.md'} in {result['seconds']['total']:.0f} s")
     return result
 

@@ -424,8 +424,8 @@ class Sidecar:
 
 
 def write_json(path: Path, data: dict) -> Path:
-    """Write ``data`` as strict JSON (no NaN or Infinity) atomically (same-folder temporary, ``os.replace``)."""
-    return files.write_text(path, json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n")
+    """Write ``data`` as strict JSON (no NaN or Infinity) atomically (:func:`core.files.write_json`)."""
+    return files.write_json(path, data)
 
 
 def _get(data, key: str, kind, source: str, where: str):

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core import files
+
 from .distribution import CLASSES, TABLE1_ROWS, VERSION, Config, pair_name
 
 CARD_DIR = "card"
@@ -84,15 +86,10 @@ def summed(records: list[dict], key: str) -> dict | None:
 def _write_png(path: Path, image: np.ndarray) -> None:
     import cv2
 
-    import render.tempfiles as tempfiles
-
     ok, data = cv2.imencode(".png", image)
     if not ok:
         raise RuntimeError(f"{path}: OpenCV could not encode the histogram")
-    temporary = tempfiles.temporary_name(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary.write_bytes(data.tobytes())
-    temporary.replace(path)
+    files.write_bytes(path, data.tobytes())
 
 
 def _values(records, key: str) -> np.ndarray:
@@ -101,7 +98,6 @@ def _values(records, key: str) -> np.ndarray:
 
 def write(out: str | Path, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
     """Write ``out/README.md`` and ``out/card/{depth,offset_u,offset_v}.png``; returns the README path."""
-    import render.tempfiles as tempfiles
     from validate.table1 import TITLES
 
     out = Path(out)
@@ -227,4 +223,4 @@ def write(out: str | Path, seed: int, config: Config, records: list[dict], error
         "`pair.dense_correspondence()` load the per-pixel ground truth (when the dataset has it).",
         "",
     ]
-    return tempfiles.write_text(out / "README.md", "\n".join(lines))
+    return files.write_text(out / "README.md", "\n".join(lines))

@@ -32,11 +32,12 @@ from pathlib import Path
 from distributed import Client, WorkerPlugin
 
 import core.logs
+from core import files
 from core.cli import signal_of, sigterm_interrupts
 
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
-from .pair import FAILED, PASSED, STAGING, make_pair, pair_folders, verify_pair, write_json_atomic
+from .pair import FAILED, PASSED, STAGING, make_pair, pair_folders, verify_pair
 
 logger = logging.getLogger(__package__)
 
@@ -239,7 +240,7 @@ def _dataset_file(out: Path, seed: int, config: Config) -> dict:
                     f"this run asks {value!r}; use another --out"
                 )
         return found
-    write_json_atomic(path, wanted)
+    files.write_json(path, wanted)
     return wanted
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from core import files
+
 from .distribution import Config
 from .pair import FAILED, FORMAT, PASSED, RECORD, VERSION
 
@@ -44,11 +46,10 @@ def records(out: str | Path, seed: int | None = None, config: Config | None = No
 
 def write(out: str | Path, seed: int | None = None, config: Config | None = None) -> list[dict]:
     """Rewrite ``out/manifest.jsonl`` from the pair folders; returns the records."""
-    import render.tempfiles as tempfiles
 
     found = records(out, seed, config)
     text = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in found)
-    tempfiles.write_text(Path(out) / MANIFEST, text)
+    files.write_text(Path(out) / MANIFEST, text)
     return found
 
 

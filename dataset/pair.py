@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import core.logs
-from core import CAMERA_NAMES
+from core import CAMERA_NAMES, files
 
 from .distribution import Config, draw_scenario, pair_name
 
@@ -79,13 +79,6 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: stream.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def write_json_atomic(path: Path, data) -> Path:
-    """``data`` as sorted, indented JSON, written through a temporary file and renamed."""
-    import render.tempfiles as tempfiles
-
-    return tempfiles.write_text(Path(path), json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n")
 
 
 def pair_folders(out: Path, index: int) -> tuple[Path, Path]:
@@ -341,7 +334,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         if config.dense:
             from validate.dense import validate_dense
 
-            validate_dense(pair, scenario.scene, images, record, work / "dense-figure.png")
+            record = validate_dense(pair, scenario.scene, images, work / "dense-figure.png").add_to(record)
             record["dense_figure"] = "dense-figure.png"
         record.update(
             figure="figure.png",
@@ -388,7 +381,7 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         result["files"] = {
             file: {"sha256": sha256_file(work / file), "bytes": (work / file).stat().st_size} for file in names
         }
-        write_json_atomic(work / RECORD, result)
+        files.write_json(work / RECORD, result)
         twin = _move_into_place(work, out / (PASSED if status == "passed" else FAILED) / name, seed, index, config)
         return twin if twin is not None else result
     except Exception as error:

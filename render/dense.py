@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import cli
+from core import cli, files
 from core.cli import ToolError
 from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
 from pushbroom._checks import whole
@@ -553,15 +553,10 @@ def correspond(source: DenseTruth, target_camera, runner: _Runner, target_name: 
 
 def _save_npz(path: Path, arrays: dict) -> Path:
     path = Path(path)
-    temporary = tempfiles.temporary_name(path)
-    try:
-        with open(temporary, "wb") as stream:
-            np.savez_compressed(stream, **arrays)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
+    with files.atomic(path) as temporary, open(temporary, "wb") as stream:
+        np.savez_compressed(stream, **arrays)
+        stream.flush()
+        os.fsync(stream.fileno())
     return path
 
 

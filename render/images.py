@@ -9,17 +9,15 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from core import files
 from core.colour import linear_from_srgb
 from core.sidecar import Sidecar
-
-from . import tempfiles
 
 FORMATS = ("png", "exr")
 
@@ -66,9 +64,7 @@ def write_spec(path: Path, spec, data: np.ndarray) -> Path:
     import OpenImageIO as oiio
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = tempfiles.temporary_name(path)  # .cam1.tmp-<pid>.png: the suffix picks the format
-    try:
+    with files.atomic(path) as temporary:  # .cam1.tmp-<pid>.png: the suffix picks the format
         output = oiio.ImageOutput.create(str(temporary))
         if output is None or not output.open(str(temporary), spec):
             raise OSError(f"{path}: cannot write: {oiio.geterror()}")
@@ -77,10 +73,6 @@ def write_spec(path: Path, spec, data: np.ndarray) -> Path:
                 raise OSError(f"{path}: cannot write: {output.geterror()}")
         finally:
             output.close()
-        os.replace(temporary, path)
-    finally:  # a failed write (or rename onto a folder) leaves no temporary behind
-        if temporary.exists():
-            temporary.unlink()
     return path
 
 

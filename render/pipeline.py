@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import scenes
+from core import files
 from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar, SidecarError
 from pushbroom import PushbroomCamera
 from pushbroom._checks import whole
@@ -410,7 +411,7 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
                 probe_cache=Path(out) / "povray-probe.json",
                 runner=box,
             )
-        tempfiles.write_text(out_dir / "scene.pov", scene_text)
+        files.write_text(out_dir / "scene.pov", scene_text)
         workdir = adapter.workdir(out_dir, cam_name)
         start = time.monotonic()
         result = adapter.render(

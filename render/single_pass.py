@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core import cli, colour
+from core import cli, colour, files
 from pushbroom import PushbroomCamera
 
-from . import adaptive, povray, tempfiles
+from . import adaptive, povray
 from .options import DEFAULT_BAND
 from .progress import Progress
 
@@ -126,7 +126,7 @@ def probe(executable: str, workdir: Path, cache: Path | None = None) -> MeshCame
     pixels = povray.read_png16(workdir / "probe.png").astype(np.float64) / 65535.0
     behaviour = _behaviour_from_probe(pixels, version)
     if cache is not None:
-        tempfiles.write_text(Path(cache), json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n")
+        files.write_text(Path(cache), json.dumps({"key": key, "behaviour": asdict(behaviour)}, indent=1) + "\n")
     return behaviour
 
 

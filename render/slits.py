@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import cli
+from core import cli, files
 from pushbroom import PushbroomCamera
 
 from . import povray, slit_batches, tempfiles
@@ -181,9 +181,9 @@ def render_slits(
                     stale.unlink()
     for stale, pid in tempfiles.remove_stale(workdir):  # left by a killed run
         logger.info(f"{label}: removed stale temporary file {stale} (process {pid} is not running)")
-    tempfiles.write_text(workdir / "scene.inc", scene_text)
-    tempfiles.write_text(workdir / "slits.pov", driver)
-    tempfiles.write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
+    files.write_text(workdir / "scene.inc", scene_text)
+    files.write_text(workdir / "slits.pov", driver)
+    files.write_text(manifest_path, json.dumps(manifest, indent=1) + "\n")
 
     wanted = range(camera.width) if columns is None else sorted(set(int(c) for c in columns))
     missing = list(wanted) if rerender else [k for k in wanted if not (workdir / slit_name(k)).is_file()]

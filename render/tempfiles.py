@@ -21,7 +21,7 @@ import os
 import re
 from pathlib import Path
 
-from core.files import OutputError, describe, temporary_name, write_text  # noqa: F401  (core.files: the one atomic write)
+from core.files import OutputError, describe, temporary_name  # noqa: F401  (temporary_name: the names removed here)
 
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (

@@ -173,7 +173,9 @@ def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np
     return rows, cols, error
 
 
-def check_reprojection(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_reprojection(
+    cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE
+) -> CheckResult:
     """Check 1: every ground-truth point projects back to its own pixel, both cameras."""
     errors, per_camera = [], []
     for camera, truth in zip(cameras, data.truths, strict=True):
@@ -188,15 +190,13 @@ def check_reprojection(cameras: Sequence[PushbroomCamera], data: DenseData, limi
                 "count": int(len(error)),
             }
         )
-    return CheckResult.of_array(
-        RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera
-    ).as_dict()
+    return CheckResult.of_array(RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera)
 
 
 # --- check 2 -----------------------------------------------------------------------------
 
 
-def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
     """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
     from render.dense import VISIBLE
 
@@ -216,9 +216,7 @@ def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: 
                 "median": float(np.median(residual)) if len(residual) else None,
             }
         )
-    return CheckResult.of_array(
-        RULES["dense_epipolar"], np.concatenate(residuals), limits, directions=per_direction
-    ).as_dict()
+    return CheckResult.of_array(RULES["dense_epipolar"], np.concatenate(residuals), limits, directions=per_direction)
 
 
 # --- check 3 -----------------------------------------------------------------------------
@@ -470,8 +468,11 @@ def check_photometric(
     stride: int = 1,
     directions: Sequence[int] = (0, 1),
     judged: Any | None = None,
-) -> dict:
-    """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile."""
+) -> Photometric:
+    """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile.
+
+    Returns the check and the residual map ``(H, W)`` of each direction (for the dense figure).
+    """
     results = [
         photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
         for a in directions
@@ -485,7 +486,7 @@ def check_photometric(
     )
     worst = max((r["misalignment_px"] for r in results if r["misalignment_px"] is not None), default=None)
     rule = RULES["dense_photometric"]
-    return CheckResult(
+    result = CheckResult(
         passed=bool(passed),
         worst=worst,
         threshold=rule.threshold(limits),
@@ -496,15 +497,15 @@ def check_photometric(
             "min_fraction": limits.photometric_min_fraction,
             "tolerance": limits.photometric_tolerance,
             "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
-            "residual_maps": [r["residual_map"] for r in results],
         },
-    ).as_dict()
+    )
+    return Photometric(result, tuple(r["residual_map"] for r in results))
 
 
 # --- check 4 -----------------------------------------------------------------------------
 
 
-def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
     """Check 4a: both cameras' points agree at every visible correspondence (interpolation explains the rest)."""
     from render.dense import VISIBLE
 
@@ -538,12 +539,12 @@ def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> dict:
                 "median_gap_m": float(np.median(gap[same])) if same.any() else None,
             }
         )
-    return CheckResult.of_array(
-        RULES["dense_consistency"], np.concatenate(ratios), limits, directions=per_direction
-    ).as_dict()
+    return CheckResult.of_array(RULES["dense_consistency"], np.concatenate(ratios), limits, directions=per_direction)
 
 
-def check_markers(detections: Sequence[Sequence[Detection]], data: DenseData, limits: DenseThresholds = DENSE) -> dict:
+def check_markers(
+    detections: Sequence[Sequence[Detection]], data: DenseData, limits: DenseThresholds = DENSE
+) -> CheckResult:
     """Check 4b: each detected marker centroid lies on a pixel of that marker's object id."""
     found, wrong = 0, []
     total = 0
@@ -577,42 +578,89 @@ def check_markers(detections: Sequence[Sequence[Detection]], data: DenseData, li
         unit=rule.unit,
         count=total,
         extra={"on_own_id": found, "off": wrong},
-    ).as_dict()
+    )
 
 
-def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) -> dict:
-    """All dense checks of a pair with its cameras under test.
+@dataclass(frozen=True)
+class Photometric:
+    """Check 3's result and its residual maps: ``residual_maps`` one ``(H, W)`` per direction (NaN: not judged)."""
 
-    Returns ``{"checks": {key: check}, "residual_maps": [2 x (H, W)]}``.
+    check: CheckResult
+    residual_maps: tuple
+
+
+@dataclass(frozen=True)
+class DenseChecks:
+    """All dense checks of a pair: ``checks`` name -> CheckResult (report order), check 3's ``residual_maps``."""
+
+    checks: dict[str, CheckResult]
+    residual_maps: tuple = ()
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks.values())
+
+
+@dataclass(frozen=True)
+class DenseOutcome:
+    """What :func:`validate_dense` found for one pair: the checks, or why there are none; the figure drawn.
+
+    ``checks`` name -> CheckResult (empty when skipped); ``skipped`` why no dense check ran
+    (None when they ran); ``figure`` the dense figure's path (None when not drawn).
     """
+
+    checks: dict[str, CheckResult]
+    skipped: str | None = None
+    figure: Path | None = None
+
+    def add_to(self, record: dict) -> dict:
+        """The scenario's record of the report with these checks added (``checks``, ``passed``, ``dense_*``)."""
+        if self.skipped is not None:
+            return {**record, "dense_skipped": self.skipped}
+        record = {
+            **record,
+            "checks": {**record["checks"], **{name: c.as_dict() for name, c in self.checks.items()}},
+            "passed": bool(record["passed"]) and all(c.passed for c in self.checks.values()),
+        }
+        if self.figure is not None:
+            record["dense_figure"] = str(self.figure)
+        return record
+
+
+def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) -> DenseChecks:
+    """All dense checks of a pair with its cameras under test."""
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
     checks = {
         "dense_reprojection": check_reprojection(cameras, data, limits),
         "dense_epipolar": check_epipolar(cameras, data, limits),
-        "dense_photometric": {k: v for k, v in photometric.items() if k != "residual_maps"},
+        "dense_photometric": photometric.check,
         "dense_consistency": check_consistency(data, limits),
         "dense_markers": check_markers(pair.detections, data, limits),
     }
-    return {"checks": checks, "residual_maps": photometric["residual_maps"]}
+    return DenseChecks(checks, photometric.residual_maps)
+
+
+#: Why a pair has no dense checks: its scene names none of its objects.
+NO_OBJECTS = (
+    "no declared objects: the scene text declares no Pushbroom_scene (a scene file needs [scene] objects); markers only"
+)
 
 
 def validate_dense(
     pair: Pair,
     scene: SceneSpec,
     encoded_images: Sequence[np.ndarray],
-    record: dict,
     figure_path: str | Path | None = None,
     *,
     limits: DenseThresholds = DENSE,
-) -> dict:
-    """Run the dense checks on a pair, add them to its ``record`` (``checks``, ``passed``), draw the figure.
+) -> DenseOutcome:
+    """Run the dense checks on a pair and draw its dense figure (at ``figure_path``, when given).
 
     ``pair`` is ``validate.pipeline.load_pair``'s (its ``sidecars`` name the dense files),
-    ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``. Adds
-    ``record["dense_figure"]`` when ``figure_path`` is given. Returns the dense checks; an
-    empty dict, and ``record["dense_skipped"]`` saying why, for a scene whose text has no
-    object table (a scene that does not name its objects has no dense ground truth).
+    ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``.
+    A scene that does not name its objects has no dense ground truth: the outcome is
+    ``skipped`` (:data:`NO_OBJECTS`). :meth:`DenseOutcome.add_to` puts it into the report's record.
     """
     import scenes
     from core.colour import linear_from_srgb
@@ -621,38 +669,31 @@ def validate_dense(
     from .images import write_png
 
     if not scenes.has_object_table(scene):
-        record["dense_skipped"] = (
-            "no declared objects: the scene text declares no Pushbroom_scene (a scene file "
-            "needs [scene] objects); markers only"
-        )
-        return {}
+        return DenseOutcome({}, skipped=NO_OBJECTS)
     data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
     result = check_dense(pair, data, limits)
-    record["checks"].update(result["checks"])
-    record["passed"] = bool(record["passed"]) and all(c["passed"] for c in result["checks"].values())
-    if figure_path is not None:
-        lines = [summary_line(result["checks"])]
-        figure = draw_dense_figure(
-            data.truths,
-            data.maps,
-            result["residual_maps"],
-            title=f"Dense ground truth and checks - {pair.name}",
-            summary_lines=lines,
-        )
-        write_png(figure_path, figure)
-        record["dense_figure"] = str(figure_path)
-    return result["checks"]
+    if figure_path is None:
+        return DenseOutcome(result.checks)
+    figure = draw_dense_figure(
+        data.truths,
+        data.maps,
+        result.residual_maps,
+        title=f"Dense ground truth and checks - {pair.name}",
+        summary_lines=[summary_line(result.checks)],
+    )
+    write_png(figure_path, figure)
+    return DenseOutcome(result.checks, figure=Path(figure_path))
 
 
-def summary_line(checks: dict) -> str:
+def summary_line(checks: dict[str, CheckResult]) -> str:
     """One line on the dense checks: each one's worst value and pass/fail."""
 
     def part(name, label, digits):
         check = checks[name]
-        worst = "-" if check["worst"] is None else f"{check['worst']:.{digits}g}"
-        return f"{label} {worst} {check['unit']} {'ok' if check['passed'] else 'FAIL'}"
+        worst = "-" if check.worst is None else f"{check.worst:.{digits}g}"
+        return f"{label} {worst} {check.unit} {'ok' if check.passed else 'FAIL'}"
 
-    photometric = checks["dense_photometric"]
+    photometric, markers = checks["dense_photometric"].extra, checks["dense_markers"]
     return "; ".join(
         [
             part("dense_reprojection", "1 reprojection", 2),
@@ -660,7 +701,6 @@ def summary_line(checks: dict) -> str:
             part("dense_photometric", "3 misalignment", 2)
             + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
             part("dense_consistency", "4 consistency", 2),
-            f"markers on their id {checks['dense_markers']['on_own_id']}/{checks['dense_markers']['count']} "
-            f"{'ok' if checks['dense_markers']['passed'] else 'FAIL'}",
+            f"markers on their id {markers.extra['on_own_id']}/{markers.count} {'ok' if markers.passed else 'FAIL'}",
         ]
     )

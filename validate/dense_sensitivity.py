@@ -24,14 +24,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from core import CAMERA_NAMES, logs
+from core import CAMERA_NAMES, files, logs
 from core.colour import linear_from_srgb
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number
 
 from .checks import perturbed_camera
 from .dense import judged_pixels, load_dense, photometric_direction
-from .images import write_bytes_atomic
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
@@ -148,7 +147,7 @@ def measure(
         "steps": list(STEPS),
         "scenarios": records,
     }
-    write_bytes_atomic(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
+    files.write_bytes(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
     lines = [
         "| parameter | "
         + " | ".join(f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]}" for r in records)
@@ -161,7 +160,7 @@ def measure(
             caught = r["parameters"][parameter]["caught_at"]
             cells.append("-" if caught is None else f"{caught:g} {r['parameters'][parameter]['unit']}")
         lines.append(f"| `{parameter}` | " + " | ".join(cells) + " |")
-    write_bytes_atomic(out / "dense-sensitivity.md", ("\n".join(lines) + "\n").encode())
+    files.write_bytes(out / "dense-sensitivity.md", ("\n".join(lines) + "\n").encode())
     return report
 
 

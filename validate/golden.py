@@ -27,11 +27,11 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from core import logs
+from core import files, logs
 from core.cli import run_reporting
 
 from .compare import compare_images, compare_numbers, write_diff
-from .images import read_png8, write_bytes_atomic
+from .images import read_png8
 from .report import load_report
 
 if TYPE_CHECKING:
@@ -151,10 +151,10 @@ def _write_dense(report: dict, out, golden_dir) -> list[Path]:
     for scenario in report["scenarios"]:
         if scenario.get("dense_figure"):
             target = golden_dir / f"{scenario['name']}-dense.png"
-            write_bytes_atomic(target, (out / scenario["dense_figure"]).read_bytes())
+            files.write_bytes(target, (out / scenario["dense_figure"]).read_bytes())
             written.append(target)
     target = golden_dir / "dense.json"
-    write_bytes_atomic(target, (json.dumps(dense_numbers(report), indent=2, sort_keys=True) + "\n").encode())
+    files.write_bytes(target, (json.dumps(dense_numbers(report), indent=2, sort_keys=True) + "\n").encode())
     return written + [target]
 
 
@@ -167,14 +167,14 @@ def update(
     written = []
     for scenario in report["scenarios"]:
         target = golden_dir / f"{scenario['name']}.png"
-        write_bytes_atomic(target, (out / scenario["figure"]).read_bytes())
+        files.write_bytes(target, (out / scenario["figure"]).read_bytes())
         written.append(target)
     written += _write_dense(report, out, golden_dir)
     for scenario in report["scenarios"]:  # no machine-specific paths in the committed copy
         path = Path(scenario["scenario_file"]).resolve()
         scenario["scenario_file"] = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name
     target = golden_dir / "report.json"
-    write_bytes_atomic(target, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+    files.write_bytes(target, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
     written.append(target)
     return written
 

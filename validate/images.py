@@ -8,12 +8,12 @@ an OpenEXR panorama stores linear values.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from core import files
 
 # The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
 from core.colour import linear_from_srgb, srgb_from_linear
@@ -91,13 +91,13 @@ def to_display8(encoded: np.ndarray) -> np.ndarray:
 
 
 def write_png(path: str | Path, bgr8: np.ndarray) -> Path:
-    """Write an 8-bit BGR image atomically (temp file in the same folder, then rename)."""
+    """Write an 8-bit BGR image atomically (:func:`core.files.write_bytes`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     ok, data = cv2.imencode(".png", bgr8, [cv2.IMWRITE_PNG_COMPRESSION, 9])
     if not ok:
         raise ImageError(f"{path}: PNG encoding failed")
-    write_bytes_atomic(path, data.tobytes())
+    files.write_bytes(path, data.tobytes())
     return path
 
 
@@ -108,22 +108,3 @@ def read_png8(path: str | Path) -> np.ndarray:
     if image is None:
         raise ImageError(f"{path}: not found or not an image")
     return image
-
-
-def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temp file in the same folder and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        os.replace(temp, path)
-    except BaseException:
-        if os.path.exists(temp):
-            os.unlink(temp)
-        raise
-    return path

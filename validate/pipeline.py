@@ -215,10 +215,11 @@ def main(
         record = validate_pair(
             pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
         )
-        if dense and validate_dense(
-            pair, scenario.scene, images, record, out / "figures" / f"{scenario.name}-dense.png"
-        ):
-            record["dense_figure"] = f"figures/{scenario.name}-dense.png"
+        if dense:
+            outcome = validate_dense(pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png")
+            record = outcome.add_to(record)
+            if outcome.figure is not None:
+                record["dense_figure"] = f"figures/{scenario.name}-dense.png"
         # Paths in the report are relative to `out`, so reports from two folders compare.
         record["figure"] = f"figures/{scenario.name}.png"
         record["scenario_file"] = str(path)

@@ -11,9 +11,8 @@ import json
 import math
 from pathlib import Path
 
-from core import CAMERA_NAMES
+from core import CAMERA_NAMES, files
 
-from .images import write_bytes_atomic
 from .thresholds import DENSE, THRESHOLDS, Thresholds
 
 FORMAT = "pushbroom-validate-report"
@@ -87,8 +86,8 @@ def build_report(scenarios: list[dict], limits: Thresholds = THRESHOLDS) -> dict
 def write_report(report: dict, out: str | Path) -> tuple[Path, Path]:
     """Write ``out/report.json`` and ``out/report.md`` atomically; returns both paths."""
     out = Path(out)
-    json_path = write_bytes_atomic(out / "report.json", (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
-    md_path = write_bytes_atomic(out / "report.md", markdown(report).encode())
+    json_path = files.write_bytes(out / "report.json", (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+    md_path = files.write_bytes(out / "report.md", markdown(report).encode())
     return json_path, md_path
 
 

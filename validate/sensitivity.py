@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from core import CAMERA_NAMES, logs
+from core import CAMERA_NAMES, files, logs
 from core.cli import run_command
 from core.modes import NAMES as MODES
 from pushbroom.trajectory import POSE_FIELDS
@@ -41,7 +41,6 @@ from render.argtypes import whole_number as _whole
 
 from . import checks as _checks
 from .checks import perturbed_camera
-from .images import write_bytes_atomic
 from .thresholds import THRESHOLDS, Thresholds
 
 if TYPE_CHECKING:
@@ -273,10 +272,10 @@ def measure(
 def write_sensitivity(result: dict, out: str | Path) -> tuple[Path, Path]:
     """Write ``out/sensitivity.json`` (sorted keys) and ``out/sensitivity.md`` atomically."""
     out = Path(out)
-    json_path = write_bytes_atomic(
+    json_path = files.write_bytes(
         out / "sensitivity.json", (json.dumps(result, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
     )
-    md_path = write_bytes_atomic(out / "sensitivity.md", markdown(result).encode())
+    md_path = files.write_bytes(out / "sensitivity.md", markdown(result).encode())
     return json_path, md_path
 
 

@@ -65,26 +65,26 @@ def test_checks_1_to_3_fail_on_a_wrong_camera(ci_run, parameter, delta):
     cam1, cam2 = pair.cameras
     wrong = (cam1, perturbed_camera(cam2, parameter, delta))
     reprojection = dense.check_reprojection(wrong, data)
-    assert not reprojection["passed"]
-    assert [c["over_threshold"] == 0 for c in reprojection["cameras"]] == [True, False]  # camera 2 only
-    assert not dense.check_epipolar(wrong, data)["passed"]
-    photometric = dense.check_photometric(wrong, data)
-    assert not photometric["passed"]
+    assert not reprojection.passed
+    assert [c["over_threshold"] == 0 for c in reprojection.extra["cameras"]] == [True, False]  # camera 2 only
+    assert not dense.check_epipolar(wrong, data).passed
+    photometric = dense.check_photometric(wrong, data).check
+    assert not photometric.passed
     # direction 1 -> 2 tests camera 2: its image is sampled where the wrong camera says
-    assert photometric["directions"][0]["misalignment_px"] > dense.DENSE.misalignment_px
+    assert photometric.extra["directions"][0]["misalignment_px"] > dense.DENSE.misalignment_px
 
 
 @pytest.mark.parametrize("name", ["fig4b", "concentric"])
 @pytest.mark.parametrize("axis", [0, 1], ids=["rows", "columns"])
 def test_check_3_fails_on_a_render_shifted_by_one_pixel(ci_run, name, axis):
     pair, data, _ = _pair_and_data(ci_run, name)
-    assert dense.check_photometric(pair.cameras, data)["passed"]
+    assert dense.check_photometric(pair.cameras, data).check.passed
     linear = list(data.linear)
     linear[1] = np.roll(linear[1], 1, axis=axis)
     shifted = dataclasses.replace(data, linear=tuple(linear))
-    result = dense.check_photometric(pair.cameras, shifted)
-    assert not result["passed"]
-    direction = result["directions"][0]  # cam1 -> cam2: image 2 sampled where the truth says
+    result = dense.check_photometric(pair.cameras, shifted).check
+    assert not result.passed
+    direction = result.extra["directions"][0]  # cam1 -> cam2: image 2 sampled where the truth says
     assert 0.8 < direction["misalignment_px"] < 1.5
 
 
