@@ -17,8 +17,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 import core.logs
 from core import files
+from render import povray
+
+from .timing import machine
 
 logger = logging.getLogger(__package__)
 
@@ -30,9 +35,6 @@ FORMAT, VERSION = "pushbroom-bench", 1
 
 def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("out")) -> dict:
     """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result."""
-    from render import povray
-
-    from .timing import machine
 
     executable = povray.find_povray()
     result = {
@@ -59,7 +61,6 @@ def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("o
 
 
 def _plain(value):
-    import numpy as np
 
     if isinstance(value, np.generic):
         return value.item()

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import core.logs
+import dataset
 
 logger = logging.getLogger(__package__)
 
@@ -33,7 +34,6 @@ COUNT = 6
 
 
 def _run(workers: int, count: int, folder: Path) -> dict:
-    import dataset
 
     start = time.monotonic()
     result = dataset.generate(count, folder, seed=0, config=dataset.Config(), workers=workers)
@@ -55,7 +55,6 @@ def _run(workers: int, count: int, folder: Path) -> dict:
 
 def measure(count: int = COUNT) -> dict:
     """Both runs, side by side; returns ``{"rows": [1 worker, 2 workers], "ratio": 2-to-1 pairs/h}``."""
-    import dataset
 
     config = dataset.Config()
     logger.info(

@@ -24,6 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+import scenes
+from core.sidecar import observe
+from render import pipeline, povray, single_pass
+from render.adapters import Quality
+from render.adaptive import DEFAULT_THRESHOLD, am1_options
+
 from .timing import alternated, ratio
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +54,6 @@ sphere { <-0.6, 0.5, 4.2>, 0.7 pigment { rgbf <0.98, 0.98, 0.98, 0.92> }
 
 def plain_camera_sdl(camera, width: int, height: int) -> str:
     """A ``perspective`` camera at ``camera``'s middle pose with its ``f``, ``width x height`` pixels."""
-    from render import povray
 
     mid = np.array([(camera.width - 1) / 2.0])
     cam_from_world, centre = camera.frames(mid)
@@ -65,7 +70,6 @@ class Cases:
     """The render cases of one scene and camera, in a scratch folder; each call renders from scratch."""
 
     def __init__(self, scene_text: str, camera, scratch: Path, executable: str, threshold: float):
-        from render import single_pass
 
         self.text, self.camera, self.executable, self.threshold = scene_text, camera, executable, threshold
         self.scratch = Path(scratch)
@@ -76,7 +80,6 @@ class Cases:
         self.count = 0
 
     def plain(self, scale: int = 1, options: tuple[str, ...] = ("-A",)):
-        from render import povray
 
         w, h = self.camera.width * scale, self.camera.height * scale
         name = f"plain{scale}-{'-'.join(o.strip('+-') for o in options)}"
@@ -86,8 +89,6 @@ class Cases:
         return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
 
     def render(self, mode: str, antialias: bool, sampling: str = "uniform"):
-        from render import pipeline
-        from render.adapters import Quality
 
         def go():
             self.count += 1
@@ -106,7 +107,6 @@ class Cases:
         return go
 
     def all(self, names=None) -> dict:
-        from render.adaptive import am1_options
 
         cases = {
             "plain": self.plain(1),
@@ -124,8 +124,7 @@ class Cases:
 
 def _quality(camera, features, reference, other) -> dict:
     """Pixels within 2/255 and the worst marker-centroid distance between two renders of one camera."""
-    from core.sidecar import observe
-    from tests.fixtures_render import marker_centroid
+    from tests.fixtures_render import marker_centroid  # the test helpers are not part of the installed packages
 
     difference = np.abs(reference.astype(np.float64) - other).max(-1) / 257.0
     worst, markers = 0.0, 0
@@ -183,7 +182,6 @@ def _summary(results: dict) -> dict:
 
 
 def run_fig4a(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
-    import scenes
 
     width, height, repeats = (96, 36, 1) if quick else (800, 300, 3)
     scenario = scenes.load_scenario(FIG4A, width=width, height=height)
@@ -209,7 +207,6 @@ def run_fig4a(executable: str, scratch: Path, quick: bool, threshold: float) -> 
 
 
 def run_sweep(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
-    import scenes
 
     widths, height = ((48, 96), 24) if quick else ((250, 500, 1000, 2000, 4000), 100)
     rows = []
@@ -223,7 +220,6 @@ def run_sweep(executable: str, scratch: Path, quick: bool, threshold: float) -> 
 
 
 def run_expensive(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
-    import scenes
 
     width, height, repeats = (32, 12, 1) if quick else (160, 60, 3)
     scenario = scenes.load_scenario(FIG4A, width=width, height=height)
@@ -250,7 +246,6 @@ def run_expensive(executable: str, scratch: Path, quick: bool, threshold: float)
 
 
 def run(executable: str, quick: bool = False) -> dict:
-    from render.adaptive import DEFAULT_THRESHOLD
 
     with tempfile.TemporaryDirectory(prefix="bench-render-") as scratch:
         scratch = Path(scratch)

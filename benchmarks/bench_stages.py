@@ -17,6 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+import render
+import render.dense as dense
+import scenes
+import validate
+from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar
+from render import images, povray, single_pass
+
 from .timing import measure, run_povray
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,9 +31,6 @@ FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
 
 
 def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3) -> dict:
-    import scenes
-    from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar
-    from render import images, povray, single_pass
 
     scenario = scenes.load_scenario(FIG4A, width=width, height=height)
     camera = scenario.cameras[0]
@@ -105,8 +109,6 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
 
 def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
     """``render.dense.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
-    import render.dense as dense
-    import scenes
 
     trace = getattr(dense, "trace_camera", None)
     objects = getattr(scenes, "scene_objects", None)
@@ -128,12 +130,9 @@ def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cove
 
 def _pair(scratch: Path, quick: bool) -> dict:
     """Render fig4a's pair (uniform 3 x 3, single pass) and validate it: wall and CPU of each."""
-    import render
-    import validate
 
     width, height = (160, 60) if quick else (800, 300)
     out = scratch / "pair"
-    import scenes
 
     args = {"width": width, "height": height} if quick else {}
     scenario = scenes.load_scenario(FIG4A, **args)

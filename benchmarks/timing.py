@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import os
+import platform
+import re
 import resource
 import statistics
 import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from render import povray
 
 
 def _cpu() -> tuple[float, float]:
@@ -62,7 +66,6 @@ def ratio(results: dict, name: str, limit: str, key: str = "wall") -> float:
 
 def povray_stats(stderr: str) -> dict:
     """POV-Ray's own ``Parse Time`` and ``Trace Time`` (seconds, wall inside POV-Ray) from its stderr."""
-    import re
 
     stats = {}
     for label, key in (("Parse Time", "parse"), ("Trace Time", "trace"), ("Bounding Time", "bounding")):
@@ -82,9 +85,6 @@ def run_povray(argv: list[str], cwd: Path) -> dict:
 
 def machine(executable: str) -> dict:
     """Where the benchmark ran: cores, load, POV-Ray and Python versions."""
-    import platform
-
-    from render import povray
 
     try:
         usable = len(os.sched_getaffinity(0))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushbroom._checks import read_only
+from pushbroom.checks import read_only
 
 __all__ = ["Feature", "Marker", "read_only"]
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from core import files
+from validate.table1 import TITLES
 
 from .distribution import CLASSES, TABLE1_ROWS, VERSION, Config, pair_name
 
@@ -30,7 +31,7 @@ def histogram_image(
     size: tuple[int, int] = (560, 300),
 ) -> np.ndarray:
     """A bar chart ``(H, W, 3) uint8`` (BGR) of ``counts`` in equal bins over ``[lo, hi)``."""
-    import cv2
+    import cv2  # OpenCV loads only when an image is encoded or detected
 
     w, h = size
     image = np.full((h, w, 3), _WHITE, np.uint8)
@@ -84,7 +85,7 @@ def summed(records: list[dict], key: str) -> dict | None:
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
-    import cv2
+    import cv2  # OpenCV loads only when an image is encoded or detected
 
     ok, data = cv2.imencode(".png", image)
     if not ok:
@@ -98,7 +99,6 @@ def _values(records, key: str) -> np.ndarray:
 
 def write(out: str | Path, seed: int, config: Config, records: list[dict], errors: dict) -> Path:
     """Write ``out/README.md`` and ``out/card/{depth,offset_u,offset_v}.png``; returns the README path."""
-    from validate.table1 import TITLES
 
     out = Path(out)
     depths = np.concatenate([_values(records, "depth1_m"), _values(records, "depth2_m")])

@@ -38,6 +38,10 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+import scenes
+
 from . import tomlfile
 
 #: Bumped whenever a drawn scenario would change for the same (seed, index, config).
@@ -117,17 +121,6 @@ class Config:
             "dense": self.dense,
             "distribution_version": VERSION,
         }
-
-    @classmethod
-    def from_json(cls, data: dict) -> Config:
-        return cls(
-            width=int(data["width"]),
-            height=int(data["height"]),
-            classes=tuple(data["classes"]),
-            antialias=bool(data["antialias"]),
-            supersample=int(data["supersample"]),
-            dense=bool(data.get("dense", True)),
-        )
 
 
 @dataclass(frozen=True)
@@ -338,7 +331,6 @@ def draw_candidate(seed: int, index: int, config: Config, attempt: int = 0) -> d
 
 def _far_enough(scenario) -> list:
     """The scenario's features whose visible observations are all at depth >= MIN_DEPTH_M."""
-    import numpy as np
 
     keep = []
     for feature in scenario.scene.features:
@@ -366,7 +358,6 @@ def draw_scenario(seed: int, index: int, config: Config) -> Drawn:
     Tries :data:`MAX_ATTEMPTS` draws (each reproducible) until the loader places every
     feature; raises ``RuntimeError`` naming the last loader error otherwise.
     """
-    import scenes
 
     problems = []
     with tempfile.TemporaryDirectory(prefix="pushbroom-draw-") as scratch:

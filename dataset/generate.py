@@ -27,13 +27,17 @@ import socket
 import sys
 import time
 import uuid
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from distributed import Client, WorkerPlugin
 
 import core.logs
+import render
 from core import files
 from core.cli import signal_of, sigterm_interrupts
+from render.argtypes import whole_number
+from scenes import limits
 
 from . import card, manifest
 from .distribution import CLASSES, Config, pair_name
@@ -66,7 +70,6 @@ class PovrayCheck(WorkerPlugin):
     name = "pushbroom-povray-check"
 
     def setup(self, worker) -> None:
-        import render
 
         try:
             executable = render.find_povray()
@@ -79,7 +82,6 @@ class PovrayCheck(WorkerPlugin):
 
 
 def _check_povray(dask_worker=None) -> str:
-    import render
 
     executable = render.find_povray()
     return f"{socket.gethostname()}: {executable} ({render.povray_version(executable).splitlines()[0]})"
@@ -106,7 +108,6 @@ def parse_classes(text: str) -> tuple[str, ...]:
 
 
 def _whole(least: int):
-    from render.argtypes import whole_number
 
     return whole_number(least)
 
@@ -165,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m dataset ...``; returns the exit code (see the module docstring)."""
-    import dask
+    import dask  # Dask loads only for a dataset run
 
     core.logs.setup()
     args = build_parser().parse_args(argv)
@@ -266,7 +267,6 @@ def scan(out: Path, seed: int, count: int, config: Config, threads: int = 8) -> 
     The checksums are computed by ``threads`` threads (hashlib releases the GIL), since a
     rerun of a large dataset reads every finished file once.
     """
-    from concurrent.futures import ThreadPoolExecutor
 
     # The folders on disk, not one stat() per index: a large --count costs nothing here.
     on_disk = set()
@@ -342,8 +342,8 @@ def _duration(seconds: float) -> str:
 
 
 def _local_cluster(workers: int | None, scratch: Path):
-    import dask
-    from distributed import LocalCluster
+    import dask  # Dask loads only for a dataset run
+    from distributed import LocalCluster  # Dask's scheduler loads only for a dataset run
 
     n = workers or len(os.sched_getaffinity(0))
     dashboard = importlib.util.find_spec("bokeh") is not None
@@ -387,7 +387,6 @@ def check_run(count: int, workers: int | None, config: Config) -> None:
     (``scenes.limits``, docs/scenes.md "Size limits"), as the scenario loader would refuse
     every pair later.
     """
-    from scenes import limits
 
     if count > MAX_COUNT:
         raise ValueError(f"count: expected at most {MAX_COUNT} pairs (pair names have six digits), got {count}")
@@ -457,7 +456,7 @@ def generate(
 
 
 def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, errors, count):
-    from distributed import as_completed
+    from distributed import as_completed  # Dask's scheduler loads only for a dataset run
 
     with contextlib.ExitStack() as stack:
         if client is None:

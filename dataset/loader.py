@@ -7,13 +7,16 @@ for pair in dataset.load("out/dataset"):
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+import render
 from core import CAMERA_NAMES
 from core.sidecar import Sidecar
+from render import dense
 
 from . import manifest
 from .pair import verify_pair
@@ -50,7 +53,6 @@ class StereoPair:
         """``(DenseTruth, DenseTruth)`` of ``cam1``, ``cam2`` (``render.dense.load``): per-pixel
         world point, hit mask, depth ``z_k``, ray range, normal and object id; None for a
         dataset made without dense ground truth."""
-        from render import dense
 
         paths = [self.folder / f"{cam}.dense.npz" for cam in CAMERA_NAMES]
         return tuple(dense.load(path) for path in paths) if all(p.is_file() for p in paths) else None
@@ -58,7 +60,6 @@ class StereoPair:
     def dense_correspondence(self):
         """``(cam1 -> cam2, cam2 -> cam1)`` ``render.dense.Correspondence``: for every pixel, where
         its point is seen in the other image and whether visible; None without dense ground truth."""
-        from render import dense
 
         paths = [self.folder / name for name in ("cam1_to_cam2.npz", "cam2_to_cam1.npz")]
         return tuple(dense.load_correspondence(path) for path in paths) if all(p.is_file() for p in paths) else None
@@ -71,7 +72,6 @@ class StereoPair:
 
 
 def _image(path: Path) -> np.ndarray:
-    import render
 
     pixels, _ = render.read_image(path)
     if pixels.dtype == np.uint16:
@@ -83,7 +83,6 @@ def _image(path: Path) -> np.ndarray:
 
 def load_pair(folder, record: dict | None = None) -> StereoPair:
     """One pair folder as a :class:`StereoPair` (``record``: its ``pair.json`` unless given)."""
-    import json
 
     folder = Path(folder)
     record = record or json.loads((folder / "pair.json").read_text(encoding="utf-8"))

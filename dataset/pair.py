@@ -30,7 +30,13 @@ from pathlib import Path
 import numpy as np
 
 import core.logs
+import render
+import scenes
+import validate
 from core import CAMERA_NAMES, files
+from render import dense, locks
+from validate.dense import validate_dense
+from validate.report import build_report, write_report
 
 from .distribution import Config, draw_scenario, pair_name
 
@@ -212,7 +218,6 @@ def _statistics(pair, cameras) -> dict:
 def _dense_statistics(folder: Path, width: int, height: int) -> dict:
     """From the dense ground truth: histograms of every hit pixel's depth (both cameras) and of
     every visible cam1 -> cam2 correspondence's offset, depth range and coverage."""
-    from render import dense
 
     truths = [dense.load(folder / f"{name}.dense.npz") for name in CAMERA_NAMES]
     z = np.concatenate([truth.z_k[truth.hit] for truth in truths])
@@ -295,11 +300,6 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
     ``render.PovrayMissingError``; a pair that renders but fails a check is a result
     (``status = "failed"``, in ``DIR/failed/``), not an error.
     """
-    import render
-    import scenes
-    import validate
-    from render import locks
-    from validate.report import build_report, write_report
 
     out = Path(out)
     done = _finished(out, seed, index, config)
@@ -332,8 +332,6 @@ def make_pair(seed: int, index: int, config: Config, out, limits=None) -> dict:
         limits = limits or validate.THRESHOLDS
         record = validate.validate_pair(pair, images, work / "figure.png", limits=limits, min_width=FIGURE_MIN_WIDTH)
         if config.dense:
-            from validate.dense import validate_dense
-
             record = validate_dense(pair, scenario.scene, images, work / "dense-figure.png").add_to(record)
             record["dense_figure"] = "dense-figure.png"
         record.update(

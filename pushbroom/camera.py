@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array, positive, real, whole
+from .checks import as_array, positive, real, whole
 from .tolerances import TOL
 from .trajectory import SampledTrajectory, Trajectory
 

@@ -55,7 +55,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array
+from .checks import as_array
 from .rotation import rotation
 
 # --- the printed terms -------------------------------------------------------------------

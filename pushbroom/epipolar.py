@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array
 from .camera import PushbroomCamera
+from .checks import as_array
 from .tolerances import TOL
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array, check_shape
+from .checks import as_array, check_shape
 
 #: |cos(phi)| below which ``angles_from_rotation`` treats the rotation as gimbal-locked.
 GIMBAL_COS = 1e-9

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array
+from .checks import as_array
 
 #: Radians: how far from 0 an angle that a row holds at 0 (``theta``, ``psi``) may be.
 ANGLE_ATOL = 1e-12

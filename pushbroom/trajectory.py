@@ -28,12 +28,12 @@ class                         motion
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_array, positive, read_only, whole
+from .checks import as_array, positive, read_only, whole
 from .rotation import rotation
 
 #: Names of the six pose parameters, in the paper's order.
@@ -57,11 +57,6 @@ class Trajectory:
     def column_poses(self) -> np.ndarray:
         """Poses of the columns ``u = 0 .. width - 1``: ``(width, 6)``."""
         return self.poses(np.arange(self.width, dtype=np.float64))
-
-    @property
-    def u_range(self) -> tuple[float, float]:
-        """Times of the first and last column: ``(0, width - 1)``."""
-        return 0.0, float(self.width - 1)
 
 
 def _check_width(width) -> int:
@@ -314,7 +309,6 @@ def make_trajectory(class_name: str, **parameters: ArrayLike) -> Trajectory:
     ...
     ValueError: speed: unknown parameter of LinearPushbroom; expected width, velocity, origin, theta, phi, psi
     """
-    from dataclasses import MISSING, fields
 
     cls = TRAJECTORY_CLASSES.get(class_name) if isinstance(class_name, str) else None
     if cls is None:

@@ -5,66 +5,72 @@ mirrors :func:`main`. The render modes are adapters behind one interface
 (:mod:`render.adapters`, registered by name in :mod:`render.modes`) that must agree:
 ``slits`` (one 1 x H ``perspective`` render per column, resumable) and ``single-pass``
 (``mesh_camera`` distribution type 3 in column bands). :func:`render_scenario` returns a
-:class:`RenderedScenario` (the paths it wrote), :func:`outputs` the same for what is on disk;
-the ground-truth sidecars it writes are :class:`core.sidecar.Sidecar`'s.
-
-The names below are imported when first used (PEP 562), so that ``import render.modes``
-(the scenario loader's list of modes) stays light.
+:class:`RenderedScenario` (the paths it wrote), :func:`outputs` the same for what is on disk,
+:func:`session` either one while holding the scenario's folder; how to render is one
+:class:`RenderOptions`. The ground-truth sidecars it writes are :class:`core.sidecar.Sidecar`'s.
 """
 
 from __future__ import annotations
 
-import importlib
+from core.cli import Interrupted
 
-#: Public name -> the submodule that defines it.
-_EXPORTS = {
-    "read_image": "images",
-    "write_image": "images",
-    "CameraRender": "adapters",
-    "RenderAdapter": "adapters",
-    "Quality": "adapters",
-    "RenderOptions": "options",
-    "MODES": "pipeline",
-    "RenderedCamera": "pipeline",
-    "RenderedScenario": "pipeline",
-    "main": "pipeline",
-    "outputs": "pipeline",
-    "render_camera": "pipeline",
-    "render_scenario": "pipeline",
-    "scenario_folder": "pipeline",
-    "session": "pipeline",
-    "PovrayError": "povray",
-    "PovrayMissingError": "povray",
-    "find_povray": "povray",
-    "povray_version": "povray",
-    "MeshCameraBehaviour": "single_pass",
-    "ProbeError": "single_pass",
-    "SinglePassUnsupported": "single_pass",
-    "probe": "single_pass",
-    "render_single_pass": "single_pass",
-    "render_slits": "slits",
-    "slit_camera_vectors": "slits",
-}
+from . import adapters, dense, images, locks, modes, options, pipeline, povray, sandbox, single_pass, slits, tempfiles
+from .adapters import CameraRender, Quality, RenderAdapter
+from .images import read_image, write_image
+from .options import RenderOptions
+from .pipeline import (
+    MODES,
+    RenderedCamera,
+    RenderedScenario,
+    main,
+    outputs,
+    render_camera,
+    render_scenario,
+    scenario_folder,
+    session,
+)
+from .povray import PovrayError, PovrayMissingError, find_povray, povray_version
+from .single_pass import MeshCameraBehaviour, ProbeError, SinglePassUnsupported, probe, render_single_pass
+from .slits import render_slits, slit_camera_vectors
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    """A public name from its submodule, or a submodule itself (``render.pipeline``), on first use."""
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-    elif not name.startswith("__"):
-        try:
-            value = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as error:
-            if error.name != f"{__name__}.{name}":
-                raise
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    else:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__all__ = [
+    "MODES",
+    "CameraRender",
+    "Interrupted",
+    "MeshCameraBehaviour",
+    "PovrayError",
+    "PovrayMissingError",
+    "ProbeError",
+    "Quality",
+    "RenderAdapter",
+    "RenderOptions",
+    "RenderedCamera",
+    "RenderedScenario",
+    "SinglePassUnsupported",
+    "adapters",
+    "dense",
+    "find_povray",
+    "images",
+    "locks",
+    "main",
+    "modes",
+    "options",
+    "outputs",
+    "pipeline",
+    "povray",
+    "povray_version",
+    "probe",
+    "read_image",
+    "render_camera",
+    "render_scenario",
+    "render_single_pass",
+    "render_slits",
+    "sandbox",
+    "scenario_folder",
+    "session",
+    "single_pass",
+    "slit_camera_vectors",
+    "slits",
+    "tempfiles",
+    "write_image",
+]

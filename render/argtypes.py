@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from pushbroom._checks import whole_problem
+from pushbroom.checks import whole_problem
 
 
 def whole_number(least: int) -> Callable[[str], int]:
     """argparse type: a whole number >= ``least``; the message names what came.
 
-    The test is :func:`pushbroom._checks.whole_problem`, the project's one whole-number check.
+    The test is :func:`pushbroom.checks.whole_problem`, the project's one whole-number check.
 
     >>> whole_number(1)("3")
     3

@@ -37,6 +37,7 @@ import json
 import logging
 import os
 import shutil
+import tempfile
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -45,12 +46,13 @@ from pathlib import Path
 
 import numpy as np
 
+import scenes
 from core import cli, files
 from core.cli import ToolError
 from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
-from pushbroom._checks import whole
+from pushbroom.checks import whole
 
-from . import images, povray, tempfiles
+from . import images, povray, sandbox, tempfiles
 from .options import RenderOptions
 from .single_pass import band_ranges
 
@@ -363,7 +365,6 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
     for a scene the project did not write. Used to place features on traced surfaces
     (``scenes.external.place_features``).
     """
-    import tempfile
 
     if not has_object_table(scene_text):
         raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
@@ -626,7 +627,7 @@ def load_correspondence(path) -> Correspondence:
 
 def write_exr(path, truth: DenseTruth) -> Path:
     """The float32 OpenEXR of ``truth`` (channels :data:`EXR_CHANNELS`; 0 where nothing is hit)."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     path = Path(path)
     planes = [
@@ -688,9 +689,6 @@ def update(
     (``[scene] objects``); :class:`render.sandbox.SandboxUnavailable` when this machine cannot
     build the sandbox and ``unsafe_no_sandbox`` is not set. Messages go to the ``render`` logger.
     """
-    import scenes
-
-    from . import sandbox
 
     options = options or RenderOptions()
     folder = Path(folder)

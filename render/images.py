@@ -30,7 +30,7 @@ def write_image(path: Path, pixels16: np.ndarray, metadata: dict, bits: int = 16
     The file is written to a temporary name in the same folder, then renamed: a killed
     write leaves the old file or the new one, never a partial file under ``path``.
     """
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     path = Path(path)
     kind = path.suffix.lower().lstrip(".")
@@ -61,7 +61,7 @@ def write_spec(path: Path, spec, data: np.ndarray) -> Path:
 
     The temporary name keeps the suffix (``.cam1.tmp-<pid>.png``), which picks the format.
     """
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     path = Path(path)
     with files.atomic(path) as temporary:  # .cam1.tmp-<pid>.png: the suffix picks the format
@@ -144,7 +144,7 @@ def png_problem(data: bytes) -> str | None:
 
 def read_image(path: Path) -> tuple[np.ndarray, dict]:
     """A panorama and its ``pushbroom:`` metadata: ``(H, W, 3)`` array (file's type), dict."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     image = oiio.ImageInput.open(str(path))
     if image is None:
@@ -202,7 +202,7 @@ def image_problem(sidecar: Sidecar) -> ImageProblem | None:
     channels; its ``pushbroom:`` metadata names the sidecar's camera and scenario with the
     same intrinsics and column poses (so ``cam2.png`` copied over ``cam1.png`` is caught).
     """
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     image = Path(sidecar.image)
     if not image.exists():

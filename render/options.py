@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from core.modes import NAMES
-from pushbroom._checks import whole
+from pushbroom.checks import whole
 
 #: Columns per single-pass POV-Ray run (``--band``).
 DEFAULT_BAND = 256

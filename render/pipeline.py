@@ -29,7 +29,7 @@ import scenes
 from core import files
 from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar, SidecarError
 from pushbroom import PushbroomCamera
-from pushbroom._checks import whole
+from pushbroom.checks import whole
 from scenes.scenario import name_problem
 
 from . import dense as dense_truth

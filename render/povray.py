@@ -438,7 +438,7 @@ def _run_once(
 
 def read_png16(path: Path) -> np.ndarray:
     """A POV-Ray output image as ``(rows, cols, 3) uint16`` (alpha dropped)."""
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
 
     image = oiio.ImageInput.open(str(path))
     if image is None:
@@ -450,11 +450,6 @@ def read_png16(path: Path) -> np.ndarray:
     if pixels is None or pixels.ndim != 3 or pixels.shape[2] < 3:
         raise OSError(f"{path}: expected an RGB image, got {None if pixels is None else pixels.shape}")
     return np.ascontiguousarray(pixels[:, :, :3])
-
-
-def fmt(value: float) -> str:
-    """A float as POV-Ray SDL text, exact to double precision."""
-    return repr(float(value))
 
 
 def vec(values: Sequence[float] | np.ndarray) -> str:

@@ -24,7 +24,6 @@ import hashlib
 import json
 import logging
 import re
-import sys
 import threading
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -313,20 +312,3 @@ def _stack(workdir: Path, width: int, height: int, n: int) -> tuple[np.ndarray, 
             continue
         image[:, k] = slit[:, 0] if n == 1 else box_average(slit, n)[:, 0]
     return image, damaged
-
-
-def stack_slits(workdir: Path, width: int, height: int, supersample: int = 1) -> np.ndarray:
-    """The panorama ``(H, W, 3) uint16``: slit ``k`` as column ``k``, in order.
-
-    With ``supersample`` ``n > 1`` each slit file is ``n x n H`` and its ``n x n`` blocks are
-    averaged in linear light (:func:`render.single_pass.box_average`).
-    """
-    image, damaged = _stack(workdir, width, height, int(supersample))
-    if damaged:
-        k, why = next(iter(damaged.items()))
-        raise OSError(f"{Path(workdir) / slit_name(k)}: {why}")
-    return image
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use: python -m render SCENARIO.toml --out DIR --mode slits")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from pathlib import Path
 
 from core.files import OutputError, describe, temporary_name  # noqa: F401  (temporary_name: the names removed here)
@@ -105,7 +106,6 @@ def remove_run_folder(folder: Path) -> list[Path]:
     not running is removed too. Anything else found in it (not ours) is left, and so is the
     folder then. Returns what was removed.
     """
-    import shutil
 
     folder = Path(folder)
     removed = []

@@ -62,6 +62,7 @@ from core.fields import Table, check_number, check_numbers
 
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
+from .visibility import place_on_surfaces
 
 logger = logging.getLogger(__package__)
 
@@ -677,9 +678,8 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
     pure NumPy. The result depends only on the scene file, the scenario and POV-Ray, and is
     recorded in the sidecars with the features. ``table`` is ``[scene]``, for the messages.
     """
+    # render imports scenes: tracing the scene file is render's, needed only for feature_count
     from render import dense, povray, sandbox
-
-    from .visibility import place_on_surfaces
 
     p = scene.params
     bare = replace(scene, features=())

@@ -1,4 +1,4 @@
-r"""The checks of one stereo pair (issue 4): projection, epipolar both ways, structure.
+r"""The checks of one stereo pair: projection, epipolar both ways, structure.
 
 Inputs are a :class:`Pair`: the two cameras *under test* (normally rebuilt from the
 sidecars, or deliberately wrong, see :func:`perturbed_camera`), the features' known 3D
@@ -146,7 +146,7 @@ def perturbed_camera(camera: PushbroomCamera, parameter: str, delta: float) -> P
     """``camera`` with one pose parameter offset by ``delta`` at all times.
 
     ``parameter`` is one of ``theta, phi, psi`` (radians) or ``tx, ty, tz`` (metres). The
-    validator must fail on such a camera (issue 4, check 5).
+    validator must fail on such a camera (check 5).
     """
     if parameter not in POSE_FIELDS:
         raise ValueError(f"parameter: expected one of {POSE_FIELDS}, got {parameter!r}")

@@ -42,8 +42,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+import scenes
+from core.colour import linear_from_srgb
 from pushbroom import curve_at
+from render import dense
+from render.dense import VISIBLE
 
+from .dense_figure import draw_dense_figure
+from .images import write_png
 from .rules import RULES, CheckResult
 from .thresholds import DENSE, DenseThresholds
 
@@ -89,8 +95,6 @@ def load_dense(sidecars: Sequence[Sidecar], linear_images: Sequence[np.ndarray],
     ``scene`` is the scenario's scene (``Scenario.scene``): its lights and glossy objects
     (``scenes.scene_lights``, ``scenes.scene_objects``) decide where highlights are judged.
     """
-    import scenes
-    from render import dense
 
     truths, maps = [], []
     for sidecar, image in zip(sidecars, linear_images, strict=True):
@@ -198,7 +202,6 @@ def check_reprojection(
 
 def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
     """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
-    from render.dense import VISIBLE
 
     residuals, per_direction = [], []
     for a, b in ((0, 1), (1, 0)):
@@ -257,7 +260,7 @@ def smoothed(image: np.ndarray, sigma: float) -> np.ndarray:
     """``image (H, W)`` convolved with a Gaussian of ``sigma`` px (none for 0), borders reflected."""
     if sigma <= 0:
         return np.asarray(image, dtype=np.float64)
-    import cv2
+    import cv2  # OpenCV loads only when an image is encoded or detected
 
     return cv2.GaussianBlur(np.asarray(image, dtype=np.float64), (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
 
@@ -298,7 +301,6 @@ def judged_pixels(
     data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rows and columns of image ``a``'s pixels judged by check 3 (before the target support test)."""
-    from render.dense import VISIBLE
 
     truth, corr = data.truths[a], data.maps[a]
     mask = (corr.status == VISIBLE) & (truth.object_id < 0)
@@ -507,7 +509,6 @@ def check_photometric(
 
 def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
     """Check 4a: both cameras' points agree at every visible correspondence (interpolation explains the rest)."""
-    from render.dense import VISIBLE
 
     ratios, per_direction = [], []
     for a, b in ((0, 1), (1, 0)):
@@ -662,11 +663,6 @@ def validate_dense(
     A scene that does not name its objects has no dense ground truth: the outcome is
     ``skipped`` (:data:`NO_OBJECTS`). :meth:`DenseOutcome.add_to` puts it into the report's record.
     """
-    import scenes
-    from core.colour import linear_from_srgb
-
-    from .dense_figure import draw_dense_figure
-    from .images import write_png
 
     if not scenes.has_object_table(scene):
         return DenseOutcome({}, skipped=NO_OBJECTS)

@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import render
+import scenes
 from core import CAMERA_NAMES, files, logs
 from core.colour import linear_from_srgb
 from pushbroom.trajectory import POSE_FIELDS
@@ -31,6 +33,7 @@ from render.argtypes import whole_number
 
 from .checks import perturbed_camera
 from .dense import judged_pixels, load_dense, photometric_direction
+from .pipeline import load_pair
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
@@ -116,10 +119,6 @@ def measure(
     translation_range: tuple[float, float] = TRANSLATION_RANGE,
 ) -> dict:
     """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
-    import render
-    import scenes
-
-    from .pipeline import load_pair
 
     out = Path(out)
     records = []

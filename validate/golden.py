@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 from core import files, logs
 from core.cli import run_reporting
 
-from .compare import compare_images, compare_numbers, write_diff
+from .compare import compare_dense_numbers, compare_images, compare_numbers, write_diff
 from .images import read_png8
 from .report import load_report
 
@@ -58,7 +58,7 @@ logger = logging.getLogger(__package__)
 
 def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path] = SCENARIOS) -> dict:
     """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
-    from .pipeline import main
+    from .pipeline import main  # its name is another object at module level
 
     return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 
@@ -105,7 +105,6 @@ def dense_numbers(report: dict) -> dict:
 
 def compare_dense(out: str | Path, actual: dict, golden_dir: str | Path = GOLDEN_DIR) -> list[str]:
     """Compare the dense figures (``<name>-dense.png``) and numbers (``dense.json``) with the golden copies."""
-    from .compare import compare_dense_numbers
 
     out, golden_dir = Path(out), Path(golden_dir)
     problems = []

@@ -17,6 +17,7 @@ from core import files
 
 # The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
 from core.colour import linear_from_srgb, srgb_from_linear
+from render.images import png_problem
 
 
 class ImageError(ValueError):
@@ -47,8 +48,6 @@ def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         linear = np.clip(np.asarray(pixels[..., :3], dtype=np.float64), 0.0, 1.0)
         return srgb_from_linear(linear), linear
     if path.suffix.lower() == ".png":  # checked first: OpenCV's libpng prints its errors on stderr
-        from render.images import png_problem
-
         problem = png_problem(path.read_bytes())
         if problem:
             raise ImageError(
@@ -75,7 +74,7 @@ def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 def _why_unreadable(path: Path) -> str:
     """Why OpenCV could not decode ``path``: empty, not a PNG, a PNG cut short or damaged."""
-    from render.images import PNG_SIGNATURE, png_problem
+    from render.images import PNG_SIGNATURE, png_problem  # its name is another object at module level
 
     data = path.read_bytes()
     if not data:

@@ -16,8 +16,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+import render
+import scenes
 from core.sidecar import Sidecar
 from pushbroom import POSE_FIELDS
+from render.images import image_problem
 
 from .checks import Pair, check_pair
 from .dense import validate_dense
@@ -67,7 +70,6 @@ def load_pair(
     ValidationInputError, validate.images.ImageError
         The sidecars disagree about the features, or an image is missing or of the wrong size.
     """
-    from render.images import image_problem
 
     truths = [Sidecar.load(path) for path in sidecars]
     for gt in truths:  # the reader render's up-to-date check uses: whole image, the sidecar's camera
@@ -192,8 +194,6 @@ def main(
     dict
         The report (see ``docs/validate.md``); ``report["passed"]`` is False when any check fails.
     """
-    import render
-    import scenes
 
     if isinstance(min_width, bool) or not isinstance(min_width, (int, np.integer)) or min_width < 1:
         raise ValueError(f"min_width: expected a whole number of pixels >= 1, got {min_width!r}")

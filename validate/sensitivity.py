@@ -33,6 +33,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+import render
+import scenes
 from core import CAMERA_NAMES, files, logs
 from core.cli import run_command
 from core.modes import NAMES as MODES
@@ -41,6 +43,7 @@ from render.argtypes import whole_number as _whole
 
 from . import checks as _checks
 from .checks import perturbed_camera
+from .pipeline import load_pair
 from .thresholds import THRESHOLDS, Thresholds
 
 if TYPE_CHECKING:
@@ -230,10 +233,6 @@ def measure(
         An unknown parameter name, a bad range (before anything is rendered), or a bad
         scenario, sidecar or image.
     """
-    import render
-    import scenes
-
-    from .pipeline import load_pair
 
     parameters = _parameters(parameters)
     ladder(*angle_range, steps), ladder(*translation_range, steps)  # bad ranges fail before rendering

@@ -17,6 +17,10 @@ import numpy as np
 from core.colour import linear_from_srgb, srgb8_from_linear, srgb_from_linear
 from core.features import Feature, Marker
 from core.observations import per_point
+from pushbroom import General6DOF, PushbroomCamera
+
+from .checks import Pair
+from .detect import detect_markers
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -96,7 +100,6 @@ def _marker(rgb) -> Marker:
 
 def synthetic_cameras(width: int = 300, height: int = 120, f: float = 150.0) -> tuple[PushbroomCamera, PushbroomCamera]:
     """Two 6 DOF cameras sliding along +X while turning: their curves have poles and fake parts."""
-    from pushbroom import General6DOF, PushbroomCamera
 
     def camera(offset, phase):
         return PushbroomCamera(
@@ -135,8 +138,6 @@ def synthetic_pair(
     -------
     (Pair, (encoded1, encoded2))
     """
-    from .checks import Pair
-    from .detect import detect_markers
 
     cameras = cameras or synthetic_cameras()
     rng = np.random.default_rng(seed)

@@ -20,7 +20,7 @@ class Thresholds:
     """Pass/fail limits of the checks of one scenario (see ``validate.checks``)."""
 
     #: Pixels. |detected marker centroid - ground-truth projection in the sidecar|, Euclidean,
-    #: per camera (issue 4, check 2). Measured on the single-pass renders (3 x 3
+    #: per camera (check 2). Measured on the single-pass renders (3 x 3
     #: supersampling) of the six shipped pairs: 0.063-0.093 px at worst per pair at full size,
     #: 0.063-0.149 px at the CI size 480 x 180 (docs/validate.md).
     detection_px: float = 0.3

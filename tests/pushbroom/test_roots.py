@@ -1,4 +1,4 @@
-"""``PushbroomCamera.project`` on points that lie exactly in a sampled view plane (issue 7).
+"""``PushbroomCamera.project`` on points that lie exactly in a sampled view plane.
 
 Every pixel's ray of column ``u`` lies in the view plane ``i(u) . (p - t(u)) = 0`` (Eq. 6) of
 that column, so a ray-traced point (dense ground truth) sits, to rounding, on the very grid

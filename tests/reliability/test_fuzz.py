@@ -1,4 +1,4 @@
-"""Issue 8, "What done looks like": a seeded mutator feeds damaged sidecars, images and scenario files
+"""A seeded mutator feeds damaged sidecars, images and scenario files
 to ``render`` and ``validate`` (their command lines, in-process) and checks every outcome:
 
 - the exit status is 0, 1 or 2 (nothing here is a file-system problem, so never 3);

@@ -1,4 +1,4 @@
-"""Issue 8, items 9, 10, 11 and the "Also" part: damaged or stale inputs are refused, by one reader.
+"""Damaged or stale inputs are refused, by one reader.
 
 Runs without POV-Ray, on a synthetic render (tests/synthetic_render.py) that ``render`` finds
 up to date and ``validate --no-render`` passes. ``POVRAY`` points at a missing file, so a

@@ -1,4 +1,4 @@
-"""Issue 8, items 1, 2, 5 and 12: no file outside --out is touched; clear errors for the file system.
+"""No file outside --out is touched; clear errors for the file system.
 
 These run without POV-Ray: ``POVRAY`` points at a path that does not exist, so a run that got
 past the checks would stop with exit 1 ("POV-Ray ... does not exist") instead of the exit the

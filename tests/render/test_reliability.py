@@ -1,4 +1,4 @@
-"""Issue 8, items 3, 4, 6, 7 and 8: concurrent runs, POV-Ray failures, damaged slits, size limits, crashes.
+"""Concurrent runs, POV-Ray failures, damaged slits, size limits, crashes.
 
 The POV-Ray cases render with the real POV-Ray. Where a test needs POV-Ray to crash or to
 fail, ``POVRAY`` points at a small shell script that runs the real POV-Ray (after crashing

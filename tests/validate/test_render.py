@@ -71,7 +71,7 @@ def test_geometry_checks_pass_on_the_shipped_scenarios(ci_run):
 
 
 def test_detection_is_within_target_on_the_shipped_scenarios(ci_run):
-    # Issue 4's target: detected marker within 0.3 px of the ground-truth projection.
+    # The target: detected marker within 0.3 px of the ground-truth projection.
     _, report = ci_run
     for scenario in report["scenarios"]:
         assert scenario["checks"]["detection"]["passed"], (scenario["name"], scenario["checks"]["detection"])
