@@ -219,29 +219,7 @@ class PushbroomCamera:
         cam_from_world, centre = self.frames(grid)
         normal = cam_from_world[:, 0, :]  # i(u) at the samples, (G, 3)
         offset = np.einsum("ga,ga->g", normal, centre)  # i . t, (G,)
-        chunk = max(1, _GRID_CELLS // len(grid))
-        # A point within rounding of a sample's view plane is a root there, whatever sign the
-        # rounding gave it: that also catches a plane that only touches the point (no sign
-        # change). The bound is a few ulps of the terms of i . p - i . t: |p|_1 per point, and
-        # the largest |t|_1 of the samples.
-        rounding = 8 * np.finfo(float).eps * np.abs(centre).sum(axis=1).max(initial=0.0)
-        found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
-        for start in range(0, len(points), chunk):
-            block = points[start : start + chunk]
-            g = normal @ block.T - offset[:, None]  # (G, n)
-            negative = g <= 0
-            # Flat indices: np.flatnonzero and divmod are ~10x faster than 2D np.nonzero here.
-            lo, n = divmod(np.flatnonzero(negative[:-1] != negative[1:]), len(block))
-            found["point"].append(n + start)
-            found["lo"].append(lo)
-            # The bracket's end values as the scan saw them: their signs define the bracket.
-            found["g_lo"].append(g[lo, n])
-            found["g_hi"].append(g[lo + 1, n])
-            bound = 8 * np.finfo(float).eps * np.abs(block).sum(axis=1) + rounding  # (n,)
-            at, n = divmod(np.flatnonzero(np.abs(g, out=g) <= bound), len(block))
-            found["touch_point"].append(n + start)
-            found["touch_at"].append(at)
-        found = {name: np.concatenate(arrays) for name, arrays in found.items()}
+        found = _scan_coarse_to_fine(points, grid, normal, offset, centre)
         lo = found["lo"]
         refined = self._refine_roots(points[found["point"]], grid[lo], grid[lo + 1], found["g_lo"], found["g_hi"])
         point = np.concatenate((found["point"], found["touch_point"]))
@@ -281,31 +259,32 @@ class PushbroomCamera:
         solver to the far end (issue 7). Only interior points are evaluated, so the returned
         root always lies where the evaluated sign changes, or at an end of the bracket.
         """
+        lo, hi, g_lo, g_hi = (np.array(a, dtype=float) for a in (lo, hi, g_lo, g_hi))
         side = np.zeros(len(lo), dtype=np.int8)  # which end was kept last: -1 lo, +1 hi
         lo_negative = g_lo <= 0  # the side of lo, fixed for the whole search
+        active = np.flatnonzero(hi - lo > TOL.root_u)
         for iteration in range(TOL.root_max_iterations):
-            width = hi - lo
-            active = width > TOL.root_u
-            if not np.any(active):
+            if not len(active):
                 break
+            # Only the brackets still wider than TOL.root_u are stepped (a finished one never widens).
+            a_lo, a_hi, a_g_lo, a_g_hi, a_side = lo[active], hi[active], g_lo[active], g_hi[active], side[active]
             with np.errstate(divide="ignore", invalid="ignore"):
-                x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+                x = (a_lo * a_g_hi - a_hi * a_g_lo) / (a_g_hi - a_g_lo)
             # Safeguard: every third step, or when false position leaves the bracket, bisect.
-            bisect = ~np.isfinite(x) | (x <= lo) | (x >= hi) | (iteration % 3 == 2)
-            x = np.where(bisect, 0.5 * (lo + hi), x)
-            g_x = self.view_plane_distance(x, points)
-            go_hi = (g_x <= 0) == lo_negative  # x is on lo's side: the root lies in [x, hi]
+            bisect = ~np.isfinite(x) | (x <= a_lo) | (x >= a_hi) | (iteration % 3 == 2)
+            x = np.where(bisect, 0.5 * (a_lo + a_hi), x)
+            g_x = self.view_plane_distance(x, points[active])
+            go_hi = (g_x <= 0) == lo_negative[active]  # x is on lo's side: the root lies in [x, hi]
             # Illinois: halve the function value at the end that stays twice in a row.
-            g_hi = np.where(go_hi & (side == 1) & ~bisect, 0.5 * g_hi, g_hi)
-            g_lo = np.where(~go_hi & (side == -1) & ~bisect, 0.5 * g_lo, g_lo)
-            lo = np.where(active & go_hi, x, lo)
-            g_lo = np.where(active & go_hi, g_x, g_lo)
-            hi = np.where(active & ~go_hi, x, hi)
-            g_hi = np.where(active & ~go_hi, g_x, g_hi)
-            side = np.where(go_hi, 1, -1).astype(np.int8)
-            exact = active & (g_x == 0)
-            lo = np.where(exact, x, lo)
-            hi = np.where(exact, x, hi)
+            a_g_hi = np.where(go_hi & (a_side == 1) & ~bisect, 0.5 * a_g_hi, a_g_hi)
+            a_g_lo = np.where(~go_hi & (a_side == -1) & ~bisect, 0.5 * a_g_lo, a_g_lo)
+            exact = g_x == 0
+            lo[active] = np.where(go_hi | exact, x, a_lo)
+            g_lo[active] = np.where(go_hi, g_x, a_g_lo)
+            hi[active] = np.where(~go_hi | exact, x, a_hi)
+            g_hi[active] = np.where(~go_hi, g_x, a_g_hi)
+            side[active] = np.where(go_hi, 1, -1).astype(np.int8)
+            active = active[hi[active] - lo[active] > TOL.root_u]
         # Polish: one secant step inside the final bracket, on fresh (unhalved) values, takes
         # the root from TOL.root_u to rounding level (the bracket is already ~linear). Where
         # the fresh values do not straddle zero (the root sits at an end, within rounding),
@@ -317,3 +296,125 @@ class PushbroomCamera:
         straddle = np.sign(g_lo) * np.sign(g_hi) < 0
         nearer = np.where(np.abs(g_lo) <= np.abs(g_hi), lo, hi)
         return np.where(straddle & np.isfinite(x), np.clip(x, lo, hi), nearer)
+
+
+#: Fine samples per interval of the coarse scan in :meth:`PushbroomCamera.project`.
+COARSE_STEP = 16
+#: Safety factor on the derivative bounds the coarse scan estimates from the fine samples.
+DERIVATIVE_SAFETY = 2.0
+
+
+def _rounding_bounds(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Per point: ``|g|`` at a sample at most this is a root there (a few ulps of ``i.p`` and ``i.t``), (N,)."""
+    rounding = 8 * np.finfo(float).eps * np.abs(centre).sum(axis=1).max(initial=0.0)
+    return 8 * np.finfo(float).eps * np.abs(points).sum(axis=1) + rounding
+
+
+def _scan_full(points, grid, normal, offset, centre) -> dict[str, np.ndarray]:
+    """The sign scan of Eq. 6 at every sample of ``grid`` for every point (the reference scan).
+
+    Returns the brackets (``point``, ``lo`` the sample index, ``g_lo``, ``g_hi`` their values as
+    scanned) and the samples within rounding of a view plane (``touch_point``, ``touch_at``).
+    """
+    chunk = max(1, _GRID_CELLS // len(grid))
+    bound_all = _rounding_bounds(points, centre)
+    found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
+    for start in range(0, len(points), chunk):
+        block = points[start : start + chunk]
+        g = normal @ block.T - offset[:, None]  # (G, n)
+        negative = g <= 0
+        # Flat indices: np.flatnonzero and divmod are ~10x faster than 2D np.nonzero here.
+        lo, n = divmod(np.flatnonzero(negative[:-1] != negative[1:]), len(block))
+        found["point"].append(n + start)
+        found["lo"].append(lo)
+        # The bracket's end values as the scan saw them: their signs define the bracket.
+        found["g_lo"].append(g[lo, n])
+        found["g_hi"].append(g[lo + 1, n])
+        bound = bound_all[start : start + chunk]
+        at, n = divmod(np.flatnonzero(np.abs(g, out=g) <= bound), len(block))
+        found["touch_point"].append(n + start)
+        found["touch_at"].append(at)
+    return {name: np.concatenate(arrays) for name, arrays in found.items()}
+
+
+def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.ndarray]:
+    """:func:`_scan_full`'s brackets and touches, evaluating Eq. 6 finely only where a root can be.
+
+    ``g(u) = i(u) . (p - t(u))`` is first evaluated every :data:`COARSE_STEP` samples. On a
+    coarse interval ``[a, b]`` of length ``h``, ``|g'| <= L = w (|p - c| + |t(a) - c| + s h) + s``
+    (``c`` the middle of the path's bounding box),
+    with ``w`` and ``s`` bounds on ``|i'|`` (rad per column) and ``|t'|`` (m per column) over
+    the interval (the largest finite differences of the fine samples in it and its two
+    neighbours, times :data:`DERIVATIVE_SAFETY`), so ``|g| >= (|g(a)| + |g(b)| - L h) / 2``
+    there. Where that bound exceeds the point's rounding bound and ``g(a)``, ``g(b)`` have
+    one sign, no fine sample of the interval can hold a sign change or a touch: it is
+    skipped. Every other interval is scanned at its fine samples with the same arithmetic
+    as the full scan (``normal @ points.T - offset``), so the roots are the full scan's (a
+    test compares them; where a point lies on a sample's view plane, ``|g| ~ 1e-17``, BLAS
+    may round its dot product differently in a matrix of another shape and bracket the same
+    sample from its other side).
+    """
+    count = len(grid)
+    coarse = np.unique(np.r_[np.arange(0, count, COARSE_STEP), count - 1])
+    if len(coarse) < 3 or len(points) == 0:
+        return _scan_full(points, grid, normal, offset, centre)
+    du = np.diff(grid)  # (G-1,)
+    turn = np.linalg.norm(np.diff(normal, axis=0), axis=1) / du  # |i'| per fine step
+    speed = np.linalg.norm(np.diff(centre, axis=0), axis=1) / du  # |t'| per fine step
+    step_interval = np.searchsorted(coarse, np.arange(count - 1), side="right") - 1  # fine step -> interval
+    intervals = len(coarse) - 1
+    w = np.zeros(intervals)
+    s = np.zeros(intervals)
+    np.maximum.at(w, step_interval, turn)
+    np.maximum.at(s, step_interval, speed)
+    w = DERIVATIVE_SAFETY * np.maximum(w, np.maximum(np.r_[w[1:], 0.0], np.r_[0.0, w[:-1]]))
+    s = DERIVATIVE_SAFETY * np.maximum(s, np.maximum(np.r_[s[1:], 0.0], np.r_[0.0, s[:-1]]))
+    h = grid[coarse[1:]] - grid[coarse[:-1]]  # (I,)
+    bound_all = _rounding_bounds(points, centre)
+    middle = 0.5 * (centre.min(axis=0) + centre.max(axis=0))
+    reach = np.linalg.norm(centre[coarse[:-1]] - middle, axis=1) + s * h  # (I,): |t(a) - c| + s h
+    chunk = max(1, _GRID_CELLS // len(coarse))
+    pairs_interval, pairs_point = [], []
+    found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
+    for start in range(0, len(points), chunk):
+        block = points[start : start + chunk]
+        g = normal[coarse] @ block.T - offset[coarse][:, None]  # (C, n)
+        at, n = np.nonzero(np.abs(g) <= bound_all[start : start + chunk])  # touches at the coarse samples
+        found["touch_point"].append(n + start)
+        found["touch_at"].append(coarse[at])
+        # |p - t(a)| <= |p - c| + |t(a) - c| (c the middle of the path): an (I, n) sum, not a norm
+        distance = reach[:, None] + np.linalg.norm(block - middle, axis=1)[None, :]
+        slope = w[:, None] * distance + s[:, None]
+        low = 0.5 * (np.abs(g[:-1]) + np.abs(g[1:]) - slope * h[:, None])
+        same_sign = (g[:-1] <= 0) == (g[1:] <= 0)
+        maybe = ~same_sign | (low <= bound_all[start : start + chunk])
+        j, n = np.nonzero(maybe)
+        pairs_interval.append(j)
+        pairs_point.append(n + start)
+    pairs_interval = np.concatenate(pairs_interval)
+    pairs_point = np.concatenate(pairs_point)
+    order = np.argsort(pairs_interval, kind="stable")
+    pairs_interval, pairs_point = pairs_interval[order], pairs_point[order]
+    splits = np.flatnonzero(np.diff(pairs_interval)) + 1
+    for j_group, n_group in zip(np.split(pairs_interval, splits), np.split(pairs_point, splits), strict=True):
+        if not len(j_group):
+            continue
+        j = int(j_group[0])
+        first, last = int(coarse[j]), int(coarse[j + 1])
+        block = points[n_group]
+        g = normal[first : last + 1] @ block.T - offset[first : last + 1, None]  # (m + 1, n)
+        negative = g <= 0
+        lo, n = divmod(np.flatnonzero(negative[:-1] != negative[1:]), len(block))
+        found["point"].append(n_group[n])
+        found["lo"].append(lo + first)
+        found["g_lo"].append(g[lo, n])
+        found["g_hi"].append(g[lo + 1, n])
+        # touches at the interior samples (those at the coarse samples were found above)
+        at, n = divmod(np.flatnonzero(np.abs(g[1:-1]) <= bound_all[n_group]), len(block))
+        found["touch_point"].append(n_group[n])
+        found["touch_at"].append(at + first + 1)
+    floats = ("g_lo", "g_hi")
+    return {
+        name: np.concatenate(arrays) if arrays else np.zeros(0, dtype=float if name in floats else np.int64)
+        for name, arrays in found.items()
+    }

@@ -161,3 +161,51 @@ def test_a_tangent_root_at_a_sample_is_returned_once():
     obs = cam.project(point[None])
     near = np.abs(obs.u - 10.0) <= 1e-6
     assert np.count_nonzero(near) == 1, obs.u.tolist()
+
+
+def _both_scans(cam, points, samples_per_column, monkeypatch):
+    """``project`` with its coarse-to-fine scan, and with the full reference scan of every sample."""
+    from pushbroom import camera as module
+
+    fast = cam.project(points, samples_per_column=samples_per_column)
+    with monkeypatch.context() as patch:
+        patch.setattr(module, "_scan_coarse_to_fine", module._scan_full)
+        full = cam.project(points, samples_per_column=samples_per_column)
+    return full, fast
+
+
+def _assert_same_roots(full, fast) -> None:
+    """Every root of the full scan, and no other, to ``TOL.root_u``; their ``v`` and depth to rounding.
+
+    (A point on a sampled ray has ``|g| ~ 1e-17`` there; BLAS may round its dot product
+    differently in a matrix of another shape, so the bracket may sit on the other side of
+    that sample: the root is the same sample.)
+    """
+    np.testing.assert_array_equal(fast.point, full.point)
+    np.testing.assert_allclose(fast.u, full.u, rtol=0, atol=TOL.root_u)
+    np.testing.assert_allclose(fast.v, full.v, rtol=0, atol=PIXEL_TOL)
+    np.testing.assert_allclose(fast.depth, full.depth, rtol=1e-9)
+    np.testing.assert_array_equal(fast.visible, full.visible)
+
+
+@settings(max_examples=ROOT_EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 8]), width=st.integers(3, 400))
+def test_the_coarse_scan_finds_every_root_of_the_full_scan(seed, samples_per_column, width):
+    """Points anywhere and points on sampled rays: the skipped intervals held no root."""
+    cam = random_camera(seed, width=width)
+    rng = np.random.default_rng(seed)
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
+    u = rng.choice(sample_times(cam, samples_per_column), 100)
+    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        _assert_same_roots(*_both_scans(cam, np.concatenate([anywhere, on_rays]), samples_per_column, monkeypatch))
+
+
+def test_the_coarse_scan_on_a_fast_turning_camera(monkeypatch):
+    """A concentric-mosaic-like camera turning a full circle in 60 columns: every root kept."""
+    turning = pb.ConcentricMosaic(width=60, radius=1.0, tau=0.2, xi_rate=2 * np.pi / 60)
+    cam = pb.PushbroomCamera(f=200.0, height=64, trajectory=turning)
+    points = np.random.default_rng(3).uniform([-6, -2, -6], [6, 2, 6], (500, 3))
+    full, fast = _both_scans(cam, points, 1, monkeypatch)
+    assert len(full.u) > 500  # a full turn sees most points twice
+    _assert_same_roots(full, fast)
