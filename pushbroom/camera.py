@@ -299,7 +299,7 @@ class PushbroomCamera:
 
 
 #: Fine samples per interval of the coarse scan in :meth:`PushbroomCamera.project`.
-COARSE_STEP = 16
+COARSE_STEP = 32
 #: Safety factor on the derivative bounds the coarse scan estimates from the fine samples.
 DERIVATIVE_SAFETY = 2.0
 
