@@ -101,10 +101,67 @@ def _epipolar(n_points: int, n_columns: int, n_loop: int) -> dict:
     }
 
 
+def _dense_scan(width: int, height: int, repeats: int = 3) -> dict:
+    """``project`` as the dense correspondence calls it: full sign scan against the coarse-to-fine one.
+
+    Camera 1 of fig4a sees a point on every pixel's ray (depths 1.5-12 m, seeded), as the
+    dense trace gives; camera 2 projects them all at ``render.dense.SAMPLES_PER_COLUMN``
+    samples per column, once with ``project``'s scan and once with the full reference scan
+    of every sample, alternated ``repeats`` times; CPU time of this process, the minimum of each.
+    """
+    from pathlib import Path
+
+    import scenes
+    from pushbroom import camera as module
+    from render.dense import SAMPLES_PER_COLUMN
+
+    fig4a = Path(__file__).resolve().parents[1] / "scenes/scenarios/fig4a.toml"
+    cam1, cam2 = scenes.load_scenario(fig4a, width=width, height=height).cameras
+    u, v = (a.ravel().astype(float) for a in np.meshgrid(np.arange(cam1.width), np.arange(cam1.height)))
+    origins, directions = cam1.ray(u, v)
+    depth = np.random.default_rng(0).uniform(1.5, 12.0, len(u))
+    points = origins + depth[:, None] * directions
+    times = {"coarse_to_fine": [], "full": []}
+    found = {}
+    fast = module._scan_coarse_to_fine
+    try:
+        for _ in range(repeats):
+            for name, scan in (("coarse_to_fine", fast), ("full", module._scan_full)):
+                module._scan_coarse_to_fine = scan
+                start = time.process_time()
+                found[name] = cam2.project(points, samples_per_column=SAMPLES_PER_COLUMN)
+                times[name].append(time.process_time() - start)
+    finally:
+        module._scan_coarse_to_fine = fast
+    same = bool(
+        np.array_equal(found["full"].point, found["coarse_to_fine"].point)
+        and np.allclose(found["full"].u, found["coarse_to_fine"].u, rtol=0, atol=2e-9)
+    )
+    full, coarse = min(times["full"]), min(times["coarse_to_fine"])
+    return {
+        "points": len(points),
+        "columns": cam2.width,
+        "samples_per_column": SAMPLES_PER_COLUMN,
+        "roots": len(found["full"].u),
+        "same_roots": same,
+        "full_cpu": round(full, 3),
+        "coarse_to_fine_cpu": round(coarse, 3),
+        "full_over_coarse_to_fine_cpu": round(full / coarse, 2),
+    }
+
+
 def run(executable: str | None = None, quick: bool = False) -> dict:
     if quick:
-        return {"project": _project(2000, 200, 20), "epipolar_curve": _epipolar(200, 200, 20)}
-    return {"project": _project(100_000, 2000, 200), "epipolar_curve": _epipolar(2000, 2000, 200)}
+        return {
+            "project": _project(2000, 200, 20),
+            "epipolar_curve": _epipolar(200, 200, 20),
+            "dense_scan": _dense_scan(160, 60, repeats=1),
+        }
+    return {
+        "project": _project(100_000, 2000, 200),
+        "epipolar_curve": _epipolar(2000, 2000, 200),
+        "dense_scan": _dense_scan(800, 300),
+    }
 
 
 def markdown(result: dict) -> list[str]:
@@ -122,4 +179,16 @@ def markdown(result: dict) -> list[str]:
         f"{e['points']} curves x {e['columns']} columns in {e['seconds']:.2f} s "
         f"({e['curve_points_per_second']:.3g} curve points/s) | {e['peak_bytes'] / 2**20:.0f} MiB, "
         f"{e['peak_over_output_memory']:.1f}x the (N, M) output |",
+    ] + _dense_scan_lines(result.get("dense_scan"))
+
+
+def _dense_scan_lines(d: dict | None) -> list[str]:
+    if not d:
+        return []
+    return [
+        "",
+        f"`project` as the dense correspondence calls it ({d['points']} points of fig4a cam1's pixels into cam2, "
+        f"{d['columns']} columns x {d['samples_per_column']} samples, {d['roots']} roots, "
+        f"same roots: {'yes' if d['same_roots'] else 'NO'}): full sign scan {d['full_cpu']:.2f} s CPU, "
+        f"coarse-to-fine {d['coarse_to_fine_cpu']:.2f} s CPU, **{d['full_over_coarse_to_fine_cpu']:.1f}x**.",
     ]

@@ -93,6 +93,8 @@ def test_stages_and_geometry(bench):
     geometry = data["parts"]["project"]
     for part in ("project", "epipolar_curve"):
         assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
+    scan = geometry["dense_scan"]
+    assert scan["same_roots"] is True and scan["roots"] > 0 and scan["full_over_coarse_to_fine_cpu"] > 0
 
 
 def test_markdown_has_every_table(bench):
