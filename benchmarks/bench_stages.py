@@ -108,7 +108,7 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
 
 
 def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
-    """``render.dense.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
+    """``render.dense_trace.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
 
     trace = getattr(dense, "trace_camera", None)
     objects = getattr(scenes, "scene_objects", None)

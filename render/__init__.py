@@ -14,7 +14,22 @@ from __future__ import annotations
 
 from core.cli import Interrupted
 
-from . import adapters, dense, images, locks, modes, options, pipeline, povray, sandbox, single_pass, slits, tempfiles
+from . import (
+    adapters,
+    dense,
+    dense_stage,
+    dense_trace,
+    images,
+    locks,
+    modes,
+    options,
+    pipeline,
+    povray,
+    sandbox,
+    single_pass,
+    slits,
+    tempfiles,
+)
 from .adapters import CameraRender, Quality, RenderAdapter
 from .images import read_image, write_image
 from .options import RenderOptions
@@ -49,6 +64,8 @@ __all__ = [
     "SinglePassUnsupported",
     "adapters",
     "dense",
+    "dense_stage",
+    "dense_trace",
     "find_povray",
     "images",
     "locks",

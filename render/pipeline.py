@@ -33,7 +33,7 @@ from pushbroom.checks import whole
 from scenes.scenario import name_problem
 
 from . import dense as dense_truth
-from . import images, locks, modes, povray, sandbox, tempfiles
+from . import dense_stage, images, locks, modes, povray, sandbox, tempfiles
 from .adapters import CameraRender, Quality
 from .options import RenderOptions
 
@@ -344,7 +344,7 @@ def render_scenario(
     that mode. A scene the project did not write (``[scene] file``) renders in the sandbox
     (render/sandbox.py), or is refused when this machine cannot build it, unless
     ``unsafe_no_sandbox`` (``--unsafe-no-sandbox``). ``dense``: then trace the dense ground
-    truth and correspondences (``render.dense.update``, skipped when up to date).
+    truth and correspondences (``render.dense_stage.update``, skipped when up to date).
 
     Messages go to the ``render`` logger (stderr from the command line).
     """
@@ -437,7 +437,7 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
         )
         rendered.append(cam_name)
     if options.dense:
-        dense_truth.update(out_dir, scenario, scene_text, options, executable=executable)
+        dense_stage.update(out_dir, scenario, scene_text, options, executable=executable)
     return outputs(out, scenario, rendered=rendered)
 
 

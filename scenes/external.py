@@ -674,12 +674,12 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
     """``feature_count`` features on visible surfaces of the declared objects (``scenes.visibility``).
 
     Runs POV-Ray's ``trace()`` on the declared objects, in the scene's sandbox
-    (:func:`render.dense.trace_rays`), when the scenario is loaded; the seeded choice is then
+    (:func:`render.dense_trace.trace_rays`), when the scenario is loaded; the seeded choice is then
     pure NumPy. The result depends only on the scene file, the scenario and POV-Ray, and is
     recorded in the sidecars with the features. ``table`` is ``[scene]``, for the messages.
     """
     # render imports scenes: tracing the scene file is render's, needed only for feature_count
-    from render import dense, povray, sandbox
+    from render import dense, dense_trace, povray, sandbox
 
     p = scene.params
     bare = replace(scene, features=())
@@ -699,7 +699,7 @@ def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
             table.fail("feature_count", f"cannot trace the scene to place the features: {error}")
 
         def trace(origins, directions):
-            return dense.trace_rays(text, origins, directions, executable=executable, box=box)
+            return dense_trace.trace_rays(text, origins, directions, executable=executable, box=box)
 
         try:
             _PLACED[key] = place_on_surfaces(scene, p["placement"], cameras, trace, table)

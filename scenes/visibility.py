@@ -302,7 +302,7 @@ def place_on_surfaces(scene: SceneSpec, placement: dict, cameras, trace, table: 
     """``placement["count"]`` features on traced surfaces that both cameras see cleanly; seeded.
 
     ``trace(origins, directions)`` returns ``(N, 7)`` hits (flag, point, normal), world
-    metres (``render.dense.trace_rays``). Candidates: the hits of :func:`surface_rays` of
+    metres (``render.dense_trace.trace_rays``). Candidates: the hits of :func:`surface_rays` of
     cam1, moved :data:`SURFACE_OFFSET_RADII` radii off the surface along the normal (turned
     toward the camera). A candidate *qualifies* when both cameras see it alone by the rules
     of :func:`sighting`, face-on within :data:`MAX_OBLIQUITY_RAD`, with the traced lines

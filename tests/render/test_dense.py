@@ -12,7 +12,7 @@ import pytest
 
 from pushbroom import PushbroomCamera
 from pushbroom.trajectory import LinearPushbroom
-from render import dense
+from render import dense, dense_trace
 from scenes import SceneObject
 
 pytestmark = pytest.mark.povray
@@ -58,8 +58,8 @@ def test_depth_and_point_in_a_sphere_above_a_plane_are_exact(tmp_path, povray_ex
         }
     )
     camera = _camera()
-    truth = dense.trace_camera(text, objects, camera, tmp_path, executable=povray_executable, band=10)
-    origin, direction = dense.pixel_rays(camera)
+    truth = dense_trace.trace_camera(text, objects, camera, tmp_path, executable=povray_executable, band=10)
+    origin, direction = dense_trace.pixel_rays(camera)
     # closed form: the ray o + lambda d meets |x| = R at the positive root, the plane y = FLOOR_Y at
     # (FLOOR_Y - o_y) / d_y when d_y > 0; the first of the two is hit
     b = np.sum(origin * direction, axis=-1)
@@ -104,8 +104,8 @@ def test_depth_and_point_in_a_sphere_above_a_plane_are_exact(tmp_path, povray_ex
 def test_a_ray_that_hits_nothing_is_masked(tmp_path, povray_executable):
     text, objects = _scene({"Test_floor": f"plane {{ y, {FLOOR_Y!r} pigment {{ rgb 0.3 }} }}"})
     camera = _camera(phi=0.0, theta=0.0)
-    truth = dense.trace_camera(text, objects, camera, tmp_path, executable=povray_executable)
-    origin, direction = dense.pixel_rays(camera)
+    truth = dense_trace.trace_camera(text, objects, camera, tmp_path, executable=povray_executable)
+    origin, direction = dense_trace.pixel_rays(camera)
     expected = direction[..., 1] > 0  # only rays going down meet the floor
     np.testing.assert_array_equal(truth.hit, expected)
     assert np.isnan(truth.point[~expected]).all() and np.isnan(truth.z_k[~expected]).all()
@@ -114,7 +114,7 @@ def test_a_ray_that_hits_nothing_is_masked(tmp_path, povray_executable):
 
 def test_a_scene_without_the_object_table_is_refused(tmp_path, povray_executable):
     with pytest.raises(dense.DenseError, match="Pushbroom_scene"):
-        dense.trace_camera("sphere { 0, 1 }\n", (), _camera(), tmp_path, executable=povray_executable)
+        dense_trace.trace_camera("sphere { 0, 1 }\n", (), _camera(), tmp_path, executable=povray_executable)
 
 
 WALL_Z = 8.0
@@ -147,14 +147,14 @@ def test_occlusion_status_is_right_on_both_sides_of_an_occluder(tmp_path, povray
         for dz, phi in ((0.0, 0.1), (-0.5, -0.1))
     ]
     truths = [
-        dense.trace_camera(
+        dense_trace.trace_camera(
             text, objects, cam, tmp_path / f"c{n}", executable=povray_executable, camera_name=f"cam{n + 1}"
         )
         for n, cam in enumerate(cameras)
     ]
-    runner = dense._Runner(text, tmp_path / "occlusion", povray_executable, 2)
+    runner = dense_trace.Runner(text, tmp_path / "occlusion", povray_executable, 2)
     for a, b in ((0, 1), (1, 0)):
-        corr = dense.correspond(truths[a], cameras[b], runner, f"cam{b + 1}")
+        corr = dense_trace.correspond(truths[a], cameras[b], runner, f"cam{b + 1}")
         rows, cols = np.nonzero((truths[a].object_id != 0) & (corr.count == 1))
         status = corr.status[rows, cols]
         in_view = np.isin(status, (dense.VISIBLE, dense.OCCLUDED))

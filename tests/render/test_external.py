@@ -128,14 +128,14 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     assert not np.allclose(positions, [f.position for f in others])
     # on a surface: the nearest surface point is 1.5 radii from the marker centre (traced again,
     # here, from each centre in 400 directions spread over the sphere)
-    from render import dense
+    from render import dense_trace
     from scenes.visibility import sphere_directions
 
     executable = povray.find_povray()
     radius = first.scene.features[0].marker.radius
     bare = scenes.scene_text(dataclasses.replace(first.scene, features=()))
     around = sphere_directions(400)
-    hits = dense.trace_rays(
+    hits = dense_trace.trace_rays(
         bare,
         np.repeat(positions, len(around), axis=0),
         np.tile(around, (len(positions), 1)),
@@ -358,7 +358,7 @@ def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(t
 
 def test_the_dense_trace_of_a_scene_file_needs_the_sandbox(tmp_path, monkeypatch):
     """Declared objects are traced in the sandbox; without one, refused unless --unsafe-no-sandbox."""
-    from render import dense
+    from render import dense, dense_stage
 
     path = _declaring(_scene_files(tmp_path, "+y", own_camera_away=False))
     scenario = scenes.load_scenario(path)
@@ -370,9 +370,9 @@ def test_the_dense_trace_of_a_scene_file_needs_the_sandbox(tmp_path, monkeypatch
     sandbox.check_available.cache_clear()
     try:
         with pytest.raises(sandbox.SandboxUnavailable, match="refusing to render .* --unsafe-no-sandbox"):
-            dense.update(folder, scenario, text)
+            dense_stage.update(folder, scenario, text)
         assert not list(folder.glob("*.dense.*"))
-        info = dense.update(folder, scenario, text, render.RenderOptions(unsafe_no_sandbox=True))
+        info = dense_stage.update(folder, scenario, text, render.RenderOptions(unsafe_no_sandbox=True))
     finally:
         sandbox.check_available.cache_clear()
     assert set(info) == {"cam1", "cam2"}

@@ -1,0 +1,437 @@
+r"""Tracing the dense ground truth: for every pixel centre, what its ray hits, by POV-Ray itself.
+
+Per camera, per pixel ``(u, v) = (column, row)``, the pixel-centre ray of the panorama,
+
+.. math::  x(\lambda) = t(u) + \lambda d, \qquad d = f k(u) + (v - p_v) j(u)
+
+(``i, j, k`` the rows of ``cam_from_world(u)``, Eq. 2 inverted in the view plane), is traced
+by POV-Ray's ``trace()`` on ``Pushbroom_scene``, the union of the scene's named objects
+(``scenes.text.object_table_text``): the same geometry that is rendered, in double
+precision. One POV-Ray parse per band of columns loops over the band's rays and ``#write``\ s
+each hit point and surface normal with 17 decimals; bands run concurrently (``jobs``) as the
+render's do. Which object was hit (the object id) is found from the objects' bounding boxes
+(``min_extent`` / ``max_extent``), and where several boxes hold the hit, by tracing each of
+those objects alone along the same ray in a second, small parse: the object whose own hit is
+the union's hit.
+
+:func:`correspond` maps every hit pixel of one camera into the other: all observations of
+its point (``PushbroomCamera.project``, all roots of Eq. 6) with a status each: behind
+(``z_k <= 0``), outside (off the detector or outside the time range), occluded or visible;
+occlusion is decided by tracing, again in POV-Ray, from the other camera's centre ``t(u')``
+at the observation's time ``u'`` toward the point.
+
+POV-Ray runs in a per-run scratch folder ``.dense-<pid>/``. A scene file of the user's
+(``[scene] file`` with ``[scene] objects``) is traced in its sandbox (``render/sandbox.py``):
+each parse writes its one output file in the sandbox's scratch folder, which
+:meth:`render.sandbox.Sandbox.run` moves out after the run. The results are
+:mod:`render.dense`'s types.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from core import cli
+from pushbroom.checks import whole
+
+from . import povray
+from .dense import (
+    BEHIND,
+    EXTENT_MARGIN_M,
+    MAX_BAND,
+    NO_POINT,
+    OCCLUDED,
+    OCCLUSION_TOLERANCE_M,
+    OUTSIDE,
+    RAYS_PER_RUN,
+    SAMPLES_PER_COLUMN,
+    VISIBLE,
+    Correspondence,
+    DenseError,
+    DenseTruth,
+    has_object_table,
+)
+from .single_pass import band_ranges
+
+logger = logging.getLogger(__package__)
+
+
+# --- POV-Ray runs ------------------------------------------------------------------------
+
+#: One hit: point and normal, 17 decimals (a miss leaves the normal zero, which marks it).
+_WRITE_HIT = """  #write (Out, vstr(3, P, " ", 0, 17), " ", vstr(3, Nrm, " ", 0, 17), "\\n")
+"""
+#: Numbers per traced ray in the output files.
+_ROW = 6
+
+
+def _array(name: str, rows) -> str:
+    rows = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+    body = ",\n".join(f"<{x!r}, {y!r}, {z!r}>" for x, y, z in rows.tolist())
+    return f"#declare {name} = array[{len(rows)}] {{\n{body} }}\n"
+
+
+def _columns_sdl(camera, columns: range, output: str, extents: bool) -> str:
+    """The parse that traces every pixel-centre ray of ``columns`` and writes the hits (then the extents)."""
+    cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
+    text = [
+        '#version 3.7;\n#include "scene.inc"\n',
+        f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
+        _array("T", centre),
+        _array("J", cam_from_world[:, 1]),
+        _array("K", cam_from_world[:, 2]),
+    ]
+    text.append(f"""#fopen Out "{output}" write
+#declare Nrm = <0, 0, 0>;
+#for (C, 0, {len(columns) - 1})
+ #declare Tc = T[C]; #declare FKc = Fk * K[C]; #declare Jc = J[C];
+ #for (Row, 0, {camera.height - 1})
+  #declare Nrm = <0, 0, 0>;
+  #declare P = trace(Pushbroom_scene, Tc, FKc + (Row - Pv) * Jc, Nrm);
+{_WRITE_HIT} #end
+#end
+#write (Out, "end\\n")
+{_EXTENTS if extents else ""}#fclose Out
+""")
+    return "".join(text)
+
+
+#: Each object's bounding box, after the hits, in the same file (a sandboxed run moves out one file).
+_EXTENTS = """#for (O, 0, Pushbroom_object_count - 1)
+  #write (Out, vstr(3, min_extent(Pushbroom_objects[O]), " ", 0, 17), " ",
+          vstr(3, max_extent(Pushbroom_objects[O]), " ", 0, 17), "\\n")
+#end
+#write (Out, "end\\n")
+"""
+
+
+def _rays_sdl(origins, directions, output: str, objects=None) -> str:
+    """The parse that traces ``origins + lambda directions`` (on object ``objects[n]`` or the union)."""
+    text = ['#version 3.7;\n#include "scene.inc"\n', _array("O", origins), _array("D", directions)]
+    target = "Pushbroom_scene"
+    if objects is not None:
+        text.append(f"#declare Idx = array[{len(objects)}] {{ {', '.join(str(int(n)) for n in objects)} }}\n")
+        target = "Pushbroom_objects[Idx[I]]"
+    text.append(f"""#fopen Out "{output}" write
+#declare Nrm = <0, 0, 0>;
+#for (I, 0, {len(origins) - 1})
+  #declare Nrm = <0, 0, 0>;
+  #declare P = trace({target}, O[I], D[I], Nrm);
+{_WRITE_HIT}#end
+#write (Out, "end\\n")
+#fclose Out
+""")
+    return "".join(text)
+
+
+def _read_blocks(path: Path, shapes) -> list:
+    """The numbers POV-Ray wrote, one ``(rows, columns)`` array per block of ``shapes``, each closed by 'end'.
+
+    DenseError when the file is missing or incomplete.
+    """
+    try:
+        tokens = path.read_text().split()
+    except OSError as error:
+        raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
+    blocks, start = [], 0
+    for columns, rows in shapes:
+        stop = start + rows * columns
+        if len(tokens) <= stop or tokens[stop] != "end":
+            raise DenseError(
+                f"{path}: expected {rows} rows of {columns} numbers and 'end' from token {start}, "
+                f"got {len(tokens)} tokens in all"
+            )
+        blocks.append(np.array(tokens[start:stop], dtype=np.float64).reshape(rows, columns))
+        start = stop + 1
+    if start != len(tokens):
+        raise DenseError(f"{path}: {len(tokens) - start} tokens after the last block")
+    return blocks
+
+
+def _flagged(rows: np.ndarray) -> np.ndarray:
+    """``(N, 7)``: hit flag (1: the normal is not zero), point, normal, from ``(N, 6)`` point, normal."""
+    hit = np.any(rows[:, 3:6] != 0, axis=1)
+    return np.concatenate([hit[:, None].astype(np.float64), rows], axis=1)
+
+
+class Runner:
+    """Runs parses in the scratch folder, ``jobs`` at a time; an interrupt stops them all.
+
+    ``box``: the :class:`render.sandbox.Sandbox` of a scene the project did not write. Each
+    parse then runs in the sandbox's own scratch folder, the only place it may write; its one
+    output file (the traced rows) is moved out into ``workdir`` by :meth:`Sandbox.run` after
+    the run, everything else it wrote (the 1 x 1 image) is removed with that folder.
+    """
+
+    def __init__(self, scene_text: str, workdir: Path, executable: str, jobs: int, box=None):
+        self.workdir = Path(workdir)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        (self.workdir / "scene.inc").write_text(scene_text)
+        self.executable = executable
+        self.jobs = jobs
+        self.box = box
+        self.children = povray.Children()
+        self.count = 0
+        self._lock = threading.Lock()
+
+    def one(self, name: str, sdl: str, shapes) -> list:
+        """Run one parse that writes ``<name>.txt``: one block per ``(columns, rows)`` of ``shapes``; the arrays."""
+        (self.workdir / f"{name}.pov").write_text(sdl)
+        image, output = f"{name}.part-{os.getpid()}.png", f"{name}.txt"
+        if self.box is None:
+            povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
+            (self.workdir / image).unlink(missing_ok=True)
+        else:
+            argv = povray.render_argv(self.executable, f"{name}.pov", image, 1, 1, ("-A",))
+            self.box.run(argv, self.workdir, f"{name}.pov", output, self.children)
+        return _read_blocks(self.workdir / output, shapes)
+
+    def map(self, tasks, call=None) -> list:
+        """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
+
+        Each task is ``(name, sdl, shapes)`` for :meth:`one`, or any argument of ``call``.
+        """
+        pool = ThreadPoolExecutor(max_workers=self.jobs)
+        call = call or (lambda task: self.one(*task))
+        try:
+            with cli.sigterm_interrupts():
+                return list(pool.map(call, tasks))
+        except BaseException as error:
+            self.children.abandon(pool, self.workdir, "")
+            if isinstance(error, KeyboardInterrupt):
+                raise cli.Interrupted(
+                    "dense ground truth: interrupted: nothing of this camera is kept; run the same command again"
+                ) from None
+            raise
+        finally:
+            pool.shutdown(wait=True)
+
+    def trace(self, origins, directions, objects=None, label: str = "rays", serial: bool = False) -> np.ndarray:
+        """``(N, 7)`` hits (flag, point, normal) of rays, on the union or on ``objects[n]``.
+
+        ``serial``: run the parses one after the other in this thread (inside a :meth:`map` task).
+        """
+        origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        if len(origins) == 0:
+            return np.zeros((0, 7))
+        tasks = []
+        for start in range(0, len(origins), RAYS_PER_RUN):
+            stop = min(start + RAYS_PER_RUN, len(origins))
+            with self._lock:
+                self.count += 1
+                name = f"{label}{self.count:04d}"
+            tasks.append(
+                (
+                    name,
+                    _rays_sdl(
+                        origins[start:stop],
+                        directions[start:stop],
+                        f"{name}.txt",
+                        None if objects is None else objects[start:stop],
+                    ),
+                    [(_ROW, stop - start)],
+                )
+            )
+        results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
+        return _flagged(np.concatenate([r[0] for r in results]))
+
+
+def trace_rays(scene_text: str, origins, directions, *, executable: str, box=None, jobs: int = 2) -> np.ndarray:
+    """``(N, 7)`` hits (flag, world point, normal) of the rays ``origins + lambda directions`` on ``Pushbroom_scene``.
+
+    ``origins``, ``directions``: ``(N, 3)``, world metres. Runs in a scratch folder of its own
+    (system temporary folder, removed after), in ``box`` (a :class:`render.sandbox.Sandbox`)
+    for a scene the project did not write. Used to place features on traced surfaces
+    (``scenes.external.place_features``).
+    """
+
+    if not has_object_table(scene_text):
+        raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
+    try:
+        return Runner(scene_text, workdir, executable, whole(jobs, "jobs", 1), box).trace(
+            origins, directions, label="surface"
+        )
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+# --- the dense pass ----------------------------------------------------------------------
+
+
+def pixel_rays(camera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins ``t(u)`` and directions ``f k(u) + (v - p_v) j(u)`` of every pixel centre, ``(H, W, 3)``.
+
+    The same doubles as the parse computes (one multiply-add per component, no scaling).
+    """
+    cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+    rows = np.arange(camera.height, dtype=np.float64)
+    direction = (
+        camera.f * cam_from_world[None, :, 2, :] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1, :]
+    )
+    return np.broadcast_to(centre[None], direction.shape), direction
+
+
+def trace_camera(
+    scene_text: str,
+    objects,
+    camera,
+    workdir: Path,
+    *,
+    executable: str,
+    jobs: int = 2,
+    band: int | None = None,
+    camera_name: str = "cam1",
+    key: str = "",
+    box=None,
+) -> DenseTruth:
+    """Trace every pixel centre of ``camera`` in POV-Ray: the camera's :class:`DenseTruth`.
+
+    ``band``: columns per parse; default ``ceil(width / jobs)`` (at most :data:`MAX_BAND`), so
+    that the ``jobs`` parses run at once and each resolves its own object ids right after.
+
+    ``objects`` is the scene's object table (``scenes.scene_objects``), in the order of the
+    text's ``Pushbroom_objects``; ``scene_text`` must end with that table. ``box``: the
+    sandbox of a scene the project did not write (:func:`render.sandbox.for_scene`).
+    """
+    if not has_object_table(scene_text):
+        raise DenseError(
+            "scene text: declares no Pushbroom_scene (the object table of scenes.text); "
+            "dense ground truth needs the scene's objects as named objects (docs/scenes.md)"
+        )
+    jobs = whole(jobs, "jobs", 1)
+    band = min(-(-camera.width // jobs), MAX_BAND) if band is None else whole(band, "band", 1)
+    runner = Runner(scene_text, workdir, executable, jobs, box)
+    bands = band_ranges(camera.width, band)
+    height, width = camera.height, camera.width
+    origin, direction = pixel_rays(camera)
+    ids = np.array([o.id for o in objects], dtype=np.int32)
+
+    def one_band(n):
+        """Trace band ``n``, then resolve its object ids (in the same worker: bands overlap)."""
+        columns = bands[n]
+        name = f"band{n:03d}"
+        hits, extents = runner.one(
+            name, _columns_sdl(camera, columns, f"{name}.txt", True), [(_ROW, len(columns) * height), (6, len(objects))]
+        )
+        rows = _flagged(hits).reshape(len(columns), height, 7).transpose(1, 0, 2)
+        hit = rows[..., 0] == 1
+        cut = slice(columns.start, columns.stop)
+        band_ids = np.zeros((height, len(columns)), dtype=np.int32)
+        band_ids[hit] = _object_ids(
+            runner, rows[..., 1:4][hit], origin[:, cut][hit], direction[:, cut][hit], extents.reshape(-1, 2, 3), ids
+        )
+        return rows, band_ids
+
+    raw = np.empty((height, width, 7))
+    object_id = np.zeros((height, width), dtype=np.int32)
+    for columns, (rows, band_ids) in zip(bands, runner.map(range(len(bands)), one_band), strict=True):
+        raw[:, columns.start : columns.stop] = rows
+        object_id[:, columns.start : columns.stop] = band_ids
+    hit = raw[..., 0] == 1
+    point = np.where(hit[..., None], raw[..., 1:4], np.nan)
+    normal = np.where(hit[..., None], raw[..., 4:7], np.nan)
+    cam_from_world, _ = camera.frames(np.arange(width, dtype=np.float64))
+    offset = point - origin
+    z_k = np.einsum("hwa,wa->hw", offset, cam_from_world[:, 2, :])
+    ray_range = np.linalg.norm(offset, axis=-1)
+    return DenseTruth(
+        point=point,
+        hit=hit,
+        z_k=z_k,
+        ray_range=ray_range,
+        normal=normal,
+        object_id=object_id,
+        object_ids=ids,
+        object_names=np.array([o.identifier for o in objects]),
+        camera=camera_name,
+        key=key,
+    )
+
+
+def _object_ids(runner: Runner, points, origins, directions, extents, ids) -> np.ndarray:
+    """The id of the object each hit ``point`` lies on (bounding boxes, then per-object traces)."""
+    margin = EXTENT_MARGIN_M + 1e-6 * np.abs(points).max(axis=1)
+    inside = np.ones((len(points), len(extents)), dtype=bool)  # (M, N): hit inside object n's box
+    for n, (lo, hi) in enumerate(extents):
+        for axis in range(3):
+            inside[:, n] &= (
+                np.abs(points[:, axis] - 0.5 * (lo[axis] + hi[axis])) <= 0.5 * (hi[axis] - lo[axis]) + margin
+            )
+    inside[~inside.any(axis=1)] = True  # in no box (cannot happen): try every object
+    result = np.zeros(len(points), dtype=np.int32)
+    single = inside.sum(axis=1) == 1
+    result[single] = ids[np.argmax(inside[single], axis=1)]
+    pixel, candidate = np.nonzero(inside & ~single[:, None])
+    if len(pixel):
+        hits = runner.trace(origins[pixel], directions[pixel], objects=candidate, label="ids", serial=True)
+        gap = np.where(hits[:, 0] == 1, np.linalg.norm(hits[:, 1:4] - points[pixel], axis=1), np.inf)
+        best = np.full(len(points), np.inf)
+        np.minimum.at(best, pixel, gap)
+        chosen = (gap == best[pixel]) & np.isfinite(gap)
+        # the first candidate (scene order) whose own hit is the union's hit
+        first = {}
+        for p, c in zip(pixel[chosen].tolist(), candidate[chosen].tolist(), strict=True):
+            first.setdefault(p, c)
+        for p, c in first.items():
+            result[p] = ids[c]
+    return result
+
+
+# --- correspondence ----------------------------------------------------------------------
+
+
+def correspond(source: DenseTruth, target_camera, runner: Runner, target_name: str) -> Correspondence:
+    """Every observation of ``source``'s points by ``target_camera``, with its status (traced)."""
+    height, width = source.hit.shape
+    rows, cols = np.nonzero(source.hit)
+    points = source.point[rows, cols]
+    obs = target_camera.project(points, samples_per_column=SAMPLES_PER_COLUMN)
+    status = np.where(~obs.in_front, BEHIND, np.where(obs.visible, VISIBLE, OUTSIDE)).astype(np.uint8)
+    candidates = np.nonzero(status == VISIBLE)[0]
+    _, centre = target_camera.frames(obs.u[candidates])
+    toward = points[obs.point[candidates]] - centre
+    hits = runner.trace(centre, toward, label="occl")
+    distance = np.linalg.norm(toward, axis=1)
+    blocked = (hits[:, 0] == 1) & (np.linalg.norm(hits[:, 1:4] - centre, axis=1) < distance - OCCLUSION_TOLERANCE_M)
+    status[candidates[blocked]] = OCCLUDED
+    count = np.bincount(obs.point, minlength=len(points))
+    slots = max(1, int(count.max()) if len(count) else 1)
+    slot = np.arange(len(obs.point)) - np.concatenate([[0], np.cumsum(count)[:-1]])[obs.point]
+    all_u = np.full((height, width, slots), np.nan)
+    all_v, all_depth = all_u.copy(), all_u.copy()
+    all_status = np.zeros((height, width, slots), dtype=np.uint8)
+    r, c = rows[obs.point], cols[obs.point]
+    all_u[r, c, slot], all_v[r, c, slot], all_depth[r, c, slot] = obs.u, obs.v, obs.depth
+    all_status[r, c, slot] = status
+    # primary: the first visible, else occluded, else outside, else behind
+    rank = np.select([all_status == s for s in (VISIBLE, OCCLUDED, OUTSIDE, BEHIND)], [0, 1, 2, 3], 9)
+    best = np.argmin(rank, axis=2)
+    pick = lambda a: np.take_along_axis(a, best[..., None], axis=2)[..., 0]
+    primary = pick(all_status)
+    u, v = np.where(primary > 0, pick(all_u), np.nan), np.where(primary > 0, pick(all_v), np.nan)
+    pixel_status = np.where(source.hit, np.where(primary > 0, primary, OUTSIDE), NO_POINT).astype(np.uint8)
+    counts = np.zeros((height, width), dtype=np.int16)
+    counts[rows, cols] = count
+    return Correspondence(
+        u=u,
+        v=v,
+        status=pixel_status,
+        count=counts,
+        all_u=all_u,
+        all_v=all_v,
+        all_depth=all_depth,
+        all_status=all_status,
+        source=source.camera,
+        target=target_name,
+        key=source.key,
+    )
