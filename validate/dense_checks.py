@@ -1,0 +1,537 @@
+r"""The five dense checks: every pixel of both panoramas against the dense ground truth (``render.dense``).
+
+For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense files
+(``cam<n>.dense.npz``, ``cam1_to_cam2.npz``, ``cam2_to_cam1.npz``, named by the sidecars'
+``dense`` field), both directions ``a -> b`` in ``(1 -> 2, 2 -> 1)``:
+
+1. ``dense_reprojection``: every ground-truth point of camera ``a`` projected by camera ``a``
+   (``PushbroomCamera.project``, all roots, one sample per column) has a root on its own
+   pixel centre: the nearest root's ``hypot(u - column, v - row)``, all hit pixels, both
+   cameras.
+2. ``dense_epipolar``: every *visible* correspondence ``(u_b, v_b)`` lies on the epipolar curve
+   of its pixel ``(u_a, v_a)`` (``pushbroom.curve_at``, Eqs. 14-16): ``|v_b - v_curve(u_b)|``.
+3. ``dense_photometric``: the images agree with the correspondence. Camera ``b`` under test
+   projects the ground-truth point of each judged pixel of image ``a`` (the root nearest the
+   stored correspondence; the stored one itself when camera ``b`` is the renderer's,
+   :func:`same_camera`); image ``b`` is sampled there (bilinear, luminance in linear light)
+   and compared with image ``a``'s pixel. Judged: visible correspondences on the environment
+   (not a marker, not nothing), the 3 x 3 neighbourhood in ``a`` and the 4 x 4 bilinear and
+   gradient support in ``b`` all on the same object (no object boundary), and on a glossy
+   object (its finish has a highlight: :attr:`scenes.SceneObject.glossy`) no possible highlight
+   (the half vector of a light and either view within ``highlight_angle_rad`` of the
+   normal; the lights of :func:`scenes.scene_lights`). Reported: the
+   median ``|r|`` and the fraction within ``photometric_tolerance``, and the misalignment:
+   the affine field by which image ``b`` must be moved to match image ``a`` at the judged
+   pixels (:func:`misalignment_field`, robust Gauss-Newton), its largest value over the
+   judged pixels. A wrong camera moves image ``b``'s samples by a smooth field,
+   which this estimate over tens of thousands of pixels shows far below a pixel. Direction
+   ``1 -> 2`` tests camera 2 (camera 1's points are the renderer's), ``2 -> 1`` camera 1.
+4. ``dense_consistency``: camera ``a``'s point and camera ``b``'s points bilinearly
+   interpolated at the visible correspondence are the same surface point within
+   ``consistency_cells`` of the target cell's size; and ``dense_markers``: each detected
+   marker centroid, rounded to a pixel, lies on a pixel whose object id is that marker's.
+
+Each returns a :class:`validate.rules.CheckResult`; :mod:`validate.dense` loads the inputs
+(:class:`DenseData`) and runs them. Thresholds: ``validate.thresholds.DenseThresholds``;
+fields: docs/validate.md, "Dense checks".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pushbroom import curve_at
+from render.dense import VISIBLE
+
+from .rules import RULES, CheckResult
+from .thresholds import DENSE, DenseThresholds
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+
+    from pushbroom import PushbroomCamera
+    from validate.detect import Detection
+
+
+#: The dense checks, in report order.
+CHECK_NAMES = ("dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers")
+#: Rec. 709 luminance weights of linear RGB.
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+@dataclass(frozen=True)
+class DenseData:
+    """The dense ground truth of a pair: per camera ``(truth, correspondence to the other, linear image)``."""
+
+    truths: tuple
+    maps: tuple
+    linear: tuple
+    lights: np.ndarray
+    folder: Path
+    glossy_ids: frozenset = frozenset()
+    cameras: tuple = ()
+
+
+def same_camera(a, b) -> bool:
+    """Whether two cameras are the same: intrinsics, and poses at 4 samples per column over ``[-1, W]``."""
+    if (a.f, a.p_v, a.height, a.width) != (b.f, b.p_v, b.height, b.width):
+        return False
+    u = np.linspace(-1.0, a.width, 4 * (a.width + 1) + 1)
+    return bool(np.array_equal(a.trajectory.poses(u), b.trajectory.poses(u)))
+
+
+def luminance(linear: ArrayLike) -> np.ndarray:
+    """Linear luminance ``(H, W)`` of a linear RGB image ``(H, W, 3)``."""
+    return np.asarray(linear, dtype=np.float64) @ LUMINANCE
+
+
+def bilinear(image: np.ndarray, u: ArrayLike, v: ArrayLike) -> np.ndarray:
+    """``image (H, W)`` sampled at ``(u, v)`` (column, row; pixel centres at integers), exact bilinear.
+
+    Points whose 2 x 2 support leaves the image give NaN.
+    """
+    h, w = image.shape
+    x0, y0 = np.floor(u), np.floor(v)
+    inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
+    xi = np.where(inside, x0, 0).astype(int)
+    yi = np.where(inside, y0, 0).astype(int)
+    fx, fy = u - x0, v - y0
+    value = (1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1]) + fy * (
+        (1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]
+    )
+    return np.where(inside, value, np.nan)
+
+
+# --- check 1 -----------------------------------------------------------------------------
+
+
+def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns of the hit pixels (every ``stride``-th) and the nearest root's distance from each, px."""
+    hit = truth.hit.copy()
+    if stride > 1:
+        hit[:, :] &= (np.arange(hit.shape[0])[:, None] % stride == 0) & (np.arange(hit.shape[1])[None] % stride == 0)
+    rows, cols = np.nonzero(hit)
+    obs = camera.project(truth.point[rows, cols], samples_per_column=1)  # the root on its own column
+    error = np.full(len(rows), np.inf)
+    np.minimum.at(error, obs.point, np.hypot(obs.u - cols[obs.point], obs.v - rows[obs.point]))
+    return rows, cols, error
+
+
+def check_reprojection(
+    cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE
+) -> CheckResult:
+    """Check 1: every ground-truth point projects back to its own pixel, both cameras."""
+    errors, per_camera = [], []
+    for camera, truth in zip(cameras, data.truths, strict=True):
+        _, _, error = own_pixel_error(camera, truth)
+        errors.append(error)
+        per_camera.append(
+            {
+                "camera": truth.camera,
+                "worst": float(error.max()) if len(error) else None,
+                "median": float(np.median(error)) if len(error) else None,
+                "over_threshold": int((error > limits.reprojection_px).sum()),
+                "count": int(len(error)),
+            }
+        )
+    return CheckResult.of_array(RULES["dense_reprojection"], np.concatenate(errors), limits, cameras=per_camera)
+
+
+# --- check 2 -----------------------------------------------------------------------------
+
+
+def check_epipolar(cameras: Sequence[PushbroomCamera], data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
+    """Check 2: every visible correspondence lies on its pixel's epipolar curve, both ways."""
+
+    residuals, per_direction = [], []
+    for a, b in ((0, 1), (1, 0)):
+        corr = data.maps[a]
+        rows, cols = np.nonzero(corr.status == VISIBLE)
+        v_curve, _ = curve_at(cameras[a], cameras[b], cols.astype(float), rows.astype(float), corr.u[rows, cols])
+        residual = np.abs(corr.v[rows, cols] - v_curve)
+        residual = np.where(np.isfinite(residual), residual, np.inf)
+        residuals.append(residual)
+        per_direction.append(
+            {
+                "direction": f"{corr.source}->{corr.target}",
+                "count": int(len(residual)),
+                "worst": float(residual.max()) if len(residual) else None,
+                "median": float(np.median(residual)) if len(residual) else None,
+            }
+        )
+    return CheckResult.of_array(RULES["dense_epipolar"], np.concatenate(residuals), limits, directions=per_direction)
+
+
+# --- check 3 -----------------------------------------------------------------------------
+
+
+def _uniform(ids: np.ndarray, rows, cols, radius: int = 1) -> np.ndarray:
+    """Whether the ``(2 radius + 1)^2`` neighbourhood of each pixel is one object (inside the image)."""
+    h, w = ids.shape
+    ok = (rows >= radius) & (rows < h - radius) & (cols >= radius) & (cols < w - radius)
+    r, c = np.where(ok, rows, radius), np.where(ok, cols, radius)
+    centre = ids[r, c]
+    for dr in range(-radius, radius + 1):
+        for dc in range(-radius, radius + 1):
+            ok &= ids[r + dr, c + dc] == centre
+    return ok
+
+
+def _support_same(ids: np.ndarray, u, v, wanted, margin: int = 1) -> np.ndarray:
+    """The pixels within ``margin`` of the 2 x 2 bilinear support of ``(u, v)`` are all ``wanted``."""
+    h, w = ids.shape
+    x0, y0 = np.floor(u), np.floor(v)
+    ok = (
+        np.isfinite(u)
+        & np.isfinite(v)
+        & (x0 >= margin)
+        & (y0 >= margin)
+        & (x0 <= w - 2 - margin)
+        & (y0 <= h - 2 - margin)
+    )
+    xi, yi = np.where(ok, x0, margin).astype(int), np.where(ok, y0, margin).astype(int)
+    for dy in range(-margin, 2 + margin):
+        for dx in range(-margin, 2 + margin):
+            ok &= ids[yi + dy, xi + dx] == wanted
+    return ok
+
+
+def smoothed(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``image (H, W)`` convolved with a Gaussian of ``sigma`` px (none for 0), borders reflected."""
+    if sigma <= 0:
+        return np.asarray(image, dtype=np.float64)
+    import cv2  # OpenCV loads only when an image is encoded or detected
+
+    return cv2.GaussianBlur(np.asarray(image, dtype=np.float64), (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+
+
+def _margin(limits: DenseThresholds) -> int:
+    """Pixels around a sample that its (smoothed) value and gradient depend on."""
+    return 1 + int(np.ceil(3 * limits.smoothing_sigma_px))
+
+
+def _no_highlight(points, normals, centres, lights, angle: float) -> np.ndarray:
+    """No light's half vector with any of the view directions (toward ``centres``) within ``angle`` of the normal."""
+    ok = np.ones(len(points), dtype=bool)
+    limit = np.cos(angle)
+    unit = lambda x: x / np.linalg.norm(x, axis=-1, keepdims=True)
+    for light in lights:
+        to_light = unit(light - points)
+        for centre in centres:
+            half = unit(to_light + unit(centre - points))
+            ok &= np.abs(np.sum(half * normals, axis=1)) < limit
+    return ok
+
+
+def nearest_root(
+    camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
+    obs = camera.project(points, samples_per_column=4)
+    distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
+    best = np.full(len(points), np.inf)
+    np.minimum.at(best, obs.point, distance)
+    chosen = (distance == best[obs.point]) & np.isfinite(distance)
+    u, v = np.full(len(points), np.nan), np.full(len(points), np.nan)
+    u[obs.point[chosen]], v[obs.point[chosen]] = obs.u[chosen], obs.v[chosen]
+    return u, v
+
+
+def judged_pixels(
+    data: DenseData, a: int, limits: DenseThresholds = DENSE, stride: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of image ``a``'s pixels judged by check 3 (before the target support test)."""
+
+    truth, corr = data.truths[a], data.maps[a]
+    mask = (corr.status == VISIBLE) & (truth.object_id < 0)
+    if stride > 1:
+        mask &= (np.arange(mask.shape[0])[:, None] % stride == 0) & (np.arange(mask.shape[1])[None] % stride == 0)
+    rows, cols = np.nonzero(mask)
+    keep = _uniform(truth.object_id, rows, cols, _margin(limits))
+    return rows[keep], cols[keep]
+
+
+def photometric_direction(
+    cameras: Sequence[PushbroomCamera],
+    data: DenseData,
+    a: int,
+    limits: DenseThresholds = DENSE,
+    stride: int = 1,
+    judged: Any | None = None,
+) -> dict:
+    """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the misalignment field.
+
+    ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
+    ``1 - a`` of ``cameras`` is the one under test here.
+    """
+    b = 1 - a
+    truth_a, truth_b, corr = data.truths[a], data.truths[b], data.maps[a]
+    rows, cols = judged if judged is not None else judged_pixels(data, a, limits, stride)
+    points = truth_a.point[rows, cols]
+    if data.cameras and same_camera(cameras[b], data.cameras[b]):  # the renderer's camera: its stored map
+        u_b, v_b = corr.u[rows, cols], corr.v[rows, cols]
+    else:
+        u_b, v_b = nearest_root(cameras[b], points, corr.u[rows, cols], corr.v[rows, cols])
+    ids = truth_a.object_id[rows, cols]
+    ok = _support_same(truth_b.object_id, u_b, v_b, ids, _margin(limits))
+    _, centre_a = cameras[a].frames(cols.astype(float))
+    _, centre_b = cameras[b].frames(np.where(np.isfinite(u_b), u_b, 0.0))
+    glossy = np.isin(ids, list(data.glossy_ids))
+    ok &= ~glossy | _no_highlight(
+        points, truth_a.normal[rows, cols], (centre_a, centre_b), data.lights, limits.highlight_angle_rad
+    )
+    rows, cols, u_b, v_b = rows[ok], cols[ok], u_b[ok], v_b[ok]
+    y_a = smoothed(luminance(data.linear[a]), limits.smoothing_sigma_px)
+    y_b = smoothed(luminance(data.linear[b]), limits.smoothing_sigma_px)
+    residual = bilinear(y_b, u_b, v_b) - y_a[rows, cols]
+    magnitude = np.abs(residual)
+    within = float(np.mean(magnitude <= limits.photometric_tolerance)) if len(residual) else 0.0
+    h, w = truth_a.hit.shape
+    field = misalignment_field(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits.misalignment_iterations)
+    tiles = tile_misalignment(y_a, y_b, rows, cols, u_b, v_b, (h, w), limits)
+    residual_map = np.full((h, w), np.nan)
+    residual_map[rows, cols] = residual
+    return {
+        "direction": f"{truth_a.camera}->{truth_b.camera}",
+        "count": int(len(residual)),
+        "median_abs": float(np.median(magnitude)) if len(residual) else None,
+        "fraction_within": within,
+        **tiles,
+        "field_px": field["field_px"],
+        "corners_px": field["corners_px"],
+        "worst_field_px": field["worst_misalignment_px"],
+        "residual_map": residual_map,
+    }
+
+
+def tile_misalignment(
+    y_a: np.ndarray,
+    y_b: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    u_b: np.ndarray,
+    v_b: np.ndarray,
+    shape: tuple[int, int],
+    limits: DenseThresholds = DENSE,
+) -> dict:
+    """The misalignment judged by check 3: per tile of image ``a`` the field, its median over the tiles.
+
+    Image ``a`` is cut into ``misalignment_tiles`` (columns, rows); in each tile with at least
+    ``min_tile_pixels`` judged pixels :func:`misalignment_field` is fitted to that tile's
+    pixels alone and evaluated at their mean position: the tile's shift ``|delta|`` (px).
+    ``misalignment_px`` is the median over the tiles: a wrong camera moves the samples by a
+    smooth field that shifts most tiles, while a bias of the fit on some texture (one prop,
+    a checker edge) shifts a few, which the median leaves out. Returns ``misalignment_px``
+    (None without tiles) and ``tiles`` ``[{tile, pixels, shift_px}]``.
+    """
+    h, w = shape
+    across, down = limits.misalignment_tiles
+    tile = (rows * down // h) * across + cols * across // w
+    tiles = []
+    for n in range(across * down):
+        sel = tile == n
+        if sel.sum() < limits.min_tile_pixels:
+            continue
+        fit = misalignment_field(
+            y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits.misalignment_iterations
+        )["field_px"]
+        s = float(np.mean(cols[sel] / max(w - 1, 1) * 2 - 1))
+        t = float(np.mean(rows[sel] / max(h - 1, 1) * 2 - 1))
+        shift = (fit[0] + fit[1] * s + fit[2] * t, fit[3] + fit[4] * s + fit[5] * t)
+        tiles.append(
+            {
+                "tile": [n % across, n // across],
+                "pixels": int(sel.sum()),
+                "shift_px": [float(shift[0]), float(shift[1])],
+            }
+        )
+    shifts = [float(np.hypot(*t["shift_px"])) for t in tiles]
+    return {"misalignment_px": float(np.median(shifts)) if shifts else None, "tiles": tiles}
+
+
+def misalignment_field(
+    y_a: np.ndarray,
+    y_b: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    u_b: np.ndarray,
+    v_b: np.ndarray,
+    shape: tuple[int, int],
+    iterations: int = 6,
+) -> dict:
+    r"""The affine field by which image ``b`` is misaligned against the correspondence, robustly fitted.
+
+    Model: the sample of pixel ``(c, r)`` of image ``a`` belongs at ``(u_b, v_b) + delta(s, t)``
+    with ``delta = (a_0 + a_1 s + a_2 t, b_0 + b_1 s + b_2 t)`` and ``s, t`` in ``[-1, 1]``
+    across image ``a``'s width and height. Gauss-Newton on ``Y_b(u_b + du, v_b + dv) -
+    Y_a(c, r)`` (gradients of ``Y_b`` by central differences, resampled each iteration),
+    Tukey-biweight reweighted from the second iteration on (scale: 1.4826 x the median
+    absolute residual, cut-off 4.685 x that), so that fine texture and edges that the two
+    pixel footprints average differently do not pull the fit. Returns the six coefficients
+    (px), the field at the four corners of the image and ``worst_misalignment_px``, the
+    largest ``|delta|`` at the judged pixels (None with fewer than 6 samples): where the
+    field is measured, not extrapolated.
+    """
+    h, w = shape
+    s = cols / max(w - 1, 1) * 2 - 1
+    t = rows / max(h - 1, 1) * 2 - 1
+    basis = np.stack([np.ones_like(s), s, t], axis=1)
+    if len(rows) < 6:
+        return {"field_px": None, "corners_px": None, "worst_misalignment_px": None}
+    grad_v, grad_u = np.gradient(y_b)
+    x = np.zeros(6)
+    weights = np.ones(len(rows))
+    for iteration in range(iterations):
+        du, dv = basis @ x[:3], basis @ x[3:]
+        at_u, at_v = u_b + du, v_b + dv
+        residual = bilinear(y_b, at_u, at_v) - y_a[rows, cols]
+        g = np.stack([bilinear(grad_u, at_u, at_v), bilinear(grad_v, at_u, at_v)], axis=1)
+        good = np.isfinite(residual) & np.isfinite(g).all(axis=1)
+        if iteration > 0:
+            cut = 4.685 * (1.4826 * np.median(np.abs(residual[good])) + 1e-9)
+            weights = np.where(np.abs(residual) < cut, (1 - (residual / cut) ** 2) ** 2, 0.0)
+        root = np.sqrt(np.where(good, weights, 0.0))
+        design = np.nan_to_num(np.concatenate([g[:, :1] * basis, g[:, 1:] * basis], axis=1)) * root[:, None]
+        x = x - np.linalg.lstsq(design, np.nan_to_num(residual) * root, rcond=None)[0]
+    corners = np.array([[1.0, cs, ct] for ct in (-1.0, 1.0) for cs in (-1.0, 1.0)])
+    at_corners = np.stack([corners @ x[:3], corners @ x[3:]], axis=1)
+    at_pixels = np.hypot(basis @ x[:3], basis @ x[3:])
+    return {
+        "field_px": [float(c) for c in x],
+        "corners_px": at_corners.tolist(),
+        "worst_misalignment_px": float(at_pixels.max()),
+    }
+
+
+def check_photometric(
+    cameras: Sequence[PushbroomCamera],
+    data: DenseData,
+    limits: DenseThresholds = DENSE,
+    stride: int = 1,
+    directions: Sequence[int] = (0, 1),
+    judged: Any | None = None,
+) -> Photometric:
+    """Check 3, both ways: passes when every direction has enough agreeing pixels and no misaligned tile.
+
+    Returns the check and the residual map ``(H, W)`` of each direction (for the dense figure).
+    """
+    results = [
+        photometric_direction(cameras, data, a, limits, stride, None if judged is None else judged[a])
+        for a in directions
+    ]
+    passed = all(
+        r["count"] > 0
+        and r["fraction_within"] >= limits.photometric_min_fraction
+        and r["misalignment_px"] is not None
+        and r["misalignment_px"] <= limits.misalignment_px
+        for r in results
+    )
+    worst = max((r["misalignment_px"] for r in results if r["misalignment_px"] is not None), default=None)
+    rule = RULES["dense_photometric"]
+    result = CheckResult(
+        passed=bool(passed),
+        worst=worst,
+        threshold=rule.threshold(limits),
+        unit=rule.unit,
+        count=int(sum(r["count"] for r in results)),
+        extra={
+            "fraction_within": min(r["fraction_within"] for r in results),
+            "min_fraction": limits.photometric_min_fraction,
+            "tolerance": limits.photometric_tolerance,
+            "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
+        },
+    )
+    return Photometric(result, tuple(r["residual_map"] for r in results))
+
+
+# --- check 4 -----------------------------------------------------------------------------
+
+
+def check_consistency(data: DenseData, limits: DenseThresholds = DENSE) -> CheckResult:
+    """Check 4a: both cameras' points agree at every visible correspondence (interpolation explains the rest)."""
+
+    ratios, per_direction = [], []
+    for a, b in ((0, 1), (1, 0)):
+        truth_a, truth_b, corr = data.truths[a], data.truths[b], data.maps[a]
+        rows, cols = np.nonzero((corr.status == VISIBLE) & (truth_a.object_id != 0))
+        u, v = corr.u[rows, cols], corr.v[rows, cols]
+        h, w = truth_b.hit.shape
+        x0, y0 = np.floor(u).astype(int), np.floor(v).astype(int)
+        inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
+        rows, cols, u, v, x0, y0 = rows[inside], cols[inside], u[inside], v[inside], x0[inside], y0[inside]
+        corners = [truth_b.point[y0 + dy, x0 + dx] for dy in (0, 1) for dx in (0, 1)]
+        same = np.ones(len(rows), dtype=bool)
+        for dy in (0, 1):
+            for dx in (0, 1):
+                same &= truth_b.object_id[y0 + dy, x0 + dx] == truth_a.object_id[rows, cols]
+        fx, fy = (u - x0)[:, None], (v - y0)[:, None]
+        interpolated = (1 - fy) * ((1 - fx) * corners[0] + fx * corners[1]) + fy * (
+            (1 - fx) * corners[2] + fx * corners[3]
+        )
+        cell = np.max([np.linalg.norm(p - q, axis=1) for n, p in enumerate(corners) for q in corners[n + 1 :]], axis=0)
+        gap = np.linalg.norm(interpolated - truth_a.point[rows, cols], axis=1)
+        ratio = (gap / np.maximum(cell, 1e-12))[same]
+        ratios.append(ratio)
+        per_direction.append(
+            {
+                "direction": f"{truth_a.camera}->{truth_b.camera}",
+                "count": int(len(ratio)),
+                "worst_cells": float(ratio.max()) if len(ratio) else None,
+                "median_gap_m": float(np.median(gap[same])) if same.any() else None,
+            }
+        )
+    return CheckResult.of_array(RULES["dense_consistency"], np.concatenate(ratios), limits, directions=per_direction)
+
+
+def check_markers(
+    detections: Sequence[Sequence[Detection]], data: DenseData, limits: DenseThresholds = DENSE
+) -> CheckResult:
+    """Check 4b: each detected marker centroid lies on a pixel of that marker's object id."""
+    found, wrong = 0, []
+    total = 0
+    for blobs, truth in zip(detections, data.truths, strict=True):
+        h, w = truth.hit.shape
+        for blob in blobs:
+            if blob.touches_border:
+                continue
+            r, c = int(round(blob.v)), int(round(blob.u))
+            if not (0 <= r < h and 0 <= c < w):
+                continue
+            total += 1
+            if truth.object_id[r, c] == blob.feature_id:
+                found += 1
+            else:
+                wrong.append(
+                    {
+                        "camera": truth.camera,
+                        "feature": int(blob.feature_id),
+                        "u": float(blob.u),
+                        "v": float(blob.v),
+                        "object_id": int(truth.object_id[r, c]),
+                    }
+                )
+    fraction = found / total if total else 0.0
+    rule = RULES["dense_markers"]
+    return CheckResult(
+        passed=bool(total) and fraction >= limits.marker_id_fraction,
+        worst=1.0 - fraction,
+        threshold=rule.threshold(limits),
+        unit=rule.unit,
+        count=total,
+        extra={"on_own_id": found, "off": wrong},
+    )
+
+
+@dataclass(frozen=True)
+class Photometric:
+    """Check 3's result and its residual maps: ``residual_maps`` one ``(H, W)`` per direction (NaN: not judged)."""
+
+    check: CheckResult
+    residual_maps: tuple
