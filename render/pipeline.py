@@ -33,7 +33,7 @@ from pushbroom.checks import whole
 from scenes.scenario import name_problem
 
 from . import dense as dense_truth
-from . import dense_stage, images, locks, modes, povray, sandbox, tempfiles
+from . import dense_stage, images, locks, modes, placement, povray, sandbox, tempfiles
 from .adapters import CameraRender, Quality
 from .options import RenderOptions
 
@@ -69,6 +69,7 @@ def planned_sidecars(
     on disk is compared with; the render fills in the rest. By default the scene text, mode
     and quality are the scenario's own.
     """
+    scenario = placement.place(scenario)
     scene_text = scenes.scene_text(scenario.scene) if scene_text is None else scene_text
     quality = quality_of(scenario) if quality is None else quality
     path = Path(scenario.path)
@@ -354,7 +355,8 @@ def render_scenario(
 
 
 def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> RenderedScenario:
-    """:func:`render_scenario` with its options made."""
+    """:func:`render_scenario` with its options made; a scene file's automatic features are placed first."""
+    scenario = placement.place(scenario)
     out_dir = scenario_folder(out, scenario)
     suffix = _suffix(scenario)
     tempfiles.prepare_folder(

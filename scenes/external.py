@@ -62,7 +62,6 @@ from core.fields import Table, check_number, check_numbers
 
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
-from .visibility import place_on_surfaces
 
 logger = logging.getLogger(__package__)
 
@@ -662,54 +661,6 @@ def object_table_text(scene: SceneSpec) -> str:
         + " ".join(f"object {{ Pushbroom_objects[{n}] }}" for n in range(count))
         + " }\n"
     )
-
-
-# --- automatic features on the declared objects' visible surfaces ---------------------------
-
-#: Placements already traced in this process: key -> features (load_scenario runs more than once).
-_PLACED: dict[str, tuple[Feature, ...]] = {}
-
-
-def place_features(scene: SceneSpec, cameras, table: Table) -> SceneSpec:
-    """``feature_count`` features on visible surfaces of the declared objects (``scenes.visibility``).
-
-    Runs POV-Ray's ``trace()`` on the declared objects, in the scene's sandbox
-    (:func:`render.dense_trace.trace_rays`), when the scenario is loaded; the seeded choice is then
-    pure NumPy. The result depends only on the scene file, the scenario and POV-Ray, and is
-    recorded in the sidecars with the features. ``table`` is ``[scene]``, for the messages.
-    """
-    # render imports scenes: tracing the scene file is render's, needed only for feature_count
-    from render import dense, dense_trace, povray, sandbox
-
-    p = scene.params
-    bare = replace(scene, features=())
-    text = scene_text(bare, lambda feature: "")
-    poses = [
-        np.concatenate([*(a.ravel() for a in c.frames(np.arange(c.width, dtype=np.float64))), [c.f, c.p_v, c.height]])
-        for c in cameras
-    ]  # what the placement depends on
-    key = hashlib.sha256(
-        text.encode() + repr(sorted(p["placement"].items())).encode() + b"".join(x.tobytes() for x in poses)
-    ).hexdigest()
-    if key not in _PLACED:
-        executable = povray.find_povray()
-        try:
-            box = sandbox.for_scene(scene, table.source, executable)
-        except sandbox.SandboxUnavailable as error:
-            table.fail("feature_count", f"cannot trace the scene to place the features: {error}")
-
-        def trace(origins, directions):
-            return dense_trace.trace_rays(text, origins, directions, executable=executable, box=box)
-
-        try:
-            _PLACED[key] = place_on_surfaces(scene, p["placement"], cameras, trace, table)
-        except (povray.PovrayError, dense.DenseError) as error:  # the scratch folder is gone: one line
-            table.fail(
-                "objects",
-                "tracing the declared objects failed: "
-                + (error.one_line() if isinstance(error, povray.PovrayError) else str(error)),
-            )
-    return replace(scene, features=_PLACED[key])
 
 
 def read_folders(scene: SceneSpec) -> tuple[Path, ...]:

@@ -107,14 +107,15 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
         if scene.generator == external.GENERATOR
         else GENERATORS[scene.generator].occluders(scene.seed, dict(scene.params))
     )
-    if scene.generator == external.GENERATOR and scene.params.get("placement"):  # traced, in the sandbox
-        scene = external.place_features(scene, nominal_cameras, scene_table)
+    # a scene file's automatic features are placed on its traced surfaces by render (render.placement)
+    traced_later = scene.generator == external.GENERATOR and bool(scene.params.get("placement"))
     if placement is not None:
         scene = place_features(scene, placement, nominal_cameras, occluders, scene_table)
     else:
         check_features_clear(scene, occluders, scene_table)
     for cam_name, camera in zip(Scenario.CAMERA_NAMES, nominal_cameras, strict=True):
-        check_visibility(scene, camera, cam_name, not_seen[cam_name], occluders, cams)
+        if not traced_later:
+            check_visibility(scene, camera, cam_name, not_seen[cam_name], occluders, cams)
     for cam_name, spec in zip(Scenario.CAMERA_NAMES, specs, strict=True):
         spec["not_seen"] = list(not_seen[cam_name])
     return Scenario(

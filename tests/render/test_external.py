@@ -113,18 +113,20 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     another seed, each 1.5 marker radii off a declared object's surface, spread over both images, and
     every one detected in both renders where its projection says (validate's detection checks)."""
     _need_examples()
-    from scenes import external
+    from render import placement
 
     path = _desk_auto(tmp_path)
-    external._PLACED.clear()  # trace again, not the placement cached in this process
-    first = scenes.load_scenario(path)
-    external._PLACED.clear()
-    again = scenes.load_scenario(path)
+    loaded = scenes.load_scenario(path)
+    assert loaded.scene.features == () and placement.pending(loaded)  # loading traces nothing
+    placement._PLACED.clear()  # trace again, not the placement cached in this process
+    first = placement.place(loaded)
+    placement._PLACED.clear()
+    again = placement.place(scenes.load_scenario(path))
     positions = np.array([f.position for f in first.scene.features])
     assert len(positions) == 8
     np.testing.assert_array_equal(positions, [f.position for f in again.scene.features])
     assert [f.marker.hue for f in first.scene.features] == [180, 300, 270, 150, 60, 210, 330, 90]
-    others = scenes.load_scenario(_desk_auto(tmp_path, 1)).scene.features
+    others = placement.place(scenes.load_scenario(_desk_auto(tmp_path, 1))).scene.features
     assert not np.allclose(positions, [f.position for f in others])
     # on a surface: the nearest surface point is 1.5 radii from the marker centre (traced again,
     # here, from each centre in 400 directions spread over the sphere)
@@ -343,16 +345,17 @@ def test_a_hostile_scene_with_declared_objects_cannot_escape_through_the_trace(t
     assert not list(folder.glob("*.dense.*")) and not list(folder.glob("*_to_*.npz"))
     assert not list(folder.rglob(".dense-*")) and not list(folder.rglob(".sandbox-*"))
     assert not list(tmp_path.rglob("escaped.txt")) and (target is None or not target.exists())
-    # the automatic placement traces the same way, when the scenario is loaded
+    # the automatic placement traces the same way, when the scenario is rendered (loading traces nothing)
     path.write_text(
         path.read_text().split("[[scene.features]]")[0]
         + "feature_count = 2\n[cameras.cam1]"
         + path.read_text().split("[cameras.cam1]")[1]
     )
+    loaded = scenes.load_scenario(path)
     with pytest.raises(
         scenes.ScenarioError, match=r"scene\.objects: tracing the declared objects failed: .*Cannot open"
     ):
-        scenes.load_scenario(path)
+        render.render_scenario(loaded, tmp_path / "out2")
     assert target is None or not target.exists()
 
 
