@@ -19,31 +19,25 @@ from . import (
     dense,
     dense_stage,
     dense_trace,
+    folders,
     images,
     locks,
     modes,
     options,
     pipeline,
+    placement,
     povray,
     sandbox,
     single_pass,
     slits,
     tempfiles,
+    uptodate,
 )
 from .adapters import CameraRender, Quality, RenderAdapter
+from .folders import RenderedCamera, RenderedScenario, outputs, scenario_folder
 from .images import read_image, write_image
 from .options import RenderOptions
-from .pipeline import (
-    MODES,
-    RenderedCamera,
-    RenderedScenario,
-    main,
-    outputs,
-    render_camera,
-    render_scenario,
-    scenario_folder,
-    session,
-)
+from .pipeline import MODES, main, render_camera, render_scenario, session
 from .povray import PovrayError, PovrayMissingError, find_povray, povray_version
 from .single_pass import MeshCameraBehaviour, ProbeError, SinglePassUnsupported, probe, render_single_pass
 from .slits import render_slits, slit_camera_vectors
@@ -66,6 +60,7 @@ __all__ = [
     "dense",
     "dense_stage",
     "dense_trace",
+    "folders",
     "find_povray",
     "images",
     "locks",
@@ -74,6 +69,7 @@ __all__ = [
     "options",
     "outputs",
     "pipeline",
+    "placement",
     "povray",
     "povray_version",
     "probe",
@@ -89,5 +85,6 @@ __all__ = [
     "slit_camera_vectors",
     "slits",
     "tempfiles",
+    "uptodate",
     "write_image",
 ]

@@ -17,135 +17,26 @@ One process at a time works in ``out/<name>/`` (:mod:`render.locks`); a second o
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import logging
 import os
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import scenes
 from core import files
-from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar, SidecarError
+from core.sidecar import PovrayRecord, RenderRecord
 from pushbroom import PushbroomCamera
 from pushbroom.checks import whole
-from scenes.scenario import name_problem
 
-from . import dense as dense_truth
 from . import dense_stage, images, locks, modes, placement, povray, sandbox, tempfiles
 from .adapters import CameraRender, Quality
+from .folders import RenderedScenario, image_suffix, outputs, scenario_folder
 from .options import RenderOptions
+from .uptodate import MODES, camera_verdicts, planned_sidecars, quality_of, rendered_mode, stale_cameras  # noqa: F401  (render.pipeline.rendered_mode)
 
 logger = logging.getLogger(__package__)
-
-#: The render modes (:data:`render.modes.NAMES`, the one registry).
-MODES = modes.NAMES
-
-
-def _scenario_sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _suffix(scenario) -> str:
-    """The panoramas' file suffix: ``exr`` or ``png`` (``[render] image_format``)."""
-    return "exr" if scenario.render.image_format == "exr" else "png"
-
-
-def quality_of(scenario: scenes.Scenario, threads: int | None = None) -> Quality:
-    """The :class:`Quality` of ``scenario``'s ``[render]`` table (``threads``: ``+WT<n>``, None: every core)."""
-    settings = scenario.render
-    return Quality(settings.antialias, settings.supersample, settings.sampling, settings.adaptive_threshold, threads)
-
-
-def planned_sidecars(
-    scenario: scenes.Scenario, scene_text: str | None = None, mode: str | None = None, quality: Quality | None = None
-) -> dict[str, Sidecar]:
-    """``{camera: Sidecar}``: the sidecar a render of each camera of ``scenario`` writes, before rendering.
-
-    Everything but how the render went (``render`` holds ``quality.settings(mode)``, ``povray``
-    is None): the ground truth (observations computed here), the scenario's and the scene's
-    hashes, the camera record, the image record. Its :meth:`Sidecar.content` is what a render
-    on disk is compared with; the render fills in the rest. By default the scene text, mode
-    and quality are the scenario's own.
-    """
-    scenario = placement.place(scenario)
-    scene_text = scenes.scene_text(scenario.scene) if scene_text is None else scene_text
-    quality = quality_of(scenario) if quality is None else quality
-    path = Path(scenario.path)
-    reference = ScenarioRef(name=scenario.name, file=str(path), sha256=_scenario_sha256(path), width=scenario.width)
-    scene = SceneRecord.of(scene_text, "scene.pov")
-    suffix = _suffix(scenario)
-    bits = 16 if suffix == "exr" or scenario.render.antialias else 8
-    settings = RenderRecord.of(quality.settings(mode or scenario.render.mode))
-    return {
-        name: Sidecar.build(
-            scenario=reference,
-            camera_name=name,
-            camera=camera,
-            camera_spec=spec,
-            features=scenario.scene.features,
-            image=ImageRecord(
-                file=f"{name}.{suffix}",
-                format=suffix,
-                width=camera.width,
-                height=camera.height,
-                bits=bits,
-                encoding="linear half float" if suffix == "exr" else "sRGB",
-            ),
-            render=settings,
-            povray=None,
-            scene=scene,
-            not_seen=scenario.not_seen.get(name, ()),
-        )
-        for name, camera, spec in zip(scenario.CAMERA_NAMES, scenario.cameras, scenario.camera_specs, strict=True)
-    }
-
-
-def rendered_mode(planned: Sidecar, path: Path) -> tuple[str | None, str]:
-    """``(mode, "")`` of the finished render whose sidecar is ``path`` when it is ``planned``'s, else ``(None, why)``.
-
-    Finished means what ``validate`` accepts, decided by the same reader: the sidecar reads
-    with :meth:`core.sidecar.Sidecar.load` (strict), has ``planned``'s :meth:`Sidecar.content`
-    in a known mode, names ``planned``'s image, and that image passes
-    :func:`render.images.image_problem` (whole, undamaged, the recorded size, the same
-    camera in its metadata).
-    """
-    path = Path(path)
-    if not path.exists():
-        return None, "not rendered yet"
-    try:
-        found = Sidecar.load(path)
-    except SidecarError as error:
-        return None, f"the sidecar cannot be used ({error})"
-    mode = found.render.mode
-    if mode not in MODES:
-        return None, f"the sidecar {path} is of another mode ({mode!r})"
-    content, on_disk = planned.content(), found.content()
-    if on_disk != content:
-        changed = [name for name in content if on_disk.get(name) != content[name]]
-        return None, f"the {', '.join(changed)} changed since {path} was written"
-    if found.image_record.file != planned.image_record.file:
-        return None, f"the sidecar {path} names the image {found.image_record.file}, not {planned.image_record.file}"
-    problem = images.image_problem(found)
-    if problem is not None:
-        return None, str(problem)
-    return mode, ""
-
-
-def _verdicts(out_dir: Path, planned: dict[str, Sidecar]) -> dict[str, tuple[str | None, str]]:
-    """``{camera: rendered_mode(...)}``: each camera's render on disk against the sidecar it should have."""
-    return {name: rendered_mode(sidecar, out_dir / f"{name}.json") for name, sidecar in planned.items()}
-
-
-def stale_cameras(out: str | Path, scenario: scenes.Scenario) -> dict[str, str]:
-    """``{camera: why}`` for each camera of ``scenario`` whose render in :func:`scenario_folder` is not up to date.
-
-    Up to date is what :func:`render_scenario` skips (in either mode): used by
-    ``validate --no-render`` to refuse a render made from another version of the scenario.
-    """
-    verdicts = _verdicts(scenario_folder(out, scenario), planned_sidecars(scenario))
-    return {name: why for name, (found, why) in verdicts.items() if found is None}
 
 
 def remove_stale_temporaries(folders: Iterable[Path]) -> int:
@@ -156,100 +47,6 @@ def remove_stale_temporaries(folders: Iterable[Path]) -> int:
             logger.info(f"removed stale temporary file {path} (written by process {pid}, which is not running)")
             count += 1
     return count
-
-
-def scenario_folder(out: str | Path, scenario: scenes.Scenario) -> Path:
-    """Where ``scenario``'s renders go: ``out/<name>/`` at the file's own size, else ``out/<name>@<W>x<H>/``.
-
-    ``W`` is the panorama width and ``H`` cam1's detector height of ``scenario`` (as
-    ``scenes.load_scenario(path, width=W, height=H)`` made it; cam2 scales with cam1). A size
-    override (validate's CI size, a quick look) therefore never replaces the full-size render.
-    The file's own size is ``scenario.own_size``, which the loader records.
-    """
-    problem = name_problem(str(scenario.name))
-    if problem:  # the loader refuses such names; a Scenario built in code is checked here
-        raise ValueError(f"scenario name: {problem}")
-    size = int(scenario.width), int(scenario.cameras[0].height)
-    own = scenario.own_size or size
-    name = scenario.name if tuple(own) == size else f"{scenario.name}@{size[0]}x{size[1]}"
-    return Path(out) / name
-
-
-# --- what a render hands on -------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RenderedCamera:
-    """One camera's files in its scenario folder.
-
-    Attributes
-    ----------
-    name : str        ``cam1`` or ``cam2``
-    image : Path      the panorama (``<name>.png`` or ``.exr``)
-    sidecar : Path    the ground-truth sidecar ``<name>.json`` (:meth:`core.sidecar.Sidecar.load`)
-    rendered : bool   whether this call rendered it (False: it was up to date, or :func:`outputs`)
-    """
-
-    name: str
-    image: Path
-    sidecar: Path
-    rendered: bool = False
-
-    def exists(self) -> bool:
-        """Whether both files are on disk (finished; :func:`stale_cameras` says whether up to date)."""
-        return self.image.is_file() and self.sidecar.is_file()
-
-
-@dataclass(frozen=True)
-class RenderedScenario:
-    """What :func:`render_scenario` produced, or :func:`outputs` finds on disk: the paths the next stage reads.
-
-    Attributes
-    ----------
-    name : str                           the scenario's name
-    folder : Path                        :func:`scenario_folder` (``out/<name>`` or ``out/<name>@WxH``)
-    cameras : tuple of RenderedCamera    ``cam1``, ``cam2``, in order
-    dense : tuple of Path                the dense ground-truth files on disk (``render.dense``:
-                                         ``<cam>.dense.npz``, ``.dense.exr``, ``<cam>_to_<other>.npz``)
-    stale : mapping                      camera -> why its render on disk is not up to date (only
-                                         from :func:`session` without rendering; empty otherwise)
-    """
-
-    name: str
-    folder: Path
-    cameras: tuple[RenderedCamera, ...]
-    dense: tuple[Path, ...] = ()
-    stale: Mapping[str, str] = field(default_factory=dict)
-
-    def camera(self, name: str) -> RenderedCamera:
-        """The camera called ``name``; KeyError naming the cameras when there is none."""
-        for camera in self.cameras:
-            if camera.name == name:
-                return camera
-        raise KeyError(f"{self.folder}: no camera {name!r}; the cameras are {[c.name for c in self.cameras]}")
-
-    @property
-    def sidecars(self) -> tuple[Path, ...]:
-        """The sidecars of :attr:`cameras`, in order (what ``validate.load_pair`` reads)."""
-        return tuple(camera.sidecar for camera in self.cameras)
-
-
-def outputs(out: str | Path, scenario: scenes.Scenario, *, rendered: Iterable[str] = ()) -> RenderedScenario:
-    """The :class:`RenderedScenario` of ``scenario`` in ``out`` as it is on disk, without rendering.
-
-    Every camera is listed with the paths it has (:meth:`RenderedCamera.exists` says whether
-    they are there); ``dense`` holds the dense files that exist. ``rendered``: names of the
-    cameras to mark as rendered by this call (:func:`render_scenario` uses it).
-    """
-    folder = scenario_folder(out, scenario)
-    suffix = _suffix(scenario)
-    names = tuple(scenario.CAMERA_NAMES)
-    cameras = tuple(
-        RenderedCamera(name, folder / f"{name}.{suffix}", folder / f"{name}.json", name in rendered) for name in names
-    )
-    others = {names[0]: names[1], names[1]: names[0]}
-    found = [folder / file for name in names for file in dense_truth.file_names(name, others[name]).values()]
-    return RenderedScenario(str(scenario.name), folder, cameras, tuple(p for p in found if p.is_file()))
 
 
 @contextlib.contextmanager
@@ -358,7 +155,7 @@ def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> Rende
     """:func:`render_scenario` with its options made; a scene file's automatic features are placed first."""
     scenario = placement.place(scenario)
     out_dir = scenario_folder(out, scenario)
-    suffix = _suffix(scenario)
+    suffix = image_suffix(scenario)
     tempfiles.prepare_folder(
         out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES for ext in (suffix, "json"))]
     )
@@ -381,7 +178,7 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
     quality = quality_of(scenario, options.threads)
     planned = planned_sidecars(scenario, scene_text, settings.mode, quality)
     on_disk, stale = {}, {}
-    verdicts = {} if force else _verdicts(out_dir, planned)
+    verdicts = {} if force else camera_verdicts(out_dir, planned)
     for cam_name, (found, why) in verdicts.items():
         if found is not None and (mode is None or found == mode):
             on_disk[cam_name] = found
