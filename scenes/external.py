@@ -38,17 +38,15 @@ palette's linear colour ``L`` (:func:`marker_pigment`). ``G`` is the scenario's
 ``assumed_gamma``, else the literal one the scene file sets (:func:`scene_gamma`). A feature
 may name its ``hue``, to avoid hues the scene itself has in saturated colours.
 
-**Trajectories from the scene's camera** (``class = "around_scene_camera"``,
-:func:`expand_trajectory`): a pushbroom sweep starting from the scene camera's ``location``
-and ``look_at`` (literal vectors parsed from the scene's text, :func:`scene_camera`, or
-given in the table) that becomes a plain ``LinearPushbroom`` or ``General6DOF`` table.
+**The scene file's own SDL** (its camera, its gamma) is read in :mod:`scenes.external_sdl`;
+trajectories from the scene's camera (``class = "around_scene_camera"``) are
+:mod:`scenes.external_trajectory`'s.
 """
 
 from __future__ import annotations
 
 import hashlib
 import logging
-import math
 import os
 import re
 from dataclasses import dataclass, replace
@@ -58,8 +56,9 @@ from types import MappingProxyType
 import numpy as np
 
 from core.colour import srgb_from_linear
-from core.fields import Table, check_number, check_numbers
+from core.fields import Table, check_number
 
+from .external_sdl import scene_camera, scene_gamma
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
 
@@ -400,183 +399,11 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
     return tuple(features)
 
 
-def scene_gamma(text: str):
-    """The ``assumed_gamma`` a scene file sets: ``(G, None)``, ``("off", None)`` or ``(None, problem)``.
-
-    Read from literal ``assumed_gamma <number>`` in the file's own text: every one must agree.
-    None at all: 1.0 when the file's last ``#version`` is >= 3.7 (or absent), ``"off"`` below.
-    """
-    clean = _strip_comments(text)
-    values = {float(m[1]) for m in re.finditer(rf"\bassumed_gamma\s+({_NUMBER})(?![\w.])", clean)}
-    if re.search(r"\bassumed_gamma\s+(?![-+.\d])", clean):
-        return None, "the scene file sets assumed_gamma to something other than a literal number"
-    if len(values) > 1:
-        return None, f"the scene file sets assumed_gamma to {sorted(values)}"
-    if values:
-        return values.pop(), None
-    versions = re.findall(rf"#version\s+({_NUMBER})", clean)
-    return ("off" if versions and float(versions[-1]) < 3.7 else 1.0), None
-
-
 def marker_pigment(rgb, gamma) -> tuple[float, float, float]:
     """The pigment that POV-Ray stores as ``srgb(rgb)`` on an emissive marker under ``assumed_gamma``."""
     if gamma == "off":
         return tuple(float(c) for c in srgb_from_linear(rgb))
     return tuple(float(c) ** (1.0 / float(gamma)) for c in rgb)
-
-
-# --- the scene's own camera -------------------------------------------------------------------
-
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_LITERAL = re.compile(rf"<\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*>")
-
-
-def _strip_comments(text: str) -> str:
-    """``text`` with ``//`` and ``/* */`` comments blanked (line numbers kept) and strings kept."""
-    out, n, size = [], 0, len(text)
-    while n < size:
-        if text.startswith("//", n):
-            end = text.find("\n", n)
-            n = size if end < 0 else end
-        elif text.startswith("/*", n):
-            end = text.find("*/", n + 2)
-            end = size if end < 0 else end + 2
-            out.append(re.sub(r"[^\n]", " ", text[n:end]))
-            n = end
-        elif text[n] == '"':
-            end = text.find('"', n + 1)
-            end = size if end < 0 else end + 1
-            out.append(text[n:end])
-            n = end
-        else:
-            out.append(text[n])
-            n += 1
-    return "".join(out)
-
-
-def scene_camera(text: str) -> dict:
-    """The scene's ``camera { ... }`` statement: literal ``location`` and ``look_at``, scene units.
-
-    Returns ``{"line", "location", "look_at", "problem"}``: ``location`` / ``look_at`` are
-    lists of 3 numbers or None, ``problem`` says why a value is missing (no camera, several
-    cameras, a value that is not a literal vector). Only the file's own text is read (not
-    what it includes), without evaluating ``#if``.
-    """
-    clean = _strip_comments(text)
-    starts = [m for m in re.finditer(r"(?<![#\w])camera\s*\{", clean)]
-    if not starts:
-        return {"line": None, "location": None, "look_at": None, "problem": "the scene file has no camera statement"}
-    lines = [clean.count("\n", 0, m.start()) + 1 for m in starts]
-    if len(starts) > 1:
-        return {
-            "line": lines[-1],
-            "location": None,
-            "look_at": None,
-            "problem": f"the scene file has {len(starts)} camera statements (lines "
-            f"{', '.join(map(str, lines))}; which one counts may depend on #if)",
-        }
-    depth, n = 0, starts[0].end() - 1
-    while n < len(clean):
-        depth += {"{": 1, "}": -1}.get(clean[n], 0)
-        if depth == 0:
-            break
-        n += 1
-    block = clean[starts[0].end() : n]
-    result = {"line": lines[0], "location": None, "look_at": None, "problem": None}
-    problems = []
-    for key in ("location", "look_at"):
-        match = re.search(rf"\b{key}\b\s*([^\n]*)", block)
-        if match is None:
-            problems.append(f"its camera (line {lines[0]}) has no {key}")
-            continue
-        literal = _LITERAL.match(match[1])
-        if literal is None:
-            problems.append(f"its camera's {key} (line {lines[0]}) is not a literal vector: {match[1].strip()!r}")
-        else:
-            result[key] = [float(x) for x in literal.groups()]
-    result["problem"] = "; ".join(problems) or None
-    return result
-
-
-# --- trajectories from the scene's camera ---------------------------------------------------
-
-#: ``class`` of a trajectory table that starts from the scene's camera.
-AROUND_SCENE_CAMERA = "around_scene_camera"
-_AROUND_KEYS = ("class", "motion", "travel", "look", "tilt", "location", "look_at", "amplitude", "period", "phase")
-
-
-def expand_trajectory(raw, scene: SceneSpec, source: str, prefix: str):
-    """An ``around_scene_camera`` table as the plain trajectory table it stands for; others as given.
-
-    Keys: ``motion`` (``"linear"``, default, or ``"6dof"``), ``travel`` (metres the centre
-    moves along the scene camera's horizontal right axis, centred on its ``location``),
-    ``look`` and ``tilt`` (radians added to the heading ``phi`` and the pitch ``theta`` of
-    the scene camera's view direction; default 0), ``location`` / ``look_at`` (scene
-    units; default: the scene's camera), and for ``"6dof"`` ``amplitude``, ``period``,
-    ``phase`` as in ``General6DOF``. ``linear`` gives ``LinearPushbroom``, ``6dof``
-    ``General6DOF`` (``psi`` = 0 in the offset, so the view plane starts vertical).
-    """
-    if not isinstance(raw, dict) or raw.get("class") != AROUND_SCENE_CAMERA:
-        return raw
-    table = Table(raw, source, prefix)
-    table.expect(_AROUND_KEYS, required=("travel",))
-    table.string("class")
-    motion = table.string("motion", "linear", choices=("linear", "6dof"))
-    travel = table.number("travel", lo=0.0, lo_open=True)
-    look, tilt = table.number("look", 0.0), table.number("tilt", 0.0)
-    camera = scene.params["camera"]
-    points = {}
-    for key in ("location", "look_at"):
-        if table.has(key):
-            points[key] = np.array(check_numbers(table.raw(key), table, key, 3))
-        elif camera[key] is not None:
-            points[key] = np.array(camera[key])
-        else:
-            table.fail(key, f"missing: {camera['problem']}; give {key} = [x, y, z] in scene units")
-    frame = SceneFrame(scene.params["metres_per_unit"], scene.params["up"])
-    centre = frame.to_world(points["location"])
-    direction = frame.to_world(points["look_at"]) - centre
-    if not np.linalg.norm(direction) > 0:
-        table.fail("look_at", "expected a point other than location")
-    direction /= np.linalg.norm(direction)
-    # Eq. 20 with psi = 0: k = (cos theta sin phi, -sin theta, cos theta cos phi).
-    phi = math.atan2(direction[0], direction[2])
-    theta = math.atan2(-direction[1], math.hypot(direction[0], direction[2]))
-    right = np.array([math.cos(phi), 0.0, -math.sin(phi)])  # Eq. 18 with psi = 0: i
-    origin = centre - 0.5 * travel * right
-    velocity = travel * right
-    if motion == "linear":
-        for key in ("amplitude", "period", "phase"):
-            if table.has(key):
-                table.fail(key, 'only with motion = "6dof"')
-        table.done()
-        return {
-            "class": "LinearPushbroom",
-            "velocity": velocity.tolist(),
-            "origin": origin.tolist(),
-            "theta": theta + tilt,
-            "phi": phi + look,
-            "psi": 0.0,
-        }
-    spec = {
-        "class": "General6DOF",
-        "offset": [theta + tilt, phi + look, 0.0, *origin.tolist()],
-        "rate": [0.0, 0.0, 0.0, *velocity.tolist()],
-    }
-    for key in ("amplitude", "period", "phase"):
-        if table.has(key):
-            spec[key] = table.raw(key)  # checked by the General6DOF reader, which names the field
-    table.done()
-    return spec
-
-
-def expand_trajectories(cams: Table, scene: SceneSpec) -> None:
-    """Replace every camera's ``around_scene_camera`` trajectory table in ``cams.data`` by its plain table."""
-    for name, camera in cams.data.items():
-        if isinstance(camera, dict) and "trajectory" in camera:
-            camera["trajectory"] = expand_trajectory(
-                camera["trajectory"], scene, cams.source, cams.where(f"{name}.trajectory")
-            )
 
 
 # --- the driver text ------------------------------------------------------------------------

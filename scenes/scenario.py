@@ -27,7 +27,7 @@ from core.fields import Table, check_integer, hint, read_toml
 from core.trajectories import build_trajectory
 from pushbroom import PushbroomCamera
 
-from . import external, limits
+from . import external, external_trajectory, limits
 from .markers import PALETTE, marker
 from .spec import Feature, RenderSettings, Scenario, ScenarioError, SceneSpec, read_only
 from .text import GENERATORS
@@ -83,7 +83,7 @@ def load_scenario(path, *, width: int | None = None, height: int | None = None) 
 
     cams = top.table("cameras")
     if scene.generator == external.GENERATOR:  # trajectories may start from the scene's own camera
-        external.expand_trajectories(cams, scene)
+        external_trajectory.expand_trajectories(cams, scene)
     for key in cams.data:
         if key not in Scenario.CAMERA_NAMES:
             cams.fail(key, "unknown camera (expected exactly cam1 and cam2)" + hint(key, Scenario.CAMERA_NAMES))
