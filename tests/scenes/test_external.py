@@ -331,7 +331,7 @@ def test_declared_objects_get_the_object_table_in_the_world_frame(scenario_file)
     from scenes import scene_objects
 
     plain = scene_text(load_scenario(scenario_file).scene)
-    assert not has_object_table(plain) and "Feature_1" not in plain  # markers only: the text as before
+    assert not has_object_table(plain) and "Feature_1" not in plain  # markers only: no object table
     scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\nobjects = ["Wall", "Lamp"]\n'))
     scene = load_scenario(scenario_file).scene
     text = scene_text(scene)
