@@ -58,7 +58,7 @@ logger = logging.getLogger(__package__)
 
 def validate_at_ci_size(out: str | Path, scenarios: Sequence[str | Path] = SCENARIOS) -> dict:
     """Render (what is missing) and validate the scenarios at the CI size into ``out``; returns the report."""
-    from .pipeline import main  # its name is another object at module level
+    from .pipeline import main  # this module has a main of its own (the command line)
 
     return main([Path(s) for s in scenarios], out, width=CI_WIDTH, height=CI_HEIGHT, min_width=CI_MIN_WIDTH)
 

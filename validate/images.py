@@ -17,7 +17,7 @@ from core import files
 
 # The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
 from core.colour import linear_from_srgb, srgb_from_linear
-from render.images import png_problem
+from render.images import PNG_SIGNATURE, png_problem
 
 
 class ImageError(ValueError):
@@ -74,8 +74,6 @@ def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 def _why_unreadable(path: Path) -> str:
     """Why OpenCV could not decode ``path``: empty, not a PNG, a PNG cut short or damaged."""
-    from render.images import PNG_SIGNATURE, png_problem  # its name is another object at module level
-
     data = path.read_bytes()
     if not data:
         return "the file is empty"
