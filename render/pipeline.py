@@ -536,7 +536,7 @@ def main(
     mode, jobs, band, threads = check_arguments(mode, jobs, band, threads)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
-    loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
+    loaded = scenes.load_scenarios(scenarios, out=out)  # every file checked (names distinct) before any work
     return {
         str(path): _render_one(scenario, out, mode, force, jobs, band, unsafe_no_sandbox, dense, threads)
         for path, scenario in zip(scenarios, loaded, strict=True)

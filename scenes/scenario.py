@@ -323,10 +323,13 @@ def _read_camera(table: Table, width: int, height_override, ratio):
     return camera, spec, declared, ratio
 
 
-def load_scenarios(paths, *, width: int | None = None, height: int | None = None) -> list[Scenario]:
+def load_scenarios(
+    paths, *, width: int | None = None, height: int | None = None, out: str | Path | None = None
+) -> list[Scenario]:
     """Load every scenario file of one run before any work, refusing two that share a name.
 
-    Two scenarios with one name would write one folder (``out/<name>/``) and one figure; the
+    Two scenarios with one name would write one folder (``<out>/<name>/``, ``out`` the run's
+    output folder as given, named in the message when known) and one figure; the
     comparison ignores case (a case-insensitive file system would merge them). The same file
     given twice is refused too.
 
@@ -349,7 +352,7 @@ def load_scenarios(paths, *, width: int | None = None, height: int | None = None
                     "the file is given twice in one run"
                     if same
                     else f"{scenario.name!r} is also the name of {other}; two scenarios of one run "
-                    f"would write one folder out/{scenario.name}/: give one of them another name"
+                    f"would write one folder {Path(out or '<out>') / scenario.name}/: give one of them another name"
                 )
             )
         seen[key] = Path(path)

@@ -219,7 +219,7 @@ def main(
     if isinstance(min_width, bool) or not isinstance(min_width, (int, np.integer)) or min_width < 1:
         raise ValueError(f"min_width: expected a whole number of pixels >= 1, got {min_width!r}")
     out = Path(out)
-    loaded = scenes.load_scenarios(scenarios, width=width, height=height)  # all checked before any work
+    loaded = scenes.load_scenarios(scenarios, width=width, height=height, out=out)  # all checked before any work
     records = []
     for path, scenario in zip(scenarios, loaded, strict=True):
         folder = render.scenario_folder(out, scenario)  # out/NAME, or out/NAME@WxH at an overridden size

@@ -112,6 +112,8 @@ def test_two_scenarios_with_one_name_are_refused_naming_both(tmp_path, capsys, s
     message = str(caught.value)
     assert message.startswith(f"{other}: name: ")
     assert ("given twice" in message) if other == first else (str(first) in message)
+    if other != first:  # the folder they would share, under the real --out
+        assert f"would write one folder {tmp_path / 'out' / 'PAIR'}/" in message
     out = tmp_path / "out"
     for cli in (cli_render, cli_validate):
         assert cli([first, other, "--out", out]) == 2
