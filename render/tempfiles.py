@@ -174,10 +174,17 @@ def describe(error: OSError) -> str:
 def prepare_folder(folder: Path, files=()) -> Path:
     """Create ``folder`` (and its parents) and check that ``files`` in it can be replaced.
 
-    Raises :class:`OutputError` naming the path when a file stands where a folder must be,
-    the folder cannot be created or written, or one of ``files`` is a folder.
+    Raises :class:`OutputError` naming the path when ``folder`` is a symbolic link (render
+    would write, and remove its stale temporaries, in the link's target), a file stands
+    where a folder must be, the folder cannot be created or written, or one of ``files`` is
+    a folder.
     """
     folder = Path(folder)
+    if folder.is_symlink():  # its files (and the stale ones render removes) would be the target's
+        raise OutputError(
+            f"{folder}: is a symbolic link (to {os.path.realpath(folder)}), where the scenario's own folder is "
+            "written; remove the link, or choose another --out"
+        )
     for parent in [*reversed(folder.parents), folder]:
         if parent.exists() and not parent.is_dir():
             raise OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")

@@ -154,6 +154,25 @@ def test_out_that_is_a_regular_file(tmp_path, capsys):
     assert out.read_text() == "a file"
 
 
+def test_a_scenario_folder_that_is_a_symlink_is_refused_and_its_target_untouched(tmp_path, capsys):
+    """``--out/tiny -> elsewhere/``: nothing written there, nothing of it removed."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / ".cam1.tmp-999999999.png").write_text("a crafted file named like a stale temporary")
+    before = snapshot(elsewhere)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "tiny").symlink_to(elsewhere)
+    for cli, prefix in ((cli_render, "error"), (cli_validate, "validate: error")):
+        assert cli([TINY, "--out", out]) == 3
+        lines = error_lines(capsys.readouterr().err)
+        assert lines == [
+            f"{prefix}: {out / 'tiny'}: is a symbolic link (to {elsewhere}), where the scenario's own folder is "
+            "written; remove the link, or choose another --out"
+        ]
+    assert snapshot(elsewhere) == before
+
+
 @pytest.mark.parametrize("target", ["cam1.png", "cam1.json", "scene.pov"])
 def test_a_folder_where_an_output_file_goes_is_reported_before_any_render(tmp_path, capsys, target):
     """Exit 3 (not 1, which POV-Ray's absence would give): the check comes before any work."""
