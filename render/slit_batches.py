@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import povray
+from . import povray, tempfiles
 
 #: How often a running batch looks for finished frames, seconds.
 POLL = 0.1
@@ -171,7 +171,17 @@ def _run_frames(
             if not (finished and png_whole(path)):
                 return
             k = columns[frame]
-            os.replace(path, workdir / slit_name(k))
+            target = workdir / slit_name(k)
+            try:
+                os.replace(path, target)
+            except OSError as error:  # name the slit, not the frame's temporary name
+                error.filename, error.filename2 = str(target), None
+                raise tempfiles.OutputError(
+                    f"{target}: is a folder (or not a regular file), where a slit is written; remove it, "
+                    "or choose another --out"
+                    if target.is_dir() or (target.exists() and not target.is_file())
+                    else tempfiles.describe(error)
+                ) from None
             done.append(k)
             on_done(k)
 
