@@ -250,5 +250,5 @@ def main(
     options = RenderOptions.of(options, **overrides)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
-    loaded = scenes.load_scenarios(scenarios)  # every file checked (names distinct) before any work
+    loaded = scenes.load_scenarios(scenarios, out=out)  # every file checked (names distinct) before any work
     return {str(path): _render_one(scenario, out, options) for path, scenario in zip(scenarios, loaded, strict=True)}

@@ -113,6 +113,8 @@ def test_two_scenarios_with_one_name_are_refused_naming_both(tmp_path, capsys, s
     message = str(caught.value)
     assert message.startswith(f"{other}: name: ")
     assert ("given twice" in message) if other == first else (str(first) in message)
+    if other != first:  # the folder they would share, under the real --out
+        assert f"would write one folder {tmp_path / 'out' / 'PAIR'}/" in message
     out = tmp_path / "out"
     for cli in (cli_render, cli_validate):
         assert cli([first, other, "--out", out]) == 2
@@ -151,6 +153,25 @@ def test_out_that_is_a_regular_file(tmp_path, capsys):
         err = capsys.readouterr().err
         assert error_lines(err) == [f"{prefix}: {out}: is a file, not a folder; remove it, or choose another --out"]
     assert out.read_text() == "a file"
+
+
+def test_a_scenario_folder_that_is_a_symlink_is_refused_and_its_target_untouched(tmp_path, capsys):
+    """``--out/tiny -> elsewhere/``: nothing written there, nothing of it removed."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / ".cam1.tmp-999999999.png").write_text("a crafted file named like a stale temporary")
+    before = snapshot(elsewhere)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "tiny").symlink_to(elsewhere)
+    for cli, prefix in ((cli_render, "error"), (cli_validate, "validate: error")):
+        assert cli([TINY, "--out", out]) == 3
+        lines = error_lines(capsys.readouterr().err)
+        assert lines == [
+            f"{prefix}: {out / 'tiny'}: is a symbolic link (to {elsewhere}), where the scenario's own folder is "
+            "written; remove the link, or choose another --out"
+        ]
+    assert snapshot(elsewhere) == before
 
 
 @pytest.mark.parametrize("target", ["cam1.png", "cam1.json", "scene.pov"])
