@@ -14,10 +14,14 @@ from __future__ import annotations
 
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
 import pushbroom as pb
+import scenes
+from pushbroom import camera as camera_module
+from render.dense import SAMPLES_PER_COLUMN
 
 
 def _camera(width: int, offset_x: float = 0.0) -> pb.PushbroomCamera:
@@ -109,12 +113,6 @@ def _dense_scan(width: int, height: int, repeats: int = 3) -> dict:
     samples per column, once with ``project``'s scan and once with the full reference scan
     of every sample, alternated ``repeats`` times; CPU time of this process, the minimum of each.
     """
-    from pathlib import Path
-
-    import scenes
-    from pushbroom import camera as module
-    from render.dense import SAMPLES_PER_COLUMN
-
     fig4a = Path(__file__).resolve().parents[1] / "scenes/scenarios/fig4a.toml"
     cam1, cam2 = scenes.load_scenario(fig4a, width=width, height=height).cameras
     u, v = (a.ravel().astype(float) for a in np.meshgrid(np.arange(cam1.width), np.arange(cam1.height)))
@@ -123,16 +121,16 @@ def _dense_scan(width: int, height: int, repeats: int = 3) -> dict:
     points = origins + depth[:, None] * directions
     times = {"coarse_to_fine": [], "full": []}
     found = {}
-    fast = module._scan_coarse_to_fine
+    fast = camera_module._scan_coarse_to_fine
     try:
         for _ in range(repeats):
-            for name, scan in (("coarse_to_fine", fast), ("full", module._scan_full)):
-                module._scan_coarse_to_fine = scan
+            for name, scan in (("coarse_to_fine", fast), ("full", camera_module._scan_full)):
+                camera_module._scan_coarse_to_fine = scan
                 start = time.process_time()
                 found[name] = cam2.project(points, samples_per_column=SAMPLES_PER_COLUMN)
                 times[name].append(time.process_time() - start)
     finally:
-        module._scan_coarse_to_fine = fast
+        camera_module._scan_coarse_to_fine = fast
     same = bool(
         np.array_equal(found["full"].point, found["coarse_to_fine"].point)
         and np.allclose(found["full"].u, found["coarse_to_fine"].u, rtol=0, atol=2e-9)
