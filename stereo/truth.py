@@ -1,0 +1,154 @@
+"""The dense ground truth of a pair as the evaluation reads it: where each pixel of camera 1 is seen in camera 2.
+
+Every array is ``(H1, W)``, row ``v1``, column ``u1`` of camera 1 (pixel centres at
+integers). The truth is ``render.dense``'s (docs/render.md, "Dense ground truth"): the
+correspondence ``cam1_to_cam2.npz`` (every observation of the point each pixel-centre ray
+hits, with its status) and camera 1's ``cam1.dense.npz`` (its depth ``z_k``).
+
+Textureless pixels are found from camera 1's image alone (:func:`textureless_mask`): where
+the root mean square of the horizontal luminance gradient over the matcher's window is below
+:data:`TEXTURELESS_GRADIENT`. The search runs along the epipolar curves, which are close to
+rows (``u2 = u1 + d``), so a window without variation along ``u`` has no cost minimum to
+find, whatever matcher runs there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.colour import srgb_from_linear
+from render import dense
+
+from .pair import StereoError, StereoPair
+
+#: Correspondence status codes (render.dense): the evaluation's three groups of pixels.
+NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = (
+    dense.NO_POINT,
+    dense.VISIBLE,
+    dense.OCCLUDED,
+    dense.OUTSIDE,
+    dense.BEHIND,
+)
+
+#: Pixels: side of the square window over which texture is measured (the curve matcher's
+#: cost window, stereo.tolerances).
+TEXTURE_WINDOW = 5
+#: Display (sRGB-encoded) luminance per pixel, 0..1: a window whose RMS horizontal gradient
+#: is below this (a quarter of one 8-bit level per pixel) is textureless.
+TEXTURELESS_GRADIENT = 0.25 / 255
+
+
+@dataclass(frozen=True)
+class PairTruth:
+    """The ground truth of camera 1's pixels in camera 2, ``(H1, W)``.
+
+    Attributes
+    ----------
+    u2, v2 : float64        the primary observation in camera 2 (column = time, row), pixels;
+                            NaN where there is none (render.dense: the first visible
+                            observation, else the first occluded, else outside, else behind)
+    status : uint8          its status: 0 no point, 1 visible, 2 occluded, 3 outside, 4 behind
+    z_k : float64           depth of the pixel's point in camera 1 along ``k(u1)``, metres; NaN: no hit
+    textureless : bool      camera 1's image has no texture along ``u`` here (:func:`textureless_mask`)
+    all_u, all_v : (H1, W, K) float64   every *visible* observation of the point in camera 2
+                            (a turning camera can see a point twice); NaN padding
+    """
+
+    u2: np.ndarray
+    v2: np.ndarray
+    status: np.ndarray
+    z_k: np.ndarray
+    textureless: np.ndarray
+    all_u: np.ndarray
+    all_v: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return tuple(self.status.shape)
+
+    @property
+    def visible(self) -> np.ndarray:
+        return self.status == VISIBLE
+
+
+def textureless_mask(
+    linear_rgb: np.ndarray, window: int = TEXTURE_WINDOW, threshold: float = TEXTURELESS_GRADIENT
+) -> np.ndarray:
+    """``(H, W)`` bool: where the window's RMS horizontal gradient of display luminance is below ``threshold``.
+
+    ``linear_rgb`` ``(H, W, 3)`` linear RGB in ``[0, 1]`` (or ``(H, W)`` linear luminance).
+    The luminance is sRGB-encoded first, so the threshold is in the display levels the image
+    was quantised to; the gradient is the central difference along ``u`` (columns), its square
+    averaged over a ``window x window`` box (edges replicated).
+    """
+    image = np.asarray(linear_rgb, dtype=np.float64)
+    luminance = image @ np.array([0.2126, 0.7152, 0.0722]) if image.ndim == 3 else image
+    encoded = srgb_from_linear(np.clip(luminance, 0.0, 1.0))
+    padded = np.pad(encoded, ((0, 0), (1, 1)), mode="edge")
+    gradient = 0.5 * (padded[:, 2:] - padded[:, :-2])
+    energy = _box_mean(gradient**2, window)
+    return np.sqrt(energy) < threshold
+
+
+def _box_mean(values: np.ndarray, window: int) -> np.ndarray:
+    """Mean over a ``window x window`` box centred on each pixel, edges replicated (summed-area table)."""
+    r = window // 2
+    padded = np.pad(values, r, mode="edge")
+    table = np.zeros((padded.shape[0] + 1, padded.shape[1] + 1))
+    table[1:, 1:] = padded.cumsum(0).cumsum(1)
+    h, w = values.shape
+    n = 2 * r + 1
+    total = table[n : n + h, n : n + w] - table[:h, n : n + w] - table[n : n + h, :w] + table[:h, :w]
+    return total / (n * n)
+
+
+def truth_files(pair: StereoPair) -> tuple:
+    """``(cam1.dense.npz, cam1_to_cam2.npz)`` paths of the pair."""
+    return pair.folder / "cam1.dense.npz", pair.folder / "cam1_to_cam2.npz"
+
+
+def load_truth(pair: StereoPair) -> PairTruth:
+    """The dense ground truth of ``pair`` (camera 1 -> camera 2).
+
+    Raises
+    ------
+    StereoError
+        ``"<folder>: no dense ground truth (...)"`` when the files are missing, the
+        render.dense message (file and field) when they cannot be read, and a shape that is
+        not camera 1's.
+    """
+    depth_path, corr_path = truth_files(pair)
+    missing = [p.name for p in (depth_path, corr_path) if not p.is_file()]
+    if missing:
+        raise StereoError(
+            f"{pair.folder}: no dense ground truth ({', '.join(missing)} missing; "
+            "render without --no-dense: python -m render SCENARIO --out DIR)"
+        )
+    try:
+        corr = dense.load_correspondence(corr_path)
+        depth = dense.load(depth_path)
+    except dense.DenseError as error:
+        raise StereoError(str(error)) from None
+    if corr.source != "cam1" or corr.target != "cam2":
+        raise StereoError(f"{corr_path}: source, target: expected cam1 -> cam2, got {corr.source} -> {corr.target}")
+    for path, name, array in ((corr_path, "status", corr.status), (depth_path, "z_k", depth.z_k)):
+        if array.shape != pair.shape:
+            raise StereoError(f"{path}: {name}: expected camera 1's shape {pair.shape}, got {array.shape}")
+    visible_all = corr.all_status == VISIBLE
+    return PairTruth(
+        u2=np.asarray(corr.u, dtype=np.float64),
+        v2=np.asarray(corr.v, dtype=np.float64),
+        status=np.asarray(corr.status, dtype=np.uint8),
+        z_k=np.asarray(depth.z_k, dtype=np.float64),
+        textureless=textureless_mask(pair.images[0]),
+        all_u=np.where(visible_all, corr.all_u, np.nan),
+        all_v=np.where(visible_all, corr.all_v, np.nan),
+    )
+
+
+def as_matcher(truth: PairTruth):
+    """``(u2, v2, valid)`` of the truth itself on its visible pixels (what a perfect matcher returns)."""
+    visible = truth.visible
+    return np.where(visible, truth.u2, np.nan), np.where(visible, truth.v2, np.nan), visible.copy()
