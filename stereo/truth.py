@@ -22,6 +22,7 @@ from core.colour import srgb_from_linear
 from render import dense
 
 from .pair import StereoError, StereoPair
+from .tolerances import MATCHER
 
 #: Correspondence status codes (render.dense): the evaluation's three groups of pixels.
 NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = (
@@ -33,8 +34,8 @@ NO_POINT, VISIBLE, OCCLUDED, OUTSIDE, BEHIND = (
 )
 
 #: Pixels: side of the square window over which texture is measured (the curve matcher's
-#: cost window, stereo.tolerances).
-TEXTURE_WINDOW = 5
+#: cost window).
+TEXTURE_WINDOW = MATCHER.window
 #: Display (sRGB-encoded) luminance per pixel, 0..1: a window whose RMS horizontal gradient
 #: is below this (a quarter of one 8-bit level per pixel) is textureless.
 TEXTURELESS_GRADIENT = 0.25 / 255
@@ -109,6 +110,18 @@ def truth_files(pair: StereoPair) -> tuple:
     return pair.folder / "cam1.dense.npz", pair.folder / "cam1_to_cam2.npz"
 
 
+def require_truth(pair: StereoPair) -> tuple:
+    """The two files of :func:`truth_files`; :class:`StereoError` ``<folder>: no dense ground truth`` if missing."""
+    paths = truth_files(pair)
+    missing = [p.name for p in paths if not p.is_file()]
+    if missing:
+        raise StereoError(
+            f"{pair.folder}: no dense ground truth ({', '.join(missing)} missing; "
+            "render without --no-dense: python -m render SCENARIO --out DIR)"
+        )
+    return paths
+
+
 def load_truth(pair: StereoPair) -> PairTruth:
     """The dense ground truth of ``pair`` (camera 1 -> camera 2).
 
@@ -119,13 +132,7 @@ def load_truth(pair: StereoPair) -> PairTruth:
         render.dense message (file and field) when they cannot be read, and a shape that is
         not camera 1's.
     """
-    depth_path, corr_path = truth_files(pair)
-    missing = [p.name for p in (depth_path, corr_path) if not p.is_file()]
-    if missing:
-        raise StereoError(
-            f"{pair.folder}: no dense ground truth ({', '.join(missing)} missing; "
-            "render without --no-dense: python -m render SCENARIO --out DIR)"
-        )
+    depth_path, corr_path = require_truth(pair)
     try:
         corr = dense.load_correspondence(corr_path)
         depth = dense.load(depth_path)

@@ -1,0 +1,122 @@
+"""``python -m stereo match|evaluate INPUT ... --out DIR``: dense stereo of rendered pairs, and its evaluation.
+
+``match`` runs one matcher (default the curve matcher) and saves its estimate beside each pair
+(``<pair>/stereo/<matcher>.npz`` and ``.exr``); ``evaluate`` runs matchers (default every
+built-in: curve, sgbm, dis, affine) and scores them against the dense ground truth, writing
+``DIR/stereo.json``, ``DIR/stereo.md`` and ``DIR/figures/<pair>-stereo.png`` (docs/stereo.md).
+An INPUT is a dataset folder, a pair folder or a scenario file (its pair in ``DIR/<name>/``).
+
+Exit status: 0 done, 2 bad input (an input, a matcher, a pair without dense ground truth, a
+matcher's answer of the wrong shape: the message names the file or the matcher), 3 the file
+system, 130 / 143 when interrupted. Every failure is one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import TYPE_CHECKING
+
+from core import logs
+from render.argtypes import whole_number as _whole
+
+from . import evaluate as evaluation
+from .registry import MATCHERS
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of metres, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number of metres, got {text!r}")
+    return value
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m stereo", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, text in (
+        ("match", "run a matcher and save its estimate beside each pair"),
+        ("evaluate", "score matchers against the dense ground truth"),
+    ):
+        sub = commands.add_parser(name, help=text, description=text)
+        sub.add_argument("inputs", nargs="+", metavar="INPUT", help="dataset folders, pair folders or scenario files")
+        sub.add_argument("--out", default="out", help="where the scenarios' pairs are, and the reports go; %(default)s")
+        sub.add_argument(
+            "--matcher",
+            action="append",
+            dest="matchers",
+            metavar="NAME|module:function",
+            help=f"a built-in ({', '.join(MATCHERS)}) or a user's function; repeat for several"
+            + ("; default: the curve matcher" if name == "match" else "; default: every built-in"),
+        )
+        sub.add_argument(
+            "--depth-range",
+            nargs=2,
+            type=_positive,
+            metavar=("Z_MIN", "Z_MAX"),
+            help="metres along camera 1's optical axis; default: from sparse matches of each pair",
+        )
+        sub.add_argument("--width", type=_whole(2), default=None, help="the scenarios' width override (columns)")
+        sub.add_argument("--height", type=_whole(2), default=None, help="the scenarios' height override (cam1 rows)")
+        if name == "evaluate":
+            sub.add_argument("--no-figures", dest="figures", action="store_false", help="write no figures")
+    args = parser.parse_args(argv)
+    if args.command == "match" and args.matchers and len(args.matchers) > 1:
+        parser.error("match: one --matcher at a time")
+    return args
+
+
+def _log_to_stderr() -> None:
+    """``core.logs.setup`` for the ``stereo`` logger too (idempotent), until core.logs.PACKAGES lists it."""
+    import logging
+
+    logger = logging.getLogger(__package__)
+    if __package__ in logs.PACKAGES:
+        return
+    for handler in [h for h in logger.handlers if isinstance(h, logs.StderrHandler)]:
+        logger.removeHandler(handler)
+    handler = logs.StderrHandler()
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line (exit status: the module's doc)."""
+    from render.__main__ import run_command
+
+    logs.setup()
+    _log_to_stderr()
+    args = parse_args(argv)
+    if args.command == "match":
+        work = lambda: evaluation.match(  # noqa: E731
+            args.inputs,
+            args.out,
+            matcher=(args.matchers or ["curve"])[0],
+            depth_range=args.depth_range,
+            width=args.width,
+            height=args.height,
+        )
+    else:
+        work = lambda: evaluation.evaluate(  # noqa: E731
+            args.inputs,
+            args.out,
+            matchers=args.matchers,
+            depth_range=args.depth_range,
+            width=args.width,
+            height=args.height,
+            figures=args.figures,
+        )
+    return run_command(
+        work, f"stereo {args.command}: error", interrupted=f"stereo {args.command}: interrupted; nothing was written"
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,271 @@
+"""Score matchers against the dense ground truth: one pair (:func:`evaluate_pair`), many (:func:`evaluate`).
+
+Inputs are named as on the command line: a **dataset folder** (``python -m dataset
+generate``; its passed pairs, grouped by the manifest's motion class), a **pair folder**
+(``cam1.json``, ``cam2.json`` and the dense files beside them), or a **scenario file**
+(its rendered pair in ``out/<name>/``, ``out/<name>@<W>x<H>/`` with a size override, as
+``render.outputs`` finds it; grouped per scenario). Nothing is rendered here.
+
+:func:`evaluate` writes ``out/stereo.json``, ``out/stereo.md`` and
+``out/figures/<pair>-stereo.png`` (:mod:`stereo.report`), atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core import files
+
+from . import metrics, registry, report
+from .baselines import default_depth_range
+from .estimate import structure
+from .pair import StereoError, StereoPair, load_pair
+from .truth import PairTruth, load_truth, require_truth
+
+logger = logging.getLogger(__package__)
+
+#: Display width of each panel of the figures, pixels.
+PANEL_WIDTH = 480
+
+
+@dataclass(frozen=True)
+class Source:
+    """One pair to evaluate: its folder, and the group it is pooled in (motion class or scenario)."""
+
+    folder: Path
+    group: str
+
+
+def _is_dataset(path: Path) -> bool:
+    from dataset import manifest
+
+    return path.is_dir() and (path / manifest.MANIFEST).is_file()
+
+
+def sources(inputs, out, *, width: int | None = None, height: int | None = None) -> tuple[list[Source], str]:
+    """The pairs named by ``inputs`` and how they are grouped (``"motion class"`` or ``"scenario"``).
+
+    Raises :class:`StereoError` naming the input that is none of the three kinds.
+    """
+    import render
+    import scenes
+    from dataset import manifest
+
+    found, grouping = [], "scenario"
+    for item in inputs:
+        path = Path(item)
+        if _is_dataset(path):
+            grouping = "motion class"
+            try:
+                records = manifest.read(path)
+            except ValueError as error:
+                raise StereoError(str(error)) from None
+            passed = [r for r in records if r.get("status") == "passed"]
+            if not passed:
+                raise StereoError(f"{path / manifest.MANIFEST}: status: no pair passed its checks; nothing to evaluate")
+            found += [Source(path / r["folder"], str(r["motion_class"])) for r in passed]
+        elif path.is_dir():
+            found.append(Source(path, path.name))
+        elif path.is_file():
+            try:
+                scenario = scenes.load_scenario(path, width=width, height=height)
+            except scenes.ScenarioError as error:
+                raise StereoError(str(error)) from None
+            found.append(Source(render.outputs(Path(out), scenario).folder, str(scenario.name)))
+        else:
+            raise StereoError(
+                f"{path}: <input>: not found (expected a dataset folder, a pair folder or a scenario file)"
+            )
+    return found, grouping
+
+
+def matched_maps(pair: StereoPair, truth: PairTruth, estimate) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
+    """``(z_k, scores, epe, bad1)`` of one checked estimate (:mod:`stereo.metrics`)."""
+    z_k, _ = structure(pair, estimate)
+    scores = metrics.score(truth, estimate.u2, estimate.v2, estimate.valid, z_k)
+    epe, bad = metrics.error_maps(truth, estimate.u2, estimate.v2, estimate.valid)
+    return z_k, scores, epe, bad
+
+
+def evaluate_pair(
+    pair: StereoPair, matchers, *, depth_range=None, group: str | None = None, figure: Path | None = None
+) -> dict:
+    """Run and score every matcher (``[(name, callable)]``) on ``pair``; returns its ``stereo.json`` entry.
+
+    The ground truth is read first, so a pair without it fails before any matcher runs.
+    ``figure``: where to write the pair's figure (none when None).
+    """
+    truth = load_truth(pair)
+    entry = {
+        "name": pair.name,
+        "folder": str(pair.folder),
+        "class": group or pair.name,
+        "shape": list(pair.shape),
+        "visible": int(truth.visible.sum()),
+        "textureless": int((truth.visible & truth.textureless).sum()),
+        "matchers": {},
+    }
+    if depth_range is not None:
+        entry["depth_range"], entry["depth_range_source"] = [float(z) for z in depth_range], "given"
+    maps = {}
+    for name, function in matchers:
+        logger.info(f"{pair.name}: running matcher {name}")
+        start, cpu = time.perf_counter(), time.process_time()
+        estimate = registry.run(name, function, pair, depth_range)
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu
+        z_k, scores, epe, bad = matched_maps(pair, truth, estimate)
+        entry["matchers"][name] = {"seconds": round(seconds, 3), "cpu_seconds": round(cpu_seconds, 3), "scores": scores}
+        maps[name] = (z_k, epe, bad, estimate.valid)
+        v = scores["visible"]
+        logger.info(
+            f"{pair.name}: {name}: bad-1 {v['bad_1_pct']} % of visible, completeness {v['completeness_pct']} %, "
+            f"median EPE {v['epe_median_px']} px, median depth error {v['depth_median_rel_pct']} % ({seconds:.1f} s)"
+        )
+    if depth_range is None:
+        try:
+            entry["depth_range"] = [float(z) for z in default_depth_range(pair)]
+            entry["depth_range_source"] = "sparse matches (stereo.labels.depth_range)"
+        except (StereoError, ImportError):
+            pass
+    entry["targets"] = report.check_targets(entry["matchers"])
+    if figure is not None:
+        entry["figure"] = str(figure)
+        write_figure(pair, truth, maps, entry, figure)
+    return entry
+
+
+def write_figure(pair: StereoPair, truth: PairTruth, maps: dict, entry: dict, path: Path) -> Path:
+    from core.colour import srgb_from_linear
+    from validate.images import to_display8, write_png
+
+    image = to_display8(srgb_from_linear(np.clip(pair.images[0].astype(np.float64), 0, 1)))
+    lines = [
+        f"{n}: bad-1 {report._f(r['scores']['visible']['bad_1_pct'], 1, ' %')}, completeness "
+        f"{report._f(r['scores']['visible']['completeness_pct'], 1, ' %')}, median depth error "
+        f"{report._f(r['scores']['visible']['depth_median_rel_pct'], 2, ' %')}"
+        for n, r in entry["matchers"].items()
+    ]
+    canvas = report.draw_pair_figure(
+        image,
+        truth,
+        maps,
+        title=f"{pair.name}: matchers against the dense ground truth (visible pixels of camera 1)",
+        summary_lines=lines,
+        panel_width=PANEL_WIDTH,
+    )
+    return write_png(path, canvas)
+
+
+def machine() -> dict:
+    """Where the evaluation ran."""
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cores": os.cpu_count(),
+        "cpu_model": model,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "python": platform.python_version(),
+        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+    }
+
+
+def _pooled(pairs: list[dict], names) -> dict:
+    return {n: metrics.combine([p["matchers"][n]["scores"]["visible"] for p in pairs]) for n in names}
+
+
+def evaluate(
+    inputs,
+    out,
+    *,
+    matchers=None,
+    depth_range=None,
+    width: int | None = None,
+    height: int | None = None,
+    figures: bool = True,
+) -> dict:
+    """Evaluate ``matchers`` (names or ``module:function``; default every built-in) on the pairs of ``inputs``.
+
+    Writes ``out/stereo.json``, ``out/stereo.md`` and (``figures``) ``out/figures/<pair>-stereo.png``;
+    returns the ``stereo.json`` content. Every input and matcher is checked before any work.
+    """
+    out = Path(out)
+    resolved = [registry.resolve(name) for name in (matchers or list(registry.MATCHERS))]
+    names = [name for name, _ in resolved]
+    if len(set(names)) != len(names):
+        raise StereoError(f"--matcher: each matcher once, got {names}")
+    if depth_range is not None:
+        z_min, z_max = (float(z) for z in depth_range)
+        if not (0 < z_min < z_max < float("inf")):
+            raise StereoError(f"--depth-range: expected 0 < z_min < z_max (metres), got {z_min} {z_max}")
+        depth_range = (z_min, z_max)
+    found, grouping = sources(inputs, out, width=width, height=height)
+    pairs = [(load_pair(source.folder), source.group) for source in found]
+    for pair, _ in pairs:  # every pair's truth is there before anything runs
+        require_truth(pair)
+    entries = []
+    for n, (pair, group) in enumerate(pairs):
+        logger.info(f"pair {n + 1} of {len(pairs)}: {pair.name} ({group})")
+        figure = out / "figures" / f"{pair.name}-stereo.png" if figures else None
+        entries.append(evaluate_pair(pair, resolved, depth_range=depth_range, group=group, figure=figure))
+    groups = {}
+    for entry in entries:
+        groups.setdefault(entry["class"], []).append(entry)
+    result = {
+        "format": report.FORMAT,
+        "version": report.VERSION,
+        "machine": machine(),
+        "inputs": [str(i) for i in inputs],
+        "matchers": {name: registry.MATCHERS.get(name, name) for name in names},
+        "descriptions": {name: registry.DESCRIPTIONS.get(name, "a user's matcher") for name in names},
+        "thresholds": {
+            "bad_px": list(metrics.BAD_THRESHOLDS_PX),
+            "depth_within": metrics.DEPTH_WITHIN,
+            "targets": report.TARGETS,
+        },
+        "grouping": grouping,
+        "pairs": entries,
+        "classes": {group: _pooled(members, names) for group, members in groups.items()},
+        "overall": _pooled(entries, names) if entries else {},
+    }
+    files.write_text(out / "stereo.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
+    files.write_text(out / "stereo.md", report.markdown(result))
+    logger.info(f"wrote {out / 'stereo.json'} and {out / 'stereo.md'} ({len(entries)} pairs, {len(names)} matchers)")
+    return result
+
+
+def match(inputs, out, *, matcher: str = "curve", depth_range=None, width=None, height=None) -> list[tuple[Path, ...]]:
+    """Run one matcher on the pairs of ``inputs`` and save its estimate beside each pair (``<pair>/stereo/``).
+
+    Returns the written paths per pair (``.npz``, ``.exr``). Needs no ground truth.
+    """
+    from .estimate import save_estimate
+
+    name, function = registry.resolve(matcher)
+    found, _ = sources(inputs, out, width=width, height=height)
+    pairs = [load_pair(source.folder) for source in found]
+    written = []
+    for pair in pairs:
+        logger.info(f"{pair.name}: running matcher {name}")
+        start = time.perf_counter()
+        estimate = registry.run(name, function, pair, depth_range)
+        paths = save_estimate(pair, estimate, name)
+        logger.info(
+            f"{pair.name}: {name}: {int(estimate.valid.sum())} of {estimate.valid.size} pixels matched in "
+            f"{time.perf_counter() - start:.1f} s -> {', '.join(str(p) for p in paths)}"
+        )
+        written.append(paths)
+    return written
