@@ -11,11 +11,11 @@ there. Its **end-point error** (EPE) is the distance in camera-2 pixels from the
 see a point twice; either is a right answer):
 
 - ``epe_mean_px``, ``epe_median_px``: over the matched pixels;
-- ``bad_<t>_pct`` (``t`` = 0.5, 1, 2 px): the percentage of **visible** pixels that are
-  matched with EPE above ``t`` (unmatched ones are neither good nor bad: completeness says
-  how many there are); ``bad_<t>_of_matched_pct``: the same over the matched pixels;
-  ``bad_<t>_or_missing_pct``: bad or not matched, of the visible pixels (what a dense map
-  filled with wrong values would score);
+- ``bad_<t>_pct`` (``t`` = 0.5, 1, 2 px): the percentage of the matched pixels with EPE
+  above ``t`` (an unmatched pixel is neither good nor bad: completeness says how many there
+  are, and a matcher is judged on both); ``bad_<t>_of_visible_pct``: matched with EPE above
+  ``t``, of all visible pixels; ``bad_<t>_or_missing_pct``: bad or not matched, of the
+  visible pixels (the score of a map whose holes are filled with wrong values);
 - ``depth_median_rel_pct``: median of ``|z_est - z_true| / z_true`` (camera 1's ``z_k``)
   over the matched pixels with a finite estimated depth, in percent; a matched pixel whose
   estimate has no real structure (Eq. 11 degenerate, or behind a camera) counts as an
@@ -88,8 +88,8 @@ def group_scores(mask, valid, epe, depth_error) -> dict:
         bad = int((errors > t).sum())
         key = bad_key(t)
         out[f"n_{key}"] = bad
-        out[f"{key}_pct"] = _percent(bad, n)
-        out[f"{key}_of_matched_pct"] = _percent(bad, m)
+        out[f"{key}_pct"] = _percent(bad, m)
+        out[f"{key}_of_visible_pct"] = _percent(bad, n)
         out[f"{key}_or_missing_pct"] = _percent(bad + n - m, n)
     depth = depth_error[matched]
     depth = depth[~np.isnan(depth)]
@@ -163,8 +163,8 @@ def combine(groups: list[dict]) -> dict:
     for t in BAD_THRESHOLDS_PX:
         key = bad_key(t)
         bad = sum(g[f"n_{key}"] for g in groups)
-        out[f"{key}_pct"] = _percent(bad, n)
-        out[f"{key}_of_matched_pct"] = _percent(bad, m)
+        out[f"{key}_pct"] = _percent(bad, m)
+        out[f"{key}_of_visible_pct"] = _percent(bad, n)
         out[f"{key}_or_missing_pct"] = _percent(bad + n - m, n)
     within = sum(g["n_depth_within"] for g in groups)
     out["depth_within_1pct"] = _percent(within, m)

@@ -83,7 +83,7 @@ def _f(value, digits: int = 1, suffix: str = "") -> str:
 _COLUMNS = (
     "| matcher | completeness | EPE mean | EPE median | "
     + " | ".join(f"bad-{t:g}" for t in BAD_THRESHOLDS_PX)
-    + " | bad-1 or missing | bad-1 of matched | depth error (median) | depth within 1 % | "
+    + " | bad-1 or missing | bad-1 of visible | depth error (median) | depth within 1 % | "
     "textured bad-1 | textureless bad-1 | occluded called valid | seconds |"
 )
 
@@ -95,7 +95,7 @@ def _row(name: str, result: dict) -> str:
     return (
         f"| `{name}` | {_f(v['completeness_pct'], 1, ' %')} | {_f(v['epe_mean_px'], 2)} | "
         f"{_f(v['epe_median_px'], 2)} | "
-        f"{bads} | {_f(v['bad_1_or_missing_pct'], 1, ' %')} | {_f(v['bad_1_of_matched_pct'], 1, ' %')} | "
+        f"{bads} | {_f(v['bad_1_or_missing_pct'], 1, ' %')} | {_f(v['bad_1_of_visible_pct'], 1, ' %')} | "
         f"{_f(v['depth_median_rel_pct'], 2, ' %')} | {_f(v['depth_within_1pct'], 1, ' %')} | "
         f"{_f(s['textured']['bad_1_pct'], 1, ' %')} | {_f(s['textureless']['bad_1_pct'], 1, ' %')} | "
         f"{_f(s['occluded']['called_valid_pct'], 1, ' %')} | {_f(result.get('seconds'), 1)} |"
@@ -133,9 +133,9 @@ def markdown(result: dict) -> str:
         "",
         "Scores on the pixels of camera 1 whose point the dense ground truth says camera 2 sees "
         "(render/dense.py, `cam1_to_cam2.npz`, status visible). EPE: distance in camera-2 pixels to the "
-        "nearest visible observation of the pixel's point, over the matched pixels. bad-t: % of the visible "
-        "pixels matched with EPE > t px (bad-1 of matched: over the matched ones; bad-1 or missing: bad or "
-        f"not matched, of the visible). Depth error: median of |z - z_true| / z_true (camera 1's z_k, Eq. 11), "
+        "nearest visible observation of the pixel's point, over the matched pixels. bad-t: % of the matched "
+        "pixels with EPE > t px (bad-1 of visible: matched and bad, of the visible pixels; bad-1 or missing: "
+        f"bad or not matched, of the visible). Depth error: median of |z - z_true| / z_true (camera 1's z_k, Eq. 11), "
         f"within {100 * DEPTH_WITHIN:g} %: of the matched pixels. Completeness: matched / visible. "
         "Textured / textureless: stereo/truth.py. Occluded called valid: % of camera 1's pixels whose point "
         "camera 2 does not see (occluded) that the matcher calls valid (docs/stereo.md).",
