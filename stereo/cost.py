@@ -1,0 +1,74 @@
+r"""The matching cost: windowed ZNCC between camera 1 and image 2 resampled along the curves.
+
+For label ``d`` every camera-1 pixel's curve point ``(u1 + d, v2)`` is sampled from image 2
+(:func:`stereo.resample.warp`), which gives an image ``J_d`` aligned with camera 1; the cost of
+``(v1, u1, d)`` is the zero-mean normalised cross-correlation of the ``w x w`` windows of
+``I_1`` and ``J_d`` around ``(u1, v1)`` (box filters, ``cv2.boxFilter``),
+
+.. math::  C = \mathrm{round}\big(s\,(1 - \mathrm{ZNCC})\big) \in [0, 2 s],
+
+``s = cost_scale``; the window compares the neighbours at the same label, i.e. it assumes the
+surface keeps its column offset over the window (the plane-sweep assumption). A label that is
+not a candidate (fake structure, off camera 2's detector or time range, outside the depth
+range) costs ``invalid_cost``. A camera-1 window flatter than ``flat_std`` has no defined ZNCC:
+every candidate there costs ``cost_scale`` (neutral) and SGM fills it in from the neighbours.
+The volume is ``(H1, W, D)`` uint16 (2 bytes per cell).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .resample import Curves, warp
+from .tolerances import MATCHER, MatcherOptions
+
+
+def _box(image: np.ndarray, window: int) -> np.ndarray:
+    return cv2.boxFilter(image, cv2.CV_32F, (window, window), normalize=True, borderType=cv2.BORDER_REFLECT)
+
+
+def window_std(gray: np.ndarray, window: int) -> np.ndarray:
+    """Standard deviation of ``gray`` over the ``window x window`` window of each pixel, ``(H, W)`` float32."""
+    mean = _box(gray, window)
+    return np.sqrt(np.maximum(_box(gray * gray, window) - mean * mean, 0.0))
+
+
+def cost_volume(
+    gray1: np.ndarray, gray2: np.ndarray, curves: Curves, labels: np.ndarray, options: MatcherOptions = MATCHER
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ZNCC cost of every camera-1 pixel at every label.
+
+    Parameters
+    ----------
+    gray1 : (H1, W) float32     camera 1's luminance
+    gray2 : (H2, W2) float32    camera 2's luminance
+    curves : Curves             camera 1's curves in camera 2 (with the depth range)
+    labels : (D,) float64       column offsets ``d``, pixels
+
+    Returns
+    -------
+    cost : (H1, W, D) uint16
+    flat : (H1, W) bool         textureless camera-1 windows (neutral cost)
+    """
+    window = int(options.window)
+    gray1 = np.ascontiguousarray(gray1, dtype=np.float32)
+    gray2 = np.ascontiguousarray(gray2, dtype=np.float32)
+    mean1 = _box(gray1, window)
+    std1 = np.sqrt(np.maximum(_box(gray1 * gray1, window) - mean1 * mean1, 0.0))
+    flat = std1 < options.flat_std
+    height, width = gray1.shape
+    cost = np.empty((len(labels), height, width), dtype=np.uint16)
+    scale = float(options.cost_scale)
+    for index, d in enumerate(labels):
+        points = curves.at(d)
+        warped = warp(gray2, points.u2, points.v2)
+        mean2 = _box(warped, window)
+        var2 = np.maximum(_box(warped * warped, window) - mean2 * mean2, 0.0)
+        cross = _box(gray1 * warped, window) - mean1 * mean2
+        zncc = cross / np.sqrt(np.maximum(std1 * std1 * var2, 1e-12))
+        value = np.clip(np.rint(scale * (1.0 - np.clip(zncc, -1.0, 1.0))), 0, 2 * scale)
+        value[flat] = scale
+        value[~points.candidate] = options.invalid_cost
+        cost[index] = value
+    return np.ascontiguousarray(cost.transpose(1, 2, 0)), flat

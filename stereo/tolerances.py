@@ -1,0 +1,103 @@
+"""The curve matcher's parameters, in one place: one frozen dataclass and its default.
+
+Pixels are image pixels (``u`` columns, ``v`` rows), depths metres along ``k``; costs are in
+the matcher's integer units (:attr:`MatcherOptions.cost_scale` per unit of ``1 - ZNCC``).
+docs/stereo-matcher.md explains each choice and what it costs in time and memory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+
+@dataclass(frozen=True)
+class MatcherOptions:
+    """Parameters of :func:`stereo.matcher.match` (defaults: :data:`MATCHER`).
+
+    Attributes
+    ----------
+    window : int, px, odd
+        Side of the square ZNCC window in camera 1 (and in image 2 resampled along the curves).
+    label_step : float, px
+        Step of the candidate columns ``u2 = u1 + d`` (1: one label per column of image 2;
+        0.5: sub-column labels, twice the volume).
+    cost_scale : int
+        Integer cost per unit of ``1 - ZNCC`` (ZNCC in [-1, 1]: costs in ``[0, 2 cost_scale]``).
+    invalid_cost : int
+        Cost of a label that is not a candidate (fake structure, off the detector or the time
+        range, outside the depth range): the largest cost, so it never wins where a real one exists.
+    p1, p2 : int
+        SGM penalties (cost units) for a label change of one step between neighbours, and for
+        a larger one.
+    paths : int
+        SGM aggregation directions, 4 (horizontal, vertical) or 8 (and the diagonals).
+    flat_std : float
+        Linear-luminance standard deviation (over the window) below which a camera-1 window is
+        textureless: its ZNCC is undefined, it gets the neutral cost ``cost_scale`` (SGM
+        fills it in from its neighbours) and a lower confidence.
+    lr_tolerance : float, px
+        Left-right check: the camera 2 -> camera 1 match of ``(u2, v2)`` must come back within
+        this distance of ``(u1, v1)``, else the pixel is invalid.
+    min_confidence : float
+        Pixels whose confidence (1 - best / second best aggregated cost) is below this are invalid.
+    depth_margins : (float, float)
+        The default depth range (from sparse matches) is widened to ``[z_lo / m_near, z_hi * m_far]``:
+        sparse matches are rare on the strongly distorted near surfaces (the floor under the
+        camera), so the near side gets the wider margin.
+    depth_percentiles : (float, float)
+        Percentiles of the sparse matches' depths taken as ``z_lo``, ``z_hi`` (robust to outliers).
+    min_sparse_matches : int
+        Fewer epipolar-consistent sparse matches than this: no default depth range (an error
+        that asks for one).
+    sparse_curve_px : float
+        A sparse match is kept when it lies within this many pixels (along ``v``) of the
+        epipolar curve of its camera-1 point (Eq. 14).
+    orb_features : int
+        ORB keypoints per image for the sparse matches (SIFT keypoints are added to them).
+    sift_ratio : float
+        Lowe's ratio test of the SIFT matches.
+    range_step : float, px
+        Spacing of the coarse samples of the curves used to find the candidate columns.
+    """
+
+    window: int = 7
+    label_step: float = 1.0
+    cost_scale: int = 256
+    invalid_cost: int = 512
+    p1: int = 12
+    p2: int = 160
+    paths: int = 8
+    flat_std: float = 2e-3
+    lr_tolerance: float = 1.0
+    min_confidence: float = 0.0
+    depth_margins: tuple[float, float] = (2.2, 1.3)
+    depth_percentiles: tuple[float, float] = (5.0, 95.0)
+    min_sparse_matches: int = 12
+    sparse_curve_px: float = 1.5
+    orb_features: int = 4000
+    sift_ratio: float = 0.8
+    range_step: float = 2.0
+
+    def __post_init__(self):
+        if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
+            raise ValueError(f"window: expected an odd whole number >= 3, got {self.window}")
+        if not self.label_step > 0:
+            raise ValueError(f"label_step: expected > 0 pixels, got {self.label_step}")
+        if self.paths not in (4, 8):
+            raise ValueError(f"paths: expected 4 or 8, got {self.paths}")
+        if not 0 <= self.p1 <= self.p2:
+            raise ValueError(f"p1, p2: expected 0 <= p1 <= p2, got {self.p1}, {self.p2}")
+        if self.invalid_cost < 2 * self.cost_scale:
+            raise ValueError(f"invalid_cost: expected >= 2 cost_scale = {2 * self.cost_scale}, got {self.invalid_cost}")
+        if 8 * (self.invalid_cost + self.p2) >= 2**16:
+            raise ValueError("invalid_cost, p2: 8 paths of (invalid_cost + p2) must fit the uint16 aggregate")
+        if not min(self.depth_margins) >= 1:
+            raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
+
+    def with_(self, **changes) -> MatcherOptions:
+        """A copy with some fields changed (checked again)."""
+        return replace(self, **changes)
+
+
+#: The defaults.
+MATCHER = MatcherOptions()
