@@ -126,7 +126,7 @@ def evaluate_pair(
         maps[name] = (z_k, epe, bad, estimate.valid)
         v = scores["visible"]
         logger.info(
-            f"{pair.name}: {name}: bad-1 {v['bad_1_pct']} % of visible, completeness {v['completeness_pct']} %, "
+            f"{pair.name}: {name}: bad-1 {v['bad_1_pct']} % of matched, completeness {v['completeness_pct']} %, "
             f"median EPE {v['epe_median_px']} px, median depth error {v['depth_median_rel_pct']} % ({seconds:.1f} s)"
         )
     if depth_range is None:

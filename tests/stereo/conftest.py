@@ -35,3 +35,20 @@ def ci_pair(ci_render):
     import stereo
 
     return stereo.load_pair(ci_render[2])
+
+
+@pytest.fixture(scope="session")
+def ci_evaluation(ci_render):
+    """``(status, out, stereo.json content)`` of ``python -m stereo evaluate`` on the CI pair, every built-in.
+
+    Run once per session through the command line's ``main`` (its scenario, its size), into
+    the render's ``out`` (the pair's folder is not written to).
+    """
+    import json
+
+    from stereo.__main__ import main
+
+    out, _, _ = ci_render
+    status = main(["evaluate", str(FIG4A), "--out", str(out), "--width", str(CI_SIZE[0]), "--height", str(CI_SIZE[1])])
+    result = json.loads((out / "stereo.json").read_text()) if (out / "stereo.json").is_file() else None
+    return status, out, result

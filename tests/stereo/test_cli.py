@@ -1,0 +1,136 @@
+"""``python -m stereo``: end to end on the CI pair, and bad input as one line naming what is wrong.
+
+The end-to-end run is the session fixture ``ci_evaluation`` (fig4a at 320 x 120 with the
+real POV-Ray, every built-in matcher); bad input runs on copies of that pair's folder.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stereo
+from stereo.__main__ import main
+from stereo.registry import MATCHERS
+
+from .conftest import CI_SIZE, ROOT
+
+pytestmark = pytest.mark.povray
+
+
+def wrong_shape(pair):
+    """A user's matcher that drops the last column."""
+    h, w = pair.shape
+    return np.zeros((h, w - 1)), np.zeros((h, w - 1))
+
+
+def nan_on_valid(pair):
+    """A user's matcher that calls a NaN valid."""
+    h, w = pair.shape
+    u2, v2 = np.zeros((h, w)), np.zeros((h, w))
+    u2[3, 5] = np.nan
+    return u2, v2, np.ones((h, w), bool)
+
+
+def raises(pair):
+    raise KeyError("no such thing")
+
+
+def _copy_pair(folder: Path, target: Path, dense: bool = True) -> Path:
+    target.mkdir(parents=True)
+    for path in folder.iterdir():
+        if path.is_file() and (dense or not (path.name.endswith(".dense.npz") or "_to_" in path.name)):
+            shutil.copy2(path, target / path.name)
+    return target
+
+
+def _one_error_line(captured) -> str:
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert "Traceback" not in captured.err
+    return lines[-1]
+
+
+def test_evaluate_end_to_end_writes_the_reports_and_the_figure(ci_evaluation):
+    status, out, result = ci_evaluation
+    assert status == 0
+    assert result["format"] == "pushbroom-stereo-evaluation" and result["version"] == 1
+    assert list(result["matchers"]) == list(MATCHERS)
+    (pair,) = result["pairs"]
+    assert pair["name"] == "fig4a" and pair["shape"] == [CI_SIZE[1], CI_SIZE[0]]
+    assert pair["depth_range_source"].startswith("sparse matches")
+    for name in MATCHERS:
+        scores = pair["matchers"][name]["scores"]
+        assert set(scores) == {"visible", "textured", "textureless", "occluded", "outside"}
+        assert scores["visible"]["n_visible"] == pair["visible"] > 0
+        assert pair["matchers"][name]["seconds"] > 0
+    assert set(result["classes"]) == {"fig4a"} and set(result["overall"]) == set(MATCHERS)
+    text = (out / "stereo.md").read_text()
+    assert "## Per pair" in text and all(f"| `{name}` |" in text for name in MATCHERS)
+    import cv2
+
+    figure = cv2.imread(pair["figure"])
+    assert figure is not None and figure.shape[1] >= 3 * 480 and figure.shape[0] > (1 + len(MATCHERS)) * 180
+
+
+def test_match_saves_the_estimate_beside_the_pair(ci_render, tmp_path):
+    folder = _copy_pair(ci_render[2], tmp_path / "pair")
+    assert main(["match", str(folder), "--out", str(tmp_path), "--matcher", "sgbm", "--depth-range", "1.5", "15"]) == 0
+    estimate = stereo.load_estimate(folder / "stereo" / "sgbm.npz")
+    assert estimate.shape == (CI_SIZE[1], CI_SIZE[0]) and estimate.valid.any()
+    assert (folder / "stereo" / "sgbm.exr").is_file()
+
+
+def test_a_pair_without_dense_ground_truth_is_one_line_exit_2(ci_render, tmp_path, capsys):
+    folder = _copy_pair(ci_render[2], tmp_path / "no-dense", dense=False)
+    assert main(["evaluate", str(folder), "--out", str(tmp_path / "out"), "--matcher", "sgbm"]) == 2
+    line = _one_error_line(capsys.readouterr())
+    assert line.startswith("stereo evaluate: error: ") and f"{folder}: no dense ground truth" in line
+    assert not (tmp_path / "out" / "stereo.json").exists()
+    # the same as a separate process: nothing but that line, no traceback
+    process = subprocess.run(
+        [sys.executable, "-m", "stereo", "evaluate", str(folder), "--out", str(tmp_path / "out")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert process.returncode == 2 and "Traceback" not in process.stderr
+    assert process.stderr.strip().splitlines()[-1] == line
+
+
+@pytest.mark.parametrize(
+    ("function", "expected"),
+    [
+        ("wrong_shape", r"u2: expected shape \(H, W\) = \(120, 320\), got \(120, 319\)"),
+        ("nan_on_valid", r"u2, v2: 1 valid pixels are not finite \(first at row 3, column 5\)"),
+        ("raises", r"<call>: raised KeyError: 'no such thing'"),
+    ],
+)
+def test_a_bad_user_matcher_is_reported_by_name(ci_render, tmp_path, capsys, function, expected):
+    import re
+
+    name = f"{__name__}:{function}"
+    argv = ["evaluate", str(ci_render[2]), "--out", str(tmp_path), "--matcher", name, "--depth-range", "1.5", "15"]
+    assert main(argv) == 2
+    line = _one_error_line(capsys.readouterr())
+    assert f"matcher {name!r}" in line and re.search(expected, line), line
+
+
+def test_bad_arguments_are_one_line(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "nothing"), "--out", str(tmp_path)]) == 2
+    assert "nothing: <input>: not found" in _one_error_line(capsys.readouterr())
+    assert main(["evaluate", str(tmp_path), "--out", str(tmp_path), "--matcher", "nope"]) == 2
+    assert "matcher 'nope': <name>" in _one_error_line(capsys.readouterr())
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", str(tmp_path), "--depth-range", "2", "-1"])
+    assert exit_info.value.code == 2
+
+
+def test_stereo_json_is_strict_json(ci_evaluation):
+    _, out, _ = ci_evaluation
+    json.loads((out / "stereo.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
