@@ -19,7 +19,7 @@ DATASET ?= $(OUT)/dataset
 COUNT ?= 24
 SIZE ?= 320x192
 
-.PHONY: help setup povray render validate dataset lint test bench update-golden clean
+.PHONY: help setup povray render validate stereo dataset lint test bench update-golden clean
 
 help: ## Show this help
 	@if [ -t 1 ]; then on=$$'\033[36m'; off=$$'\033[0m'; else on=; off=; fi; \
@@ -52,6 +52,10 @@ render: setup ## Render the shipped scenarios into out/ (skips what is already r
 
 validate: setup ## Render what is missing, validate, write out/figures, out/report.{json,md}
 	$(PY) -m validate $(SCENARIOS) --out $(OUT)
+
+stereo: setup ## Render what is missing, then score every matcher on the shipped pairs: out/stereo.{json,md} (docs/stereo.md)
+	$(PY) -m render $(SCENARIOS) --out $(OUT)
+	$(PY) -m stereo evaluate $(SCENARIOS) --out $(OUT)
 
 dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cluster (resumes)
 	$(PY) -m dataset generate --count $(COUNT) --out $(DATASET) --size $(SIZE)

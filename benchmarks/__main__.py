@@ -1,6 +1,6 @@
 """``make bench``: every benchmark, side by side in one run; writes ``out/bench.json`` and ``out/bench.md``.
 
-    python -m benchmarks [--quick] [--out DIR] [render] [stages] [project]
+    python -m benchmarks [--quick] [--out DIR] [render] [stages] [project] [stereo]
 
 ``--quick`` runs everything at toy sizes, one run each (for CI: it checks that the bench
 runs and writes well-formed output, not its timings). docs/bench.md says what each number
@@ -22,7 +22,7 @@ import core.logs
 logger = logging.getLogger(__package__)
 
 #: The benchmark modules, in the order they run and appear in bench.md.
-PARTS = ("render", "stages", "project")
+PARTS = ("render", "stages", "project", "stereo")
 #: Format of bench.json (docs/bench.md).
 FORMAT, VERSION = "pushbroom-bench", 1
 

@@ -65,7 +65,7 @@ def display8(linear: np.ndarray) -> np.ndarray:
     return np.round(255.0 * srgb_from_linear(np.clip(luminance, 0.0, 1.0))).astype(np.uint8)
 
 
-def _same_rows(pair: StereoPair) -> tuple[np.ndarray, np.ndarray, float]:
+def same_rows(pair: StereoPair) -> tuple[np.ndarray, np.ndarray, float]:
     """Both panoramas as 8-bit luminance with camera 1's rows; the row scale ``H2 / H1``."""
     first, second = display8(pair.images[0]), display8(pair.images[1])
     h1, h2 = first.shape[0], second.shape[0]
@@ -177,7 +177,7 @@ def run_sgbm(left: np.ndarray, right: np.ndarray, min_disparity: int, num_dispar
 
 def sgbm_rectified(pair: StereoPair, *, depth_range=None):
     """Baseline 1: StereoSGBM as if the pair were rectified (``v2 = v1``, ``u2 = u1 - d``); ``(u2, v2, valid)``."""
-    first, second, scale = _same_rows(pair)
+    first, second, scale = same_rows(pair)
     low, count = sgbm_labels(pair, depth_range)
     logger.info(f"{pair.name}: sgbm: disparities {low} .. {low + count - 1} ({count} labels)")
     disparity = run_sgbm(first, second, low, count)
@@ -191,7 +191,7 @@ def sgbm_rectified(pair: StereoPair, *, depth_range=None):
 def dis_flow(pair: StereoPair, *, depth_range=None):
     """Baseline 2: OpenCV DIS optical flow (medium preset) from camera 1 to camera 2; ``(u2, v2, valid)``."""
     del depth_range  # unconstrained: the flow searches everywhere
-    first, second, scale = _same_rows(pair)
+    first, second, scale = same_rows(pair)
     flow = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM).calc(first, second, None)
     h, w = pair.shape
     v1, u1 = np.mgrid[0:h, 0:w].astype(np.float64)

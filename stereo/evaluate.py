@@ -100,7 +100,10 @@ def evaluate_pair(
 ) -> dict:
     """Run and score every matcher (``[(name, callable)]``) on ``pair``; returns its ``stereo.json`` entry.
 
-    The ground truth is read first, so a pair without it fails before any matcher runs.
+    The ground truth is read first, so a pair without it fails before any matcher runs. A
+    built-in that cannot work on this pair (no depth range from its sparse matches, say) is
+    recorded as ``{"error": message}`` and the others go on; a user's matcher that fails
+    stops the run (:class:`StereoError` naming it).
     ``figure``: where to write the pair's figure (none when None).
     """
     truth = load_truth(pair)
@@ -119,7 +122,14 @@ def evaluate_pair(
     for name, function in matchers:
         logger.info(f"{pair.name}: running matcher {name}")
         start, cpu = time.perf_counter(), time.process_time()
-        estimate = registry.run(name, function, pair, depth_range)
+        try:
+            estimate = registry.run(name, function, pair, depth_range)
+        except StereoError as error:
+            if name not in registry.MATCHERS:
+                raise  # a user's matcher that answers wrongly is bad input: reported, the run stops
+            logger.warning(f"{pair.name}: {name}: no estimate: {error}")
+            entry["matchers"][name] = {"error": str(error)}
+            continue
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu
         z_k, scores, epe, bad = matched_maps(pair, truth, estimate)
         entry["matchers"][name] = {"seconds": round(seconds, 3), "cpu_seconds": round(cpu_seconds, 3), "scores": scores}
@@ -184,7 +194,12 @@ def machine() -> dict:
 
 
 def _pooled(pairs: list[dict], names) -> dict:
-    return {n: metrics.combine([p["matchers"][n]["scores"]["visible"] for p in pairs]) for n in names}
+    """Per matcher, :func:`metrics.combine` of the pairs it scored (``pairs_failed``: those it could not)."""
+    out = {}
+    for n in names:
+        scored = [p["matchers"][n]["scores"]["visible"] for p in pairs if "scores" in p["matchers"][n]]
+        out[n] = {**(metrics.combine(scored) if scored else {"pairs": 0}), "pairs_failed": len(pairs) - len(scored)}
+    return out
 
 
 def evaluate(

@@ -45,7 +45,7 @@ TARGETS = {"bad_1_pct": 8.0, "depth_median_rel_pct": 0.5, "completeness_pct": 90
 
 def check_targets(matchers: dict) -> dict | None:
     """The curve matcher's visible-pixel scores against :data:`TARGETS`; None without a curve result."""
-    if "curve" not in matchers:
+    if "scores" not in matchers.get("curve", {}):
         return None
     v = matchers["curve"]["scores"]["visible"]
     checks = {
@@ -59,7 +59,7 @@ def check_targets(matchers: dict) -> dict | None:
             v["completeness_pct"] is not None and v["completeness_pct"] >= TARGETS["completeness_pct"],
         ),
     }
-    if "affine" in matchers:
+    if "scores" in matchers.get("affine", {}):
         a = matchers["affine"]["scores"]["visible"]["bad_1_pct"]
         ratio = None if not a or v["bad_1_pct"] is None else round(v["bad_1_pct"] / a, 4)
         checks["bad_1_vs_affine"] = (ratio, ratio is not None and ratio <= TARGETS["vs_affine"])
@@ -89,6 +89,8 @@ _COLUMNS = (
 
 
 def _row(name: str, result: dict) -> str:
+    if "scores" not in result:
+        return f"| `{name}` | no estimate: {result['error']} |"
     s = result["scores"]
     v = s["visible"]
     bads = " | ".join(_f(v[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
@@ -103,9 +105,12 @@ def _row(name: str, result: dict) -> str:
 
 
 def _pooled_row(name: str, g: dict) -> str:
+    if not g["pairs"]:
+        return f"| `{name}` | 0 (failed on {g['pairs_failed']}) |"
     bads = " | ".join(_f(g[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
     return (
-        f"| `{name}` | {g['pairs']} | {_f(g['completeness_pct'], 1, ' %')} | {_f(g['epe_mean_px'], 2)} | "
+        f"| `{name}` | {g['pairs']}{f' (failed on {n})' if (n := g['pairs_failed']) else ''} | "
+        f"{_f(g['completeness_pct'], 1, ' %')} | {_f(g['epe_mean_px'], 2)} | "
         f"{_f(g['epe_median_px_median_of_pairs'], 2)} | {bads} | {_f(g['bad_1_or_missing_pct'], 1, ' %')} | "
         f"{_f(g['depth_median_rel_pct_median_of_pairs'], 2, ' %')} | {_f(g['depth_within_1pct'], 1, ' %')} |"
     )

@@ -56,7 +56,7 @@ def test_machine_and_format(bench):
     machine = data["machine"]
     assert machine["cores"] >= 1 and 1 <= machine["usable_cores"] <= machine["cores"]
     assert machine["povray_version"].startswith("3.")
-    assert set(data["parts"]) == {"render", "stages", "project"}
+    assert set(data["parts"]) == {"render", "stages", "project", "stereo"}
 
 
 def test_render_cases_ratios_and_targets_are_consistent(bench):
@@ -95,6 +95,19 @@ def test_stages_and_geometry(bench):
         assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
 
 
+def test_stereo_against_sgbm(bench):
+    data, _ = bench
+    part = data["parts"]["stereo"]
+    cases = part["cases"]
+    assert set(cases) == {"curve", "sgbm"} and all(_cost_ok(case) for case in cases.values())
+    assert part["ratio"]["curve / sgbm"]["wall"] == pytest.approx(
+        cases["curve"]["wall"] / cases["sgbm"]["wall"], rel=2e-3, abs=2e-3
+    )
+    assert part["sgbm_num_disparities"] % 16 == 0 and part["labels"] <= part["sgbm_num_disparities"] < part["labels"] + 16
+    assert part["target"]["met"] == (part["target"]["measured"] <= part["target"]["target"])
+    assert part["curve_peak_traced_bytes"] > 0 and part["volume_uint16_bytes"] > 0
+
+
 def test_markdown_has_every_table(bench):
     data, text = bench
     assert text.startswith("# Benchmarks")
@@ -104,6 +117,7 @@ def test_markdown_has_every_table(bench):
         "## Rendering: expensive rays",
         "## Stages:",
         "## Geometry:",
+        "## Stereo:",
     ):
         assert heading in text
     assert data["machine"]["povray_version"] in text

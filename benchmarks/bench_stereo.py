@@ -1,0 +1,120 @@
+"""The curve matcher against OpenCV's StereoSGBM on the same pair with the same number of labels.
+
+    python -m benchmarks stereo [--quick]
+
+fig4a rendered at 800 x 300 (``--quick``: 320 x 120; no dense ground truth, it is not scored
+here) into a scratch folder; its depth range from its sparse matches
+(``stereo.labels.depth_range``, once). Then, side by side and alternated (3 rounds; 1 with
+``--quick``): ``stereo.matcher.match`` (both directions and the left-right check) and one
+``cv2.StereoSGBM`` ``compute`` on the same panoramas (8-bit luminance, camera 2 at camera 1's
+rows) with ``numDisparities`` the curve matcher's label count from camera 1, rounded up to 16.
+The ratio of the medians is the number to read. Memory: the curve matcher's peak of traced
+Python/NumPy allocations (``tracemalloc``) against the size of its ``(H, W, D)`` cost volume
+in ``uint16`` and in float32.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import tracemalloc
+from pathlib import Path
+
+from .timing import alternated, ratio
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
+#: The issue's target: the curve matcher at most this many times StereoSGBM's time.
+TARGET_RATIO = 10.0
+
+
+def _label_count(pair, depth_range) -> int:
+    """How many labels the curve matcher searches from camera 1 (``stereo.labels``, as the matcher computes them)."""
+    from stereo import labels
+    from stereo.tolerances import MATCHER
+
+    lo, hi = labels.camera_column_range(*pair.cameras, depth_range, MATCHER.range_step)
+    return len(labels.labels(lo, hi, MATCHER.label_step, labels.base_columns(lo, hi)))
+
+
+def _peak(fn):
+    tracemalloc.start()
+    try:
+        result = fn()
+        return result, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def run(executable: str | None = None, quick: bool = False) -> dict:
+    import render
+    import scenes
+    from stereo import baselines, labels, load_pair, matcher
+
+    width, height = (320, 120) if quick else (800, 300)
+    repeats = 1 if quick else 3
+    scratch = Path(tempfile.mkdtemp(prefix="bench-stereo-"))
+    try:
+        scenario = scenes.load_scenario(FIG4A, width=width, height=height)
+        folder = render.render_scenario(scenario, scratch, dense=False).folder
+        pair = load_pair(folder)
+        depth_range = labels.depth_range(pair)
+        count = _label_count(pair, depth_range)
+        first, second, _ = baselines.same_rows(pair)
+        low, _ = baselines.sgbm_labels(pair, depth_range)
+        sgbm_labels = 16 * math.ceil(count / 16)
+        cases = {
+            "curve": lambda: matcher.match(pair, depth_range=depth_range),
+            "sgbm": lambda: baselines.run_sgbm(first, second, low, sgbm_labels),
+        }
+        results = alternated(cases, repeats)
+        estimate, peak = _peak(lambda: matcher.match(pair, depth_range=depth_range))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    h, w = pair.shape
+    for case in results.values():
+        case.pop("last", None)
+    measured = ratio(results, "curve", "sgbm")
+    return {
+        "scene": "fig4a",
+        "width": w,
+        "height": h,
+        "depth_range_m": [round(z, 4) for z in depth_range],
+        "labels": count,
+        "sgbm_num_disparities": sgbm_labels,
+        "sgbm_min_disparity": low,
+        "cases": results,
+        "ratio": {"curve / sgbm": {"wall": measured, "cpu": ratio(results, "curve", "sgbm", "cpu")}},
+        "target": {"target": TARGET_RATIO, "measured": measured, "met": measured <= TARGET_RATIO},
+        "valid_fraction": round(float(estimate.valid.mean()), 4),
+        "curve_peak_traced_bytes": peak,
+        "volume_uint16_bytes": h * w * count * 2,
+        "volume_float32_bytes": h * w * count * 4,
+    }
+
+
+def markdown(result: dict) -> list[str]:
+    c = result["cases"]
+    mib = 2**20
+    return [
+        f"## Stereo: the curve matcher against StereoSGBM ({result['scene']}, {result['width']} x {result['height']})",
+        "",
+        f"Same pair, same number of labels ({result['labels']} from camera 1; SGBM "
+        f"numDisparities {result['sgbm_num_disparities']} from {result['sgbm_min_disparity']}), depth range "
+        f"{result['depth_range_m'][0]:.2f} .. {result['depth_range_m'][1]:.2f} m from sparse matches; medians of "
+        f"{len(c['curve']['runs'])} alternated runs.",
+        "",
+        "| case | wall | CPU |",
+        "|---|---|---|",
+        f"| curve matcher (`stereo.matcher.match`: both directions, left-right check) | {c['curve']['wall']:.2f} s | "
+        f"{c['curve']['cpu']:.2f} s |",
+        f"| OpenCV StereoSGBM (one `compute`, 8-bit) | {c['sgbm']['wall']:.3f} s | {c['sgbm']['cpu']:.3f} s |",
+        "",
+        f"Ratio curve / SGBM: {result['ratio']['curve / sgbm']['wall']:.1f}x wall "
+        f"({result['ratio']['curve / sgbm']['cpu']:.1f}x CPU); target at most {result['target']['target']:g}x: "
+        f"{'met' if result['target']['met'] else 'NOT met'}. Memory: the curve matcher's traced peak "
+        f"{result['curve_peak_traced_bytes'] / mib:.0f} MiB; one (H, W, D) volume is "
+        f"{result['volume_uint16_bytes'] / mib:.0f} MiB in uint16, {result['volume_float32_bytes'] / mib:.0f} MiB "
+        f"in float32. {100 * result['valid_fraction']:.1f} % of camera 1's pixels valid.",
+    ]
