@@ -103,7 +103,8 @@ def test_stereo_against_sgbm(bench):
     assert part["ratio"]["curve / sgbm"]["wall"] == pytest.approx(
         cases["curve"]["wall"] / cases["sgbm"]["wall"], rel=2e-3, abs=2e-3
     )
-    assert part["sgbm_num_disparities"] % 16 == 0 and part["labels"] <= part["sgbm_num_disparities"] < part["labels"] + 16
+    labels, sgbm = part["labels"], part["sgbm_num_disparities"]
+    assert sgbm % 16 == 0 and labels <= sgbm < labels + 16
     assert part["target"]["met"] == (part["target"]["measured"] <= part["target"]["target"])
     assert part["curve_peak_traced_bytes"] > 0 and part["volume_uint16_bytes"] > 0
 
