@@ -2,11 +2,15 @@
 
 Written by every ``generate`` run from the manifest's records: the distribution, counts per
 motion class, histograms of depth and of correspondence offsets, how the checks went, the
-failed pairs with their failing checks, and how to load the dataset.
+failed pairs with their failing checks, and how to load the dataset. When ``DIR/stereo.json``
+exists (``python -m stereo evaluate DIR --out DIR``, docs/stereo.md), the card also gives the
+built-in stereo matchers' scores per motion class (:func:`stereo_lines`); the stereo
+evaluation refreshes that section itself (:func:`update_stereo`).
 """
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from pathlib import Path
 
@@ -15,6 +19,9 @@ import numpy as np
 from .distribution import CLASSES, TABLE1_ROWS, VERSION, Config, pair_name
 
 CARD_DIR = "card"
+#: The stereo evaluation's file beside the card, its format, and the card section it gives.
+STEREO_JSON, STEREO_FORMAT = "stereo.json", "pushbroom-stereo-evaluation"
+STEREO_HEADING = "## Stereo matchers per motion class"
 _WHITE, _INK, _GRID, _BAR = (255, 255, 255), (40, 40, 40), (215, 215, 215), (180, 110, 40)
 
 
@@ -210,6 +217,7 @@ def write(out: str | Path, seed: int, config: Config, records: list[dict], error
     if errors:
         lines += ["", "Pairs that could not be made in the last run (a rerun retries them):", ""]
         lines += [f"- `{pair_name(index)}`: {why}" for index, why in sorted(errors.items())]
+    lines += stereo_lines(out)
     lines += [
         "",
         "## Loading",
@@ -228,3 +236,72 @@ def write(out: str | Path, seed: int, config: Config, records: list[dict], error
         "",
     ]
     return tempfiles.write_text(out / "README.md", "\n".join(lines))
+
+
+def _pct(value) -> str:
+    return "-" if value is None else f"{value:.1f} %"
+
+
+def stereo_lines(out: str | Path) -> list[str]:
+    """The card's stereo section from ``out/stereo.json`` (blank line first); none without that file.
+
+    The built-in matchers only (a user's ``module:function`` is left out), per motion class:
+    pairs, completeness, bad-1 (% of the matched visible pixels off by more than 1 px), the
+    median end-point error and depth error (medians of the pairs'). A file that is not a stereo
+    evaluation of this dataset (per motion class) gives one line saying so.
+    """
+    path = Path(out) / STEREO_JSON
+    if not path.is_file():
+        return []
+    lines = ["", STEREO_HEADING, ""]
+    try:
+        result = json.loads(path.read_text(encoding="utf-8"))
+        if result.get("format") != STEREO_FORMAT or result.get("grouping") != "motion class":
+            raise ValueError("not a stereo evaluation of a dataset")
+        classes = result["classes"]
+        names = [n for n in result["matchers"] if ":" not in n]
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        return lines + [f"`{STEREO_JSON}` is here but cannot be used ({error}); see docs/stereo.md."]
+    lines += [
+        f"From `{STEREO_JSON}` ({result.get('machine', {}).get('date_utc', '?')} UTC; "
+        "`python -m stereo evaluate DIR --out DIR`): scores on the pixels of camera 1 that the dense ground "
+        "truth says camera 2 sees. bad-1: % of the matched pixels more than 1 px from the truth; "
+        "completeness: % of the visible pixels matched; medians are of the pairs' medians (stereo.md has "
+        "every pair).",
+        "",
+        "| motion class | matcher | pairs | completeness | bad-1 | median EPE | median depth error |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for klass, per in classes.items():
+        for name in names:
+            g = per.get(name, {})
+            if not g.get("pairs"):
+                lines.append(f"| `{klass}` | `{name}` | 0 | - | - | - | - |")
+                continue
+            epe = g.get("epe_median_px_median_of_pairs")
+            lines.append(
+                f"| `{klass}` | `{name}` | {g['pairs']} | {_pct(g.get('completeness_pct'))} | "
+                f"{_pct(g.get('bad_1_pct'))} | {'-' if epe is None else f'{epe:.2f} px'} | "
+                f"{_pct(g.get('depth_median_rel_pct_median_of_pairs'))} |"
+            )
+    return lines
+
+
+def update_stereo(out: str | Path) -> Path | None:
+    """Rewrite the stereo section of ``out/README.md`` from ``out/stereo.json`` (the rest kept); None without a card.
+
+    The section goes before "## Loading" (where :func:`write` puts it), replacing an earlier one.
+    """
+    import render.tempfiles as tempfiles
+
+    card = Path(out) / "README.md"
+    if not card.is_file():
+        return None
+    text = card.read_text(encoding="utf-8").split("\n")
+    if STEREO_HEADING in text:  # drop the old section: from its heading to the next heading
+        start = text.index(STEREO_HEADING)
+        end = next((n for n in range(start + 1, len(text)) if text[n].startswith("## ")), len(text))
+        text = text[: start - 1] + text[end - 1 :] if start > 0 and text[start - 1] == "" else text[:start] + text[end:]
+    at = text.index("## Loading") - 1 if "## Loading" in text else len(text)
+    section = stereo_lines(out)
+    return tempfiles.write_text(card, "\n".join(text[:at] + section + text[at:]))

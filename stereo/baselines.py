@@ -162,14 +162,34 @@ def disparity_settings(d_lo: float, d_hi: float) -> tuple[int, int]:
 
 
 def sgbm_labels(pair: StereoPair, depth_range=None) -> tuple[int, int]:
-    """``(minDisparity, numDisparities)`` of :func:`sgbm_rectified` on ``pair`` (``d = u1 - u2``)."""
+    """``(minDisparity, numDisparities)`` of :func:`sgbm_rectified` on ``pair`` (``d = u1 - u2``).
+
+    Disparities beyond what a panorama of ``W`` columns can hold (OpenCV needs
+    ``W - (minDisparity + numDisparities) > block / 2``: a turning camera's offsets span the
+    whole panorama) are left out of the range.
+    """
     lo, hi = offset_range(pair, depth_range)
-    return disparity_settings(-hi, -lo)
+    width = pair.shape[1]
+    limit = width - SGBM_BLOCK // 2 - 1
+    low, count = disparity_settings(max(-hi, -limit), min(-lo, limit - 16))
+    while low + count > limit and count > 16:
+        count -= 16
+    return low, count
 
 
 def run_sgbm(left: np.ndarray, right: np.ndarray, min_disparity: int, num_disparities: int) -> np.ndarray:
-    """``(H, W)`` float64 disparity ``d = x_left - x_right`` of OpenCV's StereoSGBM; NaN where it finds none."""
-    raw = _sgbm(min_disparity, num_disparities).compute(left, right)
+    """``(H, W)`` float64 disparity ``d = x_left - x_right`` of OpenCV's StereoSGBM; NaN where it finds none.
+
+    :class:`StereoError` when OpenCV refuses the images or the range (its message on one line).
+    """
+    try:
+        raw = _sgbm(min_disparity, num_disparities).compute(left, right)
+    except cv2.error as error:
+        message = " ".join(str(error).split())
+        raise StereoError(
+            f"StereoSGBM: minDisparity {min_disparity}, numDisparities {num_disparities} on "
+            f"{left.shape[1]} x {left.shape[0]}: {message}"
+        ) from None
     disparity = raw.astype(np.float64) / 16.0
     disparity[raw < 16 * min_disparity] = np.nan
     return disparity

@@ -7,7 +7,9 @@ generate``; its passed pairs, grouped by the manifest's motion class), a **pair 
 ``render.outputs`` finds it; grouped per scenario). Nothing is rendered here.
 
 :func:`evaluate` writes ``out/stereo.json``, ``out/stereo.md`` and
-``out/figures/<pair>-stereo.png`` (:mod:`stereo.report`), atomically.
+``out/figures/<pair>-stereo.png`` (:mod:`stereo.report`), atomically. Evaluating a dataset
+into its own folder (``--out`` the dataset folder) puts ``stereo.json`` beside the dataset
+card, whose stereo section (scores per motion class) it then refreshes (``dataset.card``).
 """
 
 from __future__ import annotations
@@ -259,6 +261,11 @@ def evaluate(
     files.write_text(out / "stereo.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
     files.write_text(out / "stereo.md", report.markdown(result))
     logger.info(f"wrote {out / 'stereo.json'} and {out / 'stereo.md'} ({len(entries)} pairs, {len(names)} matchers)")
+    if any(_is_dataset(Path(i)) and Path(i).resolve() == out.resolve() for i in inputs):
+        from dataset import card
+
+        if card.update_stereo(out):
+            logger.info(f"{out / 'README.md'}: the dataset card's stereo section is updated")
     return result
 
 
