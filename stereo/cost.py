@@ -1,6 +1,6 @@
 r"""The matching cost: windowed ZNCC between camera 1 and image 2 resampled along the curves.
 
-For label ``d`` every camera-1 pixel's curve point ``(u1 + d, v2)`` is sampled from image 2
+For label ``d`` every camera-1 pixel's curve point ``(base(u1) + d, v2)`` is sampled from image 2
 (:func:`stereo.resample.warp`), which gives an image ``J_d`` aligned with camera 1; the cost of
 ``(v1, u1, d)`` is the zero-mean normalised cross-correlation of the ``w x w`` windows of
 ``I_1`` and ``J_d`` around ``(u1, v1)`` (box filters, ``cv2.boxFilter``),
@@ -35,7 +35,12 @@ def window_std(gray: np.ndarray, window: int) -> np.ndarray:
 
 
 def cost_volume(
-    gray1: np.ndarray, gray2: np.ndarray, curves: Curves, labels: np.ndarray, options: MatcherOptions = MATCHER
+    gray1: np.ndarray,
+    gray2: np.ndarray,
+    curves: Curves,
+    labels: np.ndarray,
+    options: MatcherOptions = MATCHER,
+    base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ZNCC cost of every camera-1 pixel at every label.
 
@@ -44,7 +49,8 @@ def cost_volume(
     gray1 : (H1, W) float32     camera 1's luminance
     gray2 : (H2, W2) float32    camera 2's luminance
     curves : Curves             camera 1's curves in camera 2 (with the depth range)
-    labels : (D,) float64       column offsets ``d``, pixels
+    labels : (D,) float64       column offsets ``d``, pixels (``u2 = base(u1) + d``)
+    base : (W,) float64 or None  the base column of each camera-1 column (None: ``u1``)
 
     Returns
     -------
@@ -61,7 +67,7 @@ def cost_volume(
     cost = np.empty((len(labels), height, width), dtype=np.uint16)
     scale = float(options.cost_scale)
     for index, d in enumerate(labels):
-        points = curves.at(d)
+        points = curves.at(d, base)
         warped = warp(gray2, points.u2, points.v2)
         mean2 = _box(warped, window)
         var2 = np.maximum(_box(warped * warped, window) - mean2 * mean2, 0.0)

@@ -35,8 +35,9 @@ def _gray8(gray_linear: np.ndarray) -> np.ndarray:
 def sparse_matches(pair: StereoPair, options: MatcherOptions = MATCHER) -> np.ndarray:
     """ORB and SIFT matches of the pair on their epipolar curves: ``(N, 4)`` float64 ``u1, v1, u2, v2`` px.
 
-    ORB: mutual best Hamming matches (``crossCheck``); SIFT: Lowe's ratio test. Both kept where ``|v2 - curve(u1, v1; u2)|`` is at
-    most ``options.sparse_curve_px`` and the curve point is real (not fake structure).
+    ORB: mutual best Hamming matches (``crossCheck``); SIFT: Lowe's ratio test. Both kept where
+    ``|v2 - curve(u1, v1; u2)|`` is at most ``options.sparse_curve_px`` and the curve point is
+    real (not fake structure).
     """
     images = [_gray8(pair.gray(k)) for k in (0, 1)]
     p1, p2 = [np.zeros((0, 2))], [np.zeros((0, 2))]
@@ -136,16 +137,41 @@ def column_range(
     return camera_column_range(*pair.cameras, depth_range, options.range_step)
 
 
-def labels(lo: np.ndarray, hi: np.ndarray, step: float = 1.0) -> np.ndarray:
-    """The labels ``d`` (pixels, ``u2 = u1 + d``) covering every pixel's ``[lo, hi]``: ``(D,)`` float64.
+def base_columns(lo: np.ndarray, hi: np.ndarray, degree: int = 3) -> np.ndarray:
+    """A smooth base column ``b(u1)`` of camera 2 per camera-1 column: ``(W,)`` float64, pixels.
 
-    ``lo``, ``hi`` are ``(H, W)`` (:func:`column_range`); the labels run over multiples of
-    ``step`` from the lowest ``lo - u1`` to the highest ``hi - u1``.
+    The per-column median of the candidate ranges' middles ``(lo + hi) / 2``, fitted by a
+    polynomial of ``degree`` in ``u1``. Labels are offsets from it (``u2 = b(u1) + d``), so that
+    image 2 resampled at one label is stretched along ``u`` as the pair's motion stretches it
+    (a camera 2 that turns faster sees a column of camera 1 over fewer columns), and the label
+    count is the widest column's range, not the whole image's.
     """
-    columns = np.arange(lo.shape[1], dtype=np.float64)[None, :]
+    width = lo.shape[1]
     if not np.isfinite(lo).any():
         raise StereoError("labels: no pixel of camera 1 has a candidate in camera 2 for this depth range")
-    d_lo = np.nanmin(lo - columns)
-    d_hi = np.nanmax(hi - columns)
+    known_columns = np.isfinite(lo).any(axis=0)
+    middle = np.full(width, np.nan)
+    middle[known_columns] = np.nanmedian(0.5 * (lo[:, known_columns] + hi[:, known_columns]), axis=0)
+    columns = np.arange(width, dtype=np.float64)
+    known = np.isfinite(middle)
+    if known.sum() <= degree:
+        return columns + float(np.nanmedian(middle - columns))
+    scaled = 2.0 * columns / max(width - 1, 1) - 1.0
+    coefficients = np.polynomial.polynomial.polyfit(scaled[known], middle[known], degree)
+    return np.polynomial.polynomial.polyval(scaled, coefficients)
+
+
+def labels(lo: np.ndarray, hi: np.ndarray, step: float = 1.0, base: np.ndarray | None = None) -> np.ndarray:
+    """The labels ``d`` (pixels, ``u2 = base(u1) + d``) covering every pixel's ``[lo, hi]``: ``(D,)`` float64.
+
+    ``lo``, ``hi`` are ``(H, W)`` (:func:`column_range`); ``base`` ``(W,)`` (default ``u1``, so
+    ``u2 = u1 + d``); the labels run over multiples of ``step`` from the lowest ``lo - base`` to
+    the highest ``hi - base``.
+    """
+    base = np.arange(lo.shape[1], dtype=np.float64) if base is None else np.asarray(base, dtype=np.float64)
+    if not np.isfinite(lo).any():
+        raise StereoError("labels: no pixel of camera 1 has a candidate in camera 2 for this depth range")
+    d_lo = np.nanmin(lo - base[None, :])
+    d_hi = np.nanmax(hi - base[None, :])
     first, last = np.floor(d_lo / step), np.ceil(d_hi / step)
     return np.arange(first, last + 1) * step

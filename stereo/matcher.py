@@ -66,11 +66,27 @@ def match_one_way(
     seconds = {}
     start = time.perf_counter()
     lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step)
-    labels = label_range.labels(lo, hi, options.label_step)
+    height, width = gray_a.shape
+    if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
+        logger.warning(
+            f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
+        )
+        nothing = np.full((height, width), np.nan)
+        return OneWay(
+            nothing,
+            nothing,
+            np.zeros((height, width), bool),
+            np.zeros((height, width), np.float32),
+            np.zeros((height, width), bool),
+            np.zeros(0),
+            {},
+        )
+    base = label_range.base_columns(lo, hi)
+    labels = label_range.labels(lo, hi, options.label_step, base)
     seconds["labels"] = time.perf_counter() - start
     start = time.perf_counter()
     curves = Curves(cam_a, cam_b, depth_range)
-    cost, flat = cost_volume(gray_a, gray_b, curves, labels, options)
+    cost, flat = cost_volume(gray_a, gray_b, curves, labels, options, base)
     seconds["cost"] = time.perf_counter() - start
     start = time.perf_counter()
     total = aggregate(cost, options.p1, options.p2, options.paths)
@@ -83,9 +99,8 @@ def match_one_way(
     found = np.isfinite(label)
     step = options.label_step
     d = labels[0] + np.where(found, label, 0.0) * step
-    height, width = gray_a.shape
     rows, columns = np.mgrid[0:height, 0:width].astype(np.float64)
-    u = np.where(found, columns + d, np.nan)
+    u = np.where(found, base[None, :] + d, np.nan)
     v = np.full(u.shape, np.nan)
     if found.any():
         v_curve, fake = curve_at(cam_a, cam_b, columns[found], rows[found], u[found])

@@ -36,7 +36,7 @@ class CurvePoints:
 
     Attributes
     ----------
-    u2 : (W,) float64       candidate column of each camera-1 column (``u1 + d``), pixels
+    u2 : (W,) float64       candidate column of each camera-1 column (``base(u1) + d``), pixels
     v2 : (H1, W) float64    Eq. 14, pixels; NaN where parallel
     depth1, depth2 : (H1, W) float64   ``z_k`` of the curve point in camera 1 / camera 2, metres
     candidate : (H1, W) bool   real, on the detector, in time, in the depth range
@@ -72,9 +72,12 @@ class Curves:
     def shape(self) -> tuple[int, int]:
         return self.cam1.height, self.cam1.width
 
-    def at(self, d: float) -> CurvePoints:
-        """The curve point of every camera-1 pixel at column ``u2 = u1 + d`` of camera 2."""
-        u2 = self.columns + float(d)
+    def at(self, d: float, base: np.ndarray | None = None) -> CurvePoints:
+        """The curve point of every camera-1 pixel at column ``u2 = base(u1) + d`` of camera 2.
+
+        ``base`` ``(W,)`` pixels, default ``u1`` (:func:`stereo.labels.base_columns`).
+        """
+        u2 = (self.columns if base is None else np.asarray(base, dtype=np.float64)) + float(d)
         rotation2, t2 = self.cam2.frames(u2)
         i2, j2, k2 = rotation2[:, 0, :], rotation2[:, 1, :], rotation2[:, 2, :]
         offset = self.t1 - t2  # (W, 3)

@@ -100,7 +100,8 @@ def winner(total: np.ndarray, invalid: np.ndarray | None = None) -> tuple[np.nda
     -------
     label : (H, W) float64   the refined label index (NaN where no label is a candidate)
     confidence : (H, W) float32 in [0, 1]   ``1 - S_best / S_second``, the second best taken
-        outside the best label's two neighbours (1 where there is no second)
+        outside the best label's two neighbours (1 where there is no second, 0 where no label
+        is a candidate)
     best : (H, W) int64      the integer winner
     """
     values = total.astype(np.float32)
@@ -112,8 +113,8 @@ def winner(total: np.ndarray, invalid: np.ndarray | None = None) -> tuple[np.nda
     lower = np.take_along_axis(values, np.maximum(best - 1, 0)[..., None], axis=-1)[..., 0]
     upper = np.take_along_axis(values, np.minimum(best + 1, depth - 1)[..., None], axis=-1)[..., 0]
     inside = (best > 0) & (best < depth - 1) & np.isfinite(lower) & np.isfinite(upper)
-    curvature = lower - 2 * s_best + upper
     with np.errstate(divide="ignore", invalid="ignore"):
+        curvature = lower - 2 * s_best + upper
         offset = np.where(inside & (curvature > 0), 0.5 * (lower - upper) / curvature, 0.0)
     offset = np.clip(np.nan_to_num(offset), -0.5, 0.5)
     label = np.where(np.isfinite(s_best), best + offset, np.nan)
@@ -123,5 +124,6 @@ def winner(total: np.ndarray, invalid: np.ndarray | None = None) -> tuple[np.nda
     s_second = values.min(axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         confidence = np.where(np.isfinite(s_second) & (s_second > 0), 1.0 - s_best / s_second, 1.0)
+    confidence = np.where(np.isfinite(s_best), confidence, 0.0)
     confidence = np.clip(np.nan_to_num(confidence, nan=0.0), 0.0, 1.0).astype(np.float32)
     return label, confidence, best

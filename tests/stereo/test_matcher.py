@@ -1,0 +1,86 @@
+"""The curve matcher on an analytic pair: a textured plane through two 6 DOF pushbroom cameras."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo import Estimate, StereoError, structure
+from stereo.matcher import match
+from stereo.resample import Curves
+from stereo.tolerances import MATCHER, MatcherOptions
+
+from . import synthetic_plane
+
+
+@pytest.fixture(scope="module")
+def plane():
+    return synthetic_plane.pair()
+
+
+@pytest.fixture(scope="module")
+def plane_estimate(plane):
+    return match(plane[0], depth_range=synthetic_plane.DEPTH_RANGE)
+
+
+def test_curves_are_pushbroom_epipolar_curves():
+    from pushbroom import epipolar_curve
+
+    cam1, cam2 = synthetic_plane.cameras()
+    curves = Curves(cam1, cam2)
+    rows = np.arange(cam1.height, dtype=np.float64)
+    for column, d in ((3, -7.0), (120, 2.5), (199, -30.0)):
+        points = curves.at(d)
+        exact = epipolar_curve(cam1, cam2, np.full(len(rows), float(column)), rows, [column + d])
+        assert np.allclose(points.v2[:, column], exact.v2[:, 0], atol=1e-9, rtol=0)
+        assert np.allclose(points.depth1[:, column], exact.depth1[:, 0], atol=1e-12)
+        assert np.array_equal(points.candidate[:, column], exact.drawable[:, 0] & cam2.in_time(column + d))
+
+
+def test_textured_plane_depth_within_0_2_percent(plane, plane_estimate):
+    stereo_pair, depth, u2, v2 = plane
+    estimate = plane_estimate
+    assert isinstance(estimate, Estimate) and estimate.shape == depth.shape
+    valid = estimate.valid
+    assert valid.mean() > 0.7  # the rest: image borders (the window) and the left-right check
+    z_k, points = structure(stereo_pair, estimate)
+    error = np.abs(z_k[valid] / depth[valid] - 1)
+    assert np.median(error) < 0.002
+    assert np.percentile(error, 90) < 0.005
+    end_point = np.hypot(estimate.u2 - u2, estimate.v2 - v2)[valid]
+    assert np.median(end_point) < 0.25 and np.mean(end_point > 1) < 0.01
+    assert estimate.confidence is not None and np.all(estimate.confidence[~valid] == 0)
+    assert np.all(np.isnan(estimate.u2[~valid]))
+
+
+def test_a_camera_2_wrong_by_1e_3_rad_in_theta_moves_the_matches_off_the_curve(plane, plane_estimate):
+    # theta turns camera 2 about its own x axis: its view planes (and so u2 and Eq. 11's depth)
+    # stay, but every curve moves by about f * 1e-3 = 0.08 px in v: the matches follow the wrong curve.
+    _, _, _, v2 = plane
+    wrong = match(synthetic_plane.pair(theta_error=1e-3)[0], depth_range=synthetic_plane.DEPTH_RANGE)
+    both = plane_estimate.valid & wrong.valid
+    right_bias = np.median((plane_estimate.v2 - v2)[both])
+    wrong_bias = np.median((wrong.v2 - v2)[both])
+    assert abs(wrong_bias - right_bias) > 0.05
+
+
+def test_nothing_is_guessed_where_the_depth_range_has_no_candidate(plane):
+    stereo_pair, depth, _, _ = plane
+    estimate = match(stereo_pair, depth_range=(20.0, 40.0))  # the plane is at ~5 m: no candidate
+    assert not estimate.valid.any() and np.isnan(estimate.u2).all()
+    near = match(stereo_pair, depth_range=(3.0, 4.9))  # only the plane's far part (> 4.9 m) is out of range
+    z_k, _ = structure(stereo_pair, near)
+    assert np.all(z_k[near.valid] <= 4.9 * 1.001)
+    assert np.mean(near.valid[depth > 4.95]) < 0.05
+    with pytest.raises(StereoError, match="depth_range"):
+        match(stereo_pair, depth_range=(5.0, 1.0))
+
+
+def test_options_are_checked():
+    assert MATCHER.window % 2 == 1
+    with pytest.raises(ValueError, match="window"):
+        MatcherOptions(window=4)
+    with pytest.raises(ValueError, match="paths"):
+        MATCHER.with_(paths=5)
+    with pytest.raises(ValueError, match="uint16"):
+        MATCHER.with_(invalid_cost=9000)

@@ -1,0 +1,80 @@
+"""stereo.sgm against a brute-force evaluation of the SGM recursion on tiny volumes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo.sgm import DIRECTIONS, aggregate, path_cost, winner
+
+
+def brute_force_path(cost: np.ndarray, direction, p1: int, p2: int) -> np.ndarray:
+    """``L_r`` pixel by pixel, in plain Python, straight from the recursion (Hirschmueller 2008, Eq. 13)."""
+    dv, du = direction
+    height, width, depth = cost.shape
+    out = np.zeros(cost.shape, dtype=np.int64)
+    rows = range(height) if dv >= 0 else range(height - 1, -1, -1)
+    columns = range(width) if du >= 0 else range(width - 1, -1, -1)
+    order = [(v, u) for u in columns for v in rows] if du != 0 else [(v, u) for v in rows for u in columns]
+    for v, u in order:
+        pv, pu = v - dv, u - du
+        if not (0 <= pv < height and 0 <= pu < width):
+            out[v, u] = cost[v, u]
+            continue
+        previous = out[pv, pu]
+        low = previous.min()
+        for d in range(depth):
+            options = [previous[d], low + p2]
+            if d > 0:
+                options.append(previous[d - 1] + p1)
+            if d < depth - 1:
+                options.append(previous[d + 1] + p1)
+            out[v, u, d] = cost[v, u, d] + min(options) - low
+    return out
+
+
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_each_path_equals_the_brute_force_recursion(direction):
+    rng = np.random.default_rng(DIRECTIONS.index(direction))
+    cost = rng.integers(0, 300, size=(5, 7, 6)).astype(np.uint16)
+    expected = brute_force_path(cost, direction, 7, 40)
+    assert np.array_equal(path_cost(cost, direction, 7, 40).astype(np.int64), expected)
+
+
+def test_aggregate_is_the_sum_of_the_paths():
+    rng = np.random.default_rng(1)
+    cost = rng.integers(0, 512, size=(4, 6, 9)).astype(np.uint16)
+    for paths in (4, 8):
+        expected = sum(brute_force_path(cost, r, 10, 100) for r in DIRECTIONS[:paths])
+        total = aggregate(cost, 10, 100, paths)
+        assert total.dtype == np.uint16 and np.array_equal(total.astype(np.int64), expected)
+    with pytest.raises(ValueError, match="uint16"):
+        aggregate(cost.astype(np.float32), 10, 100)
+
+
+def test_smoothing_fills_a_textureless_gap_from_its_neighbours():
+    # Every pixel prefers label 3 except a band with no information (flat cost): SGM gives it 3.
+    cost = np.full((6, 12, 8), 100, dtype=np.uint16)
+    cost[..., 3] = 20
+    cost[:, 4:8] = 60
+    total = aggregate(cost, 5, 50, 8)
+    assert np.all(np.argmin(total, axis=-1) == 3)
+    # without aggregation the band is a tie (argmin 0)
+    assert np.all(np.argmin(cost[:, 4:8], axis=-1) == 0)
+
+
+def test_winner_refines_a_parabola_and_skips_invalid_labels():
+    depth = 11
+    true = np.array([[2.3, 5.5, 7.8]])  # (1, 3) sub-label minima
+    labels = np.arange(depth)
+    total = (10 * (labels[None, None, :] - true[..., None]) ** 2 + 5).astype(np.float32)
+    label, confidence, best = winner(total)
+    assert np.allclose(label, true, atol=1e-6)
+    assert np.all((confidence > 0) & (confidence <= 1))
+    invalid = np.zeros(total.shape, bool)
+    invalid[0, 0, 1:4] = True  # the true minimum of the first pixel is not a candidate
+    label, _, best = winner(total, invalid)
+    assert best[0, 0] not in (1, 2, 3) and abs(label[0, 0] - 2.3) > 1
+    invalid[0, 1, :] = True  # no candidate at all
+    label, confidence, _ = winner(total, invalid)
+    assert np.isnan(label[0, 1]) and confidence[0, 1] == 0.0
