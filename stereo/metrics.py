@@ -110,7 +110,9 @@ def score(truth: PairTruth, u2, v2, valid, z_k) -> dict:
 
     Returns ``{"visible": {...}, "textured": {...}, "textureless": {...}, "occluded": {...},
     "outside": {...}}``; the first three are :func:`group_scores`, the last two count the
-    pixels of that status and how many the estimate calls valid.
+    pixels of that status and how many the estimate calls valid. With the truth's surfaces,
+    also ``"surfaces"``: per group of scene objects (floor, walls, props, ...) the visible
+    pixels, completeness, bad-1 and median EPE.
     """
     valid = np.asarray(valid, dtype=bool)
     shape = truth.shape
@@ -125,6 +127,15 @@ def score(truth: PairTruth, u2, v2, valid, z_k) -> dict:
         "textured": group_scores(visible & ~truth.textureless, valid, epe, depth_error),
         "textureless": group_scores(visible & truth.textureless, valid, epe, depth_error),
     }
+    if truth.surface is not None:
+        result["surfaces"] = {}
+        for index, name in enumerate(truth.surfaces):
+            mask = visible & (truth.surface == index)
+            if mask.any():
+                g = group_scores(mask, valid, epe, depth_error)
+                result["surfaces"][name] = {
+                    k: g[k] for k in ("n_visible", "completeness_pct", "bad_1_pct", "epe_median_px")
+                }
     for name, codes in (("occluded", (OCCLUDED,)), ("outside", (OUTSIDE, BEHIND))):
         mask = np.isin(truth.status, codes)
         n, wrong = int(mask.sum()), int((mask & valid).sum())

@@ -127,6 +127,25 @@ def _separator(header: str) -> str:
     return "|" + "|".join("---" if n == 0 else "---:" for n in range(header.count("|") - 1)) + "|"
 
 
+def _surface_table(pair: dict) -> list[str]:
+    """Per group of scene objects, each matcher's bad-1 / completeness (where the errors are)."""
+    scored = {n: r["scores"]["surfaces"] for n, r in pair["matchers"].items() if "surfaces" in r.get("scores", {})}
+    if not scored:
+        return []
+    first = next(iter(scored.values()))
+    surfaces = sorted({s for per in scored.values() for s in per}, key=lambda s: -first.get(s, {}).get("n_visible", 0))
+    header = "| matcher | " + " | ".join(f"`{s}`" for s in surfaces) + " |"
+    counts = "| visible pixels | " + " | ".join(str(first.get(s, {}).get("n_visible", "-")) for s in surfaces) + " |"
+    lines = ["", "bad-1 / completeness per surface (objects grouped by name):", "", header, _separator(header), counts]
+    for name, per in scored.items():
+        cells = [
+            f"{_f(per[s]['bad_1_pct'], 1)} / {_f(per[s]['completeness_pct'], 0)} %" if s in per else "-"
+            for s in surfaces
+        ]
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown(result: dict) -> str:
     """``stereo.md`` of an evaluation result (``stereo.json``'s content)."""
     m = result["machine"]
@@ -176,6 +195,7 @@ def markdown(result: dict) -> str:
             _separator(_COLUMNS),
         ]
         lines += [_row(n, r) for n, r in pair["matchers"].items()]
+        lines += _surface_table(pair)
         targets = pair.get("targets")
         if targets:
             parts = [

@@ -14,6 +14,7 @@ find, whatever matcher runs there.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,9 @@ class PairTruth:
     textureless : bool      camera 1's image has no texture along ``u`` here (:func:`textureless_mask`)
     all_u, all_v : (H1, W, K) float64   every *visible* observation of the point in camera 2
                             (a turning camera can see a point twice); NaN padding
+    surface : (H1, W) int16 index into ``surfaces`` of the object the pixel sees (-1: none)
+    surfaces : tuple of str the scene's objects grouped by name without a trailing number
+                            (``Room_floor``, ``Room_prop``, ``Feature``, ...; docs/scenes.md)
     """
 
     u2: np.ndarray
@@ -64,6 +68,8 @@ class PairTruth:
     textureless: np.ndarray
     all_u: np.ndarray
     all_v: np.ndarray
+    surface: np.ndarray | None = None
+    surfaces: tuple = ()
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -144,6 +150,7 @@ def load_truth(pair: StereoPair) -> PairTruth:
         if array.shape != pair.shape:
             raise StereoError(f"{path}: {name}: expected camera 1's shape {pair.shape}, got {array.shape}")
     visible_all = corr.all_status == VISIBLE
+    surface, surfaces = surface_groups(depth.object_id, depth.object_ids, depth.object_names)
     return PairTruth(
         u2=np.asarray(corr.u, dtype=np.float64),
         v2=np.asarray(corr.v, dtype=np.float64),
@@ -152,7 +159,20 @@ def load_truth(pair: StereoPair) -> PairTruth:
         textureless=textureless_mask(pair.images[0]),
         all_u=np.where(visible_all, corr.all_u, np.nan),
         all_v=np.where(visible_all, corr.all_v, np.nan),
+        surface=surface,
+        surfaces=surfaces,
     )
+
+
+def surface_groups(object_id: np.ndarray, ids: np.ndarray, names: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """``(surface (H, W) int16, surfaces)``: each pixel's object grouped by its name without a trailing ``_<n>``."""
+    group_of = {int(i): re.sub(r"_\d+$", "", str(n)) for i, n in zip(ids.tolist(), names.tolist(), strict=True)}
+    surfaces = tuple(sorted(set(group_of.values())))
+    lookup = {i: surfaces.index(g) for i, g in group_of.items()}
+    surface = np.full(object_id.shape, -1, np.int16)
+    for i, index in lookup.items():
+        surface[object_id == i] = index
+    return surface, surfaces
 
 
 def as_matcher(truth: PairTruth):

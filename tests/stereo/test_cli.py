@@ -66,7 +66,7 @@ def test_evaluate_end_to_end_writes_the_reports_and_the_figure(ci_evaluation):
     assert pair["depth_range_source"].startswith("sparse matches")
     for name in MATCHERS:
         scores = pair["matchers"][name]["scores"]
-        assert set(scores) == {"visible", "textured", "textureless", "occluded", "outside"}
+        assert set(scores) == {"visible", "textured", "textureless", "occluded", "outside", "surfaces"}
         assert scores["visible"]["n_visible"] == pair["visible"] > 0
         assert pair["matchers"][name]["seconds"] > 0
     assert set(result["classes"]) == {"fig4a"} and set(result["overall"]) == set(MATCHERS)
