@@ -102,7 +102,10 @@ def evaluate_pair(
 ) -> dict:
     """Run and score every matcher (``[(name, callable)]``) on ``pair``; returns its ``stereo.json`` entry.
 
-    The ground truth is read first, so a pair without it fails before any matcher runs. A
+    The ground truth is read first, so a pair without it fails before any matcher runs. The
+    built-ins share one depth range: ``depth_range``, else the curve matcher's default from
+    the pair's sparse matches (:func:`stereo.baselines.default_depth_range`), computed once; a
+    user's matcher is given ``depth_range`` only. A
     built-in that cannot work on this pair (no depth range from its sparse matches, say) is
     recorded as ``{"error": message}`` and the others go on; a user's matcher that fails
     stops the run (:class:`StereoError` naming it).
@@ -118,14 +121,23 @@ def evaluate_pair(
         "textureless": int((truth.visible & truth.textureless).sum()),
         "matchers": {},
     }
+    default = None
     if depth_range is not None:
         entry["depth_range"], entry["depth_range_source"] = [float(z) for z in depth_range], "given"
+    elif any(name in registry.MATCHERS for name, _ in matchers):
+        try:  # once per pair, for every built-in: the curve matcher's default (sparse matches, never the truth)
+            default = default_depth_range(pair)
+            entry["depth_range"] = [float(z) for z in default]
+            entry["depth_range_source"] = "sparse matches (stereo.labels.depth_range)"
+        except StereoError as error:
+            entry["depth_range_error"] = str(error)
     maps = {}
     for name, function in matchers:
         logger.info(f"{pair.name}: running matcher {name}")
         start, cpu = time.perf_counter(), time.process_time()
+        given = depth_range if depth_range is not None or name not in registry.MATCHERS else default
         try:
-            estimate = registry.run(name, function, pair, depth_range)
+            estimate = registry.run(name, function, pair, given)
         except StereoError as error:
             if name not in registry.MATCHERS:
                 raise  # a user's matcher that answers wrongly is bad input: reported, the run stops
@@ -141,12 +153,6 @@ def evaluate_pair(
             f"{pair.name}: {name}: bad-1 {v['bad_1_pct']} % of matched, completeness {v['completeness_pct']} %, "
             f"median EPE {v['epe_median_px']} px, median depth error {v['depth_median_rel_pct']} % ({seconds:.1f} s)"
         )
-    if depth_range is None:
-        try:
-            entry["depth_range"] = [float(z) for z in default_depth_range(pair)]
-            entry["depth_range_source"] = "sparse matches (stereo.labels.depth_range)"
-        except (StereoError, ImportError):
-            pass
     entry["targets"] = report.check_targets(entry["matchers"])
     if figure is not None:
         entry["figure"] = str(figure)
@@ -230,12 +236,15 @@ def evaluate(
             raise StereoError(f"--depth-range: expected 0 < z_min < z_max (metres), got {z_min} {z_max}")
         depth_range = (z_min, z_max)
     found, grouping = sources(inputs, out, width=width, height=height)
-    pairs = [(load_pair(source.folder), source.group) for source in found]
-    for pair, _ in pairs:  # every pair's truth is there before anything runs
-        require_truth(pair)
+    for source in found:  # every pair and its truth are there before anything runs (read one at a time below)
+        for name in ("cam1.json", "cam2.json"):
+            if not (source.folder / name).is_file():
+                load_pair(source.folder)  # its error names what is missing
+        require_truth(source.folder)
     entries = []
-    for n, (pair, group) in enumerate(pairs):
-        logger.info(f"pair {n + 1} of {len(pairs)}: {pair.name} ({group})")
+    for n, source in enumerate(found):
+        pair, group = load_pair(source.folder), source.group
+        logger.info(f"pair {n + 1} of {len(found)}: {pair.name} ({group})")
         figure = out / "figures" / f"{pair.name}-stereo.png" if figures else None
         entries.append(evaluate_pair(pair, resolved, depth_range=depth_range, group=group, figure=figure))
     groups = {}

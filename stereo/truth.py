@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -111,18 +112,18 @@ def _box_mean(values: np.ndarray, window: int) -> np.ndarray:
     return total / (n * n)
 
 
-def truth_files(pair: StereoPair) -> tuple:
-    """``(cam1.dense.npz, cam1_to_cam2.npz)`` paths of the pair."""
-    return pair.folder / "cam1.dense.npz", pair.folder / "cam1_to_cam2.npz"
+def truth_files(folder: Path) -> tuple[Path, Path]:
+    """``(cam1.dense.npz, cam1_to_cam2.npz)`` in a pair's folder."""
+    return Path(folder) / "cam1.dense.npz", Path(folder) / "cam1_to_cam2.npz"
 
 
-def require_truth(pair: StereoPair) -> tuple:
+def require_truth(folder: Path) -> tuple[Path, Path]:
     """The two files of :func:`truth_files`; :class:`StereoError` ``<folder>: no dense ground truth`` if missing."""
-    paths = truth_files(pair)
+    paths = truth_files(folder)
     missing = [p.name for p in paths if not p.is_file()]
     if missing:
         raise StereoError(
-            f"{pair.folder}: no dense ground truth ({', '.join(missing)} missing; "
+            f"{folder}: no dense ground truth ({', '.join(missing)} missing; "
             "render without --no-dense: python -m render SCENARIO --out DIR)"
         )
     return paths
@@ -138,7 +139,7 @@ def load_truth(pair: StereoPair) -> PairTruth:
         render.dense message (file and field) when they cannot be read, and a shape that is
         not camera 1's.
     """
-    depth_path, corr_path = require_truth(pair)
+    depth_path, corr_path = require_truth(pair.folder)
     try:
         corr = dense.load_correspondence(corr_path)
         depth = dense.load(depth_path)
