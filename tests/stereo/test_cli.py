@@ -134,3 +134,29 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
 def test_stereo_json_is_strict_json(ci_evaluation):
     _, out, _ = ci_evaluation
     json.loads((out / "stereo.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+
+
+def test_a_dataset_folder_is_scored_per_motion_class_and_its_card_gains_the_scores(ci_render, tmp_path):
+    from dataset import card, manifest
+
+    out = tmp_path / "dataset"
+    records = []
+    for index, klass in enumerate(("6dof", "5dof", "6dof")):
+        name = f"pair-{index:06d}"
+        _copy_pair(ci_render[2], out / "pairs" / name)
+        records.append(
+            {"name": name, "index": index, "folder": f"pairs/{name}", "status": "passed", "motion_class": klass}
+        )
+    records.append({"name": "pair-000003", "folder": "failed/pair-000003", "status": "failed", "motion_class": "6dof"})
+    (out / manifest.MANIFEST).write_text("".join(json.dumps(r) + "\n" for r in records))
+    (out / "README.md").write_text("# card\n\n## Checks\n\n## Loading\n\nimport dataset\n")
+    assert main(["evaluate", str(out), "--out", str(out), "--matcher", "sgbm", "--no-figures"]) == 0
+    result = json.loads((out / "stereo.json").read_text())
+    assert result["grouping"] == "motion class" and len(result["pairs"]) == 3  # the failed pair is left out
+    assert set(result["classes"]) == {"6dof", "5dof"}
+    assert result["classes"]["6dof"]["sgbm"]["pairs"] == 2 and result["overall"]["sgbm"]["pairs"] == 3
+    six = result["classes"]["6dof"]["sgbm"]
+    assert six["n_visible"] == 2 * result["classes"]["5dof"]["sgbm"]["n_visible"]  # the same pair twice
+    text = (out / "README.md").read_text()
+    assert text.index(card.STEREO_HEADING) < text.index("## Loading")
+    assert "| `6dof` | `sgbm` | 2 |" in text and "| `5dof` | `sgbm` | 1 |" in text
