@@ -17,10 +17,12 @@ The volume is ``(H1, W, D)`` uint16 (2 bytes per cell).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
-from .resample import Curves, warp
+from .resample import CurvePoints, warp
 from .tolerances import MATCHER, MatcherOptions
 
 
@@ -34,23 +36,44 @@ def window_std(gray: np.ndarray, window: int) -> np.ndarray:
     return np.sqrt(np.maximum(_box(gray * gray, window) - mean * mean, 0.0))
 
 
+def census(gray: np.ndarray, window: int, stride: int = 1) -> np.ndarray:
+    """Census transform: one bit per window sample brighter than the centre, ``(H, W)`` uint64.
+
+    The samples are the ``window x window`` grid at ``stride`` pixels around each pixel (centre
+    excluded, at most 64 bits; borders replicated).
+    """
+    half = (window // 2) * stride
+    padded = np.pad(gray, half, mode="edge")
+    height, width = gray.shape
+    centre = gray
+    bits = np.zeros((height, width), dtype=np.uint64)
+    bit = 0
+    for dy in range(-half, half + 1, stride):
+        for dx in range(-half, half + 1, stride):
+            if dy == 0 and dx == 0:
+                continue
+            sample = padded[half + dy : half + dy + height, half + dx : half + dx + width]
+            bits |= (sample > centre).astype(np.uint64) << np.uint64(bit)
+            bit += 1
+    return bits
+
+
 def cost_volume(
     gray1: np.ndarray,
     gray2: np.ndarray,
-    curves: Curves,
-    labels: np.ndarray,
+    points_at: Callable[[int], CurvePoints],
+    count: int,
     options: MatcherOptions = MATCHER,
-    base: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The ZNCC cost of every camera-1 pixel at every label.
+    """The matching cost of every camera-1 pixel at every label.
 
     Parameters
     ----------
     gray1 : (H1, W) float32     camera 1's luminance
     gray2 : (H2, W2) float32    camera 2's luminance
-    curves : Curves             camera 1's curves in camera 2 (with the depth range)
-    labels : (D,) float64       column offsets ``d``, pixels (``u2 = base(u1) + d``)
-    base : (W,) float64 or None  the base column of each camera-1 column (None: ``u1``)
+    points_at : label index -> CurvePoints   the curve points of every pixel at that label
+                                (:meth:`stereo.resample.Curves.at`, :meth:`CurveTable.at`)
+    count : int                 the number of labels ``D``
 
     Returns
     -------
@@ -64,16 +87,23 @@ def cost_volume(
     std1 = np.sqrt(np.maximum(_box(gray1 * gray1, window) - mean1 * mean1, 0.0))
     flat = std1 < options.flat_std
     height, width = gray1.shape
-    cost = np.empty((len(labels), height, width), dtype=np.uint16)
+    cost = np.empty((count, height, width), dtype=np.uint16)
     scale = float(options.cost_scale)
-    for index, d in enumerate(labels):
-        points = curves.at(d, base)
+    if options.cost == "census":
+        census1 = census(gray1, options.census_window, options.census_stride)
+        bits = options.census_window**2 - 1
+    for index in range(count):
+        points = points_at(index)
         warped = warp(gray2, points.u2, points.v2)
-        mean2 = _box(warped, window)
-        var2 = np.maximum(_box(warped * warped, window) - mean2 * mean2, 0.0)
-        cross = _box(gray1 * warped, window) - mean1 * mean2
-        zncc = cross / np.sqrt(np.maximum(std1 * std1 * var2, 1e-12))
-        value = np.clip(np.rint(scale * (1.0 - np.clip(zncc, -1.0, 1.0))), 0, 2 * scale)
+        if options.cost == "census":
+            distance = np.bitwise_count(census1 ^ census(warped, options.census_window, options.census_stride))
+            value = np.rint(distance.astype(np.float32) * np.float32(2 * scale / bits))
+        else:
+            mean2 = _box(warped, window)
+            var2 = np.maximum(_box(warped * warped, window) - mean2 * mean2, 0.0)
+            cross = _box(gray1 * warped, window) - mean1 * mean2
+            zncc = cross / np.sqrt(np.maximum(std1 * std1 * var2, 1e-12))
+            value = np.clip(np.rint(scale * (1.0 - np.clip(zncc, -1.0, 1.0))), 0, 2 * scale)
         value[flat] = scale
         value[~points.candidate] = options.invalid_cost
         cost[index] = value

@@ -101,16 +101,16 @@ def check_depth_range(value, where: str = "depth_range") -> tuple[float, float]:
 
 
 def camera_column_range(
-    cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range, step: float = MATCHER.range_step
+    cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range, step: float = MATCHER.range_step, rows=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per camera-1 pixel, the lowest and highest column ``u2`` of camera 2 with a candidate.
 
     The curves are sampled every ``step`` pixels over all of camera 2's columns
     (``u2 = u1 + d`` for ``d`` in ``[-W, W]``); the range is widened by ``step`` on both sides
-    (the first and last candidate lie within a step of a sample). ``(H1, W)`` float64, NaN
-    where no sample is a candidate.
+    (the first and last candidate lie within a step of a sample). ``(H1, W)`` float64 (``(R,
+    W)`` for a subset ``rows`` of camera 1's rows), NaN where no sample is a candidate.
     """
-    curves = Curves(cam1, cam2, check_depth_range(depth_range))
+    curves = Curves(cam1, cam2, check_depth_range(depth_range), rows)
     width = cam2.width
     lo = np.full(curves.shape, np.inf)
     hi = np.full(curves.shape, -np.inf)

@@ -18,6 +18,7 @@ import logging
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from pushbroom import PushbroomCamera, curve_at
@@ -26,7 +27,7 @@ from . import labels as label_range
 from .cost import cost_volume
 from .estimate import Estimate
 from .pair import StereoPair
-from .resample import Curves
+from .resample import Curves, CurveTable
 from .sgm import aggregate, winner
 from .tolerances import MATCHER, MatcherOptions
 
@@ -38,7 +39,8 @@ class OneWay:
     """A one-directional match from camera ``a`` to camera ``b``: ``(H_a, W)`` arrays.
 
     ``u``, ``v``: the match in camera ``b`` (NaN where none); ``found``: a candidate won;
-    ``confidence`` in [0, 1]; ``flat``: textureless window; ``labels``: the label set; ``seconds``.
+    ``confidence`` in [0, 1]; ``flat``: textureless window; ``labels``: how many labels;
+    ``seconds``: time per stage.
     """
 
     u: np.ndarray
@@ -46,8 +48,14 @@ class OneWay:
     found: np.ndarray
     confidence: np.ndarray
     flat: np.ndarray
-    labels: np.ndarray
+    labels: int
     seconds: dict
+
+
+def _nothing(shape, seconds) -> OneWay:
+    nothing = np.full(shape, np.nan)
+    empty = np.zeros(shape, bool)
+    return OneWay(nothing, nothing, empty, np.zeros(shape, np.float32), empty, 0, seconds)
 
 
 def match_one_way(
@@ -57,71 +65,123 @@ def match_one_way(
     cam_b: PushbroomCamera,
     depth_range: tuple[float, float],
     options: MatcherOptions = MATCHER,
+    around: np.ndarray | None = None,
 ) -> OneWay:
     """Match every pixel of camera ``a`` along its curve in camera ``b`` (no left-right check).
 
     ``gray_a`` ``(H_a, W)``, ``gray_b`` ``(H_b, W)`` float32 luminance; ``depth_range`` in metres
-    of camera ``a``'s ``z_k``.
+    of camera ``a``'s ``z_k``. ``around`` None: the whole range, labels ``u_b = base(u_a) + d``
+    with one base column per column (:func:`stereo.labels.base_columns`). ``around`` ``(H_a,
+    W)``: an earlier estimate of ``u_b - u_a`` per pixel (finite everywhere); the labels are
+    ``u_b = u_a + round(around) + l`` for ``|l| <= refine_radius`` steps, so that image ``b``
+    resampled at one label follows the estimated surface (its slant) across the window.
     """
     seconds = {}
     start = time.perf_counter()
-    lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step)
     height, width = gray_a.shape
-    if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
-        logger.warning(
-            f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
-        )
-        nothing = np.full((height, width), np.nan)
-        return OneWay(
-            nothing,
-            nothing,
-            np.zeros((height, width), bool),
-            np.zeros((height, width), np.float32),
-            np.zeros((height, width), bool),
-            np.zeros(0),
-            {},
-        )
-    base = label_range.base_columns(lo, hi)
-    labels = label_range.labels(lo, hi, options.label_step, base)
+    step = options.label_step
+    columns = np.arange(width, dtype=np.float64)[None, :]
+    curves = Curves(cam_a, cam_b, depth_range)
+    if around is None:
+        # every range_rows-th row and the last: the label set only needs the extremes, which
+        # change smoothly with the row (the margin of a step covers the rows in between)
+        rows = np.unique(np.r_[np.arange(0, height, options.range_rows), height - 1])
+        lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step, rows)
+        if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
+            logger.warning(
+                f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
+            )
+            return _nothing((height, width), seconds)
+        base = label_range.base_columns(lo, hi)
+        labels = label_range.labels(lo, hi, step, base)
+
+        def points_at(index):
+            return curves.at(labels[index], base)
+
+        def column_of(label):
+            return base[None, :] + labels[0] + label * step
+
+        count = len(labels)
+    else:
+        radius = int(options.refine_radius)
+        centre = np.rint(np.asarray(around, dtype=np.float64) / step).astype(np.int64)
+        table = CurveTable(curves, int(centre.min()) - radius, int(centre.max()) + radius, step)
+
+        def points_at(index):
+            return table.at(centre + (index - radius))
+
+        def column_of(label):
+            return columns + (centre - radius + label) * step
+
+        count = 2 * radius + 1
     seconds["labels"] = time.perf_counter() - start
     start = time.perf_counter()
-    curves = Curves(cam_a, cam_b, depth_range)
-    cost, flat = cost_volume(gray_a, gray_b, curves, labels, options, base)
+    cost, flat = cost_volume(gray_a, gray_b, points_at, count, options)
     seconds["cost"] = time.perf_counter() - start
     start = time.perf_counter()
+    invalid = cost == options.invalid_cost
     total = aggregate(cost, options.p1, options.p2, options.paths)
+    del cost
     seconds["sgm"] = time.perf_counter() - start
     start = time.perf_counter()
-    invalid = cost == options.invalid_cost
-    del cost
-    label, confidence, _ = winner(total, invalid)
+    label, confidence, _, interior = winner(total, invalid, overwrite=True)
     del total, invalid
-    found = np.isfinite(label)
-    step = options.label_step
-    d = labels[0] + np.where(found, label, 0.0) * step
-    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64)
-    u = np.where(found, base[None, :] + d, np.nan)
+    found = np.isfinite(label) & interior
+    rows = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None], (height, width))
+    u = np.where(found, column_of(np.where(found, label, 0.0)), np.nan)
     v = np.full(u.shape, np.nan)
     if found.any():
-        v_curve, fake = curve_at(cam_a, cam_b, columns[found], rows[found], u[found])
+        u1 = np.broadcast_to(columns, (height, width))
+        v_curve, fake = curve_at(cam_a, cam_b, u1[found], rows[found], u[found])
         v[found] = np.where(fake, np.nan, v_curve)
     found &= np.isfinite(v) & cam_b.on_detector(v) & cam_b.in_time(u)
     u[~found], v[~found] = np.nan, np.nan
     seconds["winner"] = time.perf_counter() - start
-    return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, labels, seconds)
+    return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds)
+
+
+def smooth_offsets(u: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray | None:
+    """``u - u_a`` of the valid pixels smoothed and filled in: ``(H, W)`` float64, finite; None if none valid.
+
+    Normalised Gaussian convolution of standard deviation ``sigma`` pixels, then of 4, 16, ...
+    times that where the neighbourhood had no valid pixel, the median of all at last.
+    """
+    if not valid.any():
+        return None
+    height, width = u.shape
+    offset = np.where(valid, u - np.arange(width)[None, :], 0.0).astype(np.float32)
+    weight = valid.astype(np.float32)
+    result = np.full((height, width), np.nan)
+    scale = float(sigma)
+    while np.isnan(result).any() and scale < 4 * max(height, width):
+        numerator = cv2.GaussianBlur(offset, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
+        denominator = cv2.GaussianBlur(weight, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
+        fill = np.isnan(result) & (denominator > 1e-3)
+        result[fill] = numerator[fill] / denominator[fill]
+        scale *= 4
+    result[np.isnan(result)] = float(np.median(offset[valid]))
+    return result
 
 
 def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarray:
-    """``(H1, W)`` bool: the camera 2 -> 1 match at the (nearest pixel of the) forward match returns home."""
+    """``(H_a, W)`` bool: the backward match, interpolated at the forward match, comes back home.
+
+    The backward ``(u, v)`` maps are sampled bilinearly at each forward match ``(u_b, v_b)``
+    (all four neighbours must have a backward match); the pixel passes when that lands within
+    ``tolerance`` pixels of where it started.
+    """
     height, width = forward.u.shape
     rows, columns = np.mgrid[0:height, 0:width]
-    ok = forward.found.copy()
-    r2 = np.clip(np.rint(np.nan_to_num(forward.v)), 0, backward.u.shape[0] - 1).astype(int)
-    c2 = np.clip(np.rint(np.nan_to_num(forward.u)), 0, backward.u.shape[1] - 1).astype(int)
-    back_u, back_v = backward.u[r2, c2], backward.v[r2, c2]
-    with np.errstate(invalid="ignore"):
-        ok &= backward.found[r2, c2] & (np.hypot(back_u - columns, back_v - rows) <= tolerance)
-    return ok
+    map_u = np.nan_to_num(forward.u, nan=-10.0).astype(np.float32)
+    map_v = np.nan_to_num(forward.v, nan=-10.0).astype(np.float32)
+
+    def sample(image):
+        return cv2.remap(image.astype(np.float32), map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+    whole = sample(backward.found) >= 1.0 - 1e-6
+    back_u = sample(np.nan_to_num(backward.u))
+    back_v = sample(np.nan_to_num(backward.v))
+    return forward.found & whole & (np.hypot(back_u - columns, back_v - rows) <= tolerance)
 
 
 def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None = None) -> Estimate:
@@ -140,12 +200,23 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     start = time.perf_counter()
     forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options)
     backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options)
+    labels = [forward.labels, backward.labels]
+    for _ in range(options.refine_passes):
+        tolerance = options.lr_tolerance
+        checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
+        around_forward = smooth_offsets(forward.u, checked[0], options.base_sigma)
+        around_backward = smooth_offsets(backward.u, checked[1], options.base_sigma)
+        if around_forward is None or around_backward is None:
+            break
+        forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)
+        backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, around_backward)
+        labels += [forward.labels, backward.labels]
     valid = left_right(forward, backward, options.lr_tolerance)
     valid &= forward.confidence >= options.min_confidence
     confidence = np.where(valid, forward.confidence, 0.0).astype(np.float32)
     logger.info(
-        f"stereo: {pair.name}: curve matcher {pair.shape[0]} x {pair.shape[1]}, {len(forward.labels)} + "
-        f"{len(backward.labels)} labels, depth {depth_range[0]:.3g} .. {depth_range[1]:.3g} m, "
+        f"stereo: {pair.name}: curve matcher {pair.shape[0]} x {pair.shape[1]}, labels per pass {labels}, "
+        f"depth {depth_range[0]:.3g} .. {depth_range[1]:.3g} m, "
         f"{100 * valid.mean():.1f} % valid, {time.perf_counter() - start:.1f} s"
     )
     return Estimate(np.where(valid, forward.u, np.nan), np.where(valid, forward.v, np.nan), valid, confidence)

@@ -36,7 +36,7 @@ class CurvePoints:
 
     Attributes
     ----------
-    u2 : (W,) float64       candidate column of each camera-1 column (``base(u1) + d``), pixels
+    u2 : (W,) or (H1, W) float64   candidate column (``base + d``), pixels
     v2 : (H1, W) float64    Eq. 14, pixels; NaN where parallel
     depth1, depth2 : (H1, W) float64   ``z_k`` of the curve point in camera 1 / camera 2, metres
     candidate : (H1, W) bool   real, on the detector, in time, in the depth range
@@ -56,34 +56,44 @@ class Curves:
     ----------
     cam1, cam2 : PushbroomCamera    (camera 1: the pixels; camera 2: where they are searched)
     depth_range : (z_min, z_max) metres or None   candidates outside it are not candidates
+    rows : (R,) or None   the camera-1 rows evaluated (default all ``H1``; a subset for a quick scan)
     """
 
-    def __init__(self, cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range=None):
+    def __init__(self, cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range=None, rows=None):
         self.cam1, self.cam2 = cam1, cam2
         self.depth_range = None if depth_range is None else (float(depth_range[0]), float(depth_range[1]))
-        height, width = cam1.height, cam1.width
+        width = cam1.width
+        self.rows = np.arange(cam1.height, dtype=np.float64) if rows is None else np.asarray(rows, dtype=np.float64)
         self.columns = np.arange(width, dtype=np.float64)
-        self.s = ((np.arange(height, dtype=np.float64) - cam1.p_v) / cam1.f)[:, None]  # (H, 1)
+        self.s = ((self.rows - cam1.p_v) / cam1.f)[:, None]  # (R, 1)
         rotation1, self.t1 = cam1.frames(self.columns)  # (W, 3, 3), (W, 3)
         self.j1, self.k1 = rotation1[:, 1, :], rotation1[:, 2, :]
         self.ray_norm = np.sqrt(1.0 + self.s**2)  # |d1| (j, k orthonormal)
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.cam1.height, self.cam1.width
+        return len(self.rows), self.cam1.width
 
     def at(self, d: float, base: np.ndarray | None = None) -> CurvePoints:
-        """The curve point of every camera-1 pixel at column ``u2 = base(u1) + d`` of camera 2.
+        """The curve point of every camera-1 pixel at column ``u2 = base + d`` of camera 2.
 
-        ``base`` ``(W,)`` pixels, default ``u1`` (:func:`stereo.labels.base_columns`).
+        ``base`` pixels: ``(W,)`` one column per camera-1 column (default ``u1``,
+        :func:`stereo.labels.base_columns`), or ``(H1, W)`` one per pixel (a refinement around
+        an earlier estimate); ``CurvePoints.u2`` has the shape of ``base``.
         """
         u2 = (self.columns if base is None else np.asarray(base, dtype=np.float64)) + float(d)
         rotation2, t2 = self.cam2.frames(u2)
-        i2, j2, k2 = rotation2[:, 0, :], rotation2[:, 1, :], rotation2[:, 2, :]
-        offset = self.t1 - t2  # (W, 3)
+        i2, j2, k2 = rotation2[..., 0, :], rotation2[..., 1, :], rotation2[..., 2, :]
+        offset = self.t1 - t2  # (W, 3) or (H, W, 3)
+        if u2.ndim == 1:
 
-        def dot(a, b):
-            return np.einsum("wc,wc->w", a, b)[None, :]  # (1, W)
+            def dot(a, b):
+                return np.einsum("wc,wc->w", a, b)[None, :]  # (1, W)
+
+        else:
+
+            def dot(a, b):
+                return np.einsum("hwc,hwc->hw", a, np.broadcast_to(b, a.shape))  # (H, W)
 
         s = self.s
         denominator = dot(i2, self.k1) + s * dot(i2, self.j1)  # i2 . d1, (H, W)
@@ -94,9 +104,70 @@ class Curves:
             depth2 = dot(k2, offset) + depth1 * (dot(k2, self.k1) + s * dot(k2, self.j1))  # Eq. 16
             v2 = self.cam2.f * y2 / depth2 + self.cam2.p_v  # Eq. 14
             candidate = ~parallel & (depth1 > 0) & (depth2 > 0) & self.cam2.on_detector(v2)
-            candidate &= self.cam2.in_time(u2)[None, :]
+            candidate &= self.cam2.in_time(u2 if u2.ndim == 2 else u2[None, :])
             if self.depth_range is not None:
                 candidate &= (depth1 >= self.depth_range[0]) & (depth1 <= self.depth_range[1])
+        return CurvePoints(u2, v2, depth1, depth2, candidate)
+
+
+class CurveTable:
+    """The curves of camera 1's pixels at columns ``u2 = u1 + k step`` for whole ``k``, tabulated.
+
+    Every dot product of the equations above is ``a + s b`` with ``a, b`` depending only on the
+    pair of columns ``(u1, u2)``; for ``u2 - u1`` on a grid of ``step`` they are tabulated once
+    (``(K, W)`` each, camera 2's frames evaluated ``K`` times on ``W`` columns), and any map of
+    per-pixel offsets is then a gather and a few ``(H1, W)`` operations (:meth:`at`). This is
+    how a refinement searches around a per-pixel estimate at the cost of a per-column one.
+
+    Parameters
+    ----------
+    curves : Curves
+    k_min, k_max : int     the offsets ``k step`` tabulated, inclusive
+    step : float, px
+    """
+
+    def __init__(self, curves: Curves, k_min: int, k_max: int, step: float):
+        self.curves, self.k_min, self.step = curves, int(k_min), float(step)
+        width = curves.shape[1]
+        count = int(k_max) - int(k_min) + 1
+        self.table = np.empty((9, count, width))
+        for row, k in enumerate(range(int(k_min), int(k_max) + 1)):
+            u2 = curves.columns + k * self.step
+            rotation2, t2 = curves.cam2.frames(u2)
+            offset = curves.t1 - t2
+            for n, axis in enumerate(rotation2.transpose(1, 0, 2)):  # i2, j2, k2: (W, 3) each
+                self.table[3 * n, row] = np.einsum("wc,wc->w", axis, curves.k1)
+                self.table[3 * n + 1, row] = np.einsum("wc,wc->w", axis, curves.j1)
+                self.table[3 * n + 2, row] = np.einsum("wc,wc->w", axis, offset)
+        self.k_max = int(k_max)
+
+    def at(self, k: np.ndarray) -> CurvePoints:
+        """The curve points at ``u2 = u1 + k step`` for a whole ``(H1, W)`` map ``k`` (clipped to the table).
+
+        Entries of ``k`` outside ``[k_min, k_max]`` are not candidates.
+        """
+        curves = self.curves
+        k = np.asarray(k)
+        inside = (k >= self.k_min) & (k <= self.k_max)
+        index = np.clip(k, self.k_min, self.k_max) - self.k_min
+        width = k.shape[1]
+        columns = np.arange(width)[None, :]
+        flat = (index * width + columns).ravel()
+        gathered = np.take(self.table.reshape(9, -1), flat, axis=1).reshape(9, *k.shape)
+        ik, ij, io, jk, jj, jo, kk, kj, ko = gathered
+        s = curves.s
+        u2 = columns + k * self.step
+        denominator = ik + s * ij
+        parallel = np.abs(denominator) <= TOL.parallel * curves.ray_norm
+        cam2 = curves.cam2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth1 = np.where(parallel, np.nan, -io / denominator)
+            y2 = jo + depth1 * (jk + s * jj)  # Eq. 15
+            depth2 = ko + depth1 * (kk + s * kj)  # Eq. 16
+            v2 = cam2.f * y2 / depth2 + cam2.p_v  # Eq. 14
+            candidate = inside & ~parallel & (depth1 > 0) & (depth2 > 0) & cam2.on_detector(v2) & cam2.in_time(u2)
+            if curves.depth_range is not None:
+                candidate &= (depth1 >= curves.depth_range[0]) & (depth1 <= curves.depth_range[1])
         return CurvePoints(u2, v2, depth1, depth2, candidate)
 
 

@@ -87,14 +87,17 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
     return total
 
 
-def winner(total: np.ndarray, invalid: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def winner(
+    total: np.ndarray, invalid: np.ndarray | None = None, overwrite: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Winner-take-all with sub-label parabola refinement and a confidence.
 
     Parameters
     ----------
-    total : (H, W, D) aggregated cost
+    total : (H, W, D) aggregated cost (uint16: :func:`aggregate`; float for tests)
     invalid : (H, W, D) bool or None   labels that are not candidates (never chosen as best,
         never used for the parabola or as the second best)
+    overwrite : bool   ``total`` may be used as scratch space (saves a copy of the volume)
 
     Returns
     -------
@@ -103,27 +106,38 @@ def winner(total: np.ndarray, invalid: np.ndarray | None = None) -> tuple[np.nda
         outside the best label's two neighbours (1 where there is no second, 0 where no label
         is a candidate)
     best : (H, W) int64      the integer winner
+    interior : (H, W) bool   both neighbours of the winner are candidates: a true minimum, not
+        the edge of the search (a winner at the edge may be a match outside it)
     """
-    values = total.astype(np.float32)
+    if np.issubdtype(total.dtype, np.integer):
+        values = total if overwrite else total.copy()
+        blocked = np.iinfo(values.dtype).max  # above any aggregate (MatcherOptions checks the bound)
+    else:
+        values = total.astype(np.float64)
+        blocked = np.inf
     if invalid is not None:
-        values[invalid] = np.inf
+        values[invalid] = blocked
     best = np.argmin(values, axis=-1)
     depth = values.shape[-1]
-    s_best = np.take_along_axis(values, best[..., None], axis=-1)[..., 0]
-    lower = np.take_along_axis(values, np.maximum(best - 1, 0)[..., None], axis=-1)[..., 0]
-    upper = np.take_along_axis(values, np.minimum(best + 1, depth - 1)[..., None], axis=-1)[..., 0]
+
+    def at(index):
+        taken = np.take_along_axis(values, index[..., None], axis=-1)[..., 0].astype(np.float64)
+        return np.where(taken == blocked, np.inf, taken)
+
+    s_best = at(best)
+    lower, upper = at(np.maximum(best - 1, 0)), at(np.minimum(best + 1, depth - 1))
     inside = (best > 0) & (best < depth - 1) & np.isfinite(lower) & np.isfinite(upper)
     with np.errstate(divide="ignore", invalid="ignore"):
         curvature = lower - 2 * s_best + upper
         offset = np.where(inside & (curvature > 0), 0.5 * (lower - upper) / curvature, 0.0)
     offset = np.clip(np.nan_to_num(offset), -0.5, 0.5)
     label = np.where(np.isfinite(s_best), best + offset, np.nan)
-    index = np.arange(depth)
-    near = np.abs(index[None, None, :] - best[..., None]) <= 1
-    values[near] = np.inf
-    s_second = values.min(axis=-1)
+    for shift in (-1, 0, 1):
+        np.put_along_axis(values, np.clip(best + shift, 0, depth - 1)[..., None], blocked, axis=-1)
+    s_second = values.min(axis=-1).astype(np.float64)
+    s_second = np.where(s_second == blocked, np.inf, s_second)
     with np.errstate(divide="ignore", invalid="ignore"):
         confidence = np.where(np.isfinite(s_second) & (s_second > 0), 1.0 - s_best / s_second, 1.0)
     confidence = np.where(np.isfinite(s_best), confidence, 0.0)
     confidence = np.clip(np.nan_to_num(confidence, nan=0.0), 0.0, 1.0).astype(np.float32)
-    return label, confidence, best
+    return label, confidence, best, inside

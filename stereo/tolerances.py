@@ -18,6 +18,11 @@ class MatcherOptions:
     ----------
     window : int, px, odd
         Side of the square ZNCC window in camera 1 (and in image 2 resampled along the curves).
+    cost : str
+        ``"zncc"`` (windowed zero-mean normalised cross-correlation) or ``"census"`` (Hamming
+        distance of census transforms, scaled to the same ``[0, 2 cost_scale]``).
+    census_window, census_stride : int
+        The census samples: a ``census_window`` square grid at ``census_stride`` pixels.
     label_step : float, px
         Step of the candidate columns ``u2 = u1 + d`` (1: one label per column of image 2;
         0.5: sub-column labels, twice the volume).
@@ -56,11 +61,22 @@ class MatcherOptions:
         ORB keypoints per image for the sparse matches (SIFT keypoints are added to them).
     sift_ratio : float
         Lowe's ratio test of the SIFT matches.
+    refine_passes : int
+        Passes after the first, each searching ``refine_radius`` labels either side of the
+        previous pass's left-right-checked matches (smoothed over ``base_sigma`` pixels): the
+        resampled image 2 then follows the surface's slant across the window.
+    refine_radius : int, labels
+    base_sigma : float, px
     range_step : float, px
         Spacing of the coarse samples of the curves used to find the candidate columns.
+    range_rows : int
+        The matcher's label set is found from every ``range_rows``-th row of camera 1.
     """
 
     window: int = 7
+    cost: str = "zncc"
+    census_window: int = 5
+    census_stride: int = 2
     label_step: float = 1.0
     cost_scale: int = 256
     invalid_cost: int = 512
@@ -76,11 +92,19 @@ class MatcherOptions:
     sparse_curve_px: float = 1.5
     orb_features: int = 4000
     sift_ratio: float = 0.8
+    refine_passes: int = 1
+    refine_radius: int = 16
+    base_sigma: float = 4.0
     range_step: float = 2.0
+    range_rows: int = 4
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
             raise ValueError(f"window: expected an odd whole number >= 3, got {self.window}")
+        if self.cost not in ("zncc", "census"):
+            raise ValueError(f"cost: expected 'zncc' or 'census', got {self.cost!r}")
+        if self.census_window**2 - 1 > 64 or self.census_window < 3 or self.census_window % 2 == 0:
+            raise ValueError(f"census_window: expected an odd side of 3..8 (at most 64 bits), got {self.census_window}")
         if not self.label_step > 0:
             raise ValueError(f"label_step: expected > 0 pixels, got {self.label_step}")
         if self.paths not in (4, 8):

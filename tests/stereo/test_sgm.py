@@ -68,13 +68,16 @@ def test_winner_refines_a_parabola_and_skips_invalid_labels():
     true = np.array([[2.3, 5.5, 7.8]])  # (1, 3) sub-label minima
     labels = np.arange(depth)
     total = (10 * (labels[None, None, :] - true[..., None]) ** 2 + 5).astype(np.float32)
-    label, confidence, best = winner(total)
-    assert np.allclose(label, true, atol=1e-6)
+    label, confidence, best, interior = winner(total)
+    assert np.allclose(label, true, atol=1e-6) and interior.all()
     assert np.all((confidence > 0) & (confidence <= 1))
     invalid = np.zeros(total.shape, bool)
     invalid[0, 0, 1:4] = True  # the true minimum of the first pixel is not a candidate
-    label, _, best = winner(total, invalid)
-    assert best[0, 0] not in (1, 2, 3) and abs(label[0, 0] - 2.3) > 1
+    label, _, best, interior = winner(total, invalid)
+    assert best[0, 0] == 4 and not interior[0, 0]  # the edge of what is left: not a true minimum
     invalid[0, 1, :] = True  # no candidate at all
-    label, confidence, _ = winner(total, invalid)
-    assert np.isnan(label[0, 1]) and confidence[0, 1] == 0.0
+    label, confidence, _, interior = winner(total, invalid)
+    assert np.isnan(label[0, 1]) and confidence[0, 1] == 0.0 and not interior[0, 1]
+    # integer volumes (the aggregate) give the same answer, in place
+    integer = np.rint(total).astype(np.uint16)
+    assert np.array_equal(winner(integer, invalid, overwrite=True)[2], winner(np.rint(total), invalid)[2])
