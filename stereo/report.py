@@ -123,8 +123,8 @@ _POOLED = (
 )
 
 
-def _separator(header: str) -> str:
-    return "|" + "|".join("---" if n == 0 else "---:" for n in range(header.count("|") - 1)) + "|"
+def _separator(header: str, text_columns: int = 1) -> str:
+    return "|" + "|".join("---" if n < text_columns else "---:" for n in range(header.count("|") - 1)) + "|"
 
 
 def _surface_table(pair: dict) -> list[str]:
@@ -176,7 +176,7 @@ def markdown(result: dict) -> str:
         for klass, per in result["classes"].items():
             header = _POOLED.replace("| matcher |", f"| {result['grouping']} | matcher |", 1)
             if klass == next(iter(result["classes"])):
-                lines += [header, _separator(header)]
+                lines += [header, _separator(header, 2)]
             lines += ["| `" + klass + "` " + _pooled_row(n, g) for n, g in per.items()]
         lines.append("")
     lines += ["## Per pair", ""]
