@@ -73,8 +73,8 @@ def match_one_way(
     of camera ``a``'s ``z_k``. ``around`` None: the whole range, labels ``u_b = base(u_a) + d``
     with one base column per column (:func:`stereo.labels.base_columns`). ``around`` ``(H_a,
     W)``: an earlier estimate of ``u_b - u_a`` per pixel (finite everywhere); the labels are
-    ``u_b = u_a + round(around) + l`` for ``|l| <= refine_radius`` steps, so that image ``b``
-    resampled at one label follows the estimated surface (its slant) across the window.
+    ``u_b = u_a + around + l step`` for ``|l| <= refine_radius``, so that image ``b`` resampled
+    at one label follows the estimated surface (its slant) across the window.
     """
     seconds = {}
     start = time.perf_counter()
@@ -104,14 +104,14 @@ def match_one_way(
         count = len(labels)
     else:
         radius = int(options.refine_radius)
-        centre = np.rint(np.asarray(around, dtype=np.float64) / step).astype(np.int64)
-        table = CurveTable(curves, int(centre.min()) - radius, int(centre.max()) + radius, step)
+        centre = np.asarray(around, dtype=np.float64)
+        table = CurveTable(curves, centre.min() - radius * step, centre.max() + radius * step, options.table_spacing)
 
         def points_at(index):
-            return table.at(centre + (index - radius))
+            return table.at(centre + (index - radius) * step)
 
         def column_of(label):
-            return columns + (centre - radius + label) * step
+            return columns + centre + (label - radius) * step
 
         count = 2 * radius + 1
     seconds["labels"] = time.perf_counter() - start

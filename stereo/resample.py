@@ -111,52 +111,58 @@ class Curves:
 
 
 class CurveTable:
-    """The curves of camera 1's pixels at columns ``u2 = u1 + k step`` for whole ``k``, tabulated.
+    """The curves of camera 1's pixels at columns ``u2 = u1 + delta`` for any offsets ``delta``, tabulated.
 
     Every dot product of the equations above is ``a + s b`` with ``a, b`` depending only on the
-    pair of columns ``(u1, u2)``; for ``u2 - u1`` on a grid of ``step`` they are tabulated once
-    (``(K, W)`` each, camera 2's frames evaluated ``K`` times on ``W`` columns), and any map of
-    per-pixel offsets is then a gather and a few ``(H1, W)`` operations (:meth:`at`). This is
-    how a refinement searches around a per-pixel estimate at the cost of a per-column one.
+    pair of columns ``(u1, u2)``. They are tabulated once for ``delta`` on a grid of
+    ``spacing`` pixels (``(K, W)`` each: camera 2's frames evaluated ``K`` times on ``W``
+    columns) and interpolated linearly in ``delta``; any map of per-pixel offsets is then two
+    gathers and a few ``(H1, W)`` operations (:meth:`at`). This is how a refinement searches
+    around a per-pixel estimate at the cost of a per-column one. The frames are smooth in
+    time, so the interpolation error is ``spacing^2 / 8`` times their second derivative: at
+    a quarter pixel, well under 1e-4 px in ``v2`` on the shipped pairs (a test bounds it).
 
     Parameters
     ----------
     curves : Curves
-    k_min, k_max : int     the offsets ``k step`` tabulated, inclusive
-    step : float, px
+    delta_min, delta_max : float, px   the offsets covered
+    spacing : float, px                the grid of the table
     """
 
-    def __init__(self, curves: Curves, k_min: int, k_max: int, step: float):
-        self.curves, self.k_min, self.step = curves, int(k_min), float(step)
+    def __init__(self, curves: Curves, delta_min: float, delta_max: float, spacing: float = 0.25):
+        self.curves, self.spacing = curves, float(spacing)
+        self.k_min = int(np.floor(delta_min / self.spacing))
+        self.k_max = int(np.ceil(delta_max / self.spacing)) + 1
         width = curves.shape[1]
-        count = int(k_max) - int(k_min) + 1
+        count = self.k_max - self.k_min + 1
         self.table = np.empty((9, count, width))
-        for row, k in enumerate(range(int(k_min), int(k_max) + 1)):
-            u2 = curves.columns + k * self.step
-            rotation2, t2 = curves.cam2.frames(u2)
+        for row, k in enumerate(range(self.k_min, self.k_max + 1)):
+            rotation2, t2 = curves.cam2.frames(curves.columns + k * self.spacing)
             offset = curves.t1 - t2
             for n, axis in enumerate(rotation2.transpose(1, 0, 2)):  # i2, j2, k2: (W, 3) each
                 self.table[3 * n, row] = np.einsum("wc,wc->w", axis, curves.k1)
                 self.table[3 * n + 1, row] = np.einsum("wc,wc->w", axis, curves.j1)
                 self.table[3 * n + 2, row] = np.einsum("wc,wc->w", axis, offset)
-        self.k_max = int(k_max)
+        self.flat = self.table.reshape(9, -1)
 
-    def at(self, k: np.ndarray) -> CurvePoints:
-        """The curve points at ``u2 = u1 + k step`` for a whole ``(H1, W)`` map ``k`` (clipped to the table).
+    def at(self, delta: np.ndarray) -> CurvePoints:
+        """The curve points at ``u2 = u1 + delta`` for a ``(H1, W)`` map of offsets ``delta`` (pixels).
 
-        Entries of ``k`` outside ``[k_min, k_max]`` are not candidates.
+        Offsets outside the table are not candidates.
         """
         curves = self.curves
-        k = np.asarray(k)
-        inside = (k >= self.k_min) & (k <= self.k_max)
-        index = np.clip(k, self.k_min, self.k_max) - self.k_min
-        width = k.shape[1]
-        columns = np.arange(width)[None, :]
-        flat = (index * width + columns).ravel()
-        gathered = np.take(self.table.reshape(9, -1), flat, axis=1).reshape(9, *k.shape)
-        ik, ij, io, jk, jj, jo, kk, kj, ko = gathered
+        delta = np.asarray(delta, dtype=np.float64)
+        height, width = delta.shape
+        position = delta / self.spacing - self.k_min
+        inside = (position >= 0) & (position <= self.k_max - self.k_min - 1)
+        lower = np.clip(np.floor(position), 0, self.k_max - self.k_min - 1).astype(np.int64)
+        fraction = np.clip(position - lower, 0.0, 1.0)
+        flat = (lower * width + np.arange(width)[None, :]).ravel()
+        below = np.take(self.flat, flat, axis=1).reshape(9, height, width)
+        above = np.take(self.flat, flat + width, axis=1).reshape(9, height, width)
+        ik, ij, io, jk, jj, jo, kk, kj, ko = below + fraction * (above - below)
         s = curves.s
-        u2 = columns + k * self.step
+        u2 = curves.columns[None, :] + delta
         denominator = ik + s * ij
         parallel = np.abs(denominator) <= TOL.parallel * curves.ray_norm
         cam2 = curves.cam2

@@ -66,6 +66,9 @@ class MatcherOptions:
         previous pass's left-right-checked matches (smoothed over ``base_sigma`` pixels): the
         resampled image 2 then follows the surface's slant across the window.
     refine_radius : int, labels
+    table_spacing : float, px
+        Grid of the refinement's curve table (:class:`stereo.resample.CurveTable`), interpolated
+        linearly between its entries.
     base_sigma : float, px
     range_step : float, px
         Spacing of the coarse samples of the curves used to find the candidate columns.
@@ -94,6 +97,7 @@ class MatcherOptions:
     sift_ratio: float = 0.8
     refine_passes: int = 1
     refine_radius: int = 16
+    table_spacing: float = 0.25
     base_sigma: float = 4.0
     range_step: float = 2.0
     range_rows: int = 4
