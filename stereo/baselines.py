@@ -36,6 +36,7 @@ import numpy as np
 
 from core.colour import srgb_from_linear
 
+from . import labels
 from .pair import StereoError, StereoPair
 
 logger = logging.getLogger(__package__)
@@ -86,8 +87,6 @@ _RANGES: dict[str, tuple[float, float]] = {}
 
 def default_depth_range(pair: StereoPair) -> tuple[float, float]:
     """The curve matcher's default depth range of ``pair``, metres (sparse matches, never the truth), cached."""
-    from . import labels
-
     key = str(pair.folder.resolve())
     if key not in _RANGES:
         _RANGES[key] = tuple(float(z) for z in labels.depth_range(pair))

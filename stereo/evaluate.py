@@ -24,7 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+import render
+import scenes
 from core import files
+from core.colour import srgb_from_linear
+from dataset import manifest
+from validate.images import to_display8, write_png
 
 from . import metrics, registry, report
 from .baselines import default_depth_range
@@ -47,8 +52,6 @@ class Source:
 
 
 def _is_dataset(path: Path) -> bool:
-    from dataset import manifest
-
     return path.is_dir() and (path / manifest.MANIFEST).is_file()
 
 
@@ -57,10 +60,6 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
 
     Raises :class:`StereoError` naming the input that is none of the three kinds.
     """
-    import render
-    import scenes
-    from dataset import manifest
-
     found, grouping = [], "scenario"
     for item in inputs:
         path = Path(item)
@@ -161,8 +160,6 @@ def evaluate_pair(
 
 
 def write_figure(pair: StereoPair, truth: PairTruth, maps: dict, entry: dict, path: Path) -> Path:
-    from core.colour import srgb_from_linear
-    from validate.images import to_display8, write_png
 
     image = to_display8(srgb_from_linear(np.clip(pair.images[0].astype(np.float64), 0, 1)))
     lines = [
