@@ -202,7 +202,7 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options)
     labels = [forward.labels, backward.labels]
     for _ in range(options.refine_passes):
-        tolerance = options.lr_tolerance
+        tolerance = options.base_lr_tolerance
         checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
         around_forward = smooth_offsets(forward.u, checked[0], options.base_sigma)
         around_backward = smooth_offsets(backward.u, checked[1], options.base_sigma)

@@ -66,6 +66,9 @@ class MatcherOptions:
         previous pass's left-right-checked matches (smoothed over ``base_sigma`` pixels): the
         resampled image 2 then follows the surface's slant across the window.
     refine_radius : int, labels
+    base_lr_tolerance : float, px
+        The left-right tolerance of the matches a refinement pass is centred on (looser than
+        ``lr_tolerance``: the centre need only be within ``refine_radius`` of the truth).
     table_spacing : float, px
         Grid of the refinement's curve table (:class:`stereo.resample.CurveTable`), interpolated
         linearly between its entries.
@@ -95,8 +98,9 @@ class MatcherOptions:
     sparse_curve_px: float = 1.5
     orb_features: int = 4000
     sift_ratio: float = 0.8
-    refine_passes: int = 1
+    refine_passes: int = 3
     refine_radius: int = 16
+    base_lr_tolerance: float = 3.0
     table_spacing: float = 0.25
     base_sigma: float = 4.0
     range_step: float = 2.0
