@@ -9,9 +9,10 @@ matcher's scores against :data:`TARGETS` per pair. ``stereo.md`` is the same as 
 
 The figure ``figures/<pair>-stereo.png`` (drawn with OpenCV, in the style of the dense
 figure, validate/dense_figure.py): a title and summary, then camera 1's panorama beside its
-true depth ``z_k``; then one row per matcher: its estimated depth (the same TURBO scale, a
-scale bar in metres under the first row), its end-point error on the visible pixels it
-matched (0 .. :data:`EPE_RANGE_PX` px, a scale bar), and its bad-1 mask (swatches below).
+true depth ``z_k`` and its textureless pixels (:mod:`stereo.truth`); then one row per
+matcher: its estimated depth (the same TURBO scale, a scale bar in metres under the first
+row), its end-point error on the visible pixels it matched (0 .. :data:`EPE_RANGE_PX` px, a
+scale bar), and its bad-1 mask (swatches below).
 """
 
 from __future__ import annotations
@@ -235,6 +236,14 @@ def error_colours(epe: np.ndarray, visible: np.ndarray, limit: float = EPE_RANGE
     return image
 
 
+def texture_colours(truth) -> np.ndarray:
+    """``(H, W, 3)`` BGR: visible textureless pixels white, visible textured grey, the rest black."""
+    image = np.zeros(truth.shape + (3,), np.uint8)
+    image[truth.visible & ~truth.textureless] = (130, 130, 130)
+    image[truth.visible & truth.textureless] = (255, 255, 255)
+    return image
+
+
 def mask_colours(bad: np.ndarray, matched: np.ndarray, visible: np.ndarray, wrong_valid: np.ndarray) -> np.ndarray:
     """``(H, W, 3)`` BGR of the bad-1 mask (:data:`MASK_BGR`)."""
     colours = list(MASK_BGR.values())
@@ -307,6 +316,7 @@ def draw_pair_figure(image1_bgr: np.ndarray, truth, maps: dict, *, title: str, s
             [
                 _panel(image1_bgr, "camera 1", scale),
                 _panel(depth_colours(np.where(visible, truth.z_k, np.nan), lo, hi), "true depth z_k (visible)", scale),
+                _panel(texture_colours(truth), "textureless pixels (white; grey textured, black not visible)", scale),
             ]
         )
     ]
