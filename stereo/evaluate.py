@@ -104,10 +104,9 @@ def evaluate_pair(
     The ground truth is read first, so a pair without it fails before any matcher runs. The
     built-ins share one depth range: ``depth_range``, else the curve matcher's default from
     the pair's sparse matches (:func:`stereo.baselines.default_depth_range`), computed once; a
-    user's matcher is given ``depth_range`` only. A
-    built-in that cannot work on this pair (no depth range from its sparse matches, say) is
-    recorded as ``{"error": message}`` and the others go on; a user's matcher that fails
-    stops the run (:class:`StereoError` naming it).
+    user's matcher is given ``depth_range`` only. A built-in that cannot work on this pair (no
+    depth range from its sparse matches, say) is recorded as ``{"error": message}`` and the
+    others go on; a user's matcher that fails stops the run (:class:`StereoError` naming it).
     ``figure``: where to write the pair's figure (none when None).
     """
     truth = load_truth(pair)
@@ -160,12 +159,14 @@ def evaluate_pair(
 
 
 def write_figure(pair: StereoPair, truth: PairTruth, maps: dict, entry: dict, path: Path) -> Path:
-
+    """The pair's figure (:func:`stereo.report.draw_pair_figure`, one summary line per matcher) written to ``path``."""
     image = to_display8(srgb_from_linear(np.clip(pair.images[0].astype(np.float64), 0, 1)))
     lines = [
-        f"{n}: bad-1 {report._f(r['scores']['visible']['bad_1_pct'], 1, ' %')}, completeness "
-        f"{report._f(r['scores']['visible']['completeness_pct'], 1, ' %')}, median depth error "
-        f"{report._f(r['scores']['visible']['depth_median_rel_pct'], 2, ' %')}"
+        f"{n}: no estimate ({r['error']})"
+        if "scores" not in r
+        else f"{n}: bad-1 {report.fmt(r['scores']['visible']['bad_1_pct'], 1, ' %')}, completeness "
+        f"{report.fmt(r['scores']['visible']['completeness_pct'], 1, ' %')}, median depth error "
+        f"{report.fmt(r['scores']['visible']['depth_median_rel_pct'], 2, ' %')}"
         for n, r in entry["matchers"].items()
     ]
     canvas = report.draw_pair_figure(

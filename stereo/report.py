@@ -73,7 +73,8 @@ def check_targets(matchers: dict) -> dict | None:
 # --- stereo.md -----------------------------------------------------------------------------
 
 
-def _f(value, digits: int = 1, suffix: str = "") -> str:
+def fmt(value, digits: int = 1, suffix: str = "") -> str:
+    """``value`` with ``digits`` decimals and ``suffix``; "-" for None, "inf" for infinity."""
     if value is None:
         return "-"
     if isinstance(value, float) and not math.isfinite(value):
@@ -94,26 +95,26 @@ def _row(name: str, result: dict) -> str:
         return f"| `{name}` | no estimate: {result['error']} |"
     s = result["scores"]
     v = s["visible"]
-    bads = " | ".join(_f(v[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
+    bads = " | ".join(fmt(v[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
     return (
-        f"| `{name}` | {_f(v['completeness_pct'], 1, ' %')} | {_f(v['epe_mean_px'], 2)} | "
-        f"{_f(v['epe_median_px'], 2)} | "
-        f"{bads} | {_f(v['bad_1_or_missing_pct'], 1, ' %')} | {_f(v['bad_1_of_visible_pct'], 1, ' %')} | "
-        f"{_f(v['depth_median_rel_pct'], 2, ' %')} | {_f(v['depth_within_1pct'], 1, ' %')} | "
-        f"{_f(s['textured']['bad_1_pct'], 1, ' %')} | {_f(s['textureless']['bad_1_pct'], 1, ' %')} | "
-        f"{_f(s['occluded']['called_valid_pct'], 1, ' %')} | {_f(result.get('seconds'), 1)} |"
+        f"| `{name}` | {fmt(v['completeness_pct'], 1, ' %')} | {fmt(v['epe_mean_px'], 2)} | "
+        f"{fmt(v['epe_median_px'], 2)} | "
+        f"{bads} | {fmt(v['bad_1_or_missing_pct'], 1, ' %')} | {fmt(v['bad_1_of_visible_pct'], 1, ' %')} | "
+        f"{fmt(v['depth_median_rel_pct'], 2, ' %')} | {fmt(v['depth_within_1pct'], 1, ' %')} | "
+        f"{fmt(s['textured']['bad_1_pct'], 1, ' %')} | {fmt(s['textureless']['bad_1_pct'], 1, ' %')} | "
+        f"{fmt(s['occluded']['called_valid_pct'], 1, ' %')} | {fmt(result.get('seconds'), 1)} |"
     )
 
 
 def _pooled_row(name: str, g: dict) -> str:
     if not g["pairs"]:
         return f"| `{name}` | 0 (failed on {g['pairs_failed']}) |"
-    bads = " | ".join(_f(g[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
+    bads = " | ".join(fmt(g[f"{bad_key(t)}_pct"], 1, " %") for t in BAD_THRESHOLDS_PX)
     return (
         f"| `{name}` | {g['pairs']}{f' (failed on {n})' if (n := g['pairs_failed']) else ''} | "
-        f"{_f(g['completeness_pct'], 1, ' %')} | {_f(g['epe_mean_px'], 2)} | "
-        f"{_f(g['epe_median_px_median_of_pairs'], 2)} | {bads} | {_f(g['bad_1_or_missing_pct'], 1, ' %')} | "
-        f"{_f(g['depth_median_rel_pct_median_of_pairs'], 2, ' %')} | {_f(g['depth_within_1pct'], 1, ' %')} |"
+        f"{fmt(g['completeness_pct'], 1, ' %')} | {fmt(g['epe_mean_px'], 2)} | "
+        f"{fmt(g['epe_median_px_median_of_pairs'], 2)} | {bads} | {fmt(g['bad_1_or_missing_pct'], 1, ' %')} | "
+        f"{fmt(g['depth_median_rel_pct_median_of_pairs'], 2, ' %')} | {fmt(g['depth_within_1pct'], 1, ' %')} |"
     )
 
 
@@ -140,7 +141,7 @@ def _surface_table(pair: dict) -> list[str]:
     lines = ["", "bad-1 / completeness per surface (objects grouped by name):", "", header, _separator(header), counts]
     for name, per in scored.items():
         cells = [
-            f"{_f(per[s]['bad_1_pct'], 1)} / {_f(per[s]['completeness_pct'], 0)} %" if s in per else "-"
+            f"{fmt(per[s]['bad_1_pct'], 1)} / {fmt(per[s]['completeness_pct'], 0)} %" if s in per else "-"
             for s in surfaces
         ]
         lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
@@ -200,7 +201,7 @@ def markdown(result: dict) -> str:
         targets = pair.get("targets")
         if targets:
             parts = [
-                f"{k} {_f(c['value'], 2)} ({'ok' if c['passed'] else 'MISSED'})" for k, c in targets["checks"].items()
+                f"{k} {fmt(c['value'], 2)} ({'ok' if c['passed'] else 'MISSED'})" for k, c in targets["checks"].items()
             ]
             lines += [
                 "",
