@@ -7,9 +7,12 @@ detector or the time range and depths outside the range are never candidates. Th
 windowed ZNCC (:mod:`stereo.cost`), aggregated semi-globally over 8 (or 4) paths
 (:mod:`stereo.sgm`), the winner refined to a fraction of a label by a parabola; ``v2`` of the
 refined ``u2`` is the curve's (:func:`pushbroom.curve_at`). The same is run from camera 2 to
-camera 1, and a pixel whose match does not come back within ``lr_tolerance`` pixels is
-invalid (occluded or mismatched), as is a pixel without candidates: invalid pixels are marked,
-never guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
+camera 1. Refinement passes then search a few labels either side of the smoothed,
+left-right-checked matches of the pass before, per pixel, so that image 2 resampled at one
+label follows the surface's slant across the window. A pixel whose final match does not come
+back within ``lr_tolerance`` pixels is invalid (occluded or mismatched), as is a pixel without
+candidates or whose best label is the edge of its search: invalid pixels are marked, never
+guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
 """
 
 from __future__ import annotations

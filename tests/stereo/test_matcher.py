@@ -37,6 +37,22 @@ def test_curves_are_pushbroom_epipolar_curves():
         assert np.array_equal(points.candidate[:, column], exact.drawable[:, 0] & cam2.in_time(column + d))
 
 
+def test_the_curve_table_interpolates_the_exact_curves():
+    from pushbroom import curve_at
+    from stereo.resample import CurveTable
+
+    cam1, cam2 = synthetic_plane.cameras()
+    curves = Curves(cam1, cam2)
+    table = CurveTable(curves, -40.0, 40.0, 0.25)
+    rows, columns = np.mgrid[0 : cam1.height, 0 : cam1.width].astype(np.float64)
+    delta = 10.0 * np.sin(rows / 9.0) + 7.3 * np.cos(columns / 13.0) - 3.1
+    points = table.at(delta)
+    exact, fake = curve_at(cam1, cam2, columns.ravel(), rows.ravel(), (columns + delta).ravel())
+    assert np.nanmax(np.abs(points.v2 - exact.reshape(delta.shape))) < 1e-4
+    assert np.array_equal(points.u2, columns + delta)
+    assert not table.at(np.full(delta.shape, 60.0)).candidate.any()  # outside the table
+
+
 def test_textured_plane_depth_within_0_2_percent(plane, plane_estimate):
     stereo_pair, depth, u2, v2 = plane
     estimate = plane_estimate

@@ -37,8 +37,8 @@ def _scores(estimate, truth):
 def test_curve_matcher_on_the_ci_pair(ci_pair, estimate, truth, tmp_path):
     corr, visible, occluded = truth
     completeness, bad1, median = _scores(estimate, truth)
-    # measured 42 % complete, 26 % bad-1, 0.38 px median at 320 x 120 (docs/stereo-matcher.md)
-    assert completeness > 0.3 and bad1 < 0.35 and median < 0.6
+    # measured 54 % complete, 16 % bad-1, 0.24 px median at 320 x 120 (docs/stereo-matcher.md)
+    assert completeness > 0.4 and bad1 < 0.25 and median < 0.4
     # the left-right check removes most occluded pixels
     assert np.mean(estimate.valid[occluded]) < 0.6 * np.mean(estimate.valid[visible])
     npz, exr = save_estimate(ci_pair, estimate, "curve", tmp_path)
