@@ -197,3 +197,21 @@ def test_registry_resolves_builtins_and_refuses_unknown_names():
         registry.resolve("stereo.metrics:nothing")
     with pytest.raises(StereoError, match=r"is not callable"):
         registry.resolve("stereo.metrics:DEPTH_WITHIN")
+
+
+def test_targets_are_checked_against_the_affine_baseline():
+    from stereo.report import TARGETS, check_targets
+
+    def entry(bad, complete, depth):
+        visible = {"bad_1_pct": bad, "completeness_pct": complete, "depth_median_rel_pct": depth}
+        return {"scores": {"visible": visible}}
+
+    good = check_targets({"curve": entry(4.0, 95.0, 0.3), "affine": entry(20.0, 50.0, 5.0)})
+    assert good["passed"] and good["checks"]["bad_1_vs_affine"]["value"] == pytest.approx(0.2)
+    bad = check_targets({"curve": entry(12.0, 95.0, 0.3), "affine": entry(20.0, 50.0, 5.0)})
+    assert not bad["passed"]
+    assert not bad["checks"]["bad_1_pct"]["passed"] and not bad["checks"]["bad_1_vs_affine"]["passed"]
+    assert bad["checks"]["completeness_pct"]["passed"] and bad["checks"]["depth_median_rel_pct"]["passed"]
+    assert check_targets({"affine": entry(20.0, 50.0, 5.0)}) is None
+    assert check_targets({"curve": {"error": "no depth range"}}) is None
+    assert TARGETS["bad_1_pct"] == 8.0
