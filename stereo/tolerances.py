@@ -102,7 +102,7 @@ class MatcherOptions:
     refine_radius: int = 16
     base_lr_tolerance: float = 3.0
     table_spacing: float = 0.25
-    base_sigma: float = 4.0
+    base_sigma: float = 8.0
     range_step: float = 2.0
     range_rows: int = 4
 
