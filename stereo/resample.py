@@ -111,16 +111,16 @@ class Curves:
 
 
 class CurveTable:
-    """The curves of camera 1's pixels at columns ``u2 = u1 + delta`` for any offsets ``delta``, tabulated.
+    """The curves of camera 1's pixels at columns ``u2 = u1 + delta`` for any offsets ``delta``.
 
-    Every dot product of the equations above is ``a + s b`` with ``a, b`` depending only on the
-    pair of columns ``(u1, u2)``. They are tabulated once for ``delta`` on a grid of
-    ``spacing`` pixels (``(K, W)`` each: camera 2's frames evaluated ``K`` times on ``W``
-    columns) and interpolated linearly in ``delta``; any map of per-pixel offsets is then two
-    gathers and a few ``(H1, W)`` operations (:meth:`at`). This is how a refinement searches
-    around a per-pixel estimate at the cost of a per-column one. The frames are smooth in
-    time, so the interpolation error is ``spacing^2 / 8`` times their second derivative: at
-    a quarter pixel, well under 1e-4 px in ``v2`` on the shipped pairs (a test bounds it).
+    Camera 2's frames (``i2, j2, k2, t2``) are tabulated once on a grid of ``spacing`` pixels
+    of ``u2`` covering ``u1 + delta`` (one ``frames`` call, ``(G, 12)``: small enough to stay in
+    cache) and interpolated linearly in ``u2``; every dot product of the equations above is
+    linear in them, so this is the same as interpolating the curve's coefficients. Any map of
+    per-pixel offsets is then one gather and a few ``(H1, W)`` operations (:meth:`at`): how a
+    refinement searches around a per-pixel estimate. The frames are smooth in time, so the
+    interpolation error is ``spacing^2 / 8`` times their second derivative: at a quarter
+    pixel, well under 1e-4 px in ``v2`` on the shipped pairs (a test bounds it).
 
     Parameters
     ----------
@@ -131,45 +131,44 @@ class CurveTable:
 
     def __init__(self, curves: Curves, delta_min: float, delta_max: float, spacing: float = 0.25):
         self.curves, self.spacing = curves, float(spacing)
-        self.k_min = int(np.floor(delta_min / self.spacing))
-        self.k_max = int(np.ceil(delta_max / self.spacing)) + 1
         width = curves.shape[1]
-        count = self.k_max - self.k_min + 1
-        self.table = np.empty((9, count, width))
-        for row, k in enumerate(range(self.k_min, self.k_max + 1)):
-            rotation2, t2 = curves.cam2.frames(curves.columns + k * self.spacing)
-            offset = curves.t1 - t2
-            for n, axis in enumerate(rotation2.transpose(1, 0, 2)):  # i2, j2, k2: (W, 3) each
-                self.table[3 * n, row] = np.einsum("wc,wc->w", axis, curves.k1)
-                self.table[3 * n + 1, row] = np.einsum("wc,wc->w", axis, curves.j1)
-                self.table[3 * n + 2, row] = np.einsum("wc,wc->w", axis, offset)
-        self.flat = self.table.reshape(9, -1)
+        self.g_min = int(np.floor(float(delta_min) / self.spacing))
+        self.g_max = int(np.ceil((width - 1 + float(delta_max)) / self.spacing)) + 1
+        self.delta_range = (float(delta_min), float(delta_max))
+        rotation2, t2 = curves.cam2.frames(np.arange(self.g_min, self.g_max + 1) * self.spacing)
+        # (12, G), planes i2 (3), j2 (3), k2 (3), t2 (3): gathers and arithmetic stay contiguous
+        self.frames = np.ascontiguousarray(np.concatenate([rotation2.reshape(-1, 9), t2], axis=1).T)
 
     def at(self, delta: np.ndarray) -> CurvePoints:
         """The curve points at ``u2 = u1 + delta`` for a ``(H1, W)`` map of offsets ``delta`` (pixels).
 
-        Offsets outside the table are not candidates.
+        Offsets outside ``[delta_min, delta_max]`` are not candidates.
         """
         curves = self.curves
         delta = np.asarray(delta, dtype=np.float64)
-        height, width = delta.shape
-        position = delta / self.spacing - self.k_min
-        inside = (position >= 0) & (position <= self.k_max - self.k_min - 1)
-        lower = np.clip(np.floor(position), 0, self.k_max - self.k_min - 1).astype(np.int64)
-        fraction = np.clip(position - lower, 0.0, 1.0)
-        flat = (lower * width + np.arange(width)[None, :]).ravel()
-        below = np.take(self.flat, flat, axis=1).reshape(9, height, width)
-        above = np.take(self.flat, flat + width, axis=1).reshape(9, height, width)
-        ik, ij, io, jk, jj, jo, kk, kj, ko = below + fraction * (above - below)
-        s = curves.s
         u2 = curves.columns[None, :] + delta
-        denominator = ik + s * ij
+        position = u2 / self.spacing - self.g_min
+        last = self.g_max - self.g_min - 1
+        inside = (delta >= self.delta_range[0]) & (delta <= self.delta_range[1])
+        lower = np.clip(np.floor(position), 0, last).astype(np.int64)
+        fraction = np.clip(position - lower, 0.0, 1.0)
+        below = np.take(self.frames, lower, axis=1)
+        frame = below + fraction * (np.take(self.frames, lower + 1, axis=1) - below)  # (12, H, W)
+        i2, j2, k2, t2 = frame[0:3], frame[3:6], frame[6:9], frame[9:12]
+        offset = curves.t1.T[:, None, :] - t2  # (3, H, W)
+
+        def dot(a, b):  # a (3, H, W), b (W, 3) or (3, H, W)
+            b = b.T[:, None, :] if b.ndim == 2 else b
+            return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+        s = curves.s
+        denominator = dot(i2, curves.k1) + s * dot(i2, curves.j1)
         parallel = np.abs(denominator) <= TOL.parallel * curves.ray_norm
         cam2 = curves.cam2
         with np.errstate(divide="ignore", invalid="ignore"):
-            depth1 = np.where(parallel, np.nan, -io / denominator)
-            y2 = jo + depth1 * (jk + s * jj)  # Eq. 15
-            depth2 = ko + depth1 * (kk + s * kj)  # Eq. 16
+            depth1 = np.where(parallel, np.nan, -dot(i2, offset) / denominator)
+            y2 = dot(j2, offset) + depth1 * (dot(j2, curves.k1) + s * dot(j2, curves.j1))  # Eq. 15
+            depth2 = dot(k2, offset) + depth1 * (dot(k2, curves.k1) + s * dot(k2, curves.j1))  # Eq. 16
             v2 = cam2.f * y2 / depth2 + cam2.p_v  # Eq. 14
             candidate = inside & ~parallel & (depth1 > 0) & (depth2 > 0) & cam2.on_detector(v2) & cam2.in_time(u2)
             if curves.depth_range is not None:
