@@ -204,7 +204,15 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options)
     backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options)
     labels = [forward.labels, backward.labels]
-    for _ in range(options.refine_passes):
+
+    def progress(number):
+        logger.info(
+            f"stereo: {pair.name}: pass {number} of {1 + options.refine_passes}: {forward.labels} + "
+            f"{backward.labels} labels, {time.perf_counter() - start:.1f} s so far"
+        )
+
+    progress(1)
+    for number in range(2, 2 + options.refine_passes):
         tolerance = options.base_lr_tolerance
         checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
         around_forward = smooth_offsets(forward.u, checked[0], options.base_sigma)
@@ -214,6 +222,7 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)
         backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, around_backward)
         labels += [forward.labels, backward.labels]
+        progress(number)
     valid = left_right(forward, backward, options.lr_tolerance)
     valid &= forward.confidence >= options.min_confidence
     confidence = np.where(valid, forward.confidence, 0.0).astype(np.float32)
