@@ -1,6 +1,7 @@
 r"""The matching cost: windowed ZNCC between camera 1 and image 2 resampled along the curves.
 
-For label ``d`` every camera-1 pixel's curve point ``(base(u1) + d, v2)`` is sampled from image 2
+For label ``d`` every camera-1 pixel's curve point ``(u2, v2)`` at that label (``u2 = b + d``,
+``b`` a base column per column or per pixel, :mod:`stereo.matcher`) is sampled from image 2
 (:func:`stereo.resample.warp`), which gives an image ``J_d`` aligned with camera 1; the cost of
 ``(v1, u1, d)`` is the zero-mean normalised cross-correlation of the ``w x w`` windows of
 ``I_1`` and ``J_d`` around ``(u1, v1)`` (box filters, ``cv2.boxFilter``),
@@ -8,7 +9,10 @@ For label ``d`` every camera-1 pixel's curve point ``(base(u1) + d, v2)`` is sam
 .. math::  C = \mathrm{round}\big(s\,(1 - \mathrm{ZNCC})\big) \in [0, 2 s],
 
 ``s = cost_scale``; the window compares the neighbours at the same label, i.e. it assumes the
-surface keeps its column offset over the window (the plane-sweep assumption). A label that is
+surface keeps its offset from the base over the window (the plane-sweep assumption; a
+per-pixel base from an earlier pass makes that the surface's own slant). Census
+(``options.cost = "census"``: Hamming distance of :func:`census` transforms, scaled to the same
+range) is the alternative. A label that is
 not a candidate (fake structure, off camera 2's detector or time range, outside the depth
 range) costs ``invalid_cost``. A camera-1 window flatter than ``flat_std`` has no defined ZNCC:
 every candidate there costs ``cost_scale`` (neutral) and SGM fills it in from the neighbours.

@@ -1,13 +1,14 @@
 """The search range: a depth range, the candidate columns it gives, and the matcher's labels.
 
 * :func:`depth_range` - the default depth range ``(z_min, z_max)`` of a pair (metres, ``z_k``
-  of camera 1) from sparse matches: ORB and SIFT keypoints of both images matched by OpenCV, kept where
-  they lie on the epipolar curve of their camera-1 point (Eq. 14, within
+  of camera 1) from sparse matches: ORB and SIFT keypoints of both images matched by OpenCV,
+  kept where they lie on the epipolar curve of their camera-1 point (Eq. 14, within
   ``sparse_curve_px``), triangulated by Eq. 11, the percentiles of their depths widened by the
   margin. Never from the ground truth.
 * :func:`column_range` - per camera-1 pixel, the columns ``u2`` of camera 2 whose curve point
   is a candidate for that depth range (``(H1, W)`` lo, hi; NaN where there is none).
-* :func:`labels` - the label set ``d`` (``u2 = u1 + d``) covering every pixel's range, one
+* :func:`base_columns` - a smooth base column of camera 2 per camera-1 column, and
+  :func:`labels` - the label set ``d`` (``u2 = base + d``) covering every pixel's range, one
   label per ``label_step`` pixels.
 """
 
