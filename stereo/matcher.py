@@ -82,7 +82,7 @@ def match_one_way(
     seconds = {}
     start = time.perf_counter()
     height, width = gray_a.shape
-    step = options.label_step
+    step = options.label_step if around is not None else options.first_label_step
     columns = np.arange(width, dtype=np.float64)[None, :]
     curves = Curves(cam_a, cam_b, depth_range)
     if around is None:

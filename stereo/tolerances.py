@@ -26,6 +26,10 @@ class MatcherOptions:
     label_step : float, px
         Step of the candidate columns ``u2 = u1 + d`` (1: one label per column of image 2;
         0.5: sub-column labels, twice the volume).
+    first_label_step : float, px
+        The label step of the first pass (the whole depth range); the refinement passes use
+        ``label_step``. A coarser first pass is cheaper; it need only land within
+        ``refine_radius`` labels.
     cost_scale : int
         Integer cost per unit of ``1 - ZNCC`` (ZNCC in [-1, 1]: costs in ``[0, 2 cost_scale]``).
     invalid_cost : int
@@ -84,6 +88,7 @@ class MatcherOptions:
     census_window: int = 5
     census_stride: int = 2
     label_step: float = 1.0
+    first_label_step: float = 1.0
     cost_scale: int = 256
     invalid_cost: int = 512
     p1: int = 12
@@ -113,8 +118,8 @@ class MatcherOptions:
             raise ValueError(f"cost: expected 'zncc' or 'census', got {self.cost!r}")
         if self.census_window**2 - 1 > 64 or self.census_window < 3 or self.census_window % 2 == 0:
             raise ValueError(f"census_window: expected an odd side of 3..8 (at most 64 bits), got {self.census_window}")
-        if not self.label_step > 0:
-            raise ValueError(f"label_step: expected > 0 pixels, got {self.label_step}")
+        if not (self.label_step > 0 and self.first_label_step > 0):
+            raise ValueError(f"label_step: expected > 0 pixels, got {self.label_step}, {self.first_label_step}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths: expected 4 or 8, got {self.paths}")
         if not 0 <= self.p1 <= self.p2:
