@@ -1,0 +1,234 @@
+"""The curve matcher: dense correspondence of a pushbroom pair along its exact epipolar curves.
+
+For each pixel ``(u1, v1)`` of camera 1 the candidates are the points of its epipolar curve in
+camera 2 at the columns ``u2 = u1 + d`` over the labels ``d`` (:mod:`stereo.labels`, from a
+depth range), with ``v2`` from Eq. 14 (:mod:`stereo.resample`); fake structure, points off the
+detector or the time range and depths outside the range are never candidates. The cost is a
+windowed ZNCC (:mod:`stereo.cost`), aggregated semi-globally over 8 (or 4) paths
+(:mod:`stereo.sgm`), the winner refined to a fraction of a label by a parabola; ``v2`` of the
+refined ``u2`` is the curve's (:func:`pushbroom.curve_at`). The same is run from camera 2 to
+camera 1. Refinement passes then search a few labels either side of the smoothed,
+left-right-checked matches of the pass before, per pixel, so that image 2 resampled at one
+label follows the surface's slant across the window. A pixel whose final match does not come
+back within ``lr_tolerance`` pixels is invalid (occluded or mismatched), as is a pixel without
+candidates or whose best label is the edge of its search: invalid pixels are marked, never
+guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pushbroom import PushbroomCamera, curve_at
+
+from . import labels as label_range
+from .cost import cost_volume
+from .estimate import Estimate
+from .pair import StereoPair
+from .resample import Curves, CurveTable
+from .sgm import aggregate, winner
+from .tolerances import MATCHER, MatcherOptions
+
+logger = logging.getLogger(__package__)
+
+
+@dataclass(frozen=True)
+class OneWay:
+    """A one-directional match from camera ``a`` to camera ``b``: ``(H_a, W)`` arrays.
+
+    ``u``, ``v``: the match in camera ``b`` (NaN where none); ``found``: a candidate won;
+    ``confidence`` in [0, 1]; ``flat``: textureless window; ``labels``: how many labels;
+    ``seconds``: time per stage.
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    found: np.ndarray
+    confidence: np.ndarray
+    flat: np.ndarray
+    labels: int
+    seconds: dict
+
+
+def _nothing(shape, seconds) -> OneWay:
+    nothing = np.full(shape, np.nan)
+    empty = np.zeros(shape, bool)
+    return OneWay(nothing, nothing, empty, np.zeros(shape, np.float32), empty, 0, seconds)
+
+
+def match_one_way(
+    gray_a: np.ndarray,
+    gray_b: np.ndarray,
+    cam_a: PushbroomCamera,
+    cam_b: PushbroomCamera,
+    depth_range: tuple[float, float],
+    options: MatcherOptions = MATCHER,
+    around: np.ndarray | None = None,
+) -> OneWay:
+    """Match every pixel of camera ``a`` along its curve in camera ``b`` (no left-right check).
+
+    ``gray_a`` ``(H_a, W)``, ``gray_b`` ``(H_b, W)`` float32 luminance; ``depth_range`` in metres
+    of camera ``a``'s ``z_k``. ``around`` None: the whole range, labels ``u_b = base(u_a) + d``
+    with one base column per column (:func:`stereo.labels.base_columns`). ``around`` ``(H_a,
+    W)``: an earlier estimate of ``u_b - u_a`` per pixel (finite everywhere); the labels are
+    ``u_b = u_a + around + l step`` for ``|l| <= refine_radius``, so that image ``b`` resampled
+    at one label follows the estimated surface (its slant) across the window.
+    """
+    seconds = {}
+    start = time.perf_counter()
+    height, width = gray_a.shape
+    step = options.label_step if around is not None else options.first_label_step
+    columns = np.arange(width, dtype=np.float64)[None, :]
+    curves = Curves(cam_a, cam_b, depth_range)
+    if around is None:
+        # every range_rows-th row and the last: the label set only needs the extremes, which
+        # change smoothly with the row (the margin of a step covers the rows in between)
+        rows = np.unique(np.r_[np.arange(0, height, options.range_rows), height - 1])
+        lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step, rows)
+        if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
+            logger.warning(
+                f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
+            )
+            return _nothing((height, width), seconds)
+        base = label_range.base_columns(lo, hi)
+        labels = label_range.labels(lo, hi, step, base)
+
+        def points_at(index):
+            return curves.at(labels[index], base)
+
+        def column_of(label):
+            return base[None, :] + labels[0] + label * step
+
+        count = len(labels)
+    else:
+        radius = int(options.refine_radius)
+        centre = np.asarray(around, dtype=np.float64)
+        table = CurveTable(curves, centre.min() - radius * step, centre.max() + radius * step, options.table_spacing)
+
+        def points_at(index):
+            return table.at(centre + (index - radius) * step)
+
+        def column_of(label):
+            return columns + centre + (label - radius) * step
+
+        count = 2 * radius + 1
+    seconds["labels"] = time.perf_counter() - start
+    start = time.perf_counter()
+    cost, flat = cost_volume(gray_a, gray_b, points_at, count, options)
+    seconds["cost"] = time.perf_counter() - start
+    start = time.perf_counter()
+    invalid = cost == options.invalid_cost
+    total = aggregate(cost, options.p1, options.p2, options.paths)
+    del cost
+    seconds["sgm"] = time.perf_counter() - start
+    start = time.perf_counter()
+    label, confidence, _, interior = winner(total, invalid, overwrite=True)
+    del total, invalid
+    found = np.isfinite(label) & interior
+    rows = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None], (height, width))
+    u = np.where(found, column_of(np.where(found, label, 0.0)), np.nan)
+    v = np.full(u.shape, np.nan)
+    if found.any():
+        u1 = np.broadcast_to(columns, (height, width))
+        v_curve, fake = curve_at(cam_a, cam_b, u1[found], rows[found], u[found])
+        v[found] = np.where(fake, np.nan, v_curve)
+    found &= np.isfinite(v) & cam_b.on_detector(v) & cam_b.in_time(u)
+    u[~found], v[~found] = np.nan, np.nan
+    seconds["winner"] = time.perf_counter() - start
+    return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds)
+
+
+def smooth_offsets(u: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray | None:
+    """``u - u_a`` of the valid pixels smoothed and filled in: ``(H, W)`` float64, finite; None if none valid.
+
+    Normalised Gaussian convolution of standard deviation ``sigma`` pixels, then of 4, 16, ...
+    times that where the neighbourhood had no valid pixel, the median of all at last.
+    """
+    if not valid.any():
+        return None
+    height, width = u.shape
+    offset = np.where(valid, u - np.arange(width)[None, :], 0.0).astype(np.float32)
+    weight = valid.astype(np.float32)
+    result = np.full((height, width), np.nan)
+    scale = float(sigma)
+    while np.isnan(result).any() and scale < 4 * max(height, width):
+        numerator = cv2.GaussianBlur(offset, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
+        denominator = cv2.GaussianBlur(weight, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
+        fill = np.isnan(result) & (denominator > 1e-3)
+        result[fill] = numerator[fill] / denominator[fill]
+        scale *= 4
+    result[np.isnan(result)] = float(np.median(offset[valid]))
+    return result
+
+
+def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarray:
+    """``(H_a, W)`` bool: the backward match, interpolated at the forward match, comes back home.
+
+    The backward ``(u, v)`` maps are sampled bilinearly at each forward match ``(u_b, v_b)``
+    (all four neighbours must have a backward match); the pixel passes when that lands within
+    ``tolerance`` pixels of where it started.
+    """
+    height, width = forward.u.shape
+    rows, columns = np.mgrid[0:height, 0:width]
+    map_u = np.nan_to_num(forward.u, nan=-10.0).astype(np.float32)
+    map_v = np.nan_to_num(forward.v, nan=-10.0).astype(np.float32)
+
+    def sample(image):
+        return cv2.remap(image.astype(np.float32), map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+    whole = sample(backward.found) >= 1.0 - 1e-6
+    back_u = sample(np.nan_to_num(backward.u))
+    back_v = sample(np.nan_to_num(backward.v))
+    return forward.found & whole & (np.hypot(back_u - columns, back_v - rows) <= tolerance)
+
+
+def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None = None) -> Estimate:
+    """The curve matcher on ``pair``: an :class:`Estimate` per pixel of camera 1.
+
+    ``depth_range``: ``(z_min, z_max)`` metres of camera 1's ``z_k``; None: from the pair's
+    sparse matches (:func:`stereo.labels.depth_range`), never from the ground truth.
+    ``options``: :class:`MatcherOptions` (None: :data:`stereo.tolerances.MATCHER`).
+    """
+    options = MATCHER if options is None else options
+    if depth_range is None:
+        depth_range = label_range.depth_range(pair, options)
+    depth_range = label_range.check_depth_range(depth_range)
+    cam1, cam2 = pair.cameras
+    gray1, gray2 = pair.gray(0), pair.gray(1)
+    start = time.perf_counter()
+    forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options)
+    backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options)
+    labels = [forward.labels, backward.labels]
+
+    def progress(number):
+        logger.info(
+            f"stereo: {pair.name}: pass {number} of {1 + options.refine_passes}: {forward.labels} + "
+            f"{backward.labels} labels, {time.perf_counter() - start:.1f} s so far"
+        )
+
+    progress(1)
+    for number in range(2, 2 + options.refine_passes):
+        tolerance = options.base_lr_tolerance
+        checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
+        around_forward = smooth_offsets(forward.u, checked[0], options.base_sigma)
+        around_backward = smooth_offsets(backward.u, checked[1], options.base_sigma)
+        if around_forward is None or around_backward is None:
+            break
+        forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)
+        backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, around_backward)
+        labels += [forward.labels, backward.labels]
+        progress(number)
+    valid = left_right(forward, backward, options.lr_tolerance)
+    valid &= forward.confidence >= options.min_confidence
+    confidence = np.where(valid, forward.confidence, 0.0).astype(np.float32)
+    logger.info(
+        f"stereo: {pair.name}: curve matcher {pair.shape[0]} x {pair.shape[1]}, labels per pass {labels}, "
+        f"depth {depth_range[0]:.3g} .. {depth_range[1]:.3g} m, "
+        f"{100 * valid.mean():.1f} % valid, {time.perf_counter() - start:.1f} s"
+    )
+    return Estimate(np.where(valid, forward.u, np.nan), np.where(valid, forward.v, np.nan), valid, confidence)
