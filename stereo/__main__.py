@@ -18,6 +18,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from core import logs
+from core.cli import run_command
 from render.argtypes import whole_number as _whole
 
 from . import evaluate as evaluation
@@ -72,27 +73,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def _log_to_stderr() -> None:
-    """``core.logs.setup`` for the ``stereo`` logger too (idempotent), until core.logs.PACKAGES lists it."""
-    import logging
-
-    logger = logging.getLogger(__package__)
-    if __package__ in logs.PACKAGES:
-        return
-    for handler in [h for h in logger.handlers if isinstance(h, logs.StderrHandler)]:
-        logger.removeHandler(handler)
-    handler = logs.StderrHandler()
-    handler.setFormatter(logging.Formatter("%(message)s"))
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line (exit status: the module's doc)."""
-    from render.__main__ import run_command
-
     logs.setup()
-    _log_to_stderr()
     args = parse_args(argv)
     if args.command == "match":
         work = lambda: evaluation.match(  # noqa: E731

@@ -24,6 +24,7 @@ COMMANDS = {
     "validate.sensitivity": "validate.sensitivity",
     "validate.dense_sensitivity": "validate.dense_sensitivity",
     "dataset": "dataset.__main__",
+    "stereo": "stereo.__main__",
     "benchmarks": "benchmarks.__main__",
     "benchmarks.bench_dataset": "benchmarks.bench_dataset",
 }
