@@ -102,7 +102,7 @@ def load_pair(folder: str | Path) -> StereoPair:
             f"{folder / 'cam2.json'}: camera.intrinsics.width: expected camera 1's width "
             f"{sidecars[0].camera.width}, got {sidecars[1].camera.width}"
         )
-    name = str(sidecars[0].scenario.get("name", folder.name))
+    name = str(sidecars[0].scenario.name or folder.name)
     cameras = (sidecars[0].camera, sidecars[1].camera)
     return StereoPair(name, folder, (images[0], images[1]), cameras, (sidecars[0], sidecars[1]))
 
