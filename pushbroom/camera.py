@@ -256,7 +256,7 @@ class PushbroomCamera:
         ends are never re-evaluated to decide a side: a point lying in the view plane of a
         grid sample has ``|g| ~ 1e-17`` there, and another rounding of the same number can
         flip its sign, which would leave a bracket with equal signs at both ends and send the
-        solver to the far end (issue 7). Only interior points are evaluated, so the returned
+        solver to the far end. Only interior points are evaluated, so the returned
         root always lies where the evaluated sign changes, or at an end of the bracket.
         """
         lo, hi, g_lo, g_hi = (np.array(a, dtype=float) for a in (lo, hi, g_lo, g_hi))
