@@ -11,10 +11,14 @@ memory), 128 + the signal when interrupted (Ctrl-C, or SIGTERM inside
 from __future__ import annotations
 
 import contextlib
+import errno
+import os
+import shutil
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 
 from .files import describe
 
@@ -74,41 +78,92 @@ def signal_of(interrupt: BaseException) -> int:
     return signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
 
 
-def run_command(work: Callable[[], object], prefix: str, *, interrupted: str) -> int:
+#: Bytes: a failure while the output folder's device has less free space than this is reported
+#: as a full disk (a write that ran out of space shows up as a truncated file, a failed image
+#: write or POV-Ray halting, long after the ENOSPC itself; the failed file is removed by then).
+LOW_SPACE_BYTES = 64 * 2**20
+
+
+def full_disk(error: BaseException, folders: Iterable[str | os.PathLike] = ()) -> str | None:
+    """``"no space left on the device ..."`` when ``error`` came from a full disk, else None.
+
+    A full disk is an ``ENOSPC`` anywhere in the error's chain (its path named when it has
+    one), or any failure while one of ``folders`` (a command's ``--out``) sits on a device
+    with less than :data:`LOW_SPACE_BYTES` free.
+    """
+    folders = [Path(f) for f in folders]
+    seen = error
+    while seen is not None:
+        if isinstance(seen, OSError) and seen.errno == errno.ENOSPC:
+            where = f" writing {seen.filename}" if seen.filename else f" of {folders[0]}" if folders else ""
+            return f"no space left on the device{where}; free some space, or choose another --out"
+        seen = seen.__cause__ or seen.__context__
+    for folder in folders:
+        probe = next((p for p in [folder, *folder.parents] if p.exists()), None)
+        if probe is None:
+            continue
+        try:
+            free = shutil.disk_usage(probe).free
+        except OSError:
+            continue
+        if free < LOW_SPACE_BYTES:
+            return (
+                f"no space left on the device of {folder} ({free / 2**20:.1f} MiB free) while: "
+                f"{one_line(str(error)) or type(error).__name__}; free some space, or choose another --out"
+            )
+    return None
+
+
+def run_command(
+    work: Callable[[], object], prefix: str, *, interrupted: str, folders: Iterable[str | os.PathLike] = ()
+) -> int:
     """:func:`run_reporting` with SIGTERM turned into ``KeyboardInterrupt``: the body of every command line.
 
     Ctrl-C or SIGTERM prints one line (the :class:`Interrupted` message, or ``interrupted``)
-    and returns 128 + the signal.
+    and returns 128 + the signal. ``folders``: where the command writes (for :func:`full_disk`).
     """
     try:
         with sigterm_interrupts():
-            return run_reporting(work, prefix)
+            return run_reporting(work, prefix, folders=folders)
     except KeyboardInterrupt as interrupt:
         print(str(interrupt) if isinstance(interrupt, Interrupted) else interrupted, file=sys.stderr)
         return 128 + int(signal_of(interrupt))
 
 
-def run_reporting(work: Callable[[], object], prefix: str) -> int:
+def run_reporting(work: Callable[[], object], prefix: str, *, folders: Iterable[str | os.PathLike] = ()) -> int:
     """Run ``work()``; turn each failure into one line ``<prefix>: ...`` on stderr and its exit status.
 
     1: :class:`ToolError`; 2: ``ValueError``; 3: ``OSError`` (:func:`core.files.describe`) or
-    ``MemoryError``. Returns 0 when ``work`` returns normally, else the status.
+    ``MemoryError``, and any failure that a full disk caused (:func:`full_disk`, which looks at
+    ``folders``), whatever stage it surfaced in. Returns 0 when ``work`` returns normally, else
+    the status.
     """
+    folders = tuple(folders)
     try:
         work()
-    except ToolError as error:
-        print(f"{prefix}: {error.one_line()}", file=sys.stderr)
-        return 1
-    except ValueError as error:  # ScenarioError, SidecarError, SinglePassUnsupported, a bad parameter
-        print(f"{prefix}: {one_line(str(error))}", file=sys.stderr)
-        return 2
-    except OSError as error:  # a busy folder, NotADirectoryError, PermissionError, a full disk, ...
-        print(f"{prefix}: {one_line(describe(error))}", file=sys.stderr)
+    except (ToolError, ValueError, OSError) as error:
+        disk = full_disk(error, folders)
+        if disk is None:
+            return _report(error, prefix)
+        print(f"{prefix}: {disk}", file=sys.stderr)
         return EXIT_ENVIRONMENT
     except MemoryError:
         print(f"{prefix}: out of memory; make the scenario smaller (docs/scenes.md, Size limits)", file=sys.stderr)
         return EXIT_ENVIRONMENT
     return 0
+
+
+def _report(error: ToolError | ValueError | OSError, prefix: str) -> int:
+    """One line for a failure that is not a full disk, and its exit status."""
+    if isinstance(error, ToolError):
+        print(f"{prefix}: {error.one_line()}", file=sys.stderr)
+        return 1
+    if isinstance(error, ValueError):  # ScenarioError, SidecarError, SinglePassUnsupported, a bad parameter
+        print(f"{prefix}: {one_line(str(error))}", file=sys.stderr)
+        return 2
+    # a busy folder, NotADirectoryError, PermissionError, ...
+    print(f"{prefix}: {one_line(describe(error))}", file=sys.stderr)
+    return EXIT_ENVIRONMENT
 
 
 def one_line(text: str) -> str:

@@ -78,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         "error",
         interrupted="interrupted: finished cameras and slits are kept; run the same command again to resume",
+        folders=(args.out,),
     )
 
 

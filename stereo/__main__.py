@@ -97,7 +97,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             figures=args.figures,
         )
     return run_command(
-        work, f"stereo {args.command}: error", interrupted=f"stereo {args.command}: interrupted; nothing was written"
+        work,
+        f"stereo {args.command}: error",
+        interrupted=f"stereo {args.command}: interrupted; nothing was written",
+        folders=(args.out,),
     )
 
 

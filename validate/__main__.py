@@ -77,6 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ),
         "validate: error",
         interrupted="validate: interrupted: finished renders are kept; run the same command again to resume",
+        folders=(args.out,),
     )
     if status != 0:
         return status
