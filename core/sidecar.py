@@ -269,6 +269,9 @@ class DenseRef:
     version: int | None = None
     seconds: float | None = None
     correspondence_seconds: float | None = None
+    #: The files' SHA-256 as written, ``{"file": ..., "exr": ..., "correspondence": ...}``:
+    #: their reader checks it (a damaged or swapped file is traced again by render, refused by validate).
+    sha256: dict | None = None
 
     def as_dict(self) -> dict:
         return _without_none(self)
@@ -644,4 +647,12 @@ def _dense(block, source: str) -> DenseRef:
     for key, kind in optional:
         if block.get(key) is not None:
             values[key] = _get(block, key, kind, source, where)
+    sums = block.get("sha256")
+    if sums is not None:
+        if not isinstance(sums, dict) or not set(sums) <= {"file", "exr", "correspondence"}:
+            raise SidecarError(f"{source}: dense.sha256: expected a table of file, exr, correspondence, got {sums!r}")
+        for key, value in sums.items():
+            if not (isinstance(value, str) and len(value) == 64 and all(c in "0123456789abcdef" for c in value)):
+                raise SidecarError(f"{source}: dense.sha256.{key}: expected 64 hex digits, got {value!r}")
+        values["sha256"] = dict(sorted(sums.items()))
     return DenseRef(**values)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -182,8 +184,9 @@ def _open_npz(path, expected_format: str) -> dict:
             arrays = {name: data[name] for name in data.files}
     except FileNotFoundError:
         raise DenseError(f"{path}: <file>: missing (render the scenario: python -m render)") from None
-    except (OSError, ValueError) as error:
-        raise DenseError(f"{path}: <npz>: cannot be read ({error})") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
+        # truncated, empty, corrupted, pickled: one line naming the file (render traces it again)
+        raise DenseError(f"{path}: <npz>: cannot be read ({type(error).__name__}: {error or 'empty'})") from None
     if str(arrays.get("format", "")) != expected_format:
         raise DenseError(f"{path}: format: expected {expected_format!r}, got {str(arrays.get('format'))!r}")
     if int(arrays.get("version", -1)) != VERSION:
@@ -252,3 +255,142 @@ def write_exr(path, truth: DenseTruth) -> Path:
 def file_names(camera: str, other: str) -> dict:
     """The dense files of ``camera`` (names in its scenario folder)."""
     return {"file": f"{camera}.dense.npz", "exr": f"{camera}.dense.exr", "correspondence": f"{camera}_to_{other}.npz"}
+
+
+# --- checked reading ---------------------------------------------------------------------
+
+#: Relative tolerance of the geometric consistency of a dense file with its camera (``z_k`` and
+#: ``ray_range`` recomputed from ``point`` and the column's pose; a traced point is exact to ~1e-12).
+CONSISTENCY_RTOL = 1e-6
+
+
+def sha256_file(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def checksums(folder: Path, names: dict) -> dict:
+    """``{"file": sha, "exr": sha, "correspondence": sha}`` of the dense files ``names`` in ``folder``."""
+    return {field: sha256_file(Path(folder) / names[field]) for field in ("file", "exr", "correspondence")}
+
+
+def check_truth(truth: DenseTruth, camera, camera_name: str, path) -> None:
+    """Refuse (:class:`DenseError`, naming file and field) a dense file that is not its camera's trace.
+
+    ``camera``: the :class:`pushbroom.PushbroomCamera` it was traced from. Checked: the
+    ``camera`` field, the size, hits where and only where there is a point, ``z_k`` and
+    ``ray_range`` against ``point`` and each column's pose (``k(u) . (p - t(u))`` and
+    ``|p - t(u)|``), unit normals, the object table and ids.
+    """
+    if truth.camera != camera_name:
+        raise DenseError(f"{path}: camera: expected {camera_name!r}, got {truth.camera!r}")
+    if truth.hit.shape != (camera.height, camera.width):
+        raise DenseError(f"{path}: hit: expected {camera.height} x {camera.width} (H x W), got {truth.hit.shape}")
+    finite = np.isfinite(truth.point).all(axis=-1)
+    if truth.hit.dtype != bool or not np.array_equal(finite, truth.hit):
+        raise DenseError(
+            f"{path}: point: finite exactly where hit is true (hit {int(truth.hit.sum())}, finite {int(finite.sum())})"
+        )
+    rows, cols = np.nonzero(truth.hit)
+    if len(rows):
+        cam_from_world, centre = camera.frames(cols.astype(np.float64))
+        offset = truth.point[rows, cols] - centre
+        z_k = np.einsum("na,na->n", cam_from_world[:, 2], offset)
+        ray_range = np.linalg.norm(offset, axis=1)
+        for name, expected in (("z_k", z_k), ("ray_range", ray_range)):
+            found = getattr(truth, name)[rows, cols]
+            bad = ~(np.abs(found - expected) <= CONSISTENCY_RTOL * np.maximum(np.abs(expected), 1e-3))
+            if bad.any():
+                n = int(np.flatnonzero(bad)[0])
+                raise DenseError(
+                    f"{path}: {name}: {int(bad.sum())} pixels disagree with point and the camera's pose "
+                    f"(first at row {rows[n]}, column {cols[n]}: {found[n]!r}, expected {expected[n]!r})"
+                )
+        length = np.linalg.norm(truth.normal[rows, cols], axis=1)
+        if not np.all(np.abs(length - 1.0) <= 1e-6):
+            n = int(np.flatnonzero(~(np.abs(length - 1.0) <= 1e-6))[0])
+            raise DenseError(
+                f"{path}: normal: not a unit vector at row {rows[n]}, column {cols[n]} (length {length[n]!r})"
+            )
+    if len(truth.object_names) != len(truth.object_ids) or len(set(truth.object_ids.tolist())) != len(truth.object_ids):
+        raise DenseError(f"{path}: object_ids: expected one distinct id per name of object_names")
+    unknown = np.setdiff1d(np.unique(truth.object_id[truth.hit]), truth.object_ids)
+    if len(unknown):
+        raise DenseError(f"{path}: object_id: ids {unknown[:5].tolist()} are not in the object table")
+
+
+def check_correspondence(corr: Correspondence, truth: DenseTruth, source: str, target: str, path) -> None:
+    """Refuse a correspondence file that is not ``source``'s points seen by ``target`` (names file and field)."""
+    if (corr.source, corr.target) != (source, target):
+        raise DenseError(
+            f"{path}: source, target: expected {source!r} -> {target!r}, got {corr.source!r} -> {corr.target!r}"
+        )
+    if corr.status.shape != truth.hit.shape:
+        raise DenseError(
+            f"{path}: status: expected {truth.hit.shape} (the source camera's H x W), got {corr.status.shape}"
+        )
+    seen = (corr.all_status == VISIBLE) | (corr.all_status == OCCLUDED)
+    if not np.all(corr.all_depth[seen] > 0):
+        raise DenseError(
+            f"{path}: all_depth: a visible or occluded observation is not in front of the camera (z_k <= 0)"
+        )
+    if not np.array_equal(corr.status == NO_POINT, ~truth.hit):
+        raise DenseError(f"{path}: status: 'no point' exactly where the source camera's ray hits nothing")
+
+
+def check_exr(path, truth: DenseTruth) -> None:
+    """Refuse a ``.dense.exr`` that cannot be read or does not hold ``truth`` (size, channels, depth)."""
+    import OpenImageIO as oiio  # OpenImageIO loads only when an image is read or written
+
+    path = Path(path)
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise DenseError(f"{path}: <exr>: cannot be read ({oiio.geterror() or 'not an image'})")
+    try:
+        spec = image.spec()
+        names = list(spec.channelnames)  # OpenEXR keeps its channels sorted by name
+        if (spec.width, spec.height) != (truth.width, truth.height) or sorted(names) != sorted(EXR_CHANNELS):
+            raise DenseError(f"{path}: <exr>: expected {truth.width} x {truth.height} with channels {EXR_CHANNELS}")
+        data = image.read_image(oiio.FLOAT)
+    finally:
+        image.close()
+    if data is None or data.shape != (truth.height, truth.width, len(EXR_CHANNELS)):
+        raise DenseError(f"{path}: <exr>: its pixels cannot be read ({oiio.geterror() or 'truncated'})")
+    z_k = np.nan_to_num(truth.z_k.astype(np.float32), nan=0.0)
+    if not np.array_equal(data[..., names.index("Z")], z_k):
+        raise DenseError(f"{path}: Z: does not hold the npz's z_k")
+
+
+def read_verified(folder, ref, camera, camera_name: str, other_name: str) -> tuple[DenseTruth, Correspondence]:
+    """A camera's dense files, as its sidecar's ``dense`` reference ``ref`` names them, checked through and through.
+
+    Each file read strictly (:func:`load`, :func:`load_correspondence`), its SHA-256 against
+    the one ``ref`` recorded (when it has them), the key, the trace against ``camera``
+    (:func:`check_truth`), the correspondence's cameras and shape (:func:`check_correspondence`)
+    and the EXR against the npz (:func:`check_exr`). :class:`DenseError` names the file and field.
+    """
+    folder = Path(folder)
+    names = {"file": ref.file, "exr": ref.exr, "correspondence": ref.correspondence}
+    for field, expected in (ref.sha256 or {}).items():
+        path = folder / names[field]
+        try:
+            found = sha256_file(path)
+        except FileNotFoundError:
+            raise DenseError(f"{path}: <file>: missing (render the scenario: python -m render)") from None
+        if found != expected:
+            raise DenseError(
+                f"{path}: sha256: not the file that was traced (recorded {expected[:12]}..., found {found[:12]}...)"
+            )
+    truth = load(folder / ref.file)
+    if truth.key != ref.key:
+        raise DenseError(f"{folder / ref.file}: key: traced from another scene or camera than the sidecar's")
+    check_truth(truth, camera, camera_name, folder / ref.file)
+    corr = load_correspondence(folder / ref.correspondence)
+    check_correspondence(corr, truth, camera_name, other_name, folder / ref.correspondence)
+    if ref.exr:
+        check_exr(folder / ref.exr, truth)
+    return truth, corr

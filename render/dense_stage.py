@@ -1,9 +1,11 @@
 """The dense stage of a render: trace what is not up to date, write the files, reference them in the sidecars.
 
 :func:`update` runs after the panoramas of a scenario are rendered (``RenderOptions.dense``):
-each camera's dense truth and each direction's correspondence is traced again only when its
-file's ``key`` (scene text, camera record) differs from the one it should have, and each
-sidecar gets its ``dense`` field (:meth:`core.sidecar.Sidecar.with_dense`).
+each camera's dense truth and each direction's correspondence is traced again when its
+file's ``key`` (scene text, camera record) differs from the one it should have, or when the
+file does not pass the strict reader (damaged, swapped, edited: :func:`_trusted`, the same
+checks validate makes), and each sidecar gets its ``dense`` field with the files' SHA-256
+(:meth:`core.sidecar.Sidecar.with_dense`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import logging
 import os
 import shutil
 import time
+import zipfile
+import zlib
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -21,7 +25,7 @@ import numpy as np
 import scenes
 from core.sidecar import DenseRef, Sidecar, camera_block, sha256_text
 
-from . import povray, sandbox, tempfiles
+from . import dense, povray, sandbox, tempfiles
 from .dense import (
     BEHIND,
     FORMAT,
@@ -49,11 +53,61 @@ logger = logging.getLogger(__package__)
 
 
 def _current_key(path: Path) -> str | None:
+    """The ``key`` a dense file carries; None when there is none (a file that cannot be read is said so)."""
     try:
         with np.load(path, allow_pickle=False) as data:
             return str(data["key"])
-    except (OSError, ValueError, KeyError):
+    except FileNotFoundError:
         return None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as error:
+        logger.warning(f"{path}: cannot be read ({type(error).__name__}: {error or 'empty'}); tracing it again")
+        return None
+
+
+def _recorded(folder: Path, name: str) -> DenseRef | None:
+    """The ``dense`` reference camera ``name``'s sidecar holds (None: none, or no readable sidecar)."""
+    try:
+        return Sidecar.load(folder / f"{name}.json").dense
+    except (OSError, ValueError):
+        return None
+
+
+def _trusted(check, what: str) -> bool:
+    """Whether ``check()`` passes; a damaged file is said once and traced again."""
+    try:
+        check()
+    except dense.DenseError as error:
+        logger.warning(f"{what}: {error.one_line()}")
+        return False
+    return True
+
+
+def _camera_files_ok(folder: Path, files: dict, ref: DenseRef | None, camera, name: str) -> bool:
+    """The camera's npz and EXR read strictly, agree with the camera, and are the files its sidecar recorded."""
+
+    def check():
+        for field in ("file", "exr"):
+            expected = (ref.sha256 or {}).get(field) if ref is not None else None
+            if expected is not None and dense.sha256_file(folder / files[field]) != expected:
+                raise dense.DenseError(f"{folder / files[field]}: sha256: not the file that was traced")
+        truth = load(folder / files["file"])
+        dense.check_truth(truth, camera, name, folder / files["file"])
+        dense.check_exr(folder / files["exr"], truth)
+
+    return _trusted(check, f"{folder.name}/{name}: dense ground truth damaged, tracing it again")
+
+
+def _correspondence_ok(folder: Path, files: dict, ref: DenseRef | None, truth, name: str, other: str) -> bool:
+    """The correspondence file reads strictly, is ``name -> other`` of ``truth``'s size, and is the one recorded."""
+
+    def check():
+        path = folder / files["correspondence"]
+        expected = (ref.sha256 or {}).get("correspondence") if ref is not None else None
+        if expected is not None and dense.sha256_file(path) != expected:
+            raise dense.DenseError(f"{path}: sha256: not the file that was traced")
+        dense.check_correspondence(dense.load_correspondence(path), truth(), name, other, path)
+
+    return _trusted(check, f"{folder.name}/{name} -> {other}: dense correspondence damaged, computing it again")
 
 
 def remove_stale_scratch(folder: Path) -> None:
@@ -126,7 +180,12 @@ def update(
         for name, camera in zip(names, scenario.cameras, strict=True):
             files = file_names(name, others[name])
             path = folder / files["file"]
-            if not options.force and _current_key(path) == keys[name] and (folder / files["exr"]).is_file():
+            if (
+                not options.force
+                and _current_key(path) == keys[name]
+                and (folder / files["exr"]).is_file()
+                and _camera_files_ok(folder, files, _recorded(folder, name), camera, name)
+            ):
                 continue
             executable = executable or povray.find_povray()
             start = time.monotonic()
@@ -153,7 +212,20 @@ def update(
         for name in names:
             other = others[name]
             path = folder / file_names(name, other)["correspondence"]
-            if not options.force and name not in truths and other not in truths and _current_key(path) == pair_key:
+            if (
+                not options.force
+                and name not in truths
+                and other not in truths
+                and _current_key(path) == pair_key
+                and _correspondence_ok(
+                    folder,
+                    file_names(name, other),
+                    _recorded(folder, name),
+                    lambda n=name: load(folder / file_names(n, others[n])["file"]),  # not into truths: traced now
+                    name,
+                    other,
+                )
+            ):
                 continue
             executable = executable or povray.find_povray()
             runner = runner or Runner(scene_text, scratch / "occlusion", executable, options.jobs or 2, box(executable))
@@ -175,9 +247,17 @@ def update(
         shutil.rmtree(scratch, ignore_errors=True)
     for name in names:
         other = names[1] if name == names[0] else names[0]
+        names_of = file_names(name, other)
         _reference_in_sidecar(
             folder / f"{name}.json",
-            DenseRef(**file_names(name, other), format=FORMAT, version=VERSION, key=keys[name], **info[name]),
+            DenseRef(
+                **names_of,
+                format=FORMAT,
+                version=VERSION,
+                key=keys[name],
+                **info[name],
+                sha256=dense.checksums(folder, names_of),
+            ),
         )
     return info
 

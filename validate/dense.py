@@ -74,15 +74,15 @@ def load_dense(sidecars: Sequence[Sidecar], linear_images: Sequence[np.ndarray],
                 f"{path}: dense: missing: the dense ground truth was not traced "
                 "(render without --no-dense: python -m render SCENARIO.toml)"
             )
-        try:
-            truth = dense.load(path.parent / ref.file)
-            corr = dense.load_correspondence(path.parent / ref.correspondence)
+        name = sidecar.camera_name
+        other = next(n for n in (s.camera_name for s in sidecars) if n != name)
+        try:  # every file strictly, its SHA-256, the key, against the camera, the EXR: as render checks them
+            truth, corr = dense.read_verified(path.parent, ref, sidecar.camera, name, other)
         except dense.DenseError as error:
-            raise DenseInputError(str(error)) from None
-        if truth.key != ref.key or corr.key == "":
+            raise DenseInputError(f"{error.one_line()} (render again: python -m render SCENARIO.toml)") from None
+        if corr.key == "":
             raise DenseInputError(
-                f"{path}: dense.key: {ref.file} was traced from another scene or camera; "
-                "render again (python -m render SCENARIO.toml)"
+                f"{path.parent / ref.correspondence}: key: empty; render again (python -m render SCENARIO.toml)"
             )
         if truth.hit.shape != image.shape[:2]:
             raise DenseInputError(
