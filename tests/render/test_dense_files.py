@@ -123,3 +123,40 @@ def test_the_consistency_checks_catch_edits_a_checksum_would_not_see(rendered_ti
         dense.check_correspondence(corr, truth, "cam2", "cam1", "c.npz")
     with pytest.raises(dense.DenseError, match=r"^c\.npz: all_depth: "):
         dense.check_correspondence(replace(corr, all_depth=-corr.all_depth), truth, "cam1", "cam2", "c.npz")
+
+
+#: Seeds of the byte-level fuzz of the dense files (each: one file damaged, refused, repaired).
+FUZZ_SEEDS = range(8)
+DENSE_FILES = (
+    "cam1.dense.npz",
+    "cam2.dense.npz",
+    "cam1.dense.exr",
+    "cam2.dense.exr",
+    "cam1_to_cam2.npz",
+    "cam2_to_cam1.npz",
+)
+
+
+@pytest.mark.parametrize("seed", FUZZ_SEEDS)
+def test_seeded_byte_damage_of_a_dense_file_is_refused_then_repaired(copy, capsys, seed):
+    """The sidecar fuzz's byte mutator (tests/reliability/test_fuzz.py) on one dense file of a real render."""
+    import random
+
+    from tests.reliability.test_fuzz import _mutate_bytes
+
+    rng = random.Random(seed)
+    folder = copy / "tiny"
+    victim = folder / rng.choice(DENSE_FILES)
+    before = victim.read_bytes()
+    damaged = _mutate_bytes(rng, before)
+    if damaged == before:
+        damaged = before[:-1]
+    victim.write_bytes(damaged)
+    capsys.readouterr()
+    assert cli_validate([TINY, "--out", copy, "--no-render"], dense=True) == 2, f"seed {seed}: {victim.name}"
+    lines = error_lines(capsys.readouterr().err)
+    assert len(lines) == 1 and victim.name in lines[0], (seed, lines)
+    assert cli_render([TINY, "--out", copy], dense=True) == 0, (seed, capsys.readouterr().err)
+    for name, other in (("cam1", "cam2"), ("cam2", "cam1")):
+        sidecar = Sidecar.load(folder / f"{name}.json")
+        dense.read_verified(folder, sidecar.dense, sidecar.camera, name, other)
