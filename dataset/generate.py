@@ -35,7 +35,8 @@ from distributed import Client, WorkerPlugin
 import core.logs
 import render
 from core import files
-from core.cli import signal_of, sigterm_interrupts
+from core.cli import EXIT_ENVIRONMENT, full_disk, signal_of, sigterm_interrupts
+from core.files import describe
 from render.argtypes import whole_number
 from scenes import limits
 
@@ -186,7 +187,14 @@ def main(argv: list[str] | None = None) -> int:
             result = generate(
                 args.count, args.out, seed=args.seed, config=config, scheduler=scheduler, workers=args.workers
             )
-    except (DatasetError, ValueError) as error:
+    except (DatasetError, ValueError, OSError) as error:
+        disk = full_disk(error, (args.out,))
+        if disk is not None:
+            logger.error(f"error: {disk}")
+            return EXIT_ENVIRONMENT
+        if isinstance(error, OSError):  # a folder that cannot be written, ...
+            logger.error(f"error: {describe(error)}")
+            return EXIT_ENVIRONMENT
         logger.error(f"error: {error}")
         return 2
     except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM

@@ -50,3 +50,24 @@ def test_a_full_disk_is_named_in_one_line_with_exit_3(tmp_path, size_bytes):
     assert "choose another --out" in errors[0]
     assert str(out) in errors[0] or "writing" in errors[0]
     assert "left: " not in result.stdout, result.stdout  # no temporary or partial file behind
+
+
+def test_a_dataset_on_a_full_disk_says_so(tmp_path):
+    """``python -m dataset generate`` whose --out fills up: exit 3 and the same one line."""
+    small = tmp_path / "small"
+    small.mkdir()
+    out = small / "ds"
+    script = (
+        f"{sys.executable} -m dataset generate --count 1 --out {out} --size 160x96 --no-dense --workers 1; "
+        "echo status=$?"
+    )
+    result = subprocess.run(
+        [_bwrap(), "--dev-bind", "/", "/", "--size", "8192", "--tmpfs", str(small), "sh", "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
+    assert "status=3" in result.stdout, result.stdout + result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert errors == [f"error: no space left on the device of {out}; free some space, or choose another --out"], errors
