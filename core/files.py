@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import hashlib
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -94,3 +95,12 @@ def describe(error: OSError) -> str:
     else:
         todo = "check the path, or choose another --out"
     return f"{path}: {reason.lower() if reason[:1].isupper() else reason}; {todo}"
+
+
+def sha256_file(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex (read in 1 MiB blocks)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -17,7 +17,6 @@ file), which is how a rerun knows what it can skip.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import json
 import os
@@ -79,12 +78,7 @@ FIGURE_MIN_WIDTH = 960
 _PROBE: dict = {}
 
 
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+sha256_file = files.sha256_file  # the pair's checksums (the manifest's and the pair record's)
 
 
 def pair_folders(out: Path, index: int) -> tuple[Path, Path]:

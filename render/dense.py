@@ -264,13 +264,7 @@ def file_names(camera: str, other: str) -> dict:
 CONSISTENCY_RTOL = 1e-6
 
 
-def sha256_file(path: Path) -> str:
-    """The SHA-256 of a file's bytes, hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+sha256_file = files.sha256_file
 
 
 def checksums(folder: Path, names: dict) -> dict:
