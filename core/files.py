@@ -12,8 +12,8 @@ renamed over the destination (``os.replace``); a failed write leaves no temporar
 from __future__ import annotations
 
 import contextlib
-import json
 import hashlib
+import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
