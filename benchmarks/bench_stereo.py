@@ -21,6 +21,11 @@ import tempfile
 import tracemalloc
 from pathlib import Path
 
+import render
+import scenes
+from stereo import baselines, labels, load_pair, matcher
+from stereo.tolerances import MATCHER
+
 from .timing import alternated, ratio
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,9 +36,6 @@ TARGET_RATIO = 10.0
 
 def _label_count(pair, depth_range) -> int:
     """How many labels the curve matcher searches from camera 1 (``stereo.labels``, as the matcher computes them)."""
-    from stereo import labels
-    from stereo.tolerances import MATCHER
-
     lo, hi = labels.camera_column_range(*pair.cameras, depth_range, MATCHER.range_step)
     return len(labels.labels(lo, hi, MATCHER.label_step, labels.base_columns(lo, hi)))
 
@@ -48,10 +50,6 @@ def _peak(fn):
 
 
 def run(executable: str | None = None, quick: bool = False) -> dict:
-    import render
-    import scenes
-    from stereo import baselines, labels, load_pair, matcher
-
     width, height = (320, 120) if quick else (800, 300)
     repeats = 1 if quick else 3
     scratch = Path(tempfile.mkdtemp(prefix="bench-stereo-"))

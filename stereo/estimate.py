@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from core.files import temporary_name
 from pushbroom import structure_from_correspondence
+from render.images import write_spec
 
 from .pair import StereoError, StereoPair
 
@@ -148,9 +150,6 @@ def save_estimate(
 
     Returns the two paths, ``.npz`` first.
     """
-    from core.files import temporary_name
-    from render.images import write_spec
-
     folder = Path(pair.folder) / "stereo" if folder is None else Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     z_k, points = structure(pair, estimate)
@@ -179,7 +178,7 @@ def save_estimate(
     finally:
         temporary.unlink(missing_ok=True)
 
-    import OpenImageIO as oiio
+    import OpenImageIO as oiio  # OpenImageIO loads only when an EXR is written
 
     planes = [estimate.u2, estimate.v2, z_k, estimate.valid, confidence]
     data = np.nan_to_num(np.stack(planes, axis=-1).astype(np.float32), nan=0.0)

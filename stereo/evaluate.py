@@ -28,12 +28,12 @@ import render
 import scenes
 from core import files
 from core.colour import srgb_from_linear
-from dataset import manifest
+from dataset import card, manifest
 from validate.images import to_display8, write_png
 
 from . import metrics, registry, report
 from .baselines import default_depth_range
-from .estimate import structure
+from .estimate import save_estimate, structure
 from .pair import StereoError, StereoPair, load_pair
 from .truth import PairTruth, load_truth, require_truth
 
@@ -269,8 +269,6 @@ def evaluate(
     files.write_text(out / "stereo.md", report.markdown(result))
     logger.info(f"wrote {out / 'stereo.json'} and {out / 'stereo.md'} ({len(entries)} pairs, {len(names)} matchers)")
     if any(_is_dataset(Path(i)) and Path(i).resolve() == out.resolve() for i in inputs):
-        from dataset import card
-
         if card.update_stereo(out):
             logger.info(f"{out / 'README.md'}: the dataset card's stereo section is updated")
     return result
@@ -281,8 +279,6 @@ def match(inputs, out, *, matcher: str = "curve", depth_range=None, width=None, 
 
     Returns the written paths per pair (``.npz``, ``.exr``). Needs no ground truth.
     """
-    from .estimate import save_estimate
-
     name, function = registry.resolve(matcher)
     found, _ = sources(inputs, out, width=width, height=height)
     pairs = [load_pair(source.folder) for source in found]

@@ -15,9 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
+import render
+import scenes
 from core import CAMERA_NAMES
 from core.sidecar import Sidecar, SidecarError
 from pushbroom import PushbroomCamera
+from validate.images import ImageError, read_panorama
 
 #: Rec. 709 / sRGB luminance weights of linear RGB.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
@@ -58,8 +61,6 @@ class StereoPair:
 
 def read_linear(path: Path) -> np.ndarray:
     """A panorama as ``(H, W, 3)`` float32 linear RGB; :class:`StereoError` naming the file."""
-    from validate.images import ImageError, read_panorama
-
     try:
         _, linear = read_panorama(path)
     except ImageError as error:
@@ -109,9 +110,6 @@ def load_pair(folder: str | Path) -> StereoPair:
 
 def load_scenario_pair(scenario: str | Path, out: str | Path) -> StereoPair:
     """The rendered pair of the scenario file ``scenario`` in ``out`` (``render.outputs``), without rendering."""
-    import render
-    import scenes
-
     try:
         loaded = scenes.load_scenario(Path(scenario))
     except scenes.ScenarioError as error:
