@@ -359,32 +359,60 @@ def check_exr(path, truth: DenseTruth) -> None:
         raise DenseError(f"{path}: Z: does not hold the npz's z_k")
 
 
+def _check_sum(path: Path, sums: dict | None, field: str) -> None:
+    """Refuse ``path`` when ``sums`` (a sidecar's ``dense.sha256``) records another SHA-256 for ``field``."""
+    expected = (sums or {}).get(field)
+    if expected is None:
+        return
+    try:
+        found = sha256_file(path)
+    except FileNotFoundError:
+        raise DenseError(f"{path}: <file>: missing (render the scenario: python -m render)") from None
+    if found != expected:
+        raise DenseError(
+            f"{path}: sha256: not the file that was traced (recorded {expected[:12]}..., found {found[:12]}...)"
+        )
+
+
+def read_verified_truth(folder, names: dict, sums: dict | None, camera, camera_name: str) -> DenseTruth:
+    """A camera's ``.dense.npz`` and ``.dense.exr`` (``names["file"]``, ``names["exr"]`` in ``folder``), checked.
+
+    Each against its recorded SHA-256 (``sums``, when there are any), the npz strictly
+    (:func:`load`) and against ``camera`` (:func:`check_truth`), the EXR against the npz
+    (:func:`check_exr`, when ``names`` has one). :class:`DenseError` names the file and field.
+    """
+    folder = Path(folder)
+    for field in ("file", "exr"):
+        if names.get(field):
+            _check_sum(folder / names[field], sums, field)
+    truth = load(folder / names["file"])
+    check_truth(truth, camera, camera_name, folder / names["file"])
+    if names.get("exr"):
+        check_exr(folder / names["exr"], truth)
+    return truth
+
+
+def read_verified_correspondence(
+    path, sums: dict | None, truth: DenseTruth, camera_name: str, other_name: str
+) -> Correspondence:
+    """The correspondence ``path`` of ``camera_name -> other_name``, checked: its SHA-256, strictly, its cameras."""
+    _check_sum(Path(path), sums, "correspondence")
+    corr = load_correspondence(path)
+    check_correspondence(corr, truth, camera_name, other_name, path)
+    return corr
+
+
 def read_verified(folder, ref, camera, camera_name: str, other_name: str) -> tuple[DenseTruth, Correspondence]:
     """A camera's dense files, as its sidecar's ``dense`` reference ``ref`` names them, checked through and through.
 
-    Each file read strictly (:func:`load`, :func:`load_correspondence`), its SHA-256 against
-    the one ``ref`` recorded (when it has them), the key, the trace against ``camera``
-    (:func:`check_truth`), the correspondence's cameras and shape (:func:`check_correspondence`)
-    and the EXR against the npz (:func:`check_exr`). :class:`DenseError` names the file and field.
+    :func:`read_verified_truth` and :func:`read_verified_correspondence` (the checks render's
+    up-to-date test makes too), and the key the sidecar recorded. :class:`DenseError` names
+    the file and field.
     """
     folder = Path(folder)
-    names = {"file": ref.file, "exr": ref.exr, "correspondence": ref.correspondence}
-    for field, expected in (ref.sha256 or {}).items():
-        path = folder / names[field]
-        try:
-            found = sha256_file(path)
-        except FileNotFoundError:
-            raise DenseError(f"{path}: <file>: missing (render the scenario: python -m render)") from None
-        if found != expected:
-            raise DenseError(
-                f"{path}: sha256: not the file that was traced (recorded {expected[:12]}..., found {found[:12]}...)"
-            )
-    truth = load(folder / ref.file)
+    names = {"file": ref.file, "exr": ref.exr}
+    truth = read_verified_truth(folder, names, ref.sha256, camera, camera_name)
     if truth.key != ref.key:
         raise DenseError(f"{folder / ref.file}: key: traced from another scene or camera than the sidecar's")
-    check_truth(truth, camera, camera_name, folder / ref.file)
-    corr = load_correspondence(folder / ref.correspondence)
-    check_correspondence(corr, truth, camera_name, other_name, folder / ref.correspondence)
-    if ref.exr:
-        check_exr(folder / ref.exr, truth)
+    corr = read_verified_correspondence(folder / ref.correspondence, ref.sha256, truth, camera_name, other_name)
     return truth, corr

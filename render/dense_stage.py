@@ -83,31 +83,21 @@ def _trusted(check, what: str) -> bool:
 
 
 def _camera_files_ok(folder: Path, files: dict, ref: DenseRef | None, camera, name: str) -> bool:
-    """The camera's npz and EXR read strictly, agree with the camera, and are the files its sidecar recorded."""
-
-    def check():
-        for field in ("file", "exr"):
-            expected = (ref.sha256 or {}).get(field) if ref is not None else None
-            if expected is not None and dense.sha256_file(folder / files[field]) != expected:
-                raise dense.DenseError(f"{folder / files[field]}: sha256: not the file that was traced")
-        truth = load(folder / files["file"])
-        dense.check_truth(truth, camera, name, folder / files["file"])
-        dense.check_exr(folder / files["exr"], truth)
-
-    return _trusted(check, f"{folder.name}/{name}: dense ground truth damaged, tracing it again")
+    """The camera's npz and EXR pass the strict reader validate uses (:func:`render.dense.read_verified_truth`)."""
+    sums = ref.sha256 if ref is not None else None
+    return _trusted(
+        lambda: dense.read_verified_truth(folder, files, sums, camera, name),
+        f"{folder.name}/{name}: dense ground truth damaged, tracing it again",
+    )
 
 
 def _correspondence_ok(folder: Path, files: dict, ref: DenseRef | None, truth, name: str, other: str) -> bool:
-    """The correspondence file reads strictly, is ``name -> other`` of ``truth``'s size, and is the one recorded."""
-
-    def check():
-        path = folder / files["correspondence"]
-        expected = (ref.sha256 or {}).get("correspondence") if ref is not None else None
-        if expected is not None and dense.sha256_file(path) != expected:
-            raise dense.DenseError(f"{path}: sha256: not the file that was traced")
-        dense.check_correspondence(dense.load_correspondence(path), truth(), name, other, path)
-
-    return _trusted(check, f"{folder.name}/{name} -> {other}: dense correspondence damaged, computing it again")
+    """The correspondence passes the strict reader validate uses (:func:`render.dense.read_verified_correspondence`)."""
+    sums = ref.sha256 if ref is not None else None
+    return _trusted(
+        lambda: dense.read_verified_correspondence(folder / files["correspondence"], sums, truth(), name, other),
+        f"{folder.name}/{name} -> {other}: dense correspondence damaged, computing it again",
+    )
 
 
 def remove_stale_scratch(folder: Path) -> None:
