@@ -22,10 +22,11 @@ import math
 import cv2
 import numpy as np
 
+from validate.dense_figure import FONT, depth_colours, draw_text, swatches
+
 from .metrics import BAD_THRESHOLDS_PX, DEPTH_WITHIN, bad_key
 
 FORMAT, VERSION = "pushbroom-stereo-evaluation", 1
-FONT = cv2.FONT_HERSHEY_SIMPLEX
 #: Pixels: the end of the error map's colour scale.
 EPE_RANGE_PX = 4.0
 #: BGR of the bad-1 mask's classes.
@@ -216,18 +217,6 @@ def markdown(result: dict) -> str:
 # --- the figure ------------------------------------------------------------------------------
 
 
-def _text(canvas, text, origin, scale=0.42, colour=(0, 0, 0), thickness=1):
-    cv2.putText(canvas, text, (int(origin[0]), int(origin[1])), FONT, scale, colour, thickness, cv2.LINE_AA)
-
-
-def depth_colours(z: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``(H, W, 3)`` BGR of depth on the TURBO scale ``[lo, hi]`` (near blue, far red); NaN black."""
-    scaled = np.clip((np.nan_to_num(z, nan=lo) - lo) / max(hi - lo, 1e-12), 0, 1)
-    image = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
-    image[~np.isfinite(z)] = 0
-    return image
-
-
 def error_colours(epe: np.ndarray, visible: np.ndarray, limit: float = EPE_RANGE_PX) -> np.ndarray:
     """``(H, W, 3)`` BGR of the EPE on INFERNO ``[0, limit]`` px; visible but unmatched dark grey, the rest black."""
     scaled = np.clip(np.nan_to_num(epe, nan=0.0) / limit, 0, 1)
@@ -262,7 +251,7 @@ def _panel(image: np.ndarray, title: str, scale: float) -> np.ndarray:
     method = cv2.INTER_NEAREST if scale >= 1 else cv2.INTER_AREA
     image = cv2.resize(image, size, interpolation=method)
     head = np.full((18, image.shape[1], 3), 255, np.uint8)
-    _text(head, title, (2, 13))
+    draw_text(head, title, (2, 13))
     return np.vstack([head, image])
 
 
@@ -282,18 +271,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
     for fraction, text in labels:
         x = 20 + fraction * (width - 41)
         size = cv2.getTextSize(text, FONT, 0.38, 1)[0][0]
-        _text(strip, text, (min(max(x - size / 2, 0), width - size), height + 15), 0.38)
-    return strip
-
-
-def _swatches(width: int, entries) -> np.ndarray:
-    strip = np.full((22, width, 3), 255, np.uint8)
-    x = 10
-    for bgr, label in entries:
-        cv2.rectangle(strip, (x, 5), (x + 12, 17), tuple(int(c) for c in bgr), -1)
-        cv2.rectangle(strip, (x, 5), (x + 12, 17), (0, 0, 0), 1)
-        _text(strip, label, (x + 16, 16), 0.38)
-        x += 22 + cv2.getTextSize(label, FONT, 0.38, 1)[0][0]
+        draw_text(strip, text, (min(max(x - size / 2, 0), width - size), height + 15), 0.38)
     return strip
 
 
@@ -336,14 +314,14 @@ def draw_pair_figure(image1_bgr: np.ndarray, truth, maps: dict, *, title: str, s
             epe_bar = _scale_bar(
                 panels[1].shape[1], ramp, [(0, "0"), (0.5, f"{EPE_RANGE_PX / 2:g} px"), (1, f">= {EPE_RANGE_PX:g} px")]
             )
-            keys = _swatches(rows[-1].shape[1], [(bgr, label) for label, bgr in MASK_BGR.items()])
+            keys = swatches(rows[-1].shape[1], [(bgr, label) for label, bgr in MASK_BGR.items()])
             rows.append(_hstack([depth_bar, epe_bar]))
             rows.append(keys)
     width = max(r.shape[1] for r in rows)
     head = np.full((24 + 16 * len(summary_lines), width, 3), 255, np.uint8)
-    _text(head, title, (4, 17), 0.5)
+    draw_text(head, title, (4, 17), 0.5)
     for n, line in enumerate(summary_lines):
-        _text(head, line, (4, 35 + 16 * n), 0.38)
+        draw_text(head, line, (4, 35 + 16 * n), 0.38)
     body = _pad_width(rows, width)
     spaced = []
     for r in body:

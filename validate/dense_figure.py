@@ -41,7 +41,8 @@ _BACKGROUND = (255, 255, 255)
 _NOT_JUDGED = (60, 60, 60)
 
 
-def _text(canvas, text, origin, scale=0.42, colour=(0, 0, 0), thickness=1):
+def draw_text(canvas, text, origin, scale=0.42, colour=(0, 0, 0), thickness=1):
+    """``text`` in black Hershey simplex at ``origin`` (the dense and stereo figures' labels)."""
     cv2.putText(canvas, text, (int(origin[0]), int(origin[1])), FONT, scale, colour, thickness, cv2.LINE_AA)
 
 
@@ -90,7 +91,7 @@ def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.
     for fraction, text in labels:
         x = 20 + fraction * (width - 41)
         size = cv2.getTextSize(text, FONT, 0.38, 1)[0][0]
-        _text(strip, text, (min(max(x - size / 2, 0), width - size), height + 15), 0.38)
+        draw_text(strip, text, (min(max(x - size / 2, 0), width - size), height + 15), 0.38)
     return strip
 
 
@@ -101,13 +102,14 @@ def _wheel(size: int, longest: float) -> np.ndarray:
     return wheel
 
 
-def _swatches(width: int, entries) -> np.ndarray:
+def swatches(width: int, entries) -> np.ndarray:
+    """A ``(22, width, 3)`` key strip: one outlined colour square and its label per ``(bgr, label)``."""
     strip = np.full((22, width, 3), 255, np.uint8)
     x = 10
     for bgr, label in entries:
         cv2.rectangle(strip, (x, 5), (x + 12, 17), tuple(int(c) for c in bgr), -1)
         cv2.rectangle(strip, (x, 5), (x + 12, 17), (0, 0, 0), 1)
-        _text(strip, label, (x + 16, 16), 0.38)
+        draw_text(strip, label, (x + 16, 16), 0.38)
         x += 22 + cv2.getTextSize(label, FONT, 0.38, 1)[0][0]
     return strip
 
@@ -115,7 +117,7 @@ def _swatches(width: int, entries) -> np.ndarray:
 def _panel(image: np.ndarray, title: str, scale: int) -> np.ndarray:
     image = cv2.resize(image, (image.shape[1] * scale, image.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
     head = np.full((18, image.shape[1], 3), 255, np.uint8)
-    _text(head, title, (2, 13))
+    draw_text(head, title, (2, 13))
     return np.vstack([head, image])
 
 
@@ -151,7 +153,7 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
     row = _row(*panels)
     key = np.full((46, row.shape[1], 3), 255, np.uint8)
     key[3:43, 10:50] = _wheel(40, longest)
-    _text(
+    draw_text(
         key,
         f"hue: direction (right = +u, down = +v); saturation: length, full at {longest:.0f} px; grey: not visible",
         (58, 27),
@@ -163,7 +165,7 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
         for t, m in zip(truths, maps, strict=True)
     ]
     row = _row(*panels)
-    rows_out += [row, _swatches(row.shape[1], [(STATUS_BGR[c], STATUS_LABELS[c]) for c in (1, 2, 3, 4, 0)])]
+    rows_out += [row, swatches(row.shape[1], [(STATUS_BGR[c], STATUS_LABELS[c]) for c in (1, 2, 3, 4, 0)])]
     panels = [
         _panel(residual_colours(r), f"{t.camera}: photometric residual ({m.target} - {t.camera})", scale)
         for r, t, m in zip(residual_maps, truths, maps, strict=True)
@@ -178,8 +180,8 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
     width = max(r.shape[1] for r in rows_out)
     head = np.full((24 + 16 * len(summary_lines), width, 3), 255, np.uint8)
-    _text(head, title, (4, 17), 0.5, thickness=1)
+    draw_text(head, title, (4, 17), 0.5, thickness=1)
     for n, line in enumerate(summary_lines):
-        _text(head, line, (4, 35 + 16 * n), 0.38)
+        draw_text(head, line, (4, 35 + 16 * n), 0.38)
     body = [np.hstack([r, np.full((r.shape[0], width - r.shape[1], 3), 255, np.uint8)]) for r in rows_out]
     return np.vstack([head] + body + [np.full((6, width, 3), 255, np.uint8)])
