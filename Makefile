@@ -13,6 +13,8 @@ OUT ?= out
 # Figure 4 (6 DOF, 5 DOF) and the four Table 1 special cases.
 SCENARIO_NAMES := fig4a fig4b concentric polycentric parallel vvp4dof
 SCENARIOS := $(SCENARIO_NAMES:%=scenes/scenarios/%.toml)
+# The stereo pairs: the six above, and Fig. 4's two with the room's multiscale surfaces.
+STEREO_SCENARIOS := $(SCENARIOS) scenes/scenarios/stereo/fig4a-multiscale.toml scenes/scenarios/stereo/fig4b-multiscale.toml
 PYTEST_ARGS ?=
 # make dataset: where, how many pairs, what size (docs/dataset.md).
 DATASET ?= $(OUT)/dataset
@@ -53,9 +55,9 @@ render: setup ## Render the shipped scenarios into out/ (skips what is already r
 validate: setup ## Render what is missing, validate, write out/figures, out/report.{json,md}
 	$(PY) -m validate $(SCENARIOS) --out $(OUT)
 
-stereo: setup ## Render what is missing, then score every matcher on the shipped pairs: out/stereo.{json,md} (docs/stereo.md)
-	$(PY) -m render $(SCENARIOS) --out $(OUT)
-	$(PY) -m stereo evaluate $(SCENARIOS) --out $(OUT)
+stereo: setup ## Render what is missing, then score every matcher on the shipped pairs and the multiscale Fig. 4 pairs: out/stereo.{json,md} (docs/stereo.md)
+	$(PY) -m render $(STEREO_SCENARIOS) --out $(OUT)
+	$(PY) -m stereo evaluate $(STEREO_SCENARIOS) --out $(OUT)
 
 dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cluster (resumes)
 	$(PY) -m dataset generate --count $(COUNT) --out $(DATASET) --size $(SIZE)

@@ -41,7 +41,11 @@ DEFAULTS = {
     "panels": 4,
     "panel_walls": ["far"],  # walls that get `panels` panels each: far (+Z), near (-Z), left (-X), right (+X)
     "keep_clear": [0.0, 0.0, 0.0],  # x, z, radius: no prop footprint within radius of (x, z); 0 = off
+    "surfaces": "patterns",  # floor, ceiling and walls: "patterns" (Fig. 4's room) or "multiscale"
 }
+
+#: Values of ``surfaces``: the room's own textures (:data:`ROOM_TEXTURES_BY_SURFACES`).
+SURFACES = ("patterns", "multiscale")
 
 #: Wall names accepted in ``panel_walls``.
 WALLS = ("far", "near", "left", "right")
@@ -59,6 +63,7 @@ def read_params(table: Table) -> dict:
         "panels": table.integer("panels", DEFAULTS["panels"], lo=0, hi=8),
         "panel_walls": _walls(table),
         "keep_clear": table.numbers("keep_clear", 3, DEFAULTS["keep_clear"]),
+        "surfaces": table.string("surfaces", DEFAULTS["surfaces"], choices=SURFACES),
     }
     if params["keep_clear"][2] < 0:
         table.fail("keep_clear", f"expected [x, z, radius] with radius >= 0, got {params['keep_clear']}")
@@ -225,6 +230,40 @@ def colour(rgb: Sequence[float]) -> str:
 #: The highlight (POV-Ray ``specular``) of each texture that has one; the others are matte.
 SPECULAR = MappingProxyType({"floor": 0.15, "wood_light": 0.1, "wood_dark": 0.1, "marble": 0.3, "granite": 0.2})
 
+
+def _multiscale(dark, light, scale, turn) -> str:
+    """A matte texture with detail at every scale from ``scale`` down to ``scale / 1024`` metres.
+
+    POV-Ray's ``granite`` is a 1/f fractal sum of 6 octaves of noise, ``|0.5 - noise(4 2^i x)| /
+    2^i`` (periods ``scale / 4`` to ``scale / 128``); two of them, the second ``1 / 8`` the size
+    of the first (and turned, so that their lattices do not line up), averaged, give the octaves
+    from ``scale / 4`` to ``scale / 1024`` with the fine ones stronger than 1/f; ``bozo`` at
+    ``scale / 2`` adds the largest. ``scale`` 2 m: 0.5 m to 2 mm, so that the Fig. 4 rooms'
+    surfaces (7.7 mm a pixel at 1.7 m, 4.5 cm at 10 m, f = 220 px) have detail at a few pixels
+    at every depth; a 3 x 3 supersampled render averages what is finer than a pixel, as a
+    camera does. The colour map spreads the pattern's middle over the whole ``dark .. light``
+    range (contrast for matching: both patterns lie mostly in 0.2 .. 0.55), low in saturation
+    like every environment colour.
+    """
+    mid = tuple((a + b) / 2 for a, b in zip(dark, light, strict=True))
+    colours = f"color_map {{ [0 {colour(dark)}] [0.2 {colour(dark)}] [0.37 {colour(mid)}] [0.55 {colour(light)}] [1 {colour(light)}] }}"
+    layers = "".join(
+        f"\n      [1 granite {colours} scale {scale / 8**n:.6g} rotate <{turn * (n + 1):g}, {37 * (n + 1) + turn:g}, {11 * n:g}>]"
+        for n in range(2)
+    )
+    return f"""texture {{ pigment {{ average pigment_map {{
+      [1 bozo {colours} scale {scale / 2:.6g} rotate <{turn:g}, 0, 0>]{layers} }} }}
+    finish {{ ambient 0.12 diffuse 0.75 }} }}"""
+
+
+#: The room's own textures with ``surfaces = "multiscale"``: (dark, light, largest scale m, turn deg).
+_MULTISCALE = {
+    "multiscale_floor": ((0.16, 0.15, 0.14), (0.62, 0.58, 0.52), 2.0, 10),
+    "multiscale_ceiling": ((0.30, 0.30, 0.31), (0.78, 0.77, 0.74), 2.0, 50),
+    "multiscale_wall": ((0.28, 0.24, 0.22), (0.70, 0.66, 0.60), 2.0, 80),
+    "multiscale_near_wall": ((0.30, 0.29, 0.28), (0.72, 0.70, 0.66), 2.0, 120),
+}
+
 _TEXTURES = {
     "floor": f"""texture {{ pigment {{ checker {colour((0.58, 0.55, 0.50))} {colour((0.20, 0.19, 0.18))} scale 0.5 }}
     finish {{ ambient 0.12 diffuse 0.75 specular {SPECULAR["floor"]:g} roughness 0.02 }} }}""",
@@ -252,6 +291,7 @@ _TEXTURES = {
     "agate": f"""texture {{ pigment {{ agate agate_turb 0.6 color_map {{ [0 {colour((0.70, 0.68, 0.62))}]
       [0.5 {colour((0.48, 0.50, 0.52))}] [1 {colour((0.28, 0.28, 0.30))}] }} scale 0.4 }}
     finish {{ ambient 0.12 diffuse 0.75 }} }}""",
+    **{name: _multiscale(*args) for name, args in _MULTISCALE.items()},
     "panel": f"""texture {{ pigment {{ spotted color_map {{ [0 {colour((0.30, 0.34, 0.38))}] [0.5 {colour((0.62, 0.60, 0.52))}]
       [1 {colour((0.18, 0.20, 0.22))}] }} scale 0.15 }}
     finish {{ ambient 0.12 diffuse 0.7 }} }}""",
@@ -287,13 +327,14 @@ def environment_text(seed: int, params: dict) -> str:
         parts.append(
             f"light_source {{ {_v(light)} rgb {_v((0.62, 0.62, 0.62))} fade_distance 9 fade_power 1 }}  // light {n + 1}"
         )
+    floor_, ceiling_, far, near, left, right = (_TEXTURES[name] for name in room_textures(params))
     bodies = [
-        f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {_TEXTURES['floor']} }}",
-        f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {_TEXTURES['tiles']} }}",
-        f"box {{ {_v((ex0 - t, ceiling, ez1))}, {_v((ex1 + t, floor, ez1 + t))}  // far wall\n  {_TEXTURES['brick']} }}",
-        f"box {{ {_v((ex0 - t, ceiling, ez0 - t))}, {_v((ex1 + t, floor, ez0))}  // near wall\n  {_TEXTURES['plaster']} }}",
-        f"box {{ {_v((ex0 - t, ceiling, ez0))}, {_v((ex0, floor, ez1))}  // left wall\n  {_TEXTURES['brick']} }}",
-        f"box {{ {_v((ex1, ceiling, ez0))}, {_v((ex1 + t, floor, ez1))}  // right wall\n  {_TEXTURES['brick']} }}",
+        f"box {{ {_v((ex0 - t, floor, ez0 - t))}, {_v((ex1 + t, floor + t, ez1 + t))}  // floor\n  {floor_} }}",
+        f"box {{ {_v((ex0 - t, ceiling - t, ez0 - t))}, {_v((ex1 + t, ceiling, ez1 + t))}  // ceiling\n  {ceiling_} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez1))}, {_v((ex1 + t, floor, ez1 + t))}  // far wall\n  {far} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez0 - t))}, {_v((ex1 + t, floor, ez0))}  // near wall\n  {near} }}",
+        f"box {{ {_v((ex0 - t, ceiling, ez0))}, {_v((ex0, floor, ez1))}  // left wall\n  {left} }}",
+        f"box {{ {_v((ex1, ceiling, ez0))}, {_v((ex1 + t, floor, ez1))}  // right wall\n  {right} }}",
     ]
     bodies += [_prop_sdl(p) for p in props(seed, params) + panels(seed, params)]
     parts += [declared(name, body) for (name, _), body in zip(objects(seed, params), bodies, strict=True)]
@@ -340,13 +381,32 @@ def objects(seed: int, params: dict) -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
-#: The texture of each of :data:`ROOM_OBJECTS` (in order).
-ROOM_TEXTURES = ("floor", "tiles", "brick", "plaster", "brick", "brick")
+#: The texture of each of :data:`ROOM_OBJECTS` (in order), per value of ``surfaces``.
+ROOM_TEXTURES_BY_SURFACES = MappingProxyType(
+    {
+        "patterns": ("floor", "tiles", "brick", "plaster", "brick", "brick"),
+        "multiscale": (
+            "multiscale_floor",
+            "multiscale_ceiling",
+            "multiscale_wall",
+            "multiscale_near_wall",
+            "multiscale_wall",
+            "multiscale_wall",
+        ),
+    }
+)
+#: Figure 4's room (``surfaces = "patterns"``, the default).
+ROOM_TEXTURES = ROOM_TEXTURES_BY_SURFACES["patterns"]
+
+
+def room_textures(params: dict) -> tuple[str, ...]:
+    """The texture of each of :data:`ROOM_OBJECTS` for these params (``surfaces``, default ``"patterns"``)."""
+    return ROOM_TEXTURES_BY_SURFACES[params.get("surfaces", DEFAULTS["surfaces"])]
 
 
 def glossy(seed: int, params: dict) -> frozenset[str]:
     """Identifiers of the named objects (:func:`objects`) whose texture has a highlight (:data:`SPECULAR`)."""
-    textures = list(ROOM_TEXTURES) + [p.texture for p in props(seed, params) + panels(seed, params)]
+    textures = list(room_textures(params)) + [p.texture for p in props(seed, params) + panels(seed, params)]
     names = [name for name, _ in objects(seed, params)]
     return frozenset(name for name, texture in zip(names, textures, strict=True) if SPECULAR.get(texture, 0) > 0)
 

@@ -23,7 +23,7 @@ from core.colour import srgb_from_linear
 from pushbroom import PushbroomCamera, curve_at, structure_from_correspondence
 
 from .pair import StereoError, StereoPair
-from .resample import Curves
+from .resample import Curves, CurveTable
 from .tolerances import MATCHER, MatcherOptions
 
 logger = logging.getLogger(__package__)
@@ -107,19 +107,16 @@ def camera_column_range(
     """Per camera-1 pixel, the lowest and highest column ``u2`` of camera 2 with a candidate.
 
     The curves are sampled every ``step`` pixels over all of camera 2's columns
-    (``u2 = u1 + d`` for ``d`` in ``[-W, W]``); the range is widened by ``step`` on both sides
-    (the first and last candidate lie within a step of a sample). ``(H1, W)`` float64 (``(R,
+    (``u2 = u1 + d`` for ``d`` in ``[-W, W]``, camera 2's frames from a
+    :class:`stereo.resample.CurveTable`); the range is widened by ``step`` on both sides (the
+    first and last candidate lie within a step of a sample). ``(H1, W)`` float64 (``(R,
     W)`` for a subset ``rows`` of camera 1's rows), NaN where no sample is a candidate.
     """
     curves = Curves(cam1, cam2, check_depth_range(depth_range), rows)
     width = cam2.width
-    lo = np.full(curves.shape, np.inf)
-    hi = np.full(curves.shape, -np.inf)
-    for d in np.arange(-cam1.width, width + step, step):
-        points = curves.at(d)
-        u2 = np.broadcast_to(points.u2[None, :], curves.shape)
-        lo = np.where(points.candidate, np.minimum(lo, u2), lo)
-        hi = np.where(points.candidate, np.maximum(hi, u2), hi)
+    offsets = np.arange(-cam1.width, width + step, step)
+    table = CurveTable(curves, offsets.min(), offsets.max(), MATCHER.table_spacing)
+    lo, hi = table.column_range(offsets)
     found = np.isfinite(lo)
     lo = np.where(found, np.maximum(lo - step, -0.5), np.nan)
     hi = np.where(found, np.minimum(hi + step, width - 0.5), np.nan)

@@ -39,9 +39,11 @@ logger = logging.getLogger(__package__)
 
 @dataclass(frozen=True)
 class OneWay:
-    """A one-directional match from camera ``a`` to camera ``b``: ``(H_a, W)`` arrays.
+    """A one-directional match from camera ``a`` to camera ``b``: ``(H_a / stride, W / stride)`` arrays.
 
-    ``u``, ``v``: the match in camera ``b`` (NaN where none); ``found``: a candidate won;
+    The grid is camera ``a``'s pixels ``(stride i, stride j)``: every pixel at ``stride`` 1,
+    every other row and column in the coarse first pass. ``u``, ``v``: the match in camera
+    ``b`` (its full-resolution pixels; NaN where none); ``found``: a candidate won;
     ``confidence`` in [0, 1]; ``flat``: textureless window; ``labels``: how many labels;
     ``seconds``: time per stage.
     """
@@ -53,12 +55,25 @@ class OneWay:
     flat: np.ndarray
     labels: int
     seconds: dict
+    stride: int = 1
+
+    @property
+    def columns(self) -> np.ndarray:
+        """``(1, W / stride)`` float64: camera ``a``'s column of each grid column."""
+        return (self.stride * np.arange(self.u.shape[1], dtype=np.float64))[None, :]
 
 
-def _nothing(shape, seconds) -> OneWay:
+def _nothing(shape, seconds, stride) -> OneWay:
     nothing = np.full(shape, np.nan)
     empty = np.zeros(shape, bool)
-    return OneWay(nothing, nothing, empty, np.zeros(shape, np.float32), empty, 0, seconds)
+    return OneWay(nothing, nothing, empty, np.zeros(shape, np.float32), empty, 0, seconds, stride)
+
+
+def _decimated(gray: np.ndarray, stride: int) -> np.ndarray:
+    """``gray`` low-passed for sampling every ``stride``-th pixel (Gaussian, sigma ``stride / 2``)."""
+    if stride == 1:
+        return gray
+    return cv2.GaussianBlur(gray, (0, 0), 0.5 * stride, borderType=cv2.BORDER_REFLECT)
 
 
 def match_one_way(
@@ -69,6 +84,7 @@ def match_one_way(
     depth_range: tuple[float, float],
     options: MatcherOptions = MATCHER,
     around: np.ndarray | None = None,
+    stride: int = 1,
 ) -> OneWay:
     """Match every pixel of camera ``a`` along its curve in camera ``b`` (no left-right check).
 
@@ -78,33 +94,47 @@ def match_one_way(
     W)``: an earlier estimate of ``u_b - u_a`` per pixel (finite everywhere); the labels are
     ``u_b = u_a + around + l step`` for ``|l| <= refine_radius``, so that image ``b`` resampled
     at one label follows the estimated surface (its slant) across the window.
+
+    ``stride`` > 1 (only without ``around``): match every ``stride``-th row and column of
+    camera ``a`` only, both images low-passed first (:func:`_decimated`), labels ``stride``
+    times ``first_label_step`` apart and the window ``stride`` times wider in pixels of ``a``:
+    the coarse first pass, ``stride**3`` times fewer cells, whose job is to land within
+    ``refine_radius`` of the truth.
     """
     seconds = {}
     start = time.perf_counter()
+    if around is not None and stride != 1:
+        raise ValueError(f"stride: a refinement (around given) runs at every pixel, got stride {stride}")
+    gray_a, gray_b = _decimated(gray_a, stride), _decimated(gray_b, stride)
+    gray_a = np.ascontiguousarray(gray_a[::stride, ::stride])
     height, width = gray_a.shape
-    step = options.label_step if around is not None else options.first_label_step
-    columns = np.arange(width, dtype=np.float64)[None, :]
-    curves = Curves(cam_a, cam_b, depth_range)
+    step = options.label_step if around is not None else options.first_label_step * stride
+    columns = (stride * np.arange(width, dtype=np.float64))[None, :]
+    grid_rows = stride * np.arange(height, dtype=np.float64)
+    curves = Curves(cam_a, cam_b, depth_range, rows=grid_rows, columns=columns[0])
     if around is None:
         # every range_rows-th row and the last: the label set only needs the extremes, which
         # change smoothly with the row (the margin of a step covers the rows in between)
-        rows = np.unique(np.r_[np.arange(0, height, options.range_rows), height - 1])
+        full_height = cam_a.height
+        rows = np.unique(np.r_[np.arange(0, full_height, options.range_rows), full_height - 1])
         lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step, rows)
         if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
             logger.warning(
                 f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
             )
-            return _nothing((height, width), seconds)
-        base = label_range.base_columns(lo, hi)
-        labels = label_range.labels(lo, hi, step, base)
+            return _nothing((height, width), seconds, stride)
+        base = label_range.base_columns(lo, hi)[::stride]
+        labels = label_range.labels(lo[:, ::stride], hi[:, ::stride], step, base)
+        count = len(labels)
+        offset = base - columns[0]  # u2 = u_a + offset + d
+        table = CurveTable(curves, offset.min() + labels[0], offset.max() + labels[-1], options.table_spacing)
 
         def points_at(index):
-            return curves.at(labels[index], base)
+            return table.at(np.broadcast_to(offset[None, :] + labels[index], (height, width)))
 
         def column_of(label):
             return base[None, :] + labels[0] + label * step
 
-        count = len(labels)
     else:
         radius = int(options.refine_radius)
         centre = np.asarray(around, dtype=np.float64)
@@ -127,10 +157,10 @@ def match_one_way(
     del cost
     seconds["sgm"] = time.perf_counter() - start
     start = time.perf_counter()
-    label, confidence, _, interior = winner(total, invalid, overwrite=True)
+    label, confidence, _, interior = winner(total, invalid)
     del total, invalid
     found = np.isfinite(label) & interior
-    rows = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None], (height, width))
+    rows = np.broadcast_to(grid_rows[:, None], (height, width))
     u = np.where(found, column_of(np.where(found, label, 0.0)), np.nan)
     v = np.full(u.shape, np.nan)
     if found.any():
@@ -140,22 +170,26 @@ def match_one_way(
     found &= np.isfinite(v) & cam_b.on_detector(v) & cam_b.in_time(u)
     u[~found], v[~found] = np.nan, np.nan
     seconds["winner"] = time.perf_counter() - start
-    return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds)
+    return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds, stride)
 
 
-def smooth_offsets(u: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray | None:
-    """``u - u_a`` of the valid pixels smoothed and filled in: ``(H, W)`` float64, finite; None if none valid.
+def smooth_offsets(one_way: OneWay, valid: np.ndarray, sigma: float, shape: tuple[int, int]) -> np.ndarray | None:
+    """``u - u_a`` of the valid grid pixels smoothed and filled in at every pixel of camera ``a``.
 
-    Normalised Gaussian convolution of standard deviation ``sigma`` pixels, then of 4, 16, ...
-    times that where the neighbourhood had no valid pixel, the median of all at last.
+    ``valid`` ``(H_a / stride, W / stride)`` bool; ``shape`` ``(H_a, W)``: camera ``a``'s
+    pixels. Normalised Gaussian convolution of standard deviation ``sigma`` pixels (of camera
+    ``a``), then of 4, 16, ... times that where the neighbourhood had no valid pixel, the
+    median of all at last; on a coarse grid, interpolated bilinearly to every pixel. ``(H_a,
+    W)`` float64, finite; None if no pixel is valid.
     """
     if not valid.any():
         return None
-    height, width = u.shape
-    offset = np.where(valid, u - np.arange(width)[None, :], 0.0).astype(np.float32)
+    stride = one_way.stride
+    height, width = valid.shape
+    offset = np.where(valid, one_way.u - one_way.columns, 0.0).astype(np.float32)
     weight = valid.astype(np.float32)
     result = np.full((height, width), np.nan)
-    scale = float(sigma)
+    scale = float(sigma) / stride
     while np.isnan(result).any() and scale < 4 * max(height, width):
         numerator = cv2.GaussianBlur(offset, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
         denominator = cv2.GaussianBlur(weight, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
@@ -163,20 +197,27 @@ def smooth_offsets(u: np.ndarray, valid: np.ndarray, sigma: float) -> np.ndarray
         result[fill] = numerator[fill] / denominator[fill]
         scale *= 4
     result[np.isnan(result)] = float(np.median(offset[valid]))
-    return result
+    if stride == 1:
+        return result
+    rows, columns = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float32) / stride
+    return cv2.remap(
+        result.astype(np.float32), columns, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    ).astype(np.float64)
 
 
 def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarray:
-    """``(H_a, W)`` bool: the backward match, interpolated at the forward match, comes back home.
+    """Forward-grid bool: the backward match, interpolated at the forward match, comes back home.
 
-    The backward ``(u, v)`` maps are sampled bilinearly at each forward match ``(u_b, v_b)``
-    (all four neighbours must have a backward match); the pixel passes when that lands within
-    ``tolerance`` pixels of where it started.
+    The backward ``(u, v)`` maps (on the backward grid, every ``backward.stride``-th pixel) are
+    sampled bilinearly at each forward match ``(u_b, v_b)`` (all four neighbours must have a
+    backward match); the pixel passes when that lands within ``tolerance`` pixels of where it
+    started.
     """
     height, width = forward.u.shape
-    rows, columns = np.mgrid[0:height, 0:width]
-    map_u = np.nan_to_num(forward.u, nan=-10.0).astype(np.float32)
-    map_v = np.nan_to_num(forward.v, nan=-10.0).astype(np.float32)
+    rows = forward.stride * np.arange(height, dtype=np.float64)[:, None]
+    columns = forward.columns
+    map_u = (np.nan_to_num(forward.u, nan=-10.0) / backward.stride).astype(np.float32)
+    map_v = (np.nan_to_num(forward.v, nan=-10.0) / backward.stride).astype(np.float32)
 
     def sample(image):
         return cv2.remap(image.astype(np.float32), map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
@@ -201,8 +242,9 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     cam1, cam2 = pair.cameras
     gray1, gray2 = pair.gray(0), pair.gray(1)
     start = time.perf_counter()
-    forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options)
-    backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options)
+    stride = options.first_stride
+    forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, stride=stride)
+    backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, stride=stride)
     labels = [forward.labels, backward.labels]
 
     def progress(number):
@@ -215,8 +257,9 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     for number in range(2, 2 + options.refine_passes):
         tolerance = options.base_lr_tolerance
         checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
-        around_forward = smooth_offsets(forward.u, checked[0], options.base_sigma)
-        around_backward = smooth_offsets(backward.u, checked[1], options.base_sigma)
+        sigma = options.refine_sigma(number - 2)
+        around_forward = smooth_offsets(forward, checked[0], sigma, gray1.shape)
+        around_backward = smooth_offsets(backward, checked[1], sigma, gray2.shape)
         if around_forward is None or around_backward is None:
             break
         forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)

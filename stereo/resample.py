@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from pushbroom import PushbroomCamera
@@ -57,14 +58,17 @@ class Curves:
     cam1, cam2 : PushbroomCamera    (camera 1: the pixels; camera 2: where they are searched)
     depth_range : (z_min, z_max) metres or None   candidates outside it are not candidates
     rows : (R,) or None   the camera-1 rows evaluated (default all ``H1``; a subset for a quick scan)
+    columns : (C,) or None   the camera-1 columns evaluated (default all ``W``; every other one for
+        the matcher's coarse first pass). Every array below is ``(R, C)``.
     """
 
-    def __init__(self, cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range=None, rows=None):
+    def __init__(self, cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range=None, rows=None, columns=None):
         self.cam1, self.cam2 = cam1, cam2
         self.depth_range = None if depth_range is None else (float(depth_range[0]), float(depth_range[1]))
-        width = cam1.width
         self.rows = np.arange(cam1.height, dtype=np.float64) if rows is None else np.asarray(rows, dtype=np.float64)
-        self.columns = np.arange(width, dtype=np.float64)
+        self.columns = (
+            np.arange(cam1.width, dtype=np.float64) if columns is None else np.asarray(columns, dtype=np.float64)
+        )
         self.s = ((self.rows - cam1.p_v) / cam1.f)[:, None]  # (R, 1)
         rotation1, self.t1 = cam1.frames(self.columns)  # (W, 3, 3), (W, 3)
         self.j1, self.k1 = rotation1[:, 1, :], rotation1[:, 2, :]
@@ -72,14 +76,14 @@ class Curves:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return len(self.rows), self.cam1.width
+        return len(self.rows), len(self.columns)
 
     def at(self, d: float, base: np.ndarray | None = None) -> CurvePoints:
         """The curve point of every camera-1 pixel at column ``u2 = base + d`` of camera 2.
 
-        ``base`` pixels: ``(W,)`` one column per camera-1 column (default ``u1``,
+        ``base`` pixels: ``(C,)`` one column per camera-1 column (default ``u1``,
         :func:`stereo.labels.base_columns`), or ``(H1, W)`` one per pixel (a refinement around
-        an earlier estimate); ``CurvePoints.u2`` has the shape of ``base``.
+        an earlier estimate, ``(R, C)``); ``CurvePoints.u2`` has the shape of ``base``.
         """
         u2 = (self.columns if base is None else np.asarray(base, dtype=np.float64)) + float(d)
         rotation2, t2 = self.cam2.frames(u2)
@@ -131,49 +135,130 @@ class CurveTable:
 
     def __init__(self, curves: Curves, delta_min: float, delta_max: float, spacing: float = 0.25):
         self.curves, self.spacing = curves, float(spacing)
-        width = curves.shape[1]
-        self.g_min = int(np.floor(float(delta_min) / self.spacing))
-        self.g_max = int(np.ceil((width - 1 + float(delta_max)) / self.spacing)) + 1
+        self.g_min = int(np.floor((curves.columns.min() + float(delta_min)) / self.spacing))
+        self.g_max = int(np.ceil((curves.columns.max() + float(delta_max)) / self.spacing)) + 1
         self.delta_range = (float(delta_min), float(delta_max))
         rotation2, t2 = curves.cam2.frames(np.arange(self.g_min, self.g_max + 1) * self.spacing)
-        # (12, G), planes i2 (3), j2 (3), k2 (3), t2 (3): gathers and arithmetic stay contiguous
-        self.frames = np.ascontiguousarray(np.concatenate([rotation2.reshape(-1, 9), t2], axis=1).T)
+        # (G, 12): i2 (3), j2 (3), k2 (3), t2 (3) of each entry, the two entries of a lookup contiguous
+        self.frames = np.ascontiguousarray(np.concatenate([rotation2.reshape(-1, 9), t2], axis=1))
 
     def at(self, delta: np.ndarray) -> CurvePoints:
-        """The curve points at ``u2 = u1 + delta`` for a ``(H1, W)`` map of offsets ``delta`` (pixels).
+        """The curve points at ``u2 = u1 + delta`` for a ``(R, C)`` map of offsets ``delta`` (pixels).
 
-        Offsets outside ``[delta_min, delta_max]`` are not candidates.
+        Offsets outside ``[delta_min, delta_max]`` are not candidates. One compiled pass over the
+        pixels (:func:`_table_points`): the interpolation, Eqs. 14-16 and the candidate test,
+        without ``(12, R, C)`` temporaries.
         """
-        curves = self.curves
+        curves, cam2 = self.curves, self.curves.cam2
         delta = np.asarray(delta, dtype=np.float64)
-        u2 = curves.columns[None, :] + delta
-        position = u2 / self.spacing - self.g_min
-        last = self.g_max - self.g_min - 1
-        inside = (delta >= self.delta_range[0]) & (delta <= self.delta_range[1])
-        lower = np.clip(np.floor(position), 0, last).astype(np.int64)
-        fraction = np.clip(position - lower, 0.0, 1.0)
-        below = np.take(self.frames, lower, axis=1)
-        frame = below + fraction * (np.take(self.frames, lower + 1, axis=1) - below)  # (12, H, W)
-        i2, j2, k2, t2 = frame[0:3], frame[3:6], frame[6:9], frame[9:12]
-        offset = curves.t1.T[:, None, :] - t2  # (3, H, W)
+        if delta.shape != curves.shape:
+            raise ValueError(f"delta: expected shape {curves.shape}, got {delta.shape}")
+        z_range = (-np.inf, np.inf) if curves.depth_range is None else curves.depth_range
+        shape = delta.shape
+        v2, depth1, depth2 = (np.empty(shape) for _ in range(3))
+        candidate = np.empty(shape, dtype=np.bool_)
+        _table_points(
+            self.frames, float(self.g_min), self.spacing, curves.columns, curves.t1, curves.j1, curves.k1,
+            curves.s[:, 0], delta, self.delta_range[0], self.delta_range[1], float(cam2.f), float(cam2.p_v),
+            float(cam2.height), float(cam2.width), float(z_range[0]), float(z_range[1]), TOL.parallel,
+            v2, depth1, depth2, candidate,
+        )  # fmt: skip
+        return CurvePoints(curves.columns[None, :] + delta, v2, depth1, depth2, candidate)
 
-        def dot(a, b):  # a (3, H, W), b (W, 3) or (3, H, W)
-            b = b.T[:, None, :] if b.ndim == 2 else b
-            return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    def column_range(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the offsets ``d``: ``(R, C)``.
 
-        s = curves.s
-        denominator = dot(i2, curves.k1) + s * dot(i2, curves.j1)
-        parallel = np.abs(denominator) <= TOL.parallel * curves.ray_norm
-        cam2 = curves.cam2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            depth1 = np.where(parallel, np.nan, -dot(i2, offset) / denominator)
-            y2 = dot(j2, offset) + depth1 * (dot(j2, curves.k1) + s * dot(j2, curves.j1))  # Eq. 15
-            depth2 = dot(k2, offset) + depth1 * (dot(k2, curves.k1) + s * dot(k2, curves.j1))  # Eq. 16
-            v2 = cam2.f * y2 / depth2 + cam2.p_v  # Eq. 14
-            candidate = inside & ~parallel & (depth1 > 0) & (depth2 > 0) & cam2.on_detector(v2) & cam2.in_time(u2)
-            if curves.depth_range is not None:
-                candidate &= (depth1 >= curves.depth_range[0]) & (depth1 <= curves.depth_range[1])
-        return CurvePoints(u2, v2, depth1, depth2, candidate)
+        ``offsets`` ``(K,)`` pixels, inside ``[delta_min, delta_max]``; inf / -inf where none is a
+        candidate. The same candidate test as :meth:`at`, one compiled pass (:func:`_table_range`).
+        """
+        curves, cam2 = self.curves, self.curves.cam2
+        offsets = np.asarray(offsets, dtype=np.float64)
+        if offsets.min() < self.delta_range[0] or offsets.max() > self.delta_range[1]:
+            raise ValueError(f"offsets: expected inside {self.delta_range}, got {offsets.min()} .. {offsets.max()}")
+        z_range = (-np.inf, np.inf) if curves.depth_range is None else curves.depth_range
+        lo, hi = np.empty(curves.shape), np.empty(curves.shape)
+        _table_range(
+            self.frames, float(self.g_min), self.spacing, curves.columns, curves.t1, curves.j1, curves.k1,
+            curves.s[:, 0], offsets, float(cam2.f), float(cam2.p_v), float(cam2.height), float(cam2.width),
+            float(z_range[0]), float(z_range[1]), TOL.parallel, lo, hi,
+        )  # fmt: skip
+        return lo, hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_point(frames, g_min, spacing, u2, t1, d1, norm, f2, p_v2, parallel_tol):  # pragma: no cover - compiled
+    """``(depth1, depth2, v2, ok)`` of camera 1's ray ``d1`` from ``t1`` at column ``u2`` of camera 2.
+
+    Camera 2's frames interpolated linearly in the ``(G, 12)`` table; Eqs. 14-16 as in
+    :meth:`Curves.at`. ``ok`` False: the ray is parallel to the view plane (or the table is NaN).
+    """
+    last = frames.shape[0] - 2
+    position = u2 / spacing - g_min
+    lower = min(max(int(np.floor(position)), 0), last)
+    fraction = min(max(position - lower, 0.0), 1.0)
+    a, b = fraction, 1.0 - fraction
+    p, q = frames[lower], frames[lower + 1]
+    f0, f1, f2_, f3 = b * p[0] + a * q[0], b * p[1] + a * q[1], b * p[2] + a * q[2], b * p[3] + a * q[3]
+    f4, f5, f6, f7 = b * p[4] + a * q[4], b * p[5] + a * q[5], b * p[6] + a * q[6], b * p[7] + a * q[7]
+    f8, f9, f10, f11 = b * p[8] + a * q[8], b * p[9] + a * q[9], b * p[10] + a * q[10], b * p[11] + a * q[11]
+    o0, o1, o2 = t1[0] - f9, t1[1] - f10, t1[2] - f11
+    denominator = f0 * d1[0] + f1 * d1[1] + f2_ * d1[2]  # i2 . d1
+    if not abs(denominator) > parallel_tol * norm:
+        return np.nan, np.nan, np.nan, False
+    depth1 = -(f0 * o0 + f1 * o1 + f2_ * o2) / denominator
+    y2 = f3 * o0 + f4 * o1 + f5 * o2 + depth1 * (f3 * d1[0] + f4 * d1[1] + f5 * d1[2])  # Eq. 15
+    depth2 = f6 * o0 + f7 * o1 + f8 * o2 + depth1 * (f6 * d1[0] + f7 * d1[1] + f8 * d1[2])  # Eq. 16
+    v2 = f2 * y2 / depth2 + p_v2 if depth2 != 0 else np.nan  # Eq. 14
+    return depth1, depth2, v2, True
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_points(
+    frames, g_min, spacing, columns, t1, j1, k1, s, delta, delta_lo, delta_hi, f2, p_v2, height2, width2,
+    z_min, z_max, parallel_tol, v2_out, depth1_out, depth2_out, candidate_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:meth:`CurveTable.at` per pixel: the curve point at ``u2 = u1 + delta`` and its candidate test."""
+    rows, width = delta.shape
+    d1 = np.empty(3)
+    for r in range(rows):
+        norm = np.sqrt(1.0 + s[r] * s[r])
+        for c in range(width):
+            for q in range(3):
+                d1[q] = k1[c, q] + s[r] * j1[c, q]
+            d = delta[r, c]
+            u2 = columns[c] + d
+            depth1, depth2, v2, ok = _table_point(frames, g_min, spacing, u2, t1[c], d1, norm, f2, p_v2, parallel_tol)
+            v2_out[r, c], depth1_out[r, c], depth2_out[r, c] = v2, depth1, depth2
+            candidate_out[r, c] = (
+                ok and delta_lo <= d <= delta_hi and depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5
+                and -0.5 <= u2 <= width2 - 0.5 and z_min <= depth1 <= z_max
+            )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _table_range(
+    frames, g_min, spacing, columns, t1, j1, k1, s, offsets, f2, p_v2, height2, width2, z_min, z_max,
+    parallel_tol, lo_out, hi_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the ``offsets`` (inf / -inf: none)."""
+    rows, width = lo_out.shape
+    d1 = np.empty(3)
+    for r in range(rows):
+        norm = np.sqrt(1.0 + s[r] * s[r])
+        for c in range(width):
+            for q in range(3):
+                d1[q] = k1[c, q] + s[r] * j1[c, q]
+            lo, hi = np.inf, -np.inf
+            for d in offsets:
+                u2 = columns[c] + d
+                if not -0.5 <= u2 <= width2 - 0.5:
+                    continue
+                depth1, depth2, v2, ok = _table_point(
+                    frames, g_min, spacing, u2, t1[c], d1, norm, f2, p_v2, parallel_tol
+                )
+                if ok and depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5 and z_min <= depth1 <= z_max:
+                    lo, hi = min(lo, u2), max(hi, u2)
+            lo_out[r, c], hi_out[r, c] = lo, hi
 
 
 def warp(image2: np.ndarray, u2: np.ndarray, v2: np.ndarray) -> np.ndarray:
@@ -183,6 +268,7 @@ def warp(image2: np.ndarray, u2: np.ndarray, v2: np.ndarray) -> np.ndarray:
     (centres at integers). Outside image 2 the border is replicated (those labels are not
     candidates anyway).
     """
-    map_v = np.nan_to_num(v2, nan=-1.0).astype(np.float32)
-    map_u = np.broadcast_to(np.asarray(u2, dtype=np.float32), map_v.shape)
+    unknown = ~(np.isfinite(u2) & np.isfinite(v2))
+    map_v = np.where(unknown, -1.0, v2).astype(np.float32)
+    map_u = np.broadcast_to(np.where(unknown, -1.0, u2).astype(np.float32), map_v.shape)
     return cv2.remap(image2, np.ascontiguousarray(map_u), map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

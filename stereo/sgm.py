@@ -6,89 +6,178 @@ For each path direction ``r`` the aggregated cost is, pixel after pixel along ``
            \min_k L_r(p - r, k) + P_2\big) - \min_k L_r(p - r, k),
 
 with ``L_r(p, d) = C(p, d)`` where ``p - r`` is outside the image, and ``S = sum_r L_r``. The
-label axis is the last one (``(H, W, D)``). Each path is a sweep over columns (or rows for the
-vertical paths) with one vectorised ``(H, D)`` (``(W, D)``) step per column (row); a diagonal
-path reads the previous column shifted by one row. Everything stays uint16: ``L_r <= C_max +
-P_2`` and 8 of them fit (checked by :class:`stereo.tolerances.MatcherOptions`). The memory is
-the cost volume and the sum, two ``(H, W, D)`` uint16 arrays, plus one ``(H, D)`` slice per step.
+label axis is the last one (``(H, W, D)``, contiguous). Each path is one compiled sweep
+(numba, :func:`_sweep`): columns in the order of ``du`` (rows in the order of ``dv`` for the
+vertical paths), the previous column's (row's) ``L_r`` and its minimum kept in a buffer, the
+label loop innermost and contiguous. Everything stays uint16: ``L_r <= C_max + P_2`` and 8 of
+them fit (checked by :class:`stereo.tolerances.MatcherOptions`). The memory is the cost volume
+and the sum, two ``(H, W, D)`` uint16 arrays, plus two ``(H, D)`` (``(W, D)``) buffers.
+
+Why compiled: the recursion is sequential along the path and a NumPy step per column costs
+about ten array operations on an ``(H, D)`` slice; on fig4a's first pass (300 x 800 x 500)
+the NumPy sweeps took 3.4 s per direction, the compiled ones take a tenth of that
+(``make bench``, ``stereo_sgm``). ``tests/stereo/test_sgm.py`` checks every path against the
+recursion evaluated pixel by pixel in plain Python.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 #: The path directions ``(dv, du)``: 4 paths, then the 4 diagonals.
 DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-def _step(cost: np.ndarray, previous: np.ndarray, p1: int, p2: int) -> np.ndarray:
-    """One recursion step: ``(..., D)`` cost and previous ``L`` -> ``L`` (uint16)."""
-    low = previous.min(axis=-1, keepdims=True)
-    best = np.minimum(previous, low + p2)
-    np.minimum(best[..., 1:], previous[..., :-1] + p1, out=best[..., 1:])
-    np.minimum(best[..., :-1], previous[..., 1:] + p1, out=best[..., :-1])
-    best -= low
-    best += cost
-    return best
+@numba.njit(cache=True, nogil=True)
+def _step(cell, row, low, p1, p2, here):  # pragma: no cover - compiled
+    """One recursion step: ``here = C + min(L, L -+ 1 + P1, min L + P2) - min L``; returns ``min here``."""
+    depth = cell.shape[0]
+    jump = low + p2
+    if depth == 1:
+        here[0] = np.int32(cell[0]) + min(row[0], jump) - low
+    else:
+        last = depth - 1
+        here[0] = np.int32(cell[0]) + min(min(row[0], jump), row[1] + p1) - low
+        here[last] = np.int32(cell[last]) + min(min(row[last], jump), row[last - 1] + p1) - low
+        for d in range(1, last):  # no branch: it vectorises
+            here[d] = np.int32(cell[d]) + min(min(row[d], jump), min(row[d - 1], row[d + 1]) + p1) - low
+    lowest = here[0]
+    for d in range(1, depth):
+        lowest = min(lowest, here[d])
+    return lowest
+
+
+@numba.njit(cache=True, nogil=True)
+def _start(cell, here):  # pragma: no cover - compiled
+    """The first pixel of a path: ``here = C``; returns ``min here``."""
+    lowest = np.int32(cell[0])
+    for d in range(cell.shape[0]):
+        here[d] = np.int32(cell[d])
+        lowest = min(lowest, here[d])
+    return lowest
+
+
+@numba.njit(cache=True, nogil=True)
+def _put(here, out, accumulate):  # pragma: no cover - compiled
+    if accumulate:
+        for d in range(here.shape[0]):
+            out[d] += np.uint16(here[d])
+    else:
+        for d in range(here.shape[0]):
+            out[d] = np.uint16(here[d])
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(cost, dv, du, p1, p2, out, accumulate):  # pragma: no cover - compiled
+    """``L_r`` of direction ``(dv, du)`` into ``out`` (added when ``accumulate``).
+
+    Memory order throughout: a horizontal path (``dv = 0``) runs along each row; every other
+    path runs row after row in the order of ``dv``, the predecessor of ``(v, u)`` being
+    ``(v - dv, u - du)`` in the row before (kept with its minimum in a buffer).
+    """
+    height, width, depth = cost.shape
+    p1, p2 = np.int32(p1), np.int32(p2)
+    if dv == 0:
+        previous = np.zeros(depth, np.int32)
+        current = np.zeros(depth, np.int32)
+        for v in range(height):
+            low = np.int32(0)
+            for n in range(width):
+                u = n if du > 0 else width - 1 - n
+                if n == 0:
+                    low = _start(cost[v, u], current)
+                else:
+                    low = _step(cost[v, u], previous, low, p1, p2, current)
+                _put(current, out[v, u], accumulate)
+                previous, current = current, previous
+        return
+    previous = np.zeros((width, depth), np.int32)
+    current = np.zeros((width, depth), np.int32)
+    previous_min = np.zeros(width, np.int32)
+    current_min = np.zeros(width, np.int32)
+    for n in range(height):
+        v = n if dv > 0 else height - 1 - n
+        for u in range(width):
+            j = u - du
+            if n == 0 or j < 0 or j >= width:  # the path starts here
+                current_min[u] = _start(cost[v, u], current[u])
+            else:
+                current_min[u] = _step(cost[v, u], previous[j], previous_min[j], p1, p2, current[u])
+            _put(current[u], out[v, u], accumulate)
+        previous, current = current, previous
+        previous_min, current_min = current_min, previous_min
+
+
+def _check(cost: np.ndarray) -> np.ndarray:
+    if cost.dtype != np.uint16 or cost.ndim != 3:
+        raise ValueError(f"cost: expected an (H, W, D) uint16 volume, got {cost.dtype} {cost.shape}")
+    return np.ascontiguousarray(cost)
 
 
 def path_cost(cost: np.ndarray, direction: tuple[int, int], p1: int, p2: int, out: np.ndarray | None = None):
     """``L_r`` of one direction ``(dv, du)`` for a ``(H, W, D)`` uint16 volume.
 
-    With ``out`` given, ``L_r`` is *added* into it (the aggregation) and ``out`` is returned;
-    otherwise a new ``(H, W, D)`` uint16 array holds ``L_r``.
+    With ``out`` given (``(H, W, D)`` uint16, contiguous), ``L_r`` is *added* into it (the
+    aggregation) and ``out`` is returned; otherwise a new ``(H, W, D)`` uint16 array holds ``L_r``.
     """
-    dv, du = direction
-    height, width, _ = cost.shape
+    cost = _check(cost)
+    dv, du = (int(c) for c in direction)
+    if (dv, du) not in DIRECTIONS:
+        raise ValueError(f"direction: expected one of {DIRECTIONS}, got {direction}")
     accumulate = out is not None
     if out is None:
         out = np.zeros(cost.shape, dtype=np.uint16)
-
-    def put(index, value):
-        if accumulate:
-            out[index] += value
-        else:
-            out[index] = value
-
-    if du == 0:  # vertical: sweep rows, (W, D) slices
-        rows = range(height) if dv > 0 else range(height - 1, -1, -1)
-        previous = None
-        for v in rows:
-            current = cost[v].copy() if previous is None else _step(cost[v], previous, p1, p2)
-            put((v,), current)
-            previous = current
-        return out
-    columns = range(width) if du > 0 else range(width - 1, -1, -1)
-    previous = None
-    zero = np.zeros((1, cost.shape[2]), dtype=np.uint16)
-    for u in columns:
-        if previous is None:
-            current = cost[:, u].copy()
-        else:
-            if dv > 0:  # the predecessor of row v is row v - 1 of the previous column
-                shifted = np.concatenate([zero, previous[:-1]])
-            elif dv < 0:
-                shifted = np.concatenate([previous[1:], zero])
-            else:
-                shifted = previous
-            current = _step(cost[:, u], shifted, p1, p2)
-        put((slice(None), u), current)
-        previous = current
+    elif out.shape != cost.shape or out.dtype != np.uint16 or not out.flags.c_contiguous:
+        raise ValueError(f"out: expected a contiguous {cost.shape} uint16 array, got {out.dtype} {out.shape}")
+    _sweep(cost, dv, du, int(p1), int(p2), out, accumulate)
     return out
 
 
 def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
     """``S = sum_r L_r`` over the first ``paths`` of :data:`DIRECTIONS`, ``(H, W, D)`` uint16."""
-    if cost.dtype != np.uint16 or cost.ndim != 3:
-        raise ValueError(f"cost: expected an (H, W, D) uint16 volume, got {cost.dtype} {cost.shape}")
+    cost = _check(cost)
     total = np.zeros(cost.shape, dtype=np.uint16)
     for direction in DIRECTIONS[:paths]:
         path_cost(cost, direction, p1, p2, out=total)
     return total
 
 
+@numba.njit(cache=True, nogil=True)
+def _winners(values, invalid, blocked, label, confidence, best, interior):  # pragma: no cover - compiled
+    """Per pixel of ``(N, D)`` ``values``: what :func:`winner` documents, into the ``(N,)`` outputs."""
+    count, depth = values.shape
+    for n in range(count):
+        row, skip = values[n], invalid[n]
+        k, s_best = 0, np.inf
+        for d in range(depth):  # the first smallest, as argmin
+            value = np.inf if skip[d] or row[d] == blocked else np.float64(row[d])
+            if value < s_best:
+                k, s_best = d, value
+        best[n] = k
+        if not np.isfinite(s_best):
+            label[n], confidence[n], interior[n] = np.nan, 0.0, False
+            continue
+        lower = np.inf if k == 0 or skip[k - 1] or row[k - 1] == blocked else np.float64(row[k - 1])
+        upper = np.inf if k == depth - 1 or skip[k + 1] or row[k + 1] == blocked else np.float64(row[k + 1])
+        inside = np.isfinite(lower) and np.isfinite(upper)
+        offset = 0.0
+        curvature = lower - 2.0 * s_best + upper
+        if inside and curvature > 0:
+            offset = min(max(0.5 * (lower - upper) / curvature, -0.5), 0.5)
+        label[n], interior[n] = k + offset, inside
+        s_second = np.inf
+        for d in range(depth):
+            if abs(d - k) > 1 and not skip[d] and row[d] != blocked and row[d] < s_second:
+                s_second = np.float64(row[d])
+        if np.isfinite(s_second) and s_second > 0:
+            confidence[n] = min(max(1.0 - s_best / s_second, 0.0), 1.0)
+        else:
+            confidence[n] = 1.0
+
+
 def winner(
-    total: np.ndarray, invalid: np.ndarray | None = None, overwrite: bool = False
+    total: np.ndarray, invalid: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Winner-take-all with sub-label parabola refinement and a confidence.
 
@@ -96,48 +185,51 @@ def winner(
     ----------
     total : (H, W, D) aggregated cost (uint16: :func:`aggregate`; float for tests)
     invalid : (H, W, D) bool or None   labels that are not candidates (never chosen as best,
-        never used for the parabola or as the second best)
-    overwrite : bool   ``total`` may be used as scratch space (saves a copy of the volume)
+        never used for the parabola or as the second best; in a uint16 volume the value 65535,
+        above any aggregate, is not a candidate either)
 
     Returns
     -------
-    label : (H, W) float64   the refined label index (NaN where no label is a candidate)
+    label : (H, W) float64   the refined label index: the winner plus the vertex of the parabola
+        through it and its two neighbours (at most half a label; NaN where no label is a candidate)
     confidence : (H, W) float32 in [0, 1]   ``1 - S_best / S_second``, the second best taken
         outside the best label's two neighbours (1 where there is no second, 0 where no label
         is a candidate)
-    best : (H, W) int64      the integer winner
+    best : (H, W) int64      the integer winner (the first smallest)
     interior : (H, W) bool   both neighbours of the winner are candidates: a true minimum, not
         the edge of the search (a winner at the edge may be a match outside it)
     """
+    if total.ndim != 3:
+        raise ValueError(f"total: expected an (H, W, D) volume, got shape {total.shape}")
+    height, width, depth = total.shape
     if np.issubdtype(total.dtype, np.integer):
-        values = total if overwrite else total.copy()
-        blocked = np.iinfo(values.dtype).max  # above any aggregate (MatcherOptions checks the bound)
+        values = np.ascontiguousarray(total, dtype=np.uint16)
+        blocked = float(np.iinfo(np.uint16).max)  # above any aggregate (MatcherOptions checks the bound)
     else:
-        values = total.astype(np.float64)
+        values = np.ascontiguousarray(total, dtype=np.float64)
         blocked = np.inf
-    if invalid is not None:
-        values[invalid] = blocked
-    best = np.argmin(values, axis=-1)
-    depth = values.shape[-1]
-
-    def at(index):
-        taken = np.take_along_axis(values, index[..., None], axis=-1)[..., 0].astype(np.float64)
-        return np.where(taken == blocked, np.inf, taken)
-
-    s_best = at(best)
-    lower, upper = at(np.maximum(best - 1, 0)), at(np.minimum(best + 1, depth - 1))
-    inside = (best > 0) & (best < depth - 1) & np.isfinite(lower) & np.isfinite(upper)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        curvature = lower - 2 * s_best + upper
-        offset = np.where(inside & (curvature > 0), 0.5 * (lower - upper) / curvature, 0.0)
-    offset = np.clip(np.nan_to_num(offset), -0.5, 0.5)
-    label = np.where(np.isfinite(s_best), best + offset, np.nan)
-    for shift in (-1, 0, 1):
-        np.put_along_axis(values, np.clip(best + shift, 0, depth - 1)[..., None], blocked, axis=-1)
-    s_second = values.min(axis=-1).astype(np.float64)
-    s_second = np.where(s_second == blocked, np.inf, s_second)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        confidence = np.where(np.isfinite(s_second) & (s_second > 0), 1.0 - s_best / s_second, 1.0)
-    confidence = np.where(np.isfinite(s_best), confidence, 0.0)
-    confidence = np.clip(np.nan_to_num(confidence, nan=0.0), 0.0, 1.0).astype(np.float32)
-    return label, confidence, best, inside
+    if invalid is None:
+        invalid = np.zeros(total.shape, dtype=bool)
+    elif invalid.shape != total.shape:
+        raise ValueError(f"invalid: expected shape {total.shape}, got {invalid.shape}")
+    count = height * width
+    label = np.empty(count, np.float64)
+    confidence = np.empty(count, np.float64)
+    best = np.empty(count, np.int64)
+    interior = np.empty(count, np.bool_)
+    _winners(
+        values.reshape(count, depth),
+        np.ascontiguousarray(invalid).reshape(count, depth),
+        blocked,
+        label,
+        confidence,
+        best,
+        interior,
+    )
+    shape = (height, width)
+    return (
+        label.reshape(shape),
+        confidence.astype(np.float32).reshape(shape),
+        best.reshape(shape),
+        interior.reshape(shape),
+    )

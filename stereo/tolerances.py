@@ -30,6 +30,11 @@ class MatcherOptions:
         The label step of the first pass (the whole depth range); the refinement passes use
         ``label_step``. A coarser first pass is cheaper; it need only land within
         ``refine_radius`` labels.
+    first_stride : int
+        The first pass matches every ``first_stride``-th row and column only, on low-passed
+        images, with labels ``first_stride`` times ``first_label_step`` apart (a coarse level:
+        ``first_stride**3`` times fewer cells, and a window that covers that many times more of
+        the surface); 1: at every pixel. Needs ``refine_passes >= 1`` when above 1.
     cost_scale : int
         Integer cost per unit of ``1 - ZNCC`` (ZNCC in [-1, 1]: costs in ``[0, 2 cost_scale]``).
     invalid_cost : int
@@ -76,7 +81,11 @@ class MatcherOptions:
     table_spacing : float, px
         Grid of the refinement's curve table (:class:`stereo.resample.CurveTable`), interpolated
         linearly between its entries.
-    base_sigma : float, px
+    base_sigma, final_sigma : float, px
+        The smoothing of the first refinement pass's centres and of the last; the passes between
+        go geometrically from one to the other (:meth:`refine_sigma`): wide first, to carry
+        good matches into the regions the first pass got wrong, then narrow, so that the
+        resampled image 2 follows the surface's slant pixel by pixel.
     range_step : float, px
         Spacing of the coarse samples of the curves used to find the candidate columns.
     range_rows : int
@@ -89,6 +98,7 @@ class MatcherOptions:
     census_stride: int = 2
     label_step: float = 1.0
     first_label_step: float = 1.0
+    first_stride: int = 2
     cost_scale: int = 256
     invalid_cost: int = 512
     p1: int = 12
@@ -103,11 +113,12 @@ class MatcherOptions:
     sparse_curve_px: float = 1.5
     orb_features: int = 4000
     sift_ratio: float = 0.8
-    refine_passes: int = 3
+    refine_passes: int = 4
     refine_radius: int = 16
     base_lr_tolerance: float = 3.0
     table_spacing: float = 0.25
     base_sigma: float = 8.0
+    final_sigma: float = 2.0
     range_step: float = 2.0
     range_rows: int = 4
 
@@ -120,6 +131,13 @@ class MatcherOptions:
             raise ValueError(f"census_window: expected an odd side of 3..8 (at most 64 bits), got {self.census_window}")
         if not (self.label_step > 0 and self.first_label_step > 0):
             raise ValueError(f"label_step: expected > 0 pixels, got {self.label_step}, {self.first_label_step}")
+        if int(self.first_stride) != self.first_stride or self.first_stride < 1:
+            raise ValueError(f"first_stride: expected a whole number >= 1, got {self.first_stride}")
+        if self.first_stride > 1 and self.refine_passes < 1:
+            raise ValueError(
+                f"first_stride: a coarse first pass ({self.first_stride}) needs refine_passes >= 1, "
+                f"got {self.refine_passes}"
+            )
         if self.paths not in (4, 8):
             raise ValueError(f"paths: expected 4 or 8, got {self.paths}")
         if not 0 <= self.p1 <= self.p2:
@@ -130,6 +148,12 @@ class MatcherOptions:
             raise ValueError("invalid_cost, p2: 8 paths of (invalid_cost + p2) must fit the uint16 aggregate")
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
+
+    def refine_sigma(self, index: int) -> float:
+        """The smoothing of refinement pass ``index`` (0 first): ``base_sigma`` to ``final_sigma``, geometric."""
+        if self.refine_passes <= 1:
+            return float(self.base_sigma)
+        return float(self.base_sigma * (self.final_sigma / self.base_sigma) ** (index / (self.refine_passes - 1)))
 
     def with_(self, **changes) -> MatcherOptions:
         """A copy with some fields changed (checked again)."""

@@ -13,7 +13,7 @@ import pushbroom
 import scenes
 from scenes import SCENARIOS_DIR, ScenarioError, load_scenario, trajectory_from_spec
 
-SHIPPED = sorted(SCENARIOS_DIR.glob("*.toml"))
+SHIPPED = sorted(SCENARIOS_DIR.glob("*.toml")) + sorted((SCENARIOS_DIR / "stereo").glob("*.toml"))
 TINY = SCENARIOS_DIR / "tiny.toml"
 
 
@@ -133,6 +133,11 @@ BAD = [
         r"bad\.toml: scene\.generator: expected one of 'room', got 'rooms' \(did you mean 'room'\?\)",
     ),
     ("bad generator param", ("props = 6", "props = -1"), r"bad\.toml: scene\.params\.props: expected a value >= 0"),
+    (
+        "unknown room surfaces",
+        ("props = 6", 'props = 6\nsurfaces = "noise"'),
+        r"bad\.toml: scene\.params\.surfaces: .*'patterns'.*'multiscale'",
+    ),
     (
         "undeclared unseen",
         ("f = 70.0\nheight = 96\n", "f = 70.0\nheight = 96\nnot_seen = [1]\n"),

@@ -51,6 +51,62 @@ def test_the_curve_table_interpolates_the_exact_curves():
     assert np.nanmax(np.abs(points.v2 - exact.reshape(delta.shape))) < 1e-4
     assert np.array_equal(points.u2, columns + delta)
     assert not table.at(np.full(delta.shape, 60.0)).candidate.any()  # outside the table
+    # the compiled candidate test is the exact curves' (away from the edges' rounding)
+    ranged = Curves(cam1, cam2, synthetic_plane.DEPTH_RANGE)
+    table = CurveTable(ranged, -40.0, 40.0, 0.25)
+    for d in (-12.0, 0.0, 9.5):
+        tabled, exact = table.at(np.full(delta.shape, d)).candidate, ranged.at(d).candidate
+        assert tabled.any() and (tabled != exact).mean() < 1e-3
+
+
+def test_column_range_and_a_coarse_grid_of_curves():
+    """``Curves`` on every other row and column is the full grid's curves there; the column range contains them."""
+    from stereo.labels import camera_column_range
+
+    cam1, cam2 = synthetic_plane.cameras()
+    full = Curves(cam1, cam2, synthetic_plane.DEPTH_RANGE)
+    coarse = Curves(
+        cam1,
+        cam2,
+        synthetic_plane.DEPTH_RANGE,
+        rows=np.arange(0, cam1.height, 2.0),
+        columns=np.arange(0, cam1.width, 2.0),
+    )
+    a, b = full.at(4.5), coarse.at(4.5)
+    assert coarse.shape == (len(range(0, cam1.height, 2)), len(range(0, cam1.width, 2)))
+    assert np.allclose(b.v2, a.v2[::2, ::2], equal_nan=True) and np.array_equal(b.candidate, a.candidate[::2, ::2])
+    lo, hi = camera_column_range(cam1, cam2, synthetic_plane.DEPTH_RANGE, 2.0)
+    for d in np.arange(-60.0, 60.0, 0.5):
+        points = full.at(d)
+        u2 = np.broadcast_to(points.u2[None, :], points.v2.shape)
+        assert np.all((u2 >= lo - 1e-9) & (u2 <= hi + 1e-9) | ~points.candidate), d
+
+
+def test_left_right_and_smoothing_on_a_coarse_grid():
+    """The coarse first pass's grid: the left-right check and the smoothed offsets in full-resolution pixels."""
+    from stereo.matcher import OneWay, left_right, smooth_offsets
+
+    height, width, shift = 40, 60, 5.25
+    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64)
+
+    def one_way(u, v, stride):
+        found = np.isfinite(u)
+        return OneWay(u, v, found, found.astype(np.float32), np.zeros(u.shape, bool), 1, {}, stride)
+
+    # camera b = camera a moved by `shift` columns: forward on every other pixel, backward on all
+    forward = one_way(columns[::2, ::2] + shift, rows[::2, ::2], 2)
+    backward = one_way(np.where(columns >= shift, columns - shift, np.nan), rows, 1)
+    target = columns[::2, ::2] + shift  # all four backward neighbours matched: columns >= 6
+    inside = (target >= np.ceil(shift)) & (target <= width - 2)
+    checked = left_right(forward, backward, 0.01)
+    assert checked[inside].all()
+    wrong = one_way(forward.u + 1.5, forward.v, 2)
+    assert not left_right(wrong, backward, 1.0).any()
+    # a constant offset on the coarse grid is that offset at every full-resolution pixel
+    valid = np.ones(forward.u.shape, bool)
+    valid[5:9, 5:12] = False  # a hole, filled from around it
+    smoothed = smooth_offsets(forward, valid, 4.0, (height, width))
+    assert smoothed.shape == (height, width) and np.allclose(smoothed, shift)
 
 
 def test_textured_plane_depth_within_0_2_percent(plane, plane_estimate):
@@ -100,3 +156,11 @@ def test_options_are_checked():
         MATCHER.with_(paths=5)
     with pytest.raises(ValueError, match="uint16"):
         MATCHER.with_(invalid_cost=9000)
+    with pytest.raises(ValueError, match="first_stride"):
+        MATCHER.with_(first_stride=0)
+    with pytest.raises(ValueError, match="refine_passes >= 1"):
+        MATCHER.with_(refine_passes=0)
+    assert MATCHER.with_(refine_passes=0, first_stride=1).refine_passes == 0
+    sigmas = [MATCHER.refine_sigma(k) for k in range(MATCHER.refine_passes)]
+    assert sigmas[0] == MATCHER.base_sigma and np.isclose(sigmas[-1], MATCHER.final_sigma)
+    assert all(a >= b for a, b in zip(sigmas, sigmas[1:], strict=False))

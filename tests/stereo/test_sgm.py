@@ -78,6 +78,8 @@ def test_winner_refines_a_parabola_and_skips_invalid_labels():
     invalid[0, 1, :] = True  # no candidate at all
     label, confidence, _, interior = winner(total, invalid)
     assert np.isnan(label[0, 1]) and confidence[0, 1] == 0.0 and not interior[0, 1]
-    # integer volumes (the aggregate) give the same answer, in place
+    # integer volumes (the aggregate) give the same answer; 65535 in one is not a candidate
     integer = np.rint(total).astype(np.uint16)
-    assert np.array_equal(winner(integer, invalid, overwrite=True)[2], winner(np.rint(total), invalid)[2])
+    assert np.array_equal(winner(integer, invalid)[2], winner(np.rint(total), invalid)[2])
+    integer[0, 2, 8] = np.iinfo(np.uint16).max
+    assert winner(integer)[2][0, 2] == 7 and not winner(integer)[3][0, 2]
