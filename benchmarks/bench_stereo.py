@@ -5,10 +5,13 @@
 fig4a rendered at 800 x 300 (``--quick``: 320 x 120; no dense ground truth, it is not scored
 here) into a scratch folder; its depth range from its sparse matches
 (``stereo.labels.depth_range``, once). Then, side by side and alternated (3 rounds; 1 with
-``--quick``): ``stereo.matcher.match`` (both directions and the left-right check) and one
-``cv2.StereoSGBM`` ``compute`` on the same panoramas (8-bit luminance, camera 2 at camera 1's
-rows) with ``numDisparities`` the curve matcher's label count from camera 1, rounded up to 16.
-The ratio of the medians is the number to read. Memory: the curve matcher's peak of traced
+``--quick``): ``stereo.matcher.match`` (both directions, all its passes and the left-right
+check) and one ``cv2.StereoSGBM`` ``compute`` on the same panoramas (8-bit luminance, camera 2
+at camera 1's rows) with ``numDisparities`` the curve matcher's label count from camera 1
+(at every pixel, 1 px apart), rounded up to 16, in OpenCV's two modes: ``MODE_HH``, the 8-path
+aggregation the curve matcher does (the target is judged on it), and the default
+``MODE_SGBM`` (5 paths, a single sweep over the image). The ratio of the medians is the number
+to read, wall and CPU. Memory: the curve matcher's peak of traced
 Python/NumPy allocations (``tracemalloc``) against the size of its ``(H, W, D)`` cost volume
 in ``uint16`` and in float32.
 """
@@ -64,7 +67,8 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         sgbm_labels = 16 * math.ceil(count / 16)
         cases = {
             "curve": lambda: matcher.match(pair, depth_range=depth_range),
-            "sgbm": lambda: baselines.run_sgbm(first, second, low, sgbm_labels),
+            "sgbm": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=5),
+            "sgbm_hh": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=8),
         }
         results = alternated(cases, repeats)
         estimate, peak = _peak(lambda: matcher.match(pair, depth_range=depth_range))
@@ -73,7 +77,7 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
     h, w = pair.shape
     for case in results.values():
         case.pop("last", None)
-    measured = ratio(results, "curve", "sgbm")
+    measured = ratio(results, "curve", "sgbm_hh")
     return {
         "scene": "fig4a",
         "width": w,
@@ -83,7 +87,10 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         "sgbm_num_disparities": sgbm_labels,
         "sgbm_min_disparity": low,
         "cases": results,
-        "ratio": {"curve / sgbm": {"wall": measured, "cpu": ratio(results, "curve", "sgbm", "cpu")}},
+        "ratio": {
+            "curve / sgbm_hh": {"wall": measured, "cpu": ratio(results, "curve", "sgbm_hh", "cpu")},
+            "curve / sgbm": {"wall": ratio(results, "curve", "sgbm"), "cpu": ratio(results, "curve", "sgbm", "cpu")},
+        },
         "target": {"target": TARGET_RATIO, "measured": measured, "met": measured <= TARGET_RATIO},
         "valid_fraction": round(float(estimate.valid.mean()), 4),
         "curve_peak_traced_bytes": peak,
@@ -107,10 +114,15 @@ def markdown(result: dict) -> list[str]:
         "|---|---|---|",
         f"| curve matcher (`stereo.matcher.match`: both directions, left-right check) | {c['curve']['wall']:.2f} s | "
         f"{c['curve']['cpu']:.2f} s |",
-        f"| OpenCV StereoSGBM (one `compute`, 8-bit) | {c['sgbm']['wall']:.3f} s | {c['sgbm']['cpu']:.3f} s |",
+        f"| OpenCV StereoSGBM `MODE_HH` (8 paths, one `compute`, 8-bit) | {c['sgbm_hh']['wall']:.3f} s | "
+        f"{c['sgbm_hh']['cpu']:.3f} s |",
+        f"| OpenCV StereoSGBM `MODE_SGBM` (5 paths, one `compute`, 8-bit) | {c['sgbm']['wall']:.3f} s | "
+        f"{c['sgbm']['cpu']:.3f} s |",
         "",
-        f"Ratio curve / SGBM: {result['ratio']['curve / sgbm']['wall']:.1f}x wall "
-        f"({result['ratio']['curve / sgbm']['cpu']:.1f}x CPU); target at most {result['target']['target']:g}x: "
+        f"Ratio curve / SGBM-HH (8 paths, as the curve matcher): {result['ratio']['curve / sgbm_hh']['wall']:.1f}x "
+        f"wall ({result['ratio']['curve / sgbm_hh']['cpu']:.1f}x CPU); curve / SGBM (5 paths): "
+        f"{result['ratio']['curve / sgbm']['wall']:.1f}x wall ({result['ratio']['curve / sgbm']['cpu']:.1f}x CPU); "
+        f"target at most {result['target']['target']:g}x against the 8-path mode: "
         f"{'met' if result['target']['met'] else 'NOT met'}. Memory: the curve matcher's traced peak "
         f"{result['curve_peak_traced_bytes'] / mib:.0f} MiB; one (H, W, D) volume is "
         f"{result['volume_uint16_bytes'] / mib:.0f} MiB in uint16, {result['volume_float32_bytes'] / mib:.0f} MiB "

@@ -138,9 +138,10 @@ def offset_range(pair: StereoPair, depth_range=None, grid: int = 12, depths: int
     return float(np.nanmin(du)), float(np.nanmax(du))
 
 
-def _sgbm(min_disparity: int, num_disparities: int):
+def _sgbm(min_disparity: int, num_disparities: int, mode: int = cv2.STEREO_SGBM_MODE_SGBM):
     b = SGBM_BLOCK
     return cv2.StereoSGBM_create(
+        mode=mode,
         minDisparity=min_disparity,
         numDisparities=num_disparities,
         blockSize=b,
@@ -176,13 +177,20 @@ def sgbm_labels(pair: StereoPair, depth_range=None) -> tuple[int, int]:
     return low, count
 
 
-def run_sgbm(left: np.ndarray, right: np.ndarray, min_disparity: int, num_disparities: int) -> np.ndarray:
+def run_sgbm(
+    left: np.ndarray, right: np.ndarray, min_disparity: int, num_disparities: int, paths: int = 5
+) -> np.ndarray:
     """``(H, W)`` float64 disparity ``d = x_left - x_right`` of OpenCV's StereoSGBM; NaN where it finds none.
 
+    ``paths``: 5 (OpenCV's default ``MODE_SGBM``, the baseline) or 8 (``MODE_HH``, the full
+    8-path aggregation the curve matcher does; the speed benchmark times both).
     :class:`StereoError` when OpenCV refuses the images or the range (its message on one line).
     """
+    if paths not in (5, 8):
+        raise ValueError(f"paths: expected 5 (MODE_SGBM) or 8 (MODE_HH), got {paths}")
+    mode = cv2.STEREO_SGBM_MODE_SGBM if paths == 5 else cv2.STEREO_SGBM_MODE_HH
     try:
-        raw = _sgbm(min_disparity, num_disparities).compute(left, right)
+        raw = _sgbm(min_disparity, num_disparities, mode).compute(left, right)
     except cv2.error as error:
         message = " ".join(str(error).split())
         raise StereoError(

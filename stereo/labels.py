@@ -102,7 +102,12 @@ def check_depth_range(value, where: str = "depth_range") -> tuple[float, float]:
 
 
 def camera_column_range(
-    cam1: PushbroomCamera, cam2: PushbroomCamera, depth_range, step: float = MATCHER.range_step, rows=None
+    cam1: PushbroomCamera,
+    cam2: PushbroomCamera,
+    depth_range,
+    step: float = MATCHER.range_step,
+    rows=None,
+    columns=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per camera-1 pixel, the lowest and highest column ``u2`` of camera 2 with a candidate.
 
@@ -110,9 +115,10 @@ def camera_column_range(
     (``u2 = u1 + d`` for ``d`` in ``[-W, W]``, camera 2's frames from a
     :class:`stereo.resample.CurveTable`); the range is widened by ``step`` on both sides (the
     first and last candidate lie within a step of a sample). ``(H1, W)`` float64 (``(R,
-    W)`` for a subset ``rows`` of camera 1's rows), NaN where no sample is a candidate.
+    W)`` for a subset ``rows`` of camera 1's rows, ``(H1, C)`` for a subset ``columns``), NaN
+    where no sample is a candidate.
     """
-    curves = Curves(cam1, cam2, check_depth_range(depth_range), rows)
+    curves = Curves(cam1, cam2, check_depth_range(depth_range), rows, columns)
     width = cam2.width
     offsets = np.arange(-cam1.width, width + step, step)
     table = CurveTable(curves, offsets.min(), offsets.max(), MATCHER.table_spacing)
@@ -135,22 +141,25 @@ def column_range(
     return camera_column_range(*pair.cameras, depth_range, options.range_step)
 
 
-def base_columns(lo: np.ndarray, hi: np.ndarray, degree: int = 3) -> np.ndarray:
+def base_columns(lo: np.ndarray, hi: np.ndarray, degree: int = 3, columns=None, width: int | None = None) -> np.ndarray:
     """A smooth base column ``b(u1)`` of camera 2 per camera-1 column: ``(W,)`` float64, pixels.
 
     The per-column median of the candidate ranges' middles ``(lo + hi) / 2``, fitted by a
     polynomial of ``degree`` in ``u1``. Labels are offsets from it (``u2 = b(u1) + d``), so that
     image 2 resampled at one label is stretched along ``u`` as the pair's motion stretches it
     (a camera 2 that turns faster sees a column of camera 1 over fewer columns), and the label
-    count is the widest column's range, not the whole image's.
+    count is the widest column's range, not the whole image's. ``columns`` ``(C,)``: the
+    camera-1 columns of ``lo``'s columns (default ``0 .. C - 1``), ``width`` the image's (the
+    polynomial's ``u1`` is scaled by it; default ``C``).
     """
-    width = lo.shape[1]
+    count = lo.shape[1]
+    columns = np.arange(count, dtype=np.float64) if columns is None else np.asarray(columns, dtype=np.float64)
+    width = count if width is None else int(width)
     if not np.isfinite(lo).any():
         raise StereoError("labels: no pixel of camera 1 has a candidate in camera 2 for this depth range")
     known_columns = np.isfinite(lo).any(axis=0)
-    middle = np.full(width, np.nan)
+    middle = np.full(count, np.nan)
     middle[known_columns] = np.nanmedian(0.5 * (lo[:, known_columns] + hi[:, known_columns]), axis=0)
-    columns = np.arange(width, dtype=np.float64)
     known = np.isfinite(middle)
     if known.sum() <= degree:
         return columns + float(np.nanmedian(middle - columns))
@@ -167,6 +176,8 @@ def labels(lo: np.ndarray, hi: np.ndarray, step: float = 1.0, base: np.ndarray |
     the highest ``hi - base``.
     """
     base = np.arange(lo.shape[1], dtype=np.float64) if base is None else np.asarray(base, dtype=np.float64)
+    if base.shape != (lo.shape[1],):
+        raise ValueError(f"base: expected one column per column of lo, ({lo.shape[1]},), got {base.shape}")
     if not np.isfinite(lo).any():
         raise StereoError("labels: no pixel of camera 1 has a candidate in camera 2 for this depth range")
     d_lo = np.nanmin(lo - base[None, :])

@@ -117,14 +117,14 @@ def match_one_way(
         # change smoothly with the row (the margin of a step covers the rows in between)
         full_height = cam_a.height
         rows = np.unique(np.r_[np.arange(0, full_height, options.range_rows), full_height - 1])
-        lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step, rows)
+        lo, hi = label_range.camera_column_range(cam_a, cam_b, depth_range, options.range_step, rows, columns[0])
         if not np.isfinite(lo).any():  # nothing to search: every pixel invalid, none guessed
             logger.warning(
                 f"stereo: no pixel has a candidate for the depth range {depth_range[0]:.3g} .. {depth_range[1]:.3g} m"
             )
             return _nothing((height, width), seconds, stride)
-        base = label_range.base_columns(lo, hi)[::stride]
-        labels = label_range.labels(lo[:, ::stride], hi[:, ::stride], step, base)
+        base = label_range.base_columns(lo, hi, columns=columns[0], width=cam_a.width)
+        labels = label_range.labels(lo, hi, step, base)
         count = len(labels)
         offset = base - columns[0]  # u2 = u_a + offset + d
         table = CurveTable(curves, offset.min() + labels[0], offset.max() + labels[-1], options.table_spacing)
@@ -173,30 +173,118 @@ def match_one_way(
     return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds, stride)
 
 
-def smooth_offsets(one_way: OneWay, valid: np.ndarray, sigma: float, shape: tuple[int, int]) -> np.ndarray | None:
+def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    return cv2.GaussianBlur(image, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+
+
+def _normalised_convolution(offset, weight, sigma: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian-weighted local fit of ``offset`` where ``weight`` is 1: ``(estimate, weight sum)``, ``(H, W)`` float64.
+
+    ``order`` 0: the weighted mean (Knutsson's normalised convolution); 1: the weighted
+    least-squares plane ``a + b x + c y`` about each pixel, evaluated there, so that a slanted
+    surface (fig4a's floor: the offset changes by up to 2 px a row) is filled into a hole as a
+    slant, not as the mean of its rim. Where the plane is ill-posed (the weights on a line, or
+    too few) the mean is used. NaN where the weight sum is below 1e-3. For ``sigma`` above 4 px
+    the weighted sums are averaged over ``sigma / 4``-pixel blocks first and the fit made on
+    that grid (a Gaussian that wide does not see the blocks), then interpolated back.
+    """
+    height, width = offset.shape
+    factor = max(1, int(sigma // 4))
+    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64) / sigma  # well conditioned near the pixel
+    weight = weight.astype(np.float64)
+    weighted = weight * offset.astype(np.float64)
+    terms = [weight, weighted]
+    if order == 1:
+        terms += [weight * columns, weight * rows, weight * columns**2, weight * columns * rows, weight * rows**2]
+        terms += [weighted * columns, weighted * rows]
+    small = (-(-width // factor), -(-height // factor))
+    if factor > 1:  # block means (INTER_AREA), the grid's own coordinates below
+        terms = [cv2.resize(t, small, interpolation=cv2.INTER_AREA) for t in terms]
+        rows = (factor * np.arange(small[1])[:, None] + (factor - 1) / 2) / sigma * np.ones((1, small[0]))
+        columns = (factor * np.arange(small[0])[None, :] + (factor - 1) / 2) / sigma * np.ones((small[1], 1))
+    blurred = [cv2.GaussianBlur(t, (0, 0), sigma / factor, borderType=cv2.BORDER_REFLECT) for t in terms]
+    total, f0 = blurred[0], blurred[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        level = np.where(total > 1e-3, f0 / total, np.nan)  # a of the plane (or the mean)
+    slope_x, slope_y = np.zeros(level.shape), np.zeros(level.shape)  # per 1 / sigma of x, y
+    if order == 1:
+        mx, my, mxx, mxy, myy, fx, fy = blurred[2:]
+        x0, y0 = columns, rows  # normal equations of offset ~ a + b (x - x0) + c (y - y0), about the point
+        sx, sy = mx - x0 * total, my - y0 * total
+        sxx = mxx - 2 * x0 * mx + x0**2 * total
+        syy = myy - 2 * y0 * my + y0**2 * total
+        sxy = mxy - x0 * my - y0 * mx + x0 * y0 * total
+        tx, ty = fx - x0 * f0, fy - y0 * f0
+        # the symmetric system [[total, sx, sy], [sx, sxx, sxy], [sy, sxy, syy]] (a, b, c) = (f0, tx, ty), by Cramer
+        c00, c01, c02 = sxx * syy - sxy * sxy, sxy * sy - sx * syy, sx * sxy - sxx * sy
+        c11, c12, c22 = total * syy - sy * sy, sx * sy - total * sxy, total * sxx - sx * sx
+        determinant = total * c00 + sx * c01 + sy * c02
+        posed = (total > 1e-3) & (np.abs(determinant) > 1e-6 * np.maximum(total, 1e-12) ** 3)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level = np.where(posed, (f0 * c00 + tx * c01 + ty * c02) / determinant, level)
+            slope_x = np.where(posed, (f0 * c01 + tx * c11 + ty * c12) / determinant, 0.0)
+            slope_y = np.where(posed, (f0 * c02 + tx * c12 + ty * c22) / determinant, 0.0)
+    if factor == 1:
+        return level, total
+    # every pixel from the fits of its (up to) four grid neighbours, each fit's plane evaluated at the
+    # pixel, weighted bilinearly: a plane is reproduced exactly, to the image's edges
+    position_v = np.clip((np.arange(height) - (factor - 1) / 2) / factor, 0, small[1] - 1)
+    position_u = np.clip((np.arange(width) - (factor - 1) / 2) / factor, 0, small[0] - 1)
+    estimate = np.zeros((height, width))
+    weights = np.zeros((height, width))
+    sums = np.zeros((height, width))
+    for v_index, v_weight in _neighbours(position_v, small[1]):
+        for u_index, u_weight in _neighbours(position_u, small[0]):
+            share = v_weight[:, None] * u_weight[None, :]
+            grid = np.ix_(v_index, u_index)
+            dx = (np.arange(width)[None, :] - columns[grid] * sigma) / sigma
+            dy = (np.arange(height)[:, None] - rows[grid] * sigma) / sigma
+            value = level[grid] + slope_x[grid] * dx + slope_y[grid] * dy
+            known = np.isfinite(value) & (share > 0)
+            estimate += np.where(known, share * value, 0.0)
+            weights += np.where(known, share, 0.0)
+            sums += share * total[grid]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        estimate = np.where(weights > 0.999, estimate / weights, np.nan)
+    return estimate, sums
+
+
+def _neighbours(position: np.ndarray, size: int):
+    """The two neighbours on a grid of ``size`` of fractional ``position`` (in ``[0, size - 1]``), linear weights."""
+    lower = np.minimum(np.floor(position).astype(np.int64), size - 1)
+    upper = np.minimum(lower + 1, size - 1)
+    fraction = np.where(upper > lower, position - lower, 0.0)
+    yield lower, 1.0 - fraction
+    yield upper, fraction
+
+
+def smooth_offsets(
+    one_way: OneWay, valid: np.ndarray, sigma: float, shape: tuple[int, int], order: int = 1
+) -> np.ndarray | None:
     """``u - u_a`` of the valid grid pixels smoothed and filled in at every pixel of camera ``a``.
 
     ``valid`` ``(H_a / stride, W / stride)`` bool; ``shape`` ``(H_a, W)``: camera ``a``'s
-    pixels. Normalised Gaussian convolution of standard deviation ``sigma`` pixels (of camera
-    ``a``), then of 4, 16, ... times that where the neighbourhood had no valid pixel, the
-    median of all at last; on a coarse grid, interpolated bilinearly to every pixel. ``(H_a,
-    W)`` float64, finite; None if no pixel is valid.
+    pixels. A local fit under a Gaussian of standard deviation ``sigma`` pixels (of camera
+    ``a``; :func:`_normalised_convolution` of ``order`` 0, the mean, or 1, the plane), then of
+    4, 16, ... times that where the neighbourhood had no valid pixel, the median of all at
+    last, every value clipped to the valid offsets' range; on a coarse grid, interpolated
+    bilinearly to every pixel. ``(H_a, W)`` float64, finite; None if no pixel is valid.
     """
     if not valid.any():
         return None
     stride = one_way.stride
     height, width = valid.shape
-    offset = np.where(valid, one_way.u - one_way.columns, 0.0).astype(np.float32)
-    weight = valid.astype(np.float32)
+    offset = np.where(valid, one_way.u - one_way.columns, 0.0)
+    weight = valid.astype(np.float64)
     result = np.full((height, width), np.nan)
     scale = float(sigma) / stride
     while np.isnan(result).any() and scale < 4 * max(height, width):
-        numerator = cv2.GaussianBlur(offset, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
-        denominator = cv2.GaussianBlur(weight, (0, 0), scale, borderType=cv2.BORDER_REFLECT)
-        fill = np.isnan(result) & (denominator > 1e-3)
-        result[fill] = numerator[fill] / denominator[fill]
+        estimate, _ = _normalised_convolution(offset, weight, scale, order)
+        fill = np.isnan(result) & np.isfinite(estimate)
+        result[fill] = estimate[fill]
         scale *= 4
     result[np.isnan(result)] = float(np.median(offset[valid]))
+    result = np.clip(result, offset[valid].min(), offset[valid].max())
     if stride == 1:
         return result
     rows, columns = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float32) / stride
@@ -258,8 +346,8 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         tolerance = options.base_lr_tolerance
         checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
         sigma = options.refine_sigma(number - 2)
-        around_forward = smooth_offsets(forward, checked[0], sigma, gray1.shape)
-        around_backward = smooth_offsets(backward, checked[1], sigma, gray2.shape)
+        around_forward = smooth_offsets(forward, checked[0], sigma, gray1.shape, options.fill_order)
+        around_backward = smooth_offsets(backward, checked[1], sigma, gray2.shape, options.fill_order)
         if around_forward is None or around_backward is None:
             break
         forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)

@@ -75,6 +75,14 @@ class MatcherOptions:
         previous pass's left-right-checked matches (smoothed over ``base_sigma`` pixels): the
         resampled image 2 then follows the surface's slant across the window.
     refine_radius : int, labels
+        The search radius of every refinement pass. Narrowing it in the later passes (16 -> 4)
+        scored the same on fig4a at 16 % less time, but let a winner inside a narrow search
+        pass where the truth is outside the depth range (12 % of such pixels called valid on
+        the analytic plane, against 4 % at 16: tests/stereo/test_matcher.py), so it stays.
+    fill_order : int
+        How the smoothed centres fill the pixels without a checked match: 0 the Gaussian-weighted
+        mean, 1 the Gaussian-weighted plane (:func:`stereo.matcher._normalised_convolution`), which
+        carries a slanted surface's slant into a hole instead of its rim's mean.
     base_lr_tolerance : float, px
         The left-right tolerance of the matches a refinement pass is centred on (looser than
         ``lr_tolerance``: the centre need only be within ``refine_radius`` of the truth).
@@ -118,7 +126,8 @@ class MatcherOptions:
     base_lr_tolerance: float = 3.0
     table_spacing: float = 0.25
     base_sigma: float = 8.0
-    final_sigma: float = 2.0
+    final_sigma: float = 4.0
+    fill_order: int = 1
     range_step: float = 2.0
     range_rows: int = 4
 
@@ -138,6 +147,10 @@ class MatcherOptions:
                 f"first_stride: a coarse first pass ({self.first_stride}) needs refine_passes >= 1, "
                 f"got {self.refine_passes}"
             )
+        if self.fill_order not in (0, 1):
+            raise ValueError(f"fill_order: expected 0 (mean) or 1 (plane), got {self.fill_order}")
+        if self.refine_radius < 1:
+            raise ValueError(f"refine_radius: expected >= 1 labels, got {self.refine_radius}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths: expected 4 or 8, got {self.paths}")
         if not 0 <= self.p1 <= self.p2:

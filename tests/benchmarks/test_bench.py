@@ -101,10 +101,12 @@ def test_stereo_against_sgbm(bench):
     data, _ = bench
     part = data["parts"]["stereo"]
     cases = part["cases"]
-    assert set(cases) == {"curve", "sgbm"} and all(_cost_ok(case) for case in cases.values())
-    assert part["ratio"]["curve / sgbm"]["wall"] == pytest.approx(
-        cases["curve"]["wall"] / cases["sgbm"]["wall"], rel=2e-3, abs=2e-3
-    )
+    assert set(cases) == {"curve", "sgbm", "sgbm_hh"} and all(_cost_ok(case) for case in cases.values())
+    for name in ("sgbm", "sgbm_hh"):
+        assert part["ratio"][f"curve / {name}"]["wall"] == pytest.approx(
+            cases["curve"]["wall"] / cases[name]["wall"], rel=2e-3, abs=2e-3
+        )
+    assert part["target"]["measured"] == part["ratio"]["curve / sgbm_hh"]["wall"]
     labels, sgbm = part["labels"], part["sgbm_num_disparities"]
     assert sgbm % 16 == 0 and labels <= sgbm < labels + 16
     assert part["target"]["met"] == (part["target"]["measured"] <= part["target"]["target"])

@@ -164,3 +164,26 @@ def test_options_are_checked():
     sigmas = [MATCHER.refine_sigma(k) for k in range(MATCHER.refine_passes)]
     assert sigmas[0] == MATCHER.base_sigma and np.isclose(sigmas[-1], MATCHER.final_sigma)
     assert all(a >= b for a, b in zip(sigmas, sigmas[1:], strict=False))
+    with pytest.raises(ValueError, match="fill_order"):
+        MATCHER.with_(fill_order=2)
+
+
+@pytest.mark.parametrize("sigma", [2.0, 8.0, 40.0, 300.0])
+def test_the_plane_fill_carries_a_slant_into_a_hole(sigma):
+    """First-order normalised convolution reproduces a slanted offset field across holes and to the edges."""
+    from stereo.matcher import _normalised_convolution
+
+    rng = np.random.default_rng(3)
+    height, width = 90, 230
+    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64)
+    field = 3.0 + 0.5 * columns - 2.0 * rows  # fig4a's floor changes by up to 2 px a row
+    weight = (rng.random((height, width)) < 0.4).astype(np.float64)
+    weight[30:60, 50:170] = 0.0  # a hole 120 px wide
+    plane, total = _normalised_convolution(np.where(weight > 0, field, 0.0), weight, sigma, 1)
+    known = np.isfinite(plane)
+    assert known.mean() > 0.9 and (known.all() or sigma < 8)  # a narrow Gaussian does not reach the hole's middle
+    assert np.allclose(plane[known], field[known], atol=1e-6)
+    assert np.all(total[np.isfinite(plane)] > 0)
+    mean, _ = _normalised_convolution(np.where(weight > 0, field, 0.0), weight, sigma, 0)
+    if sigma >= 8:  # the mean fills the hole with its rim's mean: tens of pixels off
+        assert np.nanmax(np.abs(mean - field)) > 10
