@@ -83,6 +83,9 @@ class Config:
     supersample : int          sub-pixels per pixel side when antialiasing
     dense : bool               trace the dense ground truth (``render.dense``) and run the
                                dense checks (``validate.dense``) for every pair
+    surfaces : str             the room's floor, ceiling and walls (``scenes.room.SURFACES``):
+                               ``"patterns"`` (Fig. 4's room) or ``"multiscale"`` (detail at
+                               every scale, for stereo datasets; docs/scenes.md)
     """
 
     width: int = 320
@@ -91,8 +94,11 @@ class Config:
     antialias: bool = True
     supersample: int = 2
     dense: bool = True
+    surfaces: str = "patterns"
 
     def __post_init__(self):
+        if self.surfaces not in scenes.room.SURFACES:
+            raise ValueError(f"surfaces: expected one of {', '.join(scenes.room.SURFACES)}, got {self.surfaces!r}")
         for name in ("width", "height"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 32:
@@ -119,6 +125,7 @@ class Config:
             "antialias": self.antialias,
             "supersample": self.supersample,
             "dense": self.dense,
+            "surfaces": self.surfaces,
             "distribution_version": VERSION,
         }
 
@@ -301,6 +308,8 @@ def draw_candidate(seed: int, index: int, config: Config, attempt: int = 0) -> d
     klass = motion_class(index, config)
     builder = _translating if klass in _TRANSLATING else _rotating
     cam1, cam2, params, region = builder(rng, klass, config)
+    if config.surfaces != "patterns":  # the default leaves the drawn text as it always was
+        params = {**params, "surfaces": config.surfaces}
     room_seed = rng.randrange(1, 2**31)
     count = min(12, max(4, rng.randint(5, 8) - attempt // 3) + SPARE_FEATURES)
     radius = min(0.25, max(0.02, MARKER_PX * 2.0 / min(cam1["f"], cam2["f"])))

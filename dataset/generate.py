@@ -34,6 +34,7 @@ from distributed import Client, WorkerPlugin
 
 import core.logs
 import render
+import scenes.room
 from core import files
 from core.cli import EXIT_ENVIRONMENT, full_disk, signal_of, sigterm_interrupts
 from core.files import describe
@@ -48,6 +49,8 @@ logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-dataset"
 VERSION = 1
+#: What a ``dataset.json`` written before a config field existed meant by it.
+OLDER_DEFAULTS = {"surfaces": "patterns"}
 #: Dask retries a task that raised this many times (worker loss is counted separately,
 #: by the scheduler's ``distributed.scheduler.allowed-failures``, which a local cluster raises to
 #: :data:`ALLOWED_FAILURES`).
@@ -155,6 +158,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="no dense per-pixel ground truth or dense checks (render and validate are much faster)",
     )
     gen.add_argument(
+        "--surfaces",
+        choices=scenes.room.SURFACES,
+        default=Config.surfaces,
+        help="the room's floor, ceiling and walls: Fig. 4's patterns, or multiscale texture for stereo "
+        "(docs/scenes.md), default: %(default)s",
+    )
+    gen.add_argument(
         "--scheduler",
         default=None,
         help="address of an existing Dask scheduler (tcp://host:8786); default: a local cluster",
@@ -182,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             antialias=not args.no_antialias,
             supersample=args.supersample,
             dense=not args.no_dense,
+            surfaces=args.surfaces,
         )
         with sigterm_interrupts():
             result = generate(
@@ -243,7 +254,7 @@ def _dataset_file(out: Path, seed: int, config: Config) -> dict:
                 )
         theirs = found.get("config") if isinstance(found.get("config"), dict) else {}
         for key, value in wanted["config"].items():
-            if theirs.get(key) != value:
+            if theirs.get(key, OLDER_DEFAULTS.get(key)) != value:
                 raise DatasetError(
                     f"{path}: config.{key}: this folder holds a dataset with {key} {theirs.get(key)!r}, "
                     f"this run asks {value!r}; use another --out"

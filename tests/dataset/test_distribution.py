@@ -59,6 +59,20 @@ def test_a_pair_is_a_function_of_seed_and_index():
     assert draw_candidate(5, 7, SMALL)["scene"]["seed"] == draw_candidate(5, 7, SMALL)["scene"]["seed"]
 
 
+def test_multiscale_surfaces_change_only_the_room_textures(tmp_path):
+    """``surfaces = "multiscale"``: the same draw with the room's surfaces set; the default draw has no such key."""
+    plain = draw_scenario(5, 7, SMALL)
+    textured = draw_scenario(5, 7, Config(width=160, height=96, surfaces="multiscale"))
+    assert "surfaces" not in plain.data["scene"]["params"]
+    assert textured.data["scene"]["params"] == {**plain.data["scene"]["params"], "surfaces": "multiscale"}
+    assert (
+        textured.data["cameras"] == plain.data["cameras"]
+        and textured.data["scene"]["seed"] == plain.data["scene"]["seed"]
+    )
+    assert _load(tmp_path, textured).scene.params["surfaces"] == "multiscale"
+    assert Config(surfaces="multiscale").to_json()["surfaces"] == "multiscale"
+
+
 def test_classes_round_robin():
     config = Config(width=160, height=96, classes=("concentric", "6dof"))
     assert [distribution.motion_class(i, config) for i in range(5)] == ["concentric", "6dof"] * 2 + ["concentric"]
@@ -79,6 +93,7 @@ def test_the_drawn_file_reads_back_as_its_data():
         ({"classes": ()}, "classes: expected one or more"),
         ({"classes": ("6dof", "6dof")}, "classes: each class once"),
         ({"supersample": 1}, "supersample: expected a whole number 2 .. 8, got 1"),
+        ({"surfaces": "noise"}, "surfaces: expected one of patterns, multiscale, got 'noise'"),
     ],
 )
 def test_bad_config_names_the_field(kwargs, message):
