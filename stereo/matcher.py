@@ -7,9 +7,10 @@ detector or the time range and depths outside the range are never candidates. Th
 windowed ZNCC (:mod:`stereo.cost`), aggregated semi-globally over 8 (or 4) paths
 (:mod:`stereo.sgm`), the winner refined to a fraction of a label by a parabola; ``v2`` of the
 refined ``u2`` is the curve's (:func:`pushbroom.curve_at`). The same is run from camera 2 to
-camera 1. Refinement passes then search a few labels either side of the smoothed,
-left-right-checked matches of the pass before, per pixel, so that image 2 resampled at one
-label follows the surface's slant across the window. A pixel whose final match does not come
+camera 1. The first pass is coarse (every other row and column, ``first_stride``); refinement
+passes then search a few labels either side of the pass before's left-right-checked matches,
+smoothed and filled by a local plane (:func:`smooth_offsets`), at every pixel, so that image 2
+resampled at one label follows the surface's slant across the window. A pixel whose final match does not come
 back within ``lr_tolerance`` pixels is invalid (occluded or mismatched), as is a pixel without
 candidates or whose best label is the edge of its search: invalid pixels are marked, never
 guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
@@ -171,10 +172,6 @@ def match_one_way(
     u[~found], v[~found] = np.nan, np.nan
     seconds["winner"] = time.perf_counter() - start
     return OneWay(u, v, found, np.where(found, confidence, 0.0).astype(np.float32), flat, count, seconds, stride)
-
-
-def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
-    return cv2.GaussianBlur(image, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
 
 
 def _normalised_convolution(offset, weight, sigma: float, order: int) -> tuple[np.ndarray, np.ndarray]:
