@@ -185,7 +185,7 @@ class CurveTable:
         return lo, hi
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_point(frames, g_min, spacing, u2, t1, d1, norm, f2, p_v2, parallel_tol):  # pragma: no cover - compiled
     """``(depth1, depth2, v2, ok)`` of camera 1's ray ``d1`` from ``t1`` at column ``u2`` of camera 2.
 
@@ -212,7 +212,7 @@ def _table_point(frames, g_min, spacing, u2, t1, d1, norm, f2, p_v2, parallel_to
     return depth1, depth2, v2, True
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_points(
     frames, g_min, spacing, columns, t1, j1, k1, s, delta, delta_lo, delta_hi, f2, p_v2, height2, width2,
     z_min, z_max, parallel_tol, v2_out, depth1_out, depth2_out, candidate_out,
@@ -235,7 +235,7 @@ def _table_points(
             )  # fmt: skip
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_range(
     frames, g_min, spacing, columns, t1, j1, k1, s, offsets, f2, p_v2, height2, width2, z_min, z_max,
     parallel_tol, lo_out, hi_out,

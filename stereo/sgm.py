@@ -14,10 +14,12 @@ them fit (checked by :class:`stereo.tolerances.MatcherOptions`). The memory is t
 and the sum, two ``(H, W, D)`` uint16 arrays, plus two ``(H, D)`` (``(W, D)``) buffers.
 
 Why compiled: the recursion is sequential along the path and a NumPy step per column costs
-about ten array operations on an ``(H, D)`` slice; on fig4a's first pass (300 x 800 x 500)
-the NumPy sweeps took 3.4 s per direction, the compiled ones take a tenth of that
-(``make bench``, ``stereo_sgm``). ``tests/stereo/test_sgm.py`` checks every path against the
-recursion evaluated pixel by pixel in plain Python.
+about ten array operations on an ``(H, D)`` slice: on a random 300 x 800 x 100 volume the
+NumPy sweeps of all 8 paths took 1.05 s CPU, these take 0.30 s (0.72 s against 0.15-0.20 s
+at 33 labels, the refinement's), with bitwise equal results. Compiled with numba's
+``error_model="numpy"`` (a division by zero is inf, not an exception check per division).
+``tests/stereo/test_sgm.py`` checks every path against the recursion evaluated pixel by pixel
+in plain Python.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import numpy as np
 DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _step(cell, row, low, p1, p2, here):  # pragma: no cover - compiled
     """One recursion step: ``here = C + min(L, L -+ 1 + P1, min L + P2) - min L``; returns ``min here``."""
     depth = cell.shape[0]
@@ -48,7 +50,7 @@ def _step(cell, row, low, p1, p2, here):  # pragma: no cover - compiled
     return lowest
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _start(cell, here):  # pragma: no cover - compiled
     """The first pixel of a path: ``here = C``; returns ``min here``."""
     lowest = np.int32(cell[0])
@@ -58,7 +60,7 @@ def _start(cell, here):  # pragma: no cover - compiled
     return lowest
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _put(here, out, accumulate):  # pragma: no cover - compiled
     if accumulate:
         for d in range(here.shape[0]):
@@ -68,7 +70,7 @@ def _put(here, out, accumulate):  # pragma: no cover - compiled
             out[d] = np.uint16(here[d])
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _sweep(cost, dv, du, p1, p2, out, accumulate):  # pragma: no cover - compiled
     """``L_r`` of direction ``(dv, du)`` into ``out`` (added when ``accumulate``).
 
@@ -143,7 +145,7 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
     return total
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _winners(values, invalid, blocked, label, confidence, best, interior):  # pragma: no cover - compiled
     """Per pixel of ``(N, D)`` ``values``: what :func:`winner` documents, into the ``(N,)`` outputs."""
     count, depth = values.shape
