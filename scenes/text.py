@@ -143,6 +143,67 @@ def object_table_text(scene: SceneSpec) -> str:
     )
 
 
+#: Levels per colour channel of the object-id image (:func:`id_scene_text`): the code of
+#: table index ``n`` (1-based; 0 = nothing hit, the black background) is its base-8 digits,
+#: channel value ``digit / 7`` in linear light, so ``8**3 - 1`` objects can be coded and a
+#: 16-bit sRGB pixel decodes exactly (:func:`id_codes`).
+ID_LEVELS = 8
+
+
+def id_colour(index: int) -> tuple[float, float, float]:
+    """Linear RGB of object-table entry ``index`` (1-based) in the id image: base-:data:`ID_LEVELS` digits."""
+    if not 1 <= index < ID_LEVELS**3:
+        raise ValueError(f"index: expected 1 .. {ID_LEVELS**3 - 1}, got {index}")
+    digits = (index // ID_LEVELS**2, (index // ID_LEVELS) % ID_LEVELS, index % ID_LEVELS)
+    return tuple(d / (ID_LEVELS - 1) for d in digits)
+
+
+def id_codes(linear) -> tuple[np.ndarray, np.ndarray]:
+    """Decode an id image: ``(H, W, 3)`` linear RGB -> table index ``(H, W)`` (0: nothing) and the
+    largest distance of a channel from its level, in levels (0 for a clean id image, 0.5 at most)."""
+    scaled = np.asarray(linear, dtype=np.float64) * (ID_LEVELS - 1)
+    digits = np.clip(np.round(scaled), 0, ID_LEVELS - 1).astype(np.int64)
+    off = np.max(np.abs(scaled - digits), axis=-1)
+    return digits[..., 0] * ID_LEVELS**2 + digits[..., 1] * ID_LEVELS + digits[..., 2], off
+
+
+#: The finish of every object in the id image: its pigment, nothing else (no light, no highlight).
+ID_FINISH = "finish { emission 1 ambient 0 diffuse 0 specular 0 phong 0 reflection 0 }"
+
+
+def id_scene_text(scene: SceneSpec) -> str | None:
+    """The object-id scene: :func:`scene_text` with every named object flat, emissive, id-coded.
+
+    Each instance ``object { Name }`` of the scene text (one per named object, markers
+    included) gets an opaque top texture layer of :func:`id_colour` (its 1-based index in
+    :func:`scene_objects`) with :data:`ID_FINISH`, which hides the object's own texture; the
+    background is black (index 0). Rendered by the panorama's render adapter, each pixel's
+    colour says which object its ray hit (``validate.absolute``). None when the text does not
+    have exactly one such instance of every named object (a scene file of the user's places
+    its own objects): then the id image cannot be made by editing the text.
+    """
+    table = scene_objects(scene)
+    if scene.generator == external.GENERATOR or not any(o.id < 0 for o in table):
+        return None
+    text = scene_text(scene)
+    lines = text.split("\n")
+    where = {f"object {{ {o.identifier} }}": n for n, o in enumerate(table)}
+    found = [0] * len(table)
+    for k, line in enumerate(lines):
+        n = where.get(line)
+        if n is None:
+            continue
+        found[n] += 1
+        r, g, b = id_colour(n + 1)
+        lines[k] = (
+            f"object {{ {table[n].identifier} texture {{ pigment {{ rgb <{r!r}, {g!r}, {b!r}> }} {ID_FINISH} }} }}"
+            f"  // id image: object id {table[n].id}"
+        )
+    if any(count != 1 for count in found):
+        return None
+    return "\n".join(lines)
+
+
 def scene_text(scene: SceneSpec) -> str:
     """POV-Ray 3.7 SDL of ``scene``: environment, lights and feature markers, no camera.
 

@@ -9,7 +9,7 @@ whose :class:`DenseOutcome` goes into the report's record (:meth:`DenseOutcome.a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -19,6 +19,7 @@ import scenes
 from core.colour import linear_from_srgb
 from render import dense
 
+from .absolute import check_absolute
 from .dense_figure import draw_dense_figure
 from .images import write_png
 from .rules import CheckResult
@@ -104,10 +105,12 @@ def load_dense(sidecars: Sequence[Sidecar], linear_images: Sequence[np.ndarray],
 
 @dataclass(frozen=True)
 class DenseChecks:
-    """All dense checks of a pair: ``checks`` name -> CheckResult (report order), check 3's ``residual_maps``."""
+    """All dense checks of a pair: ``checks`` name -> CheckResult (report order), check 3's ``residual_maps``,
+    check 5's ``id_masks`` (per camera the ``(H, W)`` pixels whose id disagrees, or None)."""
 
     checks: dict[str, CheckResult]
     residual_maps: tuple = ()
+    id_masks: tuple = ()
 
     @property
     def passed(self) -> bool:
@@ -144,14 +147,38 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
     """All dense checks of a pair with its cameras under test."""
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
+    absolute, masks = check_absolute(data.ids, data.truths, limits, skipped=data.ids_skipped)
     checks = {
         "dense_reprojection": check_reprojection(cameras, data, limits),
         "dense_epipolar": check_epipolar(cameras, data, limits),
         "dense_photometric": photometric.check,
         "dense_consistency": check_consistency(data, limits),
         "dense_markers": check_markers(pair.detections, data, limits),
+        "dense_absolute": absolute,
     }
-    return DenseChecks(checks, photometric.residual_maps)
+    return DenseChecks(checks, photometric.residual_maps, masks)
+
+
+def with_ids(data: DenseData, pair: Pair, scene: SceneSpec) -> DenseData:
+    """``data`` with each camera's object-id image rendered by its sidecar's adapter (check 5).
+
+    The render uses the probe cache of the output folder (``<out>/povray-probe.json``, beside
+    the scenario folder) and the sandbox of a scene file of the user's.
+    """
+    from render.id_render import render_ids
+
+    if scenes.id_scene_text(scene) is None:
+        return replace(data, ids=None, ids_skipped=NO_ID_TEXT)
+    cache = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"
+    ids = tuple(render_ids(sidecar, scene, probe_cache=cache) for sidecar in pair.sidecars)
+    return replace(data, ids=ids)
+
+
+#: Why a pair has no check 5: the id image is made by editing the project's scene text.
+NO_ID_TEXT = (
+    "not applicable: the id image is the project's scene text with each object instance id-coded; "
+    "a scene file of the user's places its own objects"
+)
 
 
 #: Why a pair has no dense checks: its scene names none of its objects.
@@ -167,11 +194,14 @@ def validate_dense(
     figure_path: str | Path | None = None,
     *,
     limits: DenseThresholds = DENSE,
+    ids: bool = True,
 ) -> DenseOutcome:
     """Run the dense checks on a pair and draw its dense figure (at ``figure_path``, when given).
 
     ``pair`` is ``validate.pipeline.load_pair``'s (its ``sidecars`` name the dense files),
     ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``.
+    ``ids``: render each camera's object-id image for check 5 (:func:`with_ids`; False: check 5
+    says it was not run).
     A scene that does not name its objects has no dense ground truth: the outcome is
     ``skipped`` (:data:`NO_OBJECTS`). :meth:`DenseOutcome.add_to` puts it into the report's record.
     """
@@ -179,6 +209,7 @@ def validate_dense(
     if not scenes.has_object_table(scene):
         return DenseOutcome({}, skipped=NO_OBJECTS)
     data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
+    data = with_ids(data, pair, scene) if ids else replace(data, ids_skipped="not run (validate_dense(ids=False))")
     result = check_dense(pair, data, limits)
     if figure_path is None:
         return DenseOutcome(result.checks)
@@ -186,6 +217,7 @@ def validate_dense(
         data.truths,
         data.maps,
         result.residual_maps,
+        id_masks=result.id_masks,
         title=f"Dense ground truth and checks - {pair.name}",
         summary_lines=[summary_line(result.checks)],
     )
@@ -210,5 +242,6 @@ def summary_line(checks: dict[str, CheckResult]) -> str:
             + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g})",
             part("dense_consistency", "4 consistency", 2),
             f"markers on their id {markers.extra['on_own_id']}/{markers.count} {'ok' if markers.passed else 'FAIL'}",
+            part("dense_absolute", "5 absolute", 2),
         ]
     )

@@ -61,14 +61,25 @@ if TYPE_CHECKING:
 
 
 #: The dense checks, in report order.
-CHECK_NAMES = ("dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers")
+CHECK_NAMES = (
+    "dense_reprojection",
+    "dense_epipolar",
+    "dense_photometric",
+    "dense_consistency",
+    "dense_markers",
+    "dense_absolute",
+)
 #: Rec. 709 luminance weights of linear RGB.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 @dataclass(frozen=True)
 class DenseData:
-    """The dense ground truth of a pair: per camera ``(truth, correspondence to the other, linear image)``."""
+    """The dense ground truth of a pair: per camera ``(truth, correspondence to the other, linear image)``.
+
+    ``ids``: per camera the object-id image its adapter renders (``render.id_render.IdImage``,
+    check 5, :mod:`validate.absolute`), or None (``ids_skipped`` says why).
+    """
 
     truths: tuple
     maps: tuple
@@ -77,6 +88,8 @@ class DenseData:
     folder: Path
     glossy_ids: frozenset = frozenset()
     cameras: tuple = ()
+    ids: tuple | None = None
+    ids_skipped: str | None = None
 
 
 def same_camera(a, b) -> bool:

@@ -14,7 +14,10 @@ with its key below it:
 4. **photometric residual** of check 3: the other image sampled at the correspondence minus
    this image, luminance in linear light, on a diverging scale of +-``residual_range``
    (blue negative, red positive, white zero); dark grey: not judged (boundary, marker,
-   highlight, not visible).
+   highlight, not visible);
+5. **absolute check** (check 5, :mod:`validate.absolute`): the traced object boundaries
+   (grey) and every pixel whose id, as the camera's own adapter renders it, is not the traced
+   one (red, drawn 3 x 3 so that one pixel shows); all grey: check 5 did not run.
 
 A reader sees where the pair agrees (white residual over the judged surfaces) and where not.
 """
@@ -127,8 +130,25 @@ def _row(left, right, gap: int = 8) -> np.ndarray:
     return np.hstack([pad(left), np.full((h, gap, 3), 255, np.uint8), pad(right)])
 
 
-def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=(), min_width: int = 480) -> np.ndarray:
-    """The dense figure (BGR ``uint8``) of a pair: ``truths``, ``maps`` (a -> b) and residuals per camera."""
+def id_mask_colours(object_id: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """Check 5's panel: light grey, the traced boundaries darker, disagreeing pixels red (3 x 3)."""
+    out = np.full(object_id.shape + (3,), 235, np.uint8)
+    if mask is None:
+        out[:] = 150
+        return out
+    edge = np.zeros(object_id.shape, bool)
+    edge[:, 1:] |= object_id[:, 1:] != object_id[:, :-1]
+    edge[1:] |= object_id[1:] != object_id[:-1]
+    out[edge] = 150
+    grown = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    out[grown] = (0, 0, 230)
+    return out
+
+
+def draw_dense_figure(
+    truths, maps, residual_maps, *, title: str, summary_lines=(), min_width: int = 480, id_masks=()
+) -> np.ndarray:
+    """The dense figure (BGR ``uint8``) of a pair: ``truths``, ``maps`` (a -> b), residuals, check 5's masks."""
     scale = max(1, math.ceil(min_width / max(t.width for t in truths)))
     depth = np.concatenate([t.z_k[t.hit] for t in truths])
     lo, hi = (float(np.percentile(depth, 1)), float(np.percentile(depth, 99))) if len(depth) else (0.0, 1.0)
@@ -178,6 +198,13 @@ def draw_dense_figure(truths, maps, residual_maps, *, title: str, summary_lines=
         (1, f"+{RESIDUAL_RANGE:g}"),
     ]
     rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
+    masks = tuple(id_masks) or (None,) * len(truths)
+    panels = [
+        _panel(id_mask_colours(t.object_id, k), f"{t.camera}: its adapter's ids vs the traced ids", scale)
+        for t, k in zip(truths, masks, strict=True)
+    ]
+    row = _row(*panels)
+    rows_out += [row, swatches(row.shape[1], [((150, 150, 150), "traced boundary"), ((0, 0, 230), "id differs")])]
     width = max(r.shape[1] for r in rows_out)
     head = np.full((24 + 16 * len(summary_lines), width, 3), 255, np.uint8)
     draw_text(head, title, (4, 17), 0.5, thickness=1)

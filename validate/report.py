@@ -38,6 +38,7 @@ CHECK_TITLES = {
     "dense_photometric": "dense 3: images agree with the correspondence: worst tile misalignment",
     "dense_consistency": "dense 4: both cameras' points agree at the correspondence (of a cell)",
     "dense_markers": "dense 4: detected marker centroids off their object id (fraction)",
+    "dense_absolute": "dense 5: each camera's own rays vs. the traced object ids: boundary displacement per axis",
 }
 
 

@@ -314,6 +314,13 @@ DENSE_RULES: tuple[Rule, ...] = (
         "fraction off",
         "check 4b: detected marker centroids lie on their marker's object id",
     ),
+    Rule(
+        "dense_absolute",
+        lambda t: t.absolute_px,
+        "px",
+        "check 5: each camera alone: its adapter's pixel-centre rays hit the traced object at every pixel "
+        "(object boundaries displaced by at most this, per axis)",
+    ),
 )
 
 #: Every rule by name.

@@ -181,6 +181,19 @@ class DenseThresholds:
     #: a pixel whose object id is that marker's, for at least this fraction of detections
     #: (all of them: a centroid is inside its blob).
     marker_id_fraction: float = 1.0
+    #: Pixels. Check 5 (``validate.absolute``): the object-id image rendered by each camera's
+    #: own adapter (one sample per pixel) against the traced ``object_id``: per axis, the
+    #: boundary crossings between neighbouring pixels that flip, over all crossings, i.e. the
+    #: mean displacement of the boundaries, must be at most this. Right rays differ from the
+    #: trace's by their single-precision rounding (~1e-4 px), so they flip only a pixel whose
+    #: centre is on a boundary; the issue's goal is to catch 0.02 column or row: a common
+    #: shift of 0.02 flips 2 % of the crossings of its axis, four times this.
+    absolute_px: float = 0.005
+    #: Pixels. Check 5 passes an axis whose flips, and a camera whose unexplained disagreeing
+    #: pixels, are at most this many, whatever the mean: a few pixels on a boundary to rounding
+    #: (measured 0-2 per camera on the shipped pairs) are no evidence of wrong rays, and a small
+    #: image has few crossings (tiny at 128 x 64: ~200 per axis, so one pixel is 0.005 px).
+    absolute_min_pixels: int = 3
 
     def as_dict(self) -> dict:
         return asdict(self)

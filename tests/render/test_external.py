@@ -65,9 +65,19 @@ def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
         return
     assert (
         dense_checks
-        == {"dense_reprojection", "dense_epipolar", "dense_photometric", "dense_consistency", "dense_markers"}
+        == {
+            "dense_reprojection",
+            "dense_epipolar",
+            "dense_photometric",
+            "dense_consistency",
+            "dense_markers",
+            "dense_absolute",
+        }
         and "dense_skipped" not in record
     )
+    # check 5 needs the project's scene text (each object instance id-coded): it says why not
+    assert record["checks"]["dense_absolute"]["worst"] is None
+    assert "not applicable" in record["checks"]["dense_absolute"]["skipped"]
     from render import dense
 
     truth = dense.load(tmp_path / path.stem / "cam1.dense.npz")
