@@ -13,6 +13,15 @@ in both directions (default 1: all, as the check; a subsample is noisier), ``--a
 and ``--translation-min`` start the ladder higher (a step fails for both signs or not, so
 a parameter caught at the first step is reported as caught there). Writes
 ``DIR/dense-sensitivity.json`` and ``.md``.
+
+``--render-bugs`` measures instead how small a render bug common to both cameras
+(:mod:`validate.render_bugs`: ``column``, ``row``, ``focal``, ``jitter``) the checks catch:
+per kind it climbs :data:`BUG_STEPS` and, at each ``delta``, renders both panoramas again
+with the bug (the scenario's mode and quality, in memory), detects the markers in them and
+runs the marker checks, check 3 (both directions) and check 5 (the id images, also rendered
+with the bug) against the right sidecars and dense ground truth, until every one of them has
+failed. ``--id-modes slits`` adds check 5 in slit mode (id images only). Writes
+``DIR/render-bug-sensitivity.json`` and ``.md``.
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number
 
 from .checks import perturbed_camera
-from .dense import judged_pixels, load_dense, photometric_direction
+from .dense import check_photometric, judged_pixels, load_dense, photometric_direction
 from .pipeline import load_pair
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
@@ -163,6 +172,152 @@ def measure(
     return report
 
 
+#: Ladder of the render bugs' ``delta`` (columns or px, :data:`validate.render_bugs.KINDS`).
+BUG_STEPS = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
+#: The checks of the render-bug table: the marker checks that judge the images, check 3, check 5.
+BUG_CHECKS = ("detection", "epipolar_detected", "epipolar_detected_rms", "dense_photometric", "dense_absolute")
+
+
+def render_bug_sensitivity(
+    scenario,
+    out: str | Path,
+    *,
+    kinds: Sequence[str] | None = None,
+    steps: Sequence[float] = BUG_STEPS,
+    id_modes: Sequence[str] = (),
+    limits: DenseThresholds = DENSE,
+) -> dict:
+    """Per render bug the smallest ``delta`` of ``steps`` at which each of :data:`BUG_CHECKS` fails (rendered first)."""
+    import dataclasses
+    import tempfile
+
+    from render.id_render import render_ids
+    from render.pipeline import render_camera
+    from render.uptodate import quality_of
+
+    from .absolute import check_absolute
+    from .checks import check_pair
+    from .detect import detect_markers
+    from .render_bugs import KINDS, render_bug
+
+    out = Path(out)
+    render.render_scenario(scenario, out)
+    folder = render.scenario_folder(out, scenario)
+    pair, images = load_pair([folder / f"{c}.json" for c in CAMERA_NAMES], name=scenario.name)
+    data = load_dense(pair.sidecars, [linear_from_srgb(e) for e in images], scenario.scene)
+    cache, quality = out / "povray-probe.json", quality_of(scenario)
+    scene_text = scenes.scene_text(scenario.scene)
+    markers = [(f.id, f.rgb) for f in pair.features]
+    executable = render.find_povray()
+
+    def verdicts() -> dict:
+        """Every check of BUG_CHECKS (and check 5 in each of id_modes) on the pair rendered now."""
+        linear = []
+        with tempfile.TemporaryDirectory(dir=folder) as scratch:
+            for sidecar in pair.sidecars:
+                band = sidecar.render.details.get("band_columns") or render.RenderOptions().band
+                result = render_camera(
+                    scene_text,
+                    sidecar.camera,
+                    Path(scratch) / sidecar.camera_name,
+                    mode=sidecar.render.mode,
+                    quality=quality,
+                    executable=executable,
+                    options=render.RenderOptions(band=band, force=True),
+                    probe_cache=cache,
+                )
+                linear.append(linear_from_srgb(result.image / 65535.0))
+        detections = tuple(detect_markers(image, markers) for image in linear)
+        record = check_pair(dataclasses.replace(pair, detections=detections))
+        wrong = dataclasses.replace(data, linear=tuple(linear))
+        found = {name: record["checks"][name] for name in BUG_CHECKS[:3]}
+        found["dense_photometric"] = check_photometric(pair.cameras, wrong, limits).check.as_dict()
+        for mode in (None, *id_modes):
+            sidecars = [
+                s if mode is None else dataclasses.replace(s, render=dataclasses.replace(s.render, mode=mode))
+                for s in pair.sidecars
+            ]
+            ids = [render_ids(s, scenario.scene, probe_cache=cache) for s in sidecars]
+            key = "dense_absolute" if mode is None else f"dense_absolute_{mode}"
+            found[key] = check_absolute(ids, data.truths, limits)[0].as_dict()
+        return {k: {"passed": v["passed"], "worst": v["worst"], "threshold": v["threshold"]} for k, v in found.items()}
+
+    checks = (*BUG_CHECKS, *(f"dense_absolute_{m}" for m in id_modes))
+    record = {
+        "name": scenario.name,
+        "size": {"width": scenario.width, "heights": [c.height for c in scenario.cameras]},
+        "mode": pair.sidecars[0].render.mode,
+        "baseline": verdicts(),
+        "kinds": {},
+    }
+    for kind in kinds or tuple(KINDS):
+        first, tried = {}, []
+        for delta in steps:
+            with render_bug(kind, delta):
+                found = verdicts()
+            tried.append({"delta": delta, "checks": found})
+            for name in checks:
+                if not found[name]["passed"]:
+                    first.setdefault(name, delta)
+            logger.info(
+                f"validate.dense_sensitivity: {scenario.name}: {kind} = {delta:g}: failing "
+                + (", ".join(n for n in checks if not found[n]["passed"]) or "none")
+            )
+            if len(first) == len(checks):
+                break
+        record["kinds"][kind] = {
+            "unit": KINDS[kind],
+            "checks": {name: first.get(name) for name in checks},
+            "tried": tried,
+        }
+    return record
+
+
+def measure_render_bugs(
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    kinds: Sequence[str] | None = None,
+    id_modes: Sequence[str] = (),
+) -> dict:
+    """:func:`render_bug_sensitivity` of each scenario; writes ``render-bug-sensitivity.{json,md}`` in ``out``."""
+    out = Path(out)
+    records = [
+        render_bug_sensitivity(
+            scenes.load_scenario(path, width=width, height=height), out, kinds=kinds, id_modes=id_modes
+        )
+        for path in scenarios
+    ]
+    report = {
+        "format": "pushbroom-validate-render-bug-sensitivity",
+        "version": 1,
+        "steps": list(BUG_STEPS),
+        "thresholds": DENSE.as_dict(),
+        "scenarios": records,
+    }
+    files.write_bytes(
+        out / "render-bug-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode()
+    )
+    lines = []
+    for r in records:
+        checks = list(next(iter(r["kinds"].values()))["checks"]) if r["kinds"] else list(BUG_CHECKS)
+        lines += [
+            f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]} ({r['mode']}); right render: "
+            + ", ".join(f"{c} {'pass' if r['baseline'][c]['passed'] else 'FAIL'}" for c in checks),
+            "",
+            "| bug | " + " | ".join(f"`{c}`" for c in checks) + " |",
+            "|---|" + "---|" * len(checks),
+        ]
+        for kind, k in r["kinds"].items():
+            cells = ["-" if k["checks"][c] is None else f"{k['checks'][c]:g}" for c in checks]
+            lines.append(f"| `{kind}` ({k['unit']}) | " + " | ".join(cells) + " |")
+        lines.append("")
+    files.write_bytes(out / "render-bug-sensitivity.md", ("\n".join(lines)).encode())
+    return report
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line: prints the table (dense-sensitivity.md) on stdout; exit 1 when no scenario was measured."""
     logs.setup()
@@ -175,7 +330,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--angle-min", type=float, default=ANGLE_RANGE[0], help="rad, first ladder step")
     parser.add_argument("--translation-min", type=float, default=TRANSLATION_RANGE[0], help="m, first ladder step")
     parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
+    parser.add_argument(
+        "--render-bugs", nargs="*", default=None, metavar="KIND", help="render bugs instead (all when none is named)"
+    )
+    parser.add_argument("--id-modes", nargs="*", default=[], choices=["single-pass", "slits"])
     args = parser.parse_args(argv)
+    if args.render_bugs is not None:
+        report = measure_render_bugs(
+            args.scenarios,
+            args.out,
+            width=args.width,
+            height=args.height,
+            kinds=tuple(args.render_bugs) or None,
+            id_modes=tuple(args.id_modes),
+        )
+        print((Path(args.out) / "render-bug-sensitivity.md").read_text(), end="")
+        return 0 if report["scenarios"] else 1
     report = measure(
         args.scenarios,
         args.out,
