@@ -1,4 +1,4 @@
-r"""The five dense checks: every pixel of both panoramas against the dense ground truth (``render.dense``).
+r"""Dense checks 1-4 (check 5: :mod:`validate.absolute`): every pixel against the dense ground truth.
 
 For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense files
 (``cam<n>.dense.npz``, ``cam1_to_cam2.npz``, ``cam2_to_cam1.npz``, named by the sidecars'

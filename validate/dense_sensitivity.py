@@ -281,19 +281,20 @@ def measure_render_bugs(
     height: int | None = None,
     kinds: Sequence[str] | None = None,
     id_modes: Sequence[str] = (),
+    steps: Sequence[float] = BUG_STEPS,
 ) -> dict:
     """:func:`render_bug_sensitivity` of each scenario; writes ``render-bug-sensitivity.{json,md}`` in ``out``."""
     out = Path(out)
     records = [
         render_bug_sensitivity(
-            scenes.load_scenario(path, width=width, height=height), out, kinds=kinds, id_modes=id_modes
+            scenes.load_scenario(path, width=width, height=height), out, kinds=kinds, id_modes=id_modes, steps=steps
         )
         for path in scenarios
     ]
     report = {
         "format": "pushbroom-validate-render-bug-sensitivity",
         "version": 1,
-        "steps": list(BUG_STEPS),
+        "steps": list(steps),
         "thresholds": DENSE.as_dict(),
         "scenarios": records,
     }
@@ -334,6 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--render-bugs", nargs="*", default=None, metavar="KIND", help="render bugs instead (all when none is named)"
     )
     parser.add_argument("--id-modes", nargs="*", default=[], choices=["single-pass", "slits"])
+    parser.add_argument("--bug-steps", nargs="+", type=float, default=list(BUG_STEPS), help="the render bugs' ladder")
     args = parser.parse_args(argv)
     if args.render_bugs is not None:
         report = measure_render_bugs(
@@ -343,6 +345,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             height=args.height,
             kinds=tuple(args.render_bugs) or None,
             id_modes=tuple(args.id_modes),
+            steps=tuple(args.bug_steps),
         )
         print((Path(args.out) / "render-bug-sensitivity.md").read_text(), end="")
         return 0 if report["scenarios"] else 1
