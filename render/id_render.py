@@ -8,12 +8,15 @@ ids. One sample per pixel is the pixel-centre ray, the ray the dense ground trut
 (``render.dense_trace``) for the same pixel with the renderer's camera, so each pixel's id
 must be the traced ``object_id`` unless the adapter's rays are not the camera's
 (``validate.absolute``). The render runs in a scratch folder of this process
-(``<folder>/ids/<camera>/run-<pid>/``), removed after.
+(``<folder>/ids/<camera>/run-<pid>/``; in a temporary folder when the scenario folder is
+read-only), removed after.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -70,7 +73,12 @@ def render_ids(
     options = options or RenderOptions()
     options = RenderOptions.of(options, band=int(band) if band else DEFAULT_BAND, force=True)
     folder = Path(sidecar.path).parent
-    workdir = tempfiles.run_folder(folder / "ids" / sidecar.camera_name)
+    if os.access(folder, os.W_OK):
+        workdir = tempfiles.run_folder(folder / "ids" / sidecar.camera_name)
+    else:  # a read-only folder of renders (validate --no-render): the scratch goes elsewhere
+        workdir = tempfiles.run_folder(Path(tempfile.mkdtemp(prefix="pushbroom-ids-")) / sidecar.camera_name)
+    if probe_cache is not None and not os.access(Path(probe_cache).parent, os.W_OK):
+        probe_cache = None  # probe again rather than write beside a read-only folder
     box = sandbox.for_scene(scene, str(sidecar.scenario.file), executable)
     start = time.monotonic()
     try:
