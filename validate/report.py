@@ -153,6 +153,20 @@ def markdown(report: dict) -> str:
                 f"predicts {_number(rms['expected_px'])} px RMS for right cameras; the limit is "
                 f"{_number(rms['threshold'] / rms['expected_px'] if rms['expected_px'] else None, 1)} x that."
             )
+        absolute = scenario["checks"].get("dense_absolute")
+        if absolute and absolute.get("skipped"):
+            notes.append(f"Check 5 (dense_absolute): {absolute['skipped']}.")
+        elif absolute:
+            notes.append(
+                "Check 5 (dense_absolute), per camera: "
+                + "; ".join(
+                    f"{c['camera']} ({c['mode']}) {c['disagreeing']} of {c['pixels']} pixels disagree, "
+                    f"boundaries displaced {_number(c['displacement_u_px'])} / {_number(c['displacement_v_px'])} px "
+                    f"(u / v; signed {_number(c['shift_u_px'])} / {_number(c['shift_v_px'])}) {_mark(c['passed'])}"
+                    for c in absolute["cameras"]
+                )
+                + "."
+            )
         lines += [""] + notes
         lines += [
             "",
