@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,8 +63,6 @@ def render_ids(
 ) -> IdImage | None:
     """Render and decode the id image of the camera of ``sidecar`` (loaded from its folder); None when
     the scene has no id text (:func:`scenes.id_scene_text`)."""
-    import time
-
     text = scenes.id_scene_text(scene)
     if text is None:
         return None

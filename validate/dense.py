@@ -18,6 +18,7 @@ import numpy as np
 import scenes
 from core.colour import linear_from_srgb
 from render import dense
+from render.id_render import render_ids
 
 from .absolute import check_absolute
 from .dense_figure import draw_dense_figure
@@ -165,8 +166,6 @@ def with_ids(data: DenseData, pair: Pair, scene: SceneSpec) -> DenseData:
     The render uses the probe cache of the output folder (``<out>/povray-probe.json``, beside
     the scenario folder) and the sandbox of a scene file of the user's.
     """
-    from render.id_render import render_ids
-
     if scenes.id_scene_text(scene) is None:
         return replace(data, ids=None, ids_skipped=NO_ID_TEXT)
     cache = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"

@@ -27,9 +27,11 @@ failed. ``--id-modes slits`` adds check 5 in slit mode (id images only). Writes
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
+import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -39,10 +41,16 @@ from core import CAMERA_NAMES, files, logs
 from core.colour import linear_from_srgb
 from pushbroom.trajectory import POSE_FIELDS
 from render.argtypes import whole_number
+from render.id_render import render_ids
+from render.pipeline import render_camera
+from render.uptodate import quality_of
 
-from .checks import perturbed_camera
+from .absolute import check_absolute
+from .checks import check_pair, perturbed_camera
 from .dense import check_photometric, judged_pixels, load_dense, photometric_direction
+from .detect import detect_markers
 from .pipeline import load_pair
+from .render_bugs import KINDS, render_bug
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
 
@@ -188,18 +196,6 @@ def render_bug_sensitivity(
     limits: DenseThresholds = DENSE,
 ) -> dict:
     """Per render bug the smallest ``delta`` of ``steps`` at which each of :data:`BUG_CHECKS` fails (rendered first)."""
-    import dataclasses
-    import tempfile
-
-    from render.id_render import render_ids
-    from render.pipeline import render_camera
-    from render.uptodate import quality_of
-
-    from .absolute import check_absolute
-    from .checks import check_pair
-    from .detect import detect_markers
-    from .render_bugs import KINDS, render_bug
-
     out = Path(out)
     render.render_scenario(scenario, out)
     folder = render.scenario_folder(out, scenario)

@@ -10,6 +10,7 @@ where every other dense check still passes or is blind to it.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
 import numpy as np
 import pytest
@@ -40,9 +41,21 @@ def _inputs(out, record):
     return sidecars, scene, truths
 
 
-def _absolute(sidecars, scene, truths, cache, mode=None):
-    if mode is not None:
-        sidecars = [dataclasses.replace(s, render=dataclasses.replace(s.render, mode=mode)) for s in sidecars]
+def _absolute(sidecars, scene, truths, scratch, mode=None, probe=None):
+    """Check 5 with id images rendered in ``scratch`` (never in the session's shared folders, which
+    other workers copy meanwhile); ``probe``: a probe cache to start from."""
+    cache = scratch / "povray-probe.json"
+    if probe is not None and probe.is_file() and not cache.is_file():
+        shutil.copyfile(probe, cache)
+    sidecars = [
+        dataclasses.replace(
+            s,
+            path=scratch / "pair" / s.path.name,
+            render=s.render if mode is None else dataclasses.replace(s.render, mode=mode),
+        )
+        for s in sidecars
+    ]
+    (scratch / "pair").mkdir(exist_ok=True)
     ids = [render_ids(s, scene, probe_cache=cache) for s in sidecars]
     return check_absolute(ids, truths)[0]
 
@@ -82,11 +95,11 @@ def test_right_renders_pass_on_every_shipped_pair(ci_run):
 
 
 @pytest.mark.parametrize(("kind", "delta"), [("column", 0.02), ("row", 0.02), ("focal", 0.02), ("jitter", 0.02)])
-def test_a_common_render_bug_of_a_fiftieth_fails_at_the_ci_size(ci_run, kind, delta):
+def test_a_common_render_bug_of_a_fiftieth_fails_at_the_ci_size(ci_run, kind, delta, tmp_path):
     out, report = ci_run
     sidecars, scene, truths = _inputs(out, _scenario(report, "fig4a"))
     with render_bug(kind, delta):
-        check = _absolute(sidecars, scene, truths, out / "povray-probe.json")
+        check = _absolute(sidecars, scene, truths, tmp_path, probe=out / "povray-probe.json")
     assert not check.passed, check
     assert all(not c["passed"] for c in check.extra["cameras"]), check  # each camera on its own
     if kind == "column":  # content at column k is the truth's at k + delta: boundaries move by -delta
@@ -100,11 +113,12 @@ def test_a_common_render_bug_of_a_fiftieth_fails_at_the_ci_size(ci_run, kind, de
 def test_slit_mode_has_the_same_check(rendered_tiny, tmp_path):
     sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
     truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
-    scene, cache = rendered_tiny.scenario.scene, tmp_path / "probe.json"
-    right = _absolute(sidecars, scene, truths, cache, mode="slits")
+    scene, probe = rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
+    right = _absolute(sidecars, scene, truths, tmp_path, mode="slits", probe=probe)
     assert right.passed and all(c["mode"] == "slits" for c in right.extra["cameras"]), right
+    assert all(c["disagreeing"] == 0 for c in right.extra["cameras"]), right
     with render_bug("column", 0.1):
-        wrong = _absolute(sidecars, scene, truths, cache, mode="slits")
+        wrong = _absolute(sidecars, scene, truths, tmp_path, mode="slits", probe=probe)
     assert not wrong.passed, wrong
 
 
