@@ -38,6 +38,7 @@ CHECK_TITLES = {
     "dense_photometric": "dense 3: images agree with the correspondence: worst tile misalignment",
     "dense_consistency": "dense 4: both cameras' points agree at the correspondence (of a cell)",
     "dense_markers": "dense 4: detected marker centroids off their object id (fraction)",
+    "dense_absolute": "dense 5: each camera's own rays vs. the traced object ids: boundary displacement per axis",
 }
 
 
@@ -151,6 +152,20 @@ def markdown(report: dict) -> str:
                 f"RMS check: detection noise {_number(rms.get('detection_sigma_px'))} px per coordinate "
                 f"predicts {_number(rms['expected_px'])} px RMS for right cameras; the limit is "
                 f"{_number(rms['threshold'] / rms['expected_px'] if rms['expected_px'] else None, 1)} x that."
+            )
+        absolute = scenario["checks"].get("dense_absolute")
+        if absolute and absolute.get("skipped"):
+            notes.append(f"Check 5 (dense_absolute): {absolute['skipped']}.")
+        elif absolute:
+            notes.append(
+                "Check 5 (dense_absolute), per camera: "
+                + "; ".join(
+                    f"{c['camera']} ({c['mode']}) {c['disagreeing']} of {c['pixels']} pixels disagree, "
+                    f"boundaries displaced {_number(c['displacement_u_px'])} / {_number(c['displacement_v_px'])} px "
+                    f"(u / v; signed {_number(c['shift_u_px'])} / {_number(c['shift_v_px'])}) {_mark(c['passed'])}"
+                    for c in absolute["cameras"]
+                )
+                + "."
             )
         lines += [""] + notes
         lines += [
