@@ -1,4 +1,4 @@
-"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force]``.
+"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force] [--width W --height H]``.
 
 Exit status (README, "Exit status"): 0 rendered or up to date, 1 POV-Ray missing or failed,
 2 bad input (a scenario, a parameter), 3 the file system or environment (an out folder that
@@ -18,8 +18,8 @@ from . import modes, pipeline
 from .argtypes import whole_number
 from .options import DEFAULT_BAND, RenderOptions
 
-#: argparse type of ``--jobs`` and ``--band``.
-count = whole_number(1)
+#: argparse type of ``--jobs`` and ``--band``; of ``--width`` and ``--height``.
+count, size = whole_number(1), whole_number(2)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,6 +38,8 @@ def main(argv: list[str] | None = None) -> int:
         "--mode", choices=modes.NAMES, default=None, help="render mode, default: the scenario's [render] mode"
     )
     parser.add_argument("--force", action="store_true", help="re-render even when up to date")
+    parser.add_argument("--width", type=size, default=None, help="panorama width override (columns)")
+    parser.add_argument("--height", type=size, default=None, help="detector height override (cam1; cam2 scales)")
     parser.add_argument(
         "--jobs",
         type=count,
@@ -75,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
                 unsafe_no_sandbox=args.unsafe_no_sandbox,
                 dense=args.dense,
             ),
+            width=args.width,
+            height=args.height,
         ),
         "error",
         interrupted="interrupted: finished cameras and slits are kept; run the same command again to resume",

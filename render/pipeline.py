@@ -241,14 +241,23 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
 
 
 def main(
-    scenarios: Sequence[str | Path], out: str | Path, options: RenderOptions | None = None, **overrides
+    scenarios: Sequence[str | Path],
+    out: str | Path,
+    options: RenderOptions | None = None,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    **overrides,
 ) -> dict[str, RenderedScenario]:
     """Render every scenario file into ``out``; returns ``{scenario path: RenderedScenario}``.
 
-    ``options``, ``overrides``: as :func:`render_scenario`.
+    ``options``, ``overrides``: as :func:`render_scenario`. ``width``, ``height``: the
+    scenarios' size override (columns; camera 1's rows, camera 2 scaled alike), as
+    :func:`scenes.load_scenario` takes it.
     """
     options = RenderOptions.of(options, **overrides)
     if isinstance(scenarios, (str, Path)):
         raise ValueError(f"scenarios: expected a list of scenario files, got the single path {str(scenarios)!r}")
-    loaded = scenes.load_scenarios(scenarios, out=out)  # every file checked (names distinct) before any work
+    # every file checked (names distinct) before any work
+    loaded = scenes.load_scenarios(scenarios, width=width, height=height, out=out)
     return {str(path): _render_one(scenario, out, options) for path, scenario in zip(scenarios, loaded, strict=True)}

@@ -361,6 +361,8 @@ def test_cli_missing_scenario_file_exits_2_with_one_line(tmp_path, command):
         ("--jobs", "-4", "expected a whole number >= 1, got -4"),
         ("--jobs", "0", "expected a whole number >= 1, got 0"),
         ("--jobs", "many", "expected a whole number >= 1, got 'many'"),
+        ("--width", "1", "expected a whole number >= 2, got 1"),
+        ("--height", "tall", "expected a whole number >= 2, got 'tall'"),
     ],
 )
 def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
@@ -371,6 +373,18 @@ def test_cli_rejects_bad_counts(tmp_path, capsys, flag, value, problem):
     assert exited.value.code == 2
     assert f"argument {flag}: {problem}" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.povray
+def test_cli_size_override_renders_into_its_own_folder(tmp_path):
+    """``python -m render --width W --height H``: the scenario at that size, in ``<name>@WxH/``, as validate does."""
+    from render.__main__ import main
+
+    assert main([str(TINY), "--out", str(tmp_path), "--width", "40", "--height", "24", "--no-dense"]) == 0
+    folder = tmp_path / "tiny@40x24"
+    camera = Sidecar.load(folder / "cam1.json").camera
+    assert camera.width == 40 and camera.height == 24
+    assert not (tmp_path / "tiny").exists()
 
 
 @pytest.mark.parametrize(
