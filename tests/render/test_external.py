@@ -31,6 +31,7 @@ import validate
 from core.sidecar import Sidecar
 from render import povray, sandbox
 from scenes import SCENARIOS_DIR
+from validate.dense_checks import CHECK_NAMES
 from validate.detect import detect_markers
 from validate.images import read_panorama
 
@@ -63,18 +64,7 @@ def test_povray_example_scene_renders_and_passes_validation(path, tmp_path):
         assert dense_checks == set() and "no declared objects" in record["dense_skipped"]
         assert "Dense checks: not run" in (tmp_path / "report.md").read_text()
         return
-    assert (
-        dense_checks
-        == {
-            "dense_reprojection",
-            "dense_epipolar",
-            "dense_photometric",
-            "dense_consistency",
-            "dense_markers",
-            "dense_absolute",
-        }
-        and "dense_skipped" not in record
-    )
+    assert dense_checks == set(CHECK_NAMES) and "dense_skipped" not in record
     # check 5 needs the project's scene text (each object instance id-coded): it says why not
     assert record["checks"]["dense_absolute"]["worst"] is None
     assert "not applicable" in record["checks"]["dense_absolute"]["skipped"]
