@@ -132,6 +132,47 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
     return "".join(text)
 
 
+def _may_block_sdl(origins, directions, limits, output: str) -> str:
+    """The occlusion filter: the indices of the rays ``origins + lambda directions`` that hit nearer than ``limits``.
+
+    One statement per ray (no array, no loop: POV-Ray's parser re-reads a loop's body at
+    every pass, and this parse's cost is its tokens): the ray's origin, ``trace()`` without a
+    normal, the range to the hit against the ray's limit, and the ray's index written when
+    it is less. A miss returns the zero vector, whose range may pass the test too: the
+    written rays are only candidates, which :meth:`Runner.blocked` traces again in full.
+    """
+    count = len(origins)
+    rows = np.column_stack([origins, directions, limits, np.arange(count)]).ravel().tolist()
+    line = '#declare O=<%r,%r,%r>;#if(vlength(trace(S,O,<%r,%r,%r>)-O)<%r)#write(F,"%d ")#end\n'
+    return "".join(
+        [
+            f'#version 3.7;\n#include "scene.inc"\n#declare S = Pushbroom_scene;\n#fopen F "{output}" write\n',
+            (line * count) % tuple(rows),
+            '#write (F, "end\\n")\n#fclose F\n',
+        ]
+    )
+
+
+def _read_indices(path: Path, count: int) -> np.ndarray:
+    """The ray indices (``0 .. count - 1``) a :func:`_may_block_sdl` parse wrote before 'end'.
+
+    DenseError when the file is missing or incomplete, or an index is not one of the rays.
+    """
+    try:
+        tokens = path.read_text().split()
+    except OSError as error:
+        raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if not tokens or tokens[-1] != "end":
+        raise DenseError(f"{path}: expected ray indices and 'end', got {len(tokens)} tokens in all")
+    try:
+        index = np.array(tokens[:-1], dtype=np.int64)
+    except ValueError:
+        raise DenseError(f"{path}: expected ray indices (whole numbers) before 'end'") from None
+    if len(index) and (index.min() < 0 or index.max() >= count):
+        raise DenseError(f"{path}: a ray index outside 0..{count - 1}")
+    return index
+
+
 def _read_blocks(path: Path, shapes) -> list:
     """The numbers POV-Ray wrote, one ``(rows, columns)`` array per block of ``shapes``, each closed by 'end'.
 
@@ -185,6 +226,11 @@ class Runner:
     def one(self, name: str, sdl: str, shapes) -> list:
         """Run one parse that writes ``<name>.txt``: one block per ``(columns, rows)`` of ``shapes``; the arrays."""
         (self.workdir / f"{name}.pov").write_text(sdl)
+        self._run(name)
+        return _read_blocks(self.workdir / f"{name}.txt", shapes)
+
+    def _run(self, name: str) -> None:
+        """Run the parse ``<name>.pov``, which writes ``<name>.txt`` (in the sandbox, moved out after)."""
         image, output = f"{name}.part-{os.getpid()}.png", f"{name}.txt"
         if self.box is None:
             povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
@@ -192,7 +238,6 @@ class Runner:
         else:
             argv = povray.render_argv(self.executable, f"{name}.pov", image, 1, 1, ("-A",))
             self.box.run(argv, self.workdir, f"{name}.pov", output, self.children)
-        return _read_blocks(self.workdir / output, shapes)
 
     def map(self, tasks, call=None) -> list:
         """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
@@ -243,6 +288,43 @@ class Runner:
             )
         results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
         return _flagged(np.concatenate([r[0] for r in results]))
+
+    def blocked(self, origins, directions, tolerance: float, label: str = "occl") -> np.ndarray:
+        """``(N,)`` bool: the ray ``origins + lambda directions`` hits something more than ``tolerance`` before its end.
+
+        The same decision as ``hit and |hit - origin| < |direction| - tolerance`` on
+        :meth:`trace`'s hits, made in two passes: a cheap parse per :data:`RAYS_PER_RUN` rays
+        (:func:`_may_block_sdl`) names the rays whose hit lies nearer than ``|direction| -
+        tolerance / 2`` (POV-Ray's double arithmetic, off by ~1e-15 m: no ray that the exact
+        test blocks is left out); those few are traced again by :meth:`trace` and decided
+        exactly. The rays that reach their point (nearly all) write nothing and read nothing.
+        """
+        origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        distance = np.linalg.norm(directions, axis=1)
+        tasks = []
+        for start in range(0, len(origins), RAYS_PER_RUN):
+            stop = min(start + RAYS_PER_RUN, len(origins))
+            with self._lock:
+                self.count += 1
+                name = f"{label}{self.count:04d}"
+            tasks.append((name, start, stop))
+
+        def one(task):
+            name, start, stop = task
+            limits = distance[start:stop] - 0.5 * tolerance
+            sdl = _may_block_sdl(origins[start:stop], directions[start:stop], limits, f"{name}.txt")
+            (self.workdir / f"{name}.pov").write_text(sdl)
+            self._run(name)
+            return _read_indices(self.workdir / f"{name}.txt", stop - start) + start
+
+        candidates = np.concatenate([np.zeros(0, dtype=np.int64), *self.map(tasks, one)])
+        hits = self.trace(origins[candidates], directions[candidates], label=f"{label}-exact")
+        result = np.zeros(len(origins), dtype=bool)
+        result[candidates] = (hits[:, 0] == 1) & (
+            np.linalg.norm(hits[:, 1:4] - origins[candidates], axis=1) < distance[candidates] - tolerance
+        )
+        return result
 
 
 def trace_rays(scene_text: str, origins, directions, *, executable: str, box=None, jobs: int = 2) -> np.ndarray:
@@ -400,9 +482,7 @@ def correspond(source: DenseTruth, target_camera, runner: Runner, target_name: s
     candidates = np.nonzero(status == VISIBLE)[0]
     _, centre = target_camera.frames(obs.u[candidates])
     toward = points[obs.point[candidates]] - centre
-    hits = runner.trace(centre, toward, label="occl")
-    distance = np.linalg.norm(toward, axis=1)
-    blocked = (hits[:, 0] == 1) & (np.linalg.norm(hits[:, 1:4] - centre, axis=1) < distance - OCCLUSION_TOLERANCE_M)
+    blocked = runner.blocked(centre, toward, OCCLUSION_TOLERANCE_M)
     status[candidates[blocked]] = OCCLUDED
     count = np.bincount(obs.point, minlength=len(points))
     slots = max(1, int(count.max()) if len(count) else 1)
