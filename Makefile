@@ -68,7 +68,7 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 # fixtures made once); the session's renders are shared (tests/fixtures_render.py).
 TEST_WORKERS ?= 2
 test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=15 $(PYTEST_ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
 
 bench: setup ## Benchmarks against POV-Ray's own limits: writes out/bench.{json,md} (docs/bench.md)
 	$(PY) -m benchmarks --out $(OUT)

@@ -133,28 +133,32 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
 
 
 def _may_block_sdl(origins, directions, limits, output: str) -> str:
-    """The occlusion filter: the indices of the rays ``origins + lambda directions`` that hit nearer than ``limits``.
+    """The occlusion parse: the rays ``origins + lambda directions`` that hit nearer than ``limits``, written.
 
     One statement per ray (no array, no loop: POV-Ray's parser re-reads a loop's body at
-    every pass, and this parse's cost is its tokens): the ray's origin, ``trace()`` without a
-    normal, the range to the hit against the ray's limit, and the ray's index written when
-    it is less. A miss returns the zero vector, whose range may pass the test too: the
-    written rays are only candidates, which :meth:`Runner.blocked` traces again in full.
+    every pass, and this parse's cost is its tokens): the ray's origin and direction,
+    ``trace()`` without a normal, and the range to the hit against the ray's limit. Where it
+    is less (a miss returns the zero vector, whose range may pass too: these are only
+    candidates) the ray is traced again with its normal and its index, hit point and normal
+    (17 decimals, as :func:`_rays_sdl` writes them) are written; the other rays write nothing.
     """
     count = len(origins)
     rows = np.column_stack([origins, directions, limits, np.arange(count)]).ravel().tolist()
-    line = '#declare O=<%r,%r,%r>;#if(vlength(trace(S,O,<%r,%r,%r>)-O)<%r)#write(F,"%d ")#end\n'
+    line = "#declare O=<%r,%r,%r>;#declare D=<%r,%r,%r>;#if(vlength(trace(S,O,D)-O)<%r)W(%d)#end\n"
     return "".join(
         [
-            f'#version 3.7;\n#include "scene.inc"\n#declare S = Pushbroom_scene;\n#fopen F "{output}" write\n',
+            '#version 3.7;\n#include "scene.inc"\n#declare S = Pushbroom_scene;\n',
+            f'#fopen F "{output}" write\n',
+            "#macro W(K)\n  #local N = <0, 0, 0>;\n  #local P = trace(S, O, D, N);\n",
+            '  #write (F, str(K, 0, 0), " ", vstr(3, P, " ", 0, 17), " ", vstr(3, N, " ", 0, 17), "\\n")\n#end\n',
             (line * count) % tuple(rows),
             '#write (F, "end\\n")\n#fclose F\n',
         ]
     )
 
 
-def _read_indices(path: Path, count: int) -> np.ndarray:
-    """The ray indices (``0 .. count - 1``) a :func:`_may_block_sdl` parse wrote before 'end'.
+def _read_candidates(path: Path, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rays (``0 .. count - 1``) a :func:`_may_block_sdl` parse wrote before 'end', and their ``(M, 7)`` hits.
 
     DenseError when the file is missing or incomplete, or an index is not one of the rays.
     """
@@ -162,15 +166,13 @@ def _read_indices(path: Path, count: int) -> np.ndarray:
         tokens = path.read_text().split()
     except OSError as error:
         raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
-    if not tokens or tokens[-1] != "end":
-        raise DenseError(f"{path}: expected ray indices and 'end', got {len(tokens)} tokens in all")
-    try:
-        index = np.array(tokens[:-1], dtype=np.int64)
-    except ValueError:
-        raise DenseError(f"{path}: expected ray indices (whole numbers) before 'end'") from None
-    if len(index) and (index.min() < 0 or index.max() >= count):
+    if not tokens or tokens[-1] != "end" or (len(tokens) - 1) % (_ROW + 1):
+        raise DenseError(f"{path}: expected rows of {_ROW + 1} numbers and 'end', got {len(tokens)} tokens in all")
+    rows = np.array(tokens[:-1], dtype=np.float64).reshape(-1, _ROW + 1)
+    index = rows[:, 0].astype(np.int64)
+    if len(index) and (np.any(index != rows[:, 0]) or index.min() < 0 or index.max() >= count):
         raise DenseError(f"{path}: a ray index outside 0..{count - 1}")
-    return index
+    return index, _flagged(rows[:, 1:])
 
 
 def _read_blocks(path: Path, shapes) -> list:
@@ -293,11 +295,11 @@ class Runner:
         """``(N,)`` bool: the ray ``origins + lambda directions`` hits something more than ``tolerance`` before its end.
 
         The same decision as ``hit and |hit - origin| < |direction| - tolerance`` on
-        :meth:`trace`'s hits, made in two passes: a cheap parse per :data:`RAYS_PER_RUN` rays
-        (:func:`_may_block_sdl`) names the rays whose hit lies nearer than ``|direction| -
-        tolerance / 2`` (POV-Ray's double arithmetic, off by ~1e-15 m: no ray that the exact
-        test blocks is left out); those few are traced again by :meth:`trace` and decided
-        exactly. The rays that reach their point (nearly all) write nothing and read nothing.
+        :meth:`trace`'s hits, on the same hit points and normals, but each parse
+        (:func:`_may_block_sdl`, :data:`RAYS_PER_RUN` rays) writes only the rays whose hit
+        lies nearer than ``|direction| - tolerance / 2`` (POV-Ray's double arithmetic, off by
+        ~1e-15 m: no ray that the exact test blocks is left out). The rays that reach their
+        point (nearly all) write nothing and are read back as nothing.
         """
         origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
         directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
@@ -316,14 +318,14 @@ class Runner:
             sdl = _may_block_sdl(origins[start:stop], directions[start:stop], limits, f"{name}.txt")
             (self.workdir / f"{name}.pov").write_text(sdl)
             self._run(name)
-            return _read_indices(self.workdir / f"{name}.txt", stop - start) + start
+            index, hits = _read_candidates(self.workdir / f"{name}.txt", stop - start)
+            return index + start, hits
 
-        candidates = np.concatenate([np.zeros(0, dtype=np.int64), *self.map(tasks, one)])
-        hits = self.trace(origins[candidates], directions[candidates], label=f"{label}-exact")
         result = np.zeros(len(origins), dtype=bool)
-        result[candidates] = (hits[:, 0] == 1) & (
-            np.linalg.norm(hits[:, 1:4] - origins[candidates], axis=1) < distance[candidates] - tolerance
-        )
+        for index, hits in self.map(tasks, one) if tasks else []:
+            result[index] = (hits[:, 0] == 1) & (
+                np.linalg.norm(hits[:, 1:4] - origins[index], axis=1) < distance[index] - tolerance
+            )
         return result
 
 

@@ -16,7 +16,56 @@ import pytest
 pytest_plugins = ["tests.fixtures_render"] if (Path(__file__).parent / "fixtures_render.py").exists() else []
 
 
+#: Test files that share a session fixture made once per process: run on one pytest-xdist
+#: worker (``make test``: ``--dist loadgroup``), so that it is made once per run and the other
+#: worker does not wait for it. ``ci_run`` is shared across workers (``shared_folder``), but the
+#: second worker to ask would wait on its lock for the whole ~3 min it takes; stereo's
+#: ``ci_render`` (tests/stereo/conftest.py) is made per worker that asks for it.
+GROUPS = {
+    "ci-run": ("tests/validate/test_render.py", "tests/validate/test_dense.py"),
+    "stereo-ci": (
+        "tests/stereo/test_baselines.py",
+        "tests/stereo/test_cli.py",
+        "tests/stereo/test_evaluate.py",
+        "tests/stereo/test_matcher_ci.py",
+    ),
+}
+#: The longest work units first (measured with ``--durations``; docs/bench.md), the first two on
+#: different workers from the start; then every other test file in collection order.
+FIRST = (
+    "ci-run",
+    "tests/dataset/test_generate.py",
+    "tests/benchmarks/test_bench.py",
+    "stereo-ci",
+)
+_GROUP_OF = {path: name for name, paths in GROUPS.items() for path in paths}
+
+
+def _work_unit(item) -> str:
+    """The pytest-xdist group of a test: its group in :data:`GROUPS`, else its file."""
+    path = item.nodeid.split("::", 1)[0]
+    return _GROUP_OF.get(path, path)
+
+
+def _schedule(items) -> None:
+    """Every test in an ``xdist_group`` (:func:`_work_unit`), the :data:`FIRST` units first, each unit's tests together.
+
+    Under ``--dist loadgroup --no-loadscope-reorder`` a unit runs on one worker, the units in
+    this order: the longest start at once on the two workers.
+    """
+    units = [_work_unit(item) for item in items]
+    first = {unit: rank for rank, unit in enumerate(FIRST)}
+    seen = {}
+    for unit in units:
+        seen.setdefault(unit, len(first) + len(seen))
+    order = sorted(range(len(items)), key=lambda n: (first.get(units[n], seen[units[n]]), n))
+    items[:] = [items[n] for n in order]
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_work_unit(item)))
+
+
 def pytest_collection_modifyitems(config, items):
+    _schedule(items)
     if shutil.which("povray"):
         return
     if os.environ.get("CI") == "true":
