@@ -300,6 +300,8 @@ class PushbroomCamera:
 
 #: Fine samples per interval of the coarse scan in :meth:`PushbroomCamera.project`.
 COARSE_STEP = 32
+#: Coarse intervals per wide interval, the first level of that scan.
+COARSE_LEVELS = 8
 #: Safety factor on the derivative bounds the coarse scan estimates from the fine samples.
 DERIVATIVE_SAFETY = 2.0
 
@@ -337,22 +339,56 @@ def _scan_full(points, grid, normal, offset, centre) -> dict[str, np.ndarray]:
     return {name: np.concatenate(arrays) for name, arrays in found.items()}
 
 
+def _interval_bounds(knots, grid, turn, speed, centre, middle):
+    """Per interval ``[grid[knots[j]], grid[knots[j + 1]]]``: ``w``, ``s`` (derivative bounds), length ``h``, reach.
+
+    ``w`` and ``s``: the largest ``|i'|`` and ``|t'|`` of the fine steps in the interval and in
+    its two neighbours, times :data:`DERIVATIVE_SAFETY`; reach ``|t(a) - c| + s h``.
+    """
+    step_interval = np.searchsorted(knots, np.arange(len(grid) - 1), side="right") - 1  # fine step -> interval
+    intervals = len(knots) - 1
+    w = np.zeros(intervals)
+    s = np.zeros(intervals)
+    np.maximum.at(w, step_interval, turn)
+    np.maximum.at(s, step_interval, speed)
+    w = DERIVATIVE_SAFETY * np.maximum(w, np.maximum(np.r_[w[1:], 0.0], np.r_[0.0, w[:-1]]))
+    s = DERIVATIVE_SAFETY * np.maximum(s, np.maximum(np.r_[s[1:], 0.0], np.r_[0.0, s[:-1]]))
+    h = grid[knots[1:]] - grid[knots[:-1]]
+    reach = np.linalg.norm(centre[knots[:-1]] - middle, axis=1) + s * h
+    return w, s, h, reach
+
+
+def _may_hold_root(g, bounds, spread, bound) -> np.ndarray:
+    """``(I, n)``: where interval ``j`` between the knots at which ``g`` ``(I + 1, n)`` was evaluated may hold a root.
+
+    A sign change of ``g`` at its ends, or ``|g|``'s lower bound ``(|g(a)| + |g(b)| - L h) / 2``
+    on it at most ``bound`` (the point's rounding bound), ``L = w (|p - c| + reach) + s``;
+    ``spread`` is ``|p - c|`` ``(n,)``, ``bounds`` :func:`_interval_bounds`'s four arrays.
+    """
+    w, s, h, reach = bounds
+    slope = w[:, None] * (reach[:, None] + spread[None, :]) + s[:, None]
+    low = 0.5 * (np.abs(g[:-1]) + np.abs(g[1:]) - slope * h[:, None])
+    return ((g[:-1] <= 0) != (g[1:] <= 0)) | (low <= bound)
+
+
 def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.ndarray]:
     """:func:`_scan_full`'s brackets and touches, evaluating Eq. 6 finely only where a root can be.
 
-    ``g(u) = i(u) . (p - t(u))`` is first evaluated every :data:`COARSE_STEP` samples. On a
-    coarse interval ``[a, b]`` of length ``h``, ``|g'| <= L = w (|p - c| + |t(a) - c| + s h) + s``
-    (``c`` the middle of the path's bounding box),
-    with ``w`` and ``s`` bounds on ``|i'|`` (rad per column) and ``|t'|`` (m per column) over
-    the interval (the largest finite differences of the fine samples in it and its two
-    neighbours, times :data:`DERIVATIVE_SAFETY`), so ``|g| >= (|g(a)| + |g(b)| - L h) / 2``
-    there. Where that bound exceeds the point's rounding bound and ``g(a)``, ``g(b)`` have
-    one sign, no fine sample of the interval can hold a sign change or a touch: it is
-    skipped. Every other interval is scanned at its fine samples with the same arithmetic
-    as the full scan (``normal @ points.T - offset``), so the roots are the full scan's (a
-    test compares them; where a point lies on a sample's view plane, ``|g| ~ 1e-17``, BLAS
-    may round its dot product differently in a matrix of another shape and bracket the same
-    sample from its other side).
+    ``g(u) = i(u) . (p - t(u))`` is first evaluated every :data:`COARSE_STEP` x
+    :data:`COARSE_LEVELS` samples (the wide intervals), then, inside the wide intervals that
+    may hold a root, every :data:`COARSE_STEP` samples (the coarse intervals). On an interval
+    ``[a, b]`` of length ``h``, ``|g'| <= L = w (|p - c| + |t(a) - c| + s h) + s`` (``c`` the
+    middle of the path's bounding box), with ``w`` and ``s`` bounds on ``|i'|`` (rad per
+    column) and ``|t'|`` (m per column) over the interval (the largest finite differences of
+    the fine samples in it and its two neighbours, times :data:`DERIVATIVE_SAFETY`), so
+    ``|g| >= (|g(a)| + |g(b)| - L h) / 2`` there. Where that bound exceeds the point's
+    rounding bound and ``g(a)``, ``g(b)`` have one sign, no sample of the interval can hold a
+    sign change or a touch: it is skipped (a wide one with all its coarse intervals). Every
+    coarse interval left is scanned at its fine samples with the same arithmetic as the full
+    scan (``normal @ points.T - offset``), so the roots are the full scan's (a test compares
+    them; where a point lies on a sample's view plane, ``|g| ~ 1e-17``, BLAS may round its
+    dot product differently in a matrix of another shape and bracket the same sample from
+    its other side).
     """
     count = len(grid)
     coarse = np.unique(np.r_[np.arange(0, count, COARSE_STEP), count - 1])
@@ -361,45 +397,54 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
     du = np.diff(grid)  # (G-1,)
     turn = np.linalg.norm(np.diff(normal, axis=0), axis=1) / du  # |i'| per fine step
     speed = np.linalg.norm(np.diff(centre, axis=0), axis=1) / du  # |t'| per fine step
-    step_interval = np.searchsorted(coarse, np.arange(count - 1), side="right") - 1  # fine step -> interval
-    intervals = len(coarse) - 1
-    w = np.zeros(intervals)
-    s = np.zeros(intervals)
-    np.maximum.at(w, step_interval, turn)
-    np.maximum.at(s, step_interval, speed)
-    w = DERIVATIVE_SAFETY * np.maximum(w, np.maximum(np.r_[w[1:], 0.0], np.r_[0.0, w[:-1]]))
-    s = DERIVATIVE_SAFETY * np.maximum(s, np.maximum(np.r_[s[1:], 0.0], np.r_[0.0, s[:-1]]))
-    h = grid[coarse[1:]] - grid[coarse[:-1]]  # (I,)
-    bound_all = _rounding_bounds(points, centre)
     middle = 0.5 * (centre.min(axis=0) + centre.max(axis=0))
-    reach = np.linalg.norm(centre[coarse[:-1]] - middle, axis=1) + s * h  # (I,): |t(a) - c| + s h
-    chunk = max(1, _GRID_CELLS // len(coarse))
-    pairs_interval, pairs_point = [], []
+    wide = np.unique(np.r_[np.arange(0, len(coarse), COARSE_LEVELS), len(coarse) - 1])  # indices into coarse
+    wide_bounds = _interval_bounds(coarse[wide], grid, turn, speed, centre, middle)
+    coarse_bounds = _interval_bounds(coarse, grid, turn, speed, centre, middle)
+    bound_all = _rounding_bounds(points, centre)
+    spread_all = np.linalg.norm(points - middle, axis=1)
     found = {name: [] for name in ("point", "lo", "g_lo", "g_hi", "touch_point", "touch_at")}
+
+    def touches(g, at, n_index):
+        """Record the samples ``at`` (grid indices, one per row of ``g``) within rounding of a view plane."""
+        t, n = divmod(np.flatnonzero(np.abs(g) <= bound_all[n_index]), len(n_index))
+        found["touch_point"].append(n_index[n])
+        found["touch_at"].append(at[t])
+
+    def groups(intervals, point):
+        """``(interval, points)`` for each interval of the pairs ``(intervals[k], point[k])`` (lists of arrays)."""
+        intervals, point = (np.concatenate([np.zeros(0, dtype=np.int64), *a]) for a in (intervals, point))
+        order = np.argsort(intervals, kind="stable")
+        intervals, point = intervals[order], point[order]
+        splits = np.flatnonzero(np.diff(intervals)) + 1
+        return [
+            (int(j[0]), n) for j, n in zip(np.split(intervals, splits), np.split(point, splits), strict=True) if len(j)
+        ]
+
+    # the wide intervals, every point
+    knots = coarse[wide]
+    chunk = max(1, _GRID_CELLS // len(knots))
+    pairs = ([], [])
     for start in range(0, len(points), chunk):
-        block = points[start : start + chunk]
-        g = normal[coarse] @ block.T - offset[coarse][:, None]  # (C, n)
-        at, n = np.nonzero(np.abs(g) <= bound_all[start : start + chunk])  # touches at the coarse samples
-        found["touch_point"].append(n + start)
-        found["touch_at"].append(coarse[at])
-        # |p - t(a)| <= |p - c| + |t(a) - c| (c the middle of the path): an (I, n) sum, not a norm
-        distance = reach[:, None] + np.linalg.norm(block - middle, axis=1)[None, :]
-        slope = w[:, None] * distance + s[:, None]
-        low = 0.5 * (np.abs(g[:-1]) + np.abs(g[1:]) - slope * h[:, None])
-        same_sign = (g[:-1] <= 0) == (g[1:] <= 0)
-        maybe = ~same_sign | (low <= bound_all[start : start + chunk])
-        j, n = np.nonzero(maybe)
-        pairs_interval.append(j)
-        pairs_point.append(n + start)
-    pairs_interval = np.concatenate(pairs_interval)
-    pairs_point = np.concatenate(pairs_point)
-    order = np.argsort(pairs_interval, kind="stable")
-    pairs_interval, pairs_point = pairs_interval[order], pairs_point[order]
-    splits = np.flatnonzero(np.diff(pairs_interval)) + 1
-    for j_group, n_group in zip(np.split(pairs_interval, splits), np.split(pairs_point, splits), strict=True):
-        if not len(j_group):
-            continue
-        j = int(j_group[0])
+        n_index = np.arange(start, min(start + chunk, len(points)))
+        g = normal[knots] @ points[n_index].T - offset[knots][:, None]  # (K, n)
+        touches(g, knots, n_index)
+        j, n = np.nonzero(_may_hold_root(g, wide_bounds, spread_all[n_index], bound_all[n_index]))
+        pairs[0].append(j)
+        pairs[1].append(n_index[n])
+    # the coarse intervals of the wide intervals left, their points
+    coarse_pairs = ([], [])
+    for jw, n_index in groups(*pairs):
+        first, last = int(wide[jw]), int(wide[jw + 1])  # indices into coarse
+        knots = coarse[first : last + 1]
+        g = normal[knots] @ points[n_index].T - offset[knots][:, None]  # (m + 1, n)
+        touches(g[1:-1], knots[1:-1], n_index)  # the wide knots' own touches were found above
+        bounds = tuple(b[first:last] for b in coarse_bounds)
+        j, n = np.nonzero(_may_hold_root(g, bounds, spread_all[n_index], bound_all[n_index]))
+        coarse_pairs[0].append(j + first)
+        coarse_pairs[1].append(n_index[n])
+    # the fine samples of the coarse intervals left
+    for j, n_group in groups(*coarse_pairs):
         first, last = int(coarse[j]), int(coarse[j + 1])
         block = points[n_group]
         g = normal[first : last + 1] @ block.T - offset[first : last + 1, None]  # (m + 1, n)
@@ -410,9 +455,7 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
         found["g_lo"].append(g[lo, n])
         found["g_hi"].append(g[lo + 1, n])
         # touches at the interior samples (those at the coarse samples were found above)
-        at, n = divmod(np.flatnonzero(np.abs(g[1:-1]) <= bound_all[n_group]), len(block))
-        found["touch_point"].append(n_group[n])
-        found["touch_at"].append(at + first + 1)
+        touches(g[1:-1], np.arange(first + 1, last), n_group)
     floats = ("g_lo", "g_hi")
     return {
         name: np.concatenate(arrays) if arrays else np.zeros(0, dtype=float if name in floats else np.int64)
