@@ -156,6 +156,7 @@ pixels = (np.arange(1200 * 1600 * 3) % 65536).astype(np.uint16).reshape(1200, 16
 print("ready", flush=True)
 while True:
     images.write_image(sys.argv[1], pixels, {"n": 1}, bits=16)
+    print("wrote", flush=True)
 """
 
 
@@ -167,6 +168,8 @@ def test_killed_image_write_leaves_no_partial_file(tmp_path):
         )
         try:
             assert child.stdout.readline().strip() == "ready"
+            if attempt:  # after one whole write (a loaded machine may take over a second for it), kill in a later one
+                assert child.stdout.readline().strip() == "wrote"
             time.sleep(0.3 + 0.37 * attempt)
             child.send_signal(signal.SIGKILL)
             child.wait(timeout=30)
