@@ -64,8 +64,10 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# Two pytest-xdist workers (the machine's two cores), a test file to a worker (its module
-# fixtures made once); the session's renders are shared (tests/fixtures_render.py).
+# Two pytest-xdist workers (the machine's two cores). A work unit is a test file (its module
+# fixtures made once) or a group of files sharing a session fixture (tests/conftest.py, GROUPS),
+# the longest units first (FIRST; no reordering by test count); the session's renders are
+# shared (tests/fixtures_render.py).
 TEST_WORKERS ?= 2
 test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
