@@ -12,6 +12,9 @@ and its peak memory against the ``(N, M)`` float64 output it must hold.
 
 from __future__ import annotations
 
+import shutil
+import statistics
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -19,9 +22,13 @@ from pathlib import Path
 import numpy as np
 
 import pushbroom as pb
+import render
 import scenes
 from pushbroom import camera as camera_module
+from render import dense_trace, povray
 from render.dense import SAMPLES_PER_COLUMN
+
+from .timing import measure
 
 
 def _camera(width: int, offset_x: float = 0.0) -> pb.PushbroomCamera:
@@ -148,23 +155,92 @@ def _dense_scan(width: int, height: int, repeats: int = 3) -> dict:
     }
 
 
+def _correspondence_vs_render(executable: str, width: int, height: int, repeats: int) -> dict:
+    """fig4a at ``width`` x ``height``: the dense correspondence per direction against the render per camera.
+
+    Side by side, ``repeats`` times, alternated: the pair rendered without dense ground truth
+    (``render.render_scenario``, the scenario's own settings: single pass, 3 x 3), half its
+    cost per camera; then each camera's dense trace (``trace_camera``) and the correspondence
+    of each direction (``correspond``: ``project`` of every hit pixel and the occlusion
+    trace) on 2 jobs. Wall and CPU (this process and POV-Ray), the medians.
+    """
+    fig4a = Path(__file__).resolve().parents[1] / "scenes/scenarios/fig4a.toml"
+    scenario = scenes.load_scenario(fig4a, width=width, height=height)
+    text = scenes.scene_text(scenario.scene)
+    objects = scenes.scene_objects(scenario.scene)
+    cam1, cam2 = scenario.cameras
+    runs = {"render per camera": [], "dense trace per camera": [], "correspondence per direction": []}
+    counts = {}
+    scratch = Path(tempfile.mkdtemp(prefix="bench-correspondence-"))
+    try:
+        for r in range(repeats):
+            out = scratch / f"render{r}"
+            _, cost = measure(render.render_scenario, scenario, out, dense=False, force=True)
+            runs["render per camera"].append({k: v / 2 for k, v in cost.items()})
+            truths = []
+            for n, camera in enumerate((cam1, cam2)):
+                truth, cost = measure(
+                    dense_trace.trace_camera,
+                    text,
+                    objects,
+                    camera,
+                    scratch / f"trace{r}{n}",
+                    executable=executable,
+                    camera_name=f"cam{n + 1}",
+                )
+                truths.append(truth)
+                runs["dense trace per camera"].append(cost)
+            runner = dense_trace.Runner(text, scratch / f"occlusion{r}", executable, 2)
+            for truth, target, name in ((truths[0], cam2, "cam2"), (truths[1], cam1, "cam1")):
+                corr, cost = measure(dense_trace.correspond, truth, target, runner, name)
+                runs["correspondence per direction"].append(cost)
+                counts[f"{truth.camera} -> {name}"] = {
+                    "points": int(truth.hit.sum()),
+                    "observations": int(np.isfinite(corr.all_u).sum()),
+                }
+            shutil.rmtree(out, ignore_errors=True)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    result = {
+        name: {key: round(statistics.median(c[key] for c in costs), 3) for key in costs[0]}
+        for name, costs in runs.items()
+    }
+    render_cost, corr = result["render per camera"], result["correspondence per direction"]
+    return {
+        "scene": "fig4a",
+        "width": width,
+        "height": height,
+        "repeats": repeats,
+        "costs": result,
+        "directions": counts,
+        "correspondence_over_render_cpu": round(corr["cpu"] / render_cost["cpu"], 2),
+        "correspondence_over_render_wall": round(corr["wall"] / render_cost["wall"], 2),
+    }
+
+
 def run(executable: str | None = None, quick: bool = False) -> dict:
+    executable = executable or povray.find_povray()
     if quick:
         return {
             "project": _project(2000, 200, 20),
             "epipolar_curve": _epipolar(200, 200, 20),
             "dense_scan": _dense_scan(160, 60, repeats=1),
+            "correspondence_vs_render": [_correspondence_vs_render(executable, 96, 36, 1)],
         }
     return {
         "project": _project(100_000, 2000, 200),
         "epipolar_curve": _epipolar(2000, 2000, 200),
         "dense_scan": _dense_scan(800, 300),
+        "correspondence_vs_render": [
+            _correspondence_vs_render(executable, 800, 300, 3),
+            _correspondence_vs_render(executable, 4000, 300, 1),
+        ],
     }
 
 
 def markdown(result: dict) -> list[str]:
     p, e = result["project"], result["epipolar_curve"]
-    return [
+    lines = [
         "## Geometry: vectorised against a per-point loop",
         "",
         "| call | per-point loop / vectorised (time) | throughput | peak memory |",
@@ -177,7 +253,12 @@ def markdown(result: dict) -> list[str]:
         f"{e['points']} curves x {e['columns']} columns in {e['seconds']:.2f} s "
         f"({e['curve_points_per_second']:.3g} curve points/s) | {e['peak_bytes'] / 2**20:.0f} MiB, "
         f"{e['peak_over_output_memory']:.1f}x the (N, M) output |",
-    ] + _dense_scan_lines(result.get("dense_scan"))
+    ]
+    return (
+        lines
+        + _dense_scan_lines(result.get("dense_scan"))
+        + _correspondence_lines(result.get("correspondence_vs_render"))
+    )
 
 
 def _dense_scan_lines(d: dict | None) -> list[str]:
@@ -190,3 +271,26 @@ def _dense_scan_lines(d: dict | None) -> list[str]:
         f"same roots: {'yes' if d['same_roots'] else 'NO'}): full sign scan {d['full_cpu']:.2f} s CPU, "
         f"coarse-to-fine {d['coarse_to_fine_cpu']:.2f} s CPU, **{d['full_over_coarse_to_fine_cpu']:.1f}x**.",
     ]
+
+
+def _correspondence_lines(rows: list | None) -> list[str]:
+    if not rows:
+        return []
+    lines = [
+        "",
+        "Dense correspondence (median of both directions: `project` + occlusion trace) against the render, "
+        "side by side (fig4a, single pass, 3 x 3; CPU = this process + POV-Ray):",
+        "",
+        "| size | render per camera (wall, CPU) | dense trace per camera | correspondence per direction "
+        "| correspondence / render (CPU, wall) |",
+        "|---|---|---|---|---|",
+    ]
+    cell = lambda x: f"{x['wall']:.2f} s, {x['cpu']:.2f} s"
+    for d in rows:
+        c = d["costs"]
+        lines.append(
+            f"| {d['width']} x {d['height']} | {cell(c['render per camera'])} | {cell(c['dense trace per camera'])} "
+            f"| {cell(c['correspondence per direction'])} | **{d['correspondence_over_render_cpu']:.2f}x**, "
+            f"{d['correspondence_over_render_wall']:.2f}x |"
+        )
+    return lines

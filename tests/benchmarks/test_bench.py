@@ -95,6 +95,14 @@ def test_stages_and_geometry(bench):
         assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
     scan = geometry["dense_scan"]
     assert scan["same_roots"] is True and scan["roots"] > 0 and scan["full_over_coarse_to_fine_cpu"] > 0
+    (row,) = geometry["correspondence_vs_render"]
+    assert set(row["costs"]) == {"render per camera", "dense trace per camera", "correspondence per direction"}
+    assert all(_cost_ok(cost) for cost in row["costs"].values())
+    assert set(row["directions"]) == {"cam1 -> cam2", "cam2 -> cam1"}
+    assert all(d["points"] > 0 and d["observations"] > 0 for d in row["directions"].values())
+    assert row["correspondence_over_render_cpu"] == pytest.approx(
+        row["costs"]["correspondence per direction"]["cpu"] / row["costs"]["render per camera"]["cpu"], abs=0.01
+    )
 
 
 def test_stereo_against_sgbm(bench):
@@ -120,6 +128,7 @@ def test_markdown_has_every_table(bench):
         "## Rendering: expensive rays",
         "## Stages:",
         "## Geometry:",
+        "Dense correspondence (median of both directions",
         "## Stereo:",
     ):
         assert heading in text
