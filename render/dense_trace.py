@@ -132,6 +132,49 @@ def _rays_sdl(origins, directions, output: str, objects=None) -> str:
     return "".join(text)
 
 
+def _may_block_sdl(origins, directions, limits, output: str) -> str:
+    """The occlusion parse: the rays ``origins + lambda directions`` that hit nearer than ``limits``, written.
+
+    One statement per ray (no array, no loop: POV-Ray's parser re-reads a loop's body at
+    every pass, and this parse's cost is its tokens): the ray's origin and direction,
+    ``trace()`` without a normal, and the range to the hit against the ray's limit. Where it
+    is less (a miss returns the zero vector, whose range may pass too: these are only
+    candidates) the ray is traced again with its normal and its index, hit point and normal
+    (17 decimals, as :func:`_rays_sdl` writes them) are written; the other rays write nothing.
+    """
+    count = len(origins)
+    rows = np.column_stack([origins, directions, limits, np.arange(count)]).ravel().tolist()
+    line = "#declare O=<%r,%r,%r>;#declare D=<%r,%r,%r>;#if(vlength(trace(S,O,D)-O)<%r)W(%d)#end\n"
+    return "".join(
+        [
+            '#version 3.7;\n#include "scene.inc"\n#declare S = Pushbroom_scene;\n',
+            f'#fopen F "{output}" write\n',
+            "#macro W(K)\n  #local N = <0, 0, 0>;\n  #local P = trace(S, O, D, N);\n",
+            '  #write (F, str(K, 0, 0), " ", vstr(3, P, " ", 0, 17), " ", vstr(3, N, " ", 0, 17), "\\n")\n#end\n',
+            (line * count) % tuple(rows),
+            '#write (F, "end\\n")\n#fclose F\n',
+        ]
+    )
+
+
+def _read_candidates(path: Path, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rays (``0 .. count - 1``) a :func:`_may_block_sdl` parse wrote before 'end', and their ``(M, 7)`` hits.
+
+    DenseError when the file is missing or incomplete, or an index is not one of the rays.
+    """
+    try:
+        tokens = path.read_text().split()
+    except OSError as error:
+        raise DenseError(f"{path}: cannot be read ({error.strerror or error})") from None
+    if not tokens or tokens[-1] != "end" or (len(tokens) - 1) % (_ROW + 1):
+        raise DenseError(f"{path}: expected rows of {_ROW + 1} numbers and 'end', got {len(tokens)} tokens in all")
+    rows = np.array(tokens[:-1], dtype=np.float64).reshape(-1, _ROW + 1)
+    index = rows[:, 0].astype(np.int64)
+    if len(index) and (np.any(index != rows[:, 0]) or index.min() < 0 or index.max() >= count):
+        raise DenseError(f"{path}: a ray index outside 0..{count - 1}")
+    return index, _flagged(rows[:, 1:])
+
+
 def _read_blocks(path: Path, shapes) -> list:
     """The numbers POV-Ray wrote, one ``(rows, columns)`` array per block of ``shapes``, each closed by 'end'.
 
@@ -185,6 +228,11 @@ class Runner:
     def one(self, name: str, sdl: str, shapes) -> list:
         """Run one parse that writes ``<name>.txt``: one block per ``(columns, rows)`` of ``shapes``; the arrays."""
         (self.workdir / f"{name}.pov").write_text(sdl)
+        self._run(name)
+        return _read_blocks(self.workdir / f"{name}.txt", shapes)
+
+    def _run(self, name: str) -> None:
+        """Run the parse ``<name>.pov``, which writes ``<name>.txt`` (in the sandbox, moved out after)."""
         image, output = f"{name}.part-{os.getpid()}.png", f"{name}.txt"
         if self.box is None:
             povray.run(self.executable, self.workdir, f"{name}.pov", image, 1, 1, ("-A",), children=self.children)
@@ -192,7 +240,6 @@ class Runner:
         else:
             argv = povray.render_argv(self.executable, f"{name}.pov", image, 1, 1, ("-A",))
             self.box.run(argv, self.workdir, f"{name}.pov", output, self.children)
-        return _read_blocks(self.workdir / output, shapes)
 
     def map(self, tasks, call=None) -> list:
         """Run ``tasks`` concurrently, ``jobs`` at a time; results in order.
@@ -243,6 +290,43 @@ class Runner:
             )
         results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
         return _flagged(np.concatenate([r[0] for r in results]))
+
+    def blocked(self, origins, directions, tolerance: float, label: str = "occl") -> np.ndarray:
+        """``(N,)`` bool: the ray ``origins + lambda directions`` hits something more than ``tolerance`` before its end.
+
+        The same decision as ``hit and |hit - origin| < |direction| - tolerance`` on
+        :meth:`trace`'s hits, on the same hit points and normals, but each parse
+        (:func:`_may_block_sdl`, :data:`RAYS_PER_RUN` rays) writes only the rays whose hit
+        lies nearer than ``|direction| - tolerance / 2`` (POV-Ray's double arithmetic, off by
+        ~1e-15 m: no ray that the exact test blocks is left out). The rays that reach their
+        point (nearly all) write nothing and are read back as nothing.
+        """
+        origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        distance = np.linalg.norm(directions, axis=1)
+        tasks = []
+        for start in range(0, len(origins), RAYS_PER_RUN):
+            stop = min(start + RAYS_PER_RUN, len(origins))
+            with self._lock:
+                self.count += 1
+                name = f"{label}{self.count:04d}"
+            tasks.append((name, start, stop))
+
+        def one(task):
+            name, start, stop = task
+            limits = distance[start:stop] - 0.5 * tolerance
+            sdl = _may_block_sdl(origins[start:stop], directions[start:stop], limits, f"{name}.txt")
+            (self.workdir / f"{name}.pov").write_text(sdl)
+            self._run(name)
+            index, hits = _read_candidates(self.workdir / f"{name}.txt", stop - start)
+            return index + start, hits
+
+        result = np.zeros(len(origins), dtype=bool)
+        for index, hits in self.map(tasks, one) if tasks else []:
+            result[index] = (hits[:, 0] == 1) & (
+                np.linalg.norm(hits[:, 1:4] - origins[index], axis=1) < distance[index] - tolerance
+            )
+        return result
 
 
 def trace_rays(scene_text: str, origins, directions, *, executable: str, box=None, jobs: int = 2) -> np.ndarray:
@@ -400,9 +484,7 @@ def correspond(source: DenseTruth, target_camera, runner: Runner, target_name: s
     candidates = np.nonzero(status == VISIBLE)[0]
     _, centre = target_camera.frames(obs.u[candidates])
     toward = points[obs.point[candidates]] - centre
-    hits = runner.trace(centre, toward, label="occl")
-    distance = np.linalg.norm(toward, axis=1)
-    blocked = (hits[:, 0] == 1) & (np.linalg.norm(hits[:, 1:4] - centre, axis=1) < distance - OCCLUSION_TOLERANCE_M)
+    blocked = runner.blocked(centre, toward, OCCLUSION_TOLERANCE_M)
     status[candidates[blocked]] = OCCLUDED
     count = np.bincount(obs.point, minlength=len(points))
     slots = max(1, int(count.max()) if len(count) else 1)
