@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import re
 import resource
 import statistics
@@ -12,6 +10,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import core.machine
 from render import povray
 
 
@@ -84,28 +83,9 @@ def run_povray(argv: list[str], cwd: Path) -> dict:
 
 
 def machine(executable: str) -> dict:
-    """Where the benchmark ran: cores, load, POV-Ray and Python versions."""
-
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        usable = os.cpu_count()
-    model = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    """Where the benchmark ran: :func:`core.machine.describe` and the POV-Ray it timed."""
     return {
-        "cores": os.cpu_count(),
-        "usable_cores": usable,
-        "cpu_model": model,
-        "load_average": [round(x, 2) for x in os.getloadavg()],
+        **core.machine.describe(),
         "povray_version": povray.povray_version(executable),
         "povray_executable": executable,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
     }

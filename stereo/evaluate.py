@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+import core.machine
 import render
 import scenes
 from core import files
@@ -180,25 +179,6 @@ def write_figure(pair: StereoPair, truth: PairTruth, maps: dict, entry: dict, pa
     return write_png(path, canvas)
 
 
-def machine() -> dict:
-    """Where the evaluation ran."""
-    model = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cores": os.cpu_count(),
-        "cpu_model": model,
-        "load_average": [round(x, 2) for x in os.getloadavg()],
-        "python": platform.python_version(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
-    }
-
-
 def _pooled(pairs: list[dict], names) -> dict:
     """Per matcher, :func:`metrics.combine` of the pairs it scored (``pairs_failed``: those it could not)."""
     out = {}
@@ -251,7 +231,7 @@ def evaluate(
     result = {
         "format": report.FORMAT,
         "version": report.VERSION,
-        "machine": machine(),
+        "machine": core.machine.describe(),
         "inputs": [str(i) for i in inputs],
         "matchers": {name: registry.MATCHERS.get(name, name) for name in names},
         "descriptions": {name: registry.DESCRIPTIONS.get(name, "a user's matcher") for name in names},
