@@ -270,26 +270,29 @@ class Runner:
         directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         if len(origins) == 0:
             return np.zeros((0, 7))
-        tasks = []
-        for start in range(0, len(origins), RAYS_PER_RUN):
-            stop = min(start + RAYS_PER_RUN, len(origins))
+        tasks = [
+            (
+                name,
+                _rays_sdl(
+                    origins[start:stop],
+                    directions[start:stop],
+                    f"{name}.txt",
+                    None if objects is None else objects[start:stop],
+                ),
+                [(_ROW, stop - start)],
+            )
+            for name, start, stop in self._chunks(len(origins), label)
+        ]
+        results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
+        return _flagged(np.concatenate([r[0] for r in results]))
+
+    def _chunks(self, count: int, label: str):
+        """``(name, start, stop)`` of each parse of :data:`RAYS_PER_RUN` of ``count`` rays, named uniquely."""
+        for start in range(0, count, RAYS_PER_RUN):
             with self._lock:
                 self.count += 1
                 name = f"{label}{self.count:04d}"
-            tasks.append(
-                (
-                    name,
-                    _rays_sdl(
-                        origins[start:stop],
-                        directions[start:stop],
-                        f"{name}.txt",
-                        None if objects is None else objects[start:stop],
-                    ),
-                    [(_ROW, stop - start)],
-                )
-            )
-        results = [self.one(*task) for task in tasks] if serial else self.map(tasks)
-        return _flagged(np.concatenate([r[0] for r in results]))
+            yield name, start, min(start + RAYS_PER_RUN, count)
 
     def blocked(self, origins, directions, tolerance: float, label: str = "occl") -> np.ndarray:
         """``(N,)`` bool: the ray ``origins + lambda directions`` hits something more than ``tolerance`` before its end.
@@ -304,13 +307,7 @@ class Runner:
         origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
         directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         distance = np.linalg.norm(directions, axis=1)
-        tasks = []
-        for start in range(0, len(origins), RAYS_PER_RUN):
-            stop = min(start + RAYS_PER_RUN, len(origins))
-            with self._lock:
-                self.count += 1
-                name = f"{label}{self.count:04d}"
-            tasks.append((name, start, stop))
+        tasks = list(self._chunks(len(origins), label))
 
         def one(task):
             name, start, stop = task
