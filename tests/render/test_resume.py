@@ -16,10 +16,7 @@ from render import povray, slits
 pytestmark = pytest.mark.povray
 
 ROOT = Path(__file__).resolve().parents[2]
-#: 4 batches of 64 slits in the interrupted child: after the 8 slits the test waits for, each
-#: batch still has some 60 frames (over 10 s at ~0.2 s a frame), so a test process starved by a
-#: loaded machine still signals a render in progress (64 columns left under 2 s, and flaked).
-WIDTH, HEIGHT = 256, 48
+WIDTH, HEIGHT = 64, 48
 
 #: The child: render the tiny scenario's cam1 at WIDTH x HEIGHT as slits into argv[1].
 CHILD = f"""
@@ -107,7 +104,7 @@ def test_changed_camera_invalidates_slits(tmp_path, povray_executable):
 def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, povray_executable, signal_number):
     """SIGINT / SIGTERM: the running POV-Ray jobs are stopped, not waited for; partial slits removed."""
     tiny = ROOT / "scenes/scenarios/tiny.toml"
-    argv = [sys.executable, "-m", "render", str(tiny), "--out", str(tmp_path), "--mode", "slits", "--jobs", "8"]
+    argv = [sys.executable, "-m", "render", str(tiny), "--out", str(tmp_path), "--mode", "slits", "--jobs", "32"]
     workdir = tmp_path / "tiny" / "slits" / "cam1"
     child = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
@@ -125,11 +122,11 @@ def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, 
             child.wait()
     assert child.returncode == 128 + signal_number, stderr
     finished = len(list(workdir.glob("col?????.png")))
-    # With --jobs 8 the 160 slits run as 8 batches of 20 frames, all at once (render/slit_batches.py):
-    # after the 8 slits waited for, every batch has some 18 frames to go (about 4 s: a starved
-    # test process still signals a running render; with 32 batches of 5 the render could end
-    # first under load). Stopped, not waited for: fewer than half of the remaining slits finish
-    # after the signal (a fixed count of 16 flaked under load: 25 of 160 seen).
+    # With --jobs 32 the 160 slits run as 32 batches of 5 frames, all at once (render/slit_batches.py):
+    # waiting for the running jobs would finish every slit. Stopped, not waited for: fewer than
+    # half of the remaining slits finish after the signal (as the bound was half of the 32
+    # single-slit jobs when each run rendered one slit; frames now finish within milliseconds,
+    # so a fixed count of 16 flaked under load: 25 of 160 seen).
     assert at_signal <= finished < at_signal + (160 - at_signal) // 2, (at_signal, finished)
     assert (
         f"tiny/cam1 slits: interrupted: {finished} of 160 slits are done in {workdir}; run the same command "

@@ -80,20 +80,13 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
             str(out),
             "--mode",
             "slits",
-            # 1280 columns: 64 slit batches of 20 frames, so that after the 8 slits waited for
-            # the render has seconds to go, not milliseconds (a starved test process signalled
-            # a finished render under load)
-            "--width",
-            "1280",
-            "--height",
-            "48",
         ],
         cwd=root,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    slits = out / "tiny@1280x48" / "slits" / "cam1"
+    slits = out / "tiny" / "slits" / "cam1"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(list(slits.glob("col[0-9][0-9][0-9][0-9][0-9].png"))) < 8:
         time.sleep(0.05)
