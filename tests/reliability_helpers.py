@@ -14,6 +14,19 @@ TINY = ROOT / "scenes" / "scenarios" / "tiny.toml"
 TEMPORARY = re.compile(r"(\.tmp-\d+|\.part-\d+\.|\.tmp$|^run-\d+$)")
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` of a child a test will interrupt with SIGINT: SIGINT's default disposition.
+
+    A shell starts a background command (``make test &``, ``nohup ... &``) with SIGINT ignored,
+    its children inherit that, and Python then installs no KeyboardInterrupt handler: the
+    child would run to the end and the interrupt tests fail (they did, 3 of them, in a full run
+    started that way). A terminal's Ctrl-C finds the default; so does the child here.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def tiny_variant(
     folder: Path, file_name: str = "tiny.toml", *, name: str | None = None, replace: dict | None = None
 ) -> Path:

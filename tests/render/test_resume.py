@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from render import povray, slits
+from tests.reliability_helpers import default_sigint
 
 pytestmark = pytest.mark.povray
 
@@ -50,7 +51,11 @@ def uninterrupted(tmp_path_factory, povray_executable):
 def test_killed_slit_render_resumes(tmp_path, povray_executable, signal_number, uninterrupted):
     workdir = tmp_path / "slits"
     child = subprocess.Popen(
-        [sys.executable, "-c", CHILD, str(workdir)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        [sys.executable, "-c", CHILD, str(workdir)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=default_sigint,
     )
     deadline = time.monotonic() + 120
     try:
@@ -106,7 +111,9 @@ def test_cli_interrupt_stops_running_slits_and_says_how_many_are_done(tmp_path, 
     tiny = ROOT / "scenes/scenarios/tiny.toml"
     argv = [sys.executable, "-m", "render", str(tiny), "--out", str(tmp_path), "--mode", "slits", "--jobs", "32"]
     workdir = tmp_path / "tiny" / "slits" / "cam1"
-    child = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     deadline = time.monotonic() + 120
     try:
         while len(list(workdir.glob("col?????.png"))) < 8:

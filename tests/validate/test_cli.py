@@ -68,6 +68,8 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
     import time
     from pathlib import Path
 
+    from tests.reliability_helpers import default_sigint
+
     root = Path(__file__).resolve().parents[2]
     out = tmp_path / "out"
     process = subprocess.Popen(
@@ -85,6 +87,7 @@ def test_interrupted_validate_exits_with_the_signal_and_no_traceback(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     slits = out / "tiny" / "slits" / "cam1"
     deadline = time.monotonic() + 60
