@@ -256,12 +256,14 @@ def _multiscale(dark, light, scale, turn) -> str:
     finish {{ ambient 0.12 diffuse 0.75 }} }}"""
 
 
-#: The room's own textures with ``surfaces = "multiscale"``: (dark, light, largest scale m, turn deg).
+#: The largest scale of every ``surfaces = "multiscale"`` texture, metres (:func:`_multiscale`).
+MULTISCALE_SCALE = 2.0
+#: The room's own textures with ``surfaces = "multiscale"``: (dark, light, turn deg).
 _MULTISCALE = {
-    "multiscale_floor": ((0.16, 0.15, 0.14), (0.62, 0.58, 0.52), 2.0, 10),
-    "multiscale_ceiling": ((0.30, 0.30, 0.31), (0.78, 0.77, 0.74), 2.0, 50),
-    "multiscale_wall": ((0.28, 0.24, 0.22), (0.70, 0.66, 0.60), 2.0, 80),
-    "multiscale_near_wall": ((0.30, 0.29, 0.28), (0.72, 0.70, 0.66), 2.0, 120),
+    "multiscale_floor": ((0.16, 0.15, 0.14), (0.62, 0.58, 0.52), 10),
+    "multiscale_ceiling": ((0.30, 0.30, 0.31), (0.78, 0.77, 0.74), 50),
+    "multiscale_wall": ((0.28, 0.24, 0.22), (0.70, 0.66, 0.60), 80),
+    "multiscale_near_wall": ((0.30, 0.29, 0.28), (0.72, 0.70, 0.66), 120),
 }
 
 _TEXTURES = {
@@ -291,7 +293,7 @@ _TEXTURES = {
     "agate": f"""texture {{ pigment {{ agate agate_turb 0.6 color_map {{ [0 {colour((0.70, 0.68, 0.62))}]
       [0.5 {colour((0.48, 0.50, 0.52))}] [1 {colour((0.28, 0.28, 0.30))}] }} scale 0.4 }}
     finish {{ ambient 0.12 diffuse 0.75 }} }}""",
-    **{name: _multiscale(*args) for name, args in _MULTISCALE.items()},
+    **{name: _multiscale(dark, light, MULTISCALE_SCALE, turn) for name, (dark, light, turn) in _MULTISCALE.items()},
     "panel": f"""texture {{ pigment {{ spotted color_map {{ [0 {colour((0.30, 0.34, 0.38))}] [0.5 {colour((0.62, 0.60, 0.52))}]
       [1 {colour((0.18, 0.20, 0.22))}] }} scale 0.15 }}
     finish {{ ambient 0.12 diffuse 0.7 }} }}""",

@@ -187,11 +187,12 @@ def _normalised_convolution(offset, weight, sigma: float, order: int) -> tuple[n
     """
     height, width = offset.shape
     factor = max(1, int(sigma // 4))
-    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64) / sigma  # well conditioned near the pixel
     weight = weight.astype(np.float64)
     weighted = weight * offset.astype(np.float64)
     terms = [weight, weighted]
+    rows = columns = None  # pixel coordinates per sigma (well conditioned near the pixel): the plane's only
     if order == 1:
+        rows, columns = np.mgrid[0:height, 0:width].astype(np.float64) / sigma
         terms += [weight * columns, weight * rows, weight * columns**2, weight * columns * rows, weight * rows**2]
         terms += [weighted * columns, weighted * rows]
     small = (-(-width // factor), -(-height // factor))

@@ -213,6 +213,22 @@ def _table_point(frames, g_min, spacing, u2, t1, d1, norm, f2, p_v2, parallel_to
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _ray_direction(k1, j1, c, s, d1):  # pragma: no cover - compiled
+    """``d1 = k1 + s j1`` of camera-1 column ``c`` (the view ray of Eq. 14's row ``s``), into ``d1``."""
+    for q in range(3):
+        d1[q] = k1[c, q] + s * j1[c, q]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):  # pragma: no cover - compiled
+    """A curve point of :func:`_table_point` is a candidate: real, on camera 2's detector, in the depth range.
+
+    The column's own tests (in time, inside the table's offsets) are the caller's.
+    """
+    return ok and depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5 and z_min <= depth1 <= z_max
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_points(
     frames, g_min, spacing, columns, t1, j1, k1, s, delta, delta_lo, delta_hi, f2, p_v2, height2, width2,
     z_min, z_max, parallel_tol, v2_out, depth1_out, depth2_out, candidate_out,
@@ -223,16 +239,16 @@ def _table_points(
     for r in range(rows):
         norm = np.sqrt(1.0 + s[r] * s[r])
         for c in range(width):
-            for q in range(3):
-                d1[q] = k1[c, q] + s[r] * j1[c, q]
+            _ray_direction(k1, j1, c, s[r], d1)
             d = delta[r, c]
             u2 = columns[c] + d
             depth1, depth2, v2, ok = _table_point(frames, g_min, spacing, u2, t1[c], d1, norm, f2, p_v2, parallel_tol)
             v2_out[r, c], depth1_out[r, c], depth2_out[r, c] = v2, depth1, depth2
             candidate_out[r, c] = (
-                ok and delta_lo <= d <= delta_hi and depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5
-                and -0.5 <= u2 <= width2 - 0.5 and z_min <= depth1 <= z_max
-            )  # fmt: skip
+                delta_lo <= d <= delta_hi
+                and -0.5 <= u2 <= width2 - 0.5
+                and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
+            )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -246,8 +262,7 @@ def _table_range(
     for r in range(rows):
         norm = np.sqrt(1.0 + s[r] * s[r])
         for c in range(width):
-            for q in range(3):
-                d1[q] = k1[c, q] + s[r] * j1[c, q]
+            _ray_direction(k1, j1, c, s[r], d1)
             lo, hi = np.inf, -np.inf
             for d in offsets:
                 u2 = columns[c] + d
@@ -256,7 +271,7 @@ def _table_range(
                 depth1, depth2, v2, ok = _table_point(
                     frames, g_min, spacing, u2, t1[c], d1, norm, f2, p_v2, parallel_tol
                 )
-                if ok and depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5 and z_min <= depth1 <= z_max:
+                if _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
                     lo, hi = min(lo, u2), max(hi, u2)
             lo_out[r, c], hi_out[r, c] = lo, hi
 
