@@ -31,6 +31,7 @@ from . import labels as label_range
 from .cost import cost_volume
 from .estimate import Estimate
 from .pair import StereoPair
+from .patchmatch import patchmatch
 from .resample import Curves, CurveTable
 from .sgm import aggregate, winner
 from .tolerances import MATCHER, MatcherOptions
@@ -314,6 +315,81 @@ def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarra
     return forward.found & whole & (np.hypot(back_u - columns, back_v - rows) <= tolerance)
 
 
+def slanted(
+    one_way: OneWay,
+    checked: np.ndarray,
+    gray_a: np.ndarray,
+    gray_b: np.ndarray,
+    cam_a: PushbroomCamera,
+    cam_b: PushbroomCamera,
+    depth_range: tuple[float, float],
+    options: MatcherOptions = MATCHER,
+    settled: np.ndarray | None = None,
+) -> OneWay:
+    """A refinement pass's matches improved by slanted windows (:func:`stereo.patchmatch.patchmatch`).
+
+    ``one_way`` is a full-resolution pass (``stride`` 1) of camera ``a`` in camera ``b`` and
+    ``checked`` ``(H_a, W)`` its left-right-checked pixels. Each pixel starts at its own match
+    (where it has one; elsewhere at the checked matches smoothed and filled,
+    :func:`smooth_offsets` at ``final_sigma``), with the slopes of that smoothed field; the
+    answer is the search's (``settled`` pixels only take a neighbour's better plane:
+    :func:`stereo.patchmatch.patchmatch`), except where it cannot score a window (flat in camera ``a``, too
+    few candidate samples): there the pass's own match stays, with its confidence. Elsewhere
+    ``confidence`` is the ZNCC of the kept window, clipped to [0, 1].
+    """
+    start = time.perf_counter()
+    if one_way.stride != 1:
+        raise ValueError(f"one_way: expected a full-resolution pass (stride 1), got stride {one_way.stride}")
+    centre = smooth_offsets(one_way, checked, options.final_sigma, gray_a.shape, options.fill_order)
+    if centre is None:
+        return one_way
+    columns = np.arange(gray_a.shape[1], dtype=np.float64)[None, :]
+    start_u = np.where(one_way.found, one_way.u, columns + centre)
+    slope_v, slope_u = np.gradient(centre)
+    slopes = (1.0 + slope_u, slope_v)
+    u, v, cost, _, _ = patchmatch(gray_a, gray_b, cam_a, cam_b, depth_range, start_u, slopes, options, settled)
+    found = np.isfinite(u) & np.isfinite(v)
+    found[found] &= cam_b.on_detector(v[found]) & cam_b.in_time(u[found])
+    # a window the search cannot score (flat in camera a: no ZNCC) keeps the pass's own match,
+    # which SGM carried in from its neighbours
+    kept = ~found & one_way.found
+    u, v = np.where(kept, one_way.u, u), np.where(kept, one_way.v, v)
+    confidence = np.where(found, np.clip(1.0 - cost, 0.0, 1.0), np.where(kept, one_way.confidence, 0.0))
+    found |= kept
+    u[~found], v[~found] = np.nan, np.nan
+    confidence = confidence.astype(np.float32)
+    seconds = dict(one_way.seconds, slanted=time.perf_counter() - start)
+    return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1)
+
+
+def _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options) -> tuple[OneWay, np.ndarray]:
+    """The last refinement pass and its slanted-window repair (:func:`slanted`), each left-right checked.
+
+    ``valid``: the pass's own check at ``lr_tolerance``. Both directions are searched, the
+    pass's checked pixels settled (:func:`stereo.patchmatch.patchmatch`); a pixel is valid when
+    either answer passes the same check, the slanted one taken where both do. Returns the
+    forward ``OneWay`` of the chosen answers and the validity, ``(H1, W)``.
+    """
+    tolerance = options.base_lr_tolerance
+    checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
+    settled = valid, left_right(backward, forward, options.lr_tolerance)
+    forward_s = slanted(forward, checked[0], gray1, gray2, cam1, cam2, depth_range, options, settled[0])
+    backward_s = slanted(backward, checked[1], gray2, gray1, cam2, cam1, depth_range, options, settled[1])
+    valid_s = left_right(forward_s, backward_s, options.lr_tolerance)
+    take = valid_s | ~valid
+    chosen = OneWay(
+        np.where(take, forward_s.u, forward.u),
+        np.where(take, forward_s.v, forward.v),
+        np.where(take, forward_s.found, forward.found),
+        np.where(take, forward_s.confidence, forward.confidence),
+        forward.flat,
+        forward.labels,
+        forward_s.seconds,
+        1,
+    )
+    return chosen, valid | valid_s
+
+
 def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None = None) -> Estimate:
     """The curve matcher on ``pair``: an :class:`Estimate` per pixel of camera 1.
 
@@ -353,6 +429,12 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         labels += [forward.labels, backward.labels]
         progress(number)
     valid = left_right(forward, backward, options.lr_tolerance)
+    if options.pm_iterations > 0 and forward.stride == 1 and backward.stride == 1:
+        forward, valid = _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options)
+        logger.info(
+            f"stereo: {pair.name}: slanted windows, {options.pm_iterations} scans, "
+            f"{time.perf_counter() - start:.1f} s so far"
+        )
     valid &= forward.confidence >= options.min_confidence
     confidence = np.where(valid, forward.confidence, 0.0).astype(np.float32)
     logger.info(

@@ -98,6 +98,18 @@ class MatcherOptions:
         Spacing of the coarse samples of the curves used to find the candidate columns.
     range_rows : int
         The matcher's label set is found from every ``range_rows``-th row of camera 1.
+    pm_iterations : int
+        Scans of the slanted-window search after the refinement passes
+        (:func:`stereo.patchmatch.patchmatch`); 0: none.
+    pm_search_px, pm_search_slope : float
+        The first random perturbation of a pixel's hypothesis, in ``U`` (pixels of camera 2)
+        and in each slope (``du2/du1``, ``du2/dv1``); each next one is half the size, down to
+        0.05 px.
+    pm_sample_step : int
+        The slanted window's samples: every ``pm_sample_step``-th row and column of the
+        ``window`` square (1: all ``window**2``).
+    pm_seed : int
+        The slanted-window search's random generator seed (the result is deterministic).
     """
 
     window: int = 7
@@ -130,6 +142,11 @@ class MatcherOptions:
     fill_order: int = 1
     range_step: float = 2.0
     range_rows: int = 4
+    pm_iterations: int = 3
+    pm_search_px: float = 4.0
+    pm_search_slope: float = 0.5
+    pm_sample_step: int = 1
+    pm_seed: int = 0
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
