@@ -6,8 +6,9 @@ depth range), with ``v2`` from Eq. 14 (:mod:`stereo.resample`); fake structure, 
 detector or the time range and depths outside the range are never candidates. The cost is a
 windowed ZNCC (:mod:`stereo.cost`), aggregated semi-globally over 8 (or 4) paths
 (:mod:`stereo.sgm`), the winner refined to a fraction of a label by a parabola; ``v2`` of the
-refined ``u2`` is the curve's (:func:`pushbroom.curve_at`). The same is run from camera 2 to
-camera 1. The first pass is coarse (every other row and column, ``first_stride``); refinement
+refined ``u2`` is the curve's (the curve table, within 1e-4 px of :func:`pushbroom.curve_at`).
+The same is run from camera 2 to camera 1.
+The first pass is coarse (every other row and column, ``first_stride``); refinement
 passes then search a few labels either side of the pass before's left-right-checked matches,
 smoothed and filled by a local plane (:func:`smooth_offsets`), at every pixel, so that image 2
 resampled at one label follows the surface's slant across the window. A pixel whose final match does not come
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pushbroom import PushbroomCamera, curve_at
+from pushbroom import PushbroomCamera
 
 from . import labels as label_range
 from .cost import cost_volume
@@ -131,7 +132,7 @@ def match_one_way(
         table = CurveTable(curves, offset.min() + labels[0], offset.max() + labels[-1], options.table_spacing)
 
         def points_at(index):
-            return table.at(np.broadcast_to(offset[None, :] + labels[index], (height, width)))
+            return table.at(offset + labels[index])  # one offset per column
 
         def column_of(label):
             return base[None, :] + labels[0] + label * step
@@ -141,8 +142,7 @@ def match_one_way(
         centre = np.asarray(around, dtype=np.float64)
         table = CurveTable(curves, centre.min() - radius * step, centre.max() + radius * step, options.table_spacing)
 
-        def points_at(index):
-            return table.at(centre + (index - radius) * step)
+        points_at = table.sweep(centre, step, -radius, 2 * radius + 1)  # label index -> its curve points
 
         def column_of(label):
             return columns + centre + (label - radius) * step
@@ -161,13 +161,11 @@ def match_one_way(
     label, confidence, _, interior = winner(total, invalid)
     del total, invalid
     found = np.isfinite(label) & interior
-    rows = np.broadcast_to(grid_rows[:, None], (height, width))
     u = np.where(found, column_of(np.where(found, label, 0.0)), np.nan)
     v = np.full(u.shape, np.nan)
-    if found.any():
-        u1 = np.broadcast_to(columns, (height, width))
-        v_curve, fake = curve_at(cam_a, cam_b, u1[found], rows[found], u[found])
-        v[found] = np.where(fake, np.nan, v_curve)
+    if found.any():  # v of the refined u from the curve table (within 1e-4 px of pushbroom.curve_at)
+        at = table.at(np.where(found, u - columns, table.delta_range[0]))
+        v = np.where(found & (at.depth1 > 0) & (at.depth2 > 0), at.v2, np.nan)
     found &= np.isfinite(v) & cam_b.on_detector(v) & cam_b.in_time(u)
     u[~found], v[~found] = np.nan, np.nan
     seconds["winner"] = time.perf_counter() - start

@@ -40,6 +40,7 @@ class CurvePoints:
     u2 : (W,) or (H1, W) float64   candidate column (``base + d``), pixels
     v2 : (H1, W) float64    Eq. 14, pixels; NaN where parallel
     depth1, depth2 : (H1, W) float64   ``z_k`` of the curve point in camera 1 / camera 2, metres
+                   (None from a :class:`LabelSweep`, which keeps only ``v2`` and the test)
     candidate : (H1, W) bool   real, on the detector, in time, in the depth range
     """
 
@@ -48,6 +49,28 @@ class CurvePoints:
     depth1: np.ndarray
     depth2: np.ndarray
     candidate: np.ndarray
+
+
+@dataclass(frozen=True)
+class LabelSweep:
+    """The curve points of camera 1's pixels at ``count`` labels, from :meth:`CurveTable.sweep`.
+
+    Calling it with a label index gives that label's :class:`CurvePoints` (``depth1``,
+    ``depth2`` None: not kept): ``u2 = columns + (centre + (first + index) step)``, ``columns``
+    ``(1, C)``, ``centre`` ``(R, C)`` float64 (:meth:`CurveTable.sweep`);
+    ``v2`` ``(count, R, C)`` float32 (NaN where parallel); ``candidate`` ``(count, R, C)`` bool.
+    """
+
+    columns: np.ndarray
+    centre: np.ndarray
+    step: float
+    first: int
+    v2: np.ndarray
+    candidate: np.ndarray
+
+    def __call__(self, index: int) -> CurvePoints:
+        u2 = self.columns + (self.centre + (self.first + index) * self.step)
+        return CurvePoints(u2, self.v2[index], None, None, self.candidate[index])
 
 
 class Curves:
@@ -70,8 +93,10 @@ class Curves:
             np.arange(cam1.width, dtype=np.float64) if columns is None else np.asarray(columns, dtype=np.float64)
         )
         self.s = ((self.rows - cam1.p_v) / cam1.f)[:, None]  # (R, 1)
-        rotation1, self.t1 = cam1.frames(self.columns)  # (W, 3, 3), (W, 3)
-        self.j1, self.k1 = rotation1[:, 1, :], rotation1[:, 2, :]
+        rotation1, t1 = cam1.frames(self.columns)  # (W, 3, 3), (W, 3)
+        # contiguous (C, 3) copies: the compiled loops index them per pixel
+        self.t1 = np.ascontiguousarray(t1)
+        self.j1, self.k1 = np.ascontiguousarray(rotation1[:, 1, :]), np.ascontiguousarray(rotation1[:, 2, :])
         self.ray_norm = np.sqrt(1.0 + self.s**2)  # |d1| (j, k orthonormal)
 
     @property
@@ -145,25 +170,61 @@ class CurveTable:
     def at(self, delta: np.ndarray) -> CurvePoints:
         """The curve points at ``u2 = u1 + delta`` for a ``(R, C)`` map of offsets ``delta`` (pixels).
 
+        ``delta`` may also be ``(C,)``, one offset per column (the first pass's labels): then
+        camera 2's frame is interpolated once per column and the curve's coefficients are
+        linear in ``s`` (:func:`_column_points`), the same equations regrouped (equal to the
+        per-pixel evaluation to rounding, 1e-12 px); ``CurvePoints.u2`` is then ``(C,)``.
         Offsets outside ``[delta_min, delta_max]`` are not candidates. One compiled pass over the
         pixels (:func:`_table_points`): the interpolation, Eqs. 14-16 and the candidate test,
         without ``(12, R, C)`` temporaries.
         """
         curves, cam2 = self.curves, self.curves.cam2
         delta = np.asarray(delta, dtype=np.float64)
-        if delta.shape != curves.shape:
-            raise ValueError(f"delta: expected shape {curves.shape}, got {delta.shape}")
+        per_column = delta.shape == curves.shape[1:]
+        if delta.shape != curves.shape and not per_column:
+            raise ValueError(f"delta: expected shape {curves.shape} or {curves.shape[1:]}, got {delta.shape}")
         z_range = (-np.inf, np.inf) if curves.depth_range is None else curves.depth_range
-        shape = delta.shape
+        shape = curves.shape
         v2, depth1, depth2 = (np.empty(shape) for _ in range(3))
         candidate = np.empty(shape, dtype=np.bool_)
-        _table_points(
+        kernel = _column_points if per_column else _table_points
+        kernel(
             self.frames, float(self.g_min), self.spacing, curves.columns, curves.t1, curves.j1, curves.k1,
-            curves.s[:, 0], delta, self.delta_range[0], self.delta_range[1], float(cam2.f), float(cam2.p_v),
-            float(cam2.height), float(cam2.width), float(z_range[0]), float(z_range[1]), TOL.parallel,
-            v2, depth1, depth2, candidate,
+            curves.s[:, 0], np.ascontiguousarray(delta), self.delta_range[0], self.delta_range[1], float(cam2.f),
+            float(cam2.p_v), float(cam2.height), float(cam2.width), float(z_range[0]), float(z_range[1]),
+            TOL.parallel, v2, depth1, depth2, candidate,
         )  # fmt: skip
-        return CurvePoints(curves.columns[None, :] + delta, v2, depth1, depth2, candidate)
+        u2 = curves.columns + delta if per_column else curves.columns[None, :] + delta
+        return CurvePoints(u2, v2, depth1, depth2, candidate)
+
+    def sweep(self, centre: np.ndarray, step: float, first: int, count: int) -> LabelSweep:
+        """The curve points of ``count`` labels ``u2 = u1 + centre + (first + l) step``, ``l = 0 .. count - 1``.
+
+        ``centre`` ``(R, C)`` pixels. What :meth:`at` gives for ``centre + (first + l) step``, but computed
+        column by column with camera 2's frames reduced once per column to the nine
+        coefficients of the curve (:func:`_sweep_points`; the dot products of Eqs. 14-16 with
+        the column's ray are linear in the frames, so interpolating them is interpolating the
+        frames: equal to :meth:`at` to rounding, 1e-12 px), every label of a pixel in one loop.
+        Kept: ``v2`` (float32: what ``cv2.remap`` reads) and the candidate test, ``(count, R,
+        C)``, 5 bytes a cell (:class:`LabelSweep`).
+        """
+        curves, cam2 = self.curves, self.curves.cam2
+        centre = np.ascontiguousarray(centre, dtype=np.float64)
+        if centre.shape != curves.shape:
+            raise ValueError(f"centre: expected shape {curves.shape}, got {centre.shape}")
+        z_range = (-np.inf, np.inf) if curves.depth_range is None else curves.depth_range
+        count = int(count)
+        if not step > 0 or count < 1:
+            raise ValueError(f"sweep: expected step > 0 and count >= 1, got step {step}, count {count}")
+        v2 = np.empty((count, *curves.shape), dtype=np.float32)
+        candidate = np.empty((count, *curves.shape), dtype=np.bool_)
+        _sweep_points(
+            self.frames, float(self.g_min), self.spacing, curves.columns, curves.t1, curves.j1, curves.k1,
+            curves.s[:, 0], centre, float(step), int(first), self.delta_range[0], self.delta_range[1], float(cam2.f),
+            float(cam2.p_v), float(cam2.height), float(cam2.width), float(z_range[0]), float(z_range[1]),
+            TOL.parallel, v2, candidate,
+        )  # fmt: skip
+        return LabelSweep(curves.columns[None, :], centre, float(step), int(first), v2, candidate)
 
     def column_range(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the offsets ``d``: ``(R, C)``.
@@ -191,23 +252,31 @@ def _table_point(frames, g_min, spacing, u2, t1, d1, norm, f2, p_v2, parallel_to
 
     Camera 2's frames interpolated linearly in the ``(G, 12)`` table; Eqs. 14-16 as in
     :meth:`Curves.at`. ``ok`` False: the ray is parallel to the view plane (or the table is NaN).
+    Every element is indexed as a scalar (a row view ``frames[lower]`` is an array object per
+    pixel, reference-counted: it made this four times slower).
     """
     last = frames.shape[0] - 2
     position = u2 / spacing - g_min
     lower = min(max(int(np.floor(position)), 0), last)
     fraction = min(max(position - lower, 0.0), 1.0)
     a, b = fraction, 1.0 - fraction
-    p, q = frames[lower], frames[lower + 1]
-    f0, f1, f2_, f3 = b * p[0] + a * q[0], b * p[1] + a * q[1], b * p[2] + a * q[2], b * p[3] + a * q[3]
-    f4, f5, f6, f7 = b * p[4] + a * q[4], b * p[5] + a * q[5], b * p[6] + a * q[6], b * p[7] + a * q[7]
-    f8, f9, f10, f11 = b * p[8] + a * q[8], b * p[9] + a * q[9], b * p[10] + a * q[10], b * p[11] + a * q[11]
-    o0, o1, o2 = t1[0] - f9, t1[1] - f10, t1[2] - f11
-    denominator = f0 * d1[0] + f1 * d1[1] + f2_ * d1[2]  # i2 . d1
+    upper = lower + 1
+    d10, d11, d12 = d1[0], d1[1], d1[2]
+    o0 = t1[0] - (b * frames[lower, 9] + a * frames[upper, 9])
+    o1 = t1[1] - (b * frames[lower, 10] + a * frames[upper, 10])
+    o2 = t1[2] - (b * frames[lower, 11] + a * frames[upper, 11])
+    f0, f1, f2_ = (b * frames[lower, 0] + a * frames[upper, 0], b * frames[lower, 1] + a * frames[upper, 1],
+                   b * frames[lower, 2] + a * frames[upper, 2])  # fmt: skip
+    denominator = f0 * d10 + f1 * d11 + f2_ * d12  # i2 . d1
     if not abs(denominator) > parallel_tol * norm:
         return np.nan, np.nan, np.nan, False
+    f3, f4, f5 = (b * frames[lower, 3] + a * frames[upper, 3], b * frames[lower, 4] + a * frames[upper, 4],
+                  b * frames[lower, 5] + a * frames[upper, 5])  # fmt: skip
+    f6, f7, f8 = (b * frames[lower, 6] + a * frames[upper, 6], b * frames[lower, 7] + a * frames[upper, 7],
+                  b * frames[lower, 8] + a * frames[upper, 8])  # fmt: skip
     depth1 = -(f0 * o0 + f1 * o1 + f2_ * o2) / denominator
-    y2 = f3 * o0 + f4 * o1 + f5 * o2 + depth1 * (f3 * d1[0] + f4 * d1[1] + f5 * d1[2])  # Eq. 15
-    depth2 = f6 * o0 + f7 * o1 + f8 * o2 + depth1 * (f6 * d1[0] + f7 * d1[1] + f8 * d1[2])  # Eq. 16
+    y2 = f3 * o0 + f4 * o1 + f5 * o2 + depth1 * (f3 * d10 + f4 * d11 + f5 * d12)  # Eq. 15
+    depth2 = f6 * o0 + f7 * o1 + f8 * o2 + depth1 * (f6 * d10 + f7 * d11 + f8 * d12)  # Eq. 16
     v2 = f2 * y2 / depth2 + p_v2 if depth2 != 0 else np.nan  # Eq. 14
     return depth1, depth2, v2, True
 
@@ -252,28 +321,154 @@ def _table_points(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, out):  # pragma: no cover - compiled
+    """The nine coefficients of camera-1 column ``c``'s curve at column ``u2`` of camera 2, into ``out``.
+
+    Camera 2's frame interpolated as in :func:`_table_point`; ``out`` = ``i2 . k1, i2 . j1,
+    i2 . o, j2 . k1, j2 . j1, j2 . o, k2 . k1, k2 . j1, k2 . o`` with ``o = t1 - t2``: a pixel
+    of row ``s`` then has ``i2 . d1 = out[0] + s out[1]`` and so on (:func:`_curve_point`).
+    """
+    last = frames.shape[0] - 2
+    position = u2 / spacing - g_min
+    lower = min(max(int(np.floor(position)), 0), last)
+    fraction = min(max(position - lower, 0.0), 1.0)
+    _grid_coefficients(frames, lower, fraction, t1, j1, k1, c, out)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _grid_coefficients(frames, lower, fraction, t1, j1, k1, c, out):  # pragma: no cover - compiled
+    """:func:`_coefficients` of the frame ``(1 - fraction) frames[lower] + fraction frames[lower + 1]``."""
+    a, b = fraction, 1.0 - fraction
+    upper = lower + 1
+    o0 = t1[c, 0] - (b * frames[lower, 9] + a * frames[upper, 9])
+    o1 = t1[c, 1] - (b * frames[lower, 10] + a * frames[upper, 10])
+    o2 = t1[c, 2] - (b * frames[lower, 11] + a * frames[upper, 11])
+    for axis in range(3):  # i2, j2, k2
+        e0 = b * frames[lower, 3 * axis] + a * frames[upper, 3 * axis]
+        e1 = b * frames[lower, 3 * axis + 1] + a * frames[upper, 3 * axis + 1]
+        e2 = b * frames[lower, 3 * axis + 2] + a * frames[upper, 3 * axis + 2]
+        out[3 * axis] = e0 * k1[c, 0] + e1 * k1[c, 1] + e2 * k1[c, 2]
+        out[3 * axis + 1] = e0 * j1[c, 0] + e1 * j1[c, 1] + e2 * j1[c, 2]
+        out[3 * axis + 2] = e0 * o0 + e1 * o1 + e2 * o2
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _curve_point(q0, q1, q2, q3, q4, q5, q6, q7, q8, s, norm, f2, p_v2, parallel_tol):  # pragma: no cover
+    """``(depth1, depth2, v2, ok)`` from a column's coefficients (:func:`_coefficients`) at row ``s``."""
+    denominator = q0 + s * q1  # i2 . d1
+    if not abs(denominator) > parallel_tol * norm:
+        return np.nan, np.nan, np.nan, False
+    depth1 = -q2 / denominator
+    y2 = q5 + depth1 * (q3 + s * q4)  # Eq. 15
+    depth2 = q8 + depth1 * (q6 + s * q7)  # Eq. 16
+    v2 = f2 * y2 / depth2 + p_v2 if depth2 != 0 else np.nan  # Eq. 14
+    return depth1, depth2, v2, True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _column_points(
+    frames, g_min, spacing, columns, t1, j1, k1, s, delta, delta_lo, delta_hi, f2, p_v2, height2, width2,
+    z_min, z_max, parallel_tol, v2_out, depth1_out, depth2_out, candidate_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:meth:`CurveTable.at` for ``(C,)`` offsets: the coefficients once per column, then each row."""
+    rows, width = v2_out.shape
+    q = np.empty((width, 9))
+    column_ok = np.empty(width, dtype=np.bool_)
+    for c in range(width):
+        u2 = columns[c] + delta[c]
+        _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, q[c])
+        column_ok[c] = delta_lo <= delta[c] <= delta_hi and -0.5 <= u2 <= width2 - 0.5
+    for r in range(rows):
+        sr = s[r]
+        norm = np.sqrt(1.0 + sr * sr)
+        for c in range(width):
+            depth1, depth2, v2, ok = _curve_point(
+                q[c, 0], q[c, 1], q[c, 2], q[c, 3], q[c, 4], q[c, 5], q[c, 6], q[c, 7], q[c, 8],
+                sr, norm, f2, p_v2, parallel_tol,
+            )  # fmt: skip
+            v2_out[r, c], depth1_out[r, c], depth2_out[r, c] = v2, depth1, depth2
+            candidate_out[r, c] = column_ok[c] and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sweep_points(
+    frames, g_min, spacing, columns, t1, j1, k1, s, centre, step, first, delta_lo, delta_hi, f2, p_v2, height2, width2,
+    z_min, z_max, parallel_tol, v2_out, candidate_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:meth:`CurveTable.sweep`: per column, the coefficients at every table entry its labels reach, then each pixel.
+
+    The coefficients at the table's grid entries ``g`` (a frame with fraction 0) are computed
+    once per column; a curve point at ``u2`` interpolates the two entries around it with the
+    same position, entry and fraction as :func:`_table_point` (the lerp of the dot products is
+    the dot product of the lerp).
+    """
+    count, rows, width = v2_out.shape
+    last = frames.shape[0] - 2
+    norms = np.sqrt(1.0 + s * s)
+    for c in range(width):
+        low, high = np.inf, -np.inf
+        for r in range(rows):
+            low, high = min(low, centre[r, c]), max(high, centre[r, c])
+        low, high = low + first * step, high + (first + count - 1) * step
+        g_lo = min(max(int(np.floor((columns[c] + low) / spacing - g_min)), 0), last)
+        g_hi = min(max(int(np.floor((columns[c] + high) / spacing - g_min)), 0), last) + 1
+        q = np.empty((g_hi - g_lo + 1, 9))
+        for g in range(g_lo, g_hi + 1):
+            if g <= last:
+                _grid_coefficients(frames, g, 0.0, t1, j1, k1, c, q[g - g_lo])
+            else:  # the table's last entry: fraction 1 of the one before
+                _grid_coefficients(frames, g - 1, 1.0, t1, j1, k1, c, q[g - g_lo])
+        for r in range(rows):
+            sr, norm = s[r], norms[r]
+            for label in range(count):
+                d = centre[r, c] + (first + label) * step
+                u2 = columns[c] + d
+                position = u2 / spacing - g_min
+                lower = min(max(int(np.floor(position)), 0), last)
+                fraction = min(max(position - lower, 0.0), 1.0)
+                a, b = fraction, 1.0 - fraction
+                m, n = lower - g_lo, lower + 1 - g_lo
+                depth1, depth2, v2, ok = _curve_point(
+                    b * q[m, 0] + a * q[n, 0], b * q[m, 1] + a * q[n, 1], b * q[m, 2] + a * q[n, 2],
+                    b * q[m, 3] + a * q[n, 3], b * q[m, 4] + a * q[n, 4], b * q[m, 5] + a * q[n, 5],
+                    b * q[m, 6] + a * q[n, 6], b * q[m, 7] + a * q[n, 7], b * q[m, 8] + a * q[n, 8],
+                    sr, norm, f2, p_v2, parallel_tol,
+                )  # fmt: skip
+                v2_out[label, r, c] = v2
+                candidate_out[label, r, c] = (
+                    delta_lo <= d <= delta_hi
+                    and -0.5 <= u2 <= width2 - 0.5
+                    and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
+                )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_range(
     frames, g_min, spacing, columns, t1, j1, k1, s, offsets, f2, p_v2, height2, width2, z_min, z_max,
     parallel_tol, lo_out, hi_out,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the ``offsets`` (inf / -inf: none)."""
+    """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the ``offsets`` (inf / -inf: none).
+
+    Column by column: the curve's coefficients once per column and offset (:func:`_coefficients`),
+    then every row.
+    """
     rows, width = lo_out.shape
-    d1 = np.empty(3)
-    for r in range(rows):
-        norm = np.sqrt(1.0 + s[r] * s[r])
-        for c in range(width):
-            _ray_direction(k1, j1, c, s[r], d1)
-            lo, hi = np.inf, -np.inf
-            for d in offsets:
-                u2 = columns[c] + d
-                if not -0.5 <= u2 <= width2 - 0.5:
-                    continue
-                depth1, depth2, v2, ok = _table_point(
-                    frames, g_min, spacing, u2, t1[c], d1, norm, f2, p_v2, parallel_tol
+    norms = np.sqrt(1.0 + s * s)
+    q = np.empty(9)
+    for c in range(width):
+        for r in range(rows):
+            lo_out[r, c], hi_out[r, c] = np.inf, -np.inf
+        for d in offsets:
+            u2 = columns[c] + d
+            if not -0.5 <= u2 <= width2 - 0.5:
+                continue
+            _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, q)
+            for r in range(rows):
+                depth1, depth2, v2, ok = _curve_point(
+                    q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], s[r], norms[r], f2, p_v2, parallel_tol
                 )
                 if _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
-                    lo, hi = min(lo, u2), max(hi, u2)
-            lo_out[r, c], hi_out[r, c] = lo, hi
+                    lo_out[r, c], hi_out[r, c] = min(lo_out[r, c], u2), max(hi_out[r, c], u2)
 
 
 def warp(image2: np.ndarray, u2: np.ndarray, v2: np.ndarray) -> np.ndarray:

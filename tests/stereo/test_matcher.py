@@ -59,6 +59,32 @@ def test_the_curve_table_interpolates_the_exact_curves():
         assert tabled.any() and (tabled != exact).mean() < 1e-3
 
 
+def test_the_curve_tables_per_column_offsets_and_label_sweep_are_its_per_pixel_points():
+    """``CurveTable.at`` with one offset per column, and ``CurveTable.sweep``, equal ``at`` per pixel (to rounding)."""
+    from stereo.resample import CurveTable
+
+    cam1, cam2 = synthetic_plane.cameras()
+    table = CurveTable(Curves(cam1, cam2, synthetic_plane.DEPTH_RANGE), -50.0, 50.0, 0.25)
+    rows, columns = np.mgrid[0 : cam1.height, 0 : cam1.width].astype(np.float64)
+    per_column = 20.0 * np.sin(columns[0] / 17.0) - 3.3
+    a, b = table.at(np.broadcast_to(per_column, rows.shape)), table.at(per_column)
+    assert b.u2.shape == per_column.shape and np.array_equal(np.broadcast_to(b.u2, a.u2.shape), a.u2)
+    assert np.nanmax(np.abs(a.v2 - b.v2)) < 1e-9 and np.array_equal(np.isnan(a.v2), np.isnan(b.v2))
+    assert a.candidate.any() and np.array_equal(a.candidate, b.candidate)
+    centre = 10.0 * np.sin(rows / 9.0) + 7.3 * np.cos(columns / 13.0) - 3.1  # reaches both ends of the table
+    sweep = table.sweep(centre, 1.0, -40, 81)
+    assert sweep.v2.shape == (81, *rows.shape) and sweep.v2.dtype == np.float32
+    for index in range(81):
+        exact, swept = table.at(centre + (index - 40) * 1.0), sweep(index)
+        assert np.array_equal(swept.u2, exact.u2)
+        # float32 maps: within one float32 rounding of the per-pixel points
+        assert np.nanmax(np.abs(swept.v2 - exact.v2), initial=0.0) <= 1e-4
+        assert np.array_equal(np.isnan(swept.v2), np.isnan(exact.v2))
+        assert np.array_equal(swept.candidate, exact.candidate), index
+    with pytest.raises(ValueError, match="step > 0"):
+        table.sweep(centre, 0.0, 0, 3)
+
+
 def test_column_range_and_a_coarse_grid_of_curves():
     """``Curves`` on every other row and column is the full grid's curves there; the column range contains them."""
     from stereo.labels import camera_column_range
