@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import cv2
+import numba
 import numpy as np
 
 from .resample import CurvePoints, warp
@@ -96,19 +97,68 @@ def cost_volume(
     if options.cost == "census":
         census1 = census(gray1, options.census_window, options.census_stride)
         bits = options.census_window**2 - 1
+    map_u = np.empty((height, width), dtype=np.float32)
+    map_v = np.empty((height, width), dtype=np.float32)
+    product = np.empty((height, width), dtype=np.float32)
     for index in range(count):
         points = points_at(index)
-        warped = warp(gray2, points.u2, points.v2)
         if options.cost == "census":
+            warped = warp(gray2, points.u2, points.v2)
             distance = np.bitwise_count(census1 ^ census(warped, options.census_window, options.census_stride))
             value = np.rint(distance.astype(np.float32) * np.float32(2 * scale / bits))
-        else:
-            mean2 = _box(warped, window)
-            var2 = np.maximum(_box(warped * warped, window) - mean2 * mean2, 0.0)
-            cross = _box(gray1 * warped, window) - mean1 * mean2
-            zncc = cross / np.sqrt(np.maximum(std1 * std1 * var2, 1e-12))
-            value = np.clip(np.rint(scale * (1.0 - np.clip(zncc, -1.0, 1.0))), 0, 2 * scale)
-        value[flat] = scale
-        value[~points.candidate] = options.invalid_cost
-        cost[index] = value
+            value[flat] = scale
+            value[~points.candidate] = options.invalid_cost
+            cost[index] = value
+            continue
+        # ZNCC: the maps, the three box filters, then the cost in one compiled pass (what
+        # the NumPy expressions of the ZNCC did, in the same float32 operations and order)
+        _maps(np.broadcast_to(points.u2, (height, width)), points.v2, map_u, map_v)
+        warped = cv2.remap(gray2, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        mean2 = _box(warped, window)
+        square2 = _box(cv2.multiply(warped, warped, dst=product), window)
+        cross = _box(cv2.multiply(gray1, warped, dst=product), window)
+        _zncc_cost(
+            mean1, std1, mean2, square2, cross, flat, points.candidate, np.float32(scale),
+            np.uint16(options.invalid_cost), cost[index],
+        )  # fmt: skip
     return np.ascontiguousarray(cost.transpose(1, 2, 0)), flat
+
+
+@numba.njit(cache=True, nogil=True)
+def _maps(u2, v2, map_u, map_v):  # pragma: no cover - compiled
+    """:func:`stereo.resample.warp`'s ``cv2.remap`` maps: float32 ``u2``, ``v2``, -1 where either is not finite."""
+    rows, width = map_u.shape
+    for r in range(rows):
+        for c in range(width):
+            u, v = u2[r, c], v2[r, c]
+            if np.isfinite(u) and np.isfinite(v):
+                map_u[r, c], map_v[r, c] = np.float32(u), np.float32(v)
+            else:
+                map_u[r, c], map_v[r, c] = np.float32(-1.0), np.float32(-1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _zncc_cost(mean1, std1, mean2, square2, cross, flat, candidate, scale, invalid_cost, out):  # pragma: no cover
+    """One label's ZNCC cost from the box-filtered moments, into ``out`` ``(H1, W)`` uint16.
+
+    ``round(scale (1 - ZNCC))`` in float32, the variance of image 2's window and the
+    correlation's denominator clamped as before (``>= 0``, ``>= 1e-12``); ``scale`` where the
+    camera-1 window is flat, ``invalid_cost`` where the label is not a candidate.
+    """
+    rows, width = out.shape
+    zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-12)
+    top = np.float32(2.0) * scale
+    for r in range(rows):
+        for c in range(width):
+            if not candidate[r, c]:
+                out[r, c] = invalid_cost
+            elif flat[r, c]:
+                out[r, c] = np.uint16(scale)
+            else:
+                m2 = mean2[r, c]
+                variance = max(square2[r, c] - m2 * m2, zero)
+                covariance = cross[r, c] - mean1[r, c] * m2
+                s1 = std1[r, c]
+                zncc = covariance / np.sqrt(max(s1 * s1 * variance, tiny))
+                value = np.rint(scale * (one - min(max(zncc, -one), one)))
+                out[r, c] = np.uint16(min(max(value, zero), top))
