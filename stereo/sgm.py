@@ -42,12 +42,13 @@ def _step(cell, row, low, p1, p2, here):  # pragma: no cover - compiled
         last = depth - 1
         here[0] = np.int32(cell[0]) + min(min(row[0], jump), row[1] + p1) - low
         here[last] = np.int32(cell[last]) + min(min(row[last], jump), row[last - 1] + p1) - low
-        for d in range(1, last):  # no branch: it vectorises
-            here[d] = np.int32(cell[d]) + min(min(row[d], jump), min(row[d - 1], row[d + 1]) + p1) - low
-    lowest = here[0]
-    for d in range(1, depth):
-        lowest = min(lowest, here[d])
-    return lowest
+        lowest = min(here[0], here[last])
+        for d in range(1, last):  # no branch: it vectorises, the minimum with it
+            value = np.int32(cell[d]) + min(min(row[d], jump), min(row[d - 1], row[d + 1]) + p1) - low
+            here[d] = value
+            lowest = min(lowest, value)
+        return lowest
+    return here[0]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
