@@ -390,6 +390,10 @@ def _column_points(
             candidate_out[r, c] = column_ok[c] and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
 
 
+#: Columns per block of :func:`_sweep_points` (16 float32 = one cache line of a label's map).
+SWEEP_BLOCK = 16
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _sweep_points(
     frames, g_min, spacing, columns, t1, j1, k1, s, centre, step, first, delta_lo, delta_hi, f2, p_v2, height2, width2,
@@ -398,48 +402,130 @@ def _sweep_points(
     """:meth:`CurveTable.sweep`: per column, the coefficients at every table entry its labels reach, then each pixel.
 
     The coefficients at the table's grid entries ``g`` (a frame with fraction 0) are computed
-    once per column; a curve point at ``u2`` interpolates the two entries around it with the
-    same position, entry and fraction as :func:`_table_point` (the lerp of the dot products is
-    the dot product of the lerp).
+    once per column; a curve point at ``u2`` interpolates the two entries around it (the lerp
+    of the dot products is the dot product of the lerp). Where the labels are a whole number
+    ``ratio`` of table entries apart (1 px labels on the 0.25 px table: 4) a pixel's labels
+    all have label 0's fraction and entries ``lower + ratio l``: the coefficients are stored
+    by phase (``phase[p, k, m]`` = entry ``p + ratio m``), so the loop over the labels reads
+    them contiguously and vectorises (:func:`_sweep_pixel`); its positions differ from the
+    per-label ones by rounding only. Otherwise, and at the table's ends, each label has its
+    own position, entry and fraction, as :func:`_table_point`. Columns go in blocks of
+    :data:`SWEEP_BLOCK`, rows inside a block, so that the ``(count, R, C)`` outputs are
+    written a cache line at a time.
     """
     count, rows, width = v2_out.shape
     last = frames.shape[0] - 2
     norms = np.sqrt(1.0 + s * s)
-    for c in range(width):
-        low, high = np.inf, -np.inf
-        for r in range(rows):
-            low, high = min(low, centre[r, c]), max(high, centre[r, c])
-        low, high = low + first * step, high + (first + count - 1) * step
-        g_lo = min(max(int(np.floor((columns[c] + low) / spacing - g_min)), 0), last)
-        g_hi = min(max(int(np.floor((columns[c] + high) / spacing - g_min)), 0), last) + 1
-        q = np.empty((g_hi - g_lo + 1, 9))
-        for g in range(g_lo, g_hi + 1):
-            if g <= last:
-                _grid_coefficients(frames, g, 0.0, t1, j1, k1, c, q[g - g_lo])
-            else:  # the table's last entry: fraction 1 of the one before
-                _grid_coefficients(frames, g - 1, 1.0, t1, j1, k1, c, q[g - g_lo])
+    ratio = int(round(step / spacing))  # labels a whole number of table entries apart: the fast path
+    if abs(ratio * spacing - step) > 1e-12 * step or ratio < 1:
+        ratio = 0
+    phases = max(ratio, 1)
+    v2_pixel = np.empty(count)
+    candidate_pixel = np.empty(count, dtype=np.bool_)
+    block = SWEEP_BLOCK
+    g_lo = np.empty(block, np.int64)
+    for c0 in range(0, width, block):
+        c1 = min(c0 + block, width)
+        size = 1
+        for c in range(c0, c1):
+            low, high = np.inf, -np.inf
+            for r in range(rows):
+                low, high = min(low, centre[r, c]), max(high, centre[r, c])
+            low, high = low + first * step, high + (first + count - 1) * step
+            g_lo[c - c0] = min(max(int(np.floor((columns[c] + low) / spacing - g_min)), 0), last)
+            g_hi = min(max(int(np.floor((columns[c] + high) / spacing - g_min)), 0), last) + 1
+            size = max(size, g_hi - g_lo[c - c0] + 1)
+        q = np.zeros((c1 - c0, size, 9))
+        phase = np.zeros((c1 - c0, phases, 9, size // phases + 2))
+        for c in range(c0, c1):
+            for g in range(g_lo[c - c0], min(g_lo[c - c0] + size, last + 2)):
+                if g <= last:
+                    _grid_coefficients(frames, g, 0.0, t1, j1, k1, c, q[c - c0, g - g_lo[c - c0]])
+                else:  # the table's last entry: fraction 1 of the one before
+                    _grid_coefficients(frames, g - 1, 1.0, t1, j1, k1, c, q[c - c0, g - g_lo[c - c0]])
+            if ratio > 0:
+                for g in range(size):
+                    for k in range(9):
+                        phase[c - c0, g % ratio, k, g // ratio] = q[c - c0, g, k]
         for r in range(rows):
             sr, norm = s[r], norms[r]
-            for label in range(count):
-                d = centre[r, c] + (first + label) * step
-                u2 = columns[c] + d
-                position = u2 / spacing - g_min
-                lower = min(max(int(np.floor(position)), 0), last)
-                fraction = min(max(position - lower, 0.0), 1.0)
-                a, b = fraction, 1.0 - fraction
-                m, n = lower - g_lo, lower + 1 - g_lo
-                depth1, depth2, v2, ok = _curve_point(
-                    b * q[m, 0] + a * q[n, 0], b * q[m, 1] + a * q[n, 1], b * q[m, 2] + a * q[n, 2],
-                    b * q[m, 3] + a * q[n, 3], b * q[m, 4] + a * q[n, 4], b * q[m, 5] + a * q[n, 5],
-                    b * q[m, 6] + a * q[n, 6], b * q[m, 7] + a * q[n, 7], b * q[m, 8] + a * q[n, 8],
-                    sr, norm, f2, p_v2, parallel_tol,
-                )  # fmt: skip
-                v2_out[label, r, c] = v2
-                candidate_out[label, r, c] = (
-                    delta_lo <= d <= delta_hi
-                    and -0.5 <= u2 <= width2 - 0.5
-                    and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
-                )
+            for c in range(c0, c1):
+                base = g_lo[c - c0]
+                if ratio > 0:
+                    position = (columns[c] + (centre[r, c] + first * step)) / spacing - g_min
+                    lower = int(np.floor(position))
+                    if 0 <= position and lower + ratio * (count - 1) <= last:
+                        local = lower - base
+                        _sweep_pixel(
+                            phase[c - c0, local % ratio], phase[c - c0, (local + 1) % ratio], local // ratio,
+                            (local + 1) // ratio, position - lower, centre[r, c], columns[c], step, first, sr,
+                            norm, delta_lo, delta_hi, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
+                            v2_pixel, candidate_pixel,
+                        )  # fmt: skip
+                        for label in range(count):
+                            v2_out[label, r, c] = v2_pixel[label]
+                            candidate_out[label, r, c] = candidate_pixel[label]
+                        continue
+                table = q[c - c0]
+                for label in range(count):
+                    d = centre[r, c] + (first + label) * step
+                    u2 = columns[c] + d
+                    position = u2 / spacing - g_min
+                    lower = min(max(int(np.floor(position)), 0), last)
+                    fraction = min(max(position - lower, 0.0), 1.0)
+                    a, b = fraction, 1.0 - fraction
+                    m, n = lower - base, lower + 1 - base
+                    depth1, depth2, v2, ok = _curve_point(
+                        b * table[m, 0] + a * table[n, 0], b * table[m, 1] + a * table[n, 1],
+                        b * table[m, 2] + a * table[n, 2], b * table[m, 3] + a * table[n, 3],
+                        b * table[m, 4] + a * table[n, 4], b * table[m, 5] + a * table[n, 5],
+                        b * table[m, 6] + a * table[n, 6], b * table[m, 7] + a * table[n, 7],
+                        b * table[m, 8] + a * table[n, 8], sr, norm, f2, p_v2, parallel_tol,
+                    )  # fmt: skip
+                    v2_out[label, r, c] = v2
+                    candidate_out[label, r, c] = (
+                        delta_lo <= d <= delta_hi
+                        and -0.5 <= u2 <= width2 - 0.5
+                        and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
+                    )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sweep_pixel(
+    lower, upper, m, n, fraction, centre, column, step, first, s, norm, delta_lo, delta_hi, f2, p_v2, height2,
+    width2, z_min, z_max, parallel_tol, v2_out, candidate_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """One pixel's labels in :func:`_sweep_points`: label ``l`` lerps ``lower[:, m + l]`` and ``upper[:, n + l]``.
+
+    :func:`_curve_point` and :func:`_candidate` written without branches (selects), so that the
+    loop over the labels vectorises.
+    """
+    a, b = fraction, 1.0 - fraction
+    for label in range(v2_out.shape[0]):
+        i, j = m + label, n + label
+        q0 = b * lower[0, i] + a * upper[0, j]
+        q1 = b * lower[1, i] + a * upper[1, j]
+        q2 = b * lower[2, i] + a * upper[2, j]
+        q3 = b * lower[3, i] + a * upper[3, j]
+        q4 = b * lower[4, i] + a * upper[4, j]
+        q5 = b * lower[5, i] + a * upper[5, j]
+        q6 = b * lower[6, i] + a * upper[6, j]
+        q7 = b * lower[7, i] + a * upper[7, j]
+        q8 = b * lower[8, i] + a * upper[8, j]
+        denominator = q0 + s * q1
+        ok = abs(denominator) > parallel_tol * norm
+        depth1 = -q2 / denominator
+        y2 = q5 + depth1 * (q3 + s * q4)
+        depth2 = q8 + depth1 * (q6 + s * q7)
+        v2 = f2 * y2 / depth2 + p_v2
+        v2 = v2 if ok and depth2 != 0 else np.nan
+        d = centre + (first + label) * step
+        u2 = column + d
+        v2_out[label] = v2
+        candidate_out[label] = (
+            ok & (depth1 > 0) & (depth2 > 0) & (v2 >= -0.5) & (v2 <= height2 - 0.5) & (depth1 >= z_min)
+            & (depth1 <= z_max) & (d >= delta_lo) & (d <= delta_hi) & (u2 >= -0.5) & (u2 <= width2 - 0.5)
+        )  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -72,15 +72,17 @@ def test_the_curve_tables_per_column_offsets_and_label_sweep_are_its_per_pixel_p
     assert np.nanmax(np.abs(a.v2 - b.v2)) < 1e-9 and np.array_equal(np.isnan(a.v2), np.isnan(b.v2))
     assert a.candidate.any() and np.array_equal(a.candidate, b.candidate)
     centre = 10.0 * np.sin(rows / 9.0) + 7.3 * np.cos(columns / 13.0) - 3.1  # reaches both ends of the table
-    sweep = table.sweep(centre, 1.0, -40, 81)
-    assert sweep.v2.shape == (81, *rows.shape) and sweep.v2.dtype == np.float32
-    for index in range(81):
-        exact, swept = table.at(centre + (index - 40) * 1.0), sweep(index)
-        assert np.array_equal(swept.u2, exact.u2)
-        # float32 maps: within one float32 rounding of the per-pixel points
-        assert np.nanmax(np.abs(swept.v2 - exact.v2), initial=0.0) <= 1e-4
-        assert np.array_equal(np.isnan(swept.v2), np.isnan(exact.v2))
-        assert np.array_equal(swept.candidate, exact.candidate), index
+    # step 1: four table entries apart (the vectorised path); 0.7: each label its own entry
+    for step, first, count in ((1.0, -40, 81), (0.7, -50, 101)):
+        sweep = table.sweep(centre, step, first, count)
+        assert sweep.v2.shape == (count, *rows.shape) and sweep.v2.dtype == np.float32
+        for index in range(count):
+            exact, swept = table.at(centre + (first + index) * step), sweep(index)
+            assert np.array_equal(swept.u2, exact.u2)
+            # float32 maps: within one float32 rounding of the per-pixel points
+            assert np.nanmax(np.abs(swept.v2 - exact.v2), initial=0.0) <= 1e-4
+            assert np.array_equal(np.isnan(swept.v2), np.isnan(exact.v2))
+            assert np.array_equal(swept.candidate, exact.candidate), (step, index)
     with pytest.raises(ValueError, match="step > 0"):
         table.sweep(centre, 0.0, 0, 3)
 
