@@ -370,24 +370,39 @@ def _column_points(
     frames, g_min, spacing, columns, t1, j1, k1, s, delta, delta_lo, delta_hi, f2, p_v2, height2, width2,
     z_min, z_max, parallel_tol, v2_out, depth1_out, depth2_out, candidate_out,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """:meth:`CurveTable.at` for ``(C,)`` offsets: the coefficients once per column, then each row."""
+    """:meth:`CurveTable.at` for ``(C,)`` offsets: the coefficients once per column, then each row.
+
+    The rows' loop over the columns is :func:`_curve_point` and :func:`_candidate` written with
+    selects instead of branches, on the coefficients stored per coefficient (``(9, C)``): it
+    vectorises.
+    """
     rows, width = v2_out.shape
-    q = np.empty((width, 9))
+    q = np.empty((9, width))
+    column = np.empty(9)
     column_ok = np.empty(width, dtype=np.bool_)
     for c in range(width):
         u2 = columns[c] + delta[c]
-        _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, q[c])
+        _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, column)
+        for k in range(9):
+            q[k, c] = column[k]
         column_ok[c] = delta_lo <= delta[c] <= delta_hi and -0.5 <= u2 <= width2 - 0.5
     for r in range(rows):
         sr = s[r]
-        norm = np.sqrt(1.0 + sr * sr)
+        limit = parallel_tol * np.sqrt(1.0 + sr * sr)
         for c in range(width):
-            depth1, depth2, v2, ok = _curve_point(
-                q[c, 0], q[c, 1], q[c, 2], q[c, 3], q[c, 4], q[c, 5], q[c, 6], q[c, 7], q[c, 8],
-                sr, norm, f2, p_v2, parallel_tol,
+            denominator = q[0, c] + sr * q[1, c]  # i2 . d1
+            ok = abs(denominator) > limit
+            depth1 = -q[2, c] / denominator
+            y2 = q[5, c] + depth1 * (q[3, c] + sr * q[4, c])  # Eq. 15
+            depth2 = q[8, c] + depth1 * (q[6, c] + sr * q[7, c])  # Eq. 16
+            v2 = f2 * y2 / depth2 + p_v2  # Eq. 14
+            v2_out[r, c] = v2 if ok and depth2 != 0 else np.nan
+            depth1_out[r, c] = depth1 if ok else np.nan
+            depth2_out[r, c] = depth2 if ok else np.nan
+            candidate_out[r, c] = (
+                column_ok[c] & ok & (depth1 > 0) & (depth2 > 0) & (v2 >= -0.5) & (v2 <= height2 - 0.5)
+                & (depth1 >= z_min) & (depth1 <= z_max)
             )  # fmt: skip
-            v2_out[r, c], depth1_out[r, c], depth2_out[r, c] = v2, depth1, depth2
-            candidate_out[r, c] = column_ok[c] and _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
 
 
 #: Columns per block of :func:`_sweep_points` (16 float32 = one cache line of a label's map).
