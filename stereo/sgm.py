@@ -179,6 +179,51 @@ def _winners(values, invalid, blocked, label, confidence, best, interior):  # pr
             confidence[n] = 1.0
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _winners_uint16(values, invalid, label, confidence, best, interior):  # pragma: no cover - compiled
+    """:func:`_winners` for a uint16 aggregate (65535 not a candidate), in uint16 minima that vectorise.
+
+    A non-candidate is 65535 (above any aggregate); the best is the first label at the minimum
+    (as argmin), the second best the minimum outside the best's neighbours: the same labels,
+    parabolas and confidences as :func:`_winners`.
+    """
+    count, depth = values.shape
+    blocked = np.uint16(65535)
+    masked = np.empty(depth, np.uint16)
+    for n in range(count):
+        lowest = blocked
+        for d in range(depth):
+            value = blocked if invalid[n, d] else values[n, d]
+            masked[d] = value
+            lowest = min(lowest, value)
+        if lowest == blocked:
+            best[n] = 0
+            label[n], confidence[n], interior[n] = np.nan, 0.0, False
+            continue
+        k = 0
+        while masked[k] != lowest:
+            k += 1
+        best[n] = k
+        s_best = np.float64(lowest)
+        lower = np.inf if k == 0 or masked[k - 1] == blocked else np.float64(masked[k - 1])
+        upper = np.inf if k == depth - 1 or masked[k + 1] == blocked else np.float64(masked[k + 1])
+        inside = np.isfinite(lower) and np.isfinite(upper)
+        offset = 0.0
+        curvature = lower - 2.0 * s_best + upper
+        if inside and curvature > 0:
+            offset = min(max(0.5 * (lower - upper) / curvature, -0.5), 0.5)
+        label[n], interior[n] = k + offset, inside
+        second = blocked
+        for d in range(0, max(k - 1, 0)):
+            second = min(second, masked[d])
+        for d in range(k + 2, depth):
+            second = min(second, masked[d])
+        if second != blocked and second > 0:
+            confidence[n] = min(max(1.0 - s_best / np.float64(second), 0.0), 1.0)
+        else:
+            confidence[n] = 1.0
+
+
 def winner(
     total: np.ndarray, invalid: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -220,15 +265,11 @@ def winner(
     confidence = np.empty(count, np.float64)
     best = np.empty(count, np.int64)
     interior = np.empty(count, np.bool_)
-    _winners(
-        values.reshape(count, depth),
-        np.ascontiguousarray(invalid).reshape(count, depth),
-        blocked,
-        label,
-        confidence,
-        best,
-        interior,
-    )
+    flat_values, flat_invalid = values.reshape(count, depth), np.ascontiguousarray(invalid).reshape(count, depth)
+    if values.dtype == np.uint16:
+        _winners_uint16(flat_values, flat_invalid, label, confidence, best, interior)
+    else:
+        _winners(flat_values, flat_invalid, blocked, label, confidence, best, interior)
     shape = (height, width)
     return (
         label.reshape(shape),

@@ -83,3 +83,16 @@ def test_winner_refines_a_parabola_and_skips_invalid_labels():
     assert np.array_equal(winner(integer, invalid)[2], winner(np.rint(total), invalid)[2])
     integer[0, 2, 8] = np.iinfo(np.uint16).max
     assert winner(integer)[2][0, 2] == 7 and not winner(integer)[3][0, 2]
+
+
+def test_the_uint16_winner_is_the_general_one():
+    """A uint16 aggregate (its own compiled winner) gives what the same values as float64 give, everywhere."""
+    rng = np.random.default_rng(5)
+    total = rng.integers(0, 400, size=(20, 30, 17)).astype(np.uint16)
+    total[rng.random(total.shape) < 0.05] = np.iinfo(np.uint16).max  # not a candidate
+    total[3, 4, :5] = 7  # ties: the first smallest
+    invalid = rng.random(total.shape) < 0.1
+    invalid[2, :, :] = True  # rows without a candidate
+    as_float = np.where(total == np.iinfo(np.uint16).max, np.inf, total.astype(np.float64))
+    for a, b in zip(winner(total, invalid), winner(as_float, invalid), strict=True):
+        assert np.array_equal(a, b, equal_nan=True)
