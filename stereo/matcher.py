@@ -360,7 +360,9 @@ def slanted(
     return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1)
 
 
-def _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options) -> tuple[OneWay, np.ndarray]:
+def _with_slanted(
+    forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options
+) -> tuple[OneWay, np.ndarray]:
     """The last refinement pass and its slanted-window repair (:func:`slanted`), each left-right checked.
 
     ``valid``: the pass's own check at ``lr_tolerance``. Both directions are searched, the

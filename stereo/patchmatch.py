@@ -100,8 +100,9 @@ def patchmatch(
         np.ascontiguousarray(gray_a, dtype=np.float32), np.ascontiguousarray(gray_b, dtype=np.float32),
         table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
         float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
-        TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std), int(options.pm_iterations),
-        float(options.pm_search_px), float(options.pm_search_slope), int(options.pm_seed), settled, u, a, b, cost,
+        TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std),
+        int(options.pm_iterations), float(options.pm_search_px), float(options.pm_search_slope), int(options.pm_seed),
+        settled, u, a, b, cost,
     )  # fmt: skip
     interior = np.zeros((height, width), dtype=np.bool_)
     _interior(
@@ -129,7 +130,9 @@ def _rows_at(table: CurveTable, curves: Curves, rows, columns, u2) -> np.ndarray
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _curve_rows(frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, parallel_tol, rows, columns, u2, out):  # pragma: no cover
+def _curve_rows(
+    frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, parallel_tol, rows, columns, u2, out
+):  # pragma: no cover
     d1 = np.empty(3)
     for n in range(len(rows)):
         r, c = rows[n], columns[n]
@@ -162,7 +165,9 @@ def _interior(
                 if not (-0.5 <= x <= width2 - 0.5 and _in_table(frames, g_min, spacing, x)):
                     inside = False
                     break
-                depth1, depth2, v2, ok = _table_point(frames, g_min, spacing, x, t1[c], d1, norm, f2, p_v2, parallel_tol)
+                depth1, depth2, v2, ok = _table_point(
+                    frames, g_min, spacing, x, t1[c], d1, norm, f2, p_v2, parallel_tol
+                )
                 if not _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
                     inside = False
                     break
@@ -187,7 +192,10 @@ def _cost(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
     radius, step, flat_std, r, c, u0, slope_u, slope_v, d1,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """``1 - ZNCC`` of pixel ``(r, c)``'s window under the plane ``u_b = u0 + slope_u i + slope_v j``; NO_COST if none."""
+    """``1 - ZNCC`` of pixel ``(r, c)``'s window under the plane ``u_b = u0 + slope_u i + slope_v j``.
+
+    :data:`NO_COST` (2) where none: the centre not a candidate, under half the samples, flat.
+    """
     height, width = gray_a.shape
     # the centre must be a candidate
     if not (-0.5 <= u0 <= width2 - 0.5 and _in_table(frames, g_min, spacing, u0)):
@@ -245,7 +253,25 @@ def _search(
     np.random.seed(seed)
     height, width = u.shape
     d1 = np.empty(3)
-    args = (frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol, radius, step, flat_std)
+    args = (
+        frames,
+        g_min,
+        spacing,
+        t1,
+        j1,
+        k1,
+        s,
+        f2,
+        p_v2,
+        height2,
+        width2,
+        z_min,
+        z_max,
+        parallel_tol,
+        radius,
+        step,
+        flat_std,
+    )
     for r in range(height):
         for c in range(width):
             cost[r, c] = _cost(gray_a, gray_b, *args, r, c, u[r, c], a[r, c], b[r, c], d1)

@@ -215,3 +215,15 @@ def test_the_plane_fill_carries_a_slant_into_a_hole(sigma):
     mean, _ = _normalised_convolution(np.where(weight > 0, field, 0.0), weight, sigma, 0)
     if sigma >= 8:  # the mean fills the hole with its rim's mean: tens of pixels off
         assert np.nanmax(np.abs(mean - field)) > 10
+
+
+def test_the_slanted_windows_keep_every_pixel_the_passes_kept_and_match_no_worse(plane, plane_estimate):
+    # the matcher with its last step (stereo.patchmatch) against the same passes without it
+    stereo_pair, _, u2, v2 = plane
+    passes_only = match(stereo_pair, depth_range=synthetic_plane.DEPTH_RANGE, options=MATCHER.with_(pm_iterations=0))
+    assert MATCHER.pm_iterations > 0
+    assert np.all(plane_estimate.valid[passes_only.valid])  # valid when either answer passes the check
+    with_step = np.hypot(plane_estimate.u2 - u2, plane_estimate.v2 - v2)[plane_estimate.valid]
+    without = np.hypot(passes_only.u2 - u2, passes_only.v2 - v2)[passes_only.valid]
+    assert np.mean(with_step > 1) <= np.mean(without > 1) + 1e-3
+    assert np.median(with_step) < 0.1

@@ -38,9 +38,8 @@ def _zncc_by_hand(stereo_pair, r, c, u0, a, b, radius):
     assert not fake.any()
     x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
     fx, fy = x - x0, y - y0
-    sample = (
-        (1 - fy) * ((1 - fx) * gray2[y0, x0] + fx * gray2[y0, x0 + 1])
-        + fy * ((1 - fx) * gray2[y0 + 1, x0] + fx * gray2[y0 + 1, x0 + 1])
+    sample = (1 - fy) * ((1 - fx) * gray2[y0, x0] + fx * gray2[y0, x0 + 1]) + fy * (
+        (1 - fx) * gray2[y0 + 1, x0] + fx * gray2[y0 + 1, x0 + 1]
     )
     window = gray1[(r + j).astype(int), (c + i).astype(int)].astype(np.float64)
     return 1.0 - np.corrcoef(window, sample)[0, 1]
@@ -119,7 +118,9 @@ def test_no_match_outside_the_depth_range_or_against_its_edge(plane_truth):
         (np.nan_to_num(slope_u, nan=1.0), np.nan_to_num(slope_v)), MATCHER,
     )  # fmt: skip
     rows, columns = np.nonzero(np.isfinite(u))
-    result = structure_from_correspondence(cam1, cam2, columns.astype(float), rows.astype(float), u[rows, columns], v[rows, columns])
+    result = structure_from_correspondence(
+        cam1, cam2, columns.astype(float), rows.astype(float), u[rows, columns], v[rows, columns]
+    )
     assert len(rows) > 1000 and np.all(result.depth1 <= z_max * (1 + 1e-9)) and np.all(result.depth1 >= 3.0)
     # one label step further is still inside the range (no match pressed against z_max)
     further = structure_from_correspondence(
