@@ -23,7 +23,7 @@ from render.id_render import render_ids
 from .absolute import check_absolute
 from .dense_figure import draw_dense_figure
 from .images import write_png
-from .pose_fit import estimate_pose
+from .pose_fit import check_pose, estimate_pose
 from .rules import CheckResult
 from .thresholds import DENSE, DenseThresholds
 
@@ -150,7 +150,7 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
     """All dense checks of a pair with its cameras under test."""
     cameras = pair.cameras
     photometric = check_photometric(cameras, data, limits)
-    pose = estimate_pose(cameras, data, limits)
+    pose = estimate_pose(cameras, data, limits, matched=photometric.matched)
     photometric = replace(
         photometric, check=replace(photometric.check, extra={**photometric.check.extra, "pose_correction": pose})
     )
@@ -162,6 +162,7 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
         "dense_consistency": check_consistency(data, limits),
         "dense_markers": check_markers(pair.detections, data, limits),
         "dense_absolute": absolute,
+        "dense_pose": check_pose(data.ids, data.truths, cameras, limits, skipped=data.ids_skipped),
     }
     return DenseChecks(checks, photometric.residual_maps, masks)
 

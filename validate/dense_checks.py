@@ -1,4 +1,4 @@
-r"""Dense checks 1-4 (check 5: :mod:`validate.absolute`): every pixel against the dense ground truth.
+r"""Dense checks 1-4 (5: :mod:`validate.absolute`, 6: :mod:`validate.pose_fit`): every pixel against the dense truth.
 
 For a pair with cameras *under test* ``(cam1, cam2)`` and the renderer's dense files
 (``cam<n>.dense.npz``, ``cam1_to_cam2.npz``, ``cam2_to_cam1.npz``, named by the sidecars'
@@ -68,6 +68,7 @@ CHECK_NAMES = (
     "dense_consistency",
     "dense_markers",
     "dense_absolute",
+    "dense_pose",
 )
 #: Rec. 709 luminance weights of linear RGB.
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -331,12 +332,15 @@ def photometric_direction(
     """Check 3 in direction ``a -> 1 - a``: residuals, their statistics and the misalignment field.
 
     ``judged``: ``(rows, cols)`` from :func:`judged_pixels` (computed when None); camera
-    ``1 - a`` of ``cameras`` is the one under test here.
+    ``1 - a`` of ``cameras`` is the one under test here. ``matched`` in the result is what
+    :func:`matched_pixels` returned (the pose fit, :mod:`validate.pose_fit`, reuses it; not
+    reported).
     """
     b = 1 - a
     truth_a, truth_b = data.truths[a], data.truths[b]
     counts: dict = {}
-    rows, cols, u_b, v_b, _ = matched_pixels(cameras, data, a, limits, stride, judged, counts)
+    matched = matched_pixels(cameras, data, a, limits, stride, judged, counts)
+    rows, cols, u_b, v_b, _ = matched
     y_a, y_b = luminances(data, a, limits)
     residual = bilinear(y_b, u_b, v_b) - y_a[rows, cols]
     magnitude = np.abs(residual)
@@ -370,6 +374,7 @@ def photometric_direction(
         "corners_px": field["corners_px"],
         "worst_field_px": field["worst_misalignment_px"],
         "residual_map": residual_map,
+        "matched": matched,
     }
 
 
@@ -389,6 +394,15 @@ def chance_fraction(y_a, y_b, rows, cols, u_b, v_b, limits: DenseThresholds = DE
         if len(residual):
             fractions.append(float(np.mean(np.abs(residual) <= limits.photometric_tolerance)))
     return float(np.mean(fractions)) if fractions else 1.0
+
+
+def tile_index(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int], tiles: tuple[int, int]) -> np.ndarray:
+    """The tile of each pixel ``(rows, cols)`` of an image of ``shape (H, W)`` cut into ``tiles`` (columns, rows).
+
+    Tiles are numbered row by row: ``(row * down // H) * across + column * across // W``.
+    """
+    (h, w), (across, down) = shape, tiles
+    return (np.asarray(rows) * down // h) * across + np.asarray(cols) * across // w
 
 
 def tile_misalignment(
@@ -422,9 +436,8 @@ def tile_misalignment(
     ``noise_px`` (None without a tile of 3 fitted quadrants) and ``tiles``
     ``[{tile, pixels, shift_px, noise_px}]``.
     """
-    h, w = shape
     across, down = limits.misalignment_tiles
-    tile = (rows * down // h) * across + cols * across // w
+    tile = tile_index(rows, cols, shape, limits.misalignment_tiles)
     tiles = []
     for n in range(across * down):
         sel = tile == n
@@ -601,10 +614,10 @@ def check_photometric(
             "above_chance": min(r["above_chance"] for r in results),
             "min_above_chance": limits.photometric_min_above_chance,
             "tolerance": limits.photometric_tolerance,
-            "directions": [{k: v for k, v in r.items() if k != "residual_map"} for r in results],
+            "directions": [{k: v for k, v in r.items() if k not in ("residual_map", "matched")} for r in results],
         },
     )
-    return Photometric(result, tuple(r["residual_map"] for r in results))
+    return Photometric(result, tuple(r["residual_map"] for r in results), tuple(r["matched"] for r in results))
 
 
 # --- check 4 -----------------------------------------------------------------------------
@@ -696,7 +709,9 @@ def check_markers(
 
 @dataclass(frozen=True)
 class Photometric:
-    """Check 3's result and its residual maps: ``residual_maps`` one ``(H, W)`` per direction (NaN: not judged)."""
+    """Check 3's result and its residual maps: ``residual_maps`` one ``(H, W)`` per direction (NaN: not judged);
+    ``matched`` per direction what :func:`matched_pixels` returned (for :func:`validate.pose_fit.estimate_pose`)."""
 
     check: CheckResult
     residual_maps: tuple
+    matched: tuple = ()

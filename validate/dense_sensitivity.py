@@ -50,6 +50,7 @@ from .checks import check_pair, perturbed_camera
 from .dense import check_photometric, judged_pixels, load_dense, photometric_direction
 from .detect import detect_markers
 from .pipeline import load_pair
+from .pose_fit import check_pose
 from .render_bugs import KINDS, render_bug
 from .sensitivity import ANGLE_RANGE, ANGLES, STEPS, TRANSLATION_RANGE, ladder
 from .thresholds import DENSE, DenseThresholds
@@ -64,7 +65,7 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__package__)
 
 FORMAT = "pushbroom-validate-dense-sensitivity"
-VERSION = 1
+VERSION = 2
 
 
 def pair_sensitivity(
@@ -76,9 +77,18 @@ def pair_sensitivity(
     limits: DenseThresholds = DENSE,
     angle_range: tuple[float, float] = ANGLE_RANGE,
     translation_range: tuple[float, float] = TRANSLATION_RANGE,
+    scene=None,
+    probe_cache: Path | None = None,
 ) -> dict:
-    """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs."""
+    """Per parameter the smallest ladder ``delta`` at which check 3 (1 -> 2) fails for both signs.
+
+    With ``scene`` (the scenario's, for its id text) also :data:`POSE_CHECKS`: at each step camera
+    2's id image is rendered with the wrong camera 2 (its sidecar's adapter, one sample per pixel)
+    and judged against its traced ``object_id`` by check 5 and check 6 (camera 2 alone): a
+    camera 2 rendered at the wrong pose. The ladder climbs until every column has failed.
+    """
     cam1, cam2 = pair.cameras
+    columns = ("dense_photometric", *(POSE_CHECKS if scene is not None else ()))
     judged = judged_pixels(data, 0, limits, stride)
     baseline = photometric_direction((cam1, cam2), data, 0, limits, judged=judged)
     record = {
@@ -86,35 +96,68 @@ def pair_sensitivity(
         "stride": stride,
         "f_px": [float(cam1.f), float(cam2.f)],
         "baseline": {k: baseline[k] for k in ("count", "fraction_within", "misalignment_px")},
+        "columns": list(columns),
         "parameters": {},
     }
+    if scene is not None:
+        record["baseline"].update(_pose_checks(pair, data, cam2, scene, probe_cache, limits))
     for parameter in parameters:
         steps = ladder(*(angle_range if parameter in ANGLES else translation_range), STEPS)
-        caught, tried = None, []
+        first: dict = {}
+        tried = []
         for delta in steps:
             results = {}
             for sign, key in ((1, "plus"), (-1, "minus")):
-                wrong = (cam1, perturbed_camera(cam2, parameter, sign * delta))
-                result = photometric_direction(wrong, data, 0, limits, judged=judged)
+                wrong_cam2 = perturbed_camera(cam2, parameter, sign * delta)
+                result = photometric_direction((cam1, wrong_cam2), data, 0, limits, judged=judged)
                 results[key] = {
                     "fails": not result["passed"],  # check 3's verdict in this direction
                     "misalignment_px": result["misalignment_px"],
                     "fraction_within": result["fraction_within"],
                 }
+                if scene is not None and len(first) < len(columns):
+                    results[key].update(_pose_checks(pair, data, wrong_cam2, scene, probe_cache, limits))
             tried.append({"delta": delta, **results})
+            for name in columns:
+                key = "fails" if name == "dense_photometric" else f"{name}_fails"
+                if results["plus"].get(key) and results["minus"].get(key):
+                    first.setdefault(name, delta)
             logger.info(
                 f"validate.dense_sensitivity: {pair.name}: {parameter} = +-{delta:g}: misalignment "
-                f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px"
+                f"{results['plus']['misalignment_px']:.3f} / {results['minus']['misalignment_px']:.3f} px; "
+                f"failing for both signs: {', '.join(first) or 'none'}"
             )
-            if results["plus"]["fails"] and results["minus"]["fails"]:
-                caught = delta
+            if len(first) == len(columns):
                 break
         record["parameters"][parameter] = {
             "unit": "rad" if parameter in ANGLES else "m",
-            "caught_at": caught,
+            "caught_at": first.get("dense_photometric"),
+            "first_failing": {name: first.get(name) for name in columns},
             "tried": tried,
         }
     return record
+
+
+#: The columns of the pose table beyond check 3: check 5 and check 6 of camera 2 rendered wrong.
+POSE_CHECKS = ("dense_absolute", "dense_pose")
+
+
+def _pose_checks(pair: Pair, data: DenseData, camera2, scene, probe_cache, limits: DenseThresholds) -> dict:
+    """Check 5 and check 6 of camera 2 alone, its id image rendered with ``camera2`` (its sidecar's adapter)."""
+    sidecar = pair.sidecars[1]
+    sidecar = dataclasses.replace(sidecar, camera_record=dataclasses.replace(sidecar.camera_record, camera=camera2))
+    ids = render_ids(sidecar, scene, probe_cache=probe_cache)
+    absolute = check_absolute([ids], data.truths[1:], limits)[0]
+    pose = check_pose([ids], data.truths[1:], [camera2], limits)
+    camera = pose.extra["cameras"][0]
+    return {
+        "dense_absolute_fails": not absolute.passed,
+        "dense_absolute_px": absolute.worst,
+        "dense_pose_fails": not pose.passed,
+        "dense_pose_px": pose.worst,
+        "dense_pose_z": camera["z"],
+        "dense_pose_delta": camera["delta"],
+    }
 
 
 def measure(
@@ -127,8 +170,13 @@ def measure(
     parameters: Sequence[str] = POSE_FIELDS,
     angle_range: tuple[float, float] = ANGLE_RANGE,
     translation_range: tuple[float, float] = TRANSLATION_RANGE,
+    pose_checks: bool = True,
 ) -> dict:
-    """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``."""
+    """Render what is missing, then the dense sensitivity of each scenario; writes ``dense-sensitivity.{json,md}``.
+
+    ``pose_checks``: also the columns of check 5 and check 6 (:data:`POSE_CHECKS`), where the
+    scene has an id image.
+    """
 
     out = Path(out)
     records = []
@@ -146,6 +194,8 @@ def measure(
             stride=stride,
             angle_range=angle_range,
             translation_range=translation_range,
+            scene=scenario.scene if pose_checks and scenes.id_scene_text(scenario.scene) is not None else None,
+            probe_cache=out / "povray-probe.json",
         )
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
         records.append(record)
@@ -166,9 +216,23 @@ def measure(
     for parameter in parameters:
         cells = []
         for r in records:
-            caught = r["parameters"][parameter]["caught_at"]
-            cells.append("-" if caught is None else f"{caught:g} {r['parameters'][parameter]['unit']}")
+            entry = r["parameters"][parameter]
+            first = entry.get("first_failing") or {"dense_photometric": entry["caught_at"]}
+            cells.append(
+                " / ".join("-" if first[c] is None else f"{first[c]:g}" for c in r.get("columns", first))
+                + f" {entry['unit']}"
+            )
         lines.append(f"| `{parameter}` | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Per cell the first delta failing for both signs: check 3 (1 -> 2)"
+        + (
+            " / check 5 / check 6 (camera 2's id image rendered with the wrong camera 2)"
+            if any(len(r.get("columns", ())) > 1 for r in records)
+            else ""
+        )
+        + "; - = not caught on the ladder.",
+    ]
     files.write_bytes(out / "dense-sensitivity.md", ("\n".join(lines) + "\n").encode())
     return report
 
@@ -320,6 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--angle-min", type=float, default=ANGLE_RANGE[0], help="rad, first ladder step")
     parser.add_argument("--translation-min", type=float, default=TRANSLATION_RANGE[0], help="m, first ladder step")
     parser.add_argument("--parameters", nargs="+", choices=POSE_FIELDS, default=list(POSE_FIELDS))
+    parser.add_argument("--no-pose-checks", action="store_true", help="check 3 only (no id renders for checks 5 and 6)")
     parser.add_argument(
         "--render-bugs", nargs="*", default=None, metavar="KIND", help="render bugs instead (all when none is named)"
     )
@@ -347,6 +412,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parameters=tuple(args.parameters),
         angle_range=(args.angle_min, ANGLE_RANGE[1]),
         translation_range=(args.translation_min, TRANSLATION_RANGE[1]),
+        pose_checks=not args.no_pose_checks,
     )
     print((Path(args.out) / "dense-sensitivity.md").read_text(), end="")
     return 0 if report["scenarios"] else 1

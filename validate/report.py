@@ -39,6 +39,7 @@ CHECK_TITLES = {
     "dense_consistency": "dense 4: both cameras' points agree at the correspondence (of a cell)",
     "dense_markers": "dense 4: detected marker centroids off their object id (fraction)",
     "dense_absolute": "dense 5: each camera's own rays vs. the traced object ids: boundary displacement per axis",
+    "dense_pose": "dense 6: each camera's pose offset fitted to check 5's boundaries: boundary motion RMS",
 }
 
 
@@ -161,7 +162,8 @@ def markdown(report: dict) -> str:
                 notes.append(f"Check 3 (dense_photometric) {d['direction']}: {d['threshold_reason']}.")
         if photometric.get("pose_correction"):
             notes.append(
-                "Check 3, pose correction fitted to the images (reported, not judged: docs/validate.md): "
+                "Check 3, pose correction fitted to the images (reported, not judged: docs/validate.md; check 6 judges "
+                "the pose): "
                 + "; ".join(
                     f"{p['camera']} "
                     + ", ".join(f"{k} {v:+.1e}" for k, v in p["delta"].items())
@@ -182,6 +184,13 @@ def markdown(report: dict) -> str:
                     f"(u / v; signed {_number(c['shift_u_px'])} / {_number(c['shift_v_px'])}) {_mark(c['passed'])}"
                     for c in absolute["cameras"]
                 )
+                + "."
+            )
+        pose = scenario["checks"].get("dense_pose")
+        if pose and pose.get("cameras"):
+            notes.append(
+                "Check 6 (dense_pose), per camera: "
+                + "; ".join(f"{c['camera']} {c['reason']} {_mark(c['passed'])}" for c in pose["cameras"])
                 + "."
             )
         notes += _dense_notes(scenario["checks"])

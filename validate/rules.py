@@ -321,6 +321,13 @@ DENSE_RULES: tuple[Rule, ...] = (
         "check 5: each camera alone: its adapter's pixel-centre rays hit the traced object at every pixel "
         "(object boundaries displaced by at most this, per axis)",
     ),
+    Rule(
+        "dense_pose",
+        lambda t: t.absolute_px,
+        "px",
+        "check 6: each camera alone: no significant constant pose offset explains check 5's flipped boundaries "
+        "(one that moves them by more than this RMS, at z >= pose_min_z, fails)",
+    ),
 )
 
 #: Every rule by name.

@@ -219,6 +219,17 @@ class DenseThresholds:
     #: (measured 0-2 per camera on the shipped pairs) are no evidence of wrong rays, and a small
     #: image has few crossings (tiny at 128 x 64: ~200 per axis, so one pixel is 0.005 px).
     absolute_min_pixels: int = 3
+    #: Check 6 (``validate.pose_fit.check_pose``): a camera's pose offset fitted to check 5's
+    #: flipped boundary crossings fails when it rests on more than ``absolute_min_pixels``
+    #: flips, moves the boundaries by more than ``absolute_px`` RMS and is significant: its
+    #: largest ``|delta_k| / se_k`` (delete-one-tile jackknife over ``misalignment_tiles``) at
+    #: least this. Measured 2026-12-20 at 480 x 180: right renders of the seven shipped pairs,
+    #: both cameras, 0-2 flips per camera (offsets moving the boundaries <= 0.0052 px RMS, z <=
+    #: 1.0); flips that no pose explains (fig4a camera 2's truth with 4-64 random crossings
+    #: flipped, 300 trials) z <= 3.24 (95 %: 2.1-2.9); camera 2 rendered at a wrong pose: theta
+    #: 3e-4 rad z 4.2, tz -4e-3 / 1e-2 m z 3.8 / 7.5 (ty 1e-3-3e-3 m 1.1-2.5: its parameters
+    #: trade off, check 5 catches it).
+    pose_min_z: float = 3.5
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -142,3 +142,49 @@ def test_chance_fraction_of_a_flat_image_is_one_and_of_texture_is_low():
     assert dc.chance_fraction(flat, flat, rows, cols, u, v) == 1.0
     textured = 3 * (y - 0.5) + 0.5  # +-0.3 of contrast: a sample 4 px away rarely agrees within 0.01
     assert dc.chance_fraction(textured, textured, rows, cols, u, v) < 0.2
+
+
+# --- check 6: each camera's absolute pose, from check 5's boundaries (real POV-Ray) ----------
+
+
+def _ids_of(sidecar, camera, scene, scratch, probe):
+    """Camera ``camera``'s id image rendered by ``sidecar``'s adapter in ``scratch`` (not the shared folder)."""
+    import dataclasses
+    import shutil
+
+    from render.id_render import render_ids
+
+    cache = scratch / "povray-probe.json"
+    if probe.is_file() and not cache.is_file():
+        shutil.copyfile(probe, cache)
+    (scratch / "pair").mkdir(exist_ok=True)
+    sidecar = dataclasses.replace(
+        sidecar,
+        path=scratch / "pair" / sidecar.path.name,
+        camera_record=dataclasses.replace(sidecar.camera_record, camera=camera),
+    )
+    return render_ids(sidecar, scene, probe_cache=cache)
+
+
+@pytest.mark.povray
+def test_check_pose_fails_a_camera_2_rendered_at_a_wrong_pose_and_passes_the_right_one(rendered_tiny, tmp_path):
+    from core.sidecar import Sidecar
+    from render import dense as render_dense
+    from validate.checks import perturbed_camera
+    from validate.pose_fit import check_pose
+
+    sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
+    truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
+    scene, probe = rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
+    cameras = [s.camera for s in sidecars]
+    right = check_pose([_ids_of(s, s.camera, scene, tmp_path, probe) for s in sidecars], truths, cameras)
+    assert right.passed and right.threshold == DENSE.absolute_px, right
+    assert all(c["flips"] <= DENSE.absolute_min_pixels for c in right.extra["cameras"]), right
+    # camera 2 rendered turned by theta: its id image's boundaries move; the fit names theta
+    theta = 2e-3
+    wrong2 = perturbed_camera(cameras[1], "theta", theta)
+    wrong = check_pose([_ids_of(sidecars[1], wrong2, scene, tmp_path, probe)], truths[1:], [wrong2])
+    (camera,) = wrong.extra["cameras"]
+    assert not wrong.passed and "theta" in camera["reason"], camera
+    assert camera["rms_px"] > DENSE.absolute_px and camera["z"] >= DENSE.pose_min_z
+    assert 0.5 * theta < camera["delta"]["theta"] < 1.5 * theta, camera["delta"]
