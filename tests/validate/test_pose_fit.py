@@ -188,3 +188,32 @@ def test_check_pose_fails_a_camera_2_rendered_at_a_wrong_pose_and_passes_the_rig
     assert not wrong.passed and "theta" in camera["reason"], camera
     assert camera["rms_px"] > DENSE.absolute_px and camera["z"] >= DENSE.pose_min_z
     assert 0.5 * theta < camera["delta"]["theta"] < 1.5 * theta, camera["delta"]
+
+
+@pytest.mark.povray
+def test_dense_sensitivity_gives_the_first_failing_delta_of_checks_3_5_and_6(rendered_tiny, tmp_path):
+    """``validate.dense_sensitivity`` on a copy of the tiny render (on disk: nothing rendered but id images)."""
+    import json
+    import shutil
+
+    from validate import dense_sensitivity
+
+    shutil.copytree(rendered_tiny.folder, tmp_path / rendered_tiny.folder.name)
+    probe = rendered_tiny.out / "povray-probe.json"
+    if probe.is_file():
+        shutil.copyfile(probe, tmp_path / "povray-probe.json")
+    result = dense_sensitivity.measure(
+        [rendered_tiny.scenario.path], tmp_path, parameters=("theta",), angle_range=(1e-3, 7e-2)
+    )
+    (record,) = result["scenarios"]
+    assert record["columns"] == ["dense_photometric", "dense_absolute", "dense_pose"]
+    assert not record["baseline"]["dense_absolute_fails"] and not record["baseline"]["dense_pose_fails"]
+    theta = record["parameters"]["theta"]
+    first = theta["first_failing"]
+    assert all(first[c] is not None for c in record["columns"]), theta["tried"]
+    assert first["dense_absolute"] <= first["dense_pose"]  # check 6 needs a significant fit of check 5's flips
+    at = next(t for t in theta["tried"] if t["delta"] == first["dense_pose"])
+    assert at["plus"]["dense_pose_delta"]["theta"] > 0 > at["minus"]["dense_pose_delta"]["theta"]
+    assert json.loads((tmp_path / "dense-sensitivity.json").read_text()) == json.loads(json.dumps(result))
+    table = (tmp_path / "dense-sensitivity.md").read_text()
+    assert "| `theta` | " + " / ".join(f"{first[c]:g}" for c in record["columns"]) + " rad |" in table
