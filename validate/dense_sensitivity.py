@@ -11,8 +11,11 @@ ground truth), and climbs the ladder of ``validate.sensitivity`` (``STEPS`` x 10
 above ``misalignment_px`` or too few agreeing pixels. ``stride`` judges every ``N``-th pixel
 in both directions (default 1: all, as the check; a subsample is noisier), ``--angle-min``
 and ``--translation-min`` start the ladder higher (a step fails for both signs or not, so
-a parameter caught at the first step is reported as caught there). Writes
-``DIR/dense-sensitivity.json`` and ``.md``.
+a parameter caught at the first step is reported as caught there, and the table marks it
+``<=``). Where the scene has an id image, each step also renders camera 2's id image with the
+wrong camera 2 and runs check 5 and check 6 on camera 2 (:data:`POSE_CHECKS`: camera 2
+rendered at the wrong pose; ``--no-pose-checks`` leaves them out). Writes
+``DIR/dense-sensitivity.json`` (version 2: per parameter ``first_failing`` per column) and ``.md``.
 
 ``--render-bugs`` measures instead how small a render bug common to both cameras
 (:mod:`validate.render_bugs`: ``column``, ``row``, ``focal``, ``jitter``) the checks catch:
@@ -207,6 +210,15 @@ def measure(
         "scenarios": records,
     }
     files.write_bytes(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
+    files.write_bytes(out / "dense-sensitivity.md", table(records, parameters).encode())
+    return report
+
+
+def table(records: Sequence[dict], parameters: Sequence[str] = POSE_FIELDS) -> str:
+    """The markdown table of :func:`measure`'s records: per parameter and pair the first failing delta per column.
+
+    A column that failed at the ladder's first step is marked ``<=`` (it may fail below).
+    """
     lines = [
         "| parameter | "
         + " | ".join(f"{r['name']} {r['size']['width']} x {r['size']['heights'][0]}" for r in records)
@@ -218,8 +230,12 @@ def measure(
         for r in records:
             entry = r["parameters"][parameter]
             first = entry.get("first_failing") or {"dense_photometric": entry["caught_at"]}
+            start = entry["tried"][0]["delta"] if entry["tried"] else None
             cells.append(
-                " / ".join("-" if first[c] is None else f"{first[c]:g}" for c in r.get("columns", first))
+                " / ".join(
+                    "-" if first[c] is None else ("<=" if first[c] == start else "") + f"{first[c]:g}"
+                    for c in r.get("columns", first)
+                )
                 + f" {entry['unit']}"
             )
         lines.append(f"| `{parameter}` | " + " | ".join(cells) + " |")
@@ -231,10 +247,9 @@ def measure(
             if any(len(r.get("columns", ())) > 1 for r in records)
             else ""
         )
-        + "; - = not caught on the ladder.",
+        + "; - = not caught on the ladder, <= = caught at its first step.",
     ]
-    files.write_bytes(out / "dense-sensitivity.md", ("\n".join(lines) + "\n").encode())
-    return report
+    return "\n".join(lines) + "\n"
 
 
 #: Ladder of the render bugs' ``delta`` (columns or px, :data:`validate.render_bugs.KINDS`).

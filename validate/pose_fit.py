@@ -354,8 +354,10 @@ def boundary_pose(image: np.ndarray, truth, camera: PushbroomCamera, limits: Den
     delete-one-tile jackknife over ``misalignment_tiles`` of the image (neighbouring crossings
     of one straight boundary flip together, so they are not independent). Returns ``delta``,
     ``se`` (``{theta, ..., tz}``), ``z`` (largest ``|delta_k| / se_k``; None when undefined),
-    ``rms_px`` (RMS over the fitted crossings of ``|J delta|``: how far the offset moves the
-    boundaries), ``crossings`` (fitted), ``flips`` (of those) and ``blocks``.
+    ``z_joint`` (``sqrt(delta' C^+ delta)``, ``C`` the jackknife covariance; reported only: flips
+    that no pose explains reach 9 on fig4a, docs/validate.md), ``rms_px`` (RMS over the fitted
+    crossings of ``|J delta|``: how far the offset moves the boundaries), ``crossings``
+    (fitted), ``flips`` (of those) and ``blocks``.
     """
     found = boundary_crossings(image, truth, camera, limits)
     design, signed = found["design"], found["signed"]

@@ -216,4 +216,7 @@ def test_dense_sensitivity_gives_the_first_failing_delta_of_checks_3_5_and_6(ren
     assert at["plus"]["dense_pose_delta"]["theta"] > 0 > at["minus"]["dense_pose_delta"]["theta"]
     assert json.loads((tmp_path / "dense-sensitivity.json").read_text()) == json.loads(json.dumps(result))
     table = (tmp_path / "dense-sensitivity.md").read_text()
-    assert "| `theta` | " + " / ".join(f"{first[c]:g}" for c in record["columns"]) + " rad |" in table
+    (line,) = [row for row in table.splitlines() if row.startswith("| `theta` | ")]
+    assert [cell.lstrip("<=") for cell in line[len("| `theta` | ") : -len(" rad |")].split(" / ")] == [
+        f"{first[c]:g}" for c in record["columns"]
+    ], line
