@@ -1,4 +1,5 @@
-"""The pose correction reported with check 3 (``validate.pose_fit``) and check 3's image-derived threshold.
+"""The pose correction reported with check 3 (``validate.pose_fit``), check 3's image-derived threshold,
+and check 6 (each camera's pose fitted to check 5's boundaries, judged; real POV-Ray).
 
 Against independent computations: the pose Jacobian of a linear pushbroom camera in closed
 form; the Gauss-Newton fit on a synthetic pair whose image 2 is image 1 moved by a known pose
