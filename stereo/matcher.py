@@ -345,8 +345,10 @@ def slanted(
     start_u = np.where(one_way.found, one_way.u, columns + centre)
     slope_v, slope_u = np.gradient(centre)
     slopes = (1.0 + slope_u, slope_v)
-    u, v, cost, _, _ = patchmatch(gray_a, gray_b, cam_a, cam_b, depth_range, start_u, slopes, options, settled)
-    found = np.isfinite(u) & np.isfinite(v)
+    u, v, cost, slope_u, slope_v = patchmatch(
+        gray_a, gray_b, cam_a, cam_b, depth_range, start_u, slopes, options, settled
+    )
+    found = np.isfinite(u) & np.isfinite(v) & (coherent(u, slope_u, slope_v) >= options.pm_min_support)
     found[found] &= cam_b.on_detector(v[found]) & cam_b.in_time(u[found])
     # a window the search cannot score (flat in camera a: no ZNCC) keeps the pass's own match,
     # which SGM carried in from its neighbours
@@ -358,6 +360,27 @@ def slanted(
     confidence = confidence.astype(np.float32)
     seconds = dict(one_way.seconds, slanted=time.perf_counter() - start)
     return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1)
+
+
+def coherent(u: np.ndarray, slope_u: np.ndarray, slope_v: np.ndarray, tolerance: float = 0.5) -> np.ndarray:
+    """How many of a pixel's 8 neighbours lie on its plane: ``(H, W)`` int, 0 where ``u`` is NaN.
+
+    A neighbour at ``(dr, dc)`` agrees when its own ``u`` is within ``tolerance`` px of the
+    pixel's plane there, ``u + slope_u dc + slope_v dr``. A slanted window that matched by
+    accident (a folded or steep plane on a texture it happens to fit) stands alone; a surface's
+    windows agree with their neighbours.
+    """
+    height, width = u.shape
+    padded = np.pad(u, 1, constant_values=np.nan)
+    count = np.zeros((height, width), dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr == 0 and dc == 0:
+                    continue
+                neighbour = padded[1 + dr : 1 + dr + height, 1 + dc : 1 + dc + width]
+                count += np.abs(neighbour - (u + slope_u * dc + slope_v * dr)) <= tolerance
+    return count
 
 
 def _with_slanted(

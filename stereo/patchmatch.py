@@ -40,6 +40,13 @@ from .tolerances import MATCHER, MatcherOptions
 
 #: The cost of a hypothesis that cannot be scored (no candidate centre, too few samples, flat).
 NO_COST = 2.0
+#: The slopes a hypothesis may have: ``A = du_b/du_a`` in this range (positive: camera ``b``
+#: sees a surface in the same column order, never folded; at most 10x compressed or stretched),
+#: ``|B| = |du_b/dv_a|`` at most this (the near floor of fig4a: up to 2 px a row). A slanted
+#: window with free slopes finds accidental matches: on the analytic plane with the depth range
+#: cut below the truth, folded windows (``A`` down to -1.2) passed the left-right check 17 px off.
+SLOPE_U = (0.1, 10.0)
+SLOPE_V = 4.0
 
 
 def patchmatch(
@@ -61,6 +68,7 @@ def patchmatch(
     depth_range : (z_min, z_max) metres of camera ``a``'s ``z_k``
     start_u : (H_a, W) float64   the starting ``U`` (camera ``b`` columns), finite everywhere
     start_slope : ((H_a, W), (H_a, W)) float64   the starting ``A = du_b/du_a``, ``B = du_b/dv_a``
+        (clipped to :data:`SLOPE_U`, :data:`SLOPE_V`, as every hypothesis is)
     options : ``window`` (odd), ``flat_std``, ``pm_iterations``, ``pm_search_px``,
         ``pm_search_slope``, ``pm_sample_step``, ``pm_seed``, ``label_step``
     settled : (H_a, W) bool or None   pixels whose start is trusted (left-right checked): they
@@ -89,8 +97,8 @@ def patchmatch(
     low, high = -0.5 - curves.columns.max(), cam_b.width - 0.5 - curves.columns.min()
     table = CurveTable(curves, low - 1.0, high + 1.0, options.table_spacing)
     u = np.ascontiguousarray(start_u, dtype=np.float64).copy()
-    a = np.ascontiguousarray(start_slope[0], dtype=np.float64).copy()
-    b = np.ascontiguousarray(start_slope[1], dtype=np.float64).copy()
+    a = np.clip(np.asarray(start_slope[0], dtype=np.float64), *SLOPE_U)
+    b = np.clip(np.asarray(start_slope[1], dtype=np.float64), -SLOPE_V, SLOPE_V)
     cost = np.empty((height, width), dtype=np.float64)
     settled = np.zeros((height, width), dtype=np.bool_) if settled is None else np.asarray(settled, dtype=np.bool_)
     if settled.shape != (height, width):
@@ -297,6 +305,8 @@ def _search(
                     u0 = u[r, c] + size_u * (2.0 * np.random.random() - 1.0)
                     a0 = a[r, c] + size_slope * (2.0 * np.random.random() - 1.0)
                     b0 = b[r, c] + size_slope * (2.0 * np.random.random() - 1.0)
+                    a0 = min(max(a0, SLOPE_U[0]), SLOPE_U[1])
+                    b0 = min(max(b0, -SLOPE_V), SLOPE_V)
                     trial = _cost(gray_a, gray_b, *args, r, c, u0, a0, b0, d1)
                     if trial < cost[r, c]:
                         u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial

@@ -108,6 +108,9 @@ class MatcherOptions:
     pm_sample_step : int
         The slanted window's samples: every ``pm_sample_step``-th row and column of the
         ``window`` square (1: all ``window**2``).
+    pm_min_support : int
+        A slanted-window answer counts only where at least this many of its 8 neighbours lie on
+        its plane (:func:`stereo.matcher.coherent`); elsewhere the pass's own match stays.
     pm_seed : int
         The slanted-window search's random generator seed (the result is deterministic).
     """
@@ -146,6 +149,7 @@ class MatcherOptions:
     pm_search_px: float = 4.0
     pm_search_slope: float = 0.5
     pm_sample_step: int = 1
+    pm_min_support: int = 8
     pm_seed: int = 0
 
     def __post_init__(self):
