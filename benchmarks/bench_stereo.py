@@ -31,6 +31,9 @@ from stereo.tolerances import MATCHER
 
 from .timing import alternated, ratio
 
+#: The curve matcher without its last step (docs/stereo-matcher.md, "Slanted windows").
+PASSES_ONLY = MATCHER.with_(pm_iterations=0)
+
 ROOT = Path(__file__).resolve().parents[1]
 FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
 #: The issue's target: the curve matcher at most this many times StereoSGBM's time.
@@ -67,6 +70,7 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         sgbm_labels = 16 * math.ceil(count / 16)
         cases = {
             "curve": lambda: matcher.match(pair, depth_range=depth_range),
+            "curve_passes": lambda: matcher.match(pair, depth_range=depth_range, options=PASSES_ONLY),
             "sgbm": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=5),
             "sgbm_hh": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=8),
         }
@@ -90,6 +94,10 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         "ratio": {
             "curve / sgbm_hh": {"wall": measured, "cpu": ratio(results, "curve", "sgbm_hh", "cpu")},
             "curve / sgbm": {"wall": ratio(results, "curve", "sgbm"), "cpu": ratio(results, "curve", "sgbm", "cpu")},
+            "curve_passes / sgbm_hh": {
+                "wall": ratio(results, "curve_passes", "sgbm_hh"),
+                "cpu": ratio(results, "curve_passes", "sgbm_hh", "cpu"),
+            },
         },
         "target": {"target": TARGET_RATIO, "measured": measured, "met": measured <= TARGET_RATIO},
         "valid_fraction": round(float(estimate.valid.mean()), 4),
@@ -114,6 +122,8 @@ def markdown(result: dict) -> list[str]:
         "|---|---|---|",
         f"| curve matcher (`stereo.matcher.match`: both directions, left-right check) | {c['curve']['wall']:.2f} s | "
         f"{c['curve']['cpu']:.2f} s |",
+        f"| the same without its last step, the slanted windows (`pm_iterations` 0) | "
+        f"{c['curve_passes']['wall']:.2f} s | {c['curve_passes']['cpu']:.2f} s |",
         f"| OpenCV StereoSGBM `MODE_HH` (8 paths, one `compute`, 8-bit) | {c['sgbm_hh']['wall']:.3f} s | "
         f"{c['sgbm_hh']['cpu']:.3f} s |",
         f"| OpenCV StereoSGBM `MODE_SGBM` (5 paths, one `compute`, 8-bit) | {c['sgbm']['wall']:.3f} s | "
@@ -123,7 +133,8 @@ def markdown(result: dict) -> list[str]:
         f"wall ({result['ratio']['curve / sgbm_hh']['cpu']:.1f}x CPU); curve / SGBM (5 paths): "
         f"{result['ratio']['curve / sgbm']['wall']:.1f}x wall ({result['ratio']['curve / sgbm']['cpu']:.1f}x CPU); "
         f"target at most {result['target']['target']:g}x against the 8-path mode: "
-        f"{'met' if result['target']['met'] else 'NOT met'}. Memory: the curve matcher's traced peak "
+        f"{'met' if result['target']['met'] else 'NOT met'}; without the slanted windows "
+        f"{result['ratio']['curve_passes / sgbm_hh']['cpu']:.1f}x CPU. Memory: the curve matcher's traced peak "
         f"{result['curve_peak_traced_bytes'] / mib:.0f} MiB; one (H, W, D) volume is "
         f"{result['volume_uint16_bytes'] / mib:.0f} MiB in uint16, {result['volume_float32_bytes'] / mib:.0f} MiB "
         f"in float32. {100 * result['valid_fraction']:.1f} % of camera 1's pixels valid.",

@@ -109,7 +109,10 @@ def test_stereo_against_sgbm(bench):
     data, _ = bench
     part = data["parts"]["stereo"]
     cases = part["cases"]
-    assert set(cases) == {"curve", "sgbm", "sgbm_hh"} and all(_cost_ok(case) for case in cases.values())
+    assert set(cases) == {"curve", "curve_passes", "sgbm", "sgbm_hh"} and all(_cost_ok(case) for case in cases.values())
+    assert part["ratio"]["curve_passes / sgbm_hh"]["cpu"] == pytest.approx(
+        cases["curve_passes"]["cpu"] / cases["sgbm_hh"]["cpu"], rel=2e-3, abs=2e-3
+    )
     for name in ("sgbm", "sgbm_hh"):
         assert part["ratio"][f"curve / {name}"]["wall"] == pytest.approx(
             cases["curve"]["wall"] / cases[name]["wall"], rel=2e-3, abs=2e-3
