@@ -11,7 +11,11 @@ The same is run from camera 2 to camera 1.
 The first pass is coarse (every other row and column, ``first_stride``); refinement
 passes then search a few labels either side of the pass before's left-right-checked matches,
 smoothed and filled by a local plane (:func:`smooth_offsets`), at every pixel, so that image 2
-resampled at one label follows the surface's slant across the window. A pixel whose final match does not come
+resampled at one label follows the surface's slant across the window. Last, slanted windows
+(:func:`slanted`, :mod:`stereo.patchmatch`: a plane per pixel, searched in place and spread
+from neighbour to neighbour) repair where the smoothed estimate could not follow the surface;
+a pixel is valid where the last pass's or the slanted answer passes the left-right check
+(:func:`_with_slanted`). A pixel whose final match does not come
 back within ``lr_tolerance`` pixels is invalid (occluded or mismatched), as is a pixel without
 candidates or whose best label is the edge of its search: invalid pixels are marked, never
 guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
