@@ -87,11 +87,16 @@ def to_display8(encoded: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray((np.clip(encoded, 0, 1) * 255 + 0.5).astype(np.uint8)[..., ::-1])
 
 
+#: zlib level of the figures: 6 writes the same pixels ~6x faster than 9, files ~3 % larger
+#: (fig4a's dense figure at the CI size: 0.64 s -> 0.10 s; docs/bench.md, "CI time").
+PNG_COMPRESSION = 6
+
+
 def write_png(path: str | Path, bgr8: np.ndarray) -> Path:
     """Write an 8-bit BGR image atomically (:func:`core.files.write_bytes`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ok, data = cv2.imencode(".png", bgr8, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    ok, data = cv2.imencode(".png", bgr8, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
     if not ok:
         raise ImageError(f"{path}: PNG encoding failed")
     files.write_bytes(path, data.tobytes())
