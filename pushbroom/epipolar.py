@@ -190,7 +190,8 @@ def distance_to_curve(
     half = np.minimum(np.nan_to_num(np.abs(v_residual), nan=64.0) + TOL.curve_search_px, 64.0)
     steps = np.linspace(-1.0, 1.0, 257)
     grid = u2[:, None] + half[:, None] * steps[None, :]
-    best = np.argmin(distance(grid), axis=1)
+    on_grid = distance(grid)  # (N, 257), evaluated once: the search's start and its fallback
+    best = np.argmin(on_grid, axis=1)
     spacing = half * (steps[1] - steps[0])
     lo = grid[np.arange(len(u2)), best] - spacing
     hi = lo + 2 * spacing
@@ -203,6 +204,6 @@ def distance_to_curve(
         hi = np.where(left, b, hi)
         lo = np.where(left, lo, a)
     mid = 0.5 * (lo + hi)
-    perpendicular = np.minimum(distance(mid[:, None])[:, 0], distance(grid).min(axis=1))
+    perpendicular = np.minimum(distance(mid[:, None])[:, 0], on_grid.min(axis=1))
     perpendicular = np.where(np.isfinite(perpendicular), perpendicular, np.nan)
     return CurveDistance(v_residual, perpendicular, fake)
