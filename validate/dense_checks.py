@@ -125,6 +125,26 @@ def bilinear(image: np.ndarray, u: ArrayLike, v: ArrayLike) -> np.ndarray:
     return np.where(inside, value, np.nan)
 
 
+def _bilinear_channels(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`bilinear` of each channel of ``image (H, W, C)`` at once: ``(N, C)``, the same numbers."""
+    h, w = image.shape[:2]
+    x0, y0 = np.floor(u), np.floor(v)
+    inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
+    xi = np.where(inside, x0, 0).astype(int)
+    yi = np.where(inside, y0, 0).astype(int)
+    fx, fy = (u - x0)[:, None], (v - y0)[:, None]
+    value = (1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1]) + fy * (
+        (1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]
+    )
+    return np.where(inside[:, None], value, np.nan)
+
+
+def sampled_with_gradients(y_b: np.ndarray) -> np.ndarray:
+    """``(H, W, 3)``: ``y_b`` and its central-difference gradients along ``u`` and ``v`` (for the fits)."""
+    grad_v, grad_u = np.gradient(y_b)
+    return np.stack([y_b, grad_u, grad_v], axis=-1)
+
+
 # --- check 1 -----------------------------------------------------------------------------
 
 
@@ -426,12 +446,13 @@ def tile_misalignment(
     across, down = limits.misalignment_tiles
     tile = (rows * down // h) * across + cols * across // w
     tiles = []
+    stack = sampled_with_gradients(y_b)  # once for every tile's fits
     for n in range(across * down):
         sel = tile == n
         if sel.sum() < limits.min_tile_pixels:
             continue
-        shift = _tile_shift(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits)
-        noise = tile_noise(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits)
+        shift = _tile_shift(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits, stack)
+        noise = tile_noise(y_a, y_b, rows[sel], cols[sel], u_b[sel], v_b[sel], shape, limits, stack)
         tiles.append(
             {
                 "tile": [n % across, n // across],
@@ -449,10 +470,13 @@ def tile_misalignment(
     }
 
 
-def _tile_shift(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds) -> np.ndarray | None:
+def _tile_shift(
+    y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds, with_gradients=None
+) -> np.ndarray | None:
     """The affine misalignment field of these pixels alone, at their mean position: ``(du, dv)`` px."""
     h, w = shape
-    fit = misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, limits.misalignment_iterations)["field_px"]
+    iterations = limits.misalignment_iterations
+    fit = misalignment_field(y_a, y_b, rows, cols, u_b, v_b, shape, iterations, with_gradients)["field_px"]
     if fit is None:
         return None
     s = float(np.mean(cols / max(w - 1, 1) * 2 - 1))
@@ -460,21 +484,24 @@ def _tile_shift(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds) 
     return np.array((fit[0] + fit[1] * s + fit[2] * t, fit[3] + fit[4] * s + fit[5] * t))
 
 
-def tile_noise(y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds = DENSE) -> float | None:
+def tile_noise(
+    y_a, y_b, rows, cols, u_b, v_b, shape, limits: DenseThresholds = DENSE, with_gradients=None
+) -> float | None:
     """A tile's shift's standard error per axis (px), from its quadrants' scatter (:func:`tile_misalignment`).
 
     The quadrants split the tile's pixels at their median row and column; one with fewer than
     ``min_quadrant_pixels`` is left out, and with fewer than 3 fitted quadrants the tile has
     no estimate (None). With ``q`` quadrant shifts ``d_i`` (2-vectors) and mean ``d``:
-    ``sqrt(sum |d_i - d|^2 / (2 (q - 1) q))``.
+    ``sqrt(sum |d_i - d|^2 / (2 (q - 1) q))``. ``with_gradients``: as :func:`misalignment_field`'s.
     """
+    with_gradients = sampled_with_gradients(y_b) if with_gradients is None else with_gradients
     row0, col0 = np.median(rows), np.median(cols)
     shifts = []
     for lower in (False, True):
         for right in (False, True):
             q = ((rows >= row0) == lower) & ((cols >= col0) == right)
             if q.sum() >= limits.min_quadrant_pixels:
-                shift = _tile_shift(y_a, y_b, rows[q], cols[q], u_b[q], v_b[q], shape, limits)
+                shift = _tile_shift(y_a, y_b, rows[q], cols[q], u_b[q], v_b[q], shape, limits, with_gradients)
                 if shift is not None and np.isfinite(shift).all():
                     shifts.append(shift)
     if len(shifts) < 3:
@@ -519,6 +546,7 @@ def misalignment_field(
     v_b: np.ndarray,
     shape: tuple[int, int],
     iterations: int = 6,
+    with_gradients: np.ndarray | None = None,
 ) -> dict:
     r"""The affine field by which image ``b`` is misaligned against the correspondence, robustly fitted.
 
@@ -531,7 +559,8 @@ def misalignment_field(
     pixel footprints average differently do not pull the fit. Returns the six coefficients
     (px), the field at the four corners of the image and ``worst_misalignment_px``, the
     largest ``|delta|`` at the judged pixels (None with fewer than 6 samples): where the
-    field is measured, not extrapolated.
+    field is measured, not extrapolated. ``with_gradients``: :func:`sampled_with_gradients`
+    of ``y_b``, when the caller fits many tiles of one image (computed here when None).
     """
     h, w = shape
     s = cols / max(w - 1, 1) * 2 - 1
@@ -539,14 +568,15 @@ def misalignment_field(
     basis = np.stack([np.ones_like(s), s, t], axis=1)
     if len(rows) < 6:
         return {"field_px": None, "corners_px": None, "worst_misalignment_px": None}
-    grad_v, grad_u = np.gradient(y_b)
+    stack = sampled_with_gradients(y_b) if with_gradients is None else with_gradients
     x = np.zeros(6)
     weights = np.ones(len(rows))
     for iteration in range(iterations):
         du, dv = basis @ x[:3], basis @ x[3:]
         at_u, at_v = u_b + du, v_b + dv
-        residual = bilinear(y_b, at_u, at_v) - y_a[rows, cols]
-        g = np.stack([bilinear(grad_u, at_u, at_v), bilinear(grad_v, at_u, at_v)], axis=1)
+        sampled = _bilinear_channels(stack, at_u, at_v)
+        residual = sampled[:, 0] - y_a[rows, cols]
+        g = sampled[:, 1:]
         good = np.isfinite(residual) & np.isfinite(g).all(axis=1)
         if not good.any():  # the field moved every sample off the image (a wrong image): keep the last
             break
