@@ -118,16 +118,27 @@ def test_the_pose_correction_finds_the_motion_a_wrong_camera_causes(ci_run, para
 
 
 @pytest.mark.parametrize("size", [(160, 96), (128, 64)], ids=["own-size", "128x64"])
-def test_check_3_passes_the_right_tiny_render_at_small_sizes(tmp_path, size):
+def test_check_3_passes_the_right_tiny_render_at_small_sizes(request, tmp_path, size):
     """tiny.toml (no antialiasing) failed check 3 at its own size with nothing wrong (issue #21):
-    the threshold now follows the image's own precision (``misalignment_threshold``)."""
+    the threshold now follows the image's own precision (``misalignment_threshold``).
+
+    At its own size the pair is the session's ``rendered_tiny`` (the same render, dense ground
+    truth included, which ``main`` finds up to date), copied: validate runs on it, nothing is
+    rendered again.
+    """
     from pathlib import Path
 
     from validate.pipeline import main
 
     width, height = size
     tiny = Path(scenes.__file__).parent / "scenarios" / "tiny.toml"
+    reused = size == (160, 96)  # tiny's own size
+    if reused:
+        shutil.copytree(request.getfixturevalue("rendered_tiny").out, tmp_path, dirs_exist_ok=True)
+        rendered = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "tiny").iterdir() if p.name[0] != "."}
     (record,) = main([tiny], tmp_path, width=width, height=height, min_width=width)["scenarios"]
+    if reused:  # main rendered nothing again
+        assert {name: (tmp_path / "tiny" / name).stat().st_mtime_ns for name in rendered} == rendered
     check = record["checks"]["dense_photometric"]
     assert check["passed"], check
     for direction in check["directions"]:
