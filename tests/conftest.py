@@ -40,12 +40,18 @@ FIRST = (
     "stereo-ci",
 )
 _GROUP_OF = {path: name for name, paths in GROUPS.items() for path in paths}
+#: The session fixture each group shares: a test of a group's file that does not use it (e.g.
+#: test_dense.py's tiny renders at small sizes) is not held to the group's worker.
+GROUP_FIXTURE = {"ci-run": "ci_run", "stereo-ci": "ci_render"}
 
 
 def _work_unit(item) -> str:
-    """The pytest-xdist group of a test: its group in :data:`GROUPS`, else its file."""
+    """The pytest-xdist group of a test: its group in :data:`GROUPS` if it uses the group's fixture, else its file."""
     path = item.nodeid.split("::", 1)[0]
-    return _GROUP_OF.get(path, path)
+    group = _GROUP_OF.get(path)
+    if group is None or GROUP_FIXTURE[group] not in getattr(item, "fixturenames", (GROUP_FIXTURE[group],)):
+        return path
+    return group
 
 
 def _schedule(items) -> None:
