@@ -76,11 +76,21 @@ def copy(rendered_tiny, tmp_path):
     return out
 
 
+@pytest.fixture(scope="module")
+def undamaged(rendered_tiny, tmp_path_factory) -> int:
+    """Tiny's own verdict (exit 0 or 1) from ``validate --no-render`` on an undamaged copy: once per module.
+
+    Every test's copy is this same render; the verdict after a repair must be this one.
+    """
+    out = tmp_path_factory.mktemp("undamaged") / "out"
+    shutil.copytree(rendered_tiny.out, out)
+    return cli_validate([TINY, "--out", out, "--no-render"], dense=True)
+
+
 @pytest.mark.parametrize("damage", sorted(DAMAGE))
-def test_a_damaged_dense_file_is_refused_by_validate_and_traced_again_by_render(copy, capsys, damage):
+def test_a_damaged_dense_file_is_refused_by_validate_and_traced_again_by_render(copy, capsys, damage, undamaged):
     folder = copy / "tiny"
     assert Sidecar.load(folder / "cam1.json").dense.sha256  # the files' checksums are recorded
-    undamaged = cli_validate([TINY, "--out", copy, "--no-render"], dense=True)  # tiny's own verdict (0 or 1)
     assert undamaged in (0, 1)
     act, named = DAMAGE[damage]
     act(folder)
