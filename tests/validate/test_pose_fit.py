@@ -148,8 +148,11 @@ def test_chance_fraction_of_a_flat_image_is_one_and_of_texture_is_low():
 # --- check 6: each camera's absolute pose, from check 5's boundaries (real POV-Ray) ----------
 
 
-def _ids_of(sidecar, camera, scene, scratch, probe):
-    """Camera ``camera``'s id image rendered by ``sidecar``'s adapter in ``scratch`` (not the shared folder)."""
+def _ids_of(sidecar, camera, scene, scratch, probe, mode=None):
+    """Camera ``camera``'s id image rendered by ``sidecar``'s adapter in ``scratch`` (not the shared folder).
+
+    ``mode``: the render mode to use instead of the sidecar's (``"slits"``: the slit adapter).
+    """
     import dataclasses
     import shutil
 
@@ -163,6 +166,7 @@ def _ids_of(sidecar, camera, scene, scratch, probe):
         sidecar,
         path=scratch / "pair" / sidecar.path.name,
         camera_record=dataclasses.replace(sidecar.camera_record, camera=camera),
+        render=sidecar.render if mode is None else dataclasses.replace(sidecar.render, mode=mode),
     )
     return render_ids(sidecar, scene, probe_cache=cache)
 
@@ -188,6 +192,30 @@ def test_check_pose_fails_a_camera_2_rendered_at_a_wrong_pose_and_passes_the_rig
     (camera,) = wrong.extra["cameras"]
     assert not wrong.passed and "theta" in camera["reason"], camera
     assert camera["rms_px"] > DENSE.absolute_px and camera["z"] >= DENSE.pose_min_z
+    assert 0.5 * theta < camera["delta"]["theta"] < 1.5 * theta, camera["delta"]
+
+
+@pytest.mark.povray
+def test_check_pose_in_slit_mode_passes_the_right_cameras_and_fails_a_turned_one(rendered_tiny, tmp_path):
+    # slit mode has its own ray code path (render/slits.py): its id images go through the same check 6
+    from core.sidecar import Sidecar
+    from render import dense as render_dense
+    from validate.checks import perturbed_camera
+    from validate.pose_fit import check_pose
+
+    sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
+    truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
+    scene, probe = rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
+    cameras = [s.camera for s in sidecars]
+    ids = [_ids_of(s, s.camera, scene, tmp_path, probe, "slits") for s in sidecars]
+    assert all(i.mode == "slits" for i in ids)
+    right = check_pose(ids, truths, cameras)
+    assert right.passed, right
+    theta = 2e-3
+    wrong2 = perturbed_camera(cameras[1], "theta", theta)
+    wrong = check_pose([_ids_of(sidecars[1], wrong2, scene, tmp_path, probe, "slits")], truths[1:], [wrong2])
+    (camera,) = wrong.extra["cameras"]
+    assert not wrong.passed and "theta" in camera["reason"], camera
     assert 0.5 * theta < camera["delta"]["theta"] < 1.5 * theta, camera["delta"]
 
 
