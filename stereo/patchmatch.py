@@ -112,42 +112,14 @@ def patchmatch(
         int(options.pm_iterations), float(options.pm_search_px), float(options.pm_search_slope), int(options.pm_seed),
         settled, u, a, b, cost,
     )  # fmt: skip
-    interior = np.zeros((height, width), dtype=np.bool_)
-    _interior(
-        table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
-        float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
-        TOL.parallel, float(options.label_step), u, interior,
-    )  # fmt: skip
+    # the answer's row and the edge test from the same table, as the passes read theirs
+    offset = u - curves.columns[None, :]  # finite: the start is, and every kept hypothesis
+    step = float(options.label_step)
+    interior = table.at(offset - step).candidate & table.at(offset + step).candidate
     scored = (cost < NO_COST) & interior
-    v = np.full((height, width), np.nan)
-    if scored.any():
-        rows, columns = np.nonzero(scored)
-        v[scored] = _rows_at(table, curves, rows, columns, u[scored])
+    v = np.where(scored, table.at(offset).v2, np.nan)
     u[~scored], a[~scored], b[~scored] = np.nan, np.nan, np.nan
     return u, v, cost.astype(np.float32), a, b
-
-
-def _rows_at(table: CurveTable, curves: Curves, rows, columns, u2) -> np.ndarray:
-    """``v_b`` of the curves of camera ``a``'s pixels ``(rows, columns)`` at columns ``u2``: ``(N,)``."""
-    out = np.empty(len(rows))
-    _curve_rows(
-        table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
-        float(curves.cam2.f), float(curves.cam2.p_v), TOL.parallel, rows, columns, u2, out,
-    )  # fmt: skip
-    return out
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _curve_rows(
-    frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, parallel_tol, rows, columns, u2, out
-):  # pragma: no cover
-    d1 = np.empty(3)
-    for n in range(len(rows)):
-        r, c = rows[n], columns[n]
-        _ray_direction(k1, j1, c, s[r], d1)
-        norm = np.sqrt(1.0 + s[r] * s[r])
-        _, _, v2, _ = _table_point(frames, g_min, spacing, u2[n], t1[c], d1, norm, f2, p_v2, parallel_tol)
-        out[n] = v2
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -155,31 +127,6 @@ def _in_table(frames, g_min, spacing, x):  # pragma: no cover - compiled
     """Column ``x`` of camera ``b`` lies inside the table of its frames (never extrapolated)."""
     position = x / spacing - g_min
     return 0.0 <= position <= frames.shape[0] - 1.0
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _interior(
-    frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol, step, u, out,
-):  # fmt: skip  # pragma: no cover - compiled
-    """``out[r, c]``: the curve points at ``u[r, c] - step`` and ``+ step`` are both candidates."""
-    height, width = u.shape
-    d1 = np.empty(3)
-    for r in range(height):
-        norm = np.sqrt(1.0 + s[r] * s[r])
-        for c in range(width):
-            _ray_direction(k1, j1, c, s[r], d1)
-            inside = True
-            for x in (u[r, c] - step, u[r, c] + step):
-                if not (-0.5 <= x <= width2 - 0.5 and _in_table(frames, g_min, spacing, x)):
-                    inside = False
-                    break
-                depth1, depth2, v2, ok = _table_point(
-                    frames, g_min, spacing, x, t1[c], d1, norm, f2, p_v2, parallel_tol
-                )
-                if not _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
-                    inside = False
-                    break
-            out[r, c] = inside
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
