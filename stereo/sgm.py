@@ -147,6 +147,21 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _parabola(k, lower, s_best, upper):  # pragma: no cover - compiled
+    """``(label, interior)`` of best label ``k``: the parabola's vertex through its neighbours' costs.
+
+    ``lower``, ``upper``: the costs at ``k - 1``, ``k + 1`` (inf: none, the edge of the search);
+    the vertex is clipped to half a label; without both neighbours the label is ``k``, not interior.
+    """
+    inside = np.isfinite(lower) and np.isfinite(upper)
+    offset = 0.0
+    curvature = lower - 2.0 * s_best + upper
+    if inside and curvature > 0:
+        offset = min(max(0.5 * (lower - upper) / curvature, -0.5), 0.5)
+    return k + offset, inside
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _winners(values, invalid, blocked, label, confidence, best, interior):  # pragma: no cover - compiled
     """Per pixel of ``(N, D)`` ``values``: what :func:`winner` documents, into the ``(N,)`` outputs."""
     count, depth = values.shape
@@ -163,12 +178,7 @@ def _winners(values, invalid, blocked, label, confidence, best, interior):  # pr
             continue
         lower = np.inf if k == 0 or skip[k - 1] or row[k - 1] == blocked else np.float64(row[k - 1])
         upper = np.inf if k == depth - 1 or skip[k + 1] or row[k + 1] == blocked else np.float64(row[k + 1])
-        inside = np.isfinite(lower) and np.isfinite(upper)
-        offset = 0.0
-        curvature = lower - 2.0 * s_best + upper
-        if inside and curvature > 0:
-            offset = min(max(0.5 * (lower - upper) / curvature, -0.5), 0.5)
-        label[n], interior[n] = k + offset, inside
+        label[n], interior[n] = _parabola(k, lower, s_best, upper)
         s_second = np.inf
         for d in range(depth):
             if abs(d - k) > 1 and not skip[d] and row[d] != blocked and row[d] < s_second:
@@ -207,12 +217,7 @@ def _winners_uint16(values, invalid, label, confidence, best, interior):  # prag
         s_best = np.float64(lowest)
         lower = np.inf if k == 0 or masked[k - 1] == blocked else np.float64(masked[k - 1])
         upper = np.inf if k == depth - 1 or masked[k + 1] == blocked else np.float64(masked[k + 1])
-        inside = np.isfinite(lower) and np.isfinite(upper)
-        offset = 0.0
-        curvature = lower - 2.0 * s_best + upper
-        if inside and curvature > 0:
-            offset = min(max(0.5 * (lower - upper) / curvature, -0.5), 0.5)
-        label[n], interior[n] = k + offset, inside
+        label[n], interior[n] = _parabola(k, lower, s_best, upper)
         second = blocked
         for d in range(0, max(k - 1, 0)):
             second = min(second, masked[d])
