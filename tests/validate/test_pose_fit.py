@@ -148,6 +148,17 @@ def test_chance_fraction_of_a_flat_image_is_one_and_of_texture_is_low():
 # --- check 6: each camera's absolute pose, from check 5's boundaries (real POV-Ray) ----------
 
 
+def _tiny_pair(rendered_tiny):
+    """``(sidecars, dense truths, cameras, scene, probe cache)`` of the session's tiny render."""
+    from core.sidecar import Sidecar
+    from render import dense as render_dense
+
+    sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
+    truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
+    cameras = [s.camera for s in sidecars]
+    return sidecars, truths, cameras, rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
+
+
 def _ids_of(sidecar, camera, scene, scratch, probe, mode=None):
     """Camera ``camera``'s id image rendered by ``sidecar``'s adapter in ``scratch`` (not the shared folder).
 
@@ -173,15 +184,10 @@ def _ids_of(sidecar, camera, scene, scratch, probe, mode=None):
 
 @pytest.mark.povray
 def test_check_pose_fails_a_camera_2_rendered_at_a_wrong_pose_and_passes_the_right_one(rendered_tiny, tmp_path):
-    from core.sidecar import Sidecar
-    from render import dense as render_dense
     from validate.checks import perturbed_camera
     from validate.pose_fit import check_pose
 
-    sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
-    truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
-    scene, probe = rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
-    cameras = [s.camera for s in sidecars]
+    sidecars, truths, cameras, scene, probe = _tiny_pair(rendered_tiny)
     right = check_pose([_ids_of(s, s.camera, scene, tmp_path, probe) for s in sidecars], truths, cameras)
     assert right.passed and right.threshold == DENSE.absolute_px, right
     assert all(c["flips"] <= DENSE.absolute_min_pixels for c in right.extra["cameras"]), right
@@ -198,15 +204,10 @@ def test_check_pose_fails_a_camera_2_rendered_at_a_wrong_pose_and_passes_the_rig
 @pytest.mark.povray
 def test_check_pose_in_slit_mode_passes_the_right_cameras_and_fails_a_turned_one(rendered_tiny, tmp_path):
     # slit mode has its own ray code path (render/slits.py): its id images go through the same check 6
-    from core.sidecar import Sidecar
-    from render import dense as render_dense
     from validate.checks import perturbed_camera
     from validate.pose_fit import check_pose
 
-    sidecars = [Sidecar.load(rendered_tiny.sidecar(c)) for c in ("cam1", "cam2")]
-    truths = [render_dense.load(s.path.parent / s.dense.file) for s in sidecars]
-    scene, probe = rendered_tiny.scenario.scene, rendered_tiny.out / "povray-probe.json"
-    cameras = [s.camera for s in sidecars]
+    sidecars, truths, cameras, scene, probe = _tiny_pair(rendered_tiny)
     ids = [_ids_of(s, s.camera, scene, tmp_path, probe, "slits") for s in sidecars]
     assert all(i.mode == "slits" for i in ids)
     right = check_pose(ids, truths, cameras)
