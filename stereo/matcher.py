@@ -16,7 +16,8 @@ resampled at one label follows the surface's slant across the window. Last, slan
 from neighbour to neighbour) repair where the smoothed estimate could not follow the surface;
 a pixel is valid where the last pass's or the slanted answer passes the left-right check
 (:func:`_with_slanted`). A pixel whose final match does not come
-back within ``lr_tolerance`` pixels is invalid (occluded or mismatched), as is a pixel without
+back within ``lr_tolerance`` pixels (of the coarser image, where one camera sees the
+surface compressed: :func:`left_right`) is invalid (occluded or mismatched), as is a pixel without
 candidates or whose best label is the edge of its search: invalid pixels are marked, never
 guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
 """
@@ -294,13 +295,22 @@ def smooth_offsets(
     ).astype(np.float64)
 
 
-def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarray:
+def left_right(
+    forward: OneWay, backward: OneWay, tolerance: float, scale_max: float = 1.0, scale_agree: float = 1.5
+) -> np.ndarray:
     """Forward-grid bool: the backward match, interpolated at the forward match, comes back home.
 
     The backward ``(u, v)`` maps (on the backward grid, every ``backward.stride``-th pixel) are
     sampled bilinearly at each forward match ``(u_b, v_b)`` (all four neighbours must have a
     backward match); the pixel passes when that lands within ``tolerance`` pixels of where it
-    started.
+    started, measured in the coarser image's pixels: where the surface is ``F`` times
+    compressed in camera ``b`` (the forward map's slope ``|du_b/du_a| = 1/F`` and the backward
+    map's ``|du_a/du_b| = F`` at the landing agree within a factor ``scale_agree``; their
+    geometric mean is ``F``), one pixel of ``b`` spans ``F`` of ``a``, and the tolerance in
+    ``a``'s pixels is ``tolerance * min(F, scale_max)`` (``scale_max`` 1: in ``a``'s pixels
+    everywhere). The two slopes must agree because an occlusion looks like a compression to
+    one map alone: the pixels hidden in ``b`` all land near the occluding edge (a flat forward
+    map) while the backward map jumps there.
     """
     height, width = forward.u.shape
     rows = forward.stride * np.arange(height, dtype=np.float64)[:, None]
@@ -314,6 +324,14 @@ def left_right(forward: OneWay, backward: OneWay, tolerance: float) -> np.ndarra
     whole = sample(backward.found) >= 1.0 - 1e-6
     back_u = sample(np.nan_to_num(backward.u))
     back_v = sample(np.nan_to_num(backward.v))
+    if scale_max > 1.0:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            stretch = forward.stride / np.abs(np.gradient(forward.u, axis=1))  # 1 / |du_b/du_a|
+            back_slope = np.gradient(backward.u, axis=1) / backward.stride  # du_a/du_b
+            back_stretch = np.abs(sample(np.nan_to_num(back_slope, nan=1.0)))
+            agree = np.abs(np.log(stretch / back_stretch)) <= np.log(scale_agree)
+            scale = np.where(agree, np.clip(np.sqrt(stretch * back_stretch), 1.0, scale_max), 1.0)
+        tolerance = tolerance * np.where(np.isfinite(scale), scale, 1.0)
     return forward.found & whole & (np.hypot(back_u - columns, back_v - rows) <= tolerance)
 
 
@@ -397,12 +415,13 @@ def _with_slanted(
     either answer passes the same check, the slanted one taken where both do. Returns the
     forward ``OneWay`` of the chosen answers and the validity, ``(H1, W)``.
     """
+    scale = options.lr_scale_max, options.lr_scale_agree
     tolerance = options.base_lr_tolerance
-    checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
-    settled = valid, left_right(backward, forward, options.lr_tolerance)
+    checked = left_right(forward, backward, tolerance, *scale), left_right(backward, forward, tolerance, *scale)
+    settled = valid, left_right(backward, forward, options.lr_tolerance, *scale)
     forward_s = slanted(forward, checked[0], gray1, gray2, cam1, cam2, depth_range, options, settled[0])
     backward_s = slanted(backward, checked[1], gray2, gray1, cam2, cam1, depth_range, options, settled[1])
-    valid_s = left_right(forward_s, backward_s, options.lr_tolerance)
+    valid_s = left_right(forward_s, backward_s, options.lr_tolerance, *scale)
     take = valid_s | ~valid
     chosen = OneWay(
         np.where(take, forward_s.u, forward.u),
@@ -443,9 +462,10 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         )
 
     progress(1)
+    scale = options.lr_scale_max, options.lr_scale_agree
     for number in range(2, 2 + options.refine_passes):
         tolerance = options.base_lr_tolerance
-        checked = left_right(forward, backward, tolerance), left_right(backward, forward, tolerance)
+        checked = left_right(forward, backward, tolerance, *scale), left_right(backward, forward, tolerance, *scale)
         sigma = options.refine_sigma(number - 2)
         around_forward = smooth_offsets(forward, checked[0], sigma, gray1.shape, options.fill_order)
         around_backward = smooth_offsets(backward, checked[1], sigma, gray2.shape, options.fill_order)
@@ -455,7 +475,7 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, around_backward)
         labels += [forward.labels, backward.labels]
         progress(number)
-    valid = left_right(forward, backward, options.lr_tolerance)
+    valid = left_right(forward, backward, options.lr_tolerance, *scale)
     if options.pm_iterations > 0 and forward.stride == 1 and backward.stride == 1:
         forward, valid = _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options)
         logger.info(

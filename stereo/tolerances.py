@@ -52,6 +52,11 @@ class MatcherOptions:
     lr_tolerance : float, px
         Left-right check: the camera 2 -> camera 1 match of ``(u2, v2)`` must come back within
         this distance of ``(u1, v1)``, else the pixel is invalid.
+    lr_scale_max, lr_scale_agree : float
+        Every left-right check measures the round trip in the coarser image's pixels
+        (:func:`stereo.matcher.left_right`): where the surface is ``F`` times compressed in the
+        other camera, by both maps' slopes agreeing within ``lr_scale_agree``, the tolerance is
+        ``F`` times wider, ``F`` at most ``lr_scale_max`` (1: in the first camera's pixels).
     min_confidence : float
         Pixels whose confidence (1 - best / second best aggregated cost) is below this are invalid.
     depth_margins : (float, float)
@@ -129,6 +134,8 @@ class MatcherOptions:
     paths: int = 8
     flat_std: float = 2e-3
     lr_tolerance: float = 1.0
+    lr_scale_max: float = 10.0
+    lr_scale_agree: float = 1.5
     min_confidence: float = 0.0
     depth_margins: tuple[float, float] = (2.2, 1.3)
     depth_percentiles: tuple[float, float] = (5.0, 95.0)
@@ -180,6 +187,10 @@ class MatcherOptions:
             raise ValueError(f"invalid_cost: expected >= 2 cost_scale = {2 * self.cost_scale}, got {self.invalid_cost}")
         if 8 * (self.invalid_cost + self.p2) >= 2**16:
             raise ValueError("invalid_cost, p2: 8 paths of (invalid_cost + p2) must fit the uint16 aggregate")
+        if not (self.lr_scale_max >= 1 and self.lr_scale_agree > 1):
+            raise ValueError(
+                f"lr_scale_max, lr_scale_agree: expected >= 1 and > 1, got {self.lr_scale_max}, {self.lr_scale_agree}"
+            )
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 

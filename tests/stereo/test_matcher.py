@@ -137,6 +137,39 @@ def test_left_right_and_smoothing_on_a_coarse_grid():
     assert smoothed.shape == (height, width) and np.allclose(smoothed, shift)
 
 
+def test_left_right_measures_the_round_trip_in_the_coarser_images_pixels():
+    """A surface 4x compressed in camera b: a match 0.5 px off in b (2 px in a) passes; an occlusion does not."""
+    from stereo.matcher import OneWay, left_right
+
+    height, width, squeeze = 30, 200, 4.0
+    rows, columns = np.mgrid[0:height, 0:width].astype(np.float64)
+
+    def one_way(u, v):
+        found = np.isfinite(u)
+        return OneWay(u, v, found, found.astype(np.float32), np.zeros(u.shape, bool), 1, {}, 1)
+
+    # camera a's column x is camera b's x / squeeze: forward 0.5 px of b off, backward exact
+    backward = one_way(squeeze * columns[:, : int(width / squeeze)], rows[:, : int(width / squeeze)])
+    forward = one_way(columns / squeeze + 0.5, rows)
+    inside = (columns >= 8) & (columns <= width - 12) & (rows >= 1) & (rows <= height - 2)
+    assert not left_right(forward, backward, 1.0)[inside].any()  # 2 px in a's pixels
+    scaled = left_right(forward, backward, 1.0, scale_max=10.0)
+    assert scaled[inside].all()
+    assert not left_right(forward, backward, 1.0, scale_max=1.5)[inside].any()  # the cap holds
+    off = one_way(columns / squeeze + 1.5, rows)  # 1.5 px of b: wrong in either unit
+    assert not left_right(off, backward, 1.0, scale_max=10.0)[inside].any()
+    # an occlusion: columns 100..139 of a hidden in b all land at b's occluding edge (a flat
+    # forward map), where the backward map jumps by 40 columns: it looks compressed to the
+    # forward map alone, not to both
+    edge = 100.0
+    occluding = np.where(columns < edge, columns, np.where(columns < edge + 40, edge, columns - 40))
+    backward = one_way(np.where(columns < edge, columns, columns + 40), rows)
+    forward = one_way(occluding + 0.3, rows)
+    hidden = (columns > edge + 2) & (columns < edge + 38) & (rows >= 1) & (rows <= height - 2)
+    assert not left_right(forward, backward, 1.0, scale_max=10.0)[hidden].any()
+    assert left_right(forward, backward, 1.0, scale_max=10.0)[(columns < edge - 3) & inside].all()
+
+
 def test_textured_plane_depth_within_0_2_percent(plane, plane_estimate):
     stereo_pair, depth, u2, v2 = plane
     estimate = plane_estimate
