@@ -300,6 +300,7 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
     8)", statement text)`` in order, numbered from ``first``.
     """
     out, left_out, parts, n, last, level, stack, macros = [], [], [], 0, "", 0, [], set()
+    unions = None  # the declared unions (_unions), read when a statement may use one
 
     def line(at):
         return text.count("\n", 0, at) + 1
@@ -357,15 +358,22 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
                     out.append(text[n:end])  # no geometry: it stays as it is (a light of the trace parse)
                     n, last = end, "}"
                     continue
-                number = first + len(parts)
-                name = PART_NAME.format(number)
                 label = f"{word[0]}{'()' * (word[0] in macros)} (line {line(n)}{where})"
-                parts.append((number, label, text[n:end]))
-                out.append(  # a #while's passes add up (POV-Ray's #declare X = ... cannot read X itself)
-                    f"#ifdef ({name}) #declare Pushbroom_previous = object {{ {name} }} #end "
-                    f"#declare {name} = union {{ #ifdef (Pushbroom_previous) object {{ Pushbroom_previous }} "
-                    f"#undef Pushbroom_previous #end {text[n:end]} }}"
-                )
+                pieces = [("", text[n:end])]
+                if word[0] in ("union", "object"):
+                    unions = _unions(text) if unions is None else unions
+                    pieces = _children(text, n, end, unions, macros, line, where) or pieces
+                statements = []
+                for suffix, piece in pieces:
+                    number = first + len(parts)
+                    name = PART_NAME.format(number)
+                    parts.append((number, label + suffix, piece))
+                    statements.append(  # a #while's passes add up (POV-Ray's #declare X = ... cannot read X itself)
+                        f"#ifdef ({name}) #declare Pushbroom_previous = object {{ {name} }} #end "
+                        f"#declare {name} = union {{ #ifdef (Pushbroom_previous) object {{ Pushbroom_previous }} "
+                        f"#undef Pushbroom_previous #end {piece} }}"
+                    )
+                out.append(" ".join(statements) if len(pieces) == 1 else _keep_lines(statements, text[n:end]))
                 n, last = end, "}"
                 continue
             out.append(word[0])
@@ -380,6 +388,140 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
         out.append(char)
         n += 1
     return "".join(out), left_out, parts
+
+
+#: At most this many parts from one statement, and levels of unions below it (:func:`_children`).
+MAX_CHILDREN = 256
+MAX_UNION_DEPTH = 6
+
+
+def _keep_lines(statements: list[str], original: str) -> str:
+    """``statements`` on one line (each :func:`_flat`), then the newlines of ``original`` (line numbers kept)."""
+    return " ".join(statements) + "\n" * original.count("\n")
+
+
+def _wrap(sdl: str, modifiers: str) -> str:
+    """``object { sdl modifiers }``, or ``sdl`` itself when there are no modifiers."""
+    return f"object {{ {sdl} {modifiers} }}" if modifiers.strip() else sdl
+
+
+def _flat(sdl: str) -> str:
+    """``sdl`` on one line: comments removed (strings kept), newlines as spaces."""
+    return _strip_comments(sdl).replace("\n", " ")
+
+
+def _unions(text: str) -> dict:
+    """``name -> (start, end)`` of each ``union { }`` the text ``#declare``\\ s once, at top level.
+
+    At top level: outside ``#if``, loops and macros.
+
+    A name declared more than once, or anywhere inside a directive block, maps to None (its value
+    where a statement uses it cannot be read from the text alone).
+    """
+    found, stack, level, n = {}, [], 0, 0
+    while n < len(text):
+        after = _skip(text, n)
+        if after != n:
+            n = after
+            continue
+        char = text[n]
+        if char == "#":
+            directive = re.match(r"#\s*(\w+)", text[n:])
+            if directive and directive[1] in _OPENERS:
+                stack.append(directive[1])
+            elif directive and directive[1] == "end" and stack:
+                stack.pop()
+            declared = re.match(r"#\s*(?:declare|local)\s+([A-Za-z_]\w*)\s*=\s*", text[n:])
+            if declared:
+                name, at = declared[1], n + declared.end()
+                union = re.match(r"union\s*\{", text[at:])
+                plain = union and level == 0 and not stack and name not in found
+                found[name] = (at, _closing(text, at + union.end() - 1)) if plain else None
+                n = at
+                continue
+        level += {"{": 1, "}": -1}.get(char, 0)
+        n += 1
+    return found
+
+
+def _body_items(text: str, start: int, end: int, macros) -> tuple[list, str] | None:
+    """The child statements and the modifiers of the block ``text[start:end]`` (its braces included), or None.
+
+    ``([(start, end, keyword)], modifiers)``: the object statements at the block's top (every one
+    before the first modifier), then the rest of the block verbatim. None when the block holds a
+    directive, a macro call, a light source or an object statement after a modifier: its
+    children cannot be placed apart.
+    """
+    children, n, close, modifiers_at = [], text.index("{", start) + 1, end - 1, None
+    while n < close:
+        after = _skip(text, n)
+        if after != n:
+            n = after
+            continue
+        char = text[n]
+        if char == "#":
+            return None
+        word = _WORD.match(text, n) if char.isalpha() or char == "_" else None
+        if word:
+            opening = _next(text, word.end())
+            if word[0] in OBJECT_KEYWORDS and opening < close and text[opening] == "{":
+                if modifiers_at is not None or word[0] in ("light_source", "light_group"):
+                    return None
+                n = _closing(text, opening)
+                children.append((word.start(), n, word[0]))
+                continue
+            if word[0] in macros and opening < close and text[opening] == "(":
+                return None
+            modifiers_at = word.start() if modifiers_at is None else modifiers_at
+            n = word.end()
+            continue
+        if char == "{":
+            n = _closing(text, n)
+            continue
+        if not char.isspace() and modifiers_at is None:
+            modifiers_at = n
+        n += 1
+    return children, _flat(text[modifiers_at:close]) if modifiers_at is not None else ""
+
+
+def _children(text: str, start: int, end: int, unions: dict, macros, line, where: str, depth: int = 0):
+    """The parts of the statement ``text[start:end]`` below it, ``[(label suffix, SDL)]``, or None (one part).
+
+    A ``union { A B modifiers }`` renders ``A`` and ``B`` each where ``object { A modifiers }``
+    is; an ``object { Name modifiers }`` of a ``union`` the text ``#declare``\\ s once
+    (:func:`_unions`) renders its children each wrapped in the union's own modifiers, then the
+    statement's: so each child, wrapped so, is placed exactly as rendered and gets its own id.
+    Down to :data:`MAX_UNION_DEPTH` levels (a child that is a union, or an object of a declared
+    union, is split again); a ``merge``, ``difference`` or ``intersection`` is one part (its
+    children do not render apart).
+    """
+    keyword = _WORD.match(text, start)[0]
+    opening = _next(text, start + len(keyword))
+    if depth >= MAX_UNION_DEPTH or keyword not in ("union", "object") or text[opening] != "{":
+        return None
+    if keyword == "object":
+        name = _WORD.match(text, _next(text, opening + 1))
+        if name is None or unions.get(name[0]) is None:
+            return None
+        after = _next(text, name.end())
+        modifiers = _flat(text[after : end - 1])
+        if re.search(r"(?<![\w.])(?:" + "|".join(OBJECT_KEYWORDS) + r")\s*\{", modifiers):
+            return None
+        inner = _children(text, *unions[name[0]], unions, macros, line, where, depth + 1)
+        if inner is None:
+            return None
+        return [(f" > {name[0]}{suffix}", _wrap(sdl, modifiers)) for suffix, sdl in inner]
+    items = _body_items(text, start, end, macros)
+    if items is None or len(items[0]) < 2 and depth == 0:
+        return None
+    children, modifiers = items
+    parts = []
+    for child_start, child_end, child in children:
+        label = f" > {child} (line {line(child_start)}{where})"
+        inner = _children(text, child_start, child_end, unions, macros, line, where, depth + 1)
+        for suffix, sdl in inner or [("", _flat(text[child_start:child_end]))]:
+            parts.append((label + suffix, _wrap(sdl, modifiers)))
+    return parts if 0 < len(parts) <= MAX_CHILDREN else None
 
 
 #: Modifiers that move an object (what a declared object's placement may add).

@@ -407,7 +407,8 @@ hues = [180, 300, 60]
 
 def test_dense_truth_is_what_the_scene_renders_without_declared_objects(tmp_path):
     """No objects list: every traced hit lies on the turned box, the turned ball or the floor,
-    where the scene places them; the floor, declared and placed as declared, gets its own id."""
+    where the scene places them; the floor, declared and placed as declared, gets its own id, and
+    the box and the ball, children of one union, each their own (#22: ids below one statement)."""
     from render import dense
     from scenes.external import SceneFrame
 
@@ -429,7 +430,8 @@ def test_dense_truth_is_what_the_scene_renders_without_declared_objects(tmp_path
     assert np.all(on_floor | on_box | on_ball | markers)
     assert on_box.sum() > 100 and on_ball.sum() > 50  # the turned box and ball are traced, not unturned
     ids = truth.object_id[truth.hit]
-    assert np.all(ids[on_floor & ~markers] == -1) and np.all(ids[(on_box | on_ball) & ~markers] == -2)
+    assert np.all(ids[on_floor & ~markers] == -1)
+    assert np.all(ids[on_box & ~markers] == -2) and np.all(ids[on_ball & ~markers] == -3)
 
 
 def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why(tmp_path):
@@ -440,7 +442,8 @@ def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why
     scene = scenes.load_scenario(path).scene
     table = {o.identifier: o for o in scenes.scene_objects(scene)}
     assert table["Floor"].view_dependent == "stated in [scene] view_dependent"
-    assert table["Pushbroom_part_1"].glossy and "phong (Ball)" in table["Pushbroom_part_1"].materials
+    assert table["Pushbroom_part_2"].glossy and "phong (Ball)" in table["Pushbroom_part_2"].materials
+    assert not table["Pushbroom_part_1"].glossy  # the box, its own part (the union's first child)
     np.testing.assert_allclose(scenes.scene_lights(scene), [[1.0, -3.0, -2.0]])  # <100, 300, -200> cm, +Y down
     record = validate.main([path], tmp_path / "out", min_width=64)["scenarios"][0]
     photometric = record["checks"]["dense_photometric"]
@@ -455,7 +458,7 @@ def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why
             "reason": "stated in [scene] view_dependent",
         }
     ]
-    assert [e["object"] for e in photometric["view_dependent_found"]] == ["Pushbroom_part_1"]
+    assert [e["object"] for e in photometric["view_dependent_found"]] == ["Pushbroom_part_2"]
     worst = record["checks"]["dense_consistency"]["directions"][0]["worst_at"]
     assert 0 <= worst["column"] < 64 and 0 <= worst["row"] < 48 and len(worst["point"]) == 3
     text = (tmp_path / "out" / "report.md").read_text()

@@ -172,6 +172,37 @@ def test_objects_text_finds_every_top_level_object_statement():
     assert "#declare Pushbroom_part_2 = union { #ifdef (Pushbroom_previous)" in copy  # the loop's passes add up
 
 
+#: Ids below one statement (#22): a union's children, and the children of a declared union an
+#: object statement places (woodbox.pov's union, chess2.pov's object { Pieces }), each its own part.
+UNIONS = """#declare Pair = union { sphere { <1, 0, 0>, 0.5 } box { -1, 1 translate 3*y } }
+#declare Twice = union { sphere { 0, 1 } }
+#declare Twice = union { sphere { 0, 2 } }
+#macro Ball(R) sphere { 0, R } #end
+union { sphere { <0, 0, 0>, 1 } // the first
+  sphere { <0, 3, 0>, 1 } rotate -y*35 translate x }
+object { Pair scale 2 }
+merge { sphere { 0, 1 } sphere { x, 1 } }
+union { sphere { 0, 1 } #if (1) box { 0, 1 } #end }
+union { Ball(1) sphere { 0, 2 } }
+object { Twice }
+"""
+
+
+def test_objects_text_gives_each_child_of_a_union_its_own_part():
+    copy, _, parts = external_sdl.objects_text(UNIONS, lambda name: None)
+    assert [(label, sdl) for _, label, sdl in parts] == [
+        ("union (line 5) > sphere (line 5)", "object { sphere { <0, 0, 0>, 1 } rotate -y*35 translate x  }"),
+        ("union (line 5) > sphere (line 6)", "object { sphere { <0, 3, 0>, 1 } rotate -y*35 translate x  }"),
+        ("object (line 7) > Pair > sphere (line 1)", "object { sphere { <1, 0, 0>, 0.5 } scale 2  }"),
+        ("object (line 7) > Pair > box (line 1)", "object { box { -1, 1 translate 3*y } scale 2  }"),
+        ("merge (line 8)", "merge { sphere { 0, 1 } sphere { x, 1 } }"),  # its children do not render apart
+        ("union (line 9)", "union { sphere { 0, 1 } #if (1) box { 0, 1 } #end }"),  # a directive: one part
+        ("union (line 10)", "union { Ball(1) sphere { 0, 2 } }"),  # a macro call: one part
+        ("object (line 11)", "object { Twice }"),  # declared twice: its value is not read from the text
+    ]  # fmt: skip
+    assert copy.count("\n") == UNIONS.count("\n")  # line numbers kept
+
+
 def test_materials_follow_the_identifiers_an_object_uses():
     text = """#declare F_Mirror = finish { reflection { 0.3 } }
 #declare T_Shiny = texture { pigment { rgb 1 } finish { F_Mirror specular 0.4 } }
@@ -219,6 +250,31 @@ def test_objects_text_is_the_scene_povray_renders(tmp_path, povray_executable):
     assert lines["part1"] == "0.000 -1.000 -1.000 2.000 1.000 1.000"  # Thing, translated
     assert lines["part2"] == "-0.200 1.800 -0.200 2.200 2.200 0.200"  # three balls at x = 0, 1, 2
     assert lines["part3"] == "none"  # in the #if (0): never instantiated
+
+
+@pytest.mark.povray
+def test_the_children_of_a_union_are_placed_as_rendered(tmp_path, povray_executable):
+    """Parsed by POV-Ray, each child part of UNIONS is where the union places it: turned and moved."""
+    import subprocess
+
+    copy, _, parts = external_sdl.objects_text(UNIONS, lambda name: None)
+    probe = "".join(
+        f'#debug concat("part{k} ", vstr(3, min_extent(Pushbroom_part_{k}), " ", 0, 3), " ", '
+        f'vstr(3, max_extent(Pushbroom_part_{k}), " ", 0, 3), "\\n")\n'
+        for k in (1, 2, 3)
+    )
+    (tmp_path / "probe.pov").write_text(f"#version 3.7;\nglobal_settings {{ assumed_gamma 1 }}\n{copy}\n{probe}")
+    run = subprocess.run(
+        [povray_executable, "+W1", "+H1", "-D", "+Iprobe.pov", "+Oprobe.png"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert "Parse Error" not in run.stderr, run.stderr[-2000:]
+    lines = dict(line.split(" ", 1) for line in run.stderr.splitlines() if line.startswith("part"))
+    assert lines["part1"] == "0.000 -1.000 -1.000 2.000 1.000 1.000"  # the first ball, turned, then moved +x
+    assert lines["part2"] == "0.000 2.000 -1.000 2.000 4.000 1.000"  # the second, alone
+    assert lines["part3"] == "1.000 -1.000 -1.000 3.000 1.000 1.000"  # Pair's ball, scaled by the object
 
 
 def test_the_handedness_is_read_from_the_scene_camera_or_stated(scenario_file):
