@@ -52,6 +52,8 @@ class Quality:
     sampling : str                   ``"uniform"`` or ``"adaptive"`` (:data:`render.modes.SAMPLINGS`)
     adaptive_threshold : float       contrast threshold of adaptive sampling (POV-Ray's ``+A``)
     threads : int or None            render threads of each POV-Ray run (``+WT<n>``; None: every core)
+    povray_quality : int or None     POV-Ray's ``+Q<n>`` (None: its default, 9); only the
+                                     view-dependence mask's second render sets it (render/view_mask.py)
     """
 
     antialias: bool
@@ -59,6 +61,7 @@ class Quality:
     sampling: str = "uniform"
     adaptive_threshold: float = adaptive.DEFAULT_THRESHOLD
     threads: int | None = None
+    povray_quality: int | None = None
 
     @property
     def n(self) -> int:
@@ -73,7 +76,9 @@ class Quality:
     @property
     def options(self) -> tuple[str, ...]:
         """POV-Ray's quality options of every run (POV-Ray's own antialiasing off, ``+WT<n>``)."""
-        return povray.QUALITY_OPTIONS + ((f"+WT{int(self.threads)}",) if self.threads is not None else ())
+        threads = (f"+WT{int(self.threads)}",) if self.threads is not None else ()
+        level = (f"+Q{int(self.povray_quality)}",) if self.povray_quality is not None else ()
+        return povray.QUALITY_OPTIONS + threads + level
 
     def settings(self, mode: str) -> dict:
         """The mode-independent part of the sidecar's ``render`` block (docs/render.md)."""

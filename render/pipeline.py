@@ -26,7 +26,7 @@ from pathlib import Path
 
 import scenes
 from core import files
-from core.sidecar import PovrayRecord, RenderRecord
+from core.sidecar import PovrayRecord, RenderRecord, Sidecar
 from pushbroom import PushbroomCamera
 from pushbroom.checks import whole
 
@@ -237,6 +237,17 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
         rendered.append(cam_name)
     if options.dense:
         dense_stage.update(out_dir, scenario, scene_text, options, executable=executable)
+        from . import view_mask  # it renders through this module
+
+        if view_mask.applies(scenario.scene):  # a scene file's: beside its dense truth (render/view_mask.py)
+            for cam_name in scenario.CAMERA_NAMES:
+                view_mask.view_mask(
+                    Sidecar.load(out_dir / f"{cam_name}.json"),
+                    scenario.scene,
+                    executable=executable,
+                    probe_cache=Path(out) / "povray-probe.json",
+                    options=options,
+                )
     return outputs(out, scenario, rendered=rendered)
 
 

@@ -180,6 +180,37 @@ def with_ids(data: DenseData, pair: Pair, scene: SceneSpec) -> DenseData:
     return replace(data, ids=ids)
 
 
+def with_mirror_free_images(data: DenseData, pair: Pair, scene: SceneSpec) -> tuple[DenseData, list | None]:
+    """``data`` whose images are the cameras' mirror-free renders (a scene file's), and what they changed.
+
+    Check 3 (and check 6's image fit) then compare the renders at ``+Q5``: the panorama itself
+    wherever reflection, refraction, transmission, normal perturbation and media leave its pixels
+    unchanged (bit for bit), the same rays without them elsewhere, so a mirror or glass is judged
+    by what does not depend on the view (highlights are left out by geometry, as before). The
+    second item is the report's ``view_mask`` list (camera, pixels changed, POV-Ray level, file),
+    or None for a generated scene (``data`` unchanged). Each render is read from beside the
+    panorama when it was made for that panorama, else rendered (one render per camera) and kept.
+    """
+    from render import view_mask
+
+    if not view_mask.applies(scene):
+        return data, None
+    cache = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"
+    masks = [view_mask.view_mask(sidecar, scene, probe_cache=cache) for sidecar in pair.sidecars]
+    info = [
+        {
+            "camera": sidecar.camera_name,
+            "pixels": m.pixels,
+            "of": int(m.mask.size),
+            "quality": m.quality,
+            "seconds": m.seconds,
+            "file": m.file.name,
+        }
+        for sidecar, m in zip(pair.sidecars, masks, strict=True)
+    ]
+    return replace(data, linear=tuple(m.linear for m in masks)), info
+
+
 #: Why a pair has no check 5: the id image is made by editing the project's scene text.
 NO_ID_TEXT = (
     "not applicable: the id image is the project's scene text with each object instance id-coded; "
@@ -217,8 +248,9 @@ def validate_dense(
         return DenseOutcome({}, skipped=NO_OBJECTS)
     data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
     data = with_ids(data, pair, scene) if ids else replace(data, ids_skipped="not run (validate_dense(ids=False))")
+    data, masks = with_mirror_free_images(data, pair, scene)
     result = check_dense(pair, data, limits)
-    result = _with_view_dependent(result, scene)
+    result = _with_view_dependent(result, scene, masks)
     if figure_path is None:
         return DenseOutcome(result.checks)
     figure = draw_dense_figure(
@@ -233,13 +265,34 @@ def validate_dense(
     return DenseOutcome(result.checks, figure=Path(figure_path))
 
 
-def _with_view_dependent(result: DenseChecks, scene: SceneSpec) -> DenseChecks:
-    """Check 3's record with the view-dependent surfaces it left out (object, id, why) and those the SDL shows (#22)."""
+#: Why check 3 leaves out the pixels of the view-dependence masks (report.json's ``view_mask_reason``).
+VIEW_MASK_REASON = (
+    "check 3 compares each camera's render at +Q{quality} (the same rays without reflected, refracted "
+    "and transmitted rays, normal perturbation and media: render/view_mask.py); it is the panorama bit "
+    "for bit except on these pixels, whose colour depends on the view"
+)
+
+
+def _with_view_dependent(result: DenseChecks, scene: SceneSpec, masks: list | None = None) -> DenseChecks:
+    """Check 3's record with the view-dependent surfaces it left out (object, id, why) and those the SDL shows (#22).
+
+    ``masks``: :func:`with_mirror_free_images`' list, reported as ``view_mask`` (the pixels each camera's
+    mirror-free render changes) with ``view_mask_reason``.
+    """
     objects = [o for o in scenes.scene_objects(scene) if o.view_dependent or o.materials]
-    if not objects:
+    if not objects and masks is None:
         return result
     check = result.checks["dense_photometric"]
-    excluded = sum(d.get("excluded_view_dependent", 0) for d in check.extra.get("directions", ()))
+    directions = check.extra.get("directions", ())
+    if masks is not None:
+        mask_extra = {
+            "view_mask": masks,
+            "view_mask_reason": VIEW_MASK_REASON.format(quality=masks[0]["quality"] if masks else "?"),
+        }
+        check = replace(check, extra={**check.extra, **mask_extra})
+        if not objects:
+            return replace(result, checks={**result.checks, "dense_photometric": check})
+    excluded = sum(d.get("excluded_view_dependent", 0) for d in directions)
     left_out = [
         {"object": o.identifier, "id": o.id, "description": o.description, "reason": o.view_dependent}
         for o in objects
@@ -276,10 +329,18 @@ def summary_line(checks: dict[str, CheckResult]) -> str:
             part("dense_photometric", "3 misalignment", 2)
             + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g}"
             + (
-                f", {photometric['excluded_view_dependent']} px of view-dependent surfaces left out)"
+                f", {photometric['excluded_view_dependent']} px of view-dependent surfaces left out"
                 if photometric.get("excluded_view_dependent")
-                else ")"
-            ),
+                else ""
+            )
+            + (
+                f"; +Q{photometric['view_mask'][0]['quality']} renders, "
+                + "/".join(str(m["pixels"]) for m in photometric["view_mask"])
+                + " px changed"
+                if photometric.get("view_mask")
+                else ""
+            )
+            + ")",
             part("dense_consistency", "4 consistency", 2),
             f"markers on their id {markers.extra['on_own_id']}/{markers.count} {'ok' if markers.passed else 'FAIL'}",
             part("dense_absolute", "5 absolute", 2),

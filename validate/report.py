@@ -329,6 +329,9 @@ def _dense_notes(checks: dict) -> list[str]:
         notes.append(
             f"Check 3: {photometric.get('excluded_view_dependent', 0)} pixels of view-dependent surfaces left out."
         )
+    if photometric.get("view_mask") is not None:
+        changed = ", ".join(f"{m['camera']} {m['pixels']} of {m['of']}" for m in photometric["view_mask"])
+        notes.append(f"Check 3: {photometric.get('view_mask_reason')} ({changed} pixels).")
     for entry in photometric.get("view_dependent_found") or ():
         notes.append(f"Check 3 judges {entry['description']} (id {entry['id']}), whose SDL has {entry['materials']}.")
     if photometric.get("view_dependent_hint"):

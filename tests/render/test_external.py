@@ -372,9 +372,9 @@ object { Floor }
 """
 
 
-def _turned(folder: Path, objects: list[str], extra: str = "") -> Path:
+def _turned(folder: Path, objects: list[str], extra: str = "", text: str = TURNED) -> Path:
     (folder / "scene").mkdir(exist_ok=True)
-    (folder / "scene" / "turned.pov").write_text(TURNED)
+    (folder / "scene" / "turned.pov").write_text(text)
     cameras = "".join(
         f"""[cameras.{name}]
 f = 60.0
@@ -464,6 +464,50 @@ def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why
     text = (tmp_path / "out" / "report.md").read_text()
     assert "Check 3 leaves out Floor of turned.pov (id -1): stated in [scene] view_dependent." in text
     assert "pixels of view-dependent surfaces left out" in text and "Check 4 cam1->cam2: worst" in text
+
+
+#: TURNED with a mirror floor: it shows the box and the ball (the sky is black, which it mirrors as black).
+MIRROR = TURNED.replace("scale 10 } }", "scale 10 } finish { reflection 0.6 } }")
+
+
+def test_check_3_compares_the_renders_without_mirrors(tmp_path):
+    """A scene file's cameras are rendered again at +Q5 (render/view_mask.py): the pixels that
+    change are the floor's where it mirrors the box and the ball, nothing else; the render is kept
+    and read again; check 3 compares those renders, says so, and passes, judging more pixels
+    right than on the panoramas (the mirror's), and a camera 2 turned by 2e-2 rad still fails it.
+    128 x 96: at 64 x 48 check 3 has too few pixels for its tiles. This matte, unantialiased scene
+    measures its tiles' shift to ~0.35 px, so check 3's threshold follows that (a turn of 1e-2 rad
+    passes here, with or without mirrors); chess2.pov is where 2e-3 rad is measured (docs/scenes.md)."""
+    from render import view_mask
+    from validate.checks import perturbed_camera
+    from validate.dense import load_dense, photometric_direction, with_mirror_free_images
+    from validate.pipeline import load_pair
+
+    path = _turned(tmp_path, [], text=MIRROR)
+    scenario = scenes.load_scenario(path, width=128, height=96)
+    record = validate.main([path], tmp_path / "out", width=128, height=96, min_width=128)["scenarios"][0]
+    folder = tmp_path / "out" / "turned@128x96"
+    truth = dense.load(folder / "cam1.dense.npz")
+    assert truth.object_names.tolist()[2] == "Pushbroom_part_3"  # the floor: box, ball, floor
+    with np.load(folder / "cam1.view_mask.npz") as kept:
+        mask = kept["mask"]
+    floor = truth.object_id == -3
+    assert mask.sum() > 30 and np.all(floor[mask])  # only the mirror changes, only where it shows something
+    photometric = record["checks"]["dense_photometric"]
+    assert [m["pixels"] for m in photometric["view_mask"]][0] == int(mask.sum())
+    assert "+Q5" in photometric["view_mask_reason"] and photometric["passed"]
+    assert "Check 3: check 3 compares each camera's render at +Q5" in (tmp_path / "out" / "report.md").read_text()
+    pair, _ = load_pair([folder / f"{c}.json" for c in ("cam1", "cam2")], name="turned")
+    again = view_mask.view_mask(pair.sidecars[0], scenario.scene)
+    assert again.seconds is None and np.array_equal(again.mask, mask)  # read, not rendered again
+    data = load_dense(pair.sidecars, [read_panorama(s.image)[1] for s in pair.sidecars], scenario.scene)
+    raw = photometric_direction(pair.cameras, data, 0)
+    data, _ = with_mirror_free_images(data, pair, scenario.scene)
+    cam1, cam2 = pair.cameras
+    mirror_free = photometric_direction((cam1, cam2), data, 0)
+    assert mirror_free["passed"] and mirror_free["fraction_within"] > raw["fraction_within"] + 0.03  # 0.97, 0.92
+    for sign in (1, -1):
+        assert not photometric_direction((cam1, perturbed_camera(cam2, "theta", sign * 2e-2)), data, 0)["passed"]
 
 
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
