@@ -24,6 +24,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 import scenes
 from core import files
 from core.sidecar import PovrayRecord, RenderRecord, Sidecar
@@ -203,6 +205,7 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
         if adapter is None:
             executable = povray.find_povray()
             box = sandbox.for_scene(scenario.scene, str(path), executable, unsafe=options.unsafe_no_sandbox)
+            warn_if_paths_cross_the_scene(scenario, scene_text, executable, box)
             adapter = modes.adapter_class(render_mode)(
                 executable,
                 jobs=options.jobs,
@@ -249,6 +252,52 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
                     options=options,
                 )
     return outputs(out, scenario, rendered=rendered)
+
+
+#: Points along each camera's path at which its centre is taken (the path between them: straight).
+PATH_SAMPLES = 65
+
+
+def path_crossings(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
+    """Where each camera's centre passes through a surface of a scene file's objects, as lines (#22).
+
+    The centres ``t(u)`` at :data:`PATH_SAMPLES` times over the panorama's columns, joined by
+    straight steps, each step traced on ``Pushbroom_scene`` (``render.dense_trace.trace_rays``,
+    in the scene's sandbox): a hit within the step is a crossing. Empty for a generated scene or
+    a scene file without dense truth (nothing to trace).
+    """
+    from .dense import has_object_table
+    from .dense_trace import trace_rays
+
+    if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
+        return []
+    starts, steps, where = [], [], []
+    for name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
+        u = np.linspace(-0.5, camera.width - 0.5, PATH_SAMPLES)
+        _, centre = camera.frames(u)
+        starts.append(centre[:-1])
+        steps.append(np.diff(centre, axis=0))
+        where += [(name, float(a), float(b)) for a, b in zip(u[:-1], u[1:], strict=True)]
+    starts, steps = np.concatenate(starts), np.concatenate(steps)
+    hits = trace_rays(scene_text, starts, steps, executable=executable, box=box)
+    lines = []
+    for (name, a, b), start, step, hit in zip(where, starts, steps, hits, strict=True):
+        if hit[0] == 1 and np.linalg.norm(hit[1:4] - start) <= np.linalg.norm(step):  # a surface at its end counts
+            point = ", ".join(f"{c:.3f}" for c in hit[1:4])
+            lines.append(f"{name}: between columns {a:.1f} and {b:.1f} its centre passes a surface at ({point}) m")
+    return lines
+
+
+def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> None:
+    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`)."""
+    crossings = path_crossings(scenario, scene_text, executable, box)
+    if crossings:
+        logger.warning(
+            f"{scenario.name}: the trajectory passes through the scene's geometry (the camera is inside an object "
+            f"for part of the sweep: what it sees there is the object's inside): "
+            + "; ".join(crossings[:6])
+            + (f"; and {len(crossings) - 6} more" if len(crossings) > 6 else "")
+        )
 
 
 def main(

@@ -151,7 +151,7 @@ def view_mask(
     workdir = tempfiles.run_folder(root / "view_mask" / sidecar.camera_name)
     if probe_cache is not None and not os.access(Path(probe_cache).parent, os.W_OK):
         probe_cache = None
-    box = sandbox.for_scene(scene, str(sidecar.scenario.file), executable)
+    box = sandbox.for_scene(scene, str(sidecar.scenario.file), executable, unsafe=options.unsafe_no_sandbox)
     start = time.monotonic()
     try:
         result = render_camera(

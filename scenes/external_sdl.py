@@ -8,6 +8,7 @@ cameras, POV-Ray's rule), :func:`scene_gamma` (``assumed_gamma`` and
 
 from __future__ import annotations
 
+import math
 import re
 
 
@@ -186,6 +187,71 @@ def camera_handedness(line: int, block: str):
     if value == 0:
         return None, f"its camera (line {line}) has right, up and direction in one plane"
     return (1 if value > 0 else -1), None
+
+
+def _length(expression: str, aspect: float):
+    """The length of a camera vector expression (``x*image_width/image_height``, ``<0, 0, 2>``, ``1.33*x``), or None.
+
+    ``image_width / image_height`` is ``aspect`` (the image the scene's author rendered).
+    """
+    match = _VECTOR_EXPR.match(expression)
+    if match is None:
+        return None
+    length = abs(float(match[2])) if match[2] is not None else 1.0
+    axis = match[3]
+    if axis not in _AXES:
+        length *= math.sqrt(sum(float(c) ** 2 for c in axis.strip("<> \t\n").split(",")))
+    values = {"image_width": aspect, "image_height": 1.0}
+    for operator, factor in re.findall(
+        rf"([*/])\s*(\(\s*image_width\s*/\s*image_height\s*\)|{_FACTOR})", match[4] or ""
+    ):
+        value = aspect if factor.startswith("(") else values.get(factor) or abs(float(factor))
+        length = length * value if operator == "*" else length / value
+    return length
+
+
+def scene_view(text: str, aspect: float = 4.0 / 3.0) -> dict:
+    """The field of view of the scene file's camera, read from literal SDL.
+
+    ``{"line", "horizontal", "vertical", "problem"}``, radians, POV-Ray's perspective camera:
+    ``right`` (default ``1.33 x``), ``up`` (``y``), ``direction`` (``z``) as literal vector
+    expressions (:func:`_length`), and ``angle A``, which sets the ``direction``'s length to
+    ``|right| / (2 tan(A / 2))``; horizontal ``2 atan(|right| / 2 |direction|)``, vertical ``2
+    atan(|up| / 2 |direction|)``. ``aspect``: the width / height of the image the author
+    rendered, for ``image_width / image_height``. ``problem`` (the angles None): no single camera
+    statement, another camera type, a vector that is not literal.
+    """
+    blocks = list(_camera_blocks(_strip_comments(text)))
+    if len(blocks) != 1:
+        return {
+            "line": None,
+            "horizontal": None,
+            "vertical": None,
+            "problem": f"the scene file has {len(blocks)} camera statements",
+        }
+    line, block = blocks[0]
+    result = {"line": line, "horizontal": None, "vertical": None, "problem": None}
+    kind = re.match(
+        r"\s*(orthographic|fisheye|ultra_wide_angle|omnimax|panoramic|cylinder|spherical|mesh_camera)\b", block
+    )
+    if kind:
+        return {**result, "problem": f"its camera (line {line}) is {kind[1]}, not perspective"}
+    lengths = {"right": 1.33, "up": 1.0, "direction": 1.0}
+    for key in lengths:
+        found = list(re.finditer(rf"(?<![\w.]){key}(?![\w.])\s*", block))
+        if found:
+            value = _length(block[found[-1].end() :], aspect)
+            if value is None or value == 0:
+                return {**result, "problem": f"its camera's {key} (line {line}) is not a literal vector expression"}
+            lengths[key] = value
+    angle = re.search(rf"(?<![\w.])angle\s+({_NUMBER})(?![\w.])", block)
+    if re.search(r"(?<![\w.])angle(?![\w.])", block) and angle is None:
+        return {**result, "problem": f"its camera's angle (line {line}) is not a literal number"}
+    if angle is not None:
+        lengths["direction"] = 0.5 * lengths["right"] / math.tan(math.radians(float(angle[1])) / 2)
+    result["horizontal"] = 2 * math.atan(0.5 * lengths["right"] / lengths["direction"])
+    result["vertical"] = 2 * math.atan(0.5 * lengths["up"] / lengths["direction"])
+    return result
 
 
 def scene_handedness(text: str):

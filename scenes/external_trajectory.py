@@ -96,3 +96,46 @@ def expand_trajectories(cams: Table, scene: SceneSpec) -> None:
             camera["trajectory"] = expand_trajectory(
                 camera["trajectory"], scene, cams.source, cams.where(f"{name}.trajectory")
             )
+
+
+# --- framing suggested from the scene's camera (#22) -----------------------------------------
+
+
+def suggest_framing(scene: SceneSpec, height: int, aspect: float = 4.0 / 3.0) -> dict:
+    """``f``, ``travel`` and ``width`` that frame what the scene file's own camera shows, or why not.
+
+    For a camera of ``height`` rows: ``f = height / (2 tan(v / 2))`` gives the scene camera's
+    vertical field of view ``v``; ``travel = 2 D tan(h / 2)`` (metres, ``D`` the distance from
+    its ``location`` to its ``look_at``) sweeps the width its horizontal field of view ``h``
+    covers at ``look_at``; ``width = travel f / D`` columns (``= aspect x height``) samples that
+    sweep as finely as a row does at ``D``. ``h`` and ``v`` come from the literal camera
+    (:func:`scenes.external_sdl.scene_view`; ``aspect``: the width / height the author rendered,
+    for ``right x*image_width/image_height``). Returns ``{"f", "travel", "width", "distance_m",
+    "horizontal_deg", "vertical_deg", "problem"}`` (the numbers None when ``problem``).
+    """
+    from pathlib import Path
+
+    from .external_sdl import scene_view
+
+    params = scene.params
+    text = Path(params["file"]).read_text(errors="replace")
+    view = scene_view(text, aspect)
+    camera = params["camera"]
+    empty = {"f": None, "travel": None, "width": None, "distance_m": None, "horizontal_deg": None, "vertical_deg": None}
+    if view["problem"]:
+        return {**empty, "problem": view["problem"]}
+    if camera["location"] is None or camera["look_at"] is None:
+        return {**empty, "problem": camera["problem"]}
+    frame = SceneFrame.of(params)
+    distance = float(np.linalg.norm(frame.to_world(camera["look_at"]) - frame.to_world(camera["location"])))
+    f = height / (2 * math.tan(view["vertical"] / 2))
+    travel = 2 * distance * math.tan(view["horizontal"] / 2)
+    return {
+        "f": round(f, 1),
+        "travel": round(travel, 3),
+        "width": int(round(travel * f / distance)),
+        "distance_m": round(distance, 3),
+        "horizontal_deg": round(math.degrees(view["horizontal"]), 2),
+        "vertical_deg": round(math.degrees(view["vertical"]), 2),
+        "problem": None,
+    }

@@ -9,6 +9,7 @@ whose :class:`DenseOutcome` goes into the report's record (:meth:`DenseOutcome.a
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,6 +20,7 @@ import scenes
 from core.colour import linear_from_srgb
 from render import dense
 from render.id_render import render_ids
+from render.sandbox import SandboxUnavailable
 
 from .absolute import check_absolute
 from .dense_figure import draw_dense_figure
@@ -56,6 +58,8 @@ from .dense_checks import (  # noqa: F401  (the checks, also validate.dense's)
     smoothed,
     tile_misalignment,
 )
+
+logger = logging.getLogger(__package__)
 
 
 class DenseInputError(ValueError):
@@ -196,7 +200,11 @@ def with_mirror_free_images(data: DenseData, pair: Pair, scene: SceneSpec) -> tu
     if not view_mask.applies(scene):
         return data, None
     cache = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"
-    masks = [view_mask.view_mask(sidecar, scene, probe_cache=cache) for sidecar in pair.sidecars]
+    try:
+        masks = [view_mask.view_mask(sidecar, scene, probe_cache=cache) for sidecar in pair.sidecars]
+    except SandboxUnavailable as error:  # rendered with --unsafe-no-sandbox, and no mask kept: the panoramas
+        logger.warning(f"{pair.name}: check 3 compares the panoramas, not their +Q5 renders: {error}")
+        return data, None
     info = [
         {
             "camera": sidecar.camera_name,

@@ -510,6 +510,30 @@ def test_check_3_compares_the_renders_without_mirrors(tmp_path):
         assert not photometric_direction((cam1, perturbed_camera(cam2, "theta", sign * 2e-2)), data, 0)["passed"]
 
 
+def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
+    """A camera path through the ball (centre <0, 55, 0> cm, radius 15) crosses its surface twice,
+    at x = -15 and +15 cm; the scene camera's path crosses nothing; render warns (#22)."""
+    from render.pipeline import path_crossings, warn_if_paths_cross_the_scene
+
+    path = _turned(tmp_path, [])
+    scenario = scenes.load_scenario(path)
+    executable = povray.find_povray()
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert path_crossings(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(
+        path.read_text().replace(
+            "travel = 0.6\n", "travel = 0.6\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
+        )
+    )
+    through = scenes.load_scenario(path)
+    lines = path_crossings(through, scenes.scene_text(through.scene), executable, box)
+    assert [line.split(":")[0] for line in lines] == ["cam1", "cam1", "cam2", "cam2"], lines
+    xs = sorted(float(line.split("(")[1].split(",")[0]) for line in lines[:2])
+    np.testing.assert_allclose(xs, [-0.15, 0.15], atol=1e-9)  # metres, the ball's surface on the path
+    warn_if_paths_cross_the_scene(through, scenes.scene_text(through.scene), executable, box)  # render's call
+    assert "turned: the trajectory passes through the scene's geometry" in caplog.text
+
+
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
     path = _turned(tmp_path, ["Floor", "Box"])
     with pytest.raises(

@@ -277,6 +277,44 @@ def test_the_children_of_a_union_are_placed_as_rendered(tmp_path, povray_executa
     assert lines["part3"] == "1.000 -1.000 -1.000 3.000 1.000 1.000"  # Pair's ball, scaled by the object
 
 
+@pytest.mark.parametrize(
+    ("camera", "horizontal", "vertical"),
+    [
+        ("camera { location <0, 0, -5> angle 90 right x*image_width/image_height look_at 0 }", 90.0, 73.7398),
+        ("camera { direction <0, 0, 2> up <0, 1, 0> right x*image_width/image_height }", 36.8699, 28.0725),  # chess2
+        ("camera { location <0, 0, -5> }", 67.2478, 53.1301),  # POV-Ray's default: right 1.33, direction 1
+    ],
+)
+def test_scene_view_is_povrays_field_of_view(camera, horizontal, vertical):
+    view = external_sdl.scene_view(camera, aspect=4 / 3)
+    assert view["problem"] is None
+    assert np.degrees([view["horizontal"], view["vertical"]]) == pytest.approx([horizontal, vertical], abs=1e-4)
+
+
+def test_scene_view_says_why_it_cannot_tell():
+    assert "orthographic" in external_sdl.scene_view("camera { orthographic location -5*z }")["problem"]
+    assert "angle" in external_sdl.scene_view("camera { angle A }")["problem"]
+    assert "2 camera statements" in external_sdl.scene_view("camera { } camera { }")["problem"]
+
+
+def test_framing_is_suggested_from_the_scene_camera(scenario_file, capsys):
+    """SCENE's camera: angle 60 (right 1.33), 1.5524 m from its look_at: f gives its vertical field
+    of view to 48 rows, travel sweeps its horizontal one at look_at, width = 1.33 x 48."""
+    from scenes import suggest
+    from scenes.external_trajectory import suggest_framing
+
+    found = suggest_framing(load_scenario(scenario_file).scene, 48)
+    direction = 0.665 / np.tan(np.radians(30))
+    assert found["f"] == pytest.approx(48 * direction, abs=0.05)
+    assert found["travel"] == pytest.approx(2 * np.hypot(0.4, 1.5) * np.tan(np.radians(30)), abs=5e-4)
+    assert found["width"] == 64 and found["problem"] is None
+    assert suggest.main([str(scenario_file), "--height", "48"]) == 0
+    assert f"[cameras.camN] f = {found['f']}" in capsys.readouterr().out
+    scenario_file.parent.joinpath("scene", "room.pov").write_text(SCENE.replace("angle 60", "angle A"))
+    assert suggest.main([str(scenario_file)]) == 1
+    assert "cannot suggest f and travel: its camera's angle (line 5) is not a literal number" in capsys.readouterr().out
+
+
 def test_the_handedness_is_read_from_the_scene_camera_or_stated(scenario_file):
     room = scenario_file.parent / "scene" / "room.pov"
     scene = load_scenario(scenario_file).scene
