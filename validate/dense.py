@@ -187,7 +187,7 @@ def with_ids(data: DenseData, pair: Pair, scene: SceneSpec) -> DenseData:
 def with_mirror_free_images(data: DenseData, pair: Pair, scene: SceneSpec) -> tuple[DenseData, list | None]:
     """``data`` whose images are the cameras' mirror-free renders (a scene file's), and what they changed.
 
-    Check 3 (and check 6's image fit) then compare the renders at ``+Q5``: the panorama itself
+    Check 3 (and its ``pose_correction`` fit) then compare the renders at ``+Q5``: the panorama itself
     wherever reflection, refraction, transmission, normal perturbation and media leave its pixels
     unchanged (bit for bit), the same rays without them elsewhere, so a mirror or glass is judged
     by what does not depend on the view (highlights are left out by geometry, as before). The
