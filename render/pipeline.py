@@ -289,8 +289,20 @@ def path_crossings(scenario: scenes.Scenario, scene_text: str, executable: str, 
 
 
 def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> None:
-    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`)."""
-    crossings = path_crossings(scenario, scene_text, executable, box)
+    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`).
+
+    Only a warning: when its trace fails (a scene whose trace parse POV-Ray or the sandbox stops),
+    that is said and the render goes on (its own run, or the dense trace's, reports the scene).
+    """
+    from core.cli import one_line
+
+    from .dense import DenseError
+
+    try:
+        crossings = path_crossings(scenario, scene_text, executable, box)
+    except (povray.PovrayError, DenseError) as error:
+        logger.warning(f"{scenario.name}: the paths through the scene could not be traced: {one_line(str(error))}")
+        return
     if crossings:
         logger.warning(
             f"{scenario.name}: the trajectory passes through the scene's geometry (the camera is inside an object "
