@@ -12,11 +12,17 @@ cannot be loaded or is not a scene file's, 1 when the camera cannot be read.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
+from collections.abc import Sequence
+
+from core import logs
 
 from . import load_scenario
 from .external import GENERATOR
 from .external_trajectory import suggest_framing
+
+logger = logging.getLogger(__package__)
 
 
 def suggestion_lines(path: str, height: int | None = None, aspect: float = 4.0 / 3.0) -> tuple[list[str], bool]:
@@ -38,7 +44,9 @@ def suggestion_lines(path: str, height: int | None = None, aspect: float = 4.0 /
     ], True
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line: the suggestion lines on stdout, problems through the ``scenes`` logger (stderr)."""
+    logs.setup()
     parser = argparse.ArgumentParser(prog="python -m scenes.suggest", description=__doc__.split("\n\n")[0])
     parser.add_argument("scenarios", nargs="+", help="scenario TOML files with [scene] file")
     parser.add_argument("--height", type=int, default=None, help="camera rows (default: the scenario's camera 1)")
@@ -51,7 +59,7 @@ def main(argv=None) -> int:
         try:
             lines, ok = suggestion_lines(path, args.height, args.aspect)
         except (ValueError, OSError) as error:
-            print(f"python -m scenes.suggest: {error}", file=sys.stderr)
+            logger.error(f"python -m scenes.suggest: {error}")
             return 2
         print("\n".join(lines))
         status = status or (0 if ok else 1)

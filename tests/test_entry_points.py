@@ -28,6 +28,7 @@ COMMANDS = {
     "export": "export.__main__",
     "benchmarks": "benchmarks.__main__",
     "benchmarks.bench_dataset": "benchmarks.bench_dataset",
+    "scenes.suggest": "scenes.suggest",
 }
 
 
