@@ -372,9 +372,9 @@ object { Floor }
 """
 
 
-def _turned(folder: Path, objects: list[str], extra: str = "") -> Path:
+def _turned(folder: Path, objects: list[str], extra: str = "", text: str = TURNED) -> Path:
     (folder / "scene").mkdir(exist_ok=True)
-    (folder / "scene" / "turned.pov").write_text(TURNED)
+    (folder / "scene" / "turned.pov").write_text(text)
     cameras = "".join(
         f"""[cameras.{name}]
 f = 60.0
@@ -407,7 +407,8 @@ hues = [180, 300, 60]
 
 def test_dense_truth_is_what_the_scene_renders_without_declared_objects(tmp_path):
     """No objects list: every traced hit lies on the turned box, the turned ball or the floor,
-    where the scene places them; the floor, declared and placed as declared, gets its own id."""
+    where the scene places them; the floor, declared and placed as declared, gets its own id, and
+    the box and the ball, children of one union, each their own (#22: ids below one statement)."""
     from render import dense
     from scenes.external import SceneFrame
 
@@ -429,7 +430,8 @@ def test_dense_truth_is_what_the_scene_renders_without_declared_objects(tmp_path
     assert np.all(on_floor | on_box | on_ball | markers)
     assert on_box.sum() > 100 and on_ball.sum() > 50  # the turned box and ball are traced, not unturned
     ids = truth.object_id[truth.hit]
-    assert np.all(ids[on_floor & ~markers] == -1) and np.all(ids[(on_box | on_ball) & ~markers] == -2)
+    assert np.all(ids[on_floor & ~markers] == -1)
+    assert np.all(ids[on_box & ~markers] == -2) and np.all(ids[on_ball & ~markers] == -3)
 
 
 def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why(tmp_path):
@@ -440,7 +442,8 @@ def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why
     scene = scenes.load_scenario(path).scene
     table = {o.identifier: o for o in scenes.scene_objects(scene)}
     assert table["Floor"].view_dependent == "stated in [scene] view_dependent"
-    assert table["Pushbroom_part_1"].glossy and "phong (Ball)" in table["Pushbroom_part_1"].materials
+    assert table["Pushbroom_part_2"].glossy and "phong (Ball)" in table["Pushbroom_part_2"].materials
+    assert not table["Pushbroom_part_1"].glossy  # the box, its own part (the union's first child)
     np.testing.assert_allclose(scenes.scene_lights(scene), [[1.0, -3.0, -2.0]])  # <100, 300, -200> cm, +Y down
     record = validate.main([path], tmp_path / "out", min_width=64)["scenarios"][0]
     photometric = record["checks"]["dense_photometric"]
@@ -455,12 +458,80 @@ def test_view_dependent_surfaces_are_left_out_of_check_3_and_the_report_says_why
             "reason": "stated in [scene] view_dependent",
         }
     ]
-    assert [e["object"] for e in photometric["view_dependent_found"]] == ["Pushbroom_part_1"]
+    assert [e["object"] for e in photometric["view_dependent_found"]] == ["Pushbroom_part_2"]
     worst = record["checks"]["dense_consistency"]["directions"][0]["worst_at"]
     assert 0 <= worst["column"] < 64 and 0 <= worst["row"] < 48 and len(worst["point"]) == 3
     text = (tmp_path / "out" / "report.md").read_text()
     assert "Check 3 leaves out Floor of turned.pov (id -1): stated in [scene] view_dependent." in text
     assert "pixels of view-dependent surfaces left out" in text and "Check 4 cam1->cam2: worst" in text
+
+
+#: TURNED with a mirror floor: it shows the box and the ball (the sky is black, which it mirrors as black).
+MIRROR = TURNED.replace("scale 10 } }", "scale 10 } finish { reflection 0.6 } }")
+
+
+def test_check_3_compares_the_renders_without_mirrors(tmp_path):
+    """A scene file's cameras are rendered again at +Q5 (render/view_mask.py): the pixels that
+    change are the floor's where it mirrors the box and the ball, nothing else; the render is kept
+    and read again; check 3 compares those renders, says so, and passes, judging more pixels
+    right than on the panoramas (the mirror's), and a camera 2 turned by 2e-2 rad still fails it.
+    128 x 96: at 64 x 48 check 3 has too few pixels for its tiles. This matte, unantialiased scene
+    measures its tiles' shift to ~0.35 px, so check 3's threshold follows that (a turn of 1e-2 rad
+    passes here, with or without mirrors); chess2.pov is where 2e-3 rad is measured (docs/scenes.md)."""
+    from render import view_mask
+    from validate.checks import perturbed_camera
+    from validate.dense import load_dense, photometric_direction, with_mirror_free_images
+    from validate.pipeline import load_pair
+
+    path = _turned(tmp_path, [], text=MIRROR)
+    scenario = scenes.load_scenario(path, width=128, height=96)
+    record = validate.main([path], tmp_path / "out", width=128, height=96, min_width=128)["scenarios"][0]
+    folder = tmp_path / "out" / "turned@128x96"
+    truth = dense.load(folder / "cam1.dense.npz")
+    assert truth.object_names.tolist()[2] == "Pushbroom_part_3"  # the floor: box, ball, floor
+    with np.load(folder / "cam1.view_mask.npz") as kept:
+        mask = kept["mask"]
+    floor = truth.object_id == -3
+    assert mask.sum() > 30 and np.all(floor[mask])  # only the mirror changes, only where it shows something
+    photometric = record["checks"]["dense_photometric"]
+    assert [m["pixels"] for m in photometric["view_mask"]][0] == int(mask.sum())
+    assert "+Q5" in photometric["view_mask_reason"] and photometric["passed"]
+    assert "Check 3: check 3 compares each camera's render at +Q5" in (tmp_path / "out" / "report.md").read_text()
+    pair, _ = load_pair([folder / f"{c}.json" for c in ("cam1", "cam2")], name="turned")
+    again = view_mask.view_mask(pair.sidecars[0], scenario.scene)
+    assert again.seconds is None and np.array_equal(again.mask, mask)  # read, not rendered again
+    data = load_dense(pair.sidecars, [read_panorama(s.image)[1] for s in pair.sidecars], scenario.scene)
+    raw = photometric_direction(pair.cameras, data, 0)
+    data, _ = with_mirror_free_images(data, pair, scenario.scene)
+    cam1, cam2 = pair.cameras
+    mirror_free = photometric_direction((cam1, cam2), data, 0)
+    assert mirror_free["passed"] and mirror_free["fraction_within"] > raw["fraction_within"] + 0.03  # 0.97, 0.92
+    for sign in (1, -1):
+        assert not photometric_direction((cam1, perturbed_camera(cam2, "theta", sign * 2e-2)), data, 0)["passed"]
+
+
+def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
+    """A camera path through the ball (centre <0, 55, 0> cm, radius 15) crosses its surface twice,
+    at x = -15 and +15 cm; the scene camera's path crosses nothing; render warns (#22)."""
+    from render.pipeline import path_crossings, warn_if_paths_cross_the_scene
+
+    path = _turned(tmp_path, [])
+    scenario = scenes.load_scenario(path)
+    executable = povray.find_povray()
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert path_crossings(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(
+        path.read_text().replace(
+            "travel = 0.6\n", "travel = 0.6\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
+        )
+    )
+    through = scenes.load_scenario(path)
+    lines = path_crossings(through, scenes.scene_text(through.scene), executable, box)
+    assert [line.split(":")[0] for line in lines] == ["cam1", "cam1", "cam2", "cam2"], lines
+    xs = sorted(float(line.split("(")[1].split(",")[0]) for line in lines[:2])
+    np.testing.assert_allclose(xs, [-0.15, 0.15], atol=1e-9)  # metres, the ball's surface on the path
+    warn_if_paths_cross_the_scene(through, scenes.scene_text(through.scene), executable, box)  # render's call
+    assert "turned: the trajectory passes through the scene's geometry" in caplog.text
 
 
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
