@@ -14,7 +14,7 @@ import sys
 from core import logs
 from core.cli import run_command
 
-from . import modes, pipeline
+from . import modes, pipeline, single_pass, slits
 from .argtypes import whole_number
 from .options import DEFAULT_BAND, RenderOptions
 
@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         "--jobs",
         type=count,
         default=None,
-        help="concurrent POV-Ray processes, default: 64 slit batches, 16 single-pass bands",
+        help=f"concurrent POV-Ray processes, default: {slits.JOBS_PER_CORE} slit batches per usable core "
+        f"({slits.DEFAULT_JOBS} here), {single_pass.DEFAULT_JOBS} single-pass bands",
     )
     parser.add_argument(
         "--band",

@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import re
 import threading
 from collections.abc import Iterable
@@ -42,8 +43,23 @@ from .single_pass import box_average
 
 logger = logging.getLogger(__package__)
 
-#: Concurrent POV-Ray processes (slit batches) in slit mode (docs/render.md, "Slit batches").
-DEFAULT_JOBS = 64
+#: Slit batches per usable core: a batch's POV-Ray spends most of its wall time waiting with
+#: almost no CPU (~0.22 s per frame), so a few per core keep the cores busy; more only add CPU
+#: (docs/render.md, "Slit batches": 8 per core measured fastest on 2 cores, 64 in all slower).
+JOBS_PER_CORE = 8
+
+
+def default_jobs() -> int:
+    """Concurrent POV-Ray processes (slit batches) in slit mode: :data:`JOBS_PER_CORE` per usable core."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return JOBS_PER_CORE * max(1, cores)
+
+
+#: :func:`default_jobs` of this process (16 on the 2-core CI machine).
+DEFAULT_JOBS = default_jobs()
 
 
 def slit_camera_vectors(cam_from_world: np.ndarray, centre: np.ndarray, f: float, p_v: float, height: int) -> dict:

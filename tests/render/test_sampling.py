@@ -8,6 +8,8 @@ the helpers on synthetic input.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -191,6 +193,16 @@ def test_split_batches_contiguous_and_complete():
     assert batches == [[3, 4, 5], [9, 10], [11, 12]]
     assert slit_batches.split_batches([7], 32) == [[7]]
     assert sum(map(len, slit_batches.split_batches(range(100), 32))) == 100
+
+
+def test_default_slit_jobs_follow_the_usable_cores(monkeypatch):
+    """8 batches per core the process may run on (not 64 on any machine: docs/render.md, "Slit batches")."""
+    assert slits.DEFAULT_JOBS == slits.JOBS_PER_CORE * len(os.sched_getaffinity(0))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2})
+    assert slits.default_jobs() == 3 * slits.JOBS_PER_CORE
+    from render.adapters import SlitsAdapter
+
+    assert SlitsAdapter.default_jobs == slits.DEFAULT_JOBS
 
 
 def test_png_whole(tmp_path):
