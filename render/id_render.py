@@ -10,11 +10,24 @@ must be the traced ``object_id`` unless the adapter's rays are not the camera's
 (``validate.absolute``). The render runs in a scratch folder of this process
 (``<folder>/ids/<camera>/run-<pid>/``; in a temporary folder when the scenario folder is
 read-only), removed after.
+
+With ``cache=True`` (``python -m validate``, :func:`validate.dense.validate_dense`'s
+``cache_ids``) the decoded image is kept as ``<folder>/ids/<camera>.npz`` (written
+atomically), so that a second ``validate`` of the same renders renders no id image again. It is used only when its
+key is this render's (:func:`cache_key`: the id scene text, the camera's rays at every column
+and half column, ``f``, ``p_v``, the size, the mode and band, the POV-Ray version and the
+source of ``render/*.py``) and it reads back whole; otherwise the id image is rendered again
+and replaces it. While the functions through which the adapters hand a camera to POV-Ray are
+not this package's own (``validate.render_bugs`` replaces them in-process) the file is
+neither read nor written: the id image is then always what the code renders now.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
+import logging
 import os
 import tempfile
 import time
@@ -24,10 +37,11 @@ from pathlib import Path
 import numpy as np
 
 import scenes
+from core import files
 from core.colour import linear_from_srgb
 from core.sidecar import Sidecar
 
-from . import povray, sandbox, tempfiles
+from . import povray, sandbox, single_pass, slits, tempfiles
 from .adapters import Quality
 from .options import DEFAULT_BAND, RenderOptions
 from .pipeline import render_camera
@@ -47,10 +61,75 @@ class IdImage:
     mode: str
     band: int | None
     seconds: float
+    reused: bool = False  # read from ``ids/<camera>.npz`` (rendered by an earlier run), not rendered
 
 
 #: ``object_id`` of a pixel whose colour decodes to no object of the table.
 UNDECODED = np.iinfo(np.int32).min
+
+logger = logging.getLogger(__package__)
+
+#: Format of ``ids/<camera>.npz``; bumped when what it holds changes.
+CACHE_FORMAT = "pushbroom-id-image-1"
+
+#: The functions through which the adapters hand a camera to POV-Ray, as this package defines them.
+_RENDERERS = (single_pass.render_single_pass, single_pass.detector_extent, slits.render_slits)
+
+
+def _renderers_are_ours() -> bool:
+    current = (single_pass.render_single_pass, single_pass.detector_extent, slits.render_slits)
+    return all(a is b for a, b in zip(current, _RENDERERS, strict=True))
+
+
+def _source_sha256() -> str:
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def cache_key(text: str, camera, mode: str, band: int | None, version: str) -> str:
+    """The key of an id image: sha256 of everything its pixels depend on (the module's docstring)."""
+    u = np.arange(-1, 2 * camera.width, dtype=np.float64) / 2  # every column, its edges and beyond
+    cam_from_world, centre = camera.frames(u)
+    digest = hashlib.sha256()
+    head = [CACHE_FORMAT, mode, band, version, float(camera.f), float(camera.p_v), camera.width, camera.height]
+    for part in (json.dumps(head).encode(), text.encode(), _source_sha256().encode()):
+        digest.update(part + b"\0")
+    digest.update(np.ascontiguousarray(cam_from_world, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(centre, dtype=np.float64).tobytes())
+    return digest.hexdigest()
+
+
+def _read_cached(path: Path, key: str, shape: tuple[int, int]) -> IdImage | None:
+    """The id image kept at ``path`` when it is whole and of ``key``; None (and why, logged) otherwise."""
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            meta = json.loads(str(stored["meta"]))
+            ids = np.array(stored["object_id"])
+        if meta.get("format") != CACHE_FORMAT or meta.get("key") != key:
+            logger.info(f"{path}: of another scene, camera or renderer; rendering the id image again")
+            return None
+        if ids.shape != shape or ids.dtype != np.int32:
+            raise ValueError(f"object_id: expected {shape} int32, got {ids.shape} {ids.dtype}")
+        band = meta["band"]
+        return IdImage(ids, int(meta["undecoded"]), str(meta["mode"]), band, float(meta["seconds"]), reused=True)
+    except Exception as error:  # noqa: BLE001 - any damage (truncated zip, missing field) means: render again
+        logger.warning(f"{path}: the kept id image is damaged ({type(error).__name__}: {error}); rendering it again")
+        return None
+
+
+def _write_cached(path: Path, key: str, image: IdImage) -> None:
+    meta = {"format": CACHE_FORMAT, "key": key, "undecoded": image.undecoded, "mode": image.mode}
+    meta |= {"band": image.band, "seconds": image.seconds}
+    for stale, _pid in tempfiles.remove_stale(path.parent):  # a killed run's temporary file
+        logger.info(f"removed stale temporary file {stale}")
+    with files.atomic(path) as temporary, open(temporary, "wb") as stream:
+        np.savez_compressed(stream, object_id=image.object_id, meta=np.array(json.dumps(meta)))
+        stream.flush()
+        os.fsync(stream.fileno())
 
 
 def render_ids(
@@ -60,9 +139,15 @@ def render_ids(
     executable: str | None = None,
     probe_cache: Path | None = None,
     options: RenderOptions | None = None,
+    cache: bool = False,
 ) -> IdImage | None:
     """Render and decode the id image of the camera of ``sidecar`` (loaded from its folder); None when
-    the scene has no id text (:func:`scenes.id_scene_text`)."""
+    the scene has no id text (:func:`scenes.id_scene_text`).
+
+    ``cache``: read the image kept in ``<folder>/ids/<camera>.npz`` when it is this render's,
+    and keep the one rendered there (the module's docstring; ``validate``'s run over an out
+    folder); False (the default) renders and keeps nothing.
+    """
     text = scenes.id_scene_text(scene)
     if text is None:
         return None
@@ -72,6 +157,14 @@ def render_ids(
     options = options or RenderOptions()
     options = RenderOptions.of(options, band=int(band) if band else DEFAULT_BAND, force=True)
     folder = Path(sidecar.path).parent
+    camera = sidecar.camera
+    kept, key = None, None
+    if cache and _renderers_are_ours():
+        kept = folder / "ids" / f"{sidecar.camera_name}.npz"
+        key = cache_key(text, camera, mode, int(band) if band else None, povray.povray_version(executable))
+        found = _read_cached(kept, key, (camera.height, camera.width))
+        if found is not None:
+            return found
     if os.access(folder, os.W_OK):
         workdir = tempfiles.run_folder(folder / "ids" / sidecar.camera_name)
     else:  # a read-only folder of renders (validate --no-render): the scratch goes elsewhere
@@ -103,7 +196,10 @@ def render_ids(
     table = np.array([0] + [o.id for o in scenes.scene_objects(scene)], dtype=np.int64)
     bad = (off > 0.25) | (codes >= len(table))
     ids = np.where(bad, UNDECODED, table[np.minimum(codes, len(table) - 1)]).astype(np.int32)
-    return IdImage(ids, int(bad.sum()), mode, int(band) if band else None, round(seconds, 3))
+    image = IdImage(ids, int(bad.sum()), mode, int(band) if band else None, round(seconds, 3))
+    if kept is not None and os.access(folder, os.W_OK):
+        _write_cached(kept, key, image)
+    return image
 
 
-__all__ = ["UNDECODED", "IdImage", "render_ids"]
+__all__ = ["CACHE_FORMAT", "UNDECODED", "IdImage", "cache_key", "render_ids"]

@@ -167,16 +167,17 @@ def check_dense(pair: Pair, data: DenseData, limits: DenseThresholds = DENSE) ->
     return DenseChecks(checks, photometric.residual_maps, masks)
 
 
-def with_ids(data: DenseData, pair: Pair, scene: SceneSpec) -> DenseData:
+def with_ids(data: DenseData, pair: Pair, scene: SceneSpec, cache: bool = False) -> DenseData:
     """``data`` with each camera's object-id image rendered by its sidecar's adapter (check 5).
 
     The render uses the probe cache of the output folder (``<out>/povray-probe.json``, beside
-    the scenario folder) and the sandbox of a scene file of the user's.
+    the scenario folder) and the sandbox of a scene file of the user's. ``cache``: reuse and
+    keep the id images in the pair's folder (``ids/<camera>.npz``, :mod:`render.id_render`).
     """
     if scenes.id_scene_text(scene) is None:
         return replace(data, ids=None, ids_skipped=NO_ID_TEXT)
-    cache = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"
-    ids = tuple(render_ids(sidecar, scene, probe_cache=cache) for sidecar in pair.sidecars)
+    probe = Path(pair.sidecars[0].path).parent.parent / "povray-probe.json"
+    ids = tuple(render_ids(sidecar, scene, probe_cache=probe, cache=cache) for sidecar in pair.sidecars)
     return replace(data, ids=ids)
 
 
@@ -202,13 +203,15 @@ def validate_dense(
     *,
     limits: DenseThresholds = DENSE,
     ids: bool = True,
+    cache_ids: bool = False,
 ) -> DenseOutcome:
     """Run the dense checks on a pair and draw its dense figure (at ``figure_path``, when given).
 
     ``pair`` is ``validate.pipeline.load_pair``'s (its ``sidecars`` name the dense files),
     ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``.
     ``ids``: render each camera's object-id image for check 5 (:func:`with_ids`; False: check 5
-    says it was not run).
+    says it was not run); ``cache_ids``: reuse the id images an earlier run kept in the pair's
+    folder when they are still this render's, and keep them (``python -m validate``).
     A scene that does not name its objects has no dense ground truth: the outcome is
     ``skipped`` (:data:`NO_OBJECTS`). :meth:`DenseOutcome.add_to` puts it into the report's record.
     """
@@ -216,7 +219,10 @@ def validate_dense(
     if not scenes.has_object_table(scene):
         return DenseOutcome({}, skipped=NO_OBJECTS)
     data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
-    data = with_ids(data, pair, scene) if ids else replace(data, ids_skipped="not run (validate_dense(ids=False))")
+    if ids:
+        data = with_ids(data, pair, scene, cache_ids)
+    else:
+        data = replace(data, ids_skipped="not run (validate_dense(ids=False))")
     result = check_dense(pair, data, limits)
     result = _with_view_dependent(result, scene)
     if figure_path is None:

@@ -256,7 +256,9 @@ def main(
             pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
         )
         if dense:
-            outcome = validate_dense(pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png")
+            outcome = validate_dense(
+                pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png", cache_ids=True
+            )
             record = outcome.add_to(record)
             if outcome.figure is not None:
                 record["dense_figure"] = f"figures/{scenario.name}-dense.png"

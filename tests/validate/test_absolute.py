@@ -134,3 +134,54 @@ def test_end_to_end_a_column_delta_fails_only_the_absolute_check(tmp_path, tiny_
     for name in ("dense_reprojection", "dense_epipolar", "dense_consistency", "dense_markers"):
         assert checks[name].passed, (name, checks[name])  # blind to it: the truth agrees with itself
     assert (tmp_path / "dense.png").is_file()
+
+
+def test_validate_keeps_the_id_images_and_a_rerun_renders_none(request, tmp_path, caplog):
+    """A second ``validate`` of the same renders renders no id image (issue #18): check 5 / 6 read
+    ``tiny/ids/<camera>.npz``. A changed camera or scene, a damaged file, or a renderer replaced
+    in-process (``render_bug``) renders again; the kept file is replaced only by a right render."""
+    from validate.pipeline import main
+
+    shutil.copytree(request.getfixturevalue("rendered_tiny").out, tmp_path, dirs_exist_ok=True)
+    folder, tiny = tmp_path / "tiny", scenes.SCENARIOS_DIR / "tiny.toml"
+    first = main([tiny], tmp_path, min_width=160)["scenarios"][0]["checks"]
+    kept = {c: folder / "ids" / f"{c}.npz" for c in ("cam1", "cam2")}
+    assert all(path.is_file() for path in kept.values()) and sorted(p.name for p in (folder / "ids").iterdir()) == [
+        "cam1.npz",
+        "cam2.npz",
+    ]  # the scratch folders of the renders are gone
+    stamps = {path: path.stat().st_mtime_ns for path in (*kept.values(), folder / "ids")}
+    second = main([tiny], tmp_path, min_width=160)["scenarios"][0]["checks"]
+    # No render: no scratch folder came and went in ids/ (its mtime), no kept file was rewritten.
+    assert {path: path.stat().st_mtime_ns for path in stamps} == stamps
+    assert second["dense_absolute"] == first["dense_absolute"] and second["dense_pose"] == first["dense_pose"]
+
+    sidecar = Sidecar.load(folder / "cam2.json")
+    scene, probe = scenes.load_scenario(tiny).scene, tmp_path / "povray-probe.json"
+    right = render_ids(sidecar, scene, probe_cache=probe, cache=True)
+    assert right.reused and kept["cam2"].stat().st_mtime_ns == stamps[kept["cam2"]]
+    assert not render_ids(sidecar, scene, probe_cache=probe).reused  # cache=False (the default): rendered
+
+    with render_bug("column", 0.5):  # a renderer replaced in-process: rendered, the kept file untouched
+        buggy = render_ids(sidecar, scene, probe_cache=probe, cache=True)
+    assert not buggy.reused and (buggy.object_id != right.object_id).any()
+    assert kept["cam2"].stat().st_mtime_ns == stamps[kept["cam2"]]
+
+    camera = dataclasses.replace(sidecar.camera, f=sidecar.camera.f * 1.05)
+    moved = dataclasses.replace(sidecar, camera_record=dataclasses.replace(sidecar.camera_record, camera=camera))
+    other = render_ids(moved, scene, probe_cache=probe, cache=True)  # another camera: rendered, replaces it
+    assert not other.reused and (other.object_id != right.object_id).any()
+    assert kept["cam2"].stat().st_mtime_ns != stamps[kept["cam2"]]
+    assert render_ids(moved, scene, probe_cache=probe, cache=True).reused
+
+    changed = scenes.load_scenario(tiny).scene
+    changed = dataclasses.replace(changed, params={**changed.params, "props": 3})  # another room
+    assert scenes.id_scene_text(changed) != scenes.id_scene_text(scene)
+    assert not render_ids(moved, changed, probe_cache=probe, cache=True).reused
+
+    kept["cam2"].write_bytes(kept["cam2"].read_bytes()[:100])  # damaged: rendered again, the same image
+    with caplog.at_level("WARNING", logger="render"):
+        again = render_ids(sidecar, scene, probe_cache=probe, cache=True)
+    assert f"{kept['cam2']}: the kept id image is damaged" in caplog.text
+    assert not again.reused and np.array_equal(again.object_id, right.object_id)
+    assert render_ids(sidecar, scene, probe_cache=probe, cache=True).reused
