@@ -183,8 +183,22 @@ class PushbroomCamera:
         return centre, direction / np.linalg.norm(direction, axis=-1, keepdims=True)
 
     def view_plane_distance(self, u: ArrayLike, points: ArrayLike) -> np.ndarray:
-        """``i(u) . (p_w - t(u))``, metres: zero on the view plane (Eq. 6)."""
-        return self.cam_from_world_points(u, points)[..., 0]
+        """``i(u) . (p_w - t(u))``, metres: zero on the view plane (Eq. 6).
+
+        Only row ``i`` of Eq. 17 (Eq. 18: ``cos phi cos psi, cos phi sin psi, -sin phi``) is
+        formed, with the same arithmetic as :func:`pushbroom.rotation.rotation` and the same
+        contraction as :meth:`cam_from_world_points` (the same bits, a third of the work; the
+        root solver of :meth:`project` calls this in its loop). A trajectory with a
+        ``frames`` of its own goes through it.
+        """
+        if type(self.trajectory).frames is not Trajectory.frames:
+            return self.cam_from_world_points(u, points)[..., 0]
+        pose = self.trajectory.poses(u)
+        phi, psi = pose[..., 1], pose[..., 2]
+        cos_phi = np.cos(phi)
+        i = np.empty((*phi.shape, 3), dtype=np.result_type(phi, 1.0))
+        i[..., 0], i[..., 1], i[..., 2] = cos_phi * np.cos(psi), cos_phi * np.sin(psi), -np.sin(phi)
+        return np.einsum("...b,...b->...", i, np.asarray(points) - pose[..., 3:])
 
     def project(self, points: ArrayLike, samples_per_column: int = 1) -> Observations:
         """Every observation of each world point: all roots ``u`` of Eq. 6, ``v`` from Eq. 2.
