@@ -228,12 +228,60 @@ class PushbroomCamera:
             ``k(u)``, ``point`` the index into ``points``.
         """
         points = as_array(points, "points", "N,3")
+        grid, normal, offset, centre = self._scan_grid(samples_per_column)
+        return self._observations(points, grid, _scan_coarse_to_fine(points, grid, normal, offset, centre))
+
+    def _scan_grid(self, samples_per_column: int) -> tuple[np.ndarray, ...]:
+        """:meth:`project`'s sign-scan grid over ``[-1, width]``, ``i(u)`` and ``i . t`` there, the centres."""
         samples_per_column = whole(samples_per_column, "samples_per_column", 1, "samples")
         grid = np.linspace(-1.0, self.width, (self.width + 1) * samples_per_column + 1)
         cam_from_world, centre = self.frames(grid)
         normal = cam_from_world[:, 0, :]  # i(u) at the samples, (G, 3)
         offset = np.einsum("ga,ga->g", normal, centre)  # i . t, (G,)
-        found = _scan_coarse_to_fine(points, grid, normal, offset, centre)
+        return grid, normal, offset, centre
+
+    def project_near(
+        self, points: ArrayLike, near_u: ArrayLike, reach: float = 2.0, samples_per_column: int = 1
+    ) -> Observations:
+        """:meth:`project`'s observations of each point whose ``u`` lies within ``reach`` columns of ``near_u``.
+
+        The sign of Eq. 6 is scanned only at the grid samples (:meth:`project`'s grid) within
+        ``reach + 1`` columns of the point's ``near_u`` (``(N,)``; NaN: none), and each sign
+        change or sample within rounding of the view plane is refined as :meth:`project` does.
+        Every root of :meth:`project` with ``|u - near_u| <= reach`` is found (to rounding: the
+        scan's dot products are not BLAS's, so a sample lying on a view plane to ``~1e-17``
+        may be bracketed from its other side); roots farther away may be missing. For a
+        caller that wants the root nearest a guess: where the nearest found is within
+        ``reach`` (in ``u`` and ``v`` together) no root outside can be nearer.
+        """
+        points = as_array(points, "points", "N,3")
+        near_u = np.asarray(near_u, dtype=np.float64).reshape(len(points))
+        reach = float(real(reach, "reach"))
+        grid, normal, offset, centre = self._scan_grid(samples_per_column)
+        step = grid[1] - grid[0]
+        span = int(np.ceil((reach + 1.0) / step))
+        wanted = np.flatnonzero((near_u + reach + 1.0 >= grid[0]) & (near_u - reach - 1.0 <= grid[-1]))  # NaN: none
+        first = np.clip(np.floor((near_u[wanted] - grid[0]) / step), -1, len(grid)).astype(np.int64) - span
+        start = np.clip(first, 0, len(grid) - 1)
+        at = np.minimum(start[:, None] + np.arange(2 * span + 2), len(grid) - 1)  # (n, m) grid indices
+        block = points[wanted]
+        g = np.einsum("nma,na->nm", normal[at], block) - offset[at]  # i(u) . p - i(u) . t, as the scan
+        negative = g <= 0
+        fresh = np.diff(at, axis=1, prepend=-1) != 0  # not a repeat of the last sample (clipped at the end)
+        n, m = np.nonzero((negative[:, :-1] != negative[:, 1:]) & fresh[:, 1:])
+        tn, tm = np.nonzero((np.abs(g) <= _rounding_bounds(block, centre)[:, None]) & fresh)
+        found = {
+            "point": wanted[n],
+            "lo": at[n, m],
+            "g_lo": g[n, m],
+            "g_hi": g[n, m + 1],
+            "touch_point": wanted[tn],
+            "touch_at": at[tn, tm],
+        }
+        return self._observations(points, grid, found)
+
+    def _observations(self, points: np.ndarray, grid: np.ndarray, found: dict) -> Observations:
+        """The :class:`Observations` of the brackets and touches of a sign scan of ``grid`` (refined, deduplicated)."""
         lo = found["lo"]
         refined = self._refine_roots(points[found["point"]], grid[lo], grid[lo + 1], found["g_lo"], found["g_hi"])
         point = np.concatenate((found["point"], found["touch_point"]))

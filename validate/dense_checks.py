@@ -155,10 +155,43 @@ def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np
     if stride > 1:
         hit[:, :] &= (np.arange(hit.shape[0])[:, None] % stride == 0) & (np.arange(hit.shape[1])[None] % stride == 0)
     rows, cols = np.nonzero(hit)
-    obs = camera.project(truth.point[rows, cols], samples_per_column=1)  # the root on its own column
-    error = np.full(len(rows), np.inf)
-    np.minimum.at(error, obs.point, np.hypot(obs.u - cols[obs.point], obs.v - rows[obs.point]))
+    # the root on its own column: the nearest root of every root project finds (_nearest)
+    _, _, error = _nearest(camera, truth.point[rows, cols], cols.astype(float), rows.astype(float), 1, False)
     return rows, cols, error
+
+
+#: Columns about the guess within which :func:`_nearest` looks first (``PushbroomCamera.project_near``).
+NEAR_REACH = 2.0
+
+
+def _nearest(camera, points, near_u, near_v, samples_per_column: int, in_front: bool) -> tuple[np.ndarray, ...]:
+    """Of every root of ``camera.project(points)`` (``in_front``: only those in front), the one nearest
+    ``(near_u, near_v)`` per point: ``u, v`` (NaN if none) and its distance (inf if none), ``(N,)`` each.
+
+    The roots within :data:`NEAR_REACH` columns of ``near_u`` come first (``project_near``: the
+    scan of those samples only); where the nearest of them lies within that reach, no root
+    farther in ``u`` can be nearer; the other points are projected over the whole panorama.
+    """
+    near_u, near_v = np.asarray(near_u, dtype=np.float64), np.asarray(near_v, dtype=np.float64)
+    u, v, best = (np.full(len(points), value) for value in (np.nan, np.nan, np.inf))
+
+    def take(obs, index):
+        distance = np.hypot(obs.u - near_u[index][obs.point], obs.v - near_v[index][obs.point])
+        if in_front:
+            distance = np.where(obs.in_front, distance, np.inf)
+        nearest = np.full(len(index), np.inf)
+        np.minimum.at(nearest, obs.point, distance)
+        chosen = (distance == nearest[obs.point]) & np.isfinite(distance)
+        best[index] = nearest
+        u[index[obs.point[chosen]]], v[index[obs.point[chosen]]] = obs.u[chosen], obs.v[chosen]
+
+    everything = np.arange(len(points))
+    take(camera.project_near(points, near_u, NEAR_REACH, samples_per_column), everything)
+    far = everything[~(best <= NEAR_REACH)]
+    if len(far):
+        u[far], v[far], best[far] = np.nan, np.nan, np.inf
+        take(camera.project(points[far], samples_per_column=samples_per_column), far)
+    return u, v, best
 
 
 def check_reprojection(
@@ -271,13 +304,7 @@ def nearest_root(
     camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
-    obs = camera.project(points, samples_per_column=4)
-    distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
-    best = np.full(len(points), np.inf)
-    np.minimum.at(best, obs.point, distance)
-    chosen = (distance == best[obs.point]) & np.isfinite(distance)
-    u, v = np.full(len(points), np.nan), np.full(len(points), np.nan)
-    u[obs.point[chosen]], v[obs.point[chosen]] = obs.u[chosen], obs.v[chosen]
+    u, v, _ = _nearest(camera, np.asarray(points, dtype=np.float64), near_u, near_v, 4, True)
     return u, v
 
 

@@ -209,3 +209,46 @@ def test_the_coarse_scan_on_a_fast_turning_camera(monkeypatch):
     full, fast = _both_scans(cam, points, 1, monkeypatch)
     assert len(full.u) > 500  # a full turn sees most points twice
     _assert_same_roots(full, fast)
+
+
+@settings(max_examples=ROOT_EXAMPLES, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    samples_per_column=st.sampled_from([1, 2, 4, 8]),
+    width=st.integers(3, 400),
+    reach=st.sampled_from([0.5, 2.0, 7.0]),
+)
+def test_project_near_finds_every_root_of_project_within_its_reach(seed, samples_per_column, width, reach):
+    """``project_near`` (guesses anywhere, off the panorama, NaN): for points anywhere, exactly the
+    roots of ``project`` with ``|u - near_u| <= reach``, to ``TOL.root_u`` (it may add farther
+    ones); for points on a sampled ray, guessed within a column, their own root once. (Such a
+    point's ``|g| ~ 1e-17`` at its sample is rounded by another dot product than ``project``'s
+    BLAS, so a second root closer than a sample, which ``project`` may miss, may be found.)"""
+    cam = random_camera(seed, width=width)
+    rng = np.random.default_rng(seed)
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (150, 3))
+    near = rng.uniform(-5, width + 5, 150)
+    near[::37] = np.nan  # no guess: no root
+    near[1] = 1e300  # far off the panorama: none
+    full = cam.project(anywhere, samples_per_column=samples_per_column)
+    found = cam.project_near(anywhere, near, reach=reach, samples_per_column=samples_per_column)
+    assert_on_view_planes(cam, anywhere, found)
+    for n in range(len(anywhere)):
+        want = np.sort(full.u[(full.point == n) & (np.abs(full.u - near[n]) <= reach)])
+        got = np.sort(found.u[found.point == n])
+        got = got[np.abs(got - near[n]) <= reach + TOL.root_u]
+        assert len(got) == len(want), (n, near[n], want.tolist(), got.tolist())
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOL.root_u)
+    assert not np.isin(found.point, np.flatnonzero(~np.isfinite(near) | (near > 1e6))).any()
+
+    u = rng.choice(sample_times(cam, samples_per_column), 100)
+    v, depth = rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100))
+    on_rays = points_on_rays(cam, u, v, depth)
+    obs = cam.project_near(
+        on_rays, u + rng.uniform(-1, 1, 100), reach=max(reach, 1.0), samples_per_column=samples_per_column
+    )
+    assert_on_view_planes(cam, on_rays, obs)
+    for n in range(len(on_rays)):
+        mine = (obs.point == n) & (np.abs(obs.u - u[n]) <= TOL.root_u)
+        assert np.count_nonzero(mine) == 1, (n, u[n], obs.u[obs.point == n].tolist())
+        assert abs(obs.v[mine][0] - v[n]) <= PIXEL_TOL
