@@ -131,11 +131,11 @@ def _bilinear_channels(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.nd
     h, w = image.shape[:2]
     x0, y0 = np.floor(u), np.floor(v)
     inside = (x0 >= 0) & (y0 >= 0) & (x0 <= w - 2) & (y0 <= h - 2)
-    xi = np.where(inside, x0, 0).astype(int)
-    yi = np.where(inside, y0, 0).astype(int)
+    at = np.where(inside, y0 * w + x0, 0).astype(np.intp)  # flat index of the support's top left
+    flat = image.reshape(h * w, -1)  # one gather per corner along the flat rows (~2x faster than [yi, xi])
     fx, fy = (u - x0)[:, None], (v - y0)[:, None]
-    value = (1 - fy) * ((1 - fx) * image[yi, xi] + fx * image[yi, xi + 1]) + fy * (
-        (1 - fx) * image[yi + 1, xi] + fx * image[yi + 1, xi + 1]
+    value = (1 - fy) * ((1 - fx) * np.take(flat, at, axis=0) + fx * np.take(flat, at + 1, axis=0)) + fy * (
+        (1 - fx) * np.take(flat, at + w, axis=0) + fx * np.take(flat, at + w + 1, axis=0)
     )
     return np.where(inside[:, None], value, np.nan)
 
@@ -155,10 +155,43 @@ def own_pixel_error(camera: PushbroomCamera, truth, stride: int = 1) -> tuple[np
     if stride > 1:
         hit[:, :] &= (np.arange(hit.shape[0])[:, None] % stride == 0) & (np.arange(hit.shape[1])[None] % stride == 0)
     rows, cols = np.nonzero(hit)
-    obs = camera.project(truth.point[rows, cols], samples_per_column=1)  # the root on its own column
-    error = np.full(len(rows), np.inf)
-    np.minimum.at(error, obs.point, np.hypot(obs.u - cols[obs.point], obs.v - rows[obs.point]))
+    # the root on its own column: the nearest root of every root project finds (_nearest)
+    _, _, error = _nearest(camera, truth.point[rows, cols], cols.astype(float), rows.astype(float), 1, False)
     return rows, cols, error
+
+
+#: Columns about the guess within which :func:`_nearest` looks first (``PushbroomCamera.project_near``).
+NEAR_REACH = 2.0
+
+
+def _nearest(camera, points, near_u, near_v, samples_per_column: int, in_front: bool) -> tuple[np.ndarray, ...]:
+    """Of every root of ``camera.project(points)`` (``in_front``: only those in front), the one nearest
+    ``(near_u, near_v)`` per point: ``u, v`` (NaN if none) and its distance (inf if none), ``(N,)`` each.
+
+    The roots within :data:`NEAR_REACH` columns of ``near_u`` come first (``project_near``: the
+    scan of those samples only); where the nearest of them lies within that reach, no root
+    farther in ``u`` can be nearer; the other points are projected over the whole panorama.
+    """
+    near_u, near_v = np.asarray(near_u, dtype=np.float64), np.asarray(near_v, dtype=np.float64)
+    u, v, best = (np.full(len(points), value) for value in (np.nan, np.nan, np.inf))
+
+    def take(obs, index):
+        distance = np.hypot(obs.u - near_u[index][obs.point], obs.v - near_v[index][obs.point])
+        if in_front:
+            distance = np.where(obs.in_front, distance, np.inf)
+        nearest = np.full(len(index), np.inf)
+        np.minimum.at(nearest, obs.point, distance)
+        chosen = (distance == nearest[obs.point]) & np.isfinite(distance)
+        best[index] = nearest
+        u[index[obs.point[chosen]]], v[index[obs.point[chosen]]] = obs.u[chosen], obs.v[chosen]
+
+    everything = np.arange(len(points))
+    take(camera.project_near(points, near_u, NEAR_REACH, samples_per_column), everything)
+    far = everything[~(best <= NEAR_REACH)]
+    if len(far):
+        u[far], v[far], best[far] = np.nan, np.nan, np.inf
+        take(camera.project(points[far], samples_per_column=samples_per_column), far)
+    return u, v, best
 
 
 def check_reprojection(
@@ -271,13 +304,7 @@ def nearest_root(
     camera: PushbroomCamera, points: np.ndarray, near_u: np.ndarray, near_v: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``camera``'s observation of each point nearest ``(near_u, near_v)`` (in front), ``(N,)`` u and v; NaN if none."""
-    obs = camera.project(points, samples_per_column=4)
-    distance = np.where(obs.in_front, np.hypot(obs.u - near_u[obs.point], obs.v - near_v[obs.point]), np.inf)
-    best = np.full(len(points), np.inf)
-    np.minimum.at(best, obs.point, distance)
-    chosen = (distance == best[obs.point]) & np.isfinite(distance)
-    u, v = np.full(len(points), np.nan), np.full(len(points), np.nan)
-    u[obs.point[chosen]], v[obs.point[chosen]] = obs.u[chosen], obs.v[chosen]
+    u, v, _ = _nearest(camera, np.asarray(points, dtype=np.float64), near_u, near_v, 4, True)
     return u, v
 
 
@@ -597,7 +624,11 @@ def misalignment_field(
             weights = tukey_weights(residual, good)
         root = np.sqrt(np.where(good, weights, 0.0))
         design = np.nan_to_num(np.concatenate([g[:, :1] * basis, g[:, 1:] * basis], axis=1)) * root[:, None]
-        x = x - np.linalg.lstsq(design, np.nan_to_num(residual) * root, rcond=None)[0]
+        # The least-squares step through its 6 x 6 normal equations (the same solution to
+        # rounding, ~20x faster than an SVD of the N x 6 design; lstsq keeps a singular system's
+        # minimum-norm step, as on the design itself).
+        rhs = np.nan_to_num(residual) * root
+        x = x - np.linalg.lstsq(design.T @ design, design.T @ rhs, rcond=None)[0]
     corners = np.array([[1.0, cs, ct] for ct in (-1.0, 1.0) for cs in (-1.0, 1.0)])
     at_corners = np.stack([corners @ x[:3], corners @ x[3:]], axis=1)
     at_pixels = np.hypot(basis @ x[:3], basis @ x[3:])
