@@ -11,11 +11,14 @@ where one is given. Rendered again at that level with the panorama's own mode, c
 a pixel whose stored value changes is one whose colour the view may change: a mirror, glass, a
 bump-mapped or ``quick_color`` surface, media (the last two are not view-dependent: left out all
 the same). Every other pixel is bit-identical (measured: 0 of 12 288 pixels differ on a matte
-scene). Dense check 3 leaves the changed pixels out (``validate.dense_checks.matched_pixels``).
+scene). Dense check 3 compares these mirror-free renders in place of the panoramas
+(``validate.dense.with_mirror_free_images``); the mask says how many pixels they change, and is
+reported.
 
 :func:`view_mask` keeps the result beside the panorama, ``<camera>.view_mask.npz`` (the mask,
-the SHA-256 of the panorama file it was compared with, the level), and renders it only when
-that file is missing or was made for another panorama: one more render of each camera, of the
+the +Q5 render, the SHA-256 of the panorama file it was compared with, the level and
+:func:`mask_key`), and renders it only when that file is missing, damaged or of another key
+(another panorama, scene text, POV-Ray or ``render/*.py``): one more render of each camera, of the
 scene files of the user's only (``[scene] file``; the project's generated scenes declare their
 finishes). The render runs in a scratch folder of this process
 (``<folder>/view_mask/<camera>/run-<pid>/``, removed after), in the scene's sandbox.
@@ -39,7 +42,7 @@ from core import files
 from core.colour import linear_from_srgb
 from core.sidecar import Sidecar, sha256_text
 
-from . import images, povray, sandbox, tempfiles
+from . import id_render, images, povray, sandbox, tempfiles
 from .adapters import Quality
 from .options import DEFAULT_BAND, RenderOptions
 from .pipeline import render_camera
@@ -49,7 +52,7 @@ logger = logging.getLogger(__package__)
 #: POV-Ray's quality level of the mirror-free render.
 QUALITY = 5
 FORMAT = "pushbroom-view-mask"
-VERSION = 2
+VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -86,19 +89,24 @@ def _linear(stored: np.ndarray, suffix: str) -> np.ndarray:
     return linear_from_srgb(np.asarray(stored, dtype=np.float64) / np.iinfo(stored.dtype).max)
 
 
-def _read(path: Path, image_sha: str) -> tuple[np.ndarray, np.ndarray] | None:
-    """The mask kept in ``path`` when it was made for the panorama of SHA-256 ``image_sha`` at :data:`QUALITY`."""
+def mask_key(image_sha: str, scene_sha: str, povray_version: str) -> str:
+    """What a kept mask depends on: the panorama's and the scene's SHA-256, POV-Ray's version,
+    the source of ``render/*.py`` and :data:`QUALITY` (a ``quick_color`` changes the +Q5 render, not the panorama)."""
+    parts = [FORMAT, str(VERSION), str(QUALITY), image_sha, scene_sha, povray_version, id_render._source_sha256()]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+def _read(path: Path, key: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mask kept in ``path`` when it was made with :func:`mask_key` ``key``; None when not, or damaged."""
+    if not path.is_file():
+        return None
     try:
         with np.load(path, allow_pickle=False) as data:
-            if (
-                str(data["format"]) != FORMAT
-                or int(data["version"]) != VERSION
-                or str(data["image_sha256"]) != image_sha
-                or int(data["quality"]) != QUALITY
-            ):
+            if str(data["format"]) != FORMAT or int(data["version"]) != VERSION or str(data["key"]) != key:
                 return None
             return np.asarray(data["mask"], dtype=bool), np.asarray(data["image"])
-    except (OSError, ValueError, KeyError, EOFError):
+    except Exception as error:  # noqa: BLE001 - any damage (truncated zip, bad member, missing field): render again
+        logger.warning(f"{path}: the kept view-dependence mask is damaged ({type(error).__name__}); rendering it again")
         return None
 
 
@@ -121,7 +129,9 @@ def view_mask(
     image = Path(sidecar.image)
     image_sha = _file_sha256(image)
     path = mask_file(sidecar)
-    kept = _read(path, image_sha)
+    executable = executable or povray.find_povray()
+    key = mask_key(image_sha, str(sidecar.scene.sha256), povray.povray_version(executable))
+    kept = _read(path, key)
     if kept is not None:
         return ViewMask(kept[0], _linear(kept[1], image.suffix), int(kept[0].sum()), QUALITY, None, path)
     text = sidecar.scene.text
@@ -188,6 +198,7 @@ def view_mask(
                 format=FORMAT,
                 version=VERSION,
                 image_sha256=image_sha,
+                key=key,
                 quality=QUALITY,
                 mask=mask,
                 image=again,

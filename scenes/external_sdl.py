@@ -559,12 +559,15 @@ def _children(text: str, start: int, end: int, unions: dict, macros, line, where
     statement's: so each child, wrapped so, is placed exactly as rendered and gets its own id.
     Down to :data:`MAX_UNION_DEPTH` levels (a child that is a union, or an object of a declared
     union, is split again); a ``merge``, ``difference`` or ``intersection`` is one part (its
-    children do not render apart).
+    children do not render apart), and so is a statement that draws random numbers (``rand``:
+    each part would draw again, and every later draw of the scene would move).
     """
     keyword = _WORD.match(text, start)[0]
     opening = _next(text, start + len(keyword))
     if depth >= MAX_UNION_DEPTH or keyword not in ("union", "object") or text[opening] != "{":
         return None
+    if _RANDOM.search(text[start:end]):
+        return None  # each part would draw its own numbers, and shift every later draw of the scene
     if keyword == "object":
         name = _WORD.match(text, _next(text, opening + 1))
         if name is None or unions.get(name[0]) is None:
@@ -572,6 +575,8 @@ def _children(text: str, start: int, end: int, unions: dict, macros, line, where
         after = _next(text, name.end())
         modifiers = _flat(text[after : end - 1])
         if re.search(r"(?<![\w.])(?:" + "|".join(OBJECT_KEYWORDS) + r")\s*\{", modifiers):
+            return None
+        if _RANDOM.search(text[slice(*unions[name[0]])]):
             return None
         inner = _children(text, *unions[name[0]], unions, macros, line, where, depth + 1)
         if inner is None:
@@ -589,6 +594,10 @@ def _children(text: str, start: int, end: int, unions: dict, macros, line, where
             parts.append((label + suffix, _wrap(sdl, modifiers)))
     return parts if 0 < len(parts) <= MAX_CHILDREN else None
 
+
+#: A draw of POV-Ray's random numbers: a statement that makes one is never split into parts (the
+#: parts would each evaluate the draw again, and move every later draw of the scene's stream).
+_RANDOM = re.compile(r"(?<![\w.])rand\s*\(")
 
 #: Modifiers that move an object (what a declared object's placement may add).
 _MOVES = ("rotate", "translate", "scale", "matrix", "transform")

@@ -309,8 +309,12 @@ def left_right(
     geometric mean is ``F``), one pixel of ``b`` spans ``F`` of ``a``, and the tolerance in
     ``a``'s pixels is ``tolerance * min(F, scale_max)`` (``scale_max`` 1: in ``a``'s pixels
     everywhere). The two slopes must agree because an occlusion looks like a compression to
-    one map alone: the pixels hidden in ``b`` all land near the occluding edge (a flat forward
-    map) while the backward map jumps there.
+    the forward map: the pixels hidden in ``b`` all land near the occluding edge (a flat
+    forward map). Inside a wide hidden band the backward map is not compressed there and the
+    two disagree; at the band's edges, and across a band only a few pixels wide, the backward
+    map's jump (one central difference) can look like the same compression, and those pixels
+    may pass: the occluded pixels called valid rise by 1.2-4.4 points on the shipped pairs
+    (docs/stereo-matcher.md).
     """
     height, width = forward.u.shape
     rows = forward.stride * np.arange(height, dtype=np.float64)[:, None]

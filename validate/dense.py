@@ -279,7 +279,7 @@ def validate_dense(
     return DenseOutcome(result.checks, figure=Path(figure_path))
 
 
-#: Why check 3 leaves out the pixels of the view-dependence masks (report.json's ``view_mask_reason``).
+#: What check 3 does with the view-dependence masks' pixels (report.json's ``view_mask_reason``).
 VIEW_MASK_REASON = (
     "check 3 compares each camera's render at +Q{quality} (the same rays without reflected, refracted "
     "and transmitted rays, normal perturbation and media: render/view_mask.py); it is the panorama bit "

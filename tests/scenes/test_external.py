@@ -185,6 +185,10 @@ merge { sphere { 0, 1 } sphere { x, 1 } }
 union { sphere { 0, 1 } #if (1) box { 0, 1 } #end }
 union { Ball(1) sphere { 0, 2 } }
 object { Twice }
+#declare Stream = seed(7);
+union { sphere { 0, 1 } sphere { x, 1 } rotate 360*rand(Stream)*y }
+#declare Shaken = union { sphere { 0, 1 } box { 0, 1 } translate rand(Stream)*x }
+object { Shaken }
 """
 
 
@@ -199,6 +203,9 @@ def test_objects_text_gives_each_child_of_a_union_its_own_part():
         ("union (line 9)", "union { sphere { 0, 1 } #if (1) box { 0, 1 } #end }"),  # a directive: one part
         ("union (line 10)", "union { Ball(1) sphere { 0, 2 } }"),  # a macro call: one part
         ("object (line 11)", "object { Twice }"),  # declared twice: its value is not read from the text
+        # a draw of random numbers: split, each part would draw again and move the scene's later draws
+        ("union (line 13)", "union { sphere { 0, 1 } sphere { x, 1 } rotate 360*rand(Stream)*y }"),
+        ("object (line 15)", "object { Shaken }"),
     ]  # fmt: skip
     assert copy.count("\n") == UNIONS.count("\n")  # line numbers kept
 
