@@ -206,6 +206,8 @@ def _length(expression: str, aspect: float):
         rf"([*/])\s*(\(\s*image_width\s*/\s*image_height\s*\)|{_FACTOR})", match[4] or ""
     ):
         value = aspect if factor.startswith("(") else values.get(factor) or abs(float(factor))
+        if operator == "/" and value == 0:
+            return None  # POV-Ray would stop on it too
         length = length * value if operator == "*" else length / value
     return length
 
@@ -247,6 +249,8 @@ def scene_view(text: str, aspect: float = 4.0 / 3.0) -> dict:
     angle = re.search(rf"(?<![\w.])angle\s+({_NUMBER})(?![\w.])", block)
     if re.search(r"(?<![\w.])angle(?![\w.])", block) and angle is None:
         return {**result, "problem": f"its camera's angle (line {line}) is not a literal number"}
+    if angle is not None and not 0 < float(angle[1]) < 180:
+        return {**result, "problem": f"its camera's angle (line {line}) is {angle[1]}, not between 0 and 180 degrees"}
     if angle is not None:
         lengths["direction"] = 0.5 * lengths["right"] / math.tan(math.radians(float(angle[1])) / 2)
     result["horizontal"] = 2 * math.atan(0.5 * lengths["right"] / lengths["direction"])

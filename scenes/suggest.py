@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from collections.abc import Sequence
 
@@ -52,7 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--height", type=int, default=None, help="camera rows (default: the scenario's camera 1)")
     parser.add_argument("--aspect", type=float, default=4.0 / 3.0, help="width / height the author rendered (4:3)")
     args = parser.parse_args(argv)
-    if args.aspect <= 0 or (args.height is not None and args.height < 1):
+    if not (math.isfinite(args.aspect) and args.aspect > 0) or (args.height is not None and args.height < 1):
         parser.error("--aspect must be > 0 and --height >= 1")
     status = 0
     for path in args.scenarios:

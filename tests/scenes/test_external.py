@@ -302,6 +302,9 @@ def test_scene_view_says_why_it_cannot_tell():
     assert "orthographic" in external_sdl.scene_view("camera { orthographic location -5*z }")["problem"]
     assert "angle" in external_sdl.scene_view("camera { angle A }")["problem"]
     assert "2 camera statements" in external_sdl.scene_view("camera { } camera { }")["problem"]
+    assert "right" in external_sdl.scene_view("camera { right x/0 }")["problem"]  # not a ZeroDivisionError
+    assert "between 0 and 180" in external_sdl.scene_view("camera { angle 0 }")["problem"]
+    assert "between 0 and 180" in external_sdl.scene_view("camera { angle 180 }")["problem"]
 
 
 def test_framing_is_suggested_from_the_scene_camera(scenario_file, capsys):
@@ -320,6 +323,13 @@ def test_framing_is_suggested_from_the_scene_camera(scenario_file, capsys):
     scenario_file.parent.joinpath("scene", "room.pov").write_text(SCENE.replace("angle 60", "angle A"))
     assert suggest.main([str(scenario_file)]) == 1
     assert "cannot suggest f and travel: its camera's angle (line 5) is not a literal number" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        suggest.main([str(scenario_file), "--aspect", "nan"])
+    scenario_file.parent.joinpath("scene", "room.pov").write_text(
+        SCENE.replace("look_at <0.0, 0, 0>", "look_at <0, 40, -150>")
+    )
+    assert suggest.main([str(scenario_file)]) == 2  # the scenario itself is refused, by name
+    assert "trajectory.look_at: expected a point other than location" in capsys.readouterr().err
 
 
 def test_the_handedness_is_read_from_the_scene_camera_or_stated(scenario_file):
