@@ -142,7 +142,6 @@ def view_mask(
                 f"{sidecar.path}: scene.sha256: the scene text rendered is not on disk "
                 "(render again: python -m render SCENARIO.toml)"
             )
-    executable = executable or povray.find_povray()
     record = sidecar.render
     mode = record.mode
     band = record.details.get("band_columns") if mode == "single-pass" else None

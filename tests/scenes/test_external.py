@@ -229,31 +229,37 @@ def test_materials_follow_the_identifiers_an_object_uses():
     assert "is moved (translate)" in external_sdl.scene_lights("light_source { <0, 0, 0> rgb 1 translate y }")[1]
 
 
-@pytest.mark.povray
-def test_objects_text_is_the_scene_povray_renders(tmp_path, povray_executable):
-    """Parsed after the scene, the parts hold what it instantiates: the loop's three balls, the
-    box of the false #if not; the copy parses (no camera in it, no redeclared function)."""
+def _part_extents(folder, povray_executable, head: str, parts) -> dict:
+    """POV-Ray's extents of the trace copy's ``Pushbroom_part_<k>`` after ``head`` (``"part<k>" -> "min max"``),
+    and any other ``#debug`` line starting with ``part``; the probe must parse."""
     import subprocess
 
-    (tmp_path / "own.inc").write_text("plane { y, -1 }\n")
-    (tmp_path / "scene.pov").write_text(READER + "#declare F = function(x) { x * 2 }\n")
-    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), lambda name: None)
     probe = "".join(
         f'#debug concat("part{k} ", vstr(3, min_extent(Pushbroom_part_{k}), " ", 0, 3), " ", '
         f'vstr(3, max_extent(Pushbroom_part_{k}), " ", 0, 3), "\\n")\n'
-        for k in (1, 2)
+        for k in parts
     )
-    (tmp_path / "probe.pov").write_text(
-        f'#include "scene.pov"\n{copy}\n#ifndef (Pushbroom_part_3) #debug "part3 none\\n" #end\n{probe}'
-    )
+    (folder / "probe.pov").write_text(head + probe)
     run = subprocess.run(
         [povray_executable, "+W1", "+H1", "-D", "+Iprobe.pov", "+Oprobe.png"],
-        cwd=tmp_path,
+        cwd=folder,
         capture_output=True,
         text=True,
     )
     assert "Parse Error" not in run.stderr, run.stderr[-2000:]
-    lines = dict(line.split(" ", 1) for line in run.stderr.splitlines() if line.startswith("part"))
+    return dict(line.split(" ", 1) for line in run.stderr.splitlines() if line.startswith("part"))
+
+
+@pytest.mark.povray
+def test_objects_text_is_the_scene_povray_renders(tmp_path, povray_executable):
+    """Parsed after the scene, the parts hold what it instantiates: the loop's three balls, the
+    box of the false #if not; the copy parses (no camera in it, no redeclared function)."""
+
+    (tmp_path / "own.inc").write_text("plane { y, -1 }\n")
+    (tmp_path / "scene.pov").write_text(READER + "#declare F = function(x) { x * 2 }\n")
+    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), lambda name: None)
+    head = f'#include "scene.pov"\n{copy}\n#ifndef (Pushbroom_part_3) #debug "part3 none\\n" #end\n'
+    lines = _part_extents(tmp_path, povray_executable, head, (1, 2))
     assert lines["part1"] == "0.000 -1.000 -1.000 2.000 1.000 1.000"  # Thing, translated
     assert lines["part2"] == "-0.200 1.800 -0.200 2.200 2.200 0.200"  # three balls at x = 0, 1, 2
     assert lines["part3"] == "none"  # in the #if (0): never instantiated
@@ -262,23 +268,10 @@ def test_objects_text_is_the_scene_povray_renders(tmp_path, povray_executable):
 @pytest.mark.povray
 def test_the_children_of_a_union_are_placed_as_rendered(tmp_path, povray_executable):
     """Parsed by POV-Ray, each child part of UNIONS is where the union places it: turned and moved."""
-    import subprocess
 
     copy, _, parts = external_sdl.objects_text(UNIONS, lambda name: None)
-    probe = "".join(
-        f'#debug concat("part{k} ", vstr(3, min_extent(Pushbroom_part_{k}), " ", 0, 3), " ", '
-        f'vstr(3, max_extent(Pushbroom_part_{k}), " ", 0, 3), "\\n")\n'
-        for k in (1, 2, 3)
-    )
-    (tmp_path / "probe.pov").write_text(f"#version 3.7;\nglobal_settings {{ assumed_gamma 1 }}\n{copy}\n{probe}")
-    run = subprocess.run(
-        [povray_executable, "+W1", "+H1", "-D", "+Iprobe.pov", "+Oprobe.png"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-    )
-    assert "Parse Error" not in run.stderr, run.stderr[-2000:]
-    lines = dict(line.split(" ", 1) for line in run.stderr.splitlines() if line.startswith("part"))
+    head = f"#version 3.7;\nglobal_settings {{ assumed_gamma 1 }}\n{copy}\n"
+    lines = _part_extents(tmp_path, povray_executable, head, (1, 2, 3))
     assert lines["part1"] == "0.000 -1.000 -1.000 2.000 1.000 1.000"  # the first ball, turned, then moved +x
     assert lines["part2"] == "0.000 2.000 -1.000 2.000 4.000 1.000"  # the second, alone
     assert lines["part3"] == "1.000 -1.000 -1.000 3.000 1.000 1.000"  # Pair's ball, scaled by the object
