@@ -40,7 +40,7 @@ from .pair import StereoPair
 from .patchmatch import patchmatch
 from .resample import Curves, CurveTable
 from .sgm import aggregate, winner
-from .tolerances import MATCHER, MatcherOptions
+from .tolerances import MATCHER, PM_COST_FLOOR, MatcherOptions
 
 logger = logging.getLogger(__package__)
 
@@ -376,6 +376,7 @@ def slanted(
     )
     found = np.isfinite(u) & np.isfinite(v) & (coherent(u, slope_u, slope_v) >= options.pm_min_support)
     found[found] &= cam_b.on_detector(v[found]) & cam_b.in_time(u[found])
+    found &= matches_as_well(cost, found, options.pm_cost_ratio)
     # a window the search cannot score (flat in camera a: no ZNCC) keeps the pass's own match,
     # which SGM carried in from its neighbours
     kept = ~found & one_way.found
@@ -386,6 +387,24 @@ def slanted(
     confidence = confidence.astype(np.float32)
     seconds = dict(one_way.seconds, slanted=time.perf_counter() - start)
     return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1)
+
+
+def matches_as_well(cost: np.ndarray, found: np.ndarray, ratio: float) -> np.ndarray:
+    """``(H, W)`` bool: ``found`` answers whose cost is at most ``ratio`` times the pair's typical good cost.
+
+    The typical good cost is the lower quartile of ``cost`` over ``found`` (``1 - ZNCC`` of the
+    slanted windows, :func:`stereo.patchmatch.patchmatch`), at least
+    :data:`stereo.tolerances.PM_COST_FLOOR`: a direction's windows match as well as the
+    render's noise and aliasing allow (0.0011 on the analytic plane, 0.007-0.04 on the
+    rendered rooms), and an accidental fit of a smooth texture by a plane with three free
+    parameters matches worse than that (0.03-0.2 on the analytic plane, whose true matches
+    cost 0.0004). A relative bound, so that one value serves a noiseless synthetic pair and a
+    rendered one. ``ratio`` inf: every ``found`` answer.
+    """
+    if not np.isfinite(ratio) or not found.any():
+        return found.copy()
+    typical = max(float(np.percentile(cost[found], 25.0)), PM_COST_FLOOR)
+    return found & (cost <= ratio * typical)
 
 
 def coherent(u: np.ndarray, slope_u: np.ndarray, slope_v: np.ndarray, tolerance: float = 0.5) -> np.ndarray:

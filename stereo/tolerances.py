@@ -116,6 +116,10 @@ class MatcherOptions:
     pm_min_support : int
         A slanted-window answer counts only where at least this many of its 8 neighbours lie on
         its plane (:func:`stereo.matcher.coherent`); elsewhere the pass's own match stays.
+    pm_cost_ratio : float
+        ... and only where its cost (``1 - ZNCC``) is at most this many times the lower quartile
+        of the direction's coherent answers' costs (:func:`stereo.matcher.matches_as_well`);
+        inf: no such bound.
     pm_seed : int
         The slanted-window search's random generator seed (the result is deterministic).
     """
@@ -156,7 +160,8 @@ class MatcherOptions:
     pm_search_px: float = 4.0
     pm_search_slope: float = 0.5
     pm_sample_step: int = 1
-    pm_min_support: int = 8
+    pm_min_support: int = 5
+    pm_cost_ratio: float = 6.0
     pm_seed: int = 0
 
     def __post_init__(self):
@@ -191,6 +196,10 @@ class MatcherOptions:
             raise ValueError(
                 f"lr_scale_max, lr_scale_agree: expected >= 1 and > 1, got {self.lr_scale_max}, {self.lr_scale_agree}"
             )
+        if not 0 <= self.pm_min_support <= 8:
+            raise ValueError(f"pm_min_support: expected 0..8 of the 8 neighbours, got {self.pm_min_support}")
+        if not self.pm_cost_ratio >= 1:
+            raise ValueError(f"pm_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_cost_ratio}")
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 
@@ -207,3 +216,8 @@ class MatcherOptions:
 
 #: The defaults.
 MATCHER = MatcherOptions()
+
+#: ``1 - ZNCC``: the least "typical good cost" of :func:`stereo.matcher.matches_as_well`. A pair
+#: imaged without noise (the analytic plane: a quartile of 0.0011) keeps its bound above
+#: float rounding; the rendered rooms' quartiles (0.007-0.04) are far above it.
+PM_COST_FLOOR = 1e-3

@@ -227,6 +227,44 @@ def test_options_are_checked():
     assert all(a >= b for a, b in zip(sigmas, sigmas[1:], strict=False))
     with pytest.raises(ValueError, match="fill_order"):
         MATCHER.with_(fill_order=2)
+    with pytest.raises(ValueError, match="pm_min_support"):
+        MATCHER.with_(pm_min_support=9)
+    with pytest.raises(ValueError, match="pm_cost_ratio"):
+        MATCHER.with_(pm_cost_ratio=0.5)
+
+
+def test_a_slanted_answer_counts_where_it_matches_as_well_as_the_pairs_good_matches():
+    from stereo.matcher import matches_as_well
+    from stereo.tolerances import PM_COST_FLOOR
+
+    rng = np.random.default_rng(3)
+    cost = rng.uniform(0.02, 0.06, (40, 50))  # the lower quartile of the found answers: ~0.03
+    found = np.ones(cost.shape, dtype=bool)
+    found[:5] = False
+    cost[:5] = 0.0  # not found: neither counted in the quartile nor made found
+    cost[20, 10], cost[21, 11] = 0.17, 0.19  # accidental fits, ~6x the quartile
+    typical = np.percentile(cost[found], 25)
+    kept = matches_as_well(cost, found, 6.0)
+    assert np.array_equal(kept, found & (cost <= 6.0 * typical))
+    assert kept[20, 10] and not kept[21, 11] and not kept[:5].any() and kept[found & (cost < 0.1)].all()
+    assert np.array_equal(matches_as_well(cost, found, np.inf), found)
+    # a noiseless pair: the floor keeps the bound above rounding
+    exact = np.where(found, 0.0, 2.0)
+    exact[30, 30] = 5.5 * PM_COST_FLOOR
+    assert matches_as_well(exact, found, 6.0)[found].all()
+    assert not matches_as_well(exact, found, 5.0)[30, 30]
+
+
+def test_the_cost_bound_keeps_accidental_slanted_fits_out_where_the_depth_range_has_no_candidate(plane):
+    # the analytic plane's smooth texture is fitted by accident by planes with three free
+    # parameters; with the neighbours' support alone (5 of 8) those fits pass the left-right check
+    stereo_pair, depth, _, _ = plane
+    outside = depth > 4.95
+    guessed = {}
+    for ratio in (MATCHER.pm_cost_ratio, np.inf):
+        estimate = match(stereo_pair, depth_range=(3.0, 4.9), options=MATCHER.with_(pm_cost_ratio=ratio))
+        guessed[ratio] = np.mean(estimate.valid[outside])
+    assert guessed[np.inf] > 0.055 and guessed[MATCHER.pm_cost_ratio] < 0.05
 
 
 @pytest.mark.parametrize("sigma", [2.0, 8.0, 40.0, 300.0])
