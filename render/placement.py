@@ -34,15 +34,21 @@ def pending(scenario: scenes.Scenario) -> bool:
     return scene.generator == external.GENERATOR and bool(scene.params.get("placement")) and not scene.features
 
 
-def place(scenario: scenes.Scenario) -> scenes.Scenario:
-    """``scenario`` with its automatic features placed (itself when it has none to place).
+def place(scenario: scenes.Scenario, out=None) -> scenes.Scenario:
+    """``scenario`` with its automatic features placed (itself when it has none to place), then
+    their hues chosen where the scene asks for it (``hues = "auto"``: :func:`render.hue_choice.apply`,
+    kept in ``out``'s scenario folder when ``out`` is given).
 
     Raises ``scenes.ScenarioError`` naming the scenario file and ``scene.feature_count`` (no
     sandbox on this machine) or ``scene.objects`` (the trace failed), or a camera's
     ``not_seen`` that does not fit the placed features.
     """
+    from . import hue_choice
+    from .folders import scenario_folder
+
+    folder = None if out is None else scenario_folder(out, scenario)
     if not pending(scenario):
-        return scenario
+        return hue_choice.apply(scenario, folder)
     source = str(scenario.path)
     size = (int(scenario.width), int(scenario.cameras[0].height))
     own = scenario if tuple(scenario.own_size or size) == size else scenes.load_scenario(scenario.path)
@@ -79,4 +85,4 @@ def place(scenario: scenes.Scenario) -> scenes.Scenario:
     cams = Table({}, source, "cameras")
     for name, camera in zip(scenario.CAMERA_NAMES, cameras, strict=True):
         check_visibility(placed, camera, name, scenario.not_seen.get(name, ()), (), cams)
-    return replace(scenario, scene=placed)
+    return hue_choice.apply(replace(scenario, scene=placed), folder)

@@ -34,7 +34,11 @@ def quality_of(scenario: scenes.Scenario, threads: int | None = None) -> Quality
 
 
 def planned_sidecars(
-    scenario: scenes.Scenario, scene_text: str | None = None, mode: str | None = None, quality: Quality | None = None
+    scenario: scenes.Scenario,
+    scene_text: str | None = None,
+    mode: str | None = None,
+    quality: Quality | None = None,
+    out: str | Path | None = None,
 ) -> dict[str, Sidecar]:
     """``{camera: Sidecar}``: the sidecar a render of each camera of ``scenario`` writes, before rendering.
 
@@ -44,7 +48,7 @@ def planned_sidecars(
     on disk is compared with; the render fills in the rest. By default the scene text, mode
     and quality are the scenario's own.
     """
-    scenario = placement.place(scenario)
+    scenario = placement.place(scenario, out)  # ``out``: where a hue choice is kept (render.hue_choice)
     scene_text = scenes.scene_text(scenario.scene) if scene_text is None else scene_text
     quality = quality_of(scenario) if quality is None else quality
     path = Path(scenario.path)
@@ -119,5 +123,5 @@ def stale_cameras(out: str | Path, scenario: scenes.Scenario) -> dict[str, str]:
     Up to date is what :func:`render_scenario` skips (in either mode): used by
     ``validate --no-render`` to refuse a render made from another version of the scenario.
     """
-    verdicts = camera_verdicts(scenario_folder(out, scenario), planned_sidecars(scenario))
+    verdicts = camera_verdicts(scenario_folder(out, scenario), planned_sidecars(scenario, out=out))
     return {name: why for name, (found, why) in verdicts.items() if found is None}

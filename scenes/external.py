@@ -89,6 +89,8 @@ UP_AXES = MappingProxyType(
 
 #: Hues (degrees) of the palette, in palette order (a feature's ``hue`` is one of them).
 HUES = tuple(m.hue for m in PALETTE)
+#: ``[scene] hues = "auto"``: the features that name no ``hue`` get hues the scene lacks (render/hue_choice.py).
+AUTO_HUES = "auto"
 
 #: Per-run limits of the sandbox (render/sandbox.py), the defaults of ``[scene.sandbox]``;
 #: ``wall_seconds`` None: scaled to the run's image (``render.sandbox.auto_wall_seconds``).
@@ -237,6 +239,8 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
         )
     placement = _placement(table, objects, radius * mpu)
     features = () if placement else _features(table, frame, radius)
+    auto_hues = table.raw("hues", None) == AUTO_HUES
+    named_hues = [] if placement else [int(item["id"]) for item in table.raw("features") if "hue" in item]
     dense = table.boolean("dense", True)
     sandbox = table.table("sandbox", {})
     sandbox.expect(tuple(SANDBOX_DEFAULTS))
@@ -262,6 +266,8 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
         "view_dependent": list(view_dependent),
         "dense": dense,
         "placement": placement,
+        "hue_choice": AUTO_HUES if auto_hues else "fixed",
+        "named_hues": named_hues,
     }
     return SceneSpec(
         generator=GENERATOR,
@@ -294,8 +300,12 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
     """``feature_count`` (and ``seed``): features to place on the visible surfaces of the scene's objects."""
     if not table.has("feature_count"):
         for key in ("seed", "hues"):
-            if table.has(key):
-                table.fail(key, "only with feature_count (automatic placement)")
+            if table.has(key) and not (key == "hues" and table.raw(key) == AUTO_HUES):
+                table.fail(
+                    key,
+                    "only with feature_count (automatic placement)"
+                    + (f', or "{AUTO_HUES}" (hues chosen from a marker-free render)' if key == "hues" else ""),
+                )
         if not table.has("features"):
             table.fail(
                 "features",
@@ -307,8 +317,13 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
         table.fail("features", "expected either [[scene.features]] or feature_count, not both")
     count = table.integer("feature_count", lo=1, hi=len(HUES))
     hues = table.raw("hues", list(HUES))
+    if hues == AUTO_HUES:  # chosen by render from a marker-free render (render/hue_choice.py)
+        hues = list(HUES)
     if not isinstance(hues, list) or len(hues) < count:
-        table.fail("hues", f"expected an array of at least feature_count = {count} palette hues, got {hues!r}")
+        table.fail(
+            "hues",
+            f'expected "{AUTO_HUES}" or an array of at least feature_count = {count} palette hues, got {hues!r}',
+        )
     for n, hue in enumerate(hues):
         if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
             table.fail(
@@ -418,6 +433,7 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
     if len(items) > len(HUES):
         table.fail("features", f"expected at most {len(HUES)} features (one palette hue each), got {len(items)}")
     features, ids, hues = [], set(), set()
+    named = {item.get("hue") for item in items if isinstance(item, dict)}
     for n, item in enumerate(items):
         ft = Table(item, table.source, table.where(f"features[{n}]"))
         ft.expect(("id", "name", "position", "radius", "hue"), required=("id", "position"))
@@ -430,7 +446,8 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
             if hue not in HUES:
                 ft.fail("hue", f"expected one of the palette's hues {sorted(HUES)} (degrees), got {hue!r}")
         else:
-            hue = next(h for h in HUES if h not in hues)
+            hue = next((h for h in HUES if h not in hues and h not in named), None)
+            hue = next(h for h in HUES if h not in hues) if hue is None else hue
         if hue in hues:
             ft.fail("hue", f"hue {hue:g} is already used by another feature (each needs its own colour)")
         hues.add(hue)

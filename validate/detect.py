@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 
 from core.colour import srgb_from_linear
+from scenes.hues import HUE_TOLERANCE_FRACTION, MAX_HUE_TOLERANCE, SEED_MIN_SATURATION, SEED_MIN_VALUE
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -85,8 +86,8 @@ def detect_markers(
     markers: Sequence[tuple[int, ArrayLike]],
     *,
     hue_tolerance: float | None = None,
-    min_saturation: float = 0.6,
-    min_value: float = 0.2,
+    min_saturation: float = SEED_MIN_SATURATION,
+    min_value: float = SEED_MIN_VALUE,
     grow: int = 1,
     min_seeds: int = 1,
 ) -> list[Detection]:
@@ -102,7 +103,8 @@ def detect_markers(
     hue_tolerance : float, optional
         Degrees; default: 0.4 x the smallest hue difference between two markers, at most 20.
     min_saturation, min_value : float
-        Seed thresholds (HSV saturation, value) on the sRGB-encoded image.
+        Seed thresholds (HSV saturation, value) on the sRGB-encoded image (defaults: 0.6, 0.2,
+        :mod:`scenes.hues`, which measures a scene's colours against them to choose hues).
     grow : int
         Pixels by which a seed group is grown to take in its antialiased rim.
     min_seeds : int
@@ -126,7 +128,7 @@ def detect_markers(
     if separations and min(separations) <= 0:
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
     if hue_tolerance is None:
-        hue_tolerance = min([20.0] + [0.4 * s for s in separations])
+        hue_tolerance = min([MAX_HUE_TOLERANCE] + [HUE_TOLERANCE_FRACTION * s for s in separations])
     elif not hue_tolerance > 0:
         raise ValueError(f"hue_tolerance: expected degrees > 0, got {hue_tolerance!r}")
 

@@ -1,0 +1,221 @@
+"""Marker hues chosen from the scene's own colours (``[scene] hues = "auto"``, #22 part 4).
+
+A scene file's saturated colours (gold chess pieces, wood grain, a red ball) look like markers
+to detection, which finds markers by hue (``validate/detect.py``). With ``hues = "auto"``, before
+the first render of such a scenario, :func:`apply` renders each camera once **without markers**,
+small (the file's own cameras scaled to at most :data:`PROBE_WIDTH` columns, the scenario's
+mode and sampling, in the scene's sandbox), counts per degree of hue the pixels that
+detection could take as a marker's seed (``scenes.hues.candidate_histogram``: detection's
+own saturation and value thresholds) and gives the features that name no ``hue`` the palette
+hues that collide with the fewest of them and lie farthest apart (``scenes.hues.choose``).
+A feature's own ``hue`` is always kept (and its collisions are logged).
+
+**Reproducible.** The choice depends only on the marker-free scene text, the probe cameras,
+the sampling, the render mode, POV-Ray's version and the named hues: the same scenario gives
+the same hues in every run (POV-Ray is deterministic), at every ``--width`` (the probe is made
+from the file's own size). The hues are the features' marker colours, so the sidecars and
+``scene.pov`` record them, and ``validate`` detects those. The probe's counts and the choice
+are kept in ``out/<name>/hues.json`` with their key (:func:`probe_key`): a second run reads
+it instead of rendering (a damaged or other-keyed file is rendered again), and a process
+keeps its answers in memory too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+import scenes
+from core import files
+from core.features import Marker
+from core.fields import Table
+from scenes import external
+from scenes.hues import candidate_histogram, choose
+from scenes.markers import PALETTE
+
+from . import povray, sandbox
+from .uptodate import quality_of
+
+logger = logging.getLogger(__package__)
+
+#: Columns of the marker-free probe render, at most (the file's own width when smaller).
+PROBE_WIDTH = 160
+FORMAT = "pushbroom-hue-choice"
+VERSION = 1
+#: The kept choice, in the scenario's folder.
+FILE_NAME = "hues.json"
+
+#: Choices made in this process: key -> (histogram, HueChoice as a dict).
+_CHOSEN: dict[str, tuple[np.ndarray, dict]] = {}
+
+
+def applies(scene: scenes.SceneSpec) -> bool:
+    """Whether ``scene``'s features still wait for their hues (a scene file with ``hues = "auto"``)."""
+    return scene.generator == external.GENERATOR and scene.params.get("hue_choice") == external.AUTO_HUES
+
+
+def probe_cameras(scenario: scenes.Scenario):
+    """The probe's cameras: the file's own, scaled to at most :data:`PROBE_WIDTH` columns (heights alike)."""
+    width, height = tuple(scenario.own_size or (scenario.width, scenario.cameras[0].height))
+    if width <= PROBE_WIDTH:
+        small = scenario if (scenario.width, scenario.cameras[0].height) == (width, height) else None
+        small = small or scenes.load_scenario(scenario.path)
+    else:
+        small = scenes.load_scenario(
+            scenario.path, width=PROBE_WIDTH, height=max(2, round(height * PROBE_WIDTH / width))
+        )
+    return small.cameras
+
+
+def _marker_free_text(scene: scenes.SceneSpec) -> str:
+    return external.scene_text(replace(scene, features=()), lambda feature: "")
+
+
+def probe_key(text: str, cameras, mode: str, quality, version: str, named) -> str:
+    """What the choice depends on (module docstring), as a SHA-256."""
+    digest = hashlib.sha256()
+    head = [FORMAT, VERSION, mode, repr(quality.settings(mode)), version, sorted(float(h) for h in named)]
+    digest.update(json.dumps(head).encode() + b"\0" + text.encode() + b"\0")
+    for camera in cameras:
+        cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
+        digest.update(np.ascontiguousarray(cam_from_world).tobytes() + np.ascontiguousarray(centre).tobytes())
+        digest.update(np.array([camera.f, camera.p_v, camera.height], dtype=np.float64).tobytes())
+    return digest.hexdigest()
+
+
+def _read(path: Path, key: str):
+    try:
+        data = json.loads(path.read_text())
+        if data.get("format") != FORMAT or data.get("version") != VERSION or data.get("key") != key:
+            return None
+        counts = np.asarray(data["histogram"], dtype=np.int64)
+        if counts.shape != (360,):
+            return None
+        return counts, dict(data["choice"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        if path.exists():
+            logger.warning(f"{path}: the kept hue choice cannot be read ({type(error).__name__}); rendering it again")
+        return None
+
+
+def probe(scenario: scenes.Scenario, executable: str) -> tuple[np.ndarray, float]:
+    """``(histogram (360,), seconds)``: the seed candidates of marker-free renders of the probe cameras."""
+    from .pipeline import render_camera
+
+    text = _marker_free_text(scenario.scene)
+    box = sandbox.for_scene(scenario.scene, str(scenario.path), executable)
+    images = []
+    start = time.monotonic()
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-hues-"))
+    try:
+        for name, camera in zip(scenario.CAMERA_NAMES, probe_cameras(scenario), strict=True):
+            result = render_camera(
+                text,
+                camera,
+                workdir / name,
+                mode=scenario.render.mode,
+                quality=quality_of(scenario),
+                executable=executable,
+                label=f"{scenario.name}/{name} hue probe",
+                box=box,
+            )
+            images.append(np.asarray(result.image, dtype=np.float64) / np.iinfo(result.image.dtype).max)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return candidate_histogram(images), time.monotonic() - start
+
+
+def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scenario:
+    """``scenario`` with the hues of its features chosen (itself when it asks for none: module docstring).
+
+    ``folder``: the scenario's output folder, where the choice is kept (None: only in memory).
+    The returned scene's ``params["hue_choice"]`` is ``"chosen"`` and ``params["hue_probe"]``
+    holds the choice (``scenes.hues.HueChoice.as_dict`` and where it came from).
+    """
+    scene = scenario.scene
+    if not applies(scene) or not scene.features:
+        return scenario
+    named_ids = set(scene.params.get("named_hues") or ())
+    named = [f.marker.hue for f in scene.features if f.id in named_ids]
+    free = [f for f in scene.features if f.id not in named_ids]
+    executable = povray.find_povray()
+    cameras = probe_cameras(scenario)
+    key = probe_key(
+        _marker_free_text(scene),
+        cameras,
+        scenario.render.mode,
+        quality_of(scenario),
+        povray.povray_version(executable),
+        named,
+    )
+    path = Path(folder) / FILE_NAME if folder is not None else None
+    if key not in _CHOSEN and path is not None:
+        kept = _read(path, key)
+        if kept is not None:
+            _CHOSEN[key] = kept
+    if key not in _CHOSEN:
+        try:
+            counts, seconds = probe(scenario, executable)
+        except sandbox.SandboxUnavailable as error:
+            Table({}, str(scenario.path), "scene").fail("hues", f"cannot render the scene to choose the hues: {error}")
+        choice = choose(counts, len(free), named).as_dict()
+        _CHOSEN[key] = (counts, choice)
+        logger.info(
+            f"{scenario.name}: hues chosen from marker-free renders ({cameras[0].width} x {cameras[0].height}, "
+            f"{int(counts.sum())} saturated pixels, {seconds:.1f} s): "
+            + ", ".join(f"feature {f.id} {h:g}" for f, h in zip(free, choice["hues"], strict=True))
+            + f" (collisions {choice['collisions']}, tolerance {choice['tolerance_deg']:g} deg)"
+        )
+        for feature, hits in zip(
+            [f for f in scene.features if f.id in named_ids], choice["named_collisions"], strict=True
+        ):
+            if hits:
+                logger.warning(
+                    f"{scenario.name}: feature {feature.id}'s own hue {feature.marker.hue:g} has {hits} scene "
+                    "pixels of its colour (they may be found as markers): drop its hue to have one chosen"
+                )
+        if path is not None:
+            with contextlib.suppress(OSError):
+                path.parent.mkdir(parents=True, exist_ok=True)
+        if path is not None and os.access(path.parent, os.W_OK):
+            files.write_json(
+                path,
+                {
+                    "format": FORMAT,
+                    "version": VERSION,
+                    "key": key,
+                    "features": [f.id for f in free],
+                    "choice": choice,
+                    "histogram": counts.tolist(),
+                },
+            )
+    counts, choice = _CHOSEN[key]
+    palette = {m.hue: m for m in PALETTE}
+    hue_of = dict(zip([f.id for f in free], choice["hues"], strict=True))
+    features = tuple(
+        replace(f, marker=_recoloured(f.marker, palette[hue_of[f.id]])) if f.id in hue_of else f for f in scene.features
+    )
+    params = {
+        **scene.params,
+        "hue_choice": "chosen",
+        "hue_probe": {**choice, "features": [f.id for f in free]},
+    }
+    return replace(scenario, scene=replace(scene, features=features, params=MappingProxyType(params)))
+
+
+def _recoloured(marker: Marker, entry: Marker) -> Marker:
+    return Marker(radius=marker.radius, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue)
+
+
+__all__ = ["FILE_NAME", "PROBE_WIDTH", "applies", "apply", "probe", "probe_cameras", "probe_key"]
