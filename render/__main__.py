@@ -1,4 +1,4 @@
-"""``python -m render SCENARIO.toml ... --out DIR [--mode slits|single-pass] [--force] [--width W --height H]``.
+"""``python -m render SCENARIO.toml ... --out DIR [--mode M] [--force] [--width W --height H] [--preview]``.
 
 Exit status (README, "Exit status"): 0 rendered or up to date, 1 POV-Ray missing or failed,
 2 bad input (a scenario, a parameter), 3 the file system or environment (an out folder that
@@ -65,7 +65,24 @@ def main(argv: list[str] | None = None) -> int:
         action="store_false",
         help="skip the dense ground truth and correspondences (render/dense.py)",
     )
+    parser.add_argument(
+        "--preview",
+        action="store_true",
+        help="render nothing: print where each feature lands in both cameras and whether it is seen "
+        "(traced: glass occludes), and write out/<scenario>/preview.png (render/preview.py)",
+    )
     args = parser.parse_args(argv)
+    if args.preview:
+        from . import preview
+
+        return run_command(
+            lambda: preview.main(
+                args.scenarios, args.out, width=args.width, height=args.height, unsafe=args.unsafe_no_sandbox
+            ),
+            "error",
+            interrupted="interrupted: nothing was rendered",
+            folders=(args.out,),
+        )
     return run_command(
         lambda: pipeline.main(
             args.scenarios,
