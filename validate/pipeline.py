@@ -136,20 +136,25 @@ def motion_title(pair: Pair) -> str:
 def describe_unexpected(unexpected: Sequence[dict], images: Sequence[np.ndarray], used_hues) -> list[dict]:
     """Each unexpected blob with what caused it and a hue that would not (#22).
 
-    ``colour_srgb8``: the panorama's mean colour over the 3 x 3 pixels at the blob's centroid
-    (sRGB-encoded ``images``, as :func:`load_pair` gives them); ``colour_hue_deg`` and
+    ``colour_srgb8``: the panorama's mean colour over the pixels within 2 px of the blob's
+    centroid that detection could take as a marker's seed (``scenes.hues.seed_candidates``),
+    or over the 3 x 3 pixels at it when none are (sRGB-encoded ``images``, as :func:`load_pair`
+    gives them); ``colour_hue_deg`` and
     ``colour_saturation`` its HSV hue and saturation; ``suggested_hue``: the palette hue not
     used by a feature farthest (round the hue circle) from every blob's colour, or None.
     """
     import colorsys
 
+    from scenes.hues import seed_candidates
     from scenes.markers import PALETTE
 
     out = []
     for blob in unexpected:
         image = np.asarray(images[CAMERA_NAMES.index(blob["camera"])], dtype=np.float64)
         row, col = int(round(blob["v"])), int(round(blob["u"]))
-        patch = image[max(row - 1, 0) : row + 2, max(col - 1, 0) : col + 2].reshape(-1, 3)
+        near = image[max(row - 2, 0) : row + 3, max(col - 2, 0) : col + 3].reshape(-1, 3)
+        seeds = near[seed_candidates(near)]
+        patch = seeds if len(seeds) else image[max(row - 1, 0) : row + 2, max(col - 1, 0) : col + 2].reshape(-1, 3)
         rgb = np.clip(patch.mean(axis=0), 0.0, 1.0)
         hue, saturation, _ = colorsys.rgb_to_hsv(*rgb)
         out.append(
