@@ -1,0 +1,169 @@
+"""Markers that do not collide with the scene (#22 part 4), on a small scene written for it, real POV-Ray.
+
+The scene: a grey floor and wall, a saturated red block (palette hue 0, the first feature's
+default colour) and a glass pane in front of feature 2.
+
+- ``hues = "auto"``: the marker-free probe finds the red, the chosen hues keep clear of it, the
+  sidecars record them and validation passes; the same scenario with the palette's fixed
+  hues fails ``unexpected_detections`` on the red block;
+- the report names that stray blob: camera, place (where the block projects), the scene's
+  colour and a palette hue that would not collide;
+- the choice is kept in ``hues.json``: a new process renders no probe again and gets the same hues;
+- ``render --preview``: feature 2, behind the glass, is occluded (the hit on the pane's face),
+  features 1 and 3 are visible, in both cameras; the table is printed and the PNG written.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import render
+import render.__main__
+import scenes
+import validate
+from core.sidecar import Sidecar
+from render import hue_choice, preview
+from scenes.hues import MARGIN_DEG, hue_distance
+
+pytestmark = pytest.mark.povray
+
+#: Centimetres, +Y up. The block's front face is z = 10, its centre (-50, 25); the pane's front face z = -40.
+SCENE = """#version 3.7;
+global_settings { assumed_gamma 1.0 }
+camera { location <0, 60, -160> look_at <0, 20, 0> angle 50 }
+light_source { <100, 300, -200> rgb 1 }
+plane { y, 0 pigment { checker rgb 0.25 rgb 0.6 scale 20 } }
+plane { z, 80 pigment { rgb 0.45 } }
+box { <-70, 0, 10>, <-30, 50, 40> pigment { rgb <1, 0, 0> } finish { emission 1 diffuse 0 } }
+box { <20, 0, -40>, <70, 60, -38> pigment { rgbf <1, 1, 1, 0.95> } interior { ior 1.5 } }
+"""
+
+
+def _scenario(folder: Path, name: str, hues: str) -> Path:
+    (folder / "scene").mkdir(exist_ok=True)
+    (folder / "scene" / "red.pov").write_text(SCENE)
+    features = "".join(
+        f"[[scene.features]]\nid = {n}\nposition = {list(p)}\n"
+        for n, p in ((1, (-10.0, 30.0, 0.0)), (2, (45.0, 30.0, 0.0)), (3, (10.0, 10.0, -30.0)))
+    )
+    cameras = "".join(
+        f"""[cameras.{cam}]
+f = 80.0
+height = 64
+[cameras.{cam}.trajectory]
+class = "around_scene_camera"
+travel = 1.8
+look = {look}
+"""
+        for cam, look in (("cam1", 0.05), ("cam2", -0.05))
+    )
+    path = folder / f"{name}.toml"
+    path.write_text(f"""width = 96
+[render]
+antialias = false
+mode = "single-pass"
+[scene]
+file = "scene/red.pov"
+metres_per_unit = 0.01
+up = "+y"
+marker_radius = 4.0
+dense = false
+{hues}
+{features}{cameras}""")
+    return path
+
+
+@pytest.fixture(scope="module")
+def validated(tmp_path_factory):
+    """Both scenarios validated once: (folder, report, auto path, fixed path)."""
+    folder = tmp_path_factory.mktemp("hues")
+    auto, fixed = _scenario(folder, "auto", 'hues = "auto"'), _scenario(folder, "fixed", "")
+    report = validate.main([auto, fixed], folder / "out", min_width=96)
+    return folder, {s["name"]: s for s in report["scenarios"]}, auto, fixed
+
+
+def test_automatic_hues_avoid_the_red_block_and_validation_passes_where_fixed_hues_fail(validated):
+    folder, records, _, _ = validated
+    kept = json.loads((folder / "out" / "auto" / "hues.json").read_text())
+    histogram = np.array(kept["histogram"])
+    assert histogram[0] > 100 and histogram[1:].sum() == 0  # the block, seen by the probe; nothing else saturated
+    chosen = kept["choice"]["hues"]
+    assert kept["features"] == [1, 2, 3] and kept["choice"]["collisions"] == [0, 0, 0]
+    assert all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in chosen)
+    for cam in ("cam1", "cam2"):  # the sidecars carry the chosen colours, which validate detects
+        sidecar = Sidecar.load(folder / "out" / "auto" / f"{cam}.json")
+        assert [f.marker.hue for f in sidecar.features] == chosen
+    assert records["auto"]["passed"], {n: c for n, c in records["auto"]["checks"].items() if not c["passed"]}
+    assert not records["auto"]["unexpected_detections"]
+    # the palette's fixed hues: feature 1 is red, and the block is found as a second feature 1
+    fixed = Sidecar.load(folder / "out" / "fixed" / "cam1.json")
+    assert fixed.features[0].marker.hue == 0.0
+    failed = [n for n, c in records["fixed"]["checks"].items() if not c["passed"]]
+    assert failed == ["unexpected_detections"]
+
+
+def test_the_report_names_the_stray_blob_its_colour_and_a_hue_that_would_not_collide(validated):
+    folder, records, _, fixed = validated
+    strays = records["fixed"]["unexpected_detections"]
+    assert sorted(b["camera"] for b in strays) == ["cam1", "cam2"]
+    scenario = scenes.load_scenario(fixed)
+    block = np.array([-0.5, -0.25, 0.1])  # the block's front face centre, world metres (+Y down)
+    for blob in strays:
+        camera = scenario.cameras[scenario.CAMERA_NAMES.index(blob["camera"])]
+        obs = camera.project(block[None])
+        u, v = obs.u[obs.visible][0], obs.v[obs.visible][0]
+        assert blob["id"] == 1 and np.hypot(blob["u"] - u, blob["v"] - v) < 4.0, (blob, u, v)
+        assert blob["colour_srgb8"] == [255, 0, 0] and blob["colour_hue_deg"] == 0.0
+        assert blob["colour_saturation"] == 1.0
+        assert hue_distance(blob["suggested_hue"], 0.0) >= 90 and blob["suggested_hue"] not in (180.0, 60.0)
+    text = (folder / "out" / "report.md").read_text()
+    assert "- cam1, feature 1's colour at (" in text and "sRGB (255, 0, 0) (hue 0 degrees" in text
+    assert f"a hue that would not: {strays[0]['suggested_hue']:g}" in text and 'hues = "auto"' in text
+
+
+def test_the_choice_is_kept_and_a_new_process_renders_no_probe(validated, monkeypatch):
+    folder, _, auto, _ = validated
+    monkeypatch.setattr(hue_choice, "_CHOSEN", {})  # as a new process
+
+    def no_probe(*args, **kwargs):
+        raise AssertionError("the hue probe was rendered again")
+
+    monkeypatch.setattr(hue_choice, "probe", no_probe)
+    again = render.render_scenario(auto, folder / "out")
+    assert not any(c.rendered for c in again.cameras)  # up to date: the same hues, so the same sidecars
+    kept = json.loads((folder / "out" / "auto" / "hues.json").read_text())["choice"]["hues"]
+    assert [f.marker.hue for f in Sidecar.load(folder / "out" / "auto" / "cam1.json").features] == kept
+    # another key (a hue named) is not read from the file: the probe runs
+    text = auto.read_text().replace("id = 3\n", "id = 3\nhue = 210\n")
+    named = auto.with_name("auto_named.toml")
+    named.write_text(text)
+    loaded = scenes.load_scenario(named)
+    with pytest.raises(AssertionError, match="probe was rendered again"):
+        hue_choice.apply(loaded, folder / "out" / "auto")
+
+
+def test_preview_marks_the_feature_behind_glass_occluded_and_writes_its_picture(validated, capsys):
+    folder, _, auto, _ = validated
+    out = folder / "preview"
+    status = render.__main__.main(["--preview", str(auto), "--out", str(out)])
+    assert status == 0
+    printed = capsys.readouterr().out
+    assert "where each feature lands" in printed and "occluded" in printed
+    picture = out / "auto" / preview.FILE_NAME
+    image, _ = render.read_image(picture)
+    assert image.shape[1] >= 2 * preview.PANEL_WIDTH and image.shape[0] > 64
+    spots, _, placed = preview.preview(scenes.load_scenario(auto), out)
+    seen = {(s.camera, s.feature_id): s for s in spots}
+    assert len(seen) == 6 == len(spots)  # each feature once in each camera
+    for cam, camera in zip(placed.CAMERA_NAMES, placed.cameras, strict=True):
+        assert seen[(cam, 1)].status == "visible" and seen[(cam, 3)].status == "visible"
+        behind = seen[(cam, 2)]
+        assert behind.status == "occluded" and "-0.400) m" in behind.why  # the pane's face, z = -40 cm
+        feature = placed.scene.features[1]
+        obs = camera.project(np.asarray(feature.position)[None])
+        assert np.hypot(behind.u - obs.u[obs.visible][0], behind.v - obs.v[obs.visible][0]) < 1e-9
+        assert f"{behind.u:.1f}" in printed
