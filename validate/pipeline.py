@@ -133,33 +133,60 @@ def motion_title(pair: Pair) -> str:
     return f"{int(varying.sum())} DOF ({', '.join(names)})"
 
 
-def describe_unexpected(unexpected: Sequence[dict], images: Sequence[np.ndarray], used_hues) -> list[dict]:
+#: Pixels: an unexpected blob this near another feature's true position is said to be beside its marker.
+RIM_REACH_PX = 6.0
+
+
+def describe_unexpected(
+    unexpected: Sequence[dict],
+    images: Sequence[np.ndarray],
+    used_hues,
+    hue_of: dict | None = None,
+    truth: Sequence[dict] | None = None,
+) -> list[dict]:
     """Each unexpected blob with what caused it and a hue that would not (#22).
 
-    ``colour_srgb8``: the panorama's mean colour over the pixels within 2 px of the blob's
-    centroid that detection could take as a marker's seed (``scenes.hues.seed_candidates``),
-    or over the 3 x 3 pixels at it when none are (sRGB-encoded ``images``, as :func:`load_pair`
-    gives them); ``colour_hue_deg`` and
+    ``colour_srgb8``: the panorama's mean colour over the blob's seeds within 3 px of its
+    centroid: the pixels detection could take as a seed (``scenes.hues.seed_candidates``) whose
+    hue is within detection's tolerance for ``used_hues`` of the feature's hue (``hue_of``:
+    feature id -> hue); else over every seed candidate there, else over the 3 x 3 pixels at it
+    (sRGB-encoded ``images``, as :func:`load_pair` gives them); ``beside_marker``: the id of
+    another feature whose true position in that camera (``truth``: per camera, id ->
+    observations) is within :data:`RIM_REACH_PX` of the blob, whose antialiased rim, mixed with
+    the scene behind it, has the blob's hue (else None); ``colour_hue_deg`` and
     ``colour_saturation`` its HSV hue and saturation; ``suggested_hue``: the palette hue not
     used by a feature farthest (round the hue circle) from every blob's colour, or None.
     """
     import colorsys
 
-    from scenes.hues import seed_candidates
+    from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
     from scenes.markers import PALETTE
 
+    reach = tolerance([h for h in used_hues if h is not None])
     out = []
     for blob in unexpected:
         image = np.asarray(images[CAMERA_NAMES.index(blob["camera"])], dtype=np.float64)
         row, col = int(round(blob["v"])), int(round(blob["u"]))
-        near = image[max(row - 2, 0) : row + 3, max(col - 2, 0) : col + 3].reshape(-1, 3)
+        near = image[max(row - 3, 0) : row + 4, max(col - 3, 0) : col + 4].reshape(-1, 3)
         seeds = near[seed_candidates(near)]
+        if len(seeds) and (hue_of or {}).get(blob["id"]) is not None:
+            own = seeds[hue_distance(hsv_of(seeds)[0], hue_of[blob["id"]]) <= reach]
+            seeds = own if len(own) else seeds
         patch = seeds if len(seeds) else image[max(row - 1, 0) : row + 2, max(col - 1, 0) : col + 2].reshape(-1, 3)
         rgb = np.clip(patch.mean(axis=0), 0.0, 1.0)
         hue, saturation, _ = colorsys.rgb_to_hsv(*rgb)
+        seen = (truth or [{}, {}])[CAMERA_NAMES.index(blob["camera"])]
+        beside = [
+            (float(np.hypot(o.u - blob["u"], o.v - blob["v"])), fid)
+            for fid, observations in seen.items()
+            if fid != blob["id"]
+            for o in observations
+        ]
+        beside = min((b for b in beside if b[0] <= RIM_REACH_PX), default=(None, None))[1]
         out.append(
             {
                 **blob,
+                "beside_marker": beside,
                 "colour_srgb8": [int(round(255 * c)) for c in rgb],
                 "colour_hue_deg": round(360.0 * hue, 1),
                 "colour_saturation": round(saturation, 3),
@@ -186,7 +213,11 @@ def validate_pair(
     """Check one pair and (optionally) draw its Figure 4; returns the scenario's record."""
     record = check_pair(pair, limits)
     record["unexpected_detections"] = describe_unexpected(
-        record["unexpected_detections"], images, [f.marker.hue for f in pair.features]
+        record["unexpected_detections"],
+        images,
+        [f.marker.hue for f in pair.features],
+        {f.id: f.marker.hue for f in pair.features},
+        pair.truth,
     )
     record["motion"] = motion_title(pair)
     if figure_path is not None:

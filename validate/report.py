@@ -271,6 +271,12 @@ def markdown(report: dict) -> str:
                     if b.get("colour_srgb8") and b.get("suggested_hue") is not None
                     else ""
                 )
+                + (
+                    f" (beside feature {b['beside_marker']}'s marker: its antialiased rim, mixed with the scene, "
+                    "has this hue; hues farther apart avoid it)"
+                    if b.get("beside_marker") is not None
+                    else ""
+                )
                 for b in scenario["unexpected_detections"][:20]
             ]
     return "\n".join(lines) + "\n"
