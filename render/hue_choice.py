@@ -149,6 +149,9 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
     named_ids = set(scene.params.get("named_hues") or ())
     named = [f.marker.hue for f in scene.features if f.id in named_ids]
     free = [f for f in scene.features if f.id not in named_ids]
+    if not free:  # every feature names its hue: nothing to choose, nothing to render
+        params = {**scene.params, "hue_choice": "chosen", "hue_probe": None}
+        return replace(scenario, scene=replace(scene, params=MappingProxyType(params)))
     executable = povray.find_povray()
     cameras = probe_cameras(scenario)
     key = probe_key(
