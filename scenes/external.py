@@ -322,7 +322,7 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
     if not isinstance(hues, list) or len(hues) < count:
         table.fail(
             "hues",
-            f'expected "{AUTO_HUES}" or an array of at least feature_count = {count} palette hues, got {hues!r}',
+            f'expected an array of at least feature_count = {count} palette hues (or "{AUTO_HUES}"), got {hues!r}',
         )
     for n, hue in enumerate(hues):
         if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
