@@ -167,3 +167,14 @@ def test_preview_marks_the_feature_behind_glass_occluded_and_writes_its_picture(
         obs = camera.project(np.asarray(feature.position)[None])
         assert np.hypot(behind.u - obs.u[obs.visible][0], behind.v - obs.v[obs.visible][0]) < 1e-9
         assert f"{behind.u:.1f}" in printed
+
+
+def test_a_damaged_or_other_keyed_choice_file_is_not_used(tmp_path, caplog):
+    path = tmp_path / hue_choice.FILE_NAME
+    path.write_text('{"format": "pushbroom-hue-choice", "version": 1, "key": "abc", "histogram": [1, 2]')
+    assert hue_choice._read(path, "abc") is None and "cannot be read" in caplog.text
+    good = {"format": "pushbroom-hue-choice", "version": 1, "key": "abc", "histogram": [0] * 360, "choice": {}}
+    path.write_text(json.dumps(good))
+    assert hue_choice._read(path, "abc") is not None and hue_choice._read(path, "other") is None
+    path.write_text(json.dumps({**good, "histogram": [0] * 10}))
+    assert hue_choice._read(path, "abc") is None
