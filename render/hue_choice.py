@@ -105,7 +105,7 @@ def _read(path: Path, key: str):
         return counts, dict(data["choice"])
     except (OSError, ValueError, KeyError, TypeError) as error:
         if path.exists():
-            logger.warning(f"{path}: the kept hue choice cannot be read ({type(error).__name__}); rendering it again")
+            logger.warning(f"{path}: the kept hue choice cannot be read ({type(error).__name__}); it is made again")
         return None
 
 
@@ -141,7 +141,7 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
 
     ``folder``: the scenario's output folder, where the choice is kept (None: only in memory).
     The returned scene's ``params["hue_choice"]`` is ``"chosen"`` and ``params["hue_probe"]``
-    holds the choice (``scenes.hues.HueChoice.as_dict`` and where it came from).
+    holds the choice (``scenes.hues.HueChoice.as_dict`` and the ids of the features it coloured).
     """
     scene = scenario.scene
     if not applies(scene) or not scene.features:
@@ -163,10 +163,9 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
         named,
     )
     path = Path(folder) / FILE_NAME if folder is not None else None
-    if key not in _CHOSEN and path is not None:
-        kept = _read(path, key)
-        if kept is not None:
-            _CHOSEN[key] = kept
+    kept = _read(path, key) if path is not None else None
+    if key not in _CHOSEN and kept is not None:
+        _CHOSEN[key] = kept
     if key not in _CHOSEN:
         try:
             counts, seconds = probe(scenario, executable)
@@ -188,10 +187,11 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
                     f"{scenario.name}: feature {feature.id}'s own hue {feature.marker.hue:g} has {hits} scene "
                     "pixels of its colour (they may be found as markers): drop its hue to have one chosen"
                 )
-        if path is not None:
-            with contextlib.suppress(OSError):
-                path.parent.mkdir(parents=True, exist_ok=True)
-        if path is not None and os.access(path.parent, os.W_OK):
+    counts, choice = _CHOSEN[key]
+    if path is not None and kept is None:  # kept in the folder (also when this process chose it for another)
+        with contextlib.suppress(OSError):
+            path.parent.mkdir(parents=True, exist_ok=True)
+        if os.access(path.parent, os.W_OK):
             files.write_json(
                 path,
                 {
@@ -200,10 +200,9 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
                     "key": key,
                     "features": [f.id for f in free],
                     "choice": choice,
-                    "histogram": counts.tolist(),
+                    "histogram": np.asarray(counts).tolist(),
                 },
             )
-    counts, choice = _CHOSEN[key]
     palette = {m.hue: m for m in PALETTE}
     hue_of = dict(zip([f.id for f in free], choice["hues"], strict=True))
     features = tuple(
