@@ -109,12 +109,15 @@ def _read(path: Path, key: str):
         return None
 
 
-def probe(scenario: scenes.Scenario, executable: str) -> tuple[np.ndarray, float]:
-    """``(histogram (360,), seconds)``: the seed candidates of marker-free renders of the probe cameras."""
+def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> tuple[np.ndarray, float]:
+    """``(histogram (360,), seconds)``: the seed candidates of marker-free renders of the probe cameras.
+
+    ``unsafe``: without the sandbox (``--unsafe-no-sandbox``, :func:`render.sandbox.for_scene`).
+    """
     from .pipeline import render_camera
 
     text = _marker_free_text(scenario.scene)
-    box = sandbox.for_scene(scenario.scene, str(scenario.path), executable)
+    box = sandbox.for_scene(scenario.scene, str(scenario.path), executable, unsafe=unsafe)
     images = []
     start = time.monotonic()
     workdir = Path(tempfile.mkdtemp(prefix="pushbroom-hues-"))
@@ -136,10 +139,11 @@ def probe(scenario: scenes.Scenario, executable: str) -> tuple[np.ndarray, float
     return candidate_histogram(images), time.monotonic() - start
 
 
-def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scenario:
+def apply(scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = False) -> scenes.Scenario:
     """``scenario`` with the hues of its features chosen (itself when it asks for none: module docstring).
 
-    ``folder``: the scenario's output folder, where the choice is kept (None: only in memory).
+    ``folder``: the scenario's output folder, where the choice is kept (None: only in memory);
+    ``unsafe``: the probe runs without the sandbox (``--unsafe-no-sandbox``).
     The returned scene's ``params["hue_choice"]`` is ``"chosen"`` and ``params["hue_probe"]``
     holds the choice (``scenes.hues.HueChoice.as_dict`` and the ids of the features it coloured).
     """
@@ -168,7 +172,7 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None) -> scenes.Scena
         _CHOSEN[key] = kept
     if key not in _CHOSEN:
         try:
-            counts, seconds = probe(scenario, executable)
+            counts, seconds = probe(scenario, executable, unsafe)
         except sandbox.SandboxUnavailable as error:
             Table({}, str(scenario.path), "scene").fail("hues", f"cannot render the scene to choose the hues: {error}")
         choice = choose(counts, len(free), named).as_dict()

@@ -155,7 +155,7 @@ def render_scenario(
 
 def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> RenderedScenario:
     """:func:`render_scenario` with its options made; a scene file's automatic features are placed first."""
-    scenario = placement.place(scenario, out)
+    scenario = placement.place(scenario, out, unsafe=options.unsafe_no_sandbox)
     out_dir = scenario_folder(out, scenario)
     suffix = image_suffix(scenario)
     tempfiles.prepare_folder(

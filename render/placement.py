@@ -34,10 +34,11 @@ def pending(scenario: scenes.Scenario) -> bool:
     return scene.generator == external.GENERATOR and bool(scene.params.get("placement")) and not scene.features
 
 
-def place(scenario: scenes.Scenario, out=None) -> scenes.Scenario:
+def place(scenario: scenes.Scenario, out=None, unsafe: bool = False) -> scenes.Scenario:
     """``scenario`` with its automatic features placed (itself when it has none to place), then
     their hues chosen where the scene asks for it (``hues = "auto"``: :func:`render.hue_choice.apply`,
-    kept in ``out``'s scenario folder when ``out`` is given).
+    kept in ``out``'s scenario folder when ``out`` is given; its probe render without the sandbox
+    when ``unsafe``, as ``--unsafe-no-sandbox`` asks; the placement's trace always needs the sandbox).
 
     Raises ``scenes.ScenarioError`` naming the scenario file and ``scene.feature_count`` (no
     sandbox on this machine) or ``scene.objects`` (the trace failed), or a camera's
@@ -48,7 +49,7 @@ def place(scenario: scenes.Scenario, out=None) -> scenes.Scenario:
 
     folder = None if out is None else scenario_folder(out, scenario)
     if not pending(scenario):
-        return hue_choice.apply(scenario, folder)
+        return hue_choice.apply(scenario, folder, unsafe)
     source = str(scenario.path)
     size = (int(scenario.width), int(scenario.cameras[0].height))
     own = scenario if tuple(scenario.own_size or size) == size else scenes.load_scenario(scenario.path)
@@ -85,4 +86,4 @@ def place(scenario: scenes.Scenario, out=None) -> scenes.Scenario:
     cams = Table({}, source, "cameras")
     for name, camera in zip(scenario.CAMERA_NAMES, cameras, strict=True):
         check_visibility(placed, camera, name, scenario.not_seen.get(name, ()), (), cams)
-    return hue_choice.apply(replace(scenario, scene=placed), folder)
+    return hue_choice.apply(replace(scenario, scene=placed), folder, unsafe)

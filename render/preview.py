@@ -87,7 +87,7 @@ def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, un
 
     ``(list of Spot, Path, Scenario)``: the scenario with its automatic features and hues, as a render would have them.
     """
-    scenario = placement.place(scenario, out)
+    scenario = placement.place(scenario, out, unsafe=unsafe)
     scene = scenario.scene
     features = list(scene.features)
     executable = executable or povray.find_povray()

@@ -178,3 +178,23 @@ def test_a_damaged_or_other_keyed_choice_file_is_not_used(tmp_path, caplog):
     assert hue_choice._read(path, "abc") is not None and hue_choice._read(path, "other") is None
     path.write_text(json.dumps({**good, "histogram": [0] * 10}))
     assert hue_choice._read(path, "abc") is None
+
+
+def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path, monkeypatch, capsys):
+    from render import sandbox
+
+    path = _scenario(tmp_path, "auto", 'hues = "auto"')
+    real_which = sandbox.shutil.which
+    monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
+    monkeypatch.setattr(hue_choice, "_CHOSEN", {})
+    sandbox.check_available.cache_clear()
+    try:
+        assert render.__main__.main([str(path), "--out", str(tmp_path / "out"), "--no-dense"]) == 2
+        message = capsys.readouterr().err
+        assert "auto.toml: scene.hues: cannot render the scene to choose" in message
+        assert "--unsafe-no-sandbox" in message and not (tmp_path / "out" / "auto" / "hues.json").exists()
+        argv = [str(path), "--out", str(tmp_path / "out"), "--no-dense", "--unsafe-no-sandbox"]
+        assert render.__main__.main(argv) == 0
+        assert (tmp_path / "out" / "auto" / "hues.json").is_file()
+    finally:
+        sandbox.check_available.cache_clear()
