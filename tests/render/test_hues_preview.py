@@ -9,6 +9,8 @@ default colour) and a glass pane in front of feature 2.
 - the report names that stray blob: camera, place (where the block projects), the scene's
   colour and a palette hue that would not collide;
 - the choice is kept in ``hues.json``: a new process renders no probe again and gets the same hues;
+  a damaged one is not used; without the sandbox the probe is refused by name unless asked;
+- feature_count with ``hues = "auto"``: placed first, then coloured clear of the red;
 - ``render --preview``: feature 2, behind the glass, is occluded (the hit on the pane's face),
   features 1 and 3 are visible, in both cameras; the table is printed and the PNG written.
 """
@@ -198,3 +200,20 @@ def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path,
         assert (tmp_path / "out" / "auto" / "hues.json").is_file()
     finally:
         sandbox.check_available.cache_clear()
+
+
+def test_automatic_features_get_automatic_hues_after_they_are_placed(tmp_path):
+    """feature_count with hues = "auto": the features are placed on the traced surfaces first (their
+    hues the palette's), then all of them get hues clear of the red block."""
+    from render import placement
+
+    path = _scenario(tmp_path, "placed", 'hues = "auto"')
+    text = path.read_text()
+    text = text[: text.index("[[scene.features]]")] + "feature_count = 3\n" + text[text.index("[cameras.cam1]") :]
+    path.write_text(text.replace("dense = false\n", ""))
+    placed = placement.place(scenes.load_scenario(path), tmp_path / "out")
+    assert len(placed.scene.features) == 3 and placed.scene.params["hue_choice"] == "chosen"
+    hues = [f.marker.hue for f in placed.scene.features]
+    assert all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in hues) and len(set(hues)) == 3
+    kept = json.loads((tmp_path / "out" / "placed" / "hues.json").read_text())
+    assert kept["features"] == [1, 2, 3] and kept["choice"]["hues"] == hues
