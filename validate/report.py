@@ -260,7 +260,8 @@ def markdown(report: dict) -> str:
             lines += [
                 "",
                 f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
-                "(see report.json, `unexpected_detections`).",
+                "(see report.json, `unexpected_detections`; a scene file can let render choose hues "
+                'its colours lack: `[scene] hues = "auto"`, docs/scenes.md).',
             ]
             lines += [
                 f"- {b['camera']}, feature {b['id']}'s colour at ({b['u']:.1f}, {b['v']:.1f})"
@@ -268,6 +269,12 @@ def markdown(report: dict) -> str:
                     f": the scene's colour there is sRGB {tuple(b['colour_srgb8'])} (hue {b['colour_hue_deg']:g} "
                     f"degrees, saturation {b['colour_saturation']:g}); a hue that would not: {b['suggested_hue']:g}"
                     if b.get("colour_srgb8") and b.get("suggested_hue") is not None
+                    else ""
+                )
+                + (
+                    f" (beside feature {b['beside_marker']}'s marker: its antialiased rim, mixed with the scene, "
+                    "has this hue; hues farther apart avoid it)"
+                    if b.get("beside_marker") is not None
                     else ""
                 )
                 for b in scenario["unexpected_detections"][:20]
