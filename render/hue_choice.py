@@ -10,14 +10,16 @@ own saturation and value thresholds) and gives the features that name no ``hue``
 hues that collide with the fewest of them and lie farthest apart (``scenes.hues.choose``).
 A feature's own ``hue`` is always kept (and its collisions are logged).
 
-**Reproducible.** The choice depends only on the marker-free scene text, the probe cameras,
-the sampling, the render mode, POV-Ray's version and the named hues: the same scenario gives
-the same hues in every run (POV-Ray is deterministic), at every ``--width`` (the probe is made
-from the file's own size). The hues are the features' marker colours, so the sidecars and
-``scene.pov`` record them, and ``validate`` detects those. The probe's counts and the choice
-are kept in ``out/<name>/hues.json`` with their key (:func:`probe_key`): a second run reads
-it instead of rendering (a damaged or other-keyed file is rendered again), and a process
-keeps its answers in memory too.
+**Reproducible.** The probe's histogram depends only on the marker-free scene text, the probe
+cameras, the sampling, the render mode, POV-Ray's version and detection's seed thresholds (its
+key, :func:`probe_key`); the choice, made from the histogram each time, on the histogram, the
+named hues and how many features name none: the same scenario gives the same hues in every
+run (POV-Ray is deterministic), at every ``--width`` (the probe is made from the file's own
+size). The hues are the features' marker colours, so the sidecars and ``scene.pov`` record
+them, and ``validate`` detects those. The histogram is kept in ``out/<name>/hues.json`` with
+its key, and with the last choice made from it (for the reader): a second run reads it
+instead of rendering (a damaged or other-keyed file is rendered again), so naming a hue or
+adding a feature chooses again without a render; a process keeps its answers in memory too.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from core import files
 from core.features import Marker
 from core.fields import Table
 from scenes import external
-from scenes.hues import candidate_histogram, choose
+from scenes.hues import SEED_MIN_SATURATION, SEED_MIN_VALUE, candidate_histogram, choose
 from scenes.markers import PALETTE
 
 from . import povray, sandbox
@@ -56,8 +58,10 @@ VERSION = 1
 #: The kept choice, in the scenario's folder.
 FILE_NAME = "hues.json"
 
-#: Choices made in this process: key -> (histogram, HueChoice as a dict).
-_CHOSEN: dict[str, tuple[np.ndarray, dict]] = {}
+#: Probes made (or read) in this process: probe key -> histogram ``(360,)``.
+_PROBED: dict[str, np.ndarray] = {}
+#: Choices made in this process: (probe key, features to colour, named hues) -> HueChoice as a dict.
+_CHOSEN: dict[tuple, dict] = {}
 
 
 def applies(scene: scenes.SceneSpec) -> bool:
@@ -82,10 +86,10 @@ def _marker_free_text(scene: scenes.SceneSpec) -> str:
     return external.scene_text(replace(scene, features=()), lambda feature: "")
 
 
-def probe_key(text: str, cameras, mode: str, quality, version: str, named) -> str:
-    """What the choice depends on (module docstring), as a SHA-256."""
+def probe_key(text: str, cameras, mode: str, quality, version: str) -> str:
+    """What the probe's histogram depends on (module docstring), as a SHA-256."""
     digest = hashlib.sha256()
-    head = [FORMAT, VERSION, mode, repr(quality.settings(mode)), version, sorted(float(h) for h in named)]
+    head = [FORMAT, VERSION, mode, repr(quality.settings(mode)), version, SEED_MIN_SATURATION, SEED_MIN_VALUE]
     digest.update(json.dumps(head).encode() + b"\0" + text.encode() + b"\0")
     for camera in cameras:
         cam_from_world, centre = camera.frames(np.arange(camera.width, dtype=np.float64))
@@ -94,18 +98,25 @@ def probe_key(text: str, cameras, mode: str, quality, version: str, named) -> st
     return digest.hexdigest()
 
 
-def _read(path: Path, key: str):
+def _read(path: Path, key: str) -> tuple[np.ndarray, dict] | None:
+    """``(histogram (360,) int64, {"features", "choice"} as kept)`` when ``path`` holds ``key``'s probe, else None."""
     try:
         data = json.loads(path.read_text())
+        if not isinstance(data, dict):
+            raise TypeError("not a JSON object")
         if data.get("format") != FORMAT or data.get("version") != VERSION or data.get("key") != key:
             return None
-        counts = np.asarray(data["histogram"], dtype=np.int64)
-        if counts.shape != (360,):
-            return None
-        return counts, dict(data["choice"])
+        histogram = data["histogram"]
+        if not (
+            isinstance(histogram, list)
+            and len(histogram) == 360
+            and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in histogram)
+        ):
+            raise ValueError("histogram: expected 360 counts >= 0")
+        return np.asarray(histogram, dtype=np.int64), {"features": data.get("features"), "choice": data.get("choice")}
     except (OSError, ValueError, KeyError, TypeError) as error:
         if path.exists():
-            logger.warning(f"{path}: the kept hue choice cannot be read ({type(error).__name__}); it is made again")
+            logger.warning(f"{path}: the kept hue probe cannot be read ({error}); it is rendered again")
         return None
 
 
@@ -164,22 +175,28 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = 
         scenario.render.mode,
         quality_of(scenario),
         povray.povray_version(executable),
-        named,
     )
     path = Path(folder) / FILE_NAME if folder is not None else None
     kept = _read(path, key) if path is not None else None
-    if key not in _CHOSEN and kept is not None:
-        _CHOSEN[key] = kept
-    if key not in _CHOSEN:
+    if key not in _PROBED and kept is not None:
+        _PROBED[key] = kept[0]
+    if key not in _PROBED:
         try:
             counts, seconds = probe(scenario, executable, unsafe)
         except sandbox.SandboxUnavailable as error:
             Table({}, str(scenario.path), "scene").fail("hues", f"cannot render the scene to choose the hues: {error}")
-        choice = choose(counts, len(free), named).as_dict()
-        _CHOSEN[key] = (counts, choice)
+        _PROBED[key] = counts
         logger.info(
-            f"{scenario.name}: hues chosen from marker-free renders ({cameras[0].width} x {cameras[0].height}, "
-            f"{int(counts.sum())} saturated pixels, {seconds:.1f} s): "
+            f"{scenario.name}: marker-free renders ({cameras[0].width} x {cameras[0].height}, "
+            f"{int(counts.sum())} saturated pixels, {seconds:.1f} s)"
+        )
+    counts = _PROBED[key]
+    chosen_for = (key, len(free), tuple(named))
+    if chosen_for not in _CHOSEN:
+        choice = choose(counts, len(free), named).as_dict()
+        _CHOSEN[chosen_for] = choice
+        logger.info(
+            f"{scenario.name}: hues chosen from the scene's colours: "
             + ", ".join(f"feature {f.id} {h:g}" for f, h in zip(free, choice["hues"], strict=True))
             + f" (collisions {choice['collisions']}, tolerance {choice['tolerance_deg']:g} deg)"
         )
@@ -191,21 +208,16 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = 
                     f"{scenario.name}: feature {feature.id}'s own hue {feature.marker.hue:g} has {hits} scene "
                     "pixels of its colour (they may be found as markers): drop its hue to have one chosen"
                 )
-    counts, choice = _CHOSEN[key]
-    if path is not None and kept is None:  # kept in the folder (also when this process chose it for another)
+    choice = _CHOSEN[chosen_for]
+    record = {"features": [f.id for f in free], "choice": choice}
+    # kept in the folder (also when this process probed for another folder), with the choice it made last
+    if path is not None and (kept is None or kept[1] != record):
         with contextlib.suppress(OSError):
             path.parent.mkdir(parents=True, exist_ok=True)
         if os.access(path.parent, os.W_OK):
             files.write_json(
                 path,
-                {
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "key": key,
-                    "features": [f.id for f in free],
-                    "choice": choice,
-                    "histogram": np.asarray(counts).tolist(),
-                },
+                {"format": FORMAT, "version": VERSION, "key": key, **record, "histogram": np.asarray(counts).tolist()},
             )
     palette = {m.hue: m for m in PALETTE}
     hue_of = dict(zip([f.id for f in free], choice["hues"], strict=True))

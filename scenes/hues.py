@@ -147,14 +147,17 @@ def choose(counts: np.ndarray, count: int, named: Sequence[float] = ()) -> HueCh
     free = [float(h) for h in HUE_ORDER if float(h) not in named]
     if not 0 <= count <= len(free):
         raise ValueError(f"count: expected 0 .. {len(free)} hues to choose (the free palette hues), got {count}")
-    best = None
+    best, known = None, {}  # known: (hue, reach) -> collisions, the few tolerances a palette gives
     for subset in itertools.combinations(range(len(free)), count):  # in palette order: the first best wins
         hues = [free[n] for n in subset]
         every = named + hues
-        tol = tolerance(every)
-        within = tol + MARGIN_DEG
-        hits = [collisions(counts, h, within) for h in hues]
         separation = min((float(hue_distance(a, b)) for a, b in itertools.combinations(every, 2)), default=180.0)
+        tol = min(MAX_HUE_TOLERANCE, HUE_TOLERANCE_FRACTION * separation)  # tolerance(every)
+        within = tol + MARGIN_DEG
+        for h in hues:
+            if (h, within) not in known:
+                known[h, within] = collisions(counts, h, within)
+        hits = [known[h, within] for h in hues]
         score = (sum(hits), -separation)
         if best is None or score < best[0]:
             best = (score, hues, tol, hits, separation)

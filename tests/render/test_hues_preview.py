@@ -8,8 +8,9 @@ default colour) and a glass pane in front of feature 2.
   hues fails ``unexpected_detections`` on the red block;
 - the report names that stray blob: camera, place (where the block projects), the scene's
   colour and a palette hue that would not collide;
-- the choice is kept in ``hues.json``: a new process renders no probe again and gets the same hues;
-  a damaged one is not used; without the sandbox the probe is refused by name unless asked;
+- the probe is kept in ``hues.json``: a new process renders no probe again and gets the same hues,
+  a named hue or a feature more is chosen again from it without a probe; a damaged one is not
+  used; without the sandbox the probe is refused by name unless asked;
 - feature_count with ``hues = "auto"``: placed first, then coloured clear of the red;
 - ``render --preview``: feature 2, behind the glass, is occluded (the hit on the pane's face),
   features 1 and 3 are visible, in both cameras; the table is printed and the PNG written.
@@ -129,7 +130,8 @@ def test_the_report_names_the_stray_blob_its_colour_and_a_hue_that_would_not_col
 
 def test_the_choice_is_kept_and_a_new_process_renders_no_probe(validated, monkeypatch):
     folder, _, auto, _ = validated
-    monkeypatch.setattr(hue_choice, "_CHOSEN", {})  # as a new process
+    monkeypatch.setattr(hue_choice, "_PROBED", {})  # as a new process
+    monkeypatch.setattr(hue_choice, "_CHOSEN", {})
 
     def no_probe(*args, **kwargs):
         raise AssertionError("the hue probe was rendered again")
@@ -139,13 +141,24 @@ def test_the_choice_is_kept_and_a_new_process_renders_no_probe(validated, monkey
     assert not any(c.rendered for c in again.cameras)  # up to date: the same hues, so the same sidecars
     kept = json.loads((folder / "out" / "auto" / "hues.json").read_text())["choice"]["hues"]
     assert [f.marker.hue for f in Sidecar.load(folder / "out" / "auto" / "cam1.json").features] == kept
-    # another key (a hue named) is not read from the file: the probe runs
-    text = auto.read_text().replace("id = 3\n", "id = 3\nhue = 210\n")
+    # the probe's key is the marker-free scene's: naming a hue, or adding a feature that names
+    # none, chooses again from the kept histogram (no probe), and keeps that choice in the file
+    copy = folder / "elsewhere"
+    copy.mkdir()
+    (copy / hue_choice.FILE_NAME).write_bytes((folder / "out" / "auto" / hue_choice.FILE_NAME).read_bytes())
     named = auto.with_name("auto_named.toml")
-    named.write_text(text)
-    loaded = scenes.load_scenario(named)
-    with pytest.raises(AssertionError, match="probe was rendered again"):
-        hue_choice.apply(loaded, folder / "out" / "auto")
+    named.write_text(auto.read_text().replace("id = 3\n", "id = 3\nhue = 210\n"))
+    chosen = hue_choice.apply(scenes.load_scenario(named), copy).scene.features
+    assert chosen[2].marker.hue == 210.0 and all(hue_distance(f.marker.hue, 0.0) > 20 for f in chosen)
+    assert json.loads((copy / hue_choice.FILE_NAME).read_text())["features"] == [1, 2]
+    more = auto.with_name("auto_more.toml")
+    fourth = "[[scene.features]]\nid = 4\nposition = [-20.0, 10.0, -30.0]\n"
+    more.write_text(auto.read_text().replace("[cameras.cam1]", fourth + "[cameras.cam1]", 1))
+    chosen = hue_choice.apply(scenes.load_scenario(more), copy).scene.features
+    hues = [f.marker.hue for f in chosen]
+    assert len(set(hues)) == 4 and all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in hues)
+    kept = json.loads((copy / hue_choice.FILE_NAME).read_text())
+    assert kept["features"] == [1, 2, 3, 4] and kept["choice"]["hues"] == hues
 
 
 def test_preview_marks_the_feature_behind_glass_occluded_and_writes_its_picture(validated, capsys):
@@ -178,8 +191,12 @@ def test_a_damaged_or_other_keyed_choice_file_is_not_used(tmp_path, caplog):
     good = {"format": "pushbroom-hue-choice", "version": 1, "key": "abc", "histogram": [0] * 360, "choice": {}}
     path.write_text(json.dumps(good))
     assert hue_choice._read(path, "abc") is not None and hue_choice._read(path, "other") is None
-    path.write_text(json.dumps({**good, "histogram": [0] * 10}))
-    assert hue_choice._read(path, "abc") is None
+    for damaged in ([0] * 10, [-1] + [0] * 359, [0.5] * 360, None):
+        path.write_text(json.dumps({**good, "histogram": damaged}))
+        assert hue_choice._read(path, "abc") is None
+    for damaged in ("[]", "3", '"text"', "null"):  # valid JSON but not the file's object: not used, no crash
+        path.write_text(damaged)
+        assert hue_choice._read(path, "abc") is None
 
 
 def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path, monkeypatch, capsys):
@@ -188,6 +205,7 @@ def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path,
     path = _scenario(tmp_path, "auto", 'hues = "auto"')
     real_which = sandbox.shutil.which
     monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
+    monkeypatch.setattr(hue_choice, "_PROBED", {})
     monkeypatch.setattr(hue_choice, "_CHOSEN", {})
     sandbox.check_available.cache_clear()
     try:
