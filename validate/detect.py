@@ -32,7 +32,14 @@ import cv2
 import numpy as np
 
 from core.colour import srgb_from_linear
-from scenes.hues import HUE_TOLERANCE_FRACTION, MAX_HUE_TOLERANCE, SEED_MIN_SATURATION, SEED_MIN_VALUE
+from scenes.hues import (
+    HUE_TOLERANCE_FRACTION,
+    MAX_HUE_TOLERANCE,
+    SEED_MIN_SATURATION,
+    SEED_MIN_VALUE,
+    hsv_of,
+    hue_distance,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -62,19 +69,8 @@ class Detection:
 
 
 def hue_degrees(rgb: np.ndarray) -> np.ndarray:
-    """Hue in degrees ``[0, 360)`` of RGB ``(..., 3)`` (the HSV hexcone; grey gives 0)."""
-    rgb = np.asarray(rgb, dtype=np.float64)
-    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    top = rgb.max(axis=-1)
-    spread = top - rgb.min(axis=-1)
-    safe = np.where(spread > 0, spread, 1.0)
-    hue = np.where(top == r, ((g - b) / safe) % 6.0, np.where(top == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0))
-    return np.where(spread > 0, hue * 60.0, 0.0) % 360.0
-
-
-def _hue_distance(a, b) -> np.ndarray:
-    d = np.abs(np.asarray(a) - np.asarray(b)) % 360.0
-    return np.minimum(d, 360.0 - d)
+    """Hue in degrees ``[0, 360)`` of RGB ``(..., 3)`` (the HSV hexcone; grey gives 0: :func:`scenes.hues.hsv_of`)."""
+    return hsv_of(rgb)[0]
 
 
 def _chroma(x: np.ndarray) -> np.ndarray:
@@ -124,7 +120,7 @@ def detect_markers(
         if rgb.shape != (3,) or np.ptp(rgb) <= 0:
             raise ValueError(f"markers: feature {feature_id}: expected a saturated RGB colour (3,), got {rgb.tolist()}")
     hues = np.array([hue_degrees(srgb_from_linear(rgb)) for _, rgb in markers])
-    separations = [_hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))]
+    separations = [hue_distance(hues[a], hues[b]) for a in range(len(hues)) for b in range(a + 1, len(hues))]
     if separations and min(separations) <= 0:
         raise ValueError(f"markers: two markers share a hue ({hues.tolist()} degrees): ids would be ambiguous")
     if hue_tolerance is None:
@@ -133,18 +129,14 @@ def detect_markers(
         raise ValueError(f"hue_tolerance: expected degrees > 0, got {hue_tolerance!r}")
 
     height, width = linear.shape[:2]
-    encoded = srgb_from_linear(linear)
-    top = encoded.max(axis=-1)
-    spread = top - encoded.min(axis=-1)
-    saturation = np.where(top > 0, spread / np.where(top > 0, top, 1.0), 0.0)
-    pixel_hue = hue_degrees(encoded)
+    pixel_hue, saturation, top = hsv_of(srgb_from_linear(linear))  # the rule scenes.hues measures scenes with
     saturated = (saturation >= min_saturation) & (top >= min_value)
     kernel = np.ones((3, 3), np.uint8)
     rows, cols = np.mgrid[0:height, 0:width]
     chroma = _chroma(linear)
     detections = []
     for (feature_id, rgb), hue in zip(markers, hues, strict=True):
-        seeds = (saturated & (_hue_distance(pixel_hue, hue) <= hue_tolerance)).astype(np.uint8)
+        seeds = (saturated & (hue_distance(pixel_hue, hue) <= hue_tolerance)).astype(np.uint8)
         count, labels, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=8)
         for label in range(1, count):
             n_seeds = int(stats[label, cv2.CC_STAT_AREA])
