@@ -14,7 +14,8 @@ place, refracted (#22). Status per observation:
 - ``visible``: the lines to the centre and to the whole rim are clear;
 - ``partly hidden``: the centre is clear, part of the rim is not (the marker's blob is cut);
 - ``occluded``: a surface lies in front of the marker (``at`` names the hit, world metres);
-- ``hidden by feature <n>``, ``near the border``, ``seen twice``, ``outside``: the loader's rules.
+- ``hidden by feature <n>``, ``near the border``, ``seen twice``, ``smeared``, ``outside``: the
+  loader's rules (:func:`status_of`).
 
 The same trace gives a coarse picture of the scene (:data:`BACKGROUND_COLUMNS` rays across,
 shaded by the surface's slant), under the features in ``out/<name>/preview.png``: both
@@ -34,7 +35,7 @@ import numpy as np
 
 import scenes
 from scenes import external
-from scenes.visibility import RIM_POINTS, sight_targets, sighting
+from scenes.visibility import RIM_POINTS, SAMPLES_PER_COLUMN, sight_targets, sighting
 
 from . import dense_trace, placement, povray, sandbox
 from .folders import scenario_folder
@@ -60,6 +61,22 @@ class Spot:
     why: str = ""
 
 
+#: The loader's problems (``scenes.visibility.sighting``) by their first words, and the status each gives.
+_STATUS = {"seen more than once": "seen twice", "too near the border": "near the border", "smeared along u": "smeared"}
+
+
+def status_of(problem: str | None) -> tuple[str, str]:
+    """``(status, why)`` of an observation that the loader's rules judge ``problem`` (None: ``"visible"``).
+
+    ``"hidden by feature <n> (<name>)"``, ``"seen twice"``, ``"near the border"``, ``"smeared"``;
+    a problem of another kind gives its words before ``" at "``: no rule is dropped.
+    """
+    if not problem:
+        return "visible", ""
+    head = problem.split(" at ")[0]
+    return next((status for words, status in _STATUS.items() if head.startswith(words)), head), problem
+
+
 def _traced_text(scene: scenes.SceneSpec) -> str:
     """The scene without markers, with its object table (a scene file's even with ``dense = false``)."""
     if scene.generator == external.GENERATOR and not scene.params.get("dense", True):
@@ -68,18 +85,15 @@ def _traced_text(scene: scenes.SceneSpec) -> str:
 
 
 def _roots(camera, feature):
-    obs = camera.project(np.asarray(feature.position)[None])
+    obs = camera.project(np.asarray(feature.position)[None], samples_per_column=SAMPLES_PER_COLUMN)  # as sighting
     return [(float(u), float(v)) for u, v, ok in zip(obs.u, obs.v, obs.on_detector & obs.in_front, strict=True) if ok]
 
 
 def _background_rays(camera):
+    """``(origins (M, 3), directions (M, 3), (rows, cols), step)``: every ``step``-th pixel's view ray, world metres."""
     step = max(1, int(np.ceil(camera.width / BACKGROUND_COLUMNS)))
-    cols = np.arange(0, camera.width, step, dtype=np.float64)
-    rows = np.arange(0, camera.height, step, dtype=np.float64)
-    cam_from_world, centre = camera.frames(cols)
-    direction = camera.f * cam_from_world[None, :, 2] + (rows[:, None, None] - camera.p_v) * cam_from_world[None, :, 1]
-    origins = np.broadcast_to(centre[None], direction.shape)
-    return origins.reshape(-1, 3), direction.reshape(-1, 3), (len(rows), len(cols)), step
+    origins, directions = (a[::step, ::step] for a in dense_trace.pixel_rays(camera))  # (rows, cols, 3)
+    return origins.reshape(-1, 3), directions.reshape(-1, 3), directions.shape[:2], step
 
 
 def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, unsafe: bool = False):
@@ -99,15 +113,8 @@ def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, un
             if not roots:
                 spots.append(Spot(name, feature.id, None, None, "outside", "no observation on the detector"))
                 continue
-            look = sighting(camera, feature, features, ())
+            status, why = status_of(sighting(camera, feature, features, ()).problem)
             for u, v in roots:
-                status, why = "visible", ""
-                if look.problem and look.problem.startswith("hidden by"):
-                    status, why = look.problem.split(" at ")[0], look.problem
-                elif look.problem and look.problem.startswith("seen more than once"):
-                    status, why = "seen twice", look.problem
-                elif look.problem and look.problem.startswith("too near the border"):
-                    status, why = "near the border", look.problem
                 spots.append(Spot(name, feature.id, u, v, status, why))
                 _, centre = camera.frames(u)
                 for target in sight_targets(feature.position, centre, feature.marker.radius):
@@ -237,4 +244,4 @@ def main(scenario_paths, out, *, width=None, height=None, unsafe: bool = False) 
     return results
 
 
-__all__ = ["FILE_NAME", "Spot", "draw", "main", "preview", "table"]
+__all__ = ["FILE_NAME", "Spot", "draw", "main", "preview", "status_of", "table"]

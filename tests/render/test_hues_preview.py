@@ -235,3 +235,15 @@ def test_automatic_features_get_automatic_hues_after_they_are_placed(tmp_path):
     assert all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in hues) and len(set(hues)) == 3
     kept = json.loads((tmp_path / "out" / "placed" / "hues.json").read_text())
     assert kept["features"] == [1, 2, 3] and kept["choice"]["hues"] == hues
+
+
+def test_every_rule_of_the_loader_gives_the_preview_a_status_none_reads_as_visible():
+    assert preview.status_of(None) == ("visible", "")
+    for problem, status in (
+        ("hidden by feature 3 (f3) at (u, v) = (40.2, 12.0)", "hidden by feature 3 (f3)"),
+        ("seen more than once (u = 3.0, u = 80.5)", "seen twice"),
+        ("too near the border at (u, v) = (1.0, 30.0); margins 3.0, 3.0 px", "near the border"),
+        ("smeared along u at (u, v) = (50.0, 30.0): the view plane sweeps it slowly", "smeared"),
+        ("something new at (u, v) = (1.0, 2.0)", "something new"),
+    ):
+        assert preview.status_of(problem) == (status, problem)
