@@ -114,14 +114,14 @@ class HueChoice:
     """What :func:`choose` decided: ``hues`` (one per feature to colour, in order), and why.
 
     ``tolerance``: the hue tolerance detection will use for all the markers; ``collisions``:
-    per chosen hue, the probe's pixels within ``tolerance + MARGIN_DEG`` of it; ``named``:
-    the same for the named hues; ``separation``: the smallest hue difference of all markers.
+    per chosen hue, the probe's pixels within ``tolerance + MARGIN_DEG`` of it;
+    ``named_collisions``: the same for the named hues; ``separation``: the smallest hue difference of all markers.
     """
 
     hues: tuple[float, ...]
     tolerance: float
     collisions: tuple[int, ...]
-    named: tuple[int, ...]
+    named_collisions: tuple[int, ...]
     separation: float
 
     def as_dict(self) -> dict:
@@ -129,7 +129,7 @@ class HueChoice:
             "hues": list(self.hues),
             "tolerance_deg": self.tolerance,
             "collisions": list(self.collisions),
-            "named_collisions": list(self.named),
+            "named_collisions": list(self.named_collisions),
             "separation_deg": self.separation,
         }
 
@@ -166,7 +166,7 @@ def choose(counts: np.ndarray, count: int, named: Sequence[float] = ()) -> HueCh
         hues=tuple(hues),
         tolerance=tol,
         collisions=tuple(hits),
-        named=tuple(collisions(counts, h, tol + MARGIN_DEG) for h in named),
+        named_collisions=tuple(collisions(counts, h, tol + MARGIN_DEG) for h in named),
         separation=separation,
     )
 

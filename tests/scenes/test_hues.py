@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import inspect
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,7 @@ def test_the_choice_avoids_the_scene_hues_keeps_named_ones_and_spreads_the_rest(
     assert choice.collisions == (0, 0, 0) and choice.separation == 120.0  # three hues 120 degrees apart
     assert hues.choose(counts, 3) == choice  # deterministic
     named = hues.choose(counts, 2, named=[60.0])  # 60 is 15 degrees from gold: kept, and its collisions said
-    assert 60.0 not in named.hues and named.named[0] > 0
+    assert 60.0 not in named.hues and named.named_collisions[0] > 0
     assert named.separation == 120.0 and set(named.hues) == {180.0, 300.0}
     with pytest.raises(ValueError, match="count: expected 0 .. 11"):
         hues.choose(counts, 12, named=[60.0])
@@ -125,3 +126,22 @@ def test_hues_auto_is_read_with_a_features_list_and_refused_when_misspelt(tmp_pa
     assert fixed.params["hue_choice"] == "fixed" and [f.marker.hue for f in fixed.features] == [180.0, 0.0]
     with pytest.raises(scenes.ScenarioError, match=r's\.toml: scene\.hues: only with feature_count .*or "auto"'):
         scenes.load_scenario(_scenario(tmp_path, 'hues = "automatic"\n' + FEATURES))
+
+
+def test_the_choice_reports_detections_tolerance_and_collisions_for_the_set_it_picked():
+    rng = np.random.default_rng(7)
+    for count, named in ((1, ()), (4, (60.0,)), (6, ()), (3, (0.0, 210.0))):
+        counts = rng.integers(0, 40, 360) * (rng.random(360) < 0.3)
+        choice = hues.choose(counts, count, named)
+        every = list(named) + list(choice.hues)
+        assert choice.tolerance == hues.tolerance(every)
+        within = choice.tolerance + hues.MARGIN_DEG
+        assert choice.collisions == tuple(hues.collisions(counts, h, within) for h in choice.hues)
+        assert choice.named_collisions == tuple(hues.collisions(counts, h, within) for h in named)
+        # no other set of as many free hues collides less
+        free = [float(h) for h in HUE_ORDER if float(h) not in named]
+        fewest = min(
+            sum(hues.collisions(counts, h, hues.tolerance(list(named) + list(s)) + hues.MARGIN_DEG) for h in s)
+            for s in itertools.combinations(free, count)
+        )
+        assert sum(choice.collisions) == fewest
