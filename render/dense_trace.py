@@ -341,8 +341,7 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
     """``(N, 7)`` hits (flag, world point, normal) of the rays ``origins + lambda directions`` on ``Pushbroom_scene``.
 
     ``origins``, ``directions``: ``(N, 3)``, world metres. Runs in a scratch folder of its own
-    (system temporary folder, removed after; kept when POV-Ray fails, whose error names the
-    scene file there), in ``box`` (a :class:`render.sandbox.Sandbox`)
+    (system temporary folder, removed after), in ``box`` (a :class:`render.sandbox.Sandbox`)
     for a scene the project did not write. Used to place features on traced surfaces
     (``scenes.external.place_features``).
     """
@@ -351,16 +350,11 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
         raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to trace")
     workdir = Path(tempfile.mkdtemp(prefix="pushbroom-trace-"))
     try:
-        hits = Runner(scene_text, workdir, executable, whole(jobs, "jobs", 1), box).trace(
+        return Runner(scene_text, workdir, executable, whole(jobs, "jobs", 1), box).trace(
             origins, directions, label="surface"
         )
-    except povray.PovrayError:
-        raise  # its message names the parse's scene file, kept in workdir for inspection
-    except BaseException:
+    finally:
         shutil.rmtree(workdir, ignore_errors=True)
-        raise
-    shutil.rmtree(workdir, ignore_errors=True)
-    return hits
 
 
 # --- the dense pass ----------------------------------------------------------------------

@@ -124,8 +124,6 @@ def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> t
     """``(histogram (360,), seconds)``: the seed candidates of marker-free renders of the probe cameras.
 
     ``unsafe``: without the sandbox (``--unsafe-no-sandbox``, :func:`render.sandbox.for_scene`).
-    Renders in a scratch folder of the system's, removed after; kept when POV-Ray fails, whose
-    error (:class:`render.povray.PovrayError`) names the scene file there.
     """
     from .pipeline import render_camera
 
@@ -147,12 +145,8 @@ def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> t
                 box=box,
             )
             images.append(np.asarray(result.image, dtype=np.float64) / np.iinfo(result.image.dtype).max)
-    except povray.PovrayError:
-        raise  # its message names the scene file, kept in workdir for inspection
-    except BaseException:
+    finally:
         shutil.rmtree(workdir, ignore_errors=True)
-        raise
-    shutil.rmtree(workdir, ignore_errors=True)
     return candidate_histogram(images), time.monotonic() - start
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -251,7 +250,7 @@ def test_every_rule_of_the_loader_gives_the_preview_a_status_none_reads_as_visib
         assert preview.status_of(problem) == (status, problem)
 
 
-def test_a_failed_probe_keeps_the_scene_file_its_error_names_and_no_choice(tmp_path, monkeypatch):
+def test_a_failed_probe_says_where_and_leaves_no_choice_and_no_scratch(tmp_path, monkeypatch):
     from render.povray import PovrayError
 
     path = _scenario(tmp_path, "auto", 'hues = "auto"')
@@ -261,20 +260,16 @@ def test_a_failed_probe_keeps_the_scene_file_its_error_names_and_no_choice(tmp_p
     with pytest.raises(PovrayError, match=r"(red\.pov:|line )9: Parse Error") as failed:
         hue_choice.apply(scenes.load_scenario(path), tmp_path / "out" / "auto")
     assert not (tmp_path / "out" / "auto" / hue_choice.FILE_NAME).exists()
-    # the scene file the error names is there to inspect (was removed with the scratch folder)
-    kept = failed.value.scene
-    assert "kept for inspection" in str(failed.value) and kept.is_file()
-    assert kept.parent.parent.name.startswith("pushbroom-hues-")
-    shutil.rmtree(kept.parent.parent)
+    scratch = failed.value.scene.parent.parent  # <scratch>/cam1/band000.pov
+    assert scratch.name.startswith("pushbroom-hues-") and not scratch.exists()
 
 
-def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line_and_the_kept_file(tmp_path, capsys):
+def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, capsys):
     path = _scenario(tmp_path, "fixed", "")
     (tmp_path / "scene" / "red.pov").write_text(SCENE + "box { 0, 1 pigment { rgb 1 } finish { emission bad } }\n")
     assert render.__main__.main(["--preview", str(path), "--out", str(tmp_path / "out")]) == 1
     message = capsys.readouterr().err
     assert re.search(r"(red\.pov:|line )9: Parse Error", message), message
-    kept = Path(re.search(r"scene kept: (\S+\.pov)", message).group(1))
-    assert kept.is_file() and kept.parent.name.startswith("pushbroom-trace-")
+    scratch = Path(re.search(r"rendering (\S+)/surface\d+\.pov", message).group(1))
+    assert scratch.name.startswith("pushbroom-trace-") and not scratch.exists()
     assert not (tmp_path / "out" / "fixed" / preview.FILE_NAME).exists()
-    shutil.rmtree(kept.parent)
