@@ -39,6 +39,7 @@ from scenes.visibility import RIM_POINTS, SAMPLES_PER_COLUMN, sight_targets, sig
 
 from . import dense_trace, placement, povray, sandbox
 from .folders import scenario_folder
+from .images import write_image
 
 logger = logging.getLogger(__package__)
 
@@ -146,8 +147,6 @@ def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, un
     path = scenario_folder(out, scenario) / FILE_NAME
     picture = draw(scenario, spots, background, rest)
     path.parent.mkdir(parents=True, exist_ok=True)
-    from .images import write_image
-
     write_image(path, (picture.astype(np.uint16) * 257), {}, bits=8)
     return spots, path, scenario
 

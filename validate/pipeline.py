@@ -22,6 +22,7 @@ from core import CAMERA_NAMES
 from core.sidecar import Sidecar
 from pushbroom import POSE_FIELDS
 from render.images import image_problem
+from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
 
 from .checks import Pair, check_pair
 from .dense import validate_dense
@@ -159,7 +160,6 @@ def describe_unexpected(
     """
     import colorsys
 
-    from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
     from scenes.markers import PALETTE
 
     reach = tolerance([h for h in used_hues if h is not None])
