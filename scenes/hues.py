@@ -114,14 +114,14 @@ class HueChoice:
     """What :func:`choose` decided: ``hues`` (one per feature to colour, in order), and why.
 
     ``tolerance``: the hue tolerance detection will use for all the markers; ``collisions``:
-    per chosen hue, the probe's pixels within ``tolerance + MARGIN_DEG`` of it; ``named``:
-    the same for the named hues; ``separation``: the smallest hue difference of all markers.
+    per chosen hue, the probe's pixels within ``tolerance + MARGIN_DEG`` of it;
+    ``named_collisions``: the same for the named hues; ``separation``: the smallest hue difference of all markers.
     """
 
     hues: tuple[float, ...]
     tolerance: float
     collisions: tuple[int, ...]
-    named: tuple[int, ...]
+    named_collisions: tuple[int, ...]
     separation: float
 
     def as_dict(self) -> dict:
@@ -129,7 +129,7 @@ class HueChoice:
             "hues": list(self.hues),
             "tolerance_deg": self.tolerance,
             "collisions": list(self.collisions),
-            "named_collisions": list(self.named),
+            "named_collisions": list(self.named_collisions),
             "separation_deg": self.separation,
         }
 
@@ -147,14 +147,17 @@ def choose(counts: np.ndarray, count: int, named: Sequence[float] = ()) -> HueCh
     free = [float(h) for h in HUE_ORDER if float(h) not in named]
     if not 0 <= count <= len(free):
         raise ValueError(f"count: expected 0 .. {len(free)} hues to choose (the free palette hues), got {count}")
-    best = None
+    best, known = None, {}  # known: (hue, reach) -> collisions, the few tolerances a palette gives
     for subset in itertools.combinations(range(len(free)), count):  # in palette order: the first best wins
         hues = [free[n] for n in subset]
         every = named + hues
-        tol = tolerance(every)
-        within = tol + MARGIN_DEG
-        hits = [collisions(counts, h, within) for h in hues]
         separation = min((float(hue_distance(a, b)) for a, b in itertools.combinations(every, 2)), default=180.0)
+        tol = min(MAX_HUE_TOLERANCE, HUE_TOLERANCE_FRACTION * separation)  # tolerance(every)
+        within = tol + MARGIN_DEG
+        for h in hues:
+            if (h, within) not in known:
+                known[h, within] = collisions(counts, h, within)
+        hits = [known[h, within] for h in hues]
         score = (sum(hits), -separation)
         if best is None or score < best[0]:
             best = (score, hues, tol, hits, separation)
@@ -163,7 +166,7 @@ def choose(counts: np.ndarray, count: int, named: Sequence[float] = ()) -> HueCh
         hues=tuple(hues),
         tolerance=tol,
         collisions=tuple(hits),
-        named=tuple(collisions(counts, h, tol + MARGIN_DEG) for h in named),
+        named_collisions=tuple(collisions(counts, h, tol + MARGIN_DEG) for h in named),
         separation=separation,
     )
 

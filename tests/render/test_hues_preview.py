@@ -8,8 +8,9 @@ default colour) and a glass pane in front of feature 2.
   hues fails ``unexpected_detections`` on the red block;
 - the report names that stray blob: camera, place (where the block projects), the scene's
   colour and a palette hue that would not collide;
-- the choice is kept in ``hues.json``: a new process renders no probe again and gets the same hues;
-  a damaged one is not used; without the sandbox the probe is refused by name unless asked;
+- the probe is kept in ``hues.json``: a new process renders no probe again and gets the same hues,
+  a named hue or a feature more is chosen again from it without a probe; a damaged one is not
+  used; without the sandbox the probe is refused by name unless asked;
 - feature_count with ``hues = "auto"``: placed first, then coloured clear of the red;
 - ``render --preview``: feature 2, behind the glass, is occluded (the hit on the pane's face),
   features 1 and 3 are visible, in both cameras; the table is printed and the PNG written.
@@ -18,6 +19,7 @@ default colour) and a glass pane in front of feature 2.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -129,7 +131,8 @@ def test_the_report_names_the_stray_blob_its_colour_and_a_hue_that_would_not_col
 
 def test_the_choice_is_kept_and_a_new_process_renders_no_probe(validated, monkeypatch):
     folder, _, auto, _ = validated
-    monkeypatch.setattr(hue_choice, "_CHOSEN", {})  # as a new process
+    monkeypatch.setattr(hue_choice, "_PROBED", {})  # as a new process
+    monkeypatch.setattr(hue_choice, "_CHOSEN", {})
 
     def no_probe(*args, **kwargs):
         raise AssertionError("the hue probe was rendered again")
@@ -139,13 +142,24 @@ def test_the_choice_is_kept_and_a_new_process_renders_no_probe(validated, monkey
     assert not any(c.rendered for c in again.cameras)  # up to date: the same hues, so the same sidecars
     kept = json.loads((folder / "out" / "auto" / "hues.json").read_text())["choice"]["hues"]
     assert [f.marker.hue for f in Sidecar.load(folder / "out" / "auto" / "cam1.json").features] == kept
-    # another key (a hue named) is not read from the file: the probe runs
-    text = auto.read_text().replace("id = 3\n", "id = 3\nhue = 210\n")
+    # the probe's key is the marker-free scene's: naming a hue, or adding a feature that names
+    # none, chooses again from the kept histogram (no probe), and keeps that choice in the file
+    copy = folder / "elsewhere"
+    copy.mkdir()
+    (copy / hue_choice.FILE_NAME).write_bytes((folder / "out" / "auto" / hue_choice.FILE_NAME).read_bytes())
     named = auto.with_name("auto_named.toml")
-    named.write_text(text)
-    loaded = scenes.load_scenario(named)
-    with pytest.raises(AssertionError, match="probe was rendered again"):
-        hue_choice.apply(loaded, folder / "out" / "auto")
+    named.write_text(auto.read_text().replace("id = 3\n", "id = 3\nhue = 210\n"))
+    chosen = hue_choice.apply(scenes.load_scenario(named), copy).scene.features
+    assert chosen[2].marker.hue == 210.0 and all(hue_distance(f.marker.hue, 0.0) > 20 for f in chosen)
+    assert json.loads((copy / hue_choice.FILE_NAME).read_text())["features"] == [1, 2]
+    more = auto.with_name("auto_more.toml")
+    fourth = "[[scene.features]]\nid = 4\nposition = [-20.0, 10.0, -30.0]\n"
+    more.write_text(auto.read_text().replace("[cameras.cam1]", fourth + "[cameras.cam1]", 1))
+    chosen = hue_choice.apply(scenes.load_scenario(more), copy).scene.features
+    hues = [f.marker.hue for f in chosen]
+    assert len(set(hues)) == 4 and all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in hues)
+    kept = json.loads((copy / hue_choice.FILE_NAME).read_text())
+    assert kept["features"] == [1, 2, 3, 4] and kept["choice"]["hues"] == hues
 
 
 def test_preview_marks_the_feature_behind_glass_occluded_and_writes_its_picture(validated, capsys):
@@ -178,8 +192,12 @@ def test_a_damaged_or_other_keyed_choice_file_is_not_used(tmp_path, caplog):
     good = {"format": "pushbroom-hue-choice", "version": 1, "key": "abc", "histogram": [0] * 360, "choice": {}}
     path.write_text(json.dumps(good))
     assert hue_choice._read(path, "abc") is not None and hue_choice._read(path, "other") is None
-    path.write_text(json.dumps({**good, "histogram": [0] * 10}))
-    assert hue_choice._read(path, "abc") is None
+    for damaged in ([0] * 10, [-1] + [0] * 359, [0.5] * 360, None):
+        path.write_text(json.dumps({**good, "histogram": damaged}))
+        assert hue_choice._read(path, "abc") is None
+    for damaged in ("[]", "3", '"text"', "null"):  # valid JSON but not the file's object: not used, no crash
+        path.write_text(damaged)
+        assert hue_choice._read(path, "abc") is None
 
 
 def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path, monkeypatch, capsys):
@@ -188,6 +206,7 @@ def test_without_the_sandbox_the_probe_is_refused_by_name_unless_asked(tmp_path,
     path = _scenario(tmp_path, "auto", 'hues = "auto"')
     real_which = sandbox.shutil.which
     monkeypatch.setattr(sandbox.shutil, "which", lambda name: None if name == "bwrap" else real_which(name))
+    monkeypatch.setattr(hue_choice, "_PROBED", {})
     monkeypatch.setattr(hue_choice, "_CHOSEN", {})
     sandbox.check_available.cache_clear()
     try:
@@ -217,3 +236,40 @@ def test_automatic_features_get_automatic_hues_after_they_are_placed(tmp_path):
     assert all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in hues) and len(set(hues)) == 3
     kept = json.loads((tmp_path / "out" / "placed" / "hues.json").read_text())
     assert kept["features"] == [1, 2, 3] and kept["choice"]["hues"] == hues
+
+
+def test_every_rule_of_the_loader_gives_the_preview_a_status_none_reads_as_visible():
+    assert preview.status_of(None) == ("visible", "")
+    for problem, status in (
+        ("hidden by feature 3 (f3) at (u, v) = (40.2, 12.0)", "hidden by feature 3 (f3)"),
+        ("seen more than once (u = 3.0, u = 80.5)", "seen twice"),
+        ("too near the border at (u, v) = (1.0, 30.0); margins 3.0, 3.0 px", "near the border"),
+        ("smeared along u at (u, v) = (50.0, 30.0): the view plane sweeps it slowly", "smeared"),
+        ("something new at (u, v) = (1.0, 2.0)", "something new"),
+    ):
+        assert preview.status_of(problem) == (status, problem)
+
+
+def test_a_failed_probe_says_where_and_leaves_no_choice_and_no_scratch(tmp_path, monkeypatch):
+    from render.povray import PovrayError
+
+    path = _scenario(tmp_path, "auto", 'hues = "auto"')
+    scene = tmp_path / "scene" / "red.pov"
+    scene.write_text(SCENE + "box { 0, 1 pigment { rgb <1, 0, 0> } finish { emission bad } }\n")
+    monkeypatch.setattr(hue_choice, "_PROBED", {})
+    with pytest.raises(PovrayError, match=r"(red\.pov:|line )9: Parse Error") as failed:
+        hue_choice.apply(scenes.load_scenario(path), tmp_path / "out" / "auto")
+    assert not (tmp_path / "out" / "auto" / hue_choice.FILE_NAME).exists()
+    scratch = failed.value.scene.parent.parent  # <scratch>/cam1/band000.pov
+    assert scratch.name.startswith("pushbroom-hues-") and not scratch.exists()
+
+
+def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, capsys):
+    path = _scenario(tmp_path, "fixed", "")
+    (tmp_path / "scene" / "red.pov").write_text(SCENE + "box { 0, 1 pigment { rgb 1 } finish { emission bad } }\n")
+    assert render.__main__.main(["--preview", str(path), "--out", str(tmp_path / "out")]) == 1
+    message = capsys.readouterr().err
+    assert re.search(r"(red\.pov:|line )9: Parse Error", message), message
+    scratch = Path(re.search(r"rendering (\S+)/surface\d+\.pov", message).group(1))
+    assert scratch.name.startswith("pushbroom-trace-") and not scratch.exists()
+    assert not (tmp_path / "out" / "fixed" / preview.FILE_NAME).exists()
