@@ -1,7 +1,12 @@
 """The satellite pair rendered with the real POV-Ray, exported, and read back by GDAL (rasterio).
 
 One render of ``scenes/scenarios/satellite.toml`` at its own CI size (192 x 128 px a camera,
-slits, about 2.5 min) and one export per test run, shared by the tests of this file.
+slits) and one export per test run, shared by the tests of this file. The render's height
+field is sampled on 100 x 100 points (:data:`RESOLUTION`) instead of the shipped 300 x 300:
+each of the 384 slits (one POV-Ray frame each) parses the height field's function again,
+so this is 118 -> 23 s of CPU; the fits, the GDAL checks and the orthorectified agreement
+came out the same to 1e-5 px (0.038 against 0.041 px misalignment, threshold 0.06), and
+every assertion reads the same files as with the shipped resolution.
 """
 
 from __future__ import annotations
@@ -20,13 +25,19 @@ from tests.fixtures_render import shared_folder
 from validate.thresholds import DENSE
 
 SATELLITE = SCENARIOS_DIR / "satellite.toml"
+#: The height field's grid in the test's copy of satellite.toml (``[scene.params] resolution``).
+RESOLUTION = 100
 pytestmark = [pytest.mark.povray, pytest.mark.slow]
 
 
 def _render_and_export(folder):
     import render
 
-    render.main([SATELLITE], folder / "render")
+    text = SATELLITE.read_text()
+    assert text.count("[scene.params]\n") == 1 and "resolution" not in text
+    scenario = folder / SATELLITE.name  # the same name, so the same pair folder (render/satellite)
+    scenario.write_text(text.replace("[scene.params]\n", f"[scene.params]\nresolution = {RESOLUTION}\n"))
+    render.main([scenario], folder / "render")
     status = export_cli.main(["geotiff", str(folder / "render" / "satellite"), "--out", str(folder / "export")])
     assert status == 0
 
