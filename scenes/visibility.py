@@ -120,9 +120,16 @@ class Sighting:
     footprint: tuple[float, float] | None = None  # marker's extent (du, dv), pixels
 
 
-def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> Sighting:
-    """Whether ``camera`` sees ``feature``, by the rules of the module docstring."""
-    obs = camera.project(np.asarray(feature.position)[None], samples_per_column=SAMPLES_PER_COLUMN)
+@dataclass(frozen=True)
+class _View:
+    """What :func:`sighting` needs of one camera and one position before the occlusion test."""
+
+    obs: object  # pushbroom's observations of the position
+    near: tuple[tuple[int, np.ndarray], ...]  # (observation, camera centre at its u) inside the margins
+
+
+def _view(camera: PushbroomCamera, position) -> _View:
+    obs = camera.project(np.asarray(position)[None], samples_per_column=SAMPLES_PER_COLUMN)
     mu = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)
     mv = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)
     near = (
@@ -132,10 +139,20 @@ def sighting(camera: PushbroomCamera, feature: Feature, features, occluders) -> 
         & (obs.v >= -mv)
         & (obs.v <= camera.height - 1 + mv)
     )
-    clear = []
-    for m in np.flatnonzero(near):
-        _, centre = camera.frames(obs.u[m])
-        clear.append((m, occluded_by(centre, feature, features, occluders)))
+    return _View(obs, tuple((m, camera.frames(obs.u[m])[1]) for m in np.flatnonzero(near)))
+
+
+def sighting(camera: PushbroomCamera, feature: Feature, features, occluders, view: _View | None = None) -> Sighting:
+    """Whether ``camera`` sees ``feature``, by the rules of the module docstring.
+
+    ``view``: ``_view(camera, feature.position)`` when the caller has it already (the same
+    numbers; :func:`place_features` asks about each drawn position again for every candidate).
+    """
+    view = view or _view(camera, feature.position)
+    obs = view.obs
+    mu = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.width)
+    mv = max(MARGIN_MIN_PX, MARGIN_FRACTION * camera.height)
+    clear = [(m, occluded_by(centre, feature, features, occluders)) for m, centre in view.near]
     unblocked = [m for m, blocker in clear if blocker is None]
     if not unblocked:
         if clear:
@@ -213,6 +230,7 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
     rng = random.Random(scene.seed * 1_000_003 + 17)
     lo, hi = np.array(placement.region[:3]), np.array(placement.region[3:])
     features: list[Feature] = []
+    kept: list[list[_View]] = [[] for _ in cameras]  # each camera's view of each placed feature
     for _attempt in range(4000):
         if len(features) == placement.count:
             break
@@ -226,7 +244,11 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
         if any(np.linalg.norm(position - f.position) < 0.3 for f in features):
             continue
         trial = features + [candidate]
-        looks = [[sighting(cam, f, trial, occluders) for f in trial] for cam in cameras]
+        seen = [views + [_view(cam, position)] for cam, views in zip(cameras, kept, strict=True)]
+        looks = [
+            [sighting(cam, f, trial, occluders, view) for f, view in zip(trial, row, strict=True)]
+            for cam, row in zip(cameras, seen, strict=True)
+        ]
         if not all(look.seen and look.problem is None for row in looks for look in row):
             continue
         spacing = [max(MIN_SPACING_PX, MIN_SPACING_FRACTION * cam.width) for cam in cameras]
@@ -236,6 +258,7 @@ def place_features(scene: SceneSpec, placement: Placement, cameras, occluders, t
             for look in row[:-1]
         ):
             features.append(candidate)
+            kept = seen
     if len(features) < placement.count:
         table.fail(
             "feature_count",
