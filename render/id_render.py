@@ -8,8 +8,8 @@ ids. One sample per pixel is the pixel-centre ray, the ray the dense ground trut
 (``render.dense_trace``) for the same pixel with the renderer's camera, so each pixel's id
 must be the traced ``object_id`` unless the adapter's rays are not the camera's
 (``validate.absolute``). The render runs in a scratch folder of this process
-(``<folder>/ids/<camera>/run-<pid>/``; in a temporary folder when the scenario folder is
-read-only), removed after.
+(``<folder>/ids/<camera>/run-<pid>/``; below a temporary folder when the scenario folder is
+read-only), removed after (:func:`render.pipeline.rendered_again`).
 
 With ``cache=True`` (``python -m validate``, :func:`validate.dense.validate_dense`'s
 ``cache_ids``) the decoded image is kept as ``<folder>/ids/<camera>.npz`` (written
@@ -24,12 +24,10 @@ neither read nor written: the id image is then always what the code renders now.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import logging
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,8 +41,8 @@ from core.sidecar import Sidecar
 
 from . import povray, sandbox, single_pass, slits, tempfiles
 from .adapters import Quality
-from .options import DEFAULT_BAND, RenderOptions
-from .pipeline import render_camera
+from .options import RenderOptions
+from .pipeline import rendered_again, settings_of
 
 
 @dataclass(frozen=True)
@@ -152,51 +150,38 @@ def render_ids(
     if text is None:
         return None
     executable = executable or povray.find_povray()
-    mode = sidecar.render.mode
-    band = sidecar.render.details.get("band_columns") if mode == "single-pass" else None
-    options = options or RenderOptions()
-    options = RenderOptions.of(options, band=int(band) if band else DEFAULT_BAND, force=True)
+    mode, band, options = settings_of(sidecar, options)
     folder = Path(sidecar.path).parent
     camera = sidecar.camera
     kept, key = None, None
     if cache and _renderers_are_ours():
         kept = folder / "ids" / f"{sidecar.camera_name}.npz"
-        key = cache_key(text, camera, mode, int(band) if band else None, povray.povray_version(executable))
+        key = cache_key(text, camera, mode, band, povray.povray_version(executable))
         found = _read_cached(kept, key, (camera.height, camera.width))
         if found is not None:
             return found
-    if os.access(folder, os.W_OK):
-        workdir = tempfiles.run_folder(folder / "ids" / sidecar.camera_name)
-    else:  # a read-only folder of renders (validate --no-render): the scratch goes elsewhere
-        workdir = tempfiles.run_folder(Path(tempfile.mkdtemp(prefix="pushbroom-ids-")) / sidecar.camera_name)
-    if probe_cache is not None and not os.access(Path(probe_cache).parent, os.W_OK):
-        probe_cache = None  # probe again rather than write beside a read-only folder
     box = sandbox.for_scene(scene, str(sidecar.scenario.file), executable)
     start = time.monotonic()
-    try:
-        result = render_camera(
-            text,
-            sidecar.camera,
-            workdir,
-            mode=mode,
-            quality=Quality(antialias=False, threads=options.threads),
-            executable=executable,
-            options=options,
-            probe_cache=probe_cache,
-            label=f"{folder.name}/{sidecar.camera_name} ids",
-            box=box,
-        )
-    finally:
-        tempfiles.remove_run_folder(workdir)
-        for parent in (workdir.parent, workdir.parent.parent):
-            with contextlib.suppress(OSError):
-                parent.rmdir()  # only when empty
+    quality = Quality(antialias=False, threads=options.threads)
+    label = f"{folder.name}/{sidecar.camera_name} ids"
+    with rendered_again(
+        sidecar,
+        text,
+        "ids",
+        quality=quality,
+        executable=executable,
+        options=options,
+        probe_cache=probe_cache,
+        label=label,
+        box=box,
+    ) as (result, _):
+        pass
     seconds = time.monotonic() - start
     codes, off = scenes.id_codes(linear_from_srgb(result.image / 65535.0))
     table = np.array([0] + [o.id for o in scenes.scene_objects(scene)], dtype=np.int64)
     bad = (off > 0.25) | (codes >= len(table))
     ids = np.where(bad, UNDECODED, table[np.minimum(codes, len(table) - 1)]).astype(np.int32)
-    image = IdImage(ids, int(bad.sum()), mode, int(band) if band else None, round(seconds, 3))
+    image = IdImage(ids, int(bad.sum()), mode, band, round(seconds, 3))
     if kept is not None and os.access(folder, os.W_OK):
         _write_cached(kept, key, image)
     return image

@@ -35,7 +35,7 @@ from pushbroom.checks import whole
 from . import dense_stage, images, locks, modes, placement, povray, sandbox, tempfiles
 from .adapters import CameraRender, Quality
 from .folders import RenderedScenario, image_suffix, outputs, scenario_folder
-from .options import RenderOptions
+from .options import DEFAULT_BAND, RenderOptions
 from .uptodate import MODES, camera_verdicts, planned_sidecars, quality_of, rendered_mode, stale_cameras  # noqa: F401  (render.pipeline.rendered_mode)
 
 logger = logging.getLogger(__package__)
@@ -126,6 +126,58 @@ def render_camera(
         executable, jobs=options.jobs, band=options.band, probe_cache=probe_cache, runner=box
     )
     return adapter.render(scene_text, camera, Path(workdir), quality, label=label, rerender=options.force)
+
+
+def settings_of(sidecar: Sidecar, options: RenderOptions | None = None) -> tuple[str, int | None, RenderOptions]:
+    """How the camera of ``sidecar`` was rendered: ``(mode, band, options)`` to render it so again.
+
+    ``band``: the single-pass band's columns (the sidecar's ``band_columns``), None in slits
+    mode; ``options``: the caller's (or the defaults) with that band and ``force`` set.
+    """
+    mode = sidecar.render.mode
+    band = sidecar.render.details.get("band_columns") if mode == "single-pass" else None
+    band = int(band) if band else None
+    return mode, band, RenderOptions.of(options or RenderOptions(), band=band or DEFAULT_BAND, force=True)
+
+
+@contextlib.contextmanager
+def rendered_again(
+    sidecar: Sidecar,
+    scene_text: str,
+    scratch: str,
+    *,
+    quality: Quality,
+    executable: str,
+    options: RenderOptions,
+    probe_cache: Path | None = None,
+    label: str = "",
+    box: povray.Runner | None = None,
+) -> Iterator[tuple[CameraRender, Path]]:
+    """Render the camera of ``sidecar`` again (``scene_text``, its mode; ``options`` of :func:`settings_of`).
+
+    The render runs in a scratch run folder ``<sidecar's folder>/<scratch>/<camera>/run-<pid>/``
+    (:func:`render.tempfiles.scratch_run_folder`: below a temporary folder when the folder is
+    read-only), which is removed when the ``with`` block ends; yields ``(CameraRender, that
+    folder)``, so that the caller can write there what it needs meanwhile. ``probe_cache``
+    beside a read-only folder is not written (the run probes again).
+    """
+    if probe_cache is not None and not os.access(Path(probe_cache).parent, os.W_OK):
+        probe_cache = None
+    folder = Path(sidecar.path).parent
+    with tempfiles.scratch_run_folder(folder, scratch, sidecar.camera_name) as workdir:
+        result = render_camera(
+            scene_text,
+            sidecar.camera,
+            workdir,
+            mode=sidecar.render.mode,
+            quality=quality,
+            executable=executable,
+            options=options,
+            probe_cache=probe_cache,
+            label=label,
+            box=box,
+        )
+        yield result, workdir
 
 
 def render_scenario(

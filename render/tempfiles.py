@@ -17,9 +17,12 @@ temporary file. The names (and nothing else is ever removed):
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from core.files import OutputError, describe, temporary_name  # noqa: F401  (temporary_name: the names removed here)
@@ -128,6 +131,29 @@ def remove_run_folder(folder: Path) -> list[Path]:
             continue
         removed.append(sub)
     return removed
+
+
+@contextlib.contextmanager
+def scratch_run_folder(folder: Path, name: str, camera: str) -> Iterator[Path]:
+    """A scratch run folder for rendering ``camera`` of the renders in ``folder`` again, removed after.
+
+    ``folder/<name>/<camera>/run-<pid>/`` (:func:`run_folder`, not created here), its two
+    parents removed after it when they are left empty; when ``folder`` is read-only (e.g.
+    ``validate --no-render`` on another user's renders) the same names below a new temporary
+    folder, which is removed whole after.
+    """
+    writable = os.access(folder, os.W_OK)
+    root = Path(folder) if writable else Path(tempfile.mkdtemp(prefix=f"pushbroom-{name}-"))
+    workdir = run_folder(root / name / camera)
+    try:
+        yield workdir
+    finally:
+        remove_run_folder(workdir)
+        for parent in (workdir.parent, workdir.parent.parent):
+            with contextlib.suppress(OSError):
+                parent.rmdir()  # only when empty
+        if not writable:
+            shutil.rmtree(root, ignore_errors=True)  # ours alone: made above
 
 
 def remove_stale_runs(parent: Path) -> list[tuple[Path, int]]:

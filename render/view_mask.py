@@ -21,16 +21,15 @@ the +Q5 render, the SHA-256 of the panorama file it was compared with, the level
 (another panorama, scene text, POV-Ray or ``render/*.py``): one more render of each camera, of the
 scene files of the user's only (``[scene] file``; the project's generated scenes declare their
 finishes). The render runs in a scratch folder of this process
-(``<folder>/view_mask/<camera>/run-<pid>/``, removed after), in the scene's sandbox.
+(``<folder>/view_mask/<camera>/run-<pid>/``; below a temporary folder, removed whole, when the
+folder is read-only: :func:`render.pipeline.rendered_again`), in the scene's sandbox.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import logging
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,10 +41,10 @@ from core import files
 from core.colour import linear_from_srgb
 from core.sidecar import Sidecar, sha256_text
 
-from . import id_render, images, povray, sandbox, tempfiles
+from . import id_render, images, povray, sandbox
 from .adapters import Quality
-from .options import DEFAULT_BAND, RenderOptions
-from .pipeline import render_camera
+from .options import RenderOptions
+from .pipeline import rendered_again, settings_of
 
 logger = logging.getLogger(__package__)
 
@@ -143,9 +142,7 @@ def view_mask(
                 "(render again: python -m render SCENARIO.toml)"
             )
     record = sidecar.render
-    mode = record.mode
-    band = record.details.get("band_columns") if mode == "single-pass" else None
-    options = RenderOptions.of(options or RenderOptions(), band=int(band) if band else DEFAULT_BAND, force=True)
+    _, _, options = settings_of(sidecar, options)
     quality = Quality(
         antialias=bool(record.antialias),
         supersample=int(record.supersample or 1),
@@ -156,25 +153,20 @@ def view_mask(
     )
     folder = image.parent
     writable = os.access(folder, os.W_OK)
-    root = folder if writable else Path(tempfile.mkdtemp(prefix="pushbroom-view-mask-"))
-    workdir = tempfiles.run_folder(root / "view_mask" / sidecar.camera_name)
-    if probe_cache is not None and not os.access(Path(probe_cache).parent, os.W_OK):
-        probe_cache = None
     box = sandbox.for_scene(scene, str(sidecar.scenario.file), executable, unsafe=options.unsafe_no_sandbox)
     start = time.monotonic()
-    try:
-        result = render_camera(
-            text,
-            sidecar.camera,
-            workdir,
-            mode=mode,
-            quality=quality,
-            executable=executable,
-            options=options,
-            probe_cache=probe_cache,
-            label=f"{folder.name}/{sidecar.camera_name} +Q{QUALITY}",
-            box=box,
-        )
+    label = f"{folder.name}/{sidecar.camera_name} +Q{QUALITY}"
+    with rendered_again(
+        sidecar,
+        text,
+        "view_mask",
+        quality=quality,
+        executable=executable,
+        options=options,
+        probe_cache=probe_cache,
+        label=label,
+        box=box,
+    ) as (result, workdir):
         seconds = time.monotonic() - start
         workdir.mkdir(parents=True, exist_ok=True)
         second = workdir / f"q{QUALITY}{image.suffix}"  # stored as the panorama is: the same rounding
@@ -182,11 +174,6 @@ def view_mask(
         stored, _ = images.read_image(image)
         again, _ = images.read_image(second)
         second.unlink()
-    finally:
-        tempfiles.remove_run_folder(workdir)
-        for parent in (workdir.parent, workdir.parent.parent):
-            with contextlib.suppress(OSError):
-                parent.rmdir()  # only when empty
     if stored.shape != again.shape:
         raise ValueError(f"{image}: {stored.shape[1]} x {stored.shape[0]}, its +Q{QUALITY} render {again.shape}")
     mask = np.any(stored != again, axis=2)
