@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
+import itertools
 import logging
 import os
 import re
@@ -70,20 +71,40 @@ class PovrayMessage:
 
 
 class PovrayError(ToolError):
-    """POV-Ray failed; ``messages`` holds its error lines, ``scene`` the kept scene file."""
+    """POV-Ray failed; ``messages`` holds its error lines, ``scene`` the run's scene file.
+
+    One rule for where the scene is (#22): the message names the scene file as kept only while
+    it is there when the message is read (the main render's run folder in the output folder);
+    a run in a scratch folder (the hue probe, traces, the +Q5 and id renders) has its folder
+    removed whatever happens, so by then the message says the scratch copy was removed. Either
+    way it quotes the failing lines, read from the run's files when the error is made
+    (``quoted``: ``"file:line: text"``), so nothing is lost with the folder. ``prefix``: a
+    first line a subclass puts before the headline (a sandbox limit).
+    """
 
     def __init__(self, scene: Path, returncode: int, messages: list[PovrayMessage], argv: list[str]):
         self.scene = Path(scene)
         self.returncode = returncode
         self.messages = messages
         self.argv = argv
-        lines = "\n".join(f"  {m}" for m in messages) or "  (POV-Ray printed no error line)"
-        kept = (
-            f"The scene file is kept for inspection: {self.scene}"
-            if self.scene.is_file()
-            else f"The scene file {self.scene} is gone (another process removed it)"
-        )
-        super().__init__(f"{self.headline()}:\n{lines}\n{kept}\nCommand (run in {self.scene.parent}): {' '.join(argv)}")
+        self.prefix: str | None = None
+        self.quoted = quote_lines(self.scene.parent, messages)
+        super().__init__(self.headline())
+
+    def __str__(self) -> str:  # made when it is read: whether the scene is still there is decided then
+        lines = "\n".join(f"  {m}" for m in self.messages) or "  (POV-Ray printed no error line)"
+        quoted = "".join(f"\n    {q}" for q in self.quoted)
+        if self.scene.is_file():
+            where = f"The scene file is kept for inspection: {self.scene}"
+            if quoted:
+                where += f"\nThe failing line{'s' if len(self.quoted) > 1 else ''}:{quoted}"
+        else:
+            where = f"The scene file {self.scene} was a scratch copy and has been removed with its folder" + (
+                f"; the failing line{'s' if len(self.quoted) > 1 else ''} read:{quoted}" if quoted else ""
+            )
+        first = f"{self.prefix}\n" if self.prefix else ""
+        command = f"Command (run in {self.scene.parent}): {' '.join(self.argv)}"
+        return f"{first}{self.headline()}:\n{lines}\n{where}\n{command}"
 
     def headline(self) -> str:
         status = self.returncode
@@ -96,11 +117,48 @@ class PovrayError(ToolError):
         return f"POV-Ray {how} rendering {self.scene}"
 
     def one_line(self) -> str:
-        """The error on one line: what failed, POV-Ray's first messages, where the scene is kept."""
+        """The error on one line: what failed, POV-Ray's first messages, where the scene is (or its failing lines)."""
         said = "; ".join(str(m) for m in self.messages[:3]) or "POV-Ray printed no error line"
-        kept = f"scene kept: {self.scene}" if self.scene.is_file() else "the scene file is gone"
-        first = str(self).splitlines()[0].rstrip(":")  # the headline, or what a subclass put first
+        if self.scene.is_file():
+            kept = f"scene kept: {self.scene}"
+        else:
+            kept = "the scene was a scratch copy, removed" + (
+                f"; failing line{'s' if len(self.quoted) > 1 else ''}: " + "; ".join(self.quoted[:3])
+                if self.quoted
+                else ""
+            )
+        first = self.prefix or self.headline()
         return f"{first}: {said} ({kept}; command run in {self.scene.parent}: {' '.join(self.argv)})"
+
+
+#: How many characters of a failing line :func:`quote_lines` keeps.
+QUOTE_CHARS = 160
+
+
+def quote_lines(folder: Path, messages: Sequence[PovrayMessage]) -> list[str]:
+    """``"file:line: text"`` of each message's line, read from ``folder`` (the run's folder) now.
+
+    A message naming no file or line, or a file that cannot be read (a library include POV-Ray
+    found elsewhere), gives nothing; an absolute path is read where it is. Each line once.
+    """
+    quoted: list[str] = []
+    for message in messages:
+        if not message.file or not message.line:
+            continue
+        path = Path(message.file) if os.path.isabs(message.file) else Path(folder) / message.file
+        try:
+            with open(path, errors="replace") as stream:
+                text = next(itertools.islice(stream, message.line - 1, None), None)
+        except OSError:
+            continue
+        if text is None:  # the file is shorter
+            continue
+        text = " ".join(text.split())
+        text = text if len(text) <= QUOTE_CHARS else text[: QUOTE_CHARS - 3] + "..."
+        entry = f"{message.file}:{message.line}: {text}"
+        if entry not in quoted:
+            quoted.append(entry)
+    return quoted
 
 
 def _signal_name(number: int) -> str:
@@ -231,9 +289,15 @@ def parse_messages(stderr: str) -> list[PovrayMessage]:
     """
     messages: list[PovrayMessage] = []
     current: list | None = None
+    pending = ""  # a ``File '...`` line whose long name POV-Ray broke at 80 columns (no space added)
     for raw in stderr.splitlines():
         line = raw.rstrip()
+        if pending:
+            line, pending = pending + line, ""
         match = _FILE_LINE.match(line)
+        if match is None and line.startswith("File '") and len(line) < 4096:
+            pending = line
+            continue
         if match:
             current = [match["file"], int(match["line"]), match["message"]]
             messages.append(current)

@@ -124,7 +124,7 @@ class SandboxLimitError(povray.PovrayError):
     def __init__(self, limit: str, problem: str, scene: Path, returncode: int, messages, argv):
         super().__init__(scene, returncode, messages, argv)
         self.limit = limit
-        self.args = (f"{problem} (raise it with {Limits.FIELDS[limit]} in the scenario)\n{self.args[0]}",)
+        self.prefix = f"{problem} (raise it with {Limits.FIELDS[limit]} in the scenario)"
 
 
 @functools.cache

@@ -262,6 +262,24 @@ def test_a_failed_probe_says_where_and_leaves_no_choice_and_no_scratch(tmp_path,
     assert not (tmp_path / "out" / "auto" / hue_choice.FILE_NAME).exists()
     scratch = failed.value.scene.parent.parent  # <scratch>/cam1/band000.pov
     assert scratch.name.startswith("pushbroom-hues-") and not scratch.exists()
+    # the message does not send the user to the removed copy: it says so and quotes the line (#22)
+    message, line = str(failed.value), failed.value.one_line()
+    assert "kept for inspection" not in message and "scene kept" not in line
+    assert f"The scene file {failed.value.scene} was a scratch copy and has been removed" in message
+    assert re.search(r"red\.pov:9: box \{ 0, 1 pigment \{ rgb <1, 0, 0> \} finish \{ emission bad \} \}", message)
+    assert "the scene was a scratch copy, removed; failing line: " in line and "emission bad }" in line
+
+
+def test_a_failed_main_render_names_the_scene_file_it_keeps(tmp_path, capsys):
+    """The main render's run folder stays in the output folder: the message names its file, which is there (#22)."""
+    path = _scenario(tmp_path, "fixed", "")
+    (tmp_path / "scene" / "red.pov").write_text(SCENE + "box { 0, 1 pigment { rgb 1 } finish { emission bad } }\n")
+    assert render.__main__.main([str(path), "--out", str(tmp_path / "out")]) == 1
+    message = capsys.readouterr().err
+    assert re.search(r"red\.pov:9: Parse Error", message), message
+    kept = Path(re.search(r"\(scene kept: (\S+);", message).group(1))
+    assert kept.is_file() and kept.is_relative_to(tmp_path / "out" / "fixed"), kept
+    assert "scratch copy" not in message
 
 
 def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, capsys):
@@ -273,3 +291,5 @@ def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, 
     scratch = Path(re.search(r"rendering (\S+)/surface\d+\.pov", message).group(1))
     assert scratch.name.startswith("pushbroom-trace-") and not scratch.exists()
     assert not (tmp_path / "out" / "fixed" / preview.FILE_NAME).exists()
+    assert "scene kept" not in message and "the scene was a scratch copy, removed; failing line: " in message
+    assert "red.pov:9: box { 0, 1 pigment { rgb 1 } finish { emission bad } }" in message

@@ -149,6 +149,23 @@ def test_parse_messages_joins_wrapped_lines():
     assert [m.message for m in messages[1:]] == ["Fatal error in parser: Cannot parse input.", "Render failed"]
 
 
+def test_parse_messages_joins_a_file_name_povray_broke_at_80_columns():
+    """POV-Ray breaks a long ``File '...'`` name mid-word with no space: it is one name again (#22)."""
+    stderr = (  # as POV-Ray 3.7 printed it for a scene in a long folder
+        "File '/work/tmp-user3/a-very-long-folder-name-to-make-povray-wrap-the-file-name-\n"
+        "line/scene/red.pov' line 3: Parse Error: No matching } in 'finish', undeclared\n"
+        " identifier 'bad' found instead\n"
+        "Fatal error in parser: Cannot parse input.\n"
+    )
+    first, second = povray.parse_messages(stderr)
+    assert first == povray.PovrayMessage(
+        "/work/tmp-user3/a-very-long-folder-name-to-make-povray-wrap-the-file-name-line/scene/red.pov",
+        3,
+        "Parse Error: No matching } in 'finish', undeclared identifier 'bad' found instead",
+    )
+    assert second.message == "Fatal error in parser: Cannot parse input."
+
+
 WRITER = """
 import sys, numpy as np
 from render import images

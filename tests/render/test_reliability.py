@@ -347,12 +347,20 @@ def test_povray_error_messages_say_what_happened(tmp_path):
         povray.PovrayError(scene, -9, [], argv).headline()
         == f"POV-Ray was killed by SIGKILL (signal 9) rendering {scene}"
     )
+    scene.write_text("#version 3.7;\nsphere { 0, 1\n  pigment { rgb oops }\n")
     gone = povray.PovrayError(scene, 1, [povray.PovrayMessage("scene.pov", 3, "Parse Error: x")], argv)
-    assert f"The scene file {scene} is gone" in str(gone) and "kept for inspection" not in str(gone)
+    kept_text = str(gone)  # while the file is there: named as kept, its failing line quoted
+    assert f"The scene file is kept for inspection: {scene}" in kept_text
+    assert "The failing line:\n    scene.pov:3: pigment { rgb oops }" in kept_text
+    scene.unlink()  # as a scratch folder is removed after a failed run: the message follows (#22)
+    assert f"The scene file {scene} was a scratch copy and has been removed with its folder" in str(gone)
+    assert "kept for inspection" not in str(gone) and "scene.pov:3: pigment { rgb oops }" in str(gone)
     assert gone.one_line() == (
         f"POV-Ray failed (exit status 1) rendering {scene}: scene.pov:3: Parse Error: x "
-        f"(the scene file is gone; command run in {tmp_path}: povray +Iscene.pov +Oout.png)"
+        "(the scene was a scratch copy, removed; failing line: scene.pov:3: pigment { rgb oops }; "
+        f"command run in {tmp_path}: povray +Iscene.pov +Oout.png)"
     )
     scene.write_text("#version 3.7;\n")
     kept = povray.PovrayError(scene, 1, [], argv)
     assert "kept for inspection" in str(kept) and "\n" not in kept.one_line()
+    assert povray.quote_lines(tmp_path, [povray.PovrayMessage("scene.pov", 99, "x")]) == []  # past its end
