@@ -16,6 +16,9 @@ a parameter caught at the first step is reported as caught there, and the table 
 wrong camera 2 and runs check 5 and check 6 on camera 2 (:data:`POSE_CHECKS`: camera 2
 rendered at the wrong pose; ``--no-pose-checks`` leaves them out). Writes
 ``DIR/dense-sensitivity.json`` (version 2: per parameter ``first_failing`` per column) and ``.md``.
+For a scene file (``[scene] file`` with dense truth) check 3 compares each camera's +Q5
+mirror-free render (``validate.dense.with_mirror_free_images``), and so does this study, in
+both tables; each record says which (``compared``: ``mirror_free`` or ``panoramas``).
 
 ``--render-bugs`` measures instead how small a render bug common to both cameras
 (:mod:`validate.render_bugs`: ``column``, ``row``, ``focal``, ``jitter``) the checks catch:
@@ -38,11 +41,14 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 import render
 import scenes
 from core import CAMERA_NAMES, files, logs
 from core.colour import linear_from_srgb
 from pushbroom.trajectory import POSE_FIELDS
+from render import sandbox, view_mask
 from render.argtypes import whole_number
 from render.id_render import render_ids
 from render.pipeline import render_camera
@@ -50,7 +56,7 @@ from render.uptodate import quality_of
 
 from .absolute import check_absolute
 from .checks import check_pair, perturbed_camera
-from .dense import check_photometric, judged_pixels, load_dense, photometric_direction
+from .dense import check_photometric, judged_pixels, load_dense, photometric_direction, with_mirror_free_images
 from .detect import detect_markers
 from .pipeline import load_pair
 from .pose_fit import check_pose
@@ -190,6 +196,7 @@ def measure(
         sidecars = [folder / f"{c}.json" for c in CAMERA_NAMES]
         pair, images = load_pair(sidecars, name=scenario.name)
         data = load_dense(pair.sidecars, [linear_from_srgb(e) for e in images], scenario.scene)
+        data, masks = with_mirror_free_images(data, pair, scenario.scene)  # what check 3 compares (#22)
         record = pair_sensitivity(
             pair,
             data,
@@ -201,6 +208,7 @@ def measure(
             probe_cache=out / "povray-probe.json",
         )
         record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
+        record.update(_compared(masks))
         records.append(record)
     report = {
         "format": FORMAT,
@@ -212,6 +220,20 @@ def measure(
     files.write_bytes(out / "dense-sensitivity.json", (json.dumps(report, indent=1, sort_keys=True) + "\n").encode())
     files.write_bytes(out / "dense-sensitivity.md", table(records, parameters).encode())
     return report
+
+
+#: What check 3 compares, as a record says it (``compared``): a scene file's +Q5 renders, else the panoramas.
+COMPARED = {
+    "panoramas": "the panoramas",
+    "mirror_free": "each camera's +Q{quality} render (render/view_mask.py), as check 3 does for a scene file",
+}
+
+
+def _compared(masks: list | None) -> dict:
+    """The record's ``compared`` (a key of :data:`COMPARED`) and, for a scene file, its ``view_mask`` list."""
+    if masks is None:
+        return {"compared": "panoramas"}
+    return {"compared": "mirror_free", "view_mask": masks}
 
 
 def table(records: Sequence[dict], parameters: Sequence[str] = POSE_FIELDS) -> str:
@@ -249,6 +271,14 @@ def table(records: Sequence[dict], parameters: Sequence[str] = POSE_FIELDS) -> s
         )
         + "; - = not caught on the ladder, <= = caught at its first step.",
     ]
+    mirror_free = [r for r in records if r.get("compared") == "mirror_free"]
+    if mirror_free:
+        quality = mirror_free[0]["view_mask"][0]["quality"] if mirror_free[0]["view_mask"] else "?"
+        lines.append(
+            "Check 3 of "
+            + ", ".join(r["name"] for r in mirror_free)
+            + f" compares {COMPARED['mirror_free'].format(quality=quality)}, not the panoramas."
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -277,27 +307,35 @@ def render_bug_sensitivity(
     scene_text = scenes.scene_text(scenario.scene)
     markers = [(f.id, f.rgb) for f in pair.features]
     executable = render.find_povray()
+    box = sandbox.for_scene(scenario.scene, str(scenario.path), executable)  # a scene file's, as render's
+    # check 3 of a scene file compares +Q5 renders (validate.dense.with_mirror_free_images): those are
+    # rendered with the bug as well; the markers are found in the panoramas, as validate does (#22)
+    levels = {"panorama": quality}
+    if view_mask.applies(scenario.scene):
+        levels["mirror_free"] = dataclasses.replace(quality, povray_quality=view_mask.QUALITY)
 
     def verdicts() -> dict:
         """Every check of BUG_CHECKS (and check 5 in each of id_modes) on the pair rendered now."""
-        linear = []
+        linear: dict[str, list] = {level: [] for level in levels}
         with tempfile.TemporaryDirectory(dir=folder) as scratch:
             for sidecar in pair.sidecars:
                 band = sidecar.render.details.get("band_columns") or render.RenderOptions().band
-                result = render_camera(
-                    scene_text,
-                    sidecar.camera,
-                    Path(scratch) / sidecar.camera_name,
-                    mode=sidecar.render.mode,
-                    quality=quality,
-                    executable=executable,
-                    options=render.RenderOptions(band=band, force=True),
-                    probe_cache=cache,
-                )
-                linear.append(linear_from_srgb(result.image / 65535.0))
-        detections = tuple(detect_markers(image, markers) for image in linear)
+                for level, at in levels.items():
+                    result = render_camera(
+                        scene_text,
+                        sidecar.camera,
+                        Path(scratch) / level / sidecar.camera_name,
+                        mode=sidecar.render.mode,
+                        quality=at,
+                        executable=executable,
+                        options=render.RenderOptions(band=band, force=True),
+                        probe_cache=cache,
+                        box=box,
+                    )
+                    linear[level].append(linear_from_srgb(_as_stored(result.image, sidecar.image_record.bits)))
+        detections = tuple(detect_markers(image, markers) for image in linear["panorama"])
         record = check_pair(dataclasses.replace(pair, detections=detections))
-        wrong = dataclasses.replace(data, linear=tuple(linear))
+        wrong = dataclasses.replace(data, linear=tuple(linear.get("mirror_free", linear["panorama"])))
         found = {name: record["checks"][name] for name in BUG_CHECKS[:3]}
         found["dense_photometric"] = check_photometric(pair.cameras, wrong, limits).check.as_dict()
         for mode in (None, *id_modes):
@@ -315,6 +353,7 @@ def render_bug_sensitivity(
         "name": scenario.name,
         "size": {"width": scenario.width, "heights": [c.height for c in scenario.cameras]},
         "mode": pair.sidecars[0].render.mode,
+        "compared": "mirror_free" if "mirror_free" in levels else "panoramas",
         "baseline": verdicts(),
         "kinds": {},
     }
@@ -339,6 +378,13 @@ def render_bug_sensitivity(
             "tried": tried,
         }
     return record
+
+
+def _as_stored(pixels16, bits: int | None):
+    """sRGB in [0, 1] of a 16-bit render as its panorama file keeps it (``render.images.write_image``'s rounding)."""
+    if bits == 8:
+        return np.round(pixels16 / 257.0) / 255.0
+    return pixels16 / 65535.0
 
 
 def measure_render_bugs(
@@ -382,6 +428,9 @@ def measure_render_bugs(
         for kind, k in r["kinds"].items():
             cells = ["-" if k["checks"][c] is None else f"{k['checks'][c]:g}" for c in checks]
             lines.append(f"| `{kind}` ({k['unit']}) | " + " | ".join(cells) + " |")
+        if r.get("compared") == "mirror_free":
+            what = COMPARED["mirror_free"].format(quality=view_mask.QUALITY)
+            lines += ["", f"Check 3 compares {what}, rendered with the bug too; markers are found in the panoramas."]
         lines.append("")
     files.write_bytes(out / "render-bug-sensitivity.md", ("\n".join(lines)).encode())
     return report

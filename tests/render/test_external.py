@@ -510,6 +510,43 @@ def test_check_3_compares_the_renders_without_mirrors(tmp_path):
         assert not photometric_direction((cam1, perturbed_camera(cam2, "theta", sign * 2e-2)), data, 0)["passed"]
 
 
+def test_dense_sensitivity_of_a_scene_file_measures_what_check_3_compares(tmp_path):
+    """``validate.dense_sensitivity`` on a scene file judges camera 2 on the +Q5 renders, as check 3
+    does (#22): its baseline is validate's check 3 (direction 1 -> 2) number for number, not the
+    panoramas' (the mirror floor changes them); its output says so; a 2e-2 rad turn is caught."""
+    from validate import dense_sensitivity
+    from validate.dense import load_dense, photometric_direction
+    from validate.pipeline import load_pair
+
+    path = _turned(tmp_path, [], text=MIRROR)
+    out = tmp_path / "out"
+    report = dense_sensitivity.measure(
+        [path], out, width=128, height=96, parameters=["theta"], angle_range=(2e-2, 2e-2), pose_checks=False
+    )
+    (record,) = report["scenarios"]
+    assert record["compared"] == "mirror_free" and record["view_mask"][0]["pixels"] > 30
+    assert record["parameters"]["theta"]["caught_at"] == 2e-2
+    checked = validate.main([path], out, width=128, height=96, min_width=128)["scenarios"][0]
+    direction = checked["checks"]["dense_photometric"]["directions"][0]
+    for key in ("count", "fraction_within", "misalignment_px"):
+        assert record["baseline"][key] == direction[key], key
+    folder = out / "turned@128x96"
+    pair, _ = load_pair([folder / f"{c}.json" for c in ("cam1", "cam2")], name="turned")
+    scene = scenes.load_scenario(path, width=128, height=96).scene
+    panoramas = photometric_direction(
+        pair.cameras, load_dense(pair.sidecars, [read_panorama(s.image)[1] for s in pair.sidecars], scene), 0
+    )
+    assert panoramas["fraction_within"] < record["baseline"]["fraction_within"] - 0.02  # what it measured before
+    assert "Check 3 of turned compares each camera's +Q5 render" in (out / "dense-sensitivity.md").read_text()
+    # the render-bug table: its right render's check 3 is validate's too (+Q5 renders, stored as the panoramas)
+    bugs = dense_sensitivity.render_bug_sensitivity(
+        scenes.load_scenario(path, width=128, height=96), out, kinds=["column"], steps=(0.2,)
+    )
+    assert bugs["compared"] == "mirror_free"
+    right = bugs["baseline"]["dense_photometric"]
+    assert (right["passed"], right["worst"]) == (True, checked["checks"]["dense_photometric"]["worst"])
+
+
 def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     """A camera path through the ball (centre <0, 55, 0> cm, radius 15) crosses its surface twice,
     at x = -15 and +15 cm; the scene camera's path crosses nothing; render warns (#22)."""
