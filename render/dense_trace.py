@@ -357,6 +357,95 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
         shutil.rmtree(workdir, ignore_errors=True)
 
 
+#: Along each of these rays from a point, the object's surfaces are counted (:func:`_inside_sdl`).
+INSIDE_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
+#: How far past a hit the next ``trace()`` of a ray starts, metres; and at most how many hits a ray counts.
+INSIDE_STEP_M, INSIDE_MAX_HITS = 1e-6, 256
+
+
+def _inside_sdl(points, objects, output: str) -> str:
+    """The parse that writes, per point, 1 or 0 for each ``Pushbroom_objects[n]`` of ``objects``: inside it.
+
+    Not POV-Ray's ``inside()``, which refuses (a parse error) any object with a triangle, a mesh
+    without ``inside_vector`` or a patch in it, and calls a disc's or a plane's half-space inside:
+    along each ray of :data:`INSIDE_DIRECTIONS` every surface of the object is traced in turn
+    (``trace()`` gives the surface's own normal, outward for a solid, inward for ``inverse``),
+    counting +1 where the ray leaves (normal along the ray) and -1 where it enters. For a closed
+    surface that count is how many times the object encloses the point, the same along every
+    ray; the point is inside when it is positive along all six (an open surface, a floor plane
+    or a disc, is met along some rays only: not inside). A point outside the object's bounding
+    box is not traced; a ray with more than :data:`INSIDE_MAX_HITS` hits counts as not inside.
+    """
+    indices = ", ".join(str(int(n)) for n in objects)
+    directions = ", ".join(f"<{x}, {y}, {z}>" for x, y, z in INSIDE_DIRECTIONS)
+    return "".join(
+        [
+            _HEAD,
+            _array("P", points),
+            f"#declare Idx = array[{len(objects)}] {{ {indices} }}\n",
+            f"#declare Dirs = array[{len(INSIDE_DIRECTIONS)}] {{ {directions} }}\n",
+            f"""#macro Pushbroom_net(Obj, From, Dir)
+  #local Q = From; #declare Pushbroom_count = 0; #local K = 0;
+  #while (K <= {INSIDE_MAX_HITS})
+    #local Nrm = <0, 0, 0>;
+    #local Hit = trace(Obj, Q, Dir, Nrm);
+    #if (vlength(Nrm) = 0)
+      #local K = {INSIDE_MAX_HITS + 2};
+    #else
+      #if (vdot(Nrm, Dir) > 0) #declare Pushbroom_count = Pushbroom_count + 1;
+      #else #declare Pushbroom_count = Pushbroom_count - 1; #end
+      #local Q = Hit + {INSIDE_STEP_M!r} * Dir;
+      #local K = K + 1;
+    #end
+  #end
+  #if (K = {INSIDE_MAX_HITS + 1}) #declare Pushbroom_count = 0; #end
+#end
+#fopen Out "{output}" write
+#for (I, 0, {len(points) - 1})
+  #for (J, 0, {len(objects) - 1})
+    #local Obj = Pushbroom_objects[Idx[J]];
+    #local Lo = min_extent(Obj); #local Hi = max_extent(Obj); #local X = P[I];
+    #local In = (X.x > Lo.x & X.x < Hi.x & X.y > Lo.y & X.y < Hi.y & X.z > Lo.z & X.z < Hi.z);
+    #local D = 0;
+    #while (In & D < {len(INSIDE_DIRECTIONS)})
+      Pushbroom_net(Obj, X, Dirs[D])
+      #local In = (Pushbroom_count > 0);
+      #local D = D + 1;
+    #end
+    #write (Out, str(In, 0, 0), " ")
+  #end
+  #write (Out, "\\n")
+#end
+#write (Out, "end\\n")
+#fclose Out
+""",
+        ]
+    )
+
+
+def inside_objects(scene_text: str, points, objects, *, executable: str, box=None) -> np.ndarray:
+    """``(N, M)`` bool: point ``n`` (world metres) is inside ``Pushbroom_objects[objects[m]]`` (:func:`_inside_sdl`).
+
+    One parse in a scratch folder of its own (removed after), in ``box`` for a scene the project
+    did not write, as :func:`trace_rays`.
+    """
+    if not has_object_table(scene_text):
+        raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to test")
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    objects = [int(n) for n in objects]
+    if len(points) == 0 or not objects:
+        return np.zeros((len(points), len(objects)), dtype=bool)
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-inside-"))
+    try:
+        runner = Runner(scene_text, workdir, executable, 1, box)
+        (flags,) = runner.one("inside", _inside_sdl(points, objects, "inside.txt"), [(len(objects), len(points))])
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    if not np.all((flags == 0) | (flags == 1)):
+        raise DenseError("inside test: POV-Ray wrote a value other than 0 or 1")
+    return flags == 1
+
+
 # --- the dense pass ----------------------------------------------------------------------
 
 

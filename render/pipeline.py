@@ -288,6 +288,54 @@ def path_crossings(scenario: scenes.Scenario, scene_text: str, executable: str, 
     return lines
 
 
+def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
+    """Where each camera's centre is inside one of a scene file's objects, as lines (#22).
+
+    The centres of :func:`path_crossings` (:data:`PATH_SAMPLES` per camera), each tested against
+    every part of the scene (``render.dense_trace.inside_objects``: the part's surfaces counted
+    along six rays, leaving minus entering, positive along all six): a path wholly inside a
+    closed object crosses no surface, which :func:`path_crossings` cannot see. An open surface (a
+    floor plane, a disc) encloses nothing. A part that holds the scene's own camera too (its
+    literal ``location``: a sky sphere, a room the author looks from inside) is left out: the
+    scene is meant to be seen from inside it.
+    Each line names the part and the columns whose centres are inside it. Empty for a generated
+    scene or a scene file without dense truth.
+    """
+    from .dense import has_object_table
+    from .dense_trace import inside_objects
+
+    if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
+        return []
+    table = scenes.scene_objects(scenario.scene)
+    parts = [n for n, o in enumerate(table) if o.whole]  # the scene's statements (declared objects are in them)
+    points, where = [], []
+    for name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
+        u = np.linspace(-0.5, camera.width - 0.5, PATH_SAMPLES)
+        points.append(camera.frames(u)[1])
+        where.append((name, u))
+    location = scenario.scene.params["camera"].get("location")
+    own = None
+    if location is not None:
+        own = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.asarray(location, dtype=np.float64))
+        points.append(own.reshape(1, 3))
+    inside = inside_objects(scene_text, np.concatenate(points), parts, executable=executable, box=box)
+    if own is not None:
+        inside = inside[:-1] & ~inside[-1]  # not the parts the scene's own camera is in
+    lines = []
+    for c, (name, u) in enumerate(where):
+        rows = inside[c * PATH_SAMPLES : (c + 1) * PATH_SAMPLES]
+        for m, part in enumerate(parts):
+            at = np.flatnonzero(rows[:, m])
+            if at.size == 0:
+                continue
+            runs = np.split(at, np.flatnonzero(np.diff(at) > 1) + 1)
+            spans = ", ".join(f"{u[r[0]]:.1f} to {u[r[-1]]:.1f}" for r in runs)
+            whole = " (the whole path)" if at.size == PATH_SAMPLES else ""
+            what = f"{table[part].identifier} ({table[part].description})"
+            lines.append(f"{name}: its centre is inside {what} at columns {spans}{whole}")
+    return lines
+
+
 def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> None:
     """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`).
 
@@ -300,6 +348,7 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
 
     try:
         crossings = path_crossings(scenario, scene_text, executable, box)
+        insides = path_insides(scenario, scene_text, executable, box)
     except (povray.PovrayError, DenseError) as error:
         logger.warning(f"{scenario.name}: the paths through the scene could not be traced: {one_line(str(error))}")
         return
@@ -309,6 +358,13 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
             f"for part of the sweep: what it sees there is the object's inside): "
             + "; ".join(crossings[:6])
             + (f"; and {len(crossings) - 6} more" if len(crossings) > 6 else "")
+        )
+    if insides:
+        logger.warning(
+            f"{scenario.name}: the trajectory runs inside the scene's geometry (what the camera sees there is "
+            "the object's inside): "
+            + "; ".join(insides[:6])
+            + (f"; and {len(insides) - 6} more" if len(insides) > 6 else "")
         )
 
 

@@ -571,6 +571,42 @@ def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     assert "turned: the trajectory passes through the scene's geometry" in caplog.text
 
 
+def test_a_path_wholly_inside_an_object_is_found_and_warned(tmp_path, caplog):
+    """A 10 cm path at the ball's centre (radius 15 cm) crosses no surface, but every centre is
+    inside the ball (its surface counted along six rays); the scene camera's path is inside nothing
+    (the floor plane is an open surface to it); a sky sphere the scene's own camera is in too is not
+    warned about, and a triangle (which POV-Ray's inside() would refuse) spoils nothing (#22)."""
+    from render.pipeline import path_crossings, path_insides, warn_if_paths_cross_the_scene
+
+    path = _turned(tmp_path, [])
+    executable = povray.find_povray()
+    scenario = scenes.load_scenario(path)
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert path_insides(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(
+        path.read_text().replace(
+            "travel = 0.6\n", "travel = 0.1\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
+        )
+    )
+    inside = scenes.load_scenario(path)
+    text = scenes.scene_text(inside.scene)
+    assert path_crossings(inside, text, executable, box) == []  # no surface on the way: the old warning is silent
+    lines = path_insides(inside, text, executable, box)
+    ball = next(o for o in scenes.scene_objects(inside.scene) if o.identifier == "Pushbroom_part_2").description
+    ball = f"Pushbroom_part_2 ({ball})"  # the ball: the union's second child
+    assert lines == [
+        f"{name}: its centre is inside {ball} at columns -0.5 to 63.5 (the whole path)" for name in ("cam1", "cam2")
+    ], lines
+    warn_if_paths_cross_the_scene(inside, text, executable, box)
+    assert "turned: the trajectory runs inside the scene's geometry" in caplog.text and ball in caplog.text
+    # a sky sphere holding the scene's camera and the whole path: meant to be seen from inside, not warned
+    dome = "sphere { 0, 5000 hollow pigment { rgb 0.2 } }\ntriangle { <0, 40, 0>, <5, 60, 0>, <0, 60, 5> }\n"
+    (tmp_path / "scene" / "turned.pov").write_text(TURNED + dome)
+    domed = scenes.load_scenario(path)
+    lines = path_insides(domed, scenes.scene_text(domed.scene), executable, box)
+    assert len(lines) == 2 and all(ball in line for line in lines), lines  # the ball, not the dome
+
+
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
     path = _turned(tmp_path, ["Floor", "Box"])
     with pytest.raises(
