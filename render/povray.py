@@ -131,18 +131,23 @@ class PovrayError(ToolError):
         return f"{first}: {said} ({kept}; command run in {self.scene.parent}: {' '.join(self.argv)})"
 
 
-#: How many characters of a failing line :func:`quote_lines` keeps.
-QUOTE_CHARS = 160
+#: How many characters of a failing line :func:`quote_lines` keeps, and at most how many lines.
+QUOTE_CHARS, QUOTE_LINES = 160, 5
 
 
 def quote_lines(folder: Path, messages: Sequence[PovrayMessage]) -> list[str]:
     """``"file:line: text"`` of each message's line, read from ``folder`` (the run's folder) now.
 
-    A message naming no file or line, or a file that cannot be read (a library include POV-Ray
-    found elsewhere), gives nothing; an absolute path is read where it is. Each line once.
+    Only the errors' lines where POV-Ray names an error (its warnings, e.g. "Should have at least
+    2 objects in csg", are not quoted then), at most :data:`QUOTE_LINES`. A message naming no
+    file or line, or a file that cannot be read (a library include POV-Ray found elsewhere),
+    gives nothing; an absolute path is read where it is. Each line once.
     """
     quoted: list[str] = []
-    for message in messages:
+    errors = [m for m in messages if "error" in m.message.lower()]
+    for message in errors or messages:
+        if len(quoted) == QUOTE_LINES:
+            break
         if not message.file or not message.line:
             continue
         path = Path(message.file) if os.path.isabs(message.file) else Path(folder) / message.file

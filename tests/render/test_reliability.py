@@ -364,3 +364,8 @@ def test_povray_error_messages_say_what_happened(tmp_path):
     kept = povray.PovrayError(scene, 1, [], argv)
     assert "kept for inspection" in str(kept) and "\n" not in kept.one_line()
     assert povray.quote_lines(tmp_path, [povray.PovrayMessage("scene.pov", 99, "x")]) == []  # past its end
+    warned = [povray.PovrayMessage("scene.pov", 1, "Parse Warning: w"), povray.PovrayMessage("scene.pov", 1, "x")]
+    assert povray.quote_lines(tmp_path, warned) == ["scene.pov:1: #version 3.7;"]  # no error named: what there is
+    error = povray.PovrayMessage("other.pov", 2, "Parse Error: e")
+    (tmp_path / "other.pov").write_text("a\nb\n")
+    assert povray.quote_lines(tmp_path, [*warned, error]) == ["other.pov:2: b"]  # the error's line, not warnings'
