@@ -510,6 +510,43 @@ def test_check_3_compares_the_renders_without_mirrors(tmp_path):
         assert not photometric_direction((cam1, perturbed_camera(cam2, "theta", sign * 2e-2)), data, 0)["passed"]
 
 
+def test_dense_sensitivity_of_a_scene_file_measures_what_check_3_compares(tmp_path):
+    """``validate.dense_sensitivity`` on a scene file judges camera 2 on the +Q5 renders, as check 3
+    does (#22): its baseline is validate's check 3 (direction 1 -> 2) number for number, not the
+    panoramas' (the mirror floor changes them); its output says so; a 2e-2 rad turn is caught."""
+    from validate import dense_sensitivity
+    from validate.dense import load_dense, photometric_direction
+    from validate.pipeline import load_pair
+
+    path = _turned(tmp_path, [], text=MIRROR)
+    out = tmp_path / "out"
+    report = dense_sensitivity.measure(
+        [path], out, width=128, height=96, parameters=["theta"], angle_range=(2e-2, 2e-2), pose_checks=False
+    )
+    (record,) = report["scenarios"]
+    assert record["compared"] == "mirror_free" and record["view_mask"][0]["pixels"] > 30
+    assert record["parameters"]["theta"]["caught_at"] == 2e-2
+    checked = validate.main([path], out, width=128, height=96, min_width=128)["scenarios"][0]
+    direction = checked["checks"]["dense_photometric"]["directions"][0]
+    for key in ("count", "fraction_within", "misalignment_px"):
+        assert record["baseline"][key] == direction[key], key
+    folder = out / "turned@128x96"
+    pair, _ = load_pair([folder / f"{c}.json" for c in ("cam1", "cam2")], name="turned")
+    scene = scenes.load_scenario(path, width=128, height=96).scene
+    panoramas = photometric_direction(
+        pair.cameras, load_dense(pair.sidecars, [read_panorama(s.image)[1] for s in pair.sidecars], scene), 0
+    )
+    assert panoramas["fraction_within"] < record["baseline"]["fraction_within"] - 0.02  # what it measured before
+    assert "Check 3 of turned compares each camera's +Q5 render" in (out / "dense-sensitivity.md").read_text()
+    # the render-bug table: its right render's check 3 is validate's too (+Q5 renders, stored as the panoramas)
+    bugs = dense_sensitivity.render_bug_sensitivity(
+        scenes.load_scenario(path, width=128, height=96), out, kinds=["column"], steps=(0.2,)
+    )
+    assert bugs["compared"] == "mirror_free"
+    right = bugs["baseline"]["dense_photometric"]
+    assert (right["passed"], right["worst"]) == (True, checked["checks"]["dense_photometric"]["worst"])
+
+
 def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     """A camera path through the ball (centre <0, 55, 0> cm, radius 15) crosses its surface twice,
     at x = -15 and +15 cm; the scene camera's path crosses nothing; render warns (#22)."""
@@ -532,6 +569,42 @@ def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     np.testing.assert_allclose(xs, [-0.15, 0.15], atol=1e-9)  # metres, the ball's surface on the path
     warn_if_paths_cross_the_scene(through, scenes.scene_text(through.scene), executable, box)  # render's call
     assert "turned: the trajectory passes through the scene's geometry" in caplog.text
+
+
+def test_a_path_wholly_inside_an_object_is_found_and_warned(tmp_path, caplog):
+    """A 10 cm path at the ball's centre (radius 15 cm) crosses no surface, but every centre is
+    inside the ball (its surface counted along six rays); the scene camera's path is inside nothing
+    (the floor plane is an open surface to it); a sky sphere the scene's own camera is in too is not
+    warned about, and a triangle (which POV-Ray's inside() would refuse) spoils nothing (#22)."""
+    from render.pipeline import path_crossings, path_insides, warn_if_paths_cross_the_scene
+
+    path = _turned(tmp_path, [])
+    executable = povray.find_povray()
+    scenario = scenes.load_scenario(path)
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert path_insides(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(
+        path.read_text().replace(
+            "travel = 0.6\n", "travel = 0.1\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
+        )
+    )
+    inside = scenes.load_scenario(path)
+    text = scenes.scene_text(inside.scene)
+    assert path_crossings(inside, text, executable, box) == []  # no surface on the way: the old warning is silent
+    lines = path_insides(inside, text, executable, box)
+    ball = next(o for o in scenes.scene_objects(inside.scene) if o.identifier == "Pushbroom_part_2").description
+    ball = f"Pushbroom_part_2 ({ball})"  # the ball: the union's second child
+    assert lines == [
+        f"{name}: its centre is inside {ball} at columns -0.5 to 63.5 (the whole path)" for name in ("cam1", "cam2")
+    ], lines
+    warn_if_paths_cross_the_scene(inside, text, executable, box)
+    assert "turned: the trajectory runs inside the scene's geometry" in caplog.text and ball in caplog.text
+    # a sky sphere holding the scene's camera and the whole path: meant to be seen from inside, not warned
+    dome = "sphere { 0, 5000 hollow pigment { rgb 0.2 } }\ntriangle { <0, 40, 0>, <5, 60, 0>, <0, 60, 5> }\n"
+    (tmp_path / "scene" / "turned.pov").write_text(TURNED + dome)
+    domed = scenes.load_scenario(path)
+    lines = path_insides(domed, scenes.scene_text(domed.scene), executable, box)
+    assert len(lines) == 2 and all(ball in line for line in lines), lines  # the ball, not the dome
 
 
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
