@@ -286,6 +286,19 @@ def povray_version(executable: str) -> str:
     return match.group(1)
 
 
+def failure_messages(stderr: str) -> list[PovrayMessage]:
+    """The messages of a failed run: :func:`parse_messages`, or, when POV-Ray printed no error
+    line, its last 5 lines of output as one message (so that a failure without a parse error
+    still says what POV-Ray said; POV-Ray's own banner and option lines skipped)."""
+    messages = parse_messages(stderr)
+    if messages:
+        return messages
+    lines = [line.strip() for line in stderr.splitlines() if line.strip() and not line.startswith((" ", "="))]
+    if not lines:
+        return []
+    return [PovrayMessage(None, None, "POV-Ray printed no error line; its last lines: " + " | ".join(lines[-5:]))]
+
+
 def parse_messages(stderr: str) -> list[PovrayMessage]:
     """POV-Ray's error lines from its stderr, continuation lines joined.
 
@@ -403,7 +416,7 @@ class Runner:
     def failure(self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool) -> PovrayError | None:
         """The error of a finished run (None when it succeeded): POV-Ray's own error lines."""
         if returncode != 0 or not wrote:
-            return PovrayError(scene, returncode, parse_messages(stderr), argv)
+            return PovrayError(scene, returncode, failure_messages(stderr), argv)
         return None
 
 

@@ -149,6 +149,25 @@ def test_parse_messages_joins_wrapped_lines():
     assert [m.message for m in messages[1:]] == ["Fatal error in parser: Cannot parse input.", "Render failed"]
 
 
+def test_a_failure_without_an_error_line_keeps_povrays_last_lines():
+    stderr = (
+        "povray: cannot open the user configuration file /x/.povray/3.7/povray.conf: No such file\n"
+        "==== [Parsing...] ====\n"
+        "  Clock value:    0.000  (Animation off)\n"
+        "something POV-Ray said before it stopped\n"
+    )
+    assert povray.parse_messages(stderr) == []
+    (message,) = povray.failure_messages(stderr)
+    assert message.file is None and message.message.startswith("POV-Ray printed no error line")
+    assert "something POV-Ray said before it stopped" in message.message and "Clock value" not in message.message
+    error = povray.Runner().failure(1, stderr, Path("/nowhere/run.pov"), ["povray"], False)
+    assert "something POV-Ray said before it stopped" in str(error)
+    assert povray.failure_messages("File 'a.pov' line 2: Parse Error: x\n") == povray.parse_messages(
+        "File 'a.pov' line 2: Parse Error: x\n"
+    )
+    assert povray.failure_messages("") == []
+
+
 def test_parse_messages_joins_a_file_name_povray_broke_at_80_columns():
     """POV-Ray breaks a long ``File '...'`` name mid-word with no space: it is one name again (#22)."""
     stderr = (  # as POV-Ray 3.7 printed it for a scene in a long folder
