@@ -288,11 +288,16 @@ def povray_version(executable: str) -> str:
 
 def failure_messages(stderr: str) -> list[PovrayMessage]:
     """The messages of a failed run: :func:`parse_messages`, or, when POV-Ray printed no error
-    line, its last 5 lines of output as one message (so that a failure without a parse error
-    still says what POV-Ray said; POV-Ray's own banner and option lines skipped)."""
-    messages = parse_messages(stderr)
-    if messages:
-        return messages
+    line, :func:`last_lines`."""
+    return parse_messages(stderr) or last_lines(stderr)
+
+
+def last_lines(stderr: str) -> list[PovrayMessage]:
+    """POV-Ray's last 5 lines of output as one message (its banner and option lines skipped), or none.
+
+    What a failed run without an error line says, so that a failure without a parse error
+    still shows what POV-Ray printed.
+    """
     lines = [line.strip() for line in stderr.splitlines() if line.strip() and not line.startswith((" ", "="))]
     if not lines:
         return []

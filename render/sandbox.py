@@ -465,7 +465,7 @@ class Sandbox(povray.Runner):
                 argv,
             )
         if returncode != 0 or not wrote:
-            messages = povray.failure_messages(stderr)
+            messages = messages or povray.last_lines(stderr)  # parsed once, above
             if self.confine and _CANNOT_OPEN.search(stderr):
                 messages = [*messages, povray.PovrayMessage(None, None, self.refusal())]
             return povray.PovrayError(scene, returncode, messages, argv)
