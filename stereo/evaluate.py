@@ -34,7 +34,7 @@ from . import metrics, registry, report
 from .baselines import default_depth_range
 from .estimate import save_estimate, structure
 from .pair import StereoError, StereoPair, load_pair
-from .truth import PairTruth, load_truth, require_truth
+from .truth import REGIONS, PairTruth, load_truth, require_truth
 
 logger = logging.getLogger(__package__)
 
@@ -183,8 +183,12 @@ def _pooled(pairs: list[dict], names) -> dict:
     """Per matcher, :func:`metrics.combine` of the pairs it scored (``pairs_failed``: those it could not)."""
     out = {}
     for n in names:
-        scored = [p["matchers"][n]["scores"]["visible"] for p in pairs if "scores" in p["matchers"][n]]
+        scores = [p["matchers"][n]["scores"] for p in pairs if "scores" in p["matchers"][n]]
+        scored = [s["visible"] for s in scores]
         out[n] = {**(metrics.combine(scored) if scored else {"pairs": 0}), "pairs_failed": len(pairs) - len(scored)}
+        regions = {r: [s["regions"][r] for s in scores if r in s.get("regions", {})] for r in REGIONS}
+        if any(regions.values()):
+            out[n]["regions"] = {r: metrics.combine(g) for r, g in regions.items() if g}
     return out
 
 

@@ -23,14 +23,16 @@ see a point twice; either is a right answer):
 - ``completeness_pct``: matched / visible.
 
 Each group of scores is given for all visible pixels, for the textured ones and for the
-textureless ones apart (:mod:`stereo.truth`).
+textureless ones apart, and for each region of the visible pixels (``regions``: away from
+depth edges at about the same scale in both cameras, near a depth edge, seen compressed;
+:mod:`stereo.truth`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .truth import BEHIND, OCCLUDED, OUTSIDE, PairTruth
+from .truth import BEHIND, OCCLUDED, OUTSIDE, REGIONS, PairTruth
 
 #: Pixels: the ``bad-t`` thresholds.
 BAD_THRESHOLDS_PX = (0.5, 1.0, 2.0)
@@ -110,7 +112,9 @@ def score(truth: PairTruth, u2, v2, valid, z_k) -> dict:
 
     Returns ``{"visible": {...}, "textured": {...}, "textureless": {...}, "occluded": {...},
     "outside": {...}}``; the first three are :func:`group_scores`, the last two count the
-    pixels of that status and how many the estimate calls valid. With the truth's surfaces,
+    pixels of that status and how many the estimate calls valid. With the truth's regions,
+    also ``"regions"``: :func:`group_scores` of each of :data:`stereo.truth.REGIONS` (they
+    partition the visible pixels; a region without pixels is left out). With the truth's surfaces,
     also ``"surfaces"``: per group of scene objects (floor, walls, props, ...) the visible
     pixels, completeness, bad-1 and median EPE.
     """
@@ -127,6 +131,12 @@ def score(truth: PairTruth, u2, v2, valid, z_k) -> dict:
         "textured": group_scores(visible & ~truth.textureless, valid, epe, depth_error),
         "textureless": group_scores(visible & truth.textureless, valid, epe, depth_error),
     }
+    if truth.region is not None:
+        result["regions"] = {
+            name: group_scores(visible & (truth.region == index), valid, epe, depth_error)
+            for index, name in enumerate(REGIONS)
+            if (visible & (truth.region == index)).any()
+        }
     if truth.surface is not None:
         result["surfaces"] = {}
         for index, name in enumerate(truth.surfaces):

@@ -25,6 +25,7 @@ import numpy as np
 from validate.dense_figure import FONT, depth_colours, draw_text, swatches
 
 from .metrics import BAD_THRESHOLDS_PX, DEPTH_WITHIN, bad_key
+from .truth import REGIONS
 
 FORMAT, VERSION = "pushbroom-stereo-evaluation", 1
 #: Pixels: the end of the error map's colour scale.
@@ -149,6 +150,34 @@ def _surface_table(pair: dict) -> list[str]:
     return lines
 
 
+def _region_table(scores: dict, heading: str = "bad-1 / completeness per region of the visible pixels") -> list[str]:
+    """Per region of the visible pixels (:data:`stereo.truth.REGIONS`), each matcher's bad-1 / completeness.
+
+    ``scores``: matcher name -> its scores (a pair's :func:`stereo.metrics.score`, or the
+    pooled scores of several pairs), each with ``regions``; nothing when none has them.
+    """
+    scored = {n: s["regions"] for n, s in scores.items() if s.get("regions")}
+    if not scored:
+        return []
+    first = next(iter(scored.values()))
+    total = sum(g["n_visible"] for g in first.values()) or 1
+    regions = [r for r in REGIONS if any(r in per for per in scored.values())]
+    header = "| matcher | " + " | ".join(f"`{r}`" for r in regions) + " |"
+    shares = (
+        "| share of the visible pixels | "
+        + " | ".join(fmt(100.0 * first[r]["n_visible"] / total, 1, " %") if r in first else "-" for r in regions)
+        + " |"
+    )
+    lines = ["", f"{heading} (stereo/truth.py):", "", header, _separator(header), shares]
+    for name, per in scored.items():
+        cells = [
+            f"{fmt(per[r]['bad_1_pct'], 1)} / {fmt(per[r]['completeness_pct'], 1)} %" if r in per else "-"
+            for r in regions
+        ]
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown(result: dict) -> str:
     """``stereo.md`` of an evaluation result (``stereo.json``'s content)."""
     m = result["machine"]
@@ -173,6 +202,7 @@ def markdown(result: dict) -> str:
     if result["overall"]:
         lines += ["## Overall", "", _POOLED, _separator(_POOLED)]
         lines += [_pooled_row(n, g) for n, g in result["overall"].items()]
+        lines += _region_table(result["overall"], "bad-1 / completeness per region, all pairs pooled")
         lines.append("")
     if len(result["classes"]) > 1 or result["grouping"] == "motion class":
         lines += [f"## Per {result['grouping']}", ""]
@@ -199,6 +229,7 @@ def markdown(result: dict) -> str:
         ]
         lines += [_row(n, r) for n, r in pair["matchers"].items()]
         lines += _surface_table(pair)
+        lines += _region_table({n: r["scores"] for n, r in pair["matchers"].items() if "scores" in r})
         targets = pair.get("targets")
         if targets:
             parts = [

@@ -10,6 +10,29 @@ the root mean square of the horizontal luminance gradient over the matcher's win
 :data:`TEXTURELESS_GRADIENT`. The search runs along the epipolar curves, which are close to
 rows (``u2 = u1 + d``), so a window without variation along ``u`` has no cost minimum to
 find, whatever matcher runs there.
+
+The visible pixels are also split into **regions** by what makes a pixel hard for any window
+matcher, from the truth alone (:func:`region_map`, the names in :data:`REGIONS`), as
+Middlebury's evaluation reports its pixels near depth discontinuities apart:
+
+- ``depth_edges``: within :data:`EDGE_RADIUS` px (the matcher's window half-width) of a depth
+  edge, a pixel whose correspondence does not continue its neighbours' (the second
+  difference of ``u2`` or ``v2`` along a row or a column above :data:`EDGE_JUMP_PX`) or whose
+  neighbour camera 2 does not see; a window there straddles two surfaces;
+- elsewhere by the **scale change** between the two cameras along the search,
+  ``max(|du2/du1|, 1 / |du2/du1|)`` (central differences along the row): ``interior`` at most
+  :data:`SCALE_BINS` [0] (both cameras see the surface at about the same size),
+  ``scale_1.5_2.5`` up to :data:`SCALE_BINS` [1], ``scale_over_2.5`` above (one camera sees
+  the surface compressed: one of its pixels spans several of the other's).
+
+Every visible pixel is in exactly one region.
+
+>>> u2 = np.array([[0.0, 1.0, 2.0, 3.0, 4.0, 20.0, 23.0, 26.0, 29.0, 32.0]])
+>>> names = [REGIONS[i] for i in region_map(u2, np.zeros_like(u2), np.ones(u2.shape, bool), radius=1)[0]]
+>>> [(name, names.count(name)) for name in REGIONS]  # the jump between 4 and 20, then 3x stretched
+[('interior', 3), ('depth_edges', 4), ('scale_1.5_2.5', 0), ('scale_over_2.5', 3)]
+>>> names.index("depth_edges"), names.index("scale_over_2.5")
+(3, 7)
 """
 
 from __future__ import annotations
@@ -41,6 +64,15 @@ TEXTURE_WINDOW = MATCHER.window
 #: Display (sRGB-encoded) luminance per pixel, 0..1: a window whose RMS horizontal gradient
 #: is below this (a quarter of one 8-bit level per pixel) is textureless.
 TEXTURELESS_GRADIENT = 0.25 / 255
+#: Regions of the visible pixels (module docstring), in the order of :func:`region_map`'s codes.
+REGIONS = ("interior", "depth_edges", "scale_1.5_2.5", "scale_over_2.5")
+#: Pixels: a correspondence whose second difference along a row or column exceeds this is a
+#: depth edge (a plane's correspondence is close to linear: its second difference is ~0).
+EDGE_JUMP_PX = 1.0
+#: Pixels: how far from a depth edge a pixel is counted in ``depth_edges`` (the window's half-width).
+EDGE_RADIUS = TEXTURE_WINDOW // 2
+#: The scale change bounds of ``interior`` and ``scale_1.5_2.5``.
+SCALE_BINS = (1.5, 2.5)
 
 
 @dataclass(frozen=True)
@@ -60,6 +92,8 @@ class PairTruth:
     surface : (H1, W) int16 index into ``surfaces`` of the object the pixel sees (-1: none)
     surfaces : tuple of str the scene's objects grouped by name without a trailing number
                             (``Room_floor``, ``Room_prop``, ``Feature``, ...; docs/scenes.md)
+    region : (H1, W) int8   index into :data:`REGIONS` of each visible pixel (-1 elsewhere;
+                            :func:`region_map`); None when not computed
     """
 
     u2: np.ndarray
@@ -71,6 +105,7 @@ class PairTruth:
     all_v: np.ndarray
     surface: np.ndarray | None = None
     surfaces: tuple = ()
+    region: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -98,6 +133,57 @@ def textureless_mask(
     gradient = 0.5 * (padded[:, 2:] - padded[:, :-2])
     energy = _box_mean(gradient**2, window)
     return np.sqrt(energy) < threshold
+
+
+def region_map(
+    u2: np.ndarray, v2: np.ndarray, visible: np.ndarray, radius: int = EDGE_RADIUS, jump: float = EDGE_JUMP_PX
+) -> np.ndarray:
+    """``(H, W)`` int8: each visible pixel's index into :data:`REGIONS`, -1 where not visible.
+
+    ``u2, v2`` ``(H, W)`` float: the correspondence in camera 2 (pixels, NaN where none) and
+    ``visible`` ``(H, W)`` bool its visible pixels (module docstring: depth edges within
+    ``radius`` px, else the scale change along the row).
+    """
+    u2, v2 = np.asarray(u2, dtype=np.float64), np.asarray(v2, dtype=np.float64)
+    visible = np.asarray(visible, dtype=bool)
+    for name, array in (("v2", v2), ("visible", visible)):
+        if array.shape != u2.shape:
+            raise ValueError(f"{name}: expected the shape of u2 {u2.shape}, got {array.shape}")
+    height, width = u2.shape
+    u, v = np.where(visible, u2, np.nan), np.where(visible, v2, np.nan)
+    edge = ~visible
+    with np.errstate(invalid="ignore"):
+        for axis in (0, 1):
+            if u.shape[axis] < 3:
+                continue
+            broken = (np.abs(np.diff(u, 2, axis=axis)) > jump) | (np.abs(np.diff(v, 2, axis=axis)) > jump)
+            broken |= ~np.isfinite(np.diff(u, 2, axis=axis) + np.diff(v, 2, axis=axis))
+            pad = [(0, 0), (0, 0)]
+            pad[axis] = (1, 1)
+            edge |= np.pad(broken, pad, constant_values=False)
+        near = _within(edge, radius)
+        slope = np.abs(np.gradient(u, axis=1)) if width > 1 else np.full(u.shape, np.nan)
+        scale = np.maximum(slope, 1.0 / slope)
+    region = np.full((height, width), -1, dtype=np.int8)
+    region[visible] = REGIONS.index("depth_edges")
+    far = visible & ~near & np.isfinite(scale)
+    region[far & (scale <= SCALE_BINS[0])] = REGIONS.index("interior")
+    region[far & (scale > SCALE_BINS[0]) & (scale <= SCALE_BINS[1])] = REGIONS.index("scale_1.5_2.5")
+    region[far & (scale > SCALE_BINS[1])] = REGIONS.index("scale_over_2.5")
+    return region
+
+
+def _within(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``mask`` grown by ``radius`` pixels (a square; Chebyshev distance at most ``radius``)."""
+    if radius <= 0:
+        return mask.copy()
+    padded = np.pad(mask.astype(np.int64), radius)
+    table = np.zeros((padded.shape[0] + 1, padded.shape[1] + 1), dtype=np.int64)
+    table[1:, 1:] = padded.cumsum(0).cumsum(1)
+    h, w = mask.shape
+    n = 2 * radius + 1
+    total = table[n : n + h, n : n + w] - table[:h, n : n + w] - table[n : n + h, :w] + table[:h, :w]
+    return total > 0
 
 
 def _box_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -162,6 +248,7 @@ def load_truth(pair: StereoPair) -> PairTruth:
         all_v=np.where(visible_all, corr.all_v, np.nan),
         surface=surface,
         surfaces=surfaces,
+        region=region_map(corr.u, corr.v, corr.status == VISIBLE),
     )
 
 

@@ -66,12 +66,15 @@ def test_evaluate_end_to_end_writes_the_reports_and_the_figure(ci_evaluation):
     assert pair["depth_range_source"].startswith("sparse matches")
     for name in MATCHERS:
         scores = pair["matchers"][name]["scores"]
-        assert set(scores) == {"visible", "textured", "textureless", "occluded", "outside", "surfaces"}
+        assert set(scores) == {"visible", "textured", "textureless", "occluded", "outside", "surfaces", "regions"}
         assert scores["visible"]["n_visible"] == pair["visible"] > 0
+        assert sum(g["n_visible"] for g in scores["regions"].values()) == pair["visible"]
         assert pair["matchers"][name]["seconds"] > 0
     assert set(result["classes"]) == {"fig4a"} and set(result["overall"]) == set(MATCHERS)
     text = (out / "stereo.md").read_text()
     assert "## Per pair" in text and all(f"| `{name}` |" in text for name in MATCHERS)
+    assert "per region of the visible pixels" in text and "per region, all pairs pooled" in text
+    assert all("regions" in result["overall"][name] for name in MATCHERS)
     import cv2
 
     figure = cv2.imread(pair["figure"])

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from stereo import StereoError, metrics, registry
-from stereo.evaluate import evaluate_pair
-from stereo.truth import OCCLUDED, OUTSIDE, VISIBLE, PairTruth, as_matcher, load_truth, textureless_mask
+from stereo.evaluate import _pooled, evaluate_pair
+from stereo.report import markdown
+from stereo.truth import OCCLUDED, OUTSIDE, REGIONS, VISIBLE, PairTruth, as_matcher, load_truth, textureless_mask
 
 SIGMA = 0.8
 SEED = 19
@@ -180,6 +181,23 @@ def test_ground_truth_plus_noise_scores_what_the_noise_predicts_on_the_rendered_
     assert v["epe_median_px"] == pytest.approx(SIGMA * math.sqrt(2 * math.log(2)), rel=0.03)
     assert v["completeness_pct"] == 100
     assert v["depth_median_rel_pct"] > 0.01  # the noise moves the depth, measurably
+
+
+@pytest.mark.povray
+def test_the_rendered_pair_has_every_kind_of_region_and_the_report_names_them(ci_pair):
+    name = f"{__name__}:truth_matcher"
+    entry = evaluate_pair(ci_pair, [registry.resolve(name)], depth_range=(1.0, 30.0))
+    regions = entry["matchers"][name]["scores"]["regions"]
+    assert set(regions) == set(REGIONS)  # the 6 DOF room has edges, same-scale and compressed surfaces
+    assert sum(g["n_visible"] for g in regions.values()) == entry["visible"]
+    assert all(g["completeness_pct"] == 100 and g["bad_1_pct"] == 0 for g in regions.values())
+    result = {
+        "machine": {"date_utc": "-", "cores": 2, "cpu_model": None, "load_average": [0, 0, 0]},
+        "descriptions": {name: "the truth"}, "overall": _pooled([entry], [name]), "classes": {},
+        "grouping": "pair", "pairs": [entry],
+    }  # fmt: skip
+    text = markdown(result)
+    assert text.count("per region") == 2 and "`scale_over_2.5`" in text
 
 
 # --- the registry ---------------------------------------------------------------------------
