@@ -39,6 +39,13 @@ MASK_BGR = {
     "occluded or outside": (0, 0, 0),
 }
 _NOT_MATCHED = (60, 60, 60)
+#: BGR of the regions of the visible pixels (:data:`stereo.truth.REGIONS`; not visible: black).
+REGION_BGR = {
+    "interior": (200, 200, 200),
+    "edges": (60, 60, 230),
+    "scale_1.5_2.5": (235, 190, 120),
+    "scale_over_2.5": (160, 60, 20),
+}
 
 #: What the curve matcher must reach on a pair at full size (docs/stereo.md): bad-1 (% of the
 #: visible pixels) at most, median relative depth error (%) at most, completeness (%) at
@@ -265,6 +272,15 @@ def texture_colours(truth) -> np.ndarray:
     return image
 
 
+def region_colours(truth) -> np.ndarray:
+    """``(H, W, 3)`` BGR of each visible pixel's region (:data:`REGION_BGR`); the rest (all, without regions) black."""
+    image = np.zeros(truth.shape + (3,), np.uint8)
+    if truth.region is not None:
+        for index, name in enumerate(REGIONS):
+            image[truth.region == index] = REGION_BGR[name]
+    return image
+
+
 def mask_colours(bad: np.ndarray, matched: np.ndarray, visible: np.ndarray, wrong_valid: np.ndarray) -> np.ndarray:
     """``(H, W, 3)`` BGR of the bad-1 mask (:data:`MASK_BGR`)."""
     colours = list(MASK_BGR.values())
@@ -327,9 +343,12 @@ def draw_pair_figure(image1_bgr: np.ndarray, truth, maps: dict, *, title: str, s
                 _panel(image1_bgr, "camera 1", scale),
                 _panel(depth_colours(np.where(visible, truth.z_k, np.nan), lo, hi), "true depth z_k (visible)", scale),
                 _panel(texture_colours(truth), "textureless pixels (white; grey textured, black not visible)", scale),
+                _panel(region_colours(truth), "regions of the visible pixels (key below)", scale),
             ]
         )
     ]
+    if truth.region is not None:
+        rows.append(swatches(rows[0].shape[1], [(REGION_BGR[n], n) for n in REGIONS]))
     occluded_or_outside = (truth.status != 0) & ~visible
     for n, (name, (z_k, epe, bad, valid)) in enumerate(maps.items()):
         panels = [

@@ -15,10 +15,11 @@ The visible pixels are also split into **regions** by what makes a pixel hard fo
 matcher, from the truth alone (:func:`region_map`, the names in :data:`REGIONS`), as
 Middlebury's evaluation reports its pixels near depth discontinuities apart:
 
-- ``depth_edges``: within :data:`EDGE_RADIUS` px (the matcher's window half-width) of a depth
-  edge, a pixel whose correspondence does not continue its neighbours' (the second
-  difference of ``u2`` or ``v2`` along a row or a column above :data:`EDGE_JUMP_PX`) or whose
-  neighbour camera 2 does not see; a window there straddles two surfaces;
+- ``edges``: within :data:`EDGE_RADIUS` px (the matcher's window half-width) of an edge of
+  the correspondence, a pixel where it does not continue its neighbours' (the second
+  difference of ``u2`` or ``v2`` along a row or a column above :data:`EDGE_JUMP_PX`: a depth
+  edge, or a crease where two surfaces meet at an angle, such as the wall and the ceiling)
+  or whose neighbour camera 2 does not see; a window there sees two surfaces;
 - elsewhere by the **scale change** between the two cameras along the search,
   ``max(|du2/du1|, 1 / |du2/du1|)`` (central differences along the row): ``interior`` at most
   :data:`SCALE_BINS` [0] (both cameras see the surface at about the same size),
@@ -30,8 +31,8 @@ Every visible pixel is in exactly one region.
 >>> u2 = np.array([[0.0, 1.0, 2.0, 3.0, 4.0, 20.0, 23.0, 26.0, 29.0, 32.0]])
 >>> names = [REGIONS[i] for i in region_map(u2, np.zeros_like(u2), np.ones(u2.shape, bool), radius=1)[0]]
 >>> [(name, names.count(name)) for name in REGIONS]  # the jump between 4 and 20, then 3x stretched
-[('interior', 3), ('depth_edges', 4), ('scale_1.5_2.5', 0), ('scale_over_2.5', 3)]
->>> names.index("depth_edges"), names.index("scale_over_2.5")
+[('interior', 3), ('edges', 4), ('scale_1.5_2.5', 0), ('scale_over_2.5', 3)]
+>>> names.index("edges"), names.index("scale_over_2.5")
 (3, 7)
 """
 
@@ -65,11 +66,11 @@ TEXTURE_WINDOW = MATCHER.window
 #: is below this (a quarter of one 8-bit level per pixel) is textureless.
 TEXTURELESS_GRADIENT = 0.25 / 255
 #: Regions of the visible pixels (module docstring), in the order of :func:`region_map`'s codes.
-REGIONS = ("interior", "depth_edges", "scale_1.5_2.5", "scale_over_2.5")
+REGIONS = ("interior", "edges", "scale_1.5_2.5", "scale_over_2.5")
 #: Pixels: a correspondence whose second difference along a row or column exceeds this is a
-#: depth edge (a plane's correspondence is close to linear: its second difference is ~0).
+#: edge, a jump or a crease (a plane's correspondence is close to linear: its second difference is ~0).
 EDGE_JUMP_PX = 1.0
-#: Pixels: how far from a depth edge a pixel is counted in ``depth_edges`` (the window's half-width).
+#: Pixels: how far from an edge a pixel is counted in ``edges`` (the window's half-width).
 EDGE_RADIUS = TEXTURE_WINDOW // 2
 #: The scale change bounds of ``interior`` and ``scale_1.5_2.5``.
 SCALE_BINS = (1.5, 2.5)
@@ -141,7 +142,7 @@ def region_map(
     """``(H, W)`` int8: each visible pixel's index into :data:`REGIONS`, -1 where not visible.
 
     ``u2, v2`` ``(H, W)`` float: the correspondence in camera 2 (pixels, NaN where none) and
-    ``visible`` ``(H, W)`` bool its visible pixels (module docstring: depth edges within
+    ``visible`` ``(H, W)`` bool its visible pixels (module docstring: edges within
     ``radius`` px, else the scale change along the row).
     """
     u2, v2 = np.asarray(u2, dtype=np.float64), np.asarray(v2, dtype=np.float64)
@@ -165,7 +166,7 @@ def region_map(
         slope = np.abs(np.gradient(u, axis=1)) if width > 1 else np.full(u.shape, np.nan)
         scale = np.maximum(slope, 1.0 / slope)
     region = np.full((height, width), -1, dtype=np.int8)
-    region[visible] = REGIONS.index("depth_edges")
+    region[visible] = REGIONS.index("edges")
     far = visible & ~near & np.isfinite(scale)
     region[far & (scale <= SCALE_BINS[0])] = REGIONS.index("interior")
     region[far & (scale > SCALE_BINS[0]) & (scale <= SCALE_BINS[1])] = REGIONS.index("scale_1.5_2.5")

@@ -25,7 +25,7 @@ def test_a_plane_seen_at_the_same_scale_is_interior_and_a_stretched_one_is_binne
         assert (_names(region_map(u2, v2, visible)) == name).all(), slope
 
 
-def test_pixels_within_the_window_of_a_jump_or_a_hidden_pixel_are_depth_edges():
+def test_pixels_within_the_window_of_a_jump_or_a_hidden_pixel_are_edges():
     v, u = np.mgrid[0:30, 0:80].astype(np.float64)
     u2, v2 = u + 10.0, v.copy()
     u2[:, 40:] += 12.0  # a depth step between columns 39 and 40
@@ -33,14 +33,14 @@ def test_pixels_within_the_window_of_a_jump_or_a_hidden_pixel_are_depth_edges():
     visible[10:14, 10:14] = False  # a small hidden block
     names = _names(region_map(u2, v2, visible, radius=3))
     # the second difference breaks at columns 39 and 40; grown by 3: columns 36 .. 43
-    edge_columns = np.flatnonzero((names[20:] == "depth_edges").all(axis=0))
+    edge_columns = np.flatnonzero((names[20:] == "edges").all(axis=0))
     assert edge_columns.tolist() == list(range(36, 44))
     assert (names[20:, :36][:, 4:] == "interior").all() and (names[20:, 44:] == "interior").all()
     assert (names[10:14, 10:14] == "-").all()  # not visible: no region
     ring = np.zeros(u.shape, bool)
     ring[7:17, 7:17] = True  # within 3 px of the block (Chebyshev)
     ring[10:14, 10:14] = False
-    assert (names[ring] == "depth_edges").all()
+    assert (names[ring] == "edges").all()
     assert names[5, 20] == "interior" and names[20, 5] == "interior"
 
 
@@ -49,7 +49,7 @@ def test_a_vertical_jump_is_an_edge_too():
     u2, v2 = u + 4.0, v.copy()
     v2[20:] += 6.0  # rows jump in camera 2 (a step seen across the rows)
     names = _names(region_map(u2, v2, np.ones(u.shape, bool), radius=2))
-    assert (names[17:23] == "depth_edges").all()
+    assert (names[17:23] == "edges").all()
     assert (names[5:15, 5:25] == "interior").all() and (names[26:38, 5:25] == "interior").all()
 
 
@@ -97,10 +97,21 @@ def test_each_region_is_scored_on_its_own_pixels():
     assert regions["interior"]["bad_1_pct"] == 100 and regions["interior"]["completeness_pct"] == 100
     assert regions["scale_over_2.5"]["bad_1_pct"] == 0
     assert regions["scale_over_2.5"]["completeness_pct"] == pytest.approx(50.0, abs=0.01)
-    assert regions["depth_edges"]["completeness_pct"] == 100
+    assert regions["edges"]["completeness_pct"] == 100
     assert "scale_1.5_2.5" not in regions  # no such pixels: left out
     # pooled over two "pairs", per region, by counts
     entry = {"matchers": {"m": {"scores": s}}}
     pooled = _pooled([entry, entry], ["m"])["m"]["regions"]
     assert pooled["interior"]["n_visible"] == 2 * regions["interior"]["n_visible"]
     assert pooled["scale_over_2.5"]["completeness_pct"] == regions["scale_over_2.5"]["completeness_pct"]
+
+
+def test_the_figure_colours_each_region_and_leaves_the_rest_black():
+    from stereo.report import REGION_BGR, region_colours
+
+    truth = _with_regions(synthetic_truth())
+    image = region_colours(truth)
+    for index, name in enumerate(REGIONS):
+        assert (image[truth.region == index] == REGION_BGR[name]).all()
+    assert (image[~truth.visible] == 0).all()
+    assert len(set(REGION_BGR.values())) == len(REGIONS)
