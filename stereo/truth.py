@@ -133,7 +133,7 @@ def textureless_mask(
     padded = np.pad(encoded, ((0, 0), (1, 1)), mode="edge")
     gradient = 0.5 * (padded[:, 2:] - padded[:, :-2])
     energy = _box_mean(gradient**2, window)
-    return np.sqrt(energy) < threshold
+    return np.sqrt(np.maximum(energy, 0.0)) < threshold  # a summed-area table can round a flat box below 0
 
 
 def region_map(

@@ -134,6 +134,15 @@ def test_textureless_is_where_the_rows_do_not_vary():
     assert not mask[:, 34:].any()
 
 
+def test_a_flat_box_beside_strong_texture_is_textureless():
+    """The summed-area table rounds a flat box's mean square below zero (-4e-17 here); it is still flat."""
+    image = np.full((60, 200), 0.2)
+    image[:, :100] = np.random.default_rng(0).uniform(0, 1, (60, 100))
+    with np.errstate(invalid="raise"):
+        mask = textureless_mask(image)
+    assert mask[:, 110:].all() and not mask[:, :90].any()
+
+
 def test_scores_refuse_a_wrong_shape():
     truth = synthetic_truth()
     u2, v2, valid = as_matcher(truth)
