@@ -371,6 +371,36 @@ CRASH_SIGNALS = frozenset(
 #: How many times a crashed run is run again before the render fails.
 RETRIES = 2
 
+#: What POV-Ray 3.7 prints (then exits 1, before its banner) when its main thread stops
+#: waiting for its worker thread to start (``vfeSession::Initialize``: a deadline 2 to 3 s
+#: ahead, and a check-then-wait that loses the worker's notification when the main thread is
+#: descheduled between the two; docs/render.md, "did not start"). Nothing ran: the run is run again
+#: like a crash.
+STARTUP_TIMEOUT = "Timed out waiting for worker thread startup"
+
+
+def startup_failed(returncode: int | None, stderr: str) -> bool:
+    """Whether a run ended in POV-Ray's start-up race (:data:`STARTUP_TIMEOUT`, exit status 1)."""
+    return returncode == 1 and any(line.strip() == STARTUP_TIMEOUT for line in stderr.splitlines())
+
+
+class PovrayStartupError(PovrayError):
+    """POV-Ray did not start (:func:`startup_failed`): retried like a crash, then raised."""
+
+    def headline(self) -> str:
+        return f'POV-Ray did not start ("{STARTUP_TIMEOUT}") rendering {self.scene}'
+
+
+def startup_error(scene: Path, returncode: int, stderr: str, argv: list[str]) -> PovrayStartupError | None:
+    """The error of a run that failed in POV-Ray's start-up race, said as what it is; None for any other run."""
+    if not startup_failed(returncode, stderr):
+        return None
+    said = (
+        f'POV-Ray did not start: "{STARTUP_TIMEOUT}" (POV-Ray 3.7\'s start-up race on a busy machine, '
+        f"not the scene; each run is tried {RETRIES + 1} times)"
+    )
+    return PovrayStartupError(scene, returncode, [PovrayMessage(None, None, said)], argv)
+
 
 class Runner:
     """How a POV-Ray process runs: plainly, in its work folder. :class:`render.sandbox.Sandbox` is the other kind.
@@ -421,7 +451,9 @@ class Runner:
     def failure(self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool) -> PovrayError | None:
         """The error of a finished run (None when it succeeded): POV-Ray's own error lines."""
         if returncode != 0 or not wrote:
-            return PovrayError(scene, returncode, failure_messages(stderr), argv)
+            return startup_error(scene, returncode, stderr, argv) or PovrayError(
+                scene, returncode, failure_messages(stderr), argv
+            )
         return None
 
 
@@ -465,7 +497,8 @@ def execute(
     """Run POV-Ray's ``argv`` (:func:`render_argv`) through ``runner`` until ``workdir/output`` is written.
 
     A run that crashes (killed by a signal of :data:`CRASH_SIGNALS`, e.g. SIGSEGV) is run
-    again up to :data:`RETRIES` times, each time with a warning naming the signal. Raises
+    again up to :data:`RETRIES` times, each time with a warning naming the signal; so is a run
+    that failed in POV-Ray's start-up race (:func:`startup_failed`). Raises
     :class:`PovrayError` with POV-Ray's own error lines when it fails or writes no image (the
     scene file stays where it is; the sandbox raises its limit errors, which are PovrayErrors);
     :class:`RunCancelled` when ``children`` was already terminated. Returns ``argv``.
@@ -478,11 +511,16 @@ def execute(
             # the messages give the command that ran (the sandbox's prlimit and bwrap, #22)
             returncode, stderr = _run_once(command, folder, children, runner, workdir / scene, command, timeout)
             signum = runner.crash_signal(returncode)
-            if signum is not None and attempt < RETRIES:
+            if (signum is not None or startup_failed(returncode, stderr)) and attempt < RETRIES:
                 (folder / output).unlink(missing_ok=True)  # whatever the crashed run wrote
+                what = (
+                    f"was killed by {_signal_name(signum)}"
+                    if signum is not None
+                    else f'did not start ("{STARTUP_TIMEOUT}")'
+                )
                 logger.warning(
-                    f"POV-Ray was killed by {_signal_name(signum)} rendering {workdir / scene} -> "
-                    f"{output}; running it again (retry {attempt + 1} of {RETRIES})"
+                    f"POV-Ray {what} rendering {workdir / scene} -> {output}; running it again "
+                    f"(retry {attempt + 1} of {RETRIES})"
                 )
                 continue
             error = runner.failure(returncode, stderr, workdir / scene, command, (folder / output).is_file())

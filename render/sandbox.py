@@ -70,6 +70,14 @@ CONFIG_FOLDER = "/etc/povray"
 #: Include folders of Debian's POV-Ray, used when ``povray.ini`` names none.
 DEFAULT_INCLUDE_FOLDERS = ("/usr/share/povray-3.7/include",)
 
+#: The environment every sandboxed run gets (besides ``HOME`` and ``PATH``). One glibc malloc
+#: arena: by default each POV-Ray thread that allocates gets its own, which reserves 64 MiB of
+#: address space (128 MiB while it is made), so ``RLIMIT_AS`` measured POV-Ray's threads more
+#: than the scene: a trivial scene failed to parse under 256 MiB, 10 runs of 10 ("Attempt to
+#: free NULL pointer", "Uncategorized error"), and rendered under 96 MiB with one arena
+#: (docs/render.md, "The sandbox").
+RUN_ENVIRONMENT = {"MALLOC_ARENA_MAX": "1"}
+
 #: POV-Ray's words for a failed allocation (``std::bad_alloc``, "out of memory").
 _OUT_OF_MEMORY = re.compile(r"bad_alloc|out of memory|cannot allocate", re.IGNORECASE)
 #: ``#include "name"`` of a driver file.
@@ -102,8 +110,8 @@ class Limits:
     ----------
     wall_seconds : float   wall-clock time, seconds (the run is killed after it)
     cpu_seconds : float    CPU time of POV-Ray summed over its threads, seconds (RLIMIT_CPU)
-    memory_mib : int       address space, MiB (RLIMIT_AS; POV-Ray's threads reserve some
-                           hundred MiB of it before they allocate anything)
+    memory_mib : int       address space, MiB (RLIMIT_AS; a trivial scene renders from 96 MiB
+                           with the one malloc arena of :data:`RUN_ENVIRONMENT`)
     """
 
     wall_seconds: float | None  # None: scaled to the run's image, :func:`auto_wall_seconds`
@@ -250,6 +258,7 @@ def bwrap_argv(bwrap: str, executable: str, read: tuple[Path, ...], scratch: Pat
         "--setenv",
         "PATH",
         str(Path(executable).parent),
+        *(a for name, value in RUN_ENVIRONMENT.items() for a in ("--setenv", name, value)),
         "--",
     ]
     return argv
@@ -377,6 +386,8 @@ class Sandbox(povray.Runner):
         command = prlimit_argv(shutil.which("prlimit") or "prlimit", self.run_limits())
         if self.confine:
             command += bwrap_argv(shutil.which("bwrap") or "bwrap", executable, self.read, scratch)
+        else:  # the caller's environment, with the sandbox's additions
+            command += [shutil.which("env") or "env", *(f"{name}={value}" for name, value in RUN_ENVIRONMENT.items())]
         return command + [executable, *library, *options]
 
     def run(
@@ -465,8 +476,12 @@ class Sandbox(povray.Runner):
                 argv,
             )
         if returncode != 0 or not wrote:
-            messages = messages or povray.last_lines(stderr)  # parsed once, above
-            if self.confine and _CANNOT_OPEN.search(stderr):
+            started = povray.startup_error(scene, returncode, stderr, argv)
+            if started is not None:
+                return started
+            opened = any(_CANNOT_OPEN.search(m.message) for m in messages)  # POV-Ray's error lines only
+            messages = messages or povray.last_lines(stderr)
+            if self.confine and opened:
                 messages = [*messages, povray.PovrayMessage(None, None, self.refusal())]
             return povray.PovrayError(scene, returncode, messages, argv)
         return None
@@ -481,9 +496,15 @@ class Sandbox(povray.Runner):
         )
 
 
-#: POV-Ray's messages for a file it cannot open (an include, an image, #fopen), which the
-#: sandbox's confinement causes when the file is outside the folders it shows.
-_CANNOT_OPEN = re.compile(r"Cannot open|Cannot find|Could not find|Error opening|Unable to open", re.IGNORECASE)
+#: POV-Ray 3.7's error lines for a file of the scene's it cannot open, which the sandbox's
+#: confinement causes when the file is outside the folders it shows: ``Cannot open include
+#: file x.inc.``, ``Cannot find file 'x.png', even after trying to append file type
+#: extension.``, ``Cannot find image file.``, ``Cannot open user file x (read).`` (``#fopen``),
+#: ``Cannot open font file.``, ``Fatal error in parser: Cannot open file.`` (measured). Matched
+#: against the parsed error lines only: POV-Ray's warning on every run, ``povray: cannot open
+#: the user configuration file ...`` (there is no ``povray.conf`` in the sandbox's ``HOME``),
+#: is not one of them.
+_CANNOT_OPEN = re.compile(r"\bCannot (?:open|find) (?:(?:include|user|image|font) )?file\b")
 
 
 def _signal(returncode: int | None) -> int:

@@ -221,8 +221,8 @@ def render_slits(
             progress.step()
 
     def one_batch(index: int, batch: list[int]) -> list[int]:  # many slits per POV-Ray run (render/slit_batches.py)
-        """A crashed batch (:data:`povray.CRASH_SIGNALS`) is run again for its unfinished slits,
-        up to :data:`povray.RETRIES` times, as :func:`povray.run` retries a single run."""
+        """A crashed batch (:data:`povray.CRASH_SIGNALS`, or POV-Ray's start-up race) is run again for its
+        unfinished slits, up to :data:`povray.RETRIES` times, as :func:`povray.run` retries a single run."""
         done: list[int] = []
         for attempt in range(povray.RETRIES + 1):
             left = [k for k in batch if k not in done]
@@ -243,7 +243,9 @@ def render_slits(
                 )
                 return done
             except povray.PovrayError as error:
-                crashed = runner.crash_signal(error.returncode) is not None
+                crashed = runner.crash_signal(error.returncode) is not None or isinstance(
+                    error, povray.PovrayStartupError
+                )
                 if not crashed or attempt == povray.RETRIES:
                     raise
                 done += [k for k in left if (workdir / slit_name(k)).is_file() and k in rendered]

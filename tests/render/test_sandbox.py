@@ -253,6 +253,31 @@ def test_a_refused_file_is_told_it_is_the_sandbox_and_the_command_is_the_sandbox
     assert "the sandbox" not in str(plain.value)
 
 
+#: Scenes that fail in the sandbox, and whether the error adds the sandbox-refusal text: only for
+#: a file of the scene's that POV-Ray could not open (POV-Ray 3.7's words, measured), never for
+#: POV-Ray's warning of every run, "povray: cannot open the user configuration file ...".
+FAILING = {
+    "syntax error": ("sphere { 0, 1 pigment { rgb 1 }", False),
+    "undeclared identifier": ("sphere { 0, Radius }", False),
+    "missing include": ('#include "missing.inc"', True),
+    "missing image map": ('plane { z, 1 pigment { image_map { png "missing.png" } } }', True),
+    "missing font": ('text { ttf "missing.ttf" "a" 1, 0 }', True),
+    "#fopen of a missing file": ('#fopen F "missing.txt" read', True),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FAILING))
+def test_only_a_file_povray_could_not_open_gets_the_sandbox_text(layout, name):
+    body, refused = FAILING[name]
+    _scene(layout, body)
+    with pytest.raises(povray.PovrayError) as caught:
+        _run(layout, _box(layout))
+    message = str(caught.value)
+    assert "cannot open the user configuration file" not in message  # POV-Ray's warning is no error line
+    assert ("the sandbox (render/sandbox.py) lets a scene read only" in message) is refused, message
+    assert caught.value.messages and not isinstance(caught.value, sandbox.SandboxLimitError)
+
+
 def test_a_sandboxed_slit_render_goes_in_batches_and_matches_the_plain_one(tmp_path, tiny_scenario):
     """Sandboxed scenes render slits as batches (not one run per slit), pixel for pixel as without it."""
     import scenes
