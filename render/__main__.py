@@ -69,15 +69,29 @@ def main(argv: list[str] | None = None) -> int:
         "--preview",
         action="store_true",
         help="render nothing: print where each feature lands in both cameras and whether it is seen "
-        "(traced: glass occludes), and write out/<scenario>/preview.png (render/preview.py)",
+        "(traced: glass occludes), and write out/<scenario>/preview.png (render/preview.py); "
+        "--jobs sets the trace's processes, --mode, --force, --band and --no-dense are ignored (said so)",
     )
     args = parser.parse_args(argv)
     if args.preview:
         from . import preview
 
+        given = {
+            "mode": args.mode is not None,
+            "force": args.force,
+            "band": args.band != DEFAULT_BAND,
+            "no_dense": not args.dense,
+        }
+        ignored = [name for name in preview.IGNORED_OPTIONS if given[name]]
         return run_command(
             lambda: preview.main(
-                args.scenarios, args.out, width=args.width, height=args.height, unsafe=args.unsafe_no_sandbox
+                args.scenarios,
+                args.out,
+                width=args.width,
+                height=args.height,
+                unsafe=args.unsafe_no_sandbox,
+                jobs=args.jobs,
+                ignored=ignored,
             ),
             "error",
             interrupted="interrupted: nothing was rendered",

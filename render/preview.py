@@ -37,7 +37,7 @@ import scenes
 from scenes import external
 from scenes.visibility import RIM_POINTS, SAMPLES_PER_COLUMN, sight_targets, sighting
 
-from . import dense_trace, placement, povray, sandbox
+from . import dense_trace, locks, placement, povray, sandbox
 from .folders import scenario_folder
 from .images import write_image
 
@@ -48,6 +48,16 @@ BACKGROUND_COLUMNS = 64
 #: The picture's panels are scaled up to about this many pixels across.
 PANEL_WIDTH = 400
 FILE_NAME = "preview.png"
+#: Concurrent POV-Ray processes of the preview's trace when ``--jobs`` is not given.
+TRACE_JOBS = 2
+#: ``python -m render`` options a preview has no use for (it renders nothing, writes no dense
+#: truth): each one given is named in a warning, never dropped silently.
+IGNORED_OPTIONS = {
+    "mode": "--mode",
+    "force": "--force",
+    "band": "--band",
+    "no_dense": "--no-dense",
+}
 
 
 @dataclass(frozen=True)
@@ -97,10 +107,13 @@ def _background_rays(camera):
     return origins.reshape(-1, 3), directions.reshape(-1, 3), directions.shape[:2], step
 
 
-def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, unsafe: bool = False):
+def preview(
+    scenario: scenes.Scenario, out, *, executable: str | None = None, unsafe: bool = False, jobs: int | None = None
+):
     """The spots of every feature in both cameras, the picture's path and the scenario as placed.
 
     ``(list of Spot, Path, Scenario)``: the scenario with its automatic features and hues, as a render would have them.
+    ``jobs``: concurrent POV-Ray processes of the trace (``--jobs``; default :data:`TRACE_JOBS`).
     """
     scenario = placement.place(scenario, out, unsafe=unsafe)
     scene = scenario.scene
@@ -125,7 +138,9 @@ def preview(scenario: scenes.Scenario, out, *, executable: str | None = None, un
     background = [_background_rays(camera) for camera in scenario.cameras]
     origins = np.concatenate([np.array(starts).reshape(-1, 3)] + [b[0] for b in background])
     directions = np.concatenate([(np.array(ends) - np.array(starts)).reshape(-1, 3)] + [b[1] for b in background])
-    hits = dense_trace.trace_rays(_traced_text(scene), origins, directions, executable=executable, box=box)
+    hits = dense_trace.trace_rays(
+        _traced_text(scene), origins, directions, executable=executable, box=box, jobs=jobs or TRACE_JOBS
+    )
     lines, rest = hits[: len(starts)], hits[len(starts) :]
     per = 1 + RIM_POINTS
     for n, (index, radius) in enumerate(slots):
@@ -231,12 +246,27 @@ def table(scenario: scenes.Scenario, spots) -> str:
     return "\n".join(rows)
 
 
-def main(scenario_paths, out, *, width=None, height=None, unsafe: bool = False) -> dict:
-    """Preview every scenario file: print its table, write its picture; ``{path: (spots, picture path)}``."""
+def main(
+    scenario_paths, out, *, width=None, height=None, unsafe: bool = False, jobs: int | None = None, ignored=()
+) -> dict:
+    """Preview every scenario file: print its table, write its picture; ``{path: (spots, picture path)}``.
+
+    ``jobs``: the trace's concurrent POV-Ray processes (``--jobs``). ``ignored``: the names of
+    :data:`IGNORED_OPTIONS` given on the command line, said in one warning. Each scenario's
+    preview holds its folder's lock (:mod:`render.locks`), as a render does: a preview waits
+    for a render of the same scenario (and refuses under ``PUSHBROOM_LOCK_TIMEOUT``), never
+    writes its choice of hues or its picture beside one.
+    """
+    if ignored:
+        named = ", ".join(IGNORED_OPTIONS[name] for name in ignored)
+        logger.warning(f"--preview renders nothing: ignoring {named}")
     loaded = scenes.load_scenarios(scenario_paths, width=width, height=height, out=out)
     results = {}
     for path, scenario in zip(scenario_paths, loaded, strict=True):
-        spots, picture, placed = preview(scenario, out, unsafe=unsafe)
+        folder = scenario_folder(out, scenario)
+        folder.mkdir(parents=True, exist_ok=True)
+        with locks.folder_lock(folder):
+            spots, picture, placed = preview(scenario, out, unsafe=unsafe, jobs=jobs)
         print(table(placed, spots))
         print(f"{scenario.name}: picture -> {picture}")
         results[str(path)] = (spots, picture)
