@@ -494,7 +494,11 @@ def scene_text(scene: SceneSpec, marker_text) -> str:
     head = (
         f"// A POV-Ray scene the project did not write (scenes/external.py), rendered in the sandbox.\n"
         f"// file: {p['file']}\n// sha256: {p['sha256']}\n"
-        f"// frame: up = {p['up']}, handedness = {p.get('handedness')} ({p.get('handedness_from')}), "
+        + "".join(
+            f"// include: {path}\n// sha256: {digest}\n"
+            for path, digest in include_hashes(p["file"], read_folders(scene))
+        )
+        + f"// frame: up = {p['up']}, handedness = {p.get('handedness')} ({p.get('handedness_from')}), "
         f"metres_per_unit = {p['metres_per_unit']!r}; "
         f"markers for assumed_gamma {p['assumed_gamma']}\n"
         "#declare Pushbroom_start_version = version;\n"
@@ -688,6 +692,41 @@ def object_table_text(scene: SceneSpec) -> str:
         + " ".join(f"object {{ Pushbroom_objects[{n}] }}" for n in traced)
         + " }\n#end\n"
     )
+
+
+def include_hashes(file: str | Path, folders) -> tuple[tuple[str, str], ...]:
+    """``((path, sha256), ...)``, in path order, of the files ``file`` ``#include``\\ s from ``folders``, and theirs.
+
+    An ``#include "name"`` is looked up in ``folders`` in order, as POV-Ray's ``+L`` paths (the
+    render's and the sandbox's: the scene's folder, then its include paths); one that is not in
+    them (POV-Ray's own include folder: ``colors.inc``, which does not change) or cannot be read
+    is left out. Part of the driver text (:func:`scene_text`), so of every key made from it: the
+    render's up-to-date check (``scene.sha256``), the dense truth's key, the placement's and the
+    hue probe's, and an edited include file is rendered again (#22).
+    """
+    from .external_sdl import _INCLUDE
+
+    roots = [Path(os.path.realpath(f)) for f in folders]
+    found: dict[str, str] = {}
+    pending = [Path(file)]
+    while pending:
+        text = _read_or_none(pending.pop())
+        for name in _INCLUDE.findall(text or ""):
+            path = next((Path(os.path.realpath(f / name)) for f in roots if (f / name).is_file()), None)
+            if path is None or str(path) in found or not any(r in path.parents for r in roots):
+                continue
+            data = _read_or_none(path, binary=True)
+            if data is not None:
+                found[str(path)] = hashlib.sha256(data).hexdigest()
+                pending.append(path)
+    return tuple(sorted(found.items()))
+
+
+def _read_or_none(path: Path, binary: bool = False):
+    try:
+        return path.read_bytes() if binary else path.read_text(errors="replace")
+    except OSError:
+        return None
 
 
 def read_folders(scene: SceneSpec) -> tuple[Path, ...]:
