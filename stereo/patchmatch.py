@@ -29,13 +29,15 @@ with fewer than half its samples, or flatter than ``flat_std`` in camera ``a``, 
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from pushbroom import PushbroomCamera
 from pushbroom.tolerances import TOL
 
-from .resample import Curves, CurveTable, _candidate, _ray_direction, _table_point
+from .resample import Curves, CurveTable
 from .tolerances import MATCHER, MatcherOptions
 
 #: The cost of a hypothesis that cannot be scored (no candidate centre, too few samples, flat).
@@ -150,39 +152,145 @@ def _cost(
     """``1 - ZNCC`` of pixel ``(r, c)``'s window under the plane ``u_b = u0 + slope_u i + slope_v j``.
 
     :data:`NO_COST` (2) where none: the centre not a candidate, under half the samples, flat.
+    :func:`_window_cost` (``d1``, a scratch ``(3,)`` array, is no longer used: kept for callers).
+    """
+    return _window_cost(
+        gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max,
+        parallel_tol, radius, step, flat_std, r, c, u0, slope_u, slope_v, _reciprocal(spacing),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _reciprocal(spacing):  # pragma: no cover - compiled
+    """``1 / spacing`` where ``x * (1 / spacing)`` is ``x / spacing`` bit for bit (a power of two), else 0."""
+    mantissa, _ = math.frexp(spacing)
+    return 1.0 / spacing if mantissa == 0.5 else 0.0
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sample_row(frames, position, t10, t11, t12, d10, d11, d12, norm, f2, p_v2, parallel_tol):  # pragma: no cover
+    """``(v2, ok)`` of :func:`stereo.resample._table_point` at table position ``position``, for a window sample.
+
+    The same arithmetic in the same order (bit for bit), stopping as soon as the point is not
+    real: ``ok`` False where the ray is parallel to the view plane, ``depth1 <= 0`` or ``depth2 <= 0``.
+    """
+    last = frames.shape[0] - 2
+    lower = min(max(int(np.floor(position)), 0), last)
+    fraction = min(max(position - lower, 0.0), 1.0)
+    a, b = fraction, 1.0 - fraction
+    upper = lower + 1
+    o0 = t10 - (b * frames[lower, 9] + a * frames[upper, 9])
+    o1 = t11 - (b * frames[lower, 10] + a * frames[upper, 10])
+    o2 = t12 - (b * frames[lower, 11] + a * frames[upper, 11])
+    f0 = b * frames[lower, 0] + a * frames[upper, 0]
+    f1 = b * frames[lower, 1] + a * frames[upper, 1]
+    f2_ = b * frames[lower, 2] + a * frames[upper, 2]
+    denominator = f0 * d10 + f1 * d11 + f2_ * d12  # i2 . d1
+    if not abs(denominator) > parallel_tol * norm:
+        return np.nan, False
+    depth1 = -(f0 * o0 + f1 * o1 + f2_ * o2) / denominator
+    if not depth1 > 0:
+        return np.nan, False
+    f6 = b * frames[lower, 6] + a * frames[upper, 6]
+    f7 = b * frames[lower, 7] + a * frames[upper, 7]
+    f8 = b * frames[lower, 8] + a * frames[upper, 8]
+    depth2 = f6 * o0 + f7 * o1 + f8 * o2 + depth1 * (f6 * d10 + f7 * d11 + f8 * d12)  # Eq. 16
+    if not depth2 > 0:
+        return np.nan, False
+    f3 = b * frames[lower, 3] + a * frames[upper, 3]
+    f4 = b * frames[lower, 4] + a * frames[upper, 4]
+    f5 = b * frames[lower, 5] + a * frames[upper, 5]
+    y2 = f3 * o0 + f4 * o1 + f5 * o2 + depth1 * (f3 * d10 + f4 * d11 + f5 * d12)  # Eq. 15
+    return f2 * y2 / depth2 + p_v2, True  # Eq. 14
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _window_cost(
+    gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
+    radius, step, flat_std, r, c, u0, slope_u, slope_v, inverse,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`_cost`, bit for bit, with its work cut (docs/stereo-matcher.md, "Speed").
+
+    The centre's test is :func:`stereo.resample._table_point` and :func:`stereo.resample._candidate`
+    inlined; a window sample's row is :func:`_sample_row` (which stops at the first failed
+    test), its table position ``x * inverse`` where that is ``x / spacing`` exactly
+    (``inverse`` from :func:`_reciprocal`; 0: divide), and :func:`_bilinear` inlined. The
+    window gives up (:data:`NO_COST`) as soon as so many samples are missing that fewer than
+    half can remain, which is where it would have ended anyway.
     """
     height, width = gray_a.shape
+    height_b, width_b = gray_b.shape
+    entries = frames.shape[0]
     # the centre must be a candidate
-    if not (-0.5 <= u0 <= width2 - 0.5 and _in_table(frames, g_min, spacing, u0)):
+    if not -0.5 <= u0 <= width2 - 0.5:
         return 2.0
-    _ray_direction(k1, j1, c, s[r], d1)
-    norm = np.sqrt(1.0 + s[r] * s[r])
-    depth1, depth2, v2, ok = _table_point(frames, g_min, spacing, u0, t1[c], d1, norm, f2, p_v2, parallel_tol)
-    if not _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
+    position = (u0 * inverse if inverse > 0 else u0 / spacing) - g_min
+    if not 0.0 <= position <= entries - 1.0:
         return 2.0
-    n = 0
+    sr = s[r]
+    norm = np.sqrt(1.0 + sr * sr)
+    last = entries - 2
+    lower = min(max(int(np.floor(position)), 0), last)
+    fraction = min(max(position - lower, 0.0), 1.0)
+    fa, fb = fraction, 1.0 - fraction
+    upper = lower + 1
+    d10, d11, d12 = k1[c, 0] + sr * j1[c, 0], k1[c, 1] + sr * j1[c, 1], k1[c, 2] + sr * j1[c, 2]
+    o0 = t1[c, 0] - (fb * frames[lower, 9] + fa * frames[upper, 9])
+    o1 = t1[c, 1] - (fb * frames[lower, 10] + fa * frames[upper, 10])
+    o2 = t1[c, 2] - (fb * frames[lower, 11] + fa * frames[upper, 11])
+    e0 = fb * frames[lower, 0] + fa * frames[upper, 0]
+    e1 = fb * frames[lower, 1] + fa * frames[upper, 1]
+    e2 = fb * frames[lower, 2] + fa * frames[upper, 2]
+    denominator = e0 * d10 + e1 * d11 + e2 * d12  # i2 . d1
+    if not abs(denominator) > parallel_tol * norm:
+        return 2.0
+    e3, e4, e5 = (fb * frames[lower, 3] + fa * frames[upper, 3], fb * frames[lower, 4] + fa * frames[upper, 4],
+                  fb * frames[lower, 5] + fa * frames[upper, 5])  # fmt: skip
+    e6, e7, e8 = (fb * frames[lower, 6] + fa * frames[upper, 6], fb * frames[lower, 7] + fa * frames[upper, 7],
+                  fb * frames[lower, 8] + fa * frames[upper, 8])  # fmt: skip
+    depth1 = -(e0 * o0 + e1 * o1 + e2 * o2) / denominator
+    y2 = e3 * o0 + e4 * o1 + e5 * o2 + depth1 * (e3 * d10 + e4 * d11 + e5 * d12)  # Eq. 15
+    depth2 = e6 * o0 + e7 * o1 + e8 * o2 + depth1 * (e6 * d10 + e7 * d11 + e8 * d12)  # Eq. 16
+    v2 = f2 * y2 / depth2 + p_v2 if depth2 != 0 else np.nan  # Eq. 14
+    if not (depth1 > 0 and depth2 > 0 and -0.5 <= v2 <= height2 - 0.5 and z_min <= depth1 <= z_max):
+        return 2.0
+    # the samples inside camera a: the window's size
+    rows = columns = 0
+    for j in range(-radius, radius + 1, step):
+        rows += 1 if 0 <= r + j < height else 0
+        columns += 1 if 0 <= c + j < width else 0
+    total = rows * columns
+    n = missed = 0
     sa = sb = saa = sbb = sab = 0.0
-    total = 0
     for j in range(-radius, radius + 1, step):
         rr = r + j
         if rr < 0 or rr >= height:
             continue
-        norm = np.sqrt(1.0 + s[rr] * s[rr])
+        srr = s[rr]
+        norm = np.sqrt(1.0 + srr * srr)
         for i in range(-radius, radius + 1, step):
             cc = c + i
             if cc < 0 or cc >= width:
                 continue
-            total += 1
             x = u0 + slope_u * i + slope_v * j
-            if not (-0.5 <= x <= width2 - 0.5 and _in_table(frames, g_min, spacing, x)):
+            y = np.nan
+            if -0.5 <= x <= width2 - 0.5:
+                position = (x * inverse if inverse > 0 else x / spacing) - g_min
+                if 0.0 <= position <= entries - 1.0:
+                    y, _ = _sample_row(
+                        frames, position, t1[cc, 0], t1[cc, 1], t1[cc, 2], k1[cc, 0] + srr * j1[cc, 0],
+                        k1[cc, 1] + srr * j1[cc, 1], k1[cc, 2] + srr * j1[cc, 2], norm, f2, p_v2, parallel_tol,
+                    )  # fmt: skip
+            if not (0.0 <= x <= width_b - 1.0 and 0.0 <= y <= height_b - 1.0):  # not real, or off image b
+                missed += 1
+                if 2 * (total - missed) < total:
+                    return 2.0
                 continue
-            _ray_direction(k1, j1, cc, s[rr], d1)
-            depth1, depth2, y, ok = _table_point(frames, g_min, spacing, x, t1[cc], d1, norm, f2, p_v2, parallel_tol)
-            if not (ok and depth1 > 0 and depth2 > 0):
-                continue
-            value_b = _bilinear(gray_b, x, y)
-            if value_b != value_b:  # NaN: off image b
-                continue
+            x0, y0 = min(int(x), width_b - 2), min(int(y), height_b - 2)
+            fx, fy = x - x0, y - y0
+            top = (1.0 - fx) * gray_b[y0, x0] + fx * gray_b[y0, x0 + 1]
+            bottom = (1.0 - fx) * gray_b[y0 + 1, x0] + fx * gray_b[y0 + 1, x0 + 1]
+            value_b = (1.0 - fy) * top + fy * bottom
             value_a = gray_a[rr, cc]
             n += 1
             sa += value_a
@@ -200,14 +308,55 @@ def _cost(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _flat_everywhere(gray_a, radius, step, flat_std):  # pragma: no cover - compiled
+    """``(H, W)`` bool: pixels whose window is flat (:func:`_cost`'s test) under every hypothesis.
+
+    A window that scores keeps ``n >= N / 2`` of its ``N`` samples inside camera ``a``, and the
+    variance of a subset is at most ``N / n`` times the whole set's (the subset's mean squared
+    deviation from the whole set's mean is at least its variance): at most twice. The window's
+    sums of squares are of float32 products, each within ``2^-24 value^2``: a pixel with
+    ``2 var + 2^-22 max value^2 < flat_std^2`` has no cost, whatever the hypothesis.
+    """
+    height, width = gray_a.shape
+    flat = np.zeros((height, width), dtype=np.bool_)
+    for r in range(height):
+        for c in range(width):
+            m = 0
+            sa = saa = top = 0.0
+            for j in range(-radius, radius + 1, step):
+                rr = r + j
+                if rr < 0 or rr >= height:
+                    continue
+                for i in range(-radius, radius + 1, step):
+                    cc = c + i
+                    if cc < 0 or cc >= width:
+                        continue
+                    value = np.float64(gray_a[rr, cc])
+                    m += 1
+                    sa += value
+                    saa += value * value
+                    top = max(top, value * value)
+            mean = sa / m
+            flat[r, c] = 2.0 * max(saa / m - mean * mean, 0.0) + 2.0**-22 * top < flat_std * flat_std
+    return flat
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _search(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
     radius, step, flat_std, iterations, search_px, search_slope, seed, settled, u, a, b, cost,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """PatchMatch in place on the hypotheses ``u, a, b`` (``(H, W)``), their costs into ``cost``."""
+    """PatchMatch in place on the hypotheses ``u, a, b`` (``(H, W)``), their costs into ``cost``.
+
+    Bit for bit the search of every trial through :func:`_cost`, skipping the trials whose cost
+    cannot be kept (docs/stereo-matcher.md, "Speed"): every trial of a pixel flat under every
+    hypothesis (:func:`_flat_everywhere`; its random draws are still drawn, so the other pixels'
+    are unchanged), and a neighbour's plane that is the pixel's own already (same cost: not lower).
+    """
     np.random.seed(seed)
     height, width = u.shape
-    d1 = np.empty(3)
+    inverse = _reciprocal(spacing)
+    flat = _flat_everywhere(gray_a, radius, step, flat_std)
     args = (
         frames,
         g_min,
@@ -229,7 +378,9 @@ def _search(
     )
     for r in range(height):
         for c in range(width):
-            cost[r, c] = _cost(gray_a, gray_b, *args, r, c, u[r, c], a[r, c], b[r, c], d1)
+            cost[r, c] = (
+                2.0 if flat[r, c] else _window_cost(gray_a, gray_b, *args, r, c, u[r, c], a[r, c], b[r, c], inverse)
+            )
     for iteration in range(iterations):
         forward = iteration % 2 == 0
         direction = 1 if forward else -1
@@ -240,10 +391,12 @@ def _search(
                 # the scanned neighbours' planes, carried to this pixel
                 for dr, dc in ((0, -direction), (-direction, 0)):
                     nr, nc = r + dr, c + dc
-                    if nr < 0 or nr >= height or nc < 0 or nc >= width:
+                    if flat[r, c] or nr < 0 or nr >= height or nc < 0 or nc >= width:
                         continue
                     u0 = u[nr, nc] - a[nr, nc] * dc - b[nr, nc] * dr
-                    trial = _cost(gray_a, gray_b, *args, r, c, u0, a[nr, nc], b[nr, nc], d1)
+                    if u0 == u[r, c] and a[nr, nc] == a[r, c] and b[nr, nc] == b[r, c]:
+                        continue  # its own plane already
+                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a[nr, nc], b[nr, nc], inverse)
                     if trial < cost[r, c]:
                         u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a[nr, nc], b[nr, nc], trial
                 # random perturbations of its own, halving (none for a settled pixel)
@@ -254,9 +407,10 @@ def _search(
                     b0 = b[r, c] + size_slope * (2.0 * np.random.random() - 1.0)
                     a0 = min(max(a0, SLOPE_U[0]), SLOPE_U[1])
                     b0 = min(max(b0, -SLOPE_V), SLOPE_V)
-                    trial = _cost(gray_a, gray_b, *args, r, c, u0, a0, b0, d1)
-                    if trial < cost[r, c]:
-                        u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
+                    if not flat[r, c]:
+                        trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a0, b0, inverse)
+                        if trial < cost[r, c]:
+                            u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
                     size_u *= 0.5
                     size_slope *= 0.5
     # polish U: a parabola through the costs a half and an eighth of a pixel either side
@@ -266,8 +420,8 @@ def _search(
                 continue
             for h in (0.5, 0.125):
                 u0, a0, b0 = u[r, c], a[r, c], b[r, c]
-                below = _cost(gray_a, gray_b, *args, r, c, u0 - h, a0, b0, d1)
-                above = _cost(gray_a, gray_b, *args, r, c, u0 + h, a0, b0, d1)
+                below = _window_cost(gray_a, gray_b, *args, r, c, u0 - h, a0, b0, inverse)
+                above = _window_cost(gray_a, gray_b, *args, r, c, u0 + h, a0, b0, inverse)
                 best, best_u = cost[r, c], u0
                 if below < best:
                     best, best_u = below, u0 - h
@@ -276,7 +430,7 @@ def _search(
                 curvature = below - 2.0 * cost[r, c] + above
                 if below < 2.0 and above < 2.0 and curvature > 0:
                     shift = min(max(0.5 * h * (below - above) / curvature, -h), h)
-                    trial = _cost(gray_a, gray_b, *args, r, c, u0 + shift, a0, b0, d1)
+                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0 + shift, a0, b0, inverse)
                     if trial < best:
                         best, best_u = trial, u0 + shift
                 u[r, c], cost[r, c] = best_u, best
