@@ -16,7 +16,8 @@ range) is the alternative. A label that is
 not a candidate (fake structure, off camera 2's detector or time range, outside the depth
 range) costs ``invalid_cost``. A camera-1 window flatter than ``flat_std`` has no defined ZNCC:
 every candidate there costs ``cost_scale`` (neutral) and SGM fills it in from the neighbours.
-The volume is ``(H1, W, D)`` uint16 (2 bytes per cell).
+The volume is ``(H1, W, D)`` uint16 (2 bytes per cell), stored label-major: the view of the
+``(D, H1, W)`` array it is computed in, which :mod:`stereo.sgm` reads as it is (no transposed copy).
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def cost_volume(
 
     Returns
     -------
-    cost : (H1, W, D) uint16
+    cost : (H1, W, D) uint16    (label-major: ``cost.transpose(2, 0, 1)`` is C-contiguous)
     flat : (H1, W) bool         textureless camera-1 windows (neutral cost)
     """
     window = int(options.window)
@@ -121,7 +122,7 @@ def cost_volume(
             mean1, std1, mean2, square2, cross, flat, points.candidate, np.float32(scale),
             np.uint16(options.invalid_cost), cost[index],
         )  # fmt: skip
-    return np.ascontiguousarray(cost.transpose(1, 2, 0)), flat
+    return cost.transpose(1, 2, 0), flat  # label-major storage (stereo.sgm reads it so)
 
 
 @numba.njit(cache=True, nogil=True)

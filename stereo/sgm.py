@@ -6,17 +6,25 @@ For each path direction ``r`` the aggregated cost is, pixel after pixel along ``
            \min_k L_r(p - r, k) + P_2\big) - \min_k L_r(p - r, k),
 
 with ``L_r(p, d) = C(p, d)`` where ``p - r`` is outside the image, and ``S = sum_r L_r``. The
-label axis is the last one (``(H, W, D)``, contiguous). Each path is one compiled sweep
-(numba, :func:`_sweep`): columns in the order of ``du`` (rows in the order of ``dv`` for the
-vertical paths), the previous column's (row's) ``L_r`` and its minimum kept in a buffer, the
-label loop innermost and contiguous. Everything stays uint16: ``L_r <= C_max + P_2`` and 8 of
-them fit (checked by :class:`stereo.tolerances.MatcherOptions`). The memory is the cost volume
-and the sum, two ``(H, W, D)`` uint16 arrays, plus two ``(H, D)`` (``(W, D)``) buffers.
+volumes are ``(H, W, D)``; :func:`stereo.cost.cost_volume` stores its volume label-major (the
+``(H, W, D)`` view of a ``(D, H, W)`` array) and :func:`aggregate` returns its sum so.
+Everything stays uint16: ``L_r <= C_max + P_2`` and 8 of them fit (checked by
+:class:`stereo.tolerances.MatcherOptions`).
 
-Why compiled: the recursion is sequential along the path and a NumPy step per column costs
-about ten array operations on an ``(H, D)`` slice: on a random 300 x 800 x 100 volume the
-NumPy sweeps of all 8 paths took 1.05 s CPU, these take 0.30 s (0.72 s against 0.15-0.20 s
-at 33 labels, the refinement's), with bitwise equal results. Compiled with numba's
+:func:`aggregate` runs all paths in two compiled calls (:func:`_along`), as OpenCV's
+``MODE_HH`` does: the vertical and diagonal paths row after row of the ``(D, H, W)`` planes,
+the horizontal ones on the planes' transposes. Subtracting ``min_k L_r(p - r, k)`` from the
+kept line first, the step is ``C + min(L', P_2, min(L'_{d-1}, L'_{d+1}) + P_1)``, one loop
+over a whole line of pixels per label, in 16-bit lanes (the label axis' ends padded by a
+value above any cost). The old form, one sweep per path with the labels innermost
+(:func:`_sweep`, :func:`path_cost`), kept about four 64-bit lanes busy on a loop of 33
+labels: on a 300 x 800 x 33 volume the 8 paths took 0.13-0.18 s CPU that way, 0.04-0.05 s
+now, with the same integers (``tests/stereo/test_sgm.py``; it stays the reference, and the
+fallback where ``max C + P_1 + P_2`` reaches 16384, which the matcher's options never do).
+:func:`winner` has a label-major form too (:func:`_winners_planes`).
+
+Why compiled: the recursion is sequential along the path; NumPy steps per column took
+1.05 s CPU for all 8 paths of a random 300 x 800 x 100 volume. Compiled with numba's
 ``error_model="numpy"`` (a division by zero is inf, not an exception check per division).
 ``tests/stereo/test_sgm.py`` checks every path against the recursion evaluated pixel by pixel
 in plain Python.
@@ -24,6 +32,7 @@ in plain Python.
 
 from __future__ import annotations
 
+import cv2
 import numba
 import numpy as np
 
@@ -137,13 +146,119 @@ def path_cost(cost: np.ndarray, direction: tuple[int, int], p1: int, p2: int, ou
     return out
 
 
+#: The label axis' two ends in :func:`_along`'s buffers: above any normalised path cost, so that
+#: the edge labels see one neighbour only (and ``_EDGE + P1`` still fits an int16).
+_EDGE = 16384
+
+
+@numba.njit(nogil=True, error_model="numpy", inline="always")
+def _row(cost, n, previous, current, offset, p1, p2, out, first):  # pragma: no cover - compiled
+    """One path's step into line ``n`` of a label-major ``(D, N, M)`` volume, all its pixels and labels.
+
+    ``previous`` ``(D + 2, M + 2)``: the line before's ``L_r - min_k L_r`` (its own minimum
+    taken off, so that ``min L + P2`` is ``P2``), the predecessor of pixel ``m`` at column
+    ``m + offset`` (padded: 0 there where the path starts; rows 0 and ``D + 1`` are
+    :data:`_EDGE`). ``L_r = C + min(L', P2, min(L'_{d-1}, L'_{d+1}) + P1)`` into ``current``
+    ``(D + 2, M + 2)`` and added into ``out[:, n]`` (set when ``first``). uint16 throughout,
+    truncated at every step so that it vectorises in 16-bit lanes (the caller checks that
+    nothing can wrap).
+    """
+    depth, _, size = cost.shape
+    for d in range(depth):
+        for m in range(size):
+            j = m + offset
+            lower = min(previous[d, j], previous[d + 2, j])
+            value = np.uint16(cost[d, n, m] + min(min(previous[d + 1, j], p2), np.uint16(lower + p1)))
+            current[d + 1, m + 1] = value
+            if first:
+                out[d, n, m] = value
+            else:
+                out[d, n, m] = np.uint16(out[d, n, m] + value)
+
+
+@numba.njit(nogil=True, error_model="numpy", inline="always")
+def _normalise(current, previous, low):  # pragma: no cover - compiled
+    """``previous = current - min_k current`` per pixel (real labels and columns only), ``low`` ``(M,)`` scratch."""
+    rows, columns = current.shape
+    size = columns - 2
+    for m in range(size):
+        low[m] = current[1, m + 1]
+    for d in range(2, rows - 1):
+        for m in range(size):
+            low[m] = min(low[m], current[d, m + 1])
+    for d in range(1, rows - 1):
+        for m in range(size):
+            previous[d, m + 1] = np.uint16(current[d, m + 1] - low[m])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _along(cost, p1, p2, diagonals, out, accumulate):  # pragma: no cover - compiled
+    """The paths along axis 1 of a label-major ``(D, N, M)`` volume, both ways, summed into ``out`` ``(D, N, M)``.
+
+    Each way: the straight path, and with ``diagonals`` the two that also step one pixel along
+    axis 2. ``out`` is set (``accumulate`` False) or added to. Line after line, every label and
+    pixel of a line in one loop over the pixels (:func:`_row`).
+    """
+    depth, count, size = cost.shape
+    p1, p2 = np.uint16(p1), np.uint16(p2)
+    paths = 3 if diagonals else 1
+    previous = np.zeros((paths, depth + 2, size + 2), np.uint16)
+    current = np.zeros((paths, depth + 2, size + 2), np.uint16)
+    low = np.empty(size, np.uint16)
+    for sign in (1, -1):
+        previous[:] = 0
+        previous[:, 0, :] = _EDGE
+        previous[:, depth + 1, :] = _EDGE
+        for i in range(count):
+            n = i if sign > 0 else count - 1 - i
+            _row(cost, n, previous[0], current[0], 1, p1, p2, out, sign > 0 and not accumulate)
+            if diagonals:  # the predecessor of m at m - 1 (offset 0 in the padded line) and at m + 1
+                _row(cost, n, previous[1], current[1], 0, p1, p2, out, False)
+                _row(cost, n, previous[2], current[2], 2, p1, p2, out, False)
+            for k in range(paths):
+                _normalise(current[k], previous[k], low)
+
+
+def _label_major(volume: np.ndarray) -> np.ndarray:
+    """The ``(D, H, W)`` C-contiguous array behind an ``(H, W, D)`` volume (a view when it is stored so)."""
+    return np.ascontiguousarray(volume.transpose(2, 0, 1))
+
+
 def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
-    """``S = sum_r L_r`` over the first ``paths`` of :data:`DIRECTIONS`, ``(H, W, D)`` uint16."""
-    cost = _check(cost)
-    total = np.zeros(cost.shape, dtype=np.uint16)
-    for direction in DIRECTIONS[:paths]:
-        path_cost(cost, direction, p1, p2, out=total)
-    return total
+    """``S = sum_r L_r`` over the first ``paths`` of :data:`DIRECTIONS`, ``(H, W, D)`` uint16.
+
+    Stored label-major (the ``(H, W, D)`` view of a ``(D, H, W)`` array, as
+    :func:`stereo.cost.cost_volume` gives its volume; any layout is accepted). All paths in
+    two compiled calls (:func:`_along`): the vertical and diagonal paths row after row on
+    the ``(D, H, W)`` planes, the horizontal ones on their transposes ``(D, W, H)``; each
+    step of a path is then one loop over a whole line of pixels for each label, in 16-bit
+    lanes. The same integers as :func:`path_cost` summed (``tests/stereo/test_sgm.py``),
+    where ``max C + P1 + P2 < 16384`` (always, for :class:`stereo.tolerances.MatcherOptions`);
+    otherwise the paths one by one (:func:`path_cost`).
+    """
+    if cost.dtype != np.uint16 or cost.ndim != 3:
+        raise ValueError(f"cost: expected an (H, W, D) uint16 volume, got {cost.dtype} {cost.shape}")
+    if paths not in (4, 8):
+        raise ValueError(f"paths: expected 4 or 8, got {paths}")
+    height, width, depth = cost.shape
+    p1, p2 = int(p1), int(p2)
+    if cost.size == 0 or min(p1, p2) < 0 or int(cost.max()) + p1 + p2 >= _EDGE:
+        total = np.zeros(cost.shape, dtype=np.uint16)
+        for direction in DIRECTIONS[:paths]:
+            path_cost(cost, direction, p1, p2, out=total)
+        return total
+    planes = _label_major(cost)
+    across = np.empty((depth, width, height), np.uint16)
+    for d in range(depth):
+        cv2.transpose(planes[d], dst=across[d])
+    horizontal = np.empty_like(across)
+    _along(across, p1, p2, False, horizontal, False)
+    total = np.empty((depth, height, width), np.uint16)
+    for d in range(depth):
+        cv2.transpose(horizontal[d], dst=total[d])
+    del across, horizontal
+    _along(planes, p1, p2, paths == 8, total, True)
+    return total.transpose(1, 2, 0)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -229,6 +344,67 @@ def _winners_uint16(values, invalid, label, confidence, best, interior):  # prag
             confidence[n] = 1.0
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _winners_planes(values, invalid, label, confidence, best, interior):  # pragma: no cover - compiled
+    """:func:`_winners_uint16` for a label-major ``(D, N)`` aggregate and mask: the pixels innermost.
+
+    In blocks of :data:`WINNER_BLOCK` pixels (kept in cache over the labels): the minimum, the
+    first label at it, the second best outside its neighbours, label after label with the
+    pixels innermost (they vectorise); then per pixel the same parabola and confidence as
+    :func:`_winners_uint16` (the same integers, the same float64 operations).
+    """
+    depth, count = values.shape
+    blocked = np.uint16(65535)
+    size = WINNER_BLOCK
+    lowest = np.empty(size, np.uint16)
+    first = np.empty(size, np.int32)
+    second = np.empty(size, np.uint16)
+    for start in range(0, count, size):
+        block = min(size, count - start)
+        lowest[:] = blocked
+        second[:] = blocked
+        first[:] = 0
+        for d in range(depth):
+            row, skip = values[d, start : start + block], invalid[d, start : start + block]
+            for i in range(block):
+                lowest[i] = min(lowest[i], blocked if skip[i] else row[i])
+        for d in range(depth - 1, -1, -1):  # the first label at the minimum: the last one written going down
+            row, skip = values[d, start : start + block], invalid[d, start : start + block]
+            for i in range(block):
+                value = blocked if skip[i] else row[i]
+                first[i] = np.int32(d) if value == lowest[i] else first[i]
+        for d in range(depth):
+            row, skip = values[d, start : start + block], invalid[d, start : start + block]
+            for i in range(block):
+                near = np.int32(d) - first[i]
+                value = blocked if skip[i] or (near >= -1 and near <= 1) else row[i]
+                second[i] = min(second[i], value)
+        for i in range(block):
+            n = start + i
+            if lowest[i] == blocked:
+                best[n] = 0
+                label[n], confidence[n], interior[n] = np.nan, 0.0, False
+                continue
+            k = first[i]
+            best[n] = k
+            s_best = np.float64(lowest[i])
+            lower = np.inf
+            if k > 0 and not invalid[k - 1, n] and values[k - 1, n] != blocked:
+                lower = np.float64(values[k - 1, n])
+            upper = np.inf
+            if k < depth - 1 and not invalid[k + 1, n] and values[k + 1, n] != blocked:
+                upper = np.float64(values[k + 1, n])
+            label[n], interior[n] = _parabola(k, lower, s_best, upper)
+            if second[i] != blocked and second[i] > 0:
+                confidence[n] = min(max(1.0 - s_best / np.float64(second[i]), 0.0), 1.0)
+            else:
+                confidence[n] = 1.0
+
+
+#: Pixels per block of :func:`_winners_planes`.
+WINNER_BLOCK = 1024
+
+
 def winner(
     total: np.ndarray, invalid: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -255,27 +431,32 @@ def winner(
     if total.ndim != 3:
         raise ValueError(f"total: expected an (H, W, D) volume, got shape {total.shape}")
     height, width, depth = total.shape
-    if np.issubdtype(total.dtype, np.integer):
-        values = np.ascontiguousarray(total, dtype=np.uint16)
-        blocked = float(np.iinfo(np.uint16).max)  # above any aggregate (MatcherOptions checks the bound)
-    else:
-        values = np.ascontiguousarray(total, dtype=np.float64)
-        blocked = np.inf
-    if invalid is None:
-        invalid = np.zeros(total.shape, dtype=bool)
-    elif invalid.shape != total.shape:
+    if invalid is not None and invalid.shape != total.shape:
         raise ValueError(f"invalid: expected shape {total.shape}, got {invalid.shape}")
     count = height * width
     label = np.empty(count, np.float64)
     confidence = np.empty(count, np.float64)
     best = np.empty(count, np.int64)
     interior = np.empty(count, np.bool_)
-    flat_values, flat_invalid = values.reshape(count, depth), np.ascontiguousarray(invalid).reshape(count, depth)
-    if values.dtype == np.uint16:
-        _winners_uint16(flat_values, flat_invalid, label, confidence, best, interior)
-    else:
-        _winners(flat_values, flat_invalid, blocked, label, confidence, best, interior)
     shape = (height, width)
+    if total.dtype == np.uint16 and total.transpose(2, 0, 1).flags.c_contiguous:  # label-major (aggregate's)
+        mask = np.zeros(total.shape, dtype=bool) if invalid is None else np.asarray(invalid, dtype=bool)
+        planes, mask = _label_major(total).reshape(depth, count), _label_major(mask).reshape(depth, count)
+        _winners_planes(planes, mask, label, confidence, best, interior)
+    else:
+        if np.issubdtype(total.dtype, np.integer):
+            values = np.ascontiguousarray(total, dtype=np.uint16)
+            blocked = float(np.iinfo(np.uint16).max)  # above any aggregate (MatcherOptions checks the bound)
+        else:
+            values = np.ascontiguousarray(total, dtype=np.float64)
+            blocked = np.inf
+        if invalid is None:
+            invalid = np.zeros(total.shape, dtype=bool)
+        flat_values, flat_invalid = values.reshape(count, depth), np.ascontiguousarray(invalid).reshape(count, depth)
+        if values.dtype == np.uint16:
+            _winners_uint16(flat_values, flat_invalid, label, confidence, best, interior)
+        else:
+            _winners(flat_values, flat_invalid, blocked, label, confidence, best, interior)
     return (
         label.reshape(shape),
         confidence.astype(np.float32).reshape(shape),

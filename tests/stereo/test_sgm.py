@@ -96,3 +96,41 @@ def test_the_uint16_winner_is_the_general_one():
     as_float = np.where(total == np.iinfo(np.uint16).max, np.inf, total.astype(np.float64))
     for a, b in zip(winner(total, invalid), winner(as_float, invalid), strict=True):
         assert np.array_equal(a, b, equal_nan=True)
+
+
+@pytest.mark.parametrize("shape", [(9, 13, 17), (1, 5, 3), (4, 1, 3), (3, 4, 1), (1, 1, 1)])
+def test_the_fused_aggregate_is_the_sum_of_path_cost_in_either_layout(shape):
+    """aggregate (all paths in two compiled calls, 16-bit lanes) gives the integers of path_cost summed.
+
+    In the label-major layout (stereo.cost's) and the C-contiguous one; penalties with P1 > P2
+    and 0; a volume whose costs could wrap 16 bits in the fused form takes the paths one by one.
+    """
+    rng = np.random.default_rng(sum(shape))
+    cost = rng.integers(0, 513, size=shape).astype(np.uint16)
+    label_major = np.ascontiguousarray(cost.transpose(2, 0, 1)).transpose(1, 2, 0)
+    for p1, p2 in ((12, 160), (30, 20), (0, 0)):
+        for paths in (4, 8):
+            expected = np.zeros(shape, np.uint16)
+            for direction in DIRECTIONS[:paths]:
+                path_cost(cost, direction, p1, p2, out=expected)
+            assert np.array_equal(aggregate(cost, p1, p2, paths), expected)
+            assert np.array_equal(aggregate(label_major, p1, p2, paths), expected)
+    large = cost * np.uint16(40)  # up to 20480: the fused form's 16384 bound is passed
+    expected = sum(brute_force_path(large, r, 7, 40) for r in DIRECTIONS) % 2**16
+    assert np.array_equal(aggregate(large, 7, 40).astype(np.int64), expected)
+
+
+def test_the_label_major_winner_is_the_pixel_major_one():
+    """winner on a label-major uint16 aggregate (its own compiled loops) answers as on the values stored per pixel."""
+    rng = np.random.default_rng(6)
+    total = rng.integers(0, 400, size=(23, 45, 17)).astype(np.uint16)  # 1035 pixels: more than one block
+    total[rng.random(total.shape) < 0.05] = np.iinfo(np.uint16).max
+    total[rng.random(total.shape) < 0.2] = 7  # ties
+    total[0, 0, :] = 9  # a pixel all at one value
+    invalid = rng.random(total.shape) < 0.1
+    invalid[2] = True
+    major = np.ascontiguousarray(total.transpose(2, 0, 1)).transpose(1, 2, 0)
+    assert not major.flags.c_contiguous
+    for mask in (invalid, None):
+        for a, b in zip(winner(total, mask), winner(major, mask), strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
