@@ -435,8 +435,6 @@ def _sweep_points(
     if abs(ratio * spacing - step) > 1e-12 * step or ratio < 1:
         ratio = 0
     phases = max(ratio, 1)
-    v2_pixel = np.empty(count)
-    candidate_pixel = np.empty(count, dtype=np.bool_)
     block = SWEEP_BLOCK
     g_lo = np.empty(block, np.int64)
     for c0 in range(0, width, block):
@@ -472,14 +470,11 @@ def _sweep_points(
                     if 0 <= position and lower + ratio * (count - 1) <= last:
                         local = lower - base
                         _sweep_pixel(
-                            phase[c - c0, local % ratio], phase[c - c0, (local + 1) % ratio], local // ratio,
+                            phase, c - c0, local % ratio, (local + 1) % ratio, local // ratio,
                             (local + 1) // ratio, position - lower, centre[r, c], columns[c], step, first, sr,
                             norm, delta_lo, delta_hi, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
-                            v2_pixel, candidate_pixel,
+                            v2_out, candidate_out, r, c,
                         )  # fmt: skip
-                        for label in range(count):
-                            v2_out[label, r, c] = v2_pixel[label]
-                            candidate_out[label, r, c] = candidate_pixel[label]
                         continue
                 table = q[c - c0]
                 for label in range(count):
@@ -505,28 +500,33 @@ def _sweep_points(
                     )
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _sweep_pixel(
-    lower, upper, m, n, fraction, centre, column, step, first, s, norm, delta_lo, delta_hi, f2, p_v2, height2,
-    width2, z_min, z_max, parallel_tol, v2_out, candidate_out,
+    phase, block_column, lower, upper, m, n, fraction, centre, column, step, first, s, norm, delta_lo, delta_hi, f2,
+    p_v2, height2, width2, z_min, z_max, parallel_tol, v2_out, candidate_out, r, c,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """One pixel's labels in :func:`_sweep_points`: label ``l`` lerps ``lower[:, m + l]`` and ``upper[:, n + l]``.
+    """Pixel ``(r, c)``'s labels in :func:`_sweep_points`: label ``l`` lerps the phases' entries ``m + l``, ``n + l``.
 
+    ``phase[block_column, lower]`` and ``phase[block_column, upper]`` are the two phases;
     :func:`_curve_point` and :func:`_candidate` written without branches (selects), so that the
-    loop over the labels vectorises.
+    loop over the labels vectorises, straight into ``v2_out[:, r, c]``, ``candidate_out[:, r,
+    c]``. Every element indexed as a scalar, the label's entries as unsigned integers: numba
+    then neither builds an array view per pixel nor tests each index for a negative value
+    (which made every load a gather): twice as fast, the same operations.
     """
     a, b = fraction, 1.0 - fraction
+    k0, k1 = block_column, lower
     for label in range(v2_out.shape[0]):
-        i, j = m + label, n + label
-        q0 = b * lower[0, i] + a * upper[0, j]
-        q1 = b * lower[1, i] + a * upper[1, j]
-        q2 = b * lower[2, i] + a * upper[2, j]
-        q3 = b * lower[3, i] + a * upper[3, j]
-        q4 = b * lower[4, i] + a * upper[4, j]
-        q5 = b * lower[5, i] + a * upper[5, j]
-        q6 = b * lower[6, i] + a * upper[6, j]
-        q7 = b * lower[7, i] + a * upper[7, j]
-        q8 = b * lower[8, i] + a * upper[8, j]
+        i, j = np.uint64(m + label), np.uint64(n + label)
+        q0 = b * phase[k0, k1, 0, i] + a * phase[k0, upper, 0, j]
+        q1 = b * phase[k0, k1, 1, i] + a * phase[k0, upper, 1, j]
+        q2 = b * phase[k0, k1, 2, i] + a * phase[k0, upper, 2, j]
+        q3 = b * phase[k0, k1, 3, i] + a * phase[k0, upper, 3, j]
+        q4 = b * phase[k0, k1, 4, i] + a * phase[k0, upper, 4, j]
+        q5 = b * phase[k0, k1, 5, i] + a * phase[k0, upper, 5, j]
+        q6 = b * phase[k0, k1, 6, i] + a * phase[k0, upper, 6, j]
+        q7 = b * phase[k0, k1, 7, i] + a * phase[k0, upper, 7, j]
+        q8 = b * phase[k0, k1, 8, i] + a * phase[k0, upper, 8, j]
         denominator = q0 + s * q1
         ok = abs(denominator) > parallel_tol * norm
         depth1 = -q2 / denominator
@@ -536,8 +536,8 @@ def _sweep_pixel(
         v2 = v2 if ok and depth2 != 0 else np.nan
         d = centre + (first + label) * step
         u2 = column + d
-        v2_out[label] = v2
-        candidate_out[label] = (
+        v2_out[label, r, c] = v2
+        candidate_out[label, r, c] = (
             ok & (depth1 > 0) & (depth2 > 0) & (v2 >= -0.5) & (v2 <= height2 - 0.5) & (depth1 >= z_min)
             & (depth1 <= z_max) & (d >= delta_lo) & (d <= delta_hi) & (u2 >= -0.5) & (u2 <= width2 - 0.5)
         )  # fmt: skip
