@@ -187,67 +187,49 @@ def _normalised_convolution(offset, weight, sigma: float, order: int) -> tuple[n
     slant, not as the mean of its rim. Where the plane is ill-posed (the weights on a line, or
     too few) the mean is used. NaN where the weight sum is below 1e-3. For ``sigma`` above 4 px
     the weighted sums are averaged over ``sigma / 4``-pixel blocks first and the fit made on
-    that grid (a Gaussian that wide does not see the blocks), then interpolated back.
+    that grid (a Gaussian that wide does not see the blocks), then interpolated back. The plane's
+    sums, its solution and the interpolation are compiled loops (:mod:`stereo.fill`, the same
+    operations as the NumPy expressions of the mean's case, bitwise the same results).
     """
+    from . import fill  # the compiled loops (imported here: this function is their only user)
+
     height, width = offset.shape
     factor = max(1, int(sigma // 4))
     weight = weight.astype(np.float64)
-    weighted = weight * offset.astype(np.float64)
-    terms = [weight, weighted]
-    rows = columns = None  # pixel coordinates per sigma (well conditioned near the pixel): the plane's only
-    if order == 1:
-        rows, columns = np.mgrid[0:height, 0:width].astype(np.float64) / sigma
-        terms += [weight * columns, weight * rows, weight * columns**2, weight * columns * rows, weight * rows**2]
-        terms += [weighted * columns, weighted * rows]
     small = (-(-width // factor), -(-height // factor))
+    if order == 1:
+        terms = np.empty((9, height, width))
+        fill.plane_terms(np.asarray(offset, dtype=np.float64), weight, float(sigma), terms)
+    else:
+        terms = np.stack([weight, weight * offset.astype(np.float64)])
     if factor > 1:  # block means (INTER_AREA), the grid's own coordinates below
-        terms = [cv2.resize(t, small, interpolation=cv2.INTER_AREA) for t in terms]
+        terms = np.stack([cv2.resize(t, small, interpolation=cv2.INTER_AREA) for t in terms])
         rows = (factor * np.arange(small[1])[:, None] + (factor - 1) / 2) / sigma * np.ones((1, small[0]))
         columns = (factor * np.arange(small[0])[None, :] + (factor - 1) / 2) / sigma * np.ones((small[1], 1))
-    blurred = [cv2.GaussianBlur(t, (0, 0), sigma / factor, borderType=cv2.BORDER_REFLECT) for t in terms]
+    elif order == 1:
+        rows, columns = np.mgrid[0:height, 0:width].astype(np.float64) / sigma
+    blurred = np.stack([cv2.GaussianBlur(t, (0, 0), sigma / factor, borderType=cv2.BORDER_REFLECT) for t in terms])
     total, f0 = blurred[0], blurred[1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        level = np.where(total > 1e-3, f0 / total, np.nan)  # a of the plane (or the mean)
-    slope_x, slope_y = np.zeros(level.shape), np.zeros(level.shape)  # per 1 / sigma of x, y
     if order == 1:
-        mx, my, mxx, mxy, myy, fx, fy = blurred[2:]
-        x0, y0 = columns, rows  # normal equations of offset ~ a + b (x - x0) + c (y - y0), about the point
-        sx, sy = mx - x0 * total, my - y0 * total
-        sxx = mxx - 2 * x0 * mx + x0**2 * total
-        syy = myy - 2 * y0 * my + y0**2 * total
-        sxy = mxy - x0 * my - y0 * mx + x0 * y0 * total
-        tx, ty = fx - x0 * f0, fy - y0 * f0
-        # the symmetric system [[total, sx, sy], [sx, sxx, sxy], [sy, sxy, syy]] (a, b, c) = (f0, tx, ty), by Cramer
-        c00, c01, c02 = sxx * syy - sxy * sxy, sxy * sy - sx * syy, sx * sxy - sxx * sy
-        c11, c12, c22 = total * syy - sy * sy, sx * sy - total * sxy, total * sxx - sx * sx
-        determinant = total * c00 + sx * c01 + sy * c02
-        posed = (total > 1e-3) & (np.abs(determinant) > 1e-6 * np.maximum(total, 1e-12) ** 3)
+        level, slope_x, slope_y = (np.empty(total.shape) for _ in range(3))
+        fill.plane_solve(blurred, columns, rows, level, slope_x, slope_y)
+    else:
         with np.errstate(divide="ignore", invalid="ignore"):
-            level = np.where(posed, (f0 * c00 + tx * c01 + ty * c02) / determinant, level)
-            slope_x = np.where(posed, (f0 * c01 + tx * c11 + ty * c12) / determinant, 0.0)
-            slope_y = np.where(posed, (f0 * c02 + tx * c12 + ty * c22) / determinant, 0.0)
+            level = np.where(total > 1e-3, f0 / total, np.nan)  # the weighted mean
+        slope_x, slope_y = np.zeros(level.shape), np.zeros(level.shape)
     if factor == 1:
         return level, total
     # every pixel from the fits of its (up to) four grid neighbours, each fit's plane evaluated at the
     # pixel, weighted bilinearly: a plane is reproduced exactly, to the image's edges
     position_v = np.clip((np.arange(height) - (factor - 1) / 2) / factor, 0, small[1] - 1)
     position_u = np.clip((np.arange(width) - (factor - 1) / 2) / factor, 0, small[0] - 1)
-    estimate = np.zeros((height, width))
-    weights = np.zeros((height, width))
-    sums = np.zeros((height, width))
-    for v_index, v_weight in _neighbours(position_v, small[1]):
-        for u_index, u_weight in _neighbours(position_u, small[0]):
-            share = v_weight[:, None] * u_weight[None, :]
-            grid = np.ix_(v_index, u_index)
-            dx = (np.arange(width)[None, :] - columns[grid] * sigma) / sigma
-            dy = (np.arange(height)[:, None] - rows[grid] * sigma) / sigma
-            value = level[grid] + slope_x[grid] * dx + slope_y[grid] * dy
-            known = np.isfinite(value) & (share > 0)
-            estimate += np.where(known, share * value, 0.0)
-            weights += np.where(known, share, 0.0)
-            sums += share * total[grid]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        estimate = np.where(weights > 0.999, estimate / weights, np.nan)
+    (v_lower, v_weight), (v_upper, v_fraction) = _neighbours(position_v, small[1])
+    (u_lower, u_weight), (u_upper, u_fraction) = _neighbours(position_u, small[0])
+    estimate, sums = np.empty((height, width)), np.empty((height, width))
+    fill.plane_interpolate(
+        level, slope_x, slope_y, total, rows, columns, float(sigma), v_lower, v_upper, v_fraction, u_lower, u_upper,
+        u_fraction, estimate, sums,
+    )  # fmt: skip
     return estimate, sums
 
 
