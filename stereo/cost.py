@@ -101,6 +101,7 @@ def cost_volume(
     map_u = np.empty((height, width), dtype=np.float32)
     map_v = np.empty((height, width), dtype=np.float32)
     product = np.empty((height, width), dtype=np.float32)
+    ring, sums = np.empty((3, window, width)), np.empty((3, width))
     for index in range(count):
         points = points_at(index)
         if options.cost == "census":
@@ -115,6 +116,12 @@ def cost_volume(
         # the NumPy expressions of the ZNCC did, in the same float32 operations and order)
         _maps(np.broadcast_to(points.u2, (height, width)), points.v2, map_u, map_v)
         warped = cv2.remap(gray2, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        if window >= FUSED_WINDOW:  # the products, box sums and ZNCC in one pass (bitwise the same)
+            _zncc_fused(
+                gray1, warped, mean1, std1, flat, points.candidate, window, np.float32(scale),
+                np.uint16(options.invalid_cost), cost[index], ring, sums,
+            )  # fmt: skip
+            continue
         mean2 = _box(warped, window)
         square2 = _box(cv2.multiply(warped, warped, dst=product), window)
         cross = _box(cv2.multiply(gray1, warped, dst=product), window)
@@ -147,8 +154,6 @@ def _zncc_cost(mean1, std1, mean2, square2, cross, flat, candidate, scale, inval
     camera-1 window is flat, ``invalid_cost`` where the label is not a candidate.
     """
     rows, width = out.shape
-    zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-12)
-    top = np.float32(2.0) * scale
     for r in range(rows):
         for c in range(width):
             if not candidate[r, c]:
@@ -156,10 +161,97 @@ def _zncc_cost(mean1, std1, mean2, square2, cross, flat, candidate, scale, inval
             elif flat[r, c]:
                 out[r, c] = np.uint16(scale)
             else:
-                m2 = mean2[r, c]
-                variance = max(square2[r, c] - m2 * m2, zero)
-                covariance = cross[r, c] - mean1[r, c] * m2
-                s1 = std1[r, c]
-                zncc = covariance / np.sqrt(max(s1 * s1 * variance, tiny))
-                value = np.rint(scale * (one - min(max(zncc, -one), one)))
-                out[r, c] = np.uint16(min(max(value, zero), top))
+                out[r, c] = _zncc_value(mean1[r, c], std1[r, c], mean2[r, c], square2[r, c], cross[r, c], scale)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _zncc_value(m1, s1, m2, square2, cross, scale):  # pragma: no cover - compiled
+    """``round(scale (1 - ZNCC))`` of one window from its moments, float32, as uint16."""
+    zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-12)
+    variance = max(square2 - m2 * m2, zero)
+    covariance = cross - m1 * m2
+    zncc = covariance / np.sqrt(max(s1 * s1 * variance, tiny))
+    value = np.rint(scale * (one - min(max(zncc, -one), one)))
+    return np.uint16(min(max(value, zero), np.float32(2.0) * scale))
+
+
+#: The smallest window :func:`_zncc_fused` serves: from 7 on ``cv2.boxFilter`` sums a row by a
+#: running sum (3 and 5: a direct sum of the window, not reproduced here).
+FUSED_WINDOW = 7
+
+
+@numba.njit(cache=True, nogil=True)
+def _reflect(i, n):  # pragma: no cover - compiled
+    """``cv2.BORDER_REFLECT``'s index (``fedcba|abcdefgh|hgfedcb``) of ``i`` in ``0 .. n - 1``."""
+    if n == 1:
+        return 0
+    while i < 0 or i >= n:
+        i = -i - 1 if i < 0 else 2 * n - i - 1
+    return i
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_sums(gray1, warped, row, half, ring, slot, extended):  # pragma: no cover - compiled
+    """The window's row sums of ``J``, ``J^2``, ``I J`` along image row ``row`` into ``ring[:, slot]``.
+
+    As ``cv2.boxFilter`` sums a float32 row (its ``RowSum``): in float64 over the
+    border-reflected row (``extended`` ``(3, W + window - 1)`` float32 scratch), the first
+    window summed, then ``s += S[i + w] - S[i]``; the products in float32 as ``cv2.multiply``
+    forms them.
+    """
+    width = warped.shape[1]
+    window = 2 * half + 1
+    for i in range(width + window - 1):
+        j = _reflect(i - half, width)
+        w = warped[row, j]
+        extended[0, i], extended[1, i], extended[2, i] = w, w * w, gray1[row, j] * w
+    a, b, c = 0.0, 0.0, 0.0
+    for i in range(window):
+        a += np.float64(extended[0, i])
+        b += np.float64(extended[1, i])
+        c += np.float64(extended[2, i])
+    ring[0, slot, 0], ring[1, slot, 0], ring[2, slot, 0] = a, b, c
+    for i in range(width - 1):
+        a += np.float64(extended[0, i + window]) - np.float64(extended[0, i])
+        b += np.float64(extended[1, i + window]) - np.float64(extended[1, i])
+        c += np.float64(extended[2, i + window]) - np.float64(extended[2, i])
+        ring[0, slot, i + 1], ring[1, slot, i + 1], ring[2, slot, i + 1] = a, b, c
+
+
+@numba.njit(cache=True, nogil=True)
+def _zncc_fused(
+    gray1, warped, mean1, std1, flat, candidate, window, scale, invalid_cost, out, ring, sums
+):  # pragma: no cover - compiled
+    """One label's ZNCC cost into ``out`` ``(H1, W)``: ``cv2.multiply``, three ``cv2.boxFilter``, :func:`_zncc_cost`.
+
+    The box sums as ``cv2.boxFilter`` (normalised, ``BORDER_REFLECT``) forms them for a
+    window of at least 7: row sums (:func:`_row_sums`), then down the columns a running
+    float64 sum over a ring of the last ``window`` rows' sums (``s0 = SUM + new``, the mean
+    ``float32(s0 / w^2)``, ``SUM = s0 - oldest``: its ``ColumnSum``), so the moments are bitwise
+    the filter's (``tests/stereo/test_cost.py``) and the cost is :func:`_zncc_value`'s. One
+    pass over the image, no ``(H, W)`` temporaries. ``ring`` ``(3, window, W)``, ``sums``
+    ``(3, W)`` float64 scratch.
+    """
+    height, width = warped.shape
+    half = window // 2
+    factor = 1.0 / (window * window)
+    extended = np.empty((3, width + window - 1), np.float32)
+    sums[:] = 0.0
+    for t in range(window - 1):  # the rows above the first one's window, and its first rows
+        _row_sums(gray1, warped, _reflect(t - half, height), half, ring, t % window, extended)
+        for k in range(3):
+            for i in range(width):
+                sums[k, i] += ring[k, t % window, i]
+    for r in range(height):
+        t = r + window - 1
+        new, old = t % window, (t + 1) % window
+        _row_sums(gray1, warped, _reflect(t - half, height), half, ring, new, extended)
+        for i in range(width):
+            s0 = sums[0, i] + ring[0, new, i]
+            s1 = sums[1, i] + ring[1, new, i]
+            s2 = sums[2, i] + ring[2, new, i]
+            sums[0, i], sums[1, i], sums[2, i] = s0 - ring[0, old, i], s1 - ring[1, old, i], s2 - ring[2, old, i]
+            m2, square2, cross = np.float32(s0 * factor), np.float32(s1 * factor), np.float32(s2 * factor)
+            value = _zncc_value(mean1[r, i], std1[r, i], m2, square2, cross, scale)
+            value = np.uint16(scale) if flat[r, i] else value
+            out[r, i] = value if candidate[r, i] else invalid_cost
