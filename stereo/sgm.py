@@ -248,17 +248,26 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
             path_cost(cost, direction, p1, p2, out=total)
         return total
     planes = _label_major(cost)
-    across = np.empty((depth, width, height), np.uint16)
-    for d in range(depth):
-        cv2.transpose(planes[d], dst=across[d])
-    horizontal = np.empty_like(across)
-    _along(across, p1, p2, False, horizontal, False)
     total = np.empty((depth, height, width), np.uint16)
-    for d in range(depth):
-        cv2.transpose(horizontal[d], dst=total[d])
+    block = min(height, HORIZONTAL_ROWS)  # the horizontal paths a block of rows at a time: two small transposes
+    across = np.empty((depth, width, block), np.uint16)
+    horizontal = np.empty_like(across)
+    for top in range(0, height, block):
+        rows = min(block, height - top)
+        part, out = across[:, :, :rows], horizontal[:, :, :rows]
+        for d in range(depth):
+            cv2.transpose(planes[d, top : top + rows], dst=part[d])
+        _along(part, p1, p2, False, out, False)
+        for d in range(depth):
+            cv2.transpose(out[d], dst=total[d, top : top + rows])
     del across, horizontal
     _along(planes, p1, p2, paths == 8, total, True)
     return total.transpose(1, 2, 0)
+
+
+#: Rows per block of :func:`aggregate`'s horizontal paths (their transposed copies: two
+#: ``(D, W, 64)`` uint16 arrays, 28 MB at fig4a's first pass, instead of two whole volumes).
+HORIZONTAL_ROWS = 64
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -364,21 +373,21 @@ def _winners_planes(values, invalid, label, confidence, best, interior):  # prag
         lowest[:] = blocked
         second[:] = blocked
         first[:] = 0
-        for d in range(depth):
+        for d in range(depth):  # every operand loaded before the selects: they vectorise
             row, skip = values[d, start : start + block], invalid[d, start : start + block]
             for i in range(block):
-                lowest[i] = min(lowest[i], blocked if skip[i] else row[i])
+                value, masked = row[i], skip[i]
+                lowest[i] = min(lowest[i], blocked if masked else value)
         for d in range(depth - 1, -1, -1):  # the first label at the minimum: the last one written going down
             row, skip = values[d, start : start + block], invalid[d, start : start + block]
             for i in range(block):
-                value = blocked if skip[i] else row[i]
-                first[i] = np.int32(d) if value == lowest[i] else first[i]
+                value, masked, low, here = row[i], skip[i], lowest[i], first[i]
+                first[i] = np.int32(d) if (blocked if masked else value) == low else here
         for d in range(depth):
             row, skip = values[d, start : start + block], invalid[d, start : start + block]
             for i in range(block):
-                near = np.int32(d) - first[i]
-                value = blocked if skip[i] or (near >= -1 and near <= 1) else row[i]
-                second[i] = min(second[i], value)
+                value, masked, near, low = row[i], skip[i], np.int32(d) - first[i], second[i]
+                second[i] = min(low, blocked if masked or (near >= -1 and near <= 1) else value)
         for i in range(block):
             n = start + i
             if lowest[i] == blocked:

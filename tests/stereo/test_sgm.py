@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stereo import sgm
 from stereo.sgm import DIRECTIONS, aggregate, path_cost, winner
 
 
@@ -99,12 +100,15 @@ def test_the_uint16_winner_is_the_general_one():
 
 
 @pytest.mark.parametrize("shape", [(9, 13, 17), (1, 5, 3), (4, 1, 3), (3, 4, 1), (1, 1, 1)])
-def test_the_fused_aggregate_is_the_sum_of_path_cost_in_either_layout(shape):
+@pytest.mark.parametrize("rows", [64, 4])
+def test_the_fused_aggregate_is_the_sum_of_path_cost_in_either_layout(shape, rows, monkeypatch):
     """aggregate (all paths in two compiled calls, 16-bit lanes) gives the integers of path_cost summed.
 
     In the label-major layout (stereo.cost's) and the C-contiguous one; penalties with P1 > P2
-    and 0; a volume whose costs could wrap 16 bits in the fused form takes the paths one by one.
+    and 0; the horizontal paths in one block of rows and in blocks of 4; a volume whose costs
+    could wrap 16 bits in the fused form takes the paths one by one.
     """
+    monkeypatch.setattr(sgm, "HORIZONTAL_ROWS", rows)
     rng = np.random.default_rng(sum(shape))
     cost = rng.integers(0, 513, size=shape).astype(np.uint16)
     label_major = np.ascontiguousarray(cost.transpose(2, 0, 1)).transpose(1, 2, 0)
