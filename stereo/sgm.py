@@ -249,7 +249,7 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
         return total
     planes = _label_major(cost)
     total = np.empty((depth, height, width), np.uint16)
-    block = min(height, HORIZONTAL_ROWS)  # the horizontal paths a block of rows at a time: two small transposes
+    block = min(height, HORIZONTAL_ROWS)  # the horizontal paths a block of rows at a time: small transposes
     across = np.empty((depth, width, block), np.uint16)
     horizontal = np.empty_like(across)
     for top in range(0, height, block):
@@ -266,8 +266,9 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
 
 
 #: Rows per block of :func:`aggregate`'s horizontal paths (their transposed copies: two
-#: ``(D, W, 64)`` uint16 arrays, 28 MB at fig4a's first pass, instead of two whole volumes).
-HORIZONTAL_ROWS = 64
+#: ``(D, W, 16)`` uint16 arrays, 7 MB at fig4a's first pass, instead of two whole volumes;
+#: 16, 32 and 64 rows took the same time).
+HORIZONTAL_ROWS = 16
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
