@@ -230,7 +230,9 @@ class CurveTable:
         """Per pixel, the lowest and highest candidate ``u2 = u1 + d`` over the offsets ``d``: ``(R, C)``.
 
         ``offsets`` ``(K,)`` pixels, inside ``[delta_min, delta_max]``; inf / -inf where none is a
-        candidate. The same candidate test as :meth:`at`, one compiled pass (:func:`_table_range`).
+        candidate. The same candidate test as :meth:`at`, one compiled pass (:func:`_table_range`);
+        a pixel in which no offset is a candidate is looked at between them (:func:`_narrow_range`:
+        where its whole depth range spans less than a step, on turning pairs).
         """
         curves, cam2 = self.curves, self.curves.cam2
         offsets = np.asarray(offsets, dtype=np.float64)
@@ -238,11 +240,15 @@ class CurveTable:
             raise ValueError(f"offsets: expected inside {self.delta_range}, got {offsets.min()} .. {offsets.max()}")
         z_range = (-np.inf, np.inf) if curves.depth_range is None else curves.depth_range
         lo, hi = np.empty(curves.shape), np.empty(curves.shape)
-        _table_range(
+        args = (
             self.frames, float(self.g_min), self.spacing, curves.columns, curves.t1, curves.j1, curves.k1,
             curves.s[:, 0], offsets, float(cam2.f), float(cam2.p_v), float(cam2.height), float(cam2.width),
-            float(z_range[0]), float(z_range[1]), TOL.parallel, lo, hi,
+            float(z_range[0]), float(z_range[1]), TOL.parallel,
         )  # fmt: skip
+        _table_range(*args, lo, hi)
+        rows, columns = np.nonzero(~np.isfinite(lo))  # no offset a candidate: a stretch between two?
+        if len(rows):
+            _narrow_range(*args, rows, columns, lo, hi)
         return lo, hi
 
 
@@ -543,6 +549,120 @@ def _sweep_pixel(
         )  # fmt: skip
 
 
+#: Samples of :func:`_table_range`'s look between two offsets where the curve may pass a
+#: candidate stretch: ``step / 8`` (1/4 px at the default ``range_step``).
+SUBSAMPLES = 8
+#: Bisections for the ends of the inverse depth's passage through the range, and for ``i2 . o = 0``.
+BISECTIONS = 20
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _look(frames, g_min, spacing, t1, j1, k1, c, s, norm, x, f2, p_v2, height2, z_min, z_max, tol, q):  # noqa: E501  # pragma: no cover
+    """``(1 / depth1, i2 . o, candidate)`` of row ``s`` of column ``c``'s curve at camera 2's column ``x``.
+
+    The inverse depth ``-(i2 . d1) / (i2 . o)`` is smooth where ``depth1`` has its pole (NaN
+    where ``i2 . o = 0``); the candidate test is :func:`_candidate`'s.
+    """
+    _coefficients(frames, g_min, spacing, x, t1, j1, k1, c, q)
+    depth1, depth2, v2, ok = _curve_point(q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], s, norm, f2, p_v2, tol)
+    inverse = -(q[0] + s * q[1]) / q[2] if q[2] != 0 else np.nan
+    return inverse, q[2], _candidate(depth1, depth2, v2, ok, height2, z_min, z_max)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _crossing(frames, g_min, spacing, t1, j1, k1, c, s, a, wa, b, wb, target, q):  # pragma: no cover - compiled
+    """The column in ``[a, b]`` where the inverse depth (``wa`` at ``a``, ``wb`` at ``b``) is ``target``, bisected."""
+    rising = wb > wa
+    for _ in range(BISECTIONS):
+        middle = 0.5 * (a + b)
+        _coefficients(frames, g_min, spacing, middle, t1, j1, k1, c, q)
+        value = -(q[0] + s * q[1]) / q[2] if q[2] != 0 else np.nan
+        if not value == value:
+            break
+        if (value < target) == rising:
+            a = middle
+        else:
+            b = middle
+    return 0.5 * (a + b)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _zero_of_offset(frames, g_min, spacing, t1, j1, k1, c, a, qa, b, q):  # pragma: no cover - compiled
+    """The column in ``[a, b]`` where ``i2 . o`` (``qa`` at ``a``, the other sign at ``b``) is 0, bisected."""
+    for _ in range(BISECTIONS):
+        middle = 0.5 * (a + b)
+        _coefficients(frames, g_min, spacing, middle, t1, j1, k1, c, q)
+        if (q[2] > 0) == (qa > 0):
+            a = middle
+        else:
+            b = middle
+    return a, b
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _passage(
+    frames, g_min, spacing, t1, j1, k1, c, s, norm, a, wa, b, wb, f2, p_v2, height2, z_min, z_max, parallel_tol, q,
+):  # fmt: skip  # pragma: no cover - compiled
+    """A candidate in the passage of the inverse depth, monotonic from ``wa`` (at ``a``) to ``wb`` (at ``b``).
+
+    The passage through ``[1 / z_max, 1 / z_min]`` has its ends bisected (:data:`BISECTIONS`)
+    and 2 :data:`SUBSAMPLES` + 1 points across it are tested (the row may leave the detector
+    inside it).
+    """
+    inverse_lo, inverse_hi = 1.0 / z_max, 1.0 / z_min
+    low, high = min(wa, wb), max(wa, wb)
+    if not (low <= inverse_hi and high >= inverse_lo and high > low):
+        return False
+    ends = (
+        (a if wa == low else b) if low >= inverse_lo
+        else _crossing(frames, g_min, spacing, t1, j1, k1, c, s, a, wa, b, wb, inverse_lo, q),
+        (a if wa == high else b) if high <= inverse_hi
+        else _crossing(frames, g_min, spacing, t1, j1, k1, c, s, a, wa, b, wb, inverse_hi, q),
+    )  # fmt: skip
+    first, last = min(ends[0], ends[1]), max(ends[0], ends[1])
+    for m in range(2 * SUBSAMPLES + 1):
+        x = first + (last - first) * m / (2 * SUBSAMPLES)
+        _, _, found = _look(frames, g_min, spacing, t1, j1, k1, c, s, norm, x, f2, p_v2, height2, z_min, z_max,
+                            parallel_tol, q)  # fmt: skip
+        if found:
+            return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _stretch_between(
+    frames, g_min, spacing, t1, j1, k1, c, s, norm, x0, x1, f2, p_v2, height2, z_min, z_max, parallel_tol, q,
+):  # fmt: skip  # pragma: no cover - compiled
+    """A candidate lies strictly between camera 2's columns ``x0 < x1``.
+
+    :data:`SUBSAMPLES` steps; in each, the inverse depth's passage through the range
+    (:func:`_passage`), and where ``i2 . o`` changes sign in the step (the inverse depth through
+    infinity, ``depth1`` through 0) the two sides of its zero apart: every stretch over which
+    the inverse depth is monotonic on each side within a step, and the row is on the detector
+    over a sixteenth of the passage, is found.
+    """
+    args = (frames, g_min, spacing, t1, j1, k1, c, s, norm)
+    a = x0
+    wa, qa, found = _look(*args, a, f2, p_v2, height2, z_min, z_max, parallel_tol, q)
+    for n in range(1, SUBSAMPLES + 1):
+        b = x0 + (x1 - x0) * n / SUBSAMPLES
+        wb, qb, found = _look(*args, b, f2, p_v2, height2, z_min, z_max, parallel_tol, q)
+        if found and n < SUBSAMPLES:
+            return True
+        if (qa > 0) != (qb > 0):  # the inverse depth passes infinity between: each side apart
+            left, right = _zero_of_offset(frames, g_min, spacing, t1, j1, k1, c, a, qa, b, q)
+            w_left, _, _ = _look(*args, left, f2, p_v2, height2, z_min, z_max, parallel_tol, q)
+            w_right, _, _ = _look(*args, right, f2, p_v2, height2, z_min, z_max, parallel_tol, q)
+            if _passage(*args, a, wa, left, w_left, f2, p_v2, height2, z_min, z_max, parallel_tol, q):
+                return True
+            if _passage(*args, right, w_right, b, wb, f2, p_v2, height2, z_min, z_max, parallel_tol, q):
+                return True
+        elif _passage(*args, a, wa, b, wb, f2, p_v2, height2, z_min, z_max, parallel_tol, q):
+            return True
+        a, wa, qa = b, wb, qb
+    return False
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _table_range(
     frames, g_min, spacing, columns, t1, j1, k1, s, offsets, f2, p_v2, height2, width2, z_min, z_max,
@@ -570,6 +690,64 @@ def _table_range(
                 )
                 if _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):
                     lo_out[r, c], hi_out[r, c] = min(lo_out[r, c], u2), max(hi_out[r, c], u2)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _narrow_range(
+    frames, g_min, spacing, columns, t1, j1, k1, s, offsets, f2, p_v2, height2, width2, z_min, z_max,
+    parallel_tol, pixel_rows, pixel_columns, lo_out, hi_out,
+):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`_table_range` for the pixels ``(pixel_rows, pixel_columns)`` in which no offset was a candidate.
+
+    A candidate stretch may lie wholly between two offsets: where a pixel's ray runs nearly
+    parallel to camera 2's view planes, the whole depth range spans less than a column, and
+    ``depth1`` passes from below ``z_min`` through its pole to negative values between two
+    samples. So between two samples, where the inverse depth ``1 / depth1 = -(i2 . d1) /
+    (i2 . o)`` (smooth through that pole) passes through ``[1 / z_max, 1 / z_min]`` (unless,
+    with no pole between, both lie behind camera 2 or off its detector on the same side), or
+    ``i2 . o`` changes sign (the inverse depth through infinity: it can pass the range and come
+    back with its sign), the curve is looked at more finely (:func:`_stretch_between`), and a
+    candidate there counts both samples' columns.
+    """
+    q = np.empty(9)
+    between = np.empty(9)
+    inverse_lo, inverse_hi = 1.0 / z_max, 1.0 / z_min
+    for n in range(pixel_rows.shape[0]):
+        r, c = pixel_rows[n], pixel_columns[n]
+        sr = s[r]
+        norm = np.sqrt(1.0 + sr * sr)
+        previous_u2 = previous_inverse = previous_depth2 = previous_offset = previous_denominator = np.nan
+        previous_v2 = np.nan
+        for d in offsets:
+            u2 = columns[c] + d
+            if not -0.5 <= u2 <= width2 - 0.5:
+                previous_u2 = np.nan  # no stretch across the columns camera 2 does not have
+                continue
+            _coefficients(frames, g_min, spacing, u2, t1, j1, k1, c, q)
+            depth1, depth2, v2, ok = _curve_point(q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8], sr, norm, f2,
+                                                  p_v2, parallel_tol)  # fmt: skip
+            denominator = q[0] + sr * q[1]
+            inverse = -denominator / q[2] if q[2] != 0 else np.nan
+            depth2_here = q[8] + (q[6] + sr * q[7]) / inverse if inverse != 0 else np.nan
+            if _candidate(depth1, depth2, v2, ok, height2, z_min, z_max):  # a stretch wider than the look
+                lo_out[r, c], hi_out[r, c] = min(lo_out[r, c], u2), max(hi_out[r, c], u2)
+            elif not (np.isnan(previous_u2) or np.isnan(inverse) or np.isnan(previous_inverse)):
+                low, high = min(previous_inverse, inverse), max(previous_inverse, inverse)
+                pole = (previous_denominator > 0) != (denominator > 0)
+                row_pole = pole or (previous_depth2 > 0) != (depth2_here > 0)
+                off_side = (previous_v2 < -0.5 and v2 < -0.5) or (previous_v2 > height2 - 0.5 and v2 > height2 - 0.5)
+                behind = not (previous_depth2 > 0 or depth2_here > 0)
+                away = (behind and not pole) or (off_side and not row_pole)
+                passes = low <= inverse_hi and high >= inverse_lo and not away
+                passes |= (previous_offset > 0) != (q[2] > 0)
+                if passes and _stretch_between(
+                    frames, g_min, spacing, t1, j1, k1, c, sr, norm, previous_u2, u2, f2, p_v2, height2, z_min, z_max,
+                    parallel_tol, between,
+                ):  # fmt: skip
+                    lo_out[r, c] = min(lo_out[r, c], previous_u2)
+                    hi_out[r, c] = max(hi_out[r, c], u2)
+            previous_u2, previous_inverse, previous_depth2 = u2, inverse, depth2_here
+            previous_offset, previous_denominator, previous_v2 = q[2], denominator, v2
 
 
 def warp(image2: np.ndarray, u2: np.ndarray, v2: np.ndarray) -> np.ndarray:

@@ -9,8 +9,50 @@ import pytest
 
 from stereo import StereoError
 from stereo import labels as L
+from stereo.tolerances import MATCHER
 
 from . import synthetic_plane
+
+
+def _polycentric_pair():
+    """Two turning cameras with their centres apart (a pair of the multiscale dataset, pair-000016).
+
+    Many pixels' rays run nearly parallel to camera 2's view planes there: the whole depth
+    range 1.06 .. 15.1 m lies within half a column of camera 2, narrower than ``range_step``.
+    """
+    from pushbroom import PushbroomCamera
+    from pushbroom.trajectory import Polycentric
+
+    rate = 2 * np.pi / 320
+    cam1 = PushbroomCamera(102.278, 192, Polycentric(320, 0.5349, 0.2941, rate, 3.409817477042468), 95.5)
+    cam2 = PushbroomCamera(
+        94.679, 192, Polycentric(320, 0.3649, -0.2291, rate, 3.308417477042468, np.array([0.2528, 0.1988, 0.39])), 95.5
+    )
+    return cam1, cam2
+
+
+def test_column_range_holds_every_candidate_even_where_the_depth_range_spans_under_a_step():
+    cam1, cam2 = _polycentric_pair()
+    z_min, z_max = 1.0551, 15.1376
+    lo, hi = L.camera_column_range(cam1, cam2, (z_min, z_max))
+    rng = np.random.default_rng(5)
+    rows, columns = rng.integers(0, cam1.height, 3000), rng.integers(0, cam1.width, 3000)
+    z = np.exp(rng.uniform(np.log(z_min), np.log(z_max), 3000))
+    origin, direction = cam1.ray(columns.astype(float), rows.astype(float))
+    observed = cam2.project(origin + z[:, None] * direction)
+    seen = observed.visible
+    assert seen.sum() > 1000
+    k = observed.point[seen]
+    u = observed.u[seen]
+    r, c = rows[k], columns[k]
+    inside = (u >= lo[r, c]) & (u <= hi[r, c])
+    # 175 of 2939 were outside with the plain scan (stereo.resample._narrow_range)
+    assert inside.all(), f"{(~inside).sum()} of {len(u)} projections outside their pixel's range"
+    # the case of the docstring is there: pixels whose whole depth range spans under a step
+    ends = [cam2.project(origin + depth * direction) for depth in (z_min, z_max)]
+    near, far = ({p: u for p, u, ok in zip(e.point, e.u, e.visible, strict=True) if ok} for e in ends)
+    spans = [abs(near[p] - far[p]) for p in near if p in far]
+    assert sum(span < MATCHER.range_step for span in spans) > 20
 
 
 def test_column_range_holds_the_projection_of_every_depth_in_the_range():
