@@ -164,8 +164,11 @@ def match_one_way(
     del cost
     seconds["sgm"] = time.perf_counter() - start
     start = time.perf_counter()
-    label, confidence, _, interior = winner(total, invalid)
+    label, confidence, best, interior = winner(total, invalid)
     del total, invalid
+    edge = np.isfinite(label) & ~interior
+    if edge.any():  # beside a label whose curve point is no real point, nothing is cut off
+        interior = interior | _uncut_both_sides(table, column_of, columns, best, edge, count)
     found = np.isfinite(label) & interior
     u = np.where(found, column_of(np.where(found, label, 0.0)), np.nan)
     v = np.full(u.shape, np.nan)
@@ -275,6 +278,25 @@ def smooth_offsets(
     return cv2.remap(
         result.astype(np.float32), columns, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     ).astype(np.float64)
+
+
+def _uncut_both_sides(
+    table: CurveTable, column_of, columns, best: np.ndarray, where: np.ndarray, count: int
+) -> np.ndarray:
+    """``(H, W)`` bool: at ``where``, labels ``best - 1`` and ``best + 1`` cut nothing off (:meth:`CurveTable.uncut`).
+
+    A winner next to a label that is not a candidate is the edge of the search and no match,
+    unless that label's curve point is no real point: right beyond the far depth bound where
+    the offset has saturated with depth (a turning pair: the whole depth range within a few
+    columns of camera 2), the next label is already past infinity, and nothing lies beyond.
+    A label outside the ``count`` searched is cut off wherever its curve point is real.
+    """
+    uncut = where.copy()
+    for side in (-1, 1):
+        label = best + side
+        delta = np.where(where, column_of(np.where(where, label, 0)) - columns, table.delta_range[0])
+        uncut &= table.uncut(delta, searched=(label >= 0) & (label < count))
+    return uncut
 
 
 def left_right(

@@ -117,7 +117,7 @@ def patchmatch(
     # the answer's row and the edge test from the same table, as the passes read theirs
     offset = u - curves.columns[None, :]  # finite: the start is, and every kept hypothesis
     step = float(options.label_step)
-    interior = table.at(offset - step).candidate & table.at(offset + step).candidate
+    interior = table.uncut(offset - step) & table.uncut(offset + step)
     scored = (cost < NO_COST) & interior
     v = np.where(scored, table.at(offset).v2, np.nan)
     u[~scored], a[~scored], b[~scored] = np.nan, np.nan, np.nan

@@ -197,6 +197,24 @@ class CurveTable:
         u2 = curves.columns + delta if per_column else curves.columns[None, :] + delta
         return CurvePoints(u2, v2, depth1, depth2, candidate)
 
+    def uncut(self, delta: np.ndarray, searched: np.ndarray | bool = True) -> np.ndarray:
+        """``(R, C)`` bool: a winner beside the offsets ``delta`` is not cut off by the search there.
+
+        True where the curve point at ``u2 = u1 + delta`` is a candidate that was searched
+        (``searched``: the label lies in the searched set), or is no real point at
+        all (``depth1`` or ``depth2`` not positive: the curve has passed through infinity, as it
+        does right beyond the far bound where the offset has saturated with depth, on turning
+        pairs). False where it is a real point the search left out (beyond the depth range, off
+        camera 2's detector or time range) or lies outside the table's offsets: a winner there
+        may be the edge of a minimum outside the search.
+        """
+        delta = np.asarray(delta, dtype=np.float64)
+        points = self.at(delta)
+        inside = (delta >= self.delta_range[0]) & (delta <= self.delta_range[1])
+        with np.errstate(invalid="ignore"):
+            real = (points.depth1 > 0) & (points.depth2 > 0)
+        return (points.candidate & searched) | (inside & ~real)
+
     def sweep(self, centre: np.ndarray, step: float, first: int, count: int) -> LabelSweep:
         """The curve points of ``count`` labels ``u2 = u1 + centre + (first + l) step``, ``l = 0 .. count - 1``.
 

@@ -110,3 +110,34 @@ def test_default_depth_range_from_sparse_matches_brackets_the_plane():
     blank = dataclasses.replace(stereo_pair, name="blank", images=flat)
     with pytest.raises(StereoError, match="sparse matches"):
         L.depth_range(blank)
+
+
+def test_beside_the_far_bound_a_curve_past_infinity_cuts_nothing_off_and_a_real_point_does():
+    """CurveTable.uncut: the edge rule's test of the label beside a winner (stereo.matcher, stereo.patchmatch)."""
+    from stereo.resample import Curves, CurveTable
+
+    # the turning pair: a pixel whose whole depth range 1.06 .. 15.1 m spans under a column
+    cam1, cam2 = _polycentric_pair()
+    curves = Curves(cam1, cam2, (1.0551, 15.1376), rows=np.array([50]), columns=np.array([187]))
+    table = CurveTable(curves, -40.0, 40.0)
+    offsets = np.arange(-40.0, 40.0, 0.125)
+    points = [table.at(np.array([[d]])) for d in offsets]
+    candidate = np.array([bool(p.candidate[0, 0]) for p in points])
+    assert 0 < candidate.sum() < 8  # a stretch of under a column
+    last = np.flatnonzero(candidate)[-1]
+    beyond = offsets[last + 1 : last + 3]  # just past the far bound: depth1 has passed its pole
+    assert all(float(table.at(np.array([[d]])).depth1[0, 0]) < 0 for d in beyond)
+    assert all(table.uncut(np.array([[d]]))[0, 0] for d in beyond)
+    # a candidate that was not searched is cut off; so is a real point beyond the range
+    assert not table.uncut(np.array([[offsets[last]]]), searched=False)[0, 0]
+    plane1, plane2 = synthetic_plane.cameras()
+    near = Curves(plane1, plane2, (3.0, 4.9), rows=np.array([40]), columns=np.array([60]))
+    wide = Curves(plane1, plane2, (3.0, 40.0), rows=np.array([40]), columns=np.array([60]))
+    table_near, table_wide = CurveTable(near, -80.0, 80.0), CurveTable(wide, -80.0, 80.0)
+    grid = np.arange(-80.0, 80.0, 0.25)
+    real_beyond = [
+        d
+        for d in grid
+        if table_wide.at(np.array([[d]])).candidate[0, 0] and not table_near.at(np.array([[d]])).candidate[0, 0]
+    ]
+    assert real_beyond and not any(table_near.uncut(np.array([[d]]))[0, 0] for d in real_beyond)
