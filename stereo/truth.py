@@ -175,16 +175,15 @@ def region_map(
 
 
 def _within(mask: np.ndarray, radius: int) -> np.ndarray:
-    """``mask`` grown by ``radius`` pixels (a square; Chebyshev distance at most ``radius``)."""
+    """``mask`` grown by ``radius`` pixels (a square; Chebyshev distance at most ``radius``).
+
+    The box of :func:`_box_mean` over the mask's 0 / 1 (exact integers in float64): a replicated
+    edge value lies no farther from a pixel than the edge pixel it copies, so the box holds a
+    mask pixel exactly where one lies within ``radius``.
+    """
     if radius <= 0:
         return mask.copy()
-    padded = np.pad(mask.astype(np.int64), radius)
-    table = np.zeros((padded.shape[0] + 1, padded.shape[1] + 1), dtype=np.int64)
-    table[1:, 1:] = padded.cumsum(0).cumsum(1)
-    h, w = mask.shape
-    n = 2 * radius + 1
-    total = table[n : n + h, n : n + w] - table[:h, n : n + w] - table[n : n + h, :w] + table[:h, :w]
-    return total > 0
+    return _box_mean(mask.astype(np.float64), 2 * radius + 1) > 0
 
 
 def _box_mean(values: np.ndarray, window: int) -> np.ndarray:
