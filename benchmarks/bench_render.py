@@ -35,13 +35,19 @@ from .timing import alternated, ratio
 ROOT = Path(__file__).resolve().parents[1]
 FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
 
-#: The issue's targets (ratios of wall times, medians; docs/bench.md).
+#: The issue's targets, on the ratio of CPU times (this process and POV-Ray's, medians; the
+#: wall ratio is reported beside it: on a shared 2-core machine a run of many concurrent POV-Ray
+#: processes takes a larger share of the cores than one plain run, so wall flatters the modes).
 TARGETS = {
     "single_pass / plain": 1.1,
     "single_pass_adaptive / povray_aa": 1.2,
     "slits / single_pass": 3.0,
     "slits_3x3 / single_pass_3x3": 3.0,
 }
+
+#: A scene with nothing in it: what a slit costs POV-Ray when there is nothing to trace (its
+#: per-frame work: the frame's parse of the driver, set-up, output), the floor of the slit mode.
+EMPTY_SCENE = "// benchmark only: nothing to trace\nbackground { rgb <0, 0, 0> }\n"
 
 #: Glass and an area light added to the room: rays that cost far more than parsing.
 EXPENSIVE_EXTRA = """
@@ -88,12 +94,12 @@ class Cases:
         )
         return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
 
-    def render(self, mode: str, antialias: bool, sampling: str = "uniform"):
+    def render(self, mode: str, antialias: bool, sampling: str = "uniform", text: str | None = None):
 
         def go():
             self.count += 1
             result = pipeline.render_camera(
-                self.text,
+                self.text if text is None else text,
                 self.camera,
                 self.scratch / f"{mode}-{self.count}",
                 mode=mode,
@@ -118,6 +124,7 @@ class Cases:
             "single_pass_adaptive": self.render("single-pass", True, "adaptive"),
             "slits": self.render("slits", False),
             "slits_3x3": self.render("slits", True),
+            "slits_empty": self.render("slits", False, text=EMPTY_SCENE),
         }
         return {name: case for name, case in cases.items() if names is None or name in names}
 
@@ -168,17 +175,46 @@ def _summary(results: dict) -> dict:
                 "wall": ratio(results, name, limit),
                 "cpu": ratio(results, name, limit, "cpu"),
             }
+    floors = _floors(results)
     targets = {}
     for key, target in TARGETS.items():
         if key in ratios:
-            measured = ratios[key]["wall"]
+            measured = ratios[key]["cpu"]
             targets[key] = {
                 "target": target,
                 "measured": measured,
+                "on": "cpu",
                 "met": measured <= target,
                 "over_by": round(max(0.0, measured / target - 1.0), 3),
             }
-    return {"cases": cases, "ratios": ratios, "targets": targets}
+            if key in floors:
+                targets[key]["floor"] = floors[key]["cpu"]
+    return {"cases": cases, "ratios": ratios, "targets": targets, "floors": floors}
+
+
+def _floors(results: dict) -> dict:
+    """The lowest CPU ratio a target's mode can reach where POV-Ray itself sets a cost (docs/bench.md).
+
+    - ``slits / single_pass``: a slit render cannot cost less than POV-Ray's per-frame work
+      for its ``W`` frames (``slits_empty``: the same slits of a scene with nothing in it)
+      plus tracing the panorama's rays once (``plain``: one ray per pixel, one parse).
+    - ``single_pass_adaptive / povray_aa``: the quality bar needs our threshold (about 0.02,
+      docs/render.md), and POV-Ray's own method 1 at that threshold
+      (``povray_aa_same_threshold``) already costs this much more than at 0.1.
+    """
+    floors = {}
+    cpu = {name: r["cpu"] for name, r in results.items()}
+    if {"slits_empty", "plain", "single_pass"} <= cpu.keys():
+        floors["slits / single_pass"] = {
+            "cpu": round((cpu["slits_empty"] + cpu["plain"]) / cpu["single_pass"], 3),
+            "from": "(slits_empty + plain) / single_pass",
+        }
+    if {"povray_aa_same_threshold", "povray_aa"} <= cpu.keys():
+        floors["single_pass_adaptive / povray_aa"] = {
+            "cpu": round(cpu["povray_aa_same_threshold"] / cpu["povray_aa"], 3),
+            "from": "povray_aa_same_threshold / povray_aa",
+        }
+    return floors
 
 
 def run_fig4a(executable: str, scratch: Path, quick: bool, threshold: float) -> dict:
@@ -258,6 +294,18 @@ def run(executable: str, quick: bool = False) -> dict:
 
 # --- markdown ------------------------------------------------------------------------------
 
+
+def _sweep_cell(row: dict, key: str) -> str:
+    """``CPU x (wall x)``, the target's verdict and the floor, for one ratio of a sweep row."""
+    value, target, floor = row["ratios"][key], row["targets"].get(key), row.get("floors", {}).get(key)
+    cell = f"{value['cpu']:.2f}x ({value['wall']:.2f}x)"
+    if target:
+        cell += ", met" if target["met"] else f", missed by {target['over_by']:.0%}"
+    if floor:
+        cell += f", floor {floor['cpu']:.2f}x"
+    return cell
+
+
 LABELS = {
     "plain": "plain POV-Ray, W x H, 1 ray/pixel (limit)",
     "plain_3x": "plain POV-Ray, 3W x 3H (limit: the rays of 3 x 3)",
@@ -268,6 +316,7 @@ LABELS = {
     "single_pass_adaptive": "single pass, adaptive 3 x 3",
     "slits": "slits, no antialiasing",
     "slits_3x3": "slits, 3 x 3 supersampling",
+    "slits_empty": "slits of an empty scene, no antialiasing (POV-Ray's per-frame floor)",
 }
 
 
@@ -281,13 +330,15 @@ def _cases_table(section: dict) -> list[str]:
 
 
 def _ratios_table(section: dict) -> list[str]:
-    lines = ["| ratio | wall | CPU | target |", "|---|---|---|---|"]
+    lines = ["| ratio | wall | CPU | target (on CPU) | POV-Ray's floor (CPU) |", "|---|---|---|---|---|"]
     for key, value in section["ratios"].items():
         target = section["targets"].get(key)
-        verdict = ""
+        verdict = floor = ""
         if target:
             verdict = f"<= {target['target']}: " + ("met" if target["met"] else f"missed by {target['over_by']:.0%}")
-        lines.append(f"| {key} | {value['wall']:.2f}x | {value['cpu']:.2f}x | {verdict} |")
+        if key in section.get("floors", {}):
+            floor = f"{section['floors'][key]['cpu']:.2f}x = {section['floors'][key]['from']}"
+        lines.append(f"| {key} | {value['wall']:.2f}x | {value['cpu']:.2f}x | {verdict} | {floor} |")
     return lines
 
 
@@ -323,11 +374,13 @@ def markdown(result: dict) -> list[str]:
     ]
     for row in sweep["rows"]:
         cells = [f"{row['cases'][n]['wall']:.2f}" for n in names]
-        r = row["ratios"]
-        lines.append(
-            f"| {row['width']} | " + " | ".join(cells) + f" | {r['slits / single_pass']['wall']:.2f}x | "
-            f"{r['single_pass_adaptive / povray_aa']['wall']:.2f}x | {r['single_pass / plain']['wall']:.2f}x |"
-        )
+        lines.append(f"| {row['width']} | " + " | ".join(cells) + " | " + " | ".join(
+            _sweep_cell(row, key) for key in ("slits / single_pass", "single_pass_adaptive / povray_aa",
+                                              "single_pass / plain")) + " |")  # fmt: skip
+    lines += [
+        "",
+        "The ratio cells: CPU (wall), the target's verdict on CPU, and POV-Ray's floor where it sets one.",
+    ]
     exp = result["expensive"]
     lines += [
         "",

@@ -128,21 +128,41 @@ def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cove
     return cost
 
 
+#: Issue 18 part 4: the whole pair (render, dense ground truth, validation) at most this many
+#: times the render of its two cameras alone, on CPU.
+PAIR_TARGET = 2.0
+
+
 def _pair(scratch: Path, quick: bool) -> dict:
-    """Render fig4a's pair (uniform 3 x 3, single pass) and validate it: wall and CPU of each."""
+    """fig4a's pair (uniform 3 x 3, single pass): its two cameras rendered alone, then the whole pair.
+
+    Side by side in one run: ``render alone`` is ``render.render_scenario(..., dense=False)``
+    into its own folder; the whole pair is the render with its dense ground truth
+    (``render.render_scenario``, the default) and ``validate.main`` of it. Wall and CPU
+    (this process and POV-Ray) of each; ``whole_over_render_alone`` the CPU and wall
+    quotients of (render with dense + validate) over the render alone, against
+    :data:`PAIR_TARGET` on CPU.
+    """
 
     width, height = (160, 60) if quick else (800, 300)
     out = scratch / "pair"
 
     args = {"width": width, "height": height} if quick else {}
     scenario = scenes.load_scenario(FIG4A, **args)
+    _, alone = measure(render.render_scenario, scenario, scratch / "pair-alone", dense=False)
+    shutil.rmtree(scratch / "pair-alone", ignore_errors=True)
     _, rendered = measure(render.render_scenario, scenario, out)
     report, validated = measure(validate.main, [FIG4A], out, render_missing=False, **args)
     shutil.rmtree(out, ignore_errors=True)
+    whole = {key: rendered[key] + validated[key] for key in ("wall", "cpu")}
+    cpu_ratio = round(whole["cpu"] / alone["cpu"], 3)
     return {
         "size": [width, height],
+        "render alone (dense=False)": alone,
         "render pair (render.main)": rendered,
         "validate pair (validate.main)": validated,
+        "whole_over_render_alone": {"cpu": cpu_ratio, "wall": round(whole["wall"] / alone["wall"], 3)},
+        "target": {"target": PAIR_TARGET, "on": "cpu", "measured": cpu_ratio, "met": cpu_ratio <= PAIR_TARGET},
         "passed": bool(report.get("passed")),
     }
 
@@ -158,10 +178,15 @@ def run(executable: str, quick: bool = False) -> dict:
         "width": width,
         "height": height,
         "stages": stages,
-        "pair": {
-            k: ({kk: round(vv, 4) for kk, vv in v.items()} if isinstance(v, dict) else v) for k, v in pair.items()
-        },
+        "pair": {k: _rounded(v) for k, v in pair.items()},
     }
+
+
+def _rounded(value):
+    """A cost's floats to 4 decimals (other values as they are)."""
+    if isinstance(value, dict):
+        return {key: round(v, 4) if isinstance(v, float) else v for key, v in value.items()}
+    return value
 
 
 def markdown(result: dict) -> list[str]:
@@ -184,5 +209,11 @@ def markdown(result: dict) -> list[str]:
         f"({pair['render pair (render.main)']['cpu']:.2f} s CPU), validating them "
         f"{pair['validate pair (validate.main)']['wall']:.2f} s wall "
         f"({pair['validate pair (validate.main)']['cpu']:.2f} s CPU); report passed: {pair['passed']}.",
+        "",
+        f"The whole pair (render with dense ground truth, then validate) against its two cameras rendered "
+        f"alone ({pair['render alone (dense=False)']['wall']:.2f} s wall, "
+        f"{pair['render alone (dense=False)']['cpu']:.2f} s CPU): "
+        f"{pair['whole_over_render_alone']['cpu']:.2f}x CPU ({pair['whole_over_render_alone']['wall']:.2f}x wall); "
+        f"target at most {pair['target']['target']}x on CPU: {'met' if pair['target']['met'] else 'NOT met'}.",
     ]
     return lines

@@ -23,6 +23,7 @@ CASES = {
     "single_pass_adaptive",
     "slits",
     "slits_3x3",
+    "slits_empty",
 }
 
 
@@ -71,9 +72,17 @@ def test_render_cases_ratios_and_targets_are_consistent(bench):
         for key, value in section["ratios"].items():
             name, limit = key.split(" / ")
             assert value["wall"] == pytest.approx(cases[name]["wall"] / cases[limit]["wall"], rel=2e-3, abs=2e-3)
+            assert value["cpu"] == pytest.approx(cases[name]["cpu"] / cases[limit]["cpu"], rel=2e-3, abs=2e-3)
         for key, target in section["targets"].items():
-            assert target["measured"] == section["ratios"][key]["wall"]
+            assert target["on"] == "cpu" and target["measured"] == section["ratios"][key]["cpu"]
             assert target["met"] == (target["measured"] <= target["target"])
+        # the floors POV-Ray sets, from the cases measured beside them
+        floors = section["floors"]
+        if "slits_empty" in cases:
+            slit_floor = (cases["slits_empty"]["cpu"] + cases["plain"]["cpu"]) / cases["single_pass"]["cpu"]
+            assert floors["slits / single_pass"]["cpu"] == pytest.approx(slit_floor, rel=2e-3, abs=2e-3)
+            assert section["targets"]["slits / single_pass"]["floor"] == floors["slits / single_pass"]["cpu"]
+            assert 0 < cases["slits_empty"]["cpu"]
     assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(
         row["width"] for row in render["width_sweep"]["rows"]
     )
@@ -90,6 +99,11 @@ def test_stages_and_geometry(bench):
     assert len(timed) >= 8 and all(cost["wall"] >= 0 for cost in timed)
     pair = data["parts"]["stages"]["pair"]
     assert _cost_ok(pair["render pair (render.main)"]) and _cost_ok(pair["validate pair (validate.main)"])
+    alone, whole = pair["render alone (dense=False)"], pair["whole_over_render_alone"]
+    assert _cost_ok(alone)
+    expected = (pair["render pair (render.main)"]["cpu"] + pair["validate pair (validate.main)"]["cpu"]) / alone["cpu"]
+    assert whole["cpu"] == pytest.approx(expected, rel=2e-3, abs=2e-3) and whole["cpu"] > 1  # dense and checks cost
+    assert pair["target"]["on"] == "cpu" and pair["target"]["met"] is (whole["cpu"] <= pair["target"]["target"])
     geometry = data["parts"]["project"]
     for part in ("project", "epipolar_curve"):
         assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
