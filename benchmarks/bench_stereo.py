@@ -5,13 +5,14 @@
 fig4a rendered at 800 x 300 (``--quick``: 320 x 120; no dense ground truth, it is not scored
 here) into a scratch folder; its depth range from its sparse matches
 (``stereo.labels.depth_range``, once). Then, side by side and alternated (3 rounds; 1 with
-``--quick``): ``stereo.matcher.match`` (both directions, all its passes and the left-right
-check) and one ``cv2.StereoSGBM`` ``compute`` on the same panoramas (8-bit luminance, camera 2
-at camera 1's rows) with ``numDisparities`` the curve matcher's label count from camera 1
+``--quick``): ``stereo.matcher.match`` on one thread (``jobs=1``: both directions one after
+the other, all its passes and the left-right check) and one ``cv2.StereoSGBM`` ``compute``
+on the same panoramas (8-bit luminance, camera 2 at camera 1's rows) with ``numDisparities``
+the curve matcher's label count from camera 1
 (at every pixel, 1 px apart), rounded up to 16, in OpenCV's two modes: ``MODE_HH``, the 8-path
 aggregation the curve matcher does (the target is judged on it), and the default
 ``MODE_SGBM`` (5 paths, a single sweep over the image). The ratio of the medians is the number
-to read, wall and CPU. Memory: the curve matcher's peak of traced
+to read, wall and CPU; the target is judged on CPU. Memory: the curve matcher's peak of traced
 Python/NumPy allocations (``tracemalloc``) against the size of its ``(H, W, D)`` cost volume
 in ``uint16`` and in float32.
 """
@@ -69,19 +70,19 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         low, _ = baselines.sgbm_labels(pair, depth_range)
         sgbm_labels = 16 * math.ceil(count / 16)
         cases = {
-            "curve": lambda: matcher.match(pair, depth_range=depth_range),
-            "curve_passes": lambda: matcher.match(pair, depth_range=depth_range, options=PASSES_ONLY),
+            "curve": lambda: matcher.match(pair, depth_range=depth_range, jobs=1),
+            "curve_passes": lambda: matcher.match(pair, depth_range=depth_range, options=PASSES_ONLY, jobs=1),
             "sgbm": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=5),
             "sgbm_hh": lambda: baselines.run_sgbm(first, second, low, sgbm_labels, paths=8),
         }
         results = alternated(cases, repeats)
-        estimate, peak = _peak(lambda: matcher.match(pair, depth_range=depth_range))
+        estimate, peak = _peak(lambda: matcher.match(pair, depth_range=depth_range, jobs=1))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     h, w = pair.shape
     for case in results.values():
         case.pop("last", None)
-    measured = ratio(results, "curve", "sgbm_hh")
+    measured = ratio(results, "curve", "sgbm_hh", "cpu")  # judged on CPU, as the render targets (docs/bench.md)
     return {
         "scene": "fig4a",
         "width": w,
@@ -92,14 +93,14 @@ def run(executable: str | None = None, quick: bool = False) -> dict:
         "sgbm_min_disparity": low,
         "cases": results,
         "ratio": {
-            "curve / sgbm_hh": {"wall": measured, "cpu": ratio(results, "curve", "sgbm_hh", "cpu")},
+            "curve / sgbm_hh": {"wall": ratio(results, "curve", "sgbm_hh"), "cpu": measured},
             "curve / sgbm": {"wall": ratio(results, "curve", "sgbm"), "cpu": ratio(results, "curve", "sgbm", "cpu")},
             "curve_passes / sgbm_hh": {
                 "wall": ratio(results, "curve_passes", "sgbm_hh"),
                 "cpu": ratio(results, "curve_passes", "sgbm_hh", "cpu"),
             },
         },
-        "target": {"target": TARGET_RATIO, "measured": measured, "met": measured <= TARGET_RATIO},
+        "target": {"target": TARGET_RATIO, "measured": measured, "on": "cpu", "met": measured <= TARGET_RATIO},
         "valid_fraction": round(float(estimate.valid.mean()), 4),
         "curve_peak_traced_bytes": peak,
         "volume_uint16_bytes": h * w * count * 2,
@@ -132,7 +133,7 @@ def markdown(result: dict) -> list[str]:
         f"Ratio curve / SGBM-HH (8 paths, as the curve matcher): {result['ratio']['curve / sgbm_hh']['wall']:.1f}x "
         f"wall ({result['ratio']['curve / sgbm_hh']['cpu']:.1f}x CPU); curve / SGBM (5 paths): "
         f"{result['ratio']['curve / sgbm']['wall']:.1f}x wall ({result['ratio']['curve / sgbm']['cpu']:.1f}x CPU); "
-        f"target at most {result['target']['target']:g}x against the 8-path mode: "
+        f"target at most {result['target']['target']:g}x CPU against the 8-path mode: "
         f"{'met' if result['target']['met'] else 'NOT met'}; without the slanted windows "
         f"{result['ratio']['curve_passes / sgbm_hh']['cpu']:.1f}x CPU. Memory: the curve matcher's traced peak "
         f"{result['curve_peak_traced_bytes'] / mib:.0f} MiB; one (H, W, D) volume is "

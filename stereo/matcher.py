@@ -20,13 +20,20 @@ back within ``lr_tolerance`` pixels (of the coarser image, where one camera sees
 surface compressed: :func:`left_right`) is invalid (occluded or mismatched), as is a pixel without
 candidates or whose best label is the edge of its search: invalid pixels are marked, never
 guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
+
+The two directions of each pass are independent until their left-right check, so
+:func:`match` runs them on two threads where it may (``jobs``): the compiled steps release
+the GIL, and the answer is the same bit for bit (each thread seeds its own generator).
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -432,8 +439,25 @@ def coherent(u: np.ndarray, slope_u: np.ndarray, slope_v: np.ndarray, tolerance:
     return count
 
 
+def _both(pool: ThreadPoolExecutor | None, first, second):
+    """``(first(), second())``: on ``pool``'s two threads at once, or one after the other without one."""
+    if pool is None:
+        return first(), second()
+    later = pool.submit(second)
+    return first(), later.result()
+
+
+def default_jobs() -> int:
+    """Threads :func:`match` uses by default: 2 (one per direction) where this process may use 2 cores, else 1."""
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count() or 1
+    return 2 if usable >= 2 else 1
+
+
 def _with_slanted(
-    forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options
+    forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options, pool=None
 ) -> tuple[OneWay, np.ndarray]:
     """The last refinement pass and its slanted-window repair (:func:`slanted`), each left-right checked.
 
@@ -446,8 +470,11 @@ def _with_slanted(
     tolerance = options.base_lr_tolerance
     checked = left_right(forward, backward, tolerance, *scale), left_right(backward, forward, tolerance, *scale)
     settled = valid, left_right(backward, forward, options.lr_tolerance, *scale)
-    forward_s = slanted(forward, checked[0], gray1, gray2, cam1, cam2, depth_range, options, settled[0])
-    backward_s = slanted(backward, checked[1], gray2, gray1, cam2, cam1, depth_range, options, settled[1])
+    forward_s, backward_s = _both(
+        pool,
+        partial(slanted, forward, checked[0], gray1, gray2, cam1, cam2, depth_range, options, settled[0]),
+        partial(slanted, backward, checked[1], gray2, gray1, cam2, cam1, depth_range, options, settled[1]),
+    )
     valid_s = left_right(forward_s, backward_s, options.lr_tolerance, *scale)
     take = valid_s | ~valid
     chosen = OneWay(
@@ -463,14 +490,30 @@ def _with_slanted(
     return chosen, valid | valid_s
 
 
-def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None = None) -> Estimate:
+def match(
+    pair: StereoPair, *, depth_range=None, options: MatcherOptions | None = None, jobs: int | None = None
+) -> Estimate:
     """The curve matcher on ``pair``: an :class:`Estimate` per pixel of camera 1.
 
     ``depth_range``: ``(z_min, z_max)`` metres of camera 1's ``z_k``; None: from the pair's
     sparse matches (:func:`stereo.labels.depth_range`), never from the ground truth.
     ``options``: :class:`MatcherOptions` (None: :data:`stereo.tolerances.MATCHER`).
+    ``jobs``: 2 runs the two directions of each pass on two threads, 1 one after the other
+    (the same answer, bit for bit; the same CPU time, about half the wall on two free cores);
+    None: :func:`default_jobs`.
     """
     options = MATCHER if options is None else options
+    jobs = default_jobs() if jobs is None else jobs
+    if jobs not in (1, 2):
+        raise ValueError(f"jobs: expected 1 or 2 (one thread per direction), got {jobs!r}")
+    if jobs == 1:
+        return _match(pair, depth_range, options, None)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stereo-backward") as pool:
+        return _match(pair, depth_range, options, pool)
+
+
+def _match(pair: StereoPair, depth_range, options: MatcherOptions, pool: ThreadPoolExecutor | None) -> Estimate:
+    """:func:`match`, the directions of each pass on ``pool``'s thread and this one (None: this one)."""
     if depth_range is None:
         depth_range = label_range.depth_range(pair, options)
     depth_range = label_range.check_depth_range(depth_range)
@@ -478,8 +521,11 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
     gray1, gray2 = pair.gray(0), pair.gray(1)
     start = time.perf_counter()
     stride = options.first_stride
-    forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, stride=stride)
-    backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, stride=stride)
+    forward, backward = _both(
+        pool,
+        partial(match_one_way, gray1, gray2, cam1, cam2, depth_range, options, stride=stride),
+        partial(match_one_way, gray2, gray1, cam2, cam1, depth_range, options, stride=stride),
+    )
     labels = [forward.labels, backward.labels]
 
     def progress(number):
@@ -494,17 +540,23 @@ def match(pair: StereoPair, *, depth_range=None, options: MatcherOptions | None 
         tolerance = options.base_lr_tolerance
         checked = left_right(forward, backward, tolerance, *scale), left_right(backward, forward, tolerance, *scale)
         sigma = options.refine_sigma(number - 2)
-        around_forward = smooth_offsets(forward, checked[0], sigma, gray1.shape, options.fill_order)
-        around_backward = smooth_offsets(backward, checked[1], sigma, gray2.shape, options.fill_order)
+        around_forward, around_backward = _both(
+            pool,
+            partial(smooth_offsets, forward, checked[0], sigma, gray1.shape, options.fill_order),
+            partial(smooth_offsets, backward, checked[1], sigma, gray2.shape, options.fill_order),
+        )
         if around_forward is None or around_backward is None:
             break
-        forward = match_one_way(gray1, gray2, cam1, cam2, depth_range, options, around_forward)
-        backward = match_one_way(gray2, gray1, cam2, cam1, depth_range, options, around_backward)
+        forward, backward = _both(
+            pool,
+            partial(match_one_way, gray1, gray2, cam1, cam2, depth_range, options, around_forward),
+            partial(match_one_way, gray2, gray1, cam2, cam1, depth_range, options, around_backward),
+        )
         labels += [forward.labels, backward.labels]
         progress(number)
     valid = left_right(forward, backward, options.lr_tolerance, *scale)
     if options.pm_iterations > 0 and forward.stride == 1 and backward.stride == 1:
-        forward, valid = _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options)
+        forward, valid = _with_slanted(forward, backward, valid, gray1, gray2, cam1, cam2, depth_range, options, pool)
         logger.info(
             f"stereo: {pair.name}: slanted windows, {options.pm_iterations} scans, "
             f"{time.perf_counter() - start:.1f} s so far"

@@ -131,7 +131,7 @@ def test_stereo_against_sgbm(bench):
         assert part["ratio"][f"curve / {name}"]["wall"] == pytest.approx(
             cases["curve"]["wall"] / cases[name]["wall"], rel=2e-3, abs=2e-3
         )
-    assert part["target"]["measured"] == part["ratio"]["curve / sgbm_hh"]["wall"]
+    assert part["target"]["on"] == "cpu" and part["target"]["measured"] == part["ratio"]["curve / sgbm_hh"]["cpu"]
     labels, sgbm = part["labels"], part["sgbm_num_disparities"]
     assert sgbm % 16 == 0 and labels <= sgbm < labels + 16
     assert part["target"]["met"] == (part["target"]["measured"] <= part["target"]["target"])

@@ -209,6 +209,17 @@ def test_nothing_is_guessed_where_the_depth_range_has_no_candidate(plane):
         match(stereo_pair, depth_range=(5.0, 1.0))
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_the_two_directions_on_two_threads_give_the_same_answer_bit_for_bit(plane, plane_estimate, jobs):
+    """``jobs`` only says how the two directions run: one after the other, or at once."""
+    estimate = match(plane[0], depth_range=synthetic_plane.DEPTH_RANGE, jobs=jobs)
+    assert estimate.valid.mean() > 0.5  # something to compare
+    for name in ("u2", "v2", "valid", "confidence"):
+        assert np.array_equal(getattr(estimate, name), getattr(plane_estimate, name), equal_nan=name != "valid"), name
+    with pytest.raises(ValueError, match="jobs: expected 1 or 2"):
+        match(plane[0], depth_range=synthetic_plane.DEPTH_RANGE, jobs=3)
+
+
 def test_options_are_checked():
     assert MATCHER.window % 2 == 1
     with pytest.raises(ValueError, match="window"):
