@@ -541,9 +541,21 @@ POVRAY_INCLUDE_FOLDERS = tuple(sorted(str(p) for p in Path("/usr/share").glob("p
 )
 
 
-@functools.lru_cache(maxsize=16)
 def _objects_of(file: str, sha256: str, folders: tuple[str, ...]):
-    """``(objects_text(...), declarations, lights)`` of a scene file, cached by its content."""
+    """``(objects_text(...), declarations, lights)`` of a scene file, cached by its content.
+
+    The key is the content the answer is read from: the file's ``sha256``, the folders its
+    ``#include``\\ s are looked up in, and the hashes of the scene's own include files found
+    there (:func:`include_hashes`, the same as the driver text's, so of every cache key built
+    from it): an include edited, added or removed within one process is read again (#22).
+    """
+    return _objects_of_content(file, sha256, folders, include_hashes(file, folders))
+
+
+@functools.lru_cache(maxsize=16)
+def _objects_of_content(file: str, sha256: str, folders: tuple[str, ...], includes: tuple):
+    """:func:`_objects_of` for the key ``(file, sha256, folders, include_hashes)``; ``includes`` only keys it."""
+    del includes  # part of the key only: what is read below is what it hashes
     from .external_sdl import _INCLUDE, declarations, objects_text, scene_lights
 
     try:

@@ -624,3 +624,23 @@ def test_declared_objects_get_the_object_table_in_the_world_frame(scenario_file)
     # the frame of the table is the inverse of the one the markers and the camera go through
     assert "#declare Pushbroom_world_from_scene = transform { Pushbroom_scene_from_world inverse }" in text
     assert text.index("#declare Pushbroom_scene_from_world") < text.index("Pushbroom_world_from_scene")
+
+
+def test_an_include_edited_within_one_process_is_read_again(scenario_file):
+    """The scene's parts are cached by what they are read from: the file and its own includes
+    (#22: an edited include file left stale parts while the scene file's hash was the same)."""
+    from scenes import scene_objects
+
+    room = scenario_file.parent / "scene" / "room.pov"
+    room.write_text(SCENE + '#include "own.inc"\n')
+    (room.parent / "own.inc").write_text("sphere { <0, 20, 0>, 5 }\n")
+    before = scene_objects(load_scenario(scenario_file).scene)
+    assert [o.description for o in before if o.whole] == [
+        "plane (line 8) of room.pov",
+        "sphere (line 1 of own.inc) of room.pov",
+    ]
+    (room.parent / "own.inc").write_text("sphere { <0, 20, 0>, 5 }\nbox { -1, 1 }\n")  # the scene file unchanged
+    after = load_scenario(scenario_file)
+    parts = [o.description for o in scene_objects(after.scene) if o.whole]
+    assert parts[-1] == "box (line 2 of own.inc) of room.pov", parts
+    assert "box { -1, 1 }" in scene_text(after.scene)  # the trace parses the new copy
