@@ -120,11 +120,15 @@ def _read(path: Path, key: str) -> tuple[np.ndarray, dict] | None:
         return None
 
 
-def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> tuple[np.ndarray, float]:
+def probe(
+    scenario: scenes.Scenario, executable: str, unsafe: bool = False, jobs: int | None = None
+) -> tuple[np.ndarray, float]:
     """``(histogram (360,), seconds)``: the seed candidates of marker-free renders of the probe cameras.
 
-    ``unsafe``: without the sandbox (``--unsafe-no-sandbox``, :func:`render.sandbox.for_scene`).
+    ``unsafe``: without the sandbox (``--unsafe-no-sandbox``, :func:`render.sandbox.for_scene`);
+    ``jobs``: concurrent POV-Ray processes of each render (``--jobs``; None: the mode's default).
     """
+    from .options import RenderOptions
     from .pipeline import render_camera
 
     text = _marker_free_text(scenario.scene)
@@ -141,6 +145,7 @@ def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> t
                 mode=scenario.render.mode,
                 quality=quality_of(scenario),
                 executable=executable,
+                options=RenderOptions(jobs=jobs),
                 label=f"{scenario.name}/{name} hue probe",
                 box=box,
             )
@@ -150,11 +155,14 @@ def probe(scenario: scenes.Scenario, executable: str, unsafe: bool = False) -> t
     return candidate_histogram(images), time.monotonic() - start
 
 
-def apply(scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = False) -> scenes.Scenario:
+def apply(
+    scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = False, jobs: int | None = None
+) -> scenes.Scenario:
     """``scenario`` with the hues of its features chosen (itself when it asks for none: module docstring).
 
-    ``folder``: the scenario's output folder, where the choice is kept (None: only in memory);
-    ``unsafe``: the probe runs without the sandbox (``--unsafe-no-sandbox``).
+    ``folder``: the scenario's output folder, where the choice is kept (None: only in memory;
+    the caller holds its lock, :mod:`render.locks`); ``unsafe``: the probe runs without the
+    sandbox (``--unsafe-no-sandbox``); ``jobs``: the probe renders' processes (``--jobs``).
     The returned scene's ``params["hue_choice"]`` is ``"chosen"`` and ``params["hue_probe"]``
     holds the choice (``scenes.hues.HueChoice.as_dict`` and the ids of the features it coloured).
     """
@@ -182,7 +190,7 @@ def apply(scenario: scenes.Scenario, folder: Path | None = None, unsafe: bool = 
         _PROBED[key] = kept[0]
     if key not in _PROBED:
         try:
-            counts, seconds = probe(scenario, executable, unsafe)
+            counts, seconds = probe(scenario, executable, unsafe, jobs)
         except sandbox.SandboxUnavailable as error:
             Table({}, str(scenario.path), "scene").fail("hues", f"cannot render the scene to choose the hues: {error}")
         _PROBED[key] = counts

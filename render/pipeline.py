@@ -206,14 +206,18 @@ def render_scenario(
 
 
 def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> RenderedScenario:
-    """:func:`render_scenario` with its options made; a scene file's automatic features are placed first."""
-    scenario = placement.place(scenario, out, unsafe=options.unsafe_no_sandbox)
+    """:func:`render_scenario` with its options made; a scene file's automatic features are placed first.
+
+    The folder's lock is taken before the placement and the hue choice, which write
+    ``hues.json`` there (#22: it was written before, beside another process's render).
+    """
     out_dir = scenario_folder(out, scenario)
     suffix = image_suffix(scenario)
     tempfiles.prepare_folder(
         out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES for ext in (suffix, "json"))]
     )
     with locks.folder_lock(out_dir):  # one process at a time in out/<name>/ (render/locks.py)
+        scenario = placement.place(scenario, out, unsafe=options.unsafe_no_sandbox, jobs=options.jobs)
         return _render_locked(scenario, out, out_dir, options)
 
 

@@ -24,6 +24,9 @@ from scenes.visibility import check_visibility, place_on_surfaces
 
 from . import dense, dense_trace, povray, sandbox
 
+#: Concurrent POV-Ray processes of the placement's trace when ``--jobs`` is not given.
+TRACE_JOBS = 2
+
 #: Placements already traced in this process: key -> features (a run renders a scenario more than once).
 _PLACED: dict[str, tuple] = {}
 
@@ -34,11 +37,18 @@ def pending(scenario: scenes.Scenario) -> bool:
     return scene.generator == external.GENERATOR and bool(scene.params.get("placement")) and not scene.features
 
 
-def place(scenario: scenes.Scenario, out=None, unsafe: bool = False) -> scenes.Scenario:
+def place(scenario: scenes.Scenario, out=None, unsafe: bool = False, jobs: int | None = None) -> scenes.Scenario:
     """``scenario`` with its automatic features placed (itself when it has none to place), then
     their hues chosen where the scene asks for it (``hues = "auto"``: :func:`render.hue_choice.apply`,
     kept in ``out``'s scenario folder when ``out`` is given; its probe render without the sandbox
     when ``unsafe``, as ``--unsafe-no-sandbox`` asks; the placement's trace always needs the sandbox).
+    ``jobs``: concurrent POV-Ray processes of the placement's trace and of the hue probe's
+    renders (``--jobs``, as the render's; None: :data:`TRACE_JOBS` for the trace, the mode's
+    default for the probe). Neither changes what is placed or chosen (docs/scenes.md).
+
+    A caller that passes ``out`` holds that scenario folder's lock (:mod:`render.locks`), as
+    :func:`render.pipeline.render_scenario` and ``render --preview`` do: ``hues.json`` is
+    written there.
 
     Raises ``scenes.ScenarioError`` naming the scenario file and ``scene.feature_count`` (no
     sandbox on this machine) or ``scene.objects`` (the trace failed), or a camera's
@@ -49,7 +59,7 @@ def place(scenario: scenes.Scenario, out=None, unsafe: bool = False) -> scenes.S
 
     folder = None if out is None else scenario_folder(out, scenario)
     if not pending(scenario):
-        return hue_choice.apply(scenario, folder, unsafe)
+        return hue_choice.apply(scenario, folder, unsafe, jobs)
     source = str(scenario.path)
     size = (int(scenario.width), int(scenario.cameras[0].height))
     own = scenario if tuple(scenario.own_size or size) == size else scenes.load_scenario(scenario.path)
@@ -72,7 +82,9 @@ def place(scenario: scenes.Scenario, out=None, unsafe: bool = False) -> scenes.S
             table.fail("feature_count", f"cannot trace the scene to place the features: {error}")
 
         def trace(origins, directions):
-            return dense_trace.trace_rays(text, origins, directions, executable=executable, box=box)
+            return dense_trace.trace_rays(
+                text, origins, directions, executable=executable, box=box, jobs=jobs or TRACE_JOBS
+            )
 
         try:
             _PLACED[key] = place_on_surfaces(scene, scene.params["placement"], cameras, trace, table)
@@ -86,4 +98,4 @@ def place(scenario: scenes.Scenario, out=None, unsafe: bool = False) -> scenes.S
     cams = Table({}, source, "cameras")
     for name, camera in zip(scenario.CAMERA_NAMES, cameras, strict=True):
         check_visibility(placed, camera, name, scenario.not_seen.get(name, ()), (), cams)
-    return hue_choice.apply(replace(scenario, scene=placed), folder, unsafe)
+    return hue_choice.apply(replace(scenario, scene=placed), folder, unsafe, jobs)

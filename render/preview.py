@@ -115,7 +115,7 @@ def preview(
     ``(list of Spot, Path, Scenario)``: the scenario with its automatic features and hues, as a render would have them.
     ``jobs``: concurrent POV-Ray processes of the trace (``--jobs``; default :data:`TRACE_JOBS`).
     """
-    scenario = placement.place(scenario, out, unsafe=unsafe)
+    scenario = placement.place(scenario, out, unsafe=unsafe, jobs=jobs)
     scene = scenario.scene
     features = list(scene.features)
     executable = executable or povray.find_povray()

@@ -1,7 +1,8 @@
 """``python -m render --preview`` and the render's other options (#22 leftovers), real POV-Ray, a small scene.
 
-``--jobs`` sets the trace's concurrent POV-Ray processes; the folder's lock is held as a
-render holds it (a preview beside a render of the same scenario waits, or refuses under
+``--jobs`` sets the trace's concurrent POV-Ray processes, the placement's trace's too (in a render
+as well); the folder's lock is held as a render holds it, and a render takes it before it
+chooses and writes ``hues.json`` (a preview beside a render of the same scenario waits, or refuses under
 ``PUSHBROOM_LOCK_TIMEOUT=0``); ``--mode``, ``--force``, ``--band`` and ``--no-dense`` mean
 nothing to a preview, which says it ignores each one given: none is dropped silently.
 """
@@ -60,6 +61,35 @@ def test_jobs_sets_the_trace_processes(tmp_path, scenario_path, traced):
     assert traced == [3]
 
 
+def _placed(folder):
+    """The scenario with ``feature_count = 3`` (its features placed on the traced surfaces) and dense truth."""
+    path = _scenario(folder, "placed", "")
+    text = path.read_text()
+    text = text[: text.index("[[scene.features]]")] + "feature_count = 3\n" + text[text.index("[cameras.cam1]") :]
+    path.write_text(text.replace("dense = false\n", ""))
+    return path
+
+
+def test_jobs_sets_the_placement_trace_processes_in_a_preview_and_a_render(tmp_path, traced):
+    """``--jobs`` reaches the trace that places automatic features, as it reaches the render's (#22: it was
+    always 2); the features placed are the same at every ``--jobs``."""
+    from render import placement
+
+    path = _placed(tmp_path)
+    placement._PLACED.clear()
+    argv = ["--preview", str(path), "--out", str(tmp_path / "out"), *SIZE, "--jobs", "3"]
+    assert render.__main__.main(argv) == 0
+    assert traced == [3, 3, 3]  # the placement's two traces (surfaces, then lines of sight), the preview's own
+    (three,) = placement._PLACED.values()
+    traced.clear()
+    placement._PLACED.clear()  # trace again in this process
+    argv = [str(path), "--out", str(tmp_path / "out"), *SIZE, "--jobs", "1", "--no-dense"]
+    assert render.__main__.main(argv) == 0
+    assert traced[:2] == [1, 1]  # the placement's traces come first (then the path checks' own)
+    (one,) = placement._PLACED.values()
+    assert len(one) == 3 and [f.position.tolist() for f in one] == [f.position.tolist() for f in three]
+
+
 def test_a_preview_holds_the_folder_lock_as_a_render_does(tmp_path, scenario_path, monkeypatch, capsys):
     """Another holder of ``out/<name>/.lock`` (a render): under PUSHBROOM_LOCK_TIMEOUT=0 the preview refuses, exit 3."""
     out = tmp_path / "out"
@@ -84,3 +114,39 @@ def test_a_preview_holds_the_folder_lock_as_a_render_does(tmp_path, scenario_pat
     assert status == 3
     assert "is rendering or validating this folder" in capsys.readouterr().err
     assert not (folder / preview.FILE_NAME).exists()
+
+
+def test_a_render_takes_the_folder_lock_before_it_chooses_and_writes_the_hues(tmp_path, monkeypatch, capsys):
+    """``hues = "auto"``: the hue choice writes ``hues.json`` in the scenario folder, so a render takes the
+    folder's lock first (#22: it probed and wrote the file beside another holder, then waited for the lock)."""
+    from render import hue_choice
+
+    path = _scenario(tmp_path, "auto", 'hues = "auto"')
+    out = tmp_path / "out"
+    folder = scenario_folder(out, scenes.load_scenario(path, width=48, height=32))
+    folder.mkdir(parents=True)
+    monkeypatch.setattr(hue_choice, "_PROBED", {})
+
+    def probe(*args):
+        raise AssertionError("the hue probe ran before the folder's lock was taken")
+
+    monkeypatch.setattr(hue_choice, "probe", probe)
+    held, release = threading.Event(), threading.Event()
+
+    def holder():
+        with locks.folder_lock(folder):
+            held.set()
+            release.wait(60)
+
+    thread = threading.Thread(target=holder)
+    thread.start()
+    try:
+        assert held.wait(30)
+        monkeypatch.setenv(locks.ENV_TIMEOUT, "0")
+        status = render.__main__.main([str(path), "--out", str(out), *SIZE, "--no-dense"])
+    finally:
+        release.set()
+        thread.join()
+    assert status == 3
+    assert "is rendering or validating this folder" in capsys.readouterr().err
+    assert not (folder / hue_choice.FILE_NAME).exists()  # nothing chosen or written unlocked
