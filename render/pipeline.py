@@ -393,7 +393,9 @@ def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, bo
 
 
 def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> None:
-    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`).
+    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`),
+    runs inside an object (:func:`path_insides`) or behind an unbounded open surface, below a floor plane
+    (``render.external_paths.paths_behind``).
 
     Only a warning: when its trace fails (a scene whose trace parse POV-Ray or the sandbox stops),
     that is said and the render goes on (its own run, or the dense trace's, reports the scene).
@@ -401,10 +403,12 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
     from core.cli import one_line
 
     from .dense import DenseError
+    from .external_paths import paths_behind
 
     try:
         crossings = path_crossings(scenario, scene_text, executable, box)
         insides = path_insides(scenario, scene_text, executable, box)
+        behind = paths_behind(scenario, scene_text, executable, box)
     except (povray.PovrayError, DenseError) as error:
         logger.warning(f"{scenario.name}: the paths through the scene could not be traced: {one_line(str(error))}")
         return
@@ -422,6 +426,8 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
             + "; ".join(insides[:6])
             + (f"; and {len(insides) - 6} more" if len(insides) > 6 else "")
         )
+    for line in behind:  # each names the scenario file and the camera's field (render/external_paths.py)
+        logger.warning(line)
 
 
 def main(

@@ -607,6 +607,41 @@ def test_a_path_wholly_inside_an_object_is_found_and_warned(tmp_path, caplog):
     assert len(lines) == 2 and all(ball in line for line in lines), lines  # the ball, not the dome
 
 
+def test_a_path_below_an_open_floor_plane_is_found_and_warned(tmp_path, caplog):
+    """A path 20 cm below TURNED's floor plane crosses nothing and is inside nothing (a plane encloses
+    nothing), but every upward ray meets the floor's underside: warned, naming the scenario file, the
+    camera's field and the floor; a back wall plane whose inside holds both the path and the scene's own
+    camera (so the scene's side) is not warned about, nor is the path above the floor (#22)."""
+    from render.external_paths import paths_behind
+    from render.pipeline import path_crossings, path_insides, warn_if_paths_cross_the_scene
+
+    wall = TURNED + "plane { z, 500 pigment { rgb 0.5 } }\n"  # its inside, z < 500, holds every camera
+    path = _turned(tmp_path, [], text=wall)
+    executable = povray.find_povray()
+    scenario = scenes.load_scenario(path)
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert paths_behind(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(
+        path.read_text().replace(
+            "travel = 0.6\n", "travel = 0.6\nlocation = [0.0, -20.0, -160.0]\nlook_at = [0.0, -20.0, 0.0]\n"
+        )
+    )
+    below = scenes.load_scenario(path)
+    text = scenes.scene_text(below.scene)
+    assert path_crossings(below, text, executable, box) == [] and path_insides(below, text, executable, box) == []
+    lines = paths_behind(below, text, executable, box)
+    floor = next(o for o in scenes.scene_objects(below.scene) if o.identifier == "Pushbroom_part_3").description
+    assert floor == "object (line 10) of turned.pov"  # object { Floor }, the declared plane
+    assert lines == [
+        f"{path}: cameras.{name}.trajectory: its centre is on the far side of the unbounded surface "
+        f"Pushbroom_part_3 ({floor}) from the scene's own camera, at columns -0.5 to 63.5 (the whole path): a path "
+        "below a floor plane or behind a wall plane sees that surface's back, not the scene beyond it"
+        for name in ("cam1", "cam2")
+    ], lines
+    warn_if_paths_cross_the_scene(below, text, executable, box)  # render's call
+    assert f"{path}: cameras.cam1.trajectory: its centre is on the far side" in caplog.text
+
+
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
     path = _turned(tmp_path, ["Floor", "Box"])
     with pytest.raises(
