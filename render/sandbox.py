@@ -80,8 +80,9 @@ RUN_ENVIRONMENT = {"MALLOC_ARENA_MAX": "1"}
 
 #: POV-Ray's words for a failed allocation (``std::bad_alloc``, "out of memory").
 _OUT_OF_MEMORY = re.compile(r"bad_alloc|out of memory|cannot allocate", re.IGNORECASE)
-#: ``#include "name"`` of a driver file.
-_INCLUDE = re.compile(r'^\s*#include\s+"([^"/\\]+)"', re.MULTILINE)
+#: ``#include "name"`` of a driver file, anywhere in a line (a guarded ``#ifndef (X) #include "a.inc" #end``
+#: too; one in a comment or an untaken branch is copied as well, which costs nothing).
+_INCLUDE = re.compile(r'#\s*include\s+"([^"/\\]+)"')
 #: Our scratch folders: ``.sandbox-<pid>-<random>``.
 _SCRATCH = re.compile(r"^\.sandbox-(?P<pid>\d+)-\w+$")
 
@@ -515,7 +516,14 @@ def _signal(returncode: int | None) -> int:
 
 
 def _inputs(workdir: Path, scene: str) -> list[str]:
-    """The run's input files in ``workdir``: ``scene`` and the plain names it ``#include``\\ s from there."""
+    """The run's input files in ``workdir``: ``scene`` and the plain names it ``#include``\\ s from there.
+
+    Only the project's own files are in ``workdir`` (the driver ``scene.inc``, the ``.pov`` of a
+    band or slit batch); a scene file of the user's is included by its absolute path and read,
+    with what it includes, in place through the read-only binds of its folders, so no guard or
+    computed name of the user's needs to be followed here. A literal name anywhere in a line
+    is found, a guarded one too (:data:`_INCLUDE`).
+    """
     names, pending = [], [scene]
     while pending:
         name = pending.pop()

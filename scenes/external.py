@@ -69,7 +69,7 @@ import numpy as np
 from core.colour import srgb_from_linear
 from core.fields import Table, check_number
 
-from .external_sdl import scene_camera, scene_gamma, scene_handedness
+from .external_sdl import COMPUTED_INCLUDE, scene_camera, scene_gamma, scene_handedness
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
 
@@ -672,6 +672,12 @@ def object_table_text(scene: SceneSpec) -> str:
     copy, left_out, parts = _scene_parts(scene)
     if not parts:
         raise ValueError(f"{p['file']}: no top-level object statement found: nothing to trace")
+    computed = [entry for entry in left_out if entry.startswith(COMPUTED_INCLUDE)]
+    if computed:  # its objects would be rendered and not traced: dense truth silently wrong
+        raise ValueError(
+            f"{p['file']}: {computed[0]}: the copy that is traced cannot read it, so its objects would be "
+            "rendered but not traced: write the file name as a literal string, or set [scene] dense = false"
+        )
     table = scene_objects(scene)
     members = [f"object {{ {entry[0]} transform {{ {WORLD_TRANSFORM_NAME} }} }}" for entry in table]
     members += [_marker_name(f) for f in scene.features]

@@ -288,6 +288,10 @@ def scene_handedness(text: str):
 NON_OBJECTS = ("camera", "global_settings", "background", "fog", "sky_sphere", "rainbow", "media")
 _WORD = re.compile(r"[A-Za-z_]\w*")
 _INCLUDE = re.compile(r'#\s*include\s+"([^"]+)"')
+#: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``).
+_COMPUTED_INCLUDE = re.compile(r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\()?)')
+#: How :func:`objects_text` lists such an include at top level among what it leaves out.
+COMPUTED_INCLUDE = "#include of a computed file name:"
 
 
 def _skip(text: str, n: int) -> int:
@@ -396,6 +400,9 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
             function = re.match(r"#\s*declare\s+([A-Za-z_]\w*)\s*=\s*function\b", text[n : n + 200])
             if function and "macro" not in stack:  # POV-Ray refuses to redeclare a function
                 out.append(f"#ifdef ({function[1]}) #undef {function[1]} #end ")
+            computed = _COMPUTED_INCLUDE.match(text, n)
+            if computed and level == 0 and "macro" not in stack and last != "=":
+                left_out.append(f"{COMPUTED_INCLUDE} {computed[1]} (line {line(n)}{where})")
             include = _INCLUDE.match(text, n)
             if include and level == 0 and "macro" not in stack and read is not None and depth < 8:
                 included = read(include[1])
@@ -457,7 +464,42 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
             last = char
         out.append(char)
         n += 1
-    return "".join(out), left_out, parts
+    copy = "".join(out)
+    return (_guard_reset(text, read) + copy if depth == 0 else copy), left_out, parts
+
+
+#: An identifier a directive tests for being declared: ``#ifdef (X)``, ``#ifndef (X)``, ``defined(X)``.
+_TESTED = re.compile(r"(?:#\s*ifn?def\s*\(|(?<![\w.])defined\s*\()\s*([A-Za-z_]\w*)\s*\)")
+_DECLARED = re.compile(r"#\s*(?:declare|undef)\s+([A-Za-z_]\w*)")
+
+
+def _guard_reset(text: str, read=None) -> str:
+    r"""``#ifdef (X) #undef X #end`` (one line) for every ``X`` the scene's own files test and declare.
+
+    The copy of :func:`objects_text` is parsed after the scene file itself, so an identifier the
+    scene declares is already declared when the copy starts, and a test of it goes the other way
+    than in the render: an include guard (``#ifndef (Table_Inc) #declare Table_Inc = 1; ... #end``
+    in the included file, or around its ``#include``) skipped every object it guards, silently
+    (#22, measured: the guarded sphere and box were rendered and not traced). The copy replays
+    every ``#declare`` and ``#undef`` of the scene in order (declarations stay; non-inlined
+    includes of the scene's own are included again), so with the tested names undeclared at its
+    start, each test sees what it saw in the render: exact when nothing before the scene file
+    declared them (the driver declares only ``Pushbroom_*`` names). The files are ``text`` and
+    those ``read(name)`` gives for its literal ``#include``\ s, recursively (at most 64).
+    """
+    texts, queue, seen = [], [text], set()
+    while queue and len(texts) < 64:
+        body = _strip_comments(queue.pop(0))
+        texts.append(body)
+        for name in _INCLUDE.findall(body) if read is not None else ():
+            if name not in seen:
+                seen.add(name)
+                included = read(name)
+                if included is not None:
+                    queue.append(included)
+    tested = {name for body in texts for name in _TESTED.findall(body)}
+    declared = {name for body in texts for name in _DECLARED.findall(body)}
+    return "".join(f"#ifdef ({name}) #undef {name} #end " for name in sorted(tested & declared))
 
 
 #: At most this many parts from one statement, and levels of unions below it (:func:`_children`).

@@ -355,3 +355,18 @@ def test_a_crashed_sandboxed_run_is_retried(tmp_path, caplog):
     assert povray.read_png16(work / "out.png").shape == (6, 8, 3)
     assert "killed by SIGSEGV (signal 11)" in caplog.text and "(retry 2 of 2)" in caplog.text
     assert count.read_text().strip() == "2" and not list(work.glob(".sandbox-*"))
+
+
+def test_the_run_inputs_are_found_behind_guards(tmp_path):
+    """A driver's guarded includes (``#ifndef ... #include ... #end`` on one line, ``#if (file_exists(...))``)
+    are copied into the scratch folder with it (#22: only an include at a line's start was); an absolute
+    path (the user's scene file, read in place) and a missing file are not."""
+    (tmp_path / "a.inc").write_text('#include "b.inc"\n')
+    (tmp_path / "b.inc").write_text("sphere { 0, 1 }\n")
+    (tmp_path / "c.inc").write_text("box { 0, 1 }\n")
+    (tmp_path / "main.pov").write_text(
+        '#ifndef (A_Inc) #declare A_Inc = 1; #include "a.inc" #end\n'
+        '#if (file_exists("c.inc")) #include "c.inc" #end #include "missing.inc"\n'
+        f'#include "{tmp_path / "c.inc"}"\n'
+    )
+    assert sorted(sandbox._inputs(tmp_path, "main.pov")) == ["a.inc", "b.inc", "c.inc", "main.pov"]

@@ -644,3 +644,70 @@ def test_an_include_edited_within_one_process_is_read_again(scenario_file):
     parts = [o.description for o in scene_objects(after.scene) if o.whole]
     assert parts[-1] == "box (line 2 of own.inc) of room.pov", parts
     assert "box { -1, 1 }" in scene_text(after.scene)  # the trace parses the new copy
+
+
+#: Guarded includes (#22): an include guard in the included file (included twice: its objects once),
+#: a guard around the #include itself, and an include made only when its file exists.
+GUARDED = """#version 3.7;
+plane { y, 0 }
+#include "self.inc"
+#include "self.inc"
+#ifndef (Site_Inc) #declare Site_Inc = 1; #include "site.inc" #end
+#if (file_exists("opt.inc")) #include "opt.inc" #end
+#if (file_exists("absent.inc")) #include "absent.inc" #end
+"""
+GUARDED_FILES = {
+    "self.inc": "#ifndef (Self_Inc)\n#declare Self_Inc = 1;\nsphere { <-40, 20, 0>, 15 }\n#end\n",
+    "site.inc": "box { <20, 0, -10>, <50, 30, 20> }\n",
+    "opt.inc": "cylinder { <0, 0, 60>, <0, 50, 60>, 8 }\n",
+}
+
+
+@pytest.mark.povray
+def test_guarded_includes_are_traced_as_rendered(tmp_path, povray_executable):
+    """Parsed after the scene, the copy's guards go as they went in the render: the guarded sphere once
+    (its second include renders nothing), the box behind a guard at its #include, the cylinder whose file
+    exists (before, both guards were already declared when the copy was parsed: sphere and box missing)."""
+    for name, text in GUARDED_FILES.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "scene.pov").write_text(GUARDED + "global_settings { assumed_gamma 1 }\n")
+    copy, _, parts = external_sdl.objects_text(GUARDED, lambda name: GUARDED_FILES.get(name))
+    assert [label for _, label, _ in parts] == [
+        "plane (line 2)", "sphere (line 3 of self.inc)", "sphere (line 3 of self.inc)", "box (line 1 of site.inc)",
+        "cylinder (line 1 of opt.inc)",
+    ]  # fmt: skip
+    head = f'#include "scene.pov"\n{copy}\n#ifndef (Pushbroom_part_3) #debug "part3 none\\n" #end\n'
+    lines = _part_extents(tmp_path, povray_executable, head, (2, 4, 5))
+    assert lines["part2"] == "-55.000 5.000 -15.000 -25.000 35.000 15.000"  # the sphere, the first time
+    assert lines["part3"] == "none"  # the second include of self.inc: its guard is set, as in the render
+    assert lines["part4"] == "20.000 0.000 -10.000 50.000 30.000 20.000"
+    assert lines["part5"] == "-8.000 0.000 52.000 8.000 50.000 68.000"
+    assert copy.startswith("#ifdef (Self_Inc) #undef Self_Inc #end #ifdef (Site_Inc) #undef Site_Inc #end ")
+
+
+def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_name(scenario_file):
+    """include_hashes follows every literal #include, guarded or not (a file that does not exist is not
+    hashed); an #include of a computed name it cannot see, and the traced copy cannot read: dense truth
+    refuses it, naming the file, the line and [scene] dense (a markers-only render takes it)."""
+    from scenes.external import include_hashes, read_folders
+
+    folder = scenario_file.parent / "scene"
+    for name, text in GUARDED_FILES.items():
+        (folder / name).write_text(text)
+    (folder / "room.pov").write_text(SCENE + GUARDED.split("\n", 1)[1])
+    scene = load_scenario(scenario_file).scene
+    hashed = [p.rsplit("/", 1)[1] for p, _ in include_hashes(scene.params["file"], read_folders(scene))]
+    assert hashed == ["opt.inc", "self.inc", "site.inc"]
+    assert "box { <20, 0, -10>, <50, 30, 20> }" in scene_text(scene)
+    (folder / "extra.inc").write_text("sphere { 0, 5 }\n")
+    (folder / "room.pov").write_text(SCENE + '#declare Extra = "extra.inc";\n#include Extra\n')
+    scene = load_scenario(scenario_file).scene
+    assert include_hashes(scene.params["file"], read_folders(scene)) == ()  # not seen: its edits are not either
+    with pytest.raises(
+        ValueError,
+        match=r"room\.pov: #include of a computed file name: Extra \(line 10\): the copy that is traced cannot read "
+        r"it, .* write the file name as a literal string, or set \[scene\] dense = false",
+    ):
+        scene_text(scene)
+    scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\ndense = false\n'))
+    assert '#include "' + str(folder / "room.pov") in scene_text(load_scenario(scenario_file).scene)
