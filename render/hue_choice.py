@@ -10,6 +10,16 @@ own saturation and value thresholds) and gives the features that name no ``hue``
 hues that collide with the fewest of them and lie farthest apart (``scenes.hues.choose``).
 A feature's own ``hue`` is always kept (and its collisions are logged).
 
+**A named hue** that the probe finds in the scene's colours is warned about, naming the
+scenario file, the feature's ``hue`` field, the feature, the count and the palette hues clear
+of the scene; it is not refused. The count is a forecast, not a finding: the probe is small, the
+reach is detection's tolerance plus :data:`scenes.hues.MARGIN_DEG`, and a few such pixels need
+not make a blob detection keeps; the user named that hue on purpose; and where it does collide,
+``validate`` fails ``unexpected_detections`` and its report names each stray blob, its place,
+the colour and a hue that would not collide. Two features naming one hue are refused when the
+scenario is loaded (``scenes.external``: the field and both features named): that collision is
+certain.
+
 **Reproducible.** The probe's histogram depends only on the marker-free scene text, the probe
 cameras, the sampling, the render mode, POV-Ray's version and detection's seed thresholds (its
 key, :func:`probe_key`); the choice, made from the histogram each time, on the histogram, the
@@ -43,8 +53,8 @@ from core import files
 from core.features import Marker
 from core.fields import Table
 from scenes import external
-from scenes.hues import SEED_MIN_SATURATION, SEED_MIN_VALUE, candidate_histogram, choose
-from scenes.markers import PALETTE
+from scenes.hues import MARGIN_DEG, SEED_MIN_SATURATION, SEED_MIN_VALUE, candidate_histogram, choose, collisions
+from scenes.markers import HUE_ORDER, PALETTE
 
 from . import povray, sandbox
 from .uptodate import quality_of
@@ -208,13 +218,19 @@ def apply(
             + ", ".join(f"feature {f.id} {h:g}" for f, h in zip(free, choice["hues"], strict=True))
             + f" (collisions {choice['collisions']}, tolerance {choice['tolerance_deg']:g} deg)"
         )
+        within = choice["tolerance_deg"] + MARGIN_DEG
+        clear = [h for h in HUE_ORDER if h not in named + choice["hues"] and not collisions(counts, h, within)]
         for feature, hits in zip(
             [f for f in scene.features if f.id in named_ids], choice["named_collisions"], strict=True
         ):
-            if hits:
+            if hits:  # a warning, not an error: module docstring, "A named hue"
+                index = scene.features.index(feature)
                 logger.warning(
-                    f"{scenario.name}: feature {feature.id}'s own hue {feature.marker.hue:g} has {hits} scene "
-                    "pixels of its colour (they may be found as markers): drop its hue to have one chosen"
+                    f"{scenario.path}: scene.features[{index}].hue: feature {feature.id} ({feature.name})'s own hue "
+                    f"{feature.marker.hue:g} has {hits} pixels of its colour in the scene's marker-free probe "
+                    f"(within {within:g} degrees): they may be found as markers; drop its hue to have one "
+                    "chosen"
+                    + (f", or name one clear of the scene: {', '.join(map('{:g}'.format, clear))}" if clear else "")
                 )
     choice = _CHOSEN[chosen_for]
     record = {"features": [f.id for f in free], "choice": choice}

@@ -325,9 +325,15 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
             f'expected an array of at least feature_count = {count} palette hues (or "{AUTO_HUES}"), got {hues!r}',
         )
     for n, hue in enumerate(hues):
-        if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
+        if check_number(hue, table, f"hues[{n}]") not in HUES:
             table.fail(
                 f"hues[{n}]", f"expected one of the palette's hues {sorted(HUES)} (degrees), each once, got {hue!r}"
+            )
+        if hue in hues[:n]:
+            table.fail(
+                f"hues[{n}]",
+                f"hue {hue:g} is hues[{hues.index(hue)}] too: features {hues.index(hue) + 1} and {n + 1} would have "
+                "one colour (each needs a palette hue of its own)",
             )
     return {
         "count": count,
@@ -432,7 +438,7 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
         table.fail("features", f"expected an array of feature tables, got {items!r}")
     if len(items) > len(HUES):
         table.fail("features", f"expected at most {len(HUES)} features (one palette hue each), got {len(items)}")
-    features, ids, hues = [], set(), set()
+    features, ids, hues = [], set(), {}  # hues: hue -> the feature that has it, "feature 1 (f1)"
     named = {item.get("hue") for item in items if isinstance(item, dict)}
     for n, item in enumerate(items):
         ft = Table(item, table.source, table.where(f"features[{n}]"))
@@ -448,16 +454,21 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
         else:
             hue = next((h for h in HUES if h not in hues and h not in named), None)
             hue = next(h for h in HUES if h not in hues) if hue is None else hue
-        if hue in hues:
-            ft.fail("hue", f"hue {hue:g} is already used by another feature (each needs its own colour)")
-        hues.add(hue)
+        name = ft.string("name", f"f{fid}")
+        if hue in hues:  # only two named hues can meet: a feature without one skips the named ones
+            ft.fail(
+                "hue",
+                f"hue {hue:g} is named by {hues[hue]} and by feature {fid} ({name}): each feature needs a hue "
+                "of its own (detection tells markers apart by hue)",
+            )
+        hues[hue] = f"feature {fid} ({name})"
         entry = next(m for m in PALETTE if m.hue == hue)
         r = ft.number("radius", radius, lo=0.0, lo_open=True)
         position = frame.to_world(ft.numbers("position", 3))
         features.append(
             Feature(
                 id=fid,
-                name=ft.string("name", f"f{fid}"),
+                name=name,
                 position=read_only(position),
                 marker=Marker(radius=r * frame.metres_per_unit, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue),
             )

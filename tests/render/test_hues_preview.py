@@ -293,3 +293,44 @@ def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, 
     assert not (tmp_path / "out" / "fixed" / preview.FILE_NAME).exists()
     assert "scene kept" not in message and "the scene was a scratch copy, removed; failing line: " in message
     assert "red.pov:9: box { 0, 1 pigment { rgb 1 } finish { emission bad } }" in message
+
+
+def test_a_named_hue_the_scene_has_is_warned_naming_the_file_the_field_and_clear_hues(tmp_path, monkeypatch, caplog):
+    """Feature 1 names hue 0, the red block's: the choice warns (a forecast from the probe, not refused:
+    render/hue_choice.py), naming the scenario file, scene.features[0].hue, the feature and hues clear of
+    the scene; the probe is the kept one, so nothing renders."""
+    from render import povray
+
+    path = _scenario(tmp_path, "named", 'hues = "auto"')
+    path.write_text(path.read_text().replace("id = 1\n", 'id = 1\nname = "door"\nhue = 0\n', 1))
+    scenario = scenes.load_scenario(path)
+    cameras = hue_choice.probe_cameras(scenario)
+    executable = povray.find_povray()
+    key = hue_choice.probe_key(
+        hue_choice._marker_free_text(scenario.scene),
+        cameras,
+        scenario.render.mode,
+        hue_choice.quality_of(scenario),
+        povray.povray_version(executable),
+    )
+    histogram = [0] * 360
+    histogram[0], histogram[359] = 300, 20  # the red block, as the probe counts it
+    folder = tmp_path / "out" / "named"
+    folder.mkdir(parents=True)
+    kept = {"format": hue_choice.FORMAT, "version": hue_choice.VERSION, "key": key, "histogram": histogram}
+    (folder / hue_choice.FILE_NAME).write_text(json.dumps(kept))
+    monkeypatch.setattr(hue_choice, "_PROBED", {})
+    monkeypatch.setattr(hue_choice, "_CHOSEN", {})
+
+    def no_probe(*args, **kwargs):
+        raise AssertionError("the kept probe was not used")
+
+    monkeypatch.setattr(hue_choice, "probe", no_probe)
+    features = hue_choice.apply(scenario, folder).scene.features
+    assert features[0].marker.hue == 0.0  # kept: the user named it
+    assert all(hue_distance(f.marker.hue, 0.0) > 20 + MARGIN_DEG for f in features[1:])
+    warning = next(r.getMessage() for r in caplog.records if "own hue" in r.getMessage())
+    assert warning.startswith(f"{path}: scene.features[0].hue: feature 1 (door)'s own hue 0 has 320 pixels"), warning
+    clear = [float(h) for h in warning.split("name one clear of the scene: ")[1].split(", ")]
+    assert clear and all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in clear)
+    assert not {f.marker.hue for f in features} & set(clear)  # the hues the others got are not offered

@@ -454,7 +454,12 @@ BAD = [
     ('up = "+y"', 'up = "y"', r"mine\.toml: scene\.up: expected one of '\+y', '\+z', '-y', got 'y'"),
     ("metres_per_unit = 0.01", "metres_per_unit = 0", r"mine\.toml: scene\.metres_per_unit: expected a value > 0\.0"),
     ("hue = 240", "hue = 245", r"mine\.toml: scene\.features\[1\]\.hue: expected one of the palette's hues"),
-    ("id = 3\n", "id = 3\nhue = 240\n", r"mine\.toml: scene\.features\[2\]\.hue: hue 240 is already used"),
+    (
+        "id = 3\n",
+        'id = 3\nname = "lamp"\nhue = 240\n',
+        r"mine\.toml: scene\.features\[2\]\.hue: hue 240 is named by feature 2 \(f2\) and by feature 3 \(lamp\): "
+        r"each feature needs a hue of its own",
+    ),
     (
         "[[scene.features]]\nid = 1\n",
         'include_paths = ["lib"]\n[[scene.features]]\nid = 1\n',
@@ -576,6 +581,10 @@ def _without_features(text: str) -> str:
         ),
         (
             'objects = ["Wall"]\nfeature_count = 2\nhues = [0, 0]\n',
+            r"mine\.toml: scene\.hues\[1\]: hue 0 is hues\[0\] too: features 1 and 2 would have one colour",
+        ),
+        (
+            'objects = ["Wall"]\nfeature_count = 2\nhues = [0, 5]\n',
             r"mine\.toml: scene\.hues\[1\]: expected one of the palette",
         ),
         ("", r"mine\.toml: scene\.features: missing: give \[\[scene\.features\]\], or feature_count \(features"),
