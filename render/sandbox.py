@@ -127,6 +127,56 @@ class Limits:
     }
 
 
+class SandboxFailure(povray.PovrayError):
+    """The sandbox's own tools failed before POV-Ray started (``bwrap``, ``prlimit``): not the scene (#22).
+
+    ``tool`` is ``"bwrap"`` or ``"prlimit"``, ``said`` its own error line (``bwrap: Creating new
+    namespace failed: Operation not permitted``). Told apart from a failure of the scene by that
+    line together with POV-Ray's banner missing (:func:`tool_failure`). Not run again: the same
+    command fails the same way.
+    """
+
+    def __init__(self, tool: str, said: str, scene: Path, returncode: int, argv):
+        self.tool, self.said = tool, said
+        hint = (
+            "this kernel may not allow unprivileged user namespaces (sysctl user.max_user_namespaces, "
+            "kernel.unprivileged_userns_clone, kernel.apparmor_restrict_unprivileged_userns)"
+            if tool == "bwrap" and _NAMESPACES.search(said)
+            else "a folder it binds was removed while the run started"
+            if tool == "bwrap" and "Can't find source path" in said
+            else "see the tool's message"
+        )
+        message = (
+            f"the sandbox itself failed, not the scene: {tool} stopped before POV-Ray started ({hint}); "
+            f"fix the sandbox (docs/render.md, 'The sandbox'), or render without it explicitly with {UNSAFE_FLAG}"
+        )
+        super().__init__(scene, returncode, [povray.PovrayMessage(None, None, f"{tool}: {said}")], argv)
+        self.prefix = message
+
+    def headline(self) -> str:
+        return f"The sandbox ({self.tool}) failed before POV-Ray started, rendering {self.scene}"
+
+
+#: bwrap's words when the kernel refuses it a namespace (bubblewrap's ``die_with_error`` texts).
+_NAMESPACES = re.compile(r"namespace|uid map|gid map|setgroups|Operation not permitted|Permission denied", re.I)
+#: A line the sandbox's tools print about themselves: ``bwrap: ...``, ``prlimit: ...``.
+_TOOL_LINE = re.compile(r"^(bwrap|prlimit): (.+)$", re.MULTILINE)
+#: What POV-Ray prints first once it runs (its banner, on stderr).
+POVRAY_BANNER = "Persistence of Vision"
+
+
+def tool_failure(returncode: int, stderr: str) -> tuple[str, str] | None:
+    """``(tool, its words)`` when a failed run is the sandbox's tools' own failure, else None.
+
+    A line ``bwrap: ...`` or ``prlimit: ...`` and no POV-Ray banner: the tool stopped before it
+    started POV-Ray (a scene cannot print before POV-Ray's banner, so it cannot pass for one).
+    """
+    if returncode == 0 or POVRAY_BANNER in stderr:
+        return None
+    line = _TOOL_LINE.search(stderr)
+    return (line[1], line[2].strip()) if line else None
+
+
 class SandboxLimitError(povray.PovrayError):
     """A sandboxed run hit a limit; ``limit`` is ``"wall_seconds"``, ``"cpu_seconds"`` or ``"memory_mib"``."""
 
@@ -446,6 +496,9 @@ class Sandbox(povray.Runner):
         self, returncode: int, stderr: str, scene: Path, argv: list[str], wrote: bool
     ) -> povray.PovrayError | None:
         """The error of a failed run: a limit by name, else :class:`render.povray.PovrayError`."""
+        own = tool_failure(returncode, stderr)
+        if own is not None:
+            return SandboxFailure(*own, scene, returncode, argv)
         messages = povray.parse_messages(stderr)
         signum = _signal(returncode)
         if signum == signal.SIGXCPU:

@@ -370,3 +370,49 @@ def test_the_run_inputs_are_found_behind_guards(tmp_path):
         f'#include "{tmp_path / "c.inc"}"\n'
     )
     assert sorted(sandbox._inputs(tmp_path, "main.pov")) == ["a.inc", "b.inc", "c.inc", "main.pov"]
+
+
+#: bubblewrap's words on a kernel without unprivileged user namespaces (its die() text).
+NO_NAMESPACES = (
+    "bwrap: No permissions to creating new namespace, likely because the kernel does not allow non-privileged "
+    "user namespaces. On e.g. debian this can be enabled with 'sysctl kernel.unprivileged_userns_clone=1'."
+)
+
+
+def test_a_failure_of_the_sandbox_itself_is_told_apart_from_the_scene(layout, monkeypatch):
+    """bwrap stopping before POV-Ray starts is the sandbox's failure, said so (#22: it showed through as
+    POV-Ray's): the real bwrap refused a bind whose source is gone, and bwrap's words on a kernel without
+    user namespaces (a stand-in bwrap on PATH); a scene that prints "bwrap: ..." itself is still the scene's."""
+    _scene(layout, "")
+    real = sandbox.bwrap_argv
+
+    def gone(bwrap, executable, read, scratch):
+        argv = real(bwrap, executable, read, scratch)
+        return [*argv[:-1], "--ro-bind", str(layout / "gone"), str(layout / "gone"), "--"]
+
+    monkeypatch.setattr(sandbox, "bwrap_argv", gone)
+    with pytest.raises(sandbox.SandboxFailure) as caught:
+        _run(layout, _box(layout))
+    error = caught.value
+    assert (error.tool, error.said) == ("bwrap", f"Can't find source path {layout / 'gone'}: No such file or directory")
+    assert str(error).startswith(
+        "the sandbox itself failed, not the scene: bwrap stopped before POV-Ray started (a folder it binds was "
+        "removed while the run started); fix the sandbox (docs/render.md, 'The sandbox'), or render without it "
+        "explicitly with --unsafe-no-sandbox\nThe sandbox (bwrap) failed before POV-Ray started, rendering "
+    ), str(error)
+    assert "the sandbox (render/sandbox.py) lets a scene read only" not in str(error)  # not a refused file
+    assert error.one_line().startswith("the sandbox itself failed, not the scene: bwrap stopped")
+    monkeypatch.setattr(sandbox, "bwrap_argv", real)
+    tools = layout / "tools"
+    tools.mkdir()
+    (tools / "bwrap").write_text(f'#!/bin/sh\necho "{NO_NAMESPACES}" >&2\nexit 1\n')
+    (tools / "bwrap").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tools}:{os.environ['PATH']}")
+    with pytest.raises(sandbox.SandboxFailure, match=r"may not allow unprivileged user namespaces") as caught:
+        _run(layout, _box(layout))
+    assert caught.value.said == NO_NAMESPACES.removeprefix("bwrap: ")
+    monkeypatch.setenv("PATH", os.environ["PATH"].split(":", 1)[1])
+    _scene(layout, '#debug "bwrap: not me\\n"\n#error "the scene\'s own"\n')
+    with pytest.raises(povray.PovrayError, match="the scene's own") as caught:
+        _run(layout, _box(layout))
+    assert not isinstance(caught.value, sandbox.SandboxFailure)
