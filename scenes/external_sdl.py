@@ -470,11 +470,11 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
 
 #: An identifier a directive tests for being declared: ``#ifdef (X)``, ``#ifndef (X)``, ``defined(X)``.
 _TESTED = re.compile(r"(?:#\s*ifn?def\s*\(|(?<![\w.])defined\s*\()\s*([A-Za-z_]\w*)\s*\)")
-_DECLARED = re.compile(r"#\s*(?:declare|undef)\s+([A-Za-z_]\w*)")
+_DECLARED = re.compile(r"#\s*(?:declare|local|undef)\s+([A-Za-z_]\w*)")  # a file-level #local is global
 
 
 def _guard_reset(text: str, read=None) -> str:
-    r"""``#ifdef (X) #undef X #end`` (one line) for every ``X`` the scene's own files test and declare.
+    r"""``#ifdef (X) #undef X #end`` (one line) for every ``X`` the scene's own files test and declare (or undefine).
 
     The copy of :func:`objects_text` is parsed after the scene file itself, so an identifier the
     scene declares is already declared when the copy starts, and a test of it goes the other way
