@@ -13,6 +13,7 @@ import threading
 
 import pytest
 
+import render
 import render.__main__
 import scenes
 from render import dense_trace, locks, preview
@@ -70,7 +71,7 @@ def _placed(folder):
     return path
 
 
-def test_jobs_sets_the_placement_trace_processes_in_a_preview_and_a_render(tmp_path, traced):
+def test_jobs_sets_the_placement_trace_processes_in_a_preview_and_a_render(tmp_path, traced, monkeypatch):
     """``--jobs`` reaches the trace that places automatic features, as it reaches the render's (#22: it was
     always 2); the features placed are the same at every ``--jobs``."""
     from render import placement
@@ -83,10 +84,20 @@ def test_jobs_sets_the_placement_trace_processes_in_a_preview_and_a_render(tmp_p
     (three,) = placement._PLACED.values()
     traced.clear()
     placement._PLACED.clear()  # trace again in this process
-    argv = [str(path), "--out", str(tmp_path / "out"), *SIZE, "--jobs", "1", "--no-dense"]
-    assert render.__main__.main(argv) == 0
-    assert traced[:2] == [1, 1]  # the placement's traces come first (then the path checks' own)
-    (one,) = placement._PLACED.values()
+    real, placed = placement.place, []
+
+    class Placed(Exception):
+        """Raised once the render's placement is done: what comes after it is not this test's."""
+
+    def place(*args, **kwargs):
+        placed.append(real(*args, **kwargs))
+        raise Placed
+
+    monkeypatch.setattr(placement, "place", place)
+    with pytest.raises(Placed):
+        render.render_scenario(scenes.load_scenario(path, width=48, height=32), tmp_path / "out", jobs=1)
+    assert traced == [1, 1]  # the render's placement: its two traces
+    one = placed[0].scene.features
     assert len(one) == 3 and [f.position.tolist() for f in one] == [f.position.tolist() for f in three]
 
 
