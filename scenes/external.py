@@ -687,7 +687,8 @@ def object_table_text(scene: SceneSpec) -> str:
     if computed:  # its objects would be rendered and not traced: dense truth silently wrong
         raise ValueError(
             f"{p['file']}: {computed[0]}: the copy that is traced cannot read it, so its objects would be "
-            "rendered but not traced: write the file name as a literal string, or set [scene] dense = false"
+            "rendered but not traced: write the file name as a literal string (dense truth, automatic features "
+            "and the preview trace every object; a markers-only render takes it: [scene] dense = false)"
         )
     table = scene_objects(scene)
     members = [f"object {{ {entry[0]} transform {{ {WORLD_TRANSFORM_NAME} }} }}" for entry in table]

@@ -715,7 +715,8 @@ def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_n
     with pytest.raises(
         ValueError,
         match=r"room\.pov: #include of a computed file name: Extra \(line 10\): the copy that is traced cannot read "
-        r"it, .* write the file name as a literal string, or set \[scene\] dense = false",
+        r"it, .* write the file name as a literal string \(.* a markers-only render takes it: "
+        r"\[scene\] dense = false\)",
     ):
         scene_text(scene)
     scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\ndense = false\n'))
