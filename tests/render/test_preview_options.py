@@ -161,3 +161,19 @@ def test_a_render_takes_the_folder_lock_before_it_chooses_and_writes_the_hues(tm
     assert status == 3
     assert "is rendering or validating this folder" in capsys.readouterr().err
     assert not (folder / hue_choice.FILE_NAME).exists()  # nothing chosen or written unlocked
+
+
+def test_jobs_reaches_the_hue_probe_renders(tmp_path, monkeypatch):
+    """``--jobs`` sets the processes of the marker-free probe's renders too (the real renders run)."""
+    from render import hue_choice, pipeline, povray
+
+    seen, real = [], pipeline.render_camera
+
+    def render_camera(*args, **kwargs):
+        seen.append(kwargs["options"].jobs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "render_camera", render_camera)
+    scenario = scenes.load_scenario(_scenario(tmp_path, "auto", 'hues = "auto"'))
+    counts, _ = hue_choice.probe(scenario, povray.find_povray(), jobs=3)
+    assert seen == [3, 3] and counts[0] > 0  # both cameras; the red block seen
