@@ -289,7 +289,7 @@ NON_OBJECTS = ("camera", "global_settings", "background", "fog", "sky_sphere", "
 _WORD = re.compile(r"[A-Za-z_]\w*")
 _INCLUDE = re.compile(r'#\s*include\s+"([^"]+)"')
 #: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``).
-_COMPUTED_INCLUDE = re.compile(r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\()?)')
+_COMPUTED_INCLUDE = re.compile(r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\([^)\n]*\)?)?)')
 #: How :func:`objects_text` lists such an include at top level among what it leaves out.
 COMPUTED_INCLUDE = "#include of a computed file name:"
 
