@@ -220,11 +220,10 @@ def apply(
         )
         within = choice["tolerance_deg"] + MARGIN_DEG
         clear = [h for h in HUE_ORDER if h not in named + choice["hues"] and not collisions(counts, h, within)]
-        for feature, hits in zip(
-            [f for f in scene.features if f.id in named_ids], choice["named_collisions"], strict=True
+        for (index, feature), hits in zip(
+            [(n, f) for n, f in enumerate(scene.features) if f.id in named_ids], choice["named_collisions"], strict=True
         ):
             if hits:  # a warning, not an error: module docstring, "A named hue"
-                index = scene.features.index(feature)
                 logger.warning(
                     f"{scenario.path}: scene.features[{index}].hue: feature {feature.id} ({feature.name})'s own hue "
                     f"{feature.marker.hue:g} has {hits} pixels of its colour in the scene's marker-free probe "
