@@ -206,14 +206,18 @@ def render_scenario(
 
 
 def _render_one(scenario: scenes.Scenario, out, options: RenderOptions) -> RenderedScenario:
-    """:func:`render_scenario` with its options made; a scene file's automatic features are placed first."""
-    scenario = placement.place(scenario, out, unsafe=options.unsafe_no_sandbox)
+    """:func:`render_scenario` with its options made; a scene file's automatic features are placed first.
+
+    The folder's lock is taken before the placement and the hue choice, which write
+    ``hues.json`` there (#22: it was written before, beside another process's render).
+    """
     out_dir = scenario_folder(out, scenario)
     suffix = image_suffix(scenario)
     tempfiles.prepare_folder(
         out_dir, ["scene.pov", *(f"{cam}.{ext}" for cam in scenario.CAMERA_NAMES for ext in (suffix, "json"))]
     )
     with locks.folder_lock(out_dir):  # one process at a time in out/<name>/ (render/locks.py)
+        scenario = placement.place(scenario, out, unsafe=options.unsafe_no_sandbox, jobs=options.jobs)
         return _render_locked(scenario, out, out_dir, options)
 
 
@@ -389,7 +393,9 @@ def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, bo
 
 
 def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> None:
-    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`).
+    """Log a warning naming each place where a camera's path passes through the scene (:func:`path_crossings`),
+    runs inside an object (:func:`path_insides`) or behind an unbounded open surface, below a floor plane
+    (``render.external_paths.paths_behind``).
 
     Only a warning: when its trace fails (a scene whose trace parse POV-Ray or the sandbox stops),
     that is said and the render goes on (its own run, or the dense trace's, reports the scene).
@@ -397,10 +403,12 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
     from core.cli import one_line
 
     from .dense import DenseError
+    from .external_paths import paths_behind
 
     try:
         crossings = path_crossings(scenario, scene_text, executable, box)
         insides = path_insides(scenario, scene_text, executable, box)
+        behind = paths_behind(scenario, scene_text, executable, box)
     except (povray.PovrayError, DenseError) as error:
         logger.warning(f"{scenario.name}: the paths through the scene could not be traced: {one_line(str(error))}")
         return
@@ -418,6 +426,8 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
             + "; ".join(insides[:6])
             + (f"; and {len(insides) - 6} more" if len(insides) > 6 else "")
         )
+    for line in behind:  # each names the scenario file and the camera's field (render/external_paths.py)
+        logger.warning(line)
 
 
 def main(

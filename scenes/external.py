@@ -69,7 +69,7 @@ import numpy as np
 from core.colour import srgb_from_linear
 from core.fields import Table, check_number
 
-from .external_sdl import scene_camera, scene_gamma, scene_handedness
+from .external_sdl import COMPUTED_INCLUDE, scene_camera, scene_gamma, scene_handedness
 from .markers import PALETTE, Marker
 from .spec import Feature, SceneSpec, read_only
 
@@ -325,9 +325,15 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
             f'expected an array of at least feature_count = {count} palette hues (or "{AUTO_HUES}"), got {hues!r}',
         )
     for n, hue in enumerate(hues):
-        if check_number(hue, table, f"hues[{n}]") not in HUES or hue in hues[:n]:
+        if check_number(hue, table, f"hues[{n}]") not in HUES:
             table.fail(
                 f"hues[{n}]", f"expected one of the palette's hues {sorted(HUES)} (degrees), each once, got {hue!r}"
+            )
+        if hue in hues[:n]:
+            table.fail(
+                f"hues[{n}]",
+                f"hue {hue:g} is hues[{hues.index(hue)}] too: features {hues.index(hue) + 1} and {n + 1} would have "
+                "one colour (each needs a palette hue of its own)",
             )
     return {
         "count": count,
@@ -432,7 +438,7 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
         table.fail("features", f"expected an array of feature tables, got {items!r}")
     if len(items) > len(HUES):
         table.fail("features", f"expected at most {len(HUES)} features (one palette hue each), got {len(items)}")
-    features, ids, hues = [], set(), set()
+    features, ids, hues = [], set(), {}  # hues: hue -> the feature that has it, "feature 1 (f1)"
     named = {item.get("hue") for item in items if isinstance(item, dict)}
     for n, item in enumerate(items):
         ft = Table(item, table.source, table.where(f"features[{n}]"))
@@ -448,16 +454,21 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
         else:
             hue = next((h for h in HUES if h not in hues and h not in named), None)
             hue = next(h for h in HUES if h not in hues) if hue is None else hue
-        if hue in hues:
-            ft.fail("hue", f"hue {hue:g} is already used by another feature (each needs its own colour)")
-        hues.add(hue)
+        name = ft.string("name", f"f{fid}")
+        if hue in hues:  # only two named hues can meet: a feature without one skips the named ones
+            ft.fail(
+                "hue",
+                f"hue {hue:g} is named by {hues[hue]} and by feature {fid} ({name}): each feature needs a hue "
+                "of its own (detection tells markers apart by hue)",
+            )
+        hues[hue] = f"feature {fid} ({name})"
         entry = next(m for m in PALETTE if m.hue == hue)
         r = ft.number("radius", radius, lo=0.0, lo_open=True)
         position = frame.to_world(ft.numbers("position", 3))
         features.append(
             Feature(
                 id=fid,
-                name=ft.string("name", f"f{fid}"),
+                name=name,
                 position=read_only(position),
                 marker=Marker(radius=r * frame.metres_per_unit, rgb=entry.rgb, srgb8=entry.srgb8, hue=entry.hue),
             )
@@ -541,9 +552,21 @@ POVRAY_INCLUDE_FOLDERS = tuple(sorted(str(p) for p in Path("/usr/share").glob("p
 )
 
 
-@functools.lru_cache(maxsize=16)
 def _objects_of(file: str, sha256: str, folders: tuple[str, ...]):
-    """``(objects_text(...), declarations, lights)`` of a scene file, cached by its content."""
+    """``(objects_text(...), declarations, lights)`` of a scene file, cached by its content.
+
+    The key is the content the answer is read from: the file's ``sha256``, the folders its
+    ``#include``\\ s are looked up in, and the hashes of the scene's own include files found
+    there (:func:`include_hashes`, the same as the driver text's, so of every cache key built
+    from it): an include edited, added or removed within one process is read again (#22).
+    """
+    return _objects_of_content(file, sha256, folders, include_hashes(file, folders))
+
+
+@functools.lru_cache(maxsize=16)
+def _objects_of_content(file: str, sha256: str, folders: tuple[str, ...], includes: tuple):
+    """:func:`_objects_of` for the key ``(file, sha256, folders, include_hashes)``; ``includes`` only keys it."""
+    del includes  # part of the key only: what is read below is what it hashes
     from .external_sdl import _INCLUDE, declarations, objects_text, scene_lights
 
     try:
@@ -660,6 +683,13 @@ def object_table_text(scene: SceneSpec) -> str:
     copy, left_out, parts = _scene_parts(scene)
     if not parts:
         raise ValueError(f"{p['file']}: no top-level object statement found: nothing to trace")
+    computed = [entry for entry in left_out if entry.startswith(COMPUTED_INCLUDE)]
+    if computed:  # its objects would be rendered and not traced: dense truth silently wrong
+        raise ValueError(
+            f"{p['file']}: {computed[0]}: the copy that is traced cannot read it, so its objects would be "
+            "rendered but not traced: write the file name as a literal string (dense truth, automatic features "
+            "and the preview trace every object; a markers-only render takes it: [scene] dense = false)"
+        )
     table = scene_objects(scene)
     members = [f"object {{ {entry[0]} transform {{ {WORLD_TRANSFORM_NAME} }} }}" for entry in table]
     members += [_marker_name(f) for f in scene.features]
