@@ -1,10 +1,11 @@
 """``make bench``: every benchmark, side by side in one run; writes ``out/bench.json`` and ``out/bench.md``.
 
-    python -m benchmarks [--quick] [--out DIR] [render] [stages] [project] [stereo]
+    python -m benchmarks [--quick [--test-size]] [--out DIR] [render] [stages] [project] [stereo]
 
 ``--quick`` runs everything at toy sizes, one run each (for CI: it checks that the bench
-runs and writes well-formed output, not its timings). docs/bench.md says what each number
-means.
+runs and writes well-formed output, not its timings). ``--test-size`` (the test suite's run,
+tests/benchmarks) runs the parts that have one at a still smaller size: the stereo part.
+docs/bench.md says what each number means.
 """
 
 from __future__ import annotations
@@ -29,18 +30,24 @@ logger = logging.getLogger(__package__)
 
 #: The benchmark modules, in the order they run and appear in bench.md.
 PARTS = ("render", "stages", "project", "stereo")
+#: The parts whose ``run`` takes ``test_size`` (``--test-size``).
+TEST_SIZED = ("stereo",)
 #: Format of bench.json (docs/bench.md).
 FORMAT, VERSION = "pushbroom-bench", 1
 
 
-def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("out")) -> dict:
-    """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result."""
+def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("out"), test_size: bool = False) -> dict:
+    """Run ``parts``; write ``out/bench.json`` and ``out/bench.md`` atomically; returns the result.
+
+    ``test_size`` (with ``quick``): the parts in :data:`TEST_SIZED` at their test suite's size.
+    """
 
     executable = povray.find_povray()
     result = {
         "format": FORMAT,
         "version": VERSION,
         "quick": bool(quick),
+        "test_size": bool(test_size),
         "machine": machine(executable),
         "parts": {},
         "seconds": {},
@@ -49,7 +56,9 @@ def run(parts: tuple[str, ...] = PARTS, quick: bool = False, out: Path = Path("o
     for name in parts:
         logger.info(f"== bench {name}{' (quick)' if quick else ''}")
         begun = time.perf_counter()
-        result["parts"][name] = importlib.import_module(f"benchmarks.bench_{name}").run(executable, quick=quick)
+        sized = {"test_size": True} if test_size and name in TEST_SIZED else {}
+        part = importlib.import_module(f"benchmarks.bench_{name}")
+        result["parts"][name] = part.run(executable, quick=quick, **sized)
         result["seconds"][name] = round(time.perf_counter() - begun, 2)
     result["seconds"]["total"] = round(time.perf_counter() - start, 2)
     result["machine"]["load_average_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
@@ -97,12 +106,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     parser.add_argument("parts", nargs="*", metavar="PART", help=f"which benchmarks ({', '.join(PARTS)}; default all)")
     parser.add_argument("--quick", action="store_true", help="toy sizes, one run each (CI)")
+    parser.add_argument(
+        "--test-size", action="store_true", help="with --quick: the stereo part at 216 x 81, not 320 x 120 (the tests')"
+    )
     parser.add_argument("--out", type=Path, default=Path("out"), help="folder of bench.json and bench.md (out)")
     args = parser.parse_args(argv)
     for part in args.parts:
         if part not in PARTS:
             parser.error(f"unknown benchmark {part!r}; expected some of {', '.join(PARTS)}")
-    run(args.parts or PARTS, quick=args.quick, out=args.out)
+    if args.test_size and not args.quick:
+        parser.error("--test-size: only with --quick (the full run's sizes are the ones to measure)")
+    run(args.parts or PARTS, quick=args.quick, out=args.out, test_size=args.test_size)
     return 0
 
 

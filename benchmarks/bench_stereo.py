@@ -2,8 +2,8 @@
 
     python -m benchmarks stereo [--quick]
 
-fig4a rendered at 800 x 300 (``--quick``: 320 x 120; no dense ground truth, it is not scored
-here) into a scratch folder; its depth range from its sparse matches
+fig4a rendered at 800 x 300 (``--quick``: 320 x 120, with ``--test-size`` 216 x 81, the test
+suite's; no dense ground truth, it is not scored here) into a scratch folder; its depth range from its sparse matches
 (``stereo.labels.depth_range``, once). Then, side by side and alternated (3 rounds; 1 with
 ``--quick``): ``stereo.matcher.match`` (both directions, all its passes and the left-right
 check) and one ``cv2.StereoSGBM`` ``compute`` on the same panoramas (8-bit luminance, camera 2
@@ -38,6 +38,10 @@ ROOT = Path(__file__).resolve().parents[1]
 FIG4A = ROOT / "scenes/scenarios/fig4a.toml"
 #: The issue's target: the curve matcher at most this many times StereoSGBM's time.
 TARGET_RATIO = 10.0
+#: ``--quick --test-size`` (tests/benchmarks): a size below the quick run's 320 x 120 at which
+#: ``depth_range`` finds its 12 sparse matches with a margin: 19 (320 x 120: 14; 200 x 75: just 12;
+#: 208 x 78, 232 x 87 and 240 x 90: 8-11, too few; 160 x 60: 7).
+TEST_SIZE = (216, 81)
 
 
 def _label_count(pair, depth_range) -> int:
@@ -55,8 +59,8 @@ def _peak(fn):
         tracemalloc.stop()
 
 
-def run(executable: str | None = None, quick: bool = False) -> dict:
-    width, height = (320, 120) if quick else (800, 300)
+def run(executable: str | None = None, quick: bool = False, test_size: bool = False) -> dict:
+    width, height = TEST_SIZE if test_size else (320, 120) if quick else (800, 300)
     repeats = 1 if quick else 3
     scratch = Path(tempfile.mkdtemp(prefix="bench-stereo-"))
     try:

@@ -1,4 +1,8 @@
-"""``python -m benchmarks --quick`` runs and writes well-formed out/bench.{json,md} (not its timings)."""
+"""``python -m benchmarks --quick`` runs and writes well-formed out/bench.{json,md} (not its timings).
+
+The test runs it with ``--test-size`` (the stereo part at 216 x 81, not the quick run's 320 x 120):
+the same code on a smaller pair.
+"""
 
 from __future__ import annotations
 
@@ -40,7 +44,7 @@ def _cost_ok(cost: dict) -> bool:
 def bench(tmp_path_factory, povray_executable):
     out = tmp_path_factory.mktemp("bench")
     result = subprocess.run(
-        [sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)],
+        [sys.executable, "-m", "benchmarks", "--quick", "--test-size", "--out", str(out)],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -53,6 +57,8 @@ def bench(tmp_path_factory, povray_executable):
 def test_machine_and_format(bench):
     data, _ = bench
     assert data["format"] == "pushbroom-bench" and data["version"] == 1 and data["quick"] is True
+    stereo = data["parts"]["stereo"]
+    assert data["test_size"] is True and (stereo["width"], stereo["height"]) == (216, 81)
     machine = data["machine"]
     assert machine["cores"] >= 1 and 1 <= machine["usable_cores"] <= machine["cores"]
     assert machine["povray_version"].startswith("3.")
