@@ -99,6 +99,27 @@ def ci_run(tmp_path_factory, povray_executable):
     return out, load_report(out / "report.json")
 
 
+@pytest.fixture(scope="session")
+def stereo_kernels(tmp_path_factory) -> None:
+    """The stereo matcher's numba kernels compiled once per test run, whichever process asks first.
+
+    ``numba.njit(cache=True)`` writes each compiled kernel to ``stereo/__pycache__``, where later
+    processes load it (~0.5 s); a fresh clone has none, and compiling them all costs ~36 s of CPU
+    in each process that gets there before the cache is written. Under pytest-xdist the two
+    workers (and the benchmark's subprocess) would compile them side by side; here the first
+    compiles them (one ``match`` on the analytic plane of tests/stereo/synthetic_plane.py, which
+    needs every kernel the rendered pairs need; ~2 s when they are cached) while the other waits.
+    """
+    from stereo import matcher
+    from tests.stereo import synthetic_plane
+
+    def compile_kernels(folder: Path) -> None:
+        pair = synthetic_plane.pair()[0]
+        matcher.match(pair, depth_range=synthetic_plane.DEPTH_RANGE)
+
+    shared_folder(tmp_path_factory, "stereo-kernels", compile_kernels)
+
+
 # --- helpers for render tests ---------------------------------------------------------
 
 #: A scene whose plane z = 1 shows (x, y) as (red, green) (to be read with file gamma 1.0).

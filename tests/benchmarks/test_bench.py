@@ -41,7 +41,7 @@ def _cost_ok(cost: dict) -> bool:
 
 
 @pytest.fixture(scope="module")
-def bench(tmp_path_factory, povray_executable):
+def bench(tmp_path_factory, povray_executable, stereo_kernels):
     out = tmp_path_factory.mktemp("bench")
     result = subprocess.run(
         [sys.executable, "-m", "benchmarks", "--quick", "--test-size", "--out", str(out)],

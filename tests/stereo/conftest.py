@@ -17,6 +17,11 @@ FIG4A = ROOT / "scenes" / "scenarios" / "fig4a.toml"
 CI_SIZE = (320, 120)
 
 
+@pytest.fixture(autouse=True)
+def _kernels_compiled_once(stereo_kernels):
+    """Every stereo test runs after the matcher's numba kernels are compiled (once a run: tests/fixtures_render.py)."""
+
+
 @pytest.fixture(scope="session")
 def ci_render(tmp_path_factory, povray_executable):
     """``(out, scenario, folder)``: fig4a rendered at :data:`CI_SIZE` (dense ground truth included)."""
