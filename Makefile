@@ -70,11 +70,12 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# Two pytest-xdist workers (the machine's two cores). A work unit is a test file (its module
-# fixtures made once) or a group of files sharing a session fixture (tests/conftest.py, GROUPS),
-# the longest units first (FIRST; no reordering by test count); the session's renders are
-# shared (tests/fixtures_render.py).
-TEST_WORKERS ?= 2
+# Three pytest-xdist workers on the machine's two cores: each POV-Ray run leaves its worker idle
+# for ~0.7 s of start and stop, which the third fills (docs/bench.md, "fourth round"). A work unit
+# is a test file (its module fixtures made once) or a group of files sharing a session fixture
+# (tests/conftest.py, GROUPS), the longest units first (FIRST; no reordering by test count); the
+# session's renders are shared (tests/fixtures_render.py).
+TEST_WORKERS ?= 3
 test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
 

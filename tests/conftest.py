@@ -30,7 +30,7 @@ GROUPS = {
         "tests/stereo/test_matcher_ci.py",
     ),
 }
-#: The longest work units first (measured with ``--durations``; docs/bench.md), the first two on
+#: The longest work units first (measured with ``--durations``; docs/bench.md), the first ones on
 #: different workers from the start; then every other test file in collection order.
 FIRST = (
     "ci-run",
@@ -58,7 +58,7 @@ def _schedule(items) -> None:
     """Every test in an ``xdist_group`` (:func:`_work_unit`), the :data:`FIRST` units first, each unit's tests together.
 
     Under ``--dist loadgroup --no-loadscope-reorder`` a unit runs on one worker, the units in
-    this order: the longest start at once on the two workers.
+    this order: the longest start at once on the workers.
     """
     units = [_work_unit(item) for item in items]
     first = {unit: rank for rank, unit in enumerate(FIRST)}
