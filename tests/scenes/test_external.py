@@ -721,3 +721,21 @@ def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_n
         scene_text(scene)
     scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\ndense = false\n'))
     assert '#include "' + str(folder / "room.pov") in scene_text(load_scenario(scenario_file).scene)
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize("guard", [True, False], ids=["guarded", "unguarded"])
+def test_an_include_of_declarations_with_a_function_parses_again_in_the_copy(tmp_path, povray_executable, guard):
+    """An own include without objects stays an ``#include`` in the copy, so it is parsed twice; a function it
+    declares gets ``#undef`` first (POV-Ray refuses to redeclare one). Before, the copy failed to parse: always
+    without a guard, and with one since the guard reset undeclares it (``_guard_reset``)."""
+    body = "#declare F = function(x) { x * 2 }\n#declare Size = F(3);\n"
+    lib = f"#ifndef (Lib_Inc)\n#declare Lib_Inc = 1;\n{body}#end\n" if guard else body
+    (tmp_path / "lib.inc").write_text(lib)
+    (tmp_path / "scene.pov").write_text(
+        '#version 3.7;\n#include "lib.inc"\nbox { 0, Size }\nglobal_settings { assumed_gamma 1 }\n'
+    )
+    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), {"lib.inc": lib}.get)
+    assert [label for _, label, _ in parts] == ["box (line 3)"]
+    lines = _part_extents(tmp_path, povray_executable, f'#include "scene.pov"\n{copy}\n', (1,))
+    assert lines["part1"] == "0.000 0.000 0.000 6.000 6.000 6.000"
