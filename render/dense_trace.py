@@ -361,6 +361,26 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
 INSIDE_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
 #: How far past a hit the next ``trace()`` of a ray starts, metres; and at most how many hits a ray counts.
 INSIDE_STEP_M, INSIDE_MAX_HITS = 1e-6, 256
+#: ``Pushbroom_net(Obj, From, Dir)``: ``Pushbroom_count`` is the surfaces of ``Obj`` the ray ``From + t Dir``
+#: leaves minus those it enters (:func:`_inside_sdl`; 0 past :data:`INSIDE_MAX_HITS` hits). Also
+#: ``render.external_paths``'s.
+INSIDE_NET_SDL = f"""#macro Pushbroom_net(Obj, From, Dir)
+  #local Q = From; #declare Pushbroom_count = 0; #local K = 0;
+  #while (K <= {INSIDE_MAX_HITS})
+    #local Nrm = <0, 0, 0>;
+    #local Hit = trace(Obj, Q, Dir, Nrm);
+    #if (vlength(Nrm) = 0)
+      #local K = {INSIDE_MAX_HITS + 2};
+    #else
+      #if (vdot(Nrm, Dir) > 0) #declare Pushbroom_count = Pushbroom_count + 1;
+      #else #declare Pushbroom_count = Pushbroom_count - 1; #end
+      #local Q = Hit + {INSIDE_STEP_M!r} * Dir;
+      #local K = K + 1;
+    #end
+  #end
+  #if (K = {INSIDE_MAX_HITS + 1}) #declare Pushbroom_count = 0; #end
+#end
+"""
 
 
 def _inside_sdl(points, objects, output: str) -> str:
@@ -384,23 +404,7 @@ def _inside_sdl(points, objects, output: str) -> str:
             _array("P", points),
             f"#declare Idx = array[{len(objects)}] {{ {indices} }}\n",
             f"#declare Dirs = array[{len(INSIDE_DIRECTIONS)}] {{ {directions} }}\n",
-            f"""#macro Pushbroom_net(Obj, From, Dir)
-  #local Q = From; #declare Pushbroom_count = 0; #local K = 0;
-  #while (K <= {INSIDE_MAX_HITS})
-    #local Nrm = <0, 0, 0>;
-    #local Hit = trace(Obj, Q, Dir, Nrm);
-    #if (vlength(Nrm) = 0)
-      #local K = {INSIDE_MAX_HITS + 2};
-    #else
-      #if (vdot(Nrm, Dir) > 0) #declare Pushbroom_count = Pushbroom_count + 1;
-      #else #declare Pushbroom_count = Pushbroom_count - 1; #end
-      #local Q = Hit + {INSIDE_STEP_M!r} * Dir;
-      #local K = K + 1;
-    #end
-  #end
-  #if (K = {INSIDE_MAX_HITS + 1}) #declare Pushbroom_count = 0; #end
-#end
-#fopen Out "{output}" write
+            f"""{INSIDE_NET_SDL}#fopen Out "{output}" write
 #for (I, 0, {len(points) - 1})
   #for (J, 0, {len(objects) - 1})
     #local Obj = Pushbroom_objects[Idx[J]];
