@@ -22,8 +22,13 @@ is on the side opposite ``N`` (POV-Ray's inside of the plane) and entering where
 (transformed, ``inverse``). Which side is the scene's is the side of the scene's own camera
 (its literal ``location``: where its author looks from; a camera under water looking up at a
 water plane is fine): a centre on the other side (both non-zero, and different) is warned
-about. When the scene file's camera is not literal, a centre on the plane's inside (side 1:
-below a floor plane whose normal points up, ``plane { y, 0 }``) is. Bounded open surfaces
+about. When the scene file's camera is not literal, the scene's side of a part is the side
+most of the bounded parts' bounding-box centres are on (:func:`_scene_side`: the objects stand
+above their floor, in front of their back wall, below their sky plane; a tie warns about
+nothing), and POV-Ray's inside of it (side 1: below ``plane { y, 0 }``) only when no bounded
+part is on either side. (Before, a centre on the inside was warned about whatever the
+objects: every path inside a back wall ``plane { z, 500 }`` or a sky ``plane { y, 1000 }``
+was, #22 review.) Bounded open surfaces
 (a disc, a triangle) are not warned about: the scene around them stays in view.
 """
 
@@ -45,68 +50,76 @@ from .dense import DenseError, has_object_table
 UNBOUNDED_M = 1.0e6
 
 
-def _behind_sdl(points, objects, output: str) -> str:
+def _behind_sdl(points, objects, output: str, centres: bool = False) -> str:
     """The parse that writes, per point, for each ``Pushbroom_objects[n]`` of ``objects``: its side (module docstring).
 
     1 behind (rays leave it, none enters), -1 in front (rays enter, none leaves), 0 neither, 2: the part is bounded.
+    ``centres``: a second block, row ``k`` the sides of the centre of part ``objects[k]``'s bounding
+    box (a row of 2 for an unbounded part ``k``): the scene's side when its camera is not literal.
     """
     indices = ", ".join(str(int(n)) for n in objects)
     directions = ", ".join(f"<{x}, {y}, {z}>" for x, y, z in dense_trace.INSIDE_DIRECTIONS)
-    steps, most, rays = dense_trace.INSIDE_STEP_M, dense_trace.INSIDE_MAX_HITS, len(dense_trace.INSIDE_DIRECTIONS)
+    rays = len(dense_trace.INSIDE_DIRECTIONS)
+    block = f"""#for (K, 0, {len(objects) - 1})
+  #local Of = Pushbroom_objects[Idx[K]];
+  Pushbroom_far(Of)
+  #local Bounded = (Pushbroom_far_value <= {UNBOUNDED_M!r});
+  #local C = (min_extent(Of) + max_extent(Of)) / 2;
+  #for (J, 0, {len(objects) - 1})
+    #if (Bounded) Pushbroom_side(Pushbroom_objects[Idx[J]], C) #else #declare Pushbroom_side_value = 2; #end
+    #write (Out, str(Pushbroom_side_value, 0, 0), " ")
+  #end
+  #write (Out, "\\n")
+#end
+#write (Out, "end\\n")
+"""
     return "".join(
         [
             dense_trace._HEAD,
             dense_trace._array("P", points),
             f"#declare Idx = array[{len(objects)}] {{ {indices} }}\n",
-            f"#declare Dirs = array[{len(dense_trace.INSIDE_DIRECTIONS)}] {{ {directions} }}\n",
-            f"""#macro Pushbroom_net(Obj, From, Dir)
-  #local Q = From; #declare Pushbroom_count = 0; #local K = 0;
-  #while (K <= {most})
-    #local Nrm = <0, 0, 0>;
-    #local Hit = trace(Obj, Q, Dir, Nrm);
-    #if (vlength(Nrm) = 0)
-      #local K = {most + 2};
-    #else
-      #if (vdot(Nrm, Dir) > 0) #declare Pushbroom_count = Pushbroom_count + 1;
-      #else #declare Pushbroom_count = Pushbroom_count - 1; #end
-      #local Q = Hit + {steps!r} * Dir;
-      #local K = K + 1;
+            f"#declare Dirs = array[{rays}] {{ {directions} }}\n",
+            dense_trace.INSIDE_NET_SDL,
+            f"""#macro Pushbroom_far(Obj)
+  #local Lo = min_extent(Obj); #local Hi = max_extent(Obj);
+  #declare Pushbroom_far_value = max(max(max(abs(Lo.x), abs(Lo.y)), max(abs(Lo.z), abs(Hi.x))),
+    max(abs(Hi.y), abs(Hi.z)));
+#end
+#macro Pushbroom_side(Obj, X)
+  Pushbroom_far(Obj)
+  #if (Pushbroom_far_value > {UNBOUNDED_M!r})
+    #local Leaves = 0; #local Enters = 0; #local D = 0;
+    #while (D < {rays})
+      Pushbroom_net(Obj, X, Dirs[D])
+      #if (Pushbroom_count > 0) #local Leaves = Leaves + 1; #end
+      #if (Pushbroom_count < 0) #local Enters = Enters + 1; #end
+      #local D = D + 1;
     #end
+    #declare Pushbroom_side_value = (Leaves > 0 & Enters = 0 & Leaves < {rays}) - (Enters > 0 & Leaves = 0);
+  #else
+    #declare Pushbroom_side_value = 2;
   #end
-  #if (K = {most + 1}) #declare Pushbroom_count = 0; #end
 #end
 #fopen Out "{output}" write
 #for (I, 0, {len(points) - 1})
   #for (J, 0, {len(objects) - 1})
-    #local Obj = Pushbroom_objects[Idx[J]];
-    #local Lo = min_extent(Obj); #local Hi = max_extent(Obj);
-    #local Far = max(max(max(abs(Lo.x), abs(Lo.y)), max(abs(Lo.z), abs(Hi.x))), max(abs(Hi.y), abs(Hi.z)));
-    #if (Far > {UNBOUNDED_M!r})
-      #local Leaves = 0; #local Enters = 0; #local D = 0;
-      #while (D < {len(dense_trace.INSIDE_DIRECTIONS)})
-        Pushbroom_net(Obj, P[I], Dirs[D])
-        #if (Pushbroom_count > 0) #local Leaves = Leaves + 1; #end
-        #if (Pushbroom_count < 0) #local Enters = Enters + 1; #end
-        #local D = D + 1;
-      #end
-      #local Side = (Leaves > 0 & Enters = 0 & Leaves < {rays}) - (Enters > 0 & Leaves = 0);
-      #write (Out, str(Side, 0, 0), " ")
-    #else
-      #write (Out, "2 ")
-    #end
+    Pushbroom_side(Pushbroom_objects[Idx[J]], P[I])
+    #write (Out, str(Pushbroom_side_value, 0, 0), " ")
   #end
   #write (Out, "\\n")
 #end
 #write (Out, "end\\n")
-#fclose Out
+{block if centres else ""}#fclose Out
 """,
         ]
     )
 
 
-def sides_of(scene_text: str, points, objects, *, executable: str, box=None) -> np.ndarray:
+def sides_of(scene_text: str, points, objects, *, executable: str, box=None, centres: bool = False):
     """``(N, M)`` int: the side of point ``n`` of part ``objects[m]`` (:func:`_behind_sdl`: 1, -1, 0; 2: bounded).
 
+    ``centres``: also ``(M, M)`` int, row ``k`` the sides of the centre of part ``objects[k]``'s
+    bounding box (2 throughout for an unbounded part ``k``); then a pair is returned.
     One parse in a scratch folder of its own (removed after), in ``box`` for a scene the project
     did not write, as ``render.dense_trace.inside_objects``.
     """
@@ -115,16 +128,29 @@ def sides_of(scene_text: str, points, objects, *, executable: str, box=None) -> 
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     objects = [int(n) for n in objects]
     if len(points) == 0 or not objects:
-        return np.full((len(points), len(objects)), 2, dtype=np.int64)
+        flags = np.full((len(points), len(objects)), 2, dtype=np.int64)
+        return (flags, np.full((len(objects), len(objects)), 2, dtype=np.int64)) if centres else flags
+    shapes = [(len(objects), len(points))] + [(len(objects), len(objects))] * centres
     workdir = Path(tempfile.mkdtemp(prefix="pushbroom-behind-"))
     try:
         runner = dense_trace.Runner(scene_text, workdir, executable, 1, box)
-        (flags,) = runner.one("behind", _behind_sdl(points, objects, "behind.txt"), [(len(objects), len(points))])
+        blocks = runner.one("behind", _behind_sdl(points, objects, "behind.txt", centres), shapes)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    if not np.all(np.isin(flags, (-1, 0, 1, 2))):
+    if not all(np.all(np.isin(flags, (-1, 0, 1, 2))) for flags in blocks):
         raise DenseError("behind test: POV-Ray wrote a value other than -1, 0, 1 or 2")
-    return flags.astype(np.int64)
+    blocks = [flags.astype(np.int64) for flags in blocks]
+    return tuple(blocks) if centres else blocks[0]
+
+
+def _scene_side(centres: np.ndarray) -> np.ndarray:
+    """``(M,)``: the scene's side of each part, from ``(M, M)`` sides of the parts' centres (:func:`sides_of`).
+
+    The side most of the bounded parts' centres are on (1 or -1; 0 on a tie: nothing is warned
+    about); 1 where no bounded part's centre is on either side (POV-Ray's inside of the surface).
+    """
+    ahead, behind = (centres == -1).sum(axis=0), (centres == 1).sum(axis=0)
+    return np.where(ahead + behind == 0, 1, np.sign(behind - ahead))
 
 
 def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
@@ -149,13 +175,20 @@ def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, bo
     if location is not None:
         own = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.asarray(location, dtype=np.float64))
         points.append(own.reshape(1, 3))
-    sides = sides_of(scene_text, np.concatenate(points), parts, executable=executable, box=box)
-    if own is not None:  # the other side from the scene's own camera
+    if own is not None:  # the scene's side: its own camera's
+        sides = sides_of(scene_text, np.concatenate(points), parts, executable=executable, box=box)
         reference, sides = sides[-1], sides[:-1]
-        behind = (np.abs(sides) == 1) & (np.abs(reference) == 1) & (sides != reference)
-    else:  # POV-Ray's inside of the surface: below a floor plane whose normal points up
-        behind = sides == 1
-    side = "from the scene's own camera" if own is not None else "(its inside: the scene file's camera is not literal)"
+    else:  # the scene's side: its objects' (_scene_side)
+        sides, centres = sides_of(
+            scene_text, np.concatenate(points), parts, executable=executable, box=box, centres=True
+        )
+        reference = _scene_side(centres)
+    behind = (np.abs(sides) == 1) & (np.abs(reference) == 1) & (sides != reference)
+    side = (
+        "from the scene's own camera"
+        if own is not None
+        else "from the scene's objects (the scene file's camera is not literal)"
+    )
     lines = []
     for c, (name, u) in enumerate(where):
         rows = behind[c * PATH_SAMPLES : (c + 1) * PATH_SAMPLES]

@@ -642,6 +642,36 @@ def test_a_path_below_an_open_floor_plane_is_found_and_warned(tmp_path, caplog):
     assert f"{path}: cameras.cam1.trajectory: its centre is on the far side" in caplog.text
 
 
+def test_a_path_behind_a_plane_of_a_scene_whose_camera_is_not_literal_is_judged_by_its_objects(tmp_path):
+    """Without a literal scene camera, the scene's side of an unbounded surface is the side of its bounded
+    objects' centres: a back wall plane whose inside (z < 500) holds the path and the objects is not warned
+    about (before, every path on a plane's inside was: a wall or sky plane whose normal points away), a path
+    below the floor is, the floor named once per camera (#22)."""
+    from render.external_paths import paths_behind
+
+    text = TURNED.replace("camera { location <0, 60, -160>", "#declare Eye = <0, 60, -160>;\ncamera { location Eye")
+    path = _turned(tmp_path, [], text=text + "plane { z, 500 pigment { rgb 0.5 } }\n")
+    path.write_text(
+        path.read_text().replace(
+            'class = "around_scene_camera"\n',
+            'class = "around_scene_camera"\nlocation = [0.0, 60.0, -160.0]\nlook_at = [0.0, 20.0, 0.0]\n',
+        )
+    )
+    executable = povray.find_povray()
+    scenario = scenes.load_scenario(path)
+    assert scenario.scene.params["camera"]["location"] is None  # not literal: no reference camera
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    assert paths_behind(scenario, scenes.scene_text(scenario.scene), executable, box) == []
+    path.write_text(path.read_text().replace("location = [0.0, 60.0", "location = [0.0, -20.0"))
+    below = scenes.load_scenario(path)
+    lines = paths_behind(below, scenes.scene_text(below.scene), executable, box)
+    assert [line.split(": ", 2)[1] for line in lines] == ["cameras.cam1.trajectory", "cameras.cam2.trajectory"]
+    assert all(
+        "the unbounded surface Pushbroom_part_3 (object (line 11) of turned.pov) from the scene's objects" in line
+        for line in lines
+    ), lines
+
+
 def test_a_declared_object_the_scene_places_turned_is_refused_by_name(tmp_path):
     path = _turned(tmp_path, ["Floor", "Box"])
     with pytest.raises(
