@@ -138,12 +138,12 @@ class SandboxFailure(povray.PovrayError):
 
     def __init__(self, tool: str, said: str, scene: Path, returncode: int, argv):
         self.tool, self.said = tool, said
-        hint = (
-            "this kernel may not allow unprivileged user namespaces (sysctl user.max_user_namespaces, "
+        hint = (  # the bind's line first: it ends in the errno's words, which _NAMESPACES matches too
+            "a folder it binds was removed while the run started"
+            if tool == "bwrap" and "Can't find source path" in said
+            else "this kernel may not allow unprivileged user namespaces (sysctl user.max_user_namespaces, "
             "kernel.unprivileged_userns_clone, kernel.apparmor_restrict_unprivileged_userns)"
             if tool == "bwrap" and _NAMESPACES.search(said)
-            else "a folder it binds was removed while the run started"
-            if tool == "bwrap" and "Can't find source path" in said
             else "see the tool's message"
         )
         message = (

@@ -416,3 +416,18 @@ def test_a_failure_of_the_sandbox_itself_is_told_apart_from_the_scene(layout, mo
     with pytest.raises(povray.PovrayError, match="the scene's own") as caught:
         _run(layout, _box(layout))
     assert not isinstance(caught.value, sandbox.SandboxFailure)
+
+
+def test_a_bind_source_bwrap_cannot_reach_is_not_blamed_on_user_namespaces(tmp_path):
+    """bwrap's missing-bind line ends in the errno's words, "Permission denied" among them (an unreadable
+    parent folder): that is the bind's hint, not the user-namespace one its words would also match."""
+    said = "Can't find source path /data/scenes: Permission denied"
+    error = sandbox.SandboxFailure("bwrap", said, tmp_path / "scene.pov", 1, ["bwrap"])
+    assert "(a folder it binds was removed while the run started)" in error.one_line(), error.one_line()
+    assert "user namespaces" not in error.one_line()
+    assert (
+        "may not allow unprivileged user namespaces"
+        in sandbox.SandboxFailure(
+            "bwrap", "Creating new namespace failed: Operation not permitted", tmp_path / "scene.pov", 1, ["bwrap"]
+        ).one_line()
+    )
