@@ -6,7 +6,7 @@ an open floor (``plane { y, 0 }``) does neither: it crosses nothing, and a plane
 nothing. Yet every ray of that camera meets the floor's underside first, and the scene
 above it is hidden.
 
-:func:`paths_behind` finds it. For each centre of :func:`render.pipeline.path_crossings`
+:func:`paths_behind` finds it. For each centre of :func:`render.pipeline.path_centres`
 (:data:`render.pipeline.PATH_SAMPLES` per camera) and each **unbounded** part of the scene
 (POV-Ray's own bounding box of the part, in the world frame, reaches past
 :data:`UNBOUNDED_M`: an infinite ``plane``, a ``poly``/``quadric`` without ``clipped_by``,
@@ -159,29 +159,18 @@ def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, bo
     Each line names the scenario file, the camera's trajectory field, the part and the columns.
     Empty for a generated scene or a scene file without dense truth (nothing to trace).
     """
-    from .pipeline import PATH_SAMPLES
+    from .pipeline import path_centres, path_spans
 
     if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
         return []
     table = scenes.scene_objects(scenario.scene)
     parts = [n for n, o in enumerate(table) if o.whole]
-    points, where = [], []
-    for name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
-        u = np.linspace(-0.5, camera.width - 0.5, PATH_SAMPLES)
-        points.append(camera.frames(u)[1])
-        where.append((name, u))
-    location = scenario.scene.params["camera"].get("location")
-    own = None
-    if location is not None:
-        own = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.asarray(location, dtype=np.float64))
-        points.append(own.reshape(1, 3))
+    points, where, own = path_centres(scenario)
     if own is not None:  # the scene's side: its own camera's
-        sides = sides_of(scene_text, np.concatenate(points), parts, executable=executable, box=box)
+        sides = sides_of(scene_text, np.concatenate([points, own.reshape(1, 3)]), parts, executable=executable, box=box)
         reference, sides = sides[-1], sides[:-1]
     else:  # the scene's side: its objects' (_scene_side)
-        sides, centres = sides_of(
-            scene_text, np.concatenate(points), parts, executable=executable, box=box, centres=True
-        )
+        sides, centres = sides_of(scene_text, points, parts, executable=executable, box=box, centres=True)
         reference = _scene_side(centres)
     behind = (np.abs(sides) == 1) & (np.abs(reference) == 1) & (sides != reference)
     side = (
@@ -189,22 +178,13 @@ def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, bo
         if own is not None
         else "from the scene's objects (the scene file's camera is not literal)"
     )
-    lines = []
-    for c, (name, u) in enumerate(where):
-        rows = behind[c * PATH_SAMPLES : (c + 1) * PATH_SAMPLES]
-        for m, part in enumerate(parts):
-            at = np.flatnonzero(rows[:, m])
-            if at.size == 0:
-                continue
-            runs = np.split(at, np.flatnonzero(np.diff(at) > 1) + 1)
-            spans = ", ".join(f"{u[r[0]]:.1f} to {u[r[-1]]:.1f}" for r in runs)
-            whole = " (the whole path)" if at.size == PATH_SAMPLES else ""
-            lines.append(
-                f"{scenario.path}: cameras.{name}.trajectory: its centre is on the far side of the unbounded "
-                f"surface {table[part].identifier} ({table[part].description}) {side}, at columns {spans}{whole}: "
-                "a path below a floor plane or behind a wall plane sees that surface's back, not the scene beyond it"
-            )
-    return lines
+    return [
+        f"{scenario.path}: cameras.{name}.trajectory: its centre is on the far side of the unbounded surface "
+        f"{table[part].identifier} ({table[part].description}) {side}, at columns {spans}"
+        f"{' (the whole path)' * all_of_it}: a path below a floor plane or behind a wall plane sees that surface's "
+        "back, not the scene beyond it"
+        for name, part, spans, all_of_it in path_spans(behind, where, parts)
+    ]
 
 
 __all__ = ["UNBOUNDED_M", "paths_behind", "sides_of"]

@@ -314,6 +314,41 @@ def _render_locked(scenario: scenes.Scenario, out, out_dir: Path, options: Rende
 PATH_SAMPLES = 65
 
 
+def path_centres(scenario: scenes.Scenario) -> tuple[np.ndarray, list[tuple[str, np.ndarray]], np.ndarray | None]:
+    """``(centres, where, own)`` that :func:`path_insides` and ``render.external_paths`` test.
+
+    ``centres``: ``(C * PATH_SAMPLES, 3)`` world metres, each camera's centre at the columns
+    ``u`` of ``where`` (``[(camera name, u (PATH_SAMPLES,))]``, in the cameras' order); ``own``:
+    ``(3,)`` world metres, the scene file's own camera (its literal ``location``), or None.
+    """
+    centres, where = [], []
+    for name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
+        u = np.linspace(-0.5, camera.width - 0.5, PATH_SAMPLES)
+        centres.append(camera.frames(u)[1])
+        where.append((name, u))
+    location = scenario.scene.params["camera"].get("location")
+    own = None
+    if location is not None:
+        own = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.asarray(location, dtype=np.float64))
+    return np.concatenate(centres), where, own
+
+
+def path_spans(flags: np.ndarray, where, parts):
+    """``(camera name, part, "a to b, ...", whole)`` for each camera and part with a flagged centre.
+
+    ``flags``: ``(C * PATH_SAMPLES, M)`` bool, rows as :func:`path_centres`' centres, column ``m``
+    part ``parts[m]``; the spans are the columns of runs of flagged centres, ``whole`` when all are.
+    """
+    for c, (name, u) in enumerate(where):
+        rows = flags[c * PATH_SAMPLES : (c + 1) * PATH_SAMPLES]
+        for m, part in enumerate(parts):
+            at = np.flatnonzero(rows[:, m])
+            if at.size == 0:
+                continue
+            runs = np.split(at, np.flatnonzero(np.diff(at) > 1) + 1)
+            yield name, part, ", ".join(f"{u[r[0]]:.1f} to {u[r[-1]]:.1f}" for r in runs), at.size == PATH_SAMPLES
+
+
 def path_crossings(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
     """Where each camera's centre passes through a surface of a scene file's objects, as lines (#22).
 
@@ -364,31 +399,16 @@ def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, bo
         return []
     table = scenes.scene_objects(scenario.scene)
     parts = [n for n, o in enumerate(table) if o.whole]  # the scene's statements (declared objects are in them)
-    points, where = [], []
-    for name, camera in zip(scenario.CAMERA_NAMES, scenario.cameras, strict=True):
-        u = np.linspace(-0.5, camera.width - 0.5, PATH_SAMPLES)
-        points.append(camera.frames(u)[1])
-        where.append((name, u))
-    location = scenario.scene.params["camera"].get("location")
-    own = None
-    if location is not None:
-        own = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.asarray(location, dtype=np.float64))
-        points.append(own.reshape(1, 3))
-    inside = inside_objects(scene_text, np.concatenate(points), parts, executable=executable, box=box)
+    points, where, own = path_centres(scenario)
+    if own is not None:
+        points = np.concatenate([points, own.reshape(1, 3)])
+    inside = inside_objects(scene_text, points, parts, executable=executable, box=box)
     if own is not None:
         inside = inside[:-1] & ~inside[-1]  # not the parts the scene's own camera is in
     lines = []
-    for c, (name, u) in enumerate(where):
-        rows = inside[c * PATH_SAMPLES : (c + 1) * PATH_SAMPLES]
-        for m, part in enumerate(parts):
-            at = np.flatnonzero(rows[:, m])
-            if at.size == 0:
-                continue
-            runs = np.split(at, np.flatnonzero(np.diff(at) > 1) + 1)
-            spans = ", ".join(f"{u[r[0]]:.1f} to {u[r[-1]]:.1f}" for r in runs)
-            whole = " (the whole path)" if at.size == PATH_SAMPLES else ""
-            what = f"{table[part].identifier} ({table[part].description})"
-            lines.append(f"{name}: its centre is inside {what} at columns {spans}{whole}")
+    for name, part, spans, all_of_it in path_spans(inside, where, parts):
+        what = f"{table[part].identifier} ({table[part].description})"
+        lines.append(f"{name}: its centre is inside {what} at columns {spans}{' (the whole path)' * all_of_it}")
     return lines
 
 
