@@ -48,8 +48,8 @@ BACKGROUND_COLUMNS = 64
 #: The picture's panels are scaled up to about this many pixels across.
 PANEL_WIDTH = 400
 FILE_NAME = "preview.png"
-#: Concurrent POV-Ray processes of the preview's trace when ``--jobs`` is not given.
-TRACE_JOBS = 2
+#: Concurrent POV-Ray processes of the preview's trace when ``--jobs`` is not given: the placement's.
+TRACE_JOBS = placement.TRACE_JOBS
 #: ``python -m render`` options a preview has no use for (it renders nothing, writes no dense
 #: truth): each one given is named in a warning, never dropped silently.
 IGNORED_OPTIONS = {
