@@ -288,8 +288,11 @@ def scene_handedness(text: str):
 NON_OBJECTS = ("camera", "global_settings", "background", "fog", "sky_sphere", "rainbow", "media")
 _WORD = re.compile(r"[A-Za-z_]\w*")
 _INCLUDE = re.compile(r'#\s*include\s+"([^"]+)"')
-#: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``).
-_COMPUTED_INCLUDE = re.compile(r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\([^)\n]*\)?)?)')
+#: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``,
+#: its argument with calls in it, two levels deep: ``concat("p", str(N, 0, 0), ".inc")``).
+_COMPUTED_INCLUDE = re.compile(
+    r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\((?:[^()\n]|\((?:[^()\n]|\([^()\n]*\))*\))*\)?)?)'
+)
 #: How :func:`objects_text` lists such an include at top level among what it leaves out.
 COMPUTED_INCLUDE = "#include of a computed file name:"
 

@@ -739,3 +739,12 @@ def test_an_include_of_declarations_with_a_function_parses_again_in_the_copy(tmp
     assert [label for _, label, _ in parts] == ["box (line 3)"]
     lines = _part_extents(tmp_path, povray_executable, f'#include "scene.pov"\n{copy}\n', (1,))
     assert lines["part1"] == "0.000 0.000 0.000 6.000 6.000 6.000"
+
+
+def test_a_computed_include_is_named_with_its_whole_argument():
+    """The refusal quotes the computed name as written, calls inside it too (before: cut at the first ')')."""
+    text = '#version 3.7;\n#include concat("part", str(N, 0, 0), ".inc")\n#include Name\nsphere { 0, 1 }\n'
+    assert external_sdl.objects_text(text, lambda name: None)[1] == [
+        f'{external_sdl.COMPUTED_INCLUDE} concat("part", str(N, 0, 0), ".inc") (line 2)',
+        f"{external_sdl.COMPUTED_INCLUDE} Name (line 3)",
+    ]
