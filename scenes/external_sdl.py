@@ -372,9 +372,10 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
     the scene places it. Top level is brace depth 0, outside comments, strings and ``#macro``
     bodies; a statement after ``=`` is a declaration and stays. ``read(name)``: the text of an
     ``#include``\ d file (None when it is not the scene's own, e.g. POV-Ray's include folder);
-    one with such statements is put in place of its ``#include``, treated the same way (up to 8
-    levels). ``left out``: ``["camera (line 25)", ...]``; ``parts``: ``(number, "union (line
-    8)", statement text)`` in order, numbered from ``first``.
+    one with such statements, or a function declaration (an ``#include`` kept would declare it a
+    second time), is put in place of its ``#include``, treated the same way (up to 8 levels).
+    ``left out``: ``["camera (line 25)", ...]``; ``parts``: ``(number, "union (line 8)",
+    statement text)`` in order, numbered from ``first``.
     """
     out, left_out, parts, n, last, level, stack, macros = [], [], [], 0, "", 0, [], set()
     unions = None  # the declared unions (_unions), read when a statement may use one
@@ -413,14 +414,14 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
                     copy, inner, inner_parts = objects_text(
                         included, read, depth + 1, first + len(parts), f" of {include[1]}"
                     )
-                    if inner or inner_parts:
+                    # in its place when its copy differs: objects, left out, a function's #undef (an
+                    # #include kept would parse it again: POV-Ray refuses to redeclare a function)
+                    if inner or inner_parts or copy != included:
                         left_out += inner
                         parts += inner_parts
                         out.append(f"\n// {include[1]}, its objects (scenes/external_sdl.py)\n{copy}\n")
                         n, last = include.end(), '"'
                         continue
-                    # kept as an #include, so parsed a second time: its functions are undeclared first
-                    out += [f"#ifdef ({name}) #undef {name} #end " for name in _functions_of(included, read)]
         word = _WORD.match(text, n) if (char.isalpha() or char == "_") and (n == 0 or text[n - 1] != "#") else None
         if word:
             top = level == 0 and "macro" not in stack and last != "="
@@ -471,30 +472,6 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
         n += 1
     copy = "".join(out)
     return (_guard_reset(text, read) + copy if depth == 0 else copy), left_out, parts
-
-
-#: A function declaration: ``#declare F = function ...`` (a file-level ``#local`` is global).
-_FUNCTION = re.compile(r"#\s*(?:declare|local)\s+([A-Za-z_]\w*)\s*=\s*function\b")
-
-
-def _functions_of(text: str, read) -> list[str]:
-    """The functions ``text`` and the scene's own files it ``#include``\\ s declare (``read``: :func:`objects_text`).
-
-    An include the copy keeps as an ``#include`` is parsed twice, once by the scene and once by
-    the copy, and POV-Ray refuses to redeclare a function ("Redeclaring functions is not allowed"),
-    so each is ``#undef``\\ ined before it. At most 64 files, as :func:`_guard_reset`.
-    """
-    names, queue, seen = [], [text], set()
-    while queue and len(seen) < 64:
-        body = _strip_comments(queue.pop(0))
-        names += [name for name in _FUNCTION.findall(body) if name not in names]
-        for name in _INCLUDE.findall(body):
-            if name not in seen:
-                seen.add(name)
-                included = read(name)
-                if included is not None:
-                    queue.append(included)
-    return names
 
 
 #: An identifier a directive tests for being declared: ``#ifdef (X)``, ``#ifndef (X)``, ``defined(X)``.

@@ -724,19 +724,24 @@ def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_n
 
 
 @pytest.mark.povray
-@pytest.mark.parametrize("guard", [True, False], ids=["guarded", "unguarded"])
-def test_an_include_of_declarations_with_a_function_parses_again_in_the_copy(tmp_path, povray_executable, guard):
-    """An own include without objects stays an ``#include`` in the copy, so it is parsed twice; a function it
-    declares gets ``#undef`` first (POV-Ray refuses to redeclare one). Before, the copy failed to parse: always
-    without a guard, and with one since the guard reset undeclares it (``_guard_reset``)."""
-    body = "#declare F = function(x) { x * 2 }\n#declare Size = F(3);\n"
+@pytest.mark.parametrize(
+    "guard, twice", [(False, False), (True, False), (True, True)], ids=["unguarded", "guarded", "twice"]
+)
+def test_an_include_of_declarations_with_a_function_parses_again_in_the_copy(tmp_path, povray_executable, guard, twice):
+    """An own include that declares a function is put in the copy's place of its ``#include`` with ``#undef``
+    before the declaration (POV-Ray refuses to redeclare a function), inside its guard: kept as an
+    ``#include`` it was parsed a second time and the copy failed to parse (always without a guard, and with
+    one since the guard reset undeclares it); included again through another declarations-only include,
+    the guard skips it there and the function stays declared."""
+    body = "#declare F = function(x) { x * 2 }\n"
     lib = f"#ifndef (Lib_Inc)\n#declare Lib_Inc = 1;\n{body}#end\n" if guard else body
-    (tmp_path / "lib.inc").write_text(lib)
-    (tmp_path / "scene.pov").write_text(
-        '#version 3.7;\n#include "lib.inc"\nbox { 0, Size }\nglobal_settings { assumed_gamma 1 }\n'
-    )
-    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), {"lib.inc": lib}.get)
-    assert [label for _, label, _ in parts] == ["box (line 3)"]
+    files = {"lib.inc": lib, "more.inc": '#include "lib.inc"\n#declare More = 1;\n'}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    scene = '#version 3.7;\n#include "lib.inc"\n' + '#include "more.inc"\n' * twice + "box { 0, F(3) }\n"
+    (tmp_path / "scene.pov").write_text(scene + "global_settings { assumed_gamma 1 }\n")
+    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), files.get)
+    assert [label for _, label, _ in parts] == [f"box (line {3 + twice})"]
     lines = _part_extents(tmp_path, povray_executable, f'#include "scene.pov"\n{copy}\n', (1,))
     assert lines["part1"] == "0.000 0.000 0.000 6.000 6.000 6.000"
 
