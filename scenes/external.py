@@ -439,7 +439,8 @@ def _features(table: Table, frame: SceneFrame, radius: float) -> tuple[Feature, 
     if len(items) > len(HUES):
         table.fail("features", f"expected at most {len(HUES)} features (one palette hue each), got {len(items)}")
     features, ids, hues = [], set(), {}  # hues: hue -> the feature that has it, "feature 1 (f1)"
-    named = {item.get("hue") for item in items if isinstance(item, dict)}
+    # the hues named (a hue that is no number is refused below, by its field: not hashed here)
+    named = {item["hue"] for item in items if isinstance(item, dict) and isinstance(item.get("hue"), (int, float))}
     for n, item in enumerate(items):
         ft = Table(item, table.source, table.where(f"features[{n}]"))
         ft.expect(("id", "name", "position", "radius", "hue"), required=("id", "position"))

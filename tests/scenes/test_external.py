@@ -454,6 +454,7 @@ BAD = [
     ('up = "+y"', 'up = "y"', r"mine\.toml: scene\.up: expected one of '\+y', '\+z', '-y', got 'y'"),
     ("metres_per_unit = 0.01", "metres_per_unit = 0", r"mine\.toml: scene\.metres_per_unit: expected a value > 0\.0"),
     ("hue = 240", "hue = 245", r"mine\.toml: scene\.features\[1\]\.hue: expected one of the palette's hues"),
+    ("hue = 240", "hue = [240]", r"mine\.toml: scene\.features\[1\]\.hue: expected a number, got an array"),
     (
         "id = 3\n",
         'id = 3\nname = "lamp"\nhue = 240\n',
