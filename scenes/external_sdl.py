@@ -288,8 +288,11 @@ def scene_handedness(text: str):
 NON_OBJECTS = ("camera", "global_settings", "background", "fog", "sky_sphere", "rainbow", "media")
 _WORD = re.compile(r"[A-Za-z_]\w*")
 _INCLUDE = re.compile(r'#\s*include\s+"([^"]+)"')
-#: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``).
-_COMPUTED_INCLUDE = re.compile(r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\([^)\n]*\)?)?)')
+#: An ``#include`` of a file name that is not a literal string (``#include Name``, ``#include concat(...)``,
+#: its argument with calls in it, two levels deep: ``concat("p", str(N, 0, 0), ".inc")``).
+_COMPUTED_INCLUDE = re.compile(
+    r'#\s*include\s+(?!")([A-Za-z_]\w*(?:\s*\((?:[^()\n]|\((?:[^()\n]|\([^()\n]*\))*\))*\)?)?)'
+)
 #: How :func:`objects_text` lists such an include at top level among what it leaves out.
 COMPUTED_INCLUDE = "#include of a computed file name:"
 
@@ -369,9 +372,10 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
     the scene places it. Top level is brace depth 0, outside comments, strings and ``#macro``
     bodies; a statement after ``=`` is a declaration and stays. ``read(name)``: the text of an
     ``#include``\ d file (None when it is not the scene's own, e.g. POV-Ray's include folder);
-    one with such statements is put in place of its ``#include``, treated the same way (up to 8
-    levels). ``left out``: ``["camera (line 25)", ...]``; ``parts``: ``(number, "union (line
-    8)", statement text)`` in order, numbered from ``first``.
+    one with such statements, or a function declaration (an ``#include`` kept would declare it a
+    second time), is put in place of its ``#include``, treated the same way (up to 8 levels).
+    ``left out``: ``["camera (line 25)", ...]``; ``parts``: ``(number, "union (line 8)",
+    statement text)`` in order, numbered from ``first``.
     """
     out, left_out, parts, n, last, level, stack, macros = [], [], [], 0, "", 0, [], set()
     unions = None  # the declared unions (_unions), read when a statement may use one
@@ -410,7 +414,9 @@ def objects_text(text: str, read=None, depth: int = 0, first: int = 1, where: st
                     copy, inner, inner_parts = objects_text(
                         included, read, depth + 1, first + len(parts), f" of {include[1]}"
                     )
-                    if inner or inner_parts:
+                    # in its place when its copy differs: objects, left out, a function's #undef (an
+                    # #include kept would parse it again: POV-Ray refuses to redeclare a function)
+                    if inner or inner_parts or copy != included:
                         left_out += inner
                         parts += inner_parts
                         out.append(f"\n// {include[1]}, its objects (scenes/external_sdl.py)\n{copy}\n")

@@ -454,6 +454,7 @@ BAD = [
     ('up = "+y"', 'up = "y"', r"mine\.toml: scene\.up: expected one of '\+y', '\+z', '-y', got 'y'"),
     ("metres_per_unit = 0.01", "metres_per_unit = 0", r"mine\.toml: scene\.metres_per_unit: expected a value > 0\.0"),
     ("hue = 240", "hue = 245", r"mine\.toml: scene\.features\[1\]\.hue: expected one of the palette's hues"),
+    ("hue = 240", "hue = [240]", r"mine\.toml: scene\.features\[1\]\.hue: expected a number, got an array"),
     (
         "id = 3\n",
         'id = 3\nname = "lamp"\nhue = 240\n',
@@ -721,3 +722,35 @@ def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_n
         scene_text(scene)
     scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\ndense = false\n'))
     assert '#include "' + str(folder / "room.pov") in scene_text(load_scenario(scenario_file).scene)
+
+
+@pytest.mark.povray
+@pytest.mark.parametrize(
+    "guard, twice", [(False, False), (True, False), (True, True)], ids=["unguarded", "guarded", "twice"]
+)
+def test_an_include_of_declarations_with_a_function_parses_again_in_the_copy(tmp_path, povray_executable, guard, twice):
+    """An own include that declares a function is put in the copy's place of its ``#include`` with ``#undef``
+    before the declaration (POV-Ray refuses to redeclare a function), inside its guard: kept as an
+    ``#include`` it was parsed a second time and the copy failed to parse (always without a guard, and with
+    one since the guard reset undeclares it); included again through another declarations-only include,
+    the guard skips it there and the function stays declared."""
+    body = "#declare F = function(x) { x * 2 }\n"
+    lib = f"#ifndef (Lib_Inc)\n#declare Lib_Inc = 1;\n{body}#end\n" if guard else body
+    files = {"lib.inc": lib, "more.inc": '#include "lib.inc"\n#declare More = 1;\n'}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    scene = '#version 3.7;\n#include "lib.inc"\n' + '#include "more.inc"\n' * twice + "box { 0, F(3) }\n"
+    (tmp_path / "scene.pov").write_text(scene + "global_settings { assumed_gamma 1 }\n")
+    copy, _, parts = external_sdl.objects_text((tmp_path / "scene.pov").read_text(), files.get)
+    assert [label for _, label, _ in parts] == [f"box (line {3 + twice})"]
+    lines = _part_extents(tmp_path, povray_executable, f'#include "scene.pov"\n{copy}\n', (1,))
+    assert lines["part1"] == "0.000 0.000 0.000 6.000 6.000 6.000"
+
+
+def test_a_computed_include_is_named_with_its_whole_argument():
+    """The refusal quotes the computed name as written, calls inside it too (before: cut at the first ')')."""
+    text = '#version 3.7;\n#include concat("part", str(N, 0, 0), ".inc")\n#include Name\nsphere { 0, 1 }\n'
+    assert external_sdl.objects_text(text, lambda name: None)[1] == [
+        f'{external_sdl.COMPUTED_INCLUDE} concat("part", str(N, 0, 0), ".inc") (line 2)',
+        f"{external_sdl.COMPUTED_INCLUDE} Name (line 3)",
+    ]
