@@ -88,6 +88,13 @@ def scene_camera(text: str) -> dict:
         n += 1
     block = clean[starts[0].end() : n]
     result = {"line": lines[0], "location": None, "look_at": None, "problem": None}
+    moved = re.search(r"\b(translate|rotate|scale|matrix|transform)\b", block)
+    if moved is not None:  # POV-Ray moves the camera after its location and look_at: they are not where it is
+        result["problem"] = (
+            f"its camera (line {lines[0]}) is moved by {moved[1]!r} after its location and look_at, "
+            "so they are not where it looks from"
+        )
+        return result
     problems = []
     for key in ("location", "look_at"):
         match = re.search(rf"\b{key}\b\s*([^\n]*)", block)

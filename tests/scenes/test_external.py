@@ -373,6 +373,10 @@ def test_scene_camera_says_why_a_value_is_missing():
     two = scene_camera("#if (A) camera { location <1, 2, 3> } #else camera { location <4, 5, 6> } #end")
     assert two["location"] is None and "2 camera statements" in two["problem"]
     assert scene_camera("sphere { 0, 1 }")["problem"] == "the scene file has no camera statement"
+    # POV-Ray's Tango.pov: the transforms move the camera after its literal location and look_at
+    moved = scene_camera("camera {ultra_wide_angle location <0,0,-55> look_at <0,0,0> angle 100 rotate <0,32,45>}")
+    assert moved["location"] is None and moved["look_at"] is None and moved["line"] == 1
+    assert "its camera (line 1) is moved by 'rotate' after its location and look_at" in moved["problem"]
 
 
 @pytest.mark.parametrize(
