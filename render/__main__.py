@@ -50,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--band",
         type=count,
-        default=DEFAULT_BAND,
-        help="columns per single-pass POV-Ray run, default: %(default)s",
+        default=None,  # None: not given (DEFAULT_BAND), so that --preview can say a given --band is ignored
+        help=f"columns per single-pass POV-Ray run, default: {DEFAULT_BAND}",
     )
     parser.add_argument(
         "--unsafe-no-sandbox",
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         given = {
             "mode": args.mode is not None,
             "force": args.force,
-            "band": args.band != DEFAULT_BAND,
+            "band": args.band is not None,
             "no_dense": not args.dense,
         }
         ignored = [name for name in preview.IGNORED_OPTIONS if given[name]]
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                 mode=args.mode,
                 force=args.force,
                 jobs=args.jobs,
-                band=args.band,
+                band=DEFAULT_BAND if args.band is None else args.band,
                 unsafe_no_sandbox=args.unsafe_no_sandbox,
                 dense=args.dense,
             ),

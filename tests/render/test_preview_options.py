@@ -50,9 +50,12 @@ def test_a_preview_says_which_options_it_ignores(tmp_path, scenario_path, caplog
     assert render.__main__.main([*argv, "--mode", "slits", "--force", "--band", "8", "--no-dense"]) == 0
     assert "--preview renders nothing: ignoring --mode, --force, --band, --no-dense" in caplog.text
     caplog.clear()
+    assert render.__main__.main([*argv, "--band", str(render.__main__.DEFAULT_BAND)]) == 0  # given, if the default
+    assert "--preview renders nothing: ignoring --band" in caplog.text
+    caplog.clear()
     assert render.__main__.main(argv) == 0
     assert "ignoring" not in caplog.text
-    assert traced == [preview.TRACE_JOBS, preview.TRACE_JOBS]  # no --jobs: the default
+    assert traced == [preview.TRACE_JOBS] * 3  # one trace a preview; no --jobs: the default
     assert (out / "fixed@48x32" / preview.FILE_NAME).is_file()
 
 
