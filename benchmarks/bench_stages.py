@@ -5,12 +5,11 @@
 cam1 of fig4a at 800 x 300 (``--quick``: 96 x 36), 3 x 3 supersampling, the bands rendered
 one after another so that POV-Ray's own parse and trace times (from its statistics) add
 up; then a whole pair rendered and validated (``render.main`` and ``validate.main``).
-Dense ground truth (``render/dense.py``) is timed when it exists.
+The dense trace of cam1 (``render.dense_trace.trace_camera``) is a stage too.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 import tempfile
 from pathlib import Path
@@ -18,11 +17,10 @@ from pathlib import Path
 import numpy as np
 
 import render
-import render.dense as dense
 import scenes
 import validate
 from core.sidecar import ImageRecord, PovrayRecord, RenderRecord, ScenarioRef, SceneRecord, Sidecar
-from render import images, povray, single_pass
+from render import dense_trace, images, povray, single_pass
 
 from .timing import measure, run_povray
 
@@ -97,34 +95,25 @@ def _stages(executable: str, scratch: Path, width: int, height: int, n: int = 3)
         sidecar.save(scratch / "cam1.json")
 
     _, stages["sidecar (ground truth: projections of every feature) and writing it"] = measure(sidecar)
-    if importlib.util.find_spec("render.dense") is not None:
-        stages["dense ground truth (render/dense.py)"] = _dense(scratch, scenario, executable)
-    else:
-        stages["dense ground truth (render/dense.py)"] = {"wall": None, "note": "not on this branch yet"}
+    stages["dense trace of the camera (render.dense_trace.trace_camera)"] = _dense(scratch, scenario, executable)
     return {
         name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in cost.items()}
         for name, cost in stages.items()
     }
 
 
-def _dense(scratch: Path, scenario, executable: str) -> dict:  # pragma: no cover - when render/dense.py lands
+def _dense(scratch: Path, scenario, executable: str) -> dict:
     """``render.dense_trace.trace_camera`` of cam1 (every pixel centre traced by POV-Ray), wall and CPU."""
 
-    trace = getattr(dense, "trace_camera", None)
-    objects = getattr(scenes, "scene_objects", None)
-    if trace is None or objects is None:
-        return {"wall": None, "note": "render/dense.py has no trace_camera(scene_text, objects, camera, ...)"}
-    try:
-        _, cost = measure(
-            trace,
-            scenes.scene_text(scenario.scene),
-            objects(scenario.scene),
-            scenario.cameras[0],
-            scratch / "dense",
-            executable=executable,
-        )
-    except TypeError as error:
-        return {"wall": None, "note": f"render.dense API differs: {error}"}
+    _, cost = measure(
+        dense_trace.trace_camera,
+        scenes.scene_text(scenario.scene),
+        scenes.scene_objects(scenario.scene),
+        scenario.cameras[0],
+        scratch / "dense",
+        executable=executable,
+        camera_name="cam1",
+    )
     return cost
 
 
