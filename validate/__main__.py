@@ -53,6 +53,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         action="store_false",
         help="neither trace nor check the dense ground truth (render/dense.py, validate/dense.py)",
     )
+    parser.add_argument(
+        "--render-ahead",
+        type=_whole(0),
+        default=2,
+        metavar="N",
+        help="worker processes rendering the next scenarios while one is checked (0: none), default: %(default)s",
+    )
     return parser.parse_args(argv)
 
 
@@ -73,6 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 min_width=args.min_width,
                 render_missing=args.render_missing,
                 dense=args.dense,
+                ahead=args.render_ahead,
             )
         ),
         "validate: error",

@@ -10,6 +10,7 @@ Paths, for ``out`` = ``DIR`` and a scenario named ``NAME``:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -24,6 +25,7 @@ from pushbroom import POSE_FIELDS
 from render.images import image_problem
 from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
 
+from .ahead import RenderAhead
 from .checks import Pair, check_pair
 from .dense import validate_dense
 from .detect import detect_markers
@@ -244,6 +246,7 @@ def main(
     render_missing: bool = True,
     limits: Thresholds = THRESHOLDS,
     dense: bool = True,
+    ahead: int = 0,
 ) -> dict:
     """Render what is missing, validate each scenario, write figures and the report.
 
@@ -264,6 +267,11 @@ def main(
     dense : bool
         Trace the dense ground truth (``render``), run the dense checks (``validate.dense``)
         and draw ``figures/NAME-dense.png``.
+    ahead : int
+        Worker processes that render the scenarios in order from the start, while the earlier
+        ones are checked (:class:`validate.ahead.RenderAhead`; ``python -m validate`` passes 2);
+        0: each scenario is rendered when it is checked. Only with ``render_missing`` and more
+        than one scenario. The results are the same either way.
 
     Returns
     -------
@@ -276,39 +284,68 @@ def main(
     out = Path(out)
     loaded = scenes.load_scenarios(scenarios, width=width, height=height, out=out)  # all checked before any work
     records = []
-    for path, scenario in zip(scenarios, loaded, strict=True):
-        # render holds the folder while validate reads it, so no other run replaces a camera in between
-        options = render.RenderOptions(mode=mode, force=force, dense=dense)
-        with render.session(scenario, out, options, render=render_missing) as rendered:
-            for name, why in rendered.stale.items():  # --no-render: refuse what render would render again
-                raise ValidationInputError(
-                    f"{rendered.camera(name).sidecar}: the render is not up to date with {path}: {why}; render "
-                    f"it again: run validate without --no-render, or python -m render {path} --out {out}"
-                )
-            sidecars = list(rendered.sidecars)
-            logger.info(f"validate: {scenario.name}: checking {rendered.folder}")
-            pair, images = load_pair(sidecars, name=scenario.name)
-        record = validate_pair(
-            pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width
-        )
-        if dense:
-            outcome = validate_dense(
-                pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png", cache_ids=True
+    with contextlib.ExitStack() as stack:
+        workers = None
+        if ahead and render_missing and len(loaded) > 1:
+            options = render.RenderOptions(mode=mode, force=force, dense=dense)
+            workers = stack.enter_context(
+                RenderAhead(scenarios, out, options, width=width, height=height, workers=ahead)
             )
-            record = outcome.add_to(record)
-            if outcome.figure is not None:
-                record["dense_figure"] = f"figures/{scenario.name}-dense.png"
-        # Paths in the report are relative to `out`, so reports from two folders compare.
-        record["figure"] = f"figures/{scenario.name}.png"
-        record["scenario_file"] = str(path)
-        record["sidecars"] = [str(sidecar.relative_to(out)) for sidecar in sidecars]
-        record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
-        records.append(record)
-        logger.info(
-            f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {out / record['figure']}"
-        )
+        for index, (path, scenario) in enumerate(zip(scenarios, loaded, strict=True)):
+            # a scenario the workers rendered (forced or not) is not forced again
+            rendered_ahead = workers is not None and workers.wait(index)
+            records.append(
+                _validate_one(
+                    path,
+                    scenario,
+                    out,
+                    render.RenderOptions(mode=mode, force=force and not rendered_ahead, dense=dense),
+                    render_missing=render_missing,
+                    limits=limits,
+                    min_width=min_width,
+                )
+            )
     report = build_report(records, limits)
     json_path, md_path = write_report(merged_with_previous(report, out), out)  # every scenario's latest record
     logger.info(summary(report))
     logger.info(f"validate: wrote {json_path} and {md_path}")
     return report
+
+
+def _validate_one(
+    path,
+    scenario,
+    out: Path,
+    options: render.RenderOptions,
+    *,
+    render_missing: bool,
+    limits: Thresholds,
+    min_width: int,
+) -> dict:
+    """One scenario of :func:`main`: render what is missing (``options``), check it, draw its figures; its record."""
+    dense = options.dense
+    # render holds the folder while validate reads it, so no other run replaces a camera in between
+    with render.session(scenario, out, options, render=render_missing) as rendered:
+        for name, why in rendered.stale.items():  # --no-render: refuse what render would render again
+            raise ValidationInputError(
+                f"{rendered.camera(name).sidecar}: the render is not up to date with {path}: {why}; render "
+                f"it again: run validate without --no-render, or python -m render {path} --out {out}"
+            )
+        sidecars = list(rendered.sidecars)
+        logger.info(f"validate: {scenario.name}: checking {rendered.folder}")
+        pair, images = load_pair(sidecars, name=scenario.name)
+    record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width)
+    if dense:
+        outcome = validate_dense(
+            pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png", cache_ids=True
+        )
+        record = outcome.add_to(record)
+        if outcome.figure is not None:
+            record["dense_figure"] = f"figures/{scenario.name}-dense.png"
+    # Paths in the report are relative to `out`, so reports from two folders compare.
+    record["figure"] = f"figures/{scenario.name}.png"
+    record["scenario_file"] = str(path)
+    record["sidecars"] = [str(sidecar.relative_to(out)) for sidecar in sidecars]
+    record["size"] = {"width": scenario.width, "heights": [c.height for c in scenario.cameras]}
+    logger.info(f"validate: {scenario.name}: {'pass' if record['passed'] else 'FAIL'}; figure {out / record['figure']}")
+    return record
