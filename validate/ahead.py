@@ -12,14 +12,16 @@ missing or stale itself. A worker that fails (a POV-Ray error, a bad scene) repo
 the validating process meets the same failure when it renders that scenario and reports it
 as one line, as without workers. Workers ignore Ctrl-C (their POV-Ray runs get it from the
 terminal and end; the validating process stops them); on any exit of the validating process
-before the end they are terminated (a render they leave unfinished is removed as stale by
-the next run, as after a killed ``python -m render``).
+before the end they are terminated: SIGTERM, which a render in progress takes as an
+interrupt (its POV-Ray runs stopped, its scratch files removed, as ``python -m render``
+does), after which the worker ends without a word.
 """
 
 from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import signal
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -44,12 +46,16 @@ def _render(path: str, width: int | None, height: int | None, out: str, options:
     """Render one scenario (in a worker); True when it finished, False when it failed (the parent renders it again)."""
     import render
     import scenes
+    from core import cli
 
     try:
-        (scenario,) = scenes.load_scenarios([path], width=width, height=height, out=out)
-        render.render_scenario(scenario, out, options)
+        with cli.sigterm_interrupts():  # terminated by the parent: the render stops its POV-Ray runs, cleans up
+            (scenario,) = scenes.load_scenarios([path], width=width, height=height, out=out)
+            render.render_scenario(scenario, out, options)
     except Exception:  # the validating process meets it again, renders and reports it
         return False
+    except BaseException:  # stopped: end quietly, the parent reports the interrupt
+        os._exit(1)
     return True
 
 
