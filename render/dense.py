@@ -152,10 +152,21 @@ def dense_key(scene_sha: str, camera_block: dict) -> str:
 # --- files -------------------------------------------------------------------------------
 
 
+#: zlib level of the dense ``.npz`` members: level 1 deflates these float64 arrays to within 1 % of
+#: ``np.savez_compressed``'s level 6 (fig4a 800 x 300: 7.7 MB against 7.6 MB) in 60 % of its CPU time.
+NPZ_COMPRESSLEVEL = 1
+
+
 def _save_npz(path: Path, arrays: dict) -> Path:
+    """The layout of ``np.savez_compressed`` (a ``<name>.npy`` member per array, ZIP64), zlib level 1."""
     path = Path(path)
     with files.atomic(path) as temporary, open(temporary, "wb") as stream:
-        np.savez_compressed(stream, **arrays)
+        with zipfile.ZipFile(
+            stream, "w", zipfile.ZIP_DEFLATED, allowZip64=True, compresslevel=NPZ_COMPRESSLEVEL
+        ) as archive:
+            for name, value in arrays.items():
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         stream.flush()
         os.fsync(stream.fileno())
     return path
