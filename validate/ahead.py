@@ -1,37 +1,34 @@
-"""Rendering ahead: a ``python -m validate`` run's scenarios rendered in worker processes while others are checked.
+"""Validating ahead: a ``python -m validate`` run's scenarios rendered and checked in worker processes.
 
-``validate.main`` checks the scenarios one after another; each first needs its render and
-dense ground truth (``render.render_scenario``), most of it POV-Ray, while the checks and
-figures are Python on one core. :class:`RenderAhead` renders the scenarios in order in
-``workers`` spawned processes (:mod:`multiprocessing`, the ``spawn`` start method) from the
-start of the run, so that the checks of one scenario and the renders of the next ones share
-the machine's cores. It is only a head start: the validating process still enters
-``render.session`` for every scenario, which holds the folder's lock, finds what the worker
-rendered up to date (the same strict readers as on any second run) and renders whatever is
-missing or stale itself. A worker that fails (a POV-Ray error, a bad scene) reports nothing:
-the validating process meets the same failure when it renders that scenario and reports it
-as one line, as without workers. Workers ignore Ctrl-C (their POV-Ray runs get it from the
-terminal and end; the validating process stops them); on any exit of the validating process
-before the end they are terminated: SIGTERM, which a render in progress takes as an
-interrupt (its POV-Ray runs stopped, its scratch files removed, as ``python -m render``
-does), after which the worker ends without a word.
+``validate.main`` takes the scenarios one after another; each needs its render and dense
+ground truth (``render.render_scenario``: POV-Ray, and Python on one core for the
+correspondence), then its checks and figures (Python, one core). :class:`Ahead` runs
+``validate.pipeline``'s one-scenario step (render what is missing, check, draw the figures;
+the scenario's record) for every scenario, in order, in ``workers`` spawned processes
+(:mod:`multiprocessing`, the ``spawn`` start method) from the start of the run, so that the
+work of several scenarios shares the machine's cores. The validating process takes the
+records in order and writes the report as before. A worker that fails (a POV-Ray error, a
+bad scene, a check that raises) reports nothing: the validating process runs that scenario
+itself, meets the same failure and reports it as one line, as without workers; the
+records, figures and files are the same either way (each step is the same function on the
+same inputs, holding the scenario folder's lock as before).
+
+Workers ignore Ctrl-C (their POV-Ray runs get it from the terminal and end; the validating
+process stops them); on any exit of the validating process before the end they are
+terminated: SIGTERM, which a render in progress takes as an interrupt (its POV-Ray runs
+stopped, its scratch files removed, as ``python -m render`` does), after which the worker
+ends without a word.
 """
 
 from __future__ import annotations
 
-import logging
 import multiprocessing
 import os
 import signal
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
-
-    from render import RenderOptions
-
-logger = logging.getLogger(__package__)
+    from collections.abc import Callable, Sequence
 
 
 def _start_worker() -> None:
@@ -42,50 +39,36 @@ def _start_worker() -> None:
     logs.setup()
 
 
-def _render(path: str, width: int | None, height: int | None, out: str, options: RenderOptions) -> bool:
-    """Render one scenario (in a worker); True when it finished, False when it failed (the parent renders it again)."""
-    import render
-    import scenes
+def _run(call: Callable, args: tuple):
+    """``call(*args)`` in a worker: its result, or None when it failed (the parent runs it again)."""
     from core import cli
 
     try:
-        with cli.sigterm_interrupts():  # terminated by the parent: the render stops its POV-Ray runs, cleans up
-            (scenario,) = scenes.load_scenarios([path], width=width, height=height, out=out)
-            render.render_scenario(scenario, out, options)
-    except Exception:  # the validating process meets it again, renders and reports it
-        return False
+        with cli.sigterm_interrupts():  # terminated by the parent: a render stops its POV-Ray runs, cleans up
+            return call(*args)
+    except Exception:  # the validating process meets it again and reports it
+        return None
     except BaseException:  # stopped: end quietly, the parent reports the interrupt
         os._exit(1)
-    return True
 
 
-class RenderAhead:
-    """Render ``paths`` (scenario files, in order) in ``workers`` processes; :meth:`wait` for one of them.
+class Ahead:
+    """Run ``call(*arguments[n])`` for every ``n``, in order, in ``workers`` processes; :meth:`result` of one.
 
-    Use as a context manager: leaving it normally waits for the workers' end; leaving it by
-    an exception (an interrupt, a failed check) terminates them.
+    ``call`` must be a module-level function (it is pickled by name) whose result pickles. Use
+    as a context manager: leaving it normally waits for the workers' end; leaving it by an
+    exception (an interrupt, a failure) terminates them.
     """
 
-    def __init__(
-        self,
-        paths: Sequence[str | Path],
-        out: str | Path,
-        options: RenderOptions,
-        *,
-        width: int | None = None,
-        height: int | None = None,
-        workers: int = 2,
-    ):
+    def __init__(self, call: Callable, arguments: Sequence[tuple], workers: int = 2):
         self._pool = multiprocessing.get_context("spawn").Pool(max(1, int(workers)), initializer=_start_worker)
-        self._results = [
-            self._pool.apply_async(_render, (str(path), width, height, str(out), options)) for path in paths
-        ]
+        self._results = [self._pool.apply_async(_run, (call, tuple(args))) for args in arguments]
 
-    def wait(self, index: int) -> bool:
-        """Wait until the worker's render of scenario ``index`` ended; whether it finished (False: it failed)."""
-        return bool(self._results[index].get())
+    def result(self, index: int):
+        """Wait for call ``index``; its result, or None when it failed in the worker."""
+        return self._results[index].get()
 
-    def __enter__(self) -> RenderAhead:
+    def __enter__(self) -> Ahead:
         return self
 
     def __exit__(self, kind, error, traceback) -> None:

@@ -25,7 +25,7 @@ from pushbroom import POSE_FIELDS
 from render.images import image_problem
 from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
 
-from .ahead import RenderAhead
+from .ahead import Ahead
 from .checks import Pair, check_pair
 from .dense import validate_dense
 from .detect import detect_markers
@@ -268,10 +268,11 @@ def main(
         Trace the dense ground truth (``render``), run the dense checks (``validate.dense``)
         and draw ``figures/NAME-dense.png``.
     ahead : int
-        Worker processes that render the scenarios in order from the start, while the earlier
-        ones are checked (:class:`validate.ahead.RenderAhead`; ``python -m validate`` passes 2);
-        0: each scenario is rendered when it is checked. Only with ``render_missing`` and more
-        than one scenario. The results are the same either way.
+        Worker processes that render, check and draw the scenarios, in order, from the start
+        (:class:`validate.ahead.Ahead`; ``python -m validate`` passes 2); the records are taken
+        in order, and a scenario whose worker failed is run again here (its failure reported
+        as without workers). 0: every scenario here, one after another. Only with
+        ``render_missing`` and more than one scenario. The results are the same either way.
 
     Returns
     -------
@@ -285,31 +286,29 @@ def main(
     loaded = scenes.load_scenarios(scenarios, width=width, height=height, out=out)  # all checked before any work
     records = []
     with contextlib.ExitStack() as stack:
+        steps = [
+            (path, scenario, out, render.RenderOptions(mode=mode, force=force, dense=dense))
+            for path, scenario in zip(scenarios, loaded, strict=True)
+        ]
+        settings = {"render_missing": render_missing, "limits": limits, "min_width": min_width}
         workers = None
         if ahead and render_missing and len(loaded) > 1:
-            options = render.RenderOptions(mode=mode, force=force, dense=dense)
-            workers = stack.enter_context(
-                RenderAhead(scenarios, out, options, width=width, height=height, workers=ahead)
-            )
-        for index, (path, scenario) in enumerate(zip(scenarios, loaded, strict=True)):
-            # a scenario the workers rendered (forced or not) is not forced again
-            rendered_ahead = workers is not None and workers.wait(index)
-            records.append(
-                _validate_one(
-                    path,
-                    scenario,
-                    out,
-                    render.RenderOptions(mode=mode, force=force and not rendered_ahead, dense=dense),
-                    render_missing=render_missing,
-                    limits=limits,
-                    min_width=min_width,
-                )
-            )
+            calls = [(str(path), width, height, out, options, settings) for path, _, _, options in steps]
+            workers = stack.enter_context(Ahead(_validate_step, calls, ahead))
+        for index, step in enumerate(steps):
+            record = workers.result(index) if workers is not None else None
+            records.append(record if record is not None else _validate_one(*step, **settings))
     report = build_report(records, limits)
     json_path, md_path = write_report(merged_with_previous(report, out), out)  # every scenario's latest record
     logger.info(summary(report))
     logger.info(f"validate: wrote {json_path} and {md_path}")
     return report
+
+
+def _validate_step(path: str, width, height, out: Path, options: render.RenderOptions, settings: dict) -> dict:
+    """:func:`_validate_one` in a worker of :class:`validate.ahead.Ahead`, the scenario loaded as :func:`main` does."""
+    (scenario,) = scenes.load_scenarios([path], width=width, height=height, out=out)
+    return _validate_one(path, scenario, out, options, **settings)
 
 
 def _validate_one(
