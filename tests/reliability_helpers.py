@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
+import threading
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,3 +89,29 @@ def cli_validate(argv, dense: bool = False) -> int:
     from validate.__main__ import main
 
     return main([str(a) for a in argv] + ([] if dense else ["--no-dense"]))
+
+
+@contextlib.contextmanager
+def lock_held_elsewhere(folder: Path, seconds: float = 60.0):
+    """Another thread holds ``folder``'s render lock (``render/locks.py``) while the block runs.
+
+    A thread waits like another process would; the lock is released, and the thread joined, when the
+    block ends (the holder gives up after ``seconds`` at most).
+    """
+    from render import locks
+
+    held, release = threading.Event(), threading.Event()
+
+    def holder():
+        with locks.folder_lock(folder):
+            held.set()
+            release.wait(seconds)
+
+    thread = threading.Thread(target=holder)
+    thread.start()
+    try:
+        assert held.wait(30), f"{folder}: the other holder never got the lock"
+        yield
+    finally:
+        release.set()
+        thread.join()

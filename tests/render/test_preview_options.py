@@ -9,8 +9,6 @@ nothing to a preview, which says it ignores each one given: none is dropped sile
 
 from __future__ import annotations
 
-import threading
-
 import pytest
 
 import render
@@ -18,6 +16,7 @@ import render.__main__
 import scenes
 from render import dense_trace, locks, preview
 from render.folders import scenario_folder
+from tests.reliability_helpers import lock_held_elsewhere
 from tests.render.test_hues_preview import _scenario
 
 pytestmark = pytest.mark.povray
@@ -109,22 +108,9 @@ def test_a_preview_holds_the_folder_lock_as_a_render_does(tmp_path, scenario_pat
     out = tmp_path / "out"
     folder = scenario_folder(out, scenes.load_scenario(scenario_path, width=48, height=32))
     folder.mkdir(parents=True)
-    held, release = threading.Event(), threading.Event()
-
-    def holder():  # another thread waits like another process (render/locks.py)
-        with locks.folder_lock(folder):
-            held.set()
-            release.wait(60)
-
-    thread = threading.Thread(target=holder)
-    thread.start()
-    try:
-        assert held.wait(30)
+    with lock_held_elsewhere(folder):  # another thread waits like another process (render/locks.py)
         monkeypatch.setenv(locks.ENV_TIMEOUT, "0")
         status = render.__main__.main(["--preview", str(scenario_path), "--out", str(out), *SIZE])
-    finally:
-        release.set()
-        thread.join()
     assert status == 3
     assert "is rendering or validating this folder" in capsys.readouterr().err
     assert not (folder / preview.FILE_NAME).exists()
@@ -145,22 +131,9 @@ def test_a_render_takes_the_folder_lock_before_it_chooses_and_writes_the_hues(tm
         raise AssertionError("the hue probe ran before the folder's lock was taken")
 
     monkeypatch.setattr(hue_choice, "probe", probe)
-    held, release = threading.Event(), threading.Event()
-
-    def holder():
-        with locks.folder_lock(folder):
-            held.set()
-            release.wait(60)
-
-    thread = threading.Thread(target=holder)
-    thread.start()
-    try:
-        assert held.wait(30)
+    with lock_held_elsewhere(folder):  # another thread waits like another process (render/locks.py)
         monkeypatch.setenv(locks.ENV_TIMEOUT, "0")
         status = render.__main__.main([str(path), "--out", str(out), *SIZE, "--no-dense"])
-    finally:
-        release.set()
-        thread.join()
     assert status == 3
     assert "is rendering or validating this folder" in capsys.readouterr().err
     assert not (folder / hue_choice.FILE_NAME).exists()  # nothing chosen or written unlocked

@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 import numpy as np
@@ -23,7 +22,16 @@ import render
 import scenes
 from core.sidecar import Sidecar
 from render import locks, povray, slits
-from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, temporaries, tiny_variant
+from tests.reliability_helpers import (
+    ROOT,
+    TINY,
+    cli_render,
+    cli_validate,
+    error_lines,
+    lock_held_elsewhere,
+    temporaries,
+    tiny_variant,
+)
 
 
 def _script(path, body: str):
@@ -66,17 +74,7 @@ def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
     folder = write_synthetic_render(TINY, out)
     monkeypatch.setenv(locks.ENV_TIMEOUT, "0")
-    held, release = threading.Event(), threading.Event()
-
-    def holder():  # another thread waits like another process
-        with locks.folder_lock(folder):
-            held.set()
-            release.wait(30)
-
-    thread = threading.Thread(target=holder)
-    thread.start()
-    try:
-        held.wait(30)
+    with lock_held_elsewhere(folder, 30):
         assert cli_render([TINY, "--out", out]) == 3
         assert error_lines(capsys.readouterr().err) == [
             f"error: {folder}: process {os.getpid()} is rendering or validating this folder (lock "
@@ -88,9 +86,6 @@ def test_a_busy_folder_is_refused_with_a_timeout(tmp_path, monkeypatch, capsys):
             with locks.folder_lock(folder):
                 pass
         assert time.monotonic() - start >= 0.3
-    finally:
-        release.set()
-        thread.join()
     with locks.folder_lock(folder, timeout=0):  # free again
         with locks.folder_lock(folder, timeout=0):  # and re-entrant in one thread
             pass
