@@ -499,7 +499,7 @@ def match(
     sparse matches (:func:`stereo.labels.depth_range`), never from the ground truth.
     ``options``: :class:`MatcherOptions` (None: :data:`stereo.tolerances.MATCHER`).
     ``jobs``: 2 runs the two directions of each pass on two threads, 1 one after the other
-    (the same answer, bit for bit; the same CPU time, about half the wall on two free cores);
+    (the same answer, bit for bit; the same CPU time, 1.3-1.5x less wall on two free cores);
     None: :func:`default_jobs`.
     """
     options = MATCHER if options is None else options
