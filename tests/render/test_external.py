@@ -547,6 +547,14 @@ def test_dense_sensitivity_of_a_scene_file_measures_what_check_3_compares(tmp_pa
     assert (right["passed"], right["worst"]) == (True, checked["checks"]["dense_photometric"]["worst"])
 
 
+def _moved(path: Path, travel: float, location, look_at) -> scenes.Scenario:
+    """``_turned``'s scenario at ``path`` with both cameras' path moved (``around_scene_camera``): ``travel``
+    metres centred on ``location``, looking at ``look_at`` (scene units), the file rewritten and loaded again."""
+    moved = f"travel = {travel}\nlocation = {list(map(float, location))}\nlook_at = {list(map(float, look_at))}\n"
+    path.write_text(path.read_text().replace("travel = 0.6\n", moved))
+    return scenes.load_scenario(path)
+
+
 def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     """A camera path through the ball (centre <0, 55, 0> cm, radius 15) crosses its surface twice,
     at x = -15 and +15 cm; the scene camera's path crosses nothing; render warns (#22)."""
@@ -557,12 +565,7 @@ def test_a_path_through_the_scene_is_found_and_warned(tmp_path, caplog):
     executable = povray.find_povray()
     box = sandbox.for_scene(scenario.scene, str(path), executable)
     assert path_crossings(scenario, scenes.scene_text(scenario.scene), executable, box) == []
-    path.write_text(
-        path.read_text().replace(
-            "travel = 0.6\n", "travel = 0.6\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
-        )
-    )
-    through = scenes.load_scenario(path)
+    through = _moved(path, 0.6, (0, 55, 0), (0, 55, 100))
     lines = path_crossings(through, scenes.scene_text(through.scene), executable, box)
     assert [line.split(":")[0] for line in lines] == ["cam1", "cam1", "cam2", "cam2"], lines
     xs = sorted(float(line.split("(")[1].split(",")[0]) for line in lines[:2])
@@ -583,12 +586,7 @@ def test_a_path_wholly_inside_an_object_is_found_and_warned(tmp_path, caplog):
     scenario = scenes.load_scenario(path)
     box = sandbox.for_scene(scenario.scene, str(path), executable)
     assert path_insides(scenario, scenes.scene_text(scenario.scene), executable, box) == []
-    path.write_text(
-        path.read_text().replace(
-            "travel = 0.6\n", "travel = 0.1\nlocation = [0.0, 55.0, 0.0]\nlook_at = [0.0, 55.0, 100.0]\n"
-        )
-    )
-    inside = scenes.load_scenario(path)
+    inside = _moved(path, 0.1, (0, 55, 0), (0, 55, 100))
     text = scenes.scene_text(inside.scene)
     assert path_crossings(inside, text, executable, box) == []  # no surface on the way: the old warning is silent
     lines = path_insides(inside, text, executable, box)
@@ -621,12 +619,7 @@ def test_a_path_below_an_open_floor_plane_is_found_and_warned(tmp_path, caplog):
     scenario = scenes.load_scenario(path)
     box = sandbox.for_scene(scenario.scene, str(path), executable)
     assert paths_behind(scenario, scenes.scene_text(scenario.scene), executable, box) == []
-    path.write_text(
-        path.read_text().replace(
-            "travel = 0.6\n", "travel = 0.6\nlocation = [0.0, -20.0, -160.0]\nlook_at = [0.0, -20.0, 0.0]\n"
-        )
-    )
-    below = scenes.load_scenario(path)
+    below = _moved(path, 0.6, (0, -20, -160), (0, -20, 0))
     text = scenes.scene_text(below.scene)
     assert path_crossings(below, text, executable, box) == [] and path_insides(below, text, executable, box) == []
     lines = paths_behind(below, text, executable, box)
