@@ -254,8 +254,9 @@ def aggregate(cost: np.ndarray, p1: int, p2: int, paths: int = 8) -> np.ndarray:
     horizontal = np.empty_like(across)
     for top in range(0, height, block):
         rows = min(block, height - top)
-        if rows < block:  # the last, partial block in arrays of its own: C-contiguous as the others (one
-            across, horizontal = (np.empty((depth, width, rows), np.uint16) for _ in range(2))  # compile of _along)
+        if rows < block:  # the last, partial block in C-contiguous arrays of its own, so _along compiles once
+            across = np.empty((depth, width, rows), np.uint16)
+            horizontal = np.empty_like(across)
         part, out = across[:, :, :rows], horizontal[:, :, :rows]
         for d in range(depth):
             cv2.transpose(planes[d, top : top + rows], dst=part[d])
