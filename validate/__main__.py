@@ -58,7 +58,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         type=_whole(0),
         default=2,
         metavar="N",
-        help="worker processes rendering the next scenarios while one is checked (0: none), default: %(default)s",
+        help="worker processes that render, check and draw the scenarios, in order (0: all in this process), "
+        "default: %(default)s",
     )
     return parser.parse_args(argv)
 
