@@ -22,7 +22,7 @@ import math
 import cv2
 import numpy as np
 
-from validate.dense_figure import FONT, depth_colours, draw_text, swatches
+from validate.dense_figure import depth_colours, draw_text, scale_bar, swatches
 
 from .metrics import BAD_THRESHOLDS_PX, DEPTH_WITHIN, bad_key
 from .truth import REGIONS
@@ -311,17 +311,6 @@ def _hstack(panels, gap: int = 8) -> np.ndarray:
     return np.hstack(padded)
 
 
-def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.ndarray:
-    strip = np.full((height + 18, width, 3), 255, np.uint8)
-    bar = cv2.resize(colours[None].astype(np.uint8), (width - 40, height), interpolation=cv2.INTER_LINEAR)
-    strip[2 : 2 + height, 20 : width - 20] = bar
-    for fraction, text in labels:
-        x = 20 + fraction * (width - 41)
-        size = cv2.getTextSize(text, FONT, 0.38, 1)[0][0]
-        draw_text(strip, text, (min(max(x - size / 2, 0), width - size), height + 15), 0.38)
-    return strip
-
-
 def _pad_width(rows, width: int):
     return [np.hstack([r, np.full((r.shape[0], width - r.shape[1], 3), 255, np.uint8)]) for r in rows]
 
@@ -359,9 +348,9 @@ def draw_pair_figure(image1_bgr: np.ndarray, truth, maps: dict, *, title: str, s
         rows.append(_hstack(panels))
         if n == 0:
             ramp = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_TURBO)[:, 0]
-            depth_bar = _scale_bar(panels[0].shape[1], ramp, [(f, f"{lo + f * (hi - lo):.2f} m") for f in (0, 0.5, 1)])
+            depth_bar = scale_bar(panels[0].shape[1], ramp, [(f, f"{lo + f * (hi - lo):.2f} m") for f in (0, 0.5, 1)])
             ramp = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_INFERNO)[:, 0]
-            epe_bar = _scale_bar(
+            epe_bar = scale_bar(
                 panels[1].shape[1], ramp, [(0, "0"), (0.5, f"{EPE_RANGE_PX / 2:g} px"), (1, f">= {EPE_RANGE_PX:g} px")]
             )
             keys = swatches(rows[-1].shape[1], [(bgr, label) for label, bgr in MASK_BGR.items()])

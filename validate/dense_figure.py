@@ -86,7 +86,7 @@ def residual_colours(residual: np.ndarray, limit: float = RESIDUAL_RANGE) -> np.
     return image
 
 
-def _scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.ndarray:
+def scale_bar(width: int, colours: np.ndarray, labels, height: int = 10) -> np.ndarray:
     """A strip: a horizontal colour bar ``colours (N, 3)`` with ``labels`` ``[(fraction, text)]`` under it."""
     strip = np.full((height + 18, width, 3), 255, np.uint8)
     bar = cv2.resize(colours[None].astype(np.uint8), (width - 40, height), interpolation=cv2.INTER_LINEAR)
@@ -176,7 +176,7 @@ def draw_dense_figure(
     row = _row(*panels)
     ramp = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_TURBO)[:, 0]
     ticks = [(f, f"{lo + f * (hi - lo):.1f} m") for f in (0, 0.25, 0.5, 0.75, 1)]
-    rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
+    rows_out += [row, scale_bar(row.shape[1], ramp, ticks)]
     flows, longest = [], 0.0
     for t, m in zip(truths, maps, strict=True):
         v, u = np.mgrid[0 : t.height, 0 : t.width]
@@ -216,7 +216,7 @@ def draw_dense_figure(
         (0.5, "0 (linear luminance; dark grey: not judged)"),
         (1, f"+{RESIDUAL_RANGE:g}"),
     ]
-    rows_out += [row, _scale_bar(row.shape[1], ramp, ticks)]
+    rows_out += [row, scale_bar(row.shape[1], ramp, ticks)]
     masks = tuple(id_masks) or (None,) * len(truths)
     panels = [
         _panel(id_mask_colours(t.object_id, k), f"{t.camera}: its adapter's ids vs the traced ids", scale)
