@@ -1,6 +1,6 @@
 """``python -m dataset generate`` end to end: real POV-Ray renders on a local 2-worker Dask cluster.
 
-One 6-pair dataset at 320 x 192 (the default size; one pair per motion class) is generated
+One 6-pair dataset at 160 x 96 with dense ground truth (one pair per motion class) is generated
 once for the module and checked: manifest against the folder, loader, card, rerun. The worker-kill test makes
 its own dataset while a worker process is killed mid-run.
 """
@@ -30,10 +30,13 @@ from pushbroom import PushbroomCamera
 
 pytestmark = [pytest.mark.povray, pytest.mark.slow]
 
-#: The module's dataset has the dense ground truth and its checks, at the default size: the
-#: dense photometric check's threshold (0.06 px) is measured at 320 x 192 and above; at
-#: 160 x 96 right cameras reach 0.074 px (docs/dataset.md, sizes).
-WIDTH, HEIGHT = 320, 192
+#: The module's dataset has the dense ground truth and its checks, at 160 x 96 (a quarter of the
+#: default 320 x 192's pixels): check 3's threshold follows each pair's own precision since
+#: issue 21 (docs/validate.md), so the fixed 0.06 px that failed right cameras at this size
+#: (0.074 px) no longer applies; the 6 pairs of seed 11 pass every check here (2026-12-21:
+#: dense photometric 0.040-0.074 px against thresholds of 0.112-0.299 px; docs/bench.md, CI
+#: time, fifth round).
+WIDTH, HEIGHT = 160, 96
 SIZE = ["--size", f"{WIDTH}x{HEIGHT}"]
 SMALL = Config(width=WIDTH, height=HEIGHT)
 #: Tests of the machinery (kill, interrupt, cluster, routing) skip the dense pass, which is
