@@ -35,6 +35,7 @@ import shutil
 import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -73,10 +74,11 @@ _WRITE_HIT = """  #write (Out, vstr(3, P, " ", 0, 17), " ", vstr(3, Nrm, " ", 0,
 _ROW = 6
 #: Every trace parse starts so: ``Pushbroom_tracing`` lets a scene file's object table copy
 #: the scene's objects (``scenes.external.object_table_text``), which renders skip.
-_HEAD = '#version 3.7;\n#declare Pushbroom_tracing = 1;\n#include "scene.inc"\n'
+TRACE_HEAD = '#version 3.7;\n#declare Pushbroom_tracing = 1;\n#include "scene.inc"\n'
 
 
-def _array(name: str, rows) -> str:
+def sdl_array(name: str, rows) -> str:
+    """``#declare name = array[N] { <x, y, z>, ... }`` of ``(N, 3)`` rows, each double written exactly (``repr``)."""
     rows = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
     body = ",\n".join(f"<{x!r}, {y!r}, {z!r}>" for x, y, z in rows.tolist())
     return f"#declare {name} = array[{len(rows)}] {{\n{body} }}\n"
@@ -86,11 +88,11 @@ def _columns_sdl(camera, columns: range, output: str, extents: bool) -> str:
     """The parse that traces every pixel-centre ray of ``columns`` and writes the hits (then the extents)."""
     cam_from_world, centre = camera.frames(np.asarray(columns, dtype=np.float64))
     text = [
-        _HEAD,
+        TRACE_HEAD,
         f"#declare Fk = {float(camera.f)!r};\n#declare Pv = {float(camera.p_v)!r};\n",
-        _array("T", centre),
-        _array("J", cam_from_world[:, 1]),
-        _array("K", cam_from_world[:, 2]),
+        sdl_array("T", centre),
+        sdl_array("J", cam_from_world[:, 1]),
+        sdl_array("K", cam_from_world[:, 2]),
     ]
     text.append(f"""#fopen Out "{output}" write
 #declare Nrm = <0, 0, 0>;
@@ -118,7 +120,7 @@ _EXTENTS = """#for (O, 0, Pushbroom_object_count - 1)
 
 def _rays_sdl(origins, directions, output: str, objects=None, target: str = "Pushbroom_scene") -> str:
     """The parse that traces ``origins + lambda directions`` (on object ``objects[n]`` or ``target``)."""
-    text = [_HEAD, _array("O", origins), _array("D", directions)]
+    text = [TRACE_HEAD, sdl_array("O", origins), sdl_array("D", directions)]
     if objects is not None:
         text.append(f"#declare Idx = array[{len(objects)}] {{ {', '.join(str(int(n)) for n in objects)} }}\n")
         target = "Pushbroom_objects[Idx[I]]"
@@ -149,7 +151,7 @@ def _may_block_sdl(origins, directions, limits, output: str) -> str:
     line = "#declare O=<%r,%r,%r>;#declare D=<%r,%r,%r>;#if(vlength(trace(S,O,D)-O)<%r)W(%d)#end\n"
     return "".join(
         [
-            _HEAD + "#declare S = Pushbroom_scene;\n",
+            TRACE_HEAD + "#declare S = Pushbroom_scene;\n",
             f'#fopen F "{output}" write\n',
             "#macro W(K)\n  #local N = <0, 0, 0>;\n  #local P = trace(S, O, D, N);\n",
             '  #write (F, str(K, 0, 0), " ", vstr(3, P, " ", 0, 17), " ", vstr(3, N, " ", 0, 17), "\\n")\n#end\n',
@@ -357,12 +359,12 @@ def trace_rays(scene_text: str, origins, directions, *, executable: str, box=Non
         shutil.rmtree(workdir, ignore_errors=True)
 
 
-#: Along each of these rays from a point, the object's surfaces are counted (:func:`_inside_sdl`).
+#: Along each of these rays from a point, the object's surfaces are counted (:func:`_counts_sdl`).
 INSIDE_DIRECTIONS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
 #: How far past a hit the next ``trace()`` of a ray starts, metres; and at most how many hits a ray counts.
 INSIDE_STEP_M, INSIDE_MAX_HITS = 1e-6, 256
 #: ``Pushbroom_net(Obj, From, Dir)``: ``Pushbroom_count`` is the surfaces of ``Obj`` the ray ``From + t Dir``
-#: leaves minus those it enters (:func:`_inside_sdl`; 0 past :data:`INSIDE_MAX_HITS` hits). Also
+#: leaves minus those it enters (:func:`_counts_sdl`; 0 past :data:`INSIDE_MAX_HITS` hits). Also
 #: ``render.external_paths``'s.
 INSIDE_NET_SDL = f"""#macro Pushbroom_net(Obj, From, Dir)
   #local Q = From; #declare Pushbroom_count = 0; #local K = 0;
@@ -383,71 +385,146 @@ INSIDE_NET_SDL = f"""#macro Pushbroom_net(Obj, From, Dir)
 """
 
 
-def _inside_sdl(points, objects, output: str) -> str:
-    """The parse that writes, per point, 1 or 0 for each ``Pushbroom_objects[n]`` of ``objects``: inside it.
+#: A part whose world bounding box reaches farther than this from the origin, metres, is
+#: unbounded (POV-Ray gives an infinite plane a box of +-1e10 scene units): its six counts are
+#: always traced (``render.external_paths`` reads its side from them).
+UNBOUNDED_M = 1.0e6
 
-    Not POV-Ray's ``inside()``, which refuses (a parse error) any object with a triangle, a mesh
-    without ``inside_vector`` or a patch in it, and calls a disc's or a plane's half-space inside:
-    along each ray of :data:`INSIDE_DIRECTIONS` every surface of the object is traced in turn
-    (``trace()`` gives the surface's own normal, outward for a solid, inward for ``inverse``),
-    counting +1 where the ray leaves (normal along the ray) and -1 where it enters. For a closed
-    surface that count is how many times the object encloses the point, the same along every
-    ray; the point is inside when it is positive along all six (an open surface, a floor plane
-    or a disc, is met along some rays only: not inside). A point outside the object's bounding
-    box is not traced; a ray with more than :data:`INSIDE_MAX_HITS` hits counts as not inside.
+
+def _counts_sdl(points, objects, output: str, centres: bool) -> str:
+    """The parse of :func:`surface_counts`: per part, unbounded or not; per point and part, in its box and six counts.
+
+    Each part's bounding box is read once (not per point). Along each ray of
+    :data:`INSIDE_DIRECTIONS` every surface of the part is traced in turn (``trace()`` gives the
+    surface's own normal, outward for a solid, inward for ``inverse``; for a plane along its
+    normal), counting +1 where the ray leaves (normal along the ray) and -1 where it enters
+    (``Pushbroom_net``). A bounded part is traced only from a point inside its box, and only
+    until a ray's count is not positive (then the point is not inside it; the counts after
+    that one are written 0); an unbounded part's six counts are always traced.
+    ``centres``: a second block, row ``k`` the counts from the centre of part ``objects[k]``'s
+    box for each unbounded part (0 elsewhere, and in the row of an unbounded part ``k``).
     """
     indices = ", ".join(str(int(n)) for n in objects)
     directions = ", ".join(f"<{x}, {y}, {z}>" for x, y, z in INSIDE_DIRECTIONS)
-    return "".join(
-        [
-            _HEAD,
-            _array("P", points),
-            f"#declare Idx = array[{len(objects)}] {{ {indices} }}\n",
-            f"#declare Dirs = array[{len(INSIDE_DIRECTIONS)}] {{ {directions} }}\n",
-            f"""{INSIDE_NET_SDL}#fopen Out "{output}" write
-#for (I, 0, {len(points) - 1})
-  #for (J, 0, {len(objects) - 1})
-    #local Obj = Pushbroom_objects[Idx[J]];
-    #local Lo = min_extent(Obj); #local Hi = max_extent(Obj); #local X = P[I];
-    #local In = (X.x > Lo.x & X.x < Hi.x & X.y > Lo.y & X.y < Hi.y & X.z > Lo.z & X.z < Hi.z);
-    #local D = 0;
-    #while (In & D < {len(INSIDE_DIRECTIONS)})
-      Pushbroom_net(Obj, X, Dirs[D])
-      #local In = (Pushbroom_count > 0);
-      #local D = D + 1;
-    #end
-    #write (Out, str(In, 0, 0), " ")
+    rays, parts = len(INSIDE_DIRECTIONS), len(objects)
+    block = f"""#for (K, 0, {parts - 1})
+  #for (J, 0, {parts - 1})
+    #if (Unb[K] | !Unb[J]) #write (Out, "0 0 0 0 0 0 0 ") #else Pushbroom_counts(J, (Lo[K] + Hi[K]) / 2) #end
   #end
   #write (Out, "\\n")
 #end
 #write (Out, "end\\n")
-#fclose Out
+"""
+    return "".join(
+        [
+            TRACE_HEAD,
+            sdl_array("P", points),
+            f"#declare Idx = array[{parts}] {{ {indices} }}\n",
+            f"#declare Dirs = array[{rays}] {{ {directions} }}\n",
+            INSIDE_NET_SDL,
+            f"""#declare Lo = array[{parts}]; #declare Hi = array[{parts}]; #declare Unb = array[{parts}];
+#fopen Out "{output}" write
+#for (J, 0, {parts - 1})
+  #declare Lo[J] = min_extent(Pushbroom_objects[Idx[J]]); #declare Hi[J] = max_extent(Pushbroom_objects[Idx[J]]);
+  #declare Unb[J] = (max(max(max(abs(Lo[J].x), abs(Lo[J].y)), max(abs(Lo[J].z), abs(Hi[J].x))),
+    max(abs(Hi[J].y), abs(Hi[J].z))) > {UNBOUNDED_M!r});
+  #write (Out, str(Unb[J], 0, 0), " ")
+#end
+#write (Out, "\\nend\\n")
+#macro Pushbroom_counts(N, X)
+  #local In = (X.x > Lo[N].x & X.x < Hi[N].x & X.y > Lo[N].y & X.y < Hi[N].y & X.z > Lo[N].z & X.z < Hi[N].z);
+  #write (Out, str(In, 0, 0), " ")
+  #local Go = (In | Unb[N]); #local D = 0;
+  #while (D < {rays})
+    #if (Go)
+      Pushbroom_net(Pushbroom_objects[Idx[N]], X, Dirs[D])
+      #write (Out, str(Pushbroom_count, 0, 0), " ")
+      #if (!Unb[N] & Pushbroom_count <= 0) #local Go = 0; #end
+    #else
+      #write (Out, "0 ")
+    #end
+    #local D = D + 1;
+  #end
+#end
+#for (I, 0, {len(points) - 1})
+  #for (J, 0, {parts - 1}) Pushbroom_counts(J, P[I]) #end
+  #write (Out, "\\n")
+#end
+#write (Out, "end\\n")
+{block if centres else ""}#fclose Out
 """,
         ]
     )
 
 
-def inside_objects(scene_text: str, points, objects, *, executable: str, box=None) -> np.ndarray:
-    """``(N, M)`` bool: point ``n`` (world metres) is inside ``Pushbroom_objects[objects[m]]`` (:func:`_inside_sdl`).
+@dataclass(frozen=True)
+class SurfaceCounts:
+    """What :func:`surface_counts` measured: per part, per point and part, per ray.
+
+    ``unbounded``: ``(M,)`` bool (:data:`UNBOUNDED_M`); ``in_box``: ``(N, M)`` bool, the point
+    strictly inside the part's bounding box; ``counts``: ``(N, M, 6)`` int, the part's surfaces
+    the ray :data:`INSIDE_DIRECTIONS` ``[d]`` from the point leaves minus those it enters (0
+    past :data:`INSIDE_MAX_HITS` hits; a bounded part's only as far as :func:`_counts_sdl`
+    traces); ``centres``: ``(M, M, 6)`` int or None, row ``k`` the counts from the centre of
+    part ``k``'s box (unbounded parts only; 0 elsewhere).
+    """
+
+    unbounded: np.ndarray
+    in_box: np.ndarray
+    counts: np.ndarray
+    centres: np.ndarray | None = None
+
+    @property
+    def inside(self) -> np.ndarray:
+        """``(N, M)`` bool: the point is inside the part (in its box, the count positive along all six rays).
+
+        Not POV-Ray's ``inside()``, which refuses (a parse error) any object with a triangle, a
+        mesh without ``inside_vector`` or a patch in it, and calls a disc's or a plane's half-space
+        inside: for a closed surface the count is how many times the part encloses the point, the
+        same along every ray; an open surface (a floor plane, a disc) is met along some rays only.
+        """
+        return self.in_box & np.all(self.counts > 0, axis=-1)
+
+
+def surface_counts(scene_text: str, points, objects, *, executable: str, box=None, centres: bool = False):
+    """:class:`SurfaceCounts` of points (world metres) and parts ``Pushbroom_objects[objects[m]]``.
+
+    The parse is :func:`_counts_sdl`.
 
     One parse in a scratch folder of its own (removed after), in ``box`` for a scene the project
-    did not write, as :func:`trace_rays`.
+    did not write, as :func:`trace_rays`. It serves both ``render.pipeline.path_insides``
+    (:attr:`SurfaceCounts.inside`) and ``render.external_paths`` (the side of an unbounded part).
     """
     if not has_object_table(scene_text):
         raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to test")
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     objects = [int(n) for n in objects]
+    rays, parts = len(INSIDE_DIRECTIONS), len(objects)
     if len(points) == 0 or not objects:
-        return np.zeros((len(points), len(objects)), dtype=bool)
-    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-inside-"))
+        return SurfaceCounts(
+            np.zeros(parts, dtype=bool),
+            np.zeros((len(points), parts), dtype=bool),
+            np.zeros((len(points), parts, rays), dtype=np.int64),
+            np.zeros((parts, parts, rays), dtype=np.int64) if centres else None,
+        )
+    shapes = [(parts, 1), ((rays + 1) * parts, len(points))] + [((rays + 1) * parts, parts)] * centres
+    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-counts-"))
     try:
         runner = Runner(scene_text, workdir, executable, 1, box)
-        (flags,) = runner.one("inside", _inside_sdl(points, objects, "inside.txt"), [(len(objects), len(points))])
+        blocks = runner.one("counts", _counts_sdl(points, objects, "counts.txt", centres), shapes)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    if not np.all((flags == 0) | (flags == 1)):
-        raise DenseError("inside test: POV-Ray wrote a value other than 0 or 1")
-    return flags == 1
+    if not all(np.all(b == np.round(b)) for b in blocks) or not np.all(np.isin(blocks[0], (0, 1))):
+        raise DenseError("surface counts: POV-Ray wrote a value that is not a whole number (or a flag other than 0, 1)")
+    unbounded = blocks[0][0] == 1
+    rows = blocks[1].astype(np.int64).reshape(len(points), parts, rays + 1)
+    around = blocks[2].astype(np.int64).reshape(parts, parts, rays + 1)[..., 1:] if centres else None
+    return SurfaceCounts(unbounded, rows[..., 0] == 1, rows[..., 1:], around)
+
+
+def inside_objects(scene_text: str, points, objects, *, executable: str, box=None) -> np.ndarray:
+    """``(N, M)`` bool: point ``n`` (world metres) is inside ``Pushbroom_objects[objects[m]]`` (``.inside``)."""
+    return surface_counts(scene_text, points, objects, executable=executable, box=box).inside
 
 
 # --- the dense pass ----------------------------------------------------------------------

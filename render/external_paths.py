@@ -11,11 +11,12 @@ above it is hidden.
 (POV-Ray's own bounding box of the part, in the world frame, reaches past
 :data:`UNBOUNDED_M`: an infinite ``plane``, a ``poly``/``quadric`` without ``clipped_by``,
 CSG made of them), each part's surfaces are counted along the six axis rays from the point
-as ``render.dense_trace.inside_objects`` counts them (``trace()`` gives a surface's own
-normal: outward for a solid, for a plane along its normal; +1 where the ray leaves, -1 where
-it enters). The point's **side** of the part is 1 when some ray leaves it on balance and none
-enters it, -1 when some enters and none leaves, else 0 (a point inside a closed part, positive
-along all six, is :func:`render.pipeline.path_insides`'s, and 0 here). An infinite plane
+(``render.dense_trace.surface_counts``; ``trace()`` gives a surface's own normal: outward for
+a solid, for a plane along its normal; +1 where the ray leaves, -1 where it enters). That one
+parse serves :func:`render.pipeline.path_insides` too (:func:`path_counts`). The point's
+**side** of the part is 1 when some ray leaves it on balance and none enters it, -1 when
+some enters and none leaves, else 0 (a point inside a closed part, positive along all six,
+is :func:`render.pipeline.path_insides`'s, and 0 here). An infinite plane
 ``plane { N, d }`` is met by every axis ray not parallel to it, each leaving where the point
 is on the side opposite ``N`` (POV-Ray's inside of the plane) and entering where it is on
 ``N``'s side: the side is exactly POV-Ray's half-space test of the plane as placed
@@ -34,113 +35,44 @@ was, #22 review.) Bounded open surfaces
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 import scenes
 
 from . import dense_trace
-from .dense import DenseError, has_object_table
-
-#: A part whose world bounding box reaches farther than this from the origin, metres, is
-#: unbounded (POV-Ray gives an infinite plane a box of +-1e10 scene units).
-UNBOUNDED_M = 1.0e6
+from .dense import has_object_table
+from .dense_trace import UNBOUNDED_M, SurfaceCounts
 
 
-def _behind_sdl(points, objects, output: str, centres: bool = False) -> str:
-    """The parse that writes, per point, for each ``Pushbroom_objects[n]`` of ``objects``: its side (module docstring).
+def sides(counts: np.ndarray, unbounded: np.ndarray) -> np.ndarray:
+    """``(..., M)`` int: a point's side of each part from its six counts ``(..., M, 6)`` (module docstring).
 
-    1 behind (rays leave it, none enters), -1 in front (rays enter, none leaves), 0 neither, 2: the part is bounded.
-    ``centres``: a second block, row ``k`` the sides of the centre of part ``objects[k]``'s bounding
-    box (a row of 2 for an unbounded part ``k``): the scene's side when its camera is not literal.
+    1 behind (some ray leaves the part on balance, none enters it, not all six leave), -1 in front
+    (some enters, none leaves), 0 neither; 2 where the part is bounded (``unbounded`` ``(M,)`` False).
     """
-    indices = ", ".join(str(int(n)) for n in objects)
-    directions = ", ".join(f"<{x}, {y}, {z}>" for x, y, z in dense_trace.INSIDE_DIRECTIONS)
-    rays = len(dense_trace.INSIDE_DIRECTIONS)
-    block = f"""#for (K, 0, {len(objects) - 1})
-  #local Of = Pushbroom_objects[Idx[K]];
-  Pushbroom_far(Of)
-  #local Bounded = (Pushbroom_far_value <= {UNBOUNDED_M!r});
-  #local C = (min_extent(Of) + max_extent(Of)) / 2;
-  #for (J, 0, {len(objects) - 1})
-    #if (Bounded) Pushbroom_side(Pushbroom_objects[Idx[J]], C) #else #declare Pushbroom_side_value = 2; #end
-    #write (Out, str(Pushbroom_side_value, 0, 0), " ")
-  #end
-  #write (Out, "\\n")
-#end
-#write (Out, "end\\n")
-"""
-    return "".join(
-        [
-            dense_trace._HEAD,
-            dense_trace._array("P", points),
-            f"#declare Idx = array[{len(objects)}] {{ {indices} }}\n",
-            f"#declare Dirs = array[{rays}] {{ {directions} }}\n",
-            dense_trace.INSIDE_NET_SDL,
-            f"""#macro Pushbroom_far(Obj)
-  #local Lo = min_extent(Obj); #local Hi = max_extent(Obj);
-  #declare Pushbroom_far_value = max(max(max(abs(Lo.x), abs(Lo.y)), max(abs(Lo.z), abs(Hi.x))),
-    max(abs(Hi.y), abs(Hi.z)));
-#end
-#macro Pushbroom_side(Obj, X)
-  Pushbroom_far(Obj)
-  #if (Pushbroom_far_value > {UNBOUNDED_M!r})
-    #local Leaves = 0; #local Enters = 0; #local D = 0;
-    #while (D < {rays})
-      Pushbroom_net(Obj, X, Dirs[D])
-      #if (Pushbroom_count > 0) #local Leaves = Leaves + 1; #end
-      #if (Pushbroom_count < 0) #local Enters = Enters + 1; #end
-      #local D = D + 1;
-    #end
-    #declare Pushbroom_side_value = (Leaves > 0 & Enters = 0 & Leaves < {rays}) - (Enters > 0 & Leaves = 0);
-  #else
-    #declare Pushbroom_side_value = 2;
-  #end
-#end
-#fopen Out "{output}" write
-#for (I, 0, {len(points) - 1})
-  #for (J, 0, {len(objects) - 1})
-    Pushbroom_side(Pushbroom_objects[Idx[J]], P[I])
-    #write (Out, str(Pushbroom_side_value, 0, 0), " ")
-  #end
-  #write (Out, "\\n")
-#end
-#write (Out, "end\\n")
-{block if centres else ""}#fclose Out
-""",
-        ]
-    )
+    leaves, enters = (counts > 0).sum(axis=-1), (counts < 0).sum(axis=-1)
+    rays = counts.shape[-1]
+    side = ((leaves > 0) & (enters == 0) & (leaves < rays)).astype(np.int64) - ((enters > 0) & (leaves == 0))
+    return np.where(unbounded, side, 2)
 
 
 def sides_of(scene_text: str, points, objects, *, executable: str, box=None, centres: bool = False):
-    """``(N, M)`` int: the side of point ``n`` of part ``objects[m]`` (:func:`_behind_sdl`: 1, -1, 0; 2: bounded).
+    """``(N, M)`` int: the side of point ``n`` of part ``objects[m]`` (:func:`sides`: 1, -1, 0; 2: bounded).
 
     ``centres``: also ``(M, M)`` int, row ``k`` the sides of the centre of part ``objects[k]``'s
     bounding box (2 throughout for an unbounded part ``k``); then a pair is returned.
-    One parse in a scratch folder of its own (removed after), in ``box`` for a scene the project
-    did not write, as ``render.dense_trace.inside_objects``.
+    One parse (``render.dense_trace.surface_counts``).
     """
-    if not has_object_table(scene_text):
-        raise DenseError("scene text: declares no Pushbroom_scene (the object table); nothing to test")
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    objects = [int(n) for n in objects]
-    if len(points) == 0 or not objects:
-        flags = np.full((len(points), len(objects)), 2, dtype=np.int64)
-        return (flags, np.full((len(objects), len(objects)), 2, dtype=np.int64)) if centres else flags
-    shapes = [(len(objects), len(points))] + [(len(objects), len(objects))] * centres
-    workdir = Path(tempfile.mkdtemp(prefix="pushbroom-behind-"))
-    try:
-        runner = dense_trace.Runner(scene_text, workdir, executable, 1, box)
-        blocks = runner.one("behind", _behind_sdl(points, objects, "behind.txt", centres), shapes)
-    finally:
-        shutil.rmtree(workdir, ignore_errors=True)
-    if not all(np.all(np.isin(flags, (-1, 0, 1, 2))) for flags in blocks):
-        raise DenseError("behind test: POV-Ray wrote a value other than -1, 0, 1 or 2")
-    blocks = [flags.astype(np.int64) for flags in blocks]
-    return tuple(blocks) if centres else blocks[0]
+    counts = dense_trace.surface_counts(scene_text, points, objects, executable=executable, box=box, centres=centres)
+    flags = sides(counts.counts, counts.unbounded)
+    return (flags, _centre_sides(counts)) if centres else flags
+
+
+def _centre_sides(counts: SurfaceCounts) -> np.ndarray:
+    """``(M, M)``: the sides of each bounded part's box centre (rows of 2 for an unbounded part)."""
+    return np.where(counts.unbounded[:, None], 2, sides(counts.centres, counts.unbounded))
 
 
 def _scene_side(centres: np.ndarray) -> np.ndarray:
@@ -153,26 +85,62 @@ def _scene_side(centres: np.ndarray) -> np.ndarray:
     return np.where(ahead + behind == 0, 1, np.sign(behind - ahead))
 
 
-def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
+@dataclass(frozen=True)
+class PathCounts:
+    """One parse's :class:`~render.dense_trace.SurfaceCounts` of a scene file's camera paths (:func:`path_counts`).
+
+    ``parts``: the table's indices of the scene's parts (its statements); ``where``, ``own``: as
+    ``render.pipeline.path_centres``; ``counts``: of the path centres, then (a last row) of the
+    scene's own camera when it is literal; its ``centres`` block only when it is not.
+    """
+
+    parts: list[int]
+    where: list
+    own: np.ndarray | None
+    counts: SurfaceCounts
+
+
+def path_counts(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> PathCounts | None:
+    """The surface counts both path tests read, in one POV-Ray parse; None for a generated scene or no dense truth.
+
+    ``render.pipeline.path_insides`` (inside a closed part) and :func:`paths_behind` (behind an
+    unbounded one) count the same parts' surfaces along the same six rays from the same centres.
+    """
+    from .pipeline import path_centres
+
+    if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
+        return None
+    table = scenes.scene_objects(scenario.scene)
+    parts = [n for n, o in enumerate(table) if o.whole]  # the scene's statements (declared objects are in them)
+    points, where, own = path_centres(scenario)
+    if own is not None:
+        points = np.concatenate([points, own.reshape(1, 3)])
+    counts = dense_trace.surface_counts(scene_text, points, parts, executable=executable, box=box, centres=own is None)
+    return PathCounts(parts, where, own, counts)
+
+
+def paths_behind(
+    scenario: scenes.Scenario, scene_text: str, executable: str, box=None, counts: PathCounts | None = None
+) -> list[str]:
     """Where each camera's centre is behind an unbounded open surface of a scene file (module docstring), as lines.
 
     Each line names the scenario file, the camera's trajectory field, the part and the columns.
     Empty for a generated scene or a scene file without dense truth (nothing to trace).
+    ``counts``: :func:`path_counts`' (its parse is run here when not given).
     """
-    from .pipeline import path_centres, path_spans
+    from .pipeline import path_spans
 
-    if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
+    counts = path_counts(scenario, scene_text, executable, box) if counts is None else counts
+    if counts is None:
         return []
     table = scenes.scene_objects(scenario.scene)
-    parts = [n for n, o in enumerate(table) if o.whole]
-    points, where, own = path_centres(scenario)
+    parts, where, own = counts.parts, counts.where, counts.own
+    flags = sides(counts.counts.counts, counts.counts.unbounded)
     if own is not None:  # the scene's side: its own camera's
-        sides = sides_of(scene_text, np.concatenate([points, own.reshape(1, 3)]), parts, executable=executable, box=box)
-        reference, sides = sides[-1], sides[:-1]
+        reference, flags = flags[-1], flags[:-1]
     else:  # the scene's side: its objects' (_scene_side)
-        sides, centres = sides_of(scene_text, points, parts, executable=executable, box=box, centres=True)
-        reference = _scene_side(centres)
-    behind = (np.abs(sides) == 1) & (np.abs(reference) == 1) & (sides != reference)
+        reference = _scene_side(_centre_sides(counts.counts))
+    behind = (np.abs(flags) == 1) & (np.abs(reference) == 1) & (flags != reference)
     side = (
         "from the scene's own camera"
         if own is not None
@@ -187,4 +155,4 @@ def paths_behind(scenario: scenes.Scenario, scene_text: str, executable: str, bo
     ]
 
 
-__all__ = ["UNBOUNDED_M", "paths_behind", "sides_of"]
+__all__ = ["UNBOUNDED_M", "PathCounts", "path_counts", "paths_behind", "sides", "sides_of"]

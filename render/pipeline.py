@@ -379,34 +379,31 @@ def path_crossings(scenario: scenes.Scenario, scene_text: str, executable: str, 
     return lines
 
 
-def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> list[str]:
+def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, box=None, counts=None) -> list[str]:
     """Where each camera's centre is inside one of a scene file's objects, as lines (#22).
 
     The centres of :func:`path_crossings` (:data:`PATH_SAMPLES` per camera), each tested against
-    every part of the scene (``render.dense_trace.inside_objects``: the part's surfaces counted
-    along six rays, leaving minus entering, positive along all six): a path wholly inside a
+    every part of the scene (``render.dense_trace.SurfaceCounts.inside``: the part's surfaces
+    counted along six rays, leaving minus entering, positive along all six): a path wholly inside a
     closed object crosses no surface, which :func:`path_crossings` cannot see. An open surface (a
     floor plane, a disc) encloses nothing. A part that holds the scene's own camera too (its
     literal ``location``: a sky sphere, a room the author looks from inside) is left out: the
     scene is meant to be seen from inside it.
     Each line names the part and the columns whose centres are inside it. Empty for a generated
-    scene or a scene file without dense truth.
+    scene or a scene file without dense truth. ``counts``: ``render.external_paths.path_counts``'
+    (the one parse this and ``paths_behind`` read; run here when not given).
     """
-    from .dense import has_object_table
-    from .dense_trace import inside_objects
+    from .external_paths import path_counts
 
-    if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
+    counts = path_counts(scenario, scene_text, executable, box) if counts is None else counts
+    if counts is None:
         return []
     table = scenes.scene_objects(scenario.scene)
-    parts = [n for n, o in enumerate(table) if o.whole]  # the scene's statements (declared objects are in them)
-    points, where, own = path_centres(scenario)
-    if own is not None:
-        points = np.concatenate([points, own.reshape(1, 3)])
-    inside = inside_objects(scene_text, points, parts, executable=executable, box=box)
-    if own is not None:
+    inside = counts.counts.inside
+    if counts.own is not None:
         inside = inside[:-1] & ~inside[-1]  # not the parts the scene's own camera is in
     lines = []
-    for name, part, spans, all_of_it in path_spans(inside, where, parts):
+    for name, part, spans, all_of_it in path_spans(inside, counts.where, counts.parts):
         what = f"{table[part].identifier} ({table[part].description})"
         lines.append(f"{name}: its centre is inside {what} at columns {spans}{' (the whole path)' * all_of_it}")
     return lines
@@ -423,12 +420,13 @@ def warn_if_paths_cross_the_scene(scenario: scenes.Scenario, scene_text: str, ex
     from core.cli import one_line
 
     from .dense import DenseError
-    from .external_paths import paths_behind
+    from .external_paths import path_counts, paths_behind
 
     try:
         crossings = path_crossings(scenario, scene_text, executable, box)
-        insides = path_insides(scenario, scene_text, executable, box)
-        behind = paths_behind(scenario, scene_text, executable, box)
+        counts = path_counts(scenario, scene_text, executable, box)  # one parse for the next two
+        insides = path_insides(scenario, scene_text, executable, box, counts)
+        behind = paths_behind(scenario, scene_text, executable, box, counts)
     except (povray.PovrayError, DenseError) as error:
         logger.warning(f"{scenario.name}: the paths through the scene could not be traced: {one_line(str(error))}")
         return
