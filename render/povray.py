@@ -91,6 +91,16 @@ class PovrayError(ToolError):
         self.quoted = quote_lines(self.scene.parent, messages)
         super().__init__(self.headline())
 
+    def __reduce__(self):
+        """Pickled as its class, ``args`` and attributes, not through ``__init__`` (#22).
+
+        The default (``cls(*args)``) fails: ``args`` is the headline alone. Nor may it be made
+        again: ``quoted`` was read from the run's files, which a scratch run has removed. So it
+        crosses a process (a ``ProcessPoolExecutor``, ``spawn``) with every attribute as it was,
+        a subclass's (``SandboxLimitError.limit``, ``SandboxFailure.tool``) too.
+        """
+        return _rebuilt, (type(self), self.args), self.__dict__.copy()
+
     def __str__(self) -> str:  # made when it is read: whether the scene is still there is decided then
         lines = "\n".join(f"  {m}" for m in self.messages) or "  (POV-Ray printed no error line)"
         quoted = "".join(f"\n    {q}" for q in self.quoted)
@@ -129,6 +139,11 @@ class PovrayError(ToolError):
             )
         first = self.prefix or self.headline()
         return f"{first}: {said} ({kept}; command run in {self.scene.parent}: {' '.join(self.argv)})"
+
+
+def _rebuilt(cls: type, args: tuple) -> PovrayError:
+    """An unpickled :class:`PovrayError` (or subclass) before its attributes are set (``__reduce__``)."""
+    return cls.__new__(cls, *args)
 
 
 #: How many characters of a failing line :func:`quote_lines` keeps, and at most how many lines.
