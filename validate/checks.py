@@ -20,7 +20,9 @@ structure
     ``pushbroom.structure.structure_from_correspondence`` (Eq. 11) from the truth and from
     the detected positions; ``error_m`` against the known position and ``relative`` =
     ``error_m / depth`` (depth: ``z_k`` in camera 1). The detected error is judged against
-    ``bound_m``, the first-order effect of detection errors of ``detection_px``.
+    ``bound_m``, the first-order effect of detection errors of ``detection_px``; not judged
+    (``cut_off``) when a detection touches the image edge, as the detection check does not judge
+    it: its centroid is off by the cut (woodbox, docs/scenes.md).
 """
 
 from __future__ import annotations
@@ -406,6 +408,7 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
                 bound_m=limits.structure_detected_bound_factor
                 * _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits),
                 lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
+                cut_off=bool(blob1.touches_border or blob2.touches_border),
             )
         record.structure = StructureResult(depth_m=depth, truth=truth, detected=found)
 

@@ -220,7 +220,7 @@ def markdown(report: dict) -> str:
                         _number(st["depth_m"], 2) if st else "-",
                         _number(det.get("error_m"), 4),
                         _number(det.get("relative"), 4),
-                        _number(det.get("bound_m"), 4),
+                        _number(det.get("bound_m"), 4) + (" (cut off: not judged)" if det.get("cut_off") else ""),
                         "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
                     ]
                 )

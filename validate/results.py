@@ -116,18 +116,23 @@ class EpipolarResult:
 class StructurePoint:
     """A point recovered by Eq. 11: ``point`` (3,) world m, ``error_m`` from the known position,
     ``relative`` = ``error_m / depth``; from detections also ``bound_m`` (the first-order bound of
-    detection errors) and ``lsq_error_m`` (the least-squares point's error)."""
+    detection errors), ``lsq_error_m`` (the least-squares point's error) and ``cut_off``."""
 
     point: tuple[float, float, float]
     error_m: float
     relative: float
     bound_m: float | None = None
     lsq_error_m: float | None = None
+    #: A detection it was made from touches the image edge: its centroid is not within
+    #: ``detection_px`` (the bound's premise), so the point is reported, not judged, as the detection.
+    cut_off: bool = False
 
     def as_dict(self) -> dict:
         data = {"point": list(self.point), "error_m": self.error_m, "relative": self.relative}
         if self.bound_m is not None:
             data.update(bound_m=self.bound_m, lsq_error_m=self.lsq_error_m)
+        if self.cut_off:
+            data["cut_off"] = True
         return data
 
 

@@ -162,7 +162,9 @@ def _judged_error(obs: ObservationResult):
 
 def _structure_ratio(entry: StructureResult):
     detected = entry.detected
-    return None if detected is None else detected.error_m / max(detected.bound_m, 1e-300)
+    if detected is None or detected.cut_off:  # a detection cut by the image edge: reported, not judged
+        return None
+    return detected.error_m / max(detected.bound_m, 1e-300)
 
 
 #: The checks of one pair from its markers (``validate.checks``), in the order of the report.
