@@ -46,7 +46,10 @@ correction is off (a ``#version`` < 3.7 scene without ``assumed_gamma``), both m
 marker pigment is ``L ** (1 / G)``, or the stored value ``srgb(L)`` itself when off, for the
 palette's linear colour ``L`` (:func:`marker_pigment`). ``G`` is the scenario's
 ``assumed_gamma``, else the literal one the scene file sets (:func:`scene_gamma`). A feature
-may name its ``hue``, to avoid hues the scene itself has in saturated colours.
+may name its ``hue``, to avoid hues the scene itself has in saturated colours. The features
+that name none get hues the scene lacks by default (``hues`` not given: ``"auto"``, chosen by
+``render`` from a marker-free render, ``render.hue_choice``); ``hues = "palette"`` gives them
+the palette's hues in its order instead, as before (#22: the markers pick themselves).
 
 **The scene file's own SDL** (its camera, its gamma) is read in :mod:`scenes.external_sdl`;
 trajectories from the scene's camera (``class = "around_scene_camera"``) are
@@ -90,7 +93,10 @@ UP_AXES = MappingProxyType(
 #: Hues (degrees) of the palette, in palette order (a feature's ``hue`` is one of them).
 HUES = tuple(m.hue for m in PALETTE)
 #: ``[scene] hues = "auto"``: the features that name no ``hue`` get hues the scene lacks (render/hue_choice.py).
+#: The default of a scene file where some feature names no ``hue`` (or with ``feature_count``).
 AUTO_HUES = "auto"
+#: ``[scene] hues = "palette"``: those features get the palette's hues in its order (not chosen from the scene).
+PALETTE_HUES = "palette"
 
 #: Per-run limits of the sandbox (render/sandbox.py), the defaults of ``[scene.sandbox]``;
 #: ``wall_seconds`` None: scaled to the run's image (``render.sandbox.auto_wall_seconds``).
@@ -239,8 +245,10 @@ def read_scene(table: Table, scenario_path: Path) -> SceneSpec:
         )
     placement = _placement(table, objects, radius * mpu)
     features = () if placement else _features(table, frame, radius)
-    auto_hues = table.raw("hues", None) == AUTO_HUES
     named_hues = [] if placement else [int(item["id"]) for item in table.raw("features") if "hue" in item]
+    # the default: chosen from the scene wherever a feature's hue is left open (all named: nothing to choose)
+    left_open = placement is not None or len(named_hues) < len(features)
+    auto_hues = table.raw("hues", AUTO_HUES if left_open else None) == AUTO_HUES
     dense = table.boolean("dense", True)
     sandbox = table.table("sandbox", {})
     sandbox.expect(tuple(SANDBOX_DEFAULTS))
@@ -300,11 +308,16 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
     """``feature_count`` (and ``seed``): features to place on the visible surfaces of the scene's objects."""
     if not table.has("feature_count"):
         for key in ("seed", "hues"):
-            if table.has(key) and not (key == "hues" and table.raw(key) == AUTO_HUES):
+            if table.has(key) and not (key == "hues" and table.raw(key) in (AUTO_HUES, PALETTE_HUES)):
                 table.fail(
                     key,
                     "only with feature_count (automatic placement)"
-                    + (f', or "{AUTO_HUES}" (hues chosen from a marker-free render)' if key == "hues" else ""),
+                    + (
+                        f', or "{AUTO_HUES}" (hues chosen from a marker-free render, the default) or '
+                        f'"{PALETTE_HUES}" (the palette\'s, in its order)'
+                        if key == "hues"
+                        else ""
+                    ),
                 )
         if not table.has("features"):
             table.fail(
@@ -316,13 +329,14 @@ def _placement(table: Table, objects: list[str], radius_m: float) -> dict | None
     if table.has("features"):
         table.fail("features", "expected either [[scene.features]] or feature_count, not both")
     count = table.integer("feature_count", lo=1, hi=len(HUES))
-    hues = table.raw("hues", list(HUES))
-    if hues == AUTO_HUES:  # chosen by render from a marker-free render (render/hue_choice.py)
+    hues = table.raw("hues", AUTO_HUES)
+    if hues in (AUTO_HUES, PALETTE_HUES):  # auto: chosen by render from a marker-free render (render/hue_choice.py)
         hues = list(HUES)
     if not isinstance(hues, list) or len(hues) < count:
         table.fail(
             "hues",
-            f'expected an array of at least feature_count = {count} palette hues (or "{AUTO_HUES}"), got {hues!r}',
+            f'expected an array of at least feature_count = {count} palette hues (or "{AUTO_HUES}", the default, '
+            f'or "{PALETTE_HUES}"), got {hues!r}',
         )
     for n, hue in enumerate(hues):
         if check_number(hue, table, f"hues[{n}]") not in HUES:

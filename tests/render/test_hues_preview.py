@@ -83,10 +83,10 @@ dense = false
 
 @pytest.fixture(scope="module")
 def validated(tmp_path_factory):
-    """Both scenarios validated once: (folder, report, auto path, fixed path)."""
+    """The scenarios validated once: (folder, report, auto path, fixed path); "default" gives no ``hues``."""
     folder = tmp_path_factory.mktemp("hues")
-    auto, fixed = _scenario(folder, "auto", 'hues = "auto"'), _scenario(folder, "fixed", "")
-    report = validate.main([auto, fixed], folder / "out", min_width=96)
+    auto, fixed = _scenario(folder, "auto", 'hues = "auto"'), _scenario(folder, "fixed", 'hues = "palette"')
+    report = validate.main([auto, fixed, _scenario(folder, "default", "")], folder / "out", min_width=96)
     return folder, {s["name"]: s for s in report["scenarios"]}, auto, fixed
 
 
@@ -108,6 +108,20 @@ def test_automatic_hues_avoid_the_red_block_and_validation_passes_where_fixed_hu
     assert fixed.features[0].marker.hue == 0.0
     failed = [n for n, c in records["fixed"]["checks"].items() if not c["passed"]]
     assert failed == ["unexpected_detections"]
+
+
+def test_a_scene_file_whose_features_name_no_hue_gets_hues_chosen_by_default(validated):
+    """No ``hues`` in the scenario (#22, "markers that pick themselves"): the features' hues are chosen
+    from the marker-free render as with ``hues = "auto"``, clear of the red block, and validation passes;
+    ``hues = "palette"`` is the old default, which fails on the block (above)."""
+    folder, records, _, _ = validated
+    kept = json.loads((folder / "out" / "default" / "hues.json").read_text())
+    auto = json.loads((folder / "out" / "auto" / "hues.json").read_text())
+    assert kept["choice"] == auto["choice"] and kept["features"] == [1, 2, 3]
+    assert all(hue_distance(h, 0.0) > 20 + MARGIN_DEG for h in kept["choice"]["hues"])
+    sidecar = Sidecar.load(folder / "out" / "default" / "cam1.json")
+    assert [f.marker.hue for f in sidecar.features] == kept["choice"]["hues"]
+    assert records["default"]["passed"] and not records["default"]["unexpected_detections"]
 
 
 def test_the_report_names_the_stray_blob_its_colour_and_a_hue_that_would_not_collide(validated):
@@ -272,7 +286,7 @@ def test_a_failed_probe_says_where_and_leaves_no_choice_and_no_scratch(tmp_path,
 
 def test_a_failed_main_render_names_the_scene_file_it_keeps(tmp_path, capsys):
     """The main render's run folder stays in the output folder: the message names its file, which is there (#22)."""
-    path = _scenario(tmp_path, "fixed", "")
+    path = _scenario(tmp_path, "fixed", 'hues = "palette"')
     (tmp_path / "scene" / "red.pov").write_text(SCENE + "box { 0, 1 pigment { rgb 1 } finish { emission bad } }\n")
     assert render.__main__.main([str(path), "--out", str(tmp_path / "out")]) == 1
     message = capsys.readouterr().err
@@ -283,7 +297,7 @@ def test_a_failed_main_render_names_the_scene_file_it_keeps(tmp_path, capsys):
 
 
 def test_a_preview_whose_scene_fails_to_parse_exits_1_naming_the_line(tmp_path, capsys):
-    path = _scenario(tmp_path, "fixed", "")
+    path = _scenario(tmp_path, "fixed", 'hues = "palette"')
     (tmp_path / "scene" / "red.pov").write_text(SCENE + "box { 0, 1 pigment { rgb 1 } finish { emission bad } }\n")
     assert render.__main__.main(["--preview", str(path), "--out", str(tmp_path / "out")]) == 1
     message = capsys.readouterr().err

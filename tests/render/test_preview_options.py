@@ -26,7 +26,7 @@ SIZE = ("--width", "48", "--height", "32")
 
 @pytest.fixture
 def scenario_path(tmp_path):
-    return _scenario(tmp_path, "fixed", "")
+    return _scenario(tmp_path, "fixed", 'hues = "palette"')
 
 
 @pytest.fixture
@@ -66,7 +66,7 @@ def test_jobs_sets_the_trace_processes(tmp_path, scenario_path, traced):
 
 def _placed(folder):
     """The scenario with ``feature_count = 3`` (its features placed on the traced surfaces) and dense truth."""
-    path = _scenario(folder, "placed", "")
+    path = _scenario(folder, "placed", 'hues = "palette"')
     text = path.read_text()
     text = text[: text.index("[[scene.features]]")] + "feature_count = 3\n" + text[text.index("[cameras.cam1]") :]
     path.write_text(text.replace("dense = false\n", ""))

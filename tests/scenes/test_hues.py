@@ -122,10 +122,28 @@ def test_hues_auto_is_read_with_a_features_list_and_refused_when_misspelt(tmp_pa
     assert scene.params["hue_choice"] == "auto" and scene.params["named_hues"] == [2]
     # feature 1 names no hue: it does not take 0, which feature 2 names (render chooses it later)
     assert [f.marker.hue for f in scene.features] == [180.0, 0.0]
-    fixed = scenes.load_scenario(_scenario(tmp_path, FEATURES)).scene
+    fixed = scenes.load_scenario(_scenario(tmp_path, 'hues = "palette"\n' + FEATURES)).scene
     assert fixed.params["hue_choice"] == "fixed" and [f.marker.hue for f in fixed.features] == [180.0, 0.0]
     with pytest.raises(scenes.ScenarioError, match=r's\.toml: scene\.hues: only with feature_count .*or "auto"'):
         scenes.load_scenario(_scenario(tmp_path, 'hues = "automatic"\n' + FEATURES))
+
+
+def test_hues_are_chosen_by_default_wherever_a_feature_leaves_its_hue_open(tmp_path):
+    """#22, "markers that pick themselves": a scene file's features that name no hue get hues chosen from
+    the scene unless ``hues = "palette"``; when every feature names its hue there is nothing to choose (no
+    probe: the shipped scenes stay as they are); automatic placement chooses by default too."""
+    default = scenes.load_scenario(_scenario(tmp_path, FEATURES)).scene
+    assert default.params["hue_choice"] == "auto" and default.params["named_hues"] == [2]
+    named = FEATURES.replace("id = 1\n", "id = 1\nhue = 240\n")
+    assert scenes.load_scenario(_scenario(tmp_path, named)).scene.params["hue_choice"] == "fixed"
+    for path in sorted((scenes.SCENARIOS_DIR / "external").glob("*.toml")):  # every feature names its hue
+        assert scenes.load_scenario(path).scene.params["hue_choice"] == "fixed", path
+    placed = 'objects = ["Wall"]\nfeature_count = 2\n'
+    assert scenes.load_scenario(_scenario(tmp_path, placed)).scene.params["hue_choice"] == "auto"
+    palette = scenes.load_scenario(_scenario(tmp_path, placed + 'hues = "palette"\n')).scene
+    assert palette.params["hue_choice"] == "fixed" and palette.params["placement"]["hues"][:2] == [0.0, 180.0]
+    listed = scenes.load_scenario(_scenario(tmp_path, placed + "hues = [300, 60]\n")).scene
+    assert listed.params["hue_choice"] == "fixed" and listed.params["placement"]["hues"] == [300.0, 60.0]
 
 
 def test_the_choice_reports_detections_tolerance_and_collisions_for_the_set_it_picked():
