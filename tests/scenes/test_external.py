@@ -724,6 +724,11 @@ def test_include_hashes_see_guarded_includes_and_a_computed_name_is_refused_by_n
         r"\[scene\] dense = false\)",
     ):
         scene_text(scene)
+    # inside an #if the render does not take, too: the reader does not evaluate conditions (conservative,
+    # documented in docs/scenes.md: a refusal by name, never an object silently missing from the truth)
+    (folder / "room.pov").write_text(SCENE + '#declare Extra = "extra.inc";\n#if (0)\n#include Extra\n#end\n')
+    with pytest.raises(ValueError, match=r"room\.pov: #include of a computed file name: Extra \(line 11\)"):
+        scene_text(load_scenario(scenario_file).scene)
     scenario_file.write_text(SCENARIO.replace('up = "+y"\n', 'up = "+y"\ndense = false\n'))
     assert '#include "' + str(folder / "room.pov") in scene_text(load_scenario(scenario_file).scene)
 
