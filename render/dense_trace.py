@@ -522,11 +522,6 @@ def surface_counts(scene_text: str, points, objects, *, executable: str, box=Non
     return SurfaceCounts(unbounded, rows[..., 0] == 1, rows[..., 1:], around)
 
 
-def inside_objects(scene_text: str, points, objects, *, executable: str, box=None) -> np.ndarray:
-    """``(N, M)`` bool: point ``n`` (world metres) is inside ``Pushbroom_objects[objects[m]]`` (``.inside``)."""
-    return surface_counts(scene_text, points, objects, executable=executable, box=box).inside
-
-
 # --- the dense pass ----------------------------------------------------------------------
 
 
