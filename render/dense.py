@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 import zipfile
 import zlib
 from dataclasses import dataclass, fields
@@ -157,15 +158,27 @@ def dense_key(scene_sha: str, camera_block: dict) -> str:
 NPZ_COMPRESSLEVEL = 1
 
 
+#: Members written stored (not deflated): float64 fields that zlib level 1 shrinks by only 7-9 %
+#: (fig4a 800 x 300: ``z_k``, ``ray_range`` 0.91 of their size, ``u``, ``v``, ``all_*`` 0.91-0.93;
+#: ``point`` 0.68 and the masks and ids ~0.01 stay deflated). Storing them saves ~0.9 s of CPU per
+#: 800 x 300 pair when written and their inflating when read, for ~7 % larger files.
+NPZ_STORED = frozenset(("z_k", "ray_range", "u", "v", "all_u", "all_v", "all_depth"))
+
+
 def _save_npz(path: Path, arrays: dict) -> Path:
-    """The layout of ``np.savez_compressed`` (a ``<name>.npy`` member per array, ZIP64), zlib level 1."""
+    """The layout of ``np.savez_compressed`` (a ``<name>.npy`` member per array, ZIP64): zlib level 1,
+    the members of :data:`NPZ_STORED` stored (``numpy.load`` reads either)."""
     path = Path(path)
     with files.atomic(path) as temporary, open(temporary, "wb") as stream:
         with zipfile.ZipFile(
             stream, "w", zipfile.ZIP_DEFLATED, allowZip64=True, compresslevel=NPZ_COMPRESSLEVEL
         ) as archive:
             for name, value in arrays.items():
-                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                member_name = f"{name}.npy"
+                if name in NPZ_STORED:  # as ZipFile.open(name, "w") makes it, stored
+                    member_name = zipfile.ZipInfo(member_name, date_time=time.localtime(time.time())[:6])
+                    member_name.compress_type = zipfile.ZIP_STORED
+                with archive.open(member_name, "w", force_zip64=True) as member:
                     np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         stream.flush()
         os.fsync(stream.fileno())
