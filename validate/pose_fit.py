@@ -148,11 +148,12 @@ def cubic(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, 
     xi, yi = np.where(inside, x0, 1).astype(int), np.where(inside, y0, 1).astype(int)
     fx, fy = np.where(inside, u - x0, 0.0), np.where(inside, v - y0, 0.0)
     value, d_u, d_v = (np.zeros(len(xi)) for _ in range(3))
+    across = [_keys(fx - i) for i in (-1, 0, 1, 2)]  # the four column weights, once (not once per row)
+    flat, at = image.reshape(-1), yi * w + xi  # one gather along the flat pixels, as image[yi + j, xi + i]
     for j in (-1, 0, 1, 2):
         wy, dwy = _keys(fy - j)
-        for i in (-1, 0, 1, 2):
-            wx, dwx = _keys(fx - i)
-            pixel = image[yi + j, xi + i]
+        for i, (wx, dwx) in zip((-1, 0, 1, 2), across, strict=True):
+            pixel = np.take(flat, at + (j * w + i))
             value += wy * wx * pixel
             d_u += wy * dwx * pixel
             d_v += dwy * wx * pixel
