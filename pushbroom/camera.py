@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from .checks import as_array, positive, real, whole
 from .tolerances import TOL
-from .trajectory import SampledTrajectory, Trajectory
+from .trajectory import General6DOF, SampledTrajectory, Trajectory
 
 #: Points per chunk in ``project``, so that the sampled (grid x chunk) array stays ~32 MB.
 _GRID_CELLS = 1 << 22
@@ -193,12 +193,15 @@ class PushbroomCamera:
         """
         if type(self.trajectory).frames is not Trajectory.frames:
             return self.cam_from_world_points(u, points)[..., 0]
-        pose = self.trajectory.poses(u)
-        phi, psi = pose[..., 1], pose[..., 2]
+        if type(self.trajectory).poses is General6DOF.poses:
+            pose = self.trajectory._poses(u, slice(1, 6))  # phi .. tz: theta is not in row i
+        else:
+            pose = self.trajectory.poses(u)[..., 1:]
+        phi, psi = pose[..., 0], pose[..., 1]
         cos_phi = np.cos(phi)
         i = np.empty((*phi.shape, 3), dtype=np.result_type(phi, 1.0))
         i[..., 0], i[..., 1], i[..., 2] = cos_phi * np.cos(psi), cos_phi * np.sin(psi), -np.sin(phi)
-        return np.einsum("...b,...b->...", i, np.asarray(points) - pose[..., 3:])
+        return np.einsum("...b,...b->...", i, np.asarray(points) - pose[..., 2:])
 
     def project(self, points: ArrayLike, samples_per_column: int = 1) -> Observations:
         """Every observation of each world point: all roots ``u`` of Eq. 6, ``v`` from Eq. 2.

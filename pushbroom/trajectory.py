@@ -160,8 +160,25 @@ class General6DOF(Trajectory):
                     )
 
     def poses(self, u: ArrayLike) -> np.ndarray:
+        return self._poses(u, slice(None))
+
+    def _poses(self, u: ArrayLike, wanted: slice) -> np.ndarray:
+        """The parameters ``wanted`` of :meth:`poses`, ``(..., n)``: the same numbers, computed in place.
+
+        ``offset + rate u + amplitude sin(2 pi u / period + phase)``, each operation as
+        written (left to right; ``offset + rate u`` commutes exactly), in three buffers
+        instead of eight: :meth:`PushbroomCamera.view_plane_distance` asks for
+        ``phi .. tz`` alone, in the root solver's loop.
+        """
         u = np.asarray(u, dtype=np.float64)[..., None]
-        return self.offset + self.rate * u + self.amplitude * np.sin(2 * np.pi * u / self.period + self.phase)
+        wave = u * (2 * np.pi) / self.period[wanted]
+        wave += self.phase[wanted]
+        np.sin(wave, out=wave)
+        wave *= self.amplitude[wanted]
+        pose = self.rate[wanted] * u
+        pose += self.offset[wanted]
+        pose += wave
+        return pose
 
 
 @dataclass(frozen=True)
