@@ -158,24 +158,43 @@ def dense_key(scene_sha: str, camera_block: dict) -> str:
 NPZ_COMPRESSLEVEL = 1
 
 
-#: Members written stored (not deflated): float64 fields that zlib level 1 shrinks by only 7-9 %
-#: (fig4a 800 x 300: ``z_k``, ``ray_range`` 0.91 of their size, ``u``, ``v``, ``all_*`` 0.91-0.93;
-#: ``point`` 0.68 and the masks and ids ~0.01 stay deflated). Storing them saves ~0.9 s of CPU per
-#: 800 x 300 pair when written and their inflating when read, for ~7 % larger files.
+#: Members that may be written stored (not deflated): float64 fields whose values zlib level 1
+#: often shrinks by only 7-12 % (fig4a 800 x 300: ``z_k``, ``ray_range`` 0.91 of their size, ``u``,
+#: ``v``, ``all_*`` 0.91-0.93), for ~70 % of the writing time. Which are is the content's: the
+#: same fields of concentric's turn deflate to 0.04-0.28, xslits' ``u`` to 0.66, so each is
+#: stored only when a sample of it deflates to more than :data:`NPZ_STORED_RATIO` (:func:`_stored`);
+#: ``point`` (0.68) and the masks and ids (~0.01) are always deflated.
 NPZ_STORED = frozenset(("z_k", "ray_range", "u", "v", "all_u", "all_v", "all_depth"))
+#: A member of :data:`NPZ_STORED` whose sample deflates to more than this share of its size is stored.
+NPZ_STORED_RATIO = 0.85
+
+
+def _stored(name: str, value: np.ndarray) -> bool:
+    """Whether member ``name`` is written stored: in :data:`NPZ_STORED`, float, and its sample barely deflates.
+
+    The sample: eight pieces of 1/64 of its bytes each, evenly spread (an eighth of the member:
+    its deflating costs an eighth of the member's); deterministic, a function of the content.
+    """
+    if name not in NPZ_STORED or value.dtype.kind != "f" or value.nbytes < 1 << 16:
+        return False
+    data = np.ascontiguousarray(value).reshape(-1).view(np.uint8)
+    size, piece = len(data), len(data) // 64
+    sample = b"".join(data[k * size // 8 : k * size // 8 + piece].tobytes() for k in range(8))
+    return len(zlib.compress(sample, NPZ_COMPRESSLEVEL)) > NPZ_STORED_RATIO * len(sample)
 
 
 def _save_npz(path: Path, arrays: dict) -> Path:
     """The layout of ``np.savez_compressed`` (a ``<name>.npy`` member per array, ZIP64): zlib level 1,
-    the members of :data:`NPZ_STORED` stored (``numpy.load`` reads either)."""
+    the dense float members of :data:`NPZ_STORED` stored (:func:`_stored`; ``numpy.load`` reads either)."""
     path = Path(path)
     with files.atomic(path) as temporary, open(temporary, "wb") as stream:
         with zipfile.ZipFile(
             stream, "w", zipfile.ZIP_DEFLATED, allowZip64=True, compresslevel=NPZ_COMPRESSLEVEL
         ) as archive:
             for name, value in arrays.items():
+                value = np.asanyarray(value)
                 member_name = f"{name}.npy"
-                if name in NPZ_STORED:  # as ZipFile.open(name, "w") makes it, stored
+                if _stored(name, value):  # as ZipFile.open(name, "w") makes it, stored
                     member_name = zipfile.ZipInfo(member_name, date_time=time.localtime(time.time())[:6])
                     member_name.compress_type = zipfile.ZIP_STORED
                 with archive.open(member_name, "w", force_zip64=True) as member:

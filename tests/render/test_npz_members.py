@@ -1,8 +1,8 @@
 """Dense .npz files: the barely deflating float members stored, the rest deflated; read back bitwise.
 
-``render.dense._save_npz`` writes the members of ``render.dense.NPZ_STORED`` stored (zlib
-level 1 shrinks them by 7-9 % only, for most of the writing time) and the others deflated;
-``numpy.load`` reads both, and the zip CRC still catches a flipped byte in a stored member.
+``render.dense._save_npz`` writes a member of ``render.dense.NPZ_STORED`` stored when a sample
+of it barely deflates (``render.dense._stored``) and every other member deflated; ``numpy.load``
+reads both, and the zip CRC still catches a flipped byte in a stored member.
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ from render import dense
 
 def _arrays(rng):
     return {
-        "z_k": rng.uniform(1, 12, (30, 40)),
-        "point": rng.normal(size=(30, 40, 3)),
-        "hit": rng.random((30, 40)) < 0.9,
+        "z_k": rng.uniform(1, 12, (60, 200)),
+        "ray_range": np.full((60, 200), 2.5),  # deflates to nothing: stays deflated
+        "point": rng.normal(size=(60, 200, 3)),
+        "hit": rng.random((60, 200)) < 0.9,
         "format": np.array(dense.FORMAT),
         "version": np.array(dense.VERSION),
     }
@@ -31,7 +32,7 @@ def test_stored_and_deflated_members_read_back_bitwise(tmp_path):
     with zipfile.ZipFile(path) as archive:
         kinds = {info.filename: info.compress_type for info in archive.infolist()}
     assert kinds["z_k.npy"] == zipfile.ZIP_STORED
-    assert kinds["point.npy"] == kinds["hit.npy"] == zipfile.ZIP_DEFLATED
+    assert kinds["point.npy"] == kinds["hit.npy"] == kinds["ray_range.npy"] == zipfile.ZIP_DEFLATED
     read = dense._open_npz(path, dense.FORMAT)
     assert set(read) == set(arrays)
     for name, value in arrays.items():
