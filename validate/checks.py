@@ -485,8 +485,13 @@ def summarise(
         elif rule.name == "epipolar_detected_rms":
             checks[rule.name] = _rms_check(features, limits)
         elif rule.name == "features":
-            both = sum(r.structure is not None and r.structure.detected is not None for r in features)
-            checks[rule.name] = CheckResult.of_count(rule, both, both, limits, at_least=True)
+            # "worst" counts the features whose structure point is judged: one made from a
+            # detection cut by the image edge is reported, not judged (``StructurePoint.cut_off``),
+            # so it does not make up the pair's minimum; "count": all detected in both images.
+            both = [r.structure.detected for r in features if r.structure is not None]
+            both = [d for d in both if d is not None]
+            judged = sum(not d.cut_off for d in both)
+            checks[rule.name] = CheckResult.of_count(rule, judged, len(both), limits, at_least=True)
         else:  # a new whole-pair rule needs its own summary here
             raise AssertionError(f"rule {rule.name}: no summary")
     return checks

@@ -47,3 +47,16 @@ def test_a_point_from_a_cut_off_detection_is_reported_not_judged(pair):
     record = next(f for f in cut["features"] if f["id"] == fid)
     assert "structure_detected" not in record["failures"]
     assert record["cam2"]["observations"][0]["cut_off"]  # the detection check's own verdict
+
+
+def test_points_from_cut_off_detections_do_not_make_up_the_minimum_of_features(pair):
+    """``features`` counts the judged structure points: with all but 2 cut off, 2 < ``min_features``."""
+    both = sorted(set(pair.truth[0]) & set(pair.truth[1]))
+    right = check_pair(pair)
+    assert right["checks"]["features"]["passed"] and right["checks"]["features"]["worst"] == len(both) >= 3
+    cut = set(both[2:])  # still detected, still reported, but their structure points are not judged
+    marked = [dataclasses.replace(d, touches_border=d.feature_id in cut) for d in pair.detections[1]]
+    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], marked)))
+    features = result["checks"]["features"]
+    assert features["worst"] == 2 and features["count"] == len(both) and not features["passed"]
+    assert result["checks"]["structure_detected"]["count"] == 2
