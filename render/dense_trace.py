@@ -514,11 +514,15 @@ def surface_counts(scene_text: str, points, objects, *, executable: str, box=Non
         blocks = runner.one("counts", _counts_sdl(points, objects, "counts.txt", centres), shapes)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    if not all(np.all(b == np.round(b)) for b in blocks) or not np.all(np.isin(blocks[0], (0, 1))):
-        raise DenseError("surface counts: POV-Ray wrote a value that is not a whole number (or a flag other than 0, 1)")
-    unbounded = blocks[0][0] == 1
+    if not all(np.all(b == np.round(b)) for b in blocks):
+        raise DenseError("surface counts: POV-Ray wrote a value that is not a whole number")
     rows = blocks[1].astype(np.int64).reshape(len(points), parts, rays + 1)
-    around = blocks[2].astype(np.int64).reshape(parts, parts, rays + 1)[..., 1:] if centres else None
+    around = blocks[2].astype(np.int64).reshape(parts, parts, rays + 1) if centres else None
+    flags = [blocks[0], rows[..., 0]] + ([] if around is None else [around[..., 0]])  # unbounded; in the box
+    if not all(np.all(np.isin(f, (0, 1))) for f in flags):
+        raise DenseError("surface counts: POV-Ray wrote a flag (unbounded, in the box) other than 0 or 1")
+    unbounded = blocks[0][0] == 1
+    around = None if around is None else around[..., 1:]
     return SurfaceCounts(unbounded, rows[..., 0] == 1, rows[..., 1:], around)
 
 

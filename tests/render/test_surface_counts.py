@@ -83,3 +83,27 @@ def test_one_parse_serves_the_inside_and_the_behind_tests(tmp_path, monkeypatch)
     monkeypatch.setattr(dense_trace, "surface_counts", lambda *a, **k: counted.append(1) or real(*a, **k))
     pipeline.warn_if_paths_cross_the_scene(below, text, executable, box)
     assert counted == [1, 1]  # one more parse for both tests (path_crossings traces rays, not counts)
+
+
+def test_an_in_box_flag_other_than_0_or_1_is_refused(tmp_path, monkeypatch):
+    """The parse's flags are read strictly, as ``inside_objects`` read its 0/1 before the one parse:
+    the real parse's output with one in-box flag turned to 2 is refused, not read as "outside"."""
+    path = _turned(tmp_path, [])
+    scenario = scenes.load_scenario(path)
+    executable = povray.find_povray()
+    box = sandbox.for_scene(scenario.scene, str(path), executable)
+    parts = _parts(scenario)
+    points = scenes.external.SceneFrame.of(scenario.scene.params).to_world(np.array([[0.0, 55.0, 0.0]]))
+    real = dense_trace.Runner.one
+
+    def corrupted(self, *args):
+        blocks = real(self, *args)
+        blocks[1] = blocks[1].copy()
+        blocks[1].reshape(-1)[0] = 2  # the first point's in-box flag of the ball
+        return blocks
+
+    monkeypatch.setattr(dense_trace.Runner, "one", corrupted)
+    with pytest.raises(dense_trace.DenseError, match=r"surface counts: .*flag \(unbounded, in the box\) other than 0"):
+        dense_trace.surface_counts(
+            scenes.scene_text(scenario.scene), points, [parts["Pushbroom_part_2"]], executable=executable, box=box
+        )
