@@ -260,8 +260,9 @@ def markdown(report: dict) -> str:
             lines += [
                 "",
                 f"Unexpected marker blobs: {len(scenario['unexpected_detections'])} "
-                "(see report.json, `unexpected_detections`; a scene file can let render choose hues "
-                'its colours lack: `[scene] hues = "auto"`, docs/scenes.md).',
+                "(see report.json, `unexpected_detections`; in a scene file, features that name no `hue` "
+                'get hues its colours lack, chosen by render: `[scene] hues = "auto"`, the default then, '
+                "docs/scenes.md).",
             ]
             lines += [
                 f"- {b['camera']}, feature {b['id']}'s colour at ({b['u']:.1f}, {b['v']:.1f})"

@@ -59,3 +59,20 @@ def test_an_unexpected_blob_gets_the_scene_colour_that_caused_it_and_a_hue_that_
     assert described["colour_saturation"] == 1.0
     assert described["suggested_hue"] == 240.0  # 165 degrees from 45, the farthest free one (210 ties: palette order)
     assert describe_unexpected([], [image, image], [0.0]) == []
+
+
+def test_the_stray_blob_hint_says_to_leave_the_hue_out_as_auto_is_the_default():
+    """Since #22 ``hues = "auto"`` is a scene file's default wherever a feature names no ``hue``, and it
+    never changes a named one: report.md's hint says to leave the ``hue`` out, not only to set "auto"."""
+    import json
+    from pathlib import Path
+
+    from validate.report import markdown
+
+    report = json.loads((Path(__file__).parents[1] / "golden" / "report.json").read_text())
+    blob = {"camera": "cam1", "id": 1, "u": 3.0, "v": 4.0, "touches_border": False, "beside_marker": None}
+    blob.update(colour_srgb8=[255, 0, 0], colour_hue_deg=0.0, colour_saturation=1.0, suggested_hue=180.0)
+    report["scenarios"][0]["unexpected_detections"] = [blob]
+    text = markdown(report)
+    line = next(line for line in text.splitlines() if line.startswith("Unexpected marker blobs: 1"))
+    assert "features that name no `hue`" in line and '`[scene] hues = "auto"`, the default then' in line
