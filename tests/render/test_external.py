@@ -163,7 +163,10 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     report = validate.main([path], tmp_path / "out", min_width=160, dense=False)
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
-    assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["worst"] == 8
+    assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["count"] == 8
+    # a structure point from a detection cut by the image edge is reported, not judged (validate.checks)
+    cut = sum(bool(((f.get("structure") or {}).get("detected") or {}).get("cut_off")) for f in record["features"])
+    assert record["checks"]["features"]["worst"] == 8 - cut
     sidecar = Sidecar.load(tmp_path / "out" / path.stem / "cam1.json")
     np.testing.assert_array_equal([f.position for f in sidecar.features], positions)  # recorded in the sidecar
 
