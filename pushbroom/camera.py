@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from .checks import as_array, positive, real, whole
 from .tolerances import TOL
-from .trajectory import General6DOF, SampledTrajectory, Trajectory
+from .trajectory import SampledTrajectory, Trajectory
 
 #: Points per chunk in ``project``, so that the sampled (grid x chunk) array stays ~32 MB.
 _GRID_CELLS = 1 << 22
@@ -193,10 +193,7 @@ class PushbroomCamera:
         """
         if type(self.trajectory).frames is not Trajectory.frames:
             return self.cam_from_world_points(u, points)[..., 0]
-        if type(self.trajectory).poses is General6DOF.poses:
-            pose = self.trajectory._poses(u, slice(1, 6))  # phi .. tz: theta is not in row i
-        else:
-            pose = self.trajectory.poses(u)[..., 1:]
+        pose = self.trajectory.pose_fields(u, slice(1, 6))  # phi .. tz: theta is not in row i
         phi, psi = pose[..., 0], pose[..., 1]
         cos_phi = np.cos(phi)
         i = np.empty((*phi.shape, 3), dtype=np.result_type(phi, 1.0))

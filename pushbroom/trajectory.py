@@ -52,6 +52,15 @@ class Trajectory:
         """Pose parameters at times ``u``: ``(...)`` in, ``(..., 6)`` out."""
         raise NotImplementedError
 
+    def pose_fields(self, u: ArrayLike, wanted: slice) -> np.ndarray:
+        """The pose parameters ``wanted`` (a slice of :data:`POSE_FIELDS`) at times ``u``: ``(..., n)``.
+
+        ``poses(u)[..., wanted]``; a class whose poses are computed field by field gives the same
+        numbers without the others (:meth:`General6DOF.pose_fields`, for
+        :meth:`PushbroomCamera.view_plane_distance`).
+        """
+        return self.poses(u)[..., wanted]
+
     def frames(self, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``cam_from_world`` ``(..., 3, 3)`` (rows ``i, j, k``) and centre ``t`` ``(..., 3)``."""
         pose = self.poses(u)
@@ -160,9 +169,9 @@ class General6DOF(Trajectory):
                     )
 
     def poses(self, u: ArrayLike) -> np.ndarray:
-        return self._poses(u, slice(None))
+        return self.pose_fields(u, slice(None))
 
-    def _poses(self, u: ArrayLike, wanted: slice) -> np.ndarray:
+    def pose_fields(self, u: ArrayLike, wanted: slice) -> np.ndarray:
         """The parameters ``wanted`` of :meth:`poses`, ``(..., n)``: the same numbers, computed in place.
 
         ``offset + rate u + amplitude sin(2 pi u / period + phase)``, each operation as
