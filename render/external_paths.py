@@ -89,15 +89,26 @@ def _scene_side(centres: np.ndarray) -> np.ndarray:
 class PathCounts:
     """One parse's :class:`~render.dense_trace.SurfaceCounts` of a scene file's camera paths (:func:`path_counts`).
 
-    ``parts``: the table's indices of the scene's parts (its statements); ``where``, ``own``: as
-    ``render.pipeline.path_centres``; ``counts``: of the path centres, then (a last row) of the
-    scene's own camera when it is literal; its ``centres`` block only when it is not.
+    ``table``: the scene's object table (``scenes.scene_objects``), whose parts (its statements,
+    :attr:`parts`) were counted; ``where``, ``own``: as ``render.pipeline.path_centres``;
+    ``counts``: of the path centres, then (a last row) of the scene's own camera when it is
+    literal; its ``centres`` block only when it is not.
     """
 
-    parts: list[int]
+    table: tuple
     where: list
     own: np.ndarray | None
     counts: SurfaceCounts
+
+    @property
+    def parts(self) -> list[int]:
+        """The table's indices of the scene's parts (:func:`_statements`)."""
+        return _statements(self.table)
+
+
+def _statements(table) -> list[int]:
+    """The indices in an object table of the scene's statements (declared objects are in them)."""
+    return [n for n, o in enumerate(table) if o.whole]
 
 
 def path_counts(scenario: scenes.Scenario, scene_text: str, executable: str, box=None) -> PathCounts | None:
@@ -110,13 +121,14 @@ def path_counts(scenario: scenes.Scenario, scene_text: str, executable: str, box
 
     if scenario.scene.generator != scenes.external.GENERATOR or not has_object_table(scene_text):
         return None
-    table = scenes.scene_objects(scenario.scene)
-    parts = [n for n, o in enumerate(table) if o.whole]  # the scene's statements (declared objects are in them)
+    table = tuple(scenes.scene_objects(scenario.scene))
     points, where, own = path_centres(scenario)
     if own is not None:
         points = np.concatenate([points, own.reshape(1, 3)])
-    counts = dense_trace.surface_counts(scene_text, points, parts, executable=executable, box=box, centres=own is None)
-    return PathCounts(parts, where, own, counts)
+    counts = dense_trace.surface_counts(
+        scene_text, points, _statements(table), executable=executable, box=box, centres=own is None
+    )
+    return PathCounts(table, where, own, counts)
 
 
 def paths_behind(
@@ -133,8 +145,7 @@ def paths_behind(
     counts = path_counts(scenario, scene_text, executable, box) if counts is None else counts
     if counts is None:
         return []
-    table = scenes.scene_objects(scenario.scene)
-    parts, where, own = counts.parts, counts.where, counts.own
+    table, parts, where, own = counts.table, counts.parts, counts.where, counts.own
     flags = sides(counts.counts.counts, counts.counts.unbounded)
     if own is not None:  # the scene's side: its own camera's
         reference, flags = flags[-1], flags[:-1]

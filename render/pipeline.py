@@ -398,7 +398,7 @@ def path_insides(scenario: scenes.Scenario, scene_text: str, executable: str, bo
     counts = path_counts(scenario, scene_text, executable, box) if counts is None else counts
     if counts is None:
         return []
-    table = scenes.scene_objects(scenario.scene)
+    table = counts.table
     inside = counts.counts.inside
     if counts.own is not None:
         inside = inside[:-1] & ~inside[-1]  # not the parts the scene's own camera is in
