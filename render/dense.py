@@ -193,12 +193,13 @@ def _save_npz(path: Path, arrays: dict) -> Path:
         ) as archive:
             for name, value in arrays.items():
                 value = np.asanyarray(value)
-                member_name = f"{name}.npy"
-                if _stored(name, value):  # as ZipFile.open(name, "w") makes it, stored
-                    member_name = zipfile.ZipInfo(member_name, date_time=time.localtime(time.time())[:6])
-                    member_name.compress_type = zipfile.ZIP_STORED
-                with archive.open(member_name, "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+                # a name takes the archive's deflate level; a ZipInfo (as ZipFile.open(name, "w") makes one) is stored
+                entry = f"{name}.npy"
+                if _stored(name, value):
+                    entry = zipfile.ZipInfo(entry, date_time=time.localtime(time.time())[:6])
+                    entry.compress_type = zipfile.ZIP_STORED
+                with archive.open(entry, "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, value, allow_pickle=False)
         stream.flush()
         os.fsync(stream.fileno())
     return path
