@@ -10,16 +10,23 @@ Three references, none of which uses the printed formulas:
 
 Agreement is ERRATA's measure ``|closed - truth| / max(|truth|, 1e-6 scale)`` <= 1e-9, where
 ``scale`` is the size of what rounds (``f1 |d1|`` for ``|A|``, times ``|t|`` for ``s_ij``, ``e_ij``;
-the scene's size over the normalised ``|det A|`` for points and depths; ``f2 + p_v2`` for v2), on
-configurations whose ``A`` is not near-singular (normalised ``|det A| > 1e-3``) and, for the
-curve, away from its pole (``|z_k2| > 1e-3`` of the scene's size).
+the scene's size over the normalised ``|det A|`` for points and depths; for v2 the point's
+rounding carried through ``v2 = f2 y_k2 / z_k2 + p_v2``, ``f2 scale_p (|y_k2| + |z_k2|) / z_k2^2 +
+p_v2``), on configurations whose ``A`` is not near-singular (normalised ``|det A| > 1e-3``) and,
+for the curve, away from its pole (``|z_k2| > 1e-3`` of the scene's size).
+
+The floor matters only where the truth is near 0. For v2 that is where ``f2 y_k2 / z_k2`` cancels
+``p_v2``: there the terms are hundreds of pixels, and ``y_k2``, ``z_k2`` carry the point's
+rounding (``eps scale_p`` each) through the division, so the floor must be that size, not
+``f2 + p_v2`` (which asked a v2 of -0.0008 px for 1e-15 of its terms, a few ulps: hypothesis
+found such cases, e.g. seed 725 with intrinsics 0.16, 0.16, 0.16, 0.16 at 1.2e-9).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -124,6 +131,9 @@ def reference(pose1, pose2, v1, f1, p_v1, f2=None, p_v2=None):
     out["off_pole"] = out["well"] & (np.abs(z2) > MIN_DEPTH * size)
     if f2 is not None:
         out["v2"] = f2 * y2 / z2 + p_v2
+        # v2's rounding scale: the point's (scale_p in y_k2 and z_k2) through f2 y_k2 / z_k2, plus p_v2.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out["scale_v2"] = f2 * out["scale_p"] * (np.abs(y2) + np.abs(z2)) / z2**2 + p_v2
     return out
 
 
@@ -214,6 +224,7 @@ def test_structure_against_general_solver(seed, intrinsics):
 
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), intrinsics=arrays(np.float64, 4, elements=UNIT))
+@example(seed=725, intrinsics=np.full(4, 0.16))  # a v2 of -0.0008 px from terms of 216 px (module docstring)
 def test_curve_and_depths_against_epipolar_curve(seed, intrinsics):
     """N x M curves at once: pose1 (N, 1, 6) against pose2 (1, M, 6) also tests broadcasting."""
     n = 80
@@ -228,8 +239,9 @@ def test_curve_and_depths_against_epipolar_curve(seed, intrinsics):
     assert np.count_nonzero(off_pole) >= 0.8 * n * n
     v2 = epipolar_closed_form(pose1, pose2, v1, f1, p_v1, f2, p_v2)
     assert v2.shape == (n, n)
-    assert np.max(rel_err(v2[off_pole], general.v2[off_pole], f2 + p_v2)) <= RTOL
-    assert np.max(rel_err(v2[off_pole], ref["v2"][off_pole], f2 + p_v2)) <= RTOL
+    scale_v2 = ref["scale_v2"][off_pole]
+    assert np.max(rel_err(v2[off_pole], general.v2[off_pole], scale_v2)) <= RTOL
+    assert np.max(rel_err(v2[off_pole], ref["v2"][off_pole], scale_v2)) <= RTOL
 
     depths = depths_closed_form(pose1, pose2, v1, f1, p_v1)
     size, scale_p = ref["size"], ref["scale_p"]
@@ -289,9 +301,7 @@ def test_exact_correspondence_satisfies_all_four_constraints(seed):
             residual = np.sum(normal * (p - pose[:, 3:]), axis=1)
             assert np.max(np.abs(residual[keep]) / size) <= RTOL
     assert (
-        np.max(
-            rel_err(epipolar_closed_form(*args(c), c["f2"], c["p_v2"])[keep], v2[keep], c["f2"][keep] + c["p_v2"][keep])
-        )
+        np.max(rel_err(epipolar_closed_form(*args(c), c["f2"], c["p_v2"])[keep], v2[keep], ref["scale_v2"][keep]))
         <= RTOL
     )
     depths = depths_closed_form(*args(c))
