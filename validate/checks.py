@@ -21,8 +21,12 @@ structure
     the detected positions; ``error_m`` against the known position and ``relative`` =
     ``error_m / depth`` (depth: ``z_k`` in camera 1). The detected error is judged against
     ``bound_m``, the first-order effect of detection errors of ``detection_px``; not judged
-    (``cut_off``) when a detection touches the image edge, as the detection check does not judge
-    it: its centroid is off by the cut (woodbox, docs/scenes.md).
+    (``cut_off``) when a detection touches the image edge: its centroid is off by the cut
+    (woodbox, docs/scenes.md).
+
+A detection cut by the image edge (``cut_off``) is judged by the detection check against the
+marker's footprint (:func:`marker_footprint_px`): its error beyond the distance the cut can
+move a centroid must be within ``detection_px``, so a cut marker far out of place still fails.
 """
 
 from __future__ import annotations
@@ -67,6 +71,9 @@ if TYPE_CHECKING:
 ASSOCIATION_PX = 3.0
 #: Pixels: step of the central differences for the structure error bound.
 JACOBIAN_STEP_PX = 1e-3
+#: Columns: how far from a cut marker's centre :func:`marker_footprint_px` looks for the
+#: observations of points on its sphere (a footprint wider than this is not bounded: inf).
+FOOTPRINT_REACH_COLUMNS = 64.0
 
 
 __all__ = [
@@ -79,6 +86,7 @@ __all__ = [
     "check",
     "check_pair",
     "epipolar_noise_gain",
+    "marker_footprint_px",
     "nearest_detection",
     "perturbed_camera",
 ]
@@ -193,10 +201,43 @@ def _associate(truth: tuple[Observation, ...], blobs: list[Detection]):
 
 
 def _projection(camera, feature, truth: Observation, blob) -> ObservationResult:
-    """One observation's result: truth, reprojection by the camera under test, detection."""
+    """One observation's result: truth, reprojection by the camera under test, detection
+    (and, for a detection cut by the image edge, the marker's footprint it is judged within)."""
     obs = camera.project(feature.position[None])
     near = [float(np.hypot(u - truth.u, v - truth.v)) for u, v, ok in zip(obs.u, obs.v, obs.visible, strict=True) if ok]
-    return ObservationResult(truth=truth, reprojection_px=min(near) if near else float("inf"), detected=blob)
+    allowance = marker_footprint_px(camera, feature, truth) if blob is not None and blob.touches_border else None
+    return ObservationResult(
+        truth=truth, reprojection_px=min(near) if near else float("inf"), detected=blob, cut_allowance_px=allowance
+    )
+
+
+def marker_footprint_px(camera: PushbroomCamera, feature: Feature, truth: Observation) -> float:
+    """How far from its centre's projection the marker sphere's image reaches, pixels (first order).
+
+    The sphere of radius ``r`` about ``feature.position`` images, to first order, to the ellipse
+    ``J B(r)`` about the centre's projection ``truth``, where ``J = d(u, v) / d(x, y, z)`` (2, 3) is
+    the projection's Jacobian there; the ellipse reaches ``r sigma_max(J)`` from its centre.
+    ``J`` is taken by central differences of step ``r`` along the world axes, each point's
+    observation the one nearest ``truth`` (:meth:`pushbroom.PushbroomCamera.project_near`).
+    Infinite when a shifted point has no observation near ``truth`` (the footprint reaches
+    past the camera's time range: nothing bounds the cut).
+    """
+    radius = float(feature.marker.radius)
+    if radius <= 0.0:  # a point marker (validate.synthetic draws its discs in pixels): no footprint
+        return 0.0
+    offsets = np.concatenate([np.eye(3), -np.eye(3)]) * radius
+    points = np.asarray(feature.position, dtype=np.float64)[None, :] + offsets
+    found = camera.project_near(points, np.full(6, truth.u), reach=FOOTPRINT_REACH_COLUMNS)
+    image = np.full((6, 2), np.nan)
+    best = np.full(6, np.inf)
+    for n, u, v in zip(found.point, found.u, found.v, strict=True):
+        distance = float(np.hypot(u - truth.u, v - truth.v))
+        if distance < best[n]:
+            best[n], image[n] = distance, (u, v)
+    if not np.all(np.isfinite(image)):
+        return float("inf")
+    jacobian = (image[:3] - image[3:]).T / (2.0 * radius)  # (2, 3): columns d(u, v) / dx, dy, dz
+    return float(radius * np.linalg.svd(jacobian, compute_uv=False)[0])
 
 
 def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:

@@ -128,6 +128,16 @@ def _mark(passed: bool) -> str:
     return "pass" if passed else "**FAIL**"
 
 
+def _detection_error(observation: dict | None) -> str:
+    """A detection's error for report.md's table; a blob cut by the image edge says what the cut allows."""
+    if not observation:
+        return "not seen"
+    text = _number(observation["error_px"])
+    if observation.get("cut_allowance_px") is not None:
+        text += f" (cut off: {_number(observation['cut_allowance_px'], 2)} allowed)"
+    return text
+
+
 def _observation(record: dict, key: str):
     observations = record[key]["observations"]
     return observations[0] if observations else None
@@ -212,8 +222,8 @@ def markdown(report: dict) -> str:
                     [
                         str(record["id"]),
                         record["name"],
-                        _number(o1 and o1["error_px"]) if o1 else "not seen",
-                        _number(o2 and o2["error_px"]) if o2 else "not seen",
+                        _detection_error(o1),
+                        _detection_error(o2),
                         _number(epi["1to2"]["truth"]["perpendicular"], 2) if epi else "-",
                         _number((epi["1to2"]["detected"] or {}).get("perpendicular")) if epi else "-",
                         _number((epi["2to1"]["detected"] or {}).get("perpendicular")) if epi else "-",

@@ -30,11 +30,15 @@ class ObservationResult:
     reprojection_px : float      distance of the nearest visible projection by the camera under
                                  test from ``truth`` (inf: it projects the feature nowhere visible)
     detected : Detection or None the blob matched to it (``validate.checks.nearest_detection``)
+    cut_allowance_px : float or None  for a detection cut by the image edge (``cut_off``), how
+                                 far the cut can move its centroid: the marker sphere's footprint
+                                 in this image (``validate.checks.marker_footprint_px``); None otherwise
     """
 
     truth: Observation
     reprojection_px: float
     detected: Detection | None
+    cut_allowance_px: float | None = None
 
     @property
     def du(self) -> float | None:
@@ -67,6 +71,7 @@ class ObservationResult:
             "du": self.du,
             "dv": self.dv,
             "cut_off": self.cut_off,
+            **({"cut_allowance_px": self.cut_allowance_px} if self.cut_allowance_px is not None else {}),
         }
 
 

@@ -156,8 +156,18 @@ def _worst(*values) -> float:
 
 
 def _judged_error(obs: ObservationResult):
-    """A matched, uncut detection's error; None when missing or cut by the image edge (not judged)."""
-    return None if obs.detected is None or obs.cut_off else obs.error_px
+    """A matched detection's error; None when missing.
+
+    A detection cut by the image edge (``cut_off``) is judged by what the cut cannot explain:
+    the centroid of part of the marker's blob lies inside the whole blob, so within the
+    marker's footprint (``cut_allowance_px``) of where the whole blob's would be; its error
+    beyond that allowance must be within the same threshold as an uncut detection's.
+    """
+    if obs.detected is None:
+        return None
+    if obs.cut_off:
+        return max(0.0, obs.error_px - obs.cut_allowance_px)
+    return obs.error_px
 
 
 def _structure_ratio(entry: StructureResult):
