@@ -49,6 +49,10 @@ NO_COST = 2.0
 #: cut below the truth, folded windows (``A`` down to -1.2) passed the left-right check 17 px off.
 SLOPE_U = (0.1, 10.0)
 SLOPE_V = 4.0
+#: The exact curve rows a pixel keeps for its window samples (``options.pm_row_error`` > 0,
+#: :func:`_knot_row`): at camera ``b``'s whole columns this many either side of its current
+#: match, recomputed when the match moves more than half of it away.
+KNOT_HALF = 16
 
 
 def patchmatch(
@@ -106,13 +110,16 @@ def patchmatch(
     if settled.shape != (height, width):
         raise ValueError(f"settled: expected shape {(height, width)} (camera a's pixels), got {settled.shape}")
     z_min, z_max = depth_range
-    _search(
+    # each pixel's exact curve rows at camera b's whole columns around its match (pm_row_error 0: none)
+    knots = np.empty((height, width, 2 * KNOT_HALF + 1) if options.pm_row_error > 0 else (1, 1, 0), dtype=np.float32)
+    knot_base = np.empty((height, width) if options.pm_row_error > 0 else (1, 1), dtype=np.float64)
+    _search_rows(
         np.ascontiguousarray(gray_a, dtype=np.float32), np.ascontiguousarray(gray_b, dtype=np.float32),
         table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
         float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
         TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std),
         int(options.pm_iterations), float(options.pm_search_px), float(options.pm_search_slope), int(options.pm_seed),
-        settled, u, a, b, cost,
+        settled, u, a, b, cost, float(options.pm_row_error), knots, knot_base, bool(options.pm_skip_idle),
     )  # fmt: skip
     # the answer's row and the edge test from the same table, as the passes read theirs
     offset = u - curves.columns[None, :]  # finite: the start is, and every kept hypothesis
@@ -157,6 +164,7 @@ def _cost(
     return _window_cost(
         gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max,
         parallel_tol, radius, step, flat_std, r, c, u0, slope_u, slope_v, _reciprocal(spacing),
+        np.empty((1, 1, 0), dtype=np.float32), np.empty((1, 1)),
     )  # fmt: skip
 
 
@@ -207,9 +215,9 @@ def _sample_row(frames, position, t10, t11, t12, d10, d11, d12, norm, f2, p_v2, 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _window_cost(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
-    radius, step, flat_std, r, c, u0, slope_u, slope_v, inverse,
+    radius, step, flat_std, r, c, u0, slope_u, slope_v, inverse, knots, knot_base,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """:func:`_cost`, bit for bit, with its work cut (docs/stereo-matcher.md, "Speed").
+    """:func:`_cost` with its work cut (docs/stereo-matcher.md, "Speed"); bit for bit where ``knots`` is empty.
 
     The centre's test is :func:`stereo.resample._table_point` and :func:`stereo.resample._candidate`
     inlined; a window sample's row is :func:`_sample_row` (which stops at the first failed
@@ -217,10 +225,16 @@ def _window_cost(
     (``inverse`` from :func:`_reciprocal`; 0: divide), and :func:`_bilinear` inlined. The
     window gives up (:data:`NO_COST`) as soon as so many samples are missing that fewer than
     half can remain, which is where it would have ended anyway.
+
+    ``knots`` ``(H, W, M)`` (``M`` 0: none) and ``knot_base`` ``(H, W)``: each pixel's rows of
+    :func:`_knot_row`; a sample between two trusted knots of its pixel takes the row
+    interpolated linearly between them, between two that are not real none (not real), and
+    the exact row otherwise.
     """
     height, width = gray_a.shape
     height_b, width_b = gray_b.shape
     entries = frames.shape[0]
+    last_knot = knots.shape[2] - 1.0  # -1: no knots
     # the centre must be a candidate
     if not -0.5 <= u0 <= width2 - 0.5:
         return 2.0
@@ -276,7 +290,17 @@ def _window_cost(
             y = np.nan
             if -0.5 <= x <= width2 - 0.5:
                 position = (x * inverse if inverse > 0 else x / spacing) - g_min
-                if 0.0 <= position <= entries - 1.0:
+                exact = 0.0 <= position <= entries - 1.0
+                if exact and last_knot > 0:
+                    offset = x - knot_base[rr, cc]
+                    if 0.0 <= offset < last_knot:
+                        k = int(offset)
+                        lo, hi = knots[rr, cc, k], knots[rr, cc, k + 1]
+                        if abs(lo) < np.inf and abs(hi) < np.inf:  # both trusted
+                            y, exact = lo + (offset - k) * (hi - lo), False
+                        elif lo != lo and hi != hi:  # both not real
+                            exact = False
+                if exact:
                     y, _ = _sample_row(
                         frames, position, t1[cc, 0], t1[cc, 1], t1[cc, 2], k1[cc, 0] + srr * j1[cc, 0],
                         k1[cc, 1] + srr * j1[cc, 1], k1[cc, 2] + srr * j1[cc, 2], norm, f2, p_v2, parallel_tol,
@@ -305,6 +329,43 @@ def _window_cost(
     if var_a < flat_std * flat_std or var_b <= 1e-12:
         return 2.0
     return 1.0 - (sab / n - sa * sb / (n * n)) / np.sqrt(var_a * var_b)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _knot_row(
+    frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol, row_error, r, c, centre, knots,
+    knot_base,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Pixel ``(r, c)``'s exact curve rows at camera ``b``'s whole columns around ``centre``, into ``knots[r, c]``.
+
+    Knot ``k`` is the row (:func:`_sample_row`) at column ``knot_base[r, c] + k``, ``knot_base``
+    ``floor(centre) - KNOT_HALF``: NaN where the point is not real or off the table, +inf where
+    the linear interpolation next to it is not trusted, i.e. the rows' second difference there
+    exceeds ``8 row_error`` (the error of a linear interpolation between rows 1 px apart is
+    ``v'' / 8``) or cannot be taken (a neighbour not real).
+    """
+    count = knots.shape[2]
+    entries = frames.shape[0]
+    first = np.floor(centre) - KNOT_HALF
+    knot_base[r, c] = first
+    sr = s[r]
+    norm = np.sqrt(1.0 + sr * sr)
+    d10, d11, d12 = k1[c, 0] + sr * j1[c, 0], k1[c, 1] + sr * j1[c, 1], k1[c, 2] + sr * j1[c, 2]
+    before = current = np.nan
+    for k in range(-1, count + 1):
+        x = first + k
+        row = np.nan
+        if -0.5 <= x <= width2 - 0.5:
+            position = (x * inverse if inverse > 0 else x / spacing) - g_min
+            if 0.0 <= position <= entries - 1.0:
+                row, _ = _sample_row(
+                    frames, position, t1[c, 0], t1[c, 1], t1[c, 2], d10, d11, d12, norm, f2, p_v2, parallel_tol
+                )
+        if k >= 1:  # knot k - 1 has both its neighbours now
+            second = before - 2.0 * current + row
+            trusted = abs(second) <= 8.0 * row_error
+            knots[r, c, k - 1] = current if trusted else (np.nan if current != current else np.inf)
+        before, current = current, row
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -346,7 +407,26 @@ def _search(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
     radius, step, flat_std, iterations, search_px, search_slope, seed, settled, u, a, b, cost,
 ):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`_search_rows` with every window sample's row exact (``pm_row_error`` 0)."""
+    _search_rows(
+        gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
+        radius, step, flat_std, iterations, search_px, search_slope, seed, settled, u, a, b, cost, 0.0,
+        np.empty((1, 1, 0), dtype=np.float32), np.empty((1, 1)), False,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _search_rows(
+    gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
+    radius, step, flat_std, iterations, search_px, search_slope, seed, settled, u, a, b, cost, row_error, knots,
+    knot_base, skip_idle,
+):  # fmt: skip  # pragma: no cover - compiled
     """PatchMatch in place on the hypotheses ``u, a, b`` (``(H, W)``), their costs into ``cost``.
+
+    ``row_error`` > 0 (``knots`` ``(H, W, 2 KNOT_HALF + 1)``, ``knot_base`` ``(H, W)``, scratch):
+    the window samples' rows from each pixel's :func:`_knot_row`, made around its start and
+    again whenever its hypothesis moves more than ``KNOT_HALF / 2`` px from their centre; 0
+    (``knots`` with no knots): every row exact, and what follows holds.
 
     Bit for bit the search of every trial through :func:`_cost`, skipping the trials whose cost
     cannot be kept (docs/stereo-matcher.md, "Speed"): every trial of a pixel flat under every
@@ -357,6 +437,11 @@ def _search(
     height, width = u.shape
     inverse = _reciprocal(spacing)
     flat = _flat_everywhere(gray_a, radius, step, flat_std)
+    rows = row_error > 0
+    for r in range(height if rows else 0):
+        for c in range(width):
+            _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol, row_error, r, c,
+                      u[r, c], knots, knot_base)  # fmt: skip
     args = (
         frames,
         g_min,
@@ -376,12 +461,19 @@ def _search(
         step,
         flat_std,
     )
+    rows_args = (inverse, knots, knot_base)
     for r in range(height):
         for c in range(width):
             cost[r, c] = (
-                2.0 if flat[r, c] else _window_cost(gray_a, gray_b, *args, r, c, u[r, c], a[r, c], b[r, c], inverse)
+                2.0 if flat[r, c] else _window_cost(gray_a, gray_b, *args, r, c, u[r, c], a[r, c], b[r, c], *rows_args)
             )
+    # which pixels' hypotheses changed in the last scan and in this one (skip_idle)
+    changed = np.ones((height, width) if skip_idle else (1, 1), dtype=np.bool_)
+    changing = np.zeros_like(changed)
     for iteration in range(iterations):
+        if skip_idle and iteration > 0:
+            changed, changing = changing, changed
+            changing[:] = False
         forward = iteration % 2 == 0
         direction = 1 if forward else -1
         for rr in range(height):
@@ -396,21 +488,32 @@ def _search(
                     u0 = u[nr, nc] - a[nr, nc] * dc - b[nr, nc] * dr
                     if u0 == u[r, c] and a[nr, nc] == a[r, c] and b[nr, nc] == b[r, c]:
                         continue  # its own plane already
-                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a[nr, nc], b[nr, nc], inverse)
+                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a[nr, nc], b[nr, nc], *rows_args)
                     if trial < cost[r, c]:
                         u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a[nr, nc], b[nr, nc], trial
+                        if skip_idle:
+                            changing[r, c] = True
+                        if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
+                            _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol,
+                                      row_error, r, c, u0, knots, knot_base)  # fmt: skip
                 # random perturbations of its own, halving (none for a settled pixel)
                 size_u, size_slope = (0.0, 0.0) if settled[r, c] else (search_px, search_slope)
+                idle = skip_idle and not (changed[r, c] or changing[r, c])
                 while size_u >= 0.05:
                     u0 = u[r, c] + size_u * (2.0 * np.random.random() - 1.0)
                     a0 = a[r, c] + size_slope * (2.0 * np.random.random() - 1.0)
                     b0 = b[r, c] + size_slope * (2.0 * np.random.random() - 1.0)
                     a0 = min(max(a0, SLOPE_U[0]), SLOPE_U[1])
                     b0 = min(max(b0, -SLOPE_V), SLOPE_V)
-                    if not flat[r, c]:
-                        trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a0, b0, inverse)
+                    if not (flat[r, c] or idle):
+                        trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a0, b0, *rows_args)
                         if trial < cost[r, c]:
                             u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
+                            if skip_idle:
+                                changing[r, c] = True
+                            if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
+                                _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2,
+                                          parallel_tol, row_error, r, c, u0, knots, knot_base)  # fmt: skip
                     size_u *= 0.5
                     size_slope *= 0.5
     # polish U: a parabola through the costs a half and an eighth of a pixel either side
@@ -420,8 +523,8 @@ def _search(
                 continue
             for h in (0.5, 0.125):
                 u0, a0, b0 = u[r, c], a[r, c], b[r, c]
-                below = _window_cost(gray_a, gray_b, *args, r, c, u0 - h, a0, b0, inverse)
-                above = _window_cost(gray_a, gray_b, *args, r, c, u0 + h, a0, b0, inverse)
+                below = _window_cost(gray_a, gray_b, *args, r, c, u0 - h, a0, b0, *rows_args)
+                above = _window_cost(gray_a, gray_b, *args, r, c, u0 + h, a0, b0, *rows_args)
                 best, best_u = cost[r, c], u0
                 if below < best:
                     best, best_u = below, u0 - h
@@ -430,7 +533,7 @@ def _search(
                 curvature = below - 2.0 * cost[r, c] + above
                 if below < 2.0 and above < 2.0 and curvature > 0:
                     shift = min(max(0.5 * h * (below - above) / curvature, -h), h)
-                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0 + shift, a0, b0, inverse)
+                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0 + shift, a0, b0, *rows_args)
                     if trial < best:
                         best, best_u = trial, u0 + shift
                 u[r, c], cost[r, c] = best_u, best

@@ -122,6 +122,15 @@ class MatcherOptions:
         inf: no such bound.
     pm_seed : int
         The slanted-window search's random generator seed (the result is deterministic).
+    pm_row_error : float, px
+        The search's window samples take their curve row ``v_b`` interpolated linearly between
+        exact rows at camera ``b``'s whole columns around each pixel's current match
+        (:func:`stereo.patchmatch._knot_row`) where the interpolation's error bound (the rows'
+        second difference / 8) is at most this; elsewhere, and off that stretch, the exact row.
+        0: the exact row for every sample (the search before, bit for bit).
+    pm_skip_idle : bool
+        From the second scan on, a pixel whose hypothesis changed neither in the last scan nor
+        so far in this one tries no random perturbation (its random numbers are still drawn).
     """
 
     window: int = 7
@@ -163,6 +172,8 @@ class MatcherOptions:
     pm_min_support: int = 5
     pm_cost_ratio: float = 6.0
     pm_seed: int = 0
+    pm_row_error: float = 0.01
+    pm_skip_idle: bool = True
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
@@ -200,6 +211,8 @@ class MatcherOptions:
             raise ValueError(f"pm_min_support: expected 0..8 of the 8 neighbours, got {self.pm_min_support}")
         if not self.pm_cost_ratio >= 1:
             raise ValueError(f"pm_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_cost_ratio}")
+        if not self.pm_row_error >= 0:
+            raise ValueError(f"pm_row_error: expected >= 0 px (0: exact rows), got {self.pm_row_error}")
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 

@@ -350,3 +350,43 @@ def test_a_window_flat_everywhere_has_no_cost_under_any_hypothesis(plane_truth):
         if inside[r + 50, c]:  # the plane's own texture: the same slopes score there
             scored += _plain_cost(fixed[0], fixed[1], *args, r + 50, c, u2[r + 50, c], a0, b0, np.empty(3)) < NO_COST
     assert scored > 100
+
+
+def test_the_knot_rows_are_the_curve_rows_within_pm_row_error(plane_truth):
+    """A window sample's row between two trusted knots (``pm_row_error`` > 0) is the exact row within the bound."""
+    from stereo.patchmatch import KNOT_HALF, _knot_row, _reciprocal, _sample_row
+
+    stereo_pair, u2, _, _, _, inside = plane_truth
+    fixed, _ = _kernel_inputs(stereo_pair, stereo_pair.gray(0), u2, u2, u2, np.zeros(u2.shape, bool), MATCHER)
+    frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, _, width2 = fixed[2:13]
+    parallel_tol, row_error = fixed[15], MATCHER.pm_row_error
+    inverse = _reciprocal(spacing)
+    knots = np.empty((*u2.shape, 2 * KNOT_HALF + 1), dtype=np.float32)
+    base = np.empty(u2.shape)
+    rng = np.random.default_rng(5)
+    rows, columns = np.nonzero(inside)
+    checked = exact_knots = 0
+    for index in rng.choice(rows.size, 300, replace=False):
+        r, c = int(rows[index]), int(columns[index])
+        centre = u2[r, c] + rng.uniform(-20.0, 20.0)
+        _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol, row_error, r, c,
+                  centre, knots, base)  # fmt: skip
+        assert base[r, c] == np.floor(centre) - KNOT_HALF
+        d1 = k1[c] + s[r] * j1[c]
+        norm = np.sqrt(1.0 + s[r] * s[r])
+
+        def exact(x, r=r, c=c, d1=d1, norm=norm):
+            return _sample_row(frames, x * inverse - g_min, *t1[c], *d1, norm, f2, p_v2, parallel_tol)
+
+        for k in range(knots.shape[2] - 1):
+            x = base[r, c] + k
+            lo, hi = float(knots[r, c, k]), float(knots[r, c, k + 1])
+            if not (np.isfinite(lo) and np.isfinite(hi) and -0.5 <= x and x + 1 <= width2 - 0.5):
+                continue
+            assert lo == np.float32(exact(x)[0])  # a knot is the exact row, in float32
+            exact_knots += 1
+            for fraction in rng.uniform(0.0, 1.0, 3):
+                row, real = exact(x + fraction)
+                assert real and abs(lo + fraction * (hi - lo) - row) <= row_error, (r, c, x + fraction)
+                checked += 1
+    assert checked > 5000 and exact_knots > 2000
