@@ -426,7 +426,9 @@ def _search_rows(
     ``row_error`` > 0 (``knots`` ``(H, W, 2 KNOT_HALF + 1)``, ``knot_base`` ``(H, W)``, scratch):
     the window samples' rows from each pixel's :func:`_knot_row`, made around its start and
     again whenever its hypothesis moves more than ``KNOT_HALF / 2`` px from their centre; 0
-    (``knots`` with no knots): every row exact, and what follows holds.
+    (``knots`` with no knots): every row exact. ``skip_idle``: from the second scan, a pixel
+    whose hypothesis changed neither in the last scan nor yet in this one scores none of its
+    random trials (still drawn). With ``row_error`` 0 and ``skip_idle`` False (:func:`_search`):
 
     Bit for bit the search of every trial through :func:`_cost`, skipping the trials whose cost
     cannot be kept (docs/stereo-matcher.md, "Speed"): every trial of a pixel flat under every
