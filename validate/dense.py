@@ -234,6 +234,11 @@ NO_OBJECTS = (
 )
 
 
+def linear_panoramas(encoded_images: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """The linear images :func:`load_dense` takes, from ``load_pair``'s sRGB-encoded panoramas."""
+    return [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images]
+
+
 def validate_dense(
     pair: Pair,
     scene: SceneSpec,
@@ -243,6 +248,7 @@ def validate_dense(
     limits: DenseThresholds = DENSE,
     ids: bool = True,
     cache_ids: bool = False,
+    data: DenseData | None = None,
 ) -> DenseOutcome:
     """Run the dense checks on a pair and draw its dense figure (at ``figure_path``, when given).
 
@@ -250,14 +256,17 @@ def validate_dense(
     ``scene`` the scenario's scene, ``encoded_images`` the sRGB panoramas of ``load_pair``.
     ``ids``: render each camera's object-id image for check 5 (:func:`with_ids`; False: check 5
     says it was not run); ``cache_ids``: reuse the id images an earlier run kept in the pair's
-    folder when they are still this render's, and keep them (``python -m validate``).
+    folder when they are still this render's, and keep them (``python -m validate``);
+    ``data``: the pair's dense files as :func:`load_dense` read them (``validate.main`` reads them
+    before the sparse checks, so that a bad file is refused before any check runs), else read here.
     A scene that does not name its objects has no dense ground truth: the outcome is
     ``skipped`` (:data:`NO_OBJECTS`). :meth:`DenseOutcome.add_to` puts it into the report's record.
     """
 
     if not scenes.has_object_table(scene):
         return DenseOutcome({}, skipped=NO_OBJECTS)
-    data = load_dense(pair.sidecars, [linear_from_srgb(np.asarray(e, dtype=np.float64)) for e in encoded_images], scene)
+    if data is None:
+        data = load_dense(pair.sidecars, linear_panoramas(encoded_images), scene)
     if ids:
         data = with_ids(data, pair, scene, cache_ids)
     else:

@@ -27,7 +27,7 @@ from scenes.hues import hsv_of, hue_distance, seed_candidates, tolerance
 
 from .ahead import Ahead
 from .checks import Pair, check_pair
-from .dense import validate_dense
+from .dense import linear_panoramas, load_dense, validate_dense
 from .detect import detect_markers
 from .figure import draw_figure4
 from .images import ImageError, read_panorama, write_png
@@ -333,10 +333,13 @@ def _validate_one(
         sidecars = list(rendered.sidecars)
         logger.info(f"validate: {scenario.name}: checking {rendered.folder}")
         pair, images = load_pair(sidecars, name=scenario.name)
+        data = None
+        if dense and scenes.has_object_table(scenario.scene):  # a bad dense file is refused before any check runs
+            data = load_dense(pair.sidecars, linear_panoramas(images), scenario.scene)
     record = validate_pair(pair, images, out / "figures" / f"{scenario.name}.png", limits=limits, min_width=min_width)
     if dense:
         outcome = validate_dense(
-            pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png", cache_ids=True
+            pair, scenario.scene, images, out / "figures" / f"{scenario.name}-dense.png", cache_ids=True, data=data
         )
         record = outcome.add_to(record)
         if outcome.figure is not None:
