@@ -115,3 +115,39 @@ def lock_held_elsewhere(folder: Path, seconds: float = 60.0):
     finally:
         release.set()
         thread.join()
+
+
+@contextlib.contextmanager
+def scenario_loads_shared():
+    """While the block runs, a scenario file whose bytes have not changed loads once (``scenes.load_scenario``).
+
+    For a test that runs validate and render again and again on one scenario file it never
+    edits (the sidecar fuzz: ~220 commands, each loading tiny.toml and placing its features
+    again, ~0.1 s of CPU): the same :class:`scenes.Scenario` (a frozen dataclass) each time.
+    The key is the path as given (messages name it), the size override and the file's bytes;
+    a file that names another file (``scene.file``, a trajectory file) is loaded every time,
+    and so is one that does not load (its error is raised every time).
+    """
+    import scenes
+    from scenes import scenario as module
+
+    load = module.load_scenario
+    loaded = {}
+
+    def shared(path, *, width=None, height=None):
+        try:
+            data = Path(path).read_bytes()
+        except OSError:
+            data = None
+        if data is None or b"file" in data:
+            return load(path, width=width, height=height)
+        key = (str(path), str(Path(path).resolve()), width, height, data)
+        if key not in loaded:
+            loaded[key] = load(path, width=width, height=height)
+        return loaded[key]
+
+    module.load_scenario, scenes.load_scenario = shared, shared
+    try:
+        yield
+    finally:
+        module.load_scenario, scenes.load_scenario = load, load

@@ -27,7 +27,16 @@ import pytest
 import scenes
 from render import pipeline
 from render.pipeline import rendered_mode
-from tests.reliability_helpers import ROOT, TINY, cli_render, cli_validate, error_lines, snapshot, temporaries
+from tests.reliability_helpers import (
+    ROOT,
+    TINY,
+    cli_render,
+    cli_validate,
+    error_lines,
+    scenario_loads_shared,
+    snapshot,
+    temporaries,
+)
 from tests.synthetic_render import write_synthetic_render
 from validate.pipeline import load_pair
 
@@ -138,45 +147,46 @@ def test_mutated_sidecars_and_images(synthetic, tmp_path, monkeypatch, capsys):
     outside = snapshot(tmp_path, exclude=out)
     planned = pipeline.planned_sidecars(scenes.load_scenario(scenario))
     seen = {0: 0, 1: 0, 2: 0}
-    for seed in SIDECAR_SEEDS:
-        rng = random.Random(seed)
-        for name, data in originals.items():
-            (folder / name).write_bytes(data)
-        target = rng.choice(("cam1.json", "cam1.json", "cam1.json", "cam2.json", "cam1.png"))
-        if target.endswith(".json") and rng.random() < 0.8:
-            data = json.loads(originals[target])
-            for _ in range(rng.choice((1, 1, 2))):
-                _mutate_tree(rng, data)
-            (folder / target).write_text(json.dumps(data))  # NaN / Infinity as Python writes them
-        else:
-            (folder / target).write_bytes(_mutate_bytes(rng, originals[target]))
-        skipped = all(
-            rendered_mode(sidecar, folder / f"{camera}.json")[0] is not None for camera, sidecar in planned.items()
-        )
-        if skipped and seed % 8:
-            # Render would skip it: then validate's reader accepts it too (a refusal is exit 2).
-            # Only every 8th such case runs all of validate's checks (about 1 s each).
-            load_pair([folder / "cam1.json", folder / "cam2.json"])
-            seen[0] += 1
-        else:
-            code = cli_validate([scenario, "--out", out, "--no-render", "--min-width", "160"])
-            captured = capsys.readouterr()
-            _check_outcome(code, captured)
-            if skipped:
-                assert code in (0, 1), (seed, captured.err)
-            seen[code] += 1
-        if seed % 4 == 0:
-            code = cli_render([scenario, "--out", out])
-            captured = capsys.readouterr()
-            _check_outcome(code, captured, (0, 1) if skipped else (1,))
-            assert (
-                "rendering again" in captured.err
-                or "not rendered yet" in captured.err
-                or code == 0
-                or "does not exist" in captured.err
-            ), (seed, captured)
-        assert not temporaries(out), seed
-        assert snapshot(tmp_path, exclude=out) == outside, seed
+    with scenario_loads_shared():  # tiny.toml is never mutated here: loaded once, not by each command
+        for seed in SIDECAR_SEEDS:
+            rng = random.Random(seed)
+            for name, data in originals.items():
+                (folder / name).write_bytes(data)
+            target = rng.choice(("cam1.json", "cam1.json", "cam1.json", "cam2.json", "cam1.png"))
+            if target.endswith(".json") and rng.random() < 0.8:
+                data = json.loads(originals[target])
+                for _ in range(rng.choice((1, 1, 2))):
+                    _mutate_tree(rng, data)
+                (folder / target).write_text(json.dumps(data))  # NaN / Infinity as Python writes them
+            else:
+                (folder / target).write_bytes(_mutate_bytes(rng, originals[target]))
+            skipped = all(
+                rendered_mode(sidecar, folder / f"{camera}.json")[0] is not None for camera, sidecar in planned.items()
+            )
+            if skipped and seed % 8:
+                # Render would skip it: then validate's reader accepts it too (a refusal is exit 2).
+                # Only every 8th such case runs all of validate's checks (about 1 s each).
+                load_pair([folder / "cam1.json", folder / "cam2.json"])
+                seen[0] += 1
+            else:
+                code = cli_validate([scenario, "--out", out, "--no-render", "--min-width", "160"])
+                captured = capsys.readouterr()
+                _check_outcome(code, captured)
+                if skipped:
+                    assert code in (0, 1), (seed, captured.err)
+                seen[code] += 1
+            if seed % 4 == 0:
+                code = cli_render([scenario, "--out", out])
+                captured = capsys.readouterr()
+                _check_outcome(code, captured, (0, 1) if skipped else (1,))
+                assert (
+                    "rendering again" in captured.err
+                    or "not rendered yet" in captured.err
+                    or code == 0
+                    or "does not exist" in captured.err
+                ), (seed, captured)
+            assert not temporaries(out), seed
+            assert snapshot(tmp_path, exclude=out) == outside, seed
     print("sidecar outcomes (validate exit status: count):", seen)
     assert seen[2] > len(SIDECAR_SEEDS) // 3 and seen[0] + seen[1] > 0, seen  # the mutations did both
 

@@ -18,7 +18,7 @@ import pytest
 
 from core.sidecar import Sidecar
 from render import dense
-from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines
+from tests.reliability_helpers import TINY, cli_render, cli_validate, error_lines, scenario_loads_shared
 
 pytestmark = pytest.mark.povray
 
@@ -67,6 +67,13 @@ DAMAGE = {
     "correspondences swapped": (lambda f: _swap(f / "cam1_to_cam2.npz", f / "cam2_to_cam1.npz"), "cam1_to_cam2.npz"),
     "garbage exr": (lambda f: (f / "cam1.dense.exr").write_bytes(b"v/1\x01" + b"\0" * 200), "cam1.dense.exr"),
 }
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _tiny_loaded_once():
+    """tiny.toml is never edited here: the module's ~65 commands load it once (reliability_helpers)."""
+    with scenario_loads_shared():
+        yield
 
 
 @pytest.fixture
