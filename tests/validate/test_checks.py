@@ -47,10 +47,11 @@ def test_the_aggregate_epipolar_check_catches_an_error_every_single_point_tolera
     right = check_pair(pair)["checks"]["epipolar_detected_rms"]
     assert right["passed"] and right["detection_sigma_px"] >= THRESHOLDS.detection_noise_floor_px
     assert right["threshold"] == pytest.approx(THRESHOLDS.epipolar_rms_factor * right["expected_px"])
-    # The smallest phi error (of a geometric sequence) that fails the RMS check.
+    # The smallest phi error (of a geometric sequence) that fails the RMS check; the Table 1 check
+    # (~20 % of a check_pair here, 21 of them) is not what the loop reads, so it is not run.
     for delta in 1e-4 * 1.25 ** np.arange(40):
         wrong = dataclasses.replace(pair, cameras=(pair.cameras[0], perturbed_camera(pair.cameras[1], "phi", delta)))
-        checks = check_pair(wrong)["checks"]
+        checks = check_pair(wrong, table1=None)["checks"]
         if not checks["epipolar_detected_rms"]["passed"]:
             break
     # The limit comes from the images' detection noise: the wrong camera barely changes it.
