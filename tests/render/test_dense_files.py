@@ -71,7 +71,7 @@ DAMAGE = {
 
 @pytest.fixture(scope="module", autouse=True)
 def _tiny_loaded_once():
-    """tiny.toml is never edited here: the module's ~65 commands load it once (reliability_helpers)."""
+    """tiny.toml is never edited here: the module's 56 commands load it once (reliability_helpers)."""
     with scenario_loads_shared():
         yield
 
