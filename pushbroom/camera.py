@@ -467,6 +467,8 @@ def _polish(lo, hi, g_lo, g_hi) -> np.ndarray:
 COARSE_STEP = 32
 #: Coarse intervals per wide interval, the first level of that scan.
 COARSE_LEVELS = 8
+#: Rounding bounds (``_rounding_bounds``) within which a sample's ``g`` sends its coarse interval to the full fine scan.
+NEAR_ROUNDING = 4.0
 #: Safety factor on the derivative bounds the coarse scan estimates from the fine samples.
 DERIVATIVE_SAFETY = 2.0
 
@@ -548,8 +550,10 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
     the fine samples in it and its two neighbours, times :data:`DERIVATIVE_SAFETY`), so
     ``|g| >= (|g(a)| + |g(b)| - L h) / 2`` there. Where that bound exceeds the point's
     rounding bound and ``g(a)``, ``g(b)`` have one sign, no sample of the interval can hold a
-    sign change or a touch: it is skipped (a wide one with all its coarse intervals). Every
-    coarse interval left is scanned at its fine samples with the same arithmetic as the full
+    sign change or a touch: it is skipped (a wide one with all its coarse intervals). A coarse
+    interval left whose ends have one sign is halved down to its fine samples by the same test
+    first, and skipped where no half is left (most of them: the bound is loose next to a
+    root). Every coarse interval left then is scanned at its fine samples with the same arithmetic as the full
     scan (``normal @ points.T - offset``), so the roots are the full scan's (a test compares
     them; where a point lies on a sample's view plane, ``|g| ~ 1e-17``, BLAS may round its
     dot product differently in a matrix of another shape and bracket the same sample from
@@ -597,8 +601,8 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
         j, n = np.nonzero(_may_hold_root(g, wide_bounds, spread_all[n_index], bound_all[n_index]))
         pairs[0].append(j)
         pairs[1].append(n_index[n])
-    # the coarse intervals of the wide intervals left, their points
-    coarse_pairs = ([], [])
+    # the coarse intervals of the wide intervals left, their points, g at their ends
+    coarse_pairs = ([], [], [], [])
     for jw, n_index in groups(*pairs):
         first, last = int(wide[jw]), int(wide[jw + 1])  # indices into coarse
         knots = coarse[first : last + 1]
@@ -606,10 +610,41 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
         touches(g[1:-1], knots[1:-1], n_index)  # the wide knots' own touches were found above
         bounds = tuple(b[first:last] for b in coarse_bounds)
         j, n = np.nonzero(_may_hold_root(g, bounds, spread_all[n_index], bound_all[n_index]))
-        coarse_pairs[0].append(j + first)
-        coarse_pairs[1].append(n_index[n])
+        for kept, value in zip(coarse_pairs, (j + first, n_index[n], g[j, n], g[j + 1, n]), strict=True):
+            kept.append(value)
+    # A coarse interval left whose ends have one sign is halved down to its fine samples, a half
+    # kept where it may hold a root by the same test (the interval's derivative bounds hold on
+    # its halves). Where no half is left it holds no sign change and no touch: it is skipped.
+    # Where a half of one fine step changes sign, or a sample comes within NEAR_ROUNDING
+    # rounding bounds of zero (these samples are evaluated one by one, not by the matrix
+    # product of the scan, and may round differently there), it is scanned like an interval
+    # whose ends change sign: at all its fine samples, as the full scan does.
+    j_all, n_all, g_a, g_b = (
+        np.concatenate([np.zeros(0, dtype=d), *a])
+        for a, d in zip(coarse_pairs, (np.int64, np.int64, float, float), strict=True)
+    )
+    bound = NEAR_ROUNDING * bound_all[n_all]
+    exact = ((g_a <= 0) != (g_b <= 0)) | (np.abs(g_a) <= bound) | (np.abs(g_b) <= bound)
+    pair = np.flatnonzero(~exact)
+    j, n, g_a, g_b = j_all[pair], n_all[pair], g_a[pair], g_b[pair]
+    a, b = coarse[j], coarse[j + 1]  # fine indices of the ends
+    w, s, _, reach = coarse_bounds
+    while len(a):
+        exact[pair[(b - a == 1) & ((g_a <= 0) != (g_b <= 0))]] = True
+        split = (b - a > 1) & ~exact[pair]
+        pair, j, n, a, b, g_a, g_b = (x[split] for x in (pair, j, n, a, b, g_a, g_b))
+        middle = (a + b) // 2
+        g_m = np.einsum("na,na->n", normal[middle], points[n]) - offset[middle]
+        exact[pair[np.abs(g_m) <= NEAR_ROUNDING * bound_all[n]]] = True
+        # both halves, [a, middle] and [middle, b], where they may hold a root
+        pair, j, n = np.r_[pair, pair], np.r_[j, j], np.r_[n, n]
+        a, b, g_a, g_b = np.r_[a, middle], np.r_[middle, b], np.r_[g_a, g_m], np.r_[g_m, g_b]
+        slope = w[j] * (reach[j] + spread_all[n]) + s[j]
+        low = 0.5 * (np.abs(g_a) + np.abs(g_b) - slope * (grid[b] - grid[a]))
+        keep = (((g_a <= 0) != (g_b <= 0)) | (low <= bound_all[n])) & ~exact[pair]
+        pair, j, n, a, b, g_a, g_b = (x[keep] for x in (pair, j, n, a, b, g_a, g_b))
     # the fine samples of the coarse intervals left
-    for j, n_group in groups(*coarse_pairs):
+    for j, n_group in groups([j_all[exact]], [n_all[exact]]):
         first, last = int(coarse[j]), int(coarse[j + 1])
         block = points[n_group]
         g = normal[first : last + 1] @ block.T - offset[first : last + 1, None]  # (m + 1, n)
