@@ -448,13 +448,13 @@ def _scan_coarse_to_fine(points, grid, normal, offset, centre) -> dict[str, np.n
     ``|g| >= (|g(a)| + |g(b)| - L h) / 2`` there. Where that bound exceeds the point's
     rounding bound and ``g(a)``, ``g(b)`` have one sign, no sample of the interval can hold a
     sign change or a touch: it is skipped (a wide one with all its coarse intervals). A coarse
-    interval left whose ends have one sign is halved down to its fine samples by the same test
-    first, and skipped where no half is left (most of them: the bound is loose next to a
-    root). Every coarse interval left then is scanned at its fine samples with the same arithmetic as the full
-    scan (``normal @ points.T - offset``), so the roots are the full scan's (a test compares
-    them; where a point lies on a sample's view plane, ``|g| ~ 1e-17``, BLAS may round its
-    dot product differently in a matrix of another shape and bracket the same sample from
-    its other side).
+    interval left whose ends have one sign is first halved down to its fine samples by the
+    same test, and skipped where no half is left (most are: the bound is loose next to a
+    root). Every coarse interval left then is scanned at its fine samples with the same
+    arithmetic as the full scan (``normal @ points.T - offset``), so the roots are the full
+    scan's (a test compares them; where a point lies on a sample's view plane,
+    ``|g| ~ 1e-17``, BLAS may round its dot product differently in a matrix of another shape
+    and bracket the same sample from its other side).
     """
     count = len(grid)
     coarse = np.unique(np.r_[np.arange(0, count, COARSE_STEP), count - 1])
