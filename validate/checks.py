@@ -45,6 +45,7 @@ from pushbroom.epipolar import distance_to_curve
 from pushbroom.structure import structure_from_correspondence
 from pushbroom.trajectory import POSE_FIELDS
 
+from .dense_checks import nearest_root
 from .detect import Detection
 from .jacobian import central_difference
 from .results import (
@@ -71,9 +72,6 @@ if TYPE_CHECKING:
 ASSOCIATION_PX = 3.0
 #: Pixels: step of the central differences for the structure error bound.
 JACOBIAN_STEP_PX = 1e-3
-#: Columns: how far from a cut marker's centre :func:`marker_footprint_px` looks for the
-#: observations of points on its sphere (a footprint wider than this is not bounded: inf).
-FOOTPRINT_REACH_COLUMNS = 64.0
 
 
 __all__ = [
@@ -218,24 +216,19 @@ def marker_footprint_px(camera: PushbroomCamera, feature: Feature, truth: Observ
     ``J B(r)`` about the centre's projection ``truth``, where ``J = d(u, v) / d(x, y, z)`` (2, 3) is
     the projection's Jacobian there; the ellipse reaches ``r sigma_max(J)`` from its centre.
     ``J`` is taken by central differences of step ``r`` along the world axes, each point's
-    observation the one nearest ``truth`` (:meth:`pushbroom.PushbroomCamera.project_near`).
-    Infinite when a shifted point has no observation near ``truth`` (the footprint reaches
-    past the camera's time range: nothing bounds the cut).
+    observation the one nearest ``truth`` (:func:`validate.dense_checks.nearest_root`).
+    Infinite when a shifted point has no observation in front of the camera (nothing bounds
+    the cut).
     """
     radius = float(feature.marker.radius)
     if radius <= 0.0:  # a point marker (validate.synthetic draws its discs in pixels): no footprint
         return 0.0
     offsets = np.concatenate([np.eye(3), -np.eye(3)]) * radius
     points = np.asarray(feature.position, dtype=np.float64)[None, :] + offsets
-    found = camera.project_near(points, np.full(6, truth.u), reach=FOOTPRINT_REACH_COLUMNS)
-    image = np.full((6, 2), np.nan)
-    best = np.full(6, np.inf)
-    for n, u, v in zip(found.point, found.u, found.v, strict=True):
-        distance = float(np.hypot(u - truth.u, v - truth.v))
-        if distance < best[n]:
-            best[n], image[n] = distance, (u, v)
-    if not np.all(np.isfinite(image)):
+    u, v = nearest_root(camera, points, np.full(6, truth.u), np.full(6, truth.v))
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
         return float("inf")
+    image = np.stack([u, v], axis=1)  # (6, 2)
     jacobian = (image[:3] - image[3:]).T / (2.0 * radius)  # (2, 3): columns d(u, v) / dx, dy, dz
     return float(radius * np.linalg.svd(jacobian, compute_uv=False)[0])
 

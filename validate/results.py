@@ -56,7 +56,7 @@ class ObservationResult:
 
     @property
     def cut_off(self) -> bool:
-        """The matched blob touches the image edge: reported, not judged."""
+        """The matched blob touches the image edge: judged by its error beyond ``cut_allowance_px``."""
         return self.detected is not None and bool(self.detected.touches_border)
 
     def as_dict(self) -> dict:
@@ -129,7 +129,8 @@ class StructurePoint:
     bound_m: float | None = None
     lsq_error_m: float | None = None
     #: A detection it was made from touches the image edge: its centroid is not within
-    #: ``detection_px`` (the bound's premise), so the point is reported, not judged, as the detection.
+    #: ``detection_px`` (the bound's premise), so the point is reported, not judged (the detection
+    #: itself is judged against the marker's footprint, ``ObservationResult.cut_allowance_px``).
     cut_off: bool = False
 
     def as_dict(self) -> dict:
