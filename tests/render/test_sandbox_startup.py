@@ -16,6 +16,7 @@ Two ways a run failed before the scene was parsed (docs/render.md, "The sandbox"
 from __future__ import annotations
 
 import shutil
+import sys
 import textwrap
 from pathlib import Path
 
@@ -101,7 +102,13 @@ def test_a_slit_batch_that_did_not_start_is_run_again(tmp_path, caplog):
 #: pthread_mutex_lock called from POV-Ray's own code is the one in the timed wait of
 #: ``vfeSession::Initialize``, after its check of the backend state; the main thread (only it,
 #: non-stop mode) is held there 3.5 s, past the wait's deadline, which is 2 to 3 s ahead.
+#: Then gdb detaches: POV-Ray runs to its end untraced. gdb 13 watching a many-threaded
+#: process exit in non-stop mode on a loaded machine failed its own assertion
+#: (``linux-nat.c:1849: internal-error: wait returned unexpected status 0x100``, gdb killed by
+#: SIGABRT, 3 runs in 36 under 6 busy loops) or hung on POV-Ray's zombie (1 in 36); detached,
+#: 0 in 40.
 GDB_RACE = """\
+set startup-with-shell off
 set pagination off
 set confirm off
 set breakpoint pending on
@@ -120,9 +127,35 @@ commands
   silent
   shell sleep 3.5
   delete
-  continue
+  detach
 end
 continue
+"""
+
+#: The first start of POV-Ray in the race test: POV-Ray under gdb (:data:`GDB_RACE`), as a
+#: child subreaper, so that POV-Ray, orphaned when gdb detaches and exits, is reparented to
+#: this process, which waits for it and exits with its status (gdb's own status says nothing
+#: of POV-Ray's once it has detached).
+RACING = """\
+import ctypes, os, subprocess, sys
+ctypes.CDLL("libc.so.6", use_errno=True).prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER
+with open(GDB_OUT, "w") as out:
+    gdb = subprocess.Popen(["gdb", "-q", "-batch", "-x", GDB_SCRIPT, "--args", REAL, *sys.argv[1:]], stdout=out)
+statuses = {}
+while True:
+    try:
+        pid, status = os.wait()
+    except ChildProcessError:
+        break
+    statuses[pid] = status
+gdb_status = statuses.pop(gdb.pid, None)
+if len(statuses) != 1:
+    sys.exit(f"racing POV-Ray: expected POV-Ray's status after gdb detached, got {statuses} (gdb {gdb_status})")
+(status,) = statuses.values()
+code = os.waitstatus_to_exitcode(status)
+if code < 0:
+    os.kill(os.getpid(), -code)
+sys.exit(code)
 """
 
 
@@ -131,19 +164,21 @@ def test_the_real_povray_losing_its_start_up_race_is_run_again(tmp_path, caplog)
     """The first start is the real POV-Ray under gdb, losing the race: its own words, then the retry renders."""
     real = povray.find_povray()
     (tmp_path / "race.gdb").write_text(GDB_RACE)
+    names = f"GDB_OUT, GDB_SCRIPT, REAL = {str(tmp_path / 'gdb.out')!r}, {str(tmp_path / 'race.gdb')!r}, {real!r}\n"
+    (tmp_path / "racing.py").write_text(names + RACING)
     executable = _script(
         tmp_path / "povray",
         f"""
         [ "$1" = --version ] && exec {real} --version
         if [ ! -e {tmp_path}/raced ]; then
           touch {tmp_path}/raced
-          exec gdb -q -batch -return-child-result -x {tmp_path}/race.gdb --args {real} "$@" > {tmp_path}/gdb.out
+          exec {sys.executable} {tmp_path}/racing.py "$@"
         fi
         exec {real} "$@"
         """,
     )
     (tmp_path / "scene.pov").write_text(SCENE)
-    povray.run(str(executable), tmp_path, "scene.pov", "out.png", 8, 6)
+    povray.run(str(executable), tmp_path, "scene.pov", "out.png", 8, 6, timeout=120)
     assert povray.read_png16(tmp_path / "out.png").shape == (6, 8, 3)
     assert f'POV-Ray did not start ("{povray.STARTUP_TIMEOUT}")' in caplog.text, (tmp_path / "gdb.out").read_text()
 
