@@ -20,13 +20,15 @@ structure
     ``pushbroom.structure.structure_from_correspondence`` (Eq. 11) from the truth and from
     the detected positions; ``error_m`` against the known position and ``relative`` =
     ``error_m / depth`` (depth: ``z_k`` in camera 1). The detected error is judged against
-    ``bound_m``, the first-order effect of detection errors of ``detection_px``; not judged
-    (``cut_off``) when a detection touches the image edge: its centroid is off by the cut
-    (woodbox, docs/scenes.md).
+    ``bound_m``, the first-order effect of detection errors of ``detection_px``, widened where
+    a detection touches the image edge (``cut_off``, woodbox, docs/scenes.md) by its marker's
+    footprint in both of that camera's coordinates (``cut_bound_m``).
 
-A detection cut by the image edge (``cut_off``) is judged by the detection check against the
-marker's footprint (:func:`marker_footprint_px`): its error beyond the distance the cut can
-move a centroid must be within ``detection_px``, so a cut marker far out of place still fails.
+A detection cut by the image edge (``cut_off``) is judged against the marker's footprint
+(:func:`marker_footprint_px`), the distance the cut can move a centroid, in every check that
+uses it: the detection check judges its error beyond the footprint, the epipolar check the
+distance beyond the footprints carried to it (:func:`epipolar_cut_allowance`), the structure
+check the point within the widened bound; so a cut marker far out of place still fails.
 """
 
 from __future__ import annotations
@@ -233,14 +235,48 @@ def marker_footprint_px(camera: PushbroomCamera, feature: Feature, truth: Observ
     return float(radius * np.linalg.svd(jacobian, compute_uv=False)[0])
 
 
-def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds) -> float:
-    """``sum_c |d p / d x_c| * detection_px`` over ``x = (u1, v1, u2, v2)``, metres (first order)."""
+def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds, cut=(0.0, 0.0)) -> tuple[float, float]:
+    """``(bound, widening)`` m: ``sum_c |d p / d x_c| e_c`` over ``x = (u1, v1, u2, v2)`` (first order).
+
+    ``e_c`` is ``detection_px`` plus, for the coordinates of a camera whose detection is cut by
+    the image edge, ``cut`` of that camera (its marker's footprint, px; 0 when uncut): a cut
+    centroid lies within ``detection_px`` of a point of the whole blob, so each of its two
+    coordinates is off by at most ``detection_px`` plus the footprint. ``widening`` is the part
+    of ``bound`` the cuts add (0 for two uncut detections; infinite when a footprint is).
+    """
 
     def points(x):  # (N, 4) -> (N, 3)
         return structure_from_correspondence(cam1, cam2, x[:, 0], x[:, 1], x[:, 2], x[:, 3]).points
 
     jacobian = central_difference(points, [[u1, v1, u2, v2]], JACOBIAN_STEP_PX)[:, 0]  # (4 coords, 3)
-    return float(np.linalg.norm(jacobian, axis=1).sum() * limits.detection_px)
+    gains = np.linalg.norm(jacobian, axis=1)  # (4,) m per px
+    extra = np.repeat(np.asarray(cut, dtype=np.float64), 2)  # (4,): cam1's u, v; cam2's u, v
+    widening = float(np.sum(_products(gains, extra)))  # inf where a footprint is (and moves the point)
+    return float(gains.sum() * limits.detection_px) + widening, widening
+
+
+def epipolar_cut_allowance(noise_gain: ArrayLike, cut_a: ArrayLike, cut_b: ArrayLike) -> np.ndarray:
+    """How far cuts of ``cut_a`` / ``cut_b`` px can move an epipolar distance, px (first order), ``(N,)``.
+
+    The distance of image-b point ``x_b`` from the curve of image-a point ``x_a`` moves by at
+    most ``|x_b|`` when ``x_b`` moves (a distance from a fixed curve), and by ``|grad_a| /
+    |grad_b|`` per pixel of ``x_a`` (the curve moved; the gradients of ``v_residual``, whose
+    quotient is ``sqrt(noise_gain^2 - 1)``, :func:`epipolar_noise_gain`). ``cut_a``, ``cut_b``:
+    each detection's marker footprint when it is cut by the image edge, 0 otherwise. Infinite
+    where a footprint is, or where a cut point's gain is undefined.
+    """
+    gain = np.asarray(noise_gain, dtype=np.float64)
+    cut_a, cut_b = np.asarray(cut_a, dtype=np.float64), np.asarray(cut_b, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        moved_curve = np.sqrt(np.maximum(gain * gain - 1.0, 0.0))
+    moved_curve = np.where(np.isfinite(moved_curve), moved_curve, np.inf)
+    return np.where(cut_b > 0.0, cut_b, 0.0) + _products(cut_a, moved_curve)
+
+
+def _products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a * b``, 0 where either is 0 (an infinite footprint that moves nothing adds nothing)."""
+    with np.errstate(invalid="ignore"):
+        return np.where((a == 0.0) | (b == 0.0), 0.0, a * b)
 
 
 #: ``check_pair(table1=AUTO)``: find the Table 1 row from the cameras under test.
@@ -370,11 +406,21 @@ def check(pair: Pair, limits: Thresholds = THRESHOLDS, *, table1: Table1Row | st
     )
 
 
-def _distances(cam_a, cam_b, ua, va, ub, vb, gains=None) -> list[Distance]:
+def _distances(cam_a, cam_b, ua, va, ub, vb, gains=None, cuts=None) -> list[Distance]:
+    """Each point's :class:`Distance`; ``cuts``: ``(cut_a, cut_b)`` footprints of cut detections (0: uncut)."""
     distance = distance_to_curve(cam_a, cam_b, ua, va, ub, vb)
     residuals, perpendiculars = np.asarray(distance.v_residual), np.asarray(distance.perpendicular)
+    allowances = [None] * len(residuals)
+    if cuts is not None:
+        cut_a, cut_b = (np.asarray(c, dtype=np.float64) for c in cuts)
+        values = epipolar_cut_allowance(gains, cut_a, cut_b)
+        cut = (cut_a > 0.0) | (cut_b > 0.0)
+        allowances = [float(a) if c else None for a, c in zip(values, cut, strict=True)]
     gains = [None] * len(residuals) if gains is None else [float(g) for g in gains]
-    return [Distance(float(r), float(p), g) for r, p, g in zip(residuals, perpendiculars, gains, strict=True)]
+    return [
+        Distance(float(r), float(p), g, a)
+        for r, p, g, a in zip(residuals, perpendiculars, gains, allowances, strict=True)
+    ]
 
 
 def epipolar_noise_gain(
@@ -397,6 +443,12 @@ def epipolar_noise_gain(
         return np.linalg.norm(grad, axis=0) / np.linalg.norm(grad[2:], axis=0)
 
 
+def _cut_allowance(record: FeatureResult, camera: str) -> float:
+    """The footprint (px) of the stereo match's detection in ``camera`` when it is cut by the image edge, else 0."""
+    observation = record.cameras[camera].observations[0]  # the stereo match's (check: chosen[0])
+    return float(observation.cut_allowance_px) if observation.cut_off else 0.0
+
+
 def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
     """Fill ``epipolar`` and ``structure`` of each feature seen by both cameras (in place)."""
     if not stereo:
@@ -413,12 +465,22 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         d2 = np.array([[stereo[n].blob2.u, stereo[n].blob2.v] for n in detected])
         gain_12 = epipolar_noise_gain(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         gain_21 = epipolar_noise_gain(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1])
+        cut1, cut2 = (np.array([_cut_allowance(stereo[n].record, key) for n in detected]) for key in CAMERA_NAMES)
         det_12 = dict(
-            zip(detected, _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1], gain_12), strict=True)
+            zip(
+                detected,
+                _distances(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1], gain_12, (cut1, cut2)),
+                strict=True,
+            )
         )
         det_21 = dict(
-            zip(detected, _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1], gain_21), strict=True)
+            zip(
+                detected,
+                _distances(cam2, cam1, d2[:, 0], d2[:, 1], d1[:, 0], d1[:, 1], gain_21, (cut2, cut1)),
+                strict=True,
+            )
         )
+        det_cuts = dict(zip(detected, zip(cut1, cut2, strict=True), strict=True))
         structure = structure_from_correspondence(cam1, cam2, d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1])
         det_points = dict(zip(detected, structure.points, strict=True))
         det_lsq = dict(zip(detected, structure.points_lsq, strict=True))
@@ -435,14 +497,17 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         found = None
         if n in det_points:
             error = float(np.linalg.norm(det_points[n] - position))
+            bound, widening = _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits, det_cuts[n])
+            cut_off = bool(blob1.touches_border or blob2.touches_border)
+            factor = limits.structure_detected_bound_factor
             found = StructurePoint(
                 point=tuple(det_points[n].tolist()),
                 error_m=error,
                 relative=error / depth,
-                bound_m=limits.structure_detected_bound_factor
-                * _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits),
+                bound_m=factor * bound,
                 lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
-                cut_off=bool(blob1.touches_border or blob2.touches_border),
+                cut_off=cut_off,
+                cut_bound_m=factor * widening if cut_off else None,
             )
         record.structure = StructureResult(depth_m=depth, truth=truth, detected=found)
 
@@ -451,9 +516,10 @@ def _rms_check(features: list[FeatureResult], limits: Thresholds) -> CheckResult
     """The aggregate epipolar check: RMS of the detected distances vs. detection noise.
 
     ``distances``: every detected perpendicular distance, both directions (px, the values of
-    rule ``epipolar_detected``); ``gains``: their :func:`epipolar_noise_gain`; ``offsets``:
-    every judged observation's ``du`` and ``dv`` (detected - the sidecar's truth, px). The detector's noise per
-    coordinate is ``sigma = max(RMS(offsets), detection_noise_floor_px)``: it is measured in
+    rule ``epipolar_detected``: beyond the cut allowance where a detection is cut); ``gains``:
+    their :func:`epipolar_noise_gain`; ``offsets``: every uncut observation's ``du`` and ``dv``
+    (detected - the sidecar's truth, px). The detector's noise per coordinate is
+    ``sigma = max(RMS(offsets), detection_noise_floor_px)``: it is measured in
     the same images against the renderer's projections and does not depend on the cameras
     under test. With right cameras the distances are that noise propagated, RMS
     ``expected = sigma * sqrt(mean(gain^2))``; the check passes when ``RMS(distances) <=
@@ -519,12 +585,13 @@ def summarise(
         elif rule.name == "epipolar_detected_rms":
             checks[rule.name] = _rms_check(features, limits)
         elif rule.name == "features":
-            # "worst" counts the features whose structure point is judged: one made from a
-            # detection cut by the image edge is reported, not judged (``StructurePoint.cut_off``),
-            # so it does not make up the pair's minimum; "count": all detected in both images.
+            # "worst" counts the features whose structure point is judged: every point detected
+            # in both images (one from a detection cut by the image edge within its widened
+            # bound, ``StructurePoint.cut_bound_m``), as "count"; an unbounded cut (an infinite
+            # footprint) is not judged and does not make up the pair's minimum.
             both = [r.structure.detected for r in features if r.structure is not None]
             both = [d for d in both if d is not None]
-            judged = sum(not d.cut_off for d in both)
+            judged = sum(bool(np.isfinite(d.bound_m)) for d in both)
             checks[rule.name] = CheckResult.of_count(rule, judged, len(both), limits, at_least=True)
         else:  # a new whole-pair rule needs its own summary here
             raise AssertionError(f"rule {rule.name}: no summary")

@@ -230,7 +230,8 @@ def markdown(report: dict) -> str:
                         _number(st["depth_m"], 2) if st else "-",
                         _number(det.get("error_m"), 4),
                         _number(det.get("relative"), 4),
-                        _number(det.get("bound_m"), 4) + (" (cut off: not judged)" if det.get("cut_off") else ""),
+                        _number(det.get("bound_m"), 4)
+                        + (f" (cut off: {_number(det.get('cut_bound_m'), 4)} of it)" if det.get("cut_off") else ""),
                         "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
                     ]
                 )

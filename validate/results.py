@@ -92,17 +92,22 @@ class Distance:
 
     ``v_residual`` px (observed ``v`` minus the curve's), ``perpendicular`` px (to the real part
     of the curve), ``noise_gain``: how much detection noise moves it
-    (``validate.checks.epipolar_noise_gain``; detected points only).
+    (``validate.checks.epipolar_noise_gain``; detected points only); ``cut_allowance_px``:
+    where a detection of the two is cut by the image edge, how far the cuts can move the
+    distance (``validate.checks.epipolar_cut_allowance``), None otherwise.
     """
 
     v_residual: float
     perpendicular: float
     noise_gain: float | None = None
+    cut_allowance_px: float | None = None
 
     def as_dict(self) -> dict:
         data = {"v_residual": self.v_residual, "perpendicular": self.perpendicular}
         if self.noise_gain is not None:
             data["noise_gain"] = self.noise_gain
+        if self.cut_allowance_px is not None:
+            data["cut_allowance_px"] = self.cut_allowance_px
         return data
 
 
@@ -121,17 +126,20 @@ class EpipolarResult:
 class StructurePoint:
     """A point recovered by Eq. 11: ``point`` (3,) world m, ``error_m`` from the known position,
     ``relative`` = ``error_m / depth``; from detections also ``bound_m`` (the first-order bound of
-    detection errors), ``lsq_error_m`` (the least-squares point's error) and ``cut_off``."""
+    detection errors), ``lsq_error_m`` (the least-squares point's error), ``cut_off`` and
+    ``cut_bound_m``."""
 
     point: tuple[float, float, float]
     error_m: float
     relative: float
     bound_m: float | None = None
     lsq_error_m: float | None = None
-    #: A detection it was made from touches the image edge: its centroid is not within
-    #: ``detection_px`` (the bound's premise), so the point is reported, not judged (the detection
-    #: itself is judged against the marker's footprint, ``ObservationResult.cut_allowance_px``).
+    #: A detection it was made from touches the image edge: its centroid is off by up to the
+    #: marker's footprint (``ObservationResult.cut_allowance_px``), so ``bound_m`` takes that
+    #: camera's two coordinates as off by ``detection_px`` plus the footprint; ``cut_bound_m`` is
+    #: what the cuts add to ``bound_m`` (None for a point of two uncut detections).
     cut_off: bool = False
+    cut_bound_m: float | None = None
 
     def as_dict(self) -> dict:
         data = {"point": list(self.point), "error_m": self.error_m, "relative": self.relative}
@@ -139,6 +147,7 @@ class StructurePoint:
             data.update(bound_m=self.bound_m, lsq_error_m=self.lsq_error_m)
         if self.cut_off:
             data["cut_off"] = True
+            data["cut_bound_m"] = self.cut_bound_m
         return data
 
 

@@ -170,9 +170,26 @@ def _judged_error(obs: ObservationResult):
     return obs.error_px
 
 
+def _judged_distance(entry) -> float | None:
+    """A direction's detected epipolar distance, beyond what cuts by the image edge can explain; None when missing.
+
+    Where a detection of the two is cut (``Distance.cut_allowance_px``, the cuts' footprints
+    carried to the distance), only the distance beyond that allowance is judged, as
+    :func:`_judged_error` judges the detection itself.
+    """
+    if entry.detected is None:
+        return None
+    distance = _worst(entry.detected.perpendicular)
+    allowance = entry.detected.cut_allowance_px
+    if allowance is None or not np.isfinite(distance):
+        return distance
+    return max(0.0, distance - allowance) if np.isfinite(allowance) else 0.0
+
+
 def _structure_ratio(entry: StructureResult):
+    """The detected point's error over its bound (a cut detection widens the bound: ``StructurePoint.cut_bound_m``)."""
     detected = entry.detected
-    if detected is None or detected.cut_off:  # a detection cut by the image edge: reported, not judged
+    if detected is None:
         return None
     return detected.error_m / max(detected.bound_m, 1e-300)
 
@@ -229,7 +246,7 @@ MARKER_RULES: tuple[Rule, ...] = (
         "the detected partner lies near the epipolar curve of the detected point (the whole chain)",
         scope="direction",
         label="epipolar_detected.{direction}",
-        measure=lambda e: None if e.detected is None else _worst(e.detected.perpendicular),
+        measure=_judged_distance,
     ),
     Rule(
         "epipolar_detected_rms",

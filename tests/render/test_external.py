@@ -164,9 +164,12 @@ def test_automatic_features_are_seeded_on_visible_surfaces_and_detected_where_pr
     record = report["scenarios"][0]
     assert record["passed"], {name: check for name, check in record["checks"].items() if not check["passed"]}
     assert record["checks"]["missing_detections"]["worst"] == 0 and record["checks"]["features"]["count"] == 8
-    # a structure point from a detection cut by the image edge is reported, not judged (validate.checks)
-    cut = sum(bool(((f.get("structure") or {}).get("detected") or {}).get("cut_off")) for f in record["features"])
-    assert record["checks"]["features"]["worst"] == 8 - cut
+    # a structure point from a detection cut by the image edge is judged too, within its bound widened
+    # by the marker's footprint (validate.checks), so it counts toward the features
+    cut = [((f.get("structure") or {}).get("detected") or {}) for f in record["features"]]
+    cut = [d for d in cut if d.get("cut_off")]
+    assert record["checks"]["features"]["worst"] == 8
+    assert all(0.0 < d["cut_bound_m"] < d["bound_m"] and d["error_m"] <= d["bound_m"] for d in cut), cut
     sidecar = Sidecar.load(tmp_path / "out" / path.stem / "cam1.json")
     np.testing.assert_array_equal([f.position for f in sidecar.features], positions)  # recorded in the sidecar
 

@@ -1,62 +1,149 @@
-"""The structure check does not judge a point made from a detection cut by the image edge (#22, woodbox).
+"""A point or an epipolar distance made from a detection cut by the image edge is judged within what the cut explains.
 
 Woodbox at 256 x 192 without antialiasing: feature 2's marker in camera 2 touches the image's
-right edge, its centroid 0.70 px off in u (the detection check lists it as cut off and does not
-judge it), and the point from it was 30.5 mm off against a first-order bound of 25.6 mm
-(docs/scenes.md). The same on the synthetic pair: a cut-off detection moved past what the bound
-allows (1.5 px) is reported (``cut_off``), not judged; moved so without the cut, it fails.
+right edge, its centroid 0.70 px off in u, and the point from it was 30.5 mm off against a
+first-order bound of 25.6 mm (docs/scenes.md). A cut blob's centroid lies inside the whole blob,
+so the cut moves it at most the marker's footprint (``validate.checks.marker_footprint_px``):
+the structure check widens the bound by the footprint in both of that camera's coordinates
+(``cut_bound_m``), the epipolar check judges the distance beyond the footprints carried to it
+(``validate.checks.epipolar_cut_allowance``). By woodbox's recorded numbers its point passes
+(30.5 mm against 25.6 mm plus |dp/du2| = 38.7 mm/px times a footprint of about 7 px: a blob of
+164 px), and a cut marker far out of place fails both, as an uncut one does. Before, the structure check did not judge
+such a point at all (20 px off passed it) and the epipolar check judged it as if uncut.
 """
 
 import dataclasses
 
+import numpy as np
 import pytest
 
-from validate.checks import check_pair
+from pushbroom.epipolar import distance_to_curve
+from validate.checks import check_pair, epipolar_cut_allowance, epipolar_noise_gain, marker_footprint_px
+from validate.report import build_report, markdown
 from validate.synthetic import synthetic_pair
+from validate.thresholds import THRESHOLDS
 
 
 @pytest.fixture(scope="module")
-def pair():
+def points():
+    """The synthetic pair as it is: its markers are discs drawn in pixels (radius 0 m), no footprint."""
     return synthetic_pair()[0]
 
 
-def _moved(pair, fid, touches_border):
+@pytest.fixture(scope="module")
+def spheres(points):
+    """The same pair, its markers given spheres of 4 cm (a footprint of several pixels)."""
+    features = tuple(dataclasses.replace(f, marker=dataclasses.replace(f.marker, radius=0.04)) for f in points.features)
+    return dataclasses.replace(points, features=features)
+
+
+def _both(pair):
+    return sorted(set(pair.truth[0]) & set(pair.truth[1]))
+
+
+def _moved(pair, fid, du, dv=0.0, touches_border=True):
     moved = [
-        dataclasses.replace(d, u=d.u - 1.5, touches_border=touches_border) if d.feature_id == fid else d
+        dataclasses.replace(d, u=d.u + du, v=d.v + dv, touches_border=touches_border) if d.feature_id == fid else d
         for d in pair.detections[1]
     ]
     return check_pair(dataclasses.replace(pair, detections=(pair.detections[0], moved)))
 
 
-def _structure(result, fid):
-    return next(f for f in result["features"] if f["id"] == fid)["structure"]["detected"]
+def _record(result, fid):
+    return next(f for f in result["features"] if f["id"] == fid)
 
 
-def test_a_point_from_a_cut_off_detection_is_reported_not_judged(pair):
-    fid = sorted(set(pair.truth[0]) & set(pair.truth[1]))[0]
-    right = check_pair(pair)
-    assert "cut_off" not in _structure(right, fid)
-    uncut = _moved(pair, fid, False)  # 1.5 px in u: past the bound (0.3 px in each coordinate), judged
-    detected = _structure(uncut, fid)
+def _footprint(pair, fid):
+    feature = next(f for f in pair.features if f.id == fid)
+    return marker_footprint_px(pair.cameras[1], feature, pair.truth[1][fid][0])
+
+
+def test_a_point_from_a_cut_detection_is_judged_within_its_widened_bound(spheres):
+    fid = _both(spheres)[0]
+    right = check_pair(spheres)
+    assert "cut_off" not in _record(right, fid)["structure"]["detected"]
+    footprint = _footprint(spheres, fid)
+    assert footprint > 1.5 + THRESHOLDS.detection_px  # the marker reaches past the 1.5 px moved below
+    # 1.5 px in u: past the uncut bound (judged as uncut, it fails) ...
+    uncut = _moved(spheres, fid, -1.5, touches_border=False)
+    detected = _record(uncut, fid)["structure"]["detected"]
     assert detected["error_m"] > detected["bound_m"] and not uncut["checks"]["structure_detected"]["passed"]
-    cut = _moved(pair, fid, True)  # the same blob cut by the edge: listed, not judged
-    detected = _structure(cut, fid)
-    assert detected["cut_off"] is True and detected["error_m"] > detected["bound_m"]  # still reported
+    # ... but within what a cut explains: the bound widened by the footprint, judged, passes
+    cut = _moved(spheres, fid, -1.5)
+    detected = _record(cut, fid)["structure"]["detected"]
+    assert detected["cut_off"] is True and 0.0 < detected["cut_bound_m"] < detected["bound_m"]
+    assert detected["bound_m"] - detected["cut_bound_m"] < detected["error_m"] < detected["bound_m"]
     structure = cut["checks"]["structure_detected"]
-    assert structure["passed"] and structure["count"] == right["checks"]["structure_detected"]["count"] - 1
-    record = next(f for f in cut["features"] if f["id"] == fid)
-    assert "structure_detected" not in record["failures"]
-    assert record["cam2"]["observations"][0]["cut_off"]  # the detection check's own verdict
+    assert structure["passed"] and structure["count"] == right["checks"]["structure_detected"]["count"]
+    assert "structure_detected" not in _record(cut, fid)["failures"]
+    cut["name"] = "synthetic"
+    assert f"(cut off: {detected['cut_bound_m']:.4f} of it)" in markdown(build_report([cut]))
+    # far out of place (20 px): the point fails, where before it was reported and not judged
+    far = _moved(spheres, fid, 20.0)
+    assert not far["checks"]["structure_detected"]["passed"]
+    assert "structure_detected" in _record(far, fid)["failures"]
 
 
-def test_points_from_cut_off_detections_do_not_make_up_the_minimum_of_features(pair):
-    """``features`` counts the judged structure points: with all but 2 cut off, 2 < ``min_features``."""
-    both = sorted(set(pair.truth[0]) & set(pair.truth[1]))
-    right = check_pair(pair)
-    assert right["checks"]["features"]["passed"] and right["checks"]["features"]["worst"] == len(both) >= 3
-    cut = set(both[2:])  # still detected, still reported, but their structure points are not judged
-    marked = [dataclasses.replace(d, touches_border=d.feature_id in cut) for d in pair.detections[1]]
-    result = check_pair(dataclasses.replace(pair, detections=(pair.detections[0], marked)))
+def test_a_point_marker_cut_off_is_judged_as_an_uncut_one(points):
+    """A marker without footprint (radius 0): nothing explains the offset, the widened bound is the bound."""
+    fid = _both(points)[0]
+    cut = _moved(points, fid, -1.5)
+    detected = _record(cut, fid)["structure"]["detected"]
+    assert detected["cut_off"] is True and detected["cut_bound_m"] == 0.0
+    assert detected["error_m"] > detected["bound_m"] and not cut["checks"]["structure_detected"]["passed"]
+
+
+def test_points_from_cut_detections_make_up_the_minimum_of_features(spheres):
+    """``features`` counts the judged structure points: a cut one is judged, so it counts."""
+    both = _both(spheres)
+    marked = [dataclasses.replace(d, touches_border=d.feature_id in set(both[2:])) for d in spheres.detections[1]]
+    result = check_pair(dataclasses.replace(spheres, detections=(spheres.detections[0], marked)))
     features = result["checks"]["features"]
-    assert features["worst"] == 2 and features["count"] == len(both) and not features["passed"]
-    assert result["checks"]["structure_detected"]["count"] == 2
+    assert features["worst"] == len(both) == features["count"] and features["passed"]
+    assert result["checks"]["structure_detected"]["count"] == len(both)
+
+
+def _curve_normal(pair, fid):
+    """A unit vector in image 2 across camera 1's epipolar curve at the truth (the curve's local slope)."""
+    cam1, cam2 = pair.cameras
+    t1, t2 = pair.truth[0][fid][0], pair.truth[1][fid][0]
+    h = 1e-3
+    res = [distance_to_curve(cam1, cam2, [t1.u], [t1.v], [t2.u + s], [t2.v]).v_residual[0] for s in (-h, h)]
+    slope = -(res[1] - res[0]) / (2 * h)  # dv_curve / du: v_residual = v - v_curve(u)
+    normal = np.array([-slope, 1.0])
+    return normal / np.linalg.norm(normal)
+
+
+def test_an_epipolar_distance_from_a_cut_detection_is_judged_beyond_the_cut(spheres):
+    fid = _both(spheres)[0]
+    limit = THRESHOLDS.epipolar_detected_px
+    footprint = _footprint(spheres, fid)
+    du, dv = _curve_normal(spheres, fid) * (footprint + 0.5 * limit)  # across the curve, within what the cut explains
+    uncut = _moved(spheres, fid, du, dv, touches_border=False)
+    assert "epipolar_detected.1to2" in _record(uncut, fid)["failures"]  # judged as uncut: off the curve
+    cut = _moved(spheres, fid, du, dv)
+    record = _record(cut, fid)
+    allowance = record["epipolar"]["1to2"]["detected"]["cut_allowance_px"]
+    assert allowance == pytest.approx(footprint)  # the cut is in image 2 of 1to2: the distance moves 1:1
+    assert not any(f.startswith("epipolar_detected") for f in record["failures"]), record["failures"]
+    du, dv = _curve_normal(spheres, fid) * (footprint + 2.0 * limit)  # beyond: fails as an uncut point would
+    beyond = _record(_moved(spheres, fid, du, dv), fid)
+    assert "epipolar_detected.1to2" in beyond["failures"]
+
+
+def test_the_cut_allowance_bounds_how_far_a_cut_moves_the_distance(spheres):
+    """Independent: the distance recomputed with image a's point moved by the footprint in 360 directions."""
+    cam1, cam2 = spheres.cameras
+    rng = np.random.default_rng(3)
+    for fid in _both(spheres):
+        t1, t2 = spheres.truth[0][fid][0], spheres.truth[1][fid][0]
+        gain = epipolar_noise_gain(cam1, cam2, [t1.u], [t1.v], [t2.u], [t2.v])
+        cut = 2.0
+        allowance = epipolar_cut_allowance(gain, [cut], [0.0])[0]
+        angles = np.linspace(0.0, 2 * np.pi, 360, endpoint=False) + rng.uniform(0, 0.01)
+        ua, va = t1.u + cut * np.cos(angles), t1.v + cut * np.sin(angles)
+        base = distance_to_curve(cam1, cam2, [t1.u], [t1.v], [t2.u], [t2.v]).perpendicular[0]
+        moved = distance_to_curve(cam1, cam2, ua, va, np.full(360, t2.u), np.full(360, t2.v)).perpendicular
+        change = np.abs(np.asarray(moved) - base)
+        assert change.max() <= allowance * 1.05 + 1e-9
+        assert change.max() >= allowance * 0.9  # the bound is reached: it is not merely loose
