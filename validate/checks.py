@@ -242,7 +242,10 @@ def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds, cut=(0.0, 0
     the image edge, ``cut`` of that camera (its marker's footprint, px; 0 when uncut): a cut
     centroid lies within ``detection_px`` of a point of the whole blob, so each of its two
     coordinates is off by at most ``detection_px`` plus the footprint. ``widening`` is the part
-    of ``bound`` the cuts add (0 for two uncut detections; infinite when a footprint is).
+    of ``bound`` the cuts add (0 for two uncut detections; infinite when a footprint is). First
+    order over the footprint too: the exact move of the point over a 2.3 px footprint was
+    0.6 % larger than the widening (synthetic pair, 4 cm markers), well inside the
+    ``detection_px`` part of the bound.
     """
 
     def points(x):  # (N, 4) -> (N, 3)
@@ -504,10 +507,10 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
                 point=tuple(det_points[n].tolist()),
                 error_m=error,
                 relative=error / depth,
-                bound_m=factor * bound,
+                bound_m=factor * (bound - widening) + widening,  # the footprint is geometry, not noise
                 lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
                 cut_off=cut_off,
-                cut_bound_m=factor * widening if cut_off else None,
+                cut_bound_m=widening if cut_off else None,
             )
         record.structure = StructureResult(depth_m=depth, truth=truth, detected=found)
 
@@ -515,10 +518,13 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
 def _rms_check(features: list[FeatureResult], limits: Thresholds) -> CheckResult:
     """The aggregate epipolar check: RMS of the detected distances vs. detection noise.
 
-    ``distances``: every detected perpendicular distance, both directions (px, the values of
-    rule ``epipolar_detected``: beyond the cut allowance where a detection is cut); ``gains``:
-    their :func:`epipolar_noise_gain`; ``offsets``: every uncut observation's ``du`` and ``dv``
-    (detected - the sidecar's truth, px). The detector's noise per coordinate is
+    ``distances``: every detected perpendicular distance of two uncut detections, both
+    directions (px, the values of rule ``epipolar_detected``; a direction with a detection
+    cut by the image edge is left out, as its ``offsets`` are: its error is the cut's, not
+    the detector's noise, and its judged distance, beyond the cut's allowance, would dilute
+    a systematic error of the uncut ones); ``gains``: their :func:`epipolar_noise_gain`;
+    ``offsets``: every uncut observation's ``du`` and ``dv`` (detected - the sidecar's truth,
+    px). The detector's noise per coordinate is
     ``sigma = max(RMS(offsets), detection_noise_floor_px)``: it is measured in
     the same images against the renderer's projections and does not depend on the cameras
     under test. With right cameras the distances are that noise propagated, RMS
@@ -527,14 +533,15 @@ def _rms_check(features: list[FeatureResult], limits: Thresholds) -> CheckResult
     feature, which the RMS accumulates while single distances stay within
     ``epipolar_detected_px``.
     """
-    values = [v for v in rule_values(RULES["epipolar_detected"], features) if v is not None]
-    gains = [
-        float("nan") if e.detected.noise_gain is None else e.detected.noise_gain
+    uncut = [
+        e
         for r in features
         if r.epipolar is not None
         for e in r.epipolar.values()
-        if e.detected is not None
+        if e.detected is not None and e.detected.cut_allowance_px is None
     ]
+    values = [RULES["epipolar_detected"].measure(e) for e in uncut]
+    gains = [float("nan") if e.detected.noise_gain is None else e.detected.noise_gain for e in uncut]
     offsets = [
         d
         for r in features
@@ -591,7 +598,7 @@ def summarise(
             # footprint) is not judged and does not make up the pair's minimum.
             both = [r.structure.detected for r in features if r.structure is not None]
             both = [d for d in both if d is not None]
-            judged = sum(bool(np.isfinite(d.bound_m)) for d in both)
+            judged = sum(d.cut_bound_m is None or bool(np.isfinite(d.cut_bound_m)) for d in both)
             checks[rule.name] = CheckResult.of_count(rule, judged, len(both), limits, at_least=True)
         else:  # a new whole-pair rule needs its own summary here
             raise AssertionError(f"rule {rule.name}: no summary")

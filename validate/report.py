@@ -112,6 +112,13 @@ def load_report(path: str | Path) -> dict:
     return data
 
 
+def _cut_bound(detected: dict) -> str:
+    """What report.md adds to a structure point's bound when a detection it was made from is cut off."""
+    if not detected.get("cut_off"):
+        return ""
+    return f" (cut off: {_number(detected.get('cut_bound_m'), 4)} m of it from the footprint)"
+
+
 def _number(value, digits=3) -> str:
     if value is None:
         return "-"
@@ -230,8 +237,7 @@ def markdown(report: dict) -> str:
                         _number(st["depth_m"], 2) if st else "-",
                         _number(det.get("error_m"), 4),
                         _number(det.get("relative"), 4),
-                        _number(det.get("bound_m"), 4)
-                        + (f" (cut off: {_number(det.get('cut_bound_m'), 4)} of it)" if det.get("cut_off") else ""),
+                        _number(det.get("bound_m"), 4) + _cut_bound(det),
                         "pass" if record["passed"] else "**FAIL** " + ", ".join(record["failures"]),
                     ]
                 )

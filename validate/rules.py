@@ -183,14 +183,16 @@ def _judged_distance(entry) -> float | None:
     allowance = entry.detected.cut_allowance_px
     if allowance is None or not np.isfinite(distance):
         return distance
-    return max(0.0, distance - allowance) if np.isfinite(allowance) else 0.0
+    if not np.isfinite(allowance):  # nothing bounds the cut (an infinite footprint, an undefined gain)
+        return None
+    return max(0.0, distance - allowance)
 
 
 def _structure_ratio(entry: StructureResult):
     """The detected point's error over its bound (a cut detection widens the bound: ``StructurePoint.cut_bound_m``)."""
     detected = entry.detected
-    if detected is None:
-        return None
+    if detected is None or (detected.cut_bound_m is not None and not np.isfinite(detected.cut_bound_m)):
+        return None  # not measured, or a cut that nothing bounds (an infinite footprint): not judged
     return detected.error_m / max(detected.bound_m, 1e-300)
 
 

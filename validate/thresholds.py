@@ -61,6 +61,8 @@ class Thresholds:
     #: Eq. 11 (``u1, v1, u2``): the largest error that detections within ``detection_px``
     #: of the truth can cause, to first order. (Depth resolution varies with the baseline
     #: along the trajectory, so a fixed relative threshold would be either loose or wrong.)
+    #: A point from a detection cut by the image edge has that camera's coordinates off by
+    #: the marker's footprint as well; that widening (``cut_bound_m``) is added unscaled.
     structure_detected_bound_factor: float = 1.0
     #: Minimum number of features seen and detected in both images for a scenario to pass.
     min_features: int = 3

@@ -135,10 +135,47 @@ continue
 #: The first start of POV-Ray in the race test: POV-Ray under gdb (:data:`GDB_RACE`), as a
 #: child subreaper, so that POV-Ray, orphaned when gdb detaches and exits, is reparented to
 #: this process, which waits for it and exits with its status (gdb's own status says nothing
-#: of POV-Ray's once it has detached).
+#: of POV-Ray's once it has detached). A watchdog kills gdb and POV-Ray after 90 s: a timeout of
+#: ``povray.run`` would stop this process only, and its caller would still wait for the end of
+#: the stderr pipe that they hold.
 RACING = """\
-import ctypes, os, subprocess, sys
-ctypes.CDLL("libc.so.6", use_errno=True).prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER
+import ctypes, os, signal, subprocess, sys
+
+WATCHDOG_SECONDS = 90  # gdb stuck before it detaches: kill it and POV-Ray, and say so (a failure, not a hang)
+
+
+def descendants(root):
+    children = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as stat:
+                    ppid = int(stat.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(entry))
+    found, todo = [], [root]
+    while todo:
+        for child in children.get(todo.pop(), ()):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def watchdog(signum, frame):
+    for pid in descendants(os.getpid()):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    sys.exit(f"racing POV-Ray: gdb and POV-Ray had not finished after {WATCHDOG_SECONDS} s; killed")
+
+
+libc = ctypes.CDLL("libc.so.6", use_errno=True)
+if libc.prctl(36, 1, 0, 0, 0) != 0:  # PR_SET_CHILD_SUBREAPER
+    sys.exit("racing POV-Ray: PR_SET_CHILD_SUBREAPER failed: " + os.strerror(ctypes.get_errno()))
+signal.signal(signal.SIGALRM, watchdog)
+signal.alarm(WATCHDOG_SECONDS)
 with open(GDB_OUT, "w") as out:
     gdb = subprocess.Popen(["gdb", "-q", "-batch", "-x", GDB_SCRIPT, "--args", REAL, *sys.argv[1:]], stdout=out)
 statuses = {}
@@ -148,13 +185,16 @@ while True:
     except ChildProcessError:
         break
     statuses[pid] = status
+signal.alarm(0)
 gdb_status = statuses.pop(gdb.pid, None)
 if len(statuses) != 1:
     sys.exit(f"racing POV-Ray: expected POV-Ray's status after gdb detached, got {statuses} (gdb {gdb_status})")
 (status,) = statuses.values()
 code = os.waitstatus_to_exitcode(status)
-if code < 0:
+if code < 0:  # killed by a signal: die of the same one (Python starts with SIGPIPE and SIGXFSZ ignored)
+    signal.signal(-code, signal.SIG_DFL)
     os.kill(os.getpid(), -code)
+    sys.exit(128 - code)
 sys.exit(code)
 """
 
@@ -178,7 +218,7 @@ def test_the_real_povray_losing_its_start_up_race_is_run_again(tmp_path, caplog)
         """,
     )
     (tmp_path / "scene.pov").write_text(SCENE)
-    povray.run(str(executable), tmp_path, "scene.pov", "out.png", 8, 6, timeout=120)
+    povray.run(str(executable), tmp_path, "scene.pov", "out.png", 8, 6)  # racing.py's watchdog bounds the first start
     assert povray.read_png16(tmp_path / "out.png").shape == (6, 8, 3)
     assert f'POV-Ray did not start ("{povray.STARTUP_TIMEOUT}")' in caplog.text, (tmp_path / "gdb.out").read_text()
 

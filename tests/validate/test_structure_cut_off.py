@@ -18,8 +18,11 @@ import numpy as np
 import pytest
 
 from pushbroom.epipolar import distance_to_curve
+from pushbroom.structure import structure_from_correspondence
 from validate.checks import check_pair, epipolar_cut_allowance, epipolar_noise_gain, marker_footprint_px
 from validate.report import build_report, markdown
+from validate.results import Distance, EpipolarResult, StructurePoint, StructureResult
+from validate.rules import RULES
 from validate.synthetic import synthetic_pair
 from validate.thresholds import THRESHOLDS
 
@@ -77,7 +80,7 @@ def test_a_point_from_a_cut_detection_is_judged_within_its_widened_bound(spheres
     assert structure["passed"] and structure["count"] == right["checks"]["structure_detected"]["count"]
     assert "structure_detected" not in _record(cut, fid)["failures"]
     cut["name"] = "synthetic"
-    assert f"(cut off: {detected['cut_bound_m']:.4f} of it)" in markdown(build_report([cut]))
+    assert f"(cut off: {detected['cut_bound_m']:.4f} m of it from the footprint)" in markdown(build_report([cut]))
     # far out of place (20 px): the point fails, where before it was reported and not judged
     far = _moved(spheres, fid, 20.0)
     assert not far["checks"]["structure_detected"]["passed"]
@@ -147,3 +150,68 @@ def test_the_cut_allowance_bounds_how_far_a_cut_moves_the_distance(spheres):
         change = np.abs(np.asarray(moved) - base)
         assert change.max() <= allowance * 1.05 + 1e-9
         assert change.max() >= allowance * 0.9  # the bound is reached: it is not merely loose
+
+
+def test_the_widened_bound_bounds_how_far_a_cut_moves_the_point(spheres):
+    """Independent: Eq. 11 again with camera 2's detection moved by the footprint in 360 directions."""
+    cam1, cam2 = spheres.cameras
+    for fid in _both(spheres):
+        result = _moved(spheres, fid, 0.0)  # flagged cut, not moved
+        detected = _record(result, fid)["structure"]["detected"]
+        d1 = next(d for d in spheres.detections[0] if d.feature_id == fid)
+        d2 = next(d for d in spheres.detections[1] if d.feature_id == fid)
+        footprint = _footprint(spheres, fid)
+        angles = np.linspace(0.0, 2 * np.pi, 360, endpoint=False)
+        n = len(angles)
+        moved = structure_from_correspondence(
+            cam1,
+            cam2,
+            np.full(n, d1.u),
+            np.full(n, d1.v),
+            d2.u + footprint * np.cos(angles),
+            d2.v + footprint * np.sin(angles),
+        ).points
+        base = structure_from_correspondence(cam1, cam2, [d1.u], [d1.v], [d2.u], [d2.v]).points[0]
+        move = np.linalg.norm(moved - base, axis=1).max()
+        # the widening sums |dp/du2| and |dp/dv2| times the footprint: at least the largest move
+        # over the circle (to first order; 3 % for the curvature), at most sqrt(2) times it
+        assert move <= 1.03 * detected["cut_bound_m"]
+        assert move >= detected["cut_bound_m"] / np.sqrt(2) * 0.97
+
+
+def test_a_cut_in_image_a_is_carried_to_the_distance_by_the_curves_motion(spheres):
+    """2to1: camera 2 is image a; its cut moves camera 1's point's distance by sqrt(gain^2 - 1) per px."""
+    fid = _both(spheres)[0]
+    record = _record(_moved(spheres, fid, 0.0), fid)
+    footprint = _footprint(spheres, fid)
+    two_to_one = record["epipolar"]["2to1"]["detected"]
+    gain = two_to_one["noise_gain"]
+    assert two_to_one["cut_allowance_px"] == pytest.approx(footprint * np.sqrt(gain**2 - 1.0))
+    assert record["epipolar"]["1to2"]["detected"]["cut_allowance_px"] == pytest.approx(footprint)
+
+
+def test_a_cut_that_nothing_bounds_is_not_judged():
+    """An infinite allowance (no observation of the shifted marker, an undefined gain): not judged, not passed at 0."""
+    rule = RULES["epipolar_detected"]
+    far = EpipolarResult(Distance(0.0, 0.0), Distance(3.0, 3.0, 1.5, float("inf")))
+    assert rule.measure(far) is None
+    assert rule.measure(EpipolarResult(Distance(0.0, 0.0), Distance(3.0, 3.0, 1.5, 1.0))) == pytest.approx(2.0)
+    assert rule.measure(EpipolarResult(Distance(0.0, 0.0), Distance(3.0, 3.0, 1.5))) == pytest.approx(3.0)
+    ratio = RULES["structure_detected"].measure
+    point = StructurePoint((0.0, 0.0, 1.0), 0.5, 0.5, float("inf"), 0.5, True, float("inf"))
+    assert ratio(StructureResult(1.0, point, point)) is None
+    bounded = dataclasses.replace(point, bound_m=0.25, cut_bound_m=0.2)
+    assert ratio(StructureResult(1.0, point, bounded)) == pytest.approx(2.0)
+
+
+def test_a_cut_detection_does_not_dilute_the_aggregate_epipolar_check(spheres):
+    """A camera 2 whose p_v is 0.1 px off fails the RMS check; flagging one detection as cut must not make it pass
+    (the review's case: the cut direction's judged distance, 0, had diluted the uncut ones' systematic error)."""
+    cam2 = spheres.cameras[1]
+    wrong = dataclasses.replace(spheres, cameras=(spheres.cameras[0], dataclasses.replace(cam2, p_v=cam2.p_v + 0.1)))
+    assert not check_pair(wrong)["checks"]["epipolar_detected_rms"]["passed"]
+    fid = _both(spheres)[0]
+    marked = [dataclasses.replace(d, touches_border=d.feature_id == fid) for d in wrong.detections[1]]
+    cut = check_pair(dataclasses.replace(wrong, detections=(wrong.detections[0], marked)))
+    rms = cut["checks"]["epipolar_detected_rms"]
+    assert not rms["passed"] and rms["count"] == check_pair(wrong)["checks"]["epipolar_detected_rms"]["count"] - 2
