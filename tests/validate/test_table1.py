@@ -1,12 +1,11 @@
 """The Table 1 check (validate.table1): rows found from the cameras, agreement with the general
 solver on exact correspondences, and on real POV-Ray renders of the concentric and
-parallel-perspective scenarios at a small size; a wrong row parameter must fail."""
+parallel-perspective scenarios (the session's CI-size run); a wrong row parameter must fail."""
 
 import numpy as np
 import pytest
 
 import scenes
-import validate
 from pushbroom import (
     ConcentricMosaic,
     CrossedSlits,
@@ -158,17 +157,20 @@ def test_a_row_parameter_that_does_not_exist_is_refused():
 
 # --- on real renders ---------------------------------------------------------------------
 
-SMALL = {"concentric": (480, 160), "parallel": (400, 160)}
+#: The session's CI-size run (``ci_run``: every scenario under golden regression rendered with
+#: the real POV-Ray at 480 x 180 and validated) has the concentric and parallel-perspective
+#: pairs with their Table 1 checks; these tests read it instead of rendering the two scenarios
+#: again at a size of their own (docs/bench.md, CI time, seventh round).
 
 
 @pytest.fixture(scope="module")
-def small_run(tmp_path_factory, povray_executable):
-    out = tmp_path_factory.mktemp("table1")
+def small_run(ci_run):
+    """``(out, reports)``: the CI-size run's folder and, per scenario name, a report of that scenario alone."""
+    out, report = ci_run
     reports = {}
-    for name, (width, height) in SMALL.items():
-        reports[name] = validate.main(
-            [SCENARIOS / f"{name}.toml"], out / name, width=width, height=height, min_width=width, dense=False
-        )  # dense checks: tests/validate/test_dense.py
+    for name in ("concentric", "parallel"):
+        (scenario,) = [s for s in report["scenarios"] if s["name"] == name]
+        reports[name] = {**report, "scenarios": [scenario]}
     return out, reports
 
 
@@ -192,8 +194,8 @@ def test_table_1_check_passes_on_real_renders(small_run, name, row):
 @pytest.mark.parametrize("name, parameter", [("concentric", "tau"), ("parallel", "phi")])
 def test_a_wrong_table_1_parameter_fails_the_check(small_run, name, parameter):
     out, reports = small_run
-    (scenario,) = reports[name]["scenarios"]  # its sidecars, relative to out / name
-    pair, _ = load_pair([out / name / path for path in scenario["sidecars"]])
+    (scenario,) = reports[name]["scenarios"]  # its sidecars, relative to out
+    pair, _ = load_pair([out / path for path in scenario["sidecars"]])
     row, _ = table1_row(*pair.cameras)
     wrong = row.replace(**{parameter: -row.parameters[parameter]})  # the other slit's sign
     record = check_pair(pair, table1=wrong)
