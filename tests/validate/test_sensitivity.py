@@ -11,13 +11,22 @@ import pytest
 from validate import sensitivity
 from validate.pipeline import load_pair
 
+#: The ladder of the theta run starts at 1e-3 rad, not at the default 1e-5 (as in
+#: tests/validate/test_pose_fit.py's dense run): on tiny every image check passes up to 3e-3 and
+#: the first is caught at 5e-3 (2026-12-21: the same ``caught_at``, ``caught_by`` and per-check
+#: deltas as the whole default ladder; 12 rungs, not 24, about half the CPU; docs/bench.md, CI time,
+#: seventh round). The test checks for itself that a quarter of the threshold passes.
+LADDER = (1e-3, sensitivity.ANGLE_RANGE[1])
+
 
 @pytest.fixture(scope="module")
 def theta_run(rendered_tiny, tmp_path_factory):
     """``sensitivity.measure`` for theta on a copy of the tiny render (no rendering: it is on disk)."""
     out = tmp_path_factory.mktemp("sensitivity")
     shutil.copytree(rendered_tiny.folder, out / rendered_tiny.folder.name)
-    result = sensitivity.measure([rendered_tiny.scenario.path], out, parameters=("theta",), render_missing=False)
+    result = sensitivity.measure(
+        [rendered_tiny.scenario.path], out, parameters=("theta",), render_missing=False, angle_range=LADDER
+    )
     return out, result
 
 
@@ -29,6 +38,7 @@ def test_the_theta_threshold_is_where_the_image_checks_start_failing(theta_run, 
     theta = record["parameters"]["theta"]
     delta = theta["caught_at"]
     assert delta is not None and 0 < delta < sensitivity.ANGLE_RANGE[1]
+    assert delta > LADDER[0]  # the ladder's first rung passed: the threshold is not below the ladder
     assert theta["caught_by"] and set(theta["caught_by"]) <= set(sensitivity.IMAGE_CHECKS)
 
     pair, _ = load_pair([rendered_tiny.sidecar("cam1"), rendered_tiny.sidecar("cam2")])
