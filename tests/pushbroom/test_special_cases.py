@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -33,6 +33,7 @@ from pushbroom.special_cases import (
     vertical_4dof_curve,
     vertical_4dof_depth,
 )
+from tests.pushbroom.test_closed_form import reference
 
 RTOL = 1e-9
 FLOOR = 1e-6
@@ -220,6 +221,22 @@ def test_row4_parallel_perspective_on_exact_correspondences(origin2):
 UNIT = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
 
 
+def v2_scale(pose1, pose2, v1):
+    """The rounding scale of the general closed form's v2 (``scale_v2`` of
+    tests/pushbroom/test_closed_form.py): the point's rounding carried through
+    ``f2 y_k2 / z_k2``, plus ``p_v2``.
+
+    Not ``F2 + P_V2``: where ``f2 y_k2 / z_k2`` cancels ``p_v2`` (v2 near 0) that floor asked the
+    general form for ~11 ulps of its 280-px terms, while the point it goes through carries its
+    own rounding (``eps scale_p``) into ``y_k2`` and ``z_k2``. With every v1 at the concentric
+    row's v2 = 0 (:func:`at_zero_v2`), 45 of 50 seeded batches failed (up to 26 x RTOL); with
+    this scale none (0.26 x RTOL at most). The CI flake of test_closed_form's curve test was the
+    same floor.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):  # z_k2 = 0 where the row is not kept
+        return reference(pose1, pose2, v1, F1, P_V1, F2, P_V2)["scale_v2"]
+
+
 def _agree(row, general, scale, keep):
     scale = np.broadcast_to(scale, np.shape(row))[keep]
     assert np.max(rel_err(row[keep], general[keep], scale), initial=0.0) <= RTOL
@@ -243,7 +260,12 @@ def test_rows_equal_the_general_closed_forms(unit):
     off_pole = np.abs((t2[:, 0] - t1[:, 0]) * np.cos(phi1) - (t2[:, 2] - t1[:, 2]) * np.sin(phi1)) > 1e-3 * size
     # The depth is a quotient by sin(Delta phi): its scale is the scene's size over that.
     _agree(vertical_4dof_depth(pose1, pose2), general_z, size / np.maximum(np.abs(np.sin(phi2 - phi1)), 1e-300), apart)
-    _agree(vertical_4dof_curve(pose1, pose2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, apart & off_pole)
+    _agree(
+        vertical_4dof_curve(pose1, pose2, v1, F1, P_V1, F2, P_V2),
+        general_v2,
+        v2_scale(pose1, pose2, v1),
+        apart & off_pole,
+    )
 
     # Row 4: phi_k2 = -phi_k1.
     sym2 = pose2.copy()
@@ -254,11 +276,25 @@ def test_rows_equal_the_general_closed_forms(unit):
     _agree(
         parallel_perspective_depth(phi1, t1, t2), general_z, size / np.maximum(np.abs(np.sin(2 * phi1)), 1e-300), apart
     )
-    _agree(parallel_perspective_curve(phi1, t1, t2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, apart & off_pole)
+    _agree(
+        parallel_perspective_curve(phi1, t1, t2, v1, F1, P_V1, F2, P_V2),
+        general_v2,
+        v2_scale(pose1, sym2, v1),
+        apart & off_pole,
+    )
+
+
+def at_zero_v2(seed: int) -> np.ndarray:
+    """A seeded batch of the polycentric test whose every ``v1`` puts the concentric row's curve
+    ``(F2 / F1)(v1 - P_V1) + P_V2`` at 0 (hypothesis reaches there only by chance): the floor case."""
+    unit = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, 10))
+    unit[:, 9] = -F1 * P_V2 / F2 / 300.0  # v1 = P_V1 + 300 unit[:, 9]
+    return unit
 
 
 @settings(max_examples=100, deadline=None)
 @given(arrays(np.float64, (64, 10), elements=UNIT))
+@example(at_zero_v2(0))  # 1.28 x RTOL with the floor F2 + P_V2; 0.17 x with v2_scale
 def test_polycentric_rows_equal_the_general_closed_forms(unit):
     unit = np.round(unit, 9)
     R1, R2 = 1.05 + unit[:, 0], 1.05 + 0.9 * unit[:, 1]  # radii in [0.05, 2.05] m
@@ -283,7 +319,10 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
         apart,
     )
     _agree(
-        polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, F1, P_V1, F2, P_V2), general_v2, F2 + P_V2, off_pole
+        polycentric_curve(R1, R2, t_c, tau1, tau2, phi1, phi2, v1, F1, P_V1, F2, P_V2),
+        general_v2,
+        v2_scale(pose1, pose2, v1),
+        off_pole,
     )
 
     # Row 3: t_c = 0, R1 = R2 = R, tau_k2 = -tau_k1.
@@ -301,7 +340,7 @@ def test_polycentric_rows_equal_the_general_closed_forms(unit):
     _agree(
         concentric_curve(v1, F1, P_V1, F2, P_V2),
         epipolar_closed_form(pose1, pose2, v1, F1, P_V1, F2, P_V2),
-        F2 + P_V2,
+        v2_scale(pose1, pose2, v1),
         apart & (np.abs(t_r) > 1e-3),
     )
 
