@@ -221,7 +221,9 @@ def test_the_coarse_scan_on_a_fast_turning_camera(monkeypatch):
 def test_project_near_finds_every_root_of_project_within_its_reach(seed, samples_per_column, width, reach):
     """``project_near`` (guesses anywhere, off the panorama, NaN): for points anywhere, exactly the
     roots of ``project`` with ``|u - near_u| <= reach``, to ``TOL.root_u`` (it may add farther
-    ones); for points on a sampled ray, guessed within a column, their own root once. (Such a
+    ones; a root within ``TOL.root_u`` of the reach's edge may be found or not, since each search
+    places it to ``TOL.root_u`` only: about 1e-7 of a run's draws, the flake hunt of 2026-12-21);
+    for points on a sampled ray, guessed within a column, their own root once. (Such a
     point's ``|g| ~ 1e-17`` at its sample is rounded by another dot product than ``project``'s
     BLAS, so a second root closer than a sample, which ``project`` may miss, may be found.)"""
     cam = random_camera(seed, width=width)
@@ -234,11 +236,20 @@ def test_project_near_finds_every_root_of_project_within_its_reach(seed, samples
     found = cam.project_near(anywhere, near, reach=reach, samples_per_column=samples_per_column)
     assert_on_view_planes(cam, anywhere, found)
     for n in range(len(anywhere)):
-        want = np.sort(full.u[(full.point == n) & (np.abs(full.u - near[n]) <= reach)])
+        # a root within TOL.root_u of the reach's edge may fall either side of it in either
+        # search (each is exact to TOL.root_u only): it may be found or not, nothing else may
+        mine = full.u[full.point == n]
+        want = np.sort(mine[np.abs(mine - near[n]) <= reach - TOL.root_u])
+        edge = mine[np.abs(np.abs(mine - near[n]) - reach) < TOL.root_u]
         got = np.sort(found.u[found.point == n])
         got = got[np.abs(got - near[n]) <= reach + TOL.root_u]
-        assert len(got) == len(want), (n, near[n], want.tolist(), got.tolist())
-        np.testing.assert_allclose(got, want, rtol=0, atol=TOL.root_u)
+        inside = got[np.abs(got - near[n]) <= reach - 2 * TOL.root_u]
+        assert len(want) <= len(got) <= len(want) + len(edge), (n, near[n], want.tolist(), got.tolist())
+        for root in want:  # every root well inside the reach is found
+            assert np.min(np.abs(got - root)) <= TOL.root_u, (n, near[n], root, got.tolist())
+        for root in got:  # and nothing that is not a root of project
+            assert np.min(np.abs(np.concatenate([want, edge]) - root)) <= TOL.root_u, (n, root, want.tolist())
+        assert len(inside) <= len(want)
     assert not np.isin(found.point, np.flatnonzero(~np.isfinite(near) | (near > 1e6))).any()
 
     u = rng.choice(sample_times(cam, samples_per_column), 100)
