@@ -283,7 +283,15 @@ class PushbroomCamera:
     def _observations(self, points: np.ndarray, grid: np.ndarray, found: dict) -> Observations:
         """The :class:`Observations` of the brackets and touches of a sign scan of ``grid`` (refined, deduplicated)."""
         lo = found["lo"]
-        refined = self._refine_roots(points[found["point"]], grid[lo], grid[lo + 1], found["g_lo"], found["g_hi"])
+        beside = self._beside_touches(points, grid, found)
+        refined = self._refine_roots(
+            points[np.concatenate((found["point"], beside["point"]))],
+            np.concatenate((grid[lo], beside["lo"])),
+            np.concatenate((grid[lo + 1], beside["hi"])),
+            np.concatenate((found["g_lo"], beside["g_lo"])),
+            np.concatenate((found["g_hi"], beside["g_hi"])),
+        )
+        found = dict(found, point=np.concatenate((found["point"], beside["point"])))
         point = np.concatenate((found["point"], found["touch_point"]))
         u = np.concatenate((refined, grid[found["touch_at"]]))
         at_sample = np.concatenate((np.zeros(len(refined), dtype=bool), np.ones(len(found["touch_at"]), dtype=bool)))
@@ -309,6 +317,57 @@ class PushbroomCamera:
         on_detector = self.on_detector(v) & in_front
         in_time = self.in_time(u)
         return Observations(point, u, v, depth, in_front, on_detector, in_time, in_front & on_detector & in_time)
+
+    def _beside_touches(self, points: np.ndarray, grid: np.ndarray, found: dict) -> dict[str, np.ndarray]:
+        """Brackets of roots next to a root at a grid sample that the scan's signs cannot show.
+
+        A point on the view plane of sample ``a`` (a touch: ``|g(a)|`` within rounding) may
+        also cross the view plane again before the next sample ``b``. The scan decides
+        ``[a, b]`` by the sign of ``g(a)``, which is rounding noise: where it comes out as
+        ``g(b)``'s, the second root is hidden (a point 134 m deep, a root at its own sample
+        u = 40.75 and another at 40.9707, samples 0.25 apart: found or not by another
+        rounding of the same ``~1e-15``). So beside each touch, on each side without a bracket
+        of the scan, ``g`` is evaluated :data:`BESIDE_TOUCH` of the step from the sample: where
+        it is beyond rounding and its sign differs from ``g(b)``'s, ``[a + delta, b]`` (or
+        ``[b, a - delta]``) is a bracket. A second root within ``delta`` of the sample, or one
+        of a tangent (``g`` beside the sample within rounding), is not sought.
+        Returns ``point``, ``lo``, ``hi`` (``u``) and ``g_lo``, ``g_hi`` of those brackets.
+        """
+        empty = {"point": np.zeros(0, np.int64), **{k: np.zeros(0) for k in ("lo", "hi", "g_lo", "g_hi")}}
+        touch_point, touch_at = np.asarray(found["touch_point"], np.int64), np.asarray(found["touch_at"], np.int64)
+        if not len(touch_point):
+            return empty
+        bracketed = set(zip(np.asarray(found["point"]).tolist(), np.asarray(found["lo"]).tolist(), strict=True))
+        parts = []
+        for side in (-1, 1):
+            b = touch_at + side
+            inside = (b >= 0) & (b < len(grid))
+            n, a, b = touch_point[inside], touch_at[inside], b[inside]
+            interval = np.minimum(a, b)  # the grid interval [interval, interval + 1] between a and b
+            new = np.array([(pn, lo) not in bracketed for pn, lo in zip(n.tolist(), interval.tolist(), strict=True)])
+            if not new.any():
+                continue
+            n, a, b = n[new], a[new], b[new]
+            u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
+            g_near = self.view_plane_distance(u_near, points[n])
+            g_far = self.view_plane_distance(grid[b], points[n])
+            _, centre = self.frames(u_near)
+            bound = (
+                NEAR_ROUNDING * (8 * np.finfo(float).eps) * (np.abs(points[n]).sum(axis=1) + np.abs(centre).sum(axis=1))
+            )
+            hidden = (np.abs(g_near) > bound) & (np.abs(g_far) > bound) & ((g_near <= 0) != (g_far <= 0))
+            if not hidden.any():
+                continue
+            n, u_near, g_near, u_far, g_far = n[hidden], u_near[hidden], g_near[hidden], grid[b[hidden]], g_far[hidden]
+            if side > 0:
+                parts.append((n, u_near, u_far, g_near, g_far))
+            else:
+                parts.append((n, u_far, u_near, g_far, g_near))
+        if not parts:
+            return empty
+        return {
+            k: np.concatenate([part[i] for part in parts]) for i, k in enumerate(("point", "lo", "hi", "g_lo", "g_hi"))
+        }
 
     def _refine_roots(self, points, lo, hi, g_lo, g_hi) -> np.ndarray:
         """Roots of Eq. 6 in the brackets ``[lo, hi]``: Illinois false position, bisection-safeguarded.
@@ -360,6 +419,9 @@ class PushbroomCamera:
         return np.where(straddle & np.isfinite(x), np.clip(x, lo, hi), nearer)
 
 
+#: Where beside a root at a grid sample :meth:`PushbroomCamera._beside_touches` looks for a
+#: second root the scan's signs hide: this fraction of the step from the sample.
+BESIDE_TOUCH = 1e-3
 #: Fine samples per interval of the coarse scan in :meth:`PushbroomCamera.project`.
 COARSE_STEP = 32
 #: Coarse intervals per wide interval, the first level of that scan.
