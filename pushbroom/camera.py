@@ -284,15 +284,15 @@ class PushbroomCamera:
         """The :class:`Observations` of the brackets and touches of a sign scan of ``grid`` (refined, deduplicated)."""
         lo = found["lo"]
         beside = self._beside_touches(points, grid, found)
+        bracket_point = np.concatenate((found["point"], beside["point"]))
         refined = self._refine_roots(
-            points[np.concatenate((found["point"], beside["point"]))],
+            points[bracket_point],
             np.concatenate((grid[lo], beside["lo"])),
             np.concatenate((grid[lo + 1], beside["hi"])),
             np.concatenate((found["g_lo"], beside["g_lo"])),
             np.concatenate((found["g_hi"], beside["g_hi"])),
         )
-        found = dict(found, point=np.concatenate((found["point"], beside["point"])))
-        point = np.concatenate((found["point"], found["touch_point"]))
+        point = np.concatenate((bracket_point, found["touch_point"]))
         u = np.concatenate((refined, grid[found["touch_at"]]))
         at_sample = np.concatenate((np.zeros(len(refined), dtype=bool), np.ones(len(found["touch_at"]), dtype=bool)))
         order = np.lexsort((u, point))
@@ -333,40 +333,31 @@ class PushbroomCamera:
         of a tangent (``g`` beside the sample within rounding), is not sought.
         Returns ``point``, ``lo``, ``hi`` (``u``) and ``g_lo``, ``g_hi`` of those brackets.
         """
-        empty = {"point": np.zeros(0, np.int64), **{k: np.zeros(0) for k in ("lo", "hi", "g_lo", "g_hi")}}
-        touch_point, touch_at = np.asarray(found["touch_point"], np.int64), np.asarray(found["touch_at"], np.int64)
-        if not len(touch_point):
-            return empty
-        bracketed = set(zip(np.asarray(found["point"]).tolist(), np.asarray(found["lo"]).tolist(), strict=True))
-        parts = []
-        for side in (-1, 1):
-            b = touch_at + side
-            inside = (b >= 0) & (b < len(grid))
-            n, a, b = touch_point[inside], touch_at[inside], b[inside]
-            interval = np.minimum(a, b)  # the grid interval [interval, interval + 1] between a and b
-            new = np.array([(pn, lo) not in bracketed for pn, lo in zip(n.tolist(), interval.tolist(), strict=True)])
-            if not new.any():
-                continue
-            n, a, b = n[new], a[new], b[new]
-            u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
-            g_near = self.view_plane_distance(u_near, points[n])
-            g_far = self.view_plane_distance(grid[b], points[n])
-            _, centre = self.frames(u_near)
-            bound = (
-                NEAR_ROUNDING * (8 * np.finfo(float).eps) * (np.abs(points[n]).sum(axis=1) + np.abs(centre).sum(axis=1))
-            )
-            hidden = (np.abs(g_near) > bound) & (np.abs(g_far) > bound) & ((g_near <= 0) != (g_far <= 0))
-            if not hidden.any():
-                continue
-            n, u_near, g_near, u_far, g_far = n[hidden], u_near[hidden], g_near[hidden], grid[b[hidden]], g_far[hidden]
-            if side > 0:
-                parts.append((n, u_near, u_far, g_near, g_far))
-            else:
-                parts.append((n, u_far, u_near, g_far, g_near))
-        if not parts:
-            return empty
+        touch_point = np.asarray(found["touch_point"], dtype=np.int64)
+        touch_at = np.asarray(found["touch_at"], dtype=np.int64)
+        # Both sides of every touch at once: the left side's rows, then the right side's.
+        side = np.repeat(np.array([-1, 1], dtype=np.int64), len(touch_at))
+        n, a = np.tile(touch_point, 2), np.tile(touch_at, 2)
+        b = a + side
+        # Where the scan bracketed the interval between a and b already, nothing is hidden.
+        scanned = np.asarray(found["point"], dtype=np.int64) * len(grid) + np.asarray(found["lo"], dtype=np.int64)
+        keep = (b >= 0) & (b < len(grid))
+        keep[keep] = ~np.isin(n[keep] * len(grid) + np.minimum(a, b)[keep], scanned)
+        n, a, b, right = n[keep], a[keep], b[keep], side[keep] > 0
+        u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
+        g_near = self.view_plane_distance(u_near, points[n])
+        g_far = self.view_plane_distance(grid[b], points[n])
+        _, centre = self.frames(u_near)
+        bound = NEAR_ROUNDING * (8 * np.finfo(float).eps) * (np.abs(points[n]).sum(axis=1) + np.abs(centre).sum(axis=1))
+        hidden = (np.abs(g_near) > bound) & (np.abs(g_far) > bound) & ((g_near <= 0) != (g_far <= 0))
+        n, right, u_near, u_far = n[hidden], right[hidden], u_near[hidden], grid[b[hidden]]
+        g_near, g_far = g_near[hidden], g_far[hidden]
         return {
-            k: np.concatenate([part[i] for part in parts]) for i, k in enumerate(("point", "lo", "hi", "g_lo", "g_hi"))
+            "point": n,
+            "lo": np.where(right, u_near, u_far),
+            "hi": np.where(right, u_far, u_near),
+            "g_lo": np.where(right, g_near, g_far),
+            "g_hi": np.where(right, g_far, g_near),
         }
 
     def _refine_roots(self, points, lo, hi, g_lo, g_hi) -> np.ndarray:
