@@ -236,13 +236,14 @@ def marker_footprint_px(camera: PushbroomCamera, feature: Feature, truth: Observ
 
 
 def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds, cut=(0.0, 0.0)) -> tuple[float, float]:
-    """``(bound, widening)`` m: ``sum_c |d p / d x_c| e_c`` over ``x = (u1, v1, u2, v2)`` (first order).
+    """``(noise, widening)`` m: the parts of ``sum_c |d p / d x_c| e_c`` over ``x = (u1, v1, u2, v2)`` (first order).
 
     ``e_c`` is ``detection_px`` plus, for the coordinates of a camera whose detection is cut by
     the image edge, ``cut`` of that camera (its marker's footprint, px; 0 when uncut): a cut
     centroid lies within ``detection_px`` of a point of the whole blob, so each of its two
-    coordinates is off by at most ``detection_px`` plus the footprint. ``widening`` is the part
-    of ``bound`` the cuts add (0 for two uncut detections; infinite when a footprint is). First
+    coordinates is off by at most ``detection_px`` plus the footprint. ``noise`` is the
+    ``detection_px`` part, ``widening`` the part the cuts add (0 for two uncut detections;
+    infinite when a footprint is). First
     order over the footprint too: the exact move of the point over a 2.3 px footprint was
     0.6 % larger than the widening (synthetic pair, 4 cm markers), well inside the
     ``detection_px`` part of the bound.
@@ -255,7 +256,7 @@ def _structure_bound(cam1, cam2, u1, v1, u2, v2, limits: Thresholds, cut=(0.0, 0
     gains = np.linalg.norm(jacobian, axis=1)  # (4,) m per px
     extra = np.repeat(np.asarray(cut, dtype=np.float64), 2)  # (4,): cam1's u, v; cam2's u, v
     widening = float(np.sum(_products(gains, extra)))  # inf where a footprint is (and moves the point)
-    return float(gains.sum() * limits.detection_px) + widening, widening
+    return float(gains.sum() * limits.detection_px), widening
 
 
 def epipolar_cut_allowance(noise_gain: ArrayLike, cut_a: ArrayLike, cut_b: ArrayLike) -> np.ndarray:
@@ -500,14 +501,14 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         found = None
         if n in det_points:
             error = float(np.linalg.norm(det_points[n] - position))
-            bound, widening = _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits, det_cuts[n])
+            noise, widening = _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits, det_cuts[n])
             cut_off = bool(blob1.touches_border or blob2.touches_border)
-            factor = limits.structure_detected_bound_factor
             found = StructurePoint(
                 point=tuple(det_points[n].tolist()),
                 error_m=error,
                 relative=error / depth,
-                bound_m=factor * (bound - widening) + widening,  # the footprint is geometry, not noise
+                bound_m=limits.structure_detected_bound_factor * noise
+                + widening,  # the footprint is geometry, not noise
                 lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
                 cut_off=cut_off,
                 cut_bound_m=widening if cut_off else None,

@@ -215,3 +215,18 @@ def test_a_cut_detection_does_not_dilute_the_aggregate_epipolar_check(spheres):
     cut = check_pair(dataclasses.replace(wrong, detections=(wrong.detections[0], marked)))
     rms = cut["checks"]["epipolar_detected_rms"]
     assert not rms["passed"] and rms["count"] == check_pair(wrong)["checks"]["epipolar_detected_rms"]["count"] - 2
+
+
+def test_an_unbounded_cut_gives_an_infinite_bound_not_nan(spheres):
+    """An infinite footprint: the bound's noise part stays finite, the widening and the bound are infinite
+    (the bound was once formed as ``(noise + widening) - widening``, NaN there)."""
+    from validate.checks import _structure_bound
+
+    cam1, cam2 = spheres.cameras
+    fid = _both(spheres)[0]
+    d1 = next(d for d in spheres.detections[0] if d.feature_id == fid)
+    d2 = next(d for d in spheres.detections[1] if d.feature_id == fid)
+    noise, widening = _structure_bound(cam1, cam2, d1.u, d1.v, d2.u, d2.v, THRESHOLDS, (0.0, float("inf")))
+    assert np.isfinite(noise) and noise > 0.0 and widening == float("inf")
+    assert THRESHOLDS.structure_detected_bound_factor * noise + widening == float("inf")
+    assert _structure_bound(cam1, cam2, d1.u, d1.v, d2.u, d2.v, THRESHOLDS) == (noise, 0.0)
