@@ -266,30 +266,27 @@ def test_project_near_finds_every_root_of_project_within_its_reach(seed, samples
         assert abs(obs.v[mine][0] - v[n]) <= PIXEL_TOL
 
 
-def test_a_second_root_beside_a_root_at_a_sample_is_found():
+def test_a_second_root_beside_a_root_at_a_sample_is_found(monkeypatch):
     """A point on the ray of sample u = 40.75 that crosses the view plane again at u = 40.9707,
     before the next sample (the flake hunt of 2026-12-21: seed 15027192, 4 samples a column,
-    width 271, the point 134 m deep). ``g`` at its own sample is rounding noise (~1e-15); where
-    it rounded to the next sample's sign, every scan missed the second root
-    (``PushbroomCamera._beside_touches``). Independent: the sign of ``x_k`` between the samples."""
+    width 271, the point 134 m deep, point 222 of that batch). ``g`` at its own sample is rounding
+    noise (~1e-15); where it rounded to the next sample's sign, a scan missed the second root
+    (``PushbroomCamera._beside_touches``): the full scan did, in this batch (projected alone, the
+    point rounds the other way). Independent: the sign of ``x_k`` between the samples."""
     cam = random_camera(15027192, width=271)
-    rng = np.random.default_rng(15027192)
-    rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
+    rng = np.random.default_rng(15027192)  # the batch of the comparison test: the rounding depends on it
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
     u = rng.choice(sample_times(cam, 4), 100)
-    point = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))[22]
+    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
+    batch, point = np.concatenate([anywhere, on_rays]), on_rays[22]
     assert u[22] == 40.75
     between = np.linspace(40.75, 41.0, 2001)[1:-1]
     x_k = cam.cam_from_world_points(between, np.repeat(point[None], len(between), axis=0))[:, 0]
     crossings = between[:-1][np.sign(x_k[:-1]) != np.sign(x_k[1:])]
     assert len(crossings) == 1  # one more root strictly between the two samples
-    for scan in ("coarse", "full"):
-        with pytest.MonkeyPatch.context() as patch:
-            if scan == "full":
-                from pushbroom import camera as module
-
-                patch.setattr(module, "_scan_coarse_to_fine", module._scan_full)
-            obs = cam.project(point[None], samples_per_column=4)
-        near = obs.u[(obs.u > 40.5) & (obs.u < 41.0)]
-        assert len(near) == 2, (scan, obs.u.tolist())
+    full, fast = _both_scans(cam, batch, 4, monkeypatch)
+    for scan, obs in (("coarse", fast), ("full", full)):
+        near = obs.u[(obs.point == 222) & (obs.u > 40.5) & (obs.u < 41.0)]
+        assert len(near) == 2, (scan, obs.u[obs.point == 222].tolist())
         assert near[0] == pytest.approx(40.75, abs=TOL.root_u)
         assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
