@@ -5,11 +5,10 @@ marker's image reaches from its centre (``validate.checks.marker_footprint_px``)
 the detection check judges it as any other, so a cut marker far out of place fails.
 """
 
-import dataclasses
-
 import numpy as np
 import pytest
 
+from tests.validate.cut_off import check_moved, feature_record, footprint_in_camera_2, with_sphere_markers
 from validate.checks import check_pair, marker_footprint_px
 from validate.report import build_report, markdown
 from validate.synthetic import synthetic_pair
@@ -19,9 +18,7 @@ from validate.thresholds import THRESHOLDS
 @pytest.fixture(scope="module")
 def pair():
     """The synthetic pair, its markers given spheres of 4 cm (it draws its discs in pixels: radius 0 m)."""
-    pair = synthetic_pair()[0]
-    features = tuple(dataclasses.replace(f, marker=dataclasses.replace(f.marker, radius=0.04)) for f in pair.features)
-    return dataclasses.replace(pair, features=features)
+    return with_sphere_markers(synthetic_pair()[0])
 
 
 def test_a_point_marker_has_no_footprint():
@@ -56,16 +53,8 @@ def test_footprint_is_how_far_the_sphere_images(pair):
                 assert footprint == pytest.approx(_sphere_reach(camera, feature, truth), rel=0.03)
 
 
-def _moved(pair, fid, du, touches_border):
-    moved = [
-        dataclasses.replace(d, u=d.u + du, touches_border=touches_border) if d.feature_id == fid else d
-        for d in pair.detections[1]
-    ]
-    return check_pair(dataclasses.replace(pair, detections=(pair.detections[0], moved)))
-
-
 def _observation(result, fid):
-    return next(f for f in result["features"] if f["id"] == fid)["cam2"]["observations"][0]
+    return feature_record(result, fid)["cam2"]["observations"][0]
 
 
 def test_a_cut_off_detection_is_judged_beyond_its_footprint(pair):
@@ -74,13 +63,12 @@ def test_a_cut_off_detection_is_judged_beyond_its_footprint(pair):
     assert right["checks"]["detection"]["passed"]
     assert "cut_allowance_px" not in _observation(right, fid)
     truth = pair.truth[1][fid][0]
-    feature = next(f for f in pair.features if f.id == fid)
-    allowance = marker_footprint_px(pair.cameras[1], feature, truth)
+    allowance = footprint_in_camera_2(pair, fid)
     blob = next(d for d in pair.detections[1] if d.feature_id == fid)
     offset = blob.u - truth.u  # the detection's own error in u (sub-pixel)
     limit = THRESHOLDS.detection_px
     # Moved within what the cut explains: judged, and passes.
-    within = _moved(pair, fid, allowance + 0.5 * limit - offset, True)
+    within = check_moved(pair, fid, allowance + 0.5 * limit - offset)
     obs = _observation(within, fid)
     assert obs["cut_off"] and obs["cut_allowance_px"] == pytest.approx(allowance)
     assert within["checks"]["detection"]["passed"]
@@ -88,9 +76,9 @@ def test_a_cut_off_detection_is_judged_beyond_its_footprint(pair):
     within["name"] = "synthetic"
     assert f"(cut off: {allowance:.2f} allowed)" in markdown(build_report([within]))  # report.md says so
     # Moved farther than the cut can: fails, as an uncut detection 1.5 limits off does.
-    beyond = _moved(pair, fid, allowance + 2.0 * limit - offset, True)
+    beyond = check_moved(pair, fid, allowance + 2.0 * limit - offset)
     detection = beyond["checks"]["detection"]
     assert not detection["passed"] and detection["worst"] == pytest.approx(2.0 * limit, abs=0.05 * limit)
     assert "cam2.detection" in next(f for f in beyond["features"] if f["id"] == fid)["failures"]
     # Far out of place (20 px): before, a cut detection was not judged at all.
-    assert not _moved(pair, fid, 20.0, True)["checks"]["detection"]["passed"]
+    assert not check_moved(pair, fid, 20.0)["checks"]["detection"]["passed"]

@@ -19,7 +19,8 @@ import pytest
 
 from pushbroom.epipolar import distance_to_curve
 from pushbroom.structure import structure_from_correspondence
-from validate.checks import check_pair, epipolar_cut_allowance, epipolar_noise_gain, marker_footprint_px
+from tests.validate.cut_off import check_moved, feature_record, footprint_in_camera_2, with_sphere_markers
+from validate.checks import check_pair, epipolar_cut_allowance, epipolar_noise_gain
 from validate.report import build_report, markdown
 from validate.results import Distance, EpipolarResult, StructurePoint, StructureResult
 from validate.rules import RULES
@@ -36,62 +37,44 @@ def points():
 @pytest.fixture(scope="module")
 def spheres(points):
     """The same pair, its markers given spheres of 4 cm (a footprint of several pixels)."""
-    features = tuple(dataclasses.replace(f, marker=dataclasses.replace(f.marker, radius=0.04)) for f in points.features)
-    return dataclasses.replace(points, features=features)
+    return with_sphere_markers(points)
 
 
 def _both(pair):
     return sorted(set(pair.truth[0]) & set(pair.truth[1]))
 
 
-def _moved(pair, fid, du, dv=0.0, touches_border=True):
-    moved = [
-        dataclasses.replace(d, u=d.u + du, v=d.v + dv, touches_border=touches_border) if d.feature_id == fid else d
-        for d in pair.detections[1]
-    ]
-    return check_pair(dataclasses.replace(pair, detections=(pair.detections[0], moved)))
-
-
-def _record(result, fid):
-    return next(f for f in result["features"] if f["id"] == fid)
-
-
-def _footprint(pair, fid):
-    feature = next(f for f in pair.features if f.id == fid)
-    return marker_footprint_px(pair.cameras[1], feature, pair.truth[1][fid][0])
-
-
 def test_a_point_from_a_cut_detection_is_judged_within_its_widened_bound(spheres):
     fid = _both(spheres)[0]
     right = check_pair(spheres)
-    assert "cut_off" not in _record(right, fid)["structure"]["detected"]
-    footprint = _footprint(spheres, fid)
+    assert "cut_off" not in feature_record(right, fid)["structure"]["detected"]
+    footprint = footprint_in_camera_2(spheres, fid)
     assert footprint > 1.5 + THRESHOLDS.detection_px  # the marker reaches past the 1.5 px moved below
     # 1.5 px in u: past the uncut bound (judged as uncut, it fails) ...
-    uncut = _moved(spheres, fid, -1.5, touches_border=False)
-    detected = _record(uncut, fid)["structure"]["detected"]
+    uncut = check_moved(spheres, fid, -1.5, touches_border=False)
+    detected = feature_record(uncut, fid)["structure"]["detected"]
     assert detected["error_m"] > detected["bound_m"] and not uncut["checks"]["structure_detected"]["passed"]
     # ... but within what a cut explains: the bound widened by the footprint, judged, passes
-    cut = _moved(spheres, fid, -1.5)
-    detected = _record(cut, fid)["structure"]["detected"]
+    cut = check_moved(spheres, fid, -1.5)
+    detected = feature_record(cut, fid)["structure"]["detected"]
     assert detected["cut_off"] is True and 0.0 < detected["cut_bound_m"] < detected["bound_m"]
     assert detected["bound_m"] - detected["cut_bound_m"] < detected["error_m"] < detected["bound_m"]
     structure = cut["checks"]["structure_detected"]
     assert structure["passed"] and structure["count"] == right["checks"]["structure_detected"]["count"]
-    assert "structure_detected" not in _record(cut, fid)["failures"]
+    assert "structure_detected" not in feature_record(cut, fid)["failures"]
     cut["name"] = "synthetic"
     assert f"(cut off: {detected['cut_bound_m']:.4f} m of it from the footprint)" in markdown(build_report([cut]))
     # far out of place (20 px): the point fails, where before it was reported and not judged
-    far = _moved(spheres, fid, 20.0)
+    far = check_moved(spheres, fid, 20.0)
     assert not far["checks"]["structure_detected"]["passed"]
-    assert "structure_detected" in _record(far, fid)["failures"]
+    assert "structure_detected" in feature_record(far, fid)["failures"]
 
 
 def test_a_point_marker_cut_off_is_judged_as_an_uncut_one(points):
     """A marker without footprint (radius 0): nothing explains the offset, the widened bound is the bound."""
     fid = _both(points)[0]
-    cut = _moved(points, fid, -1.5)
-    detected = _record(cut, fid)["structure"]["detected"]
+    cut = check_moved(points, fid, -1.5)
+    detected = feature_record(cut, fid)["structure"]["detected"]
     assert detected["cut_off"] is True and detected["cut_bound_m"] == 0.0
     assert detected["error_m"] > detected["bound_m"] and not cut["checks"]["structure_detected"]["passed"]
 
@@ -120,17 +103,17 @@ def _curve_normal(pair, fid):
 def test_an_epipolar_distance_from_a_cut_detection_is_judged_beyond_the_cut(spheres):
     fid = _both(spheres)[0]
     limit = THRESHOLDS.epipolar_detected_px
-    footprint = _footprint(spheres, fid)
+    footprint = footprint_in_camera_2(spheres, fid)
     du, dv = _curve_normal(spheres, fid) * (footprint + 0.5 * limit)  # across the curve, within what the cut explains
-    uncut = _moved(spheres, fid, du, dv, touches_border=False)
-    assert "epipolar_detected.1to2" in _record(uncut, fid)["failures"]  # judged as uncut: off the curve
-    cut = _moved(spheres, fid, du, dv)
-    record = _record(cut, fid)
+    uncut = check_moved(spheres, fid, du, dv, touches_border=False)
+    assert "epipolar_detected.1to2" in feature_record(uncut, fid)["failures"]  # judged as uncut: off the curve
+    cut = check_moved(spheres, fid, du, dv)
+    record = feature_record(cut, fid)
     allowance = record["epipolar"]["1to2"]["detected"]["cut_allowance_px"]
     assert allowance == pytest.approx(footprint)  # the cut is in image 2 of 1to2: the distance moves 1:1
     assert not any(f.startswith("epipolar_detected") for f in record["failures"]), record["failures"]
     du, dv = _curve_normal(spheres, fid) * (footprint + 2.0 * limit)  # beyond: fails as an uncut point would
-    beyond = _record(_moved(spheres, fid, du, dv), fid)
+    beyond = feature_record(check_moved(spheres, fid, du, dv), fid)
     assert "epipolar_detected.1to2" in beyond["failures"]
 
 
@@ -156,11 +139,11 @@ def test_the_widened_bound_bounds_how_far_a_cut_moves_the_point(spheres):
     """Independent: Eq. 11 again with camera 2's detection moved by the footprint in 360 directions."""
     cam1, cam2 = spheres.cameras
     for fid in _both(spheres):
-        result = _moved(spheres, fid, 0.0)  # flagged cut, not moved
-        detected = _record(result, fid)["structure"]["detected"]
+        result = check_moved(spheres, fid, 0.0)  # flagged cut, not moved
+        detected = feature_record(result, fid)["structure"]["detected"]
         d1 = next(d for d in spheres.detections[0] if d.feature_id == fid)
         d2 = next(d for d in spheres.detections[1] if d.feature_id == fid)
-        footprint = _footprint(spheres, fid)
+        footprint = footprint_in_camera_2(spheres, fid)
         angles = np.linspace(0.0, 2 * np.pi, 360, endpoint=False)
         n = len(angles)
         moved = structure_from_correspondence(
@@ -182,8 +165,8 @@ def test_the_widened_bound_bounds_how_far_a_cut_moves_the_point(spheres):
 def test_a_cut_in_image_a_is_carried_to_the_distance_by_the_curves_motion(spheres):
     """2to1: camera 2 is image a; its cut moves camera 1's point's distance by sqrt(gain^2 - 1) per px."""
     fid = _both(spheres)[0]
-    record = _record(_moved(spheres, fid, 0.0), fid)
-    footprint = _footprint(spheres, fid)
+    record = feature_record(check_moved(spheres, fid, 0.0), fid)
+    footprint = footprint_in_camera_2(spheres, fid)
     two_to_one = record["epipolar"]["2to1"]["detected"]
     gain = two_to_one["noise_gain"]
     assert two_to_one["cut_allowance_px"] == pytest.approx(footprint * np.sqrt(gain**2 - 1.0))
