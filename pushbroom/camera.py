@@ -335,6 +335,8 @@ class PushbroomCamera:
         """
         touch_point = np.asarray(found["touch_point"], dtype=np.int64)
         touch_at = np.asarray(found["touch_at"], dtype=np.int64)
+        if not len(touch_at):  # most calls: nothing to look beside, and no keys to sort
+            return {"point": touch_point, **{key: np.zeros(0) for key in ("lo", "hi", "g_lo", "g_hi")}}
         # Both sides of every touch at once: the left side's rows, then the right side's.
         side = np.repeat(np.array([-1, 1], dtype=np.int64), len(touch_at))
         n, a = np.tile(touch_point, 2), np.tile(touch_at, 2)
@@ -342,7 +344,8 @@ class PushbroomCamera:
         # Where the scan bracketed the interval between a and b already, nothing is hidden.
         scanned = np.asarray(found["point"], dtype=np.int64) * len(grid) + np.asarray(found["lo"], dtype=np.int64)
         keep = (b >= 0) & (b < len(grid))
-        keep[keep] = ~np.isin(n[keep] * len(grid) + np.minimum(a, b)[keep], scanned)
+        # kind="sort": the default picks a lookup table as wide as the keys' range (points x grid)
+        keep[keep] = ~np.isin(n[keep] * len(grid) + np.minimum(a, b)[keep], scanned, kind="sort")
         n, a, b, right = n[keep], a[keep], b[keep], side[keep] > 0
         u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
         g_near = self.view_plane_distance(u_near, points[n])
