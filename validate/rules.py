@@ -161,11 +161,15 @@ def _judged_error(obs: ObservationResult):
     A detection cut by the image edge (``cut_off``) is judged by what the cut cannot explain:
     the centroid of part of the marker's blob lies inside the whole blob, so within the
     marker's footprint (``cut_allowance_px``) of where the whole blob's would be; its error
-    beyond that allowance must be within the same threshold as an uncut detection's.
+    beyond that allowance must be within the same threshold as an uncut detection's. A cut
+    that nothing bounds (an infinite footprint) is not judged (None), as :func:`_judged_distance`
+    and :func:`_structure_ratio` leave theirs, rather than passed at 0.
     """
     if obs.detected is None:
         return None
     if obs.cut_off:
+        if not np.isfinite(obs.cut_allowance_px):
+            return None
         return max(0.0, obs.error_px - obs.cut_allowance_px)
     return obs.error_px
 

@@ -17,12 +17,14 @@ import dataclasses
 import numpy as np
 import pytest
 
+from core.observations import Observation
 from pushbroom.epipolar import distance_to_curve
 from pushbroom.structure import structure_from_correspondence
 from tests.validate.cut_off import check_moved, feature_record, footprint_in_camera_2, with_sphere_markers
 from validate.checks import check_pair, epipolar_cut_allowance, epipolar_noise_gain
+from validate.detect import Detection
 from validate.report import build_report, markdown
-from validate.results import Distance, EpipolarResult, StructurePoint, StructureResult
+from validate.results import Distance, EpipolarResult, ObservationResult, StructurePoint, StructureResult
 from validate.rules import RULES
 from validate.synthetic import synthetic_pair
 from validate.thresholds import THRESHOLDS
@@ -185,6 +187,12 @@ def test_a_cut_that_nothing_bounds_is_not_judged():
     assert ratio(StructureResult(1.0, point, point)) is None
     bounded = dataclasses.replace(point, bound_m=0.25, cut_bound_m=0.2)
     assert ratio(StructureResult(1.0, point, bounded)) == pytest.approx(2.0)
+    error = RULES["detection"].measure  # the detection itself: 3 px from its truth, cut by the edge
+    truth = Observation(10.0, 0.0, 2.0, True, True, True, True)
+    blob = Detection(feature_id=1, u=13.0, v=0.0, area=5.0, seeds=1, touches_border=True)
+    assert error(ObservationResult(truth, 0.0, blob, float("inf"))) is None
+    assert error(ObservationResult(truth, 0.0, blob, 1.0)) == pytest.approx(2.0)
+    assert error(ObservationResult(truth, 0.0, dataclasses.replace(blob, touches_border=False))) == pytest.approx(3.0)
 
 
 def test_a_cut_detection_does_not_dilute_the_aggregate_epipolar_check(spheres):
