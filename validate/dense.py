@@ -282,7 +282,7 @@ def validate_dense(
         result.residual_maps,
         id_masks=result.id_masks,
         title=f"Dense ground truth and checks - {pair.name}",
-        summary_lines=[summary_line(result.checks)],
+        summary_lines=[summary_line(result.checks, limits)],
     )
     write_png(figure_path, figure)
     return DenseOutcome(result.checks, figure=Path(figure_path))
@@ -336,19 +336,28 @@ def _with_view_dependent(result: DenseChecks, scene: SceneSpec, masks: list | No
     return replace(result, checks={**result.checks, "dense_photometric": replace(check, extra=extra)})
 
 
-def summary_line(checks: dict[str, CheckResult]) -> str:
-    """One line on the dense checks: each one's worst value and pass/fail."""
+def summary_line(checks: dict[str, CheckResult], limits: DenseThresholds = DENSE) -> str:
+    """One line on the dense checks: each one's worst value and pass/fail.
 
-    def part(name, label, digits):
+    Checks 1 and 2 below ``limits.figure_floor_px`` print as ``< 1e-08``: rounding, whose digits
+    would make the figure change with the solver's last bits.
+    """
+
+    def part(name, label, digits, floor=None):
         check = checks[name]
-        worst = "-" if check.worst is None else f"{check.worst:.{digits}g}"
+        if check.worst is None:
+            worst = "-"
+        elif floor is not None and check.worst < floor:
+            worst = f"< {floor:.0e}"
+        else:
+            worst = f"{check.worst:.{digits}g}"
         return f"{label} {worst} {check.unit} {'ok' if check.passed else 'FAIL'}"
 
     photometric, markers = checks["dense_photometric"].extra, checks["dense_markers"]
     return "; ".join(
         [
-            part("dense_reprojection", "1 reprojection", 2),
-            part("dense_epipolar", "2 epipolar", 2),
+            part("dense_reprojection", "1 reprojection", 2, limits.figure_floor_px),
+            part("dense_epipolar", "2 epipolar", 2, limits.figure_floor_px),
             part("dense_photometric", "3 misalignment", 2)
             + f" ({100 * photometric['fraction_within']:.1f}% within {photometric['tolerance']:g}"
             + (

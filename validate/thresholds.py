@@ -136,6 +136,12 @@ class DenseThresholds:
     #: its pixel (``pushbroom.curve_at``: ``|v2 - v2_curve(u2)|``, which bounds the
     #: perpendicular distance), both ways, with the cameras under test.
     epipolar_px: float = 1e-6
+    #: Pixels. The dense figure's header prints a worst value of checks 1 and 2 below this as
+    #: "< 1e-08": there it is the root solver's last bits (``project`` stops within
+    #: ``TOL.root_u`` = 1e-9 columns, which the curves' slopes turn into up to ~1e-8 px), and its
+    #: digits change with the BLAS or the solver, not the geometry. ``report.json`` keeps the
+    #: value; the golden numbers compare these checks as pass / fail (``RegressionTolerances``).
+    figure_floor_px: float = 1e-8
     #: Linear intensity (luminance, 0..1). Check 3: a judged pixel "agrees" when
     #: ``|Y2(u2, v2) - Y1(u1, v1)|`` is at most this: 1 % of white, about 5 8-bit sRGB levels in
     #: the room's mid-greys. (Bilinear sampling of image 2 and the different footprints of the
