@@ -30,3 +30,32 @@ def test_a_few_far_hits_do_not_flatten_the_depth_colours(monkeypatch):
     assert len(scales) == 2 and scales[0] == scales[1]
     lo, hi = scales[0]
     assert 1.0 <= lo < 1.05 and 1.95 < hi <= 2.0, (lo, hi)
+
+
+def test_the_summary_prints_rounding_level_geometry_checks_as_below_the_floor():
+    """Checks 1 and 2 at rounding level print as "< 1e-08" (their digits are the root solver's last
+    bits, and changed the golden figures with every change of rounding); at or above the floor,
+    and for the other checks, the value; the report keeps the value either way."""
+    from validate.dense import summary_line
+    from validate.rules import CheckResult
+    from validate.thresholds import DENSE
+
+    def checks(reprojection, epipolar):
+        return {
+            "dense_reprojection": CheckResult(True, reprojection, 1e-6, "px", 10),
+            "dense_epipolar": CheckResult(True, epipolar, 1e-6, "px", 10),
+            "dense_photometric": CheckResult(
+                True, 3.3e-12, 0.06, "px", 10, {"fraction_within": 0.7, "tolerance": 0.01}
+            ),
+            "dense_consistency": CheckResult(True, 0.5, 2.0, "cells", 10),
+            "dense_markers": CheckResult(True, 0.0, 0.0, "fraction off", 8, {"on_own_id": 8}),
+            "dense_absolute": CheckResult(True, 0.001, 0.3, "px", 8),
+        }
+
+    assert DENSE.figure_floor_px == 1e-8
+    line = summary_line(checks(1.1e-13, 7.7e-10))
+    assert "1 reprojection < 1e-08 px ok" in line and "2 epipolar < 1e-08 px ok" in line
+    assert summary_line(checks(2.3e-11, 3.4e-11)) == line  # another rounding: the same line
+    line = summary_line(checks(1e-8, 2.5e-7))
+    assert "1 reprojection 1e-08 px ok" in line and "2 epipolar 2.5e-07 px ok" in line
+    assert "3 misalignment 3.3e-12 px ok" in line  # only checks 1 and 2 have the floor
