@@ -229,7 +229,7 @@ class PushbroomCamera:
         """
         points = as_array(points, "points", "N,3")
         grid, normal, offset, centre = self._scan_grid(samples_per_column)
-        return self._observations(points, grid, _scan_coarse_to_fine(points, grid, normal, offset, centre))
+        return self._observations(points, grid, _scan_coarse_to_fine(points, grid, normal, offset, centre), centre)
 
     def _scan_grid(self, samples_per_column: int) -> tuple[np.ndarray, ...]:
         """:meth:`project`'s sign-scan grid over ``[-1, width]``, ``i(u)`` and ``i . t`` there, the centres."""
@@ -278,19 +278,24 @@ class PushbroomCamera:
             "touch_point": wanted[tn],
             "touch_at": at[tn, tm],
         }
-        return self._observations(points, grid, found)
+        return self._observations(points, grid, found, centre)
 
-    def _observations(self, points: np.ndarray, grid: np.ndarray, found: dict) -> Observations:
-        """The :class:`Observations` of the brackets and touches of a sign scan of ``grid`` (refined, deduplicated)."""
+    def _observations(self, points: np.ndarray, grid: np.ndarray, found: dict, centre: np.ndarray) -> Observations:
+        """The :class:`Observations` of the brackets and touches of a sign scan of ``grid`` (refined, deduplicated).
+
+        ``centre``: the camera centres at the grid samples (for the rounding bound of ``g``).
+        """
         lo = found["lo"]
         beside = self._beside_touches(points, grid, found)
         bracket_point = np.concatenate((found["point"], beside["point"]))
+        block = points[bracket_point]
         refined = self._refine_roots(
-            points[bracket_point],
+            block,
             np.concatenate((grid[lo], beside["lo"])),
             np.concatenate((grid[lo + 1], beside["hi"])),
             np.concatenate((found["g_lo"], beside["g_lo"])),
             np.concatenate((found["g_hi"], beside["g_hi"])),
+            _rounding_bounds(block, centre),
         )
         point = np.concatenate((bracket_point, found["touch_point"]))
         u = np.concatenate((refined, grid[found["touch_at"]]))
@@ -363,8 +368,8 @@ class PushbroomCamera:
             "g_hi": np.where(right, g_far, g_near),
         }
 
-    def _refine_roots(self, points, lo, hi, g_lo, g_hi) -> np.ndarray:
-        """Roots of Eq. 6 in the brackets ``[lo, hi]``: Illinois false position, bisection-safeguarded.
+    def _refine_roots(self, points, lo, hi, g_lo, g_hi, noise=None) -> np.ndarray:
+        """Roots of Eq. 6 in the brackets ``[lo, hi]``: safeguarded secant steps, a confirmed bracket, a polish.
 
         ``g_lo`` and ``g_hi`` are ``i(u) . (p - t(u))`` at the bracket's ends as the sign scan
         evaluated them; their signs (``<= 0`` or ``> 0``) differ and *define* the bracket. The
@@ -373,10 +378,95 @@ class PushbroomCamera:
         flip its sign, which would leave a bracket with equal signs at both ends and send the
         solver to the far end. Only interior points are evaluated, so the returned
         root always lies where the evaluated sign changes, or at an end of the bracket.
+
+        A scan bracket is a fraction of a column on a smooth ``g``, so :data:`SECANT_STEPS`
+        secant steps (each kept inside the bracket, which it narrows) take the estimate to
+        rounding level; ``g`` is then evaluated :data:`CONFIRM_HALF_WIDTH` either side of it.
+        Where those two (clipped to the bracket) straddle the root (lo's side, then hi's), they
+        are the root's bracket, narrower than ``TOL.root_u``, and the polish uses their values.
+        The other brackets (the estimate not there yet) go on, from the bracket narrowed so
+        far, with :meth:`_refine_illinois`.
         """
         lo, hi, g_lo, g_hi = (np.array(a, dtype=float) for a in (lo, hi, g_lo, g_hi))
-        side = np.zeros(len(lo), dtype=np.int8)  # which end was kept last: -1 lo, +1 hi
+        noise = np.zeros(len(lo)) if noise is None else np.asarray(noise, dtype=float)
         lo_negative = g_lo <= 0  # the side of lo, fixed for the whole search
+        todo = np.flatnonzero(hi - lo > TOL.root_u)
+        x = np.empty(len(todo))  # the estimates
+        b_lo, b_hi, b_g_lo, b_g_hi = lo[todo], hi[todo], g_lo[todo], g_hi[todo]  # the brackets, narrowed
+        negative = lo_negative[todo]
+        p, g_p, q, g_q = b_lo, b_g_lo, b_hi, b_g_hi  # per bracket still stepped: the secant's last two points
+        active = np.arange(len(todo))
+        for step in range(SECANT_STEPS + 1):
+            a_lo, a_hi, a_g_lo, a_g_hi = b_lo[active], b_hi[active], b_g_lo[active], b_g_hi[active]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step_x = q - g_q * (q - p) / (g_q - g_p)  # the secant
+                inner = (a_lo * a_g_hi - a_hi * a_g_lo) / (a_g_hi - a_g_lo)  # false position in the bracket
+            usable = np.isfinite(step_x) & (step_x > a_lo) & (step_x < a_hi)
+            inside = np.isfinite(inner) & (inner > a_lo) & (inner < a_hi)
+            # The estimate, and no more steps, where the secant moved within rounding (converged),
+            # where false position falls on an end (the root is there, to rounding), or at the last step.
+            settled = (~usable & np.isfinite(inner) & ~inside) | (step == SECANT_STEPS)
+            if step:
+                settled |= usable & (np.abs(step_x - q) <= SECANT_SETTLED)
+            if settled.any():
+                at_end = np.where(np.isfinite(inner), np.clip(inner, a_lo, a_hi), q)
+                x[active[settled]] = np.where(usable, step_x, at_end)[settled]
+                keep = ~settled
+                active, step_x, usable, inner, inside = (a[keep] for a in (active, step_x, usable, inner, inside))
+                a_lo, a_hi, a_g_lo, a_g_hi = a_lo[keep], a_hi[keep], a_g_lo[keep], a_g_hi[keep]
+                p, g_p, q, g_q = p[keep], g_p[keep], q[keep], g_q[keep]
+                if not len(active):
+                    break
+            # the secant inside the bracket, else false position, else the bracket's middle
+            step_x = np.where(usable, step_x, np.where(inside, inner, 0.5 * (a_lo + a_hi)))
+            g_x = self.view_plane_distance(step_x, points[todo[active]])
+            # Within rounding of the view plane: the estimate, and its sign decides nothing.
+            trusted = np.abs(g_x) > noise[todo[active]]
+            go_hi = (g_x <= 0) == negative[active]  # x is on lo's side: the root lies in [x, hi]
+            b_lo[active], b_g_lo[active] = (
+                np.where(trusted & go_hi, step_x, a_lo),
+                np.where(trusted & go_hi, g_x, a_g_lo),
+            )
+            b_hi[active], b_g_hi[active] = (
+                np.where(trusted & ~go_hi, step_x, a_hi),
+                np.where(trusted & ~go_hi, g_x, a_g_hi),
+            )
+            x[active[~trusted]] = step_x[~trusted]
+            p, g_p, q, g_q = (a[trusted] for a in (q, g_q, step_x, g_x))
+            active = active[trusted]
+            if not len(active):
+                break
+        # The confirming pair about each estimate, clipped to the scan's bracket: at an end, the
+        # end (its side the scan's: an end is never evaluated to decide a side) and a point
+        # 2 CONFIRM_HALF_WIDTH inside. The values there are fresh (the polish's); an evaluated
+        # side counts only outside rounding.
+        block, scan_lo, scan_hi = points[todo], lo[todo], hi[todo]
+        below = np.maximum(x - CONFIRM_HALF_WIDTH, scan_lo)
+        above = np.minimum(x + CONFIRM_HALF_WIDTH, scan_hi)
+        at_lo, at_hi = below == scan_lo, above == scan_hi
+        above = np.where(at_lo, scan_lo + 2 * CONFIRM_HALF_WIDTH, above)
+        below = np.where(at_hi, scan_hi - 2 * CONFIRM_HALF_WIDTH, below)
+        pair = self.view_plane_distance(np.concatenate((below, above)), np.concatenate((block, block)))
+        g_below, g_above = pair[: len(x)], pair[len(x) :]
+        bound = noise[todo]
+        below_on_lo_side = at_lo | (((g_below <= 0) == negative) & (np.abs(g_below) > bound))
+        above_on_hi_side = at_hi | (((g_above <= 0) != negative) & (np.abs(g_above) > bound))
+        confirmed = below_on_lo_side & above_on_hi_side
+        lo[todo], hi[todo], g_lo[todo], g_hi[todo] = b_lo, b_hi, b_g_lo, b_g_hi
+        rest = np.ones(len(lo), dtype=bool)
+        rest[todo[confirmed]] = False
+        rest = np.flatnonzero(rest)
+        root = np.empty(len(lo))
+        root[todo[confirmed]] = _polish(below[confirmed], above[confirmed], g_below[confirmed], g_above[confirmed])
+        root[rest] = self._refine_illinois(points[rest], lo[rest], hi[rest], g_lo[rest], g_hi[rest], lo_negative[rest])
+        return root
+
+    def _refine_illinois(self, points, lo, hi, g_lo, g_hi, lo_negative) -> np.ndarray:
+        """:meth:`_refine_roots`' brackets, refined by Illinois false position, bisection-safeguarded, and polished.
+
+        ``lo_negative``: the side (``g <= 0``) of each bracket's ``lo`` end, as the scan defined it.
+        """
+        side = np.zeros(len(lo), dtype=np.int8)  # which end was kept last: -1 lo, +1 hi
         active = np.flatnonzero(hi - lo > TOL.root_u)
         for iteration in range(TOL.root_max_iterations):
             if not len(active):
@@ -400,17 +490,31 @@ class PushbroomCamera:
             g_hi[active] = np.where(~go_hi, g_x, a_g_hi)
             side[active] = np.where(go_hi, 1, -1).astype(np.int8)
             active = active[hi[active] - lo[active] > TOL.root_u]
-        # Polish: one secant step inside the final bracket, on fresh (unhalved) values, takes
-        # the root from TOL.root_u to rounding level (the bracket is already ~linear). Where
-        # the fresh values do not straddle zero (the root sits at an end, within rounding),
-        # the end nearer the view plane is the root.
-        g_lo = self.view_plane_distance(lo, points)
-        g_hi = self.view_plane_distance(hi, points)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = lo - g_lo * (hi - lo) / (g_hi - g_lo)
-        straddle = np.sign(g_lo) * np.sign(g_hi) < 0
-        nearer = np.where(np.abs(g_lo) <= np.abs(g_hi), lo, hi)
-        return np.where(straddle & np.isfinite(x), np.clip(x, lo, hi), nearer)
+        # Polish on fresh (unhalved) values.
+        return _polish(lo, hi, self.view_plane_distance(lo, points), self.view_plane_distance(hi, points))
+
+
+#: Most secant steps (evaluations) of :meth:`PushbroomCamera._refine_roots` before its estimate is confirmed.
+SECANT_STEPS = 6
+#: Columns: a secant step this small leaves the estimate at rounding level; no more steps.
+SECANT_SETTLED = 1e-12
+#: Columns either side of :meth:`PushbroomCamera._refine_roots`' estimate at which ``g`` is
+#: evaluated to confirm a bracket: the pair is ``2 x 0.45 TOL.root_u`` wide, under ``TOL.root_u``.
+CONFIRM_HALF_WIDTH = 0.45 * TOL.root_u
+
+
+def _polish(lo, hi, g_lo, g_hi) -> np.ndarray:
+    """The root in each bracket ``[lo, hi]`` from fresh values ``g`` at its ends: one secant step.
+
+    The step takes the root from ``TOL.root_u`` to rounding level (the bracket is ~linear).
+    Where the values do not straddle zero (the root sits at an end, within rounding), the end
+    nearer the view plane is the root.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+    straddle = np.sign(g_lo) * np.sign(g_hi) < 0
+    nearer = np.where(np.abs(g_lo) <= np.abs(g_hi), lo, hi)
+    return np.where(straddle & np.isfinite(x), np.clip(x, lo, hi), nearer)
 
 
 #: Where beside a root at a grid sample :meth:`PushbroomCamera._beside_touches` looks for a

@@ -290,3 +290,49 @@ def test_a_second_root_beside_a_root_at_a_sample_is_found(monkeypatch):
         assert len(near) == 2, (scan, obs.u[obs.point == 222].tolist())
         assert near[0] == pytest.approx(40.75, abs=TOL.root_u)
         assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
+
+
+@settings(max_examples=ROOT_EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 8]), width=st.integers(3, 400))
+def test_the_secant_refinement_finds_the_roots_of_illinois(seed, samples_per_column, width):
+    """``_refine_roots`` (secant steps, a confirmed bracket) against ``_refine_illinois`` alone (the
+    solver before it, kept for the brackets it does not confirm): the same observations, their
+    roots to ``TOL.root_u``, for points anywhere and points on sampled rays (roots at a bracket's
+    end), with brackets confirmed (those left to Illinois: two roots in one bracket, one of them
+    at its end; an exact zero)."""
+    cam = random_camera(seed, width=width)
+    rng = np.random.default_rng(seed)
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
+    u = rng.choice(sample_times(cam, samples_per_column), 100)
+    points = np.concatenate(
+        [anywhere, points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))]
+    )
+    module = pb.camera
+    illinois = module.PushbroomCamera._refine_illinois
+    refine = module.PushbroomCamera._refine_roots
+    brackets, left = [], []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(
+            module.PushbroomCamera, "_refine_roots", lambda self, p, *a: brackets.append(len(p)) or refine(self, p, *a)
+        )
+        patch.setattr(
+            module.PushbroomCamera, "_refine_illinois", lambda self, p, *a: left.append(len(p)) or illinois(self, p, *a)
+        )
+        fast = cam.project(points, samples_per_column=samples_per_column)
+    assert sum(left) < max(sum(brackets), 1)  # the secant path was taken
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(
+            module.PushbroomCamera,
+            "_refine_roots",
+            lambda self, p, lo, hi, g_lo, g_hi, noise: illinois(
+                self, p, *(np.array(a, dtype=float) for a in (lo, hi, g_lo, g_hi)), np.asarray(g_lo) <= 0
+            ),
+        )
+        old = cam.project(points, samples_per_column=samples_per_column)
+    np.testing.assert_array_equal(fast.point, old.point)
+    np.testing.assert_allclose(fast.u, old.u, rtol=0, atol=TOL.root_u)
+    # v to a pixel tolerance, or relatively where it is huge (a point nearly in the camera's centre plane)
+    np.testing.assert_allclose(fast.v, old.v, rtol=1e-9, atol=PIXEL_TOL)
+    np.testing.assert_allclose(fast.depth, old.depth, rtol=1e-9)
+    np.testing.assert_array_equal(fast.visible, old.visible)
+    assert_on_view_planes(cam, points, fast)
