@@ -487,13 +487,6 @@ def _with_slanted(
         forward_s.seconds,
         1,
     )
-    if options.pm_repair:  # depth-guided windows beside edges (stereo.repair; off by default)
-        from . import repair
-
-        return repair.after_slanted(
-            forward, backward, forward_s, backward_s, chosen, valid | valid_s, gray1, gray2, cam1, cam2, depth_range,
-            options, pool,
-        )  # fmt: skip
     return chosen, valid | valid_s
 
 

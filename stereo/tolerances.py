@@ -131,30 +131,6 @@ class MatcherOptions:
     pm_skip_idle : bool
         From the second scan on, a pixel whose hypothesis changed neither in the last scan nor
         so far in this one tries no random perturbation (its random numbers are still drawn).
-    pm_repair : bool
-        After the slanted windows, search again the pixels the left-right check leaves out
-        beside depth edges of the current answers, both directions, with windows masked by the
-        current answers (:mod:`stereo.repair`). Off by default: tried on 2026-12-21, eleventh
-        session (docs/stereo-matcher.md): +1.0 point of completeness on fig4a-multiscale, but
-        the analytic plane's "nothing guessed" bound broken (5.5 % against 5 %).
-    pm_repair_radius : int, px
-        The pixels repaired lie within this of a depth edge (Chebyshev) of the current answers.
-    pm_repair_jump_px : float, px
-        A depth edge of the current answers: their second difference along a row or a column above this.
-    pm_repair_agree_px : float, px
-        A window sample counts for a hypothesis where the current answer there is within this of
-        the hypothesis's plane (camera ``b``'s columns), or where it has no answer.
-    pm_repair_min_fraction : float
-        A repaired window needs at least this share of its samples inside camera ``a`` to count.
-    pm_repair_reach : int, px
-        The planes offered to a pixel: the nearest valid answer within this in each of the 8 directions.
-    pm_repair_scans, pm_repair_rounds : int
-        Scans of the guided search per round (the first from the top left, then alternating);
-        rounds of the whole repair, each guided by the last round's answers (the next round only
-        near what changed).
-    pm_repair_cost_ratio : float
-        A repaired answer counts where its cost is at most this many times the lower quartile of
-        the guided search's costs at a grid of the direction's valid answers (inf: no bound).
     """
 
     window: int = 7
@@ -198,15 +174,6 @@ class MatcherOptions:
     pm_seed: int = 0
     pm_row_error: float = 0.01
     pm_skip_idle: bool = True
-    pm_repair: bool = False
-    pm_repair_radius: int = 3
-    pm_repair_jump_px: float = 1.0
-    pm_repair_agree_px: float = 1.0
-    pm_repair_min_fraction: float = 0.5
-    pm_repair_reach: int = 6
-    pm_repair_scans: int = 1
-    pm_repair_rounds: int = 2
-    pm_repair_cost_ratio: float = 4.0
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
@@ -246,22 +213,6 @@ class MatcherOptions:
             raise ValueError(f"pm_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_cost_ratio}")
         if not self.pm_row_error >= 0:
             raise ValueError(f"pm_row_error: expected >= 0 px (0: exact rows), got {self.pm_row_error}")
-        if self.pm_repair_radius < 0 or int(self.pm_repair_radius) != self.pm_repair_radius:
-            raise ValueError(f"pm_repair_radius: expected a whole number >= 0 of px, got {self.pm_repair_radius}")
-        if not (self.pm_repair_jump_px > 0 and self.pm_repair_agree_px > 0):
-            raise ValueError(
-                f"pm_repair_jump_px, pm_repair_agree_px: expected > 0 px, got {self.pm_repair_jump_px}, "
-                f"{self.pm_repair_agree_px}"
-            )
-        if not self.pm_repair_cost_ratio >= 1:
-            raise ValueError(f"pm_repair_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_repair_cost_ratio}")
-        if not 0 < self.pm_repair_min_fraction <= 1:
-            raise ValueError(f"pm_repair_min_fraction: expected in (0, 1], got {self.pm_repair_min_fraction}")
-        if self.pm_repair_reach < 1 or self.pm_repair_scans < 1 or self.pm_repair_rounds < 1:
-            raise ValueError(
-                f"pm_repair_reach, pm_repair_scans, pm_repair_rounds: expected >= 1, got {self.pm_repair_reach}, "
-                f"{self.pm_repair_scans}, {self.pm_repair_rounds}"
-            )
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 
