@@ -85,12 +85,14 @@ class Cases:
         single_pass.probe(executable, self.scratch / "probe", self.probe)  # cached, not timed
         self.count = 0
 
-    def plain(self, scale: int = 1, options: tuple[str, ...] = ("-A",)):
+    def plain(self, scale: int = 1, options: tuple[str, ...] = ("-A",), empty: bool = False):
 
         w, h = self.camera.width * scale, self.camera.height * scale
-        name = f"plain{scale}-{'-'.join(o.strip('+-') for o in options)}"
+        name = f"plain{scale}-{'-'.join(o.strip('+-') for o in options)}{'-empty' if empty else ''}"
+        if empty and not (self.scratch / "empty.inc").exists():
+            (self.scratch / "empty.inc").write_text(EMPTY_SCENE)
         (self.scratch / f"{name}.pov").write_text(
-            '#version 3.7;\n#include "scene.inc"\n' + plain_camera_sdl(self.camera, w, h)
+            f'#version 3.7;\n#include "{"empty" if empty else "scene"}.inc"\n' + plain_camera_sdl(self.camera, w, h)
         )
         return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
 
@@ -125,6 +127,8 @@ class Cases:
             "slits": self.render("slits", False),
             "slits_3x3": self.render("slits", True),
             "slits_empty": self.render("slits", False, text=EMPTY_SCENE),
+            "single_pass_empty": self.render("single-pass", False, text=EMPTY_SCENE),
+            "plain_empty": self.plain(1, empty=True),
         }
         return {name: case for name, case in cases.items() if names is None or name in names}
 
@@ -198,6 +202,13 @@ def _floors(results: dict) -> dict:
     - ``slits / single_pass``: a slit render cannot cost less than POV-Ray's per-frame work
       for its ``W`` frames (``slits_empty``: the same slits of a scene with nothing in it)
       plus tracing the panorama's rays once (``plain``: one ray per pixel, one parse).
+    - ``single_pass / plain``: the single pass traces the same rays as ``plain`` at the same
+      cost per ray; what it adds is fixed work, measured on a scene with nothing in it. Of
+      that, POV-Ray's own is its mesh camera's (the UV-mapped mesh parsed and a ray made per
+      pixel from it: ``single_pass_empty``'s POV-Ray CPU beyond ``plain_empty``'s, a plain
+      camera's run of the same empty scene); the floor is ``plain`` plus that, and
+      ``with_python`` adds our own band assembly (the empty render's Python CPU), the lowest
+      the mode as written can reach.
     - ``single_pass_adaptive / povray_aa``: the quality bar needs our threshold (about 0.02,
       docs/render.md), and POV-Ray's own method 1 at that threshold
       (``povray_aa_same_threshold``) already costs this much more than at 0.1.
@@ -208,6 +219,16 @@ def _floors(results: dict) -> dict:
         floors["slits / single_pass"] = {
             "cpu": round((cpu["slits_empty"] + cpu["plain"]) / cpu["single_pass"], 3),
             "from": "(slits_empty + plain) / single_pass",
+        }
+    if {"single_pass_empty", "plain_empty", "plain"} <= cpu.keys():
+        children = {name: r["cpu_children"] for name, r in results.items()}
+        mesh_camera = max(0.0, children["single_pass_empty"] - children["plain_empty"])
+        python = results["single_pass_empty"]["cpu_self"]
+        floors["single_pass / plain"] = {
+            "cpu": round((cpu["plain"] + mesh_camera) / cpu["plain"], 3),
+            "with_python": round((cpu["plain"] + mesh_camera + python) / cpu["plain"], 3),
+            "from": "(plain + POV-Ray CPU of single_pass_empty - of plain_empty) / plain; with_python: "
+            "+ single_pass_empty's Python CPU",
         }
     if {"povray_aa_same_threshold", "povray_aa"} <= cpu.keys():
         floors["single_pass_adaptive / povray_aa"] = {
@@ -317,6 +338,8 @@ LABELS = {
     "slits": "slits, no antialiasing",
     "slits_3x3": "slits, 3 x 3 supersampling",
     "slits_empty": "slits of an empty scene, no antialiasing (POV-Ray's per-frame floor)",
+    "single_pass_empty": "single pass of an empty scene, no antialiasing (its fixed work: mesh camera, bands)",
+    "plain_empty": "plain POV-Ray, W x H, of an empty scene (a plain camera's fixed work)",
 }
 
 
@@ -337,7 +360,10 @@ def _ratios_table(section: dict) -> list[str]:
         if target:
             verdict = f"<= {target['target']}: " + ("met" if target["met"] else f"missed by {target['over_by']:.0%}")
         if key in section.get("floors", {}):
-            floor = f"{section['floors'][key]['cpu']:.2f}x = {section['floors'][key]['from']}"
+            found = section["floors"][key]
+            floor = f"{found['cpu']:.2f}x = {found['from']}"
+            if "with_python" in found:
+                floor += f" ({found['with_python']:.2f}x with our Python)"
         lines.append(f"| {key} | {value['wall']:.2f}x | {value['cpu']:.2f}x | {verdict} | {floor} |")
     return lines
 

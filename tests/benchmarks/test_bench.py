@@ -28,6 +28,8 @@ CASES = {
     "slits",
     "slits_3x3",
     "slits_empty",
+    "single_pass_empty",
+    "plain_empty",
 }
 
 
@@ -89,6 +91,13 @@ def test_render_cases_ratios_and_targets_are_consistent(bench):
             assert floors["slits / single_pass"]["cpu"] == pytest.approx(slit_floor, rel=2e-3, abs=2e-3)
             assert section["targets"]["slits / single_pass"]["floor"] == floors["slits / single_pass"]["cpu"]
             assert 0 < cases["slits_empty"]["cpu"]
+        if "single_pass_empty" in cases:  # the mesh camera's own POV-Ray work beyond a plain camera's
+            extra = max(0.0, cases["single_pass_empty"]["cpu_children"] - cases["plain_empty"]["cpu_children"])
+            floor = floors["single_pass / plain"]
+            assert floor["cpu"] == pytest.approx(1 + extra / cases["plain"]["cpu"], rel=2e-3, abs=2e-3)
+            python = cases["single_pass_empty"]["cpu_self"] / cases["plain"]["cpu"]
+            assert floor["with_python"] == pytest.approx(floor["cpu"] + python, rel=2e-3, abs=2e-3)
+            assert section["targets"]["single_pass / plain"]["floor"] == floor["cpu"]
     assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(
         row["width"] for row in render["width_sweep"]["rows"]
     )
