@@ -7,6 +7,7 @@ import hashlib
 import os
 import re
 import threading
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,6 +118,16 @@ def lock_held_elsewhere(folder: Path, seconds: float = 60.0):
         thread.join()
 
 
+def _names_a_scene_file(data: bytes) -> bool:
+    """The scenario's ``[scene]`` names a file (``scene.file``), or the bytes are not a scenario's TOML."""
+    try:
+        top = tomllib.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return True
+    scene = top.get("scene")
+    return not isinstance(scene, dict) or "file" in scene
+
+
 @contextlib.contextmanager
 def scenario_loads_shared():
     """While the block runs, a scenario file whose bytes have not changed loads once (``scenes.load_scenario``).
@@ -125,8 +136,9 @@ def scenario_loads_shared():
     edits (the sidecar fuzz: ~220 commands, each loading tiny.toml and placing its features
     again, ~0.1 s of CPU): the same :class:`scenes.Scenario` (a frozen dataclass) each time.
     The key is the path as given (messages name it), the size override and the file's bytes;
-    a file that names another file (``scene.file``, a trajectory file) is loaded every time,
-    and so is one that does not load (its error is raised every time).
+    a scenario whose scene is a file of the user's (``scene.file``: the only key that names
+    another file, whose bytes, includes and camera the load reads) is loaded every time, and
+    so is one that is not TOML with a ``[scene]`` table (its error is raised every time).
     """
     import scenes
     from scenes import scenario as module
@@ -139,7 +151,7 @@ def scenario_loads_shared():
             data = Path(path).read_bytes()
         except OSError:
             data = None
-        if data is None or b"file" in data:
+        if data is None or _names_a_scene_file(data):
             return load(path, width=width, height=height)
         key = (str(path), str(Path(path).resolve()), width, height, data)
         if key not in loaded:
