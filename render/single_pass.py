@@ -214,8 +214,8 @@ def mesh_camera_text(
     faces = np.concatenate(
         [np.stack([base, base + 1, base + 2], 1), np.stack([base, base + 2, base + 3], 1)], 1
     ).reshape(-1, 3)
-    vertex_lines = ",\n".join(povray.vec(p) for p in positions.reshape(-1, 3))
-    normal_lines = ",\n".join(povray.vec(v) for v in normals.reshape(-1, 3))
+    vertex_lines = ",\n".join(povray.vecs(positions))
+    normal_lines = ",\n".join(povray.vecs(normals))
     uv_lines = ",\n".join(
         f"<{a!r}, {b!r}>" for a, b in zip(u_tex.ravel().tolist(), v_tex.ravel().tolist(), strict=True)
     )

@@ -5,10 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import render
-from render import adapters, modes, pipeline
+from render import adapters, modes, pipeline, povray
 from tests.reliability_helpers import ROOT, tiny_variant
 
 
@@ -93,3 +94,14 @@ def test_render_scenario_checks_its_arguments_before_any_work(tmp_path, tiny_sce
     with pytest.raises(TypeError, match="colour"):
         render.render_scenario(tiny_scenario, tmp_path, colour="red")
     assert not list(tmp_path.iterdir())
+
+
+def test_vecs_writes_every_row_as_vec_does():
+    """``povray.vecs`` (the mesh camera's vertices and normals, vectorised) writes the same text as
+    ``povray.vec`` row by row: exact doubles (``repr``), signed zeros, subnormals, the extremes."""
+    rng = np.random.default_rng(7)
+    rows = rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-300, 300, (2000, 3))
+    rows[:3] = [[0.0, -0.0, 5e-324], [0.1, 0.2, 0.3], [1.7976931348623157e308, -2.2250738585072014e-308, 1.0]]
+    assert povray.vecs(rows) == [povray.vec(row) for row in rows]
+    assert povray.vecs(rows[:1].reshape(3)) == [povray.vec(rows[0])]  # one vector: one line
+    assert povray.vecs(rows[1]) == ["<0.1, 0.2, 0.3>"]
