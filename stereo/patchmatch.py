@@ -213,6 +213,24 @@ def _sample_row(frames, position, t10, t11, t12, d10, d11, d12, norm, f2, p_v2, 
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _exact_row(
+    frames, g_min, spacing, inverse, width2, x, t10, t11, t12, d10, d11, d12, norm, f2, p_v2, parallel_tol
+):  # fmt: skip  # pragma: no cover - compiled
+    """The exact curve row (:func:`_sample_row`) at camera ``b``'s column ``x``; NaN off its columns or the table.
+
+    The table position is ``x * inverse`` where that is ``x / spacing`` exactly (``inverse``
+    from :func:`_reciprocal`; 0: divide).
+    """
+    if not -0.5 <= x <= width2 - 0.5:
+        return np.nan
+    position = (x * inverse if inverse > 0 else x / spacing) - g_min
+    if not 0.0 <= position <= frames.shape[0] - 1.0:
+        return np.nan
+    row, _ = _sample_row(frames, position, t10, t11, t12, d10, d11, d12, norm, f2, p_v2, parallel_tol)
+    return row
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _window_cost(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
     radius, step, flat_std, r, c, u0, slope_u, slope_v, inverse, knots, knot_base,
@@ -288,23 +306,22 @@ def _window_cost(
                 continue
             x = u0 + slope_u * i + slope_v * j
             y = np.nan
-            if -0.5 <= x <= width2 - 0.5:
-                position = (x * inverse if inverse > 0 else x / spacing) - g_min
-                exact = 0.0 <= position <= entries - 1.0
-                if exact and last_knot > 0:
-                    offset = x - knot_base[rr, cc]
-                    if 0.0 <= offset < last_knot:
-                        k = int(offset)
-                        lo, hi = knots[rr, cc, k], knots[rr, cc, k + 1]
-                        if abs(lo) < np.inf and abs(hi) < np.inf:  # both trusted
-                            y, exact = lo + (offset - k) * (hi - lo), False
-                        elif lo != lo and hi != hi:  # both not real
-                            exact = False
-                if exact:
-                    y, _ = _sample_row(
-                        frames, position, t1[cc, 0], t1[cc, 1], t1[cc, 2], k1[cc, 0] + srr * j1[cc, 0],
-                        k1[cc, 1] + srr * j1[cc, 1], k1[cc, 2] + srr * j1[cc, 2], norm, f2, p_v2, parallel_tol,
-                    )  # fmt: skip
+            exact = True
+            if last_knot > 0:
+                offset = x - knot_base[rr, cc]
+                if 0.0 <= offset < last_knot:
+                    k = int(offset)
+                    lo, hi = knots[rr, cc, k], knots[rr, cc, k + 1]
+                    if abs(lo) < np.inf and abs(hi) < np.inf:  # both trusted
+                        y, exact = lo + (offset - k) * (hi - lo), False
+                    elif lo != lo and hi != hi:  # both not real
+                        exact = False
+            if exact:
+                y = _exact_row(
+                    frames, g_min, spacing, inverse, width2, x, t1[cc, 0], t1[cc, 1], t1[cc, 2],
+                    k1[cc, 0] + srr * j1[cc, 0], k1[cc, 1] + srr * j1[cc, 1], k1[cc, 2] + srr * j1[cc, 2], norm, f2,
+                    p_v2, parallel_tol,
+                )  # fmt: skip
             if not (0.0 <= x <= width_b - 1.0 and 0.0 <= y <= height_b - 1.0):  # not real, or off image b
                 missed += 1
                 if 2 * (total - missed) < total:
@@ -345,7 +362,6 @@ def _knot_row(
     ``v'' / 8``) or cannot be taken (a neighbour not real).
     """
     count = knots.shape[2]
-    entries = frames.shape[0]
     first = np.floor(centre) - KNOT_HALF
     knot_base[r, c] = first
     sr = s[r]
@@ -353,14 +369,10 @@ def _knot_row(
     d10, d11, d12 = k1[c, 0] + sr * j1[c, 0], k1[c, 1] + sr * j1[c, 1], k1[c, 2] + sr * j1[c, 2]
     before = current = np.nan
     for k in range(-1, count + 1):
-        x = first + k
-        row = np.nan
-        if -0.5 <= x <= width2 - 0.5:
-            position = (x * inverse if inverse > 0 else x / spacing) - g_min
-            if 0.0 <= position <= entries - 1.0:
-                row, _ = _sample_row(
-                    frames, position, t1[c, 0], t1[c, 1], t1[c, 2], d10, d11, d12, norm, f2, p_v2, parallel_tol
-                )
+        row = _exact_row(
+            frames, g_min, spacing, inverse, width2, first + k, t1[c, 0], t1[c, 1], t1[c, 2], d10, d11, d12, norm, f2,
+            p_v2, parallel_tol,
+        )  # fmt: skip
         if k >= 1:  # knot k - 1 has both its neighbours now
             second = before - 2.0 * current + row
             trusted = abs(second) <= 8.0 * row_error
@@ -416,6 +428,28 @@ def _search(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _try(
+    gray_a, gray_b, args, knot_args, rows_args, r, c, u0, a0, b0, u, a, b, cost, changing, skip_idle, rows
+):  # fmt: skip  # pragma: no cover - compiled
+    """Score the hypothesis ``(u0, a0, b0)`` at pixel ``(r, c)`` and keep it where it costs less than the kept one.
+
+    Kept: into ``u, a, b, cost``, marked in ``changing`` (``skip_idle``), and (``rows``) its
+    knot rows (:func:`_knot_row`) made again around it when it lies more than ``KNOT_HALF / 2``
+    px from their centre. ``args``, ``knot_args``, ``rows_args``: :func:`_search_rows`'s
+    arguments of :func:`_window_cost` and :func:`_knot_row`.
+    """
+    trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a0, b0, *rows_args)
+    if not trial < cost[r, c]:
+        return
+    u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
+    if skip_idle:
+        changing[r, c] = True
+    knot_base = rows_args[2]
+    if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
+        _knot_row(*knot_args, r, c, u0, rows_args[1], knot_base)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _search_rows(
     gray_a, gray_b, frames, g_min, spacing, t1, j1, k1, s, f2, p_v2, height2, width2, z_min, z_max, parallel_tol,
     radius, step, flat_std, iterations, search_px, search_slope, seed, settled, u, a, b, cost, row_error, knots,
@@ -440,10 +474,10 @@ def _search_rows(
     inverse = _reciprocal(spacing)
     flat = _flat_everywhere(gray_a, radius, step, flat_std)
     rows = row_error > 0
+    knot_args = (frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol, row_error)
     for r in range(height if rows else 0):
         for c in range(width):
-            _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol, row_error, r, c,
-                      u[r, c], knots, knot_base)  # fmt: skip
+            _knot_row(*knot_args, r, c, u[r, c], knots, knot_base)
     args = (
         frames,
         g_min,
@@ -490,14 +524,8 @@ def _search_rows(
                     u0 = u[nr, nc] - a[nr, nc] * dc - b[nr, nc] * dr
                     if u0 == u[r, c] and a[nr, nc] == a[r, c] and b[nr, nc] == b[r, c]:
                         continue  # its own plane already
-                    trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a[nr, nc], b[nr, nc], *rows_args)
-                    if trial < cost[r, c]:
-                        u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a[nr, nc], b[nr, nc], trial
-                        if skip_idle:
-                            changing[r, c] = True
-                        if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
-                            _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2, parallel_tol,
-                                      row_error, r, c, u0, knots, knot_base)  # fmt: skip
+                    _try(gray_a, gray_b, args, knot_args, rows_args, r, c, u0, a[nr, nc], b[nr, nc], u, a, b, cost,
+                         changing, skip_idle, rows)  # fmt: skip
                 # random perturbations of its own, halving (none for a settled pixel)
                 size_u, size_slope = (0.0, 0.0) if settled[r, c] else (search_px, search_slope)
                 idle = skip_idle and not (changed[r, c] or changing[r, c])
@@ -508,14 +536,8 @@ def _search_rows(
                     a0 = min(max(a0, SLOPE_U[0]), SLOPE_U[1])
                     b0 = min(max(b0, -SLOPE_V), SLOPE_V)
                     if not (flat[r, c] or idle):
-                        trial = _window_cost(gray_a, gray_b, *args, r, c, u0, a0, b0, *rows_args)
-                        if trial < cost[r, c]:
-                            u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
-                            if skip_idle:
-                                changing[r, c] = True
-                            if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
-                                _knot_row(frames, g_min, spacing, inverse, t1, j1, k1, s, f2, p_v2, width2,
-                                          parallel_tol, row_error, r, c, u0, knots, knot_base)  # fmt: skip
+                        _try(gray_a, gray_b, args, knot_args, rows_args, r, c, u0, a0, b0, u, a, b, cost, changing,
+                             skip_idle, rows)  # fmt: skip
                     size_u *= 0.5
                     size_slope *= 0.5
     # polish U: a parabola through the costs a half and an eighth of a pixel either side
