@@ -113,8 +113,11 @@ def patchmatch(
     # each pixel's exact curve rows at camera b's whole columns around its match (pm_row_error 0: none)
     knots = np.empty((height, width, 2 * KNOT_HALF + 1) if options.pm_row_error > 0 else (1, 1, 0), dtype=np.float32)
     knot_base = np.empty((height, width) if options.pm_row_error > 0 else (1, 1), dtype=np.float64)
+    # image b in float64: the same values, converted once here instead of at each of a window
+    # sample's four bilinear reads (each is multiplied by a float64 weight: the same arithmetic)
     _search_rows(
-        np.ascontiguousarray(gray_a, dtype=np.float32), np.ascontiguousarray(gray_b, dtype=np.float32),
+        np.ascontiguousarray(gray_a, dtype=np.float32),
+        np.asarray(gray_b, dtype=np.float32).astype(np.float64),
         table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
         float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
         TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std),
