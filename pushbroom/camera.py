@@ -213,9 +213,11 @@ class PushbroomCamera:
         points : (N, 3) float, metres, world frame
         samples_per_column : int
             The sign of ``i(u) . (p - t(u))`` is sampled this many times per column over
-            ``[-1, width]``; each sign change is refined to ``TOL.root_u`` columns by a
-            safeguarded false-position (Illinois) / bisection solver, then polished
-            by a secant step inside the final bracket. A root exactly at a sample
+            ``[-1, width]``; each sign change is refined to ``TOL.root_u`` columns by
+            secant steps kept inside the bracket, a bracket narrower than ``TOL.root_u``
+            confirmed about the estimate, and a secant polish from its fresh values; a
+            bracket not confirmed so goes on with safeguarded false position (Illinois) /
+            bisection (:meth:`_refine_roots`). A root exactly at a sample
             (a point in that sample's view plane) is returned once, at that sample.
             Two roots closer than one sample apart can be missed; raise this for
             fast-turning trajectories.

@@ -122,7 +122,7 @@ def _names_a_scene_file(data: bytes) -> bool:
     """The scenario's ``[scene]`` names a file (``scene.file``), or the bytes are not a scenario's TOML."""
     try:
         top = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):  # the load says what is wrong
         return True
     scene = top.get("scene")
     return not isinstance(scene, dict) or "file" in scene

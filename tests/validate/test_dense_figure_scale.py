@@ -53,6 +53,8 @@ def test_the_summary_prints_rounding_level_geometry_checks_as_below_the_floor():
         }
 
     assert DENSE.figure_floor_px == 1e-8
+    # below both thresholds: a value the figure hides is one that passes
+    assert DENSE.figure_floor_px < min(DENSE.reprojection_px, DENSE.epipolar_px)
     line = summary_line(checks(1.1e-13, 7.7e-10))
     assert "1 reprojection < 1e-08 px ok" in line and "2 epipolar < 1e-08 px ok" in line
     assert summary_line(checks(2.3e-11, 3.4e-11)) == line  # another rounding: the same line
