@@ -29,6 +29,7 @@ from core.sidecar import observe
 from render import pipeline, povray, single_pass
 from render.adapters import Quality
 from render.adaptive import DEFAULT_THRESHOLD, am1_options
+from render.options import RenderOptions
 
 from .timing import alternated, ratio
 
@@ -96,7 +97,10 @@ class Cases:
         )
         return lambda: povray.run(self.executable, self.scratch, f"{name}.pov", f"{name}.png", w, h, options)
 
-    def render(self, mode: str, antialias: bool, sampling: str = "uniform", text: str | None = None):
+    def render(
+        self, mode: str, antialias: bool, sampling: str = "uniform", text: str | None = None, band: int | None = None
+    ):
+        """A case of ``render_camera`` in ``mode`` (``band``: single-pass columns per run; None: the default)."""
 
         def go():
             self.count += 1
@@ -107,6 +111,7 @@ class Cases:
                 mode=mode,
                 quality=Quality(antialias, 3, sampling, self.threshold),
                 executable=self.executable,
+                options=None if band is None else RenderOptions(band=band),
                 probe_cache=self.probe,
                 label="bench",
             )
@@ -127,7 +132,8 @@ class Cases:
             "slits": self.render("slits", False),
             "slits_3x3": self.render("slits", True),
             "slits_empty": self.render("slits", False, text=EMPTY_SCENE),
-            "single_pass_empty": self.render("single-pass", False, text=EMPTY_SCENE),
+            # one POV-Ray run of every column: the mesh camera's own work, not our bands'
+            "single_pass_empty": self.render("single-pass", False, text=EMPTY_SCENE, band=self.camera.width),
             "plain_empty": self.plain(1, empty=True),
         }
         return {name: case for name, case in cases.items() if names is None or name in names}
@@ -205,13 +211,19 @@ def _floors(results: dict) -> dict:
     - ``single_pass / plain``: the single pass traces the same rays as ``plain`` at the same
       cost per ray; what it adds is fixed work, measured on a scene with nothing in it. Of
       that, POV-Ray's own is its mesh camera's (the UV-mapped mesh parsed and a ray made per
-      pixel from it: ``single_pass_empty``'s POV-Ray CPU beyond ``plain_empty``'s, a plain
-      camera's run of the same empty scene); the floor is ``plain`` plus that, and
-      ``with_python`` adds our own band assembly (the empty render's Python CPU), the lowest
-      the mode as written can reach.
+      pixel from it: ``single_pass_empty``, one POV-Ray run of every column, its POV-Ray CPU
+      beyond ``plain_empty``'s, a plain camera's run of the same empty scene); the floor is
+      ``plain`` plus that. ``with_python`` is ``plain``'s POV-Ray CPU, that, and the empty
+      single pass's Python (mesh text, reading the band): what the mode would cost with our
+      Python as it is and no more than one band.
     - ``single_pass_adaptive / povray_aa``: the quality bar needs our threshold (about 0.02,
       docs/render.md), and POV-Ray's own method 1 at that threshold
       (``povray_aa_same_threshold``) already costs this much more than at 0.1.
+      ``with_centre_run`` adds what POV-Ray's method 1 forces on a box mean: it stores the
+      centre ray twice in a supersampled pixel (render/adaptive.py), so the centre ray of
+      every pixel is rendered apart (``plain``'s CPU), and both runs go through the mesh
+      camera (its fixed work twice, as in ``single_pass / plain``): the lowest an exact
+      adaptive box mean through POV-Ray's own method 1 can cost.
     """
     floors = {}
     cpu = {name: r["cpu"] for name, r in results.items()}
@@ -226,15 +238,23 @@ def _floors(results: dict) -> dict:
         python = results["single_pass_empty"]["cpu_self"]
         floors["single_pass / plain"] = {
             "cpu": round((cpu["plain"] + mesh_camera) / cpu["plain"], 3),
-            "with_python": round((cpu["plain"] + mesh_camera + python) / cpu["plain"], 3),
-            "from": "(plain + POV-Ray CPU of single_pass_empty - of plain_empty) / plain; with_python: "
-            "+ single_pass_empty's Python CPU",
+            "with_python": round((children["plain"] + mesh_camera + python) / cpu["plain"], 3),
+            "from": "(plain + POV-Ray CPU of single_pass_empty (one band) - of plain_empty) / plain; with_python: "
+            "plain's POV-Ray CPU instead of its CPU, + single_pass_empty's Python CPU",
         }
     if {"povray_aa_same_threshold", "povray_aa"} <= cpu.keys():
         floors["single_pass_adaptive / povray_aa"] = {
             "cpu": round(cpu["povray_aa_same_threshold"] / cpu["povray_aa"], 3),
             "from": "povray_aa_same_threshold / povray_aa",
         }
+        if "single_pass / plain" in floors:  # the centre run and two mesh-camera runs besides
+            mesh_camera = (floors["single_pass / plain"]["cpu"] - 1.0) * cpu["plain"]
+            floors["single_pass_adaptive / povray_aa"]["with_centre_run"] = round(
+                (cpu["povray_aa_same_threshold"] + cpu["plain"] + 2 * mesh_camera) / cpu["povray_aa"], 3
+            )
+            floors["single_pass_adaptive / povray_aa"]["from"] += (
+                "; with_centre_run: (povray_aa_same_threshold + plain + 2 x the mesh camera's fixed work) / povray_aa"
+            )
     return floors
 
 
@@ -338,7 +358,7 @@ LABELS = {
     "slits": "slits, no antialiasing",
     "slits_3x3": "slits, 3 x 3 supersampling",
     "slits_empty": "slits of an empty scene, no antialiasing (POV-Ray's per-frame floor)",
-    "single_pass_empty": "single pass of an empty scene, no antialiasing (its fixed work: mesh camera, bands)",
+    "single_pass_empty": "single pass of an empty scene in one band, no antialiasing (the mesh camera's fixed work)",
     "plain_empty": "plain POV-Ray, W x H, of an empty scene (a plain camera's fixed work)",
 }
 
@@ -364,6 +384,8 @@ def _ratios_table(section: dict) -> list[str]:
             floor = f"{found['cpu']:.2f}x = {found['from']}"
             if "with_python" in found:
                 floor += f" ({found['with_python']:.2f}x with our Python)"
+            if "with_centre_run" in found:
+                floor += f" ({found['with_centre_run']:.2f}x with the centre run method 1 forces)"
         lines.append(f"| {key} | {value['wall']:.2f}x | {value['cpu']:.2f}x | {verdict} | {floor} |")
     return lines
 

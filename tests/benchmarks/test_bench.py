@@ -95,9 +95,14 @@ def test_render_cases_ratios_and_targets_are_consistent(bench):
             extra = max(0.0, cases["single_pass_empty"]["cpu_children"] - cases["plain_empty"]["cpu_children"])
             floor = floors["single_pass / plain"]
             assert floor["cpu"] == pytest.approx(1 + extra / cases["plain"]["cpu"], rel=2e-3, abs=2e-3)
-            python = cases["single_pass_empty"]["cpu_self"] / cases["plain"]["cpu"]
+            python = (cases["single_pass_empty"]["cpu_self"] - cases["plain"]["cpu_self"]) / cases["plain"]["cpu"]
             assert floor["with_python"] == pytest.approx(floor["cpu"] + python, rel=2e-3, abs=2e-3)
             assert section["targets"]["single_pass / plain"]["floor"] == floor["cpu"]
+            adaptive = floors["single_pass_adaptive / povray_aa"]  # + the centre run, two mesh-camera runs
+            expected = (cases["povray_aa_same_threshold"]["cpu"] + cases["plain"]["cpu"] + 2 * extra) / cases[
+                "povray_aa"
+            ]["cpu"]
+            assert adaptive["with_centre_run"] == pytest.approx(expected, rel=5e-3, abs=5e-3)
     assert [row["width"] for row in render["width_sweep"]["rows"]] == sorted(
         row["width"] for row in render["width_sweep"]["rows"]
     )
