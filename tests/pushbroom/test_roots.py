@@ -294,12 +294,20 @@ def test_a_second_root_beside_a_root_at_a_sample_is_found(monkeypatch):
 
 @settings(max_examples=ROOT_EXAMPLES, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 8]), width=st.integers(3, 400))
+@example(seed=9974791, samples_per_column=1, width=329)  # a flat root: the two differ by 1.03e-9 columns
 def test_the_secant_refinement_finds_the_roots_of_illinois(seed, samples_per_column, width):
     """``_refine_roots`` (secant steps, a confirmed bracket) against ``_refine_illinois`` alone (the
     solver before it, kept for the brackets it does not confirm): the same observations, their
     roots to ``TOL.root_u``, for points anywhere and points on sampled rays (roots at a bracket's
     end), with brackets confirmed (those left to Illinois: two roots in one bracket, one of them
-    at its end; an exact zero)."""
+    at its end; an exact zero).
+
+    Where ``g`` is flat at a root, its rounding noise (``_rounding_bounds``) leaves the sign of
+    ``g`` undecided over ``noise / |g'|`` columns either side, and any solver's root lies in that
+    band: there the two agree to ``TOL.root_u + 2 noise / |g'|`` (seed 9974791: a point 28 m
+    deep on a view plane turning 1.8e-6 m a column, sign noise over ~4e-8 columns; the two
+    roots 1.2e-9 and 1.3e-10 columns from a bisection to the last bit). Elsewhere the band is
+    ~1e-11 column and the bound is ``TOL.root_u`` as before."""
     cam = random_camera(seed, width=width)
     rng = np.random.default_rng(seed)
     anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
@@ -330,7 +338,13 @@ def test_the_secant_refinement_finds_the_roots_of_illinois(seed, samples_per_col
         )
         old = cam.project(points, samples_per_column=samples_per_column)
     np.testing.assert_array_equal(fast.point, old.point)
-    np.testing.assert_allclose(fast.u, old.u, rtol=0, atol=TOL.root_u)
+    noise = pb.camera._rounding_bounds(points[old.point], cam._scan_grid(samples_per_column)[3])
+    step = 1e-3  # columns: |g'| at the root, from g beyond its noise
+    at = points[old.point]
+    slope = np.abs(cam.view_plane_distance(old.u + step, at) - cam.view_plane_distance(old.u - step, at)) / (2 * step)
+    with np.errstate(divide="ignore"):
+        band = TOL.root_u + 2 * noise / slope
+    assert np.all(np.abs(fast.u - old.u) <= band), np.max(np.abs(fast.u - old.u) - band)
     # v to a pixel tolerance, or relatively where it is huge (a point nearly in the camera's centre plane)
     np.testing.assert_allclose(fast.v, old.v, rtol=1e-9, atol=PIXEL_TOL)
     np.testing.assert_allclose(fast.depth, old.depth, rtol=1e-9)
