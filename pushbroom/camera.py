@@ -193,12 +193,30 @@ class PushbroomCamera:
         """
         if type(self.trajectory).frames is not Trajectory.frames:
             return self.cam_from_world_points(u, points)[..., 0]
-        pose = self.trajectory.pose_fields(u, slice(1, 6))  # phi .. tz: theta is not in row i
-        phi, psi = pose[..., 0], pose[..., 1]
-        cos_phi = np.cos(phi)
-        i = np.empty((*phi.shape, 3), dtype=np.result_type(phi, 1.0))
-        i[..., 0], i[..., 1], i[..., 2] = cos_phi * np.cos(psi), cos_phi * np.sin(psi), -np.sin(phi)
-        return np.einsum("...b,...b->...", i, np.asarray(points) - pose[..., 2:])
+        return _plane_distance(self.trajectory.pose_fields(u, slice(1, 6)), points)  # theta is not in row i
+
+    def _plane_distance_and_centre(self, u: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`view_plane_distance` and the centres ``t(u)`` (:meth:`frames`' second part), the same bits.
+
+        The trajectory's poses are evaluated once for both (``phi .. tz``: ``t`` is their last
+        three, as ``frames`` reads it from ``poses``), not once more in ``frames`` with its
+        rotation, which :func:`_beside_touches`' rounding bound does not need.
+        """
+        if type(self.trajectory).frames is not Trajectory.frames:
+            return self.view_plane_distance(u, points), self.frames(u)[1]
+        pose = self.trajectory.pose_fields(u, slice(1, 6))
+        return _plane_distance(pose, points), pose[..., 2:]
+
+    def _plane_distance_at_samples(self, grid: np.ndarray, at: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """:meth:`view_plane_distance` at the grid samples ``grid[at]``, the same bits.
+
+        The poses are evaluated once per sample of ``grid`` and gathered (each is a function of
+        its own ``u``, elementwise), not once per point: ``at`` repeats samples (every touch's
+        neighbour in :func:`_beside_touches`).
+        """
+        if type(self.trajectory).frames is not Trajectory.frames:
+            return self.view_plane_distance(grid[at], points)
+        return _plane_distance(self.trajectory.pose_fields(grid, slice(1, 6))[at], points)
 
     def project(self, points: ArrayLike, samples_per_column: int = 1) -> Observations:
         """Every observation of each world point: all roots ``u`` of Eq. 6, ``v`` from Eq. 2.
@@ -353,9 +371,8 @@ class PushbroomCamera:
         keep[keep] = ~np.isin(n[keep] * len(grid) + np.minimum(a, b)[keep], scanned, kind="sort")
         n, a, b, right = n[keep], a[keep], b[keep], side[keep] > 0
         u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
-        g_near = self.view_plane_distance(u_near, points[n])
-        g_far = self.view_plane_distance(grid[b], points[n])
-        _, centre = self.frames(u_near)
+        g_near, centre = self._plane_distance_and_centre(u_near, points[n])
+        g_far = self._plane_distance_at_samples(grid, b, points[n])
         bound = NEAR_ROUNDING * (8 * np.finfo(float).eps) * (np.abs(points[n]).sum(axis=1) + np.abs(centre).sum(axis=1))
         hidden = (np.abs(g_near) > bound) & (np.abs(g_far) > bound) & ((g_near <= 0) != (g_far <= 0))
         n, right, u_near, u_far = n[hidden], right[hidden], u_near[hidden], grid[b[hidden]]
@@ -580,6 +597,20 @@ def _interval_bounds(knots, grid, turn, speed, centre, middle):
     h = grid[knots[1:]] - grid[knots[:-1]]
     reach = np.linalg.norm(centre[knots[:-1]] - middle, axis=1) + s * h
     return w, s, h, reach
+
+
+def _plane_distance(pose: np.ndarray, points: ArrayLike) -> np.ndarray:
+    """``i(u) . (p_w - t(u))`` from the poses' ``phi .. tz`` ``(..., 5)`` (:meth:`PushbroomCamera.view_plane_distance`).
+
+    Only row ``i`` of Eq. 17 (Eq. 18: ``cos phi cos psi, cos phi sin psi, -sin phi``), with the
+    same arithmetic as :func:`pushbroom.rotation.rotation` and the same contraction as
+    :meth:`PushbroomCamera.cam_from_world_points`.
+    """
+    phi, psi = pose[..., 0], pose[..., 1]
+    cos_phi = np.cos(phi)
+    i = np.empty((*phi.shape, 3), dtype=np.result_type(phi, 1.0))
+    i[..., 0], i[..., 1], i[..., 2] = cos_phi * np.cos(psi), cos_phi * np.sin(psi), -np.sin(phi)
+    return np.einsum("...b,...b->...", i, np.asarray(points) - pose[..., 2:])
 
 
 def _may_hold_root(g, bounds, spread, bound) -> np.ndarray:
