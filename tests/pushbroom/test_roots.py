@@ -336,3 +336,26 @@ def test_the_secant_refinement_finds_the_roots_of_illinois(seed, samples_per_col
     np.testing.assert_allclose(fast.depth, old.depth, rtol=1e-9)
     np.testing.assert_array_equal(fast.visible, old.visible)
     assert_on_view_planes(cam, points, fast)
+
+
+@pytest.mark.parametrize("seed", [3, 17, 271])
+def test_the_beside_touch_distances_are_view_plane_distance_bit_for_bit(seed):
+    """``_beside_touches``' shortcuts give :meth:`view_plane_distance`'s and ``frames``' numbers, the same bits.
+
+    ``_plane_distance_and_centre`` (one evaluation of the poses for ``g`` and the centres) and
+    ``_plane_distance_at_samples`` (the grid's poses gathered), on a General6DOF camera and on a
+    camera of sampled poses (whose ``frames`` is the base class's too).
+    """
+    rng = np.random.default_rng(seed)
+    camera = random_camera(seed, 240)
+    sampled = pb.PushbroomCamera.from_poses(camera.trajectory.poses(np.arange(240.0)), f=camera.f, height=camera.height)
+    points = rng.uniform(-6, 6, (5000, 3))
+    for cam in (camera, sampled):
+        grid = np.linspace(-1.0, cam.width, (cam.width + 1) * 4 + 1)
+        at = rng.integers(0, len(grid), len(points))
+        u = grid[at] + 1e-3 * rng.choice([-0.25, 0.25], len(points))
+        distance, centre = cam._plane_distance_and_centre(u, points)
+        assert distance.tobytes() == cam.view_plane_distance(u, points).tobytes()
+        assert np.ascontiguousarray(centre).tobytes() == np.ascontiguousarray(cam.frames(u)[1]).tobytes()
+        at_samples = cam._plane_distance_at_samples(grid, at, points)
+        assert at_samples.tobytes() == cam.view_plane_distance(grid[at], points).tobytes()
