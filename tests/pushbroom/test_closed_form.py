@@ -48,6 +48,14 @@ from pushbroom.closed_form import (
 
 RTOL = 1e-9  # ERRATA's agreement level, relative
 FLOOR = 1e-6  # ERRATA's floor: relative errors are taken against max(|truth|, FLOOR * scale)
+#: The general solver's ``det_A`` is ``np.linalg.det``: LU with partial pivoting, whose backward
+#: error is ``gamma_3`` (~3 eps) in every entry of A, so ``|d det| <= 3 eps sum_ij |a_ij C_ij|
+#: <= 9 eps norms`` (Higham, *Accuracy and Stability of Numerical Algorithms*, ch. 9 and 14),
+#: where ERRATA's floor allows ``FLOOR * RTOL * norms``, 4.5 eps norms. Its scale is the norms
+#: times this: seed 16404 with intrinsics 0 (a near-singular A, |det| = 1.14e-6 norms) gave
+#: 5.3 eps norms and failed at 1.11e-9; 2000 seeded batches give at most 3.3 eps norms where
+#: the floor binds (normalised |det A| < 1e-4).
+LU_DET_SCALE = 3.0
 MIN_HADAMARD = 1e-3  # |det A| / (|a1| |a2| |a3|) below this, A counts as near-singular here
 MIN_DEPTH = 1e-3  # |z_k2| / scene size below this, the curve counts as at its pole here
 B = 64  # configurations per hypothesis example
@@ -201,6 +209,7 @@ def focal_and_centres(unit: np.ndarray) -> tuple[float, float, float, float]:
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), intrinsics=arrays(np.float64, 4, elements=UNIT))
+@example(seed=16404, intrinsics=np.zeros(4))  # np.linalg.det 5.3 eps norms off a near-singular A
 def test_structure_against_general_solver(seed, intrinsics):
     n = 500
     c = seeded(seed, n)
@@ -216,7 +225,8 @@ def test_structure_against_general_solver(seed, intrinsics):
     closed = structure_closed_form(c["pose1"], c["pose2"], c["v1"], f1, p_v1)
     assert np.max(rel_err(closed[well], general.points[well], ref["scale_p"][well, None])) <= RTOL
     det = determinant_A(c["pose1"], c["pose2"], c["v1"], f1, p_v1)
-    assert np.max(rel_err(det, general.det_A, ref["scale_det"])) <= RTOL
+    assert np.max(rel_err(det, general.det_A, LU_DET_SCALE * ref["scale_det"])) <= RTOL  # LU's rounding
+    assert np.max(rel_err(det, ref["det"], ref["scale_det"])) <= RTOL  # the independent triple product: ERRATA's
     depths = depths_closed_form(c["pose1"], c["pose2"], c["v1"], f1, p_v1)
     assert np.max(rel_err(depths.depth1[well], general.depth1[well], ref["scale_p"][well])) <= RTOL
     assert np.max(rel_err(depths.depth2[well], general.depth2[well], ref["scale_p"][well])) <= RTOL
