@@ -305,16 +305,18 @@ class PushbroomCamera:
 
         ``centre``: the camera centres at the grid samples (for the rounding bound of ``g``).
         """
-        lo = found["lo"]
         beside = self._beside_touches(points, grid, found)
-        bracket_point = np.concatenate((found["point"], beside["point"]))
+        scan = np.ones(len(found["lo"]), dtype=bool)
+        scan[beside["replaced"]] = False  # a bracket with a touch at its end and a root beside it
+        lo = np.asarray(found["lo"])[scan]
+        bracket_point = np.concatenate((np.asarray(found["point"])[scan], beside["point"]))
         block = points[bracket_point]
         refined = self._refine_roots(
             block,
             np.concatenate((grid[lo], beside["lo"])),
             np.concatenate((grid[lo + 1], beside["hi"])),
-            np.concatenate((found["g_lo"], beside["g_lo"])),
-            np.concatenate((found["g_hi"], beside["g_hi"])),
+            np.concatenate((np.asarray(found["g_lo"])[scan], beside["g_lo"])),
+            np.concatenate((np.asarray(found["g_hi"])[scan], beside["g_hi"])),
             _rounding_bounds(block, centre),
         )
         point = np.concatenate((bracket_point, found["touch_point"]))
@@ -351,40 +353,55 @@ class PushbroomCamera:
         ``[a, b]`` by the sign of ``g(a)``, which is rounding noise: where it comes out as
         ``g(b)``'s, the second root is hidden (a point 134 m deep, a root at its own sample
         u = 40.75 and another at 40.9707, samples 0.25 apart: found or not by another
-        rounding of the same ``~1e-15``). So beside each touch, on each side without a bracket
-        of the scan, ``g`` is evaluated :data:`BESIDE_TOUCH` of the step from the sample: where
-        it is beyond rounding and its sign differs from ``g(b)``'s, ``[a + delta, b]`` (or
-        ``[b, a - delta]``) is a bracket. A second root within ``delta`` of the sample, or one
-        of a tangent (``g`` beside the sample within rounding), is not sought.
-        Returns ``point``, ``lo``, ``hi`` (``u``) and ``g_lo``, ``g_hi`` of those brackets.
+        rounding of the same ``~1e-15``). So beside each touch, on each side, ``g`` is
+        evaluated :data:`BESIDE_TOUCH` of the step from the sample: where it is beyond rounding
+        and its sign differs from ``g(b)``'s, ``[a + delta, b]`` (or ``[b, a - delta]``) is a
+        bracket. Where the scan bracketed ``[a, b]`` itself (``g(a)``'s noise came out
+        opposite to ``g(b)``), that bracket holds the root at its end ``a`` as well as the
+        second, and its refinement may settle on the end (the touch, reported apart): it is
+        replaced by the new one (seed 347, 4 samples a column, width 347: a point on the ray of
+        u = 229 whose ``g`` rises to 2.5e-6 m and falls back through zero at 229.045). A
+        second root within ``delta`` of the sample, or one of a tangent (``g`` beside the
+        sample within rounding), is not sought.
+        Returns ``point``, ``lo``, ``hi`` (``u``) and ``g_lo``, ``g_hi`` of those brackets, and
+        ``replaced``: the indices of the scan's brackets (into ``found``'s) they replace.
         """
         touch_point = np.asarray(found["touch_point"], dtype=np.int64)
         touch_at = np.asarray(found["touch_at"], dtype=np.int64)
         if not len(touch_at):  # most calls: nothing to look beside, and no keys to sort
-            return {"point": touch_point, **{key: np.zeros(0) for key in ("lo", "hi", "g_lo", "g_hi")}}
+            return {
+                "point": touch_point,
+                **{key: np.zeros(0) for key in ("lo", "hi", "g_lo", "g_hi")},
+                "replaced": np.zeros(0, dtype=np.int64),
+            }
         # Both sides of every touch at once: the left side's rows, then the right side's.
         side = np.repeat(np.array([-1, 1], dtype=np.int64), len(touch_at))
         n, a = np.tile(touch_point, 2), np.tile(touch_at, 2)
         b = a + side
-        # Where the scan bracketed the interval between a and b already, nothing is hidden.
-        scanned = np.asarray(found["point"], dtype=np.int64) * len(grid) + np.asarray(found["lo"], dtype=np.int64)
         keep = (b >= 0) & (b < len(grid))
-        # kind="sort": the default picks a lookup table as wide as the keys' range (points x grid)
-        keep[keep] = ~np.isin(n[keep] * len(grid) + np.minimum(a, b)[keep], scanned, kind="sort")
         n, a, b, right = n[keep], a[keep], b[keep], side[keep] > 0
+        # The scan's bracket of the interval between a and b, where it has one (-1: none).
+        scanned = np.asarray(found["point"], dtype=np.int64) * len(grid) + np.asarray(found["lo"], dtype=np.int64)
+        key = n * len(grid) + np.minimum(a, b)
+        bracket = np.full(len(key), -1, dtype=np.int64)
+        if len(scanned):
+            order = np.argsort(scanned, kind="stable")
+            at = np.minimum(np.searchsorted(scanned[order], key), len(scanned) - 1)
+            bracket = np.where(scanned[order][at] == key, order[at], -1)
         u_near = grid[a] + BESIDE_TOUCH * (grid[b] - grid[a])
         g_near, centre = self._plane_distance_and_centre(u_near, points[n])
         g_far = self._plane_distance_at_samples(grid, b, points[n])
         bound = NEAR_ROUNDING * (8 * np.finfo(float).eps) * (np.abs(points[n]).sum(axis=1) + np.abs(centre).sum(axis=1))
         hidden = (np.abs(g_near) > bound) & (np.abs(g_far) > bound) & ((g_near <= 0) != (g_far <= 0))
         n, right, u_near, u_far = n[hidden], right[hidden], u_near[hidden], grid[b[hidden]]
-        g_near, g_far = g_near[hidden], g_far[hidden]
+        g_near, g_far, bracket = g_near[hidden], g_far[hidden], bracket[hidden]
         return {
             "point": n,
             "lo": np.where(right, u_near, u_far),
             "hi": np.where(right, u_far, u_near),
             "g_lo": np.where(right, g_near, g_far),
             "g_hi": np.where(right, g_far, g_near),
+            "replaced": bracket[bracket >= 0],
         }
 
     def _refine_roots(self, points, lo, hi, g_lo, g_hi, noise=None) -> np.ndarray:

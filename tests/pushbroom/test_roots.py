@@ -191,6 +191,7 @@ def _assert_same_roots(full, fast) -> None:
 @settings(max_examples=ROOT_EXAMPLES, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), samples_per_column=st.sampled_from([1, 2, 4, 8]), width=st.integers(3, 400))
 @example(seed=15027192, samples_per_column=4, width=271)  # a second root hidden beside a root at a sample
+@example(seed=347, samples_per_column=4, width=347)  # ... and one in the scan's own bracket from that sample
 def test_the_coarse_scan_finds_every_root_of_the_full_scan(seed, samples_per_column, width):
     """Points anywhere and points on sampled rays: the skipped intervals held no root."""
     cam = random_camera(seed, width=width)
@@ -289,6 +290,32 @@ def test_a_second_root_beside_a_root_at_a_sample_is_found(monkeypatch):
         near = obs.u[(obs.point == 222) & (obs.u > 40.5) & (obs.u < 41.0)]
         assert len(near) == 2, (scan, obs.u[obs.point == 222].tolist())
         assert near[0] == pytest.approx(40.75, abs=TOL.root_u)
+        assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
+
+
+def test_a_second_root_inside_the_scans_bracket_from_a_root_at_a_sample_is_found(monkeypatch):
+    """A point on the ray of sample u = 229 whose ``g`` rises to 2.5e-6 m and falls back through zero at
+    u = 229.045, before the next sample (a seed sweep of 2026-12-21, eleventh session: seed 347, 4
+    samples a column, width 347, point 212). Where ``g(229)``'s rounding noise came out positive, the
+    scan bracketed [229, 229.25] itself, and the refinement settled on the bracket's end (the touch)
+    and lost the second root (``PushbroomCamera._beside_touches`` now replaces such a bracket): the
+    full scan did. Independent: the sign of ``x_k`` between the samples."""
+    cam = random_camera(347, width=347)
+    rng = np.random.default_rng(347)  # the batch of the comparison test: the rounding depends on it
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
+    u = rng.choice(sample_times(cam, 4), 100)
+    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
+    batch, point = np.concatenate([anywhere, on_rays]), on_rays[12]
+    assert u[12] == 229.0
+    between = np.linspace(229.0, 229.25, 2001)[1:-1]
+    x_k = cam.cam_from_world_points(between, np.repeat(point[None], len(between), axis=0))[:, 0]
+    crossings = between[:-1][np.sign(x_k[:-1]) != np.sign(x_k[1:])]
+    assert len(crossings) == 1  # one more root strictly between the two samples
+    full, fast = _both_scans(cam, batch, 4, monkeypatch)
+    for scan, obs in (("coarse", fast), ("full", full)):
+        near = obs.u[(obs.point == 212) & (obs.u > 228.75) & (obs.u < 229.25)]
+        assert len(near) == 2, (scan, obs.u[obs.point == 212].tolist())
+        assert near[0] == pytest.approx(229.0, abs=TOL.root_u)
         assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
 
 
