@@ -321,9 +321,15 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
                 stderr=subprocess.DEVNULL,
             )
         )
-        deadline = time.monotonic() + 60
-        while not info.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
+        # The scheduler creates its file and then writes it (not atomically): wait for the whole
+        # JSON, not for the file (an empty file once failed json.loads here under load).
+        deadline, address = time.monotonic() + 60, None
+        while address is None and time.monotonic() < deadline:
+            try:
+                address = json.loads(info.read_text())["address"]
+            except (FileNotFoundError, json.JSONDecodeError, KeyError):
+                time.sleep(0.1)
+        assert address, f"dask scheduler wrote no address to {info} in 60 s"
         started.append(
             subprocess.Popen(
                 [str(dask_cli), "worker", "--scheduler-file", str(info), "--nworkers", "1", "--nthreads", "1"],
@@ -331,7 +337,6 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
                 stderr=subprocess.DEVNULL,
             )
         )
-        address = json.loads(info.read_text())["address"]
         log = io.StringIO()
         code = _cli(
             [
