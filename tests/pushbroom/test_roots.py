@@ -267,30 +267,38 @@ def test_project_near_finds_every_root_of_project_within_its_reach(seed, samples
         assert abs(obs.v[mine][0] - v[n]) <= PIXEL_TOL
 
 
+def _assert_the_second_root_is_found(monkeypatch, seed: int, width: int, ray: int, sample: float) -> None:
+    """In the comparison test's batch of ``seed`` (4 samples a column; the rounding depends on the
+    batch), the point on the ray of ``sample`` (``on_rays[ray]``) crosses the view plane once more
+    before the next sample, by the sign of ``x_k`` on 2000 points between them (independent of
+    ``project``); both scans find that root and the one at the sample."""
+    cam = random_camera(seed, width=width)
+    rng = np.random.default_rng(seed)
+    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
+    u = rng.choice(sample_times(cam, 4), 100)
+    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
+    batch, point, index = np.concatenate([anywhere, on_rays]), on_rays[ray], len(anywhere) + ray
+    assert u[ray] == sample
+    between = np.linspace(sample, sample + 0.25, 2001)[1:-1]
+    x_k = cam.cam_from_world_points(between, np.repeat(point[None], len(between), axis=0))[:, 0]
+    crossings = between[:-1][np.sign(x_k[:-1]) != np.sign(x_k[1:])]
+    assert len(crossings) == 1  # one more root strictly between the two samples
+    full, fast = _both_scans(cam, batch, 4, monkeypatch)
+    for scan, obs in (("coarse", fast), ("full", full)):
+        near = obs.u[(obs.point == index) & (obs.u > sample - 0.25) & (obs.u < sample + 0.25)]
+        assert len(near) == 2, (scan, obs.u[obs.point == index].tolist())
+        assert near[0] == pytest.approx(sample, abs=TOL.root_u)
+        assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
+
+
 def test_a_second_root_beside_a_root_at_a_sample_is_found(monkeypatch):
     """A point on the ray of sample u = 40.75 that crosses the view plane again at u = 40.9707,
     before the next sample (the flake hunt of 2026-12-21: seed 15027192, 4 samples a column,
     width 271, the point 134 m deep, point 222 of that batch). ``g`` at its own sample is rounding
     noise (~1e-15); where it rounded to the next sample's sign, a scan missed the second root
     (``PushbroomCamera._beside_touches``): the full scan did, in this batch (projected alone, the
-    point rounds the other way). Independent: the sign of ``x_k`` between the samples."""
-    cam = random_camera(15027192, width=271)
-    rng = np.random.default_rng(15027192)  # the batch of the comparison test: the rounding depends on it
-    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
-    u = rng.choice(sample_times(cam, 4), 100)
-    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
-    batch, point = np.concatenate([anywhere, on_rays]), on_rays[22]
-    assert u[22] == 40.75
-    between = np.linspace(40.75, 41.0, 2001)[1:-1]
-    x_k = cam.cam_from_world_points(between, np.repeat(point[None], len(between), axis=0))[:, 0]
-    crossings = between[:-1][np.sign(x_k[:-1]) != np.sign(x_k[1:])]
-    assert len(crossings) == 1  # one more root strictly between the two samples
-    full, fast = _both_scans(cam, batch, 4, monkeypatch)
-    for scan, obs in (("coarse", fast), ("full", full)):
-        near = obs.u[(obs.point == 222) & (obs.u > 40.5) & (obs.u < 41.0)]
-        assert len(near) == 2, (scan, obs.u[obs.point == 222].tolist())
-        assert near[0] == pytest.approx(40.75, abs=TOL.root_u)
-        assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
+    point rounds the other way)."""
+    _assert_the_second_root_is_found(monkeypatch, 15027192, 271, 22, 40.75)
 
 
 def test_a_second_root_inside_the_scans_bracket_from_a_root_at_a_sample_is_found(monkeypatch):
@@ -299,24 +307,8 @@ def test_a_second_root_inside_the_scans_bracket_from_a_root_at_a_sample_is_found
     samples a column, width 347, point 212). Where ``g(229)``'s rounding noise came out positive, the
     scan bracketed [229, 229.25] itself, and the refinement settled on the bracket's end (the touch)
     and lost the second root (``PushbroomCamera._beside_touches`` now replaces such a bracket): the
-    full scan did. Independent: the sign of ``x_k`` between the samples."""
-    cam = random_camera(347, width=347)
-    rng = np.random.default_rng(347)  # the batch of the comparison test: the rounding depends on it
-    anywhere = rng.uniform([-20, -10, -20], [20, 10, 20], (200, 3))
-    u = rng.choice(sample_times(cam, 4), 100)
-    on_rays = points_on_rays(cam, u, rng.uniform(0, cam.height, 100), np.exp(rng.uniform(-3, 5, 100)))
-    batch, point = np.concatenate([anywhere, on_rays]), on_rays[12]
-    assert u[12] == 229.0
-    between = np.linspace(229.0, 229.25, 2001)[1:-1]
-    x_k = cam.cam_from_world_points(between, np.repeat(point[None], len(between), axis=0))[:, 0]
-    crossings = between[:-1][np.sign(x_k[:-1]) != np.sign(x_k[1:])]
-    assert len(crossings) == 1  # one more root strictly between the two samples
-    full, fast = _both_scans(cam, batch, 4, monkeypatch)
-    for scan, obs in (("coarse", fast), ("full", full)):
-        near = obs.u[(obs.point == 212) & (obs.u > 228.75) & (obs.u < 229.25)]
-        assert len(near) == 2, (scan, obs.u[obs.point == 212].tolist())
-        assert near[0] == pytest.approx(229.0, abs=TOL.root_u)
-        assert abs(near[1] - crossings[0]) <= 0.25 / 2000 + TOL.root_u
+    full scan did."""
+    _assert_the_second_root_is_found(monkeypatch, 347, 347, 12, 229.0)
 
 
 @settings(max_examples=ROOT_EXAMPLES, deadline=None)
