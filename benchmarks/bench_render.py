@@ -232,6 +232,7 @@ def _floors(results: dict) -> dict:
             "cpu": round((cpu["slits_empty"] + cpu["plain"]) / cpu["single_pass"], 3),
             "from": "(slits_empty + plain) / single_pass",
         }
+    mesh_camera = None  # the mesh camera's fixed POV-Ray CPU, where the empty cases ran
     if {"single_pass_empty", "plain_empty", "plain"} <= cpu.keys():
         children = {name: r["cpu_children"] for name, r in results.items()}
         mesh_camera = max(0.0, children["single_pass_empty"] - children["plain_empty"])
@@ -247,8 +248,7 @@ def _floors(results: dict) -> dict:
             "cpu": round(cpu["povray_aa_same_threshold"] / cpu["povray_aa"], 3),
             "from": "povray_aa_same_threshold / povray_aa",
         }
-        if "single_pass / plain" in floors:  # the centre run and two mesh-camera runs besides
-            mesh_camera = (floors["single_pass / plain"]["cpu"] - 1.0) * cpu["plain"]
+        if mesh_camera is not None:  # the centre run and two mesh-camera runs besides
             floors["single_pass_adaptive / povray_aa"]["with_centre_run"] = round(
                 (cpu["povray_aa_same_threshold"] + cpu["plain"] + 2 * mesh_camera) / cpu["povray_aa"], 3
             )

@@ -404,7 +404,7 @@ class PushbroomCamera:
             "replaced": bracket[bracket >= 0],
         }
 
-    def _refine_roots(self, points, lo, hi, g_lo, g_hi, noise=None) -> np.ndarray:
+    def _refine_roots(self, points, lo, hi, g_lo, g_hi, noise) -> np.ndarray:
         """Roots of Eq. 6 in the brackets ``[lo, hi]``: safeguarded secant steps, a confirmed bracket, a polish.
 
         ``g_lo`` and ``g_hi`` are ``i(u) . (p - t(u))`` at the bracket's ends as the sign scan
@@ -424,7 +424,7 @@ class PushbroomCamera:
         far, with :meth:`_refine_illinois`.
         """
         lo, hi, g_lo, g_hi = (np.array(a, dtype=float) for a in (lo, hi, g_lo, g_hi))
-        noise = np.zeros(len(lo)) if noise is None else np.asarray(noise, dtype=float)
+        noise = np.asarray(noise, dtype=float)  # per bracket: |g| at most this is rounding (_rounding_bounds)
         lo_negative = g_lo <= 0  # the side of lo, fixed for the whole search
         todo = np.flatnonzero(hi - lo > TOL.root_u)
         x = np.empty(len(todo))  # the estimates

@@ -598,15 +598,15 @@ def read_png16(path: Path) -> np.ndarray:
 
 
 def vec(values: Sequence[float] | np.ndarray) -> str:
-    """A 3-vector as POV-Ray SDL ``<x, y, z>``, exact to double precision."""
-    x, y, z = (float(v) for v in values)
-    return f"<{x!r}, {y!r}, {z!r}>"
+    """A 3-vector as POV-Ray SDL ``<x, y, z>``, exact to double precision (:func:`vecs` of one row)."""
+    (line,) = vecs(np.asarray(values, dtype=np.float64).reshape(1, 3))
+    return line
 
 
 def vecs(values: np.ndarray) -> list[str]:
-    """The rows of ``values`` ``(N, 3)`` as :func:`vec` writes each, the same text, vectorised.
+    """The rows of ``values`` ``(N, 3)`` as POV-Ray SDL ``<x, y, z>`` each, exact to double precision (``repr``).
 
-    ``tolist`` hands over Python floats at once (``vec`` of a NumPy row converts element by
-    element: 0.8 s for the 32 000 rows of fig4a's bands, against ~0.15 s here).
+    ``tolist`` hands over Python floats at once (converting a NumPy row element by element
+    took 0.8 s for the 32 000 rows of fig4a's bands, against ~0.15 s here).
     """
     return [f"<{x!r}, {y!r}, {z!r}>" for x, y, z in np.asarray(values, dtype=np.float64).reshape(-1, 3).tolist()]

@@ -502,13 +502,13 @@ def _stereo_checks(cam1, cam2, stereo, limits: Thresholds) -> None:
         if n in det_points:
             error = float(np.linalg.norm(det_points[n] - position))
             noise, widening = _structure_bound(cam1, cam2, blob1.u, blob1.v, blob2.u, blob2.v, limits, det_cuts[n])
+            bound = limits.structure_detected_bound_factor * noise + widening  # the footprint is geometry, not noise
             cut_off = bool(blob1.touches_border or blob2.touches_border)
             found = StructurePoint(
                 point=tuple(det_points[n].tolist()),
                 error_m=error,
                 relative=error / depth,
-                bound_m=limits.structure_detected_bound_factor * noise
-                + widening,  # the footprint is geometry, not noise
+                bound_m=bound,
                 lsq_error_m=float(np.linalg.norm(det_lsq[n] - position)),
                 cut_off=cut_off,
                 cut_bound_m=widening if cut_off else None,
