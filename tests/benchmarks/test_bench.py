@@ -95,8 +95,12 @@ def test_render_cases_ratios_and_targets_are_consistent(bench):
             extra = max(0.0, cases["single_pass_empty"]["cpu_children"] - cases["plain_empty"]["cpu_children"])
             floor = floors["single_pass / plain"]
             assert floor["cpu"] == pytest.approx(1 + extra / cases["plain"]["cpu"], rel=2e-3, abs=2e-3)
-            python = (cases["single_pass_empty"]["cpu_self"] - cases["plain"]["cpu_self"]) / cases["plain"]["cpu"]
-            assert floor["with_python"] == pytest.approx(floor["cpu"] + python, rel=2e-3, abs=2e-3)
+            # from the fields the floor is made of: a median's cpu is not its cpu_self + cpu_children
+            # (each a median, each rounded), which at the quick sizes' ~0.03 s is beyond 2e-3
+            with_python = (cases["plain"]["cpu_children"] + extra + cases["single_pass_empty"]["cpu_self"]) / cases[
+                "plain"
+            ]["cpu"]
+            assert floor["with_python"] == pytest.approx(with_python, rel=2e-3, abs=2e-3)
             assert section["targets"]["single_pass / plain"]["floor"] == floor["cpu"]
             adaptive = floors["single_pass_adaptive / povray_aa"]  # + the centre run, two mesh-camera runs
             expected = (cases["povray_aa_same_threshold"]["cpu"] + cases["plain"]["cpu"] + 2 * extra) / cases[
