@@ -19,7 +19,7 @@ from core.cli import run_command
 from core.modes import NAMES as MODES
 from render.argtypes import whole_number as _whole
 
-from . import pipeline
+from . import ahead, pipeline
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -56,10 +56,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--render-ahead",
         type=_whole(0),
-        default=2,
+        default=ahead.default_workers(),
         metavar="N",
         help="worker processes that render, check and draw the scenarios, in order (0: all in this process), "
-        "default: %(default)s",
+        "default: two per usable core, %(default)s here",
     )
     return parser.parse_args(argv)
 

@@ -31,6 +31,19 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
 
+#: Workers per usable core (:func:`default_workers`; the measurement in the module's doc).
+WORKERS_PER_CORE = 2
+
+
+def default_workers() -> int:
+    """``python -m validate``'s ``--render-ahead``: :data:`WORKERS_PER_CORE` per usable core (4 on 2 cores)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return WORKERS_PER_CORE * max(1, cores)
+
+
 def _start_worker() -> None:
     """A worker's set-up: messages on stderr as the command line's (``core.logs``); Ctrl-C left to the parent."""
     from core import logs
@@ -55,13 +68,15 @@ def _run(call: Callable, args: tuple):
 class Ahead:
     """Run ``call(*arguments[n])`` for every ``n``, in order, in ``workers`` processes; :meth:`result` of one.
 
-    ``call`` must be a module-level function (it is pickled by name) whose result pickles. Use
-    as a context manager: leaving it normally waits for the workers' end; leaving it by an
-    exception (an interrupt, a failure) terminates them.
+    ``call`` must be a module-level function (it is pickled by name) whose result pickles. No
+    more processes are started than there are calls. Use as a context manager: leaving it
+    normally waits for the workers' end; leaving it by an exception (an interrupt, a failure)
+    terminates them.
     """
 
     def __init__(self, call: Callable, arguments: Sequence[tuple], workers: int = 2):
-        self._pool = multiprocessing.get_context("spawn").Pool(max(1, int(workers)), initializer=_start_worker)
+        processes = max(1, min(int(workers), len(arguments)))
+        self._pool = multiprocessing.get_context("spawn").Pool(processes, initializer=_start_worker)
         self._results = [self._pool.apply_async(_run, (call, tuple(args))) for args in arguments]
 
     def result(self, index: int):

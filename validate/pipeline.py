@@ -269,7 +269,7 @@ def main(
         and draw ``figures/NAME-dense.png``.
     ahead : int
         Worker processes that render, check and draw the scenarios, in order, from the start
-        (:class:`validate.ahead.Ahead`; ``python -m validate`` passes 2); the records are taken
+        (:class:`validate.ahead.Ahead`; ``python -m validate`` passes two per usable core); the records are taken
         in order, and a scenario whose worker failed is run again here (its failure reported
         as without workers). 0: every scenario here, one after another. Only with
         ``render_missing`` and more than one scenario. The results are the same either way.
