@@ -70,13 +70,13 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# Four pytest-xdist workers on the machine's two cores: each POV-Ray run leaves its worker idle
-# for ~0.7 s of start and stop, which the others fill (docs/bench.md, "fourth round": three
-# workers; "make test from a fresh clone": three against four on a quiet machine). A work unit
-# is a test file (its module fixtures made once) or a group of files sharing a session fixture
-# (tests/conftest.py, GROUPS), the longest units first (FIRST; no reordering by test count); the
-# session's renders are shared (tests/fixtures_render.py).
-TEST_WORKERS ?= 4
+# Six pytest-xdist workers on the machine's two cores: each POV-Ray run leaves its worker idle
+# for ~0.7 s of start and stop, which the others fill (docs/bench.md, "CI time, eighth round":
+# 4, 6 and 8 workers). A work unit is a test alone when it needs no fixture made per module or
+# per worker (tests/conftest.py, ANYWHERE), else its file (its module fixtures made once) or a
+# group of files sharing a session fixture (GROUPS); the longest units first (FIRST; no
+# reordering by test count); the session's renders are shared (tests/fixtures_render.py).
+TEST_WORKERS ?= 6
 test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
 

@@ -45,13 +45,39 @@ _GROUP_OF = {path: name for name, paths in GROUPS.items() for path in paths}
 GROUP_FIXTURE = {"ci-run": "ci_run", "stereo-ci": "ci_render"}
 
 
+#: Fixtures wider than a test that leave it free to run alone on any worker: cheap, or made once
+#: a run by whichever worker asks first (``shared_folder``, ``stereo_kernels``) and soon ready.
+#: A test that needs any other (a module's renders, ``ci_run``, stereo's per-worker
+#: ``ci_render``) stays in its file's or group's unit, where that fixture is made once.
+ANYWHERE = frozenset({"tmp_path_factory", "povray_executable", "tiny_scenario", "rendered_tiny", "stereo_kernels"})
+
+
+def _alone(item) -> bool:
+    """Whether every fixture ``item`` needs is function-scoped or in :data:`ANYWHERE`."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    for name in info.names_closure:
+        definitions = info.name2fixturedefs.get(name)
+        if definitions and definitions[-1].scope != "function" and name not in ANYWHERE:
+            return False
+    return True
+
+
 def _work_unit(item) -> str:
-    """The pytest-xdist group of a test: its group in :data:`GROUPS` if it uses the group's fixture, else its file."""
+    """The pytest-xdist group of a test.
+
+    Its group in :data:`GROUPS` if it uses the group's fixture; else the test alone when
+    :func:`_alone` (a file of such tests, e.g. test_external.py's renders of foreign scenes,
+    ~4 min on one worker, is spread over all of them); else its file.
+    """
     path = item.nodeid.split("::", 1)[0]
     group = _GROUP_OF.get(path)
-    if group is None or GROUP_FIXTURE[group] not in getattr(item, "fixturenames", (GROUP_FIXTURE[group],)):
-        return path
-    return group
+    if group is not None and GROUP_FIXTURE[group] in getattr(item, "fixturenames", ()):
+        return group
+    if path not in FIRST and _alone(item):
+        return item.nodeid
+    return path
 
 
 def _schedule(items) -> None:
