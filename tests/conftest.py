@@ -18,7 +18,7 @@ pytest_plugins = ["tests.fixtures_render"] if (Path(__file__).parent / "fixtures
 
 #: Test files that share a session fixture made once per process: run on one pytest-xdist
 #: worker (``make test``: ``--dist loadgroup``), so that it is made once per run and the other
-#: worker does not wait for it. ``ci_run`` is shared across workers (``shared_folder``), but the
+#: workers do not wait for it. ``ci_run`` is shared across workers (``shared_folder``), but the
 #: second worker to ask would wait on its lock for the whole ~3 min it takes; stereo's
 #: ``ci_render`` (tests/stereo/conftest.py) is made per worker that asks for it.
 GROUPS = {
@@ -46,7 +46,8 @@ GROUP_FIXTURE = {"ci-run": "ci_run", "stereo-ci": "ci_render"}
 
 
 #: Fixtures wider than a test that leave it free to run alone on any worker: cheap, or made once
-#: a run by whichever worker asks first (``shared_folder``, ``stereo_kernels``) and soon ready.
+#: a run by whichever worker asks first (``rendered_tiny`` through ``shared_folder``, and
+#: ``stereo_kernels``) and soon ready.
 #: A test that needs any other (a module's renders, ``ci_run``, stereo's per-worker
 #: ``ci_render``) stays in its file's or group's unit, where that fixture is made once.
 ANYWHERE = frozenset({"tmp_path_factory", "povray_executable", "tiny_scenario", "rendered_tiny", "stereo_kernels"})

@@ -105,10 +105,10 @@ def stereo_kernels(tmp_path_factory) -> None:
 
     ``numba.njit(cache=True)`` writes each compiled kernel to ``stereo/__pycache__``, where later
     processes load it (~0.5 s); a fresh clone has none, and compiling them all costs ~36 s of CPU
-    in each process that gets there before the cache is written. Under pytest-xdist the two
+    in each process that gets there before the cache is written. Under pytest-xdist the
     workers (and the benchmark's subprocess) would compile them side by side; here the first
     compiles them (one ``match`` on the analytic plane of tests/stereo/synthetic_plane.py, which
-    needs every kernel the rendered pairs need; ~2 s when they are cached) while the other waits.
+    needs every kernel the rendered pairs need; ~2 s when they are cached) while the others wait.
     """
     from stereo import matcher
     from tests.stereo import synthetic_plane

@@ -29,10 +29,19 @@ def _wide_fixtures(item) -> set[str]:
     }
 
 
+def test_anywhere_holds_no_fixture_made_per_module_or_per_worker_at_a_cost(request):
+    # stereo's renders are made per worker, ci_run takes ~3 min behind its lock
+    assert ANYWHERE.isdisjoint({"ci_run", "ci_render", "ci_pair", "ci_evaluation"})
+    for item in request.session.items:
+        info = item._fixtureinfo
+        for name in ANYWHERE & set(info.names_closure):
+            assert info.name2fixturedefs[name][-1].scope == "session", (name, item.nodeid)
+
+
 def test_tests_that_share_a_fixture_share_a_unit_and_the_others_are_alone(request):
-    items = request.session.items
-    if len(items) < 100:
-        pytest.skip("needs the whole suite's collection (run with the other tests)")
+    items, option = request.session.items, request.config.option
+    if option.keyword or option.markexpr or getattr(option, "deselect", None) or len(items) < 100:
+        pytest.skip("needs the whole suite's collection, unfiltered (run with the other tests)")
     group_of = {path: name for name, paths in GROUPS.items() for path in paths}
     units_of_fixture: dict[tuple[str, str], set[str]] = {}
     alone = 0
@@ -52,7 +61,9 @@ def test_tests_that_share_a_fixture_share_a_unit_and_the_others_are_alone(reques
             key = (name, path if scope == "module" else "session")
             units_of_fixture.setdefault(key, set()).add(unit)
     spread = {key: units for key, units in units_of_fixture.items() if len(units) > 1}
-    # ci_run is shared across workers through its lock (tests/fixtures_render.py); every other
+    # ci_run is shared across workers through its lock (tests/fixtures_render.py); its group holds
+    # the files that need it first, and test_absolute.py's few tests of it, outside the group,
+    # run after the ~3 min it takes (they wait on the lock if they come sooner); every other
     # module or per-worker fixture is needed by one unit only
     assert set(spread) <= {("ci_run", "session")}, spread
     external = [item for item in items if item.nodeid.startswith("tests/render/test_external.py::")]

@@ -13,6 +13,15 @@ itself, meets the same failure and reports it as one line, as without workers; t
 records, figures and files are the same either way (each step is the same function on the
 same inputs, holding the scenario folder's lock as before).
 
+How many workers: :func:`default_workers`, two per usable core. A worker's POV-Ray runs leave
+its core idle for ~0.7 s each at start and stop, and its Python stages use one core, so more
+workers than cores fill the gaps: the seven shipped scenarios from an empty ``out/`` on this
+project's 2-core machine took 127-130 s with 2 workers, 112-121 s with 3, 104-109 s with 4
+and 102 s with 7, at the same CPU (docs/bench.md, "`make validate`, fifth round"; measured on
+2 cores only). Each worker holds one scenario's images and dense arrays (~0.6 GB at 800 x 300)
+and runs its own POV-Ray processes, so on many cores or large panoramas a smaller
+``--render-ahead`` may suit the machine better.
+
 Workers ignore Ctrl-C (their POV-Ray runs get it from the terminal and end; the validating
 process stops them); on any exit of the validating process before the end they are
 terminated: SIGTERM, which a render in progress takes as an interrupt (its POV-Ray runs
@@ -31,7 +40,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
 
-#: Workers per usable core (:func:`default_workers`; the measurement in the module's doc).
+#: Workers per usable core (:func:`default_workers`; the measurement is in the module's doc).
 WORKERS_PER_CORE = 2
 
 

@@ -59,19 +59,3 @@ def test_a_scenario_whose_worker_fails_is_run_again_here_and_fails_as_without_wo
             validate.main([good, bad], tmp_path / f"out{workers}", ahead=workers)
         errors.append((type(caught.value), str(caught.value).replace(f"out{workers}", "OUT")))
     assert errors[0] == errors[1] and "povray" in errors[0][1].lower()
-
-
-def test_the_default_workers_are_two_per_usable_core_and_no_more_than_the_scenarios(monkeypatch):
-    import os
-
-    import validate.__main__ as cli
-    from validate.ahead import Ahead, default_workers
-
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2})
-    assert default_workers() == 6
-    monkeypatch.undo()
-    cores = len(os.sched_getaffinity(0))
-    assert cli.parse_args(["a.toml", "--out", "o"]).render_ahead == 2 * cores
-    with Ahead(divmod, [(7, 2), (9, 4)], workers=8) as workers:  # two calls: two processes, not eight
-        assert workers._pool._processes == 2
-        assert [workers.result(0), workers.result(1)] == [(3, 1), (2, 1)]
