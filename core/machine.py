@@ -26,15 +26,23 @@ def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     return ""
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity; all of them where there is none, not Linux); at least 1.
+
+    The one count that the defaults per core use (render's slit batches, validate's workers, the
+    matcher's threads).
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def describe() -> dict:
     """Cores (all, and usable by this process), CPU model, load average, Python, platform, UTC time."""
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        usable = os.cpu_count()
     return {
         "cores": os.cpu_count(),
-        "usable_cores": usable,
+        "usable_cores": usable_cores(),
         "cpu_model": cpu_model(),
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "python": platform.python_version(),

@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import re
 import threading
 from collections.abc import Iterable
@@ -33,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core import cli, files
+from core import cli, files, machine
 from pushbroom import PushbroomCamera
 
 from . import povray, slit_batches, tempfiles
@@ -51,11 +50,7 @@ JOBS_PER_CORE = 8
 
 def default_jobs() -> int:
     """Concurrent POV-Ray processes (slit batches) in slit mode: :data:`JOBS_PER_CORE` per usable core."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cores = os.cpu_count() or 1
-    return JOBS_PER_CORE * max(1, cores)
+    return JOBS_PER_CORE * machine.usable_cores()
 
 
 #: :func:`default_jobs` of this process (16 on the 2-core CI machine).

@@ -29,7 +29,6 @@ the GIL, and the answer is the same bit for bit (each thread seeds its own gener
 from __future__ import annotations
 
 import logging
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -38,6 +37,7 @@ from functools import partial
 import cv2
 import numpy as np
 
+from core import machine
 from pushbroom import PushbroomCamera
 
 from . import labels as label_range
@@ -449,11 +449,7 @@ def _both(pool: ThreadPoolExecutor | None, first, second):
 
 def default_jobs() -> int:
     """Threads :func:`match` uses by default: 2 (one per direction) where this process may use 2 cores, else 1."""
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        usable = os.cpu_count() or 1
-    return 2 if usable >= 2 else 1
+    return 2 if machine.usable_cores() >= 2 else 1
 
 
 def _with_slanted(

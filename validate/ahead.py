@@ -36,6 +36,8 @@ import os
 import signal
 from typing import TYPE_CHECKING
 
+from core import machine
+
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
@@ -46,11 +48,7 @@ WORKERS_PER_CORE = 2
 
 def default_workers() -> int:
     """``python -m validate``'s ``--render-ahead``: :data:`WORKERS_PER_CORE` per usable core (4 on 2 cores)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cores = os.cpu_count() or 1
-    return WORKERS_PER_CORE * max(1, cores)
+    return WORKERS_PER_CORE * machine.usable_cores()
 
 
 def _start_worker() -> None:
