@@ -73,9 +73,10 @@ lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [t
 # Six pytest-xdist workers on the machine's two cores: each POV-Ray run leaves its worker idle
 # for ~0.7 s of start and stop, which the others fill (docs/bench.md, "CI time, eighth round":
 # 4, 6 and 8 workers). A work unit is a test alone when it needs no fixture wider than a test
-# but the cheap or shared ones of tests/conftest.py's ANYWHERE, else its file (its module fixtures made once) or a
-# group of files sharing a session fixture (GROUPS); the longest units first (FIRST; no
-# reordering by test count); the session's renders are shared (tests/fixtures_render.py).
+# but the cheap or shared ones of tests/conftest.py's ANYWHERE, else its file (its module
+# fixtures made once) or a group of files sharing a session fixture (GROUPS); the longest units
+# first (FIRST; no reordering by test count); the session's renders are shared
+# (tests/fixtures_render.py).
 TEST_WORKERS ?= 6
 test: setup lint ## Lint (ruff), then run the test suite on TEST_WORKERS processes (renders small scenes with the real POV-Ray)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)

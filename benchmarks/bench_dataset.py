@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import core.logs
+import core.machine
 import dataset
 
 logger = logging.getLogger(__package__)
@@ -59,7 +60,7 @@ def measure(count: int = COUNT) -> dict:
     config = dataset.Config()
     logger.info(
         f"{count} pairs at {config.width} x {config.height} (supersample {config.supersample}), "
-        f"{len(os.sched_getaffinity(0))} cores; load average before: {os.getloadavg()[0]:.2f}"
+        f"{core.machine.usable_cores()} cores; load average before: {os.getloadavg()[0]:.2f}"
     )
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-dataset-") as scratch:

@@ -18,7 +18,11 @@ def _unit(item) -> str:
 
 
 def _wide_fixtures(item) -> set[str]:
-    """The fixtures ``item`` needs that are made for more than one test and are not in ANYWHERE."""
+    """The fixtures ``item`` needs that are made for more than one test and are not in ANYWHERE.
+
+    Read here from the fixtures' scopes, not through tests/conftest.py's ``_alone``, so that the
+    spread check below does not rest on the rule it checks.
+    """
     info = item._fixtureinfo
     return {
         name

@@ -81,7 +81,7 @@ class Ahead:
     terminates them.
     """
 
-    def __init__(self, call: Callable, arguments: Sequence[tuple], workers: int = 2):
+    def __init__(self, call: Callable, arguments: Sequence[tuple], workers: int):
         processes = max(1, min(int(workers), len(arguments)))
         self._pool = multiprocessing.get_context("spawn").Pool(processes, initializer=_start_worker)
         self._results = [self._pool.apply_async(_run, (call, tuple(args))) for args in arguments]
