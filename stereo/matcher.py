@@ -15,11 +15,14 @@ resampled at one label follows the surface's slant across the window. Last, slan
 (:func:`slanted`, :mod:`stereo.patchmatch`: a plane per pixel, searched in place and spread
 from neighbour to neighbour) repair where the smoothed estimate could not follow the surface;
 a pixel is valid where the last pass's or the slanted answer passes the left-right check
-(:func:`_with_slanted`). A pixel whose final match does not come
+(:func:`_with_slanted`), or where camera 2's window, under the slanted answer's plane carried
+back to it, matches as well as camera 2's own answer there (:mod:`stereo.carried`: the check
+failed on camera 2's mistake, not camera 1's). A pixel whose final match does not come
 back within ``lr_tolerance`` pixels (of the coarser image, where one camera sees the
-surface compressed: :func:`left_right`) is invalid (occluded or mismatched), as is a pixel without
-candidates or whose best label is the edge of its search: invalid pixels are marked, never
-guessed. Parameters: :class:`stereo.tolerances.MatcherOptions` (docs/stereo-matcher.md).
+surface compressed: :func:`left_right`) and is not so confirmed is invalid (occluded or
+mismatched), as is a pixel without candidates or whose best label is the edge of its search:
+invalid pixels are marked, never guessed. Parameters: :class:`stereo.tolerances.MatcherOptions`
+(docs/stereo-matcher.md).
 
 The two directions of each pass are independent until their left-right check, so
 :func:`match` runs them on two threads where it may (``jobs``): the compiled steps release
@@ -41,6 +44,7 @@ from core import machine
 from pushbroom import PushbroomCamera
 
 from . import labels as label_range
+from .carried import Planes, confirmed
 from .cost import cost_volume
 from .estimate import Estimate
 from .pair import StereoPair
@@ -60,7 +64,8 @@ class OneWay:
     every other row and column in the coarse first pass. ``u``, ``v``: the match in camera
     ``b`` (its full-resolution pixels; NaN where none); ``found``: a candidate won;
     ``confidence`` in [0, 1]; ``flat``: textureless window; ``labels``: how many labels;
-    ``seconds``: time per stage.
+    ``seconds``: time per stage; ``planes``: the slanted search's answers behind ``u``
+    (:func:`slanted`; None for a pass's own match).
     """
 
     u: np.ndarray
@@ -71,6 +76,7 @@ class OneWay:
     labels: int
     seconds: dict
     stride: int = 1
+    planes: Planes | None = None
 
     @property
     def columns(self) -> np.ndarray:
@@ -370,7 +376,8 @@ def slanted(
     answer is the search's (``settled`` pixels only take a neighbour's better plane:
     :func:`stereo.patchmatch.patchmatch`), except where it cannot score a window (flat in camera ``a``, too
     few candidate samples): there the pass's own match stays, with its confidence. Elsewhere
-    ``confidence`` is the ZNCC of the kept window, clipped to [0, 1].
+    ``confidence`` is the ZNCC of the kept window, clipped to [0, 1]. ``planes``: the search's
+    answers (:class:`stereo.carried.Planes`; ``searched`` where the answer in ``u`` is the search's).
     """
     start = time.perf_counter()
     if one_way.stride != 1:
@@ -388,6 +395,7 @@ def slanted(
     found = np.isfinite(u) & np.isfinite(v) & (coherent(u, slope_u, slope_v) >= options.pm_min_support)
     found[found] &= cam_b.on_detector(v[found]) & cam_b.in_time(u[found])
     found &= matches_as_well(cost, found, options.pm_cost_ratio)
+    planes = Planes(found.copy(), slope_u, slope_v, cost)
     # a window the search cannot score (flat in camera a: no ZNCC) keeps the pass's own match,
     # which SGM carried in from its neighbours
     kept = ~found & one_way.found
@@ -397,7 +405,7 @@ def slanted(
     u[~found], v[~found] = np.nan, np.nan
     confidence = confidence.astype(np.float32)
     seconds = dict(one_way.seconds, slanted=time.perf_counter() - start)
-    return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1)
+    return OneWay(u, v, found, confidence, one_way.flat, one_way.labels, seconds, 1, planes)
 
 
 def matches_as_well(cost: np.ndarray, found: np.ndarray, ratio: float) -> np.ndarray:
@@ -459,8 +467,10 @@ def _with_slanted(
 
     ``valid``: the pass's own check at ``lr_tolerance``. Both directions are searched, the
     pass's checked pixels settled (:func:`stereo.patchmatch.patchmatch`); a pixel is valid when
-    either answer passes the same check, the slanted one taken where both do. Returns the
-    forward ``OneWay`` of the chosen answers and the validity, ``(H1, W)``.
+    either answer passes the same check, the slanted one taken where both do, or, where
+    neither does, when camera 2 confirms the slanted answer carried back
+    (:func:`stereo.carried.confirmed`; ``carry_margin`` 0: not). Returns the forward
+    ``OneWay`` of the chosen answers and the validity, ``(H1, W)``.
     """
     scale = options.lr_scale_max, options.lr_scale_agree
     tolerance = options.base_lr_tolerance
@@ -473,6 +483,12 @@ def _with_slanted(
     )
     valid_s = left_right(forward_s, backward_s, options.lr_tolerance, *scale)
     take = valid_s | ~valid
+    start = time.perf_counter()
+    carried = confirmed(
+        forward_s.u, forward_s.v, forward_s.planes, backward_s.planes, ~(valid | valid_s), gray1, gray2, cam1, cam2,
+        depth_range, options,
+    )  # fmt: skip
+    seconds = dict(forward_s.seconds, carried=time.perf_counter() - start)
     chosen = OneWay(
         np.where(take, forward_s.u, forward.u),
         np.where(take, forward_s.v, forward.v),
@@ -480,10 +496,10 @@ def _with_slanted(
         np.where(take, forward_s.confidence, forward.confidence),
         forward.flat,
         forward.labels,
-        forward_s.seconds,
+        seconds,
         1,
     )
-    return chosen, valid | valid_s
+    return chosen, valid | valid_s | carried
 
 
 def match(

@@ -98,10 +98,7 @@ def patchmatch(
             raise ValueError(f"{name}: expected shape {(height, width)} (camera a's pixels), got {np.shape(array)}")
         if not np.isfinite(array).all():
             raise ValueError(f"{name}: expected finite values everywhere")
-    curves = Curves(cam_a, cam_b, depth_range)
-    # camera b's frames over all its columns (a hypothesis may travel anywhere in time)
-    low, high = -0.5 - curves.columns.max(), cam_b.width - 0.5 - curves.columns.min()
-    table = CurveTable(curves, low - 1.0, high + 1.0, options.table_spacing)
+    curves, table = search_table(cam_a, cam_b, depth_range, options)
     u = np.ascontiguousarray(start_u, dtype=np.float64).copy()
     a = np.clip(np.asarray(start_slope[0], dtype=np.float64), *SLOPE_U)
     b = np.clip(np.asarray(start_slope[1], dtype=np.float64), -SLOPE_V, SLOPE_V)
@@ -109,7 +106,6 @@ def patchmatch(
     settled = np.zeros((height, width), dtype=np.bool_) if settled is None else np.asarray(settled, dtype=np.bool_)
     if settled.shape != (height, width):
         raise ValueError(f"settled: expected shape {(height, width)} (camera a's pixels), got {settled.shape}")
-    z_min, z_max = depth_range
     # each pixel's exact curve rows at camera b's whole columns around its match (pm_row_error 0: none)
     knots = np.empty((height, width, 2 * KNOT_HALF + 1) if options.pm_row_error > 0 else (1, 1, 0), dtype=np.float32)
     knot_base = np.empty((height, width) if options.pm_row_error > 0 else (1, 1), dtype=np.float64)
@@ -118,9 +114,7 @@ def patchmatch(
     _search_rows(
         np.ascontiguousarray(gray_a, dtype=np.float32),
         np.asarray(gray_b, dtype=np.float32).astype(np.float64),
-        table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
-        float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
-        TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std),
+        *_window_args(curves, table, cam_b, depth_range, options),
         int(options.pm_iterations), float(options.pm_search_px), float(options.pm_search_slope), int(options.pm_seed),
         settled, u, a, b, cost, float(options.pm_row_error), knots, knot_base, bool(options.pm_skip_idle),
     )  # fmt: skip
@@ -132,6 +126,78 @@ def patchmatch(
     v = np.where(scored, table.at(offset).v2, np.nan)
     u[~scored], a[~scored], b[~scored] = np.nan, np.nan, np.nan
     return u, v, cost.astype(np.float32), a, b
+
+
+def search_table(
+    cam_a: PushbroomCamera, cam_b: PushbroomCamera, depth_range: tuple[float, float], options: MatcherOptions = MATCHER
+) -> tuple[Curves, CurveTable]:
+    """The curves of camera ``a``'s pixels and their table over all of camera ``b``'s columns.
+
+    All of them: a hypothesis may travel anywhere in time.
+    """
+    curves = Curves(cam_a, cam_b, depth_range)
+    low, high = -0.5 - curves.columns.max(), cam_b.width - 0.5 - curves.columns.min()
+    return curves, CurveTable(curves, low - 1.0, high + 1.0, options.table_spacing)
+
+
+def _window_args(curves: Curves, table: CurveTable, cam_b: PushbroomCamera, depth_range, options: MatcherOptions):
+    """The compiled window cost's arguments after the two images (:func:`_window_cost`: ``frames`` .. ``flat_std``)."""
+    z_min, z_max = depth_range
+    return (
+        table.frames, float(table.g_min), table.spacing, curves.t1, curves.j1, curves.k1, curves.s[:, 0],
+        float(cam_b.f), float(cam_b.p_v), float(cam_b.height), float(cam_b.width), float(z_min), float(z_max),
+        TOL.parallel, int(options.window) // 2, int(options.pm_sample_step), float(options.flat_std),
+    )  # fmt: skip
+
+
+def window_costs(
+    gray_a: np.ndarray,
+    gray_b: np.ndarray,
+    cam_a: PushbroomCamera,
+    cam_b: PushbroomCamera,
+    depth_range: tuple[float, float],
+    rows: np.ndarray,
+    cols: np.ndarray,
+    u: np.ndarray,
+    slope_u: np.ndarray,
+    slope_v: np.ndarray,
+    options: MatcherOptions = MATCHER,
+) -> np.ndarray:
+    """The search's window cost of camera ``a``'s pixels ``(rows, cols)`` under given planes, every sample's row exact.
+
+    Parameters
+    ----------
+    gray_a : (H_a, W) float32, gray_b : (H_b, W_b) float32   linear luminance
+    depth_range : (z_min, z_max) metres of camera ``a``'s ``z_k``
+    rows, cols : (N,) int   camera ``a``'s pixels
+    u, slope_u, slope_v : (N,) float64   each pixel's plane ``u_b = u + slope_u i + slope_v j``
+        (``slope_u`` = ``A = du_b/du_a``, ``slope_v`` = ``B = du_b/dv_a``; taken as given, not clipped)
+    options : ``window``, ``pm_sample_step``, ``flat_std``, ``table_spacing``
+
+    Returns
+    -------
+    (N,) float64   ``1 - ZNCC`` of each window along the exact curves, :data:`NO_COST` where none
+    (the centre not a candidate, under half the samples, flat), as :func:`patchmatch` scores a
+    hypothesis with ``pm_row_error`` 0.
+    """
+    rows, cols = np.asarray(rows, dtype=np.int64).ravel(), np.asarray(cols, dtype=np.int64).ravel()
+    u, slope_u, slope_v = (np.asarray(x, dtype=np.float64).ravel() for x in (u, slope_u, slope_v))
+    count = rows.shape[0]
+    for name, array in (("cols", cols), ("u", u), ("slope_u", slope_u), ("slope_v", slope_v)):
+        if array.shape != (count,):
+            raise ValueError(f"{name}: expected shape {(count,)} (one per pixel of rows), got {array.shape}")
+    height, width = np.shape(gray_a)
+    if count and not (rows.min() >= 0 and rows.max() < height and cols.min() >= 0 and cols.max() < width):
+        raise ValueError(f"rows, cols: expected pixels of camera a's {height} x {width} image")
+    curves, table = search_table(cam_a, cam_b, depth_range, options)
+    out = np.empty(count, dtype=np.float64)
+    _costs_at(
+        np.ascontiguousarray(gray_a, dtype=np.float32),
+        np.asarray(gray_b, dtype=np.float32).astype(np.float64),
+        _window_args(curves, table, cam_b, depth_range, options),
+        rows, cols, u, slope_u, slope_v, out,
+    )  # fmt: skip
+    return out
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -349,6 +415,17 @@ def _window_cost(
     if var_a < flat_std * flat_std or var_b <= 1e-12:
         return 2.0
     return 1.0 - (sab / n - sa * sb / (n * n)) / np.sqrt(var_a * var_b)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _costs_at(gray_a, gray_b, args, rows, cols, u, slope_u, slope_v, out):  # pragma: no cover - compiled
+    """:func:`window_costs`' loop: :func:`_window_cost` of each pixel's plane, every row exact (no knots)."""
+    inverse = _reciprocal(args[2])
+    knots, knot_base = np.empty((1, 1, 0), dtype=np.float32), np.empty((1, 1))
+    for n in range(rows.shape[0]):
+        out[n] = _window_cost(
+            gray_a, gray_b, *args, rows[n], cols[n], u[n], slope_u[n], slope_v[n], inverse, knots, knot_base
+        )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

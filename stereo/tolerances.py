@@ -131,6 +131,16 @@ class MatcherOptions:
     pm_skip_idle : bool
         From the second scan on, a pixel whose hypothesis changed neither in the last scan nor
         so far in this one tries no random perturbation (its random numbers are still drawn).
+    carry_margin, carry_bound, carry_distinct : float
+        The carried-back check (:mod:`stereo.carried`): a slanted answer that fails the
+        left-right check is valid where camera 2's window under its plane, carried back, costs
+        at most ``carry_margin`` times camera 2's own answer there plus ``ref``, and at most
+        ``carry_bound`` times ``ref``, and where the answer's own cost rises by at least
+        ``carry_distinct`` times ``ref`` ``carry_shift`` px either side along its curve
+        (``ref``: the lower :data:`CARRY_REFERENCE` percentile of camera 1's window costs).
+        ``carry_margin`` 0: no such check (the matcher before it).
+    carry_shift : float, px
+        How far either side the answer must be a distinct minimum (above).
     """
 
     window: int = 7
@@ -174,6 +184,10 @@ class MatcherOptions:
     pm_seed: int = 0
     pm_row_error: float = 0.01
     pm_skip_idle: bool = True
+    carry_margin: float = 2.0
+    carry_bound: float = 20.0
+    carry_distinct: float = 0.5
+    carry_shift: float = 2.0
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
@@ -213,6 +227,11 @@ class MatcherOptions:
             raise ValueError(f"pm_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_cost_ratio}")
         if not self.pm_row_error >= 0:
             raise ValueError(f"pm_row_error: expected >= 0 px (0: exact rows), got {self.pm_row_error}")
+        if not (self.carry_margin >= 0 and self.carry_bound >= 1 and self.carry_distinct >= 0 and self.carry_shift > 0):
+            raise ValueError(
+                "carry_margin, carry_bound, carry_distinct, carry_shift: expected >= 0, >= 1, >= 0 and > 0 px, got "
+                f"{self.carry_margin}, {self.carry_bound}, {self.carry_distinct}, {self.carry_shift}"
+            )
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 
@@ -234,3 +253,9 @@ MATCHER = MatcherOptions()
 #: imaged without noise (the analytic plane: a quartile of 0.0011) keeps its bound above
 #: float rounding; the rendered rooms' quartiles (0.007-0.04) are far above it.
 PM_COST_FLOOR = 1e-3
+
+#: Percentile of camera 1's window costs (``1 - ZNCC`` of the slanted search, every scored pixel)
+#: taken as the pair's good-match cost by the carried-back check (:mod:`stereo.carried`): its
+#: best tenth, 0.015-0.02 on the multiscale rooms, 0.003 on the checker room, the floor on the
+#: analytic plane.
+CARRY_REFERENCE = 10.0

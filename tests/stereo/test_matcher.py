@@ -242,6 +242,9 @@ def test_options_are_checked():
         MATCHER.with_(pm_min_support=9)
     with pytest.raises(ValueError, match="pm_cost_ratio"):
         MATCHER.with_(pm_cost_ratio=0.5)
+    for bad in ({"carry_margin": -1.0}, {"carry_bound": 0.5}, {"carry_distinct": -0.1}, {"carry_shift": 0.0}):
+        with pytest.raises(ValueError, match="carry_margin, carry_bound, carry_distinct, carry_shift"):
+            MATCHER.with_(**bad)
 
 
 def test_a_slanted_answer_counts_where_it_matches_as_well_as_the_pairs_good_matches():
@@ -309,3 +312,17 @@ def test_the_slanted_windows_keep_every_pixel_the_passes_kept_and_match_no_worse
     without = np.hypot(passes_only.u2 - u2, passes_only.v2 - v2)[passes_only.valid]
     assert np.mean(with_step > 1) <= np.mean(without > 1) + 1e-3
     assert np.median(with_step) < 0.1
+
+
+def test_the_carried_back_check_only_adds_pixels_and_they_are_right(plane, plane_estimate):
+    # the matcher without the check (carry_margin 0) against the default: the same answers where
+    # both are valid, and the check's pixels (stereo.carried) within 1 px of the truth
+    stereo_pair, _, u2, v2 = plane
+    before = match(stereo_pair, depth_range=synthetic_plane.DEPTH_RANGE, options=MATCHER.with_(carry_margin=0.0))
+    assert MATCHER.carry_margin > 0
+    assert not (before.valid & ~plane_estimate.valid).any()
+    for name in ("u2", "v2", "confidence"):
+        assert np.array_equal(getattr(before, name)[before.valid], getattr(plane_estimate, name)[before.valid]), name
+    added = plane_estimate.valid & ~before.valid
+    assert added.sum() > 20  # something to check
+    assert np.all(np.hypot(plane_estimate.u2 - u2, plane_estimate.v2 - v2)[added] < 1.0)

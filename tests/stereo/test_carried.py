@@ -1,0 +1,184 @@
+"""The carried-back check (stereo.carried) on the analytic textured plane (exact truth, no renderer)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo.carried import Planes, confirmed, inverse_planes, plane_rows, reference_cost
+from stereo.patchmatch import NO_COST, patchmatch, search_table, window_costs
+from stereo.tolerances import MATCHER, PM_COST_FLOOR
+
+from . import synthetic_plane
+from .test_patchmatch import _zncc_by_hand
+
+
+@pytest.fixture(scope="module")
+def plane_truth():
+    """The plane's truth both ways: camera 1 -> 2 (u2, v2 and its slopes) and camera 2 -> 1 (u1, v1)."""
+    stereo_pair, depth, u2, v2 = synthetic_plane.pair()
+    cam1, cam2 = stereo_pair.cameras
+    _, _, points2 = synthetic_plane.image(cam2)
+    seen = cam1.project(points2.reshape(-1, 3))
+    u1 = np.full(points2.shape[0] * points2.shape[1], np.nan)
+    v1 = np.full(u1.shape, np.nan)
+    u1[seen.point[seen.visible]] = seen.u[seen.visible]
+    v1[seen.point[seen.visible]] = seen.v[seen.visible]
+    slope_v, slope_u = np.gradient(u2)
+    inside = np.isfinite(u2) & np.isfinite(slope_u) & np.isfinite(slope_v)
+    return stereo_pair, u2, v2, slope_u, slope_v, inside, u1.reshape(points2.shape[:2]), v1.reshape(points2.shape[:2])
+
+
+def test_window_costs_are_the_searchs_cost_and_zncc_along_the_curves(plane_truth):
+    stereo_pair, u2, _, slope_u, slope_v, inside, _, _ = plane_truth
+    cam1, cam2 = stereo_pair.cameras
+    gray1, gray2 = stereo_pair.gray(0), stereo_pair.gray(1)
+    rows, cols = np.array([20, 40, 60, 35, 50]), np.array([50, 100, 150, 77, 120])
+    assert inside[rows, cols].all()
+    shift = np.array([0.0, 0.7, -1.3, 0.2, 3.0])
+    u, a, b = u2[rows, cols] + shift, slope_u[rows, cols], slope_v[rows, cols]
+    costs = window_costs(gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE, rows, cols, u, a, b)
+    for n in range(len(rows)):
+        expected = _zncc_by_hand(stereo_pair, rows[n], cols[n], u[n], a[n], b[n], MATCHER.window // 2)
+        assert costs[n] == pytest.approx(expected, abs=2e-4)
+    assert costs[0] < 0.01 and costs[4] > 10 * costs[0]
+    # the search's own cost of the same plane with exact rows and no scan: the same number
+    start = np.full(u2.shape, 100.0)
+    start[rows, cols] = u
+    start_a, start_b = np.ones(u2.shape), np.zeros(u2.shape)
+    start_a[rows, cols], start_b[rows, cols] = a, b
+    options = MATCHER.with_(pm_iterations=0, pm_row_error=0.0)
+    _, _, cost, _, _ = patchmatch(
+        gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE, start, (start_a, start_b), options
+    )  # fmt: skip
+    assert np.array_equal(cost[rows, cols], costs.astype(np.float32))
+    # a centre outside the depth range is no candidate
+    far = window_costs(gray1, gray2, cam1, cam2, (20.0, 40.0), rows[:1], cols[:1], u[:1], a[:1], b[:1])
+    assert far[0] == NO_COST
+
+
+def test_window_costs_check_their_input(plane_truth):
+    stereo_pair = plane_truth[0]
+    cam1, cam2 = stereo_pair.cameras
+    gray1, gray2 = stereo_pair.gray(0), stereo_pair.gray(1)
+    one = np.array([1.0])
+    with pytest.raises(ValueError, match="slope_v: expected shape"):
+        window_costs(gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE, [5], [5], one, one, [0.0, 0.0])
+    with pytest.raises(ValueError, match="rows, cols: expected pixels"):
+        window_costs(gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE, [500], [5], one, one, one)
+
+
+def test_the_carried_plane_is_the_inverse_map(plane_truth):
+    """Camera 1's true plane, carried to camera 2's pixel at the landing, predicts camera 2's own truth."""
+    stereo_pair, u2, v2, slope_u, slope_v, inside, u1, v1 = plane_truth
+    cam1, cam2 = stereo_pair.cameras
+    _, table = search_table(cam1, cam2, synthetic_plane.DEPTH_RANGE)
+    dv_du, dv_dv = plane_rows(table, np.where(inside, u2, np.nan), np.nan_to_num(slope_u), np.nan_to_num(slope_v))
+    # the plane's rows at the neighbours are the true map's rows there (a plane is locally linear)
+    grad_v_rows, grad_v_cols = np.gradient(v2)
+    both = inside & np.isfinite(dv_du) & np.isfinite(grad_v_cols)
+    assert both.mean() > 0.8
+    assert np.median(np.abs(dv_du - grad_v_cols)[both]) < 1e-3 and np.median(np.abs(dv_dv - grad_v_rows)[both]) < 1e-3
+    rows, cols = np.nonzero(both)
+    q_r, q_c, back_u, back_a, back_b, ok = inverse_planes(
+        rows, cols, u2[both], v2[both], slope_u[both], slope_v[both], dv_du[both], dv_dv[both],
+        (cam2.height, cam2.width),
+    )  # fmt: skip
+    assert ok.mean() > 0.99
+    truth = u1[q_r, q_c]
+    known = ok & np.isfinite(truth)
+    assert known.mean() > 0.9
+    # where camera 2's pixel q maps back to in camera 1: the truth of camera 2 -> 1, to a few hundredths
+    assert np.percentile(np.abs(back_u - truth)[known], 99) < 0.05
+    # and the slopes of that map around q
+    slope_v1, slope_u1 = np.gradient(u1)
+    known &= np.isfinite(slope_u1[q_r, q_c]) & np.isfinite(slope_v1[q_r, q_c])
+    assert known.mean() > 0.9
+    assert np.median(np.abs(back_a - slope_u1[q_r, q_c])[known]) < 0.01
+    assert np.median(np.abs(back_b - slope_v1[q_r, q_c])[known]) < 0.01
+
+
+def _planes(stereo_pair, u, slope_u, slope_v, searched, forward=True):
+    cam1, cam2 = stereo_pair.cameras
+    gray_a, gray_b = (
+        (stereo_pair.gray(0), stereo_pair.gray(1)) if forward else (stereo_pair.gray(1), stereo_pair.gray(0))
+    )
+    cams = (cam1, cam2) if forward else (cam2, cam1)
+    rows, cols = np.nonzero(searched)
+    cost = np.full(u.shape, NO_COST, dtype=np.float32)
+    cost[searched] = window_costs(
+        gray_a, gray_b, *cams, synthetic_plane.DEPTH_RANGE, rows, cols, u[searched], slope_u[searched],
+        slope_v[searched],
+    )  # fmt: skip
+    return Planes(searched, np.where(searched, slope_u, np.nan), np.where(searched, slope_v, np.nan), cost)
+
+
+def test_a_right_answer_camera_2_got_wrong_is_confirmed_and_a_wrong_one_is_not(plane_truth):
+    stereo_pair, u2, v2, slope_u, slope_v, inside, u1, _ = plane_truth
+    cam1, cam2 = stereo_pair.cameras
+    gray1, gray2 = stereo_pair.gray(0), stereo_pair.gray(1)
+    # camera 2's own answers are wrong everywhere (4 px off): the left-right check would fail every pixel
+    inside2 = np.isfinite(u1)
+    slope_v1, slope_u1 = np.gradient(u1)
+    inside2 &= np.isfinite(slope_u1) & np.isfinite(slope_v1)
+    wrong_back = _planes(stereo_pair, np.where(inside2, u1 + 4.0, 0.0), slope_u1, slope_v1, inside2, forward=False)
+    right = _planes(stereo_pair, u2, slope_u, slope_v, inside)
+    candidates = inside.copy()
+
+    def check(u, planes, back, **options):
+        return confirmed(
+            u, v2, planes, back, candidates, gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE,
+            MATCHER.with_(**options),
+        )  # fmt: skip
+
+    kept = check(u2, right, wrong_back)
+    assert kept[inside].mean() > 0.9 and not kept[~inside].any()
+    # the same answers 3 px off (camera 2's own answers too): camera 2's window under them does not match
+    off = _planes(stereo_pair, np.where(inside, u2 + 3.0, 0.0), slope_u, slope_v, inside)
+    assert check(np.where(inside, u2 + 3.0, np.nan), off, wrong_back)[inside].mean() < 0.02
+    # no check: nothing confirmed; pixels whose answer is not the search's: not considered
+    assert not check(u2, right, wrong_back, carry_margin=0.0).any()
+    not_searched = Planes(np.zeros(inside.shape, bool), right.slope_u, right.slope_v, right.cost)
+    assert not check(u2, not_searched, wrong_back).any()
+    # camera 2's own answers costing nothing: only carried planes within one reference cost of
+    # that (the noiseless plane's best tenth) are confirmed, a subset of the above
+    better = Planes(wrong_back.searched, wrong_back.slope_u, wrong_back.slope_v, np.zeros_like(wrong_back.cost))
+    strict = check(u2, right, better)
+    assert not (strict & ~kept).any() and strict.sum() < 0.75 * kept.sum()
+
+
+def test_an_answer_that_fits_anywhere_along_its_curve_is_never_confirmed(plane_truth):
+    """Texture that does not change along u (stripes along the rows): every answer is as good as its neighbours."""
+    stereo_pair, u2, v2, slope_u, slope_v, inside, _, _ = plane_truth
+    cam1, cam2 = stereo_pair.cameras
+    gray1, gray2 = stereo_pair.gray(0), stereo_pair.gray(1)
+    stripes1 = np.repeat(gray1[:, :1], gray1.shape[1], axis=1) + 0.2 * np.sin(np.arange(gray1.shape[0]))[:, None]
+    stripes2 = np.repeat(gray2[:, :1], gray2.shape[1], axis=1) + 0.2 * np.sin(np.arange(gray2.shape[0]))[:, None]
+    stripes1, stripes2 = stripes1.astype(np.float32), stripes2.astype(np.float32)
+    rows, cols = np.nonzero(inside)
+    cost = np.full(u2.shape, NO_COST, dtype=np.float32)
+    cost[inside] = window_costs(
+        stripes1, stripes2, cam1, cam2, synthetic_plane.DEPTH_RANGE, rows, cols, u2[inside], slope_u[inside],
+        slope_v[inside],
+    )  # fmt: skip
+    assert np.median(cost[inside]) < 0.2  # the stripes match: the windows have a cost
+    planes = Planes(inside, np.where(inside, slope_u, np.nan), np.where(inside, slope_v, np.nan), cost)
+    back = Planes(
+        np.zeros(u2.shape, bool), np.full(u2.shape, np.nan), np.full(u2.shape, np.nan), np.full(u2.shape, 1.0)
+    )
+    kept = confirmed(u2, v2, planes, back, inside, stripes1, stripes2, cam1, cam2, synthetic_plane.DEPTH_RANGE)
+    assert kept.mean() < 0.01
+    # the plane's own texture, with the same camera-2 answers: confirmed
+    right = _planes(stereo_pair, u2, slope_u, slope_v, inside)
+    assert (
+        confirmed(u2, v2, right, back, inside, gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE)[inside].mean()
+        > 0.9
+    )
+
+
+def test_the_reference_cost_is_the_pairs_best_tenth():
+    cost = np.full((10, 10), NO_COST, dtype=np.float32)
+    cost[:5] = np.linspace(0.01, 0.5, 50).reshape(5, 10)
+    assert reference_cost(cost) == pytest.approx(np.percentile(cost[:5], 10))
+    assert reference_cost(np.zeros((3, 3))) == PM_COST_FLOOR
+    assert reference_cost(np.full((3, 3), NO_COST)) == PM_COST_FLOOR
