@@ -56,8 +56,10 @@ class Planes:
     Attributes
     ----------
     searched : bool      the one-way answer here is the search's own (it counts, :func:`stereo.matcher.slanted`)
-    slope_u, slope_v : float64   its plane's ``A = du_b/du_a``, ``B = du_b/dv_a``; NaN where the search scored none
-    cost : float32       ``1 - ZNCC`` of the search's answer, :data:`stereo.patchmatch.NO_COST` where none
+    slope_u, slope_v : float64   its plane's ``A = du_b/du_a``, ``B = du_b/dv_a``; NaN where the search
+                         has no answer (none scored, or the answer is at the edge of the search)
+    cost : float32       ``1 - ZNCC`` of the search's kept hypothesis, whether or not it counts (also
+                         at the edge of the search); :data:`stereo.patchmatch.NO_COST` where none scored
     """
 
     searched: np.ndarray
@@ -124,11 +126,14 @@ def inverse_planes(
 
     ``rows, cols`` ``(N,)``: camera ``a``'s pixels; ``u, v``: their landings in camera ``b``;
     ``slope_u, slope_v, dv_du, dv_dv``: the local map's Jacobian ``J`` (module docstring).
-    Returns ``(rows_b, cols_b, u_a, slope_u_b, slope_v_b, ok)`` ``(N,)``: camera ``b``'s pixel
-    ``q`` (rounded landing), the plane ``u_a = u_a + slope_u_b i + slope_v_b j`` around it (``J``
-    inverted and clipped to the slopes the search may hold, :data:`stereo.patchmatch.SLOPE_U`
-    and ``SLOPE_V``; ``u_a`` the column of camera ``a`` that ``q`` maps back to), and ``ok``:
-    ``J`` finite with ``det J > 0`` (the map keeps its orientation) and ``q`` inside camera ``b``.
+    Returns ``(rows_b, cols_b, back_u, slope_u_b, slope_v_b, ok)`` ``(N,)``: camera ``b``'s pixel
+    ``q`` (the rounded landing) and the plane ``u_a = back_u + slope_u_b i + slope_v_b j`` around
+    it: ``back_u`` the column of camera ``a`` that ``q`` maps back to (first order, through
+    ``J``'s inverse), the slopes ``J``'s inverse clipped to those the search may hold
+    (:data:`stereo.patchmatch.SLOPE_U`, ``SLOPE_V``: a surface compressed 10x or more stays at
+    10); ``ok``: ``J`` finite, ``det J > 0`` and ``slope_u_b > 0`` (the map keeps its orientation:
+    no folded window) and ``q`` inside camera ``b``. Where not ``ok``: ``q = (0, 0)``,
+    ``back_u`` 0, slopes 1 and 0 (placeholders, never scored by :func:`confirmed`).
     """
     height_b, width_b = shape_b
     det = slope_u * dv_dv - slope_v * dv_du
@@ -137,8 +142,8 @@ def inverse_planes(
         ok = np.isfinite(det) & (det > 0) & (q_c >= 0) & (q_c <= width_b - 1) & (q_r >= 0) & (q_r <= height_b - 1)
         det = np.where(ok, det, 1.0)
         inverse_u, inverse_v = dv_dv / det, -slope_v / det
+        ok &= inverse_u > 0
     back_u = cols + inverse_u * (q_c - u) + inverse_v * (q_r - v)
-    # clipped as every hypothesis of the search is (a surface compressed 10x or more stays at 10)
     inverse_u, inverse_v = np.clip(inverse_u, *SLOPE_U), np.clip(inverse_v, -SLOPE_V, SLOPE_V)
     q_r, q_c = np.where(ok, q_r, 0).astype(np.int64), np.where(ok, q_c, 0).astype(np.int64)
     return q_r, q_c, np.where(ok, back_u, 0.0), np.where(ok, inverse_u, 1.0), np.where(ok, inverse_v, 0.0), ok
@@ -171,38 +176,44 @@ def confirmed(
     """``(H_a, W)`` bool: the ``candidates`` whose slanted answer camera ``b`` confirms (module docstring).
 
     ``u, v`` ``(H_a, W)``: camera ``a``'s answers in camera ``b``; ``planes_a``, ``planes_b``:
-    both directions' searches (:class:`Planes`); ``candidates`` ``(H_a, W)`` bool, only pixels
-    whose answer is the search's own (``planes_a.searched``) are considered. ``depth_range``:
-    metres of camera ``a``'s ``z_k`` (the matcher searches both directions with one range).
+    both directions' searches (:class:`Planes`; None, where a direction had nothing to search:
+    nothing confirmed); ``candidates`` ``(H_a, W)`` bool, only pixels whose answer is the
+    search's own (``planes_a.searched``) are considered. ``depth_range``: metres of camera
+    ``a``'s ``z_k`` (the matcher searches both directions with one range).
+
+    Camera ``b``'s own cost at ``q`` is its search's kept hypothesis's (``planes_b.cost``, whether
+    that answer counts or not); where it scored none (:data:`NO_COST`) the margin test holds for
+    any cost and ``carry_bound`` alone decides. The distinct-minimum test needs the window scored
+    at least one side (a centre ``carry_shift`` px off that is no candidate, or a window with too
+    few samples, has no cost and is no evidence).
     """
     out = np.zeros(u.shape, dtype=bool)
-    candidates = candidates & planes_a.searched & np.isfinite(u) & np.isfinite(v)
-    if options.carry_margin <= 0 or not candidates.any():
+    if options.carry_margin <= 0 or planes_a is None or planes_b is None:
+        return out
+    candidates = candidates & planes_a.searched & np.isfinite(u) & np.isfinite(v) & np.isfinite(planes_a.slope_u)
+    if not candidates.any():
         return out
     ref = reference_cost(planes_a.cost)
-    slope_u = np.where(candidates, planes_a.slope_u, np.nan)
-    slope_v = np.where(candidates, planes_a.slope_v, 0.0)
-    # the answer is a distinct minimum along its curve in camera a
     rows, cols = np.nonzero(candidates)
-    plane = u[candidates], slope_u[candidates], slope_v[candidates]
-
-    def cost_a(shift: float) -> np.ndarray:
-        return window_costs(
-            gray_a, gray_b, cam_a, cam_b, depth_range, rows, cols, plane[0] + shift, plane[1], plane[2], options
-        )
-
-    own_a = cost_a(0.0)
+    count = rows.shape[0]
+    plane_u, plane_a, plane_b = u[candidates], planes_a.slope_u[candidates], planes_a.slope_v[candidates]
+    curves_table = search_table(cam_a, cam_b, depth_range, options)
+    # the answer is a distinct minimum along its curve in camera a: its cost and carry_shift px either side, one call
     shift = float(options.carry_shift)
-    distinct = np.minimum(cost_a(-shift), cost_a(shift)) - own_a >= options.carry_distinct * ref
-    # the plane carried to camera b's pixel nearest the landing
-    _, table = search_table(cam_a, cam_b, depth_range, options)
-    dv_du, dv_dv = plane_rows(table, np.where(candidates, u, np.nan), np.nan_to_num(slope_u), slope_v)
-    q_r, q_c, back_u, back_a, back_b, ok = inverse_planes(
-        rows, cols, u[candidates], v[candidates], plane[1], plane[2], dv_du[candidates], dv_dv[candidates],
-        np.shape(gray_b),
+    costs = window_costs(
+        gray_a, gray_b, cam_a, cam_b, depth_range, np.tile(rows, 3), np.tile(cols, 3),
+        np.concatenate([plane_u, plane_u - shift, plane_u + shift]), np.tile(plane_a, 3), np.tile(plane_b, 3),
+        options, curves_table,
     )  # fmt: skip
-    carried = np.full(rows.shape, NO_COST)
-    ok &= distinct & (own_a < NO_COST)
+    own_a, beside = costs[:count], np.minimum(costs[count : 2 * count], costs[2 * count :])
+    distinct = (own_a < NO_COST) & (beside < NO_COST) & (beside - own_a >= options.carry_distinct * ref)
+    # the plane carried to camera b's pixel nearest the landing
+    dv_du, dv_dv = plane_rows(curves_table[1], np.where(candidates, u, np.nan), planes_a.slope_u, planes_a.slope_v)
+    q_r, q_c, back_u, back_a, back_b, ok = inverse_planes(
+        rows, cols, plane_u, v[candidates], plane_a, plane_b, dv_du[candidates], dv_dv[candidates], np.shape(gray_b)
+    )
+    carried = np.full(count, NO_COST)
+    ok &= distinct
     if ok.any():
         carried[ok] = window_costs(
             gray_b, gray_a, cam_b, cam_a, depth_range, q_r[ok], q_c[ok], back_u[ok], back_a[ok], back_b[ok], options

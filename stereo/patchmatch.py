@@ -162,6 +162,7 @@ def window_costs(
     slope_u: np.ndarray,
     slope_v: np.ndarray,
     options: MatcherOptions = MATCHER,
+    table: tuple[Curves, CurveTable] | None = None,
 ) -> np.ndarray:
     """The search's window cost of camera ``a``'s pixels ``(rows, cols)`` under given planes, every sample's row exact.
 
@@ -173,6 +174,8 @@ def window_costs(
     u, slope_u, slope_v : (N,) float64   each pixel's plane ``u_b = u + slope_u i + slope_v j``
         (``slope_u`` = ``A = du_b/du_a``, ``slope_v`` = ``B = du_b/dv_a``; taken as given, not clipped)
     options : ``window``, ``pm_sample_step``, ``flat_std``, ``table_spacing``
+    table : :func:`search_table`'s ``(curves, table)`` of these cameras, range and options, or
+        None: made here
 
     Returns
     -------
@@ -188,8 +191,11 @@ def window_costs(
             raise ValueError(f"{name}: expected shape {(count,)} (one per pixel of rows), got {array.shape}")
     height, width = np.shape(gray_a)
     if count and not (rows.min() >= 0 and rows.max() < height and cols.min() >= 0 and cols.max() < width):
-        raise ValueError(f"rows, cols: expected pixels of camera a's {height} x {width} image")
-    curves, table = search_table(cam_a, cam_b, depth_range, options)
+        raise ValueError(
+            f"rows, cols: expected pixels of camera a's {height} x {width} image, got rows "
+            f"{rows.min()}..{rows.max()} and columns {cols.min()}..{cols.max()}"
+        )
+    curves, table = search_table(cam_a, cam_b, depth_range, options) if table is None else table
     out = np.empty(count, dtype=np.float64)
     _costs_at(
         np.ascontiguousarray(gray_a, dtype=np.float32),

@@ -227,11 +227,14 @@ class MatcherOptions:
             raise ValueError(f"pm_cost_ratio: expected >= 1 (inf: no bound), got {self.pm_cost_ratio}")
         if not self.pm_row_error >= 0:
             raise ValueError(f"pm_row_error: expected >= 0 px (0: exact rows), got {self.pm_row_error}")
-        if not (self.carry_margin >= 0 and self.carry_bound >= 1 and self.carry_distinct >= 0 and self.carry_shift > 0):
-            raise ValueError(
-                "carry_margin, carry_bound, carry_distinct, carry_shift: expected >= 0, >= 1, >= 0 and > 0 px, got "
-                f"{self.carry_margin}, {self.carry_bound}, {self.carry_distinct}, {self.carry_shift}"
-            )
+        if not self.carry_margin >= 0:
+            raise ValueError(f"carry_margin: expected >= 0 (0: no carried-back check), got {self.carry_margin}")
+        if not self.carry_bound >= 1:
+            raise ValueError(f"carry_bound: expected >= 1 (reference costs), got {self.carry_bound}")
+        if not self.carry_distinct >= 0:
+            raise ValueError(f"carry_distinct: expected >= 0 (reference costs), got {self.carry_distinct}")
+        if not self.carry_shift > 0:
+            raise ValueError(f"carry_shift: expected > 0 px, got {self.carry_shift}")
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 

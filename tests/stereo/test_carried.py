@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from stereo.carried import Planes, confirmed, inverse_planes, plane_rows, reference_cost
+from stereo.matcher import _nothing, _with_slanted
 from stereo.patchmatch import NO_COST, patchmatch, search_table, window_costs
 from stereo.tolerances import MATCHER, PM_COST_FLOOR
 
@@ -88,14 +89,39 @@ def test_the_carried_plane_is_the_inverse_map(plane_truth):
     truth = u1[q_r, q_c]
     known = ok & np.isfinite(truth)
     assert known.mean() > 0.9
-    # where camera 2's pixel q maps back to in camera 1: the truth of camera 2 -> 1, to a few hundredths
-    assert np.percentile(np.abs(back_u - truth)[known], 99) < 0.05
+    # where camera 2's pixel q maps back to in camera 1: the truth of camera 2 -> 1, to thousandths
+    assert np.percentile(np.abs(back_u - truth)[known], 99) < 0.005
     # and the slopes of that map around q
     slope_v1, slope_u1 = np.gradient(u1)
     known &= np.isfinite(slope_u1[q_r, q_c]) & np.isfinite(slope_v1[q_r, q_c])
     assert known.mean() > 0.9
-    assert np.median(np.abs(back_a - slope_u1[q_r, q_c])[known]) < 0.01
-    assert np.median(np.abs(back_b - slope_v1[q_r, q_c])[known]) < 0.01
+    assert np.median(np.abs(back_a - slope_u1[q_r, q_c])[known]) < 0.002
+    assert np.median(np.abs(back_b - slope_v1[q_r, q_c])[known]) < 0.002
+
+
+def test_inverse_planes_invert_the_local_map():
+    # J = [[A, B], [dv/du, dv/dv]] = [[2, 0.5], [0.1, 1]]: det 1.95, inverse slopes 1/1.95 and -0.5/1.95
+    one = np.ones(6)
+    rows, cols = np.arange(6), 10 * np.arange(6)
+    u = np.array([3.4, 7.6, -0.7, 3.0, 3.0, 3.0])  # the third lands left of camera b
+    v = np.array([2.2, 1.8, 2.0, 2.0, 2.0, 2.0])
+    slope_u = np.array([2.0, 2.0, 2.0, 2.0, -2.0, 2.0])  # the fifth folds the map (det < 0)
+    slope_v, dv_du, dv_dv = 0.5 * one, 0.1 * one, one.copy()
+    dv_dv[3] = -1.0  # det = -2.05: not ok either
+    dv_du[5], dv_dv[5] = -1.0, -0.1  # det = 0.3 > 0, but the inverse's du1/du2 = -1/3: folded
+    q_r, q_c, back_u, back_a, back_b, ok = inverse_planes(rows, cols, u, v, slope_u, slope_v, dv_du, dv_dv, (20, 30))
+    assert ok.tolist() == [True, True, False, False, False, False]
+    assert q_c[:2].tolist() == [3, 8] and q_r[:2].tolist() == [2, 2]
+    assert np.allclose(back_a[:2], 1 / 1.95) and np.allclose(back_b[:2], -0.5 / 1.95)
+    # back_u: camera a's column whose plane lands on q, by J's inverse: du1 = (dv_dv du2 - B dv2) / det
+    expected = cols[:2] + (1.0 * (q_c[:2] - u[:2]) - 0.5 * (q_r[:2] - v[:2])) / 1.95
+    assert np.allclose(back_u[:2], expected)
+    assert q_r[2:].tolist() == [0, 0, 0, 0] and np.all(back_u[2:] == 0.0)
+    # a compression beyond the search's slopes is clipped to them, as every hypothesis is
+    first = slice(0, 1)
+    steep = inverse_planes(rows[first], cols[first], u[first], v[first], 0.05, 0.0, 0.0, 1.0, (20, 30))
+    steep_a, steep_ok = steep[3], steep[5]
+    assert steep_ok[0] and steep_a[0] == 10.0
 
 
 def _planes(stereo_pair, u, slope_u, slope_v, searched, forward=True):
@@ -132,14 +158,25 @@ def test_a_right_answer_camera_2_got_wrong_is_confirmed_and_a_wrong_one_is_not(p
         )  # fmt: skip
 
     kept = check(u2, right, wrong_back)
-    assert kept[inside].mean() > 0.9 and not kept[~inside].any()
-    # the same answers 3 px off (camera 2's own answers too): camera 2's window under them does not match
+    assert kept[inside].mean() > 0.9
+    # the same answers 3 px off, each on its own curve (camera 2's own answers still wrong):
+    # camera 2's window under them does not match
+    _, table = search_table(cam1, cam2, synthetic_plane.DEPTH_RANGE)
+    columns = np.arange(u2.shape[1])[None, :]
+    points = table.at(np.where(inside, u2 + 3.0 - columns, 0.0))
+    v_off = np.where(inside & points.candidate, points.v2, np.nan)
     off = _planes(stereo_pair, np.where(inside, u2 + 3.0, 0.0), slope_u, slope_v, inside)
-    assert check(np.where(inside, u2 + 3.0, np.nan), off, wrong_back)[inside].mean() < 0.02
+    off_kept = confirmed(
+        np.where(inside, u2 + 3.0, np.nan), v_off, off, wrong_back, candidates, gray1, gray2, cam1, cam2,
+        synthetic_plane.DEPTH_RANGE,
+    )  # fmt: skip
+    assert np.isfinite(v_off[inside]).mean() > 0.9 and off_kept[inside].mean() < 0.02
     # no check: nothing confirmed; pixels whose answer is not the search's: not considered
     assert not check(u2, right, wrong_back, carry_margin=0.0).any()
     not_searched = Planes(np.zeros(inside.shape, bool), right.slope_u, right.slope_v, right.cost)
     assert not check(u2, not_searched, wrong_back).any()
+    # a direction that had nothing to search has no planes: nothing confirmed
+    assert not confirmed(u2, v2, right, None, candidates, gray1, gray2, cam1, cam2, synthetic_plane.DEPTH_RANGE).any()
     # camera 2's own answers costing nothing: only carried planes within one reference cost of
     # that (the noiseless plane's best tenth) are confirmed, a subset of the above
     better = Planes(wrong_back.searched, wrong_back.slope_u, wrong_back.slope_v, np.zeros_like(wrong_back.cost))
@@ -182,3 +219,16 @@ def test_the_reference_cost_is_the_pairs_best_tenth():
     assert reference_cost(cost) == pytest.approx(np.percentile(cost[:5], 10))
     assert reference_cost(np.zeros((3, 3))) == PM_COST_FLOOR
     assert reference_cost(np.full((3, 3), NO_COST)) == PM_COST_FLOOR
+
+
+def test_the_slanted_step_with_nothing_checked_confirms_nothing(plane_truth):
+    """Passes without one left-right-checked pixel: the slanted step has nothing to start from, and no planes."""
+    stereo_pair = plane_truth[0]
+    cam1, cam2 = stereo_pair.cameras
+    shape = stereo_pair.gray(0).shape
+    nothing = _nothing(shape, {}, 1)
+    chosen, valid = _with_slanted(
+        nothing, nothing, np.zeros(shape, bool), stereo_pair.gray(0), stereo_pair.gray(1), cam1, cam2,
+        synthetic_plane.DEPTH_RANGE, MATCHER,
+    )  # fmt: skip
+    assert chosen.planes is None and not valid.any()

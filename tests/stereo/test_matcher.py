@@ -242,9 +242,9 @@ def test_options_are_checked():
         MATCHER.with_(pm_min_support=9)
     with pytest.raises(ValueError, match="pm_cost_ratio"):
         MATCHER.with_(pm_cost_ratio=0.5)
-    for bad in ({"carry_margin": -1.0}, {"carry_bound": 0.5}, {"carry_distinct": -0.1}, {"carry_shift": 0.0}):
-        with pytest.raises(ValueError, match="carry_margin, carry_bound, carry_distinct, carry_shift"):
-            MATCHER.with_(**bad)
+    for field, bad in (("carry_margin", -1.0), ("carry_bound", 0.5), ("carry_distinct", -0.1), ("carry_shift", 0.0)):
+        with pytest.raises(ValueError, match=f"{field}: expected"):
+            MATCHER.with_(**{field: bad})
 
 
 def test_a_slanted_answer_counts_where_it_matches_as_well_as_the_pairs_good_matches():
