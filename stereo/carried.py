@@ -163,8 +163,8 @@ def reference_cost(cost: np.ndarray) -> float:
 def confirmed(
     u: np.ndarray,
     v: np.ndarray,
-    planes_a: Planes,
-    planes_b: Planes,
+    planes_a: Planes | None,
+    planes_b: Planes | None,
     candidates: np.ndarray,
     gray_a: np.ndarray,
     gray_b: np.ndarray,
