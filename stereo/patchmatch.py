@@ -530,9 +530,9 @@ def _try(
     u[r, c], a[r, c], b[r, c], cost[r, c] = u0, a0, b0, trial
     if skip_idle:
         changing[r, c] = True
-    knot_base = rows_args[2]
+    _, knots, knot_base = rows_args  # (inverse, knots, knot_base): _search_rows' rows_args
     if rows and abs(u0 - knot_base[r, c] - KNOT_HALF) > 0.5 * KNOT_HALF:
-        _knot_row(*knot_args, r, c, u0, rows_args[1], knot_base)
+        _knot_row(*knot_args, r, c, u0, knots, knot_base)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
