@@ -12,6 +12,8 @@ values clipped to ``[0, 1]``, float64 out.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -26,6 +28,27 @@ def linear_from_srgb(encoded: ArrayLike) -> np.ndarray:
     """Inverse of :func:`srgb_from_linear`: sRGB-encoded ``[0, 1]`` -> linear ``[0, 1]``, same shape."""
     x = np.clip(np.asarray(encoded, dtype=np.float64), 0.0, 1.0)
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
+@functools.cache
+def _linear_of_16bit() -> np.ndarray:
+    """:func:`linear_from_srgb` of every 16-bit code ``k / 65535``, ``(65536,)`` (read-only)."""
+    table = linear_from_srgb(np.arange(65536, dtype=np.uint16) / 65535.0)
+    table.flags.writeable = False
+    return table
+
+
+def linear_from_srgb16(pixels16: ArrayLike) -> np.ndarray:
+    """``linear_from_srgb(pixels16 / 65535.0)``: for a ``uint16`` array read from a table of the 65536 codes.
+
+    The same numbers bit for bit (each entry is that expression of its code: the same
+    elementwise operations), for ~1/6 of the CPU of a panorama's worth of ``np.power``.
+    Another dtype is computed by that expression.
+    """
+    pixels16 = np.asarray(pixels16)
+    if pixels16.dtype != np.uint16:
+        return linear_from_srgb(pixels16 / 65535.0)
+    return _linear_of_16bit()[pixels16]
 
 
 def srgb8_from_linear(linear: ArrayLike) -> tuple[int, ...]:

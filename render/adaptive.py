@@ -66,8 +66,8 @@ def box_from_am1(centre16: np.ndarray, am1_16: np.ndarray, n: int) -> np.ndarray
     centre16, am1_16 = np.asarray(centre16), np.asarray(am1_16)
     if centre16.shape != am1_16.shape:
         raise ValueError(f"centre and AM1 images differ in shape: {centre16.shape} vs {am1_16.shape}")
-    centre = colour.linear_from_srgb(centre16 / 65535.0)
-    am1 = colour.linear_from_srgb(am1_16 / 65535.0)
+    centre = colour.linear_from_srgb16(centre16)
+    am1 = colour.linear_from_srgb16(am1_16)
     box = ((n * n + 1) * am1 - centre) / (n * n)
     return np.round(colour.srgb_from_linear(box) * 65535.0).astype(np.uint16)
 

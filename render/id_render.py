@@ -36,7 +36,7 @@ import numpy as np
 
 import scenes
 from core import files
-from core.colour import linear_from_srgb
+from core.colour import linear_from_srgb16
 from core.sidecar import Sidecar
 
 from . import povray, sandbox, single_pass, slits, tempfiles
@@ -177,7 +177,7 @@ def render_ids(
     ) as (result, _):
         pass
     seconds = time.monotonic() - start
-    codes, off = scenes.id_codes(linear_from_srgb(result.image / 65535.0))
+    codes, off = scenes.id_codes(linear_from_srgb16(result.image))
     table = np.array([0] + [o.id for o in scenes.scene_objects(scene)], dtype=np.int64)
     bad = (off > 0.25) | (codes >= len(table))
     ids = np.where(bad, UNDECODED, table[np.minimum(codes, len(table) - 1)]).astype(np.int32)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from core import files
-from core.colour import linear_from_srgb
+from core.colour import linear_from_srgb16
 from core.sidecar import Sidecar
 
 FORMATS = ("png", "exr")
@@ -41,7 +41,7 @@ def write_image(path: Path, pixels16: np.ndarray, metadata: dict, bits: int = 16
         raise ValueError(f"{path}: pixels: expected (H, W, 3) uint16, got {pixels16.shape} {pixels16.dtype}")
     height, width = pixels16.shape[:2]
     if kind == "exr":
-        data, pixel_type = linear_from_srgb(pixels16 / 65535.0).astype(np.float32), oiio.HALF
+        data, pixel_type = linear_from_srgb16(pixels16).astype(np.float32), oiio.HALF
     elif bits == 8:
         data, pixel_type = np.round(pixels16 / 257.0).astype(np.uint8), oiio.UINT8
     elif bits == 16:

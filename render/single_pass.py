@@ -248,7 +248,7 @@ def box_average(pixels16: np.ndarray, n: int) -> np.ndarray:
     POV-Ray's own antialiasing also averages its samples in linear light.
     """
     height, width = pixels16.shape[0] // n, pixels16.shape[1] // n
-    linear = colour.linear_from_srgb(pixels16[: n * height, : n * width] / 65535.0)
+    linear = colour.linear_from_srgb16(pixels16[: n * height, : n * width])
     mean = linear.reshape(height, n, width, n, 3).mean(axis=(1, 3))
     return np.round(colour.srgb_from_linear(mean) * 65535.0).astype(np.uint16)
 
