@@ -29,9 +29,12 @@ where
   confirmed);
 
 with ``ref`` the lower tenth of camera 1's window costs (:data:`stereo.tolerances.CARRY_REFERENCE`,
-at least :data:`stereo.tolerances.PM_COST_FLOOR`): the pair's best matches, 0.015-0.02 on the
-multiscale rooms and 0.001 on the noiseless analytic plane, whose accidental fits (0.03-0.2)
-are then never confirmed.
+at least :data:`stereo.tolerances.PM_COST_FLOOR`; ``1 - ZNCC``): the pair's best matches,
+0.015-0.02 on the multiscale rooms and 0.001 on the noiseless analytic plane, whose accidental
+fits (0.03-0.2) are then far above the bound while part of the pair has its truth in the
+depth range. Where almost none has, the lower tenth is those fits' own cost and some are
+confirmed (docs/stereo-matcher.md: 10.5 -> 11.1 % of the plane's out-of-range pixels called
+valid with the range cut to 3.0 .. 4.8 m).
 
 Parameters: :class:`stereo.tolerances.MatcherOptions` (``carry_*``).
 """
