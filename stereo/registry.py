@@ -26,7 +26,10 @@ MATCHERS: dict[str, str] = {
 }
 #: What each built-in is, for the reports.
 DESCRIPTIONS = {
-    "curve": "the curve matcher: windowed ZNCC along the exact epipolar curves, SGM, left-right check",
+    "curve": (
+        "the curve matcher: windowed ZNCC along the exact epipolar curves, SGM, slanted windows, "
+        "left-right check, the carried-back check"
+    ),
     "sgbm": "OpenCV StereoSGBM on the panoramas as if rectified (horizontal disparity only)",
     "dis": "OpenCV DIS optical flow (medium preset): unconstrained 2D correspondence",
     "affine": "S2P-style: per tile, affine cameras fitted over the depth range, affine rectification, StereoSGBM",
