@@ -38,7 +38,7 @@ import numpy as np
 
 import scenes
 from core import files
-from core.colour import linear_from_srgb
+from core.colour import linear_from_srgb, linear_from_srgb16
 from core.sidecar import Sidecar, sha256_text
 
 from . import id_render, images, povray, sandbox
@@ -85,6 +85,8 @@ def _linear(stored: np.ndarray, suffix: str) -> np.ndarray:
     """Linear RGB of pixels as a panorama file stores them (an EXR linear, a PNG sRGB of its integer type)."""
     if suffix.lower() == ".exr":
         return np.asarray(stored, dtype=np.float64)
+    if stored.dtype == np.uint16:  # from the table of the 16-bit codes (the same numbers)
+        return linear_from_srgb16(stored)
     return linear_from_srgb(np.asarray(stored, dtype=np.float64) / np.iinfo(stored.dtype).max)
 
 

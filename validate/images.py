@@ -16,7 +16,7 @@ import numpy as np
 from core import files
 
 # The sRGB transfer function (IEC 61966-2-1) has one definition: core.colour.
-from core.colour import linear_from_srgb, srgb_from_linear
+from core.colour import linear_from_srgb, linear_from_srgb16, srgb_from_linear
 from render.images import PNG_SIGNATURE, png_problem
 
 
@@ -68,8 +68,10 @@ def read_panorama(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         scale = 65535.0
     else:
         raise ImageError(f"{path}: expected 8- or 16-bit channels, got {stored.dtype}")
-    encoded = stored[..., 2::-1].astype(np.float64) / scale  # BGR(A) to RGB
-    return encoded, linear_from_srgb(encoded)
+    rgb = stored[..., 2::-1]  # BGR(A) to RGB
+    encoded = rgb.astype(np.float64) / scale
+    # a 16-bit panorama's linear values from the table of its codes (the same numbers)
+    return encoded, linear_from_srgb16(rgb) if stored.dtype == np.uint16 else linear_from_srgb(encoded)
 
 
 def _why_unreadable(path: Path) -> str:
