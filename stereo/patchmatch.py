@@ -425,13 +425,10 @@ def _window_cost(
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _costs_at(gray_a, gray_b, args, rows, cols, u, slope_u, slope_v, out):  # pragma: no cover - compiled
-    """:func:`window_costs`' loop: :func:`_window_cost` of each pixel's plane, every row exact (no knots)."""
-    inverse = _reciprocal(args[2])
-    knots, knot_base = np.empty((1, 1, 0), dtype=np.float32), np.empty((1, 1))
+    """:func:`window_costs`' loop: :func:`_cost` of each pixel's plane (every row exact, no knots)."""
+    scratch = np.empty(3)
     for n in range(rows.shape[0]):
-        out[n] = _window_cost(
-            gray_a, gray_b, *args, rows[n], cols[n], u[n], slope_u[n], slope_v[n], inverse, knots, knot_base
-        )
+        out[n] = _cost(gray_a, gray_b, *args, rows[n], cols[n], u[n], slope_u[n], slope_v[n], scratch)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
