@@ -35,7 +35,7 @@ from distributed import Client, WorkerPlugin
 import core.logs
 import render
 import scenes.room
-from core import files
+from core import files, machine
 from core.cli import EXIT_ENVIRONMENT, full_disk, signal_of, sigterm_interrupts
 from core.files import describe
 from render.argtypes import whole_number
@@ -364,7 +364,7 @@ def _local_cluster(workers: int | None, scratch: Path):
     import dask  # Dask loads only for a dataset run
     from distributed import LocalCluster  # Dask's scheduler loads only for a dataset run
 
-    n = workers or len(os.sched_getaffinity(0))
+    n = workers or machine.usable_cores()
     dashboard = importlib.util.find_spec("bokeh") is not None
     settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "temporary-directory": str(scratch)}
     with dask.config.set(settings):
@@ -409,7 +409,7 @@ def check_run(count: int, workers: int | None, config: Config) -> None:
 
     if count > MAX_COUNT:
         raise ValueError(f"count: expected at most {MAX_COUNT} pairs (pair names have six digits), got {count}")
-    cores = len(os.sched_getaffinity(0))
+    cores = machine.usable_cores()
     if workers is not None and workers > MAX_WORKERS_PER_CORE * cores:
         raise ValueError(
             f"workers: expected at most {MAX_WORKERS_PER_CORE * cores} local worker processes "
