@@ -145,12 +145,21 @@ def _pair(scratch: Path, quick: bool) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     whole = {key: rendered[key] + validated[key] for key in ("wall", "cpu")}
     cpu_ratio = round(whole["cpu"] / alone["cpu"], 3)
+    # POV-Ray's floor: the whole pair's POV-Ray CPU (the cameras, the dense trace of every pixel,
+    # the occlusion rays, validate's id images) with no Python beyond the render alone's own
+    povray_cpu = rendered["cpu_children"] + validated["cpu_children"]
+    floor = round((povray_cpu + alone["cpu_self"]) / alone["cpu"], 3)
     return {
         "size": [width, height],
         "render alone (dense=False)": alone,
         "render pair (render.main)": rendered,
         "validate pair (validate.main)": validated,
         "whole_over_render_alone": {"cpu": cpu_ratio, "wall": round(whole["wall"] / alone["wall"], 3)},
+        "povray_floor": {
+            "cpu": floor,
+            "povray_cpu": round(povray_cpu, 4),
+            "python_cpu": round(rendered["cpu_self"] + validated["cpu_self"] - alone["cpu_self"], 4),
+        },
         "target": {"target": PAIR_TARGET, "on": "cpu", "measured": cpu_ratio, "met": cpu_ratio <= PAIR_TARGET},
         "passed": bool(report.get("passed")),
     }
@@ -203,6 +212,10 @@ def markdown(result: dict) -> list[str]:
         f"alone ({pair['render alone (dense=False)']['wall']:.2f} s wall, "
         f"{pair['render alone (dense=False)']['cpu']:.2f} s CPU): "
         f"{pair['whole_over_render_alone']['cpu']:.2f}x CPU ({pair['whole_over_render_alone']['wall']:.2f}x wall); "
-        f"target at most {pair['target']['target']}x on CPU: {'met' if pair['target']['met'] else 'NOT met'}.",
+        f"target at most {pair['target']['target']}x on CPU: {'met' if pair['target']['met'] else 'NOT met'}. "
+        f"POV-Ray's floor: the whole pair's POV-Ray CPU ({pair['povray_floor']['povray_cpu']:.2f} s: the cameras, "
+        f"the dense trace, the occlusion rays, the id images) with no Python beyond the render alone's is "
+        f"{pair['povray_floor']['cpu']:.2f}x; the Python that the dense ground truth and validation add is "
+        f"{pair['povray_floor']['python_cpu']:.2f} s.",
     ]
     return lines

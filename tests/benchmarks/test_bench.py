@@ -128,6 +128,15 @@ def test_stages_and_geometry(bench):
     expected = (pair["render pair (render.main)"]["cpu"] + pair["validate pair (validate.main)"]["cpu"]) / alone["cpu"]
     assert whole["cpu"] == pytest.approx(expected, rel=2e-3, abs=2e-3) and whole["cpu"] > 1  # dense and checks cost
     assert pair["target"]["on"] == "cpu" and pair["target"]["met"] is (whole["cpu"] <= pair["target"]["target"])
+    # POV-Ray's floor: its CPU in the whole pair plus the render alone's Python, at most the whole
+    floor, rendered, validated = (
+        pair["povray_floor"],
+        pair["render pair (render.main)"],
+        pair["validate pair (validate.main)"],
+    )
+    assert floor["povray_cpu"] == pytest.approx(rendered["cpu_children"] + validated["cpu_children"], abs=2e-3)
+    assert floor["cpu"] == pytest.approx((floor["povray_cpu"] + alone["cpu_self"]) / alone["cpu"], rel=2e-3, abs=2e-3)
+    assert 1 < floor["cpu"] <= whole["cpu"] + 2e-3  # the dense trace's POV-Ray runs cost; never above the whole
     geometry = data["parts"]["project"]
     for part in ("project", "epipolar_curve"):
         assert geometry[part]["loop_over_vectorised_time"] > 0 and geometry[part]["peak_bytes"] > 0
