@@ -22,7 +22,12 @@ pytest_plugins = ["tests.fixtures_render"] if (Path(__file__).parent / "fixtures
 #: second worker to ask would wait on its lock for the whole ~3 min it takes; stereo's
 #: ``ci_render`` (tests/stereo/conftest.py) is made per worker that asks for it.
 GROUPS = {
-    "ci-run": ("tests/validate/test_render.py", "tests/validate/test_dense.py", "tests/validate/test_table1.py"),
+    "ci-run": (
+        "tests/validate/test_render.py",
+        "tests/validate/test_dense.py",
+        "tests/validate/test_table1.py",
+        "tests/validate/test_absolute.py",
+    ),
     "stereo-ci": (
         "tests/stereo/test_baselines.py",
         "tests/stereo/test_cli.py",

@@ -65,11 +65,9 @@ def test_tests_that_share_a_fixture_share_a_unit_and_the_others_are_alone(reques
             key = (name, path if scope == "module" else "session")
             units_of_fixture.setdefault(key, set()).add(unit)
     spread = {key: units for key, units in units_of_fixture.items() if len(units) > 1}
-    # ci_run is shared across workers through its lock (tests/fixtures_render.py); its group holds
-    # the files that need it first, and test_absolute.py's few tests of it, outside the group,
-    # run after the ~3 min it takes (they wait on the lock if they come sooner); every other
-    # module or per-worker fixture is needed by one unit only
-    assert set(spread) <= {("ci_run", "session")}, spread
+    # every module, per-worker or locked fixture is needed by one unit only: ci_run's group holds
+    # every file that needs it (a test elsewhere would wait ~3 min on its lock, tests/fixtures_render.py)
+    assert not spread, spread
     external = [item for item in items if item.nodeid.startswith("tests/render/test_external.py::")]
     assert external and all(_unit(item) == item.nodeid for item in external)
     assert alone > len(items) // 2
