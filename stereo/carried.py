@@ -28,6 +28,11 @@ where
   parallel to the search, or on a near-flat window, fits anywhere near it and is never
   confirmed);
 
+and, last, where camera 2 does not see another surface in front of it there: no valid answer
+lands within 1 px of the landing more than ``carry_hidden`` nearer camera 2 (:func:`hidden`: a
+carried answer beside a depth edge is often the background that the foreground hides from
+camera 2, matched because the window is mostly background);
+
 with ``ref`` the lower tenth of camera 1's window costs (:data:`stereo.tolerances.CARRY_REFERENCE`,
 at least :data:`stereo.tolerances.PM_COST_FLOOR`; ``1 - ZNCC``): the pair's best matches,
 0.015-0.02 on the multiscale rooms and 0.001 on the noiseless analytic plane, whose accidental
@@ -225,4 +230,48 @@ def confirmed(
     keep = ok & (carried < NO_COST) & (carried <= options.carry_margin * own_b + ref)
     keep &= carried <= options.carry_bound * ref
     out[rows[keep], cols[keep]] = True
+    return out
+
+
+def hidden(
+    table: CurveTable,
+    u: np.ndarray,
+    v: np.ndarray,
+    valid: np.ndarray,
+    added: np.ndarray,
+    shape_b: tuple[int, int],
+    fraction: float,
+) -> np.ndarray:
+    """``(H_a, W)`` bool: the ``added`` answers that camera ``b`` sees behind a ``valid`` one (occluded in ``b``).
+
+    ``table``: the curves of camera ``a``'s pixels in camera ``b`` (:func:`stereo.patchmatch.search_table`);
+    ``u, v`` ``(H_a, W)``: every pixel's answer in camera ``b``; ``valid``, ``added`` ``(H_a, W)`` bool.
+    Each answer's point has a depth ``z_k`` in camera ``b`` (``depth2``, Eq. 16, from ``table``).
+    An added answer is hidden where a valid answer's landing rounds to one of the 3 x 3 pixels
+    of camera ``b`` around its own landing's and that point is nearer camera ``b`` than
+    ``(1 - fraction)`` times its own: camera ``b`` sees that surface there. Points of one surface
+    that camera ``b`` sees compressed land together at nearly one depth and hide none of each
+    other. ``fraction`` 1: none hidden.
+    """
+    out = np.zeros(np.shape(u), dtype=bool)
+    if fraction >= 1 or not added.any() or not valid.any():
+        return out
+    height_b, width_b = shape_b
+    columns = np.arange(np.shape(u)[1], dtype=np.float64)[None, :]
+    known = (valid | added) & np.isfinite(u) & np.isfinite(v)
+    points = table.at(np.where(known, u - columns, table.delta_range[0]))
+    known &= points.candidate & np.isfinite(points.depth2)
+    q_r, q_c = np.rint(np.where(known, v, 0.0)), np.rint(np.where(known, u, 0.0))
+    known &= (q_r >= 0) & (q_r <= height_b - 1) & (q_c >= 0) & (q_c <= width_b - 1)
+    q_r, q_c = q_r.astype(np.int64), q_c.astype(np.int64)
+    # the nearest valid point at each of camera b's pixels, then over its 3 x 3 (padded by one)
+    front = np.full((height_b + 2, width_b + 2), np.inf)
+    seen = known & valid
+    np.minimum.at(front, (q_r[seen] + 1, q_c[seen] + 1), points.depth2[seen])
+    near = np.full((height_b, width_b), np.inf)
+    for dr in (0, 1, 2):
+        for dc in (0, 1, 2):
+            np.minimum(near, front[dr : dr + height_b, dc : dc + width_b], out=near)
+    tested = known & added
+    out[tested] = near[q_r[tested], q_c[tested]] < (1.0 - fraction) * points.depth2[tested]
     return out

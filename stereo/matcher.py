@@ -44,11 +44,11 @@ from core import machine
 from pushbroom import PushbroomCamera
 
 from . import labels as label_range
-from .carried import Planes, confirmed
+from .carried import Planes, confirmed, hidden
 from .cost import cost_volume
 from .estimate import Estimate
 from .pair import StereoPair
-from .patchmatch import patchmatch
+from .patchmatch import patchmatch, search_table
 from .resample import Curves, CurveTable
 from .sgm import aggregate, winner
 from .tolerances import MATCHER, PM_COST_FLOOR, MatcherOptions
@@ -469,7 +469,8 @@ def _with_slanted(
     pass's checked pixels settled (:func:`stereo.patchmatch.patchmatch`); a pixel is valid when
     either answer passes the same check, the slanted one taken where both do, or, where
     neither does, when camera 2 confirms the slanted answer carried back
-    (:func:`stereo.carried.confirmed`; ``carry_margin`` 0: not). Returns the forward
+    (:func:`stereo.carried.confirmed`; ``carry_margin`` 0: not) and camera 2 sees no nearer
+    valid answer there (:func:`stereo.carried.hidden`, ``carry_hidden``). Returns the forward
     ``OneWay`` of the chosen answers and the validity, ``(H1, W)``.
     """
     scale = options.lr_scale_max, options.lr_scale_agree
@@ -488,10 +489,14 @@ def _with_slanted(
         forward_s.u, forward_s.v, forward_s.planes, backward_s.planes, ~(valid | valid_s), gray1, gray2, cam1, cam2,
         depth_range, options,
     )  # fmt: skip
+    chosen_u, chosen_v = np.where(take, forward_s.u, forward.u), np.where(take, forward_s.v, forward.v)
+    if carried.any():
+        table = search_table(cam1, cam2, depth_range, options)[1]
+        carried &= ~hidden(table, chosen_u, chosen_v, valid | valid_s, carried, gray2.shape, options.carry_hidden)
     seconds = dict(forward_s.seconds, carried=time.perf_counter() - start)
     chosen = OneWay(
-        np.where(take, forward_s.u, forward.u),
-        np.where(take, forward_s.v, forward.v),
+        chosen_u,
+        chosen_v,
         np.where(take, forward_s.found, forward.found),
         np.where(take, forward_s.confidence, forward.confidence),
         forward.flat,

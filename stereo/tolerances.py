@@ -141,6 +141,11 @@ class MatcherOptions:
         ``carry_margin`` 0: no such check (the matcher before it).
     carry_shift : float, px
         How far either side the answer must be a distinct minimum (above).
+    carry_hidden : float, in (0, 1]
+        A confirmed answer is dropped where a valid answer lands within 1 px of its landing in
+        camera 2 more than this fraction nearer camera 2 (its ``z_k`` there, Eq. 16): camera 2
+        sees that surface at the landing, so the answer's point is hidden from it
+        (:func:`stereo.carried.hidden`). 1: never dropped.
     """
 
     window: int = 7
@@ -188,6 +193,7 @@ class MatcherOptions:
     carry_bound: float = 20.0
     carry_distinct: float = 0.5
     carry_shift: float = 2.0
+    carry_hidden: float = 0.05
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
@@ -235,6 +241,8 @@ class MatcherOptions:
             raise ValueError(f"carry_distinct: expected >= 0 (reference costs), got {self.carry_distinct}")
         if not self.carry_shift > 0:
             raise ValueError(f"carry_shift: expected > 0 px, got {self.carry_shift}")
+        if not 0 < self.carry_hidden <= 1:
+            raise ValueError(f"carry_hidden: expected a fraction in (0, 1] (1: off), got {self.carry_hidden}")
         if not min(self.depth_margins) >= 1:
             raise ValueError(f"depth_margins: expected both >= 1, got {self.depth_margins}")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stereo.carried import Planes, confirmed, inverse_planes, plane_rows, reference_cost
+from stereo.carried import Planes, confirmed, hidden, inverse_planes, plane_rows, reference_cost
 from stereo.matcher import _nothing, _with_slanted
 from stereo.patchmatch import NO_COST, patchmatch, search_table, window_costs
 from stereo.tolerances import MATCHER, PM_COST_FLOOR
@@ -232,3 +232,42 @@ def test_the_slanted_step_with_nothing_checked_confirms_nothing(plane_truth):
         synthetic_plane.DEPTH_RANGE, MATCHER,
     )  # fmt: skip
     assert chosen.planes is None and not valid.any()
+
+
+def test_an_answer_behind_the_surface_camera_2_sees_is_hidden_and_one_in_front_is_not(plane_truth):
+    """stereo.carried.hidden on the plane's exact answers: a point moved along its curve behind the plane is hidden."""
+    stereo_pair, u2, v2, _, _, inside, _, _ = plane_truth
+    cam1, cam2 = stereo_pair.cameras
+    table = search_table(cam1, cam2, synthetic_plane.DEPTH_RANGE)[1]
+    columns = np.arange(u2.shape[1], dtype=np.float64)[None, :]
+    truth = table.at(np.where(inside, u2 - columns, 0.0))
+    valid = inside & truth.candidate
+    rows, cols = np.array([30, 40, 50, 45]), np.array([60, 100, 140, 90])
+    assert valid[rows, cols].all()
+    added = np.zeros(u2.shape, dtype=bool)
+    added[rows, cols] = True
+    shape_b = stereo_pair.gray(1).shape
+    # the true answers: one surface, compressed or not, hides none of itself
+    assert not hidden(table, u2, v2, valid & ~added, added, shape_b, MATCHER.carry_hidden).any()
+    # each added pixel moved along its own curve to a point 25 % farther from camera 2, then 25 % nearer
+    for factor, expected in ((1.25, True), (0.75, False)):
+        u, v = u2.copy(), v2.copy()
+        for r, c in zip(rows, cols, strict=True):
+            shifts = np.arange(-60.0, 60.25, 0.25)
+            delta = u2 - columns
+            depth = []
+            for shift in shifts:
+                delta[r, c] = u2[r, c] - c + shift
+                point = table.at(np.where(np.isfinite(delta), delta, 0.0))
+                depth.append(point.depth2[r, c] if point.candidate[r, c] else np.nan)
+            ratio = np.array(depth) / truth.depth2[r, c]
+            best = int(np.nanargmin(np.abs(ratio - factor)))
+            assert abs(ratio[best] - factor) < 0.02, (r, c, ratio[best])
+            delta[r, c] = u2[r, c] - c + shifts[best]
+            u[r, c], v[r, c] = c + delta[r, c], table.at(np.where(np.isfinite(delta), delta, 0.0)).v2[r, c]
+            assert 0 <= u[r, c] <= cam2.width - 1 and 0 <= v[r, c] <= cam2.height - 1
+        found = hidden(table, u, v, valid & ~added, added, shape_b, MATCHER.carry_hidden)
+        assert found[rows, cols].tolist() == [expected] * len(rows) and not found[~added].any(), factor
+        # off (fraction 1), nothing is hidden; with no valid answer, nothing either
+        assert not hidden(table, u, v, valid & ~added, added, shape_b, 1.0).any()
+        assert not hidden(table, u, v, np.zeros_like(added), added, shape_b, MATCHER.carry_hidden).any()

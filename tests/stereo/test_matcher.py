@@ -242,7 +242,15 @@ def test_options_are_checked():
         MATCHER.with_(pm_min_support=9)
     with pytest.raises(ValueError, match="pm_cost_ratio"):
         MATCHER.with_(pm_cost_ratio=0.5)
-    for field, bad in (("carry_margin", -1.0), ("carry_bound", 0.5), ("carry_distinct", -0.1), ("carry_shift", 0.0)):
+    for field, bad in (
+        ("carry_margin", -1.0),
+        ("carry_bound", 0.5),
+        ("carry_distinct", -0.1),
+        ("carry_shift", 0.0),
+        ("carry_hidden", 0.0),
+        ("carry_hidden", 1.5),
+        ("carry_hidden", float("nan")),
+    ):
         with pytest.raises(ValueError, match=f"{field}: expected"):
             MATCHER.with_(**{field: bad})
 
