@@ -28,7 +28,7 @@ MATCHERS: dict[str, str] = {
 DESCRIPTIONS = {
     "curve": (
         "the curve matcher: windowed ZNCC along the exact epipolar curves, SGM, slanted windows, "
-        "left-right check, the carried-back check"
+        "left-right check, the carried-back check (not where camera 2 sees a nearer surface)"
     ),
     "sgbm": "OpenCV StereoSGBM on the panoramas as if rectified (horizontal disparity only)",
     "dis": "OpenCV DIS optical flow (medium preset): unconstrained 2D correspondence",

@@ -193,7 +193,7 @@ class MatcherOptions:
     carry_bound: float = 20.0
     carry_distinct: float = 0.5
     carry_shift: float = 2.0
-    carry_hidden: float = 0.05
+    carry_hidden: float = 0.1
 
     def __post_init__(self):
         if int(self.window) != self.window or self.window < 3 or self.window % 2 == 0:
