@@ -6,8 +6,10 @@ built-in: curve, sgbm, dis, affine) and scores them against the dense ground tru
 ``DIR/stereo.json``, ``DIR/stereo.md`` and ``DIR/figures/<pair>-stereo.png`` (docs/stereo.md).
 An INPUT is a dataset folder, a pair folder or a scenario file (its pair in ``DIR/<name>/``).
 
-Exit status: 0 done, 2 bad input (an input, a matcher, a pair without dense ground truth, a
-matcher's answer of the wrong shape: the message names the file or the matcher), 3 the file
+Exit status: 0 done, 2 bad input (an input, a matcher, a pair without dense ground truth or
+named twice, a scenario whose render is of another version, a matcher's answer of the wrong
+shape: the message names the file or the matcher; and a pair without an estimate: ``match``
+saves the others, ``evaluate`` exits 2 only when no matcher gave one on any pair), 3 the file
 system, 130 / 143 when interrupted. Every failure is one line on stderr, never a traceback.
 """
 
@@ -41,20 +43,27 @@ def _positive(text: str) -> float:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m stereo", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    subs = {}
     for name, text in (
         ("match", "run a matcher and save its estimate beside each pair"),
         ("evaluate", "score matchers against the dense ground truth"),
     ):
-        sub = commands.add_parser(name, help=text, description=text)
+        sub = subs[name] = commands.add_parser(name, help=text, description=text)
         sub.add_argument("inputs", nargs="+", metavar="INPUT", help="dataset folders, pair folders or scenario files")
-        sub.add_argument("--out", default="out", help="where the scenarios' pairs are, and the reports go; %(default)s")
+        sub.add_argument(
+            "--out",
+            default="out",
+            help="where the scenarios' pairs are"
+            + (" (the estimates go beside each pair)" if name == "match" else ", and the reports go")
+            + "; %(default)s",
+        )
         sub.add_argument(
             "--matcher",
             action="append",
             dest="matchers",
             metavar="NAME|module:function",
-            help=f"a built-in ({', '.join(MATCHERS)}) or a user's function; repeat for several"
-            + ("; default: the curve matcher" if name == "match" else "; default: every built-in"),
+            help=f"a built-in ({', '.join(MATCHERS)}) or a user's function"
+            + ("; one; default: the curve matcher" if name == "match" else "; repeat for several; default: all"),
         )
         sub.add_argument(
             "--depth-range",
@@ -69,7 +78,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
             sub.add_argument("--no-figures", dest="figures", action="store_false", help="write no figures")
     args = parser.parse_args(argv)
     if args.command == "match" and args.matchers and len(args.matchers) > 1:
-        parser.error("match: one --matcher at a time")
+        subs["match"].error("one --matcher at a time")
     return args
 
 

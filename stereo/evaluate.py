@@ -79,12 +79,54 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
                 scenario = scenes.load_scenario(path, width=width, height=height)
             except scenes.ScenarioError as error:
                 raise StereoError(str(error)) from None
-            found.append(Source(render.outputs(Path(out), scenario).folder, str(scenario.name)))
+            rendered = render.outputs(Path(out), scenario)
+            if all(camera.exists() for camera in rendered.cameras):
+                # a render of another version of the scenario is refused, as validate --no-render refuses it
+                for camera, why in render.uptodate.stale_cameras(out, scenario).items():
+                    raise StereoError(
+                        f"{rendered.camera(camera).sidecar}: the render is not up to date with {path}: {why}; "
+                        f"render it again: python -m render {path} --out {out}{_size_flags(width, height)}"
+                    )
+            found.append(Source(rendered.folder, str(scenario.name)))
         else:
             raise StereoError(
                 f"{path}: <input>: not found (expected a dataset folder, a pair folder or a scenario file)"
             )
     return found, grouping
+
+
+def _size_flags(width: int | None, height: int | None) -> str:
+    """The size overrides as command-line flags (for a hint), or nothing."""
+    return "".join(f" --{flag} {value}" for flag, value in (("width", width), ("height", height)) if value is not None)
+
+
+def _once(found: list[Source]) -> None:
+    """:class:`StereoError` where one pair folder is named twice (a dataset and one of its pairs, say)."""
+    seen = {}
+    for source in found:
+        key = source.folder.resolve()
+        if key in seen:
+            raise StereoError(f"{source.folder}: <input>: this pair is named twice in the inputs; name it once")
+        seen[key] = source
+
+
+def figure_stems(folders: list[Path]) -> list[str]:
+    """A file stem per pair folder, unique among them: the folder's name, with its parents' where names repeat.
+
+    ``out/fig4b`` and ``out/fig4b@160x60`` keep their names; two datasets' ``pairs/pair-000000`` become
+    ``<dataset>-pair-000000``.
+    """
+    depth = {folder: 1 for folder in folders}
+    while True:
+        stems = ["-".join(part for part in folder.parts[-depth[folder] :] if part != "pairs") for folder in folders]
+        clashes = {stem for stem in stems if stems.count(stem) > 1}
+        grown = False
+        for folder, stem in zip(folders, stems, strict=True):
+            if stem in clashes and depth[folder] < len(folder.parts):
+                depth[folder] += 1
+                grown = True
+        if not grown:
+            return [stem if stems.count(stem) == 1 else f"{stem}-{n}" for n, stem in enumerate(stems)]
 
 
 def matched_maps(pair: StereoPair, truth: PairTruth, estimate) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
@@ -130,7 +172,7 @@ def evaluate_pair(
             entry["depth_range_error"] = str(error)
     maps = {}
     for name, function in matchers:
-        logger.info(f"{pair.name}: running matcher {name}")
+        logger.info(f"stereo: {pair.name}: running matcher {name}")
         start, cpu = time.perf_counter(), time.process_time()
         given = depth_range if depth_range is not None or name not in registry.MATCHERS else default
         try:
@@ -218,16 +260,20 @@ def evaluate(
             raise StereoError(f"--depth-range: expected 0 < z_min < z_max (metres), got {z_min} {z_max}")
         depth_range = (z_min, z_max)
     found, grouping = sources(inputs, out, width=width, height=height)
+    _once(found)
     for source in found:  # every pair and its truth are there before anything runs (read one at a time below)
         for name in ("cam1.json", "cam2.json"):
             if not (source.folder / name).is_file():
                 load_pair(source.folder)  # its error names what is missing
         require_truth(source.folder)
+    # a file where a folder goes is said now, not after the matchers
+    render.tempfiles.prepare_folder(out / "figures" if figures else out)
+    stems = figure_stems([source.folder for source in found])
     entries = []
     for n, source in enumerate(found):
         pair, group = load_pair(source.folder), source.group
-        logger.info(f"pair {n + 1} of {len(found)}: {pair.name} ({group})")
-        figure = out / "figures" / f"{pair.name}-stereo.png" if figures else None
+        logger.info(f"stereo: pair {n + 1} of {len(found)}: {pair.name} ({group})")
+        figure = out / "figures" / f"{stems[n]}-stereo.png" if figures else None
         entries.append(evaluate_pair(pair, resolved, depth_range=depth_range, group=group, figure=figure))
     groups = {}
     for entry in entries:
@@ -255,6 +301,12 @@ def evaluate(
     if any(_is_dataset(Path(i)) and Path(i).resolve() == out.resolve() for i in inputs):
         if card.update_stereo(out):
             logger.info(f"{out / 'README.md'}: the dataset card's stereo section is updated")
+    if entries and not any("scores" in m for entry in entries for m in entry["matchers"].values()):
+        first = next((e["name"], name, m["error"]) for e in entries for name, m in e["matchers"].items())
+        raise StereoError(
+            f"{out / 'stereo.json'}: no matcher gave an estimate on any pair (the first: {first[0]}: {first[1]}: "
+            f"{first[2]})"
+        )
     return result
 
 
@@ -265,16 +317,30 @@ def match(inputs, out, *, matcher: str = "curve", depth_range=None, width=None, 
     """
     name, function = registry.resolve(matcher)
     found, _ = sources(inputs, out, width=width, height=height)
+    _once(found)
     pairs = [load_pair(source.folder) for source in found]
-    written = []
+    written, failed = [], []
     for pair in pairs:
-        logger.info(f"{pair.name}: running matcher {name}")
+        logger.info(f"stereo: {pair.name}: running matcher {name}")
         start = time.perf_counter()
-        estimate = registry.run(name, function, pair, depth_range)
+        try:
+            estimate = registry.run(name, function, pair, depth_range)
+        except StereoError as error:
+            if name not in registry.MATCHERS:
+                raise  # a user's matcher that answers wrongly is bad input: reported, the run stops
+            logger.warning(f"stereo: {pair.name}: {name}: no estimate: {error}")  # the other pairs go on
+            failed.append((pair, error))
+            continue
         paths = save_estimate(pair, estimate, name)
         logger.info(
-            f"{pair.name}: {name}: {int(estimate.valid.sum())} of {estimate.valid.size} pixels matched in "
+            f"stereo: {pair.name}: {name}: {int(estimate.valid.sum())} of {estimate.valid.size} pixels matched in "
             f"{time.perf_counter() - start:.1f} s -> {', '.join(str(p) for p in paths)}"
         )
         written.append(paths)
+    if failed:
+        pair, error = failed[0]
+        raise StereoError(
+            f"{len(failed)} of {len(pairs)} pairs have no estimate of {name} (the others are saved); "
+            f"the first, {pair.folder}: {error}"
+        )
     return written

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import stereo
+import stereo.baselines
 from stereo.__main__ import main
 from stereo.registry import MATCHERS
 
@@ -163,3 +164,115 @@ def test_a_dataset_folder_is_scored_per_motion_class_and_its_card_gains_the_scor
     text = (out / "README.md").read_text()
     assert text.index(card.STEREO_HEADING) < text.index("## Loading")
     assert "| `6dof` | `sgbm` | 2 |" in text and "| `5dof` | `sgbm` | 1 |" in text
+
+
+def test_a_pair_named_twice_is_refused_before_any_matcher(ci_render, tmp_path, capsys):
+    folder = ci_render[2]
+    assert main(["evaluate", str(folder), str(folder), "--out", str(tmp_path), "--matcher", "sgbm"]) == 2
+    captured = capsys.readouterr()
+    assert f"{folder}: <input>: this pair is named twice" in _one_error_line(captured)
+    assert "running matcher" not in captured.err and not (tmp_path / "stereo.json").exists()
+    assert main(["match", str(folder), str(folder), "--out", str(tmp_path), "--matcher", "sgbm"]) == 2
+    assert "named twice" in _one_error_line(capsys.readouterr())
+
+
+def test_an_out_that_is_a_file_is_refused_before_any_matcher(ci_render, tmp_path, capsys):
+    out = tmp_path / "afile"
+    out.write_text("a file")
+    assert main(["evaluate", str(ci_render[2]), "--out", str(out), "--matcher", "sgbm"]) == 3
+    captured = capsys.readouterr()
+    assert (
+        _one_error_line(captured)
+        == f"stereo evaluate: error: {out}: is a file, not a folder; remove it, or choose another --out"
+    )
+    assert "running matcher" not in captured.err and out.read_text() == "a file"
+
+
+def test_pairs_of_one_name_get_a_figure_each(ci_render, tmp_path):
+    first, second = (
+        _copy_pair(ci_render[2], tmp_path / "a" / "fig4a"),
+        _copy_pair(ci_render[2], tmp_path / "b" / "fig4a"),
+    )
+    out = tmp_path / "out"
+    argv = ["evaluate", str(first), str(second), "--out", str(out), "--matcher", "sgbm", "--depth-range", "1.5", "15"]
+    assert main(argv) == 0
+    result = json.loads((out / "stereo.json").read_text())
+    figures = [Path(entry["figure"]) for entry in result["pairs"]]
+    assert [entry["name"] for entry in result["pairs"]] == ["fig4a", "fig4a"]
+    assert [f.name for f in figures] == ["a-fig4a-stereo.png", "b-fig4a-stereo.png"] and all(
+        f.is_file() for f in figures
+    )
+
+
+def test_figure_stems_are_the_folder_names_made_unique():
+    from stereo.evaluate import figure_stems
+
+    assert figure_stems([Path("out/fig4b"), Path("out/fig4b@160x60")]) == ["fig4b", "fig4b@160x60"]
+    assert figure_stems([Path("d1/pairs/pair-000000"), Path("d2/pairs/pair-000000"), Path("d1/pairs/pair-000001")]) == [
+        "d1-pair-000000",
+        "d2-pair-000000",
+        "pair-000001",
+    ]
+    assert figure_stems([Path("x/p"), Path("x/p")]) == ["x-p-0", "x-p-1"]  # the same folder (refused before: _once)
+
+
+def test_a_scenario_whose_render_is_of_another_version_is_refused(ci_render, tmp_path, capsys):
+    out = tmp_path / "out"
+    _copy_pair(ci_render[2], out / ci_render[2].name)
+    changed = tmp_path / "fig4a.toml"
+    text = (ROOT / "scenes" / "scenarios" / "fig4a.toml").read_text()
+    assert "offset = { theta = -0.1, phi = -0.3, tx = -5.5, tz = -0.5 }" in text
+    changed.write_text(text.replace("tx = -5.5, tz = -0.5", "tx = -5.4, tz = -0.5"))  # camera 2 moved 10 cm
+    size = ["--width", str(CI_SIZE[0]), "--height", str(CI_SIZE[1])]
+    assert main(["evaluate", str(changed), "--out", str(out), "--matcher", "sgbm", *size]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured)
+    assert f"{out / ci_render[2].name / 'cam1.json'}: the render is not up to date with {changed}" in line, line
+    assert f"python -m render {changed} --out {out} --width {CI_SIZE[0]} --height {CI_SIZE[1]}" in line
+    assert "running matcher" not in captured.err
+    # the scenario it was rendered from is scored
+    assert (
+        main(
+            [
+                "evaluate",
+                str(ROOT / "scenes" / "scenarios" / "fig4a.toml"),
+                "--out",
+                str(out),
+                "--matcher",
+                "sgbm",
+                "--depth-range",
+                "1.5",
+                "15",
+                *size,
+            ]
+        )
+        == 0
+    )
+
+
+_SGBM = stereo.baselines.sgbm_rectified  # the built-in, before a test replaces it
+
+
+def _fails_on_b(pair, depth_range=None):
+    """A built-in stand-in that cannot work on the pair in folder ``b`` (as one without sparse matches cannot)."""
+    if pair.folder.parent.name == "b":
+        raise stereo.StereoError(f"{pair.folder}: depth_range: only 2 sparse matches on the epipolar curves (need 12)")
+    return _SGBM(pair, depth_range=(1.5, 15.0))
+
+
+def test_a_built_in_that_fails_on_a_pair_leaves_the_others_and_exits_2(ci_render, tmp_path, capsys, monkeypatch):
+    good, bad = _copy_pair(ci_render[2], tmp_path / "a" / "fig4a"), _copy_pair(ci_render[2], tmp_path / "b" / "fig4a")
+    monkeypatch.setattr(stereo.baselines, "sgbm_rectified", _fails_on_b)
+    # match: the other pairs are matched and saved; the run says how many failed, and exits 2
+    assert main(["match", str(bad), str(good), "--out", str(tmp_path), "--matcher", "sgbm"]) == 2
+    line = _one_error_line(capsys.readouterr())
+    assert "1 of 2 pairs have no estimate of sgbm (the others are saved)" in line and f"{bad}: depth_range" in line
+    assert (good / "stereo" / "sgbm.npz").is_file() and not (bad / "stereo").exists()
+    # evaluate: recorded and scored where it worked (exit 0); nothing scored at all is exit 2
+    out = tmp_path / "out"
+    assert main(["evaluate", str(bad), str(good), "--out", str(out), "--matcher", "sgbm", "--no-figures"]) == 0
+    result = json.loads((out / "stereo.json").read_text())
+    assert "error" in result["pairs"][0]["matchers"]["sgbm"] and "scores" in result["pairs"][1]["matchers"]["sgbm"]
+    assert main(["evaluate", str(bad), "--out", str(out), "--matcher", "sgbm", "--no-figures"]) == 2
+    line = _one_error_line(capsys.readouterr())
+    assert f"{out / 'stereo.json'}: no matcher gave an estimate on any pair (the first: fig4a: sgbm: {bad}" in line
