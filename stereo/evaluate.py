@@ -60,6 +60,11 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
     Raises :class:`StereoError` naming the input that is none of the three kinds.
     """
     found, grouping = [], "scenario"
+    if (width is not None or height is not None) and not any(Path(item).is_file() for item in inputs):
+        raise StereoError(
+            f"{inputs[0]}: --width/--height: the size of a scenario's render; these inputs are rendered pairs "
+            "(folders), which have their own size: leave the flags out"
+        )
     for item in inputs:
         path = Path(item)
         if _is_dataset(path):
@@ -93,6 +98,15 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
                 f"{path}: <input>: not found (expected a dataset folder, a pair folder or a scenario file)"
             )
     return found, grouping
+
+
+def _shown(value) -> str:
+    """A score for a log line: 4 significant digits, ``-`` where there is none (no matched pixel)."""
+    return "-" if value is None else f"{value:.4g}"
+
+
+def _plural(count: int, word: str) -> str:
+    return f"{count} {word}{'' if count == 1 else 's'}"
 
 
 def _size_flags(width: int | None, height: int | None) -> str:
@@ -189,8 +203,9 @@ def evaluate_pair(
         maps[name] = (z_k, epe, bad, estimate.valid)
         v = scores["visible"]
         logger.info(
-            f"{pair.name}: {name}: bad-1 {v['bad_1_pct']} % of matched, completeness {v['completeness_pct']} %, "
-            f"median EPE {v['epe_median_px']} px, median depth error {v['depth_median_rel_pct']} % ({seconds:.1f} s)"
+            f"stereo: {pair.name}: {name}: bad-1 {_shown(v['bad_1_pct'])} % of matched, completeness "
+            f"{_shown(v['completeness_pct'])} %, median EPE {_shown(v['epe_median_px'])} px, median depth error "
+            f"{_shown(v['depth_median_rel_pct'])} % ({seconds:.1f} s)"
         )
     entry["targets"] = report.check_targets(entry["matchers"])
     if figure is not None:
@@ -297,7 +312,10 @@ def evaluate(
     }
     files.write_text(out / "stereo.json", json.dumps(result, indent=1, allow_nan=False) + "\n")
     files.write_text(out / "stereo.md", report.markdown(result))
-    logger.info(f"wrote {out / 'stereo.json'} and {out / 'stereo.md'} ({len(entries)} pairs, {len(names)} matchers)")
+    logger.info(
+        f"stereo: wrote {out / 'stereo.json'} and {out / 'stereo.md'} "
+        f"({_plural(len(entries), 'pair')}, {_plural(len(names), 'matcher')})"
+    )
     if any(_is_dataset(Path(i)) and Path(i).resolve() == out.resolve() for i in inputs):
         if card.update_stereo(out):
             logger.info(f"{out / 'README.md'}: the dataset card's stereo section is updated")

@@ -1,4 +1,6 @@
-"""``python -m validate SCENARIO.toml ... --out DIR``: mirrors :func:`validate.main` (``validate.pipeline.main``).
+"""``python -m validate SCENARIO.toml ... --out DIR``: render what is missing, check, write figures and report.
+
+The command line of :func:`validate.main` (``validate.pipeline.main``).
 
 Exit status: 0 when every check passes, 1 when a check fails or POV-Ray is missing or fails,
 2 when the inputs are bad (a scenario, a sidecar or an image that cannot be read, a stale

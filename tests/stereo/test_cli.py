@@ -130,6 +130,9 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
     assert "nothing: <input>: not found" in _one_error_line(capsys.readouterr())
     assert main(["evaluate", str(tmp_path), "--out", str(tmp_path), "--matcher", "nope"]) == 2
     assert "matcher 'nope': <name>" in _one_error_line(capsys.readouterr())
+    for command in ("evaluate", "match"):  # a size for folders, which have their own: said, not ignored
+        assert main([command, str(tmp_path), "--out", str(tmp_path), "--width", "400"]) == 2
+        assert f"{tmp_path}: --width/--height: the size of a scenario's render" in _one_error_line(capsys.readouterr())
     with pytest.raises(SystemExit) as exit_info:
         main(["evaluate", str(tmp_path), "--depth-range", "2", "-1"])
     assert exit_info.value.code == 2
