@@ -10,7 +10,8 @@ Exit status: 0 done, 2 bad input (an input, a matcher, a pair without dense grou
 named twice, a scenario whose render is of another version, a matcher's answer of the wrong
 shape: the message names the file or the matcher; and a pair without an estimate: ``match``
 saves the others, ``evaluate`` exits 2 only when no matcher gave one on any pair), 3 the file
-system, 130 / 143 when interrupted. Every failure is one line on stderr, never a traceback.
+system, 1 POV-Ray missing or failing (placing a scenario's automatic features to tell whether its
+render is current), 130 / 143 when interrupted. Every failure is one line on stderr, never a traceback.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ where
   confirmed);
 
 and, last, where camera 2 does not see another surface in front of it there: no valid answer
-lands within 1 px of the landing more than ``carry_hidden`` nearer camera 2 (:func:`hidden`: a
+lands on one of the 3 x 3 pixels around the landing's more than ``carry_hidden`` nearer camera 2 (:func:`hidden`: a
 carried answer beside a depth edge is often the background that the foreground hides from
 camera 2, matched because the window is mostly background);
 
@@ -261,9 +261,10 @@ def hidden(
     known = (valid | added) & np.isfinite(u) & np.isfinite(v)
     points = table.at(np.where(known, u - columns, table.delta_range[0]))
     known &= points.candidate & np.isfinite(points.depth2)
-    q_r, q_c = np.rint(np.where(known, v, 0.0)), np.rint(np.where(known, u, 0.0))
-    known &= (q_r >= 0) & (q_r <= height_b - 1) & (q_c >= 0) & (q_c <= width_b - 1)
-    q_r, q_c = q_r.astype(np.int64), q_c.astype(np.int64)
+    with np.errstate(invalid="ignore"):  # camera b's pixels -0.5 .. W - 0.5 (a candidate's landing), its edges included
+        known &= (v >= -0.5) & (v <= height_b - 0.5) & (u >= -0.5) & (u <= width_b - 0.5)
+    q_r = np.clip(np.floor(np.where(known, v, 0.0) + 0.5), 0, height_b - 1).astype(np.int64)
+    q_c = np.clip(np.floor(np.where(known, u, 0.0) + 0.5), 0, width_b - 1).astype(np.int64)
     # the nearest valid point at each of camera b's pixels, then over its 3 x 3 (padded by one)
     front = np.full((height_b + 2, width_b + 2), np.inf)
     seen = known & valid

@@ -4,7 +4,9 @@ Inputs are named as on the command line: a **dataset folder** (``python -m datas
 generate``; its passed pairs, grouped by the manifest's motion class), a **pair folder**
 (``cam1.json``, ``cam2.json`` and the dense files beside them), or a **scenario file**
 (its rendered pair in ``out/<name>/``, ``out/<name>@<W>x<H>/`` with a size override, as
-``render.outputs`` finds it; grouped per scenario). Nothing is rendered here.
+``render.outputs`` finds it; grouped per scenario). Nothing is rendered here (a scenario with
+automatic features is placed, as ``validate --no-render`` places it, to tell whether its render is
+current).
 
 :func:`evaluate` writes ``out/stereo.json``, ``out/stereo.md`` and
 ``out/figures/<pair>-stereo.png`` (:mod:`stereo.report`), atomically. Evaluating a dataset
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,12 +62,7 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
 
     Raises :class:`StereoError` naming the input that is none of the three kinds.
     """
-    found, grouping = [], "scenario"
-    if (width is not None or height is not None) and not any(Path(item).is_file() for item in inputs):
-        raise StereoError(
-            f"{inputs[0]}: --width/--height: the size of a scenario's render; these inputs are rendered pairs "
-            "(folders), which have their own size: leave the flags out"
-        )
+    found, grouping, scenarios = [], "scenario", 0
     for item in inputs:
         path = Path(item)
         if _is_dataset(path):
@@ -84,19 +82,26 @@ def sources(inputs, out, *, width: int | None = None, height: int | None = None)
                 scenario = scenes.load_scenario(path, width=width, height=height)
             except scenes.ScenarioError as error:
                 raise StereoError(str(error)) from None
-            rendered = render.outputs(Path(out), scenario)
-            if all(camera.exists() for camera in rendered.cameras):
-                # a render of another version of the scenario is refused, as validate --no-render refuses it
-                for camera, why in render.uptodate.stale_cameras(out, scenario).items():
-                    raise StereoError(
-                        f"{rendered.camera(camera).sidecar}: the render is not up to date with {path}: {why}; "
-                        f"render it again: python -m render {path} --out {out}{_size_flags(width, height)}"
-                    )
+            # a render of another version of the scenario is refused, as validate --no-render refuses it
+            # (under the folder's lock; a scenario with automatic features is placed for it, as there)
+            with render.session(scenario, Path(out), render=False) as rendered:
+                stale = dict(rendered.stale)
+            for camera, why in stale.items():
+                raise StereoError(
+                    f"{rendered.camera(camera).sidecar}: the render is not up to date with {path}: {why}; "
+                    f"render it again: python -m render {path} --out {out}{_size_flags(width, height)}"
+                )
             found.append(Source(rendered.folder, str(scenario.name)))
+            scenarios += 1
         else:
             raise StereoError(
                 f"{path}: <input>: not found (expected a dataset folder, a pair folder or a scenario file)"
             )
+    if (width is not None or height is not None) and not scenarios:
+        raise StereoError(
+            f"{inputs[0]}: --width/--height: the size of a scenario's render; these inputs are rendered pairs "
+            "(folders), which have their own size: leave the flags out"
+        )
     return found, grouping
 
 
@@ -114,6 +119,19 @@ def _size_flags(width: int | None, height: int | None) -> str:
     return "".join(f" --{flag} {value}" for flag, value in (("width", width), ("height", height)) if value is not None)
 
 
+def _writable_folder(folder: Path) -> None:
+    """Make ``folder`` and its parents; :class:`core.files.OutputError` where a file is in the way or none can write."""
+    for parent in [*reversed(folder.parents), folder]:
+        if parent.exists() and not parent.is_dir():
+            raise files.OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise files.OutputError(files.describe(error)) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise files.OutputError(f"{folder}: permission denied (the folder cannot be written); choose another --out")
+
+
 def _once(found: list[Source]) -> None:
     """:class:`StereoError` where one pair folder is named twice (a dataset and one of its pairs, say)."""
     seen = {}
@@ -128,19 +146,35 @@ def figure_stems(folders: list[Path]) -> list[str]:
     """A file stem per pair folder, unique among them: the folder's name, with its parents' where names repeat.
 
     ``out/fig4b`` and ``out/fig4b@160x60`` keep their names; two datasets' ``pairs/pair-000000`` become
-    ``<dataset>-pair-000000``.
+    ``<dataset>-pair-000000`` (a dataset's ``pairs`` folder is left out of the name, never the root
+    of an absolute path's). Names that stay equal (one folder twice) get ``-1``, ``-2``, ... until
+    none is taken.
     """
-    depth = {folder: 1 for folder in folders}
+    parts = [folder.parts[1:] if folder.anchor else folder.parts for folder in folders]
+    depth = [1] * len(folders)
+
+    def stem(n: int) -> str:
+        chosen = parts[n][-depth[n] :]
+        return "-".join(part for k, part in enumerate(chosen) if part != "pairs" or k == len(chosen) - 1) or "pair"
+
     while True:
-        stems = ["-".join(part for part in folder.parts[-depth[folder] :] if part != "pairs") for folder in folders]
-        clashes = {stem for stem in stems if stems.count(stem) > 1}
+        stems = [stem(n) for n in range(len(folders))]
         grown = False
-        for folder, stem in zip(folders, stems, strict=True):
-            if stem in clashes and depth[folder] < len(folder.parts):
-                depth[folder] += 1
+        for n, name in enumerate(stems):
+            if stems.count(name) > 1 and depth[n] < len(parts[n]):
+                depth[n] += 1
                 grown = True
         if not grown:
-            return [stem if stems.count(stem) == 1 else f"{stem}-{n}" for n, stem in enumerate(stems)]
+            break
+    taken, unique = set(), []
+    for name in stems:
+        candidate, count = name, 0
+        while candidate in taken or (candidate != name and candidate in stems):
+            count += 1
+            candidate = f"{name}-{count}"
+        taken.add(candidate)
+        unique.append(candidate)
+    return unique
 
 
 def matched_maps(pair: StereoPair, truth: PairTruth, estimate) -> tuple[np.ndarray, dict, np.ndarray, np.ndarray]:
@@ -194,7 +228,7 @@ def evaluate_pair(
         except StereoError as error:
             if name not in registry.MATCHERS:
                 raise  # a user's matcher that answers wrongly is bad input: reported, the run stops
-            logger.warning(f"{pair.name}: {name}: no estimate: {error}")
+            logger.warning(f"stereo: {pair.name}: {name}: no estimate: {error}")
             entry["matchers"][name] = {"error": str(error)}
             continue
         seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu
@@ -281,8 +315,7 @@ def evaluate(
             if not (source.folder / name).is_file():
                 load_pair(source.folder)  # its error names what is missing
         require_truth(source.folder)
-    # a file where a folder goes is said now, not after the matchers
-    render.tempfiles.prepare_folder(out / "figures" if figures else out)
+    _writable_folder(out / "figures" if figures else out)  # said now, not after the matchers
     stems = figure_stems([source.folder for source in found])
     entries = []
     for n, source in enumerate(found):
@@ -358,7 +391,7 @@ def match(inputs, out, *, matcher: str = "curve", depth_range=None, width=None, 
     if failed:
         pair, error = failed[0]
         raise StereoError(
-            f"{len(failed)} of {len(pairs)} pairs have no estimate of {name} (the others are saved); "
-            f"the first, {pair.folder}: {error}"
+            f"{len(failed)} of {len(pairs)} pairs {'has' if len(failed) == 1 else 'have'} no estimate of {name} "
+            f"(the others are saved); the first: {error}"
         )
     return written

@@ -142,10 +142,10 @@ class MatcherOptions:
     carry_shift : float, px
         How far either side the answer must be a distinct minimum (above).
     carry_hidden : float, in (0, 1]
-        A confirmed answer is dropped where a valid answer lands within 1 px of its landing in
-        camera 2 more than this fraction nearer camera 2 (its ``z_k`` there, Eq. 16): camera 2
-        sees that surface at the landing, so the answer's point is hidden from it
-        (:func:`stereo.carried.hidden`). 1: never dropped.
+        A confirmed answer is dropped where a valid answer's landing rounds to one of the 3 x 3
+        pixels of camera 2 around its own landing's, more than this fraction nearer camera 2
+        (its ``z_k`` there, Eq. 16): camera 2 sees that surface at the landing, so the answer's
+        point is hidden from it (:func:`stereo.carried.hidden`). 1: never dropped.
     """
 
     window: int = 7

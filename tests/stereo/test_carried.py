@@ -271,3 +271,39 @@ def test_an_answer_behind_the_surface_camera_2_sees_is_hidden_and_one_in_front_i
         # off (fraction 1), nothing is hidden; with no valid answer, nothing either
         assert not hidden(table, u, v, valid & ~added, added, shape_b, 1.0).any()
         assert not hidden(table, u, v, np.zeros_like(added), added, shape_b, MATCHER.carry_hidden).any()
+
+
+class _Depths:
+    """A stand-in for a curve table (``CurveTable.at``): every answer a candidate at the given depth in camera 2."""
+
+    delta_range = (-10.0, 10.0)
+
+    def __init__(self, depth2):
+        self.depth2 = np.asarray(depth2, dtype=np.float64)
+
+    def at(self, delta):
+        from stereo.resample import CurvePoints
+
+        shape = np.shape(delta)
+        nan = np.full(shape, np.nan)
+        return CurvePoints(nan, nan, nan, self.depth2, np.ones(shape, dtype=bool))
+
+
+def test_hidden_reaches_the_3_x_3_pixels_around_a_landing_and_no_farther():
+    """A valid answer one pixel away diagonally hides an added one behind it; two pixels away it does not."""
+    # camera a's pixels (0, 0) valid and (0, 1), (0, 2), (0, 3) added; their landings in a 7 x 7 camera b
+    u = np.array([[3.0, 4.0, 5.0, 3.4]])
+    v = np.array([[3.0, 4.0, 3.0, 2.6]])
+    valid = np.array([[True, False, False, False]])
+    added = ~valid
+    depths = _Depths([[5.0, 6.0, 6.0, 6.0]])  # the valid point 5 m from camera b, the added ones 6 m
+    found = hidden(depths, u, v, valid, added, (7, 7), 0.1)
+    # (4, 4): diagonal neighbour of (3, 3), hidden; (5, 3): two columns away, not; (3.4, 2.6) rounds to (3, 3): hidden
+    assert found.tolist() == [[False, True, False, True]]
+    # not nearer by more than the fraction: nothing hidden (6 m against 5.5 m is 8 % nearer, under 10 %)
+    assert not hidden(_Depths([[5.5, 6.0, 6.0, 6.0]]), u, v, valid, added, (7, 7), 0.1).any()
+    # landings on the edges of camera b (-0.5 and W - 0.5 round into its first and last pixels) are tested
+    edge_u, edge_v = np.array([[6.0, 6.5, -0.5]]), np.array([[0.0, -0.5, 0.0]])
+    edge = hidden(_Depths([[5.0, 6.0, 6.0]]), edge_u, edge_v, np.array([[True, False, False]]),
+                  np.array([[False, True, True]]), (7, 7), 0.1)  # fmt: skip
+    assert edge.tolist() == [[False, True, False]]

@@ -133,6 +133,9 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
     for command in ("evaluate", "match"):  # a size for folders, which have their own: said, not ignored
         assert main([command, str(tmp_path), "--out", str(tmp_path), "--width", "400"]) == 2
         assert f"{tmp_path}: --width/--height: the size of a scenario's render" in _one_error_line(capsys.readouterr())
+        # a mistyped scenario with a size is "not found", not that
+        assert main([command, str(tmp_path / "fig4a.tom"), "--out", str(tmp_path), "--width", "400"]) == 2
+        assert "fig4a.tom: <input>: not found" in _one_error_line(capsys.readouterr())
     with pytest.raises(SystemExit) as exit_info:
         main(["evaluate", str(tmp_path), "--depth-range", "2", "-1"])
     assert exit_info.value.code == 2
@@ -216,7 +219,12 @@ def test_figure_stems_are_the_folder_names_made_unique():
         "d2-pair-000000",
         "pair-000001",
     ]
-    assert figure_stems([Path("x/p"), Path("x/p")]) == ["x-p-0", "x-p-1"]  # the same folder (refused before: _once)
+    assert figure_stems([Path("x/p"), Path("x/p")]) == ["x-p", "x-p-1"]  # the same folder (refused before: _once)
+    # an absolute path's root is never part of a name; a suffix never takes another pair's name
+    assert figure_stems([Path("/x/fig4b"), Path("out/x/fig4b")]) == ["x-fig4b", "out-x-fig4b"]
+    stems = figure_stems([Path("pairs/p"), Path("p"), Path("p-1")])
+    assert len(set(stems)) == 3 and stems[2] == "p-1" and all("/" not in stem for stem in stems)
+    assert figure_stems([Path("a/pairs"), Path("b/pairs")]) == ["a-pairs", "b-pairs"]
 
 
 def test_a_scenario_whose_render_is_of_another_version_is_refused(ci_render, tmp_path, capsys):
@@ -269,7 +277,7 @@ def test_a_built_in_that_fails_on_a_pair_leaves_the_others_and_exits_2(ci_render
     # match: the other pairs are matched and saved; the run says how many failed, and exits 2
     assert main(["match", str(bad), str(good), "--out", str(tmp_path), "--matcher", "sgbm"]) == 2
     line = _one_error_line(capsys.readouterr())
-    assert "1 of 2 pairs have no estimate of sgbm (the others are saved)" in line and f"{bad}: depth_range" in line
+    assert f"1 of 2 pairs has no estimate of sgbm (the others are saved); the first: {bad}: depth_range" in line
     assert (good / "stereo" / "sgbm.npz").is_file() and not (bad / "stereo").exists()
     # evaluate: recorded and scored where it worked (exit 0); nothing scored at all is exit 2
     out = tmp_path / "out"
