@@ -242,7 +242,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
     assert names == [f"pair-{i:06d}" for i in range(3)]  # nothing duplicated
 
 
-def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
+def test_bad_arguments_exit_2_and_an_out_that_is_a_file_3_with_a_message(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         dataset.main(["generate", "--count", "2", "--out", str(tmp_path), "--classes", "7dof"])
     assert exit_info.value.code == 2
@@ -253,8 +253,8 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
     file = tmp_path / "a-file"
     file.write_text("")
     log = io.StringIO()
-    assert _cli(["generate", "--count", "1", "--out", str(file)], log) == 2
-    assert "--out: expected a folder, got a file" in log.getvalue()
+    assert _cli(["generate", "--count", "1", "--out", str(file)], log) == 3  # the file system, as render and validate
+    assert f"{file}: is a file, not a folder; remove it, or choose another --out" in log.getvalue()
 
 
 def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
