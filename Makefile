@@ -66,9 +66,12 @@ satellite: setup ## Render and validate the satellite pair over terrain, export 
 dataset: setup ## Generate COUNT validated pairs into DATASET on a local Dask cluster (resumes)
 	$(PY) -m dataset generate --count $(COUNT) --out $(DATASET) --size $(SIZE)
 
-lint: setup ## ruff: lint and format check of the whole tree (pyproject.toml, [tool.ruff])
-	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check .
+# The project's own files: in a git checkout the tracked ones, so that a user's matcher or scenario
+# module beside them (docs/stereo.md: importable from the working directory) is not held to its style.
+LINT_FILES = $$(git ls-files '*.py' 2>/dev/null | grep . || echo .)
+lint: setup ## ruff: lint and format check of the project's files (pyproject.toml, [tool.ruff]; tracked ones in a git checkout)
+	$(VENV)/bin/ruff check $(LINT_FILES)
+	$(VENV)/bin/ruff format --check $(LINT_FILES)
 
 # Six pytest-xdist workers on the machine's two cores: each POV-Ray run leaves its worker idle
 # for ~0.7 s of start and stop, which the others fill (docs/bench.md, "CI time, eighth round":
