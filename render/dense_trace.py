@@ -259,7 +259,8 @@ class Runner:
             self.children.abandon(pool, self.workdir, "")
             if isinstance(error, KeyboardInterrupt):
                 raise cli.Interrupted(
-                    "dense ground truth: interrupted: nothing of this camera is kept; run the same command again"
+                    "dense ground truth: interrupted: nothing of this camera is kept; run the same command again",
+                    cli.signal_of(error),  # 143 for SIGTERM, as the render's own stages say it
                 ) from None
             raise
         finally:

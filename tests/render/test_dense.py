@@ -175,3 +175,19 @@ def test_occlusion_status_is_right_on_both_sides_of_an_occluder(tmp_path, povray
         # the block: the faces the other camera sees are visible, the ones turned away occluded (by itself)
         block = truths[a].object_id[rows, cols] == -2
         assert (status[block] == dense.VISIBLE).any()
+
+
+@pytest.mark.parametrize(("interrupt", "status"), [(KeyboardInterrupt, 130), ("terminated", 143)])
+def test_an_interrupted_dense_parse_says_which_signal_stopped_it(tmp_path, interrupt, status):
+    """Ctrl-C or SIGTERM while the dense parses run: one Interrupted, whose status is 128 + that signal."""
+    import signal
+
+    from core import cli
+
+    def stopped(task):
+        raise cli.Terminated(signal.SIGTERM) if interrupt == "terminated" else KeyboardInterrupt()
+
+    runner = dense_trace.Runner("// no scene\n", tmp_path / "work", "povray-not-run", 1)
+    with pytest.raises(cli.Interrupted, match="dense ground truth: interrupted") as info:
+        runner.map([1], stopped)
+    assert 128 + int(cli.signal_of(info.value)) == status
