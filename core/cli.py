@@ -84,12 +84,18 @@ def signal_of(interrupt: BaseException) -> int:
 LOW_SPACE_BYTES = 64 * 2**20
 
 
+#: Errors that say what went wrong whatever the free space: never reported as a full disk.
+NOT_SPACE = frozenset({errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOTDIR, errno.EEXIST, errno.EISDIR})
+
+
 def full_disk(error: BaseException, folders: Iterable[str | os.PathLike] = ()) -> str | None:
     """``"no space left on the device ..."`` when ``error`` came from a full disk, else None.
 
     A full disk is an ``ENOSPC`` anywhere in the error's chain (its path named when it has
     one), or any failure while one of ``folders`` (a command's ``--out``) sits on a device
-    with less than :data:`LOW_SPACE_BYTES` free.
+    with less than :data:`LOW_SPACE_BYTES` free, unless the chain holds an error that says
+    what is wrong whatever the space (:data:`NOT_SPACE`: read-only, permission, a file where a
+    folder goes).
     """
     folders = [Path(f) for f in folders]
     seen = error
@@ -97,6 +103,11 @@ def full_disk(error: BaseException, folders: Iterable[str | os.PathLike] = ()) -
         if isinstance(seen, OSError) and seen.errno == errno.ENOSPC:
             where = f" writing {seen.filename}" if seen.filename else f" of {folders[0]}" if folders else ""
             return f"no space left on the device{where}; free some space, or choose another --out"
+        seen = seen.__cause__ or seen.__context__
+    seen = error
+    while seen is not None:  # a read-only device reports little free space too: its own error is the truth
+        if isinstance(seen, OSError) and seen.errno in NOT_SPACE:
+            return None
         seen = seen.__cause__ or seen.__context__
     for folder in folders:
         probe = next((p for p in [folder, *folder.parents] if p.exists()), None)

@@ -89,7 +89,10 @@ def read_camera(folder: Path, name: str) -> tuple[Sidecar, np.ndarray, dense.Den
     image = np.round(encoded * np.iinfo(dtype).max).astype(dtype)
     if sidecar.dense is None:
         raise ExportError(f"{folder / name}.json: dense: no dense ground truth (render without --no-dense)")
-    truth = dense.load(folder / sidecar.dense.file)
+    try:
+        truth = dense.load(folder / sidecar.dense.file)
+    except dense.DenseError as error:  # a missing or damaged dense file is bad input here, exit 2 (docs/export.md)
+        raise ExportError(str(error)) from None
     if truth.hit.shape != image.shape[:2]:
         raise ExportError(f"{folder / sidecar.dense.file}: point: expected {image.shape[:2]}, got {truth.hit.shape}")
     return sidecar, image, truth

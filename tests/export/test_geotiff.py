@@ -130,3 +130,14 @@ def test_bad_pair_is_one_line_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         export_cli.main(["geotiff", str(tmp_path), "--out", str(tmp_path), "--origin", "1,2"])
     assert stop.value.code == 2 and "expected LON,LAT,HEIGHT" in capsys.readouterr().err
+
+
+def test_a_pair_whose_dense_file_is_missing_is_one_line_exit_2(exported, tmp_path, capsys):
+    import shutil
+
+    pair = tmp_path / "satellite"
+    shutil.copytree(exported[0], pair)
+    (pair / "cam1.dense.npz").unlink()
+    assert export_cli.main(["geotiff", str(pair), "--out", str(tmp_path / "out"), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{pair / 'cam1.dense.npz'}" in err[0] and "missing" in err[0], err

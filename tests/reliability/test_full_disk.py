@@ -71,3 +71,27 @@ def test_a_dataset_on_a_full_disk_says_so(tmp_path):
     assert "status=3" in result.stdout, result.stdout + result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert errors == [f"error: no space left on the device of {out}; free some space, or choose another --out"], errors
+
+
+def test_a_read_only_device_with_little_space_is_not_called_full(tmp_path, monkeypatch):
+    """A read-only mount reports almost no free space: its own error is said, not 'no space left'."""
+    import errno
+    from collections import namedtuple
+
+    from core import cli
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(cli.shutil, "disk_usage", lambda path: usage(2**20, 2**20, 2**19))  # 0.5 MiB free
+    read_only = OSError(errno.EROFS, "Read-only file system", str(tmp_path / "out"))
+    assert cli.full_disk(read_only, [tmp_path]) is None
+    wrapped = RuntimeError("the render failed")
+    wrapped.__cause__ = OSError(errno.EACCES, "Permission denied", str(tmp_path))
+    assert cli.full_disk(wrapped, [tmp_path]) is None
+    # anything else while the device is that low is still reported as a full disk, and an ENOSPC always
+    assert cli.full_disk(RuntimeError("a truncated file"), [tmp_path]).startswith("no space left on the device of")
+    both = OSError(errno.EACCES, "Permission denied")
+    both.__cause__ = OSError(errno.ENOSPC, "No space left on device", "x.png")
+    assert (
+        cli.full_disk(both, [tmp_path])
+        == "no space left on the device writing x.png; free some space, or choose another --out"
+    )
