@@ -40,6 +40,7 @@ from scenes.visibility import RIM_POINTS, SAMPLES_PER_COLUMN, sight_targets, sig
 from . import dense_trace, locks, placement, povray, sandbox
 from .folders import scenario_folder
 from .images import write_image
+from .tempfiles import prepare_folder
 
 logger = logging.getLogger(__package__)
 
@@ -264,7 +265,7 @@ def main(
     results = {}
     for path, scenario in zip(scenario_paths, loaded, strict=True):
         folder = scenario_folder(out, scenario)
-        folder.mkdir(parents=True, exist_ok=True)
+        prepare_folder(folder)  # as a render: never through a link into its target, never onto a file
         with locks.folder_lock(folder):
             spots, picture, placed = preview(scenario, out, unsafe=unsafe, jobs=jobs)
         print(table(placed, spots))

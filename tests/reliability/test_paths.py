@@ -164,8 +164,12 @@ def test_a_scenario_folder_that_is_a_symlink_is_refused_and_its_target_untouched
     out = tmp_path / "out"
     out.mkdir()
     (out / "tiny").symlink_to(elsewhere)
-    for cli, prefix in ((cli_render, "error"), (cli_validate, "validate: error")):
-        assert cli([TINY, "--out", out]) == 3
+    for cli, prefix, flags in (
+        (cli_render, "error", []),
+        (cli_validate, "validate: error", []),
+        (cli_render, "error", ["--preview"]),  # a preview writes its picture there too
+    ):
+        assert cli([TINY, "--out", out, *flags]) == 3
         lines = error_lines(capsys.readouterr().err)
         assert lines == [
             f"{prefix}: {out / 'tiny'}: is a symbolic link (to {elsewhere}), where the scenario's own folder is "
