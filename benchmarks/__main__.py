@@ -22,6 +22,7 @@ import numpy as np
 
 import core.logs
 from core import files
+from core.cli import run_command
 from render import povray
 
 from .timing import machine
@@ -116,8 +117,14 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown benchmark {part!r}; expected some of {', '.join(PARTS)}")
     if args.test_size and not args.quick:
         parser.error("--test-size: only with --quick (the full run's sizes are the ones to measure)")
-    run(args.parts or PARTS, quick=args.quick, out=args.out, test_size=args.test_size)
-    return 0
+
+    def work():
+        files.writable_folder(args.out)  # before the benchmarks' minutes, not after them
+        run(args.parts or PARTS, quick=args.quick, out=args.out, test_size=args.test_size)
+
+    return run_command(
+        work, "benchmarks: error", interrupted="benchmarks: interrupted; nothing was written", folders=(args.out,)
+    )
 
 
 if __name__ == "__main__":

@@ -97,6 +97,26 @@ def describe(error: OSError) -> str:
     return f"{path}: {reason.lower() if reason[:1].isupper() else reason}; {todo}"
 
 
+def writable_folder(folder: str | os.PathLike) -> Path:
+    """Make ``folder`` and its parents, checked before a command's work: :class:`OutputError` naming the path.
+
+    A file where a folder goes, a folder that cannot be made or written. (Symbolic links are
+    followed: a render's scenario folders have their own stricter check,
+    ``render.tempfiles.prepare_folder``.)
+    """
+    folder = Path(folder)
+    for parent in [*reversed(folder.parents), folder]:
+        if parent.exists() and not parent.is_dir():
+            raise OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(describe(error)) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{folder}: permission denied (the folder cannot be written); choose another --out")
+    return folder
+
+
 def sha256_file(path: Path) -> str:
     """The SHA-256 of a file's bytes, hex (read in 1 MiB blocks)."""
     digest = hashlib.sha256()

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,19 +116,6 @@ def _plural(count: int, word: str) -> str:
 def _size_flags(width: int | None, height: int | None) -> str:
     """The size overrides as command-line flags (for a hint), or nothing."""
     return "".join(f" --{flag} {value}" for flag, value in (("width", width), ("height", height)) if value is not None)
-
-
-def _writable_folder(folder: Path) -> None:
-    """Make ``folder`` and its parents; :class:`core.files.OutputError` where a file is in the way or none can write."""
-    for parent in [*reversed(folder.parents), folder]:
-        if parent.exists() and not parent.is_dir():
-            raise files.OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise files.OutputError(files.describe(error)) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise files.OutputError(f"{folder}: permission denied (the folder cannot be written); choose another --out")
 
 
 def _once(found: list[Source]) -> None:
@@ -315,7 +301,7 @@ def evaluate(
             if not (source.folder / name).is_file():
                 load_pair(source.folder)  # its error names what is missing
         require_truth(source.folder)
-    _writable_folder(out / "figures" if figures else out)  # said now, not after the matchers
+    files.writable_folder(out / "figures" if figures else out)  # said now, not after the matchers
     stems = figure_stems([source.folder for source in found])
     entries = []
     for n, source in enumerate(found):

@@ -186,3 +186,14 @@ def test_markdown_has_every_table(bench):
         assert heading in text
     assert data["machine"]["povray_version"] in text
     assert "Quick run" in text
+
+
+def test_an_out_that_is_a_file_is_refused_before_any_benchmark(tmp_path, capsys):
+    from benchmarks.__main__ import main
+
+    out = tmp_path / "afile"
+    out.write_text("a file")
+    assert main(["--quick", "--out", str(out), "project"]) == 3
+    err = capsys.readouterr().err
+    assert f"benchmarks: error: {out}: is a file, not a folder; remove it, or choose another --out" in err
+    assert "== bench" not in err and out.read_text() == "a file"  # no benchmark ran
