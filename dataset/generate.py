@@ -241,7 +241,9 @@ def _locked(out: Path):
 def _dataset_file(out: Path, seed: int, config: Config) -> dict:
     path = out / "dataset.json"
     wanted = {"format": FORMAT, "version": VERSION, "seed": int(seed), "config": config.to_json()}
-    if path.is_file():
+    if path.is_file() and not _holds_pairs(out):  # a run that made no pair (it stopped, or failed to start)
+        logger.info(f"dataset: {out} holds no pair yet: its options are this run's ({path})")
+    elif path.is_file():
         try:
             found = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as error:
@@ -262,6 +264,11 @@ def _dataset_file(out: Path, seed: int, config: Config) -> dict:
         return found
     files.write_json(path, wanted)
     return wanted
+
+
+def _holds_pairs(out: Path) -> bool:
+    """Whether ``out`` holds a finished pair, passed or failed (a pair in flight in the scratch folder is none)."""
+    return any(folder.is_dir() and any(folder.iterdir()) for folder in (out / PASSED, out / FAILED))
 
 
 def _clean_staging(out: Path, quiet: bool = False) -> None:

@@ -364,3 +364,22 @@ def test_an_existing_cluster_started_with_the_dask_commands(tmp_path):
         for process in reversed(started):
             process.terminate()
             process.wait(timeout=60)
+
+
+def test_a_folder_without_a_finished_pair_takes_the_next_runs_options(tmp_path):
+    """A run that made no pair (no scheduler reached, or stopped first) does not hold the folder to its options."""
+    import importlib
+    import json
+
+    generate = importlib.import_module("dataset.generate")  # the module (the package's ``generate`` is its function)
+    out = tmp_path / "ds"
+    out.mkdir()
+    generate._dataset_file(out, 11, Config(width=320, height=192))  # the first run's options, and no pair
+    (out / ".staging" / "pair-000000").mkdir(parents=True)  # a pair in flight when it stopped is no pair
+    assert generate._dataset_file(out, 12, SMALL)["config"]["width"] == WIDTH
+    assert json.loads((out / "dataset.json").read_text())["seed"] == 12
+    # once a pair is finished, passed or failed, the folder's options are fixed
+    (out / "failed" / "pair-000000").mkdir(parents=True)
+    (out / "failed" / "pair-000000" / "pair.json").write_text("{}")
+    with pytest.raises(generate.DatasetError, match="config.width: this folder holds a dataset with width 160"):
+        generate._dataset_file(out, 12, Config(width=320, height=192))
