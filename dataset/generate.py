@@ -23,8 +23,10 @@ import logging
 import os
 import re
 import shutil
+import signal
 import socket
 import sys
+import threading
 import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
@@ -83,6 +85,26 @@ class PovrayCheck(WorkerPlugin):
                 f"worker {worker.address} on host {socket.gethostname()}: POV-Ray is not usable: {error}"
             ) from None
         worker.pushbroom_povray = (executable, version)
+
+
+class QuietInterrupt(WorkerPlugin):
+    """Worker plugin of the local cluster only: Ctrl-C ends the worker process at once and in silence.
+
+    A terminal's Ctrl-C reaches the whole process group, the local cluster's worker processes
+    too; each would print a traceback of its ``KeyboardInterrupt`` beside this command's one
+    line. The command closes the cluster itself. (A worker of the user's own cluster keeps its
+    own handling of its own terminal's Ctrl-C.)
+    """
+
+    name = "pushbroom-quiet-interrupt"
+
+    def setup(self, worker) -> None:
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, _exit_quietly)
+
+
+def _exit_quietly(signum, frame) -> None:  # pragma: no cover - runs in a worker process
+    os._exit(128 + signum)
 
 
 def _check_povray(dask_worker=None) -> str:
@@ -497,6 +519,7 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
                 stack.callback(shutil.rmtree, scratch, ignore_errors=True)
                 cluster = stack.enter_context(_local_cluster(workers, scratch))
                 client = stack.enter_context(Client(cluster))
+                client.register_plugin(QuietInterrupt())
         try:
             client.register_plugin(PovrayCheck())
         except Exception as error:

@@ -266,8 +266,14 @@ def test_a_worker_without_povray_says_so(tmp_path, monkeypatch):
     assert not (tmp_path / "ds" / "pairs").exists()
 
 
-def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
-    """SIGTERM the command mid-run: exit 143, finished pairs listed and intact; the rerun makes the rest."""
+@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
+def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path, how):
+    """SIGTERM the command, or Ctrl-C its terminal's process group (the Dask workers too), mid-run.
+
+    Exit 143 or 130 with one line, no worker's traceback; finished pairs listed and intact; the
+    rerun makes the rest.
+    """
+    import os
     import subprocess
     import sys
 
@@ -287,14 +293,19 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path):
         "--workers",
         "2",
     ]
-    process = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
+    process = subprocess.Popen(
+        argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2], start_new_session=True
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "pairs").glob("pair-*")) and process.poll() is None:
         time.sleep(0.1)
-    process.send_signal(signal.SIGTERM)
+    if how == "sigterm":
+        process.send_signal(signal.SIGTERM)
+    else:  # a terminal's Ctrl-C: SIGINT to the whole process group
+        os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 143, err
-    assert "interrupted: finished pairs are kept" in err
+    assert process.returncode == (143 if how == "sigterm" else 130), err
+    assert "interrupted: finished pairs are kept" in err and "Traceback" not in err, err
     records = manifest.read(out)
     assert 1 <= len(records) < 4  # the pair seen done, and those in flight when the signal came
     for record in records:
