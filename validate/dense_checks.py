@@ -571,8 +571,11 @@ def misalignment_threshold(noise_px: float | None, limits: DenseThresholds = DEN
 def tukey_weights(residual: np.ndarray, good: np.ndarray) -> np.ndarray:
     """Tukey's biweight of each residual ``(N,)``: scale 1.4826 x the median ``|r|`` over ``good``, cut 4.685 x that.
 
-    0 outside ``good`` (it may hold NaN residuals, which get weight 0 either way).
+    0 outside ``good`` (it may hold NaN residuals, which get weight 0 either way); all 0 where
+    nothing is ``good`` (no median to scale by, and no warning about it).
     """
+    if not np.any(good):
+        return np.zeros(np.shape(residual))
     cut = 4.685 * (1.4826 * np.median(np.abs(residual[good])) + 1e-9)
     return np.where(good & (np.abs(residual) < cut), (1 - (residual / cut) ** 2) ** 2, 0.0)
 

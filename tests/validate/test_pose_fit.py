@@ -250,3 +250,16 @@ def test_dense_sensitivity_gives_the_first_failing_delta_of_checks_3_5_and_6(ren
     assert [cell.lstrip("<=") for cell in line[len("| `theta` | ") : -len(" rad |")].split(" / ")] == [
         f"{first[c]:g}" for c in record["columns"]
     ], line
+
+
+def test_tukey_weights_down_weight_outliers_and_are_zero_with_nothing_good():
+    residual = np.array([0.1, -0.2, 0.15, 30.0, np.nan])
+    good = np.array([True, True, True, True, False])
+    weights = dc.tukey_weights(residual, good)
+    assert weights[3] == 0 and weights[4] == 0 and np.all((weights[:3] > 0.9) & (weights[:3] <= 1))
+    with np.errstate(all="raise"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no "Mean of empty slice"
+            assert np.array_equal(dc.tukey_weights(residual, np.zeros(5, bool)), np.zeros(5))
