@@ -142,7 +142,8 @@ def write(out: str | Path, seed: int, config: Config, records: list[dict], error
     lines = [
         f"# Pushbroom stereo dataset (seed {seed})",
         "",
-        f"{len(records)} pairs at {config.width} x {config.height} pixels: {passed} passed every check "
+        f"{len(records)} pair{'' if len(records) == 1 else 's'} at {config.width} x {config.height} pixels: "
+        f"{passed} passed every check "
         f"(`pairs/`), {len(failed)} failed one (`failed/`)"
         + (f", {len(errors)} could not be made in the last run" if errors else "")
         + ".",

@@ -483,7 +483,8 @@ def generate(
             "errors": 0,
         }
         logger.info(
-            f"dataset: {out}: {count} pairs of seed {seed} at {config.width}x{config.height}; "
+            f"dataset: {out}: {count} pair{'' if count == 1 else 's'} of seed {seed} "
+            f"at {config.width}x{config.height}; "
             f"{len(finished)} already finished (checksums verified), {len(todo)} to make"
         )
         errors: dict[int, str] = {}

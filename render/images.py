@@ -265,7 +265,7 @@ def _metadata_problem(image: Path, metadata: dict, sidecar: Sidecar) -> ImagePro
             return ImageProblem(
                 image,
                 f"metadata.{key}",
-                f"is {key} {values[key]!r}'s panorama (its metadata), "
+                f"is the panorama of {key} {values[key]!r} (its metadata), "
                 f"the sidecar {sidecar.path.name} describes {value!r}",
             )
     poses = values.get("column_poses")

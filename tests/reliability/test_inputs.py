@@ -141,7 +141,7 @@ IMAGE_DAMAGE = {
     "empty": (lambda p: p.write_bytes(b""), r"the file is empty"),
     "cam2.png copied over cam1.png": (
         lambda p: shutil.copyfile(p.parent / "cam2.png", p),
-        r"metadata\.camera: the image is camera 'cam2''s panorama",
+        r"metadata\.camera: the image is the panorama of camera 'cam2'",
     ),
 }
 
