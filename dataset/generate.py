@@ -497,7 +497,12 @@ def generate(
         records = manifest.write(out, seed, config)
         card.write(out, seed, config, records, errors)
         _clean_staging(out, quiet=True)
-        logger.info(f"dataset: wrote {out / manifest.MANIFEST} ({len(records)} pairs) and {out / 'README.md'}")
+        with contextlib.suppress(OSError):  # the scratch folder itself too, once empty (docs/dataset.md)
+            (out / STAGING).rmdir()
+        logger.info(
+            f"dataset: wrote {out / manifest.MANIFEST} ({len(records)} pair{'' if len(records) == 1 else 's'}) "
+            f"and {out / 'README.md'}"
+        )
         if errors:
             logger.warning(f"dataset: {len(errors)} pair(s) could not be made (run again to retry):")
             for index, why in sorted(errors.items()):

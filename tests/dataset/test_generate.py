@@ -65,6 +65,7 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
     assert code == 0, log
     assert "2 worker(s)" in log and "6/6 done" in log and "pairs/h" in log
     assert "; dashboard http://" in log, log  # bokeh is a dependency: the local cluster serves its dashboard
+    assert not (out / ".staging").exists()  # the scratch of the pairs in flight, removed at the end
     records = manifest.read(out)
     assert [r["index"] for r in records] == list(range(6))
     assert sorted(r["motion_class"] for r in records) == sorted(DEFAULT_CLASSES)
@@ -94,7 +95,7 @@ def test_generate_makes_every_pair_and_a_manifest_matching_the_folder(made):
         assert (record["validation"]["failed_checks"] == []) == (record["status"] == "passed")
     # the drawn pairs pass their checks (the distribution is meant to give valid pairs)
     assert all(r["status"] == "passed" for r in records), [r["validation"]["failed_checks"] for r in records]
-    assert not any((out / ".staging").iterdir())
+    assert not (out / ".staging").exists()
 
 
 def test_the_scenario_in_the_pair_folder_reproduces_the_pair(made, tmp_path):
@@ -237,7 +238,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
     assert killed["pid"] not in {r["worker"]["pid"] for r in records}  # its pairs were made by other processes
     for record in records:
         assert verify_pair(out / record["folder"], 2, record["index"], SMALL_FAST)[0] is not None
-    assert not any((out / ".staging").iterdir())  # the killed task's scratch is gone
+    assert not (out / ".staging").exists()  # the killed task's scratch is gone, and the folder with it
     names = sorted(p.name for sub in ("pairs", "failed") if (out / sub).is_dir() for p in (out / sub).iterdir())
     assert names == [f"pair-{i:06d}" for i in range(3)]  # nothing duplicated
 
