@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         "--preview",
         action="store_true",
         help="render nothing: print where each feature lands in both cameras and whether it is seen "
-        "(traced: glass occludes), and write DIR/<scenario>/preview.png (DIR/<scenario>@WxH/ with a size; render/preview.py); "
+        "(traced: glass occludes), and write DIR/<scenario>/preview.png (DIR/<scenario>@WxH/ with a size; "
+        "render/preview.py); "
         "--jobs sets the trace's processes, --mode, --force, --band and --no-dense are ignored (said so)",
     )
     args = parser.parse_args(argv)
