@@ -294,8 +294,15 @@ def test_an_interrupted_run_keeps_its_pairs_and_a_rerun_finishes(tmp_path, how):
         "--workers",
         "2",
     ]
+    # as from a terminal's shell: SIGINT at its default (a pytest-xdist worker ignores it, and an
+    # ignored signal is inherited: the command would then ignore Ctrl-C, as under nohup)
     process = subprocess.Popen(
-        argv, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2], start_new_session=True
+        argv,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=Path(__file__).parents[2],
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "pairs").glob("pair-*")) and process.poll() is None:
