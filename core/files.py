@@ -113,7 +113,9 @@ def writable_folder(folder: str | os.PathLike) -> Path:
     except OSError as error:
         raise OutputError(describe(error)) from None
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"{folder}: permission denied (the folder cannot be written); choose another --out")
+        raise OutputError(
+            f"{folder}: permission denied (the folder cannot be written); make it writable, or choose another --out"
+        )
     return folder
 
 

@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from core.files import OutputError, describe, temporary_name  # noqa: F401  (temporary_name: the names removed here)
+from core.files import OutputError, describe, temporary_name, writable_folder  # noqa: F401  (describe, temporary_name: used through this module)
 
 #: Our temporary names; group ``pid`` is the writer's process id.
 PATTERNS = (
@@ -185,17 +185,7 @@ def prepare_folder(folder: Path, files=()) -> Path:
             f"{folder}: is a symbolic link (to {os.path.realpath(folder)}), where the scenario's own folder is "
             "written; remove the link, or choose another --out"
         )
-    for parent in [*reversed(folder.parents), folder]:
-        if parent.exists() and not parent.is_dir():
-            raise OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise OutputError(describe(error)) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(
-            f"{folder}: permission denied (the folder cannot be written); make it writable, or choose another --out"
-        )
+    writable_folder(folder)  # a file where a folder goes, a folder that cannot be made or written
     for name in files:
         path = folder / name
         if path.exists() and not path.is_file():
