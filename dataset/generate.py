@@ -518,7 +518,7 @@ def _run(todo, out, seed, config, scheduler, workers, client, finished, counts, 
             if scheduler:
                 try:
                     client = stack.enter_context(Client(scheduler, timeout="30s"))
-                except (OSError, TimeoutError) as error:
+                except (OSError, TimeoutError, ValueError) as error:  # ValueError: not an address at all
                     raise DatasetError(f"--scheduler {scheduler}: cannot connect ({error})") from None
             else:
                 scratch = out / STAGING / "dask"

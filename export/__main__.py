@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from core import logs
 from core.cli import run_command
 
-from .geotiff import DEFAULT_ORIGIN, export_geotiff
+from .geotiff import DEFAULT_ORIGIN, ExportError, export_geotiff
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -57,6 +57,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
 
     def work():
+        seen = {}
+        for pair in args.pairs:  # each pair once, and each into a folder of its own
+            key = (Path(pair).resolve(), Path(pair).name)
+            if key[0] in (k[0] for k in seen) or (len(args.pairs) > 1 and key[1] in (k[1] for k in seen)):
+                raise ExportError(
+                    f"{pair}: PAIR_DIR: named twice, or two pairs of one folder name (both would be written to "
+                    f"{Path(args.out) / Path(pair).name}); export each once, or apart"
+                )
+            seen[key] = pair
         for pair in args.pairs:
             out = Path(args.out) if len(args.pairs) == 1 else Path(args.out) / Path(pair).name
             export_geotiff(pair, out, origin=args.origin, figures=args.figures)

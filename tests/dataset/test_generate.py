@@ -254,6 +254,9 @@ def test_bad_arguments_exit_2_and_an_out_that_is_a_file_3_with_a_message(tmp_pat
     file = tmp_path / "a-file"
     file.write_text("")
     log = io.StringIO()
+    assert _cli(["generate", "--count", "1", "--out", str(tmp_path / "ds"), "--scheduler", "bogus"], log) == 2
+    assert "--scheduler bogus: cannot connect (missing port number" in log.getvalue()
+    log = io.StringIO()
     assert _cli(["generate", "--count", "1", "--out", str(file)], log) == 3  # the file system, as render and validate
     assert f"{file}: is a file, not a folder; remove it, or choose another --out" in log.getvalue()
 

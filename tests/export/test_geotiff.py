@@ -127,6 +127,14 @@ def test_bad_pair_is_one_line_exit_2(tmp_path, capsys):
     assert export_cli.main(["geotiff", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cam1.json" in err[0]
+    # a pair twice, or two pairs whose folders share a name (one output folder): refused before any work
+    (tmp_path / "a" / "sat").mkdir(parents=True)
+    (tmp_path / "b" / "sat").mkdir(parents=True)
+    for pairs in ([tmp_path, tmp_path], [tmp_path / "a" / "sat", tmp_path / "b" / "sat"]):
+        assert export_cli.main(["geotiff", *map(str, pairs), "--out", str(tmp_path / "out")]) == 2
+        (line,) = capsys.readouterr().err.strip().splitlines()
+        assert f"{pairs[1]}: PAIR_DIR: named twice, or two pairs of one folder name" in line
+    assert not (tmp_path / "out").exists()
     with pytest.raises(SystemExit) as stop:
         export_cli.main(["geotiff", str(tmp_path), "--out", str(tmp_path), "--origin", "1,2"])
     assert stop.value.code == 2 and "expected LON,LAT,HEIGHT" in capsys.readouterr().err
