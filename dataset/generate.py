@@ -468,10 +468,8 @@ def generate(
     ``out/README.md`` at the end (and the manifest every :data:`MANIFEST_INTERVAL` seconds).
     """
     out = Path(out)
-    for parent in [*reversed(out.parents), out]:  # the file system's error, exit 3, as render and validate say it
-        if parent.exists() and not parent.is_dir():
-            raise files.OutputError(f"{parent}: is a file, not a folder; remove it, or choose another --out")
     check_run(count, workers, config)
+    files.writable_folder(out)  # a file where it goes, or no write: the file system's error, exit 3, as render's
     with _locked(out):
         _dataset_file(out, seed, config)
         _clean_staging(out)

@@ -57,15 +57,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
 
     def work():
-        seen = {}
+        folders, names = set(), set()
         for pair in args.pairs:  # each pair once, and each into a folder of its own
-            key = (Path(pair).resolve(), Path(pair).name)
-            if key[0] in (k[0] for k in seen) or (len(args.pairs) > 1 and key[1] in (k[1] for k in seen)):
+            folder, name = Path(pair).resolve(), Path(pair).name
+            if folder in folders or (len(args.pairs) > 1 and name in names):
                 raise ExportError(
                     f"{pair}: PAIR_DIR: named twice, or two pairs of one folder name (both would be written to "
-                    f"{Path(args.out) / Path(pair).name}); export each once, or apart"
+                    f"{Path(args.out) / name}); export each once, or apart"
                 )
-            seen[key] = pair
+            folders.add(folder)
+            names.add(name)
         for pair in args.pairs:
             out = Path(args.out) if len(args.pairs) == 1 else Path(args.out) / Path(pair).name
             export_geotiff(pair, out, origin=args.origin, figures=args.figures)
